@@ -1,0 +1,35 @@
+cmake_minimum_required(VERSION 3.18)
+project(grin VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/lib)
+
+option(GRIN_BUILD_TESTS "Build the Catch2 tests" ON)
+option(GRIN_BUILD_VTK "Build the VTK filters and the grin program" ON)
+
+add_compile_options(-Wall -Wextra -Wpedantic)
+
+# Order matters (see shared/DEPENDENCIES.md): TBB by config before VTK, then OpenVDB's module.
+find_package(TBB CONFIG REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+if(GRIN_BUILD_VTK)
+  find_package(VTK REQUIRED COMPONENTS CommonCore CommonDataModel IOXML IOImage)
+  find_package(CLI11 REQUIRED)
+endif()
+
+add_subdirectory(lib)
+if(GRIN_BUILD_VTK)
+  add_subdirectory(filters)
+  add_subdirectory(apps)
+endif()
+if(GRIN_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

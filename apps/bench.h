@@ -1,0 +1,15 @@
+#pragma once
+#include <string>
+
+namespace grin::apps {
+
+struct BenchOptions {
+  std::string which = "integrators";
+  std::string outDir = "out/bench";
+  bool quick = false;
+};
+
+/// Runs a benchmark, prints its figures, writes JSON and PNG charts. `argv0` locates the venv.
+int runBench(const BenchOptions& options, const char* argv0);
+
+}  // namespace grin::apps

@@ -1,0 +1,131 @@
+// The grin command line: trace (ray paths to VTP + PNG), bench (speed against accuracy).
+#include <CLI/CLI.hpp>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+
+#include "bench.h"
+#include "grin/error.h"
+#include "grin/scene.h"
+#include "grin_vtk/image.h"
+#include "grin_vtk/paths.h"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+/// Refuses to replace a file the user has unless --overwrite was given.
+void checkOutput(const std::string& path, bool overwrite) {
+  if (fs::exists(path) && !overwrite)
+    throw grin::Error(path + ": exists; pass --overwrite to replace it");
+  const fs::path parent = fs::path(path).parent_path();
+  if (!parent.empty() && !fs::exists(parent)) fs::create_directories(parent);
+}
+
+struct TraceOptions {
+  std::string scene, output, png, integrator;
+  double step = 0, tolerance = 0, maxPropagation = 0;
+  long long maxSteps = 0;
+  int threads = 0;
+  long long seed = -1;
+  bool overwrite = false, quiet = false, noPng = false;
+};
+
+int runTrace(const TraceOptions& o) {
+  grin::Scene scene = grin::loadScene(
+      o.scene, o.seed >= 0 ? std::optional<std::uint64_t>(static_cast<std::uint64_t>(o.seed))
+                           : std::nullopt);
+  grin::TraceSettings& cfg = scene.settings;
+  if (!o.integrator.empty() && !grin::parseIntegrator(o.integrator, cfg.integrator))
+    throw grin::Error("--integrator: unknown integrator \"" + o.integrator +
+                      "\" (known: euler, rk4, sharma, symplectic, adaptive)");
+  if (o.step > 0) cfg.step = o.step;
+  if (o.tolerance > 0) cfg.tolerance = o.tolerance;
+  if (o.maxSteps > 0) cfg.maxSteps = o.maxSteps;
+  if (o.maxPropagation > 0) cfg.maxPropagation = o.maxPropagation;
+
+  std::string png = o.png;
+  if (png.empty() && !o.noPng) png = fs::path(o.output).replace_extension(".png").string();
+  checkOutput(o.output, o.overwrite);
+  if (!png.empty()) checkOutput(png, o.overwrite);
+
+  grin::Tracer tracer(scene.medium, scene.bounds, cfg);
+  grin::TraceSummary sum;
+  auto progress = [&](std::size_t done, std::size_t total) {
+    if (!o.quiet && total >= 200)
+      std::fprintf(stderr, "\r  tracing %zu / %zu rays", done, total);
+  };
+  const auto paths = tracer.traceAll(scene.seeds, o.threads, progress, &sum);
+  if (!o.quiet && scene.seeds.size() >= 200) std::fprintf(stderr, "\n");
+
+  auto pd = grin::vtk::pathsToPolyData(paths);
+  grin::vtk::writePolyData(pd, o.output);
+  if (!png.empty()) {
+    // Side view: the longest box axis across, the next one up.
+    const grin::Vec3 e = scene.bounds.extent();
+    int a[3] = {0, 1, 2};
+    std::sort(a, a + 3, [&](int i, int j) { return e[i] > e[j]; });
+    grin::vtk::writePNG(grin::vtk::plotPaths(paths, scene.bounds, a[0], a[1]), png);
+  }
+  if (!o.quiet) {
+    std::printf("scene      %s (%s medium, %s integrator)\n", scene.file.c_str(),
+                scene.medium->kind().c_str(), grin::integratorName(cfg.integrator));
+    std::printf("rays       %lld   curved steps %lld   straight segments %lld   rejected %lld\n",
+                (long long)sum.rays, (long long)sum.steps, (long long)sum.straightSegments,
+                (long long)sum.rejected);
+    std::printf("evaluations of n, grad n  %lld   time %.3f s (%.2f M steps/s)\n",
+                (long long)sum.evaluations, sum.seconds,
+                sum.seconds > 0 ? (sum.steps + sum.straightSegments) / sum.seconds * 1e-6 : 0.0);
+    std::printf("terminated ");
+    for (int k = 0; k < grin::kTerminationCount; ++k)
+      if (sum.reasons[k])
+        std::printf(" %s %lld", grin::terminationName(static_cast<grin::Termination>(k)),
+                    (long long)sum.reasons[k]);
+    std::printf("\nwrote      %s%s%s\n", o.output.c_str(), png.empty() ? "" : ", ", png.c_str());
+  }
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"grin: light transport in media with a continuously varying refractive index"};
+  app.require_subcommand(1);
+
+  TraceOptions t;
+  CLI::App* trace = app.add_subcommand("trace", "trace the scene's rays; write polylines as VTP and a PNG side view");
+  trace->add_option("scene", t.scene, "scene file (JSON)")->required();
+  trace->add_option("-o,--output", t.output, "output .vtp file")->required();
+  trace->add_option("--png", t.png, "PNG side view (default: beside the .vtp)");
+  trace->add_flag("--no-png", t.noPng, "write no PNG");
+  trace->add_option("--integrator", t.integrator, "euler | rk4 | sharma | symplectic | adaptive");
+  trace->add_option("--step", t.step, "arc-length step (first step if adaptive)")->check(CLI::PositiveNumber);
+  trace->add_option("--tolerance", t.tolerance, "adaptive: local error per unit length")->check(CLI::PositiveNumber);
+  trace->add_option("--max-steps", t.maxSteps, "steps per ray at most")->check(CLI::PositiveNumber);
+  trace->add_option("--max-propagation", t.maxPropagation, "arc length per ray at most")->check(CLI::PositiveNumber);
+  trace->add_option("--threads", t.threads, "threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  trace->add_option("--seed", t.seed, "random seed (replaces the scene's)")->check(CLI::NonNegativeNumber);
+  trace->add_flag("--overwrite", t.overwrite, "replace existing output files");
+  trace->add_flag("-q,--quiet", t.quiet, "print nothing but errors");
+
+  grin::apps::BenchOptions b;
+  CLI::App* bench = app.add_subcommand("bench", "benchmarks: figures printed, JSON and PNG charts written");
+  bench->add_option("which", b.which, "integrators")->check(CLI::IsMember({"integrators"}));
+  bench->add_option("-o,--output", b.outDir, "output folder");
+  bench->add_flag("--quick", b.quick, "fewer points (for tests)");
+
+  CLI11_PARSE(app, argc, argv);
+  try {
+    if (*trace) return runTrace(t);
+    if (*bench) return grin::apps::runBench(b, argv[0]);
+  } catch (const grin::Error& e) {
+    std::fprintf(stderr, "grin: error: %s\n", e.what());
+    return 1;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "grin: error: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}

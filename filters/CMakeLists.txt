@@ -1,0 +1,8 @@
+# VTK face: ray paths and (later) receivers as VTK data, for ParaView-style pipelines.
+add_library(grin_vtk
+  grin_vtk/paths.cxx
+  grin_vtk/image.cxx
+)
+target_include_directories(grin_vtk PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(grin_vtk PUBLIC grin_core VTK::CommonCore VTK::CommonDataModel VTK::IOXML VTK::IOImage)
+vtk_module_autoinit(TARGETS grin_vtk MODULES VTK::CommonCore VTK::CommonDataModel VTK::IOXML VTK::IOImage)

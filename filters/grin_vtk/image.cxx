@@ -1,0 +1,151 @@
+#include "grin_vtk/image.h"
+
+#include <vtkImageData.h>
+#include <vtkPNGWriter.h>
+#include <vtkSmartPointer.h>
+#include <vtkUnsignedCharArray.h>
+#include <vtkPointData.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+
+#include "grin/error.h"
+
+namespace grin::vtk {
+
+namespace {
+// 5x7 glyphs, one byte a row, bit 4 the leftmost dot.
+struct Glyph { char c; std::uint8_t rows[7]; };
+const Glyph kFont[] = {
+    {'0', {0x0E, 0x11, 0x13, 0x15, 0x19, 0x11, 0x0E}}, {'1', {0x04, 0x0C, 0x04, 0x04, 0x04, 0x04, 0x0E}},
+    {'2', {0x0E, 0x11, 0x01, 0x02, 0x04, 0x08, 0x1F}}, {'3', {0x1F, 0x02, 0x04, 0x02, 0x01, 0x11, 0x0E}},
+    {'4', {0x02, 0x06, 0x0A, 0x12, 0x1F, 0x02, 0x02}}, {'5', {0x1F, 0x10, 0x1E, 0x01, 0x01, 0x11, 0x0E}},
+    {'6', {0x06, 0x08, 0x10, 0x1E, 0x11, 0x11, 0x0E}}, {'7', {0x1F, 0x01, 0x02, 0x04, 0x08, 0x08, 0x08}},
+    {'8', {0x0E, 0x11, 0x11, 0x0E, 0x11, 0x11, 0x0E}}, {'9', {0x0E, 0x11, 0x11, 0x0F, 0x01, 0x02, 0x0C}},
+    {'.', {0x00, 0x00, 0x00, 0x00, 0x00, 0x0C, 0x0C}}, {'-', {0x00, 0x00, 0x00, 0x1F, 0x00, 0x00, 0x00}},
+    {'+', {0x00, 0x04, 0x04, 0x1F, 0x04, 0x04, 0x00}}, {'e', {0x00, 0x00, 0x0E, 0x11, 0x1F, 0x10, 0x0E}},
+    {'n', {0x00, 0x00, 0x16, 0x19, 0x11, 0x11, 0x11}}, {'=', {0x00, 0x00, 0x1F, 0x00, 0x1F, 0x00, 0x00}},
+    {'x', {0x00, 0x00, 0x11, 0x0A, 0x04, 0x0A, 0x11}}, {'y', {0x00, 0x00, 0x11, 0x11, 0x0F, 0x01, 0x0E}},
+    {'z', {0x00, 0x00, 0x1F, 0x02, 0x04, 0x08, 0x1F}}, {' ', {0, 0, 0, 0, 0, 0, 0}},
+};
+}  // namespace
+
+void RGBImage::blend(int x, int y, const std::uint8_t c[3], double alpha) {
+  if (x < 0 || y < 0 || x >= width || y >= height) return;
+  std::uint8_t* p = &rgb[(std::size_t(y) * width + x) * 3];
+  for (int k = 0; k < 3; ++k) p[k] = static_cast<std::uint8_t>(std::lround(p[k] * (1 - alpha) + c[k] * alpha));
+}
+
+void RGBImage::text(int x, int y, const std::string& s, int scale) {
+  const std::uint8_t black[3] = {0, 0, 0};
+  for (char ch : s) {
+    for (const Glyph& g : kFont) {
+      if (g.c != ch) continue;
+      for (int r = 0; r < 7; ++r)
+        for (int c = 0; c < 5; ++c)
+          if (g.rows[r] & (0x10 >> c))
+            for (int a = 0; a < scale; ++a)
+              for (int b = 0; b < scale; ++b) blend(x + c * scale + a, y + r * scale + b, black, 1.0);
+    }
+    x += 6 * scale;
+  }
+}
+
+void colormap(double u, std::uint8_t out[3]) {
+  // Viridis sampled at nine points, linearly interpolated.
+  static const double t[9][3] = {{68, 1, 84},    {71, 44, 122},  {59, 81, 139},
+                                 {44, 113, 142}, {33, 144, 141}, {39, 173, 129},
+                                 {92, 200, 99},  {170, 220, 50}, {253, 231, 37}};
+  u = std::clamp(std::isfinite(u) ? u : 0.0, 0.0, 1.0) * 8.0;
+  const int i = std::min(7, static_cast<int>(u));
+  const double f = u - i;
+  for (int k = 0; k < 3; ++k) out[k] = static_cast<std::uint8_t>(std::lround(t[i][k] * (1 - f) + t[i + 1][k] * f));
+}
+
+RGBImage plotPaths(const std::vector<RayPath>& paths, const Box& bounds, int axisH, int axisV,
+                   int width) {
+  const double spanH = bounds.hi[axisH] - bounds.lo[axisH];
+  const double spanV = bounds.hi[axisV] - bounds.lo[axisV];
+  const int margin = 20, bar = 150;
+  const int plotW = width - 2 * margin - bar;
+  int plotH = static_cast<int>(std::lround(plotW * spanV / spanH));
+  double sx = plotW / spanH, sy = plotH / spanV;
+  if (plotH < 120) { sy = 120 / spanV; plotH = 120; }  // stretch thin views vertically
+  if (plotH > 1600) { plotH = 1600; sy = plotH / spanV; }
+  RGBImage img(width, plotH + 2 * margin);
+  const std::uint8_t grey[3] = {160, 160, 160};
+  for (int x = margin; x <= margin + plotW; ++x) { img.blend(x, margin, grey, 1); img.blend(x, margin + plotH, grey, 1); }
+  for (int y = margin; y <= margin + plotH; ++y) { img.blend(margin, y, grey, 1); img.blend(margin + plotW, y, grey, 1); }
+
+  double nmin = INFINITY, nmax = -INFINITY;
+  for (const RayPath& p : paths)
+    for (double n : p.n) { nmin = std::min(nmin, n); nmax = std::max(nmax, n); }
+  if (!(nmax > nmin)) { nmin = std::isfinite(nmin) ? nmin - 1e-3 : 1.0; nmax = nmin + 2e-3; }
+  auto px = [&](const Vec3& r, double& x, double& y) {
+    x = margin + (r[axisH] - bounds.lo[axisH]) * sx;
+    y = margin + plotH - (r[axisV] - bounds.lo[axisV]) * sy;
+  };
+  for (const RayPath& p : paths) {
+    for (std::size_t i = 1; i < p.r.size(); ++i) {
+      double x0, y0, x1, y1;
+      px(p.r[i - 1], x0, y0);
+      px(p.r[i], x1, y1);
+      const int nsub = std::max(1, static_cast<int>(std::ceil(std::hypot(x1 - x0, y1 - y0) * 2)));
+      for (int k = 0; k <= nsub; ++k) {
+        const double f = double(k) / nsub;
+        std::uint8_t c[3];
+        colormap(((p.n[i - 1] * (1 - f) + p.n[i] * f) - nmin) / (nmax - nmin), c);
+        img.blend(static_cast<int>(x0 + (x1 - x0) * f), static_cast<int>(y0 + (y1 - y0) * f), c, 0.85);
+      }
+    }
+  }
+  // Colour bar with the range of n.
+  const int bx = width - bar + 10, by = margin + 16, bh = std::max(60, plotH - 40);
+  for (int y = 0; y < bh; ++y) {
+    std::uint8_t c[3];
+    colormap(1.0 - double(y) / (bh - 1), c);
+    for (int x = 0; x < 24; ++x) img.blend(bx + x, by + y, c, 1.0);
+  }
+  char buf[32];
+  img.text(bx, margin, "n", 2);
+  std::snprintf(buf, sizeof buf, "%.5g", nmax);
+  img.text(bx + 30, by, buf, 2);
+  std::snprintf(buf, sizeof buf, "%.5g", nmin);
+  img.text(bx + 30, by + bh - 14, buf, 2);
+  return img;
+}
+
+void writePNG(const RGBImage& image, const std::string& path) {
+  namespace fs = std::filesystem;
+  auto data = vtkSmartPointer<vtkImageData>::New();
+  data->SetDimensions(image.width, image.height, 1);
+  auto scalars = vtkSmartPointer<vtkUnsignedCharArray>::New();
+  scalars->SetNumberOfComponents(3);
+  scalars->SetNumberOfTuples(vtkIdType(image.width) * image.height);
+  // VTK's image origin is the bottom-left pixel: flip rows.
+  for (int y = 0; y < image.height; ++y)
+    std::memcpy(scalars->GetPointer(vtkIdType(image.height - 1 - y) * image.width * 3),
+                &image.rgb[std::size_t(y) * image.width * 3], std::size_t(image.width) * 3);
+  data->GetPointData()->SetScalars(scalars);
+  const fs::path target(path);
+  const fs::path tmp = target.parent_path() / (".~" + target.filename().string() + ".partial.png");
+  auto writer = vtkSmartPointer<vtkPNGWriter>::New();
+  writer->SetFileName(tmp.string().c_str());
+  writer->SetInputData(data);
+  writer->Write();
+  std::error_code ec;
+  if (writer->GetErrorCode() != 0 || !fs::exists(tmp, ec)) {
+    fs::remove(tmp, ec);
+    throw Error(path + ": could not write the PNG file");
+  }
+  fs::rename(tmp, target, ec);
+  if (ec) {
+    fs::remove(tmp, ec);
+    throw Error(path + ": could not move the finished file into place: " + ec.message());
+  }
+}
+
+}  // namespace grin::vtk

@@ -1,0 +1,102 @@
+#include "grin_vtk/paths.h"
+
+#include <vtkCellArray.h>
+#include <vtkCellData.h>
+#include <vtkDoubleArray.h>
+#include <vtkIdTypeArray.h>
+#include <vtkIntArray.h>
+#include <vtkPointData.h>
+#include <vtkPoints.h>
+#include <vtkXMLPolyDataWriter.h>
+
+#include <cstdio>
+#include <filesystem>
+
+#include "grin/error.h"
+
+namespace grin::vtk {
+
+namespace {
+vtkSmartPointer<vtkDoubleArray> makeArray(const char* name, int components, vtkIdType tuples) {
+  auto a = vtkSmartPointer<vtkDoubleArray>::New();
+  a->SetName(name);
+  a->SetNumberOfComponents(components);
+  a->SetNumberOfTuples(tuples);
+  return a;
+}
+}  // namespace
+
+vtkSmartPointer<vtkPolyData> pathsToPolyData(const std::vector<RayPath>& paths) {
+  vtkIdType total = 0;
+  for (const RayPath& p : paths) total += static_cast<vtkIdType>(p.r.size());
+  auto points = vtkSmartPointer<vtkPoints>::New();
+  points->SetDataTypeToDouble();
+  points->SetNumberOfPoints(total);
+  auto n = makeArray("RefractiveIndex", 1, total);
+  auto L = makeArray("OpticalPathLength", 1, total);
+  auto s = makeArray("ArcLength", 1, total);
+  auto t = makeArray("RayParameter", 1, total);
+  auto dir = makeArray("Direction", 3, total);
+
+  auto lines = vtkSmartPointer<vtkCellArray>::New();
+  auto seedIds = vtkSmartPointer<vtkIdTypeArray>::New();
+  seedIds->SetName("SeedIds");
+  auto reasons = vtkSmartPointer<vtkIntArray>::New();
+  reasons->SetName("ReasonForTermination");
+  auto steps = vtkSmartPointer<vtkIdTypeArray>::New();
+  steps->SetName("NumberOfSteps");
+
+  vtkIdType id = 0;
+  std::vector<vtkIdType> ids;
+  for (std::size_t k = 0; k < paths.size(); ++k) {
+    const RayPath& p = paths[k];
+    ids.clear();
+    for (std::size_t i = 0; i < p.r.size(); ++i, ++id) {
+      points->SetPoint(id, p.r[i].x, p.r[i].y, p.r[i].z);
+      n->SetValue(id, p.n[i]);
+      L->SetValue(id, p.L[i]);
+      s->SetValue(id, p.s[i]);
+      t->SetValue(id, p.t[i]);
+      dir->SetTuple3(id, p.dir[i].x, p.dir[i].y, p.dir[i].z);
+      ids.push_back(id);
+    }
+    if (ids.size() == 1) ids.push_back(ids.back());  // a ray that never started: a point
+    lines->InsertNextCell(static_cast<vtkIdType>(ids.size()), ids.data());
+    seedIds->InsertNextValue(static_cast<vtkIdType>(k));
+    reasons->InsertNextValue(static_cast<int>(p.reason));
+    steps->InsertNextValue(static_cast<vtkIdType>(p.steps + p.straightSegments));
+  }
+  auto pd = vtkSmartPointer<vtkPolyData>::New();
+  pd->SetPoints(points);
+  pd->SetLines(lines);
+  for (auto& a : {n, L, s, t, dir}) pd->GetPointData()->AddArray(a);
+  pd->GetPointData()->SetActiveScalars("RefractiveIndex");
+  pd->GetCellData()->AddArray(seedIds);
+  pd->GetCellData()->AddArray(reasons);
+  pd->GetCellData()->AddArray(steps);
+  return pd;
+}
+
+void writePolyData(vtkPolyData* data, const std::string& path) {
+  namespace fs = std::filesystem;
+  const fs::path target(path);
+  const fs::path tmp = target.parent_path() / (".~" + target.filename().string() + ".partial");
+  auto writer = vtkSmartPointer<vtkXMLPolyDataWriter>::New();
+  writer->SetFileName(tmp.string().c_str());
+  writer->SetInputData(data);
+  writer->SetDataModeToAppended();
+  writer->SetCompressorTypeToZLib();
+  if (writer->Write() != 1) {
+    std::error_code ec;
+    fs::remove(tmp, ec);
+    throw Error(path + ": could not write the VTP file");
+  }
+  std::error_code ec;
+  fs::rename(tmp, target, ec);
+  if (ec) {
+    fs::remove(tmp, ec);
+    throw Error(path + ": could not move the finished file into place: " + ec.message());
+  }
+}
+
+}  // namespace grin::vtk

@@ -1,0 +1,25 @@
+/// @file paths.h
+/// @brief Ray paths as vtkPolyData: one polyline per seed, in seed order.
+///
+/// Point arrays: RefractiveIndex, OpticalPathLength, ArcLength, RayParameter (the t of
+/// METHOD.md), Direction (unit, 3 components). Cell arrays: SeedIds, ReasonForTermination
+/// (vtkStreamTracer's numbering where it applies), NumberOfSteps.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <vtkPolyData.h>
+#include <vtkSmartPointer.h>
+
+#include "grin/tracer.h"
+
+namespace grin::vtk {
+
+vtkSmartPointer<vtkPolyData> pathsToPolyData(const std::vector<RayPath>& paths);
+
+/// Writes `data` with VTK's XML writer (binary, zlib) to `path` through a temporary file in the
+/// same folder, renamed into place only when complete. Throws grin::Error.
+void writePolyData(vtkPolyData* data, const std::string& path);
+
+}  // namespace grin::vtk

@@ -1,0 +1,186 @@
+/// @file analytic.h
+/// @brief Media given by closed-form index profiles, each with its analytic gradient.
+///
+/// The formulas are exactly those of the scene format (docs/scene-format.md); several have exact
+/// ray solutions (METHOD.md section 3) that the tests check against. None is dispersive yet: the
+/// wavelength is accepted and ignored.
+#pragma once
+
+#include <cmath>
+
+#include "grin/integrators.h"
+#include "grin/medium.h"
+
+namespace grin {
+
+/// n constant: every step is one exact straight segment.
+class HomogeneousMedium final : public Medium {
+ public:
+  explicit HomogeneousMedium(double n) : mN(n) {}
+  std::string kind() const override { return "homogeneous"; }
+  bool sample(const Vec3&, double, IndexSample& out) const override {
+    out.n = mN;
+    out.grad = Vec3();
+    return true;
+  }
+  TransferLimit transferLimit(const RayState&, const IndexSample&, double) const override {
+    return {INFINITY, true};
+  }
+  StepResult transfer(const RayState& s0, const IndexSample& S0, double dt,
+                      const StepSpec&) const override {
+    return straightStep(s0, S0, dt);
+  }
+  double n() const { return mN; }
+
+ private:
+  double mN;
+};
+
+/// GRIN fiber: n^2 = n0^2 (1 - g^2 rho^2), rho the distance from the axis (origin, unit axis).
+class ParabolicMedium final : public SmoothMedium<ParabolicMedium> {
+ public:
+  ParabolicMedium(double n0, double g, const Vec3& origin, const Vec3& axis)
+      : mN0(n0), mG(g), mO(origin), mA(normalize(axis)) {}
+  std::string kind() const override { return "parabolic"; }
+  bool eval(const Vec3& r, double, IndexSample& out) const {
+    const Vec3 d = r - mO;
+    const Vec3 rho = d - mA * dot(d, mA);
+    const double k = mN0 * mN0 * mG * mG;
+    const double n2 = mN0 * mN0 - k * norm2(rho);
+    if (!(n2 > 0)) return false;
+    out.n = std::sqrt(n2);
+    out.grad = rho * (-k / out.n);
+    return true;
+  }
+  double n0() const { return mN0; }
+  double g() const { return mG; }
+  const Vec3& origin() const { return mO; }
+  const Vec3& axis() const { return mA; }
+
+ private:
+  double mN0, mG;
+  Vec3 mO, mA;
+};
+
+/// Luneburg lens: n^2 = 2 - |r-c|^2 / R^2 inside the sphere, 1 outside. Two smooth regions:
+/// 0 inside, 1 outside; outside, the ray is a straight segment up to the sphere.
+class LuneburgMedium final : public SmoothMedium<LuneburgMedium> {
+ public:
+  LuneburgMedium(const Vec3& center, double radius) : mC(center), mR(radius) {}
+  std::string kind() const override { return "luneburg"; }
+  bool eval(const Vec3& r, double, IndexSample& out) const {
+    const Vec3 d = r - mC;
+    const double q = norm2(d) / (mR * mR);
+    if (q >= 1.0) {
+      out.n = 1.0;
+      out.grad = Vec3();
+      return true;
+    }
+    out.n = std::sqrt(2.0 - q);
+    out.grad = d * (-1.0 / (mR * mR * out.n));
+    return true;
+  }
+  int region(const Vec3& r) const override { return norm2(r - mC) < mR * mR ? 0 : 1; }
+  double regionLevel(int reg, const Vec3& r) const override {
+    const double l = norm(r - mC) - mR;
+    return reg == 0 ? l : -l;
+  }
+  TransferLimit transferLimit(const RayState& s, const IndexSample& S, double) const override;
+  StepResult transfer(const RayState& s0, const IndexSample& S0, double dt,
+                      const StepSpec& spec) const override {
+    if (region(s0.r) == 1) return straightStep(s0, S0, dt);
+    return SmoothMedium<LuneburgMedium>::transfer(s0, S0, dt, spec);
+  }
+  const Vec3& center() const { return mC; }
+  double radius() const { return mR; }
+
+ private:
+  Vec3 mC;
+  double mR;
+};
+
+/// Maxwell's fish-eye: n = n0 / (1 + |r-c|^2 / R^2). Rays are circles.
+class FisheyeMedium final : public SmoothMedium<FisheyeMedium> {
+ public:
+  FisheyeMedium(const Vec3& center, double radius, double n0) : mC(center), mR(radius), mN0(n0) {}
+  std::string kind() const override { return "fisheye"; }
+  bool eval(const Vec3& r, double, IndexSample& out) const {
+    const Vec3 d = r - mC;
+    const double inv = 1.0 / (1.0 + norm2(d) / (mR * mR));
+    out.n = mN0 * inv;
+    out.grad = d * (-2.0 * mN0 * inv * inv / (mR * mR));
+    return true;
+  }
+
+ private:
+  Vec3 mC;
+  double mR, mN0;
+};
+
+/// A mirage layer: n^2 = n0^2 + a . (r - o). D = a / 2 is constant: rays are exact parabolas.
+class LinearN2Medium final : public SmoothMedium<LinearN2Medium> {
+ public:
+  LinearN2Medium(const Vec3& origin, const Vec3& a, double n0) : mO(origin), mA(a), mN0(n0) {}
+  std::string kind() const override { return "linear_n2"; }
+  bool eval(const Vec3& r, double, IndexSample& out) const {
+    const double n2 = mN0 * mN0 + dot(mA, r - mO);
+    if (!(n2 > 0)) return false;
+    out.n = std::sqrt(n2);
+    out.grad = mA * (0.5 / out.n);
+    return true;
+  }
+  const Vec3& a() const { return mA; }
+
+ private:
+  Vec3 mO, mA;
+  double mN0;
+};
+
+/// Exponential atmosphere: n = 1 + (ns - 1) exp(-h / H), h the height above the ground point
+/// along the unit up vector.
+class ExponentialMedium final : public SmoothMedium<ExponentialMedium> {
+ public:
+  ExponentialMedium(const Vec3& ground, const Vec3& up, double ns, double H)
+      : mG(ground), mU(normalize(up)), mNs(ns), mH(H) {}
+  std::string kind() const override { return "exponential"; }
+  bool eval(const Vec3& r, double, IndexSample& out) const {
+    const double h = dot(r - mG, mU);
+    const double e = (mNs - 1.0) * std::exp(-h / mH);
+    out.n = 1.0 + e;
+    if (!(out.n > 0)) return false;
+    out.grad = mU * (-e / mH);
+    return true;
+  }
+
+ private:
+  Vec3 mG, mU;
+  double mNs, mH;
+};
+
+/// Zemax "Gradient 3" polynomial along an axis: n = n0 + nr2 rho^2 + nr4 rho^4 + nr6 rho^6
+/// + nz1 z + nz2 z^2 + nz3 z^3, z measured from the origin along the unit axis.
+class PolynomialMedium final : public SmoothMedium<PolynomialMedium> {
+ public:
+  struct Coefficients { double n0 = 1, nr2 = 0, nr4 = 0, nr6 = 0, nz1 = 0, nz2 = 0, nz3 = 0; };
+  PolynomialMedium(const Coefficients& c, const Vec3& origin, const Vec3& axis)
+      : mC(c), mO(origin), mA(normalize(axis)) {}
+  std::string kind() const override { return "polynomial"; }
+  bool eval(const Vec3& r, double, IndexSample& out) const {
+    const Vec3 d = r - mO;
+    const double z = dot(d, mA);
+    const Vec3 rho = d - mA * z;
+    const double p = norm2(rho);
+    out.n = mC.n0 + p * (mC.nr2 + p * (mC.nr4 + p * mC.nr6)) + z * (mC.nz1 + z * (mC.nz2 + z * mC.nz3));
+    if (!(out.n > 0)) return false;
+    const double dndp = mC.nr2 + p * (2.0 * mC.nr4 + 3.0 * mC.nr6 * p);
+    const double dndz = mC.nz1 + z * (2.0 * mC.nz2 + 3.0 * mC.nz3 * z);
+    out.grad = rho * (2.0 * dndp) + mA * dndz;
+    return true;
+  }
+
+ private:
+  Coefficients mC;
+  Vec3 mO, mA;
+};
+
+}  // namespace grin

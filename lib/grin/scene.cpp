@@ -1,0 +1,317 @@
+#include "grin/scene.h"
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+#include "grin/error.h"
+#include "grin/media/analytic.h"
+#include "grin/random.h"
+
+namespace grin {
+namespace {
+
+using json = nlohmann::json;
+constexpr double kPi = 3.14159265358979323846;
+
+std::string describe(const json& j) {
+  std::string s = j.dump();
+  if (s.size() > 60) s = s.substr(0, 57) + "...";
+  return s;
+}
+
+/// A JSON value with the pointer that reached it, so that errors name the field.
+class Field {
+ public:
+  Field(const json& j, std::string pointer, const std::string& file)
+      : mJ(j), mPtr(std::move(pointer)), mFile(file) {}
+
+  [[noreturn]] void fail(const std::string& what) const {
+    throw Error(mFile + ": " + (mPtr.empty() ? "/" : mPtr) + ": " + what);
+  }
+  const json& value() const { return mJ; }
+  const std::string& pointer() const { return mPtr; }
+
+  bool has(const std::string& key) const { return mJ.is_object() && mJ.contains(key); }
+  Field at(const std::string& key) const {
+    requireObject();
+    if (!mJ.contains(key)) fail("missing required field \"" + key + "\"");
+    return Field(mJ.at(key), mPtr + "/" + key, mFile);
+  }
+  Field at(std::size_t i) const { return Field(mJ.at(i), mPtr + "/" + std::to_string(i), mFile); }
+
+  void requireObject() const {
+    if (!mJ.is_object()) fail("must be an object, got " + describe(mJ));
+  }
+  /// Rejects keys outside `allowed` (a typo should not silently become a default).
+  void allowOnly(std::initializer_list<const char*> allowed) const {
+    requireObject();
+    std::set<std::string> ok(allowed.begin(), allowed.end());
+    for (auto it = mJ.begin(); it != mJ.end(); ++it) {
+      if (!ok.count(it.key())) {
+        std::string list;
+        for (const auto& k : ok) list += (list.empty() ? "" : ", ") + k;
+        fail("unknown field \"" + it.key() + "\" (allowed here: " + list + ")");
+      }
+    }
+  }
+
+  double number() const {
+    if (!mJ.is_number()) fail("must be a number, got " + describe(mJ));
+    const double v = mJ.get<double>();
+    if (!std::isfinite(v)) fail("must be finite");
+    return v;
+  }
+  double positive() const {
+    const double v = number();
+    if (!(v > 0)) fail("must be a number > 0, got " + describe(mJ));
+    return v;
+  }
+  double nonNegative() const {
+    const double v = number();
+    if (!(v >= 0)) fail("must be a number >= 0, got " + describe(mJ));
+    return v;
+  }
+  std::int64_t integer(std::int64_t lo, std::int64_t hi) const {
+    if (!mJ.is_number_integer() && !mJ.is_number_unsigned())
+      fail("must be a whole number, got " + describe(mJ));
+    const std::int64_t v = mJ.get<std::int64_t>();
+    if (v < lo || v > hi)
+      fail("must be between " + std::to_string(lo) + " and " + std::to_string(hi) + ", got " +
+           std::to_string(v));
+    return v;
+  }
+  std::string string() const {
+    if (!mJ.is_string()) fail("must be a string, got " + describe(mJ));
+    return mJ.get<std::string>();
+  }
+  Vec3 vec3() const {
+    if (!mJ.is_array() || mJ.size() != 3) fail("must be an array of 3 numbers, got " + describe(mJ));
+    Vec3 v;
+    for (int i = 0; i < 3; ++i) v[i] = at(i).number();
+    return v;
+  }
+  Vec3 direction() const {
+    const Vec3 v = vec3();
+    if (!(norm(v) > 0)) fail("must be a non-zero vector");
+    return v;
+  }
+  const json& array() const {
+    if (!mJ.is_array()) fail("must be an array, got " + describe(mJ));
+    return mJ;
+  }
+
+  double numberOr(const std::string& key, double dflt) const { return has(key) ? at(key).number() : dflt; }
+  double positiveOr(const std::string& key, double dflt) const { return has(key) ? at(key).positive() : dflt; }
+  Vec3 vec3Or(const std::string& key, const Vec3& dflt) const { return has(key) ? at(key).vec3() : dflt; }
+  Vec3 directionOr(const std::string& key, const Vec3& dflt) const { return has(key) ? at(key).direction() : dflt; }
+
+ private:
+  const json& mJ;
+  std::string mPtr;
+  const std::string& mFile;
+};
+
+MediumPtr parseMedium(const Field& f) {
+  const std::string type = f.at("type").string();
+  if (type == "homogeneous") {
+    f.allowOnly({"type", "n"});
+    return std::make_shared<HomogeneousMedium>(f.at("n").positive());
+  }
+  if (type == "parabolic") {
+    f.allowOnly({"type", "n0", "g", "origin", "axis"});
+    const double g = f.at("g").nonNegative();
+    return std::make_shared<ParabolicMedium>(f.at("n0").positive(), g, f.vec3Or("origin", {}),
+                                             f.directionOr("axis", {0, 0, 1}));
+  }
+  if (type == "luneburg") {
+    f.allowOnly({"type", "center", "radius"});
+    return std::make_shared<LuneburgMedium>(f.vec3Or("center", {}), f.at("radius").positive());
+  }
+  if (type == "fisheye") {
+    f.allowOnly({"type", "center", "radius", "n0"});
+    return std::make_shared<FisheyeMedium>(f.vec3Or("center", {}), f.at("radius").positive(),
+                                           f.at("n0").positive());
+  }
+  if (type == "linear_n2") {
+    f.allowOnly({"type", "origin", "a", "n0"});
+    return std::make_shared<LinearN2Medium>(f.vec3Or("origin", {}), f.at("a").vec3(),
+                                            f.at("n0").positive());
+  }
+  if (type == "exponential") {
+    f.allowOnly({"type", "ground", "up", "ns", "scale_height"});
+    const double ns = f.at("ns").positive();
+    return std::make_shared<ExponentialMedium>(f.vec3Or("ground", {}), f.directionOr("up", {0, 0, 1}),
+                                               ns, f.at("scale_height").positive());
+  }
+  if (type == "polynomial") {
+    f.allowOnly({"type", "n0", "nr2", "nr4", "nr6", "nz1", "nz2", "nz3", "origin", "axis"});
+    PolynomialMedium::Coefficients c;
+    c.n0 = f.at("n0").positive();
+    c.nr2 = f.numberOr("nr2", 0);
+    c.nr4 = f.numberOr("nr4", 0);
+    c.nr6 = f.numberOr("nr6", 0);
+    c.nz1 = f.numberOr("nz1", 0);
+    c.nz2 = f.numberOr("nz2", 0);
+    c.nz3 = f.numberOr("nz3", 0);
+    return std::make_shared<PolynomialMedium>(c, f.vec3Or("origin", {}),
+                                              f.directionOr("axis", {0, 0, 1}));
+  }
+  f.at("type").fail("unknown medium type \"" + type +
+                    "\" (known: homogeneous, parabolic, luneburg, fisheye, linear_n2, "
+                    "exponential, polynomial)");
+}
+
+/// A unit vector perpendicular to u.
+Vec3 anyPerpendicular(const Vec3& u) {
+  const Vec3 a = std::fabs(u.x) < 0.9 ? Vec3(1, 0, 0) : Vec3(0, 1, 0);
+  return normalize(cross(u, a));
+}
+
+/// Rotates v about the unit axis k by angle (Rodrigues).
+Vec3 rotate(const Vec3& v, const Vec3& k, double angle) {
+  const double c = std::cos(angle), s = std::sin(angle);
+  return v * c + cross(k, v) * s + k * (dot(k, v) * (1 - c));
+}
+
+void parseSeeds(const Field& list, std::uint64_t randomSeed, std::vector<Seed>& out) {
+  const json& arr = list.array();
+  for (std::size_t i = 0; i < arr.size(); ++i) {
+    const Field f = list.at(i);
+    const std::string type = f.at("type").string();
+    const double wl = f.has("wavelength") ? f.at("wavelength").positive() : 550.0;
+    if (type == "rays") {
+      f.allowOnly({"type", "rays", "wavelength"});
+      const Field rays = f.at("rays");
+      for (std::size_t k = 0; k < rays.array().size(); ++k) {
+        const Field r = rays.at(k);
+        r.allowOnly({"origin", "direction", "wavelength"});
+        out.push_back({r.at("origin").vec3(), r.at("direction").direction(),
+                       r.has("wavelength") ? r.at("wavelength").positive() : wl});
+      }
+    } else if (type == "fan") {
+      f.allowOnly({"type", "origin", "direction", "normal", "half_angle_deg", "count", "wavelength"});
+      const Vec3 o = f.at("origin").vec3();
+      const Vec3 d = normalize(f.at("direction").direction());
+      Vec3 k = f.has("normal") ? normalize(f.at("normal").direction()) : anyPerpendicular(d);
+      if (norm(cross(k, d)) < 1e-9) f.at("normal").fail("must not be parallel to the direction");
+      k = normalize(k - d * dot(k, d));
+      const double half = f.at("half_angle_deg").number();
+      if (!(half >= 0 && half < 180)) f.at("half_angle_deg").fail("must be in [0, 180)");
+      const auto count = f.at("count").integer(1, 100000000);
+      for (std::int64_t j = 0; j < count; ++j) {
+        const double a = count == 1 ? 0.0 : (-half + 2.0 * half * j / double(count - 1)) * kPi / 180;
+        out.push_back({o, rotate(d, k, a), wl});
+      }
+    } else if (type == "grid") {
+      f.allowOnly({"type", "center", "direction", "u", "width", "height", "nx", "ny", "wavelength"});
+      const Vec3 c = f.at("center").vec3();
+      const Vec3 d = normalize(f.at("direction").direction());
+      Vec3 u = f.has("u") ? f.at("u").direction() : anyPerpendicular(d);
+      u = u - d * dot(u, d);
+      if (norm(u) < 1e-9) f.at("u").fail("must not be parallel to the direction");
+      u = normalize(u);
+      const Vec3 v = cross(d, u);
+      const double w = f.at("width").nonNegative();
+      const double h = f.has("height") ? f.at("height").nonNegative() : 0.0;
+      const auto nx = f.at("nx").integer(1, 100000);
+      const auto ny = f.has("ny") ? f.at("ny").integer(1, 100000) : 1;
+      if (nx * ny > 100000000) f.fail("more than 1e8 rays");
+      for (std::int64_t b = 0; b < ny; ++b)
+        for (std::int64_t a = 0; a < nx; ++a) {
+          const double x = nx == 1 ? 0.0 : w * (double(a) / double(nx - 1) - 0.5);
+          const double y = ny == 1 ? 0.0 : h * (double(b) / double(ny - 1) - 0.5);
+          out.push_back({c + u * x + v * y, d, wl});
+        }
+    } else if (type == "random_cone") {
+      f.allowOnly({"type", "origin", "direction", "half_angle_deg", "count", "wavelength"});
+      const Vec3 o = f.at("origin").vec3();
+      const Vec3 d = normalize(f.at("direction").direction());
+      const double half = f.at("half_angle_deg").number();
+      if (!(half >= 0 && half <= 180)) f.at("half_angle_deg").fail("must be in [0, 180]");
+      const auto count = f.at("count").integer(1, 100000000);
+      const Vec3 u = anyPerpendicular(d), v = cross(d, u);
+      const double cmin = std::cos(half * kPi / 180);
+      const std::uint64_t stream = out.size();
+      for (std::int64_t j = 0; j < count; ++j) {
+        // Uniform over the solid angle of the cone; draw j depends on (seed, j) only.
+        CounterRng rng(randomSeed, stream + static_cast<std::uint64_t>(j));
+        const double cz = 1.0 - rng.uniform() * (1.0 - cmin);
+        const double phi = 2 * kPi * rng.uniform();
+        const double sz = std::sqrt(std::fmax(0.0, 1 - cz * cz));
+        out.push_back({o, d * cz + u * (sz * std::cos(phi)) + v * (sz * std::sin(phi)), wl});
+      }
+    } else {
+      f.at("type").fail("unknown seed type \"" + type + "\" (known: rays, fan, grid, random_cone)");
+    }
+  }
+}
+
+void parseIntegratorSettings(const Field& f, TraceSettings& s) {
+  f.allowOnly({"type", "step", "tolerance", "min_step", "max_step", "max_steps",
+               "max_propagation", "boundary_tolerance"});
+  if (f.has("type")) {
+    const std::string name = f.at("type").string();
+    if (!parseIntegrator(name, s.integrator))
+      f.at("type").fail("unknown integrator \"" + name +
+                        "\" (known: euler, rk4, sharma, symplectic, adaptive)");
+  }
+  if (f.has("step")) s.step = f.at("step").positive();
+  if (f.has("tolerance")) s.tolerance = f.at("tolerance").positive();
+  if (f.has("min_step")) s.minStep = f.at("min_step").positive();
+  if (f.has("max_step")) s.maxStep = f.at("max_step").positive();
+  if (f.has("max_steps")) s.maxSteps = f.at("max_steps").integer(1, INT64_C(1000000000000));
+  if (f.has("max_propagation")) s.maxPropagation = f.at("max_propagation").positive();
+  if (f.has("boundary_tolerance")) s.boundaryTolerance = f.at("boundary_tolerance").positive();
+  if (s.minStep > s.maxStep) f.fail("min_step is larger than max_step");
+}
+
+}  // namespace
+
+Scene parseScene(const std::string& text, const std::string& label,
+                 std::optional<std::uint64_t> randomSeed) {
+  json j;
+  try {
+    j = json::parse(text);
+  } catch (const json::parse_error& e) {
+    throw Error(label + ": not valid JSON: " + e.what());
+  }
+  const Field root(j, "", label);
+  root.allowOnly({"name", "description", "units", "seed", "bounds", "medium", "seeds", "integrator"});
+  Scene scene;
+  scene.file = label;
+  scene.name = root.has("name") ? root.at("name").string() : std::string();
+  if (root.has("units")) root.at("units").string();
+  if (root.has("description")) root.at("description").string();
+  scene.randomSeed =
+      root.has("seed") ? static_cast<std::uint64_t>(root.at("seed").integer(0, INT64_MAX)) : 0;
+  if (randomSeed) scene.randomSeed = *randomSeed;
+
+  const Field b = root.at("bounds");
+  b.allowOnly({"min", "max"});
+  scene.bounds.lo = b.at("min").vec3();
+  scene.bounds.hi = b.at("max").vec3();
+  for (int i = 0; i < 3; ++i)
+    if (!(scene.bounds.hi[i] > scene.bounds.lo[i]))
+      b.at("max").fail("must exceed /bounds/min on every axis");
+
+  scene.medium = parseMedium(root.at("medium"));
+  if (root.has("integrator")) parseIntegratorSettings(root.at("integrator"), scene.settings);
+  parseSeeds(root.at("seeds"), scene.randomSeed, scene.seeds);
+  if (scene.seeds.empty()) root.at("seeds").fail("must produce at least one ray");
+  return scene;
+}
+
+Scene loadScene(const std::string& path, std::optional<std::uint64_t> randomSeed) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error(path + ": cannot open the scene file");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  if (in.bad()) throw Error(path + ": read error");
+  return parseScene(ss.str(), path, randomSeed);
+}
+
+}  // namespace grin

@@ -1,0 +1,35 @@
+/// @file scene.h
+/// @brief The JSON scene format (docs/scene-format.md): load, validate, build.
+///
+/// Every error names the file, the JSON pointer of the field and what is wrong, e.g.
+///   fiber.json: /medium/n0: must be a number > 0, got -1.5
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "grin/medium.h"
+#include "grin/tracer.h"
+
+namespace grin {
+
+struct Scene {
+  std::string file;             ///< where it was read from ("<string>" for text)
+  std::string name;
+  MediumPtr medium;
+  Box bounds;
+  std::vector<Seed> seeds;
+  TraceSettings settings;
+  std::uint64_t randomSeed = 0;  ///< the seed of counter-based random streams
+};
+
+/// Reads and validates a scene file. Throws grin::Error naming the file and field.
+/// `randomSeed`, when given, replaces the file's "seed" (random seed generators use it).
+Scene loadScene(const std::string& path, std::optional<std::uint64_t> randomSeed = {});
+/// Parses scene text; `label` names it in messages.
+Scene parseScene(const std::string& text, const std::string& label = "<string>",
+                 std::optional<std::uint64_t> randomSeed = {});
+
+}  // namespace grin

@@ -1,0 +1,97 @@
+/// @file tracer.h
+/// @brief Traces rays through a medium inside a bounding box, one polyline per seed.
+///
+/// The tracer speaks to the medium only through the Medium interface (medium.h). Where the
+/// medium says the stretch ahead is homogeneous it takes one exact straight segment; elsewhere it
+/// takes integrator steps (fixed in arc length, or error-controlled), never letting a curved step
+/// jump across a boundary: a step that ends beyond the box, beyond the maximum propagation or in
+/// another smooth region of the medium is shortened (Illinois iteration on dt) until its end lies
+/// on the boundary to `boundaryTolerance` (METHOD.md section 4).
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <vector>
+
+#include "grin/medium.h"
+
+namespace grin {
+
+/// Why a ray stopped. The numbers follow vtkStreamTracer's ReasonForTermination where the meaning
+/// is the same (OUT_OF_DOMAIN 1, NOT_INITIALIZED 2, UNEXPECTED_VALUE 3, OUT_OF_LENGTH 4,
+/// OUT_OF_STEPS 5, STAGNATION 6).
+enum class Termination : int {
+  None = 0,
+  LeftBox = 1,         ///< left the scene's bounding box
+  InvalidSeed = 2,     ///< the seed lies outside the box, or its direction is zero or not finite
+  InvalidIndex = 3,    ///< the ray met a point with no valid index (n^2 <= 0, NaN)
+  MaxPropagation = 4,  ///< reached the maximum arc length
+  MaxSteps = 5,        ///< reached the maximum number of steps
+  StepTooSmall = 6,    ///< the adaptive step fell below the minimum step
+};
+const char* terminationName(Termination);
+constexpr int kTerminationCount = 7;
+
+struct TraceSettings {
+  IntegratorType integrator = IntegratorType::Sharma;
+  double step = 0.01;             ///< arc length of a fixed step; the first step if adaptive
+  double tolerance = 1e-8;        ///< adaptive: local error allowed per unit arc length
+  double minStep = 1e-12;         ///< adaptive: smallest arc-length step before giving up
+  double maxStep = INFINITY;      ///< adaptive: largest arc-length step
+  std::int64_t maxSteps = 1000000;
+  double maxPropagation = INFINITY;  ///< arc length
+  double boundaryTolerance = 1e-10;  ///< landing accuracy on boundaries, relative to box size
+  bool record = true;                ///< keep every point (false: only the end state)
+};
+
+struct Seed {
+  Vec3 origin;
+  Vec3 direction;
+  double wavelength = 550.0;  ///< nanometres
+};
+
+/// One traced ray. Point arrays have one entry per recorded point.
+struct RayPath {
+  std::vector<Vec3> r, dir;
+  std::vector<double> n, L, s, t;
+  Termination reason = Termination::None;
+  std::int64_t steps = 0;           ///< accepted curved steps
+  std::int64_t straightSegments = 0;
+  std::int64_t rejected = 0;        ///< adaptive steps rejected by the error control
+  std::int64_t evaluations = 0;     ///< evaluations of n and grad n
+  RayState end;                     ///< the final state
+  double endIndex = 1.0;            ///< n at the final point
+};
+
+struct TraceSummary {
+  std::int64_t rays = 0, steps = 0, straightSegments = 0, rejected = 0, evaluations = 0,
+               points = 0;
+  std::int64_t reasons[kTerminationCount] = {};
+  double seconds = 0;
+  void add(const RayPath& p);
+};
+
+class Tracer {
+ public:
+  Tracer(MediumPtr medium, const Box& bounds, const TraceSettings& settings);
+
+  /// Traces one ray. Thread-safe: the tracer and the medium are read only.
+  RayPath trace(const Seed& seed) const;
+
+  /// Traces all seeds on up to `threads` threads (0: all cores). The result is in seed order and
+  /// does not depend on the thread count. `progress(done, total)` is called now and then.
+  std::vector<RayPath> traceAll(const std::vector<Seed>& seeds, int threads = 0,
+                                const std::function<void(std::size_t, std::size_t)>& progress = {},
+                                TraceSummary* summary = nullptr) const;
+
+  const Medium& medium() const { return *mMedium; }
+  const Box& bounds() const { return mBounds; }
+  const TraceSettings& settings() const { return mSettings; }
+
+ private:
+  MediumPtr mMedium;
+  Box mBounds;
+  TraceSettings mSettings;
+};
+
+}  // namespace grin

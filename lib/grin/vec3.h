@@ -1,0 +1,70 @@
+/// @file vec3.h
+/// @brief A small 3-vector of doubles: the one geometric type the core uses.
+#pragma once
+
+#include <cmath>
+
+namespace grin {
+
+struct Vec3 {
+  double x = 0, y = 0, z = 0;
+
+  constexpr Vec3() = default;
+  constexpr Vec3(double x_, double y_, double z_) : x(x_), y(y_), z(z_) {}
+
+  constexpr double operator[](int i) const { return i == 0 ? x : (i == 1 ? y : z); }
+  double& operator[](int i) { return i == 0 ? x : (i == 1 ? y : z); }
+
+  constexpr Vec3 operator+(const Vec3& o) const { return {x + o.x, y + o.y, z + o.z}; }
+  constexpr Vec3 operator-(const Vec3& o) const { return {x - o.x, y - o.y, z - o.z}; }
+  constexpr Vec3 operator-() const { return {-x, -y, -z}; }
+  constexpr Vec3 operator*(double s) const { return {x * s, y * s, z * s}; }
+  constexpr Vec3 operator/(double s) const { return {x / s, y / s, z / s}; }
+  Vec3& operator+=(const Vec3& o) { x += o.x; y += o.y; z += o.z; return *this; }
+  Vec3& operator-=(const Vec3& o) { x -= o.x; y -= o.y; z -= o.z; return *this; }
+  Vec3& operator*=(double s) { x *= s; y *= s; z *= s; return *this; }
+};
+
+constexpr Vec3 operator*(double s, const Vec3& v) { return v * s; }
+constexpr double dot(const Vec3& a, const Vec3& b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+constexpr Vec3 cross(const Vec3& a, const Vec3& b) {
+  return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
+}
+inline double norm(const Vec3& a) { return std::sqrt(dot(a, a)); }
+constexpr double norm2(const Vec3& a) { return dot(a, a); }
+inline Vec3 normalize(const Vec3& a) { return a / norm(a); }
+inline bool isFinite(const Vec3& a) {
+  return std::isfinite(a.x) && std::isfinite(a.y) && std::isfinite(a.z);
+}
+
+/// An axis-aligned box; empty when lo > hi on any axis.
+struct Box {
+  Vec3 lo, hi;
+
+  bool contains(const Vec3& p) const {
+    return p.x >= lo.x && p.x <= hi.x && p.y >= lo.y && p.y <= hi.y && p.z >= lo.z && p.z <= hi.z;
+  }
+  /// Signed distance-like level: negative inside, zero on the surface, positive outside
+  /// (exact outside along axes, the distance to the nearest face inside).
+  double level(const Vec3& p) const {
+    double d = -1e300;
+    for (int i = 0; i < 3; ++i) {
+      d = std::fmax(d, lo[i] - p[i]);
+      d = std::fmax(d, p[i] - hi[i]);
+    }
+    return d;
+  }
+  /// Parameter s >= 0 at which the line p + s u leaves the box (p inside); +inf if never.
+  double exitDistance(const Vec3& p, const Vec3& u) const {
+    double s = INFINITY;
+    for (int i = 0; i < 3; ++i) {
+      if (u[i] > 0) s = std::fmin(s, (hi[i] - p[i]) / u[i]);
+      else if (u[i] < 0) s = std::fmin(s, (lo[i] - p[i]) / u[i]);
+    }
+    return std::fmax(s, 0.0);
+  }
+  Vec3 extent() const { return hi - lo; }
+  double diagonal() const { return norm(hi - lo); }
+};
+
+}  // namespace grin

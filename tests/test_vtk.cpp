@@ -1,0 +1,84 @@
+// The VTK face: polylines and arrays as grin trace writes them, read back through VTK.
+#include <catch2/catch.hpp>
+
+#include <vtkCellData.h>
+#include <vtkDataArray.h>
+#include <vtkIdList.h>
+#include <vtkPointData.h>
+#include <vtkPolyData.h>
+#include <vtkXMLPolyDataReader.h>
+
+#include <filesystem>
+
+#include "grin/error.h"
+#include "grin/media/analytic.h"
+#include "grin_vtk/image.h"
+#include "grin_vtk/paths.h"
+
+using namespace grin;
+namespace gv = grin::vtk;
+namespace fs = std::filesystem;
+
+TEST_CASE("paths round-trip through a VTP file with their arrays", "[vtk]") {
+  auto m = std::make_shared<ParabolicMedium>(1.5, 0.5, Vec3(), Vec3(0, 0, 1));
+  TraceSettings cfg;
+  cfg.step = 0.1;
+  cfg.maxPropagation = 5;
+  Tracer tracer(m, {{-1, -1, -1}, {1, 1, 10}}, cfg);
+  std::vector<Seed> seeds = {{{0.1, 0, 0}, {0, 0, 1}}, {{0, 0.2, 0}, {0.1, 0, 1}}, {{5, 0, 0}, {0, 0, 1}}};
+  const auto paths = tracer.traceAll(seeds);
+  const fs::path dir = fs::temp_directory_path() / "grin_test_vtk";
+  fs::create_directories(dir);
+  const std::string file = (dir / "paths.vtp").string();
+  gv::writePolyData(gv::pathsToPolyData(paths), file);
+
+  auto reader = vtkSmartPointer<vtkXMLPolyDataReader>::New();
+  reader->SetFileName(file.c_str());
+  reader->Update();
+  vtkPolyData* pd = reader->GetOutput();
+  REQUIRE(pd->GetNumberOfLines() == 3);
+  REQUIRE(pd->GetNumberOfPoints() == vtkIdType(paths[0].r.size() + paths[1].r.size() + paths[2].r.size()));
+  for (const char* name : {"RefractiveIndex", "OpticalPathLength", "ArcLength", "RayParameter", "Direction"})
+    REQUIRE(pd->GetPointData()->GetArray(name) != nullptr);
+  CHECK(pd->GetPointData()->GetArray("Direction")->GetNumberOfComponents() == 3);
+  auto* reasons = pd->GetCellData()->GetArray("ReasonForTermination");
+  auto* ids = pd->GetCellData()->GetArray("SeedIds");
+  REQUIRE(reasons);
+  REQUIRE(ids);
+  REQUIRE(pd->GetCellData()->GetArray("NumberOfSteps"));
+  CHECK(reasons->GetTuple1(0) == int(Termination::MaxPropagation));
+  CHECK(reasons->GetTuple1(2) == int(Termination::InvalidSeed));  // outside the box
+  CHECK(ids->GetTuple1(1) == 1);
+  // The second polyline carries the second seed's points in order, with its arc length.
+  vtkNew<vtkIdList> cell;
+  pd->GetCellPoints(1, cell);
+  REQUIRE(cell->GetNumberOfIds() == vtkIdType(paths[1].r.size()));
+  double p[3];
+  pd->GetPoint(cell->GetId(cell->GetNumberOfIds() - 1), p);
+  CHECK(p[0] == paths[1].end.r.x);
+  CHECK(pd->GetPointData()->GetArray("ArcLength")->GetTuple1(cell->GetId(cell->GetNumberOfIds() - 1)) == Approx(5.0));
+}
+
+TEST_CASE("a file that cannot be written is an error and leaves nothing behind", "[vtk][errors]") {
+  std::vector<RayPath> none;
+  const std::string file = "/nonexistent-dir/paths.vtp";
+  CHECK_THROWS_AS(gv::writePolyData(gv::pathsToPolyData(none), file), Error);
+  CHECK(!fs::exists(file));
+}
+
+TEST_CASE("the side view PNG is written", "[vtk][png]") {
+  auto m = std::make_shared<ParabolicMedium>(1.5, 0.5, Vec3(), Vec3(0, 0, 1));
+  TraceSettings cfg;
+  cfg.step = 0.1;
+  const Box box{{-1, -1, 0}, {1, 1, 10}};
+  const auto paths = Tracer(m, box, cfg).traceAll({{{0.3, 0, 0}, {0, 0, 1}}});
+  const gv::RGBImage img = gv::plotPaths(paths, box, 2, 0, 600);
+  // The ray oscillates about the axis: its pixels are coloured (not white) above and below it.
+  int coloured = 0;
+  for (std::size_t i = 0; i < img.rgb.size(); i += 3)
+    if (img.rgb[i] < 200 && img.rgb[i + 2] > img.rgb[i]) ++coloured;
+  CHECK(coloured > 300);
+  const fs::path file = fs::temp_directory_path() / "grin_test_side.png";
+  gv::writePNG(img, file.string());
+  CHECK(fs::file_size(file) > 1000);
+}
