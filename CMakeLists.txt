@@ -23,6 +23,14 @@ if(GRIN_BUILD_VTK)
   find_package(VTK REQUIRED COMPONENTS CommonCore CommonDataModel IOXML IOImage)
   find_package(CLI11 REQUIRED)
 endif()
+# OpenVDB ships a find module, not a config.
+find_path(GRIN_OPENVDB_MODULE_DIR FindOpenVDB.cmake
+          PATHS /usr/lib/${CMAKE_LIBRARY_ARCHITECTURE}/cmake/OpenVDB /usr/lib/cmake/OpenVDB
+                /usr/local/lib/cmake/OpenVDB NO_DEFAULT_PATH)
+if(GRIN_OPENVDB_MODULE_DIR)
+  list(APPEND CMAKE_MODULE_PATH ${GRIN_OPENVDB_MODULE_DIR})
+endif()
+find_package(OpenVDB REQUIRED)
 
 add_subdirectory(lib)
 if(GRIN_BUILD_VTK)
