@@ -267,17 +267,25 @@ int runBench(const BenchOptions& o, const char* argv0) {
     RayPath p;
     Vec3 end;
     const double reps = o.quick ? 0.01 : 0.3;
-    double tb = 1e300, tt = 1e300;
+    TraceSettings quiet = cfg;
+    quiet.record = false;
+    Tracer bareTracer(c.medium, box, quiet);
+    double tb = 1e300, tt = 1e300, tn = 1e300;
     for (int round = 0; round < 3; ++round) {  // interleaved, best of three
       tb = std::min(tb, timePerCall([&] { bareSharma(1.5, std::sqrt((1 - (1.45 * 1.45) / 2.25) / 0.25), c.seed, step, nsteps, end); }, reps));
       tt = std::min(tt, timePerCall([&] { p = tracer.trace(c.seed); }, reps));
+      tn = std::min(tn, timePerCall([&] { bareTracer.trace(c.seed); }, reps));
     }
-    const double perBare = tb / nsteps, perTracer = tt / p.steps;
+    const double perBare = tb / nsteps, perTracer = tt / p.steps, perNoRec = tn / p.steps;
     out["overhead"] = {{"steps", nsteps}, {"bare_seconds_per_step", perBare},
                        {"tracer_seconds_per_step", perTracer}, {"ratio", perTracer / perBare},
+                       {"tracer_no_recording_seconds_per_step", perNoRec},
+                       {"ratio_no_recording", perNoRec / perBare},
                        {"bare_end_vs_tracer_end", norm(end - p.end.r)}};
-    std::printf("overhead: bare Sharma %.2f ns/step (%.1f M steps/s), tracer with recording %.2f "
-                "ns/step: ratio %.2f\n", perBare * 1e9, 1e-6 / perBare, perTracer * 1e9, perTracer / perBare);
+    std::printf("overhead: bare Sharma %.2f ns/step (%.1f M steps/s); tracer %.2f ns/step with "
+                "recording (ratio %.2f), %.2f ns/step without (ratio %.2f)\n",
+                perBare * 1e9, 1e-6 / perBare, perTracer * 1e9, perTracer / perBare,
+                perNoRec * 1e9, perNoRec / perBare);
   }
 
   const fs::path jsonPath = fs::path(o.outDir) / "integrators.json";

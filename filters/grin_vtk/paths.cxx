@@ -85,6 +85,7 @@ void writePolyData(vtkPolyData* data, const std::string& path) {
   writer->SetFileName(tmp.string().c_str());
   writer->SetInputData(data);
   writer->SetDataModeToAppended();
+  writer->EncodeAppendedDataOff();  // raw binary, not base64
   writer->SetCompressorTypeToZLib();
   if (writer->Write() != 1) {
     std::error_code ec;

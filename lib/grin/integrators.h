@@ -17,6 +17,12 @@
 
 #include "grin/medium.h"
 
+#if defined(__GNUC__)
+#define GRIN_LAMBDA_INLINE __attribute__((always_inline))
+#else
+#define GRIN_LAMBDA_INLINE
+#endif
+
 namespace grin {
 namespace detail {
 
@@ -202,7 +208,7 @@ class SmoothMedium : public Medium {
                       const StepSpec& spec) const override {
     const Derived& self = *static_cast<const Derived*>(this);
     const double wl = spec.wavelength;
-    auto f = [&self, wl](const Vec3& r, IndexSample& S) { return self.eval(r, wl, S); };
+    auto f = [&self, wl](const Vec3& r, IndexSample& S) GRIN_LAMBDA_INLINE { return self.eval(r, wl, S); };
     return stepWith(f, s0, S0, dt, spec);
   }
 };

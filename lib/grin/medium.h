@@ -54,6 +54,10 @@ struct StepSpec {
   IntegratorType type = IntegratorType::Sharma;
   double wavelength = 550.0;  ///< nanometres
   double tolerance = 1e-8;    ///< adaptive only: local error allowed per unit arc length
+  /// The smooth region the step belongs to (Medium::region at its start). Every stage of the
+  /// step evaluates that region's formula, extended smoothly past its boundary, so that a step
+  /// landing on the boundary never mixes in the gradient of the region beyond.
+  int region = 0;
 };
 
 /// The outcome of one transfer.

@@ -127,7 +127,16 @@ RayPath Tracer::trace(const Seed& seed) const {
   path.evaluations = 1;
   if (!medium.sample(st.r, spec.wavelength, S)) return stillborn(Termination::InvalidIndex, 0.0);
   st.T = seed.direction * (S.n / dlen);
-  if (cfg.record) record(path, st, S);
+  if (cfg.record) {
+    // Room for the points a ray of this step may need (grown as needed beyond).
+    double guess = 2.0 * scale / cfg.step + 16;
+    if (std::isfinite(cfg.maxPropagation)) guess = cfg.maxPropagation / cfg.step + 16;
+    const auto n = static_cast<std::size_t>(
+        std::min({guess, static_cast<double>(cfg.maxSteps) + 2, double(1 << 20)}));
+    for (auto* v : {&path.r, &path.dir}) v->reserve(n);
+    for (auto* v : {&path.n, &path.L, &path.s, &path.t}) v->reserve(n);
+    record(path, st, S);
+  }
   int region = medium.region(st.r);
   double h = cfg.step / S.n;  // the controller's proposal, in t
 
@@ -140,6 +149,7 @@ RayPath Tracer::trace(const Seed& seed) const {
   while (true) {
     if (path.steps + path.straightSegments >= cfg.maxSteps) { finish(Termination::MaxSteps); break; }
     const TransferLimit lim = medium.transferLimit(st, S, spec.wavelength);
+    spec.region = region;
 
     if (lim.straight) {
       // Straight segment: every event along it is found exactly.
@@ -169,7 +179,8 @@ RayPath Tracer::trace(const Seed& seed) const {
       continue;
     }
 
-    // Curved step, with error control if adaptive.
+    // Curved step, with error control if adaptive. A fixed step is constant in t
+    // (dt = step / n at the seed), which keeps the symplectic scheme symplectic.
     double dt = std::min(h, lim.dtMax);
     StepResult res = medium.transfer(st, S, dt, spec);
     path.evaluations += res.evaluations;
@@ -205,6 +216,14 @@ RayPath Tracer::trace(const Seed& seed) const {
     }
 
     // Events at the end of the step: the box, the maximum propagation, a region boundary.
+    if (!(mBounds.level(res.end.r) > 0) && !(res.end.s > cfg.maxPropagation) &&
+        !(medium.regionLevel(region, res.end.r) > 0)) {
+      st = res.end;  // the common case: nothing crossed
+      S = res.endSample;
+      ++path.steps;
+      if (cfg.record) record(path, st, S);
+      continue;
+    }
     auto step = [&](double d) { return medium.transfer(st, S, d, spec); };
     Event ev = Event::None;
     Landing land{res, dt};
@@ -247,7 +266,12 @@ RayPath Tracer::trace(const Seed& seed) const {
     }
     if (ev == Event::Box) { finish(Termination::LeftBox); break; }
     if (ev == Event::Propagation) { finish(Termination::MaxPropagation); break; }
-    if (ev == Event::Region) region = medium.region(st.r);
+    if (ev == Event::Region) {
+      // Into the next smooth piece: its own formula from here on.
+      region = medium.region(st.r);
+      ++path.evaluations;
+      if (!medium.sample(st.r, spec.wavelength, S)) { finish(Termination::InvalidIndex); break; }
+    }
   }
   return path;
 }

@@ -34,7 +34,7 @@ constexpr int kTerminationCount = 7;
 
 struct TraceSettings {
   IntegratorType integrator = IntegratorType::Sharma;
-  double step = 0.01;             ///< arc length of a fixed step; the first step if adaptive
+  double step = 0.01;  ///< arc length of a step at the seed (dt = step / n there); adaptive: the first
   double tolerance = 1e-8;        ///< adaptive: local error allowed per unit arc length
   double minStep = 1e-12;         ///< adaptive: smallest arc-length step before giving up
   double maxStep = INFINITY;      ///< adaptive: largest arc-length step

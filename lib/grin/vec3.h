@@ -4,6 +4,13 @@
 
 #include <cmath>
 
+/// Forces inlining of the small formulas the integrators call per stage.
+#if defined(__GNUC__)
+#define GRIN_INLINE __attribute__((always_inline)) inline
+#else
+#define GRIN_INLINE inline
+#endif
+
 namespace grin {
 
 struct Vec3 {

@@ -42,7 +42,7 @@ class ParabolicMedium final : public SmoothMedium<ParabolicMedium> {
   ParabolicMedium(double n0, double g, const Vec3& origin, const Vec3& axis)
       : mN0(n0), mG(g), mO(origin), mA(normalize(axis)) {}
   std::string kind() const override { return "parabolic"; }
-  bool eval(const Vec3& r, double, IndexSample& out) const {
+  GRIN_INLINE bool eval(const Vec3& r, double, IndexSample& out) const {
     const Vec3 d = r - mO;
     const Vec3 rho = d - mA * dot(d, mA);
     const double k = mN0 * mN0 * mG * mG;
@@ -68,7 +68,7 @@ class LuneburgMedium final : public SmoothMedium<LuneburgMedium> {
  public:
   LuneburgMedium(const Vec3& center, double radius) : mC(center), mR(radius) {}
   std::string kind() const override { return "luneburg"; }
-  bool eval(const Vec3& r, double, IndexSample& out) const {
+  GRIN_INLINE bool eval(const Vec3& r, double, IndexSample& out) const {
     const Vec3 d = r - mC;
     const double q = norm2(d) / (mR * mR);
     if (q >= 1.0) {
@@ -76,6 +76,11 @@ class LuneburgMedium final : public SmoothMedium<LuneburgMedium> {
       out.grad = Vec3();
       return true;
     }
+    return evalInside(d, q, out);
+  }
+  /// The inside formula, extended past the sphere (valid while |r-c|^2 < 2 R^2).
+  GRIN_INLINE bool evalInside(const Vec3& d, double q, IndexSample& out) const {
+    if (!(q < 2.0)) return false;
     out.n = std::sqrt(2.0 - q);
     out.grad = d * (-1.0 / (mR * mR * out.n));
     return true;
@@ -88,8 +93,12 @@ class LuneburgMedium final : public SmoothMedium<LuneburgMedium> {
   TransferLimit transferLimit(const RayState& s, const IndexSample& S, double) const override;
   StepResult transfer(const RayState& s0, const IndexSample& S0, double dt,
                       const StepSpec& spec) const override {
-    if (region(s0.r) == 1) return straightStep(s0, S0, dt);
-    return SmoothMedium<LuneburgMedium>::transfer(s0, S0, dt, spec);
+    if (spec.region == 1) return straightStep(s0, S0, dt);
+    auto inside = [this](const Vec3& r, IndexSample& S) {
+      const Vec3 d = r - mC;
+      return evalInside(d, norm2(d) / (mR * mR), S);
+    };
+    return stepWith(inside, s0, S0, dt, spec);
   }
   const Vec3& center() const { return mC; }
   double radius() const { return mR; }
@@ -104,7 +113,7 @@ class FisheyeMedium final : public SmoothMedium<FisheyeMedium> {
  public:
   FisheyeMedium(const Vec3& center, double radius, double n0) : mC(center), mR(radius), mN0(n0) {}
   std::string kind() const override { return "fisheye"; }
-  bool eval(const Vec3& r, double, IndexSample& out) const {
+  GRIN_INLINE bool eval(const Vec3& r, double, IndexSample& out) const {
     const Vec3 d = r - mC;
     const double inv = 1.0 / (1.0 + norm2(d) / (mR * mR));
     out.n = mN0 * inv;
@@ -122,7 +131,7 @@ class LinearN2Medium final : public SmoothMedium<LinearN2Medium> {
  public:
   LinearN2Medium(const Vec3& origin, const Vec3& a, double n0) : mO(origin), mA(a), mN0(n0) {}
   std::string kind() const override { return "linear_n2"; }
-  bool eval(const Vec3& r, double, IndexSample& out) const {
+  GRIN_INLINE bool eval(const Vec3& r, double, IndexSample& out) const {
     const double n2 = mN0 * mN0 + dot(mA, r - mO);
     if (!(n2 > 0)) return false;
     out.n = std::sqrt(n2);
@@ -143,7 +152,7 @@ class ExponentialMedium final : public SmoothMedium<ExponentialMedium> {
   ExponentialMedium(const Vec3& ground, const Vec3& up, double ns, double H)
       : mG(ground), mU(normalize(up)), mNs(ns), mH(H) {}
   std::string kind() const override { return "exponential"; }
-  bool eval(const Vec3& r, double, IndexSample& out) const {
+  GRIN_INLINE bool eval(const Vec3& r, double, IndexSample& out) const {
     const double h = dot(r - mG, mU);
     const double e = (mNs - 1.0) * std::exp(-h / mH);
     out.n = 1.0 + e;
@@ -165,7 +174,7 @@ class PolynomialMedium final : public SmoothMedium<PolynomialMedium> {
   PolynomialMedium(const Coefficients& c, const Vec3& origin, const Vec3& axis)
       : mC(c), mO(origin), mA(normalize(axis)) {}
   std::string kind() const override { return "polynomial"; }
-  bool eval(const Vec3& r, double, IndexSample& out) const {
+  GRIN_INLINE bool eval(const Vec3& r, double, IndexSample& out) const {
     const Vec3 d = r - mO;
     const double z = dot(d, mA);
     const Vec3 rho = d - mA * z;
