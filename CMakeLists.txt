@@ -13,6 +13,7 @@ set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/lib)
 
 option(GRIN_BUILD_TESTS "Build the Catch2 tests" ON)
 option(GRIN_BUILD_VTK "Build the VTK filters and the grin program" ON)
+option(GRIN_BUILD_PYTHON "Build the Python module grin._native (pybind11, no VTK)" ON)
 
 add_compile_options(-Wall -Wextra -Wpedantic)
 
@@ -36,6 +37,9 @@ add_subdirectory(lib)
 if(GRIN_BUILD_VTK)
   add_subdirectory(filters)
   add_subdirectory(apps)
+endif()
+if(GRIN_BUILD_PYTHON)
+  add_subdirectory(python)
 endif()
 if(GRIN_BUILD_TESTS)
   enable_testing()

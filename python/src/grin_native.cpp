@@ -1,0 +1,350 @@
+// grin._native: a thin pybind11 layer over lib/ (no VTK here; see shared/DEPENDENCIES.md).
+//
+// Scenes are loaded and validated by grin::parseScene / grin::loadScene; rays are traced by
+// grin::Tracer::traceAll with the GIL released. Results come back as flat numpy arrays: all
+// points of all rays concatenated, with offsets[k]..offsets[k+1] the points of ray k (the same
+// layout as a vtkCellArray's offsets). The Python side (grin/__init__.py) wraps them.
+#include <pybind11/functional.h>
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <cmath>
+#include <cstdint>
+#include <exception>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "grin/error.h"
+#include "grin/medium.h"
+#include "grin/scene.h"
+#include "grin/tracer.h"
+
+namespace py = pybind11;
+
+namespace {
+
+using ScenePtr = std::shared_ptr<grin::Scene>;
+using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
+
+/// Thrown through TBB to stop a trace whose progress callback raised.
+struct ProgressAborted {};
+
+// New arrays always get explicit strides: pybind11 2.10 computes default strides from the dtype's
+// item size, which it reads at the NumPy 1.x offset of PyArray_Descr; under NumPy 2 that gives 0.
+template <typename T>
+py::array_t<T> vector1(py::ssize_t n) {
+  return py::array_t<T>({n}, {static_cast<py::ssize_t>(sizeof(T))});
+}
+template <typename T>
+py::array_t<T> rows3(py::ssize_t n) {
+  const auto size = static_cast<py::ssize_t>(sizeof(T));
+  return py::array_t<T>({n, py::ssize_t{3}}, {3 * size, size});
+}
+
+py::array_t<double> vec3Array(const std::vector<grin::Vec3>& v) {
+  py::array_t<double> a = rows3<double>(static_cast<py::ssize_t>(v.size()));
+  double* p = a.mutable_data();
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    p[3 * i] = v[i].x;
+    p[3 * i + 1] = v[i].y;
+    p[3 * i + 2] = v[i].z;
+  }
+  return a;
+}
+
+/// An (N, 3) array of doubles from `obj`; ValueError naming `what` otherwise.
+Array points3(const py::handle& obj, const char* what) {
+  Array a;
+  try {
+    a = Array::ensure(obj);
+  } catch (const py::error_already_set&) {
+    a = Array();
+  }
+  if (!a) throw py::value_error(std::string(what) + " must be an array of numbers");
+  if (a.ndim() != 2 || a.shape(1) != 3)
+    throw py::value_error(std::string(what) + " must have shape (N, 3), got " +
+                          std::string(py::str(py::tuple(py::cast(std::vector<py::ssize_t>(
+                              a.shape(), a.shape() + a.ndim()))))));
+  return a;
+}
+
+grin::TraceSettings overrideSettings(grin::TraceSettings s, const std::optional<std::string>& integrator,
+                                     std::optional<double> step, std::optional<double> tolerance,
+                                     std::optional<std::int64_t> maxSteps,
+                                     std::optional<double> maxPropagation) {
+  if (integrator) {
+    if (!grin::parseIntegrator(*integrator, s.integrator))
+      throw py::value_error("integrator: unknown integrator \"" + *integrator +
+                            "\" (known: euler, rk4, sharma, symplectic, adaptive)");
+  }
+  if (step) {
+    if (!(*step > 0) || !std::isfinite(*step)) throw py::value_error("step: must be a finite number > 0");
+    s.step = *step;
+  }
+  if (tolerance) {
+    if (!(*tolerance > 0) || !std::isfinite(*tolerance))
+      throw py::value_error("tolerance: must be a finite number > 0");
+    s.tolerance = *tolerance;
+  }
+  if (maxSteps) {
+    if (*maxSteps < 1) throw py::value_error("max_steps: must be >= 1");
+    s.maxSteps = *maxSteps;
+  }
+  if (maxPropagation) {
+    if (!(*maxPropagation > 0)) throw py::value_error("max_propagation: must be a number > 0");
+    s.maxPropagation = *maxPropagation;
+  }
+  return s;
+}
+
+py::dict trace(const ScenePtr& scene, const py::object& originsObj, const py::object& directionsObj,
+               const py::object& wavelengthsObj, const std::optional<std::string>& integrator,
+               std::optional<double> step, std::optional<double> tolerance,
+               std::optional<std::int64_t> maxSteps, std::optional<double> maxPropagation,
+               int threads, const py::object& progress, bool record) {
+  if (!scene) throw py::value_error("scene must be a grin scene");
+  const Array origins = points3(originsObj, "origins");
+  const Array directions = points3(directionsObj, "directions");
+  const py::ssize_t N = origins.shape(0);
+  if (directions.shape(0) != N)
+    throw py::value_error("directions must have as many rows as origins (" + std::to_string(N) +
+                          "), got " + std::to_string(directions.shape(0)));
+  if (threads < 0) throw py::value_error("threads: must be >= 0 (0: all cores)");
+  if (!progress.is_none() && !PyCallable_Check(progress.ptr()))
+    throw py::type_error("progress must be callable(done, total) or None");
+
+  std::vector<grin::Seed> seeds(static_cast<std::size_t>(N));
+  {
+    const double* o = origins.data();
+    const double* d = directions.data();
+    for (py::ssize_t i = 0; i < N; ++i) {
+      seeds[i].origin = {o[3 * i], o[3 * i + 1], o[3 * i + 2]};
+      seeds[i].direction = {d[3 * i], d[3 * i + 1], d[3 * i + 2]};
+    }
+  }
+  if (!wavelengthsObj.is_none()) {
+    Array w;
+    try {
+      w = Array::ensure(wavelengthsObj);
+    } catch (const py::error_already_set&) {
+      w = Array();
+    }
+    if (!w) throw py::value_error("wavelengths must be a number or an array of numbers");
+    const bool scalar = w.ndim() == 0;
+    if (!scalar && !(w.ndim() == 1 && w.shape(0) == N))
+      throw py::value_error("wavelengths must be a number or have shape (" + std::to_string(N) + ",)");
+    const double* p = w.data();
+    for (py::ssize_t i = 0; i < N; ++i) {
+      const double v = scalar ? p[0] : p[i];
+      if (!(v > 0) || !std::isfinite(v))
+        throw py::value_error("wavelengths: must be finite numbers > 0 (nanometres)");
+      seeds[i].wavelength = v;
+    }
+  }
+
+  grin::TraceSettings settings =
+      overrideSettings(scene->settings, integrator, step, tolerance, maxSteps, maxPropagation);
+  settings.record = record;
+  const grin::Tracer tracer(scene->medium, scene->bounds, settings);
+
+  std::function<void(std::size_t, std::size_t)> report;
+  std::exception_ptr callbackError;
+  if (!progress.is_none()) {
+    report = [&](std::size_t done, std::size_t total) {
+      py::gil_scoped_acquire gil;
+      if (callbackError) throw ProgressAborted{};
+      try {
+        progress(done, total);
+      } catch (...) {
+        callbackError = std::current_exception();
+        throw ProgressAborted{};
+      }
+    };
+  }
+
+  std::vector<grin::RayPath> paths;
+  {
+    py::gil_scoped_release nogil;
+    try {
+      paths = tracer.traceAll(seeds, threads, report);
+    } catch (const ProgressAborted&) {
+    }
+  }
+  if (callbackError) std::rethrow_exception(callbackError);
+
+  std::size_t M = 0;
+  for (const auto& p : paths) M += p.r.size();
+  const auto m = static_cast<py::ssize_t>(M);
+  auto points = rows3<double>(m), dir = rows3<double>(m);
+  auto n = vector1<double>(m), L = vector1<double>(m), s = vector1<double>(m), t = vector1<double>(m);
+  auto offsets = vector1<std::int64_t>(N + 1), steps = vector1<std::int64_t>(N),
+       curved = vector1<std::int64_t>(N), straight = vector1<std::int64_t>(N),
+       rejected = vector1<std::int64_t>(N), evaluations = vector1<std::int64_t>(N);
+  auto reasons = vector1<std::int32_t>(N);
+  auto endIndex = vector1<double>(N), endL = vector1<double>(N), endS = vector1<double>(N),
+       endT = vector1<double>(N);
+  auto endPoints = rows3<double>(N), endDir = rows3<double>(N);
+  {
+    double *P = points.mutable_data(), *D = dir.mutable_data(), *pn = n.mutable_data(),
+           *pL = L.mutable_data(), *ps = s.mutable_data(), *pt = t.mutable_data(),
+           *pe = endIndex.mutable_data(), *eL = endL.mutable_data(), *eS = endS.mutable_data(),
+           *eT = endT.mutable_data(), *eP = endPoints.mutable_data(), *eD = endDir.mutable_data();
+    std::int64_t *po = offsets.mutable_data(), *pst = steps.mutable_data(),
+                 *pc = curved.mutable_data(), *pl = straight.mutable_data(),
+                 *pr = rejected.mutable_data(), *pv = evaluations.mutable_data();
+    std::int32_t* pw = reasons.mutable_data();
+    py::gil_scoped_release nogil;
+    std::size_t j = 0;
+    po[0] = 0;
+    for (std::size_t k = 0; k < paths.size(); ++k) {
+      const grin::RayPath& p = paths[k];
+      for (std::size_t i = 0; i < p.r.size(); ++i, ++j) {
+        P[3 * j] = p.r[i].x;
+        P[3 * j + 1] = p.r[i].y;
+        P[3 * j + 2] = p.r[i].z;
+        D[3 * j] = p.dir[i].x;
+        D[3 * j + 1] = p.dir[i].y;
+        D[3 * j + 2] = p.dir[i].z;
+        pn[j] = p.n[i];
+        pL[j] = p.L[i];
+        ps[j] = p.s[i];
+        pt[j] = p.t[i];
+      }
+      po[k + 1] = static_cast<std::int64_t>(j);
+      pw[k] = static_cast<std::int32_t>(p.reason);
+      pst[k] = p.steps + p.straightSegments;
+      pc[k] = p.steps;
+      pl[k] = p.straightSegments;
+      pr[k] = p.rejected;
+      pv[k] = p.evaluations;
+      pe[k] = p.endIndex;
+      eL[k] = p.end.L;
+      eS[k] = p.end.s;
+      eT[k] = p.end.t;
+      const double Tn = norm(p.end.T);
+      const grin::Vec3 u = Tn > 0 ? p.end.T / Tn : grin::Vec3();
+      for (int c = 0; c < 3; ++c) {
+        eP[3 * k + c] = p.end.r[c];
+        eD[3 * k + c] = u[c];
+      }
+    }
+  }
+  py::dict out;
+  out["points"] = points;
+  out["offsets"] = offsets;
+  out["n"] = n;
+  out["L"] = L;
+  out["s"] = s;
+  out["t"] = t;
+  out["direction"] = dir;
+  out["reasons"] = reasons;
+  out["steps"] = steps;
+  out["curved_steps"] = curved;
+  out["straight_segments"] = straight;
+  out["rejected"] = rejected;
+  out["evaluations"] = evaluations;
+  out["end_index"] = endIndex;
+  out["end_points"] = endPoints;
+  out["end_direction"] = endDir;
+  out["end_L"] = endL;
+  out["end_s"] = endS;
+  out["end_t"] = endT;
+  return out;
+}
+
+py::dict settingsDict(const grin::TraceSettings& s) {
+  py::dict d;
+  d["integrator"] = std::string(grin::integratorName(s.integrator));
+  d["step"] = s.step;
+  d["tolerance"] = s.tolerance;
+  d["min_step"] = s.minStep;
+  d["max_step"] = s.maxStep;
+  d["max_steps"] = s.maxSteps;
+  d["max_propagation"] = s.maxPropagation;
+  d["boundary_tolerance"] = s.boundaryTolerance;
+  return d;
+}
+
+}  // namespace
+
+PYBIND11_MODULE(_native, m) {
+  m.doc() = "grin's compiled core: scenes and the curved-ray tracer (no VTK).";
+
+  // grin::Error (a scene's file + field message) -> grin.GrinError, a RuntimeError.
+  py::register_exception<grin::Error>(m, "GrinError", PyExc_RuntimeError);
+
+  py::class_<grin::Scene, std::shared_ptr<grin::Scene>>(m, "Scene")
+      .def_static(
+          "load",
+          [](const std::string& path, std::optional<std::uint64_t> randomSeed) {
+            return std::make_shared<grin::Scene>(grin::loadScene(path, randomSeed));
+          },
+          py::arg("path"), py::arg("random_seed") = py::none(),
+          py::call_guard<py::gil_scoped_release>())
+      .def_static(
+          "from_json",
+          [](const std::string& text, const std::string& label,
+             std::optional<std::uint64_t> randomSeed) {
+            return std::make_shared<grin::Scene>(grin::parseScene(text, label, randomSeed));
+          },
+          py::arg("text"), py::arg("label") = "<string>", py::arg("random_seed") = py::none(),
+          py::call_guard<py::gil_scoped_release>())
+      .def_property_readonly("file", [](const grin::Scene& s) { return s.file; })
+      .def_property_readonly("name", [](const grin::Scene& s) { return s.name; })
+      .def_property_readonly("medium_kind", [](const grin::Scene& s) { return s.medium->kind(); })
+      .def_property_readonly("random_seed", [](const grin::Scene& s) { return s.randomSeed; })
+      .def_property_readonly("bounds",
+                             [](const grin::Scene& s) {
+                               return vec3Array({s.bounds.lo, s.bounds.hi});
+                             })
+      .def_property_readonly("seed_origins",
+                             [](const grin::Scene& s) {
+                               std::vector<grin::Vec3> v;
+                               for (const auto& x : s.seeds) v.push_back(x.origin);
+                               return vec3Array(v);
+                             })
+      .def_property_readonly("seed_directions",
+                             [](const grin::Scene& s) {
+                               std::vector<grin::Vec3> v;
+                               for (const auto& x : s.seeds) v.push_back(x.direction);
+                               return vec3Array(v);
+                             })
+      .def_property_readonly("seed_wavelengths",
+                             [](const grin::Scene& s) {
+                               auto a = vector1<double>(static_cast<py::ssize_t>(s.seeds.size()));
+                               for (std::size_t i = 0; i < s.seeds.size(); ++i)
+                                 a.mutable_data()[i] = s.seeds[i].wavelength;
+                               return a;
+                             })
+      .def_property_readonly("settings", [](const grin::Scene& s) { return settingsDict(s.settings); })
+      .def(
+          "index",
+          [](const grin::Scene& s, const py::object& pts, double wavelength) {
+            const Array a = points3(pts, "points");
+            auto out = vector1<double>(a.shape(0));
+            const double* p = a.data();
+            double* o = out.mutable_data();
+            const py::ssize_t n = a.shape(0);
+            py::gil_scoped_release nogil;
+            for (py::ssize_t i = 0; i < n; ++i)
+              o[i] = s.medium->index({p[3 * i], p[3 * i + 1], p[3 * i + 2]}, wavelength);
+            return out;
+          },
+          py::arg("points"), py::arg("wavelength") = 550.0,
+          "n at each row of an (N, 3) array; NaN where the medium has no valid index.");
+
+  m.def("trace", &trace, py::arg("scene"), py::arg("origins"), py::arg("directions"),
+        py::arg("wavelengths") = py::none(), py::arg("integrator") = py::none(),
+        py::arg("step") = py::none(), py::arg("tolerance") = py::none(),
+        py::arg("max_steps") = py::none(), py::arg("max_propagation") = py::none(),
+        py::arg("threads") = 0, py::arg("progress") = py::none(), py::arg("record") = true,
+        "Traces rays through the scene's medium and box; returns a dict of flat numpy arrays.");
+
+  py::dict reasons;
+  for (int k = 0; k < grin::kTerminationCount; ++k)
+    reasons[py::int_(k)] = std::string(grin::terminationName(static_cast<grin::Termination>(k)));
+  m.attr("TERMINATION_NAMES") = reasons;
+}
