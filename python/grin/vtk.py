@@ -1,0 +1,254 @@
+"""grin's results as VTK data, with whatever VTK Python is installed (PyPI vtk, ParaView's, ...).
+
+grin._native never links VTK (two VTK builds in one process crash): this module hands numpy
+arrays to the VTK that Python already has. VTK is imported on first use only.
+
+    pd = grin.vtk.paths_to_polydata(paths)   # vtkPolyData, the arrays of the C++ writer
+    mesh = grin.vtk.to_pyvista(paths)        # needs pyvista
+    tracer = grin.vtk.RayTracer()            # a VTK algorithm: seed points in, polylines out
+
+The polydata holds one polyline per ray (a ray of one point: a line from the point to itself, as
+the C++ writer does), point arrays RefractiveIndex, OpticalPathLength, ArcLength, RayParameter
+(double) and Direction (double, 3 components), and cell arrays SeedIds (vtkIdType),
+ReasonForTermination (int) and NumberOfSteps (vtkIdType).
+"""
+
+import os
+
+import numpy as np
+
+POINT_ARRAYS = {"RefractiveIndex": "n", "OpticalPathLength": "L", "ArcLength": "s",
+                "RayParameter": "t", "Direction": "direction"}
+CELL_ARRAYS = ("SeedIds", "ReasonForTermination", "NumberOfSteps")
+
+
+def _vtk():
+    from vtkmodules import vtkCommonCore, vtkCommonDataModel
+    from vtkmodules.util import numpy_support
+    return vtkCommonCore, vtkCommonDataModel, numpy_support
+
+
+def _lines(offsets):
+    """Connectivity and offsets of the polylines; rays of one point become a degenerate line."""
+    offsets = np.asarray(offsets, dtype=np.int64)
+    counts = np.diff(offsets)
+    single = counts == 1
+    conn = np.arange(offsets[-1], dtype=np.int64)
+    if single.any():
+        conn = np.insert(conn, offsets[1:][single], offsets[:-1][single])
+    cell_offsets = np.concatenate([[0], np.cumsum(np.where(single, 2, counts))]).astype(np.int64)
+    return conn, cell_offsets
+
+
+def paths_to_polydata(paths, seed_ids=None):
+    """vtkPolyData of the traced rays (a grin.Paths); seed_ids replaces 0..N-1 in SeedIds."""
+    core, dm, ns = _vtk()
+
+    def make(cls, name, values, components=1):
+        # The same array classes as the C++ writer (vtkDoubleArray, vtkIdTypeArray, vtkIntArray),
+        # filled through a numpy view of their own memory.
+        a = cls()
+        a.SetName(name)
+        a.SetNumberOfComponents(components)
+        values = np.asarray(values)
+        a.SetNumberOfTuples(len(values))
+        if len(values):
+            view = ns.vtk_to_numpy(a)
+            view[...] = values.reshape(view.shape)
+        return a
+
+    pd = dm.vtkPolyData()
+    pts = core.vtkPoints()
+    pts.SetDataTypeToDouble()
+    pts.SetData(make(core.vtkDoubleArray, "Points", np.asarray(paths.points).reshape(-1, 3), 3))
+    pd.SetPoints(pts)
+
+    conn, cell_offsets = _lines(paths.offsets)
+    cells = dm.vtkCellArray()
+    cells.SetData(make(core.vtkIdTypeArray, "offsets", cell_offsets),
+                  make(core.vtkIdTypeArray, "connectivity", conn))
+    pd.SetLines(cells)
+
+    pdata = pd.GetPointData()
+    for name, field in POINT_ARRAYS.items():
+        values = getattr(paths, field)
+        pdata.AddArray(make(core.vtkDoubleArray, name, values, 3 if name == "Direction" else 1))
+    pdata.SetActiveScalars("RefractiveIndex")
+
+    n = len(paths.offsets) - 1
+    ids = np.arange(n) if seed_ids is None else np.asarray(seed_ids)
+    if ids.shape != (n,):
+        raise ValueError(f"seed_ids must have shape ({n},), got {ids.shape}")
+    cdata = pd.GetCellData()
+    cdata.AddArray(make(core.vtkIdTypeArray, "SeedIds", ids))
+    cdata.AddArray(make(core.vtkIntArray, "ReasonForTermination", paths.reasons))
+    cdata.AddArray(make(core.vtkIdTypeArray, "NumberOfSteps", paths.steps))
+    return pd
+
+
+def to_pyvista(paths):
+    """pyvista.PolyData of the traced rays; ImportError when pyvista is not installed."""
+    try:
+        import pyvista
+    except ImportError as e:
+        raise ImportError("grin.vtk.to_pyvista needs pyvista (pip install pyvista)") from e
+    return pyvista.wrap(paths_to_polydata(paths))
+
+
+def _algorithm_base():
+    from vtkmodules.util.vtkAlgorithm import VTKPythonAlgorithmBase
+    return VTKPythonAlgorithmBase
+
+
+def __getattr__(name):
+    # RayTracer derives from VTK's VTKPythonAlgorithmBase: build the class on first access so
+    # that importing grin.vtk does not import VTK.
+    if name == "RayTracer":
+        cls = _make_ray_tracer()
+        globals()["RayTracer"] = cls
+        return cls
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def _make_ray_tracer():
+    Base = _algorithm_base()
+
+    class RayTracer(Base):
+        """Traces a ray from every point of the input through a grin scene's medium and box.
+
+        Input port 0: any vtkDataSet whose points are the ray origins, with a 3-component point
+        array 'Direction' and optionally 'Wavelength' (nm). Output: vtkPolyData polylines with
+        the arrays of grin.vtk.paths_to_polydata; SeedIds are the input point ids.
+
+        Properties (after vtkStreamTracer's where they mean the same; None/-1: the scene's own):
+        FileName (the scene JSON), IntegratorType (EULER, RK4, ADAPTIVE (like RUNGE_KUTTA45:
+        error-controlled), SHARMA, SYMPLECTIC, or a name), InitialIntegrationStep (arc length;
+        the fixed step, or the first one if adaptive), MaximumError (adaptive tolerance),
+        MaximumNumberOfSteps, MaximumPropagation (arc length), NumberOfThreads (0: all cores).
+        On failure RequestData reports the error through VTK, keeps it in LastError and returns 0.
+        """
+
+        EULER, RK4, ADAPTIVE, SHARMA, SYMPLECTIC = 0, 1, 2, 3, 4
+        _NAMES = {0: "euler", 1: "rk4", 2: "adaptive", 3: "sharma", 4: "symplectic"}
+
+        def __init__(self):
+            Base.__init__(self, nInputPorts=1, inputType="vtkDataSet", nOutputPorts=1,
+                          outputType="vtkPolyData")
+            self._file = None
+            self._integrator = -1
+            self._step = None
+            self._error = None
+            self._max_steps = None
+            self._max_propagation = None
+            self._threads = 0
+            self._scene = None
+            self._scene_key = None
+            self.LastError = None
+
+        # -- properties ------------------------------------------------------------------
+        def _set(self, attr, value):
+            if getattr(self, attr) != value:
+                setattr(self, attr, value)
+                self.Modified()
+
+        def SetFileName(self, path):
+            self._set("_file", None if path is None else os.fspath(path))
+
+        def GetFileName(self):
+            return self._file
+
+        def SetIntegratorType(self, kind):
+            if isinstance(kind, str):
+                names = {v: k for k, v in self._NAMES.items()}
+                if kind.lower() not in names:
+                    raise ValueError(f"unknown integrator {kind!r} (known: {', '.join(names)})")
+                kind = names[kind.lower()]
+            if kind != -1 and kind not in self._NAMES:
+                raise ValueError(f"IntegratorType must be -1 or one of {sorted(self._NAMES)}")
+            self._set("_integrator", int(kind))
+
+        def GetIntegratorType(self):
+            return self._integrator
+
+        def SetInitialIntegrationStep(self, step):
+            self._set("_step", None if step is None else float(step))
+
+        def GetInitialIntegrationStep(self):
+            return self._step
+
+        def SetMaximumError(self, tolerance):
+            self._set("_error", None if tolerance is None else float(tolerance))
+
+        def GetMaximumError(self):
+            return self._error
+
+        def SetMaximumNumberOfSteps(self, n):
+            self._set("_max_steps", None if n is None else int(n))
+
+        def GetMaximumNumberOfSteps(self):
+            return self._max_steps
+
+        def SetMaximumPropagation(self, length):
+            self._set("_max_propagation", None if length is None else float(length))
+
+        def GetMaximumPropagation(self):
+            return self._max_propagation
+
+        def SetNumberOfThreads(self, n):
+            self._set("_threads", int(n))
+
+        def GetNumberOfThreads(self):
+            return self._threads
+
+        def GetOutput(self, port=0):
+            """The output polydata (as vtkPolyDataAlgorithm::GetOutput)."""
+            return self.GetOutputDataObject(port)
+
+        # -- pipeline --------------------------------------------------------------------
+        def _load_scene(self):
+            import grin
+            if not self._file:
+                raise ValueError("RayTracer: no scene file (SetFileName)")
+            key = (self._file, os.stat(self._file).st_mtime_ns)
+            if key != self._scene_key:
+                self._scene = grin.Scene.load(self._file)
+                self._scene_key = key
+            return self._scene
+
+        def RequestData(self, request, inInfo, outInfo):
+            _, dm, ns = _vtk()
+            import grin
+            self.LastError = None
+            try:
+                scene = self._load_scene()
+                data = dm.vtkDataSet.GetData(inInfo[0])
+                n = data.GetNumberOfPoints()
+                if n and isinstance(data, dm.vtkPointSet):
+                    origins = ns.vtk_to_numpy(data.GetPoints().GetData()).astype(np.float64)
+                else:
+                    origins = np.array([data.GetPoint(i) for i in range(n)],
+                                       dtype=np.float64).reshape(n, 3)
+                dirs = data.GetPointData().GetArray("Direction")
+                if dirs is None or dirs.GetNumberOfComponents() != 3:
+                    raise ValueError("RayTracer: the input needs a 3-component point array "
+                                     "'Direction'")
+                directions = ns.vtk_to_numpy(dirs).astype(np.float64).reshape(n, 3)
+                wl = data.GetPointData().GetArray("Wavelength")
+                wavelengths = None if wl is None else ns.vtk_to_numpy(wl).astype(np.float64)
+                paths = grin.trace(
+                    scene, origins, directions, wavelengths,
+                    integrator=None if self._integrator == -1 else self._NAMES[self._integrator],
+                    step=self._step, tolerance=self._error, max_steps=self._max_steps,
+                    max_propagation=self._max_propagation, threads=self._threads)
+                out = dm.vtkPolyData.GetData(outInfo)
+                out.ShallowCopy(paths_to_polydata(paths))
+            except Exception as e:  # report through VTK, as a C++ filter would
+                self.LastError = e
+                from vtkmodules.vtkCommonCore import vtkOutputWindow
+                vtkOutputWindow.GetInstance().DisplayErrorText(f"grin.vtk.RayTracer: {e}\n")
+                return 0
+            return 1
+
+    RayTracer.__module__ = __name__
+    RayTracer.__qualname__ = "RayTracer"
+    return RayTracer
