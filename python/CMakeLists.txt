@@ -15,5 +15,12 @@ target_link_libraries(grin_native PRIVATE grin_core)
 target_compile_options(grin_native PRIVATE $<$<CONFIG:Release>:-O3>)
 
 if(SKBUILD)
+  # pip install: the module and the core library (a shared one when OpenVDB's find module turns
+  # BUILD_SHARED_LIBS on) go into the package folder; the module finds the library next to it.
+  set_target_properties(grin_native PROPERTIES INSTALL_RPATH "$ORIGIN")
   install(TARGETS grin_native LIBRARY DESTINATION grin)
+  get_target_property(_grin_core_type grin_core TYPE)
+  if(_grin_core_type STREQUAL "SHARED_LIBRARY")
+    install(TARGETS grin_core LIBRARY DESTINATION grin)
+  endif()
 endif()
