@@ -2,9 +2,11 @@
 add_library(grin_core
   grin/integrators.cpp
   grin/medium.cpp
+  grin/media/vdb.cpp
+  grin/media/voxelize.cpp
   grin/scene.cpp
   grin/tracer.cpp
 )
 target_include_directories(grin_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(grin_core PUBLIC TBB::tbb PRIVATE nlohmann_json::nlohmann_json)
+target_link_libraries(grin_core PUBLIC TBB::tbb OpenVDB::openvdb PRIVATE nlohmann_json::nlohmann_json)
 target_compile_options(grin_core PRIVATE $<$<CONFIG:Release>:-O3>)

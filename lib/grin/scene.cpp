@@ -3,12 +3,14 @@
 #include <nlohmann/json.hpp>
 
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <set>
 #include <sstream>
 
 #include "grin/error.h"
 #include "grin/media/analytic.h"
+#include "grin/media/vdb.h"
 #include "grin/random.h"
 
 namespace grin {
@@ -33,6 +35,7 @@ class Field {
     throw Error(mFile + ": " + (mPtr.empty() ? "/" : mPtr) + ": " + what);
   }
   const json& value() const { return mJ; }
+  const std::string& file() const { return mFile; }
   const std::string& pointer() const { return mPtr; }
 
   bool has(const std::string& key) const { return mJ.is_object() && mJ.contains(key); }
@@ -160,9 +163,30 @@ MediumPtr parseMedium(const Field& f) {
     return std::make_shared<PolynomialMedium>(c, f.vec3Or("origin", {}),
                                               f.directionOr("axis", {0, 0, 1}));
   }
+  if (type == "vdb") {
+    f.allowOnly({"type", "file", "grid", "interpolation"});
+    const Field file = f.at("file");
+    std::filesystem::path p = file.string();
+    // A relative path is read from the scene file's folder.
+    if (p.is_relative() && f.file() != "<string>")
+      p = std::filesystem::path(f.file()).parent_path() / p;
+    const std::string gridName = f.has("grid") ? f.at("grid").string() : std::string("n");
+    VdbInterpolation interp = VdbInterpolation::Tricubic;
+    if (f.has("interpolation") && !parseInterpolation(f.at("interpolation").string(), interp))
+      f.at("interpolation").fail("unknown interpolation \"" + f.at("interpolation").string() +
+                                 "\" (known: trilinear, tricubic)");
+    try {
+      auto grid = readVdbGrid(p.string(), gridName);
+      return std::make_shared<VdbMedium>(grid, interp, p.string() + ": grid \"" + gridName + "\"");
+    } catch (const Error& e) {
+      (f.has("grid") && std::string(e.what()).find("no grid named") != std::string::npos ? f.at("grid")
+                                                                                         : file)
+          .fail(e.what());
+    }
+  }
   f.at("type").fail("unknown medium type \"" + type +
                     "\" (known: homogeneous, parabolic, luneburg, fisheye, linear_n2, "
-                    "exponential, polynomial)");
+                    "exponential, polynomial, vdb)");
 }
 
 /// A unit vector perpendicular to u.

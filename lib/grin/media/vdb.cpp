@@ -1,0 +1,388 @@
+#include "grin/media/vdb.h"
+
+#include <openvdb/math/DDA.h>
+#include <openvdb/math/Ray.h>
+#include <openvdb/tools/Morphology.h>
+#include <openvdb/tools/Prune.h>
+
+#include <atomic>
+#include <cmath>
+#include <filesystem>
+#include <optional>
+#include <sstream>
+
+#include "grin/error.h"
+#include "grin/integrators.h"
+
+namespace grin {
+
+const char* interpolationName(VdbInterpolation i) {
+  return i == VdbInterpolation::Trilinear ? "trilinear" : "tricubic";
+}
+
+bool parseInterpolation(const std::string& name, VdbInterpolation& out) {
+  if (name == "trilinear") { out = VdbInterpolation::Trilinear; return true; }
+  if (name == "tricubic") { out = VdbInterpolation::Tricubic; return true; }
+  return false;
+}
+
+namespace {
+
+using FloatAcc = openvdb::tree::ValueAccessor<const openvdb::FloatTree, false>;
+using MaskAcc = openvdb::tree::ValueAccessor<const openvdb::MaskTree, false>;
+using RayT = openvdb::math::Ray<double>;
+constexpr int kTopLevel = openvdb::MaskTree::RootNodeType::ChildNodeType::LEVEL;
+using HDDA = openvdb::math::VolumeHDDA<openvdb::MaskTree, RayT, kTopLevel>;
+
+std::atomic<std::uint64_t> gNextId{1};
+
+/// One accessor pair per thread, for the medium used last on that thread (unsafe accessors:
+/// they do not register with the tree, so a stale one is only ever replaced, never used).
+struct ThreadCache {
+  std::uint64_t id = 0;
+  std::optional<FloatAcc> f;
+  std::optional<MaskAcc> m;
+};
+thread_local ThreadCache tCache;
+
+inline ThreadCache& cacheFor(std::uint64_t id, const openvdb::FloatTree& t,
+                             const openvdb::MaskTree& m) {
+  ThreadCache& c = tCache;
+  if (c.id != id) {
+    c.f.emplace(t);
+    c.m.emplace(m);
+    c.id = id;
+  }
+  return c;
+}
+
+std::string coordText(const openvdb::Coord& c) {
+  std::ostringstream s;
+  s << "(" << c.x() << ", " << c.y() << ", " << c.z() << ")";
+  return s.str();
+}
+
+/// Catmull-Rom weights and their derivatives at fraction f of the cell [1, 2] of a 4-stencil.
+inline void catmullRom(double f, double w[4], double d[4]) {
+  const double f2 = f * f, f3 = f2 * f;
+  w[0] = 0.5 * (-f3 + 2 * f2 - f);
+  w[1] = 0.5 * (3 * f3 - 5 * f2 + 2);
+  w[2] = 0.5 * (-3 * f3 + 4 * f2 + f);
+  w[3] = 0.5 * (f3 - f2);
+  d[0] = 0.5 * (-3 * f2 + 4 * f - 1);
+  d[1] = 0.5 * (9 * f2 - 10 * f);
+  d[2] = 0.5 * (-9 * f2 + 8 * f + 1);
+  d[3] = 0.5 * (3 * f2 - 2 * f);
+}
+
+constexpr double kFar = 1e9;  // index coordinates beyond this read the background
+
+}  // namespace
+
+void checkIndexGrid(const openvdb::FloatGrid& grid, const std::string& label) {
+  const float bg = grid.background();
+  if (!std::isfinite(bg) || !(bg > 0))
+    throw Error(label + ": background index " + std::to_string(bg) +
+                " is not a finite number > 0");
+  for (auto it = grid.tree().cbeginValueAll(); it; ++it) {
+    const float v = *it;
+    if (!std::isfinite(v) || !(v > 0)) {
+      std::ostringstream s;
+      s << label << ": invalid refractive index " << v << " at "
+        << (it.isTileValue() ? "tile " : "voxel ") << coordText(it.getCoord())
+        << " (must be finite and > 0)";
+      throw Error(s.str());
+    }
+  }
+}
+
+VdbMedium::VdbMedium(openvdb::FloatGrid::ConstPtr grid, VdbInterpolation interp,
+                     const std::string& label)
+    : mGrid(std::move(grid)), mInterp(interp), mId(gNextId++) {
+  if (!mGrid) throw Error(label + ": no grid");
+  const openvdb::math::Transform& xf = mGrid->transform();
+  if (!xf.isLinear() || !xf.hasUniformScale())
+    throw Error(label + ": the grid's transform must be linear with uniform voxels");
+  const openvdb::Vec3d o = xf.indexToWorld(openvdb::Vec3d(0, 0, 0));
+  mH = xf.voxelSize()[0];
+  for (int a = 0; a < 3; ++a) {
+    openvdb::Vec3d e(0, 0, 0);
+    e[a] = 1;
+    const openvdb::Vec3d w = xf.indexToWorld(e) - o;
+    for (int b = 0; b < 3; ++b)
+      if (std::fabs(w[b] - (a == b ? mH : 0.0)) > 1e-9 * mH)
+        throw Error(label + ": the grid's transform must be a scale and a translation (no "
+                            "rotation or shear)");
+  }
+  if (!(mH > 0) || !std::isfinite(mH)) throw Error(label + ": voxel size must be > 0");
+  mOrigin = Vec3(o[0], o[1], o[2]);
+  mInvH = 1.0 / mH;
+  mBg = mGrid->background();
+  checkIndexGrid(*mGrid, label);
+  buildMask();
+}
+
+void VdbMedium::buildMask() {
+  using openvdb::Coord;
+  mMask = openvdb::MaskGrid::create(false);
+  auto macc = mMask->getAccessor();
+  auto acc = mGrid->getConstUnsafeAccessor();
+  const openvdb::FloatTree& tree = mGrid->tree();
+  static const Coord nb[6] = {Coord(1, 0, 0),  Coord(-1, 0, 0), Coord(0, 1, 0),
+                              Coord(0, -1, 0), Coord(0, 0, 1),  Coord(0, 0, -1)};
+  // (a) both voxels of every face-adjacent pair with different values. Leaf voxels against all
+  // six neighbours; tiles of non-background value along their faces (pairs inside a tile are
+  // equal; background tiles meet other values only where a leaf or such a tile is).
+  for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) {
+    for (openvdb::Index i = 0; i < openvdb::FloatTree::LeafNodeType::SIZE; ++i) {
+      const Coord c = leaf->offsetToGlobalCoord(i);
+      const float v = leaf->getValue(i);
+      for (const Coord& d : nb) {
+        if (acc.getValue(c + d) != v) {
+          macc.setValueOn(c);
+          macc.setValueOn(c + d);
+        }
+      }
+    }
+  }
+  for (auto it = tree.cbeginValueAll(); it; ++it) {
+    if (!it.isTileValue() || *it == mGrid->background()) continue;
+    openvdb::CoordBBox b;
+    it.getBoundingBox(b);
+    const float v = *it;
+    for (int a = 0; a < 3; ++a) {
+      const int u = (a + 1) % 3, w = (a + 2) % 3;
+      for (int side = 0; side < 2; ++side) {
+        Coord c;
+        c[a] = side ? b.max()[a] : b.min()[a];
+        Coord d(0, 0, 0);
+        d[a] = side ? 1 : -1;
+        for (c[u] = b.min()[u]; c[u] <= b.max()[u]; ++c[u])
+          for (c[w] = b.min()[w]; c[w] <= b.max()[w]; ++c[w])
+            if (acc.getValue(c + d) != v) {
+              macc.setValueOn(c);
+              macc.setValueOn(c + d);
+            }
+      }
+    }
+  }
+  // (b) the cells whose stencil reaches such a voxel: the stencil of cell c is [c, c+1]
+  // (trilinear) or [c-1, c+2] (tricubic), so dilate by 1 or 2 in the max norm.
+  const int reach = mInterp == VdbInterpolation::Trilinear ? 1 : 2;
+  if (!mMask->tree().empty())
+    openvdb::tools::dilateActiveValues(mMask->tree(), reach, openvdb::tools::NN_FACE_EDGE_VERTEX,
+                                       openvdb::tools::IGNORE_TILES);
+  openvdb::tools::prune(mMask->tree());
+  mMaskBox = mMask->evalActiveVoxelBoundingBox();
+}
+
+bool VdbMedium::eval(const Vec3& r, IndexSample& out) const {
+  const Vec3 p = toIndex(r);
+  if (!(std::fabs(p.x) < kFar && std::fabs(p.y) < kFar && std::fabs(p.z) < kFar)) {
+    if (!isFinite(p)) return false;
+    out.n = mBg;
+    out.setGradient(Vec3());
+    return true;
+  }
+  ThreadCache& cache = cacheFor(mId, mGrid->tree(), mMask->tree());
+  FloatAcc& acc = *cache.f;
+  const double fx = std::floor(p.x), fy = std::floor(p.y), fz = std::floor(p.z);
+  const openvdb::Coord c{int(fx), int(fy), int(fz)};
+  const double tx = p.x - fx, ty = p.y - fy, tz = p.z - fz;
+  const int lx = c.x() & 7, ly = c.y() & 7, lz = c.z() & 7;
+
+  if (mInterp == VdbInterpolation::Trilinear) {
+    double v[2][2][2];
+    if (lx < 7 && ly < 7 && lz < 7) {
+      const auto* leaf = acc.probeConstLeaf(c);
+      if (!leaf) {  // the whole stencil lies in one tile: constant
+        out.n = acc.getValue(c);
+        out.setGradient(Vec3());
+        return true;
+      }
+      const float* data = leaf->buffer().data();
+      const int base = (lx << 6) | (ly << 3) | lz;
+      for (int i = 0; i < 2; ++i)
+        for (int j = 0; j < 2; ++j)
+          for (int k = 0; k < 2; ++k) v[i][j][k] = data[base + (i << 6) + (j << 3) + k];
+    } else {
+      for (int i = 0; i < 2; ++i)
+        for (int j = 0; j < 2; ++j)
+          for (int k = 0; k < 2; ++k)
+            v[i][j][k] = acc.getValue(c.offsetBy(i, j, k));
+    }
+    const double wx[2] = {1 - tx, tx}, wy[2] = {1 - ty, ty}, wz[2] = {1 - tz, tz};
+    double n = 0, gx = 0, gy = 0, gz = 0;
+    for (int i = 0; i < 2; ++i) {
+      const double sx = i ? 1.0 : -1.0;
+      double a = 0, ay = 0, az = 0;
+      for (int j = 0; j < 2; ++j) {
+        const double sy = j ? 1.0 : -1.0;
+        const double b = wz[0] * v[i][j][0] + wz[1] * v[i][j][1];
+        const double bz = v[i][j][1] - v[i][j][0];
+        a += wy[j] * b;
+        ay += sy * b;
+        az += wy[j] * bz;
+      }
+      n += wx[i] * a;
+      gx += sx * a;
+      gy += wx[i] * ay;
+      gz += wx[i] * az;
+    }
+    out.n = n;
+    out.setGradient(Vec3(gx, gy, gz) * mInvH);
+    return n > 0;
+  }
+
+  double v[4][4][4];
+  if (lx >= 1 && lx <= 5 && ly >= 1 && ly <= 5 && lz >= 1 && lz <= 5) {
+    const auto* leaf = acc.probeConstLeaf(c);
+    if (!leaf) {
+      out.n = acc.getValue(c);
+      out.setGradient(Vec3());
+      return true;
+    }
+    const float* data = leaf->buffer().data();
+    const int base = ((lx - 1) << 6) | ((ly - 1) << 3) | (lz - 1);
+    for (int i = 0; i < 4; ++i)
+      for (int j = 0; j < 4; ++j) {
+        const float* row = data + base + (i << 6) + (j << 3);
+        for (int k = 0; k < 4; ++k) v[i][j][k] = row[k];
+      }
+  } else {
+    for (int i = 0; i < 4; ++i)
+      for (int j = 0; j < 4; ++j)
+        for (int k = 0; k < 4; ++k) v[i][j][k] = acc.getValue(c.offsetBy(i - 1, j - 1, k - 1));
+  }
+  double wx[4], dx[4], wy[4], dy[4], wz[4], dz[4];
+  catmullRom(tx, wx, dx);
+  catmullRom(ty, wy, dy);
+  catmullRom(tz, wz, dz);
+  double n = 0, gx = 0, gy = 0, gz = 0;
+  for (int i = 0; i < 4; ++i) {
+    double a = 0, ay = 0, az = 0;
+    for (int j = 0; j < 4; ++j) {
+      double b = 0, bz = 0;
+      for (int k = 0; k < 4; ++k) {
+        b += wz[k] * v[i][j][k];
+        bz += dz[k] * v[i][j][k];
+      }
+      a += wy[j] * b;
+      ay += dy[j] * b;
+      az += wy[j] * bz;
+    }
+    n += wx[i] * a;
+    gx += dx[i] * a;
+    gy += wx[i] * ay;
+    gz += wx[i] * az;
+  }
+  out.n = n;
+  out.setGradient(Vec3(gx, gy, gz) * mInvH);
+  return n > 0;
+}
+
+bool VdbMedium::sample(const Vec3& r, double, IndexSample& out) const { return eval(r, out); }
+
+StepResult VdbMedium::transfer(const RayState& s0, const IndexSample& S0, double dt,
+                               const StepSpec& spec) const {
+  auto f = [this](const Vec3& r, IndexSample& S) { return eval(r, S); };
+  return stepWith(f, s0, S0, dt, spec);
+}
+
+bool VdbMedium::varyingAt(const Vec3& r) const {
+  const Vec3 p = toIndex(r);
+  if (!(std::fabs(p.x) < kFar && std::fabs(p.y) < kFar && std::fabs(p.z) < kFar)) return false;
+  ThreadCache& cache = cacheFor(mId, mGrid->tree(), mMask->tree());
+  return cache.m->isValueOn(
+      openvdb::Coord(int(std::floor(p.x)), int(std::floor(p.y)), int(std::floor(p.z))));
+}
+
+double VdbMedium::distanceToVarying(const Vec3& r, const Vec3& u) const {
+  if (mMaskBox.empty()) return INFINITY;
+  const Vec3 p = toIndex(r);
+  RayT ray(openvdb::Vec3d(p.x, p.y, p.z), openvdb::Vec3d(u.x, u.y, u.z), 0.0,
+           std::numeric_limits<double>::max());
+  // Cells are [c, c+1): the mask's cells span [min, max + 1] in index coordinates.
+  const openvdb::BBoxd box(mMaskBox.min().asVec3d(), (mMaskBox.max() + openvdb::Coord(1)).asVec3d());
+  double t0, t1;
+  if (!ray.intersects(box, t0, t1)) return INFINITY;
+  ThreadCache& cache = cacheFor(mId, mGrid->tree(), mMask->tree());
+  MaskAcc& macc = *cache.m;
+  double start = std::max(t0, 0.0);
+  HDDA hdda;
+  while (start < t1) {
+    ray.setTimes(start, t1);
+    const RayT::TimeSpan span = hdda.march(ray, macc);
+    if (span.t0 < 0) return INFINITY;  // no varying node ahead
+    // Inside nodes that hold varying cells: voxel by voxel to the first varying cell.
+    openvdb::math::DDA<RayT, 0> dda(ray, span.t0, std::min(span.t1, t1));
+    do {
+      if (macc.isValueOn(dda.voxel())) return dda.time() * mH;
+    } while (dda.step());
+    if (!(span.t1 > start)) break;
+    start = span.t1;
+  }
+  return INFINITY;
+}
+
+TransferLimit VdbMedium::transferLimit(const RayState& s, const IndexSample& S, double) const {
+  (void)S;
+  const double tn = norm(s.T);
+  if (!(tn > 0)) return {};
+  if (varyingAt(s.r)) return {INFINITY, false};
+  const double d = distanceToVarying(s.r, s.T / tn);
+  if (!std::isfinite(d)) return {INFINITY, true};
+  // A hair past the entry into the varying cell, so that the next step starts inside it.
+  return {(d + 1e-7 * mH) / tn, true};
+}
+
+std::size_t VdbMedium::memoryBytes() const {
+  return sizeof(*this) + mGrid->memUsage() + mMask->memUsage();
+}
+
+openvdb::FloatGrid::Ptr readVdbGrid(const std::string& path, const std::string& gridName) {
+  openvdb::initialize();
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec))
+    throw Error(path + ": cannot open the .vdb file: no such file");
+  openvdb::GridBase::Ptr base;
+  try {
+    openvdb::io::File file(path);
+    file.open(false);
+    if (!file.hasGrid(gridName)) {
+      std::string names;
+      for (auto it = file.beginName(); it != file.endName(); ++it)
+        names += (names.empty() ? "\"" : ", \"") + it.gridName() + "\"";
+      file.close();
+      throw Error(path + ": no grid named \"" + gridName + "\" (grids in the file: " +
+                  (names.empty() ? std::string("none") : names) + ")");
+    }
+    base = file.readGrid(gridName);
+    file.close();
+  } catch (const Error&) {
+    throw;
+  } catch (const std::exception& e) {
+    throw Error(path + ": not a readable .vdb file (" + e.what() + ")");
+  }
+  auto grid = openvdb::gridPtrCast<openvdb::FloatGrid>(base);
+  if (!grid)
+    throw Error(path + ": grid \"" + gridName + "\" has type " + base->type() +
+                "; a refractive index grid must be a FloatGrid (float scalar)");
+  checkIndexGrid(*grid, path + ": grid \"" + gridName + "\"");
+  openvdb::tools::prune(grid->tree());  // constant leaves become tiles
+  return grid;
+}
+
+void writeVdbGrid(const openvdb::GridBase::ConstPtr& grid, const std::string& path) {
+  openvdb::initialize();
+  try {
+    openvdb::io::File file(path);
+    openvdb::GridCPtrVec grids{grid};
+    file.write(grids);
+    file.close();
+  } catch (const std::exception& e) {
+    throw Error(path + ": cannot write the .vdb file (" + e.what() + ")");
+  }
+}
+
+}  // namespace grin

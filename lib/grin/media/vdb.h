@@ -1,0 +1,95 @@
+/// @file vdb.h
+/// @brief The grid medium: n in a sparse OpenVDB FloatGrid, the tree as acceleration structure.
+///
+/// n is the grid's value field (active and inactive values alike: the tree's getValue), its
+/// background the index of the surrounding medium. Voxel values sit at integer index coordinates
+/// (OpenVDB's convention); the grid's transform must be a uniform scale plus a translation.
+///
+/// Interpolation, chosen per medium:
+///  - trilinear: the 2x2x2 stencil; n is C0, grad n (the exact derivative of the same kernel)
+///    jumps at every voxel face;
+///  - tricubic: Catmull-Rom in each axis over the 4x4x4 stencil. It interpolates the voxel values,
+///    reproduces quadratics, and is C1: grad n (again the exact derivative of the same kernel) is
+///    continuous, so the ray's curvature is continuous.
+/// n and grad n always come from one kernel, so they agree.
+///
+/// Acceleration (METHOD.md section 4): a mask of "varying cells" is built once. The index cell
+/// c = [c, c+1)^3 is varying when the kernel's stencil for points in it holds two different
+/// values; found exactly as (a) both voxels of every face-adjacent pair of different values,
+/// (b) dilated by the stencil's reach (1 cell trilinear, 2 tricubic). Everywhere else n is
+/// exactly constant. transferLimit() at a point of a constant cell marches the straight line
+/// through the mask tree with OpenVDB's hierarchical DDA (nodes, then voxels, in index space,
+/// clipped to the mask's bounding box) and returns {the exact t where it enters the first varying
+/// cell, straight}; the tracer takes one straight segment there. Inside varying cells the
+/// tracer takes curved steps. A ray thus pays for the varying cells it crosses, not its length.
+#pragma once
+
+#include <openvdb/openvdb.h>
+
+#include <cstdint>
+#include <string>
+
+#include "grin/medium.h"
+
+namespace grin {
+
+enum class VdbInterpolation { Trilinear, Tricubic };
+const char* interpolationName(VdbInterpolation);
+/// Parses "trilinear" | "tricubic"; false on an unknown name.
+bool parseInterpolation(const std::string& name, VdbInterpolation& out);
+
+class VdbMedium final : public Medium {
+ public:
+  /// Takes the grid (shared, read only). Throws grin::Error (prefixed by `label`) on a
+  /// non-uniform or rotated transform, or NaN / non-positive values (background included).
+  VdbMedium(openvdb::FloatGrid::ConstPtr grid, VdbInterpolation interp,
+            const std::string& label = "grid");
+
+  std::string kind() const override { return "vdb"; }
+  bool sample(const Vec3& r, double wavelength, IndexSample& out) const override;
+  TransferLimit transferLimit(const RayState& s, const IndexSample& S,
+                              double wavelength) const override;
+  StepResult transfer(const RayState& s0, const IndexSample& S0, double dt,
+                      const StepSpec& spec) const override;
+  std::size_t memoryBytes() const override;
+
+  /// n and grad n by the medium's kernel (the fast path the integrators use).
+  bool eval(const Vec3& r, IndexSample& out) const;
+  /// True when the index cell holding r is varying (curved steps there).
+  bool varyingAt(const Vec3& r) const;
+  /// World distance along the unit direction u from r to the first varying cell (r in a
+  /// constant cell), +inf when the line meets none.
+  double distanceToVarying(const Vec3& r, const Vec3& u) const;
+
+  const openvdb::FloatGrid& grid() const { return *mGrid; }
+  const openvdb::MaskGrid& varyingMask() const { return *mMask; }
+  VdbInterpolation interpolation() const { return mInterp; }
+  double voxelSize() const { return mH; }
+  double background() const { return mBg; }
+  std::uint64_t activeVoxelCount() const { return mGrid->activeVoxelCount(); }
+
+ private:
+  void buildMask();
+  Vec3 toIndex(const Vec3& r) const { return (r - mOrigin) * mInvH; }
+
+  openvdb::FloatGrid::ConstPtr mGrid;
+  openvdb::MaskGrid::Ptr mMask;
+  VdbInterpolation mInterp;
+  Vec3 mOrigin;          ///< world position of index (0, 0, 0)
+  double mH = 1, mInvH = 1;
+  double mBg = 1;
+  openvdb::CoordBBox mMaskBox;  ///< bounding box of the varying cells (empty: none)
+  std::uint64_t mId;            ///< keys the per-thread accessor cache
+};
+
+/// Reads grid `gridName` from a .vdb file. Throws grin::Error naming the file and the grid on a
+/// missing or corrupt file, a missing grid (listing those present), a grid that is not a
+/// FloatGrid, or invalid values (NaN, n <= 0).
+openvdb::FloatGrid::Ptr readVdbGrid(const std::string& path, const std::string& gridName);
+/// Writes one grid to a .vdb file. Throws grin::Error.
+void writeVdbGrid(const openvdb::GridBase::ConstPtr& grid, const std::string& path);
+/// Throws grin::Error ("<label>: ...") if any value of the grid (background, tiles, voxels) is
+/// NaN, infinite or <= 0.
+void checkIndexGrid(const openvdb::FloatGrid& grid, const std::string& label);
+
+}  // namespace grin

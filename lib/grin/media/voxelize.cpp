@@ -1,0 +1,106 @@
+#include "grin/media/voxelize.h"
+
+#include <openvdb/tools/Prune.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <atomic>
+#include <cmath>
+#include <mutex>
+#include <sstream>
+#include <vector>
+
+#include "grin/error.h"
+
+namespace grin {
+
+openvdb::FloatGrid::Ptr voxelize(const std::function<bool(const Vec3&, double&)>& index,
+                                 const VoxelizeOptions& o) {
+  openvdb::initialize();
+  if (!(o.voxelSize > 0) || !std::isfinite(o.voxelSize))
+    throw Error("voxelize: voxel size must be a number > 0");
+  if (!(o.background > 0) || !std::isfinite(o.background))
+    throw Error("voxelize: background index must be a number > 0");
+  if (!(o.tolerance >= 0)) throw Error("voxelize: tolerance must be >= 0");
+  const double h = o.voxelSize;
+  openvdb::Coord lo, hi;
+  for (int a = 0; a < 3; ++a) {
+    if (!(o.region.hi[a] >= o.region.lo[a])) throw Error("voxelize: empty region");
+    const double l = std::ceil(o.region.lo[a] / h - 1e-9), u = std::floor(o.region.hi[a] / h + 1e-9);
+    if (std::fabs(l) > 1e8 || std::fabs(u) > 1e8) throw Error("voxelize: region too large for the voxel size");
+    lo[a] = int(l);
+    hi[a] = int(u);
+  }
+  auto grid = openvdb::FloatGrid::create(float(o.background));
+  grid->setName(o.gridName);
+  grid->setTransform(openvdb::math::Transform::createLinearTransform(h));
+  grid->setGridClass(openvdb::GRID_UNKNOWN);
+  if (hi.x() < lo.x() || hi.y() < lo.y() || hi.z() < lo.z()) return grid;
+
+  using Leaf = openvdb::FloatTree::LeafNodeType;
+  const openvdb::Coord b0(lo.x() & ~7, lo.y() & ~7, lo.z() & ~7);
+  const int nbx = ((hi.x() - b0.x()) >> 3) + 1, nby = ((hi.y() - b0.y()) >> 3) + 1,
+            nbz = ((hi.z() - b0.z()) >> 3) + 1;
+  const std::int64_t nb = std::int64_t(nbx) * nby * nbz;
+  std::vector<Leaf*> leaves(static_cast<std::size_t>(nb), nullptr);
+  std::atomic<bool> failed{false};
+  std::string failure;
+  std::mutex failMutex;
+  const float bg = float(o.background);
+  tbb::parallel_for(tbb::blocked_range<std::int64_t>(0, nb), [&](const tbb::blocked_range<std::int64_t>& range) {
+    for (std::int64_t b = range.begin(); b != range.end() && !failed; ++b) {
+      const int bx = int(b % nbx), by = int((b / nbx) % nby), bz = int(b / (std::int64_t(nbx) * nby));
+      const openvdb::Coord origin = b0 + openvdb::Coord(bx * 8, by * 8, bz * 8);
+      Leaf* leaf = nullptr;
+      for (int i = 0; i < 8; ++i)
+        for (int j = 0; j < 8; ++j)
+          for (int k = 0; k < 8; ++k) {
+            const openvdb::Coord c = origin.offsetBy(i, j, k);
+            if (c.x() < lo.x() || c.y() < lo.y() || c.z() < lo.z() || c.x() > hi.x() ||
+                c.y() > hi.y() || c.z() > hi.z())
+              continue;
+            const Vec3 r(c.x() * h, c.y() * h, c.z() * h);
+            double n = NAN;
+            if (!index(r, n) || !std::isfinite(n) || !(n > 0)) {
+              std::lock_guard<std::mutex> lock(failMutex);
+              if (!failed) {
+                std::ostringstream s;
+                s << "voxelize: the medium has no valid index at (" << r.x << ", " << r.y << ", "
+                  << r.z << ")";
+                failure = s.str();
+                failed = true;
+              }
+              break;
+            }
+            n = std::fmax(n, o.minIndex);
+            if (std::fabs(n - o.background) <= o.tolerance) continue;
+            if (!leaf) leaf = new Leaf(origin, bg, false);
+            leaf->setValueOn(c, float(n));
+          }
+      leaves[static_cast<std::size_t>(b)] = leaf;
+    }
+  });
+  openvdb::FloatTree& tree = grid->tree();
+  for (Leaf* l : leaves)
+    if (l) {
+      if (failed) delete l;
+      else tree.addLeaf(l);
+    }
+  if (failed) throw Error(failure);
+  openvdb::tools::prune(tree, float(o.tolerance));
+  return grid;
+}
+
+openvdb::FloatGrid::Ptr voxelize(const Medium& medium, const VoxelizeOptions& options,
+                                 double wavelength) {
+  return voxelize(
+      [&medium, wavelength](const Vec3& r, double& n) {
+        IndexSample S;
+        if (!medium.sample(r, wavelength, S)) return false;
+        n = S.n;
+        return true;
+      },
+      options);
+}
+
+}  // namespace grin

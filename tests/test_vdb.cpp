@@ -1,0 +1,410 @@
+// The grid medium: convergence to exact rays as the voxels shrink, straight segments across
+// constant space, sparse memory, and clear errors for bad .vdb input.
+#include <catch2/catch.hpp>
+
+#include <openvdb/openvdb.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <unistd.h>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "grin/error.h"
+#include "grin/media/vdb.h"
+#include "grin/media/voxelize.h"
+#include "grin/scene.h"
+#include "helpers.h"
+
+using namespace grin;
+using namespace grin::test;
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr double kA = 0.5;      // fiber core radius (mm); n = 1.45 there and beyond (cladding)
+constexpr double kClad = 1.45;
+constexpr double kLz = 3.0;     // traced fiber length, about a quarter pitch
+
+/// The clad demo fiber as a grid: n = max(parabolic, 1.45), background 1.45.
+std::shared_ptr<VdbMedium> fiberGrid(double h, VdbInterpolation interp) {
+  VoxelizeOptions o;
+  o.region = {{-0.7, -0.7, -0.3}, {0.7, 0.7, kLz + 0.3}};
+  o.voxelSize = h;
+  o.background = kClad;
+  o.minIndex = kClad;
+  return std::make_shared<VdbMedium>(voxelize(*fiber(), o), interp);
+}
+
+/// Three skew rays through the fiber core (start radius <= 0.25, amplitude < 0.3 < a).
+const Seed kFiberSeeds[3] = {{{0.2, 0.05, 0}, {0.03, 0.1, 1}},
+                             {{-0.1, 0.15, 0}, {0.05, -0.02, 1}},
+                             {{0.0, -0.25, 0}, {-0.04, 0.06, 1}}};
+
+/// RMS over kFiberSeeds of the transverse position error where the ray crosses z = kLz,
+/// against the exact skew ray (z = Tz0 t exactly).
+double fiberError(const std::shared_ptr<VdbMedium>& m, double step) {
+  TraceSettings cfg;
+  cfg.step = step;
+  cfg.record = false;
+  double sum = 0;
+  for (const Seed& seed : kFiberSeeds) {
+    const RayPath p = Tracer(m, {{-1, -1, 0}, {1, 1, kLz}}, cfg).trace(seed);
+    REQUIRE(p.reason == Termination::LeftBox);
+    REQUIRE(p.end.r.z == Approx(kLz));
+    auto exactMedium = fiber();
+    const RayState s0 = initialState(*exactMedium, seed);
+    const RayState ex = exact::parabolic(kN0, fiberG(), s0, kLz / s0.T.z);
+    const double e = std::hypot(p.end.r.x - ex.r.x, p.end.r.y - ex.r.y);
+    sum += e * e;
+  }
+  return std::sqrt(sum / 3);
+}
+
+std::shared_ptr<VdbMedium> lensGrid(double h, VdbInterpolation interp) {
+  VoxelizeOptions o;
+  o.region = {{-1.3, -1.3, -1.3}, {1.3, 1.3, 1.3}};
+  o.voxelSize = h;
+  o.background = 1.0;
+  return std::make_shared<VdbMedium>(voxelize(LuneburgMedium({}, 1.0), o), interp);
+}
+
+const Box kLensBox{{-2, -2, -1.5}, {2, 2, 3}};
+
+/// Where a ray parallel to z at height y0 through the unit Luneburg lens leaves the box z = 3:
+/// it focuses at (0, 0, 1) and leaves the lens along -r_entry.
+Vec3 lensExit(double y0) {
+  const Vec3 dir = -Vec3(0, y0, -std::sqrt(1 - y0 * y0));
+  return Vec3(0, 0, 1) + dir * ((3.0 - 1.0) / dir.z);
+}
+
+/// RMS error of the exit points of rays at heights 0.05, 0.15, ..., 0.55.
+double lensError(const std::shared_ptr<VdbMedium>& m, double step) {
+  TraceSettings cfg;
+  cfg.step = step;
+  cfg.record = false;
+  double sum = 0;
+  int count = 0;
+  for (double y0 = 0.05; y0 < 0.6; y0 += 0.1, ++count) {
+    const RayPath p = Tracer(m, kLensBox, cfg).trace(Seed{{0, y0, -1.5}, {0, 0, 1}});
+    REQUIRE(p.reason == Termination::LeftBox);
+    sum += norm2(p.end.r - lensExit(y0));
+  }
+  return std::sqrt(sum / count);
+}
+
+/// Least-squares slope of log(error) against log(h): the measured order.
+double fittedOrder(const std::vector<double>& h, const std::vector<double>& e) {
+  double sx = 0, sy = 0, sxx = 0, sxy = 0;
+  const double n = double(h.size());
+  for (std::size_t i = 0; i < h.size(); ++i) {
+    const double x = std::log(h[i]), y = std::log(e[i]);
+    sx += x; sy += y; sxx += x * x; sxy += x * y;
+  }
+  return (n * sxy - sx * sy) / (n * sxx - sx * sx);
+}
+
+struct TempDir {
+  fs::path path;
+  TempDir() {
+    path = fs::temp_directory_path() / ("grin_vdb_test_" + std::to_string(::getpid()));
+    fs::create_directories(path);
+  }
+  ~TempDir() { std::error_code ec; fs::remove_all(path, ec); }
+  std::string file(const std::string& name) const { return (path / name).string(); }
+};
+
+std::string errorOfRead(const std::string& path, const std::string& grid = "n") {
+  try {
+    readVdbGrid(path, grid);
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "(accepted)";
+}
+
+}  // namespace
+
+TEST_CASE("vdb: the kernels reproduce what they must", "[vdb]") {
+  // Trilinear reproduces linear fields, Catmull-Rom quadratics, with exact gradients; values at
+  // voxel centres are the voxel values (both interpolate).
+  const double h = 0.1;
+  auto quad = [](const Vec3& r) { return 1.5 + 0.1 * r.x - 0.05 * r.y * r.y + 0.02 * r.x * r.z; };
+  auto lin = [](const Vec3& r) { return 1.5 + 0.1 * r.x - 0.05 * r.y + 0.03 * r.z; };
+  VoxelizeOptions o;
+  o.region = {{-1, -1, -1}, {1, 1, 1}};
+  o.voxelSize = h;
+  o.background = 1.0;
+  auto gq = voxelize([&](const Vec3& r, double& n) { n = quad(r); return true; }, o);
+  auto gl = voxelize([&](const Vec3& r, double& n) { n = lin(r); return true; }, o);
+  VdbMedium cubic(gq, VdbInterpolation::Tricubic), tril(gl, VdbInterpolation::Trilinear);
+  for (const Vec3 r : {Vec3(0.013, -0.27, 0.33), Vec3(-0.41, 0.05, 0.6), Vec3(0.2, 0.3, -0.7)}) {
+    IndexSample S;
+    REQUIRE(cubic.sample(r, 550, S));
+    CHECK(S.n == Approx(quad(r)).epsilon(1e-6));  // float storage: ~1e-7 relative
+    CHECK(S.grad().x == Approx(0.1 + 0.02 * r.z).margin(2e-5));
+    CHECK(S.grad().y == Approx(-0.1 * r.y).margin(2e-5));
+    CHECK(S.grad().z == Approx(0.02 * r.x).margin(2e-5));
+    REQUIRE(tril.sample(r, 550, S));
+    CHECK(S.n == Approx(lin(r)).epsilon(1e-6));
+    CHECK(S.grad().x == Approx(0.1).margin(2e-5));
+    CHECK(S.grad().y == Approx(-0.05).margin(2e-5));
+    CHECK(S.grad().z == Approx(0.03).margin(2e-5));
+  }
+  // n and grad n agree: a central difference of n matches grad n (tricubic, C1).
+  const Vec3 r(0.123, 0.456, -0.321), e(1e-5, 0, 0);
+  IndexSample a, b, c;
+  cubic.sample(r, 550, a);
+  cubic.sample(r + e, 550, b);
+  cubic.sample(r - e, 550, c);
+  CHECK((b.n - c.n) / 2e-5 == Approx(a.grad().x).margin(1e-6));
+}
+
+// The measured orders (least-squares slopes; documented in docs/vdb.md), voxels by sqrt 2:
+//  fiber (smooth index), h 0.1 .. 0.025 mm: trilinear 1.47, tricubic 2.91. Catmull-Rom reproduces quadratics, so
+//    n is O(h^3) and the ray follows at order ~3; trilinear's gradient is O(h) pointwise, its
+//    error partly averaging out along the ray (order between 1 and 2, erratic with the ray's
+//    phase against the lattice). Below h ~ 0.02 the tricubic error meets the float storage floor
+//    (~1e-6: values rounded to 6e-8 relative, differenced over h).
+//  lens: grad n jumps at the lens surface (from -1/R to 0), which no interpolation of voxel
+//    values resolves better than O(h) in the deflection; h 0.1 .. 0.0177: trilinear 1.05,
+//    tricubic 1.23 (first order, tricubic 2-10x more accurate at equal h).
+TEST_CASE("vdb: the parabolic fiber converges to the exact rays as voxels shrink", "[vdb][convergence]") {
+  // Steps of 0.002 mm make the integrator's own error negligible (< 1e-12) beside the grid's.
+  const double step = 0.002;
+  const std::vector<double> hs = {0.1, 0.0707, 0.05, 0.0354, 0.025};
+  std::vector<double> eL, eC;
+  for (double h : hs) {
+    eL.push_back(fiberError(fiberGrid(h, VdbInterpolation::Trilinear), step));
+    eC.push_back(fiberError(fiberGrid(h, VdbInterpolation::Tricubic), step));
+  }
+  const double pL = fittedOrder(hs, eL), pC = fittedOrder(hs, eC);
+  std::ostringstream msg;
+  for (std::size_t i = 0; i < hs.size(); ++i)
+    msg << "h " << hs[i] << ": trilinear " << eL[i] << " tricubic " << eC[i] << "\n";
+  INFO(msg.str() << "fitted orders: trilinear " << pL << " tricubic " << pC);
+  CHECK(pL > 1.0);
+  CHECK(pL < 2.5);
+  CHECK(pC > 2.5);
+  CHECK(pC < 4.0);
+  for (std::size_t i = 0; i < hs.size(); ++i) CHECK(eC[i] < 0.1 * eL[i]);
+}
+
+TEST_CASE("vdb: the Luneburg lens converges to the exact focus as voxels shrink", "[vdb][convergence]") {
+  const double step = 0.004;
+  const std::vector<double> hs = {0.1, 0.0707, 0.05, 0.0354, 0.025, 0.0177};
+  std::vector<double> eL, eC;
+  for (double h : hs) {
+    eL.push_back(lensError(lensGrid(h, VdbInterpolation::Trilinear), step));
+    eC.push_back(lensError(lensGrid(h, VdbInterpolation::Tricubic), step));
+  }
+  const double pL = fittedOrder(hs, eL), pC = fittedOrder(hs, eC);
+  std::ostringstream msg;
+  for (std::size_t i = 0; i < hs.size(); ++i)
+    msg << "h " << hs[i] << ": trilinear " << eL[i] << " tricubic " << eC[i] << "\n";
+  INFO(msg.str() << "fitted orders: trilinear " << pL << " tricubic " << pC);
+  CHECK(pL > 0.8);
+  CHECK(pL < 2.0);
+  CHECK(pC > 0.8);
+  CHECK(pC < 2.0);
+  for (std::size_t i = 0; i < hs.size(); ++i) CHECK(eC[i] < eL[i]);
+  CHECK(eC.back() < 1e-3);  // 1 um at 0.0177-unit voxels
+}
+
+TEST_CASE("vdb: a ray across inactive space is one straight segment there", "[vdb][straight]") {
+  const double h = 0.02;
+  for (auto interp : {VdbInterpolation::Trilinear, VdbInterpolation::Tricubic}) {
+    auto lens = lensGrid(h, interp);
+    TraceSettings cfg;
+    cfg.step = 0.004;
+    // A ray that misses the lens but crosses the grid's bounding box at distance 1.25 from the
+    // centre (the varying cells reach at most R + (1 + 3 sqrt 3) h = 1.124): one straight segment
+    // from start to the box, no curved step, ending on the analytic line.
+    const RayPath miss = Tracer(lens, kLensBox, cfg).trace(Seed{{0, 1.25, -1.5}, {0, 0.1, 1}});
+    CHECK(miss.steps == 0);
+    CHECK(miss.straightSegments == 1);
+    const Vec3 expect(0, 1.25 + 0.1 * 4.5, 3.0);  // z from -1.5 to 3
+    CHECK(norm(miss.end.r - expect) < 1e-12);
+    // A ray that enters the lens: the first piece, through background, is one straight segment
+    // that stops at the first varying cell: outside the sphere (nothing varies before it), and
+    // within the stencil's reach of it.
+    const RayPath hit = Tracer(lens, kLensBox, cfg).trace(Seed{{0, 0.5, -1.5}, {0, 0, 1}});
+    REQUIRE(hit.r.size() > 2);
+    CHECK(hit.r[1].x == 0.0);
+    CHECK(std::fabs(hit.r[1].y - 0.5) < 1e-15);
+    const double d = norm(hit.r[1]);
+    const double reach = (interp == VdbInterpolation::Tricubic ? 3 : 2) * std::sqrt(3.0) * h + h;
+    CHECK(d > 1.0);
+    CHECK(d < 1.0 + reach);
+    // ... and it leaves by a straight segment too: the last piece is straight to the box.
+    CHECK(hit.straightSegments == 2);
+    CHECK(hit.reason == Termination::LeftBox);
+  }
+}
+
+namespace {
+/// A block of constant index 1.5 in air, nx x 128 x 128 voxels of 0.01, its corner at the origin.
+std::shared_ptr<VdbMedium> block(int nx, VdbInterpolation interp) {
+  VoxelizeOptions o;
+  o.region = {{0, 0, 0}, {(nx - 1) * 0.01, 1.27, 1.27}};
+  o.voxelSize = 0.01;
+  o.background = 1.0;
+  auto g = voxelize([](const Vec3&, double& n) { n = 1.5; return true; }, o);
+  return std::make_shared<VdbMedium>(g, interp);
+}
+}  // namespace
+
+TEST_CASE("vdb: a constant grid prunes to tiles; a ray crosses a tile in one straight segment", "[vdb][memory][straight]") {
+  auto m = block(128, VdbInterpolation::Tricubic);
+  const openvdb::FloatTree& tree = m->grid().tree();
+  CHECK(tree.leafCount() == 0);                       // no voxel storage at all
+  CHECK(m->activeVoxelCount() == 128ull * 128 * 128);  // the block's volume in voxels
+  CHECK(tree.activeTileCount() >= 1);
+  const double dense = 128.0 * 128 * 128 * sizeof(float);
+  CHECK(double(tree.memUsage()) < 0.05 * dense);
+
+  // Normal incidence through the middle of a face: grad n is along the ray (symmetry), so the
+  // ray is the straight line; inside the tile it is one straight segment at n = 1.5 exactly.
+  TraceSettings cfg;
+  cfg.step = 0.002;
+  const Box box{{-0.5, -0.5, -0.5}, {3.0, 2.0, 2.0}};
+  const Seed seed{{-0.5, 0.635, 0.635}, {1, 0, 0}};
+  const RayPath p = Tracer(m, box, cfg).trace(seed);
+  REQUIRE(p.reason == Termination::LeftBox);
+  CHECK(std::fabs(p.end.r.x - 3.0) < 1e-12);
+  CHECK(std::fabs(p.end.r.y - 0.635) < 1e-12);
+  CHECK(std::fabs(p.end.r.z - 0.635) < 1e-12);
+  bool tileSegment = false;
+  for (std::size_t i = 1; i < p.r.size(); ++i)
+    if (p.r[i].x - p.r[i - 1].x > 1.0 && p.n[i - 1] == 1.5) tileSegment = true;
+  CHECK(tileSegment);
+  CHECK(p.straightSegments == 3);  // air, tile, air
+  // The cost does not grow with the length: a block twice as long costs the same curved steps
+  // (those across its two faces only).
+  const RayPath q = Tracer(block(256, VdbInterpolation::Tricubic), box, cfg).trace(seed);
+  CHECK(q.straightSegments == 3);
+  CHECK(std::llabs(q.steps - p.steps) <= 2);
+  // The varying shell at each face is (2 + 3) cells of 0.01 thick at most: 50 steps of 0.002.
+  CHECK(p.steps <= 2 * 26);
+}
+
+TEST_CASE("vdb: a fiber grid holds active voxels only inside the fiber", "[vdb][memory]") {
+  const double h = 0.04;
+  auto m = fiberGrid(h, VdbInterpolation::Tricubic);
+  std::uint64_t count = 0, outside = 0, tiles = 0;
+  for (auto it = m->grid().tree().cbeginValueOn(); it; ++it) {
+    if (!it.isVoxelValue()) { ++tiles; continue; }
+    const openvdb::Coord c = it.getCoord();
+    if (!(std::hypot(c.x() * h, c.y() * h) < kA)) ++outside;
+    ++count;
+  }
+  CHECK(tiles == 0);
+  CHECK(outside == 0);
+  CHECK(count == m->activeVoxelCount());
+  // Geometry: pi a^2 / h^2 voxels per slice, slices from ceil(-0.3/h) to floor(3.3/h).
+  const double slices = std::floor((kLz + 0.3) / h + 1e-9) - std::ceil(-0.3 / h - 1e-9) + 1;
+  const double expected = M_PI * kA * kA / (h * h) * slices;
+  CHECK(double(count) == Approx(expected).epsilon(0.03));
+  // Voxel storage only where the fiber is: leaves (8^3 blocks) only in the columns of blocks
+  // that overlap the core's square [-a, a]^2, for the z blocks of the region.
+  auto blocks = [h](double lo, double hi) {
+    return (int(std::floor(hi / h + 1e-9)) >> 3) - (int(std::ceil(lo / h - 1e-9)) >> 3) + 1;
+  };
+  const int columns = blocks(-kA, kA) * blocks(-kA, kA);
+  CHECK(m->grid().tree().leafCount() <= std::size_t(columns * blocks(-0.3, kLz + 0.3)));
+}
+
+TEST_CASE("vdb: a homogeneous medium allocates no grid", "[vdb][memory]") {
+  VoxelizeOptions o;
+  o.region = {{-1, -1, -1}, {1, 1, 1}};
+  o.voxelSize = 0.01;
+  o.background = 1.33;
+  auto g = voxelize(HomogeneousMedium(1.33), o);
+  CHECK(g->tree().leafCount() == 0);
+  CHECK(g->activeVoxelCount() == 0);
+  CHECK(g->tree().root().getTableSize() == 0);  // not even an internal node
+  auto m = std::make_shared<VdbMedium>(g, VdbInterpolation::Tricubic);
+  const RayPath p = Tracer(m, {{-1, -1, -1}, {1, 1, 1}}, TraceSettings{}).trace(Seed{{0, 0, 0}, {1, 1, 0}});
+  CHECK(p.steps == 0);
+  CHECK(p.straightSegments == 1);
+  CHECK(norm(p.end.r - Vec3(1, 1, 0)) < 1e-12);
+}
+
+TEST_CASE("vdb: bad .vdb input is a clear error", "[vdb][errors]") {
+  openvdb::initialize();
+  TempDir dir;
+  // Missing file.
+  CHECK_THAT(errorOfRead(dir.file("none.vdb")),
+             Catch::Contains("none.vdb") && Catch::Contains("no such file"));
+  // Not a .vdb at all, and a truncated one.
+  { std::ofstream(dir.file("junk.vdb")) << "this is not a vdb file"; }
+  CHECK_THAT(errorOfRead(dir.file("junk.vdb")),
+             Catch::Contains("junk.vdb") && Catch::Contains("not a readable .vdb file"));
+  auto good = openvdb::FloatGrid::create(1.0f);
+  good->setName("n");
+  good->tree().setValue(openvdb::Coord(1, 2, 3), 1.2f);
+  writeVdbGrid(good, dir.file("good.vdb"));
+  CHECK_NOTHROW(readVdbGrid(dir.file("good.vdb"), "n"));
+  {
+    std::ifstream in(dir.file("good.vdb"), std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    std::ofstream(dir.file("cut.vdb"), std::ios::binary) << bytes.substr(0, bytes.size() / 2);
+  }
+  CHECK_THAT(errorOfRead(dir.file("cut.vdb")), Catch::Contains("cut.vdb"));
+  // Missing grid name: the message lists the grids present.
+  CHECK_THAT(errorOfRead(dir.file("good.vdb"), "density"),
+             Catch::Contains("no grid named \"density\"") && Catch::Contains("\"n\""));
+  // Wrong type.
+  auto vec = openvdb::Vec3SGrid::create();
+  vec->setName("n");
+  writeVdbGrid(vec, dir.file("vec.vdb"));
+  CHECK_THAT(errorOfRead(dir.file("vec.vdb")),
+             Catch::Contains("vec.vdb") && Catch::Contains("vec3s") && Catch::Contains("FloatGrid"));
+  // NaN, non-positive values, non-positive background.
+  auto nan = good->deepCopy();
+  nan->tree().setValue(openvdb::Coord(4, 5, 6), std::nanf(""));
+  writeVdbGrid(nan, dir.file("nan.vdb"));
+  CHECK_THAT(errorOfRead(dir.file("nan.vdb")),
+             Catch::Contains("nan.vdb") && Catch::Contains("invalid refractive index") &&
+                 Catch::Contains("(4, 5, 6)"));
+  auto neg = good->deepCopy();
+  neg->tree().setValue(openvdb::Coord(-7, 0, 0), -1.0f);
+  writeVdbGrid(neg, dir.file("neg.vdb"));
+  CHECK_THAT(errorOfRead(dir.file("neg.vdb")),
+             Catch::Contains("invalid refractive index -1") && Catch::Contains("(-7, 0, 0)"));
+  auto zero = openvdb::FloatGrid::create(0.0f);
+  zero->setName("n");
+  writeVdbGrid(zero, dir.file("zero.vdb"));
+  CHECK_THAT(errorOfRead(dir.file("zero.vdb")), Catch::Contains("background index"));
+
+  // Through a scene: the error names the scene file and the field; a relative path is read from
+  // the scene's folder.
+  auto sceneText = [](const std::string& medium) {
+    return std::string(R"({"bounds": {"min": [-1, -1, -1], "max": [1, 1, 1]}, "medium": )") +
+           medium + R"(, "seeds": [{"type": "rays", "rays": [{"origin": [0, 0, 0], "direction": [1, 0, 0]}]}]})";
+  };
+  { std::ofstream(dir.file("s.json")) << sceneText(R"({"type": "vdb", "file": "good.vdb", "interpolation": "trilinear"})"); }
+  const Scene sc = loadScene(dir.file("s.json"));
+  CHECK(sc.medium->kind() == "vdb");
+  // The grid's unit transform is honoured: the voxel (1, 2, 3) sits at world (1, 2, 3); half a
+  // voxel away along x trilinear gives the mean with the background.
+  CHECK(sc.medium->index(Vec3(1, 2, 3)) == Approx(1.2).epsilon(1e-7));
+  CHECK(sc.medium->index(Vec3(1.5, 2, 3)) == Approx(1.1).epsilon(1e-7));
+  auto sceneError = [&](const std::string& medium) {
+    { std::ofstream(dir.file("bad.json")) << sceneText(medium); }
+    try {
+      loadScene(dir.file("bad.json"));
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string("(accepted)");
+  };
+  CHECK_THAT(sceneError(R"({"type": "vdb", "file": "missing.vdb"})"),
+             Catch::Contains("bad.json: /medium/file:") && Catch::Contains("missing.vdb"));
+  CHECK_THAT(sceneError(R"({"type": "vdb", "file": "good.vdb", "grid": "rho"})"),
+             Catch::Contains("bad.json: /medium/grid:") && Catch::Contains("no grid named \"rho\""));
+  CHECK_THAT(sceneError(R"({"type": "vdb", "file": "good.vdb", "interpolation": "cubic"})"),
+             Catch::Contains("bad.json: /medium/interpolation: unknown interpolation"));
+}
