@@ -288,3 +288,10 @@ def test_the_gil_is_released_while_rays_are_traced():
     assert span > 0.2
     middle = [t for t in ticks if t0 + 0.25 * span < t < t1 - 0.25 * span]
     assert len(middle) > 1000, f"{len(middle)} spins in the middle of a {span:.2f} s trace"
+
+
+def test_no_rays_give_empty_paths():
+    scene = grin.Scene.from_json(WATER)
+    paths = grin.trace(scene, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0))
+    assert len(paths) == 0 and list(paths.offsets) == [0]
+    assert paths.points.shape == (0, 3) and paths.reasons.shape == (0,)
