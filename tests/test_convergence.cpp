@@ -192,7 +192,7 @@ class HoleMedium final : public SmoothMedium<HoleMedium> {
   bool eval(const Vec3& r, double, IndexSample& out) const {
     if (r.x >= 0.5) return false;
     out.n = 1.5 + 0.01 * r.y;
-    out.grad = Vec3(0, 0.01, 0);
+    out.setGradient(Vec3(0, 0.01, 0));
     return true;
   }
 };

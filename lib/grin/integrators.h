@@ -19,8 +19,10 @@
 
 #if defined(__GNUC__)
 #define GRIN_LAMBDA_INLINE __attribute__((always_inline))
+#define GRIN_FLATTEN __attribute__((flatten))
 #else
 #define GRIN_LAMBDA_INLINE
+#define GRIN_FLATTEN
 #endif
 
 namespace grin {
@@ -40,7 +42,7 @@ template <class Eval>
 StepResult stepEuler(const Eval& f, const RayState& s0, const IndexSample& S0, double h) {
   StepResult out;
   out.end.r = s0.r + s0.T * h;
-  out.end.T = s0.T + S0.D() * h;
+  out.end.T = s0.T + S0.D * h;
   out.end.t = s0.t + h;
   out.end.L = s0.L + h * S0.n * S0.n;
   out.end.s = s0.s + h * S0.n;
@@ -52,13 +54,13 @@ StepResult stepEuler(const Eval& f, const RayState& s0, const IndexSample& S0, d
 template <class Eval>
 StepResult stepSharma(const Eval& f, const RayState& s0, const IndexSample& S0, double h) {
   StepResult out;
-  const Vec3 A = S0.D() * h;
+  const Vec3 A = S0.D * h;
   IndexSample S2, S3;
   out.evaluations = 2;
   if (!f(s0.r + s0.T * (0.5 * h) + A * (0.125 * h), S2)) { out.valid = false; return out; }
-  const Vec3 B = S2.D() * h;
+  const Vec3 B = S2.D * h;
   if (!f(s0.r + s0.T * h + B * (0.5 * h), S3)) { out.valid = false; return out; }
-  const Vec3 C = S3.D() * h;
+  const Vec3 C = S3.D * h;
   out.end.r = s0.r + (s0.T + (A + 2.0 * B) * (1.0 / 6.0)) * h;
   out.end.T = s0.T + (A + 4.0 * B + C) * (1.0 / 6.0);
   out.end.t = s0.t + h;
@@ -73,17 +75,17 @@ template <class Eval>
 StepResult stepRK4(const Eval& f, const RayState& s0, const IndexSample& S0, double h) {
   StepResult out;
   out.evaluations = 3;
-  const Vec3 D1 = S0.D();
+  const Vec3 D1 = S0.D;
   const Vec3 r2 = s0.r + s0.T * (0.5 * h), T2 = s0.T + D1 * (0.5 * h);
   IndexSample S2, S3, S4;
   if (!f(r2, S2)) { out.valid = false; return out; }
-  const Vec3 D2 = S2.D();
+  const Vec3 D2 = S2.D;
   const Vec3 r3 = s0.r + T2 * (0.5 * h), T3 = s0.T + D2 * (0.5 * h);
   if (!f(r3, S3)) { out.valid = false; return out; }
-  const Vec3 D3 = S3.D();
+  const Vec3 D3 = S3.D;
   const Vec3 r4 = s0.r + T3 * h, T4 = s0.T + D3 * h;
   if (!f(r4, S4)) { out.valid = false; return out; }
-  const Vec3 D4 = S4.D();
+  const Vec3 D4 = S4.D;
   const double w = h / 6.0;
   out.end.r = s0.r + (s0.T + 2.0 * T2 + 2.0 * T3 + T4) * w;
   out.end.T = s0.T + (D1 + 2.0 * D2 + 2.0 * D3 + D4) * w;
@@ -106,13 +108,13 @@ StepResult stepSymplectic(const Eval& f, const RayState& s0, const IndexSample& 
   IndexSample S = S0;
   for (int k = 0; k < 3; ++k) {
     const double hk = w[k] * h, half = 0.5 * hk;
-    out.end.T += S.D() * half;
+    out.end.T += S.D * half;
     out.end.L += half * S.n * S.n;
     out.end.s += half * S.n;
     out.end.r += out.end.T * hk;
     ++out.evaluations;
     if (!f(out.end.r, S)) { out.valid = false; return out; }
-    out.end.T += S.D() * half;
+    out.end.T += S.D * half;
     out.end.L += half * S.n * S.n;
     out.end.s += half * S.n;
   }
@@ -143,7 +145,7 @@ StepResult stepRKN64(const Eval& f, const RayState& s0, const IndexSample& S0, d
   StepResult out;
   Vec3 g[6];
   double n[6];
-  g[0] = S0.D();
+  g[0] = S0.D;
   n[0] = S0.n;
   const double h2 = h * h;
   IndexSample S;
@@ -154,7 +156,7 @@ StepResult stepRKN64(const Eval& f, const RayState& s0, const IndexSample& S0, d
     q += acc * h2;
     ++out.evaluations;
     if (!f(q, S)) { out.valid = false; return out; }
-    g[i] = S.D();
+    g[i] = S.D;
     n[i] = S.n;
   }
   // Stage 6 sits at c = 1 with a row equal to bbar: its point is the step's end (FSAL).
@@ -204,8 +206,8 @@ class SmoothMedium : public Medium {
   bool sample(const Vec3& r, double wavelength, IndexSample& out) const override {
     return static_cast<const Derived*>(this)->eval(r, wavelength, out);
   }
-  StepResult transfer(const RayState& s0, const IndexSample& S0, double dt,
-                      const StepSpec& spec) const override {
+  GRIN_FLATTEN StepResult transfer(const RayState& s0, const IndexSample& S0, double dt,
+                                   const StepSpec& spec) const override {
     const Derived& self = *static_cast<const Derived*>(this);
     const double wl = spec.wavelength;
     auto f = [&self, wl](const Vec3& r, IndexSample& S) GRIN_LAMBDA_INLINE { return self.eval(r, wl, S); };

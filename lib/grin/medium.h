@@ -23,12 +23,15 @@
 
 namespace grin {
 
-/// n and grad n at a point, for one wavelength.
+/// n and its gradient at a point, for one wavelength. The gradient is held as
+/// D = n grad n = (1/2) grad n^2, the right-hand side of d2r/dt2 = D: media with a closed form
+/// give D without dividing by n, which keeps sqrt and division off the integrators' critical path.
 struct IndexSample {
   double n = 1.0;
-  Vec3 grad;  ///< grad n
-  /// D = n grad n = (1/2) grad n^2, the right-hand side of d2r/dt2 = D.
-  Vec3 D() const { return grad * n; }
+  Vec3 D;  ///< n grad n
+  Vec3 grad() const { return D / n; }
+  /// Sets grad n (after n).
+  void setGradient(const Vec3& g) { D = g * n; }
 };
 
 /// The ray state of METHOD.md section 1 in the reduced parameter t (dt = ds / n).

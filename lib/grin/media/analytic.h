@@ -20,7 +20,7 @@ class HomogeneousMedium final : public Medium {
   std::string kind() const override { return "homogeneous"; }
   bool sample(const Vec3&, double, IndexSample& out) const override {
     out.n = mN;
-    out.grad = Vec3();
+    out.D = Vec3();
     return true;
   }
   TransferLimit transferLimit(const RayState&, const IndexSample&, double) const override {
@@ -49,7 +49,7 @@ class ParabolicMedium final : public SmoothMedium<ParabolicMedium> {
     const double n2 = mN0 * mN0 - k * norm2(rho);
     if (!(n2 > 0)) return false;
     out.n = std::sqrt(n2);
-    out.grad = rho * (-k / out.n);
+    out.D = rho * (-k);
     return true;
   }
   double n0() const { return mN0; }
@@ -73,7 +73,7 @@ class LuneburgMedium final : public SmoothMedium<LuneburgMedium> {
     const double q = norm2(d) / (mR * mR);
     if (q >= 1.0) {
       out.n = 1.0;
-      out.grad = Vec3();
+      out.D = Vec3();
       return true;
     }
     return evalInside(d, q, out);
@@ -82,7 +82,7 @@ class LuneburgMedium final : public SmoothMedium<LuneburgMedium> {
   GRIN_INLINE bool evalInside(const Vec3& d, double q, IndexSample& out) const {
     if (!(q < 2.0)) return false;
     out.n = std::sqrt(2.0 - q);
-    out.grad = d * (-1.0 / (mR * mR * out.n));
+    out.D = d * (-1.0 / (mR * mR));
     return true;
   }
   int region(const Vec3& r) const override { return norm2(r - mC) < mR * mR ? 0 : 1; }
@@ -117,7 +117,7 @@ class FisheyeMedium final : public SmoothMedium<FisheyeMedium> {
     const Vec3 d = r - mC;
     const double inv = 1.0 / (1.0 + norm2(d) / (mR * mR));
     out.n = mN0 * inv;
-    out.grad = d * (-2.0 * mN0 * inv * inv / (mR * mR));
+    out.D = d * (-2.0 * mN0 * mN0 * inv * inv * inv / (mR * mR));
     return true;
   }
 
@@ -135,7 +135,7 @@ class LinearN2Medium final : public SmoothMedium<LinearN2Medium> {
     const double n2 = mN0 * mN0 + dot(mA, r - mO);
     if (!(n2 > 0)) return false;
     out.n = std::sqrt(n2);
-    out.grad = mA * (0.5 / out.n);
+    out.D = mA * 0.5;
     return true;
   }
   const Vec3& a() const { return mA; }
@@ -157,7 +157,7 @@ class ExponentialMedium final : public SmoothMedium<ExponentialMedium> {
     const double e = (mNs - 1.0) * std::exp(-h / mH);
     out.n = 1.0 + e;
     if (!(out.n > 0)) return false;
-    out.grad = mU * (-e / mH);
+    out.D = mU * (-e * out.n / mH);
     return true;
   }
 
@@ -183,7 +183,7 @@ class PolynomialMedium final : public SmoothMedium<PolynomialMedium> {
     if (!(out.n > 0)) return false;
     const double dndp = mC.nr2 + p * (2.0 * mC.nr4 + 3.0 * mC.nr6 * p);
     const double dndz = mC.nz1 + z * (2.0 * mC.nz2 + 3.0 * mC.nz3 * z);
-    out.grad = rho * (2.0 * dndp) + mA * dndz;
+    out.D = (rho * (2.0 * dndp) + mA * dndz) * out.n;
     return true;
   }
 
