@@ -1,3 +1,8 @@
 add_executable(grin main.cpp bench.cpp)
 target_link_libraries(grin PRIVATE grin_core grin_vtk CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_compile_options(grin PRIVATE $<$<CONFIG:Release>:-O3>)
+
+# The example VTK pipeline (example_pipeline.cpp): seed points -> vtkGrinRayTracer -> writer.
+add_executable(grin_example_pipeline example_pipeline.cpp)
+target_link_libraries(grin_example_pipeline PRIVATE grin_vtk VTK::FiltersCore VTK::FiltersSources)
+vtk_module_autoinit(TARGETS grin_example_pipeline MODULES VTK::FiltersCore VTK::FiltersSources)

@@ -16,6 +16,23 @@ if(GRIN_BUILD_VTK)
   add_executable(grin_vtk_tests test_main.cpp test_vtk.cpp)
   target_link_libraries(grin_vtk_tests PRIVATE grin_vtk Catch2::Catch2)
   catch_discover_tests(grin_vtk_tests)
+  # vtkGrinRayTracer in VTK pipelines (test_vtk_filters.cpp).
+  add_executable(grin_vtk_filter_tests test_main.cpp test_vtk_filters.cpp)
+  target_link_libraries(grin_vtk_filter_tests PRIVATE grin_vtk VTK::FiltersCore VTK::FiltersSources Catch2::Catch2)
+  target_compile_definitions(grin_vtk_filter_tests PRIVATE GRIN_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
+                             GRIN_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data")
+  vtk_module_autoinit(TARGETS grin_vtk_filter_tests MODULES VTK::FiltersCore VTK::FiltersSources)
+  catch_discover_tests(grin_vtk_filter_tests)
+  # The example pipeline (apps/example_pipeline.cpp) writes a VTP; a hidden Catch2 case checks it.
+  file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/example)
+  add_test(NAME example.pipeline_runs
+           COMMAND $<TARGET_FILE:grin_example_pipeline> ${PROJECT_SOURCE_DIR}/data/scenes/fiber.json
+                   ${CMAKE_CURRENT_BINARY_DIR}/example/fiber.vtp 9)
+  set_tests_properties(example.pipeline_runs PROPERTIES FIXTURES_SETUP grin_example_vtp
+                       PASS_REGULAR_EXPRESSION "^9 rays")
+  add_test(NAME example.pipeline_output COMMAND $<TARGET_FILE:grin_vtk_filter_tests> "[.example]")
+  set_tests_properties(example.pipeline_output PROPERTIES FIXTURES_REQUIRED grin_example_vtp
+                       ENVIRONMENT "GRIN_EXAMPLE_VTP=${CMAKE_CURRENT_BINARY_DIR}/example/fiber.vtp;GRIN_EXAMPLE_RAYS=9")
   # The command line end to end: a shipped scene, a malformed one.
   add_test(NAME cli.trace_fiber
            COMMAND $<TARGET_FILE:grin> trace ${PROJECT_SOURCE_DIR}/data/scenes/fiber.json

@@ -1,0 +1,376 @@
+// vtkGrinRayTracer in real VTK pipelines: seeds in, polylines out, against the exact parabolic
+// rays and against grin's own tracer through the C++ API; its parameters and its errors.
+#include <catch2/catch.hpp>
+
+#include <vtkArrayCalculator.h>
+#include <vtkCallbackCommand.h>
+#include <vtkCellData.h>
+#include <vtkCommand.h>
+#include <vtkDoubleArray.h>
+#include <vtkIdList.h>
+#include <vtkLineSource.h>
+#include <vtkNew.h>
+#include <vtkPointData.h>
+#include <vtkPoints.h>
+#include <vtkPolyData.h>
+#include <vtkXMLPolyDataReader.h>
+#include <vtkXMLPolyDataWriter.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "grin/exact.h"
+#include "grin/scene.h"
+#include "grin_vtk/vtkGrinRayTracer.h"
+#include "helpers.h"
+
+using namespace grin;
+using namespace grin::test;
+namespace fs = std::filesystem;
+
+namespace {
+
+// Rays land on MaximumPropagation to boundary_tolerance (1e-10) of the box diagonal (~101 here).
+constexpr double kLanding = 1e-10 * 102;
+
+// The demo fiber of helpers.h (n0 1.5, g = fiberG()) in a box 2 mm wide and 100 mm long.
+std::string fiberJSON(double step = 0.005, const std::string& extra = "") {
+  std::ostringstream s;
+  s.precision(17);
+  s << R"({"bounds": {"min": [-1, -1, -1], "max": [1, 1, 100]},
+           "medium": {"type": "parabolic", "n0": 1.5, "g": )" << fiberG() << R"(},
+           "integrator": {"type": "sharma", "step": )" << step << extra << R"(},
+           "seeds": [{"type": "rays", "rays": [{"origin": [0, 0, 0], "direction": [0, 0, 1]}]}]})";
+  return s.str();
+}
+
+const std::vector<Seed> kSeeds = {{{0.2, 0.05, 0}, {0.03, 0.1, 1}},
+                                  {{-0.3, 0.1, 0}, {0.05, -0.08, 1}},
+                                  {{0.0, 0.25, 0}, {0.12, 0.0, 1}}};
+
+vtkSmartPointer<vtkPolyData> seedPoints(const std::vector<Seed>& seeds, bool withDirection = true) {
+  auto pd = vtkSmartPointer<vtkPolyData>::New();
+  vtkNew<vtkPoints> pts;
+  pts->SetDataTypeToDouble();  // float points would move the seeds by ~1e-8
+  vtkNew<vtkDoubleArray> dir;
+  dir->SetName("Direction");
+  dir->SetNumberOfComponents(3);
+  for (const Seed& s : seeds) {
+    pts->InsertNextPoint(s.origin.x, s.origin.y, s.origin.z);
+    dir->InsertNextTuple3(s.direction.x, s.direction.y, s.direction.z);
+  }
+  pd->SetPoints(pts);
+  if (withDirection) pd->GetPointData()->AddArray(dir);
+  return pd;
+}
+
+/// Collects the messages of ErrorEvents of the object it observes.
+struct ErrorLog {
+  std::vector<std::string> messages;
+  vtkNew<vtkCallbackCommand> command;
+  explicit ErrorLog(vtkObject* watched) {
+    command->SetClientData(this);
+    command->SetCallback([](vtkObject*, unsigned long, void* self, void* msg) {
+      static_cast<ErrorLog*>(self)->messages.emplace_back(static_cast<const char*>(msg));
+    });
+    watched->AddObserver(vtkCommand::ErrorEvent, command);
+  }
+  bool has(const std::string& text) const {
+    for (const auto& m : messages)
+      if (m.find(text) != std::string::npos) return true;
+    return false;
+  }
+};
+
+/// Points of polyline `cell` of `pd`.
+std::vector<vtkIdType> cellPoints(vtkPolyData* pd, vtkIdType cell) {
+  vtkNew<vtkIdList> ids;
+  pd->GetCellPoints(cell, ids);
+  std::vector<vtkIdType> out(static_cast<std::size_t>(ids->GetNumberOfIds()));
+  for (vtkIdType i = 0; i < ids->GetNumberOfIds(); ++i) out[static_cast<std::size_t>(i)] = ids->GetId(i);
+  return out;
+}
+
+Vec3 pointOf(vtkPolyData* pd, vtkIdType id) {
+  double p[3];
+  pd->GetPoint(id, p);
+  return {p[0], p[1], p[2]};
+}
+
+/// End-point distance of polyline `cell` from the exact parabolic ray of `seed` at the same t.
+double exactMiss(vtkPolyData* pd, vtkIdType cell, const Seed& seed) {
+  const auto ids = cellPoints(pd, cell);
+  const double t = pd->GetPointData()->GetArray("RayParameter")->GetTuple1(ids.back());
+  const RayState ex = exact::parabolic(kN0, fiberG(), initialState(*fiber(), seed), t);
+  return norm(pointOf(pd, ids.back()) - ex.r);
+}
+
+}  // namespace
+
+TEST_CASE("seeds -> vtkGrinRayTracer -> XML writer -> reader: the exact parabolic rays",
+          "[vtk][filters]") {
+  vtkNew<vtkGrinRayTracer> tracer;
+  tracer->SetInputData(seedPoints(kSeeds));
+  tracer->SetSceneJSON(fiberJSON().c_str());
+  tracer->SetMaximumPropagation(2 * pitch());
+  const fs::path file = fs::temp_directory_path() / "grin_test_filters" / "paths.vtp";
+  fs::create_directories(file.parent_path());
+  vtkNew<vtkXMLPolyDataWriter> writer;
+  writer->SetInputConnection(tracer->GetOutputPort());
+  writer->SetFileName(file.string().c_str());
+  REQUIRE(writer->Write() == 1);
+  vtkNew<vtkXMLPolyDataReader> reader;
+  reader->SetFileName(file.string().c_str());
+  reader->Update();
+  vtkPolyData* pd = reader->GetOutput();
+
+  REQUIRE(pd->GetNumberOfLines() == vtkIdType(kSeeds.size()));
+  for (const char* name : {"RefractiveIndex", "OpticalPathLength", "ArcLength", "RayParameter", "Direction"})
+    REQUIRE(pd->GetPointData()->GetArray(name));
+  for (const char* name : {"SeedIds", "ReasonForTermination", "NumberOfSteps"})
+    REQUIRE(pd->GetCellData()->GetArray(name));
+  for (vtkIdType k = 0; k < vtkIdType(kSeeds.size()); ++k) {
+    const Seed& seed = kSeeds[std::size_t(k)];
+    const auto ids = cellPoints(pd, k);
+    CHECK(pd->GetCellData()->GetArray("SeedIds")->GetTuple1(k) == k);
+    CHECK(pd->GetCellData()->GetArray("ReasonForTermination")->GetTuple1(k) == int(Termination::MaxPropagation));
+    CHECK(norm(pointOf(pd, ids.front()) - seed.origin) == 0.0);
+    // Arc length ends on MaximumPropagation; n on the polyline is the medium's n there.
+    CHECK(pd->GetPointData()->GetArray("ArcLength")->GetTuple1(ids.back()) == Approx(2 * pitch()).margin(kLanding));
+    CHECK(pd->GetPointData()->GetArray("RefractiveIndex")->GetTuple1(ids.back()) ==
+          Approx(fiber()->index(pointOf(pd, ids.back()))).epsilon(1e-12));
+    // Sharma at step 0.005 over two pitches: fourth order puts the end within 1e-9 of exact.
+    const double miss = exactMiss(pd, k, seed);
+    INFO("seed " << k << ": end point " << miss << " from the exact ray");
+    CHECK(miss < 1e-9);
+  }
+}
+
+TEST_CASE("vtkGrinRayTracer gives grin::Tracer's paths for every integrator and setting",
+          "[vtk][filters]") {
+  struct Case {
+    int vtkType;
+    IntegratorType type;
+  };
+  const Case cases[] = {{vtkGrinRayTracer::EULER, IntegratorType::Euler},
+                        {vtkGrinRayTracer::RK4, IntegratorType::RK4},
+                        {vtkGrinRayTracer::ADAPTIVE, IntegratorType::Adaptive},
+                        {vtkGrinRayTracer::SHARMA, IntegratorType::Sharma},
+                        {vtkGrinRayTracer::SYMPLECTIC, IntegratorType::Symplectic}};
+  const Scene scene = parseScene(fiberJSON(0.02));
+  for (const Case& c : cases) {
+    vtkNew<vtkGrinRayTracer> tracer;
+    tracer->SetInputData(seedPoints(kSeeds));
+    tracer->SetScene(scene);
+    tracer->SetIntegratorType(c.vtkType);
+    tracer->SetInitialIntegrationStep(0.03);
+    tracer->SetMaximumError(1e-7);
+    tracer->SetMaximumPropagation(7.5);
+    tracer->SetNumberOfThreads(2);
+    tracer->Update();
+    vtkPolyData* pd = tracer->GetOutput();
+
+    TraceSettings cfg = scene.settings;
+    cfg.integrator = c.type;
+    cfg.step = 0.03;
+    cfg.tolerance = 1e-7;
+    cfg.maxPropagation = 7.5;
+    const auto paths = Tracer(scene.medium, scene.bounds, cfg).traceAll(kSeeds, 1);
+    INFO(integratorName(c.type));
+    REQUIRE(pd->GetNumberOfLines() == vtkIdType(paths.size()));
+    for (std::size_t k = 0; k < paths.size(); ++k) {
+      const auto ids = cellPoints(pd, vtkIdType(k));
+      REQUIRE(ids.size() == paths[k].r.size());
+      CHECK(norm(pointOf(pd, ids.back()) - paths[k].end.r) == 0.0);
+      CHECK(pd->GetCellData()->GetArray("NumberOfSteps")->GetTuple1(vtkIdType(k)) ==
+            paths[k].steps + paths[k].straightSegments);
+    }
+  }
+}
+
+TEST_CASE("vtkGrinRayTracer's limits: MaximumNumberOfSteps, MaximumPropagation, the scene's own",
+          "[vtk][filters]") {
+  vtkNew<vtkGrinRayTracer> tracer;
+  tracer->SetInputData(seedPoints(kSeeds));
+  tracer->SetSceneJSON(fiberJSON(0.02, R"(, "max_propagation": 3)").c_str());
+  tracer->Update();
+  vtkPolyData* pd = tracer->GetOutput();
+  // The scene's max_propagation applies while MaximumPropagation is 0.
+  for (vtkIdType k = 0; k < 3; ++k) {
+    CHECK(pd->GetCellData()->GetArray("ReasonForTermination")->GetTuple1(k) == int(Termination::MaxPropagation));
+    CHECK(pd->GetPointData()->GetArray("ArcLength")->GetTuple1(cellPoints(pd, k).back()) == Approx(3.0).margin(kLanding));
+  }
+  tracer->SetMaximumPropagation(1.25);
+  tracer->Update();
+  CHECK(pd->GetPointData()->GetArray("ArcLength")->GetTuple1(cellPoints(pd, 0).back()) == Approx(1.25).margin(kLanding));
+  tracer->SetMaximumNumberOfSteps(10);
+  tracer->Update();
+  for (vtkIdType k = 0; k < 3; ++k) {
+    CHECK(pd->GetCellData()->GetArray("ReasonForTermination")->GetTuple1(k) == int(Termination::MaxSteps));
+    CHECK(pd->GetCellData()->GetArray("NumberOfSteps")->GetTuple1(k) == 10);
+    CHECK(cellPoints(pd, k).size() == 11);
+  }
+}
+
+TEST_CASE("vtkGrinRayTracer reads the scene file, and traces the scene's seeds without input",
+          "[vtk][filters]") {
+  const std::string fiberFile = std::string(GRIN_DATA_DIR) + "/scenes/fiber.json";
+  const Scene scene = loadScene(fiberFile);
+  vtkNew<vtkGrinRayTracer> tracer;
+  tracer->SetSceneFileName(fiberFile.c_str());
+  tracer->Update();
+  vtkPolyData* pd = tracer->GetOutput();
+  REQUIRE(pd->GetNumberOfLines() == vtkIdType(scene.seeds.size()));
+  const auto paths = Tracer(scene.medium, scene.bounds, scene.settings).traceAll(scene.seeds);
+  for (std::size_t k = 0; k < paths.size(); ++k)
+    CHECK(norm(pointOf(pd, cellPoints(pd, vtkIdType(k)).back()) - paths[k].end.r) == 0.0);
+
+  // A changed file is read again on the next update.
+  const fs::path file = fs::temp_directory_path() / "grin_test_filters" / "scene.json";
+  fs::create_directories(file.parent_path());
+  std::ofstream(file) << fiberJSON(0.02, R"(, "max_propagation": 2)");
+  tracer->SetSceneFileName(file.string().c_str());
+  tracer->SetInputData(seedPoints(kSeeds));
+  tracer->Update();
+  CHECK(pd->GetPointData()->GetArray("ArcLength")->GetTuple1(cellPoints(pd, 0).back()) == Approx(2.0).margin(kLanding));
+  const auto firstTime = fs::last_write_time(file);
+  std::ofstream(file) << fiberJSON(0.02, R"(, "max_propagation": 4)");
+  fs::last_write_time(file, firstTime + std::chrono::seconds(5));  // a later time, surely
+  tracer->Modified();
+  tracer->Update();
+  CHECK(pd->GetPointData()->GetArray("ArcLength")->GetTuple1(cellPoints(pd, 0).back()) == Approx(4.0).margin(kLanding));
+}
+
+TEST_CASE("a Wavelength array is read and checked", "[vtk][filters]") {
+  auto seeds = seedPoints(kSeeds);
+  vtkNew<vtkDoubleArray> wl;
+  wl->SetName("Wavelength");
+  for (double w : {450.0, 550.0, 650.0}) wl->InsertNextValue(w);
+  seeds->GetPointData()->AddArray(wl);
+  vtkNew<vtkGrinRayTracer> tracer;
+  ErrorLog log(tracer);
+  tracer->SetInputData(seeds);
+  tracer->SetSceneJSON(fiberJSON(0.02).c_str());
+  tracer->SetMaximumPropagation(5);
+  tracer->Update();
+  CHECK(log.messages.empty());
+  CHECK(tracer->GetOutput()->GetNumberOfLines() == 3);
+  wl->SetValue(1, -1.0);
+  wl->Modified();
+  tracer->Update();
+  CHECK(log.has("\"Wavelength\" holds -1"));
+  CHECK(tracer->GetOutput()->GetNumberOfLines() == 0);
+}
+
+TEST_CASE("vtkGrinRayTracer reports errors and leaves an empty output", "[vtk][filters][errors]") {
+  vtkNew<vtkGrinRayTracer> tracer;
+  ErrorLog log(tracer);
+  vtkPolyData* pd = tracer->GetOutput();
+
+  SECTION("no scene") {
+    tracer->SetInputData(seedPoints(kSeeds));
+    tracer->Update();
+    CHECK(log.has("no scene"));
+  }
+  SECTION("a scene with a bad field names it") {
+    tracer->SetInputData(seedPoints(kSeeds));
+    tracer->SetSceneFileName((std::string(GRIN_TEST_DATA_DIR) + "/bad_medium.json").c_str());
+    tracer->Update();
+    CHECK(log.has("bad_medium.json: /medium/n0: must be a number > 0"));
+  }
+  SECTION("a missing scene file") {
+    tracer->SetInputData(seedPoints(kSeeds));
+    tracer->SetSceneFileName("/nonexistent/scene.json");
+    tracer->Update();
+    CHECK(log.has("/nonexistent/scene.json: cannot open"));
+  }
+  SECTION("no Direction array, then a 2-component one") {
+    tracer->SetSceneJSON(fiberJSON().c_str());
+    tracer->SetInputData(seedPoints(kSeeds, false));
+    tracer->Update();
+    CHECK(log.has("no point array \"Direction\""));
+    CHECK(pd->GetNumberOfPoints() == 0);
+    auto seeds = seedPoints(kSeeds);
+    seeds->GetPointData()->GetArray("Direction")->SetNumberOfComponents(2);
+    tracer->SetInputData(seeds);
+    tracer->Update();
+    CHECK(log.has("has 2 components, not 3"));
+  }
+  CHECK(pd->GetNumberOfPoints() == 0);
+  CHECK(pd->GetNumberOfLines() == 0);
+
+  // The same filter recovers once its input and scene are right.
+  log.messages.clear();
+  tracer->SetSceneJSON(fiberJSON(0.02).c_str());
+  tracer->SetInputData(seedPoints(kSeeds));
+  tracer->SetMaximumPropagation(1);
+  tracer->Update();
+  CHECK(log.messages.empty());
+  CHECK(pd->GetNumberOfLines() == 3);
+}
+
+TEST_CASE("a vtkLineSource + vtkArrayCalculator pipeline feeds the tracer", "[vtk][filters]") {
+  vtkNew<vtkLineSource> line;
+  line->SetPoint1(-0.4, 0, 0);
+  line->SetPoint2(0.4, 0, 0);
+  line->SetResolution(4);
+  line->SetOutputPointsPrecision(vtkAlgorithm::DOUBLE_PRECISION);
+  vtkNew<vtkArrayCalculator> calc;
+  calc->SetInputConnection(line->GetOutputPort());
+  calc->SetFunction("0.1*jHat + kHat");
+  calc->SetResultArrayName("Direction");
+  vtkNew<vtkGrinRayTracer> tracer;
+  tracer->SetInputConnection(calc->GetOutputPort());
+  tracer->SetSceneJSON(fiberJSON().c_str());
+  tracer->SetMaximumPropagation(pitch());
+  tracer->Update();
+  vtkPolyData* pd = tracer->GetOutput();
+  REQUIRE(pd->GetNumberOfLines() == 5);
+  for (vtkIdType k = 0; k < 5; ++k) {
+    const Seed seed{{-0.4 + 0.2 * k, 0, 0}, {0, 0.1, 1}};
+    CHECK(exactMiss(pd, k, seed) < 1e-9);
+  }
+}
+
+// Run by the ctest test example.pipeline_output on the file the example program wrote
+// (apps/example_pipeline.cpp: RAYS seeds from (-0.4,0,0) to (0.4,0,0), Direction (0,0.1,1),
+// data/scenes/fiber.json, Sharma at the scene's step 0.02). Hidden: it needs that file.
+TEST_CASE("the example pipeline's VTP holds the exact parabolic rays", "[.example]") {
+  const char* file = std::getenv("GRIN_EXAMPLE_VTP");
+  const char* raysText = std::getenv("GRIN_EXAMPLE_RAYS");
+  REQUIRE(file);
+  REQUIRE(raysText);
+  const int rays = std::atoi(raysText);
+  const Scene scene = loadScene(std::string(GRIN_DATA_DIR) + "/scenes/fiber.json");
+  vtkNew<vtkXMLPolyDataReader> reader;
+  reader->SetFileName(file);
+  reader->Update();
+  vtkPolyData* pd = reader->GetOutput();
+  REQUIRE(pd->GetNumberOfLines() == rays);
+  for (const char* name : {"RefractiveIndex", "OpticalPathLength", "ArcLength", "RayParameter", "Direction"})
+    REQUIRE(pd->GetPointData()->GetArray(name));
+  for (const char* name : {"SeedIds", "ReasonForTermination", "NumberOfSteps"})
+    REQUIRE(pd->GetCellData()->GetArray(name));
+  // fiber.json's medium: n0 1.5, g 0.512076 about the z axis.
+  const double n0 = 1.5, g = 0.512076;
+  for (vtkIdType k = 0; k < rays; ++k) {
+    const Seed seed{{-0.4 + 0.8 * k / (rays - 1), 0, 0}, {0, 0.1, 1}};
+    const auto ids = cellPoints(pd, k);
+    CHECK(norm(pointOf(pd, ids.front()) - seed.origin) < 1e-15);
+    const double t = pd->GetPointData()->GetArray("RayParameter")->GetTuple1(ids.back());
+    RayState s0;
+    s0.r = seed.origin;
+    s0.T = normalize(seed.direction) * scene.medium->index(seed.origin);
+    const RayState ex = exact::parabolic(n0, g, s0, t);
+    const double miss = norm(pointOf(pd, ids.back()) - ex.r);
+    INFO("ray " << k << " ends " << miss << " from the exact ray");
+    // Sharma, 4th order, step 0.02 over 12.5 mm: well inside 1e-7.
+    CHECK(miss < 1e-7);
+    // Every ray leaves through the far face of the box (z = 12.5) or a side.
+    CHECK(pd->GetCellData()->GetArray("ReasonForTermination")->GetTuple1(k) == int(Termination::LeftBox));
+  }
+}
