@@ -43,3 +43,23 @@ if(GRIN_BUILD_VTK)
   set_tests_properties(cli.rejects_bad_scene PROPERTIES
                        PASS_REGULAR_EXPRESSION "bad_medium.json: /medium/n0: must be a number > 0")
 endif()
+
+# The ParaView plugin (plugins/paraview/GrinPlugin.py) in ParaView's own Python, headless, when
+# pvpython is there: system-wide, or unpacked into .paraview/ by scripts/setup (docs/paraview.md).
+if(GRIN_BUILD_PYTHON)
+  find_program(GRIN_PVPYTHON NAMES pvpython pvbatch HINTS ${PROJECT_SOURCE_DIR}/.paraview/usr/bin)
+  if(GRIN_PVPYTHON)
+    set(_grin_pv_env "GRIN_BUILD_DIR=${PROJECT_BINARY_DIR}")
+    if(EXISTS ${PROJECT_SOURCE_DIR}/.paraview/usr/lib/python3/dist-packages)
+      list(APPEND _grin_pv_env
+           "GRIN_PARAVIEW_PYTHONPATH=${PROJECT_SOURCE_DIR}/.paraview/usr/lib/python3/dist-packages")
+    endif()
+    add_test(NAME paraview.plugin_pipeline
+             COMMAND ${GRIN_PVPYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/paraview/plugin_pipeline.py
+                     ${CMAKE_CURRENT_BINARY_DIR}/paraview)
+    set_tests_properties(paraview.plugin_pipeline PROPERTIES ENVIRONMENT "${_grin_pv_env}"
+                         TIMEOUT 300)
+  else()
+    message(STATUS "pvpython not found: no test of the ParaView plugin")
+  endif()
+endif()

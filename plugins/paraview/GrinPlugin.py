@@ -1,0 +1,123 @@
+"""grin's ray tracer as a ParaView filter: a Python plugin for ParaView 5.11 (docs/paraview.md).
+
+The filter is grin.vtk.RayTracer (python/grin/vtk.py) with ParaView's server-manager decorators:
+seed points with a 'Direction' point array (and optionally 'Wavelength', nm) in, the polylines
+of `grin trace` out. It runs on ParaView's own VTK (`vtkmodules` as ParaView ships it) and
+grin's compiled module grin._native, which never links VTK: one VTK in the process.
+
+Where grin is found: if `import grin` fails, this file adds <repository>/python and
+<build>/python to sys.path, <build> being $GRIN_BUILD_DIR or <repository>/build
+(scripts/setup builds grin._native there, for CPython 3.11 like Debian's python3).
+
+Loading: ParaView 5.11's Python-plugin loader imports inspect.getargspec, gone in Python 3.11,
+so run this before LoadPlugin (load_grin.py next to this file does both):
+
+    import inspect; inspect.getargspec = inspect.getfullargspec
+    from paraview.simple import LoadPlugin
+    LoadPlugin(".../plugins/paraview/GrinPlugin.py", ns=globals())
+    tracer = GrinRayTracer(Input=seeds, SceneFileName="data/scenes/fiber.json")
+"""
+import os
+import sys
+
+paraview_plugin_name = "GrinPlugin"
+paraview_plugin_version = "0.1"
+
+
+def _find_grin():
+    try:
+        import grin  # noqa: F401  (installed, or already on sys.path)
+        import grin._native  # noqa: F401
+        return
+    except ImportError:
+        pass
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    build = os.environ.get("GRIN_BUILD_DIR") or os.path.join(root, "build")
+    for path in (os.path.join(build, "python"), os.path.join(root, "python")):
+        if path not in sys.path:
+            sys.path.insert(0, path)
+    for name in [m for m in sys.modules if m == "grin" or m.startswith("grin.")]:
+        del sys.modules[name]  # a half-found package from the failed import above
+
+
+_find_grin()
+
+import grin.vtk  # noqa: E402
+from paraview.util.vtkAlgorithm import smdomain, smhint, smproperty, smproxy  # noqa: E402
+
+_Base = grin.vtk.RayTracer
+
+
+def _positive_or_none(value):
+    return float(value) if value and float(value) > 0 else None
+
+
+@smproxy.filter(name="GrinRayTracer", label="Grin Ray Tracer")
+@smhint.xml('<ShowInMenu category="grin" />')
+@smproperty.input(name="Input", port_index=0)
+@smdomain.datatype(dataTypes=["vtkDataSet"], composite_data_supported=False)
+class GrinRayTracer(_Base):
+    """Traces a curved ray from every input point through a grin scene (grin.vtk.RayTracer).
+
+    Input points need a 3-component point array 'Direction'; 'Wavelength' (nm) is optional.
+    Output: one polyline per input point, with point arrays RefractiveIndex,
+    OpticalPathLength, ArcLength, RayParameter, Direction and cell arrays SeedIds (the input
+    point id), ReasonForTermination and NumberOfSteps. A 0 (or "Scene") parameter keeps the
+    scene file's own setting.
+    """
+
+    def __init__(self):
+        _Base.__init__(self)
+
+    @smproperty.stringvector(name="SceneFileName", default_values="")
+    @smdomain.filelist()
+    @smhint.filechooser(extensions="json", file_description="grin scene (JSON)")
+    def SetSceneFileName(self, path):
+        """The grin scene (JSON): medium, bounding box and default integrator settings."""
+        self.SetFileName(path or None)
+
+    @smproperty.xml("""
+        <IntVectorProperty name="IntegratorType" command="SetIntegratorTypeIndex"
+                           number_of_elements="1" default_values="-1">
+          <EnumerationDomain name="enum">
+            <Entry value="-1" text="Scene's own"/>
+            <Entry value="0" text="Euler"/>
+            <Entry value="1" text="Runge-Kutta 4"/>
+            <Entry value="2" text="Adaptive RKN6(4)"/>
+            <Entry value="3" text="Sharma RKN4"/>
+            <Entry value="4" text="Symplectic (Yoshida 4)"/>
+          </EnumerationDomain>
+          <Documentation>The integrator; Adaptive is error-controlled (MaximumError).</Documentation>
+        </IntVectorProperty>""")
+    def SetIntegratorTypeIndex(self, kind):
+        self.SetIntegratorType(int(kind))
+
+    @smproperty.doublevector(name="InitialIntegrationStep", default_values=0.0)
+    @smdomain.doublerange(min=0.0)
+    def SetInitialIntegrationStepValue(self, step):
+        """Arc length of a step at the seed (adaptive: the first); 0: the scene's."""
+        self.SetInitialIntegrationStep(_positive_or_none(step))
+
+    @smproperty.doublevector(name="MaximumError", default_values=0.0)
+    @smdomain.doublerange(min=0.0)
+    def SetMaximumErrorValue(self, tolerance):
+        """Adaptive integrator: local error per unit arc length; 0: the scene's."""
+        self.SetMaximumError(_positive_or_none(tolerance))
+
+    @smproperty.intvector(name="MaximumNumberOfSteps", default_values=0)
+    @smdomain.intrange(min=0)
+    def SetMaximumNumberOfStepsValue(self, n):
+        """Steps per ray; 0: the scene's."""
+        self.SetMaximumNumberOfSteps(int(n) if int(n) > 0 else None)
+
+    @smproperty.doublevector(name="MaximumPropagation", default_values=0.0)
+    @smdomain.doublerange(min=0.0)
+    def SetMaximumPropagationValue(self, length):
+        """Arc length per ray; 0: the scene's."""
+        self.SetMaximumPropagation(_positive_or_none(length))
+
+    @smproperty.intvector(name="NumberOfThreads", default_values=0)
+    @smdomain.intrange(min=0)
+    def SetNumberOfThreadsValue(self, n):
+        """Threads for tracing (0: all cores); the paths do not depend on it."""
+        self.SetNumberOfThreads(int(n))

@@ -1,0 +1,22 @@
+"""Loads the grin ParaView plugin (GrinPlugin.py, next to this file) into ParaView 5.11.
+
+    paraview --script=plugins/paraview/load_grin.py       # the GUI: Filters > grin > Grin Ray Tracer
+    pvpython plugins/paraview/load_grin.py                # or exec(open(...).read()) in pvpython
+
+ParaView 5.11's Python-plugin loader imports inspect.getargspec, which Python 3.11 removed: put
+it back (as getfullargspec, whose first field is the same argument list) before LoadPlugin.
+If this file is run without __file__, set GRIN_ROOT to the repository.
+"""
+import inspect
+import os
+
+if not hasattr(inspect, "getargspec"):
+    inspect.getargspec = inspect.getfullargspec
+
+from paraview.simple import LoadPlugin  # noqa: E402
+
+try:
+    _here = os.path.dirname(os.path.abspath(__file__))
+except NameError:
+    _here = os.path.join(os.environ["GRIN_ROOT"], "plugins", "paraview")
+LoadPlugin(os.path.join(_here, "GrinPlugin.py"), ns=globals())

@@ -1,0 +1,117 @@
+"""Loads plugins/paraview/GrinPlugin.py into ParaView (pvpython/pvbatch, headless) and runs
+Line source -> Calculator (Direction) -> grin Ray Tracer -> SaveData (.vtp); reads the file back
+and checks the polylines and arrays against the exact parabolic rays of data/scenes/fiber.json.
+
+Run by ctest (tests/CMakeLists.txt): pvpython plugin_pipeline.py OUT_DIR, with GRIN_BUILD_DIR
+the build holding grin._native and, where ParaView's Python files are not installed system-wide,
+GRIN_PARAVIEW_PYTHONPATH their folder (put first on sys.path, ahead of Debian's python3-vtk9).
+Exits non-zero on the first failed check.
+"""
+import os
+import sys
+
+if os.environ.get("GRIN_PARAVIEW_PYTHONPATH"):
+    sys.path.insert(0, os.environ["GRIN_PARAVIEW_PYTHONPATH"])
+
+import math  # noqa: E402
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+OUT = sys.argv[1] if len(sys.argv) > 1 else "."
+os.makedirs(OUT, exist_ok=True)
+failures = []
+
+
+def check(ok, what):
+    print(("ok    " if ok else "FAIL  ") + what)
+    if not ok:
+        failures.append(what)
+
+
+# The shipped loader: the getargspec workaround for ParaView 5.11 on Python 3.11, then LoadPlugin
+import runpy  # noqa: E402
+loaded = runpy.run_path(os.path.join(ROOT, "plugins", "paraview", "load_grin.py"))
+check("GrinRayTracer" in loaded, "load_grin.py loads the plugin, which defines GrinRayTracer")
+if failures:
+    sys.exit(1)
+GrinRayTracer = loaded["GrinRayTracer"]
+from paraview.simple import Calculator, Line, SaveData, UpdatePipeline  # noqa: E402
+
+# Seeds: 9 points across the fiber's entrance face, Direction (0, 0.1, 1)
+RAYS = 9
+line = Line(Point1=[-0.4, 0, 0], Point2=[0.4, 0, 0], Resolution=RAYS - 1)
+direction = Calculator(Input=line, ResultArrayName="Direction", Function="0.1*jHat + kHat")
+tracer = GrinRayTracer(Input=direction,
+                       SceneFileName=os.path.join(ROOT, "data", "scenes", "fiber.json"),
+                       IntegratorType=3)  # Sharma, at the scene's step 0.02
+out = os.path.join(OUT, "plugin_fiber.vtp")
+if os.path.exists(out):
+    os.remove(out)
+SaveData(out, proxy=tracer)
+check(os.path.isfile(out), "SaveData wrote " + out)
+
+# One VTK in the process: ParaView's, not Debian's C++ libvtk 9.1 nor a PyPI wheel
+import vtkmodules  # noqa: E402
+import grin._native  # noqa: E402,F401
+with open("/proc/self/maps") as f:
+    maps = f.read()
+check("libvtkCommonCore-9.1.so" not in maps and ".venv" not in vtkmodules.__file__,
+      "only ParaView's VTK is loaded (vtkmodules from " + os.path.dirname(vtkmodules.__file__) + ")")
+
+# Read the file back with ParaView's VTK and check it
+from vtkmodules.vtkIOXML import vtkXMLPolyDataReader  # noqa: E402
+from vtkmodules.vtkCommonCore import vtkIdList  # noqa: E402
+reader = vtkXMLPolyDataReader()
+reader.SetFileName(out)
+reader.Update()
+pd = reader.GetOutput()
+check(pd.GetNumberOfLines() == RAYS, "%d polylines, one per seed (%d)" % (pd.GetNumberOfLines(), RAYS))
+pdata, cdata = pd.GetPointData(), pd.GetCellData()
+for name in ("RefractiveIndex", "OpticalPathLength", "ArcLength", "RayParameter", "Direction"):
+    check(pdata.GetArray(name) is not None, "point array " + name)
+for name in ("SeedIds", "ReasonForTermination", "NumberOfSteps"):
+    check(cdata.GetArray(name) is not None, "cell array " + name)
+if failures:
+    sys.exit(1)
+check(pdata.GetArray("Direction").GetNumberOfComponents() == 3, "Direction has 3 components")
+
+# Each polyline against the exact ray of the parabolic fiber n^2 = n0^2 (1 - g^2 rho^2) of
+# fiber.json, from its own first point and direction, at the end point's t (METHOD.md section 3):
+# x(t) = x0 cos Wt + Tx0/W sin Wt (same for y), z = z0 + Tz0 t, W = n0 g, T0 = n(r0) u0.
+n0, g = 1.5, 0.512076
+W = n0 * g
+worst = 0.0
+ids = vtkIdList()
+for k in range(pd.GetNumberOfLines()):
+    pd.GetCellPoints(k, ids)
+    first, last = ids.GetId(0), ids.GetId(ids.GetNumberOfIds() - 1)
+    r0 = pd.GetPoint(first)
+    expected = (-0.4 + 0.8 * k / (RAYS - 1), 0.0, 0.0)
+    check(max(abs(a - b) for a, b in zip(r0, expected)) < 1e-7,  # Line makes float points
+          "ray %d starts at its seed" % k)
+    check(cdata.GetArray("SeedIds").GetTuple1(k) == k, "ray %d: SeedIds %d" % (k, k))
+    check(cdata.GetArray("ReasonForTermination").GetTuple1(k) == 1, "ray %d left the box" % k)
+    u0 = pdata.GetArray("Direction").GetTuple3(first)
+    norm_u = math.sqrt(sum(c * c for c in u0))
+    check(abs(norm_u - 1) < 1e-12 and abs(u0[1] / u0[2] - 0.1) < 1e-6,
+          "ray %d: Direction at the seed is the unit (0, 0.1, 1)" % k)
+    n_start = n0 * math.sqrt(1 - g * g * (r0[0] ** 2 + r0[1] ** 2))
+    check(abs(pdata.GetArray("RefractiveIndex").GetTuple1(first) - n_start) < 1e-12,
+          "ray %d: RefractiveIndex at the seed is the fiber's n" % k)
+    T0 = [n_start * c for c in u0]
+    t = pdata.GetArray("RayParameter").GetTuple1(last)
+    ex = (r0[0] * math.cos(W * t) + T0[0] / W * math.sin(W * t),
+          r0[1] * math.cos(W * t) + T0[1] / W * math.sin(W * t),
+          r0[2] + T0[2] * t)
+    end = pd.GetPoint(last)
+    worst = max(worst, math.sqrt(sum((a - b) ** 2 for a, b in zip(end, ex))))
+# Sharma (4th order) at step 0.02 over 12.5 mm: far inside 1e-7 of the exact ray.
+check(worst < 1e-7, "end points within %.2e of the exact rays (< 1e-7)" % worst)
+
+# A scene that does not load: the filter fails and its output is empty
+bad = GrinRayTracer(Input=direction,
+                    SceneFileName=os.path.join(ROOT, "tests", "data", "bad_medium.json"))
+UpdatePipeline(proxy=bad)
+check(bad.GetDataInformation().GetNumberOfPoints() == 0, "a bad scene gives an empty output")
+
+print("%d failed checks" % len(failures))
+sys.exit(1 if failures else 0)
