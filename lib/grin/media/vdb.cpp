@@ -5,6 +5,7 @@
 #include <openvdb/tools/Morphology.h>
 #include <openvdb/tools/Prune.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <filesystem>
@@ -63,7 +64,7 @@ std::string coordText(const openvdb::Coord& c) {
 }
 
 /// Catmull-Rom weights and their derivatives at fraction f of the cell [1, 2] of a 4-stencil.
-inline void catmullRom(double f, double w[4], double d[4]) {
+__attribute__((always_inline)) inline void catmullRom(double f, double w[4], double d[4]) {
   const double f2 = f * f, f3 = f2 * f;
   w[0] = 0.5 * (-f3 + 2 * f2 - f);
   w[1] = 0.5 * (3 * f3 - 5 * f2 + 2);
@@ -234,42 +235,73 @@ bool VdbMedium::eval(const Vec3& r, IndexSample& out) const {
     return n > 0;
   }
 
-  double v[4][4][4];
-  if (lx >= 1 && lx <= 5 && ly >= 1 && ly <= 5 && lz >= 1 && lz <= 5) {
+  // The 16 rows along z of the 4x4x4 stencil: for row (i, j), two base pointers (z block 0 and
+  // 1) and an offset; the z-contraction is done while reading.
+  double wx[4], dx[4], wy[4], dy[4], wz[4], dz[4];
+  catmullRom(tx, wx, dx);
+  catmullRom(ty, wy, dy);
+  catmullRom(tz, wz, dz);
+  double B[4][4], BZ[4][4];
+  const openvdb::Coord s0 = c.offsetBy(-1, -1, -1);
+  const int sx = s0.x() & 7, sy = s0.y() & 7, sz = s0.z() & 7;
+  if (sx <= 4 && sy <= 4 && sz <= 4) {  // the stencil lies in one leaf (or one tile)
     const auto* leaf = acc.probeConstLeaf(c);
     if (!leaf) {
       out.n = acc.getValue(c);
       out.setGradient(Vec3());
       return true;
     }
-    const float* data = leaf->buffer().data();
-    const int base = ((lx - 1) << 6) | ((ly - 1) << 3) | (lz - 1);
+    const float* data = leaf->buffer().data() + ((sx << 6) | (sy << 3) | sz);
     for (int i = 0; i < 4; ++i)
       for (int j = 0; j < 4; ++j) {
-        const float* row = data + base + (i << 6) + (j << 3);
-        for (int k = 0; k < 4; ++k) v[i][j][k] = row[k];
+        const float* row = data + (i << 6) + (j << 3);
+        B[i][j] = wz[0] * row[0] + wz[1] * row[1] + wz[2] * row[2] + wz[3] * row[3];
+        BZ[i][j] = dz[0] * row[0] + dz[1] * row[1] + dz[2] * row[2] + dz[3] * row[3];
       }
   } else {
-    for (int i = 0; i < 4; ++i)
-      for (int j = 0; j < 4; ++j)
-        for (int k = 0; k < 4; ++k) v[i][j][k] = acc.getValue(c.offsetBy(i - 1, j - 1, k - 1));
+    // The stencil straddles leaves: probe each of the (at most 8) leaves once, then read their
+    // buffers (a missing leaf is a tile, read from a leaf-sized block of its value).
+    const float* data[8];
+    const int nbx = sx > 4 ? 2 : 1, nby = sy > 4 ? 2 : 1, nbz = sz > 4 ? 2 : 1;
+    for (int bx = 0; bx < nbx; ++bx)
+      for (int by = 0; by < nby; ++by)
+        for (int bz = 0; bz < nbz; ++bz) {
+          const openvdb::Coord q = s0.offsetBy(bx * 8, by * 8, bz * 8);
+          const int bi = bx * 4 + by * 2 + bz;
+          const auto* leaf = acc.probeConstLeaf(q);
+          if (leaf) {
+            data[bi] = leaf->buffer().data();
+          } else {  // per thread; rare (tile edges only)
+            thread_local float tileBlock[8][512];
+            std::fill(tileBlock[bi], tileBlock[bi] + 512, acc.getValue(q));
+            data[bi] = tileBlock[bi];
+          }
+        }
+    for (int i = 0; i < 4; ++i) {
+      const int x = sx + i, bx = x >> 3, ox = (x & 7) << 6;
+      for (int j = 0; j < 4; ++j) {
+        const int y = sy + j, by = y >> 3, o = ox | ((y & 7) << 3);
+        const float* p0 = data[bx * 4 + by * 2];
+        const float* p1 = data[bx * 4 + by * 2 + 1];
+        double b = 0, bz = 0;
+        for (int k = 0; k < 4; ++k) {
+          const int z = sz + k;
+          const double val = (z >> 3 ? p1 : p0)[o | (z & 7)];
+          b += wz[k] * val;
+          bz += dz[k] * val;
+        }
+        B[i][j] = b;
+        BZ[i][j] = bz;
+      }
+    }
   }
-  double wx[4], dx[4], wy[4], dy[4], wz[4], dz[4];
-  catmullRom(tx, wx, dx);
-  catmullRom(ty, wy, dy);
-  catmullRom(tz, wz, dz);
   double n = 0, gx = 0, gy = 0, gz = 0;
   for (int i = 0; i < 4; ++i) {
     double a = 0, ay = 0, az = 0;
     for (int j = 0; j < 4; ++j) {
-      double b = 0, bz = 0;
-      for (int k = 0; k < 4; ++k) {
-        b += wz[k] * v[i][j][k];
-        bz += dz[k] * v[i][j][k];
-      }
-      a += wy[j] * b;
-      ay += dy[j] * b;
-      az += wy[j] * bz;
+      a += wy[j] * B[i][j];
+      ay += dy[j] * B[i][j];
+      az += wy[j] * BZ[i][j];
     }
     n += wx[i] * a;
     gx += dx[i] * a;

@@ -1,0 +1,240 @@
+// grin bench vdb: the grid medium's speed and memory, all figures from one run, one thread.
+//  1. Sharma steps per second along one fiber ray: the analytic medium, the grid medium
+//     (trilinear, tricubic), and OpenVDB's plain path (GridSampler + BoxSampler on an n grid and
+//     a stored grad n vector grid), with ratios.
+//  2. The cost of one ray across a large, mostly constant grid (a lens, then a long slab of
+//     constant index held as tiles) against the slab's length: curved steps stay with the varying
+//     voxels, straight segments take the rest.
+//  3. Memory against active voxels.
+#include "bench_vdb.h"
+
+#include <nlohmann/json.hpp>
+#include <openvdb/tools/Interpolation.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+#include "grin/error.h"
+#include "grin/integrators.h"
+#include "grin/media/analytic.h"
+#include "grin/media/vdb.h"
+#include "grin/media/voxelize.h"
+#include "grin/tracer.h"
+
+namespace fs = std::filesystem;
+using json = nlohmann::json;
+
+namespace grin::apps {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double seconds(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+// The demo fiber (n 1.50 on the axis, 1.45 at 0.5 mm), clad at 1.45.
+constexpr double kN0 = 1.5;
+double fiberG() { return std::sqrt((1 - (1.45 * 1.45) / (kN0 * kN0)) / 0.25); }
+
+/// Steps per second of `nsteps` fixed Sharma steps from the fiber seed, repeated until `budget`.
+template <class Step>
+double stepsPerSecond(const Step& step, const Medium& ref, int nsteps, double dt, double budget,
+                      Vec3* endOut = nullptr) {
+  RayState s0;
+  s0.r = Vec3(0.2, 0.05, 0.1);
+  IndexSample S0;
+  ref.sample(s0.r, 550, S0);
+  s0.T = normalize(Vec3(0.03, 0.1, 1)) * S0.n;
+  long long total = 0;
+  const auto t0 = Clock::now();
+  double el = 0;
+  Vec3 end;
+  do {
+    RayState s = s0;
+    IndexSample S = S0;
+    for (int i = 0; i < nsteps; ++i) {
+      StepResult r = step(s, S, dt);
+      s = r.end;
+      S = r.endSample;
+    }
+    end = s.r;
+    total += nsteps;
+    el = seconds(t0);
+  } while (el < budget);
+  if (endOut) *endOut = end;
+  return total / el;
+}
+
+}  // namespace
+
+int runBenchVdb(const BenchOptions& o) {
+  openvdb::initialize();
+  const double budget = o.quick ? 0.05 : 1.0;
+  fs::create_directories(o.outDir);
+  json out;
+  out["benchmark"] = "vdb";
+  out["threads"] = 1;
+  out["quick"] = o.quick;
+
+  // 1. Step speed.
+  const double h = 0.02, g = fiberG(), pitch = 2 * M_PI / g;
+  auto fiber = std::make_shared<ParabolicMedium>(kN0, g, Vec3(), Vec3(0, 0, 1));
+  VoxelizeOptions vo;
+  vo.region = {{-0.7, -0.7, -0.3}, {0.7, 0.7, pitch + 0.3}};
+  vo.voxelSize = h;
+  vo.background = 1.45;
+  vo.minIndex = 1.45;
+  const auto t0 = Clock::now();
+  auto grid = voxelize(*fiber, vo);
+  const double tVox = seconds(t0);
+  auto tril = std::make_shared<VdbMedium>(grid, VdbInterpolation::Trilinear);
+  auto tric = std::make_shared<VdbMedium>(grid, VdbInterpolation::Tricubic);
+  // The plain path: grad n stored in a vector grid (the analytic gradient at the voxels, which
+  // is the plain path's best case), both sampled by GridSampler<Tree, BoxSampler> in world space.
+  auto gradGrid = openvdb::Vec3SGrid::create(openvdb::Vec3s(0, 0, 0));
+  gradGrid->setTransform(grid->transform().copy());
+  {
+    auto acc = gradGrid->getAccessor();
+    for (auto it = grid->cbeginValueOn(); it; ++it) {
+      const openvdb::Vec3d w = grid->transform().indexToWorld(it.getCoord());
+      IndexSample S;
+      fiber->sample(Vec3(w[0], w[1], w[2]), 550, S);
+      acc.setValue(it.getCoord(), openvdb::Vec3s(float(S.grad().x), float(S.grad().y), float(S.grad().z)));
+    }
+  }
+  const int nsteps = 2000;
+  const double dt = pitch / nsteps / kN0;
+  const StepSpec spec;
+  Vec3 endA, endL, endC, endP;
+  const double spsA = stepsPerSecond(
+      [&](const RayState& s, const IndexSample& S, double d) { return fiber->transfer(s, S, d, spec); },
+      *fiber, nsteps, dt, budget, &endA);
+  const double spsL = stepsPerSecond(
+      [&](const RayState& s, const IndexSample& S, double d) { return tril->transfer(s, S, d, spec); },
+      *fiber, nsteps, dt, budget, &endL);
+  const double spsC = stepsPerSecond(
+      [&](const RayState& s, const IndexSample& S, double d) { return tric->transfer(s, S, d, spec); },
+      *fiber, nsteps, dt, budget, &endC);
+  double spsP = 0;
+  {
+    // Accessors live as long as the samplers (GridSampler keeps a reference to its accessor).
+    openvdb::FloatGrid::ConstAccessor nacc = grid->getConstAccessor();
+    openvdb::Vec3SGrid::ConstAccessor gacc = gradGrid->getConstAccessor();
+    openvdb::tools::GridSampler<openvdb::FloatGrid::ConstAccessor, openvdb::tools::BoxSampler>
+        ns(nacc, grid->transform());
+    openvdb::tools::GridSampler<openvdb::Vec3SGrid::ConstAccessor, openvdb::tools::BoxSampler>
+        gs(gacc, gradGrid->transform());
+    auto f = [&](const Vec3& r, IndexSample& S) {
+      const openvdb::Vec3d w(r.x, r.y, r.z);
+      S.n = ns.wsSample(w);
+      const openvdb::Vec3s gr = gs.wsSample(w);
+      S.setGradient(Vec3(gr[0], gr[1], gr[2]));
+      return S.n > 0;
+    };
+    spsP = stepsPerSecond(
+        [&](const RayState& s, const IndexSample& S, double d) { return stepSharma(f, s, S, d); },
+        *fiber, nsteps, dt, budget, &endP);
+  }
+  std::printf("vdb step speed (Sharma, one thread, fiber grid h = %.3g mm, %llu active voxels, voxelized in %.3f s)\n",
+              h, (unsigned long long)grid->activeVoxelCount(), tVox);
+  std::printf("  %-34s %10s %10s %12s\n", "medium", "M steps/s", "vs plain", "end dev. mm");
+  auto row = [&](const char* name, double sps, const Vec3& end) {
+    std::printf("  %-34s %10.3f %10.2f %12.3e\n", name, sps * 1e-6, sps / spsP, norm(end - endA));
+  };
+  row("analytic parabolic", spsA, endA);
+  row("vdb trilinear (grin)", spsL, endL);
+  row("vdb tricubic (grin)", spsC, endC);
+  row("OpenVDB GridSampler+BoxSampler", spsP, endP);
+  out["step_speed"] = {{"voxel_size", h},
+                       {"active_voxels", grid->activeVoxelCount()},
+                       {"steps_per_second",
+                        {{"analytic", spsA}, {"vdb_trilinear", spsL}, {"vdb_tricubic", spsC},
+                         {"openvdb_box_sampler", spsP}}},
+                       {"ratio_trilinear_vs_plain", spsL / spsP},
+                       {"ratio_tricubic_vs_plain", spsC / spsP},
+                       {"ratio_analytic_vs_trilinear", spsA / spsL}};
+
+  // 2. One ray across a mostly constant grid: a Luneburg lens (R 0.5, voxels 0.01) in air, then
+  // a slab of index 1.33 of growing length filled as tiles. The ray goes along x.
+  std::printf("\none ray across a mostly constant grid: lens R 0.5 then a slab n 1.33 (voxels 0.01)\n");
+  std::printf("  %10s %10s %12s %10s %10s %12s %14s\n", "slab mm", "slab vox", "active vox",
+              "curved", "straight", "us per ray", "naive steps");
+  json cost = json::array();
+  for (int slabVoxels : {128, 1024, 8192, 32768}) {
+    VoxelizeOptions lo;
+    lo.region = {{-0.6, -0.6, -0.6}, {0.6, 0.6, 0.6}};
+    lo.voxelSize = 0.01;
+    lo.background = 1.0;
+    auto lg = voxelize(LuneburgMedium({}, 0.5), lo);
+    // Slab from index x = 128 (x = 1.28 mm), 256 voxels square, as tiles where aligned.
+    lg->tree().fill(openvdb::CoordBBox(openvdb::Coord(128, -128, -128),
+                                       openvdb::Coord(128 + slabVoxels - 1, 127, 127)),
+                    1.33f, true);
+    auto m = std::make_shared<VdbMedium>(lg, VdbInterpolation::Tricubic);
+    const double xEnd = (128 + slabVoxels) * 0.01 + 1.0;
+    TraceSettings cfg;
+    cfg.step = 0.002;
+    cfg.record = false;
+    Tracer tr(m, {{-1, -1.5, -1.5}, {xEnd, 1.5, 1.5}}, cfg);
+    const Seed seed{{-1, 0, 0}, {1, 0, 0}};  // through the lens centre: no deflection
+    RayPath p;
+    int reps = 0;
+    const auto t1 = Clock::now();
+    double el = 0;
+    do {
+      p = tr.trace(seed);
+      ++reps;
+      el = seconds(t1);
+    } while (el < budget * 0.25 || reps < 3);
+    const double us = el / reps * 1e6;
+    const double naive = (xEnd + 1) / cfg.step;
+    std::printf("  %10.2f %10d %12llu %10lld %10lld %12.1f %14.0f\n", slabVoxels * 0.01, slabVoxels,
+                (unsigned long long)lg->activeVoxelCount(), (long long)p.steps,
+                (long long)p.straightSegments, us, naive);
+    cost.push_back({{"slab_voxels", slabVoxels}, {"ray_length", xEnd + 1}, {"active_voxels", lg->activeVoxelCount()},
+                    {"curved_steps", p.steps}, {"straight_segments", p.straightSegments},
+                    {"microseconds_per_ray", us}, {"naive_fixed_steps", naive},
+                    {"memory_bytes", m->memoryBytes()}});
+  }
+  out["ray_cost"] = cost;
+
+  // 3. Memory against active voxels.
+  std::printf("\nmemory against active voxels (grid + varying-cell mask)\n");
+  std::printf("  %-28s %12s %12s %12s %10s\n", "grid", "active vox", "leaves", "memory MB", "B/active");
+  json mem = json::array();
+  auto memRow = [&](const std::string& name, const std::shared_ptr<VdbMedium>& m) {
+    const double mb = m->memoryBytes() / 1048576.0;
+    const auto act = m->activeVoxelCount();
+    std::printf("  %-28s %12llu %12zu %12.2f %10.2f\n", name.c_str(), (unsigned long long)act,
+                m->grid().tree().leafCount(), mb, act ? m->memoryBytes() / double(act) : 0.0);
+    mem.push_back({{"grid", name}, {"active_voxels", act}, {"leaves", m->grid().tree().leafCount()},
+                   {"memory_bytes", m->memoryBytes()}, {"grid_bytes", m->grid().memUsage()}});
+  };
+  for (double hh : {0.04, 0.02, 0.01}) {
+    VoxelizeOptions fo = vo;
+    fo.voxelSize = hh;
+    fo.region.hi.z = 3.3;
+    char name[64];
+    std::snprintf(name, sizeof name, "fiber 3 mm, h %.2f", hh);
+    memRow(name, std::make_shared<VdbMedium>(voxelize(*fiber, fo), VdbInterpolation::Tricubic));
+  }
+  {
+    auto cg = openvdb::FloatGrid::create(1.0f);
+    cg->transform().preScale(0.01);
+    cg->tree().fill(openvdb::CoordBBox(openvdb::Coord(0), openvdb::Coord(511)), 1.5f, true);
+    memRow("constant block 512^3 (tiles)", std::make_shared<VdbMedium>(cg, VdbInterpolation::Tricubic));
+  }
+  out["memory"] = mem;
+
+  const std::string path = (fs::path(o.outDir) / "vdb.json").string();
+  std::ofstream f(path);
+  if (!f) throw Error(path + ": cannot write");
+  f << out.dump(2) << "\n";
+  std::printf("\nwrote %s\n", path.c_str());
+  return 0;
+}
+
+}  // namespace grin::apps

@@ -1,0 +1,117 @@
+// grin convert: analytic medium -> .vdb, .vti density -> .vdb index (Gladstone-Dale),
+// .vdb index -> .vti (for ParaView).
+#include "convert.h"
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+
+#include "grin/error.h"
+#include "grin/media/vdb.h"
+#include "grin/media/voxelize.h"
+#include "grin/scene.h"
+#include "grin_vtk/volume.h"
+
+namespace fs = std::filesystem;
+
+namespace grin::apps {
+
+CLI::App* addConvert(CLI::App& app, ConvertOptions& o) {
+  CLI::App* c = app.add_subcommand(
+      "convert",
+      "convert media: scene.json -> .vdb (voxelize its analytic medium), density .vti -> index "
+      ".vdb (n = 1 + K rho), index .vdb -> .vti");
+  c->add_option("input", o.input, "scene .json, .vti or .vdb")->required();
+  c->add_option("-o,--output", o.output, "output .vdb or .vti")->required();
+  c->add_option("--voxel-size", o.voxelSize, "json -> vdb: voxel size (scene units)")->check(CLI::PositiveNumber);
+  c->add_option("--region", o.region, "json -> vdb: x0 y0 z0 x1 y1 z1 (default: the scene's bounds)")->expected(6);
+  c->add_option("--background", o.background, "index outside the grid (default: n at the region's first corner / the image's first point)")->check(CLI::PositiveNumber);
+  c->add_option("--tolerance", o.tolerance, "|n - background| at most this is not stored")->check(CLI::NonNegativeNumber);
+  c->add_option("--min-index", o.minIndex, "json -> vdb: clamp n below (a fiber's cladding)")->check(CLI::NonNegativeNumber);
+  c->add_option("-K,--gladstone-dale", o.K, "vti -> vdb: Gladstone-Dale constant K, n = 1 + K rho");
+  c->add_option("--array", o.array, "vti -> vdb: the density point array");
+  c->add_option("--grid", o.grid, "grid name (written, or read from a .vdb)");
+  c->add_flag("--overwrite", o.overwrite, "replace an existing output");
+  c->add_flag("-q,--quiet", o.quiet, "print nothing but errors");
+  return c;
+}
+
+namespace {
+
+void report(const ConvertOptions& o, const openvdb::FloatGrid& g, double secs) {
+  if (o.quiet) return;
+  std::printf("wrote      %s: grid \"%s\", voxel %.6g, background %.9g\n", o.output.c_str(),
+              g.getName().c_str(), g.voxelSize()[0], double(g.background()));
+  std::printf("active     %llu voxels, %llu leaves, %llu tiles, %.3f MB, %.3f s\n",
+              (unsigned long long)g.activeVoxelCount(), (unsigned long long)g.tree().leafCount(),
+              (unsigned long long)g.tree().activeTileCount(), g.memUsage() / 1048576.0, secs);
+}
+
+std::string ext(const std::string& p) {
+  std::string e = fs::path(p).extension().string();
+  for (char& ch : e) ch = char(std::tolower(static_cast<unsigned char>(ch)));
+  return e;
+}
+
+}  // namespace
+
+int runConvert(const ConvertOptions& o) {
+  const auto t0 = std::chrono::steady_clock::now();
+  auto secs = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
+  if (fs::exists(o.output) && !o.overwrite)
+    throw Error(o.output + ": exists; pass --overwrite to replace it");
+  const fs::path parent = fs::path(o.output).parent_path();
+  if (!parent.empty() && !fs::exists(parent)) fs::create_directories(parent);
+  const std::string in = ext(o.input), out = ext(o.output);
+  if (in == ".json") {
+    if (out != ".vdb") throw Error(o.output + ": a scene converts to a .vdb");
+    if (!(o.voxelSize > 0)) throw Error("--voxel-size: required to voxelize " + o.input);
+    const Scene scene = loadScene(o.input);
+    VoxelizeOptions v;
+    v.voxelSize = o.voxelSize;
+    v.tolerance = o.tolerance;
+    v.minIndex = o.minIndex;
+    v.gridName = o.grid;
+    v.region = scene.bounds;
+    if (!o.region.empty()) {
+      v.region.lo = Vec3(o.region[0], o.region[1], o.region[2]);
+      v.region.hi = Vec3(o.region[3], o.region[4], o.region[5]);
+      for (int a = 0; a < 3; ++a)
+        if (!(v.region.hi[a] > v.region.lo[a])) throw Error("--region: max must exceed min on every axis");
+    }
+    const double n0 = scene.medium->index(v.region.lo);
+    v.background = o.background > 0 ? o.background : std::fmax(n0, o.minIndex);
+    if (!(v.background > 0)) throw Error(o.input + ": no valid index at the region's corner; give --background");
+    auto g = voxelize(*scene.medium, v);
+    writeVdbGrid(g, o.output);
+    report(o, *g, secs());
+    return 0;
+  }
+  if (in == ".vti") {
+    if (out != ".vdb") throw Error(o.output + ": a .vti converts to a .vdb");
+    if (!std::isfinite(o.K)) throw Error("-K: the Gladstone-Dale constant is required to convert " + o.input);
+    vtk::VtiToIndexOptions v;
+    v.array = o.array;
+    v.K = o.K;
+    v.background = o.background;
+    v.tolerance = o.tolerance;
+    v.gridName = o.grid;
+    auto g = vtk::vtiToIndexGrid(o.input, v);
+    writeVdbGrid(g, o.output);
+    report(o, *g, secs());
+    return 0;
+  }
+  if (in == ".vdb") {
+    if (out != ".vti") throw Error(o.output + ": a .vdb converts to a .vti");
+    auto g = readVdbGrid(o.input, o.grid);
+    vtk::indexGridToVti(*g, o.output);
+    if (!o.quiet)
+      std::printf("wrote      %s: point array \"n\" over the active box of grid \"%s\" (%.3f s)\n",
+                  o.output.c_str(), o.grid.c_str(), secs());
+    return 0;
+  }
+  throw Error(o.input + ": unknown input kind (expected .json, .vti or .vdb)");
+}
+
+}  // namespace grin::apps

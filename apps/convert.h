@@ -1,0 +1,22 @@
+#pragma once
+#include <CLI/CLI.hpp>
+
+#include <string>
+#include <vector>
+
+namespace grin::apps {
+
+struct ConvertOptions {
+  std::string input, output, grid = "n", array = "density";
+  double voxelSize = 0, background = -1, tolerance = 1e-7, minIndex = 0, K = NAN;
+  std::vector<double> region;
+  bool overwrite = false, quiet = false;
+};
+
+/// Registers `grin convert` on the app: an analytic scene medium to .vdb (--voxel-size), a .vti
+/// density to an index .vdb (Gladstone-Dale, -K), a .vdb index grid to .vti. Chosen by the
+/// input's extension.
+CLI::App* addConvert(CLI::App& app, ConvertOptions& options);
+int runConvert(const ConvertOptions& options);
+
+}  // namespace grin::apps

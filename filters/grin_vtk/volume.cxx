@@ -1,0 +1,118 @@
+#include "grin_vtk/volume.h"
+
+#include <openvdb/tools/Prune.h>
+#include <vtkDataArray.h>
+#include <vtkFloatArray.h>
+#include <vtkImageData.h>
+#include <vtkPointData.h>
+#include <vtkSmartPointer.h>
+#include <vtkXMLImageDataReader.h>
+#include <vtkXMLImageDataWriter.h>
+
+#include <cmath>
+#include <filesystem>
+#include <sstream>
+
+#include "grin/error.h"
+
+namespace grin::vtk {
+
+openvdb::FloatGrid::Ptr vtiToIndexGrid(const std::string& path, const VtiToIndexOptions& o) {
+  openvdb::initialize();
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec)) throw Error(path + ": cannot open: no such file");
+  if (!std::isfinite(o.K)) throw Error(path + ": the Gladstone-Dale constant K must be finite");
+  auto reader = vtkSmartPointer<vtkXMLImageDataReader>::New();
+  if (!reader->CanReadFile(path.c_str())) throw Error(path + ": not a VTK XML image data (.vti) file");
+  reader->SetFileName(path.c_str());
+  reader->Update();
+  vtkImageData* img = reader->GetOutput();
+  if (!img || img->GetNumberOfPoints() == 0) throw Error(path + ": no image data in the file");
+  vtkDataArray* rho = img->GetPointData()->GetArray(o.array.c_str());
+  if (!rho) {
+    std::string names;
+    for (int i = 0; i < img->GetPointData()->GetNumberOfArrays(); ++i) {
+      const char* nm = img->GetPointData()->GetArrayName(i);
+      names += std::string(names.empty() ? "\"" : ", \"") + (nm ? nm : "") + "\"";
+    }
+    throw Error(path + ": no point-data array \"" + o.array + "\" (arrays: " +
+                (names.empty() ? std::string("none") : names) + ")");
+  }
+  if (rho->GetNumberOfComponents() != 1)
+    throw Error(path + ": array \"" + o.array + "\" has " +
+                std::to_string(rho->GetNumberOfComponents()) + " components; a density is scalar");
+  double sp[3], org[3];
+  int ext[6];
+  img->GetSpacing(sp);
+  img->GetOrigin(org);
+  img->GetExtent(ext);
+  if (!(sp[0] > 0) || std::fabs(sp[1] - sp[0]) > 1e-9 * sp[0] || std::fabs(sp[2] - sp[0]) > 1e-9 * sp[0])
+    throw Error(path + ": spacing must be uniform and > 0 (got " + std::to_string(sp[0]) + ", " +
+                std::to_string(sp[1]) + ", " + std::to_string(sp[2]) + ")");
+  const double bg = o.background > 0 ? o.background : 1.0 + o.K * rho->GetComponent(0, 0);
+  if (!(bg > 0) || !std::isfinite(bg)) throw Error(path + ": background index must be finite and > 0");
+  auto grid = openvdb::FloatGrid::create(float(bg));
+  grid->setName(o.gridName);
+  auto xf = openvdb::math::Transform::createLinearTransform(sp[0]);
+  xf->postTranslate(openvdb::Vec3d(org[0], org[1], org[2]));
+  grid->setTransform(xf);
+  auto acc = grid->getAccessor();
+  vtkIdType id = 0;
+  for (int k = ext[4]; k <= ext[5]; ++k)
+    for (int j = ext[2]; j <= ext[3]; ++j)
+      for (int i = ext[0]; i <= ext[1]; ++i, ++id) {
+        const double n = 1.0 + o.K * rho->GetComponent(id, 0);
+        if (!std::isfinite(n) || !(n > 0)) {
+          std::ostringstream s;
+          s << path << ": array \"" << o.array << "\": n = 1 + K rho = " << n << " at point (" << i
+            << ", " << j << ", " << k << ") is not a valid refractive index (finite, > 0)";
+          throw Error(s.str());
+        }
+        if (std::fabs(n - bg) > o.tolerance) acc.setValue(openvdb::Coord(i, j, k), float(n));
+      }
+  openvdb::tools::prune(grid->tree(), float(o.tolerance));
+  return grid;
+}
+
+void indexGridToVti(const openvdb::FloatGrid& grid, const std::string& path) {
+  const openvdb::math::Transform& xf = grid.transform();
+  if (!xf.isLinear() || !xf.hasUniformScale())
+    throw Error(path + ": the grid's transform must be linear with uniform voxels");
+  openvdb::CoordBBox b = grid.evalActiveVoxelBoundingBox();
+  if (b.empty()) b = openvdb::CoordBBox(openvdb::Coord(0), openvdb::Coord(0));
+  b.expand(2);
+  const openvdb::Coord dim = b.dim();
+  const double cells = double(dim.x()) * dim.y() * dim.z();
+  if (cells > 2e9) throw Error(path + ": the grid's active box is too large for a dense image");
+  const double h = xf.voxelSize()[0];
+  const openvdb::Vec3d o = xf.indexToWorld(b.min());
+  auto img = vtkSmartPointer<vtkImageData>::New();
+  img->SetOrigin(o[0], o[1], o[2]);
+  img->SetSpacing(h, h, h);
+  img->SetDimensions(dim.x(), dim.y(), dim.z());
+  auto arr = vtkSmartPointer<vtkFloatArray>::New();
+  arr->SetName("n");
+  arr->SetNumberOfTuples(vtkIdType(cells));
+  auto acc = grid.getConstAccessor();
+  vtkIdType id = 0;
+  for (int k = b.min().z(); k <= b.max().z(); ++k)
+    for (int j = b.min().y(); j <= b.max().y(); ++j)
+      for (int i = b.min().x(); i <= b.max().x(); ++i) arr->SetValue(id++, acc.getValue(openvdb::Coord(i, j, k)));
+  img->GetPointData()->SetScalars(arr);
+  const std::filesystem::path tmp = path + ".tmp";
+  auto w = vtkSmartPointer<vtkXMLImageDataWriter>::New();
+  w->SetFileName(tmp.string().c_str());
+  w->SetInputData(img);
+  w->SetDataModeToBinary();
+  w->SetCompressorTypeToZLib();
+  if (w->Write() != 1) {
+    std::error_code ec;
+    std::filesystem::remove(tmp, ec);
+    throw Error(path + ": cannot write the .vti file");
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) throw Error(path + ": cannot write the .vti file (" + ec.message() + ")");
+}
+
+}  // namespace grin::vtk

@@ -1,0 +1,30 @@
+/// @file volume.h
+/// @brief Index grids to and from VTK image data (.vti), for flow-simulation input and for
+/// looking at grids in ParaView. lib/ knows nothing of VTK: the conversions live here.
+#pragma once
+
+#include <openvdb/openvdb.h>
+
+#include <string>
+
+namespace grin::vtk {
+
+struct VtiToIndexOptions {
+  std::string array = "density";  ///< point-data array holding the density rho
+  double K = 0;                   ///< Gladstone-Dale constant: n = 1 + K rho (units of 1/rho)
+  double background = -1;         ///< index outside the image; < 0: n at the image's first point
+  double tolerance = 1e-7;        ///< |n - background| <= tolerance: not stored
+  std::string gridName = "n";
+};
+
+/// Reads a .vti and makes an index grid through Gladstone-Dale, n = 1 + K rho, one voxel per
+/// image point, the grid's transform the image's origin and (uniform) spacing. Throws
+/// grin::Error naming the file and the array on a missing file, a missing or multi-component
+/// array, non-uniform spacing, or an index that is not finite and > 0.
+openvdb::FloatGrid::Ptr vtiToIndexGrid(const std::string& path, const VtiToIndexOptions& options);
+
+/// Writes the grid's values over its active bounding box (padded by 2 voxels, the smooth
+/// kernel's reach) as a .vti with point array "n". Throws grin::Error.
+void indexGridToVti(const openvdb::FloatGrid& grid, const std::string& path);
+
+}  // namespace grin::vtk
