@@ -7,6 +7,8 @@
 #include <iostream>
 
 #include "bench.h"
+#include "bench_vdb.h"
+#include "convert.h"
 #include "grin/error.h"
 #include "grin/scene.h"
 #include "grin_vtk/image.h"
@@ -112,14 +114,19 @@ int main(int argc, char** argv) {
 
   grin::apps::BenchOptions b;
   CLI::App* bench = app.add_subcommand("bench", "benchmarks: figures printed, JSON and PNG charts written");
-  bench->add_option("which", b.which, "integrators")->check(CLI::IsMember({"integrators"}));
+  bench->add_option("which", b.which, "integrators")->check(CLI::IsMember({"integrators", "vdb"}));
   bench->add_option("-o,--output", b.outDir, "output folder");
   bench->add_flag("--quick", b.quick, "fewer points (for tests)");
+
+  grin::apps::ConvertOptions conv;
+  CLI::App* convert = grin::apps::addConvert(app, conv);
 
   CLI11_PARSE(app, argc, argv);
   try {
     if (*trace) return runTrace(t);
+    if (*bench && b.which == "vdb") return grin::apps::runBenchVdb(b);
     if (*bench) return grin::apps::runBench(b, argv[0]);
+    if (*convert) return grin::apps::runConvert(conv);
   } catch (const grin::Error& e) {
     std::fprintf(stderr, "grin: error: %s\n", e.what());
     return 1;
