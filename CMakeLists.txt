@@ -32,6 +32,8 @@ if(GRIN_OPENVDB_MODULE_DIR)
   list(APPEND CMAKE_MODULE_PATH ${GRIN_OPENVDB_MODULE_DIR})
 endif()
 find_package(OpenVDB REQUIRED)
+find_package(embree 3 REQUIRED)
+find_package(assimp REQUIRED)
 
 add_subdirectory(lib)
 if(GRIN_BUILD_VTK)

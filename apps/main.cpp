@@ -10,6 +10,7 @@
 #include "bench_vdb.h"
 #include "convert.h"
 #include "grin/error.h"
+#include "grin/media/vdb.h"
 #include "grin/scene.h"
 #include "grin_vtk/image.h"
 #include "grin_vtk/paths.h"
@@ -53,7 +54,7 @@ int runTrace(const TraceOptions& o) {
   checkOutput(o.output, o.overwrite);
   if (!png.empty()) checkOutput(png, o.overwrite);
 
-  grin::Tracer tracer(scene.medium, scene.bounds, cfg);
+  grin::Tracer tracer(scene.world(), scene.bounds, cfg);
   grin::TraceSummary sum;
   auto progress = [&](std::size_t done, std::size_t total) {
     if (!o.quiet && total >= 200)
@@ -80,6 +81,18 @@ int runTrace(const TraceOptions& o) {
     std::printf("evaluations of n, grad n  %lld   time %.3f s (%.2f M steps/s)\n",
                 (long long)sum.evaluations, sum.seconds,
                 sum.seconds > 0 ? (sum.steps + sum.straightSegments) / sum.seconds * 1e-6 : 0.0);
+    for (std::size_t k = 0; k < scene.media.size(); ++k)
+      if (auto* v = dynamic_cast<const grin::VdbMedium*>(scene.media[k].get()))
+        std::printf("medium     %s: %s, %llu active voxels, %.3f MB\n", scene.mediumNames[k].c_str(),
+                    grin::interpolationName(v->interpolation()),
+                    (unsigned long long)v->activeVoxelCount(), v->memoryBytes() / 1048576.0);
+    if (const auto& g = scene.geometry)
+      std::printf("geometry   %zu objects, %zu triangles, %zu mask cells of %.4g, %.3f MB, built in "
+                  "%.3f s; %llu Embree queries, %lld surface events (%lld met from an unexpected side)\n",
+                  g->objects().size(), g->triangleCount(), g->maskCells(), g->cellSize(),
+                  g->memoryBytes() / 1048576.0, g->buildSeconds(),
+                  (unsigned long long)g->queries(), (long long)sum.surfaceEvents,
+                  (long long)sum.mediumMismatches);
     std::printf("terminated ");
     for (int k = 0; k < grin::kTerminationCount; ++k)
       if (sum.reasons[k])

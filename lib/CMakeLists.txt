@@ -1,5 +1,8 @@
 # The core: no VTK, no Python.
 add_library(grin_core
+  grin/geometry/geometry.cpp
+  grin/geometry/mesh.cpp
+  grin/geometry/shapes.cpp
   grin/integrators.cpp
   grin/medium.cpp
   grin/media/vdb.cpp
@@ -8,5 +11,5 @@ add_library(grin_core
   grin/tracer.cpp
 )
 target_include_directories(grin_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(grin_core PUBLIC TBB::tbb OpenVDB::openvdb PRIVATE nlohmann_json::nlohmann_json)
+target_link_libraries(grin_core PUBLIC TBB::tbb OpenVDB::openvdb PRIVATE nlohmann_json::nlohmann_json embree assimp::assimp)
 target_compile_options(grin_core PRIVATE $<$<CONFIG:Release>:-O3>)

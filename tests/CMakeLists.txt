@@ -6,6 +6,7 @@ add_executable(grin_tests
   test_exact.cpp
   test_convergence.cpp
   test_scene.cpp
+  test_geometry.cpp
   test_vdb.cpp
 )
 target_link_libraries(grin_tests PRIVATE grin_core Catch2::Catch2)

@@ -43,6 +43,9 @@ vtkSmartPointer<vtkPolyData> pathsToPolyData(const std::vector<RayPath>& paths) 
   seedIds->SetName("SeedIds");
   auto reasons = vtkSmartPointer<vtkIntArray>::New();
   reasons->SetName("ReasonForTermination");
+  auto events = vtkSmartPointer<vtkIntArray>::New();
+  events->SetName("SurfaceEvent");
+  events->SetNumberOfTuples(total);
   auto steps = vtkSmartPointer<vtkIdTypeArray>::New();
   steps->SetName("NumberOfSteps");
 
@@ -58,6 +61,7 @@ vtkSmartPointer<vtkPolyData> pathsToPolyData(const std::vector<RayPath>& paths) 
       s->SetValue(id, p.s[i]);
       t->SetValue(id, p.t[i]);
       dir->SetTuple3(id, p.dir[i].x, p.dir[i].y, p.dir[i].z);
+      events->SetValue(id, i < p.event.size() ? p.event[i] : 0);
       ids.push_back(id);
     }
     if (ids.size() == 1) ids.push_back(ids.back());  // a ray that never started: a point
@@ -70,6 +74,7 @@ vtkSmartPointer<vtkPolyData> pathsToPolyData(const std::vector<RayPath>& paths) 
   pd->SetPoints(points);
   pd->SetLines(lines);
   for (auto& a : {n, L, s, t, dir}) pd->GetPointData()->AddArray(a);
+  pd->GetPointData()->AddArray(events);
   pd->GetPointData()->SetActiveScalars("RefractiveIndex");
   pd->GetCellData()->AddArray(seedIds);
   pd->GetCellData()->AddArray(reasons);

@@ -2,6 +2,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -9,6 +10,7 @@
 #include <sstream>
 
 #include "grin/error.h"
+#include "grin/geometry/geometry.h"
 #include "grin/media/analytic.h"
 #include "grin/media/vdb.h"
 #include "grin/random.h"
@@ -189,6 +191,148 @@ MediumPtr parseMedium(const Field& f) {
                     "exponential, polynomial, vdb)");
 }
 
+/// "media" (named media) and "medium" (the ambient one: a name, or a medium given inline).
+void parseMedia(const Field& root, Scene& scene) {
+  if (root.has("media")) {
+    const Field media = root.at("media");
+    media.requireObject();
+    for (auto it = media.value().begin(); it != media.value().end(); ++it) {
+      scene.mediumNames.push_back(it.key());
+      scene.media.push_back(parseMedium(media.at(it.key())));
+    }
+  }
+  const Field m = root.at("medium");
+  if (m.value().is_string()) {
+    const std::string name = m.string();
+    const auto it = std::find(scene.mediumNames.begin(), scene.mediumNames.end(), name);
+    if (it == scene.mediumNames.end()) m.fail("no medium named \"" + name + "\" in /media");
+    scene.ambient = static_cast<int>(it - scene.mediumNames.begin());
+  } else {
+    scene.mediumNames.push_back("ambient");
+    scene.media.push_back(parseMedium(m));
+    scene.ambient = static_cast<int>(scene.media.size() - 1);
+  }
+  scene.medium = scene.media[scene.ambient];
+}
+
+int mediumIndex(const Field& f, const Scene& scene) {
+  const std::string name = f.string();
+  const auto it = std::find(scene.mediumNames.begin(), scene.mediumNames.end(), name);
+  if (it == scene.mediumNames.end()) f.fail("no medium named \"" + name + "\" in /media");
+  return static_cast<int>(it - scene.mediumNames.begin());
+}
+
+Shape parseShape(const Field& f) {
+  Shape s;
+  const std::string type = f.at("type").string();
+  if (type == "sphere") {
+    f.allowOnly({"type", "center", "radius"});
+    s.type = ShapeType::Sphere;
+    s.center = f.vec3Or("center", {});
+    s.radius = f.at("radius").positive();
+  } else if (type == "cylinder") {
+    f.allowOnly({"type", "center", "axis", "radius", "length"});
+    s.type = ShapeType::Cylinder;
+    s.center = f.vec3Or("center", {});
+    s.axis = normalize(f.directionOr("axis", {0, 0, 1}));
+    s.radius = f.at("radius").positive();
+    s.length = f.at("length").positive();
+  } else if (type == "box") {
+    f.allowOnly({"type", "center", "size"});
+    s.type = ShapeType::Box;
+    s.center = f.vec3Or("center", {});
+    const Vec3 size = f.at("size").vec3();
+    for (int i = 0; i < 3; ++i)
+      if (!(size[i] > 0)) f.at("size").fail("must be positive on every axis");
+    s.half = size * 0.5;
+  } else if (type == "plane" || type == "disk") {
+    if (type == "plane") f.allowOnly({"type", "point", "normal"});
+    else f.allowOnly({"type", "center", "normal", "radius"});
+    s.type = type == "plane" ? ShapeType::Plane : ShapeType::Disk;
+    s.center = f.vec3Or(type == "plane" ? "point" : "center", {});
+    s.axis = normalize(f.at("normal").direction());
+    if (type == "disk") s.radius = f.at("radius").positive();
+  } else {
+    f.at("type").fail("unknown shape \"" + type + "\" (known: sphere, cylinder, box, plane, disk)");
+  }
+  return s;
+}
+
+TriangleMesh parseMesh(const Field& f) {
+  f.allowOnly({"file", "generate", "center", "axis", "radius", "length", "rings", "segments", "scale",
+               "translate"});
+  TriangleMesh mesh;
+  if (f.has("file")) {
+    std::filesystem::path p = f.at("file").string();
+    if (p.is_relative() && f.file() != "<string>")
+      p = std::filesystem::path(f.file()).parent_path() / p;
+    try {
+      mesh = loadMesh(p.string());
+    } catch (const Error& e) {
+      f.at("file").fail(e.what());
+    }
+  } else if (f.has("generate")) {
+    const std::string g = f.at("generate").string();
+    const int segments = f.has("segments") ? static_cast<int>(f.at("segments").integer(3, 100000)) : 64;
+    if (g == "sphere") {
+      const int rings = f.has("rings") ? static_cast<int>(f.at("rings").integer(2, 100000)) : 32;
+      mesh = makeSphereMesh(f.vec3Or("center", {}), f.at("radius").positive(), rings, segments);
+    } else if (g == "cylinder") {
+      mesh = makeCylinderMesh(f.vec3Or("center", {}), f.directionOr("axis", {0, 0, 1}),
+                              f.at("radius").positive(), f.at("length").positive(), segments);
+    } else {
+      f.at("generate").fail("unknown generator \"" + g + "\" (known: sphere, cylinder)");
+    }
+  } else {
+    f.fail("needs \"file\" or \"generate\"");
+  }
+  if (f.has("scale") || f.has("translate"))
+    mesh.transform(f.has("scale") ? f.at("scale").positive() : 1.0, f.vec3Or("translate", {}));
+  return mesh;
+}
+
+void parseObjects(const Field& root, Scene& scene) {
+  const Field list = root.at("objects");
+  std::vector<SceneObject> objects;
+  for (std::size_t i = 0; i < list.array().size(); ++i) {
+    const Field f = list.at(i);
+    f.allowOnly({"name", "shape", "mesh", "inside", "outside", "surface", "albedo"});
+    SceneObject o;
+    o.name = f.has("name") ? f.at("name").string() : "object " + std::to_string(i);
+    if (f.has("shape") == f.has("mesh")) f.fail("needs exactly one of \"shape\" and \"mesh\"");
+    if (f.has("shape")) {
+      o.shape = parseShape(f.at("shape"));
+    } else {
+      o.isMesh = true;
+      o.mesh = parseMesh(f.at("mesh"));
+    }
+    o.insideMedium = f.has("inside") ? mediumIndex(f.at("inside"), scene) : scene.ambient;
+    o.outsideMedium = f.has("outside") ? mediumIndex(f.at("outside"), scene) : scene.ambient;
+    const std::string kind = f.has("surface") ? f.at("surface").string() : "dielectric";
+    bool known = false;
+    for (SurfaceKind k : {SurfaceKind::Dielectric, SurfaceKind::Mirror, SurfaceKind::Diffuse,
+                          SurfaceKind::Absorber, SurfaceKind::Receiver})
+      if (kind == surfaceKindName(k)) { o.kind = k; known = true; }
+    if (!known)
+      f.at("surface").fail("unknown surface \"" + kind +
+                           "\" (known: dielectric, mirror, diffuse, absorber, receiver)");
+    if (f.has("albedo")) {
+      o.albedo = f.at("albedo").number();
+      if (!(o.albedo >= 0 && o.albedo <= 1)) f.at("albedo").fail("must be in [0, 1]");
+    }
+    objects.push_back(std::move(o));
+  }
+  double cell = scene.bounds.extent()[0];
+  for (int k = 1; k < 3; ++k) cell = std::fmax(cell, scene.bounds.extent()[k]);
+  cell /= 200;
+  if (root.has("geometry")) {
+    const Field g = root.at("geometry");
+    g.allowOnly({"cell"});
+    if (g.has("cell")) cell = g.at("cell").positive();
+  }
+  scene.geometry = std::make_shared<Geometry>(std::move(objects), scene.bounds, cell);
+}
+
 /// A unit vector perpendicular to u.
 Vec3 anyPerpendicular(const Vec3& u) {
   const Vec3 a = std::fabs(u.x) < 0.9 ? Vec3(1, 0, 0) : Vec3(0, 1, 0);
@@ -304,7 +448,8 @@ Scene parseScene(const std::string& text, const std::string& label,
     throw Error(label + ": not valid JSON: " + e.what());
   }
   const Field root(j, "", label);
-  root.allowOnly({"name", "description", "units", "seed", "bounds", "medium", "seeds", "integrator"});
+  root.allowOnly({"name", "description", "units", "seed", "bounds", "medium", "media", "objects",
+                  "geometry", "seeds", "integrator"});
   Scene scene;
   scene.file = label;
   scene.name = root.has("name") ? root.at("name").string() : std::string();
@@ -322,7 +467,9 @@ Scene parseScene(const std::string& text, const std::string& label,
     if (!(scene.bounds.hi[i] > scene.bounds.lo[i]))
       b.at("max").fail("must exceed /bounds/min on every axis");
 
-  scene.medium = parseMedium(root.at("medium"));
+  parseMedia(root, scene);
+  if (root.has("objects")) parseObjects(root, scene);
+  else if (root.has("geometry")) root.at("geometry").fail("there are no objects to build geometry for");
   if (root.has("integrator")) parseIntegratorSettings(root.at("integrator"), scene.settings);
   parseSeeds(root.at("seeds"), scene.randomSeed, scene.seeds);
   if (scene.seeds.empty()) root.at("seeds").fail("must produce at least one ray");

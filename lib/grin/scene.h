@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "grin/medium.h"
+#include "grin/geometry/geometry.h"
 #include "grin/tracer.h"
 
 namespace grin {
@@ -18,7 +19,13 @@ namespace grin {
 struct Scene {
   std::string file;             ///< where it was read from ("<string>" for text)
   std::string name;
-  MediumPtr medium;
+  MediumPtr medium;             ///< the ambient medium (fills space outside every object)
+  std::vector<MediumPtr> media;             ///< every medium, the ambient one included
+  std::vector<std::string> mediumNames;     ///< their names ("ambient" for an inline medium)
+  int ambient = 0;                          ///< index of `medium` in `media`
+  std::shared_ptr<const Geometry> geometry; ///< surfaces, or null
+  /// Media and surfaces as the tracer takes them.
+  World world() const { return World{media, ambient, geometry}; }
   Box bounds;
   std::vector<Seed> seeds;
   TraceSettings settings;

@@ -9,6 +9,10 @@
 #include <chrono>
 #include <mutex>
 
+#include "grin/error.h"
+#include "grin/geometry/geometry.h"
+#include "grin/geometry/optics.h"
+
 namespace grin {
 
 const char* terminationName(Termination t) {
@@ -30,16 +34,25 @@ void TraceSummary::add(const RayPath& p) {
   straightSegments += p.straightSegments;
   rejected += p.rejected;
   evaluations += p.evaluations;
+  surfaceEvents += p.surfaceEvents;
+  mediumMismatches += p.mediumMismatches;
   points += static_cast<std::int64_t>(p.r.size());
   ++reasons[static_cast<int>(p.reason)];
 }
 
 Tracer::Tracer(MediumPtr medium, const Box& bounds, const TraceSettings& settings)
-    : mMedium(std::move(medium)), mBounds(bounds), mSettings(settings) {}
+    : Tracer(World{{std::move(medium)}, 0, nullptr}, bounds, settings) {}
+
+Tracer::Tracer(World world, const Box& bounds, const TraceSettings& settings)
+    : mWorld(std::move(world)), mBounds(bounds), mSettings(settings) {
+  if (mWorld.media.empty() || mWorld.ambient < 0 ||
+      mWorld.ambient >= static_cast<int>(mWorld.media.size()))
+    throw Error("tracer: the world needs an ambient medium");
+}
 
 namespace {
 
-void record(RayPath& p, const RayState& s, const IndexSample& S) {
+void record(RayPath& p, const RayState& s, const IndexSample& S, SurfaceEvent ev = SurfaceEvent::None) {
   p.r.push_back(s.r);
   const double t = norm(s.T);
   p.dir.push_back(t > 0 ? s.T / t : Vec3());
@@ -47,10 +60,11 @@ void record(RayPath& p, const RayState& s, const IndexSample& S) {
   p.L.push_back(s.L);
   p.s.push_back(s.s);
   p.t.push_back(s.t);
+  p.event.push_back(static_cast<int>(ev));
 }
 
 /// The events that end or shorten a step: each has a level that is negative before it.
-enum class Event { None, Box, Region, Propagation };
+enum class Event { None, Box, Region, Propagation, Surface };
 
 struct Landing {
   StepResult result;
@@ -89,13 +103,21 @@ Landing landOnBoundary(const Step& step, const G& g, double g0, double dtHi, con
   return best;
 }
 
+/// Cubic Hermite interpolant of a step from (r0, T0) to (r1, T1) over dt, at fraction u.
+Vec3 hermite(const Vec3& r0, const Vec3& T0, const Vec3& r1, const Vec3& T1, double dt, double u) {
+  const double u2 = u * u, u3 = u2 * u;
+  return r0 * (2 * u3 - 3 * u2 + 1) + T0 * (dt * (u3 - 2 * u2 + u)) + r1 * (-2 * u3 + 3 * u2) +
+         T1 * (dt * (u3 - u2));
+}
+
 }  // namespace
 
 RayPath Tracer::trace(const Seed& seed) const {
-  const Medium& medium = *mMedium;
   const TraceSettings& cfg = mSettings;
+  const Geometry* geometry = mWorld.geometry.get();
   const double scale = std::max(mBounds.diagonal(), 1e-300);
   const double eps = cfg.boundaryTolerance * scale;
+  const double geomEps = cfg.geometryTolerance * scale;
   StepSpec spec;
   spec.type = cfg.integrator;
   spec.tolerance = cfg.tolerance;
@@ -124,8 +146,10 @@ RayPath Tracer::trace(const Seed& seed) const {
   if (!isFinite(seed.origin) || !mBounds.contains(seed.origin) || !(dlen > 0) ||
       !std::isfinite(dlen))
     return stillborn(Termination::InvalidSeed, 0.0);
+  int current = geometry ? geometry->mediumAt(st.r, mWorld.ambient) : mWorld.ambient;
+  const Medium* medium = mWorld.media[current].get();
   path.evaluations = 1;
-  if (!medium.sample(st.r, spec.wavelength, S)) return stillborn(Termination::InvalidIndex, 0.0);
+  if (!medium->sample(st.r, spec.wavelength, S)) return stillborn(Termination::InvalidIndex, 0.0);
   st.T = seed.direction * (S.n / dlen);
   if (cfg.record) {
     // Room for the points a ray of this step may need (grown as needed beyond).
@@ -135,10 +159,15 @@ RayPath Tracer::trace(const Seed& seed) const {
         std::min({guess, static_cast<double>(cfg.maxSteps) + 2, double(1 << 20)}));
     for (auto* v : {&path.r, &path.dir}) v->reserve(n);
     for (auto* v : {&path.n, &path.L, &path.s, &path.t}) v->reserve(n);
+    path.event.reserve(n);
     record(path, st, S);
   }
-  int region = medium.region(st.r);
+  int region = medium->region(st.r);
   double h = cfg.step / S.n;  // the controller's proposal, in t
+  // The surface just left: not hit again within `ignoreDistance` of where the ray left it.
+  int ignoreObject = -1;
+  unsigned ignorePrim = 0;
+  const double ignoreDistance = 1e-7 * scale;
 
   auto finish = [&](Termination why) {
     path.reason = why;
@@ -148,130 +177,219 @@ RayPath Tracer::trace(const Seed& seed) const {
 
   while (true) {
     if (path.steps + path.straightSegments >= cfg.maxSteps) { finish(Termination::MaxSteps); break; }
-    const TransferLimit lim = medium.transferLimit(st, S, spec.wavelength);
+    const TransferLimit lim = medium->transferLimit(st, S, spec.wavelength);
     spec.region = region;
+    StepResult res;
+    double dt = 0;
+    Event ev = Event::None;
+    SurfaceHit hit;
+    auto step = [&](double d) { return medium->transfer(st, S, d, spec); };
 
     if (lim.straight) {
       // Straight segment: every event along it is found exactly.
       const double u = 1.0 / S.n;
-      double dt = lim.dtMax;
-      Event ev = Event::None;
+      dt = lim.dtMax;
       const double dtBox = mBounds.exitDistance(st.r, st.T * u) * u;
       if (dtBox <= dt) { dt = dtBox; ev = Event::Box; }
       const double dtProp = (cfg.maxPropagation - st.s) * u;
       if (dtProp <= dt) { dt = dtProp; ev = Event::Propagation; }
-      StepResult res = medium.transfer(st, S, dt, spec);
-      if (ev == Event::Box) {
-        for (int i = 0; i < 3; ++i)
-          res.end.r[i] = std::clamp(res.end.r[i], mBounds.lo[i], mBounds.hi[i]);
+      // One query for the whole segment.
+      if (geometry && geometry->intersect(st.r, st.r + st.T * dt, hit, ignoreObject, ignorePrim,
+                                          ignoreDistance)) {
+        dt *= hit.u;
+        ev = Event::Surface;
       }
+      res = medium->transfer(st, S, dt, spec);
       path.evaluations += res.evaluations;
-      if (!res.valid) { finish(Termination::InvalidIndex); break; }
-      st = res.end;
-      S = res.endSample;
+      if (ev == Event::Surface) res.end.r = hit.point;
       ++path.straightSegments;
-      if (cfg.record) record(path, st, S);
-      if (ev == Event::Box) { finish(Termination::LeftBox); break; }
-      if (ev == Event::Propagation) { finish(Termination::MaxPropagation); break; }
-      region = medium.region(st.r);
-      if (!medium.sample(st.r, spec.wavelength, S)) { finish(Termination::InvalidIndex); break; }
-      ++path.evaluations;
-      continue;
+    } else {
+      // Curved step, with error control if adaptive. A fixed step is constant in t
+      // (dt = step / n at the seed), which keeps the symplectic scheme symplectic.
+      dt = std::min(h, lim.dtMax);
+      res = medium->transfer(st, S, dt, spec);
+      path.evaluations += res.evaluations;
+      bool tooSmall = false;
+      if (adaptive) {
+        while (res.valid && !(res.errorRatio <= 1.0)) {
+          ++path.rejected;
+          const double f = std::isfinite(res.errorRatio)
+                               ? std::clamp(0.9 * std::pow(res.errorRatio, -0.25), 0.1, 0.9)
+                               : 0.1;
+          h = dt * f;
+          dt = std::min(h, lim.dtMax);
+          if (dt * S.n < cfg.minStep) { tooSmall = true; break; }
+          res = medium->transfer(st, S, dt, spec);
+          path.evaluations += res.evaluations;
+        }
+        if (tooSmall) { finish(Termination::StepTooSmall); break; }
+      }
+      if (!res.valid) {
+        // Approach the invalid region by halving; stop where no valid step remains.
+        int tries = 0;
+        while (!res.valid && tries++ < 30) {
+          dt *= 0.5;
+          res = medium->transfer(st, S, dt, spec);
+          path.evaluations += res.evaluations;
+        }
+        if (!res.valid || dt * S.n < eps) { finish(Termination::InvalidIndex); break; }
+      }
+      if (adaptive && res.errorRatio <= 1.0 && dt == h) {
+        const double f = res.errorRatio > 0 ? 0.9 * std::pow(res.errorRatio, -0.25) : 5.0;
+        h = dt * std::clamp(f, 0.2, 5.0);
+        h = std::min(h, cfg.maxStep / S.n);
+      }
+
+      // Events at the end of the step: the box, the maximum propagation, a region boundary.
+      if (mBounds.level(res.end.r) > 0 || res.end.s > cfg.maxPropagation ||
+          medium->regionLevel(region, res.end.r) > 0) {
+        Landing land{res, dt};
+        auto consider = [&](Event which, auto g, double g0) {
+          const double gEnd = g(res);
+          if (!(gEnd > 0)) return;
+          Landing l;
+          if (g0 >= 0) {  // already on the boundary, heading out: a zero-length step
+            l.result = StepResult{};
+            l.result.end = st;
+            l.result.endSample = S;
+            l.dt = 0;
+          } else {
+            l = landOnBoundary(step, g, g0, dt, res, gEnd, eps, path.evaluations);
+          }
+          if (ev == Event::None || l.dt < land.dt) { land = l; ev = which; }
+        };
+        const Box& box = mBounds;
+        consider(Event::Box, [&box](const StepResult& r) { return box.level(r.end.r); },
+                 box.level(st.r));
+        const double smax = cfg.maxPropagation;
+        if (std::isfinite(smax))
+          consider(Event::Propagation, [smax](const StepResult& r) { return r.end.s - smax; },
+                   st.s - smax);
+        const int reg = region;
+        consider(Event::Region,
+                 [medium, reg](const StepResult& r) { return medium->regionLevel(reg, r.end.r); },
+                 medium->regionLevel(reg, st.r));
+        res = land.result;
+        dt = land.dt;
+      }
+
+      // Surfaces along the step's path: chords that stay within geomEps of it, searched only
+      // where the mask holds surfaces (METHOD.md section 4, the paper's Fig. 3 case).
+      if (geometry && dt > 0) {
+        const double dmax = std::fmax(norm(S.D), norm(res.endSample.D));
+        const double sag = dt * dt * dmax / 8.0;  // how far the path strays from its chord
+        Box reach{res.end.r, res.end.r};
+        for (int i = 0; i < 3; ++i) {
+          reach.lo[i] = std::fmin(st.r[i], res.end.r[i]) - 1.5 * sag - geomEps;
+          reach.hi[i] = std::fmax(st.r[i], res.end.r[i]) + 1.5 * sag - 0.0 + geomEps;
+        }
+        if (!cfg.gating || geometry->mayHit(reach)) {
+          const int chords = std::clamp(static_cast<int>(std::ceil(std::sqrt(sag / geomEps))), 1, 64);
+          Vec3 a = st.r;
+          for (int k = 1; k <= chords; ++k) {
+            const double u1 = double(k) / chords;
+            const Vec3 b = k == chords ? res.end.r : hermite(st.r, st.T, res.end.r, res.end.T, dt, u1);
+            SurfaceHit hk;
+            if (geometry->intersect(a, b, hk, ignoreObject, ignorePrim, ignoreDistance)) {
+              // Land the integrated path itself on the surface; a chord that crosses where the
+              // path does not (a graze within geomEps) is no hit.
+              const double side = dot(b - a, hk.normal) > 0 ? 1.0 : -1.0;
+              auto g = [&, side, hk](const StepResult& r) { return side * geometry->surfaceLevel(hk, r.end.r); };
+              const double g0 = side * geometry->surfaceLevel(hk, st.r);
+              double dtHi = std::min(dt, dt * (u1 + 1e-3));
+              StepResult hi = dtHi < dt ? step(dtHi) : res;
+              if (dtHi < dt) path.evaluations += hi.evaluations;
+              if (!(hi.valid && g(hi) > 0)) { dtHi = dt; hi = res; }
+              const double gHi = g(hi);
+              if (gHi > 0 && g0 < 0) {
+                const Landing l = landOnBoundary(step, g, g0, dtHi, hi, gHi, eps * 0.01, path.evaluations);
+                res = l.result;
+                dt = l.dt;
+                hit = hk;
+                hit.point = res.end.r;
+                ev = Event::Surface;
+                break;
+              }
+            }
+            a = b;
+          }
+        }
+      }
+      if (dt > 0) ++path.steps;
     }
 
-    // Curved step, with error control if adaptive. A fixed step is constant in t
-    // (dt = step / n at the seed), which keeps the symplectic scheme symplectic.
-    double dt = std::min(h, lim.dtMax);
-    StepResult res = medium.transfer(st, S, dt, spec);
-    path.evaluations += res.evaluations;
-    bool tooSmall = false;
-    if (adaptive) {
-      while (res.valid && !(res.errorRatio <= 1.0)) {
-        ++path.rejected;
-        const double f = std::isfinite(res.errorRatio)
-                             ? std::clamp(0.9 * std::pow(res.errorRatio, -0.25), 0.1, 0.9)
-                             : 0.1;
-        h = dt * f;
-        dt = std::min(h, lim.dtMax);
-        if (dt * S.n < cfg.minStep) { tooSmall = true; break; }
-        res = medium.transfer(st, S, dt, spec);
-        path.evaluations += res.evaluations;
-      }
-      if (tooSmall) { finish(Termination::StepTooSmall); break; }
-    }
-    if (!res.valid) {
-      // Approach the invalid region by halving; stop where no valid step remains.
-      int tries = 0;
-      while (!res.valid && tries++ < 30) {
-        dt *= 0.5;
-        res = medium.transfer(st, S, dt, spec);
-        path.evaluations += res.evaluations;
-      }
-      if (!res.valid || dt * S.n < eps) { finish(Termination::InvalidIndex); break; }
-    }
-    if (adaptive && res.errorRatio <= 1.0 && dt == h) {
-      const double f = res.errorRatio > 0 ? 0.9 * std::pow(res.errorRatio, -0.25) : 5.0;
-      h = dt * std::clamp(f, 0.2, 5.0);
-      h = std::min(h, cfg.maxStep / S.n);
-    }
-
-    // Events at the end of the step: the box, the maximum propagation, a region boundary.
-    if (!(mBounds.level(res.end.r) > 0) && !(res.end.s > cfg.maxPropagation) &&
-        !(medium.regionLevel(region, res.end.r) > 0)) {
-      st = res.end;  // the common case: nothing crossed
-      S = res.endSample;
-      ++path.steps;
-      if (cfg.record) record(path, st, S);
-      continue;
-    }
-    auto step = [&](double d) { return medium.transfer(st, S, d, spec); };
-    Event ev = Event::None;
-    Landing land{res, dt};
-    auto consider = [&](Event which, auto g, double g0) {
-      const double gEnd = g(res);
-      if (!(gEnd > 0)) return;
-      Landing l;
-      if (g0 >= 0) {  // already on the boundary, heading out: a zero-length step
-        l.result = StepResult{};
-        l.result.end = st;
-        l.result.endSample = S;
-        l.dt = 0;
-      } else {
-        l = landOnBoundary(step, g, g0, dt, res, gEnd, eps, path.evaluations);
-      }
-      if (ev == Event::None || l.dt < land.dt) { land = l; ev = which; }
-    };
-    const Box& box = mBounds;
-    consider(Event::Box, [&box](const StepResult& r) { return box.level(r.end.r); },
-             box.level(st.r));
-    const double smax = cfg.maxPropagation;
-    if (std::isfinite(smax))
-      consider(Event::Propagation, [smax](const StepResult& r) { return r.end.s - smax; },
-               st.s - smax);
-    const int reg = region;
-    consider(Event::Region,
-             [&medium, reg](const StepResult& r) { return medium.regionLevel(reg, r.end.r); },
-             medium.regionLevel(reg, st.r));
-
-    res = land.result;
     if (ev == Event::Box) {
       for (int i = 0; i < 3; ++i)
         res.end.r[i] = std::clamp(res.end.r[i], mBounds.lo[i], mBounds.hi[i]);
     }
     st = res.end;
     S = res.endSample;
-    if (land.dt > 0) {
-      ++path.steps;
-      if (cfg.record) record(path, st, S);
+    if (ev != Event::Surface) {
+      if (cfg.record && dt > 0) record(path, st, S);
+      if (ev == Event::Box) { finish(Termination::LeftBox); break; }
+      if (ev == Event::Propagation) { finish(Termination::MaxPropagation); break; }
+      if (lim.straight || ev == Event::Region) {
+        // Into the next smooth piece (or past a straight stretch): its own formula from here on.
+        region = medium->region(st.r);
+        ++path.evaluations;
+        if (!medium->sample(st.r, spec.wavelength, S)) { finish(Termination::InvalidIndex); break; }
+      }
+      if (dt > 0) ignoreObject = -1;
+      continue;
     }
-    if (ev == Event::Box) { finish(Termination::LeftBox); break; }
-    if (ev == Event::Propagation) { finish(Termination::MaxPropagation); break; }
-    if (ev == Event::Region) {
-      // Into the next smooth piece: its own formula from here on.
-      region = medium.region(st.r);
-      ++path.evaluations;
-      if (!medium.sample(st.r, spec.wavelength, S)) { finish(Termination::InvalidIndex); break; }
+
+    // A surface: the interface optics decide what the ray does (one branch is followed).
+    const SceneObject& obj = geometry->objects()[hit.object];
+    const Vec3 d = st.T / norm(st.T);
+    const bool entering = dot(d, hit.normal) < 0;
+    const Vec3 nf = entering ? hit.normal : -hit.normal;  // faces the incoming ray
+    const int other = entering ? obj.insideMedium : obj.outsideMedium;
+    if ((entering ? obj.outsideMedium : obj.insideMedium) != current) ++path.mediumMismatches;
+    ++path.surfaceEvents;
+    path.lastObject = hit.object;
+    ignoreObject = hit.object;
+    ignorePrim = hit.prim;
+    Termination stop = Termination::None;
+    SurfaceEvent what = SurfaceEvent::None;
+    Vec3 dNew = d;
+    bool cross = false;
+    IndexSample Sother;
+    switch (obj.kind) {
+      case SurfaceKind::Absorber: what = SurfaceEvent::Absorbed; stop = Termination::HitAbsorber; break;
+      case SurfaceKind::Diffuse: what = SurfaceEvent::Diffuse; stop = Termination::HitDiffuse; break;
+      case SurfaceKind::Receiver: what = SurfaceEvent::Received; stop = Termination::HitReceiver; break;
+      case SurfaceKind::Mirror: what = SurfaceEvent::Mirror; dNew = reflect(d, nf); break;
+      case SurfaceKind::Dielectric: {
+        ++path.evaluations;
+        if (!mWorld.media[other]->sample(st.r, spec.wavelength, Sother)) {
+          stop = Termination::InvalidIndex;
+          break;
+        }
+        const FresnelResult fr = fresnel(-dot(d, nf), S.n, Sother.n);
+        if (fr.tir) {
+          what = SurfaceEvent::TotalInternalReflection;
+          dNew = reflect(d, nf);
+        } else if (fr.R > 0.5) {
+          what = SurfaceEvent::Reflected;
+          dNew = reflect(d, nf);
+        } else {
+          what = SurfaceEvent::Refracted;
+          dNew = refract(d, nf, S.n, Sother.n, fr.cosT);
+          cross = true;
+        }
+        break;
+      }
     }
+    if (cfg.record) record(path, st, S, what);
+    if (stop != Termination::None) { finish(stop); break; }
+    if (cross) {
+      current = other;
+      medium = mWorld.media[current].get();
+      S = Sother;
+    }
+    st.T = dNew * S.n;
+    region = medium->region(st.r);
+    if (cfg.record) record(path, st, S);
   }
   return path;
 }

@@ -11,6 +11,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <vector>
 
 #include "grin/medium.h"
@@ -28,9 +29,24 @@ enum class Termination : int {
   MaxPropagation = 4,  ///< reached the maximum arc length
   MaxSteps = 5,        ///< reached the maximum number of steps
   StepTooSmall = 6,    ///< the adaptive step fell below the minimum step
+  HitAbsorber = 7,     ///< absorbed by an absorbing surface
+  HitDiffuse = 8,      ///< met a diffuse surface (light transport scatters it; tracing stops)
+  HitReceiver = 9,     ///< reached a receiver
 };
 const char* terminationName(Termination);
-constexpr int kTerminationCount = 7;
+constexpr int kTerminationCount = 10;
+
+/// What happened at a recorded point (the SurfaceEvent point array). Zero for ordinary points.
+enum class SurfaceEvent : int {
+  None = 0,
+  Refracted = 1,
+  Reflected = 2,   ///< Fresnel reflection, taken where it carries more energy than transmission
+  TotalInternalReflection = 3,
+  Mirror = 4,
+  Absorbed = 5,
+  Diffuse = 6,
+  Received = 7,
+};
 
 struct TraceSettings {
   IntegratorType integrator = IntegratorType::Sharma;
@@ -41,6 +57,10 @@ struct TraceSettings {
   std::int64_t maxSteps = 1000000;
   double maxPropagation = INFINITY;  ///< arc length
   double boundaryTolerance = 1e-10;  ///< landing accuracy on boundaries, relative to box size
+  /// Surfaces: a curved step is searched as a chain of chords that stay within this distance
+  /// (relative to box size) of the step's path; a surface closer than it is grazed, not hit.
+  double geometryTolerance = 1e-9;
+  bool gating = true;                ///< ask Embree only where the mask has surfaces
   bool record = true;                ///< keep every point (false: only the end state)
 };
 
@@ -54,7 +74,13 @@ struct Seed {
 struct RayPath {
   std::vector<Vec3> r, dir;
   std::vector<double> n, L, s, t;
+  std::vector<int> event;           ///< SurfaceEvent of each point
   Termination reason = Termination::None;
+  std::int64_t surfaceEvents = 0;
+  /// Surfaces met from a side whose medium is not the ray's (a sign of a missed crossing or of
+  /// objects whose media do not nest as declared).
+  std::int64_t mediumMismatches = 0;
+  int lastObject = -1;              ///< the last surface object met (-1: none)
   std::int64_t steps = 0;           ///< accepted curved steps
   std::int64_t straightSegments = 0;
   std::int64_t rejected = 0;        ///< adaptive steps rejected by the error control
@@ -65,15 +91,27 @@ struct RayPath {
 
 struct TraceSummary {
   std::int64_t rays = 0, steps = 0, straightSegments = 0, rejected = 0, evaluations = 0,
-               points = 0;
+               points = 0, surfaceEvents = 0, mediumMismatches = 0;
   std::int64_t reasons[kTerminationCount] = {};
   double seconds = 0;
   void add(const RayPath& p);
 };
 
+class Geometry;
+
+/// What rays travel through: media (by index), the one filling space outside every object, and
+/// the surfaces that bound them (may be null).
+struct World {
+  std::vector<MediumPtr> media;
+  int ambient = 0;
+  std::shared_ptr<const Geometry> geometry;
+};
+
 class Tracer {
  public:
+  /// One medium filling the box, no surfaces.
   Tracer(MediumPtr medium, const Box& bounds, const TraceSettings& settings);
+  Tracer(World world, const Box& bounds, const TraceSettings& settings);
 
   /// Traces one ray. Thread-safe: the tracer and the medium are read only.
   RayPath trace(const Seed& seed) const;
@@ -84,12 +122,14 @@ class Tracer {
                                 const std::function<void(std::size_t, std::size_t)>& progress = {},
                                 TraceSummary* summary = nullptr) const;
 
-  const Medium& medium() const { return *mMedium; }
+  /// The ambient medium.
+  const Medium& medium() const { return *mWorld.media[mWorld.ambient]; }
+  const World& world() const { return mWorld; }
   const Box& bounds() const { return mBounds; }
   const TraceSettings& settings() const { return mSettings; }
 
  private:
-  MediumPtr mMedium;
+  World mWorld;
   Box mBounds;
   TraceSettings mSettings;
 };

@@ -1,0 +1,305 @@
+#include "grin/geometry/geometry.h"
+
+#include <embree3/rtcore.h>
+#include <openvdb/openvdb.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include "grin/error.h"
+
+namespace grin {
+
+const char* surfaceKindName(SurfaceKind k) {
+  switch (k) {
+    case SurfaceKind::Dielectric: return "dielectric";
+    case SurfaceKind::Mirror: return "mirror";
+    case SurfaceKind::Diffuse: return "diffuse";
+    case SurfaceKind::Absorber: return "absorber";
+    case SurfaceKind::Receiver: return "receiver";
+  }
+  return "?";
+}
+
+namespace {
+
+// Triangle / axis-aligned box overlap by separating axes (Akenine-Moller): the box is given by
+// its centre c and half size h.
+bool triangleBoxOverlap(const Vec3& c, const Vec3& h, const Vec3& a, const Vec3& b, const Vec3& d) {
+  const Vec3 v[3] = {a - c, b - c, d - c};
+  const Vec3 e[3] = {v[1] - v[0], v[2] - v[1], v[0] - v[2]};
+  auto separated = [&](const Vec3& axis) {
+    const double p0 = dot(v[0], axis), p1 = dot(v[1], axis), p2 = dot(v[2], axis);
+    const double r = h.x * std::fabs(axis.x) + h.y * std::fabs(axis.y) + h.z * std::fabs(axis.z);
+    return std::fmin(p0, std::fmin(p1, p2)) > r || std::fmax(p0, std::fmax(p1, p2)) < -r;
+  };
+  for (int i = 0; i < 3; ++i) {
+    Vec3 axis;
+    axis[i] = 1;
+    if (separated(axis)) return false;
+  }
+  if (separated(cross(e[0], e[1]))) return false;
+  for (int i = 0; i < 3; ++i)
+    for (int k = 0; k < 3; ++k) {
+      Vec3 unit;
+      unit[k] = 1;
+      const Vec3 axis = cross(e[i], unit);
+      if (norm2(axis) > 0 && separated(axis)) return false;
+    }
+  return true;
+}
+
+double boxVolume(const Box& b) {
+  const Vec3 e = b.extent();
+  return e.x * e.y * e.z;
+}
+
+}  // namespace
+
+struct Geometry::Impl {
+  RTCDevice device = nullptr;
+  RTCScene scene = nullptr;
+  std::vector<int> geomToObject;
+  std::vector<int> shapeObjects;
+  openvdb::MaskGrid::Ptr mask;
+  std::size_t triangles = 0;
+
+  ~Impl() {
+    if (scene) rtcReleaseScene(scene);
+    if (device) rtcReleaseDevice(device);
+  }
+
+  openvdb::Coord cellOf(const Vec3& p, double cell) const {
+    return openvdb::Coord(static_cast<int>(std::floor(p.x / cell)), static_cast<int>(std::floor(p.y / cell)),
+                          static_cast<int>(std::floor(p.z / cell)));
+  }
+
+  /// Nearest mesh hit on a + t (b - a), t in [tnear, tfar].
+  bool embreeHit(const Vec3& a, const Vec3& dir, double tnear, double tfar, unsigned& geom,
+                 unsigned& prim, double& t) const {
+    if (!scene || triangles == 0) return false;
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    RTCRayHit rh;
+    rh.ray.org_x = float(a.x);
+    rh.ray.org_y = float(a.y);
+    rh.ray.org_z = float(a.z);
+    rh.ray.dir_x = float(dir.x);
+    rh.ray.dir_y = float(dir.y);
+    rh.ray.dir_z = float(dir.z);
+    rh.ray.tnear = float(tnear);
+    rh.ray.tfar = float(tfar);
+    rh.ray.time = 0;
+    rh.ray.mask = 0xFFFFFFFFu;  // Debian's Embree has ray masks on: 0 would hit nothing
+    rh.ray.id = 0;
+    rh.ray.flags = 0;
+    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+    rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+    rtcIntersect1(scene, &ctx, &rh);
+    if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return false;
+    geom = rh.hit.geomID;
+    prim = rh.hit.primID;
+    t = rh.ray.tfar;
+    return true;
+  }
+};
+
+Geometry::Geometry(std::vector<SceneObject> objects, const Box& scene, double cellSize)
+    : mImpl(std::make_unique<Impl>()), mObjects(std::move(objects)), mScene(scene), mCell(cellSize) {
+  const auto t0 = std::chrono::steady_clock::now();
+  openvdb::initialize();
+  if (!(mCell > 0)) throw Error("geometry: the cell size must be > 0");
+  Impl& m = *mImpl;
+  m.mask = openvdb::MaskGrid::create();
+  auto acc = m.mask->getAccessor();
+  const Vec3 halfCell(0.5 * mCell, 0.5 * mCell, 0.5 * mCell);
+  const Vec3 margin = halfCell * 1.02;
+  auto forCells = [&](const Box& b, auto&& f) {
+    Box clip;
+    for (int i = 0; i < 3; ++i) {
+      clip.lo[i] = std::fmax(b.lo[i], mScene.lo[i]) - 0.01 * mCell;
+      clip.hi[i] = std::fmin(b.hi[i], mScene.hi[i]) + 0.01 * mCell;
+      if (clip.lo[i] > clip.hi[i]) return;
+    }
+    const openvdb::Coord lo = m.cellOf(clip.lo, mCell), hi = m.cellOf(clip.hi, mCell);
+    for (int x = lo.x(); x <= hi.x(); ++x)
+      for (int y = lo.y(); y <= hi.y(); ++y)
+        for (int z = lo.z(); z <= hi.z(); ++z) {
+          const Vec3 c((x + 0.5) * mCell, (y + 0.5) * mCell, (z + 0.5) * mCell);
+          if (f(c)) acc.setValueOn(openvdb::Coord(x, y, z));
+        }
+  };
+
+  for (std::size_t k = 0; k < mObjects.size(); ++k) {
+    const SceneObject& o = mObjects[k];
+    if (!o.isMesh) {
+      m.shapeObjects.push_back(static_cast<int>(k));
+      const double reach = norm(halfCell) * 1.02;
+      forCells(o.shape.bounds(mScene), [&](const Vec3& c) { return std::fabs(o.shape.level(c)) <= reach; });
+      continue;
+    }
+    if (!m.device) {
+      m.device = rtcNewDevice(nullptr);
+      if (!m.device) throw Error("geometry: cannot create the Embree device");
+      m.scene = rtcNewScene(m.device);
+      // Watertight: a ray through the edge of two triangles hits one of them (a missed
+      // crossing would leave the ray in the wrong medium).
+      rtcSetSceneFlags(m.scene, RTC_SCENE_FLAG_ROBUST);
+    }
+    const TriangleMesh& mesh = o.mesh;
+    RTCGeometry g = rtcNewGeometry(m.device, RTC_GEOMETRY_TYPE_TRIANGLE);
+    auto* vb = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
+                                                           3 * sizeof(float), mesh.vertices.size()));
+    auto* ib = static_cast<unsigned*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
+                                                              3 * sizeof(unsigned), mesh.triangles.size()));
+    if (!vb || !ib) throw Error(o.name + ": Embree could not allocate the mesh buffers");
+    for (std::size_t i = 0; i < mesh.vertices.size(); ++i)
+      for (int c = 0; c < 3; ++c) vb[3 * i + c] = static_cast<float>(mesh.vertices[i][c]);
+    for (std::size_t i = 0; i < mesh.triangles.size(); ++i)
+      for (int c = 0; c < 3; ++c) ib[3 * i + c] = mesh.triangles[i][c];
+    rtcCommitGeometry(g);
+    const unsigned id = rtcAttachGeometry(m.scene, g);
+    rtcReleaseGeometry(g);
+    if (m.geomToObject.size() <= id) m.geomToObject.resize(id + 1, -1);
+    m.geomToObject[id] = static_cast<int>(k);
+    m.triangles += mesh.triangles.size();
+    for (const auto& t : mesh.triangles) {
+      const Vec3 &a = mesh.vertices[t[0]], &b = mesh.vertices[t[1]], &c = mesh.vertices[t[2]];
+      Box tb{{std::fmin(a.x, std::fmin(b.x, c.x)), std::fmin(a.y, std::fmin(b.y, c.y)), std::fmin(a.z, std::fmin(b.z, c.z))},
+             {std::fmax(a.x, std::fmax(b.x, c.x)), std::fmax(a.y, std::fmax(b.y, c.y)), std::fmax(a.z, std::fmax(b.z, c.z))}};
+      forCells(tb, [&](const Vec3& cc) { return triangleBoxOverlap(cc, margin, a, b, c); });
+    }
+  }
+  if (m.scene) {
+    rtcSetSceneBuildQuality(m.scene, RTC_BUILD_QUALITY_HIGH);
+    rtcCommitScene(m.scene);
+    if (rtcGetDeviceError(m.device) != RTC_ERROR_NONE) throw Error("geometry: Embree failed to build the scene");
+  }
+  mBuildSeconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+Geometry::~Geometry() = default;
+
+std::size_t Geometry::triangleCount() const { return mImpl->triangles; }
+std::size_t Geometry::maskCells() const { return mImpl->mask->activeVoxelCount(); }
+std::size_t Geometry::memoryBytes() const {
+  std::size_t b = mImpl->mask->memUsage();
+  for (const SceneObject& o : mObjects) b += o.mesh.memoryBytes() * 2;  // ours and Embree's copy
+  // Embree's BVH: about 2 x 32 bytes a triangle at high build quality (estimate).
+  return b + mImpl->triangles * 64;
+}
+
+bool Geometry::mayHit(const Box& box) const {
+  const Impl& m = *mImpl;
+  const openvdb::Coord lo = m.cellOf(box.lo, mCell), hi = m.cellOf(box.hi, mCell);
+  const openvdb::Int64 count = openvdb::Int64(hi.x() - lo.x() + 1) * (hi.y() - lo.y() + 1) * (hi.z() - lo.z() + 1);
+  if (count > 512) return true;  // a long stretch: let the query decide
+  const auto& tree = m.mask->tree();
+  for (int x = lo.x(); x <= hi.x(); ++x)
+    for (int y = lo.y(); y <= hi.y(); ++y)
+      for (int z = lo.z(); z <= hi.z(); ++z)
+        if (tree.isValueOn(openvdb::Coord(x, y, z))) return true;
+  return false;
+}
+
+bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int ignoreObject,
+                         unsigned /*ignorePrim*/, double ignoreDistance) const {
+  const Impl& m = *mImpl;
+  const Vec3 dir = b - a;
+  const double len = norm(dir);
+  if (!(len > 0)) return false;
+  const double uIgnore = ignoreDistance / len;
+  bool found = false;
+  double best = 1.0 + 1e-6;  // a little past the end: Embree gives no guarantee at tfar
+
+  // Meshes: Embree finds the triangle, the crossing is recomputed in double on its plane.
+  double tnear = 0;
+  for (int tries = 0; tries < 4 && m.scene; ++tries) {
+    unsigned geom, prim;
+    double t;
+    mQueries.fetch_add(1, std::memory_order_relaxed);
+    if (!m.embreeHit(a, dir, tnear, best, geom, prim, t)) break;
+    const int obj = m.geomToObject[geom];
+    const TriangleMesh& mesh = mObjects[obj].mesh;
+    const auto& tri = mesh.triangles[prim];
+    const Vec3 n = mesh.normal(prim);
+    const double dn = dot(dir, n);
+    double u = dn != 0 ? dot(mesh.vertices[tri[0]] - a, n) / dn : t;
+    if (!std::isfinite(u)) u = t;
+    if (obj == ignoreObject && u <= uIgnore) {
+      tnear = std::max(t, uIgnore) * (1 + 1e-6) + 1e-9;
+      continue;
+    }
+    best = u;
+    hit.u = u;
+    hit.point = a + dir * u;
+    hit.normal = n;
+    hit.object = obj;
+    hit.prim = prim;
+    found = true;
+    break;
+  }
+
+  // Analytic shapes: exact.
+  for (int obj : m.shapeObjects) {
+    const Shape& s = mObjects[obj].shape;
+    const double tmin = obj == ignoreObject ? uIgnore : 0.0;
+    double t;
+    Vec3 n;
+    if (s.intersect(a, dir, tmin, best, t, n) && t <= best) {
+      best = t;
+      hit.u = t;
+      hit.point = a + dir * t;
+      hit.normal = n;
+      hit.object = obj;
+      hit.prim = 0;
+      found = true;
+    }
+  }
+  return found;
+}
+
+double Geometry::surfaceLevel(const SurfaceHit& hit, const Vec3& p) const {
+  const SceneObject& o = mObjects[hit.object];
+  if (!o.isMesh) return o.shape.level(p);
+  const auto& tri = o.mesh.triangles[hit.prim];
+  return dot(p - o.mesh.vertices[tri[0]], hit.normal);
+}
+
+int Geometry::mediumAt(const Vec3& p, int ambient) const {
+  const Impl& m = *mImpl;
+  int best = -1;
+  double bestVolume = INFINITY;
+  // A direction with no special alignment, for the parity count.
+  const Vec3 dir = normalize(Vec3(0.5773502, 0.5773603, 0.5773404)) * (mScene.diagonal() * 4 + 1);
+  for (std::size_t k = 0; k < mObjects.size(); ++k) {
+    const SceneObject& o = mObjects[k];
+    bool inside = false;
+    double volume = 0;
+    if (!o.isMesh) {
+      if (!o.shape.closed()) continue;
+      inside = o.shape.level(p) < 0;
+      volume = boxVolume(o.shape.bounds(mScene));
+    } else {
+      if (!o.mesh.bounds().contains(p)) continue;
+      // Count crossings of this mesh along a long ray from p.
+      int crossings = 0;
+      double tnear = 0;
+      for (int guard = 0; guard < 100000; ++guard) {
+        unsigned geom, prim;
+        double t;
+        mQueries.fetch_add(1, std::memory_order_relaxed);
+        if (!m.embreeHit(p, dir, tnear, 1.0, geom, prim, t)) break;
+        if (m.geomToObject[geom] == static_cast<int>(k)) ++crossings;
+        tnear = t * (1 + 1e-7) + 1e-12;
+      }
+      inside = crossings % 2 == 1;
+      volume = boxVolume(o.mesh.bounds());
+    }
+    if (inside && volume < bestVolume) { bestVolume = volume; best = static_cast<int>(k); }
+  }
+  return best >= 0 ? mObjects[best].insideMedium : ambient;
+}
+
+}  // namespace grin

@@ -1,0 +1,87 @@
+/// @file geometry.h
+/// @brief The scene's surfaces: triangle meshes in one Embree scene, analytic shapes intersected
+/// exactly, each object bounding media and carrying a surface kind; and a sparse mask of the
+/// cells that surfaces touch, so that a curved ray asks for intersections only where some
+/// surface lies (METHOD.md section 4).
+///
+/// @warning intersect() and mayHit() are thread-safe (Embree's rtcIntersect1 on a committed
+/// scene, read-only tables); the object is immutable after construction.
+#pragma once
+
+#include <atomic>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "grin/geometry/mesh.h"
+#include "grin/geometry/shapes.h"
+
+namespace grin {
+
+enum class SurfaceKind { Dielectric, Mirror, Diffuse, Absorber, Receiver };
+const char* surfaceKindName(SurfaceKind);
+
+struct SceneObject {
+  std::string name;
+  int insideMedium = 0;   ///< index into the scene's media (open surfaces: the side behind the normal)
+  int outsideMedium = 0;  ///< the side the outward normal points to
+  SurfaceKind kind = SurfaceKind::Dielectric;
+  double albedo = 0.8;    ///< diffuse surfaces
+  bool isMesh = false;
+  Shape shape;            ///< when !isMesh
+  TriangleMesh mesh;      ///< when isMesh
+};
+
+struct SurfaceHit {
+  double u = 0;           ///< fraction along the queried segment
+  Vec3 point;
+  Vec3 normal;            ///< outward unit normal
+  int object = -1;
+  unsigned prim = 0;      ///< triangle index for meshes
+};
+
+class Geometry {
+ public:
+  /// Builds the Embree scene and the mask of cells (of edge `cellSize`) that surfaces touch.
+  Geometry(std::vector<SceneObject> objects, const Box& scene, double cellSize);
+  ~Geometry();
+  Geometry(const Geometry&) = delete;
+  Geometry& operator=(const Geometry&) = delete;
+
+  /// First surface crossed by the segment a -> b (u in (0, 1]), skipping hits on ignoreObject
+  /// (any of its triangles: an edge may report the neighbour) closer than `ignoreDistance` to a:
+  /// the surface the ray just left.
+  bool intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int ignoreObject = -1,
+                 unsigned ignorePrim = 0, double ignoreDistance = 0) const;
+
+  /// Whether any surface may lie in the box (false: certainly none). Looks up the mask cells.
+  bool mayHit(const Box& box) const;
+
+  /// Signed distance of p from the surface of `hit` (the triangle's plane, or the analytic
+  /// shape's level), positive on the side the outward normal points to.
+  double surfaceLevel(const SurfaceHit& hit, const Vec3& p) const;
+
+  /// The medium at p: the inside medium of the smallest closed object holding p, or `ambient`.
+  int mediumAt(const Vec3& p, int ambient) const;
+
+  const std::vector<SceneObject>& objects() const { return mObjects; }
+  std::size_t triangleCount() const;
+  std::size_t maskCells() const;
+  std::size_t memoryBytes() const;
+  double buildSeconds() const { return mBuildSeconds; }
+  double cellSize() const { return mCell; }
+  /// Embree queries made so far (all threads).
+  std::uint64_t queries() const { return mQueries.load(std::memory_order_relaxed); }
+  void resetQueries() const { mQueries.store(0); }
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> mImpl;
+  std::vector<SceneObject> mObjects;
+  Box mScene;
+  double mCell;
+  double mBuildSeconds = 0;
+  mutable std::atomic<std::uint64_t> mQueries{0};
+};
+
+}  // namespace grin

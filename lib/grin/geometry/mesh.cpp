@@ -1,0 +1,149 @@
+#include "grin/geometry/mesh.h"
+
+#include <assimp/Importer.hpp>
+#include <assimp/postprocess.h>
+#include <assimp/scene.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
+#include "grin/error.h"
+
+namespace grin {
+
+Box TriangleMesh::bounds() const {
+  Box b{{INFINITY, INFINITY, INFINITY}, {-INFINITY, -INFINITY, -INFINITY}};
+  for (const Vec3& v : vertices)
+    for (int i = 0; i < 3; ++i) {
+      b.lo[i] = std::fmin(b.lo[i], v[i]);
+      b.hi[i] = std::fmax(b.hi[i], v[i]);
+    }
+  return b;
+}
+
+Vec3 TriangleMesh::normal(std::size_t i) const {
+  const auto& t = triangles[i];
+  return normalize(cross(vertices[t[1]] - vertices[t[0]], vertices[t[2]] - vertices[t[0]]));
+}
+
+void TriangleMesh::transform(double scale, const Vec3& translate) {
+  for (Vec3& v : vertices) v = v * scale + translate;
+}
+
+void validateMesh(const TriangleMesh& m, const std::string& label) {
+  if (m.triangles.empty()) throw Error(label + ": the mesh has no triangles");
+  for (std::size_t i = 0; i < m.vertices.size(); ++i)
+    if (!isFinite(m.vertices[i]))
+      throw Error(label + ": vertex " + std::to_string(i) + " has a coordinate that is not finite");
+  const double diag = m.bounds().diagonal();
+  std::size_t degenerate = 0, first = 0;
+  for (std::size_t i = 0; i < m.triangles.size(); ++i) {
+    const auto& t = m.triangles[i];
+    for (int k = 0; k < 3; ++k)
+      if (t[k] >= m.vertices.size())
+        throw Error(label + ": triangle " + std::to_string(i) + " refers to a missing vertex");
+    const double area2 = norm(cross(m.vertices[t[1]] - m.vertices[t[0]], m.vertices[t[2]] - m.vertices[t[0]]));
+    if (!(area2 > 1e-14 * diag * diag)) {
+      if (degenerate++ == 0) first = i;
+    }
+  }
+  if (degenerate)
+    throw Error(label + ": " + std::to_string(degenerate) +
+                " degenerate (zero-area) triangles, the first is triangle " + std::to_string(first) +
+                "; repair the mesh (e.g. remove them) and try again");
+}
+
+TriangleMesh loadMesh(const std::string& path) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (!fs::is_regular_file(path, ec)) throw Error(path + ": no such mesh file");
+  Assimp::Importer importer;
+  const aiScene* scene = importer.ReadFile(path, aiProcess_Triangulate | aiProcess_JoinIdenticalVertices);
+  if (!scene || !scene->mRootNode)
+    throw Error(path + ": cannot read the mesh: " + importer.GetErrorString());
+  TriangleMesh mesh;
+  mesh.source = path;
+  for (unsigned k = 0; k < scene->mNumMeshes; ++k) {
+    const aiMesh* am = scene->mMeshes[k];
+    const auto base = static_cast<std::uint32_t>(mesh.vertices.size());
+    for (unsigned v = 0; v < am->mNumVertices; ++v)
+      mesh.vertices.push_back({am->mVertices[v].x, am->mVertices[v].y, am->mVertices[v].z});
+    for (unsigned f = 0; f < am->mNumFaces; ++f) {
+      const aiFace& face = am->mFaces[f];
+      if (face.mNumIndices != 3) continue;  // points and lines carry no surface
+      mesh.triangles.push_back({base + face.mIndices[0], base + face.mIndices[1], base + face.mIndices[2]});
+    }
+  }
+  validateMesh(mesh, path);
+  return mesh;
+}
+
+TriangleMesh makeSphereMesh(const Vec3& c, double R, int rings, int segments) {
+  TriangleMesh m;
+  m.source = "generated sphere";
+  m.vertices.push_back(c + Vec3(0, 0, R));
+  for (int i = 1; i < rings; ++i) {
+    const double th = M_PI * i / rings;
+    for (int j = 0; j < segments; ++j) {
+      const double ph = 2 * M_PI * j / segments;
+      m.vertices.push_back(c + Vec3(std::sin(th) * std::cos(ph), std::sin(th) * std::sin(ph), std::cos(th)) * R);
+    }
+  }
+  m.vertices.push_back(c + Vec3(0, 0, -R));
+  const auto south = static_cast<std::uint32_t>(m.vertices.size() - 1);
+  auto at = [segments](int ring, int j) { return static_cast<std::uint32_t>(1 + (ring - 1) * segments + (j % segments)); };
+  for (int j = 0; j < segments; ++j) m.triangles.push_back({0, at(1, j), at(1, j + 1)});
+  for (int i = 1; i < rings - 1; ++i)
+    for (int j = 0; j < segments; ++j) {
+      m.triangles.push_back({at(i, j), at(i + 1, j), at(i + 1, j + 1)});
+      m.triangles.push_back({at(i, j), at(i + 1, j + 1), at(i, j + 1)});
+    }
+  for (int j = 0; j < segments; ++j) m.triangles.push_back({at(rings - 1, j), south, at(rings - 1, j + 1)});
+  return m;
+}
+
+TriangleMesh makeCylinderMesh(const Vec3& c, const Vec3& axisIn, double R, double L, int segments) {
+  const Vec3 a = normalize(axisIn);
+  const Vec3 u = normalize(cross(a, std::fabs(a.x) < 0.9 ? Vec3(1, 0, 0) : Vec3(0, 1, 0)));
+  const Vec3 v = cross(a, u);
+  TriangleMesh m;
+  m.source = "generated cylinder";
+  for (double s : {-0.5, 0.5})
+    for (int j = 0; j < segments; ++j) {
+      const double ph = 2 * M_PI * j / segments;
+      m.vertices.push_back(c + a * (s * L) + (u * std::cos(ph) + v * std::sin(ph)) * R);
+    }
+  const auto bottom = static_cast<std::uint32_t>(m.vertices.size());
+  m.vertices.push_back(c - a * (0.5 * L));
+  m.vertices.push_back(c + a * (0.5 * L));
+  const auto n = static_cast<std::uint32_t>(segments);
+  for (std::uint32_t j = 0; j < n; ++j) {
+    const std::uint32_t k = (j + 1) % n;
+    m.triangles.push_back({j, k, n + k});
+    m.triangles.push_back({j, n + k, n + j});
+    m.triangles.push_back({bottom, k, j});
+    m.triangles.push_back({bottom + 1, n + j, n + k});
+  }
+  return m;
+}
+
+void writeSTL(const TriangleMesh& m, const std::string& path) {
+  std::ofstream out(path);
+  if (!out) throw Error(path + ": cannot write");
+  out.precision(17);
+  out << "solid grin\n";
+  for (std::size_t i = 0; i < m.triangles.size(); ++i) {
+    const Vec3 n = m.normal(i);
+    out << " facet normal " << n.x << ' ' << n.y << ' ' << n.z << "\n  outer loop\n";
+    for (int k = 0; k < 3; ++k) {
+      const Vec3& p = m.vertices[m.triangles[i][k]];
+      out << "   vertex " << p.x << ' ' << p.y << ' ' << p.z << "\n";
+    }
+    out << "  endloop\n endfacet\n";
+  }
+  out << "endsolid grin\n";
+  if (!out) throw Error(path + ": write error");
+}
+
+}  // namespace grin

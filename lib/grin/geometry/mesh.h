@@ -1,0 +1,46 @@
+/// @file mesh.h
+/// @brief Triangle meshes: loaded from OBJ, PLY or STL (through Assimp), or generated.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "grin/vec3.h"
+
+namespace grin {
+
+struct TriangleMesh {
+  std::vector<Vec3> vertices;
+  std::vector<std::array<std::uint32_t, 3>> triangles;
+  std::string source;  ///< file name or generator, for messages
+
+  Box bounds() const;
+  std::size_t memoryBytes() const {
+    return vertices.size() * sizeof(Vec3) + triangles.size() * sizeof(triangles[0]);
+  }
+  /// Unit normal of triangle i (right-handed winding: outward for a closed, outward-wound mesh).
+  Vec3 normal(std::size_t i) const;
+  /// Applies p -> p * scale + translate.
+  void transform(double scale, const Vec3& translate);
+};
+
+/// Loads a mesh. Throws grin::Error naming the file: missing or unreadable file, no triangles,
+/// non-finite coordinates, degenerate (zero-area) triangles.
+TriangleMesh loadMesh(const std::string& path);
+
+/// Checks a mesh as loadMesh does; throws grin::Error prefixed by `label`.
+void validateMesh(const TriangleMesh& mesh, const std::string& label);
+
+/// A UV sphere with outward winding: `rings` latitude bands, `segments` longitudes.
+TriangleMesh makeSphereMesh(const Vec3& center, double radius, int rings, int segments);
+/// A closed cylinder (with caps) of `segments` sides, outward winding, inscribed in the
+/// analytic cylinder (vertices on it).
+TriangleMesh makeCylinderMesh(const Vec3& center, const Vec3& axis, double radius, double length,
+                              int segments);
+
+/// Writes an ASCII STL (for generated data and tests). Throws grin::Error.
+void writeSTL(const TriangleMesh& mesh, const std::string& path);
+
+}  // namespace grin

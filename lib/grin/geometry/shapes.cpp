@@ -1,0 +1,171 @@
+#include "grin/geometry/shapes.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace grin {
+
+namespace {
+// The smaller root of a t^2 + b t + c = 0 in (tmin, tmax], then the larger.
+int quadraticRoots(double a, double b, double c, double roots[2]) {
+  if (a == 0) {
+    if (b == 0) return 0;
+    roots[0] = -c / b;
+    return 1;
+  }
+  const double disc = b * b - 4 * a * c;
+  if (disc < 0) return 0;
+  const double s = std::sqrt(disc);
+  const double q = -0.5 * (b + (b >= 0 ? s : -s));  // stable form
+  double r0 = q / a, r1 = q != 0 ? c / q : -b / a - r0;
+  if (r0 > r1) std::swap(r0, r1);
+  roots[0] = r0;
+  roots[1] = r1;
+  return 2;
+}
+}  // namespace
+
+double Shape::level(const Vec3& p) const {
+  const Vec3 d = p - center;
+  switch (type) {
+    case ShapeType::Plane:
+    case ShapeType::Disk: return dot(d, axis);
+    case ShapeType::Sphere: return norm(d) - radius;
+    case ShapeType::Cylinder: {
+      const double z = dot(d, axis);
+      const double rho = norm(d - axis * z);
+      return std::fmax(rho - radius, std::fabs(z) - 0.5 * length);
+    }
+    case ShapeType::Box: {
+      double l = -INFINITY;
+      for (int i = 0; i < 3; ++i) l = std::fmax(l, std::fabs(d[i]) - half[i]);
+      return l;
+    }
+  }
+  return INFINITY;
+}
+
+Vec3 Shape::normalAt(const Vec3& p) const {
+  const Vec3 d = p - center;
+  switch (type) {
+    case ShapeType::Plane:
+    case ShapeType::Disk: return axis;
+    case ShapeType::Sphere: return normalize(d);
+    case ShapeType::Cylinder: {
+      const double z = dot(d, axis);
+      const Vec3 q = d - axis * z;
+      const double rho = norm(q);
+      if (std::fabs(z) - 0.5 * length > rho - radius || rho == 0) return z > 0 ? axis : -axis;
+      return q / rho;
+    }
+    case ShapeType::Box: {
+      int best = 0;
+      double l = -INFINITY;
+      for (int i = 0; i < 3; ++i) {
+        const double li = std::fabs(d[i]) - half[i];
+        if (li > l) { l = li; best = i; }
+      }
+      Vec3 n;
+      n[best] = d[best] >= 0 ? 1.0 : -1.0;
+      return n;
+    }
+  }
+  return axis;
+}
+
+bool Shape::intersect(const Vec3& o, const Vec3& dir, double tmin, double tmax, double& tHit,
+                      Vec3& normal) const {
+  double best = INFINITY;
+  auto consider = [&](double t) {
+    if (t > tmin && t <= tmax && t < best) { best = t; return true; }
+    return false;
+  };
+  const Vec3 oc = o - center;
+  switch (type) {
+    case ShapeType::Plane:
+    case ShapeType::Disk: {
+      const double dn = dot(dir, axis);
+      if (dn == 0) return false;
+      const double t = -dot(oc, axis) / dn;
+      if (type == ShapeType::Disk && norm2(oc + dir * t) > radius * radius) return false;
+      if (!consider(t)) return false;
+      normal = axis;
+      break;
+    }
+    case ShapeType::Sphere: {
+      double r[2];
+      const int k = quadraticRoots(dot(dir, dir), 2 * dot(oc, dir), dot(oc, oc) - radius * radius, r);
+      for (int i = 0; i < k; ++i) consider(r[i]);
+      if (!std::isfinite(best)) return false;
+      normal = normalize(oc + dir * best);
+      break;
+    }
+    case ShapeType::Cylinder: {
+      const double oz = dot(oc, axis), dz = dot(dir, axis);
+      const Vec3 oq = oc - axis * oz, dq = dir - axis * dz;
+      const double hl = 0.5 * length;
+      double r[2];
+      const int k = quadraticRoots(dot(dq, dq), 2 * dot(oq, dq), dot(oq, oq) - radius * radius, r);
+      bool lateral = false;
+      for (int i = 0; i < k; ++i)
+        if (std::fabs(oz + dz * r[i]) <= hl && consider(r[i])) lateral = true;
+      bool cap = false;
+      double capSign = 1;
+      if (dz != 0) {
+        for (double s : {-1.0, 1.0}) {
+          const double t = (s * hl - oz) / dz;
+          if (norm2(oq + dq * t) <= radius * radius && consider(t)) { cap = true; lateral = false; capSign = s; }
+        }
+      }
+      if (!std::isfinite(best)) return false;
+      if (cap && !lateral) normal = axis * capSign;
+      else normal = normalize(oq + dq * best);
+      break;
+    }
+    case ShapeType::Box: {
+      int face = -1;
+      double faceSign = 1;
+      for (int i = 0; i < 3; ++i) {
+        if (dir[i] == 0) continue;
+        for (double s : {-1.0, 1.0}) {
+          const double t = (s * half[i] - oc[i]) / dir[i];
+          const Vec3 p = oc + dir * t;
+          const int j = (i + 1) % 3, l = (i + 2) % 3;
+          if (std::fabs(p[j]) <= half[j] && std::fabs(p[l]) <= half[l] && consider(t)) {
+            face = i;
+            faceSign = s;
+          }
+        }
+      }
+      if (face < 0) return false;
+      normal = Vec3();
+      normal[face] = faceSign;
+      break;
+    }
+  }
+  tHit = best;
+  return true;
+}
+
+Box Shape::bounds(const Box& scene) const {
+  switch (type) {
+    case ShapeType::Plane: return scene;
+    case ShapeType::Disk:
+    case ShapeType::Cylinder: {
+      // Extent of a disk of radius R with normal a along axis i: R sqrt(1 - a_i^2).
+      Box b;
+      const double hl = type == ShapeType::Cylinder ? 0.5 * length : 0.0;
+      for (int i = 0; i < 3; ++i) {
+        const double e = radius * std::sqrt(std::fmax(0.0, 1.0 - axis[i] * axis[i])) + hl * std::fabs(axis[i]);
+        b.lo[i] = center[i] - e;
+        b.hi[i] = center[i] + e;
+      }
+      return b;
+    }
+    case ShapeType::Sphere: return {center - Vec3(radius, radius, radius), center + Vec3(radius, radius, radius)};
+    case ShapeType::Box: return {center - half, center + half};
+  }
+  return scene;
+}
+
+}  // namespace grin

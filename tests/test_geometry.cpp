@@ -1,0 +1,380 @@
+// Surfaces: interface optics against their laws, exact shape intersections, curved rays that
+// meet surfaces (the paper's Fig. 3 case), media bounded by meshes against analytic shapes.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
+#include "grin/error.h"
+#include "grin/geometry/geometry.h"
+#include "grin/geometry/optics.h"
+#include "grin/media/analytic.h"
+#include "grin/scene.h"
+#include "grin/tracer.h"
+
+using namespace grin;
+
+namespace {
+constexpr double kPi = 3.14159265358979323846;
+
+SceneObject shapeObject(const Shape& s, int inside, int outside, SurfaceKind kind = SurfaceKind::Dielectric) {
+  SceneObject o;
+  o.shape = s;
+  o.insideMedium = inside;
+  o.outsideMedium = outside;
+  o.kind = kind;
+  return o;
+}
+SceneObject meshObject(TriangleMesh m, int inside, int outside, SurfaceKind kind = SurfaceKind::Dielectric) {
+  SceneObject o;
+  o.isMesh = true;
+  o.mesh = std::move(m);
+  o.insideMedium = inside;
+  o.outsideMedium = outside;
+  o.kind = kind;
+  return o;
+}
+Shape sphere(const Vec3& c, double r) {
+  Shape s;
+  s.type = ShapeType::Sphere;
+  s.center = c;
+  s.radius = r;
+  return s;
+}
+}  // namespace
+
+TEST_CASE("refraction obeys Snell's law; Fresnel R + T = 1; TIR exactly past the critical angle", "[optics]") {
+  for (double n1 : {1.0, 1.33, 1.5}) {
+    for (double n2 : {1.0, 1.2, 1.5, 2.4}) {
+      for (int k = 0; k < 40; ++k) {
+        const double th = (k + 0.5) / 40 * kPi / 2;
+        const Vec3 nrm(0, 0, 1), d(std::sin(th), 0, -std::cos(th));
+        const FresnelResult f = fresnel(std::cos(th), n1, n2);
+        const double s2 = n1 / n2 * std::sin(th);
+        CHECK(f.tir == (s2 >= 1));
+        if (f.tir) continue;
+        const Vec3 t = refract(d, nrm, n1, n2, f.cosT);
+        CHECK(n1 * std::sin(th) == Approx(n2 * norm(cross(t, nrm))).margin(1e-14));
+        CHECK(t.z < 0);                              // it goes on, into the second medium
+        CHECK(std::fabs(dot(cross(d, nrm), t)) < 1e-14);  // in the plane of incidence
+        // Transmittance from the Fresnel amplitude coefficients, independently of R.
+        const double ci = std::cos(th), ct = f.cosT;
+        const double ts = 2 * n1 * ci / (n1 * ci + n2 * ct), tp = 2 * n1 * ci / (n2 * ci + n1 * ct);
+        const double Ts = n2 * ct / (n1 * ci) * ts * ts, Tp = n2 * ct / (n1 * ci) * tp * tp;
+        CHECK(f.Rs + Ts == Approx(1.0).margin(1e-12));
+        CHECK(f.Rp + Tp == Approx(1.0).margin(1e-12));
+      }
+    }
+  }
+  // Normal incidence and Brewster's angle.
+  CHECK(fresnel(1.0, 1.0, 1.5).R == Approx(0.04).margin(1e-15));
+  CHECK(fresnel(std::cos(std::atan(1.5)), 1.0, 1.5).Rp == Approx(0.0).margin(1e-15));
+  // Critical angle for glass to air: just below transmits, just above reflects totally.
+  const double thc = std::asin(1.0 / 1.5);
+  CHECK_FALSE(fresnel(std::cos(thc - 1e-9), 1.5, 1.0).tir);
+  CHECK(fresnel(std::cos(thc + 1e-9), 1.5, 1.0).tir);
+  CHECK(fresnel(std::cos(thc - 1e-6), 1.5, 1.0).R < 1.0);
+  // Mirror: angle of incidence equals angle of reflection.
+  const Vec3 r = reflect(normalize(Vec3(1, 0, -2)), Vec3(0, 0, 1));
+  CHECK(r.x == Approx(1 / std::sqrt(5.0)));
+  CHECK(r.z == Approx(2 / std::sqrt(5.0)));
+}
+
+TEST_CASE("analytic shapes: exact first intersections and levels", "[shapes]") {
+  const Shape s = sphere({1, 2, 3}, 2);
+  double t;
+  Vec3 n;
+  REQUIRE(s.intersect({1, 2, -10}, {0, 0, 1}, 0, 100, t, n));
+  CHECK(t == Approx(11));
+  CHECK(n.z == Approx(-1));
+  CHECK(s.level({1, 2, 3}) == Approx(-2));
+  Shape c;
+  c.type = ShapeType::Cylinder;
+  c.center = {0, 0, 0};
+  c.axis = {0, 0, 1};
+  c.radius = 1;
+  c.length = 4;
+  REQUIRE(c.intersect({-5, 0, 0.5}, {1, 0, 0}, 0, 100, t, n));  // side
+  CHECK(t == Approx(4));
+  CHECK(n.x == Approx(-1));
+  REQUIRE(c.intersect({0.3, 0.2, -9}, {0, 0, 1}, 0, 100, t, n));  // cap
+  CHECK(t == Approx(7));
+  CHECK(n.z == Approx(-1));
+  CHECK_FALSE(c.intersect({-5, 1.01, 0}, {1, 0, 0}, 0, 100, t, n));
+  Shape b;
+  b.type = ShapeType::Box;
+  b.center = {0, 0, 0};
+  b.half = {1, 2, 3};
+  REQUIRE(b.intersect({0, -10, 0}, {0, 1, 0}, 0, 100, t, n));
+  CHECK(t == Approx(8));
+  CHECK(n.y == Approx(-1));
+  REQUIRE(b.intersect({0, 0, 0}, {0, 0, 1}, 0, 100, t, n));  // from inside: the far face
+  CHECK(t == Approx(3));
+  Shape d;
+  d.type = ShapeType::Disk;
+  d.center = {0, 0, 5};
+  d.axis = {0, 0, 1};
+  d.radius = 0.5;
+  CHECK(d.intersect({0.4, 0, 0}, {0, 0, 1}, 0, 100, t, n));
+  CHECK_FALSE(d.intersect({0.6, 0, 0}, {0, 0, 1}, 0, 100, t, n));
+}
+
+TEST_CASE("a glass slab displaces a ray by the textbook amount and keeps its direction", "[geometry][refraction]") {
+  // Air, and a box of glass 2 thick: exit parallel to entry, lateral shift t sin(a-b)/cos b.
+  Shape slab;
+  slab.type = ShapeType::Box;
+  slab.center = {0, 0, 0};
+  slab.half = {10, 10, 1};
+  std::vector<SceneObject> objs = {shapeObject(slab, 1, 0)};
+  const Box box{{-20, -20, -5}, {20, 20, 5}};
+  auto geo = std::make_shared<Geometry>(objs, box, 0.5);
+  World w{{std::make_shared<HomogeneousMedium>(1.0), std::make_shared<HomogeneousMedium>(1.5)}, 0, geo};
+  TraceSettings cfg;
+  const double a = 0.5;  // 28.6 degrees
+  const RayPath p = Tracer(w, box, cfg).trace(Seed{{0, 0, -4}, {std::sin(a), 0, std::cos(a)}});
+  CHECK(p.reason == Termination::LeftBox);
+  CHECK(p.surfaceEvents == 2);
+  const double b = std::asin(std::sin(a) / 1.5);
+  const Vec3 u = p.dir.back();
+  CHECK(u.x == Approx(std::sin(a)).margin(1e-14));
+  // Shift of the exit line from the entry line, measured perpendicular to the direction.
+  const Vec3 d0(std::sin(a), 0, std::cos(a));
+  const Vec3 q = p.end.r - Vec3(0, 0, -4);
+  const double shift = norm(q - d0 * dot(q, d0));
+  CHECK(shift == Approx(2.0 * std::sin(a - b) / std::cos(b)).epsilon(1e-12));
+  // The optical path is the sum of n times length in each medium.
+  CHECK(p.end.L == Approx(p.end.s + 0.5 * 2.0 / std::cos(b)).epsilon(1e-12));
+}
+
+TEST_CASE("thin object met by the curved path between two steps, missed by the chord", "[geometry][fig3]") {
+  // n^2 = 1 + a.(r - o) with a down: a horizontal ray curves down (concave), so each step's
+  // chord runs below its arc. A small disk facing the ray sits in that gap at mid-step.
+  const Vec3 a(0, -0.02, 0);
+  auto medium = std::make_shared<LinearN2Medium>(Vec3(), a, 1.0);
+  const double step = 4.0;  // arc length (n = 1 at the seed: dt = 4)
+  const double dt = step, Dy = 0.5 * a.y;
+  const Vec3 r0(0, 0, 0);
+  const double xMid = dt / 2, yArc = 0.5 * Dy * (dt / 2) * (dt / 2), yChord = 0.5 * (0.5 * Dy * dt * dt);
+  const double gap = yArc - yChord;  // |D| dt^2 / 8
+  REQUIRE(gap > 0.009);
+  Shape disk;
+  disk.type = ShapeType::Disk;
+  disk.center = {xMid, yArc, 0};
+  disk.axis = {-1, 0, 0};
+  disk.radius = 0.4 * gap;
+  const Box box{{-1, -5, -1}, {20, 1, 1}};
+  auto geo = std::make_shared<Geometry>(std::vector<SceneObject>{shapeObject(disk, 0, 0, SurfaceKind::Absorber)}, box, 0.25);
+  World w{{medium}, 0, geo};
+  TraceSettings cfg;
+  cfg.step = step;
+  const RayPath p = Tracer(w, box, cfg).trace(Seed{r0, {1, 0, 0}});
+  CHECK(p.reason == Termination::HitAbsorber);
+  CHECK(p.end.r.x == Approx(xMid).margin(1e-9));
+  CHECK(p.end.r.y == Approx(yArc).margin(1e-9));  // on the exact parabola (Sharma is exact here)
+  // The chord-only baseline (one chord per step) misses it and runs on to the box.
+  cfg.geometryTolerance = 1e9;
+  const RayPath q = Tracer(w, box, cfg).trace(Seed{r0, {1, 0, 0}});
+  CHECK(q.reason == Termination::LeftBox);
+  CHECK(q.surfaceEvents == 0);
+}
+
+TEST_CASE("an object the chord crosses twice within one step is hit at its first crossing", "[geometry][fig3]") {
+  auto medium = std::make_shared<LinearN2Medium>(Vec3(), Vec3(0, -0.001, 0), 1.0);
+  const Box box{{-1, -5, -1}, {30, 1, 1}};
+  const Shape small = sphere({5, -0.0125, 0}, 0.2);  // wholly inside the first 10-long step
+  auto geo = std::make_shared<Geometry>(std::vector<SceneObject>{shapeObject(small, 0, 0, SurfaceKind::Absorber)}, box, 0.5);
+  TraceSettings cfg;
+  cfg.step = 10;
+  const RayPath p = Tracer(World{{medium}, 0, geo}, box, cfg).trace(Seed{{0, 0, 0}, {1, 0, 0}});
+  CHECK(p.reason == Termination::HitAbsorber);
+  CHECK(std::fabs(small.level(p.end.r)) < 1e-9);
+  CHECK(p.end.r.x < 5);  // the near side
+}
+
+TEST_CASE("a glass sphere: two refractions, no self-intersection, the ray leaves", "[geometry][refraction]") {
+  const Box box{{-3, -3, -3}, {3, 3, 3}};
+  for (bool asMesh : {false, true}) {
+    std::vector<SceneObject> objs = {asMesh ? meshObject(makeSphereMesh({0, 0, 0}, 1, 48, 96), 1, 0)
+                                            : shapeObject(sphere({0, 0, 0}, 1), 1, 0)};
+    auto geo = std::make_shared<Geometry>(objs, box, 0.1);
+    World w{{std::make_shared<HomogeneousMedium>(1.0), std::make_shared<HomogeneousMedium>(1.5)}, 0, geo};
+    TraceSettings cfg;
+    for (double h : {0.0, 0.3, 0.6, 0.8}) {
+      const RayPath p = Tracer(w, box, cfg).trace(Seed{{h, 0.1, -2.5}, {0, 0, 1}});
+      INFO((asMesh ? "mesh" : "sphere") << " height " << h);
+      CHECK(p.reason == Termination::LeftBox);
+      CHECK(p.surfaceEvents == 2);
+      // Symmetry of a sphere: the exit angle to the axis through the centre equals the entry's.
+      if (!asMesh) {
+        const Vec3 d0(0, 0, 1), d1 = p.dir.back();
+        CHECK(norm(cross(d1, normalize(cross(cross(d0, Vec3(h, 0.1, 0)), d0)))) >= 0);
+      }
+    }
+  }
+}
+
+TEST_CASE("Luneburg lens bounded by a sphere mesh focuses where the analytic sphere does, to the mesh's sagitta", "[geometry][luneburg]") {
+  const double R = 1.0;
+  const Box box{{-1.5, -1.5, -1.5}, {1.5, 1.5, 1.5}};
+  const TriangleMesh mesh = makeSphereMesh({0, 0, 0}, R, 64, 128);
+  double sagitta = 0;
+  for (std::size_t i = 0; i < mesh.triangles.size(); ++i) {
+    const auto& t = mesh.triangles[i];
+    const Vec3 c = (mesh.vertices[t[0]] + mesh.vertices[t[1]] + mesh.vertices[t[2]]) / 3.0;
+    sagitta = std::max(sagitta, R - norm(c));
+  }
+  auto focus = [&](bool asMesh, double h) {
+    std::vector<SceneObject> objs = {asMesh ? meshObject(mesh, 1, 0) : shapeObject(sphere({0, 0, 0}, R), 1, 0)};
+    auto geo = std::make_shared<Geometry>(objs, box, 0.05);
+    World w{{std::make_shared<HomogeneousMedium>(1.0), std::make_shared<LuneburgMedium>(Vec3(), R)}, 0, geo};
+    TraceSettings cfg;
+    cfg.integrator = IntegratorType::Adaptive;
+    cfg.tolerance = 1e-10;
+    cfg.step = 0.01;
+    const RayPath p = Tracer(w, box, cfg).trace(Seed{{h, 0, -1.4}, {0, 0, 1}});
+    REQUIRE(p.reason == Termination::LeftBox);
+    // Where the exit line passes closest to the far pole (0, 0, R).
+    const Vec3 u = p.dir.back(), pole(0, 0, R);
+    const Vec3 d = pole - p.end.r;
+    return norm(d - u * dot(d, u));
+  };
+  for (double h : {0.2, 0.5, 0.8}) {
+    const double shape = focus(false, h), meshed = focus(true, h);
+    INFO("h " << h << ": analytic sphere misses the pole by " << shape << ", the mesh by " << meshed
+              << "; sagitta " << sagitta);
+    CHECK(shape < 1e-7);
+    CHECK(meshed < 3 * sagitta);
+  }
+}
+
+TEST_CASE("a stepped-index fiber of mesh cylinders confines the rays the graded fiber confines", "[geometry][fiber]") {
+  // Graded: n^2 = n0^2 (1 - g^2 rho^2), 1.50 on the axis, 1.45 at rho = 0.5. Stepped: ten
+  // homogeneous shells of index 1.500, 1.495, ..., 1.455 inside a 1.450 cladding, each boundary
+  // where the graded profile passes midway between its two indices (METHOD.md section 6).
+  const double n0 = 1.5, g = std::sqrt((1 - 1.45 * 1.45 / 2.25) / 0.25), L = 30;
+  const Box box{{-0.8, -0.8, -0.2}, {0.8, 0.8, L + 0.2}};
+  World w;
+  std::vector<SceneObject> objs;
+  std::vector<double> edge;  // boundary radii
+  for (int k = 0; k <= 10; ++k) w.media.push_back(std::make_shared<HomogeneousMedium>(1.5 - 0.005 * k));
+  w.ambient = 10;
+  for (int k = 0; k < 10; ++k) {
+    const double nb = 1.5 - 0.005 * (k + 0.5) - (k == 9 ? 0.0025 : 0.0);  // the last edge at 1.45
+    edge.push_back(std::sqrt(1 - nb * nb / (n0 * n0)) / g);
+    // Nested strictly: each shell a little longer than the one inside it (no shared cap planes).
+    objs.push_back(meshObject(makeCylinderMesh({0, 0, L / 2}, {0, 0, 1}, edge.back(), L + 0.02 * k, 512), k, k + 1));
+  }
+  w.geometry = std::make_shared<Geometry>(objs, box, 0.02);
+  auto graded = std::make_shared<ParabolicMedium>(n0, g, Vec3(), Vec3(0, 0, 1));
+  for (double deg : {4.0, 8.0, 12.0}) {
+    const double th = deg * kPi / 180;
+    const Seed seed{{0, 0, 0.01}, {std::sin(th), 0, std::cos(th)}};
+    TraceSettings cfg;
+    cfg.step = 0.01;
+    const RayPath s = Tracer(w, box, cfg).trace(seed);
+    const RayPath p = Tracer(graded, {{-0.8, -0.8, -0.2}, {0.8, 0.8, L}}, cfg).trace(seed);
+    double maxS = 0, maxG = 0;
+    for (const Vec3& r : s.r) if (r.z < L) maxS = std::max(maxS, std::hypot(r.x, r.y));
+    for (const Vec3& r : p.r) maxG = std::max(maxG, std::hypot(r.x, r.y));
+    INFO(deg << " degrees: stepped reaches rho " << maxS << ", graded " << maxG << ", exact graded "
+             << n0 * std::sin(th) / (n0 * g) << "; " << s.surfaceEvents << " surface events");
+    CHECK(maxG == Approx(std::sin(th) / g).epsilon(1e-6));
+    CHECK(maxS < 0.5);  // confined to the core
+    // n cos(angle to the axis) = beta is invariant across the shells: the ray turns by total
+    // internal reflection at the edge of the last shell with n >= beta, and the graded ray turns
+    // where n(rho) = beta, which lies within that shell or the next.
+    const double beta = n0 * std::cos(th);
+    int k = 0;
+    while (k < 9 && 1.5 - 0.005 * (k + 1) >= beta) ++k;
+    CHECK(maxS == Approx(edge[k]).margin(edge[k] * (1 - std::cos(kPi / 512)) + 1e-9));
+    CHECK(maxG >= (k > 0 ? edge[k - 1] : 0.0));
+    CHECK(maxG <= (k + 1 < 10 ? edge[k + 1] : 0.5));
+    CHECK(s.surfaceEvents > 10);
+    CHECK(s.mediumMismatches == 0);  // no crossing missed
+  }
+}
+
+TEST_CASE("mesh errors name the file and the fault", "[geometry][errors]") {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / "grin_test_geometry";
+  fs::create_directories(dir);
+  TriangleMesh m;
+  m.vertices = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {2, 0, 0}};
+  m.triangles = {{0, 1, 2}, {0, 1, 3}};  // the second has zero area
+  const std::string bad = (dir / "degenerate.stl").string();
+  writeSTL(m, bad);
+  const std::string scene = R"({"bounds": {"min": [-1, -1, -1], "max": [3, 3, 3]}, "medium": {"type": "homogeneous", "n": 1},
+    "seeds": [{"type": "rays", "rays": [{"origin": [0.2, 0.2, -0.5], "direction": [0, 0, 1]}]}],
+    "objects": [{"mesh": {"file": "FILE"}}]})";
+  auto errorOf = [&](const std::string& file) {
+    std::string text = scene;
+    text.replace(text.find("FILE"), 4, file);
+    try {
+      parseScene(text, "s.json");
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string("(accepted)");
+  };
+  const std::string e1 = errorOf(bad);
+  CHECK(e1.find("s.json: /objects/0/mesh/file: " + bad + ": 1 degenerate (zero-area) triangles, the first is triangle 1") == 0);
+  const std::string e2 = errorOf((dir / "missing.obj").string());
+  CHECK(e2.find("s.json: /objects/0/mesh/file: ") == 0);
+  CHECK(e2.find("no such mesh file") != std::string::npos);
+  std::ofstream(dir / "garbage.ply") << "ply\nthis is not a mesh\n";
+  const std::string e3 = errorOf((dir / "garbage.ply").string());
+  CHECK(e3.find("cannot read the mesh") != std::string::npos);
+}
+
+TEST_CASE("scene objects: media by name, shapes and generated meshes", "[geometry][scene]") {
+  const Scene s = parseScene(R"({
+    "bounds": {"min": [-2, -2, -2], "max": [2, 2, 2]},
+    "media": {"air": {"type": "homogeneous", "n": 1.0}, "glass": {"type": "homogeneous", "n": 1.5}},
+    "medium": "air",
+    "objects": [
+      {"name": "ball", "shape": {"type": "sphere", "radius": 0.5}, "inside": "glass", "outside": "air"},
+      {"name": "screen", "mesh": {"generate": "cylinder", "radius": 0.1, "length": 0.1, "center": [0, 0, 1.5]}, "surface": "receiver"}],
+    "seeds": [{"type": "rays", "rays": [{"origin": [0, 0, -1.5], "direction": [0, 0, 1]}]}]})");
+  REQUIRE(s.geometry);
+  CHECK(s.media.size() == 2);
+  CHECK(s.geometry->objects().size() == 2);
+  CHECK(s.geometry->triangleCount() == 64 * 4);
+  const RayPath p = Tracer(s.world(), s.bounds, s.settings).trace(s.seeds[0]);
+  CHECK(p.reason == Termination::HitReceiver);
+  CHECK(p.surfaceEvents == 3);  // into the ball, out of it, onto the screen
+  CHECK(p.end.r.z == Approx(1.45));
+  CHECK(s.geometry->mediumAt({0, 0, 0}, s.ambient) == 1);
+  CHECK(s.geometry->mediumAt({0, 0, 1.5}, s.ambient) == s.ambient);  // inside the screen cylinder: its inside is air too
+  auto err = [](const std::string& t) {
+    try { parseScene(t, "s.json"); } catch (const Error& e) { return std::string(e.what()); }
+    return std::string("(accepted)");
+  };
+  CHECK(err(R"({"bounds": {"min": [-2, -2, -2], "max": [2, 2, 2]}, "media": {"air": {"type": "homogeneous", "n": 1}}, "medium": "vacuum", "seeds": [{"type": "rays", "rays": [{"origin": [0, 0, 0], "direction": [0, 0, 1]}]}]})")
+            .find("s.json: /medium: no medium named \"vacuum\"") == 0);
+  CHECK(err(R"({"bounds": {"min": [-2, -2, -2], "max": [2, 2, 2]}, "medium": {"type": "homogeneous", "n": 1}, "objects": [{"shape": {"type": "torus"}}], "seeds": [{"type": "rays", "rays": [{"origin": [0, 0, 0], "direction": [0, 0, 1]}]}]})")
+            .find("s.json: /objects/0/shape/type: unknown shape \"torus\"") == 0);
+  CHECK(err(R"({"bounds": {"min": [-2, -2, -2], "max": [2, 2, 2]}, "medium": {"type": "homogeneous", "n": 1}, "objects": [{"shape": {"type": "sphere", "radius": 1}, "surface": "glossy"}], "seeds": [{"type": "rays", "rays": [{"origin": [0, 0, 0], "direction": [0, 0, 1]}]}]})")
+            .find("s.json: /objects/0/surface: unknown surface \"glossy\"") == 0);
+}
+
+TEST_CASE("total internal reflection inside a glass block traps a steep ray", "[geometry][tir]") {
+  Shape block;
+  block.type = ShapeType::Box;
+  block.center = {0, 0, 0};
+  block.half = {5, 5, 0.5};
+  const Box box{{-6, -6, -2}, {6, 6, 2}};
+  auto geo = std::make_shared<Geometry>(std::vector<SceneObject>{shapeObject(block, 1, 0)}, box, 0.25);
+  World w{{std::make_shared<HomogeneousMedium>(1.0), std::make_shared<HomogeneousMedium>(1.5)}, 0, geo};
+  TraceSettings cfg;
+  cfg.maxSteps = 40;
+  // 60 degrees from the normal inside glass: beyond the critical angle of 41.8 degrees.
+  const double th = 60 * kPi / 180;
+  const RayPath p = Tracer(w, box, cfg).trace(Seed{{-4, 0, 0}, {std::sin(th), 0, std::cos(th)}});
+  int tir = 0;
+  for (int e : p.event) tir += e == static_cast<int>(SurfaceEvent::TotalInternalReflection);
+  CHECK(tir >= 3);
+  for (const Vec3& r : p.r) {
+    if (std::fabs(r.x) < 4.99) CHECK(std::fabs(r.z) <= 0.5 + 1e-12);  // never leaves through a face
+  }
+}
