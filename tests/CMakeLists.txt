@@ -8,7 +8,9 @@ add_executable(grin_tests
   test_scene.cpp
   test_geometry.cpp
   test_vdb.cpp
+  test_stability.cpp
 )
+target_include_directories(grin_tests PRIVATE ${PROJECT_SOURCE_DIR}/apps)
 target_link_libraries(grin_tests PRIVATE grin_core Catch2::Catch2)
 target_compile_definitions(grin_tests PRIVATE GRIN_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
 catch_discover_tests(grin_tests)

@@ -13,6 +13,13 @@
 
 namespace grin {
 
+/// A sample is an index only when n > 0, n^2 (hence |T|^2 and dL/dt) is finite and D is finite:
+/// extreme parameters (a huge gradient, a tiny radius) overflow or underflow and must read as
+/// "no valid index" (Medium::sample's contract), never reach the integrators.
+GRIN_INLINE bool validSample(const IndexSample& s) {
+  return s.n > 0 && s.n < 1e150 && isFinite(s.D);
+}
+
 /// n constant: every step is one exact straight segment.
 class HomogeneousMedium final : public Medium {
  public:
@@ -50,7 +57,7 @@ class ParabolicMedium final : public SmoothMedium<ParabolicMedium> {
     if (!(n2 > 0)) return false;
     out.n = std::sqrt(n2);
     out.D = rho * (-k);
-    return true;
+    return validSample(out);
   }
   double n0() const { return mN0; }
   double g() const { return mG; }
@@ -83,9 +90,12 @@ class LuneburgMedium final : public SmoothMedium<LuneburgMedium> {
     if (!(q < 2.0)) return false;
     out.n = std::sqrt(2.0 - q);
     out.D = d * (-1.0 / (mR * mR));
-    return true;
+    return validSample(out);
   }
-  int region(const Vec3& r) const override { return norm2(r - mC) < mR * mR ? 0 : 1; }
+  /// Consistent with regionLevel to the last bit: a point where the level is 0 is outside (with
+  /// norm2 < R^2 here, a ray on the sphere heading out stayed in region 0 and the tracer's
+  /// zero-length landing step repeated forever).
+  int region(const Vec3& r) const override { return norm(r - mC) - mR < 0 ? 0 : 1; }
   double regionLevel(int reg, const Vec3& r) const override {
     const double l = norm(r - mC) - mR;
     return reg == 0 ? l : -l;
@@ -118,7 +128,7 @@ class FisheyeMedium final : public SmoothMedium<FisheyeMedium> {
     const double inv = 1.0 / (1.0 + norm2(d) / (mR * mR));
     out.n = mN0 * inv;
     out.D = d * (-2.0 * mN0 * mN0 * inv * inv * inv / (mR * mR));
-    return true;
+    return validSample(out);
   }
 
  private:
@@ -136,7 +146,7 @@ class LinearN2Medium final : public SmoothMedium<LinearN2Medium> {
     if (!(n2 > 0)) return false;
     out.n = std::sqrt(n2);
     out.D = mA * 0.5;
-    return true;
+    return validSample(out);
   }
   const Vec3& a() const { return mA; }
 
@@ -158,7 +168,7 @@ class ExponentialMedium final : public SmoothMedium<ExponentialMedium> {
     out.n = 1.0 + e;
     if (!(out.n > 0)) return false;
     out.D = mU * (-e * out.n / mH);
-    return true;
+    return validSample(out);
   }
 
  private:
@@ -184,7 +194,7 @@ class PolynomialMedium final : public SmoothMedium<PolynomialMedium> {
     const double dndp = mC.nr2 + p * (2.0 * mC.nr4 + 3.0 * mC.nr6 * p);
     const double dndz = mC.nz1 + z * (2.0 * mC.nz2 + 3.0 * mC.nz3 * z);
     out.D = (rho * (2.0 * dndp) + mA * dndz) * out.n;
-    return true;
+    return validSample(out);
   }
 
  private:
