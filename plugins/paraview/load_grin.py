@@ -5,7 +5,7 @@
 
 ParaView 5.11's Python-plugin loader imports inspect.getargspec, which Python 3.11 removed: put
 it back (as getfullargspec, whose first field is the same argument list) before LoadPlugin.
-If this file is run without __file__, set GRIN_ROOT to the repository.
+Run without __file__, it looks in $GRIN_ROOT, else in the current folder, for plugins/paraview/.
 """
 import inspect
 import os
@@ -17,6 +17,6 @@ from paraview.simple import LoadPlugin  # noqa: E402
 
 try:
     _here = os.path.dirname(os.path.abspath(__file__))
-except NameError:
-    _here = os.path.join(os.environ["GRIN_ROOT"], "plugins", "paraview")
+except NameError:  # run without a file name: $GRIN_ROOT, else the current folder (the repository)
+    _here = os.path.join(os.environ.get("GRIN_ROOT", os.getcwd()), "plugins", "paraview")
 LoadPlugin(os.path.join(_here, "GrinPlugin.py"), ns=globals())
