@@ -8,6 +8,7 @@
 
 #include "bench.h"
 #include "bench_vdb.h"
+#include "bench_geometry.h"
 #include "convert.h"
 #include "grin/error.h"
 #include "grin/media/vdb.h"
@@ -127,7 +128,7 @@ int main(int argc, char** argv) {
 
   grin::apps::BenchOptions b;
   CLI::App* bench = app.add_subcommand("bench", "benchmarks: figures printed, JSON and PNG charts written");
-  bench->add_option("which", b.which, "integrators")->check(CLI::IsMember({"integrators", "vdb"}));
+  bench->add_option("which", b.which, "integrators")->check(CLI::IsMember({"integrators", "vdb", "geometry"}));
   bench->add_option("-o,--output", b.outDir, "output folder");
   bench->add_flag("--quick", b.quick, "fewer points (for tests)");
 
@@ -138,6 +139,7 @@ int main(int argc, char** argv) {
   try {
     if (*trace) return runTrace(t);
     if (*bench && b.which == "vdb") return grin::apps::runBenchVdb(b);
+    if (*bench && b.which == "geometry") return grin::apps::runBenchGeometry(b, argv[0]);
     if (*bench) return grin::apps::runBench(b, argv[0]);
     if (*convert) return grin::apps::runConvert(conv);
   } catch (const grin::Error& e) {

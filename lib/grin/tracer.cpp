@@ -24,6 +24,9 @@ const char* terminationName(Termination t) {
     case Termination::MaxPropagation: return "max_propagation";
     case Termination::MaxSteps: return "max_steps";
     case Termination::StepTooSmall: return "step_too_small";
+    case Termination::HitAbsorber: return "absorbed";
+    case Termination::HitDiffuse: return "diffuse_surface";
+    case Termination::HitReceiver: return "received";
   }
   return "?";
 }

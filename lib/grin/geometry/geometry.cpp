@@ -62,8 +62,15 @@ struct Geometry::Impl {
   RTCScene scene = nullptr;
   std::vector<int> geomToObject;
   std::vector<int> shapeObjects;
+  std::vector<Box> bounds;  ///< per object
   openvdb::MaskGrid::Ptr mask;
   std::size_t triangles = 0;
+  /// A number no other Geometry of this process has: keys the per-thread mask accessors.
+  std::uint64_t id = nextId();
+  static std::uint64_t nextId() {
+    static std::atomic<std::uint64_t> counter{0};
+    return ++counter;
+  }
 
   ~Impl() {
     if (scene) rtcReleaseScene(scene);
@@ -133,6 +140,7 @@ Geometry::Geometry(std::vector<SceneObject> objects, const Box& scene, double ce
 
   for (std::size_t k = 0; k < mObjects.size(); ++k) {
     const SceneObject& o = mObjects[k];
+    m.bounds.push_back(o.isMesh ? o.mesh.bounds() : o.shape.bounds(mScene));
     if (!o.isMesh) {
       m.shapeObjects.push_back(static_cast<int>(k));
       const double reach = norm(halfCell) * 1.02;
@@ -195,11 +203,22 @@ bool Geometry::mayHit(const Box& box) const {
   const openvdb::Coord lo = m.cellOf(box.lo, mCell), hi = m.cellOf(box.hi, mCell);
   const openvdb::Int64 count = openvdb::Int64(hi.x() - lo.x() + 1) * (hi.y() - lo.y() + 1) * (hi.z() - lo.z() + 1);
   if (count > 512) return true;  // a long stretch: let the query decide
-  const auto& tree = m.mask->tree();
+  // One accessor per thread and geometry: it caches the path to the last leaf, so the few cells
+  // of consecutive steps cost a node lookup, not a walk from the root.
+  struct Cache {
+    std::uint64_t owner = 0;
+    std::unique_ptr<openvdb::MaskGrid::ConstAccessor> acc;
+  };
+  static thread_local Cache cache;
+  if (cache.owner != m.id) {
+    cache.acc = std::make_unique<openvdb::MaskGrid::ConstAccessor>(m.mask->getConstAccessor());
+    cache.owner = m.id;
+  }
+  auto& acc = *cache.acc;
   for (int x = lo.x(); x <= hi.x(); ++x)
     for (int y = lo.y(); y <= hi.y(); ++y)
       for (int z = lo.z(); z <= hi.z(); ++z)
-        if (tree.isValueOn(openvdb::Coord(x, y, z))) return true;
+        if (acc.isValueOn(openvdb::Coord(x, y, z))) return true;
   return false;
 }
 
@@ -280,9 +299,9 @@ int Geometry::mediumAt(const Vec3& p, int ambient) const {
     if (!o.isMesh) {
       if (!o.shape.closed()) continue;
       inside = o.shape.level(p) < 0;
-      volume = boxVolume(o.shape.bounds(mScene));
+      volume = boxVolume(m.bounds[k]);
     } else {
-      if (!o.mesh.bounds().contains(p)) continue;
+      if (!m.bounds[k].contains(p)) continue;
       // Count crossings of this mesh along a long ray from p.
       int crossings = 0;
       double tnear = 0;
@@ -295,7 +314,7 @@ int Geometry::mediumAt(const Vec3& p, int ambient) const {
         tnear = t * (1 + 1e-7) + 1e-12;
       }
       inside = crossings % 2 == 1;
-      volume = boxVolume(o.mesh.bounds());
+      volume = boxVolume(m.bounds[k]);
     }
     if (inside && volume < bestVolume) { bestVolume = volume; best = static_cast<int>(k); }
   }
