@@ -98,7 +98,7 @@ TEST_CASE("a missing scene file is named", "[scene][errors]") {
 }
 
 TEST_CASE("the shipped scenes load", "[scene]") {
-  for (const char* name : {"fiber.json", "luneburg.json", "mirage.json"}) {
+  for (const char* name : {"fiber.json", "luneburg.json", "mirage.json", "glass_sphere.json", "stepped_fiber.json"}) {
     INFO(name);
     const Scene s = loadScene(std::string(GRIN_DATA_DIR) + "/scenes/" + name);
     CHECK(!s.seeds.empty());
