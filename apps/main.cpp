@@ -9,6 +9,7 @@
 #include "bench.h"
 #include "bench_vdb.h"
 #include "bench_geometry.h"
+#include "bench_stability.h"
 #include "convert.h"
 #include "grin/error.h"
 #include "grin/media/vdb.h"
@@ -128,9 +129,15 @@ int main(int argc, char** argv) {
 
   grin::apps::BenchOptions b;
   CLI::App* bench = app.add_subcommand("bench", "benchmarks: figures printed, JSON and PNG charts written");
-  bench->add_option("which", b.which, "integrators")->check(CLI::IsMember({"integrators", "vdb", "geometry"}));
+  bench->add_option("which", b.which, "integrators")->check(CLI::IsMember({"integrators", "vdb", "geometry", "stability", "scaling"}));
   bench->add_option("-o,--output", b.outDir, "output folder");
   bench->add_flag("--quick", b.quick, "fewer points (for tests)");
+  grin::apps::StabilityOptions so;
+  bench->add_option("--rays", so.rays, "stability: random rays (each with all integrators)");
+  bench->add_option("--seed", so.seed, "stability: random seed of the random-ray run");
+  bench->add_option("--threads", so.threads, "stability: threads (0: all cores)");
+  bench->add_flag("--table-only", so.tableOnly, "stability: the hard-case table only");
+  bench->add_flag("--random-only", so.randomOnly, "stability: the random-ray run only");
 
   grin::apps::ConvertOptions conv;
   CLI::App* convert = grin::apps::addConvert(app, conv);
@@ -139,6 +146,8 @@ int main(int argc, char** argv) {
   try {
     if (*trace) return runTrace(t);
     if (*bench && b.which == "vdb") return grin::apps::runBenchVdb(b);
+    if (*bench && b.which == "stability") return grin::apps::runBenchStability(b, so, argv[0]);
+    if (*bench && b.which == "scaling") return grin::apps::runBenchScaling(b, argv[0]);
     if (*bench && b.which == "geometry") return grin::apps::runBenchGeometry(b, argv[0]);
     if (*bench) return grin::apps::runBench(b, argv[0]);
     if (*convert) return grin::apps::runConvert(conv);

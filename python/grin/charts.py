@@ -1,6 +1,6 @@
 """Charts of benchmark JSON written by ``grin bench``.
 
-Usage: python -m grin.charts integrators RESULTS.json OUT.png
+Usage: python -m grin.charts KIND RESULTS.json OUT.png   (KIND: integrators, stability, scaling)
 """
 
 import json
@@ -49,13 +49,93 @@ def integrators(results, out_png):
     fig.savefig(out_png, dpi=110)
 
 
+def stability(results, out_png):
+    """Spectral radius of each scheme's one-step matrix on x'' = -W^2 x against z = W dt (the
+    linear stability theory), and how the random-ray run's traces ended."""
+    panels = [k for k in ("linear_stability", "random") if k in results]
+    fig, axes = plt.subplots(1, len(panels), figsize=(6.2 * len(panels), 4.6), squeeze=False)
+    for ax, key in zip(axes[0], panels):
+        if key == "linear_stability":
+            for name, d in results[key].items():
+                zs = [p[0] for p in d["spectral_radius"]]
+                rho = [max(p[1] - 1, 1e-17) for p in d["spectral_radius"]]
+                tag = name + (" (the paper's method)" if name == "sharma" else "")
+                lim = d["theory_limit"]
+                if lim and lim > 0.4:
+                    tag += f", limit z = {lim:.3f}"
+                ax.semilogy(zs, rho, label=tag, **STYLE.get(name, {}))
+            ax.set_xlabel("z = W dt (steps per period = 2 pi / z)")
+            ax.set_ylabel("spectral radius - 1 (growth per step)")
+            ax.set_title("linear stability on the fiber's harmonic motion")
+            ax.grid(True, which="both", lw=0.3)
+            ax.legend(fontsize=7)
+        else:
+            rr = results[key]
+            names = list(rr["reasons"].keys())
+            reasons = sorted({r for v in rr["reasons"].values() for r in v})
+            bottom = [0] * len(names)
+            for reason in reasons:
+                vals = [rr["reasons"][n].get(reason, 0) for n in names]
+                ax.bar(names, vals, bottom=bottom, label=reason)
+                bottom = [b + v for b, v in zip(bottom, vals)]
+            ax.set_ylabel("traces")
+            ax.set_title(f"{rr['rays']:,} random rays x 5 integrators: "
+                         f"{rr['non_finite']} non-finite outputs")
+            ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out_png, dpi=110)
+
+
+def scaling(results, out_png):
+    """Cost against ray length, against voxels crossed, and speed-up against threads."""
+    fig, axes = plt.subplots(1, 3, figsize=(17, 4.6))
+    ax = axes[0]
+    rows = results["length"]
+    for name in ("sharma", "adaptive"):
+        xs = [r["length"] for r in rows]
+        ys = [r[name]["seconds"] for r in rows]
+        ax.loglog(xs, ys, label=name, **STYLE.get(name, {}))
+    ax.set_xlabel("ray length [mm]")
+    ax.set_ylabel("time per ray [s]")
+    ax.set_title("cost against ray length (fiber)")
+    ax.grid(True, which="both", lw=0.3)
+    ax.legend(fontsize=8)
+    ax = axes[1]
+    rows = results.get("voxels", [])
+    if rows:
+        xs = [r["voxels_along_z"] for r in rows]
+        ax.loglog(xs, [r["grid_seconds"] for r in rows], label="trilinear grid", marker="o")
+        ax.loglog(xs, [r["analytic_seconds"] for r in rows], label="analytic", marker="s")
+        ax.set_xlabel("voxels crossed along the fiber")
+        ax.set_ylabel("time per ray [s]")
+        ax.set_title("cost against voxels crossed")
+        ax.grid(True, which="both", lw=0.3)
+        ax.legend(fontsize=8)
+    ax = axes[2]
+    rows = results["threads"]
+    ts = [r["threads"] for r in rows]
+    ax.plot(ts, [r["speedup"] for r in rows], marker="o", label="measured")
+    ax.plot(ts, ts, ls=":", color="k", label="ideal")
+    same = all(r["same_results"] for r in rows)
+    ax.set_xlabel("threads")
+    ax.set_ylabel("speed-up over 1 thread")
+    ax.set_title(f"threads ({results['hardware_concurrency']} hardware): same results: {same}")
+    ax.grid(True, lw=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out_png, dpi=110)
+
+
+CHARTS = {"integrators": integrators, "stability": stability, "scaling": scaling}
+
+
 def main(argv):
-    if len(argv) != 4 or argv[1] not in ("integrators",):
+    if len(argv) != 4 or argv[1] not in CHARTS:
         print(__doc__, file=sys.stderr)
         return 2
     with open(argv[2]) as f:
         results = json.load(f)
-    integrators(results, argv[3])
+    CHARTS[argv[1]](results, argv[3])
     return 0
 
 
