@@ -82,7 +82,9 @@ class Paths:
     """Traced rays as flat numpy arrays, all points of all rays concatenated.
 
     Per point (M rows): points (M, 3), direction (M, 3, unit), n (refractive index), L (optical
-    path length), s (arc length), t (the ray parameter, dt = ds / n). Per ray (N rows): offsets
+    path length), s (arc length), t (the ray parameter, dt = ds / n), surface_event (the
+    SurfaceEvent code of each point: 0 none, 1 refracted, 2 reflected, 3 total internal
+    reflection, 4 mirror, 5 absorbed, 6 diffuse, 7 received). Per ray (N rows): offsets
     (N + 1: ray k is rows offsets[k]:offsets[k + 1]), reasons (ReasonForTermination codes),
     steps (accepted curved steps + straight segments, as the VTK writer's NumberOfSteps),
     curved_steps, straight_segments, rejected, evaluations, and the final state of each ray:
@@ -90,7 +92,7 @@ class Paths:
     also when the trace did not record points).
     """
 
-    _fields = ("points", "offsets", "n", "L", "s", "t", "direction", "reasons", "steps",
+    _fields = ("points", "offsets", "n", "L", "s", "t", "direction", "surface_event", "reasons", "steps",
                "curved_steps", "straight_segments", "rejected", "evaluations", "end_index",
                "end_points", "end_direction", "end_L", "end_s", "end_t")
 

@@ -73,6 +73,8 @@ def paths_to_polydata(paths, seed_ids=None):
     for name, field in POINT_ARRAYS.items():
         values = getattr(paths, field)
         pdata.AddArray(make(core.vtkDoubleArray, name, values, 3 if name == "Direction" else 1))
+    if getattr(paths, "surface_event", None) is not None:
+        pdata.AddArray(make(core.vtkIntArray, "SurfaceEvent", paths.surface_event))
     pdata.SetActiveScalars("RefractiveIndex")
 
     n = len(paths.offsets) - 1

@@ -148,7 +148,7 @@ py::dict trace(const ScenePtr& scene, const py::object& originsObj, const py::ob
   grin::TraceSettings settings =
       overrideSettings(scene->settings, integrator, step, tolerance, maxSteps, maxPropagation);
   settings.record = record;
-  const grin::Tracer tracer(scene->medium, scene->bounds, settings);
+  const grin::Tracer tracer(scene->world(), scene->bounds, settings);
 
   std::function<void(std::size_t, std::size_t)> report;
   std::exception_ptr callbackError;
@@ -184,6 +184,7 @@ py::dict trace(const ScenePtr& scene, const py::object& originsObj, const py::ob
        curved = vector1<std::int64_t>(N), straight = vector1<std::int64_t>(N),
        rejected = vector1<std::int64_t>(N), evaluations = vector1<std::int64_t>(N);
   auto reasons = vector1<std::int32_t>(N);
+  auto events = vector1<std::int32_t>(m);
   auto endIndex = vector1<double>(N), endL = vector1<double>(N), endS = vector1<double>(N),
        endT = vector1<double>(N);
   auto endPoints = rows3<double>(N), endDir = rows3<double>(N);
@@ -196,6 +197,7 @@ py::dict trace(const ScenePtr& scene, const py::object& originsObj, const py::ob
                  *pc = curved.mutable_data(), *pl = straight.mutable_data(),
                  *pr = rejected.mutable_data(), *pv = evaluations.mutable_data();
     std::int32_t* pw = reasons.mutable_data();
+    std::int32_t* pev = events.mutable_data();
     py::gil_scoped_release nogil;
     std::size_t j = 0;
     po[0] = 0;
@@ -212,6 +214,7 @@ py::dict trace(const ScenePtr& scene, const py::object& originsObj, const py::ob
         pL[j] = p.L[i];
         ps[j] = p.s[i];
         pt[j] = p.t[i];
+        pev[j] = i < p.event.size() ? p.event[i] : 0;
       }
       po[k + 1] = static_cast<std::int64_t>(j);
       pw[k] = static_cast<std::int32_t>(p.reason);
@@ -240,6 +243,7 @@ py::dict trace(const ScenePtr& scene, const py::object& originsObj, const py::ob
   out["s"] = s;
   out["t"] = t;
   out["direction"] = dir;
+  out["surface_event"] = events;
   out["reasons"] = reasons;
   out["steps"] = steps;
   out["curved_steps"] = curved;

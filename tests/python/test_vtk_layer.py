@@ -55,7 +55,8 @@ def test_polydata_holds_the_arrays_of_the_cpp_writer(paths):
     pdata, cdata = pd.GetPointData(), pd.GetCellData()
     names = [pdata.GetArrayName(i) for i in range(pdata.GetNumberOfArrays())]
     assert sorted(names) == sorted(["RefractiveIndex", "OpticalPathLength", "ArcLength",
-                                    "RayParameter", "Direction"])
+                                    "RayParameter", "Direction", "SurfaceEvent"])
+    assert pdata.GetArray("SurfaceEvent").GetClassName() == "vtkIntArray"
     for name, field in [("RefractiveIndex", "n"), ("OpticalPathLength", "L"), ("ArcLength", "s"),
                         ("RayParameter", "t"), ("Direction", "direction")]:
         a = pdata.GetArray(name)
