@@ -331,6 +331,13 @@ std::vector<Case> hardCases() {
   return cases;
 }
 
+/// A Markdown table cell: '|' escaped.
+std::string cell(const std::string& t) {
+  std::string out;
+  for (char ch : t) { if (ch == '|') out += "\\|"; else out += ch; }
+  return out;
+}
+
 std::string fmt(double v) {
   char b[32];
   if (std::isnan(v)) return "-";
@@ -375,7 +382,7 @@ int runBenchStability(const BenchOptions& o, const StabilityOptions& so, const c
       row["case"] = c.name;
       row["metric"] = c.metric;
       row["expected"] = c.expected;
-      md << "| " << c.name << " | " << c.metric << " | " << c.expected << " |";
+      md << "| " << cell(c.name) << " | " << cell(c.metric) << " | " << cell(c.expected) << " |";
       std::printf("\n%s\n  metric: %s; expected: %s\n", c.name.c_str(), c.metric.c_str(), c.expected.c_str());
       for (IntegratorType t : kIntegrators) {
         const Cell cell = c.run(t);
@@ -385,7 +392,7 @@ int runBenchStability(const BenchOptions& o, const StabilityOptions& so, const c
         std::printf("  %-11s %-16s %10s  steps %8lld rejected %6lld%s  %s\n", integratorName(t), cell.reason.c_str(),
                     fmt(cell.metric).c_str(), (long long)cell.steps, (long long)cell.rejected,
                     cell.finite ? "" : "  NOT FINITE", cell.note.c_str());
-        md << " " << fmt(cell.metric) << " (" << cell.reason << (cell.note.empty() ? "" : "; " + cell.note)
+        md << " " << fmt(cell.metric) << " (" << cell.reason << (cell.note.empty() ? "" : "; " + apps::cell(cell.note))
            << (cell.finite ? "" : "; NOT FINITE") << ") |";
         if (!cell.finite) rc = 1;
       }
