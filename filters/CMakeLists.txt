@@ -3,6 +3,7 @@ add_library(grin_vtk
   grin_vtk/paths.cxx
   grin_vtk/image.cxx
   grin_vtk/vtkGrinRayTracer.cxx
+  grin_vtk/vtkGrinVDBReader.cxx
   grin_vtk/volume.cxx
 )
 target_include_directories(grin_vtk PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

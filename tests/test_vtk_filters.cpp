@@ -23,9 +23,15 @@
 #include <string>
 #include <vector>
 
+#include <vtkImageData.h>
+#include <vtkInformation.h>
+#include <vtkStreamingDemandDrivenPipeline.h>
+
 #include "grin/exact.h"
+#include "grin/media/vdb.h"
 #include "grin/scene.h"
 #include "grin_vtk/vtkGrinRayTracer.h"
+#include "grin_vtk/vtkGrinVDBReader.h"
 #include "helpers.h"
 
 using namespace grin;
@@ -333,6 +339,81 @@ TEST_CASE("a vtkLineSource + vtkArrayCalculator pipeline feeds the tracer", "[vt
   for (vtkIdType k = 0; k < 5; ++k) {
     const Seed seed{{-0.4 + 0.2 * k, 0, 0}, {0, 0.1, 1}};
     CHECK(exactMiss(pd, k, seed) < 1e-9);
+  }
+}
+
+TEST_CASE("vtkGrinVDBReader puts the index grid's voxels on image points in world space",
+          "[vtk][vdb]") {
+  // A 4 x 3 x 2 block of voxels at index (10..13, -5..-3, 7..8), voxel 0.5, translated (1, 2, 3)
+  openvdb::initialize();
+  auto grid = openvdb::FloatGrid::create(1.0f);
+  grid->setName("n");
+  auto xf = openvdb::math::Transform::createLinearTransform(0.5);
+  xf->postTranslate(openvdb::Vec3d(1, 2, 3));
+  grid->setTransform(xf);
+  auto value = [](int i, int j, int k) { return 1.2f + 0.01f * float(i + 4 * j + 12 * k); };
+  {
+    auto acc = grid->getAccessor();
+    for (int k = 0; k < 2; ++k)
+      for (int j = 0; j < 3; ++j)
+        for (int i = 0; i < 4; ++i) acc.setValue(openvdb::Coord(10 + i, -5 + j, 7 + k), value(i, j, k));
+  }
+  const fs::path file = fs::temp_directory_path() / "grin_test_filters" / "block.vdb";
+  fs::create_directories(file.parent_path());
+  writeVdbGrid(grid, file.string());
+
+  vtkNew<vtkGrinVDBReader> reader;
+  ErrorLog log(reader);
+  reader->SetFileName(file.string().c_str());
+  reader->UpdateInformation();
+  int whole[6];
+  reader->GetOutputInformation(0)->Get(vtkStreamingDemandDrivenPipeline::WHOLE_EXTENT(), whole);
+  // The active box padded by 2 voxels on each side: 8 x 7 x 6 points
+  CHECK(whole[1] - whole[0] == 7);
+  CHECK(whole[3] - whole[2] == 6);
+  CHECK(whole[5] - whole[4] == 5);
+  reader->Update();
+  vtkImageData* img = reader->GetOutput();
+  CHECK(log.messages.empty());
+  REQUIRE(img->GetNumberOfPoints() == 8 * 7 * 6);
+  double sp[3], org[3];
+  img->GetSpacing(sp);
+  img->GetOrigin(org);
+  CHECK(sp[0] == 0.5);
+  CHECK(sp[1] == 0.5);
+  CHECK(sp[2] == 0.5);
+  // origin: the world position of index (10 - 2, -5 - 2, 7 - 2) = (1 + 4, 2 - 3.5, 3 + 2.5)
+  double first[3];
+  img->GetPoint(0, first);
+  CHECK(first[0] == 5.0);
+  CHECK(first[1] == -1.5);
+  CHECK(first[2] == 5.5);
+  auto* n = img->GetPointData()->GetArray("n");
+  REQUIRE(n);
+  for (int k = 0; k < 2; ++k)
+    for (int j = 0; j < 3; ++j)
+      for (int i = 0; i < 4; ++i) {
+        double world[3] = {1 + 0.5 * (10 + i), 2 + 0.5 * (-5 + j), 3 + 0.5 * (7 + k)};
+        const vtkIdType id = img->FindPoint(world);
+        REQUIRE(id >= 0);
+        double p[3];
+        img->GetPoint(id, p);
+        CHECK(std::hypot(p[0] - world[0], p[1] - world[1], p[2] - world[2]) < 1e-12);
+        CHECK(n->GetTuple1(id) == value(i, j, k));
+      }
+  CHECK(n->GetTuple1(0) == 1.0);  // padding: the background
+
+  SECTION("a grid that is not there, a file that is not there") {
+    reader->SetGridName("rho");
+    reader->Update();
+    CHECK(log.has("rho"));
+    CHECK(reader->GetOutput()->GetNumberOfPoints() == 0);
+    log.messages.clear();
+    reader->SetGridName("n");
+    reader->SetFileName("/nonexistent/grid.vdb");
+    reader->Update();
+    CHECK(log.has("/nonexistent/grid.vdb"));
+    CHECK(reader->GetOutput()->GetNumberOfPoints() == 0);
   }
 }
 

@@ -74,7 +74,8 @@ openvdb::FloatGrid::Ptr vtiToIndexGrid(const std::string& path, const VtiToIndex
   return grid;
 }
 
-void indexGridToVti(const openvdb::FloatGrid& grid, const std::string& path) {
+vtkSmartPointer<vtkImageData> indexGridToImageData(const openvdb::FloatGrid& grid,
+                                                   const std::string& path) {
   const openvdb::math::Transform& xf = grid.transform();
   if (!xf.isLinear() || !xf.hasUniformScale())
     throw Error(path + ": the grid's transform must be linear with uniform voxels");
@@ -99,6 +100,11 @@ void indexGridToVti(const openvdb::FloatGrid& grid, const std::string& path) {
     for (int j = b.min().y(); j <= b.max().y(); ++j)
       for (int i = b.min().x(); i <= b.max().x(); ++i) arr->SetValue(id++, acc.getValue(openvdb::Coord(i, j, k)));
   img->GetPointData()->SetScalars(arr);
+  return img;
+}
+
+void indexGridToVti(const openvdb::FloatGrid& grid, const std::string& path) {
+  vtkSmartPointer<vtkImageData> img = indexGridToImageData(grid, path);
   const std::filesystem::path tmp = path + ".tmp";
   auto w = vtkSmartPointer<vtkXMLImageDataWriter>::New();
   w->SetFileName(tmp.string().c_str());

@@ -4,6 +4,8 @@
 #pragma once
 
 #include <openvdb/openvdb.h>
+#include <vtkImageData.h>
+#include <vtkSmartPointer.h>
 
 #include <string>
 
@@ -23,8 +25,14 @@ struct VtiToIndexOptions {
 /// array, non-uniform spacing, or an index that is not finite and > 0.
 openvdb::FloatGrid::Ptr vtiToIndexGrid(const std::string& path, const VtiToIndexOptions& options);
 
-/// Writes the grid's values over its active bounding box (padded by 2 voxels, the smooth
-/// kernel's reach) as a .vti with point array "n". Throws grin::Error.
+/// The grid's values over its active bounding box (padded by 2 voxels, the smooth kernel's reach)
+/// as image data with point array "n": image point (i, j, k) is voxel b.min() + (i, j, k), the
+/// origin the world position of b.min(), the spacing the voxel size. Throws grin::Error
+/// (prefixed by `label`) on a non-uniform or non-linear transform or a box too large to be dense.
+vtkSmartPointer<vtkImageData> indexGridToImageData(const openvdb::FloatGrid& grid,
+                                                   const std::string& label = "grid");
+
+/// Writes indexGridToImageData(grid) as a .vti. Throws grin::Error.
 void indexGridToVti(const openvdb::FloatGrid& grid, const std::string& path);
 
 }  // namespace grin::vtk
