@@ -345,19 +345,6 @@ std::string fmt(double v) {
   return b;
 }
 
-std::vector<std::pair<MediumPtr, Box>> randomGrids() {
-  std::vector<std::pair<MediumPtr, Box>> grids;
-  VoxelizeOptions o;
-  o.region = {{-1.3, -1.3, -1.3}, {1.3, 1.3, 1.3}};
-  o.voxelSize = 0.1;
-  o.background = 1.0;
-  grids.push_back({std::make_shared<VdbMedium>(voxelize(LuneburgMedium({}, 1.0), o), VdbInterpolation::Trilinear),
-                   Box{{-2, -2, -2}, {2, 2, 2}}});
-  grids.push_back({jumpGrid(1.5, 1.0, 0.1, VdbInterpolation::Tricubic), Box{{-1.5, -1.5, -1.5}, {1.5, 1.5, 1.5}}});
-  grids.push_back({fiberGrid(0.05, VdbInterpolation::Trilinear, 3.0), Box{{-1, -1, 0}, {1, 1, 3}}});
-  return grids;
-}
-
 }  // namespace
 
 int runBenchStability(const BenchOptions& o, const StabilityOptions& so, const char* argv0) {
@@ -413,7 +400,7 @@ int runBenchStability(const BenchOptions& o, const StabilityOptions& so, const c
   if (!so.tableOnly) {
     std::printf("\nrandom rays: %llu, each with all 5 integrators (seed %llu)\n",
                 (unsigned long long)so.rays, (unsigned long long)so.seed);
-    const auto grids = randomGrids();
+    const auto grids = stability::randomGrids();
     const auto t0 = Clock::now();
     stability::RandomRunResult r = stability::randomRayRun(so.rays, so.seed, so.threads, grids);
     r.seconds = std::chrono::duration<double>(Clock::now() - t0).count();

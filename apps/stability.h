@@ -25,6 +25,8 @@
 
 #include "grin/integrators.h"
 #include "grin/media/analytic.h"
+#include "grin/media/vdb.h"
+#include "grin/media/voxelize.h"
 #include "grin/random.h"
 #include "grin/tracer.h"
 
@@ -290,6 +292,34 @@ inline RandomCase randomCase(std::uint64_t seed, std::uint64_t index,
   if (d.u() < 0.1) s.maxStep = L * d.logUniform(1e-6, 1);
   if (d.u() < 0.1) s.minStep = L * d.logUniform(1e-12, 1e-3);
   return c;
+}
+
+/// The grid media of the random-ray run, each with its box: a trilinear Luneburg lens, a tricubic
+/// index jump 1.5 -> 1, the trilinear clad demo fiber (h = 0.05).
+inline std::vector<std::pair<MediumPtr, Box>> randomGrids() {
+  std::vector<std::pair<MediumPtr, Box>> grids;
+  VoxelizeOptions o;
+  o.region = {{-1.3, -1.3, -1.3}, {1.3, 1.3, 1.3}};
+  o.voxelSize = 0.1;
+  o.background = 1.0;
+  grids.push_back({std::make_shared<VdbMedium>(voxelize(LuneburgMedium({}, 1.0), o), VdbInterpolation::Trilinear),
+                   Box{{-2, -2, -2}, {2, 2, 2}}});
+  VoxelizeOptions j = o;
+  j.region = {{-1.2, -1.2, -1.2}, {1.2, 1.2, 1.2}};
+  j.tolerance = 0;
+  auto jump = [](const Vec3& r, double& n) { n = r.x < 0.05 ? 1.5 : 1.0; return true; };
+  grids.push_back({std::make_shared<VdbMedium>(voxelize(jump, j), VdbInterpolation::Tricubic),
+                   Box{{-1.5, -1.5, -1.5}, {1.5, 1.5, 1.5}}});
+  const double g = std::sqrt((1 - (1.45 * 1.45) / 2.25) / 0.25);
+  VoxelizeOptions f;
+  f.region = {{-0.7, -0.7, -0.3}, {0.7, 0.7, 3.3}};
+  f.voxelSize = 0.05;
+  f.background = 1.45;
+  f.minIndex = 1.45;
+  grids.push_back({std::make_shared<VdbMedium>(voxelize(ParabolicMedium(1.5, g, Vec3(), Vec3(0, 0, 1)), f),
+                                               VdbInterpolation::Trilinear),
+                   Box{{-1, -1, 0}, {1, 1, 3}}});
+  return grids;
 }
 
 struct RandomRunResult {

@@ -770,21 +770,30 @@ TEST_CASE("degenerate seeds stop cleanly with finite output", "[stability][seeds
 TEST_CASE("random rays, edge cases included: no NaN or infinity in any output value",
           "[stability][random]") {
   // The small version of `grin bench stability`'s ten-million-ray run: the same generator.
-  std::vector<std::pair<MediumPtr, Box>> grids;
-  {
-    VoxelizeOptions o;
-    o.region = {{-1.3, -1.3, -1.3}, {1.3, 1.3, 1.3}};
-    o.voxelSize = 0.1;
-    o.background = 1.0;
-    grids.push_back({std::make_shared<VdbMedium>(voxelize(LuneburgMedium({}, 1.0), o),
-                                                 VdbInterpolation::Trilinear),
-                     Box{{-2, -2, -2}, {2, 2, 2}}});
-    grids.push_back({jumpGrid(1.5, 1.0, 0.1, VdbInterpolation::Tricubic),
-                     Box{{-1.5, -1.5, -1.5}, {1.5, 1.5, 1.5}}});
-  }
+  const auto grids = stability::randomGrids();
   const auto res = stability::randomRayRun(20000, 7, 0, grids);
   INFO(res.nonFinite << " of " << res.traces << " traces not finite; first at ray "
                      << (res.failures.empty() ? -1 : (long long)res.failures[0].first));
   CHECK(res.traces == 5 * 20000);
   CHECK(res.nonFinite == 0);
+}
+
+TEST_CASE("random rays at extreme scales: a step whose state overflows is still recorded",
+          "[stability][random][!mayfail]") {
+  // KNOWN BUG (tracer.cpp): the tracer validates n and D (the medium's samples) but not the state
+  // a step produces. At extreme scales (boxes of 1e+-100, n up to 1e135, allowed by the scene
+  // format) a blowing-up step yields T or L = inf (then dir = NaN or 0) and that point is
+  // recorded and returned. 19 of 50 million traces of `grin bench stability --seed 1` do this;
+  // three of them here (ray, integrator).
+  const auto grids = stability::randomGrids();
+  const std::pair<std::uint64_t, IntegratorType> cases[] = {
+      {474469, IntegratorType::RK4}, {271432, IntegratorType::Adaptive}, {746065, IntegratorType::Euler}};
+  for (const auto& [ray, type] : cases) {
+    const stability::RandomCase c = stability::randomCase(1, ray, grids);
+    TraceSettings s = c.settings;
+    s.integrator = type;
+    const RayPath p = Tracer(c.medium, c.box, s).trace(c.seed);
+    INFO("ray " << ray << ", " << integratorName(type));
+    CHECK(allFinite(p));
+  }
 }
