@@ -168,7 +168,7 @@ int vtkGrinRayTracer::RequestData(vtkInformation*, vtkInformationVector** inputV
     if (this->MaximumPropagation > 0) settings.maxPropagation = this->MaximumPropagation;
     settings.record = true;
 
-    const grin::Tracer tracer(scene.medium, scene.bounds, settings);
+    const grin::Tracer tracer(scene.world(), scene.bounds, settings);
     const std::vector<grin::RayPath> paths = tracer.traceAll(seeds, this->NumberOfThreads);
     output->ShallowCopy(grin::vtk::pathsToPolyData(paths));
   } catch (const std::exception& e) {
