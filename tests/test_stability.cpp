@@ -244,7 +244,7 @@ TEST_CASE("steps far too large: fixed-step schemes blow up beyond their limit, n
 }
 
 TEST_CASE("adaptive: a step shortened to keep clear of an invalid index is still error-checked",
-          "[stability][large-steps][!mayfail]") {
+          "[stability][large-steps]") {
   // KNOWN BUG (tracer.cpp, adaptive branch): when a trial step meets no valid index (a stage
   // beyond rho = 1/g in the fiber), the rejection loop stops (it runs only while res.valid) and
   // the halving loop shortens dt until the step is valid, then accepts it without looking at its
@@ -712,7 +712,7 @@ TEST_CASE("steep gradients and high contrast: a thin exponential layer", "[stabi
       const RayPath p = traceWith(m, box, type, step, seed, 1e-10);
       REQUIRE(allFinite(p));
       CHECK(p.end.T.x == Approx(Tx).epsilon(1e-14));
-      if (type == IntegratorType::Adaptive && step < 0.01) {  // 0.1: see the [!mayfail] case
+      if (type == IntegratorType::Adaptive && step < 0.01) {  // 0.1: see the  case
         CHECK(p.reason == Termination::LeftBox);
         CHECK(p.end.r.y == Approx(1.0));
         CHECK(p.end.T.y == Approx(std::sqrt(1 - Tx * Tx)).epsilon(1e-8));
@@ -722,7 +722,7 @@ TEST_CASE("steep gradients and high contrast: a thin exponential layer", "[stabi
 }
 
 TEST_CASE("steep layer, adaptive started with a step 100x the layer: still within tolerance",
-          "[stability][steep][!mayfail]") {
+          "[stability][steep]") {
   // KNOWN BUG (probably the one of "a step shortened to keep clear of an invalid index"): the
   // first trial step's stages reach y < 0, where exp(-y/H) overflows (no valid index); the
   // halved step is accepted unchecked and the ray ends going down with |T| = 3 > n.
@@ -779,7 +779,7 @@ TEST_CASE("random rays, edge cases included: no NaN or infinity in any output va
 }
 
 TEST_CASE("random rays at extreme scales: a step whose state overflows is still recorded",
-          "[stability][random][!mayfail]") {
+          "[stability][random]") {
   // KNOWN BUG (tracer.cpp): the tracer validates n and D (the medium's samples) but not the state
   // a step produces. At extreme scales (boxes of 1e+-100, n up to 1e135, allowed by the scene
   // format) a blowing-up step yields T or L = inf (then dir = NaN or 0) and that point is

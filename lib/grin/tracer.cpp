@@ -178,15 +178,27 @@ RayPath Tracer::trace(const Seed& seed) const {
     path.endIndex = S.n;
   };
 
+  std::int64_t iterations = 0;  // a guard: every pass must make progress or stop
   while (true) {
-    if (path.steps + path.straightSegments >= cfg.maxSteps) { finish(Termination::MaxSteps); break; }
+    if (path.steps + path.straightSegments >= cfg.maxSteps ||
+        ++iterations > 4 * cfg.maxSteps + 1000) {
+      finish(Termination::MaxSteps);
+      break;
+    }
     const TransferLimit lim = medium->transferLimit(st, S, spec.wavelength);
     spec.region = region;
     StepResult res;
     double dt = 0;
     Event ev = Event::None;
     SurfaceHit hit;
-    auto step = [&](double d) { return medium->transfer(st, S, d, spec); };
+    // A step whose state is not finite (overflow at extreme scales) counts as meeting no index.
+    auto step = [&](double d) {
+      StepResult r = medium->transfer(st, S, d, spec);
+      if (r.valid && !(isFinite(r.end.r) && isFinite(r.end.T) && std::isfinite(r.end.L) &&
+                       std::isfinite(r.end.s) && std::isfinite(r.endSample.n) && isFinite(r.endSample.D)))
+        r.valid = false;
+      return r;
+    };
 
     if (lim.straight) {
       // Straight segment: every event along it is found exactly.
@@ -202,37 +214,43 @@ RayPath Tracer::trace(const Seed& seed) const {
         dt *= hit.u;
         ev = Event::Surface;
       }
-      res = medium->transfer(st, S, dt, spec);
+      res = step(dt);
       path.evaluations += res.evaluations;
+      if (!res.valid) { finish(Termination::InvalidIndex); break; }
       if (ev == Event::Surface) res.end.r = hit.point;
       ++path.straightSegments;
     } else {
       // Curved step, with error control if adaptive. A fixed step is constant in t
       // (dt = step / n at the seed), which keeps the symplectic scheme symplectic.
       dt = std::min(h, lim.dtMax);
-      res = medium->transfer(st, S, dt, spec);
+      res = step(dt);
       path.evaluations += res.evaluations;
-      bool tooSmall = false;
       if (adaptive) {
-        while (res.valid && !(res.errorRatio <= 1.0)) {
+        // Reject and shrink until the error estimate accepts the step. A step that meets no
+        // valid index is rejected too (halved), so the accepted step is always error-checked.
+        bool gaveUp = false;
+        while (!res.valid || !(res.errorRatio <= 1.0)) {
           ++path.rejected;
-          const double f = std::isfinite(res.errorRatio)
+          const double f = !res.valid ? 0.5
+                           : std::isfinite(res.errorRatio)
                                ? std::clamp(0.9 * std::pow(res.errorRatio, -0.25), 0.1, 0.9)
                                : 0.1;
           h = dt * f;
           dt = std::min(h, lim.dtMax);
-          if (dt * S.n < cfg.minStep) { tooSmall = true; break; }
-          res = medium->transfer(st, S, dt, spec);
+          if (dt * S.n < std::max(cfg.minStep, res.valid ? 0.0 : eps)) { gaveUp = true; break; }
+          res = step(dt);
           path.evaluations += res.evaluations;
         }
-        if (tooSmall) { finish(Termination::StepTooSmall); break; }
-      }
-      if (!res.valid) {
+        if (gaveUp) {
+          finish(res.valid ? Termination::StepTooSmall : Termination::InvalidIndex);
+          break;
+        }
+      } else if (!res.valid) {
         // Approach the invalid region by halving; stop where no valid step remains.
         int tries = 0;
         while (!res.valid && tries++ < 30) {
           dt *= 0.5;
-          res = medium->transfer(st, S, dt, spec);
+          res = step(dt);
           path.evaluations += res.evaluations;
         }
         if (!res.valid || dt * S.n < eps) { finish(Termination::InvalidIndex); break; }
@@ -272,8 +290,14 @@ RayPath Tracer::trace(const Seed& seed) const {
         consider(Event::Region,
                  [medium, reg](const StepResult& r) { return medium->regionLevel(reg, r.end.r); },
                  medium->regionLevel(reg, st.r));
-        res = land.result;
-        dt = land.dt;
+        if (ev == Event::Region && land.dt == 0 &&
+            medium->region(st.r) == region) {
+          // On the boundary by the level, inside by region(): no landing makes progress, so the
+          // step is taken whole (and the region read again at its end).
+        } else {
+          res = land.result;
+          dt = land.dt;
+        }
       }
 
       // Surfaces along the step's path: chords that stay within geomEps of it, searched only
