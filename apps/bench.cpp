@@ -13,6 +13,7 @@
 #include <thread>
 
 #include "grin/error.h"
+#include "grin/file.h"
 #include "grin/exact.h"
 #include "grin/media/analytic.h"
 #include "grin/tracer.h"
@@ -181,15 +182,7 @@ fs::path findPython(const char* argv0) {
   return "python3";
 }
 
-void writeJson(const json& j, const fs::path& path) {
-  const fs::path tmp = path.parent_path() / (".~" + path.filename().string() + ".partial");
-  {
-    std::ofstream out(tmp);
-    out << j.dump(2) << "\n";
-    if (!out) throw Error(path.string() + ": could not write");
-  }
-  fs::rename(tmp, path);
-}
+void writeJson(const json& j, const fs::path& path) { writeTextAtomically(path.string(), j.dump(2) + "\n"); }
 
 }  // namespace
 

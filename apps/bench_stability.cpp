@@ -18,6 +18,7 @@
 #include <thread>
 
 #include "grin/error.h"
+#include "grin/file.h"
 #include "grin/exact.h"
 #include "grin/media/vdb.h"
 #include "grin/media/voxelize.h"
@@ -57,15 +58,7 @@ using Clock = std::chrono::steady_clock;
 using stability::allFinite;
 using stability::kIntegrators;
 
-void writeText(const std::string& text, const fs::path& path) {
-  const fs::path tmp = path.parent_path() / (".~" + path.filename().string() + ".partial");
-  {
-    std::ofstream out(tmp);
-    out << text;
-    if (!out) throw Error(path.string() + ": could not write");
-  }
-  fs::rename(tmp, path);
-}
+void writeText(const std::string& text, const fs::path& path) { writeTextAtomically(path.string(), text); }
 
 // The demo fiber: n 1.50 on the axis, 1.45 at 0.5 mm.
 constexpr double kN0 = 1.5;

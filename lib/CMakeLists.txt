@@ -1,5 +1,6 @@
 # The core: no VTK, no Python.
 add_library(grin_core
+  grin/file.cpp
   grin/geometry/geometry.cpp
   grin/geometry/mesh.cpp
   grin/geometry/shapes.cpp

@@ -10,9 +10,9 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
-#include <filesystem>
 
 #include "grin/error.h"
+#include "grin/file.h"
 
 namespace grin::vtk {
 
@@ -119,7 +119,6 @@ RGBImage plotPaths(const std::vector<RayPath>& paths, const Box& bounds, int axi
 }
 
 void writePNG(const RGBImage& image, const std::string& path) {
-  namespace fs = std::filesystem;
   auto data = vtkSmartPointer<vtkImageData>::New();
   data->SetDimensions(image.width, image.height, 1);
   auto scalars = vtkSmartPointer<vtkUnsignedCharArray>::New();
@@ -130,22 +129,13 @@ void writePNG(const RGBImage& image, const std::string& path) {
     std::memcpy(scalars->GetPointer(vtkIdType(image.height - 1 - y) * image.width * 3),
                 &image.rgb[std::size_t(y) * image.width * 3], std::size_t(image.width) * 3);
   data->GetPointData()->SetScalars(scalars);
-  const fs::path target(path);
-  const fs::path tmp = target.parent_path() / (".~" + target.filename().string() + ".partial.png");
-  auto writer = vtkSmartPointer<vtkPNGWriter>::New();
-  writer->SetFileName(tmp.string().c_str());
-  writer->SetInputData(data);
-  writer->Write();
-  std::error_code ec;
-  if (writer->GetErrorCode() != 0 || !fs::exists(tmp, ec)) {
-    fs::remove(tmp, ec);
-    throw Error(path + ": could not write the PNG file");
-  }
-  fs::rename(tmp, target, ec);
-  if (ec) {
-    fs::remove(tmp, ec);
-    throw Error(path + ": could not move the finished file into place: " + ec.message());
-  }
+  writeAtomically(path, "the PNG file", [&](const std::string& tmp) {
+    auto writer = vtkSmartPointer<vtkPNGWriter>::New();
+    writer->SetFileName(tmp.c_str());
+    writer->SetInputData(data);
+    writer->Write();
+    return writer->GetErrorCode() == 0;
+  });
 }
 
 }  // namespace grin::vtk

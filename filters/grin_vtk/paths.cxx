@@ -10,9 +10,9 @@
 #include <vtkXMLPolyDataWriter.h>
 
 #include <cstdio>
-#include <filesystem>
 
 #include "grin/error.h"
+#include "grin/file.h"
 
 namespace grin::vtk {
 
@@ -83,26 +83,15 @@ vtkSmartPointer<vtkPolyData> pathsToPolyData(const std::vector<RayPath>& paths) 
 }
 
 void writePolyData(vtkPolyData* data, const std::string& path) {
-  namespace fs = std::filesystem;
-  const fs::path target(path);
-  const fs::path tmp = target.parent_path() / (".~" + target.filename().string() + ".partial");
-  auto writer = vtkSmartPointer<vtkXMLPolyDataWriter>::New();
-  writer->SetFileName(tmp.string().c_str());
-  writer->SetInputData(data);
-  writer->SetDataModeToAppended();
-  writer->EncodeAppendedDataOff();  // raw binary, not base64
-  writer->SetCompressorTypeToZLib();
-  if (writer->Write() != 1) {
-    std::error_code ec;
-    fs::remove(tmp, ec);
-    throw Error(path + ": could not write the VTP file");
-  }
-  std::error_code ec;
-  fs::rename(tmp, target, ec);
-  if (ec) {
-    fs::remove(tmp, ec);
-    throw Error(path + ": could not move the finished file into place: " + ec.message());
-  }
+  writeAtomically(path, "the VTP file", [&](const std::string& tmp) {
+    auto writer = vtkSmartPointer<vtkXMLPolyDataWriter>::New();
+    writer->SetFileName(tmp.c_str());
+    writer->SetInputData(data);
+    writer->SetDataModeToAppended();
+    writer->EncodeAppendedDataOff();  // raw binary, not base64
+    writer->SetCompressorTypeToZLib();
+    return writer->Write() == 1;
+  });
 }
 
 }  // namespace grin::vtk
