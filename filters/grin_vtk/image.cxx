@@ -69,7 +69,7 @@ RGBImage plotPaths(const std::vector<RayPath>& paths, const Box& bounds, int axi
                    int width) {
   const double spanH = bounds.hi[axisH] - bounds.lo[axisH];
   const double spanV = bounds.hi[axisV] - bounds.lo[axisV];
-  const int margin = 20, bar = 150;
+  const int margin = 20, bar = 190;
   const int plotW = width - 2 * margin - bar;
   int plotH = static_cast<int>(std::lround(plotW * spanV / spanH));
   double sx = plotW / spanH, sy = plotH / spanV;
@@ -111,9 +111,11 @@ RGBImage plotPaths(const std::vector<RayPath>& paths, const Box& bounds, int axi
   }
   char buf[32];
   img.text(bx, margin, "n", 2);
-  std::snprintf(buf, sizeof buf, "%.5g", nmax);
+  // Enough digits to tell the ends apart (n 1.00026 to 1.00031 needs seven).
+  const int digits = std::clamp(static_cast<int>(std::ceil(-std::log10((nmax - nmin) / std::fabs(nmax)))) + 2, 5, 12);
+  std::snprintf(buf, sizeof buf, "%.*g", digits, nmax);
   img.text(bx + 30, by, buf, 2);
-  std::snprintf(buf, sizeof buf, "%.5g", nmin);
+  std::snprintf(buf, sizeof buf, "%.*g", digits, nmin);
   img.text(bx + 30, by + bh - 14, buf, 2);
   return img;
 }
