@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <limits>
 #include <mutex>
 
 #include "grin/error.h"
@@ -166,7 +167,13 @@ RayPath Tracer::trace(const Seed& seed) const {
     record(path, st, S);
   }
   int region = medium->region(st.r);
-  double h = cfg.step / S.n;  // the controller's proposal, in t
+  // The controller's proposal, in t. An adaptive step is never longer than the box's diagonal
+  // (nor infinite where n is tiny), so that rejections always shrink it to something finite.
+  auto capStep = [&](double d) {
+    const double cap = scale / S.n;
+    return std::min(d, std::isfinite(cap) ? cap : std::numeric_limits<double>::max());
+  };
+  double h = adaptive ? capStep(cfg.step / S.n) : cfg.step / S.n;
   // The surface just left: not hit again within `ignoreDistance` of where the ray left it.
   int ignoreObject = -1;
   unsigned ignorePrim = 0;
@@ -235,9 +242,9 @@ RayPath Tracer::trace(const Seed& seed) const {
                            : std::isfinite(res.errorRatio)
                                ? std::clamp(0.9 * std::pow(res.errorRatio, -0.25), 0.1, 0.9)
                                : 0.1;
-          h = dt * f;
+          h = capStep(dt * f);
           dt = std::min(h, lim.dtMax);
-          if (dt * S.n < std::max(cfg.minStep, res.valid ? 0.0 : eps)) { gaveUp = true; break; }
+          if (!(dt * S.n >= std::max(cfg.minStep, res.valid ? 0.0 : eps))) { gaveUp = true; break; }
           res = step(dt);
           path.evaluations += res.evaluations;
         }
@@ -258,7 +265,7 @@ RayPath Tracer::trace(const Seed& seed) const {
       if (adaptive && res.errorRatio <= 1.0 && dt == h) {
         const double f = res.errorRatio > 0 ? 0.9 * std::pow(res.errorRatio, -0.25) : 5.0;
         h = dt * std::clamp(f, 0.2, 5.0);
-        h = std::min(h, cfg.maxStep / S.n);
+        h = capStep(std::min(h, cfg.maxStep / S.n));
       }
 
       // Events at the end of the step: the box, the maximum propagation, a region boundary.
