@@ -129,22 +129,8 @@ std::shared_ptr<VdbMedium> jumpGrid(double n1, double n2, double h, VdbInterpola
   return std::make_shared<VdbMedium>(voxelize(f, o), interp);
 }
 
-std::shared_ptr<VdbMedium> linearGrid(VdbInterpolation interp) {
-  VoxelizeOptions o;
-  o.region = {{-1.3, -1.3, -1.3}, {1.3, 1.3, 1.3}};
-  o.voxelSize = 0.1;
-  o.background = 1.3;
-  o.tolerance = 0;
-  auto f = [](const Vec3& r, double& n) { n = 1.3 + 0.2 * r.y; return true; };
-  return std::make_shared<VdbMedium>(voxelize(f, o), interp);
-}
-
-double catenaryY(const Seed& seed, double na, double b, double u) {
-  const double n0 = na + b * seed.origin.y;
-  const Vec3 d = normalize(seed.direction);
-  const double c = n0 * std::hypot(d.x, d.z), Ty0 = n0 * d.y;
-  return (c * std::cosh(b * u / c + std::asinh(Ty0 / c)) - na) / b;
-}
+using stability::catenaryY;
+using stability::linearGrid;
 
 std::vector<Case> hardCases() {
   std::vector<Case> cases;

@@ -296,6 +296,28 @@ inline RandomCase randomCase(std::uint64_t seed, std::uint64_t index,
 
 /// The grid media of the random-ray run, each with its box: a trilinear Luneburg lens, a tricubic
 /// index jump 1.5 -> 1, the trilinear clad demo fiber (h = 0.05).
+/// n = 1.3 + 0.2 y as a grid: both kernels reproduce linear fields, so this grid is the analytic
+/// medium up to float storage (~1e-7), with voxel faces at multiples of h = 0.1.
+inline std::shared_ptr<VdbMedium> linearGrid(VdbInterpolation interp) {
+  VoxelizeOptions o;
+  o.region = {{-1.3, -1.3, -1.3}, {1.3, 1.3, 1.3}};
+  o.voxelSize = 0.1;
+  o.background = 1.3;
+  o.tolerance = 0;
+  auto f = [](const Vec3& r, double& n) { n = 1.3 + 0.2 * r.y; return true; };
+  return std::make_shared<VdbMedium>(voxelize(f, o), interp);
+}
+
+/// The exact ray in n = na + b y: the horizontal part of T is conserved (c = |T_h|), and along the
+/// horizontal distance u the ray is the catenary n(y(u)) = c cosh(b (u - u_v) / c). Returns y.
+inline double catenaryY(const Seed& seed, double na, double b, double u) {
+  const double n0 = na + b * seed.origin.y;
+  const Vec3 d = normalize(seed.direction);
+  const double c = n0 * std::hypot(d.x, d.z), Ty0 = n0 * d.y;
+  const double phase = std::asinh(Ty0 / c);  // b (u0 - u_v) / c with u0 = 0
+  return (c * std::cosh(b * u / c + phase) - na) / b;
+}
+
 inline std::vector<std::pair<MediumPtr, Box>> randomGrids() {
   std::vector<std::pair<MediumPtr, Box>> grids;
   VoxelizeOptions o;

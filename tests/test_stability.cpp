@@ -438,27 +438,8 @@ TEST_CASE("an index jump inside a grid: Snell's law and total internal reflectio
 
 // ---------------------------------------------------------------------------------------------
 namespace {
-/// n = 1.3 + 0.2 y as a grid: both kernels reproduce linear fields, so this grid is the analytic
-/// medium up to float storage (~1e-7), with voxel faces at multiples of h = 0.1.
-std::shared_ptr<VdbMedium> linearGrid(VdbInterpolation interp) {
-  VoxelizeOptions o;
-  o.region = {{-1.3, -1.3, -1.3}, {1.3, 1.3, 1.3}};
-  o.voxelSize = 0.1;
-  o.background = 1.3;
-  o.tolerance = 0;
-  auto f = [](const Vec3& r, double& n) { n = 1.3 + 0.2 * r.y; return true; };
-  return std::make_shared<VdbMedium>(voxelize(f, o), interp);
-}
-
-/// The exact ray in n = na + b y: the horizontal part of T is conserved (c = |T_h|), and along the
-/// horizontal distance u the ray is the catenary n(y(u)) = c cosh(b (u - u_v) / c). Returns y.
-double catenaryY(const Seed& seed, double na, double b, double u) {
-  const double n0 = na + b * seed.origin.y;
-  const Vec3 d = normalize(seed.direction);
-  const double c = n0 * std::hypot(d.x, d.z), Ty0 = n0 * d.y;
-  const double phase = std::asinh(Ty0 / c);  // b (u0 - u_v) / c with u0 = 0
-  return (c * std::cosh(b * u / c + phase) - na) / b;
-}
+using stability::catenaryY;
+using stability::linearGrid;
 }  // namespace
 
 TEST_CASE("rays along voxel faces, along edges and through corners follow the exact ray",
