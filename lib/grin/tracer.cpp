@@ -116,7 +116,42 @@ Vec3 hermite(const Vec3& r0, const Vec3& T0, const Vec3& r1, const Vec3& T1, dou
 
 }  // namespace
 
-RayPath Tracer::trace(const Seed& seed) const {
+SurfaceDecision defaultSurfaceDecision(const SurfaceInteraction& hit) {
+  SurfaceDecision d;
+  switch (hit.object->kind) {
+    case SurfaceKind::Absorber:
+      d.event = SurfaceEvent::Absorbed;
+      d.reason = Termination::HitAbsorber;
+      break;
+    case SurfaceKind::Diffuse:
+      d.event = SurfaceEvent::Diffuse;
+      d.reason = Termination::HitDiffuse;
+      break;
+    case SurfaceKind::Receiver:
+      d.event = SurfaceEvent::Received;
+      d.reason = Termination::HitReceiver;
+      break;
+    case SurfaceKind::Mirror:
+      d.action = SurfaceAction::Reflect;
+      d.event = SurfaceEvent::Mirror;
+      d.direction = reflect(hit.direction, hit.normal);
+      break;
+    case SurfaceKind::Dielectric:
+      if (hit.fresnel.tir || hit.fresnel.R > 0.5) {
+        d.action = SurfaceAction::Reflect;
+        d.event = hit.fresnel.tir ? SurfaceEvent::TotalInternalReflection : SurfaceEvent::Reflected;
+        d.direction = reflect(hit.direction, hit.normal);
+      } else {
+        d.action = SurfaceAction::Transmit;
+        d.event = SurfaceEvent::Refracted;
+        d.direction = refract(hit.direction, hit.normal, hit.n1, hit.n2, hit.fresnel.cosT);
+      }
+      break;
+  }
+  return d;
+}
+
+RayPath Tracer::trace(const Seed& seed, const SurfaceHandler& onSurface) const {
   const TraceSettings& cfg = mSettings;
   const Geometry* geometry = mWorld.geometry.get();
   const double scale = std::max(mBounds.diagonal(), 1e-300);
@@ -129,6 +164,7 @@ RayPath Tracer::trace(const Seed& seed) const {
   const bool adaptive = cfg.integrator == IntegratorType::Adaptive;
 
   RayPath path;
+  path.endMedium = mWorld.ambient;
   RayState st;
   st.r = seed.origin;
   IndexSample S;
@@ -152,6 +188,7 @@ RayPath Tracer::trace(const Seed& seed) const {
     return stillborn(Termination::InvalidSeed, 0.0);
   int current = geometry ? geometry->mediumAt(st.r, mWorld.ambient) : mWorld.ambient;
   const Medium* medium = mWorld.media[current].get();
+  path.endMedium = current;
   path.evaluations = 1;
   if (!medium->sample(st.r, spec.wavelength, S)) return stillborn(Termination::InvalidIndex, 0.0);
   st.T = seed.direction * (S.n / dlen);
@@ -181,6 +218,7 @@ RayPath Tracer::trace(const Seed& seed) const {
 
   auto finish = [&](Termination why) {
     path.reason = why;
+    path.endMedium = current;
     path.end = st;
     path.endIndex = S.n;
   };
@@ -383,36 +421,48 @@ RayPath Tracer::trace(const Seed& seed) const {
     path.lastObject = hit.object;
     ignoreObject = hit.object;
     ignorePrim = hit.prim;
-    Termination stop = Termination::None;
-    SurfaceEvent what = SurfaceEvent::None;
-    Vec3 dNew = d;
-    bool cross = false;
+    SurfaceInteraction inter;
+    inter.object = &obj;
+    inter.objectIndex = hit.object;
+    inter.prim = hit.prim;
+    inter.point = st.r;
+    inter.direction = d;
+    inter.normal = nf;
+    inter.entering = entering;
+    inter.mediumFrom = current;
+    inter.mediumTo = other;
+    inter.n1 = S.n;
+    inter.state = st;
+    inter.wavelength = spec.wavelength;
     IndexSample Sother;
-    switch (obj.kind) {
-      case SurfaceKind::Absorber: what = SurfaceEvent::Absorbed; stop = Termination::HitAbsorber; break;
-      case SurfaceKind::Diffuse: what = SurfaceEvent::Diffuse; stop = Termination::HitDiffuse; break;
-      case SurfaceKind::Receiver: what = SurfaceEvent::Received; stop = Termination::HitReceiver; break;
-      case SurfaceKind::Mirror: what = SurfaceEvent::Mirror; dNew = reflect(d, nf); break;
-      case SurfaceKind::Dielectric: {
-        ++path.evaluations;
-        if (!mWorld.media[other]->sample(st.r, spec.wavelength, Sother)) {
-          stop = Termination::InvalidIndex;
-          break;
-        }
-        const FresnelResult fr = fresnel(-dot(d, nf), S.n, Sother.n);
-        if (fr.tir) {
-          what = SurfaceEvent::TotalInternalReflection;
-          dNew = reflect(d, nf);
-        } else if (fr.R > 0.5) {
-          what = SurfaceEvent::Reflected;
-          dNew = reflect(d, nf);
-        } else {
-          what = SurfaceEvent::Refracted;
-          dNew = refract(d, nf, S.n, Sother.n, fr.cosT);
-          cross = true;
-        }
+    bool haveOther = false;
+    if (obj.kind == SurfaceKind::Dielectric) {
+      ++path.evaluations;
+      if (!mWorld.media[other]->sample(st.r, spec.wavelength, Sother)) {
+        if (cfg.record) record(path, st, S);
+        finish(Termination::InvalidIndex);
         break;
       }
+      haveOther = true;
+      inter.n2 = Sother.n;
+      inter.fresnel = fresnel(-dot(d, nf), S.n, Sother.n);
+    }
+    const SurfaceDecision dec = onSurface ? onSurface(inter) : defaultSurfaceDecision(inter);
+    const SurfaceEvent what = dec.event;
+    Termination stop = dec.action == SurfaceAction::Stop
+                           ? (dec.reason == Termination::None ? Termination::HitAbsorber : dec.reason)
+                           : Termination::None;
+    const bool cross = dec.action == SurfaceAction::Transmit;
+    Vec3 dNew = dec.direction;
+    if (stop == Termination::None) {
+      const double dl = norm(dNew);
+      if (!(dl > 0) || !std::isfinite(dl))
+        throw Error("tracer: a surface handler returned a zero or non-finite direction");
+      dNew = dNew / dl;
+    }
+    if (cross && !haveOther) {
+      ++path.evaluations;
+      if (!mWorld.media[other]->sample(st.r, spec.wavelength, Sother)) stop = Termination::InvalidIndex;
     }
     if (cfg.record) record(path, st, S, what);
     if (stop != Termination::None) { finish(stop); break; }

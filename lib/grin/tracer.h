@@ -14,6 +14,7 @@
 #include <memory>
 #include <vector>
 
+#include "grin/geometry/optics.h"
 #include "grin/medium.h"
 
 namespace grin {
@@ -81,6 +82,7 @@ struct RayPath {
   /// objects whose media do not nest as declared).
   std::int64_t mediumMismatches = 0;
   int lastObject = -1;              ///< the last surface object met (-1: none)
+  int endMedium = 0;                ///< the medium (index into World::media) the ray ended in
   std::int64_t steps = 0;           ///< accepted curved steps
   std::int64_t straightSegments = 0;
   std::int64_t rejected = 0;        ///< adaptive steps rejected by the error control
@@ -98,6 +100,44 @@ struct TraceSummary {
 };
 
 class Geometry;
+struct SceneObject;
+
+/// Where a ray meets a surface: what a light-transport policy needs to decide what happens.
+struct SurfaceInteraction {
+  const SceneObject* object = nullptr;
+  int objectIndex = -1;
+  unsigned prim = 0;          ///< triangle index for meshes
+  Vec3 point;
+  Vec3 direction;             ///< unit, arriving
+  Vec3 normal;                ///< unit, facing the arriving ray (dot(direction, normal) < 0)
+  bool entering = false;      ///< arriving against the object's outward normal
+  int mediumFrom = 0, mediumTo = 0;  ///< the ray's medium and the one across the surface
+  double n1 = 1;              ///< index on the arriving side
+  double n2 = NAN;            ///< index across (dielectric surfaces only; NaN otherwise)
+  FresnelResult fresnel;      ///< dielectric surfaces only
+  RayState state;             ///< the ray's state at the point (s and L so far)
+  double wavelength = 550;
+};
+
+enum class SurfaceAction { Stop, Reflect, Transmit };
+
+/// What the ray does at a surface: stop (with a reason), go on in its medium along `direction`
+/// (reflected or scattered back; dot(direction, normal) > 0), or cross into mediumTo along
+/// `direction` (dot(direction, normal) < 0).
+struct SurfaceDecision {
+  SurfaceAction action = SurfaceAction::Stop;
+  Vec3 direction;
+  SurfaceEvent event = SurfaceEvent::None;
+  Termination reason = Termination::None;  ///< when stopping
+};
+
+/// Decides each surface interaction of one ray (called on the tracing thread).
+using SurfaceHandler = std::function<SurfaceDecision(const SurfaceInteraction&)>;
+
+/// The deterministic tracing rule: absorbers, diffuse surfaces and receivers stop the ray, a
+/// mirror reflects, a dielectric reflects under TIR and otherwise follows the branch that
+/// carries more energy (reflection when R > 1/2, else refraction).
+SurfaceDecision defaultSurfaceDecision(const SurfaceInteraction& hit);
 
 /// What rays travel through: media (by index), the one filling space outside every object, and
 /// the surfaces that bound them (may be null).
@@ -113,8 +153,9 @@ class Tracer {
   Tracer(MediumPtr medium, const Box& bounds, const TraceSettings& settings);
   Tracer(World world, const Box& bounds, const TraceSettings& settings);
 
-  /// Traces one ray. Thread-safe: the tracer and the medium are read only.
-  RayPath trace(const Seed& seed) const;
+  /// Traces one ray. Thread-safe: the tracer and the medium are read only. `onSurface` decides
+  /// each surface interaction (empty: defaultSurfaceDecision).
+  RayPath trace(const Seed& seed, const SurfaceHandler& onSurface = {}) const;
 
   /// Traces all seeds on up to `threads` threads (0: all cores). The result is in seed order and
   /// does not depend on the thread count. `progress(done, total)` is called now and then.
