@@ -34,6 +34,7 @@ endif()
 find_package(OpenVDB REQUIRED)
 find_package(embree 3 REQUIRED)
 find_package(assimp REQUIRED)
+find_package(OpenEXR 3 REQUIRED)  # target OpenEXR::OpenEXR (receiver and camera images)
 
 add_subdirectory(lib)
 if(GRIN_BUILD_VTK)

@@ -11,5 +11,7 @@ struct BenchOptions {
 
 /// Runs a benchmark, prints its figures, writes JSON and PNG charts. `argv0` locates the venv.
 int runBench(const BenchOptions& options, const char* argv0);
+/// grin bench photons (bench_photons.cpp): photons/s against threads, noise against photons.
+int runBenchPhotons(const BenchOptions& options, const char* argv0);
 
 }  // namespace grin::apps

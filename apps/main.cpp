@@ -11,6 +11,7 @@
 #include "bench_geometry.h"
 #include "bench_stability.h"
 #include "convert.h"
+#include "render.h"
 #include "grin/error.h"
 #include "grin/media/vdb.h"
 #include "grin/scene.h"
@@ -129,7 +130,7 @@ int main(int argc, char** argv) {
 
   grin::apps::BenchOptions b;
   CLI::App* bench = app.add_subcommand("bench", "benchmarks: figures printed, JSON and PNG charts written");
-  bench->add_option("which", b.which, "integrators")->check(CLI::IsMember({"integrators", "vdb", "geometry", "stability", "scaling"}));
+  bench->add_option("which", b.which, "integrators | vdb | geometry | stability | scaling | photons")->check(CLI::IsMember({"integrators", "vdb", "geometry", "stability", "scaling", "photons"}));
   bench->add_option("-o,--output", b.outDir, "output folder");
   bench->add_flag("--quick", b.quick, "fewer points (for tests)");
   grin::apps::StabilityOptions so;
@@ -142,15 +143,23 @@ int main(int argc, char** argv) {
   grin::apps::ConvertOptions conv;
   CLI::App* convert = grin::apps::addConvert(app, conv);
 
+  grin::apps::RenderOptions ro;
+  CLI::App* render = grin::apps::addRender(app, ro);
+  grin::apps::CompareOptions co;
+  CLI::App* compare = grin::apps::addCompare(app, co);
+
   CLI11_PARSE(app, argc, argv);
   try {
     if (*trace) return runTrace(t);
     if (*bench && b.which == "vdb") return grin::apps::runBenchVdb(b);
     if (*bench && b.which == "stability") return grin::apps::runBenchStability(b, so, argv[0]);
+    if (*bench && b.which == "photons") return grin::apps::runBenchPhotons(b, argv[0]);
     if (*bench && b.which == "scaling") return grin::apps::runBenchScaling(b, argv[0]);
     if (*bench && b.which == "geometry") return grin::apps::runBenchGeometry(b, argv[0]);
     if (*bench) return grin::apps::runBench(b, argv[0]);
     if (*convert) return grin::apps::runConvert(conv);
+    if (*render) return grin::apps::runRender(ro);
+    if (*compare) return grin::apps::runCompare(co);
   } catch (const grin::Error& e) {
     std::fprintf(stderr, "grin: error: %s\n", e.what());
     return 1;

@@ -5,6 +5,11 @@ add_library(grin_core
   grin/geometry/mesh.cpp
   grin/geometry/shapes.cpp
   grin/integrators.cpp
+  grin/io/exr.cpp
+  grin/light/photon_tracer.cpp
+  grin/light/receiver.cpp
+  grin/light/source.cpp
+  grin/light/spectrum.cpp
   grin/medium.cpp
   grin/media/vdb.cpp
   grin/media/voxelize.cpp
@@ -12,5 +17,5 @@ add_library(grin_core
   grin/tracer.cpp
 )
 target_include_directories(grin_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(grin_core PUBLIC TBB::tbb OpenVDB::openvdb PRIVATE nlohmann_json::nlohmann_json embree assimp::assimp)
+target_link_libraries(grin_core PUBLIC TBB::tbb OpenVDB::openvdb PRIVATE OpenEXR::OpenEXR nlohmann_json::nlohmann_json embree assimp::assimp)
 target_compile_options(grin_core PRIVATE $<$<CONFIG:Release>:-O3>)

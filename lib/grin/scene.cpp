@@ -12,6 +12,7 @@
 #include "grin/error.h"
 #include "grin/geometry/geometry.h"
 #include "grin/media/analytic.h"
+#include "grin/media/dispersive.h"
 #include "grin/media/vdb.h"
 #include "grin/random.h"
 
@@ -191,6 +192,45 @@ MediumPtr parseMedium(const Field& f) {
                     "exponential, polynomial, vdb)");
 }
 
+Dispersion parseDispersion(const Field& f) {
+  f.allowOnly({"law", "B", "C", "reference_nm"});
+  Dispersion d;
+  const std::string law = f.at("law").string();
+  d.referenceNm = f.positiveOr("reference_nm", 587.6);
+  if (law == "cauchy") {
+    d.law = Dispersion::Law::Cauchy;
+    d.cauchyB = f.at("B").number();
+    d.cauchyC = f.numberOr("C", 0);
+  } else if (law == "sellmeier") {
+    d.law = Dispersion::Law::Sellmeier;
+    const Field B = f.at("B"), C = f.at("C");
+    if (B.array().size() != C.array().size() || B.array().empty())
+      C.fail("must have as many terms as \"B\" (at least one)");
+    for (std::size_t i = 0; i < B.array().size(); ++i) {
+      d.sellmeierB.push_back(B.at(i).number());
+      d.sellmeierC.push_back(C.at(i).nonNegative());
+    }
+  } else {
+    f.at("law").fail("unknown dispersion law \"" + law + "\" (known: cauchy, sellmeier)");
+  }
+  for (double wl : {d.referenceNm, 380.0, 550.0, 780.0})
+    if (!std::isfinite(d.delta(wl))) f.fail("the law has no finite index at " + std::to_string(wl) + " nm");
+  return d;
+}
+
+/// A medium with the light-transport fields every type accepts: "absorption" (Beer-Lambert, per
+/// scene unit) and "dispersion".
+MediumPtr parseMediumWithOptics(const Field& f, double& absorption) {
+  f.requireObject();
+  json base = f.value();
+  base.erase("absorption");
+  base.erase("dispersion");
+  MediumPtr m = parseMedium(Field(base, f.pointer(), f.file()));
+  absorption = f.has("absorption") ? f.at("absorption").nonNegative() : 0.0;
+  if (f.has("dispersion")) m = std::make_shared<DispersiveMedium>(m, parseDispersion(f.at("dispersion")));
+  return m;
+}
+
 /// "media" (named media) and "medium" (the ambient one: a name, or a medium given inline).
 void parseMedia(const Field& root, Scene& scene) {
   if (root.has("media")) {
@@ -198,7 +238,9 @@ void parseMedia(const Field& root, Scene& scene) {
     media.requireObject();
     for (auto it = media.value().begin(); it != media.value().end(); ++it) {
       scene.mediumNames.push_back(it.key());
-      scene.media.push_back(parseMedium(media.at(it.key())));
+      double a = 0;
+      scene.media.push_back(parseMediumWithOptics(media.at(it.key()), a));
+      scene.absorption.push_back(a);
     }
   }
   const Field m = root.at("medium");
@@ -209,7 +251,9 @@ void parseMedia(const Field& root, Scene& scene) {
     scene.ambient = static_cast<int>(it - scene.mediumNames.begin());
   } else {
     scene.mediumNames.push_back("ambient");
-    scene.media.push_back(parseMedium(m));
+    double a = 0;
+    scene.media.push_back(parseMediumWithOptics(m, a));
+    scene.absorption.push_back(a);
     scene.ambient = static_cast<int>(scene.media.size() - 1);
   }
   scene.medium = scene.media[scene.ambient];
@@ -418,6 +462,168 @@ void parseSeeds(const Field& list, std::uint64_t randomSeed, std::vector<Seed>& 
   }
 }
 
+double unitMeters(const Field& f) {
+  const std::string u = f.string();
+  if (u == "m") return 1.0;
+  if (u == "cm") return 1e-2;
+  if (u == "mm") return 1e-3;
+  if (u == "um" || u == "µm") return 1e-6;
+  if (u == "nm") return 1e-9;
+  f.fail("unknown unit \"" + u + "\" (known: m, cm, mm, um, nm)");
+}
+
+int objectIndex(const Field& f, const Scene& scene) {
+  const std::string name = f.string();
+  if (scene.geometry)
+    for (std::size_t i = 0; i < scene.geometry->objects().size(); ++i)
+      if (scene.geometry->objects()[i].name == name) return static_cast<int>(i);
+  f.fail("no object named \"" + name + "\" in /objects");
+}
+
+AngularDistribution parseDistribution(const Field& f) {
+  AngularDistribution a;
+  const std::string type = f.at("type").string();
+  if (type == "isotropic" || type == "lambertian") {
+    f.allowOnly({"type"});
+    a.type = type == "isotropic" ? AngularDistribution::Type::Isotropic
+                                 : AngularDistribution::Type::Lambertian;
+  } else if (type == "cone") {
+    f.allowOnly({"type", "half_angle_deg"});
+    a.type = AngularDistribution::Type::Cone;
+    const double h = f.at("half_angle_deg").number();
+    if (!(h > 0 && h <= 180)) f.at("half_angle_deg").fail("must be in (0, 180]");
+    a.halfAngle = h * kPi / 180;
+  } else if (type == "table") {
+    f.allowOnly({"type", "angles_deg", "intensity"});
+    a.type = AngularDistribution::Type::Table;
+    const Field A = f.at("angles_deg"), I = f.at("intensity");
+    if (A.array().size() < 2) A.fail("needs at least 2 angles");
+    if (I.array().size() != A.array().size()) I.fail("must have one value per angle");
+    for (std::size_t i = 0; i < A.array().size(); ++i) {
+      const double deg = A.at(i).number();
+      if (i == 0 && deg != 0) A.at(0).fail("the first angle must be 0");
+      if (i > 0 && !(deg * kPi / 180 > a.tableAngles.back())) A.at(i).fail("angles must increase");
+      if (deg > 180) A.at(i).fail("must be at most 180");
+      a.tableAngles.push_back(deg * kPi / 180);
+      a.tableIntensity.push_back(I.at(i).nonNegative());
+    }
+    double any = 0;
+    for (double v : a.tableIntensity) any += v;
+    if (!(any > 0)) I.fail("must not be all zero");
+  } else {
+    f.at("type").fail("unknown distribution \"" + type + "\" (known: isotropic, lambertian, cone, table)");
+  }
+  return a;
+}
+
+Spectrum parseSpectrum(const Field& f) {
+  f.allowOnly({"wavelengths", "weights"});
+  Spectrum sp;
+  sp.wavelengths.clear();
+  sp.weights.clear();
+  const Field W = f.at("wavelengths");
+  if (W.array().empty()) W.fail("needs at least one wavelength");
+  for (std::size_t i = 0; i < W.array().size(); ++i) sp.wavelengths.push_back(W.at(i).positive());
+  if (f.has("weights")) {
+    const Field P = f.at("weights");
+    if (P.array().size() != W.array().size()) P.fail("must have one weight per wavelength");
+    for (std::size_t i = 0; i < P.array().size(); ++i) sp.weights.push_back(P.at(i).nonNegative());
+  } else {
+    sp.weights.assign(sp.wavelengths.size(), 1.0);
+  }
+  double sum = 0;
+  for (double w : sp.weights) sum += w;
+  if (!(sum > 0)) f.at("weights").fail("must not be all zero");
+  for (double& w : sp.weights) w /= sum;
+  return sp;
+}
+
+void parseSources(const Field& list, Scene& scene) {
+  for (std::size_t i = 0; i < list.array().size(); ++i) {
+    const Field f = list.at(i);
+    LightSource src;
+    const std::string type = f.at("type").string();
+    src.name = f.has("name") ? f.at("name").string() : "source " + std::to_string(i);
+    if (type == "point") {
+      f.allowOnly({"type", "name", "power", "spectrum", "position", "axis", "distribution"});
+      src.type = LightSource::Type::Point;
+      src.position = f.at("position").vec3();
+      src.axis = normalize(f.directionOr("axis", {0, 0, 1}));
+    } else if (type == "led") {
+      f.allowOnly({"type", "name", "power", "spectrum", "center", "normal", "radius", "distribution"});
+      src.type = LightSource::Type::Led;
+      src.position = f.at("center").vec3();
+      src.axis = normalize(f.at("normal").direction());
+      src.radius = f.at("radius").positive();
+    } else if (type == "beam") {
+      f.allowOnly({"type", "name", "power", "spectrum", "center", "direction", "radius"});
+      src.type = LightSource::Type::Beam;
+      src.position = f.at("center").vec3();
+      src.axis = normalize(f.at("direction").direction());
+      src.radius = f.at("radius").positive();
+    } else if (type == "area") {
+      f.allowOnly({"type", "name", "power", "spectrum", "object"});
+      src.type = LightSource::Type::Area;
+      src.object = objectIndex(f.at("object"), scene);
+      const SceneObject& o = scene.geometry->objects()[src.object];
+      if (!o.isMesh) f.at("object").fail("an area source needs a mesh object, \"" + o.name + "\" is a shape");
+      src.mesh = o.mesh;
+    } else {
+      f.at("type").fail("unknown source type \"" + type + "\" (known: point, led, beam, area)");
+    }
+    src.power = f.at("power").positive();
+    if (f.has("distribution")) src.angular = parseDistribution(f.at("distribution"));
+    else if (src.type == LightSource::Type::Led) src.angular.type = AngularDistribution::Type::Lambertian;
+    if (f.has("spectrum")) src.spectrum = parseSpectrum(f.at("spectrum"));
+    try {
+      src.prepare();
+    } catch (const Error& e) {
+      f.fail(e.what());
+    }
+    if (src.type != LightSource::Type::Area && !scene.bounds.contains(src.position))
+      f.at(type == "point" ? "position" : "center").fail("lies outside /bounds");
+    scene.sources.push_back(std::move(src));
+  }
+}
+
+void parseReceivers(const Field& list, Scene& scene) {
+  std::set<int> used;
+  for (std::size_t i = 0; i < list.array().size(); ++i) {
+    const Field f = list.at(i);
+    f.allowOnly({"name", "object", "center", "normal", "u", "size", "pixels"});
+    ReceiverSpec r;
+    const Field obj = f.at("object");
+    r.object = objectIndex(obj, scene);
+    const SceneObject& o = scene.geometry->objects()[r.object];
+    if (o.kind != SurfaceKind::Receiver)
+      obj.fail("object \"" + o.name + "\" has surface \"" + surfaceKindName(o.kind) +
+               "\", not \"receiver\"");
+    if (!used.insert(r.object).second) obj.fail("object \"" + o.name + "\" has a receiver already");
+    r.name = f.has("name") ? f.at("name").string() : o.name;
+    const bool flat = !o.isMesh && (o.shape.type == ShapeType::Plane || o.shape.type == ShapeType::Disk);
+    if (!f.has("normal") && !flat) f.fail("needs \"normal\" (the object is not a plane or disk)");
+    const Vec3 nrm = normalize(f.has("normal") ? f.at("normal").direction() : o.shape.axis);
+    if (!f.has("center") && o.isMesh) f.fail("needs \"center\" (the object is a mesh)");
+    r.center = f.has("center") ? f.at("center").vec3() : o.shape.center;
+    Vec3 u = f.has("u") ? f.at("u").direction() : anyPerpendicular(nrm);
+    u = u - nrm * dot(u, nrm);
+    if (norm(u) < 1e-9) f.at("u").fail("must not be parallel to the normal");
+    r.u = normalize(u);
+    r.v = cross(nrm, r.u);
+    const Field size = f.at("size");
+    if (!size.value().is_array() || size.value().size() != 2) size.fail("must be [width, height]");
+    r.width = size.at(0).positive();
+    r.height = size.at(1).positive();
+    if (f.has("pixels")) {
+      const Field px = f.at("pixels");
+      if (!px.value().is_array() || px.value().size() != 2) px.fail("must be [nx, ny]");
+      r.nx = static_cast<int>(px.at(0).integer(1, 16384));
+      r.ny = static_cast<int>(px.at(1).integer(1, 16384));
+    }
+    scene.receivers.push_back(r);
+  }
+}
+
 void parseIntegratorSettings(const Field& f, TraceSettings& s) {
   f.allowOnly({"type", "step", "tolerance", "min_step", "max_step", "max_steps",
                "max_propagation", "boundary_tolerance"});
@@ -449,11 +655,11 @@ Scene parseScene(const std::string& text, const std::string& label,
   }
   const Field root(j, "", label);
   root.allowOnly({"name", "description", "units", "seed", "bounds", "medium", "media", "objects",
-                  "geometry", "seeds", "integrator"});
+                  "geometry", "seeds", "integrator", "sources", "receivers"});
   Scene scene;
   scene.file = label;
   scene.name = root.has("name") ? root.at("name").string() : std::string();
-  if (root.has("units")) root.at("units").string();
+  if (root.has("units")) scene.unitMeters = unitMeters(root.at("units"));
   if (root.has("description")) root.at("description").string();
   scene.randomSeed =
       root.has("seed") ? static_cast<std::uint64_t>(root.at("seed").integer(0, INT64_MAX)) : 0;
@@ -471,8 +677,13 @@ Scene parseScene(const std::string& text, const std::string& label,
   if (root.has("objects")) parseObjects(root, scene);
   else if (root.has("geometry")) root.at("geometry").fail("there are no objects to build geometry for");
   if (root.has("integrator")) parseIntegratorSettings(root.at("integrator"), scene.settings);
-  parseSeeds(root.at("seeds"), scene.randomSeed, scene.seeds);
-  if (scene.seeds.empty()) root.at("seeds").fail("must produce at least one ray");
+  if (root.has("sources")) parseSources(root.at("sources"), scene);
+  if (root.has("receivers")) parseReceivers(root.at("receivers"), scene);
+  // Ray seeds are what `grin trace` follows; a scene with light sources may have none.
+  if (root.has("seeds") || !root.has("sources")) {
+    parseSeeds(root.at("seeds"), scene.randomSeed, scene.seeds);
+    if (scene.seeds.empty()) root.at("seeds").fail("must produce at least one ray");
+  }
   return scene;
 }
 

@@ -12,6 +12,8 @@
 
 #include "grin/medium.h"
 #include "grin/geometry/geometry.h"
+#include "grin/light/receiver.h"
+#include "grin/light/source.h"
 #include "grin/tracer.h"
 
 namespace grin {
@@ -30,6 +32,11 @@ struct Scene {
   std::vector<Seed> seeds;
   TraceSettings settings;
   std::uint64_t randomSeed = 0;  ///< the seed of counter-based random streams
+  /// Light transport (docs/scene-format.md, "sources", "receivers").
+  double unitMeters = 1e-3;              ///< metres per scene length unit ("units", default mm)
+  std::vector<double> absorption;        ///< per medium: Beer-Lambert coefficient, 1/scene unit
+  std::vector<LightSource> sources;
+  std::vector<ReceiverSpec> receivers;
 };
 
 /// Reads and validates a scene file. Throws grin::Error naming the file and field.

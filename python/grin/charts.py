@@ -1,6 +1,6 @@
 """Charts of benchmark JSON written by ``grin bench``.
 
-Usage: python -m grin.charts KIND RESULTS.json OUT.png   (KIND: integrators, stability, scaling)
+Usage: python -m grin.charts KIND RESULTS.json OUT.png   (KIND: integrators, stability, scaling, photons)
 """
 
 import json
@@ -126,7 +126,38 @@ def scaling(results, out_png):
     fig.savefig(out_png, dpi=110)
 
 
-CHARTS = {"integrators": integrators, "stability": stability, "scaling": scaling}
+def photons(results, out_png):
+    """Photons per second against threads; receiver noise against photons (1/sqrt(N))."""
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.6))
+    ax = axes[0]
+    for name in ("graded", "stepped"):
+        rows = [r for r in results["threads"] if r["scene"] == name]
+        same = all(r["same_results"] for r in rows)
+        ax.plot([r["threads"] for r in rows], [r["photons_per_second"] for r in rows], marker="o",
+                label=f"{name} fiber (same images: {same})")
+    ax.set_xlabel("threads")
+    ax.set_ylabel("photons per second")
+    ax.set_ylim(bottom=0)
+    ax.set_title(f"photon tracing, fiber experiment ({results['hardware_concurrency']} hardware threads)")
+    ax.grid(True, lw=0.3)
+    ax.legend(fontsize=8)
+    ax = axes[1]
+    rows = results["noise"]
+    xs = [r["photons"] for r in rows]
+    ys = [r["relative_noise"] for r in rows]
+    ax.loglog(xs, ys, marker="o", label=f"measured (slope {results['noise_slope']:.3f})")
+    ax.loglog(xs, [ys[-1] * (xs[-1] / x) ** 0.5 for x in xs], ls=":", color="k", label="1/sqrt(N)")
+    ax.set_xlabel("photons")
+    ax.set_ylabel("relative L2 photon noise of the receiver image")
+    ax.set_title(f"1% noise: {results['photons_for_1_percent']:.3g} photons, "
+                 f"{results['seconds_for_1_percent']:.1f} s")
+    ax.grid(True, which="both", lw=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out_png, dpi=110)
+
+
+CHARTS = {"integrators": integrators, "stability": stability, "scaling": scaling, "photons": photons}
 
 
 def main(argv):

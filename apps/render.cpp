@@ -1,0 +1,292 @@
+// grin render: forward photon tracing from the scene's sources to its receivers (issue 5).
+// Outputs, all in one folder: per receiver NAME.exr / NAME.vti / NAME.png, summary.json and,
+// with --paths, the paths of some photons (paths.vtp, paths.png). Camera images go beside the
+// receivers' in the same way (one block in runRender and its files in plannedOutputs).
+#include "render.h"
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+#include "grin/error.h"
+#include "grin/file.h"
+#include "grin/io/exr.h"
+#include "grin/light/photon_tracer.h"
+#include "grin/scene.h"
+#include "grin_vtk/image.h"
+#include "grin_vtk/paths.h"
+#include "grin_vtk/receiver.h"
+
+namespace fs = std::filesystem;
+using json = nlohmann::json;
+
+namespace grin::apps {
+namespace {
+
+double seconds(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+/// Peak resident memory of this process (kB from /proc/self/status), 0 where unknown.
+double peakMemoryMB() {
+  std::ifstream in("/proc/self/status");
+  std::string line;
+  while (std::getline(in, line))
+    if (line.rfind("VmHWM:", 0) == 0) return std::stod(line.substr(6)) / 1024.0;
+  return 0;
+}
+
+std::string fileStem(const std::string& name) {
+  std::string s;
+  for (char c : name) s += (std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_') ? c : '_';
+  return s.empty() ? "receiver" : s;
+}
+
+/// Image rows for EXR: row 0 at the top, i.e. the receiver's last row along v.
+std::vector<float> topDown(const std::vector<double>& v, int nx, int ny) {
+  std::vector<float> out(v.size());
+  for (int y = 0; y < ny; ++y)
+    for (int x = 0; x < nx; ++x)
+      out[std::size_t(ny - 1 - y) * nx + x] = static_cast<float>(v[std::size_t(y) * nx + x]);
+  return out;
+}
+
+void writeReceiverExr(const ReceiverImage& r, const std::string& path) {
+  const int nx = r.spec.nx, ny = r.spec.ny;
+  writeExr(path, nx, ny,
+           {{"Y", topDown(r.irradiance, nx, ny)},
+            {"irradiance", topDown(r.irradiance, nx, ny)},
+            {"illuminance", topDown(r.illuminance, nx, ny)},
+            {"sigma", topDown(r.sigma, nx, ny)}});
+}
+
+json budgetJson(const EnergyBudget& b) {
+  return {{"source", b.source},
+          {"photons", b.photons},
+          {"emitted_W", b.emitted},
+          {"received_W", b.received},
+          {"absorbed_surfaces_W", b.absorbedSurfaces},
+          {"absorbed_media_W", b.absorbedMedia},
+          {"escaped_W", b.escaped},
+          {"terminated_W", b.terminated},
+          {"roulette_killed_W", b.rouletteKilled},
+          {"roulette_gained_W", b.rouletteGained},
+          {"relative_imbalance", b.relativeImbalance()}};
+}
+
+/// Relative noise of a receiver's total on the grid: sqrt(sum sigma^2) / sum E.
+double relativeNoise(const ReceiverImage& r) {
+  double s = 0, v = 0;
+  for (std::size_t i = 0; i < r.irradiance.size(); ++i) {
+    s += r.irradiance[i];
+    v += r.sigma[i] * r.sigma[i];
+  }
+  return s > 0 ? std::sqrt(v) / s : 0.0;
+}
+
+}  // namespace
+
+CLI::App* addRender(CLI::App& app, RenderOptions& o) {
+  CLI::App* c = app.add_subcommand("render", "trace photons from the scene's sources; write receiver images (EXR, VTI, PNG) and summary.json");
+  c->add_option("scene", o.scene, "scene file (JSON) with \"sources\" and \"receivers\"")->required();
+  c->add_option("-o,--output", o.outDir, "output folder")->required();
+  c->add_option("--photons", o.photons, "photons emitted (all sources, split by power)")->check(CLI::PositiveNumber);
+  c->add_option("--seed", o.seed, "random seed (replaces the scene's)")->check(CLI::NonNegativeNumber);
+  c->add_option("--threads", o.threads, "threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  c->add_option("--step", o.step, "arc-length step of curved tracing (replaces the scene's)")->check(CLI::PositiveNumber);
+  c->add_option("--paths", o.paths, "also write the paths of this many photons (paths.vtp, paths.png)")->check(CLI::NonNegativeNumber);
+  c->add_flag("--overwrite", o.overwrite, "replace existing output files");
+  c->add_flag("-q,--quiet", o.quiet, "print nothing but errors");
+  return c;
+}
+
+int runRender(const RenderOptions& o) {
+  const auto tLoad = std::chrono::steady_clock::now();
+  Scene scene = loadScene(o.scene, o.seed >= 0 ? std::optional<std::uint64_t>(o.seed) : std::nullopt);
+  if (o.step > 0) scene.settings.step = o.step;
+  if (scene.sources.empty()) throw Error(o.scene + ": /sources: the scene has no light sources to render");
+  const double loadSeconds = seconds(tLoad);
+
+  // Every output is known before any work: refuse to replace files unless asked.
+  std::vector<std::string> planned;
+  const fs::path dir(o.outDir);
+  for (const auto& r : scene.receivers)
+    for (const char* ext : {".exr", ".vti", ".png"})
+      planned.push_back((dir / (fileStem(r.name) + ext)).string());
+  if (o.paths > 0) {
+    planned.push_back((dir / "paths.vtp").string());
+    planned.push_back((dir / "paths.png").string());
+  }
+  planned.push_back((dir / "summary.json").string());
+  for (std::size_t i = 0; i < planned.size(); ++i)
+    for (std::size_t j = 0; j < i; ++j)
+      if (planned[i] == planned[j]) throw Error(planned[i] + ": two receivers write the same file; give them different names");
+  if (!o.overwrite)
+    for (const auto& p : planned)
+      if (fs::exists(p)) throw Error(p + ": exists; pass --overwrite to replace it");
+  fs::create_directories(dir);
+
+  PhotonSettings ps;
+  ps.photons = o.photons;
+  ps.seed = scene.randomSeed;
+  ps.threads = o.threads;
+  ps.progress = [&](std::int64_t done, std::int64_t total) {
+    if (!o.quiet) std::fprintf(stderr, "\r  photons %lld / %lld (%.0f%%)", (long long)done, (long long)total, 100.0 * done / total);
+  };
+  const auto tTrace = std::chrono::steady_clock::now();
+  const RenderResult res = renderPhotons(scene, ps);
+  const double traceSeconds = seconds(tTrace);
+  if (!o.quiet) std::fprintf(stderr, "\n");
+
+  const auto tWrite = std::chrono::steady_clock::now();
+  json receivers = json::array();
+  for (const auto& r : res.receivers) {
+    const std::string stem = (dir / fileStem(r.spec.name)).string();
+    writeReceiverExr(r, stem + ".exr");
+    vtk::writeReceiverVti(r, stem + ".vti");
+    const double hi = *std::max_element(r.irradiance.begin(), r.irradiance.end());
+    vtk::writePNG(vtk::plotImage(r.irradiance, r.spec.nx, r.spec.ny, 0.0, hi, vtk::plotScale(r.spec.nx)),
+                  stem + ".png");
+    double mean = 0;
+    for (double e : r.irradiance) mean += e;
+    mean /= double(r.irradiance.size());
+    receivers.push_back({{"name", r.spec.name},
+                         {"pixels", {r.spec.nx, r.spec.ny}},
+                         {"size", {r.spec.width, r.spec.height}},
+                         {"pixel_area_m2", r.pixelAreaM2},
+                         {"power_W", r.power},
+                         {"power_on_grid_W", r.powerOnGrid},
+                         {"hits", r.hits},
+                         {"irradiance_max_W_m2", hi},
+                         {"irradiance_mean_W_m2", mean},
+                         {"relative_noise_of_total", relativeNoise(r)},
+                         {"files", {stem + ".exr", stem + ".vti", stem + ".png"}}});
+  }
+  if (o.paths > 0) {
+    const auto paths = tracePhotonPaths(scene, ps, o.paths);
+    vtk::writePolyData(vtk::pathsToPolyData(paths), (dir / "paths.vtp").string());
+    const Vec3 e = scene.bounds.extent();
+    int a[3] = {0, 1, 2};
+    std::sort(a, a + 3, [&](int i, int j) { return e[i] > e[j]; });
+    vtk::writePNG(vtk::plotPaths(paths, scene.bounds, a[0], a[1]), (dir / "paths.png").string());
+  }
+  const double writeSeconds = seconds(tWrite);
+
+  const EnergyBudget tot = res.total();
+  json budgets = json::array();
+  for (const auto& b : res.budgets) budgets.push_back(budgetJson(b));
+  json reasons = json::object();
+  for (int k = 0; k < kTerminationCount; ++k)
+    if (res.stats.reasons[k]) reasons[terminationName(static_cast<Termination>(k))] = res.stats.reasons[k];
+  json summary = {
+      {"scene", o.scene},
+      {"photons", res.stats.photons},
+      {"traces", res.stats.traces},
+      {"wavelength_groups", res.stats.wavelengthGroups},
+      {"seed", scene.randomSeed},
+      {"threads", o.threads},
+      {"integrator", integratorName(scene.settings.integrator)},
+      {"step", scene.settings.step},
+      {"curved_steps", res.stats.steps},
+      {"straight_segments", res.stats.straightSegments},
+      {"surface_events", res.stats.surfaceEvents},
+      {"stored_photons", res.stats.storedPhotons},
+      {"terminations", reasons},
+      {"energy_budget", budgets},
+      {"energy_budget_total", budgetJson(tot)},
+      {"receivers", receivers},
+      {"seconds", {{"load", loadSeconds}, {"trace", traceSeconds}, {"write", writeSeconds}}},
+      {"photons_per_second", traceSeconds > 0 ? res.stats.photons / traceSeconds : 0.0},
+      {"peak_memory_MB", peakMemoryMB()}};
+  writeTextAtomically((dir / "summary.json").string(), summary.dump(2) + "\n");
+
+  if (!o.quiet) {
+    std::printf("scene      %s: %zu sources, %zu receivers\n", o.scene.c_str(), scene.sources.size(), scene.receivers.size());
+    std::printf("photons    %lld (%lld traces) in %.3f s: %.0f photons/s, %lld curved steps, %lld straight segments\n",
+                (long long)res.stats.photons, (long long)res.stats.traces, traceSeconds,
+                traceSeconds > 0 ? res.stats.photons / traceSeconds : 0.0, (long long)res.stats.steps,
+                (long long)res.stats.straightSegments);
+    for (const auto& b : res.budgets)
+      std::printf("budget     %s: emitted %.6g W = received %.6g + absorbed %.6g (surfaces) + %.6g (media) + escaped %.6g + terminated %.6g + roulette %.3g; imbalance %.2e\n",
+                  b.source.c_str(), b.emitted, b.received, b.absorbedSurfaces, b.absorbedMedia, b.escaped,
+                  b.terminated, b.rouletteKilled - b.rouletteGained, b.relativeImbalance());
+    for (const auto& r : res.receivers)
+      std::printf("receiver   %s: %.6g W (%.6g W on the grid), peak %.6g W/m^2, relative noise of the total %.3g\n",
+                  r.spec.name.c_str(), r.power, r.powerOnGrid,
+                  *std::max_element(r.irradiance.begin(), r.irradiance.end()), relativeNoise(r));
+    std::printf("wrote      %s\n", o.outDir.c_str());
+  }
+  return 0;
+}
+
+CLI::App* addCompare(CLI::App& app, CompareOptions& o) {
+  CLI::App* c = app.add_subcommand("compare", "compare two receiver images (EXR from grin render) against photon noise");
+  c->add_option("a", o.a, "reference image (.exr)")->required();
+  c->add_option("b", o.b, "other image (.exr)")->required();
+  c->add_option("--png", o.png, "side-by-side picture: a, b, |a - b|");
+  c->add_option("--json", o.json, "figures as JSON");
+  c->add_option("--label-a", o.labelA, "name of a in the JSON");
+  c->add_option("--label-b", o.labelB, "name of b in the JSON");
+  c->add_flag("--overwrite", o.overwrite, "replace existing output files");
+  return c;
+}
+
+int runCompare(const CompareOptions& o) {
+  for (const auto& p : {o.png, o.json})
+    if (!p.empty() && fs::exists(p) && !o.overwrite) throw Error(p + ": exists; pass --overwrite to replace it");
+  auto load = [](const std::string& path, int& w, int& h, std::vector<double>& E, std::vector<double>& s) {
+    const auto ch = readExr(path, w, h);
+    auto find = [&](const char* name) -> const std::vector<float>& {
+      for (const auto& c : ch)
+        if (c.name == name) return c.pixels;
+      throw Error(path + ": no channel \"" + name + "\" (not a receiver image of grin render)");
+    };
+    const auto& e = find("irradiance");
+    const auto& g = find("sigma");
+    E.assign(e.begin(), e.end());
+    s.assign(g.begin(), g.end());
+  };
+  int wa, ha, wb, hb;
+  std::vector<double> a, sa, b, sb;
+  load(o.a, wa, ha, a, sa);
+  load(o.b, wb, hb, b, sb);
+  if (wa != wb || ha != hb)
+    throw Error(o.b + ": " + std::to_string(wb) + " x " + std::to_string(hb) + " pixels, " + o.a + " has " +
+                std::to_string(wa) + " x " + std::to_string(ha));
+  const ImageComparison c = compareImages(a, sa, b, sb);
+  std::printf("%s vs %s: relative L2 difference %.4f, expected from photon noise %.4f (ratio %.2f), chi2/dof %.3f (dof %ld)\n",
+              o.labelA.c_str(), o.labelB.c_str(), c.relativeL2, c.expectedNoiseL2,
+              c.expectedNoiseL2 > 0 ? c.relativeL2 / c.expectedNoiseL2 : 0.0, c.reducedChi2(), c.dof);
+  if (!o.json.empty()) {
+    json j = {{"a", o.a}, {"b", o.b}, {"label_a", o.labelA}, {"label_b", o.labelB},
+              {"relative_L2", c.relativeL2}, {"expected_noise_L2", c.expectedNoiseL2},
+              {"ratio", c.expectedNoiseL2 > 0 ? c.relativeL2 / c.expectedNoiseL2 : 0.0},
+              {"chi2", c.chi2}, {"dof", c.dof}, {"reduced_chi2", c.reducedChi2()}};
+    writeTextAtomically(o.json, j.dump(2) + "\n");
+  }
+  if (!o.png.empty()) {
+    // EXR rows are top-down; plotImage wants row 0 at the bottom.
+    auto bottomUp = [&](const std::vector<double>& v) {
+      std::vector<double> out(v.size());
+      for (int y = 0; y < ha; ++y)
+        for (int x = 0; x < wa; ++x) out[std::size_t(ha - 1 - y) * wa + x] = v[std::size_t(y) * wa + x];
+      return out;
+    };
+    std::vector<double> d(a.size());
+    for (std::size_t i = 0; i < a.size(); ++i) d[i] = std::fabs(a[i] - b[i]);
+    const double hi = std::max(*std::max_element(a.begin(), a.end()), *std::max_element(b.begin(), b.end()));
+    const int sc = vtk::plotScale(wa, 360);
+    vtk::writePNG(vtk::sideBySide({vtk::plotImage(bottomUp(a), wa, ha, 0, hi, sc),
+                                   vtk::plotImage(bottomUp(b), wa, ha, 0, hi, sc),
+                                   vtk::plotImage(bottomUp(d), wa, ha, 0, hi, sc)}),
+                  o.png);
+  }
+  return 0;
+}
+
+}  // namespace grin::apps

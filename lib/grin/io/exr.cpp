@@ -1,0 +1,62 @@
+#include "grin/io/exr.h"
+
+#include <ImfChannelList.h>
+#include <ImfFrameBuffer.h>
+#include <ImfHeader.h>
+#include <ImfInputFile.h>
+#include <ImfOutputFile.h>
+#include <ImathBox.h>
+
+#include "grin/error.h"
+#include "grin/file.h"
+
+namespace grin {
+
+void writeExr(const std::string& path, int width, int height, const std::vector<ExrChannel>& channels) {
+  for (const auto& c : channels)
+    if (c.pixels.size() != std::size_t(width) * height)
+      throw Error(path + ": channel \"" + c.name + "\" has the wrong number of pixels");
+  writeAtomically(path, "the EXR file", [&](const std::string& tmp) {
+    try {
+      Imf::Header header(width, height);
+      header.compression() = Imf::ZIP_COMPRESSION;
+      Imf::FrameBuffer fb;
+      for (const auto& c : channels) {
+        header.channels().insert(c.name, Imf::Channel(Imf::FLOAT));
+        fb.insert(c.name, Imf::Slice(Imf::FLOAT, (char*)c.pixels.data(), sizeof(float),
+                                     sizeof(float) * std::size_t(width)));
+      }
+      Imf::OutputFile out(tmp.c_str(), header);
+      out.setFrameBuffer(fb);
+      out.writePixels(height);
+    } catch (const std::exception& e) {
+      throw Error(path + ": cannot write the EXR file: " + e.what());
+    }
+    return true;
+  });
+}
+
+std::vector<ExrChannel> readExr(const std::string& path, int& width, int& height) {
+  try {
+    Imf::InputFile in(path.c_str());
+    const Imath::Box2i dw = in.header().dataWindow();
+    width = dw.max.x - dw.min.x + 1;
+    height = dw.max.y - dw.min.y + 1;
+    std::vector<ExrChannel> out;
+    for (auto it = in.header().channels().begin(); it != in.header().channels().end(); ++it)
+      out.push_back({it.name(), std::vector<float>(std::size_t(width) * height)});
+    Imf::FrameBuffer fb;
+    for (auto& c : out) {
+      char* base = (char*)c.pixels.data() -
+                   (std::ptrdiff_t(dw.min.x) + std::ptrdiff_t(dw.min.y) * width) * std::ptrdiff_t(sizeof(float));
+      fb.insert(c.name, Imf::Slice(Imf::FLOAT, base, sizeof(float), sizeof(float) * std::size_t(width)));
+    }
+    in.setFrameBuffer(fb);
+    in.readPixels(dw.min.y, dw.max.y);
+    return out;
+  } catch (const std::exception& e) {
+    throw Error(path + ": cannot read the EXR file: " + e.what());
+  }
+}
+
+}  // namespace grin

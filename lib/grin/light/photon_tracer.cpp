@@ -1,0 +1,430 @@
+#include "grin/light/photon_tracer.h"
+
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <map>
+
+#include "grin/error.h"
+#include "grin/geometry/geometry.h"
+
+namespace grin {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr std::int64_t kBatch = 1024;  ///< photons summed together before the ordered reduction
+
+/// A wavelength group as traced: one path carries the power of all its wavelengths.
+struct Group {
+  double wavelength = 550;  ///< the one traced
+  double fraction = 0;      ///< of the source's power
+  double luminous = 0;      ///< lm per W of the group's power (683 times mean V)
+};
+
+struct SourcePlan {
+  std::int64_t first = 0, count = 0;
+  double photonPower = 0;  ///< watts per photon, all wavelengths
+  std::vector<Group> groups;
+};
+
+/// Sums of one batch (or of the whole run): per receiver pixel sums, budgets, photons.
+struct Tally {
+  std::vector<std::vector<double>> sum, sum2, lum;
+  std::vector<double> power, powerOnGrid;
+  std::vector<std::int64_t> hits;
+  std::vector<EnergyBudget> budgets;
+  PhotonList photons;
+  PhotonStats stats;
+
+  Tally(const Scene& scene) {
+    for (const auto& r : scene.receivers) {
+      const std::size_t n = std::size_t(r.nx) * r.ny;
+      sum.emplace_back(n, 0.0);
+      sum2.emplace_back(n, 0.0);
+      lum.emplace_back(n, 0.0);
+    }
+    power.assign(scene.receivers.size(), 0.0);
+    powerOnGrid.assign(scene.receivers.size(), 0.0);
+    hits.assign(scene.receivers.size(), 0);
+    budgets.resize(scene.sources.size());
+  }
+  void add(const Tally& o) {
+    for (std::size_t k = 0; k < sum.size(); ++k) {
+      for (std::size_t p = 0; p < sum[k].size(); ++p) {
+        sum[k][p] += o.sum[k][p];
+        sum2[k][p] += o.sum2[k][p];
+        lum[k][p] += o.lum[k][p];
+      }
+      power[k] += o.power[k];
+      powerOnGrid[k] += o.powerOnGrid[k];
+      hits[k] += o.hits[k];
+    }
+    for (std::size_t k = 0; k < budgets.size(); ++k) budgets[k].add(o.budgets[k]);
+    photons.insert(photons.end(), o.photons.begin(), o.photons.end());
+    stats.photons += o.stats.photons;
+    stats.traces += o.stats.traces;
+    stats.steps += o.stats.steps;
+    stats.straightSegments += o.stats.straightSegments;
+    stats.surfaceEvents += o.stats.surfaceEvents;
+    stats.evaluations += o.stats.evaluations;
+    for (int k = 0; k < kTerminationCount; ++k) stats.reasons[k] += o.stats.reasons[k];
+  }
+};
+
+/// Everything a photon needs that does not change between photons.
+class PhotonRun {
+ public:
+  PhotonRun(const Scene& scene, const PhotonSettings& settings, bool record)
+      : mScene(scene), mSet(settings), mTracer(scene.world(), scene.bounds, traceSettings(scene, record)) {
+    if (scene.sources.empty()) throw Error(scene.file + ": /sources: the scene has no light sources");
+    const auto counts = photonsPerSource(scene, settings.photons);
+    std::int64_t first = 0;
+    for (std::size_t s = 0; s < scene.sources.size(); ++s) {
+      const LightSource& src = scene.sources[s];
+      SourcePlan plan;
+      plan.first = first;
+      plan.count = counts[s];
+      plan.photonPower = src.power / double(counts[s]);
+      for (const auto& g : sourceWavelengthGroups(scene, src)) {
+        Group gr;
+        gr.wavelength = src.spectrum.wavelengths[g.front()];
+        double v = 0;
+        for (std::size_t k : g) {
+          gr.fraction += src.spectrum.weights[k];
+          v += src.spectrum.weights[k] * photopicV(src.spectrum.wavelengths[k]);
+        }
+        gr.luminous = gr.fraction > 0 ? kLumensPerWatt * v / gr.fraction : 0.0;
+        plan.groups.push_back(gr);
+      }
+      first += counts[s];
+      mPlans.push_back(plan);
+    }
+    mTotal = first;
+    const std::size_t nObj = scene.geometry ? scene.geometry->objects().size() : 0;
+    mReceiverOf.assign(nObj, -1);
+    for (std::size_t k = 0; k < scene.receivers.size(); ++k)
+      mReceiverOf[scene.receivers[k].object] = static_cast<int>(k);
+    mAbsorption = scene.absorption;
+    mAbsorption.resize(scene.media.size(), 0.0);
+    const double u = scene.unitMeters;
+    for (const auto& r : scene.receivers) mPixelArea.push_back(r.pixelWidth() * r.pixelHeight() * u * u);
+  }
+
+  static TraceSettings traceSettings(const Scene& scene, bool record) {
+    TraceSettings t = scene.settings;
+    t.record = record;
+    return t;
+  }
+
+  std::int64_t total() const { return mTotal; }
+  double pixelArea(std::size_t k) const { return mPixelArea[k]; }
+  const std::vector<SourcePlan>& plans() const { return mPlans; }
+  int sourceOf(std::int64_t i) const {
+    int s = 0;
+    while (s + 1 < int(mPlans.size()) && i >= mPlans[s + 1].first) ++s;
+    return s;
+  }
+
+  /// Traces photon i (every wavelength group) into `t`; returns the first group's path.
+  RayPath photon(std::int64_t i, Tally& t, bool onlyFirstGroup = false) const {
+    const int s = sourceOf(i);
+    const LightSource& src = mScene.sources[s];
+    const SourcePlan& plan = mPlans[s];
+    CounterRng rng(mSet.seed, static_cast<std::uint64_t>(i));
+    const EmittedRay ray = src.emit(rng);
+    EnergyBudget& bud = t.budgets[s];
+    bud.photons += 1;
+    bud.emitted += plan.photonPower;
+    ++t.stats.photons;
+    RayPath first;
+    for (std::size_t g = 0; g < plan.groups.size(); ++g) {
+      const Group& gr = plan.groups[g];
+      CounterRng branch = g == 0 ? rng : CounterRng(mix64(mSet.seed) + g, static_cast<std::uint64_t>(i));
+      RayPath p = traceGroup(i, ray, gr, plan.photonPower * gr.fraction, branch, bud, t);
+      if (g == 0) first = std::move(p);
+      if (onlyFirstGroup) break;
+    }
+    return first;
+  }
+
+ private:
+  RayPath traceGroup(std::int64_t index, const EmittedRay& ray, const Group& gr, double w0,
+                     CounterRng& rng, EnergyBudget& bud, Tally& t) const {
+    double w = w0;
+    double lastS = 0;
+    Vec3 lastPoint = ray.origin;
+    bool via = false, accounted = false;
+    int bounces = 0;
+    const double wMin = mSet.rouletteThreshold * w0;
+
+    // Beer-Lambert over the stretch since the last event, and whether it was curved.
+    auto travel = [&](int medium, double s, const Vec3& point) {
+      const double ds = s - lastS;
+      const double a = mAbsorption[medium];
+      if (a > 0 && ds > 0) {
+        const double f = std::exp(-a * ds);
+        bud.absorbedMedia += w * (1 - f);
+        w *= f;
+      }
+      const double chord = norm(point - lastPoint);
+      if (ds > chord * (1 + 1e-9) + 1e-12 * mScene.bounds.diagonal()) via = true;
+      lastS = s;
+      lastPoint = point;
+    };
+
+    auto handler = [&](const SurfaceInteraction& hit) -> SurfaceDecision {
+      SurfaceDecision d;
+      travel(hit.mediumFrom, hit.state.s, hit.point);
+      auto stop = [&](Termination why, SurfaceEvent ev) {
+        d.action = SurfaceAction::Stop;
+        d.reason = why;
+        d.event = ev;
+        accounted = true;
+        return d;
+      };
+      if (wMin > 0 && w < wMin) {
+        // Russian roulette on a photon dimmed by absorption.
+        const double p = w / wMin;
+        if (rng.uniform() < p) {
+          bud.rouletteGained += wMin - w;
+          w = wMin;
+        } else {
+          bud.rouletteKilled += w;
+          w = 0;
+          return stop(Termination::HitAbsorber, SurfaceEvent::Absorbed);
+        }
+      }
+      switch (hit.object->kind) {
+        case SurfaceKind::Absorber:
+          bud.absorbedSurfaces += w;
+          return stop(Termination::HitAbsorber, SurfaceEvent::Absorbed);
+        case SurfaceKind::Receiver: {
+          bud.received += w;
+          const int k = mReceiverOf[hit.objectIndex];
+          if (k >= 0) {
+            t.power[k] += w;
+            ++t.hits[k];
+            const long px = mScene.receivers[k].pixelOf(hit.point);
+            if (px >= 0) {
+              t.powerOnGrid[k] += w;
+              t.sum[k][px] += w;
+              t.sum2[k][px] += w * w;
+              t.lum[k][px] += w * gr.luminous;
+            }
+          }
+          return stop(Termination::HitReceiver, SurfaceEvent::Received);
+        }
+        case SurfaceKind::Mirror:
+          via = true;
+          d.action = SurfaceAction::Reflect;
+          d.event = SurfaceEvent::Mirror;
+          d.direction = reflect(hit.direction, hit.normal);
+          return d;
+        case SurfaceKind::Dielectric:
+          if (hit.n1 != hit.n2) via = true;
+          if (hit.fresnel.tir || rng.uniform() < hit.fresnel.R) {
+            d.action = SurfaceAction::Reflect;
+            d.event = hit.fresnel.tir ? SurfaceEvent::TotalInternalReflection : SurfaceEvent::Reflected;
+            d.direction = reflect(hit.direction, hit.normal);
+          } else {
+            d.action = SurfaceAction::Transmit;
+            d.event = SurfaceEvent::Refracted;
+            d.direction = refract(hit.direction, hit.normal, hit.n1, hit.n2, hit.fresnel.cosT);
+          }
+          return d;
+        case SurfaceKind::Diffuse: {
+          if (mSet.storePhotons) {
+            Photon ph;
+            ph.r = hit.point;
+            ph.dir = hit.direction;
+            ph.normal = hit.normal;
+            ph.power = w;
+            ph.wavelength = gr.wavelength;
+            ph.object = hit.objectIndex;
+            ph.diffuseBounces = bounces;
+            ph.viaSpecular = via;
+            ph.index = static_cast<std::uint64_t>(index);
+            t.photons.push_back(ph);
+          }
+          if (bounces >= mSet.maxDiffuseBounces) {
+            bud.terminated += w;
+            return stop(Termination::HitDiffuse, SurfaceEvent::Diffuse);
+          }
+          if (!(rng.uniform() < hit.object->albedo)) {
+            bud.absorbedSurfaces += w;
+            return stop(Termination::HitDiffuse, SurfaceEvent::Diffuse);
+          }
+          ++bounces;
+          via = false;
+          // Cosine-weighted about the normal facing the arriving side.
+          Vec3 a, b;
+          orthonormalBasis(hit.normal, a, b);
+          const double r2 = rng.uniform(), phi = 2 * kPi * rng.uniform();
+          const double sinT = std::sqrt(r2), cosT = std::sqrt(std::fmax(0.0, 1 - r2));
+          d.action = SurfaceAction::Reflect;
+          d.event = SurfaceEvent::Diffuse;
+          d.direction = hit.normal * cosT + a * (sinT * std::cos(phi)) + b * (sinT * std::sin(phi));
+          return d;
+        }
+      }
+      return d;
+    };
+
+    Seed seed{ray.origin, ray.direction, gr.wavelength};
+    RayPath path = mTracer.trace(seed, handler);
+    if (!accounted) {
+      travel(path.endMedium, path.end.s, path.end.r);
+      if (path.reason == Termination::LeftBox) bud.escaped += w;
+      else bud.terminated += w;
+    }
+    ++t.stats.traces;
+    t.stats.steps += path.steps;
+    t.stats.straightSegments += path.straightSegments;
+    t.stats.surfaceEvents += path.surfaceEvents;
+    t.stats.evaluations += path.evaluations;
+    ++t.stats.reasons[static_cast<int>(path.reason)];
+    return path;
+  }
+
+  const Scene& mScene;
+  PhotonSettings mSet;
+  Tracer mTracer;
+  std::vector<SourcePlan> mPlans;
+  std::int64_t mTotal = 0;
+  std::vector<int> mReceiverOf;
+  std::vector<double> mAbsorption, mPixelArea;
+
+};
+
+}  // namespace
+
+void EnergyBudget::add(const EnergyBudget& o) {
+  photons += o.photons;
+  emitted += o.emitted;
+  received += o.received;
+  absorbedSurfaces += o.absorbedSurfaces;
+  absorbedMedia += o.absorbedMedia;
+  escaped += o.escaped;
+  terminated += o.terminated;
+  rouletteKilled += o.rouletteKilled;
+  rouletteGained += o.rouletteGained;
+}
+
+EnergyBudget RenderResult::total() const {
+  EnergyBudget t;
+  t.source = "all";
+  for (const auto& b : budgets) t.add(b);
+  return t;
+}
+
+std::vector<std::int64_t> photonsPerSource(const Scene& scene, std::int64_t total) {
+  double sum = 0;
+  for (const auto& s : scene.sources) sum += s.power;
+  std::vector<std::int64_t> out;
+  for (const auto& s : scene.sources)
+    out.push_back(std::max<std::int64_t>(
+        1, std::llround(double(total) * (sum > 0 ? s.power / sum : 1.0 / scene.sources.size()))));
+  return out;
+}
+
+std::vector<std::vector<std::size_t>> sourceWavelengthGroups(const Scene& scene,
+                                                             const LightSource& source) {
+  const auto& wl = source.spectrum.wavelengths;
+  // Label each wavelength by its group in every medium; equal labels share a path.
+  std::vector<std::vector<std::size_t>> labels(wl.size());
+  for (const auto& m : scene.media) {
+    const auto groups = m->wavelengthGroups(wl);
+    std::vector<std::size_t> label(wl.size(), 0);
+    for (std::size_t g = 0; g < groups.size(); ++g)
+      for (std::size_t k : groups[g]) label[k] = g;
+    for (std::size_t k = 0; k < wl.size(); ++k) labels[k].push_back(label[k]);
+  }
+  std::map<std::vector<std::size_t>, std::vector<std::size_t>> by;
+  std::vector<std::vector<std::size_t>> order;
+  for (std::size_t k = 0; k < wl.size(); ++k) by[labels[k]].push_back(k);
+  for (auto& [key, v] : by) order.push_back(v);
+  std::sort(order.begin(), order.end());
+  return order;
+}
+
+RenderResult renderPhotons(const Scene& scene, const PhotonSettings& settings) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const PhotonRun run(scene, settings, false);
+  const std::int64_t total = run.total();
+  const std::int64_t batches = (total + kBatch - 1) / kBatch;
+  Tally sum(scene);
+  tbb::task_arena arena(settings.threads > 0 ? settings.threads : tbb::task_arena::automatic);
+  const std::int64_t wave = std::max<std::int64_t>(1, 4 * arena.max_concurrency());
+  for (std::int64_t b0 = 0; b0 < batches; b0 += wave) {
+    const std::int64_t nb = std::min(wave, batches - b0);
+    std::vector<Tally> parts(static_cast<std::size_t>(nb), Tally(scene));
+    arena.execute([&] {
+      tbb::parallel_for(std::int64_t(0), nb, [&](std::int64_t k) {
+        const std::int64_t lo = (b0 + k) * kBatch, hi = std::min(total, lo + kBatch);
+        for (std::int64_t i = lo; i < hi; ++i) run.photon(i, parts[static_cast<std::size_t>(k)]);
+      });
+    });
+    for (const Tally& p : parts) sum.add(p);  // in batch order: independent of the threads
+    if (settings.progress) settings.progress(std::min(total, (b0 + nb) * kBatch), total);
+  }
+
+  RenderResult out;
+  for (std::size_t k = 0; k < scene.receivers.size(); ++k) {
+    ReceiverImage img;
+    img.spec = scene.receivers[k];
+    img.pixelAreaM2 = run.pixelArea(k);
+    const std::size_t n = sum.sum[k].size();
+    img.irradiance.resize(n);
+    img.illuminance.resize(n);
+    img.sigma.resize(n);
+    for (std::size_t p = 0; p < n; ++p) {
+      const double s = sum.sum[k][p];
+      img.irradiance[p] = s / img.pixelAreaM2;
+      img.illuminance[p] = sum.lum[k][p] / img.pixelAreaM2;
+      const double var = std::fmax(0.0, sum.sum2[k][p] - s * s / double(total));
+      img.sigma[p] = std::sqrt(var) / img.pixelAreaM2;
+    }
+    img.power = sum.power[k];
+    img.powerOnGrid = sum.powerOnGrid[k];
+    img.hits = sum.hits[k];
+    out.receivers.push_back(std::move(img));
+  }
+  out.budgets = std::move(sum.budgets);
+  for (std::size_t s = 0; s < scene.sources.size(); ++s) {
+    out.budgets[s].source = scene.sources[s].name;
+    out.stats.wavelengthGroups += run.plans()[s].groups.size();
+  }
+  out.photons = std::move(sum.photons);
+  out.stats.photons = sum.stats.photons;
+  out.stats.traces = sum.stats.traces;
+  out.stats.steps = sum.stats.steps;
+  out.stats.straightSegments = sum.stats.straightSegments;
+  out.stats.surfaceEvents = sum.stats.surfaceEvents;
+  out.stats.evaluations = sum.stats.evaluations;
+  out.stats.storedPhotons = static_cast<std::int64_t>(out.photons.size());
+  for (int k = 0; k < kTerminationCount; ++k) out.stats.reasons[k] = sum.stats.reasons[k];
+  out.stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return out;
+}
+
+std::vector<RayPath> tracePhotonPaths(const Scene& scene, const PhotonSettings& settings,
+                                      std::int64_t count) {
+  const PhotonRun run(scene, settings, true);
+  const std::int64_t total = run.total();
+  count = std::max<std::int64_t>(0, std::min(count, total));
+  std::vector<RayPath> paths(static_cast<std::size_t>(count));
+  tbb::task_arena arena(settings.threads > 0 ? settings.threads : tbb::task_arena::automatic);
+  arena.execute([&] {
+    tbb::parallel_for(std::int64_t(0), count, [&](std::int64_t i) {
+      // Photons spread evenly over the index range, so that every source shows.
+      Tally t(scene);
+      paths[static_cast<std::size_t>(i)] = run.photon(i * total / count, t, true);
+    });
+  });
+  return paths;
+}
+
+}  // namespace grin

@@ -1,0 +1,142 @@
+#include "grin/light/source.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "grin/error.h"
+
+namespace grin {
+namespace {
+constexpr double kPi = 3.14159265358979323846;
+
+double tableValue(const std::vector<double>& a, const std::vector<double>& I, double theta) {
+  if (theta < a.front() || theta > a.back()) return 0.0;
+  const auto it = std::upper_bound(a.begin(), a.end(), theta);
+  if (it == a.end()) return I.back();
+  const std::size_t k = static_cast<std::size_t>(it - a.begin());
+  if (k == 0) return I.front();
+  const double f = (theta - a[k - 1]) / (a[k] - a[k - 1]);
+  return I[k - 1] * (1 - f) + I[k] * f;
+}
+}  // namespace
+
+void orthonormalBasis(const Vec3& w, Vec3& u, Vec3& v) {
+  const Vec3 a = std::fabs(w.x) < 0.9 ? Vec3(1, 0, 0) : Vec3(0, 1, 0);
+  u = normalize(cross(a, w));
+  v = cross(w, u);
+}
+
+void AngularDistribution::prepare() {
+  if (type != Type::Table) return;
+  // CDF of theta for the density I(theta) sin(theta), on a fine grid (trapezoid rule).
+  const int n = 4096;
+  const double top = tableAngles.back();
+  mCdfTheta.resize(n + 1);
+  mCdf.assign(n + 1, 0.0);
+  double prev = 0;
+  for (int k = 0; k <= n; ++k) {
+    const double th = top * k / n;
+    mCdfTheta[k] = th;
+    const double f = tableValue(tableAngles, tableIntensity, th) * std::sin(th);
+    if (k > 0) mCdf[k] = mCdf[k - 1] + 0.5 * (f + prev) * (top / n);
+    prev = f;
+  }
+  mNorm = 2 * kPi * mCdf[n];
+  if (!(mNorm > 0)) throw Error("angular table: the intensity integrates to zero");
+  for (double& c : mCdf) c /= mCdf[n];
+}
+
+double AngularDistribution::sampleCosTheta(double u) const {
+  switch (type) {
+    case Type::Isotropic: return 1.0 - 2.0 * u;
+    case Type::Lambertian: return std::sqrt(1.0 - u);  // pdf cos(theta) over the hemisphere
+    case Type::Cone: return 1.0 - u * (1.0 - std::cos(halfAngle));
+    case Type::Table: {
+      const auto it = std::upper_bound(mCdf.begin(), mCdf.end(), u);
+      const std::size_t k = std::clamp<std::size_t>(static_cast<std::size_t>(it - mCdf.begin()), 1,
+                                                    mCdf.size() - 1);
+      const double span = mCdf[k] - mCdf[k - 1];
+      const double f = span > 0 ? (u - mCdf[k - 1]) / span : 0.5;
+      return std::cos(mCdfTheta[k - 1] + f * (mCdfTheta[k] - mCdfTheta[k - 1]));
+    }
+  }
+  return 1.0;
+}
+
+double AngularDistribution::intensityPerWatt(double theta) const {
+  switch (type) {
+    case Type::Isotropic: return 1.0 / (4 * kPi);
+    case Type::Lambertian: return theta <= kPi / 2 ? std::cos(theta) / kPi : 0.0;
+    case Type::Cone:
+      return theta <= halfAngle ? 1.0 / (2 * kPi * (1 - std::cos(halfAngle))) : 0.0;
+    case Type::Table: return tableValue(tableAngles, tableIntensity, theta) / mNorm;
+  }
+  return 0.0;
+}
+
+void LightSource::prepare() {
+  axis = normalize(axis);
+  angular.prepare();
+  if (type == Type::Area) {
+    areaCdf.assign(mesh.triangles.size(), 0.0);
+    double sum = 0;
+    for (std::size_t i = 0; i < mesh.triangles.size(); ++i) {
+      const auto& t = mesh.triangles[i];
+      sum += 0.5 * norm(cross(mesh.vertices[t[1]] - mesh.vertices[t[0]],
+                              mesh.vertices[t[2]] - mesh.vertices[t[0]]));
+      areaCdf[i] = sum;
+    }
+    area = sum;
+    if (!(sum > 0)) throw Error("area source \"" + name + "\": the mesh has no area");
+    for (double& c : areaCdf) c /= sum;
+    offset = 1e-7 * mesh.bounds().diagonal();
+  }
+}
+
+EmittedRay LightSource::emit(CounterRng& rng) const {
+  EmittedRay e;
+  auto around = [&](const Vec3& w, double cosT) {
+    Vec3 a, b;
+    orthonormalBasis(w, a, b);
+    const double phi = 2 * kPi * rng.uniform();
+    const double sinT = std::sqrt(std::fmax(0.0, 1 - cosT * cosT));
+    return normalize(w * cosT + a * (sinT * std::cos(phi)) + b * (sinT * std::sin(phi)));
+  };
+  auto onDisk = [&](const Vec3& c, const Vec3& w, double r) {
+    Vec3 a, b;
+    orthonormalBasis(w, a, b);
+    const double rho = r * std::sqrt(rng.uniform()), phi = 2 * kPi * rng.uniform();
+    return c + a * (rho * std::cos(phi)) + b * (rho * std::sin(phi));
+  };
+  switch (type) {
+    case Type::Point:
+      e.origin = position;
+      e.direction = around(axis, angular.sampleCosTheta(rng.uniform()));
+      break;
+    case Type::Led:
+      e.origin = onDisk(position, axis, radius);
+      e.direction = around(axis, angular.sampleCosTheta(rng.uniform()));
+      break;
+    case Type::Beam:
+      e.origin = onDisk(position, axis, radius);
+      e.direction = axis;
+      break;
+    case Type::Area: {
+      const double x = rng.uniform();
+      const std::size_t i = std::min<std::size_t>(
+          static_cast<std::size_t>(std::upper_bound(areaCdf.begin(), areaCdf.end(), x) - areaCdf.begin()),
+          areaCdf.size() - 1);
+      const auto& t = mesh.triangles[i];
+      double b1 = rng.uniform(), b2 = rng.uniform();
+      if (b1 + b2 > 1) { b1 = 1 - b1; b2 = 1 - b2; }
+      const Vec3 p0 = mesh.vertices[t[0]], p1 = mesh.vertices[t[1]], p2 = mesh.vertices[t[2]];
+      const Vec3 nrm = mesh.normal(i);
+      e.origin = p0 + (p1 - p0) * b1 + (p2 - p0) * b2 + nrm * offset;
+      e.direction = around(nrm, std::sqrt(1.0 - rng.uniform()));  // Lambertian
+      break;
+    }
+  }
+  return e;
+}
+
+}  // namespace grin
