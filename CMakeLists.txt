@@ -34,6 +34,7 @@ endif()
 find_package(OpenVDB REQUIRED)
 find_package(embree 3 REQUIRED)
 find_package(assimp REQUIRED)
+find_package(nanoflann REQUIRED)  # photon maps (header-only kd-tree)
 
 add_subdirectory(lib)
 if(GRIN_BUILD_VTK)

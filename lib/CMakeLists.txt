@@ -5,6 +5,8 @@ add_library(grin_core
   grin/geometry/mesh.cpp
   grin/geometry/shapes.cpp
   grin/integrators.cpp
+  grin/light/camera.cpp
+  grin/light/photon_map.cpp
   grin/medium.cpp
   grin/media/vdb.cpp
   grin/media/voxelize.cpp
@@ -12,5 +14,5 @@ add_library(grin_core
   grin/tracer.cpp
 )
 target_include_directories(grin_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(grin_core PUBLIC TBB::tbb OpenVDB::openvdb PRIVATE nlohmann_json::nlohmann_json embree assimp::assimp)
+target_link_libraries(grin_core PUBLIC TBB::tbb OpenVDB::openvdb PRIVATE nlohmann_json::nlohmann_json embree assimp::assimp nanoflann::nanoflann)
 target_compile_options(grin_core PRIVATE $<$<CONFIG:Release>:-O3>)

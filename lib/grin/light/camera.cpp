@@ -1,0 +1,457 @@
+#include "grin/light/camera.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <mutex>
+
+#include "grin/error.h"
+#include "grin/geometry/geometry.h"
+#include "grin/geometry/optics.h"
+
+namespace grin {
+namespace {
+constexpr double kPi = 3.14159265358979323846;
+
+Vec3 perpendicular(const Vec3& u) {
+  const Vec3 a = std::fabs(u.x) < 0.9 ? Vec3(1, 0, 0) : Vec3(0, 1, 0);
+  return normalize(cross(u, a));
+}
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+// Camera model
+
+void Camera::validate() const {
+  if (!(width >= 1 && width <= 16384 && height >= 1 && height <= 16384))
+    throw Error("resolution: must be between 1 and 16384 pixels on each axis");
+  if (!(samples >= 1)) throw Error("samples: must be at least 1");
+  if (!(fovDeg > 0 && fovDeg < 180)) throw Error("fov: must be in (0, 180) degrees");
+  const Vec3 f = lookAt - position;
+  if (!(norm(f) > 0)) throw Error("look_at: must differ from the position");
+  if (!(norm(cross(f, up)) > 1e-12 * norm(f) * norm(up))) throw Error("up: must not be parallel to the view direction");
+  if (!(aperture >= 0)) throw Error("aperture: must be >= 0");
+  if (!(focusDistance >= 0)) throw Error("focus_distance: must be >= 0");
+  if (!(exposure > 0)) throw Error("exposure: must be > 0");
+}
+
+Seed Camera::ray(int px, int py, CounterRng& rng) const {
+  const Vec3 f = normalize(lookAt - position);
+  const Vec3 r = normalize(cross(f, up));
+  const Vec3 u = cross(r, f);
+  const double th = std::tan(0.5 * fovDeg * kPi / 180);
+  const double aspect = double(width) / height;
+  double jx = 0.5, jy = 0.5;
+  if (jitter) {
+    jx = rng.uniform();
+    jy = rng.uniform();
+  }
+  const double sx = (2 * (px + jx) / width - 1) * th * aspect;
+  const double sy = (1 - 2 * (py + jy) / height) * th;
+  const Vec3 d = f + r * sx + u * sy;  // its component along f is 1
+  Seed s;
+  s.origin = position;
+  s.direction = normalize(d);
+  if (projection == Projection::ThinLens && aperture > 0) {
+    const double fd = focusDistance > 0 ? focusDistance : norm(lookAt - position);
+    const Vec3 focus = position + d * fd;  // on the plane in focus, perpendicular to f
+    const double rr = aperture * std::sqrt(rng.uniform()), phi = 2 * kPi * rng.uniform();
+    s.origin = position + r * (rr * std::cos(phi)) + u * (rr * std::sin(phi));
+    s.direction = normalize(focus - s.origin);
+  }
+  return s;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Lights
+
+DiskLight::DiskLight(const Vec3& center, const Vec3& normal, double radius, double radiance)
+    : mC(center), mN(normalize(normal)), mR(radius), mL(radiance) {
+  mU = perpendicular(mN);
+  mV = cross(mN, mU);
+}
+
+LightSample DiskLight::sample(const Vec3& x, CounterRng& rng) const {
+  const double rr = mR * std::sqrt(rng.uniform()), phi = 2 * kPi * rng.uniform();
+  LightSample ls;
+  ls.point = mC + mU * (rr * std::cos(phi)) + mV * (rr * std::sin(phi));
+  const Vec3 d = x - ls.point;
+  const double dl = norm(d);
+  const double c = dl > 0 ? dot(mN, d) / dl : 0.0;
+  ls.intensity = c > 0 ? mL * c * kPi * mR * mR : 0.0;  // L cos(theta) A over the density 1/A
+  return ls;
+}
+
+bool DiskLight::seen(const Vec3& a, const Vec3& b, double& u, double& radiance) const {
+  const Vec3 d = b - a;
+  const double dn = dot(d, mN);
+  if (!(dn < 0)) return false;  // only the emitting face, seen from the front
+  const double t = dot(mC - a, mN) / dn;
+  if (!(t > 0 && t <= 1)) return false;
+  if (!(norm2(a + d * t - mC) <= mR * mR)) return false;
+  u = t;
+  radiance = mL;
+  return true;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Eye paths
+
+const char* imagePartName(int part) {
+  switch (part) {
+    case DirectVision: return "direct_vision";
+    case Caustic: return "caustic";
+    case DirectLight: return "direct";
+    case Secondary: return "secondary";
+  }
+  return "?";
+}
+
+std::vector<double> CameraImage::total() const {
+  std::vector<double> t(parts[0].size(), 0.0);
+  for (const auto& p : parts)
+    for (std::size_t i = 0; i < p.size(); ++i) t[i] += p[i];
+  return t;
+}
+
+namespace {
+
+/// A diffuse surface point an eye path ended on, and what a unit of irradiance there is worth
+/// at the camera: rho / pi * (Fresnel factors of the chain) * (n_obs / n_pt)^2.
+struct EyeHit {
+  Vec3 x, n;
+  double weight = 0;
+  bool shadowed = false;  ///< direct light done by shadow rays (not from the direct map)
+};
+
+/// One sample's outcome: its surface points and the parts known without photon maps.
+struct SampleResult {
+  std::vector<EyeHit> hits;
+  double directVision = 0, directShadow = 0;
+  std::int64_t paths = 0, shadowRays = 0, dropped = 0;
+};
+
+class EyePathTracer {
+ public:
+  EyePathTracer(const Camera& cam, const RenderInputs& in, const RenderSettings& s)
+      : mCam(cam), mIn(in), mS(s), mTracer(in.world, in.bounds, traceSettings(in)) {
+    for (const auto& l : in.lights)
+      if (l->visible()) mVisible.push_back(l.get());
+    const Geometry* g = in.world.geometry.get();
+    const int m = g ? g->mediumAt(cam.position, in.world.ambient) : in.world.ambient;
+    mNobs = in.world.media[m]->index(cam.position);
+    if (!(mNobs > 0)) throw Error("camera \"" + cam.name + "\": no valid refractive index at its position");
+    for (const auto& med : in.world.media) mHomogeneous.push_back(med->kind() == "homogeneous");
+    mScale = in.bounds.diagonal();
+  }
+
+  void sample(std::uint64_t pixel, int px, int py, int s, SampleResult& out) const {
+    CounterRng rng(mS.seed, pixel * static_cast<std::uint64_t>(mCam.samples) + s);
+    struct Branch {
+      Seed seed;
+      double weight;
+      int specular;
+    };
+    std::vector<Branch> stack{{mCam.ray(px, py, rng), 1.0, 0}};
+    int branches = 1;
+    const Geometry* geometry = mIn.world.geometry.get();
+    while (!stack.empty()) {
+      const Branch b = stack.back();
+      stack.pop_back();
+      ++out.paths;
+      double w = b.weight;
+      int specular = b.specular;
+      std::vector<double> weights{w};  // the path's weight after each surface event
+      std::vector<std::pair<std::size_t, Branch>> pushed;  // (event ordinal, reflected branch)
+      bool diffuse = false, dropped = false;
+      SurfaceInteraction dh;
+      auto onSurface = [&](const SurfaceInteraction& h) {
+        SurfaceDecision d;
+        auto stop = [&](SurfaceEvent e, Termination t) {
+          d.event = e;
+          d.reason = t;
+        };
+        auto turn = [&](SurfaceEvent e, const Vec3& dir, bool transmit) {
+          d.action = transmit ? SurfaceAction::Transmit : SurfaceAction::Reflect;
+          d.event = e;
+          d.direction = dir;
+        };
+        const SurfaceKind kind = h.object->kind;
+        if ((kind == SurfaceKind::Mirror || kind == SurfaceKind::Dielectric) && ++specular > mS.maxSpecular) {
+          dropped = true;
+          stop(SurfaceEvent::Absorbed, Termination::HitAbsorber);
+        } else if (kind == SurfaceKind::Diffuse) {
+          diffuse = true;
+          dh = h;
+          stop(SurfaceEvent::Diffuse, Termination::HitDiffuse);
+        } else if (kind == SurfaceKind::Absorber) {
+          stop(SurfaceEvent::Absorbed, Termination::HitAbsorber);
+        } else if (kind == SurfaceKind::Receiver) {
+          stop(SurfaceEvent::Received, Termination::HitReceiver);  // a detector: black to eye rays
+        } else if (kind == SurfaceKind::Mirror) {
+          turn(SurfaceEvent::Mirror, reflect(h.direction, h.normal), false);
+        } else if (h.fresnel.tir) {
+          turn(SurfaceEvent::TotalInternalReflection, reflect(h.direction, h.normal), false);
+        } else {
+          const double R = h.fresnel.R;
+          const Vec3 rd = reflect(h.direction, h.normal);
+          const Vec3 td = refract(h.direction, h.normal, h.n1, h.n2, h.fresnel.cosT);
+          if (mS.fresnel == FresnelMode::Split && branches < mS.maxBranches) {
+            if (R > 0) {
+              ++branches;
+              Seed rs{h.point + rd * (1e-7 * mScale), rd, h.wavelength};
+              pushed.push_back({weights.size(), Branch{rs, w * R, specular}});
+            }
+            w *= 1 - R;
+            turn(SurfaceEvent::Refracted, td, true);
+          } else if (rng.uniform() < R) {
+            turn(SurfaceEvent::Reflected, rd, false);
+          } else {
+            turn(SurfaceEvent::Refracted, td, true);
+          }
+        }
+        weights.push_back(w);
+        return d;
+      };
+      const RayPath path = mTracer.trace(b.seed, onSurface);
+
+      // Direct vision: the first emitter along the path (curved segments as recorded chords).
+      std::size_t eventsBefore = weights.size();  // all events happened unless an emitter cut in
+      if (!mVisible.empty()) {
+        std::size_t events = 0;
+        for (std::size_t i = 0; i + 1 < path.r.size(); ++i) {
+          if (path.event[i] != 0) ++events;
+          double best = INFINITY, Le = 0;
+          for (const ShadowLight* l : mVisible) {
+            double u, L;
+            if (l->seen(path.r[i], path.r[i + 1], u, L) && u < best) {
+              best = u;
+              Le = L;
+            }
+          }
+          if (std::isfinite(best)) {
+            const double npt = path.n[i] + best * (path.n[i + 1] - path.n[i]);
+            const double f = mNobs / npt;
+            out.directVision += weights[std::min(events, weights.size() - 1)] * Le * f * f;
+            eventsBefore = events;
+            diffuse = false;  // the emitter hides what lies beyond
+            break;
+          }
+        }
+      }
+      for (const auto& p : pushed)
+        if (p.first <= eventsBefore) stack.push_back(p.second);
+      if (dropped) ++out.dropped;
+      if (!diffuse) continue;
+
+      // The diffuse point: L = rho E / pi, seen through the chain with the n^2 law.
+      EyeHit hit;
+      hit.x = dh.point;
+      hit.n = dh.normal;
+      const double f = mNobs / dh.n1;
+      hit.weight = weights.back() * dh.object->albedo / kPi * f * f;
+      if (mS.shadowRays && !mIn.lights.empty() && mHomogeneous[dh.mediumFrom]) {
+        // Straight lines in one homogeneous medium: aim at the lights.
+        hit.shadowed = true;
+        double E = 0;
+        for (const auto& l : mIn.lights) {
+          const LightSample ls = l->sample(hit.x, rng);
+          ++out.shadowRays;
+          const Vec3 d = ls.point - hit.x;
+          const double dist = norm(d);
+          const double c = dist > 0 ? dot(d, hit.n) / dist : 0.0;
+          if (!(c > 0) || !(ls.intensity > 0)) continue;
+          SurfaceHit sh;
+          if (geometry && geometry->intersect(hit.x, ls.point, sh, dh.objectIndex, dh.prim, 1e-7 * mScale) &&
+              sh.u < 1 - 1e-9)
+            continue;  // in shadow
+          E += ls.intensity * c / (dist * dist);
+        }
+        out.directShadow += hit.weight * E;
+      }
+      out.hits.push_back(hit);
+    }
+  }
+
+ private:
+  static TraceSettings traceSettings(const RenderInputs& in) {
+    TraceSettings t = in.trace;
+    t.record = false;
+    for (const auto& l : in.lights)
+      if (l->visible()) t.record = true;  // direct vision reads the path's points
+    return t;
+  }
+  const Camera& mCam;
+  const RenderInputs& mIn;
+  const RenderSettings& mS;
+  Tracer mTracer;
+  std::vector<const ShadowLight*> mVisible;
+  std::vector<bool> mHomogeneous;
+  double mNobs = 1, mScale = 1;
+};
+
+/// Runs body(pixel) for every pixel on the settings' threads, with progress.
+template <class Body>
+void forPixels(std::size_t pixels, int threads, const RenderProgress& progress, const Body& body) {
+  std::atomic<std::size_t> done{0};
+  std::mutex mutex;
+  const std::size_t every = std::max<std::size_t>(1, pixels / 100);
+  tbb::task_arena arena(threads > 0 ? threads : tbb::task_arena::automatic);
+  arena.execute([&] {
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, pixels), [&](const tbb::blocked_range<std::size_t>& r) {
+      for (std::size_t i = r.begin(); i != r.end(); ++i) {
+        body(i);
+        const std::size_t d = ++done;
+        if (progress && (d % every == 0 || d == pixels)) {
+          std::lock_guard<std::mutex> lock(mutex);
+          progress(d, pixels);
+        }
+      }
+    });
+  });
+}
+
+CameraImage emptyImage(const Camera& c) {
+  CameraImage img;
+  img.width = c.width;
+  img.height = c.height;
+  for (auto& p : img.parts) p.assign(std::size_t(c.width) * c.height, 0.0);
+  return img;
+}
+
+}  // namespace
+
+CameraImage renderCamera(const Camera& camera, const RenderInputs& in, const RenderSettings& s,
+                         const RenderProgress& progress) {
+  camera.validate();
+  const auto t0 = std::chrono::steady_clock::now();
+  const EyePathTracer eye(camera, in, s);
+  CameraImage img = emptyImage(camera);
+  const std::size_t pixels = img.parts[0].size();
+  std::vector<std::array<std::int64_t, 5>> counts(pixels, {0, 0, 0, 0, 0});
+  forPixels(pixels, s.threads, progress, [&](std::size_t p) {
+    const int px = static_cast<int>(p % camera.width), py = static_cast<int>(p / camera.width);
+    double sum[kImageParts] = {0, 0, 0, 0};
+    auto& c = counts[p];
+    SampleResult r;
+    for (int k = 0; k < camera.samples; ++k) {
+      r = SampleResult{};
+      eye.sample(p, px, py, k, r);
+      sum[DirectVision] += r.directVision;
+      sum[DirectLight] += r.directShadow;
+      for (const EyeHit& h : r.hits) {
+        if (!in.maps) continue;
+        sum[Caustic] += h.weight * in.maps->caustic.irradiance(h.x, h.n, s.caustic).irradiance;
+        sum[Secondary] += h.weight * in.maps->global.irradiance(h.x, h.n, s.global).irradiance;
+        c[3] += 2;
+        if (!h.shadowed) {
+          sum[DirectLight] += h.weight * in.maps->direct.irradiance(h.x, h.n, s.direct).irradiance;
+          ++c[3];
+        }
+      }
+      c[0] += r.paths;
+      c[1] += static_cast<std::int64_t>(r.hits.size());
+      c[2] += r.shadowRays;
+      c[4] += r.dropped;
+    }
+    for (int k = 0; k < kImageParts; ++k) img.parts[k][p] = sum[k] / camera.samples;
+  });
+  for (const auto& c : counts) {
+    img.eyePaths += c[0];
+    img.diffuseHits += c[1];
+    img.shadowRays += c[2];
+    img.mapLookups += c[3];
+    img.droppedPaths += c[4];
+  }
+  img.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return img;
+}
+
+CameraImage renderCameraProgressive(const Camera& camera, const RenderInputs& in,
+                                    const RenderSettings& s, int passes, double alpha,
+                                    double initialRadius,
+                                    const std::function<PhotonList(int pass)>& passPhotons,
+                                    const RenderProgress& progress) {
+  camera.validate();
+  if (!(alpha > 0 && alpha < 1)) throw Error("progressive: alpha must be in (0, 1)");
+  if (!(initialRadius > 0)) throw Error("progressive: the initial radius must be > 0");
+  if (passes < 1) throw Error("progressive: at least one pass");
+  const auto t0 = std::chrono::steady_clock::now();
+  const EyePathTracer eye(camera, in, s);
+  CameraImage img = emptyImage(camera);
+  const std::size_t pixels = img.parts[0].size();
+
+  // The eye pass: every sample's surface points, fixed for all photon passes.
+  struct Point {
+    EyeHit hit;
+    ProgressivePoint caustic, direct, global;
+  };
+  std::vector<std::vector<Point>> points(pixels);
+  std::vector<std::array<std::int64_t, 4>> counts(pixels, {0, 0, 0, 0});
+  forPixels(pixels, s.threads, {}, [&](std::size_t p) {
+    const int px = static_cast<int>(p % camera.width), py = static_cast<int>(p / camera.width);
+    double dv = 0, dl = 0;
+    for (int k = 0; k < camera.samples; ++k) {
+      SampleResult r;
+      eye.sample(p, px, py, k, r);
+      dv += r.directVision;
+      dl += r.directShadow;
+      for (const EyeHit& h : r.hits) {
+        Point pt;
+        pt.hit = h;
+        for (ProgressivePoint* q : {&pt.caustic, &pt.direct, &pt.global}) {
+          q->x = h.x;
+          q->n = h.n;
+          q->radius = initialRadius;
+        }
+        points[p].push_back(pt);
+      }
+      counts[p][0] += r.paths;
+      counts[p][1] += static_cast<std::int64_t>(r.hits.size());
+      counts[p][2] += r.shadowRays;
+      counts[p][3] += r.dropped;
+    }
+    img.parts[DirectVision][p] = dv / camera.samples;
+    img.parts[DirectLight][p] = dl / camera.samples;
+  });
+  for (const auto& c : counts) {
+    img.eyePaths += c[0];
+    img.diffuseHits += c[1];
+    img.shadowRays += c[2];
+    img.droppedPaths += c[3];
+  }
+
+  // Photon passes: each point's radius shrinks as its statistics grow.
+  for (int i = 0; i < passes; ++i) {
+    const PhotonMaps maps = PhotonMaps::build(passPhotons(i));
+    forPixels(pixels, s.threads, {}, [&](std::size_t p) {
+      for (Point& pt : points[p]) {
+        progressiveUpdate(pt.caustic, maps.caustic, alpha, s.caustic);
+        progressiveUpdate(pt.global, maps.global, alpha, s.global);
+        if (!pt.hit.shadowed) progressiveUpdate(pt.direct, maps.direct, alpha, s.direct);
+      }
+    });
+    img.mapLookups += 3 * img.diffuseHits;
+    if (progress) progress(std::size_t(i + 1), std::size_t(passes));
+  }
+  for (std::size_t p = 0; p < pixels; ++p) {
+    double c = 0, g = 0, d = 0;
+    for (const Point& pt : points[p]) {
+      c += pt.hit.weight * pt.caustic.irradiance();
+      g += pt.hit.weight * pt.global.irradiance();
+      if (!pt.hit.shadowed) d += pt.hit.weight * pt.direct.irradiance();
+    }
+    img.parts[Caustic][p] = c / camera.samples;
+    img.parts[Secondary][p] = g / camera.samples;
+    img.parts[DirectLight][p] += d / camera.samples;
+  }
+  img.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return img;
+}
+
+}  // namespace grin

@@ -1,0 +1,159 @@
+/// @file camera.h
+/// @brief Camera images (METHOD.md section 5): eye rays from a pinhole or thin-lens camera,
+/// traced on their curved paths through gradient media by grin::Tracer, split (or chosen at
+/// random) by Fresnel at dielectrics, and the luminance they meet formed in four parts:
+///   1. direct vision: emitters seen directly or through specular chains;
+///   2. caustic illumination: the caustic photon map at the first diffuse surface;
+///   3. direct illumination: shadow rays where the surface point lies in a homogeneous medium
+///      (the straight line to the light is then the only direct path), else the map of direct
+///      photons (a shadow ray cannot be aimed through a gradient medium);
+///   4. secondary illumination: the global photon map (light after diffuse bounces).
+/// A diffuse surface of albedo rho under irradiance E has radiance L = rho E / pi; the camera
+/// in a medium of index n_obs sees L (n_obs / n_pt)^2 times the Fresnel factors of the chain,
+/// n_pt the index where the luminance is formed (L / n^2 is conserved along a lossless ray).
+///
+/// Every random draw of sample s of pixel p comes from CounterRng(seed, p * samples + s): an
+/// image is a function of the seed, never of the thread count.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "grin/light/photon_map.h"
+#include "grin/random.h"
+#include "grin/tracer.h"
+
+namespace grin {
+
+enum class Projection { Pinhole, ThinLens };
+
+struct Camera {
+  std::string name = "camera";
+  Projection projection = Projection::Pinhole;
+  Vec3 position{0, 0, 1}, lookAt{0, 0, 0}, up{0, 1, 0};
+  double fovDeg = 40;        ///< full vertical field of view
+  int width = 64, height = 48;
+  int samples = 4;           ///< eye rays per pixel
+  bool jitter = true;        ///< false: every sample through the pixel's centre
+  double aperture = 0;       ///< thin lens: radius of the lens
+  double focusDistance = 0;  ///< thin lens: distance of the plane in focus (0: |lookAt - position|)
+  double exposure = 1;       ///< displayed value = exposure * radiance (tone-mapped images only)
+
+  /// Throws grin::Error naming the field at fault (bare names: "fov", "resolution", ...).
+  void validate() const;
+  /// The eye ray of pixel (px, py), row 0 at the top, drawing the pixel and lens positions
+  /// from `rng`.
+  Seed ray(int px, int py, CounterRng& rng) const;
+};
+
+/// Where a light lies and how strongly it shines toward a point: for a shadow ray.
+struct LightSample {
+  Vec3 point;
+  double intensity = 0;  ///< W/sr toward the point, divided by the density of the sample
+};
+
+/// A light that shadow rays can aim at, and that eye rays may see (direct vision).
+/// Implementations must be thread-safe (const, no state).
+class ShadowLight {
+ public:
+  virtual ~ShadowLight() = default;
+  /// A point on the light for the surface point x, with its intensity toward x.
+  virtual LightSample sample(const Vec3& x, CounterRng& rng) const = 0;
+  /// Whether eye rays can see the light (an area): if so, seen() is asked along eye paths.
+  virtual bool visible() const { return false; }
+  /// The first point u in (0, 1] where segment a -> b meets the emitting face, and the
+  /// radiance (W/m^2/sr, in the light's medium) seen there.
+  virtual bool seen(const Vec3& a, const Vec3& b, double& u, double& radiance) const {
+    (void)a; (void)b; (void)u; (void)radiance;
+    return false;
+  }
+};
+
+/// A point of radiant intensity I (W/sr), the same in every direction: power 4 pi I.
+class IsotropicPointLight final : public ShadowLight {
+ public:
+  IsotropicPointLight(const Vec3& p, double intensity) : mP(p), mI(intensity) {}
+  LightSample sample(const Vec3&, CounterRng&) const override { return {mP, mI}; }
+
+ private:
+  Vec3 mP;
+  double mI;
+};
+
+/// A one-sided Lambertian disk of radiance L toward +normal: power pi L area.
+class DiskLight final : public ShadowLight {
+ public:
+  DiskLight(const Vec3& center, const Vec3& normal, double radius, double radiance);
+  LightSample sample(const Vec3& x, CounterRng& rng) const override;
+  bool visible() const override { return true; }
+  bool seen(const Vec3& a, const Vec3& b, double& u, double& radiance) const override;
+
+ private:
+  Vec3 mC, mN, mU, mV;
+  double mR, mL;
+};
+
+enum class FresnelMode {
+  Split,   ///< follow both branches, weighted R and 1 - R (up to maxBranches paths a sample)
+  Random,  ///< follow one branch, reflection with probability R
+};
+
+struct RenderSettings {
+  std::uint64_t seed = 0;
+  int threads = 0;                     ///< 0: all cores
+  DensitySettings caustic, direct, global;
+  FresnelMode fresnel = FresnelMode::Split;
+  int maxSpecular = 32;                ///< specular events on one eye path before it is dropped
+  int maxBranches = 16;                ///< split: paths per sample; beyond, branches are chosen at random
+  bool shadowRays = true;              ///< use the lights where the medium at the point is homogeneous
+};
+
+enum ImagePart : int { DirectVision = 0, Caustic = 1, DirectLight = 2, Secondary = 3 };
+constexpr int kImageParts = 4;
+const char* imagePartName(int part);  ///< "direct_vision", "caustic", "direct", "secondary"
+
+struct CameraImage {
+  int width = 0, height = 0;
+  /// Radiance (W/m^2/sr at the photons' wavelength) per pixel, row 0 at the top.
+  std::array<std::vector<double>, kImageParts> parts;
+  std::vector<double> total() const;  ///< the sum of the four parts
+  // Figures of the run
+  std::int64_t eyePaths = 0;       ///< traced (split branches included)
+  std::int64_t diffuseHits = 0;
+  std::int64_t shadowRays = 0;
+  std::int64_t mapLookups = 0;     ///< k-nearest queries
+  std::int64_t droppedPaths = 0;   ///< cut at maxSpecular
+  double seconds = 0;
+};
+
+/// What eye rays travel through and what they read.
+struct RenderInputs {
+  World world;
+  Box bounds;
+  TraceSettings trace;                          ///< `record` is set as the camera needs
+  const PhotonMaps* maps = nullptr;             ///< null: no photon-map parts
+  std::vector<std::shared_ptr<const ShadowLight>> lights;
+};
+
+using RenderProgress = std::function<void(std::size_t done, std::size_t total)>;
+
+/// Renders the four parts with k-nearest density estimates from `in.maps`.
+CameraImage renderCamera(const Camera& camera, const RenderInputs& in, const RenderSettings& s,
+                         const RenderProgress& progress = {});
+
+/// Progressive photon mapping (Hachisuka & Jensen): the eye pass fixes the surface points of
+/// every sample; `passPhotons(i)` gives pass i's photons (each pass emitting the full power),
+/// sorted into caustic, direct and global as in PhotonMaps; every point's radius starts at
+/// `initialRadius` and shrinks with `alpha` in (0, 1). Direct vision and shadow rays are as in
+/// renderCamera.
+CameraImage renderCameraProgressive(const Camera& camera, const RenderInputs& in,
+                                    const RenderSettings& s, int passes, double alpha,
+                                    double initialRadius,
+                                    const std::function<PhotonList(int pass)>& passPhotons,
+                                    const RenderProgress& progress = {});
+
+}  // namespace grin
