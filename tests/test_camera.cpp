@@ -374,3 +374,68 @@ TEST_CASE("Camera: the same seed gives the same image on 1 and 2 threads (bitwis
     CHECK(c.parts[Caustic] != a.parts[Caustic]);  // another seed, other samples
   }
 }
+
+#include "grin/error.h"
+#include "grin/scene.h"
+
+namespace {
+std::string cameraScene(const std::string& cameras, const std::string& extra = "") {
+  return R"({"bounds": {"min": [-1, -1, -1], "max": [1, 1, 1]}, "medium": {"type": "homogeneous", "n": 1},
+             "cameras": )" + cameras + extra + "}";
+}
+std::string cameraError(const std::string& text) {
+  try {
+    parseScene(text, "cam.json");
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+}  // namespace
+
+TEST_CASE("Scene cameras: parsed, and every fault named by file and field", "[camera][scene]") {
+  const Scene s = parseScene(cameraScene(
+      R"([{"name": "top", "position": [0, 0, 0.9], "look_at": [0, 0, 0], "fov_deg": 30,
+           "resolution": [32, 16], "samples": 2, "exposure": "auto"},
+          {"type": "thin_lens", "position": [0.5, 0, 0.5], "look_at": [0, 0, 0], "up": [0, 0, 1],
+           "aperture": 0.01, "focus_distance": 0.7, "exposure": 2, "jitter": false}])",
+      R"(, "seed": 5, "camera_settings": {"k": 40, "fresnel": "random", "progressive": {"passes": 4, "radius": 0.05}})"));
+  REQUIRE(s.cameras.size() == 2);
+  CHECK(s.seeds.empty());  // a camera scene needs no seeds
+  CHECK(s.cameras[0].name == "top");
+  CHECK(s.cameras[0].width == 32);
+  CHECK(s.cameras[0].height == 16);
+  CHECK(s.cameras[0].exposure == 0);
+  CHECK(s.cameras[1].name == "camera1");
+  CHECK(s.cameras[1].projection == Projection::ThinLens);
+  CHECK(s.cameras[1].focusDistance == 0.7);
+  CHECK_FALSE(s.cameras[1].jitter);
+  CHECK(s.cameraSettings.global.k == 40);
+  CHECK(s.cameraSettings.fresnel == FresnelMode::Random);
+  CHECK(s.cameraSettings.seed == 5);
+  CHECK(s.progressive.passes == 4);
+
+  const std::string ok = R"("position": [0, 0, 0.9], "look_at": [0, 0, 0])";
+  CHECK(cameraError(cameraScene("[{" + ok + R"(, "fov": 30}])")) ==
+        "cam.json: /cameras/0: unknown field \"fov\" (allowed here: aperture, exposure, focus_distance, "
+        "fov_deg, jitter, look_at, name, position, resolution, samples, type, up)");
+  CHECK(cameraError(cameraScene("[{" + ok + R"(, "fov_deg": 180}])")) == "cam.json: /cameras/0/fov_deg: must be in (0, 180)");
+  CHECK(cameraError(cameraScene("[{" + ok + R"(, "resolution": [0, 10]}])")) ==
+        "cam.json: /cameras/0/resolution/0: must be between 1 and 16384, got 0");
+  CHECK(cameraError(cameraScene("[{" + ok + R"(, "up": [0, 0, 1]}])")) ==
+        "cam.json: /cameras/0/up: \"up\" must not be parallel to the view direction");
+  CHECK(cameraError(cameraScene(R"([{"position": [0, 0, 0], "look_at": [0, 0, 0]}])")) ==
+        "cam.json: /cameras/0/look_at: must differ from /position");
+  CHECK(cameraError(cameraScene("[{" + ok + R"(, "type": "thin_lens"}])")) ==
+        "cam.json: /cameras/0: a thin_lens camera needs \"aperture\" (the lens radius)");
+  CHECK(cameraError(cameraScene("[{" + ok + R"(, "type": "fisheye"}])")) ==
+        "cam.json: /cameras/0/type: unknown camera type \"fisheye\" (known: pinhole, thin_lens)");
+  CHECK(cameraError(cameraScene("[{" + ok + R"(, "name": "a"}, {)" + ok + R"(, "name": "a"}])")) ==
+        "cam.json: /cameras/1/name: another camera has this name");
+  CHECK(cameraError(cameraScene("[{" + ok + R"(, "name": "../x"}])")) ==
+        "cam.json: /cameras/0/name: must be a plain file name (no '/', not starting with '.')");
+  CHECK(cameraError(cameraScene("[{" + ok + "}]", R"(, "camera_settings": {"fresnel": "both"})")) ==
+        "cam.json: /camera_settings/fresnel: unknown mode \"both\" (known: split, random)");
+  CHECK(cameraError(cameraScene("[{" + ok + "}]", R"(, "camera_settings": {"progressive": {"passes": 3}})")) ==
+        "cam.json: /camera_settings/progressive: missing required field \"radius\"");
+}

@@ -12,6 +12,7 @@
 
 #include "grin/medium.h"
 #include "grin/geometry/geometry.h"
+#include "grin/light/camera.h"
 #include "grin/tracer.h"
 
 namespace grin {
@@ -30,6 +31,10 @@ struct Scene {
   std::vector<Seed> seeds;
   TraceSettings settings;
   std::uint64_t randomSeed = 0;  ///< the seed of counter-based random streams
+  // Camera images (docs/rendering.md): "cameras" and "camera_settings".
+  std::vector<Camera> cameras;
+  RenderSettings cameraSettings;          ///< density estimation, Fresnel branching, shadow rays
+  ProgressiveSettings progressive;        ///< progressive photon mapping (passes 0: off)
 };
 
 /// Reads and validates a scene file. Throws grin::Error naming the file and field.

@@ -37,7 +37,7 @@ void Camera::validate() const {
   if (!(norm(cross(f, up)) > 1e-12 * norm(f) * norm(up))) throw Error("up: must not be parallel to the view direction");
   if (!(aperture >= 0)) throw Error("aperture: must be >= 0");
   if (!(focusDistance >= 0)) throw Error("focus_distance: must be >= 0");
-  if (!(exposure > 0)) throw Error("exposure: must be > 0");
+  if (!(exposure >= 0)) throw Error("exposure: must be > 0 (or 0: automatic)");
 }
 
 Seed Camera::ray(int px, int py, CounterRng& rng) const {

@@ -41,7 +41,7 @@ struct Camera {
   bool jitter = true;        ///< false: every sample through the pixel's centre
   double aperture = 0;       ///< thin lens: radius of the lens
   double focusDistance = 0;  ///< thin lens: distance of the plane in focus (0: |lookAt - position|)
-  double exposure = 1;       ///< displayed value = exposure * radiance (tone-mapped images only)
+  double exposure = 0;       ///< displayed value = exposure * radiance (PNG only); 0: automatic
 
   /// Throws grin::Error naming the field at fault (bare names: "fov", "resolution", ...).
   void validate() const;
@@ -110,6 +110,13 @@ struct RenderSettings {
   int maxSpecular = 32;                ///< specular events on one eye path before it is dropped
   int maxBranches = 16;                ///< split: paths per sample; beyond, branches are chosen at random
   bool shadowRays = true;              ///< use the lights where the medium at the point is homogeneous
+};
+
+/// Progressive photon mapping (renderCameraProgressive); passes == 0: off.
+struct ProgressiveSettings {
+  int passes = 0;
+  double alpha = 0.7;   ///< fraction of each pass's photons kept in the statistics
+  double radius = 0;    ///< initial gather radius (scene units)
 };
 
 enum ImagePart : int { DirectVision = 0, Caustic = 1, DirectLight = 2, Secondary = 3 };
