@@ -2,6 +2,7 @@
 add_library(grin_vtk
   grin_vtk/paths.cxx
   grin_vtk/image.cxx
+  grin_vtk/camera_image.cxx
   grin_vtk/vtkGrinRayTracer.cxx
   grin_vtk/vtkGrinVDBReader.cxx
   grin_vtk/volume.cxx
