@@ -9,6 +9,7 @@ add_executable(grin_tests
   test_geometry.cpp
   test_vdb.cpp
   test_stability.cpp
+  test_surface_stability.cpp
 )
 target_include_directories(grin_tests PRIVATE ${PROJECT_SOURCE_DIR}/apps)
 target_link_libraries(grin_tests PRIVATE grin_core Catch2::Catch2)

@@ -12,36 +12,15 @@
 #include "grin/media/analytic.h"
 #include "grin/scene.h"
 #include "grin/tracer.h"
+#include "geometry_helpers.h"
 
 using namespace grin;
+using grin::test::meshObject;
+using grin::test::shapeObject;
+using grin::test::sphere;
 
 namespace {
 constexpr double kPi = 3.14159265358979323846;
-
-SceneObject shapeObject(const Shape& s, int inside, int outside, SurfaceKind kind = SurfaceKind::Dielectric) {
-  SceneObject o;
-  o.shape = s;
-  o.insideMedium = inside;
-  o.outsideMedium = outside;
-  o.kind = kind;
-  return o;
-}
-SceneObject meshObject(TriangleMesh m, int inside, int outside, SurfaceKind kind = SurfaceKind::Dielectric) {
-  SceneObject o;
-  o.isMesh = true;
-  o.mesh = std::move(m);
-  o.insideMedium = inside;
-  o.outsideMedium = outside;
-  o.kind = kind;
-  return o;
-}
-Shape sphere(const Vec3& c, double r) {
-  Shape s;
-  s.type = ShapeType::Sphere;
-  s.center = c;
-  s.radius = r;
-  return s;
-}
 }  // namespace
 
 TEST_CASE("refraction obeys Snell's law; Fresnel R + T = 1; TIR exactly past the critical angle", "[optics]") {

@@ -187,6 +187,22 @@ RayPath Tracer::trace(const Seed& seed, const SurfaceHandler& onSurface) const {
       !std::isfinite(dlen))
     return stillborn(Termination::InvalidSeed, 0.0);
   int current = geometry ? geometry->mediumAt(st.r, mWorld.ambient) : mWorld.ambient;
+  // The surface just left: not hit again within `ignoreDistance` of where the ray left it.
+  int ignoreObject = -1;
+  unsigned ignorePrim = 0;
+  const double ignoreDistance = 1e-7 * scale;
+  if (geometry) {
+    // A seed on a surface (within ignoreDistance) starts in the medium its direction heads
+    // into, and that surface is no event at the start (a source on a face emits through it).
+    const Vec3 u = seed.direction / dlen;
+    SurfaceHit h;
+    if (geometry->intersect(st.r - u * ignoreDistance, st.r + u * ignoreDistance, h)) {
+      const SceneObject& ob = geometry->objects()[h.object];
+      current = dot(u, h.normal) < 0 ? ob.insideMedium : ob.outsideMedium;
+      ignoreObject = h.object;
+      ignorePrim = h.prim;
+    }
+  }
   const Medium* medium = mWorld.media[current].get();
   path.endMedium = current;
   path.evaluations = 1;
@@ -211,10 +227,6 @@ RayPath Tracer::trace(const Seed& seed, const SurfaceHandler& onSurface) const {
     return std::min(d, std::isfinite(cap) ? cap : std::numeric_limits<double>::max());
   };
   double h = adaptive ? capStep(cfg.step / S.n) : cfg.step / S.n;
-  // The surface just left: not hit again within `ignoreDistance` of where the ray left it.
-  int ignoreObject = -1;
-  unsigned ignorePrim = 0;
-  const double ignoreDistance = 1e-7 * scale;
 
   auto finish = [&](Termination why) {
     path.reason = why;
@@ -349,14 +361,30 @@ RayPath Tracer::trace(const Seed& seed, const SurfaceHandler& onSurface) const {
       // where the mask holds surfaces (METHOD.md section 4, the paper's Fig. 3 case).
       if (geometry && dt > 0) {
         const double dmax = std::fmax(norm(S.D), norm(res.endSample.D));
-        const double sag = dt * dt * dmax / 8.0;  // how far the path strays from its chord
+        double sag = dt * dt * dmax / 8.0;  // how far the path strays from its chord
+        constexpr int kMaxChords = 64;
+        if (sag > kMaxChords * kMaxChords * geomEps &&
+            (!cfg.gating || geometry->mayHit(Box{st.r - Vec3(1, 1, 1) * (norm(res.end.r - st.r) + sag),
+                                                 st.r + Vec3(1, 1, 1) * (norm(res.end.r - st.r) + sag)}))) {
+          // Near surfaces a step so curved that 64 chords stray more than geomEps from it is cut
+          // (the sagitta goes as dt^2, the chords needed as dt), so no graze is missed.
+          const double dtCut = dt * kMaxChords * std::sqrt(geomEps / sag) * 0.99;
+          StepResult cut = step(dtCut);
+          path.evaluations += cut.evaluations;
+          if (cut.valid) {
+            res = cut;
+            dt = dtCut;
+            ev = Event::None;
+            sag = dt * dt * std::fmax(norm(S.D), norm(res.endSample.D)) / 8.0;
+          }
+        }
         Box reach{res.end.r, res.end.r};
         for (int i = 0; i < 3; ++i) {
           reach.lo[i] = std::fmin(st.r[i], res.end.r[i]) - 1.5 * sag - geomEps;
           reach.hi[i] = std::fmax(st.r[i], res.end.r[i]) + 1.5 * sag - 0.0 + geomEps;
         }
         if (!cfg.gating || geometry->mayHit(reach)) {
-          const int chords = std::clamp(static_cast<int>(std::ceil(std::sqrt(sag / geomEps))), 1, 64);
+          const int chords = std::clamp(static_cast<int>(std::ceil(std::sqrt(sag / geomEps))), 1, kMaxChords);
           Vec3 a = st.r;
           for (int k = 1; k <= chords; ++k) {
             const double u1 = double(k) / chords;

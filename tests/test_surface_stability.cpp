@@ -1,0 +1,275 @@
+// Stability at surfaces (issue 7): rays grazing a surface, starting on a surface, crossing thin
+// shells. Each case states what must happen and checks it against a closed form or an invariant.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <memory>
+#include <vector>
+
+#include "geometry_helpers.h"
+#include "helpers.h"
+#include "stability.h"
+
+using namespace grin;
+using namespace grin::test;
+using grin::stability::allFinite;
+using grin::stability::kIntegrators;
+
+namespace {
+
+World worldOf(std::vector<MediumPtr> media, std::vector<SceneObject> objects, const Box& box,
+              double cell) {
+  return World{std::move(media), 0, std::make_shared<Geometry>(std::move(objects), box, cell)};
+}
+
+TraceSettings settings(IntegratorType type, double step) {
+  TraceSettings cfg;
+  cfg.integrator = type;
+  cfg.step = step;
+  cfg.tolerance = 1e-10;
+  return cfg;
+}
+
+/// A flat quad of two triangles in the plane y = h, normal +y, covering x, z in [x0, x1] x [z0, z1].
+TriangleMesh quadAtHeight(double h, double x0, double x1, double z0, double z1) {
+  TriangleMesh m;
+  m.vertices = {{x0, h, z0}, {x1, h, z0}, {x1, h, z1}, {x0, h, z1}};
+  // Counter-clockwise seen from +y: (0, 3, 2), (0, 2, 1) has normal +y.
+  m.triangles = {{0, 3, 2}, {0, 2, 1}};
+  m.source = "quad";
+  return m;
+}
+
+/// Impact parameter of a line (point p, unit direction u) about the origin.
+double impact(const Vec3& p, const Vec3& u) { return norm(cross(p, u)); }
+
+}  // namespace
+
+TEST_CASE("a curved ray grazing a plane at its turning height: hit just above y_min, missed just "
+          "below, the hit at the exact parabola point", "[stability][surfaces][grazing]") {
+  // n^2 = 1 + a y: the ray from y0 launched th below the horizontal turns at y_min = y0 - Ty^2/a
+  // (exact parabola y(t) = y0 + Ty t + a t^2 / 4). An absorbing plane at y_min + delta is crossed
+  // where y(t) = y_min + delta first; at y_min - delta it is never reached. The steps' sagitta
+  // (|D| dt^2 / 8 ~ 2e-5) is far larger than delta: chord-only search would miss the near hits.
+  const double a = 0.2, y0 = 0.5, th = 0.2;
+  auto m = std::make_shared<LinearN2Medium>(Vec3(), Vec3(0, a, 0), 1.0);
+  const Box box{{-0.1, 0.0, -0.5}, {6, 1, 0.5}};
+  const Seed seed{{0, y0, 0}, {std::cos(th), -std::sin(th), 0}};
+  const RayState s0 = initialState(*m, seed);
+  const double Ty = s0.T.y, Tx = s0.T.x;
+  const double yMin = y0 - Ty * Ty / a;
+  for (bool asMesh : {false, true}) {
+    for (double delta : {1e-3, 1e-5, 1e-7, -1e-7, -1e-5}) {
+      const double yp = yMin + delta;
+      SceneObject plane = asMesh ? meshObject(quadAtHeight(yp, -0.1, 6, -0.5, 0.5), 0, 0,
+                                              SurfaceKind::Absorber)
+                                 : shapeObject(test::plane({0, yp, 0}, {0, 1, 0}), 0, 0,
+                                               SurfaceKind::Absorber);
+      const World w = worldOf({m}, {plane}, box, 0.25);
+      for (IntegratorType type : {IntegratorType::RK4, IntegratorType::Sharma,
+                                  IntegratorType::Symplectic, IntegratorType::Adaptive}) {
+        INFO((asMesh ? "mesh " : "shape ") << integratorName(type) << " delta " << delta);
+        const RayPath p = Tracer(w, box, settings(type, 0.037)).trace(seed);
+        REQUIRE(allFinite(p));
+        if (delta > 0) {
+          // First root of y0 + Ty t + a t^2 / 4 = yp (Ty < 0: the smaller root).
+          const double disc = Ty * Ty - a * (y0 - yp);
+          const double t = (-Ty - std::sqrt(disc)) / (a / 2);
+          REQUIRE(p.reason == Termination::HitAbsorber);
+          CHECK(std::fabs(p.end.r.y - yp) < 1e-9);
+          // Along the ray the error in x is the error in y over the slope dy/dx (small near
+          // the turning point): compare the landing parameter t instead, then x at it.
+          CHECK(p.end.r.x == Approx(Tx * t).margin(1e-9 + 1e-9 / std::sqrt(std::fabs(delta))));
+        } else {
+          CHECK(p.reason == Termination::LeftBox);
+          CHECK(p.surfaceEvents == 0);
+        }
+      }
+    }
+  }
+}
+
+TEST_CASE("a straight ray grazing a sphere: tangent rays pass, rays inside the rim refract by Snell",
+          "[stability][surfaces][grazing]") {
+  // Glass sphere R = 1 in air; a ray parallel to z at impact parameter b. For b < R it enters at
+  // incidence sin(i) = b / R; inside, its impact parameter about the centre is b / n (Bouguer's
+  // n r sin(phi) invariant), and it leaves with impact parameter b again.
+  const double R = 1, n = 1.5;
+  const Box box{{-2, -2, -2}, {2, 2, 2}};
+  for (bool asMesh : {false}) {
+    SceneObject s = shapeObject(sphere({0, 0, 0}, R), 1, 0);
+    const World w = worldOf({std::make_shared<HomogeneousMedium>(1.0),
+                             std::make_shared<HomogeneousMedium>(n)},
+                            {s}, box, 0.25);
+    (void)asMesh;
+    for (double b : {0.5, 0.99, 1 - 1e-6, 1 - 1e-9, 1 + 1e-9, 1 + 1e-6}) {
+      INFO("b = " << b);
+      TraceSettings cfg = settings(IntegratorType::Sharma, 0.05);
+      // Follow the refracted branch at every interface (near grazing, R > 1/2 would reflect).
+      auto refractAlways = [](const SurfaceInteraction& h) {
+        SurfaceDecision d = defaultSurfaceDecision(h);
+        if (!h.fresnel.tir && h.object->kind == SurfaceKind::Dielectric) {
+          d.action = SurfaceAction::Transmit;
+          d.event = SurfaceEvent::Refracted;
+          d.direction = refract(h.direction, h.normal, h.n1, h.n2, h.fresnel.cosT);
+        }
+        return d;
+      };
+      const RayPath p = Tracer(w, box, cfg).trace(Seed{{b, 0, -1.9}, {0, 0, 1}}, refractAlways);
+      REQUIRE(allFinite(p));
+      CHECK(p.reason == Termination::LeftBox);
+      if (b < R) {
+        REQUIRE(p.surfaceEvents == 2);
+        CHECK(p.mediumMismatches == 0);
+        // The point inside, just after entry: its line has impact parameter b / n.
+        std::size_t k = 0;
+        while (p.event[k] != static_cast<int>(SurfaceEvent::Refracted)) ++k;
+        CHECK(norm(p.r[k]) == Approx(R).margin(1e-9));
+        CHECK(impact(p.r[k + 1], p.dir[k + 1]) == Approx(b / n).margin(1e-9));
+        CHECK(impact(p.end.r, p.dir.back()) == Approx(b).margin(1e-9));
+        // Exit direction: deviated by 2 (i - r) in the plane of incidence.
+        const double i = std::asin(b / R), r = std::asin(b / (n * R));
+        CHECK(std::acos(std::fmin(1.0, p.dir.back().z)) == Approx(2 * (i - r)).margin(2e-6));
+      } else {
+        CHECK(p.surfaceEvents == 0);
+        CHECK(p.end.r.x == Approx(b).margin(1e-15));
+      }
+    }
+  }
+}
+
+TEST_CASE("a ray starting on a surface starts in the medium it heads into, with no event there",
+          "[stability][surfaces][start]") {
+  // Glass sphere R = 1 (n 1.5) in air. From a point on the sphere, a ray heading in crosses the
+  // chord 2 R cos(alpha) (alpha from the inward normal) at n = 1.5 and refracts out at the far
+  // side; a ray heading out leaves without meeting the sphere.
+  const double R = 1, n = 1.5;
+  const Box box{{-2, -2, -2}, {2, 2, 2}};
+  for (bool asMesh : {false, true}) {
+    SceneObject s = asMesh ? meshObject(makeSphereMesh({0, 0, 0}, R, 24, 48), 1, 0)
+                           : shapeObject(sphere({0, 0, 0}, R), 1, 0);
+    const World w = worldOf({std::make_shared<HomogeneousMedium>(1.0),
+                             std::make_shared<HomogeneousMedium>(n)},
+                            {s}, box, 0.25);
+    // Start at the south pole (a mesh vertex, where many triangles meet) and, for the
+    // mesh, at a facet centre too.
+    std::vector<Vec3> starts = {{0, 0, -R}};
+    if (asMesh) {
+      const TriangleMesh& mesh = w.geometry->objects()[0].mesh;
+      const auto& tri = mesh.triangles[mesh.triangles.size() / 3];
+      starts.push_back((mesh.vertices[tri[0]] + mesh.vertices[tri[1]] + mesh.vertices[tri[2]]) / 3.0);
+    }
+    for (const Vec3& o : starts) {
+      const Vec3 inward = -normalize(o);
+      for (double alpha : {0.0, 0.4, 1.2}) {
+        INFO((asMesh ? "mesh" : "shape") << " start " << o.x << "," << o.y << "," << o.z
+                                          << " alpha " << alpha);
+        // Heading in, tilted by alpha towards +x (or +y where the inward normal is along x).
+        Vec3 side = normalize(cross(inward, std::fabs(inward.x) < 0.9 ? Vec3(1, 0, 0) : Vec3(0, 1, 0)));
+        side = normalize(cross(side, inward));
+        const Vec3 d = inward * std::cos(alpha) + side * std::sin(alpha);
+        const RayPath in = Tracer(w, box, settings(IntegratorType::Sharma, 0.05)).trace(Seed{o, d});
+        REQUIRE(allFinite(in));
+        CHECK(in.mediumMismatches == 0);
+        CHECK(in.n.front() == Approx(n));
+        // No event at the start: the first event is at the far side of the chord.
+        REQUIRE(in.surfaceEvents >= 1);
+        std::size_t k = 1;
+        while (k < in.event.size() && in.event[k] == 0) ++k;
+        REQUIRE(k < in.event.size());
+        const double chord = norm(in.r[k] - o);
+        if (!asMesh) {
+          CHECK(chord == Approx(2 * R * std::cos(alpha)).margin(1e-9));
+          CHECK(in.L[k] == Approx(n * chord).margin(1e-9));
+        } else {
+          // Facets lie within the sagitta of the sphere (R (1 - cos(pi / 24)) ~ 0.009).
+          CHECK(chord == Approx(2 * R * std::cos(alpha)).margin(0.03));
+          CHECK(in.L[k] == Approx(n * chord).epsilon(1e-12));
+        }
+
+        const RayPath out = Tracer(w, box, settings(IntegratorType::Sharma, 0.05)).trace(Seed{o, -d});
+        REQUIRE(allFinite(out));
+        CHECK(out.n.front() == Approx(1.0));
+        CHECK(out.surfaceEvents == 0);
+        CHECK(out.reason == Termination::LeftBox);
+      }
+    }
+  }
+}
+
+TEST_CASE("thin shells: a glass plate down to 1e-6 thick shifts a ray by the textbook amount; a "
+          "thin spherical shell keeps the impact parameter", "[stability][surfaces][thin]") {
+  const Box box{{-2, -2, -2}, {2, 2, 2}};
+  const double n = 1.5, a = 0.5;
+  const Vec3 d0(std::sin(a), 0, std::cos(a));
+  for (double thick : {1e-2, 1e-4, 1e-6}) {
+    for (bool asMesh : {false, true}) {
+      INFO((asMesh ? "mesh" : "shape") << " plate " << thick);
+      const Shape sh = slab({0, 0, 0}, {1.5, 1.5, thick / 2});
+      TriangleMesh mesh;
+      if (asMesh) {
+        // The same box as 12 triangles, outward winding.
+        const Vec3 h = sh.half;
+        for (int i = 0; i < 8; ++i)
+          mesh.vertices.push_back({(i & 1) ? h.x : -h.x, (i & 2) ? h.y : -h.y, (i & 4) ? h.z : -h.z});
+        mesh.triangles = {{0, 2, 3}, {0, 3, 1}, {4, 5, 7}, {4, 7, 6}, {0, 1, 5}, {0, 5, 4},
+                          {2, 6, 7}, {2, 7, 3}, {0, 4, 6}, {0, 6, 2}, {1, 3, 7}, {1, 7, 5}};
+        mesh.source = "plate";
+        for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
+          // Check the winding: the normal points away from the centre.
+          const auto& tr = mesh.triangles[t];
+          const Vec3 c = (mesh.vertices[tr[0]] + mesh.vertices[tr[1]] + mesh.vertices[tr[2]]) / 3.0;
+          REQUIRE(dot(mesh.normal(t), c) > 0);
+        }
+      }
+      const World w = worldOf({std::make_shared<HomogeneousMedium>(1.0),
+                               std::make_shared<HomogeneousMedium>(n)},
+                              {asMesh ? meshObject(mesh, 1, 0) : shapeObject(sh, 1, 0)}, box, 0.25);
+      const Vec3 o = Vec3(0, 0, -1.5) - d0 * 0.0;
+      const RayPath p = Tracer(w, box, settings(IntegratorType::Sharma, 0.05)).trace(Seed{o, d0});
+      REQUIRE(allFinite(p));
+      CHECK(p.reason == Termination::LeftBox);
+      CHECK(p.surfaceEvents == 2);
+      CHECK(p.mediumMismatches == 0);
+      const Vec3 u = p.dir.back();
+      CHECK(norm(u - d0) < 1e-13);
+      const double b = std::asin(std::sin(a) / n);
+      const Vec3 q = p.end.r - o;
+      const double shift = norm(q - d0 * dot(q, d0));
+      CHECK(shift == Approx(thick * std::sin(a - b) / std::cos(b)).margin(1e-12).epsilon(1e-6));
+      CHECK(p.end.L - p.end.s == Approx((n - 1) * thick / std::cos(b)).margin(1e-12).epsilon(1e-6));
+    }
+  }
+
+  // Concentric spheres R and R + t with glass between, air inside and out: n r sin(phi) is the
+  // same along the whole path, so every straight piece has impact parameter b / n_piece.
+  for (double t : {1e-3, 1e-5}) {
+    INFO("shell " << t);
+    const double R = 1;
+    const World w = worldOf({std::make_shared<HomogeneousMedium>(1.0),
+                             std::make_shared<HomogeneousMedium>(n),
+                             std::make_shared<HomogeneousMedium>(1.0)},
+                            {shapeObject(sphere({0, 0, 0}, R + t), 1, 0),
+                             shapeObject(sphere({0, 0, 0}, R), 2, 1)},
+                            box, 0.25);
+    auto refractAlways = [](const SurfaceInteraction& h) {
+      SurfaceDecision d = defaultSurfaceDecision(h);
+      if (!h.fresnel.tir && h.object->kind == SurfaceKind::Dielectric) {
+        d.action = SurfaceAction::Transmit;
+        d.event = SurfaceEvent::Refracted;
+        d.direction = refract(h.direction, h.normal, h.n1, h.n2, h.fresnel.cosT);
+      }
+      return d;
+    };
+    for (double b : {0.0, 0.3, 0.9}) {
+      const RayPath p = Tracer(w, box, settings(IntegratorType::Sharma, 0.05))
+                            .trace(Seed{{b, 0, -1.9}, {0, 0, 1}}, refractAlways);
+      REQUIRE(allFinite(p));
+      CHECK(p.surfaceEvents == 4);
+      CHECK(p.mediumMismatches == 0);
+      for (std::size_t k = 0; k + 1 < p.r.size(); ++k)
+        CHECK(p.n[k] * impact(p.r[k], p.dir[k]) == Approx(b).margin(1e-9));
+      CHECK(impact(p.end.r, p.dir.back()) == Approx(b).margin(1e-9));
+    }
+  }
+}
