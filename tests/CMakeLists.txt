@@ -9,6 +9,7 @@ add_executable(grin_tests
   test_geometry.cpp
   test_vdb.cpp
   test_stability.cpp
+  test_surface_stability.cpp
   test_photon_map.cpp
   test_camera.cpp
 )
