@@ -124,8 +124,11 @@ TEST_CASE("A linear irradiance ramp is estimated without bias in the interior", 
   s.k = 100;
   for (double x : {-0.6, 0.0, 0.6}) {
     std::vector<double> est;
-    for (int j = 0; j < 40; ++j)
-      est.push_back(map.irradiance({x, -0.78 + 0.04 * j, 0}, {0, 0, 1}, s).irradiance);
+    // Three columns about x (their mean irradiance is E(x) for a linear field), 40 points each,
+    // far enough apart to be independent.
+    for (double dx : {-0.04, 0.0, 0.04})
+      for (int j = 0; j < 40; ++j)
+        est.push_back(map.irradiance({x + dx, -0.78 + 0.04 * j, 0}, {0, 0, 1}, s).irradiance);
     const double exact = P * (1 + a * x) / 4;
     const double tol = 4 / std::sqrt(98.0 * est.size());  // 4 sigma of the mean, relative
     INFO("x " << x << " mean " << mean(est) << " exact " << exact);
