@@ -227,6 +227,33 @@ TEST_CASE("Camera: a Lambertian disk light seen directly and lighting the plane"
     const double E = kPi * Le * R * R / (h * h + R * R);
     CHECK(img.parts[DirectLight][0] == Approx(rho / kPi * E).epsilon(0.01));
   }
+  SECTION("a large disk close to the plane: multiple importance sampling lowers the noise") {
+    RenderInputs big = in;
+    const double Rb = 2.0, hb = 0.2;
+    big.lights = {std::make_shared<DiskLight>(Vec3(0, 0, hb), Vec3(0, 0, -1), Rb, Le)};
+    Camera cam;  // 1600 pixels that all look at (nearly) the origin: one sample each
+    cam.position = {0.15, 0, 0.1};
+    cam.lookAt = {0, 0, 0};
+    cam.up = {0, 0, 1};
+    cam.width = cam.height = 40;
+    cam.fovDeg = 0.01;
+    cam.samples = 1;
+    const double exact = rho / kPi * kPi * Le * Rb * Rb / (hb * hb + Rb * Rb);
+    double spread[2];
+    for (int mis = 0; mis < 2; ++mis) {
+      RenderSettings s;
+      s.mis = mis == 1;
+      const auto v = renderCamera(cam, big, s).parts[DirectLight];
+      const double m = mean(v);
+      double var = 0;
+      for (double x : v) var += (x - m) * (x - m);
+      spread[mis] = std::sqrt(var / (v.size() - 1));
+      INFO("mis " << mis << ": mean " << m << " exact " << exact << " spread " << spread[mis]);
+      CHECK(m == Approx(exact).margin(4 * spread[mis] / std::sqrt(double(v.size()))));
+    }
+    INFO("spread without MIS " << spread[0] << ", with " << spread[1]);
+    CHECK(spread[1] < 0.5 * spread[0]);
+  }
   SECTION("seen directly from below") {
     Camera cam = downCamera({0.05, 0, 0.2}, 9, 20);
     cam.lookAt = cam.position + Vec3(0, 0, 1);  // looking up at the disk

@@ -87,6 +87,13 @@ LightSample DiskLight::sample(const Vec3& x, CounterRng& rng) const {
   return ls;
 }
 
+double DiskLight::pdf(const Vec3& x, const Vec3& y) const {
+  const Vec3 d = x - y;
+  const double d2 = norm2(d);
+  const double c = dot(mN, d) / std::sqrt(d2);
+  return c > 0 ? d2 / (c * kPi * mR * mR) : 0.0;  // (1 / A) d^2 / cos(theta_y)
+}
+
 bool DiskLight::seen(const Vec3& a, const Vec3& b, double& u, double& radiance) const {
   const Vec3 d = b - a;
   const double dn = dot(d, mN);
@@ -259,18 +266,42 @@ class EyePathTracer {
         // Straight lines in one homogeneous medium: aim at the lights.
         hit.shadowed = true;
         double E = 0;
-        for (const auto& l : mIn.lights) {
-          const LightSample ls = l->sample(hit.x, rng);
+        auto unblocked = [&](const Vec3& y) {
+          SurfaceHit sh;
           ++out.shadowRays;
+          return !(geometry && geometry->intersect(hit.x, y, sh, dh.objectIndex, dh.prim, 1e-7 * mScale) &&
+                   sh.u < 1 - 1e-9);
+        };
+        for (const auto& l : mIn.lights) {
+          const bool mis = mS.mis && l->visible();
+          // Light sampling: E = I cos / d^2 (I over the density of the point).
+          const LightSample ls = l->sample(hit.x, rng);
           const Vec3 d = ls.point - hit.x;
           const double dist = norm(d);
           const double c = dist > 0 ? dot(d, hit.n) / dist : 0.0;
-          if (!(c > 0) || !(ls.intensity > 0)) continue;
-          SurfaceHit sh;
-          if (geometry && geometry->intersect(hit.x, ls.point, sh, dh.objectIndex, dh.prim, 1e-7 * mScale) &&
-              sh.u < 1 - 1e-9)
-            continue;  // in shadow
-          E += ls.intensity * c / (dist * dist);
+          if (c > 0 && ls.intensity > 0 && unblocked(ls.point)) {
+            double wl = 1;
+            if (mis) {
+              const double pl = l->pdf(hit.x, ls.point), pb = c / kPi;
+              wl = pl * pl / (pl * pl + pb * pb);
+            }
+            E += wl * ls.intensity * c / (dist * dist);
+          }
+          if (!mis) continue;
+          // BSDF sampling: a cosine-weighted direction; if it meets the light, E = pi L.
+          const double u1 = rng.uniform(), u2 = rng.uniform();
+          const double rr = std::sqrt(u1), phi = 2 * kPi * u2;
+          const Vec3 t1 = perpendicular(hit.n), t2 = cross(hit.n, t1);
+          const Vec3 w = t1 * (rr * std::cos(phi)) + t2 * (rr * std::sin(phi)) + hit.n * std::sqrt(1 - u1);
+          const Vec3 far = hit.x + w * mIn.bounds.exitDistance(hit.x, w);
+          double u, Le;
+          if (l->seen(hit.x, far, u, Le)) {
+            const Vec3 y = hit.x + (far - hit.x) * u;
+            if (unblocked(y)) {
+              const double pb = dot(w, hit.n) / kPi, pl = l->pdf(hit.x, y);
+              E += kPi * Le * pb * pb / (pb * pb + pl * pl);
+            }
+          }
         }
         out.directShadow += hit.weight * E;
       }

@@ -63,6 +63,12 @@ class ShadowLight {
   virtual ~ShadowLight() = default;
   /// A point on the light for the surface point x, with its intensity toward x.
   virtual LightSample sample(const Vec3& x, CounterRng& rng) const = 0;
+  /// Density (per steradian, seen from x) with which sample(x) picks the point y on the light;
+  /// 0 for a point light (a delta: no BSDF sampling can find it).
+  virtual double pdf(const Vec3& x, const Vec3& y) const {
+    (void)x; (void)y;
+    return 0;
+  }
   /// Whether eye rays can see the light (an area): if so, seen() is asked along eye paths.
   virtual bool visible() const { return false; }
   /// The first point u in (0, 1] where segment a -> b meets the emitting face, and the
@@ -89,6 +95,7 @@ class DiskLight final : public ShadowLight {
  public:
   DiskLight(const Vec3& center, const Vec3& normal, double radius, double radiance);
   LightSample sample(const Vec3& x, CounterRng& rng) const override;
+  double pdf(const Vec3& x, const Vec3& y) const override;
   bool visible() const override { return true; }
   bool seen(const Vec3& a, const Vec3& b, double& u, double& radiance) const override;
 
@@ -110,6 +117,9 @@ struct RenderSettings {
   int maxSpecular = 32;                ///< specular events on one eye path before it is dropped
   int maxBranches = 16;                ///< split: paths per sample; beyond, branches are chosen at random
   bool shadowRays = true;              ///< use the lights where the medium at the point is homogeneous
+  /// Area lights: weight light samples with cosine-weighted (BSDF) samples of the hemisphere by
+  /// the power heuristic (Veach's multiple importance sampling).
+  bool mis = true;
 };
 
 /// Progressive photon mapping (renderCameraProgressive); passes == 0: off.
