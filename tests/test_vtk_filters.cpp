@@ -21,7 +21,9 @@
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
+#include <algorithm>
 
 #include <vtkImageData.h>
 #include <vtkInformation.h>
@@ -454,4 +456,55 @@ TEST_CASE("the example pipeline's VTP holds the exact parabolic rays", "[.exampl
     // Every ray leaves through the far face of the box (z = 12.5) or a side.
     CHECK(pd->GetCellData()->GetArray("ReasonForTermination")->GetTuple1(k) == int(Termination::LeftBox));
   }
+}
+
+TEST_CASE("vtkGrinRayTracer reports progress from the pipeline's thread and honours an abort",
+          "[vtk][filters][progress]") {
+  // 640 seeds: traced in chunks, a ProgressEvent after each, rising to 1; the paths equal
+  // grin::Tracer's whatever the chunking. An observer that aborts after the first event
+  // leaves an empty output.
+  std::vector<Seed> seeds;
+  for (int i = 0; i < 640; ++i)
+    seeds.push_back({{0.001 * (i % 40) - 0.02, 0.001 * (i / 40), 0}, {0.02, 0.01 * (i % 7), 1}});
+  const std::string json = fiberJSON(0.05, R"(, "max_propagation": 3)");
+  const Scene scene = parseScene(json);
+  const auto expected = Tracer(scene.world(), scene.bounds, scene.settings).traceAll(seeds);
+
+  struct Seen {
+    std::vector<double> values;
+    std::thread::id thread;
+    bool otherThread = false;
+    bool abortAfterFirst = false;
+  } seen;
+  seen.thread = std::this_thread::get_id();
+  vtkNew<vtkCallbackCommand> observer;
+  observer->SetClientData(&seen);
+  observer->SetCallback([](vtkObject* caller, unsigned long, void* client, void* data) {
+    auto* s = static_cast<Seen*>(client);
+    s->values.push_back(*static_cast<double*>(data));
+    if (std::this_thread::get_id() != s->thread) s->otherThread = true;
+    if (s->abortAfterFirst && s->values.size() == 2) static_cast<vtkAlgorithm*>(caller)->SetAbortExecute(1);
+  });
+
+  vtkNew<vtkGrinRayTracer> tracer;
+  tracer->SetSceneJSON(json.c_str());
+  tracer->SetInputData(seedPoints(seeds));
+  tracer->AddObserver(vtkCommand::ProgressEvent, observer);
+  tracer->Update();
+  vtkPolyData* pd = tracer->GetOutput();
+  REQUIRE(pd->GetNumberOfLines() == vtkIdType(seeds.size()));
+  CHECK_FALSE(seen.otherThread);
+  REQUIRE(seen.values.size() >= 5);
+  CHECK(seen.values.front() == 0.0);
+  CHECK(seen.values.back() == 1.0);
+  CHECK(std::is_sorted(seen.values.begin(), seen.values.end()));
+  for (std::size_t k = 0; k < seeds.size(); ++k)
+    CHECK(norm(pointOf(pd, cellPoints(pd, vtkIdType(k)).back()) - expected[k].end.r) == 0.0);
+
+  seen.values.clear();
+  seen.abortAfterFirst = true;
+  tracer->Modified();
+  tracer->Update();
+  CHECK(tracer->GetOutput()->GetNumberOfLines() == 0);
+  CHECK(seen.values.size() == 2);  // 0, then the first chunk; no more after the abort
 }

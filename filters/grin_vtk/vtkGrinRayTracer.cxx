@@ -8,6 +8,7 @@
 #include <vtkPointData.h>
 #include <vtkPolyData.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <optional>
@@ -169,7 +170,26 @@ int vtkGrinRayTracer::RequestData(vtkInformation*, vtkInformationVector** inputV
     settings.record = true;
 
     const grin::Tracer tracer(scene.world(), scene.bounds, settings);
-    const std::vector<grin::RayPath> paths = tracer.traceAll(seeds, this->NumberOfThreads);
+    // Traced in chunks from this thread, so that progress events are sent from the thread
+    // that runs the pipeline and an abort (SetAbortExecute) is seen between chunks. A ray does
+    // not depend on the chunk it is traced in.
+    std::vector<grin::RayPath> paths;
+    paths.reserve(seeds.size());
+    const std::size_t chunks = std::clamp<std::size_t>(seeds.size() / 64, 1, 50);
+    const std::size_t per = (seeds.size() + chunks - 1) / chunks;
+    this->UpdateProgress(0.0);
+    for (std::size_t b = 0; b < seeds.size(); b += per) {
+      if (this->GetAbortExecute()) break;
+      const std::vector<grin::Seed> part(seeds.begin() + b,
+                                         seeds.begin() + std::min(seeds.size(), b + per));
+      std::vector<grin::RayPath> traced = tracer.traceAll(part, this->NumberOfThreads);
+      for (grin::RayPath& p : traced) paths.push_back(std::move(p));
+      this->UpdateProgress(double(paths.size()) / double(seeds.size()));
+    }
+    if (this->GetAbortExecute()) {
+      output->Initialize();  // aborted: no partial set of rays
+      return 1;
+    }
     output->ShallowCopy(grin::vtk::pathsToPolyData(paths));
   } catch (const std::exception& e) {
     output->Initialize();
