@@ -8,6 +8,7 @@ add_library(grin_core
   grin/light/camera.cpp
   grin/light/photon_map.cpp
   grin/medium.cpp
+  grin/media/dense.cpp
   grin/media/vdb.cpp
   grin/media/voxelize.cpp
   grin/scene.cpp

@@ -9,11 +9,13 @@
 #include <vtkXMLImageDataReader.h>
 #include <vtkXMLImageDataWriter.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <sstream>
 
 #include "grin/error.h"
+#include "grin/media/dense.h"
 
 namespace grin::vtk {
 
@@ -76,29 +78,15 @@ openvdb::FloatGrid::Ptr vtiToIndexGrid(const std::string& path, const VtiToIndex
 
 vtkSmartPointer<vtkImageData> indexGridToImageData(const openvdb::FloatGrid& grid,
                                                    const std::string& path) {
-  const openvdb::math::Transform& xf = grid.transform();
-  if (!xf.isLinear() || !xf.hasUniformScale())
-    throw Error(path + ": the grid's transform must be linear with uniform voxels");
-  openvdb::CoordBBox b = grid.evalActiveVoxelBoundingBox();
-  if (b.empty()) b = openvdb::CoordBBox(openvdb::Coord(0), openvdb::Coord(0));
-  b.expand(2);
-  const openvdb::Coord dim = b.dim();
-  const double cells = double(dim.x()) * dim.y() * dim.z();
-  if (cells > 2e9) throw Error(path + ": the grid's active box is too large for a dense image");
-  const double h = xf.voxelSize()[0];
-  const openvdb::Vec3d o = xf.indexToWorld(b.min());
+  const DenseIndexBlock block = denseActiveBlock(grid, path);
   auto img = vtkSmartPointer<vtkImageData>::New();
-  img->SetOrigin(o[0], o[1], o[2]);
-  img->SetSpacing(h, h, h);
-  img->SetDimensions(dim.x(), dim.y(), dim.z());
+  img->SetOrigin(block.origin.x, block.origin.y, block.origin.z);
+  img->SetSpacing(block.spacing, block.spacing, block.spacing);
+  img->SetDimensions(block.dims[0], block.dims[1], block.dims[2]);
   auto arr = vtkSmartPointer<vtkFloatArray>::New();
   arr->SetName("n");
-  arr->SetNumberOfTuples(vtkIdType(cells));
-  auto acc = grid.getConstAccessor();
-  vtkIdType id = 0;
-  for (int k = b.min().z(); k <= b.max().z(); ++k)
-    for (int j = b.min().y(); j <= b.max().y(); ++j)
-      for (int i = b.min().x(); i <= b.max().x(); ++i) arr->SetValue(id++, acc.getValue(openvdb::Coord(i, j, k)));
+  arr->SetNumberOfTuples(vtkIdType(block.values.size()));
+  std::copy(block.values.begin(), block.values.end(), arr->GetPointer(0));
   img->GetPointData()->SetScalars(arr);
   return img;
 }

@@ -16,6 +16,7 @@ so run this before LoadPlugin (load_grin.py next to this file does both):
     from paraview.simple import LoadPlugin
     LoadPlugin(".../plugins/paraview/GrinPlugin.py", ns=globals())
     tracer = GrinRayTracer(Input=seeds, SceneFileName="data/scenes/fiber.json")
+    grid = GrinVDBReader(FileName="fiber.vdb", GridName="n")   # or File > Open a .vdb
 """
 import os
 import sys
@@ -121,3 +122,29 @@ class GrinRayTracer(_Base):
     def SetNumberOfThreadsValue(self, n):
         """Threads for tracing (0: all cores); the paths do not depend on it."""
         self.SetNumberOfThreads(int(n))
+
+
+_Reader = grin.vtk.VdbReader
+
+
+@smproxy.reader(name="GrinVDBReader", label="Grin VDB Reader",
+                extensions="vdb", file_description="OpenVDB index grid (grin)")
+class GrinVDBReader(_Reader):
+    """An index grid (a FloatGrid) of a .vdb file as image data with the point array 'n':
+    dense over the grid's active box padded by two voxels, in world units (grin.vtk.VdbReader).
+    """
+
+    def __init__(self):
+        _Reader.__init__(self)
+
+    @smproperty.stringvector(name="FileName")
+    @smdomain.filelist()
+    @smhint.filechooser(extensions="vdb", file_description="OpenVDB index grid")
+    def SetFileName(self, path):
+        """The .vdb file."""
+        _Reader.SetFileName(self, path or None)
+
+    @smproperty.stringvector(name="GridName", default_values="n")
+    def SetGridName(self, name):
+        """The grid to read (a FloatGrid of refractive index)."""
+        _Reader.SetGridName(self, name)

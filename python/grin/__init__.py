@@ -200,3 +200,38 @@ def trace(scene, origins, directions, wavelengths=None, *, integrator=None, step
                           tolerance, max_steps, max_propagation, int(threads), progress,
                           bool(record))
     return Paths(arrays)
+
+
+class IndexGrid:
+    """An index grid read from a .vdb file, dense over its active box padded by two voxels.
+
+    values (nz, ny, nx) float32 with values[k, j, i] at origin + spacing * (i, j, k) (world
+    units); background is n outside the grid; active_voxels counts the sparse grid's voxels.
+    """
+
+    __slots__ = ("values", "origin", "spacing", "background", "active_voxels", "file", "grid")
+
+    def __init__(self, d, file, grid):
+        self.values = d["values"]
+        self.origin = tuple(d["origin"])
+        self.spacing = float(d["spacing"])
+        self.background = float(d["background"])
+        self.active_voxels = int(d["active_voxels"])
+        self.file = file
+        self.grid = grid
+
+    @property
+    def dimensions(self):
+        """(nx, ny, nz): points along x, y, z (VTK's order)."""
+        nz, ny, nx = self.values.shape
+        return nx, ny, nz
+
+    def __repr__(self):
+        return (f"<grin.IndexGrid {self.file!r}:{self.grid} {self.dimensions} at {self.origin}, "
+                f"spacing {self.spacing}>")
+
+
+def read_vdb(path, grid="n"):
+    """Reads index grid `grid` of a .vdb file (GrinError names the file and the grid)."""
+    path = str(path)
+    return IndexGrid(_require_native().read_vdb(path, grid), path, grid)

@@ -6,6 +6,8 @@ arrays to the VTK that Python already has. VTK is imported on first use only.
     pd = grin.vtk.paths_to_polydata(paths)   # vtkPolyData, the arrays of the C++ writer
     mesh = grin.vtk.to_pyvista(paths)        # needs pyvista
     tracer = grin.vtk.RayTracer()            # a VTK algorithm: seed points in, polylines out
+    img = grin.vtk.index_grid_to_image_data(grin.read_vdb("fiber.vdb"))   # vtkImageData, array n
+    reader = grin.vtk.VdbReader()            # a VTK source: a .vdb index grid as image data
 
 The polydata holds one polyline per ray (a ray of one point: a line from the point to itself, as
 the C++ writer does), point arrays RefractiveIndex, OpticalPathLength, ArcLength, RayParameter
@@ -102,14 +104,119 @@ def _algorithm_base():
     return VTKPythonAlgorithmBase
 
 
+def index_grid_to_image_data(grid):
+    """vtkImageData of a grin.IndexGrid: point array 'n' (float), origin and spacing in world
+    units, point (i, j, k) at origin + spacing * (i, j, k) (as the C++ vtkGrinVDBReader)."""
+    core, dm, ns = _vtk()
+    img = dm.vtkImageData()
+    img.SetDimensions(*grid.dimensions)
+    img.SetOrigin(*grid.origin)
+    img.SetSpacing(grid.spacing, grid.spacing, grid.spacing)
+    arr = ns.numpy_to_vtk(np.ascontiguousarray(grid.values).ravel(), deep=True,
+                          array_type=core.VTK_FLOAT)
+    arr.SetName("n")
+    img.GetPointData().SetScalars(arr)
+    return img
+
+
+_LAZY = {"RayTracer": lambda: _make_ray_tracer(), "VdbReader": lambda: _make_vdb_reader()}
+
+
 def __getattr__(name):
-    # RayTracer derives from VTK's VTKPythonAlgorithmBase: build the class on first access so
-    # that importing grin.vtk does not import VTK.
-    if name == "RayTracer":
-        cls = _make_ray_tracer()
-        globals()["RayTracer"] = cls
+    # The algorithms derive from VTK's VTKPythonAlgorithmBase: build each class on first access
+    # so that importing grin.vtk does not import VTK.
+    if name in _LAZY:
+        cls = _LAZY[name]()
+        globals()[name] = cls
         return cls
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def _make_vdb_reader():
+    Base = _algorithm_base()
+
+    class VdbReader(Base):
+        """Reads an index grid from a .vdb file as vtkImageData (point array 'n').
+
+        Properties: FileName, GridName (default 'n'). The extent, origin and spacing are known
+        after RequestInformation (the file is read once per change of file, grid or mtime).
+        On failure it reports the error through VTK, keeps it in LastError and returns 0.
+        """
+
+        def __init__(self):
+            Base.__init__(self, nInputPorts=0, nOutputPorts=1, outputType="vtkImageData")
+            self._file = None
+            self._grid_name = "n"
+            self._cache = None
+            self._key = None
+            self.LastError = None
+
+        def SetFileName(self, path):
+            path = None if path is None else os.fspath(path)
+            if path != self._file:
+                self._file = path
+                self.Modified()
+
+        def GetFileName(self):
+            return self._file
+
+        def SetGridName(self, name):
+            name = name or "n"
+            if name != self._grid_name:
+                self._grid_name = name
+                self.Modified()
+
+        def GetGridName(self):
+            return self._grid_name
+
+        def GetOutput(self, port=0):
+            return self.GetOutputDataObject(port)
+
+        def _read(self):
+            import grin
+            if not self._file:
+                raise ValueError("VdbReader: no file (SetFileName)")
+            if not os.path.exists(self._file):
+                raise grin.GrinError(f"{self._file}: no such file")
+            key = (self._file, self._grid_name, os.stat(self._file).st_mtime_ns)
+            if key != self._key:
+                self._cache = grin.read_vdb(self._file, self._grid_name)
+                self._key = key
+            return self._cache
+
+        def _fail(self, e):
+            self.LastError = e
+            from vtkmodules.vtkCommonCore import vtkOutputWindow
+            vtkOutputWindow.GetInstance().DisplayErrorText(f"grin.vtk.VdbReader: {e}\n")
+            return 0
+
+        def RequestInformation(self, request, inInfo, outInfo):
+            from vtkmodules.vtkCommonExecutionModel import vtkStreamingDemandDrivenPipeline as sddp
+            self.LastError = None
+            try:
+                g = self._read()
+            except Exception as e:
+                return self._fail(e)
+            info = outInfo.GetInformationObject(0)
+            nx, ny, nz = g.dimensions
+            info.Set(sddp.WHOLE_EXTENT(), 0, nx - 1, 0, ny - 1, 0, nz - 1)
+            info.Set(_vtk()[1].vtkDataObject.ORIGIN(), *g.origin)
+            info.Set(_vtk()[1].vtkDataObject.SPACING(), g.spacing, g.spacing, g.spacing)
+            return 1
+
+        def RequestData(self, request, inInfo, outInfo):
+            _, dm, _ = _vtk()
+            try:
+                g = self._read()
+            except Exception as e:
+                return self._fail(e)
+            out = dm.vtkImageData.GetData(outInfo)
+            out.ShallowCopy(index_grid_to_image_data(g))
+            return 1
+
+    VdbReader.__module__ = __name__
+    VdbReader.__qualname__ = "VdbReader"
+    return VdbReader
 
 
 def _make_ray_tracer():

@@ -9,6 +9,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <exception>
@@ -18,6 +19,8 @@
 #include <vector>
 
 #include "grin/error.h"
+#include "grin/media/dense.h"
+#include "grin/media/vdb.h"
 #include "grin/medium.h"
 #include "grin/scene.h"
 #include "grin/tracer.h"
@@ -346,6 +349,32 @@ PYBIND11_MODULE(_native, m) {
         py::arg("max_steps") = py::none(), py::arg("max_propagation") = py::none(),
         py::arg("threads") = 0, py::arg("progress") = py::none(), py::arg("record") = true,
         "Traces rays through the scene's medium and box; returns a dict of flat numpy arrays.");
+
+  m.def(
+      "read_vdb",
+      [](const std::string& path, const std::string& gridName) {
+        grin::DenseIndexBlock block;
+        {
+          py::gil_scoped_release nogil;
+          const openvdb::FloatGrid::Ptr grid = grin::readVdbGrid(path, gridName);
+          block = grin::denseActiveBlock(*grid, path + ": grid '" + gridName + "'");
+        }
+        const py::ssize_t nx = block.dims[0], ny = block.dims[1], nz = block.dims[2];
+        const auto f = static_cast<py::ssize_t>(sizeof(float));
+        py::array_t<float> values({nz, ny, nx}, {ny * nx * f, nx * f, f});
+        std::copy(block.values.begin(), block.values.end(), values.mutable_data());
+        py::dict d;
+        d["values"] = values;
+        d["origin"] = py::make_tuple(block.origin.x, block.origin.y, block.origin.z);
+        d["spacing"] = block.spacing;
+        d["background"] = block.background;
+        d["active_voxels"] = block.activeVoxels;
+        return d;
+      },
+      py::arg("path"), py::arg("grid") = "n",
+      "Reads an index grid (a FloatGrid) from a .vdb file over its active box padded by two "
+      "voxels: a dict with values (nz, ny, nx) float32, origin (world position of values[0, 0, "
+      "0]), spacing, background and active_voxels. Errors name the file and the grid.");
 
   py::dict reasons;
   for (int k = 0; k < grin::kTerminationCount; ++k)

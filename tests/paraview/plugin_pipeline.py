@@ -113,5 +113,40 @@ bad = GrinRayTracer(Input=direction,
 UpdatePipeline(proxy=bad)
 check(bad.GetDataInformation().GetNumberOfPoints() == 0, "a bad scene gives an empty output")
 
+# The .vdb reader: a grid of the fiber (z in [0, 0.5]) made by `grin convert`, read as image
+# data, every point in the region against the parabolic profile at its world position (clamped
+# at the cladding's 1.45, which is also the background)
+import subprocess  # noqa: E402
+GrinVDBReader = loaded.get("GrinVDBReader")
+check(GrinVDBReader is not None, "the plugin defines GrinVDBReader")
+build = os.environ.get("GRIN_BUILD_DIR") or os.path.join(ROOT, "build")
+vdb = os.path.join(OUT, "plugin_fiber.vdb")
+if os.path.exists(vdb):
+    os.remove(vdb)
+subprocess.run([os.path.join(build, "bin", "grin"), "convert",
+                os.path.join(ROOT, "data", "scenes", "fiber.json"), "-o", vdb,
+                "--voxel-size", "0.05", "--region", "-0.6", "-0.6", "0", "0.6", "0.6", "0.5",
+                "--min-index", "1.45"], check=True, stdout=subprocess.DEVNULL)
+if GrinVDBReader is not None:
+    from paraview import servermanager  # noqa: E402
+    grid = GrinVDBReader(FileName=vdb, GridName="n")
+    img = servermanager.Fetch(grid)
+    check(img is not None and img.GetNumberOfPoints() > 0 and img.GetPointData().GetArray("n") is not None,
+          "GrinVDBReader gives image data with the point array n")
+    if img is not None and img.GetNumberOfPoints() > 0:
+        check(abs(img.GetSpacing()[0] - 0.05) < 1e-12, "spacing is the voxel size 0.05")
+        arr = img.GetPointData().GetArray("n")
+        worst = 0.0
+        for i in range(0, img.GetNumberOfPoints(), 7):
+            x, y, z = img.GetPoint(i)
+            if not (-1e-9 <= z <= 0.5 + 1e-9):
+                continue  # the padding beyond the region holds the background
+            exact = max(1.45, n0 * math.sqrt(max(0.0, 1 - g * g * (x * x + y * y))))
+            worst = max(worst, abs(arr.GetTuple1(i) - exact))
+        check(worst < 1e-6, "n at the image points equals the fiber's profile (%.1e, float storage)" % worst)
+    missing = GrinVDBReader(FileName=vdb, GridName="density")
+    UpdatePipeline(proxy=missing)
+    check(missing.GetDataInformation().GetNumberOfPoints() == 0, "a missing grid gives an empty output")
+
 print("%d failed checks" % len(failures))
 sys.exit(1 if failures else 0)
