@@ -4,6 +4,8 @@
 // receivers' in the same way (one block in runRender and its files in plannedOutputs).
 #include "render.h"
 
+#include "camera_render.h"
+
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -79,6 +81,21 @@ json budgetJson(const EnergyBudget& b) {
           {"relative_imbalance", b.relativeImbalance()}};
 }
 
+/// The sources that shadow rays can aim at: isotropic points and Lambertian LEDs (the others
+/// reach camera images through the direct photon map only).
+std::vector<std::shared_ptr<const ShadowLight>> shadowLights(const Scene& scene) {
+  constexpr double kPi = 3.14159265358979323846;
+  std::vector<std::shared_ptr<const ShadowLight>> out;
+  for (const auto& s : scene.sources) {
+    if (s.type == LightSource::Type::Point && s.angular.type == AngularDistribution::Type::Isotropic)
+      out.push_back(std::make_shared<IsotropicPointLight>(s.position, s.power / (4 * kPi)));
+    else if (s.type == LightSource::Type::Led && s.angular.type == AngularDistribution::Type::Lambertian)
+      out.push_back(std::make_shared<DiskLight>(s.position, s.axis, s.radius,
+                                                s.power / (kPi * kPi * s.radius * s.radius)));
+  }
+  return out;
+}
+
 /// Relative noise of a receiver's total on the grid: sqrt(sum sigma^2) / sum E.
 double relativeNoise(const ReceiverImage& r) {
   double s = 0, v = 0;
@@ -122,6 +139,7 @@ int runRender(const RenderOptions& o) {
     planned.push_back((dir / "paths.vtp").string());
     planned.push_back((dir / "paths.png").string());
   }
+  for (const auto& f : cameraOutputFiles(scene, o.outDir)) planned.push_back(f);
   planned.push_back((dir / "summary.json").string());
   for (std::size_t i = 0; i < planned.size(); ++i)
     for (std::size_t j = 0; j < i; ++j)
@@ -177,6 +195,20 @@ int runRender(const RenderOptions& o) {
   }
   const double writeSeconds = seconds(tWrite);
 
+  // Cameras read the photons stored on diffuse surfaces (docs/rendering.md).
+  const auto tCameras = std::chrono::steady_clock::now();
+  CameraLight light;
+  light.photons = &res.photons;
+  light.pass = [&](int pass) {
+    PhotonSettings p = ps;
+    p.progress = {};
+    p.seed = mix64(scene.randomSeed + 1 + static_cast<std::uint64_t>(pass));
+    return renderPhotons(scene, p).photons;
+  };
+  light.lights = shadowLights(scene);
+  const json cameras = renderCameras(scene, light, {o.outDir, o.threads, o.quiet});
+  const double cameraSeconds = seconds(tCameras);
+
   const EnergyBudget tot = res.total();
   json budgets = json::array();
   for (const auto& b : res.budgets) budgets.push_back(budgetJson(b));
@@ -200,7 +232,9 @@ int runRender(const RenderOptions& o) {
       {"energy_budget", budgets},
       {"energy_budget_total", budgetJson(tot)},
       {"receivers", receivers},
-      {"seconds", {{"load", loadSeconds}, {"trace", traceSeconds}, {"write", writeSeconds}}},
+      {"cameras", cameras},
+      {"seconds", {{"load", loadSeconds}, {"trace", traceSeconds}, {"write", writeSeconds},
+                   {"cameras", cameraSeconds}}},
       {"photons_per_second", traceSeconds > 0 ? res.stats.photons / traceSeconds : 0.0},
       {"peak_memory_MB", peakMemoryMB()}};
   writeTextAtomically((dir / "summary.json").string(), summary.dump(2) + "\n");

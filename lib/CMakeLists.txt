@@ -10,12 +10,15 @@ add_library(grin_core
   grin/light/receiver.cpp
   grin/light/source.cpp
   grin/light/spectrum.cpp
+  grin/light/camera.cpp
+  grin/light/photon_map.cpp
   grin/medium.cpp
+  grin/media/dense.cpp
   grin/media/vdb.cpp
   grin/media/voxelize.cpp
   grin/scene.cpp
   grin/tracer.cpp
 )
 target_include_directories(grin_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(grin_core PUBLIC TBB::tbb OpenVDB::openvdb PRIVATE OpenEXR::OpenEXR nlohmann_json::nlohmann_json embree assimp::assimp)
+target_link_libraries(grin_core PUBLIC TBB::tbb OpenVDB::openvdb PRIVATE OpenEXR::OpenEXR nlohmann_json::nlohmann_json embree assimp::assimp nanoflann::nanoflann)
 target_compile_options(grin_core PRIVATE $<$<CONFIG:Release>:-O3>)

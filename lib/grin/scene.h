@@ -14,6 +14,7 @@
 #include "grin/geometry/geometry.h"
 #include "grin/light/receiver.h"
 #include "grin/light/source.h"
+#include "grin/light/camera.h"
 #include "grin/tracer.h"
 
 namespace grin {
@@ -37,6 +38,10 @@ struct Scene {
   std::vector<double> absorption;        ///< per medium: Beer-Lambert coefficient, 1/scene unit
   std::vector<LightSource> sources;
   std::vector<ReceiverSpec> receivers;
+  // Camera images (docs/rendering.md): "cameras" and "camera_settings".
+  std::vector<Camera> cameras;
+  RenderSettings cameraSettings;          ///< density estimation, Fresnel branching, shadow rays
+  ProgressiveSettings progressive;        ///< progressive photon mapping (passes 0: off)
 };
 
 /// Reads and validates a scene file. Throws grin::Error naming the file and field.
