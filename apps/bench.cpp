@@ -2,6 +2,7 @@
 // the tracer's overhead over the bare Sharma arithmetic, and the adaptive integrator's cost at a
 // relative error of 1e-10 against fixed-step Sharma. All figures from one run.
 #include "bench.h"
+#include "bench_stability.h"
 
 #include <nlohmann/json.hpp>
 
@@ -171,17 +172,6 @@ double bareSharma(double n0, double g, const Seed& seed, double step, long nstep
   return s;
 }
 
-fs::path findPython(const char* argv0) {
-  if (const char* p = std::getenv("GRIN_PYTHON")) return p;
-  std::error_code ec;
-  const fs::path exe = fs::canonical(fs::path(argv0), ec);
-  if (!ec) {
-    const fs::path venv = exe.parent_path().parent_path().parent_path() / ".venv/bin/python";
-    if (fs::exists(venv)) return venv;
-  }
-  return "python3";
-}
-
 void writeJson(const json& j, const fs::path& path) { writeTextAtomically(path.string(), j.dump(2) + "\n"); }
 
 }  // namespace
@@ -285,15 +275,7 @@ int runBench(const BenchOptions& o, const char* argv0) {
   const fs::path pngPath = fs::path(o.outDir) / "integrators.png";
   writeJson(out, jsonPath);
   std::printf("wrote %s\n", jsonPath.string().c_str());
-  const std::string cmd = "\"" + findPython(argv0).string() + "\" -m grin.charts integrators \"" +
-                          jsonPath.string() + "\" \"" + pngPath.string() + "\"";
-  if (std::system(cmd.c_str()) != 0) {
-    std::fprintf(stderr, "grin: warning: no chart drawn (needs the grin Python package with "
-                         "matplotlib: run scripts/setup); the figures are in %s\n",
-                 jsonPath.string().c_str());
-    return 2;
-  }
-  std::printf("wrote %s\n", pngPath.string().c_str());
+  if (!drawChart(argv0, "integrators", jsonPath.string(), pngPath.string())) return 2;
   return 0;
 }
 

@@ -10,7 +10,9 @@
 #include <filesystem>
 #include <fstream>
 
+#include "bench_stability.h"
 #include "grin/error.h"
+#include "grin/file.h"
 #include "grin/geometry/geometry.h"
 #include "grin/media/analytic.h"
 #include "grin/tracer.h"
@@ -36,7 +38,8 @@ int runBenchGeometry(const BenchOptions& o, const char* argv0) {
   out["benchmark"] = "geometry";
   out["scene"] = "linear n^2 medium (curved rays) in a 20^3 box, UV-sphere mesh receiver of radius 1; 100 parallel rays, step 0.05";
   json rows = json::array();
-  std::printf("%10s %9s %8s %9s | %12s %12s | %10s %10s | %8s\n", "triangles", "build s", "MB", "cells",
+  std::printf("%10s %9s %8s %8s %9s | %12s %12s | %10s %10s | %8s\n", "triangles", "build s", "MB",
+              "Embree B/tri", "cells",
               "gated us/ray", "ungated", "queries/st", "ungated", "speed-up");
   for (int r : rings) {
     SceneObject obj;
@@ -50,6 +53,9 @@ int runBenchGeometry(const BenchOptions& o, const char* argv0) {
     row["triangles"] = tris;
     row["build_seconds"] = geo->buildSeconds();
     row["memory_bytes"] = geo->memoryBytes();
+    row["embree_bytes"] = geo->embreeBytes();
+    row["embree_peak_bytes"] = geo->embreePeakBytes();
+    row["mesh_bytes"] = obj.mesh.memoryBytes();
     row["mask_cells"] = geo->maskCells();
     for (bool gated : {true, false}) {
       TraceSettings c = cfg;
@@ -75,22 +81,18 @@ int runBenchGeometry(const BenchOptions& o, const char* argv0) {
     }
     const double g = row["gated"]["seconds_per_ray"], u = row["ungated"]["seconds_per_ray"];
     row["speedup"] = u / g;
-    std::printf("%10zu %9.3f %8.1f %9zu | %12.2f %12.2f | %10.4f %10.4f | %8.2f\n", tris,
-                geo->buildSeconds(), geo->memoryBytes() / 1048576.0, geo->maskCells(), g * 1e6, u * 1e6,
+    std::printf("%10zu %9.3f %8.1f %8.1f %9zu | %12.2f %12.2f | %10.4f %10.4f | %8.2f\n", tris,
+                geo->buildSeconds(), geo->memoryBytes() / 1048576.0,
+                double(geo->embreeBytes()) / double(tris), geo->maskCells(), g * 1e6, u * 1e6,
                 row["gated"]["queries_per_step"].get<double>(),
                 row["ungated"]["queries_per_step"].get<double>(), u / g);
     rows.push_back(row);
   }
   out["rows"] = rows;
   const fs::path jsonPath = fs::path(o.outDir) / "geometry.json";
-  {
-    std::ofstream f(jsonPath);
-    f << out.dump(2) << "\n";
-    if (!f) throw Error(jsonPath.string() + ": could not write");
-  }
+  writeTextAtomically(jsonPath.string(), out.dump(2) + "\n");
   std::printf("wrote %s\n", jsonPath.string().c_str());
-  (void)argv0;
-  return 0;
+  return drawChart(argv0, "geometry", jsonPath.string(), (fs::path(o.outDir) / "geometry.png").string()) ? 0 : 2;
 }
 
 }  // namespace grin::apps

@@ -196,7 +196,9 @@ RayPath Tracer::trace(const Seed& seed, const SurfaceHandler& onSurface) const {
     // into, and that surface is no event at the start (a source on a face emits through it).
     const Vec3 u = seed.direction / dlen;
     SurfaceHit h;
-    if (geometry->intersect(st.r - u * ignoreDistance, st.r + u * ignoreDistance, h)) {
+    const Vec3 e(ignoreDistance, ignoreDistance, ignoreDistance);
+    if ((!cfg.gating || geometry->mayHit(Box{st.r - e, st.r + e})) &&
+        geometry->intersect(st.r - u * ignoreDistance, st.r + u * ignoreDistance, h)) {
       const SceneObject& ob = geometry->objects()[h.object];
       current = dot(u, h.normal) < 0 ? ob.insideMedium : ob.outsideMedium;
       ignoreObject = h.object;

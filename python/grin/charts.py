@@ -1,6 +1,6 @@
 """Charts of benchmark JSON written by ``grin bench``.
 
-Usage: python -m grin.charts KIND RESULTS.json OUT.png   (KIND: integrators, stability, scaling)
+Usage: python -m grin.charts KIND RESULTS.json OUT.png   (KIND: integrators, stability, scaling, geometry)
 """
 
 import json
@@ -126,7 +126,48 @@ def scaling(results, out_png):
     fig.savefig(out_png, dpi=110)
 
 
-CHARTS = {"integrators": integrators, "stability": stability, "scaling": scaling}
+def geometry(results, out_png):
+    """Surfaces: time per ray (gated by the mask, ungated), build time, memory, against triangles."""
+    rows = results["rows"]
+    tris = [r["triangles"] for r in rows]
+    fig, axes = plt.subplots(1, 3, figsize=(17, 4.6))
+    ax = axes[0]
+    ax.loglog(tris, [r["gated"]["seconds_per_ray"] * 1e6 for r in rows], marker="o",
+              label="gated (Embree asked only near surfaces)")
+    ax.loglog(tris, [r["ungated"]["seconds_per_ray"] * 1e6 for r in rows], marker="s",
+              label="ungated (every step asks)")
+    ax.set_xlabel("triangles")
+    ax.set_ylabel("time per ray [us]")
+    ax.set_title("cost of a curved ray against triangle count")
+    ax.grid(True, which="both", lw=0.3)
+    ax.legend(fontsize=8)
+    ax = axes[1]
+    ax.loglog(tris, [r["build_seconds"] for r in rows], marker="o", label="build (Embree BVH + mask)")
+    ax.set_xlabel("triangles")
+    ax.set_ylabel("seconds")
+    ax.set_title("build time")
+    ax.grid(True, which="both", lw=0.3)
+    ax.legend(fontsize=8)
+    ax = axes[2]
+    mb = 1.0 / 1048576
+    ax.loglog(tris, [r["memory_bytes"] * mb for r in rows], marker="o", label="total")
+    if "embree_bytes" in rows[0]:
+        ax.loglog(tris, [r["embree_bytes"] * mb for r in rows], marker="s",
+                  label="Embree (measured by its memory monitor)")
+        ax.loglog(tris, [r["embree_peak_bytes"] * mb for r in rows], ls=":", marker="^",
+                  label="Embree peak during the build")
+        ax.loglog(tris, [r["mesh_bytes"] * mb for r in rows], marker="v", label="grin's mesh")
+    ax.set_xlabel("triangles")
+    ax.set_ylabel("MB")
+    ax.set_title("memory against triangle count")
+    ax.grid(True, which="both", lw=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out_png, dpi=110)
+
+
+CHARTS = {"integrators": integrators, "stability": stability, "scaling": scaling,
+          "geometry": geometry}
 
 
 def main(argv):

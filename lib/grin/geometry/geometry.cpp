@@ -58,6 +58,17 @@ double boxVolume(const Box& b) {
 }  // namespace
 
 struct Geometry::Impl {
+  /// Bytes Embree holds (its buffers, the BVH, build scratch while building), counted by its
+  /// memory monitor: allocations positive, frees negative, from any build thread.
+  std::atomic<std::int64_t> embreeBytes{0}, embreePeak{0};
+  static bool monitor(void* self, ssize_t bytes, bool) {
+    auto* m = static_cast<Impl*>(self);
+    const std::int64_t now = m->embreeBytes.fetch_add(bytes) + bytes;
+    std::int64_t peak = m->embreePeak.load();
+    while (now > peak && !m->embreePeak.compare_exchange_weak(peak, now)) {
+    }
+    return true;
+  }
   RTCDevice device = nullptr;
   RTCScene scene = nullptr;
   std::vector<int> geomToObject;
@@ -150,6 +161,7 @@ Geometry::Geometry(std::vector<SceneObject> objects, const Box& scene, double ce
     if (!m.device) {
       m.device = rtcNewDevice(nullptr);
       if (!m.device) throw Error("geometry: cannot create the Embree device");
+      rtcSetDeviceMemoryMonitorFunction(m.device, &Impl::monitor, &m);
       m.scene = rtcNewScene(m.device);
       // Watertight: a ray through the edge of two triangles hits one of them (a missed
       // crossing would leave the ray in the wrong medium).
@@ -193,9 +205,16 @@ std::size_t Geometry::triangleCount() const { return mImpl->triangles; }
 std::size_t Geometry::maskCells() const { return mImpl->mask->activeVoxelCount(); }
 std::size_t Geometry::memoryBytes() const {
   std::size_t b = mImpl->mask->memUsage();
-  for (const SceneObject& o : mObjects) b += o.mesh.memoryBytes() * 2;  // ours and Embree's copy
-  // Embree's BVH: about 2 x 32 bytes a triangle at high build quality (estimate).
-  return b + mImpl->triangles * 64;
+  for (const SceneObject& o : mObjects) b += o.mesh.memoryBytes();  // our copy of each mesh
+  return b + embreeBytes();
+}
+
+std::size_t Geometry::embreeBytes() const {
+  return static_cast<std::size_t>(std::max<std::int64_t>(0, mImpl->embreeBytes.load()));
+}
+
+std::size_t Geometry::embreePeakBytes() const {
+  return static_cast<std::size_t>(std::max<std::int64_t>(0, mImpl->embreePeak.load()));
 }
 
 bool Geometry::mayHit(const Box& box) const {

@@ -67,7 +67,11 @@ class Geometry {
   const std::vector<SceneObject>& objects() const { return mObjects; }
   std::size_t triangleCount() const;
   std::size_t maskCells() const;
+  /// Memory held: the mask, our meshes, and what Embree holds (measured by its memory monitor).
   std::size_t memoryBytes() const;
+  /// Bytes Embree holds now (vertex and index buffers, BVH), and at most during the build.
+  std::size_t embreeBytes() const;
+  std::size_t embreePeakBytes() const;
   double buildSeconds() const { return mBuildSeconds; }
   double cellSize() const { return mCell; }
   /// Embree queries made so far (all threads).
