@@ -8,6 +8,7 @@
 
 #include "bench.h"
 #include "bench_vdb.h"
+#include "bench_camera.h"
 #include "bench_geometry.h"
 #include "bench_stability.h"
 #include "convert.h"
@@ -129,7 +130,7 @@ int main(int argc, char** argv) {
 
   grin::apps::BenchOptions b;
   CLI::App* bench = app.add_subcommand("bench", "benchmarks: figures printed, JSON and PNG charts written");
-  bench->add_option("which", b.which, "integrators")->check(CLI::IsMember({"integrators", "vdb", "geometry", "stability", "scaling"}));
+  bench->add_option("which", b.which, "integrators")->check(CLI::IsMember({"integrators", "vdb", "geometry", "stability", "scaling", "camera"}));
   bench->add_option("-o,--output", b.outDir, "output folder");
   bench->add_flag("--quick", b.quick, "fewer points (for tests)");
   grin::apps::StabilityOptions so;
@@ -148,6 +149,7 @@ int main(int argc, char** argv) {
     if (*bench && b.which == "vdb") return grin::apps::runBenchVdb(b);
     if (*bench && b.which == "stability") return grin::apps::runBenchStability(b, so, argv[0]);
     if (*bench && b.which == "scaling") return grin::apps::runBenchScaling(b, argv[0]);
+    if (*bench && b.which == "camera") return grin::apps::runBenchCamera(b);
     if (*bench && b.which == "geometry") return grin::apps::runBenchGeometry(b, argv[0]);
     if (*bench) return grin::apps::runBench(b, argv[0]);
     if (*convert) return grin::apps::runConvert(conv);
