@@ -43,24 +43,34 @@ struct SurfaceFilter {
 };
 
 /// A k-nearest result set (nanoflann's ResultSet concept) that skips photons the filter rejects
-/// and never reaches beyond maxR2. Kept sorted by squared distance, then by index (ties are
-/// resolved the same way whatever the tree's layout).
+/// and never reaches beyond maxR2: a max-heap on (squared distance, index), sorted at the end
+/// (ties resolved by index, whatever the tree's layout).
 class FilteredKnn {
  public:
   FilteredKnn(std::size_t k, double maxR2, const SurfaceFilter& f) : mK(k), mMaxR2(maxR2), mFilter(f) {
-    mItems.reserve(k + 1);
+    mItems.reserve(k);
   }
   bool addPoint(double d2, std::uint32_t i) {
-    if (!(d2 < worstDist()) || !mFilter(i)) return true;
     const std::pair<double, std::uint32_t> item{d2, i};
-    mItems.insert(std::upper_bound(mItems.begin(), mItems.end(), item), item);
-    if (mItems.size() > mK) mItems.pop_back();
+    if (full() ? !(item < mItems.front()) : !(d2 < mMaxR2)) return true;
+    if (!mFilter(i)) return true;
+    if (full()) {
+      std::pop_heap(mItems.begin(), mItems.end());
+      mItems.back() = item;
+    } else {
+      mItems.push_back(item);
+    }
+    std::push_heap(mItems.begin(), mItems.end());
     return true;
   }
-  double worstDist() const { return full() ? mItems.back().first : mMaxR2; }
+  double worstDist() const { return full() ? mItems.front().first : mMaxR2; }
   bool full() const { return mItems.size() == mK; }
   std::size_t size() const { return mItems.size(); }
-  const std::vector<std::pair<double, std::uint32_t>>& items() const { return mItems; }
+  /// Nearest first.
+  const std::vector<std::pair<double, std::uint32_t>>& sorted() {
+    std::sort_heap(mItems.begin(), mItems.end());
+    return mItems;
+  }
 
  private:
   std::size_t mK;
@@ -131,10 +141,11 @@ IrradianceEstimate PhotonMap::irradiance(const Vec3& x, const Vec3& n, const Den
   FilteredKnn knn(static_cast<std::size_t>(std::max(2, s.k)), maxR2, filter);
   const double q[3] = {x.x, x.y, x.z};
   mTree->index.findNeighbors(knn, q, nanoflann::SearchParams());
-  const auto& items = knn.items();
+  const bool full = knn.full();
+  const auto& items = knn.sorted();
   e.photons = static_cast<int>(items.size());
   double sum = 0;
-  if (knn.full()) {
+  if (full) {
     // The k-th photon sets the radius; the k-1 inside it carry the estimate.
     for (std::size_t i = 0; i + 1 < items.size(); ++i) sum += mPhotons[items[i].second].power;
     e.radius = std::sqrt(items.back().first);
