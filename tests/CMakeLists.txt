@@ -19,7 +19,7 @@ target_compile_definitions(grin_tests PRIVATE GRIN_DATA_DIR="${PROJECT_SOURCE_DI
 catch_discover_tests(grin_tests)
 
 if(GRIN_BUILD_VTK)
-  add_executable(grin_vtk_tests test_main.cpp test_vtk.cpp)
+  add_executable(grin_vtk_tests test_main.cpp test_vtk.cpp test_vtk_camera.cpp)
   target_link_libraries(grin_vtk_tests PRIVATE grin_vtk Catch2::Catch2)
   catch_discover_tests(grin_vtk_tests)
   # vtkGrinRayTracer in VTK pipelines (test_vtk_filters.cpp).
