@@ -466,3 +466,48 @@ TEST_CASE("Scene cameras: parsed, and every fault named by file and field", "[ca
   CHECK(cameraError(cameraScene("[{" + ok + "}]", R"(, "camera_settings": {"progressive": {"passes": 3}})")) ==
         "cam.json: /camera_settings/progressive: missing required field \"radius\"");
 }
+
+TEST_CASE("Camera: progressive photon mapping converges on the analytic radiance", "[camera]") {
+  // A point source low over the plane (h 0.3: E falls by half within 0.23): a wide first radius is
+  // biased; the passes shrink it. Each pass emits the full power 4 pi I as direct photons.
+  const Box box{{-3, -3, -1}, {3, 3, 3}};
+  const double rho = 0.5, I = 1.0, h = 0.3;
+  const Vec3 light(0, 0, h);
+  RenderInputs in = inputs({std::make_shared<HomogeneousMedium>(1.0)},
+                           {object(ShapeType::Plane, {}, {0, 0, 1}, 0, 0, 0, SurfaceKind::Diffuse, rho)}, box);
+  const std::size_t M = 20000;
+  auto pass = [&](int i) {
+    PhotonList ps;
+    for (std::size_t j = 0; j < M; ++j) {
+      CounterRng rng(77, std::uint64_t(i) * M + j);
+      const double cz = 2 * rng.uniform() - 1, phi = 2 * kPi * rng.uniform();
+      if (cz >= 0) continue;
+      const double sz = std::sqrt(1 - cz * cz);
+      Photon p;
+      p.r = light + Vec3(sz * std::cos(phi), sz * std::sin(phi), cz) * (h / -cz);
+      p.r.z = 0;
+      p.normal = {0, 0, 1};
+      p.power = 4 * kPi * I / M;
+      ps.push_back(p);
+    }
+    return ps;
+  };
+  const Camera cam = downCamera({0, 0, 1}, 8, 20);
+  auto error = [&](int passes) {
+    const CameraImage img = renderCameraProgressive(cam, in, RenderSettings{}, passes, 0.7, 0.2, pass);
+    double m = 0;
+    for (int py = 0; py < cam.height; ++py)
+      for (int px = 0; px < cam.width; ++px) {
+        const Vec3 d = centreDirection(cam, px, py);
+        const Vec3 x = cam.position + d * (1.0 / -d.z);
+        m += img.parts[DirectLight][std::size_t(py) * cam.width + px] / planeRadiance(x, light, I, rho);
+      }
+    return std::fabs(m / (cam.width * cam.height) - 1);
+  };
+  const double e1 = error(1), e20 = error(20), e400 = error(400);
+  INFO("mean relative error after 1, 20, 400 passes: " << e1 << " " << e20 << " " << e400);
+  CHECK(e1 > 0.1);
+  CHECK(e20 < e1);
+  CHECK(e400 < e20);
+  CHECK(e400 < 0.04);  // the smoothing bias left at the final radius
+}
