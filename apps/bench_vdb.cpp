@@ -118,7 +118,14 @@ int runBenchVdb(const BenchOptions& o) {
   const double spsC = stepsPerSecond(
       [&](const RayState& s, const IndexSample& S, double d) { return tric->transfer(s, S, d, spec); },
       *fiber, nsteps, dt, budget, &endC);
-  double spsP = 0;
+  Vec3 endLa, endCa, endQ;
+  const double spsLa = stepsPerSecond(
+      [&](const RayState& s, const IndexSample& S, double d) { return tril->transferByAccessor(s, S, d); },
+      *fiber, nsteps, dt, budget, &endLa);
+  const double spsCa = stepsPerSecond(
+      [&](const RayState& s, const IndexSample& S, double d) { return tric->transferByAccessor(s, S, d); },
+      *fiber, nsteps, dt, budget, &endCa);
+  double spsP = 0, spsQ = 0;
   {
     // Accessors live as long as the samplers (GridSampler keeps a reference to its accessor).
     openvdb::FloatGrid::ConstAccessor nacc = grid->getConstAccessor();
@@ -137,6 +144,22 @@ int runBenchVdb(const BenchOptions& o) {
     spsP = stepsPerSecond(
         [&](const RayState& s, const IndexSample& S, double d) { return stepSharma(f, s, S, d); },
         *fiber, nsteps, dt, budget, &endP);
+    // Like with like for the smooth kernel: OpenVDB's own higher-order sampler (triquadratic,
+    // 27 values) on the same two grids.
+    openvdb::tools::GridSampler<openvdb::FloatGrid::ConstAccessor, openvdb::tools::QuadraticSampler>
+        nq(nacc, grid->transform());
+    openvdb::tools::GridSampler<openvdb::Vec3SGrid::ConstAccessor, openvdb::tools::QuadraticSampler>
+        gq(gacc, gradGrid->transform());
+    auto fq = [&](const Vec3& r, IndexSample& S) {
+      const openvdb::Vec3d w(r.x, r.y, r.z);
+      S.n = nq.wsSample(w);
+      const openvdb::Vec3s gr = gq.wsSample(w);
+      S.setGradient(Vec3(gr[0], gr[1], gr[2]));
+      return S.n > 0;
+    };
+    spsQ = stepsPerSecond(
+        [&](const RayState& s, const IndexSample& S, double d) { return stepSharma(fq, s, S, d); },
+        *fiber, nsteps, dt, budget, &endQ);
   }
   std::printf("vdb step speed (Sharma, one thread, fiber grid h = %.3g mm, %llu active voxels, voxelized in %.3f s)\n",
               h, (unsigned long long)grid->activeVoxelCount(), tVox);
@@ -145,16 +168,28 @@ int runBenchVdb(const BenchOptions& o) {
     std::printf("  %-34s %10.3f %10.2f %12.3e\n", name, sps * 1e-6, sps / spsP, norm(end - endA));
   };
   row("analytic parabolic", spsA, endA);
-  row("vdb trilinear (grin)", spsL, endL);
-  row("vdb tricubic (grin)", spsC, endC);
+  row("vdb trilinear (grin, bricks)", spsL, endL);
+  row("vdb tricubic (grin, bricks)", spsC, endC);
+  row("vdb trilinear (grin, accessor)", spsLa, endLa);
+  row("vdb tricubic (grin, accessor)", spsCa, endCa);
   row("OpenVDB GridSampler+BoxSampler", spsP, endP);
+  row("OpenVDB GridSampler+QuadraticSampler", spsQ, endQ);
+  std::printf("  tricubic (bricks) vs OpenVDB QuadraticSampler (the plain smooth path): %.2fx\n", spsC / spsQ);
+  std::printf("  bricks: %zu of %zu B each, %.2f MB beside the grid's %.2f MB\n", tric->brickCount(),
+              std::size_t(VdbMedium::kBrick * 4 + VdbMedium::kFlags), tric->brickBytes() / 1048576.0,
+              grid->memUsage() / 1048576.0);
   out["step_speed"] = {{"voxel_size", h},
                        {"active_voxels", grid->activeVoxelCount()},
                        {"steps_per_second",
                         {{"analytic", spsA}, {"vdb_trilinear", spsL}, {"vdb_tricubic", spsC},
-                         {"openvdb_box_sampler", spsP}}},
+                         {"vdb_trilinear_accessor", spsLa}, {"vdb_tricubic_accessor", spsCa},
+                         {"openvdb_box_sampler", spsP}, {"openvdb_quadratic_sampler", spsQ}}},
                        {"ratio_trilinear_vs_plain", spsL / spsP},
                        {"ratio_tricubic_vs_plain", spsC / spsP},
+                       {"ratio_tricubic_vs_plain_quadratic", spsC / spsQ},
+                       {"ratio_bricks_vs_accessor_trilinear", spsL / spsLa},
+                       {"ratio_bricks_vs_accessor_tricubic", spsC / spsCa},
+                       {"brick_bytes", tric->brickBytes()}, {"grid_bytes", grid->memUsage()},
                        {"ratio_analytic_vs_trilinear", spsA / spsL}};
 
   // 2. One ray across a mostly constant grid: a Luneburg lens (R 0.5, voxels 0.01) in air, then
@@ -209,7 +244,7 @@ int runBenchVdb(const BenchOptions& o) {
     const double mb = m->memoryBytes() / 1048576.0;
     const auto act = m->activeVoxelCount();
     std::printf("  %-28s %12llu %12zu %12.2f %10.2f\n", name.c_str(), (unsigned long long)act,
-                m->grid().tree().leafCount(), mb, act ? m->memoryBytes() / double(act) : 0.0);
+                std::size_t(m->grid().tree().leafCount()), mb, act ? m->memoryBytes() / double(act) : 0.0);
     mem.push_back({{"grid", name}, {"active_voxels", act}, {"leaves", m->grid().tree().leafCount()},
                    {"memory_bytes", m->memoryBytes()}, {"grid_bytes", m->grid().memUsage()}});
   };

@@ -153,13 +153,15 @@ TEST_CASE("vdb: the kernels reproduce what they must", "[vdb]") {
     CHECK(S.grad().y == Approx(-0.05).margin(2e-5));
     CHECK(S.grad().z == Approx(0.03).margin(2e-5));
   }
-  // n and grad n agree: a central difference of n matches grad n (tricubic, C1).
-  const Vec3 r(0.123, 0.456, -0.321), e(1e-5, 0, 0);
+  // n and grad n agree: a central difference of n matches grad n (tricubic, C1; the field is
+  // quadratic, which the kernel reproduces, so the difference has no truncation error, and
+  // e = 1e-3 keeps the kernel's float arithmetic, ~1e-10 in n, below 1e-7 in the quotient).
+  const Vec3 r(0.123, 0.456, -0.321), e(1e-3, 0, 0);
   IndexSample a, b, c;
   cubic.sample(r, 550, a);
   cubic.sample(r + e, 550, b);
   cubic.sample(r - e, 550, c);
-  CHECK((b.n - c.n) / 2e-5 == Approx(a.grad().x).margin(1e-6));
+  CHECK((b.n - c.n) / 2e-3 == Approx(a.grad().x).margin(1e-6));
 }
 
 // The measured orders (least-squares slopes; documented in docs/vdb.md), voxels by sqrt 2:

@@ -4,10 +4,14 @@
 #include <openvdb/math/Ray.h>
 #include <openvdb/tools/Morphology.h>
 #include <openvdb/tools/Prune.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <atomic>
+#include <climits>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <optional>
 #include <sstream>
@@ -78,6 +82,70 @@ __attribute__((always_inline)) inline void catmullRom(double f, double w[4], dou
 
 constexpr double kFar = 1e9;  // index coordinates beyond this read the background
 
+/// Catmull-Rom weights in float (for the SIMD kernel).
+__attribute__((always_inline)) inline void catmullRomF(float f, float w[4], float d[4]) {
+  const float f2 = f * f, f3 = f2 * f;
+  w[0] = 0.5f * (-f3 + 2 * f2 - f);
+  w[1] = 0.5f * (3 * f3 - 5 * f2 + 2);
+  w[2] = 0.5f * (-3 * f3 + 4 * f2 + f);
+  w[3] = 0.5f * (f3 - f2);
+  d[0] = 0.5f * (-3 * f2 + 4 * f - 1);
+  d[1] = 0.5f * (9 * f2 - 10 * f);
+  d[2] = 0.5f * (-9 * f2 + 8 * f + 1);
+  d[3] = 0.5f * (3 * f2 - 2 * f);
+}
+
+typedef float F4 __attribute__((vector_size(16)));
+__attribute__((always_inline)) inline F4 load4(const float* p) {
+  F4 v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+__attribute__((always_inline)) inline float sum4(F4 v) { return (v[0] + v[1]) + (v[2] + v[3]); }
+
+/// Key of the 8^3 block whose origin is `o` (multiples of 8).
+inline std::uint64_t blockKey(int x, int y, int z) {
+  const std::uint64_t m = (1u << 21) - 1;
+  return ((std::uint64_t(x >> 3) & m) << 42) | ((std::uint64_t(y >> 3) & m) << 21) |
+         (std::uint64_t(z >> 3) & m);
+}
+
+/// Signed distance (index units, clamped to 1) from the point at fraction f of its cell to the
+/// surface between varying and constant cells; `varying(dx, dy, dz)` tells the neighbours.
+template <class V>
+inline double cellLevel(bool inside, const V& varying, const Vec3& f) {
+  const double lo[3] = {f.x, f.y, f.z}, hi[3] = {1 - f.x, 1 - f.y, 1 - f.z};
+  double best2 = 1.0;
+  for (int i = -1; i <= 1; ++i) {
+    const double ax = i < 0 ? lo[0] : i > 0 ? hi[0] : 0.0;
+    for (int j = -1; j <= 1; ++j) {
+      const double ay = j < 0 ? lo[1] : j > 0 ? hi[1] : 0.0;
+      for (int k = -1; k <= 1; ++k) {
+        if (!(i | j | k)) continue;
+        const double az = k < 0 ? lo[2] : k > 0 ? hi[2] : 0.0;
+        const double d2 = ax * ax + ay * ay + az * az;
+        if (d2 < best2 && varying(i, j, k) != inside) best2 = d2;
+      }
+    }
+  }
+  const double d = std::sqrt(best2);
+  return inside ? -d : d;
+}
+
+}  // namespace
+
+/// The brick a thread read last: one compare finds it again (a plain struct, so the
+/// thread_local needs no guard).
+struct VdbMedium::BlockRef {
+  std::uint64_t id = 0;
+  int kx = INT_MIN, ky = INT_MIN, kz = INT_MIN;  ///< block origin
+  const float* data = nullptr;                   ///< brick, or null: a constant block
+  const std::uint8_t* flags = nullptr;
+  float value = 0;                               ///< the constant block's index
+};
+
+namespace {
+thread_local VdbMedium::BlockRef tBlock;
 }  // namespace
 
 void checkIndexGrid(const openvdb::FloatGrid& grid, const std::string& label) {
@@ -121,6 +189,8 @@ VdbMedium::VdbMedium(openvdb::FloatGrid::ConstPtr grid, VdbInterpolation interp,
   mBg = mGrid->background();
   checkIndexGrid(*mGrid, label);
   buildMask();
+  buildBricks();
+  openvdb::tools::prune(mMask->tree());
 }
 
 void VdbMedium::buildMask() {
@@ -173,11 +243,10 @@ void VdbMedium::buildMask() {
   if (!mMask->tree().empty())
     openvdb::tools::dilateActiveValues(mMask->tree(), reach, openvdb::tools::NN_FACE_EDGE_VERTEX,
                                        openvdb::tools::IGNORE_TILES);
-  openvdb::tools::prune(mMask->tree());
   mMaskBox = mMask->evalActiveVoxelBoundingBox();
 }
 
-bool VdbMedium::eval(const Vec3& r, IndexSample& out) const {
+bool VdbMedium::evalByAccessor(const Vec3& r, IndexSample& out) const {
   const Vec3 p = toIndex(r);
   if (!(std::fabs(p.x) < kFar && std::fabs(p.y) < kFar && std::fabs(p.z) < kFar)) {
     if (!isFinite(p)) return false;
@@ -313,20 +382,241 @@ bool VdbMedium::eval(const Vec3& r, IndexSample& out) const {
   return n > 0;
 }
 
+void VdbMedium::buildBricks() {
+  using openvdb::Coord;
+  std::vector<Coord> origins;
+  for (auto leaf = mMask->tree().cbeginLeaf(); leaf; ++leaf) origins.push_back(leaf->origin());
+  mBricks.assign(origins.size() * std::size_t(kBrick), 0.0f);
+  mFlags.assign(origins.size() * std::size_t(kFlags), 0);
+  // Each brick reads the 27 blocks around its own, one probe each (leaf buffer or tile value).
+  using FloatLeaf = openvdb::FloatTree::LeafNodeType;
+  using MaskLeaf = openvdb::MaskTree::LeafNodeType;
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, origins.size()), [&](const tbb::blocked_range<std::size_t>& range) {
+    auto acc = mGrid->getConstUnsafeAccessor();
+    openvdb::tree::ValueAccessor<const openvdb::MaskTree, false> macc(mMask->tree());
+    std::uint8_t vary[kF][kF][kF], e1[kF][kF][kF], e2[kF][kF][kF];
+    for (std::size_t b = range.begin(); b != range.end(); ++b) {
+      const Coord o = origins[b];
+      float* v = &mBricks[b * kBrick];
+      for (int bx = -1; bx <= 1; ++bx)
+        for (int by = -1; by <= 1; ++by)
+          for (int bz = -1; bz <= 1; ++bz) {
+            const Coord q = o.offsetBy(8 * bx, 8 * by, 8 * bz);
+            const FloatLeaf* leaf = acc.probeConstLeaf(q);
+            const float tile = leaf ? 0.0f : acc.getValue(q);
+            // The part of block (bx, by, bz) inside the brick's range -1 .. 9.
+            const int x0 = std::max(8 * bx, -1), x1 = std::min(8 * bx + 7, kB - 2);
+            const int y0 = std::max(8 * by, -1), y1 = std::min(8 * by + 7, kB - 2);
+            const int z0 = std::max(8 * bz, -1), z1 = std::min(8 * bz + 7, kB - 2);
+            for (int i = x0; i <= x1; ++i)
+              for (int j = y0; j <= y1; ++j)
+                for (int k = z0; k <= z1; ++k)
+                  v[((i + 1) * kB + (j + 1)) * kB + (k + 1)] =
+                      leaf ? leaf->getValue(((i - 8 * bx) << 6) | ((j - 8 * by) << 3) | (k - 8 * bz)) : tile;
+            if (x0 > kF - 2 || y0 > kF - 2 || z0 > kF - 2) continue;  // the flags reach 8
+            const MaskLeaf* mleaf = macc.probeConstLeaf(q);
+            const bool mtile = mleaf ? false : macc.isValueOn(q);
+            for (int i = x0; i <= std::min(x1, kF - 2); ++i)
+              for (int j = y0; j <= std::min(y1, kF - 2); ++j)
+                for (int k = z0; k <= std::min(z1, kF - 2); ++k)
+                  vary[i + 1][j + 1][k + 1] =
+                      mleaf ? mleaf->isValueOn(((i - 8 * bx) << 6) | ((j - 8 * by) << 3) | (k - 8 * bz)) : mtile;
+          }
+      // Deep inside: the cell and its 26 neighbours vary (the boundary is >= 1 voxel away):
+      // the 3x3x3 minimum, one axis at a time.
+      std::memcpy(e1, vary, sizeof vary);
+      for (int i = 0; i < kF; ++i)
+        for (int j = 0; j < kF; ++j)
+          for (int k = 1; k < kF - 1; ++k) e1[i][j][k] = vary[i][j][k - 1] & vary[i][j][k] & vary[i][j][k + 1];
+      std::memcpy(e2, e1, sizeof e1);
+      for (int i = 0; i < kF; ++i)
+        for (int j = 1; j < kF - 1; ++j)
+          for (int k = 0; k < kF; ++k) e2[i][j][k] = e1[i][j - 1][k] & e1[i][j][k] & e1[i][j + 1][k];
+      std::uint8_t* f = &mFlags[b * kFlags];
+      for (int i = 0; i < kF; ++i)
+        for (int j = 0; j < kF; ++j)
+          for (int k = 0; k < kF; ++k) {
+            const bool inner = i > 0 && i < kF - 1 && j > 0 && j < kF - 1 && k > 0 && k < kF - 1;
+            const bool deep = inner && (e2[i - 1][j][k] & e2[i][j][k] & e2[i + 1][j][k]);
+            f[(i * kF + j) * kF + k] = std::uint8_t(vary[i][j][k] | (deep ? 2 : 0));
+          }
+    }
+  });
+  mBrickIndex.reserve(origins.size());
+  for (std::size_t b = 0; b < origins.size(); ++b)
+    mBrickIndex.emplace(blockKey(origins[b].x(), origins[b].y(), origins[b].z()), std::uint32_t(b));
+}
+
+std::size_t VdbMedium::brickBytes() const {
+  return mBricks.capacity() * sizeof(float) + mFlags.capacity() +
+         mBrickIndex.size() * (sizeof(std::uint64_t) + sizeof(std::uint32_t) + 2 * sizeof(void*)) +
+         mBrickIndex.bucket_count() * sizeof(void*);
+}
+
+void VdbMedium::lookupBlock(const openvdb::Coord& key, BlockRef& ref) const {
+  ref.id = mId;
+  ref.kx = key.x();
+  ref.ky = key.y();
+  ref.kz = key.z();
+  const auto it = mBrickIndex.find(blockKey(key.x(), key.y(), key.z()));
+  if (it != mBrickIndex.end()) {
+    ref.data = &mBricks[std::size_t(it->second) * kBrick];
+    ref.flags = &mFlags[std::size_t(it->second) * kFlags];
+  } else {  // no varying cell in the block: one constant index
+    ref.data = nullptr;
+    ref.flags = nullptr;
+    ref.value = mGrid->tree().getValue(key);
+  }
+}
+
+template <class Ref>
+__attribute__((always_inline)) inline bool VdbMedium::evalIn(const Vec3& r, IndexSample& out,
+                                                             Ref& ref) const {
+  const Vec3 p = toIndex(r);
+  if (!(std::fabs(p.x) < kFar && std::fabs(p.y) < kFar && std::fabs(p.z) < kFar)) {
+    if (!isFinite(p)) return false;
+    out.n = mBg;
+    out.D = Vec3();
+    return true;
+  }
+  const double fx = std::floor(p.x), fy = std::floor(p.y), fz = std::floor(p.z);
+  const int cx = int(fx), cy = int(fy), cz = int(fz);
+  const int kx = cx & ~7, ky = cy & ~7, kz = cz & ~7;
+  if (ref.kx != kx || ref.ky != ky || ref.kz != kz || ref.id != mId)
+    lookupBlock(openvdb::Coord(kx, ky, kz), ref);
+  if (!ref.data) {
+    out.n = ref.value;
+    out.D = Vec3();
+    return true;
+  }
+  const int lx = cx - kx, ly = cy - ky, lz = cz - kz;
+  const double tx = p.x - fx, ty = p.y - fy, tz = p.z - fz;
+  if (mInterp == VdbInterpolation::Trilinear) {
+    const float* b = ref.data + ((lx + 1) * kB + (ly + 1)) * kB + (lz + 1);
+    double v[2][2][2];
+    for (int i = 0; i < 2; ++i)
+      for (int j = 0; j < 2; ++j) {
+        const float* row = b + (i * kB + j) * kB;
+        v[i][j][0] = row[0];
+        v[i][j][1] = row[1];
+      }
+    const double wx[2] = {1 - tx, tx}, wy[2] = {1 - ty, ty}, wz[2] = {1 - tz, tz};
+    double n = 0, gx = 0, gy = 0, gz = 0;
+    for (int i = 0; i < 2; ++i) {
+      const double sx = i ? 1.0 : -1.0;
+      double a = 0, ay = 0, az = 0;
+      for (int j = 0; j < 2; ++j) {
+        const double sy = j ? 1.0 : -1.0;
+        const double c = wz[0] * v[i][j][0] + wz[1] * v[i][j][1];
+        const double cz = v[i][j][1] - v[i][j][0];
+        a += wy[j] * c;
+        ay += sy * c;
+        az += wy[j] * cz;
+      }
+      n += wx[i] * a;
+      gx += sx * a;
+      gy += wx[i] * ay;
+      gz += wx[i] * az;
+    }
+    out.n = n;
+    out.setGradient(Vec3(gx, gy, gz) * mInvH);
+    return n > 0;
+  }
+  // Tricubic: the stencil starts one voxel below the cell; 16 rows of 4 along z, contiguous,
+  // contracted as 4-vectors of float (SSE). Differences from the cell's own voxel v0 are exact
+  // in float, and the weights sum to 1 (their derivatives to 0), so n = v0 + sum w (v - v0) and
+  // grad n = sum w' (v - v0): the float arithmetic errs by ~1e-7 of the stencil's variation
+  // (about 1e-10 in n), far below the float storage's own ~1e-7 of n.
+  const float* b = ref.data + (lx * kB + ly) * kB + lz;
+  const float v0 = b[(kB + 1) * kB + 1];
+  float wx[4], dx[4], wy[4], dy[4], wz[4], dz[4];
+  catmullRomF(float(tx), wx, dx);
+  catmullRomF(float(ty), wy, dy);
+  catmullRomF(float(tz), wz, dz);
+  // Derivatives in difference form, sum d_j v_j = sum_{j>=1} c_j (v_j - v_{j-1}) with c the
+  // suffix sums of d (which sum to 0): a field that does not vary along an axis gets exactly
+  // zero gradient there (symmetries hold to the last bit, as in exact arithmetic).
+  const float ex[3] = {-dx[0], dx[2] + dx[3], dx[3]}, ey[3] = {-dy[0], dy[2] + dy[3], dy[3]},
+              ez[3] = {-dz[0], dz[2] + dz[3], dz[3]};
+  const F4 V0 = {v0, v0, v0, v0};
+  F4 N = {0, 0, 0, 0}, GX = N, GY = N, Bp = N;
+  for (int i = 0; i < 4; ++i) {
+    const float* row = b + i * kB * kB;
+    const F4 r0 = load4(row) - V0, r1 = load4(row + kB) - V0, r2 = load4(row + 2 * kB) - V0,
+             r3 = load4(row + 3 * kB) - V0;
+    const F4 Bi = wy[0] * r0 + wy[1] * r1 + wy[2] * r2 + wy[3] * r3;
+    const F4 BYi = ey[0] * (r1 - r0) + ey[1] * (r2 - r1) + ey[2] * (r3 - r2);
+    N += wx[i] * Bi;
+    if (i) GX += ex[i - 1] * (Bi - Bp);
+    GY += wx[i] * BYi;
+    Bp = Bi;
+  }
+  const F4 WZ = {wz[0], wz[1], wz[2], wz[3]};
+  const double n = double(v0) + double(sum4(N * WZ));
+  const float gz = ez[0] * (N[1] - N[0]) + ez[1] * (N[2] - N[1]) + ez[2] * (N[3] - N[2]);
+  out.n = n;
+  out.setGradient(Vec3(sum4(GX * WZ), sum4(GY * WZ), gz) * mInvH);
+  return n > 0;
+}
+
+bool VdbMedium::eval(const Vec3& r, IndexSample& out) const { return evalIn(r, out, tBlock); }
+
 bool VdbMedium::sample(const Vec3& r, double, IndexSample& out) const { return eval(r, out); }
 
 StepResult VdbMedium::transfer(const RayState& s0, const IndexSample& S0, double dt,
                                const StepSpec& spec) const {
-  auto f = [this](const Vec3& r, IndexSample& S) { return eval(r, S); };
+  BlockRef& ref = tBlock;  // one thread-local look-up a step
+  auto f = [this, &ref](const Vec3& r, IndexSample& S) GRIN_LAMBDA_INLINE { return evalIn(r, S, ref); };
   return stepWith(f, s0, S0, dt, spec);
+}
+
+StepResult VdbMedium::transferByAccessor(const RayState& s0, const IndexSample& S0, double dt) const {
+  auto f = [this](const Vec3& r, IndexSample& S) { return evalByAccessor(r, S); };
+  return stepSharma(f, s0, S0, dt);
 }
 
 bool VdbMedium::varyingAt(const Vec3& r) const {
   const Vec3 p = toIndex(r);
   if (!(std::fabs(p.x) < kFar && std::fabs(p.y) < kFar && std::fabs(p.z) < kFar)) return false;
-  ThreadCache& cache = cacheFor(mId, mGrid->tree(), mMask->tree());
-  return cache.m->isValueOn(
-      openvdb::Coord(int(std::floor(p.x)), int(std::floor(p.y)), int(std::floor(p.z))));
+  const int cx = int(std::floor(p.x)), cy = int(std::floor(p.y)), cz = int(std::floor(p.z));
+  const int kx = cx & ~7, ky = cy & ~7, kz = cz & ~7;
+  BlockRef& ref = tBlock;
+  if (ref.kx != kx || ref.ky != ky || ref.kz != kz || ref.id != mId)
+    lookupBlock(openvdb::Coord(kx, ky, kz), ref);
+  if (!ref.flags) return false;
+  return ref.flags[((cx - kx + 1) * kF + (cy - ky + 1)) * kF + (cz - kz + 1)] & 1;
+}
+
+double VdbMedium::slowLevel(const openvdb::Coord& c, const Vec3& f) const {
+  const openvdb::MaskTree& t = mMask->tree();
+  const bool inside = t.isValueOn(c);
+  return cellLevel(inside, [&](int i, int j, int k) { return t.isValueOn(c.offsetBy(i, j, k)); }, f);
+}
+
+double VdbMedium::regionLevel(int reg, const Vec3& r) const {
+  const Vec3 p = toIndex(r);
+  double d;  // index units, negative in varying cells
+  if (!(std::fabs(p.x) < kFar && std::fabs(p.y) < kFar && std::fabs(p.z) < kFar)) {
+    if (!isFinite(p)) return NAN;
+    d = 1.0;
+  } else {
+    const double fx = std::floor(p.x), fy = std::floor(p.y), fz = std::floor(p.z);
+    const int cx = int(fx), cy = int(fy), cz = int(fz);
+    const int kx = cx & ~7, ky = cy & ~7, kz = cz & ~7;
+    const Vec3 f(p.x - fx, p.y - fy, p.z - fz);
+    BlockRef& ref = tBlock;
+    if (ref.kx != kx || ref.ky != ky || ref.kz != kz || ref.id != mId)
+      lookupBlock(openvdb::Coord(kx, ky, kz), ref);
+    if (ref.flags) {
+      const std::uint8_t* fl = ref.flags + ((cx - kx + 1) * kF + (cy - ky + 1)) * kF + (cz - kz + 1);
+      if (*fl & 2) d = -1.0;
+      else
+        d = cellLevel(*fl & 1, [fl](int i, int j, int k) { return bool(fl[(i * kF + j) * kF + k] & 1); }, f);
+    } else {
+      d = slowLevel(openvdb::Coord(cx, cy, cz), f);
+    }
+  }
+  return (reg == 1 ? d : -d) * mH;
 }
 
 double VdbMedium::distanceToVarying(const Vec3& r, const Vec3& u) const {
@@ -369,7 +659,7 @@ TransferLimit VdbMedium::transferLimit(const RayState& s, const IndexSample& S, 
 }
 
 std::size_t VdbMedium::memoryBytes() const {
-  return sizeof(*this) + mGrid->memUsage() + mMask->memUsage();
+  return sizeof(*this) + mGrid->memUsage() + mMask->memUsage() + brickBytes();
 }
 
 openvdb::FloatGrid::Ptr readVdbGrid(const std::string& path, const std::string& gridName) {

@@ -22,12 +22,27 @@
 /// clipped to the mask's bounding box) and returns {the exact t where it enters the first varying
 /// cell, straight}; the tracer takes one straight segment there. Inside varying cells the
 /// tracer takes curved steps. A ray thus pays for the varying cells it crosses, not its length.
+///
+/// Region boundaries: region() is 1 in varying cells, 0 in constant ones, and regionLevel() is
+/// the signed distance to the surface between them (clamped at one voxel), so the tracer lands a
+/// curved step that leaves the varying cells exactly on that surface and goes on straight.
+///
+/// Speed: every 8^3 block of cells that holds a varying cell gets a dense brick of the voxel
+/// values it reads, the block plus an apron of one voxel below and two above (11^3 floats), and
+/// a byte per cell (with an apron of one) of varying / deep-inside flags. A per-thread cache of
+/// the current brick (one compare when consecutive evaluations stay in the block) makes every
+/// stencil a set of contiguous rows read straight from memory: no accessor, no leaf-boundary
+/// case. The kernel works on differences from the stencil's own voxel in float SIMD (exact
+/// differences of nearby floats, so no accuracy is lost against the float storage). Blocks
+/// without a brick are constant: their one value is cached instead.
 #pragma once
 
 #include <openvdb/openvdb.h>
 
 #include <cstdint>
 #include <string>
+#include <unordered_map>
+#include <vector>
 
 #include "grin/medium.h"
 
@@ -49,12 +64,23 @@ class VdbMedium final : public Medium {
   bool sample(const Vec3& r, double wavelength, IndexSample& out) const override;
   TransferLimit transferLimit(const RayState& s, const IndexSample& S,
                               double wavelength) const override;
+  /// 1 in a varying cell, 0 in a constant one.
+  int region(const Vec3& r) const override { return varyingAt(r) ? 1 : 0; }
+  /// Signed world distance from r to the surface between varying and constant cells, clamped
+  /// to one voxel: negative inside region `reg`, positive outside, continuous.
+  double regionLevel(int reg, const Vec3& r) const override;
   StepResult transfer(const RayState& s0, const IndexSample& S0, double dt,
                       const StepSpec& spec) const override;
   std::size_t memoryBytes() const override;
 
-  /// n and grad n by the medium's kernel (the fast path the integrators use).
+  /// n and grad n by the medium's kernel (the fast path the integrators use: bricks).
   bool eval(const Vec3& r, IndexSample& out) const;
+  /// The same kernel read through a per-thread OpenVDB ValueAccessor and the leaf buffers (the
+  /// path before bricks; kept so that `grin bench vdb` measures both in one run). Equal to
+  /// eval() to float rounding.
+  bool evalByAccessor(const Vec3& r, IndexSample& out) const;
+  /// A Sharma step evaluated through evalByAccessor (for the benchmark).
+  StepResult transferByAccessor(const RayState& s0, const IndexSample& S0, double dt) const;
   /// True when the index cell holding r is varying (curved steps there).
   bool varyingAt(const Vec3& r) const;
   /// World distance along the unit direction u from r to the first varying cell (r in a
@@ -67,9 +93,20 @@ class VdbMedium final : public Medium {
   double voxelSize() const { return mH; }
   double background() const { return mBg; }
   std::uint64_t activeVoxelCount() const { return mGrid->activeVoxelCount(); }
+  /// Bytes of the bricks and flags (the speed's price in memory), included in memoryBytes().
+  std::size_t brickBytes() const;
+  std::size_t brickCount() const { return mBrickIndex.size(); }
+
+  /// Brick geometry: values for block voxels -1 .. 9 per axis, flags for cells -1 .. 8.
+  static constexpr int kB = 11, kBrick = kB * kB * kB, kF = 10, kFlags = kF * kF * kF;
+  struct BlockRef;  // per-thread cache entry (vdb.cpp)
 
  private:
   void buildMask();
+  void buildBricks();
+  void lookupBlock(const openvdb::Coord& key, BlockRef& ref) const;
+  template <class Ref> bool evalIn(const Vec3& r, IndexSample& out, Ref& ref) const;
+  double slowLevel(const openvdb::Coord& c, const Vec3& f) const;
   Vec3 toIndex(const Vec3& r) const { return (r - mOrigin) * mInvH; }
 
   openvdb::FloatGrid::ConstPtr mGrid;
@@ -79,6 +116,9 @@ class VdbMedium final : public Medium {
   double mH = 1, mInvH = 1;
   double mBg = 1;
   openvdb::CoordBBox mMaskBox;  ///< bounding box of the varying cells (empty: none)
+  std::vector<float> mBricks;           ///< kBrick values per brick
+  std::vector<std::uint8_t> mFlags;     ///< kFlags per brick: bit 0 varying, bit 1 deep inside
+  std::unordered_map<std::uint64_t, std::uint32_t> mBrickIndex;  ///< block key -> brick
   std::uint64_t mId;            ///< keys the per-thread accessor cache
 };
 
