@@ -246,6 +246,47 @@ TEST_CASE("vdb: a ray across inactive space is one straight segment there", "[vd
   }
 }
 
+TEST_CASE("vdb: a ray leaving the varying cells lands its last curved step on their boundary", "[vdb][straight][region]") {
+  // The medium reports varying and constant cells as regions, with the signed distance to the
+  // surface between them as level: the tracer shortens the step that would leave the varying
+  // cells so that it ends on that surface (to the tracer's 1e-10 of the box), and the rest is
+  // one straight segment, which in constant index is the exact straight line.
+  const double h = 0.02;
+  for (auto interp : {VdbInterpolation::Trilinear, VdbInterpolation::Tricubic}) {
+    INFO(interpolationName(interp));
+    auto lens = lensGrid(h, interp);
+    TraceSettings cfg;
+    cfg.step = 0.01;
+    const double eps = cfg.boundaryTolerance * kLensBox.diagonal();
+    for (double y0 : {0.2, 0.5, 0.8}) {
+      INFO("y0 = " << y0);
+      const RayPath p = Tracer(lens, kLensBox, cfg).trace(Seed{{0, y0, -1.5}, {0, 0, 1}});
+      REQUIRE(p.reason == Termination::LeftBox);
+      CHECK(p.straightSegments == 2);  // in to the first varying cell, out from the last one
+      const std::size_t last = p.r.size() - 1;
+      REQUIRE(last >= 3);
+      // Every point of the curved part lies in the varying cells or on their boundary.
+      for (std::size_t k = 1; k < last; ++k) CHECK(lens->regionLevel(1, p.r[k]) <= eps);
+      // The last curved step ends on the boundary, just outside (the landing's side) ...
+      const Vec3 exit = p.r[last - 1];
+      CHECK(lens->regionLevel(1, exit) >= 0.0);
+      CHECK(lens->regionLevel(1, exit) <= eps);
+      CHECK_FALSE(lens->varyingAt(exit));
+      CHECK(lens->varyingAt(p.r[last - 2]));
+      // ... and what follows is the straight line from the exit state to the box, at the
+      // background index 1 exactly: the first face it meets, by the slab formula.
+      const Vec3 d = p.dir[last - 1];
+      double tBox = INFINITY;
+      for (int a = 0; a < 3; ++a)
+        if (d[a] != 0) tBox = std::min(tBox, ((d[a] > 0 ? kLensBox.hi[a] : kLensBox.lo[a]) - exit[a]) / d[a]);
+      const Vec3 expect = exit + d * tBox;
+      CHECK(norm(p.end.r - expect) < 1e-12);
+      CHECK(p.n[last] == 1.0);
+      CHECK(p.n[last - 1] == 1.0);
+    }
+  }
+}
+
 namespace {
 /// A block of constant index 1.5 in air, nx x 128 x 128 voxels of 0.01, its corner at the origin.
 std::shared_ptr<VdbMedium> block(int nx, VdbInterpolation interp) {
