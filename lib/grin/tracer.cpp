@@ -116,7 +116,42 @@ Vec3 hermite(const Vec3& r0, const Vec3& T0, const Vec3& r1, const Vec3& T1, dou
 
 }  // namespace
 
-RayPath Tracer::trace(const Seed& seed) const {
+SurfaceDecision defaultSurfaceDecision(const SurfaceInteraction& hit) {
+  SurfaceDecision d;
+  switch (hit.object->kind) {
+    case SurfaceKind::Absorber:
+      d.event = SurfaceEvent::Absorbed;
+      d.reason = Termination::HitAbsorber;
+      break;
+    case SurfaceKind::Diffuse:
+      d.event = SurfaceEvent::Diffuse;
+      d.reason = Termination::HitDiffuse;
+      break;
+    case SurfaceKind::Receiver:
+      d.event = SurfaceEvent::Received;
+      d.reason = Termination::HitReceiver;
+      break;
+    case SurfaceKind::Mirror:
+      d.action = SurfaceAction::Reflect;
+      d.event = SurfaceEvent::Mirror;
+      d.direction = reflect(hit.direction, hit.normal);
+      break;
+    case SurfaceKind::Dielectric:
+      if (hit.fresnel.tir || hit.fresnel.R > 0.5) {
+        d.action = SurfaceAction::Reflect;
+        d.event = hit.fresnel.tir ? SurfaceEvent::TotalInternalReflection : SurfaceEvent::Reflected;
+        d.direction = reflect(hit.direction, hit.normal);
+      } else {
+        d.action = SurfaceAction::Transmit;
+        d.event = SurfaceEvent::Refracted;
+        d.direction = refract(hit.direction, hit.normal, hit.n1, hit.n2, hit.fresnel.cosT);
+      }
+      break;
+  }
+  return d;
+}
+
+RayPath Tracer::trace(const Seed& seed, const SurfaceHandler& onSurface) const {
   const TraceSettings& cfg = mSettings;
   const Geometry* geometry = mWorld.geometry.get();
   const double scale = std::max(mBounds.diagonal(), 1e-300);
@@ -129,6 +164,7 @@ RayPath Tracer::trace(const Seed& seed) const {
   const bool adaptive = cfg.integrator == IntegratorType::Adaptive;
 
   RayPath path;
+  path.endMedium = mWorld.ambient;
   RayState st;
   st.r = seed.origin;
   IndexSample S;
@@ -151,7 +187,24 @@ RayPath Tracer::trace(const Seed& seed) const {
       !std::isfinite(dlen))
     return stillborn(Termination::InvalidSeed, 0.0);
   int current = geometry ? geometry->mediumAt(st.r, mWorld.ambient) : mWorld.ambient;
+  // The surface just left: not hit again within `ignoreDistance` of where the ray left it.
+  int ignoreObject = -1;
+  unsigned ignorePrim = 0;
+  const double ignoreDistance = 1e-7 * scale;
+  if (geometry) {
+    // A seed on a surface (within ignoreDistance) starts in the medium its direction heads
+    // into, and that surface is no event at the start (a source on a face emits through it).
+    const Vec3 u = seed.direction / dlen;
+    SurfaceHit h;
+    if (geometry->intersect(st.r - u * ignoreDistance, st.r + u * ignoreDistance, h)) {
+      const SceneObject& ob = geometry->objects()[h.object];
+      current = dot(u, h.normal) < 0 ? ob.insideMedium : ob.outsideMedium;
+      ignoreObject = h.object;
+      ignorePrim = h.prim;
+    }
+  }
   const Medium* medium = mWorld.media[current].get();
+  path.endMedium = current;
   path.evaluations = 1;
   if (!medium->sample(st.r, spec.wavelength, S)) return stillborn(Termination::InvalidIndex, 0.0);
   st.T = seed.direction * (S.n / dlen);
@@ -174,13 +227,10 @@ RayPath Tracer::trace(const Seed& seed) const {
     return std::min(d, std::isfinite(cap) ? cap : std::numeric_limits<double>::max());
   };
   double h = adaptive ? capStep(cfg.step / S.n) : cfg.step / S.n;
-  // The surface just left: not hit again within `ignoreDistance` of where the ray left it.
-  int ignoreObject = -1;
-  unsigned ignorePrim = 0;
-  const double ignoreDistance = 1e-7 * scale;
 
   auto finish = [&](Termination why) {
     path.reason = why;
+    path.endMedium = current;
     path.end = st;
     path.endIndex = S.n;
   };
@@ -311,14 +361,30 @@ RayPath Tracer::trace(const Seed& seed) const {
       // where the mask holds surfaces (METHOD.md section 4, the paper's Fig. 3 case).
       if (geometry && dt > 0) {
         const double dmax = std::fmax(norm(S.D), norm(res.endSample.D));
-        const double sag = dt * dt * dmax / 8.0;  // how far the path strays from its chord
+        double sag = dt * dt * dmax / 8.0;  // how far the path strays from its chord
+        constexpr int kMaxChords = 64;
+        if (sag > kMaxChords * kMaxChords * geomEps &&
+            (!cfg.gating || geometry->mayHit(Box{st.r - Vec3(1, 1, 1) * (norm(res.end.r - st.r) + sag),
+                                                 st.r + Vec3(1, 1, 1) * (norm(res.end.r - st.r) + sag)}))) {
+          // Near surfaces a step so curved that 64 chords stray more than geomEps from it is cut
+          // (the sagitta goes as dt^2, the chords needed as dt), so no graze is missed.
+          const double dtCut = dt * kMaxChords * std::sqrt(geomEps / sag) * 0.99;
+          StepResult cut = step(dtCut);
+          path.evaluations += cut.evaluations;
+          if (cut.valid) {
+            res = cut;
+            dt = dtCut;
+            ev = Event::None;
+            sag = dt * dt * std::fmax(norm(S.D), norm(res.endSample.D)) / 8.0;
+          }
+        }
         Box reach{res.end.r, res.end.r};
         for (int i = 0; i < 3; ++i) {
           reach.lo[i] = std::fmin(st.r[i], res.end.r[i]) - 1.5 * sag - geomEps;
           reach.hi[i] = std::fmax(st.r[i], res.end.r[i]) + 1.5 * sag - 0.0 + geomEps;
         }
         if (!cfg.gating || geometry->mayHit(reach)) {
-          const int chords = std::clamp(static_cast<int>(std::ceil(std::sqrt(sag / geomEps))), 1, 64);
+          const int chords = std::clamp(static_cast<int>(std::ceil(std::sqrt(sag / geomEps))), 1, kMaxChords);
           Vec3 a = st.r;
           for (int k = 1; k <= chords; ++k) {
             const double u1 = double(k) / chords;
@@ -383,36 +449,48 @@ RayPath Tracer::trace(const Seed& seed) const {
     path.lastObject = hit.object;
     ignoreObject = hit.object;
     ignorePrim = hit.prim;
-    Termination stop = Termination::None;
-    SurfaceEvent what = SurfaceEvent::None;
-    Vec3 dNew = d;
-    bool cross = false;
+    SurfaceInteraction inter;
+    inter.object = &obj;
+    inter.objectIndex = hit.object;
+    inter.prim = hit.prim;
+    inter.point = st.r;
+    inter.direction = d;
+    inter.normal = nf;
+    inter.entering = entering;
+    inter.mediumFrom = current;
+    inter.mediumTo = other;
+    inter.n1 = S.n;
+    inter.state = st;
+    inter.wavelength = spec.wavelength;
     IndexSample Sother;
-    switch (obj.kind) {
-      case SurfaceKind::Absorber: what = SurfaceEvent::Absorbed; stop = Termination::HitAbsorber; break;
-      case SurfaceKind::Diffuse: what = SurfaceEvent::Diffuse; stop = Termination::HitDiffuse; break;
-      case SurfaceKind::Receiver: what = SurfaceEvent::Received; stop = Termination::HitReceiver; break;
-      case SurfaceKind::Mirror: what = SurfaceEvent::Mirror; dNew = reflect(d, nf); break;
-      case SurfaceKind::Dielectric: {
-        ++path.evaluations;
-        if (!mWorld.media[other]->sample(st.r, spec.wavelength, Sother)) {
-          stop = Termination::InvalidIndex;
-          break;
-        }
-        const FresnelResult fr = fresnel(-dot(d, nf), S.n, Sother.n);
-        if (fr.tir) {
-          what = SurfaceEvent::TotalInternalReflection;
-          dNew = reflect(d, nf);
-        } else if (fr.R > 0.5) {
-          what = SurfaceEvent::Reflected;
-          dNew = reflect(d, nf);
-        } else {
-          what = SurfaceEvent::Refracted;
-          dNew = refract(d, nf, S.n, Sother.n, fr.cosT);
-          cross = true;
-        }
+    bool haveOther = false;
+    if (obj.kind == SurfaceKind::Dielectric) {
+      ++path.evaluations;
+      if (!mWorld.media[other]->sample(st.r, spec.wavelength, Sother)) {
+        if (cfg.record) record(path, st, S);
+        finish(Termination::InvalidIndex);
         break;
       }
+      haveOther = true;
+      inter.n2 = Sother.n;
+      inter.fresnel = fresnel(-dot(d, nf), S.n, Sother.n);
+    }
+    const SurfaceDecision dec = onSurface ? onSurface(inter) : defaultSurfaceDecision(inter);
+    const SurfaceEvent what = dec.event;
+    Termination stop = dec.action == SurfaceAction::Stop
+                           ? (dec.reason == Termination::None ? Termination::HitAbsorber : dec.reason)
+                           : Termination::None;
+    const bool cross = dec.action == SurfaceAction::Transmit;
+    Vec3 dNew = dec.direction;
+    if (stop == Termination::None) {
+      const double dl = norm(dNew);
+      if (!(dl > 0) || !std::isfinite(dl))
+        throw Error("tracer: a surface handler returned a zero or non-finite direction");
+      dNew = dNew / dl;
+    }
+    if (cross && !haveOther) {
+      ++path.evaluations;
+      if (!mWorld.media[other]->sample(st.r, spec.wavelength, Sother)) stop = Termination::InvalidIndex;
     }
     if (cfg.record) record(path, st, S, what);
     if (stop != Termination::None) { finish(stop); break; }
