@@ -365,9 +365,20 @@ RayPath Tracer::trace(const Seed& seed, const SurfaceHandler& onSurface) const {
         const double dmax = std::fmax(norm(S.D), norm(res.endSample.D));
         double sag = dt * dt * dmax / 8.0;  // how far the path strays from its chord
         constexpr int kMaxChords = 64;
+        // The step's path lies within sag of its chord: the chord's box padded by that is where
+        // surfaces could matter (a cube around the start as wide as the step covered so many
+        // mask cells for long steps that mayHit answered "maybe" everywhere, and every long
+        // step was cut, surfaces near or not).
+        auto pathBox = [&](const Vec3& a, const Vec3& b, double pad) {
+          Box bx{a, a};
+          for (int i = 0; i < 3; ++i) {
+            bx.lo[i] = std::fmin(a[i], b[i]) - pad;
+            bx.hi[i] = std::fmax(a[i], b[i]) + pad;
+          }
+          return bx;
+        };
         if (sag > kMaxChords * kMaxChords * geomEps &&
-            (!cfg.gating || geometry->mayHit(Box{st.r - Vec3(1, 1, 1) * (norm(res.end.r - st.r) + sag),
-                                                 st.r + Vec3(1, 1, 1) * (norm(res.end.r - st.r) + sag)}))) {
+            (!cfg.gating || geometry->mayHit(pathBox(st.r, res.end.r, 1.5 * sag + geomEps)))) {
           // Near surfaces a step so curved that 64 chords stray more than geomEps from it is cut
           // (the sagitta goes as dt^2, the chords needed as dt), so no graze is missed.
           const double dtCut = dt * kMaxChords * std::sqrt(geomEps / sag) * 0.99;
