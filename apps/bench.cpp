@@ -253,22 +253,35 @@ int runBench(const BenchOptions& o, const char* argv0) {
     TraceSettings quiet = cfg;
     quiet.record = false;
     Tracer bareTracer(c.medium, box, quiet);
-    double tb = 1e300, tt = 1e300, tn = 1e300;
+    // The same without runs handed to the medium: every step through the general path.
+    TraceSettings general = cfg, generalQuiet = quiet;
+    general.fastPath = generalQuiet.fastPath = false;
+    Tracer generalTracer(c.medium, box, general), generalQuietTracer(c.medium, box, generalQuiet);
+    double tb = 1e300, tt = 1e300, tn = 1e300, tg = 1e300, tgn = 1e300;
     for (int round = 0; round < 3; ++round) {  // interleaved, best of three
       tb = std::min(tb, timePerCall([&] { bareSharma(1.5, std::sqrt((1 - (1.45 * 1.45) / 2.25) / 0.25), c.seed, step, nsteps, end); }, reps));
       tt = std::min(tt, timePerCall([&] { p = tracer.trace(c.seed); }, reps));
       tn = std::min(tn, timePerCall([&] { bareTracer.trace(c.seed); }, reps));
+      tg = std::min(tg, timePerCall([&] { generalTracer.trace(c.seed); }, reps));
+      tgn = std::min(tgn, timePerCall([&] { generalQuietTracer.trace(c.seed); }, reps));
     }
     const double perBare = tb / nsteps, perTracer = tt / p.steps, perNoRec = tn / p.steps;
+    const double perGeneral = tg / p.steps, perGeneralNoRec = tgn / p.steps;
     out["overhead"] = {{"steps", nsteps}, {"bare_seconds_per_step", perBare},
                        {"tracer_seconds_per_step", perTracer}, {"ratio", perTracer / perBare},
                        {"tracer_no_recording_seconds_per_step", perNoRec},
                        {"ratio_no_recording", perNoRec / perBare},
+                       {"general_path_seconds_per_step", perGeneral},
+                       {"general_path_no_recording_seconds_per_step", perGeneralNoRec},
+                       {"ratio_general_path", perGeneral / perBare},
+                       {"ratio_general_path_no_recording", perGeneralNoRec / perBare},
                        {"bare_end_vs_tracer_end", norm(end - p.end.r)}};
     std::printf("overhead: bare Sharma %.2f ns/step (%.1f M steps/s); tracer %.2f ns/step with "
-                "recording (ratio %.2f), %.2f ns/step without (ratio %.2f)\n",
+                "recording (ratio %.2f), %.2f ns/step without (ratio %.2f); every step through "
+                "the general path: %.2f (ratio %.2f), %.2f without recording (ratio %.2f)\n",
                 perBare * 1e9, 1e-6 / perBare, perTracer * 1e9, perTracer / perBare,
-                perNoRec * 1e9, perNoRec / perBare);
+                perNoRec * 1e9, perNoRec / perBare, perGeneral * 1e9, perGeneral / perBare,
+                perGeneralNoRec * 1e9, perGeneralNoRec / perBare);
   }
 
   const fs::path jsonPath = fs::path(o.outDir) / "integrators.json";

@@ -273,3 +273,76 @@ TEST_CASE("thin shells: a glass plate down to 1e-6 thick shifts a ray by the tex
     }
   }
 }
+
+TEST_CASE("runs of plain steps handed to the medium give the general path's rays bit for bit",
+          "[tracer][fastpath]") {
+  // Every fixed-step integrator, analytic media with and without regions, a grid, surfaces near
+  // and far, limits on steps and propagation: the fast path (Medium::advance) must not change a
+  // single bit of any recorded point or counter.
+  struct Case {
+    const char* name;
+    World world;
+    Box box;
+    std::vector<Seed> seeds;
+    double step;
+    std::int64_t maxSteps;
+    double maxProp;
+  };
+  std::vector<Case> cases;
+  {
+    const Box box = fiberBox();
+    cases.push_back({"fiber", World{{fiber()}, 0, nullptr}, box,
+                     {{{0.2, 0.05, 0}, {0.03, 0.1, 1}}, {{0, 0, 0}, {0.2, 0, 1}}}, 0.02, 100000, 30});
+    cases.push_back({"fiber, max steps", World{{fiber()}, 0, nullptr}, box,
+                     {{{0.2, 0.05, 0}, {0.03, 0.1, 1}}}, 0.02, 777, INFINITY});
+  }
+  {
+    const Box box{{-2, -2, -2}, {2, 2, 2}};
+    auto lens = std::make_shared<LuneburgMedium>(Vec3(), 1.0);
+    cases.push_back({"luneburg", World{{lens}, 0, nullptr}, box,
+                     {{{-1.9, 0.3, 0}, {1, 0, 0}}, {{-1.9, 0.99, 0.05}, {1, 0, 0}}}, 0.01, 100000, INFINITY});
+  }
+  {
+    // A mirage with an absorbing plane near the turning point and a glass sphere far away.
+    const double a = 0.2;
+    auto m = std::make_shared<LinearN2Medium>(Vec3(), Vec3(0, a, 0), 1.0);
+    const Box box{{-0.1, 0.0, -0.5}, {6, 1, 0.5}};
+    std::vector<SceneObject> objs = {
+        shapeObject(test::plane({0, 0.44, 0}, {0, 1, 0}), 0, 0, SurfaceKind::Absorber),
+        shapeObject(sphere({4.5, 0.7, 0}, 0.2), 1, 0)};
+    World w{{m, std::make_shared<HomogeneousMedium>(1.5)}, 0,
+            std::make_shared<Geometry>(objs, box, 0.05)};
+    cases.push_back({"mirage + surfaces", w, box,
+                     {{{0, 0.5, 0}, {std::cos(0.2), -std::sin(0.2), 0}},
+                      {{0, 0.5, 0}, {std::cos(0.1), -std::sin(0.1), 0}},
+                      {{0, 0.7, 0}, {1, 0, 0}}}, 0.01, 100000, INFINITY});
+  }
+  for (const Case& c : cases) {
+    for (IntegratorType type : {IntegratorType::Euler, IntegratorType::RK4, IntegratorType::Sharma,
+                                IntegratorType::Symplectic}) {
+      INFO(c.name << " " << integratorName(type));
+      TraceSettings cfg = settings(type, c.step);
+      cfg.maxSteps = c.maxSteps;
+      cfg.maxPropagation = c.maxProp;
+      TraceSettings slow = cfg;
+      slow.fastPath = false;
+      for (const Seed& seed : c.seeds) {
+        const RayPath a = Tracer(c.world, c.box, cfg).trace(seed);
+        const RayPath b = Tracer(c.world, c.box, slow).trace(seed);
+        REQUIRE(a.r.size() == b.r.size());
+        bool same = true;
+        for (std::size_t k = 0; k < a.r.size(); ++k)
+          same = same && a.r[k].x == b.r[k].x && a.r[k].y == b.r[k].y && a.r[k].z == b.r[k].z &&
+                 a.dir[k].x == b.dir[k].x && a.n[k] == b.n[k] && a.L[k] == b.L[k] &&
+                 a.s[k] == b.s[k] && a.t[k] == b.t[k] && a.event[k] == b.event[k];
+        CHECK(same);
+        CHECK(a.reason == b.reason);
+        CHECK(a.steps == b.steps);
+        CHECK(a.straightSegments == b.straightSegments);
+        CHECK(a.surfaceEvents == b.surfaceEvents);
+        // The fast path may spend one more step's evaluations where a run ends on an event.
+        CHECK(a.evaluations >= b.evaluations);
+      }
+    }
+  }
+}

@@ -213,6 +213,16 @@ class SmoothMedium : public Medium {
     auto f = [&self, wl](const Vec3& r, IndexSample& S) GRIN_LAMBDA_INLINE { return self.eval(r, wl, S); };
     return stepWith(f, s0, S0, dt, spec);
   }
+  /// The run of steps with the step, the limit and the region level called directly (Derived
+  /// is final: its own transfer when it has one, else the one above, inlined).
+  GRIN_FLATTEN std::int64_t advance(RayState& st, IndexSample& S, const StepSpec& spec,
+                                    const StepRun& run, std::int64_t& evaluations) const override {
+    const Derived& self = *static_cast<const Derived*>(this);
+    auto step = [&](const RayState& a, const IndexSample& b) GRIN_LAMBDA_INLINE {
+      return self.transfer(a, b, run.dt, spec);
+    };
+    return advanceRun(self, step, st, S, spec, run, evaluations);
+  }
 };
 
 }  // namespace grin

@@ -15,6 +15,7 @@
 
 #include <cmath>
 #include <cstddef>
+#include <cstdint>
 #include <memory>
 #include <string>
 #include <vector>
@@ -90,6 +91,56 @@ inline StepResult straightStep(const RayState& s0, const IndexSample& S0, double
   return out;
 }
 
+/// A run of fixed curved steps handed to the medium at once (Medium::advance): the tracer's
+/// per-step bookkeeping, for the stretch where nothing can happen but steps.
+struct StepRun {
+  double dt = 0;                  ///< every step's dt
+  std::int64_t maxSteps = 0;      ///< at most this many
+  Box box;                        ///< each step must end inside (Box::level <= 0)
+  double sMax = INFINITY;         ///< and with arc length s <= sMax
+  double maxD2 = INFINITY;        ///< and with |D|^2 <= maxD2 at its end (bounds the sagitta)
+  /// Called with each accepted state (recording), or null.
+  void (*record)(void* context, const RayState&, const IndexSample&) = nullptr;
+  void* context = nullptr;
+};
+
+class Medium;
+
+/// Finite end state of a step (overflow at extreme scales counts as no index).
+inline bool finiteStep(const StepResult& r) {
+  return isFinite(r.end.r) && isFinite(r.end.T) && std::isfinite(r.end.L) &&
+         std::isfinite(r.end.s) && std::isfinite(r.endSample.n) && isFinite(r.endSample.D);
+}
+
+/// The loop of Medium::advance over a medium `m` (its transferLimit and regionLevel) and a step
+/// function `step(state, sample) -> StepResult` of run.dt. Each step is taken exactly as the
+/// tracer's general path would take it, and the run stops before the first step the tracer would
+/// treat otherwise: a limit shorter than dt or straight, an invalid or non-finite step, an end
+/// outside the box or region, beyond sMax or with |D|^2 > maxD2.
+template <class M, class Step>
+std::int64_t advanceRun(const M& m, const Step& step, RayState& st, IndexSample& S,
+                        const StepSpec& spec, const StepRun& run, std::int64_t& evaluations) {
+  std::int64_t k = 0;
+  while (k < run.maxSteps) {
+    const TransferLimit lim = m.transferLimit(st, S, spec.wavelength);
+    if (lim.straight || !(lim.dtMax >= run.dt)) break;
+    const StepResult r = step(st, S);
+    evaluations += r.evaluations;
+    if (!r.valid || !finiteStep(r)) break;
+    const Vec3& p = r.end.r;
+    if (!(p.x >= run.box.lo.x && p.x <= run.box.hi.x && p.y >= run.box.lo.y &&
+          p.y <= run.box.hi.y && p.z >= run.box.lo.z && p.z <= run.box.hi.z))
+      break;
+    if (r.end.s > run.sMax || m.regionLevel(spec.region, p) > 0) break;
+    if (run.maxD2 < INFINITY && !(norm2(r.endSample.D) <= run.maxD2)) break;
+    st = r.end;
+    S = r.endSample;
+    ++k;
+    if (run.record) run.record(run.context, st, S);
+  }
+  return k;
+}
+
 class Medium {
  public:
   virtual ~Medium() = default;
@@ -128,6 +179,15 @@ class Medium {
   /// Items 5 and 6: move `s0` (whose index sample is `S0`) over dt with `spec.type`.
   virtual StepResult transfer(const RayState& s0, const IndexSample& S0, double dt,
                               const StepSpec& spec) const = 0;
+
+  /// Takes up to run.maxSteps fixed curved steps of run.dt from (st, S) (see advanceRun), each
+  /// exactly as one transfer(); returns how many, st and S at the last. `evaluations` counts
+  /// every evaluation spent, the step that ended the run included.
+  virtual std::int64_t advance(RayState& st, IndexSample& S, const StepSpec& spec,
+                               const StepRun& run, std::int64_t& evaluations) const {
+    auto step = [&](const RayState& a, const IndexSample& b) { return transfer(a, b, run.dt, spec); };
+    return advanceRun(*this, step, st, S, spec, run, evaluations);
+  }
 
   /// Bytes of memory the medium holds (for run summaries).
   virtual std::size_t memoryBytes() const { return sizeof(*this); }

@@ -238,6 +238,7 @@ RayPath Tracer::trace(const Seed& seed, const SurfaceHandler& onSurface) const {
   };
 
   std::int64_t iterations = 0;  // a guard: every pass must make progress or stop
+  bool afterRun = false;        // the last pass was a run of plain steps that stopped on an event
   while (true) {
     if (path.steps + path.straightSegments >= cfg.maxSteps ||
         ++iterations > 4 * cfg.maxSteps + 1000) {
@@ -246,6 +247,52 @@ RayPath Tracer::trace(const Seed& seed, const SurfaceHandler& onSurface) const {
     }
     const TransferLimit lim = medium->transferLimit(st, S, spec.wavelength);
     spec.region = region;
+
+    // Runs of plain fixed steps, handed to the medium at once: where the next steps can meet no
+    // event (box, region, maximum propagation, a surface), the tracer's bookkeeping is only
+    // "take the step, record it". The run stops before the first step that needs more; that
+    // step is then taken below, as if there had been no run.
+    if (cfg.fastPath && !adaptive && !afterRun && !lim.straight && lim.dtMax >= h) {
+      StepRun run;
+      run.dt = h;
+      run.maxSteps = cfg.maxSteps - (path.steps + path.straightSegments);
+      run.box = mBounds;
+      run.sMax = cfg.maxPropagation;
+      bool clear = true;
+      if (geometry) {
+        // Only in a box of at most 8^3 mask cells around the ray that holds no surface; each
+        // step's reach (chord box + 1.5 sagitta + geomEps, below) stays inside it because its
+        // ends stay half a cell inside and |D| bounds the sagitta.
+        const double c = geometry->cellSize(), half = 3.5 * c, margin = 0.5 * c;
+        const Box near{st.r - Vec3(half, half, half), st.r + Vec3(half, half, half)};
+        clear = cfg.gating && margin > 2 * geomEps && !geometry->mayHit(near);
+        if (clear) {
+          for (int i = 0; i < 3; ++i) {
+            run.box.lo[i] = std::max(run.box.lo[i], near.lo[i] + margin);
+            run.box.hi[i] = std::min(run.box.hi[i], near.hi[i] - margin);
+          }
+          const double dMax = (margin - geomEps) * 8.0 / (1.5 * h * h);
+          run.maxD2 = dMax * dMax;
+          clear = norm2(S.D) <= run.maxD2;
+        }
+      }
+      if (clear) {
+        if (cfg.record) {
+          run.record = [](void* ctx, const RayState& a, const IndexSample& b) {
+            record(*static_cast<RayPath*>(ctx), a, b);
+          };
+          run.context = &path;
+        }
+        const std::int64_t k = medium->advance(st, S, spec, run, path.evaluations);
+        if (k > 0) {
+          path.steps += k;
+          ignoreObject = -1;
+          afterRun = k < run.maxSteps;
+          continue;
+        }
+      }
+    }
+    afterRun = false;
     StepResult res;
     double dt = 0;
     Event ev = Event::None;
@@ -253,9 +300,7 @@ RayPath Tracer::trace(const Seed& seed, const SurfaceHandler& onSurface) const {
     // A step whose state is not finite (overflow at extreme scales) counts as meeting no index.
     auto step = [&](double d) {
       StepResult r = medium->transfer(st, S, d, spec);
-      if (r.valid && !(isFinite(r.end.r) && isFinite(r.end.T) && std::isfinite(r.end.L) &&
-                       std::isfinite(r.end.s) && std::isfinite(r.endSample.n) && isFinite(r.endSample.D)))
-        r.valid = false;
+      if (r.valid && !finiteStep(r)) r.valid = false;
       return r;
     };
 
@@ -362,12 +407,20 @@ RayPath Tracer::trace(const Seed& seed, const SurfaceHandler& onSurface) const {
       // Surfaces along the step's path: chords that stay within geomEps of it, searched only
       // where the mask holds surfaces (METHOD.md section 4, the paper's Fig. 3 case).
       if (geometry && dt > 0) {
-        const double dmax = std::fmax(norm(S.D), norm(res.endSample.D));
-        double sag = dt * dt * dmax / 8.0;  // how far the path strays from its chord
+        // How far the path strays from its chord, and the box its chords may reach.
+        auto sagitta = [&] { return dt * dt * std::fmax(norm(S.D), norm(res.endSample.D)) / 8.0; };
+        auto reachOf = [&](double sg) {
+          Box b{res.end.r, res.end.r};
+          for (int i = 0; i < 3; ++i) {
+            b.lo[i] = std::fmin(st.r[i], res.end.r[i]) - 1.5 * sg - geomEps;
+            b.hi[i] = std::fmax(st.r[i], res.end.r[i]) + 1.5 * sg + geomEps;
+          }
+          return b;
+        };
+        double sag = sagitta();
+        bool near = !cfg.gating || geometry->mayHit(reachOf(sag));
         constexpr int kMaxChords = 64;
-        if (sag > kMaxChords * kMaxChords * geomEps &&
-            (!cfg.gating || geometry->mayHit(Box{st.r - Vec3(1, 1, 1) * (norm(res.end.r - st.r) + sag),
-                                                 st.r + Vec3(1, 1, 1) * (norm(res.end.r - st.r) + sag)}))) {
+        if (near && sag > kMaxChords * kMaxChords * geomEps) {
           // Near surfaces a step so curved that 64 chords stray more than geomEps from it is cut
           // (the sagitta goes as dt^2, the chords needed as dt), so no graze is missed.
           const double dtCut = dt * kMaxChords * std::sqrt(geomEps / sag) * 0.99;
@@ -377,15 +430,11 @@ RayPath Tracer::trace(const Seed& seed, const SurfaceHandler& onSurface) const {
             res = cut;
             dt = dtCut;
             ev = Event::None;
-            sag = dt * dt * std::fmax(norm(S.D), norm(res.endSample.D)) / 8.0;
+            sag = sagitta();
+            near = !cfg.gating || geometry->mayHit(reachOf(sag));
           }
         }
-        Box reach{res.end.r, res.end.r};
-        for (int i = 0; i < 3; ++i) {
-          reach.lo[i] = std::fmin(st.r[i], res.end.r[i]) - 1.5 * sag - geomEps;
-          reach.hi[i] = std::fmax(st.r[i], res.end.r[i]) + 1.5 * sag - 0.0 + geomEps;
-        }
-        if (!cfg.gating || geometry->mayHit(reach)) {
+        if (near) {
           const int chords = std::clamp(static_cast<int>(std::ceil(std::sqrt(sag / geomEps))), 1, kMaxChords);
           Vec3 a = st.r;
           for (int k = 1; k <= chords; ++k) {

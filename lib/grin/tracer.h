@@ -63,6 +63,10 @@ struct TraceSettings {
   double geometryTolerance = 1e-9;
   bool gating = true;                ///< ask Embree only where the mask has surfaces
   bool record = true;                ///< keep every point (false: only the end state)
+  /// Hand runs of plain fixed steps (no event possible: inside the box and region, below the
+  /// maximum propagation, no surface near) to the medium at once (Medium::advance). The paths
+  /// are the same, bit for bit, as with every step through the tracer's general path (false).
+  bool fastPath = true;
 };
 
 struct Seed {
