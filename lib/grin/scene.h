@@ -12,6 +12,8 @@
 
 #include "grin/medium.h"
 #include "grin/geometry/geometry.h"
+#include "grin/light/receiver.h"
+#include "grin/light/source.h"
 #include "grin/light/camera.h"
 #include "grin/tracer.h"
 
@@ -31,6 +33,11 @@ struct Scene {
   std::vector<Seed> seeds;
   TraceSettings settings;
   std::uint64_t randomSeed = 0;  ///< the seed of counter-based random streams
+  /// Light transport (docs/scene-format.md, "sources", "receivers").
+  double unitMeters = 1e-3;              ///< metres per scene length unit ("units", default mm)
+  std::vector<double> absorption;        ///< per medium: Beer-Lambert coefficient, 1/scene unit
+  std::vector<LightSource> sources;
+  std::vector<ReceiverSpec> receivers;
   // Camera images (docs/rendering.md): "cameras" and "camera_settings".
   std::vector<Camera> cameras;
   RenderSettings cameraSettings;          ///< density estimation, Fresnel branching, shadow rays
