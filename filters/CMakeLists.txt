@@ -5,6 +5,7 @@ add_library(grin_vtk
   grin_vtk/receiver.cxx
   grin_vtk/camera_image.cxx
   grin_vtk/vtkGrinRayTracer.cxx
+  grin_vtk/vtkGrinReceiver.cxx
   grin_vtk/vtkGrinVDBReader.cxx
   grin_vtk/volume.cxx
 )

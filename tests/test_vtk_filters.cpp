@@ -33,6 +33,7 @@
 #include "grin/media/vdb.h"
 #include "grin/scene.h"
 #include "grin_vtk/vtkGrinRayTracer.h"
+#include "grin_vtk/vtkGrinReceiver.h"
 #include "grin_vtk/vtkGrinVDBReader.h"
 #include "helpers.h"
 
@@ -507,4 +508,119 @@ TEST_CASE("vtkGrinRayTracer reports progress from the pipeline's thread and hono
   tracer->Update();
   CHECK(tracer->GetOutput()->GetNumberOfLines() == 0);
   CHECK(seen.values.size() == 2);  // 0, then the first chunk; no more after the abort
+}
+
+namespace {
+// A point source of 1 W, isotropic, 1 m below a receiving plane; the grid is tilted in the plane
+// (u along (1, 1, 0)/sqrt 2) so that the direction matrix matters.
+std::string receiverJSON(const std::string& name = "screen") {
+  return R"({"units": "m", "bounds": {"min": [-3, -3, -3], "max": [3, 3, 3]},
+    "medium": {"type": "homogeneous", "n": 1},
+    "objects": [{"name": "plane", "shape": {"type": "plane", "point": [0, 0, 1], "normal": [0, 0, 1]},
+                 "surface": "receiver"}],
+    "sources": [{"type": "point", "position": [0, 0, 0], "power": 1}],
+    "receivers": [{"name": ")" + name + R"(", "object": "plane", "u": [0.70710678118654752, 0.70710678118654752, 0],
+                   "size": [2, 1], "pixels": [16, 8]}], "seed": 7})";
+}
+}  // namespace
+
+TEST_CASE("vtkGrinReceiver: irradiance on the receiver's grid, inverse-square law, budget, seed",
+          "[vtk][filters][receiver]") {
+  vtkNew<vtkGrinReceiver> rec;
+  rec->SetSceneJSON(receiverJSON().c_str());
+  rec->SetNumberOfPhotons(200000);
+  rec->UpdateInformation();
+  int extent[6];
+  rec->GetOutputInformation(0)->Get(vtkStreamingDemandDrivenPipeline::WHOLE_EXTENT(), extent);
+  CHECK(extent[1] == 15);
+  CHECK(extent[3] == 7);
+  rec->Update();
+  vtkImageData* img = rec->GetOutput();
+  REQUIRE(img->GetNumberOfPoints() == 16 * 8);
+  double spacing[3];
+  img->GetSpacing(spacing);
+  CHECK(spacing[0] == Approx(2.0 / 16));
+  CHECK(spacing[1] == Approx(1.0 / 8));
+  vtkDataArray* E = img->GetPointData()->GetArray("Irradiance");
+  vtkDataArray* sigma = img->GetPointData()->GetArray("PhotonNoise");
+  REQUIRE(E);
+  REQUIRE(sigma);
+  REQUIRE(img->GetPointData()->GetArray("Illuminance"));
+  // Every point sits on the plane z = 1, in the tilted grid, and its irradiance is the inverse-
+  // square and cosine law I cos(theta) / r^2 = (1 / 4 pi) / r^3 within photon noise.
+  double chi2 = 0;
+  for (vtkIdType i = 0; i < img->GetNumberOfPoints(); ++i) {
+    double p[3];
+    img->GetPoint(i, p);  // applies the direction matrix
+    CHECK(p[2] == Approx(1.0).margin(1e-12));
+    const double r = std::sqrt(p[0] * p[0] + p[1] * p[1] + 1.0);
+    const double exact = 1.0 / (4 * M_PI * r * r * r);
+    const double z = (E->GetTuple1(i) - exact) / sigma->GetTuple1(i);
+    chi2 += z * z;
+  }
+  // Pixel-centre value against the pixel average: curvature of 1/r^3 over a pixel is < 1 % here.
+  CHECK(chi2 / img->GetNumberOfPoints() < 1.6);
+  // The four corners of the grid: centre +- 1 along u, +- 0.5 along v (pixel centres inset).
+  double p0[3];
+  img->GetPoint(0, p0);
+  const double s2 = std::sqrt(0.5);
+  const double ux = -(1 - 1.0 / 16), vy = -(0.5 - 0.5 / 8);
+  CHECK(p0[0] == Approx(ux * s2 - vy * s2).margin(1e-12));
+  CHECK(p0[1] == Approx(ux * s2 + vy * s2).margin(1e-12));
+  // Energy: the plane, clipped to the box (a 6 x 6 square at distance 1), takes the fraction
+  // 4 atan(a^2 / (d sqrt(2 a^2 + d^2))) / (4 pi) of the light (a = 3, d = 1); the budget closes.
+  const double f = std::atan(9 / std::sqrt(19.0)) / M_PI;
+  CHECK(rec->GetEmittedPower() == Approx(1.0));
+  CHECK(rec->GetReceivedPower() == Approx(f).margin(4 * std::sqrt(f * (1 - f) / 200000)));
+  CHECK(std::fabs(rec->GetEnergyImbalance()) < 1e-12);
+
+  // Same seed, same image, whatever the thread count; another seed, another image.
+  std::vector<double> first(img->GetNumberOfPoints());
+  for (vtkIdType i = 0; i < img->GetNumberOfPoints(); ++i) first[i] = E->GetTuple1(i);
+  rec->SetNumberOfThreads(1);
+  rec->Update();
+  bool same = true;
+  for (vtkIdType i = 0; i < img->GetNumberOfPoints(); ++i)
+    same = same && rec->GetOutput()->GetPointData()->GetArray("Irradiance")->GetTuple1(i) == first[i];
+  CHECK(same);
+  rec->SetSeed(8);
+  rec->Update();
+  same = true;
+  for (vtkIdType i = 0; i < img->GetNumberOfPoints(); ++i)
+    same = same && rec->GetOutput()->GetPointData()->GetArray("Irradiance")->GetTuple1(i) == first[i];
+  CHECK_FALSE(same);
+}
+
+TEST_CASE("vtkGrinReceiver reports errors and aborts with an empty output", "[vtk][filters][receiver]") {
+  std::string message;
+  vtkNew<vtkCallbackCommand> onError;
+  onError->SetClientData(&message);
+  onError->SetCallback([](vtkObject*, unsigned long, void* client, void* data) {
+    *static_cast<std::string*>(client) = static_cast<const char*>(data);
+  });
+  vtkNew<vtkGrinReceiver> rec;
+  rec->AddObserver(vtkCommand::ErrorEvent, onError);
+  rec->SetSceneJSON(receiverJSON().c_str());
+  rec->SetReceiverName("elsewhere");
+  rec->Update();
+  CHECK(message.find("no receiver named 'elsewhere'") != std::string::npos);
+  CHECK(message.find("screen") != std::string::npos);
+  CHECK(rec->GetOutput()->GetNumberOfPoints() == 0);
+
+  message.clear();
+  rec->SetReceiverName("");
+  rec->SetSceneJSON(fiberJSON().c_str());  // no sources, no receivers
+  rec->Update();
+  CHECK(message.find("no receiver") != std::string::npos);
+
+  // An abort from a progress observer: the run stops, the output is empty.
+  rec->SetSceneJSON(receiverJSON().c_str());
+  rec->SetNumberOfPhotons(2000000);
+  vtkNew<vtkCallbackCommand> onProgress;
+  onProgress->SetCallback([](vtkObject* caller, unsigned long, void*, void* data) {
+    if (*static_cast<double*>(data) > 0) static_cast<vtkAlgorithm*>(caller)->SetAbortExecute(1);
+  });
+  rec->AddObserver(vtkCommand::ProgressEvent, onProgress);
+  rec->Update();
+  CHECK(rec->GetOutput()->GetNumberOfPoints() == 0);
 }

@@ -17,6 +17,7 @@ so run this before LoadPlugin (load_grin.py next to this file does both):
     LoadPlugin(".../plugins/paraview/GrinPlugin.py", ns=globals())
     tracer = GrinRayTracer(Input=seeds, SceneFileName="data/scenes/fiber.json")
     grid = GrinVDBReader(FileName="fiber.vdb", GridName="n")   # or File > Open a .vdb
+    light = GrinReceiver(SceneFileName="data/scenes/fiber_led.json", NumberOfPhotons=100000)
 """
 import os
 import sys
@@ -148,3 +149,46 @@ class GrinVDBReader(_Reader):
     def SetGridName(self, name):
         """The grid to read (a FloatGrid of refractive index)."""
         _Reader.SetGridName(self, name)
+
+
+_Receiver = grin.vtk.Receiver
+
+
+@smproxy.source(name="GrinReceiver", label="Grin Receiver")
+@smhint.xml('<ShowInMenu category="grin" />')
+class GrinReceiver(_Receiver):
+    """Photon-mapped irradiance on a receiver of a grin scene (grin.vtk.Receiver): image data on
+    the receiver's pixel grid with point arrays Irradiance [W/m^2], Illuminance [lux] and
+    PhotonNoise. The image depends on the seed and the photon count only."""
+
+    def __init__(self):
+        _Receiver.__init__(self)
+
+    @smproperty.stringvector(name="SceneFileName", default_values="")
+    @smdomain.filelist()
+    @smhint.filechooser(extensions="json", file_description="grin scene (JSON)")
+    def SetSceneFileName(self, path):
+        """The grin scene (JSON) with sources and receivers."""
+        _Receiver.SetFileName(self, path or None)
+
+    @smproperty.intvector(name="NumberOfPhotons", default_values=100000)
+    @smdomain.intrange(min=1)
+    def SetNumberOfPhotonsValue(self, n):
+        """Photons emitted by all sources together."""
+        _Receiver.SetNumberOfPhotons(self, int(n))
+
+    @smproperty.intvector(name="Seed", default_values=-1)
+    def SetSeedValue(self, seed):
+        """Random seed; -1: the scene's."""
+        _Receiver.SetSeed(self, None if int(seed) < 0 else int(seed))
+
+    @smproperty.stringvector(name="ReceiverName", default_values="")
+    def SetReceiverNameValue(self, name):
+        """The receiver to show (empty: the scene's first)."""
+        _Receiver.SetReceiverName(self, name or None)
+
+    @smproperty.intvector(name="NumberOfThreads", default_values=0)
+    @smdomain.intrange(min=0)
+    def SetNumberOfThreadsValue(self, n):
+        """Threads (0: all cores); the image does not depend on it."""
+        _Receiver.SetNumberOfThreads(self, int(n))

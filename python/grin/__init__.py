@@ -235,3 +235,69 @@ def read_vdb(path, grid="n"):
     """Reads index grid `grid` of a .vdb file (GrinError names the file and the grid)."""
     path = str(path)
     return IndexGrid(_require_native().read_vdb(path, grid), path, grid)
+
+
+class ReceiverImage:
+    """One receiver of a photon run: (ny, nx) numpy images and the grid they lie on.
+
+    irradiance [W/m^2], illuminance [lux], sigma (one-sigma photon noise of irradiance);
+    pixel (iy, ix) is centred at origin + ix * spacing[0] * u + iy * spacing[1] * v.
+    power: watts received on the whole object; power_on_grid: watts that landed in a pixel.
+    """
+
+    __slots__ = ("name", "irradiance", "illuminance", "sigma", "origin", "u", "v", "spacing",
+                 "center", "size", "power", "power_on_grid", "hits", "pixel_area_m2")
+
+    def __init__(self, d):
+        for k in self.__slots__:
+            setattr(self, k, d[k])
+
+    @property
+    def shape(self):
+        return self.irradiance.shape
+
+    def pixel_centers(self):
+        """(ny, nx, 3): the world position of every pixel centre."""
+        ny, nx = self.shape
+        o, u, v = (_np.asarray(a, dtype=float) for a in (self.origin, self.u, self.v))
+        ix = _np.arange(nx)[None, :, None] * self.spacing[0]
+        iy = _np.arange(ny)[:, None, None] * self.spacing[1]
+        return o + ix * u + iy * v
+
+    def __repr__(self):
+        return f"<grin.ReceiverImage {self.name!r} {self.shape}: {self.power:.4g} W received>"
+
+
+class RenderResult:
+    """What grin.render returns: receivers (ReceiverImage), budgets (one dict per source:
+    emitted, received, absorbed_surfaces, absorbed_media, escaped, terminated, roulette_killed,
+    roulette_gained, relative_imbalance), total (the same summed), stats, seed."""
+
+    def __init__(self, d):
+        self.receivers = [ReceiverImage(r) for r in d["receivers"]]
+        self.budgets = list(d["budgets"])
+        self.total = dict(d["total"])
+        self.stats = dict(d["stats"])
+        self.seed = d["seed"]
+
+    def receiver(self, name):
+        for r in self.receivers:
+            if r.name == name:
+                return r
+        raise KeyError(f"no receiver named {name!r} (have {[r.name for r in self.receivers]})")
+
+    def __repr__(self):
+        return (f"<grin.RenderResult {len(self.receivers)} receivers, "
+                f"{self.stats['photons']} photons, seed {self.seed}>")
+
+
+def render(scene, photons=100000, *, seed=None, threads=0, progress=None):
+    """Traces photons from the scene's sources to its receivers (the light of `grin render`).
+
+    seed: the random seed (default: the scene's); the result depends on it and on `photons`
+    only, never on `threads`. progress(done, total) is called now and then (an exception it
+    raises stops the run and is re-raised). Returns a RenderResult.
+    """
+    native = scene._native if isinstance(scene, Scene) else scene
+    return RenderResult(_require_native().render(native, int(photons), seed, int(threads),
+                                                 progress))

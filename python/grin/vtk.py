@@ -119,7 +119,32 @@ def index_grid_to_image_data(grid):
     return img
 
 
-_LAZY = {"RayTracer": lambda: _make_ray_tracer(), "VdbReader": lambda: _make_vdb_reader()}
+def receiver_to_image_data(receiver):
+    """vtkImageData of a grin.ReceiverImage, as the C++ writer makes it (`grin render`'s VTI):
+    nx x ny x 1 points on the pixel centres, origin pixel (0, 0), spacing the pixel size,
+    direction matrix (u, v, u x v), point arrays Irradiance [W/m^2], Illuminance [lux] and
+    PhotonNoise (one sigma of Irradiance)."""
+    core, dm, ns = _vtk()
+    ny, nx = receiver.shape
+    img = dm.vtkImageData()
+    img.SetDimensions(nx, ny, 1)
+    img.SetOrigin(*receiver.origin)
+    img.SetSpacing(receiver.spacing[0], receiver.spacing[1], 1.0)
+    u, v = np.asarray(receiver.u, float), np.asarray(receiver.v, float)
+    n = np.cross(u, v)
+    img.SetDirectionMatrix(u[0], v[0], n[0], u[1], v[1], n[1], u[2], v[2], n[2])
+    for name, values in (("Irradiance", receiver.irradiance), ("Illuminance", receiver.illuminance),
+                         ("PhotonNoise", receiver.sigma)):
+        arr = ns.numpy_to_vtk(np.ascontiguousarray(values, dtype=np.float64).ravel(), deep=True,
+                              array_type=core.VTK_DOUBLE)
+        arr.SetName(name)
+        img.GetPointData().AddArray(arr)
+    img.GetPointData().SetActiveScalars("Irradiance")
+    return img
+
+
+_LAZY = {"RayTracer": lambda: _make_ray_tracer(), "VdbReader": lambda: _make_vdb_reader(),
+         "Receiver": lambda: _make_receiver()}
 
 
 def __getattr__(name):
@@ -130,6 +155,97 @@ def __getattr__(name):
         globals()[name] = cls
         return cls
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def _make_receiver():
+    Base = _algorithm_base()
+
+    class Receiver(Base):
+        """Photon-mapped irradiance on a scene's receiver as vtkImageData (a VTK source).
+
+        Properties: FileName (the scene JSON, with sources and receivers), NumberOfPhotons
+        (default 100000), Seed (None: the scene's), NumberOfThreads (0: all cores; the image
+        does not depend on it), ReceiverName (None: the first). The output is
+        grin.vtk.receiver_to_image_data of that receiver; the run's energy budget is kept in
+        LastResult. On failure it reports the error through VTK, keeps it in LastError and
+        returns 0.
+        """
+
+        def __init__(self):
+            Base.__init__(self, nInputPorts=0, nOutputPorts=1, outputType="vtkImageData")
+            self._file = None
+            self._photons = 100000
+            self._seed = None
+            self._threads = 0
+            self._receiver = None
+            self.LastError = None
+            self.LastResult = None
+
+        def _set(self, attr, value):
+            if getattr(self, attr) != value:
+                setattr(self, attr, value)
+                self.Modified()
+
+        def SetFileName(self, path):
+            self._set("_file", None if path is None else os.fspath(path))
+
+        def GetFileName(self):
+            return self._file
+
+        def SetNumberOfPhotons(self, n):
+            self._set("_photons", int(n))
+
+        def GetNumberOfPhotons(self):
+            return self._photons
+
+        def SetSeed(self, seed):
+            self._set("_seed", None if seed is None else int(seed))
+
+        def GetSeed(self):
+            return self._seed
+
+        def SetNumberOfThreads(self, n):
+            self._set("_threads", int(n))
+
+        def GetNumberOfThreads(self):
+            return self._threads
+
+        def SetReceiverName(self, name):
+            self._set("_receiver", name or None)
+
+        def GetReceiverName(self):
+            return self._receiver
+
+        def GetOutput(self, port=0):
+            return self.GetOutputDataObject(port)
+
+        def RequestData(self, request, inInfo, outInfo):
+            _, dm, _ = _vtk()
+            import grin
+            self.LastError = None
+            try:
+                if not self._file:
+                    raise ValueError("Receiver: no scene file (SetFileName)")
+                scene = grin.Scene.load(self._file)
+                result = grin.render(scene, self._photons, seed=self._seed, threads=self._threads,
+                                     progress=lambda done, total: self.UpdateProgress(done / total))
+                if not result.receivers:
+                    raise grin.GrinError(f"{self._file}: the scene has no receiver")
+                rec = (result.receivers[0] if self._receiver is None
+                       else result.receiver(self._receiver))
+                self.LastResult = result
+                out = dm.vtkImageData.GetData(outInfo)
+                out.ShallowCopy(receiver_to_image_data(rec))
+            except Exception as e:
+                self.LastError = e
+                from vtkmodules.vtkCommonCore import vtkOutputWindow
+                vtkOutputWindow.GetInstance().DisplayErrorText(f"grin.vtk.Receiver: {e}\n")
+                return 0
+            return 1
+
+    Receiver.__module__ = __name__
+    Receiver.__qualname__ = "Receiver"
+    return Receiver
 
 
 def _make_vdb_reader():

@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "grin/error.h"
+#include "grin/light/photon_tracer.h"
 #include "grin/media/dense.h"
 #include "grin/media/vdb.h"
 #include "grin/medium.h"
@@ -275,6 +276,106 @@ py::dict settingsDict(const grin::TraceSettings& s) {
   return d;
 }
 
+py::array_t<double> image2(const std::vector<double>& v, int nx, int ny) {
+  const auto d = static_cast<py::ssize_t>(sizeof(double));
+  py::array_t<double> a({py::ssize_t(ny), py::ssize_t(nx)}, {py::ssize_t(nx) * d, d});
+  std::copy(v.begin(), v.end(), a.mutable_data());
+  return a;
+}
+
+py::tuple vec3Tuple(const grin::Vec3& v) { return py::make_tuple(v.x, v.y, v.z); }
+
+py::dict budgetDict(const grin::EnergyBudget& b) {
+  py::dict d;
+  d["source"] = b.source;
+  d["photons"] = b.photons;
+  d["emitted"] = b.emitted;
+  d["received"] = b.received;
+  d["absorbed_surfaces"] = b.absorbedSurfaces;
+  d["absorbed_media"] = b.absorbedMedia;
+  d["escaped"] = b.escaped;
+  d["terminated"] = b.terminated;
+  d["roulette_killed"] = b.rouletteKilled;
+  d["roulette_gained"] = b.rouletteGained;
+  d["relative_imbalance"] = b.relativeImbalance();
+  return d;
+}
+
+/// Forward photon tracing from the scene's sources to its receivers (grin::renderPhotons).
+py::dict render(const ScenePtr& scene, std::int64_t photons, std::optional<std::uint64_t> seed,
+                int threads, const py::object& progress) {
+  if (!scene) throw py::value_error("scene must be a grin scene");
+  if (photons <= 0) throw py::value_error("photons: must be > 0");
+  if (threads < 0) throw py::value_error("threads: must be >= 0 (0: all cores)");
+  if (!progress.is_none() && !PyCallable_Check(progress.ptr()))
+    throw py::type_error("progress must be callable(done, total) or None");
+  grin::PhotonSettings settings;
+  settings.photons = photons;
+  settings.seed = seed ? *seed : scene->randomSeed;
+  settings.threads = threads;
+  settings.storePhotons = false;
+  std::exception_ptr callbackError;
+  if (!progress.is_none()) {
+    settings.progress = [&](std::int64_t done, std::int64_t total) {
+      py::gil_scoped_acquire gil;
+      if (callbackError) throw ProgressAborted{};
+      try {
+        progress(done, total);
+      } catch (...) {
+        callbackError = std::current_exception();
+        throw ProgressAborted{};
+      }
+    };
+  }
+  grin::RenderResult result;
+  {
+    py::gil_scoped_release nogil;
+    try {
+      result = grin::renderPhotons(*scene, settings);
+    } catch (const ProgressAborted&) {
+    }
+  }
+  if (callbackError) std::rethrow_exception(callbackError);
+
+  py::list receivers;
+  for (const grin::ReceiverImage& r : result.receivers) {
+    const grin::ReceiverSpec& sp = r.spec;
+    py::dict d;
+    d["name"] = sp.name;
+    d["irradiance"] = image2(r.irradiance, sp.nx, sp.ny);
+    d["illuminance"] = image2(r.illuminance, sp.nx, sp.ny);
+    d["sigma"] = image2(r.sigma, sp.nx, sp.ny);
+    d["origin"] = vec3Tuple(sp.origin());
+    d["u"] = vec3Tuple(sp.u);
+    d["v"] = vec3Tuple(sp.v);
+    d["spacing"] = py::make_tuple(sp.pixelWidth(), sp.pixelHeight());
+    d["center"] = vec3Tuple(sp.center);
+    d["size"] = py::make_tuple(sp.width, sp.height);
+    d["power"] = r.power;
+    d["power_on_grid"] = r.powerOnGrid;
+    d["hits"] = r.hits;
+    d["pixel_area_m2"] = r.pixelAreaM2;
+    receivers.append(d);
+  }
+  py::list budgets;
+  for (const grin::EnergyBudget& b : result.budgets) budgets.append(budgetDict(b));
+  py::dict stats;
+  stats["photons"] = result.stats.photons;
+  stats["traces"] = result.stats.traces;
+  stats["steps"] = result.stats.steps;
+  stats["straight_segments"] = result.stats.straightSegments;
+  stats["surface_events"] = result.stats.surfaceEvents;
+  stats["evaluations"] = result.stats.evaluations;
+  stats["seconds"] = result.stats.seconds;
+  py::dict out;
+  out["receivers"] = receivers;
+  out["budgets"] = budgets;
+  out["total"] = budgetDict(result.total());
+  out["stats"] = stats;
+  out["seed"] = settings.seed;
+  return out;
+}
+
 }  // namespace
 
 PYBIND11_MODULE(_native, m) {
@@ -349,6 +450,12 @@ PYBIND11_MODULE(_native, m) {
         py::arg("max_steps") = py::none(), py::arg("max_propagation") = py::none(),
         py::arg("threads") = 0, py::arg("progress") = py::none(), py::arg("record") = true,
         "Traces rays through the scene's medium and box; returns a dict of flat numpy arrays.");
+
+  m.def("render", &render, py::arg("scene"), py::arg("photons") = 100000,
+        py::arg("seed") = py::none(), py::arg("threads") = 0, py::arg("progress") = py::none(),
+        "Traces photons from the scene's sources; returns receivers (irradiance W/m^2, "
+        "illuminance lux, one-sigma noise, (ny, nx) arrays with their grid), the energy budget "
+        "per source and in total, and counts. The result depends on the seed only.");
 
   m.def(
       "read_vdb",

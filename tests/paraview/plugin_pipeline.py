@@ -148,5 +148,35 @@ if GrinVDBReader is not None:
     UpdatePipeline(proxy=missing)
     check(missing.GetDataInformation().GetNumberOfPoints() == 0, "a missing grid gives an empty output")
 
+# The receiver source: a point source of 1 W under a receiving plane; the image's total power
+# against the budget, its grid on the plane
+GrinReceiver = loaded.get("GrinReceiver")
+check(GrinReceiver is not None, "the plugin defines GrinReceiver")
+if GrinReceiver is not None:
+    import json  # noqa: E402
+    scene_file = os.path.join(OUT, "receiver_scene.json")
+    with open(scene_file, "w") as f:
+        json.dump({"units": "m", "bounds": {"min": [-3, -3, -3], "max": [3, 3, 3]},
+                   "medium": {"type": "homogeneous", "n": 1},
+                   "objects": [{"name": "plane", "surface": "receiver",
+                                "shape": {"type": "plane", "point": [0, 0, 1], "normal": [0, 0, 1]}}],
+                   "sources": [{"type": "point", "position": [0, 0, 0], "power": 1}],
+                   "receivers": [{"object": "plane", "u": [1, 0, 0], "size": [2, 2],
+                                  "pixels": [10, 10]}]}, f)
+    from paraview import servermanager  # noqa: E402
+    light = GrinReceiver(SceneFileName=scene_file, NumberOfPhotons=40000, Seed=3)
+    img = servermanager.Fetch(light)
+    ok = img is not None and img.GetNumberOfPoints() == 100
+    check(ok, "GrinReceiver gives a 10 x 10 image")
+    if ok:
+        E = img.GetPointData().GetArray("Irradiance")
+        check(E is not None and img.GetPointData().GetArray("PhotonNoise") is not None,
+              "arrays Irradiance and PhotonNoise")
+        total = sum(E.GetTuple1(i) for i in range(100)) * 0.2 * 0.2
+        # The 2 x 2 square at distance 1 subtends 4 atan(1 / sqrt(3)) / (4 pi) = 1/6 of the sphere
+        check(abs(total - 1.0 / 6.0) < 0.01, "power on the grid %.4f W = 1/6 W of the source" % total)
+        check(abs(img.GetPoint(0)[2] - 1.0) < 1e-12 and abs(img.GetPoint(0)[0] + 0.9) < 1e-12,
+              "pixel (0, 0) centred at (-0.9, -0.9, 1)")
+
 print("%d failed checks" % len(failures))
 sys.exit(1 if failures else 0)
