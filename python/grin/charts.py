@@ -21,6 +21,17 @@ STYLE = {
 }
 
 
+def pareto_front(points):
+    """The points no other point beats in both cost and error (lower is better in each),
+    sorted by cost."""
+    front, best = [], float("inf")
+    for x, y in sorted(points):
+        if y < best:
+            front.append((x, y))
+            best = y
+    return front
+
+
 def integrators(results, out_png):
     media = results["media"]
     fig, axes = plt.subplots(len(media), 2, figsize=(12, 4.6 * len(media)), squeeze=False)
@@ -35,6 +46,12 @@ def integrators(results, out_png):
                 xs, ys = zip(*sorted(pts))
                 tag = name + (" (the paper's method)" if name == "sharma" else "")
                 ax.loglog(xs, ys, label=tag, **STYLE.get(name, {}))
+            front = pareto_front([(r[key], r["relative_error"]) for runs in series.values()
+                                  for r in runs if r["relative_error"] > 0])
+            if front:
+                fx, fy = zip(*front)
+                ax.step(fx, fy, where="post", color="k", lw=2.5, alpha=0.25,
+                        label="Pareto front (every integrator)")
             ax.axhline(1e-10, color="k", lw=0.6, ls=":")
             ax.set_xlabel(label)
             ax.set_ylabel("end-point error / path length")
