@@ -137,6 +137,27 @@ TEST_CASE("Camera: the n^2 law through a flat water surface", "[camera]") {
     INFO("worst relative difference " << worst);
     CHECK(worst < 1e-7);
   }
+  SECTION("an emitter under the water, seen from the air: Le T (1 / n)^2") {
+    RenderInputs lit = in;
+    const double Le = 3.0;
+    lit.lights = {std::make_shared<DiskLight>(Vec3(0, 0, 0.2), Vec3(0, 0, 1), 2.0, Le)};
+    const Camera cam = downCamera({0, 0, 2.5}, 10, 20);
+    const CameraImage img = renderCamera(cam, lit, s);
+    double worst = 0;
+    for (int py = 0; py < cam.height; ++py)
+      for (int px = 0; px < cam.width; ++px) {
+        const Vec3 d = centreDirection(cam, px, py);
+        const double cosI = -d.z, eta = 1.0 / nw;
+        const double cosT = std::sqrt(1 - eta * eta * (1 - cosI * cosI));
+        const double rs = (cosI - nw * cosT) / (cosI + nw * cosT);
+        const double rp = (nw * cosI - cosT) / (nw * cosI + cosT);
+        const double T = 1 - 0.5 * (rs * rs + rp * rp);
+        const double L = Le * T / (nw * nw);
+        worst = std::fmax(worst, std::fabs(img.parts[DirectVision][std::size_t(py) * cam.width + px] - L) / L);
+      }
+    INFO("worst relative difference " << worst);
+    CHECK(worst < 1e-12);
+  }
   SECTION("camera in the water: L itself") {
     const Camera cam = downCamera({0, 0, 0.9}, 16, 30);
     const auto total = renderCamera(cam, in, s).total();
