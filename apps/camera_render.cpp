@@ -6,6 +6,8 @@
 #include <numeric>
 
 #include "grin/error.h"
+#include "grin/io/exr.h"
+#include "grin/light/scene_lights.h"
 #include "grin_vtk/camera_image.h"
 
 namespace fs = std::filesystem;
@@ -15,12 +17,14 @@ namespace grin::apps {
 std::vector<std::string> cameraOutputFiles(const Scene& scene, const std::string& outDir) {
   std::vector<std::string> files;
   for (const Camera& c : scene.cameras)
-    for (const char* suffix : {".vti", ".png", "_parts.png"})
+    for (const char* suffix : {".exr", ".vti", ".png", "_parts.png"})
       files.push_back((fs::path(outDir) / (c.name + suffix)).string());
   return files;
 }
 
 namespace {
+std::vector<float> asFloat(const std::vector<double>& v) { return std::vector<float>(v.begin(), v.end()); }
+
 nlohmann::json mapFigures(const PhotonMap& m) {
   return {{"photons", m.size()}, {"memory_bytes", m.memoryBytes()}};
 }
@@ -37,12 +41,8 @@ nlohmann::json renderCameras(const Scene& scene, const CameraLight& light, const
 
   PhotonMaps maps;
   if (!progressive && light.photons) maps = PhotonMaps::build(*light.photons);
-  RenderInputs in;
-  in.world = scene.world();
-  in.bounds = scene.bounds;
-  in.trace = scene.settings;
+  RenderInputs in = cameraInputs(scene);
   in.maps = progressive || !light.photons ? nullptr : &maps;
-  in.lights = light.lights;
   RenderSettings s = scene.cameraSettings;
   s.threads = o.threads;
   s.seed = scene.randomSeed;
@@ -55,10 +55,14 @@ nlohmann::json renderCameras(const Scene& scene, const CameraLight& light, const
                      progressive ? "photon pass" : "pixel", done, total);
       if (!o.quiet && done == total) std::fprintf(stderr, "\n");
     };
-    const CameraImage img =
+    CameraImage img =
         progressive ? renderCameraProgressive(cam, in, s, scene.progressive.passes, scene.progressive.alpha,
                                               scene.progressive.radius, light.pass, progress)
                     : renderCamera(cam, in, s, progress);
+    // Lengths are in the scene's unit: radiance per unit^2 to per m^2.
+    const double toSI = 1.0 / (scene.unitMeters * scene.unitMeters);
+    for (auto& part : img.parts)
+      for (double& v : part) v *= toSI;
     const auto total = img.total();
     const double exposure = cam.exposure > 0 ? cam.exposure : vtk::autoExposure(total);
     const auto files = [&] {
@@ -66,9 +70,12 @@ nlohmann::json renderCameras(const Scene& scene, const CameraLight& light, const
       one.cameras = {cam};
       return cameraOutputFiles(one, o.outDir);
     }();
-    vtk::writeCameraVti(img, files[0]);
-    vtk::writePNG(vtk::toneMap(total, img.width, img.height, exposure), files[1]);
-    vtk::writePNG(vtk::partsStrip(img, exposure), files[2]);
+    std::vector<ExrChannel> channels{{"Y", asFloat(total)}};
+    for (int k = 0; k < kImageParts; ++k) channels.push_back({imagePartName(k), asFloat(img.parts[k])});
+    writeExr(files[0], img.width, img.height, channels);
+    vtk::writeCameraVti(img, files[1]);
+    vtk::writePNG(vtk::toneMap(total, img.width, img.height, exposure), files[2]);
+    vtk::writePNG(vtk::partsStrip(img, exposure), files[3]);
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
     nlohmann::json j;
@@ -77,8 +84,9 @@ nlohmann::json renderCameras(const Scene& scene, const CameraLight& light, const
     j["resolution"] = {img.width, img.height};
     j["samples"] = cam.samples;
     j["exposure"] = exposure;
-    j["mean_radiance"] = {{"total", meanOf(total)}};
-    for (int k = 0; k < kImageParts; ++k) j["mean_radiance"][imagePartName(k)] = meanOf(img.parts[k]);
+    j["mean_radiance_W_m2_sr"] = {{"total", meanOf(total)}};
+    for (int k = 0; k < kImageParts; ++k) j["mean_radiance_W_m2_sr"][imagePartName(k)] = meanOf(img.parts[k]);
+    j["shadow_lights"] = in.lights.size();
     j["eye_paths"] = img.eyePaths;
     j["diffuse_hits"] = img.diffuseHits;
     j["shadow_rays"] = img.shadowRays;

@@ -21,20 +21,21 @@ struct CameraRenderOptions {
 };
 
 /// What the cameras read: the photons of one forward pass (k-nearest estimates), or a pass
-/// generator (progressive photon mapping, when the scene asks for it), and the lights that shadow
-/// rays may aim at.
+/// generator (progressive photon mapping, when the scene asks for it). The lights for shadow
+/// rays come from the scene's sources (sceneShadowLights).
 struct CameraLight {
   const PhotonList* photons = nullptr;
   std::function<PhotonList(int pass)> pass;
-  std::vector<std::shared_ptr<const ShadowLight>> lights;
 };
 
 /// The files renderCameras writes (so that a caller can refuse to overwrite before any work).
 std::vector<std::string> cameraOutputFiles(const Scene& scene, const std::string& outDir);
 
-/// Renders every camera and writes DIR/NAME.vti (arrays Radiance, DirectVision, Caustic, Direct,
-/// Secondary), DIR/NAME.png (the sum, tone-mapped) and DIR/NAME_parts.png (sum and the four
-/// parts side by side). Returns the "cameras" part of the run summary. Progress on stderr.
+/// Renders every camera and writes DIR/NAME.exr (linear float, channels Y (the sum),
+/// direct_vision, caustic, direct, secondary), DIR/NAME.vti (arrays Radiance, DirectVision,
+/// Caustic, Direct, Secondary), DIR/NAME.png (the sum, tone-mapped) and DIR/NAME_parts.png (sum
+/// and the four parts side by side); radiance in W/(m^2 sr) through the scene's units. Returns
+/// the "cameras" part of the run summary. Progress on stderr.
 nlohmann::json renderCameras(const Scene& scene, const CameraLight& light, const CameraRenderOptions& o);
 
 }  // namespace grin::apps

@@ -81,21 +81,6 @@ json budgetJson(const EnergyBudget& b) {
           {"relative_imbalance", b.relativeImbalance()}};
 }
 
-/// The sources that shadow rays can aim at: isotropic points and Lambertian LEDs (the others
-/// reach camera images through the direct photon map only).
-std::vector<std::shared_ptr<const ShadowLight>> shadowLights(const Scene& scene) {
-  constexpr double kPi = 3.14159265358979323846;
-  std::vector<std::shared_ptr<const ShadowLight>> out;
-  for (const auto& s : scene.sources) {
-    if (s.type == LightSource::Type::Point && s.angular.type == AngularDistribution::Type::Isotropic)
-      out.push_back(std::make_shared<IsotropicPointLight>(s.position, s.power / (4 * kPi)));
-    else if (s.type == LightSource::Type::Led && s.angular.type == AngularDistribution::Type::Lambertian)
-      out.push_back(std::make_shared<DiskLight>(s.position, s.axis, s.radius,
-                                                s.power / (kPi * kPi * s.radius * s.radius)));
-  }
-  return out;
-}
-
 /// Relative noise of a receiver's total on the grid: sqrt(sum sigma^2) / sum E.
 double relativeNoise(const ReceiverImage& r) {
   double s = 0, v = 0;
@@ -205,7 +190,6 @@ int runRender(const RenderOptions& o) {
     p.seed = mix64(scene.randomSeed + 1 + static_cast<std::uint64_t>(pass));
     return renderPhotons(scene, p).photons;
   };
-  light.lights = shadowLights(scene);
   const json cameras = renderCameras(scene, light, {o.outDir, o.threads, o.quiet});
   const double cameraSeconds = seconds(tCameras);
 

@@ -12,6 +12,7 @@ add_library(grin_core
   grin/light/spectrum.cpp
   grin/light/camera.cpp
   grin/light/photon_map.cpp
+  grin/light/scene_lights.cpp
   grin/medium.cpp
   grin/media/dense.cpp
   grin/media/vdb.cpp

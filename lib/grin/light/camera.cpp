@@ -70,8 +70,21 @@ Seed Camera::ray(int px, int py, CounterRng& rng) const {
 // ---------------------------------------------------------------------------------------------
 // Lights
 
+LightSample PointLight::sample(const Vec3& x, CounterRng&) const {
+  const Vec3 d = x - mP;
+  const double dl = norm(d);
+  const double c = dl > 0 ? std::clamp(dot(d, mAxis) / dl, -1.0, 1.0) : 1.0;
+  return {mP, mI(std::acos(c))};
+}
+
 DiskLight::DiskLight(const Vec3& center, const Vec3& normal, double radius, double radiance)
-    : mC(center), mN(normalize(normal)), mR(radius), mL(radiance) {
+    : DiskLight(center, normal, radius, AngularIntensity{}) {
+  const double LA = radiance * kPi * radius * radius;
+  mI = [LA](double theta) { return theta < 0.5 * kPi ? LA * std::cos(theta) : 0.0; };
+}
+
+DiskLight::DiskLight(const Vec3& center, const Vec3& normal, double radius, AngularIntensity intensity)
+    : mC(center), mN(normalize(normal)), mR(radius), mI(std::move(intensity)) {
   mU = perpendicular(mN);
   mV = cross(mN, mU);
 }
@@ -83,7 +96,8 @@ LightSample DiskLight::sample(const Vec3& x, CounterRng& rng) const {
   const Vec3 d = x - ls.point;
   const double dl = norm(d);
   const double c = dl > 0 ? dot(mN, d) / dl : 0.0;
-  ls.intensity = c > 0 ? mL * c * kPi * mR * mR : 0.0;  // L cos(theta) A over the density 1/A
+  // The element dA at y gives I(theta) dA / A toward x; over the density 1/A: I(theta).
+  ls.intensity = c > 0 ? mI(std::acos(std::fmin(1.0, c))) : 0.0;
   return ls;
 }
 
@@ -101,8 +115,9 @@ bool DiskLight::seen(const Vec3& a, const Vec3& b, double& u, double& radiance) 
   const double t = dot(mC - a, mN) / dn;
   if (!(t > 0 && t <= 1)) return false;
   if (!(norm2(a + d * t - mC) <= mR * mR)) return false;
+  const double c = -dn / norm(d);
   u = t;
-  radiance = mL;
+  radiance = mI(std::acos(std::fmin(1.0, c))) / (kPi * mR * mR * c);
   return true;
 }
 
@@ -175,10 +190,20 @@ class EyePathTracer {
       int specular = b.specular;
       std::vector<double> weights{w};  // the path's weight after each surface event
       std::vector<std::pair<std::size_t, Branch>> pushed;  // (event ordinal, reflected branch)
+      std::vector<std::pair<std::size_t, double>> emissions;  // (event ordinal, radiance at the camera)
+      // Arc length and medium after each event, for Beer-Lambert along the path.
+      std::vector<double> eventS{0.0};
+      std::vector<int> eventMedium{geometry ? geometry->mediumAt(b.seed.origin, mIn.world.ambient) : mIn.world.ambient};
       bool diffuse = false, dropped = false;
       SurfaceInteraction dh;
       auto onSurface = [&](const SurfaceInteraction& h) {
         SurfaceDecision d;
+        w *= transmission(h.mediumFrom, h.state.s - eventS.back());
+        if (h.entering && h.objectIndex < static_cast<int>(mIn.objectRadiance.size()) &&
+            mIn.objectRadiance[h.objectIndex] > 0) {
+          const double f = mNobs / h.n1;  // an emitting face seen from outside
+          emissions.push_back({weights.size(), w * mIn.objectRadiance[h.objectIndex] * f * f});
+        }
         auto stop = [&](SurfaceEvent e, Termination t) {
           d.event = e;
           d.reason = t;
@@ -223,6 +248,8 @@ class EyePathTracer {
           }
         }
         weights.push_back(w);
+        eventS.push_back(h.state.s);
+        eventMedium.push_back(d.action == SurfaceAction::Transmit ? h.mediumTo : h.mediumFrom);
         return d;
       };
       const RayPath path = mTracer.trace(b.seed, onSurface);
@@ -244,7 +271,9 @@ class EyePathTracer {
           if (std::isfinite(best)) {
             const double npt = path.n[i] + best * (path.n[i + 1] - path.n[i]);
             const double f = mNobs / npt;
-            out.directVision += weights[std::min(events, weights.size() - 1)] * Le * f * f;
+            const std::size_t k = std::min(events, weights.size() - 1);
+            const double s = path.s[i] + best * (path.s[i + 1] - path.s[i]);
+            out.directVision += weights[k] * transmission(eventMedium[k], s - eventS[k]) * Le * f * f;
             eventsBefore = events;
             diffuse = false;  // the emitter hides what lies beyond
             break;
@@ -253,6 +282,8 @@ class EyePathTracer {
       }
       for (const auto& p : pushed)
         if (p.first <= eventsBefore) stack.push_back(p.second);
+      for (const auto& e : emissions)
+        if (e.first <= eventsBefore) out.directVision += e.second;
       if (dropped) ++out.dropped;
       if (!diffuse) continue;
 
@@ -285,7 +316,7 @@ class EyePathTracer {
               const double pl = l->pdf(hit.x, ls.point), pb = c / kPi;
               wl = pl * pl / (pl * pl + pb * pb);
             }
-            E += wl * ls.intensity * c / (dist * dist);
+            E += wl * ls.intensity * c / (dist * dist) * transmission(dh.mediumFrom, dist);
           }
           if (!mis) continue;
           // BSDF sampling: a cosine-weighted direction; if it meets the light, E = pi L.
@@ -299,7 +330,7 @@ class EyePathTracer {
             const Vec3 y = hit.x + (far - hit.x) * u;
             if (unblocked(y)) {
               const double pb = dot(w, hit.n) / kPi, pl = l->pdf(hit.x, y);
-              E += kPi * Le * pb * pb / (pb * pb + pl * pl);
+              E += kPi * Le * pb * pb / (pb * pb + pl * pl) * transmission(dh.mediumFrom, norm(y - hit.x));
             }
           }
         }
@@ -310,6 +341,11 @@ class EyePathTracer {
   }
 
  private:
+  /// Beer-Lambert over arc length s in medium m.
+  double transmission(int m, double s) const {
+    if (m < 0 || m >= static_cast<int>(mIn.absorption.size()) || !(mIn.absorption[m] > 0)) return 1.0;
+    return std::exp(-mIn.absorption[m] * std::fmax(0.0, s));
+  }
   static TraceSettings traceSettings(const RenderInputs& in) {
     TraceSettings t = in.trace;
     t.record = false;

@@ -90,10 +90,28 @@ class IsotropicPointLight final : public ShadowLight {
   double mI;
 };
 
-/// A one-sided Lambertian disk of radiance L toward +normal: power pi L area.
+/// Radiant intensity (W/sr) against the angle theta (radians) from a light's axis.
+using AngularIntensity = std::function<double(double theta)>;
+
+/// A point whose intensity depends on the angle from its axis.
+class PointLight final : public ShadowLight {
+ public:
+  PointLight(const Vec3& p, const Vec3& axis, AngularIntensity intensity)
+      : mP(p), mAxis(normalize(axis)), mI(std::move(intensity)) {}
+  LightSample sample(const Vec3& x, CounterRng&) const override;
+
+ private:
+  Vec3 mP, mAxis;
+  AngularIntensity mI;
+};
+
+/// A one-sided flat disk emitting toward +normal, uniform over its area. Lambertian of radiance
+/// L (power pi L area), or with the disk's whole radiant intensity I(theta) given (its radiance
+/// seen at theta is then I(theta) / (area cos theta)).
 class DiskLight final : public ShadowLight {
  public:
   DiskLight(const Vec3& center, const Vec3& normal, double radius, double radiance);
+  DiskLight(const Vec3& center, const Vec3& normal, double radius, AngularIntensity intensity);
   LightSample sample(const Vec3& x, CounterRng& rng) const override;
   double pdf(const Vec3& x, const Vec3& y) const override;
   bool visible() const override { return true; }
@@ -101,7 +119,8 @@ class DiskLight final : public ShadowLight {
 
  private:
   Vec3 mC, mN, mU, mV;
-  double mR, mL;
+  double mR;
+  AngularIntensity mI;
 };
 
 enum class FresnelMode {
@@ -153,7 +172,15 @@ struct RenderInputs {
   Box bounds;
   TraceSettings trace;                          ///< `record` is set as the camera needs
   const PhotonMaps* maps = nullptr;             ///< null: no photon-map parts
+  /// Lights for shadow rays. They must stand for every source: a point that uses shadow rays
+  /// reads nothing from the direct map.
   std::vector<std::shared_ptr<const ShadowLight>> lights;
+  /// Per medium (as world.media): Beer-Lambert absorption per scene unit along eye paths and
+  /// shadow rays (empty: none).
+  std::vector<double> absorption;
+  /// Per object (as the geometry's objects): Lambertian radiance of its outward face, seen by
+  /// eye rays as direct vision (area emitters; empty or 0: none).
+  std::vector<double> objectRadiance;
 };
 
 using RenderProgress = std::function<void(std::size_t done, std::size_t total)>;
