@@ -5,6 +5,7 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <cstdio>
 #include <numeric>
 #include <string>
 
@@ -18,16 +19,22 @@ using namespace grin;
 namespace {
 constexpr double kPi = 3.14159265358979323846;
 
+std::string num(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.17g", v);
+  return b;
+}
+
 /// A point source of power P (isotropic: I = P / 4 pi) at `light` over the diffuse plane z = 0
 /// (albedo rho), optionally under water (n 1.33 below z = 1, absorption alpha), and a camera
 /// looking down from (0, 0, camZ).
 std::string planeScene(double P, const std::string& light, double rho, bool water, double alpha,
                        double camZ, bool shadowRays) {
   std::string media = water ? R"("media": {"air": {"type": "homogeneous", "n": 1},
-       "water": {"type": "homogeneous", "n": 1.33, "absorption": )" + std::to_string(alpha) + R"(}},
+       "water": {"type": "homogeneous", "n": 1.33, "absorption": )" + num(alpha) + R"(}},
        "medium": "air",)"
                             : R"("medium": {"type": "homogeneous", "n": 1},)";
-  std::string objects = R"("objects": [{"name": "floor", "surface": "diffuse", "albedo": )" + std::to_string(rho) +
+  std::string objects = R"("objects": [{"name": "floor", "surface": "diffuse", "albedo": )" + num(rho) +
                         R"(, "shape": {"type": "plane", "point": [0, 0, 0], "normal": [0, 0, 1]})";
   if (water) {
     objects += R"(, "inside": "water", "outside": "water"},
@@ -36,9 +43,9 @@ std::string planeScene(double P, const std::string& light, double rho, bool wate
     objects += "}]";
   }
   return R"({"units": "m", "seed": 3, "bounds": {"min": [-3, -3, -1.5], "max": [3, 3, 3]}, )" + media + objects +
-         R"(, "sources": [{"type": "point", "position": )" + light + R"(, "power": )" + std::to_string(P) +
+         R"(, "sources": [{"type": "point", "position": )" + light + R"(, "power": )" + num(P) +
          R"(, "distribution": {"type": "isotropic"}}],
-      "cameras": [{"name": "c", "position": [0, 0, )" + std::to_string(camZ) +
+      "cameras": [{"name": "c", "position": [0, 0, )" + num(camZ) +
          R"(], "look_at": [0, 0, 0], "fov_deg": 24, "resolution": [12, 12], "samples": 1, "jitter": false}],
       "camera_settings": {"k": 100, "shadow_rays": )" + (shadowRays ? "true" : "false") + "}}";
 }
@@ -55,8 +62,9 @@ struct Ratio {
   double mean = 0, worst = 0;
 };
 
-/// Renders camera 0 from `photons` and compares each pixel with the analytic radiance of the
-/// plane seen through the water surface (if any): rho I cos / (pi d^2) exp(-alpha (d + path)) T / n^2.
+/// Renders camera 0 from `photons` and compares each pixel's direct part with the analytic
+/// radiance of the plane seen through the water surface (if any):
+/// rho I cos / (pi d^2) exp(-alpha (d + eye path in water)) T / n^2.
 Ratio compare(const Scene& scene, const PhotonList& photons, const Vec3& light, double I, double rho, bool water,
               double alpha) {
   const PhotonMaps maps = PhotonMaps::build(photons);
@@ -64,7 +72,9 @@ Ratio compare(const Scene& scene, const PhotonList& photons, const Vec3& light, 
   in.maps = &maps;
   const Camera& cam = scene.cameras[0];
   const CameraImage img = renderCamera(cam, in, scene.cameraSettings);
-  const auto total = img.total();
+  // The direct part alone: under water, light reflected down by the surface (total internal
+  // reflection beyond 48.8 degrees) adds a caustic and a secondary part on top.
+  const auto& direct = img.parts[DirectLight];
   const double nw = 1.33;
   Ratio r;
   double sum = 0;
@@ -90,7 +100,7 @@ Ratio compare(const Scene& scene, const PhotonList& photons, const Vec3& light, 
       const double d2 = norm2(toL), dist = std::sqrt(d2);
       const double a = water ? alpha : 0.0;
       const double L = rho / kPi * I * (toL.z / dist) / d2 * std::exp(-a * (dist + eyePath)) * factor;
-      const double q = total[std::size_t(py) * cam.width + px] / L;
+      const double q = direct[std::size_t(py) * cam.width + px] / L;
       sum += q;
       r.worst = std::fmax(r.worst, std::fabs(q - 1));
     }
