@@ -6,6 +6,10 @@
 //     constant index held as tiles) against the slab's length: curved steps stay with the varying
 //     voxels, straight segments take the rest.
 //  3. Memory against active voxels.
+//  4. Error against cost: fixed-step Sharma rays along the fiber through its grid versions
+//     (trilinear, tricubic, several voxel sizes), next to the analytic medium, against the exact
+//     skew ray: end-point error against time and against evaluations of n and grad n.
+// JSON in <out>/vdb.json, the chart in <out>/vdb.png (grin.charts vdb).
 #include "bench_vdb.h"
 
 #include <nlohmann/json.hpp>
@@ -16,7 +20,10 @@
 #include <filesystem>
 #include <fstream>
 
+#include "bench_stability.h"
 #include "grin/error.h"
+#include "grin/exact.h"
+#include "grin/file.h"
 #include "grin/integrators.h"
 #include "grin/media/analytic.h"
 #include "grin/media/vdb.h"
@@ -70,7 +77,7 @@ double stepsPerSecond(const Step& step, const Medium& ref, int nsteps, double dt
 
 }  // namespace
 
-int runBenchVdb(const BenchOptions& o) {
+int runBenchVdb(const BenchOptions& o, const char* argv0) {
   openvdb::initialize();
   const double budget = o.quick ? 0.05 : 1.0;
   fs::create_directories(o.outDir);
@@ -175,7 +182,8 @@ int runBenchVdb(const BenchOptions& o) {
   row("OpenVDB GridSampler+BoxSampler", spsP, endP);
   row("OpenVDB GridSampler+QuadraticSampler", spsQ, endQ);
   std::printf("  tricubic (bricks) vs OpenVDB QuadraticSampler (the plain smooth path): %.2fx\n", spsC / spsQ);
-  std::printf("  bricks: %zu of %zu B each, %.2f MB beside the grid's %.2f MB\n", tric->brickCount(),
+  std::printf("  bricks (tricubic medium): %zu built along the ray of %zu possible, %zu B each, %.2f MB "
+              "beside the grid's %.2f MB\n", tric->bricksBuilt(), tric->brickCount(),
               std::size_t(VdbMedium::kBrick * 4 + VdbMedium::kFlags), tric->brickBytes() / 1048576.0,
               grid->memUsage() / 1048576.0);
   out["step_speed"] = {{"voxel_size", h},
@@ -189,7 +197,8 @@ int runBenchVdb(const BenchOptions& o) {
                        {"ratio_tricubic_vs_plain_quadratic", spsC / spsQ},
                        {"ratio_bricks_vs_accessor_trilinear", spsL / spsLa},
                        {"ratio_bricks_vs_accessor_tricubic", spsC / spsCa},
-                       {"brick_bytes", tric->brickBytes()}, {"grid_bytes", grid->memUsage()},
+                       {"brick_bytes", tric->brickBytes()}, {"bricks_built", tric->bricksBuilt()},
+                       {"bricks_possible", tric->brickCount()}, {"grid_bytes", grid->memUsage()},
                        {"ratio_analytic_vs_trilinear", spsA / spsL}};
 
   // 2. One ray across a mostly constant grid: a Luneburg lens (R 0.5, voxels 0.01) in air, then
@@ -264,11 +273,84 @@ int runBenchVdb(const BenchOptions& o) {
   }
   out["memory"] = mem;
 
+  // 4. Error against cost along the fiber: z from 0 to kLen, three skew rays in the core.
+  {
+    constexpr double kLen = 3.0;
+    const Seed seeds[3] = {{{0.2, 0.05, 0}, {0.03, 0.1, 1}},
+                           {{-0.1, 0.15, 0}, {0.05, -0.02, 1}},
+                           {{0.0, -0.25, 0}, {-0.04, 0.06, 1}}};
+    const Box box{{-1, -1, 0}, {1, 1, kLen}};
+    const std::vector<double> steps = o.quick ? std::vector<double>{0.05, 0.01}
+                                              : std::vector<double>{0.1, 0.05, 0.02, 0.01, 0.005};
+    const std::vector<double> voxels = o.quick ? std::vector<double>{0.04}
+                                               : std::vector<double>{0.08, 0.04, 0.02, 0.01};
+    // One series: RMS relative end-point error (over the path length), time and evaluations
+    // per ray, for each step.
+    auto series = [&](const MediumPtr& m) {
+      json rows = json::array();
+      for (double step : steps) {
+        TraceSettings cfg;
+        cfg.step = step;
+        cfg.record = false;
+        const Tracer tr(m, box, cfg);
+        double err2 = 0, evals = 0, curved = 0, length = 0;
+        for (const Seed& sd : seeds) {
+          const RayPath p = tr.trace(sd);
+          RayState s0;
+          s0.r = sd.origin;
+          s0.T = normalize(sd.direction) * fiber->index(sd.origin);
+          const RayState ex = exact::parabolic(kN0, g, s0, kLen / s0.T.z);
+          err2 += norm2(p.end.r - ex.r);
+          evals += double(p.evaluations);
+          curved += double(p.steps);
+          length += p.end.s;
+        }
+        int reps = 0;
+        const auto t1 = Clock::now();
+        double el = 0;
+        do {
+          for (const Seed& sd : seeds) tr.trace(sd);
+          ++reps;
+          el = seconds(t1);
+        } while (el < budget * 0.05 || reps < 2);
+        rows.push_back({{"step", step},
+                        {"relative_error", std::sqrt(err2 / 3) / (length / 3)},
+                        {"seconds", el / (3.0 * reps)},
+                        {"evaluations", evals / 3},
+                        {"curved_steps", curved / 3}});
+      }
+      return rows;
+    };
+    json ec;
+    std::printf("\nerror against cost: Sharma along the fiber (3 skew rays, z 0 to %.0f mm), against the exact ray\n", kLen);
+    std::printf("  %-26s %8s %14s %12s %12s\n", "medium", "step mm", "rel. error", "us per ray", "evals/ray");
+    auto print = [&](const std::string& name, const json& rows) {
+      for (const auto& r : rows)
+        std::printf("  %-26s %8.3g %14.3e %12.2f %12.0f\n", name.c_str(), r["step"].get<double>(),
+                    r["relative_error"].get<double>(), r["seconds"].get<double>() * 1e6,
+                    r["evaluations"].get<double>());
+    };
+    ec["analytic"] = series(fiber);
+    print("analytic", ec["analytic"]);
+    for (double hh : voxels) {
+      VoxelizeOptions fo = vo;
+      fo.voxelSize = hh;
+      fo.region = {{-0.7, -0.7, -0.3}, {0.7, 0.7, kLen + 0.3}};
+      auto gg = voxelize(*fiber, fo);
+      for (auto interp : {VdbInterpolation::Trilinear, VdbInterpolation::Tricubic}) {
+        char name[64];
+        std::snprintf(name, sizeof name, "%s h %.3g", interpolationName(interp), hh);
+        ec[name] = series(std::make_shared<VdbMedium>(gg, interp));
+        print(name, ec[name]);
+      }
+    }
+    out["error_vs_cost"] = {{"length", kLen}, {"series", ec}};
+  }
+
   const std::string path = (fs::path(o.outDir) / "vdb.json").string();
-  std::ofstream f(path);
-  if (!f) throw Error(path + ": cannot write");
-  f << out.dump(2) << "\n";
+  writeTextAtomically(path, out.dump(2) + "\n");
   std::printf("\nwrote %s\n", path.c_str());
+  if (!drawChart(argv0, "vdb", path, (fs::path(o.outDir) / "vdb.png").string())) return 2;
   return 0;
 }
 

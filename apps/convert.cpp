@@ -91,6 +91,8 @@ int runConvert(const ConvertOptions& o) {
   if (in == ".vti") {
     if (out != ".vdb") throw Error(o.output + ": a .vti converts to a .vdb");
     if (!std::isfinite(o.K)) throw Error("-K: the Gladstone-Dale constant is required to convert " + o.input);
+    if (!(o.K > 0))
+      throw Error("-K: the Gladstone-Dale constant must be > 0 (n = 1 + K rho), got " + std::to_string(o.K));
     vtk::VtiToIndexOptions v;
     v.array = o.array;
     v.K = o.K;

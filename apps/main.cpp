@@ -145,7 +145,7 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
   try {
     if (*trace) return runTrace(t);
-    if (*bench && b.which == "vdb") return grin::apps::runBenchVdb(b);
+    if (*bench && b.which == "vdb") return grin::apps::runBenchVdb(b, argv[0]);
     if (*bench && b.which == "stability") return grin::apps::runBenchStability(b, so, argv[0]);
     if (*bench && b.which == "scaling") return grin::apps::runBenchScaling(b, argv[0]);
     if (*bench && b.which == "geometry") return grin::apps::runBenchGeometry(b, argv[0]);

@@ -15,6 +15,7 @@
 #include <sstream>
 
 #include "grin/error.h"
+#include "grin/file.h"
 #include "grin/media/dense.h"
 
 namespace grin::vtk {
@@ -93,20 +94,14 @@ vtkSmartPointer<vtkImageData> indexGridToImageData(const openvdb::FloatGrid& gri
 
 void indexGridToVti(const openvdb::FloatGrid& grid, const std::string& path) {
   vtkSmartPointer<vtkImageData> img = indexGridToImageData(grid, path);
-  const std::filesystem::path tmp = path + ".tmp";
-  auto w = vtkSmartPointer<vtkXMLImageDataWriter>::New();
-  w->SetFileName(tmp.string().c_str());
-  w->SetInputData(img);
-  w->SetDataModeToBinary();
-  w->SetCompressorTypeToZLib();
-  if (w->Write() != 1) {
-    std::error_code ec;
-    std::filesystem::remove(tmp, ec);
-    throw Error(path + ": cannot write the .vti file");
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) throw Error(path + ": cannot write the .vti file (" + ec.message() + ")");
+  writeAtomically(path, "the .vti file", [&](const std::string& tmp) {
+    auto w = vtkSmartPointer<vtkXMLImageDataWriter>::New();
+    w->SetFileName(tmp.c_str());
+    w->SetInputData(img);
+    w->SetDataModeToBinary();
+    w->SetCompressorTypeToZLib();
+    return w->Write() == 1;
+  });
 }
 
 }  // namespace grin::vtk

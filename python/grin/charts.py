@@ -1,6 +1,6 @@
 """Charts of benchmark JSON written by ``grin bench``.
 
-Usage: python -m grin.charts KIND RESULTS.json OUT.png   (KIND: integrators, stability, scaling, geometry)
+Usage: python -m grin.charts KIND RESULTS.json OUT.png   (KIND: integrators, stability, scaling, geometry, vdb)
 """
 
 import json
@@ -166,7 +166,80 @@ def geometry(results, out_png):
     fig.savefig(out_png, dpi=110)
 
 
-CHARTS = {"integrators": integrators, "stability": stability, "scaling": scaling,
+def vdb(results, out_png):
+    """Grid media: step speed, error against cost (time, evaluations) next to the analytic
+    medium, the cost of one ray against the extent of a mostly constant grid, memory against
+    active voxels."""
+    fig, axes = plt.subplots(2, 3, figsize=(18, 9.5))
+    ax = axes[0][0]
+    sps = results["step_speed"]["steps_per_second"]
+    names = list(sps.keys())
+    vals = [sps[k] * 1e-6 for k in names]
+    colors = ["#555555" if "openvdb" in k else "#d62728" if "accessor" not in k else "#f4a582"
+              for k in names]
+    ax.barh(names, vals, color=colors)
+    ax.set_xlabel("M Sharma steps per second (one thread)")
+    ax.set_title(f"grid stepping: tricubic {results['step_speed']['ratio_tricubic_vs_plain']:.2f}x, "
+                 f"trilinear {results['step_speed']['ratio_trilinear_vs_plain']:.2f}x the plain "
+                 "BoxSampler path", fontsize=9)
+    ax.invert_yaxis()
+    ax.grid(True, axis="x", lw=0.3)
+    series = results.get("error_vs_cost", {}).get("series", {})
+    for col, (key, label) in enumerate([("seconds", "time per ray [s]"),
+                                        ("evaluations", "evaluations of n and grad n per ray")]):
+        ax = axes[0][1 + col]
+        for name, rows in series.items():
+            pts = sorted((r[key], r["relative_error"]) for r in rows if r["relative_error"] > 0)
+            if not pts:
+                continue
+            xs, ys = zip(*pts)
+            style = dict(color="k", marker="*", markersize=9, lw=2) if name == "analytic" else dict(
+                marker="o" if name.startswith("tricubic") else "s",
+                ls="-" if name.startswith("tricubic") else "--")
+            ax.loglog(xs, ys, label=name, **style)
+        ax.set_xlabel(label)
+        ax.set_ylabel("end-point error / path length")
+        ax.set_title("fiber: grid versions against the analytic medium (Sharma, fixed steps)",
+                     fontsize=9)
+        ax.grid(True, which="both", lw=0.3)
+        ax.legend(fontsize=6, ncol=2)
+    ax = axes[1][0]
+    rows = results["ray_cost"]
+    xs = [r["ray_length"] for r in rows]
+    ax.loglog(xs, [r["microseconds_per_ray"] for r in rows], marker="o", label="measured, us per ray")
+    ax.loglog(xs, [r["naive_fixed_steps"] for r in rows], marker="x", ls=":",
+              label="fixed steps a naive tracer would take")
+    ax.loglog(xs, [r["curved_steps"] for r in rows], marker="s", label="curved steps taken")
+    ax.set_xlabel("ray length [mm] (lens, then a constant slab held as tiles)")
+    ax.set_title("one ray against the extent of a mostly constant grid", fontsize=9)
+    ax.grid(True, which="both", lw=0.3)
+    ax.legend(fontsize=7)
+    ax = axes[1][1]
+    mem = results["memory"]
+    for r in mem:
+        x = max(r["active_voxels"], 1)
+        ax.loglog([x], [r["memory_bytes"] / 2 ** 20], marker="o", ls="", label=r["grid"])
+    act = [max(r["active_voxels"], 1) for r in mem]
+    lo, hi = min(act), max(act)
+    ax.loglog([lo, hi], [4 * lo / 2 ** 20, 4 * hi / 2 ** 20], color="k", ls=":", lw=0.8,
+              label="4 B per active voxel (dense float)")
+    ax.set_xlabel("active voxels")
+    ax.set_ylabel("memory [MB] (grid + mask + bricks)")
+    ax.set_title("memory against active voxels", fontsize=9)
+    ax.grid(True, which="both", lw=0.3)
+    ax.legend(fontsize=7)
+    ax = axes[1][2]
+    ax.loglog([r["active_voxels"] for r in rows], [r["microseconds_per_ray"] for r in rows],
+              marker="o")
+    ax.set_xlabel("active voxels of the grid (lens + slab)")
+    ax.set_ylabel("us per ray")
+    ax.set_title("one ray against grid size", fontsize=9)
+    ax.grid(True, which="both", lw=0.3)
+    fig.tight_layout()
+    fig.savefig(out_png, dpi=110)
+
+
+CHARTS = {"integrators": integrators, "stability": stability, "scaling": scaling, "vdb": vdb,
           "geometry": geometry}
 
 

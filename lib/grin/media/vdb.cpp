@@ -17,6 +17,7 @@
 #include <sstream>
 
 #include "grin/error.h"
+#include "grin/file.h"
 #include "grin/integrators.h"
 
 namespace grin {
@@ -189,7 +190,7 @@ VdbMedium::VdbMedium(openvdb::FloatGrid::ConstPtr grid, VdbInterpolation interp,
   mBg = mGrid->background();
   checkIndexGrid(*mGrid, label);
   buildMask();
-  buildBricks();
+  indexBricks();
   openvdb::tools::prune(mMask->tree());
 }
 
@@ -382,73 +383,90 @@ bool VdbMedium::evalByAccessor(const Vec3& r, IndexSample& out) const {
   return n > 0;
 }
 
-void VdbMedium::buildBricks() {
-  using openvdb::Coord;
-  std::vector<Coord> origins;
-  for (auto leaf = mMask->tree().cbeginLeaf(); leaf; ++leaf) origins.push_back(leaf->origin());
-  mBricks.assign(origins.size() * std::size_t(kBrick), 0.0f);
-  mFlags.assign(origins.size() * std::size_t(kFlags), 0);
+struct VdbMedium::Brick {
+  float v[kBrick];          ///< voxel values, block voxels -1 .. 9 per axis
+  std::uint8_t f[kFlags];   ///< cells -1 .. 8: bit 0 varying, bit 1 deep inside
+};
+
+VdbMedium::~VdbMedium() {
+  for (std::size_t i = 0; i < mBrickIndex.size(); ++i) delete mSlots[i].load();
+}
+
+void VdbMedium::indexBricks() {
+  const std::size_t n = mMask->tree().leafCount();
+  mSlots.reset(new std::atomic<const Brick*>[n]);
+  mBrickIndex.reserve(n);
+  std::uint32_t slot = 0;
+  for (auto leaf = mMask->tree().cbeginLeaf(); leaf; ++leaf, ++slot) {
+    mSlots[slot].store(nullptr, std::memory_order_relaxed);
+    const openvdb::Coord o = leaf->origin();
+    mBrickIndex.emplace(blockKey(o.x(), o.y(), o.z()), slot);
+  }
+}
+
+const VdbMedium::Brick& VdbMedium::brick(std::uint32_t slot, const openvdb::Coord& o) const {
+  if (const Brick* done = mSlots[slot].load(std::memory_order_acquire)) return *done;
   // Each brick reads the 27 blocks around its own, one probe each (leaf buffer or tile value).
+  using openvdb::Coord;
   using FloatLeaf = openvdb::FloatTree::LeafNodeType;
   using MaskLeaf = openvdb::MaskTree::LeafNodeType;
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, origins.size()), [&](const tbb::blocked_range<std::size_t>& range) {
-    auto acc = mGrid->getConstUnsafeAccessor();
-    openvdb::tree::ValueAccessor<const openvdb::MaskTree, false> macc(mMask->tree());
-    std::uint8_t vary[kF][kF][kF], e1[kF][kF][kF], e2[kF][kF][kF];
-    for (std::size_t b = range.begin(); b != range.end(); ++b) {
-      const Coord o = origins[b];
-      float* v = &mBricks[b * kBrick];
-      for (int bx = -1; bx <= 1; ++bx)
-        for (int by = -1; by <= 1; ++by)
-          for (int bz = -1; bz <= 1; ++bz) {
-            const Coord q = o.offsetBy(8 * bx, 8 * by, 8 * bz);
-            const FloatLeaf* leaf = acc.probeConstLeaf(q);
-            const float tile = leaf ? 0.0f : acc.getValue(q);
-            // The part of block (bx, by, bz) inside the brick's range -1 .. 9.
-            const int x0 = std::max(8 * bx, -1), x1 = std::min(8 * bx + 7, kB - 2);
-            const int y0 = std::max(8 * by, -1), y1 = std::min(8 * by + 7, kB - 2);
-            const int z0 = std::max(8 * bz, -1), z1 = std::min(8 * bz + 7, kB - 2);
-            for (int i = x0; i <= x1; ++i)
-              for (int j = y0; j <= y1; ++j)
-                for (int k = z0; k <= z1; ++k)
-                  v[((i + 1) * kB + (j + 1)) * kB + (k + 1)] =
-                      leaf ? leaf->getValue(((i - 8 * bx) << 6) | ((j - 8 * by) << 3) | (k - 8 * bz)) : tile;
-            if (x0 > kF - 2 || y0 > kF - 2 || z0 > kF - 2) continue;  // the flags reach 8
-            const MaskLeaf* mleaf = macc.probeConstLeaf(q);
-            const bool mtile = mleaf ? false : macc.isValueOn(q);
-            for (int i = x0; i <= std::min(x1, kF - 2); ++i)
-              for (int j = y0; j <= std::min(y1, kF - 2); ++j)
-                for (int k = z0; k <= std::min(z1, kF - 2); ++k)
-                  vary[i + 1][j + 1][k + 1] =
-                      mleaf ? mleaf->isValueOn(((i - 8 * bx) << 6) | ((j - 8 * by) << 3) | (k - 8 * bz)) : mtile;
-          }
-      // Deep inside: the cell and its 26 neighbours vary (the boundary is >= 1 voxel away):
-      // the 3x3x3 minimum, one axis at a time.
-      std::memcpy(e1, vary, sizeof vary);
-      for (int i = 0; i < kF; ++i)
-        for (int j = 0; j < kF; ++j)
-          for (int k = 1; k < kF - 1; ++k) e1[i][j][k] = vary[i][j][k - 1] & vary[i][j][k] & vary[i][j][k + 1];
-      std::memcpy(e2, e1, sizeof e1);
-      for (int i = 0; i < kF; ++i)
-        for (int j = 1; j < kF - 1; ++j)
-          for (int k = 0; k < kF; ++k) e2[i][j][k] = e1[i][j - 1][k] & e1[i][j][k] & e1[i][j + 1][k];
-      std::uint8_t* f = &mFlags[b * kFlags];
-      for (int i = 0; i < kF; ++i)
-        for (int j = 0; j < kF; ++j)
-          for (int k = 0; k < kF; ++k) {
-            const bool inner = i > 0 && i < kF - 1 && j > 0 && j < kF - 1 && k > 0 && k < kF - 1;
-            const bool deep = inner && (e2[i - 1][j][k] & e2[i][j][k] & e2[i + 1][j][k]);
-            f[(i * kF + j) * kF + k] = std::uint8_t(vary[i][j][k] | (deep ? 2 : 0));
-          }
-    }
-  });
-  mBrickIndex.reserve(origins.size());
-  for (std::size_t b = 0; b < origins.size(); ++b)
-    mBrickIndex.emplace(blockKey(origins[b].x(), origins[b].y(), origins[b].z()), std::uint32_t(b));
+  auto made = std::make_unique<Brick>();
+  ThreadCache& cache = cacheFor(mId, mGrid->tree(), mMask->tree());
+  FloatAcc& acc = *cache.f;
+  MaskAcc& macc = *cache.m;
+  std::uint8_t vary[kF][kF][kF], e1[kF][kF][kF], e2[kF][kF][kF];
+  float* v = made->v;
+  for (int bx = -1; bx <= 1; ++bx)
+    for (int by = -1; by <= 1; ++by)
+      for (int bz = -1; bz <= 1; ++bz) {
+        const Coord q = o.offsetBy(8 * bx, 8 * by, 8 * bz);
+        const FloatLeaf* leaf = acc.probeConstLeaf(q);
+        const float tile = leaf ? 0.0f : acc.getValue(q);
+        // The part of block (bx, by, bz) inside the brick's range -1 .. 9.
+        const int x0 = std::max(8 * bx, -1), x1 = std::min(8 * bx + 7, kB - 2);
+        const int y0 = std::max(8 * by, -1), y1 = std::min(8 * by + 7, kB - 2);
+        const int z0 = std::max(8 * bz, -1), z1 = std::min(8 * bz + 7, kB - 2);
+        for (int i = x0; i <= x1; ++i)
+          for (int j = y0; j <= y1; ++j)
+            for (int k = z0; k <= z1; ++k)
+              v[((i + 1) * kB + (j + 1)) * kB + (k + 1)] =
+                  leaf ? leaf->getValue(((i - 8 * bx) << 6) | ((j - 8 * by) << 3) | (k - 8 * bz)) : tile;
+        if (x0 > kF - 2 || y0 > kF - 2 || z0 > kF - 2) continue;  // the flags reach 8
+        const MaskLeaf* mleaf = macc.probeConstLeaf(q);
+        const bool mtile = mleaf ? false : macc.isValueOn(q);
+        for (int i = x0; i <= std::min(x1, kF - 2); ++i)
+          for (int j = y0; j <= std::min(y1, kF - 2); ++j)
+            for (int k = z0; k <= std::min(z1, kF - 2); ++k)
+              vary[i + 1][j + 1][k + 1] =
+                  mleaf ? mleaf->isValueOn(((i - 8 * bx) << 6) | ((j - 8 * by) << 3) | (k - 8 * bz)) : mtile;
+      }
+  // Deep inside: the cell and its 26 neighbours vary (the boundary is >= 1 voxel away): the
+  // 3x3x3 minimum, one axis at a time.
+  std::memcpy(e1, vary, sizeof vary);
+  for (int i = 0; i < kF; ++i)
+    for (int j = 0; j < kF; ++j)
+      for (int k = 1; k < kF - 1; ++k) e1[i][j][k] = vary[i][j][k - 1] & vary[i][j][k] & vary[i][j][k + 1];
+  std::memcpy(e2, e1, sizeof e1);
+  for (int i = 0; i < kF; ++i)
+    for (int j = 1; j < kF - 1; ++j)
+      for (int k = 0; k < kF; ++k) e2[i][j][k] = e1[i][j - 1][k] & e1[i][j][k] & e1[i][j + 1][k];
+  for (int i = 0; i < kF; ++i)
+    for (int j = 0; j < kF; ++j)
+      for (int k = 0; k < kF; ++k) {
+        const bool inner = i > 0 && i < kF - 1 && j > 0 && j < kF - 1 && k > 0 && k < kF - 1;
+        const bool deep = inner && (e2[i - 1][j][k] & e2[i][j][k] & e2[i + 1][j][k]);
+        made->f[(i * kF + j) * kF + k] = std::uint8_t(vary[i][j][k] | (deep ? 2 : 0));
+      }
+  const Brick* expected = nullptr;
+  if (mSlots[slot].compare_exchange_strong(expected, made.get(), std::memory_order_acq_rel)) {
+    mBuilt.fetch_add(1, std::memory_order_relaxed);
+    return *made.release();
+  }
+  return *expected;  // another thread was first: the same values
 }
 
 std::size_t VdbMedium::brickBytes() const {
-  return mBricks.capacity() * sizeof(float) + mFlags.capacity() +
+  return bricksBuilt() * sizeof(Brick) + mBrickIndex.size() * sizeof(std::atomic<const Brick*>) +
          mBrickIndex.size() * (sizeof(std::uint64_t) + sizeof(std::uint32_t) + 2 * sizeof(void*)) +
          mBrickIndex.bucket_count() * sizeof(void*);
 }
@@ -460,8 +478,9 @@ void VdbMedium::lookupBlock(const openvdb::Coord& key, BlockRef& ref) const {
   ref.kz = key.z();
   const auto it = mBrickIndex.find(blockKey(key.x(), key.y(), key.z()));
   if (it != mBrickIndex.end()) {
-    ref.data = &mBricks[std::size_t(it->second) * kBrick];
-    ref.flags = &mFlags[std::size_t(it->second) * kFlags];
+    const Brick& b = brick(it->second, key);
+    ref.data = b.v;
+    ref.flags = b.f;
   } else {  // no varying cell in the block: one constant index
     ref.data = nullptr;
     ref.flags = nullptr;
@@ -697,14 +716,17 @@ openvdb::FloatGrid::Ptr readVdbGrid(const std::string& path, const std::string& 
 
 void writeVdbGrid(const openvdb::GridBase::ConstPtr& grid, const std::string& path) {
   openvdb::initialize();
-  try {
-    openvdb::io::File file(path);
-    openvdb::GridCPtrVec grids{grid};
-    file.write(grids);
-    file.close();
-  } catch (const std::exception& e) {
-    throw Error(path + ": cannot write the .vdb file (" + e.what() + ")");
-  }
+  writeAtomically(path, "the .vdb file", [&](const std::string& tmp) {
+    try {
+      openvdb::io::File file(tmp);
+      openvdb::GridCPtrVec grids{grid};
+      file.write(grids);
+      file.close();
+    } catch (const std::exception& e) {
+      throw Error(path + ": cannot write the .vdb file (" + e.what() + ")");
+    }
+    return true;
+  });
 }
 
 }  // namespace grin

@@ -27,9 +27,10 @@
 /// the signed distance to the surface between them (clamped at one voxel), so the tracer lands a
 /// curved step that leaves the varying cells exactly on that surface and goes on straight.
 ///
-/// Speed: every 8^3 block of cells that holds a varying cell gets a dense brick of the voxel
-/// values it reads, the block plus an apron of one voxel below and two above (11^3 floats), and
-/// a byte per cell (with an apron of one) of varying / deep-inside flags. A per-thread cache of
+/// Speed: every 8^3 block of cells that holds a varying cell gets, the first time a ray needs
+/// it, a dense brick of the voxel values it reads, the block plus an apron of one voxel below
+/// and two above (11^3 floats), and a byte per cell (with an apron of one) of varying /
+/// deep-inside flags. A per-thread cache of
 /// the current brick (one compare when consecutive evaluations stay in the block) makes every
 /// stencil a set of contiguous rows read straight from memory: no accessor, no leaf-boundary
 /// case. The kernel works on differences from the stencil's own voxel in float SIMD (exact
@@ -39,7 +40,9 @@
 
 #include <openvdb/openvdb.h>
 
+#include <atomic>
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <unordered_map>
 #include <vector>
@@ -95,15 +98,22 @@ class VdbMedium final : public Medium {
   std::uint64_t activeVoxelCount() const { return mGrid->activeVoxelCount(); }
   /// Bytes of the bricks and flags (the speed's price in memory), included in memoryBytes().
   std::size_t brickBytes() const;
+  /// Blocks that may get a brick (those holding a varying cell), and those built so far.
   std::size_t brickCount() const { return mBrickIndex.size(); }
+  std::size_t bricksBuilt() const { return mBuilt.load(std::memory_order_relaxed); }
 
   /// Brick geometry: values for block voxels -1 .. 9 per axis, flags for cells -1 .. 8.
   static constexpr int kB = 11, kBrick = kB * kB * kB, kF = 10, kFlags = kF * kF * kF;
   struct BlockRef;  // per-thread cache entry (vdb.cpp)
+  struct Brick;     // values and flags of one block (vdb.cpp)
+  ~VdbMedium() override;
+  VdbMedium(const VdbMedium&) = delete;
+  VdbMedium& operator=(const VdbMedium&) = delete;
 
  private:
   void buildMask();
-  void buildBricks();
+  void indexBricks();
+  const Brick& brick(std::uint32_t slot, const openvdb::Coord& origin) const;
   void lookupBlock(const openvdb::Coord& key, BlockRef& ref) const;
   template <class Ref> bool evalIn(const Vec3& r, IndexSample& out, Ref& ref) const;
   double slowLevel(const openvdb::Coord& c, const Vec3& f) const;
@@ -116,9 +126,11 @@ class VdbMedium final : public Medium {
   double mH = 1, mInvH = 1;
   double mBg = 1;
   openvdb::CoordBBox mMaskBox;  ///< bounding box of the varying cells (empty: none)
-  std::vector<float> mBricks;           ///< kBrick values per brick
-  std::vector<std::uint8_t> mFlags;     ///< kFlags per brick: bit 0 varying, bit 1 deep inside
-  std::unordered_map<std::uint64_t, std::uint32_t> mBrickIndex;  ///< block key -> brick
+  std::unordered_map<std::uint64_t, std::uint32_t> mBrickIndex;  ///< block key -> slot
+  /// Bricks, built on first use by whichever thread needs one (so memory follows the blocks
+  /// that rays visit), published with compare-and-swap; read only after that.
+  std::unique_ptr<std::atomic<const Brick*>[]> mSlots;
+  mutable std::atomic<std::size_t> mBuilt{0};
   std::uint64_t mId;            ///< keys the per-thread accessor cache
 };
 
@@ -126,7 +138,7 @@ class VdbMedium final : public Medium {
 /// missing or corrupt file, a missing grid (listing those present), a grid that is not a
 /// FloatGrid, or invalid values (NaN, n <= 0).
 openvdb::FloatGrid::Ptr readVdbGrid(const std::string& path, const std::string& gridName);
-/// Writes one grid to a .vdb file. Throws grin::Error.
+/// Writes one grid to a .vdb file, whole or not at all (writeAtomically). Throws grin::Error.
 void writeVdbGrid(const openvdb::GridBase::ConstPtr& grid, const std::string& path);
 /// Throws grin::Error ("<label>: ...") if any value of the grid (background, tiles, voxels) is
 /// NaN, infinite or <= 0.

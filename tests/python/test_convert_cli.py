@@ -1,0 +1,197 @@
+"""grin convert end to end: an analytic medium to .vdb, a VTK density image (.vti) to an index
+grid through Gladstone-Dale (n = 1 + K rho), the grid back to .vti; and the bad inputs, each a
+clear error naming the file and the field, a non-zero exit and no output file."""
+import json
+import subprocess
+
+import numpy as np
+import pytest
+from vtkmodules.util.numpy_support import numpy_to_vtk, vtk_to_numpy
+from vtkmodules.vtkCommonDataModel import vtkImageData
+from vtkmodules.vtkIOXML import vtkXMLImageDataReader, vtkXMLImageDataWriter
+
+import grin
+
+N0, G = 1.5, 0.5          # parabolic profile n = n0 sqrt(1 - g^2 (x^2 + y^2)), axis z
+CLAD = 1.45               # --min-index: n below this is clamped (the cladding)
+K = 2.26e-4               # Gladstone-Dale constant of air, m^3/kg
+ORIGIN, SPACING, DIMS = (0.1, -0.2, 0.3), 0.05, (12, 10, 8)  # the density image
+
+
+def run(grin_exe, *args):
+    return subprocess.run([str(grin_exe), "convert", *map(str, args), "-q"],
+                          capture_output=True, text=True)
+
+
+def fiber_scene(path):
+    path.write_text(json.dumps({
+        "bounds": {"min": [-0.6, -0.6, 0.0], "max": [0.6, 0.6, 0.3]},
+        "medium": {"type": "parabolic", "n0": N0, "g": G},
+        "seeds": [{"type": "rays", "rays": [{"origin": [0, 0, 0], "direction": [0, 0, 1]}]}],
+    }))
+
+
+def density(x, y, z):
+    """A smooth density blob (kg/m^3), 1.2 far away."""
+    return 1.2 + 0.3 * np.exp(-((x - 0.35) ** 2 + y ** 2 + (z - 0.45) ** 2) / 0.02)
+
+
+def image_points():
+    nx, ny, nz = DIMS
+    k, j, i = np.meshgrid(np.arange(nz), np.arange(ny), np.arange(nx), indexing="ij")
+    return (ORIGIN[0] + SPACING * i, ORIGIN[1] + SPACING * j, ORIGIN[2] + SPACING * k)
+
+
+def write_density_vti(path, rho=None, name="density"):
+    """A VTK-written image with a point array `name` (x fastest, VTK's order)."""
+    if rho is None:
+        rho = density(*image_points())
+    img = vtkImageData()
+    img.SetDimensions(*DIMS)
+    img.SetOrigin(*ORIGIN)
+    img.SetSpacing(SPACING, SPACING, SPACING)
+    arr = numpy_to_vtk(np.ascontiguousarray(rho, dtype=np.float64).ravel(), deep=True)
+    arr.SetName(name)
+    img.GetPointData().AddArray(arr)
+    w = vtkXMLImageDataWriter()
+    w.SetFileName(str(path))
+    w.SetInputData(img)
+    assert w.Write() == 1
+    return rho
+
+
+def read_vti(path):
+    r = vtkXMLImageDataReader()
+    r.SetFileName(str(path))
+    r.Update()
+    return r.GetOutput()
+
+
+def test_analytic_medium_to_vdb(tmp_path, grin_exe):
+    scene = tmp_path / "fiber.json"
+    fiber_scene(scene)
+    out = tmp_path / "fiber.vdb"
+    h = 0.04
+    res = run(grin_exe, scene, "-o", out, "--voxel-size", h, "--min-index", CLAD)
+    assert res.returncode == 0, res.stderr
+    g = grin.read_vdb(out)
+    assert g.spacing == pytest.approx(h, abs=1e-15)
+    assert g.background == np.float32(CLAD)  # n at the region's corner, clamped
+    nx, ny, nz = g.dimensions
+    k, j, i = np.meshgrid(np.arange(nz), np.arange(ny), np.arange(nx), indexing="ij")
+    x, y, z = (g.origin[a] + g.spacing * idx for a, idx in enumerate((i, j, k)))
+    rho2 = x * x + y * y
+    exact = np.where(rho2 * G * G < 1, N0 * np.sqrt(np.maximum(0, 1 - G * G * rho2)), 0.0)
+    exact = np.maximum(exact, CLAD)
+    inside = (z > -1e-9) & (z < 0.3 + 1e-9)  # voxel centres in the region
+    # Values at voxel centres: the formula rounded to float (one rounding, half an ulp).
+    err = np.abs(g.values[inside].astype(np.float64) - exact[inside])
+    assert err.max() <= 0.5 * np.spacing(np.float32(N0)) * 1.0001
+    assert np.all(g.values[~inside] == np.float32(CLAD))
+    # Active voxels exactly where n differs from the background (beyond the 1e-7 tolerance):
+    # inside the core, where n0 sqrt(1 - g^2 a^2) = 1.45: a disk of radius a per slice.
+    a2 = (1 - (CLAD / N0) ** 2) / G ** 2
+    differs = inside & (np.abs(exact - CLAD) > 1e-7)
+    assert g.active_voxels == int(differs.sum())
+    assert np.all(rho2[differs] < a2)
+    slices = int(np.floor(0.3 / h + 1e-9)) + 1  # z = 0, h, ..., 0.28
+    assert g.active_voxels == pytest.approx(np.pi * a2 / h ** 2 * slices, rel=0.05)
+
+
+@pytest.fixture
+def density_vti(tmp_path):
+    path = tmp_path / "flow.vti"
+    rho = write_density_vti(path)
+    return path, rho
+
+
+def test_vti_density_to_vdb_gladstone_dale_and_back(tmp_path, grin_exe, density_vti):
+    vti, rho = density_vti
+    vdb = tmp_path / "flow.vdb"
+    res = run(grin_exe, vti, "-o", vdb, "-K", K, "--background", 1.0)
+    assert res.returncode == 0, res.stderr
+    g = grin.read_vdb(vdb)
+    # The grid's transform is the image's: same spacing; image point (i, j, k) is voxel
+    # (i, j, k), read back two voxels in (the reader pads the active box by two).
+    assert g.spacing == pytest.approx(SPACING, abs=1e-15)
+    assert g.background == 1.0
+    nx, ny, nz = DIMS
+    assert g.dimensions == (nx + 4, ny + 4, nz + 4)
+    assert np.allclose(g.origin, np.asarray(ORIGIN) - 2 * SPACING, rtol=0, atol=1e-12)
+    n = g.values[2:-2, 2:-2, 2:-2]
+    expect = (1.0 + K * rho).astype(np.float32)  # n = 1 + K rho, in float
+    assert np.array_equal(n, expect)
+    assert g.active_voxels == nx * ny * nz  # every point differs from the background 1
+    assert np.all(g.values[:2] == 1.0) and np.all(g.values[-2:] == 1.0)
+
+    # .vdb -> .vti: the values, origin and spacing come back (over the padded active box).
+    back = tmp_path / "back.vti"
+    res = run(grin_exe, vdb, "-o", back)
+    assert res.returncode == 0, res.stderr
+    img = read_vti(back)
+    assert img.GetSpacing() == pytest.approx((SPACING,) * 3, abs=1e-15)
+    assert img.GetDimensions() == (nx + 4, ny + 4, nz + 4)
+    assert np.allclose(img.GetOrigin(), np.asarray(ORIGIN) - 2 * SPACING, rtol=0, atol=1e-12)
+    vals = vtk_to_numpy(img.GetPointData().GetArray("n")).reshape(nz + 4, ny + 4, nx + 4)
+    assert np.array_equal(vals[2:-2, 2:-2, 2:-2], expect)
+    assert np.array_equal(vals, g.values)
+
+
+def outputs(folder, keep):
+    return sorted(p.name for p in folder.iterdir() if p.name not in keep)
+
+
+def test_bad_inputs_are_clear_errors_and_leave_no_output(tmp_path, grin_exe, density_vti):
+    vti, _ = density_vti
+    keep = {vti.name}
+    out = tmp_path / "out.vdb"
+
+    res = run(grin_exe, tmp_path / "missing.vti", "-o", out, "-K", K)
+    assert res.returncode != 0
+    assert "missing.vti" in res.stderr and "no such file" in res.stderr
+    assert outputs(tmp_path, keep) == []
+
+    res = run(grin_exe, vti, "-o", out, "-K", K, "--array", "pressure")
+    assert res.returncode != 0
+    assert "flow.vti" in res.stderr and '"pressure"' in res.stderr and '"density"' in res.stderr
+    assert outputs(tmp_path, keep) == []
+
+    for bad_k in ("0", "-1"):
+        res = run(grin_exe, vti, "-o", out, "-K", bad_k)
+        assert res.returncode != 0
+        assert "-K" in res.stderr and "> 0" in res.stderr, res.stderr
+        assert outputs(tmp_path, keep) == []
+
+    # A density that makes n = 1 + K rho <= 0: the file, the array and the point are named.
+    neg = tmp_path / "negative.vti"
+    rho = density(*image_points())
+    rho[3, 4, 5] = -1e4
+    write_density_vti(neg, rho)
+    keep.add(neg.name)
+    res = run(grin_exe, neg, "-o", out, "-K", K)
+    assert res.returncode != 0
+    assert "negative.vti" in res.stderr and '"density"' in res.stderr
+    assert "(5, 4, 3)" in res.stderr and "refractive index" in res.stderr
+    assert outputs(tmp_path, keep) == []
+
+    # .vdb input: missing file, missing grid.
+    res = run(grin_exe, tmp_path / "none.vdb", "-o", tmp_path / "x.vti")
+    assert res.returncode != 0 and "none.vdb" in res.stderr
+    assert outputs(tmp_path, keep) == []
+
+    # An existing output is never replaced without --overwrite.
+    out.write_bytes(b"user data")
+    keep.add(out.name)
+    res = run(grin_exe, vti, "-o", out, "-K", K)
+    assert res.returncode != 0
+    assert "out.vdb" in res.stderr and "--overwrite" in res.stderr
+    assert out.read_bytes() == b"user data"
+    assert outputs(tmp_path, keep) == []
+    res = run(grin_exe, vti, "-o", out, "-K", K, "--overwrite")
+    assert res.returncode == 0, res.stderr
+    assert grin.read_vdb(out).spacing == pytest.approx(SPACING)
+
+    res = run(grin_exe, out, "-o", tmp_path / "x.vti", "--grid", "density")
+    assert res.returncode != 0
+    assert "out.vdb" in res.stderr and '"density"' in res.stderr and '"n"' in res.stderr
+    assert outputs(tmp_path, keep) == []
