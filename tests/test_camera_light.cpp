@@ -144,3 +144,10 @@ TEST_CASE("Camera and photon tracer: a diffuse plane under a point source has th
     }
   }
 }
+
+TEST_CASE("The shipped camera scene loads", "[camera][scene]") {
+  const Scene s = loadScene(GRIN_DATA_DIR "/scenes/glass_ball_camera.json");
+  REQUIRE(s.cameras.size() == 1);
+  CHECK(s.sources.size() == 1);
+  CHECK(cameraInputs(s).lights.size() == 1);  // an isotropic point: shadow rays
+}
