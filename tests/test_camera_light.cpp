@@ -151,3 +151,34 @@ TEST_CASE("The shipped camera scene loads", "[camera][scene]") {
   CHECK(s.sources.size() == 1);
   CHECK(cameraInputs(s).lights.size() == 1);  // an isotropic point: shadow rays
 }
+
+TEST_CASE("Shadow rays follow a source's angular distribution (a Lambertian point facing down)", "[camera][light]") {
+  // I(theta) = P cos(theta) / pi about the axis -z: L = rho / pi * I(theta) cos(theta) / d^2.
+  const double P = 2.0, rho = 0.8;
+  const Vec3 light(0.2, 0.1, 0.7);
+  const std::string text = R"({"units": "m", "bounds": {"min": [-3, -3, -1], "max": [3, 3, 3]},
+    "medium": {"type": "homogeneous", "n": 1},
+    "objects": [{"name": "floor", "surface": "diffuse", "albedo": 0.8,
+                 "shape": {"type": "plane", "point": [0, 0, 0], "normal": [0, 0, 1]}}],
+    "sources": [{"type": "point", "position": [0.2, 0.1, 0.7], "axis": [0, 0, -1], "power": 2,
+                 "distribution": {"type": "lambertian"}}],
+    "cameras": [{"position": [0, 0, 2], "look_at": [0, 0, 0], "fov_deg": 30, "resolution": [9, 9],
+                 "samples": 1, "jitter": false}]})";
+  const Scene scene = parseScene(text, "lambert.json");
+  const RenderInputs in = cameraInputs(scene);
+  REQUIRE(in.lights.size() == 1);
+  const Camera& cam = scene.cameras[0];
+  const CameraImage img = renderCamera(cam, in, scene.cameraSettings);
+  double worst = 0;
+  for (int py = 0; py < cam.height; ++py)
+    for (int px = 0; px < cam.width; ++px) {
+      const Vec3 d = centreDirection(cam, px, py);
+      const Vec3 x = cam.position + d * (2.0 / -d.z);
+      const Vec3 toL = light - x;
+      const double d2 = norm2(toL), c = toL.z / std::sqrt(d2);  // cos at the floor = cos at the source
+      const double L = rho / kPi * (P * c / kPi) * c / d2;
+      worst = std::fmax(worst, std::fabs(img.parts[DirectLight][std::size_t(py) * cam.width + px] / L - 1));
+    }
+  INFO("worst relative difference " << worst);
+  CHECK(worst < 1e-9);
+}
