@@ -317,6 +317,19 @@ TEST_CASE("runs of plain steps handed to the medium give the general path's rays
                       {{0, 0.5, 0}, {std::cos(0.1), -std::sin(0.1), 0}},
                       {{0, 0.7, 0}, {1, 0, 0}}}, 0.01, 100000, INFINITY});
   }
+  {
+    // The fiber with a receiving plane at its far end and fine mask cells (0.02 against steps
+    // of 0.05): the runs must give way to the general path near and far from the plane alike.
+    std::vector<SceneObject> objs = {
+        shapeObject(test::plane({0, 0, 9}, {0, 0, 1}), 0, 0, SurfaceKind::Receiver)};
+    const Box box{{-1, -1, -0.5}, {1, 1, 10}};
+    World w{{fiber()}, 0, std::make_shared<Geometry>(objs, box, 0.02)};
+    cases.push_back({"fiber + receiver, fine cells", w, box,
+                     {{{0.2, 0.05, 0}, {0.03, 0.1, 1}}, {{0, 0, 0}, {0.2, 0, 1}}}, 0.05, 100000, INFINITY});
+    World coarse{{fiber()}, 0, std::make_shared<Geometry>(objs, box, 0.5)};
+    cases.push_back({"fiber + receiver, coarse cells", coarse, box,
+                     {{{0.2, 0.05, 0}, {0.03, 0.1, 1}}, {{0, 0, 0}, {0.2, 0, 1}}}, 0.02, 100000, INFINITY});
+  }
   for (const Case& c : cases) {
     for (IntegratorType type : {IntegratorType::Euler, IntegratorType::RK4, IntegratorType::Sharma,
                                 IntegratorType::Symplectic}) {
@@ -340,8 +353,8 @@ TEST_CASE("runs of plain steps handed to the medium give the general path's rays
         CHECK(a.steps == b.steps);
         CHECK(a.straightSegments == b.straightSegments);
         CHECK(a.surfaceEvents == b.surfaceEvents);
-        // The fast path may spend one more step's evaluations where a run ends on an event.
-        CHECK(a.evaluations >= b.evaluations);
+        // The step that ends a run is handed on, not computed again.
+        CHECK(a.evaluations == b.evaluations);
       }
     }
   }

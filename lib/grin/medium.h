@@ -102,6 +102,10 @@ struct StepRun {
   /// Called with each accepted state (recording), or null.
   void (*record)(void* context, const RayState&, const IndexSample&) = nullptr;
   void* context = nullptr;
+  /// Where the step that ended the run is kept, when it was computed (its evaluations are
+  /// counted), so that the tracer takes it without computing it again; or null.
+  StepResult* next = nullptr;
+  bool* hasNext = nullptr;
 };
 
 class Medium;
@@ -126,13 +130,18 @@ std::int64_t advanceRun(const M& m, const Step& step, RayState& st, IndexSample&
     if (lim.straight || !(lim.dtMax >= run.dt)) break;
     const StepResult r = step(st, S);
     evaluations += r.evaluations;
-    if (!r.valid || !finiteStep(r)) break;
     const Vec3& p = r.end.r;
-    if (!(p.x >= run.box.lo.x && p.x <= run.box.hi.x && p.y >= run.box.lo.y &&
-          p.y <= run.box.hi.y && p.z >= run.box.lo.z && p.z <= run.box.hi.z))
+    if (!r.valid || !finiteStep(r) ||
+        !(p.x >= run.box.lo.x && p.x <= run.box.hi.x && p.y >= run.box.lo.y &&
+          p.y <= run.box.hi.y && p.z >= run.box.lo.z && p.z <= run.box.hi.z) ||
+        r.end.s > run.sMax || m.regionLevel(spec.region, p) > 0 ||
+        (run.maxD2 < INFINITY && !(norm2(r.endSample.D) <= run.maxD2))) {
+      if (run.next) {
+        *run.next = r;
+        *run.hasNext = true;
+      }
       break;
-    if (r.end.s > run.sMax || m.regionLevel(spec.region, p) > 0) break;
-    if (run.maxD2 < INFINITY && !(norm2(r.endSample.D) <= run.maxD2)) break;
+    }
     st = r.end;
     S = r.endSample;
     ++k;

@@ -239,6 +239,8 @@ RayPath Tracer::trace(const Seed& seed, const SurfaceHandler& onSurface) const {
 
   std::int64_t iterations = 0;  // a guard: every pass must make progress or stop
   bool afterRun = false;        // the last pass was a run of plain steps that stopped on an event
+  StepResult pending;           // the step that ended that run, already computed
+  bool hasPending = false;
   while (true) {
     if (path.steps + path.straightSegments >= cfg.maxSteps ||
         ++iterations > 4 * cfg.maxSteps + 1000) {
@@ -263,9 +265,12 @@ RayPath Tracer::trace(const Seed& seed, const SurfaceHandler& onSurface) const {
         // Only in a box of at most 8^3 mask cells around the ray that holds no surface; each
         // step's reach (chord box + 1.5 sagitta + geomEps, below) stays inside it because its
         // ends stay half a cell inside and |D| bounds the sagitta.
+        // Worth it only when that box holds several steps (else every run is a step or two
+        // and the mask lookups cost more than they save).
         const double c = geometry->cellSize(), half = 3.5 * c, margin = 0.5 * c;
         const Box near{st.r - Vec3(half, half, half), st.r + Vec3(half, half, half)};
-        clear = cfg.gating && margin > 2 * geomEps && !geometry->mayHit(near);
+        clear = cfg.gating && margin > 2 * geomEps && half - margin >= 4 * h * S.n &&
+                !geometry->mayHit(near);
         if (clear) {
           for (int i = 0; i < 3; ++i) {
             run.box.lo[i] = std::max(run.box.lo[i], near.lo[i] + margin);
@@ -283,6 +288,9 @@ RayPath Tracer::trace(const Seed& seed, const SurfaceHandler& onSurface) const {
           };
           run.context = &path;
         }
+        run.next = &pending;
+        run.hasNext = &hasPending;
+        hasPending = false;
         const std::int64_t k = medium->advance(st, S, spec, run, path.evaluations);
         if (k > 0) {
           path.steps += k;
@@ -293,6 +301,8 @@ RayPath Tracer::trace(const Seed& seed, const SurfaceHandler& onSurface) const {
       }
     }
     afterRun = false;
+    const bool usePending = hasPending;  // valid for this pass only
+    hasPending = false;
     StepResult res;
     double dt = 0;
     Event ev = Event::None;
@@ -327,8 +337,12 @@ RayPath Tracer::trace(const Seed& seed, const SurfaceHandler& onSurface) const {
       // Curved step, with error control if adaptive. A fixed step is constant in t
       // (dt = step / n at the seed), which keeps the symplectic scheme symplectic.
       dt = std::min(h, lim.dtMax);
-      res = step(dt);
-      path.evaluations += res.evaluations;
+      if (usePending && dt == h) {
+        res = pending;  // computed (and counted) by the run that just ended
+      } else {
+        res = step(dt);
+        path.evaluations += res.evaluations;
+      }
       if (adaptive) {
         // Reject and shrink until the error estimate accepts the step. A step that meets no
         // valid index is rejected too (halved), so the accepted step is always error-checked.

@@ -116,10 +116,6 @@ class PhotonRun {
   static TraceSettings traceSettings(const Scene& scene, bool record) {
     TraceSettings t = scene.settings;
     t.record = record;
-    // The tracer's fast path (runs of plain steps) gives the same paths but, in scenes with
-    // surfaces, computed most steps twice: 11x slower on the fiber with its receiver plane
-    // (measured 2026-12-13: 2.0 s against 0.185 s for 5000 rays). Off there until it is fixed.
-    if (scene.geometry) t.fastPath = false;
     return t;
   }
 
