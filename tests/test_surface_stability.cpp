@@ -40,6 +40,12 @@ TriangleMesh quadAtHeight(double h, double x0, double x1, double z0, double z1) 
   return m;
 }
 
+/// The refracted branch at every dielectric (near grazing, R > 1/2 would reflect), TIR aside.
+SurfaceDecision refractAlways(const SurfaceInteraction& h) {
+  return h.object->kind == SurfaceKind::Dielectric ? dielectricBranch(h, false)
+                                                   : defaultSurfaceDecision(h);
+}
+
 /// Impact parameter of a line (point p, unit direction u) about the origin.
 double impact(const Vec3& p, const Vec3& u) { return norm(cross(p, u)); }
 
@@ -105,16 +111,6 @@ TEST_CASE("a straight ray grazing a sphere: tangent rays pass, rays inside the r
     for (double b : {0.5, 0.99, 1 - 1e-6, 1 - 1e-9, 1 + 1e-9, 1 + 1e-6}) {
       INFO("b = " << b);
       TraceSettings cfg = settings(IntegratorType::Sharma, 0.05);
-      // Follow the refracted branch at every interface (near grazing, R > 1/2 would reflect).
-      auto refractAlways = [](const SurfaceInteraction& h) {
-        SurfaceDecision d = defaultSurfaceDecision(h);
-        if (!h.fresnel.tir && h.object->kind == SurfaceKind::Dielectric) {
-          d.action = SurfaceAction::Transmit;
-          d.event = SurfaceEvent::Refracted;
-          d.direction = refract(h.direction, h.normal, h.n1, h.n2, h.fresnel.cosT);
-        }
-        return d;
-      };
       const RayPath p = Tracer(w, box, cfg).trace(Seed{{b, 0, -1.9}, {0, 0, 1}}, refractAlways);
       REQUIRE(allFinite(p));
       CHECK(p.reason == Termination::LeftBox);
@@ -252,15 +248,6 @@ TEST_CASE("thin shells: a glass plate down to 1e-6 thick shifts a ray by the tex
                             {shapeObject(sphere({0, 0, 0}, R + t), 1, 0),
                              shapeObject(sphere({0, 0, 0}, R), 2, 1)},
                             box, 0.25);
-    auto refractAlways = [](const SurfaceInteraction& h) {
-      SurfaceDecision d = defaultSurfaceDecision(h);
-      if (!h.fresnel.tir && h.object->kind == SurfaceKind::Dielectric) {
-        d.action = SurfaceAction::Transmit;
-        d.event = SurfaceEvent::Refracted;
-        d.direction = refract(h.direction, h.normal, h.n1, h.n2, h.fresnel.cosT);
-      }
-      return d;
-    };
     for (double b : {0.0, 0.3, 0.9}) {
       const RayPath p = Tracer(w, box, settings(IntegratorType::Sharma, 0.05))
                             .trace(Seed{{b, 0, -1.9}, {0, 0, 1}}, refractAlways);

@@ -137,16 +137,21 @@ SurfaceDecision defaultSurfaceDecision(const SurfaceInteraction& hit) {
       d.direction = reflect(hit.direction, hit.normal);
       break;
     case SurfaceKind::Dielectric:
-      if (hit.fresnel.tir || hit.fresnel.R > 0.5) {
-        d.action = SurfaceAction::Reflect;
-        d.event = hit.fresnel.tir ? SurfaceEvent::TotalInternalReflection : SurfaceEvent::Reflected;
-        d.direction = reflect(hit.direction, hit.normal);
-      } else {
-        d.action = SurfaceAction::Transmit;
-        d.event = SurfaceEvent::Refracted;
-        d.direction = refract(hit.direction, hit.normal, hit.n1, hit.n2, hit.fresnel.cosT);
-      }
-      break;
+      return dielectricBranch(hit, hit.fresnel.R > 0.5);
+  }
+  return d;
+}
+
+SurfaceDecision dielectricBranch(const SurfaceInteraction& hit, bool reflected) {
+  SurfaceDecision d;
+  if (hit.fresnel.tir || reflected) {
+    d.action = SurfaceAction::Reflect;
+    d.event = hit.fresnel.tir ? SurfaceEvent::TotalInternalReflection : SurfaceEvent::Reflected;
+    d.direction = reflect(hit.direction, hit.normal);
+  } else {
+    d.action = SurfaceAction::Transmit;
+    d.event = SurfaceEvent::Refracted;
+    d.direction = refract(hit.direction, hit.normal, hit.n1, hit.n2, hit.fresnel.cosT);
   }
   return d;
 }

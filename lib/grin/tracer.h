@@ -143,6 +143,10 @@ using SurfaceHandler = std::function<SurfaceDecision(const SurfaceInteraction&)>
 /// carries more energy (reflection when R > 1/2, else refraction).
 SurfaceDecision defaultSurfaceDecision(const SurfaceInteraction& hit);
 
+/// A dielectric interface's two branches: the reflected one when `reflected` or under total
+/// internal reflection, else the refracted one (Snell's law).
+SurfaceDecision dielectricBranch(const SurfaceInteraction& hit, bool reflected);
+
 /// What rays travel through: media (by index), the one filling space outside every object, and
 /// the surfaces that bound them (may be null).
 struct World {

@@ -13,6 +13,7 @@
 #include <cmath>
 #include <cstdint>
 #include <exception>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -35,6 +36,24 @@ using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
 
 /// Thrown through TBB to stop a trace whose progress callback raised.
 struct ProgressAborted {};
+
+/// A native progress callback over the Python one (none: empty): it takes the GIL, and an
+/// exception the Python callback raises is kept in `error` and stops the run (ProgressAborted);
+/// the caller re-raises it.
+template <typename Int>
+std::function<void(Int, Int)> progressCallback(const py::object& progress, std::exception_ptr& error) {
+  if (progress.is_none()) return {};
+  return [&progress, &error](Int done, Int total) {
+    py::gil_scoped_acquire gil;
+    if (error) throw ProgressAborted{};
+    try {
+      progress(done, total);
+    } catch (...) {
+      error = std::current_exception();
+      throw ProgressAborted{};
+    }
+  };
+}
 
 // New arrays always get explicit strides: pybind11 2.10 computes default strides from the dtype's
 // item size, which it reads at the NumPy 1.x offset of PyArray_Descr; under NumPy 2 that gives 0.
@@ -154,20 +173,8 @@ py::dict trace(const ScenePtr& scene, const py::object& originsObj, const py::ob
   settings.record = record;
   const grin::Tracer tracer(scene->world(), scene->bounds, settings);
 
-  std::function<void(std::size_t, std::size_t)> report;
   std::exception_ptr callbackError;
-  if (!progress.is_none()) {
-    report = [&](std::size_t done, std::size_t total) {
-      py::gil_scoped_acquire gil;
-      if (callbackError) throw ProgressAborted{};
-      try {
-        progress(done, total);
-      } catch (...) {
-        callbackError = std::current_exception();
-        throw ProgressAborted{};
-      }
-    };
-  }
+  const auto report = progressCallback<std::size_t>(progress, callbackError);
 
   std::vector<grin::RayPath> paths;
   {
@@ -315,18 +322,7 @@ py::dict render(const ScenePtr& scene, std::int64_t photons, std::optional<std::
   settings.threads = threads;
   settings.storePhotons = false;
   std::exception_ptr callbackError;
-  if (!progress.is_none()) {
-    settings.progress = [&](std::int64_t done, std::int64_t total) {
-      py::gil_scoped_acquire gil;
-      if (callbackError) throw ProgressAborted{};
-      try {
-        progress(done, total);
-      } catch (...) {
-        callbackError = std::current_exception();
-        throw ProgressAborted{};
-      }
-    };
-  }
+  settings.progress = progressCallback<std::int64_t>(progress, callbackError);
   grin::RenderResult result;
   {
     py::gil_scoped_release nogil;

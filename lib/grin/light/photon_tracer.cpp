@@ -225,16 +225,8 @@ class PhotonRun {
           return d;
         case SurfaceKind::Dielectric:
           if (hit.n1 != hit.n2) via = true;
-          if (hit.fresnel.tir || rng.uniform() < hit.fresnel.R) {
-            d.action = SurfaceAction::Reflect;
-            d.event = hit.fresnel.tir ? SurfaceEvent::TotalInternalReflection : SurfaceEvent::Reflected;
-            d.direction = reflect(hit.direction, hit.normal);
-          } else {
-            d.action = SurfaceAction::Transmit;
-            d.event = SurfaceEvent::Refracted;
-            d.direction = refract(hit.direction, hit.normal, hit.n1, hit.n2, hit.fresnel.cosT);
-          }
-          return d;
+          // Reflected with probability R at full power (energy-exact); a draw only without TIR.
+          return dielectricBranch(hit, hit.fresnel.tir || rng.uniform() < hit.fresnel.R);
         case SurfaceKind::Diffuse: {
           if (mSet.storePhotons) {
             Photon ph;
