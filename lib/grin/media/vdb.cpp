@@ -34,6 +34,34 @@ bool parseInterpolation(const std::string& name, VdbInterpolation& out) {
 
 namespace {
 
+/// n and grad n of the trilinear kernel over the 2x2x2 voxel values v[i][j][k] at fraction
+/// (tx, ty, tz) of the cell: the exact derivative of the same kernel, so the two agree.
+inline bool trilinearKernel(const double (&v)[2][2][2], double tx, double ty, double tz,
+                            double invH, IndexSample& out) {
+  const double wx[2] = {1 - tx, tx}, wy[2] = {1 - ty, ty}, wz[2] = {1 - tz, tz};
+  double n = 0, gx = 0, gy = 0, gz = 0;
+  for (int i = 0; i < 2; ++i) {
+    const double sx = i ? 1.0 : -1.0;
+    double a = 0, ay = 0, az = 0;
+    for (int j = 0; j < 2; ++j) {
+      const double sy = j ? 1.0 : -1.0;
+      const double b = wz[0] * v[i][j][0] + wz[1] * v[i][j][1];
+      const double bz = v[i][j][1] - v[i][j][0];
+      a += wy[j] * b;
+      ay += sy * b;
+      az += wy[j] * bz;
+    }
+    n += wx[i] * a;
+    gx += sx * a;
+    gy += wx[i] * ay;
+    gz += wx[i] * az;
+  }
+  out.n = n;
+  out.setGradient(Vec3(gx, gy, gz) * invH);
+  return n > 0;
+}
+
+
 using FloatAcc = openvdb::tree::ValueAccessor<const openvdb::FloatTree, false>;
 using MaskAcc = openvdb::tree::ValueAccessor<const openvdb::MaskTree, false>;
 using RayT = openvdb::math::Ray<double>;
@@ -282,27 +310,7 @@ bool VdbMedium::evalByAccessor(const Vec3& r, IndexSample& out) const {
           for (int k = 0; k < 2; ++k)
             v[i][j][k] = acc.getValue(c.offsetBy(i, j, k));
     }
-    const double wx[2] = {1 - tx, tx}, wy[2] = {1 - ty, ty}, wz[2] = {1 - tz, tz};
-    double n = 0, gx = 0, gy = 0, gz = 0;
-    for (int i = 0; i < 2; ++i) {
-      const double sx = i ? 1.0 : -1.0;
-      double a = 0, ay = 0, az = 0;
-      for (int j = 0; j < 2; ++j) {
-        const double sy = j ? 1.0 : -1.0;
-        const double b = wz[0] * v[i][j][0] + wz[1] * v[i][j][1];
-        const double bz = v[i][j][1] - v[i][j][0];
-        a += wy[j] * b;
-        ay += sy * b;
-        az += wy[j] * bz;
-      }
-      n += wx[i] * a;
-      gx += sx * a;
-      gy += wx[i] * ay;
-      gz += wx[i] * az;
-    }
-    out.n = n;
-    out.setGradient(Vec3(gx, gy, gz) * mInvH);
-    return n > 0;
+    return trilinearKernel(v, tx, ty, tz, mInvH, out);
   }
 
   // The 16 rows along z of the 4x4x4 stencil: for row (i, j), two base pointers (z block 0 and
@@ -519,27 +527,7 @@ __attribute__((always_inline)) inline bool VdbMedium::evalIn(const Vec3& r, Inde
         v[i][j][0] = row[0];
         v[i][j][1] = row[1];
       }
-    const double wx[2] = {1 - tx, tx}, wy[2] = {1 - ty, ty}, wz[2] = {1 - tz, tz};
-    double n = 0, gx = 0, gy = 0, gz = 0;
-    for (int i = 0; i < 2; ++i) {
-      const double sx = i ? 1.0 : -1.0;
-      double a = 0, ay = 0, az = 0;
-      for (int j = 0; j < 2; ++j) {
-        const double sy = j ? 1.0 : -1.0;
-        const double c = wz[0] * v[i][j][0] + wz[1] * v[i][j][1];
-        const double cz = v[i][j][1] - v[i][j][0];
-        a += wy[j] * c;
-        ay += sy * c;
-        az += wy[j] * cz;
-      }
-      n += wx[i] * a;
-      gx += sx * a;
-      gy += wx[i] * ay;
-      gz += wx[i] * az;
-    }
-    out.n = n;
-    out.setGradient(Vec3(gx, gy, gz) * mInvH);
-    return n > 0;
+    return trilinearKernel(v, tx, ty, tz, mInvH, out);
   }
   // Tricubic: the stencil starts one voxel below the cell; 16 rows of 4 along z, contiguous,
   // contracted as 4-vectors of float (SSE). Differences from the cell's own voxel v0 are exact
