@@ -57,6 +57,7 @@ namespace {
 using Clock = std::chrono::steady_clock;
 using stability::allFinite;
 using stability::kIntegrators;
+using stability::traceWith;
 
 void writeText(const std::string& text, const fs::path& path) { writeTextAtomically(path.string(), text); }
 
@@ -65,18 +66,6 @@ constexpr double kN0 = 1.5;
 double fiberG() { return std::sqrt((1 - (1.45 * 1.45) / (kN0 * kN0)) / 0.25); }
 MediumPtr fiber() { return std::make_shared<ParabolicMedium>(kN0, fiberG(), Vec3(), Vec3(0, 0, 1)); }
 
-RayPath traceWith(MediumPtr m, const Box& box, IntegratorType type, double step, const Seed& seed,
-                  double tol = 1e-10, std::int64_t maxSteps = 1000000, double maxProp = INFINITY,
-                  bool record = true) {
-  TraceSettings cfg;
-  cfg.integrator = type;
-  cfg.step = step;
-  cfg.tolerance = tol;
-  cfg.maxSteps = maxSteps;
-  cfg.maxPropagation = maxProp;
-  cfg.record = record;
-  return Tracer(std::move(m), box, cfg).trace(seed);
-}
 
 RayState initialState(const Medium& m, const Seed& seed) {
   RayState s;

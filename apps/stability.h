@@ -36,6 +36,21 @@ constexpr std::array<IntegratorType, 5> kIntegrators = {
     IntegratorType::Euler, IntegratorType::RK4, IntegratorType::Sharma,
     IntegratorType::Symplectic, IntegratorType::Adaptive};
 
+/// One ray through medium m in the box with the given integrator and step (adaptive: the first
+/// step and tolerance `tol`), limits on steps and propagation, recording or not.
+inline RayPath traceWith(MediumPtr m, const Box& box, IntegratorType type, double step,
+                         const Seed& seed, double tol = 1e-10, std::int64_t maxSteps = 1000000,
+                         double maxProp = INFINITY, bool record = true) {
+  TraceSettings cfg;
+  cfg.integrator = type;
+  cfg.step = step;
+  cfg.tolerance = tol;
+  cfg.maxSteps = maxSteps;
+  cfg.maxPropagation = maxProp;
+  cfg.record = record;
+  return Tracer(std::move(m), box, cfg).trace(seed);
+}
+
 // ---------------------------------------------------------------------------------------------
 // Linear stability on x'' = -W^2 x. State (x, u) with u = dt * dx/dt (both lengths), z = W dt.
 

@@ -19,21 +19,10 @@ using namespace grin;
 using namespace grin::test;
 using grin::stability::allFinite;
 using grin::stability::kIntegrators;
+using grin::stability::traceWith;
 
 namespace {
 
-RayPath traceWith(MediumPtr m, const Box& box, IntegratorType type, double step, const Seed& seed,
-                  double tol = 1e-10, std::int64_t maxSteps = 1000000, double maxProp = INFINITY,
-                  bool record = true) {
-  TraceSettings cfg;
-  cfg.integrator = type;
-  cfg.step = step;
-  cfg.tolerance = tol;
-  cfg.maxSteps = maxSteps;
-  cfg.maxPropagation = maxProp;
-  cfg.record = record;
-  return Tracer(std::move(m), box, cfg).trace(seed);
-}
 
 bool exactForConstantD(IntegratorType t) { return t != IntegratorType::Euler; }
 

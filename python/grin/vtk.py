@@ -99,6 +99,34 @@ def to_pyvista(paths):
     return pyvista.wrap(paths_to_polydata(paths))
 
 
+class _AlgorithmMixin:
+    """What grin's VTK algorithms share: properties that mark the algorithm modified when they
+    change, a scene or data file name, GetOutput, and errors reported through VTK and kept in
+    LastError (RequestData / RequestInformation then return 0)."""
+
+    def _set(self, attr, value):
+        if getattr(self, attr) != value:
+            setattr(self, attr, value)
+            self.Modified()
+
+    def SetFileName(self, path):
+        self._set("_file", None if path is None else os.fspath(path))
+
+    def GetFileName(self):
+        return self._file
+
+    def GetOutput(self, port=0):
+        """The output data object (as GetOutput of a C++ algorithm)."""
+        return self.GetOutputDataObject(port)
+
+    def _fail(self, e):
+        self.LastError = e
+        from vtkmodules.vtkCommonCore import vtkOutputWindow
+        vtkOutputWindow.GetInstance().DisplayErrorText(
+            f"grin.vtk.{type(self).__name__}: {e}\n")
+        return 0
+
+
 def _algorithm_base():
     from vtkmodules.util.vtkAlgorithm import VTKPythonAlgorithmBase
     return VTKPythonAlgorithmBase
@@ -160,7 +188,7 @@ def __getattr__(name):
 def _make_receiver():
     Base = _algorithm_base()
 
-    class Receiver(Base):
+    class Receiver(_AlgorithmMixin, Base):
         """Photon-mapped irradiance on a scene's receiver as vtkImageData (a VTK source).
 
         Properties: FileName (the scene JSON, with sources and receivers), NumberOfPhotons
@@ -180,17 +208,6 @@ def _make_receiver():
             self._receiver = None
             self.LastError = None
             self.LastResult = None
-
-        def _set(self, attr, value):
-            if getattr(self, attr) != value:
-                setattr(self, attr, value)
-                self.Modified()
-
-        def SetFileName(self, path):
-            self._set("_file", None if path is None else os.fspath(path))
-
-        def GetFileName(self):
-            return self._file
 
         def SetNumberOfPhotons(self, n):
             self._set("_photons", int(n))
@@ -216,9 +233,6 @@ def _make_receiver():
         def GetReceiverName(self):
             return self._receiver
 
-        def GetOutput(self, port=0):
-            return self.GetOutputDataObject(port)
-
         def RequestData(self, request, inInfo, outInfo):
             _, dm, _ = _vtk()
             import grin
@@ -236,11 +250,8 @@ def _make_receiver():
                 self.LastResult = result
                 out = dm.vtkImageData.GetData(outInfo)
                 out.ShallowCopy(receiver_to_image_data(rec))
-            except Exception as e:
-                self.LastError = e
-                from vtkmodules.vtkCommonCore import vtkOutputWindow
-                vtkOutputWindow.GetInstance().DisplayErrorText(f"grin.vtk.Receiver: {e}\n")
-                return 0
+            except Exception as e:  # reported through VTK, as a C++ filter would
+                return self._fail(e)
             return 1
 
     Receiver.__module__ = __name__
@@ -251,7 +262,7 @@ def _make_receiver():
 def _make_vdb_reader():
     Base = _algorithm_base()
 
-    class VdbReader(Base):
+    class VdbReader(_AlgorithmMixin, Base):
         """Reads an index grid from a .vdb file as vtkImageData (point array 'n').
 
         Properties: FileName, GridName (default 'n'). The extent, origin and spacing are known
@@ -267,26 +278,11 @@ def _make_vdb_reader():
             self._key = None
             self.LastError = None
 
-        def SetFileName(self, path):
-            path = None if path is None else os.fspath(path)
-            if path != self._file:
-                self._file = path
-                self.Modified()
-
-        def GetFileName(self):
-            return self._file
-
         def SetGridName(self, name):
-            name = name or "n"
-            if name != self._grid_name:
-                self._grid_name = name
-                self.Modified()
+            self._set("_grid_name", name or "n")
 
         def GetGridName(self):
             return self._grid_name
-
-        def GetOutput(self, port=0):
-            return self.GetOutputDataObject(port)
 
         def _read(self):
             import grin
@@ -299,12 +295,6 @@ def _make_vdb_reader():
                 self._cache = grin.read_vdb(self._file, self._grid_name)
                 self._key = key
             return self._cache
-
-        def _fail(self, e):
-            self.LastError = e
-            from vtkmodules.vtkCommonCore import vtkOutputWindow
-            vtkOutputWindow.GetInstance().DisplayErrorText(f"grin.vtk.VdbReader: {e}\n")
-            return 0
 
         def RequestInformation(self, request, inInfo, outInfo):
             from vtkmodules.vtkCommonExecutionModel import vtkStreamingDemandDrivenPipeline as sddp
@@ -338,7 +328,7 @@ def _make_vdb_reader():
 def _make_ray_tracer():
     Base = _algorithm_base()
 
-    class RayTracer(Base):
+    class RayTracer(_AlgorithmMixin, Base):
         """Traces a ray from every point of the input through a grin scene's medium and box.
 
         Input port 0: any vtkDataSet whose points are the ray origins, with a 3-component point
@@ -371,17 +361,6 @@ def _make_ray_tracer():
             self.LastError = None
 
         # -- properties ------------------------------------------------------------------
-        def _set(self, attr, value):
-            if getattr(self, attr) != value:
-                setattr(self, attr, value)
-                self.Modified()
-
-        def SetFileName(self, path):
-            self._set("_file", None if path is None else os.fspath(path))
-
-        def GetFileName(self):
-            return self._file
-
         def SetIntegratorType(self, kind):
             if isinstance(kind, str):
                 names = {v: k for k, v in self._NAMES.items()}
@@ -425,10 +404,6 @@ def _make_ray_tracer():
         def GetNumberOfThreads(self):
             return self._threads
 
-        def GetOutput(self, port=0):
-            """The output polydata (as vtkPolyDataAlgorithm::GetOutput)."""
-            return self.GetOutputDataObject(port)
-
         # -- pipeline --------------------------------------------------------------------
         def _load_scene(self):
             import grin
@@ -467,11 +442,8 @@ def _make_ray_tracer():
                     max_propagation=self._max_propagation, threads=self._threads)
                 out = dm.vtkPolyData.GetData(outInfo)
                 out.ShallowCopy(paths_to_polydata(paths))
-            except Exception as e:  # report through VTK, as a C++ filter would
-                self.LastError = e
-                from vtkmodules.vtkCommonCore import vtkOutputWindow
-                vtkOutputWindow.GetInstance().DisplayErrorText(f"grin.vtk.RayTracer: {e}\n")
-                return 0
+            except Exception as e:  # reported through VTK, as a C++ filter would
+                return self._fail(e)
             return 1
 
     RayTracer.__module__ = __name__
