@@ -104,6 +104,11 @@ int runTrace(const TraceOptions& o) {
                     (long long)sum.reasons[k]);
     std::printf("\nwrote      %s%s%s\n", o.output.c_str(), png.empty() ? "" : ", ", png.c_str());
   }
+  if (sum.mediumMismatches > 0)
+    std::fprintf(stderr,
+                 "grin: warning: %lld surfaces were met from a side whose medium is not the ray's: "
+                 "objects that do not nest as declared, or a missed crossing\n",
+                 (long long)sum.mediumMismatches);
   return 0;
 }
 

@@ -211,6 +211,7 @@ int runRender(const RenderOptions& o) {
       {"curved_steps", res.stats.steps},
       {"straight_segments", res.stats.straightSegments},
       {"surface_events", res.stats.surfaceEvents},
+      {"surfaces_met_from_unexpected_side", res.stats.mediumMismatches},
       {"stored_photons", res.stats.storedPhotons},
       {"terminations", reasons},
       {"energy_budget", budgets},
@@ -239,6 +240,12 @@ int runRender(const RenderOptions& o) {
                   *std::max_element(r.irradiance.begin(), r.irradiance.end()), relativeNoise(r));
     std::printf("wrote      %s\n", o.outDir.c_str());
   }
+  if (res.stats.mediumMismatches > 0)
+    std::fprintf(stderr,
+                 "grin: warning: %lld surfaces were met from a side whose medium is not the "
+                 "photon's: objects that do not nest as declared, or a missed crossing "
+                 "(summary.json: surfaces_met_from_unexpected_side)\n",
+                 (long long)res.stats.mediumMismatches);
   return 0;
 }
 

@@ -11,6 +11,7 @@ add_executable(grin_tests
   test_stability.cpp
   test_light.cpp
   test_surface_stability.cpp
+  test_faces.cpp
   test_photon_map.cpp
   test_camera.cpp
   test_camera_light.cpp

@@ -196,6 +196,8 @@ RayPath Tracer::trace(const Seed& seed, const SurfaceHandler& onSurface) const {
   int ignoreObject = -1;
   unsigned ignorePrim = 0;
   const double ignoreDistance = 1e-7 * scale;
+  // How far off a surface a landed point may lie (the landing tolerance below, with room).
+  const double offSurface = std::max(0.04 * eps, 1e-11 * scale);
   if (geometry) {
     // A seed on a surface (within ignoreDistance) starts in the medium its direction heads
     // into, and that surface is no event at the start (a source on a face emits through it).
@@ -329,7 +331,7 @@ RayPath Tracer::trace(const Seed& seed, const SurfaceHandler& onSurface) const {
       if (dtProp <= dt) { dt = dtProp; ev = Event::Propagation; }
       // One query for the whole segment.
       if (geometry && geometry->intersect(st.r, st.r + st.T * dt, hit, ignoreObject, ignorePrim,
-                                          ignoreDistance)) {
+                                          ignoreDistance, offSurface)) {
         dt *= hit.u;
         ev = Event::Surface;
       }
@@ -460,7 +462,7 @@ RayPath Tracer::trace(const Seed& seed, const SurfaceHandler& onSurface) const {
             const double u1 = double(k) / chords;
             const Vec3 b = k == chords ? res.end.r : hermite(st.r, st.T, res.end.r, res.end.T, dt, u1);
             SurfaceHit hk;
-            if (geometry->intersect(a, b, hk, ignoreObject, ignorePrim, ignoreDistance)) {
+            if (geometry->intersect(a, b, hk, ignoreObject, ignorePrim, ignoreDistance, offSurface)) {
               // Land the integrated path itself on the surface; a chord that crosses where the
               // path does not (a graze within geomEps) is no hit.
               const double side = dot(b - a, hk.normal) > 0 ? 1.0 : -1.0;
@@ -472,7 +474,28 @@ RayPath Tracer::trace(const Seed& seed, const SurfaceHandler& onSurface) const {
               if (!(hi.valid && g(hi) > 0)) { dtHi = dt; hi = res; }
               const double gHi = g(hi);
               if (gHi > 0 && g0 < 0) {
-                const Landing l = landOnBoundary(step, g, g0, dtHi, hi, gHi, eps * 0.01, path.evaluations);
+                Landing l = landOnBoundary(step, g, g0, dtHi, hi, gHi, eps * 0.01, path.evaluations);
+                // Chords stray up to geomEps inside the path, so they may meet two faces closer
+                // than that in the wrong order (a ray reflected just below a rod's rim meets the
+                // cap along its chords, the side wall along its path). The path crossed first
+                // whatever surface the landing point lies clearly beyond: land there instead.
+                // (The query reaches a little past the landing point, so that a crossing just
+                // before it is inside the segment for Embree's float arithmetic too.)
+                for (int k = 0; k < 4; ++k) {
+                  SurfaceHit h2;
+                  const Vec3 past = st.r + (l.result.end.r - st.r) * (1 + 1e-3);
+                  if (!geometry->intersect(st.r, past, h2, ignoreObject, ignorePrim,
+                                           ignoreDistance, offSurface))
+                    break;
+                  const double side2 = dot(l.result.end.r - st.r, h2.normal) > 0 ? 1.0 : -1.0;
+                  auto g2 = [&, side2, h2](const StepResult& r) {
+                    return side2 * geometry->surfaceLevel(h2, r.end.r);
+                  };
+                  const double g20 = side2 * geometry->surfaceLevel(h2, st.r), g2Hi = g2(l.result);
+                  if (!(g2Hi > offSurface && g20 < 0)) break;  // hk itself, or within tolerance
+                  l = landOnBoundary(step, g2, g20, l.dt, l.result, g2Hi, eps * 0.01, path.evaluations);
+                  hk = h2;
+                }
                 res = l.result;
                 dt = l.dt;
                 hit = hk;

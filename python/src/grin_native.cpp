@@ -361,6 +361,7 @@ py::dict render(const ScenePtr& scene, std::int64_t photons, std::optional<std::
   stats["steps"] = result.stats.steps;
   stats["straight_segments"] = result.stats.straightSegments;
   stats["surface_events"] = result.stats.surfaceEvents;
+  stats["surfaces_met_from_unexpected_side"] = result.stats.mediumMismatches;
   stats["evaluations"] = result.stats.evaluations;
   stats["seconds"] = result.stats.seconds;
   py::dict out;

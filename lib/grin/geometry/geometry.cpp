@@ -1,5 +1,7 @@
 #include "grin/geometry/geometry.h"
 
+#include <functional>
+
 #include <embree3/rtcore.h>
 #include <openvdb/openvdb.h>
 
@@ -93,12 +95,14 @@ struct Geometry::Impl {
                           static_cast<int>(std::floor(p.z / cell)));
   }
 
-  /// Nearest mesh hit on a + t (b - a), t in [tnear, tfar].
+  /// Nearest mesh hit on a + t (b - a), t in [tnear, tfar]. With a context filter (`ctx`, which
+  /// may be a Gather), every candidate goes through it.
   bool embreeHit(const Vec3& a, const Vec3& dir, double tnear, double tfar, unsigned& geom,
-                 unsigned& prim, double& t) const {
+                 unsigned& prim, double& t, RTCIntersectContext* ctxIn = nullptr) const {
     if (!scene || triangles == 0) return false;
-    RTCIntersectContext ctx;
-    rtcInitIntersectContext(&ctx);
+    RTCIntersectContext own;
+    rtcInitIntersectContext(&own);
+    RTCIntersectContext& ctx = ctxIn ? *ctxIn : own;
     RTCRayHit rh;
     rh.ray.org_x = float(a.x);
     rh.ray.org_y = float(a.y);
@@ -115,6 +119,7 @@ struct Geometry::Impl {
     rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
     rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
     rtcIntersect1(scene, &ctx, &rh);
+    if (ctxIn) return false;  // the filter took every candidate
     if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return false;
     geom = rh.hit.geomID;
     prim = rh.hit.primID;
@@ -165,7 +170,8 @@ Geometry::Geometry(std::vector<SceneObject> objects, const Box& scene, double ce
       m.scene = rtcNewScene(m.device);
       // Watertight: a ray through the edge of two triangles hits one of them (a missed
       // crossing would leave the ray in the wrong medium).
-      rtcSetSceneFlags(m.scene, RTC_SCENE_FLAG_ROBUST);
+      // Context filters: Geometry::intersect gathers the candidates Embree cannot order in float.
+      rtcSetSceneFlags(m.scene, RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_CONTEXT_FILTER_FUNCTION);
     }
     const TriangleMesh& mesh = o.mesh;
     RTCGeometry g = rtcNewGeometry(m.device, RTC_GEOMETRY_TYPE_TRIANGLE);
@@ -242,57 +248,118 @@ bool Geometry::mayHit(const Box& box) const {
 }
 
 bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int ignoreObject,
-                         unsigned /*ignorePrim*/, double ignoreDistance) const {
+                         unsigned /*ignorePrim*/, double ignoreDistance, double onSurface) const {
   const Impl& m = *mImpl;
   const Vec3 dir = b - a;
   const double len = norm(dir);
   if (!(len > 0)) return false;
   const double uIgnore = ignoreDistance / len;
+  if (!(onSurface > 0)) onSurface = 1e-11 * mScene.diagonal();
+  // A re-hit of the surface just left: on the ignored object, near a, and a lies on the face.
+  auto rehit = [&](int obj, double u, double faceLevelAtA) {
+    return obj == ignoreObject && u <= uIgnore && std::fabs(faceLevelAtA) <= onSurface;
+  };
   bool found = false;
   double best = 1.0 + 1e-6;  // a little past the end: Embree gives no guarantee at tfar
 
-  // Meshes: Embree finds the triangle, the crossing is recomputed in double on its plane.
+  // Meshes: Embree finds the nearest triangle in float; the crossing is recomputed in double on
+  // its plane. Float cannot order crossings closer than its precision (two faces at a rim 1e-9
+  // apart), so every triangle Embree meets within that window of its nearest is gathered and
+  // the first in double wins; re-hits of the surface just left are skipped there.
+  struct Gather {
+    RTCIntersectContext ctx;  // first: Embree hands the filter this address
+    const Geometry* g;
+    const Vec3* a;
+    const Vec3* dir;
+    const std::function<bool(int, double, double)>* rehit;
+    double best, uBehind;
+    SurfaceHit hit;
+    bool found = false;
+    static void filter(const RTCFilterFunctionNArguments* args) {
+      auto* c = reinterpret_cast<Gather*>(args->context);
+      for (unsigned i = 0; i < args->N; ++i) {
+        if (!args->valid[i]) continue;
+        args->valid[i] = 0;  // go on: every candidate in the window is seen
+        const unsigned geom = RTCHitN_geomID(args->hit, args->N, i);
+        const unsigned prim = RTCHitN_primID(args->hit, args->N, i);
+        const int obj = c->g->mImpl->geomToObject[geom];
+        const TriangleMesh& mesh = c->g->mObjects[obj].mesh;
+        const Vec3& v0 = mesh.vertices[mesh.triangles[prim][0]];
+        const Vec3 n = mesh.normal(prim);
+        const double dn = dot(*c->dir, n);
+        double u = dn != 0 ? dot(v0 - *c->a, n) / dn : double(RTCRayN_tfar(args->ray, args->N, i));
+        if (!std::isfinite(u)) u = RTCRayN_tfar(args->ray, args->N, i);
+        // Behind the start (a plane the segment starts beyond, met through float's rounding)
+        // is no crossing, unless within the landing tolerance.
+        if (u < 0) {
+          if (!(u >= -c->uBehind)) continue;
+          u = 0;
+        }
+        if ((*c->rehit)(obj, u, dot(*c->a - v0, n)) || !(u < c->best)) continue;
+        c->best = u;
+        c->hit.u = u;
+        c->hit.normal = n;
+        c->hit.object = obj;
+        c->hit.prim = prim;
+        c->found = true;
+      }
+    }
+  };
+  const std::function<bool(int, double, double)> rehitFn = rehit;
+  double amax = 0;
+  for (int i = 0; i < 3; ++i) amax = std::fmax(amax, std::fmax(std::fabs(a[i]), std::fabs(b[i])));
+  // Float's rounding of t (8 ulp of the coordinates, with room), in units of the segment. Embree
+  // is asked about the segment widened by it at both ends, so that a crossing just inside either
+  // end is not lost to rounding (consecutive chords meet at such points); the crossing's u is
+  // then computed in double from a, and one behind a (beyond the landing tolerance) is none.
+  const double window = 1e-6 * (amax + len) / len;
+  const Vec3 aWide = a - dir * window;  // Embree's t = u + window
   double tnear = 0;
-  for (int tries = 0; tries < 4 && m.scene; ++tries) {
+  const double meshBest = std::fmax(best, 1.0 + window);
+  for (int tries = 0; tries < 8 && m.scene; ++tries) {
     unsigned geom, prim;
     double t;
     mQueries.fetch_add(1, std::memory_order_relaxed);
-    if (!m.embreeHit(a, dir, tnear, best, geom, prim, t)) break;
-    const int obj = m.geomToObject[geom];
-    const TriangleMesh& mesh = mObjects[obj].mesh;
-    const auto& tri = mesh.triangles[prim];
-    const Vec3 n = mesh.normal(prim);
-    const double dn = dot(dir, n);
-    double u = dn != 0 ? dot(mesh.vertices[tri[0]] - a, n) / dn : t;
-    if (!std::isfinite(u)) u = t;
-    if (obj == ignoreObject && u <= uIgnore) {
-      tnear = std::max(t, uIgnore) * (1 + 1e-6) + 1e-9;
-      continue;
+    if (!m.embreeHit(aWide, dir, tnear, meshBest + window, geom, prim, t)) break;
+    Gather gather;
+    rtcInitIntersectContext(&gather.ctx);
+    gather.ctx.filter = &Gather::filter;
+    gather.g = this;
+    gather.a = &a;
+    gather.dir = &dir;
+    gather.rehit = &rehitFn;
+    gather.best = meshBest;
+    gather.uBehind = onSurface / len;
+    mQueries.fetch_add(1, std::memory_order_relaxed);
+    m.embreeHit(aWide, dir, std::max(tnear, t - window), std::min(meshBest + window, t + window),
+                geom, prim, t, &gather.ctx);
+    if (gather.found) {
+      best = gather.best;
+      hit = gather.hit;
+      hit.point = a + dir * hit.u;
+      found = true;
+      break;
     }
-    best = u;
-    hit.u = u;
-    hit.point = a + dir * u;
-    hit.normal = n;
-    hit.object = obj;
-    hit.prim = prim;
-    found = true;
-    break;
+    tnear = t + window;  // only re-hits there
   }
 
   // Analytic shapes: exact.
   for (int obj : m.shapeObjects) {
     const Shape& s = mObjects[obj].shape;
-    const double tmin = obj == ignoreObject ? uIgnore : 0.0;
-    double t;
+    double tmin = 0, t;
     Vec3 n;
-    if (s.intersect(a, dir, tmin, best, t, n) && t <= best) {
+    int face;
+    // At most four crossings (a cylinder's side twice and its caps): skip the re-hits.
+    for (int k = 0; k < 4 && s.intersect(a, dir, tmin, best, t, n, face); ++k) {
+      if (rehit(obj, t, s.faceLevel(face, a))) { tmin = t; continue; }
       best = t;
       hit.u = t;
       hit.point = a + dir * t;
       hit.normal = n;
       hit.object = obj;
-      hit.prim = 0;
+      hit.prim = static_cast<unsigned>(face);
       found = true;
+      break;
     }
   }
   return found;
@@ -300,7 +367,7 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
 
 double Geometry::surfaceLevel(const SurfaceHit& hit, const Vec3& p) const {
   const SceneObject& o = mObjects[hit.object];
-  if (!o.isMesh) return o.shape.level(p);
+  if (!o.isMesh) return o.shape.faceLevel(static_cast<int>(hit.prim), p);
   const auto& tri = o.mesh.triangles[hit.prim];
   return dot(p - o.mesh.vertices[tri[0]], hit.normal);
 }

@@ -37,7 +37,7 @@ struct SurfaceHit {
   Vec3 point;
   Vec3 normal;            ///< outward unit normal
   int object = -1;
-  unsigned prim = 0;      ///< triangle index for meshes
+  unsigned prim = 0;      ///< triangle index for meshes, face number for shapes (Shape::faceLevel)
 };
 
 class Geometry {
@@ -48,17 +48,21 @@ class Geometry {
   Geometry(const Geometry&) = delete;
   Geometry& operator=(const Geometry&) = delete;
 
-  /// First surface crossed by the segment a -> b (u in (0, 1]), skipping hits on ignoreObject
-  /// (any of its triangles: an edge may report the neighbour) closer than `ignoreDistance` to a:
-  /// the surface the ray just left.
+  /// First surface crossed by the segment a -> b (u in (0, 1]). A ray that has just left a
+  /// surface of `ignoreObject` at a (landed there to within `onSurface`) may meet that surface
+  /// again at once through rounding: hits on ignoreObject closer than `ignoreDistance` to a are
+  /// skipped when the face hit (a triangle's plane, any of them: an edge may report the
+  /// neighbour; a shape's face) passes through a within `onSurface` (0: 1e-11 of the scene's
+  /// diagonal). Another face of the same object that a is not on is a hit however close, so a
+  /// ray reflected near a cylinder's rim still meets its cap.
   bool intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int ignoreObject = -1,
-                 unsigned ignorePrim = 0, double ignoreDistance = 0) const;
+                 unsigned ignorePrim = 0, double ignoreDistance = 0, double onSurface = 0) const;
 
   /// Whether any surface may lie in the box (false: certainly none). Looks up the mask cells.
   bool mayHit(const Box& box) const;
 
-  /// Signed distance of p from the surface of `hit` (the triangle's plane, or the analytic
-  /// shape's level), positive on the side the outward normal points to.
+  /// Signed distance of p from the surface of `hit` (the triangle's plane, or the smooth surface
+  /// of the shape's face that was hit), positive on the side the outward normal points to.
   double surfaceLevel(const SurfaceHit& hit, const Vec3& p) const;
 
   /// The medium at p: the inside medium of the smallest closed object holding p, or `ambient`.

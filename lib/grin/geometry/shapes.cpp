@@ -73,9 +73,29 @@ Vec3 Shape::normalAt(const Vec3& p) const {
   return axis;
 }
 
+double Shape::faceLevel(int face, const Vec3& p) const {
+  const Vec3 d = p - center;
+  switch (type) {
+    case ShapeType::Plane:
+    case ShapeType::Disk:
+    case ShapeType::Sphere: return level(p);
+    case ShapeType::Cylinder: {
+      const double z = dot(d, axis);
+      if (face == 0) return norm(d - axis * z) - radius;
+      return (face == 2 ? z : -z) - 0.5 * length;
+    }
+    case ShapeType::Box: {
+      const int i = std::clamp(face / 2, 0, 2);
+      return (face % 2 ? d[i] : -d[i]) - half[i];
+    }
+  }
+  return level(p);
+}
+
 bool Shape::intersect(const Vec3& o, const Vec3& dir, double tmin, double tmax, double& tHit,
-                      Vec3& normal) const {
+                      Vec3& normal, int& faceHit) const {
   double best = INFINITY;
+  faceHit = 0;
   auto consider = [&](double t) {
     if (t > tmin && t <= tmax && t < best) { best = t; return true; }
     return false;
@@ -118,8 +138,12 @@ bool Shape::intersect(const Vec3& o, const Vec3& dir, double tmin, double tmax, 
         }
       }
       if (!std::isfinite(best)) return false;
-      if (cap && !lateral) normal = axis * capSign;
-      else normal = normalize(oq + dq * best);
+      if (cap && !lateral) {
+        normal = axis * capSign;
+        faceHit = capSign > 0 ? 2 : 1;
+      } else {
+        normal = normalize(oq + dq * best);
+      }
       break;
     }
     case ShapeType::Box: {
@@ -140,6 +164,7 @@ bool Shape::intersect(const Vec3& o, const Vec3& dir, double tmin, double tmax, 
       if (face < 0) return false;
       normal = Vec3();
       normal[face] = faceSign;
+      faceHit = 2 * face + (faceSign > 0 ? 1 : 0);
       break;
     }
   }

@@ -3,7 +3,10 @@
 ///
 /// Each has a level function (negative inside a closed shape, behind an open one; about the
 /// distance to the surface near it), an exact first intersection with a line segment, its outward
-/// normal, and its bounds.
+/// normal, and its bounds. Shapes with several faces number them (a cylinder's side 0 and caps
+/// 1, 2; a box's faces 0..5), and each face has a level of its own: the smooth surface the face
+/// lies on (a plane, the infinite cylinder), so that landing on one face is never confused with
+/// being near another.
 #pragma once
 
 #include "grin/vec3.h"
@@ -24,9 +27,18 @@ struct Shape {
   /// Signed level: < 0 inside (closed) or behind the normal (open), 0 on the surface.
   double level(const Vec3& p) const;
   /// First t in (tmin, tmax] where o + t d meets the surface (d need not be unit); false if none.
-  /// `normal` is the outward unit normal there (open shapes: `axis`).
+  /// `normal` is the outward unit normal there (open shapes: `axis`), `face` the face met.
   bool intersect(const Vec3& o, const Vec3& d, double tmin, double tmax, double& t,
-                 Vec3& normal) const;
+                 Vec3& normal, int& face) const;
+  bool intersect(const Vec3& o, const Vec3& d, double tmin, double tmax, double& t,
+                 Vec3& normal) const {
+    int face;
+    return intersect(o, d, tmin, tmax, t, normal, face);
+  }
+  /// Signed level of the smooth surface that `face` lies on: 0 on it, positive on the side its
+  /// outward normal points to, about the distance near it. Sphere, plane, disk: level().
+  /// Cylinder: side rho - radius, caps +-z - length/2; box: +-x_i - half_i.
+  double faceLevel(int face, const Vec3& p) const;
   /// Outward unit normal at a point on (or near) the surface.
   Vec3 normalAt(const Vec3& p) const;
   /// Bounds of the surface, clipped to `scene` for an unbounded plane.

@@ -69,6 +69,7 @@ struct Tally {
     stats.steps += o.stats.steps;
     stats.straightSegments += o.stats.straightSegments;
     stats.surfaceEvents += o.stats.surfaceEvents;
+    stats.mediumMismatches += o.stats.mediumMismatches;
     stats.evaluations += o.stats.evaluations;
     for (int k = 0; k < kTerminationCount; ++k) stats.reasons[k] += o.stats.reasons[k];
   }
@@ -276,6 +277,7 @@ class PhotonRun {
     t.stats.steps += path.steps;
     t.stats.straightSegments += path.straightSegments;
     t.stats.surfaceEvents += path.surfaceEvents;
+    t.stats.mediumMismatches += path.mediumMismatches;
     t.stats.evaluations += path.evaluations;
     ++t.stats.reasons[static_cast<int>(path.reason)];
     return path;
@@ -395,6 +397,7 @@ RenderResult renderPhotons(const Scene& scene, const PhotonSettings& settings) {
   out.stats.steps = sum.stats.steps;
   out.stats.straightSegments = sum.stats.straightSegments;
   out.stats.surfaceEvents = sum.stats.surfaceEvents;
+  out.stats.mediumMismatches = sum.stats.mediumMismatches;
   out.stats.evaluations = sum.stats.evaluations;
   out.stats.storedPhotons = static_cast<std::int64_t>(out.photons.size());
   for (int k = 0; k < kTerminationCount; ++k) out.stats.reasons[k] = sum.stats.reasons[k];

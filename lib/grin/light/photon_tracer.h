@@ -59,6 +59,9 @@ struct EnergyBudget {
 struct PhotonStats {
   std::int64_t photons = 0, traces = 0, steps = 0, straightSegments = 0, surfaceEvents = 0,
                evaluations = 0, storedPhotons = 0;
+  /// Surfaces met from a side whose medium is not the photon's (RayPath::mediumMismatches):
+  /// 0 in a scene whose objects nest as declared; otherwise a crossing was missed.
+  std::int64_t mediumMismatches = 0;
   std::int64_t reasons[kTerminationCount] = {};
   double seconds = 0;
   std::size_t wavelengthGroups = 0;  ///< traces per photon, summed over sources (for the summary)
