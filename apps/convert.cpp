@@ -32,6 +32,9 @@ CLI::App* addConvert(CLI::App& app, ConvertOptions& o) {
   c->add_option("-K,--gladstone-dale", o.K, "vti -> vdb: Gladstone-Dale constant K, n = 1 + K rho");
   c->add_option("--array", o.array, "vti -> vdb: the density point array");
   c->add_option("--grid", o.grid, "grid name (written, or read from a .vdb)");
+  c->add_option("--reference", o.reference,
+                 "store n - R in the grid (weak fields keep float's digits): background | none | R "
+                 "(default: background for .vti, none for .json)");
   c->add_flag("--overwrite", o.overwrite, "replace an existing output");
   c->add_flag("-q,--quiet", o.quiet, "print nothing but errors");
   return c;
@@ -41,11 +44,28 @@ namespace {
 
 void report(const ConvertOptions& o, const openvdb::FloatGrid& g, double secs) {
   if (o.quiet) return;
-  std::printf("wrote      %s: grid \"%s\", voxel %.6g, background %.9g\n", o.output.c_str(),
-              g.getName().c_str(), g.voxelSize()[0], double(g.background()));
+  const double ref = referenceIndex(g);
+  std::printf("wrote      %s: grid \"%s\", voxel %.6g, background %.9g", o.output.c_str(),
+              g.getName().c_str(), g.voxelSize()[0], ref + double(g.background()));
+  if (ref != 0) std::printf(", stored as n - %.9g", ref);
+  std::printf("\n");
   std::printf("active     %llu voxels, %llu leaves, %llu tiles, %.3f MB, %.3f s\n",
               (unsigned long long)g.activeVoxelCount(), (unsigned long long)g.tree().leafCount(),
               (unsigned long long)g.tree().activeTileCount(), g.memUsage() / 1048576.0, secs);
+}
+
+/// --reference: NaN for "background", 0 for "none", else the number; `dflt` when not given.
+double referenceOption(const std::string& s, double dflt) {
+  if (s.empty()) return dflt;
+  if (s == "background") return NAN;
+  if (s == "none") return 0;
+  try {
+    std::size_t used = 0;
+    const double v = std::stod(s, &used);
+    if (used == s.size() && std::isfinite(v) && v >= 0) return v;
+  } catch (const std::exception&) {
+  }
+  throw Error("--reference: must be background, none or a number >= 0, got \"" + s + "\"");
 }
 
 std::string ext(const std::string& p) {
@@ -74,6 +94,7 @@ int runConvert(const ConvertOptions& o) {
     v.minIndex = o.minIndex;
     v.gridName = o.grid;
     v.region = scene.bounds;
+    v.reference = referenceOption(o.reference, 0.0);
     if (!o.region.empty()) {
       v.region.lo = Vec3(o.region[0], o.region[1], o.region[2]);
       v.region.hi = Vec3(o.region[3], o.region[4], o.region[5]);
@@ -99,6 +120,8 @@ int runConvert(const ConvertOptions& o) {
     v.background = o.background;
     v.tolerance = o.tolerance;
     v.gridName = o.grid;
+    const double r = referenceOption(o.reference, NAN);
+    v.reference = std::isnan(r) ? -1.0 : r;
     auto g = vtk::vtiToIndexGrid(o.input, v);
     writeVdbGrid(g, o.output);
     report(o, *g, secs());

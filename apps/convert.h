@@ -10,6 +10,7 @@ struct ConvertOptions {
   std::string input, output, grid = "n", array = "density";
   double voxelSize = 0, background = -1, tolerance = 1e-7, minIndex = 0, K = NAN;
   std::vector<double> region;
+  std::string reference;  ///< "" (json: n, vti: background), "background", "none" or a number
   bool overwrite = false, quiet = false;
 };
 

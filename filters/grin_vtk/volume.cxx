@@ -2,6 +2,7 @@
 
 #include <openvdb/tools/Prune.h>
 #include <vtkDataArray.h>
+#include <vtkDoubleArray.h>
 #include <vtkFloatArray.h>
 #include <vtkImageData.h>
 #include <vtkPointData.h>
@@ -17,6 +18,7 @@
 #include "grin/error.h"
 #include "grin/file.h"
 #include "grin/media/dense.h"
+#include "grin/media/vdb.h"
 
 namespace grin::vtk {
 
@@ -54,7 +56,9 @@ openvdb::FloatGrid::Ptr vtiToIndexGrid(const std::string& path, const VtiToIndex
                 std::to_string(sp[1]) + ", " + std::to_string(sp[2]) + ")");
   const double bg = o.background > 0 ? o.background : 1.0 + o.K * rho->GetComponent(0, 0);
   if (!(bg > 0) || !std::isfinite(bg)) throw Error(path + ": background index must be finite and > 0");
-  auto grid = openvdb::FloatGrid::create(float(bg));
+  const double ref = o.reference < 0 ? bg : o.reference;
+  auto grid = openvdb::FloatGrid::create(float(bg - ref));
+  grin::setReferenceIndex(*grid, ref);
   grid->setName(o.gridName);
   auto xf = openvdb::math::Transform::createLinearTransform(sp[0]);
   xf->postTranslate(openvdb::Vec3d(org[0], org[1], org[2]));
@@ -71,7 +75,7 @@ openvdb::FloatGrid::Ptr vtiToIndexGrid(const std::string& path, const VtiToIndex
             << ", " << j << ", " << k << ") is not a valid refractive index (finite, > 0)";
           throw Error(s.str());
         }
-        if (std::fabs(n - bg) > o.tolerance) acc.setValue(openvdb::Coord(i, j, k), float(n));
+        if (std::fabs(n - bg) > o.tolerance) acc.setValue(openvdb::Coord(i, j, k), float(n - ref));
       }
   openvdb::tools::prune(grid->tree(), float(o.tolerance));
   return grid;
@@ -85,10 +89,20 @@ vtkSmartPointer<vtkImageData> indexGridToImageData(const openvdb::FloatGrid& gri
   img->SetSpacing(block.spacing, block.spacing, block.spacing);
   img->SetDimensions(block.dims[0], block.dims[1], block.dims[2]);
   auto arr = vtkSmartPointer<vtkFloatArray>::New();
-  arr->SetName("n");
+  arr->SetName(block.reference != 0 ? "dn" : "n");
   arr->SetNumberOfTuples(vtkIdType(block.values.size()));
   std::copy(block.values.begin(), block.values.end(), arr->GetPointer(0));
-  img->GetPointData()->SetScalars(arr);
+  if (block.reference != 0) {
+    auto n = vtkSmartPointer<vtkDoubleArray>::New();
+    n->SetName("n");
+    n->SetNumberOfTuples(vtkIdType(block.values.size()));
+    for (std::size_t i = 0; i < block.values.size(); ++i)
+      n->SetValue(vtkIdType(i), block.reference + double(block.values[i]));
+    img->GetPointData()->SetScalars(n);
+    img->GetPointData()->AddArray(arr);
+  } else {
+    img->GetPointData()->SetScalars(arr);
+  }
   return img;
 }
 

@@ -16,6 +16,9 @@ struct VtiToIndexOptions {
   double K = 0;                   ///< Gladstone-Dale constant: n = 1 + K rho (units of 1/rho)
   double background = -1;         ///< index outside the image; < 0: n at the image's first point
   double tolerance = 1e-7;        ///< |n - background| <= tolerance: not stored
+  /// Store n - reference in the grid (vdb.h, weak fields): < 0 the background (the default,
+  /// which keeps a weak perturbation's seven digits), 0 n itself, > 0 that value.
+  double reference = -1;
   std::string gridName = "n";
 };
 
@@ -25,8 +28,9 @@ struct VtiToIndexOptions {
 /// array, non-uniform spacing, or an index that is not finite and > 0.
 openvdb::FloatGrid::Ptr vtiToIndexGrid(const std::string& path, const VtiToIndexOptions& options);
 
-/// The grid's values over its active bounding box (padded by 2 voxels, the smooth kernel's reach)
-/// as image data with point array "n": image point (i, j, k) is voxel b.min() + (i, j, k), the
+/// The grid's index over its active bounding box (padded by 2 voxels, the smooth kernel's reach)
+/// as image data with point array "n" (float; double for a deviation grid, and then also
+/// "dn", the stored deviation from the reference, in float): image point (i, j, k) is voxel b.min() + (i, j, k), the
 /// origin the world position of b.min(), the spacing the voxel size. Throws grin::Error
 /// (prefixed by `label`) on a non-uniform or non-linear transform or a box too large to be dense.
 vtkSmartPointer<vtkImageData> indexGridToImageData(const openvdb::FloatGrid& grid,

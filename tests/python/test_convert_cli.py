@@ -119,8 +119,12 @@ def test_vti_density_to_vdb_gladstone_dale_and_back(tmp_path, grin_exe, density_
     assert g.dimensions == (nx + 4, ny + 4, nz + 4)
     assert np.allclose(g.origin, np.asarray(ORIGIN) - 2 * SPACING, rtol=0, atol=1e-12)
     n = g.values[2:-2, 2:-2, 2:-2]
-    expect = (1.0 + K * rho).astype(np.float32)  # n = 1 + K rho, in float
+    # n = 1 + K rho, stored as its deviation from the background (1 here) in float: read back
+    # in double as background + stored value (weak fields keep float's seven digits).
+    assert g.reference == 1.0
+    expect = 1.0 + ((1.0 + K * rho) - 1.0).astype(np.float32)
     assert np.array_equal(n, expect)
+    assert np.max(np.abs(n - (1.0 + K * rho)) / (K * rho)) < 1e-7  # relative to the perturbation
     assert g.active_voxels == nx * ny * nz  # every point differs from the background 1
     assert np.all(g.values[:2] == 1.0) and np.all(g.values[-2:] == 1.0)
 
@@ -135,6 +139,14 @@ def test_vti_density_to_vdb_gladstone_dale_and_back(tmp_path, grin_exe, density_
     vals = vtk_to_numpy(img.GetPointData().GetArray("n")).reshape(nz + 4, ny + 4, nx + 4)
     assert np.array_equal(vals[2:-2, 2:-2, 2:-2], expect)
     assert np.array_equal(vals, g.values)
+
+    # --reference none stores n itself in float, as before weak-field storage.
+    vdb_n = tmp_path / "flow_n.vdb"
+    res = run(grin_exe, vti, "-o", vdb_n, "-K", K, "--background", 1.0, "--reference", "none")
+    assert res.returncode == 0, res.stderr
+    g = grin.read_vdb(vdb_n)
+    assert g.reference == 0.0 and g.values.dtype == np.float32
+    assert np.array_equal(g.values[2:-2, 2:-2, 2:-2], (1.0 + K * rho).astype(np.float32))
 
 
 def outputs(folder, keep):

@@ -37,7 +37,7 @@ namespace {
 /// n and grad n of the trilinear kernel over the 2x2x2 voxel values v[i][j][k] at fraction
 /// (tx, ty, tz) of the cell: the exact derivative of the same kernel, so the two agree.
 inline bool trilinearKernel(const double (&v)[2][2][2], double tx, double ty, double tz,
-                            double invH, IndexSample& out) {
+                            double invH, IndexSample& out, double reference) {
   const double wx[2] = {1 - tx, tx}, wy[2] = {1 - ty, ty}, wz[2] = {1 - tz, tz};
   double n = 0, gx = 0, gy = 0, gz = 0;
   for (int i = 0; i < 2; ++i) {
@@ -56,9 +56,9 @@ inline bool trilinearKernel(const double (&v)[2][2][2], double tx, double ty, do
     gy += wx[i] * ay;
     gz += wx[i] * az;
   }
-  out.n = n;
+  out.n = reference + n;
   out.setGradient(Vec3(gx, gy, gz) * invH);
-  return n > 0;
+  return out.n > 0;
 }
 
 
@@ -177,13 +177,27 @@ namespace {
 thread_local VdbMedium::BlockRef tBlock;
 }  // namespace
 
+double referenceIndex(const openvdb::GridBase& grid) {
+  const auto m = grid.getMetadata<openvdb::DoubleMetadata>(kReferenceIndexMeta);
+  return m ? m->value() : 0.0;
+}
+
+void setReferenceIndex(openvdb::GridBase& grid, double reference) {
+  if (reference == 0) grid.removeMeta(kReferenceIndexMeta);
+  else grid.insertMeta(kReferenceIndexMeta, openvdb::DoubleMetadata(reference));
+}
+
 void checkIndexGrid(const openvdb::FloatGrid& grid, const std::string& label) {
-  const float bg = grid.background();
+  const double ref = referenceIndex(grid);
+  if (!std::isfinite(ref) || ref < 0)
+    throw Error(label + ": reference index (metadata \"" + kReferenceIndexMeta + "\") " +
+                std::to_string(ref) + " is not a finite number >= 0");
+  const double bg = ref + grid.background();
   if (!std::isfinite(bg) || !(bg > 0))
     throw Error(label + ": background index " + std::to_string(bg) +
                 " is not a finite number > 0");
   for (auto it = grid.tree().cbeginValueAll(); it; ++it) {
-    const float v = *it;
+    const double v = ref + *it;
     if (!std::isfinite(v) || !(v > 0)) {
       std::ostringstream s;
       s << label << ": invalid refractive index " << v << " at "
@@ -215,7 +229,8 @@ VdbMedium::VdbMedium(openvdb::FloatGrid::ConstPtr grid, VdbInterpolation interp,
   if (!(mH > 0) || !std::isfinite(mH)) throw Error(label + ": voxel size must be > 0");
   mOrigin = Vec3(o[0], o[1], o[2]);
   mInvH = 1.0 / mH;
-  mBg = mGrid->background();
+  mRef = referenceIndex(*mGrid);
+  mBg = mRef + mGrid->background();
   checkIndexGrid(*mGrid, label);
   buildMask();
   indexBricks();
@@ -295,7 +310,7 @@ bool VdbMedium::evalByAccessor(const Vec3& r, IndexSample& out) const {
     if (lx < 7 && ly < 7 && lz < 7) {
       const auto* leaf = acc.probeConstLeaf(c);
       if (!leaf) {  // the whole stencil lies in one tile: constant
-        out.n = acc.getValue(c);
+        out.n = mRef + acc.getValue(c);
         out.setGradient(Vec3());
         return true;
       }
@@ -310,7 +325,7 @@ bool VdbMedium::evalByAccessor(const Vec3& r, IndexSample& out) const {
           for (int k = 0; k < 2; ++k)
             v[i][j][k] = acc.getValue(c.offsetBy(i, j, k));
     }
-    return trilinearKernel(v, tx, ty, tz, mInvH, out);
+    return trilinearKernel(v, tx, ty, tz, mInvH, out, mRef);
   }
 
   // The 16 rows along z of the 4x4x4 stencil: for row (i, j), two base pointers (z block 0 and
@@ -325,7 +340,7 @@ bool VdbMedium::evalByAccessor(const Vec3& r, IndexSample& out) const {
   if (sx <= 4 && sy <= 4 && sz <= 4) {  // the stencil lies in one leaf (or one tile)
     const auto* leaf = acc.probeConstLeaf(c);
     if (!leaf) {
-      out.n = acc.getValue(c);
+      out.n = mRef + acc.getValue(c);
       out.setGradient(Vec3());
       return true;
     }
@@ -386,9 +401,9 @@ bool VdbMedium::evalByAccessor(const Vec3& r, IndexSample& out) const {
     gy += wx[i] * ay;
     gz += wx[i] * az;
   }
-  out.n = n;
+  out.n = mRef + n;
   out.setGradient(Vec3(gx, gy, gz) * mInvH);
-  return n > 0;
+  return out.n > 0;
 }
 
 struct VdbMedium::Brick {
@@ -512,7 +527,7 @@ __attribute__((always_inline)) inline bool VdbMedium::evalIn(const Vec3& r, Inde
   if (ref.kx != kx || ref.ky != ky || ref.kz != kz || ref.id != mId)
     lookupBlock(openvdb::Coord(kx, ky, kz), ref);
   if (!ref.data) {
-    out.n = ref.value;
+    out.n = mRef + ref.value;
     out.D = Vec3();
     return true;
   }
@@ -527,7 +542,7 @@ __attribute__((always_inline)) inline bool VdbMedium::evalIn(const Vec3& r, Inde
         v[i][j][0] = row[0];
         v[i][j][1] = row[1];
       }
-    return trilinearKernel(v, tx, ty, tz, mInvH, out);
+    return trilinearKernel(v, tx, ty, tz, mInvH, out, mRef);
   }
   // Tricubic: the stencil starts one voxel below the cell; 16 rows of 4 along z, contiguous,
   // contracted as 4-vectors of float (SSE). Differences from the cell's own voxel v0 are exact
@@ -559,7 +574,7 @@ __attribute__((always_inline)) inline bool VdbMedium::evalIn(const Vec3& r, Inde
     Bp = Bi;
   }
   const F4 WZ = {wz[0], wz[1], wz[2], wz[3]};
-  const double n = double(v0) + double(sum4(N * WZ));
+  const double n = mRef + (double(v0) + double(sum4(N * WZ)));
   const float gz = ez[0] * (N[1] - N[0]) + ez[1] * (N[2] - N[1]) + ez[2] * (N[3] - N[2]);
   out.n = n;
   out.setGradient(Vec3(sum4(GX * WZ), sum4(GY * WZ), gz) * mInvH);

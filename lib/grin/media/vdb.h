@@ -5,6 +5,12 @@
 /// background the index of the surrounding medium. Voxel values sit at integer index coordinates
 /// (OpenVDB's convention); the grid's transform must be a uniform scale plus a translation.
 ///
+/// Weak fields: a grid may store the deviation from a reference index instead of n itself (the
+/// grid's double metadata "grin_reference_index", n = reference + value; absent: 0). Air flows
+/// perturb n by 1e-6 .. 1e-4 on top of 1.0003: as floats of n those keep 1 to 3 digits (the
+/// float step near 1 is 1.2e-7), as floats of n - 1.0003 all seven. The kernel adds the reference
+/// in double after interpolating the stored values.
+///
 /// Interpolation, chosen per medium:
 ///  - trilinear: the 2x2x2 stencil; n is C0, grad n (the exact derivative of the same kernel)
 ///    jumps at every voxel face;
@@ -95,6 +101,8 @@ class VdbMedium final : public Medium {
   VdbInterpolation interpolation() const { return mInterp; }
   double voxelSize() const { return mH; }
   double background() const { return mBg; }
+  /// The reference index added to every stored value (0: the grid stores n).
+  double reference() const { return mRef; }
   std::uint64_t activeVoxelCount() const { return mGrid->activeVoxelCount(); }
   /// Bytes of the bricks and flags (the speed's price in memory), included in memoryBytes().
   std::size_t brickBytes() const;
@@ -125,6 +133,7 @@ class VdbMedium final : public Medium {
   Vec3 mOrigin;          ///< world position of index (0, 0, 0)
   double mH = 1, mInvH = 1;
   double mBg = 1;
+  double mRef = 0;       ///< n = mRef + stored value
   openvdb::CoordBBox mMaskBox;  ///< bounding box of the varying cells (empty: none)
   std::unordered_map<std::uint64_t, std::uint32_t> mBrickIndex;  ///< block key -> slot
   /// Bricks, built on first use by whichever thread needs one (so memory follows the blocks
@@ -134,14 +143,21 @@ class VdbMedium final : public Medium {
   std::uint64_t mId;            ///< keys the per-thread accessor cache
 };
 
+/// Name of the grid metadata (double) holding the reference index of a deviation grid.
+inline constexpr const char* kReferenceIndexMeta = "grin_reference_index";
+/// The grid's reference index: n = reference + value (0 when the grid stores n itself).
+double referenceIndex(const openvdb::GridBase& grid);
+/// Sets (or, for 0, removes) the grid's reference index metadata.
+void setReferenceIndex(openvdb::GridBase& grid, double reference);
+
 /// Reads grid `gridName` from a .vdb file. Throws grin::Error naming the file and the grid on a
 /// missing or corrupt file, a missing grid (listing those present), a grid that is not a
 /// FloatGrid, or invalid values (NaN, n <= 0).
 openvdb::FloatGrid::Ptr readVdbGrid(const std::string& path, const std::string& gridName);
 /// Writes one grid to a .vdb file, whole or not at all (writeAtomically). Throws grin::Error.
 void writeVdbGrid(const openvdb::GridBase::ConstPtr& grid, const std::string& path);
-/// Throws grin::Error ("<label>: ...") if any value of the grid (background, tiles, voxels) is
-/// NaN, infinite or <= 0.
+/// Throws grin::Error ("<label>: ...") if any index of the grid (reference + background, tiles,
+/// voxels) is NaN, infinite or <= 0.
 void checkIndexGrid(const openvdb::FloatGrid& grid, const std::string& label);
 
 }  // namespace grin

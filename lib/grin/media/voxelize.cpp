@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "grin/error.h"
+#include "grin/media/vdb.h"
 
 namespace grin {
 
@@ -31,7 +32,10 @@ openvdb::FloatGrid::Ptr voxelize(const std::function<bool(const Vec3&, double&)>
     lo[a] = int(l);
     hi[a] = int(u);
   }
-  auto grid = openvdb::FloatGrid::create(float(o.background));
+  const double ref = std::isnan(o.reference) ? o.background : o.reference;
+  if (!(ref >= 0) || !std::isfinite(ref)) throw Error("voxelize: reference index must be a number >= 0");
+  auto grid = openvdb::FloatGrid::create(float(o.background - ref));
+  setReferenceIndex(*grid, ref);
   grid->setName(o.gridName);
   grid->setTransform(openvdb::math::Transform::createLinearTransform(h));
   grid->setGridClass(openvdb::GRID_UNKNOWN);
@@ -46,7 +50,7 @@ openvdb::FloatGrid::Ptr voxelize(const std::function<bool(const Vec3&, double&)>
   std::atomic<bool> failed{false};
   std::string failure;
   std::mutex failMutex;
-  const float bg = float(o.background);
+  const float bg = float(o.background - ref);
   tbb::parallel_for(tbb::blocked_range<std::int64_t>(0, nb), [&](const tbb::blocked_range<std::int64_t>& range) {
     for (std::int64_t b = range.begin(); b != range.end() && !failed; ++b) {
       const int bx = int(b % nbx), by = int((b / nbx) % nby), bz = int(b / (std::int64_t(nbx) * nby));
@@ -75,7 +79,7 @@ openvdb::FloatGrid::Ptr voxelize(const std::function<bool(const Vec3&, double&)>
             n = std::fmax(n, o.minIndex);
             if (std::fabs(n - o.background) <= o.tolerance) continue;
             if (!leaf) leaf = new Leaf(origin, bg, false);
-            leaf->setValueOn(c, float(n));
+            leaf->setValueOn(c, float(n - ref));
           }
       leaves[static_cast<std::size_t>(b)] = leaf;
     }

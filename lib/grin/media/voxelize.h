@@ -22,6 +22,9 @@ struct VoxelizeOptions {
   double background = 1.0;    ///< index of the surrounding medium (the grid's background)
   double tolerance = 1e-7;    ///< |n - background| <= tolerance: not stored
   double minIndex = 0.0;      ///< n is clamped below at this (e.g. a fiber's cladding index)
+  /// Store n - reference (in float) with the reference as grid metadata (vdb.h, weak fields);
+  /// 0: store n itself. NaN: the background.
+  double reference = 0.0;
   std::string gridName = "n";
 };
 
