@@ -13,6 +13,7 @@
 #include "bench_stability.h"
 #include "convert.h"
 #include "render.h"
+#include "schlieren.h"
 #include "grin/error.h"
 #include "grin/media/vdb.h"
 #include "grin/scene.h"
@@ -149,6 +150,9 @@ int main(int argc, char** argv) {
   grin::apps::CompareOptions co;
   CLI::App* compare = grin::apps::addCompare(app, co);
 
+  grin::apps::SchlierenOptions sch;
+  CLI::App* schlieren = grin::apps::addSchlieren(app, sch);
+
   CLI11_PARSE(app, argc, argv);
   try {
     if (*trace) return runTrace(t);
@@ -162,6 +166,7 @@ int main(int argc, char** argv) {
     if (*convert) return grin::apps::runConvert(conv);
     if (*render) return grin::apps::runRender(ro);
     if (*compare) return grin::apps::runCompare(co);
+    if (*schlieren) return grin::apps::runSchlieren(sch);
   } catch (const grin::Error& e) {
     std::fprintf(stderr, "grin: error: %s\n", e.what());
     return 1;

@@ -1,6 +1,8 @@
 # The core: no VTK, no Python.
 add_library(grin_core
   grin/file.cpp
+  grin/flow/flow_scene.cpp
+  grin/flow/schlieren.cpp
   grin/geometry/geometry.cpp
   grin/geometry/mesh.cpp
   grin/geometry/shapes.cpp

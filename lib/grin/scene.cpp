@@ -11,6 +11,7 @@
 
 #include "grin/error.h"
 #include "grin/geometry/geometry.h"
+#include "grin/flow/phase_object.h"
 #include "grin/media/analytic.h"
 #include "grin/media/dispersive.h"
 #include "grin/media/vdb.h"
@@ -166,6 +167,12 @@ MediumPtr parseMedium(const Field& f) {
     return std::make_shared<PolynomialMedium>(c, f.vec3Or("origin", {}),
                                               f.directionOr("axis", {0, 0, 1}));
   }
+  if (type == "gaussian") {
+    f.allowOnly({"type", "n0", "amplitude", "sigma", "sigma_z", "origin", "axis"});
+    return std::make_shared<GaussianMedium>(f.at("n0").positive(), f.at("amplitude").number(),
+                                            f.at("sigma").positive(), f.positiveOr("sigma_z", INFINITY),
+                                            f.vec3Or("origin", {}), f.directionOr("axis", {0, 0, 1}));
+  }
   if (type == "vdb") {
     f.allowOnly({"type", "file", "grid", "interpolation"});
     const Field file = f.at("file");
@@ -189,7 +196,7 @@ MediumPtr parseMedium(const Field& f) {
   }
   f.at("type").fail("unknown medium type \"" + type +
                     "\" (known: homogeneous, parabolic, luneburg, fisheye, linear_n2, "
-                    "exponential, polynomial, vdb)");
+                    "exponential, polynomial, gaussian, vdb)");
 }
 
 Dispersion parseDispersion(const Field& f) {
@@ -232,11 +239,21 @@ MediumPtr parseMediumWithOptics(const Field& f, double& absorption) {
 }
 
 /// "media" (named media) and "medium" (the ambient one: a name, or a medium given inline).
-void parseMedia(const Field& root, Scene& scene) {
+void parseMedia(const Field& root, Scene& scene, const NamedMedia& given) {
+  for (const auto& [name, medium] : given) {
+    if (!medium) throw Error(root.file() + ": the in-memory medium \"" + name + "\" is empty");
+    if (std::find(scene.mediumNames.begin(), scene.mediumNames.end(), name) != scene.mediumNames.end())
+      throw Error(root.file() + ": two in-memory media are named \"" + name + "\"");
+    scene.mediumNames.push_back(name);
+    scene.media.push_back(medium);
+    scene.absorption.push_back(0.0);
+  }
   if (root.has("media")) {
     const Field media = root.at("media");
     media.requireObject();
     for (auto it = media.value().begin(); it != media.value().end(); ++it) {
+      if (std::find(scene.mediumNames.begin(), scene.mediumNames.end(), it.key()) != scene.mediumNames.end())
+        media.at(it.key()).fail("an in-memory medium has this name already");
       scene.mediumNames.push_back(it.key());
       double a = 0;
       scene.media.push_back(parseMediumWithOptics(media.at(it.key()), a));
@@ -750,6 +767,11 @@ void parseCameras(const Field& root, Scene& scene) {
 
 Scene parseScene(const std::string& text, const std::string& label,
                  std::optional<std::uint64_t> randomSeed) {
+  return parseScene(text, label, randomSeed, {});
+}
+
+Scene parseScene(const std::string& text, const std::string& label,
+                 std::optional<std::uint64_t> randomSeed, const NamedMedia& given) {
   json j;
   try {
     j = json::parse(text);
@@ -759,7 +781,7 @@ Scene parseScene(const std::string& text, const std::string& label,
   const Field root(j, "", label);
   root.allowOnly({"name", "description", "units", "seed", "bounds", "medium", "media", "objects",
                   "geometry", "seeds", "integrator", "sources", "receivers", "cameras",
-                  "camera_settings"});
+                  "camera_settings", "schlieren"});
   Scene scene;
   scene.file = label;
   scene.name = root.has("name") ? root.at("name").string() : std::string();
@@ -777,7 +799,7 @@ Scene parseScene(const std::string& text, const std::string& label,
     if (!(scene.bounds.hi[i] > scene.bounds.lo[i]))
       b.at("max").fail("must exceed /bounds/min on every axis");
 
-  parseMedia(root, scene);
+  parseMedia(root, scene, given);
   if (root.has("objects")) parseObjects(root, scene);
   else if (root.has("geometry")) root.at("geometry").fail("there are no objects to build geometry for");
   if (root.has("integrator")) parseIntegratorSettings(root.at("integrator"), scene.settings);
@@ -785,7 +807,8 @@ Scene parseScene(const std::string& text, const std::string& label,
   if (root.has("receivers")) parseReceivers(root.at("receivers"), scene);
   parseCameras(root, scene);
   // Seeds are what `grin trace` traces; a scene made for light sources or cameras may have none.
-  if (root.has("seeds") || (scene.cameras.empty() && !root.has("sources"))) {
+  // "schlieren" is read by grin schlieren (lib/grin/flow/flow_scene.cpp).
+  if (root.has("seeds") || (scene.cameras.empty() && !root.has("sources") && !root.has("schlieren"))) {
     parseSeeds(root.at("seeds"), scene.randomSeed, scene.seeds);
     if (scene.seeds.empty()) root.at("seeds").fail("must produce at least one ray");
   }

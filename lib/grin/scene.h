@@ -51,4 +51,11 @@ Scene loadScene(const std::string& path, std::optional<std::uint64_t> randomSeed
 Scene parseScene(const std::string& text, const std::string& label = "<string>",
                  std::optional<std::uint64_t> randomSeed = {});
 
+/// Media built elsewhere (numpy arrays, a VTK pipeline), by name.
+using NamedMedia = std::vector<std::pair<std::string, MediumPtr>>;
+/// parseScene with media given in memory: the JSON names them like those of its "media" (as
+/// "medium", an object's "inside" / "outside"); a name in both is an error.
+Scene parseScene(const std::string& text, const std::string& label,
+                 std::optional<std::uint64_t> randomSeed, const NamedMedia& media);
+
 }  // namespace grin

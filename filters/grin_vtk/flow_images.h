@@ -1,0 +1,34 @@
+/// @file flow_images.h
+/// @brief Flow images (lib/grin/flow/schlieren.h) as VTK image data, EXR and PNG, named with
+/// their units in summary.json (docs/flow-imaging.md).
+#pragma once
+
+#include <vtkImageData.h>
+#include <vtkSmartPointer.h>
+
+#include <string>
+#include <vector>
+
+#include "grin/flow/schlieren.h"
+
+namespace grin::vtk {
+
+/// The beam grid on the exit plane: one point per beam pixel, origin the centre of pixel (0, 0),
+/// spacing the pixel size, direction matrix (u, v, d). Point arrays: Deflection (eps_x, eps_y, 0),
+/// ExitShift, DeltaOPL, Interferogram, Schlieren, ColorSchlieren (RGB), BOSDisplacement (scene
+/// units), BOSDisplacementPixels, ShadowgraphJacobian, Background, WarpedBackground, Valid.
+vtkSmartPointer<vtkImageData> flowToImageData(const flow::FlowImages& im, const flow::FlowSpec& spec);
+/// The shadowgraph screen at distance D behind the exit plane: Shadowgraph (I/I0),
+/// ShadowgraphNoise (one sigma), RayCounts.
+vtkSmartPointer<vtkImageData> shadowgraphToImageData(const flow::FlowImages& im,
+                                                     const flow::FlowSpec& spec);
+
+/// The files writeFlowImages writes into `dir` (to check for existing ones first).
+std::vector<std::string> flowImageFiles();
+
+/// Writes every image into `dir` (EXR, VTI, PNG) and summary.json; `extra` (a JSON object's
+/// text, or empty) is merged into the summary. Each file whole or not at all. Throws grin::Error.
+void writeFlowImages(const flow::FlowImages& im, const flow::FlowSpec& spec, const std::string& dir,
+                     const std::string& extra = "");
+
+}  // namespace grin::vtk

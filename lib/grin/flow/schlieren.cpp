@@ -1,0 +1,190 @@
+#include "grin/flow/schlieren.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "grin/error.h"
+#include "grin/random.h"
+
+namespace grin::flow {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+/// HSV (h in [0, 1), s, v in [0, 1]) to RGB.
+void hsvToRgb(double h, double s, double v, float out[3]) {
+  h = (h - std::floor(h)) * 6.0;
+  const int i = std::min(5, int(h));
+  const double f = h - i, p = v * (1 - s), q = v * (1 - s * f), t = v * (1 - s * (1 - f));
+  const double rgb[6][3] = {{v, t, p}, {q, v, p}, {p, v, t}, {p, q, v}, {t, p, v}, {v, p, q}};
+  for (int k = 0; k < 3; ++k) out[k] = float(rgb[i][k]);
+}
+
+}  // namespace
+
+std::vector<Seed> beamSeeds(const BeamSpec& b) {
+  const Vec3 v = cross(b.direction, b.u);
+  std::vector<Seed> seeds;
+  seeds.reserve(std::size_t(b.nx) * b.ny);
+  for (int iy = 0; iy < b.ny; ++iy)
+    for (int ix = 0; ix < b.nx; ++ix) {
+      const double x = b.width * ((ix + 0.5) / b.nx - 0.5);
+      const double y = b.height * ((iy + 0.5) / b.ny - 0.5);
+      seeds.push_back({b.center + b.u * x + v * y, b.direction, b.wavelength});
+    }
+  return seeds;
+}
+
+double dotPattern(double x, double y, double r, double spacing, std::uint64_t seed) {
+  const double cx = std::floor(x / spacing), cy = std::floor(y / spacing);
+  double sum = 0;
+  for (int i = -1; i <= 1; ++i)
+    for (int j = -1; j <= 1; ++j) {
+      const std::int64_t a = std::int64_t(cx) + i, b = std::int64_t(cy) + j;
+      CounterRng rng(seed, (std::uint64_t(a) * 0x9e3779b97f4a7c15ULL) ^ std::uint64_t(b));
+      const double px = (a + rng.uniform()) * spacing, py = (b + rng.uniform()) * spacing;
+      const double d2 = (x - px) * (x - px) + (y - py) * (y - py);
+      sum += std::exp(-d2 / (2 * r * r));
+    }
+  return std::min(1.0, sum);
+}
+
+FlowImages computeFlow(const Tracer& tracer, const FlowSpec& spec, int threads) {
+  const BeamSpec& b = spec.beam;
+  if (b.nx < 1 || b.ny < 1) throw Error("schlieren: the beam needs at least one pixel");
+  if (!(b.width > 0) || !(b.height > 0)) throw Error("schlieren: the beam's size must be > 0");
+  if (!(spec.cutoff >= 0 && spec.cutoff < 1)) throw Error("schlieren: cutoff must be in [0, 1)");
+  if (spec.screenBin < 1) throw Error("schlieren: screen bin must be >= 1");
+  const Vec3 d = normalize(b.direction);
+  const Vec3 u = normalize(b.u - d * dot(b.u, d));
+  const Vec3 v = cross(d, u);
+  const Box& box = tracer.bounds();
+  if (!box.contains(b.center)) throw Error("schlieren: the beam's centre lies outside the scene's box");
+
+  FlowImages out;
+  out.nx = b.nx;
+  out.ny = b.ny;
+  out.pixelWidth = b.width / b.nx;
+  out.pixelHeight = b.height / b.ny;
+  // The exit plane: through the box corner farthest along d.
+  double zE = -INFINITY;
+  for (int k = 0; k < 8; ++k) {
+    const Vec3 c((k & 1) ? box.hi.x : box.lo.x, (k & 2) ? box.hi.y : box.lo.y,
+                 (k & 4) ? box.hi.z : box.lo.z);
+    zE = std::max(zE, dot(c - b.center, d));
+  }
+  out.exitDistance = zE;
+  out.n0 = std::isfinite(spec.referenceIndex) ? spec.referenceIndex
+                                              : tracer.medium().index(b.center, b.wavelength);
+  if (!(out.n0 > 0)) throw Error("schlieren: no valid index at the beam's centre (give reference_index)");
+  out.lambda = b.wavelength * 1e-9 / spec.unitMeters;
+  const double zB = std::isfinite(spec.backgroundDistance) ? spec.backgroundDistance : zE;
+  out.backgroundPlane = 0.5 * zE + zB;
+  if (!(out.backgroundPlane >= zE))
+    throw Error("schlieren: the BOS background (" + std::to_string(zB) +
+                " behind the mid-plane) lies inside the field; it must be at least " +
+                std::to_string(0.5 * zE));
+  const double dotR = std::isfinite(spec.dotRadius) ? spec.dotRadius : 1.2 * out.pixelWidth;
+  const double dotS = std::isfinite(spec.dotSpacing) ? spec.dotSpacing : 4 * dotR;
+
+  // Trace: only the end states.
+  TraceSettings settings = tracer.settings();
+  settings.record = false;
+  const Tracer quiet(tracer.world(), box, settings);
+  const std::vector<Seed> seeds = beamSeeds(b);
+  const std::vector<RayPath> paths = quiet.traceAll(seeds, threads, {}, &out.trace);
+
+  const std::size_t N = seeds.size();
+  auto nan = [N] { return std::vector<double>(N, NAN); };
+  out.epsX = nan(); out.epsY = nan(); out.shiftX = nan(); out.shiftY = nan();
+  out.dOPL = nan(); out.fringes = nan(); out.schlieren = nan(); out.bosX = nan(); out.bosY = nan();
+  out.background = nan(); out.warped = nan(); out.shadowJacobian = nan();
+  out.color.assign(3 * N, 0.0f);
+  out.valid.assign(N, 0);
+  out.exitPoint.assign(N, Vec3(NAN, NAN, NAN));
+  out.exitDirection.assign(N, Vec3(NAN, NAN, NAN));
+  std::vector<double> landX(N, NAN), landY(N, NAN);  // shadowgraph screen, beam coordinates
+
+  const double th = spec.knifeAngleDeg * kPi / 180;
+  const Vec3 e(std::cos(th), std::sin(th), 0);
+  const double sMax = 1.0 / (1.0 - spec.cutoff);
+  const double cRange = std::isfinite(spec.colorRange) ? spec.colorRange : spec.sourceImage;
+  for (std::size_t i = 0; i < N; ++i) {
+    const Vec3 r0 = seeds[i].origin - b.center;
+    const double x0 = dot(r0, u), y0 = dot(r0, v);
+    out.background[i] = dotPattern(x0, y0, dotR, dotS, spec.seed);
+    const RayPath& p = paths[i];
+    const double tn = norm(p.end.T);
+    if (p.reason != Termination::LeftBox || !(tn > 0)) { ++out.raysLost; continue; }
+    const Vec3 de = p.end.T / tn;
+    const double dz = dot(de, d);
+    if (!(dz > 1e-12)) { ++out.raysLost; continue; }
+    // Straight on to the exit plane, in the index where the ray left the box.
+    const double z = dot(p.end.r - b.center, d);
+    const double s = (zE - z) / dz;
+    const Vec3 pe = p.end.r + de * s;
+    const double L = p.end.L + p.endIndex * s;
+    out.valid[i] = 1;
+    out.exitPoint[i] = pe;
+    out.exitDirection[i] = de;
+    const double ex = dot(de, u) / dz, ey = dot(de, v) / dz;
+    const double xe = dot(pe - b.center, u), ye = dot(pe - b.center, v);
+    out.epsX[i] = ex;
+    out.epsY[i] = ey;
+    out.shiftX[i] = xe - x0;
+    out.shiftY[i] = ye - y0;
+    out.dOPL[i] = L - out.n0 * zE;
+    out.fringes[i] = 0.5 * (1 + std::cos(2 * kPi * out.dOPL[i] / out.lambda));
+    out.schlieren[i] =
+        std::clamp(1 + spec.focalLength * (ex * e.x + ey * e.y) / spec.sourceImage, 0.0, sMax);
+    const double fx = spec.focalLength * ex / cRange, fy = spec.focalLength * ey / cRange;
+    hsvToRgb(std::atan2(fy, fx) / (2 * kPi), std::min(1.0, std::hypot(fx, fy)), 1.0, &out.color[3 * i]);
+    const double zb = out.backgroundPlane - zE;
+    const double bx = xe + zb * ex, by = ye + zb * ey;
+    out.bosX[i] = bx - x0;
+    out.bosY[i] = by - y0;
+    out.warped[i] = dotPattern(bx, by, dotR, dotS, spec.seed);
+    landX[i] = xe + spec.screenDistance * ex;
+    landY[i] = ye + spec.screenDistance * ey;
+  }
+
+  // Shadowgraph as ray density: 1 / det of the landing map's Jacobian (per unit beam area).
+  const int nx = b.nx, ny = b.ny;
+  auto at = [nx](int ix, int iy) { return std::size_t(iy) * nx + ix; };
+  for (int iy = 0; iy < ny; ++iy)
+    for (int ix = 0; ix < nx; ++ix) {
+      if (nx < 2 || ny < 2) break;
+      const int xa = std::max(ix - 1, 0), xb = std::min(ix + 1, nx - 1);
+      const int ya = std::max(iy - 1, 0), yb = std::min(iy + 1, ny - 1);
+      const double hx = (xb - xa) * out.pixelWidth, hy = (yb - ya) * out.pixelHeight;
+      const double j11 = (landX[at(xb, iy)] - landX[at(xa, iy)]) / hx;
+      const double j21 = (landY[at(xb, iy)] - landY[at(xa, iy)]) / hx;
+      const double j12 = (landX[at(ix, yb)] - landX[at(ix, ya)]) / hy;
+      const double j22 = (landY[at(ix, yb)] - landY[at(ix, ya)]) / hy;
+      const double det = j11 * j22 - j12 * j21;
+      if (det > 0) out.shadowJacobian[at(ix, iy)] = 1.0 / det;
+    }
+
+  // Shadowgraph as ray counts on the screen (serial: the same for any thread count).
+  out.sx = std::max(1, nx / spec.screenBin);
+  out.sy = std::max(1, ny / spec.screenBin);
+  const double cw = b.width / out.sx, ch = b.height / out.sy;
+  const double perPixel = double(nx) * ny / (double(out.sx) * out.sy);
+  out.shadowCounts.assign(std::size_t(out.sx) * out.sy, 0);
+  for (std::size_t i = 0; i < N; ++i) {
+    if (!out.valid[i]) continue;
+    const double fx = std::floor((landX[i] + 0.5 * b.width) / cw);
+    const double fy = std::floor((landY[i] + 0.5 * b.height) / ch);
+    if (fx >= 0 && fx < out.sx && fy >= 0 && fy < out.sy)
+      ++out.shadowCounts[std::size_t(fy) * out.sx + std::size_t(fx)];
+  }
+  out.shadow.resize(out.shadowCounts.size());
+  out.shadowSigma.resize(out.shadowCounts.size());
+  for (std::size_t k = 0; k < out.shadowCounts.size(); ++k) {
+    out.shadow[k] = out.shadowCounts[k] / perPixel;
+    out.shadowSigma[k] = std::sqrt(double(out.shadowCounts[k])) / perPixel;
+  }
+  return out;
+}
+
+}  // namespace grin::flow

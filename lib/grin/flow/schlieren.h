@@ -1,0 +1,119 @@
+/// @file schlieren.h
+/// @brief Flow images from exact curved rays: deflection, shadowgraph, schlieren (knife edge and
+/// graded colour filter), background-oriented schlieren (BOS) and interferograms
+/// (docs/flow-imaging.md, METHOD.md section 7).
+///
+/// A parallel beam of nx x ny rays, one at each pixel centre of a rectangle (the beam plane),
+/// crosses the field along d. Every ray is traced on its curved path by the Tracer until it
+/// leaves the box, then continued straight (in the index where it left) to the exit plane, the
+/// plane normal to d through the box corner farthest along d. From its exit point, direction and
+/// optical path come all the images:
+///   deflection    eps = (d_e.u, d_e.v) / d_e.d   (the tangent of the exit angle, radians for small)
+///   exit shift    the exit point minus the entry point, across the beam (scene units)
+///   dOPL          L - n0 * Z_E: the optical path to the exit plane against the undisturbed beam
+///                 (n0 everywhere, Z_E the distance from the beam plane to the exit plane)
+///   interferogram 0.5 (1 + cos(2 pi dOPL / lambda))
+///   shadowgraph   the rays' landing points x_e + D eps on a screen at distance D behind the exit
+///                 plane, counted on screen pixels of `screenBin` x `screenBin` beam pixels:
+///                 I/I0 = count / screenBin^2, one sigma sqrt(count) / screenBin^2 (the noise of
+///                 a beam of that many rays); and the same irradiance as 1 / det J of the landing
+///                 map (central differences over the beam grid; NaN past a caustic, det J <= 0),
+///                 noise-free, at each ray's beam pixel
+///   schlieren     a knife edge at the focus of a lens of focal length f; the source image (height
+///                 a / (1 - c) across the edge, c the cutoff: the fraction the edge hides in the
+///                 undisturbed beam) moves by f eps; along the edge normal e (angle from u) it
+///                 uncovers more of itself: I/I0 = clamp(1 + f (eps . e) / a, 0, 1 / (1 - c)),
+///                 linear in eps inside the range
+///   colour        a graded filter at the focus: hue from the direction of f eps, saturation
+///                 |f eps| / range (capped at 1), value 1 (RGB in [0, 1])
+///   BOS           a background plane at Z_B behind the field's mid-plane (Z_E / 2 from the beam
+///                 plane): a ray leaving at x_e with eps lands at x_e + (Z_E / 2 + Z_B - Z_E) eps
+///                 instead of its entry point: the apparent displacement (scene units, and beam
+///                 pixels: a telecentric camera with one pixel per beam pixel). The warped image of
+///                 a random-dot pattern on that plane is the pattern at the landing points.
+/// Pixel (ix, iy) is element iy * nx + ix, ix along u, iy along v (row 0 at -v).
+/// Results depend on the scene and spec alone, never on the thread count.
+#pragma once
+
+#include <cmath>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "grin/tracer.h"
+
+namespace grin::flow {
+
+struct BeamSpec {
+  Vec3 center;                 ///< centre of the beam plane
+  Vec3 direction{0, 0, 1};     ///< unit
+  Vec3 u{1, 0, 0};             ///< unit, normal to direction; v = direction x u
+  double width = 1, height = 1;
+  int nx = 128, ny = 128;
+  double wavelength = 550;     ///< nm (dispersive media; interferogram)
+};
+
+struct FlowSpec {
+  BeamSpec beam;
+  /// n0, the index of the undisturbed beam; NaN: the medium's index at the beam's centre.
+  double referenceIndex = NAN;
+  double unitMeters = 1e-3;    ///< metres per scene unit (the wavelength in scene units)
+  // Shadowgraph
+  double screenDistance = 0;   ///< D, behind the exit plane
+  int screenBin = 4;           ///< beam pixels per screen pixel, per axis
+  // Knife-edge schlieren
+  double focalLength = 1000;   ///< f of the schlieren lens (scene units)
+  double sourceImage = 1;      ///< a, the uncovered height of the source image (scene units)
+  double knifeAngleDeg = 0;    ///< direction of the edge normal e from u towards v
+  double cutoff = 0.5;         ///< c, the fraction of the source image the edge hides, [0, 1)
+  double colorRange = NAN;     ///< colour filter: |f eps| at full saturation; NaN: sourceImage
+  // BOS
+  double backgroundDistance = NAN;  ///< Z_B behind the mid-plane; NaN: Z_E (twice the half depth)
+  double dotRadius = NAN;      ///< random dots: Gaussian radius (scene units); NaN: 1.2 beam pixels
+  double dotSpacing = NAN;     ///< one dot per cell of this size; NaN: 4 dot radii
+  std::uint64_t seed = 0;      ///< dot positions
+};
+
+struct FlowImages {
+  int nx = 0, ny = 0;
+  double pixelWidth = 0, pixelHeight = 0;
+  double n0 = 1, exitDistance = 0, backgroundPlane = 0, lambda = 0;  ///< scene units
+  std::vector<double> epsX, epsY;          ///< deflection (tangent of the angle)
+  std::vector<double> shiftX, shiftY;      ///< exit point minus entry point (scene units)
+  std::vector<double> dOPL;                ///< scene units
+  std::vector<double> fringes;             ///< [0, 1]
+  std::vector<double> schlieren;           ///< I/I0
+  std::vector<float> color;                ///< RGB per pixel, [0, 1]
+  std::vector<double> bosX, bosY;          ///< scene units
+  std::vector<double> background, warped;  ///< the dot pattern undisturbed and as seen
+  std::vector<double> shadowJacobian;      ///< I/I0 = 1 / det J, NaN past a caustic
+  std::vector<std::uint8_t> valid;         ///< 1 where the ray reached the exit plane
+  // Exit state of each ray on the exit plane (world)
+  std::vector<Vec3> exitPoint, exitDirection;
+  // Shadowgraph screen
+  int sx = 0, sy = 0;
+  std::vector<double> shadow, shadowSigma;  ///< I/I0 and one sigma
+  std::vector<std::int64_t> shadowCounts;
+  std::int64_t raysLost = 0;               ///< rays that did not reach the exit plane
+  TraceSummary trace;
+};
+
+/// Traces the beam through the tracer's world and forms every image. Throws grin::Error on a
+/// beam that does not start inside the box, a background plane inside the field, or a spec out
+/// of range.
+FlowImages computeFlow(const Tracer& tracer, const FlowSpec& spec, int threads = 0);
+
+/// The beam's seeds, pixel (ix, iy) at index iy * nx + ix.
+std::vector<Seed> beamSeeds(const BeamSpec& beam);
+
+/// The random-dot pattern at (x, y) of the background plane (scene units): a sum of Gaussian dots
+/// of radius r, one at a random place in each cell of size `spacing`, capped at 1.
+double dotPattern(double x, double y, double r, double spacing, std::uint64_t seed);
+
+/// The "schlieren" section of a scene as a FlowSpec (docs/flow-imaging.md); defaults from the
+/// scene's box (the beam fills the box's face at -z, along +z). Errors name `label` and the
+/// field's JSON pointer.
+FlowSpec parseFlowSpec(const std::string& sceneText, const std::string& label, const Box& bounds,
+                       double unitMeters);
+
+}  // namespace grin::flow
