@@ -192,3 +192,86 @@ class GrinReceiver(_Receiver):
     def SetNumberOfThreadsValue(self, n):
         """Threads (0: all cores); the image does not depend on it."""
         _Receiver.SetNumberOfThreads(self, int(n))
+
+
+_Schlieren = grin.vtk.Schlieren
+
+
+@smproxy.filter(name="GrinSchlieren", label="Grin Schlieren")
+@smhint.xml('<ShowInMenu category="grin" />')
+@smproperty.input(name="Input", port_index=0)
+@smdomain.datatype(dataTypes=["vtkImageData"], composite_data_supported=False)
+@smdomain.xml('<InputArrayDomain name="input_array" attribute_type="point" number_of_components="1"/>')
+class GrinSchlieren(_Schlieren):
+    """Flow images of a field from the pipeline (grin.vtk.Schlieren, docs/flow-imaging.md): the
+    input image data's point array (the index n, a density, or a temperature) becomes a sparse
+    grid medium named "field" in the scene; a parallel beam crosses it on exact curved rays.
+    Output: the beam grid with Deflection, DeltaOPL, Interferogram, Schlieren, ColorSchlieren,
+    BOSDisplacement, ShadowgraphJacobian and WarpedBackground. Resample other data sets to image
+    data first (Resample To Image)."""
+
+    def __init__(self):
+        _Schlieren.__init__(self)
+
+    @smproperty.xml("""
+        <StringVectorProperty name="SelectInputScalars" command="SetInputArrayToProcess"
+                              number_of_elements="5" element_types="0 0 0 0 2" animateable="0">
+          <ArrayListDomain name="array_list" attribute_type="Scalars" input_domain_name="input_array">
+            <RequiredProperties><Property name="Input" function="Input"/></RequiredProperties>
+          </ArrayListDomain>
+          <Documentation>The point array holding the field.</Documentation>
+        </StringVectorProperty>""")
+    def SetInputArrayToProcess(self, idx, port, connection, field, name):
+        return _Schlieren.SetInputArrayToProcess(self, idx, port, connection, field, name)
+
+    @smproperty.stringvector(name="SceneFileName", default_values="")
+    @smdomain.filelist()
+    @smhint.filechooser(extensions="json", file_description="grin scene (JSON)")
+    def SetSceneFileName(self, path):
+        """The scene (JSON): box, settings and "schlieren" section; its medium is "field"."""
+        self.SetFileName(path or None)
+
+    @smproperty.xml("""
+        <IntVectorProperty name="Quantity" command="SetQuantityIndex" number_of_elements="1"
+                           default_values="0">
+          <EnumerationDomain name="enum">
+            <Entry value="0" text="Refractive index n"/>
+            <Entry value="1" text="Density (Gladstone-Dale)"/>
+            <Entry value="2" text="Temperature (ideal gas, Gladstone-Dale)"/>
+          </EnumerationDomain>
+          <Documentation>What the array holds.</Documentation>
+        </IntVectorProperty>""")
+    def SetQuantityIndex(self, i):
+        self.SetQuantity(("n", "density", "temperature")[int(i)])
+
+    @smproperty.doublevector(name="GladstoneDale", default_values=2.26e-4)
+    def SetGladstoneDaleValue(self, K):
+        """K in n = 1 + K rho (1/density units; air 2.26e-4 m^3/kg)."""
+        self.SetGladstoneDale(K)
+
+    @smproperty.doublevector(name="Pressure", default_values=101325.0)
+    def SetPressureValue(self, p):
+        """Temperature fields: the gas pressure (Pa)."""
+        self.SetPressure(p)
+
+    @smproperty.doublevector(name="Tolerance", default_values=1e-7)
+    def SetToleranceValue(self, t):
+        """Voxels whose n differs from the background by no more are not stored."""
+        self.SetTolerance(t)
+
+    @smproperty.xml("""
+        <IntVectorProperty name="Interpolation" command="SetInterpolationIndex"
+                           number_of_elements="1" default_values="1">
+          <EnumerationDomain name="enum">
+            <Entry value="0" text="Trilinear"/>
+            <Entry value="1" text="Tricubic"/>
+          </EnumerationDomain>
+        </IntVectorProperty>""")
+    def SetInterpolationIndex(self, i):
+        self.SetInterpolation(("trilinear", "tricubic")[int(i)])
+
+    @smproperty.intvector(name="NumberOfThreads", default_values=0)
+    @smdomain.intrange(min=0)
+    def SetNumberOfThreadsValue(self, n):
+        """Threads (0: all cores); the images do not depend on it."""
+        self.SetNumberOfThreads(int(n))

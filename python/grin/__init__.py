@@ -131,24 +131,127 @@ class Paths:
         return _vtk.to_pyvista(self)
 
 
-class Scene:
-    """A validated scene: medium, bounding box, seeds and trace settings."""
+#: Gladstone-Dale constant of air at 589 nm (m^3/kg) and its specific gas constant (J/(kg K)).
+AIR_GLADSTONE_DALE = 2.26e-4
+AIR_GAS_CONSTANT = 287.05
+
+
+class Medium:
+    """A medium built in memory (a sparse grid from a numpy block), for Scene.from_json(media=...)."""
 
     def __init__(self, native):
         self._native = native
 
     @classmethod
-    def load(cls, path, random_seed=None):
-        """Reads a scene file; GrinError names the file and the field on invalid input."""
-        return cls(_require_native().Scene.load(str(path), random_seed))
+    def from_array(cls, values, origin=(0.0, 0.0, 0.0), spacing=1.0, quantity="n", *,
+                   interpolation="tricubic", background=None, tolerance=1e-7, K=AIR_GLADSTONE_DALE,
+                   pressure=101325.0, gas_constant=AIR_GAS_CONSTANT, reference=None):
+        """A grid medium from values[k, j, i] at origin + spacing * (i, j, k) (as grin.read_vdb gives).
+
+        quantity: "n" (the index), "density" (n = 1 + K rho, Gladstone-Dale; K in 1/density units,
+        air's 2.26e-4 m^3/kg by default) or "temperature" (an ideal gas: rho = p / (R T) with
+        pressure p, a number or an array like values, and gas_constant R; then Gladstone-Dale).
+        Any dtype and memory layout; n is computed in float64. background: n outside the block
+        (None: n at values[0, 0, 0]); voxels within tolerance of it are not stored. The grid stores
+        n - reference (None: the background), so weak fields keep float's seven digits.
+        ValueError on a wrong shape, NaN or infinite values, n <= 0 or T <= 0.
+        """
+        a = _np.asarray(values)
+        if _np.iscomplexobj(a) or not (_np.issubdtype(a.dtype, _np.number) or a.dtype == bool):
+            raise TypeError(f"values must be real numbers, got dtype {a.dtype}")
+        if a.ndim != 3:
+            raise ValueError(f"values must be a 3-d array [k, j, i] (nz, ny, nx), got shape {a.shape}")
+        if min(a.shape) < 1:
+            raise ValueError(f"values must have at least one point on every axis, got shape {a.shape}")
+        a = _np.ascontiguousarray(a, dtype=_np.float64)
+        origin = [float(x) for x in origin]
+        if len(origin) != 3:
+            raise ValueError("origin must have 3 numbers")
+        spacing = float(spacing)
+        if not spacing > 0 or not _np.isfinite(spacing):
+            raise ValueError(f"spacing must be a finite number > 0, got {spacing}")
+
+        def first_bad(mask, what):
+            k, j, i = (int(x) for x in _np.argwhere(mask)[0])
+            raise ValueError(f"values[{k}, {j}, {i}] = {a[k, j, i]!r}: {what}")
+
+        if not _np.all(_np.isfinite(a)):
+            first_bad(~_np.isfinite(a), "not a finite number")
+        if quantity == "n":
+            n = a
+        elif quantity == "density":
+            n = 1.0 + float(K) * a
+        elif quantity == "temperature":
+            if _np.any(a <= 0):
+                first_bad(a <= 0, "a temperature must be > 0 (kelvin)")
+            p = _np.broadcast_to(_np.asarray(pressure, dtype=_np.float64), a.shape)
+            if not _np.all(_np.isfinite(p)) or _np.any(p <= 0):
+                raise ValueError("pressure must be finite and > 0 (pascal) everywhere")
+            n = 1.0 + float(K) * (p / (float(gas_constant) * a))
+        else:
+            raise ValueError(f'quantity must be "n", "density" or "temperature", got {quantity!r}')
+        if _np.any(~(n > 0)):
+            first_bad(~(n > 0), f"the refractive index {quantity} gives is not > 0")
+        n = _np.ascontiguousarray(n, dtype=_np.float64)
+        return cls(_require_native().medium_from_index(
+            n, origin, spacing, interpolation, background, float(tolerance), reference))
+
+    kind = property(lambda self: self._native.kind)
+    active_voxels = property(lambda self: self._native.active_voxels)
+    memory_bytes = property(lambda self: self._native.memory_bytes)
+    reference = property(lambda self: self._native.reference, doc="n = reference + stored value")
+    background = property(lambda self: self._native.background)
+
+    def index(self, points, wavelength=550.0):
+        """n at each row of points (N, 3)."""
+        return self._native.index(points, wavelength)
+
+    def __repr__(self):
+        return f"<grin.Medium {self.kind}: {self.active_voxels} active voxels>"
+
+
+class Scene:
+    """A validated scene: medium, bounding box, seeds and trace settings."""
+
+    def __init__(self, native, text=None):
+        self._native = native
+        self._text = text
 
     @classmethod
-    def from_json(cls, text, label="<string>", random_seed=None):
-        """Parses scene text (a str, or a dict that is turned into JSON first)."""
+    def load(cls, path, random_seed=None):
+        """Reads a scene file; GrinError names the file and the field on invalid input."""
+        native = _require_native().Scene.load(str(path), random_seed)
+        with open(path, encoding="utf-8") as f:
+            return cls(native, f.read())
+
+    @classmethod
+    def from_json(cls, text, label="<string>", random_seed=None, media=None):
+        """Parses scene text (a str, or a dict that is turned into JSON first).
+
+        media: {name: grin.Medium} built in memory; the JSON names them like those of its "media"
+        ("medium": "field", an object's "inside": "field").
+        """
         if isinstance(text, dict):
             import json
             text = json.dumps(text)
-        return cls(_require_native().Scene.from_json(text, label, random_seed))
+        given = {}
+        for name, m in (media or {}).items():
+            if not isinstance(m, Medium):
+                raise TypeError(f"media[{name!r}] must be a grin.Medium, got {type(m).__name__}")
+            given[str(name)] = m._native
+        return cls(_require_native().Scene.from_json(text, label, random_seed, given), text)
+
+    def schlieren(self, threads=0):
+        """Flow images of the scene's "schlieren" section (docs/flow-imaging.md) as numpy arrays.
+
+        A dict: eps_x, eps_y (rad), shift_x, shift_y, dopl, bos_x, bos_y (scene units),
+        interferogram, schlieren, shadowgraph_jacobian, background, warped (ny, nx); shadowgraph and
+        shadowgraph_sigma on the screen grid; color_schlieren (ny, nx, 3); valid; exit_points and
+        exit_directions (N, 3); reference_index, exit_plane_distance, pixel_size. Row 0 is at -v.
+        """
+        if self._text is None:
+            raise ValueError("this scene has no JSON text to read its schlieren section from")
+        return _require_native().flow_images(self._native, self._text, threads)
 
     file = property(lambda self: self._native.file)
     name = property(lambda self: self._native.name)
@@ -207,9 +310,12 @@ class IndexGrid:
 
     values (nz, ny, nx) float32 with values[k, j, i] at origin + spacing * (i, j, k) (world
     units); background is n outside the grid; active_voxels counts the sparse grid's voxels.
+    A grid that stores n - reference (weak fields, docs/vdb.md) gives values in float64
+    (reference + stored value), dn the stored float32 deviation; reference is 0 otherwise.
     """
 
-    __slots__ = ("values", "origin", "spacing", "background", "active_voxels", "file", "grid")
+    __slots__ = ("values", "origin", "spacing", "background", "active_voxels", "file", "grid",
+                 "reference", "dn")
 
     def __init__(self, d, file, grid):
         self.values = d["values"]
@@ -217,6 +323,8 @@ class IndexGrid:
         self.spacing = float(d["spacing"])
         self.background = float(d["background"])
         self.active_voxels = int(d["active_voxels"])
+        self.reference = float(d.get("reference", 0.0))
+        self.dn = d.get("dn")
         self.file = file
         self.grid = grid
 

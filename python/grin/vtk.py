@@ -172,7 +172,267 @@ def receiver_to_image_data(receiver):
 
 
 _LAZY = {"RayTracer": lambda: _make_ray_tracer(), "VdbReader": lambda: _make_vdb_reader(),
-         "Receiver": lambda: _make_receiver()}
+         "Receiver": lambda: _make_receiver(), "FieldRayTracer": lambda: _make_field_tracer(),
+         "Schlieren": lambda: _make_schlieren()}
+
+
+def image_data_to_medium(image, array=None, quantity="n", **kwargs):
+    """grin.Medium from a vtkImageData point array (the active scalars when array is None).
+
+    The image's spacing must be uniform; quantity and kwargs as grin.Medium.from_array (K,
+    pressure: a number or the name of a second point array, gas_constant, tolerance, ...).
+    """
+    import grin
+    _, _, ns = _vtk()
+    pd = image.GetPointData()
+    arr = pd.GetScalars() if array is None else pd.GetArray(array)
+    if arr is None:
+        names = [pd.GetArrayName(i) for i in range(pd.GetNumberOfArrays())]
+        raise ValueError(f"the field has no point array {array!r} (arrays: {names})")
+    if arr.GetNumberOfComponents() != 1:
+        raise ValueError(f"point array {arr.GetName()!r} has {arr.GetNumberOfComponents()} "
+                         "components; the field must be scalar")
+    sp = image.GetSpacing()
+    if not (sp[0] > 0 and abs(sp[1] - sp[0]) <= 1e-9 * sp[0] and abs(sp[2] - sp[0]) <= 1e-9 * sp[0]):
+        raise ValueError(f"the field's spacing must be uniform and > 0, got {sp} "
+                         "(resample it, e.g. with vtkResampleToImage)")
+    nx, ny, nz = image.GetDimensions()
+    values = ns.vtk_to_numpy(arr).reshape(nz, ny, nx)
+    p = kwargs.get("pressure")
+    if isinstance(p, str):
+        parr = pd.GetArray(p)
+        if parr is None:
+            raise ValueError(f"the field has no pressure point array {p!r}")
+        kwargs["pressure"] = ns.vtk_to_numpy(parr).reshape(nz, ny, nx)
+    ext = image.GetExtent()
+    origin = [image.GetOrigin()[a] + sp[a] * ext[2 * a] for a in range(3)]
+    return grin.Medium.from_array(values, origin, sp[0], quantity, **kwargs)
+
+
+class _FieldMixin:
+    """The field on input port 0 (vtkImageData, array chosen with SetInputArrayToProcess(0, 0, 0,
+    POINTS, name)) as a grin medium named "field" in the scene, rebuilt only when the input or
+    a property changes. Properties: Quantity ("n", "density", "temperature"), GladstoneDale (K),
+    Pressure (a number or a point array's name), GasConstant, Tolerance, Interpolation."""
+
+    def _init_field(self):
+        import grin
+        self._quantity = "n"
+        self._K = grin.AIR_GLADSTONE_DALE
+        self._pressure = 101325.0
+        self._gas_constant = grin.AIR_GAS_CONSTANT
+        self._tolerance = 1e-7
+        self._interpolation = "tricubic"
+        self._medium = None
+        self._medium_key = None
+        self._scene = None
+        self._scene_key = None
+        self.MediumBuilds = 0
+
+    def SetQuantity(self, q):
+        if q not in ("n", "density", "temperature"):
+            raise ValueError(f'Quantity must be "n", "density" or "temperature", got {q!r}')
+        self._set("_quantity", q)
+
+    def GetQuantity(self):
+        return self._quantity
+
+    def SetGladstoneDale(self, K):
+        self._set("_K", float(K))
+
+    def GetGladstoneDale(self):
+        return self._K
+
+    def SetPressure(self, p):
+        self._set("_pressure", p if isinstance(p, str) else float(p))
+
+    def GetPressure(self):
+        return self._pressure
+
+    def SetGasConstant(self, r):
+        self._set("_gas_constant", float(r))
+
+    def GetGasConstant(self):
+        return self._gas_constant
+
+    def SetTolerance(self, t):
+        self._set("_tolerance", float(t))
+
+    def GetTolerance(self):
+        return self._tolerance
+
+    def SetInterpolation(self, name):
+        if name not in ("trilinear", "tricubic"):
+            raise ValueError(f'Interpolation must be "trilinear" or "tricubic", got {name!r}')
+        self._set("_interpolation", name)
+
+    def GetInterpolation(self):
+        return self._interpolation
+
+    def _field(self, inInfo):
+        _, dm, _ = _vtk()
+        image = dm.vtkImageData.GetData(inInfo[0])
+        if image is None:
+            raise ValueError("input port 0 must be the field as vtkImageData")
+        info = self.GetInputArrayInformation(0)
+        name = info.Get(dm.vtkDataObject.FIELD_NAME()) if info.Has(dm.vtkDataObject.FIELD_NAME()) else None
+        key = (image.GetMTime(), name, self._quantity, self._K, self._pressure, self._gas_constant,
+               self._tolerance, self._interpolation)
+        if key != self._medium_key:
+            self._medium = image_data_to_medium(
+                image, name, self._quantity, K=self._K, pressure=self._pressure,
+                gas_constant=self._gas_constant, tolerance=self._tolerance,
+                interpolation=self._interpolation)
+            self._medium_key = key
+            self._scene_key = None
+            self.MediumBuilds += 1
+        return self._medium
+
+    def _field_scene(self, inInfo):
+        import grin
+        medium = self._field(inInfo)
+        if not self._file:
+            raise ValueError(f"{type(self).__name__}: no scene file (SetFileName); its medium "
+                             'is named "field"')
+        key = (self._file, os.stat(self._file).st_mtime_ns, id(medium))
+        if key != self._scene_key:
+            with open(self._file, encoding="utf-8") as f:
+                text = f.read()
+            self._scene = grin.Scene.from_json(text, self._file, media={"field": medium})
+            self._scene_key = key
+        return self._scene
+
+
+def _make_field_tracer():
+    Base = _algorithm_base()
+    Tracer = _make_ray_tracer()
+
+    class FieldRayTracer(_FieldMixin, Tracer):
+        """grin.vtk.RayTracer with the medium from the pipeline, as vtkStreamTracer takes its
+        vector field: input port 0 the field (vtkImageData), port 1 (SetSourceConnection) the
+        seed points with a 'Direction' point array. The scene file gives the box and settings
+        and names the field's medium "field" ("medium": "field")."""
+
+        def __init__(self):
+            Tracer.__init__(self)
+            Base.__init__(self, nInputPorts=2, inputType="vtkDataSet", nOutputPorts=1,
+                          outputType="vtkPolyData")
+            self._init_field()
+
+        def SetSourceConnection(self, port):
+            self.SetInputConnection(1, port)
+
+        def SetSourceData(self, data):
+            self.SetInputDataObject(1, data)
+
+        def _load_scene(self):
+            return self._scene_for_run
+
+        def RequestData(self, request, inInfo, outInfo):
+            self.LastError = None
+            try:
+                self._scene_for_run = self._field_scene(inInfo)
+            except Exception as e:
+                return self._fail(e)
+            return Tracer.RequestData(self, request, inInfo[1:], outInfo)
+
+    FieldRayTracer.__module__ = __name__
+    FieldRayTracer.__qualname__ = "FieldRayTracer"
+    return FieldRayTracer
+
+
+def flow_images_to_image_data(f, scene_text):
+    """vtkImageData of the beam grid (grin.Scene.schlieren() results) with one array an image."""
+    import json
+    core, dm, ns = _vtk()
+    spec = json.loads(scene_text).get("schlieren", {}).get("beam", {})
+    ny, nx = f["eps_x"].shape
+    img = dm.vtkImageData()
+    img.SetDimensions(nx, ny, 1)
+    pw, ph = f["pixel_size"]
+    img.SetSpacing(pw, ph, 1.0)
+    # Origin: the first exit point of an undisturbed ray lies at pixel (0, 0) of the exit plane;
+    # the exact placement is in flow.vti of `grin schlieren`; here the centres of the pixels.
+    d = np.asarray(spec.get("direction", [0, 0, 1]), float)
+    d /= np.linalg.norm(d)
+    u = np.asarray(spec.get("u", [1, 0, 0] if abs(d[0]) < 0.9 else [0, 1, 0]), float)
+    u -= d * (u @ d)
+    u /= np.linalg.norm(u)
+    v = np.cross(d, u)
+    img.SetDirectionMatrix(*np.column_stack([u, v, d]).ravel())
+
+    def add(name, a, comps=1):
+        arr = ns.numpy_to_vtk(np.ascontiguousarray(a, dtype=np.float64).reshape(-1, comps) if comps > 1
+                              else np.ascontiguousarray(a, dtype=np.float64).ravel(), deep=True)
+        arr.SetName(name)
+        img.GetPointData().AddArray(arr)
+
+    add("Deflection", np.stack([f["eps_x"], f["eps_y"], 0 * f["eps_x"]], -1), 3)
+    add("DeltaOPL", f["dopl"])
+    add("Interferogram", f["interferogram"])
+    add("Schlieren", f["schlieren"])
+    add("ColorSchlieren", f["color_schlieren"], 3)
+    add("BOSDisplacement", np.stack([f["bos_x"], f["bos_y"], 0 * f["bos_x"]], -1), 3)
+    add("ShadowgraphJacobian", f["shadowgraph_jacobian"])
+    add("WarpedBackground", f["warped"])
+    img.GetPointData().SetActiveScalars("Schlieren")
+    return img
+
+
+def _make_schlieren():
+    Base = _algorithm_base()
+
+    class Schlieren(_FieldMixin, _AlgorithmMixin, Base):
+        """Flow images (docs/flow-imaging.md) of the field on input port 0 (vtkImageData; the
+        array chosen with SetInputArrayToProcess): output the beam grid as vtkImageData with the
+        arrays Deflection, DeltaOPL, Interferogram, Schlieren, ColorSchlieren, BOSDisplacement,
+        ShadowgraphJacobian, WarpedBackground. The scene file (its "schlieren" section, box and
+        settings) names the field's medium "field". NumberOfThreads: 0 uses all cores."""
+
+        def __init__(self):
+            Base.__init__(self, nInputPorts=1, inputType="vtkImageData", nOutputPorts=1,
+                          outputType="vtkImageData")
+            self._file = None
+            self._threads = 0
+            self.LastError = None
+            self._init_field()
+
+        def SetNumberOfThreads(self, n):
+            self._set("_threads", int(n))
+
+        def GetNumberOfThreads(self):
+            return self._threads
+
+        def RequestInformation(self, request, inInfo, outInfo):
+            import json
+            from vtkmodules.vtkCommonExecutionModel import vtkStreamingDemandDrivenPipeline as sddp
+            self.LastError = None
+            try:
+                if not self._file:
+                    raise ValueError("Schlieren: no scene file (SetFileName)")
+                with open(self._file, encoding="utf-8") as f:
+                    beam = json.load(f).get("schlieren", {}).get("beam", {})
+                nx, ny = beam.get("pixels", [128, 128])
+            except Exception as e:
+                return self._fail(e)
+            outInfo.GetInformationObject(0).Set(sddp.WHOLE_EXTENT(), 0, nx - 1, 0, ny - 1, 0, 0)
+            return 1
+
+        def RequestData(self, request, inInfo, outInfo):
+            _, dm, _ = _vtk()
+            self.LastError = None
+            try:
+                scene = self._field_scene(inInfo)
+                f = scene.schlieren(self._threads)
+                out = dm.vtkImageData.GetData(outInfo)
+                out.ShallowCopy(flow_images_to_image_data(f, scene._text))
+            except Exception as e:
+                return self._fail(e)
+            return 1
+
+    Schlieren.__module__ = __name__
+    Schlieren.__qualname__ = "Schlieren"
+    return Schlieren
 
 
 def __getattr__(name):

@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "grin/error.h"
+#include "grin/flow/schlieren.h"
 #include "grin/light/photon_tracer.h"
 #include "grin/media/dense.h"
 #include "grin/media/vdb.h"
@@ -292,6 +293,79 @@ py::array_t<double> image2(const std::vector<double>& v, int nx, int ny) {
 
 py::tuple vec3Tuple(const grin::Vec3& v) { return py::make_tuple(v.x, v.y, v.z); }
 
+/// A medium built in Python (grin.Medium.from_array), handed to scenes by name.
+struct PyMedium {
+  grin::MediumPtr medium;
+};
+using PyMediumPtr = std::shared_ptr<PyMedium>;
+
+/// An index block (nz, ny, nx) of doubles as a grid medium (deviation storage, vdb.h).
+PyMediumPtr mediumFromIndex(const py::array_t<double, py::array::c_style | py::array::forcecast>& n,
+                            const std::vector<double>& origin, double spacing,
+                            const std::string& interpolation, std::optional<double> background,
+                            double tolerance, std::optional<double> reference) {
+  if (n.ndim() != 3) throw py::value_error("values must be a 3-d array [k, j, i]");
+  if (origin.size() != 3) throw py::value_error("origin must have 3 numbers");
+  grin::VdbInterpolation interp;
+  if (!grin::parseInterpolation(interpolation, interp))
+    throw py::value_error("interpolation: unknown \"" + interpolation + "\" (known: trilinear, tricubic)");
+  const std::array<int, 3> dims{int(n.shape(2)), int(n.shape(1)), int(n.shape(0))};
+  std::vector<double> v(n.data(), n.data() + n.size());
+  grin::DenseToGridOptions o;
+  if (background) o.background = *background;
+  o.tolerance = tolerance;
+  if (reference) o.reference = *reference;
+  py::gil_scoped_release nogil;
+  auto grid = grin::indexGridFromDense(v, dims, {origin[0], origin[1], origin[2]}, spacing, o, "values");
+  auto out = std::make_shared<PyMedium>();
+  out->medium = std::make_shared<grin::VdbMedium>(grid, interp, "values");
+  return out;
+}
+
+/// grin::flow::computeFlow on the scene's world with the "schlieren" section of `text`.
+py::dict flowImages(const ScenePtr& scene, const std::string& text, int threads) {
+  if (!scene) throw py::value_error("scene must be a grin scene");
+  if (threads < 0) throw py::value_error("threads: must be >= 0 (0: all cores)");
+  grin::flow::FlowSpec spec;
+  grin::flow::FlowImages im;
+  {
+    py::gil_scoped_release nogil;
+    spec = grin::flow::parseFlowSpec(text, scene->file, scene->bounds, scene->unitMeters);
+    const grin::Tracer tracer(scene->world(), scene->bounds, scene->settings);
+    im = grin::flow::computeFlow(tracer, spec, threads);
+  }
+  const int nx = im.nx, ny = im.ny;
+  py::dict d;
+  d["eps_x"] = image2(im.epsX, nx, ny);
+  d["eps_y"] = image2(im.epsY, nx, ny);
+  d["shift_x"] = image2(im.shiftX, nx, ny);
+  d["shift_y"] = image2(im.shiftY, nx, ny);
+  d["dopl"] = image2(im.dOPL, nx, ny);
+  d["interferogram"] = image2(im.fringes, nx, ny);
+  d["schlieren"] = image2(im.schlieren, nx, ny);
+  d["bos_x"] = image2(im.bosX, nx, ny);
+  d["bos_y"] = image2(im.bosY, nx, ny);
+  d["background"] = image2(im.background, nx, ny);
+  d["warped"] = image2(im.warped, nx, ny);
+  d["shadowgraph_jacobian"] = image2(im.shadowJacobian, nx, ny);
+  d["shadowgraph"] = image2(im.shadow, im.sx, im.sy);
+  d["shadowgraph_sigma"] = image2(im.shadowSigma, im.sx, im.sy);
+  const auto f = static_cast<py::ssize_t>(sizeof(float));
+  py::array_t<float> rgb({py::ssize_t(ny), py::ssize_t(nx), py::ssize_t(3)}, {py::ssize_t(nx) * 3 * f, 3 * f, f});
+  std::copy(im.color.begin(), im.color.end(), rgb.mutable_data());
+  d["color_schlieren"] = rgb;
+  std::vector<double> valid(im.valid.begin(), im.valid.end());
+  d["valid"] = image2(valid, nx, ny);
+  d["exit_points"] = vec3Array(im.exitPoint);
+  d["exit_directions"] = vec3Array(im.exitDirection);
+  d["reference_index"] = im.n0;
+  d["exit_plane_distance"] = im.exitDistance;
+  d["pixel_size"] = py::make_tuple(im.pixelWidth, im.pixelHeight);
+  d["rays_lost"] = im.raysLost;
+  d["curved_steps"] = im.trace.steps;
+  return d;
+}
+
 py::dict budgetDict(const grin::EnergyBudget& b) {
   py::dict d;
   d["source"] = b.source;
@@ -391,11 +465,19 @@ PYBIND11_MODULE(_native, m) {
       .def_static(
           "from_json",
           [](const std::string& text, const std::string& label,
-             std::optional<std::uint64_t> randomSeed) {
-            return std::make_shared<grin::Scene>(grin::parseScene(text, label, randomSeed));
+             std::optional<std::uint64_t> randomSeed, const py::dict& media) {
+            grin::NamedMedia given;
+            for (const auto& item : media) {
+              const std::string name = py::cast<std::string>(item.first);
+              if (!py::isinstance<PyMedium>(item.second))
+                throw py::type_error("media[\"" + name + "\"] must be a grin.Medium");
+              given.emplace_back(name, py::cast<PyMediumPtr>(item.second)->medium);
+            }
+            py::gil_scoped_release nogil;
+            return std::make_shared<grin::Scene>(grin::parseScene(text, label, randomSeed, given));
           },
           py::arg("text"), py::arg("label") = "<string>", py::arg("random_seed") = py::none(),
-          py::call_guard<py::gil_scoped_release>())
+          py::arg("media") = py::dict())
       .def_property_readonly("file", [](const grin::Scene& s) { return s.file; })
       .def_property_readonly("name", [](const grin::Scene& s) { return s.name; })
       .def_property_readonly("medium_kind", [](const grin::Scene& s) { return s.medium->kind(); })
@@ -440,6 +522,42 @@ PYBIND11_MODULE(_native, m) {
           py::arg("points"), py::arg("wavelength") = 550.0,
           "n at each row of an (N, 3) array; NaN where the medium has no valid index.");
 
+  py::class_<PyMedium, PyMediumPtr>(m, "Medium")
+      .def_property_readonly("kind", [](const PyMedium& p) { return p.medium->kind(); })
+      .def_property_readonly("memory_bytes", [](const PyMedium& p) { return p.medium->memoryBytes(); })
+      .def_property_readonly("active_voxels",
+                             [](const PyMedium& p) -> std::uint64_t {
+                               auto* v = dynamic_cast<const grin::VdbMedium*>(p.medium.get());
+                               return v ? v->activeVoxelCount() : 0;
+                             })
+      .def_property_readonly("reference",
+                             [](const PyMedium& p) {
+                               auto* v = dynamic_cast<const grin::VdbMedium*>(p.medium.get());
+                               return v ? v->reference() : 0.0;
+                             })
+      .def_property_readonly("background",
+                             [](const PyMedium& p) {
+                               auto* v = dynamic_cast<const grin::VdbMedium*>(p.medium.get());
+                               return v ? v->background() : NAN;
+                             })
+      .def(
+          "index",
+          [](const PyMedium& p, const py::object& pts, double wavelength) {
+            const Array a = points3(pts, "points");
+            auto out = vector1<double>(a.shape(0));
+            for (py::ssize_t i = 0; i < a.shape(0); ++i)
+              out.mutable_data()[i] =
+                  p.medium->index({a.data()[3 * i], a.data()[3 * i + 1], a.data()[3 * i + 2]}, wavelength);
+            return out;
+          },
+          py::arg("points"), py::arg("wavelength") = 550.0);
+  m.def("medium_from_index", &mediumFromIndex, py::arg("n"), py::arg("origin"), py::arg("spacing"),
+        py::arg("interpolation") = "tricubic", py::arg("background") = py::none(),
+        py::arg("tolerance") = 1e-7, py::arg("reference") = py::none(),
+        "A grid medium from n (nz, ny, nx) at origin + spacing * (i, j, k).");
+  m.def("flow_images", &flowImages, py::arg("scene"), py::arg("text"), py::arg("threads") = 0,
+        "Flow images of the scene's \"schlieren\" section (lib/grin/flow/schlieren.h).");
+
   m.def("trace", &trace, py::arg("scene"), py::arg("origins"), py::arg("directions"),
         py::arg("wavelengths") = py::none(), py::arg("integrator") = py::none(),
         py::arg("step") = py::none(), py::arg("tolerance") = py::none(),
@@ -463,11 +581,23 @@ PYBIND11_MODULE(_native, m) {
           block = grin::denseActiveBlock(*grid, path + ": grid '" + gridName + "'");
         }
         const py::ssize_t nx = block.dims[0], ny = block.dims[1], nz = block.dims[2];
-        const auto f = static_cast<py::ssize_t>(sizeof(float));
-        py::array_t<float> values({nz, ny, nx}, {ny * nx * f, nx * f, f});
-        std::copy(block.values.begin(), block.values.end(), values.mutable_data());
         py::dict d;
-        d["values"] = values;
+        if (block.reference != 0) {  // a deviation grid (vdb.h): n in double, the stored dn
+          py::array_t<double> values({nz, ny, nx});
+          py::array_t<float> dn({nz, ny, nx});
+          for (std::size_t i = 0; i < block.values.size(); ++i) {
+            values.mutable_data()[i] = block.reference + double(block.values[i]);
+            dn.mutable_data()[i] = block.values[i];
+          }
+          d["values"] = values;
+          d["dn"] = dn;
+        } else {
+          const auto f = static_cast<py::ssize_t>(sizeof(float));
+          py::array_t<float> values({nz, ny, nx}, {ny * nx * f, nx * f, f});
+          std::copy(block.values.begin(), block.values.end(), values.mutable_data());
+          d["values"] = values;
+        }
+        d["reference"] = block.reference;
         d["origin"] = py::make_tuple(block.origin.x, block.origin.y, block.origin.z);
         d["spacing"] = block.spacing;
         d["background"] = block.background;
@@ -476,7 +606,8 @@ PYBIND11_MODULE(_native, m) {
       },
       py::arg("path"), py::arg("grid") = "n",
       "Reads an index grid (a FloatGrid) from a .vdb file over its active box padded by two "
-      "voxels: a dict with values (nz, ny, nx) float32, origin (world position of values[0, 0, "
+      "voxels: a dict with values (nz, ny, nx) float32 (float64 n, with the stored float32 "
+      "deviation dn, for a grid that stores n - reference), reference, origin (world position of values[0, 0, "
       "0]), spacing, background and active_voxels. Errors name the file and the grid.");
 
   py::dict reasons;

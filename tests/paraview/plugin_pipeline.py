@@ -178,5 +178,46 @@ if GrinReceiver is not None:
         check(abs(img.GetPoint(0)[2] - 1.0) < 1e-12 and abs(img.GetPoint(0)[0] + 0.9) < 1e-12,
               "pixel (0, 0) centred at (-0.9, -0.9, 1)")
 
+# A field from the pipeline: ParaView's Wavelet (image data) read as a density (n = 1 + K rho)
+# by Grin Schlieren; the beam's deflection must equal, bit for bit, the numpy route through
+# grin.Medium.from_array + Scene.from_json, and the medium is built once until the input changes.
+GrinSchlieren = loaded.get("GrinSchlieren")
+check(GrinSchlieren is not None, "the plugin defines GrinSchlieren")
+if GrinSchlieren is not None:
+    import json  # noqa: E402
+    import numpy as np  # noqa: E402
+    from paraview import servermanager  # noqa: E402
+    from paraview.simple import Wavelet  # noqa: E402
+    from vtkmodules.util.numpy_support import vtk_to_numpy  # noqa: E402
+    import grin  # noqa: E402
+    import grin.vtk  # noqa: E402
+    flow_scene = os.path.join(OUT, "wavelet_schlieren.json")
+    with open(flow_scene, "w") as f:
+        json.dump({"bounds": {"min": [-8, -8, -8], "max": [8, 8, 8]}, "medium": "field",
+                   "integrator": {"step": 0.25},
+                   "schlieren": {"beam": {"center": [0, 0, -8], "size": [16, 16], "pixels": [16, 12]}}}, f)
+    wavelet = Wavelet()
+    schl = GrinSchlieren(Input=wavelet, SceneFileName=flow_scene, Quantity=1, GladstoneDale=1e-6)
+    schl.SelectInputScalars = ["POINTS", "RTData"]
+    img = servermanager.Fetch(schl)
+    ok = img is not None and img.GetNumberOfPoints() == 16 * 12
+    check(ok, "GrinSchlieren gives a 16 x 12 beam image")
+    if ok:
+        eps = vtk_to_numpy(img.GetPointData().GetArray("Deflection"))[:, 0].reshape(12, 16)
+        field = servermanager.Fetch(wavelet)
+        medium = grin.vtk.image_data_to_medium(field, "RTData", "density", K=1e-6)
+        with open(flow_scene) as f:
+            direct = grin.Scene.from_json(f.read(), media={"field": medium}).schlieren()
+        check(np.array_equal(eps, direct["eps_x"]), "Deflection equals the numpy route bit for bit")
+        check(np.nanmax(np.abs(eps)) > 1e-6, "the field deflects the beam (max %.3g rad)" % np.nanmax(np.abs(eps)))
+        algo = schl.GetClientSideObject()
+        builds = algo.MediumBuilds
+        schl.NumberOfThreads = 1  # a property that does not touch the field
+        servermanager.Fetch(schl)
+        check(algo.MediumBuilds == builds, "the medium is not rebuilt when the field did not change")
+        schl.GladstoneDale = 2e-6
+        servermanager.Fetch(schl)
+        check(algo.MediumBuilds == builds + 1, "and rebuilt when K changes")
+
 print("%d failed checks" % len(failures))
 sys.exit(1 if failures else 0)
