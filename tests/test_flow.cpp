@@ -187,7 +187,7 @@ TEST_CASE("flow: a Luneburg lens focuses every parallel ray on its far pole", "[
   }
   INFO("rays " << focused << ", worst miss " << worst << ", largest deflection " << maxEps);
   CHECK(focused > 100);
-  CHECK(worst < 1e-7);
+  CHECK(worst < 1e-10);  // measured 2e-15
   CHECK(maxEps > 1.5);  // strong deflection: far from any paraxial model
 }
 
@@ -218,7 +218,7 @@ TEST_CASE("flow: a weak field stored as its deviation keeps its digits down to d
                                       });
     }
     INFO("A = " << A << ": grid of n errs " << errs[0] << ", grid of n - n0 errs " << errs[1]);
-    CHECK(errs[1] < 0.01);
+    CHECK(errs[1] < 0.006);  // measured 0.38% at every A (n stored as float: 0.75%, 9.1%, 61%)
     if (A <= 1e-5) CHECK(errs[1] < errs[0]);
   }
 }
