@@ -21,8 +21,8 @@ from vtkmodules.util.numpy_support import numpy_to_vtk
 from vtkmodules.vtkCommonDataModel import vtkImageData
 from vtkmodules.vtkIOXML import vtkXMLImageDataWriter
 
-T_AIR, DT0, P, R_AIR = 293.15, 80.0, 101325.0, 287.05   # K, K, Pa, J/(kg K)
-B0, ALPHA, H0 = 3.0, 0.12, 8.0                           # mm, -, mm (virtual origin)
+T_AIR, DT0, P, R_AIR = 293.15, 250.0, 101325.0, 287.05  # K, K, Pa, J/(kg K)
+B0, ALPHA, H0 = 2.0, 0.12, 8.0                           # mm, -, mm (virtual origin)
 LO, HI = (-20.0, 0.0, -20.0), (20.0, 56.0, 20.0)         # mm
 
 

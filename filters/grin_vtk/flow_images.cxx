@@ -195,11 +195,16 @@ void writeFlowImages(const flow::FlowImages& im, const flow::FlowSpec& spec, con
   writeExr(P("shadowgraph.exr"), im.sx, im.sy,
            {channel("I", im.shadow, im.sx, im.sy), channel("sigma", im.shadowSigma, im.sx, im.sy)});
   {
-    const auto [lo, hi] = range(im.shadow, false);
-    writePNG(grey(im.shadow, im.sx, im.sy, std::min(lo, 0.0), std::max(hi, 2.0)), P("shadowgraph.png"));
-    const auto [jl, jh] = range(im.shadowJacobian, false);
-    writePNG(grey(im.shadowJacobian, nx, ny, std::min(jl, 0.0), std::max(jh, 2.0)),
-             P("shadowgraph_jacobian.png"));
+    // Grey about I/I0 = 1, stretched to the largest departure (at least 1%).
+    auto about1 = [](const std::vector<double>& v) {
+      double m = 0.01;
+      for (double x : v)
+        if (std::isfinite(x)) m = std::max(m, std::fabs(x - 1));
+      return std::min(m, 1.0);
+    };
+    const double ms = about1(im.shadow), mj = about1(im.shadowJacobian);
+    writePNG(grey(im.shadow, im.sx, im.sy, 1 - ms, 1 + ms), P("shadowgraph.png"));
+    writePNG(grey(im.shadowJacobian, nx, ny, 1 - mj, 1 + mj), P("shadowgraph_jacobian.png"));
   }
   writeExr(P("schlieren.exr"), nx, ny, {channel("I", im.schlieren, nx, ny)});
   writePNG(grey(im.schlieren, nx, ny, 0.0, 1.0 / (1.0 - spec.cutoff)), P("schlieren.png"));

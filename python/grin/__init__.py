@@ -173,7 +173,7 @@ class Medium:
 
         def first_bad(mask, what):
             k, j, i = (int(x) for x in _np.argwhere(mask)[0])
-            raise ValueError(f"values[{k}, {j}, {i}] = {a[k, j, i]!r}: {what}")
+            raise ValueError(f"values[{k}, {j}, {i}] = {float(a[k, j, i])!r}: {what}")
 
         if not _np.all(_np.isfinite(a)):
             first_bad(~_np.isfinite(a), "not a finite number")
@@ -191,7 +191,9 @@ class Medium:
         else:
             raise ValueError(f'quantity must be "n", "density" or "temperature", got {quantity!r}')
         if _np.any(~(n > 0)):
-            first_bad(~(n > 0), f"the refractive index {quantity} gives is not > 0")
+            k, j, i = (int(x) for x in _np.argwhere(~(n > 0))[0])
+            raise ValueError(f"values[{k}, {j}, {i}] = {float(a[k, j, i])!r}: the refractive index "
+                             f"it gives as a {quantity}, {float(n[k, j, i])!r}, is not > 0")
         n = _np.ascontiguousarray(n, dtype=_np.float64)
         return cls(_require_native().medium_from_index(
             n, origin, spacing, interpolation, background, float(tolerance), reference))

@@ -138,3 +138,67 @@ def test_schlieren_from_python_gaussian_phase_object():
     assert np.max(np.abs(f["dopl"] - A * W * g)) < 1e-3 * A * W
     assert f["color_schlieren"].shape == (60, 60, 3)
     assert f["rays_lost"] == 0
+
+
+def test_vtk_algorithms_take_the_field_on_port_0(tmp_path):
+    """grin.vtk.FieldRayTracer / Schlieren: the field as vtkImageData on port 0 gives the same
+    paths and images as the numpy route; the medium is rebuilt only when the input changes."""
+    from vtkmodules.vtkCommonCore import vtkPoints
+    from vtkmodules.vtkCommonDataModel import vtkDataObject, vtkPolyData
+    from vtkmodules.util.numpy_support import numpy_to_vtk as to_vtk
+    import grin.vtk
+
+    rho = plume_density()
+    img = vtkImageData()
+    img.SetOrigin(*ORIGIN)
+    img.SetSpacing(H, H, H)
+    img.SetDimensions(*DIMS)
+    arr = to_vtk(rho.ravel(), deep=True)
+    arr.SetName("rho")
+    img.GetPointData().AddArray(arr)
+    scene_file = tmp_path / "scene.json"
+    scene_file.write_text(json.dumps(scene_dict("field")))
+    medium = grin.Medium.from_array(rho, ORIGIN, H, quantity="density", K=K)
+    scene = grin.Scene.from_json(scene_dict("field"), media={"field": medium})
+
+    seeds = vtkPolyData()
+    o, d, _ = scene.seeds
+    pts = vtkPoints()
+    pts.SetData(to_vtk(o, deep=True))
+    seeds.SetPoints(pts)
+    darr = to_vtk(d, deep=True)
+    darr.SetName("Direction")
+    seeds.GetPointData().AddArray(darr)
+
+    tracer = grin.vtk.FieldRayTracer()
+    tracer.SetInputDataObject(0, img)
+    tracer.SetSourceData(seeds)
+    tracer.SetInputArrayToProcess(0, 0, 0, vtkDataObject.FIELD_ASSOCIATION_POINTS, "rho")
+    tracer.SetQuantity("density")
+    tracer.SetGladstoneDale(K)
+    tracer.SetFileName(scene_file)
+    tracer.Update()
+    assert tracer.LastError is None, tracer.LastError
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+    got = vtk_to_numpy(tracer.GetOutput().GetPoints().GetData())
+    assert np.array_equal(got, scene.trace().points)
+
+    schl = grin.vtk.Schlieren()
+    schl.SetInputDataObject(0, img)
+    schl.SetInputArrayToProcess(0, 0, 0, vtkDataObject.FIELD_ASSOCIATION_POINTS, "rho")
+    schl.SetQuantity("density")
+    schl.SetGladstoneDale(K)
+    schl.SetFileName(scene_file)
+    schl.Update()
+    assert schl.LastError is None, schl.LastError
+    out = schl.GetOutput()
+    assert out.GetDimensions() == (24, 16, 1)
+    eps = vtk_to_numpy(out.GetPointData().GetArray("Deflection"))[:, 0].reshape(16, 24)
+    assert np.array_equal(eps, scene.schlieren()["eps_x"])
+    assert schl.MediumBuilds == 1
+    schl.SetNumberOfThreads(1)
+    schl.Update()
+    assert schl.MediumBuilds == 1      # a property that leaves the field alone
+    img.Modified()
+    schl.Update()
+    assert schl.MediumBuilds == 2      # the input changed
