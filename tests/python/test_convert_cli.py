@@ -122,7 +122,7 @@ def test_vti_density_to_vdb_gladstone_dale_and_back(tmp_path, grin_exe, density_
     # n = 1 + K rho, stored as its deviation from the background (1 here) in float: read back
     # in double as background + stored value (weak fields keep float's seven digits).
     assert g.reference == 1.0
-    expect = 1.0 + ((1.0 + K * rho) - 1.0).astype(np.float32)
+    expect = 1.0 + ((1.0 + K * rho) - 1.0).astype(np.float32).astype(np.float64)
     assert np.array_equal(n, expect)
     assert np.max(np.abs(n - (1.0 + K * rho)) / (K * rho)) < 1e-7  # relative to the perturbation
     assert g.active_voxels == nx * ny * nz  # every point differs from the background 1
