@@ -119,10 +119,10 @@ TEST_CASE("flow: a weak Gaussian phase object converges to the paraxial closed f
     for (std::size_t i = 0; i < im.valid.size(); ++i)
       CHECK(im.schlieren[i] == Approx(std::clamp(1 + spec.focalLength * im.epsX[i] / spec.sourceImage, 0.0, 2.0)));
     // Shadowgraph by counts: no ray lost, every ray counted once (nothing leaves the screen here).
-    std::int64_t counted = 0;
-    for (auto c : im.shadowCounts) counted += c;
+    double counted = 0;
+    for (double c : im.shadowCounts) counted += c;
     CHECK(im.raysLost == 0);
-    CHECK(counted == std::int64_t(im.valid.size()));
+    CHECK(counted == Approx(double(im.valid.size())).epsilon(1e-12));
   }
 }
 

@@ -165,8 +165,7 @@ vtkSmartPointer<vtkImageData> shadowgraphToImageData(const flow::FlowImages& im,
   data->SetDirectionMatrix(dir);
   addArray(data, "Shadowgraph", im.shadow);
   addArray(data, "ShadowgraphNoise", im.shadowSigma);
-  std::vector<double> counts(im.shadowCounts.begin(), im.shadowCounts.end());
-  addArray(data, "RayCounts", counts);
+  addArray(data, "RayCounts", im.shadowCounts);
   data->GetPointData()->SetActiveScalars("Shadowgraph");
   return data;
 }

@@ -165,24 +165,42 @@ FlowImages computeFlow(const Tracer& tracer, const FlowSpec& spec, int threads) 
       if (det > 0) out.shadowJacobian[at(ix, iy)] = 1.0 / det;
     }
 
-  // Shadowgraph as ray counts on the screen (serial: the same for any thread count).
+  // Shadowgraph as ray counts on the screen (serial: the same for any thread count). Each ray
+  // is split between the four nearest screen pixel centres (bilinear weights; between the
+  // outermost centres and the screen's edge it goes to the edge pixels), and the sum is divided
+  // by the same sum for the undisturbed beam (the rays at their entry points).
   out.sx = std::max(1, nx / spec.screenBin);
   out.sy = std::max(1, ny / spec.screenBin);
   const double cw = b.width / out.sx, ch = b.height / out.sy;
-  const double perPixel = double(nx) * ny / (double(out.sx) * out.sy);
-  out.shadowCounts.assign(std::size_t(out.sx) * out.sy, 0);
+  const std::size_t S = std::size_t(out.sx) * out.sy;
+  out.shadowCounts.assign(S, 0.0);
+  std::vector<double> ref(S, 0.0), w2(S, 0.0);
+  auto splat = [&](double x, double y, std::vector<double>& acc, std::vector<double>* sq) {
+    const double px = std::clamp((x + 0.5 * b.width) / cw - 0.5, 0.0, double(out.sx - 1));
+    const double py = std::clamp((y + 0.5 * b.height) / ch - 0.5, 0.0, double(out.sy - 1));
+    const int i0 = std::min(int(px), out.sx - 1), j0 = std::min(int(py), out.sy - 1);
+    const int i1 = std::min(i0 + 1, out.sx - 1), j1 = std::min(j0 + 1, out.sy - 1);
+    const double tx = px - i0, ty = py - j0;
+    const int is[4] = {i0, i1, i0, i1}, js[4] = {j0, j0, j1, j1};
+    const double ws[4] = {(1 - tx) * (1 - ty), tx * (1 - ty), (1 - tx) * ty, tx * ty};
+    for (int q = 0; q < 4; ++q) {
+      const std::size_t k = std::size_t(js[q]) * out.sx + is[q];
+      acc[k] += ws[q];
+      if (sq) (*sq)[k] += ws[q] * ws[q];
+    }
+  };
   for (std::size_t i = 0; i < N; ++i) {
+    const Vec3 r0 = seeds[i].origin - b.center;
+    splat(dot(r0, u), dot(r0, v), ref, nullptr);
     if (!out.valid[i]) continue;
-    const double fx = std::floor((landX[i] + 0.5 * b.width) / cw);
-    const double fy = std::floor((landY[i] + 0.5 * b.height) / ch);
-    if (fx >= 0 && fx < out.sx && fy >= 0 && fy < out.sy)
-      ++out.shadowCounts[std::size_t(fy) * out.sx + std::size_t(fx)];
+    if (std::fabs(landX[i]) <= 0.5 * b.width && std::fabs(landY[i]) <= 0.5 * b.height)
+      splat(landX[i], landY[i], out.shadowCounts, &w2);
   }
-  out.shadow.resize(out.shadowCounts.size());
-  out.shadowSigma.resize(out.shadowCounts.size());
-  for (std::size_t k = 0; k < out.shadowCounts.size(); ++k) {
-    out.shadow[k] = out.shadowCounts[k] / perPixel;
-    out.shadowSigma[k] = std::sqrt(double(out.shadowCounts[k])) / perPixel;
+  out.shadow.resize(S);
+  out.shadowSigma.resize(S);
+  for (std::size_t k = 0; k < S; ++k) {
+    out.shadow[k] = ref[k] > 0 ? out.shadowCounts[k] / ref[k] : NAN;
+    out.shadowSigma[k] = ref[k] > 0 ? std::sqrt(w2[k]) / ref[k] : NAN;
   }
   return out;
 }

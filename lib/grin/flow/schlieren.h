@@ -14,9 +14,10 @@
 ///                 (n0 everywhere, Z_E the distance from the beam plane to the exit plane)
 ///   interferogram 0.5 (1 + cos(2 pi dOPL / lambda))
 ///   shadowgraph   the rays' landing points x_e + D eps on a screen at distance D behind the exit
-///                 plane, counted on screen pixels of `screenBin` x `screenBin` beam pixels:
-///                 I/I0 = count / screenBin^2, one sigma sqrt(count) / screenBin^2 (the noise of
-///                 a beam of that many rays); and the same irradiance as 1 / det J of the landing
+///                 plane, counted on screen pixels of `screenBin` x `screenBin` beam pixels, each
+///                 ray split between the four nearest pixel centres (bilinear): I/I0 = count /
+///                 the undisturbed beam's count, one sigma sqrt(sum of squared shares) / the same
+///                 (the noise of a beam of that many photons); and the irradiance as 1 / det J of the landing
 ///                 map (central differences over the beam grid; NaN past a caustic, det J <= 0),
 ///                 noise-free, at each ray's beam pixel
 ///   schlieren     a knife edge at the focus of a lens of focal length f; the source image (height
@@ -93,7 +94,7 @@ struct FlowImages {
   // Shadowgraph screen
   int sx = 0, sy = 0;
   std::vector<double> shadow, shadowSigma;  ///< I/I0 and one sigma
-  std::vector<std::int64_t> shadowCounts;
+  std::vector<double> shadowCounts;        ///< rays landed (bilinear shares)
   std::int64_t raysLost = 0;               ///< rays that did not reach the exit plane
   TraceSummary trace;
 };
