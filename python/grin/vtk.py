@@ -276,8 +276,17 @@ class _FieldMixin:
             raise ValueError("input port 0 must be the field as vtkImageData")
         info = self.GetInputArrayInformation(0)
         name = info.Get(dm.vtkDataObject.FIELD_NAME()) if info.Has(dm.vtkDataObject.FIELD_NAME()) else None
-        key = (image.GetMTime(), name, self._quantity, self._K, self._pressure, self._gas_constant,
-               self._tolerance, self._interpolation)
+        # The field's content: the array object and its MTime, and the image's geometry (a
+        # pipeline may hand on a new shallow copy of unchanged data, with a new MTime).
+        pd = image.GetPointData()
+        arr = pd.GetScalars() if name is None else pd.GetArray(name)
+        content = [(a.GetAddressAsString("vtkObject"), a.GetMTime())
+                   for a in (arr, pd.GetArray(self._pressure) if isinstance(self._pressure, str) else None)
+                   if a is not None]
+        content = tuple(content)
+        key = (content, image.GetDimensions(), image.GetOrigin(), image.GetSpacing(),
+               image.GetExtent(), name, self._quantity, self._K, self._pressure,
+               self._gas_constant, self._tolerance, self._interpolation)
         if key != self._medium_key:
             self._medium = image_data_to_medium(
                 image, name, self._quantity, K=self._K, pressure=self._pressure,
@@ -416,6 +425,14 @@ def _make_schlieren():
             except Exception as e:
                 return self._fail(e)
             outInfo.GetInformationObject(0).Set(sddp.WHOLE_EXTENT(), 0, nx - 1, 0, ny - 1, 0, 0)
+            return 1
+
+        def RequestUpdateExtent(self, request, inInfo, outInfo):
+            # The whole field, whatever part of the beam grid is asked for.
+            from vtkmodules.vtkCommonExecutionModel import vtkStreamingDemandDrivenPipeline as sddp
+            info = inInfo[0].GetInformationObject(0)
+            if info.Has(sddp.WHOLE_EXTENT()):
+                info.Set(sddp.UPDATE_EXTENT(), *info.Get(sddp.WHOLE_EXTENT()))
             return 1
 
         def RequestData(self, request, inInfo, outInfo):

@@ -199,6 +199,6 @@ def test_vtk_algorithms_take_the_field_on_port_0(tmp_path):
     schl.SetNumberOfThreads(1)
     schl.Update()
     assert schl.MediumBuilds == 1      # a property that leaves the field alone
-    img.Modified()
+    arr.Modified()                     # the field's values changed in place
     schl.Update()
-    assert schl.MediumBuilds == 2      # the input changed
+    assert schl.MediumBuilds == 2
