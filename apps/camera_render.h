@@ -26,6 +26,8 @@ struct CameraRenderOptions {
 struct CameraLight {
   const PhotonList* photons = nullptr;
   std::function<PhotonList(int pass)> pass;
+  long long photonsPerPass = 0;      ///< for the summary
+  std::function<void()> release;     ///< frees `photons` once the maps are built (optional)
 };
 
 /// The files renderCameras writes (so that a caller can refuse to overwrite before any work).

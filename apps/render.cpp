@@ -19,6 +19,7 @@
 #include "grin/file.h"
 #include "grin/io/exr.h"
 #include "grin/light/photon_tracer.h"
+#include "grin/light/scene_lights.h"
 #include "grin/scene.h"
 #include "grin_vtk/image.h"
 #include "grin_vtk/paths.h"
@@ -102,6 +103,10 @@ CLI::App* addRender(CLI::App& app, RenderOptions& o) {
   c->add_option("--threads", o.threads, "threads (0: all cores)")->check(CLI::NonNegativeNumber);
   c->add_option("--step", o.step, "arc-length step of curved tracing (replaces the scene's)")->check(CLI::PositiveNumber);
   c->add_option("--paths", o.paths, "also write the paths of this many photons (paths.vtp, paths.png)")->check(CLI::NonNegativeNumber);
+  c->add_option("--quality", o.quality, "cameras: passes until each part's relative noise is below this (default 0.05)")->check(CLI::PositiveNumber);
+  c->add_option("--time-budget", o.timeBudget, "cameras: seconds of photon passes per camera at most")->check(CLI::PositiveNumber);
+  c->add_option("--passes", o.passes, "cameras: exactly this many photon passes (of --photons each)")->check(CLI::PositiveNumber);
+  c->add_flag("--k-nearest", o.kNearest, "cameras: k-nearest estimates from one photon map (biased) instead of progressive passes");
   c->add_flag("--overwrite", o.overwrite, "replace existing output files");
   c->add_flag("-q,--quiet", o.quiet, "print nothing but errors");
   return c;
@@ -112,6 +117,13 @@ int runRender(const RenderOptions& o) {
   Scene scene = loadScene(o.scene, o.seed >= 0 ? std::optional<std::uint64_t>(o.seed) : std::nullopt);
   if (o.step > 0) scene.settings.step = o.step;
   if (scene.sources.empty()) throw Error(o.scene + ": /sources: the scene has no light sources to render");
+  if (o.kNearest && (o.quality > 0 || o.timeBudget > 0 || o.passes > 0))
+    throw Error("--k-nearest takes no --quality, --time-budget or --passes (they set progressive passes)");
+  if (o.kNearest) scene.progressive.enabled = false;
+  if (o.quality > 0 || o.timeBudget > 0 || o.passes > 0) scene.progressive.enabled = true;
+  if (o.quality > 0) scene.progressive.quality = o.quality;
+  if (o.timeBudget > 0) scene.progressive.seconds = o.timeBudget;
+  if (o.passes > 0) scene.progressive.passes = o.passes;
   const double loadSeconds = seconds(tLoad);
 
   // Every output is known before any work: refuse to replace files unless asked.
@@ -138,11 +150,15 @@ int runRender(const RenderOptions& o) {
   ps.photons = o.photons;
   ps.seed = scene.randomSeed;
   ps.threads = o.threads;
+  // Photons are kept only for k-nearest camera maps (progressive passes trace their own), and
+  // the direct ones only where a camera may read them (not where shadow rays serve everywhere).
+  ps.storePhotons = !scene.cameras.empty() && !scene.progressive.enabled;
+  ps.storeDirect = scene.cameras.empty() || needsDirectMap(cameraInputs(scene), scene.cameraSettings);
   ps.progress = [&](std::int64_t done, std::int64_t total) {
     if (!o.quiet) std::fprintf(stderr, "\r  photons %lld / %lld (%.0f%%)", (long long)done, (long long)total, 100.0 * done / total);
   };
   const auto tTrace = std::chrono::steady_clock::now();
-  const RenderResult res = renderPhotons(scene, ps);
+  RenderResult res = renderPhotons(scene, ps);
   const double traceSeconds = seconds(tTrace);
   if (!o.quiet) std::fprintf(stderr, "\n");
 
@@ -184,9 +200,12 @@ int runRender(const RenderOptions& o) {
   const auto tCameras = std::chrono::steady_clock::now();
   CameraLight light;
   light.photons = &res.photons;
+  light.release = [&] { PhotonList().swap(res.photons); };
+  light.photonsPerPass = o.photons;
   light.pass = [&](int pass) {
     PhotonSettings p = ps;
     p.progress = {};
+    p.storePhotons = true;
     p.seed = mix64(scene.randomSeed + 1 + static_cast<std::uint64_t>(pass));
     return renderPhotons(scene, p).photons;
   };

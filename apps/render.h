@@ -12,6 +12,11 @@ struct RenderOptions {
   int threads = 0;
   double step = 0;           ///< > 0: replaces the scene's integrator step
   long long paths = 0;       ///< photon paths to write as VTP (0: none)
+  // Cameras (docs/rendering.md): replace the scene's camera_settings.
+  double quality = 0;        ///< > 0: target relative noise of the progressive passes
+  double timeBudget = 0;     ///< > 0: seconds for the progressive passes of each camera
+  int passes = 0;            ///< > 0: exactly this many progressive passes
+  bool kNearest = false;     ///< the k-nearest estimate (biased) instead of progressive passes
   bool overwrite = false, quiet = false;
 };
 

@@ -484,8 +484,13 @@ TEST_CASE("Scene cameras: parsed, and every fault named by file and field", "[ca
         "cam.json: /cameras/0/name: must be a plain file name (no '/', not starting with '.')");
   CHECK(cameraError(cameraScene("[{" + ok + "}]", R"(, "camera_settings": {"fresnel": "both"})")) ==
         "cam.json: /camera_settings/fresnel: unknown mode \"both\" (known: split, random)");
-  CHECK(cameraError(cameraScene("[{" + ok + "}]", R"(, "camera_settings": {"progressive": {"passes": 3}})")) ==
-        "cam.json: /camera_settings/progressive: missing required field \"radius\"");
+  CHECK(cameraError(cameraScene("[{" + ok + "}]", R"(, "camera_settings": {"estimator": "knn"})")) ==
+        "cam.json: /camera_settings/estimator: unknown estimator \"knn\" (known: progressive, k_nearest)");
+  CHECK(cameraError(cameraScene("[{" + ok + "}]",
+                                R"(, "camera_settings": {"estimator": "k_nearest", "progressive": {"passes": 3}})")) ==
+        "cam.json: /camera_settings/progressive: the k_nearest estimator takes no progressive settings");
+  CHECK(cameraError(cameraScene("[{" + ok + "}]", R"(, "camera_settings": {"progressive": {"alpha": 1}})")) ==
+        "cam.json: /camera_settings/progressive/alpha: must be in (0, 1)");
 }
 
 TEST_CASE("Camera: progressive photon mapping converges on the analytic radiance", "[camera]") {

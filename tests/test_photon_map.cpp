@@ -164,7 +164,7 @@ TEST_CASE("PhotonMaps sorts photons by path class", "[photonmap]") {
   CHECK(m.caustic.size() == 2);
   CHECK(m.direct.size() == 2);
   CHECK(m.global.size() == 2);
-  CHECK(m.memoryBytes() >= 6 * sizeof(Photon));
+  CHECK(m.memoryBytes() >= 6 * sizeof(StoredPhoton));
 }
 
 TEST_CASE("Progressive radius reduction converges on a curved irradiance field", "[photonmap]") {

@@ -711,7 +711,7 @@ void parseCameras(const Field& root, Scene& scene) {
   if (!root.has("camera_settings")) return;
   const Field f = root.at("camera_settings");
   f.allowOnly({"k", "max_radius", "normal_cos", "plane_distance", "fresnel", "max_specular",
-               "max_branches", "shadow_rays", "progressive"});
+               "max_branches", "shadow_rays", "progressive", "estimator"});
   DensitySettings d;
   if (f.has("k")) d.k = static_cast<int>(f.at("k").integer(2, 100000));
   if (f.has("max_radius")) d.maxRadius = f.at("max_radius").positive();
@@ -733,16 +733,27 @@ void parseCameras(const Field& root, Scene& scene) {
     if (!f.at("shadow_rays").value().is_boolean()) f.at("shadow_rays").fail("must be true or false");
     s.shadowRays = f.at("shadow_rays").value().get<bool>();
   }
+  ProgressiveSettings& ps = scene.progressive;
+  if (f.has("estimator")) {
+    const std::string e = f.at("estimator").string();
+    if (e == "progressive") ps.enabled = true;
+    else if (e == "k_nearest") ps.enabled = false;
+    else f.at("estimator").fail("unknown estimator \"" + e + "\" (known: progressive, k_nearest)");
+  }
   if (f.has("progressive")) {
     const Field p = f.at("progressive");
-    p.allowOnly({"passes", "alpha", "radius"});
-    ProgressiveSettings& ps = scene.progressive;
-    ps.passes = static_cast<int>(p.at("passes").integer(1, 100000));
+    p.allowOnly({"passes", "alpha", "radius", "quality", "max_passes", "seconds", "start_k"});
+    if (!ps.enabled) p.fail("the k_nearest estimator takes no progressive settings");
+    if (p.has("passes")) ps.passes = static_cast<int>(p.at("passes").integer(1, 100000));
     if (p.has("alpha")) {
       ps.alpha = p.at("alpha").number();
       if (!(ps.alpha > 0 && ps.alpha < 1)) p.at("alpha").fail("must be in (0, 1)");
     }
-    ps.radius = p.at("radius").positive();
+    if (p.has("radius")) ps.radius = p.at("radius").positive();
+    if (p.has("quality")) ps.quality = p.at("quality").positive();
+    if (p.has("max_passes")) ps.maxPasses = static_cast<int>(p.at("max_passes").integer(1, 1000000));
+    if (p.has("seconds")) ps.seconds = p.at("seconds").positive();
+    if (p.has("start_k")) ps.startK = static_cast<int>(p.at("start_k").integer(2, 100000));
   }
 }
 

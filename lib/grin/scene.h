@@ -41,7 +41,7 @@ struct Scene {
   // Camera images (docs/rendering.md): "cameras" and "camera_settings".
   std::vector<Camera> cameras;
   RenderSettings cameraSettings;          ///< density estimation, Fresnel branching, shadow rays
-  ProgressiveSettings progressive;        ///< progressive photon mapping (passes 0: off)
+  ProgressiveSettings progressive;        ///< progressive photon mapping (the default) or k-nearest
 };
 
 /// Reads and validates a scene file. Throws grin::Error naming the file and field.

@@ -148,6 +148,7 @@ namespace {
 struct EyeHit {
   Vec3 x, n;
   double weight = 0;
+  double distance = 0;    ///< path length from the camera (for the pixel footprint)
   bool shadowed = false;  ///< direct light done by shadow rays (not from the direct map)
 };
 
@@ -178,8 +179,9 @@ class EyePathTracer {
       Seed seed;
       double weight;
       int specular;
+      double base;  // path length before the branch's origin
     };
-    std::vector<Branch> stack{{mCam.ray(px, py, rng), 1.0, 0}};
+    std::vector<Branch> stack{{mCam.ray(px, py, rng), 1.0, 0, 0.0}};
     int branches = 1;
     const Geometry* geometry = mIn.world.geometry.get();
     while (!stack.empty()) {
@@ -237,7 +239,7 @@ class EyePathTracer {
             if (R > 0) {
               ++branches;
               Seed rs{h.point + rd * (1e-7 * mScale), rd, h.wavelength};
-              pushed.push_back({weights.size(), Branch{rs, w * R, specular}});
+              pushed.push_back({weights.size(), Branch{rs, w * R, specular, b.base + h.state.s}});
             }
             w *= 1 - R;
             turn(SurfaceEvent::Refracted, td, true);
@@ -293,6 +295,7 @@ class EyePathTracer {
       hit.n = dh.normal;
       const double f = mNobs / dh.n1;
       hit.weight = weights.back() * dh.object->albedo / kPi * f * f;
+      hit.distance = b.base + dh.state.s;
       if (mS.shadowRays && !mIn.lights.empty() && mHomogeneous[dh.mediumFrom]) {
         // Straight lines in one homogeneous medium: aim at the lights.
         hit.shadowed = true;
@@ -391,7 +394,68 @@ CameraImage emptyImage(const Camera& c) {
   return img;
 }
 
+/// Angle one pixel spans (radians, at the image centre): footprint = path length x this.
+double pixelAngle(const Camera& c) { return 2 * std::tan(0.5 * c.fovDeg * kPi / 180) / c.height; }
+
+/// Per pixel, the sums over its eye samples of one part's value and of its square.
+struct SampleSpread {
+  std::vector<double> s1, s2;
+  explicit SampleSpread(std::size_t pixels) : s1(pixels, 0.0), s2(pixels, 0.0) {}
+  void add(std::size_t p, double v) {
+    s1[p] += v;
+    s2[p] += v * v;
+  }
+  /// Variance of the pixel's mean over n samples (0 for one sample: unknown).
+  double variance(std::size_t p, int n) const {
+    if (n < 2) return 0;
+    return std::fmax(0.0, s2[p] - s1[p] * s1[p] / n) / (double(n) * (n - 1));
+  }
+};
+
+/// Radius figures of a part from (radius, footprint) of its points with photons.
+void radiusFigures(PartConvergence& c, std::vector<std::pair<double, double>>& rf) {
+  if (rf.empty()) return;
+  std::vector<double> r(rf.size()), q(rf.size());
+  std::size_t large = 0;
+  for (std::size_t i = 0; i < rf.size(); ++i) {
+    r[i] = rf[i].first;
+    q[i] = rf[i].second > 0 ? rf[i].first / rf[i].second : INFINITY;
+    if (q[i] > kLargeRadius) ++large;
+  }
+  const std::size_t mid = r.size() / 2;
+  c.radiusMin = *std::min_element(r.begin(), r.end());
+  c.radiusMax = *std::max_element(r.begin(), r.end());
+  std::nth_element(r.begin(), r.begin() + mid, r.end());
+  c.radiusMedian = r[mid];
+  std::nth_element(q.begin(), q.begin() + mid, q.end());
+  c.footprintRatio = q[mid];
+  c.largeRadiusFraction = double(large) / rf.size();
+}
+
+/// Relative noise of an image part: (sum over pixels of sigma) / (sum of the values).
+double relativeNoise(const std::vector<double>& value, const std::vector<double>& sigma2) {
+  double v = 0, e = 0;
+  for (std::size_t p = 0; p < value.size(); ++p) {
+    v += value[p];
+    e += std::sqrt(sigma2[p]);
+  }
+  return v > 0 ? e / v : 0.0;
+}
+
+double meanOf(const std::vector<double>& v) {
+  double m = 0;
+  for (double x : v) m += x;
+  return v.empty() ? 0.0 : m / v.size();
+}
+
 }  // namespace
+
+bool needsDirectMap(const RenderInputs& in, const RenderSettings& s) {
+  if (!s.shadowRays || in.lights.empty()) return true;
+  for (const auto& m : in.world.media)
+    if (m->kind() != "homogeneous") return true;
+  return false;
+}
 
 CameraImage renderCamera(const Camera& camera, const RenderInputs& in, const RenderSettings& s,
                          const RenderProgress& progress) {
@@ -400,7 +464,14 @@ CameraImage renderCamera(const Camera& camera, const RenderInputs& in, const Ren
   const EyePathTracer eye(camera, in, s);
   CameraImage img = emptyImage(camera);
   const std::size_t pixels = img.parts[0].size();
+  const double pixAngle = pixelAngle(camera);
   std::vector<std::array<std::int64_t, 5>> counts(pixels, {0, 0, 0, 0, 0});
+  std::vector<SampleSpread> spread(kImageParts, SampleSpread(pixels));
+  // Photon noise per pixel (relative sd of a k-nearest estimate: 1/sqrt(k-2), or 1/sqrt(found)).
+  std::array<std::vector<double>, kImageParts> photonSd;
+  for (auto& v : photonSd) v.assign(pixels, 0.0);
+  // (radius, footprint) of each lookup that found photons, per part, per pixel (merged after).
+  std::vector<std::array<std::vector<std::pair<double, double>>, kImageParts>> radii(pixels);
   forPixels(pixels, s.threads, progress, [&](std::size_t p) {
     const int px = static_cast<int>(p % camera.width), py = static_cast<int>(p / camera.width);
     double sum[kImageParts] = {0, 0, 0, 0};
@@ -409,24 +480,40 @@ CameraImage renderCamera(const Camera& camera, const RenderInputs& in, const Ren
     for (int k = 0; k < camera.samples; ++k) {
       r = SampleResult{};
       eye.sample(p, px, py, k, r);
-      sum[DirectVision] += r.directVision;
-      sum[DirectLight] += r.directShadow;
+      double v[kImageParts] = {r.directVision, 0, r.directShadow, 0};
       for (const EyeHit& h : r.hits) {
         if (!in.maps) continue;
-        sum[Caustic] += h.weight * in.maps->caustic.irradiance(h.x, h.n, s.caustic).irradiance;
-        sum[Secondary] += h.weight * in.maps->global.irradiance(h.x, h.n, s.global).irradiance;
+        auto look = [&](const PhotonMap& m, const DensitySettings& d, int part) {
+          const IrradianceEstimate e = m.irradiance(h.x, h.n, d);
+          const double L = h.weight * e.irradiance;
+          v[part] += L;
+          if (e.photons > 0) {
+            const int dof = e.photons == std::max(2, d.k) ? e.photons - 2 : e.photons;
+            photonSd[part][p] += L / std::sqrt(std::max(1, dof));
+            radii[p][part].push_back({e.radius, h.distance * pixAngle});
+          }
+        };
+        look(in.maps->caustic, s.caustic, Caustic);
+        look(in.maps->global, s.global, Secondary);
         c[3] += 2;
         if (!h.shadowed) {
-          sum[DirectLight] += h.weight * in.maps->direct.irradiance(h.x, h.n, s.direct).irradiance;
+          look(in.maps->direct, s.direct, DirectLight);
           ++c[3];
         }
+      }
+      for (int q = 0; q < kImageParts; ++q) {
+        sum[q] += v[q];
+        spread[q].add(p, v[q]);
       }
       c[0] += r.paths;
       c[1] += static_cast<std::int64_t>(r.hits.size());
       c[2] += r.shadowRays;
       c[4] += r.dropped;
     }
-    for (int k = 0; k < kImageParts; ++k) img.parts[k][p] = sum[k] / camera.samples;
+    for (int k = 0; k < kImageParts; ++k) {
+      img.parts[k][p] = sum[k] / camera.samples;
+      photonSd[k][p] /= camera.samples;  // the samples of a pixel share photons: not independent
+    }
   });
   for (const auto& c : counts) {
     img.eyePaths += c[0];
@@ -434,6 +521,23 @@ CameraImage renderCamera(const Camera& camera, const RenderInputs& in, const Ren
     img.shadowRays += c[2];
     img.mapLookups += c[3];
     img.droppedPaths += c[4];
+  }
+  for (int q = 0; q < kImageParts; ++q) {
+    PartConvergence& cv = img.convergence[q];
+    cv.photonMap = in.maps && q != DirectVision;
+    cv.mean = meanOf(img.parts[q]);
+    std::vector<double> vs(pixels), vp(pixels);
+    for (std::size_t p = 0; p < pixels; ++p) {
+      vs[p] = spread[q].variance(p, camera.samples);
+      vp[p] = photonSd[q][p] * photonSd[q][p];
+    }
+    cv.noiseSamples = relativeNoise(img.parts[q], vs);
+    cv.noisePhotons = relativeNoise(img.parts[q], vp);
+    img.photonSigma[q] = photonSd[q];
+    std::vector<std::pair<double, double>> rf;
+    for (auto& r : radii) rf.insert(rf.end(), r[q].begin(), r[q].end());
+    cv.points = static_cast<std::int64_t>(rf.size());
+    radiusFigures(cv, rf);
   }
   img.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return img;
@@ -444,37 +548,64 @@ CameraImage renderCameraProgressive(const Camera& camera, const RenderInputs& in
                                     double initialRadius,
                                     const std::function<PhotonList(int pass)>& passPhotons,
                                     const RenderProgress& progress) {
-  camera.validate();
-  if (!(alpha > 0 && alpha < 1)) throw Error("progressive: alpha must be in (0, 1)");
-  if (!(initialRadius > 0)) throw Error("progressive: the initial radius must be > 0");
   if (passes < 1) throw Error("progressive: at least one pass");
+  if (!(initialRadius > 0)) throw Error("progressive: the initial radius must be > 0");
+  ProgressiveSettings p;
+  p.passes = passes;
+  p.alpha = alpha;
+  p.radius = initialRadius;
+  return renderCameraProgressive(camera, in, s, p, passPhotons, progress);
+}
+
+CameraImage renderCameraProgressive(const Camera& camera, const RenderInputs& in,
+                                    const RenderSettings& s, const ProgressiveSettings& ps,
+                                    const std::function<PhotonList(int pass)>& passPhotons,
+                                    const RenderProgress& progress) {
+  camera.validate();
+  if (!(ps.alpha > 0 && ps.alpha < 1)) throw Error("progressive: alpha must be in (0, 1)");
+  if (!(ps.radius >= 0)) throw Error("progressive: the initial radius must be > 0 (or 0: automatic)");
+  if (ps.passes < 0) throw Error("progressive: passes must be >= 0");
+  if (ps.passes == 0 && !(ps.quality > 0) && !(ps.seconds > 0))
+    throw Error("progressive: a number of passes, a quality or a time budget is needed");
+  if (ps.startK < 2) throw Error("progressive: start_k must be at least 2");
   const auto t0 = std::chrono::steady_clock::now();
+  auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
   const EyePathTracer eye(camera, in, s);
   CameraImage img = emptyImage(camera);
   const std::size_t pixels = img.parts[0].size();
+  const double pixAngle = pixelAngle(camera);
+  const int maps3[3] = {Caustic, DirectLight, Secondary};  // the parts the three maps feed
+  const DensitySettings* dens[3] = {&s.caustic, &s.direct, &s.global};
 
   // The eye pass: every sample's surface points, fixed for all photon passes.
   struct Point {
     EyeHit hit;
-    ProgressivePoint caustic, direct, global;
+    int sample = 0;
+    ProgressivePoint q[3];  // caustic, direct, global
   };
   std::vector<std::vector<Point>> points(pixels);
   std::vector<std::array<std::int64_t, 4>> counts(pixels, {0, 0, 0, 0});
+  std::vector<SampleSpread> spread(kImageParts, SampleSpread(pixels));
+  std::vector<std::vector<double>> shadowSample(pixels);  // shadow-ray direct light per sample
   forPixels(pixels, s.threads, {}, [&](std::size_t p) {
     const int px = static_cast<int>(p % camera.width), py = static_cast<int>(p / camera.width);
     double dv = 0, dl = 0;
+    shadowSample[p].assign(camera.samples, 0.0);
     for (int k = 0; k < camera.samples; ++k) {
       SampleResult r;
       eye.sample(p, px, py, k, r);
       dv += r.directVision;
       dl += r.directShadow;
+      spread[DirectVision].add(p, r.directVision);
+      shadowSample[p][k] = r.directShadow;
       for (const EyeHit& h : r.hits) {
         Point pt;
         pt.hit = h;
-        for (ProgressivePoint* q : {&pt.caustic, &pt.direct, &pt.global}) {
-          q->x = h.x;
-          q->n = h.n;
-          q->radius = initialRadius;
+        pt.sample = k;
+        for (ProgressivePoint& q : pt.q) {
+          q.x = h.x;
+          q.n = h.n;
+          q.radius = ps.radius;
         }
         points[p].push_back(pt);
       }
@@ -486,6 +617,9 @@ CameraImage renderCameraProgressive(const Camera& camera, const RenderInputs& in
     img.parts[DirectVision][p] = dv / camera.samples;
     img.parts[DirectLight][p] = dl / camera.samples;
   });
+  bool readsDirect = false;
+  for (const auto& pp : points)
+    for (const Point& pt : pp) readsDirect = readsDirect || !pt.hit.shadowed;
   for (const auto& c : counts) {
     img.eyePaths += c[0];
     img.diffuseHits += c[1];
@@ -493,31 +627,137 @@ CameraImage renderCameraProgressive(const Camera& camera, const RenderInputs& in
     img.droppedPaths += c[3];
   }
 
-  // Photon passes: each point's radius shrinks as its statistics grow.
-  for (int i = 0; i < passes; ++i) {
-    const PhotonMaps maps = PhotonMaps::build(passPhotons(i));
+  // Photon passes: each point's radius shrinks as its statistics grow. Per pixel and map, the
+  // sums of the passes' own estimates and of their squares give the noise of their mean.
+  std::array<std::vector<double>, 3> e1, e2;
+  for (int m = 0; m < 3; ++m) {
+    e1[m].assign(pixels, 0.0);
+    e2[m].assign(pixels, 0.0);
+  }
+  const double fallback = 0.05 * in.bounds.diagonal();  // automatic radius without photons near
+  auto noiseOf = [&](int m, int passes) {  // relative noise of map m's part after `passes`
+    double v = 0, e = 0;
+    for (std::size_t p = 0; p < pixels; ++p) {
+      const double a = e1[m][p] / passes;
+      v += a;
+      e += std::sqrt(std::fmax(0.0, e2[m][p] / passes - a * a) / (passes - 1));
+    }
+    return v > 0 ? e / v : 0.0;
+  };
+  const int limit = ps.passes > 0 ? ps.passes : ps.maxPasses;
+  for (int i = 0;; ++i) {
+    const double tPass = elapsed();
+    const PhotonMaps maps = PhotonMaps::build(passPhotons(i), readsDirect);
+    const PhotonMap* map[3] = {&maps.caustic, &maps.direct, &maps.global};
+    for (int m = 0; m < 3; ++m) {
+      img.passMapPhotons[m] = std::max(img.passMapPhotons[m], map[m]->size());
+      img.passMapBytes[m] = std::max(img.passMapBytes[m], map[m]->memoryBytes());
+    }
     forPixels(pixels, s.threads, {}, [&](std::size_t p) {
-      for (Point& pt : points[p]) {
-        progressiveUpdate(pt.caustic, maps.caustic, alpha, s.caustic);
-        progressiveUpdate(pt.global, maps.global, alpha, s.global);
-        if (!pt.hit.shadowed) progressiveUpdate(pt.direct, maps.direct, alpha, s.direct);
+      double e[3] = {0, 0, 0};
+      for (Point& pt : points[p])
+        for (int m = 0; m < 3; ++m) {
+          if (m == 1 && pt.hit.shadowed) continue;
+          ProgressivePoint& q = pt.q[m];
+          if (i == 0 && ps.radius <= 0) {
+            // Automatic start: the distance of the startK-th nearest photon of this pass.
+            DensitySettings d = *dens[m];
+            d.k = ps.startK;
+            if (!std::isfinite(d.maxRadius)) d.maxRadius = fallback;
+            const double r = map[m]->irradiance(q.x, q.n, d).radius;
+            q.radius = r > 0 ? r : d.maxRadius;
+          }
+          e[m] += pt.hit.weight * progressiveUpdate(q, *map[m], ps.alpha, *dens[m]);
+        }
+      for (int m = 0; m < 3; ++m) {
+        const double v = e[m] / camera.samples;
+        e1[m][p] += v;
+        e2[m][p] += v * v;
       }
     });
-    img.mapLookups += 3 * img.diffuseHits;
-    if (progress) progress(std::size_t(i + 1), std::size_t(passes));
-  }
-  for (std::size_t p = 0; p < pixels; ++p) {
-    double c = 0, g = 0, d = 0;
-    for (const Point& pt : points[p]) {
-      c += pt.hit.weight * pt.caustic.irradiance();
-      g += pt.hit.weight * pt.global.irradiance();
-      if (!pt.hit.shadowed) d += pt.hit.weight * pt.direct.irradiance();
+    img.mapLookups += 2 * img.diffuseHits;
+    if (readsDirect) img.mapLookups += img.diffuseHits;
+    const int done = i + 1;
+    img.passes = done;
+    if (progress) progress(std::size_t(done), std::size_t(limit));
+    if (ps.passes > 0) {
+      if (done >= ps.passes) {
+        img.stopReason = "passes";
+        break;
+      }
+      continue;
     }
-    img.parts[Caustic][p] = c / camera.samples;
-    img.parts[Secondary][p] = g / camera.samples;
-    img.parts[DirectLight][p] += d / camera.samples;
+    if (done >= ps.maxPasses) {
+      img.stopReason = "max_passes";
+      break;
+    }
+    const double now = elapsed();
+    if (ps.seconds > 0 && now + (now - tPass) > ps.seconds) {
+      img.stopReason = "time";
+      break;
+    }
+    if (done >= std::max(2, ps.minPasses) && ps.quality > 0) {
+      // Parts below 1% of the image's mean radiance are not held to the target.
+      double total = meanOf(img.parts[DirectVision]) + meanOf(img.parts[DirectLight]), part[3];
+      for (int m = 0; m < 3; ++m) {
+        part[m] = 0;
+        for (std::size_t p = 0; p < pixels; ++p) part[m] += e1[m][p];
+        part[m] /= double(pixels) * done;
+        total += part[m];
+      }
+      bool met = true;
+      for (int m = 0; m < 3 && met; ++m)
+        if (part[m] > 0.01 * total && noiseOf(m, done) > ps.quality) met = false;
+      if (met) {
+        img.stopReason = "quality";
+        break;
+      }
+    }
   }
-  img.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+
+  // The image, the spread of its eye samples, and the radii reached.
+  std::array<std::vector<std::pair<double, double>>, 3> rf;
+  for (std::size_t p = 0; p < pixels; ++p) {
+    std::vector<std::array<double, 3>> perSample(camera.samples, {0, 0, 0});
+    for (const Point& pt : points[p])
+      for (int m = 0; m < 3; ++m) {
+        if (m == 1 && pt.hit.shadowed) continue;
+        perSample[pt.sample][m] += pt.hit.weight * pt.q[m].irradiance();
+        if (pt.q[m].photons > 0) rf[m].push_back({pt.q[m].radius, pt.hit.distance * pixAngle});
+      }
+    for (int k = 0; k < camera.samples; ++k) {
+      for (int m = 0; m < 3; ++m) {
+        const double v = perSample[k][m] + (m == 1 ? shadowSample[p][k] : 0.0);
+        if (m != 1) img.parts[maps3[m]][p] += perSample[k][m] / camera.samples;
+        else img.parts[DirectLight][p] += perSample[k][m] / camera.samples;
+        spread[maps3[m]].add(p, v);
+      }
+    }
+  }
+  const int done = img.passes;
+  for (int q = 0; q < kImageParts; ++q) {
+    PartConvergence& cv = img.convergence[q];
+    const int m = q == Caustic ? 0 : q == DirectLight ? 1 : q == Secondary ? 2 : -1;
+    cv.photonMap = m >= 0 && (m != 1 || readsDirect);
+    cv.mean = meanOf(img.parts[q]);
+    std::vector<double> vs(pixels), vp(pixels, 0.0);
+    for (std::size_t p = 0; p < pixels; ++p) {
+      vs[p] = spread[q].variance(p, camera.samples);
+      if (m >= 0 && done > 1) {
+        const double a = e1[m][p] / done;
+        vp[p] = std::fmax(0.0, e2[m][p] / done - a * a) / (done - 1);
+      }
+    }
+    cv.noiseSamples = relativeNoise(img.parts[q], vs);
+    cv.noisePhotons = relativeNoise(img.parts[q], vp);
+    img.photonSigma[q].resize(pixels);
+    for (std::size_t p = 0; p < pixels; ++p) img.photonSigma[q][p] = std::sqrt(vp[p]);
+    if (m >= 0) {
+      cv.points = static_cast<std::int64_t>(rf[m].size());
+      radiusFigures(cv, rf[m]);
+    }
+  }
+  img.seconds = elapsed();
   return img;
 }
 

@@ -141,16 +141,41 @@ struct RenderSettings {
   bool mis = true;
 };
 
-/// Progressive photon mapping (renderCameraProgressive); passes == 0: off.
+/// Progressive photon mapping (renderCameraProgressive), the default estimator of camera
+/// images: consistent (bias and noise both vanish as passes are added), unlike the k-nearest
+/// estimate of renderCamera whose disc never shrinks for a given photon count.
 struct ProgressiveSettings {
-  int passes = 0;
-  double alpha = 0.7;   ///< fraction of each pass's photons kept in the statistics
-  double radius = 0;    ///< initial gather radius (scene units)
+  bool enabled = true;   ///< false: k-nearest estimates from one photon map (biased)
+  int passes = 0;        ///< > 0: exactly this many passes; 0: until `quality` (or the budget)
+  double alpha = 0.7;    ///< fraction of each pass's photons kept in the statistics
+  double radius = 0;     ///< initial gather radius (scene units); 0: automatic (startK nearest)
+  int startK = 16;       ///< automatic radius: the distance of the startK-th photon of pass 1
+  /// Target: the estimated relative noise (rms over pixels / mean) of each photon-map part.
+  double quality = 0.05;
+  int minPasses = 4, maxPasses = 1000;
+  double seconds = 0;    ///< time budget for the passes (0: none); stops before exceeding it
 };
 
 enum ImagePart : int { DirectVision = 0, Caustic = 1, DirectLight = 2, Secondary = 3 };
 constexpr int kImageParts = 4;
 const char* imagePartName(int part);  ///< "direct_vision", "caustic", "direct", "secondary"
+
+/// How far one luminance part of an image has converged (docs/rendering.md, "Convergence").
+struct PartConvergence {
+  bool photonMap = false;     ///< read from photon maps (else exact per sample: shadow rays, emitters)
+  double mean = 0;            ///< mean radiance over the pixels
+  /// Relative noise: sqrt(mean over pixels of sigma^2) / mean, for the photons' noise (the
+  /// spread of the progressive passes, or 1/sqrt(k-2) of a k-nearest estimate) and for the
+  /// spread of the eye samples within a pixel.
+  double noisePhotons = 0, noiseSamples = 0;
+  std::int64_t points = 0;    ///< surface points estimated from photons
+  /// Final gather radius (scene units) over the points with photons found: min, median, max,
+  /// and the median against the pixel footprint there (path length x angular pixel size).
+  double radiusMin = 0, radiusMedian = 0, radiusMax = 0, footprintRatio = 0;
+  /// Fraction of the points with photons whose radius is over kLargeRadius pixel footprints.
+  double largeRadiusFraction = 0;
+};
+constexpr double kLargeRadius = 4;  ///< radius / footprint beyond which a point is reported
 
 struct CameraImage {
   int width = 0, height = 0;
@@ -164,6 +189,14 @@ struct CameraImage {
   std::int64_t mapLookups = 0;     ///< k-nearest queries
   std::int64_t droppedPaths = 0;   ///< cut at maxSpecular
   double seconds = 0;
+  std::array<PartConvergence, 4> convergence;
+  /// Per part and pixel, the estimated standard deviation of the photons' noise (0 for parts
+  /// formed without photons).
+  std::array<std::vector<double>, 4> photonSigma;
+  int passes = 0;                  ///< progressive photon passes run
+  /// Progressive: photons and bytes of the largest pass's caustic, direct and global maps.
+  std::array<std::size_t, 3> passMapPhotons{}, passMapBytes{};
+  std::string stopReason;          ///< progressive: "passes", "quality", "max_passes", "time"
 };
 
 /// What eye rays travel through and what they read.
@@ -191,13 +224,26 @@ CameraImage renderCamera(const Camera& camera, const RenderInputs& in, const Ren
 
 /// Progressive photon mapping (Hachisuka & Jensen): the eye pass fixes the surface points of
 /// every sample; `passPhotons(i)` gives pass i's photons (each pass emitting the full power),
-/// sorted into caustic, direct and global as in PhotonMaps; every point's radius starts at
-/// `initialRadius` and shrinks with `alpha` in (0, 1). Direct vision and shadow rays are as in
-/// renderCamera.
+/// sorted into caustic, direct and global as in PhotonMaps (the direct ones only if a point reads
+/// them); every point's radius starts at `p.radius` (or its automatic value) and shrinks with
+/// `p.alpha` in (0, 1). Passes run until `p.passes`, or until every photon-map part's estimated
+/// noise is within `p.quality` (at least minPasses, at most maxPasses, within the time budget).
+/// Direct vision and shadow rays are as in renderCamera.
+CameraImage renderCameraProgressive(const Camera& camera, const RenderInputs& in,
+                                    const RenderSettings& s, const ProgressiveSettings& p,
+                                    const std::function<PhotonList(int pass)>& passPhotons,
+                                    const RenderProgress& progress = {});
+
+/// The same with a fixed number of passes and a given start radius.
 CameraImage renderCameraProgressive(const Camera& camera, const RenderInputs& in,
                                     const RenderSettings& s, int passes, double alpha,
                                     double initialRadius,
                                     const std::function<PhotonList(int pass)>& passPhotons,
                                     const RenderProgress& progress = {});
+
+/// Whether any point of a camera can read the direct map: shadow rays serve every point when
+/// there are lights for them and every medium is homogeneous (or when no point of a gradient
+/// medium is diffuse: not known before the eye pass, so this is the conservative answer).
+bool needsDirectMap(const RenderInputs& in, const RenderSettings& s);
 
 }  // namespace grin

@@ -11,9 +11,9 @@ namespace grin {
 
 /// nanoflann's view of the photon positions.
 struct PhotonCloud {
-  const PhotonList* photons = nullptr;
+  const std::vector<StoredPhoton>* photons = nullptr;
   std::size_t kdtree_get_point_count() const { return photons->size(); }
-  double kdtree_get_pt(std::uint32_t i, std::size_t d) const { return (*photons)[i].r[static_cast<int>(d)]; }
+  double kdtree_get_pt(std::uint32_t i, std::size_t d) const { return (*photons)[i].r[d]; }
   template <class Box>
   bool kdtree_get_bbox(Box&) const { return false; }
 };
@@ -25,7 +25,7 @@ using KdTree = nanoflann::KDTreeSingleIndexAdaptor<
 struct PhotonMap::Tree {
   PhotonCloud cloud;
   KdTree index;
-  explicit Tree(const PhotonList* p)
+  explicit Tree(const std::vector<StoredPhoton>* p)
       : cloud{p}, index(3, cloud, nanoflann::KDTreeSingleIndexAdaptorParams(16)) {}
 };
 
@@ -33,12 +33,12 @@ namespace {
 
 /// Whether photon p may count for the surface point (x, n): same surface, same side.
 struct SurfaceFilter {
-  const PhotonList& photons;
+  const std::vector<StoredPhoton>& photons;
   Vec3 x, n;
   double minCos, maxPlane;
   bool operator()(std::uint32_t i) const {
-    const Photon& p = photons[i];
-    return dot(p.normal, n) >= minCos && std::fabs(dot(p.r - x, n)) <= maxPlane;
+    const StoredPhoton& p = photons[i];
+    return std::fabs(dot(p.position() - x, n)) <= maxPlane && dot(octDecode(p.normal), n) >= minCos;
   }
 };
 
@@ -100,7 +100,37 @@ class FilteredRadius {
 
 constexpr double kPi = 3.14159265358979323846;
 
+std::uint32_t snorm16(double v) {
+  const long q = std::lround(std::clamp(v, -1.0, 1.0) * 32767.0);
+  return static_cast<std::uint32_t>(static_cast<std::uint16_t>(static_cast<std::int16_t>(q)));
+}
+double unsnorm16(std::uint32_t b) { return static_cast<std::int16_t>(static_cast<std::uint16_t>(b)) / 32767.0; }
+double signNotZero(double v) { return v >= 0 ? 1.0 : -1.0; }
+
 }  // namespace
+
+std::uint32_t octEncode(const Vec3& u) {
+  const double l1 = std::fabs(u.x) + std::fabs(u.y) + std::fabs(u.z);
+  if (!(l1 > 0)) return 0;
+  double px = u.x / l1, py = u.y / l1;
+  if (u.z < 0) {
+    const double qx = (1 - std::fabs(py)) * signNotZero(px), qy = (1 - std::fabs(px)) * signNotZero(py);
+    px = qx;
+    py = qy;
+  }
+  return snorm16(px) | (snorm16(py) << 16);
+}
+
+Vec3 octDecode(std::uint32_t code) {
+  const double px = unsnorm16(code & 0xffffu), py = unsnorm16(code >> 16);
+  Vec3 v(px, py, 1 - std::fabs(px) - std::fabs(py));
+  if (v.z < 0) {
+    const double qx = (1 - std::fabs(py)) * signNotZero(px), qy = (1 - std::fabs(px)) * signNotZero(py);
+    v.x = qx;
+    v.y = qy;
+  }
+  return normalize(v);
+}
 
 PhotonMap::PhotonMap() = default;
 PhotonMap::~PhotonMap() = default;
@@ -117,14 +147,22 @@ PhotonMap& PhotonMap::operator=(PhotonMap&& o) noexcept {
   return *this;
 }
 
-PhotonMap::PhotonMap(PhotonList photons) : mPhotons(std::move(photons)) {
-  if (mPhotons.empty()) return;
-  Vec3 lo = mPhotons[0].r, hi = lo;
-  for (const Photon& p : mPhotons)
+PhotonMap::PhotonMap(const PhotonList& photons) {
+  if (photons.empty()) return;
+  mPhotons.reserve(photons.size());
+  Vec3 lo = photons[0].r, hi = lo;
+  for (const Photon& p : photons) {
+    StoredPhoton q;
     for (int i = 0; i < 3; ++i) {
+      q.r[i] = static_cast<float>(p.r[i]);
       lo[i] = std::fmin(lo[i], p.r[i]);
       hi[i] = std::fmax(hi[i], p.r[i]);
     }
+    q.dir = octEncode(p.dir);
+    q.normal = octEncode(p.normal);
+    q.power = static_cast<float>(p.power);
+    mPhotons.push_back(q);
+  }
   mExtent = norm(hi - lo);
   mTree = std::make_unique<Tree>(&mPhotons);
 }
@@ -175,38 +213,42 @@ double PhotonMap::fluxWithin(const Vec3& x, const Vec3& n, double radius, const 
 }
 
 std::size_t PhotonMap::memoryBytes() const {
-  std::size_t b = mPhotons.capacity() * sizeof(Photon);
+  std::size_t b = mPhotons.capacity() * sizeof(StoredPhoton);
   if (mTree) b += mTree->index.usedMemory(mTree->index);
   return b;
 }
 
-PhotonMaps PhotonMaps::build(const PhotonList& photons) {
+PhotonMaps PhotonMaps::build(const PhotonList& photons, bool direct) {
   const auto t0 = std::chrono::steady_clock::now();
   PhotonList c, d, g;
   for (const Photon& p : photons) {
     if (p.global()) g.push_back(p);
     else if (p.caustic()) c.push_back(p);
-    else d.push_back(p);
+    else if (direct) d.push_back(p);
   }
   PhotonMaps m;
-  m.caustic = PhotonMap(std::move(c));
-  m.direct = PhotonMap(std::move(d));
-  m.global = PhotonMap(std::move(g));
+  m.caustic = PhotonMap(c);
+  PhotonList().swap(c);
+  m.direct = PhotonMap(d);
+  PhotonList().swap(d);
+  m.global = PhotonMap(g);
   m.buildSeconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return m;
 }
 
-void progressiveUpdate(ProgressivePoint& p, const PhotonMap& pass, double alpha,
-                       const DensitySettings& s) {
+double progressiveUpdate(ProgressivePoint& p, const PhotonMap& pass, double alpha,
+                         const DensitySettings& s) {
   int m = 0;
   const double phi = pass.fluxWithin(p.x, p.n, p.radius, s, &m);
+  const double estimate = p.radius > 0 ? phi / (kPi * p.radius * p.radius) : 0.0;
   ++p.passes;
-  if (m == 0) return;
+  if (m == 0) return estimate;
   const double nNew = p.photons + alpha * m;
   const double ratio = nNew / (p.photons + m);
   p.radius *= std::sqrt(ratio);
   p.flux = (p.flux + phi) * ratio;
   p.photons = nNew;
+  return estimate;
 }
 
 }  // namespace grin

@@ -15,17 +15,34 @@
 /// 1/(k-1)); its relative standard deviation is 1/sqrt(k-2). Where fewer than k photons lie
 /// within maxRadius, all of them count over the disc of radius maxRadius.
 ///
+/// A map stores each photon packed in 24 bytes (StoredPhoton: float position, octahedral
+/// direction and normal in 2 x 16 bits each, float power); with the tree's index, about 30 bytes
+/// a photon (bytesPerPhoton()).
+///
 /// @warning A PhotonMap is immutable after construction; queries are thread-safe.
 #pragma once
 
 #include <cmath>
 #include <cstddef>
+#include <cstdint>
 #include <memory>
 #include <vector>
 
 #include "grin/light/photon.h"
 
 namespace grin {
+
+/// Unit vector to 32 bits (octahedral map, 16-bit signed components): decoded within 1e-4 rad.
+std::uint32_t octEncode(const Vec3& unit);
+Vec3 octDecode(std::uint32_t code);
+
+/// A photon as a map keeps it (what density estimation reads).
+struct StoredPhoton {
+  float r[3];
+  std::uint32_t dir, normal;  ///< octEncode
+  float power;
+  Vec3 position() const { return {r[0], r[1], r[2]}; }
+};
 
 struct DensitySettings {
   int k = 64;                      ///< neighbours of a k-nearest estimate (>= 2)
@@ -44,8 +61,8 @@ struct IrradianceEstimate {
 class PhotonMap {
  public:
   PhotonMap();
-  /// Builds the kd-tree over `photons` (which the map keeps).
-  explicit PhotonMap(PhotonList photons);
+  /// Builds the kd-tree over `photons` (packed; the list is not kept).
+  explicit PhotonMap(const PhotonList& photons);
   ~PhotonMap();
   PhotonMap(PhotonMap&&) noexcept;
   PhotonMap& operator=(PhotonMap&&) noexcept;
@@ -58,18 +75,20 @@ class PhotonMap {
   double fluxWithin(const Vec3& x, const Vec3& n, double radius, const DensitySettings& s,
                     int* count = nullptr) const;
 
-  const PhotonList& photons() const { return mPhotons; }
+  const std::vector<StoredPhoton>& photons() const { return mPhotons; }
   std::size_t size() const { return mPhotons.size(); }
   bool empty() const { return mPhotons.empty(); }
   /// Photons plus the tree's nodes and index, in bytes (an estimate of the tree's part).
   std::size_t memoryBytes() const;
+  /// memoryBytes() / size() (0 when empty).
+  double bytesPerPhoton() const { return empty() ? 0.0 : double(memoryBytes()) / double(size()); }
   /// Diagonal of the photons' bounding box (0 when empty).
   double extent() const { return mExtent; }
 
  private:
   struct Tree;
   double planeDistance(const DensitySettings& s) const;
-  PhotonList mPhotons;
+  std::vector<StoredPhoton> mPhotons;
   std::unique_ptr<Tree> mTree;
   double mExtent = 0;
 };
@@ -79,8 +98,9 @@ class PhotonMap {
 struct PhotonMaps {
   PhotonMap caustic, direct, global;
   double buildSeconds = 0;
-  /// Sorts `photons` into the three maps and builds their trees.
-  static PhotonMaps build(const PhotonList& photons);
+  /// Sorts `photons` into the three maps and builds their trees; with `direct` false the direct
+  /// photons are left out (every point the camera reads uses shadow rays).
+  static PhotonMaps build(const PhotonList& photons, bool direct = true);
   std::size_t memoryBytes() const {
     return caustic.memoryBytes() + direct.memoryBytes() + global.memoryBytes();
   }
@@ -100,8 +120,11 @@ struct ProgressivePoint {
   double irradiance() const { return passes > 0 ? flux / (3.14159265358979323846 * radius * radius * passes) : 0.0; }
 };
 
-/// Adds one pass's photons (a map of them) to the point, shrinking its radius.
-void progressiveUpdate(ProgressivePoint& p, const PhotonMap& pass, double alpha,
+/// Adds one pass's photons (a map of them) to the point, shrinking its radius. Returns the pass's
+/// own estimate phi / (pi R^2) at the radius it used: the point's irradiance() after i passes is
+/// exactly the mean of these i values (the reduction scales tau and R^2 alike), so their spread
+/// over the passes gives the noise of the estimate.
+double progressiveUpdate(ProgressivePoint& p, const PhotonMap& pass, double alpha,
                        const DensitySettings& s);
 
 }  // namespace grin

@@ -228,7 +228,7 @@ class PhotonRun {
           // Reflected with probability R at full power (energy-exact); a draw only without TIR.
           return dielectricBranch(hit, hit.fresnel.tir || rng.uniform() < hit.fresnel.R);
         case SurfaceKind::Diffuse: {
-          if (mSet.storePhotons) {
+          if (mSet.storePhotons && (mSet.storeDirect || bounces > 0 || via)) {
             Photon ph;
             ph.r = hit.point;
             ph.dir = hit.direction;

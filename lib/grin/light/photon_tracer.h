@@ -36,6 +36,7 @@ struct PhotonSettings {
   int maxDiffuseBounces = 16;      ///< beyond: the photon is terminated (counted as such)
   double rouletteThreshold = 0.05; ///< play roulette below this fraction of the start power
   bool storePhotons = true;        ///< keep the photons that meet diffuse surfaces
+  bool storeDirect = true;         ///< with storePhotons: also the direct ones (PhotonMaps::direct)
   /// Called now and then with (photons done, total).
   std::function<void(std::int64_t, std::int64_t)> progress;
 };
