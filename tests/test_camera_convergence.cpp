@@ -166,10 +166,15 @@ TEST_CASE("Progressive photon mapping on a glass ball's focused caustic: radius 
     }
     return d / f;
   };
+  // The rate holds where photons keep arriving (N >> 1): the points with at least 20 photons
+  // kept after the first 4 passes, the caustic's bright part.
+  std::vector<std::size_t> bright;
   auto medianR2 = [&] {
+    if (bright.empty())
+      for (std::size_t k = 0; k < pts.size(); ++k)
+        if (pts[k].photons >= 20) bright.push_back(k);
     std::vector<double> r;
-    for (const auto& q : pts)
-      if (q.photons > 0) r.push_back(q.radius * q.radius);
+    for (std::size_t k : bright) r.push_back(pts[k].radius * pts[k].radius);
     std::nth_element(r.begin(), r.begin() + r.size() / 2, r.end());
     return r[r.size() / 2];
   };
@@ -197,6 +202,8 @@ TEST_CASE("Progressive photon mapping on a glass ball's focused caustic: radius 
   CHECK(slope == Approx(alpha - 1).margin(0.06));
   CHECK(leak[1] < leak[0]);
   CHECK(leak[2] < leak[1]);
-  // The leakage goes with the radius (an edge effect): R falls by 16^(-0.15) = 0.66 in 60 passes.
-  CHECK(leak[2] / leak[0] == Approx(std::sqrt(r2[2] / r2[0])).epsilon(0.25));
+  // The leakage falls between R (an edge effect) and R^2 (smoothing of a curved field).
+  INFO("bright points " << bright.size());
+  CHECK(leak[2] / leak[0] < std::sqrt(r2[2] / r2[0]) + 0.1);
+  CHECK(leak[2] / leak[0] > r2[2] / r2[0] - 0.1);
 }
