@@ -1,6 +1,7 @@
 # The core: no VTK, no Python.
 add_library(grin_core
   grin/file.cpp
+  grin/geometry/clearance.cpp
   grin/geometry/geometry.cpp
   grin/geometry/mesh.cpp
   grin/geometry/shapes.cpp

@@ -346,3 +346,37 @@ TEST_CASE("runs of plain steps handed to the medium give the general path's rays
     }
   }
 }
+
+TEST_CASE("fast path: runs go on near surfaces until the surface is reachable", "[surfaces][fastpath]") {
+  // The fiber with a receiving plane at its far end, mask cells of 0.1 against steps of 0.1:
+  // a box of 8^3 cells around the ray holds too few steps for a run, so only the clearance field
+  // lets runs go on; the paths, counts and evaluations must be those of the general path.
+  std::vector<SceneObject> objs = {
+      shapeObject(test::plane({0, 0, 9}, {0, 0, 1}), 0, 0, SurfaceKind::Receiver)};
+  const Box box{{-1, -1, -0.5}, {1, 1, 10}};
+  World w{{fiber()}, 0, std::make_shared<Geometry>(objs, box, 0.1)};
+  const Seed seed{{0.2, 0.05, 0}, {0.03, 0.1, 1}};
+  TraceSettings cfg = settings(IntegratorType::Sharma, 0.1);
+  TraceSettings eight = cfg, slow = cfg;
+  eight.clearance = false;
+  slow.fastPath = false;
+  const RayPath a = Tracer(w, box, cfg).trace(seed);
+  const RayPath b = Tracer(w, box, slow).trace(seed);
+  const RayPath c = Tracer(w, box, eight).trace(seed);
+  CHECK(a.reason == Termination::HitReceiver);
+  REQUIRE(a.r.size() == b.r.size());
+  for (std::size_t k = 0; k < a.r.size(); ++k) {
+    CHECK(a.r[k].x == b.r[k].x);
+    CHECK(a.r[k].y == b.r[k].y);
+    CHECK(a.r[k].z == b.r[k].z);
+    CHECK(a.L[k] == b.L[k]);
+  }
+  CHECK(a.steps == b.steps);
+  CHECK(a.evaluations == b.evaluations);
+  CHECK(b.runSteps == 0);
+  // The plane's cells are 9 / 0.1 = 90 cells from the seed's: all but the steps of the last
+  // cell or so before the plane (and the landing) are run steps; with 8^3 cells, none are.
+  CHECK(a.runSteps >= a.steps - 8);
+  CHECK(c.runSteps == 0);
+  CHECK(c.steps == a.steps);
+}

@@ -11,6 +11,7 @@
 #include <mutex>
 
 #include "grin/error.h"
+#include "grin/geometry/clearance.h"
 #include "grin/geometry/geometry.h"
 #include "grin/geometry/optics.h"
 
@@ -52,6 +53,22 @@ Tracer::Tracer(World world, const Box& bounds, const TraceSettings& settings)
   if (mWorld.media.empty() || mWorld.ambient < 0 ||
       mWorld.ambient >= static_cast<int>(mWorld.media.size()))
     throw Error("tracer: the world needs an ambient medium");
+  if (mWorld.geometry && mSettings.gating && mSettings.fastPath && mSettings.clearance)
+    mClearance = std::make_shared<ClearanceCache>();
+}
+
+/// Built on first use (by whichever thread gets there first), shared by copies of the tracer.
+struct Tracer::ClearanceCache {
+  std::once_flag once;
+  std::unique_ptr<Clearance> field;
+};
+
+const Clearance* Tracer::clearance() const {
+  if (!mClearance) return nullptr;
+  std::call_once(mClearance->once, [this] {
+    mClearance->field = std::make_unique<Clearance>(*mWorld.geometry, mBounds, std::size_t(1) << 21);
+  });
+  return mClearance->field.get();
 }
 
 namespace {
@@ -156,27 +173,126 @@ SurfaceDecision dielectricBranch(const SurfaceInteraction& hit, bool reflected) 
   return d;
 }
 
-RayPath Tracer::trace(const Seed& seed, const SurfaceHandler& onSurface) const {
-  const TraceSettings& cfg = mSettings;
-  const Geometry* geometry = mWorld.geometry.get();
-  const double scale = std::max(mBounds.diagonal(), 1e-300);
-  const double eps = cfg.boundaryTolerance * scale;
-  const double geomEps = cfg.geometryTolerance * scale;
-  StepSpec spec;
-  spec.type = cfg.integrator;
-  spec.tolerance = cfg.tolerance;
-  spec.wavelength = seed.wavelength;
-  const bool adaptive = cfg.integrator == IntegratorType::Adaptive;
+namespace {
 
+/// One step as it is being taken: the limit it started under, the integrated result (shortened
+/// to an event where one lies on it), its dt, the event and, for surfaces, the hit.
+struct StepTaken {
+  TransferLimit lim;
+  StepResult res;
+  double dt = 0;
+  Event ev = Event::None;
+  SurfaceHit hit;
+};
+
+/// What a phase tells the loop: go on with the next step, or the ray has ended.
+enum class Next { Continue, Stop };
+
+/// One ray through the world, as its phases (Tracer::trace runs them in this order):
+///   start        seeding: the medium the seed heads into, its first sample, its first point;
+///   run          a run of plain fixed steps handed to the medium while no event can happen;
+///   straight     one exact straight segment with every event along it;
+///   integrate    one curved step (error control, invalid-index retreat);
+///   landBounds   the step shortened onto the box, the maximum propagation or a region boundary;
+///   searchSurfaces  the step's chords searched for surfaces, the path landed on the first;
+///   advance      the state moved to the step's end, the point recorded, the next piece entered;
+///   interact     at a surface: the handler's decision, reflection or crossing;
+///   finish       the end state.
+/// The per-ray state is in the members; the phases are small enough to read at once.
+class RayWalk {
+ public:
+  RayWalk(const Tracer& tracer, const Clearance* clearance, const SurfaceHandler& onSurface)
+      : clear(clearance), cfg(tracer.settings()), world(tracer.world()), bounds(tracer.bounds()),
+        geometry(world.geometry.get()), handler(onSurface),
+        scale(std::max(bounds.diagonal(), 1e-300)), eps(cfg.boundaryTolerance * scale),
+        geomEps(cfg.geometryTolerance * scale), ignoreDistance(1e-7 * scale),
+        adaptive(cfg.integrator == IntegratorType::Adaptive) {
+    spec.type = cfg.integrator;
+    spec.tolerance = cfg.tolerance;
+  }
+
+  RayPath trace(const Seed& seed) {
+    if (!start(seed)) return std::move(path);
+    while (true) {
+      if (path.steps + path.straightSegments >= cfg.maxSteps ||
+          ++iterations > 4 * cfg.maxSteps + 1000) {
+        finish(Termination::MaxSteps);
+        break;
+      }
+      StepTaken step;
+      step.lim = medium->transferLimit(st, S, spec.wavelength);
+      spec.region = region;
+      if (run(step.lim)) continue;
+      afterRun = false;
+      const bool usePending = hasPending;  // valid for this pass only
+      hasPending = false;
+      if (step.lim.straight) {
+        if (straight(step) == Next::Stop) break;
+      } else {
+        if (integrate(step, usePending) == Next::Stop) break;
+        landBounds(step);
+        searchSurfaces(step);
+        if (step.dt > 0) ++path.steps;
+      }
+      if (advance(step) == Next::Stop) break;
+      if (step.ev != Event::Surface) continue;
+      if (interact(step) == Next::Stop) break;
+    }
+    return std::move(path);
+  }
+
+ private:
+  // What the walk reads (the tracer is read only).
+  const Clearance* clear;  ///< the surfaces' distance field, or null
+  const TraceSettings& cfg;
+  const World& world;
+  const Box& bounds;
+  const Geometry* geometry;
+  const SurfaceHandler& handler;
+  const double scale, eps, geomEps;
+  /// The surface just left: not hit again within this distance of where the ray left it.
+  const double ignoreDistance;
+  const bool adaptive;
+  StepSpec spec;
+
+  // The per-ray state.
   RayPath path;
-  path.endMedium = mWorld.ambient;
   RayState st;
-  st.r = seed.origin;
   IndexSample S;
-  const double dlen = norm(seed.direction);
-  // A seed that cannot start still gets its one point (finite values only), so that outputs
-  // keep one polyline per seed.
-  auto stillborn = [&](Termination why, double n) {
+  const Medium* medium = nullptr;
+  int current = 0, region = 0;
+  double h = 0;                 ///< the step (adaptive: the controller's proposal), in t
+  int ignoreObject = -1;
+  unsigned ignorePrim = 0;
+  std::int64_t iterations = 0;  ///< a guard: every pass must make progress or stop
+  bool afterRun = false;        ///< the last pass was a run of plain steps that stopped on an event
+  StepResult pending;           ///< the step that ended that run, already computed
+  bool hasPending = false;
+
+  /// A step whose state is not finite (overflow at extreme scales) counts as meeting no index.
+  StepResult step(double d) const {
+    StepResult r = medium->transfer(st, S, d, spec);
+    if (r.valid && !finiteStep(r)) r.valid = false;
+    return r;
+  }
+
+  /// The controller's proposal, in t. An adaptive step is never longer than the box's diagonal
+  /// (nor infinite where n is tiny), so that rejections always shrink it to something finite.
+  double capStep(double d) const {
+    const double cap = scale / S.n;
+    return std::min(d, std::isfinite(cap) ? cap : std::numeric_limits<double>::max());
+  }
+
+  void finish(Termination why) {
+    path.reason = why;
+    path.endMedium = current;
+    path.end = st;
+    path.endIndex = S.n;
+  }
+
+  /// A seed that cannot start still gets its one point (finite values only), so that outputs
+  /// keep one polyline per seed.
+  void stillborn(const Seed& seed, double dlen, Termination why, double n) {
     path.reason = why;
     if (!isFinite(st.r)) st.r = Vec3();
     path.end = st;
@@ -186,329 +302,317 @@ RayPath Tracer::trace(const Seed& seed, const SurfaceHandler& onSurface) const {
       record(path, st, S);
       path.dir.back() = (dlen > 0 && std::isfinite(dlen)) ? seed.direction / dlen : Vec3();
     }
-    return path;
-  };
-  if (!isFinite(seed.origin) || !mBounds.contains(seed.origin) || !(dlen > 0) ||
-      !std::isfinite(dlen))
-    return stillborn(Termination::InvalidSeed, 0.0);
-  int current = geometry ? geometry->mediumAt(st.r, mWorld.ambient) : mWorld.ambient;
-  // The surface just left: not hit again within `ignoreDistance` of where the ray left it.
-  int ignoreObject = -1;
-  unsigned ignorePrim = 0;
-  const double ignoreDistance = 1e-7 * scale;
-  if (geometry) {
-    // A seed on a surface (within ignoreDistance) starts in the medium its direction heads
-    // into, and that surface is no event at the start (a source on a face emits through it).
-    const Vec3 u = seed.direction / dlen;
-    SurfaceHit h;
-    const Vec3 e(ignoreDistance, ignoreDistance, ignoreDistance);
-    if ((!cfg.gating || geometry->mayHit(Box{st.r - e, st.r + e})) &&
-        geometry->intersect(st.r - u * ignoreDistance, st.r + u * ignoreDistance, h)) {
-      const SceneObject& ob = geometry->objects()[h.object];
-      current = dot(u, h.normal) < 0 ? ob.insideMedium : ob.outsideMedium;
-      ignoreObject = h.object;
-      ignorePrim = h.prim;
-    }
   }
-  const Medium* medium = mWorld.media[current].get();
-  path.endMedium = current;
-  path.evaluations = 1;
-  if (!medium->sample(st.r, spec.wavelength, S)) return stillborn(Termination::InvalidIndex, 0.0);
-  st.T = seed.direction * (S.n / dlen);
-  if (cfg.record) {
-    // Room for the points a ray of this step may need (grown as needed beyond).
-    double guess = 2.0 * scale / cfg.step + 16;
-    if (std::isfinite(cfg.maxPropagation)) guess = cfg.maxPropagation / cfg.step + 16;
-    const auto n = static_cast<std::size_t>(
-        std::min({guess, static_cast<double>(cfg.maxSteps) + 2, double(1 << 20)}));
-    for (auto* v : {&path.r, &path.dir}) v->reserve(n);
-    for (auto* v : {&path.n, &path.L, &path.s, &path.t}) v->reserve(n);
-    path.event.reserve(n);
-    record(path, st, S);
-  }
-  int region = medium->region(st.r);
-  // The controller's proposal, in t. An adaptive step is never longer than the box's diagonal
-  // (nor infinite where n is tiny), so that rejections always shrink it to something finite.
-  auto capStep = [&](double d) {
-    const double cap = scale / S.n;
-    return std::min(d, std::isfinite(cap) ? cap : std::numeric_limits<double>::max());
-  };
-  double h = adaptive ? capStep(cfg.step / S.n) : cfg.step / S.n;
 
-  auto finish = [&](Termination why) {
-    path.reason = why;
+  /// Seeding. False: the ray ends at its seed (path set).
+  bool start(const Seed& seed) {
+    spec.wavelength = seed.wavelength;
+    path.endMedium = world.ambient;
+    st.r = seed.origin;
+    const double dlen = norm(seed.direction);
+    if (!isFinite(seed.origin) || !bounds.contains(seed.origin) || !(dlen > 0) ||
+        !std::isfinite(dlen)) {
+      stillborn(seed, dlen, Termination::InvalidSeed, 0.0);
+      return false;
+    }
+    current = geometry ? geometry->mediumAt(st.r, world.ambient) : world.ambient;
+    if (geometry) {
+      // A seed on a surface (within ignoreDistance) starts in the medium its direction heads
+      // into, and that surface is no event at the start (a source on a face emits through it).
+      const Vec3 u = seed.direction / dlen;
+      SurfaceHit hit;
+      const Vec3 e(ignoreDistance, ignoreDistance, ignoreDistance);
+      if ((!cfg.gating || geometry->mayHit(Box{st.r - e, st.r + e})) &&
+          geometry->intersect(st.r - u * ignoreDistance, st.r + u * ignoreDistance, hit)) {
+        const SceneObject& ob = geometry->objects()[hit.object];
+        current = dot(u, hit.normal) < 0 ? ob.insideMedium : ob.outsideMedium;
+        ignoreObject = hit.object;
+        ignorePrim = hit.prim;
+      }
+    }
+    medium = world.media[current].get();
     path.endMedium = current;
-    path.end = st;
-    path.endIndex = S.n;
-  };
-
-  std::int64_t iterations = 0;  // a guard: every pass must make progress or stop
-  bool afterRun = false;        // the last pass was a run of plain steps that stopped on an event
-  StepResult pending;           // the step that ended that run, already computed
-  bool hasPending = false;
-  while (true) {
-    if (path.steps + path.straightSegments >= cfg.maxSteps ||
-        ++iterations > 4 * cfg.maxSteps + 1000) {
-      finish(Termination::MaxSteps);
-      break;
+    path.evaluations = 1;
+    if (!medium->sample(st.r, spec.wavelength, S)) {
+      stillborn(seed, dlen, Termination::InvalidIndex, 0.0);
+      return false;
     }
-    const TransferLimit lim = medium->transferLimit(st, S, spec.wavelength);
-    spec.region = region;
-
-    // Runs of plain fixed steps, handed to the medium at once: where the next steps can meet no
-    // event (box, region, maximum propagation, a surface), the tracer's bookkeeping is only
-    // "take the step, record it". The run stops before the first step that needs more; that
-    // step is then taken below, as if there had been no run.
-    if (cfg.fastPath && !adaptive && !afterRun && !lim.straight && lim.dtMax >= h) {
-      StepRun run;
-      run.dt = h;
-      run.maxSteps = cfg.maxSteps - (path.steps + path.straightSegments);
-      run.box = mBounds;
-      run.sMax = cfg.maxPropagation;
-      bool clear = true;
-      if (geometry) {
-        // Only in a box of at most 8^3 mask cells around the ray that holds no surface; each
-        // step's reach (chord box + 1.5 sagitta + geomEps, below) stays inside it because its
-        // ends stay half a cell inside and |D| bounds the sagitta.
-        // Worth it only when that box holds several steps (else every run is a step or two
-        // and the mask lookups cost more than they save).
-        const double c = geometry->cellSize(), half = 3.5 * c, margin = 0.5 * c;
-        const Box near{st.r - Vec3(half, half, half), st.r + Vec3(half, half, half)};
-        clear = cfg.gating && margin > 2 * geomEps && half - margin >= 4 * h * S.n &&
-                !geometry->mayHit(near);
-        if (clear) {
-          for (int i = 0; i < 3; ++i) {
-            run.box.lo[i] = std::max(run.box.lo[i], near.lo[i] + margin);
-            run.box.hi[i] = std::min(run.box.hi[i], near.hi[i] - margin);
-          }
-          const double dMax = (margin - geomEps) * 8.0 / (1.5 * h * h);
-          run.maxD2 = dMax * dMax;
-          clear = norm2(S.D) <= run.maxD2;
-        }
-      }
-      if (clear) {
-        if (cfg.record) {
-          run.record = [](void* ctx, const RayState& a, const IndexSample& b) {
-            record(*static_cast<RayPath*>(ctx), a, b);
-          };
-          run.context = &path;
-        }
-        run.next = &pending;
-        run.hasNext = &hasPending;
-        hasPending = false;
-        const std::int64_t k = medium->advance(st, S, spec, run, path.evaluations);
-        if (k > 0) {
-          path.steps += k;
-          ignoreObject = -1;
-          afterRun = k < run.maxSteps;
-          continue;
-        }
-      }
+    st.T = seed.direction * (S.n / dlen);
+    if (cfg.record) {
+      // Room for the points a ray of this step may need (grown as needed beyond).
+      double guess = 2.0 * scale / cfg.step + 16;
+      if (std::isfinite(cfg.maxPropagation)) guess = cfg.maxPropagation / cfg.step + 16;
+      const auto n = static_cast<std::size_t>(
+          std::min({guess, static_cast<double>(cfg.maxSteps) + 2, double(1 << 20)}));
+      for (auto* v : {&path.r, &path.dir}) v->reserve(n);
+      for (auto* v : {&path.n, &path.L, &path.s, &path.t}) v->reserve(n);
+      path.event.reserve(n);
+      record(path, st, S);
     }
-    afterRun = false;
-    const bool usePending = hasPending;  // valid for this pass only
+    region = medium->region(st.r);
+    h = adaptive ? capStep(cfg.step / S.n) : cfg.step / S.n;
+    return true;
+  }
+
+  /// Runs of plain fixed steps, handed to the medium at once: where the next steps can meet no
+  /// event (box, region, maximum propagation, a surface), the tracer's bookkeeping is only "take
+  /// the step, record it". The run stops before the first step that needs more; that step is
+  /// then taken by the general phases, as if there had been no run. True: steps were taken.
+  bool run(const TransferLimit& lim) {
+    if (!cfg.fastPath || adaptive || afterRun || lim.straight || !(lim.dtMax >= h)) return false;
+    StepRun r;
+    r.dt = h;
+    r.maxSteps = cfg.maxSteps - (path.steps + path.straightSegments);
+    r.box = bounds;
+    r.sMax = cfg.maxPropagation;
+    if (geometry && !surfaceFreeBox(r)) return false;
+    if (cfg.record) {
+      r.record = [](void* ctx, const RayState& a, const IndexSample& b) {
+        record(*static_cast<RayPath*>(ctx), a, b);
+      };
+      r.context = &path;
+    }
+    r.next = &pending;
+    r.hasNext = &hasPending;
     hasPending = false;
-    StepResult res;
-    double dt = 0;
-    Event ev = Event::None;
-    SurfaceHit hit;
-    // A step whose state is not finite (overflow at extreme scales) counts as meeting no index.
-    auto step = [&](double d) {
-      StepResult r = medium->transfer(st, S, d, spec);
-      if (r.valid && !finiteStep(r)) r.valid = false;
-      return r;
-    };
+    const std::int64_t k = medium->advance(st, S, spec, r, path.evaluations);
+    if (k <= 0) return false;
+    path.steps += k;
+    path.runSteps += k;
+    ignoreObject = -1;
+    afterRun = k < r.maxSteps;
+    return true;
+  }
 
-    if (lim.straight) {
-      // Straight segment: every event along it is found exactly.
-      const double u = 1.0 / S.n;
-      dt = lim.dtMax;
-      const double dtBox = mBounds.exitDistance(st.r, st.T * u) * u;
-      if (dtBox <= dt) { dt = dtBox; ev = Event::Box; }
-      const double dtProp = (cfg.maxPropagation - st.s) * u;
-      if (dtProp <= dt) { dt = dtProp; ev = Event::Propagation; }
-      // One query for the whole segment.
-      if (geometry && geometry->intersect(st.r, st.r + st.T * dt, hit, ignoreObject, ignorePrim,
-                                          ignoreDistance)) {
-        dt *= hit.u;
-        ev = Event::Surface;
-      }
-      res = step(dt);
-      path.evaluations += res.evaluations;
-      if (!res.valid) { finish(Termination::InvalidIndex); break; }
-      if (ev == Event::Surface) res.end.r = hit.point;
-      ++path.straightSegments;
+  /// Narrows the run's box to one that holds no surface (the clearance field's, else at most 8^3
+  /// mask cells around the ray), `margin` inside it, and bounds |D| so that each step's reach
+  /// (chord box + 1.5 sagitta + geomEps, as searchSurfaces computes it) stays inside: the
+  /// general path would not have searched those steps either. False: no run here.
+  bool surfaceFreeBox(StepRun& r) const {
+    const double c = geometry->cellSize(), margin = 0.5 * c;
+    if (!cfg.gating || !(margin > 2 * geomEps)) return false;
+    Box free;
+    if (const Clearance* cl = clear; cl && !cl->empty()) {
+      if (!cl->freeBox(st.r, free)) return false;
     } else {
-      // Curved step, with error control if adaptive. A fixed step is constant in t
-      // (dt = step / n at the seed), which keeps the symplectic scheme symplectic.
-      dt = std::min(h, lim.dtMax);
-      if (usePending && dt == h) {
-        res = pending;  // computed (and counted) by the run that just ended
+      // Worth it only when that box holds several steps (else every run is a step or two and
+      // the mask lookups cost more than they save).
+      const double half = 3.5 * c;
+      free = Box{st.r - Vec3(half, half, half), st.r + Vec3(half, half, half)};
+      if (!(half - margin >= 4 * h * S.n) || geometry->mayHit(free)) return false;
+    }
+    for (int i = 0; i < 3; ++i) {
+      r.box.lo[i] = std::max(r.box.lo[i], free.lo[i] + margin);
+      r.box.hi[i] = std::min(r.box.hi[i], free.hi[i] - margin);
+    }
+    // The first step starts at the ray: it must lie inside too.
+    if (!(st.r.x >= r.box.lo.x && st.r.x <= r.box.hi.x && st.r.y >= r.box.lo.y &&
+          st.r.y <= r.box.hi.y && st.r.z >= r.box.lo.z && st.r.z <= r.box.hi.z))
+      return false;
+    const double dMax = (margin - geomEps) * 8.0 / (1.5 * h * h);
+    r.maxD2 = dMax * dMax;
+    return norm2(S.D) <= r.maxD2;
+  }
+
+  /// Straight segment: every event along it is found exactly.
+  Next straight(StepTaken& s) {
+    const double u = 1.0 / S.n;
+    s.dt = s.lim.dtMax;
+    const double dtBox = bounds.exitDistance(st.r, st.T * u) * u;
+    if (dtBox <= s.dt) { s.dt = dtBox; s.ev = Event::Box; }
+    const double dtProp = (cfg.maxPropagation - st.s) * u;
+    if (dtProp <= s.dt) { s.dt = dtProp; s.ev = Event::Propagation; }
+    // One query for the whole segment.
+    if (geometry && geometry->intersect(st.r, st.r + st.T * s.dt, s.hit, ignoreObject, ignorePrim,
+                                        ignoreDistance)) {
+      s.dt *= s.hit.u;
+      s.ev = Event::Surface;
+    }
+    s.res = step(s.dt);
+    path.evaluations += s.res.evaluations;
+    if (!s.res.valid) { finish(Termination::InvalidIndex); return Next::Stop; }
+    if (s.ev == Event::Surface) s.res.end.r = s.hit.point;
+    ++path.straightSegments;
+    return Next::Continue;
+  }
+
+  /// Curved step, with error control if adaptive. A fixed step is constant in t
+  /// (dt = step / n at the seed), which keeps the symplectic scheme symplectic.
+  Next integrate(StepTaken& s, bool usePending) {
+    s.dt = std::min(h, s.lim.dtMax);
+    if (usePending && s.dt == h) {
+      s.res = pending;  // computed (and counted) by the run that just ended
+    } else {
+      s.res = step(s.dt);
+      path.evaluations += s.res.evaluations;
+    }
+    if (adaptive) {
+      // Reject and shrink until the error estimate accepts the step. A step that meets no valid
+      // index is rejected too (halved), so the accepted step is always error-checked.
+      while (!s.res.valid || !(s.res.errorRatio <= 1.0)) {
+        ++path.rejected;
+        const double f = !s.res.valid ? 0.5
+                         : std::isfinite(s.res.errorRatio)
+                             ? std::clamp(0.9 * std::pow(s.res.errorRatio, -0.25), 0.1, 0.9)
+                             : 0.1;
+        h = capStep(s.dt * f);
+        s.dt = std::min(h, s.lim.dtMax);
+        if (!(s.dt * S.n >= std::max(cfg.minStep, s.res.valid ? 0.0 : eps))) {
+          finish(s.res.valid ? Termination::StepTooSmall : Termination::InvalidIndex);
+          return Next::Stop;
+        }
+        s.res = step(s.dt);
+        path.evaluations += s.res.evaluations;
+      }
+    } else if (!s.res.valid) {
+      // Approach the invalid region by halving; stop where no valid step remains.
+      int tries = 0;
+      while (!s.res.valid && tries++ < 30) {
+        s.dt *= 0.5;
+        s.res = step(s.dt);
+        path.evaluations += s.res.evaluations;
+      }
+      if (!s.res.valid || s.dt * S.n < eps) { finish(Termination::InvalidIndex); return Next::Stop; }
+    }
+    if (adaptive && s.res.errorRatio <= 1.0 && s.dt == h) {
+      const double f = s.res.errorRatio > 0 ? 0.9 * std::pow(s.res.errorRatio, -0.25) : 5.0;
+      h = s.dt * std::clamp(f, 0.2, 5.0);
+      h = capStep(std::min(h, cfg.maxStep / S.n));
+    }
+    return Next::Continue;
+  }
+
+  /// Events at the end of the step: the box, the maximum propagation, a region boundary. The
+  /// step is shortened onto the first one it crosses.
+  void landBounds(StepTaken& s) {
+    if (!(bounds.level(s.res.end.r) > 0 || s.res.end.s > cfg.maxPropagation ||
+          medium->regionLevel(region, s.res.end.r) > 0))
+      return;
+    const StepResult whole = s.res;
+    const double dtWhole = s.dt;
+    Landing land{whole, dtWhole};
+    auto stepFn = [this](double d) { return step(d); };
+    auto consider = [&](Event which, auto g, double g0) {
+      const double gEnd = g(whole);
+      if (!(gEnd > 0)) return;
+      Landing l;
+      if (g0 >= 0) {  // already on the boundary, heading out: a zero-length step
+        l.result = StepResult{};
+        l.result.end = st;
+        l.result.endSample = S;
+        l.dt = 0;
       } else {
-        res = step(dt);
-        path.evaluations += res.evaluations;
+        l = landOnBoundary(stepFn, g, g0, dtWhole, whole, gEnd, eps, path.evaluations);
       }
-      if (adaptive) {
-        // Reject and shrink until the error estimate accepts the step. A step that meets no
-        // valid index is rejected too (halved), so the accepted step is always error-checked.
-        bool gaveUp = false;
-        while (!res.valid || !(res.errorRatio <= 1.0)) {
-          ++path.rejected;
-          const double f = !res.valid ? 0.5
-                           : std::isfinite(res.errorRatio)
-                               ? std::clamp(0.9 * std::pow(res.errorRatio, -0.25), 0.1, 0.9)
-                               : 0.1;
-          h = capStep(dt * f);
-          dt = std::min(h, lim.dtMax);
-          if (!(dt * S.n >= std::max(cfg.minStep, res.valid ? 0.0 : eps))) { gaveUp = true; break; }
-          res = step(dt);
-          path.evaluations += res.evaluations;
-        }
-        if (gaveUp) {
-          finish(res.valid ? Termination::StepTooSmall : Termination::InvalidIndex);
-          break;
-        }
-      } else if (!res.valid) {
-        // Approach the invalid region by halving; stop where no valid step remains.
-        int tries = 0;
-        while (!res.valid && tries++ < 30) {
-          dt *= 0.5;
-          res = step(dt);
-          path.evaluations += res.evaluations;
-        }
-        if (!res.valid || dt * S.n < eps) { finish(Termination::InvalidIndex); break; }
-      }
-      if (adaptive && res.errorRatio <= 1.0 && dt == h) {
-        const double f = res.errorRatio > 0 ? 0.9 * std::pow(res.errorRatio, -0.25) : 5.0;
-        h = dt * std::clamp(f, 0.2, 5.0);
-        h = capStep(std::min(h, cfg.maxStep / S.n));
-      }
-
-      // Events at the end of the step: the box, the maximum propagation, a region boundary.
-      if (mBounds.level(res.end.r) > 0 || res.end.s > cfg.maxPropagation ||
-          medium->regionLevel(region, res.end.r) > 0) {
-        Landing land{res, dt};
-        auto consider = [&](Event which, auto g, double g0) {
-          const double gEnd = g(res);
-          if (!(gEnd > 0)) return;
-          Landing l;
-          if (g0 >= 0) {  // already on the boundary, heading out: a zero-length step
-            l.result = StepResult{};
-            l.result.end = st;
-            l.result.endSample = S;
-            l.dt = 0;
-          } else {
-            l = landOnBoundary(step, g, g0, dt, res, gEnd, eps, path.evaluations);
-          }
-          if (ev == Event::None || l.dt < land.dt) { land = l; ev = which; }
-        };
-        const Box& box = mBounds;
-        consider(Event::Box, [&box](const StepResult& r) { return box.level(r.end.r); },
-                 box.level(st.r));
-        const double smax = cfg.maxPropagation;
-        if (std::isfinite(smax))
-          consider(Event::Propagation, [smax](const StepResult& r) { return r.end.s - smax; },
-                   st.s - smax);
-        const int reg = region;
-        consider(Event::Region,
-                 [medium, reg](const StepResult& r) { return medium->regionLevel(reg, r.end.r); },
-                 medium->regionLevel(reg, st.r));
-        if (ev == Event::Region && land.dt == 0 &&
-            medium->region(st.r) == region) {
-          // On the boundary by the level, inside by region(): no landing makes progress, so the
-          // step is taken whole (and the region read again at its end).
-        } else {
-          res = land.result;
-          dt = land.dt;
-        }
-      }
-
-      // Surfaces along the step's path: chords that stay within geomEps of it, searched only
-      // where the mask holds surfaces (METHOD.md section 4, the paper's Fig. 3 case).
-      if (geometry && dt > 0) {
-        // How far the path strays from its chord, and the box its chords may reach.
-        auto sagitta = [&] { return dt * dt * std::fmax(norm(S.D), norm(res.endSample.D)) / 8.0; };
-        auto reachOf = [&](double sg) {
-          Box b{res.end.r, res.end.r};
-          for (int i = 0; i < 3; ++i) {
-            b.lo[i] = std::fmin(st.r[i], res.end.r[i]) - 1.5 * sg - geomEps;
-            b.hi[i] = std::fmax(st.r[i], res.end.r[i]) + 1.5 * sg + geomEps;
-          }
-          return b;
-        };
-        double sag = sagitta();
-        bool near = !cfg.gating || geometry->mayHit(reachOf(sag));
-        constexpr int kMaxChords = 64;
-        if (near && sag > kMaxChords * kMaxChords * geomEps) {
-          // Near surfaces a step so curved that 64 chords stray more than geomEps from it is cut
-          // (the sagitta goes as dt^2, the chords needed as dt), so no graze is missed.
-          const double dtCut = dt * kMaxChords * std::sqrt(geomEps / sag) * 0.99;
-          StepResult cut = step(dtCut);
-          path.evaluations += cut.evaluations;
-          if (cut.valid) {
-            res = cut;
-            dt = dtCut;
-            ev = Event::None;
-            sag = sagitta();
-            near = !cfg.gating || geometry->mayHit(reachOf(sag));
-          }
-        }
-        if (near) {
-          const int chords = std::clamp(static_cast<int>(std::ceil(std::sqrt(sag / geomEps))), 1, kMaxChords);
-          Vec3 a = st.r;
-          for (int k = 1; k <= chords; ++k) {
-            const double u1 = double(k) / chords;
-            const Vec3 b = k == chords ? res.end.r : hermite(st.r, st.T, res.end.r, res.end.T, dt, u1);
-            SurfaceHit hk;
-            if (geometry->intersect(a, b, hk, ignoreObject, ignorePrim, ignoreDistance)) {
-              // Land the integrated path itself on the surface; a chord that crosses where the
-              // path does not (a graze within geomEps) is no hit.
-              const double side = dot(b - a, hk.normal) > 0 ? 1.0 : -1.0;
-              auto g = [&, side, hk](const StepResult& r) { return side * geometry->surfaceLevel(hk, r.end.r); };
-              const double g0 = side * geometry->surfaceLevel(hk, st.r);
-              double dtHi = std::min(dt, dt * (u1 + 1e-3));
-              StepResult hi = dtHi < dt ? step(dtHi) : res;
-              if (dtHi < dt) path.evaluations += hi.evaluations;
-              if (!(hi.valid && g(hi) > 0)) { dtHi = dt; hi = res; }
-              const double gHi = g(hi);
-              if (gHi > 0 && g0 < 0) {
-                const Landing l = landOnBoundary(step, g, g0, dtHi, hi, gHi, eps * 0.01, path.evaluations);
-                res = l.result;
-                dt = l.dt;
-                hit = hk;
-                hit.point = res.end.r;
-                ev = Event::Surface;
-                break;
-              }
-            }
-            a = b;
-          }
-        }
-      }
-      if (dt > 0) ++path.steps;
+      if (s.ev == Event::None || l.dt < land.dt) { land = l; s.ev = which; }
+    };
+    const Box& box = bounds;
+    consider(Event::Box, [&box](const StepResult& r) { return box.level(r.end.r); }, box.level(st.r));
+    const double smax = cfg.maxPropagation;
+    if (std::isfinite(smax))
+      consider(Event::Propagation, [smax](const StepResult& r) { return r.end.s - smax; }, st.s - smax);
+    const Medium* m = medium;
+    const int reg = region;
+    consider(Event::Region, [m, reg](const StepResult& r) { return m->regionLevel(reg, r.end.r); },
+             m->regionLevel(reg, st.r));
+    if (s.ev == Event::Region && land.dt == 0 && medium->region(st.r) == region) {
+      // On the boundary by the level, inside by region(): no landing makes progress, so the
+      // step is taken whole (and the region read again at its end).
+    } else {
+      s.res = land.result;
+      s.dt = land.dt;
     }
+  }
 
-    if (ev == Event::Box) {
-      for (int i = 0; i < 3; ++i)
-        res.end.r[i] = std::clamp(res.end.r[i], mBounds.lo[i], mBounds.hi[i]);
-    }
-    st = res.end;
-    S = res.endSample;
-    if (ev != Event::Surface) {
-      if (cfg.record && dt > 0) record(path, st, S);
-      if (ev == Event::Box) { finish(Termination::LeftBox); break; }
-      if (ev == Event::Propagation) { finish(Termination::MaxPropagation); break; }
-      if (lim.straight || ev == Event::Region) {
-        // Into the next smooth piece (or past a straight stretch): its own formula from here on.
-        region = medium->region(st.r);
-        ++path.evaluations;
-        if (!medium->sample(st.r, spec.wavelength, S)) { finish(Termination::InvalidIndex); break; }
+  /// Surfaces along the step's path: chords that stay within geomEps of it, searched only where
+  /// the mask holds surfaces (METHOD.md section 4, the paper's Fig. 3 case).
+  void searchSurfaces(StepTaken& s) {
+    if (!geometry || !(s.dt > 0)) return;
+    // How far the path strays from its chord, and the box its chords may reach.
+    auto sagitta = [&] { return s.dt * s.dt * std::fmax(norm(S.D), norm(s.res.endSample.D)) / 8.0; };
+    auto reachOf = [&](double sg) {
+      Box b{s.res.end.r, s.res.end.r};
+      for (int i = 0; i < 3; ++i) {
+        b.lo[i] = std::fmin(st.r[i], s.res.end.r[i]) - 1.5 * sg - geomEps;
+        b.hi[i] = std::fmax(st.r[i], s.res.end.r[i]) + 1.5 * sg + geomEps;
       }
-      if (dt > 0) ignoreObject = -1;
-      continue;
+      return b;
+    };
+    double sag = sagitta();
+    bool near = !cfg.gating || geometry->mayHit(reachOf(sag));
+    constexpr int kMaxChords = 64;
+    if (near && sag > kMaxChords * kMaxChords * geomEps) {
+      // Near surfaces a step so curved that 64 chords stray more than geomEps from it is cut
+      // (the sagitta goes as dt^2, the chords needed as dt), so no graze is missed.
+      const double dtCut = s.dt * kMaxChords * std::sqrt(geomEps / sag) * 0.99;
+      StepResult cut = step(dtCut);
+      path.evaluations += cut.evaluations;
+      if (cut.valid) {
+        s.res = cut;
+        s.dt = dtCut;
+        s.ev = Event::None;
+        sag = sagitta();
+        near = !cfg.gating || geometry->mayHit(reachOf(sag));
+      }
     }
+    if (!near) return;
+    auto stepFn = [this](double d) { return step(d); };
+    const int chords = std::clamp(static_cast<int>(std::ceil(std::sqrt(sag / geomEps))), 1, kMaxChords);
+    Vec3 a = st.r;
+    for (int k = 1; k <= chords; ++k) {
+      const double u1 = double(k) / chords;
+      const Vec3 b = k == chords ? s.res.end.r : hermite(st.r, st.T, s.res.end.r, s.res.end.T, s.dt, u1);
+      SurfaceHit hk;
+      if (geometry->intersect(a, b, hk, ignoreObject, ignorePrim, ignoreDistance)) {
+        // Land the integrated path itself on the surface; a chord that crosses where the path
+        // does not (a graze within geomEps) is no hit.
+        const double side = dot(b - a, hk.normal) > 0 ? 1.0 : -1.0;
+        const Geometry* geo = geometry;
+        auto g = [geo, side, hk](const StepResult& r) { return side * geo->surfaceLevel(hk, r.end.r); };
+        const double g0 = side * geometry->surfaceLevel(hk, st.r);
+        double dtHi = std::min(s.dt, s.dt * (u1 + 1e-3));
+        StepResult hi = dtHi < s.dt ? step(dtHi) : s.res;
+        if (dtHi < s.dt) path.evaluations += hi.evaluations;
+        if (!(hi.valid && g(hi) > 0)) { dtHi = s.dt; hi = s.res; }
+        const double gHi = g(hi);
+        if (gHi > 0 && g0 < 0) {
+          const Landing l = landOnBoundary(stepFn, g, g0, dtHi, hi, gHi, eps * 0.01, path.evaluations);
+          s.res = l.result;
+          s.dt = l.dt;
+          s.hit = hk;
+          s.hit.point = s.res.end.r;
+          s.ev = Event::Surface;
+          return;
+        }
+      }
+      a = b;
+    }
+  }
 
-    // A surface: the interface optics decide what the ray does (one branch is followed).
+  /// Moves the ray to the step's end. Without a surface there: records the point, ends the ray
+  /// at the box or the maximum propagation, reads the next smooth piece.
+  Next advance(const StepTaken& s) {
+    st = s.res.end;
+    if (s.ev == Event::Box)
+      for (int i = 0; i < 3; ++i) st.r[i] = std::clamp(st.r[i], bounds.lo[i], bounds.hi[i]);
+    S = s.res.endSample;
+    if (s.ev == Event::Surface) return Next::Continue;
+    if (cfg.record && s.dt > 0) record(path, st, S);
+    if (s.ev == Event::Box) { finish(Termination::LeftBox); return Next::Stop; }
+    if (s.ev == Event::Propagation) { finish(Termination::MaxPropagation); return Next::Stop; }
+    if (s.lim.straight || s.ev == Event::Region) {
+      // Into the next smooth piece (or past a straight stretch): its own formula from here on.
+      region = medium->region(st.r);
+      ++path.evaluations;
+      if (!medium->sample(st.r, spec.wavelength, S)) { finish(Termination::InvalidIndex); return Next::Stop; }
+    }
+    if (s.dt > 0) ignoreObject = -1;
+    return Next::Continue;
+  }
+
+  /// A surface: the interface optics decide what the ray does (one branch is followed).
+  Next interact(const StepTaken& s) {
+    const SurfaceHit& hit = s.hit;
     const SceneObject& obj = geometry->objects()[hit.object];
     const Vec3 d = st.T / norm(st.T);
     const bool entering = dot(d, hit.normal) < 0;
@@ -536,17 +640,16 @@ RayPath Tracer::trace(const Seed& seed, const SurfaceHandler& onSurface) const {
     bool haveOther = false;
     if (obj.kind == SurfaceKind::Dielectric) {
       ++path.evaluations;
-      if (!mWorld.media[other]->sample(st.r, spec.wavelength, Sother)) {
+      if (!world.media[other]->sample(st.r, spec.wavelength, Sother)) {
         if (cfg.record) record(path, st, S);
         finish(Termination::InvalidIndex);
-        break;
+        return Next::Stop;
       }
       haveOther = true;
       inter.n2 = Sother.n;
       inter.fresnel = fresnel(-dot(d, nf), S.n, Sother.n);
     }
-    const SurfaceDecision dec = onSurface ? onSurface(inter) : defaultSurfaceDecision(inter);
-    const SurfaceEvent what = dec.event;
+    const SurfaceDecision dec = handler ? handler(inter) : defaultSurfaceDecision(inter);
     Termination stop = dec.action == SurfaceAction::Stop
                            ? (dec.reason == Termination::None ? Termination::HitAbsorber : dec.reason)
                            : Termination::None;
@@ -560,20 +663,26 @@ RayPath Tracer::trace(const Seed& seed, const SurfaceHandler& onSurface) const {
     }
     if (cross && !haveOther) {
       ++path.evaluations;
-      if (!mWorld.media[other]->sample(st.r, spec.wavelength, Sother)) stop = Termination::InvalidIndex;
+      if (!world.media[other]->sample(st.r, spec.wavelength, Sother)) stop = Termination::InvalidIndex;
     }
-    if (cfg.record) record(path, st, S, what);
-    if (stop != Termination::None) { finish(stop); break; }
+    if (cfg.record) record(path, st, S, dec.event);
+    if (stop != Termination::None) { finish(stop); return Next::Stop; }
     if (cross) {
       current = other;
-      medium = mWorld.media[current].get();
+      medium = world.media[current].get();
       S = Sother;
     }
     st.T = dNew * S.n;
     region = medium->region(st.r);
     if (cfg.record) record(path, st, S);
+    return Next::Continue;
   }
-  return path;
+};
+
+}  // namespace
+
+RayPath Tracer::trace(const Seed& seed, const SurfaceHandler& onSurface) const {
+  return RayWalk(*this, mWorld.geometry ? clearance() : nullptr, onSurface).trace(seed);
 }
 
 std::vector<RayPath> Tracer::traceAll(const std::vector<Seed>& seeds, int threads,

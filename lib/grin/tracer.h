@@ -67,6 +67,10 @@ struct TraceSettings {
   /// maximum propagation, no surface near) to the medium at once (Medium::advance). The paths
   /// are the same, bit for bit, as with every step through the tracer's general path (false).
   bool fastPath = true;
+  /// Near surfaces, let runs go on inside the largest surface-free box that a distance field of
+  /// the mask cells gives (built once per tracer, on first use); false: only where the 8^3 mask
+  /// cells around the ray are free. The paths are the same either way.
+  bool clearance = true;
 };
 
 struct Seed {
@@ -88,6 +92,7 @@ struct RayPath {
   int lastObject = -1;              ///< the last surface object met (-1: none)
   int endMedium = 0;                ///< the medium (index into World::media) the ray ended in
   std::int64_t steps = 0;           ///< accepted curved steps
+  std::int64_t runSteps = 0;        ///< of which taken in runs of plain steps (the fast path)
   std::int64_t straightSegments = 0;
   std::int64_t rejected = 0;        ///< adaptive steps rejected by the error control
   std::int64_t evaluations = 0;     ///< evaluations of n and grad n
@@ -103,6 +108,7 @@ struct TraceSummary {
   void add(const RayPath& p);
 };
 
+class Clearance;
 class Geometry;
 struct SceneObject;
 
@@ -178,9 +184,13 @@ class Tracer {
   const TraceSettings& settings() const { return mSettings; }
 
  private:
+  struct ClearanceCache;
+  /// The distance field of the surfaces (built on first use), or null.
+  const Clearance* clearance() const;
   World mWorld;
   Box mBounds;
   TraceSettings mSettings;
+  std::shared_ptr<ClearanceCache> mClearance;
 };
 
 }  // namespace grin

@@ -1,0 +1,94 @@
+#include "grin/geometry/clearance.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "grin/geometry/geometry.h"
+
+namespace grin {
+
+Clearance::Clearance(const Geometry& geometry, const Box& bounds, std::size_t maxCells) {
+  mCell = geometry.cellSize();
+  if (!(mCell > 0) || !isFinite(bounds.lo) || !isFinite(bounds.hi)) return;
+  double total = 1;
+  for (int i = 0; i < 3; ++i) {
+    const double lo = std::floor(bounds.lo[i] / mCell), hi = std::floor(bounds.hi[i] / mCell);
+    if (!(hi - lo + 1 < 1e9)) return;
+    mLo[i] = static_cast<int>(lo);
+    mDim[i] = static_cast<int>(hi - lo) + 1;
+    total *= mDim[i];
+  }
+  if (!(total <= double(maxCells))) return;
+  const long n = long(mDim[0]) * mDim[1] * mDim[2];
+  mDist.assign(static_cast<std::size_t>(n), 255);
+  // Surface cells: the mask's own answer for a box strictly inside each cell.
+  std::vector<long> front;
+  const double in = 1e-6 * mCell;
+  for (int z = 0; z < mDim[2]; ++z)
+    for (int y = 0; y < mDim[1]; ++y)
+      for (int x = 0; x < mDim[0]; ++x) {
+        const Vec3 lo((mLo[0] + x) * mCell + in, (mLo[1] + y) * mCell + in, (mLo[2] + z) * mCell + in);
+        const Vec3 hi = lo + Vec3(mCell - 2 * in, mCell - 2 * in, mCell - 2 * in);
+        if (geometry.mayHit(Box{lo, hi})) {
+          const long k = (long(z) * mDim[1] + y) * mDim[0] + x;
+          mDist[static_cast<std::size_t>(k)] = 0;
+          front.push_back(k);
+        }
+      }
+  // Breadth-first over the 26 neighbours: the Chebyshev distance to the nearest surface cell.
+  std::vector<long> next;
+  for (int d = 1; d < 255 && !front.empty(); ++d) {
+    next.clear();
+    for (const long k : front) {
+      const int x = int(k % mDim[0]), y = int((k / mDim[0]) % mDim[1]), z = int(k / (long(mDim[0]) * mDim[1]));
+      for (int dz = -1; dz <= 1; ++dz)
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dx = -1; dx <= 1; ++dx) {
+            const int X = x + dx, Y = y + dy, Z = z + dz;
+            if (X < 0 || Y < 0 || Z < 0 || X >= mDim[0] || Y >= mDim[1] || Z >= mDim[2]) continue;
+            const long j = (long(Z) * mDim[1] + Y) * mDim[0] + X;
+            if (mDist[static_cast<std::size_t>(j)] > d) {
+              mDist[static_cast<std::size_t>(j)] = static_cast<std::uint8_t>(d);
+              next.push_back(j);
+            }
+          }
+    }
+    front.swap(next);
+  }
+}
+
+long Clearance::index(const Vec3& p, int c[3]) const {
+  for (int i = 0; i < 3; ++i) {
+    const double f = std::floor(p[i] / mCell) - mLo[i];
+    if (!(f >= 0 && f < mDim[i])) return -1;
+    c[i] = static_cast<int>(f);
+  }
+  return (long(c[2]) * mDim[1] + c[1]) * mDim[0] + c[0];
+}
+
+int Clearance::cells(const Vec3& p) const {
+  if (mDist.empty()) return 0;
+  int c[3];
+  const long k = index(p, c);
+  return k < 0 ? 0 : mDist[static_cast<std::size_t>(k)];
+}
+
+bool Clearance::freeBox(const Vec3& p, Box& out) const {
+  if (mDist.empty()) return false;
+  int c[3];
+  const long k = index(p, c);
+  if (k < 0) return false;
+  const int d = mDist[static_cast<std::size_t>(k)];
+  if (d == 0) return false;
+  // Cells within Chebyshev distance d - 1 of c hold no surface. Cells outside the grid are not
+  // known: the box stops at the grid's edge (the tracer's box lies inside it).
+  const double in = 1e-6 * mCell;
+  for (int i = 0; i < 3; ++i) {
+    const int lo = std::max(c[i] - (d - 1), 0), hi = std::min(c[i] + (d - 1), mDim[i] - 1);
+    out.lo[i] = (mLo[i] + lo) * mCell + in;
+    out.hi[i] = (mLo[i] + hi + 1) * mCell - in;
+  }
+  return true;
+}
+
+}  // namespace grin
