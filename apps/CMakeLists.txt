@@ -1,5 +1,5 @@
-add_executable(grin main.cpp camera_render.cpp bench_camera.cpp bench.cpp bench_vdb.cpp bench_geometry.cpp bench_stability.cpp bench_scaling.cpp convert.cpp render.cpp bench_photons.cpp)
-target_link_libraries(grin PRIVATE grin_core grin_vtk CLI11::CLI11 nlohmann_json::nlohmann_json)
+add_executable(grin main.cpp camera_render.cpp convert.cpp render.cpp)
+target_link_libraries(grin PRIVATE grin_core grin_vtk grin_bench CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_compile_options(grin PRIVATE $<$<CONFIG:Release>:-O3>)
 
 # The example VTK pipeline (example_pipeline.cpp): seed points -> vtkGrinRayTracer -> writer.

@@ -131,7 +131,7 @@ int main(int argc, char** argv) {
 
   grin::apps::BenchOptions b;
   CLI::App* bench = app.add_subcommand("bench", "benchmarks: figures printed, JSON and PNG charts written");
-  bench->add_option("which", b.which, "integrators | vdb | geometry | stability | scaling | camera | photons")->check(CLI::IsMember({"integrators", "vdb", "geometry", "stability", "scaling", "camera", "photons"}));
+  bench->add_option("which", b.which, "integrators | vdb | geometry | stability | scaling | camera | photons | limits")->check(CLI::IsMember({"integrators", "vdb", "geometry", "stability", "scaling", "camera", "photons", "limits"}));
   bench->add_option("-o,--output", b.outDir, "output folder");
   bench->add_flag("--quick", b.quick, "fewer points (for tests)");
   grin::apps::StabilityOptions so;
@@ -155,6 +155,7 @@ int main(int argc, char** argv) {
     if (*bench && b.which == "vdb") return grin::apps::runBenchVdb(b, argv[0]);
     if (*bench && b.which == "stability") return grin::apps::runBenchStability(b, so, argv[0]);
     if (*bench && b.which == "photons") return grin::apps::runBenchPhotons(b, argv[0]);
+    if (*bench && b.which == "limits") return grin::apps::runBenchLimits(b, argv[0]);
     if (*bench && b.which == "scaling") return grin::apps::runBenchScaling(b, argv[0]);
     if (*bench && b.which == "camera") return grin::apps::runBenchCamera(b);
     if (*bench && b.which == "geometry") return grin::apps::runBenchGeometry(b, argv[0]);

@@ -2,6 +2,7 @@
 // the tracer's overhead over the bare Sharma arithmetic, and the adaptive integrator's cost at a
 // relative error of 1e-10 against fixed-step Sharma. All figures from one run.
 #include "bench.h"
+#include "bare.h"
 #include "bench_stability.h"
 
 #include <nlohmann/json.hpp>
@@ -141,35 +142,6 @@ double costAt(const json& series, const char* key, double target) {
     }
   }
   return NAN;
-}
-
-/// The bare Sharma arithmetic on the parabolic profile: no dispatch, no recording, no checks.
-double bareSharma(double n0, double g, const Seed& seed, double step, long nsteps, Vec3& end) {
-  const double k = n0 * n0 * g * g;
-  auto D = [k](const Vec3& r, double& n) {
-    const double n2 = 2.25 - k * (r.x * r.x + r.y * r.y);
-    n = std::sqrt(n2);
-    return Vec3(-k * r.x, -k * r.y, 0.0);
-  };
-  Vec3 r = seed.origin;
-  double n;
-  Vec3 Dr = D(r, n);
-  Vec3 T = normalize(seed.direction) * n;
-  double L = 0, s = 0;
-  for (long i = 0; i < nsteps; ++i) {
-    const double h = step / n;
-    const Vec3 A = Dr * h;
-    double n2, n3;
-    const Vec3 B = D(r + T * (0.5 * h) + A * (0.125 * h), n2) * h;
-    const Vec3 C = D(r + T * h + B * (0.5 * h), n3) * h;
-    L += h / 6 * (n * n + 4 * n2 * n2 + n3 * n3);
-    s += h / 6 * (n + 4 * n2 + n3);
-    r = r + (T + (A + 2.0 * B) * (1.0 / 6.0)) * h;
-    T = T + (A + 4.0 * B + C) * (1.0 / 6.0);
-    Dr = D(r, n);
-  }
-  end = r + Vec3(L * 1e-300, s * 1e-300, 0);  // keep L and s alive
-  return s;
 }
 
 void writeJson(const json& j, const fs::path& path) { writeTextAtomically(path.string(), j.dump(2) + "\n"); }

@@ -13,5 +13,8 @@ struct BenchOptions {
 int runBench(const BenchOptions& options, const char* argv0);
 /// grin bench photons (bench_photons.cpp): photons/s against threads, noise against photons.
 int runBenchPhotons(const BenchOptions& options, const char* argv0);
+/// grin bench limits (bench_limits.cpp): each workload against the bare loop of its work, and
+/// its 2-thread speed-up (issue 14).
+int runBenchLimits(const BenchOptions& options, const char* argv0);
 
 }  // namespace grin::apps

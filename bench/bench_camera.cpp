@@ -55,6 +55,39 @@ SceneObject shape(ShapeType t, const Vec3& c, const Vec3& axis, double r, int in
 }
 }  // namespace
 
+CameraCase fiberHalfPitchCase(bool quick) {
+  CameraCase c;
+  c.name = "fiber_half_pitch";
+  const double n0 = 1.5, g = std::sqrt((1 - (1.45 * 1.45) / (n0 * n0)) / 0.25);
+  const double x0 = 0.1, zh = kPi * n0 * std::sqrt(1 - g * g * x0 * x0) / (n0 * g);
+  c.description = "pinhole 0.1 mm off the axis of a parabolic fiber (n 1.50 to 1.45 at 0.5 mm), disk at the image half a pitch away, Sharma step 0.01 mm";
+  const Box box{{-1, -1, -0.1}, {1, 1, zh + 0.5}};
+  c.in.world.media = {std::make_shared<ParabolicMedium>(n0, g, Vec3(), Vec3(0, 0, 1))};
+  c.in.world.geometry = std::make_shared<Geometry>(
+      std::vector<SceneObject>{shape(ShapeType::Disk, {-x0, 0, zh}, {0, 0, -1}, 0.05, 0, 0, SurfaceKind::Diffuse)},
+      box, box.diagonal() / 100);
+  c.in.bounds = box;
+  c.in.trace.step = 0.01;
+  PhotonList ps;
+  for (std::size_t i = 0; i < 200000; ++i) {
+    CounterRng rng(9, i);
+    const double r = 0.05 * std::sqrt(rng.uniform()), phi = 2 * kPi * rng.uniform();
+    Photon p;
+    p.r = {-x0 + r * std::cos(phi), r * std::sin(phi), zh};
+    p.normal = {0, 0, -1};
+    p.power = kPi * 0.05 * 0.05 / 200000;
+    p.viaSpecular = true;
+    ps.push_back(p);
+  }
+  c.maps = PhotonMaps::build(ps);
+  c.cam.position = {x0, 0, 0};
+  c.cam.lookAt = {x0, 0, 1};
+  c.cam.fovDeg = 30;
+  c.cam.width = c.cam.height = quick ? 32 : 96;
+  c.cam.samples = quick ? 1 : 2;
+  return c;
+}
+
 int runBenchCamera(const BenchOptions& o) {
   fs::create_directories(o.outDir);
   json out;
@@ -96,12 +129,7 @@ int runBenchCamera(const BenchOptions& o) {
 
   // Cameras: a glass ball on a lit floor (straight eye rays, Fresnel split) and a pinhole inside
   // a parabolic fiber looking at a disk half a pitch away (curved eye rays).
-  struct Case {
-    std::string name, description;
-    RenderInputs in;
-    Camera cam;
-    PhotonMaps maps;
-  };
+  using Case = CameraCase;
   std::vector<Case> cases(2);
   {
     Case& c = cases[0];
@@ -125,37 +153,7 @@ int runBenchCamera(const BenchOptions& o) {
     c.cam.height = o.quick ? 48 : 180;
     c.cam.samples = o.quick ? 2 : 4;
   }
-  {
-    Case& c = cases[1];
-    c.name = "fiber_half_pitch";
-    const double n0 = 1.5, g = std::sqrt((1 - (1.45 * 1.45) / (n0 * n0)) / 0.25);
-    const double x0 = 0.1, zh = kPi * n0 * std::sqrt(1 - g * g * x0 * x0) / (n0 * g);
-    c.description = "pinhole 0.1 mm off the axis of a parabolic fiber (n 1.50 to 1.45 at 0.5 mm), disk at the image half a pitch away, Sharma step 0.01 mm";
-    const Box box{{-1, -1, -0.1}, {1, 1, zh + 0.5}};
-    c.in.world.media = {std::make_shared<ParabolicMedium>(n0, g, Vec3(), Vec3(0, 0, 1))};
-    c.in.world.geometry = std::make_shared<Geometry>(
-        std::vector<SceneObject>{shape(ShapeType::Disk, {-x0, 0, zh}, {0, 0, -1}, 0.05, 0, 0, SurfaceKind::Diffuse)},
-        box, box.diagonal() / 100);
-    c.in.bounds = box;
-    c.in.trace.step = 0.01;
-    PhotonList ps;
-    for (std::size_t i = 0; i < 200000; ++i) {
-      CounterRng rng(9, i);
-      const double r = 0.05 * std::sqrt(rng.uniform()), phi = 2 * kPi * rng.uniform();
-      Photon p;
-      p.r = {-x0 + r * std::cos(phi), r * std::sin(phi), zh};
-      p.normal = {0, 0, -1};
-      p.power = kPi * 0.05 * 0.05 / 200000;
-      p.viaSpecular = true;
-      ps.push_back(p);
-    }
-    c.maps = PhotonMaps::build(ps);
-    c.cam.position = {x0, 0, 0};
-    c.cam.lookAt = {x0, 0, 1};
-    c.cam.fovDeg = 30;
-    c.cam.width = c.cam.height = o.quick ? 32 : 96;
-    c.cam.samples = o.quick ? 1 : 2;
-  }
+  cases[1] = fiberHalfPitchCase(o.quick);
   std::printf("\ncameras (eye paths per second; images compared bitwise between thread counts)\n");
   std::printf("%-18s %9s %8s | %10s %10s | %10s %10s | %7s %5s\n", "scene", "pixels", "samples", "1 thr s",
               "paths/s", "2 thr s", "paths/s", "speedup", "same");

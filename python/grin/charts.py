@@ -1,7 +1,7 @@
 """Charts of benchmark JSON written by ``grin bench``.
 
 Usage: python -m grin.charts KIND RESULTS.json OUT.png   (KIND: integrators, stability, scaling, geometry,
-       photons, vdb)
+       photons, vdb, limits)
 """
 
 import json
@@ -288,8 +288,48 @@ def vdb(results, out_png):
     fig.savefig(out_png, dpi=110)
 
 
+def limits(results, out_png):
+    """Each workload's rate per thread as a fraction of its bare loop; the 2-thread speed-up."""
+    rows = results["workloads"]
+    names = [r["name"] for r in rows]
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.6))
+    ax = axes[0]
+    fr = [100 * r["fraction_of_bare"] for r in rows]
+    ax.barh(names, fr, color="#1f77b4")
+    for y, (v, r) in enumerate(zip(fr, rows)):
+        ax.text(v, y, f" {v:.0f}% ({r['rate_per_thread_1'] * 1e-6:.2f} M {r['unit']}/s)", va="center",
+                fontsize=8)
+    t = results.get("targets", {})
+    if "render_graded_fraction" in t:
+        ax.axvline(100 * t["render_graded_fraction"], ls=":", color="#d62728", label="render target")
+    if "trace_fast_path_fraction" in t:
+        ax.axvline(100 * t["trace_fast_path_fraction"], ls="--", color="#2ca02c", label="trace target")
+    b = results["bare"]
+    ax.set_xlabel("work per second per thread, % of the bare loop (one thread)")
+    ax.set_title(f"bare: Sharma {b['sharma_steps_per_second'] * 1e-6:.1f} M steps/s, stepped fiber "
+                 f"{b['stepped_segments_per_second'] * 1e-6:.1f} M segments/s", fontsize=9)
+    ax.set_xlim(0, max(110, max(fr) * 1.6))
+    ax.invert_yaxis()
+    ax.grid(True, axis="x", lw=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    ax = axes[1]
+    sp = [r["speedup_2_threads"] for r in rows]
+    ax.barh(names, sp, color=["#2ca02c" if r["same_results"] else "#d62728" for r in rows])
+    for y, v in enumerate(sp):
+        ax.text(v, y, f" {v:.2f}", va="center", fontsize=8)
+    ax.axvline(t.get("speedup_2_threads", 1.9), ls=":", color="#d62728", label="target")
+    ax.set_xlim(0, 2.4)
+    ax.set_xlabel("speed-up on 2 threads (green: results bitwise equal to 1 thread)")
+    ax.set_title(f"{results['hardware_concurrency']} hardware threads", fontsize=9)
+    ax.invert_yaxis()
+    ax.grid(True, axis="x", lw=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(out_png, dpi=110)
+
+
 CHARTS = {"integrators": integrators, "stability": stability, "scaling": scaling,
-          "geometry": geometry, "photons": photons, "vdb": vdb}
+          "geometry": geometry, "photons": photons, "vdb": vdb, "limits": limits}
 
 
 def main(argv):

@@ -1,0 +1,341 @@
+// grin bench limits: each workload's steps (or straight segments) per second per thread as a
+// fraction of the bare loop that does only that work (bare.h, same binary, same flags), and the
+// speed-up on 2 threads with the results compared bitwise (issue 14).
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <functional>
+#include <thread>
+#include <time.h>
+
+#include "bare.h"
+#include "bench.h"
+#include "bench_camera.h"
+#include "bench_stability.h"
+#include "grin/error.h"
+#include "grin/file.h"
+#include "grin/light/photon_tracer.h"
+#include "grin/media/analytic.h"
+#include "grin/media/vdb.h"
+#include "grin/media/voxelize.h"
+#include "grin/scene.h"
+
+namespace fs = std::filesystem;
+using json = nlohmann::json;
+
+namespace grin::apps {
+namespace {
+
+/// CPU time of the whole process (all threads), seconds: on a machine shared with other work
+/// the wall time of a one-thread run is not its cost, its CPU time is.
+double cpuSeconds() {
+  timespec t{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return double(t.tv_sec) + 1e-9 * double(t.tv_nsec);
+}
+
+fs::path scenesDir(const char* argv0) {
+  std::error_code ec;
+  const fs::path exe = fs::canonical(fs::path(argv0), ec);
+  if (!ec) {
+    const fs::path d = exe.parent_path().parent_path().parent_path() / "data" / "scenes";
+    if (fs::exists(d / "fiber_led.json")) return d;
+  }
+  return fs::path("data") / "scenes";
+}
+
+/// One run of a workload on some threads: its work units (curved steps or straight segments),
+/// its time, and a fingerprint of its results to compare bitwise between thread counts.
+struct Run {
+  double work = 0, seconds = 0, items = 0;
+  std::vector<double> result;
+};
+
+struct Workload {
+  std::string name, unit, description, bare;
+  double bareRate = 0;  ///< work units per second of the bare loop on one thread
+  std::function<Run(int threads)> run;
+};
+
+/// The bare Sharma loop's steps per second on one core (best of a few repetitions).
+double bareSharmaRate(double step, double seconds) {
+  const double n0 = 1.5, g = 0.512076;
+  const Seed seed{{0.1, 0.05, 0}, {0.1, 0.05, 1}};
+  long n = 1000;
+  double best = 0;
+  Vec3 end;
+  double sink = 0;
+  const double t0 = cpuSeconds();
+  while (cpuSeconds() - t0 < seconds) {
+    const double t1 = cpuSeconds();
+    sink += bareSharma(n0, g, seed, step, n, end);
+    const double dt = cpuSeconds() - t1;
+    if (dt < 0.02) n *= 2;
+    best = std::max(best, n / std::max(dt, 1e-12));
+  }
+  if (!(sink > 0)) std::printf("(bare loop: %g)\n", sink);
+  return best;
+}
+
+/// The bare stepped-fiber loop's segments per second on one core: photons from the scene's LED
+/// disk (uniform on the disk, Lambertian), through the scene's shells.
+double bareSteppedRate(const Scene& scene, double seconds, double& segmentsPerPhoton) {
+  BareSteppedFiber f;
+  std::vector<std::array<double, 4>> shells;  // radius, index, end faces (all one length here)
+  for (const SceneObject& o : scene.geometry->objects()) {
+    if (o.kind != SurfaceKind::Dielectric) continue;
+    const double half = 0.5 * o.shape.length;
+    shells.push_back({o.shape.radius, scene.media[o.insideMedium]->index(o.shape.center),
+                      o.shape.center.z - half, o.shape.center.z + half});
+  }
+  if (shells.empty()) throw Error(scene.file + ": no dielectric shells for the bare loop");
+  std::sort(shells.begin(), shells.end());
+  for (const auto& sh : shells) {
+    f.radius.push_back(sh[0]);
+    f.index.push_back(sh[1]);
+  }
+  f.z0 = shells.back()[2];
+  f.z1 = shells.back()[3];
+  const LightSource& led = scene.sources.at(0);
+  std::int64_t photons = 0, segments = 0;
+  const double t0 = cpuSeconds();
+  do {
+    for (int i = 0; i < 4096; ++i, ++photons) {
+      CounterRng rng(7, static_cast<std::uint64_t>(photons));
+      const EmittedRay ray = led.emit(rng);
+      segments += bareSteppedPhoton(f, ray.origin, normalize(ray.direction), rng);
+    }
+  } while (cpuSeconds() - t0 < seconds);
+  const double dt = cpuSeconds() - t0;
+  segmentsPerPhoton = double(segments) / double(photons);
+  return segments / dt;
+}
+
+Run photonRun(const Scene& scene, std::int64_t photons, int threads, bool segments) {
+  PhotonSettings ps;
+  ps.photons = photons;
+  ps.threads = threads;
+  ps.seed = 1;
+  const RenderResult r = renderPhotons(scene, ps);
+  Run out;
+  out.work = double(segments ? r.stats.straightSegments : r.stats.steps);
+  out.seconds = r.stats.seconds;
+  out.items = double(r.stats.photons);
+  for (const ReceiverImage& img : r.receivers) out.result.insert(out.result.end(), img.irradiance.begin(), img.irradiance.end());
+  return out;
+}
+
+}  // namespace
+
+int runBenchLimits(const BenchOptions& o, const char* argv0) {
+  fs::create_directories(o.outDir);
+  const fs::path dir = scenesDir(argv0);
+  const double scale = o.quick ? 0.1 : 1.0;
+  const unsigned hw = std::max(1u, std::thread::hardware_concurrency());
+  const int threads2 = 2;
+
+  const Scene graded = loadScene((dir / "fiber_led.json").string());
+  Scene graded8 = graded;
+  graded8.settings.clearance = false;
+  const Scene stepped = loadScene((dir / "stepped_fiber_air.json").string());
+  // The graded fiber as a grid: fiber_led.json's medium voxelized at 0.02 mm, tricubic.
+  Scene grid = graded;
+  {
+    VoxelizeOptions vo;
+    vo.region = {{-0.6, -0.6, 0}, {0.6, 0.6, 12.5}};
+    vo.voxelSize = 0.02;
+    vo.background = 1.45;
+    vo.minIndex = 1.45;
+    auto m = std::make_shared<VdbMedium>(voxelize(*graded.medium, vo), VdbInterpolation::Tricubic);
+    grid.media[grid.ambient] = m;
+    grid.medium = m;
+  }
+  CameraCase cam = fiberHalfPitchCase(o.quick);
+  cam.in.maps = &cam.maps;
+
+  std::vector<Workload> loads;
+  // 1. grin trace's fast path: fiber rays, no surfaces, the end state only.
+  {
+    const double g = 0.512076, pitch = 2 * M_PI / g, step = pitch / 50;
+    auto fiber = std::make_shared<ParabolicMedium>(1.5, g, Vec3(), Vec3(0, 0, 1));
+    const Box box{{-0.6, -0.6, 0}, {0.6, 0.6, 4 * pitch}};
+    std::vector<Seed> seeds;
+    const int nRays = int(20000 * scale);
+    for (int i = 0; i < nRays; ++i) {
+      CounterRng rng(3, i);
+      const double r = 0.05 * std::sqrt(rng.uniform()), phi = 2 * M_PI * rng.uniform();
+      const double th = 0.2 * std::sqrt(rng.uniform()), ps = 2 * M_PI * rng.uniform();
+      seeds.push_back({{r * std::cos(phi), r * std::sin(phi), 0},
+                       {std::sin(th) * std::cos(ps), std::sin(th) * std::sin(ps), std::cos(th)}});
+    }
+    for (bool rec : {false, true}) {
+      TraceSettings ts;
+      ts.step = step;
+      ts.record = rec;
+      auto tracer = std::make_shared<Tracer>(fiber, box, ts);
+      Workload w;
+      w.name = rec ? "trace_recording" : "trace_fast_path";
+      w.unit = "curved steps";
+      w.description = std::string("grin trace's fast path: ") + std::to_string(nRays) +
+                      " fiber rays of 4 pitches, 50 Sharma steps a pitch, no surfaces, " +
+                      (rec ? "every point recorded" : "the end state only");
+      w.bare = "sharma";
+      w.run = [tracer, seeds](int threads) {
+        TraceSummary sum;
+        const auto paths = tracer->traceAll(seeds, threads, {}, &sum);
+        Run r;
+        r.work = double(sum.steps);
+        r.seconds = sum.seconds;
+        r.items = double(sum.rays);
+        for (const RayPath& p : paths) {
+          r.result.push_back(p.end.r.x);
+          r.result.push_back(p.end.r.y);
+          r.result.push_back(p.end.r.z);
+          r.result.push_back(double(p.r.size()));
+        }
+        return r;
+      };
+      loads.push_back(w);
+    }
+  }
+  const std::int64_t nPhotons = std::int64_t(100000 * scale);
+  {
+    Workload w;
+    w.name = "render_graded";
+    w.unit = "curved steps";
+    w.description = "grin render data/scenes/fiber_led.json (graded fiber, analytic, a receiver plane)";
+    w.bare = "sharma";
+    const Scene* s = &graded;
+    w.run = [s, nPhotons](int t) { return photonRun(*s, nPhotons, t, false); };
+    loads.push_back(w);
+    // The same without the clearance field (runs only where 8^3 mask cells are free): the
+    // figure before issue 14's item 1, measured in the same run.
+    w.name = "render_graded_8cells";
+    w.description += ", TraceSettings::clearance off";
+    const Scene* s8 = &graded8;
+    w.run = [s8, nPhotons](int t) { return photonRun(*s8, nPhotons / 4, t, false); };
+    loads.push_back(w);
+  }
+  {
+    Workload w;
+    w.name = "render_stepped_air";
+    w.unit = "straight segments";
+    w.description = "grin render data/scenes/stepped_fiber_air.json (ten cylinders in air, Lambertian LED)";
+    w.bare = "stepped";
+    const Scene* s = &stepped;
+    w.run = [s, nPhotons](int t) { return photonRun(*s, 2 * nPhotons, t, true); };
+    loads.push_back(w);
+  }
+  {
+    Workload w;
+    w.name = "render_grid";
+    w.unit = "curved steps";
+    w.description = "fiber_led.json with the fiber voxelized at 0.02 mm (OpenVDB, tricubic)";
+    w.bare = "sharma";
+    const Scene* s = &grid;
+    w.run = [s, nPhotons](int t) { return photonRun(*s, nPhotons / 2, t, false); };
+    loads.push_back(w);
+  }
+  double camStepsPerPath = 0;
+  {
+    // The camera's eye rays are curved: their steps per path, from tracing one ray a pixel
+    // through the same world with the same settings (camera.h has no step count of its own).
+    TraceSettings ts = cam.in.trace;
+    ts.record = false;
+    const Tracer tr(cam.in.world, cam.in.bounds, ts);
+    std::int64_t steps = 0, n = 0;
+    for (int py = 0; py < cam.cam.height; ++py)
+      for (int px = 0; px < cam.cam.width; ++px, ++n) {
+        CounterRng rng(1, static_cast<std::uint64_t>(n));
+        steps += tr.trace(cam.cam.ray(px, py, rng)).steps;
+      }
+    camStepsPerPath = double(steps) / double(n);
+    Workload w;
+    w.name = "camera_grin";
+    w.unit = "curved steps";
+    w.description = "a camera image of a GRIN scene (bench camera's fiber_half_pitch: pinhole in a "
+                    "parabolic fiber, Sharma step 0.01 mm; steps estimated from the primary rays)";
+    w.bare = "sharma";
+    CameraCase* c = &cam;
+    const double spp = camStepsPerPath;
+    w.run = [c, spp](int t) {
+      RenderSettings s;
+      s.threads = t;
+      s.seed = 1;
+      const CameraImage img = renderCamera(c->cam, c->in, s);
+      Run r;
+      r.items = double(img.eyePaths);
+      r.work = spp * double(img.eyePaths);
+      r.seconds = img.seconds;
+      for (const auto& part : img.parts) r.result.insert(r.result.end(), part.begin(), part.end());
+      return r;
+    };
+    loads.push_back(w);
+  }
+
+  // The bare loops, at each workload's step.
+  const double bareSeconds = o.quick ? 0.1 : 0.5;
+  double steppedSegmentsPerPhoton = 0;
+  const double bareSteps = bareSharmaRate(2 * M_PI / 0.512076 / 50, bareSeconds);
+  const double bareSegments = bareSteppedRate(stepped, bareSeconds, steppedSegmentsPerPhoton);
+  std::printf("bare loops (one thread, this binary): Sharma on the parabolic profile %.2f M steps/s "
+              "(%.1f ns a step); stepped fiber in air %.2f M segments/s (%.1f a photon)\n",
+              bareSteps * 1e-6, 1e9 / bareSteps, bareSegments * 1e-6, steppedSegmentsPerPhoton);
+  json out;
+  out["benchmark"] = "limits";
+  out["hardware_concurrency"] = hw;
+  out["quick"] = o.quick;
+  out["bare"] = {{"sharma_steps_per_second", bareSteps},
+                 {"stepped_segments_per_second", bareSegments},
+                 {"stepped_segments_per_photon", steppedSegmentsPerPhoton}};
+  out["camera_steps_per_eye_path"] = camStepsPerPath;
+
+  std::printf("rates per thread from CPU time (the machine may be shared); wall-clock speed-up on %d "
+              "threads, and CPU time per unit of work on %d threads against 1 (1.00: no contention)\n",
+              threads2, threads2);
+  std::printf("%-20s %-18s %9s %10s %8s | %10s %8s %8s %5s\n", "workload", "unit", "per item",
+              "1 thr M/s", "of bare", "2 thr M/s", "speedup", "cpu 2/1", "same");
+  json rows = json::array();
+  for (Workload& w : loads) {
+    w.bareRate = w.bare == "stepped" ? bareSegments : bareSteps;
+    double c0 = cpuSeconds();
+    const Run a = w.run(1);
+    const double cpu1 = cpuSeconds() - c0;
+    c0 = cpuSeconds();
+    const Run b = w.run(threads2);
+    const double cpu2 = cpuSeconds() - c0;
+    const double r1 = a.work / cpu1, r2 = b.work / cpu2;
+    const bool same = a.result == b.result && a.work == b.work;
+    const double frac = r1 / w.bareRate;
+    const double speedup = a.seconds / b.seconds, cpuRatio = (cpu2 / b.work) / (cpu1 / a.work);
+    std::printf("%-20s %-18s %9.1f %10.3f %7.1f%% | %10.3f %8.2f %8.2f %5s\n", w.name.c_str(),
+                w.unit.c_str(), a.work / std::max(a.items, 1.0), r1 * 1e-6, 100 * frac, r2 * 1e-6,
+                speedup, cpuRatio, same ? "yes" : "NO");
+    rows.push_back({{"name", w.name}, {"unit", w.unit}, {"description", w.description},
+                    {"items", a.items}, {"work", a.work}, {"work_per_item", a.work / std::max(a.items, 1.0)},
+                    {"seconds_1_thread", a.seconds}, {"seconds_2_threads", b.seconds},
+                    {"cpu_seconds_1_thread", cpu1}, {"cpu_seconds_2_threads", cpu2},
+                    {"rate_per_thread_1", r1}, {"rate_per_thread_2", r2},
+                    {"bare", w.bare}, {"bare_rate", w.bareRate}, {"fraction_of_bare", frac},
+                    {"speedup_2_threads", speedup}, {"cpu_per_work_2_over_1", cpuRatio},
+                    {"same_results", same}});
+  }
+  double load[3] = {0, 0, 0};
+  if (getloadavg(load, 3) > 0) out["load_average_1min"] = load[0];
+  std::printf("load average %.2f on %u hardware threads (speed-ups mean little above ~0.5)\n", load[0], hw);
+  out["workloads"] = rows;
+  out["targets"] = {{"render_graded_fraction", 0.30}, {"trace_fast_path_fraction", 0.60},
+                    {"speedup_2_threads", 1.9}};
+  const fs::path js = fs::path(o.outDir) / "limits.json";
+  writeTextAtomically(js.string(), out.dump(2) + "\n");
+  std::printf("wrote %s\n", js.string().c_str());
+  drawChart(argv0, "limits", js.string(), (fs::path(o.outDir) / "limits.png").string());
+  return 0;
+}
+
+}  // namespace grin::apps
