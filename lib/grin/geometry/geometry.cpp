@@ -2,6 +2,7 @@
 
 #include <embree3/rtcore.h>
 #include <openvdb/openvdb.h>
+#include <tbb/enumerable_thread_specific.h>
 
 #include <algorithm>
 #include <chrono>
@@ -123,8 +124,16 @@ struct Geometry::Impl {
   }
 };
 
+struct Geometry::QueryCount {
+  struct alignas(64) Slot {
+    std::uint64_t n = 0;
+  };
+  tbb::enumerable_thread_specific<Slot> perThread;
+};
+
 Geometry::Geometry(std::vector<SceneObject> objects, const Box& scene, double cellSize)
-    : mImpl(std::make_unique<Impl>()), mObjects(std::move(objects)), mScene(scene), mCell(cellSize) {
+    : mImpl(std::make_unique<Impl>()), mObjects(std::move(objects)), mScene(scene), mCell(cellSize),
+      mQueries(std::make_unique<QueryCount>()) {
   const auto t0 = std::chrono::steady_clock::now();
   openvdb::initialize();
   if (!(mCell > 0)) throw Error("geometry: the cell size must be > 0");
@@ -201,6 +210,18 @@ Geometry::Geometry(std::vector<SceneObject> objects, const Box& scene, double ce
 
 Geometry::~Geometry() = default;
 
+void Geometry::countQuery() const { ++mQueries->perThread.local().n; }
+
+std::uint64_t Geometry::queries() const {
+  std::uint64_t n = 0;
+  for (const auto& s : mQueries->perThread) n += s.n;
+  return n;
+}
+
+void Geometry::resetQueries() const {
+  for (auto& s : mQueries->perThread) s.n = 0;
+}
+
 std::size_t Geometry::triangleCount() const { return mImpl->triangles; }
 std::size_t Geometry::maskCells() const { return mImpl->mask->activeVoxelCount(); }
 std::size_t Geometry::memoryBytes() const {
@@ -256,7 +277,7 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
   for (int tries = 0; tries < 4 && m.scene; ++tries) {
     unsigned geom, prim;
     double t;
-    mQueries.fetch_add(1, std::memory_order_relaxed);
+    countQuery();
     if (!m.embreeHit(a, dir, tnear, best, geom, prim, t)) break;
     const int obj = m.geomToObject[geom];
     const TriangleMesh& mesh = mObjects[obj].mesh;
@@ -327,7 +348,7 @@ int Geometry::mediumAt(const Vec3& p, int ambient) const {
       for (int guard = 0; guard < 100000; ++guard) {
         unsigned geom, prim;
         double t;
-        mQueries.fetch_add(1, std::memory_order_relaxed);
+        countQuery();
         if (!m.embreeHit(p, dir, tnear, 1.0, geom, prim, t)) break;
         if (m.geomToObject[geom] == static_cast<int>(k)) ++crossings;
         tnear = t * (1 + 1e-7) + 1e-12;

@@ -75,8 +75,8 @@ class Geometry {
   double buildSeconds() const { return mBuildSeconds; }
   double cellSize() const { return mCell; }
   /// Embree queries made so far (all threads).
-  std::uint64_t queries() const { return mQueries.load(std::memory_order_relaxed); }
-  void resetQueries() const { mQueries.store(0); }
+  std::uint64_t queries() const;
+  void resetQueries() const;
 
  private:
   struct Impl;
@@ -85,7 +85,11 @@ class Geometry {
   Box mScene;
   double mCell;
   double mBuildSeconds = 0;
-  mutable std::atomic<std::uint64_t> mQueries{0};
+  /// Per-thread counts (summed by queries()): one shared counter written by every query of
+  /// every thread would move its cache line between the cores at each query.
+  struct QueryCount;
+  std::unique_ptr<QueryCount> mQueries;
+  void countQuery() const;
 };
 
 }  // namespace grin

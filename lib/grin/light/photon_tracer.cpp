@@ -1,12 +1,14 @@
 #include "grin/light/photon_tracer.h"
 
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_pipeline.h>
 #include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <map>
+#include <memory>
 
 #include "grin/error.h"
 #include "grin/geometry/geometry.h"
@@ -349,19 +351,35 @@ RenderResult renderPhotons(const Scene& scene, const PhotonSettings& settings) {
   const std::int64_t batches = (total + kBatch - 1) / kBatch;
   Tally sum(scene);
   tbb::task_arena arena(settings.threads > 0 ? settings.threads : tbb::task_arena::automatic);
-  const std::int64_t wave = std::max<std::int64_t>(1, 4 * arena.max_concurrency());
-  for (std::int64_t b0 = 0; b0 < batches; b0 += wave) {
-    const std::int64_t nb = std::min(wave, batches - b0);
-    std::vector<Tally> parts(static_cast<std::size_t>(nb), Tally(scene));
-    arena.execute([&] {
-      tbb::parallel_for(std::int64_t(0), nb, [&](std::int64_t k) {
-        const std::int64_t lo = (b0 + k) * kBatch, hi = std::min(total, lo + kBatch);
-        for (std::int64_t i = lo; i < hi; ++i) run.photon(i, parts[static_cast<std::size_t>(k)]);
-      });
-    });
-    for (const Tally& p : parts) sum.add(p);  // in batch order: independent of the threads
-    if (settings.progress) settings.progress(std::min(total, (b0 + nb) * kBatch), total);
-  }
+  // Batches are traced in parallel and added in batch order as they come (a pipeline, not waves
+  // with a barrier each: no thread waits for the slowest batch of a wave), so the sums do not
+  // depend on the threads. At most 4 batches a thread are in flight.
+  const std::size_t tokens = static_cast<std::size_t>(4 * arena.max_concurrency());
+  std::int64_t nextBatch = 0, added = 0;
+  arena.execute([&] {
+    tbb::parallel_pipeline(
+        tokens,
+        tbb::make_filter<void, std::int64_t>(tbb::filter_mode::serial_in_order,
+                                             [&](tbb::flow_control& fc) -> std::int64_t {
+                                               if (nextBatch >= batches) { fc.stop(); return 0; }
+                                               return nextBatch++;
+                                             }) &
+            tbb::make_filter<std::int64_t, std::shared_ptr<Tally>>(
+                tbb::filter_mode::parallel,
+                [&](std::int64_t b) {
+                  auto part = std::make_shared<Tally>(scene);
+                  const std::int64_t lo = b * kBatch, hi = std::min(total, lo + kBatch);
+                  for (std::int64_t i = lo; i < hi; ++i) run.photon(i, *part);
+                  return part;
+                }) &
+            tbb::make_filter<std::shared_ptr<Tally>, void>(
+                tbb::filter_mode::serial_in_order, [&](const std::shared_ptr<Tally>& part) {
+                  sum.add(*part);  // in batch order: independent of the threads
+                  ++added;
+                  if (settings.progress && (added % 8 == 0 || added == batches))
+                    settings.progress(std::min(total, added * kBatch), total);
+                }));
+  });
 
   RenderResult out;
   for (std::size_t k = 0; k < scene.receivers.size(); ++k) {
