@@ -62,24 +62,22 @@ struct Workload {
   std::function<Run(int threads)> run;
 };
 
-/// The bare Sharma loop's steps per second on one core (best of a few repetitions).
+/// The bare Sharma loop's steps per second on one core (CPU time, over `seconds` of it).
 double bareSharmaRate(double step, double seconds) {
   const double n0 = 1.5, g = 0.512076;
   const Seed seed{{0.1, 0.05, 0}, {0.1, 0.05, 1}};
-  long n = 1000;
-  double best = 0;
+  const long n = 200000;
+  long total = 0;
   Vec3 end;
   double sink = 0;
   const double t0 = cpuSeconds();
-  while (cpuSeconds() - t0 < seconds) {
-    const double t1 = cpuSeconds();
+  do {
     sink += bareSharma(n0, g, seed, step, n, end);
-    const double dt = cpuSeconds() - t1;
-    if (dt < 0.02) n *= 2;
-    best = std::max(best, n / std::max(dt, 1e-12));
-  }
+    total += n;
+  } while (cpuSeconds() - t0 < seconds);
+  const double dt = cpuSeconds() - t0;
   if (!(sink > 0)) std::printf("(bare loop: %g)\n", sink);
-  return best;
+  return total / dt;
 }
 
 /// The bare stepped-fiber loop's segments per second on one core: photons from the scene's LED
