@@ -7,6 +7,8 @@
 #include <vector>
 
 #include "geometry_helpers.h"
+#include "grin/geometry/clearance.h"
+#include "grin/random.h"
 #include "helpers.h"
 #include "stability.h"
 
@@ -379,4 +381,45 @@ TEST_CASE("fast path: runs go on near surfaces until the surface is reachable", 
   CHECK(a.runSteps >= a.steps - 8);
   CHECK(c.runSteps == 0);
   CHECK(c.steps == a.steps);
+}
+
+TEST_CASE("clearance: the free box around a point holds no surface", "[surfaces][fastpath]") {
+  // A sphere of radius 0.2 off centre in a 2^3 box, mask cells of 0.05. The free box of any
+  // point must not meet the sphere (checked against the closed form: the sphere meets a box iff
+  // the nearest point of the box is within R of the centre and the farthest beyond R), and it
+  // must reach from a far corner to near the sphere's cells.
+  const Vec3 c(0.3, 0, 0);
+  const double R = 0.2, cell = 0.05;
+  const Box box{{-1, -1, -1}, {1, 1, 1}};
+  const Geometry g({shapeObject(sphere(c, R), 1, 0)}, box, cell);
+  const Clearance cl(g, box);
+  REQUIRE(!cl.empty());
+  int free = 0;
+  for (int i = 0; i < 20000; ++i) {
+    CounterRng rng(5, i);
+    const Vec3 p(2 * rng.uniform() - 1, 2 * rng.uniform() - 1, 2 * rng.uniform() - 1);
+    Box f;
+    if (!cl.freeBox(p, f)) {
+      CHECK(cl.cells(p) == 0);
+      continue;
+    }
+    ++free;
+    CHECK(f.lo.x <= p.x);
+    CHECK(p.x <= f.hi.x);
+    double dmin = 0, dmax = 0;
+    for (int k = 0; k < 3; ++k) {
+      const double lo = f.lo[k] - c[k], hi = f.hi[k] - c[k];
+      const double near = lo > 0 ? lo : hi < 0 ? -hi : 0.0;
+      const double far = std::fmax(std::fabs(lo), std::fabs(hi));
+      dmin += near * near;
+      dmax += far * far;
+    }
+    const bool meets = std::sqrt(dmin) <= R && std::sqrt(dmax) >= R;
+    CHECK_FALSE(meets);
+  }
+  CHECK(free > 15000);
+  Box f;
+  REQUIRE(cl.freeBox({-0.95, -0.95, -0.95}, f));
+  CHECK(f.hi.x >= c.x - R - 3 * cell);
+  CHECK(f.lo.x <= -1 + 1e-9 + cell);
 }
