@@ -2,6 +2,7 @@
 
 #include <embree3/rtcore.h>
 #include <openvdb/openvdb.h>
+#include <tbb/cache_aligned_allocator.h>
 #include <tbb/enumerable_thread_specific.h>
 
 #include <algorithm>
@@ -128,7 +129,8 @@ struct Geometry::QueryCount {
   struct alignas(64) Slot {
     std::uint64_t n = 0;
   };
-  tbb::enumerable_thread_specific<Slot> perThread;
+  // A native thread-local key per instance: local() is one lookup, not a hash-table probe.
+  tbb::enumerable_thread_specific<Slot, tbb::cache_aligned_allocator<Slot>, tbb::ets_key_per_instance> perThread;
 };
 
 Geometry::Geometry(std::vector<SceneObject> objects, const Box& scene, double cellSize)
