@@ -3,6 +3,7 @@ add_library(grin_core
   grin/file.cpp
   grin/flow/flow_scene.cpp
   grin/flow/schlieren.cpp
+  grin/geometry/clearance.cpp
   grin/geometry/geometry.cpp
   grin/geometry/mesh.cpp
   grin/geometry/shapes.cpp

@@ -4,6 +4,8 @@
 
 #include <embree3/rtcore.h>
 #include <openvdb/openvdb.h>
+#include <tbb/cache_aligned_allocator.h>
+#include <tbb/enumerable_thread_specific.h>
 
 #include <algorithm>
 #include <chrono>
@@ -128,8 +130,17 @@ struct Geometry::Impl {
   }
 };
 
+struct Geometry::QueryCount {
+  struct alignas(64) Slot {
+    std::uint64_t n = 0;
+  };
+  // A native thread-local key per instance: local() is one lookup, not a hash-table probe.
+  tbb::enumerable_thread_specific<Slot, tbb::cache_aligned_allocator<Slot>, tbb::ets_key_per_instance> perThread;
+};
+
 Geometry::Geometry(std::vector<SceneObject> objects, const Box& scene, double cellSize)
-    : mImpl(std::make_unique<Impl>()), mObjects(std::move(objects)), mScene(scene), mCell(cellSize) {
+    : mImpl(std::make_unique<Impl>()), mObjects(std::move(objects)), mScene(scene), mCell(cellSize),
+      mQueries(std::make_unique<QueryCount>()) {
   const auto t0 = std::chrono::steady_clock::now();
   openvdb::initialize();
   if (!(mCell > 0)) throw Error("geometry: the cell size must be > 0");
@@ -206,6 +217,18 @@ Geometry::Geometry(std::vector<SceneObject> objects, const Box& scene, double ce
 }
 
 Geometry::~Geometry() = default;
+
+void Geometry::countQuery() const { ++mQueries->perThread.local().n; }
+
+std::uint64_t Geometry::queries() const {
+  std::uint64_t n = 0;
+  for (const auto& s : mQueries->perThread) n += s.n;
+  return n;
+}
+
+void Geometry::resetQueries() const {
+  for (auto& s : mQueries->perThread) s.n = 0;
+}
 
 std::size_t Geometry::triangleCount() const { return mImpl->triangles; }
 std::size_t Geometry::maskCells() const { return mImpl->mask->activeVoxelCount(); }
@@ -319,7 +342,7 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
   for (int tries = 0; tries < 8 && m.scene; ++tries) {
     unsigned geom, prim;
     double t;
-    mQueries.fetch_add(1, std::memory_order_relaxed);
+    countQuery();
     if (!m.embreeHit(aWide, dir, tnear, meshBest + window, geom, prim, t)) break;
     Gather gather;
     rtcInitIntersectContext(&gather.ctx);
@@ -330,7 +353,7 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
     gather.rehit = &rehitFn;
     gather.best = meshBest;
     gather.uBehind = onSurface / len;
-    mQueries.fetch_add(1, std::memory_order_relaxed);
+    countQuery();
     m.embreeHit(aWide, dir, std::max(tnear, t - window), std::min(meshBest + window, t + window),
                 geom, prim, t, &gather.ctx);
     if (gather.found) {
@@ -394,7 +417,7 @@ int Geometry::mediumAt(const Vec3& p, int ambient) const {
       for (int guard = 0; guard < 100000; ++guard) {
         unsigned geom, prim;
         double t;
-        mQueries.fetch_add(1, std::memory_order_relaxed);
+        countQuery();
         if (!m.embreeHit(p, dir, tnear, 1.0, geom, prim, t)) break;
         if (m.geomToObject[geom] == static_cast<int>(k)) ++crossings;
         tnear = t * (1 + 1e-7) + 1e-12;
