@@ -1,5 +1,6 @@
 #include "grin/media/vdb.h"
 
+#include <openvdb/io/Stream.h>
 #include <openvdb/math/DDA.h>
 #include <openvdb/math/Ray.h>
 #include <openvdb/tools/Morphology.h>
@@ -9,10 +10,12 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cerrno>
 #include <climits>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <optional>
 #include <sstream>
 
@@ -217,13 +220,44 @@ VdbMedium::VdbMedium(openvdb::FloatGrid::ConstPtr grid, VdbInterpolation interp,
   mInvH = 1.0 / mH;
   mBg = mGrid->background();
   checkIndexGrid(*mGrid, label);
-  buildMask();
+  buildMask(label);
   indexBricks();
   openvdb::tools::prune(mMask->tree());
 }
 
-void VdbMedium::buildMask() {
+namespace {
+/// Bounds of the mask build on tiles (leaves are bounded by the grid's own memory): face voxels
+/// of tiles examined, and voxels marked there (a mask voxel and its share of a brick each).
+constexpr std::uint64_t kMaxMaskVoxels = std::uint64_t(1) << 25;
+constexpr std::uint64_t kMaxTileFaceVoxels = std::uint64_t(1) << 26;
+}  // namespace
+
+void VdbMedium::buildMask(const std::string& label) {
   using openvdb::Coord;
+  const openvdb::FloatTree& tree0 = mGrid->tree();
+  std::uint64_t faceVoxels = 0;
+  for (auto it = tree0.cbeginValueAll(); it; ++it) {
+    if (!it.isTileValue() || *it == mGrid->background()) continue;
+    openvdb::CoordBBox b;
+    it.getBoundingBox(b);
+    const openvdb::Coord d = b.dim();
+    faceVoxels += 2 * (std::uint64_t(d.x()) * d.y() + std::uint64_t(d.y()) * d.z() + std::uint64_t(d.x()) * d.z());
+    if (faceVoxels > kMaxTileFaceVoxels) {
+      std::ostringstream m;
+      m << label << ": tiles of constant index with faces of more than " << kMaxTileFaceVoxels
+        << " voxels (one spans " << d.x() << " x " << d.y() << " x " << d.z() << " voxels at "
+        << coordText(b.min()) << "): too large a region to bound with a mask of voxels; resample "
+        << "the grid coarser or store only the region where n varies";
+      throw Error(m.str());
+    }
+  }
+  std::uint64_t marked = 0;
+  auto mark = [&] {
+    if (++marked > kMaxMaskVoxels)
+      throw Error(label + ": the index changes across the faces of tiles at more than " +
+                  std::to_string(kMaxMaskVoxels) + " voxels (the limit of a medium's mask): resample "
+                  "the grid coarser or store only the region where n varies");
+  };
   mMask = openvdb::MaskGrid::create(false);
   auto macc = mMask->getAccessor();
   auto acc = mGrid->getConstUnsafeAccessor();
@@ -260,6 +294,7 @@ void VdbMedium::buildMask() {
         for (c[u] = b.min()[u]; c[u] <= b.max()[u]; ++c[u])
           for (c[w] = b.min()[w]; c[w] <= b.max()[w]; ++c[w])
             if (acc.getValue(c + d) != v) {
+              mark();
               macc.setValueOn(c);
               macc.setValueOn(c + d);
             }
@@ -669,30 +704,64 @@ std::size_t VdbMedium::memoryBytes() const {
   return sizeof(*this) + mGrid->memUsage() + mMask->memUsage() + brickBytes();
 }
 
-openvdb::FloatGrid::Ptr readVdbGrid(const std::string& path, const std::string& gridName) {
+namespace {
+
+struct PastTheEnd : std::exception {
+  const char* what() const noexcept override { return "the file ends before the data it declares"; }
+};
+
+/// The bytes of a .vdb file as a stream that throws on any read or seek past their end, so that
+/// OpenVDB never goes on with a value a failed read left unset (OpenVDB 10's bloscFromStream
+/// does, on a truncated file).
+class BoundedBuffer : public std::streambuf {
+ public:
+  BoundedBuffer(const char* data, std::size_t size) {
+    char* p = const_cast<char*>(data);  // read only: no put area
+    setg(p, p, p + size);
+  }
+
+ protected:
+  int_type underflow() override { throw PastTheEnd(); }
+  pos_type seekoff(off_type off, std::ios_base::seekdir dir, std::ios_base::openmode) override {
+    const off_type size = egptr() - eback();
+    const off_type base = dir == std::ios_base::beg ? 0 : dir == std::ios_base::cur ? gptr() - eback() : size;
+    if (off > size || off < -size || base + off < 0 || base + off > size) throw PastTheEnd();
+    setg(eback(), eback() + base + off, egptr());
+    return pos_type(base + off);
+  }
+  pos_type seekpos(pos_type p, std::ios_base::openmode m) override {
+    return seekoff(off_type(p), std::ios_base::beg, m);
+  }
+};
+
+}  // namespace
+
+openvdb::FloatGrid::Ptr readVdbGridFromBytes(const char* data, std::size_t size, const std::string& path,
+                                             const std::string& gridName) {
   openvdb::initialize();
-  std::error_code ec;
-  if (!std::filesystem::is_regular_file(path, ec))
-    throw Error(path + ": cannot open the .vdb file: no such file");
-  openvdb::GridBase::Ptr base;
+  openvdb::GridPtrVecPtr grids;
   try {
-    openvdb::io::File file(path);
-    file.open(false);
-    if (!file.hasGrid(gridName)) {
-      std::string names;
-      for (auto it = file.beginName(); it != file.endName(); ++it)
-        names += (names.empty() ? "\"" : ", \"") + it.gridName() + "\"";
-      file.close();
-      throw Error(path + ": no grid named \"" + gridName + "\" (grids in the file: " +
-                  (names.empty() ? std::string("none") : names) + ")");
-    }
-    base = file.readGrid(gridName);
-    file.close();
-  } catch (const Error&) {
-    throw;
+    BoundedBuffer buffer(data, size);
+    std::istream in(&buffer);
+    in.exceptions(std::ios::failbit | std::ios::badbit);
+    openvdb::io::Stream stream(in, false);
+    grids = stream.getGrids();
+  } catch (const PastTheEnd& e) {
+    throw Error(path + ": not a readable .vdb file (" + std::to_string(size) + " bytes: " + e.what() +
+                "; truncated?)");
   } catch (const std::exception& e) {
     throw Error(path + ": not a readable .vdb file (" + e.what() + ")");
   }
+  openvdb::GridBase::Ptr base;
+  std::string names;
+  for (const auto& g : *grids) {
+    if (!g) continue;
+    if (!base && g->getName() == gridName) base = g;
+    names += (names.empty() ? "\"" : ", \"") + g->getName() + "\"";
+  }
+  if (!base)
+    throw Error(path + ": no grid named \"" + gridName + "\" (grids in the file: " +
+                (names.empty() ? std::string("none") : names) + ")");
   auto grid = openvdb::gridPtrCast<openvdb::FloatGrid>(base);
   if (!grid)
     throw Error(path + ": grid \"" + gridName + "\" has type " + base->type() +
@@ -700,6 +769,27 @@ openvdb::FloatGrid::Ptr readVdbGrid(const std::string& path, const std::string& 
   checkIndexGrid(*grid, path + ": grid \"" + gridName + "\"");
   openvdb::tools::prune(grid->tree());  // constant leaves become tiles
   return grid;
+}
+
+openvdb::FloatGrid::Ptr readVdbGrid(const std::string& path, const std::string& gridName) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) throw Error(path + ": is a folder, not a .vdb file");
+  if (!std::filesystem::exists(path, ec)) throw Error(path + ": cannot open the .vdb file: no such file");
+  if (!std::filesystem::is_regular_file(path, ec))
+    throw Error(path + ": not a regular file (a .vdb must be a file of known length)");
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error(path + ": cannot open the .vdb file: " + std::strerror(errno));
+  const auto size = std::filesystem::file_size(path, ec);
+  if (ec) throw Error(path + ": cannot open the .vdb file: " + ec.message());
+  std::string bytes;
+  try {
+    bytes.resize(size);
+  } catch (const std::bad_alloc&) {
+    throw Error(path + ": " + std::to_string(size) + " bytes do not fit in memory");
+  }
+  in.read(bytes.data(), static_cast<std::streamsize>(size));
+  if (static_cast<std::uintmax_t>(in.gcount()) != size) throw Error(path + ": read error");
+  return readVdbGridFromBytes(bytes.data(), bytes.size(), path, gridName);
 }
 
 void writeVdbGrid(const openvdb::GridBase::ConstPtr& grid, const std::string& path) {

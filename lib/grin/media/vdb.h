@@ -111,7 +111,7 @@ class VdbMedium final : public Medium {
   VdbMedium& operator=(const VdbMedium&) = delete;
 
  private:
-  void buildMask();
+  void buildMask(const std::string& label);
   void indexBricks();
   const Brick& brick(std::uint32_t slot, const openvdb::Coord& origin) const;
   void lookupBlock(const openvdb::Coord& key, BlockRef& ref) const;
@@ -138,6 +138,10 @@ class VdbMedium final : public Medium {
 /// missing or corrupt file, a missing grid (listing those present), a grid that is not a
 /// FloatGrid, or invalid values (NaN, n <= 0).
 openvdb::FloatGrid::Ptr readVdbGrid(const std::string& path, const std::string& gridName);
+/// readVdbGrid on the bytes of a .vdb file (`path` names it in messages). Any read past the end
+/// of the bytes is an error: a truncated file never reaches OpenVDB's unchecked reads.
+openvdb::FloatGrid::Ptr readVdbGridFromBytes(const char* data, std::size_t size, const std::string& path,
+                                             const std::string& gridName);
 /// Writes one grid to a .vdb file, whole or not at all (writeAtomically). Throws grin::Error.
 void writeVdbGrid(const openvdb::GridBase::ConstPtr& grid, const std::string& path);
 /// Throws grin::Error ("<label>: ...") if any value of the grid (background, tiles, voxels) is
