@@ -1,18 +1,63 @@
 #include "grin/file.h"
 
+#include <fcntl.h>
+#include <signal.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 
 #include "grin/error.h"
 
 namespace grin {
+namespace fs = std::filesystem;
+
+namespace {
+
+fs::path temporaryPath(const fs::path& target) {
+  return target.parent_path() / (".~" + target.filename().string() + ".partial" + target.extension().string());
+}
+
+/// One spelling per file: absolute, with symbolic links of the existing part resolved.
+std::string keyOf(const std::string& path) {
+  std::error_code ec;
+  fs::path p = fs::weakly_canonical(fs::absolute(path), ec);
+  if (ec) p = fs::absolute(path).lexically_normal();
+  return p.string();
+}
+
+// The open set, and what a signal handler removes: plain C strings, set up before the handler
+// is armed and not changed while it is.
+OutputSet* gOpen = nullptr;
+std::vector<std::string> gSignalFiles, gSignalDirs;
+volatile sig_atomic_t gArmed = 0;
+struct sigaction gOldInt, gOldTerm;
+
+extern "C" void removeTemporariesAndDie(int sig) {
+  if (gArmed) {
+    for (const auto& f : gSignalFiles) unlink(f.c_str());
+    for (auto it = gSignalDirs.rbegin(); it != gSignalDirs.rend(); ++it) rmdir(it->c_str());
+  }
+  signal(sig, SIG_DFL);
+  raise(sig);
+}
+
+}  // namespace
 
 void writeAtomically(const std::string& path, const std::string& what,
                      const std::function<bool(const std::string& tmp)>& write) {
-  namespace fs = std::filesystem;
+  const std::string owned = OutputSet::temporaryFor(path);
+  if (!owned.empty()) {
+    // The set removes its temporary if anything fails; it renames at commit.
+    std::error_code ec;
+    if (!(write(owned) && fs::exists(owned, ec))) throw Error(path + ": could not write " + what);
+    OutputSet::markWritten(path);
+    return;
+  }
   const fs::path target(path);
-  const fs::path tmp = target.parent_path() / (".~" + target.filename().string() + ".partial" +
-                                               target.extension().string());
+  const fs::path tmp = temporaryPath(target);
   std::error_code ec;
   bool ok = false;
   try {
@@ -38,6 +83,135 @@ void writeTextAtomically(const std::string& path, const std::string& text) {
     out << text;
     return static_cast<bool>(out);
   });
+}
+
+// ---- OutputSet ------------------------------------------------------------------------------
+
+OutputSet::OutputSet(bool overwrite) : mOverwrite(overwrite) {
+  if (gOpen) throw Error("internal: two output sets open at once");
+  gOpen = this;
+}
+
+OutputSet::~OutputSet() {
+  if (!mCommitted) cleanUp();
+  if (mPrepared) {
+    gArmed = 0;
+    sigaction(SIGINT, &gOldInt, nullptr);
+    sigaction(SIGTERM, &gOldTerm, nullptr);
+    gSignalFiles.clear();
+    gSignalDirs.clear();
+  }
+  gOpen = nullptr;
+}
+
+void OutputSet::add(const std::string& path) {
+  if (path.empty()) return;
+  if (mPrepared) throw Error("internal: " + path + ": output added after the check");
+  Output o;
+  o.path = path;
+  o.key = keyOf(path);
+  o.tmp = temporaryPath(fs::path(path)).string();
+  mOutputs.push_back(o);
+}
+
+void OutputSet::addInput(const std::string& path) {
+  if (!path.empty()) mInputs.push_back(path);
+}
+
+void OutputSet::check() {
+  std::error_code ec;
+  for (std::size_t i = 0; i < mOutputs.size(); ++i) {
+    const Output& o = mOutputs[i];
+    for (std::size_t j = 0; j < i; ++j)
+      if (mOutputs[j].key == o.key)
+        throw Error(o.path + ": named twice as an output (also as " + mOutputs[j].path +
+                    "): give each output its own file");
+    for (const std::string& in : mInputs) {
+      const bool same = keyOf(in) == o.key || (fs::exists(in, ec) && fs::exists(o.path, ec) &&
+                                                fs::equivalent(in, o.path, ec));
+      if (same) throw Error(o.path + ": is an input of this run (" + in + "); choose another output file");
+    }
+    if (mPrepared) continue;
+    if (fs::is_directory(o.path, ec)) throw Error(o.path + ": is a folder; an output must be a file name");
+    if (fs::exists(fs::symlink_status(o.path, ec)) && !mOverwrite)
+      throw Error(o.path + ": exists; pass --overwrite to replace it");
+  }
+  if (mPrepared) return;
+  mPrepared = true;
+  // Arm the signal handler first: from here on there are files of ours to remove.
+  struct sigaction sa {};
+  sa.sa_handler = removeTemporariesAndDie;
+  sigemptyset(&sa.sa_mask);
+  gSignalFiles.clear();
+  gSignalDirs.clear();
+  gSignalFiles.reserve(mOutputs.size());
+  gSignalDirs.reserve(64);
+  sigaction(SIGINT, &sa, &gOldInt);
+  sigaction(SIGTERM, &sa, &gOldTerm);
+  for (const Output& o : mOutputs) {
+    // The folders the output needs, outermost first.
+    std::vector<fs::path> missing;
+    for (fs::path d = fs::absolute(o.path).parent_path(); !d.empty() && !fs::exists(d, ec);
+         d = d.parent_path()) {
+      missing.insert(missing.begin(), d);
+      if (d == d.parent_path()) break;
+    }
+    for (const fs::path& d : missing) {
+      if (!fs::create_directory(d, ec) && ec)
+        throw Error(o.path + ": cannot create the folder " + d.string() + ": " + ec.message());
+      gArmed = 0;
+      mCreatedDirs.push_back(d.string());
+      gSignalDirs.push_back(d.string());
+      gArmed = 1;
+    }
+    const fs::path parent = fs::absolute(o.path).parent_path();
+    if (!fs::is_directory(parent, ec)) throw Error(o.path + ": " + parent.string() + " is not a folder");
+    const int fd = ::open(o.tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+    if (fd < 0)
+      throw Error(o.path + ": cannot create a file in " + parent.string() + ": " + std::strerror(errno));
+    ::close(fd);
+    gArmed = 0;
+    gSignalFiles.push_back(o.tmp);
+    gArmed = 1;
+  }
+}
+
+void OutputSet::commit() {
+  if (!mPrepared) throw Error("internal: output set committed before its check");
+  std::error_code ec;
+  for (Output& o : mOutputs) {
+    if (!o.written) {
+      fs::remove(o.tmp, ec);
+      continue;
+    }
+    fs::rename(o.tmp, o.path, ec);
+    if (ec) throw Error(o.path + ": could not move the finished file into place: " + ec.message());
+  }
+  mCommitted = true;
+  gArmed = 0;
+}
+
+void OutputSet::cleanUp() {
+  gArmed = 0;
+  std::error_code ec;
+  if (mPrepared)
+    for (const Output& o : mOutputs) fs::remove(o.tmp, ec);
+  for (auto it = mCreatedDirs.rbegin(); it != mCreatedDirs.rend(); ++it) fs::remove(*it, ec);
+}
+
+std::string OutputSet::temporaryFor(const std::string& path) {
+  if (!gOpen || !gOpen->mPrepared || gOpen->mCommitted) return {};
+  const std::string key = keyOf(path);
+  for (const Output& o : gOpen->mOutputs)
+    if (o.key == key) return o.tmp;
+  return {};
+}
+
+void OutputSet::markWritten(const std::string& path) {
+  if (!gOpen) return;
+  const std::string key = keyOf(path);
+  for (Output& o : gOpen->mOutputs)
+    if (o.key == key) o.written = true;
 }
 
 }  // namespace grin

@@ -1,19 +1,67 @@
 /// @file file.h
-/// @brief Writing a file whole or not at all: into a temporary beside it, renamed into place.
+/// @brief Writing files whole or not at all: into a temporary beside each, renamed into place;
+/// and the set of files a run writes, checked before the work and renamed together after it.
 #pragma once
 
 #include <functional>
 #include <string>
+#include <vector>
 
 namespace grin {
 
 /// Calls `write(tmp)` to write a temporary file in `path`'s folder, then renames it to `path`.
 /// If `write` returns false or throws, or the rename fails, the temporary is removed and
 /// grin::Error names `path` and `what` ("the PNG file"); an existing `path` is left untouched.
+/// While an OutputSet that holds `path` is open, the temporary is the set's and the rename
+/// waits for OutputSet::commit.
 void writeAtomically(const std::string& path, const std::string& what,
                      const std::function<bool(const std::string& tmp)>& write);
 
 /// Writes `text` to `path` with writeAtomically.
 void writeTextAtomically(const std::string& path, const std::string& text);
+
+/// The files one run writes, all of them or none (docs/bad-inputs.md).
+///
+/// Before the work: add() every output and addInput() every file the run reads, then check():
+/// it refuses an output that is an input, or another output, or a folder, or an existing file
+/// (unless `overwrite`), and creates each output's temporary (and the folders it needs), so an
+/// unwritable place fails before any work. writeAtomically then fills the temporaries, and
+/// commit() renames them all into place at the end. If the set is destroyed uncommitted (an
+/// error), or the process gets SIGINT or SIGTERM, the temporaries and the folders check()
+/// created are removed.
+/// @warning One set open at a time, in the main thread.
+class OutputSet {
+ public:
+  explicit OutputSet(bool overwrite);
+  ~OutputSet();
+  OutputSet(const OutputSet&) = delete;
+  OutputSet& operator=(const OutputSet&) = delete;
+
+  void add(const std::string& path);
+  void addInput(const std::string& path);
+  /// Checks the outputs against each other and the inputs; the first call also creates the
+  /// temporaries. May be called again after more addInput() (inputs found while loading).
+  void check();
+  /// Renames every written temporary into place; removes those never written.
+  void commit();
+
+  /// The temporary for `path` if the open set holds it, else empty (for writeAtomically).
+  static std::string temporaryFor(const std::string& path);
+  /// Marks the temporary of `path` written (for writeAtomically).
+  static void markWritten(const std::string& path);
+
+ private:
+  struct Output {
+    std::string path, key, tmp;
+    bool written = false;
+  };
+  void cleanUp();
+
+  bool mOverwrite;
+  bool mPrepared = false, mCommitted = false;
+  std::vector<Output> mOutputs;
+  std::vector<std::string> mInputs;
+  std::vector<std::string> mCreatedDirs;  ///< deepest last
+};
 
 }  // namespace grin
