@@ -3,11 +3,16 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <array>
+#include <cerrno>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <set>
 #include <sstream>
+#include <unordered_map>
 
 #include "grin/error.h"
 #include "grin/geometry/geometry.h"
@@ -22,11 +27,101 @@ namespace {
 using json = nlohmann::json;
 constexpr double kPi = 3.14159265358979323846;
 
+/// Appends a short text of `j` to `out`, stopping once `out` is longer than `limit`: a value is
+/// never dumped whole into a message (it may be huge or deeply nested).
+void brief(const json& j, std::string& out, std::size_t limit) {
+  if (out.size() > limit) return;
+  if (j.is_array() || j.is_object()) {
+    out += j.is_array() ? '[' : '{';
+    bool first = true;
+    for (auto it = j.begin(); it != j.end() && out.size() <= limit; ++it, first = false) {
+      if (!first) out += ',';
+      if (j.is_object()) out += json(it.key().substr(0, limit)).dump() + ":";
+      brief(*it, out, limit);
+    }
+    out += j.is_array() ? ']' : '}';
+  } else if (j.is_string()) {
+    out += json(j.get_ref<const std::string&>().substr(0, limit)).dump();
+  } else {
+    out += j.dump();
+  }
+}
+
 std::string describe(const json& j) {
-  std::string s = j.dump();
+  std::string s;
+  brief(j, s, 60);
   if (s.size() > 60) s = s.substr(0, 57) + "...";
   return s;
 }
+
+/// Nesting deeper than this is refused on input (scenes need fewer than 10 levels).
+constexpr std::size_t kMaxDepth = 64;
+/// Scene files larger than this are refused (the largest shipped scene is a few kB).
+constexpr std::size_t kMaxSceneBytes = std::size_t(64) << 20;
+
+/// Builds the JSON document like nlohmann's own parser, and also refuses duplicate keys and
+/// nesting deeper than kMaxDepth, naming the JSON pointer of the fault.
+class SceneSax {
+ public:
+  explicit SceneSax(json& root) : mDom(root, false) {}
+  const std::string& error() const { return mError; }
+
+  bool null() { return value(mDom.null()); }
+  bool boolean(bool v) { return value(mDom.boolean(v)); }
+  bool number_integer(json::number_integer_t v) { return value(mDom.number_integer(v)); }
+  bool number_unsigned(json::number_unsigned_t v) { return value(mDom.number_unsigned(v)); }
+  bool number_float(json::number_float_t v, const json::string_t& s) { return value(mDom.number_float(v, s)); }
+  bool string(json::string_t& v) { return value(mDom.string(v)); }
+  bool binary(json::binary_t& v) { return value(mDom.binary(v)); }
+  bool start_object(std::size_t n) { return open(true) && mDom.start_object(n); }
+  bool key(json::string_t& k) {
+    Frame& f = mStack.back();
+    f.key = k;
+    if (!f.keys.insert(k).second) return fail("duplicate key \"" + k.substr(0, 60) + "\" (a key may appear once)");
+    return mDom.key(k);
+  }
+  bool end_object() { mStack.pop_back(); return value(mDom.end_object()); }
+  bool start_array(std::size_t n) { return open(false) && mDom.start_array(n); }
+  bool end_array() { mStack.pop_back(); return value(mDom.end_array()); }
+  bool parse_error(std::size_t, const std::string&, const nlohmann::detail::exception& e) {
+    std::string what = e.what();
+    const auto close = what.find("] ");
+    if (what.rfind("[json.exception.", 0) == 0 && close != std::string::npos) what = what.substr(close + 2);
+    if (e.id == 406) return fail(what + " (a number must fit in a double)");
+    return fail("not valid JSON: " + what);
+  }
+
+ private:
+  struct Frame {
+    bool object;
+    std::set<std::string> keys;
+    std::string key;
+    std::size_t index = 0;
+  };
+  std::string pointer() const {
+    std::string p;
+    for (const Frame& f : mStack) p += "/" + (f.object ? f.key.substr(0, 60) : std::to_string(f.index));
+    return p.empty() ? "/" : p;
+  }
+  bool fail(const std::string& what) {
+    if (mError.empty()) mError = pointer() + ": " + what;
+    return false;
+  }
+  bool open(bool object) {
+    if (mStack.size() >= kMaxDepth)
+      return fail("nested deeper than " + std::to_string(kMaxDepth) + " levels");
+    mStack.push_back({object, {}, {}, 0});
+    return true;
+  }
+  bool value(bool ok) {
+    if (!mStack.empty() && !mStack.back().object) ++mStack.back().index;
+    return ok;
+  }
+
+  nlohmann::detail::json_sax_dom_parser<json> mDom;
+  std::vector<Frame> mStack;
+  std::string mError;
+};
 
 /// A JSON value with the pointer that reached it, so that errors name the field.
 class Field {
@@ -84,6 +179,9 @@ class Field {
   std::int64_t integer(std::int64_t lo, std::int64_t hi) const {
     if (!mJ.is_number_integer() && !mJ.is_number_unsigned())
       fail("must be a whole number, got " + describe(mJ));
+    if (mJ.is_number_unsigned() && mJ.get<std::uint64_t>() > std::uint64_t(INT64_MAX))
+      fail("must be between " + std::to_string(lo) + " and " + std::to_string(hi) + ", got " +
+           std::to_string(mJ.get<std::uint64_t>()));
     const std::int64_t v = mJ.get<std::int64_t>();
     if (v < lo || v > hi)
       fail("must be between " + std::to_string(lo) + " and " + std::to_string(hi) + ", got " +
@@ -120,6 +218,12 @@ class Field {
   std::string mPtr;
   const std::string& mFile;
 };
+
+/// The input files of the scene being parsed (Scene::inputFiles).
+thread_local std::vector<std::string>* tInputs = nullptr;
+void noteInput(const std::string& path) {
+  if (tInputs) tInputs->push_back(path);
+}
 
 MediumPtr parseMedium(const Field& f) {
   const std::string type = f.at("type").string();
@@ -167,7 +271,7 @@ MediumPtr parseMedium(const Field& f) {
                                               f.directionOr("axis", {0, 0, 1}));
   }
   if (type == "vdb") {
-    f.allowOnly({"type", "file", "grid", "interpolation"});
+    f.allowOnly({"type", "file", "grid", "interpolation", "made_by"});
     const Field file = f.at("file");
     std::filesystem::path p = file.string();
     // A relative path is read from the scene file's folder.
@@ -178,6 +282,11 @@ MediumPtr parseMedium(const Field& f) {
     if (f.has("interpolation") && !parseInterpolation(f.at("interpolation").string(), interp))
       f.at("interpolation").fail("unknown interpolation \"" + f.at("interpolation").string() +
                                  "\" (known: trilinear, tricubic)");
+    noteInput(p.string());
+    // A grid made by a command (not shipped): the message says how to make it.
+    std::error_code ec;
+    if (f.has("made_by") && !std::filesystem::exists(p, ec))
+      file.fail(p.string() + ": no such file; make it with: " + f.at("made_by").string());
     try {
       auto grid = readVdbGrid(p.string(), gridName);
       return std::make_shared<VdbMedium>(grid, interp, p.string() + ": grid \"" + gridName + "\"");
@@ -302,6 +411,11 @@ Shape parseShape(const Field& f) {
   return s;
 }
 
+/// A generated sphere of at most this many rings x segments (2 triangles each).
+constexpr double kMaxGeneratedQuads = 4e6;
+/// Rays of all seeds together at most (56 bytes each, before any path is traced).
+constexpr std::int64_t kMaxSeeds = 20000000;
+
 TriangleMesh parseMesh(const Field& f) {
   f.allowOnly({"file", "generate", "center", "axis", "radius", "length", "rings", "segments", "scale",
                "translate"});
@@ -310,6 +424,7 @@ TriangleMesh parseMesh(const Field& f) {
     std::filesystem::path p = f.at("file").string();
     if (p.is_relative() && f.file() != "<string>")
       p = std::filesystem::path(f.file()).parent_path() / p;
+    noteInput(p.string());
     try {
       mesh = loadMesh(p.string());
     } catch (const Error& e) {
@@ -320,6 +435,11 @@ TriangleMesh parseMesh(const Field& f) {
     const int segments = f.has("segments") ? static_cast<int>(f.at("segments").integer(3, 100000)) : 64;
     if (g == "sphere") {
       const int rings = f.has("rings") ? static_cast<int>(f.at("rings").integer(2, 100000)) : 32;
+      if (double(rings) * segments > kMaxGeneratedQuads)
+        f.at(f.has("segments") ? "segments" : "rings")
+            .fail(std::to_string(rings) + " rings x " + std::to_string(segments) +
+                  " segments: more than " + std::to_string(std::int64_t(kMaxGeneratedQuads)) +
+                  " quads (a mesh of that many triangles belongs in a file)");
       mesh = makeSphereMesh(f.vec3Or("center", {}), f.at("radius").positive(), rings, segments);
     } else if (g == "cylinder") {
       mesh = makeCylinderMesh(f.vec3Or("center", {}), f.directionOr("axis", {0, 0, 1}),
@@ -332,7 +452,119 @@ TriangleMesh parseMesh(const Field& f) {
   }
   if (f.has("scale") || f.has("translate"))
     mesh.transform(f.has("scale") ? f.at("scale").positive() : 1.0, f.vec3Or("translate", {}));
+  // Checked as placed: a scale or a generator can make coordinates infinite or triangles vanish.
+  try {
+    validateMesh(mesh, f.has("file") ? f.at("file").string() : "the generated mesh");
+  } catch (const Error& e) {
+    (f.has("scale") ? f.at("scale") : f.has("generate") ? f.at("generate") : f.at("file"))
+        .fail(std::string(e.what()) + (f.has("scale") || f.has("translate") ? " (after scale and translate)" : ""));
+  }
   return mesh;
+}
+
+/// The surface mask examines, for each shape, the cells of its box and, for each triangle, the
+/// cells of its box (geometry.cpp). At most this many in all: a build of a few seconds.
+constexpr double kMaxMaskWork = 2e8;
+
+/// Refuses a cell size whose cell indices overflow an int or whose mask would take too long to
+/// build; `at` names "/geometry/cell" (or the root, for the default cell).
+void checkCellWork(const std::vector<SceneObject>& objects, const Box& scene, double cell, const Field& at) {
+  auto cellText = [&] {
+    std::ostringstream s;
+    s << "a cell of " << cell;
+    return s.str();
+  };
+  double far = 0;
+  for (int i = 0; i < 3; ++i) far = std::fmax(far, std::fmax(std::fabs(scene.lo[i]), std::fabs(scene.hi[i])));
+  if (!(far / cell < 1e9))
+    at.fail(cellText() + " is too small for /bounds: cell indices would overflow (at most 1e9 cells from "
+            "the origin to the far corner of the box)");
+  auto cells = [&](const Box& b) {
+    double n = 1;
+    for (int i = 0; i < 3; ++i) {
+      const double lo = std::fmax(b.lo[i], scene.lo[i]), hi = std::fmin(b.hi[i], scene.hi[i]);
+      if (!(lo <= hi)) return 0.0;
+      n *= std::floor(hi / cell + 0.02) - std::floor(lo / cell - 0.02) + 1;
+    }
+    return n;
+  };
+  double work = 0;
+  for (const SceneObject& o : objects) {
+    if (!o.isMesh) {
+      work += cells(o.shape.bounds(scene));
+    } else {
+      for (const auto& t : o.mesh.triangles) {
+        const Vec3 &a = o.mesh.vertices[t[0]], &b = o.mesh.vertices[t[1]], &c = o.mesh.vertices[t[2]];
+        Box tb;
+        for (int i = 0; i < 3; ++i) {
+          tb.lo[i] = std::fmin(a[i], std::fmin(b[i], c[i]));
+          tb.hi[i] = std::fmax(a[i], std::fmax(b[i], c[i]));
+        }
+        work += cells(tb);
+        if (work > kMaxMaskWork) break;
+      }
+    }
+    if (work > kMaxMaskWork) {
+      std::ostringstream s;
+      s << cellText() << " makes the surface mask examine more than " << kMaxMaskWork
+        << " cells (object \"" << o.name << "\" reaches the limit): choose a larger /geometry/cell";
+      at.fail(s.str());
+    }
+  }
+}
+
+/// Whether a mesh bounds a volume the right way round: every edge (vertices joined by position)
+/// shared by exactly two triangles that run it in opposite directions, and a positive signed
+/// volume (outward normals). Returns the fault, or empty.
+std::string closureFault(const TriangleMesh& m) {
+  std::map<std::array<double, 3>, std::uint32_t> byPosition;
+  std::vector<std::uint32_t> id(m.vertices.size());
+  for (std::size_t i = 0; i < m.vertices.size(); ++i)
+    id[i] = byPosition.emplace(std::array<double, 3>{m.vertices[i].x, m.vertices[i].y, m.vertices[i].z},
+                               static_cast<std::uint32_t>(byPosition.size()))
+                .first->second;
+  // Directed edge -> uses; a closed, consistently wound surface has each directed edge once and
+  // its reverse once.
+  std::unordered_map<std::uint64_t, int> directed;
+  auto key = [](std::uint32_t a, std::uint32_t b) { return (std::uint64_t(a) << 32) | b; };
+  directed.reserve(3 * m.triangles.size());
+  for (const auto& t : m.triangles)
+    for (int k = 0; k < 3; ++k) ++directed[key(id[t[k]], id[t[(k + 1) % 3]])];
+  std::size_t open = 0, flipped = 0;
+  std::pair<std::uint32_t, std::uint32_t> firstOpen{}, firstFlipped{};
+  for (const auto& t : m.triangles)  // in triangle order: the first fault is reproducible
+    for (int k = 0; k < 3; ++k) {
+      const std::uint32_t a = id[t[k]], b = id[t[(k + 1) % 3]];
+      const int uses = directed[key(a, b)];
+      const auto back = directed.find(key(b, a));
+      if (uses > 1) {
+        if (flipped++ == 0) firstFlipped = {a, b};
+      } else if (back == directed.end()) {
+        if (open++ == 0) firstOpen = {a, b};
+      }
+    }
+  std::vector<Vec3> at(byPosition.size());
+  for (const auto& [p, i] : byPosition) at[i] = Vec3(p[0], p[1], p[2]);
+  auto edgeText = [&](std::pair<std::uint32_t, std::uint32_t> e) {
+    std::ostringstream s;
+    s << "(" << at[e.first].x << ", " << at[e.first].y << ", " << at[e.first].z << ") to (" << at[e.second].x
+      << ", " << at[e.second].y << ", " << at[e.second].z << ")";
+    return s.str();
+  };
+  if (open)
+    return "the mesh is not closed: " + std::to_string(open) + " edges belong to one triangle only, the first " +
+           edgeText(firstOpen) + " (\"inside\" and \"outside\" media need a closed surface)";
+  if (flipped)
+    return "the mesh is not consistently wound: " + std::to_string(flipped) +
+           " edges are run the same way by two triangles, the first " + edgeText(firstFlipped);
+  double volume = 0;
+  const Vec3 o = m.bounds().lo;
+  for (const auto& t : m.triangles)
+    volume += dot(m.vertices[t[0]] - o, cross(m.vertices[t[1]] - o, m.vertices[t[2]] - o)) / 6;
+  if (!(volume > 0))
+    return "the mesh is wound inward (its triangles' normals point in: signed volume " + std::to_string(volume) +
+           "); reverse the order of every triangle's vertices";
+  return {};
 }
 
 void parseObjects(const Field& root, Scene& scene) {
@@ -352,6 +584,10 @@ void parseObjects(const Field& root, Scene& scene) {
     }
     o.insideMedium = f.has("inside") ? mediumIndex(f.at("inside"), scene) : scene.ambient;
     o.outsideMedium = f.has("outside") ? mediumIndex(f.at("outside"), scene) : scene.ambient;
+    if (o.isMesh && o.insideMedium != o.outsideMedium) {
+      const std::string fault = closureFault(o.mesh);
+      if (!fault.empty()) f.at("mesh").fail(fault);
+    }
     const std::string kind = f.has("surface") ? f.at("surface").string() : "dielectric";
     bool known = false;
     for (SurfaceKind k : {SurfaceKind::Dielectric, SurfaceKind::Mirror, SurfaceKind::Diffuse,
@@ -374,6 +610,9 @@ void parseObjects(const Field& root, Scene& scene) {
     g.allowOnly({"cell"});
     if (g.has("cell")) cell = g.at("cell").positive();
   }
+  checkCellWork(objects, scene.bounds, cell,
+                root.has("geometry") && root.at("geometry").has("cell") ? root.at("geometry").at("cell")
+                                                                        : root);
   scene.geometry = std::make_shared<Geometry>(std::move(objects), scene.bounds, cell);
 }
 
@@ -401,6 +640,7 @@ void parseSeeds(const Field& list, std::uint64_t randomSeed, std::vector<Seed>& 
       for (std::size_t k = 0; k < rays.array().size(); ++k) {
         const Field r = rays.at(k);
         r.allowOnly({"origin", "direction", "wavelength"});
+        if (std::int64_t(out.size()) >= kMaxSeeds) r.fail("more than " + std::to_string(kMaxSeeds) + " rays in all the seeds");
         out.push_back({r.at("origin").vec3(), r.at("direction").direction(),
                        r.has("wavelength") ? r.at("wavelength").positive() : wl});
       }
@@ -413,7 +653,7 @@ void parseSeeds(const Field& list, std::uint64_t randomSeed, std::vector<Seed>& 
       k = normalize(k - d * dot(k, d));
       const double half = f.at("half_angle_deg").number();
       if (!(half >= 0 && half < 180)) f.at("half_angle_deg").fail("must be in [0, 180)");
-      const auto count = f.at("count").integer(1, 100000000);
+      const auto count = f.at("count").integer(1, kMaxSeeds - std::int64_t(out.size()));
       for (std::int64_t j = 0; j < count; ++j) {
         const double a = count == 1 ? 0.0 : (-half + 2.0 * half * j / double(count - 1)) * kPi / 180;
         out.push_back({o, rotate(d, k, a), wl});
@@ -431,7 +671,9 @@ void parseSeeds(const Field& list, std::uint64_t randomSeed, std::vector<Seed>& 
       const double h = f.has("height") ? f.at("height").nonNegative() : 0.0;
       const auto nx = f.at("nx").integer(1, 100000);
       const auto ny = f.has("ny") ? f.at("ny").integer(1, 100000) : 1;
-      if (nx * ny > 100000000) f.fail("more than 1e8 rays");
+      if (nx * ny > kMaxSeeds - std::int64_t(out.size()))
+        f.fail(std::to_string(nx) + " x " + std::to_string(ny) + " rays: more than " +
+               std::to_string(kMaxSeeds) + " rays in all the seeds");
       for (std::int64_t b = 0; b < ny; ++b)
         for (std::int64_t a = 0; a < nx; ++a) {
           const double x = nx == 1 ? 0.0 : w * (double(a) / double(nx - 1) - 0.5);
@@ -444,7 +686,7 @@ void parseSeeds(const Field& list, std::uint64_t randomSeed, std::vector<Seed>& 
       const Vec3 d = normalize(f.at("direction").direction());
       const double half = f.at("half_angle_deg").number();
       if (!(half >= 0 && half <= 180)) f.at("half_angle_deg").fail("must be in [0, 180]");
-      const auto count = f.at("count").integer(1, 100000000);
+      const auto count = f.at("count").integer(1, kMaxSeeds - std::int64_t(out.size()));
       const Vec3 u = anyPerpendicular(d), v = cross(d, u);
       const double cmin = std::cos(half * kPi / 180);
       const std::uint64_t stream = out.size();
@@ -555,12 +797,16 @@ void parseSources(const Field& list, Scene& scene) {
       src.position = f.at("center").vec3();
       src.axis = normalize(f.at("normal").direction());
       src.radius = f.at("radius").positive();
+      if (!(src.radius <= norm(scene.bounds.extent())))
+        f.at("radius").fail("is larger than the diagonal of /bounds");
     } else if (type == "beam") {
       f.allowOnly({"type", "name", "power", "spectrum", "center", "direction", "radius"});
       src.type = LightSource::Type::Beam;
       src.position = f.at("center").vec3();
       src.axis = normalize(f.at("direction").direction());
       src.radius = f.at("radius").positive();
+      if (!(src.radius <= norm(scene.bounds.extent())))
+        f.at("radius").fail("is larger than the diagonal of /bounds");
     } else if (type == "area") {
       f.allowOnly({"type", "name", "power", "spectrum", "object"});
       src.type = LightSource::Type::Area;
@@ -583,6 +829,9 @@ void parseSources(const Field& list, Scene& scene) {
     if (src.type != LightSource::Type::Area && !scene.bounds.contains(src.position))
       f.at(type == "point" ? "position" : "center").fail("lies outside /bounds");
     scene.sources.push_back(std::move(src));
+    double total = 0;
+    for (const auto& s : scene.sources) total += s.power;
+    if (!std::isfinite(total)) f.at("power").fail("the sources' powers add up to more than a double holds");
   }
 }
 
@@ -614,6 +863,10 @@ void parseReceivers(const Field& list, Scene& scene) {
     if (!size.value().is_array() || size.value().size() != 2) size.fail("must be [width, height]");
     r.width = size.at(0).positive();
     r.height = size.at(1).positive();
+    const double diag = norm(scene.bounds.extent());
+    for (int k = 0; k < 2; ++k)
+      if (!((k ? r.height : r.width) >= 1e-9 * diag && (k ? r.height : r.width) <= 1e9 * diag))
+        size.at(std::size_t(k)).fail("must be between 1e-9 and 1e9 times the diagonal of /bounds");
     if (f.has("pixels")) {
       const Field px = f.at("pixels");
       if (!px.value().is_array() || px.value().size() != 2) px.fail("must be [nx, ny]");
@@ -624,7 +877,20 @@ void parseReceivers(const Field& list, Scene& scene) {
   }
 }
 
-void parseIntegratorSettings(const Field& f, TraceSettings& s) {
+}  // namespace
+
+std::string stepFault(double step, const Box& box) {
+  const double diag = norm(box.extent());
+  if (step >= 1e-12 * diag && step <= diag) return {};
+  std::ostringstream m;
+  m << "a step of " << step << " is " << (step > diag ? "longer than the diagonal " : "below 1e-12 of the diagonal ")
+    << diag << " of /bounds (allowed: " << 1e-12 * diag << " to " << diag << ")";
+  return m.str();
+}
+
+namespace {
+
+void parseIntegratorSettings(const Field& f, TraceSettings& s, const Box& box) {
   f.allowOnly({"type", "step", "tolerance", "min_step", "max_step", "max_steps",
                "max_propagation", "boundary_tolerance"});
   if (f.has("type")) {
@@ -633,7 +899,11 @@ void parseIntegratorSettings(const Field& f, TraceSettings& s) {
       f.at("type").fail("unknown integrator \"" + name +
                         "\" (known: euler, rk4, sharma, symplectic, adaptive)");
   }
-  if (f.has("step")) s.step = f.at("step").positive();
+  if (f.has("step")) {
+    s.step = f.at("step").positive();
+    const std::string fault = stepFault(s.step, box);
+    if (!fault.empty()) f.at("step").fail(fault);
+  }
   if (f.has("tolerance")) s.tolerance = f.at("tolerance").positive();
   if (f.has("min_step")) s.minStep = f.at("min_step").positive();
   if (f.has("max_step")) s.maxStep = f.at("max_step").positive();
@@ -751,17 +1021,18 @@ void parseCameras(const Field& root, Scene& scene) {
 Scene parseScene(const std::string& text, const std::string& label,
                  std::optional<std::uint64_t> randomSeed) {
   json j;
-  try {
-    j = json::parse(text);
-  } catch (const json::parse_error& e) {
-    throw Error(label + ": not valid JSON: " + e.what());
-  }
+  SceneSax sax(j);
+  if (!json::sax_parse(text, &sax)) throw Error(label + ": " + sax.error());
   const Field root(j, "", label);
   root.allowOnly({"name", "description", "units", "seed", "bounds", "medium", "media", "objects",
                   "geometry", "seeds", "integrator", "sources", "receivers", "cameras",
                   "camera_settings"});
   Scene scene;
   scene.file = label;
+  tInputs = &scene.inputFiles;
+  struct Reset {
+    ~Reset() { tInputs = nullptr; }
+  } reset;
   scene.name = root.has("name") ? root.at("name").string() : std::string();
   if (root.has("units")) scene.unitMeters = unitMeters(root.at("units"));
   if (root.has("description")) root.at("description").string();
@@ -780,7 +1051,7 @@ Scene parseScene(const std::string& text, const std::string& label,
   parseMedia(root, scene);
   if (root.has("objects")) parseObjects(root, scene);
   else if (root.has("geometry")) root.at("geometry").fail("there are no objects to build geometry for");
-  if (root.has("integrator")) parseIntegratorSettings(root.at("integrator"), scene.settings);
+  if (root.has("integrator")) parseIntegratorSettings(root.at("integrator"), scene.settings, scene.bounds);
   if (root.has("sources")) parseSources(root.at("sources"), scene);
   if (root.has("receivers")) parseReceivers(root.at("receivers"), scene);
   parseCameras(root, scene);
@@ -793,12 +1064,27 @@ Scene parseScene(const std::string& text, const std::string& label,
 }
 
 Scene loadScene(const std::string& path, std::optional<std::uint64_t> randomSeed) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec))
+    throw Error(path + ": is a folder, not a scene file");
   std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error(path + ": cannot open the scene file");
-  std::stringstream ss;
-  ss << in.rdbuf();
+  if (!in) {
+    const int err = errno;
+    throw Error(path + ": cannot open the scene file: " +
+                (std::filesystem::exists(path, ec) ? std::strerror(err) : "no such file"));
+  }
+  // Read at most kMaxSceneBytes + 1: /dev/zero or an endless pipe ends here.
+  std::string text;
+  char buf[1 << 16];
+  while (in && text.size() <= kMaxSceneBytes) {
+    in.read(buf, sizeof buf);
+    text.append(buf, static_cast<std::size_t>(in.gcount()));
+  }
   if (in.bad()) throw Error(path + ": read error");
-  return parseScene(ss.str(), path, randomSeed);
+  if (text.size() > kMaxSceneBytes)
+    throw Error(path + ": larger than " + std::to_string(kMaxSceneBytes >> 20) +
+                " MB: not a scene file (meshes and grids go in files of their own)");
+  return parseScene(text, path, randomSeed);
 }
 
 }  // namespace grin

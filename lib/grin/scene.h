@@ -42,7 +42,12 @@ struct Scene {
   std::vector<Camera> cameras;
   RenderSettings cameraSettings;          ///< density estimation, Fresnel branching, shadow rays
   ProgressiveSettings progressive;        ///< progressive photon mapping (passes 0: off)
+  std::vector<std::string> inputFiles;    ///< files the scene reads (meshes, grids)
 };
+
+/// Why `step` is no integrator step for a scene in `box` (empty if it is one): steps shorter
+/// than 1e-12 of the box diagonal never move a ray, steps longer than it leave at once.
+std::string stepFault(double step, const Box& box);
 
 /// Reads and validates a scene file. Throws grin::Error naming the file and field.
 /// `randomSeed`, when given, replaces the file's "seed" (random seed generators use it).

@@ -342,6 +342,30 @@ std::vector<std::vector<std::size_t>> sourceWavelengthGroups(const Scene& scene,
   return order;
 }
 
+namespace {
+/// Receiver images of the batches in flight at most (the wave shrinks for large images; the
+/// sum stays in batch order, so results do not change).
+constexpr double kWaveBytes = 256.0 * (1 << 20);
+
+double tallyImageBytes(const Scene& scene) {
+  double b = 0;
+  for (const auto& r : scene.receivers) b += 3.0 * sizeof(double) * double(r.nx) * double(r.ny);
+  return b;
+}
+
+std::int64_t photonWave(const Scene& scene, int concurrency) {
+  const double per = tallyImageBytes(scene);
+  const std::int64_t byMemory = per > 0 ? static_cast<std::int64_t>(kWaveBytes / per) : INT64_MAX;
+  return std::max<std::int64_t>(1, std::min<std::int64_t>(4 * std::int64_t(concurrency), byMemory));
+}
+}  // namespace
+
+double renderPhotonsImageBytes(const Scene& scene, int threads) {
+  const int c = threads > 0 ? threads : tbb::this_task_arena::max_concurrency();
+  // The wave's tallies, the running sum and the images handed out.
+  return tallyImageBytes(scene) * double(photonWave(scene, c) + 2);
+}
+
 RenderResult renderPhotons(const Scene& scene, const PhotonSettings& settings) {
   const auto t0 = std::chrono::steady_clock::now();
   const PhotonRun run(scene, settings, false);
@@ -349,7 +373,7 @@ RenderResult renderPhotons(const Scene& scene, const PhotonSettings& settings) {
   const std::int64_t batches = (total + kBatch - 1) / kBatch;
   Tally sum(scene);
   tbb::task_arena arena(settings.threads > 0 ? settings.threads : tbb::task_arena::automatic);
-  const std::int64_t wave = std::max<std::int64_t>(1, 4 * arena.max_concurrency());
+  const std::int64_t wave = photonWave(scene, arena.max_concurrency());
   for (std::int64_t b0 = 0; b0 < batches; b0 += wave) {
     const std::int64_t nb = std::min(wave, batches - b0);
     std::vector<Tally> parts(static_cast<std::size_t>(nb), Tally(scene));

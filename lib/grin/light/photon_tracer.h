@@ -74,6 +74,10 @@ struct RenderResult {
   EnergyBudget total() const;
 };
 
+/// Bytes of receiver images renderPhotons holds at once with `threads` (0: all cores): a few
+/// batches' tallies in flight, the running sum and the result (for a memory check up front).
+double renderPhotonsImageBytes(const Scene& scene, int threads);
+
 /// Traces `settings.photons` photons from the scene's sources. Throws grin::Error if the scene
 /// has no sources.
 RenderResult renderPhotons(const Scene& scene, const PhotonSettings& settings);
