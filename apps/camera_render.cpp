@@ -1,4 +1,5 @@
 #include "camera_render.h"
+#include "progress.h"
 
 #include <chrono>
 #include <cstdio>
@@ -49,11 +50,11 @@ nlohmann::json renderCameras(const Scene& scene, const CameraLight& light, const
 
   for (const Camera& cam : scene.cameras) {
     const auto t0 = std::chrono::steady_clock::now();
+    Progress bar(o.quiet);
     auto progress = [&](std::size_t done, std::size_t total) {
-      if (!o.quiet)
-        std::fprintf(stderr, "\r  camera %s: %s %zu / %zu", cam.name.c_str(),
-                     progressive ? "photon pass" : "pixel", done, total);
-      if (!o.quiet && done == total) std::fprintf(stderr, "\n");
+      bar.update("camera " + cam.name + ": " + (progressive ? "photon pass " : "pixel ") +
+                     std::to_string(done) + " / " + std::to_string(total),
+                 std::int64_t(done), std::int64_t(total));
     };
     CameraImage img =
         progressive ? renderCameraProgressive(cam, in, s, scene.progressive.passes, scene.progressive.alpha,

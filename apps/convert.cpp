@@ -1,6 +1,7 @@
 // grin convert: analytic medium -> .vdb, .vti density -> .vdb index (Gladstone-Dale),
 // .vdb index -> .vti (for ParaView).
 #include "convert.h"
+#include "checks.h"
 
 #include <chrono>
 #include <cmath>
@@ -8,6 +9,7 @@
 #include <filesystem>
 
 #include "grin/error.h"
+#include "grin/file.h"
 #include "grin/media/vdb.h"
 #include "grin/media/voxelize.h"
 #include "grin/scene.h"
@@ -24,16 +26,17 @@ CLI::App* addConvert(CLI::App& app, ConvertOptions& o) {
       ".vdb (n = 1 + K rho), index .vdb -> .vti");
   c->add_option("input", o.input, "scene .json, .vti or .vdb")->required();
   c->add_option("-o,--output", o.output, "output .vdb or .vti")->required();
-  c->add_option("--voxel-size", o.voxelSize, "json -> vdb: voxel size (scene units)")->check(CLI::PositiveNumber);
+  c->add_option("--voxel-size", o.voxelSize, "json -> vdb: voxel size (scene units)")->check(kFinitePositive);
   c->add_option("--region", o.region, "json -> vdb: x0 y0 z0 x1 y1 z1 (default: the scene's bounds)")->expected(6);
-  c->add_option("--background", o.background, "index outside the grid (default: n at the region's first corner / the image's first point)")->check(CLI::PositiveNumber);
+  c->add_option("--background", o.background, "index outside the grid (default: n at the region's first corner / the image's first point)")->check(kFinitePositive);
   c->add_option("--tolerance", o.tolerance, "|n - background| at most this is not stored")->check(CLI::NonNegativeNumber);
   c->add_option("--min-index", o.minIndex, "json -> vdb: clamp n below (a fiber's cladding)")->check(CLI::NonNegativeNumber);
-  c->add_option("-K,--gladstone-dale", o.K, "vti -> vdb: Gladstone-Dale constant K, n = 1 + K rho");
+  c->add_option("-K,--gladstone-dale", o.K, "vti -> vdb: Gladstone-Dale constant K, n = 1 + K rho")->check(kFinitePositive);
   c->add_option("--array", o.array, "vti -> vdb: the density point array");
   c->add_option("--grid", o.grid, "grid name (written, or read from a .vdb)");
   c->add_flag("--overwrite", o.overwrite, "replace an existing output");
   c->add_flag("-q,--quiet", o.quiet, "print nothing but errors");
+  addMaxMemoryOption(c, o.maxMemoryGB);
   return c;
 }
 
@@ -59,15 +62,20 @@ std::string ext(const std::string& p) {
 int runConvert(const ConvertOptions& o) {
   const auto t0 = std::chrono::steady_clock::now();
   auto secs = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
-  if (fs::exists(o.output) && !o.overwrite)
-    throw Error(o.output + ": exists; pass --overwrite to replace it");
-  const fs::path parent = fs::path(o.output).parent_path();
-  if (!parent.empty() && !fs::exists(parent)) fs::create_directories(parent);
   const std::string in = ext(o.input), out = ext(o.output);
+  if (in == ".json" && out != ".vdb") throw Error(o.output + ": a scene converts to a .vdb");
+  if (in == ".vti" && out != ".vdb") throw Error(o.output + ": a .vti converts to a .vdb");
+  if (in == ".vdb" && out != ".vti") throw Error(o.output + ": a .vdb converts to a .vti");
+  OutputSet outputs(o.overwrite);
+  outputs.addInput(o.input);
+  outputs.add(o.output);
+  outputs.check();
   if (in == ".json") {
     if (out != ".vdb") throw Error(o.output + ": a scene converts to a .vdb");
     if (!(o.voxelSize > 0)) throw Error("--voxel-size: required to voxelize " + o.input);
     const Scene scene = loadScene(o.input);
+    for (const auto& f : scene.inputFiles) outputs.addInput(f);
+    outputs.check();
     VoxelizeOptions v;
     v.voxelSize = o.voxelSize;
     v.tolerance = o.tolerance;
@@ -80,11 +88,20 @@ int runConvert(const ConvertOptions& o) {
       for (int a = 0; a < 3; ++a)
         if (!(v.region.hi[a] > v.region.lo[a])) throw Error("--region: max must exceed min on every axis");
     }
+    // Voxels of the region (leaves of 4-byte floats where n varies; at most all of them).
+    double voxels = 1;
+    for (int a = 0; a < 3; ++a) voxels *= std::ceil((v.region.hi[a] - v.region.lo[a]) / o.voxelSize) + 1;
+    char what[64];
+    std::snprintf(what, sizeof what, "a grid of up to %.3g voxels", voxels);
+    checkMemory(o.input, {{"--voxel-size", voxels * 4.5, what}}, o.maxMemoryGB);
     const double n0 = scene.medium->index(v.region.lo);
+    if (!(o.minIndex < 1e30)) throw Error("--min-index: must be below 1e30 (a grid stores float indices), got " + std::to_string(o.minIndex));
     v.background = o.background > 0 ? o.background : std::fmax(n0, o.minIndex);
+    if (!(v.background < 1e30)) throw Error("--background: must be below 1e30 (a grid stores float indices)");
     if (!(v.background > 0)) throw Error(o.input + ": no valid index at the region's corner; give --background");
     auto g = voxelize(*scene.medium, v);
     writeVdbGrid(g, o.output);
+    outputs.commit();
     report(o, *g, secs());
     return 0;
   }
@@ -101,6 +118,7 @@ int runConvert(const ConvertOptions& o) {
     v.gridName = o.grid;
     auto g = vtk::vtiToIndexGrid(o.input, v);
     writeVdbGrid(g, o.output);
+    outputs.commit();
     report(o, *g, secs());
     return 0;
   }
@@ -108,6 +126,7 @@ int runConvert(const ConvertOptions& o) {
     if (out != ".vti") throw Error(o.output + ": a .vdb converts to a .vti");
     auto g = readVdbGrid(o.input, o.grid);
     vtk::indexGridToVti(*g, o.output);
+    outputs.commit();
     if (!o.quiet)
       std::printf("wrote      %s: point array \"n\" over the active box of grid \"%s\" (%.3f s)\n",
                   o.output.c_str(), o.grid.c_str(), secs());

@@ -10,6 +10,7 @@ struct ConvertOptions {
   std::string input, output, grid = "n", array = "density";
   double voxelSize = 0, background = -1, tolerance = 1e-7, minIndex = 0, K = NAN;
   std::vector<double> region;
+  double maxMemoryGB = 4.0;  ///< refuse grids estimated to need more
   bool overwrite = false, quiet = false;
 };
 

@@ -1,5 +1,6 @@
 // The grin command line: trace (ray paths to VTP + PNG), bench (speed against accuracy).
 #include <CLI/CLI.hpp>
+#include <vtkObject.h>
 
 #include <chrono>
 #include <cstdio>
@@ -12,8 +13,11 @@
 #include "bench_geometry.h"
 #include "bench_stability.h"
 #include "convert.h"
+#include "checks.h"
+#include "progress.h"
 #include "render.h"
 #include "grin/error.h"
+#include "grin/file.h"
 #include "grin/media/vdb.h"
 #include "grin/scene.h"
 #include "grin_vtk/image.h"
@@ -23,24 +27,41 @@ namespace fs = std::filesystem;
 
 namespace {
 
-/// Refuses to replace a file the user has unless --overwrite was given.
-void checkOutput(const std::string& path, bool overwrite) {
-  if (fs::exists(path) && !overwrite)
-    throw grin::Error(path + ": exists; pass --overwrite to replace it");
-  const fs::path parent = fs::path(path).parent_path();
-  if (!parent.empty() && !fs::exists(parent)) fs::create_directories(parent);
-}
-
 struct TraceOptions {
   std::string scene, output, png, integrator;
   double step = 0, tolerance = 0, maxPropagation = 0;
   long long maxSteps = 0;
   int threads = 0;
   long long seed = -1;
+  double maxMemoryGB = grin::apps::kDefaultMaxMemoryGB;
   bool overwrite = false, quiet = false, noPng = false;
 };
 
+/// The large allocations of a trace: the seeds and the recorded paths (points of about 170
+/// bytes with their VTK copy; a ray's points estimated from the box diagonal and the step,
+/// at most max_steps).
+std::vector<grin::apps::MemoryItem> traceMemory(const grin::Scene& scene) {
+  const grin::TraceSettings& cfg = scene.settings;
+  const double rays = double(scene.seeds.size());
+  const double byLength = 4 * grin::norm(scene.bounds.extent()) / cfg.step + 1000;
+  const double points = std::fmin(double(cfg.maxSteps), byLength);
+  char what[96];
+  std::snprintf(what, sizeof what, "%.0f rays of up to %.3g points", rays, points);
+  return {{"/seeds", rays * sizeof(grin::Seed), "the seeds"},
+          {double(cfg.maxSteps) < byLength ? "/integrator/max_steps" : "/integrator/step",
+           rays * points * 170, what}};
+}
+
 int runTrace(const TraceOptions& o) {
+  // Every output is checked before any work (grin/file.h).
+  std::string png = o.png;
+  if (png.empty() && !o.noPng) png = fs::path(o.output).replace_extension(".png").string();
+  grin::OutputSet outputs(o.overwrite);
+  outputs.addInput(o.scene);
+  outputs.add(o.output);
+  outputs.add(png);
+  outputs.check();
+
   grin::Scene scene = grin::loadScene(
       o.scene, o.seed >= 0 ? std::optional<std::uint64_t>(static_cast<std::uint64_t>(o.seed))
                            : std::nullopt);
@@ -48,24 +69,28 @@ int runTrace(const TraceOptions& o) {
   if (!o.integrator.empty() && !grin::parseIntegrator(o.integrator, cfg.integrator))
     throw grin::Error("--integrator: unknown integrator \"" + o.integrator +
                       "\" (known: euler, rk4, sharma, symplectic, adaptive)");
-  if (o.step > 0) cfg.step = o.step;
+  if (o.step > 0) {
+    const std::string fault = grin::stepFault(o.step, scene.bounds);
+    if (!fault.empty()) throw grin::Error("--step: " + fault);
+    cfg.step = o.step;
+  }
   if (o.tolerance > 0) cfg.tolerance = o.tolerance;
   if (o.maxSteps > 0) cfg.maxSteps = o.maxSteps;
   if (o.maxPropagation > 0) cfg.maxPropagation = o.maxPropagation;
 
-  std::string png = o.png;
-  if (png.empty() && !o.noPng) png = fs::path(o.output).replace_extension(".png").string();
-  checkOutput(o.output, o.overwrite);
-  if (!png.empty()) checkOutput(png, o.overwrite);
+  for (const auto& f : scene.inputFiles) outputs.addInput(f);
+  outputs.check();
+  grin::apps::checkMemory(o.scene, traceMemory(scene), o.maxMemoryGB);
 
   grin::Tracer tracer(scene.world(), scene.bounds, cfg);
   grin::TraceSummary sum;
+  grin::apps::Progress bar(o.quiet || scene.seeds.size() < 200);
   auto progress = [&](std::size_t done, std::size_t total) {
-    if (!o.quiet && total >= 200)
-      std::fprintf(stderr, "\r  tracing %zu / %zu rays", done, total);
+    bar.update("tracing " + std::to_string(done) + " / " + std::to_string(total) + " rays",
+               std::int64_t(done), std::int64_t(total));
   };
   const auto paths = tracer.traceAll(scene.seeds, o.threads, progress, &sum);
-  if (!o.quiet && scene.seeds.size() >= 200) std::fprintf(stderr, "\n");
+  bar.finish();
 
   auto pd = grin::vtk::pathsToPolyData(paths);
   grin::vtk::writePolyData(pd, o.output);
@@ -76,6 +101,7 @@ int runTrace(const TraceOptions& o) {
     std::sort(a, a + 3, [&](int i, int j) { return e[i] > e[j]; });
     grin::vtk::writePNG(grin::vtk::plotPaths(paths, scene.bounds, a[0], a[1]), png);
   }
+  outputs.commit();
   if (!o.quiet) {
     std::printf("scene      %s (%s medium, %s integrator)\n", scene.file.c_str(),
                 scene.medium->kind().c_str(), grin::integratorName(cfg.integrator));
@@ -110,6 +136,8 @@ int runTrace(const TraceOptions& o) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // VTK's own log would come before grin's message: grin reports the fault itself.
+  vtkObject::GlobalWarningDisplayOff();
   CLI::App app{"grin: light transport in media with a continuously varying refractive index"};
   app.require_subcommand(1);
 
@@ -120,14 +148,15 @@ int main(int argc, char** argv) {
   trace->add_option("--png", t.png, "PNG side view (default: beside the .vtp)");
   trace->add_flag("--no-png", t.noPng, "write no PNG");
   trace->add_option("--integrator", t.integrator, "euler | rk4 | sharma | symplectic | adaptive");
-  trace->add_option("--step", t.step, "arc-length step (first step if adaptive)")->check(CLI::PositiveNumber);
-  trace->add_option("--tolerance", t.tolerance, "adaptive: local error per unit length")->check(CLI::PositiveNumber);
-  trace->add_option("--max-steps", t.maxSteps, "steps per ray at most")->check(CLI::PositiveNumber);
-  trace->add_option("--max-propagation", t.maxPropagation, "arc length per ray at most")->check(CLI::PositiveNumber);
+  trace->add_option("--step", t.step, "arc-length step (first step if adaptive)")->check(grin::apps::kFinitePositive);
+  trace->add_option("--tolerance", t.tolerance, "adaptive: local error per unit length")->check(grin::apps::kFinitePositive);
+  trace->add_option("--max-steps", t.maxSteps, "steps per ray at most")->check(grin::apps::kPositiveWhole);
+  trace->add_option("--max-propagation", t.maxPropagation, "arc length per ray at most")->check(grin::apps::kFinitePositive);
   trace->add_option("--threads", t.threads, "threads (0: all cores)")->check(CLI::NonNegativeNumber);
-  trace->add_option("--seed", t.seed, "random seed (replaces the scene's)")->check(CLI::NonNegativeNumber);
+  trace->add_option("--seed", t.seed, "random seed (replaces the scene's)")->check(grin::apps::kSeedValue);
   trace->add_flag("--overwrite", t.overwrite, "replace existing output files");
   trace->add_flag("-q,--quiet", t.quiet, "print nothing but errors");
+  grin::apps::addMaxMemoryOption(trace, t.maxMemoryGB);
 
   grin::apps::BenchOptions b;
   CLI::App* bench = app.add_subcommand("bench", "benchmarks: figures printed, JSON and PNG charts written");

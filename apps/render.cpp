@@ -5,6 +5,8 @@
 #include "render.h"
 
 #include "camera_render.h"
+#include "checks.h"
+#include "progress.h"
 
 #include <nlohmann/json.hpp>
 
@@ -97,21 +99,56 @@ CLI::App* addRender(CLI::App& app, RenderOptions& o) {
   CLI::App* c = app.add_subcommand("render", "trace photons from the scene's sources; write receiver images (EXR, VTI, PNG) and summary.json");
   c->add_option("scene", o.scene, "scene file (JSON) with \"sources\" and \"receivers\"")->required();
   c->add_option("-o,--output", o.outDir, "output folder")->required();
-  c->add_option("--photons", o.photons, "photons emitted (all sources, split by power)")->check(CLI::PositiveNumber);
-  c->add_option("--seed", o.seed, "random seed (replaces the scene's)")->check(CLI::NonNegativeNumber);
+  c->add_option("--photons", o.photons, "photons emitted (all sources, split by power)")->check(kPositiveWhole);
+  c->add_option("--seed", o.seed, "random seed (replaces the scene's)")->check(kSeedValue);
   c->add_option("--threads", o.threads, "threads (0: all cores)")->check(CLI::NonNegativeNumber);
-  c->add_option("--step", o.step, "arc-length step of curved tracing (replaces the scene's)")->check(CLI::PositiveNumber);
+  c->add_option("--step", o.step, "arc-length step of curved tracing (replaces the scene's)")->check(kFinitePositive);
   c->add_option("--paths", o.paths, "also write the paths of this many photons (paths.vtp, paths.png)")->check(CLI::NonNegativeNumber);
   c->add_flag("--overwrite", o.overwrite, "replace existing output files");
   c->add_flag("-q,--quiet", o.quiet, "print nothing but errors");
+  addMaxMemoryOption(c, o.maxMemoryGB);
   return c;
 }
+
+namespace {
+/// The large allocations of a render: receiver images (photon batches in flight, the sum and the
+/// files), camera images, photon paths.
+std::vector<MemoryItem> renderMemory(const Scene& scene, const RenderOptions& o) {
+  std::vector<MemoryItem> items;
+  double pixels = 0;
+  for (const auto& r : scene.receivers) pixels += double(r.nx) * r.ny;
+  const double photonImages = renderPhotonsImageBytes(scene, o.threads);
+  for (std::size_t k = 0; k < scene.receivers.size(); ++k) {
+    const auto& r = scene.receivers[k];
+    const double px = double(r.nx) * r.ny;
+    items.push_back({"/receivers/" + std::to_string(k) + "/pixels", photonImages * px / pixels + 64 * px,
+                     "receiver images of " + std::to_string(r.nx) + " x " + std::to_string(r.ny) + " pixels"});
+  }
+  for (std::size_t k = 0; k < scene.cameras.size(); ++k) {
+    const auto& c = scene.cameras[k];
+    items.push_back({"/cameras/" + std::to_string(k) + "/resolution",
+                     double(c.width) * c.height * (kImageParts + 1) * 8 * 3,
+                     "camera images of " + std::to_string(c.width) + " x " + std::to_string(c.height) + " pixels"});
+  }
+  if (o.paths > 0) {
+    const Vec3 e = scene.bounds.extent();
+    const double points = std::fmin(double(scene.settings.maxSteps), 4 * norm(e) / scene.settings.step + 1000);
+    items.push_back({"--paths", double(o.paths) * points * 170, std::to_string(o.paths) + " photon paths"});
+  }
+  return items;
+}
+}  // namespace
 
 int runRender(const RenderOptions& o) {
   const auto tLoad = std::chrono::steady_clock::now();
   Scene scene = loadScene(o.scene, o.seed >= 0 ? std::optional<std::uint64_t>(o.seed) : std::nullopt);
-  if (o.step > 0) scene.settings.step = o.step;
+  if (o.step > 0) {
+    const std::string fault = stepFault(o.step, scene.bounds);
+    if (!fault.empty()) throw Error("--step: " + fault);
+    scene.settings.step = o.step;
+  }
   if (scene.sources.empty()) throw Error(o.scene + ": /sources: the scene has no light sources to render");
+  checkMemory(o.scene, renderMemory(scene, o), o.maxMemoryGB);
   const double loadSeconds = seconds(tLoad);
 
   // Every output is known before any work: refuse to replace files unless asked.
@@ -129,22 +166,28 @@ int runRender(const RenderOptions& o) {
   for (std::size_t i = 0; i < planned.size(); ++i)
     for (std::size_t j = 0; j < i; ++j)
       if (planned[i] == planned[j]) throw Error(planned[i] + ": two receivers write the same file; give them different names");
-  if (!o.overwrite)
-    for (const auto& p : planned)
-      if (fs::exists(p)) throw Error(p + ": exists; pass --overwrite to replace it");
-  fs::create_directories(dir);
+  if (fs::exists(dir) && !fs::is_directory(dir)) throw Error(o.outDir + ": exists and is not a folder");
+  OutputSet outputs(o.overwrite);
+  outputs.addInput(o.scene);
+  for (const auto& f : scene.inputFiles) outputs.addInput(f);
+  for (const auto& p : planned) outputs.add(p);
+  outputs.check();
 
   PhotonSettings ps;
   ps.photons = o.photons;
   ps.seed = scene.randomSeed;
   ps.threads = o.threads;
+  Progress bar(o.quiet);
   ps.progress = [&](std::int64_t done, std::int64_t total) {
-    if (!o.quiet) std::fprintf(stderr, "\r  photons %lld / %lld (%.0f%%)", (long long)done, (long long)total, 100.0 * done / total);
+    char text[96];
+    std::snprintf(text, sizeof text, "photons %lld / %lld (%.0f%%)", (long long)done, (long long)total,
+                  100.0 * done / total);
+    bar.update(text, done, total);
   };
   const auto tTrace = std::chrono::steady_clock::now();
   const RenderResult res = renderPhotons(scene, ps);
   const double traceSeconds = seconds(tTrace);
-  if (!o.quiet) std::fprintf(stderr, "\n");
+  bar.finish();
 
   const auto tWrite = std::chrono::steady_clock::now();
   json receivers = json::array();
@@ -222,6 +265,7 @@ int runRender(const RenderOptions& o) {
       {"photons_per_second", traceSeconds > 0 ? res.stats.photons / traceSeconds : 0.0},
       {"peak_memory_MB", peakMemoryMB()}};
   writeTextAtomically((dir / "summary.json").string(), summary.dump(2) + "\n");
+  outputs.commit();
 
   if (!o.quiet) {
     std::printf("scene      %s: %zu sources, %zu receivers\n", o.scene.c_str(), scene.sources.size(), scene.receivers.size());
@@ -255,8 +299,12 @@ CLI::App* addCompare(CLI::App& app, CompareOptions& o) {
 }
 
 int runCompare(const CompareOptions& o) {
-  for (const auto& p : {o.png, o.json})
-    if (!p.empty() && fs::exists(p) && !o.overwrite) throw Error(p + ": exists; pass --overwrite to replace it");
+  OutputSet outputs(o.overwrite);
+  outputs.addInput(o.a);
+  outputs.addInput(o.b);
+  outputs.add(o.json);
+  outputs.add(o.png);
+  outputs.check();
   auto load = [](const std::string& path, int& w, int& h, std::vector<double>& E, std::vector<double>& s) {
     const auto ch = readExr(path, w, h);
     auto find = [&](const char* name) -> const std::vector<float>& {
@@ -304,6 +352,7 @@ int runCompare(const CompareOptions& o) {
                                    vtk::plotImage(bottomUp(d), wa, ha, 0, hi, sc)}),
                   o.png);
   }
+  outputs.commit();
   return 0;
 }
 

@@ -12,6 +12,7 @@ struct RenderOptions {
   int threads = 0;
   double step = 0;           ///< > 0: replaces the scene's integrator step
   long long paths = 0;       ///< photon paths to write as VTP (0: none)
+  double maxMemoryGB = 4.0;  ///< refuse runs estimated to need more
   bool overwrite = false, quiet = false;
 };
 

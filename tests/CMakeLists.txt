@@ -14,6 +14,7 @@ add_executable(grin_tests
   test_photon_map.cpp
   test_camera.cpp
   test_camera_light.cpp
+  test_reliability.cpp
 )
 target_include_directories(grin_tests PRIVATE ${PROJECT_SOURCE_DIR}/apps)
 target_link_libraries(grin_tests PRIVATE grin_core Catch2::Catch2)

@@ -93,7 +93,7 @@ TEST_CASE("a missing scene file is named", "[scene][errors]") {
     loadScene("/nonexistent/scene.json");
     FAIL("accepted a missing file");
   } catch (const Error& e) {
-    CHECK(std::string(e.what()) == "/nonexistent/scene.json: cannot open the scene file");
+    CHECK(std::string(e.what()) == "/nonexistent/scene.json: cannot open the scene file: no such file");
   }
 }
 

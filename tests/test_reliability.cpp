@@ -1,0 +1,262 @@
+// Hostile input (issue 12, docs/bad-inputs.md): each case crashed, hung, ran out of memory or
+// gave wrong physics with exit 0 before; now each is a grin::Error naming the file and field.
+#include <catch2/catch.hpp>
+
+#include <openvdb/openvdb.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <unistd.h>
+
+#include "grin/error.h"
+#include "grin/file.h"
+#include "grin/media/vdb.h"
+#include "grin/scene.h"
+
+using namespace grin;
+namespace fs = std::filesystem;
+
+namespace {
+
+const std::string kSeeds =
+    R"("seeds": [{"type": "rays", "rays": [{"origin": [0, 0, -9], "direction": [0, 0, 1]}]}])";
+
+std::string errorOf(const std::string& text) {
+  try {
+    parseScene(text, "s.json");
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "(accepted)";
+}
+
+std::string ballScene(const std::string& geometry, const std::string& extra = "") {
+  return R"({"bounds": {"min": [-8, -8, -10], "max": [8, 8, 12]},
+    "media": {"glass": {"type": "homogeneous", "n": 1.5}},
+    "medium": {"type": "linear_n2", "n0": 1.0, "a": [0, 0.01, 0]},
+    "objects": [{"name": "ball", "shape": {"type": "sphere", "radius": 5}, "inside": "glass"})" +
+         extra + "]," + geometry + kSeeds + "}";
+}
+
+struct TempDir {
+  fs::path path;
+  TempDir() {
+    path = fs::temp_directory_path() / ("grin_reliability_" + std::to_string(::getpid()));
+    fs::create_directories(path);
+  }
+  ~TempDir() {
+    std::error_code ec;
+    fs::remove_all(path, ec);
+  }
+  std::string file(const std::string& name) const { return (path / name).string(); }
+};
+
+template <class F>
+double secondsOf(F&& f) {
+  const auto t0 = std::chrono::steady_clock::now();
+  f();
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+}  // namespace
+
+TEST_CASE("deep nesting is refused on input, not dumped into a message", "[scene][errors][reliability]") {
+  const std::string deep = std::string(100000, '[') + std::string(100000, ']');
+  CHECK_THAT(errorOf(deep), Catch::StartsWith("s.json: /0/0/0/") && Catch::Contains("nested deeper than 64"));
+  CHECK_THAT(errorOf(R"({"description": )" + deep + "}"),
+             Catch::StartsWith("s.json: /description/0/0") && Catch::Contains("nested deeper"));
+  // Just within the limit the value is parsed, and the message about it is short.
+  const std::string ok = std::string(60, '[') + std::string(60, ']');
+  const std::string msg = errorOf(R"({"name": )" + ok + "}");
+  CHECK_THAT(msg, Catch::StartsWith("s.json: /name: must be a string, got [[[["));
+  CHECK(msg.size() < 120);
+  // A huge value is described in a few characters.
+  std::string big = "[0";
+  for (int i = 0; i < 1000000; ++i) big += ",0";
+  CHECK(errorOf(R"({"name": )" + big + "]}").size() < 120);
+}
+
+TEST_CASE("JSON faults name the field: overflow, duplicate keys, huge integers", "[scene][errors][reliability]") {
+  CHECK_THAT(errorOf(R"({"bounds": {"min": [1e400, 0, 0]}})"),
+             Catch::StartsWith("s.json: /bounds/min/0: number overflow parsing '1e400'"));
+  CHECK_THAT(errorOf(R"({"bounds": {"min": [0, 0, 0], "min": [1, 1, 1]}})"),
+             Catch::StartsWith("s.json: /bounds/min: duplicate key \"min\""));
+  CHECK_THAT(errorOf(R"({"seed": 1, "seed": 2})"), Catch::StartsWith("s.json: /seed: duplicate key"));
+  CHECK_THAT(errorOf(ballScene("") .replace(1, 0, R"("seed": 18446744073709551615, )")),
+             Catch::StartsWith("s.json: /seed: must be between 0 and") &&
+                 Catch::Contains("got 18446744073709551615"));
+  CHECK_THAT(errorOf("{\"a\": 1} x"), Catch::StartsWith("s.json: /: not valid JSON"));
+}
+
+TEST_CASE("a geometry cell that overflows the cell index or the mask is refused", "[scene][geometry][errors][reliability]") {
+  // The default cell and a fine one build the mask around the ball.
+  REQUIRE_NOTHROW(parseScene(ballScene(""), "s.json"));
+  const Scene fine = parseScene(ballScene(R"("geometry": {"cell": 0.05},)"), "s.json");
+  CHECK(fine.geometry->maskCells() > 0);
+  // 1e-12 overflowed floor(p / cell) -> int: a mask of 0 cells, rays through the ball (exit 0).
+  CHECK_THAT(errorOf(ballScene(R"("geometry": {"cell": 1e-12},)")),
+             Catch::StartsWith("s.json: /geometry/cell: a cell of 1e-12 is too small") &&
+                 Catch::Contains("overflow"));
+  // 1e-4 ran for ever; now refused at once.
+  double s = secondsOf([&] {
+    CHECK_THAT(errorOf(ballScene(R"("geometry": {"cell": 1e-4},)")),
+               Catch::StartsWith("s.json: /geometry/cell: a cell of 0.0001 makes the surface mask examine") &&
+                   Catch::Contains("\"ball\""));
+  });
+  CHECK(s < 5);
+  // Mesh triangles count too.
+  s = secondsOf([&] {
+    CHECK_THAT(errorOf(ballScene(R"("geometry": {"cell": 2e-4},)",
+                                 R"(, {"name": "m", "mesh": {"generate": "sphere", "radius": 7, "rings": 8, "segments": 8}})")),
+               Catch::Contains("/geometry/cell") && Catch::Contains("\"m\""));
+  });
+  CHECK(s < 5);
+}
+
+TEST_CASE("scene files that are folders, endless or huge are refused", "[scene][errors][reliability]") {
+  TempDir dir;
+  auto errorOfLoad = [](const std::string& path) -> std::string {
+    try {
+      loadScene(path);
+    } catch (const Error& e) {
+      return e.what();
+    }
+    return "(accepted)";
+  };
+  CHECK_THAT(errorOfLoad(dir.path.string()), Catch::Contains("is a folder, not a scene file"));
+  CHECK_THAT(errorOfLoad("/dev/zero"), Catch::StartsWith("/dev/zero: larger than 64 MB"));
+}
+
+TEST_CASE("a truncated .vdb is a clean error at every length", "[vdb][errors][reliability]") {
+  openvdb::initialize();
+  TempDir dir;
+  auto g = openvdb::FloatGrid::create(1.0f);
+  g->setName("n");
+  for (int i = 0; i < 2000; ++i) g->tree().setValue(openvdb::Coord(i % 40, i % 7, i % 13), 1.2f + 1e-4f * i);
+  writeVdbGrid(g, dir.file("good.vdb"));
+  std::ifstream in(dir.file("good.vdb"), std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  REQUIRE(readVdbGridFromBytes(bytes.data(), bytes.size(), "good.vdb", "n")->activeVoxelCount() ==
+          g->activeVoxelCount());
+  int errors = 0, cuts = 0;
+  for (std::size_t n = 0; n < bytes.size(); n += 1 + n / 50, ++cuts) {
+    const std::string cut = bytes.substr(0, n);
+    try {
+      readVdbGridFromBytes(cut.data(), cut.size(), "cut.vdb", "n");
+    } catch (const Error& e) {
+      ++errors;
+      CHECK_THAT(e.what(), Catch::StartsWith("cut.vdb: not a readable .vdb file"));
+    }
+  }
+  CHECK(errors == cuts);
+  // Through the file reader: an 8-byte file and a folder.
+  std::ofstream(dir.file("eight.vdb"), std::ios::binary) << bytes.substr(0, 8);
+  CHECK_THROWS_WITH(readVdbGrid(dir.file("eight.vdb"), "n"),
+                    Catch::Contains("eight.vdb: not a readable .vdb file") && Catch::Contains("truncated"));
+  CHECK_THROWS_WITH(readVdbGrid(dir.path.string(), "n"), Catch::Contains("is a folder"));
+}
+
+TEST_CASE("a .vdb of one huge constant tile is refused at once, not densified", "[vdb][errors][reliability]") {
+  openvdb::initialize();
+  auto g = openvdb::FloatGrid::create(1.0f);
+  g->setName("n");
+  // One active tile of the root's children: 4096^3 voxels of n = 1.5 in a background of 1.
+  g->tree().addTile(3, openvdb::Coord(0), 1.5f, true);
+  const double s = secondsOf([&] {
+    CHECK_THROWS_WITH(VdbMedium(g, VdbInterpolation::Trilinear, "big.vdb"),
+                      Catch::StartsWith("big.vdb: tiles of constant index") && Catch::Contains("4096 x 4096 x 4096"));
+  });
+  CHECK(s < 5);
+  // A small tile (one internal node, 128^3) still builds, its faces in the mask.
+  auto small = openvdb::FloatGrid::create(1.0f);
+  small->tree().addTile(2, openvdb::Coord(0), 1.5f, true);
+  VdbMedium m(small, VdbInterpolation::Trilinear, "small.vdb");
+  IndexSample in, out;
+  REQUIRE(m.eval(Vec3(64, 64, 64), in));
+  REQUIRE(m.eval(Vec3(-10, 64, 64), out));
+  CHECK(in.n == Approx(1.5));
+  CHECK(out.n == Approx(1.0));
+}
+
+TEST_CASE("meshes are checked as placed: finite, not degenerate, closed and outward", "[scene][geometry][errors][reliability]") {
+  TempDir dir;
+  auto meshScene = [&](const std::string& mesh, const std::string& media = R"(, "inside": "glass")") {
+    return R"({"bounds": {"min": [-8, -8, -10], "max": [8, 8, 12]},
+      "media": {"glass": {"type": "homogeneous", "n": 1.5}}, "medium": {"type": "homogeneous", "n": 1},
+      "objects": [{"name": "m", "mesh": )" + mesh + media + "}]," + kSeeds + "}";
+  };
+  auto load = [&](const std::string& text) -> std::string {
+    std::ofstream(dir.file("s.json")) << text;
+    try {
+      loadScene(dir.file("s.json"));
+    } catch (const Error& e) {
+      return e.what();
+    }
+    return "(accepted)";
+  };
+  const std::string tetra = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\n";
+  std::ofstream(dir.file("out.obj")) << tetra << "f 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n";
+  std::ofstream(dir.file("in.obj")) << tetra << "f 1 2 3\nf 1 4 2\nf 1 3 4\nf 2 4 3\n";
+  std::ofstream(dir.file("open.obj")) << tetra << "f 1 3 2\nf 1 2 4\nf 1 4 3\n";
+  CHECK(load(meshScene(R"({"file": "out.obj"})")) == "(accepted)");
+  CHECK_THAT(load(meshScene(R"({"file": "in.obj"})")),
+             Catch::Contains("s.json: /objects/0/mesh: the mesh is wound inward"));
+  CHECK_THAT(load(meshScene(R"({"file": "open.obj"})")),
+             Catch::Contains("s.json: /objects/0/mesh: the mesh is not closed: 3 edges"));
+  // Without media on either side (a receiver, say) an open mesh is fine.
+  CHECK(load(meshScene(R"({"file": "open.obj"})", R"(, "surface": "absorber")")) == "(accepted)");
+  CHECK_THAT(load(meshScene(R"({"file": "out.obj", "scale": 1e300})")),
+             Catch::Contains("s.json: /objects/0/mesh/scale:") && Catch::Contains("(after scale and translate)"));
+  CHECK_THAT(load(meshScene(R"({"generate": "cylinder", "radius": 1e-300, "length": 1})")),
+             Catch::Contains("s.json: /objects/0/mesh/generate:") && Catch::Contains("degenerate"));
+  CHECK_THAT(load(meshScene(R"({"generate": "sphere", "radius": 1, "rings": 100000, "segments": 100000})")),
+             Catch::Contains("s.json: /objects/0/mesh/segments:") && Catch::Contains("quads"));
+}
+
+TEST_CASE("nonsense numbers are errors naming the field", "[scene][errors][reliability]") {
+  const std::string box = R"("bounds": {"min": [-8, -8, -10], "max": [8, 8, 12]}, "medium": {"type": "homogeneous", "n": 1})";
+  const std::string rays = R"(, "seeds": [{"type": "rays", "rays": [{"origin": [0, 0, 0], "direction": [0, 0, 1]}]}])";
+  CHECK_THAT(errorOf("{" + box + rays + R"(, "integrator": {"step": 1e-300}})"),
+             Catch::StartsWith("s.json: /integrator/step: a step of 1e-300 is below 1e-12 of the diagonal"));
+  CHECK_THAT(errorOf("{" + box + rays + R"(, "integrator": {"step": 1e300}})"),
+             Catch::StartsWith("s.json: /integrator/step: a step of 1e+300 is longer than the diagonal"));
+  CHECK(stepFault(0.01, Box{{0, 0, 0}, {1, 1, 1}}).empty());
+  CHECK_THAT(errorOf("{" + box + R"(, "seeds": [{"type": "fan", "origin": [0, 0, 0], "direction": [0, 0, 1], "half_angle_deg": 1, "count": 100000000}]})"),
+             Catch::StartsWith("s.json: /seeds/0/count: must be between 1 and 20000000"));
+  const std::string screen = R"(, "objects": [{"name": "screen", "surface": "receiver", "shape": {"type": "disk", "center": [0, 0, 9], "normal": [0, 0, -1], "radius": 6}}])";
+  const std::string led = R"({"type": "led", "center": [0, 0, 0], "normal": [0, 0, 1], "radius": 1, "power": 1.7e308})";
+  CHECK_THAT(errorOf("{" + box + screen + R"(, "sources": [)" + led + "," + led + "]}"),
+             Catch::StartsWith("s.json: /sources/1/power: the sources' powers add up"));
+  CHECK_THAT(errorOf("{" + box + screen + R"(, "sources": [{"type": "led", "center": [0, 0, 0], "normal": [0, 0, 1], "radius": 1e300, "power": 1}]})"),
+             Catch::StartsWith("s.json: /sources/0/radius: is larger than the diagonal"));
+  CHECK_THAT(errorOf("{" + box + screen + R"(, "sources": [{"type": "point", "position": [0, 0, 0], "power": 1}],
+                     "receivers": [{"object": "screen", "size": [1e-300, 1]}]})"),
+             Catch::StartsWith("s.json: /receivers/0/size/0: must be between 1e-9 and 1e9 times"));
+}
+
+TEST_CASE("every shipped scene loads from a fresh clone, or says how to make what it needs", "[scene][reliability]") {
+  int scenes = 0;
+  for (const auto& e : fs::directory_iterator(std::string(GRIN_DATA_DIR) + "/scenes")) {
+    if (e.path().extension() != ".json") continue;
+    ++scenes;
+    INFO(e.path());
+    const std::string text = [&] {
+      std::ifstream in(e.path());
+      return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    }();
+    try {
+      loadScene(e.path().string());
+    } catch (const Error& err) {
+      // Only a grid made by a command may be missing, and the message gives the command.
+      CHECK(text.find("\"made_by\"") != std::string::npos);
+      CHECK_THAT(err.what(), Catch::Contains("no such file; make it with: grin convert"));
+    }
+  }
+  CHECK(scenes >= 10);
+  // The mesh scene: the prism from its OBJ file, closed and outward.
+  const Scene prism = loadScene(std::string(GRIN_DATA_DIR) + "/scenes/prism_mesh.json");
+  REQUIRE(prism.geometry);
+  CHECK(prism.geometry->triangleCount() == 8);
+}
