@@ -58,7 +58,7 @@ TEST_CASE("grid and random seeds", "[scene]") {
 TEST_CASE("malformed scenes are rejected with the file, the field and the fault", "[scene][errors]") {
   struct Bad { std::string text, message; };
   const Bad cases[] = {
-      {"{ not json", "s.json: not valid JSON"},
+      {"{ not json", "s.json: /: not valid JSON"},
       {"[1, 2]", "s.json: /: must be an object"},
       {scene(kMedium, kSeeds, R"("x": 1)"), "s.json: /: unknown field \"x\""},
       {"{" + kMedium + "," + kSeeds + "}", "s.json: /: missing required field \"bounds\""},

@@ -71,7 +71,7 @@ CASES = {
                   "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/geometry/cell", "larger"], ["o.vtp"]),
     "mesh-is-folder": ({"m/x": "", "s.json": json.dumps(with_(BALL, ["objects", 0], {
                             "name": "ball", "mesh": {"file": "m"}, "inside": "glass"}))},
-                       "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/objects/0/mesh/file"], ["o.vtp"]),
+                       "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/objects/0/mesh/file", "is a folder"], ["o.vtp"]),
     # .vdb media (good.vdb is made by grin convert in the fixture)
     "vdb-truncated": ({"s.json": json.dumps(dict(BALL, medium={"type": "vdb", "file": "cut.vdb"}))},
                       "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/medium/file", "cut.vdb", "truncated"], ["o.vtp"]),
@@ -101,6 +101,53 @@ CASES = {
                               ["b.exr", "is an input"], []),
     "convert-onto-input": ({"s.json": json.dumps(BALL)}, "convert {d}/good.vdb -o {d}/good.vdb --overwrite",
                            ["good.vdb"], []),
+    # memory and sizes
+    "receiver-16384-pixels": ({"s.json": json.dumps(with_(LIT, ["receivers", 0, "pixels"], [16384, 16384]))},
+                              "render {d}/s.json -o {d}/out --photons 100", ["s.json", "/receivers/0/pixels", "--max-memory"],
+                              ["out"]),
+    "fan-1e8-rays": ({"s.json": json.dumps(dict(BALL, seeds=[{"type": "fan", "origin": [0, 0, -9], "direction": [0, 0, 1],
+                                                              "half_angle_deg": 1, "count": 100000000}]))},
+                     "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/seeds/0/count"], ["o.vtp"]),
+    "max-steps-1e12": ({"s.json": json.dumps(dict(BALL, integrator={"step": 1e-9, "max_steps": 1000000000000}))},
+                       "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/integrator/step", "--max-memory"], ["o.vtp"]),
+    "sphere-1e5-segments": ({"s.json": json.dumps(with_(BALL, ["objects", 0], {"name": "ball", "inside": "glass", "mesh": {
+                                 "generate": "sphere", "radius": 5, "rings": 100000, "segments": 100000}}))},
+                            "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/objects/0/mesh/segments"], ["o.vtp"]),
+    "convert-voxel-1e-3": ({}, "convert " + str(ROOT / "data/scenes/fiber_led.json") + " -o {d}/f.vdb --voxel-size 1e-3",
+                           ["--voxel-size", "--max-memory"], ["f.vdb"]),
+    # nonsense numbers
+    "step-1e-300": ({"s.json": json.dumps(dict(BALL, integrator={"step": 1e-300}))},
+                    "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/integrator/step", "below"], ["o.vtp"]),
+    "step-1e300": ({"s.json": json.dumps(dict(BALL, integrator={"step": 1e300}))},
+                   "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/integrator/step", "longer"], ["o.vtp"]),
+    "scale-1e300": ({"s.json": json.dumps(with_(BALL, ["objects", 0], {"name": "ball", "inside": "glass", "mesh": {
+                         "generate": "sphere", "radius": 5, "scale": 1e300}}))},
+                    "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/objects/0/mesh/scale"], ["o.vtp"]),
+    "cylinder-radius-1e-300": ({"s.json": json.dumps(with_(BALL, ["objects", 0], {"name": "ball", "inside": "glass", "mesh": {
+                                    "generate": "cylinder", "radius": 1e-300, "length": 2}}))},
+                               "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/objects/0/mesh/generate", "degenerate"], ["o.vtp"]),
+    "mesh-inward": ({"in.obj": "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 1 4 2\nf 1 3 4\nf 2 4 3\n",
+                     "s.json": json.dumps(with_(BALL, ["objects", 0], {"name": "ball", "inside": "glass", "mesh": {"file": "in.obj"}}))},
+                    "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/objects/0/mesh", "wound inward"], ["o.vtp"]),
+    "mesh-open": ({"open.obj": "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\n",
+                   "s.json": json.dumps(with_(BALL, ["objects", 0], {"name": "ball", "inside": "glass", "mesh": {"file": "open.obj"}}))},
+                  "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/objects/0/mesh", "not closed"], ["o.vtp"]),
+    "power-overflow": ({"s.json": json.dumps(dict(LIT, sources=[LIT["sources"][0] | {"power": 1.7e308}] * 2))},
+                       "render {d}/s.json -o {d}/out", ["s.json", "/sources/1/power"], ["out"]),
+    "receiver-size-1e-300": ({"s.json": json.dumps(with_(LIT, ["receivers", 0, "size"], [1e-300, 8]))},
+                             "render {d}/s.json -o {d}/out", ["s.json", "/receivers/0/size/0"], ["out"]),
+    "led-radius-1e300": ({"s.json": json.dumps(dict(LIT, sources=[{"type": "led", "center": [0, 0, -9], "normal": [0, 0, 1],
+                                                                  "radius": 1e300, "power": 1}]))},
+                         "render {d}/s.json -o {d}/out", ["s.json", "/sources/0/radius"], ["out"]),
+    "convert-min-index-1e300": ({}, "convert " + str(ROOT / "data/scenes/fiber_led.json") +
+                                " -o {d}/f.vdb --voxel-size 0.1 --min-index 1e300", ["--min-index"], ["f.vdb"]),
+    # options
+    "step-nan": ({"s.json": json.dumps(BALL)}, "trace {d}/s.json -o {d}/o.vtp --step nan", ["--step", "nan"], ["o.vtp"]),
+    "seed-2^63": ({"s.json": json.dumps(BALL)}, "trace {d}/s.json -o {d}/o.vtp --seed 9223372036854775808",
+                  ["--seed", "9223372036854775808"], ["o.vtp"]),
+    "photons-0": ({"s.json": json.dumps(LIT)}, "render {d}/s.json -o {d}/out --photons 0", ["--photons", "at least 1"], ["out"]),
+    "K-nan": ({}, "convert {d}/x.vti -o {d}/x.vdb -K nan", ["-K", "nan"], ["x.vdb"]),
+    "unknown-command": ({}, "foo", ["foo"], []),
 }
 
 

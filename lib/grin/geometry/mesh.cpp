@@ -57,7 +57,9 @@ void validateMesh(const TriangleMesh& m, const std::string& label) {
 TriangleMesh loadMesh(const std::string& path) {
   namespace fs = std::filesystem;
   std::error_code ec;
-  if (!fs::is_regular_file(path, ec)) throw Error(path + ": no such mesh file");
+  if (fs::is_directory(path, ec)) throw Error(path + ": is a folder, not a mesh file");
+  if (!fs::exists(path, ec)) throw Error(path + ": no such mesh file");
+  if (!fs::is_regular_file(path, ec)) throw Error(path + ": not a regular file (a mesh must be a file of known length)");
   Assimp::Importer importer;
   const aiScene* scene = importer.ReadFile(path, aiProcess_Triangulate | aiProcess_JoinIdenticalVertices);
   if (!scene || !scene->mRootNode)
