@@ -178,7 +178,26 @@ int main(int argc, char** argv) {
   grin::apps::CompareOptions co;
   CLI::App* compare = grin::apps::addCompare(app, co);
 
-  CLI11_PARSE(app, argc, argv);
+  if (argc > 1 && argv[1][0] != '-') {
+    std::string known;
+    bool found = false;
+    for (const CLI::App* sub : app.get_subcommands([](CLI::App*) { return true; })) {
+      known += (known.empty() ? "" : ", ") + sub->get_name();
+      found = found || sub->get_name() == argv[1];
+    }
+    if (!found) {
+      std::fprintf(stderr, "grin: error: unknown command \"%s\" (known: %s)\n", argv[1], known.c_str());
+      return 106;
+    }
+  }
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    if (e.get_exit_code() == 0) return app.exit(e);  // --help
+    // One line in grin's own form; the usage is a --help away.
+    std::fprintf(stderr, "grin: error: %s (see grin --help)\n", e.what());
+    return e.get_exit_code();
+  }
   try {
     if (*trace) return runTrace(t);
     if (*bench && b.which == "vdb") return grin::apps::runBenchVdb(b, argv[0]);

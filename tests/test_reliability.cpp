@@ -108,8 +108,9 @@ TEST_CASE("a geometry cell that overflows the cell index or the mask is refused"
   CHECK(s < 5);
   // Mesh triangles count too.
   s = secondsOf([&] {
-    CHECK_THAT(errorOf(ballScene(R"("geometry": {"cell": 2e-4},)",
-                                 R"(, {"name": "m", "mesh": {"generate": "sphere", "radius": 7, "rings": 8, "segments": 8}})")),
+    // The ball alone examines (10 / 0.018)^3 = 1.7e8 cells; the mesh's large triangles pass 2e8.
+    CHECK_THAT(errorOf(ballScene(R"("geometry": {"cell": 0.018},)",
+                                 R"(, {"name": "m", "mesh": {"generate": "sphere", "radius": 7, "rings": 4, "segments": 4}})")),
                Catch::Contains("/geometry/cell") && Catch::Contains("\"m\""));
   });
   CHECK(s < 5);

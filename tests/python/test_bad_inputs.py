@@ -146,7 +146,7 @@ CASES = {
     "seed-2^63": ({"s.json": json.dumps(BALL)}, "trace {d}/s.json -o {d}/o.vtp --seed 9223372036854775808",
                   ["--seed", "9223372036854775808"], ["o.vtp"]),
     "photons-0": ({"s.json": json.dumps(LIT)}, "render {d}/s.json -o {d}/out --photons 0", ["--photons", "at least 1"], ["out"]),
-    "K-nan": ({}, "convert {d}/x.vti -o {d}/x.vdb -K nan", ["-K", "nan"], ["x.vdb"]),
+    "K-nan": ({}, "convert {d}/x.vti -o {d}/x.vdb -K nan", ["--gladstone-dale", "nan"], ["x.vdb"]),
     "unknown-command": ({}, "foo", ["foo"], []),
 }
 
