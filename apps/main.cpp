@@ -38,12 +38,12 @@ struct TraceOptions {
 };
 
 /// The large allocations of a trace: the seeds and the recorded paths (points of about 170
-/// bytes with their VTK copy; a ray's points estimated from the box diagonal and the step,
-/// at most max_steps).
+/// bytes with their VTK copy; a ray's points estimated as one box diagonal in steps, plus 100
+/// for segments and surfaces, at most max_steps).
 std::vector<grin::apps::MemoryItem> traceMemory(const grin::Scene& scene) {
   const grin::TraceSettings& cfg = scene.settings;
   const double rays = double(scene.seeds.size());
-  const double byLength = 4 * grin::norm(scene.bounds.extent()) / cfg.step + 1000;
+  const double byLength = grin::norm(scene.bounds.extent()) / cfg.step + 100;
   const double points = std::fmin(double(cfg.maxSteps), byLength);
   char what[96];
   std::snprintf(what, sizeof what, "%.0f rays of up to %.3g points", rays, points);

@@ -132,7 +132,7 @@ std::vector<MemoryItem> renderMemory(const Scene& scene, const RenderOptions& o)
   }
   if (o.paths > 0) {
     const Vec3 e = scene.bounds.extent();
-    const double points = std::fmin(double(scene.settings.maxSteps), 4 * norm(e) / scene.settings.step + 1000);
+    const double points = std::fmin(double(scene.settings.maxSteps), norm(e) / scene.settings.step + 100);
     items.push_back({"--paths", double(o.paths) * points * 170, std::to_string(o.paths) + " photon paths"});
   }
   return items;

@@ -256,3 +256,16 @@ def table(grin_exe):
 
 if __name__ == "__main__":
     table(sys.argv[1] if len(sys.argv) > 1 else str(ROOT / "build" / "bin" / "grin"))
+
+
+def test_progress_into_a_pipe_is_a_few_whole_lines(tmp_path, grin_exe):
+    """Progress on stderr that is not a terminal: whole lines, one per tenth (issue 12, item 12)."""
+    scene = tmp_path / "s.json"
+    scene.write_text(json.dumps(dict(BALL, seeds=[{"type": "grid", "center": [0, 0, -9], "direction": [0, 0, 1],
+                                                   "u": [1, 0, 0], "width": 6, "nx": 2000}])))
+    r = subprocess.run([grin_exe, "trace", scene, "-o", tmp_path / "o.vtp"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "\r" not in r.stderr
+    lines = [l for l in r.stderr.splitlines() if "tracing" in l]
+    assert 1 <= len(lines) <= 10, r.stderr
+    assert lines[-1].strip() == "tracing 2000 / 2000 rays"

@@ -159,7 +159,7 @@ def test_bad_inputs_are_clear_errors_and_leave_no_output(tmp_path, grin_exe, den
     for bad_k in ("0", "-1"):
         res = run(grin_exe, vti, "-o", out, "-K", bad_k)
         assert res.returncode != 0
-        assert "-K" in res.stderr and "> 0" in res.stderr, res.stderr
+        assert ("-K" in res.stderr or "--gladstone-dale" in res.stderr) and "> 0" in res.stderr, res.stderr
         assert outputs(tmp_path, keep) == []
 
     # A density that makes n = 1 + K rho <= 0: the file, the array and the point are named.
