@@ -11,6 +11,7 @@ struct ConvertOptions {
   double voxelSize = 0, background = -1, tolerance = 1e-7, minIndex = 0, K = NAN;
   std::vector<double> region;
   std::string reference;  ///< "" (json: n, vti: background), "background", "none" or a number
+  double maxMemoryGB = 4.0;  ///< refuse grids estimated to need more
   bool overwrite = false, quiet = false;
 };
 

@@ -17,6 +17,7 @@ struct RenderOptions {
   double timeBudget = 0;     ///< > 0: seconds for the progressive passes of each camera
   int passes = 0;            ///< > 0: exactly this many progressive passes
   bool kNearest = false;     ///< the k-nearest estimate (biased) instead of progressive passes
+  double maxMemoryGB = 4.0;  ///< refuse runs estimated to need more
   bool overwrite = false, quiet = false;
 };
 

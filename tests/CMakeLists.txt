@@ -17,6 +17,7 @@ add_executable(grin_tests
   test_camera_light.cpp
   test_flow.cpp
   test_camera_convergence.cpp
+  test_reliability.cpp
 )
 target_include_directories(grin_tests PRIVATE ${PROJECT_SOURCE_DIR}/bench)
 target_link_libraries(grin_tests PRIVATE grin_core Catch2::Catch2)

@@ -58,7 +58,7 @@ TEST_CASE("grid and random seeds", "[scene]") {
 TEST_CASE("malformed scenes are rejected with the file, the field and the fault", "[scene][errors]") {
   struct Bad { std::string text, message; };
   const Bad cases[] = {
-      {"{ not json", "s.json: not valid JSON"},
+      {"{ not json", "s.json: /: not valid JSON"},
       {"[1, 2]", "s.json: /: must be an object"},
       {scene(kMedium, kSeeds, R"("x": 1)"), "s.json: /: unknown field \"x\""},
       {"{" + kMedium + "," + kSeeds + "}", "s.json: /: missing required field \"bounds\""},
@@ -93,7 +93,7 @@ TEST_CASE("a missing scene file is named", "[scene][errors]") {
     loadScene("/nonexistent/scene.json");
     FAIL("accepted a missing file");
   } catch (const Error& e) {
-    CHECK(std::string(e.what()) == "/nonexistent/scene.json: cannot open the scene file");
+    CHECK(std::string(e.what()) == "/nonexistent/scene.json: cannot open the scene file: no such file");
   }
 }
 

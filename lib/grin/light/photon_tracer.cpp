@@ -346,6 +346,30 @@ std::vector<std::vector<std::size_t>> sourceWavelengthGroups(const Scene& scene,
   return order;
 }
 
+namespace {
+/// Receiver images of the batches in flight at most (the wave shrinks for large images; the
+/// sum stays in batch order, so results do not change).
+constexpr double kWaveBytes = 256.0 * (1 << 20);
+
+double tallyImageBytes(const Scene& scene) {
+  double b = 0;
+  for (const auto& r : scene.receivers) b += 3.0 * sizeof(double) * double(r.nx) * double(r.ny);
+  return b;
+}
+
+std::int64_t photonWave(const Scene& scene, int concurrency) {
+  const double per = tallyImageBytes(scene);
+  const std::int64_t byMemory = per > 0 ? static_cast<std::int64_t>(kWaveBytes / per) : INT64_MAX;
+  return std::max<std::int64_t>(1, std::min<std::int64_t>(4 * std::int64_t(concurrency), byMemory));
+}
+}  // namespace
+
+double renderPhotonsImageBytes(const Scene& scene, int threads) {
+  const int c = threads > 0 ? threads : tbb::this_task_arena::max_concurrency();
+  // The wave's tallies, the running sum and the images handed out.
+  return tallyImageBytes(scene) * double(photonWave(scene, c) + 2);
+}
+
 RenderResult renderPhotons(const Scene& scene, const PhotonSettings& settings) {
   const auto t0 = std::chrono::steady_clock::now();
   const PhotonRun run(scene, settings, false);
@@ -355,8 +379,9 @@ RenderResult renderPhotons(const Scene& scene, const PhotonSettings& settings) {
   tbb::task_arena arena(settings.threads > 0 ? settings.threads : tbb::task_arena::automatic);
   // Batches are traced in parallel and added in batch order as they come (a pipeline, not waves
   // with a barrier each: no thread waits for the slowest batch of a wave), so the sums do not
-  // depend on the threads. At most 4 batches a thread are in flight.
-  const std::size_t tokens = static_cast<std::size_t>(4 * arena.max_concurrency());
+  // depend on the threads. At most 4 batches a thread are in flight, fewer where the images are
+  // large (photonWave: their memory bounded).
+  const std::size_t tokens = static_cast<std::size_t>(photonWave(scene, arena.max_concurrency()));
   std::int64_t nextBatch = 0, added = 0;
   arena.execute([&] {
     tbb::parallel_pipeline(
