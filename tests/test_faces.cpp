@@ -236,3 +236,45 @@ TEST_CASE("each face of a shape has a level of its own, zero on it, and the face
       CHECK(b.faceLevel(face, Vec3(0.1, 0.2, 0.3) + dir * t) == Approx(0).margin(1e-15));
     }
 }
+
+TEST_CASE("a surface that is also where the medium's formula ends (a Luneburg lens in its sphere) "
+          "is crossed on the way out, and the beam focuses on the far pole", "[faces][surfaces]") {
+  // The medium's own region boundary (|r - c| = R) lands a step exactly on the sphere, at level
+  // 0: the surface search must still take that as the crossing (it once left the ray inside the
+  // lens, meeting the floor from the lens's side: 181 of 20 000 rays of luneburg_camera.json).
+  const Vec3 c(0, 0, 0.301);
+  const double R = 0.3;
+  auto air = std::make_shared<HomogeneousMedium>(1.0);
+  auto lens = std::make_shared<LuneburgMedium>(c, R);
+  Shape s;
+  s.type = ShapeType::Sphere;
+  s.center = c;
+  s.radius = R;
+  const Box box{{-1, -1.5, -0.5}, {1, 1.5, 1}};
+  std::vector<SceneObject> objs = {shapeObject(s, 1, 0)};
+  const World w{{air, lens}, 0, std::make_shared<Geometry>(std::move(objs), box, 0.03)};
+  for (IntegratorType type : kIntegrators) {
+    TraceSettings cfg;
+    cfg.integrator = type;
+    cfg.step = 0.002;
+    cfg.tolerance = 1e-10;
+    const Tracer tracer(w, box, cfg);
+    for (double b : {0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.28}) {
+      for (double phi : {0.3, 2.0, 4.0}) {
+        INFO(integratorName(type) << " impact " << b << " phi " << phi);
+        const Vec3 off(b * std::cos(phi), 0, b * std::sin(phi));
+        const RayPath p = tracer.trace(Seed{c + off + Vec3(0, -1, 0), {0, 1, 0}});
+        CHECK(p.mediumMismatches == 0);
+        CHECK(p.endMedium == 0);
+        CHECK(p.surfaceEvents == 2);
+        // The exit (the second event) at the far pole: the Luneburg lens's focus.
+        std::vector<Vec3> at;
+        for (std::size_t i = 0; i < p.event.size(); ++i)
+          if (p.event[i] != 0) at.push_back(p.r[i]);
+        REQUIRE(at.size() == 2);
+        const double tol = type == IntegratorType::Euler ? 2e-2 : 1e-6;
+        CHECK(norm(at[1] - (c + Vec3(0, R, 0))) < tol);
+      }
+    }
+  }
+}

@@ -21,8 +21,12 @@ TransferLimit LuneburgMedium::transferLimit(const RayState& s, const IndexSample
   const double b = dot(d, u), c = norm2(d) - mR * mR;
   const double disc = b * b - c;
   if (disc <= 0) return {INFINITY, true};
-  const double dist = -b - std::sqrt(disc);
-  if (dist < 0) return {INFINITY, true};  // the sphere lies behind the ray
+  double dist = -b - std::sqrt(disc);
+  if (dist < 0) {
+    // On the sphere to rounding (region() says outside, c says not): in at once if heading in.
+    if (!(c <= 0 && b < 0)) return {INFINITY, true};  // the sphere lies behind the ray
+    dist = 0;
+  }
   const double eps = 1e-12 * mR;
   return {(dist + eps) / S.n, true};
 }

@@ -579,7 +579,9 @@ class RayWalk {
         if (dtHi < s.dt) path.evaluations += hi.evaluations;
         if (!(hi.valid && g(hi) > 0)) { dtHi = s.dt; hi = s.res; }
         const double gHi = g(hi);
-        if (gHi > 0 && g0 < 0) {
+        // gHi may be exactly 0: a step landed on a region boundary that is this surface too (a
+        // Luneburg lens's medium ends where its sphere does); the path reaches it, so it is a hit.
+        if (gHi >= 0 && g0 < 0) {
           const Landing l = firstCrossing(
               landOnBoundary(stepFn, g, g0, dtHi, hi, gHi, eps * 0.01, path.evaluations), hk);
           s.res = l.result;
