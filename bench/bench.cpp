@@ -24,6 +24,17 @@ namespace fs = std::filesystem;
 using json = nlohmann::json;
 
 namespace grin::apps {
+
+std::filesystem::path scenesDir(const char* argv0) {
+  std::error_code ec;
+  const fs::path exe = fs::canonical(fs::path(argv0), ec);
+  if (!ec) {
+    const fs::path d = exe.parent_path().parent_path().parent_path() / "data" / "scenes";
+    if (fs::exists(d / "fiber_led.json")) return d;
+  }
+  return fs::path("data") / "scenes";
+}
+
 namespace {
 
 using Clock = std::chrono::steady_clock;

@@ -1,4 +1,5 @@
 #pragma once
+#include <filesystem>
 #include <string>
 
 namespace grin::apps {
@@ -16,5 +17,8 @@ int runBenchPhotons(const BenchOptions& options, const char* argv0);
 /// grin bench limits (bench_limits.cpp): each workload against the bare loop of its work, and
 /// its 2-thread speed-up (issue 14).
 int runBenchLimits(const BenchOptions& options, const char* argv0);
+
+/// data/scenes beside the build folder of this program (build/bin/grin), else ./data/scenes.
+std::filesystem::path scenesDir(const char* argv0);
 
 }  // namespace grin::apps

@@ -39,15 +39,6 @@ double cpuSeconds() {
   return double(t.tv_sec) + 1e-9 * double(t.tv_nsec);
 }
 
-fs::path scenesDir(const char* argv0) {
-  std::error_code ec;
-  const fs::path exe = fs::canonical(fs::path(argv0), ec);
-  if (!ec) {
-    const fs::path d = exe.parent_path().parent_path().parent_path() / "data" / "scenes";
-    if (fs::exists(d / "fiber_led.json")) return d;
-  }
-  return fs::path("data") / "scenes";
-}
 
 /// One run of a workload on some threads: its work units (curved steps or straight segments),
 /// its time, and a fingerprint of its results to compare bitwise between thread counts.

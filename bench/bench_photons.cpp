@@ -26,16 +26,6 @@ using json = nlohmann::json;
 namespace grin::apps {
 namespace {
 
-/// data/scenes beside the build folder of this program (build/bin/grin), else ./data/scenes.
-fs::path scenesDir(const char* argv0) {
-  std::error_code ec;
-  const fs::path exe = fs::canonical(fs::path(argv0), ec);
-  if (!ec) {
-    const fs::path d = exe.parent_path().parent_path().parent_path() / "data" / "scenes";
-    if (fs::exists(d / "fiber_led.json")) return d;
-  }
-  return fs::path("data") / "scenes";
-}
 
 double relativeNoiseL2(const ReceiverImage& r) {
   double e = 0, v = 0;
