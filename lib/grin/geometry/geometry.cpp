@@ -1,7 +1,5 @@
 #include "grin/geometry/geometry.h"
 
-#include <functional>
-
 #include <embree3/rtcore.h>
 #include <openvdb/openvdb.h>
 #include <tbb/cache_aligned_allocator.h>
@@ -294,7 +292,7 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
     const Geometry* g;
     const Vec3* a;
     const Vec3* dir;
-    const std::function<bool(int, double, double)>* rehit;
+    const decltype(rehit)* isRehit;
     double best, uBehind;
     SurfaceHit hit;
     bool found = false;
@@ -318,7 +316,7 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
           if (!(u >= -c->uBehind)) continue;
           u = 0;
         }
-        if ((*c->rehit)(obj, u, dot(*c->a - v0, n)) || !(u < c->best)) continue;
+        if ((*c->isRehit)(obj, u, dot(*c->a - v0, n)) || !(u < c->best)) continue;
         c->best = u;
         c->hit.u = u;
         c->hit.normal = n;
@@ -328,7 +326,6 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
       }
     }
   };
-  const std::function<bool(int, double, double)> rehitFn = rehit;
   double amax = 0;
   for (int i = 0; i < 3; ++i) amax = std::fmax(amax, std::fmax(std::fabs(a[i]), std::fabs(b[i])));
   // Float's rounding of t (8 ulp of the coordinates, with room), in units of the segment. Embree
@@ -350,7 +347,7 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
     gather.g = this;
     gather.a = &a;
     gather.dir = &dir;
-    gather.rehit = &rehitFn;
+    gather.isRehit = &rehit;
     gather.best = meshBest;
     gather.uBehind = onSurface / len;
     countQuery();
