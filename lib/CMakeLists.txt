@@ -19,10 +19,16 @@ add_library(grin_core
   grin/medium.cpp
   grin/media/dense.cpp
   grin/media/vdb.cpp
+  grin/media/vdb_guard.cpp
   grin/media/voxelize.cpp
   grin/scene.cpp
   grin/tracer.cpp
 )
 target_include_directories(grin_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(grin_core PUBLIC TBB::tbb OpenVDB::openvdb PRIVATE OpenEXR::OpenEXR nlohmann_json::nlohmann_json embree assimp::assimp nanoflann::nanoflann)
+# The checked blosc block reader (media/vdb_guard.cpp) calls blosc itself.
+find_path(GRIN_BLOSC_INCLUDE_DIR blosc.h REQUIRED)
+find_library(GRIN_BLOSC_LIBRARY blosc REQUIRED)
+target_include_directories(grin_core PRIVATE ${GRIN_BLOSC_INCLUDE_DIR})
+target_link_libraries(grin_core PRIVATE ${GRIN_BLOSC_LIBRARY})
 target_compile_options(grin_core PRIVATE $<$<CONFIG:Release>:-O3>)

@@ -17,10 +17,11 @@ add_executable(grin_tests
   test_camera_light.cpp
   test_flow.cpp
   test_camera_convergence.cpp
+  test_camera_reference.cpp
   test_reliability.cpp
 )
 target_include_directories(grin_tests PRIVATE ${PROJECT_SOURCE_DIR}/bench)
-target_link_libraries(grin_tests PRIVATE grin_core Catch2::Catch2)
+target_link_libraries(grin_tests PRIVATE grin_core Catch2::Catch2 nlohmann_json::nlohmann_json)
 target_compile_definitions(grin_tests PRIVATE GRIN_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
 catch_discover_tests(grin_tests)
 

@@ -3,10 +3,12 @@
 #include <catch2/catch.hpp>
 
 #include <openvdb/openvdb.h>
+#include <openvdb/io/Stream.h>
 
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <string>
 #include <unistd.h>
 
@@ -130,6 +132,28 @@ TEST_CASE("scene files that are folders, endless or huge are refused", "[scene][
   CHECK_THAT(errorOfLoad("/dev/zero"), Catch::StartsWith("/dev/zero: larger than 64 MB"));
 }
 
+TEST_CASE("a dispersion law that drives the index to zero or below is refused", "[scene][errors][reliability]") {
+  auto scene = [](const std::string& dispersion) {
+    return R"({"bounds": {"min": [-1, -1, -1], "max": [1, 1, 1]},
+      "media": {"glass": {"type": "homogeneous", "n": 1.5, "dispersion": )" + dispersion + R"(}},
+      "medium": "glass", )" + kSeeds + "}";
+  };
+  // Cauchy: Delta(lambda) - Delta(587.6 nm) = B (1/lambda^2 - 1/0.5876^2), lambda in um.
+  // B = 0.004 is a crown glass: accepted.
+  CHECK(errorOf(scene(R"({"law": "cauchy", "B": 0.004})")) == "(accepted)");
+  // B = -5: n(380 nm) = 1.5 - 5 (6.925 - 2.896) < 0 everywhere.
+  CHECK_THAT(errorOf(scene(R"({"law": "cauchy", "B": -5})")),
+             Catch::StartsWith("s.json: /media/glass/dispersion: the law makes the index") &&
+                 Catch::Contains("at 380 nm") && Catch::Contains("must stay positive"));
+  // B = 2: n(700 nm) = 1.5 + 2 (2.041 - 2.896) < 0, the red end only (n(620 nm) = 0.91).
+  CHECK_THAT(errorOf(scene(R"({"law": "cauchy", "B": 2})")), Catch::Contains("at 700 nm"));
+  // The ambient medium given inline is checked too, with a graded base.
+  CHECK_THAT(errorOf(R"({"bounds": {"min": [-1, -1, -1], "max": [1, 1, 1]},
+      "medium": {"type": "linear_n2", "n0": 1.0, "a": [0, 0.01, 0], "dispersion": {"law": "cauchy", "B": -1}}, )" +
+                     kSeeds + "}"),
+             Catch::StartsWith("s.json: /medium/dispersion: the law makes the index"));
+}
+
 TEST_CASE("a truncated .vdb is a clean error at every length", "[vdb][errors][reliability]") {
   openvdb::initialize();
   TempDir dir;
@@ -157,6 +181,54 @@ TEST_CASE("a truncated .vdb is a clean error at every length", "[vdb][errors][re
   CHECK_THROWS_WITH(readVdbGrid(dir.file("eight.vdb"), "n"),
                     Catch::Contains("eight.vdb: not a readable .vdb file") && Catch::Contains("truncated"));
   CHECK_THROWS_WITH(readVdbGrid(dir.path.string(), "n"), Catch::Contains("is a folder"));
+}
+
+TEST_CASE("a blosc block longer than its buffer is refused before it is read", "[vdb][errors][reliability]") {
+  // One active voxel in a leaf of background voxels: with active-mask compression the leaf stores
+  // only that value, 4 bytes, as the file's last block: the int64 size 20, then blosc's 16-byte
+  // header and the float (blosc copies a block this small).
+  openvdb::initialize();
+  auto g = openvdb::FloatGrid::create(1.0f);
+  g->setName("n");
+  g->tree().setValue(openvdb::Coord(3, 3, 3), 1.5f);
+  std::ostringstream os(std::ios::binary);
+  {
+    openvdb::io::Stream out(os);
+    out.setCompression(openvdb::io::COMPRESS_BLOSC | openvdb::io::COMPRESS_ACTIVE_MASK);
+    out.write(openvdb::GridCPtrVec{g});
+  }
+  const std::string bytes = os.str();
+  const std::uint64_t before = vdbGuardCalls();
+  REQUIRE(readVdbGridFromBytes(bytes.data(), bytes.size(), "good.vdb", "n")->activeVoxelCount() == 1);
+  CHECK(vdbGuardCalls() > before);  // grin's checked reader ran in OpenVDB's place
+
+  auto int64 = [](std::int64_t v) { return std::string(reinterpret_cast<const char*>(&v), 8); };
+  const float value = 1.5f;
+  const std::string valueBytes(reinterpret_cast<const char*>(&value), 4);
+  REQUIRE(bytes.size() > 28);
+  const std::size_t at = bytes.size() - 28;
+  REQUIRE(bytes.substr(at, 8) == int64(20));
+  REQUIRE(bytes.substr(bytes.size() - 4) == valueBytes);
+  // The same block stored raw (size -4, then the float) is the format's other form: it reads.
+  const std::string raw = bytes.substr(0, at) + int64(-4) + valueBytes;
+  const auto rawGrid = readVdbGridFromBytes(raw.data(), raw.size(), "raw.vdb", "n");
+  CHECK(rawGrid->tree().getValue(openvdb::Coord(3, 3, 3)) == 1.5f);
+  // A raw block that says 24 bytes: OpenVDB 10 copies them into the 4-byte buffer, then
+  // compares the sizes. The guard compares first.
+  const std::string hostile = bytes.substr(0, at) + int64(-24) + valueBytes + std::string(20, '\x7f');
+  CHECK_THROWS_WITH(readVdbGridFromBytes(hostile.data(), hostile.size(), "hostile.vdb", "n"),
+                    Catch::StartsWith("hostile.vdb: not a readable .vdb file") &&
+                        Catch::Contains("declares 24 raw bytes where the grid expects 4"));
+  // A compressed size far beyond the buffer is refused before anything is allocated.
+  const std::string huge = bytes.substr(0, at) + int64(std::int64_t(1) << 60) + bytes.substr(at + 8);
+  CHECK_THROWS_WITH(readVdbGridFromBytes(huge.data(), huge.size(), "huge.vdb", "n"),
+                    Catch::Contains("compressed bytes where the grid expects 4"));
+  // A blosc header that declares more than the buffer holds.
+  std::string lying = bytes;
+  lying[at + 8 + 4] = 8;  // the header's uncompressed size: 8 bytes, not 4
+  CHECK_THROWS_WITH(readVdbGridFromBytes(lying.data(), lying.size(), "lying.vdb", "n"),
+                    Catch::Contains("uncompressed bytes where the grid expects 4") ||
+                        Catch::Contains("corrupt header"));
 }
 
 TEST_CASE("a .vdb of one huge constant tile is refused at once, not densified", "[vdb][errors][reliability]") {

@@ -347,6 +347,33 @@ MediumPtr parseMediumWithOptics(const Field& f, double& absorption) {
   return m;
 }
 
+/// A dispersion law must keep n > 0: n_base + Delta(lambda) - Delta(lambda_ref) is checked on a
+/// 5 x 5 x 5 lattice of the scene's box at wavelengths across the visible, wherever the base
+/// medium has an index.
+void checkDispersion(const Field& f, const Medium& m, const Box& bounds) {
+  const auto* d = dynamic_cast<const DispersiveMedium*>(&m);
+  if (!d) return;
+  for (double wl : {380.0, 420.0, 480.0, 550.0, 620.0, 700.0, 780.0, d->law().referenceNm}) {
+    const double off = d->law().offset(wl);
+    for (int i = 0; i < 5; ++i)
+      for (int j = 0; j < 5; ++j)
+        for (int k = 0; k < 5; ++k) {
+          const Vec3 r(bounds.lo.x + (bounds.hi.x - bounds.lo.x) * i / 4.0,
+                       bounds.lo.y + (bounds.hi.y - bounds.lo.y) * j / 4.0,
+                       bounds.lo.z + (bounds.hi.z - bounds.lo.z) * k / 4.0);
+          IndexSample b;
+          if (!d->base().sample(r, wl, b)) continue;
+          if (!(b.n + off > 0)) {
+            std::ostringstream msg;
+            msg << "the law makes the index " << b.n + off << " <= 0 at " << wl << " nm (n = " << b.n
+                << " at the reference " << d->law().referenceNm << " nm, at (" << r.x << ", " << r.y << ", "
+                << r.z << ")): an index must stay positive";
+            f.at("dispersion").fail(msg.str());
+          }
+        }
+  }
+}
+
 /// "media" (named media) and "medium" (the ambient one: a name, or a medium given inline).
 void parseMedia(const Field& root, Scene& scene, const NamedMedia& given) {
   for (const auto& [name, medium] : given) {
@@ -366,6 +393,7 @@ void parseMedia(const Field& root, Scene& scene, const NamedMedia& given) {
       scene.mediumNames.push_back(it.key());
       double a = 0;
       scene.media.push_back(parseMediumWithOptics(media.at(it.key()), a));
+      checkDispersion(media.at(it.key()), *scene.media.back(), scene.bounds);
       scene.absorption.push_back(a);
     }
   }
@@ -379,6 +407,7 @@ void parseMedia(const Field& root, Scene& scene, const NamedMedia& given) {
     scene.mediumNames.push_back("ambient");
     double a = 0;
     scene.media.push_back(parseMediumWithOptics(m, a));
+    checkDispersion(m, *scene.media.back(), scene.bounds);
     scene.absorption.push_back(a);
     scene.ambient = static_cast<int>(scene.media.size() - 1);
   }

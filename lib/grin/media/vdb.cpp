@@ -754,6 +754,7 @@ class BoundedBuffer : public std::streambuf {
 openvdb::FloatGrid::Ptr readVdbGridFromBytes(const char* data, std::size_t size, const std::string& path,
                                              const std::string& gridName) {
   openvdb::initialize();
+  (void)vdbGuardCalls();  // links the checked block reader (vdb_guard.cpp) into every program
   openvdb::GridPtrVecPtr grids;
   try {
     BoundedBuffer buffer(data, size);

@@ -158,6 +158,9 @@ openvdb::FloatGrid::Ptr readVdbGrid(const std::string& path, const std::string& 
 /// of the bytes is an error: a truncated file never reaches OpenVDB's unchecked reads.
 openvdb::FloatGrid::Ptr readVdbGridFromBytes(const char* data, std::size_t size, const std::string& path,
                                              const std::string& gridName);
+/// Calls so far of grin's checked replacement for OpenVDB 10's io::bloscFromStream
+/// (media/vdb_guard.cpp), which checks each block's declared size before it reads the block.
+std::uint64_t vdbGuardCalls();
 /// Writes one grid to a .vdb file, whole or not at all (writeAtomically). Throws grin::Error.
 void writeVdbGrid(const openvdb::GridBase::ConstPtr& grid, const std::string& path);
 /// Throws grin::Error ("<label>: ...") if any index of the grid (reference + background, tiles,
