@@ -21,6 +21,7 @@
 #include "grin/file.h"
 #include "grin/media/vdb.h"
 #include "grin/scene.h"
+#include "grin_vtk/messages.h"
 #include "grin_vtk/image.h"
 #include "grin_vtk/paths.h"
 
@@ -142,8 +143,9 @@ int runTrace(const TraceOptions& o) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  // VTK's own log would come before grin's message: grin reports the fault itself.
-  vtkObject::GlobalWarningDisplayOff();
+  // VTK's own log would come before grin's message: its messages are kept and grin's message
+  // names them (grin_vtk/messages.h).
+  grin::vtk::routeVtkMessages();
   CLI::App app{"grin: light transport in media with a continuously varying refractive index"};
   app.require_subcommand(1);
 

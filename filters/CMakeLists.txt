@@ -9,6 +9,7 @@ add_library(grin_vtk
   grin_vtk/vtkGrinReceiver.cxx
   grin_vtk/vtkGrinVDBReader.cxx
   grin_vtk/volume.cxx
+  grin_vtk/messages.cxx
 )
 target_include_directories(grin_vtk PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(grin_vtk PUBLIC grin_core VTK::CommonCore VTK::CommonDataModel VTK::CommonExecutionModel VTK::IOXML VTK::IOImage PRIVATE nlohmann_json::nlohmann_json)

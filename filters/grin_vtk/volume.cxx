@@ -19,6 +19,7 @@
 #include "grin/file.h"
 #include "grin/media/dense.h"
 #include "grin/media/vdb.h"
+#include "grin_vtk/messages.h"
 
 namespace grin::vtk {
 
@@ -30,9 +31,13 @@ openvdb::FloatGrid::Ptr vtiToIndexGrid(const std::string& path, const VtiToIndex
   auto reader = vtkSmartPointer<vtkXMLImageDataReader>::New();
   if (!reader->CanReadFile(path.c_str())) throw Error(path + ": not a VTK XML image data (.vti) file");
   reader->SetFileName(path.c_str());
+  takeVtkMessages();
   reader->Update();
+  const std::string said = takeVtkMessages();
   vtkImageData* img = reader->GetOutput();
-  if (!img || img->GetNumberOfPoints() == 0) throw Error(path + ": no image data in the file");
+  if (reader->GetErrorCode() != 0 || !img || img->GetNumberOfPoints() == 0)
+    throw Error(path + (said.empty() ? std::string(": no image data in the file")
+                                     : ": not a readable .vti file (VTK: " + said + ")"));
   vtkDataArray* rho = img->GetPointData()->GetArray(o.array.c_str());
   if (!rho) {
     std::string names;

@@ -147,6 +147,13 @@ CASES = {
                   ["--seed", "9223372036854775808"], ["o.vtp"]),
     "photons-0": ({"s.json": json.dumps(LIT)}, "render {d}/s.json -o {d}/out --photons 0", ["--photons", "at least 1"], ["out"]),
     "K-nan": ({}, "convert {d}/x.vti -o {d}/x.vdb -K nan", ["--gladstone-dale", "nan"], ["x.vdb"]),
+    # VTK's reason routed into grin's message (grin_vtk/messages.h)
+    "vti-truncated": ({"x.vti": '<?xml version="1.0"?>\n<VTKFile type="ImageData" version="0.1">\n'
+                                '<ImageData WholeExtent="0 3 0 3 0 3" Origin="0 0 0" Spacing="1 1 1">\n'
+                                '<Piece Extent="0 3 0 3 0 3"><PointData><DataArray type="Float32" Name="n" '
+                                'format="ascii">1 2 3'},
+                      "convert {d}/x.vti -o {d}/x.vdb -K 1",
+                      ["x.vti", "not a readable .vti file", "VTK: vtkXMLDataParser", "line 4"], ["x.vdb"]),
     "unknown-command": ({}, "foo", ["foo"], []),
 }
 
