@@ -22,7 +22,7 @@ add_compile_options(-Wall -Wextra -Wpedantic)
 find_package(TBB CONFIG REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 if(GRIN_BUILD_VTK)
-  find_package(VTK REQUIRED COMPONENTS CommonCore CommonDataModel IOXML IOImage)
+  find_package(VTK REQUIRED COMPONENTS CommonCore CommonDataModel IOXML IOImage FiltersCore)
   find_package(CLI11 REQUIRED)
 endif()
 # OpenVDB ships a find module, not a config.

@@ -50,7 +50,7 @@ int main(int argc, char** argv) {
 
   // Tracer: medium, box and integrator settings from the scene file
   vtkNew<vtkGrinRayTracer> tracer;
-  tracer->SetInputConnection(direction->GetOutputPort());
+  tracer->SetSourceConnection(direction->GetOutputPort());
   tracer->SetSceneFileName(argv[1]);
   tracer->SetIntegratorTypeToSharma();
   // The tracer reports a bad scene or input as an ErrorEvent: count them and print them.

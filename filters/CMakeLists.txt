@@ -4,6 +4,7 @@ add_library(grin_vtk
   grin_vtk/image.cxx
   grin_vtk/receiver.cxx
   grin_vtk/camera_image.cxx
+  grin_vtk/field.cxx
   grin_vtk/flow_images.cxx
   grin_vtk/vtkGrinRayTracer.cxx
   grin_vtk/vtkGrinReceiver.cxx
@@ -11,5 +12,5 @@ add_library(grin_vtk
   grin_vtk/volume.cxx
 )
 target_include_directories(grin_vtk PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(grin_vtk PUBLIC grin_core VTK::CommonCore VTK::CommonDataModel VTK::CommonExecutionModel VTK::IOXML VTK::IOImage PRIVATE nlohmann_json::nlohmann_json)
-vtk_module_autoinit(TARGETS grin_vtk MODULES VTK::CommonCore VTK::CommonDataModel VTK::IOXML VTK::IOImage)
+target_link_libraries(grin_vtk PUBLIC grin_core VTK::CommonCore VTK::CommonDataModel VTK::CommonExecutionModel VTK::IOXML VTK::IOImage PRIVATE VTK::FiltersCore nlohmann_json::nlohmann_json)
+vtk_module_autoinit(TARGETS grin_vtk MODULES VTK::CommonCore VTK::CommonDataModel VTK::IOXML VTK::IOImage VTK::FiltersCore)

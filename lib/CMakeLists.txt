@@ -18,6 +18,7 @@ add_library(grin_core
   grin/light/scene_lights.cpp
   grin/medium.cpp
   grin/media/dense.cpp
+  grin/media/gas.cpp
   grin/media/vdb.cpp
   grin/media/voxelize.cpp
   grin/scene.cpp

@@ -29,7 +29,7 @@ if(GRIN_BUILD_VTK)
   target_link_libraries(grin_vtk_tests PRIVATE grin_vtk Catch2::Catch2)
   catch_discover_tests(grin_vtk_tests)
   # vtkGrinRayTracer in VTK pipelines (test_vtk_filters.cpp).
-  add_executable(grin_vtk_filter_tests test_main.cpp test_vtk_filters.cpp)
+  add_executable(grin_vtk_filter_tests test_main.cpp test_vtk_filters.cpp test_vtk_field.cpp)
   target_link_libraries(grin_vtk_filter_tests PRIVATE grin_vtk VTK::FiltersCore VTK::FiltersSources Catch2::Catch2)
   target_compile_definitions(grin_vtk_filter_tests PRIVATE GRIN_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
                              GRIN_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data")

@@ -123,7 +123,7 @@ double exactMiss(vtkPolyData* pd, vtkIdType cell, const Seed& seed) {
 TEST_CASE("seeds -> vtkGrinRayTracer -> XML writer -> reader: the exact parabolic rays",
           "[vtk][filters]") {
   vtkNew<vtkGrinRayTracer> tracer;
-  tracer->SetInputData(seedPoints(kSeeds));
+  tracer->SetSourceData(seedPoints(kSeeds));
   tracer->SetSceneJSON(fiberJSON().c_str());
   tracer->SetMaximumPropagation(2 * pitch());
   const fs::path file = fs::temp_directory_path() / "grin_test_filters" / "paths.vtp";
@@ -173,7 +173,7 @@ TEST_CASE("vtkGrinRayTracer gives grin::Tracer's paths for every integrator and 
   const Scene scene = parseScene(fiberJSON(0.02));
   for (const Case& c : cases) {
     vtkNew<vtkGrinRayTracer> tracer;
-    tracer->SetInputData(seedPoints(kSeeds));
+    tracer->SetSourceData(seedPoints(kSeeds));
     tracer->SetScene(scene);
     tracer->SetIntegratorType(c.vtkType);
     tracer->SetInitialIntegrationStep(0.03);
@@ -204,7 +204,7 @@ TEST_CASE("vtkGrinRayTracer gives grin::Tracer's paths for every integrator and 
 TEST_CASE("vtkGrinRayTracer's limits: MaximumNumberOfSteps, MaximumPropagation, the scene's own",
           "[vtk][filters]") {
   vtkNew<vtkGrinRayTracer> tracer;
-  tracer->SetInputData(seedPoints(kSeeds));
+  tracer->SetSourceData(seedPoints(kSeeds));
   tracer->SetSceneJSON(fiberJSON(0.02, R"(, "max_propagation": 3)").c_str());
   tracer->Update();
   vtkPolyData* pd = tracer->GetOutput();
@@ -243,7 +243,7 @@ TEST_CASE("vtkGrinRayTracer reads the scene file, and traces the scene's seeds w
   fs::create_directories(file.parent_path());
   std::ofstream(file) << fiberJSON(0.02, R"(, "max_propagation": 2)");
   tracer->SetSceneFileName(file.string().c_str());
-  tracer->SetInputData(seedPoints(kSeeds));
+  tracer->SetSourceData(seedPoints(kSeeds));
   tracer->Update();
   CHECK(pd->GetPointData()->GetArray("ArcLength")->GetTuple1(cellPoints(pd, 0).back()) == Approx(2.0).margin(kLanding));
   const auto firstTime = fs::last_write_time(file);
@@ -262,7 +262,7 @@ TEST_CASE("a Wavelength array is read and checked", "[vtk][filters]") {
   seeds->GetPointData()->AddArray(wl);
   vtkNew<vtkGrinRayTracer> tracer;
   ErrorLog log(tracer);
-  tracer->SetInputData(seeds);
+  tracer->SetSourceData(seeds);
   tracer->SetSceneJSON(fiberJSON(0.02).c_str());
   tracer->SetMaximumPropagation(5);
   tracer->Update();
@@ -281,31 +281,31 @@ TEST_CASE("vtkGrinRayTracer reports errors and leaves an empty output", "[vtk][f
   vtkPolyData* pd = tracer->GetOutput();
 
   SECTION("no scene") {
-    tracer->SetInputData(seedPoints(kSeeds));
+    tracer->SetSourceData(seedPoints(kSeeds));
     tracer->Update();
     CHECK(log.has("no scene"));
   }
   SECTION("a scene with a bad field names it") {
-    tracer->SetInputData(seedPoints(kSeeds));
+    tracer->SetSourceData(seedPoints(kSeeds));
     tracer->SetSceneFileName((std::string(GRIN_TEST_DATA_DIR) + "/bad_medium.json").c_str());
     tracer->Update();
     CHECK(log.has("bad_medium.json: /medium/n0: must be a number > 0"));
   }
   SECTION("a missing scene file") {
-    tracer->SetInputData(seedPoints(kSeeds));
+    tracer->SetSourceData(seedPoints(kSeeds));
     tracer->SetSceneFileName("/nonexistent/scene.json");
     tracer->Update();
     CHECK(log.has("/nonexistent/scene.json: cannot open"));
   }
   SECTION("no Direction array, then a 2-component one") {
     tracer->SetSceneJSON(fiberJSON().c_str());
-    tracer->SetInputData(seedPoints(kSeeds, false));
+    tracer->SetSourceData(seedPoints(kSeeds, false));
     tracer->Update();
     CHECK(log.has("no point array \"Direction\""));
     CHECK(pd->GetNumberOfPoints() == 0);
     auto seeds = seedPoints(kSeeds);
     seeds->GetPointData()->GetArray("Direction")->SetNumberOfComponents(2);
-    tracer->SetInputData(seeds);
+    tracer->SetSourceData(seeds);
     tracer->Update();
     CHECK(log.has("has 2 components, not 3"));
   }
@@ -315,7 +315,7 @@ TEST_CASE("vtkGrinRayTracer reports errors and leaves an empty output", "[vtk][f
   // The same filter recovers once its input and scene are right.
   log.messages.clear();
   tracer->SetSceneJSON(fiberJSON(0.02).c_str());
-  tracer->SetInputData(seedPoints(kSeeds));
+  tracer->SetSourceData(seedPoints(kSeeds));
   tracer->SetMaximumPropagation(1);
   tracer->Update();
   CHECK(log.messages.empty());
@@ -333,7 +333,7 @@ TEST_CASE("a vtkLineSource + vtkArrayCalculator pipeline feeds the tracer", "[vt
   calc->SetFunction("0.1*jHat + kHat");
   calc->SetResultArrayName("Direction");
   vtkNew<vtkGrinRayTracer> tracer;
-  tracer->SetInputConnection(calc->GetOutputPort());
+  tracer->SetSourceConnection(calc->GetOutputPort());
   tracer->SetSceneJSON(fiberJSON().c_str());
   tracer->SetMaximumPropagation(pitch());
   tracer->Update();
@@ -489,7 +489,7 @@ TEST_CASE("vtkGrinRayTracer reports progress from the pipeline's thread and hono
 
   vtkNew<vtkGrinRayTracer> tracer;
   tracer->SetSceneJSON(json.c_str());
-  tracer->SetInputData(seedPoints(seeds));
+  tracer->SetSourceData(seedPoints(seeds));
   tracer->AddObserver(vtkCommand::ProgressEvent, observer);
   tracer->Update();
   vtkPolyData* pd = tracer->GetOutput();

@@ -2,6 +2,9 @@
 
 #include <vtkDataArray.h>
 #include <vtkDataSet.h>
+#include <vtkDataSetAttributes.h>
+#include <vtkExecutive.h>
+#include <vtkImageData.h>
 #include <vtkInformation.h>
 #include <vtkInformationVector.h>
 #include <vtkObjectFactory.h>
@@ -20,63 +23,84 @@
 
 vtkStandardNewMacro(vtkGrinRayTracer);
 
-/// Where the scene comes from, and the last scene loaded from a file (reused while the file's
-/// name and modification time stay the same).
 struct vtkGrinRayTracer::Internals {
-  enum class Source { None, File, Json, Object } source = Source::None;
-  std::string fileName, json;
-  std::optional<grin::Scene> scene;  ///< the loaded (or given) scene
-  std::string loadedKey;             ///< what `scene` was loaded from
+  grin::vtk::SceneSource scene;
+  grin::vtk::FieldCache field;
+  const grin::vtk::FieldMedium* last = nullptr;  ///< the field of the last run
 };
 
 vtkGrinRayTracer::vtkGrinRayTracer() : Impl(new Internals) {
-  this->SetNumberOfInputPorts(1);
+  this->SetNumberOfInputPorts(2);
   this->SetNumberOfOutputPorts(1);
+  // The field's array: the active point scalars unless SetInputArrayToProcess says otherwise.
+  this->SetInputArrayToProcess(0, 0, 0, vtkDataObject::FIELD_ASSOCIATION_POINTS,
+                               vtkDataSetAttributes::SCALARS);
 }
 
 vtkGrinRayTracer::~vtkGrinRayTracer() = default;
 
 void vtkGrinRayTracer::SetSceneFileName(const char* path) {
-  const std::string p = path ? path : "";
-  if (this->Impl->source == Internals::Source::File && this->Impl->fileName == p) return;
-  this->Impl->source = p.empty() ? Internals::Source::None : Internals::Source::File;
-  this->Impl->fileName = p;
-  this->Impl->json.clear();
-  this->Impl->scene.reset();
-  this->Impl->loadedKey.clear();
-  this->Modified();
+  if (this->Impl->scene.setFile(path ? path : "")) this->Modified();
 }
 
 const char* vtkGrinRayTracer::GetSceneFileName() const {
-  return this->Impl->source == Internals::Source::File ? this->Impl->fileName.c_str() : nullptr;
+  return this->Impl->scene.kind() == grin::vtk::SceneSource::Kind::File ? this->Impl->scene.file().c_str()
+                                                                        : nullptr;
 }
 
 void vtkGrinRayTracer::SetSceneJSON(const char* text) {
-  const std::string t = text ? text : "";
-  if (this->Impl->source == Internals::Source::Json && this->Impl->json == t) return;
-  this->Impl->source = t.empty() ? Internals::Source::None : Internals::Source::Json;
-  this->Impl->json = t;
-  this->Impl->fileName.clear();
-  this->Impl->scene.reset();
-  this->Impl->loadedKey.clear();
-  this->Modified();
+  if (this->Impl->scene.setJson(text ? text : "")) this->Modified();
 }
 
 const char* vtkGrinRayTracer::GetSceneJSON() const {
-  return this->Impl->source == Internals::Source::Json ? this->Impl->json.c_str() : nullptr;
+  return this->Impl->scene.kind() == grin::vtk::SceneSource::Kind::Json ? this->Impl->scene.json().c_str()
+                                                                        : nullptr;
 }
 
 void vtkGrinRayTracer::SetScene(const grin::Scene& scene) {
-  this->Impl->source = Internals::Source::Object;
-  this->Impl->fileName.clear();
-  this->Impl->json.clear();
-  this->Impl->scene = scene;
-  this->Impl->loadedKey.clear();
+  this->Impl->scene.setScene(scene);
   this->Modified();
 }
 
+void vtkGrinRayTracer::SetSourceData(vtkDataSet* seeds) { this->SetInputData(1, seeds); }
+
+vtkDataSet* vtkGrinRayTracer::GetSource() {
+  if (this->GetNumberOfInputConnections(1) < 1) return nullptr;
+  return vtkDataSet::SafeDownCast(this->GetExecutive()->GetInputData(1, 0));
+}
+
+void vtkGrinRayTracer::SetQuantity(int q) {
+  q = std::clamp(q, int(INDEX), int(TEMPERATURE));
+  if (q == this->GetQuantity()) return;
+  this->FieldOpts.quantity = static_cast<grin::FieldQuantity>(q);
+  this->Modified();
+}
+
+void vtkGrinRayTracer::SetGladstoneDaleToAir(double nm) {
+  try {
+    this->SetGladstoneDale(grin::airGladstoneDale(nm));
+  } catch (const std::exception& e) {
+    vtkErrorMacro(<< e.what());
+  }
+}
+
+void vtkGrinRayTracer::SetInterpolation(int i) {
+  const auto v = i <= TRILINEAR ? grin::VdbInterpolation::Trilinear : grin::VdbInterpolation::Tricubic;
+  if (v == this->FieldOpts.interpolation) return;
+  this->FieldOpts.interpolation = v;
+  this->Modified();
+}
+
+std::uint64_t vtkGrinRayTracer::GetActiveVoxels() const {
+  return this->Impl->last ? this->Impl->last->activeVoxels : 0;
+}
+std::size_t vtkGrinRayTracer::GetMediumMemory() const {
+  return this->Impl->last ? this->Impl->last->memoryBytes : 0;
+}
+int vtkGrinRayTracer::GetMediumBuilds() const { return this->Impl->field.builds(); }
+
 int vtkGrinRayTracer::FillInputPortInformation(int port, vtkInformation* info) {
-  if (port != 0) return 0;
+  if (port < 0 || port > 1) return 0;
   info->Set(vtkAlgorithm::INPUT_REQUIRED_DATA_TYPE(), "vtkDataSet");
   info->Set(vtkAlgorithm::INPUT_IS_OPTIONAL(), 1);
   return 1;
@@ -131,34 +155,24 @@ int vtkGrinRayTracer::RequestData(vtkInformation*, vtkInformationVector** inputV
   vtkPolyData* output = vtkPolyData::GetData(outputVector, 0);
   output->Initialize();
   try {
-    // Scene
+    // The field (port 0) and the seeds (port 1)
     Internals& in = *this->Impl;
-    switch (in.source) {
-      case Internals::Source::None:
-        throw grin::Error("no scene (SetSceneFileName, SetSceneJSON or SetScene)");
-      case Internals::Source::File: {
-        std::error_code ec;
-        const auto stamp = std::filesystem::last_write_time(in.fileName, ec);
-        const std::string key =
-            in.fileName + "@" + (ec ? std::string("?") : std::to_string(stamp.time_since_epoch().count()));
-        if (!in.scene || in.loadedKey != key) {
-          in.scene.reset();
-          in.scene = grin::loadScene(in.fileName);
-          in.loadedKey = key;
-        }
-        break;
-      }
-      case Internals::Source::Json:
-        if (!in.scene) in.scene = grin::parseScene(in.json, "<SceneJSON>");
-        break;
-      case Internals::Source::Object:
-        break;
+    vtkDataSet* fieldData = vtkDataSet::GetData(inputVector[0], 0);
+    vtkDataSet* seedData = vtkDataSet::GetData(inputVector[1], 0);
+    if (fieldData && !seedData && !vtkImageData::SafeDownCast(fieldData) &&
+        fieldData->GetPointData()->GetArray("Direction"))
+      throw grin::Error("input port 0 is the field (the medium); connect the seed points with "
+                        "SetSourceConnection (port 1)");
+    in.last = nullptr;
+    if (fieldData) {
+      const grin::vtk::FieldArrays arrays =
+          grin::vtk::fieldArraysFrom(this->GetInputArrayInformation(0),
+                                     this->GetInputArrayInformation(1));
+      in.last = &in.field.get(fieldData, arrays, this->FieldOpts, "vtkGrinRayTracer: the field");
     }
-    const grin::Scene& scene = *in.scene;
-
-    // Seeds
-    vtkDataSet* input = vtkDataSet::GetData(inputVector[0], 0);
-    const std::vector<grin::Seed> seeds = input ? seedsFrom(input) : scene.seeds;
+    const grin::Scene& scene = in.scene.scene(in.last, seedData != nullptr);
+    const std::vector<grin::Seed> seeds = seedData ? seedsFrom(seedData) : scene.seeds;
+    if (seeds.empty() && !seedData) throw grin::Error("no seeds: the scene has none and port 1 has no points");
 
     // Settings: the scene's, overridden where a parameter is set
     grin::TraceSettings settings = scene.settings;
@@ -202,9 +216,13 @@ int vtkGrinRayTracer::RequestData(vtkInformation*, vtkInformationVector** inputV
 void vtkGrinRayTracer::PrintSelf(ostream& os, vtkIndent indent) {
   this->Superclass::PrintSelf(os, indent);
   const char* source[] = {"(none)", "file", "JSON text", "object"};
-  os << indent << "Scene: " << source[static_cast<int>(this->Impl->source)];
-  if (this->Impl->source == Internals::Source::File) os << " " << this->Impl->fileName;
+  os << indent << "Scene: " << source[static_cast<int>(this->Impl->scene.kind())];
+  if (this->Impl->scene.kind() == grin::vtk::SceneSource::Kind::File) os << " " << this->Impl->scene.file();
   os << "\n";
+  os << indent << "Quantity: " << grin::fieldQuantityName(this->FieldOpts.quantity) << "\n";
+  os << indent << "GladstoneDale: " << this->FieldOpts.K << "\n";
+  os << indent << "Tolerance: " << this->FieldOpts.tolerance << "\n";
+  os << indent << "Interpolation: " << grin::interpolationName(this->FieldOpts.interpolation) << "\n";
   os << indent << "IntegratorType: " << this->IntegratorType << "\n";
   os << indent << "InitialIntegrationStep: " << this->InitialIntegrationStep << "\n";
   os << indent << "MaximumError: " << this->MaximumError << "\n";

@@ -1,15 +1,30 @@
 /// @file vtkGrinRayTracer.h
-/// @brief A VTK filter that traces a curved ray from every input point through a grin scene.
+/// @brief A VTK filter that traces a curved ray from every seed point through a grin scene,
+/// taking the medium from the pipeline as vtkStreamTracer takes its vector field.
 ///
-/// Input port 0: any vtkDataSet whose points are the ray origins, with a 3-component point array
-/// `Direction` (need not be unit) and optionally a 1-component `Wavelength` array (nanometres;
-/// 550 without it). The scene (medium and bounding box, and the integrator settings used by
-/// default) comes from a JSON file (SetSceneFileName), JSON text (SetSceneJSON) or a grin::Scene
-/// built in code (SetScene); setting one of the three replaces the others. With no input
-/// connection the scene's own seeds are traced.
+/// Input port 0 (optional): the field, any vtkDataSet (grin_vtk/field.h): vtkImageData as it is,
+/// anything else resampled to uniform voxels (ResampleSpacing, ResampleMaximumDimension). The
+/// array is chosen with SetInputArrayToProcess(0, 0, 0, FIELD_ASSOCIATION_POINTS, name) (the
+/// active scalars without it); a pressure array for a temperature field with
+/// SetInputArrayToProcess(1, ...). Quantity says what it holds: the index n, a density
+/// (Gladstone-Dale n = 1 + K rho) or a temperature (ideal gas rho = p / (R_s T) at Pressure or
+/// the pressure array, then Gladstone-Dale). The field becomes a sparse grid medium named
+/// "field" (voxels within Tolerance of the background stay inactive; GetActiveVoxels,
+/// GetMediumMemory), rebuilt only when the input's MTime or a field property changes. The
+/// scene then gives what the field does not; "medium" defaults to "field" and "bounds" to the
+/// field's box, and the scene may be left out altogether.
+///
+/// Input port 1 (SetSourceConnection, optional): the seed points, any vtkDataSet whose points
+/// are the ray origins, with a 3-component point array `Direction` (need not be unit) and
+/// optionally a 1-component `Wavelength` array (nanometres; 550 without it). Without seeds the
+/// scene's own are traced.
+///
+/// The scene (medium and bounding box, and the integrator settings used by default) comes from
+/// a JSON file (SetSceneFileName), JSON text (SetSceneJSON) or a grin::Scene built in code
+/// (SetScene, not with a field); setting one of the three replaces the others.
 ///
 /// Output: the polylines and arrays of `grin trace` (grin::vtk::pathsToPolyData): one polyline per
-/// input point, in point order, SeedIds = the input point id; point arrays RefractiveIndex,
+/// seed point, in point order, SeedIds = the seed's point id; point arrays RefractiveIndex,
 /// OpticalPathLength, ArcLength, RayParameter, Direction; cell arrays SeedIds,
 /// ReasonForTermination (vtkStreamTracer's numbers where they mean the same), NumberOfSteps.
 ///
@@ -23,12 +38,12 @@
 ///  - MaximumNumberOfSteps, MaximumPropagation (arc length);
 ///  - NumberOfThreads (0: all cores; the paths do not depend on it).
 ///
-/// Errors (a scene that does not load, no Direction array, a bad Wavelength) are reported with
-/// vtkErrorMacro (an ErrorEvent observer receives the message) and RequestData returns 0 with an
-/// empty output.
+/// Errors (a scene that does not load, a missing field array, no Direction array, a bad
+/// Wavelength, seeds connected to port 0) are reported with vtkErrorMacro (an ErrorEvent
+/// observer receives the message) and RequestData returns 0 with an empty output.
 ///
 /// @warning The filter links Debian's C++ VTK. Do not load it into a process that already has
-/// another VTK (a PyPI wheel, ParaView): use grin.vtk.RayTracer there (docs/paraview.md).
+/// another VTK (a PyPI wheel, ParaView): use grin.vtk.FieldRayTracer there (docs/paraview.md).
 #pragma once
 
 #include <memory>
@@ -36,9 +51,7 @@
 
 #include <vtkPolyDataAlgorithm.h>
 
-namespace grin {
-struct Scene;
-}
+#include "grin_vtk/field.h"
 
 class vtkGrinRayTracer : public vtkPolyDataAlgorithm {
  public:
@@ -47,6 +60,44 @@ class vtkGrinRayTracer : public vtkPolyDataAlgorithm {
   void PrintSelf(ostream& os, vtkIndent indent) override;
 
   enum Integrators { USE_SCENE = -1, EULER = 0, RK4 = 1, ADAPTIVE = 2, SHARMA = 3, SYMPLECTIC = 4 };
+
+  enum Quantities { INDEX = 0, DENSITY = 1, TEMPERATURE = 2 };
+  enum Interpolations { TRILINEAR = 0, TRICUBIC = 1 };
+
+  /// The seed points (input port 1), as vtkStreamTracer's source.
+  void SetSourceConnection(vtkAlgorithmOutput* output) { this->SetInputConnection(1, output); }
+  void SetSourceData(vtkDataSet* seeds);
+  vtkDataSet* GetSource();
+
+  /// What the field's array holds.
+  void SetQuantity(int q);
+  int GetQuantity() const { return static_cast<int>(this->FieldOpts.quantity); }
+  void SetQuantityToIndex() { this->SetQuantity(INDEX); }
+  void SetQuantityToDensity() { this->SetQuantity(DENSITY); }
+  void SetQuantityToTemperature() { this->SetQuantity(TEMPERATURE); }
+  /// Gladstone-Dale K (1 / the density's unit; air at 589 nm, 2.26e-4 m^3/kg, by default).
+  GRIN_FIELD_PROPERTY(GladstoneDale, double, K)
+  /// K = air's at this vacuum wavelength (nm), grin::airGladstoneDale.
+  void SetGladstoneDaleToAir(double wavelengthNm);
+  /// A temperature field's pressure (Pa) without a pressure array; R_s of the gas (air's).
+  GRIN_FIELD_PROPERTY(Pressure, double, pressure)
+  GRIN_FIELD_PROPERTY(GasConstant, double, gasConstant)
+  /// |n - background| <= Tolerance: the voxel stays inactive.
+  GRIN_FIELD_PROPERTY(Tolerance, double, tolerance)
+  /// n outside the field; 0: n at its first point.
+  GRIN_FIELD_PROPERTY(Background, double, background)
+  void SetInterpolation(int i);
+  int GetInterpolation() const { return static_cast<int>(this->FieldOpts.interpolation); }
+  void SetInterpolationToTrilinear() { this->SetInterpolation(TRILINEAR); }
+  void SetInterpolationToTricubic() { this->SetInterpolation(TRICUBIC); }
+  /// Non-image fields: the voxel size of the resampling (0: ResampleMaximumDimension points
+  /// along the longest side, 100 by default).
+  GRIN_FIELD_PROPERTY(ResampleSpacing, double, resampleSpacing)
+  GRIN_FIELD_PROPERTY(ResampleMaximumDimension, int, resampleMaximumDimension)
+  /// The field's medium after the last run: active voxels, bytes, and how often it was built.
+  std::uint64_t GetActiveVoxels() const;
+  std::size_t GetMediumMemory() const;
+  int GetMediumBuilds() const;
 
   /// The scene JSON file; read again when the file changes.
   void SetSceneFileName(const char* path);
@@ -95,6 +146,7 @@ class vtkGrinRayTracer : public vtkPolyDataAlgorithm {
   vtkIdType MaximumNumberOfSteps = 0;
   double MaximumPropagation = 0;
   int NumberOfThreads = 0;
+  grin::vtk::FieldOptions FieldOpts;
 
  private:
   vtkGrinRayTracer(const vtkGrinRayTracer&) = delete;

@@ -1,29 +1,28 @@
 #include "grin_vtk/vtkGrinReceiver.h"
 
+#include <vtkDataSet.h>
+#include <vtkDataSetAttributes.h>
 #include <vtkImageData.h>
 #include <vtkInformation.h>
 #include <vtkInformationVector.h>
 #include <vtkObjectFactory.h>
 #include <vtkStreamingDemandDrivenPipeline.h>
 
+#include <algorithm>
 #include <optional>
 
 #include "grin/error.h"
 #include "grin/light/photon_tracer.h"
+#include "grin/media/analytic.h"
 #include "grin/scene.h"
 #include "grin_vtk/receiver.h"
 
 vtkStandardNewMacro(vtkGrinReceiver);
 
 struct vtkGrinReceiver::Internals {
-  std::string file, json;
-  bool fromFile = true;
-  std::optional<grin::Scene> scene;
-
-  const grin::Scene& load() {
-    scene = fromFile ? grin::loadScene(file) : grin::parseScene(json, "<SceneJSON>");
-    return *scene;
-  }
+  grin::vtk::SceneSource scene;
+  grin::vtk::FieldCache field;
+  const grin::vtk::FieldMedium* last = nullptr;
 };
 
 namespace {
@@ -42,28 +41,91 @@ int pickReceiver(const grin::Scene& scene, const std::string& name, const std::s
 }
 }  // namespace
 
-vtkGrinReceiver::vtkGrinReceiver() : Impl(new Internals) { this->SetNumberOfInputPorts(0); }
+vtkGrinReceiver::vtkGrinReceiver() : Impl(new Internals) {
+  this->SetNumberOfInputPorts(1);
+  this->SetInputArrayToProcess(0, 0, 0, vtkDataObject::FIELD_ASSOCIATION_POINTS,
+                               vtkDataSetAttributes::SCALARS);
+}
 vtkGrinReceiver::~vtkGrinReceiver() = default;
 
 void vtkGrinReceiver::SetSceneFileName(const char* path) {
-  this->Impl->file = path ? path : "";
-  this->Impl->fromFile = true;
-  this->Modified();
+  if (this->Impl->scene.setFile(path ? path : "")) this->Modified();
 }
 
 void vtkGrinReceiver::SetSceneJSON(const char* text) {
-  this->Impl->json = text ? text : "";
-  this->Impl->fromFile = false;
+  if (this->Impl->scene.setJson(text ? text : "")) this->Modified();
+}
+
+void vtkGrinReceiver::SetQuantity(int q) {
+  q = std::clamp(q, int(INDEX), int(TEMPERATURE));
+  if (q == this->GetQuantity()) return;
+  this->FieldOpts.quantity = static_cast<grin::FieldQuantity>(q);
   this->Modified();
 }
 
-int vtkGrinReceiver::RequestInformation(vtkInformation*, vtkInformationVector**,
+void vtkGrinReceiver::SetGladstoneDaleToAir(double nm) {
+  try {
+    this->SetGladstoneDale(grin::airGladstoneDale(nm));
+  } catch (const std::exception& e) {
+    vtkErrorMacro(<< e.what());
+  }
+}
+
+void vtkGrinReceiver::SetInterpolation(int i) {
+  const auto v = i <= TRILINEAR ? grin::VdbInterpolation::Trilinear : grin::VdbInterpolation::Tricubic;
+  if (v == this->FieldOpts.interpolation) return;
+  this->FieldOpts.interpolation = v;
+  this->Modified();
+}
+
+std::uint64_t vtkGrinReceiver::GetActiveVoxels() const {
+  return this->Impl->last ? this->Impl->last->activeVoxels : 0;
+}
+std::size_t vtkGrinReceiver::GetMediumMemory() const {
+  return this->Impl->last ? this->Impl->last->memoryBytes : 0;
+}
+int vtkGrinReceiver::GetMediumBuilds() const { return this->Impl->field.builds(); }
+
+int vtkGrinReceiver::FillInputPortInformation(int port, vtkInformation* info) {
+  if (port != 0) return 0;
+  info->Set(vtkAlgorithm::INPUT_REQUIRED_DATA_TYPE(), "vtkDataSet");
+  info->Set(vtkAlgorithm::INPUT_IS_OPTIONAL(), 1);
+  return 1;
+}
+
+int vtkGrinReceiver::RequestInformation(vtkInformation*, vtkInformationVector** inputVector,
                                         vtkInformationVector* outputVector) {
   vtkInformation* info = outputVector->GetInformationObject(0);
   try {
-    const grin::Scene& scene = this->Impl->load();
+    // The receiver's grid needs the scene, not the field: a stand-in medium named "field", and
+    // the field's box from its information when it is image data.
+    const grin::Scene* scene = nullptr;
+    if (this->GetNumberOfInputConnections(0) > 0) {
+      grin::vtk::FieldMedium stand;
+      stand.medium = std::make_shared<grin::HomogeneousMedium>(1.0);
+      vtkInformation* fi = inputVector[0]->GetInformationObject(0);
+      if (fi && fi->Has(vtkStreamingDemandDrivenPipeline::WHOLE_EXTENT()) && fi->Has(vtkDataObject::SPACING()) &&
+          fi->Has(vtkDataObject::ORIGIN())) {
+        int e[6];
+        double sp[3], o[3];
+        fi->Get(vtkStreamingDemandDrivenPipeline::WHOLE_EXTENT(), e);
+        fi->Get(vtkDataObject::SPACING(), sp);
+        fi->Get(vtkDataObject::ORIGIN(), o);
+        for (int a = 0; a < 3; ++a) {
+          stand.bounds.lo[a] = o[a] + sp[0] * e[2 * a];
+          stand.bounds.hi[a] = o[a] + sp[0] * e[2 * a + 1];
+        }
+      } else {
+        stand.bounds.lo = grin::Vec3(0, 0, 0);
+        stand.bounds.hi = grin::Vec3(0, 0, 0);  // flat: the scene must give "bounds"
+      }
+      this->Impl->last = nullptr;
+      scene = &this->Impl->scene.scene(&stand, false);
+    } else {
+      scene = &this->Impl->scene.scene(nullptr, false);
+    }
     const grin::ReceiverSpec& s =
-        scene.receivers[pickReceiver(scene, this->ReceiverName, scene.file)];
+        scene->receivers[pickReceiver(*scene, this->ReceiverName, scene->file)];
     const int extent[6] = {0, s.nx - 1, 0, s.ny - 1, 0, 0};
     info->Set(vtkStreamingDemandDrivenPipeline::WHOLE_EXTENT(), extent, 6);
     const grin::Vec3 o = s.origin(), n = s.normal();
@@ -73,18 +135,36 @@ int vtkGrinReceiver::RequestInformation(vtkInformation*, vtkInformationVector**,
     info->Set(vtkDataObject::DIRECTION(), dir, 9);
   } catch (const std::exception& e) {
     vtkErrorMacro(<< e.what());
-    this->Impl->scene.reset();
     return 0;
   }
   return 1;
 }
 
-int vtkGrinReceiver::RequestData(vtkInformation*, vtkInformationVector**,
+int vtkGrinReceiver::RequestUpdateExtent(vtkInformation*, vtkInformationVector** inputVector,
+                                         vtkInformationVector*) {
+  // The whole field, whatever part of the receiver is asked for.
+  vtkInformation* fi = inputVector[0]->GetInformationObject(0);
+  if (fi && fi->Has(vtkStreamingDemandDrivenPipeline::WHOLE_EXTENT()))
+    fi->Set(vtkStreamingDemandDrivenPipeline::UPDATE_EXTENT(),
+            fi->Get(vtkStreamingDemandDrivenPipeline::WHOLE_EXTENT()), 6);
+  return 1;
+}
+
+int vtkGrinReceiver::RequestData(vtkInformation*, vtkInformationVector** inputVector,
                                  vtkInformationVector* outputVector) {
   vtkImageData* output = vtkImageData::GetData(outputVector);
   this->Emitted = this->Received = this->Imbalance = 0;
   try {
-    const grin::Scene& scene = this->Impl->scene ? *this->Impl->scene : this->Impl->load();
+    Internals& in = *this->Impl;
+    vtkDataSet* fieldData = vtkDataSet::GetData(inputVector[0], 0);
+    in.last = nullptr;
+    if (fieldData) {
+      const grin::vtk::FieldArrays arrays =
+          grin::vtk::fieldArraysFrom(this->GetInputArrayInformation(0),
+                                     this->GetInputArrayInformation(1));
+      in.last = &in.field.get(fieldData, arrays, this->FieldOpts, "vtkGrinReceiver: the field");
+    }
+    const grin::Scene& scene = in.scene.scene(in.last, false);
     const int k = pickReceiver(scene, this->ReceiverName, scene.file);
     grin::PhotonSettings settings;
     settings.photons = this->NumberOfPhotons;
@@ -118,8 +198,9 @@ int vtkGrinReceiver::RequestData(vtkInformation*, vtkInformationVector**,
 
 void vtkGrinReceiver::PrintSelf(ostream& os, vtkIndent indent) {
   this->Superclass::PrintSelf(os, indent);
-  os << indent << "Scene: "
-     << (this->Impl->fromFile ? "file " + this->Impl->file : std::string("JSON text")) << "\n";
+  const char* source[] = {"(none)", "file", "JSON text", "object"};
+  os << indent << "Scene: " << source[static_cast<int>(this->Impl->scene.kind())] << " "
+     << this->Impl->scene.file() << "\n";
   os << indent << "ReceiverName: " << (this->ReceiverName.empty() ? "(first)" : this->ReceiverName)
      << "\n";
   os << indent << "NumberOfPhotons: " << this->NumberOfPhotons << "\n";

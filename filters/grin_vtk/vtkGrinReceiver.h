@@ -2,7 +2,12 @@
 /// @brief A VTK source: photon-mapped irradiance on one receiver of a grin scene, as image data.
 ///
 /// The scene (sources, media, surfaces, receivers) comes from a JSON file (SetSceneFileName) or
-/// JSON text (SetSceneJSON). RequestData traces NumberOfPhotons photons from the scene's sources
+/// JSON text (SetSceneJSON). Input port 0 (optional) is a field from the pipeline, taken as
+/// vtkGrinRayTracer takes it (grin_vtk/field.h: the array by SetInputArrayToProcess, Quantity,
+/// GladstoneDale, Pressure or a pressure array, Tolerance, Interpolation, resampling of non-image
+/// data): a grid medium named "field", the default "medium", with the field's box the default
+/// "bounds" (a non-image field needs "bounds" in the scene: the receiver's grid is given before
+/// the field is resampled), rebuilt only when the input's MTime or a field property changes. RequestData traces NumberOfPhotons photons from the scene's sources
 /// (grin::renderPhotons, the light of `grin render`) and outputs the receiver chosen by
 /// ReceiverName (empty: the first) as grin::vtk::receiverToImageData makes it: nx x ny x 1
 /// points on the pixel centres, origin pixel (0, 0), spacing the pixel size, direction matrix
@@ -24,6 +29,8 @@
 #include <string>
 
 #include <vtkImageAlgorithm.h>
+
+#include "grin_vtk/field.h"
 
 class vtkGrinReceiver : public vtkImageAlgorithm {
  public:
@@ -47,6 +54,25 @@ class vtkGrinReceiver : public vtkImageAlgorithm {
   vtkSetClampMacro(NumberOfThreads, int, 0, VTK_INT_MAX);
   vtkGetMacro(NumberOfThreads, int);
 
+  enum Quantities { INDEX = 0, DENSITY = 1, TEMPERATURE = 2 };
+  enum Interpolations { TRILINEAR = 0, TRICUBIC = 1 };
+  /// The field (input port 0): what its array holds, and how it becomes a grid (vtkGrinRayTracer).
+  void SetQuantity(int q);
+  int GetQuantity() const { return static_cast<int>(this->FieldOpts.quantity); }
+  GRIN_FIELD_PROPERTY(GladstoneDale, double, K)
+  void SetGladstoneDaleToAir(double wavelengthNm);
+  GRIN_FIELD_PROPERTY(Pressure, double, pressure)
+  GRIN_FIELD_PROPERTY(GasConstant, double, gasConstant)
+  GRIN_FIELD_PROPERTY(Tolerance, double, tolerance)
+  GRIN_FIELD_PROPERTY(Background, double, background)
+  void SetInterpolation(int i);
+  int GetInterpolation() const { return static_cast<int>(this->FieldOpts.interpolation); }
+  GRIN_FIELD_PROPERTY(ResampleSpacing, double, resampleSpacing)
+  GRIN_FIELD_PROPERTY(ResampleMaximumDimension, int, resampleMaximumDimension)
+  std::uint64_t GetActiveVoxels() const;
+  std::size_t GetMediumMemory() const;
+  int GetMediumBuilds() const;
+
   /// The last run's energy budget over all sources (watts).
   double GetEmittedPower() const { return this->Emitted; }
   double GetReceivedPower() const { return this->Received; }
@@ -56,7 +82,9 @@ class vtkGrinReceiver : public vtkImageAlgorithm {
  protected:
   vtkGrinReceiver();
   ~vtkGrinReceiver() override;
+  int FillInputPortInformation(int port, vtkInformation* info) override;
   int RequestInformation(vtkInformation*, vtkInformationVector**, vtkInformationVector*) override;
+  int RequestUpdateExtent(vtkInformation*, vtkInformationVector**, vtkInformationVector*) override;
   int RequestData(vtkInformation*, vtkInformationVector**, vtkInformationVector*) override;
 
   std::string ReceiverName;
@@ -64,6 +92,7 @@ class vtkGrinReceiver : public vtkImageAlgorithm {
   vtkTypeInt64 Seed = -1;
   int NumberOfThreads = 0;
   double Emitted = 0, Received = 0, Imbalance = 0;
+  grin::vtk::FieldOptions FieldOpts;
 
  private:
   vtkGrinReceiver(const vtkGrinReceiver&) = delete;

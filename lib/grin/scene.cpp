@@ -1048,11 +1048,19 @@ void parseCameras(const Field& root, Scene& scene) {
 
 Scene parseScene(const std::string& text, const std::string& label,
                  std::optional<std::uint64_t> randomSeed) {
-  return parseScene(text, label, randomSeed, {});
+  return parseScene(text, label, randomSeed, NamedMedia{});
 }
 
 Scene parseScene(const std::string& text, const std::string& label,
                  std::optional<std::uint64_t> randomSeed, const NamedMedia& given) {
+  SceneContext context;
+  context.media = given;
+  return parseScene(text, label, randomSeed, context);
+}
+
+Scene parseScene(const std::string& text, const std::string& label,
+                 std::optional<std::uint64_t> randomSeed, const SceneContext& context) {
+  const NamedMedia& given = context.media;
   json j;
   SceneSax sax(j);
   if (!json::sax_parse(text, &sax)) throw Error(label + ": " + sax.error());
@@ -1073,14 +1081,23 @@ Scene parseScene(const std::string& text, const std::string& label,
       root.has("seed") ? static_cast<std::uint64_t>(root.at("seed").integer(0, INT64_MAX)) : 0;
   if (randomSeed) scene.randomSeed = *randomSeed;
 
-  const Field b = root.at("bounds");
-  b.allowOnly({"min", "max"});
-  scene.bounds.lo = b.at("min").vec3();
-  scene.bounds.hi = b.at("max").vec3();
-  for (int i = 0; i < 3; ++i)
-    if (!(scene.bounds.hi[i] > scene.bounds.lo[i]))
-      b.at("max").fail("must exceed /bounds/min on every axis");
+  if (root.has("bounds") || !context.defaultBounds) {
+    const Field b = root.at("bounds");
+    b.allowOnly({"min", "max"});
+    scene.bounds.lo = b.at("min").vec3();
+    scene.bounds.hi = b.at("max").vec3();
+    for (int i = 0; i < 3; ++i)
+      if (!(scene.bounds.hi[i] > scene.bounds.lo[i]))
+        b.at("max").fail("must exceed /bounds/min on every axis");
+  } else {
+    scene.bounds = *context.defaultBounds;
+    for (int i = 0; i < 3; ++i)
+      if (!(scene.bounds.hi[i] > scene.bounds.lo[i]))
+        throw Error(label + ": the field's box (the default /bounds) is flat or empty on axis " +
+                    std::to_string(i) + "; give /bounds");
+  }
 
+  if (!root.has("medium") && !context.defaultMedium.empty()) j["medium"] = context.defaultMedium;
   parseMedia(root, scene, given);
   if (root.has("objects")) parseObjects(root, scene);
   else if (root.has("geometry")) root.at("geometry").fail("there are no objects to build geometry for");
@@ -1090,7 +1107,8 @@ Scene parseScene(const std::string& text, const std::string& label,
   parseCameras(root, scene);
   // Seeds are what `grin trace` traces; a scene made for light sources or cameras may have none.
   // "schlieren" is read by grin schlieren (lib/grin/flow/flow_scene.cpp).
-  if (root.has("seeds") || (scene.cameras.empty() && !root.has("sources") && !root.has("schlieren"))) {
+  if (root.has("seeds") || (!context.seedsGiven && scene.cameras.empty() && !root.has("sources") &&
+                            !root.has("schlieren"))) {
     parseSeeds(root.at("seeds"), scene.randomSeed, scene.seeds);
     if (scene.seeds.empty()) root.at("seeds").fail("must produce at least one ray");
   }
@@ -1098,6 +1116,10 @@ Scene parseScene(const std::string& text, const std::string& label,
 }
 
 Scene loadScene(const std::string& path, std::optional<std::uint64_t> randomSeed) {
+  return parseScene(readSceneFile(path), path, randomSeed);
+}
+
+std::string readSceneFile(const std::string& path) {
   std::error_code ec;
   if (std::filesystem::is_directory(path, ec))
     throw Error(path + ": is a folder, not a scene file");
@@ -1118,7 +1140,7 @@ Scene loadScene(const std::string& path, std::optional<std::uint64_t> randomSeed
   if (text.size() > kMaxSceneBytes)
     throw Error(path + ": larger than " + std::to_string(kMaxSceneBytes >> 20) +
                 " MB: not a scene file (meshes and grids go in files of their own)");
-  return parseScene(text, path, randomSeed);
+  return text;
 }
 
 }  // namespace grin

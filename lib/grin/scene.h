@@ -63,4 +63,17 @@ using NamedMedia = std::vector<std::pair<std::string, MediumPtr>>;
 Scene parseScene(const std::string& text, const std::string& label,
                  std::optional<std::uint64_t> randomSeed, const NamedMedia& media);
 
+/// What a pipeline gives a scene besides its JSON (a field on a VTK filter's input port, seed
+/// points on another): media in memory, and defaults for what the JSON leaves out.
+struct SceneContext {
+  NamedMedia media;
+  std::string defaultMedium;         ///< the ambient medium's name when the JSON has no "medium"
+  std::optional<Box> defaultBounds;  ///< the box when the JSON has no "bounds"
+  bool seedsGiven = false;           ///< the seeds come from elsewhere: "seeds" may be left out
+};
+Scene parseScene(const std::string& text, const std::string& label,
+                 std::optional<std::uint64_t> randomSeed, const SceneContext& context);
+/// The text of a scene file (what loadScene parses). Throws grin::Error naming the file.
+std::string readSceneFile(const std::string& path);
+
 }  // namespace grin

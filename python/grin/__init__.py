@@ -136,6 +136,12 @@ AIR_GLADSTONE_DALE = 2.26e-4
 AIR_GAS_CONSTANT = 287.05
 
 
+def air_gladstone_dale(wavelength):
+    """K of dry air (m^3/kg) at a vacuum wavelength in nm: Edlen's standard-air dispersion over
+    its density (lib/grin/media/gas.h); 2.2623e-4 at 589.3 nm."""
+    return _require_native().air_gladstone_dale(float(wavelength))
+
+
 class Medium:
     """A medium built in memory (a sparse grid from a numpy block), for Scene.from_json(media=...)."""
 
@@ -177,23 +183,21 @@ class Medium:
 
         if not _np.all(_np.isfinite(a)):
             first_bad(~_np.isfinite(a), "not a finite number")
-        if quantity == "n":
-            n = a
-        elif quantity == "density":
-            n = 1.0 + float(K) * a
-        elif quantity == "temperature":
+        if quantity not in ("n", "density", "temperature"):
+            raise ValueError(f'quantity must be "n", "density" or "temperature", got {quantity!r}')
+        if quantity == "temperature":
             if _np.any(a <= 0):
                 first_bad(a <= 0, "a temperature must be > 0 (kelvin)")
             p = _np.broadcast_to(_np.asarray(pressure, dtype=_np.float64), a.shape)
             if not _np.all(_np.isfinite(p)) or _np.any(p <= 0):
                 raise ValueError("pressure must be finite and > 0 (pascal) everywhere")
-            n = 1.0 + float(K) * (p / (float(gas_constant) * a))
-        else:
-            raise ValueError(f'quantity must be "n", "density" or "temperature", got {quantity!r}')
-        if _np.any(~(n > 0)):
-            k, j, i = (int(x) for x in _np.argwhere(~(n > 0))[0])
-            raise ValueError(f"values[{k}, {j}, {i}] = {float(a[k, j, i])!r}: the refractive index "
-                             f"it gives as a {quantity}, {float(n[k, j, i])!r}, is not > 0")
+            pressure = float(p.flat[0]) if p.strides == (0, 0, 0) else _np.ascontiguousarray(p)
+        # The arithmetic is lib/grin/media/gas.h's, shared with the VTK filters.
+        try:
+            n = _require_native().index_from_field(a, quantity, float(K), pressure,
+                                                   float(gas_constant))
+        except GrinError as e:
+            raise ValueError(str(e)) from None
         n = _np.ascontiguousarray(n, dtype=_np.float64)
         return cls(_require_native().medium_from_index(
             n, origin, spacing, interpolation, background, float(tolerance), reference))

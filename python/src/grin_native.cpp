@@ -23,6 +23,7 @@
 #include "grin/flow/schlieren.h"
 #include "grin/light/photon_tracer.h"
 #include "grin/media/dense.h"
+#include "grin/media/gas.h"
 #include "grin/media/vdb.h"
 #include "grin/medium.h"
 #include "grin/scene.h"
@@ -322,6 +323,37 @@ PyMediumPtr mediumFromIndex(const py::array_t<double, py::array::c_style | py::a
   return out;
 }
 
+/// n from what a block holds (lib/grin/media/gas.h): one arithmetic with the VTK filters.
+py::array_t<double> indexFromField(const py::array_t<double, py::array::c_style | py::array::forcecast>& values,
+                                   const std::string& quantity, double K, py::object pressure,
+                                   double gasConstant) {
+  if (values.ndim() != 3) throw py::value_error("values must be a 3-d array [k, j, i]");
+  grin::FieldToIndex o;
+  if (!grin::parseFieldQuantity(quantity, o.quantity))
+    throw py::value_error("quantity must be \"n\", \"density\" or \"temperature\", got \"" + quantity + "\"");
+  o.K = K;
+  o.gasConstant = gasConstant;
+  const std::array<int, 3> dims{int(values.shape(2)), int(values.shape(1)), int(values.shape(0))};
+  std::vector<double> v(values.data(), values.data() + values.size()), p;
+  bool haveArray = false;
+  if (py::isinstance<py::float_>(pressure) || py::isinstance<py::int_>(pressure)) {
+    o.pressure = pressure.cast<double>();
+  } else {
+    auto pa = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(pressure);
+    if (!pa || pa.size() != values.size()) throw py::value_error("pressure must be a number or an array like values");
+    p.assign(pa.data(), pa.data() + pa.size());
+    haveArray = true;
+  }
+  std::vector<double> n;
+  {
+    py::gil_scoped_release nogil;
+    n = grin::indexFromField(v, haveArray ? &p : nullptr, dims, o, "values");
+  }
+  py::array_t<double> out({values.shape(0), values.shape(1), values.shape(2)});
+  std::copy(n.begin(), n.end(), out.mutable_data());
+  return out;
+}
+
 /// grin::flow::computeFlow on the scene's world with the "schlieren" section of `text`.
 py::dict flowImages(const ScenePtr& scene, const std::string& text, int threads) {
   if (!scene) throw py::value_error("scene must be a grin scene");
@@ -556,6 +588,13 @@ PYBIND11_MODULE(_native, m) {
         py::arg("interpolation") = "tricubic", py::arg("background") = py::none(),
         py::arg("tolerance") = 1e-7, py::arg("reference") = py::none(),
         "A grid medium from n (nz, ny, nx) at origin + spacing * (i, j, k).");
+  m.def("index_from_field", &indexFromField, py::arg("values"), py::arg("quantity") = "n",
+        py::arg("K") = grin::kAirGladstoneDale, py::arg("pressure") = grin::kStandardPressure,
+        py::arg("gas_constant") = grin::kAirGasConstant,
+        "n from a block of the index, a density (Gladstone-Dale) or a temperature (ideal gas, then "
+        "Gladstone-Dale), as lib/grin/media/gas.h computes it for every face.");
+  m.def("air_gladstone_dale", &grin::airGladstoneDale, py::arg("wavelength"),
+        "Gladstone-Dale constant of dry air (m^3/kg) at a vacuum wavelength in nm (Edlen 1966).");
   m.def("flow_images", &flowImages, py::arg("scene"), py::arg("text"), py::arg("threads") = 0,
         "Flow images of the scene's \"schlieren\" section (lib/grin/flow/schlieren.h).");
 
