@@ -147,6 +147,7 @@ class Medium:
 
     def __init__(self, native):
         self._native = native
+        self.bounds = None  #: (2, 3) the box of the block's points (from_array), or None
 
     @classmethod
     def from_array(cls, values, origin=(0.0, 0.0, 0.0), spacing=1.0, quantity="n", *,
@@ -199,8 +200,12 @@ class Medium:
         except GrinError as e:
             raise ValueError(str(e)) from None
         n = _np.ascontiguousarray(n, dtype=_np.float64)
-        return cls(_require_native().medium_from_index(
+        m = cls(_require_native().medium_from_index(
             n, origin, spacing, interpolation, background, float(tolerance), reference))
+        nz, ny, nx = a.shape
+        m.bounds = _np.array([origin, [origin[0] + spacing * (nx - 1), origin[1] + spacing * (ny - 1),
+                                       origin[2] + spacing * (nz - 1)]])
+        return m
 
     kind = property(lambda self: self._native.kind)
     active_voxels = property(lambda self: self._native.active_voxels)
@@ -231,11 +236,15 @@ class Scene:
             return cls(native, f.read())
 
     @classmethod
-    def from_json(cls, text, label="<string>", random_seed=None, media=None):
+    def from_json(cls, text, label="<string>", random_seed=None, media=None, *,
+                  default_medium=None, default_bounds=None, seeds_given=False):
         """Parses scene text (a str, or a dict that is turned into JSON first).
 
         media: {name: grin.Medium} built in memory; the JSON names them like those of its "media"
-        ("medium": "field", an object's "inside": "field").
+        ("medium": "field", an object's "inside": "field"). What a pipeline gives besides
+        (grin::SceneContext): default_medium, the ambient medium's name when the JSON has no
+        "medium"; default_bounds ((min xyz), (max xyz)) when it has no "bounds" (a Medium's
+        .bounds); seeds_given: the seeds come from elsewhere, so "seeds" may be left out.
         """
         if isinstance(text, dict):
             import json
@@ -245,7 +254,10 @@ class Scene:
             if not isinstance(m, Medium):
                 raise TypeError(f"media[{name!r}] must be a grin.Medium, got {type(m).__name__}")
             given[str(name)] = m._native
-        return cls(_require_native().Scene.from_json(text, label, random_seed, given), text)
+        bounds = None if default_bounds is None else [float(x) for x in _np.ravel(default_bounds)]
+        return cls(_require_native().Scene.from_json(text, label, random_seed, given,
+                                                     default_medium or "", bounds,
+                                                     bool(seeds_given)), text)
 
     def schlieren(self, threads=0):
         """Flow images of the scene's "schlieren" section (docs/flow-imaging.md) as numpy arrays.

@@ -176,14 +176,58 @@ _LAZY = {"RayTracer": lambda: _make_ray_tracer(), "VdbReader": lambda: _make_vdb
          "Schlieren": lambda: _make_schlieren()}
 
 
+def resample_to_image(data, spacing=0.0, maximum_dimension=100):
+    """Any vtkDataSet on uniform voxels (vtkResampleToImage), as the C++ filters resample a field
+    (grin_vtk/field.h): voxel size `spacing`, or maximum_dimension points along the longest side;
+    points outside the data set take the value at the first point inside."""
+    from vtkmodules.vtkFiltersCore import vtkResampleToImage
+    b = data.GetBounds()
+    ext = [b[2 * a + 1] - b[2 * a] for a in range(3)]
+    if data.GetNumberOfPoints() == 0 or max(ext) <= 0:
+        raise ValueError("the field data set is empty")
+    h = float(spacing) if spacing and spacing > 0 else max(ext) / (int(maximum_dimension) - 1)
+    dims = [max(2, int(np.floor(e / h * (1 + 1e-12))) + 1) for e in ext]
+    r = vtkResampleToImage()
+    r.SetInputDataObject(data)
+    r.SetUseInputBounds(False)
+    r.SetSamplingBounds(*[v for a in range(3) for v in (b[2 * a], b[2 * a] + h * (dims[a] - 1))])
+    r.SetSamplingDimensions(*dims)
+    r.Update()
+    _, dm, ns = _vtk()
+    img = dm.vtkImageData()
+    img.DeepCopy(r.GetOutput())
+    img.SetSpacing(h, h, h)
+    pd = img.GetPointData()
+    mask = pd.GetArray("vtkValidPointMask")
+    if mask is not None:
+        valid = ns.vtk_to_numpy(mask) != 0
+        if not valid.any():
+            raise ValueError("no resampled point lies inside the field data set")
+        first = int(np.argmax(valid))
+        for i in range(pd.GetNumberOfArrays()):
+            a = pd.GetArray(i)
+            if a is None or a is mask:
+                continue
+            v = ns.vtk_to_numpy(a)
+            v[~valid] = v[first]
+    return img
+
+
 def image_data_to_medium(image, array=None, quantity="n", **kwargs):
     """grin.Medium from a vtkImageData point array (the active scalars when array is None).
 
-    The image's spacing must be uniform; quantity and kwargs as grin.Medium.from_array (K,
-    pressure: a number or the name of a second point array, gas_constant, tolerance, ...).
+    The image's spacing must be uniform; other data sets are resampled first
+    (resample_to_image, with kwargs resample_spacing and resample_maximum_dimension); quantity
+    and kwargs as grin.Medium.from_array (K, pressure: a number or the name of a second point
+    array, gas_constant, tolerance, ...).
     """
     import grin
-    _, _, ns = _vtk()
+    _, dm, ns = _vtk()
+    if not image.IsA("vtkImageData"):
+        image = resample_to_image(image, kwargs.pop("resample_spacing", 0.0),
+                                  kwargs.pop("resample_maximum_dimension", 100))
+    kwargs.pop("resample_spacing", None)
+    kwargs.pop("resample_maximum_dimension", None)
     pd = image.GetPointData()
     arr = pd.GetScalars() if array is None else pd.GetArray(array)
     if arr is None:
@@ -213,7 +257,10 @@ class _FieldMixin:
     """The field on input port 0 (vtkImageData, array chosen with SetInputArrayToProcess(0, 0, 0,
     POINTS, name)) as a grin medium named "field" in the scene, rebuilt only when the input or
     a property changes. Properties: Quantity ("n", "density", "temperature"), GladstoneDale (K),
-    Pressure (a number or a point array's name), GasConstant, Tolerance, Interpolation."""
+    Pressure (a number or a point array's name), GasConstant, Tolerance, Interpolation,
+    ResampleSpacing and ResampleMaximumDimension (other data sets than image data are resampled,
+    resample_to_image). The scene comes from FileName or SceneJSON (text, or none at all): the
+    field is "field", the default "medium", and its box the default "bounds"."""
 
     def _init_field(self):
         import grin
@@ -223,6 +270,9 @@ class _FieldMixin:
         self._gas_constant = grin.AIR_GAS_CONSTANT
         self._tolerance = 1e-7
         self._interpolation = "tricubic"
+        self._resample_spacing = 0.0
+        self._resample_maximum_dimension = 100
+        self._json = None
         self._medium = None
         self._medium_key = None
         self._scene = None
@@ -269,11 +319,41 @@ class _FieldMixin:
     def GetInterpolation(self):
         return self._interpolation
 
+    def SetResampleSpacing(self, h):
+        self._set("_resample_spacing", float(h))
+
+    def GetResampleSpacing(self):
+        return self._resample_spacing
+
+    def SetResampleMaximumDimension(self, n):
+        self._set("_resample_maximum_dimension", int(n))
+
+    def GetResampleMaximumDimension(self):
+        return self._resample_maximum_dimension
+
+    def SetSceneJSON(self, text):
+        """The scene as JSON text (a str or a dict); replaces FileName."""
+        if isinstance(text, dict):
+            import json
+            text = json.dumps(text)
+        self._set("_json", text or None)
+        if text:
+            self._set("_file", None)
+
+    def GetSceneJSON(self):
+        return self._json
+
+    def SetFileName(self, path):
+        """The scene file; replaces SceneJSON."""
+        self._set("_file", None if path is None else os.fspath(path))
+        if path:
+            self._set("_json", None)
+
     def _field(self, inInfo):
         _, dm, _ = _vtk()
-        image = dm.vtkImageData.GetData(inInfo[0])
+        image = dm.vtkDataSet.GetData(inInfo[0])
         if image is None:
-            raise ValueError("input port 0 must be the field as vtkImageData")
+            raise ValueError("input port 0 must be the field (a vtkDataSet)")
         info = self.GetInputArrayInformation(0)
         name = info.Get(dm.vtkDataObject.FIELD_NAME()) if info.Has(dm.vtkDataObject.FIELD_NAME()) else None
         # The field's content: the array object and its MTime, and the image's geometry (a
@@ -284,32 +364,56 @@ class _FieldMixin:
                    for a in (arr, pd.GetArray(self._pressure) if isinstance(self._pressure, str) else None)
                    if a is not None]
         content = tuple(content)
-        key = (content, image.GetDimensions(), image.GetOrigin(), image.GetSpacing(),
-               image.GetExtent(), name, self._quantity, self._K, self._pressure,
-               self._gas_constant, self._tolerance, self._interpolation)
+        geometry = ((image.GetDimensions(), image.GetOrigin(), image.GetSpacing(), image.GetExtent())
+                    if image.IsA("vtkImageData") else (image.GetMTime(), image.GetBounds()))
+        key = (content, geometry, name, self._quantity, self._K, self._pressure,
+               self._gas_constant, self._tolerance, self._interpolation,
+               self._resample_spacing, self._resample_maximum_dimension)
         if key != self._medium_key:
             self._medium = image_data_to_medium(
                 image, name, self._quantity, K=self._K, pressure=self._pressure,
                 gas_constant=self._gas_constant, tolerance=self._tolerance,
-                interpolation=self._interpolation)
+                interpolation=self._interpolation, resample_spacing=self._resample_spacing,
+                resample_maximum_dimension=self._resample_maximum_dimension)
             self._medium_key = key
             self._scene_key = None
             self.MediumBuilds += 1
         return self._medium
 
-    def _field_scene(self, inInfo):
+    def _field_scene(self, inInfo, seeds_given=False):
         import grin
         medium = self._field(inInfo)
-        if not self._file:
-            raise ValueError(f"{type(self).__name__}: no scene file (SetFileName); its medium "
-                             'is named "field"')
-        key = (self._file, os.stat(self._file).st_mtime_ns, id(medium))
+        if self._file:
+            stamp = os.stat(self._file).st_mtime_ns
+            key = ("file", self._file, stamp, id(medium), seeds_given)
+        else:
+            key = ("json", self._json, id(medium), seeds_given)
         if key != self._scene_key:
-            with open(self._file, encoding="utf-8") as f:
-                text = f.read()
-            self._scene = grin.Scene.from_json(text, self._file, media={"field": medium})
+            if self._file:
+                with open(self._file, encoding="utf-8") as f:
+                    text, label = f.read(), self._file
+            else:
+                text, label = self._json or "{}", "<SceneJSON>" if self._json else "<field>"
+            self._scene = grin.Scene.from_json(text, label, media={"field": medium},
+                                               default_medium="field",
+                                               default_bounds=medium.bounds,
+                                               seeds_given=seeds_given)
             self._scene_key = key
         return self._scene
+
+
+def _seed_points(origins, directions, wavelengths):
+    """vtkPolyData of seed points with Direction and Wavelength point arrays."""
+    core, dm, ns = _vtk()
+    pd = dm.vtkPolyData()
+    pts = core.vtkPoints()
+    pts.SetData(ns.numpy_to_vtk(np.ascontiguousarray(origins, dtype=np.float64), deep=True))
+    pd.SetPoints(pts)
+    for name, a in (("Direction", directions), ("Wavelength", wavelengths)):
+        arr = ns.numpy_to_vtk(np.ascontiguousarray(a, dtype=np.float64), deep=True)
+        arr.SetName(name)
+        pd.GetPointData().AddArray(arr)
+    return pd
 
 
 def _make_field_tracer():
@@ -334,16 +438,29 @@ def _make_field_tracer():
         def SetSourceData(self, data):
             self.SetInputDataObject(1, data)
 
+        def FillInputPortInformation(self, port, info):
+            info.Set(self.INPUT_REQUIRED_DATA_TYPE(), "vtkDataSet")
+            if port == 1:
+                info.Set(self.INPUT_IS_OPTIONAL(), 1)
+            return 1
+
         def _load_scene(self):
             return self._scene_for_run
 
         def RequestData(self, request, inInfo, outInfo):
+            _, dm, _ = _vtk()
             self.LastError = None
             try:
-                self._scene_for_run = self._field_scene(inInfo)
+                seeds_given = inInfo[1].GetNumberOfInformationObjects() > 0
+                self._scene_for_run = self._field_scene(inInfo, seeds_given)
+                if not seeds_given:  # the scene's own seeds, as points with Direction
+                    o, d, w = self._scene_for_run.seeds
+                    self._seed_data = _seed_points(o, d, w)
             except Exception as e:
                 return self._fail(e)
-            return Tracer.RequestData(self, request, inInfo[1:], outInfo)
+            if seeds_given:
+                return Tracer.RequestData(self, request, inInfo[1:], outInfo)
+            return Tracer.RequestData(self, request, [self._seed_data], outInfo)
 
     FieldRayTracer.__module__ = __name__
     FieldRayTracer.__qualname__ = "FieldRayTracer"
@@ -392,14 +509,14 @@ def _make_schlieren():
     Base = _algorithm_base()
 
     class Schlieren(_FieldMixin, _AlgorithmMixin, Base):
-        """Flow images (docs/flow-imaging.md) of the field on input port 0 (vtkImageData; the
-        array chosen with SetInputArrayToProcess): output the beam grid as vtkImageData with the
+        """Flow images (docs/flow-imaging.md) of the field on input port 0 (vtkImageData, or any
+        vtkDataSet, resampled; the array chosen with SetInputArrayToProcess): output the beam grid as vtkImageData with the
         arrays Deflection, DeltaOPL, Interferogram, Schlieren, ColorSchlieren, BOSDisplacement,
         ShadowgraphJacobian, WarpedBackground. The scene file (its "schlieren" section, box and
         settings) names the field's medium "field". NumberOfThreads: 0 uses all cores."""
 
         def __init__(self):
-            Base.__init__(self, nInputPorts=1, inputType="vtkImageData", nOutputPorts=1,
+            Base.__init__(self, nInputPorts=1, inputType="vtkDataSet", nOutputPorts=1,
                           outputType="vtkImageData")
             self._file = None
             self._threads = 0
@@ -417,10 +534,11 @@ def _make_schlieren():
             from vtkmodules.vtkCommonExecutionModel import vtkStreamingDemandDrivenPipeline as sddp
             self.LastError = None
             try:
-                if not self._file:
-                    raise ValueError("Schlieren: no scene file (SetFileName)")
-                with open(self._file, encoding="utf-8") as f:
-                    beam = json.load(f).get("schlieren", {}).get("beam", {})
+                if self._file:
+                    with open(self._file, encoding="utf-8") as f:
+                        beam = json.load(f).get("schlieren", {}).get("beam", {})
+                else:
+                    beam = json.loads(self._json or "{}").get("schlieren", {}).get("beam", {})
                 nx, ny = beam.get("pixels", [128, 128])
             except Exception as e:
                 return self._fail(e)
@@ -698,7 +816,8 @@ def _make_ray_tracer():
             self.LastError = None
             try:
                 scene = self._load_scene()
-                data = dm.vtkDataSet.GetData(inInfo[0])
+                data = (inInfo[0] if isinstance(inInfo[0], dm.vtkDataSet)
+                        else dm.vtkDataSet.GetData(inInfo[0]))
                 n = data.GetNumberOfPoints()
                 if n and isinstance(data, dm.vtkPointSet):
                     origins = ns.vtk_to_numpy(data.GetPoints().GetData()).astype(np.float64)

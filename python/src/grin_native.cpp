@@ -498,19 +498,30 @@ PYBIND11_MODULE(_native, m) {
       .def_static(
           "from_json",
           [](const std::string& text, const std::string& label,
-             std::optional<std::uint64_t> randomSeed, const py::dict& media) {
-            grin::NamedMedia given;
+             std::optional<std::uint64_t> randomSeed, const py::dict& media,
+             const std::string& defaultMedium, std::optional<std::vector<double>> defaultBounds,
+             bool seedsGiven) {
+            grin::SceneContext context;
             for (const auto& item : media) {
               const std::string name = py::cast<std::string>(item.first);
               if (!py::isinstance<PyMedium>(item.second))
                 throw py::type_error("media[\"" + name + "\"] must be a grin.Medium");
-              given.emplace_back(name, py::cast<PyMediumPtr>(item.second)->medium);
+              context.media.emplace_back(name, py::cast<PyMediumPtr>(item.second)->medium);
             }
+            context.defaultMedium = defaultMedium;
+            if (defaultBounds) {
+              if (defaultBounds->size() != 6)
+                throw py::value_error("default_bounds must be 6 numbers (min xyz, max xyz)");
+              const auto& b = *defaultBounds;
+              context.defaultBounds = grin::Box{{b[0], b[1], b[2]}, {b[3], b[4], b[5]}};
+            }
+            context.seedsGiven = seedsGiven;
             py::gil_scoped_release nogil;
-            return std::make_shared<grin::Scene>(grin::parseScene(text, label, randomSeed, given));
+            return std::make_shared<grin::Scene>(grin::parseScene(text, label, randomSeed, context));
           },
           py::arg("text"), py::arg("label") = "<string>", py::arg("random_seed") = py::none(),
-          py::arg("media") = py::dict())
+          py::arg("media") = py::dict(), py::arg("default_medium") = "",
+          py::arg("default_bounds") = py::none(), py::arg("seeds_given") = false)
       .def_property_readonly("file", [](const grin::Scene& s) { return s.file; })
       .def_property_readonly("name", [](const grin::Scene& s) { return s.name; })
       .def_property_readonly("medium_kind", [](const grin::Scene& s) { return s.medium->kind(); })

@@ -202,3 +202,63 @@ def test_vtk_algorithms_take_the_field_on_port_0(tmp_path):
     arr.Modified()                     # the field's values changed in place
     schl.Update()
     assert schl.MediumBuilds == 2
+
+
+def test_field_tracer_without_scene_files_and_with_the_fields_box(tmp_path, grin_exe):
+    """FieldRayTracer with the scene as JSON text that names no medium and no box (the field's
+    are the defaults) and no seeds (port 1 gives them) traces the .vdb + scene file route's
+    paths bit for bit; with nothing on port 1 it traces the scene's seeds; a rectilinear grid of
+    the same points, resampled at the same spacing, gives the same rays to rounding."""
+    from vtkmodules.vtkCommonDataModel import vtkDataObject, vtkRectilinearGrid
+    from vtkmodules.util.numpy_support import numpy_to_vtk as to_vtk, vtk_to_numpy
+    import grin.vtk
+
+    rho = plume_density()
+    write_vti(tmp_path / "plume.vti", rho)
+    res = subprocess.run([str(grin_exe), "convert", str(tmp_path / "plume.vti"), "-o",
+                          str(tmp_path / "plume.vdb"), "-K", str(K), "-q"], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    box = {"min": list(ORIGIN), "max": [ORIGIN[a] + H * (DIMS[a] - 1) for a in range(3)]}
+    full = scene_dict({"type": "vdb", "file": "plume.vdb"})
+    full["bounds"] = box
+    (tmp_path / "scene.json").write_text(json.dumps(full))
+    from_file = grin.Scene.load(tmp_path / "scene.json")
+    expected = from_file.trace()
+
+    img = vtkImageData()
+    img.SetOrigin(*ORIGIN)
+    img.SetSpacing(H, H, H)
+    img.SetDimensions(*DIMS)
+    arr = to_vtk(np.ascontiguousarray(rho).ravel(), deep=True)
+    arr.SetName("rho")
+    img.GetPointData().AddArray(arr)
+    o, d, w = from_file.seeds
+    seeds = grin.vtk._seed_points(o, d, w)
+
+    def tracer_for(field, scene, with_seeds):
+        t = grin.vtk.FieldRayTracer()
+        t.SetInputDataObject(0, field)
+        if with_seeds:
+            t.SetSourceData(seeds)
+        t.SetInputArrayToProcess(0, 0, 0, vtkDataObject.FIELD_ASSOCIATION_POINTS, "rho")
+        t.SetQuantity("density")
+        t.SetGladstoneDale(K)
+        t.SetResampleSpacing(H)
+        t.SetSceneJSON(scene)
+        t.Update()
+        assert t.LastError is None, t.LastError
+        return vtk_to_numpy(t.GetOutput().GetPoints().GetData())
+
+    bare = {"integrator": {"type": "sharma", "step": 0.01}}
+    assert np.array_equal(tracer_for(img, bare, True), expected.points)
+    with_own_seeds = dict(bare, seeds=full["seeds"])
+    assert np.array_equal(tracer_for(img, with_own_seeds, False), expected.points)
+
+    rg = vtkRectilinearGrid()
+    rg.SetDimensions(*DIMS)
+    for a, setter in enumerate((rg.SetXCoordinates, rg.SetYCoordinates, rg.SetZCoordinates)):
+        setter(to_vtk(ORIGIN[a] + H * np.arange(DIMS[a]), deep=True))
+    rg.GetPointData().AddArray(arr)
+    got = tracer_for(rg, bare, True)
+    assert got.shape == expected.points.shape
+    assert np.max(np.abs(got - expected.points)) < 1e-9
