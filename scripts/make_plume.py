@@ -33,12 +33,8 @@ def density(x, y, z):
     return P / (R_AIR * T)
 
 
-def main():
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("output")
-    ap.add_argument("--voxel", type=float, default=0.5, help="voxel size (mm)")
-    a = ap.parse_args()
-    h = a.voxel
+def plume_image(h=0.5):
+    """The plume's density (kg/m^3, point array "density") on voxels of h mm, as vtkImageData."""
     dims = [int(round((HI[i] - LO[i]) / h)) + 1 for i in range(3)]
     ax = [LO[i] + h * np.arange(dims[i]) for i in range(3)]
     z, y, x = np.meshgrid(ax[2], ax[1], ax[0], indexing="ij")  # values[k, j, i]
@@ -50,6 +46,19 @@ def main():
     arr = numpy_to_vtk(np.ascontiguousarray(rho).ravel(), deep=True)
     arr.SetName("density")
     img.GetPointData().AddArray(arr)
+    img.GetPointData().SetActiveScalars("density")
+    return img
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("output")
+    ap.add_argument("--voxel", type=float, default=0.5, help="voxel size (mm)")
+    a = ap.parse_args()
+    img = plume_image(a.voxel)
+    dims, h = img.GetDimensions(), a.voxel
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+    rho = vtk_to_numpy(img.GetPointData().GetArray("density"))
     out = pathlib.Path(a.output)
     out.parent.mkdir(parents=True, exist_ok=True)
     w = vtkXMLImageDataWriter()

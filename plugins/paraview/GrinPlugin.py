@@ -16,6 +16,7 @@ so run this before LoadPlugin (load_grin.py next to this file does both):
     from paraview.simple import LoadPlugin
     LoadPlugin(".../plugins/paraview/GrinPlugin.py", ns=globals())
     tracer = GrinRayTracer(Input=seeds, SceneFileName="data/scenes/fiber.json")
+    rays = GrinFieldRayTracer(Input=field, Source=seeds, Quantity=1)   # the medium from the pipeline
     grid = GrinVDBReader(FileName="fiber.vdb", GridName="n")   # or File > Open a .vdb
     light = GrinReceiver(SceneFileName="data/scenes/fiber_led.json", NumberOfPhotons=100000)
 """
@@ -125,6 +126,151 @@ class GrinRayTracer(_Base):
         self.SetNumberOfThreads(int(n))
 
 
+class _FieldProperties:
+    """The field's properties shared by Grin Field Ray Tracer and Grin Schlieren (ParaView
+    side of grin.vtk's _FieldMixin): the array drop-down, Quantity, K, Pressure, Tolerance,
+    Interpolation, ResampleSpacing, and the scene as a file or JSON text. ParaView reads a
+    proxy's properties from the class's own __dict__, so _with_field_properties copies them in."""
+
+    @smproperty.xml("""
+        <StringVectorProperty name="SelectInputScalars" command="SetInputArrayToProcess"
+                              number_of_elements="5" element_types="0 0 0 0 2" animateable="0">
+          <ArrayListDomain name="array_list" attribute_type="Scalars" input_domain_name="input_array">
+            <RequiredProperties><Property name="Input" function="Input"/></RequiredProperties>
+          </ArrayListDomain>
+          <Documentation>The point array holding the field.</Documentation>
+        </StringVectorProperty>""")
+    def SetInputArrayToProcess(self, idx, port, connection, field, name):
+        return self._field_base.SetInputArrayToProcess(self, idx, port, connection, field, name)
+
+    @smproperty.stringvector(name="SceneFileName", default_values="")
+    @smdomain.filelist()
+    @smhint.filechooser(extensions="json", file_description="grin scene (JSON)")
+    def SetSceneFileName(self, path):
+        """The scene (JSON); its medium is "field" by default, its box the field's."""
+        if path:
+            self.SetFileName(path)
+        elif self.GetFileName():
+            self.SetFileName(None)
+
+    @smproperty.stringvector(name="SceneJSON", default_values="")
+    def SetSceneJSONText(self, text):
+        """The scene as JSON text, when no SceneFileName is given (empty: the field alone)."""
+        if not self.GetFileName():
+            self.SetSceneJSON(text or None)
+
+    @smproperty.xml("""
+        <IntVectorProperty name="Quantity" command="SetQuantityIndex" number_of_elements="1"
+                           default_values="0">
+          <EnumerationDomain name="enum">
+            <Entry value="0" text="Refractive index n"/>
+            <Entry value="1" text="Density (Gladstone-Dale)"/>
+            <Entry value="2" text="Temperature (ideal gas, Gladstone-Dale)"/>
+          </EnumerationDomain>
+          <Documentation>What the array holds.</Documentation>
+        </IntVectorProperty>""")
+    def SetQuantityIndex(self, i):
+        self.SetQuantity(("n", "density", "temperature")[int(i)])
+
+    @smproperty.doublevector(name="GladstoneDale", default_values=2.26e-4)
+    def SetGladstoneDaleValue(self, K):
+        """K in n = 1 + K rho (1/density units; air 2.26e-4 m^3/kg at 589 nm,
+        grin.air_gladstone_dale(nm) at another wavelength)."""
+        self.SetGladstoneDale(K)
+
+    @smproperty.doublevector(name="Pressure", default_values=101325.0)
+    def SetPressureValue(self, p):
+        """Temperature fields: the gas pressure (Pa)."""
+        self.SetPressure(p)
+
+    @smproperty.doublevector(name="Tolerance", default_values=1e-7)
+    def SetToleranceValue(self, t):
+        """Voxels whose n differs from the background by no more are not stored."""
+        self.SetTolerance(t)
+
+    @smproperty.xml("""
+        <IntVectorProperty name="Interpolation" command="SetInterpolationIndex"
+                           number_of_elements="1" default_values="1">
+          <EnumerationDomain name="enum">
+            <Entry value="0" text="Trilinear"/>
+            <Entry value="1" text="Tricubic"/>
+          </EnumerationDomain>
+        </IntVectorProperty>""")
+    def SetInterpolationIndex(self, i):
+        self.SetInterpolation(("trilinear", "tricubic")[int(i)])
+
+    @smproperty.doublevector(name="ResampleSpacing", default_values=0.0)
+    @smdomain.doublerange(min=0.0)
+    def SetResampleSpacingValue(self, h):
+        """Non-image fields: voxel size of the resampling (0: 100 points along the longest side)."""
+        self.SetResampleSpacing(h)
+
+
+def _with_field_properties(cls):
+    for name, value in _FieldProperties.__dict__.items():
+        if callable(value) and not name.startswith("__"):
+            setattr(cls, name, value)
+    return cls
+
+
+_FieldTracer = grin.vtk.FieldRayTracer
+
+
+@smproxy.filter(name="GrinFieldRayTracer", label="Grin Field Ray Tracer")
+@smhint.xml('<ShowInMenu category="grin" />')
+@smproperty.input(name="Source", port_index=1)
+@smdomain.datatype(dataTypes=["vtkDataSet"], composite_data_supported=False)
+@smproperty.input(name="Input", port_index=0)
+@smdomain.datatype(dataTypes=["vtkDataSet"], composite_data_supported=False)
+@smdomain.xml('<InputArrayDomain name="input_array" attribute_type="point" number_of_components="1"/>')
+@_with_field_properties
+class GrinFieldRayTracer(_FieldTracer):
+    """Curved rays through a field from the pipeline, as Stream Tracer takes its vector field
+    (grin.vtk.FieldRayTracer): Input is the field (image data, or any data set, resampled), its
+    point array chosen in the drop-down holding n, a density or a temperature; Source the seed
+    points with a 'Direction' point array (optional: the scene's seeds). Output: the polylines
+    of Grin Ray Tracer. The scene (file or JSON text) gives the rest; its medium is "field" and
+    its box the field's unless it says otherwise."""
+
+    _field_base = _FieldTracer
+
+    def __init__(self):
+        _FieldTracer.__init__(self)
+
+    @smproperty.xml("""
+        <IntVectorProperty name="IntegratorType" command="SetIntegratorTypeIndex"
+                           number_of_elements="1" default_values="-1">
+          <EnumerationDomain name="enum">
+            <Entry value="-1" text="Scene's own"/>
+            <Entry value="0" text="Euler"/>
+            <Entry value="1" text="Runge-Kutta 4"/>
+            <Entry value="2" text="Adaptive RKN6(4)"/>
+            <Entry value="3" text="Sharma RKN4"/>
+            <Entry value="4" text="Symplectic (Yoshida 4)"/>
+          </EnumerationDomain>
+        </IntVectorProperty>""")
+    def SetIntegratorTypeIndex(self, kind):
+        self.SetIntegratorType(int(kind))
+
+    @smproperty.doublevector(name="InitialIntegrationStep", default_values=0.0)
+    @smdomain.doublerange(min=0.0)
+    def SetInitialIntegrationStepValue(self, step):
+        """Arc length of a step at the seed (adaptive: the first); 0: the scene's."""
+        self.SetInitialIntegrationStep(_positive_or_none(step))
+
+    @smproperty.doublevector(name="MaximumPropagation", default_values=0.0)
+    @smdomain.doublerange(min=0.0)
+    def SetMaximumPropagationValue(self, length):
+        """Arc length per ray; 0: the scene's."""
+        self.SetMaximumPropagation(_positive_or_none(length))
+
+    @smproperty.intvector(name="NumberOfThreads", default_values=0)
+    @smdomain.intrange(min=0)
+    def SetNumberOfThreadsValue(self, n):
+        """Threads for tracing (0: all cores); the paths do not depend on it."""
+        self.SetNumberOfThreads(int(n))
+
+
 _Reader = grin.vtk.VdbReader
 
 
@@ -200,75 +346,21 @@ _Schlieren = grin.vtk.Schlieren
 @smproxy.filter(name="GrinSchlieren", label="Grin Schlieren")
 @smhint.xml('<ShowInMenu category="grin" />')
 @smproperty.input(name="Input", port_index=0)
-@smdomain.datatype(dataTypes=["vtkImageData"], composite_data_supported=False)
+@smdomain.datatype(dataTypes=["vtkDataSet"], composite_data_supported=False)
 @smdomain.xml('<InputArrayDomain name="input_array" attribute_type="point" number_of_components="1"/>')
+@_with_field_properties
 class GrinSchlieren(_Schlieren):
     """Flow images of a field from the pipeline (grin.vtk.Schlieren, docs/flow-imaging.md): the
-    input image data's point array (the index n, a density, or a temperature) becomes a sparse
-    grid medium named "field" in the scene; a parallel beam crosses it on exact curved rays.
-    Output: the beam grid with Deflection, DeltaOPL, Interferogram, Schlieren, ColorSchlieren,
-    BOSDisplacement, ShadowgraphJacobian and WarpedBackground. Resample other data sets to image
-    data first (Resample To Image)."""
+    input's point array (the index n, a density, or a temperature) becomes a sparse grid medium
+    named "field" in the scene; a parallel beam crosses it on exact curved rays. Output: the
+    beam grid with Deflection, DeltaOPL, Interferogram, Schlieren, ColorSchlieren,
+    BOSDisplacement, ShadowgraphJacobian and WarpedBackground. Data sets other than image data
+    are resampled (ResampleSpacing)."""
+
+    _field_base = _Schlieren
 
     def __init__(self):
         _Schlieren.__init__(self)
-
-    @smproperty.xml("""
-        <StringVectorProperty name="SelectInputScalars" command="SetInputArrayToProcess"
-                              number_of_elements="5" element_types="0 0 0 0 2" animateable="0">
-          <ArrayListDomain name="array_list" attribute_type="Scalars" input_domain_name="input_array">
-            <RequiredProperties><Property name="Input" function="Input"/></RequiredProperties>
-          </ArrayListDomain>
-          <Documentation>The point array holding the field.</Documentation>
-        </StringVectorProperty>""")
-    def SetInputArrayToProcess(self, idx, port, connection, field, name):
-        return _Schlieren.SetInputArrayToProcess(self, idx, port, connection, field, name)
-
-    @smproperty.stringvector(name="SceneFileName", default_values="")
-    @smdomain.filelist()
-    @smhint.filechooser(extensions="json", file_description="grin scene (JSON)")
-    def SetSceneFileName(self, path):
-        """The scene (JSON): box, settings and "schlieren" section; its medium is "field"."""
-        self.SetFileName(path or None)
-
-    @smproperty.xml("""
-        <IntVectorProperty name="Quantity" command="SetQuantityIndex" number_of_elements="1"
-                           default_values="0">
-          <EnumerationDomain name="enum">
-            <Entry value="0" text="Refractive index n"/>
-            <Entry value="1" text="Density (Gladstone-Dale)"/>
-            <Entry value="2" text="Temperature (ideal gas, Gladstone-Dale)"/>
-          </EnumerationDomain>
-          <Documentation>What the array holds.</Documentation>
-        </IntVectorProperty>""")
-    def SetQuantityIndex(self, i):
-        self.SetQuantity(("n", "density", "temperature")[int(i)])
-
-    @smproperty.doublevector(name="GladstoneDale", default_values=2.26e-4)
-    def SetGladstoneDaleValue(self, K):
-        """K in n = 1 + K rho (1/density units; air 2.26e-4 m^3/kg)."""
-        self.SetGladstoneDale(K)
-
-    @smproperty.doublevector(name="Pressure", default_values=101325.0)
-    def SetPressureValue(self, p):
-        """Temperature fields: the gas pressure (Pa)."""
-        self.SetPressure(p)
-
-    @smproperty.doublevector(name="Tolerance", default_values=1e-7)
-    def SetToleranceValue(self, t):
-        """Voxels whose n differs from the background by no more are not stored."""
-        self.SetTolerance(t)
-
-    @smproperty.xml("""
-        <IntVectorProperty name="Interpolation" command="SetInterpolationIndex"
-                           number_of_elements="1" default_values="1">
-          <EnumerationDomain name="enum">
-            <Entry value="0" text="Trilinear"/>
-            <Entry value="1" text="Tricubic"/>
-          </EnumerationDomain>
-        </IntVectorProperty>""")
-    def SetInterpolationIndex(self, i):
-        self.SetInterpolation(("trilinear", "tricubic")[int(i)])
 
     @smproperty.intvector(name="NumberOfThreads", default_values=0)
     @smdomain.intrange(min=0)

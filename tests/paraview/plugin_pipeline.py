@@ -219,5 +219,95 @@ if GrinSchlieren is not None:
         servermanager.Fetch(schl)
         check(algo.MediumBuilds == builds + 1, "and rebuilt when K changes")
 
+# The field from the pipeline under the tracer: Grin Field Ray Tracer (the Wavelet as a density
+# on port 0, seeds on port 1, the scene as JSON text with neither medium nor box) must give the
+# paths of the file route, Wavelet -> .vti -> `grin convert` -> .vdb + scene file -> Grin Ray
+# Tracer, bit for bit (the same voxels; the image's extent starts at 0, so the same transform).
+GrinFieldRayTracer = loaded.get("GrinFieldRayTracer")
+check(GrinFieldRayTracer is not None, "the plugin defines GrinFieldRayTracer")
+if GrinFieldRayTracer is not None:
+    import json  # noqa: E402
+    import numpy as np  # noqa: E402
+    from paraview import servermanager  # noqa: E402
+    from paraview.simple import Wavelet  # noqa: E402
+    from vtkmodules.util.numpy_support import vtk_to_numpy  # noqa: E402
+    wave = Wavelet(WholeExtent=[0, 20, 0, 20, 0, 20], Center=[10, 10, 10])
+    vti = os.path.join(OUT, "wavelet.vti")
+    vdb = os.path.join(OUT, "wavelet.vdb")
+    for f in (vti, vdb):
+        if os.path.exists(f):
+            os.remove(f)
+    SaveData(vti, proxy=wave)
+    subprocess.run([os.path.join(build, "bin", "grin"), "convert", vti, "-o", vdb, "-K", "1e-5",
+                    "--array", "RTData", "-q"], check=True)
+    wave_scene = os.path.join(OUT, "wavelet_rays.json")
+    with open(wave_scene, "w") as f:
+        json.dump({"bounds": {"min": [0, 0, 0], "max": [20, 20, 20]},
+                   "medium": {"type": "vdb", "file": vdb, "interpolation": "tricubic"},
+                   "integrator": {"type": "rk4", "step": 0.1},
+                   "seeds": [{"type": "rays", "rays": [{"origin": [10, 10, 0], "direction": [0, 0, 1]}]}]}, f)
+    wline = Line(Point1=[3, 4, 0], Point2=[17, 15, 0], Resolution=6)
+    wseeds = Calculator(Input=wline, ResultArrayName="Direction", Function="0.05*iHat + kHat")
+    by_file = servermanager.Fetch(GrinRayTracer(Input=wseeds, SceneFileName=wave_scene))
+    field_rays = GrinFieldRayTracer(Input=wave, Source=wseeds, Quantity=1, GladstoneDale=1e-5,
+                                    SceneJSON=json.dumps({"integrator": {"type": "rk4", "step": 0.1}}))
+    field_rays.SelectInputScalars = ["POINTS", "RTData"]
+    by_field = servermanager.Fetch(field_rays)
+    ok = by_field is not None and by_field.GetNumberOfLines() == 7
+    check(ok, "GrinFieldRayTracer gives 7 polylines from a field on Input and seeds on Source")
+    if ok:
+        a = vtk_to_numpy(by_file.GetPoints().GetData())
+        b = vtk_to_numpy(by_field.GetPoints().GetData())
+        check(a.shape == b.shape and np.array_equal(a, b),
+              "GrinFieldRayTracer's paths equal the .vdb + scene file route's bit for bit")
+        d = vtk_to_numpy(by_field.GetPointData().GetArray("Direction"))
+        check(np.ptp(d[:, 1]) > 1e-4, "the field bends the rays (direction y spread %.2g)" % np.ptp(d[:, 1]))
+        algo = field_rays.GetClientSideObject()
+        builds = algo.MediumBuilds
+        field_rays.MaximumPropagation = 10.0
+        servermanager.Fetch(field_rays)
+        check(algo.MediumBuilds == builds, "the tracer's medium is not rebuilt for a tracer property")
+        field_rays.Tolerance = 1e-3
+        servermanager.Fetch(field_rays)
+        check(algo.MediumBuilds == builds + 1, "and rebuilt when the tolerance changes")
+
+# scripts/plume_paraview.py: the plume's flow images from a pipeline with no scene or grid file
+# equal `grin convert` + `grin schlieren` on the same voxels, bit for bit.
+plume_mod = runpy.run_path(os.path.join(ROOT, "scripts", "plume_paraview.py"), run_name="plume_paraview")
+pv_dir = os.path.join(OUT, "plume_pv")
+img, _ = plume_mod["run"](pv_dir, voxel=2.0, pixels=(24, 30))
+missing = [f for f in ("flow.vti", "schlieren.png", "shadowgraph.png", "bos_x.png", "interferogram.png")
+           if not os.path.isfile(os.path.join(pv_dir, f))]  # (the builtin all() is shadowed here)
+check(not missing, "plume_paraview.py wrote flow.vti and the PNGs (missing: %s)" % missing)
+cli_dir = os.path.join(OUT, "plume_cli")
+os.makedirs(cli_dir, exist_ok=True)
+sys.path.insert(0, os.path.join(ROOT, "scripts"))
+import make_plume  # noqa: E402
+from vtkmodules.vtkIOXML import vtkXMLImageDataReader, vtkXMLImageDataWriter  # noqa: E402
+w = vtkXMLImageDataWriter()
+w.SetFileName(os.path.join(cli_dir, "plume.vti"))
+w.SetInputData(make_plume.plume_image(2.0))
+w.Write()
+grin_exe = os.path.join(build, "bin", "grin")
+subprocess.run([grin_exe, "convert", os.path.join(cli_dir, "plume.vti"), "-o",
+                os.path.join(cli_dir, "plume.vdb"), "-K", "2.26e-4", "--overwrite", "-q"], check=True)
+cli_scene = plume_mod["plume_scene"]((24, 30))
+cli_scene["medium"] = {"type": "vdb", "file": os.path.join(cli_dir, "plume.vdb"), "interpolation": "tricubic"}
+with open(os.path.join(cli_dir, "scene.json"), "w") as f:
+    json.dump(cli_scene, f)
+subprocess.run([grin_exe, "schlieren", os.path.join(cli_dir, "scene.json"), "-o", os.path.join(cli_dir, "out"),
+                "--overwrite", "-q"], check=True)
+r = vtkXMLImageDataReader()
+r.SetFileName(os.path.join(cli_dir, "out", "flow.vti"))
+r.Update()
+cli = r.GetOutput().GetPointData()
+for name in ("Deflection", "DeltaOPL", "Schlieren", "BOSDisplacement", "Interferogram"):
+    x = vtk_to_numpy(img.GetPointData().GetArray(name))
+    y = vtk_to_numpy(cli.GetArray(name))
+    check(x.shape == y.shape and np.array_equal(x, y, equal_nan=True),
+          "plume_paraview.py's %s equals grin schlieren's bit for bit" % name)
+check(np.nanmax(np.abs(vtk_to_numpy(img.GetPointData().GetArray("Deflection")))) > 1e-5,
+      "the plume deflects the beam")
+
 print("%d failed checks" % len(failures))
 sys.exit(1 if failures else 0)
