@@ -10,6 +10,7 @@
 
 #include "grin/error.h"
 #include "grin/file.h"
+#include "grin/media/stored_gradient.h"
 #include "grin/media/vdb.h"
 #include "grin/media/voxelize.h"
 #include "grin/scene.h"
@@ -37,6 +38,9 @@ CLI::App* addConvert(CLI::App& app, ConvertOptions& o) {
   c->add_option("--reference", o.reference,
                  "store n - R in the grid (weak fields keep float's digits): background | none | R "
                  "(default: background for .vti, none for .json)");
+  c->add_option("--gradient", o.gradient,
+                 "-> vdb: also store grad n beside n, as the Vec3 grid \"grad_n\", by this stencil "
+                 "(central2 | central4; read with a scene's \"gradient\": \"stored\")");
   c->add_flag("--overwrite", o.overwrite, "replace an existing output");
   c->add_flag("-q,--quiet", o.quiet, "print nothing but errors");
   addMaxMemoryOption(c, o.maxMemoryGB);
@@ -55,6 +59,24 @@ void report(const ConvertOptions& o, const openvdb::FloatGrid& g, double secs) {
   std::printf("active     %llu voxels, %llu leaves, %llu tiles, %.3f MB, %.3f s\n",
               (unsigned long long)g.activeVoxelCount(), (unsigned long long)g.tree().leafCount(),
               (unsigned long long)g.tree().activeTileCount(), g.memUsage() / 1048576.0, secs);
+}
+
+/// The index grid, and grad n beside it when --gradient asks.
+void writeIndex(const ConvertOptions& o, const openvdb::FloatGrid::Ptr& g) {
+  if (o.gradient.empty()) {
+    writeVdbGrid(g, o.output);
+    return;
+  }
+  GradientStencil st;
+  if (!parseGradientStencil(o.gradient, st))
+    throw Error("--gradient: unknown stencil \"" + o.gradient + "\" (known: central2, central4)");
+  auto grad = gradientGrid(*g, st);
+  grad->insertMeta("grin_gradient_stencil", openvdb::StringMetadata(gradientStencilName(st)));
+  writeVdbGrids({g, grad}, o.output);
+  if (!o.quiet)
+    std::printf("gradient   grid \"%s\" (%s), %llu active voxels, %.3f MB\n", kGradientGridName,
+                gradientStencilName(st), (unsigned long long)grad->activeVoxelCount(),
+                grad->memUsage() / 1048576.0);
 }
 
 /// --reference: NaN for "background", 0 for "none", else the number; `dflt` when not given.
@@ -121,7 +143,7 @@ int runConvert(const ConvertOptions& o) {
     if (!(v.background < 1e30)) throw Error("--background: must be below 1e30 (a grid stores float indices)");
     if (!(v.background > 0)) throw Error(o.input + ": no valid index at the region's corner; give --background");
     auto g = voxelize(*scene.medium, v);
-    writeVdbGrid(g, o.output);
+    writeIndex(o, g);
     outputs.commit();
     report(o, *g, secs());
     return 0;
@@ -140,7 +162,7 @@ int runConvert(const ConvertOptions& o) {
     const double r = referenceOption(o.reference, NAN);
     v.reference = std::isnan(r) ? -1.0 : r;
     auto g = vtk::vtiToIndexGrid(o.input, v);
-    writeVdbGrid(g, o.output);
+    writeIndex(o, g);
     outputs.commit();
     report(o, *g, secs());
     return 0;

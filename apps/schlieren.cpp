@@ -40,7 +40,8 @@ int runSchlieren(const SchlierenOptions& o) {
   std::stringstream ss;
   ss << in.rdbuf();
   Scene scene = parseScene(ss.str(), o.scene);
-  const flow::FlowSpec spec = flow::parseFlowSpec(ss.str(), o.scene, scene.bounds, scene.unitMeters);
+  flow::FlowSpec spec = flow::parseFlowSpec(ss.str(), o.scene, scene.bounds, scene.unitMeters);
+  vtk::loadBackgroundPattern(spec);  // the BOS pattern PNG, if the scene names one
   if (!o.integrator.empty() && !parseIntegrator(o.integrator, scene.settings.integrator))
     throw Error("--integrator: unknown integrator \"" + o.integrator +
                 "\" (known: euler, rk4, sharma, symplectic, adaptive)");

@@ -9,6 +9,9 @@
 //  4. Error against cost: fixed-step Sharma rays along the fiber through its grid versions
 //     (trilinear, tricubic, several voxel sizes), next to the analytic medium, against the exact
 //     skew ray: end-point error against time and against evaluations of n and grad n.
+//  5. The stored gradient (stored_gradient.h): grad n from a Vec3 grid made by central2 /
+//     central4 beside n, against the kernel's derived gradient: steps per second (in 1), memory,
+//     and error against cost (series "... +grad central2/4" in 4).
 // JSON in <out>/vdb.json, the chart in <out>/vdb.png (grin.charts vdb).
 #include "bench_vdb.h"
 
@@ -26,6 +29,7 @@
 #include "grin/file.h"
 #include "grin/integrators.h"
 #include "grin/media/analytic.h"
+#include "grin/media/stored_gradient.h"
 #include "grin/media/vdb.h"
 #include "grin/media/voxelize.h"
 #include "grin/tracer.h"
@@ -168,6 +172,20 @@ int runBenchVdb(const BenchOptions& o, const char* argv0) {
         [&](const RayState& s, const IndexSample& S, double d) { return stepSharma(fq, s, S, d); },
         *fiber, nsteps, dt, budget, &endQ);
   }
+  // The stored gradient beside n: the same kernel for n, grad n interpolated from a Vec3 grid.
+  const auto tGrad = Clock::now();
+  auto grad4 = gradientGrid(*grid, GradientStencil::Central4);
+  const double tGradMake = seconds(tGrad);
+  auto grad2 = gradientGrid(*grid, GradientStencil::Central2);
+  auto tricS = std::make_shared<StoredGradientMedium>(tric, grad4);
+  auto trilS = std::make_shared<StoredGradientMedium>(tril, grad2);
+  Vec3 endCs, endLs;
+  const double spsCs = stepsPerSecond(
+      [&](const RayState& s, const IndexSample& S, double d) { return tricS->transfer(s, S, d, spec); },
+      *fiber, nsteps, dt, budget, &endCs);
+  const double spsLs = stepsPerSecond(
+      [&](const RayState& s, const IndexSample& S, double d) { return trilS->transfer(s, S, d, spec); },
+      *fiber, nsteps, dt, budget, &endLs);
   std::printf("vdb step speed (Sharma, one thread, fiber grid h = %.3g mm, %llu active voxels, voxelized in %.3f s)\n",
               h, (unsigned long long)grid->activeVoxelCount(), tVox);
   std::printf("  %-34s %10s %10s %12s\n", "medium", "M steps/s", "vs plain", "end dev. mm");
@@ -181,6 +199,12 @@ int runBenchVdb(const BenchOptions& o, const char* argv0) {
   row("vdb tricubic (grin, accessor)", spsCa, endCa);
   row("OpenVDB GridSampler+BoxSampler", spsP, endP);
   row("OpenVDB GridSampler+QuadraticSampler", spsQ, endQ);
+  row("vdb tricubic + stored grad central4", spsCs, endCs);
+  row("vdb trilinear + stored grad central2", spsLs, endLs);
+  std::printf("  stored gradient: %.2f MB (Vec3 grid, %llu active voxels, made in %.3f s) beside n's %.2f MB; "
+              "tricubic stored / derived %.2fx steps per second\n",
+              grad4->memUsage() / 1048576.0, (unsigned long long)grad4->activeVoxelCount(), tGradMake,
+              grid->memUsage() / 1048576.0, spsCs / spsC);
   std::printf("  tricubic (bricks) vs OpenVDB QuadraticSampler (the plain smooth path): %.2fx\n", spsC / spsQ);
   std::printf("  bricks (tricubic medium): %zu built along the ray of %zu possible, %zu B each, %.2f MB "
               "beside the grid's %.2f MB\n", tric->bricksBuilt(), tric->brickCount(),
@@ -191,7 +215,14 @@ int runBenchVdb(const BenchOptions& o, const char* argv0) {
                        {"steps_per_second",
                         {{"analytic", spsA}, {"vdb_trilinear", spsL}, {"vdb_tricubic", spsC},
                          {"vdb_trilinear_accessor", spsLa}, {"vdb_tricubic_accessor", spsCa},
-                         {"openvdb_box_sampler", spsP}, {"openvdb_quadratic_sampler", spsQ}}},
+                         {"openvdb_box_sampler", spsP}, {"openvdb_quadratic_sampler", spsQ},
+                         {"vdb_tricubic_stored_grad_central4", spsCs},
+                         {"vdb_trilinear_stored_grad_central2", spsLs}}},
+                       {"stored_gradient",
+                        {{"gradient_bytes", grad4->memUsage()}, {"index_bytes", grid->memUsage()},
+                         {"gradient_active_voxels", grad4->activeVoxelCount()},
+                         {"seconds_to_make_central4", tGradMake},
+                         {"ratio_stored_vs_derived_tricubic", spsCs / spsC}}},
                        {"ratio_trilinear_vs_plain", spsL / spsP},
                        {"ratio_tricubic_vs_plain", spsC / spsP},
                        {"ratio_tricubic_vs_plain_quadratic", spsC / spsQ},
@@ -217,7 +248,14 @@ int runBenchVdb(const BenchOptions& o, const char* argv0) {
     lg->tree().fill(openvdb::CoordBBox(openvdb::Coord(128, -128, -128),
                                        openvdb::Coord(128 + slabVoxels - 1, 127, 127)),
                     1.33f, true);
-    auto m = std::make_shared<VdbMedium>(lg, VdbInterpolation::Tricubic);
+    std::shared_ptr<VdbMedium> m;
+    try {
+      m = std::make_shared<VdbMedium>(lg, VdbInterpolation::Tricubic);
+    } catch (const Error& e) {  // the medium refuses tiles whose mask would be unbounded
+      std::printf("  %10.2f %10d  refused by the grid medium: %s\n", slabVoxels * 0.01, slabVoxels, e.what());
+      cost.push_back({{"slab_voxels", slabVoxels}, {"refused", e.what()}});
+      continue;
+    }
     const double xEnd = (128 + slabVoxels) * 0.01 + 1.0;
     TraceSettings cfg;
     cfg.step = 0.002;
@@ -341,6 +379,13 @@ int runBenchVdb(const BenchOptions& o, const char* argv0) {
         char name[64];
         std::snprintf(name, sizeof name, "%s h %.3g", interpolationName(interp), hh);
         ec[name] = series(std::make_shared<VdbMedium>(gg, interp));
+        print(name, ec[name]);
+      }
+      for (auto st : {GradientStencil::Central2, GradientStencil::Central4}) {
+        char name[64];
+        std::snprintf(name, sizeof name, "tricubic+grad %s h %.3g", gradientStencilName(st), hh);
+        ec[name] = series(std::make_shared<StoredGradientMedium>(
+            std::make_shared<VdbMedium>(gg, VdbInterpolation::Tricubic), gradientGrid(*gg, st)));
         print(name, ec[name]);
       }
     }

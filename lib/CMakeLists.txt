@@ -19,6 +19,7 @@ add_library(grin_core
   grin/medium.cpp
   grin/media/dense.cpp
   grin/media/gas.cpp
+  grin/media/stored_gradient.cpp
   grin/media/vdb.cpp
   grin/media/voxelize.cpp
   grin/scene.cpp

@@ -4,6 +4,7 @@ include(Catch)
 add_executable(grin_tests
   test_main.cpp
   test_exact.cpp
+  test_stored_gradient.cpp
   test_convergence.cpp
   test_scene.cpp
   test_geometry.cpp

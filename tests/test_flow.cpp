@@ -246,3 +246,72 @@ TEST_CASE("flow: the schlieren section of a scene is read with errors naming the
     CHECK(a.dOPL[i] == b.dOPL[i]);
   }
 }
+
+TEST_CASE("flow: BOS through a camera at a finite distance against the closed form", "[flow][bos]") {
+  // The camera's pinhole Z_C in front of the object's mid-plane (z = z_c = Z_E / 2), the
+  // background Z_B behind it. Camera pixel at beam-plane x0 looks through the mid-plane at
+  // x_m = x0 Z_C / (Z_C - Z_E/2); paraxially its ray is deflected by eps(x_m) there, so the
+  // background point it sees moves by Z_B eps(x_m), and the image by
+  // (Z_C - Z_E/2)/(Z_C + Z_B) Z_B eps(x_m) / pixel: the BOS sensitivity M Z_B, M = f/(Z_C + Z_B).
+  const double zB = 20, zC = 5;
+  for (double A : {1e-4, 1e-5}) {
+    const Tracer tracer(gaussian(A), kBox, fine());
+    FlowSpec spec = lineSpec();
+    spec.beam.width = 0.8;   // camera rays through the mid-plane within |x_m| < 0.45
+    spec.backgroundDistance = zB;
+    spec.cameraDistance = zC;
+    const FlowImages im = computeFlow(tracer, spec);
+    const Paraxial p{A};
+    const double stretch = zC / (zC - kZc);                 // x_m / x0
+    const double toImage = (zC - kZc) / (zC + zB);
+    double err = 0, errPx = 0, scale = 0;
+    for (int ix = 0; ix < im.nx; ++ix) {
+      const std::size_t i = std::size_t(im.nx) + ix;          // the middle row, y = 0
+      const double x0 = -0.4 + (ix + 0.5) * im.pixelWidth;
+      const double model = zB * p.epsX(x0 * stretch, 0);
+      REQUIRE(std::isfinite(im.bosX[i]));
+      err = std::max(err, std::fabs(im.bosX[i] - model));
+      errPx = std::max(errPx, std::fabs(im.bosPixelsX[i] - model * toImage / im.pixelWidth));
+      scale = std::max(scale, std::fabs(model));
+      CHECK(std::fabs(im.bosY[i]) < 1e-3 * scale + 1e-15);   // no deflection across y = 0
+    }
+    INFO("A = " << A << ": BOS " << err / scale << ", in pixels " << errPx / (scale * toImage / im.pixelWidth));
+    // The paraxial model's neglect (order A W / s^2) and the camera ray's obliquity through the
+    // object's depth (x changes by x_m W / Z_C across it: the deflection is sampled along a
+    // slanted line, a relative error of order (W / Z_C)^2 (s / x)^0 ~ 1e-3 here).
+    CHECK(err / scale < 0.02);
+    CHECK(errPx / (scale * toImage / im.pixelWidth) < 0.02);
+    // The sensitivity: the telecentric camera's image shift is Z_B eps(x0) in beam pixels; this
+    // camera's is smaller by (Z_C - Z_E/2)/(Z_C + Z_B) at the same mid-plane point.
+    CHECK(toImage < 0.2);
+  }
+  // A camera inside the field is refused.
+  FlowSpec bad = lineSpec();
+  bad.cameraDistance = 0.3;
+  CHECK_THROWS_WITH(computeFlow(Tracer(gaussian(1e-5), kBox, fine()), bad),
+                    Catch::Contains("BOS camera"));
+}
+
+TEST_CASE("flow: a BOS background pattern the user gives is read bilinearly and warped", "[flow][bos]") {
+  // A linear ramp pattern g(x) = (x + w/2) / w over one period: the warped value minus the
+  // undisturbed one is the displacement over w (inside a period, away from the wrap).
+  FlowSpec spec = lineSpec();
+  spec.backgroundDistance = 20;
+  BackgroundPattern& pat = spec.pattern;
+  pat.nx = 400;
+  pat.ny = 2;
+  pat.width = 4.0;
+  pat.height = 1.0;
+  for (int j = 0; j < pat.ny; ++j)
+    for (int i = 0; i < pat.nx; ++i) pat.grey.push_back(float((i + 0.5) / pat.nx));
+  CHECK(pat.at(0.0, 0.0) == Approx(0.5).margin(1e-6));
+  CHECK(pat.at(-1.0, 0.3) == Approx(0.25).margin(1e-6));
+  CHECK(pat.at(3.0, 0.3) == Approx(0.25).margin(1e-6));  // periodic
+  const FlowImages im = computeFlow(Tracer(gaussian(1e-4), kBox, fine()), spec);
+  double worst = 0;
+  for (int ix = 5; ix < im.nx - 5; ++ix) {
+    const std::size_t i = std::size_t(im.nx) + ix;
+    worst = std::max(worst, std::fabs((im.warped[i] - im.background[i]) - im.bosX[i] / pat.width));
+  }
+  CHECK(worst < 1e-6);
+}

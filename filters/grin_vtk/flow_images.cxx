@@ -2,6 +2,8 @@
 
 #include <nlohmann/json.hpp>
 #include <vtkDoubleArray.h>
+#include <vtkPNGReader.h>
+#include <vtkPointData.h>
 #include <vtkFloatArray.h>
 #include <vtkPointData.h>
 #include <vtkUnsignedCharArray.h>
@@ -132,12 +134,7 @@ vtkSmartPointer<vtkImageData> flowToImageData(const flow::FlowImages& im, const 
   std::copy(im.color.begin(), im.color.end(), rgb->GetPointer(0));
   data->GetPointData()->AddArray(rgb);
   addArray(data, "BOSDisplacement", im.bosX, &im.bosY);
-  std::vector<double> px(im.bosX.size()), py(im.bosY.size());
-  for (std::size_t i = 0; i < px.size(); ++i) {
-    px[i] = im.bosX[i] / im.pixelWidth;
-    py[i] = im.bosY[i] / im.pixelHeight;
-  }
-  addArray(data, "BOSDisplacementPixels", px, &py);
+  addArray(data, "BOSDisplacementPixels", im.bosPixelsX, &im.bosPixelsY);
   addArray(data, "ShadowgraphJacobian", im.shadowJacobian);
   addArray(data, "Background", im.background);
   addArray(data, "WarpedBackground", im.warped);
@@ -219,11 +216,8 @@ void writeFlowImages(const flow::FlowImages& im, const flow::FlowSpec& spec, con
     writePNG(colour(im.color, nx, ny), P("color_schlieren.png"));
   }
   {
-    std::vector<double> px(im.bosX.size()), py(im.bosY.size());
-    for (std::size_t i = 0; i < px.size(); ++i) {
-      px[i] = im.bosX[i] / im.pixelWidth;
-      py[i] = im.bosY[i] / im.pixelHeight;
-    }
+    const std::vector<double>& px = im.bosPixelsX;
+    const std::vector<double>& py = im.bosPixelsY;
     writeExr(P("bos.exr"), nx, ny,
              {channel("dx", im.bosX, nx, ny), channel("dy", im.bosY, nx, ny),
               channel("dx_px", px, nx, ny), channel("dy_px", py, nx, ny),
@@ -253,6 +247,9 @@ void writeFlowImages(const flow::FlowImages& im, const flow::FlowSpec& spec, con
                       {"pixels", {im.sx, im.sy}}};
   s["knife_edge"] = {{"focal_length", spec.focalLength}, {"source_image", spec.sourceImage},
                      {"angle_deg", spec.knifeAngleDeg}, {"cutoff", spec.cutoff}};
+  s["bos"] = {{"background_distance", im.backgroundPlane - 0.5 * im.exitDistance},
+              {"camera", std::isfinite(spec.cameraDistance) ? json(spec.cameraDistance) : json("telecentric")},
+              {"pattern", spec.pattern.empty() ? json("random dots") : json(spec.pattern.source)}};
   s["rays"] = im.valid.size();
   s["rays_lost"] = im.raysLost;
   s["curved_steps"] = im.trace.steps;
@@ -261,7 +258,7 @@ void writeFlowImages(const flow::FlowImages& im, const flow::FlowSpec& spec, con
   const std::string len = "scene units";
   s["files"] = {
       {"flow.vti", "beam grid on the exit plane: Deflection (rad), ExitShift, DeltaOPL, "
-                   "BOSDisplacement (" + len + "), BOSDisplacementPixels (beam pixels), Interferogram, "
+                   "BOSDisplacement (" + len + ", on the background), BOSDisplacementPixels (camera pixels), Interferogram, "
                    "Schlieren, ShadowgraphJacobian, Background, WarpedBackground (I/I0 or [0, 1]), "
                    "ColorSchlieren (RGB)"},
       {"shadowgraph.vti", "screen at distance D: Shadowgraph (I/I0), ShadowgraphNoise (1 sigma), RayCounts"},
@@ -269,10 +266,46 @@ void writeFlowImages(const flow::FlowImages& im, const flow::FlowSpec& spec, con
       {"shadowgraph.exr", "I: I/I0 from ray counts, sigma: one sigma"},
       {"schlieren.exr", "I: I/I0 behind the knife edge"},
       {"color_schlieren.exr", "R, G, B in [0, 1]"},
-      {"bos.exr", "dx, dy (" + len + "), dx_px, dy_px (beam pixels), background, warped ([0, 1])"},
+      {"bos.exr", "dx, dy (" + len + ", on the background), dx_px, dy_px (camera pixels), background, warped ([0, 1])"},
       {"interferogram.exr", "fringes ([0, 1]), dOPL (" + len + ")"}};
   if (!extra.empty()) s.merge_patch(json::parse(extra));
   writeTextAtomically(P("summary.json"), s.dump(2) + "\n");
+}
+
+void loadBackgroundPattern(flow::FlowSpec& spec) {
+  if (spec.patternFile.empty() || !spec.pattern.empty()) return;
+  const std::string& path = spec.patternFile;
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec))
+    throw Error(path + ": cannot open the BOS pattern: no such file");
+  auto reader = vtkSmartPointer<vtkPNGReader>::New();
+  if (!reader->CanReadFile(path.c_str())) throw Error(path + ": not a PNG image (the BOS pattern)");
+  reader->SetFileName(path.c_str());
+  reader->Update();
+  vtkImageData* img = reader->GetOutput();
+  vtkDataArray* a = img ? img->GetPointData()->GetScalars() : nullptr;
+  int dims[3] = {0, 0, 0};
+  if (img) img->GetDimensions(dims);
+  if (!a || dims[0] < 1 || dims[1] < 1) throw Error(path + ": the PNG holds no image");
+  const int comps = a->GetNumberOfComponents();
+  const double full = a->GetDataType() == VTK_UNSIGNED_SHORT ? 65535.0 : 255.0;
+  flow::BackgroundPattern& p = spec.pattern;
+  p.nx = dims[0];
+  p.ny = dims[1];
+  p.grey.resize(std::size_t(p.nx) * p.ny);
+  // Grey: the luminance of RGB (Rec. 709 weights), or the one channel; alpha ignored. VTK's
+  // row 0 is the PNG's bottom row: the image stands upright with v up.
+  for (vtkIdType i = 0; i < vtkIdType(p.grey.size()); ++i) {
+    double g;
+    if (comps >= 3)
+      g = 0.2126 * a->GetComponent(i, 0) + 0.7152 * a->GetComponent(i, 1) + 0.0722 * a->GetComponent(i, 2);
+    else
+      g = a->GetComponent(i, 0);
+    p.grey[std::size_t(i)] = float(g / full);
+  }
+  p.width = std::isfinite(spec.patternWidth) ? spec.patternWidth : spec.beam.width;
+  p.height = spec.patternHeight > 0 ? spec.patternHeight : p.width * p.ny / p.nx;
+  p.source = path;
 }
 
 }  // namespace grin::vtk

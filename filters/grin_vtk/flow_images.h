@@ -23,6 +23,11 @@ vtkSmartPointer<vtkImageData> flowToImageData(const flow::FlowImages& im, const 
 vtkSmartPointer<vtkImageData> shadowgraphToImageData(const flow::FlowImages& im,
                                                      const flow::FlowSpec& spec);
 
+/// Reads spec.patternFile (a PNG, 8 or 16 bit, grey or RGB: its luminance in [0, 1]) into
+/// spec.pattern, spread over patternWidth (the beam's width by default) x patternHeight (by the
+/// image's aspect). Nothing without a pattern file. Throws grin::Error naming the file.
+void loadBackgroundPattern(flow::FlowSpec& spec);
+
 /// The files writeFlowImages writes into `dir` (to check for existing ones first).
 std::vector<std::string> flowImageFiles();
 

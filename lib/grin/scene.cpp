@@ -19,6 +19,7 @@
 #include "grin/flow/phase_object.h"
 #include "grin/media/analytic.h"
 #include "grin/media/dispersive.h"
+#include "grin/media/stored_gradient.h"
 #include "grin/media/vdb.h"
 #include "grin/random.h"
 
@@ -278,7 +279,7 @@ MediumPtr parseMedium(const Field& f) {
                                             f.vec3Or("origin", {}), f.directionOr("axis", {0, 0, 1}));
   }
   if (type == "vdb") {
-    f.allowOnly({"type", "file", "grid", "interpolation", "made_by"});
+    f.allowOnly({"type", "file", "grid", "interpolation", "made_by", "gradient", "gradient_grid"});
     const Field file = f.at("file");
     std::filesystem::path p = file.string();
     // A relative path is read from the scene file's folder.
@@ -294,13 +295,39 @@ MediumPtr parseMedium(const Field& f) {
     std::error_code ec;
     if (f.has("made_by") && !std::filesystem::exists(p, ec))
       file.fail(p.string() + ": no such file; make it with: " + f.at("made_by").string());
+    openvdb::FloatGrid::Ptr grid;
+    std::shared_ptr<VdbMedium> medium;
     try {
-      auto grid = readVdbGrid(p.string(), gridName);
-      return std::make_shared<VdbMedium>(grid, interp, p.string() + ": grid \"" + gridName + "\"");
+      grid = readVdbGrid(p.string(), gridName);
+      medium = std::make_shared<VdbMedium>(grid, interp, p.string() + ": grid \"" + gridName + "\"");
     } catch (const Error& e) {
       (f.has("grid") && std::string(e.what()).find("no grid named") != std::string::npos ? f.at("grid")
                                                                                          : file)
           .fail(e.what());
+    }
+    {
+      // grad n: the kernel's own ("derived"), a Vec3 grid in the file ("stored"), or one made now
+      // from n by a stencil (stored_gradient.h).
+      const std::string how = f.has("gradient") ? f.at("gradient").string() : std::string("derived");
+      if (how == "derived") {
+        if (f.has("gradient_grid")) f.at("gradient_grid").fail("is read only with \"gradient\": \"stored\"");
+        return medium;
+      }
+      GradientStencil st;
+      openvdb::Vec3SGrid::Ptr grad;
+      if (how == "stored") {
+        const std::string gname = f.has("gradient_grid") ? f.at("gradient_grid").string() : std::string(kGradientGridName);
+        try {
+          grad = readGradientGrid(p.string(), gname);
+        } catch (const Error& e) {
+          (f.has("gradient_grid") ? f.at("gradient_grid") : f.at("gradient")).fail(e.what());
+        }
+      } else if (parseGradientStencil(how, st)) {
+        grad = gradientGrid(*grid, st);
+      } else {
+        f.at("gradient").fail("unknown gradient \"" + how + "\" (known: derived, stored, central2, central4)");
+      }
+      return std::make_shared<StoredGradientMedium>(medium, grad, p.string() + ": gradient");
     }
   }
   f.at("type").fail("unknown medium type \"" + type +

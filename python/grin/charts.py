@@ -244,7 +244,7 @@ def vdb(results, out_png):
             xs, ys = zip(*pts)
             style = dict(color="k", marker="*", markersize=9, lw=2) if name == "analytic" else dict(
                 marker="o" if name.startswith("tricubic") else "s",
-                ls="-" if name.startswith("tricubic") else "--")
+                ls=":" if "+grad" in name else "-" if name.startswith("tricubic") else "--")
             ax.loglog(xs, ys, label=name, **style)
         ax.set_xlabel(label)
         ax.set_ylabel("end-point error / path length")
@@ -253,7 +253,7 @@ def vdb(results, out_png):
         ax.grid(True, which="both", lw=0.3)
         ax.legend(fontsize=6, ncol=2)
     ax = axes[1][0]
-    rows = results["ray_cost"]
+    rows = [r for r in results["ray_cost"] if "refused" not in r]
     xs = [r["ray_length"] for r in rows]
     ax.loglog(xs, [r["microseconds_per_ray"] for r in rows], marker="o", label="measured, us per ray")
     ax.loglog(xs, [r["naive_fixed_steps"] for r in rows], marker="x", ls=":",

@@ -377,6 +377,8 @@ py::dict flowImages(const ScenePtr& scene, const std::string& text, int threads)
   d["schlieren"] = image2(im.schlieren, nx, ny);
   d["bos_x"] = image2(im.bosX, nx, ny);
   d["bos_y"] = image2(im.bosY, nx, ny);
+  d["bos_px_x"] = image2(im.bosPixelsX, nx, ny);
+  d["bos_px_y"] = image2(im.bosPixelsY, nx, ny);
   d["background"] = image2(im.background, nx, ny);
   d["warped"] = image2(im.warped, nx, ny);
   d["shadowgraph_jacobian"] = image2(im.shadowJacobian, nx, ny);

@@ -68,3 +68,64 @@ def test_bad_schlieren_field_is_a_clear_error(tmp_path, grin_exe):
     s = scene(tmp_path / "bad2.json", beam={"pixels": [0, 4]})
     res = run(grin_exe, s, "-o", out)
     assert res.returncode != 0 and "/schlieren/beam/pixels/0" in res.stderr
+
+
+def write_ramp_png(path, nx=256, ny=8):
+    """An 8-bit grey ramp across x: value (i + 0.5) / nx, as a PNG (VTK's writer)."""
+    from vtkmodules.util.numpy_support import numpy_to_vtk
+    from vtkmodules.vtkCommonDataModel import vtkImageData
+    from vtkmodules.vtkIOImage import vtkPNGWriter
+    ramp = np.round((np.arange(nx) + 0.5) / nx * 255).astype(np.uint8)
+    img = vtkImageData()
+    img.SetDimensions(nx, ny, 1)
+    arr = numpy_to_vtk(np.tile(ramp, ny), deep=True)
+    img.GetPointData().SetScalars(arr)
+    w = vtkPNGWriter()
+    w.SetFileName(str(path))
+    w.SetInputData(img)
+    w.Write()
+    return ramp / 255.0
+
+
+def test_bos_with_a_camera_and_a_pattern_png(tmp_path, grin_exe):
+    """A BOS camera 4 in front of the mid-plane and a ramp PNG as the background: the warped
+    background minus the undisturbed one is the background displacement over the ramp's width
+    (the ramp's slope, to its 8-bit steps), the displacement follows the camera geometry's
+    closed form, and the summary names the camera and the pattern; a missing PNG is a clear
+    error with no output."""
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+    from vtkmodules.vtkIOXML import vtkXMLImageDataReader
+    write_ramp_png(tmp_path / "ramp.png")
+    zb, zc, width = 2.0, 4.0, 8.0
+    s = scene(tmp_path / "s.json", bos={"distance": zb, "camera_distance": zc, "pattern": "ramp.png",
+                                        "pattern_size": [width, 1.0]})
+    out = tmp_path / "out"
+    res = run(grin_exe, s, "-o", out, "-q")
+    assert res.returncode == 0, res.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["bos"]["camera"] == zc and summary["bos"]["pattern"].endswith("ramp.png")
+    r = vtkXMLImageDataReader()
+    r.SetFileName(str(out / "flow.vti"))
+    r.Update()
+    pd = r.GetOutput().GetPointData()
+    bos = vtk_to_numpy(pd.GetArray("BOSDisplacement"))[:, 0].reshape(24, 32)
+    bos_px = vtk_to_numpy(pd.GetArray("BOSDisplacementPixels"))[:, 0].reshape(24, 32)
+    warped = vtk_to_numpy(pd.GetArray("WarpedBackground")).reshape(24, 32)
+    background = vtk_to_numpy(pd.GetArray("Background")).reshape(24, 32)
+    # The ramp: slope 1 / width per scene unit (8-bit levels 1/255 apart, bilinear between).
+    assert np.max(np.abs((warped - background) - bos / width)) < 2e-3 * np.max(np.abs(bos / width)) + 1e-6
+    # Closed form (docs/flow-imaging.md): the pixel at beam-plane x0 crosses the mid-plane at
+    # x_m = x0 Z_C / (Z_C - Z_E/2) and moves the background point by Z_B eps(x_m).
+    ze2 = 0.6
+    x0 = -0.6 + (np.arange(32) + 0.5) * 1.2 / 32
+    y0 = -0.45 + (np.arange(24) + 0.5) * 0.9 / 24
+    X, Y = np.meshgrid(x0 * zc / (zc - ze2), y0 * zc / (zc - ze2))
+    W = np.sqrt(np.pi) * SZ
+    eps = -2 * A * W / (N0 * S ** 2) * X * np.exp(-(X ** 2 + Y ** 2) / S ** 2)
+    assert np.max(np.abs(bos - zb * eps)) < 0.01 * np.max(np.abs(zb * eps))
+    assert np.allclose(bos_px, bos * (zc - ze2) / (zc + zb) / (1.2 / 32), rtol=0, atol=1e-12)
+    # A missing pattern: the file named, nothing written.
+    s2 = scene(tmp_path / "s2.json", bos={"pattern": "nope.png"})
+    res = run(grin_exe, s2, "-o", tmp_path / "out2", "-q")
+    assert res.returncode != 0 and "nope.png" in res.stderr and "no such file" in res.stderr
+    assert not (tmp_path / "out2").exists() or not any((tmp_path / "out2").iterdir())

@@ -3,6 +3,7 @@
 #include <nlohmann/json.hpp>
 
 #include <cmath>
+#include <filesystem>
 #include <set>
 
 #include "grin/error.h"
@@ -141,8 +142,25 @@ FlowSpec parseFlowSpec(const std::string& text, const std::string& label, const 
   }
   if (f.has("bos")) {
     const Node k = f.at("bos");
-    k.only({"distance", "dot_radius", "dot_spacing"});
+    k.only({"distance", "dot_radius", "dot_spacing", "camera_distance", "pattern", "pattern_size"});
     if (k.has("distance")) s.backgroundDistance = k.at("distance").nonNegative();
+    if (k.has("camera_distance")) s.cameraDistance = k.at("camera_distance").positive();
+    if (k.has("pattern")) {
+      const Node pn = k.at("pattern");
+      if (!pn.j.is_string() || pn.j.get<std::string>().empty()) pn.fail("must be the path of a PNG image");
+      std::filesystem::path path = pn.j.get<std::string>();
+      // A relative path is read from the scene file's folder.
+      if (path.is_relative() && !label.empty() && label.front() != '<')
+        path = std::filesystem::path(label).parent_path() / path;
+      s.patternFile = path.string();
+      s.patternWidth = s.beam.width;  // default: the beam's width (set below if given)
+    }
+    if (k.has("pattern_size")) {
+      if (!k.has("pattern")) k.at("pattern_size").fail("needs \"pattern\"");
+      const auto [w, h] = k.at("pattern_size").pair(false);
+      s.patternWidth = w;
+      s.patternHeight = h;
+    }
     if (k.has("dot_radius")) s.dotRadius = k.at("dot_radius").positive();
     if (k.has("dot_spacing")) s.dotSpacing = k.at("dot_spacing").positive();
   }

@@ -49,6 +49,21 @@ double dotPattern(double x, double y, double r, double spacing, std::uint64_t se
   return std::min(1.0, sum);
 }
 
+double BackgroundPattern::at(double x, double y) const {
+  if (empty()) return NAN;
+  // Pixel coordinates: centre of pixel (0, 0) at (-w/2 + pw/2, -h/2 + ph/2).
+  const double fx = (x + 0.5 * width) / width * nx - 0.5, fy = (y + 0.5 * height) / height * ny - 0.5;
+  const double x0 = std::floor(fx), y0 = std::floor(fy);
+  const double tx = fx - x0, ty = fy - y0;
+  auto px = [&](double i, double j) {
+    const long long a = ((static_cast<long long>(i) % nx) + nx) % nx;
+    const long long b = ((static_cast<long long>(j) % ny) + ny) % ny;
+    return double(grey[std::size_t(b) * nx + std::size_t(a)]);
+  };
+  return (1 - ty) * ((1 - tx) * px(x0, y0) + tx * px(x0 + 1, y0)) +
+         ty * ((1 - tx) * px(x0, y0 + 1) + tx * px(x0 + 1, y0 + 1));
+}
+
 FlowImages computeFlow(const Tracer& tracer, const FlowSpec& spec, int threads) {
   const BeamSpec& b = spec.beam;
   if (b.nx < 1 || b.ny < 1) throw Error("schlieren: the beam needs at least one pixel");
@@ -86,6 +101,17 @@ FlowImages computeFlow(const Tracer& tracer, const FlowSpec& spec, int threads) 
                 std::to_string(0.5 * zE));
   const double dotR = std::isfinite(spec.dotRadius) ? spec.dotRadius : 1.2 * out.pixelWidth;
   const double dotS = std::isfinite(spec.dotSpacing) ? spec.dotSpacing : 4 * dotR;
+  if (!spec.patternFile.empty() && spec.pattern.empty())
+    throw Error("schlieren: the BOS pattern " + spec.patternFile + " was not loaded (a PNG is read by the "
+                "grin program and the VTK face)");
+  auto pattern = [&](double x, double y) {
+    return spec.pattern.empty() ? dotPattern(x, y, dotR, dotS, spec.seed) : spec.pattern.at(x, y);
+  };
+  const bool camera = std::isfinite(spec.cameraDistance);
+  if (camera && !(spec.cameraDistance > 0.5 * zE))
+    throw Error("schlieren: the BOS camera (" + std::to_string(spec.cameraDistance) +
+                " in front of the mid-plane) lies inside the field; it must be farther than " +
+                std::to_string(0.5 * zE));
 
   // Trace: only the end states.
   TraceSettings settings = tracer.settings();
@@ -98,6 +124,7 @@ FlowImages computeFlow(const Tracer& tracer, const FlowSpec& spec, int threads) 
   auto nan = [N] { return std::vector<double>(N, NAN); };
   out.epsX = nan(); out.epsY = nan(); out.shiftX = nan(); out.shiftY = nan();
   out.dOPL = nan(); out.fringes = nan(); out.schlieren = nan(); out.bosX = nan(); out.bosY = nan();
+  out.bosPixelsX = nan(); out.bosPixelsY = nan();
   out.background = nan(); out.warped = nan(); out.shadowJacobian = nan();
   out.color.assign(3 * N, 0.0f);
   out.valid.assign(N, 0);
@@ -112,7 +139,7 @@ FlowImages computeFlow(const Tracer& tracer, const FlowSpec& spec, int threads) 
   for (std::size_t i = 0; i < N; ++i) {
     const Vec3 r0 = seeds[i].origin - b.center;
     const double x0 = dot(r0, u), y0 = dot(r0, v);
-    out.background[i] = dotPattern(x0, y0, dotR, dotS, spec.seed);
+    if (!camera) out.background[i] = pattern(x0, y0);
     const RayPath& p = paths[i];
     const double tn = norm(p.end.T);
     if (p.reason != Termination::LeftBox || !(tn > 0)) { ++out.raysLost; continue; }
@@ -139,13 +166,48 @@ FlowImages computeFlow(const Tracer& tracer, const FlowSpec& spec, int threads) 
         std::clamp(1 + spec.focalLength * (ex * e.x + ey * e.y) / spec.sourceImage, 0.0, sMax);
     const double fx = spec.focalLength * ex / cRange, fy = spec.focalLength * ey / cRange;
     hsvToRgb(std::atan2(fy, fx) / (2 * kPi), std::min(1.0, std::hypot(fx, fy)), 1.0, &out.color[3 * i]);
-    const double zb = out.backgroundPlane - zE;
-    const double bx = xe + zb * ex, by = ye + zb * ey;
-    out.bosX[i] = bx - x0;
-    out.bosY[i] = by - y0;
-    out.warped[i] = dotPattern(bx, by, dotR, dotS, spec.seed);
+    if (!camera) {
+      const double zb = out.backgroundPlane - zE;
+      const double bx = xe + zb * ex, by = ye + zb * ey;
+      out.bosX[i] = bx - x0;
+      out.bosY[i] = by - y0;
+      out.bosPixelsX[i] = out.bosX[i] / out.pixelWidth;
+      out.bosPixelsY[i] = out.bosY[i] / out.pixelHeight;
+      out.warped[i] = pattern(bx, by);
+    }
     landX[i] = xe + spec.screenDistance * ex;
     landY[i] = ye + spec.screenDistance * ey;
+  }
+
+  // BOS through a camera at Z_C: its own rays from the pinhole P through each beam-plane point.
+  if (camera) {
+    const double zP = 0.5 * zE - spec.cameraDistance;  // < 0: in front of the beam plane
+    const Vec3 P = b.center + d * zP;
+    const double zb = out.backgroundPlane;
+    const double toBg = (zb - zP) / (0 - zP);           // (Z_C + Z_B) / (Z_C - Z_E / 2)
+    const double toImage = 1.0 / toBg;
+    std::vector<Seed> cam = seeds;
+    for (Seed& sd : cam) sd.direction = normalize(sd.origin - P);
+    const std::vector<RayPath> cpaths = quiet.traceAll(cam, threads, {}, nullptr);
+    for (std::size_t i = 0; i < N; ++i) {
+      const Vec3 q = seeds[i].origin;
+      const Vec3 B0 = P + (q - P) * toBg;
+      const double b0x = dot(B0 - b.center, u), b0y = dot(B0 - b.center, v);
+      out.background[i] = pattern(b0x, b0y);
+      const RayPath& p = cpaths[i];
+      const double tn = norm(p.end.T);
+      if (p.reason != Termination::LeftBox || !(tn > 0)) continue;
+      const Vec3 de = p.end.T / tn;
+      const double dz = dot(de, d);
+      if (!(dz > 1e-12)) continue;
+      const Vec3 B = p.end.r + de * ((zb - dot(p.end.r - b.center, d)) / dz);
+      const double bx = dot(B - b.center, u), by = dot(B - b.center, v);
+      out.bosX[i] = bx - b0x;
+      out.bosY[i] = by - b0y;
+      out.bosPixelsX[i] = out.bosX[i] * toImage / out.pixelWidth;
+      out.bosPixelsY[i] = out.bosY[i] * toImage / out.pixelHeight;
+      out.warped[i] = pattern(bx, by);
+    }
   }
 
   // Shadowgraph as ray density: 1 / det of the landing map's Jacobian (per unit beam area).

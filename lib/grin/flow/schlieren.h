@@ -32,6 +32,19 @@
 ///                 instead of its entry point: the apparent displacement (scene units, and beam
 ///                 pixels: a telecentric camera with one pixel per beam pixel). The warped image of
 ///                 a random-dot pattern on that plane is the pattern at the landing points.
+///                 With a camera at a finite distance Z_C in front of the mid-plane (a pinhole P on
+///                 the beam axis, Z_C > Z_E / 2), the BOS rays are the camera's own: pixel (ix, iy)
+///                 looks from P through its beam-plane point q, is traced through the field
+///                 (exact, curved) and continued straight to the background plane, where it lands
+///                 at B instead of the undisturbed B0 = P + (q - P)(Z_C + Z_B)/(Z_C - Z_E / 2). The
+///                 displacement B - B0 (scene units, on the background) and the apparent shift in
+///                 camera pixels, (B - B0)(Z_C - Z_E / 2)/(Z_C + Z_B) / pixel (the camera's pixels
+///                 are the beam plane's, seen from P). Paraxially: B - B0 = Z_B eps(x_m) at the
+///                 mid-plane crossing x_m = q Z_C / (Z_C - Z_E / 2), and the shift in the image
+///                 M Z_B eps with M = f / (Z_C + Z_B) (docs/flow-imaging.md).
+///                 The pattern on the background: random dots, or a grey image the user gives
+///                 (BackgroundPattern, e.g. read from a PNG by grin_vtk), bilinear between its
+///                 pixels, repeated beyond its edges.
 /// Pixel (ix, iy) is element iy * nx + ix, ix along u, iy along v (row 0 at -v).
 /// Results depend on the scene and spec alone, never on the thread count.
 #pragma once
@@ -54,6 +67,19 @@ struct BeamSpec {
   double wavelength = 550;     ///< nm (dispersive media; interferogram)
 };
 
+/// A grey background image for BOS: value(ix, iy) = grey[iy * nx + ix] in [0, 1], pixel (0, 0) at
+/// (-width / 2, -height / 2) of the background plane's (u, v) coordinates (row 0 at -v), pixel
+/// centres at half a pixel in, repeated periodically beyond its edges.
+struct BackgroundPattern {
+  int nx = 0, ny = 0;
+  std::vector<float> grey;
+  double width = 0, height = 0;  ///< scene units
+  std::string source;            ///< where it came from (a file), for messages and summaries
+  bool empty() const { return grey.empty(); }
+  /// Bilinear between pixel centres, periodic.
+  double at(double x, double y) const;
+};
+
 struct FlowSpec {
   BeamSpec beam;
   /// n0, the index of the undisturbed beam; NaN: the medium's index at the beam's centre.
@@ -73,6 +99,13 @@ struct FlowSpec {
   double dotRadius = NAN;      ///< random dots: Gaussian radius (scene units); NaN: 1.2 beam pixels
   double dotSpacing = NAN;     ///< one dot per cell of this size; NaN: 4 dot radii
   std::uint64_t seed = 0;      ///< dot positions
+  /// Z_C, the BOS camera's pinhole in front of the mid-plane; +inf: telecentric (the beam).
+  double cameraDistance = INFINITY;
+  /// A pattern file to load (grin_vtk::loadBackgroundPattern reads PNGs into `pattern`), and
+  /// its size on the background plane (scene units; height 0: from the image's aspect).
+  std::string patternFile;
+  double patternWidth = NAN, patternHeight = 0;
+  BackgroundPattern pattern;   ///< given: used instead of random dots
 };
 
 struct FlowImages {
@@ -85,7 +118,8 @@ struct FlowImages {
   std::vector<double> fringes;             ///< [0, 1]
   std::vector<double> schlieren;           ///< I/I0
   std::vector<float> color;                ///< RGB per pixel, [0, 1]
-  std::vector<double> bosX, bosY;          ///< scene units
+  std::vector<double> bosX, bosY;          ///< scene units, on the background plane
+  std::vector<double> bosPixelsX, bosPixelsY;  ///< the apparent shift in camera pixels
   std::vector<double> background, warped;  ///< the dot pattern undisturbed and as seen
   std::vector<double> shadowJacobian;      ///< I/I0 = 1 / det J, NaN past a caustic
   std::vector<std::uint8_t> valid;         ///< 1 where the ray reached the exit plane
