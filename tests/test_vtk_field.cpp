@@ -23,6 +23,7 @@
 #include <sstream>
 #include <string>
 #include <vector>
+#include <unistd.h>
 
 #include "grin/media/gas.h"
 #include "grin/media/vdb.h"
