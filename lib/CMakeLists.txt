@@ -18,6 +18,8 @@ add_library(grin_core
   grin/light/scene_lights.cpp
   grin/medium.cpp
   grin/media/dense.cpp
+  grin/media/gas.cpp
+  grin/media/stored_gradient.cpp
   grin/media/vdb.cpp
   grin/media/vdb_guard.cpp
   grin/media/voxelize.cpp

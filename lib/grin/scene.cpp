@@ -19,6 +19,7 @@
 #include "grin/flow/phase_object.h"
 #include "grin/media/analytic.h"
 #include "grin/media/dispersive.h"
+#include "grin/media/stored_gradient.h"
 #include "grin/media/vdb.h"
 #include "grin/random.h"
 
@@ -278,7 +279,7 @@ MediumPtr parseMedium(const Field& f) {
                                             f.vec3Or("origin", {}), f.directionOr("axis", {0, 0, 1}));
   }
   if (type == "vdb") {
-    f.allowOnly({"type", "file", "grid", "interpolation", "made_by"});
+    f.allowOnly({"type", "file", "grid", "interpolation", "made_by", "gradient", "gradient_grid"});
     const Field file = f.at("file");
     std::filesystem::path p = file.string();
     // A relative path is read from the scene file's folder.
@@ -294,13 +295,39 @@ MediumPtr parseMedium(const Field& f) {
     std::error_code ec;
     if (f.has("made_by") && !std::filesystem::exists(p, ec))
       file.fail(p.string() + ": no such file; make it with: " + f.at("made_by").string());
+    openvdb::FloatGrid::Ptr grid;
+    std::shared_ptr<VdbMedium> medium;
     try {
-      auto grid = readVdbGrid(p.string(), gridName);
-      return std::make_shared<VdbMedium>(grid, interp, p.string() + ": grid \"" + gridName + "\"");
+      grid = readVdbGrid(p.string(), gridName);
+      medium = std::make_shared<VdbMedium>(grid, interp, p.string() + ": grid \"" + gridName + "\"");
     } catch (const Error& e) {
       (f.has("grid") && std::string(e.what()).find("no grid named") != std::string::npos ? f.at("grid")
                                                                                          : file)
           .fail(e.what());
+    }
+    {
+      // grad n: the kernel's own ("derived"), a Vec3 grid in the file ("stored"), or one made now
+      // from n by a stencil (stored_gradient.h).
+      const std::string how = f.has("gradient") ? f.at("gradient").string() : std::string("derived");
+      if (how == "derived") {
+        if (f.has("gradient_grid")) f.at("gradient_grid").fail("is read only with \"gradient\": \"stored\"");
+        return medium;
+      }
+      GradientStencil st;
+      openvdb::Vec3SGrid::Ptr grad;
+      if (how == "stored") {
+        const std::string gname = f.has("gradient_grid") ? f.at("gradient_grid").string() : std::string(kGradientGridName);
+        try {
+          grad = readGradientGrid(p.string(), gname);
+        } catch (const Error& e) {
+          (f.has("gradient_grid") ? f.at("gradient_grid") : f.at("gradient")).fail(e.what());
+        }
+      } else if (parseGradientStencil(how, st)) {
+        grad = gradientGrid(*grid, st);
+      } else {
+        f.at("gradient").fail("unknown gradient \"" + how + "\" (known: derived, stored, central2, central4)");
+      }
+      return std::make_shared<StoredGradientMedium>(medium, grad, p.string() + ": gradient");
     }
   }
   f.at("type").fail("unknown medium type \"" + type +
@@ -1077,11 +1104,19 @@ void parseCameras(const Field& root, Scene& scene) {
 
 Scene parseScene(const std::string& text, const std::string& label,
                  std::optional<std::uint64_t> randomSeed) {
-  return parseScene(text, label, randomSeed, {});
+  return parseScene(text, label, randomSeed, NamedMedia{});
 }
 
 Scene parseScene(const std::string& text, const std::string& label,
                  std::optional<std::uint64_t> randomSeed, const NamedMedia& given) {
+  SceneContext context;
+  context.media = given;
+  return parseScene(text, label, randomSeed, context);
+}
+
+Scene parseScene(const std::string& text, const std::string& label,
+                 std::optional<std::uint64_t> randomSeed, const SceneContext& context) {
+  const NamedMedia& given = context.media;
   json j;
   SceneSax sax(j);
   if (!json::sax_parse(text, &sax)) throw Error(label + ": " + sax.error());
@@ -1102,14 +1137,23 @@ Scene parseScene(const std::string& text, const std::string& label,
       root.has("seed") ? static_cast<std::uint64_t>(root.at("seed").integer(0, INT64_MAX)) : 0;
   if (randomSeed) scene.randomSeed = *randomSeed;
 
-  const Field b = root.at("bounds");
-  b.allowOnly({"min", "max"});
-  scene.bounds.lo = b.at("min").vec3();
-  scene.bounds.hi = b.at("max").vec3();
-  for (int i = 0; i < 3; ++i)
-    if (!(scene.bounds.hi[i] > scene.bounds.lo[i]))
-      b.at("max").fail("must exceed /bounds/min on every axis");
+  if (root.has("bounds") || !context.defaultBounds) {
+    const Field b = root.at("bounds");
+    b.allowOnly({"min", "max"});
+    scene.bounds.lo = b.at("min").vec3();
+    scene.bounds.hi = b.at("max").vec3();
+    for (int i = 0; i < 3; ++i)
+      if (!(scene.bounds.hi[i] > scene.bounds.lo[i]))
+        b.at("max").fail("must exceed /bounds/min on every axis");
+  } else {
+    scene.bounds = *context.defaultBounds;
+    for (int i = 0; i < 3; ++i)
+      if (!(scene.bounds.hi[i] > scene.bounds.lo[i]))
+        throw Error(label + ": the field's box (the default /bounds) is flat or empty on axis " +
+                    std::to_string(i) + "; give /bounds");
+  }
 
+  if (!root.has("medium") && !context.defaultMedium.empty()) j["medium"] = context.defaultMedium;
   parseMedia(root, scene, given);
   if (root.has("objects")) parseObjects(root, scene);
   else if (root.has("geometry")) root.at("geometry").fail("there are no objects to build geometry for");
@@ -1119,7 +1163,8 @@ Scene parseScene(const std::string& text, const std::string& label,
   parseCameras(root, scene);
   // Seeds are what `grin trace` traces; a scene made for light sources or cameras may have none.
   // "schlieren" is read by grin schlieren (lib/grin/flow/flow_scene.cpp).
-  if (root.has("seeds") || (scene.cameras.empty() && !root.has("sources") && !root.has("schlieren"))) {
+  if (root.has("seeds") || (!context.seedsGiven && scene.cameras.empty() && !root.has("sources") &&
+                            !root.has("schlieren"))) {
     parseSeeds(root.at("seeds"), scene.randomSeed, scene.seeds);
     if (scene.seeds.empty()) root.at("seeds").fail("must produce at least one ray");
   }
@@ -1127,6 +1172,10 @@ Scene parseScene(const std::string& text, const std::string& label,
 }
 
 Scene loadScene(const std::string& path, std::optional<std::uint64_t> randomSeed) {
+  return parseScene(readSceneFile(path), path, randomSeed);
+}
+
+std::string readSceneFile(const std::string& path) {
   std::error_code ec;
   if (std::filesystem::is_directory(path, ec))
     throw Error(path + ": is a folder, not a scene file");
@@ -1147,7 +1196,7 @@ Scene loadScene(const std::string& path, std::optional<std::uint64_t> randomSeed
   if (text.size() > kMaxSceneBytes)
     throw Error(path + ": larger than " + std::to_string(kMaxSceneBytes >> 20) +
                 " MB: not a scene file (meshes and grids go in files of their own)");
-  return parseScene(text, path, randomSeed);
+  return text;
 }
 
 }  // namespace grin

@@ -136,11 +136,18 @@ AIR_GLADSTONE_DALE = 2.26e-4
 AIR_GAS_CONSTANT = 287.05
 
 
+def air_gladstone_dale(wavelength):
+    """K of dry air (m^3/kg) at a vacuum wavelength in nm: Edlen's standard-air dispersion over
+    its density (lib/grin/media/gas.h); 2.2623e-4 at 589.3 nm."""
+    return _require_native().air_gladstone_dale(float(wavelength))
+
+
 class Medium:
     """A medium built in memory (a sparse grid from a numpy block), for Scene.from_json(media=...)."""
 
     def __init__(self, native):
         self._native = native
+        self.bounds = None  #: (2, 3) the box of the block's points (from_array), or None
 
     @classmethod
     def from_array(cls, values, origin=(0.0, 0.0, 0.0), spacing=1.0, quantity="n", *,
@@ -177,26 +184,28 @@ class Medium:
 
         if not _np.all(_np.isfinite(a)):
             first_bad(~_np.isfinite(a), "not a finite number")
-        if quantity == "n":
-            n = a
-        elif quantity == "density":
-            n = 1.0 + float(K) * a
-        elif quantity == "temperature":
+        if quantity not in ("n", "density", "temperature"):
+            raise ValueError(f'quantity must be "n", "density" or "temperature", got {quantity!r}')
+        if quantity == "temperature":
             if _np.any(a <= 0):
                 first_bad(a <= 0, "a temperature must be > 0 (kelvin)")
             p = _np.broadcast_to(_np.asarray(pressure, dtype=_np.float64), a.shape)
             if not _np.all(_np.isfinite(p)) or _np.any(p <= 0):
                 raise ValueError("pressure must be finite and > 0 (pascal) everywhere")
-            n = 1.0 + float(K) * (p / (float(gas_constant) * a))
-        else:
-            raise ValueError(f'quantity must be "n", "density" or "temperature", got {quantity!r}')
-        if _np.any(~(n > 0)):
-            k, j, i = (int(x) for x in _np.argwhere(~(n > 0))[0])
-            raise ValueError(f"values[{k}, {j}, {i}] = {float(a[k, j, i])!r}: the refractive index "
-                             f"it gives as a {quantity}, {float(n[k, j, i])!r}, is not > 0")
+            pressure = float(p.flat[0]) if p.strides == (0, 0, 0) else _np.ascontiguousarray(p)
+        # The arithmetic is lib/grin/media/gas.h's, shared with the VTK filters.
+        try:
+            n = _require_native().index_from_field(a, quantity, float(K), pressure,
+                                                   float(gas_constant))
+        except GrinError as e:
+            raise ValueError(str(e)) from None
         n = _np.ascontiguousarray(n, dtype=_np.float64)
-        return cls(_require_native().medium_from_index(
+        m = cls(_require_native().medium_from_index(
             n, origin, spacing, interpolation, background, float(tolerance), reference))
+        nz, ny, nx = a.shape
+        m.bounds = _np.array([origin, [origin[0] + spacing * (nx - 1), origin[1] + spacing * (ny - 1),
+                                       origin[2] + spacing * (nz - 1)]])
+        return m
 
     kind = property(lambda self: self._native.kind)
     active_voxels = property(lambda self: self._native.active_voxels)
@@ -227,11 +236,15 @@ class Scene:
             return cls(native, f.read())
 
     @classmethod
-    def from_json(cls, text, label="<string>", random_seed=None, media=None):
+    def from_json(cls, text, label="<string>", random_seed=None, media=None, *,
+                  default_medium=None, default_bounds=None, seeds_given=False):
         """Parses scene text (a str, or a dict that is turned into JSON first).
 
         media: {name: grin.Medium} built in memory; the JSON names them like those of its "media"
-        ("medium": "field", an object's "inside": "field").
+        ("medium": "field", an object's "inside": "field"). What a pipeline gives besides
+        (grin::SceneContext): default_medium, the ambient medium's name when the JSON has no
+        "medium"; default_bounds ((min xyz), (max xyz)) when it has no "bounds" (a Medium's
+        .bounds); seeds_given: the seeds come from elsewhere, so "seeds" may be left out.
         """
         if isinstance(text, dict):
             import json
@@ -241,7 +254,10 @@ class Scene:
             if not isinstance(m, Medium):
                 raise TypeError(f"media[{name!r}] must be a grin.Medium, got {type(m).__name__}")
             given[str(name)] = m._native
-        return cls(_require_native().Scene.from_json(text, label, random_seed, given), text)
+        bounds = None if default_bounds is None else [float(x) for x in _np.ravel(default_bounds)]
+        return cls(_require_native().Scene.from_json(text, label, random_seed, given,
+                                                     default_medium or "", bounds,
+                                                     bool(seeds_given)), text)
 
     def schlieren(self, threads=0):
         """Flow images of the scene's "schlieren" section (docs/flow-imaging.md) as numpy arrays.

@@ -23,6 +23,7 @@
 #include "grin/flow/schlieren.h"
 #include "grin/light/photon_tracer.h"
 #include "grin/media/dense.h"
+#include "grin/media/gas.h"
 #include "grin/media/vdb.h"
 #include "grin/medium.h"
 #include "grin/scene.h"
@@ -322,6 +323,37 @@ PyMediumPtr mediumFromIndex(const py::array_t<double, py::array::c_style | py::a
   return out;
 }
 
+/// n from what a block holds (lib/grin/media/gas.h): one arithmetic with the VTK filters.
+py::array_t<double> indexFromField(const py::array_t<double, py::array::c_style | py::array::forcecast>& values,
+                                   const std::string& quantity, double K, py::object pressure,
+                                   double gasConstant) {
+  if (values.ndim() != 3) throw py::value_error("values must be a 3-d array [k, j, i]");
+  grin::FieldToIndex o;
+  if (!grin::parseFieldQuantity(quantity, o.quantity))
+    throw py::value_error("quantity must be \"n\", \"density\" or \"temperature\", got \"" + quantity + "\"");
+  o.K = K;
+  o.gasConstant = gasConstant;
+  const std::array<int, 3> dims{int(values.shape(2)), int(values.shape(1)), int(values.shape(0))};
+  std::vector<double> v(values.data(), values.data() + values.size()), p;
+  bool haveArray = false;
+  if (py::isinstance<py::float_>(pressure) || py::isinstance<py::int_>(pressure)) {
+    o.pressure = pressure.cast<double>();
+  } else {
+    auto pa = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(pressure);
+    if (!pa || pa.size() != values.size()) throw py::value_error("pressure must be a number or an array like values");
+    p.assign(pa.data(), pa.data() + pa.size());
+    haveArray = true;
+  }
+  std::vector<double> n;
+  {
+    py::gil_scoped_release nogil;
+    n = grin::indexFromField(v, haveArray ? &p : nullptr, dims, o, "values");
+  }
+  py::array_t<double> out({values.shape(0), values.shape(1), values.shape(2)});
+  std::copy(n.begin(), n.end(), out.mutable_data());
+  return out;
+}
+
 /// grin::flow::computeFlow on the scene's world with the "schlieren" section of `text`.
 py::dict flowImages(const ScenePtr& scene, const std::string& text, int threads) {
   if (!scene) throw py::value_error("scene must be a grin scene");
@@ -345,6 +377,8 @@ py::dict flowImages(const ScenePtr& scene, const std::string& text, int threads)
   d["schlieren"] = image2(im.schlieren, nx, ny);
   d["bos_x"] = image2(im.bosX, nx, ny);
   d["bos_y"] = image2(im.bosY, nx, ny);
+  d["bos_px_x"] = image2(im.bosPixelsX, nx, ny);
+  d["bos_px_y"] = image2(im.bosPixelsY, nx, ny);
   d["background"] = image2(im.background, nx, ny);
   d["warped"] = image2(im.warped, nx, ny);
   d["shadowgraph_jacobian"] = image2(im.shadowJacobian, nx, ny);
@@ -466,19 +500,30 @@ PYBIND11_MODULE(_native, m) {
       .def_static(
           "from_json",
           [](const std::string& text, const std::string& label,
-             std::optional<std::uint64_t> randomSeed, const py::dict& media) {
-            grin::NamedMedia given;
+             std::optional<std::uint64_t> randomSeed, const py::dict& media,
+             const std::string& defaultMedium, std::optional<std::vector<double>> defaultBounds,
+             bool seedsGiven) {
+            grin::SceneContext context;
             for (const auto& item : media) {
               const std::string name = py::cast<std::string>(item.first);
               if (!py::isinstance<PyMedium>(item.second))
                 throw py::type_error("media[\"" + name + "\"] must be a grin.Medium");
-              given.emplace_back(name, py::cast<PyMediumPtr>(item.second)->medium);
+              context.media.emplace_back(name, py::cast<PyMediumPtr>(item.second)->medium);
             }
+            context.defaultMedium = defaultMedium;
+            if (defaultBounds) {
+              if (defaultBounds->size() != 6)
+                throw py::value_error("default_bounds must be 6 numbers (min xyz, max xyz)");
+              const auto& b = *defaultBounds;
+              context.defaultBounds = grin::Box{{b[0], b[1], b[2]}, {b[3], b[4], b[5]}};
+            }
+            context.seedsGiven = seedsGiven;
             py::gil_scoped_release nogil;
-            return std::make_shared<grin::Scene>(grin::parseScene(text, label, randomSeed, given));
+            return std::make_shared<grin::Scene>(grin::parseScene(text, label, randomSeed, context));
           },
           py::arg("text"), py::arg("label") = "<string>", py::arg("random_seed") = py::none(),
-          py::arg("media") = py::dict())
+          py::arg("media") = py::dict(), py::arg("default_medium") = "",
+          py::arg("default_bounds") = py::none(), py::arg("seeds_given") = false)
       .def_property_readonly("file", [](const grin::Scene& s) { return s.file; })
       .def_property_readonly("name", [](const grin::Scene& s) { return s.name; })
       .def_property_readonly("medium_kind", [](const grin::Scene& s) { return s.medium->kind(); })
@@ -556,6 +601,13 @@ PYBIND11_MODULE(_native, m) {
         py::arg("interpolation") = "tricubic", py::arg("background") = py::none(),
         py::arg("tolerance") = 1e-7, py::arg("reference") = py::none(),
         "A grid medium from n (nz, ny, nx) at origin + spacing * (i, j, k).");
+  m.def("index_from_field", &indexFromField, py::arg("values"), py::arg("quantity") = "n",
+        py::arg("K") = grin::kAirGladstoneDale, py::arg("pressure") = grin::kStandardPressure,
+        py::arg("gas_constant") = grin::kAirGasConstant,
+        "n from a block of the index, a density (Gladstone-Dale) or a temperature (ideal gas, then "
+        "Gladstone-Dale), as lib/grin/media/gas.h computes it for every face.");
+  m.def("air_gladstone_dale", &grin::airGladstoneDale, py::arg("wavelength"),
+        "Gladstone-Dale constant of dry air (m^3/kg) at a vacuum wavelength in nm (Edlen 1966).");
   m.def("flow_images", &flowImages, py::arg("scene"), py::arg("text"), py::arg("threads") = 0,
         "Flow images of the scene's \"schlieren\" section (lib/grin/flow/schlieren.h).");
 
