@@ -15,6 +15,7 @@ option(GRIN_BUILD_TESTS "Build the Catch2 tests" ON)
 option(GRIN_BUILD_VTK "Build the VTK filters and the grin program" ON)
 option(GRIN_BUILD_PYTHON "Build the Python module grin._native (pybind11, no VTK)" ON)
 option(GRIN_FUZZ "Build the libFuzzer targets (clang; scripts/fuzz)" OFF)
+option(GRIN_MPI "grin render and trace across processes under mpiexec (when MPI is found)" ON)
 
 add_compile_options(-Wall -Wextra -Wpedantic)
 
@@ -37,6 +38,15 @@ find_package(embree 3 REQUIRED)
 find_package(assimp REQUIRED)
 find_package(OpenEXR 3 REQUIRED)  # target OpenEXR::OpenEXR (receiver and camera images)
 find_package(nanoflann REQUIRED)  # photon maps (header-only kd-tree)
+# MPI (docs/mpi.md): only the grin program's small layer (apps/parallel.cpp) uses it; lib/ is
+# free of it. Without MPI everything builds and runs as one process.
+if(GRIN_MPI AND GRIN_BUILD_VTK)
+  find_package(MPI COMPONENTS CXX)
+  if(NOT MPI_CXX_FOUND)
+    message(STATUS "MPI not found: grin runs as one process (GRIN_MPI off)")
+    set(GRIN_MPI OFF)
+  endif()
+endif()
 
 add_subdirectory(lib)
 if(GRIN_BUILD_VTK)

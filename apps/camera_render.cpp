@@ -88,6 +88,7 @@ nlohmann::json renderCameras(const Scene& scene, const CameraLight& light, const
   RenderSettings s = scene.cameraSettings;
   s.threads = o.threads;
   s.seed = scene.randomSeed;
+  s.agree = o.agree;
   PhotonMaps maps;
   if (!progressive && light.photons) {
     maps = PhotonMaps::build(*light.photons, needsDirectMap(in, s));
@@ -119,10 +120,12 @@ nlohmann::json renderCameras(const Scene& scene, const CameraLight& light, const
     }();
     std::vector<ExrChannel> channels{{"Y", asFloat(total)}};
     for (int k = 0; k < kImageParts; ++k) channels.push_back({imagePartName(k), asFloat(img.parts[k])});
-    writeExr(files[0], img.width, img.height, channels);
-    vtk::writeCameraVti(img, files[1]);
-    vtk::writePNG(vtk::toneMap(total, img.width, img.height, exposure), files[2]);
-    vtk::writePNG(vtk::partsStrip(img, exposure), files[3]);
+    if (o.write) {
+      writeExr(files[0], img.width, img.height, channels);
+      vtk::writeCameraVti(img, files[1]);
+      vtk::writePNG(vtk::toneMap(total, img.width, img.height, exposure), files[2]);
+      vtk::writePNG(vtk::partsStrip(img, exposure), files[3]);
+    }
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
     nlohmann::json j;

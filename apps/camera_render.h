@@ -18,6 +18,8 @@ struct CameraRenderOptions {
   std::string outDir;
   int threads = 0;
   bool quiet = false;
+  bool write = true;  ///< false: render only (the processes other than rank 0 under mpiexec)
+  std::function<bool(bool)> agree;  ///< RenderSettings::agree (runs over several processes)
 };
 
 /// What the cameras read: the photons of one forward pass (k-nearest estimates), or a pass

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <optional>
 
 #include "bench.h"
 #include "bench_vdb.h"
@@ -14,8 +15,10 @@
 #include "bench_stability.h"
 #include "convert.h"
 #include "checks.h"
+#include "parallel.h"
 #include "progress.h"
 #include "render.h"
+#include "trace_pieces.h"
 #include "schlieren.h"
 #include "grin/error.h"
 #include "grin/file.h"
@@ -53,16 +56,16 @@ std::vector<grin::apps::MemoryItem> traceMemory(const grin::Scene& scene) {
            rays * points * 170, what}};
 }
 
-int runTrace(const TraceOptions& o) {
-  // Every output is checked before any work (grin/file.h).
-  std::string png = o.png;
-  if (png.empty() && !o.noPng) png = fs::path(o.output).replace_extension(".png").string();
-  grin::OutputSet outputs(o.overwrite);
-  outputs.addInput(o.scene);
-  outputs.add(o.output);
-  outputs.add(png);
-  outputs.check();
-
+/// Reads the scene with the command line's replacements; on the process that writes, checks
+/// every output first (grin/file.h).
+grin::Scene prepareTrace(const TraceOptions& o, const std::vector<std::string>& files, bool writer,
+                         std::optional<grin::OutputSet>& outputSet) {
+  if (writer) {
+    grin::OutputSet& outputs = outputSet.emplace(o.overwrite);
+    outputs.addInput(o.scene);
+    for (const auto& f : files) outputs.add(f);
+    outputs.check();
+  }
   grin::Scene scene = grin::loadScene(
       o.scene, o.seed >= 0 ? std::optional<std::uint64_t>(static_cast<std::uint64_t>(o.seed))
                            : std::nullopt);
@@ -79,22 +82,79 @@ int runTrace(const TraceOptions& o) {
   if (o.maxSteps > 0) cfg.maxSteps = o.maxSteps;
   if (o.maxPropagation > 0) cfg.maxPropagation = o.maxPropagation;
 
-  for (const auto& f : scene.inputFiles) outputs.addInput(f);
-  outputs.check();
+  if (writer) {
+    for (const auto& f : scene.inputFiles) outputSet->addInput(f);
+    outputSet->check();
+  }
   grin::apps::checkMemory(o.scene, traceMemory(scene), o.maxMemoryGB);
+  return scene;
+}
 
+int runTrace(const TraceOptions& o) {
+  // Under mpiexec each process traces a contiguous range of the seeds and rank 0 writes them
+  // all (trace_pieces.h): as one .vtp, or as a .pvtp with one piece per process.
+  using grin::apps::Ranks;
+  const bool writer = Ranks::root();
+  std::string png = o.png;
+  if (png.empty() && !o.noPng) png = fs::path(o.output).replace_extension(".png").string();
+  const bool pieced = fs::path(o.output).extension() == ".pvtp";
+  std::vector<std::string> files{o.output, png};
+  if (pieced)
+    for (const auto& f : grin::apps::pieceFiles(o.output, Ranks::size())) files.push_back(f);
+  std::optional<grin::OutputSet> outputSet;
+  std::optional<grin::Scene> loaded;
+  std::string fault;
+  try {
+    loaded.emplace(prepareTrace(o, files, writer, outputSet));
+  } catch (const grin::Error& e) {
+    fault = e.what();
+  }
+  Ranks::agree(fault);
+  Ranks::agreeInputs(o.scene);
+  grin::Scene& scene = *loaded;
+  const grin::TraceSettings& cfg = scene.settings;
+
+  std::size_t first = 0, last = scene.seeds.size();
+  grin::apps::seedRange(scene.seeds.size(), Ranks::rank(), Ranks::size(), first, last);
+  const std::vector<grin::Seed> mine(scene.seeds.begin() + std::ptrdiff_t(first),
+                                     scene.seeds.begin() + std::ptrdiff_t(last));
   grin::Tracer tracer(scene.world(), scene.bounds, cfg);
   grin::TraceSummary sum;
-  grin::apps::Progress bar(o.quiet || scene.seeds.size() < 200);
+  grin::apps::Progress bar(o.quiet || !writer || scene.seeds.size() < 200);
   auto progress = [&](std::size_t done, std::size_t total) {
     bar.update("tracing " + std::to_string(done) + " / " + std::to_string(total) + " rays",
                std::int64_t(done), std::int64_t(total));
   };
-  const auto paths = tracer.traceAll(scene.seeds, o.threads, progress, &sum);
+  std::vector<grin::RayPath> paths;
+  std::vector<std::size_t> offsets{0};
+  std::string traceFault;
+  try {
+    paths = tracer.traceAll(mine, o.threads, progress, &sum);
+  } catch (const std::exception& e) {
+    traceFault = e.what();
+  }
   bar.finish();
+  if (Ranks::size() > 1) {
+    Ranks::agree(traceFault);
+    // Rank 0 gathers every range's paths, in rank (i.e. seed) order.
+    const auto all = Ranks::gather(grin::apps::packPaths(paths));
+    if (!writer) return 0;
+    const double seconds = sum.seconds;
+    paths.clear();
+    sum = grin::TraceSummary();
+    for (const std::string& m : all) {
+      grin::apps::unpackPaths(m, paths);
+      offsets.push_back(paths.size());
+    }
+    for (const auto& p : paths) sum.add(p);
+    sum.seconds = seconds;
+  } else {
+    if (!traceFault.empty()) throw grin::Error(traceFault);
+    offsets.push_back(paths.size());
+  }
 
-  auto pd = grin::vtk::pathsToPolyData(paths);
-  grin::vtk::writePolyData(pd, o.output);
+  if (pieced) grin::apps::writePiecedPaths(paths, offsets, o.output);
+  else grin::vtk::writePolyData(grin::vtk::pathsToPolyData(paths), o.output);
   if (!png.empty()) {
     // Side view: the longest box axis across, the next one up.
     const grin::Vec3 e = scene.bounds.extent();
@@ -102,7 +162,7 @@ int runTrace(const TraceOptions& o) {
     std::sort(a, a + 3, [&](int i, int j) { return e[i] > e[j]; });
     grin::vtk::writePNG(grin::vtk::plotPaths(paths, scene.bounds, a[0], a[1]), png);
   }
-  outputs.commit();
+  outputSet->commit();
   if (!o.quiet) {
     std::printf("scene      %s (%s medium, %s integrator)\n", scene.file.c_str(),
                 scene.medium->kind().c_str(), grin::integratorName(cfg.integrator));
@@ -141,7 +201,21 @@ int runTrace(const TraceOptions& o) {
 
 }  // namespace
 
+namespace {
+int runCommand(int argc, char** argv);
+}  // namespace
+
 int main(int argc, char** argv) {
+  // Under mpiexec the processes of the run share the work (apps/parallel.h, docs/mpi.md).
+  grin::apps::Ranks::init(argc, argv);
+  const int code = runCommand(argc, argv);
+  grin::apps::Ranks::finalize();
+  return code;
+}
+
+namespace {
+int runCommand(int argc, char** argv) {
+  using grin::apps::Ranks;
   // VTK's own log would come before grin's message: grin reports the fault itself.
   vtkObject::GlobalWarningDisplayOff();
   CLI::App app{"grin: light transport in media with a continuously varying refractive index"};
@@ -195,7 +269,7 @@ int main(int argc, char** argv) {
       found = found || sub->get_name() == argv[1];
     }
     if (!found) {
-      std::fprintf(stderr, "grin: error: unknown command \"%s\" (known: %s)\n", argv[1], known.c_str());
+      if (Ranks::root()) std::fprintf(stderr, "grin: error: unknown command \"%s\" (known: %s)\n", argv[1], known.c_str());
       return 106;
     }
   }
@@ -204,8 +278,15 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     if (e.get_exit_code() == 0) return app.exit(e);  // --help
     // One line in grin's own form; the usage is a --help away.
-    std::fprintf(stderr, "grin: error: %s (see grin --help)\n", e.what());
+    if (Ranks::root()) std::fprintf(stderr, "grin: error: %s (see grin --help)\n", e.what());
     return e.get_exit_code();
+  }
+  if (Ranks::size() > 1 && !*trace && !*render) {
+    if (Ranks::root())
+      std::fprintf(stderr, "grin: error: grin %s runs as one process: run it without mpiexec "
+                           "(grin render and grin trace share their work over processes)\n",
+                   app.get_subcommands().front()->get_name().c_str());
+    return 1;
   }
   try {
     if (*trace) return runTrace(t);
@@ -221,12 +302,21 @@ int main(int argc, char** argv) {
     if (*render) return grin::apps::runRender(ro);
     if (*compare) return grin::apps::runCompare(co);
     if (*schlieren) return grin::apps::runSchlieren(sch);
-  } catch (const grin::Error& e) {
-    std::fprintf(stderr, "grin: error: %s\n", e.what());
+  } catch (const grin::apps::AgreedError& e) {
+    // Every process knows of it (and returns): rank 0 says it.
+    if (Ranks::root()) std::fprintf(stderr, "grin: error: %s\n", e.what());
     return 1;
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "grin: error: %s\n", e.what());
-    return 1;
+    if (Ranks::size() <= 1) {
+      std::fprintf(stderr, "grin: error: %s\n", e.what());
+      return 1;
+    }
+    // One process of several: the others may wait for it in an exchange. Say it, then end
+    // the run (mpiexec stops every process; rank 0's temporaries go with its signal handler).
+    std::fprintf(stderr, "grin: error: process %d of %d: %s\n", Ranks::rank(), Ranks::size(), e.what());
+    std::fflush(stderr);
+    Ranks::abort(1);
   }
   return 0;
 }
+}  // namespace

@@ -6,6 +6,7 @@
 
 #include "camera_render.h"
 #include "checks.h"
+#include "parallel.h"
 #include "progress.h"
 
 #include <nlohmann/json.hpp>
@@ -142,10 +143,10 @@ std::vector<MemoryItem> renderMemory(const Scene& scene, const RenderOptions& o)
   }
   return items;
 }
-}  // namespace
 
-int runRender(const RenderOptions& o) {
-  const auto tLoad = std::chrono::steady_clock::now();
+/// Reads the scene with the command line's replacements and, on the process that writes
+/// (`writer`), checks every output before any work (refusing to replace files unless asked).
+Scene prepareRender(const RenderOptions& o, bool writer, std::optional<OutputSet>& outputSet) {
   Scene scene = loadScene(o.scene, o.seed >= 0 ? std::optional<std::uint64_t>(o.seed) : std::nullopt);
   if (o.step > 0) {
     const std::string fault = stepFault(o.step, scene.bounds);
@@ -161,7 +162,6 @@ int runRender(const RenderOptions& o) {
   if (o.timeBudget > 0) scene.progressive.seconds = o.timeBudget;
   if (o.passes > 0) scene.progressive.passes = o.passes;
   checkMemory(o.scene, renderMemory(scene, o), o.maxMemoryGB);
-  const double loadSeconds = seconds(tLoad);
 
   // Every output is known before any work: refuse to replace files unless asked.
   std::vector<std::string> planned;
@@ -178,22 +178,50 @@ int runRender(const RenderOptions& o) {
   for (std::size_t i = 0; i < planned.size(); ++i)
     for (std::size_t j = 0; j < i; ++j)
       if (planned[i] == planned[j]) throw Error(planned[i] + ": two receivers write the same file; give them different names");
-  if (fs::exists(dir) && !fs::is_directory(dir)) throw Error(o.outDir + ": exists and is not a folder");
-  OutputSet outputs(o.overwrite);
-  outputs.addInput(o.scene);
-  for (const auto& f : scene.inputFiles) outputs.addInput(f);
-  for (const auto& p : planned) outputs.add(p);
-  outputs.check();
+  if (writer) {
+    if (fs::exists(dir) && !fs::is_directory(dir)) throw Error(o.outDir + ": exists and is not a folder");
+    OutputSet& outputs = outputSet.emplace(o.overwrite);
+    outputs.addInput(o.scene);
+    for (const auto& f : scene.inputFiles) outputs.addInput(f);
+    for (const auto& p : planned) outputs.add(p);
+    outputs.check();
+  }
+  return scene;
+}
+
+}  // namespace
+
+int runRender(const RenderOptions& o) {
+  // Under mpiexec every process reads the scene and traces its share of the photons; rank 0
+  // alone checks and writes the outputs (docs/mpi.md). A fault seen by one process before the
+  // work stops them all (Ranks::agree).
+  const bool writer = Ranks::root();
+  const bool quiet = o.quiet || !writer;
+  const auto tLoad = std::chrono::steady_clock::now();
+  std::optional<OutputSet> outputSet;
+  std::optional<Scene> loaded;
+  std::string fault;
+  try {
+    loaded.emplace(prepareRender(o, writer, outputSet));
+  } catch (const Error& e) {
+    fault = e.what();
+  }
+  Ranks::agree(fault);
+  Ranks::agreeInputs(o.scene);
+  const fs::path dir(o.outDir);
+  Scene& scene = *loaded;
+  const double loadSeconds = seconds(tLoad);
 
   PhotonSettings ps;
   ps.photons = o.photons;
   ps.seed = scene.randomSeed;
   ps.threads = o.threads;
+  ps.share = Ranks::photonShare();
   // Photons are kept only for k-nearest camera maps (progressive passes trace their own), and
   // the direct ones only where a camera may read them (not where shadow rays serve everywhere).
   ps.storePhotons = !scene.cameras.empty() && !scene.progressive.enabled;
   ps.storeDirect = scene.cameras.empty() || needsDirectMap(cameraInputs(scene), scene.cameraSettings);
-  Progress bar(o.quiet);
+  Progress bar(quiet);
   ps.progress = [&](std::int64_t done, std::int64_t total) {
     char text[96];
     std::snprintf(text, sizeof text, "photons %lld / %lld (%.0f%%)", (long long)done, (long long)total,
@@ -209,11 +237,13 @@ int runRender(const RenderOptions& o) {
   json receivers = json::array();
   for (const auto& r : res.receivers) {
     const std::string stem = (dir / fileStem(r.spec.name)).string();
-    writeReceiverExr(r, stem + ".exr");
-    vtk::writeReceiverVti(r, stem + ".vti");
     const double hi = *std::max_element(r.irradiance.begin(), r.irradiance.end());
-    vtk::writePNG(vtk::plotImage(r.irradiance, r.spec.nx, r.spec.ny, 0.0, hi, vtk::plotScale(r.spec.nx)),
-                  stem + ".png");
+    if (writer) {
+      writeReceiverExr(r, stem + ".exr");
+      vtk::writeReceiverVti(r, stem + ".vti");
+      vtk::writePNG(vtk::plotImage(r.irradiance, r.spec.nx, r.spec.ny, 0.0, hi, vtk::plotScale(r.spec.nx)),
+                    stem + ".png");
+    }
     double mean = 0;
     for (double e : r.irradiance) mean += e;
     mean /= double(r.irradiance.size());
@@ -229,7 +259,7 @@ int runRender(const RenderOptions& o) {
                          {"relative_noise_of_total", relativeNoise(r)},
                          {"files", {stem + ".exr", stem + ".vti", stem + ".png"}}});
   }
-  if (o.paths > 0) {
+  if (o.paths > 0 && writer) {
     const auto paths = tracePhotonPaths(scene, ps, o.paths);
     vtk::writePolyData(vtk::pathsToPolyData(paths), (dir / "paths.vtp").string());
     const Vec3 e = scene.bounds.extent();
@@ -252,7 +282,7 @@ int runRender(const RenderOptions& o) {
     p.seed = mix64(scene.randomSeed + 1 + static_cast<std::uint64_t>(pass));
     return renderPhotons(scene, p).photons;
   };
-  const json cameras = renderCameras(scene, light, {o.outDir, o.threads, o.quiet});
+  const json cameras = renderCameras(scene, light, {o.outDir, o.threads, quiet, writer, Ranks::broadcast});
   const double cameraSeconds = seconds(tCameras);
 
   const EnergyBudget tot = res.total();
@@ -268,6 +298,7 @@ int runRender(const RenderOptions& o) {
       {"wavelength_groups", res.stats.wavelengthGroups},
       {"seed", scene.randomSeed},
       {"threads", o.threads},
+      {"processes", {{"ranks", Ranks::size()}, {"bytes_received_by_rank_0", Ranks::bytesReceived()}}},
       {"integrator", integratorName(scene.settings.integrator)},
       {"step", scene.settings.step},
       {"curved_steps", res.stats.steps},
@@ -284,8 +315,9 @@ int runRender(const RenderOptions& o) {
                    {"cameras", cameraSeconds}}},
       {"photons_per_second", traceSeconds > 0 ? res.stats.photons / traceSeconds : 0.0},
       {"peak_memory_MB", peakMemoryMB()}};
+  if (!writer) return 0;
   writeTextAtomically((dir / "summary.json").string(), summary.dump(2) + "\n");
-  outputs.commit();
+  outputSet->commit();
 
   if (!o.quiet) {
     std::printf("scene      %s: %zu sources, %zu receivers\n", o.scene.c_str(), scene.sources.size(), scene.receivers.size());

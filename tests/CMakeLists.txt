@@ -75,3 +75,37 @@ if(GRIN_BUILD_PYTHON)
     message(STATUS "pvpython not found: no test of the ParaView plugin")
   endif()
 endif()
+
+# grin under mpiexec (docs/mpi.md): 1, 2 and 3 processes (oversubscribed) x 1 and 2 threads
+# against the plain run, every output bitwise; and the faults. Only in a build with MPI.
+if(GRIN_BUILD_VTK AND GRIN_MPI AND MPIEXEC_EXECUTABLE)
+  find_package(Python3 COMPONENTS Interpreter)
+  set(_grin_mpi_run ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/mpi/mpi_runs.py
+      $<TARGET_FILE:grin> ${MPIEXEC_EXECUTABLE} ${CMAKE_CURRENT_BINARY_DIR}/mpi)
+  set(_grin_scenes ${PROJECT_SOURCE_DIR}/data/scenes)
+  foreach(ranks 1 2 3)
+    foreach(threads 1 2)
+      # Receivers: a curved fiber, and surfaces with Fresnel branching.
+      add_test(NAME mpi.render_fiber_led_n${ranks}_t${threads}
+               COMMAND ${_grin_mpi_run} same ${ranks} ${threads} --
+                       render ${_grin_scenes}/fiber_led.json -o OUT --photons 30000)
+      add_test(NAME mpi.render_stepped_fiber_led_n${ranks}_t${threads}
+               COMMAND ${_grin_mpi_run} same ${ranks} ${threads} --
+                       render ${_grin_scenes}/stepped_fiber_led.json -o OUT --photons 20000 --paths 20)
+    endforeach()
+    # Cameras: progressive photon passes shared by the processes.
+    add_test(NAME mpi.render_camera_n${ranks}
+             COMMAND ${_grin_mpi_run} same ${ranks} 1 --
+                     render ${_grin_scenes}/luneburg_camera.json -o OUT --photons 20000 --passes 3)
+    add_test(NAME mpi.trace_fiber_n${ranks}
+             COMMAND ${_grin_mpi_run} same ${ranks} 2 -- trace ${_grin_scenes}/fiber.json -o OUT.vtp)
+    add_test(NAME mpi.trace_fiber_pvtp_n${ranks}
+             COMMAND ${_grin_mpi_run} same ${ranks} 1 -- trace ${_grin_scenes}/fiber.json -o OUT.pvtp)
+  endforeach()
+  add_test(NAME mpi.fault_bad_input
+           COMMAND ${_grin_mpi_run} bad-input ${_grin_scenes}/fiber_led.json
+                   ${CMAKE_CURRENT_SOURCE_DIR}/data/bad_medium.json)
+  add_test(NAME mpi.fault_exception COMMAND ${_grin_mpi_run} exception ${_grin_scenes}/fiber_led.json)
+  add_test(NAME mpi.fault_killed COMMAND ${_grin_mpi_run} killed ${_grin_scenes}/fiber_led.json)
+  set_tests_properties(mpi.fault_bad_input mpi.fault_exception mpi.fault_killed PROPERTIES TIMEOUT 180)
+endif()

@@ -26,7 +26,7 @@ vtkSmartPointer<vtkDoubleArray> makeArray(const char* name, int components, vtkI
 }
 }  // namespace
 
-vtkSmartPointer<vtkPolyData> pathsToPolyData(const std::vector<RayPath>& paths) {
+vtkSmartPointer<vtkPolyData> pathsToPolyData(const std::vector<RayPath>& paths, std::int64_t firstSeed) {
   vtkIdType total = 0;
   for (const RayPath& p : paths) total += static_cast<vtkIdType>(p.r.size());
   auto points = vtkSmartPointer<vtkPoints>::New();
@@ -66,7 +66,7 @@ vtkSmartPointer<vtkPolyData> pathsToPolyData(const std::vector<RayPath>& paths) 
     }
     if (ids.size() == 1) ids.push_back(ids.back());  // a ray that never started: a point
     lines->InsertNextCell(static_cast<vtkIdType>(ids.size()), ids.data());
-    seedIds->InsertNextValue(static_cast<vtkIdType>(k));
+    seedIds->InsertNextValue(static_cast<vtkIdType>(firstSeed + std::int64_t(k)));
     reasons->InsertNextValue(static_cast<int>(p.reason));
     steps->InsertNextValue(static_cast<vtkIdType>(p.steps + p.straightSegments));
   }

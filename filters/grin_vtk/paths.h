@@ -9,6 +9,7 @@
 /// (vtkStreamTracer's numbering where it applies), NumberOfSteps.
 #pragma once
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -19,7 +20,8 @@
 
 namespace grin::vtk {
 
-vtkSmartPointer<vtkPolyData> pathsToPolyData(const std::vector<RayPath>& paths);
+/// `firstSeed`: the SeedIds of paths[0] (a piece of a run split over processes).
+vtkSmartPointer<vtkPolyData> pathsToPolyData(const std::vector<RayPath>& paths, std::int64_t firstSeed = 0);
 
 /// Writes `data` with VTK's XML writer (binary, zlib) to `path` through a temporary file in the
 /// same folder, renamed into place only when complete. Throws grin::Error.

@@ -692,7 +692,9 @@ CameraImage renderCameraProgressive(const Camera& camera, const RenderInputs& in
       break;
     }
     const double now = elapsed();
-    if (ps.seconds > 0 && now + (now - tPass) > ps.seconds) {
+    bool timeUp = ps.seconds > 0 && now + (now - tPass) > ps.seconds;
+    if (ps.seconds > 0 && s.agree) timeUp = s.agree(timeUp);  // one verdict for every process
+    if (timeUp) {
       img.stopReason = "time";
       break;
     }

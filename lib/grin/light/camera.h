@@ -139,6 +139,10 @@ struct RenderSettings {
   /// Area lights: weight light samples with cosine-weighted (BSDF) samples of the hemisphere by
   /// the power heuristic (Veach's multiple importance sampling).
   bool mis = true;
+  /// Progressive passes split over processes (apps/parallel.h): the stop on the time budget is
+  /// the verdict of one of them (rank 0's, given to every process), so that all run the same
+  /// passes. Empty: this process alone decides.
+  std::function<bool(bool)> agree;
 };
 
 /// Progressive photon mapping (renderCameraProgressive), the default estimator of camera

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <map>
 #include <memory>
 
@@ -370,6 +371,162 @@ double renderPhotonsImageBytes(const Scene& scene, int threads) {
   return tallyImageBytes(scene) * double(photonWave(scene, c) + 2);
 }
 
+namespace {
+/// Traces batches [lo, hi) on `arena` and hands each batch's tally to `consume` in batch order.
+/// Batches are traced in parallel and added in batch order as they come (a pipeline, not waves
+/// with a barrier each: no thread waits for the slowest batch of a wave), so the sums do not
+/// depend on the threads. At most `tokens` batches are in flight (photonWave: 4 a thread, fewer
+/// where the images are large, their memory bounded).
+template <class Consume>
+void runBatches(const PhotonRun& run, const Scene& scene, tbb::task_arena& arena, std::size_t tokens,
+                std::int64_t lo, std::int64_t hi, Consume&& consume) {
+  const std::int64_t total = run.total();
+  std::int64_t nextBatch = lo;
+  arena.execute([&] {
+    tbb::parallel_pipeline(
+        tokens,
+        tbb::make_filter<void, std::int64_t>(tbb::filter_mode::serial_in_order,
+                                             [&](tbb::flow_control& fc) -> std::int64_t {
+                                               if (nextBatch >= hi) { fc.stop(); return 0; }
+                                               return nextBatch++;
+                                             }) &
+            tbb::make_filter<std::int64_t, std::shared_ptr<Tally>>(
+                tbb::filter_mode::parallel,
+                [&](std::int64_t b) {
+                  auto part = std::make_shared<Tally>(scene);
+                  const std::int64_t first = b * kBatch, last = std::min(total, first + kBatch);
+                  for (std::int64_t i = first; i < last; ++i) run.photon(i, *part);
+                  return part;
+                }) &
+            tbb::make_filter<std::shared_ptr<Tally>, void>(
+                tbb::filter_mode::serial_in_order,
+                [&](const std::shared_ptr<Tally>& part) { consume(*part); }));
+  });
+}
+
+// Runs split over processes (PhotonShare) --------------------------------------------------------
+// A batch's tally travels packed: per receiver its totals and only the pixels it touched (adding
+// the untouched ones' +0.0 changes no sum, so the sparse sum is bitwise the dense one), then the
+// budgets, the counts and the stored photons (as bytes: the processes run the same build).
+
+template <class T>
+void put(std::string& b, const T& v) {
+  b.append(reinterpret_cast<const char*>(&v), sizeof(T));
+}
+
+struct Reader {
+  const std::string& b;
+  std::size_t at = 0;
+  template <class T>
+  T get() {
+    if (at + sizeof(T) > b.size()) throw Error("photon exchange: a truncated message");
+    T v;
+    std::memcpy(&v, b.data() + at, sizeof(T));
+    at += sizeof(T);
+    return v;
+  }
+};
+
+void packTally(const Tally& t, std::string& b) {
+  for (std::size_t k = 0; k < t.sum.size(); ++k) {
+    put(b, t.power[k]);
+    put(b, t.powerOnGrid[k]);
+    put(b, t.hits[k]);
+    std::uint64_t touched = 0;
+    for (std::size_t p = 0; p < t.sum[k].size(); ++p)
+      touched += t.sum[k][p] != 0 || t.sum2[k][p] != 0 || t.lum[k][p] != 0;
+    put(b, touched);
+    for (std::size_t p = 0; p < t.sum[k].size(); ++p)
+      if (t.sum[k][p] != 0 || t.sum2[k][p] != 0 || t.lum[k][p] != 0) {
+        put(b, static_cast<std::uint64_t>(p));
+        put(b, t.sum[k][p]);
+        put(b, t.sum2[k][p]);
+        put(b, t.lum[k][p]);
+      }
+  }
+  for (const EnergyBudget& e : t.budgets) {
+    put(b, e.photons);
+    for (double v : {e.emitted, e.received, e.absorbedSurfaces, e.absorbedMedia, e.escaped, e.terminated,
+                     e.rouletteKilled, e.rouletteGained})
+      put(b, v);
+  }
+  const PhotonStats& s = t.stats;
+  for (std::int64_t v : {s.photons, s.traces, s.steps, s.straightSegments, s.surfaceEvents,
+                         s.mediumMismatches, s.evaluations})
+    put(b, v);
+  for (int k = 0; k < kTerminationCount; ++k) put(b, s.reasons[k]);
+  put(b, static_cast<std::uint64_t>(t.photons.size()));
+  b.append(reinterpret_cast<const char*>(t.photons.data()), t.photons.size() * sizeof(Photon));
+}
+
+/// Adds a packed batch tally to `sum` with the same operations, in the same order, as Tally::add.
+void addPacked(Reader& in, Tally& sum) {
+  for (std::size_t k = 0; k < sum.sum.size(); ++k) {
+    sum.power[k] += in.get<double>();
+    sum.powerOnGrid[k] += in.get<double>();
+    sum.hits[k] += in.get<std::int64_t>();
+    const auto touched = in.get<std::uint64_t>();
+    for (std::uint64_t j = 0; j < touched; ++j) {
+      const auto p = in.get<std::uint64_t>();
+      if (p >= sum.sum[k].size()) throw Error("photon exchange: a pixel beyond the receiver");
+      sum.sum[k][p] += in.get<double>();
+      sum.sum2[k][p] += in.get<double>();
+      sum.lum[k][p] += in.get<double>();
+    }
+  }
+  for (EnergyBudget& e : sum.budgets) {
+    EnergyBudget o;
+    o.photons = in.get<std::int64_t>();
+    for (double* v : {&o.emitted, &o.received, &o.absorbedSurfaces, &o.absorbedMedia, &o.escaped,
+                      &o.terminated, &o.rouletteKilled, &o.rouletteGained})
+      *v = in.get<double>();
+    e.add(o);
+  }
+  PhotonStats& s = sum.stats;
+  for (std::int64_t* v : {&s.photons, &s.traces, &s.steps, &s.straightSegments, &s.surfaceEvents,
+                          &s.mediumMismatches, &s.evaluations})
+    *v += in.get<std::int64_t>();
+  for (int k = 0; k < kTerminationCount; ++k) s.reasons[k] += in.get<std::int64_t>();
+  const auto n = in.get<std::uint64_t>();
+  if (in.at + n * sizeof(Photon) > in.b.size()) throw Error("photon exchange: a truncated message");
+  const std::size_t old = sum.photons.size();
+  sum.photons.resize(old + n);
+  std::memcpy(static_cast<void*>(sum.photons.data() + old), in.b.data() + in.at, n * sizeof(Photon));
+  in.at += n * sizeof(Photon);
+}
+
+/// The run of one process among `share.ranks`: in each round, rank r traces the r-th chunk of
+/// the round's batches; the chunks are swapped and every process adds them in rank order, i.e.
+/// in batch order.
+void runShared(const PhotonRun& run, const Scene& scene, const PhotonSettings& settings,
+               tbb::task_arena& arena, std::size_t tokens, Tally& sum) {
+  const PhotonShare& share = settings.share;
+  if (!share.allgather) throw Error("photon run over " + std::to_string(share.ranks) + " processes: no exchange");
+  const std::int64_t total = run.total(), batches = (total + kBatch - 1) / kBatch, ranks = share.ranks;
+  // About 4 rounds for balance, at most 64 batches a process a round (bounded messages).
+  const std::int64_t chunk = std::clamp<std::int64_t>((batches + 4 * ranks - 1) / (4 * ranks), 1, 64);
+  for (std::int64_t base = 0; base < batches; base += chunk * ranks) {
+    const std::int64_t lo = std::min(batches, base + share.rank * chunk), hi = std::min(batches, lo + chunk);
+    std::string mine(1, '\0');
+    try {
+      runBatches(run, scene, arena, tokens, lo, hi, [&](const Tally& part) { packTally(part, mine); });
+    } catch (const std::exception& e) {
+      mine = std::string(1, '\1') + e.what();  // every process learns of it in this round
+    }
+    const std::vector<std::string> all = share.allgather(mine);
+    if (all.size() != std::size_t(ranks)) throw Error("photon exchange: messages of " + std::to_string(all.size()) + " processes, not " + std::to_string(ranks));
+    for (std::size_t r = 0; r < all.size(); ++r)
+      if (all[r].empty() || all[r][0] != '\0')
+        throw Error("process " + std::to_string(r) + ": " + (all[r].empty() ? std::string("no message") : all[r].substr(1)));
+    for (const std::string& m : all) {
+      Reader in{m, 1};
+      while (in.at < m.size()) addPacked(in, sum);
+    }
+    if (settings.progress) settings.progress(std::min(total, std::min(batches, base + chunk * ranks) * kBatch), total);
+  }
+}
+}  // namespace
+
 RenderResult renderPhotons(const Scene& scene, const PhotonSettings& settings) {
   const auto t0 = std::chrono::steady_clock::now();
   const PhotonRun run(scene, settings, false);
@@ -377,36 +534,19 @@ RenderResult renderPhotons(const Scene& scene, const PhotonSettings& settings) {
   const std::int64_t batches = (total + kBatch - 1) / kBatch;
   Tally sum(scene);
   tbb::task_arena arena(settings.threads > 0 ? settings.threads : tbb::task_arena::automatic);
-  // Batches are traced in parallel and added in batch order as they come (a pipeline, not waves
-  // with a barrier each: no thread waits for the slowest batch of a wave), so the sums do not
-  // depend on the threads. At most 4 batches a thread are in flight, fewer where the images are
-  // large (photonWave: their memory bounded).
+  // Batches summed in batch order (runBatches), on this process alone or over several (runShared).
   const std::size_t tokens = static_cast<std::size_t>(photonWave(scene, arena.max_concurrency()));
-  std::int64_t nextBatch = 0, added = 0;
-  arena.execute([&] {
-    tbb::parallel_pipeline(
-        tokens,
-        tbb::make_filter<void, std::int64_t>(tbb::filter_mode::serial_in_order,
-                                             [&](tbb::flow_control& fc) -> std::int64_t {
-                                               if (nextBatch >= batches) { fc.stop(); return 0; }
-                                               return nextBatch++;
-                                             }) &
-            tbb::make_filter<std::int64_t, std::shared_ptr<Tally>>(
-                tbb::filter_mode::parallel,
-                [&](std::int64_t b) {
-                  auto part = std::make_shared<Tally>(scene);
-                  const std::int64_t lo = b * kBatch, hi = std::min(total, lo + kBatch);
-                  for (std::int64_t i = lo; i < hi; ++i) run.photon(i, *part);
-                  return part;
-                }) &
-            tbb::make_filter<std::shared_ptr<Tally>, void>(
-                tbb::filter_mode::serial_in_order, [&](const std::shared_ptr<Tally>& part) {
-                  sum.add(*part);  // in batch order: independent of the threads
-                  ++added;
-                  if (settings.progress && (added % 8 == 0 || added == batches))
-                    settings.progress(std::min(total, added * kBatch), total);
-                }));
-  });
+  std::int64_t added = 0;
+  if (settings.share.ranks <= 1) {
+    runBatches(run, scene, arena, tokens, 0, batches, [&](const Tally& part) {
+      sum.add(part);  // in batch order: independent of the threads
+      ++added;
+      if (settings.progress && (added % 8 == 0 || added == batches))
+        settings.progress(std::min(total, added * kBatch), total);
+    });
+  } else {
+    runShared(run, scene, settings, arena, tokens, sum);
+  }
 
   RenderResult out;
   for (std::size_t k = 0; k < scene.receivers.size(); ++k) {

@@ -29,6 +29,18 @@
 
 namespace grin {
 
+/// A photon run split over processes (apps/parallel.h does it with MPI; lib knows nothing of
+/// MPI). The processes trace interleaved chunks of photon batches and swap each round's batch
+/// sums (packed bytes) with `allgather`, so that every process adds every batch in batch order:
+/// the result on every process is bitwise that of one process, for any ranks and threads. A
+/// fault on one process (an exception while tracing) travels in the same exchange, and every
+/// process then throws grin::Error with its message.
+struct PhotonShare {
+  int rank = 0, ranks = 1;  ///< ranks 1: no exchange (the run of one process)
+  /// Called by every process together, in the same order: each process's bytes, in rank order.
+  std::function<std::vector<std::string>(const std::string& mine)> allgather;
+};
+
 struct PhotonSettings {
   std::int64_t photons = 100000;   ///< emitted by all sources together (split by power)
   std::uint64_t seed = 0;
@@ -39,6 +51,7 @@ struct PhotonSettings {
   bool storeDirect = true;         ///< with storePhotons: also the direct ones (PhotonMaps::direct)
   /// Called now and then with (photons done, total).
   std::function<void(std::int64_t, std::int64_t)> progress;
+  PhotonShare share;               ///< runs split over processes (default: this one alone)
 };
 
 /// Where each source's power went (watts). emitted = received + absorbedSurfaces +
