@@ -18,6 +18,7 @@ add_executable(grin_tests
   test_flow.cpp
   test_camera_convergence.cpp
   test_reliability.cpp
+  test_photon_share.cpp
 )
 target_include_directories(grin_tests PRIVATE ${PROJECT_SOURCE_DIR}/bench)
 target_link_libraries(grin_tests PRIVATE grin_core Catch2::Catch2)
@@ -96,7 +97,7 @@ if(GRIN_BUILD_VTK AND GRIN_MPI AND MPIEXEC_EXECUTABLE)
     # Cameras: progressive photon passes shared by the processes.
     add_test(NAME mpi.render_camera_n${ranks}
              COMMAND ${_grin_mpi_run} same ${ranks} 1 --
-                     render ${_grin_scenes}/luneburg_camera.json -o OUT --photons 20000 --passes 3)
+                     render ${CMAKE_CURRENT_SOURCE_DIR}/data/mpi_camera.json -o OUT --photons 20000 --passes 3)
     add_test(NAME mpi.trace_fiber_n${ranks}
              COMMAND ${_grin_mpi_run} same ${ranks} 2 -- trace ${_grin_scenes}/fiber.json -o OUT.vtp)
     add_test(NAME mpi.trace_fiber_pvtp_n${ranks}
