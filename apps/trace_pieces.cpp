@@ -137,7 +137,7 @@ std::vector<std::string> pieceFiles(const std::string& pvtp, int pieces) {
   const fs::path p(pvtp);
   std::vector<std::string> files;
   for (int k = 0; k < pieces; ++k)
-    files.push_back((p.parent_path() / (p.stem().string() + "_" + std::to_string(k) + ".vtp")).string());
+    files.push_back((p.parent_path() / p.stem() / (p.stem().string() + "_" + std::to_string(k) + ".vtp")).string());
   return files;
 }
 
@@ -161,7 +161,8 @@ void writePiecedPaths(const std::vector<RayPath>& paths, const std::vector<std::
   arraysXml(x, first->GetCellData(), "PCellData", nullptr);
   x << "    <PPoints>\n      <PDataArray type=\"Float64\" Name=\"Points\" NumberOfComponents=\"3\"/>\n"
     << "    </PPoints>\n";
-  for (const auto& f : files) x << "    <Piece Source=\"" << fs::path(f).filename().string() << "\"/>\n";
+  for (const auto& f : files)
+    x << "    <Piece Source=\"" << (fs::path(pvtp).stem() / fs::path(f).filename()).string() << "\"/>\n";
   x << "  </PPolyData>\n</VTKFile>\n";
   writeTextAtomically(pvtp, x.str());
 }

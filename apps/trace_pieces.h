@@ -1,6 +1,7 @@
 // `grin trace` over several processes (docs/mpi.md): each traces a contiguous range of the
 // seeds, the paths travel to rank 0 (packed), which writes them as one VTP or as a parallel VTP
-// (.pvtp, ParaView's convention: one piece file per process beside it, NAME_k.vtp).
+// (.pvtp, ParaView's convention: one piece file per process in a folder beside it,
+// NAME/NAME_k.vtp, as ParaView 5.11's writer makes them).
 #pragma once
 
 #include <cstdint>
@@ -18,7 +19,7 @@ void seedRange(std::size_t seeds, int rank, int ranks, std::size_t& first, std::
 std::string packPaths(const std::vector<RayPath>& paths);
 void unpackPaths(const std::string& bytes, std::vector<RayPath>& out);
 
-/// The piece files of a .pvtp: NAME_0.vtp ... beside it.
+/// The piece files of NAME.pvtp: NAME/NAME_0.vtp ... beside it.
 std::vector<std::string> pieceFiles(const std::string& pvtp, int pieces);
 
 /// Writes `pvtp` (the summary file naming the pieces, with the arrays of pathsToPolyData) and

@@ -706,6 +706,10 @@ def _make_ray_tracer():
                     origins = np.array([data.GetPoint(i) for i in range(n)],
                                        dtype=np.float64).reshape(n, 3)
                 dirs = data.GetPointData().GetArray("Direction")
+                if n == 0 and dirs is None:
+                    # No seeds here (a process of pvbatch under mpiexec whose piece of the
+                    # seeds is empty): an empty piece, with the arrays of the others.
+                    dirs = ns.numpy_to_vtk(np.zeros((0, 3)))
                 if dirs is None or dirs.GetNumberOfComponents() != 3:
                     raise ValueError("RayTracer: the input needs a 3-component point array "
                                      "'Direction'")
