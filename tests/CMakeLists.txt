@@ -72,6 +72,20 @@ if(GRIN_BUILD_PYTHON)
                      ${CMAKE_CURRENT_BINARY_DIR}/paraview)
     set_tests_properties(paraview.plugin_pipeline PROPERTIES ENVIRONMENT "${_grin_pv_env}"
                          TIMEOUT 300)
+    # pvbatch under mpiexec: the tracer's seeds split over 2 processes (plugin_mpi.py).
+    find_program(GRIN_PVBATCH NAMES pvbatch HINTS ${PROJECT_SOURCE_DIR}/.paraview/usr/bin)
+    if(GRIN_PVBATCH AND GRIN_MPI AND MPIEXEC_EXECUTABLE)
+      set(_grin_pv_path ${PROJECT_SOURCE_DIR}/plugins/paraview/mpi)
+      if(EXISTS ${PROJECT_SOURCE_DIR}/.paraview/usr/lib/python3/dist-packages)
+        string(APPEND _grin_pv_path ":${PROJECT_SOURCE_DIR}/.paraview/usr/lib/python3/dist-packages")
+      endif()
+      add_test(NAME paraview.plugin_mpi
+               COMMAND ${MPIEXEC_EXECUTABLE} -n 2 --oversubscribe --allow-run-as-root
+                       -x PYTHONPATH=${_grin_pv_path} -x GRIN_BUILD_DIR=${PROJECT_BINARY_DIR}
+                       ${GRIN_PVBATCH} ${CMAKE_CURRENT_SOURCE_DIR}/paraview/plugin_mpi.py
+                       ${CMAKE_CURRENT_BINARY_DIR}/paraview_mpi)
+      set_tests_properties(paraview.plugin_mpi PROPERTIES TIMEOUT 300)
+    endif()
   else()
     message(STATUS "pvpython not found: no test of the ParaView plugin")
   endif()
