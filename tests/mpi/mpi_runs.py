@@ -25,7 +25,9 @@ RUN_FIELDS = {"seconds", "photons_per_second", "peak_memory_MB", "threads", "pro
 
 
 def launcher(mpiexec, ranks):
-    cmd = [mpiexec, "-n", str(ranks), "--oversubscribe"]
+    # --bind-to none: OpenMPI binds each process to one core by default, which leaves its
+    # TBB threads one core to share.
+    cmd = [mpiexec, "-n", str(ranks), "--oversubscribe", "--bind-to", "none"]
     if hasattr(os, "geteuid") and os.geteuid() == 0:
         cmd.append("--allow-run-as-root")
     return cmd
