@@ -20,6 +20,7 @@ int gRank = 0, gSize = 1;
 double gSent = 0, gReceived = 0;
 std::string gCommandLine;
 
+#ifdef GRIN_WITH_MPI
 /// Whether a launcher of MPI programs started this process (OpenMPI, MPICH's hydra, Slurm).
 bool launchedByMpiexec() {
   for (const char* v : {"OMPI_COMM_WORLD_SIZE", "PMIX_RANK", "PMI_SIZE", "PMI_RANK"})
@@ -27,7 +28,6 @@ bool launchedByMpiexec() {
   return false;
 }
 
-#ifdef GRIN_WITH_MPI
 /// Sizes first, then the bytes (MPI counts are int: a message of 2 GB or more is refused).
 std::vector<int> counts(const std::string& mine, bool all) {
   if (mine.size() > std::size_t(INT_MAX))
@@ -89,10 +89,18 @@ void Ranks::init(int& argc, char**& argv) {
 #else
   (void)argc;
   (void)argv;
-  if (launchedByMpiexec() && std::getenv("OMPI_COMM_WORLD_RANK") &&
-      std::string(std::getenv("OMPI_COMM_WORLD_RANK")) == "0")
-    std::fprintf(stderr, "grin: warning: started by mpiexec, but this grin was built without MPI "
-                         "(GRIN_MPI=OFF): every process runs the whole job alone\n");
+  // Several copies of a grin without MPI would each run the whole job into the same files.
+  const char* size = std::getenv("OMPI_COMM_WORLD_SIZE");
+  if (!size) size = std::getenv("PMI_SIZE");
+  if (size && std::atoi(size) > 1) {
+    const char* rank = std::getenv("OMPI_COMM_WORLD_RANK");
+    if (!rank) rank = std::getenv("PMI_RANK");
+    if (!rank || std::string(rank) == "0")
+      std::fprintf(stderr, "grin: error: started by mpiexec as %s processes, but this grin was built "
+                           "without MPI (GRIN_MPI=OFF, or no MPI found): run it as one process, or "
+                           "build it with MPI (docs/mpi.md)\n", size);
+    std::exit(1);
+  }
 #endif
 }
 
