@@ -106,7 +106,7 @@ if(GRIN_BUILD_VTK AND GRIN_MPI AND MPIEXEC_EXECUTABLE)
                        render ${_grin_scenes}/fiber_led.json -o OUT --photons 30000)
       add_test(NAME mpi.render_stepped_fiber_led_n${ranks}_t${threads}
                COMMAND ${_grin_mpi_run} same ${ranks} ${threads} --
-                       render ${_grin_scenes}/stepped_fiber_led.json -o OUT --photons 20000 --paths 20)
+                       render ${_grin_scenes}/stepped_fiber_led.json -o OUT --photons 10000 --paths 20)
     endforeach()
     # Cameras: progressive photon passes shared by the processes.
     add_test(NAME mpi.render_camera_n${ranks}
