@@ -1,0 +1,71 @@
+"""The heated plume's flow images from numpy, with no scene or grid file written (issue 15).
+
+The density comes from scripts/make_plume.py's model as a numpy array, becomes an in-memory
+medium by grin.Medium.from_array (n = 1 + K rho, the arithmetic of `grin convert -K`), and the
+scene is data/scenes/plume_schlieren.json with its medium replaced by that array. The images
+are the same as the file route's (make_plume.py -> grin convert -> grin schlieren) where the
+voxels are the same: tests/python/test_flow_python.py checks that equality.
+
+    .venv/bin/python scripts/plume_numpy.py out/plume_numpy [--voxel 0.5]
+
+Writes images.npz (every array of Scene.schlieren()) and schlieren.png, shadowgraph.png,
+bos_x.png, interferogram.png into the folder, which must not exist yet.
+"""
+import argparse
+import json
+import pathlib
+import sys
+
+import numpy as np
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "scripts"))
+
+import grin  # noqa: E402
+import make_plume  # noqa: E402
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("output", help="folder to create")
+    ap.add_argument("--voxel", type=float, default=0.5, help="voxel size (mm)")
+    a = ap.parse_args()
+    out = pathlib.Path(a.output)
+    if out.exists():
+        sys.exit(f"plume_numpy: {out} exists already; give a new folder")
+
+    h = a.voxel
+    dims = [int(round((make_plume.HI[i] - make_plume.LO[i]) / h)) + 1 for i in range(3)]
+    ax = [make_plume.LO[i] + h * np.arange(dims[i]) for i in range(3)]
+    z, y, x = np.meshgrid(ax[2], ax[1], ax[0], indexing="ij")  # values[k, j, i]
+    rho = make_plume.density(x, y, z)
+    medium = grin.Medium.from_array(rho, origin=make_plume.LO, spacing=h, quantity="density", K=2.26e-4,
+                                    interpolation="tricubic")
+
+    scene_json = json.loads((ROOT / "data/scenes/plume_schlieren.json").read_text())
+    scene_json["medium"] = "field"
+    scene = grin.Scene.from_json(scene_json, media={"field": medium})
+    images = scene.schlieren()
+
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out.mkdir(parents=True)
+    np.savez_compressed(out / "images.npz", **{k: np.asarray(v) for k, v in images.items()
+                                               if isinstance(v, np.ndarray)})
+    for name, cmap in (("schlieren", "gray"), ("shadowgraph", "gray"), ("bos_x", "RdBu"),
+                       ("interferogram", "gray")):
+        v = np.asarray(images[name], dtype=float)
+        fig, axes = plt.subplots(figsize=(5, 6))
+        im = axes.imshow(v, origin="lower", cmap=cmap)
+        axes.set_title(f"plume from numpy: {name}")
+        fig.colorbar(im, ax=axes)
+        fig.savefig(out / f"{name}.png", dpi=100)
+        plt.close(fig)
+    print(f"plume_numpy: wrote {out}/images.npz and schlieren, shadowgraph, bos_x, interferogram .png "
+          f"({dims[0]} x {dims[1]} x {dims[2]} points, voxel {h} mm, no scene or grid file)")
+
+
+if __name__ == "__main__":
+    main()
