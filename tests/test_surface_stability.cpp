@@ -349,6 +349,77 @@ TEST_CASE("runs of plain steps handed to the medium give the general path's rays
   }
 }
 
+TEST_CASE("fast path: the end state alone is the recorded path's end, for every integrator", "[surfaces][fastpath]") {
+  // Runs without recording take another instantiation of the run loop (no callback per step):
+  // the end state, counts and evaluations must be those of the recorded run and of the general
+  // path, bit for bit.
+  std::vector<SceneObject> objs = {
+      shapeObject(test::plane({0, 0, 9}, {0, 0, 1}), 0, 0, SurfaceKind::Receiver)};
+  const Box box{{-1, -1, -0.5}, {1, 1, 10}};
+  const World w{{fiber()}, 0, std::make_shared<Geometry>(objs, box, 0.1)};
+  const World bare{{fiber()}, 0, nullptr};
+  const Seed seed{{0.2, 0.05, 0}, {0.03, 0.1, 1}};
+  for (const World* world : {&w, &bare})
+    for (IntegratorType type : {IntegratorType::Euler, IntegratorType::RK4, IntegratorType::Sharma,
+                                IntegratorType::Symplectic}) {
+      INFO(integratorName(type) << (world == &w ? " with the plane" : " without surfaces"));
+      TraceSettings rec = settings(type, 0.05), end = rec, slow = rec;
+      end.record = false;
+      slow.record = false;
+      slow.fastPath = false;
+      const RayPath a = Tracer(*world, box, rec).trace(seed);
+      const RayPath b = Tracer(*world, box, end).trace(seed);
+      const RayPath c = Tracer(*world, box, slow).trace(seed);
+      CHECK(b.r.empty());
+      CHECK(b.runSteps > b.steps / 2);
+      for (const RayPath* p : {&b, &c}) {
+        CHECK(p->end.r.x == a.end.r.x);
+        CHECK(p->end.r.y == a.end.r.y);
+        CHECK(p->end.r.z == a.end.r.z);
+        CHECK(p->end.T.x == a.end.T.x);
+        CHECK(p->end.L == a.end.L);
+        CHECK(p->end.s == a.end.s);
+        CHECK(p->end.t == a.end.t);
+        CHECK(p->endIndex == a.endIndex);
+        CHECK(p->reason == a.reason);
+        CHECK(p->steps == a.steps);
+        CHECK(p->evaluations == a.evaluations);
+      }
+      CHECK(b.runSteps == a.runSteps);
+    }
+}
+
+TEST_CASE("parabolic fiber: the formula about z equals the general one about another axis", "[fastpath]") {
+  // About the z axis the medium skips the projection onto the axis; about the x axis it makes
+  // it, and there it is exact too (d - A (d.A) = (0, d.y, d.z)). The same ray with its
+  // coordinates turned (x, y, z) -> (z, x, y) must then give the same numbers, bit for bit.
+  const double n0 = 1.5, g = 0.512076;
+  auto alongZ = std::make_shared<ParabolicMedium>(n0, g, Vec3(), Vec3(0, 0, 1));
+  auto alongX = std::make_shared<ParabolicMedium>(n0, g, Vec3(), Vec3(1, 0, 0));
+  auto turn = [](const Vec3& v) { return Vec3(v.z, v.x, v.y); };
+  // A box of equal sides, so that its size (the tolerances' scale) is the same number turned.
+  const Box boxZ{{-12.5, -12.5, 0}, {12.5, 12.5, 25}}, boxX{turn(boxZ.lo), turn(boxZ.hi)};
+  for (IntegratorType type : {IntegratorType::Sharma, IntegratorType::RK4, IntegratorType::Adaptive}) {
+    INFO(integratorName(type));
+    const TraceSettings cfg = settings(type, 0.1);
+    const Seed sz{{0.2, 0.05, 0}, {0.03, 0.1, 1}};
+    const Seed sx{turn(sz.origin), turn(sz.direction)};
+    const RayPath a = Tracer(alongZ, boxZ, cfg).trace(sz);
+    const RayPath b = Tracer(alongX, boxX, cfg).trace(sx);
+    REQUIRE(a.r.size() == b.r.size());
+    REQUIRE(a.r.size() > 100);
+    bool same = true;
+    for (std::size_t k = 0; k < a.r.size(); ++k) {
+      const Vec3 q = turn(a.r[k]);
+      same = same && q.x == b.r[k].x && q.y == b.r[k].y && q.z == b.r[k].z && a.n[k] == b.n[k] &&
+             a.L[k] == b.L[k] && a.s[k] == b.s[k];
+    }
+    CHECK(same);
+    CHECK(a.evaluations == b.evaluations);
+    CHECK(a.reason == Termination::LeftBox);
+  }
+}
+
 TEST_CASE("fast path: runs go on near surfaces until the surface is reachable", "[surfaces][fastpath]") {
   // The fiber with a receiving plane at its far end, mask cells of 0.1 against steps of 0.1:
   // a box of 8^3 cells around the ray holds too few steps for a run, so only the clearance field

@@ -14,6 +14,8 @@
 #pragma once
 
 #include <cmath>
+#include <type_traits>
+#include <utility>
 
 #include "grin/medium.h"
 
@@ -30,7 +32,7 @@ namespace detail {
 
 /// Fills the end sample of a step and counts its evaluation.
 template <class Eval>
-inline void finishStep(const Eval& f, StepResult& out) {
+GRIN_INLINE void finishStep(const Eval& f, StepResult& out) {
   ++out.evaluations;
   if (!f(out.end.r, out.endSample)) out.valid = false;
 }
@@ -39,27 +41,31 @@ inline void finishStep(const Eval& f, StepResult& out) {
 
 /// Explicit Euler on the first-order system (r, T): first order, a baseline for charts.
 template <class Eval>
-StepResult stepEuler(const Eval& f, const RayState& s0, const IndexSample& S0, double h) {
-  StepResult out;
+GRIN_INLINE void stepEulerInto(const Eval& f, const RayState& s0, const IndexSample& S0, double h,
+                               StepResult& out) {
+  out.valid = true;
+  out.evaluations = 0;
+  out.errorRatio = 0.0;
   out.end.r = s0.r + s0.T * h;
   out.end.T = s0.T + S0.D * h;
   out.end.t = s0.t + h;
   out.end.L = s0.L + h * S0.n * S0.n;
   out.end.s = s0.s + h * S0.n;
   detail::finishStep(f, out);
-  return out;
 }
 
 /// Sharma, Kumar and Ghatak's Runge-Kutta-Nystrom step (METHOD.md section 2): fourth order.
 template <class Eval>
-StepResult stepSharma(const Eval& f, const RayState& s0, const IndexSample& S0, double h) {
-  StepResult out;
+GRIN_INLINE void stepSharmaInto(const Eval& f, const RayState& s0, const IndexSample& S0, double h,
+                                StepResult& out) {
+  out.valid = true;
+  out.errorRatio = 0.0;
   const Vec3 A = S0.D * h;
   IndexSample S2, S3;
   out.evaluations = 2;
-  if (!f(s0.r + s0.T * (0.5 * h) + A * (0.125 * h), S2)) { out.valid = false; return out; }
+  if (!f(s0.r + s0.T * (0.5 * h) + A * (0.125 * h), S2)) { out.valid = false; return; }
   const Vec3 B = S2.D * h;
-  if (!f(s0.r + s0.T * h + B * (0.5 * h), S3)) { out.valid = false; return out; }
+  if (!f(s0.r + s0.T * h + B * (0.5 * h), S3)) { out.valid = false; return; }
   const Vec3 C = S3.D * h;
   out.end.r = s0.r + (s0.T + (A + 2.0 * B) * (1.0 / 6.0)) * h;
   out.end.T = s0.T + (A + 4.0 * B + C) * (1.0 / 6.0);
@@ -67,24 +73,25 @@ StepResult stepSharma(const Eval& f, const RayState& s0, const IndexSample& S0, 
   out.end.L = s0.L + h / 6.0 * (S0.n * S0.n + 4.0 * S2.n * S2.n + S3.n * S3.n);
   out.end.s = s0.s + h / 6.0 * (S0.n + 4.0 * S2.n + S3.n);
   detail::finishStep(f, out);
-  return out;
 }
 
 /// Classic fourth-order Runge-Kutta on the first-order system y = (r, T), y' = (T, D(r)).
 template <class Eval>
-StepResult stepRK4(const Eval& f, const RayState& s0, const IndexSample& S0, double h) {
-  StepResult out;
+GRIN_INLINE void stepRK4Into(const Eval& f, const RayState& s0, const IndexSample& S0, double h,
+                             StepResult& out) {
+  out.valid = true;
+  out.errorRatio = 0.0;
   out.evaluations = 3;
   const Vec3 D1 = S0.D;
   const Vec3 r2 = s0.r + s0.T * (0.5 * h), T2 = s0.T + D1 * (0.5 * h);
   IndexSample S2, S3, S4;
-  if (!f(r2, S2)) { out.valid = false; return out; }
+  if (!f(r2, S2)) { out.valid = false; return; }
   const Vec3 D2 = S2.D;
   const Vec3 r3 = s0.r + T2 * (0.5 * h), T3 = s0.T + D2 * (0.5 * h);
-  if (!f(r3, S3)) { out.valid = false; return out; }
+  if (!f(r3, S3)) { out.valid = false; return; }
   const Vec3 D3 = S3.D;
   const Vec3 r4 = s0.r + T3 * h, T4 = s0.T + D3 * h;
-  if (!f(r4, S4)) { out.valid = false; return out; }
+  if (!f(r4, S4)) { out.valid = false; return; }
   const Vec3 D4 = S4.D;
   const double w = h / 6.0;
   out.end.r = s0.r + (s0.T + 2.0 * T2 + 2.0 * T3 + T4) * w;
@@ -93,17 +100,19 @@ StepResult stepRK4(const Eval& f, const RayState& s0, const IndexSample& S0, dou
   out.end.L = s0.L + w * (S0.n * S0.n + 2.0 * S2.n * S2.n + 2.0 * S3.n * S3.n + S4.n * S4.n);
   out.end.s = s0.s + w * (S0.n + 2.0 * S2.n + 2.0 * S3.n + S4.n);
   detail::finishStep(f, out);
-  return out;
 }
 
 /// Yoshida's fourth-order composition of the kick-drift-kick leapfrog: symplectic (the map of
 /// (r, T) preserves phase-space volume, so |T| - n stays bounded over very long paths).
 template <class Eval>
-StepResult stepSymplectic(const Eval& f, const RayState& s0, const IndexSample& S0, double h) {
+GRIN_INLINE void stepSymplecticInto(const Eval& f, const RayState& s0, const IndexSample& S0,
+                                    double h, StepResult& out) {
   static const double cbrt2 = std::cbrt(2.0);
   static const double w1 = 1.0 / (2.0 - cbrt2), w0 = -cbrt2 / (2.0 - cbrt2);
   const double w[3] = {w1, w0, w1};
-  StepResult out;
+  out.valid = true;
+  out.evaluations = 0;
+  out.errorRatio = 0.0;
   out.end = s0;
   IndexSample S = S0;
   for (int k = 0; k < 3; ++k) {
@@ -113,14 +122,13 @@ StepResult stepSymplectic(const Eval& f, const RayState& s0, const IndexSample& 
     out.end.s += half * S.n;
     out.end.r += out.end.T * hk;
     ++out.evaluations;
-    if (!f(out.end.r, S)) { out.valid = false; return out; }
+    if (!f(out.end.r, S)) { out.valid = false; return; }
     out.end.T += S.D * half;
     out.end.L += half * S.n * S.n;
     out.end.s += half * S.n;
   }
   out.end.t = s0.t + h;
   out.endSample = S;
-  return out;
 }
 
 /// The RKN6(4)6FM pair of Dormand, El-Mikkawy and Prince (IMA J. Numer. Anal. 7, 235, 1987):
@@ -139,10 +147,12 @@ const RKN64Tableau& rkn64();
 /// tol * (arc length of the step); the error counts position and direction (times the step's
 /// length, so both are lengths).
 template <class Eval>
-StepResult stepRKN64(const Eval& f, const RayState& s0, const IndexSample& S0, double h,
-                     double tolerance) {
+GRIN_INLINE void stepRKN64Into(const Eval& f, const RayState& s0, const IndexSample& S0, double h,
+                               double tolerance, StepResult& out) {
   const RKN64Tableau& k = rkn64();
-  StepResult out;
+  out.valid = true;
+  out.evaluations = 0;
+  out.errorRatio = 0.0;
   Vec3 g[6];
   double n[6];
   g[0] = S0.D;
@@ -155,7 +165,7 @@ StepResult stepRKN64(const Eval& f, const RayState& s0, const IndexSample& S0, d
     for (int j = 0; j < i; ++j) acc += g[j] * k.a[i][j];
     q += acc * h2;
     ++out.evaluations;
-    if (!f(q, S)) { out.valid = false; return out; }
+    if (!f(q, S)) { out.valid = false; return; }
     g[i] = S.D;
     n[i] = S.n;
   }
@@ -181,6 +191,38 @@ StepResult stepRKN64(const Eval& f, const RayState& s0, const IndexSample& S0, d
   const double dirErr = norm(eT) * std::fabs(h) / S.n * len;
   const double allowed = tolerance * len;
   out.errorRatio = allowed > 0 ? std::fmax(posErr, dirErr) / allowed : INFINITY;
+}
+
+// The same steps returning their result (a fresh StepResult each).
+template <class Eval>
+StepResult stepEuler(const Eval& f, const RayState& s0, const IndexSample& S0, double h) {
+  StepResult out;
+  stepEulerInto(f, s0, S0, h, out);
+  return out;
+}
+template <class Eval>
+StepResult stepSharma(const Eval& f, const RayState& s0, const IndexSample& S0, double h) {
+  StepResult out;
+  stepSharmaInto(f, s0, S0, h, out);
+  return out;
+}
+template <class Eval>
+StepResult stepRK4(const Eval& f, const RayState& s0, const IndexSample& S0, double h) {
+  StepResult out;
+  stepRK4Into(f, s0, S0, h, out);
+  return out;
+}
+template <class Eval>
+StepResult stepSymplectic(const Eval& f, const RayState& s0, const IndexSample& S0, double h) {
+  StepResult out;
+  stepSymplecticInto(f, s0, S0, h, out);
+  return out;
+}
+template <class Eval>
+StepResult stepRKN64(const Eval& f, const RayState& s0, const IndexSample& S0, double h,
+                     double tolerance) {
+  StepResult out;
+  stepRKN64Into(f, s0, S0, h, tolerance, out);
   return out;
 }
 
@@ -214,14 +256,44 @@ class SmoothMedium : public Medium {
     return stepWith(f, s0, S0, dt, spec);
   }
   /// The run of steps with the step, the limit and the region level called directly (Derived
-  /// is final: its own transfer when it has one, else the one above, inlined).
+  /// is final). A medium with the plain transfer above gets one loop per integrator, chosen once
+  /// per run (no dispatch per step); one with a transfer of its own runs that, inlined.
   GRIN_FLATTEN std::int64_t advance(RayState& st, IndexSample& S, const StepSpec& spec,
                                     const StepRun& run, std::int64_t& evaluations) const override {
     const Derived& self = *static_cast<const Derived*>(this);
-    auto step = [&](const RayState& a, const IndexSample& b) GRIN_LAMBDA_INLINE {
-      return self.transfer(a, b, run.dt, spec);
-    };
-    return advanceRun(self, step, st, S, spec, run, evaluations);
+    const double dt = run.dt;
+    using PlainTransfer = StepResult (SmoothMedium::*)(const RayState&, const IndexSample&, double,
+                                                       const StepSpec&) const;
+    if constexpr (!std::is_same_v<decltype(&Derived::transfer), PlainTransfer>) {
+      auto step = [&](const RayState& a, const IndexSample& b, StepResult& out) GRIN_LAMBDA_INLINE {
+        out = self.transfer(a, b, dt, spec);
+      };
+      return advanceRun(self, step, st, S, spec, run, evaluations);
+    } else {
+      const double wl = spec.wavelength, tol = spec.tolerance;
+      auto f = [&self, wl](const Vec3& r, IndexSample& s) GRIN_LAMBDA_INLINE { return self.eval(r, wl, s); };
+      auto go = [&](const auto& step) GRIN_LAMBDA_INLINE {
+        return advanceRun(self, step, st, S, spec, run, evaluations);
+      };
+      switch (spec.type) {
+        case IntegratorType::Euler:
+          return go([&](const RayState& a, const IndexSample& b, StepResult& o)
+                        GRIN_LAMBDA_INLINE { stepEulerInto(f, a, b, dt, o); });
+        case IntegratorType::RK4:
+          return go([&](const RayState& a, const IndexSample& b, StepResult& o)
+                        GRIN_LAMBDA_INLINE { stepRK4Into(f, a, b, dt, o); });
+        case IntegratorType::Symplectic:
+          return go([&](const RayState& a, const IndexSample& b, StepResult& o)
+                        GRIN_LAMBDA_INLINE { stepSymplecticInto(f, a, b, dt, o); });
+        case IntegratorType::Adaptive:
+          return go([&](const RayState& a, const IndexSample& b, StepResult& o)
+                        GRIN_LAMBDA_INLINE { stepRKN64Into(f, a, b, dt, tol, o); });
+        case IntegratorType::Sharma:
+          break;
+      }
+      return go([&](const RayState& a, const IndexSample& b, StepResult& o)
+                    GRIN_LAMBDA_INLINE { stepSharmaInto(f, a, b, dt, o); });
+    }
   }
 };
 

@@ -18,6 +18,7 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "grin/vec3.h"
@@ -116,38 +117,73 @@ inline bool finiteStep(const StepResult& r) {
          std::isfinite(r.end.s) && std::isfinite(r.endSample.n) && isFinite(r.endSample.D);
 }
 
-/// The loop of Medium::advance over a medium `m` (its transferLimit and regionLevel) and a step
-/// function `step(state, sample) -> StepResult` of run.dt. Each step is taken exactly as the
-/// tracer's general path would take it, and the run stops before the first step the tracer would
-/// treat otherwise: a limit shorter than dt or straight, an invalid or non-finite step, an end
-/// outside the box or region, beyond sMax or with |D|^2 > maxD2.
-template <class M, class Step>
-std::int64_t advanceRun(const M& m, const Step& step, RayState& st, IndexSample& S,
-                        const StepSpec& spec, const StepRun& run, std::int64_t& evaluations) {
-  std::int64_t k = 0;
+/// finiteStep for the run loop: a finite sum of the components means that all are finite (an
+/// infinity or a NaN among them makes it infinite or NaN); only when it is not are they checked
+/// one by one (finite components whose sum overflows).
+inline bool finiteStepFast(const StepResult& r) {
+  const double sum = (r.end.r.x + r.end.r.y + r.end.r.z) + (r.end.T.x + r.end.T.y + r.end.T.z) +
+                     (r.end.L + r.end.s) + (r.endSample.n + r.endSample.D.x) +
+                     (r.endSample.D.y + r.endSample.D.z);
+  return std::isfinite(sum) || finiteStep(r);
+}
+
+namespace detail {
+
+/// advanceRun's loop with the recording decided at compile time. The state lives in two
+/// StepResults used in turn (each step is written into the other one, nothing is copied per
+/// step); the tracer's state is read at the start and written once at the end.
+template <bool Record, class M, class Step>
+std::int64_t advanceRunLoop(const M& m, const Step& step, RayState& st, IndexSample& S,
+                            const StepSpec& spec, const StepRun& run, std::int64_t& evaluations) {
+  StepResult buf[2];
+  buf[0].end = st;
+  buf[0].endSample = S;
+  StepResult* cur = &buf[0];
+  StepResult* nxt = &buf[1];
+  const Box box = run.box;
+  const double dt = run.dt, sMax = run.sMax, maxD2 = run.maxD2;
+  const bool checkD = maxD2 < INFINITY;
+  std::int64_t k = 0, evals = 0;
   while (k < run.maxSteps) {
-    const TransferLimit lim = m.transferLimit(st, S, spec.wavelength);
-    if (lim.straight || !(lim.dtMax >= run.dt)) break;
-    const StepResult r = step(st, S);
-    evaluations += r.evaluations;
-    const Vec3& p = r.end.r;
-    if (!r.valid || !finiteStep(r) ||
-        !(p.x >= run.box.lo.x && p.x <= run.box.hi.x && p.y >= run.box.lo.y &&
-          p.y <= run.box.hi.y && p.z >= run.box.lo.z && p.z <= run.box.hi.z) ||
-        r.end.s > run.sMax || m.regionLevel(spec.region, p) > 0 ||
-        (run.maxD2 < INFINITY && !(norm2(r.endSample.D) <= run.maxD2))) {
+    const TransferLimit lim = m.transferLimit(cur->end, cur->endSample, spec.wavelength);
+    if (lim.straight || !(lim.dtMax >= dt)) break;
+    step(cur->end, cur->endSample, *nxt);
+    evals += nxt->evaluations;
+    const Vec3& p = nxt->end.r;
+    if (!nxt->valid ||
+        !(p.x >= box.lo.x && p.x <= box.hi.x && p.y >= box.lo.y && p.y <= box.hi.y &&
+          p.z >= box.lo.z && p.z <= box.hi.z) ||
+        !finiteStepFast(*nxt) || nxt->end.s > sMax || m.regionLevel(spec.region, p) > 0 ||
+        (checkD && !(norm2(nxt->endSample.D) <= maxD2))) {
       if (run.next) {
-        *run.next = r;
+        *run.next = *nxt;
         *run.hasNext = true;
       }
       break;
     }
-    st = r.end;
-    S = r.endSample;
+    std::swap(cur, nxt);
     ++k;
-    if (run.record) run.record(run.context, st, S);
+    if constexpr (Record) run.record(run.context, cur->end, cur->endSample);
   }
+  evaluations += evals;
+  st = cur->end;
+  S = cur->endSample;
   return k;
+}
+
+}  // namespace detail
+
+/// The loop of Medium::advance over a medium `m` (its transferLimit and regionLevel) and a step
+/// function `step(state, sample, out)` that writes the step of run.dt from (state, sample) into
+/// `out` (never the same object). Each step is taken exactly as the tracer's general path would
+/// take it, and the run stops before the first step the tracer would treat otherwise: a limit
+/// shorter than dt or straight, an invalid or non-finite step, an end outside the box or region,
+/// beyond sMax or with |D|^2 > maxD2.
+template <class M, class Step>
+std::int64_t advanceRun(const M& m, const Step& step, RayState& st, IndexSample& S,
+                        const StepSpec& spec, const StepRun& run, std::int64_t& evaluations) {
+  return run.record ? detail::advanceRunLoop<true>(m, step, st, S, spec, run, evaluations)
+                    : detail::advanceRunLoop<false>(m, step, st, S, spec, run, evaluations);
 }
 
 class Medium {
@@ -194,7 +230,9 @@ class Medium {
   /// every evaluation spent, the step that ended the run included.
   virtual std::int64_t advance(RayState& st, IndexSample& S, const StepSpec& spec,
                                const StepRun& run, std::int64_t& evaluations) const {
-    auto step = [&](const RayState& a, const IndexSample& b) { return transfer(a, b, run.dt, spec); };
+    auto step = [&](const RayState& a, const IndexSample& b, StepResult& out) {
+      out = transfer(a, b, run.dt, spec);
+    };
     return advanceRun(*this, step, st, S, spec, run, evaluations);
   }
 

@@ -533,12 +533,12 @@ class RayWalk {
   void searchSurfaces(StepTaken& s) {
     if (!geometry || !(s.dt > 0)) return;
     // How far the path strays from its chord, and the box its chords may reach.
-    auto sagitta = [&] { return s.dt * s.dt * std::fmax(norm(S.D), norm(s.res.endSample.D)) / 8.0; };
+    auto sagitta = [&] { return s.dt * s.dt * maxOf(norm(S.D), norm(s.res.endSample.D)) / 8.0; };
     auto reachOf = [&](double sg) {
       Box b{s.res.end.r, s.res.end.r};
       for (int i = 0; i < 3; ++i) {
-        b.lo[i] = std::fmin(st.r[i], s.res.end.r[i]) - 1.5 * sg - geomEps;
-        b.hi[i] = std::fmax(st.r[i], s.res.end.r[i]) + 1.5 * sg + geomEps;
+        b.lo[i] = minOf(st.r[i], s.res.end.r[i]) - 1.5 * sg - geomEps;
+        b.hi[i] = maxOf(st.r[i], s.res.end.r[i]) + 1.5 * sg + geomEps;
       }
       return b;
     };

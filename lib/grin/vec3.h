@@ -13,6 +13,11 @@
 
 namespace grin {
 
+/// std::fmax and std::fmin (a NaN argument gives the other one), inlined: without
+/// -ffinite-math-only GCC calls libm for those, which showed in profiles of the tracer.
+GRIN_INLINE double maxOf(double a, double b) { return (a > b || std::isnan(b)) ? a : b; }
+GRIN_INLINE double minOf(double a, double b) { return (a < b || std::isnan(b)) ? a : b; }
+
 struct Vec3 {
   double x = 0, y = 0, z = 0;
 
@@ -56,8 +61,8 @@ struct Box {
   double level(const Vec3& p) const {
     double d = -1e300;
     for (int i = 0; i < 3; ++i) {
-      d = std::fmax(d, lo[i] - p[i]);
-      d = std::fmax(d, p[i] - hi[i]);
+      d = maxOf(d, lo[i] - p[i]);
+      d = maxOf(d, p[i] - hi[i]);
     }
     return d;
   }

@@ -326,41 +326,43 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
       }
     }
   };
-  double amax = 0;
-  for (int i = 0; i < 3; ++i) amax = std::fmax(amax, std::fmax(std::fabs(a[i]), std::fabs(b[i])));
-  // Float's rounding of t (8 ulp of the coordinates, with room), in units of the segment. Embree
-  // is asked about the segment widened by it at both ends, so that a crossing just inside either
-  // end is not lost to rounding (consecutive chords meet at such points); the crossing's u is
-  // then computed in double from a, and one behind a (beyond the landing tolerance) is none.
-  const double window = 1e-6 * (amax + len) / len;
-  const Vec3 aWide = a - dir * window;  // Embree's t = u + window
-  double tnear = 0;
-  const double meshBest = std::fmax(best, 1.0 + window);
-  for (int tries = 0; tries < 8 && m.scene; ++tries) {
-    unsigned geom, prim;
-    double t;
-    countQuery();
-    if (!m.embreeHit(aWide, dir, tnear, meshBest + window, geom, prim, t)) break;
-    Gather gather;
-    rtcInitIntersectContext(&gather.ctx);
-    gather.ctx.filter = &Gather::filter;
-    gather.g = this;
-    gather.a = &a;
-    gather.dir = &dir;
-    gather.isRehit = &rehit;
-    gather.best = meshBest;
-    gather.uBehind = onSurface / len;
-    countQuery();
-    m.embreeHit(aWide, dir, std::max(tnear, t - window), std::min(meshBest + window, t + window),
-                geom, prim, t, &gather.ctx);
-    if (gather.found) {
-      best = gather.best;
-      hit = gather.hit;
-      hit.point = a + dir * hit.u;
-      found = true;
-      break;
+  if (m.scene) {  // (scenes of analytic shapes only skip the float window too)
+    double amax = 0;
+    for (int i = 0; i < 3; ++i) amax = std::fmax(amax, std::fmax(std::fabs(a[i]), std::fabs(b[i])));
+    // Float's rounding of t (8 ulp of the coordinates, with room), in units of the segment. Embree
+    // is asked about the segment widened by it at both ends, so that a crossing just inside either
+    // end is not lost to rounding (consecutive chords meet at such points); the crossing's u is
+    // then computed in double from a, and one behind a (beyond the landing tolerance) is none.
+    const double window = 1e-6 * (amax + len) / len;
+    const Vec3 aWide = a - dir * window;  // Embree's t = u + window
+    double tnear = 0;
+    const double meshBest = std::fmax(best, 1.0 + window);
+    for (int tries = 0; tries < 8; ++tries) {
+      unsigned geom, prim;
+      double t;
+      countQuery();
+      if (!m.embreeHit(aWide, dir, tnear, meshBest + window, geom, prim, t)) break;
+      Gather gather;
+      rtcInitIntersectContext(&gather.ctx);
+      gather.ctx.filter = &Gather::filter;
+      gather.g = this;
+      gather.a = &a;
+      gather.dir = &dir;
+      gather.isRehit = &rehit;
+      gather.best = meshBest;
+      gather.uBehind = onSurface / len;
+      countQuery();
+      m.embreeHit(aWide, dir, std::max(tnear, t - window), std::min(meshBest + window, t + window),
+                  geom, prim, t, &gather.ctx);
+      if (gather.found) {
+        best = gather.best;
+        hit = gather.hit;
+        hit.point = a + dir * hit.u;
+        found = true;
+        break;
+      }
+      tnear = t + window;  // only re-hits there
     }
-    tnear = t + window;  // only re-hits there
   }
 
   // Analytic shapes: exact.

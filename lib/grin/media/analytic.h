@@ -47,16 +47,18 @@ class HomogeneousMedium final : public Medium {
 class ParabolicMedium final : public SmoothMedium<ParabolicMedium> {
  public:
   ParabolicMedium(double n0, double g, const Vec3& origin, const Vec3& axis)
-      : mN0(n0), mG(g), mO(origin), mA(normalize(axis)) {}
+      : mN0(n0), mG(g), mO(origin), mA(normalize(axis)), mN02(n0 * n0), mK(n0 * n0 * g * g),
+        mAlongZ(mA.x == 0 && mA.y == 0 && mA.z == 1) {}
   std::string kind() const override { return "parabolic"; }
   GRIN_INLINE bool eval(const Vec3& r, double, IndexSample& out) const {
     const Vec3 d = r - mO;
-    const Vec3 rho = d - mA * dot(d, mA);
-    const double k = mN0 * mN0 * mG * mG;
-    const double n2 = mN0 * mN0 - k * norm2(rho);
+    // About the z axis the projection d - A (d.A) is (d.x, d.y, 0) exactly (to the sign of a
+    // zero), so the general formula's six products and sums are skipped there.
+    const Vec3 rho = mAlongZ ? Vec3(d.x, d.y, 0.0) : d - mA * dot(d, mA);
+    const double n2 = mN02 - mK * norm2(rho);
     if (!(n2 > 0)) return false;
     out.n = std::sqrt(n2);
-    out.D = rho * (-k);
+    out.D = rho * (-mK);
     return validSample(out);
   }
   double n0() const { return mN0; }
@@ -67,6 +69,8 @@ class ParabolicMedium final : public SmoothMedium<ParabolicMedium> {
  private:
   double mN0, mG;
   Vec3 mO, mA;
+  double mN02, mK;  ///< n0^2 and n0^2 g^2
+  bool mAlongZ;     ///< the axis is +z
 };
 
 /// Luneburg lens: n^2 = 2 - |r-c|^2 / R^2 inside the sphere, 1 outside. Two smooth regions:
