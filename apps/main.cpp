@@ -169,6 +169,7 @@ int main(int argc, char** argv) {
   bench->add_option("which", b.which, "integrators | vdb | geometry | stability | scaling | camera | photons | limits")->check(CLI::IsMember({"integrators", "vdb", "geometry", "stability", "scaling", "camera", "photons", "limits"}));
   bench->add_option("-o,--output", b.outDir, "output folder");
   bench->add_flag("--quick", b.quick, "fewer points (for tests)");
+  bench->add_option("--workloads", b.workloads, "limits: only these workloads (names as printed)")->delimiter(',');
   grin::apps::StabilityOptions so;
   bench->add_option("--rays", so.rays, "stability: random rays (each with all integrators)");
   bench->add_option("--seed", so.seed, "stability: random seed of the random-ray run");

@@ -1,6 +1,7 @@
 #pragma once
 #include <filesystem>
 #include <string>
+#include <vector>
 
 namespace grin::apps {
 
@@ -8,6 +9,8 @@ struct BenchOptions {
   std::string which = "integrators";
   std::string outDir = "out/bench";
   bool quick = false;
+  /// limits: run only these workloads (empty: all).
+  std::vector<std::string> workloads;
 };
 
 /// Runs a benchmark, prints its figures, writes JSON and PNG charts. `argv0` locates the venv.

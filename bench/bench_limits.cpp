@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <functional>
 #include <thread>
 #include <time.h>
@@ -44,6 +45,8 @@ double cpuSeconds() {
 /// its time, and a fingerprint of its results to compare bitwise between thread counts.
 struct Run {
   double work = 0, seconds = 0, items = 0;
+  double power = 0;        ///< received power summed over the receivers (photon workloads)
+  double evaluations = 0;  ///< evaluations of n and grad n
   std::vector<double> result;
 };
 
@@ -105,6 +108,39 @@ double bareSteppedRate(const Scene& scene, double seconds, double& segmentsPerPh
   return segments / dt;
 }
 
+/// Mitsuba 3's particle tracer on the stepped fiber in air (bench/mitsuba_stepped.py run by the
+/// bench venv's Python, scripts/bench-venv), or null when that venv is absent.
+json mitsubaStepped(const char* argv0, const fs::path& sceneFile, const fs::path& outDir,
+                    std::int64_t paths, int threads) {
+  fs::path py, script;
+  if (const char* p = std::getenv("GRIN_BENCH_PYTHON")) py = p;
+  std::error_code ec;
+  const fs::path exe = fs::canonical(fs::path(argv0), ec);
+  const fs::path root = ec ? fs::current_path() : exe.parent_path().parent_path().parent_path();
+  if (py.empty()) py = root / ".bench-venv/bin/python";
+  script = root / "bench/mitsuba_stepped.py";
+  if (!fs::exists(py) || !fs::exists(script)) {
+    std::printf("Mitsuba comparison skipped: no bench venv (%s; make it with scripts/bench-venv)\n",
+                py.string().c_str());
+    return nullptr;
+  }
+  const fs::path out = outDir / "limits_mitsuba.json";
+  fs::remove(out, ec);
+  const std::string cmd = "\"" + py.string() + "\" \"" + script.string() + "\" \"" +
+                          sceneFile.string() + "\" \"" + out.string() + "\" --paths " +
+                          std::to_string(paths) + " --threads " + std::to_string(threads) +
+                          " > /dev/null";
+  std::printf("running Mitsuba's particle tracer on %s (%lld paths, %d threads)...\n",
+              sceneFile.filename().string().c_str(), static_cast<long long>(paths), threads);
+  std::fflush(stdout);
+  if (std::system(cmd.c_str()) != 0 || !fs::exists(out)) {
+    std::fprintf(stderr, "grin: warning: the Mitsuba run failed (%s); no comparison\n", cmd.c_str());
+    return nullptr;
+  }
+  std::ifstream in(out);
+  return json::parse(in);
+}
+
 Run photonRun(const Scene& scene, std::int64_t photons, int threads, bool segments) {
   PhotonSettings ps;
   ps.photons = photons;
@@ -115,7 +151,11 @@ Run photonRun(const Scene& scene, std::int64_t photons, int threads, bool segmen
   out.work = double(segments ? r.stats.straightSegments : r.stats.steps);
   out.seconds = r.stats.seconds;
   out.items = double(r.stats.photons);
-  for (const ReceiverImage& img : r.receivers) out.result.insert(out.result.end(), img.irradiance.begin(), img.irradiance.end());
+  out.evaluations = double(r.stats.evaluations);
+  for (const ReceiverImage& img : r.receivers) {
+    out.result.insert(out.result.end(), img.irradiance.begin(), img.irradiance.end());
+    out.power += img.powerOnGrid;
+  }
   return out;
 }
 
@@ -128,13 +168,23 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
   const unsigned hw = std::max(1u, std::thread::hardware_concurrency());
   const int threads2 = 2;
 
+  static const char* const kNames[] = {"trace_fast_path", "trace_recording", "render_graded",
+                                       "render_graded_8cells", "render_stepped_air", "render_grid",
+                                       "camera_grin"};
+  for (const std::string& n : o.workloads)
+    if (std::find(std::begin(kNames), std::end(kNames), n) == std::end(kNames))
+      throw Error("bench limits: --workloads: unknown workload \"" + n + "\"");
+  auto wanted = [&o](const std::string& n) {
+    return o.workloads.empty() || std::find(o.workloads.begin(), o.workloads.end(), n) != o.workloads.end();
+  };
+
   const Scene graded = loadScene((dir / "fiber_led.json").string());
   Scene graded8 = graded;
   graded8.settings.clearance = false;
   const Scene stepped = loadScene((dir / "stepped_fiber_air.json").string());
   // The graded fiber as a grid: fiber_led.json's medium voxelized at 0.02 mm, tricubic.
   Scene grid = graded;
-  {
+  if (wanted("render_grid")) {
     VoxelizeOptions vo;
     vo.region = {{-0.6, -0.6, 0}, {0.6, 0.6, 12.5}};
     vo.voxelSize = 0.02;
@@ -144,7 +194,7 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
     grid.media[grid.ambient] = m;
     grid.medium = m;
   }
-  CameraCase cam = fiberHalfPitchCase(o.quick);
+  CameraCase cam = wanted("camera_grin") ? fiberHalfPitchCase(o.quick) : CameraCase{};
   cam.in.maps = &cam.maps;
 
   std::vector<Workload> loads;
@@ -179,6 +229,7 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
         const auto paths = tracer->traceAll(seeds, threads, {}, &sum);
         Run r;
         r.work = double(sum.steps);
+        r.evaluations = double(sum.evaluations);
         r.seconds = sum.seconds;
         r.items = double(sum.rays);
         for (const RayPath& p : paths) {
@@ -231,7 +282,7 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
     loads.push_back(w);
   }
   double camStepsPerPath = 0;
-  {
+  if (wanted("camera_grin")) {
     // The camera's eye rays are curved: their steps per path, from tracing one ray a pixel
     // through the same world with the same settings (camera.h has no step count of its own).
     TraceSettings ts = cam.in.trace;
@@ -291,6 +342,7 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
               "1 thr M/s", "of bare", "2 thr M/s", "speedup", "cpu 2/1", "same");
   json rows = json::array();
   for (Workload& w : loads) {
+    if (!wanted(w.name)) continue;
     w.bareRate = w.bare == "stepped" ? bareSegments : bareSteps;
     double c0 = cpuSeconds();
     const Run a = w.run(1);
@@ -312,7 +364,35 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
                     {"rate_per_thread_1", r1}, {"rate_per_thread_2", r2},
                     {"bare", w.bare}, {"bare_rate", w.bareRate}, {"fraction_of_bare", frac},
                     {"speedup_2_threads", speedup}, {"cpu_per_work_2_over_1", cpuRatio},
-                    {"same_results", same}});
+                    {"same_results", same}, {"received_power", a.power},
+                    {"evaluations_per_work", a.evaluations / std::max(a.work, 1.0)}});
+  }
+  // Mitsuba 3 beside grin on the stepped fiber in air: photons (light paths) per second on 2
+  // threads, wall clock, at about the same count.
+  if (wanted("render_stepped_air")) {
+    const std::int64_t paths = 2 * nPhotons;
+    json mi = mitsubaStepped(argv0, dir / "stepped_fiber_air.json", o.outDir, paths, threads2);
+    if (!mi.is_null()) {
+      double grinRate = 0, grinPower = 0;
+      for (const json& r : rows)
+        if (r["name"] == "render_stepped_air") {
+          grinRate = r["items"].get<double>() / r["seconds_2_threads"].get<double>();
+          grinPower = r["received_power"].get<double>();
+        }
+      const double miRate = mi["paths_per_second"].get<double>();
+      mi["grin_photons_per_second_2_threads"] = grinRate;
+      mi["grin_received_power"] = grinPower;
+      mi["grin_over_mitsuba"] = grinRate / miRate;
+      std::printf("stepped fiber in air, %d threads: grin %.0f photons/s, %s %s ptracer %.0f paths/s "
+                  "(%lld paths, %.1f s; first render with kernel compilation %.1f s): grin/Mitsuba "
+                  "%.2f (target 2); received power grin %.4f W, Mitsuba %.4f W\n",
+                  threads2, grinRate, mi["renderer"].get<std::string>().c_str(),
+                  mi["variant"].get<std::string>().c_str(), miRate,
+                  static_cast<long long>(mi["paths"].get<std::int64_t>()), mi["seconds"].get<double>(),
+                  mi["seconds_first"].get<double>(), grinRate / miRate, grinPower,
+                  mi["received_power"].get<double>());
+    }
+    out["mitsuba_stepped_air"] = mi;
   }
   double load[3] = {0, 0, 0};
   if (getloadavg(load, 3) > 0) out["load_average_1min"] = load[0];

@@ -324,7 +324,15 @@ def limits(results, out_png):
     ax.invert_yaxis()
     ax.grid(True, axis="x", lw=0.3)
     ax.legend(fontsize=8, loc="lower right")
-    fig.tight_layout()
+    mi = results.get("mitsuba_stepped_air")
+    if mi:
+        fig.text(0.01, 0.01, f"stepped fiber in air, {mi['threads']} threads, one run: grin "
+                 f"{mi['grin_photons_per_second_2_threads']:.0f} photons/s, {mi['renderer']} "
+                 f"{mi['variant']} ptracer {mi['paths_per_second']:.0f} paths/s: grin/Mitsuba "
+                 f"{mi['grin_over_mitsuba']:.2f} (target 2)", fontsize=8)
+        fig.tight_layout(rect=(0, 0.05, 1, 1))
+    else:
+        fig.tight_layout()
     fig.savefig(out_png, dpi=110)
 
 
