@@ -375,3 +375,31 @@ TEST_CASE("malformed sources and receivers are rejected by name", "[light]") {
   const Scene noSources = parseScene(head + R"("seeds": [{"type": "rays", "rays": [{"origin": [0, 0, 0], "direction": [0, 0, 1]}]}]})", "s.json");
   CHECK_THROWS_WITH(run(noSources, 10), "s.json: /sources: the scene has no light sources");
 }
+
+TEST_CASE("A receiver laid across media counts no surface met from an unexpected side; a dielectric does",
+          "[light][faces]") {
+  // A beam inside a glass rod meets a plane across the rod. Given neither "inside" nor
+  // "outside", the plane's sides are the ambient air: for a receiver (it stops the photon) that
+  // is no fault, for a dielectric (its optics use the media) it is.
+  auto scene = [](const std::string& surface) {
+    return R"({"bounds": {"min": [-2, -2, -3], "max": [2, 2, 3]},
+      "media": {"glass": {"type": "homogeneous", "n": 1.5}}, "medium": {"type": "homogeneous", "n": 1},
+      "objects": [{"name": "rod", "inside": "glass",
+                   "shape": {"type": "cylinder", "center": [0, 0, 0], "axis": [0, 0, 1], "radius": 0.5, "length": 4}},
+                  {"name": "screen", "surface": ")" + surface + R"(",
+                   "shape": {"type": "plane", "point": [0, 0, 1], "normal": [0, 0, 1]}}],
+      "sources": [{"type": "beam", "center": [0, 0, -1], "direction": [0, 0, 1], "radius": 0.1, "power": 1}],
+      "receivers": [{"object": "screen", "size": [1, 1], "pixels": [4, 4]}]})";
+  };
+  PhotonSettings ps;
+  ps.photons = 200;
+  const RenderResult r = renderPhotons(parseScene(scene("receiver"), "receiver.json"), ps);
+  CHECK(r.stats.mediumMismatches == 0);
+  CHECK(r.receivers.at(0).power == Approx(1.0).epsilon(1e-12));  // every photon lands on it
+  // The same plane as a dielectric (no receivers then): each photon meets it from the glass.
+  std::string text = scene("dielectric");
+  text = text.substr(0, text.find(R"(,
+      "receivers")")) + "}";
+  const RenderResult d = renderPhotons(parseScene(text, "dielectric.json"), ps);
+  CHECK(d.stats.mediumMismatches >= ps.photons);
+}

@@ -657,6 +657,7 @@ void parseObjects(const Field& root, Scene& scene) {
     }
     o.insideMedium = f.has("inside") ? mediumIndex(f.at("inside"), scene) : scene.ambient;
     o.outsideMedium = f.has("outside") ? mediumIndex(f.at("outside"), scene) : scene.ambient;
+    o.mediaDeclared = f.has("inside") || f.has("outside");
     if (o.isMesh && o.insideMedium != o.outsideMedium) {
       const std::string fault = closureFault(o.mesh);
       if (!fault.empty()) f.at("mesh").fail(fault);

@@ -649,7 +649,9 @@ class RayWalk {
     const bool entering = dot(d, hit.normal) < 0;
     const Vec3 nf = entering ? hit.normal : -hit.normal;  // faces the incoming ray
     const int other = entering ? obj.insideMedium : obj.outsideMedium;
-    if ((entering ? obj.outsideMedium : obj.insideMedium) != current) ++path.mediumMismatches;
+    if ((entering ? obj.outsideMedium : obj.insideMedium) != current &&
+        (obj.mediaDeclared || obj.kind == SurfaceKind::Dielectric))
+      ++path.mediumMismatches;
     ++path.surfaceEvents;
     path.lastObject = hit.object;
     ignoreObject = hit.object;

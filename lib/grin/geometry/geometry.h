@@ -25,6 +25,10 @@ struct SceneObject {
   std::string name;
   int insideMedium = 0;   ///< index into the scene's media (open surfaces: the side behind the normal)
   int outsideMedium = 0;  ///< the side the outward normal points to
+  /// false: the scene gave neither "inside" nor "outside" (both are the ambient medium by
+  /// default), as for a receiver plane or mirror laid across media. A ray meeting such an object
+  /// in another medium is no fault unless its optics use the media (a dielectric).
+  bool mediaDeclared = true;
   SurfaceKind kind = SurfaceKind::Dielectric;
   double albedo = 0.8;    ///< diffuse surfaces
   bool isMesh = false;
