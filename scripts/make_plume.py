@@ -33,12 +33,17 @@ def density(x, y, z):
     return P / (R_AIR * T)
 
 
-def plume_image(h=0.5):
-    """The plume's density (kg/m^3, point array "density") on voxels of h mm, as vtkImageData."""
+def density_grid(h=0.5):
+    """(rho[k, j, i] at LO + h (i, j, k) in kg/m^3, dims (nx, ny, nz)) on voxels of h mm."""
     dims = [int(round((HI[i] - LO[i]) / h)) + 1 for i in range(3)]
     ax = [LO[i] + h * np.arange(dims[i]) for i in range(3)]
     z, y, x = np.meshgrid(ax[2], ax[1], ax[0], indexing="ij")  # values[k, j, i]
-    rho = density(x, y, z)
+    return density(x, y, z), dims
+
+
+def plume_image(h=0.5):
+    """The plume's density (kg/m^3, point array "density") on voxels of h mm, as vtkImageData."""
+    rho, dims = density_grid(h)
     img = vtkImageData()
     img.SetOrigin(*LO)
     img.SetSpacing(h, h, h)

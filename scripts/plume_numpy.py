@@ -35,10 +35,7 @@ def main():
         sys.exit(f"plume_numpy: {out} exists already; give a new folder")
 
     h = a.voxel
-    dims = [int(round((make_plume.HI[i] - make_plume.LO[i]) / h)) + 1 for i in range(3)]
-    ax = [make_plume.LO[i] + h * np.arange(dims[i]) for i in range(3)]
-    z, y, x = np.meshgrid(ax[2], ax[1], ax[0], indexing="ij")  # values[k, j, i]
-    rho = make_plume.density(x, y, z)
+    rho, dims = make_plume.density_grid(h)
     medium = grin.Medium.from_array(rho, origin=make_plume.LO, spacing=h, quantity="density", K=2.26e-4,
                                     interpolation="tricubic")
 
