@@ -3,6 +3,8 @@
 // noise (z-scores, chi-square), or an identity (energy budget, thread independence) exactly.
 #include <catch2/catch.hpp>
 
+#include <sys/resource.h>
+
 #include <cmath>
 #include <functional>
 #include <string>
@@ -402,4 +404,42 @@ TEST_CASE("A receiver laid across media counts no surface met from an unexpected
       "receivers")")) + "}";
   const RenderResult d = renderPhotons(parseScene(text, "dielectric.json"), ps);
   CHECK(d.stats.mediumMismatches >= ps.photons);
+}
+
+TEST_CASE("a large receiver holds its images once and not once for each batch in flight", "[light][reliability]") {
+  // 1500 x 1500 pixels: 54 MB a set of (sum, sum2, luminous) images. Batches in flight hold only
+  // the pixels their photons reached, so the run holds the sum and the result (two sets) for
+  // any thread count, and the images are bitwise those of one thread.
+  std::string text = pointScene(R"({"type": "lambertian"})", 1.0);
+  const std::string grid = R"("pixels": [20, 20])";
+  text.replace(text.find(grid), grid.size(), R"("pixels": [1500, 1500])");
+  const Scene s = parseScene(text, "large.json");
+  const double set = 3.0 * 8 * 1500.0 * 1500.0;
+  CHECK(renderPhotonsImageBytes(s, 1) == 2 * set);
+  CHECK(renderPhotonsImageBytes(s, 64) == 2 * set);
+
+  rusage before{};
+  getrusage(RUSAGE_SELF, &before);
+  const RenderResult a = run(s, 40 * 1024, 3, 4);
+  rusage after{};
+  getrusage(RUSAGE_SELF, &after);
+  const double grownBytes = 1024.0 * double(after.ru_maxrss - before.ru_maxrss);
+  INFO("peak grew by " << grownBytes / 1e6 << " MB; one image set is " << set / 1e6 << " MB");
+  // Dense batch images (4 threads: up to 16 in flight) would add a set per batch held.
+  CHECK(grownBytes < 3.0 * set);
+
+  const RenderResult b = run(s, 40 * 1024, 3, 1);
+  REQUIRE(a.receivers.size() == 1);
+  // (compared as bools: Catch would print 2.25 M values)
+  const bool sameIrradiance = a.receivers[0].irradiance == b.receivers[0].irradiance;
+  const bool sameSigma = a.receivers[0].sigma == b.receivers[0].sigma;
+  const bool sameIlluminance = a.receivers[0].illuminance == b.receivers[0].illuminance;
+  CHECK(sameIrradiance);
+  CHECK(sameSigma);
+  CHECK(sameIlluminance);
+  // The pixels hold the power that landed on the grid (energy kept through the sparse sums).
+  double onGrid = 0;
+  for (double e : a.receivers[0].irradiance) onGrid += e * a.receivers[0].pixelAreaM2;
+  CHECK(a.receivers[0].powerOnGrid > 0.1);
+  CHECK(onGrid == Approx(a.receivers[0].powerOnGrid).epsilon(1e-12));
 }

@@ -33,33 +33,79 @@ struct SourcePlan {
   std::vector<Group> groups;
 };
 
-/// Sums of one batch (or of the whole run): per receiver pixel sums, budgets, photons.
+/// A photon's deposit on a receiver pixel.
+struct Deposit {
+  std::uint64_t pixel;
+  double w, lum;
+};
+
+/// A batch's sums on one receiver pixel: each starts at 0.0 and adds the batch's deposits on the
+/// pixel in photon order, as a dense image of the batch would.
+struct PixelSums {
+  std::uint64_t pixel;
+  double sum, sum2, lum;
+};
+
+/// Sums of one batch (or of the whole run): per receiver pixel sums, budgets, photons
+/// met diffuse surfaces (for the photon maps), and counts. The run's sum holds dense images; a
+/// batch holds only the pixels its photons reached (deposits while it is traced, then
+/// `fold()`ed into per-pixel sums), so its memory is that of its photons, not of the images.
 struct Tally {
-  std::vector<std::vector<double>> sum, sum2, lum;
+  std::vector<std::vector<double>> sum, sum2, lum;  ///< dense (the run's sum)
+  std::vector<std::vector<Deposit>> deposits;       ///< a batch, while traced
+  std::vector<std::vector<PixelSums>> pixels;       ///< a batch, folded: pixels ascending
   std::vector<double> power, powerOnGrid;
   std::vector<std::int64_t> hits;
   std::vector<EnergyBudget> budgets;
   PhotonList photons;
   PhotonStats stats;
 
-  Tally(const Scene& scene) {
-    for (const auto& r : scene.receivers) {
-      const std::size_t n = std::size_t(r.nx) * r.ny;
-      sum.emplace_back(n, 0.0);
-      sum2.emplace_back(n, 0.0);
-      lum.emplace_back(n, 0.0);
+  Tally(const Scene& scene, bool dense) {
+    const std::size_t nr = scene.receivers.size();
+    if (dense) {
+      for (const auto& r : scene.receivers) {
+        const std::size_t n = std::size_t(r.nx) * r.ny;
+        sum.emplace_back(n, 0.0);
+        sum2.emplace_back(n, 0.0);
+        lum.emplace_back(n, 0.0);
+      }
+    } else {
+      deposits.resize(nr);
+      pixels.resize(nr);
     }
-    power.assign(scene.receivers.size(), 0.0);
-    powerOnGrid.assign(scene.receivers.size(), 0.0);
-    hits.assign(scene.receivers.size(), 0);
+    power.assign(nr, 0.0);
+    powerOnGrid.assign(nr, 0.0);
+    hits.assign(nr, 0);
     budgets.resize(scene.sources.size());
   }
+  /// Turns the deposits into per-pixel sums (a stable sort keeps each pixel's photon order).
+  void fold() {
+    for (std::size_t k = 0; k < deposits.size(); ++k) {
+      auto& d = deposits[k];
+      std::stable_sort(d.begin(), d.end(), [](const Deposit& a, const Deposit& b) { return a.pixel < b.pixel; });
+      auto& out = pixels[k];
+      out.clear();
+      for (std::size_t i = 0; i < d.size();) {
+        PixelSums ps{d[i].pixel, 0.0, 0.0, 0.0};
+        for (; i < d.size() && d[i].pixel == ps.pixel; ++i) {
+          ps.sum += d[i].w;
+          ps.sum2 += d[i].w * d[i].w;
+          ps.lum += d[i].lum;
+        }
+        out.push_back(ps);
+      }
+      d.clear();
+      d.shrink_to_fit();
+    }
+  }
+  /// Adds a folded batch: its untouched pixels would add +0.0, which changes no sum, so the
+  /// result is bitwise that of adding the batch's dense images.
   void add(const Tally& o) {
     for (std::size_t k = 0; k < sum.size(); ++k) {
-      for (std::size_t p = 0; p < sum[k].size(); ++p) {
-        sum[k][p] += o.sum[k][p];
-        sum2[k][p] += o.sum2[k][p];
-        lum[k][p] += o.lum[k][p];
+      for (const PixelSums& ps : o.pixels[k]) {
+        sum[k][ps.pixel] += ps.sum;
+        sum2[k][ps.pixel] += ps.sum2;
+        lum[k][ps.pixel] += ps.lum;
       }
       power[k] += o.power[k];
       powerOnGrid[k] += o.powerOnGrid[k];
@@ -214,9 +260,7 @@ class PhotonRun {
             const long px = mScene.receivers[k].pixelOf(hit.point);
             if (px >= 0) {
               t.powerOnGrid[k] += w;
-              t.sum[k][px] += w;
-              t.sum2[k][px] += w * w;
-              t.lum[k][px] += w * gr.luminous;
+              t.deposits[k].push_back({static_cast<std::uint64_t>(px), w, w * gr.luminous});
             }
           }
           return stop(Termination::HitReceiver, SurfaceEvent::Received);
@@ -348,35 +392,26 @@ std::vector<std::vector<std::size_t>> sourceWavelengthGroups(const Scene& scene,
 }
 
 namespace {
-/// Receiver images of the batches in flight at most (the wave shrinks for large images; the
-/// sum stays in batch order, so results do not change).
-constexpr double kWaveBytes = 256.0 * (1 << 20);
-
 double tallyImageBytes(const Scene& scene) {
   double b = 0;
   for (const auto& r : scene.receivers) b += 3.0 * sizeof(double) * double(r.nx) * double(r.ny);
   return b;
 }
 
-std::int64_t photonWave(const Scene& scene, int concurrency) {
-  const double per = tallyImageBytes(scene);
-  const std::int64_t byMemory = per > 0 ? static_cast<std::int64_t>(kWaveBytes / per) : INT64_MAX;
-  return std::max<std::int64_t>(1, std::min<std::int64_t>(4 * std::int64_t(concurrency), byMemory));
-}
+/// Batches in flight: 4 a thread (a batch holds its photons' deposits, not images).
+std::int64_t photonWave(int concurrency) { return 4 * std::int64_t(std::max(1, concurrency)); }
 }  // namespace
 
-double renderPhotonsImageBytes(const Scene& scene, int threads) {
-  const int c = threads > 0 ? threads : tbb::this_task_arena::max_concurrency();
-  // The wave's tallies, the running sum and the images handed out.
-  return tallyImageBytes(scene) * double(photonWave(scene, c) + 2);
+double renderPhotonsImageBytes(const Scene& scene, int /*threads*/) {
+  // The running sum and the images handed out; batches in flight hold only their deposits.
+  return 2.0 * tallyImageBytes(scene);
 }
 
 namespace {
 /// Traces batches [lo, hi) on `arena` and hands each batch's tally to `consume` in batch order.
 /// Batches are traced in parallel and added in batch order as they come (a pipeline, not waves
 /// with a barrier each: no thread waits for the slowest batch of a wave), so the sums do not
-/// depend on the threads. At most `tokens` batches are in flight (photonWave: 4 a thread, fewer
-/// where the images are large, their memory bounded).
+/// depend on the threads. At most `tokens` batches are in flight (photonWave).
 template <class Consume>
 void runBatches(const PhotonRun& run, const Scene& scene, tbb::task_arena& arena, std::size_t tokens,
                 std::int64_t lo, std::int64_t hi, Consume&& consume) {
@@ -393,9 +428,10 @@ void runBatches(const PhotonRun& run, const Scene& scene, tbb::task_arena& arena
             tbb::make_filter<std::int64_t, std::shared_ptr<Tally>>(
                 tbb::filter_mode::parallel,
                 [&](std::int64_t b) {
-                  auto part = std::make_shared<Tally>(scene);
+                  auto part = std::make_shared<Tally>(scene, false);
                   const std::int64_t first = b * kBatch, last = std::min(total, first + kBatch);
                   for (std::int64_t i = first; i < last; ++i) run.photon(i, *part);
+                  part->fold();
                   return part;
                 }) &
             tbb::make_filter<std::shared_ptr<Tally>, void>(
@@ -428,20 +464,19 @@ struct Reader {
 };
 
 void packTally(const Tally& t, std::string& b) {
-  for (std::size_t k = 0; k < t.sum.size(); ++k) {
+  for (std::size_t k = 0; k < t.pixels.size(); ++k) {
     put(b, t.power[k]);
     put(b, t.powerOnGrid[k]);
     put(b, t.hits[k]);
     std::uint64_t touched = 0;
-    for (std::size_t p = 0; p < t.sum[k].size(); ++p)
-      touched += t.sum[k][p] != 0 || t.sum2[k][p] != 0 || t.lum[k][p] != 0;
+    for (const PixelSums& ps : t.pixels[k]) touched += ps.sum != 0 || ps.sum2 != 0 || ps.lum != 0;
     put(b, touched);
-    for (std::size_t p = 0; p < t.sum[k].size(); ++p)
-      if (t.sum[k][p] != 0 || t.sum2[k][p] != 0 || t.lum[k][p] != 0) {
-        put(b, static_cast<std::uint64_t>(p));
-        put(b, t.sum[k][p]);
-        put(b, t.sum2[k][p]);
-        put(b, t.lum[k][p]);
+    for (const PixelSums& ps : t.pixels[k])
+      if (ps.sum != 0 || ps.sum2 != 0 || ps.lum != 0) {
+        put(b, ps.pixel);
+        put(b, ps.sum);
+        put(b, ps.sum2);
+        put(b, ps.lum);
       }
   }
   for (const EnergyBudget& e : t.budgets) {
@@ -532,10 +567,10 @@ RenderResult renderPhotons(const Scene& scene, const PhotonSettings& settings) {
   const PhotonRun run(scene, settings, false);
   const std::int64_t total = run.total();
   const std::int64_t batches = (total + kBatch - 1) / kBatch;
-  Tally sum(scene);
+  Tally sum(scene, true);
   tbb::task_arena arena(settings.threads > 0 ? settings.threads : tbb::task_arena::automatic);
   // Batches summed in batch order (runBatches), on this process alone or over several (runShared).
-  const std::size_t tokens = static_cast<std::size_t>(photonWave(scene, arena.max_concurrency()));
+  const std::size_t tokens = static_cast<std::size_t>(photonWave(arena.max_concurrency()));
   std::int64_t added = 0;
   if (settings.share.ranks <= 1) {
     runBatches(run, scene, arena, tokens, 0, batches, [&](const Tally& part) {
@@ -598,7 +633,7 @@ std::vector<RayPath> tracePhotonPaths(const Scene& scene, const PhotonSettings& 
   arena.execute([&] {
     tbb::parallel_for(std::int64_t(0), count, [&](std::int64_t i) {
       // Photons spread evenly over the index range, so that every source shows.
-      Tally t(scene);
+      Tally t(scene, false);
       paths[static_cast<std::size_t>(i)] = run.photon(i * total / count, t, true);
     });
   });

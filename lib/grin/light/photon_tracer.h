@@ -91,8 +91,9 @@ struct RenderResult {
   EnergyBudget total() const;
 };
 
-/// Bytes of receiver images renderPhotons holds at once with `threads` (0: all cores): a few
-/// batches' tallies in flight, the running sum and the result (for a memory check up front).
+/// Bytes of receiver images renderPhotons holds at once (for a memory check up front): the
+/// running sum and the result. Batches in flight hold only the pixels their photons reached, so
+/// the figure does not grow with `threads`.
 double renderPhotonsImageBytes(const Scene& scene, int threads);
 
 /// Traces `settings.photons` photons from the scene's sources. Throws grin::Error if the scene
