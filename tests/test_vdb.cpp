@@ -287,6 +287,41 @@ TEST_CASE("vdb: a ray leaving the varying cells lands its last curved step on th
   }
 }
 
+TEST_CASE("vdb: a ray gliding along the face between varying and constant cells goes on", "[vdb][straight][region]") {
+  // The plume at 1 mm voxels lost one beam ray of 75 600: it ran exactly along a cell face with
+  // varying cells on one side and constant ones on the other, its direction leaning 1e-17 into
+  // the varying side. In the constant cell the distance to the varying ones is 0, so each
+  // straight segment was 1e-7 of a voxel long and never left the face (a million steps).
+  // Here n falls linearly in x up to x = 10 and is 1 beyond; the ray runs along the first
+  // face where constant cells begin, heading along z with that lean.
+  for (auto interp : {VdbInterpolation::Trilinear, VdbInterpolation::Tricubic}) {
+    INFO(interpolationName(interp));
+    VoxelizeOptions o;
+    o.region = {{0, 0, 0}, {20, 20, 20}};
+    o.voxelSize = 1.0;
+    o.background = 1.0;
+    auto g = voxelize([](const Vec3& r, double& n) { n = 1.0 + 0.01 * std::max(0.0, 10.0 - r.x); return true; }, o);
+    auto m = std::make_shared<VdbMedium>(g, interp);
+    double face = -1;
+    for (int i = 1; i < 20 && face < 0; ++i)
+      if (m->varyingAt({i - 0.5, 10.5, 10.5}) && !m->varyingAt({i + 0.5, 10.5, 10.5})) face = i;
+    REQUIRE(face > 5);
+    TraceSettings cfg;
+    cfg.step = 0.25;
+    cfg.maxSteps = 10000;
+    const Box box{{-1, -1, -1}, {21, 21, 21}};
+    for (double lean : {-1e-17, 0.0, 1e-17}) {
+      INFO("face x = " << face << ", lean " << lean);
+      const RayPath p = Tracer(m, box, cfg).trace(Seed{{face, 10.5, 0.5}, {lean, 0, 1}});
+      CHECK(p.reason == Termination::LeftBox);
+      CHECK(p.r.size() < 200);
+      // Along the face n is 1 on the constant side: the ray goes straight on to z = 21.
+      CHECK(std::fabs(p.end.r.z - 21) < 1e-9);
+      CHECK(std::fabs(p.end.r.x - face) < 1e-9);
+    }
+  }
+}
+
 namespace {
 /// A block of constant index 1.5 in air, nx x 128 x 128 voxels of 0.01, its corner at the origin.
 std::shared_ptr<VdbMedium> block(int nx, VdbInterpolation interp) {

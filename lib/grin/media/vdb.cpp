@@ -709,10 +709,16 @@ TransferLimit VdbMedium::transferLimit(const RayState& s, const IndexSample& S, 
   const double tn = norm(s.T);
   if (!(tn > 0)) return {};
   if (varyingAt(s.r)) return {INFINITY, false};
-  const double d = distanceToVarying(s.r, s.T / tn);
+  const Vec3 u = s.T / tn;
+  const double d = distanceToVarying(s.r, u);
   if (!std::isfinite(d)) return {INFINITY, true};
   // A hair past the entry into the varying cell, so that the next step starts inside it.
-  return {(d + 1e-7 * mH) / tn, true};
+  const double reach = d + 1e-7 * mH;
+  // A ray gliding along a face between constant and varying cells, leaning into the varying
+  // side by less than the coordinates resolve, meets them at once and never enters them: the
+  // straight hair would repeat without end. Curved steps from here, as in a varying cell.
+  if (!varyingAt(s.r + u * reach)) return {INFINITY, false};
+  return {reach / tn, true};
 }
 
 std::size_t VdbMedium::memoryBytes() const {
