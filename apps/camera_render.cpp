@@ -89,6 +89,7 @@ nlohmann::json renderCameras(const Scene& scene, const CameraLight& light, const
   s.threads = o.threads;
   s.seed = scene.randomSeed;
   s.agree = o.agree;
+  s.share = o.share;
   PhotonMaps maps;
   if (!progressive && light.photons) {
     maps = PhotonMaps::build(*light.photons, needsDirectMap(in, s));

@@ -20,6 +20,7 @@ struct CameraRenderOptions {
   bool quiet = false;
   bool write = true;  ///< false: render only (the processes other than rank 0 under mpiexec)
   std::function<bool(bool)> agree;  ///< RenderSettings::agree (runs over several processes)
+  ProcessShare share;               ///< RenderSettings::share: the pixels split over processes
 };
 
 /// What the cameras read: the photons of one forward pass (k-nearest estimates), or a pass

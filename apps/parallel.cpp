@@ -176,8 +176,8 @@ void Ranks::abort(int code) {
   std::exit(code);
 }
 
-PhotonShare Ranks::photonShare() {
-  PhotonShare s;
+ProcessShare Ranks::share() {
+  ProcessShare s;
   s.rank = gRank;
   s.ranks = gSize;
   const char* fault = std::getenv("GRIN_TEST_FAULT_PROCESS");
@@ -186,6 +186,7 @@ PhotonShare Ranks::photonShare() {
     if (inject) throw Error("injected fault (GRIN_TEST_FAULT_PROCESS)");
     return Ranks::allgather(mine);
   };
+  s.gather = [](const std::string& mine) { return Ranks::gather(mine); };
   return s;
 }
 

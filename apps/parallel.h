@@ -1,6 +1,6 @@
 // The processes of one grin run (docs/mpi.md): under mpiexec, MPI_COMM_WORLD; otherwise (or in
 // a build without MPI) this process alone. The lib knows nothing of MPI: it gets a
-// PhotonShare (grin/light/photon_tracer.h), whose exchange is allgather below.
+// ProcessShare (grin/process_share.h), whose exchanges are allgather and gather below.
 //
 // Faults: a phase that may fail on one process only (reading the scene, checking the outputs)
 // ends with agree(), after which every process throws AgreedError with the first failing
@@ -14,7 +14,7 @@
 #include <vector>
 
 #include "grin/error.h"
-#include "grin/light/photon_tracer.h"
+#include "grin/process_share.h"
 
 namespace grin::apps {
 
@@ -59,10 +59,11 @@ class Ranks {
   /// Bytes this process has sent.
   static double bytesSent();
 
-  /// The photon exchange for renderPhotons: over every process of the run. For the tests of
-  /// faults, the environment variable GRIN_TEST_FAULT_PROCESS=k makes process k throw at its
-  /// first exchange (an exception on one process: the run stops, docs/mpi.md).
-  static PhotonShare photonShare();
+  /// The exchanges for renderPhotons and the cameras: over every process of the run (allgather
+  /// and gather to rank 0). For the tests of faults, the environment variable
+  /// GRIN_TEST_FAULT_PROCESS=k makes process k throw at its first allgather (an exception on one
+  /// process: the run stops, docs/mpi.md).
+  static ProcessShare share();
 };
 
 }  // namespace grin::apps

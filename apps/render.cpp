@@ -216,7 +216,7 @@ int runRender(const RenderOptions& o) {
   ps.photons = o.photons;
   ps.seed = scene.randomSeed;
   ps.threads = o.threads;
-  ps.share = Ranks::photonShare();
+  ps.share = Ranks::share();
   // Photons are kept only for k-nearest camera maps (progressive passes trace their own), and
   // the direct ones only where a camera may read them (not where shadow rays serve everywhere).
   ps.storePhotons = !scene.cameras.empty() && !scene.progressive.enabled;
@@ -282,7 +282,7 @@ int runRender(const RenderOptions& o) {
     p.seed = mix64(scene.randomSeed + 1 + static_cast<std::uint64_t>(pass));
     return renderPhotons(scene, p).photons;
   };
-  const json cameras = renderCameras(scene, light, {o.outDir, o.threads, quiet, writer, Ranks::broadcast});
+  const json cameras = renderCameras(scene, light, {o.outDir, o.threads, quiet, writer, Ranks::broadcast, ps.share});
   const double cameraSeconds = seconds(tCameras);
 
   const EnergyBudget tot = res.total();

@@ -6,8 +6,9 @@ processes swap (docs/benchmarks.md, section 9; docs/mpi.md).
 
 Runs data/scenes/fiber_led.json (receiver, curved rays) at 1, 2, 4 processes x 1, 2 threads:
 strong scaling at a fixed photon count, weak scaling at a fixed count per process; and
-tests/data/mpi_camera.json (progressive photon passes) for the photon-map gather. Every run's
-images are checked bitwise against the 1 x 1 run. Prints a table, writes mpi_scaling.json and
+data/scenes/luneburg_camera.json (240 x 180 pixels split by tiles, progressive photon passes) at
+the same processes x threads, for the camera's speed-up and the bytes gathered. Every run's
+images (camera EXR and PNG too) are checked bitwise against the 1 x 1 run. Prints a table, writes mpi_scaling.json and
 mpi_scaling.png. More processes than cores run oversubscribed: on a machine of C cores the
 figures beyond C processes x threads show the cost of sharing cores, not of MPI.
 """
@@ -30,14 +31,14 @@ def mpiexec(ranks):
     return cmd
 
 
-def render(grin, scene, ranks, threads, photons, out, extra=()):
+def render(grin, scene, ranks, threads, photons, out, extra=(), kinds=(".exr",)):
     shutil.rmtree(out, ignore_errors=True)
     cmd = mpiexec(ranks) + [grin, "render", scene, "-o", out, "--photons", str(photons),
                             "--threads", str(threads), "-q"] + list(extra)
     subprocess.run(cmd, check=True)
     s = json.load(open(os.path.join(out, "summary.json")))
     image = b"".join(open(os.path.join(out, f), "rb").read()
-                     for f in sorted(os.listdir(out)) if f.endswith(".exr"))
+                     for f in sorted(os.listdir(out)) if f.endswith(tuple(kinds)))
     return s, image
 
 
@@ -85,26 +86,39 @@ def main():
         result["weak"].append(row)
         print("%9d %10d %10.3f %12.0f %11.2f" % (ranks, n, t, n / t, base / t))
 
-    # The photon-map gather of progressive camera passes: every process receives every pass's
-    # stored photons (sizeof(Photon) bytes each) from the others.
-    cam = os.path.join(ROOT, "tests", "data", "mpi_camera.json")
+    # Cameras: the pixels split by tiles, the progressive passes' photons split by batches and
+    # gathered by every process (sizeof(Photon) bytes each), the pixels' values gathered on rank 0.
+    cam = os.path.join(ROOT, "data", "scenes", "luneburg_camera.json")
     cam_photons = 20000 if a.quick else 100000
-    passes = 3
-    one, _ = render(a.grin, cam, 1, 1, cam_photons, os.path.join(work, "c1"), ["--passes", str(passes)])
-    two, _ = render(a.grin, cam, 2, 1, cam_photons, os.path.join(work, "c2"), ["--passes", str(passes)])
-    maps = one["cameras"][0]["photon_maps"]
-    stored = sum(maps[m]["photons"] for m in ("caustic", "direct", "global"))
-    result["camera"] = {"scene": cam, "photons_per_pass": cam_photons, "passes": passes,
-                        "stored_photons_largest_pass": stored,
-                        "bytes_received_by_rank_0_two_processes": two["processes"]["bytes_received_by_rank_0"],
-                        "seconds_one_process": one["seconds"]["cameras"],
-                        "seconds_two_processes": two["seconds"]["cameras"]}
+    passes = 2 if a.quick else 3
+    result["camera"] = {"scene": cam, "photons_per_pass": cam_photons, "passes": passes, "runs": []}
+    print("\ncamera: %s, %d passes of %d photons" % (os.path.basename(cam), passes, cam_photons))
+    print("%9s %8s %10s %9s %10s %16s %8s" % ("processes", "threads", "cameras s", "speed-up", "eye paths",
+                                            "bytes to rank 0", "bitwise"))
+    ref_image, base = None, None
+    for ranks, threads in [(1, 1), (2, 1), (4, 1), (1, 2), (2, 2)]:
+        s, image = render(a.grin, cam, ranks, threads, cam_photons, os.path.join(work, "c"),
+                          ["--passes", str(passes)], (".exr", ".png"))
+        t = s["seconds"]["cameras"]
+        ref_image = ref_image or image
+        base = base or t
+        c = s["cameras"][0]
+        row = {"processes": ranks, "threads": threads, "seconds": t, "speedup": base / t,
+               "eye_paths": c["eye_paths"], "pixels": c["resolution"][0] * c["resolution"][1],
+               "bytes_received_by_rank_0": s["processes"]["bytes_received_by_rank_0"],
+               "bitwise_equal": image == ref_image}
+        if ranks == 1 and threads == 1:
+            maps = c["photon_maps"]
+            result["camera"]["stored_photons_largest_pass"] = sum(maps[m]["photons"]
+                                                                  for m in ("caustic", "direct", "global"))
+        result["camera"]["runs"].append(row)
+        print("%9d %8d %10.3f %9.2f %10d %16.0f %8s" % (ranks, threads, t, base / t, row["eye_paths"],
+                                                      row["bytes_received_by_rank_0"], row["bitwise_equal"]))
     c = result["camera"]
-    print("\ncamera passes: %d passes of %d photons, %d stored in the largest pass; rank 0 of 2 received "
-          "%.0f bytes (%.1f bytes per emitted photon); cameras %.2f s (1 process) %.2f s (2)" %
-          (passes, cam_photons, stored, c["bytes_received_by_rank_0_two_processes"],
-           c["bytes_received_by_rank_0_two_processes"] / (cam_photons * (passes + 1)),
-           c["seconds_one_process"], c["seconds_two_processes"]))
+    two = next(r for r in c["runs"] if r["processes"] == 2 and r["threads"] == 1)
+    print("stored photons in the largest pass: %d; rank 0 of 2 received %.0f bytes (%.1f bytes per emitted photon "
+          "and pass, pixels included)" % (c["stored_photons_largest_pass"], two["bytes_received_by_rank_0"],
+                                          two["bytes_received_by_rank_0"] / (cam_photons * passes)))
     shutil.rmtree(work, ignore_errors=True)
 
     js = os.path.join(a.output, "mpi_scaling.json")
@@ -115,7 +129,7 @@ def main():
         import matplotlib
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
-        fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+        fig, ax = plt.subplots(1, 3, figsize=(15, 4))
         for threads, mark in ((1, "o-"), (2, "s-")):
             rows = [r for r in result["strong"] if r["threads"] == threads]
             ax[0].plot([r["processes"] for r in rows], [r["speedup"] for r in rows], mark,
@@ -132,12 +146,21 @@ def main():
         ax[1].set_xlabel("processes (1 thread each)")
         ax[1].set_ylabel("time(1) / time(N)")
         ax[1].set_title("weak: %d photons a process" % per_rank)
+        for threads, mark in ((1, "o-"), (2, "s-")):
+            rows = [r for r in result["camera"]["runs"] if r["threads"] == threads]
+            ax[2].plot([r["processes"] for r in rows], [r["speedup"] for r in rows], mark,
+                       label="%d thread%s a process" % (threads, "s" if threads > 1 else ""))
+        ax[2].axvline(cores, color="grey", lw=0.8, ls=":")
+        ax[2].set_xlabel("processes (mpiexec -n)")
+        ax[2].set_ylabel("camera speed-up against 1 x 1")
+        ax[2].set_title("camera: %d passes of %d photons" % (passes, cam_photons))
+        ax[2].legend()
         fig.tight_layout()
         fig.savefig(png, dpi=100)
         print("wrote %s, %s" % (js, png))
     except ImportError:
         print("wrote %s (no matplotlib: no chart)" % js)
-    if not all(r["bitwise_equal"] for r in result["strong"]):
+    if not all(r["bitwise_equal"] for r in result["strong"] + result["camera"]["runs"]):
         print("error: an image differs from the 1 x 1 run", file=sys.stderr)
         return 1
     return 0

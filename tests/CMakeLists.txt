@@ -109,11 +109,20 @@ if(GRIN_BUILD_VTK AND GRIN_MPI AND MPIEXEC_EXECUTABLE)
       add_test(NAME mpi.render_stepped_fiber_led_n${ranks}_t${threads}
                COMMAND ${_grin_mpi_run} same ${ranks} ${threads} --
                        render ${_grin_scenes}/stepped_fiber_led.json -o OUT --photons 10000 --paths 20)
+      # Cameras: pixels split by tiles, progressive photon passes shared by the processes.
+      add_test(NAME mpi.render_camera_n${ranks}_t${threads}
+               COMMAND ${_grin_mpi_run} same ${ranks} ${threads} --
+                       render ${CMAKE_CURRENT_SOURCE_DIR}/data/mpi_camera.json -o OUT --photons 20000 --passes 3)
     endforeach()
-    # Cameras: progressive photon passes shared by the processes.
-    add_test(NAME mpi.render_camera_n${ranks}
-             COMMAND ${_grin_mpi_run} same ${ranks} 1 --
-                     render ${CMAKE_CURRENT_SOURCE_DIR}/data/mpi_camera.json -o OUT --photons 20000 --passes 3)
+    if(ranks GREATER 1)
+      # The quality stop (sums over the pixels formed by tiles) and k-nearest estimates.
+      add_test(NAME mpi.render_camera_quality_n${ranks}
+               COMMAND ${_grin_mpi_run} same ${ranks} 2 --
+                       render ${CMAKE_CURRENT_SOURCE_DIR}/data/mpi_camera.json -o OUT --photons 10000 --quality 0.3)
+      add_test(NAME mpi.render_camera_knearest_n${ranks}
+               COMMAND ${_grin_mpi_run} same ${ranks} 2 --
+                       render ${CMAKE_CURRENT_SOURCE_DIR}/data/mpi_camera.json -o OUT --photons 20000 --k-nearest)
+    endif()
     add_test(NAME mpi.trace_fiber_n${ranks}
              COMMAND ${_grin_mpi_run} same ${ranks} 2 -- trace ${_grin_scenes}/fiber.json -o OUT.vtp)
     add_test(NAME mpi.trace_fiber_pvtp_n${ranks}
@@ -125,4 +134,18 @@ if(GRIN_BUILD_VTK AND GRIN_MPI AND MPIEXEC_EXECUTABLE)
   add_test(NAME mpi.fault_exception COMMAND ${_grin_mpi_run} exception ${_grin_scenes}/fiber_led.json)
   add_test(NAME mpi.fault_killed COMMAND ${_grin_mpi_run} killed ${_grin_scenes}/fiber_led.json)
   set_tests_properties(mpi.fault_bad_input mpi.fault_exception mpi.fault_killed PROPERTIES TIMEOUT 180)
+endif()
+
+# A grin built without MPI refuses to run as several processes under mpiexec (each would run
+# the whole job into the same files): a clear message once, exit 1, no output.
+if(GRIN_BUILD_VTK AND NOT GRIN_MPI)
+  find_program(GRIN_MPIEXEC NAMES mpiexec)
+  if(GRIN_MPIEXEC)
+    find_package(Python3 COMPONENTS Interpreter)
+    add_test(NAME mpi.refused_without_mpi
+             COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/mpi/mpi_runs.py
+                     $<TARGET_FILE:grin> ${GRIN_MPIEXEC} ${CMAKE_CURRENT_BINARY_DIR}/mpi
+                     refused ${PROJECT_SOURCE_DIR}/data/scenes/fiber_led.json)
+    set_tests_properties(mpi.refused_without_mpi PROPERTIES TIMEOUT 120)
+  endif()
 endif()

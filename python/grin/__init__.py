@@ -417,13 +417,19 @@ class RenderResult:
                 f"{self.stats['photons']} photons, seed {self.seed}>")
 
 
-def render(scene, photons=100000, *, seed=None, threads=0, progress=None):
+def render(scene, photons=100000, *, seed=None, threads=0, progress=None, share=None):
     """Traces photons from the scene's sources to its receivers (the light of `grin render`).
 
     seed: the random seed (default: the scene's); the result depends on it and on `photons`
     only, never on `threads`. progress(done, total) is called now and then (an exception it
-    raises stops the run and is re-raised). Returns a RenderResult.
+    raises stops the run and is re-raised). share: the processes of a run split over several
+    (docs/mpi.md), an object with `rank`, `ranks`, `allgather(bytes) -> list of bytes` (every
+    process's, in rank order) and `gather(bytes)` (the same on rank 0, [] elsewhere; or None),
+    called by every process together: each traces its share of the photon batches, and rank 0's
+    result is bitwise the one-process result (the other processes' images are zero when there
+    is a gather). grin.vtk.controller_share makes one over VTK's vtkMultiProcessController.
+    Returns a RenderResult.
     """
     native = scene._native if isinstance(scene, Scene) else scene
     return RenderResult(_require_native().render(native, int(photons), seed, int(threads),
-                                                 progress))
+                                                 progress, share))

@@ -171,6 +171,56 @@ def receiver_to_image_data(receiver):
     return img
 
 
+class ControllerShare:
+    """The processes of a split run (grin.render's `share`, docs/mpi.md) over VTK's
+    vtkMultiProcessController (pvbatch and pvserver under mpiexec): rank, ranks and an
+    allgather of bytes (the controller's AllGather of the lengths, then AllGatherV of the
+    bytes). No gather: every process gets the whole result, as ParaView's pieces of an image
+    source each expect."""
+
+    def __init__(self, controller):
+        self.controller = controller
+        self.rank = controller.GetLocalProcessId()
+        self.ranks = controller.GetNumberOfProcesses()
+        self.gather = None
+
+    def allgather(self, mine):
+        core, _, ns = _vtk()
+        length = core.vtkIdTypeArray()
+        length.InsertNextValue(len(mine))
+        lengths = core.vtkIdTypeArray()
+        self.controller.AllGather(length, lengths)
+        sizes = [int(lengths.GetValue(k)) for k in range(self.ranks)]
+        send = core.vtkUnsignedCharArray()
+        send.SetNumberOfTuples(len(mine))
+        if mine:
+            ns.vtk_to_numpy(send)[:] = np.frombuffer(mine, dtype=np.uint8)
+        recv = core.vtkUnsignedCharArray()
+        self.controller.AllGatherV(send, recv)
+        data = ns.vtk_to_numpy(recv).tobytes() if sum(sizes) else b""
+        if len(data) != sum(sizes):
+            raise RuntimeError(f"allgather: {len(data)} bytes, not {sum(sizes)}")
+        out, at = [], 0
+        for n in sizes:
+            out.append(data[at:at + n])
+            at += n
+        return out
+
+
+def controller_share(controller=None):
+    """A ControllerShare over `controller` (default: VTK's global controller) when it runs
+    several processes; else None (one process: nothing to share)."""
+    if controller is None:
+        try:
+            from vtkmodules.vtkParallelCore import vtkMultiProcessController
+        except ImportError:
+            return None
+        controller = vtkMultiProcessController.GetGlobalController()
+    if controller is None or controller.GetNumberOfProcesses() <= 1:
+        return None
+    return ControllerShare(controller)
+
+
 _LAZY = {"RayTracer": lambda: _make_ray_tracer(), "VdbReader": lambda: _make_vdb_reader(),
          "Receiver": lambda: _make_receiver(), "FieldRayTracer": lambda: _make_field_tracer(),
          "Schlieren": lambda: _make_schlieren()}
@@ -588,7 +638,9 @@ def _make_receiver():
 
         Properties: FileName (the scene JSON, with sources and receivers), NumberOfPhotons
         (default 100000), Seed (None: the scene's), NumberOfThreads (0: all cores; the image
-        does not depend on it), ReceiverName (None: the first). The output is
+        does not depend on it), ReceiverName (None: the first), ShareProcesses (default on:
+        under mpiexec the processes of VTK's global controller split the photons, each gets
+        the whole image, bitwise the one-process one; field array GrinProcesses says how many). The output is
         grin.vtk.receiver_to_image_data of that receiver; the run's energy budget is kept in
         LastResult. On failure it reports the error through VTK, keeps it in LastError and
         returns 0.
@@ -601,8 +653,17 @@ def _make_receiver():
             self._seed = None
             self._threads = 0
             self._receiver = None
+            self._share = True
             self.LastError = None
             self.LastResult = None
+
+        def SetShareProcesses(self, on):
+            """Whether the photons are split over the processes of VTK's global controller
+            (default on; off: every process traces them all)."""
+            self._set("_share", bool(on))
+
+        def GetShareProcesses(self):
+            return self._share
 
         def SetNumberOfPhotons(self, n):
             self._set("_photons", int(n))
@@ -636,8 +697,12 @@ def _make_receiver():
                 if not self._file:
                     raise ValueError("Receiver: no scene file (SetFileName)")
                 scene = grin.Scene.load(self._file)
+                # Under mpiexec (pvbatch, pvserver) each process traces its share of the
+                # photons; every process gets the whole image (docs/mpi.md).
+                share = controller_share() if self._share else None
                 result = grin.render(scene, self._photons, seed=self._seed, threads=self._threads,
-                                     progress=lambda done, total: self.UpdateProgress(done / total))
+                                     progress=lambda done, total: self.UpdateProgress(done / total),
+                                     share=share)
                 if not result.receivers:
                     raise grin.GrinError(f"{self._file}: the scene has no receiver")
                 rec = (result.receivers[0] if self._receiver is None
@@ -645,6 +710,11 @@ def _make_receiver():
                 self.LastResult = result
                 out = dm.vtkImageData.GetData(outInfo)
                 out.ShallowCopy(receiver_to_image_data(rec))
+                core, _, _ = _vtk()
+                procs = core.vtkIntArray()
+                procs.SetName("GrinProcesses")  # the processes that traced the photons
+                procs.InsertNextValue(share.ranks if share else 1)
+                out.GetFieldData().AddArray(procs)
             except Exception as e:  # reported through VTK, as a C++ filter would
                 return self._fail(e)
             return 1

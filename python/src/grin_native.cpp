@@ -416,9 +416,39 @@ py::dict budgetDict(const grin::EnergyBudget& b) {
   return d;
 }
 
+/// The processes of a run (grin::ProcessShare) over a Python object with `rank`, `ranks`,
+/// `allgather(bytes) -> [bytes]` and optionally `gather(bytes) -> [bytes]` (the ParaView plugin's
+/// over vtkMultiProcessController, grin.vtk). The exchanges take the GIL; an exception they
+/// raise becomes a grin::Error with its message (the run stops on this process).
+grin::ProcessShare pythonShare(const py::object& share) {
+  grin::ProcessShare s;
+  if (share.is_none()) return s;
+  s.rank = share.attr("rank").cast<int>();
+  s.ranks = share.attr("ranks").cast<int>();
+  if (s.ranks < 1 || s.rank < 0 || s.rank >= s.ranks)
+    throw py::value_error("share: rank must be in [0, ranks) and ranks >= 1");
+  auto call = [](py::object fn) {
+    return [fn](const std::string& mine) {
+      py::gil_scoped_acquire gil;
+      try {
+        std::vector<std::string> out;
+        for (const py::handle& b : fn(py::bytes(mine))) out.push_back(b.cast<std::string>());
+        return out;
+      } catch (py::error_already_set& e) {
+        throw grin::Error(std::string("process exchange: ") + e.what());
+      } catch (const py::cast_error& e) {
+        throw grin::Error(std::string("process exchange: not a list of bytes: ") + e.what());
+      }
+    };
+  };
+  s.allgather = call(share.attr("allgather"));
+  if (py::hasattr(share, "gather") && !share.attr("gather").is_none()) s.gather = call(share.attr("gather"));
+  return s;
+}
+
 /// Forward photon tracing from the scene's sources to its receivers (grin::renderPhotons).
 py::dict render(const ScenePtr& scene, std::int64_t photons, std::optional<std::uint64_t> seed,
-                int threads, const py::object& progress) {
+                int threads, const py::object& progress, const py::object& share) {
   if (!scene) throw py::value_error("scene must be a grin scene");
   if (photons <= 0) throw py::value_error("photons: must be > 0");
   if (threads < 0) throw py::value_error("threads: must be >= 0 (0: all cores)");
@@ -429,6 +459,7 @@ py::dict render(const ScenePtr& scene, std::int64_t photons, std::optional<std::
   settings.seed = seed ? *seed : scene->randomSeed;
   settings.threads = threads;
   settings.storePhotons = false;
+  settings.share = pythonShare(share);
   std::exception_ptr callbackError;
   settings.progress = progressCallback<std::int64_t>(progress, callbackError);
   grin::RenderResult result;
@@ -620,9 +651,11 @@ PYBIND11_MODULE(_native, m) {
 
   m.def("render", &render, py::arg("scene"), py::arg("photons") = 100000,
         py::arg("seed") = py::none(), py::arg("threads") = 0, py::arg("progress") = py::none(),
+        py::arg("share") = py::none(),
         "Traces photons from the scene's sources; returns receivers (irradiance W/m^2, "
         "illuminance lux, one-sigma noise, (ny, nx) arrays with their grid), the energy budget "
-        "per source and in total, and counts. The result depends on the seed only.");
+        "per source and in total, and counts. The result depends on the seed only. share: the "
+        "processes of a split run (rank, ranks, allgather, gather; the result whole on rank 0).");
 
   m.def(
       "read_vdb",

@@ -8,6 +8,7 @@ a killed process: non-zero exit, a message naming the process, and no output lef
   mpi_runs.py GRIN MPIEXEC WORK bad-input SCENE BAD_SCENE
   mpi_runs.py GRIN MPIEXEC WORK exception SCENE
   mpi_runs.py GRIN MPIEXEC WORK killed SCENE
+  mpi_runs.py GRIN MPIEXEC WORK refused SCENE   (a grin built without MPI, under mpiexec -n 2)
 
 In COMMAND ARGS, the word OUT stands for the output (a folder for render, a file for trace).
 """
@@ -21,7 +22,7 @@ import time
 
 # Fields of summary.json that describe how the run went, not what it computed.
 RUN_FIELDS = {"seconds", "photons_per_second", "peak_memory_MB", "threads", "processes",
-              "render_seconds"}
+              "render_seconds", "build_seconds"}
 
 
 def launcher(mpiexec, ranks):
@@ -193,6 +194,25 @@ def killed(grin, mpiexec, work, scene):
     expect_clean_failure(r, out, [])
 
 
+def refused(grin, mpiexec, work, scene):
+    """A grin without MPI started as 2 processes: each would run the whole job into the same
+    files, so it must refuse (rank 0 says why, once), exit non-zero and write nothing; as one
+    process under mpiexec it runs as usual."""
+    out = os.path.join(work, "refused")
+    shutil.rmtree(out, ignore_errors=True)
+    cmd = launcher(mpiexec, 2) + [grin, "render", scene, "-o", out, "--photons", "2000", "-q"]
+    r = run(cmd, timeout=120)
+    expect_clean_failure(r, out, ["built without MPI", "2 processes"])
+    if r.stderr.count("built without MPI") != 1:
+        fail("the message should come once (from rank 0):\n" + r.stderr)
+    r = run(launcher(mpiexec, 1) + [grin, "render", scene, "-o", out, "--photons", "2000", "-q"], timeout=120)
+    if r.returncode != 0 or not os.path.isfile(os.path.join(out, "summary.json")):
+        fail("one process under mpiexec did not run:\n" + r.stdout + r.stderr)
+    if json.load(open(os.path.join(out, "summary.json")))["processes"]["ranks"] != 1:
+        fail("summary.json does not say 1 process")
+    print("one process under mpiexec ran as usual")
+
+
 def main():
     grin, mpiexec, work, what = sys.argv[1:5]
     os.makedirs(work, exist_ok=True)
@@ -208,6 +228,8 @@ def main():
         exception(grin, mpiexec, work, rest[0])
     elif what == "killed":
         killed(grin, mpiexec, work, rest[0])
+    elif what == "refused":
+        refused(grin, mpiexec, work, rest[0])
     else:
         fail("unknown check " + what)
 

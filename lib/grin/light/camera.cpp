@@ -448,6 +448,124 @@ double meanOf(const std::vector<double>& v) {
   return v.empty() ? 0.0 : m / v.size();
 }
 
+// Pixels split over processes -------------------------------------------------------------------
+// Fixed tiles of kCameraTile x kCameraTile pixels, numbered row by row; tile t belongs to process
+// t mod ranks (neighbouring tiles cost alike: the round robin balances them). A process's pixels
+// are its tiles' pixels in tile order, each tile row by row: the order in which its values
+// travel. A pixel's values depend only on its index and the seed, so the split changes none.
+
+class PixelSplit {
+ public:
+  PixelSplit(const Camera& c, const ProcessShare& share)
+      : mW(c.width), mH(c.height), mAcross((c.width + kCameraTile - 1) / kCameraTile),
+        mDown((c.height + kCameraTile - 1) / kCameraTile), mRank(share.split() ? share.rank : 0),
+        mRanks(share.split() ? share.ranks : 1) {
+    if (mRank < 0 || mRank >= mRanks) throw Error("camera: process " + std::to_string(mRank) + " of " + std::to_string(mRanks));
+    mMine = pixelsOf(mRank);
+  }
+  int tiles() const { return mAcross * mDown; }
+  int ranks() const { return mRanks; }
+  int rank() const { return mRank; }
+  int owner(int tile) const { return tile % mRanks; }
+  /// Appends the pixels of tile t, row by row.
+  void tilePixels(int t, std::vector<std::size_t>& out) const {
+    const int x0 = (t % mAcross) * kCameraTile, y0 = (t / mAcross) * kCameraTile;
+    for (int y = y0; y < std::min(mH, y0 + kCameraTile); ++y)
+      for (int x = x0; x < std::min(mW, x0 + kCameraTile); ++x) out.push_back(std::size_t(y) * mW + x);
+  }
+  std::vector<std::size_t> pixelsOf(int r) const {
+    std::vector<std::size_t> out;
+    for (int t = r; t < tiles(); t += mRanks) tilePixels(t, out);
+    return out;
+  }
+  const std::vector<std::size_t>& mine() const { return mMine; }
+
+ private:
+  int mW, mH, mAcross, mDown, mRank, mRanks;
+  std::vector<std::size_t> mMine;
+};
+
+/// Sums over every pixel of the image, formed in a fixed order whatever the processes: per tile
+/// (its pixels row by row) by the tile's owner, then over the tiles in tile order on every
+/// process. `f(pixels of a tile, sums)` adds the tile's pixels into sums[0..k).
+template <class F>
+std::vector<double> tileTotals(const PixelSplit& split, const ProcessShare& share, int k, const F& f) {
+  std::vector<double> perTile(std::size_t(split.tiles()) * k, 0.0);
+  std::vector<std::size_t> px;
+  std::string mine;
+  for (int t = split.rank(); t < split.tiles(); t += split.ranks()) {
+    px.clear();
+    split.tilePixels(t, px);
+    double* sums = perTile.data() + std::size_t(t) * k;
+    f(px, sums);
+    for (int j = 0; j < k; ++j) putBytes(mine, sums[j]);
+  }
+  if (split.ranks() > 1) {
+    const std::vector<std::string> all = share.allgather(mine);
+    if (all.size() != std::size_t(split.ranks())) throw Error("camera exchange: messages of " + std::to_string(all.size()) + " processes");
+    for (int r = 0; r < split.ranks(); ++r) {
+      if (r == split.rank()) continue;
+      ByteReader in{all[r]};
+      for (int t = r; t < split.tiles(); t += split.ranks())
+        for (int j = 0; j < k; ++j) perTile[std::size_t(t) * k + j] = in.get<double>();
+    }
+  }
+  std::vector<double> total(k, 0.0);
+  for (int t = 0; t < split.tiles(); ++t)
+    for (int j = 0; j < k; ++j) total[j] += perTile[std::size_t(t) * k + j];
+  return total;
+}
+
+/// Counts summed over the processes (integers: the order does not matter), on every process.
+std::vector<std::int64_t> sumCounts(const PixelSplit& split, const ProcessShare& share, std::vector<std::int64_t> c) {
+  if (split.ranks() <= 1) return c;
+  std::string mine;
+  for (std::int64_t v : c) putBytes(mine, v);
+  const std::vector<std::string> all = share.allgather(mine);
+  if (all.size() != std::size_t(split.ranks())) throw Error("camera exchange: messages of " + std::to_string(all.size()) + " processes");
+  std::fill(c.begin(), c.end(), 0);
+  for (const std::string& m : all) {
+    ByteReader in{m};
+    for (std::int64_t& v : c) v += in.get<std::int64_t>();
+  }
+  return c;
+}
+
+/// The values of every process's pixels on rank 0: per pixel of this process (in its order) the
+/// entry of each array, then each list whole (radii: the figures drawn from them do not depend
+/// on their order). On rank 0 the other processes' pixels are filled in and their lists appended.
+void gatherPixels(const PixelSplit& split, const ProcessShare& share, const std::vector<std::vector<double>*>& arrays,
+                  const std::vector<std::vector<std::pair<double, double>>*>& lists) {
+  if (split.ranks() <= 1) return;
+  std::string mine;
+  for (std::size_t p : split.mine())
+    for (const auto* a : arrays) putBytes(mine, (*a)[p]);
+  for (const auto* l : lists) {
+    putBytes(mine, static_cast<std::uint64_t>(l->size()));
+    for (const auto& v : *l) {
+      putBytes(mine, v.first);
+      putBytes(mine, v.second);
+    }
+  }
+  const std::vector<std::string> all = share.toRoot(mine);
+  if (all.empty()) return;  // not rank 0
+  if (all.size() != std::size_t(split.ranks())) throw Error("camera exchange: messages of " + std::to_string(all.size()) + " processes");
+  for (int r = 0; r < split.ranks(); ++r) {
+    if (r == split.rank()) continue;
+    ByteReader in{all[r]};
+    for (std::size_t p : split.pixelsOf(r))
+      for (auto* a : arrays) (*a)[p] = in.get<double>();
+    for (auto* l : lists) {
+      const auto n = in.get<std::uint64_t>();
+      if (n > (all[r].size() - in.at) / (2 * sizeof(double))) throw Error("camera exchange: a truncated message");
+      for (std::uint64_t j = 0; j < n; ++j) {
+        const double a = in.get<double>();
+        l->push_back({a, in.get<double>()});
+      }
+    }
+  }
+}
+
 }  // namespace
 
 bool needsDirectMap(const RenderInputs& in, const RenderSettings& s) {
@@ -472,7 +590,11 @@ CameraImage renderCamera(const Camera& camera, const RenderInputs& in, const Ren
   for (auto& v : photonSd) v.assign(pixels, 0.0);
   // (radius, footprint) of each lookup that found photons, per part, per pixel (merged after).
   std::vector<std::array<std::vector<std::pair<double, double>>, kImageParts>> radii(pixels);
-  forPixels(pixels, s.threads, progress, [&](std::size_t p) {
+  // This process's pixels (all of them in a run of one process).
+  const PixelSplit split(camera, s.share);
+  const std::vector<std::size_t>& mine = split.mine();
+  forPixels(mine.size(), s.threads, progress, [&](std::size_t i) {
+    const std::size_t p = mine[i];
     const int px = static_cast<int>(p % camera.width), py = static_cast<int>(p / camera.width);
     double sum[kImageParts] = {0, 0, 0, 0};
     auto& c = counts[p];
@@ -515,29 +637,46 @@ CameraImage renderCamera(const Camera& camera, const RenderInputs& in, const Ren
       photonSd[k][p] /= camera.samples;  // the samples of a pixel share photons: not independent
     }
   });
-  for (const auto& c : counts) {
-    img.eyePaths += c[0];
-    img.diffuseHits += c[1];
-    img.shadowRays += c[2];
-    img.mapLookups += c[3];
-    img.droppedPaths += c[4];
+  std::vector<std::int64_t> counted(5, 0);
+  for (std::size_t p : mine)
+    for (int k = 0; k < 5; ++k) counted[k] += counts[p][k];
+  counted = sumCounts(split, s.share, counted);
+  img.eyePaths = counted[0];
+  img.diffuseHits = counted[1];
+  img.shadowRays = counted[2];
+  img.mapLookups = counted[3];
+  img.droppedPaths = counted[4];
+  // Per part and pixel: the spread of the eye samples and the photons' noise; with the radii,
+  // gathered on rank 0, which forms the figures over the whole image.
+  std::array<std::vector<double>, kImageParts> vs;
+  std::array<std::vector<std::pair<double, double>>, kImageParts> rf;
+  for (int q = 0; q < kImageParts; ++q) {
+    vs[q].assign(pixels, 0.0);
+    for (std::size_t p : mine) {
+      vs[q][p] = spread[q].variance(p, camera.samples);
+      rf[q].insert(rf[q].end(), radii[p][q].begin(), radii[p][q].end());
+    }
   }
+  std::vector<std::vector<double>*> arrays;
+  std::vector<std::vector<std::pair<double, double>>*> lists;
+  for (int q = 0; q < kImageParts; ++q) {
+    arrays.push_back(&img.parts[q]);
+    arrays.push_back(&vs[q]);
+    arrays.push_back(&photonSd[q]);
+    lists.push_back(&rf[q]);
+  }
+  gatherPixels(split, s.share, arrays, lists);
   for (int q = 0; q < kImageParts; ++q) {
     PartConvergence& cv = img.convergence[q];
     cv.photonMap = in.maps && q != DirectVision;
     cv.mean = meanOf(img.parts[q]);
-    std::vector<double> vs(pixels), vp(pixels);
-    for (std::size_t p = 0; p < pixels; ++p) {
-      vs[p] = spread[q].variance(p, camera.samples);
-      vp[p] = photonSd[q][p] * photonSd[q][p];
-    }
-    cv.noiseSamples = relativeNoise(img.parts[q], vs);
+    std::vector<double> vp(pixels);
+    for (std::size_t p = 0; p < pixels; ++p) vp[p] = photonSd[q][p] * photonSd[q][p];
+    cv.noiseSamples = relativeNoise(img.parts[q], vs[q]);
     cv.noisePhotons = relativeNoise(img.parts[q], vp);
     img.photonSigma[q] = photonSd[q];
-    std::vector<std::pair<double, double>> rf;
-    for (auto& r : radii) rf.insert(rf.end(), r[q].begin(), r[q].end());
-    cv.points = static_cast<std::int64_t>(rf.size());
-    radiusFigures(cv, rf);
+    cv.points = static_cast<std::int64_t>(rf[q].size());
+    radiusFigures(cv, rf[q]);
   }
   img.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return img;
@@ -587,7 +726,11 @@ CameraImage renderCameraProgressive(const Camera& camera, const RenderInputs& in
   std::vector<std::array<std::int64_t, 4>> counts(pixels, {0, 0, 0, 0});
   std::vector<SampleSpread> spread(kImageParts, SampleSpread(pixels));
   std::vector<std::vector<double>> shadowSample(pixels);  // shadow-ray direct light per sample
-  forPixels(pixels, s.threads, {}, [&](std::size_t p) {
+  // This process's pixels (all of them in a run of one process).
+  const PixelSplit split(camera, s.share);
+  const std::vector<std::size_t>& mine = split.mine();
+  forPixels(mine.size(), s.threads, {}, [&](std::size_t i) {
+    const std::size_t p = mine[i];
     const int px = static_cast<int>(p % camera.width), py = static_cast<int>(p / camera.width);
     double dv = 0, dl = 0;
     shadowSample[p].assign(camera.samples, 0.0);
@@ -617,15 +760,18 @@ CameraImage renderCameraProgressive(const Camera& camera, const RenderInputs& in
     img.parts[DirectVision][p] = dv / camera.samples;
     img.parts[DirectLight][p] = dl / camera.samples;
   });
-  bool readsDirect = false;
-  for (const auto& pp : points)
-    for (const Point& pt : pp) readsDirect = readsDirect || !pt.hit.shadowed;
-  for (const auto& c : counts) {
-    img.eyePaths += c[0];
-    img.diffuseHits += c[1];
-    img.shadowRays += c[2];
-    img.droppedPaths += c[3];
+  // Counts over every process, and whether any point reads the direct map.
+  std::vector<std::int64_t> counted(5, 0);
+  for (std::size_t p : mine) {
+    for (int k = 0; k < 4; ++k) counted[k] += counts[p][k];
+    for (const Point& pt : points[p]) counted[4] += !pt.hit.shadowed;
   }
+  counted = sumCounts(split, s.share, counted);
+  img.eyePaths = counted[0];
+  img.diffuseHits = counted[1];
+  img.shadowRays = counted[2];
+  img.droppedPaths = counted[3];
+  const bool readsDirect = counted[4] > 0;
 
   // Photon passes: each point's radius shrinks as its statistics grow. Per pixel and map, the
   // sums of the passes' own estimates and of their squares give the noise of their mean.
@@ -635,14 +781,21 @@ CameraImage renderCameraProgressive(const Camera& camera, const RenderInputs& in
     e2[m].assign(pixels, 0.0);
   }
   const double fallback = 0.05 * in.bounds.diagonal();  // automatic radius without photons near
-  auto noiseOf = [&](int m, int passes) {  // relative noise of map m's part after `passes`
-    double v = 0, e = 0;
-    for (std::size_t p = 0; p < pixels; ++p) {
-      const double a = e1[m][p] / passes;
-      v += a;
-      e += std::sqrt(std::fmax(0.0, e2[m][p] / passes - a * a) / (passes - 1));
-    }
-    return v > 0 ? e / v : 0.0;
+  // The quality test's sums over the pixels (tileTotals: the same on every process): the mean
+  // of the parts known without photons, fixed after the eye pass (computed when first needed),
+  // and per map after `passes`: the sum of the passes' estimates, of their means and of the
+  // noise of their means (relative noise of the part: the last over the second).
+  std::vector<double> exact;
+  auto passSums = [&](int passes) {
+    return tileTotals(split, s.share, 9, [&](const std::vector<std::size_t>& px, double* o) {
+      for (int m = 0; m < 3; ++m)
+        for (std::size_t p : px) {
+          const double a = e1[m][p] / passes;
+          o[3 * m] += e1[m][p];
+          o[3 * m + 1] += a;
+          o[3 * m + 2] += std::sqrt(std::fmax(0.0, e2[m][p] / passes - a * a) / (passes - 1));
+        }
+    });
   };
   const int limit = ps.passes > 0 ? ps.passes : ps.maxPasses;
   for (int i = 0;; ++i) {
@@ -653,7 +806,8 @@ CameraImage renderCameraProgressive(const Camera& camera, const RenderInputs& in
       img.passMapPhotons[m] = std::max(img.passMapPhotons[m], map[m]->size());
       img.passMapBytes[m] = std::max(img.passMapBytes[m], map[m]->memoryBytes());
     }
-    forPixels(pixels, s.threads, {}, [&](std::size_t p) {
+    forPixels(mine.size(), s.threads, {}, [&](std::size_t j) {
+      const std::size_t p = mine[j];
       double e[3] = {0, 0, 0};
       for (Point& pt : points[p])
         for (int m = 0; m < 3; ++m) {
@@ -700,16 +854,22 @@ CameraImage renderCameraProgressive(const Camera& camera, const RenderInputs& in
     }
     if (done >= std::max(2, ps.minPasses) && ps.quality > 0) {
       // Parts below 1% of the image's mean radiance are not held to the target.
-      double total = meanOf(img.parts[DirectVision]) + meanOf(img.parts[DirectLight]), part[3];
+      if (exact.empty())
+        exact = tileTotals(split, s.share, 2, [&](const std::vector<std::size_t>& px, double* o) {
+          for (std::size_t p : px) o[0] += img.parts[DirectVision][p];
+          for (std::size_t p : px) o[1] += img.parts[DirectLight][p];
+        });
+      const std::vector<double> sums = passSums(done);
+      double total = exact[0] / double(pixels) + exact[1] / double(pixels), part[3];
       for (int m = 0; m < 3; ++m) {
-        part[m] = 0;
-        for (std::size_t p = 0; p < pixels; ++p) part[m] += e1[m][p];
-        part[m] /= double(pixels) * done;
+        part[m] = sums[3 * m] / (double(pixels) * done);
         total += part[m];
       }
       bool met = true;
-      for (int m = 0; m < 3 && met; ++m)
-        if (part[m] > 0.01 * total && noiseOf(m, done) > ps.quality) met = false;
+      for (int m = 0; m < 3 && met; ++m) {
+        const double v = sums[3 * m + 1], e = sums[3 * m + 2];
+        if (part[m] > 0.01 * total && (v > 0 ? e / v : 0.0) > ps.quality) met = false;
+      }
       if (met) {
         img.stopReason = "quality";
         break;
@@ -717,9 +877,16 @@ CameraImage renderCameraProgressive(const Camera& camera, const RenderInputs& in
     }
   }
 
-  // The image, the spread of its eye samples, and the radii reached.
+  // The image, the spread of its eye samples, the photons' noise and the radii reached: per
+  // pixel of this process, then gathered on rank 0, which forms the figures over the image.
+  const int done = img.passes;
   std::array<std::vector<std::pair<double, double>>, 3> rf;
-  for (std::size_t p = 0; p < pixels; ++p) {
+  std::array<std::vector<double>, kImageParts> vs, vp;
+  for (int q = 0; q < kImageParts; ++q) {
+    vs[q].assign(pixels, 0.0);
+    vp[q].assign(pixels, 0.0);
+  }
+  for (std::size_t p : mine) {
     std::vector<std::array<double, 3>> perSample(camera.samples, {0, 0, 0});
     for (const Point& pt : points[p])
       for (int m = 0; m < 3; ++m) {
@@ -735,25 +902,31 @@ CameraImage renderCameraProgressive(const Camera& camera, const RenderInputs& in
         spread[maps3[m]].add(p, v);
       }
     }
+    for (int q = 0; q < kImageParts; ++q) {
+      const int m = q == Caustic ? 0 : q == DirectLight ? 1 : q == Secondary ? 2 : -1;
+      vs[q][p] = spread[q].variance(p, camera.samples);
+      if (m >= 0 && done > 1) {
+        const double a = e1[m][p] / done;
+        vp[q][p] = std::fmax(0.0, e2[m][p] / done - a * a) / (done - 1);
+      }
+    }
   }
-  const int done = img.passes;
+  std::vector<std::vector<double>*> arrays;
+  for (int q = 0; q < kImageParts; ++q) {
+    arrays.push_back(&img.parts[q]);
+    arrays.push_back(&vs[q]);
+    arrays.push_back(&vp[q]);
+  }
+  gatherPixels(split, s.share, arrays, {&rf[0], &rf[1], &rf[2]});
   for (int q = 0; q < kImageParts; ++q) {
     PartConvergence& cv = img.convergence[q];
     const int m = q == Caustic ? 0 : q == DirectLight ? 1 : q == Secondary ? 2 : -1;
     cv.photonMap = m >= 0 && (m != 1 || readsDirect);
     cv.mean = meanOf(img.parts[q]);
-    std::vector<double> vs(pixels), vp(pixels, 0.0);
-    for (std::size_t p = 0; p < pixels; ++p) {
-      vs[p] = spread[q].variance(p, camera.samples);
-      if (m >= 0 && done > 1) {
-        const double a = e1[m][p] / done;
-        vp[p] = std::fmax(0.0, e2[m][p] / done - a * a) / (done - 1);
-      }
-    }
-    cv.noiseSamples = relativeNoise(img.parts[q], vs);
-    cv.noisePhotons = relativeNoise(img.parts[q], vp);
+    cv.noiseSamples = relativeNoise(img.parts[q], vs[q]);
+    cv.noisePhotons = relativeNoise(img.parts[q], vp[q]);
     img.photonSigma[q].resize(pixels);
-    for (std::size_t p = 0; p < pixels; ++p) img.photonSigma[q][p] = std::sqrt(vp[p]);
+    for (std::size_t p = 0; p < pixels; ++p) img.photonSigma[q][p] = std::sqrt(vp[q][p]);
     if (m >= 0) {
       cv.points = static_cast<std::int64_t>(rf[m].size());
       radiusFigures(cv, rf[m]);

@@ -13,7 +13,7 @@
 /// n_pt the index where the luminance is formed (L / n^2 is conserved along a lossless ray).
 ///
 /// Every random draw of sample s of pixel p comes from CounterRng(seed, p * samples + s): an
-/// image is a function of the seed, never of the thread count.
+/// image is a function of the seed, never of the thread count or the processes.
 #pragma once
 
 #include <array>
@@ -24,6 +24,7 @@
 #include <vector>
 
 #include "grin/light/photon_map.h"
+#include "grin/process_share.h"
 #include "grin/random.h"
 #include "grin/tracer.h"
 
@@ -143,7 +144,16 @@ struct RenderSettings {
   /// the verdict of one of them (rank 0's, given to every process), so that all run the same
   /// passes. Empty: this process alone decides.
   std::function<bool(bool)> agree;
+  /// The camera's pixels split over processes (docs/mpi.md): fixed tiles of kCameraTile pixels
+  /// square, numbered row by row, tile t traced by process t mod ranks; rank 0 gathers the
+  /// image. Every value is bitwise that of one process; the image and its figures are whole on
+  /// rank 0 only (the other processes hold their own tiles). The photon passes are split by
+  /// the caller (renderPhotons with the same share).
+  ProcessShare share;
 };
+
+/// Side of the square tiles by which camera pixels are split over processes.
+constexpr int kCameraTile = 16;
 
 /// Progressive photon mapping (renderCameraProgressive), the default estimator of camera
 /// images: consistent (bias and noise both vanish as passes are added), unlike the k-nearest

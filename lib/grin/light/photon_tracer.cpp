@@ -405,62 +405,48 @@ void runBatches(const PhotonRun& run, const Scene& scene, tbb::task_arena& arena
 }
 
 // Runs split over processes (PhotonShare) --------------------------------------------------------
-// A batch's tally travels packed: per receiver its totals and only the pixels it touched (adding
+// A batch's sums travel packed: per receiver its totals and only the pixels it touched (adding
 // the untouched ones' +0.0 changes no sum, so the sparse sum is bitwise the dense one), then the
-// budgets, the counts and the stored photons (as bytes: the processes run the same build).
+// budgets and the counts; its stored photons travel apart (as bytes: the processes run the same
+// build), since every process needs those (camera maps) and only rank 0 the sums.
 
-template <class T>
-void put(std::string& b, const T& v) {
-  b.append(reinterpret_cast<const char*>(&v), sizeof(T));
-}
-
-struct Reader {
-  const std::string& b;
-  std::size_t at = 0;
-  template <class T>
-  T get() {
-    if (at + sizeof(T) > b.size()) throw Error("photon exchange: a truncated message");
-    T v;
-    std::memcpy(&v, b.data() + at, sizeof(T));
-    at += sizeof(T);
-    return v;
-  }
-};
-
-void packTally(const Tally& t, std::string& b) {
+void packSums(const Tally& t, std::string& b) {
   for (std::size_t k = 0; k < t.sum.size(); ++k) {
-    put(b, t.power[k]);
-    put(b, t.powerOnGrid[k]);
-    put(b, t.hits[k]);
+    putBytes(b, t.power[k]);
+    putBytes(b, t.powerOnGrid[k]);
+    putBytes(b, t.hits[k]);
     std::uint64_t touched = 0;
     for (std::size_t p = 0; p < t.sum[k].size(); ++p)
       touched += t.sum[k][p] != 0 || t.sum2[k][p] != 0 || t.lum[k][p] != 0;
-    put(b, touched);
+    putBytes(b, touched);
     for (std::size_t p = 0; p < t.sum[k].size(); ++p)
       if (t.sum[k][p] != 0 || t.sum2[k][p] != 0 || t.lum[k][p] != 0) {
-        put(b, static_cast<std::uint64_t>(p));
-        put(b, t.sum[k][p]);
-        put(b, t.sum2[k][p]);
-        put(b, t.lum[k][p]);
+        putBytes(b, static_cast<std::uint64_t>(p));
+        putBytes(b, t.sum[k][p]);
+        putBytes(b, t.sum2[k][p]);
+        putBytes(b, t.lum[k][p]);
       }
   }
   for (const EnergyBudget& e : t.budgets) {
-    put(b, e.photons);
+    putBytes(b, e.photons);
     for (double v : {e.emitted, e.received, e.absorbedSurfaces, e.absorbedMedia, e.escaped, e.terminated,
                      e.rouletteKilled, e.rouletteGained})
-      put(b, v);
+      putBytes(b, v);
   }
   const PhotonStats& s = t.stats;
   for (std::int64_t v : {s.photons, s.traces, s.steps, s.straightSegments, s.surfaceEvents,
                          s.mediumMismatches, s.evaluations})
-    put(b, v);
-  for (int k = 0; k < kTerminationCount; ++k) put(b, s.reasons[k]);
-  put(b, static_cast<std::uint64_t>(t.photons.size()));
+    putBytes(b, v);
+  for (int k = 0; k < kTerminationCount; ++k) putBytes(b, s.reasons[k]);
+}
+
+void packPhotons(const Tally& t, std::string& b) {
+  putBytes(b, static_cast<std::uint64_t>(t.photons.size()));
   b.append(reinterpret_cast<const char*>(t.photons.data()), t.photons.size() * sizeof(Photon));
 }
 
-/// Adds a packed batch tally to `sum` with the same operations, in the same order, as Tally::add.
-void addPacked(Reader& in, Tally& sum) {
+/// Adds a batch's packed sums to `sum` with the same operations, in the same order, as Tally::add.
+void addSums(ByteReader& in, Tally& sum) {
   for (std::size_t k = 0; k < sum.sum.size(); ++k) {
     sum.power[k] += in.get<double>();
     sum.powerOnGrid[k] += in.get<double>();
@@ -487,8 +473,12 @@ void addPacked(Reader& in, Tally& sum) {
                           &s.mediumMismatches, &s.evaluations})
     *v += in.get<std::int64_t>();
   for (int k = 0; k < kTerminationCount; ++k) s.reasons[k] += in.get<std::int64_t>();
+}
+
+/// Appends a batch's packed photons to `sum.photons`.
+void addPhotons(ByteReader& in, Tally& sum) {
   const auto n = in.get<std::uint64_t>();
-  if (in.at + n * sizeof(Photon) > in.b.size()) throw Error("photon exchange: a truncated message");
+  if (n > (in.b.size() - in.at) / sizeof(Photon)) throw Error("photon exchange: a truncated message");
   const std::size_t old = sum.photons.size();
   sum.photons.resize(old + n);
   std::memcpy(static_cast<void*>(sum.photons.data() + old), in.b.data() + in.at, n * sizeof(Photon));
@@ -496,31 +486,56 @@ void addPacked(Reader& in, Tally& sum) {
 }
 
 /// The run of one process among `share.ranks`: in each round, rank r traces the r-th chunk of
-/// the round's batches; the chunks are swapped and every process adds them in rank order, i.e.
-/// in batch order.
+/// the round's batches. The chunks travel in rank order, i.e. in batch order: first (allgather)
+/// a status byte (or a fault's message) and, where photons are stored, the batches' photons,
+/// which every process appends; then the batches' sums, which rank 0 adds (gather; or every
+/// process, through the allgather, when the share has no gather).
 void runShared(const PhotonRun& run, const Scene& scene, const PhotonSettings& settings,
                tbb::task_arena& arena, std::size_t tokens, Tally& sum) {
   const PhotonShare& share = settings.share;
   if (!share.allgather) throw Error("photon run over " + std::to_string(share.ranks) + " processes: no exchange");
+  const bool toRoot = static_cast<bool>(share.gather);  // sums to rank 0 only
+  const bool photons = settings.storePhotons;
   const std::int64_t total = run.total(), batches = (total + kBatch - 1) / kBatch, ranks = share.ranks;
   // About 4 rounds for balance, at most 64 batches a process a round (bounded messages).
   const std::int64_t chunk = std::clamp<std::int64_t>((batches + 4 * ranks - 1) / (4 * ranks), 1, 64);
+  auto checkCount = [&](const std::vector<std::string>& all) {
+    if (all.size() != std::size_t(ranks))
+      throw Error("photon exchange: messages of " + std::to_string(all.size()) + " processes, not " + std::to_string(ranks));
+  };
   for (std::int64_t base = 0; base < batches; base += chunk * ranks) {
     const std::int64_t lo = std::min(batches, base + share.rank * chunk), hi = std::min(batches, lo + chunk);
-    std::string mine(1, '\0');
+    std::string mine(1, '\0'), sums;
     try {
-      runBatches(run, scene, arena, tokens, lo, hi, [&](const Tally& part) { packTally(part, mine); });
+      runBatches(run, scene, arena, tokens, lo, hi, [&](const Tally& part) {
+        if (!toRoot) packSums(part, mine);
+        else packSums(part, sums);
+        if (photons) packPhotons(part, mine);
+      });
     } catch (const std::exception& e) {
       mine = std::string(1, '\1') + e.what();  // every process learns of it in this round
     }
     const std::vector<std::string> all = share.allgather(mine);
-    if (all.size() != std::size_t(ranks)) throw Error("photon exchange: messages of " + std::to_string(all.size()) + " processes, not " + std::to_string(ranks));
+    checkCount(all);
     for (std::size_t r = 0; r < all.size(); ++r)
       if (all[r].empty() || all[r][0] != '\0')
         throw Error("process " + std::to_string(r) + ": " + (all[r].empty() ? std::string("no message") : all[r].substr(1)));
     for (const std::string& m : all) {
-      Reader in{m, 1};
-      while (in.at < m.size()) addPacked(in, sum);
+      ByteReader in{m, 1};
+      while (in.at < m.size()) {
+        if (!toRoot) addSums(in, sum);
+        if (photons) addPhotons(in, sum);
+      }
+    }
+    if (toRoot) {
+      const std::vector<std::string> got = share.gather(sums);
+      if (share.root()) {
+        checkCount(got);
+        for (const std::string& m : got) {
+          ByteReader in{m, 0};
+          while (in.at < m.size()) addSums(in, sum);
+        }
+      }
     }
     if (settings.progress) settings.progress(std::min(total, std::min(batches, base + chunk * ranks) * kBatch), total);
   }

@@ -23,23 +23,22 @@
 #include <vector>
 
 #include "grin/light/photon.h"
+#include "grin/process_share.h"
 #include "grin/light/receiver.h"
 #include "grin/scene.h"
 #include "grin/tracer.h"
 
 namespace grin {
 
-/// A photon run split over processes (apps/parallel.h does it with MPI; lib knows nothing of
-/// MPI). The processes trace interleaved chunks of photon batches and swap each round's batch
-/// sums (packed bytes) with `allgather`, so that every process adds every batch in batch order:
-/// the result on every process is bitwise that of one process, for any ranks and threads. A
-/// fault on one process (an exception while tracing) travels in the same exchange, and every
-/// process then throws grin::Error with its message.
-struct PhotonShare {
-  int rank = 0, ranks = 1;  ///< ranks 1: no exchange (the run of one process)
-  /// Called by every process together, in the same order: each process's bytes, in rank order.
-  std::function<std::vector<std::string>(const std::string& mine)> allgather;
-};
+/// A photon run split over processes (grin/process_share.h; apps/parallel.h does it with MPI).
+/// The processes trace interleaved chunks of photon batches; each round, every process learns
+/// of the others' faults and gets their stored photons (allgather), and rank 0 gets their batch
+/// sums (gather), which it adds in batch order: images, budgets and counts on rank 0, and the
+/// stored photons on every process, are bitwise those of one process, for any ranks and
+/// threads. Without a gather the batch sums go to every process (allgather), and every process
+/// holds the whole result. A fault on one process (an exception while tracing) travels in the
+/// round's allgather, and every process then throws grin::Error with its message.
+using PhotonShare = ProcessShare;
 
 struct PhotonSettings {
   std::int64_t photons = 100000;   ///< emitted by all sources together (split by power)
@@ -51,7 +50,10 @@ struct PhotonSettings {
   bool storeDirect = true;         ///< with storePhotons: also the direct ones (PhotonMaps::direct)
   /// Called now and then with (photons done, total).
   std::function<void(std::int64_t, std::int64_t)> progress;
-  PhotonShare share;               ///< runs split over processes (default: this one alone)
+  /// Runs split over processes (default: this one alone). With a `share.gather`, the receiver
+  /// images, budgets and counts of the result are those of the whole run on rank 0 only (zero
+  /// on the other processes); the stored photons are whole on every process.
+  PhotonShare share;
 };
 
 /// Where each source's power went (watts). emitted = received + absorbedSurfaces +
