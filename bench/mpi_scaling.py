@@ -47,6 +47,8 @@ def main():
     ap.add_argument("-o", "--output", default=os.path.join(ROOT, "build", "bench"))
     ap.add_argument("--grin", default=os.path.join(ROOT, "build", "bin", "grin"))
     ap.add_argument("--quick", action="store_true", help="fewer photons (for a test)")
+    ap.add_argument("--parts", default="strong,weak,camera",
+                    help="which runs: strong, weak, camera (comma-separated; the chart shows those run)")
     a = ap.parse_args()
     os.makedirs(a.output, exist_ok=True)
     work = tempfile.mkdtemp(prefix="grin_mpi_bench_")
@@ -57,11 +59,12 @@ def main():
     result = {"scene": scene, "cores": cores, "photons_strong": photons, "photons_per_process_weak": per_rank,
               "strong": [], "weak": []}
 
+    parts = set(a.parts.split(","))
     print("strong scaling: %d photons, %s (%d cores)" % (photons, os.path.basename(scene), cores))
     print("%9s %8s %10s %12s %9s %16s %8s" % ("processes", "threads", "seconds", "photons/s", "speed-up",
                                              "bytes to rank 0", "bitwise"))
     ref_image, base = None, None
-    for ranks, threads in [(1, 1), (2, 1), (4, 1), (1, 2), (2, 2)]:
+    for ranks, threads in [(1, 1), (2, 1), (4, 1), (1, 2), (2, 2)] if "strong" in parts else []:
         s, image = render(a.grin, scene, ranks, threads, photons, os.path.join(work, "s"))
         t = s["seconds"]["trace"]
         ref_image = ref_image or image
@@ -76,7 +79,7 @@ def main():
     print("\nweak scaling: %d photons per process, 1 thread each" % per_rank)
     print("%9s %10s %10s %12s %11s" % ("processes", "photons", "seconds", "photons/s", "efficiency"))
     base = None
-    for ranks in (1, 2, 4):
+    for ranks in (1, 2, 4) if "weak" in parts else ():
         n = per_rank * ranks
         s, _ = render(a.grin, scene, ranks, 1, n, os.path.join(work, "w"))
         t = s["seconds"]["trace"]
@@ -96,7 +99,7 @@ def main():
     print("%9s %8s %10s %9s %10s %16s %8s" % ("processes", "threads", "cameras s", "speed-up", "eye paths",
                                             "bytes to rank 0", "bitwise"))
     ref_image, base = None, None
-    for ranks, threads in [(1, 1), (2, 1), (4, 1), (1, 2), (2, 2)]:
+    for ranks, threads in [(1, 1), (2, 1), (4, 1), (1, 2), (2, 2)] if "camera" in parts else []:
         s, image = render(a.grin, cam, ranks, threads, cam_photons, os.path.join(work, "c"),
                           ["--passes", str(passes)], (".exr", ".png"))
         t = s["seconds"]["cameras"]
@@ -115,10 +118,11 @@ def main():
         print("%9d %8d %10.3f %9.2f %10d %16.0f %8s" % (ranks, threads, t, base / t, row["eye_paths"],
                                                       row["bytes_received_by_rank_0"], row["bitwise_equal"]))
     c = result["camera"]
-    two = next(r for r in c["runs"] if r["processes"] == 2 and r["threads"] == 1)
-    print("stored photons in the largest pass: %d; rank 0 of 2 received %.0f bytes (%.1f bytes per emitted photon "
-          "and pass, pixels included)" % (c["stored_photons_largest_pass"], two["bytes_received_by_rank_0"],
-                                          two["bytes_received_by_rank_0"] / (cam_photons * passes)))
+    two = next((r for r in c["runs"] if r["processes"] == 2 and r["threads"] == 1), None)
+    if two:
+        print("stored photons in the largest pass: %d; rank 0 of 2 received %.0f bytes (%.1f bytes per photon "
+              "emitted in the run, pixels included)" % (c["stored_photons_largest_pass"], two["bytes_received_by_rank_0"],
+                                              two["bytes_received_by_rank_0"] / (cam_photons * (passes + 1))))
     shutil.rmtree(work, ignore_errors=True)
 
     js = os.path.join(a.output, "mpi_scaling.json")
