@@ -638,9 +638,9 @@ def _make_receiver():
 
         Properties: FileName (the scene JSON, with sources and receivers), NumberOfPhotons
         (default 100000), Seed (None: the scene's), NumberOfThreads (0: all cores; the image
-        does not depend on it), ReceiverName (None: the first), ShareProcesses (default on:
-        under mpiexec the processes of VTK's global controller split the photons, each gets
-        the whole image, bitwise the one-process one; field array GrinProcesses says how many). The output is
+        does not depend on it), ReceiverName (None: the first), ShareProcesses (default off; on:
+        the processes of VTK's global controller split the photons, each gets the whole image,
+        bitwise the one-process one; field array GrinProcesses says how many). The output is
         grin.vtk.receiver_to_image_data of that receiver; the run's energy budget is kept in
         LastResult. On failure it reports the error through VTK, keeps it in LastError and
         returns 0.
@@ -653,13 +653,14 @@ def _make_receiver():
             self._seed = None
             self._threads = 0
             self._receiver = None
-            self._share = True
+            self._share = False
             self.LastError = None
             self.LastResult = None
 
         def SetShareProcesses(self, on):
             """Whether the photons are split over the processes of VTK's global controller
-            (default on; off: every process traces them all)."""
+            (default off: every process traces them all). Every process must then execute the
+            source together; under pvbatch it does not (docs/paraview.md), so it stays off there."""
             self._set("_share", bool(on))
 
         def GetShareProcesses(self):

@@ -12,6 +12,7 @@ a killed process: non-zero exit, a message naming the process, and no output lef
 
 In COMMAND ARGS, the word OUT stands for the output (a folder for render, a file for trace).
 """
+import hashlib
 import json
 import os
 import shutil
@@ -219,7 +220,9 @@ def main():
     rest = sys.argv[5:]
     if what == "same":
         ranks, threads = int(rest[0]), int(rest[1])
-        tag = "%s_%s_n%d_t%d" % (rest[3], os.path.basename(rest[4]).split(".")[0], ranks, threads)
+        # A folder per test: tests of one scene with other options may run at once (ctest -j).
+        options = hashlib.sha1(" ".join(rest[5:]).encode()).hexdigest()[:8]
+        tag = "%s_%s_%s_n%d_t%d" % (rest[3], os.path.basename(rest[4]).split(".")[0], options, ranks, threads)
         same(grin, mpiexec, os.path.join(work, tag + ("_pvtp" if any(a.endswith(".pvtp") for a in rest) else "")),
              ranks, threads, rest[3:])
     elif what == "bad-input":
