@@ -18,6 +18,7 @@
 #include "bench.h"
 #include "bench_camera.h"
 #include "bench_stability.h"
+#include "grid_steps.h"
 #include "grin/error.h"
 #include "grin/file.h"
 #include "grin/light/photon_tracer.h"
@@ -170,7 +171,7 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
 
   static const char* const kNames[] = {"trace_fast_path", "trace_recording", "render_graded",
                                        "render_graded_8cells", "render_stepped_air", "render_grid",
-                                       "camera_grin"};
+                                       "camera_grin", "grid_steps"};
   for (const std::string& n : o.workloads)
     if (std::find(std::begin(kNames), std::end(kNames), n) == std::end(kNames))
       throw Error("bench limits: --workloads: unknown workload \"" + n + "\"");
@@ -394,12 +395,29 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
     }
     out["mitsuba_stepped_air"] = mi;
   }
+  // Grid stepping against OpenVDB's plain sampler path (item 5; grid_steps.h: the same grid, ray
+  // and steps for every row, steps per CPU second, rows timed in turns).
+  if (wanted("grid_steps")) {
+    GridStepOptions go;
+    go.seconds = o.quick ? 0.1 : 1.0;
+    go.rounds = o.quick ? 1 : 5;
+    go.all = false;
+    const GridStepResult gs = measureGridSteps(go);
+    printGridSteps(gs);
+    json j = gridStepsJson(gs);
+    j["bare_sharma_steps_per_second"] = bareSteps;
+    std::printf("tricubic grid stepping %.2fx the plain OpenVDB sampler path (target 3), stored grad n "
+                "%.2fx, trilinear %.2fx; tricubic at %.1f%% of the bare Sharma loop\n",
+                j["ratio_tricubic_vs_plain"].get<double>(), j["ratio_tricubic_stored_vs_plain"].get<double>(),
+                j["ratio_trilinear_vs_plain"].get<double>(), 100 * gs.rate("vdb_tricubic") / bareSteps);
+    out["grid_steps"] = j;
+  }
   double load[3] = {0, 0, 0};
   if (getloadavg(load, 3) > 0) out["load_average_1min"] = load[0];
   std::printf("load average %.2f on %u hardware threads (speed-ups mean little above ~0.5)\n", load[0], hw);
   out["workloads"] = rows;
   out["targets"] = {{"render_graded_fraction", 0.30}, {"trace_fast_path_fraction", 0.60},
-                    {"speedup_2_threads", 1.9}};
+                    {"speedup_2_threads", 1.9}, {"tricubic_vs_plain_sampler", 3.0}};
   const fs::path js = fs::path(o.outDir) / "limits.json";
   writeTextAtomically(js.string(), out.dump(2) + "\n");
   std::printf("wrote %s\n", js.string().c_str());

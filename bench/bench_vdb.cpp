@@ -1,7 +1,7 @@
 // grin bench vdb: the grid medium's speed and memory, all figures from one run, one thread.
 //  1. Sharma steps per second along one fiber ray: the analytic medium, the grid medium
 //     (trilinear, tricubic), and OpenVDB's plain path (GridSampler + BoxSampler on an n grid and
-//     a stored grad n vector grid), with ratios.
+//     a stored grad n vector grid), with ratios (grid_steps.h defines the comparison).
 //  2. The cost of one ray across a large, mostly constant grid (a lens, then a long slab of
 //     constant index held as tiles) against the slab's length: curved steps stay with the varying
 //     voxels, straight segments take the rest.
@@ -16,7 +16,6 @@
 #include "bench_vdb.h"
 
 #include <nlohmann/json.hpp>
-#include <openvdb/tools/Interpolation.h>
 
 #include <chrono>
 #include <cstdio>
@@ -24,6 +23,7 @@
 #include <fstream>
 
 #include "bench_stability.h"
+#include "grid_steps.h"
 #include "grin/error.h"
 #include "grin/exact.h"
 #include "grin/file.h"
@@ -50,35 +50,6 @@ double seconds(Clock::time_point t0) {
 constexpr double kN0 = 1.5;
 double fiberG() { return std::sqrt((1 - (1.45 * 1.45) / (kN0 * kN0)) / 0.25); }
 
-/// Steps per second of `nsteps` fixed Sharma steps from the fiber seed, repeated until `budget`.
-template <class Step>
-double stepsPerSecond(const Step& step, const Medium& ref, int nsteps, double dt, double budget,
-                      Vec3* endOut = nullptr) {
-  RayState s0;
-  s0.r = Vec3(0.2, 0.05, 0.1);
-  IndexSample S0;
-  ref.sample(s0.r, 550, S0);
-  s0.T = normalize(Vec3(0.03, 0.1, 1)) * S0.n;
-  long long total = 0;
-  const auto t0 = Clock::now();
-  double el = 0;
-  Vec3 end;
-  do {
-    RayState s = s0;
-    IndexSample S = S0;
-    for (int i = 0; i < nsteps; ++i) {
-      StepResult r = step(s, S, dt);
-      s = r.end;
-      S = r.endSample;
-    }
-    end = s.r;
-    total += nsteps;
-    el = seconds(t0);
-  } while (el < budget);
-  if (endOut) *endOut = end;
-  return total / el;
-}
-
 }  // namespace
 
 int runBenchVdb(const BenchOptions& o, const char* argv0) {
@@ -90,7 +61,7 @@ int runBenchVdb(const BenchOptions& o, const char* argv0) {
   out["threads"] = 1;
   out["quick"] = o.quick;
 
-  // 1. Step speed.
+  // 1. Step speed (grid_steps.h: the same grid, ray and steps for every row, timed in turns).
   const double h = 0.02, g = fiberG(), pitch = 2 * M_PI / g;
   auto fiber = std::make_shared<ParabolicMedium>(kN0, g, Vec3(), Vec3(0, 0, 1));
   VoxelizeOptions vo;
@@ -98,139 +69,28 @@ int runBenchVdb(const BenchOptions& o, const char* argv0) {
   vo.voxelSize = h;
   vo.background = 1.45;
   vo.minIndex = 1.45;
-  const auto t0 = Clock::now();
-  auto grid = voxelize(*fiber, vo);
-  const double tVox = seconds(t0);
-  auto tril = std::make_shared<VdbMedium>(grid, VdbInterpolation::Trilinear);
-  auto tric = std::make_shared<VdbMedium>(grid, VdbInterpolation::Tricubic);
-  // The plain path: grad n stored in a vector grid (the analytic gradient at the voxels, which
-  // is the plain path's best case), both sampled by GridSampler<Tree, BoxSampler> in world space.
-  auto gradGrid = openvdb::Vec3SGrid::create(openvdb::Vec3s(0, 0, 0));
-  gradGrid->setTransform(grid->transform().copy());
   {
-    auto acc = gradGrid->getAccessor();
-    for (auto it = grid->cbeginValueOn(); it; ++it) {
-      const openvdb::Vec3d w = grid->transform().indexToWorld(it.getCoord());
-      IndexSample S;
-      fiber->sample(Vec3(w[0], w[1], w[2]), 550, S);
-      acc.setValue(it.getCoord(), openvdb::Vec3s(float(S.grad().x), float(S.grad().y), float(S.grad().z)));
-    }
+    GridStepOptions go;
+    go.seconds = budget;
+    go.rounds = o.quick ? 1 : 5;
+    const GridStepResult steps = measureGridSteps(go);
+    printGridSteps(steps);
+    const nlohmann::json& x = steps.extra;
+    std::printf("  stored gradient: %.2f MB (Vec3 grid, %llu active voxels, made in %.3f s) beside n's %.2f MB; "
+                "tricubic stored / derived %.2fx steps per second\n",
+                x["stored_gradient"]["gradient_bytes"].get<double>() / 1048576.0,
+                x["stored_gradient"]["gradient_active_voxels"].get<unsigned long long>(),
+                x["stored_gradient"]["seconds_to_make_central4"].get<double>(),
+                x["grid_bytes"].get<double>() / 1048576.0,
+                steps.rate("vdb_tricubic_stored_grad_central4") / steps.rate("vdb_tricubic"));
+    std::printf("  tricubic (bricks) vs OpenVDB QuadraticSampler (the plain smooth path): %.2fx\n",
+                steps.rate("vdb_tricubic") / steps.rate("openvdb_quadratic_sampler"));
+    std::printf("  bricks (tricubic medium): %zu built along the ray of %zu possible, %zu B each, %.2f MB "
+                "beside the grid's %.2f MB\n", x["bricks_built"].get<std::size_t>(),
+                x["bricks_possible"].get<std::size_t>(), x["brick_bytes_each"].get<std::size_t>(),
+                x["brick_bytes"].get<double>() / 1048576.0, x["grid_bytes"].get<double>() / 1048576.0);
+    out["step_speed"] = gridStepsJson(steps);
   }
-  const int nsteps = 2000;
-  const double dt = pitch / nsteps / kN0;
-  const StepSpec spec;
-  Vec3 endA, endL, endC, endP;
-  const double spsA = stepsPerSecond(
-      [&](const RayState& s, const IndexSample& S, double d) { return fiber->transfer(s, S, d, spec); },
-      *fiber, nsteps, dt, budget, &endA);
-  const double spsL = stepsPerSecond(
-      [&](const RayState& s, const IndexSample& S, double d) { return tril->transfer(s, S, d, spec); },
-      *fiber, nsteps, dt, budget, &endL);
-  const double spsC = stepsPerSecond(
-      [&](const RayState& s, const IndexSample& S, double d) { return tric->transfer(s, S, d, spec); },
-      *fiber, nsteps, dt, budget, &endC);
-  Vec3 endLa, endCa, endQ;
-  const double spsLa = stepsPerSecond(
-      [&](const RayState& s, const IndexSample& S, double d) { return tril->transferByAccessor(s, S, d); },
-      *fiber, nsteps, dt, budget, &endLa);
-  const double spsCa = stepsPerSecond(
-      [&](const RayState& s, const IndexSample& S, double d) { return tric->transferByAccessor(s, S, d); },
-      *fiber, nsteps, dt, budget, &endCa);
-  double spsP = 0, spsQ = 0;
-  {
-    // Accessors live as long as the samplers (GridSampler keeps a reference to its accessor).
-    openvdb::FloatGrid::ConstAccessor nacc = grid->getConstAccessor();
-    openvdb::Vec3SGrid::ConstAccessor gacc = gradGrid->getConstAccessor();
-    openvdb::tools::GridSampler<openvdb::FloatGrid::ConstAccessor, openvdb::tools::BoxSampler>
-        ns(nacc, grid->transform());
-    openvdb::tools::GridSampler<openvdb::Vec3SGrid::ConstAccessor, openvdb::tools::BoxSampler>
-        gs(gacc, gradGrid->transform());
-    auto f = [&](const Vec3& r, IndexSample& S) {
-      const openvdb::Vec3d w(r.x, r.y, r.z);
-      S.n = ns.wsSample(w);
-      const openvdb::Vec3s gr = gs.wsSample(w);
-      S.setGradient(Vec3(gr[0], gr[1], gr[2]));
-      return S.n > 0;
-    };
-    spsP = stepsPerSecond(
-        [&](const RayState& s, const IndexSample& S, double d) { return stepSharma(f, s, S, d); },
-        *fiber, nsteps, dt, budget, &endP);
-    // Like with like for the smooth kernel: OpenVDB's own higher-order sampler (triquadratic,
-    // 27 values) on the same two grids.
-    openvdb::tools::GridSampler<openvdb::FloatGrid::ConstAccessor, openvdb::tools::QuadraticSampler>
-        nq(nacc, grid->transform());
-    openvdb::tools::GridSampler<openvdb::Vec3SGrid::ConstAccessor, openvdb::tools::QuadraticSampler>
-        gq(gacc, gradGrid->transform());
-    auto fq = [&](const Vec3& r, IndexSample& S) {
-      const openvdb::Vec3d w(r.x, r.y, r.z);
-      S.n = nq.wsSample(w);
-      const openvdb::Vec3s gr = gq.wsSample(w);
-      S.setGradient(Vec3(gr[0], gr[1], gr[2]));
-      return S.n > 0;
-    };
-    spsQ = stepsPerSecond(
-        [&](const RayState& s, const IndexSample& S, double d) { return stepSharma(fq, s, S, d); },
-        *fiber, nsteps, dt, budget, &endQ);
-  }
-  // The stored gradient beside n: the same kernel for n, grad n interpolated from a Vec3 grid.
-  const auto tGrad = Clock::now();
-  auto grad4 = gradientGrid(*grid, GradientStencil::Central4);
-  const double tGradMake = seconds(tGrad);
-  auto grad2 = gradientGrid(*grid, GradientStencil::Central2);
-  auto tricS = std::make_shared<StoredGradientMedium>(tric, grad4);
-  auto trilS = std::make_shared<StoredGradientMedium>(tril, grad2);
-  Vec3 endCs, endLs;
-  const double spsCs = stepsPerSecond(
-      [&](const RayState& s, const IndexSample& S, double d) { return tricS->transfer(s, S, d, spec); },
-      *fiber, nsteps, dt, budget, &endCs);
-  const double spsLs = stepsPerSecond(
-      [&](const RayState& s, const IndexSample& S, double d) { return trilS->transfer(s, S, d, spec); },
-      *fiber, nsteps, dt, budget, &endLs);
-  std::printf("vdb step speed (Sharma, one thread, fiber grid h = %.3g mm, %llu active voxels, voxelized in %.3f s)\n",
-              h, (unsigned long long)grid->activeVoxelCount(), tVox);
-  std::printf("  %-34s %10s %10s %12s\n", "medium", "M steps/s", "vs plain", "end dev. mm");
-  auto row = [&](const char* name, double sps, const Vec3& end) {
-    std::printf("  %-34s %10.3f %10.2f %12.3e\n", name, sps * 1e-6, sps / spsP, norm(end - endA));
-  };
-  row("analytic parabolic", spsA, endA);
-  row("vdb trilinear (grin, bricks)", spsL, endL);
-  row("vdb tricubic (grin, bricks)", spsC, endC);
-  row("vdb trilinear (grin, accessor)", spsLa, endLa);
-  row("vdb tricubic (grin, accessor)", spsCa, endCa);
-  row("OpenVDB GridSampler+BoxSampler", spsP, endP);
-  row("OpenVDB GridSampler+QuadraticSampler", spsQ, endQ);
-  row("vdb tricubic + stored grad central4", spsCs, endCs);
-  row("vdb trilinear + stored grad central2", spsLs, endLs);
-  std::printf("  stored gradient: %.2f MB (Vec3 grid, %llu active voxels, made in %.3f s) beside n's %.2f MB; "
-              "tricubic stored / derived %.2fx steps per second\n",
-              grad4->memUsage() / 1048576.0, (unsigned long long)grad4->activeVoxelCount(), tGradMake,
-              grid->memUsage() / 1048576.0, spsCs / spsC);
-  std::printf("  tricubic (bricks) vs OpenVDB QuadraticSampler (the plain smooth path): %.2fx\n", spsC / spsQ);
-  std::printf("  bricks (tricubic medium): %zu built along the ray of %zu possible, %zu B each, %.2f MB "
-              "beside the grid's %.2f MB\n", tric->bricksBuilt(), tric->brickCount(),
-              std::size_t(VdbMedium::kBrick * 4 + VdbMedium::kFlags), tric->brickBytes() / 1048576.0,
-              grid->memUsage() / 1048576.0);
-  out["step_speed"] = {{"voxel_size", h},
-                       {"active_voxels", grid->activeVoxelCount()},
-                       {"steps_per_second",
-                        {{"analytic", spsA}, {"vdb_trilinear", spsL}, {"vdb_tricubic", spsC},
-                         {"vdb_trilinear_accessor", spsLa}, {"vdb_tricubic_accessor", spsCa},
-                         {"openvdb_box_sampler", spsP}, {"openvdb_quadratic_sampler", spsQ},
-                         {"vdb_tricubic_stored_grad_central4", spsCs},
-                         {"vdb_trilinear_stored_grad_central2", spsLs}}},
-                       {"stored_gradient",
-                        {{"gradient_bytes", grad4->memUsage()}, {"index_bytes", grid->memUsage()},
-                         {"gradient_active_voxels", grad4->activeVoxelCount()},
-                         {"seconds_to_make_central4", tGradMake},
-                         {"ratio_stored_vs_derived_tricubic", spsCs / spsC}}},
-                       {"ratio_trilinear_vs_plain", spsL / spsP},
-                       {"ratio_tricubic_vs_plain", spsC / spsP},
-                       {"ratio_tricubic_vs_plain_quadratic", spsC / spsQ},
-                       {"ratio_bricks_vs_accessor_trilinear", spsL / spsLa},
-                       {"ratio_bricks_vs_accessor_tricubic", spsC / spsCa},
-                       {"brick_bytes", tric->brickBytes()}, {"bricks_built", tric->bricksBuilt()},
-                       {"bricks_possible", tric->brickCount()}, {"grid_bytes", grid->memUsage()},
-                       {"ratio_analytic_vs_trilinear", spsA / spsL}};
 
   // 2. One ray across a mostly constant grid: a Luneburg lens (R 0.5, voxels 0.01) in air, then
   // a slab of index 1.33 of growing length filled as tiles. The ray goes along x.

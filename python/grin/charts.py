@@ -292,7 +292,8 @@ def limits(results, out_png):
     """Each workload's rate per thread as a fraction of its bare loop; the 2-thread speed-up."""
     rows = results["workloads"]
     names = [r["name"] for r in rows]
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.6))
+    grid = results.get("grid_steps")
+    fig, axes = plt.subplots(1, 3 if grid else 2, figsize=(18 if grid else 12, 4.6))
     ax = axes[0]
     fr = [100 * r["fraction_of_bare"] for r in rows]
     ax.barh(names, fr, color="#1f77b4")
@@ -308,7 +309,7 @@ def limits(results, out_png):
     ax.set_xlabel("work per second per thread, % of the bare loop (one thread)")
     ax.set_title(f"bare: Sharma {b['sharma_steps_per_second'] * 1e-6:.1f} M steps/s, stepped fiber "
                  f"{b['stepped_segments_per_second'] * 1e-6:.1f} M segments/s", fontsize=9)
-    ax.set_xlim(0, max(110, max(fr) * 1.6))
+    ax.set_xlim(0, max(110, max(fr, default=0) * 1.6))
     ax.invert_yaxis()
     ax.grid(True, axis="x", lw=0.3)
     ax.legend(fontsize=8, loc="lower right")
@@ -324,6 +325,24 @@ def limits(results, out_png):
     ax.invert_yaxis()
     ax.grid(True, axis="x", lw=0.3)
     ax.legend(fontsize=8, loc="lower right")
+    if grid:
+        ax = axes[2]
+        sps = grid["steps_per_second"]
+        plain = sps.get("openvdb_box_sampler", 0) or 1
+        keys = list(sps.keys())
+        ratios = [sps[k] / plain for k in keys]
+        ax.barh(keys, ratios, color=["#555555" if "openvdb" in k else "#d62728" for k in keys])
+        for y, (k, v) in enumerate(zip(keys, ratios)):
+            ax.text(v, y, f" {v:.2f}x ({sps[k] * 1e-6:.2f} M steps/s)", va="center", fontsize=8)
+        ax.axvline(t.get("tricubic_vs_plain_sampler", 3.0), ls=":", color="#d62728",
+                   label="target for tricubic")
+        ax.set_xlim(0, max(4.0, max(ratios) * 1.5))
+        ax.set_xlabel("Sharma steps per CPU second / OpenVDB GridSampler+BoxSampler's")
+        ax.set_title(f"grid stepping, same ray and steps: tricubic "
+                     f"{grid['ratio_tricubic_vs_plain']:.2f}x the plain sampler", fontsize=9)
+        ax.invert_yaxis()
+        ax.grid(True, axis="x", lw=0.3)
+        ax.legend(fontsize=8, loc="lower right")
     mi = results.get("mitsuba_stepped_air")
     if mi:
         fig.text(0.01, 0.01, f"stepped fiber in air, {mi['threads']} threads, one run: grin "

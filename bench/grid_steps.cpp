@@ -1,0 +1,241 @@
+// Grid stepping against OpenVDB's plain sampler path: see grid_steps.h for what is compared.
+#include "grid_steps.h"
+
+#include <openvdb/tools/Interpolation.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <functional>
+#include <memory>
+#include <time.h>
+
+#include "grin/integrators.h"
+#include "grin/media/analytic.h"
+#include "grin/media/stored_gradient.h"
+#include "grin/media/vdb.h"
+#include "grin/media/voxelize.h"
+
+namespace grin::apps {
+namespace {
+
+double threadCpuSeconds() {
+  timespec t{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return double(t.tv_sec) + 1e-9 * double(t.tv_nsec);
+}
+
+constexpr double kN0 = 1.5;
+double fiberG() { return std::sqrt((1 - (1.45 * 1.45) / (kN0 * kN0)) / 0.25); }
+
+/// Whole rays of `nsteps` steps from the seed until `budget` CPU seconds have passed; adds the
+/// steps and the CPU time to the row, and sets its end point.
+template <class Step>
+void runRays(const Step& step, const RayState& s0, const IndexSample& S0, int nsteps, double dt,
+             double budget, GridStepRow& row) {
+  const double t0 = threadCpuSeconds();
+  double el = 0;
+  Vec3 end;
+  do {
+    RayState s = s0;
+    IndexSample S = S0;
+    for (int i = 0; i < nsteps; ++i) {
+      const StepResult r = step(s, S, dt);
+      s = r.end;
+      S = r.endSample;
+    }
+    end = s.r;
+    row.steps += nsteps;
+    el = threadCpuSeconds() - t0;
+  } while (el < budget);
+  row.cpuSeconds += el;
+  row.end = end;
+}
+
+}  // namespace
+
+const GridStepRow* GridStepResult::row(const std::string& key) const {
+  for (const GridStepRow& r : rows)
+    if (r.key == key) return &r;
+  return nullptr;
+}
+
+double GridStepResult::rate(const std::string& key) const {
+  const GridStepRow* r = row(key);
+  return r ? r->stepsPerSecond : 0.0;
+}
+
+GridStepResult measureGridSteps(const GridStepOptions& o) {
+  openvdb::initialize();
+  GridStepResult res;
+  const double h = 0.02, g = fiberG(), pitch = 2 * M_PI / g;
+  auto fiber = std::make_shared<ParabolicMedium>(kN0, g, Vec3(), Vec3(0, 0, 1));
+  VoxelizeOptions vo;
+  vo.region = {{-0.7, -0.7, -0.3}, {0.7, 0.7, pitch + 0.3}};
+  vo.voxelSize = h;
+  vo.background = 1.45;
+  vo.minIndex = 1.45;
+  const auto t0 = std::chrono::steady_clock::now();
+  auto grid = voxelize(*fiber, vo);
+  res.voxelizeSeconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  auto tril = std::make_shared<VdbMedium>(grid, VdbInterpolation::Trilinear);
+  auto tric = std::make_shared<VdbMedium>(grid, VdbInterpolation::Tricubic);
+  // The plain path's gradient grid: the analytic gradient at the voxels (its best case).
+  auto gradGrid = openvdb::Vec3SGrid::create(openvdb::Vec3s(0, 0, 0));
+  gradGrid->setTransform(grid->transform().copy());
+  {
+    auto acc = gradGrid->getAccessor();
+    for (auto it = grid->cbeginValueOn(); it; ++it) {
+      const openvdb::Vec3d w = grid->transform().indexToWorld(it.getCoord());
+      IndexSample S;
+      fiber->sample(Vec3(w[0], w[1], w[2]), 550, S);
+      acc.setValue(it.getCoord(), openvdb::Vec3s(float(S.grad().x), float(S.grad().y), float(S.grad().z)));
+    }
+  }
+  const auto tg = std::chrono::steady_clock::now();
+  auto grad4 = gradientGrid(*grid, GradientStencil::Central4);
+  const double tGradMake = std::chrono::duration<double>(std::chrono::steady_clock::now() - tg).count();
+  auto grad2 = gradientGrid(*grid, GradientStencil::Central2);
+  auto tricS = std::make_shared<StoredGradientMedium>(tric, grad4);
+  auto trilS = std::make_shared<StoredGradientMedium>(tril, grad2);
+
+  const int nsteps = 2000;
+  const double dt = pitch / nsteps / kN0;
+  res.voxelSize = h;
+  res.activeVoxels = grid->activeVoxelCount();
+  res.stepsPerRay = nsteps;
+  res.dt = dt;
+  res.rounds = std::max(1, o.rounds);
+  RayState s0;
+  s0.r = Vec3(0.2, 0.05, 0.1);
+  IndexSample S0;
+  fiber->sample(s0.r, 550, S0);
+  s0.T = normalize(Vec3(0.03, 0.1, 1)) * S0.n;
+  const StepSpec spec;
+
+  // The plain path's samplers (accessors outlive the samplers, which keep references to them).
+  openvdb::FloatGrid::ConstAccessor nacc = grid->getConstAccessor();
+  openvdb::Vec3SGrid::ConstAccessor gacc = gradGrid->getConstAccessor();
+  using openvdb::tools::BoxSampler;
+  using openvdb::tools::GridSampler;
+  using openvdb::tools::QuadraticSampler;
+  GridSampler<openvdb::FloatGrid::ConstAccessor, BoxSampler> ns(nacc, grid->transform());
+  GridSampler<openvdb::Vec3SGrid::ConstAccessor, BoxSampler> gs(gacc, gradGrid->transform());
+  GridSampler<openvdb::FloatGrid::ConstAccessor, QuadraticSampler> nq(nacc, grid->transform());
+  GridSampler<openvdb::Vec3SGrid::ConstAccessor, QuadraticSampler> gq(gacc, gradGrid->transform());
+  auto plainBox = [&](const Vec3& r, IndexSample& S) {
+    const openvdb::Vec3d w(r.x, r.y, r.z);
+    S.n = ns.wsSample(w);
+    const openvdb::Vec3s gr = gs.wsSample(w);
+    S.setGradient(Vec3(gr[0], gr[1], gr[2]));
+    return S.n > 0;
+  };
+  auto plainQuad = [&](const Vec3& r, IndexSample& S) {
+    const openvdb::Vec3d w(r.x, r.y, r.z);
+    S.n = nq.wsSample(w);
+    const openvdb::Vec3s gr = gq.wsSample(w);
+    S.setGradient(Vec3(gr[0], gr[1], gr[2]));
+    return S.n > 0;
+  };
+
+  struct Entry {
+    GridStepRow row;
+    std::function<void(double, GridStepRow&)> run;
+  };
+  std::vector<Entry> entries;
+  auto add = [&](const char* key, const char* label, auto step) {
+    Entry e;
+    e.row.key = key;
+    e.row.label = label;
+    e.run = [step, s0, S0, nsteps, dt](double budget, GridStepRow& row) {
+      runRays(step, s0, S0, nsteps, dt, budget, row);
+    };
+    entries.push_back(std::move(e));
+  };
+  add("analytic", "analytic parabolic",
+      [fiber, spec](const RayState& s, const IndexSample& S, double d) { return fiber->transfer(s, S, d, spec); });
+  add("vdb_trilinear", "vdb trilinear (grin, bricks)",
+      [tril, spec](const RayState& s, const IndexSample& S, double d) { return tril->transfer(s, S, d, spec); });
+  add("vdb_tricubic", "vdb tricubic (grin, bricks)",
+      [tric, spec](const RayState& s, const IndexSample& S, double d) { return tric->transfer(s, S, d, spec); });
+  if (o.all) {
+    add("vdb_trilinear_accessor", "vdb trilinear (grin, accessor)",
+        [tril](const RayState& s, const IndexSample& S, double d) { return tril->transferByAccessor(s, S, d); });
+    add("vdb_tricubic_accessor", "vdb tricubic (grin, accessor)",
+        [tric](const RayState& s, const IndexSample& S, double d) { return tric->transferByAccessor(s, S, d); });
+  }
+  add("openvdb_box_sampler", "OpenVDB GridSampler+BoxSampler",
+      [&plainBox](const RayState& s, const IndexSample& S, double d) { return stepSharma(plainBox, s, S, d); });
+  if (o.all)
+    add("openvdb_quadratic_sampler", "OpenVDB GridSampler+QuadraticSampler",
+        [&plainQuad](const RayState& s, const IndexSample& S, double d) { return stepSharma(plainQuad, s, S, d); });
+  add("vdb_tricubic_stored_grad_central4", "vdb tricubic + stored grad central4",
+      [tricS, spec](const RayState& s, const IndexSample& S, double d) { return tricS->transfer(s, S, d, spec); });
+  add("vdb_trilinear_stored_grad_central2", "vdb trilinear + stored grad central2",
+      [trilS, spec](const RayState& s, const IndexSample& S, double d) { return trilS->transfer(s, S, d, spec); });
+
+  const double slice = o.seconds / res.rounds;
+  for (int round = 0; round < res.rounds; ++round)
+    for (Entry& e : entries) e.run(slice, e.row);
+  for (Entry& e : entries) {
+    e.row.stepsPerSecond = e.row.cpuSeconds > 0 ? double(e.row.steps) / e.row.cpuSeconds : 0.0;
+    res.rows.push_back(e.row);
+  }
+  res.extra = {{"stored_gradient",
+                {{"gradient_bytes", grad4->memUsage()}, {"index_bytes", grid->memUsage()},
+                 {"gradient_active_voxels", grad4->activeVoxelCount()},
+                 {"seconds_to_make_central4", tGradMake}}},
+               {"brick_bytes", tric->brickBytes()}, {"bricks_built", tric->bricksBuilt()},
+               {"bricks_possible", tric->brickCount()}, {"grid_bytes", grid->memUsage()},
+               {"brick_bytes_each", std::size_t(VdbMedium::kBrick * 4 + VdbMedium::kFlags)}};
+  return res;
+}
+
+void printGridSteps(const GridStepResult& r) {
+  const double plain = r.rate("openvdb_box_sampler");
+  const GridStepRow* a = r.row("analytic");
+  std::printf("grid stepping (Sharma, one thread, fiber grid h = %.3g mm, %llu active voxels; the same "
+              "ray of %d steps for every row; steps per CPU second, %d rounds in turn)\n",
+              r.voxelSize, (unsigned long long)r.activeVoxels, r.stepsPerRay, r.rounds);
+  std::printf("  %-38s %10s %10s %14s\n", "medium", "M steps/s", "vs plain", "end dev. mm");
+  for (const GridStepRow& row : r.rows)
+    std::printf("  %-38s %10.3f %10.2f %14.3e\n", row.label.c_str(), row.stepsPerSecond * 1e-6,
+                plain > 0 ? row.stepsPerSecond / plain : 0.0, a ? norm(row.end - a->end) : 0.0);
+}
+
+nlohmann::json gridStepsJson(const GridStepResult& r) {
+  nlohmann::json sps, dev;
+  const GridStepRow* a = r.row("analytic");
+  for (const GridStepRow& row : r.rows) {
+    sps[row.key] = row.stepsPerSecond;
+    dev[row.key] = a ? norm(row.end - a->end) : 0.0;
+  }
+  const double plain = r.rate("openvdb_box_sampler");
+  auto ratio = [&](const char* k, double base) { return base > 0 ? r.rate(k) / base : 0.0; };
+  nlohmann::json j = {{"voxel_size", r.voxelSize},
+                      {"active_voxels", r.activeVoxels},
+                      {"steps_per_ray", r.stepsPerRay},
+                      {"dt", r.dt},
+                      {"rounds", r.rounds},
+                      {"definition", "same grid, same ray, same steps (2000 Sharma steps of one dt); "
+                                     "steps per CPU second, rows timed in turns"},
+                      {"steps_per_second", sps},
+                      {"end_deviation_from_analytic", dev},
+                      {"ratio_trilinear_vs_plain", ratio("vdb_trilinear", plain)},
+                      {"ratio_tricubic_vs_plain", ratio("vdb_tricubic", plain)},
+                      {"ratio_tricubic_stored_vs_plain", ratio("vdb_tricubic_stored_grad_central4", plain)},
+                      {"ratio_analytic_vs_trilinear", ratio("analytic", r.rate("vdb_trilinear"))},
+                      {"ratio_stored_vs_derived_tricubic",
+                       ratio("vdb_tricubic_stored_grad_central4", r.rate("vdb_tricubic"))}};
+  if (r.row("openvdb_quadratic_sampler"))
+    j["ratio_tricubic_vs_plain_quadratic"] = ratio("vdb_tricubic", r.rate("openvdb_quadratic_sampler"));
+  if (r.row("vdb_tricubic_accessor")) {
+    j["ratio_bricks_vs_accessor_trilinear"] = ratio("vdb_trilinear", r.rate("vdb_trilinear_accessor"));
+    j["ratio_bricks_vs_accessor_tricubic"] = ratio("vdb_tricubic", r.rate("vdb_tricubic_accessor"));
+  }
+  for (auto it = r.extra.begin(); it != r.extra.end(); ++it) j[it.key()] = it.value();
+  return j;
+}
+
+}  // namespace grin::apps

@@ -1,0 +1,62 @@
+#pragma once
+// Grid stepping against OpenVDB's plain sampler path (issue 14, item 5), shared by
+// `grin bench vdb` (section 1) and `grin bench limits`.
+//
+// What is compared, and how (the definition of "tricubic >= 3x the plain sampler"):
+//  - the same grid: the clad demo fiber (n 1.5 on the axis, 1.45 at 0.5 mm and beyond)
+//    voxelized at h = 0.02 mm over one pitch (1.25 M active voxels);
+//  - the same ray and the same work: 2000 fixed Sharma steps of dt = pitch / 2000 / n0 from
+//    r = (0.2, 0.05, 0.1) along (0.03, 0.1, 1), 3 evaluations of n and grad n a step, for every
+//    row; the rows differ only in how an evaluation is made. So: the same step count, not the
+//    same accuracy (each row's end point is printed beside its rate, as its distance from the
+//    analytic medium's end point after the same steps);
+//  - the plain path: OpenVDB's GridSampler<ConstAccessor, BoxSampler> on the n grid, and on a
+//    Vec3SGrid of grad n beside it holding the analytic gradient at the voxels (its best case),
+//    called through the same Sharma step template as grin's media;
+//  - rates are steps per CPU second of the measuring thread; the rows are timed in turns
+//    (round-robin, `rounds` rounds), so a change of the machine's load during the run affects
+//    every row alike and the ratios hold better than the rates.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "grin/vec3.h"
+
+namespace grin::apps {
+
+struct GridStepRow {
+  std::string key;    ///< JSON key: "vdb_tricubic", "openvdb_box_sampler", ...
+  std::string label;  ///< printed name
+  double stepsPerSecond = 0;
+  std::int64_t steps = 0;
+  double cpuSeconds = 0;
+  Vec3 end;           ///< end point after the ray's steps
+};
+
+struct GridStepOptions {
+  double seconds = 1.0;  ///< CPU time per row over all rounds
+  int rounds = 5;
+  /// Also the accessor paths (grin's path before bricks) and OpenVDB's QuadraticSampler.
+  bool all = true;
+};
+
+struct GridStepResult {
+  double voxelSize = 0, dt = 0, voxelizeSeconds = 0;
+  std::uint64_t activeVoxels = 0;
+  int stepsPerRay = 0, rounds = 0;
+  std::vector<GridStepRow> rows;
+  nlohmann::json extra;  ///< bricks and stored-gradient memory figures
+  const GridStepRow* row(const std::string& key) const;
+  double rate(const std::string& key) const;
+};
+
+GridStepResult measureGridSteps(const GridStepOptions& options);
+/// Prints the table (rate, ratio to the plain path, end-point deviation).
+void printGridSteps(const GridStepResult& r);
+/// {"voxel_size", "steps_per_second": {key: rate}, "end_deviation": {key: mm},
+///  "ratio_tricubic_vs_plain", ...} (the layout `grin bench vdb` has written since it began).
+nlohmann::json gridStepsJson(const GridStepResult& r);
+
+}  // namespace grin::apps
