@@ -4,6 +4,7 @@
 
 #include <openvdb/openvdb.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -162,6 +163,60 @@ TEST_CASE("vdb: the kernels reproduce what they must", "[vdb]") {
   cubic.sample(r + e, 550, b);
   cubic.sample(r - e, 550, c);
   CHECK((b.n - c.n) / 2e-3 == Approx(a.grad().x).margin(1e-6));
+}
+
+TEST_CASE("vdb: the tricubic brick kernel agrees with the accessor route and keeps no history", "[vdb]") {
+  // A field varying in all three axes with cross terms, on voxels that straddle leaves (the
+  // accessor route reads leaf buffers, in double; the brick kernel a per-cell polynomial in
+  // float on differences from the cell's voxel).
+  const double h = 0.1;
+  auto field = [](const Vec3& r) {
+    return 1.5 + 0.1 * std::sin(3 * r.x) * std::cos(2 * r.y) + 0.05 * r.z * r.z + 0.02 * r.x * r.y * r.z;
+  };
+  VoxelizeOptions o;
+  o.region = {{-1.2, -1.2, -1.2}, {1.2, 1.2, 1.2}};
+  o.voxelSize = h;
+  o.background = 1.5;
+  auto g = voxelize([&](const Vec3& r, double& n) { n = field(r); return true; }, o);
+  VdbMedium m(g, VdbInterpolation::Tricubic);
+  std::uint64_t state = 12345;
+  auto uniform = [&state] {
+    state = state * 6364136223846793005ull + 1442695040888963407ull;
+    return double(state >> 11) * (1.0 / 9007199254740992.0);
+  };
+  double maxDn = 0, maxDg = 0;
+  for (int i = 0; i < 4000; ++i) {
+    const Vec3 r(-0.9 + 1.8 * uniform(), -0.9 + 1.8 * uniform(), -0.9 + 1.8 * uniform());
+    IndexSample a, b, c, d;
+    REQUIRE(m.evalByAccessor(r, a));
+    REQUIRE(m.eval(Vec3(5, 5, 5) - r, b));  // another cell first: the polynomial is made anew
+    REQUIRE(m.eval(r, b));
+    // A point of the same cell first: the kept polynomial is used.
+    const Vec3 p = r / h, q = Vec3(std::floor(p.x) + 0.5, std::floor(p.y) + 0.5, std::floor(p.z) + 0.5) * h;
+    REQUIRE(m.eval(q, c));
+    REQUIRE(m.eval(r, d));
+    CHECK(b.n == d.n);
+    CHECK(b.D.x == d.D.x);
+    CHECK(b.D.y == d.D.y);
+    CHECK(b.D.z == d.D.z);
+    maxDn = std::max(maxDn, std::fabs(a.n - b.n));
+    maxDg = std::max(maxDg, norm(a.grad() - b.grad()));
+  }
+  // Float arithmetic on differences: ~1e-7 of the stencil's variation (<= 0.2 here) in n, that
+  // over h in grad n; the float storage itself rounds n by 6e-8 relative.
+  INFO("max |dn| " << maxDn << ", max |d grad n| " << maxDg);
+  CHECK(maxDn < 1e-7);
+  CHECK(maxDg < 2e-6);
+  // A field constant along y and z has exactly zero gradient there, at any point.
+  auto gx = voxelize([](const Vec3& r, double& n) { n = 1.4 + 0.05 * std::sin(4 * r.x); return true; }, o);
+  VdbMedium mx(gx, VdbInterpolation::Tricubic);
+  for (int i = 0; i < 200; ++i) {
+    const Vec3 r(-0.9 + 1.8 * uniform(), -0.9 + 1.8 * uniform(), -0.9 + 1.8 * uniform());
+    IndexSample s;
+    REQUIRE(mx.eval(r, s));
+    CHECK(s.D.y == 0.0);
+    CHECK(s.D.z == 0.0);
+  }
 }
 
 // The measured orders (least-squares slopes; documented in docs/vdb.md), voxels by sqrt 2:

@@ -6,6 +6,7 @@
 #include <atomic>
 #include <cmath>
 #include <filesystem>
+#include <climits>
 #include <optional>
 
 #include "grin/error.h"
@@ -117,6 +118,16 @@ struct GradientAccessor {
 };
 thread_local GradientAccessor tAccessor;
 
+/// The stencil of the cell a thread read last (medium id, cell i0, j0, k0): its 8 (trilinear) or
+/// 64 (tricubic) gradient vectors, read once per cell and shared by the evaluations in it (the
+/// stages of a step, the next steps). A plain struct: the thread_local needs no guard.
+struct GradientCell {
+  std::uint64_t id = 0;
+  int i0 = INT_MIN, j0 = INT_MIN, k0 = INT_MIN;
+  float v[64][3];  ///< index (c * 4 + b) * 4 + a for offsets (a, b, c); trilinear (c * 2 + b) * 2 + a
+};
+thread_local GradientCell tCell;
+
 /// Catmull-Rom weights at fraction f for offsets -1, 0, 1, 2.
 inline void catmullRom(double f, double w[4]) {
   const double f2 = f * f, f3 = f2 * f;
@@ -144,22 +155,40 @@ StoredGradientMedium::StoredGradientMedium(std::shared_ptr<const VdbMedium> n, o
 StoredGradientMedium::~StoredGradientMedium() = default;
 
 Vec3 StoredGradientMedium::gradient(const Vec3& r) const {
-  GradientAccessor& t = tAccessor;
-  if (t.id != mId) {
-    t.acc.emplace(mGrad->getConstAccessor());
-    t.id = mId;
-  }
-  const auto& acc = *t.acc;
   const Vec3 p = (r - mOrigin) * mInvH;
   const int i0 = int(std::floor(p.x)), j0 = int(std::floor(p.y)), k0 = int(std::floor(p.z));
   const double fx = p.x - i0, fy = p.y - j0, fz = p.z - k0;
+  const bool cubic = mN->interpolation() == VdbInterpolation::Tricubic;
+  GradientCell& cell = tCell;
+  if (cell.id != mId || cell.i0 != i0 || cell.j0 != j0 || cell.k0 != k0) {
+    GradientAccessor& t = tAccessor;
+    if (t.id != mId) {
+      t.acc.emplace(mGrad->getConstAccessor());
+      t.id = mId;
+    }
+    const auto& acc = *t.acc;
+    const int m = cubic ? 4 : 2, o = cubic ? -1 : 0;
+    for (int c = 0; c < m; ++c)
+      for (int b = 0; b < m; ++b)
+        for (int a = 0; a < m; ++a) {
+          const openvdb::Vec3s v = acc.getValue(openvdb::Coord(i0 + o + a, j0 + o + b, k0 + o + c));
+          float* dst = cell.v[(c * m + b) * m + a];
+          dst[0] = v[0];
+          dst[1] = v[1];
+          dst[2] = v[2];
+        }
+    cell.id = mId;
+    cell.i0 = i0;
+    cell.j0 = j0;
+    cell.k0 = k0;
+  }
   double g[3] = {0, 0, 0};
-  if (mN->interpolation() == VdbInterpolation::Trilinear) {
+  if (!cubic) {
     for (int c = 0; c < 2; ++c)
       for (int b = 0; b < 2; ++b)
         for (int a = 0; a < 2; ++a) {
           const double w = (a ? fx : 1 - fx) * (b ? fy : 1 - fy) * (c ? fz : 1 - fz);
-          const openvdb::Vec3s v = acc.getValue(openvdb::Coord(i0 + a, j0 + b, k0 + c));
+          const float* v = cell.v[(c * 2 + b) * 2 + a];
           g[0] += w * v[0];
           g[1] += w * v[1];
           g[2] += w * v[2];
@@ -174,7 +203,7 @@ Vec3 StoredGradientMedium::gradient(const Vec3& r) const {
         const double wbc = wy[b] * wz[c];
         for (int a = 0; a < 4; ++a) {
           const double w = wx[a] * wbc;
-          const openvdb::Vec3s v = acc.getValue(openvdb::Coord(i0 - 1 + a, j0 - 1 + b, k0 - 1 + c));
+          const float* v = cell.v[(c * 4 + b) * 4 + a];
           g[0] += w * v[0];
           g[1] += w * v[1];
           g[2] += w * v[2];

@@ -174,6 +174,14 @@ struct VdbMedium::BlockRef {
   const float* data = nullptr;                   ///< brick, or null: a constant block
   const std::uint8_t* flags = nullptr;
   float value = 0;                               ///< the constant block's index
+  /// The tricubic cell evaluated last on this thread (medium cellId, cell cx, cy, cz): its
+  /// polynomial, kept for the evaluations that fall in the same cell (the stages of a step and
+  /// the steps after it; a function of the cell alone, so a hit gives the bits a miss would).
+  std::uint64_t cellId = 0;
+  int cx = INT_MIN, cy = INT_MIN, cz = INT_MIN;
+  float v0 = 0;  ///< the cell's own voxel value; K holds differences from it
+  /// K[a][b]: coefficient of tx^a ty^b, its 4 lanes the stencil's 4 voxels along z.
+  F4 K[4][4];
 };
 
 namespace {
@@ -529,6 +537,70 @@ std::size_t VdbMedium::brickBytes() const {
          mBrickIndex.bucket_count() * sizeof(void*);
 }
 
+namespace {
+
+/// The power form of Catmull-Rom along one axis from the stencil's 4 values x0..x3 (each a
+/// 4-vector): c0 + c1 t + c2 t^2 + c3 t^3 on the cell [x1, x2], written in the differences
+/// d_k = x_k - x_(k-1), so that 4 equal values give c1 = c2 = c3 = 0 exactly.
+__attribute__((always_inline)) inline void catmullRomPower(F4 x0, F4 x1, F4 x2, F4 x3, F4& c0, F4& c1,
+                                                           F4& c2, F4& c3) {
+  const F4 d1 = x1 - x0, d2 = x2 - x1, d3 = x3 - x2;
+  c0 = x1;
+  c1 = 0.5f * (d1 + d2);
+  c2 = (1.5f * d2 - d1) - 0.5f * d3;
+  c3 = (0.5f * d1 - d2) + 0.5f * d3;
+}
+
+/// The polynomial of the tricubic cell whose stencil starts at `b` (brick layout): the values
+/// less the cell's own voxel v0 (exact in float), in power form along x and y (the z lanes keep
+/// the stencil's values: z is contracted with Catmull-Rom weights when evaluating).
+void tricubicCell(const float* b, VdbMedium::BlockRef& ref) {
+  constexpr int kB = VdbMedium::kB;
+  const float v0 = b[(kB + 1) * kB + 1];
+  const F4 V0 = {v0, v0, v0, v0};
+  F4 Y[4][4];  // [x offset][power of ty]
+  for (int i = 0; i < 4; ++i) {
+    const float* row = b + i * kB * kB;
+    catmullRomPower(load4(row) - V0, load4(row + kB) - V0, load4(row + 2 * kB) - V0,
+                    load4(row + 3 * kB) - V0, Y[i][0], Y[i][1], Y[i][2], Y[i][3]);
+  }
+  for (int j = 0; j < 4; ++j)
+    catmullRomPower(Y[0][j], Y[1][j], Y[2][j], Y[3][j], ref.K[0][j], ref.K[1][j], ref.K[2][j], ref.K[3][j]);
+  ref.v0 = v0;
+}
+
+/// n and grad n from the cell's polynomial at fraction (tx, ty, tz): Horner in ty, then in tx,
+/// with the derivatives alongside, in float 4-vectors (SSE); the z lanes contracted with the
+/// Catmull-Rom weights of tz and, for d/dz, their derivatives in difference form (a field that
+/// does not vary along an axis gets exactly zero gradient there). The float arithmetic errs by
+/// ~1e-7 of the stencil's variation (about 1e-10 in n), far below the float storage's own ~1e-7
+/// of n.
+__attribute__((always_inline)) inline bool tricubicEval(const VdbMedium::BlockRef& c, double tx, double ty,
+                                                       double tz, double reference, double invH,
+                                                       IndexSample& out) {
+  const float x = float(tx), y = float(ty), x3 = 3 * x, y3 = 3 * y;
+  float wz[4], dz[4];
+  catmullRomF(float(tz), wz, dz);
+  const float ez[3] = {-dz[0], dz[2] + dz[3], dz[3]};
+  F4 P[4], PY[4];
+  for (int a = 0; a < 4; ++a) {
+    const F4* k = c.K[a];
+    P[a] = ((k[3] * y + k[2]) * y + k[1]) * y + k[0];
+    PY[a] = (k[3] * y3 + 2.0f * k[2]) * y + k[1];
+  }
+  const F4 N = ((P[3] * x + P[2]) * x + P[1]) * x + P[0];
+  const F4 GX = (P[3] * x3 + 2.0f * P[2]) * x + P[1];
+  const F4 GY = ((PY[3] * x + PY[2]) * x + PY[1]) * x + PY[0];
+  const F4 WZ = {wz[0], wz[1], wz[2], wz[3]};
+  const double n = reference + (double(c.v0) + double(sum4(N * WZ)));
+  const float gz = ez[0] * (N[1] - N[0]) + ez[1] * (N[2] - N[1]) + ez[2] * (N[3] - N[2]);
+  out.n = n;
+  out.setGradient(Vec3(sum4(GX * WZ), sum4(GY * WZ), gz) * invH);
+  return n > 0;
+}
+
+}  // namespace
+
 void VdbMedium::lookupBlock(const openvdb::Coord& key, BlockRef& ref) const {
   ref.id = mId;
   ref.kx = key.x();
@@ -558,6 +630,10 @@ __attribute__((always_inline)) inline bool VdbMedium::evalIn(const Vec3& r, Inde
   }
   const double fx = std::floor(p.x), fy = std::floor(p.y), fz = std::floor(p.z);
   const int cx = int(fx), cy = int(fy), cz = int(fz);
+  const double tx = p.x - fx, ty = p.y - fy, tz = p.z - fz;
+  if (mInterp == VdbInterpolation::Tricubic && ref.cx == cx && ref.cy == cy && ref.cz == cz &&
+      ref.cellId == mId)
+    return tricubicEval(ref, tx, ty, tz, mRef, mInvH, out);
   const int kx = cx & ~7, ky = cy & ~7, kz = cz & ~7;
   if (ref.kx != kx || ref.ky != ky || ref.kz != kz || ref.id != mId)
     lookupBlock(openvdb::Coord(kx, ky, kz), ref);
@@ -567,7 +643,6 @@ __attribute__((always_inline)) inline bool VdbMedium::evalIn(const Vec3& r, Inde
     return true;
   }
   const int lx = cx - kx, ly = cy - ky, lz = cz - kz;
-  const double tx = p.x - fx, ty = p.y - fy, tz = p.z - fz;
   if (mInterp == VdbInterpolation::Trilinear) {
     const float* b = ref.data + ((lx + 1) * kB + (ly + 1)) * kB + (lz + 1);
     double v[2][2][2];
@@ -579,41 +654,14 @@ __attribute__((always_inline)) inline bool VdbMedium::evalIn(const Vec3& r, Inde
       }
     return trilinearKernel(v, tx, ty, tz, mInvH, out, mRef);
   }
-  // Tricubic: the stencil starts one voxel below the cell; 16 rows of 4 along z, contiguous,
-  // contracted as 4-vectors of float (SSE). Differences from the cell's own voxel v0 are exact
-  // in float, and the weights sum to 1 (their derivatives to 0), so n = v0 + sum w (v - v0) and
-  // grad n = sum w' (v - v0): the float arithmetic errs by ~1e-7 of the stencil's variation
-  // (about 1e-10 in n), far below the float storage's own ~1e-7 of n.
-  const float* b = ref.data + (lx * kB + ly) * kB + lz;
-  const float v0 = b[(kB + 1) * kB + 1];
-  float wx[4], dx[4], wy[4], dy[4], wz[4], dz[4];
-  catmullRomF(float(tx), wx, dx);
-  catmullRomF(float(ty), wy, dy);
-  catmullRomF(float(tz), wz, dz);
-  // Derivatives in difference form, sum d_j v_j = sum_{j>=1} c_j (v_j - v_{j-1}) with c the
-  // suffix sums of d (which sum to 0): a field that does not vary along an axis gets exactly
-  // zero gradient there (symmetries hold to the last bit, as in exact arithmetic).
-  const float ex[3] = {-dx[0], dx[2] + dx[3], dx[3]}, ey[3] = {-dy[0], dy[2] + dy[3], dy[3]},
-              ez[3] = {-dz[0], dz[2] + dz[3], dz[3]};
-  const F4 V0 = {v0, v0, v0, v0};
-  F4 N = {0, 0, 0, 0}, GX = N, GY = N, Bp = N;
-  for (int i = 0; i < 4; ++i) {
-    const float* row = b + i * kB * kB;
-    const F4 r0 = load4(row) - V0, r1 = load4(row + kB) - V0, r2 = load4(row + 2 * kB) - V0,
-             r3 = load4(row + 3 * kB) - V0;
-    const F4 Bi = wy[0] * r0 + wy[1] * r1 + wy[2] * r2 + wy[3] * r3;
-    const F4 BYi = ey[0] * (r1 - r0) + ey[1] * (r2 - r1) + ey[2] * (r3 - r2);
-    N += wx[i] * Bi;
-    if (i) GX += ex[i - 1] * (Bi - Bp);
-    GY += wx[i] * BYi;
-    Bp = Bi;
-  }
-  const F4 WZ = {wz[0], wz[1], wz[2], wz[3]};
-  const double n = mRef + (double(v0) + double(sum4(N * WZ)));
-  const float gz = ez[0] * (N[1] - N[0]) + ez[1] * (N[2] - N[1]) + ez[2] * (N[3] - N[2]);
-  out.n = n;
-  out.setGradient(Vec3(sum4(GX * WZ), sum4(GY * WZ), gz) * mInvH);
-  return n > 0;
+  // Tricubic: the stencil starts one voxel below the cell; its polynomial is made once for the
+  // cell and kept (tricubicCell), then evaluated (tricubicEval).
+  tricubicCell(ref.data + (lx * kB + ly) * kB + lz, ref);
+  ref.cellId = mId;
+  ref.cx = cx;
+  ref.cy = cy;
+  ref.cz = cz;
+  return tricubicEval(ref, tx, ty, tz, mRef, mInvH, out);
 }
 
 bool VdbMedium::eval(const Vec3& r, IndexSample& out) const { return evalIn(r, out, tBlock); }
@@ -625,6 +673,34 @@ StepResult VdbMedium::transfer(const RayState& s0, const IndexSample& S0, double
   BlockRef& ref = tBlock;  // one thread-local look-up a step
   auto f = [this, &ref](const Vec3& r, IndexSample& S) GRIN_LAMBDA_INLINE { return evalIn(r, S, ref); };
   return stepWith(f, s0, S0, dt, spec);
+}
+
+std::int64_t VdbMedium::advance(RayState& st, IndexSample& S, const StepSpec& spec, const StepRun& run,
+                                std::int64_t& evaluations) const {
+  BlockRef& ref = tBlock;
+  const double dt = run.dt, tol = spec.tolerance;
+  auto f = [this, &ref](const Vec3& r, IndexSample& s) GRIN_LAMBDA_INLINE { return evalIn(r, s, ref); };
+  auto go = [&](const auto& step) GRIN_LAMBDA_INLINE {
+    return advanceRun(*this, step, st, S, spec, run, evaluations);
+  };
+  switch (spec.type) {
+    case IntegratorType::Euler:
+      return go([&](const RayState& a, const IndexSample& b, StepResult& o)
+                    GRIN_LAMBDA_INLINE { stepEulerInto(f, a, b, dt, o); });
+    case IntegratorType::RK4:
+      return go([&](const RayState& a, const IndexSample& b, StepResult& o)
+                    GRIN_LAMBDA_INLINE { stepRK4Into(f, a, b, dt, o); });
+    case IntegratorType::Symplectic:
+      return go([&](const RayState& a, const IndexSample& b, StepResult& o)
+                    GRIN_LAMBDA_INLINE { stepSymplecticInto(f, a, b, dt, o); });
+    case IntegratorType::Adaptive:
+      return go([&](const RayState& a, const IndexSample& b, StepResult& o)
+                    GRIN_LAMBDA_INLINE { stepRKN64Into(f, a, b, dt, tol, o); });
+    case IntegratorType::Sharma:
+      break;
+  }
+  return go([&](const RayState& a, const IndexSample& b, StepResult& o)
+                GRIN_LAMBDA_INLINE { stepSharmaInto(f, a, b, dt, o); });
 }
 
 StepResult VdbMedium::transferByAccessor(const RayState& s0, const IndexSample& S0, double dt) const {

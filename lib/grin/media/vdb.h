@@ -41,7 +41,12 @@
 /// stencil a set of contiguous rows read straight from memory: no accessor, no leaf-boundary
 /// case. The kernel works on differences from the stencil's own voxel in float SIMD (exact
 /// differences of nearby floats, so no accuracy is lost against the float storage). Blocks
-/// without a brick are constant: their one value is cached instead.
+/// without a brick are constant: their one value is cached instead. Tricubic: the cell's
+/// polynomial (power form in x and y, 16 four-lane vectors along z) is made the first time a
+/// thread evaluates in the cell and kept until it evaluates in another, so the stages of a step
+/// and the next steps in the same cell (a few per voxel at usual steps) pay only for Horner's
+/// rule; the polynomial is a function of the cell alone, so results do not depend on what was
+/// evaluated before.
 #pragma once
 
 #include <openvdb/openvdb.h>
@@ -80,6 +85,10 @@ class VdbMedium final : public Medium {
   double regionLevel(int reg, const Vec3& r) const override;
   StepResult transfer(const RayState& s0, const IndexSample& S0, double dt,
                       const StepSpec& spec) const override;
+  /// The run of steps with the step, the limit and the region level called directly (the class
+  /// is final), one loop per integrator: each step as transfer() takes it, bit for bit.
+  std::int64_t advance(RayState& st, IndexSample& S, const StepSpec& spec, const StepRun& run,
+                       std::int64_t& evaluations) const override;
   std::size_t memoryBytes() const override;
 
   /// n and grad n by the medium's kernel (the fast path the integrators use: bricks).
