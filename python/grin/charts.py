@@ -337,7 +337,7 @@ def limits(results, out_png):
         ax.axvline(t.get("tricubic_vs_plain_sampler", 3.0), ls=":", color="#d62728",
                    label="target for tricubic")
         ax.set_xlim(0, max(4.0, max(ratios) * 1.5))
-        ax.set_xlabel("Sharma steps per CPU second / OpenVDB GridSampler+BoxSampler's")
+        ax.set_xlabel("steps per CPU second / the plain BoxSampler path's")
         ax.set_title(f"grid stepping, same ray and steps: tricubic "
                      f"{grid['ratio_tricubic_vs_plain']:.2f}x the plain sampler", fontsize=9)
         ax.invert_yaxis()
