@@ -15,12 +15,97 @@
 #include "grin/file.h"
 #include "grin/geometry/geometry.h"
 #include "grin/media/analytic.h"
+#include "grin/random.h"
 #include "grin/tracer.h"
 
 namespace fs = std::filesystem;
 using json = nlohmann::json;
 
 namespace grin::apps {
+
+namespace {
+
+/// Segment cost against the number of analytic shapes (issue 14, item 3): shapes spread over a
+/// box (spheres, cylinders, boxes at random, sized so that they fill the same fraction of it at
+/// every count) and shapes nested like the stepped fiber's shells (concentric cylinders), each
+/// searched through the hierarchy of their boxes and by trying every shape; the first crossings
+/// of the two are compared on every segment (mismatches must be 0).
+json shapeScaling(bool quick) {
+  using Clock = std::chrono::steady_clock;
+  const Box box{{-1, -1, -1}, {1, 1, 1}};
+  std::vector<int> counts = quick ? std::vector<int>{10, 100, 1000} : std::vector<int>{10, 100, 1000, 10000};
+  json rows = json::array();
+  std::printf("\n%8s %8s | %14s %14s | %8s %10s\n", "layout", "shapes", "hierarchy ns", "every shape ns",
+              "ratio", "mismatches");
+  for (const char* layout : {"spread", "nested"}) {
+    for (int n : counts) {
+      std::vector<SceneObject> objects;
+      CounterRng rng(17, static_cast<std::uint64_t>(n));
+      const double r = 0.5 * std::cbrt(0.2 / n);  // about 20% of the box filled, any n
+      for (int i = 0; i < n; ++i) {
+        SceneObject o;
+        o.insideMedium = 0;
+        o.outsideMedium = 0;
+        Shape& sh = o.shape;
+        if (layout[0] == 'n') {
+          sh.type = ShapeType::Cylinder;
+          sh.radius = 0.9 * std::sqrt((i + 1.0) / n);  // shells of equal area, as a stepped profile
+          sh.length = 1.8 + 1e-4 * i / n;
+        } else {
+          const Vec3 c(-1 + 2 * rng.uniform(), -1 + 2 * rng.uniform(), -1 + 2 * rng.uniform());
+          sh.center = c;
+          switch (i % 3) {
+            case 0: sh.type = ShapeType::Sphere; sh.radius = r; break;
+            case 1: {
+              sh.type = ShapeType::Cylinder;
+              const double z = 2 * rng.uniform() - 1, phi = 2 * M_PI * rng.uniform(), q = std::sqrt(1 - z * z);
+              sh.axis = Vec3(q * std::cos(phi), q * std::sin(phi), z);
+              sh.radius = 0.7 * r;
+              sh.length = 2 * r;
+              break;
+            }
+            default: sh.type = ShapeType::Box; sh.half = Vec3(r, 0.8 * r, 0.6 * r); break;
+          }
+        }
+        objects.push_back(o);
+      }
+      const Geometry fast(objects, box, 0.1, ShapeSearch::Hierarchy);
+      const Geometry brute(objects, box, 0.1, ShapeSearch::Brute);
+      // Segments from random points to the box's far side, as a tracer's straight segments are.
+      const int nSeg = 20000;
+      std::vector<std::pair<Vec3, Vec3>> segs;
+      for (int i = 0; i < nSeg; ++i) {
+        const Vec3 a(-1 + 2 * rng.uniform(), -1 + 2 * rng.uniform(), -1 + 2 * rng.uniform());
+        const double z = 2 * rng.uniform() - 1, phi = 2 * M_PI * rng.uniform(), q = std::sqrt(1 - z * z);
+        const Vec3 d(q * std::cos(phi), q * std::sin(phi), z);
+        segs.push_back({a, a + d * box.exitDistance(a, d)});
+      }
+      auto time = [&](const Geometry& g, std::vector<SurfaceHit>& hits) {
+        hits.assign(segs.size(), SurfaceHit{});
+        int reps = 0;
+        const auto t0 = Clock::now();
+        double sec = 0;
+        do {
+          for (std::size_t i = 0; i < segs.size(); ++i) g.intersect(segs[i].first, segs[i].second, hits[i]);
+          ++reps;
+          sec = std::chrono::duration<double>(Clock::now() - t0).count();
+        } while (sec < (quick ? 0.05 : 0.3));
+        return sec / (double(reps) * double(segs.size()));
+      };
+      std::vector<SurfaceHit> hf, hb;
+      const double tf = time(fast, hf), tb = time(brute, hb);
+      int mismatches = 0;
+      for (std::size_t i = 0; i < segs.size(); ++i)
+        if (hf[i].object != hb[i].object || hf[i].u != hb[i].u || hf[i].prim != hb[i].prim) ++mismatches;
+      std::printf("%8s %8d | %14.1f %14.1f | %8.1f %10d\n", layout, n, tf * 1e9, tb * 1e9, tb / tf, mismatches);
+      rows.push_back({{"layout", layout}, {"shapes", n}, {"hierarchy_seconds_per_segment", tf},
+                      {"brute_seconds_per_segment", tb}, {"mismatches", mismatches}});
+    }
+  }
+  return rows;
+}
+
+}  // namespace
 
 int runBenchGeometry(const BenchOptions& o, const char* argv0) {
   using Clock = std::chrono::steady_clock;
@@ -89,6 +174,7 @@ int runBenchGeometry(const BenchOptions& o, const char* argv0) {
     rows.push_back(row);
   }
   out["rows"] = rows;
+  out["shapes"] = shapeScaling(o.quick);
   const fs::path jsonPath = fs::path(o.outDir) / "geometry.json";
   writeTextAtomically(jsonPath.string(), out.dump(2) + "\n");
   std::printf("wrote %s\n", jsonPath.string().c_str());

@@ -1,7 +1,8 @@
 // grin bench photons: forward photon tracing on the fiber experiment (issue 5), from one run.
 //  1. photons per second against threads (1, 2, ... hardware) on the graded fiber (analytic,
-//     50 Sharma steps per pitch) and on the stepped fiber (straight segments and 10 nested
-//     cylinder meshes), with a check that images are bitwise the same for every thread count;
+//     50 Sharma steps per pitch), on the stepped fiber (straight segments and 10 nested
+//     cylinder meshes) and on the stepped fiber in air (10 nested analytic cylinders), with a
+//     check that images are bitwise the same for every thread count;
 //  2. receiver noise against photons: the relative L2 photon noise of the graded fiber's
 //     receiver image, sqrt(sum sigma^2) / sqrt(sum E^2), over N = 5k ... 320k, its fitted slope
 //     (the 1/sqrt(N) law: -0.5) and the time to reach 1% noise at the measured speed.
@@ -43,17 +44,20 @@ int runBenchPhotons(const BenchOptions& o, const char* argv0) {
   const fs::path dir = scenesDir(argv0);
   const Scene graded = loadScene((dir / "fiber_led.json").string());
   const Scene stepped = loadScene((dir / "stepped_fiber_led.json").string());
+  const Scene steppedAir = loadScene((dir / "stepped_fiber_air.json").string());
   const unsigned hw = std::max(1u, std::thread::hardware_concurrency());
   json out;
   out["benchmark"] = "photons";
   out["hardware_concurrency"] = hw;
-  out["scenes"] = {(dir / "fiber_led.json").string(), (dir / "stepped_fiber_led.json").string()};
+  out["scenes"] = {(dir / "fiber_led.json").string(), (dir / "stepped_fiber_led.json").string(),
+                   (dir / "stepped_fiber_air.json").string()};
 
   // 1. photons per second against threads
   const std::int64_t N = o.quick ? 20000 : 200000;
   std::printf("photons per second against threads (%lld photons per run)\n", (long long)N);
   json threads = json::array();
-  for (const auto& [name, scene] : {std::pair<const char*, const Scene*>{"graded", &graded}, {"stepped", &stepped}}) {
+  for (const auto& [name, scene] : {std::pair<const char*, const Scene*>{"graded", &graded}, {"stepped", &stepped},
+                                    {"stepped_air", &steppedAir}}) {
     double t1 = 0;
     std::vector<double> ref;
     for (unsigned t = 1; t <= hw; t *= 2) {

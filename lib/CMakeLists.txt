@@ -6,6 +6,7 @@ add_library(grin_core
   grin/geometry/clearance.cpp
   grin/geometry/geometry.cpp
   grin/geometry/mesh.cpp
+  grin/geometry/shape_bvh.cpp
   grin/geometry/shapes.cpp
   grin/integrators.cpp
   grin/io/exr.cpp

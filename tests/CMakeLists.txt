@@ -21,6 +21,7 @@ add_executable(grin_tests
   test_camera_reference.cpp
   test_reliability.cpp
   test_photon_share.cpp
+  test_shape_search.cpp
 )
 target_include_directories(grin_tests PRIVATE ${PROJECT_SOURCE_DIR}/bench)
 target_link_libraries(grin_tests PRIVATE grin_core Catch2::Catch2 nlohmann_json::nlohmann_json)

@@ -148,11 +148,15 @@ def photons(results, out_png):
     """Photons per second against threads; receiver noise against photons (1/sqrt(N))."""
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.6))
     ax = axes[0]
-    for name in ("graded", "stepped"):
+    for name in ("graded", "stepped", "stepped_air"):
         rows = [r for r in results["threads"] if r["scene"] == name]
+        if not rows:
+            continue
         same = all(r["same_results"] for r in rows)
+        label = {"stepped": "stepped fiber (meshes)", "stepped_air": "stepped fiber in air (shapes)"}.get(
+            name, f"{name} fiber")
         ax.plot([r["threads"] for r in rows], [r["photons_per_second"] for r in rows], marker="o",
-                label=f"{name} fiber (same images: {same})")
+                label=f"{label} (same images: {same})")
     ax.set_xlabel("threads")
     ax.set_ylabel("photons per second")
     ax.set_ylim(bottom=0)
@@ -179,7 +183,8 @@ def geometry(results, out_png):
     """Surfaces: time per ray (gated by the mask, ungated), build time, memory, against triangles."""
     rows = results["rows"]
     tris = [r["triangles"] for r in rows]
-    fig, axes = plt.subplots(1, 3, figsize=(17, 4.6))
+    shapes = results.get("shapes")
+    fig, axes = plt.subplots(1, 4 if shapes else 3, figsize=(22 if shapes else 17, 4.6))
     ax = axes[0]
     ax.loglog(tris, [r["gated"]["seconds_per_ray"] * 1e6 for r in rows], marker="o",
               label="gated (Embree asked only near surfaces)")
@@ -211,6 +216,20 @@ def geometry(results, out_png):
     ax.set_title("memory against triangle count")
     ax.grid(True, which="both", lw=0.3)
     ax.legend(fontsize=8)
+    if shapes:
+        ax = axes[3]
+        for layout, marker in (("spread", "o"), ("nested", "s")):
+            rs = [r for r in shapes if r["layout"] == layout]
+            n = [r["shapes"] for r in rs]
+            ax.loglog(n, [r["hierarchy_seconds_per_segment"] * 1e9 for r in rs], marker=marker,
+                      label=f"{layout}: hierarchy of boxes")
+            ax.loglog(n, [r["brute_seconds_per_segment"] * 1e9 for r in rs], marker=marker, ls=":",
+                      label=f"{layout}: every shape tried")
+        ax.set_xlabel("analytic shapes")
+        ax.set_ylabel("ns per segment (first crossing)")
+        ax.set_title("segment cost against shape count", fontsize=9)
+        ax.grid(True, which="both", lw=0.3)
+        ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(out_png, dpi=110)
 

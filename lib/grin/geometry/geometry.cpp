@@ -8,8 +8,10 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 
 #include "grin/error.h"
+#include "grin/geometry/shape_bvh.h"
 
 namespace grin {
 
@@ -74,8 +76,20 @@ struct Geometry::Impl {
   RTCDevice device = nullptr;
   RTCScene scene = nullptr;
   std::vector<int> geomToObject;
-  std::vector<int> shapeObjects;
+  std::vector<int> shapeObjects;  ///< every shape's object, in object order (ShapeSearch::Brute)
+  std::vector<int> meshObjects;
   std::vector<Box> bounds;  ///< per object
+  // ShapeSearch::Hierarchy: the shapes by slot (a compact copy), the hierarchy of their boxes,
+  // and the shapes it cannot hold (unbounded planes, shapes whose box is not to be trusted),
+  // which every search tries.
+  std::vector<Shape> shapes;
+  std::vector<int> slotObject;
+  std::vector<int> looseSlots;
+  std::vector<int> boxedSlots;  ///< the shapes in the hierarchy
+  ShapeBvh bvh;
+  /// Cylinders of one centre and axis (bitwise) share the ray's axis frame in a search: slot ->
+  /// frame number, -1 for other shapes.
+  std::vector<int> frameOf;
   openvdb::MaskGrid::Ptr mask;
   std::size_t triangles = 0;
   /// A number no other Geometry of this process has: keys the per-thread mask accessors.
@@ -136,9 +150,25 @@ struct Geometry::QueryCount {
   tbb::enumerable_thread_specific<Slot, tbb::cache_aligned_allocator<Slot>, tbb::ets_key_per_instance> perThread;
 };
 
-Geometry::Geometry(std::vector<SceneObject> objects, const Box& scene, double cellSize)
+namespace {
+/// Up to this many shapes in the hierarchy a search tries each in turn (the level test, then the
+/// crossing): the nested shells of a stepped fiber all hold the ray in their boxes anyway.
+constexpr std::size_t kFewShapes = 16;
+
+/// Whether the shape's box (Shape::bounds) bounds every crossing Shape::intersect reports:
+/// a bounded shape of finite parameters, with a unit axis where the box formula assumes one.
+bool boxable(const Shape& s, const Box& b) {
+  if (s.type == ShapeType::Plane) return false;
+  if (!isFinite(b.lo) || !isFinite(b.hi) || !isFinite(s.center) || !isFinite(s.axis)) return false;
+  if ((s.type == ShapeType::Disk || s.type == ShapeType::Cylinder) && !(std::fabs(norm(s.axis) - 1) <= 1e-12))
+    return false;
+  return true;
+}
+}  // namespace
+
+Geometry::Geometry(std::vector<SceneObject> objects, const Box& scene, double cellSize, ShapeSearch search)
     : mImpl(std::make_unique<Impl>()), mObjects(std::move(objects)), mScene(scene), mCell(cellSize),
-      mQueries(std::make_unique<QueryCount>()) {
+      mSearch(search), mQueries(std::make_unique<QueryCount>()) {
   const auto t0 = std::chrono::steady_clock::now();
   openvdb::initialize();
   if (!(mCell > 0)) throw Error("geometry: the cell size must be > 0");
@@ -168,6 +198,8 @@ Geometry::Geometry(std::vector<SceneObject> objects, const Box& scene, double ce
     m.bounds.push_back(o.isMesh ? o.mesh.bounds() : o.shape.bounds(mScene));
     if (!o.isMesh) {
       m.shapeObjects.push_back(static_cast<int>(k));
+      m.slotObject.push_back(static_cast<int>(k));
+      m.shapes.push_back(o.shape);
       const double reach = norm(halfCell) * 1.02;
       forCells(o.shape.bounds(mScene), [&](const Vec3& c) { return std::fabs(o.shape.level(c)) <= reach; });
       continue;
@@ -182,6 +214,7 @@ Geometry::Geometry(std::vector<SceneObject> objects, const Box& scene, double ce
       // Context filters: Geometry::intersect gathers the candidates Embree cannot order in float.
       rtcSetSceneFlags(m.scene, RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_CONTEXT_FILTER_FUNCTION);
     }
+    m.meshObjects.push_back(static_cast<int>(k));
     const TriangleMesh& mesh = o.mesh;
     RTCGeometry g = rtcNewGeometry(m.device, RTC_GEOMETRY_TYPE_TRIANGLE);
     auto* vb = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
@@ -204,6 +237,35 @@ Geometry::Geometry(std::vector<SceneObject> objects, const Box& scene, double ce
       Box tb{{std::fmin(a.x, std::fmin(b.x, c.x)), std::fmin(a.y, std::fmin(b.y, c.y)), std::fmin(a.z, std::fmin(b.z, c.z))},
              {std::fmax(a.x, std::fmax(b.x, c.x)), std::fmax(a.y, std::fmax(b.y, c.y)), std::fmax(a.z, std::fmax(b.z, c.z))}};
       forCells(tb, [&](const Vec3& cc) { return triangleBoxOverlap(cc, margin, a, b, c); });
+    }
+  }
+  if (mSearch == ShapeSearch::Hierarchy) {
+    std::vector<ShapeBvh::Item> items;
+    for (std::size_t slot = 0; slot < m.shapes.size(); ++slot) {
+      const Box& b = m.bounds[m.slotObject[slot]];
+      if (boxable(m.shapes[slot], b)) {
+        items.push_back({static_cast<int>(slot), b});
+        m.boxedSlots.push_back(static_cast<int>(slot));
+      }
+      else m.looseSlots.push_back(static_cast<int>(slot));
+    }
+    m.bvh = ShapeBvh(std::move(items));
+    std::vector<int> frameSlot;  // the first slot of each frame
+    for (std::size_t slot = 0; slot < m.shapes.size(); ++slot) {
+      const Shape& sh = m.shapes[slot];
+      int f = -1;
+      if (sh.type == ShapeType::Cylinder) {
+        for (std::size_t k = 0; k < frameSlot.size() && f < 0; ++k) {
+          const Shape& o = m.shapes[frameSlot[k]];
+          if (std::memcmp(&o.center, &sh.center, sizeof(Vec3)) == 0 && std::memcmp(&o.axis, &sh.axis, sizeof(Vec3)) == 0)
+            f = static_cast<int>(k);
+        }
+        if (f < 0) {
+          f = static_cast<int>(frameSlot.size());
+          frameSlot.push_back(static_cast<int>(slot));
+        }
+      }
+      m.frameOf.push_back(f);
     }
   }
   if (m.scene) {
@@ -365,23 +427,70 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
     }
   }
 
-  // Analytic shapes: exact.
-  for (int obj : m.shapeObjects) {
-    const Shape& s = mObjects[obj].shape;
+  // Analytic shapes: exact. The result is that of trying every shape in object order: the
+  // nearest crossing, a shape's before a mesh's at equal u, and of shapes at equal u the last.
+  bool shapeFound = false;
+  // (`frame`: a cylinder's axis frame of the segment, computed already.)
+  auto tryShape = [&](int obj, const Shape& s, const AxisFrame* frame) {
     double tmin = 0, t;
     Vec3 n;
     int face;
+    auto next = [&] {
+      return frame ? s.cylinderIntersect(*frame, tmin, best, t, n, face) : s.intersect(a, dir, tmin, best, t, n, face);
+    };
     // At most four crossings (a cylinder's side twice and its caps): skip the re-hits.
-    for (int k = 0; k < 4 && s.intersect(a, dir, tmin, best, t, n, face); ++k) {
+    for (int k = 0; k < 4 && next(); ++k) {
       if (rehit(obj, t, s.faceLevel(face, a))) { tmin = t; continue; }
+      if (t == best && shapeFound && obj < hit.object) break;  // met in another order than the loop's
       best = t;
       hit.u = t;
       hit.point = a + dir * t;
       hit.normal = n;
       hit.object = obj;
       hit.prim = static_cast<unsigned>(face);
-      found = true;
+      found = shapeFound = true;
       break;
+    }
+  };
+  if (mSearch == ShapeSearch::Brute) {
+    for (int obj : m.shapeObjects) tryShape(obj, mObjects[obj].shape, nullptr);
+  } else {
+    for (int slot : m.looseSlots) tryShape(m.slotObject[slot], m.shapes[slot], nullptr);
+    // |level(a)| is at most the distance from a to the shape's surface (Shape::level), so a
+    // shape whose level there exceeds the distance to the best crossing so far cannot be met
+    // first: nested shapes, whose boxes all hold a, are mostly passed over by that (a margin
+    // far above the rounding of the crossings keeps every shape that could tie or win).
+    const double margin = 1e-7 * (len + mScene.diagonal() + maxOf(std::fabs(a.x), maxOf(std::fabs(a.y), std::fabs(a.z))));
+    constexpr int kFrames = 8;  // axis frames kept per search (more: computed per cylinder)
+    AxisFrame frames[kFrames];
+    unsigned haveFrame = 0;
+    double uMax = best;
+    auto visit = [&](int slot, double& u) {
+      const Shape& s = m.shapes[slot];
+      const int f = m.frameOf[slot];
+      if (f >= 0) {
+        AxisFrame own;
+        const AxisFrame* fr = &own;
+        if (f < kFrames) {
+          if (!(haveFrame >> f & 1u)) { frames[f] = axisFrame(s.center, s.axis, a, dir); haveFrame |= 1u << f; }
+          fr = &frames[f];
+        } else {
+          own = axisFrame(s.center, s.axis, a, dir);
+        }
+        if (std::fabs(s.cylinderLevel(*fr)) > best * len + margin) return;
+        tryShape(m.slotObject[slot], s, fr);
+      } else {
+        if (std::fabs(s.level(a)) > best * len + margin) return;
+        tryShape(m.slotObject[slot], s, nullptr);
+      }
+      u = best;
+    };
+    // A few shapes: each tried in turn (through the level test), the boxes cost more than
+    // they save.
+    if (m.boxedSlots.size() <= kFewShapes) {
+      for (int slot : m.boxedSlots) visit(slot, uMax);
+    } else {
+      m.bvh.segment(a, dir, uMax, visit);
     }
   }
   return found;
@@ -398,33 +507,38 @@ int Geometry::mediumAt(const Vec3& p, int ambient) const {
   const Impl& m = *mImpl;
   int best = -1;
   double bestVolume = INFINITY;
+  // The smallest box, the first object of equal volume (whatever order the objects come in).
+  auto consider = [&](int k) {
+    const double volume = boxVolume(m.bounds[k]);
+    if (volume < bestVolume || (volume == bestVolume && k < best)) { bestVolume = volume; best = k; }
+  };
+  if (mSearch == ShapeSearch::Brute) {
+    for (int k : m.shapeObjects)
+      if (mObjects[k].shape.closed() && mObjects[k].shape.level(p) < 0) consider(k);
+  } else {
+    auto tryShape = [&](int slot) {
+      const Shape& s = m.shapes[slot];
+      if (s.closed() && s.level(p) < 0) consider(m.slotObject[slot]);
+    };
+    for (int slot : m.looseSlots) tryShape(slot);
+    m.bvh.point(p, tryShape);
+  }
   // A direction with no special alignment, for the parity count.
   const Vec3 dir = normalize(Vec3(0.5773502, 0.5773603, 0.5773404)) * (mScene.diagonal() * 4 + 1);
-  for (std::size_t k = 0; k < mObjects.size(); ++k) {
-    const SceneObject& o = mObjects[k];
-    bool inside = false;
-    double volume = 0;
-    if (!o.isMesh) {
-      if (!o.shape.closed()) continue;
-      inside = o.shape.level(p) < 0;
-      volume = boxVolume(m.bounds[k]);
-    } else {
-      if (!m.bounds[k].contains(p)) continue;
-      // Count crossings of this mesh along a long ray from p.
-      int crossings = 0;
-      double tnear = 0;
-      for (int guard = 0; guard < 100000; ++guard) {
-        unsigned geom, prim;
-        double t;
-        countQuery();
-        if (!m.embreeHit(p, dir, tnear, 1.0, geom, prim, t)) break;
-        if (m.geomToObject[geom] == static_cast<int>(k)) ++crossings;
-        tnear = t * (1 + 1e-7) + 1e-12;
-      }
-      inside = crossings % 2 == 1;
-      volume = boxVolume(m.bounds[k]);
+  for (int k : m.meshObjects) {
+    if (!m.bounds[k].contains(p)) continue;
+    // Count crossings of this mesh along a long ray from p.
+    int crossings = 0;
+    double tnear = 0;
+    for (int guard = 0; guard < 100000; ++guard) {
+      unsigned geom, prim;
+      double t;
+      countQuery();
+      if (!m.embreeHit(p, dir, tnear, 1.0, geom, prim, t)) break;
+      if (m.geomToObject[geom] == k) ++crossings;
+      tnear = t * (1 + 1e-7) + 1e-12;
     }
-    if (inside && volume < bestVolume) { bestVolume = volume; best = static_cast<int>(k); }
+    if (crossings % 2 == 1) consider(k);
   }
   return best >= 0 ? mObjects[best].insideMedium : ambient;
 }

@@ -18,6 +18,12 @@
 
 namespace grin {
 
+/// How the analytic shapes are searched for a segment's first crossing and a point's medium:
+/// through a hierarchy of their boxes (O(log n) for shapes spread over the scene), or by trying
+/// every shape in turn (the reference the hierarchy is tested against; the results are the same
+/// bit for bit).
+enum class ShapeSearch { Hierarchy, Brute };
+
 enum class SurfaceKind { Dielectric, Mirror, Diffuse, Absorber, Receiver };
 const char* surfaceKindName(SurfaceKind);
 
@@ -46,8 +52,10 @@ struct SurfaceHit {
 
 class Geometry {
  public:
-  /// Builds the Embree scene and the mask of cells (of edge `cellSize`) that surfaces touch.
-  Geometry(std::vector<SceneObject> objects, const Box& scene, double cellSize);
+  /// Builds the Embree scene, the hierarchy of the shapes' boxes and the mask of cells (of edge
+  /// `cellSize`) that surfaces touch.
+  Geometry(std::vector<SceneObject> objects, const Box& scene, double cellSize,
+           ShapeSearch search = ShapeSearch::Hierarchy);
   ~Geometry();
   Geometry(const Geometry&) = delete;
   Geometry& operator=(const Geometry&) = delete;
@@ -69,8 +77,13 @@ class Geometry {
   /// of the shape's face that was hit), positive on the side the outward normal points to.
   double surfaceLevel(const SurfaceHit& hit, const Vec3& p) const;
 
-  /// The medium at p: the inside medium of the smallest closed object holding p, or `ambient`.
+  /// The medium at p: the inside medium of the smallest closed object holding p (by the volume
+  /// of its box; the first object of equal volume), or `ambient`.
   int mediumAt(const Vec3& p, int ambient) const;
+
+  ShapeSearch shapeSearch() const { return mSearch; }
+  /// The scene box given to the constructor.
+  const Box& sceneBox() const { return mScene; }
 
   const std::vector<SceneObject>& objects() const { return mObjects; }
   std::size_t triangleCount() const;
@@ -92,6 +105,7 @@ class Geometry {
   std::vector<SceneObject> mObjects;
   Box mScene;
   double mCell;
+  ShapeSearch mSearch;
   double mBuildSeconds = 0;
   /// Per-thread counts (summed by queries()): one shared counter written by every query of
   /// every thread would move its cache line between the cores at each query.

@@ -31,11 +31,7 @@ double Shape::level(const Vec3& p) const {
     case ShapeType::Plane:
     case ShapeType::Disk: return dot(d, axis);
     case ShapeType::Sphere: return norm(d) - radius;
-    case ShapeType::Cylinder: {
-      const double z = dot(d, axis);
-      const double rho = norm(d - axis * z);
-      return std::fmax(rho - radius, std::fabs(z) - 0.5 * length);
-    }
+    case ShapeType::Cylinder: return cylinderLevel(axisFrame(center, axis, p, Vec3()));
     case ShapeType::Box: {
       double l = -INFINITY;
       for (int i = 0; i < 3; ++i) l = std::fmax(l, std::fabs(d[i]) - half[i]);
@@ -120,32 +116,7 @@ bool Shape::intersect(const Vec3& o, const Vec3& dir, double tmin, double tmax, 
       normal = normalize(oc + dir * best);
       break;
     }
-    case ShapeType::Cylinder: {
-      const double oz = dot(oc, axis), dz = dot(dir, axis);
-      const Vec3 oq = oc - axis * oz, dq = dir - axis * dz;
-      const double hl = 0.5 * length;
-      double r[2];
-      const int k = quadraticRoots(dot(dq, dq), 2 * dot(oq, dq), dot(oq, oq) - radius * radius, r);
-      bool lateral = false;
-      for (int i = 0; i < k; ++i)
-        if (std::fabs(oz + dz * r[i]) <= hl && consider(r[i])) lateral = true;
-      bool cap = false;
-      double capSign = 1;
-      if (dz != 0) {
-        for (double s : {-1.0, 1.0}) {
-          const double t = (s * hl - oz) / dz;
-          if (norm2(oq + dq * t) <= radius * radius && consider(t)) { cap = true; lateral = false; capSign = s; }
-        }
-      }
-      if (!std::isfinite(best)) return false;
-      if (cap && !lateral) {
-        normal = axis * capSign;
-        faceHit = capSign > 0 ? 2 : 1;
-      } else {
-        normal = normalize(oq + dq * best);
-      }
-      break;
-    }
+    case ShapeType::Cylinder: return cylinderIntersect(axisFrame(center, axis, o, dir), tmin, tmax, tHit, normal, faceHit);
     case ShapeType::Box: {
       int face = -1;
       double faceSign = 1;
@@ -167,6 +138,58 @@ bool Shape::intersect(const Vec3& o, const Vec3& dir, double tmin, double tmax, 
       faceHit = 2 * face + (faceSign > 0 ? 1 : 0);
       break;
     }
+  }
+  tHit = best;
+  return true;
+}
+
+AxisFrame axisFrame(const Vec3& center, const Vec3& axis, const Vec3& o, const Vec3& dir) {
+  AxisFrame f;
+  const Vec3 oc = o - center;
+  f.oz = dot(oc, axis);
+  f.dz = dot(dir, axis);
+  f.oq = oc - axis * f.oz;
+  f.dq = dir - axis * f.dz;
+  f.A = dot(f.dq, f.dq);
+  f.B = 2 * dot(f.oq, f.dq);
+  f.C0 = dot(f.oq, f.oq);
+  return f;
+}
+
+double Shape::cylinderLevel(const AxisFrame& f) const {
+  return std::fmax(norm(f.oq) - radius, std::fabs(f.oz) - 0.5 * length);
+}
+
+bool Shape::cylinderIntersect(const AxisFrame& f, double tmin, double tmax, double& tHit, Vec3& normal,
+                              int& faceHit) const {
+  double best = INFINITY;
+  faceHit = 0;
+  auto consider = [&](double t) {
+    if (t > tmin && t <= tmax && t < best) { best = t; return true; }
+    return false;
+  };
+  const double oz = f.oz, dz = f.dz;
+  const Vec3 &oq = f.oq, &dq = f.dq;
+  const double hl = 0.5 * length;
+  double r[2];
+  const int k = quadraticRoots(f.A, f.B, f.C0 - radius * radius, r);
+  bool lateral = false;
+  for (int i = 0; i < k; ++i)
+    if (std::fabs(oz + dz * r[i]) <= hl && consider(r[i])) lateral = true;
+  bool cap = false;
+  double capSign = 1;
+  if (dz != 0) {
+    for (double s : {-1.0, 1.0}) {
+      const double t = (s * hl - oz) / dz;
+      if (norm2(oq + dq * t) <= radius * radius && consider(t)) { cap = true; lateral = false; capSign = s; }
+    }
+  }
+  if (!std::isfinite(best)) return false;
+  if (cap && !lateral) {
+    normal = axis * capSign;
+    faceHit = capSign > 0 ? 2 : 1;
+  } else {
+    normal = normalize(oq + dq * best);
   }
   tHit = best;
   return true;

@@ -15,6 +15,16 @@ namespace grin {
 
 enum class ShapeType { Plane, Disk, Sphere, Cylinder, Box };
 
+/// A line o + t d seen from a cylinder's axis (centre c, unit axis a): what Shape::intersect and
+/// Shape::level compute first for a cylinder, and the same for every cylinder of that centre and
+/// axis (nested shells share it). oz, dz along the axis; oq, dq across it.
+struct AxisFrame {
+  Vec3 oq, dq;
+  double oz = 0, dz = 0;
+  double A = 0, B = 0, C0 = 0;  ///< |dq|^2, 2 oq.dq, |oq|^2: the lateral quadratic but for R^2
+};
+AxisFrame axisFrame(const Vec3& center, const Vec3& axis, const Vec3& o, const Vec3& d);
+
 struct Shape {
   ShapeType type = ShapeType::Sphere;
   Vec3 center;            ///< plane: a point on it
@@ -43,6 +53,12 @@ struct Shape {
   Vec3 normalAt(const Vec3& p) const;
   /// Bounds of the surface, clipped to `scene` for an unbounded plane.
   Box bounds(const Box& scene) const;
+
+  /// Cylinders: intersect() and level() from the frame of (o, d) on this cylinder's axis
+  /// (axisFrame(center, axis, o, d)); bit for bit what the two give.
+  bool cylinderIntersect(const AxisFrame& f, double tmin, double tmax, double& t, Vec3& normal,
+                         int& face) const;
+  double cylinderLevel(const AxisFrame& f) const;
 };
 
 }  // namespace grin
