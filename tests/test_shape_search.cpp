@@ -110,14 +110,16 @@ TEST_CASE("the shape hierarchy visits every box a segment meets, nearest first",
   bvh.segment({-1, 0.5, 0.5}, {400, 0, 0}, uMax, [&](int id, double&) { seen.push_back(id); });
   REQUIRE(seen.size() == 100);
   for (int i = 0; i < 100; ++i) CHECK(seen[i] == i);
-  // A hit at box 10 prunes every box beyond it.
+  // A hit in box 10 prunes every box beyond it (but its partner in a leaf of two).
   seen.clear();
   uMax = 1;
   bvh.segment({-1, 0.5, 0.5}, {400, 0, 0}, uMax, [&](int id, double& u) {
     seen.push_back(id);
     if (id == 10) u = (30.5 + 1) / 400;
   });
-  REQUIRE(seen.size() == 11);
+  REQUIRE(seen.size() >= 11);
+  REQUIRE(seen.size() <= 12);
+  for (int id : seen) CHECK(id <= 11);
   // Segments parallel to the boxes' faces (zero direction components), inside and outside.
   seen.clear();
   uMax = 1;

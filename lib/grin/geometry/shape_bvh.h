@@ -104,7 +104,7 @@ void ShapeBvh::segment(const Vec3& a, const Vec3& dir, double& uMax, Visit&& vis
       continue;
     }
     const int c0 = e.node + 1, c1 = n.first;
-    double u1, u2;
+    double u1 = 0, u2 = 0;
     const bool h1 = enter(mNodes[c0].box, r, uMax, u1), h2 = enter(mNodes[c1].box, r, uMax, u2);
     if (h1 && h2) {
       // The nearer child on top of the stack.
