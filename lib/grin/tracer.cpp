@@ -725,6 +725,7 @@ std::vector<RayPath> Tracer::traceAll(const std::vector<Seed>& seeds, int thread
   std::vector<RayPath> paths(seeds.size());
   std::atomic<std::size_t> done{0};
   std::mutex progressMutex;
+  std::size_t reported = 0;  // under progressMutex: counts go out rising, whichever thread locks first
   const std::size_t total = seeds.size();
   const std::size_t every = std::max<std::size_t>(1, total / 100);
   tbb::task_arena arena(threads > 0 ? threads : tbb::task_arena::automatic);
@@ -736,7 +737,10 @@ std::vector<RayPath> Tracer::traceAll(const std::vector<Seed>& seeds, int thread
                           const std::size_t d = ++done;
                           if (progress && (d % every == 0 || d == total)) {
                             std::lock_guard<std::mutex> lock(progressMutex);
-                            progress(d, total);
+                            if (d > reported) {
+                              reported = d;
+                              progress(d, total);
+                            }
                           }
                         }
                       });
