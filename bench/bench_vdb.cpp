@@ -46,9 +46,8 @@ double seconds(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
 
-// The demo fiber (n 1.50 on the axis, 1.45 at 0.5 mm), clad at 1.45.
-constexpr double kN0 = 1.5;
-double fiberG() { return std::sqrt((1 - (1.45 * 1.45) / (kN0 * kN0)) / 0.25); }
+constexpr double kN0 = kCladFiberN0;
+double fiberG() { return cladFiberG(); }
 
 }  // namespace
 
@@ -62,13 +61,9 @@ int runBenchVdb(const BenchOptions& o, const char* argv0) {
   out["quick"] = o.quick;
 
   // 1. Step speed (grid_steps.h: the same grid, ray and steps for every row, timed in turns).
-  const double h = 0.02, g = fiberG(), pitch = 2 * M_PI / g;
+  const double h = 0.02, g = fiberG();
   auto fiber = std::make_shared<ParabolicMedium>(kN0, g, Vec3(), Vec3(0, 0, 1));
-  VoxelizeOptions vo;
-  vo.region = {{-0.7, -0.7, -0.3}, {0.7, 0.7, pitch + 0.3}};
-  vo.voxelSize = h;
-  vo.background = 1.45;
-  vo.minIndex = 1.45;
+  const VoxelizeOptions vo = cladFiberVoxels(h);
   {
     GridStepOptions go;
     go.seconds = budget;

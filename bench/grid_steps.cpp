@@ -26,8 +26,8 @@ double threadCpuSeconds() {
   return double(t.tv_sec) + 1e-9 * double(t.tv_nsec);
 }
 
-constexpr double kN0 = 1.5;
-double fiberG() { return std::sqrt((1 - (1.45 * 1.45) / (kN0 * kN0)) / 0.25); }
+constexpr double kN0 = kCladFiberN0;
+double fiberG() { return cladFiberG(); }
 
 /// Whole rays of `nsteps` steps from the seed until `budget` CPU seconds have passed; adds the
 /// steps and the CPU time to the row, and sets its end point.
@@ -66,16 +66,24 @@ double GridStepResult::rate(const std::string& key) const {
   return r ? r->stepsPerSecond : 0.0;
 }
 
-GridStepResult measureGridSteps(const GridStepOptions& o) {
-  openvdb::initialize();
-  GridStepResult res;
-  const double h = 0.02, g = fiberG(), pitch = 2 * M_PI / g;
-  auto fiber = std::make_shared<ParabolicMedium>(kN0, g, Vec3(), Vec3(0, 0, 1));
+double cladFiberG() { return std::sqrt((1 - (1.45 * 1.45) / (kCladFiberN0 * kCladFiberN0)) / 0.25); }
+
+VoxelizeOptions cladFiberVoxels(double h) {
+  const double pitch = 2 * M_PI / cladFiberG();
   VoxelizeOptions vo;
   vo.region = {{-0.7, -0.7, -0.3}, {0.7, 0.7, pitch + 0.3}};
   vo.voxelSize = h;
   vo.background = 1.45;
   vo.minIndex = 1.45;
+  return vo;
+}
+
+GridStepResult measureGridSteps(const GridStepOptions& o) {
+  openvdb::initialize();
+  GridStepResult res;
+  const double h = 0.02, g = fiberG(), pitch = 2 * M_PI / g;
+  auto fiber = std::make_shared<ParabolicMedium>(kN0, g, Vec3(), Vec3(0, 0, 1));
+  const VoxelizeOptions vo = cladFiberVoxels(h);
   const auto t0 = std::chrono::steady_clock::now();
   auto grid = voxelize(*fiber, vo);
   res.voxelizeSeconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

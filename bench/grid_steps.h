@@ -22,9 +22,17 @@
 
 #include <nlohmann/json.hpp>
 
+#include "grin/media/voxelize.h"
 #include "grin/vec3.h"
 
 namespace grin::apps {
+
+/// The clad demo fiber (n 1.50 on the axis, 1.45 at 0.5 mm and beyond): its axial n, its
+/// gradient constant g, and its voxelization at h over one pitch (clad at 1.45), the grid of
+/// both `grin bench vdb` and the grid stepping comparison.
+constexpr double kCladFiberN0 = 1.5;
+double cladFiberG();
+VoxelizeOptions cladFiberVoxels(double h);
 
 struct GridStepRow {
   std::string key;    ///< JSON key: "vdb_tricubic", "openvdb_box_sampler", ...
