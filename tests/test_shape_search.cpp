@@ -164,6 +164,10 @@ TEST_CASE("the shape hierarchy gives the first crossing of trying every shape, b
       if (i % 3 == 2) a = Vec3(2, 2, 2) + randomUnit(rng) * (0.9 * rng.uniform());
       const double len = std::pow(10.0, -4 + 5 * rng.uniform());
       Vec3 d = randomUnit(rng);
+      if (i % 7 == 4) {  // a fiber's ray: nearly along the shells, often grazing one
+        const double lean = std::pow(10.0, -6 + 5 * rng.uniform());
+        d = normalize(Vec3(lean * (rng.uniform() - 0.5), lean * (rng.uniform() - 0.5), i % 2 ? 1 : -1));
+      }
       if (i % 17 == 0) d = Vec3(0, 0, i % 2 ? 1 : -1);  // along the cylinders' axis
       if (i % 19 == 0) d = Vec3(1, 0, 0);               // parallel to box faces
       const Vec3 b = a + d * len;

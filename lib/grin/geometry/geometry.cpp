@@ -456,40 +456,105 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
     for (int obj : m.shapeObjects) tryShape(obj, mObjects[obj].shape, nullptr);
   } else {
     for (int slot : m.looseSlots) tryShape(m.slotObject[slot], m.shapes[slot], nullptr);
-    // |level(a)| is at most the distance from a to the shape's surface (Shape::level), so a
-    // shape whose level there exceeds the distance to the best crossing so far cannot be met
-    // first: nested shapes, whose boxes all hold a, are mostly passed over by that (a margin
-    // far above the rounding of the crossings keeps every shape that could tie or win).
+    // Each shape gets a lower bound on the u of any crossing of it (below), and a shape whose
+    // bound exceeds the best crossing so far cannot be met first: nested shapes, whose boxes all
+    // hold a, are mostly passed over by that (a margin far above the rounding of the crossings
+    // keeps every shape that could tie or win, so the result is the brute search's bit for bit).
     const double margin = 1e-7 * (len + mScene.diagonal() + maxOf(std::fabs(a.x), maxOf(std::fabs(a.y), std::fabs(a.z))));
+    const double mu = margin / len;
     constexpr int kFrames = 8;  // axis frames kept per search (more: computed per cylinder)
-    AxisFrame frames[kFrames];
+    // A frame with what every cylinder on it shares: the distance of a from the axis and the
+    // ray's speed across it and along it. (Left uninitialised until a cylinder of that frame asks for it.)
+    struct Across {
+      AxisFrame f;
+      double rho, invLat, invDz;  // (1 / 0 = inf: no crossing of the side or of a cap plane)
+    };
+    union Frames {
+      Frames() {}
+      Across x[kFrames];
+    } frames;
     unsigned haveFrame = 0;
-    double uMax = best;
-    auto visit = [&](int slot, double& u) {
+    auto across = [&](const Shape& s, int f, Across& own) -> const Across& {
+      Across* x = &own;
+      if (f < kFrames) {
+        x = &frames.x[f];
+        if (haveFrame >> f & 1u) return *x;
+        haveFrame |= 1u << f;
+      }
+      x->f = axisFrame(s.center, s.axis, a, dir);
+      x->rho = std::sqrt(x->f.C0);
+      x->invLat = 1 / std::sqrt(x->f.A);
+      x->invDz = 1 / x->f.dz;
+      return *x;
+    };
+    // The lower bound, in units of the segment. A cylinder: its side is crossed only where the
+    // distance from the axis, which changes by at most `lat` a unit of u, has gone from rho to
+    // the radius (and not at all if the lateral quadratic has no root, or the ray leaves the
+    // axis from outside the radius); a cap only where its plane is crossed inside the disk. Other
+    // shapes: |level(a)| / len, since |level| is at most the distance to the surface.
+    auto lowerBound = [&](int slot, Across& own, const Across*& fr) {
       const Shape& s = m.shapes[slot];
       const int f = m.frameOf[slot];
-      if (f >= 0) {
-        AxisFrame own;
-        const AxisFrame* fr = &own;
-        if (f < kFrames) {
-          if (!(haveFrame >> f & 1u)) { frames[f] = axisFrame(s.center, s.axis, a, dir); haveFrame |= 1u << f; }
-          fr = &frames[f];
-        } else {
-          own = axisFrame(s.center, s.axis, a, dir);
-        }
-        if (std::fabs(s.cylinderLevel(*fr)) > best * len + margin) return;
-        tryShape(m.slotObject[slot], s, fr);
-      } else {
-        if (std::fabs(s.level(a)) > best * len + margin) return;
-        tryShape(m.slotObject[slot], s, nullptr);
+      if (f < 0) {
+        fr = nullptr;
+        return std::fabs(s.level(a)) / len;
       }
-      u = best;
+      const Across& x = across(s, f, own);
+      fr = &x;
+      const double R2 = s.radius * s.radius, c = x.f.C0 - R2;
+      double lb = INFINITY;
+      if (x.f.A > 0) {
+        const double disc = x.f.B * x.f.B - 4 * x.f.A * c;
+        const bool leaving = c > 1e-9 * R2 && x.f.B >= 0;  // outside, moving away from the axis
+        if (!leaving && disc >= -1e-9 * (x.f.B * x.f.B + std::fabs(4 * x.f.A * c)))
+          lb = std::fabs(x.rho - s.radius) * x.invLat;
+      }
+      if (x.f.dz != 0) {
+        const double hl = 0.5 * s.length;
+        for (double sg : {-1.0, 1.0}) {
+          const double t = (sg * hl - x.f.oz) * x.invDz;
+          if (t > -mu && t < lb && norm2(x.f.oq + x.f.dq * t) <= R2 * (1 + 1e-9) + margin * margin)
+            lb = std::fmax(t, 0.0);
+        }
+      }
+      return lb;
     };
-    // A few shapes: each tried in turn (through the level test), the boxes cost more than
-    // they save.
+    // A few shapes: every bound first, then the shapes in the order of their bounds until the
+    // next bound is past the best crossing (the boxes would cost more than they save).
     if (m.boxedSlots.size() <= kFewShapes) {
-      for (int slot : m.boxedSlots) visit(slot, uMax);
+      struct Candidate {
+        double lb;
+        int slot;
+        const Across* fr;
+      };
+      Candidate cand[kFewShapes];
+      union Own {
+        Own() {}
+        Across x[kFewShapes];
+      } own;
+      int nc = 0;
+      for (int slot : m.boxedSlots) {
+        const Across* fr;
+        const double lb = lowerBound(slot, own.x[nc], fr);
+        if (!(lb <= best + mu)) continue;
+        int i = nc++;
+        for (; i > 0 && cand[i - 1].lb > lb; --i) cand[i] = cand[i - 1];
+        cand[i] = {lb, slot, fr};
+      }
+      for (int i = 0; i < nc && cand[i].lb <= best + mu; ++i)
+        tryShape(m.slotObject[cand[i].slot], m.shapes[cand[i].slot], cand[i].fr ? &cand[i].fr->f : nullptr);
     } else {
+      double uMax = best;
+      auto visit = [&](int slot, double& u) {
+        union Own {
+          Own() {}
+          Across x;
+        } own;
+        const Across* fr;
+        if (!(lowerBound(slot, own.x, fr) <= best + mu)) return;
+        tryShape(m.slotObject[slot], m.shapes[slot], fr ? &fr->f : nullptr);
+        u = best;
+      };
       m.bvh.segment(a, dir, uMax, visit);
     }
   }
