@@ -268,6 +268,7 @@ class RayWalk {
   double h = 0;                 ///< the step (adaptive: the controller's proposal), in t
   int ignoreObject = -1;
   unsigned ignorePrim = 0;
+  Vec3 lastEventPoint;          ///< where the last surface event was
   std::int64_t iterations = 0;  ///< a guard: every pass must make progress or stop
   bool afterRun = false;        ///< the last pass was a run of plain steps that stopped on an event
   StepResult pending;           ///< the step that ended that run, already computed
@@ -649,10 +650,22 @@ class RayWalk {
     const bool entering = dot(d, hit.normal) < 0;
     const Vec3 nf = entering ? hit.normal : -hit.normal;  // faces the incoming ray
     const int other = entering ? obj.insideMedium : obj.outsideMedium;
-    if ((entering ? obj.outsideMedium : obj.insideMedium) != current &&
-        (obj.mediaDeclared || obj.kind == SurfaceKind::Dielectric))
-      ++path.mediumMismatches;
+    const bool checked = obj.mediaDeclared || obj.kind == SurfaceKind::Dielectric;
+    const bool fromOther = (entering ? obj.outsideMedium : obj.insideMedium) != current;
+    // The crossing just made, met again on a neighbouring face: a ray that crosses a mesh beside
+    // an edge may be given the face whose plane it crosses a hair before the true crossing
+    // (Embree decides which face in float); it then meets the other face's plane a few
+    // nanometres on, in the same sense. A closed surface is crossed in alternate senses, so this
+    // is no event: the ray goes on in the medium it entered.
+    if (checked && fromOther && other == current && hit.object == path.lastObject &&
+        norm2(st.r - lastEventPoint) <= ignoreDistance * ignoreDistance) {
+      ignoreObject = hit.object;
+      ignorePrim = hit.prim;
+      return Next::Continue;
+    }
+    if (checked && fromOther) ++path.mediumMismatches;
     ++path.surfaceEvents;
+    lastEventPoint = st.r;
     path.lastObject = hit.object;
     ignoreObject = hit.object;
     ignorePrim = hit.prim;
