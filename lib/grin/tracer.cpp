@@ -214,13 +214,17 @@ class RayWalk {
 
   RayPath trace(const Seed& seed) {
     if (!start(seed)) return std::move(path);
+    // One step record for the whole walk, reset where each pass reads it before writing (a new
+    // one a pass cost a 208-byte zeroing a segment: 2-3% of a homogeneous scene's time).
+    StepTaken step;
     while (true) {
       if (path.steps + path.straightSegments >= cfg.maxSteps ||
           ++iterations > 4 * cfg.maxSteps + 1000) {
         finish(Termination::MaxSteps);
         break;
       }
-      StepTaken step;
+      step.dt = 0;
+      step.ev = Event::None;
       step.lim = medium->transferLimit(st, S, spec.wavelength);
       spec.region = region;
       if (run(step.lim)) continue;
