@@ -514,6 +514,7 @@ void addSums(ByteReader& in, Tally& sum) {
 void addPhotons(ByteReader& in, Tally& sum) {
   const auto n = in.get<std::uint64_t>();
   if (n > (in.b.size() - in.at) / sizeof(Photon)) throw Error("photon exchange: a truncated message");
+  if (n == 0) return;  // (an empty vector's data() may be null: no memcpy from or to it)
   const std::size_t old = sum.photons.size();
   sum.photons.resize(old + n);
   std::memcpy(static_cast<void*>(sum.photons.data() + old), in.b.data() + in.at, n * sizeof(Photon));
