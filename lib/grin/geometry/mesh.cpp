@@ -7,8 +7,35 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <stdexcept>
+#include <string>
 
 #include "grin/error.h"
+
+namespace {
+/// A failed internal check of Assimp's (below), carried through its code to loadMesh.
+struct AssimpCheckFailed : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+}  // namespace
+
+// Debian's Assimp 5.2 is built with its internal checks (ai_assert) on, and a failed one aborts
+// the process: a malformed PLY that fails a check in the triangulation ended grin with SIGABRT
+// (found by fuzz/fuzz_mesh.cpp). libassimp calls this function through its procedure linkage
+// table (objdump -d on Debian's libassimp.so.5: all 1347 call sites are aiAssertViolation@plt),
+// so the definition here, in grin's core, takes the library's place in every program and module
+// that links the core: a failed check becomes an exception. Importer::ReadFile catches it and
+// reports it as its error string (Debian's build catches std::exception there; loadMesh catches
+// it too for a build that does not), so the error names the file and the check
+// (tests/test_geometry.cpp, "mesh errors name the file and the fault").
+namespace Assimp {
+void aiAssertViolation(const char* expression, const char* file, int line);
+void aiAssertViolation(const char* expression, const char* file, int line) {
+  const std::string where = file ? std::filesystem::path(file).filename().string() : std::string("?");
+  throw AssimpCheckFailed("Assimp's internal check failed: " + std::string(expression ? expression : "?") +
+                          " at " + where + ":" + std::to_string(line));
+}
+}  // namespace Assimp
 
 namespace grin {
 
@@ -61,7 +88,12 @@ TriangleMesh loadMesh(const std::string& path) {
   if (!fs::exists(path, ec)) throw Error(path + ": no such mesh file");
   if (!fs::is_regular_file(path, ec)) throw Error(path + ": not a regular file (a mesh must be a file of known length)");
   Assimp::Importer importer;
-  const aiScene* scene = importer.ReadFile(path, aiProcess_Triangulate | aiProcess_JoinIdenticalVertices);
+  const aiScene* scene = nullptr;
+  try {
+    scene = importer.ReadFile(path, aiProcess_Triangulate | aiProcess_JoinIdenticalVertices);
+  } catch (const AssimpCheckFailed& e) {
+    throw Error(path + ": cannot read the mesh: " + e.what());
+  }
   if (!scene || !scene->mRootNode)
     throw Error(path + ": cannot read the mesh: " + importer.GetErrorString());
   TriangleMesh mesh;

@@ -412,11 +412,21 @@ namespace {
 /// Batches are traced in parallel and added in batch order as they come (a pipeline, not waves
 /// with a barrier each: no thread waits for the slowest batch of a wave), so the sums do not
 /// depend on the threads. At most `tokens` batches are in flight (photonWave).
+///
+/// The batches' tallies are held here, not by the pipeline: when a run is stopped (a fault, a
+/// cancelled progress callback), TBB drops the items in flight without destroying them, so a
+/// tally handed between the filters leaked (LeakSanitizer, in a receiver run aborted from VTK).
+/// Batches enter and leave in order and at most `tokens` are alive, so batch b's slot b % tokens
+/// is its own until it has been consumed.
 template <class Consume>
 void runBatches(const PhotonRun& run, const Scene& scene, tbb::task_arena& arena, std::size_t tokens,
                 std::int64_t lo, std::int64_t hi, Consume&& consume) {
   const std::int64_t total = run.total();
   std::int64_t nextBatch = lo;
+  std::vector<std::unique_ptr<Tally>> slots(tokens);
+  auto slotOf = [&](std::int64_t b) -> std::unique_ptr<Tally>& {
+    return slots[static_cast<std::size_t>(b) % tokens];
+  };
   arena.execute([&] {
     tbb::parallel_pipeline(
         tokens,
@@ -425,18 +435,21 @@ void runBatches(const PhotonRun& run, const Scene& scene, tbb::task_arena& arena
                                                if (nextBatch >= hi) { fc.stop(); return 0; }
                                                return nextBatch++;
                                              }) &
-            tbb::make_filter<std::int64_t, std::shared_ptr<Tally>>(
+            tbb::make_filter<std::int64_t, std::int64_t>(
                 tbb::filter_mode::parallel,
                 [&](std::int64_t b) {
-                  auto part = std::make_shared<Tally>(scene, false);
+                  auto part = std::make_unique<Tally>(scene, false);
                   const std::int64_t first = b * kBatch, last = std::min(total, first + kBatch);
                   for (std::int64_t i = first; i < last; ++i) run.photon(i, *part);
                   part->fold();
-                  return part;
+                  slotOf(b) = std::move(part);
+                  return b;
                 }) &
-            tbb::make_filter<std::shared_ptr<Tally>, void>(
-                tbb::filter_mode::serial_in_order,
-                [&](const std::shared_ptr<Tally>& part) { consume(*part); }));
+            tbb::make_filter<std::int64_t, void>(tbb::filter_mode::serial_in_order, [&](std::int64_t b) {
+              std::unique_ptr<Tally>& part = slotOf(b);
+              consume(*part);
+              part.reset();
+            }));
   });
 }
 
