@@ -132,6 +132,10 @@ CASES = {
     "mesh-open": ({"open.obj": "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\n",
                    "s.json": json.dumps(with_(BALL, ["objects", 0], {"name": "ball", "inside": "glass", "mesh": {"file": "open.obj"}}))},
                   "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/objects/0/mesh", "not closed"], ["o.vtp"]),
+    # a PLY that fails one of Assimp's internal checks (Debian's Assimp aborted the process there)
+    "mesh-assimp-check": ({"bad.ply": (pathlib.Path(__file__).parents[1] / "data" / "assimp_check_fails.ply").read_text(),
+                           "s.json": json.dumps(with_(BALL, ["objects", 0], {"name": "ball", "inside": "glass", "mesh": {"file": "bad.ply"}}))},
+                          "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/objects/0/mesh/file", "bad.ply", "internal check failed"], ["o.vtp"]),
     "power-overflow": ({"s.json": json.dumps(dict(LIT, sources=[LIT["sources"][0] | {"power": 1.7e308}] * 2))},
                        "render {d}/s.json -o {d}/out", ["s.json", "/sources/1/power"], ["out"]),
     "receiver-size-1e-300": ({"s.json": json.dumps(with_(LIT, ["receivers", 0, "size"], [1e-300, 8]))},
