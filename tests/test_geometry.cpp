@@ -306,12 +306,16 @@ TEST_CASE("mesh errors name the file and the fault", "[geometry][errors]") {
   CHECK(e2.find("no such mesh file") != std::string::npos);
   std::ofstream(dir / "garbage.ply") << "ply\nthis is not a mesh\n";
   const std::string e3 = errorOf((dir / "garbage.ply").string());
-  CHECK(e3.find("cannot read the mesh") != std::string::npos);
+  CHECK(e3.find("not a readable PLY file: its header has no end_header line") != std::string::npos);
   // A PLY that fails one of Assimp's internal checks (its faces run past the vertices the
   // triangulation counted): Debian's Assimp aborts the process there unless grin takes the check.
   const std::string failing = std::string(GRIN_DATA_DIR) + "/../tests/data/assimp_check_fails.ply";
   const std::string e4 = errorOf(failing);
   CHECK(e4.find("s.json: /objects/0/mesh/file: " + failing + ": cannot read the mesh: Assimp's internal check failed: ") == 0);
+  // A PLY whose header lacks its end_header line: Assimp's reader never returned on it.
+  const std::string endless = std::string(GRIN_DATA_DIR) + "/../tests/data/ply_without_end_header.ply";
+  const std::string e5 = errorOf(endless);
+  CHECK(e5.find("s.json: /objects/0/mesh/file: " + endless + ": not a readable PLY file: its header has no end_header line") == 0);
 }
 
 TEST_CASE("scene objects: media by name, shapes and generated meshes", "[geometry][scene]") {

@@ -87,6 +87,17 @@ TriangleMesh loadMesh(const std::string& path) {
   if (fs::is_directory(path, ec)) throw Error(path + ": is a folder, not a mesh file");
   if (!fs::exists(path, ec)) throw Error(path + ": no such mesh file");
   if (!fs::is_regular_file(path, ec)) throw Error(path + ": not a regular file (a mesh must be a file of known length)");
+  {
+    // Assimp 5.2's PLY reader never returns on a header without its end_header line (it goes on
+    // reading past the end of the file: found by fuzz/fuzz_mesh.cpp, a 330-byte PLY that held
+    // grin forever), so a PLY's header is checked first.
+    std::ifstream in(path, std::ios::binary);
+    std::string head(64 * 1024, '\0');
+    in.read(head.data(), static_cast<std::streamsize>(head.size()));
+    head.resize(static_cast<std::size_t>(in.gcount()));
+    if (head.compare(0, 3, "ply") == 0 && head.find("\nend_header") == std::string::npos)
+      throw Error(path + ": not a readable PLY file: its header has no end_header line (within its first 64 KiB)");
+  }
   Assimp::Importer importer;
   const aiScene* scene = nullptr;
   try {
