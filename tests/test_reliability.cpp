@@ -231,6 +231,71 @@ TEST_CASE("a blosc block longer than its buffer is refused before it is read", "
                         Catch::Contains("corrupt header"));
 }
 
+TEST_CASE("a .vdb length field longer than the file is refused before it is allocated", "[vdb][errors][reliability]") {
+  // OpenVDB 10 allocates a metadata string, a grid's name and type, a transform's type and the
+  // list of grid descriptors at the length or count the file declares before it reads them
+  // (up to 4 GB from a 32-bit field). grin's guard compares each with what is left of the file.
+  openvdb::initialize();
+  TempDir dir;
+  auto g = openvdb::FloatGrid::create(1.0f);
+  g->setName("n");
+  for (int i = 0; i < 50; ++i) g->tree().setValue(openvdb::Coord(i, 2 * i, 3), 1.2f + 1e-3f * i);
+  writeVdbGrid(g, dir.file("good.vdb"));
+  std::ifstream in(dir.file("good.vdb"), std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::uint64_t before = vdbHeaderGuardCalls();
+  REQUIRE(readVdbGridFromBytes(bytes.data(), bytes.size(), "good.vdb", "n")->activeVoxelCount() == 50);
+  // The file's metadata, the grid count, the descriptor, the grid's metadata, the transform.
+  CHECK(vdbHeaderGuardCalls() >= before + 5);
+
+  auto u32 = [](std::uint32_t v) { return std::string(reinterpret_cast<const char*>(&v), 4); };
+  auto lengthOf = [&](const std::string& s) { return u32(std::uint32_t(s.size())) + s; };
+  // The offset of a field written as a 32-bit length and its text.
+  auto find = [&](const std::string& text) {
+    const auto at = bytes.find(lengthOf(text));
+    REQUIRE(at != std::string::npos);
+    return at;
+  };
+  auto withLength = [&](std::size_t at, std::uint32_t length) {
+    return bytes.substr(0, at) + u32(length) + bytes.substr(at + 4);
+  };
+  auto refused = [&](const std::string& file, const std::string& words) {
+    CHECK_THROWS_WITH(readVdbGridFromBytes(file.data(), file.size(), "bad.vdb", "n"),
+                      Catch::StartsWith("bad.vdb: not a readable .vdb file") && Catch::Contains(words));
+  };
+  const std::uint32_t huge = 0xF0000000u;  // 3.75 GiB
+  const std::string gridType = openvdb::FloatGrid::gridType();
+  // A grid's name and type name in its descriptor.
+  const std::size_t descriptor = find("n");
+  REQUIRE(bytes.substr(descriptor + 5, 4 + gridType.size()) == lengthOf(gridType));
+  refused(withLength(descriptor, huge), "a grid's name declares 4026531840 bytes where");
+  refused(withLength(descriptor + 5, huge), "a grid's type name declares 4026531840 bytes");
+  // The grid count, just before the first descriptor: 2^31 - 1 grids.
+  refused(withLength(descriptor - 4, 0x7FFFFFFFu), "the grid count (2147483647 grids) declares");
+  refused(withLength(descriptor - 4, 0x80000000u), "a negative grid count");
+  // A metadata item's name, type name and value.
+  const std::size_t name = find("file_compression");
+  refused(withLength(name, huge), "metadata item");
+  refused(withLength(name, huge), "(its name) declares 4026531840 bytes");
+  const std::size_t type = name + 4 + 16;
+  REQUIRE(bytes.substr(type, 10) == lengthOf("string"));
+  refused(withLength(type, huge), "(its type name) declares 4026531840 bytes");
+  refused(withLength(type + 10, huge), "of type \"string\" declares 4026531840 bytes");
+  // A fixed-size value whose declared length is not its type's: OpenVDB would read 8 bytes and
+  // then take the rest of the value for the next item's name.
+  const std::size_t count = find("file_voxel_count");
+  REQUIRE(bytes.substr(count + 4 + 16, 9) == lengthOf("int64"));
+  refused(withLength(count + 4 + 16 + 9, 100), "of type \"int64\" declares 100 bytes; its type has 8");
+  // The delayed-load table OpenVDB writes into a grid's metadata (an item a leaf), whose reader
+  // sizes two tables by its count.
+  const std::size_t delayed = find("__delayedload") + 4 + 13;
+  refused(withLength(delayed + 4, huge), "\"__delayedload\" (mask");
+  refused(withLength(delayed, 4), "holds");  // its parts are longer than its declared value
+  // The transform's type name.
+  const std::size_t transform = find(openvdb::math::UniformScaleMap::mapType());
+  refused(withLength(transform, huge), "a grid's transform type name declares 4026531840 bytes");
+}
+
 TEST_CASE("a .vdb of one huge constant tile is refused at once, not densified", "[vdb][errors][reliability]") {
   openvdb::initialize();
   auto g = openvdb::FloatGrid::create(1.0f);

@@ -170,6 +170,10 @@ openvdb::FloatGrid::Ptr readVdbGridFromBytes(const char* data, std::size_t size,
 /// Calls so far of grin's checked replacement for OpenVDB 10's io::bloscFromStream
 /// (media/vdb_guard.cpp), which checks each block's declared size before it reads the block.
 std::uint64_t vdbGuardCalls();
+/// Calls so far of grin's checks in front of OpenVDB 10's readers of a file's variable-length
+/// fields (metadata, grid descriptors, transforms, the grid count; media/vdb_guard.cpp), which
+/// refuse a length longer than the rest of the file before OpenVDB allocates it.
+std::uint64_t vdbHeaderGuardCalls();
 /// Writes one grid to a .vdb file, whole or not at all (writeAtomically). Throws grin::Error.
 void writeVdbGrid(const openvdb::GridBase::ConstPtr& grid, const std::string& path);
 /// Throws grin::Error ("<label>: ...") if any index of the grid (reference + background, tiles,

@@ -11,25 +11,225 @@
 // below, linked into the program or Python module, takes the library's place. It reads the same
 // format and checks every size before anything is read or allocated. `vdbGuardCalls()` counts its
 // calls so that a test can tell it is the one in use (tests/test_reliability.cpp).
+//
+// The second part stands in front of the readers of a file's variable-length fields. OpenVDB 10
+// allocates a metadata string, a grid or type name, or the descriptor list at the length the
+// file declares (a 32-bit count, up to 4 GB) before it reads a byte of it; a corrupt 37 kB .vdb
+// made grin allocate gigabytes (fuzz/fuzz_vdb.cpp). MetaMap::readMeta, GridDescriptor::read,
+// Transform::read and Archive::readGridCount are also called only through the PLT, so grin
+// defines each: it walks the fields the reader is about to read, refuses any length longer than
+// what is left of the stream, goes back to where it was and calls the library's own function
+// (found with dlsym(RTLD_NEXT)). Member functions are called as free functions taking `this`
+// first, which is how the Itanium C++ ABI (GCC and Clang on Linux) passes them.
 
 #include <openvdb/io/Compression.h>
 #include <openvdb/Exceptions.h>
 
+#include <openvdb/Metadata.h>
+#include <openvdb/MetaMap.h>
+#include <openvdb/io/Archive.h>
+#include <openvdb/io/DelayedLoadMetadata.h>
+#include <openvdb/io/GridDescriptor.h>
+#include <openvdb/math/Transform.h>
+#include <openvdb/version.h>
+
 #include <blosc.h>
+#include <dlfcn.h>
 
 #include <atomic>
 #include <cstdint>
+#include <istream>
 #include <memory>
 #include <sstream>
+#include <string>
+#include <vector>
+
+static_assert(OPENVDB_LIBRARY_MAJOR_VERSION_NUMBER == 10,
+              "vdb_guard.cpp replaces and wraps functions of OpenVDB 10 by their mangled names");
 
 #include "grin/media/vdb.h"
 
 namespace {
 std::atomic<std::uint64_t> guardCalls{0};
+std::atomic<std::uint64_t> headerGuardCalls{0};
+
+[[noreturn]] void refuse(const std::string& what) { OPENVDB_THROW(openvdb::IoError, what); }
+
+/// The library's own definition of a function that this file also defines.
+template <class Fn>
+Fn libraryFunction(const char* mangled) {
+  void* f = dlsym(RTLD_NEXT, mangled);
+  if (f == nullptr) refuse(std::string("grin's .vdb guard cannot find OpenVDB's ") + mangled);
+  return reinterpret_cast<Fn>(f);
 }
+
+/// Reads ahead in a stream without consuming it: the constructor notes the position and the
+/// length, the destructor goes back. Every length is checked against what is left before it is
+/// skipped. A stream that cannot tell its length (a pipe) is left unchecked.
+class Lookahead {
+ public:
+  explicit Lookahead(std::istream& is) : mIs(is) {
+    const auto saved = is.exceptions();
+    is.exceptions(std::ios::goodbit);
+    mStart = is.tellg();
+    if (mStart >= 0 && is.seekg(0, std::ios::end)) {
+      mEnd = is.tellg();
+      is.seekg(mStart);
+    }
+    mKnown = mStart >= 0 && mEnd >= mStart && is.good();
+    is.clear();
+    is.exceptions(saved);
+    mAt = mStart;
+  }
+  ~Lookahead() {
+    if (!mKnown) return;
+    const auto saved = mIs.exceptions();
+    mIs.exceptions(std::ios::goodbit);
+    mIs.clear();
+    mIs.seekg(mStart);
+    mIs.exceptions(saved);
+  }
+  Lookahead(const Lookahead&) = delete;
+  Lookahead& operator=(const Lookahead&) = delete;
+
+  bool known() const { return mKnown; }
+  std::uint64_t left() const { return static_cast<std::uint64_t>(mEnd - mAt); }
+
+  /// Refuses `bytes` more than the stream holds; `what` names the field.
+  void need(std::uint64_t bytes, const std::string& what) const {
+    if (bytes > left()) {
+      std::ostringstream msg;
+      msg << what << " declares " << bytes << " bytes where " << left() << " are left in the file";
+      refuse(msg.str());
+    }
+  }
+  void skip(std::uint64_t bytes, const std::string& what) {
+    need(bytes, what);
+    mAt += static_cast<std::streamoff>(bytes);
+  }
+  template <class T>
+  T read(const std::string& what) {
+    need(sizeof(T), what);
+    T v{};
+    bytes(reinterpret_cast<char*>(&v), sizeof v);
+    return v;
+  }
+  /// A 32-bit length and that many bytes (OpenVDB's strings and metadata values); returns the
+  /// length.
+  std::uint32_t lengthAndBytes(const std::string& what) {
+    const auto n = read<std::uint32_t>(what);
+    skip(n, what);
+    return n;
+  }
+  std::string string(const std::string& what) {
+    const auto n = read<std::uint32_t>(what);
+    need(n, what);
+    std::string s(n, '\0');
+    bytes(s.data(), n);
+    return s;
+  }
+  std::vector<char> block(std::uint64_t n, const std::string& what) {
+    need(n, what);
+    std::vector<char> b(n);
+    bytes(b.data(), n);
+    return b;
+  }
+
+ private:
+  void bytes(char* out, std::uint64_t n) {
+    const auto saved = mIs.exceptions();
+    mIs.exceptions(std::ios::goodbit);
+    mIs.clear();
+    mIs.seekg(mAt);
+    mIs.read(out, static_cast<std::streamsize>(n));
+    const bool ok = static_cast<std::uint64_t>(mIs.gcount()) == n;
+    mIs.clear();
+    mIs.exceptions(saved);
+    if (!ok) refuse("a read failure before the end of the file");
+    mAt += static_cast<std::streamoff>(n);
+  }
+
+  std::istream& mIs;
+  std::streamoff mStart = -1, mEnd = -1, mAt = -1;
+  bool mKnown = false;
+};
+
+/// The value of an io::DelayedLoadMetadata ("__delayedload"), which its reader parses itself: a
+/// count, a mask of `count` bytes and a table of `count` int64 sizes, each either raw or a blosc
+/// block, within the `declared` bytes of the value.
+void checkDelayedLoad(Lookahead& ahead, std::uint32_t declared, const std::string& what) {
+  if (declared == 0) return;
+  ahead.need(declared, what);
+  const std::uint64_t before = ahead.left();
+  const auto count = ahead.read<std::uint32_t>(what + " (count)");
+  // A table of `count` items: raw if its size field is 0, else a blosc block of that size.
+  auto table = [&](std::uint32_t bytes, std::uint64_t itemBytes, const std::string& part) {
+    if (bytes == 0) {
+      ahead.skip(std::uint64_t(count) * itemBytes, what + " (" + part + ")");
+      return;
+    }
+    // The reader sizes its table by `count` and its buffer by the block's unpacked size. A table
+    // holds an item a leaf node, and every leaf takes bytes of the file; OpenVDB's writer pads a
+    // table of sizes (10 items unpack to 128 bytes).
+    ahead.need(count, what + " (" + part + ", one byte an item at least)");
+    const auto b = ahead.block(bytes, what + " (" + part + ")");
+    std::size_t unpacked = 0;
+    const bool valid = blosc_cbuffer_validate(b.data(), b.size(), &unpacked) == 0;
+    const std::uint64_t expected = std::uint64_t(count) * itemBytes;
+    if (!valid || unpacked < expected || unpacked > 2 * expected + 1024) {
+      std::ostringstream msg;
+      msg << what << ": the " << part << " of " << count << " items is a blosc block of " << b.size() << " bytes";
+      if (valid) msg << " that unpacks to " << unpacked; else msg << " with a corrupt header";
+      refuse(msg.str());
+    }
+  };
+  using Delayed = openvdb::io::DelayedLoadMetadata;
+  table(ahead.read<std::uint32_t>(what + " (mask size)"), sizeof(Delayed::MaskType), "mask");
+  // The table of sizes is absent where its size field is the largest 32-bit number.
+  const auto sizes = ahead.read<std::uint32_t>(what + " (sizes size)");
+  if (sizes != UINT32_MAX) table(sizes, sizeof(Delayed::CompressedSizeType), "sizes");
+  const std::uint64_t used = before - ahead.left();
+  if (used > declared) {
+    std::ostringstream msg;
+    msg << what << " holds " << used << " bytes but declares " << declared;
+    refuse(msg.str());
+  }
+  ahead.skip(declared - used, what);
+}
+
+/// What MetaMap::readMeta reads: a count, then for each item its name, its type name and its
+/// value, each a 32-bit length and that many bytes. Values of fixed-size types are read at their
+/// own size whatever length the file declares, so a length that differs is refused.
+void checkMetaMap(Lookahead& ahead) {
+  const auto count = ahead.read<std::uint32_t>("the metadata count");
+  ahead.need(std::uint64_t(count) * 12, "the metadata count");
+  for (std::uint32_t i = 0; i < count; ++i) {
+    const std::string item = "metadata item " + std::to_string(i);
+    ahead.lengthAndBytes(item + " (its name)");
+    const std::string type = ahead.string(item + " (its type name)");
+    const auto declared = ahead.read<std::uint32_t>(item + " (its value)");
+    const std::string what = item + " of type \"" + type.substr(0, 40) + "\"";
+    if (type == openvdb::io::DelayedLoadMetadata::staticTypeName()) {
+      checkDelayedLoad(ahead, declared, what);
+    } else if (type == openvdb::StringMetadata::staticTypeName() || !openvdb::Metadata::isRegisteredType(type)) {
+      ahead.skip(declared, what);
+    } else {
+      const auto natural = openvdb::Metadata::createMetadata(type)->size();
+      if (declared != natural) {
+        std::ostringstream msg;
+        msg << what << " declares " << declared << " bytes; its type has " << natural;
+        refuse(msg.str());
+      }
+      ahead.skip(declared, what);
+    }
+  }
+}
+
+}  // namespace
 
 namespace grin {
 std::uint64_t vdbGuardCalls() { return guardCalls.load(std::memory_order_relaxed); }
+std::uint64_t vdbHeaderGuardCalls() { return headerGuardCalls.load(std::memory_order_relaxed); }
 }  // namespace grin
 
 namespace openvdb {
@@ -85,6 +285,59 @@ void bloscFromStream(std::istream& is, char* data, size_t numBytes) {
     OPENVDB_THROW(RuntimeError, "a blosc block does not decompress to its declared size");
 }
 
+int32_t Archive::readGridCount(std::istream& is) {
+  headerGuardCalls.fetch_add(1, std::memory_order_relaxed);
+  static const auto real = libraryFunction<int32_t (*)(std::istream&)>("_ZN7openvdb5v10_02io7Archive13readGridCountERSi");
+  {
+    Lookahead ahead(is);  // (goes back when it ends, before the library reads)
+    if (ahead.known()) {
+      const auto count = ahead.read<std::int32_t>("the grid count");
+      // A grid is at least its descriptor: three empty strings and three offsets.
+      if (count < 0) refuse("a negative grid count (" + std::to_string(count) + ")");
+      ahead.need(std::uint64_t(count) * 36, "the grid count (" + std::to_string(count) + " grids)");
+    }
+  }
+  return real(is);
+}
+
+GridBase::Ptr GridDescriptor::read(std::istream& is) {
+  headerGuardCalls.fetch_add(1, std::memory_order_relaxed);
+  static const auto real =
+      libraryFunction<GridBase::Ptr (*)(GridDescriptor*, std::istream&)>("_ZN7openvdb5v10_02io14GridDescriptor4readERSi");
+  {
+    Lookahead ahead(is);
+    if (ahead.known()) {
+      ahead.lengthAndBytes("a grid's name");
+      ahead.lengthAndBytes("a grid's type name");
+      ahead.lengthAndBytes("a grid's instance parent name");
+    }
+  }
+  return real(this, is);
+}
+
 }  // namespace io
+
+void MetaMap::readMeta(std::istream& is) {
+  headerGuardCalls.fetch_add(1, std::memory_order_relaxed);
+  static const auto real = libraryFunction<void (*)(MetaMap*, std::istream&)>("_ZN7openvdb5v10_07MetaMap8readMetaERSi");
+  {
+    Lookahead ahead(is);
+    if (ahead.known()) checkMetaMap(ahead);
+  }
+  real(this, is);
+}
+
+namespace math {
+void Transform::read(std::istream& is) {
+  headerGuardCalls.fetch_add(1, std::memory_order_relaxed);
+  static const auto real = libraryFunction<void (*)(Transform*, std::istream&)>("_ZN7openvdb5v10_04math9Transform4readERSi");
+  {
+    Lookahead ahead(is);
+    if (ahead.known()) ahead.lengthAndBytes("a grid's transform type name");
+  }
+  real(this, is);
+}
+}  // namespace math
+
 }  // namespace OPENVDB_VERSION_NAME
 }  // namespace openvdb
