@@ -316,6 +316,16 @@ TEST_CASE("mesh errors name the file and the fault", "[geometry][errors]") {
   const std::string endless = std::string(GRIN_DATA_DIR) + "/../tests/data/ply_without_end_header.ply";
   const std::string e5 = errorOf(endless);
   CHECK(e5.find("s.json: /objects/0/mesh/file: " + endless + ": not a readable PLY file: its header has no end_header line") == 0);
+  // "end_header" only inside a word ("end_headerloat x"): the reader hung on it too.
+  const std::string word = std::string(GRIN_DATA_DIR) + "/../tests/data/ply_end_header_not_a_word.ply";
+  const std::string e6 = errorOf(word);
+  CHECK(e6.find("s.json: /objects/0/mesh/file: " + word + ": not a readable PLY file: its header has no end_header line") == 0);
+  // A whole end_header line after spaces, ending the file, is one (Assimp then reports the
+  // missing vertices itself).
+  std::ofstream(dir / "short.ply") << "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n  end_header";
+  const std::string e7 = errorOf((dir / "short.ply").string());
+  CHECK(e7.find("end_header line") == std::string::npos);
+  CHECK(e7.find("s.json: /objects/0/mesh/file: ") == 0);
 }
 
 TEST_CASE("scene objects: media by name, shapes and generated meshes", "[geometry][scene]") {

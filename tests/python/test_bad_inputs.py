@@ -75,6 +75,9 @@ CASES = {
     # .vdb media (good.vdb is made by grin convert in the fixture)
     "vdb-truncated": ({"s.json": json.dumps(dict(BALL, medium={"type": "vdb", "file": "cut.vdb"}))},
                       "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/medium/file", "cut.vdb", "truncated"], ["o.vtp"]),
+    "vdb-metadata-length": ({"s.json": json.dumps(dict(BALL, medium={"type": "vdb", "file": "long.vdb"}))},
+                            "trace {d}/s.json -o {d}/o.vtp",
+                            ["s.json", "/medium/file", "long.vdb", "declares 4026531840 bytes"], ["o.vtp"]),
     "vdb-8-bytes": ({"s.json": json.dumps(dict(BALL, medium={"type": "vdb", "file": "eight.vdb"}))},
                     "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/medium/file", "eight.vdb", "truncated"], ["o.vtp"]),
     "vdb-is-folder": ({"v.vdb/x": "", "s.json": json.dumps(dict(BALL, medium={"type": "vdb", "file": "v.vdb"}))},
@@ -136,6 +139,10 @@ CASES = {
     "mesh-assimp-check": ({"bad.ply": (pathlib.Path(__file__).parents[1] / "data" / "assimp_check_fails.ply").read_text(),
                            "s.json": json.dumps(with_(BALL, ["objects", 0], {"name": "ball", "inside": "glass", "mesh": {"file": "bad.ply"}}))},
                           "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/objects/0/mesh/file", "bad.ply", "internal check failed"], ["o.vtp"]),
+    # "end_header" inside a word: Assimp's PLY reader never returned on it (found by fuzzing)
+    "mesh-ply-end-header-word": ({"bad.ply": (pathlib.Path(__file__).parents[1] / "data" / "ply_end_header_not_a_word.ply").read_bytes(),
+                                  "s.json": json.dumps(with_(BALL, ["objects", 0], {"name": "ball", "inside": "glass", "mesh": {"file": "bad.ply"}}))},
+                                 "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/objects/0/mesh/file", "bad.ply", "no end_header line"], ["o.vtp"]),
     "power-overflow": ({"s.json": json.dumps(dict(LIT, sources=[LIT["sources"][0] | {"power": 1.7e308}] * 2))},
                        "render {d}/s.json -o {d}/out", ["s.json", "/sources/1/power"], ["out"]),
     "receiver-size-1e-300": ({"s.json": json.dumps(with_(LIT, ["receivers", 0, "size"], [1e-300, 8]))},
@@ -180,6 +187,10 @@ def prepare(d, files, vdb_bytes):
     (d / "good.vdb").write_bytes(good)
     (d / "cut.vdb").write_bytes(good[: len(good) // 2])
     (d / "eight.vdb").write_bytes(good[:8])
+    # A metadata name that declares 3.75 GiB (OpenVDB 10 allocated it before reading it).
+    name = b"\x10\x00\x00\x00file_compression"
+    assert name in good
+    (d / "long.vdb").write_bytes(good.replace(name, b"\x00\x00\x00\xf0" + name[4:], 1))
     (d / "a.exr").write_bytes(exr)
     (d / "b.exr").write_bytes(exr)
     for name, text in files.items():

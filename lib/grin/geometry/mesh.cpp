@@ -1,9 +1,11 @@
 #include "grin/geometry/mesh.h"
 
+#include <cctype>
 #include <assimp/Importer.hpp>
 #include <assimp/postprocess.h>
 #include <assimp/scene.h>
 
+#include <cctype>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -95,7 +97,21 @@ TriangleMesh loadMesh(const std::string& path) {
     std::string head(64 * 1024, '\0');
     in.read(head.data(), static_cast<std::streamsize>(head.size()));
     head.resize(static_cast<std::size_t>(in.gcount()));
-    if (head.compare(0, 3, "ply") == 0 && head.find("\nend_header") == std::string::npos)
+    // The reader takes "end_header" only as a whole word at the start of a line (not
+    // "end_headerloat", a second hang the fuzzer found).
+    auto hasEndHeader = [&head] {
+      for (std::size_t at = head.find("end_header"); at != std::string::npos; at = head.find("end_header", at + 1)) {
+        std::size_t line = at;
+        while (line > 0 && (head[line - 1] == ' ' || head[line - 1] == '\t')) --line;
+        const bool starts = line > 0 && (head[line - 1] == '\n' || head[line - 1] == '\r');
+        const std::size_t after = at + 10;
+        const bool ends = after == head.size() || std::isspace(static_cast<unsigned char>(head[after])) ||
+                          head[after] == '\0';
+        if (starts && ends) return true;
+      }
+      return false;
+    };
+    if (head.compare(0, 3, "ply") == 0 && !hasEndHeader())
       throw Error(path + ": not a readable PLY file: its header has no end_header line (within its first 64 KiB)");
   }
   Assimp::Importer importer;
