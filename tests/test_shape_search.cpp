@@ -4,6 +4,7 @@
 // same medium at a point, and the same photon image of the stepped fiber, bit for bit.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
@@ -226,4 +227,56 @@ TEST_CASE("the stepped fiber's photon image is the same bit for bit with the sha
   const EnergyBudget ta = a.total(), tb = b.total();
   REQUIRE(same(ta.escaped, tb.escaped));
   REQUIRE(same(ta.received, tb.received));
+}
+
+TEST_CASE("a segment crosses a surface only where the shapes say they may touch its box",
+          "[shapes][bvh]") {
+  // Geometry::mayTouch lets the tracer pass over chords of a curved step: it must never say
+  // "no surface" for a box in which a segment crosses one (Shape::mayTouch per shape, and the
+  // whole geometry through the hierarchy and by trying every shape).
+  auto boxOf = [](const Vec3& a, const Vec3& b) {
+    return Box{{std::fmin(a.x, b.x), std::fmin(a.y, b.y), std::fmin(a.z, b.z)},
+               {std::fmax(a.x, b.x), std::fmax(a.y, b.y), std::fmax(a.z, b.z)}};
+  };
+  for (int extra : {-1, 0, 40, 1000}) {
+    const Box box{{-5, -5, -5}, {5, 5, 5}};
+    const auto objects = nestedScene(extra, static_cast<std::uint64_t>(21 + extra));
+    const Geometry fast(objects, box, 0.5, ShapeSearch::Hierarchy);
+    const Geometry brute(objects, box, 0.5, ShapeSearch::Brute);
+    INFO(objects.size() << " shapes");
+    CounterRng rng(23, static_cast<std::uint64_t>(extra + 1));
+    int hits = 0, passed = 0, shapeHits = 0;
+    for (int i = 0; i < 30000; ++i) {
+      Vec3 a(-5 + 10 * rng.uniform(), -5 + 10 * rng.uniform(), -5 + 10 * rng.uniform());
+      if (i % 3 == 1) a = Vec3(0.5 * (rng.uniform() - 0.5), 0.5 * (rng.uniform() - 0.5), 4 * (rng.uniform() - 0.5));
+      const double len = std::pow(10.0, -6 + 6 * rng.uniform());
+      Vec3 d = randomUnit(rng);
+      if (i % 7 == 4) d = normalize(Vec3(1e-4 * (rng.uniform() - 0.5), 1e-4 * (rng.uniform() - 0.5), 1));
+      if (i % 19 == 0) d = Vec3(1, 0, 0);
+      const Vec3 b = a + d * len;
+      const Box q = boxOf(a, b);
+      SurfaceHit h;
+      const bool met = fast.intersect(a, b, h);
+      const bool may = fast.mayTouch(q, 0);
+      REQUIRE(may == brute.mayTouch(q, 0));
+      if (met) {
+        ++hits;
+        REQUIRE(may);
+      } else if (!may) {
+        ++passed;
+      }
+      // Each shape on its own (of the nested groups and the first others), its crossings
+      // within the segment.
+      const Shape& s = objects[static_cast<std::size_t>(i) % std::min<std::size_t>(objects.size(), 20)].shape;
+      double t;
+      Vec3 n;
+      if (s.intersect(a, b - a, 0.0, 1.0, t, n)) {
+        ++shapeHits;
+        REQUIRE(s.mayTouch(q, 0));
+      }
+    }
+    CHECK(hits > 100);
+    CHECK(shapeHits > 10);
+    CHECK(passed > 10000);  // and most short segments away from surfaces are passed over
+  }
 }

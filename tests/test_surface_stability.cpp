@@ -328,23 +328,27 @@ TEST_CASE("runs of plain steps handed to the medium give the general path's rays
       cfg.maxPropagation = c.maxProp;
       TraceSettings slow = cfg;
       slow.fastPath = false;
-      for (const Seed& seed : c.seeds) {
-        const RayPath a = Tracer(c.world, c.box, cfg).trace(seed);
-        const RayPath b = Tracer(c.world, c.box, slow).trace(seed);
-        REQUIRE(a.r.size() == b.r.size());
-        bool same = true;
-        for (std::size_t k = 0; k < a.r.size(); ++k)
-          same = same && a.r[k].x == b.r[k].x && a.r[k].y == b.r[k].y && a.r[k].z == b.r[k].z &&
-                 a.dir[k].x == b.dir[k].x && a.n[k] == b.n[k] && a.L[k] == b.L[k] &&
-                 a.s[k] == b.s[k] && a.t[k] == b.t[k] && a.event[k] == b.event[k];
-        CHECK(same);
-        CHECK(a.reason == b.reason);
-        CHECK(a.steps == b.steps);
-        CHECK(a.straightSegments == b.straightSegments);
-        CHECK(a.surfaceEvents == b.surfaceEvents);
-        // The step that ends a run is handed on, not computed again.
-        CHECK(a.evaluations == b.evaluations);
-      }
+      // Every chord of a step near a surface queried (no Geometry::mayTouch): the same paths.
+      TraceSettings everyChord = slow;
+      everyChord.chordGating = false;
+      for (const Seed& seed : c.seeds)
+        for (const TraceSettings* other : {&slow, &everyChord}) {
+          const RayPath a = Tracer(c.world, c.box, cfg).trace(seed);
+          const RayPath b = Tracer(c.world, c.box, *other).trace(seed);
+          REQUIRE(a.r.size() == b.r.size());
+          bool same = true;
+          for (std::size_t k = 0; k < a.r.size(); ++k)
+            same = same && a.r[k].x == b.r[k].x && a.r[k].y == b.r[k].y && a.r[k].z == b.r[k].z &&
+                   a.dir[k].x == b.dir[k].x && a.n[k] == b.n[k] && a.L[k] == b.L[k] &&
+                   a.s[k] == b.s[k] && a.t[k] == b.t[k] && a.event[k] == b.event[k];
+          CHECK(same);
+          CHECK(a.reason == b.reason);
+          CHECK(a.steps == b.steps);
+          CHECK(a.straightSegments == b.straightSegments);
+          CHECK(a.surfaceEvents == b.surfaceEvents);
+          // The step that ends a run is handed on, not computed again.
+          CHECK(a.evaluations == b.evaluations);
+        }
     }
   }
 }

@@ -567,10 +567,53 @@ class RayWalk {
     if (!near) return;
     auto stepFn = [this](double d) { return step(d); };
     const int chords = std::clamp(static_cast<int>(std::ceil(std::sqrt(sag / geomEps))), 1, kMaxChords);
-    Vec3 a = st.r;
-    for (int k = 1; k <= chords; ++k) {
+    // The chords in order. With chord gating, a run of chords that no surface comes near
+    // (Geometry::mayTouch, from the shapes themselves) is passed over whole, and a run that one
+    // may come near is halved: a step beside a surface queries the chord or two there, not all
+    // 64, and computes the ends of those only. A run's chords stay within its ends' box widened
+    // by its share of the sagitta (which goes as the square of its length), as the mask's
+    // reach above assumes for the whole step. Every chord that may meet a surface is queried
+    // in the same order, so the result is the plain loop's bit for bit.
+    Vec3 pts[kMaxChords + 1];
+    bool have[kMaxChords + 1] = {};
+    auto point = [&](int k) -> const Vec3& {
+      if (!have[k]) {
+        pts[k] = k == 0 ? st.r : k == chords ? s.res.end.r : hermite(st.r, st.T, s.res.end.r, s.res.end.T, s.dt, double(k) / chords);
+        have[k] = true;
+      }
+      return pts[k];
+    };
+    struct Run {
+      int lo, hi;  // chords lo + 1 .. hi, from point(lo) to point(hi)
+    };
+    Run todo[kMaxChords + 2];  // (halving keeps at most two a level; ungated: every chord)
+    int top = 0;
+    todo[top++] = {0, chords};
+    while (top > 0) {
+      const Run r = todo[--top];
+      if (cfg.chordGating) {
+        const Vec3 &pa = point(r.lo), &pb = point(r.hi);
+        const double du = double(r.hi - r.lo) / chords;
+        // The run's share of the sagitta, and what a query reaches past its chord (1e-6 of it
+        // at the far end, the landing tolerance behind the start), with room.
+        const double margin = 1.5 * sag * du * du + geomEps + 2 * offSurface + 1e-5 * norm(pb - pa);
+        const Box b{{minOf(pa.x, pb.x), minOf(pa.y, pb.y), minOf(pa.z, pb.z)},
+                    {maxOf(pa.x, pb.x), maxOf(pa.y, pb.y), maxOf(pa.z, pb.z)}};
+        if (!geometry->mayTouch(b, margin)) continue;
+        if (r.hi - r.lo > 1) {
+          const int mid = (r.lo + r.hi) / 2;
+          todo[top++] = {mid, r.hi};  // the later half waits below the earlier
+          todo[top++] = {r.lo, mid};
+          continue;
+        }
+      } else if (r.hi - r.lo > 1) {
+        for (int k = r.hi; k > r.lo; --k) todo[top++] = {k - 1, k};
+        continue;
+      }
+      const int k = r.hi;
       const double u1 = double(k) / chords;
-      const Vec3 b = k == chords ? s.res.end.r : hermite(st.r, st.T, s.res.end.r, s.res.end.T, s.dt, u1);
+      const Vec3& a = point(k - 1);
+      const Vec3& b = point(k);
       SurfaceHit hk;
       if (geometry->intersect(a, b, hk, ignoreObject, ignorePrim, ignoreDistance, offSurface)) {
         // Land the integrated path itself on the surface; a chord that crosses where the path
@@ -597,7 +640,6 @@ class RayWalk {
           return;
         }
       }
-      a = b;
     }
   }
 

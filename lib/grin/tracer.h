@@ -71,6 +71,10 @@ struct TraceSettings {
   /// the mask cells gives (built once per tracer, on first use); false: only where the 8^3 mask
   /// cells around the ray are free. The paths are the same either way.
   bool clearance = true;
+  /// Near surfaces, pass over the chords of a curved step that no surface comes near
+  /// (Geometry::mayTouch, halving the runs of chords that one may), so that only the chords
+  /// beside a surface are queried; false: every chord is queried. The paths are the same.
+  bool chordGating = true;
 };
 
 struct Seed {

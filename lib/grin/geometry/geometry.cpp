@@ -330,6 +330,29 @@ bool Geometry::mayHit(const Box& box) const {
   return false;
 }
 
+bool Geometry::mayTouch(const Box& box, double margin) const {
+  const Impl& m = *mImpl;
+  Box wide = box;
+  for (int i = 0; i < 3; ++i) {
+    wide.lo[i] -= margin;
+    wide.hi[i] += margin;
+  }
+  auto apart = [&wide](const Box& b) {
+    return b.lo.x > wide.hi.x || b.hi.x < wide.lo.x || b.lo.y > wide.hi.y || b.hi.y < wide.lo.y ||
+           b.lo.z > wide.hi.z || b.hi.z < wide.lo.z;
+  };
+  for (int k : m.meshObjects)
+    if (!apart(ShapeBvh::pad(m.bounds[k]))) return true;
+  if (mSearch == ShapeSearch::Brute) {
+    for (int obj : m.shapeObjects)
+      if (mObjects[obj].shape.mayTouch(box, margin)) return true;
+    return false;
+  }
+  for (int slot : m.looseSlots)
+    if (m.shapes[slot].mayTouch(box, margin)) return true;
+  return m.bvh.overlap(wide, [&](int slot) { return m.shapes[slot].mayTouch(box, margin); });
+}
+
 bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int ignoreObject,
                          unsigned /*ignorePrim*/, double ignoreDistance, double onSurface) const {
   const Impl& m = *mImpl;

@@ -72,6 +72,10 @@ class Geometry {
 
   /// Whether any surface may lie in the box (false: certainly none). Looks up the mask cells.
   bool mayHit(const Box& box) const;
+  /// Whether any surface may pass within `margin` of the box (false: certainly none), from the
+  /// shapes themselves (Shape::mayTouch, through the hierarchy of their boxes) and the meshes'
+  /// boxes: finer than the mask, for the short chords of a curved step near a surface.
+  bool mayTouch(const Box& box, double margin) const;
 
   /// Signed distance of p from the surface of `hit` (the triangle's plane, or the smooth surface
   /// of the shape's face that was hit), positive on the side the outward normal points to.

@@ -44,6 +44,11 @@ class ShapeBvh {
   template <class Visit>
   void point(const Vec3& p, Visit&& visit) const;
 
+  /// Visits every item whose box overlaps q; `visit(id)` returns true to stop the walk.
+  /// Returns whether a visit stopped it.
+  template <class Visit>
+  bool overlap(const Box& q, Visit&& visit) const;
+
  private:
   struct Node {
     Box box;
@@ -134,6 +139,28 @@ void ShapeBvh::point(const Vec3& p, Visit&& visit) const {
     stack[top++] = n.first;
     stack[top++] = static_cast<int>(&n - mNodes.data()) + 1;
   }
+}
+
+template <class Visit>
+bool ShapeBvh::overlap(const Box& q, Visit&& visit) const {
+  if (mNodes.empty()) return false;
+  int stack[64];
+  int top = 0;
+  stack[top++] = 0;
+  while (top > 0) {
+    const Node& n = mNodes[stack[--top]];
+    if (n.box.lo.x > q.hi.x || n.box.hi.x < q.lo.x || n.box.lo.y > q.hi.y || n.box.hi.y < q.lo.y ||
+        n.box.lo.z > q.hi.z || n.box.hi.z < q.lo.z)
+      continue;
+    if (n.count > 0) {
+      for (int k = n.first; k < n.first + n.count; ++k)
+        if (visit(mIds[k])) return true;
+      continue;
+    }
+    stack[top++] = n.first;
+    stack[top++] = static_cast<int>(&n - mNodes.data()) + 1;
+  }
+  return false;
 }
 
 }  // namespace grin

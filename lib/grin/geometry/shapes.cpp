@@ -216,4 +216,66 @@ Box Shape::bounds(const Box& scene) const {
   return scene;
 }
 
+bool Shape::mayTouch(const Box& box, double margin) const {
+  const Vec3 c = (box.lo + box.hi) * 0.5, e = (box.hi - box.lo) * 0.5;
+  // Rounding of the tests themselves, relative to the coordinates, with room.
+  const double m = margin + 1e-12 * (norm(c) + norm(e) + norm(center) + radius + length + norm(half));
+  auto overlapsBounds = [&] {
+    const Box b = bounds(box);
+    for (int i = 0; i < 3; ++i)
+      if (b.lo[i] - m > box.hi[i] || b.hi[i] + m < box.lo[i]) return false;
+    return true;
+  };
+  switch (type) {
+    case ShapeType::Plane:
+    case ShapeType::Disk: {
+      // The box's reach along the normal around its centre.
+      const double an = norm(axis);
+      if (!(an > 0)) return true;
+      const double d = dot(c - center, axis) / an;
+      const double r = (std::fabs(axis.x) * e.x + std::fabs(axis.y) * e.y + std::fabs(axis.z) * e.z) / an;
+      if (std::fabs(d) > r + m) return false;
+      return type == ShapeType::Plane || overlapsBounds();
+    }
+    case ShapeType::Sphere: {
+      double near2 = 0, far2 = 0;
+      for (int i = 0; i < 3; ++i) {
+        const double lo = box.lo[i] - center[i], hi = box.hi[i] - center[i];
+        const double n = lo > 0 ? lo : hi < 0 ? -hi : 0.0;
+        const double f = std::fmax(std::fabs(lo), std::fabs(hi));
+        near2 += n * n;
+        far2 += f * f;
+      }
+      return std::sqrt(near2) <= radius + m && std::sqrt(far2) >= radius - m;
+    }
+    case ShapeType::Cylinder: {
+      if (!overlapsBounds()) return false;
+      // Every point of the box lies within |e| of its centre: its axial and lateral
+      // coordinates lie within |e| of the centre's.
+      const double hd = norm(e);
+      const Vec3 q = c - center;
+      const double z = dot(q, axis);
+      const double rho = norm(q - axis * z);
+      const double hl = 0.5 * length;
+      const bool zOverlaps = z - hd <= hl + m && z + hd >= -hl - m;
+      const bool side = zOverlaps && rho - hd <= radius + m && rho + hd >= radius - m;
+      const bool cap = rho - hd <= radius + m &&
+                       ((z - hd <= hl + m && z + hd >= hl - m) || (z - hd <= -hl + m && z + hd >= -hl - m));
+      return side || cap;
+    }
+    case ShapeType::Box: {
+      // The box's surface meets the query box unless the two are apart or the query lies
+      // inside it, clear of its faces.
+      bool inside = true;
+      for (int i = 0; i < 3; ++i) {
+        const double lo = center[i] - half[i], hi = center[i] + half[i];
+        if (lo - m > box.hi[i] || hi + m < box.lo[i]) return false;
+        if (!(box.lo[i] > lo + m && box.hi[i] < hi - m)) inside = false;
+      }
+      return !inside;
+    }
+  }
+  return true;
+}
+
 }  // namespace grin

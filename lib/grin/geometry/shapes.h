@@ -53,6 +53,9 @@ struct Shape {
   Vec3 normalAt(const Vec3& p) const;
   /// Bounds of the surface, clipped to `scene` for an unbounded plane.
   Box bounds(const Box& scene) const;
+  /// Whether the surface may pass within `margin` of the box (false: certainly not). Cheap and
+  /// conservative: a segment inside the box crosses the surface only where this is true.
+  bool mayTouch(const Box& box, double margin) const;
 
   /// Cylinders: intersect() and level() from the frame of (o, d) on this cylinder's axis
   /// (axisFrame(center, axis, o, d)); bit for bit what the two give.
