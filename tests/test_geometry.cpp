@@ -320,6 +320,12 @@ TEST_CASE("mesh errors name the file and the fault", "[geometry][errors]") {
   const std::string word = std::string(GRIN_DATA_DIR) + "/../tests/data/ply_end_header_not_a_word.ply";
   const std::string e6 = errorOf(word);
   CHECK(e6.find("s.json: /objects/0/mesh/file: " + word + ": not a readable PLY file: its header has no end_header line") == 0);
+  // A face that names vertex 10 of 6: Assimp's triangulation read past its vertices and the
+  // program died with SIGSEGV (found by fuzzing); its validation now runs first.
+  const std::string range = std::string(GRIN_DATA_DIR) + "/../tests/data/ply_face_index_out_of_range.ply";
+  const std::string e8 = errorOf(range);
+  CHECK(e8.find("s.json: /objects/0/mesh/file: " + range + ": cannot read the mesh: ") == 0);
+  CHECK(e8.find("out of range") != std::string::npos);
   // A whole end_header line after spaces, ending the file, is one (Assimp then reports the
   // missing vertices itself).
   std::ofstream(dir / "short.ply") << "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n  end_header";

@@ -117,7 +117,9 @@ TriangleMesh loadMesh(const std::string& path) {
   Assimp::Importer importer;
   const aiScene* scene = nullptr;
   try {
-    scene = importer.ReadFile(path, aiProcess_Triangulate | aiProcess_JoinIdenticalVertices);
+    // ValidateDataStructure runs before the other steps: Assimp's readers do not check face
+    // indices, and a PLY face naming vertex 10 of 6 crashed the triangulation (found by fuzzing).
+    scene = importer.ReadFile(path, aiProcess_ValidateDataStructure | aiProcess_Triangulate | aiProcess_JoinIdenticalVertices);
   } catch (const AssimpCheckFailed& e) {
     throw Error(path + ": cannot read the mesh: " + e.what());
   }
