@@ -18,6 +18,12 @@ option(GRIN_FUZZ "Build the libFuzzer targets (clang; scripts/fuzz)" OFF)
 option(GRIN_MPI "grin render and trace across processes under mpiexec (when MPI is found)" ON)
 
 add_compile_options(-Wall -Wextra -Wpedantic)
+# Math functions need not set errno (grin never reads it after them): GCC then computes sqrt
+# with the instruction alone. With errno, it called libm's sqrt for one evaluation of each step of
+# the fast path, spilling some 17 registers around the call (docs/benchmarks.md, section 8). The
+# values are the same bit for bit (sqrt is correctly rounded either way); no other math is
+# relaxed (no -ffast-math).
+add_compile_options(-fno-math-errno)
 
 # Order matters (see shared/DEPENDENCIES.md): TBB by config before VTK, then OpenVDB's module.
 find_package(TBB CONFIG REQUIRED)
