@@ -547,8 +547,12 @@ class RayWalk {
       }
       return b;
     };
+    // Near: the mask has surface cells in the reach, and a surface itself comes near it
+    // (Geometry::mayTouch: the mask's cells are coarse, and a step beside a receiver plane
+    // that its cells touch would otherwise be cut and searched chord by chord for nothing).
+    auto mayReach = [&](const Box& b) { return !cfg.gating || (geometry->mayTouch(b, 0) && geometry->mayHit(b)); };
     double sag = sagitta();
-    bool near = !cfg.gating || geometry->mayHit(reachOf(sag));
+    bool near = mayReach(reachOf(sag));
     constexpr int kMaxChords = 64;
     if (near && sag > kMaxChords * kMaxChords * geomEps) {
       // Near surfaces a step so curved that 64 chords stray more than geomEps from it is cut
@@ -561,7 +565,7 @@ class RayWalk {
         s.dt = dtCut;
         s.ev = Event::None;
         sag = sagitta();
-        near = !cfg.gating || geometry->mayHit(reachOf(sag));
+        near = mayReach(reachOf(sag));
       }
     }
     if (!near) return;

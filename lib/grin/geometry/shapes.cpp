@@ -218,8 +218,10 @@ Box Shape::bounds(const Box& scene) const {
 
 bool Shape::mayTouch(const Box& box, double margin) const {
   const Vec3 c = (box.lo + box.hi) * 0.5, e = (box.hi - box.lo) * 0.5;
-  // Rounding of the tests themselves, relative to the coordinates, with room.
-  const double m = margin + 1e-12 * (norm(c) + norm(e) + norm(center) + radius + length + norm(half));
+  // Rounding of the tests themselves, relative to the coordinates, with room (largest
+  // components: no square roots in a test that runs a dozen times a step near a surface).
+  auto big = [](const Vec3& v) { return maxOf(std::fabs(v.x), maxOf(std::fabs(v.y), std::fabs(v.z))); };
+  const double m = margin + 2e-12 * (big(c) + big(e) + big(center) + radius + length + big(half));
   auto overlapsBounds = [&] {
     const Box b = bounds(box);
     for (int i = 0; i < 3; ++i)
@@ -230,8 +232,10 @@ bool Shape::mayTouch(const Box& box, double margin) const {
     case ShapeType::Plane:
     case ShapeType::Disk: {
       // The box's reach along the normal around its centre.
-      const double an = norm(axis);
-      if (!(an > 0)) return true;
+      // (The normal is unit as the scene reader makes it; any other length is divided out.)
+      const double an2 = norm2(axis);
+      if (!(an2 > 0)) return true;
+      const double an = an2 == 1.0 ? 1.0 : std::sqrt(an2);
       const double d = dot(c - center, axis) / an;
       const double r = (std::fabs(axis.x) * e.x + std::fabs(axis.y) * e.y + std::fabs(axis.z) * e.z) / an;
       if (std::fabs(d) > r + m) return false;
