@@ -308,7 +308,17 @@ std::size_t Geometry::embreePeakBytes() const {
 
 bool Geometry::mayHit(const Box& box) const {
   const Impl& m = *mImpl;
-  const openvdb::Coord lo = m.cellOf(box.lo, mCell), hi = m.cellOf(box.hi, mCell);
+  // Only cells within the scene box (and a hundredth of a cell around it) are ever on, as the
+  // mask is built: the box is clipped to them first, which changes no answer and keeps the cell
+  // numbers of a huge box (the reach of a very curved step) within int (UBSan,
+  // float-cast-overflow, from clang's fuzz build of the tests).
+  Box clip;
+  for (int i = 0; i < 3; ++i) {
+    clip.lo[i] = std::fmax(box.lo[i], mScene.lo[i] - 0.01 * mCell);
+    clip.hi[i] = std::fmin(box.hi[i], mScene.hi[i] + 0.01 * mCell);
+    if (!(clip.lo[i] <= clip.hi[i])) return std::isnan(box.lo[i]) || std::isnan(box.hi[i]);
+  }
+  const openvdb::Coord lo = m.cellOf(clip.lo, mCell), hi = m.cellOf(clip.hi, mCell);
   const openvdb::Int64 count = openvdb::Int64(hi.x() - lo.x() + 1) * (hi.y() - lo.y() + 1) * (hi.z() - lo.z() + 1);
   if (count > 512) return true;  // a long stretch: let the query decide
   // One accessor per thread and geometry: it caches the path to the last leaf, so the few cells
