@@ -550,7 +550,11 @@ class RayWalk {
     // Near: the mask has surface cells in the reach, and a surface itself comes near it
     // (Geometry::mayTouch: the mask's cells are coarse, and a step beside a receiver plane
     // that its cells touch would otherwise be cut and searched chord by chord for nothing).
-    auto mayReach = [&](const Box& b) { return !cfg.gating || (geometry->mayTouch(b, 0) && geometry->mayHit(b)); };
+    // (The margin: what a chord's query reaches past its ends, as for the runs of chords below.)
+    auto mayReach = [&](const Box& b) {
+      return !cfg.gating ||
+             (geometry->mayTouch(b, 2 * offSurface + 1e-5 * norm(s.res.end.r - st.r)) && geometry->mayHit(b));
+    };
     double sag = sagitta();
     bool near = mayReach(reachOf(sag));
     constexpr int kMaxChords = 64;
