@@ -309,9 +309,10 @@ std::size_t Geometry::embreePeakBytes() const {
 bool Geometry::mayHit(const Box& box) const {
   const Impl& m = *mImpl;
   // Only cells within the scene box (and a hundredth of a cell around it) are ever on, as the
-  // mask is built: the box is clipped to them first, which changes no answer and keeps the cell
-  // numbers of a huge box (the reach of a very curved step) within int (UBSan,
-  // float-cast-overflow, from clang's fuzz build of the tests).
+  // mask is built: the box is clipped to them first, so that no cell that can be on is left
+  // out, and the cell numbers of a huge box (the reach of a very curved step) stay within int
+  // (UBSan, float-cast-overflow, in clang's build of the tests). A box reaching far out of the
+  // scene now has its cells in the scene looked up, where before it went to the query.
   Box clip;
   for (int i = 0; i < 3; ++i) {
     clip.lo[i] = std::fmax(box.lo[i], mScene.lo[i] - 0.01 * mCell);
