@@ -56,6 +56,11 @@ struct Box {
   bool contains(const Vec3& p) const {
     return p.x >= lo.x && p.x <= hi.x && p.y >= lo.y && p.y <= hi.y && p.z >= lo.z && p.z <= hi.z;
   }
+  /// Whether the two boxes share a point once this one is widened by `margin` on every side.
+  bool overlaps(const Box& o, double margin = 0) const {
+    return !(lo.x - margin > o.hi.x || hi.x + margin < o.lo.x || lo.y - margin > o.hi.y ||
+             hi.y + margin < o.lo.y || lo.z - margin > o.hi.z || hi.z + margin < o.lo.z);
+  }
   /// Signed distance-like level: negative inside, zero on the surface, positive outside
   /// (exact outside along axes, the distance to the nearest face inside).
   double level(const Vec3& p) const {

@@ -348,12 +348,8 @@ bool Geometry::mayTouch(const Box& box, double margin) const {
     wide.lo[i] -= margin;
     wide.hi[i] += margin;
   }
-  auto apart = [&wide](const Box& b) {
-    return b.lo.x > wide.hi.x || b.hi.x < wide.lo.x || b.lo.y > wide.hi.y || b.hi.y < wide.lo.y ||
-           b.lo.z > wide.hi.z || b.hi.z < wide.lo.z;
-  };
   for (int k : m.meshObjects)
-    if (!apart(ShapeBvh::pad(m.bounds[k]))) return true;
+    if (ShapeBvh::pad(m.bounds[k]).overlaps(wide)) return true;
   if (mSearch == ShapeSearch::Brute) {
     for (int obj : m.shapeObjects)
       if (mObjects[obj].shape.mayTouch(box, margin)) return true;

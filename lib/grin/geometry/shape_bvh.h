@@ -149,9 +149,7 @@ bool ShapeBvh::overlap(const Box& q, Visit&& visit) const {
   stack[top++] = 0;
   while (top > 0) {
     const Node& n = mNodes[stack[--top]];
-    if (n.box.lo.x > q.hi.x || n.box.hi.x < q.lo.x || n.box.lo.y > q.hi.y || n.box.hi.y < q.lo.y ||
-        n.box.lo.z > q.hi.z || n.box.hi.z < q.lo.z)
-      continue;
+    if (!n.box.overlaps(q)) continue;
     if (n.count > 0) {
       for (int k = n.first; k < n.first + n.count; ++k)
         if (visit(mIds[k])) return true;

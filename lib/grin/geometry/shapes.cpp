@@ -222,12 +222,7 @@ bool Shape::mayTouch(const Box& box, double margin) const {
   // components: no square roots in a test that runs a dozen times a step near a surface).
   auto big = [](const Vec3& v) { return maxOf(std::fabs(v.x), maxOf(std::fabs(v.y), std::fabs(v.z))); };
   const double m = margin + 2e-12 * (big(c) + big(e) + big(center) + radius + length + big(half));
-  auto overlapsBounds = [&] {
-    const Box b = bounds(box);
-    for (int i = 0; i < 3; ++i)
-      if (b.lo[i] - m > box.hi[i] || b.hi[i] + m < box.lo[i]) return false;
-    return true;
-  };
+  auto overlapsBounds = [&] { return bounds(box).overlaps(box, m); };
   switch (type) {
     case ShapeType::Plane:
     case ShapeType::Disk: {
