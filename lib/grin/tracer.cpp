@@ -550,10 +550,11 @@ class RayWalk {
     // Near: the mask has surface cells in the reach, and a surface itself comes near it
     // (Geometry::mayTouch: the mask's cells are coarse, and a step beside a receiver plane
     // that its cells touch would otherwise be cut and searched chord by chord for nothing).
-    // (The margin: what a chord's query reaches past its ends, as for the runs of chords below.)
+    // What a query of the chord a -> b reaches past its ends (1e-6 of it at the far end, the
+    // landing tolerance behind the start), with room: the margin of every mayTouch here.
+    auto pastEnds = [this](const Vec3& a, const Vec3& b) { return 2 * offSurface + 1e-5 * norm(b - a); };
     auto mayReach = [&](const Box& b) {
-      return !cfg.gating ||
-             (geometry->mayTouch(b, 2 * offSurface + 1e-5 * norm(s.res.end.r - st.r)) && geometry->mayHit(b));
+      return !cfg.gating || (geometry->mayTouch(b, pastEnds(st.r, s.res.end.r)) && geometry->mayHit(b));
     };
     double sag = sagitta();
     bool near = mayReach(reachOf(sag));
@@ -602,9 +603,8 @@ class RayWalk {
       if (cfg.chordGating) {
         const Vec3 &pa = point(r.lo), &pb = point(r.hi);
         const double du = double(r.hi - r.lo) / chords;
-        // The run's share of the sagitta, and what a query reaches past its chord (1e-6 of it
-        // at the far end, the landing tolerance behind the start), with room.
-        const double margin = 1.5 * sag * du * du + geomEps + 2 * offSurface + 1e-5 * norm(pb - pa);
+        // The run's share of the sagitta, and what a query reaches past its chord.
+        const double margin = 1.5 * sag * du * du + geomEps + pastEnds(pa, pb);
         const Box b{{minOf(pa.x, pb.x), minOf(pa.y, pb.y), minOf(pa.z, pb.z)},
                     {maxOf(pa.x, pb.x), maxOf(pa.y, pb.y), maxOf(pa.z, pb.z)}};
         if (!geometry->mayTouch(b, margin)) continue;
