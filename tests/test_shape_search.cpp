@@ -60,9 +60,23 @@ std::vector<SceneObject> nestedScene(int extra, std::uint64_t seed) {
   std::vector<SceneObject> o;
   for (int k = 0; k < 10; ++k)
     o.push_back(shapeObject(cylinder({0, 0, 0}, {0, 0, 1}, 0.1 + 0.04 * k, 4 + 0.002 * k), k + 1, k + 2));
-  if (extra < 0) {  // the shells, a disk and a plane: few enough to be tried in turn
+  if (extra == -1) {  // the shells, a disk and a plane: few enough to be tried in turn
     o.push_back(shapeObject(disk({0, 0, 2.5}, {0, 0, 1}, 1.0), 0, 0, SurfaceKind::Receiver));
     o.push_back(shapeObject(plane({0, 0, -3}, {0, 0, 1}), 0, 0, SurfaceKind::Receiver));
+    return o;
+  }
+  if (extra == -2) {  // few shapes again, some of which do not nest cleanly
+    o.resize(3);      // three shells (the innermost first)
+    for (int k = 0; k < 5; ++k) o.push_back(shapeObject(sphere({2, 2, 2}, 0.2 + 0.15 * k), 1, 2));
+    o.push_back(shapeObject(sphere({2, 2, 2}, 0.5), 3, 1));  // coincides with an earlier one
+    o.push_back(shapeObject(slab({-2, 2, 0}, {1, 1, 1}), 1, 0));
+    o.push_back(shapeObject(slab({-2, 2, 0.5}, {0.5, 0.5, 0.5}), 2, 1));  // shares the top face
+    o.push_back(shapeObject(slab({-2.2, 2, -0.4}, {0.3, 0.3, 0.3}), 2, 1));  // inside the first
+    o.push_back(shapeObject(sphere({-2.2, 2, -0.4}, 0.2), 3, 2));           // inside that
+    o.push_back(shapeObject(disk({-2, 2, 0.7}, {0, 1, 0}, 0.1), 0, 0, SurfaceKind::Mirror));  // inside a box
+    o.push_back(shapeObject(disk({1, -2, 1}, {1, 1, 0}, 0.7), 0, 0, SurfaceKind::Mirror));
+    o.push_back(shapeObject(plane({0, 0, -3}, {0, 0, 1}), 0, 0, SurfaceKind::Receiver));
+    o.push_back(shapeObject(plane({0, 0, 0.3}, {0, 0, 1}), 0, 0, SurfaceKind::Receiver));  // cuts the shells
     return o;
   }
   for (int k = 0; k < 5; ++k) o.push_back(shapeObject(sphere({2, 2, 2}, 0.2 + 0.15 * k), 1, 2));
@@ -148,13 +162,23 @@ TEST_CASE("the shape hierarchy visits every box a segment meets, nearest first",
 
 TEST_CASE("the shape hierarchy gives the first crossing of trying every shape, bit for bit",
           "[shapes][bvh]") {
-  for (int extra : {-1, 0, 40, 1000}) {
+  for (int extra : {-2, -1, 0, 40, 1000}) {
     const Box box{{-5, -5, -5}, {5, 5, 5}};
     const auto objects = nestedScene(extra, static_cast<std::uint64_t>(8 + extra));
     const Geometry fast(objects, box, 0.5, ShapeSearch::Hierarchy);
     const Geometry brute(objects, box, 0.5, ShapeSearch::Brute);
     REQUIRE(fast.shapeSearch() == ShapeSearch::Hierarchy);
     INFO(objects.size() << " shapes");
+    // Nesting is used for few shapes: all of the shells, the disk and the plane; of the second
+    // set all but the plane across the shells (which leaves out the shells it cuts, or itself),
+    // one of the coincident spheres and two of the boxes that share a face.
+    if (extra == -1) CHECK(fast.nestedShapes() == objects.size());
+    if (extra == -2) {
+      CHECK(fast.nestedShapes() >= objects.size() - 5);
+      CHECK(fast.nestedShapes() < objects.size());
+    }
+    if (extra >= 0) CHECK(fast.nestedShapes() == 0);
+    CHECK(brute.nestedShapes() == 0);
     CounterRng rng(11, static_cast<std::uint64_t>(extra + 1));
     int hits = 0, ties = 0, restarts = 0;
     const int segments = extra >= 1000 ? 20000 : 40000;
@@ -204,6 +228,8 @@ TEST_CASE("the stepped fiber's photon image is the same bit for bit with the sha
   const Scene scene = loadScene(std::string(GRIN_DATA_DIR) + "/scenes/stepped_fiber_air.json");
   REQUIRE(scene.geometry);
   REQUIRE(scene.geometry->shapeSearch() == ShapeSearch::Hierarchy);
+  // The ten shells and the receiver plane nest: a segment tries the shapes of its region.
+  CHECK(scene.geometry->nestedShapes() == scene.geometry->objects().size());
   Scene brute = scene;
   brute.geometry = std::make_shared<Geometry>(scene.geometry->objects(), scene.geometry->sceneBox(),
                                               scene.geometry->cellSize(), ShapeSearch::Brute);
@@ -238,7 +264,7 @@ TEST_CASE("a segment crosses a surface only where the shapes say they may touch 
     return Box{{std::fmin(a.x, b.x), std::fmin(a.y, b.y), std::fmin(a.z, b.z)},
                {std::fmax(a.x, b.x), std::fmax(a.y, b.y), std::fmax(a.z, b.z)}};
   };
-  for (int extra : {-1, 0, 40, 1000}) {
+  for (int extra : {-2, -1, 0, 40, 1000}) {
     const Box box{{-5, -5, -5}, {5, 5, 5}};
     const auto objects = nestedScene(extra, static_cast<std::uint64_t>(21 + extra));
     const Geometry fast(objects, box, 0.5, ShapeSearch::Hierarchy);

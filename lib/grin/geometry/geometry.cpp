@@ -90,6 +90,26 @@ struct Geometry::Impl {
   /// Cylinders of one centre and axis (bitwise) share the ray's axis frame in a search: slot ->
   /// frame number, -1 for other shapes.
   std::vector<int> frameOf;
+  /// How the shapes nest (a few shapes only; see buildNest): a point's region is the innermost
+  /// closed shape of the tree that holds it (node 0: none), and a segment from there meets first
+  /// a shape of its node's `cand` (the node's own shape, its children, the open shapes inside
+  /// it) or of `always` (the shapes left out of the tree). Bits are slots.
+  struct Nest {
+    bool on = false;
+    double tol = 0;                       ///< |level| within which a point's side is not trusted
+    std::vector<int> nodeSlot;            ///< node -> its closed shape's slot (-1: the root)
+    std::vector<int> kidsBegin, kids;     ///< node -> its closed children (nodes), flattened
+    std::vector<std::uint32_t> cand;      ///< node -> the slots a segment from its region may meet first
+    std::uint32_t always = 0;
+    /// object -> its node's region test: for the shape a ray has just left (`ignoreObject`),
+    /// the node whose region holds the points within `near` of its surface, and the node of
+    /// its own inside (closed shapes; -1 for an open one); -1: not in the tree, or a disk
+    /// (whose level is no distance away from its rim).
+    std::vector<int> hintOuter, hintInner;
+    double near = 0;
+  } nest;
+  double diagonal = 0;  ///< the scene box's
+  void buildNest(const Box& scene);
   openvdb::MaskGrid::Ptr mask;
   std::size_t triangles = 0;
   /// A number no other Geometry of this process has: keys the per-thread mask accessors.
@@ -164,7 +184,168 @@ bool boxable(const Shape& s, const Box& b) {
     return false;
   return true;
 }
+
+// ---- How the shapes nest (Geometry::Impl::Nest) ----
+// Every analytic shape is convex, and inside a closed one its level is minus the distance to its
+// surface (sphere, box, cylinder of unit axis). So a ball of radius r about p lies inside c, at
+// least `gap` from its surface, when c.level(p) <= -(r + gap); and a convex set whose corners (or
+// whose generating circles) lie so lies so as a whole.
+
+bool deepInside(const Shape& c, const Vec3& p, double r, double gap) { return c.level(p) <= -(r + gap); }
+
+// The circle of centre q, unit normal n and radius r lies inside c, `gap` from its surface.
+bool circleInside(const Shape& c, const Vec3& q, const Vec3& n, double r, double gap) {
+  if (deepInside(c, q, r, gap)) return true;  // the ball holding the circle
+  const Vec3 v = q - c.center;
+  if (c.type == ShapeType::Sphere) {
+    const double along = dot(v, n), across = norm(v - n * along);
+    return std::sqrt(along * along + (across + r) * (across + r)) <= c.radius - gap;
+  }
+  if (c.type == ShapeType::Cylinder && (std::memcmp(&n, &c.axis, sizeof(Vec3)) == 0 || (n.x == -c.axis.x && n.y == -c.axis.y && n.z == -c.axis.z))) {
+    const double z = dot(v, c.axis), off = norm(v - c.axis * z);
+    return off + r <= c.radius - gap && std::fabs(z) <= 0.5 * c.length - gap;
+  }
+  // The circle's box: its extent along axis i is r sqrt(1 - n_i^2).
+  Vec3 e;
+  for (int i = 0; i < 3; ++i) e[i] = r * std::sqrt(std::fmax(0.0, 1.0 - n[i] * n[i]));
+  for (int k = 0; k < 8; ++k) {
+    const Vec3 p(q.x + (k & 1 ? e.x : -e.x), q.y + (k & 2 ? e.y : -e.y), q.z + (k & 4 ? e.z : -e.z));
+    if (!deepInside(c, p, 0, gap)) return false;
+  }
+  return true;
+}
+
+// Whether x's surface lies inside the closed shape c, at least `gap` from c's surface.
+bool surfaceInside(const Shape& x, const Shape& c, double gap) {
+  if (!c.closed()) return false;
+  switch (x.type) {
+    case ShapeType::Plane: return false;
+    case ShapeType::Sphere: return deepInside(c, x.center, x.radius, gap);
+    case ShapeType::Disk: return circleInside(c, x.center, x.axis, x.radius, gap);
+    case ShapeType::Cylinder: {
+      const Vec3 h = x.axis * (0.5 * x.length);
+      return circleInside(c, x.center + h, x.axis, x.radius, gap) &&
+             circleInside(c, x.center - h, x.axis, x.radius, gap);
+    }
+    case ShapeType::Box:
+      for (int k = 0; k < 8; ++k) {
+        const Vec3 p(x.center.x + (k & 1 ? x.half.x : -x.half.x), x.center.y + (k & 2 ? x.half.y : -x.half.y),
+                     x.center.z + (k & 4 ? x.half.z : -x.half.z));
+        if (!deepInside(c, p, 0, gap)) return false;
+      }
+      return true;
+  }
+  return false;
+}
+
+// Whether x's surface stays at least `gap` outside the closed shape c (of box cb), and, when x
+// is closed too, c lies outside x: the two are apart.
+bool apart(const Shape& x, const Box& xb, const Shape& c, const Box& cb, double gap) {
+  if (!xb.overlaps(cb, gap)) return true;
+  if (x.type == ShapeType::Sphere && c.type == ShapeType::Sphere)
+    return norm(x.center - c.center) >= x.radius + c.radius + gap;
+  // x's surface keeps clear of c's box; if x is closed, the box lies outside it.
+  if (!x.mayTouch(cb, gap) && (!x.closed() || x.level((cb.lo + cb.hi) * 0.5) > 0)) return true;
+  return x.closed() && !c.mayTouch(xb, gap) && c.level((xb.lo + xb.hi) * 0.5) > 0;
+}
 }  // namespace
+
+/// The nesting of a few shapes, for Geometry::intersect. A shape joins the tree when its relation
+/// to every closed shape of the tree is certain, with `gap` to spare: inside it, holding it (both
+/// closed), or apart. A ray in the region of node P (inside P's shape, outside its children)
+/// stays there until it crosses P's surface, a child's, or an open shape's inside P: every other
+/// surface of the tree lies inside a child or outside P, at least `gap` away. So the search of a
+/// segment from there tries those, and the shapes left out of the tree (`always`), and finds the
+/// same first crossing as trying every shape: the crossings are computed by the same code, and
+/// their rounding is far below the gap. A point within `tol` of a child's surface (a ray that has
+/// just crossed it) may be on either side: both regions' shapes are tried.
+void Geometry::Impl::buildNest(const Box& scene) {
+  const std::size_t n = shapes.size();
+  if (n == 0 || n > 32 || boxedSlots.size() > kFewShapes) return;
+  double scale = scene.diagonal();
+  for (int i = 0; i < 3; ++i) scale = maxOf(scale, maxOf(std::fabs(scene.lo[i]), std::fabs(scene.hi[i])));
+  if (!(scale > 0) || !std::isfinite(scale)) return;
+  const double gap = 1e-6 * scale;
+  // In the tree only shapes whose level and box are to be trusted (a plane: of unit normal).
+  std::vector<char> in(n, 0);
+  std::vector<Box> box(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const Shape& s = shapes[i];
+    box[i] = s.bounds(scene);
+    in[i] = s.type == ShapeType::Plane ? isFinite(s.center) && std::fabs(norm(s.axis) - 1) <= 1e-12
+                                       : boxable(s, box[i]);
+  }
+  // inside[i][j]: i's surface inside closed j.
+  std::vector<std::vector<char>> inside(n, std::vector<char>(n, 0));
+  std::vector<std::vector<char>> known(n, std::vector<char>(n, 0));
+  for (std::size_t i = 0; i < n; ++i)
+    for (std::size_t j = 0; j < n; ++j) {
+      if (i == j || !shapes[j].closed()) continue;
+      inside[i][j] = surfaceInside(shapes[i], shapes[j], gap);
+      known[i][j] = inside[i][j] || (shapes[i].closed() && surfaceInside(shapes[j], shapes[i], gap)) ||
+                    apart(shapes[i], box[i], shapes[j], box[j], gap);
+    }
+  // Leave out, until none is left, a shape whose relation to a closed shape of the tree is unsure.
+  for (bool changed = true; changed;) {
+    changed = false;
+    for (std::size_t i = 0; i < n; ++i)
+      for (std::size_t j = 0; j < n && in[i]; ++j)
+        if (j != i && in[j] && shapes[j].closed() && !known[i][j]) { in[i] = 0; changed = true; }
+  }
+  // Parent: the innermost closed shape holding it (the containers of a shape nest, so the one
+  // with the most containers of its own).
+  std::vector<int> depth(n, 0), parent(n, -1);
+  for (std::size_t i = 0; i < n; ++i)
+    for (std::size_t j = 0; j < n; ++j)
+      if (in[i] && in[j] && inside[i][j]) ++depth[i];
+  for (std::size_t i = 0; i < n; ++i)
+    for (std::size_t j = 0; j < n; ++j)
+      if (in[i] && in[j] && inside[i][j] && depth[j] == depth[i] - 1) parent[i] = static_cast<int>(j);
+  std::vector<int> nodeOf(n, -1);
+  nest.nodeSlot.assign(1, -1);
+  for (std::size_t i = 0; i < n; ++i)
+    if (in[i] && shapes[i].closed()) {
+      nodeOf[i] = static_cast<int>(nest.nodeSlot.size());
+      nest.nodeSlot.push_back(static_cast<int>(i));
+    }
+  const std::size_t nodes = nest.nodeSlot.size();
+  nest.cand.assign(nodes, 0);
+  std::vector<std::vector<int>> kids(nodes);
+  nest.always = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!in[i]) { nest.always |= 1u << i; continue; }
+    const int p = parent[i] < 0 ? 0 : nodeOf[parent[i]];
+    nest.cand[p] |= 1u << i;
+    if (nodeOf[i] >= 0) {
+      nest.cand[nodeOf[i]] |= 1u << i;
+      kids[p].push_back(nodeOf[i]);
+    }
+  }
+  nest.kidsBegin.clear();
+  nest.kids.clear();
+  for (std::size_t k = 0; k < nodes; ++k) {
+    nest.kidsBegin.push_back(static_cast<int>(nest.kids.size()));
+    nest.kids.insert(nest.kids.end(), kids[k].begin(), kids[k].end());
+  }
+  nest.kidsBegin.push_back(static_cast<int>(nest.kids.size()));
+  // A level's rounding is ~1e-16 of the coordinates; a point this near a surface is on either side.
+  nest.tol = 1e-10 * scale;
+  // Within gap / 4 of a level of the shape's surface a point is within gap / 2 of the surface
+  // (a level is at most the distance and, for a plane, sphere, box or cylinder, not less than
+  // the distance over sqrt 3), where no other surface of the tree comes: it lies in the region
+  // of the shape's inside or of its parent.
+  nest.near = 0.25 * gap;
+  const std::size_t objects = bounds.size();
+  nest.hintOuter.assign(objects, -1);
+  nest.hintInner.assign(objects, -1);
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!in[i] || shapes[i].type == ShapeType::Disk) continue;
+    const int obj = slotObject[i];
+    nest.hintOuter[obj] = parent[i] < 0 ? 0 : nodeOf[parent[i]];
+    nest.hintInner[obj] = nodeOf[i];
+  }
+  nest.on = nest.always != (n == 32 ? ~0u : (1u << n) - 1);
+}
 
 Geometry::Geometry(std::vector<SceneObject> objects, const Box& scene, double cellSize, ShapeSearch search)
     : mImpl(std::make_unique<Impl>()), mObjects(std::move(objects)), mScene(scene), mCell(cellSize),
@@ -173,6 +354,7 @@ Geometry::Geometry(std::vector<SceneObject> objects, const Box& scene, double ce
   openvdb::initialize();
   if (!(mCell > 0)) throw Error("geometry: the cell size must be > 0");
   Impl& m = *mImpl;
+  m.diagonal = mScene.diagonal();
   m.mask = openvdb::MaskGrid::create();
   auto acc = m.mask->getAccessor();
   const Vec3 halfCell(0.5 * mCell, 0.5 * mCell, 0.5 * mCell);
@@ -267,6 +449,7 @@ Geometry::Geometry(std::vector<SceneObject> objects, const Box& scene, double ce
       }
       m.frameOf.push_back(f);
     }
+    m.buildNest(mScene);
   }
   if (m.scene) {
     rtcSetSceneBuildQuality(m.scene, RTC_BUILD_QUALITY_HIGH);
@@ -291,6 +474,13 @@ void Geometry::resetQueries() const {
 }
 
 std::size_t Geometry::triangleCount() const { return mImpl->triangles; }
+std::size_t Geometry::nestedShapes() const {
+  const Impl::Nest& n = mImpl->nest;
+  if (!n.on) return 0;
+  std::size_t k = 0;
+  for (std::size_t i = 0; i < mImpl->shapes.size(); ++i) k += !(n.always >> i & 1u);
+  return k;
+}
 std::size_t Geometry::maskCells() const { return mImpl->mask->activeVoxelCount(); }
 std::size_t Geometry::memoryBytes() const {
   std::size_t b = mImpl->mask->memUsage();
@@ -367,7 +557,7 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
   const double len = norm(dir);
   if (!(len > 0)) return false;
   const double uIgnore = ignoreDistance / len;
-  if (!(onSurface > 0)) onSurface = 1e-11 * mScene.diagonal();
+  if (!(onSurface > 0)) onSurface = 1e-11 * m.diagonal;
   // A re-hit of the surface just left: on the ignored object, near a, and a lies on the face.
   auto rehit = [&](int obj, double u, double faceLevelAtA) {
     return obj == ignoreObject && u <= uIgnore && std::fabs(faceLevelAtA) <= onSurface;
@@ -470,7 +660,7 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
     };
     // At most four crossings (a cylinder's side twice and its caps): skip the re-hits.
     for (int k = 0; k < 4 && next(); ++k) {
-      if (rehit(obj, t, s.faceLevel(face, a))) { tmin = t; continue; }
+      if (obj == ignoreObject && rehit(obj, t, s.faceLevel(face, a))) { tmin = t; continue; }
       if (t == best && shapeFound && obj < hit.object) break;  // met in another order than the loop's
       best = t;
       hit.u = t;
@@ -485,12 +675,11 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
   if (mSearch == ShapeSearch::Brute) {
     for (int obj : m.shapeObjects) tryShape(obj, mObjects[obj].shape, nullptr);
   } else {
-    for (int slot : m.looseSlots) tryShape(m.slotObject[slot], m.shapes[slot], nullptr);
     // Each shape gets a lower bound on the u of any crossing of it (below), and a shape whose
     // bound exceeds the best crossing so far cannot be met first: nested shapes, whose boxes all
     // hold a, are mostly passed over by that (a margin far above the rounding of the crossings
     // keeps every shape that could tie or win, so the result is the brute search's bit for bit).
-    const double margin = 1e-7 * (len + mScene.diagonal() + maxOf(std::fabs(a.x), maxOf(std::fabs(a.y), std::fabs(a.z))));
+    const double margin = 1e-7 * (len + m.diagonal + maxOf(std::fabs(a.x), maxOf(std::fabs(a.y), std::fabs(a.z))));
     const double mu = margin / len;
     constexpr int kFrames = 8;  // axis frames kept per search (more: computed per cylinder)
     // A frame with what every cylinder on it shares: the distance of a from the axis and the
@@ -549,9 +738,62 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
       }
       return lb;
     };
+    // A few shapes that nest: only those of a's region can be met first (Impl::Nest).
+    std::uint32_t tryMask = ~0u;
+    const bool few = m.boxedSlots.size() <= kFewShapes;
+    if (few && m.nest.on) {
+      const Impl::Nest& nest = m.nest;
+      union Own {
+        Own() {}
+        Across x;
+      } own;
+      int node = 0;
+      // The surface just left says where a is, when a is near it.
+      if (ignoreObject >= 0 && ignoreObject < static_cast<int>(nest.hintOuter.size()) &&
+          nest.hintOuter[ignoreObject] >= 0) {
+        const int outer = nest.hintOuter[ignoreObject], inner = nest.hintInner[ignoreObject];
+        const Shape& s = mObjects[ignoreObject].shape;
+        const int f = inner >= 0 ? m.frameOf[nest.nodeSlot[inner]] : -1;
+        double l;
+        if (f >= 0) {
+          const Across& x = across(s, f, own.x);
+          l = maxOf(x.rho - s.radius, std::fabs(x.f.oz) - 0.5 * s.length);
+        } else {
+          l = s.level(a);
+        }
+        if (std::fabs(l) <= nest.near) {
+          tryMask = nest.cand[outer] | (inner >= 0 ? nest.cand[inner] : 0u) | nest.always;
+          node = -1;
+        }
+      }
+      for (; node >= 0;) {
+        int next = -1;
+        bool near = false;
+        for (int k = nest.kidsBegin[node]; k < nest.kidsBegin[node + 1]; ++k) {
+          const int child = nest.kids[k], slot = nest.nodeSlot[child];
+          const Shape& s = m.shapes[slot];
+          double l;
+          if (m.frameOf[slot] >= 0) {
+            const Across& x = across(s, m.frameOf[slot], own.x);
+            l = maxOf(x.rho - s.radius, std::fabs(x.f.oz) - 0.5 * s.length);
+          } else {
+            l = s.level(a);
+          }
+          if (l < -nest.tol) { next = child; break; }
+          if (l <= nest.tol) { next = child; near = true; break; }
+          if (std::isnan(l)) { node = -1; break; }
+        }
+        if (node < 0) break;  // a not finite: every shape
+        if (next < 0) { tryMask = nest.cand[node] | nest.always; break; }
+        if (near) { tryMask = nest.cand[node] | nest.cand[next] | nest.always; break; }
+        node = next;
+      }
+    }
+    for (int slot : m.looseSlots)
+      if (tryMask >> (slot & 31) & 1u) tryShape(m.slotObject[slot], m.shapes[slot], nullptr);
     // A few shapes: every bound first, then the shapes in the order of their bounds until the
     // next bound is past the best crossing (the boxes would cost more than they save).
-    if (m.boxedSlots.size() <= kFewShapes) {
+    if (few) {
       struct Candidate {
         double lb;
         int slot;
@@ -564,6 +806,7 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
       } own;
       int nc = 0;
       for (int slot : m.boxedSlots) {
+        if (!(tryMask >> (slot & 31) & 1u)) continue;
         const Across* fr;
         const double lb = lowerBound(slot, own.x[nc], fr);
         if (!(lb <= best + mu)) continue;

@@ -86,6 +86,9 @@ class Geometry {
   int mediumAt(const Vec3& p, int ambient) const;
 
   ShapeSearch shapeSearch() const { return mSearch; }
+  /// The analytic shapes whose nesting the search of a few shapes uses (the rest are tried for
+  /// every segment): 0 with the brute search, with many shapes, or when none nest.
+  std::size_t nestedShapes() const;
   /// The scene box given to the constructor.
   const Box& sceneBox() const { return mScene; }
 
