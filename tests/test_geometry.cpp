@@ -320,18 +320,58 @@ TEST_CASE("mesh errors name the file and the fault", "[geometry][errors]") {
   const std::string word = std::string(GRIN_DATA_DIR) + "/../tests/data/ply_end_header_not_a_word.ply";
   const std::string e6 = errorOf(word);
   CHECK(e6.find("s.json: /objects/0/mesh/file: " + word + ": not a readable PLY file: its header has no end_header line") == 0);
+  // "end_header" followed by a vertical tab: std::isspace took it for a word's end, Assimp's
+  // reader does not and never returned (a third hang from fuzzing).
+  const std::string vtab = std::string(GRIN_DATA_DIR) + "/../tests/data/ply_end_header_vertical_tab.ply";
+  const std::string e13 = errorOf(vtab);
+  CHECK(e13.find("s.json: /objects/0/mesh/file: " + vtab + ": not a readable PLY file: its header has no end_header line") == 0);
   // A face that names vertex 10 of 6: Assimp's triangulation read past its vertices and the
   // program died with SIGSEGV (found by fuzzing); its validation now runs first.
   const std::string range = std::string(GRIN_DATA_DIR) + "/../tests/data/ply_face_index_out_of_range.ply";
   const std::string e8 = errorOf(range);
   CHECK(e8.find("s.json: /objects/0/mesh/file: " + range + ": cannot read the mesh: ") == 0);
   CHECK(e8.find("out of range") != std::string::npos);
-  // A whole end_header line after spaces, ending the file, is one (Assimp then reports the
-  // missing vertices itself).
-  std::ofstream(dir / "short.ply") << "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n  end_header";
+  // A second face element longer than the first: Assimp 5.2 wrote its faces past the array it
+  // had made for the first (a heap overflow; `grin trace` died with SIGSEGV; found by fuzzing).
+  // The same for a second vertex element and for tristrips before faces: refused before Assimp.
+  const std::string twoFaces = std::string(GRIN_DATA_DIR) + "/../tests/data/ply_two_face_elements.ply";
+  const std::string e9 = errorOf(twoFaces);
+  CHECK(e9.find("s.json: /objects/0/mesh/file: " + twoFaces +
+                ": not a readable PLY file: its header declares a second face element (\"face\" at line 7, "
+                "\"face\" at line 9)") == 0);
+  std::ofstream(dir / "two_vertex.ply") << "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\n"
+                                           "property float y\nproperty float z\n  element   vertex 3\nproperty float x\n"
+                                           "property float y\nproperty float z\nelement face 1\n"
+                                           "property list uchar int vertex_indices\nend_header\n"
+                                           "0 0 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n";
+  const std::string e10 = errorOf((dir / "two_vertex.ply").string());
+  CHECK(e10.find("its header declares a second vertex element (lines 3 and 7)") != std::string::npos);
+  std::ofstream(dir / "strip_face.ply") << "ply\r\nformat ascii 1.0\r\nelement vertex 3\r\nproperty float x\r\n"
+                                           "property float y\r\nproperty float z\r\nelement tristrips 1\r\n"
+                                           "property list int int vertex_indices\r\nelement face 4\r\n"
+                                           "property list uchar int vertex_indices\r\nend_header\r\n"
+                                           "0 0 0\r\n1 0 0\r\n0 1 0\r\n3 0 1 2\r\n3 0 1 2\r\n3 0 1 2\r\n3 0 1 2\r\n3 0 1 2\r\n";
+  const std::string e11 = errorOf((dir / "strip_face.ply").string());
+  CHECK(e11.find("a second face element (\"tristrips\" at line 7, \"face\" at line 9)") != std::string::npos);
+  // Element names that only begin like Assimp's ("vertex2", "faces") and text after end_header
+  // are not counted.
+  std::ofstream(dir / "other_elements.ply") << "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
+                                               "property float y\nproperty float z\nelement vertex2 0\nelement faces 0\n"
+                                               "element face 1\nproperty list uchar int vertex_indices\nend_header\n"
+                                               "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\nelement face 1\n";
+  const std::string e12 = errorOf((dir / "other_elements.ply").string());
+  CHECK(e12.find("second") == std::string::npos);
+  // A whole end_header line after spaces and before spaces, ending the file, is one (Assimp then
+  // reports the missing vertices itself).
+  std::ofstream(dir / "short.ply") << "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n  end_header \t\n";
   const std::string e7 = errorOf((dir / "short.ply").string());
   CHECK(e7.find("end_header line") == std::string::npos);
   CHECK(e7.find("s.json: /objects/0/mesh/file: ") == 0);
+  // end_header as the last bytes of the file, without its line's end, after two properties of
+  // unknown types: Assimp's reader never returned (a fourth hang from fuzzing).
+  const std::string atEnd = std::string(GRIN_DATA_DIR) + "/../tests/data/ply_end_header_at_end_of_file.ply";
+  const std::string e14 = errorOf(atEnd);
+  CHECK(e14.find("s.json: /objects/0/mesh/file: " + atEnd + ": not a readable PLY file: its header has no end_header line") == 0);
 }
 
 TEST_CASE("scene objects: media by name, shapes and generated meshes", "[geometry][scene]") {

@@ -143,10 +143,22 @@ CASES = {
     "mesh-ply-end-header-word": ({"bad.ply": (pathlib.Path(__file__).parents[1] / "data" / "ply_end_header_not_a_word.ply").read_bytes(),
                                   "s.json": json.dumps(with_(BALL, ["objects", 0], {"name": "ball", "inside": "glass", "mesh": {"file": "bad.ply"}}))},
                                  "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/objects/0/mesh/file", "bad.ply", "no end_header line"], ["o.vtp"]),
+    # "end_header" as the file's last bytes, after two properties of unknown types: Assimp never returned (fuzzing)
+    "mesh-ply-end-header-at-end-of-file": ({"bad.ply": (pathlib.Path(__file__).parents[1] / "data" / "ply_end_header_at_end_of_file.ply").read_bytes(),
+                                            "s.json": json.dumps(with_(BALL, ["objects", 0], {"name": "ball", "inside": "glass", "mesh": {"file": "bad.ply"}}))},
+                                           "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/objects/0/mesh/file", "bad.ply", "no end_header line"], ["o.vtp"]),
+    # "end_header" then a vertical tab: Assimp's PLY reader never returned on it (found by fuzzing)
+    "mesh-ply-end-header-vertical-tab": ({"bad.ply": (pathlib.Path(__file__).parents[1] / "data" / "ply_end_header_vertical_tab.ply").read_bytes(),
+                                          "s.json": json.dumps(with_(BALL, ["objects", 0], {"name": "ball", "inside": "glass", "mesh": {"file": "bad.ply"}}))},
+                                         "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/objects/0/mesh/file", "bad.ply", "no end_header line"], ["o.vtp"]),
     # a face naming vertex 10 of 6: Assimp's triangulation crashed (SIGSEGV) on it (found by fuzzing)
     "mesh-face-index-out-of-range": ({"bad.ply": (pathlib.Path(__file__).parents[1] / "data" / "ply_face_index_out_of_range.ply").read_bytes(),
                                       "s.json": json.dumps(with_(BALL, ["objects", 0], {"name": "ball", "inside": "glass", "mesh": {"file": "bad.ply"}}))},
                                      "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/objects/0/mesh/file", "bad.ply", "out of range"], ["o.vtp"]),
+    # a second face element longer than the first: Assimp wrote past its face array, SIGSEGV (found by fuzzing)
+    "mesh-ply-two-face-elements": ({"bad.ply": (pathlib.Path(__file__).parents[1] / "data" / "ply_two_face_elements.ply").read_bytes(),
+                                    "s.json": json.dumps(with_(BALL, ["objects", 0], {"name": "ball", "inside": "glass", "mesh": {"file": "bad.ply"}}))},
+                                   "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/objects/0/mesh/file", "bad.ply", "second face element"], ["o.vtp"]),
     "power-overflow": ({"s.json": json.dumps(dict(LIT, sources=[LIT["sources"][0] | {"power": 1.7e308}] * 2))},
                        "render {d}/s.json -o {d}/out", ["s.json", "/sources/1/power"], ["out"]),
     "receiver-size-1e-300": ({"s.json": json.dumps(with_(LIT, ["receivers", 0, "size"], [1e-300, 8]))},

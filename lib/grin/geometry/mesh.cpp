@@ -41,6 +41,56 @@ void aiAssertViolation(const char* expression, const char* file, int line) {
 
 namespace grin {
 
+namespace {
+// Assimp 5.2's PLY reader sizes its vertex array by the first "vertex" element and its face array
+// by the first "face" or "tristrips" element, and writes the instances of any later element of
+// the same kind into those arrays at their own positions, past the end when the later element is
+// longer: a heap overflow inside Assimp (found by fuzz/fuzz_mesh.cpp; ASan's allocator saw the
+// overwritten chunk headers only later, valgrind sees the writes; `grin trace` died with SIGSEGV
+// on a 20-line PLY, tests/data/ply_two_face_elements.ply). So a PLY header may declare one
+// element of each kind. The element lines are read as Assimp reads them: after spaces at a
+// line's start, the words "element" and the name, each ended by a space or the line's end
+// (any of \n, \r, \f and \0 ends a line here). `head` is the text before end_header.
+void checkPlyElements(const std::string& head, const std::string& path) {
+  int vertexLine = 0, faceLine = 0, line = 0;
+  std::string faceName;
+  std::size_t at = 0;
+  auto isBreak = [](char c) { return c == '\n' || c == '\r' || c == '\f' || c == '\0'; };
+  while (at < head.size()) {
+    std::size_t end = at;
+    while (end < head.size() && !isBreak(head[end])) ++end;
+    ++line;
+    // The words of this line.
+    std::string words[2];
+    std::size_t k = at;
+    for (std::string& w : words) {
+      while (k < end && (head[k] == ' ' || head[k] == '\t')) ++k;
+      while (k < end && head[k] != ' ' && head[k] != '\t') w += head[k++];
+    }
+    if (words[0] == "element") {
+      const std::string& name = words[1];
+      if (name == "vertex") {
+        if (vertexLine)
+          throw Error(path + ": not a readable PLY file: its header declares a second vertex element (lines " +
+                      std::to_string(vertexLine) + " and " + std::to_string(line) +
+                      "); a mesh has one vertex element and one face element");
+        vertexLine = line;
+      } else if (name == "face" || name == "tristrips") {
+        if (faceLine)
+          throw Error(path + ": not a readable PLY file: its header declares a second face element (\"" + faceName +
+                      "\" at line " + std::to_string(faceLine) + ", \"" + name + "\" at line " + std::to_string(line) +
+                      "); a mesh has one vertex element and one face element");
+        faceLine = line;
+        faceName = name;
+      }
+    }
+    // The next line (\r\n is one break).
+    at = end + 1;
+    if (end + 1 < head.size() && head[end] == '\r' && head[end + 1] == '\n') at = end + 2;
+  }
+}
+}  // namespace
+
 Box TriangleMesh::bounds() const {
   Box b{{INFINITY, INFINITY, INFINITY}, {-INFINITY, -INFINITY, -INFINITY}};
   for (const Vec3& v : vertices)
@@ -98,21 +148,29 @@ TriangleMesh loadMesh(const std::string& path) {
     in.read(head.data(), static_cast<std::streamsize>(head.size()));
     head.resize(static_cast<std::size_t>(in.gcount()));
     // The reader takes "end_header" only as a whole word at the start of a line (not
-    // "end_headerloat", a second hang the fuzzer found).
-    auto hasEndHeader = [&head] {
+    // "end_headerloat", a second hang the fuzzer found). grin takes it only as a whole line:
+    // spaces or tabs may follow it, then \n or \r. Two more hangs from fuzzing had end_header
+    // followed by a vertical tab (which std::isspace counts as a space:
+    // tests/data/ply_end_header_vertical_tab.ply) and end_header as the last bytes of the file
+    // after two properties of unknown types (tests/data/ply_end_header_at_end_of_file.ply).
+    auto endHeader = [&head]() -> std::size_t {
       for (std::size_t at = head.find("end_header"); at != std::string::npos; at = head.find("end_header", at + 1)) {
         std::size_t line = at;
         while (line > 0 && (head[line - 1] == ' ' || head[line - 1] == '\t')) --line;
         const bool starts = line > 0 && (head[line - 1] == '\n' || head[line - 1] == '\r');
-        const std::size_t after = at + 10;
-        const bool ends = after == head.size() || std::isspace(static_cast<unsigned char>(head[after])) ||
-                          head[after] == '\0';
-        if (starts && ends) return true;
+        std::size_t after = at + 10;
+        while (after < head.size() && (head[after] == ' ' || head[after] == '\t')) ++after;
+        const bool ends = after < head.size() && (head[after] == '\n' || head[after] == '\r');
+        if (starts && ends) return at;
       }
-      return false;
+      return std::string::npos;
     };
-    if (head.compare(0, 3, "ply") == 0 && !hasEndHeader())
-      throw Error(path + ": not a readable PLY file: its header has no end_header line (within its first 64 KiB)");
+    if (head.compare(0, 3, "ply") == 0) {
+      const std::size_t end = endHeader();
+      if (end == std::string::npos)
+        throw Error(path + ": not a readable PLY file: its header has no end_header line (within its first 64 KiB)");
+      checkPlyElements(head.substr(0, end), path);
+    }
   }
   Assimp::Importer importer;
   const aiScene* scene = nullptr;
