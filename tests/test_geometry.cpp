@@ -325,6 +325,14 @@ TEST_CASE("mesh errors name the file and the fault", "[geometry][errors]") {
   const std::string vtab = std::string(GRIN_DATA_DIR) + "/../tests/data/ply_end_header_vertical_tab.ply";
   const std::string e13 = errorOf(vtab);
   CHECK(e13.find("s.json: /objects/0/mesh/file: " + vtab + ": not a readable PLY file: its header has no end_header line") == 0);
+  // The magic word in mixed case ("plY"), which Assimp takes, with no end_header line: the checks
+  // above were skipped and the reader never returned (a fifth hang from fuzzing). After empty
+  // lines too.
+  const std::string mixed = std::string(GRIN_DATA_DIR) + "/../tests/data/ply_magic_mixed_case.ply";
+  const std::string e15 = errorOf(mixed);
+  CHECK(e15.find("s.json: /objects/0/mesh/file: " + mixed + ": not a readable PLY file: its header has no end_header line") == 0);
+  std::ofstream(dir / "late_magic.ply") << "\r\n\nPLY\nformat ascii 1.0\nelement vertex 3\nproperty float x\n";
+  CHECK(errorOf((dir / "late_magic.ply").string()).find("its header has no end_header line") != std::string::npos);
   // A face that names vertex 10 of 6: Assimp's triangulation read past its vertices and the
   // program died with SIGSEGV (found by fuzzing); its validation now runs first.
   const std::string range = std::string(GRIN_DATA_DIR) + "/../tests/data/ply_face_index_out_of_range.ply";

@@ -151,6 +151,10 @@ CASES = {
     "mesh-ply-end-header-vertical-tab": ({"bad.ply": (pathlib.Path(__file__).parents[1] / "data" / "ply_end_header_vertical_tab.ply").read_bytes(),
                                           "s.json": json.dumps(with_(BALL, ["objects", 0], {"name": "ball", "inside": "glass", "mesh": {"file": "bad.ply"}}))},
                                          "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/objects/0/mesh/file", "bad.ply", "no end_header line"], ["o.vtp"]),
+    # the magic word in mixed case ("plY") and no end_header line: Assimp never returned (found by fuzzing)
+    "mesh-ply-magic-mixed-case": ({"bad.ply": (pathlib.Path(__file__).parents[1] / "data" / "ply_magic_mixed_case.ply").read_bytes(),
+                                   "s.json": json.dumps(with_(BALL, ["objects", 0], {"name": "ball", "inside": "glass", "mesh": {"file": "bad.ply"}}))},
+                                  "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/objects/0/mesh/file", "bad.ply", "no end_header line"], ["o.vtp"]),
     # a face naming vertex 10 of 6: Assimp's triangulation crashed (SIGSEGV) on it (found by fuzzing)
     "mesh-face-index-out-of-range": ({"bad.ply": (pathlib.Path(__file__).parents[1] / "data" / "ply_face_index_out_of_range.ply").read_bytes(),
                                       "s.json": json.dumps(with_(BALL, ["objects", 0], {"name": "ball", "inside": "glass", "mesh": {"file": "bad.ply"}}))},

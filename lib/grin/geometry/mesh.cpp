@@ -165,7 +165,13 @@ TriangleMesh loadMesh(const std::string& path) {
       }
       return std::string::npos;
     };
-    if (head.compare(0, 3, "ply") == 0) {
+    // Assimp takes the magic word in any case and after empty lines ("plY" and "\nply": a fifth
+    // hang from fuzzing skipped these checks, tests/data/ply_magic_mixed_case.ply); here after
+    // any run of spaces, line ends and \0.
+    std::size_t magic = 0;
+    while (magic < head.size() && (std::isspace(static_cast<unsigned char>(head[magic])) || head[magic] == '\0')) ++magic;
+    auto lower = [&head](std::size_t i) { return std::tolower(static_cast<unsigned char>(head[i])); };
+    if (head.size() >= magic + 3 && lower(magic) == 'p' && lower(magic + 1) == 'l' && lower(magic + 2) == 'y') {
       const std::size_t end = endHeader();
       if (end == std::string::npos)
         throw Error(path + ": not a readable PLY file: its header has no end_header line (within its first 64 KiB)");
