@@ -331,7 +331,7 @@ TEST_CASE("mesh errors name the file and the fault", "[geometry][errors]") {
   const std::string mixed = std::string(GRIN_DATA_DIR) + "/../tests/data/ply_magic_mixed_case.ply";
   const std::string e15 = errorOf(mixed);
   CHECK(e15.find("s.json: /objects/0/mesh/file: " + mixed + ": not a readable PLY file: its header has no end_header line") == 0);
-  std::ofstream(dir / "late_magic.ply") << "\r\n\nPLY\nformat ascii 1.0\nelement vertex 3\nproperty float x\n";
+  std::ofstream(dir / "late_magic.ply") << "\nPLY\nformat ascii 1.0\nelement vertex 3\nproperty float x\n";
   CHECK(errorOf((dir / "late_magic.ply").string()).find("its header has no end_header line") != std::string::npos);
   // A face that names vertex 10 of 6: Assimp's triangulation read past its vertices and the
   // program died with SIGSEGV (found by fuzzing); its validation now runs first.
@@ -369,12 +369,17 @@ TEST_CASE("mesh errors name the file and the fault", "[geometry][errors]") {
                                                "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\nelement face 1\n";
   const std::string e12 = errorOf((dir / "other_elements.ply").string());
   CHECK(e12.find("second") == std::string::npos);
-  // A whole end_header line after spaces and before spaces, ending the file, is one (Assimp then
-  // reports the missing vertices itself).
-  std::ofstream(dir / "short.ply") << "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n  end_header \t\n";
+  // An end_header line with spaces after the word, ending the file, is one (Assimp then reports
+  // the missing faces itself).
+  std::ofstream(dir / "short.ply") << "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nend_header \t\n";
   const std::string e7 = errorOf((dir / "short.ply").string());
   CHECK(e7.find("end_header line") == std::string::npos);
   CHECK(e7.find("s.json: /objects/0/mesh/file: ") == 0);
+  // end_header after "\r\r": Assimp's line reader skips from the second \r to the next \n, so it
+  // never saw the end_header and never returned (a sixth hang from fuzzing).
+  const std::string afterCr = std::string(GRIN_DATA_DIR) + "/../tests/data/ply_end_header_after_cr.ply";
+  const std::string e17 = errorOf(afterCr);
+  CHECK(e17.find("s.json: /objects/0/mesh/file: " + afterCr + ": not a readable PLY file: its header has no end_header line") == 0);
   // end_header as the last bytes of the file, without its line's end, after two properties of
   // unknown types: Assimp's reader never returned (a fourth hang from fuzzing).
   const std::string atEnd = std::string(GRIN_DATA_DIR) + "/../tests/data/ply_end_header_at_end_of_file.ply";

@@ -147,6 +147,10 @@ CASES = {
     "mesh-ply-end-header-at-end-of-file": ({"bad.ply": (pathlib.Path(__file__).parents[1] / "data" / "ply_end_header_at_end_of_file.ply").read_bytes(),
                                             "s.json": json.dumps(with_(BALL, ["objects", 0], {"name": "ball", "inside": "glass", "mesh": {"file": "bad.ply"}}))},
                                            "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/objects/0/mesh/file", "bad.ply", "no end_header line"], ["o.vtp"]),
+    # "end_header" after "\r\r": Assimp's line reader skipped it to the next \n and never returned (found by fuzzing)
+    "mesh-ply-end-header-after-cr": ({"bad.ply": (pathlib.Path(__file__).parents[1] / "data" / "ply_end_header_after_cr.ply").read_bytes(),
+                                      "s.json": json.dumps(with_(BALL, ["objects", 0], {"name": "ball", "inside": "glass", "mesh": {"file": "bad.ply"}}))},
+                                     "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/objects/0/mesh/file", "bad.ply", "no end_header line"], ["o.vtp"]),
     # "end_header" then a vertical tab: Assimp's PLY reader never returned on it (found by fuzzing)
     "mesh-ply-end-header-vertical-tab": ({"bad.ply": (pathlib.Path(__file__).parents[1] / "data" / "ply_end_header_vertical_tab.ply").read_bytes(),
                                           "s.json": json.dumps(with_(BALL, ["objects", 0], {"name": "ball", "inside": "glass", "mesh": {"file": "bad.ply"}}))},

@@ -11,6 +11,7 @@
 #include <fstream>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "grin/error.h"
 
@@ -42,51 +43,92 @@ void aiAssertViolation(const char* expression, const char* file, int line) {
 namespace grin {
 
 namespace {
-// Assimp 5.2's PLY reader sizes its vertex array by the first "vertex" element and its face array
-// by the first "face" or "tristrips" element, and writes the instances of any later element of
-// the same kind into those arrays at their own positions, past the end when the later element is
-// longer: a heap overflow inside Assimp (found by fuzz/fuzz_mesh.cpp; ASan's allocator saw the
-// overwritten chunk headers only later, valgrind sees the writes; `grin trace` died with SIGSEGV
-// on a 20-line PLY, tests/data/ply_two_face_elements.ply). So a PLY header may declare one
-// element of each kind. The element lines are read as Assimp reads them: after spaces at a
-// line's start, the words "element" and the name, each ended by a space or the line's end
-// (any of \n, \r, \f and \0 ends a line here). `head` is the text before end_header.
-void checkPlyElements(const std::string& head, const std::string& path) {
-  int vertexLine = 0, faceLine = 0, line = 0;
+/// A line of a PLY header as Assimp 5.2's reader returns it: [begin, end) of the text, ended by
+/// head[end] (when end < size).
+struct PlyLine {
+  std::size_t begin, end;
+};
+
+// Assimp 5.2 reads a PLY header line by line (IOStreamBuffer::getNextLine): a line ends at \n,
+// \r, \f or \0, and a line that would begin with one of those first skips everything up to the
+// next \n. So after "x\r\r" the text up to the next \n is never seen: an end_header there is lost
+// and the reader never returns (a hang from fuzzing, tests/data/ply_end_header_after_cr.ply).
+// grin's checks read the header through the same lines.
+std::vector<PlyLine> plyLines(const std::string& head) {
+  auto isEnd = [](char c) { return c == '\n' || c == '\r' || c == '\f' || c == '\0'; };
+  std::vector<PlyLine> lines;
+  std::size_t pos = 0;
+  const std::size_t n = head.size();
+  while (pos < n) {
+    if (isEnd(head[pos])) {
+      while (pos < n && head[pos] != '\n') ++pos;
+      if (++pos >= n) break;
+    }
+    const std::size_t begin = pos;
+    while (pos < n && !isEnd(head[pos])) ++pos;
+    lines.push_back({begin, pos});
+    ++pos;
+  }
+  return lines;
+}
+
+/// The first `count` words of a line (separated by spaces and tabs).
+std::vector<std::string> plyWords(const std::string& head, const PlyLine& l, int count) {
+  std::vector<std::string> words;
+  std::size_t k = l.begin;
+  while (static_cast<int>(words.size()) < count) {
+    while (k < l.end && (head[k] == ' ' || head[k] == '\t')) ++k;
+    if (k == l.end) break;
+    std::string w;
+    while (k < l.end && head[k] != ' ' && head[k] != '\t') w += head[k++];
+    words.push_back(w);
+  }
+  return words;
+}
+
+// The checks of a PLY's header before Assimp reads it (Assimp 5.2's reader, found by fuzzing):
+// - it must have an end_header line (without one the reader never returns): the line begins
+//   with the word, spaces or tabs may follow, and \n or \r ends it (not "end_headerloat", not a
+//   vertical tab after it, not the end of the file: each of those hung Assimp);
+// - it may declare one vertex element and one face element ("face" or "tristrips"): Assimp makes
+//   its vertex and face arrays for the first such element and writes every later one into them
+//   at that element's own positions, past the end when it is longer (a heap overflow inside
+//   Assimp, the heap corruption of the fuzz runs; `grin trace` died with SIGSEGV on a 20-line
+//   PLY, tests/data/ply_two_face_elements.ply). Element lines are counted after leading spaces
+//   too, so that no reading of them by Assimp is missed.
+void checkPlyHeader(const std::string& head, const std::vector<PlyLine>& lines, const std::string& path) {
+  std::size_t last = 0;  // the end_header line
+  for (std::size_t i = 1; i < lines.size() && !last; ++i) {
+    const PlyLine& l = lines[i];
+    if (l.end - l.begin < 10 || head.compare(l.begin, 10, "end_header") != 0) continue;
+    std::size_t k = l.begin + 10;
+    while (k < l.end && (head[k] == ' ' || head[k] == '\t')) ++k;
+    if (k == l.end && l.end < head.size() && (head[l.end] == '\n' || head[l.end] == '\r')) last = i;
+  }
+  if (!last)
+    throw Error(path + ": not a readable PLY file: its header has no end_header line (within its first 64 KiB)");
+  int vertexLine = 0, faceLine = 0;
   std::string faceName;
-  std::size_t at = 0;
-  auto isBreak = [](char c) { return c == '\n' || c == '\r' || c == '\f' || c == '\0'; };
-  while (at < head.size()) {
-    std::size_t end = at;
-    while (end < head.size() && !isBreak(head[end])) ++end;
-    ++line;
-    // The words of this line.
-    std::string words[2];
-    std::size_t k = at;
-    for (std::string& w : words) {
-      while (k < end && (head[k] == ' ' || head[k] == '\t')) ++k;
-      while (k < end && head[k] != ' ' && head[k] != '\t') w += head[k++];
+  for (std::size_t i = 1; i < last; ++i) {
+    const PlyLine& l = lines[i];
+    const int number = static_cast<int>(i) + 1;  // the line as Assimp counts it
+    const std::vector<std::string> words = plyWords(head, l, 2);
+    if (words.size() < 2 || words[0] != "element") continue;
+    const std::string& name = words[1];
+    if (name == "vertex") {
+      if (vertexLine)
+        throw Error(path + ": not a readable PLY file: its header declares a second vertex element (lines " +
+                    std::to_string(vertexLine) + " and " + std::to_string(number) +
+                    "); a mesh has one vertex element and one face element");
+      vertexLine = number;
+    } else if (name == "face" || name == "tristrips") {
+      if (faceLine)
+        throw Error(path + ": not a readable PLY file: its header declares a second face element (\"" + faceName +
+                    "\" at line " + std::to_string(faceLine) + ", \"" + name + "\" at line " + std::to_string(number) +
+                    "); a mesh has one vertex element and one face element");
+      faceLine = number;
+      faceName = name;
     }
-    if (words[0] == "element") {
-      const std::string& name = words[1];
-      if (name == "vertex") {
-        if (vertexLine)
-          throw Error(path + ": not a readable PLY file: its header declares a second vertex element (lines " +
-                      std::to_string(vertexLine) + " and " + std::to_string(line) +
-                      "); a mesh has one vertex element and one face element");
-        vertexLine = line;
-      } else if (name == "face" || name == "tristrips") {
-        if (faceLine)
-          throw Error(path + ": not a readable PLY file: its header declares a second face element (\"" + faceName +
-                      "\" at line " + std::to_string(faceLine) + ", \"" + name + "\" at line " + std::to_string(line) +
-                      "); a mesh has one vertex element and one face element");
-        faceLine = line;
-        faceName = name;
-      }
-    }
-    // The next line (\r\n is one break).
-    at = end + 1;
-    if (end + 1 < head.size() && head[end] == '\r' && head[end + 1] == '\n') at = end + 2;
   }
 }
 }  // namespace
@@ -147,36 +189,13 @@ TriangleMesh loadMesh(const std::string& path) {
     std::string head(64 * 1024, '\0');
     in.read(head.data(), static_cast<std::streamsize>(head.size()));
     head.resize(static_cast<std::size_t>(in.gcount()));
-    // The reader takes "end_header" only as a whole word at the start of a line (not
-    // "end_headerloat", a second hang the fuzzer found). grin takes it only as a whole line:
-    // spaces or tabs may follow it, then \n or \r. Two more hangs from fuzzing had end_header
-    // followed by a vertical tab (which std::isspace counts as a space:
-    // tests/data/ply_end_header_vertical_tab.ply) and end_header as the last bytes of the file
-    // after two properties of unknown types (tests/data/ply_end_header_at_end_of_file.ply).
-    auto endHeader = [&head]() -> std::size_t {
-      for (std::size_t at = head.find("end_header"); at != std::string::npos; at = head.find("end_header", at + 1)) {
-        std::size_t line = at;
-        while (line > 0 && (head[line - 1] == ' ' || head[line - 1] == '\t')) --line;
-        const bool starts = line > 0 && (head[line - 1] == '\n' || head[line - 1] == '\r');
-        std::size_t after = at + 10;
-        while (after < head.size() && (head[after] == ' ' || head[after] == '\t')) ++after;
-        const bool ends = after < head.size() && (head[after] == '\n' || head[after] == '\r');
-        if (starts && ends) return at;
-      }
-      return std::string::npos;
-    };
-    // Assimp takes the magic word in any case and after empty lines ("plY" and "\nply": a fifth
-    // hang from fuzzing skipped these checks, tests/data/ply_magic_mixed_case.ply); here after
-    // any run of spaces, line ends and \0.
-    std::size_t magic = 0;
-    while (magic < head.size() && (std::isspace(static_cast<unsigned char>(head[magic])) || head[magic] == '\0')) ++magic;
+    // Assimp checks the magic word on the first line it reads, in any case ("plY" skipped these
+    // checks once, and the reader hung: tests/data/ply_magic_mixed_case.ply).
+    const std::vector<PlyLine> lines = plyLines(head);
     auto lower = [&head](std::size_t i) { return std::tolower(static_cast<unsigned char>(head[i])); };
-    if (head.size() >= magic + 3 && lower(magic) == 'p' && lower(magic + 1) == 'l' && lower(magic + 2) == 'y') {
-      const std::size_t end = endHeader();
-      if (end == std::string::npos)
-        throw Error(path + ": not a readable PLY file: its header has no end_header line (within its first 64 KiB)");
-      checkPlyElements(head.substr(0, end), path);
-    }
+    if (!lines.empty() && lines[0].end - lines[0].begin >= 3 && lower(lines[0].begin) == 'p' &&
+        lower(lines[0].begin + 1) == 'l' && lower(lines[0].begin + 2) == 'y')
+      checkPlyHeader(head, lines, path);
   }
   Assimp::Importer importer;
   const aiScene* scene = nullptr;
