@@ -75,10 +75,10 @@ struct Box {
   double exitDistance(const Vec3& p, const Vec3& u) const {
     double s = INFINITY;
     for (int i = 0; i < 3; ++i) {
-      if (u[i] > 0) s = std::fmin(s, (hi[i] - p[i]) / u[i]);
-      else if (u[i] < 0) s = std::fmin(s, (lo[i] - p[i]) / u[i]);
+      if (u[i] > 0) s = minOf(s, (hi[i] - p[i]) / u[i]);
+      else if (u[i] < 0) s = minOf(s, (lo[i] - p[i]) / u[i]);
     }
-    return std::fmax(s, 0.0);
+    return maxOf(s, 0.0);
   }
   Vec3 extent() const { return hi - lo; }
   double diagonal() const { return norm(hi - lo); }

@@ -86,6 +86,7 @@ struct Geometry::Impl {
   std::vector<int> slotObject;
   std::vector<int> looseSlots;
   std::vector<int> boxedSlots;  ///< the shapes in the hierarchy
+  std::uint32_t boxedMask = 0;  ///< boxedSlots as bits, when there are at most 32 shapes
   ShapeBvh bvh;
   /// Cylinders of one centre and axis (bitwise) share the ray's axis frame in a search: slot ->
   /// frame number, -1 for other shapes.
@@ -428,6 +429,7 @@ Geometry::Geometry(std::vector<SceneObject> objects, const Box& scene, double ce
       if (boxable(m.shapes[slot], b)) {
         items.push_back({static_cast<int>(slot), b});
         m.boxedSlots.push_back(static_cast<int>(slot));
+        if (slot < 32) m.boxedMask |= 1u << slot;
       }
       else m.looseSlots.push_back(static_cast<int>(slot));
     }
@@ -733,7 +735,7 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
         for (double sg : {-1.0, 1.0}) {
           const double t = (sg * hl - x.f.oz) * x.invDz;
           if (t > -mu && t < lb && norm2(x.f.oq + x.f.dq * t) <= R2 * (1 + 1e-9) + margin * margin)
-            lb = std::fmax(t, 0.0);
+            lb = maxOf(t, 0.0);
         }
       }
       return lb;
@@ -805,14 +807,19 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
         Across x[kFewShapes];
       } own;
       int nc = 0;
-      for (int slot : m.boxedSlots) {
-        if (!(tryMask >> (slot & 31) & 1u)) continue;
+      auto bound = [&](int slot) {
         const Across* fr;
         const double lb = lowerBound(slot, own.x[nc], fr);
-        if (!(lb <= best + mu)) continue;
+        if (!(lb <= best + mu)) return;
         int i = nc++;
         for (; i > 0 && cand[i - 1].lb > lb; --i) cand[i] = cand[i - 1];
         cand[i] = {lb, slot, fr};
+      };
+      if (m.shapes.size() <= 32) {  // the slots to bound as bits, in slot order
+        for (std::uint32_t bits = tryMask & m.boxedMask; bits; bits &= bits - 1)
+          bound(__builtin_ctz(bits));
+      } else {
+        for (int slot : m.boxedSlots) bound(slot);
       }
       for (int i = 0; i < nc && cand[i].lb <= best + mu; ++i)
         tryShape(m.slotObject[cand[i].slot], m.shapes[cand[i].slot], cand[i].fr ? &cand[i].fr->f : nullptr);

@@ -19,7 +19,7 @@ struct FresnelResult {
 /// Fresnel equations for a wave from index n1 into n2 at incidence cosine cosI in [0, 1].
 inline FresnelResult fresnel(double cosI, double n1, double n2) {
   FresnelResult f;
-  cosI = std::fmin(1.0, std::fabs(cosI));
+  cosI = minOf(1.0, std::fabs(cosI));
   const double eta = n1 / n2;
   const double sin2T = eta * eta * (1.0 - cosI * cosI);
   if (sin2T >= 1.0) return f;  // beyond the critical angle

@@ -48,7 +48,8 @@ class ParabolicMedium final : public SmoothMedium<ParabolicMedium> {
  public:
   ParabolicMedium(double n0, double g, const Vec3& origin, const Vec3& axis)
       : mN0(n0), mG(g), mO(origin), mA(normalize(axis)), mN02(n0 * n0), mK(n0 * n0 * g * g),
-        mAlongZ(mA.x == 0 && mA.y == 0 && mA.z == 1) {}
+        mAlongZ(mA.x == 0 && mA.y == 0 && mA.z == 1),
+        mValidIfPositive(mK > 0 && mN02 < 1e300 && mN02 * mK < 1e300) {}
   std::string kind() const override { return "parabolic"; }
   GRIN_INLINE bool eval(const Vec3& r, double, IndexSample& out) const {
     const Vec3 d = r - mO;
@@ -59,7 +60,7 @@ class ParabolicMedium final : public SmoothMedium<ParabolicMedium> {
     if (!(n2 > 0)) return false;
     out.n = std::sqrt(n2);
     out.D = rho * (-mK);
-    return validSample(out);
+    return mValidIfPositive || validSample(out);
   }
   double n0() const { return mN0; }
   double g() const { return mG; }
@@ -71,6 +72,9 @@ class ParabolicMedium final : public SmoothMedium<ParabolicMedium> {
   Vec3 mO, mA;
   double mN02, mK;  ///< n0^2 and n0^2 g^2
   bool mAlongZ;     ///< the axis is +z
+  /// n^2 > 0 alone makes the sample valid: then n <= n0 < 1e150, and rho (finite, as n^2 is
+  /// finite and > 0 with K > 0) has K |rho|^2 < n0^2, so |D| = K |rho| < n0 sqrt(K), finite.
+  bool mValidIfPositive;
 };
 
 /// Luneburg lens: n^2 = 2 - |r-c|^2 / R^2 inside the sphere, 1 outside. Two smooth regions:
