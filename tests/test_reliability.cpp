@@ -80,6 +80,21 @@ TEST_CASE("deep nesting is refused on input, not dumped into a message", "[scene
   CHECK(errorOf(R"({"name": )" + big + "]}").size() < 120);
 }
 
+TEST_CASE("a message that shortens a value never cuts a UTF-8 character in two", "[scene][errors][reliability]") {
+  // (fuzzing): a 2-byte character across the 60-byte cut of a string, a key and the described
+  // value made the message's own JSON dump throw ("incomplete UTF-8 string", no file or field).
+  for (int pad = 55; pad <= 62; ++pad) {
+    const std::string text = std::string(static_cast<std::size_t>(pad), 'a') + "\u00e9\u00e9bc";
+    const std::string whole = "\"" + text + "\"";
+    INFO(pad);
+    CHECK_THAT(errorOf(whole), Catch::StartsWith("s.json: /: must be an object, got \"aaa"));
+    CHECK_THAT(errorOf(R"({"name": [)" + whole + "]}"), Catch::StartsWith("s.json: /name: must be a string"));
+    CHECK_THAT(errorOf("{" + whole + ": 1}"), Catch::StartsWith("s.json: /: unknown field \"aaa"));
+    CHECK_THAT(errorOf(R"({"bounds": {"min": [0, 0, 0], )" + whole + ": 1, " + whole + ": 2}}"),
+               Catch::StartsWith("s.json: /bounds/aaa") && Catch::Contains("duplicate key"));
+  }
+}
+
 TEST_CASE("JSON faults name the field: overflow, duplicate keys, huge integers", "[scene][errors][reliability]") {
   CHECK_THAT(errorOf(R"({"bounds": {"min": [1e400, 0, 0]}})"),
              Catch::StartsWith("s.json: /bounds/min/0: number overflow parsing '1e400'"));

@@ -29,6 +29,17 @@ namespace {
 using json = nlohmann::json;
 constexpr double kPi = 3.14159265358979323846;
 
+/// The first `n` bytes of s at most, never cutting a UTF-8 character in two (the scene text is
+/// valid UTF-8, as the parser checks; a cut inside a character made the message's own dump throw).
+std::string cut(const std::string& s, std::size_t n) {
+  if (s.size() <= n) return s;
+  while (n > 0 && (static_cast<unsigned char>(s[n]) & 0xC0) == 0x80) --n;
+  return s.substr(0, n);
+}
+
+/// A value as JSON text for a message (invalid UTF-8 replaced, never an exception).
+std::string dumpForMessage(const json& j) { return j.dump(-1, ' ', false, json::error_handler_t::replace); }
+
 /// Appends a short text of `j` to `out`, stopping once `out` is longer than `limit`: a value is
 /// never dumped whole into a message (it may be huge or deeply nested).
 void brief(const json& j, std::string& out, std::size_t limit) {
@@ -38,21 +49,21 @@ void brief(const json& j, std::string& out, std::size_t limit) {
     bool first = true;
     for (auto it = j.begin(); it != j.end() && out.size() <= limit; ++it, first = false) {
       if (!first) out += ',';
-      if (j.is_object()) out += json(it.key().substr(0, limit)).dump() + ":";
+      if (j.is_object()) out += dumpForMessage(json(cut(it.key(), limit))) + ":";
       brief(*it, out, limit);
     }
     out += j.is_array() ? ']' : '}';
   } else if (j.is_string()) {
-    out += json(j.get_ref<const std::string&>().substr(0, limit)).dump();
+    out += dumpForMessage(json(cut(j.get_ref<const std::string&>(), limit)));
   } else {
-    out += j.dump();
+    out += dumpForMessage(j);
   }
 }
 
 std::string describe(const json& j) {
   std::string s;
   brief(j, s, 60);
-  if (s.size() > 60) s = s.substr(0, 57) + "...";
+  if (s.size() > 60) s = cut(s, 57) + "...";
   return s;
 }
 
@@ -79,7 +90,7 @@ class SceneSax {
   bool key(json::string_t& k) {
     Frame& f = mStack.back();
     f.key = k;
-    if (!f.keys.insert(k).second) return fail("duplicate key \"" + k.substr(0, 60) + "\" (a key may appear once)");
+    if (!f.keys.insert(k).second) return fail("duplicate key \"" + cut(k, 60) + "\" (a key may appear once)");
     return mDom.key(k);
   }
   bool end_object() { mStack.pop_back(); return value(mDom.end_object()); }
@@ -102,7 +113,7 @@ class SceneSax {
   };
   std::string pointer() const {
     std::string p;
-    for (const Frame& f : mStack) p += "/" + (f.object ? f.key.substr(0, 60) : std::to_string(f.index));
+    for (const Frame& f : mStack) p += "/" + (f.object ? cut(f.key, 60) : std::to_string(f.index));
     return p.empty() ? "/" : p;
   }
   bool fail(const std::string& what) {
