@@ -19,14 +19,6 @@
 
 #include "grin/medium.h"
 
-#if defined(__GNUC__)
-#define GRIN_LAMBDA_INLINE __attribute__((always_inline))
-#define GRIN_FLATTEN __attribute__((flatten))
-#else
-#define GRIN_LAMBDA_INLINE
-#define GRIN_FLATTEN
-#endif
-
 namespace grin {
 namespace detail {
 

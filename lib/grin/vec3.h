@@ -7,8 +7,13 @@
 /// Forces inlining of the small formulas the integrators call per stage.
 #if defined(__GNUC__)
 #define GRIN_INLINE __attribute__((always_inline)) inline
+/// The same for a lambda (after its parameter list), and a function whose calls are all inlined.
+#define GRIN_LAMBDA_INLINE __attribute__((always_inline))
+#define GRIN_FLATTEN __attribute__((flatten))
 #else
 #define GRIN_INLINE inline
+#define GRIN_LAMBDA_INLINE
+#define GRIN_FLATTEN
 #endif
 
 namespace grin {

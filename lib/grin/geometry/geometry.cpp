@@ -695,7 +695,7 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
       Across x[kFrames];
     } frames;
     unsigned haveFrame = 0;
-    auto across = [&](const Shape& s, int f, Across& own) -> const Across& {
+    auto across = [&](const Shape& s, int f, Across& own) GRIN_LAMBDA_INLINE -> const Across& {
       Across* x = &own;
       if (f < kFrames) {
         x = &frames.x[f];
@@ -713,7 +713,7 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
     // the radius (and not at all if the lateral quadratic has no root, or the ray leaves the
     // axis from outside the radius); a cap only where its plane is crossed inside the disk. Other
     // shapes: |level(a)| / len, since |level| is at most the distance to the surface.
-    auto lowerBound = [&](int slot, Across& own, const Across*& fr) {
+    auto lowerBound = [&](int slot, Across& own, const Across*& fr) GRIN_LAMBDA_INLINE {
       const Shape& s = m.shapes[slot];
       const int f = m.frameOf[slot];
       if (f < 0) {
@@ -807,7 +807,7 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
         Across x[kFewShapes];
       } own;
       int nc = 0;
-      auto bound = [&](int slot) {
+      auto bound = [&](int slot) GRIN_LAMBDA_INLINE {
         const Across* fr;
         const double lb = lowerBound(slot, own.x[nc], fr);
         if (!(lb <= best + mu)) return;
