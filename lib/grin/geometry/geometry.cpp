@@ -102,11 +102,14 @@ struct Geometry::Impl {
     std::vector<int> kidsBegin, kids;     ///< node -> its closed children (nodes), flattened
     std::vector<std::uint32_t> cand;      ///< node -> the slots a segment from its region may meet first
     std::uint32_t always = 0;
-    /// object -> its node's region test: for the shape a ray has just left (`ignoreObject`),
-    /// the node whose region holds the points within `near` of its surface, and the node of
-    /// its own inside (closed shapes; -1 for an open one); -1: not in the tree, or a disk
-    /// (whose level is no distance away from its rim).
-    std::vector<int> hintOuter, hintInner;
+    /// For the shape a ray has just left (`ignoreObject`): its slot, and the nodes whose regions
+    /// hold the points within `near` of its surface: its parent's and its own inside (closed
+    /// shapes; -1 for an open one). slot -1: not in the tree, or a disk (whose level is no
+    /// distance away from its rim). By object.
+    struct Hint {
+      int slot = -1, outer = -1, inner = -1;
+    };
+    std::vector<Hint> hints;
     double near = 0;
   } nest;
   double diagonal = 0;  ///< the scene box's
@@ -336,14 +339,10 @@ void Geometry::Impl::buildNest(const Box& scene) {
   // the distance over sqrt 3), where no other surface of the tree comes: it lies in the region
   // of the shape's inside or of its parent.
   nest.near = 0.25 * gap;
-  const std::size_t objects = bounds.size();
-  nest.hintOuter.assign(objects, -1);
-  nest.hintInner.assign(objects, -1);
+  nest.hints.assign(bounds.size(), Nest::Hint{});
   for (std::size_t i = 0; i < n; ++i) {
     if (!in[i] || shapes[i].type == ShapeType::Disk) continue;
-    const int obj = slotObject[i];
-    nest.hintOuter[obj] = parent[i] < 0 ? 0 : nodeOf[parent[i]];
-    nest.hintInner[obj] = nodeOf[i];
+    nest.hints[slotObject[i]] = {static_cast<int>(i), parent[i] < 0 ? 0 : nodeOf[parent[i]], nodeOf[i]};
   }
   nest.on = nest.always != (n == 32 ? ~0u : (1u << n) - 1);
 }
@@ -749,22 +748,20 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
         Own() {}
         Across x;
       } own;
+      // The shape's level at a (a cylinder's from the frame the bounds below use too).
+      auto levelAt = [&](int slot) GRIN_LAMBDA_INLINE {
+        const Shape& s = m.shapes[slot];
+        if (m.frameOf[slot] < 0) return s.level(a);
+        const Across& x = across(s, m.frameOf[slot], own.x);
+        return maxOf(x.rho - s.radius, std::fabs(x.f.oz) - 0.5 * s.length);
+      };
       int node = 0;
       // The surface just left says where a is, when a is near it.
-      if (ignoreObject >= 0 && ignoreObject < static_cast<int>(nest.hintOuter.size()) &&
-          nest.hintOuter[ignoreObject] >= 0) {
-        const int outer = nest.hintOuter[ignoreObject], inner = nest.hintInner[ignoreObject];
-        const Shape& s = mObjects[ignoreObject].shape;
-        const int f = inner >= 0 ? m.frameOf[nest.nodeSlot[inner]] : -1;
-        double l;
-        if (f >= 0) {
-          const Across& x = across(s, f, own.x);
-          l = maxOf(x.rho - s.radius, std::fabs(x.f.oz) - 0.5 * s.length);
-        } else {
-          l = s.level(a);
-        }
-        if (std::fabs(l) <= nest.near) {
-          tryMask = nest.cand[outer] | (inner >= 0 ? nest.cand[inner] : 0u) | nest.always;
+      if (ignoreObject >= 0 && ignoreObject < static_cast<int>(nest.hints.size()) &&
+          nest.hints[ignoreObject].slot >= 0) {
+        const Impl::Nest::Hint& h = nest.hints[ignoreObject];
+        if (std::fabs(levelAt(h.slot)) <= nest.near) {
+          tryMask = nest.cand[h.outer] | (h.inner >= 0 ? nest.cand[h.inner] : 0u) | nest.always;
           node = -1;
         }
       }
@@ -772,15 +769,8 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
         int next = -1;
         bool near = false;
         for (int k = nest.kidsBegin[node]; k < nest.kidsBegin[node + 1]; ++k) {
-          const int child = nest.kids[k], slot = nest.nodeSlot[child];
-          const Shape& s = m.shapes[slot];
-          double l;
-          if (m.frameOf[slot] >= 0) {
-            const Across& x = across(s, m.frameOf[slot], own.x);
-            l = maxOf(x.rho - s.radius, std::fabs(x.f.oz) - 0.5 * s.length);
-          } else {
-            l = s.level(a);
-          }
+          const int child = nest.kids[k];
+          const double l = levelAt(nest.nodeSlot[child]);
           if (l < -nest.tol) { next = child; break; }
           if (l <= nest.tol) { next = child; near = true; break; }
           if (std::isnan(l)) { node = -1; break; }
