@@ -5,11 +5,14 @@
 #include <openvdb/openvdb.h>
 #include <openvdb/io/Stream.h>
 
+#include <algorithm>
 #include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <signal.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include "grin/error.h"
@@ -412,4 +415,88 @@ TEST_CASE("every shipped scene loads from a fresh clone, or says how to make wha
   const Scene prism = loadScene(std::string(GRIN_DATA_DIR) + "/scenes/prism_mesh.json");
   REQUIRE(prism.geometry);
   CHECK(prism.geometry->triangleCount() == 8);
+}
+
+namespace {
+
+/// Every path under `d`, relative, sorted.
+std::vector<std::string> listing(const fs::path& d) {
+  std::vector<std::string> out;
+  std::error_code ec;
+  if (!fs::exists(d, ec)) return out;
+  for (const auto& e : fs::recursive_directory_iterator(d)) out.push_back(fs::relative(e.path(), d).string());
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+bool writeText(const std::string& tmp, const std::string& text) {
+  std::ofstream f(tmp, std::ios::binary);
+  f << text;
+  return static_cast<bool>(f);
+}
+
+}  // namespace
+
+TEST_CASE("an output set makes nothing during the work, and all of it or nothing at the end", "[files][reliability]") {
+  TempDir dir;
+  const fs::path out = dir.path / "run" / "deep";
+  const std::string a = (out / "a.txt").string(), b = (out / "b.txt").string();
+
+  SECTION("checked outputs exist only once written, and appear together at commit") {
+    OutputSet set(false);
+    set.add(a);
+    set.add(b);
+    set.check();
+    CHECK(listing(dir.path).empty());  // no folder, no temporary, no probe left
+    writeAtomically(a, "the file", [](const std::string& t) { return writeText(t, "A"); });
+    CHECK_FALSE(fs::exists(a));  // a temporary until commit
+    CHECK(fs::exists(out));
+    writeAtomically(b, "the file", [](const std::string& t) { return writeText(t, "B"); });
+    set.commit();
+    CHECK(listing(out) == std::vector<std::string>{"a.txt", "b.txt"});
+  }
+  SECTION("a set given up after one of two writes leaves neither, nor the folders it made") {
+    {
+      OutputSet set(false);
+      set.add(a);
+      set.add(b);
+      set.check();
+      writeAtomically(a, "the file", [](const std::string& t) { return writeText(t, "A"); });
+      CHECK_THROWS_AS(writeAtomically(b, "the file", [](const std::string&) -> bool {
+                        throw Error("failed in the middle");
+                      }),
+                      Error);
+    }
+    CHECK(listing(dir.path).empty());
+  }
+  SECTION("an unwritable place is refused at the check, before any work") {
+    OutputSet set(false);
+    set.add("/proc/grin_not_writable/x.png");
+    CHECK_THROWS_WITH(set.check(), Catch::Contains("/proc/grin_not_writable/x.png") &&
+                                       Catch::Contains("cannot create a file in /proc"));
+  }
+  SECTION("SIGTERM in the middle of a write removes the temporaries and the folders made") {
+    const pid_t child = ::fork();
+    REQUIRE(child >= 0);
+    if (child == 0) try {
+      OutputSet set(false);
+      set.add(a);
+      set.add(b);
+      set.check();
+      writeAtomically(a, "the file", [](const std::string& t) { return writeText(t, "A"); });
+      writeAtomically(b, "the file", [](const std::string& t) {
+        writeText(t, std::string(1 << 20, 'B'));
+        ::raise(SIGTERM);  // the handler removes what exists, then the process dies of it
+        return true;
+      });
+      ::_exit(3);  // not reached
+    } catch (...) {
+      ::_exit(4);  // never back into the test runner from the child
+    }
+    int status = 0;
+    REQUIRE(::waitpid(child, &status, 0) == child);
+    CHECK(WIFSIGNALED(status));
+    CHECK(WTERMSIG(status) == SIGTERM);
+    CHECK(listing(dir.path).empty());
+  }
 }

@@ -48,7 +48,7 @@ extern "C" void removeTemporariesAndDie(int sig) {
 
 void writeAtomically(const std::string& path, const std::string& what,
                      const std::function<bool(const std::string& tmp)>& write) {
-  const std::string owned = OutputSet::temporaryFor(path);
+  const std::string owned = OutputSet::beginWrite(path);
   if (!owned.empty()) {
     // The set removes its temporary if anything fails; it renames at commit.
     std::error_code ec;
@@ -138,17 +138,60 @@ void OutputSet::check() {
   }
   if (mPrepared) return;
   mPrepared = true;
-  // Arm the signal handler first: from here on there are files of ours to remove.
+  // Arm the signal handler first: from here on there can be files of ours to remove.
   struct sigaction sa {};
   sa.sa_handler = removeTemporariesAndDie;
   sigemptyset(&sa.sa_mask);
   gSignalFiles.clear();
   gSignalDirs.clear();
-  gSignalFiles.reserve(mOutputs.size());
+  gSignalFiles.reserve(mOutputs.size() + 1);
   gSignalDirs.reserve(64);
   sigaction(SIGINT, &sa, &gOldInt);
   sigaction(SIGTERM, &sa, &gOldTerm);
+  // Nothing is created before the outputs are written (a run that fails or is killed during the
+  // work leaves nothing, however late a signal is handled); but each place must take a file
+  // now, so an unwritable one fails before any work: a probe file is made and removed in the
+  // output's folder, or in the nearest folder that exists when the output's must be made.
   for (const Output& o : mOutputs) {
+    fs::path d = fs::absolute(o.path).parent_path();
+    while (!d.empty() && !fs::exists(d, ec) && d != d.parent_path()) d = d.parent_path();
+    if (!fs::is_directory(d, ec)) throw Error(o.path + ": " + d.string() + " is not a folder");
+    std::string probe;
+    int fd = -1, err = 0;
+    for (int k = 0; k < 8 && fd < 0; ++k) {  // another name if a killed run left one
+      probe = (d / (".~grin-probe-" + std::to_string(::getpid()) + "-" + std::to_string(k))).string();
+      gArmed = 0;
+      gSignalFiles.push_back(probe);
+      gArmed = 1;
+      fd = ::open(probe.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
+      err = errno;
+      if (fd < 0) {
+        gArmed = 0;
+        gSignalFiles.pop_back();
+        gArmed = 1;
+        if (err != EEXIST) break;
+      }
+    }
+    if (fd >= 0) {
+      ::close(fd);
+      ::unlink(probe.c_str());
+      gArmed = 0;
+      gSignalFiles.pop_back();
+      gArmed = 1;
+    }
+    if (fd < 0)
+      throw Error(o.path + ": cannot create a file in " + d.string() + ": " + std::strerror(err));
+  }
+}
+
+std::string OutputSet::beginWrite(const std::string& path) {
+  if (!gOpen || !gOpen->mPrepared || gOpen->mCommitted) return {};
+  OutputSet& set = *gOpen;
+  const std::string key = keyOf(path);
+  for (Output& o : set.mOutputs) {
+    if (o.key != key) continue;
+    if (o.started) return o.tmp;
+    std::error_code ec;
     // The folders the output needs, outermost first.
     std::vector<fs::path> missing;
     for (fs::path d = fs::absolute(o.path).parent_path(); !d.empty() && !fs::exists(d, ec);
@@ -160,20 +203,19 @@ void OutputSet::check() {
       if (!fs::create_directory(d, ec) && ec)
         throw Error(o.path + ": cannot create the folder " + d.string() + ": " + ec.message());
       gArmed = 0;
-      mCreatedDirs.push_back(d.string());
+      set.mCreatedDirs.push_back(d.string());
       gSignalDirs.push_back(d.string());
       gArmed = 1;
     }
     const fs::path parent = fs::absolute(o.path).parent_path();
     if (!fs::is_directory(parent, ec)) throw Error(o.path + ": " + parent.string() + " is not a folder");
-    const int fd = ::open(o.tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-    if (fd < 0)
-      throw Error(o.path + ": cannot create a file in " + parent.string() + ": " + std::strerror(errno));
-    ::close(fd);
     gArmed = 0;
     gSignalFiles.push_back(o.tmp);
     gArmed = 1;
+    o.started = true;
+    return o.tmp;
   }
+  return {};
 }
 
 void OutputSet::commit() {
@@ -181,7 +223,7 @@ void OutputSet::commit() {
   std::error_code ec;
   for (Output& o : mOutputs) {
     if (!o.written) {
-      fs::remove(o.tmp, ec);
+      if (o.started) fs::remove(o.tmp, ec);
       continue;
     }
     fs::rename(o.tmp, o.path, ec);
@@ -194,17 +236,9 @@ void OutputSet::commit() {
 void OutputSet::cleanUp() {
   gArmed = 0;
   std::error_code ec;
-  if (mPrepared)
-    for (const Output& o : mOutputs) fs::remove(o.tmp, ec);
+  for (const Output& o : mOutputs)
+    if (o.started) fs::remove(o.tmp, ec);
   for (auto it = mCreatedDirs.rbegin(); it != mCreatedDirs.rend(); ++it) fs::remove(*it, ec);
-}
-
-std::string OutputSet::temporaryFor(const std::string& path) {
-  if (!gOpen || !gOpen->mPrepared || gOpen->mCommitted) return {};
-  const std::string key = keyOf(path);
-  for (const Output& o : gOpen->mOutputs)
-    if (o.key == key) return o.tmp;
-  return {};
 }
 
 void OutputSet::markWritten(const std::string& path) {

@@ -24,11 +24,12 @@ void writeTextAtomically(const std::string& path, const std::string& text);
 ///
 /// Before the work: add() every output and addInput() every file the run reads, then check():
 /// it refuses an output that is an input, or another output, or a folder, or an existing file
-/// (unless `overwrite`), and creates each output's temporary (and the folders it needs), so an
-/// unwritable place fails before any work. writeAtomically then fills the temporaries, and
-/// commit() renames them all into place at the end. If the set is destroyed uncommitted (an
-/// error), or the process gets SIGINT or SIGTERM, the temporaries and the folders check()
-/// created are removed.
+/// (unless `overwrite`), and makes and removes a probe file where each output goes, so an
+/// unwritable place fails before any work. Nothing of the set exists during the work:
+/// writeAtomically creates an output's temporary (and the folders it needs) when it writes it,
+/// and commit() renames them all into place at the end. If the set is destroyed uncommitted (an
+/// error), or the process gets SIGINT or SIGTERM, the temporaries and the folders made for them
+/// are removed; a run killed outright (SIGKILL) during its work leaves nothing either.
 /// @warning One set open at a time, in the main thread.
 class OutputSet {
  public:
@@ -45,14 +46,16 @@ class OutputSet {
   /// Renames every written temporary into place; removes those never written.
   void commit();
 
-  /// The temporary for `path` if the open set holds it, else empty (for writeAtomically).
-  static std::string temporaryFor(const std::string& path);
+  /// The temporary for `path` if the open set holds it, else empty (for writeAtomically):
+  /// creates the folders it needs, and from then on the set removes it unless committed.
+  static std::string beginWrite(const std::string& path);
   /// Marks the temporary of `path` written (for writeAtomically).
   static void markWritten(const std::string& path);
 
  private:
   struct Output {
     std::string path, key, tmp;
+    bool started = false;  ///< its temporary (and folders) may exist
     bool written = false;
   };
   void cleanUp();

@@ -57,6 +57,15 @@ def files_under(path):
     return out
 
 
+def cpu_seconds(pid):
+    """User and system CPU time of a running process, from /proc."""
+    try:
+        fields = open("/proc/%d/stat" % pid).read().rsplit(")", 1)[1].split()
+    except OSError:
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def fail(msg):
     print("FAIL: " + msg)
     sys.exit(1)
@@ -122,9 +131,8 @@ def expect_clean_failure(r, out, words):
     for w in words:
         if w not in r.stderr:
             fail("no %r in the message:\n%s" % (w, r.stderr))
-    left = files_under(out) if os.path.exists(out) else {}
-    if left:
-        fail("outputs left behind: %s" % sorted(left))
+    if os.path.exists(out):
+        fail("outputs left behind: %s (the folder %s itself)" % (sorted(files_under(out)), out))
     print("failed as it should (exit %d): %s" % (r.returncode, r.stderr.strip().splitlines()[0]))
 
 
@@ -164,27 +172,33 @@ def killed(grin, mpiexec, work, scene):
                                   "--threads", "1", "-q"]
     print("+ " + " ".join(cmd), flush=True)
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    # Wait for rank 0's temporaries (the outputs are checked and prepared before any work).
-    for _ in range(600):
-        if os.path.isdir(out) and files_under(out):
+    # Wait until both processes are at work: a second of CPU each (loading takes less). The
+    # outputs are checked before the work but made only when written, so nothing exists yet.
+    ranks = {}
+    for _ in range(1200):
+        for pid in subprocess.run(["pgrep", "-P", str(p.pid)], capture_output=True,
+                                  text=True).stdout.split():
+            try:
+                env = open("/proc/%s/environ" % pid, "rb").read().split(b"\0")
+            except OSError:
+                continue
+            for rank in (0, 1):
+                if b"OMPI_COMM_WORLD_RANK=%d" % rank in env:
+                    ranks[rank] = int(pid)
+        if len(ranks) == 2 and all(cpu_seconds(pid) >= 1.0 for pid in ranks.values()):
+            break
+        if p.poll() is not None:
             break
         time.sleep(0.05)
     else:
         p.kill()
-        fail("rank 0 never prepared its outputs")
-    time.sleep(0.5)
-    pids = subprocess.run(["pgrep", "-P", str(p.pid)], capture_output=True, text=True).stdout.split()
-    rank1 = None
-    for pid in pids:
-        try:
-            env = open("/proc/%s/environ" % pid, "rb").read().split(b"\0")
-        except OSError:
-            continue
-        if b"OMPI_COMM_WORLD_RANK=1" in env:
-            rank1 = int(pid)
-    if rank1 is None:
+        fail("the processes never started their work (ranks found: %s)" % ranks)
+    if p.poll() is not None or len(ranks) != 2:
+        fail("the run ended before a process could be killed:\n" + p.communicate()[1])
+    if os.path.exists(out):
         p.kill()
-        fail("no process of rank 1 among %s" % pids)
+        fail("outputs made during the work: %s" % sorted(files_under(out)))
+    rank1 = ranks[1]
     os.kill(rank1, signal.SIGKILL)
     try:
         so, se = p.communicate(timeout=60)

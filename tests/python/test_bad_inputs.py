@@ -257,6 +257,15 @@ def test_bad_input(tmp_path, grin_exe, vdb_bytes, case):
     assert not left, sorted(map(str, left))
 
 
+def cpu_seconds(pid):
+    """User and system CPU time of a running process, from /proc."""
+    try:
+        fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
+    except OSError:
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def test_interrupted_render_leaves_nothing(tmp_path, grin_exe):
     """SIGINT or SIGTERM while photons are traced: no temporaries, no half set, no new folder."""
     scene = tmp_path / "s.json"
@@ -265,11 +274,14 @@ def test_interrupted_render_leaves_nothing(tmp_path, grin_exe):
         out = tmp_path / f"out{int(sig)}"
         p = subprocess.Popen([grin_exe, "render", scene, "-o", out, "--photons", "100000000", "-q"],
                              stderr=subprocess.PIPE)
-        for _ in range(200):  # until the temporaries exist (the outputs are checked)
-            if out.exists() and any(out.iterdir()):
+        # The outputs are checked before the work and made only when written: nothing exists
+        # while photons are traced. Wait until they are (a second of CPU; loading takes less).
+        for _ in range(600):
+            if cpu_seconds(p.pid) >= 1.0 or p.poll() is not None:
                 break
             time.sleep(0.05)
-        assert out.exists() and any(out.iterdir()), "the run never created its temporaries"
+        assert p.poll() is None and cpu_seconds(p.pid) >= 1.0, "the run never started its work"
+        assert not out.exists(), "made during the work: " + listing(out)
         p.send_signal(sig)
         p.wait(timeout=30)
         assert p.returncode == -sig
