@@ -656,6 +656,30 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
     double tmin = 0, t;
     Vec3 n;
     int face;
+    if (frame) {  // a cylinder: its crossings solved once, then taken in turn past the re-hits
+      Shape::Crossing cr[4];
+      const int nc = s.cylinderCrossings(*frame, cr);
+      for (int k = 0; k < 4; ++k) {
+        int pick = -1;
+        double tp = INFINITY;
+        for (int i = 0; i < nc; ++i)
+          if (cr[i].t > tmin && cr[i].t <= best && cr[i].t < tp) { tp = cr[i].t; pick = i; }
+        if (pick < 0) return;
+        t = tp;
+        face = cr[pick].face;
+        if (obj == ignoreObject && rehit(obj, t, s.faceLevel(face, a))) { tmin = t; continue; }
+        if (t == best && shapeFound && obj < hit.object) return;
+        best = t;
+        hit.u = t;
+        hit.point = a + dir * t;
+        hit.normal = s.crossingNormal(*frame, cr[pick]);
+        hit.object = obj;
+        hit.prim = static_cast<unsigned>(face);
+        found = shapeFound = true;
+        return;
+      }
+      return;
+    }
     auto next = [&] {
       return frame ? s.cylinderIntersect(*frame, tmin, best, t, n, face) : s.intersect(a, dir, tmin, best, t, n, face);
     };

@@ -195,6 +195,22 @@ bool Shape::cylinderIntersect(const AxisFrame& f, double tmin, double tmax, doub
   return true;
 }
 
+int Shape::cylinderCrossings(const AxisFrame& f, Crossing out[4]) const {
+  int n = 0;
+  const double hl = 0.5 * length;
+  double r[2];
+  const int k = quadraticRoots(f.A, f.B, f.C0 - radius * radius, r);
+  for (int i = 0; i < k; ++i)
+    if (std::fabs(f.oz + f.dz * r[i]) <= hl) out[n++] = {r[i], 0};
+  if (f.dz != 0) {
+    for (double s : {-1.0, 1.0}) {
+      const double t = (s * hl - f.oz) / f.dz;
+      if (norm2(f.oq + f.dq * t) <= radius * radius) out[n++] = {t, s > 0 ? 2 : 1};
+    }
+  }
+  return n;
+}
+
 Box Shape::bounds(const Box& scene) const {
   switch (type) {
     case ShapeType::Plane: return scene;
