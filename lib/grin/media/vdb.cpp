@@ -114,6 +114,13 @@ __attribute__((always_inline)) inline void catmullRom(double f, double w[4], dou
 
 constexpr double kFar = 1e9;  // index coordinates beyond this read the background
 
+/// std::floor(v) for |v| < kFar, the same double (a signed zero included): std::floor is a call
+/// into libm in this SSE2 build (no roundsd), about 25 instructions, three times an evaluation.
+__attribute__((always_inline)) inline double floorNear(double v) {
+  const double t = double(int(v));  // toward zero
+  return t == v ? v : (t > v ? t - 1 : t);
+}
+
 /// Catmull-Rom weights in float (for the SIMD kernel).
 __attribute__((always_inline)) inline void catmullRomF(float f, float w[4], float d[4]) {
   const float f2 = f * f, f3 = f2 * f;
@@ -343,7 +350,7 @@ bool VdbMedium::evalByAccessor(const Vec3& r, IndexSample& out) const {
   }
   ThreadCache& cache = cacheFor(mId, mGrid->tree(), mMask->tree());
   FloatAcc& acc = *cache.f;
-  const double fx = std::floor(p.x), fy = std::floor(p.y), fz = std::floor(p.z);
+  const double fx = floorNear(p.x), fy = floorNear(p.y), fz = floorNear(p.z);
   const openvdb::Coord c{int(fx), int(fy), int(fz)};
   const double tx = p.x - fx, ty = p.y - fy, tz = p.z - fz;
   const int lx = c.x() & 7, ly = c.y() & 7, lz = c.z() & 7;
@@ -628,7 +635,7 @@ __attribute__((always_inline)) inline bool VdbMedium::evalIn(const Vec3& r, Inde
     out.D = Vec3();
     return true;
   }
-  const double fx = std::floor(p.x), fy = std::floor(p.y), fz = std::floor(p.z);
+  const double fx = floorNear(p.x), fy = floorNear(p.y), fz = floorNear(p.z);
   const int cx = int(fx), cy = int(fy), cz = int(fz);
   const double tx = p.x - fx, ty = p.y - fy, tz = p.z - fz;
   if (mInterp == VdbInterpolation::Tricubic && ref.cx == cx && ref.cy == cy && ref.cz == cz &&
@@ -711,7 +718,7 @@ StepResult VdbMedium::transferByAccessor(const RayState& s0, const IndexSample& 
 bool VdbMedium::varyingAt(const Vec3& r) const {
   const Vec3 p = toIndex(r);
   if (!(std::fabs(p.x) < kFar && std::fabs(p.y) < kFar && std::fabs(p.z) < kFar)) return false;
-  const int cx = int(std::floor(p.x)), cy = int(std::floor(p.y)), cz = int(std::floor(p.z));
+  const int cx = int(floorNear(p.x)), cy = int(floorNear(p.y)), cz = int(floorNear(p.z));
   const int kx = cx & ~7, ky = cy & ~7, kz = cz & ~7;
   BlockRef& ref = tBlock;
   if (ref.kx != kx || ref.ky != ky || ref.kz != kz || ref.id != mId)
@@ -733,7 +740,7 @@ double VdbMedium::regionLevel(int reg, const Vec3& r) const {
     if (!isFinite(p)) return NAN;
     d = 1.0;
   } else {
-    const double fx = std::floor(p.x), fy = std::floor(p.y), fz = std::floor(p.z);
+    const double fx = floorNear(p.x), fy = floorNear(p.y), fz = floorNear(p.z);
     const int cx = int(fx), cy = int(fy), cz = int(fz);
     const int kx = cx & ~7, ky = cy & ~7, kz = cz & ~7;
     const Vec3 f(p.x - fx, p.y - fy, p.z - fz);
