@@ -178,6 +178,8 @@ namespace {
 /// Up to this many shapes in the hierarchy a search tries each in turn (the level test, then the
 /// crossing): the nested shells of a stepped fiber all hold the ray in their boxes anyway.
 constexpr std::size_t kFewShapes = 16;
+/// Up to this many candidate shapes (of a few) are each tried, without lower bounds first.
+constexpr int kTryAll = 3;
 
 /// Whether the shape's box (Shape::bounds) bounds every crossing Shape::intersect reports:
 /// a bounded shape of finite parameters, with a unit axis where the box formula assumes one.
@@ -718,7 +720,9 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
       Across x[kFrames];
     } frames;
     unsigned haveFrame = 0;
-    auto across = [&](const Shape& s, int f, Across& own) GRIN_LAMBDA_INLINE -> const Across& {
+    // The frame and rho (for levels and crossings); invLat and invDz only once a bound asks.
+    unsigned haveSpeed = 0;
+    auto across = [&](const Shape& s, int f, Across& own) GRIN_LAMBDA_INLINE -> Across& {
       Across* x = &own;
       if (f < kFrames) {
         x = &frames.x[f];
@@ -727,9 +731,20 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
       }
       x->f = axisFrame(s.center, s.axis, a, dir);
       x->rho = std::sqrt(x->f.C0);
-      x->invLat = 1 / std::sqrt(x->f.A);
-      x->invDz = 1 / x->f.dz;
+      if (f >= kFrames) {
+        x->invLat = 1 / std::sqrt(x->f.A);
+        x->invDz = 1 / x->f.dz;
+      }
       return *x;
+    };
+    auto acrossWithSpeed = [&](const Shape& s, int f, Across& own) GRIN_LAMBDA_INLINE -> const Across& {
+      Across& x = across(s, f, own);
+      if (f < kFrames && !(haveSpeed >> f & 1u)) {
+        haveSpeed |= 1u << f;
+        x.invLat = 1 / std::sqrt(x.f.A);
+        x.invDz = 1 / x.f.dz;
+      }
+      return x;
     };
     // The lower bound, in units of the segment. A cylinder: its side is crossed only where the
     // distance from the axis, which changes by at most `lat` a unit of u, has gone from rho to
@@ -743,7 +758,7 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
         fr = nullptr;
         return std::fabs(s.level(a)) / len;
       }
-      const Across& x = across(s, f, own);
+      const Across& x = acrossWithSpeed(s, f, own);
       fr = &x;
       const double R2 = s.radius * s.radius, c = x.f.C0 - R2;
       double lb = INFINITY;
@@ -829,7 +844,16 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
         for (; i > 0 && cand[i - 1].lb > lb; --i) cand[i] = cand[i - 1];
         cand[i] = {lb, slot, fr};
       };
-      if (m.shapes.size() <= 32) {  // the slots to bound as bits, in slot order
+      if (m.shapes.size() <= 32 && __builtin_popcount(tryMask & m.boxedMask) <= kTryAll) {
+        // So few (a nested shell's region: the shell, its parent and its child) that bounding
+        // them costs more than it saves: each is tried (the same first crossing: the bounds
+        // only pass over shapes that cannot hold it, and tryShape keeps the loop's order at ties).
+        for (std::uint32_t bits = tryMask & m.boxedMask; bits; bits &= bits - 1) {
+          const int slot = __builtin_ctz(bits), f = m.frameOf[slot];
+          tryShape(m.slotObject[slot], m.shapes[slot], f < 0 ? nullptr : &across(m.shapes[slot], f, own.x[nc++]).f);
+        }
+        nc = 0;
+      } else if (m.shapes.size() <= 32) {  // the slots to bound as bits, in slot order
         for (std::uint32_t bits = tryMask & m.boxedMask; bits; bits &= bits - 1)
           bound(__builtin_ctz(bits));
       } else {
