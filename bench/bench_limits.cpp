@@ -336,23 +336,40 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
                  {"stepped_segments_per_photon", steppedSegmentsPerPhoton}};
   out["camera_steps_per_eye_path"] = camStepsPerPath;
 
+  const int reps = o.quick ? 1 : 3;
   std::printf("rates per thread from CPU time (the machine may be shared); wall-clock speed-up on %d "
-              "threads, and CPU time per unit of work on %d threads against 1 (1.00: no contention)\n",
-              threads2, threads2);
+              "threads, and CPU time per unit of work on %d threads against 1 (1.00: no contention); "
+              "each the best of %d runs of 1 and %d threads in turn\n",
+              threads2, threads2, reps, threads2);
   std::printf("%-20s %-18s %9s %10s %8s | %10s %8s %8s %5s\n", "workload", "unit", "per item",
               "1 thr M/s", "of bare", "2 thr M/s", "speedup", "cpu 2/1", "same");
   json rows = json::array();
   for (Workload& w : loads) {
     if (!wanted(w.name)) continue;
     w.bareRate = w.bare == "stepped" ? bareSegments : bareSteps;
-    double c0 = cpuSeconds();
-    const Run a = w.run(1);
-    const double cpu1 = cpuSeconds() - c0;
-    c0 = cpuSeconds();
-    const Run b = w.run(threads2);
-    const double cpu2 = cpuSeconds() - c0;
+    // 1 and 2 threads in turn, `reps` times: the best of each (the machine's disturbances
+    // only ever add time), and every repeat's results compared with the first's.
+    Run a, b;
+    double cpu1 = INFINITY, cpu2 = INFINITY;
+    bool same = true;
+    for (int rep = 0; rep < reps; ++rep) {
+      for (int t : {1, threads2}) {
+        const double c0 = cpuSeconds();
+        Run x = w.run(t);
+        const double cpu = cpuSeconds() - c0;
+        Run& keep = t == 1 ? a : b;
+        double& best = t == 1 ? cpu1 : cpu2;
+        if (rep == 0 && t == 1) {
+          a = x;
+        } else {
+          same = same && x.result == a.result && x.work == a.work;
+        }
+        if (rep == 0 && t != 1) b = x;
+        keep.seconds = std::min(rep == 0 ? x.seconds : keep.seconds, x.seconds);
+        best = std::min(best, cpu);
+      }
+    }
     const double r1 = a.work / cpu1, r2 = b.work / cpu2;
-    const bool same = a.result == b.result && a.work == b.work;
     const double frac = r1 / w.bareRate;
     const double speedup = a.seconds / b.seconds, cpuRatio = (cpu2 / b.work) / (cpu1 / a.work);
     std::printf("%-20s %-18s %9.1f %10.3f %7.1f%% | %10.3f %8.2f %8.2f %5s\n", w.name.c_str(),
@@ -365,7 +382,7 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
                     {"rate_per_thread_1", r1}, {"rate_per_thread_2", r2},
                     {"bare", w.bare}, {"bare_rate", w.bareRate}, {"fraction_of_bare", frac},
                     {"speedup_2_threads", speedup}, {"cpu_per_work_2_over_1", cpuRatio},
-                    {"same_results", same}, {"received_power", a.power},
+                    {"same_results", same}, {"received_power", a.power}, {"runs_each", reps},
                     {"evaluations_per_work", a.evaluations / std::max(a.work, 1.0)}});
   }
   // Mitsuba 3 beside grin on the stepped fiber in air: photons (light paths) per second on 2

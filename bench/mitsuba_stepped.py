@@ -15,7 +15,7 @@ its end) connects every photon that reaches the plane to the camera, so the imag
 times the irradiance: the received power is pi / RHO times the image summed over the pixel area.
 
 Writes OUT.json: paths traced, seconds of the first render (with Dr.Jit's kernel compilation) and
-of a second one (the kernel cached), paths per second of the second, and the received power.
+of three more (the kernel cached), paths per second of the best of those, and the received power.
 """
 import argparse
 import json
@@ -115,7 +115,9 @@ def main():
     spp = max(1, round(a.paths / (px * py)))  # ptracer traces spp x pixels light paths
     s = mi.load_dict(d)
     times, images = [], []
-    for seed in (0, 1):
+    # The first render compiles Dr.Jit's kernels; the timed figure is the best of the next three
+    # (grin's side of the comparison is the best of three runs too).
+    for seed in (0, 1, 2, 3):
         t0 = time.perf_counter()
         img = mi.render(s, spp=spp, seed=seed)
         dr.eval(img)
@@ -126,7 +128,8 @@ def main():
     received = [float(math.pi / RHO * im[..., 0].sum() * pixelArea) for im in images]
     out = {"renderer": "mitsuba " + mi.__version__, "variant": mi.variant(), "integrator": "ptracer",
            "threads": a.threads, "paths": paths, "spp": spp, "seconds_first": times[0],
-           "seconds": times[1], "paths_per_second": paths / times[1],
+           "seconds": min(times[1:]), "paths_per_second": paths / min(times[1:]),
+           "seconds_each": times[1:], "timed_runs": len(times) - 1,
            "received_power": received[1], "received_power_first": received[0],
            "receiver_albedo": RHO, "rr_depth": a.rr_depth}
     with open(a.out, "w") as f:
