@@ -654,7 +654,7 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
   // nearest crossing, a shape's before a mesh's at equal u, and of shapes at equal u the last.
   bool shapeFound = false;
   // (`frame`: a cylinder's axis frame of the segment, computed already.)
-  auto tryShape = [&](int obj, const Shape& s, const AxisFrame* frame) {
+  auto tryShape = [&](int obj, const Shape& s, const AxisFrame* frame) GRIN_LAMBDA_INLINE {
     double tmin = 0, t;
     Vec3 n;
     int face;
@@ -844,7 +844,10 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
         for (; i > 0 && cand[i - 1].lb > lb; --i) cand[i] = cand[i - 1];
         cand[i] = {lb, slot, fr};
       };
-      if (m.shapes.size() <= 32 && __builtin_popcount(tryMask & m.boxedMask) <= kTryAll) {
+      // At most kTryAll (3) bits: three lowest cleared leave none (no popcnt in an SSE2 build).
+      std::uint32_t rest = tryMask & m.boxedMask;
+      for (int i = 0; i < kTryAll; ++i) rest &= rest - 1;
+      if (m.shapes.size() <= 32 && rest == 0) {
         // So few (a nested shell's region: the shell, its parent and its child) that bounding
         // them costs more than it saves: each is tried (the same first crossing: the bounds
         // only pass over shapes that cannot hold it, and tryShape keeps the loop's order at ties).
