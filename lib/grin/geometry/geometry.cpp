@@ -662,12 +662,9 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
       Shape::Crossing cr[4];
       const int nc = s.cylinderCrossings(*frame, cr);
       for (int k = 0; k < 4; ++k) {
-        int pick = -1;
-        double tp = INFINITY;
-        for (int i = 0; i < nc; ++i)
-          if (cr[i].t > tmin && cr[i].t <= best && cr[i].t < tp) { tp = cr[i].t; pick = i; }
+        const int pick = Shape::firstCrossing(cr, nc, tmin, best);
         if (pick < 0) return;
-        t = tp;
+        t = cr[pick].t;
         face = cr[pick].face;
         if (obj == ignoreObject && rehit(obj, t, s.faceLevel(face, a))) { tmin = t; continue; }
         if (t == best && shapeFound && obj < hit.object) return;
@@ -682,11 +679,8 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
       }
       return;
     }
-    auto next = [&] {
-      return frame ? s.cylinderIntersect(*frame, tmin, best, t, n, face) : s.intersect(a, dir, tmin, best, t, n, face);
-    };
-    // At most four crossings (a cylinder's side twice and its caps): skip the re-hits.
-    for (int k = 0; k < 4 && next(); ++k) {
+    // At most four crossings (a box's faces, a sphere's two): skip the re-hits.
+    for (int k = 0; k < 4 && s.intersect(a, dir, tmin, best, t, n, face); ++k) {
       if (obj == ignoreObject && rehit(obj, t, s.faceLevel(face, a))) { tmin = t; continue; }
       if (t == best && shapeFound && obj < hit.object) break;  // met in another order than the loop's
       best = t;

@@ -162,36 +162,13 @@ double Shape::cylinderLevel(const AxisFrame& f) const {
 
 bool Shape::cylinderIntersect(const AxisFrame& f, double tmin, double tmax, double& tHit, Vec3& normal,
                               int& faceHit) const {
-  double best = INFINITY;
   faceHit = 0;
-  auto consider = [&](double t) {
-    if (t > tmin && t <= tmax && t < best) { best = t; return true; }
-    return false;
-  };
-  const double oz = f.oz, dz = f.dz;
-  const Vec3 &oq = f.oq, &dq = f.dq;
-  const double hl = 0.5 * length;
-  double r[2];
-  const int k = quadraticRoots(f.A, f.B, f.C0 - radius * radius, r);
-  bool lateral = false;
-  for (int i = 0; i < k; ++i)
-    if (std::fabs(oz + dz * r[i]) <= hl && consider(r[i])) lateral = true;
-  bool cap = false;
-  double capSign = 1;
-  if (dz != 0) {
-    for (double s : {-1.0, 1.0}) {
-      const double t = (s * hl - oz) / dz;
-      if (norm2(oq + dq * t) <= radius * radius && consider(t)) { cap = true; lateral = false; capSign = s; }
-    }
-  }
-  if (!std::isfinite(best)) return false;
-  if (cap && !lateral) {
-    normal = axis * capSign;
-    faceHit = capSign > 0 ? 2 : 1;
-  } else {
-    normal = normalize(oq + dq * best);
-  }
-  tHit = best;
+  Crossing cr[4];
+  const int pick = firstCrossing(cr, cylinderCrossings(f, cr), tmin, tmax);
+  if (pick < 0) return false;
+  tHit = cr[pick].t;
+  faceHit = cr[pick].face;
+  normal = crossingNormal(f, cr[pick]);
   return true;
 }
 

@@ -62,17 +62,27 @@ struct Shape {
   bool cylinderIntersect(const AxisFrame& f, double tmin, double tmax, double& t, Vec3& normal,
                          int& face) const;
   double cylinderLevel(const AxisFrame& f) const;
-  /// A cylinder's crossings of the line of (o, d), whatever their t, in the order
-  /// cylinderIntersect considers them (its side's roots in increasing t, then the caps at -L/2
-  /// and +L/2): faces 0 (side), 1 and 2 (caps). cylinderIntersect(f, tmin, tmax, ...) is the
-  /// first of these, in this order, of least t in (tmin, tmax] (crossingNormal gives its normal),
-  /// so several searches along one segment (past the re-hits of a surface just left) share one
-  /// solve. Returns how many (at most 4).
+  /// A cylinder's crossings of the line of (o, d), whatever their t: its side's roots in
+  /// increasing t, then the caps at -L/2 and +L/2 (faces 0, 1 and 2). cylinderIntersect(f, tmin,
+  /// tmax, ...) is firstCrossing of these with crossingNormal's normal, so several searches along
+  /// one segment (past the re-hits of a surface just left) can share one solve. Returns how many
+  /// (at most 4).
   struct Crossing {
     double t;
     int face;
   };
   int cylinderCrossings(const AxisFrame& f, Crossing out[4]) const;
+  /// The index of the first of `n` crossings, in their order, of least t in (tmin, tmax]; -1 if none.
+  static int firstCrossing(const Crossing* cr, int n, double tmin, double tmax) {
+    int pick = -1;
+    double best = INFINITY;
+    for (int i = 0; i < n; ++i)
+      if (cr[i].t > tmin && cr[i].t <= tmax && cr[i].t < best) {
+        best = cr[i].t;
+        pick = i;
+      }
+    return pick;
+  }
   Vec3 crossingNormal(const AxisFrame& f, const Crossing& c) const {
     return c.face == 0 ? normalize(f.oq + f.dq * c.t) : axis * (c.face == 2 ? 1.0 : -1.0);
   }
