@@ -470,3 +470,58 @@ TEST_CASE("a ray crossing a faceted cylinder beside an edge between faces crosse
   }
   CHECK(alternate);
 }
+
+TEST_CASE("a shape's surface cells are those whose centre lies within reach of it, found by halving", "[geometry]") {
+  // The mask is built by halving each shape's box of cells and passing over parts too far from
+  // the surface for any cell centre in them to be within reach. The set must be exactly that of
+  // testing every cell centre: |level| <= half the cell's diagonal (with 2% room).
+  const Box box{{-2.1, -1.3, -1.7}, {2.3, 1.9, 1.6}};
+  const double cell = 0.1;
+  Shape cyl;
+  cyl.type = ShapeType::Cylinder;
+  cyl.center = {0.2, -0.1, 0.05};
+  cyl.axis = normalize(Vec3(0.3, -0.5, 0.8));
+  cyl.radius = 0.6;
+  cyl.length = 1.7;
+  Shape disk;
+  disk.type = ShapeType::Disk;
+  disk.center = {-0.4, 0.3, -0.2};
+  disk.axis = normalize(Vec3(1, 1, 2));
+  disk.radius = 0.9;
+  Shape block = grin::test::slab({1.1, 0.4, -0.3}, {0.35, 0.6, 0.25});
+  const std::vector<Shape> shapes = {grin::test::plane({0.05, 0.1, 0.2}, normalize(Vec3(0.2, 0.9, -0.4))),
+                                     grin::test::sphere({-0.7, -0.2, 0.4}, 0.75), cyl, disk, block};
+  for (std::size_t which = 0; which <= shapes.size(); ++which) {  // each alone, then all at once
+    std::vector<SceneObject> objs;
+    for (std::size_t k = 0; k < shapes.size(); ++k)
+      if (which == shapes.size() || which == k)
+        objs.push_back(shapeObject(shapes[k], 0, 0, SurfaceKind::Absorber));
+    const Geometry geo(objs, box, cell);
+    const double reach = norm(Vec3(0.5 * cell, 0.5 * cell, 0.5 * cell)) * 1.02;
+    std::size_t expected = 0, wrong = 0;
+    // The cells the build looks at: those that meet the scene box widened by a hundredth of a cell.
+    auto first = [&](int i) { return int(std::floor((box.lo[i] - 0.01 * cell) / cell)); };
+    auto last = [&](int i) { return int(std::floor((box.hi[i] + 0.01 * cell) / cell)); };
+    for (int x = first(0); x <= last(0); ++x)
+      for (int y = first(1); y <= last(1); ++y)
+        for (int z = first(2); z <= last(2); ++z) {
+          const Vec3 c((x + 0.5) * cell, (y + 0.5) * cell, (z + 0.5) * cell);
+          bool on = false;
+          for (const SceneObject& o : objs) {
+            const Box b = o.shape.bounds(box);
+            bool inBox = true;  // the build looks at the cells of the shape's box in the scene
+            for (int i = 0; i < 3; ++i)
+              inBox = inBox && c[i] + 0.5 * cell >= std::fmax(b.lo[i], box.lo[i]) - 0.01 * cell &&
+                      c[i] - 0.5 * cell <= std::fmin(b.hi[i], box.hi[i]) + 0.01 * cell;
+            on = on || (inBox && std::fabs(o.shape.level(c)) <= reach);
+          }
+          expected += on;
+          const Vec3 q(0.25 * cell, 0.25 * cell, 0.25 * cell);
+          if (box.contains(c) && geo.mayHit(Box{c - q, c + q}) != on) ++wrong;  // (mayHit clips to the box)
+        }
+    INFO("shapes: " << (which == shapes.size() ? std::string("all") : std::to_string(which)));
+    CHECK(expected > 0);
+    CHECK(wrong == 0);
+    CHECK(geo.maskCells() == expected);
+  }
+}

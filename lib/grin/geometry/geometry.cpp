@@ -377,6 +377,48 @@ Geometry::Geometry(std::vector<SceneObject> objects, const Box& scene, double ce
         }
   };
 
+  // A shape's cells: those of its box whose centre has |level| <= reach, the same set as
+  // forCells with that test, found by halving the box of cells along its longest side and
+  // passing over a part whose centre's |level| exceeds reach by more than the part's reach:
+  // every shape's level changes by at most the distance moved (a plane, disk, sphere, box or
+  // cylinder of unit axis), so no cell centre in that part can pass (a plane across a long box
+  // costs its surface cells, not the box's volume).
+  auto forShapeCells = [&](const Shape& s, double reach) {
+    Box clip;
+    const Box b = s.bounds(mScene);
+    for (int i = 0; i < 3; ++i) {
+      clip.lo[i] = std::fmax(b.lo[i], mScene.lo[i]) - 0.01 * mCell;
+      clip.hi[i] = std::fmin(b.hi[i], mScene.hi[i]) + 0.01 * mCell;
+      if (clip.lo[i] > clip.hi[i]) return;
+    }
+    const double slope = 1.001 * std::fmax(1.0, norm(s.axis));  // room for rounding
+    auto visit = [&](auto&& self, openvdb::Coord lo, openvdb::Coord hi) -> void {
+      const Vec3 e((hi.x() - lo.x()) * 0.5 * mCell, (hi.y() - lo.y()) * 0.5 * mCell, (hi.z() - lo.z()) * 0.5 * mCell);
+      const Vec3 c((lo.x() + hi.x() + 1) * 0.5 * mCell, (lo.y() + hi.y() + 1) * 0.5 * mCell,
+                   (lo.z() + hi.z() + 1) * 0.5 * mCell);
+      if (std::fabs(s.level(c)) > reach + slope * norm(e)) return;  // (NaN: not passed over)
+      int axis = 0;
+      for (int i = 1; i < 3; ++i)
+        if (hi[i] - lo[i] > hi[axis] - lo[axis]) axis = i;
+      if (hi[axis] - lo[axis] < 2) {  // at most 2 cells a side: each
+        for (int x = lo.x(); x <= hi.x(); ++x)
+          for (int y = lo.y(); y <= hi.y(); ++y)
+            for (int z = lo.z(); z <= hi.z(); ++z) {
+              const Vec3 cc((x + 0.5) * mCell, (y + 0.5) * mCell, (z + 0.5) * mCell);
+              if (std::fabs(s.level(cc)) <= reach) acc.setValueOn(openvdb::Coord(x, y, z));
+            }
+        return;
+      }
+      const int mid = lo[axis] + (hi[axis] - lo[axis]) / 2;
+      openvdb::Coord hi1 = hi, lo2 = lo;
+      hi1[axis] = mid;
+      lo2[axis] = mid + 1;
+      self(self, lo, hi1);
+      self(self, lo2, hi);
+    };
+    visit(visit, m.cellOf(clip.lo, mCell), m.cellOf(clip.hi, mCell));
+  };
+
   for (std::size_t k = 0; k < mObjects.size(); ++k) {
     const SceneObject& o = mObjects[k];
     m.bounds.push_back(o.isMesh ? o.mesh.bounds() : o.shape.bounds(mScene));
@@ -385,7 +427,7 @@ Geometry::Geometry(std::vector<SceneObject> objects, const Box& scene, double ce
       m.slotObject.push_back(static_cast<int>(k));
       m.shapes.push_back(o.shape);
       const double reach = norm(halfCell) * 1.02;
-      forCells(o.shape.bounds(mScene), [&](const Vec3& c) { return std::fabs(o.shape.level(c)) <= reach; });
+      forShapeCells(o.shape, reach);
       continue;
     }
     if (!m.device) {
