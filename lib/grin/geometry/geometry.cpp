@@ -361,20 +361,30 @@ Geometry::Geometry(std::vector<SceneObject> objects, const Box& scene, double ce
   auto acc = m.mask->getAccessor();
   const Vec3 halfCell(0.5 * mCell, 0.5 * mCell, 0.5 * mCell);
   const Vec3 margin = halfCell * 1.02;
-  auto forCells = [&](const Box& b, auto&& f) {
+  // The cells a box meets within the scene (and a hundredth of a cell around it); false: none.
+  auto cellRange = [&](const Box& b, openvdb::Coord& lo, openvdb::Coord& hi) {
     Box clip;
     for (int i = 0; i < 3; ++i) {
       clip.lo[i] = std::fmax(b.lo[i], mScene.lo[i]) - 0.01 * mCell;
       clip.hi[i] = std::fmin(b.hi[i], mScene.hi[i]) + 0.01 * mCell;
-      if (clip.lo[i] > clip.hi[i]) return;
+      if (clip.lo[i] > clip.hi[i]) return false;
     }
-    const openvdb::Coord lo = m.cellOf(clip.lo, mCell), hi = m.cellOf(clip.hi, mCell);
+    lo = m.cellOf(clip.lo, mCell);
+    hi = m.cellOf(clip.hi, mCell);
+    return true;
+  };
+  // Marks each cell of [lo, hi] whose centre passes f.
+  auto markCells = [&](const openvdb::Coord& lo, const openvdb::Coord& hi, auto&& f) {
     for (int x = lo.x(); x <= hi.x(); ++x)
       for (int y = lo.y(); y <= hi.y(); ++y)
         for (int z = lo.z(); z <= hi.z(); ++z) {
           const Vec3 c((x + 0.5) * mCell, (y + 0.5) * mCell, (z + 0.5) * mCell);
           if (f(c)) acc.setValueOn(openvdb::Coord(x, y, z));
         }
+  };
+  auto forCells = [&](const Box& b, auto&& f) {
+    openvdb::Coord lo, hi;
+    if (cellRange(b, lo, hi)) markCells(lo, hi, f);
   };
 
   // A shape's cells: those of its box whose centre has |level| <= reach, the same set as
@@ -384,13 +394,9 @@ Geometry::Geometry(std::vector<SceneObject> objects, const Box& scene, double ce
   // cylinder of unit axis), so no cell centre in that part can pass (a plane across a long box
   // costs its surface cells, not the box's volume).
   auto forShapeCells = [&](const Shape& s, double reach) {
-    Box clip;
-    const Box b = s.bounds(mScene);
-    for (int i = 0; i < 3; ++i) {
-      clip.lo[i] = std::fmax(b.lo[i], mScene.lo[i]) - 0.01 * mCell;
-      clip.hi[i] = std::fmin(b.hi[i], mScene.hi[i]) + 0.01 * mCell;
-      if (clip.lo[i] > clip.hi[i]) return;
-    }
+    openvdb::Coord lo0, hi0;
+    if (!cellRange(s.bounds(mScene), lo0, hi0)) return;
+    auto near = [&](const Vec3& c) { return std::fabs(s.level(c)) <= reach; };
     const double slope = 1.001 * std::fmax(1.0, norm(s.axis));  // room for rounding
     auto visit = [&](auto&& self, openvdb::Coord lo, openvdb::Coord hi) -> void {
       const Vec3 e((hi.x() - lo.x()) * 0.5 * mCell, (hi.y() - lo.y()) * 0.5 * mCell, (hi.z() - lo.z()) * 0.5 * mCell);
@@ -401,12 +407,7 @@ Geometry::Geometry(std::vector<SceneObject> objects, const Box& scene, double ce
       for (int i = 1; i < 3; ++i)
         if (hi[i] - lo[i] > hi[axis] - lo[axis]) axis = i;
       if (hi[axis] - lo[axis] < 2) {  // at most 2 cells a side: each
-        for (int x = lo.x(); x <= hi.x(); ++x)
-          for (int y = lo.y(); y <= hi.y(); ++y)
-            for (int z = lo.z(); z <= hi.z(); ++z) {
-              const Vec3 cc((x + 0.5) * mCell, (y + 0.5) * mCell, (z + 0.5) * mCell);
-              if (std::fabs(s.level(cc)) <= reach) acc.setValueOn(openvdb::Coord(x, y, z));
-            }
+        markCells(lo, hi, near);
         return;
       }
       const int mid = lo[axis] + (hi[axis] - lo[axis]) / 2;
@@ -416,7 +417,7 @@ Geometry::Geometry(std::vector<SceneObject> objects, const Box& scene, double ce
       self(self, lo, hi1);
       self(self, lo2, hi);
     };
-    visit(visit, m.cellOf(clip.lo, mCell), m.cellOf(clip.hi, mCell));
+    visit(visit, lo0, hi0);
   };
 
   for (std::size_t k = 0; k < mObjects.size(); ++k) {
