@@ -359,13 +359,11 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
         const double cpu = cpuSeconds() - c0;
         Run& keep = t == 1 ? a : b;
         double& best = t == 1 ? cpu1 : cpu2;
-        if (rep == 0 && t == 1) {
-          a = x;
-        } else {
-          same = same && x.result == a.result && x.work == a.work;
-        }
-        if (rep == 0 && t != 1) b = x;
-        keep.seconds = std::min(rep == 0 ? x.seconds : keep.seconds, x.seconds);
+        if (rep == 0)
+          keep = x;
+        else
+          keep.seconds = std::min(keep.seconds, x.seconds);
+        if (rep > 0 || t != 1) same = same && x.result == a.result && x.work == a.work;
         best = std::min(best, cpu);
       }
     }
