@@ -35,6 +35,18 @@ std::vector<std::string> gSignalFiles, gSignalDirs;
 volatile sig_atomic_t gArmed = 0;
 struct sigaction gOldInt, gOldTerm;
 
+// The handler's lists change only while it is disarmed (reserved beforehand: no reallocation).
+void addForSignal(std::vector<std::string>& list, const std::string& path) {
+  gArmed = 0;
+  list.push_back(path);
+  gArmed = 1;
+}
+void dropLastForSignal(std::vector<std::string>& list) {
+  gArmed = 0;
+  list.pop_back();
+  gArmed = 1;
+}
+
 extern "C" void removeTemporariesAndDie(int sig) {
   if (gArmed) {
     for (const auto& f : gSignalFiles) unlink(f.c_str());
@@ -160,24 +172,18 @@ void OutputSet::check() {
     int fd = -1, err = 0;
     for (int k = 0; k < 8 && fd < 0; ++k) {  // another name if a killed run left one
       probe = (d / (".~grin-probe-" + std::to_string(::getpid()) + "-" + std::to_string(k))).string();
-      gArmed = 0;
-      gSignalFiles.push_back(probe);
-      gArmed = 1;
+      addForSignal(gSignalFiles, probe);
       fd = ::open(probe.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
       err = errno;
       if (fd < 0) {
-        gArmed = 0;
-        gSignalFiles.pop_back();
-        gArmed = 1;
+        dropLastForSignal(gSignalFiles);
         if (err != EEXIST) break;
       }
     }
     if (fd >= 0) {
       ::close(fd);
       ::unlink(probe.c_str());
-      gArmed = 0;
-      gSignalFiles.pop_back();
-      gArmed = 1;
+      dropLastForSignal(gSignalFiles);
     }
     if (fd < 0)
       throw Error(o.path + ": cannot create a file in " + d.string() + ": " + std::strerror(err));
@@ -202,16 +208,12 @@ std::string OutputSet::beginWrite(const std::string& path) {
     for (const fs::path& d : missing) {
       if (!fs::create_directory(d, ec) && ec)
         throw Error(o.path + ": cannot create the folder " + d.string() + ": " + ec.message());
-      gArmed = 0;
       set.mCreatedDirs.push_back(d.string());
-      gSignalDirs.push_back(d.string());
-      gArmed = 1;
+      addForSignal(gSignalDirs, d.string());
     }
     const fs::path parent = fs::absolute(o.path).parent_path();
     if (!fs::is_directory(parent, ec)) throw Error(o.path + ": " + parent.string() + " is not a folder");
-    gArmed = 0;
-    gSignalFiles.push_back(o.tmp);
-    gArmed = 1;
+    addForSignal(gSignalFiles, o.tmp);
     o.started = true;
     return o.tmp;
   }

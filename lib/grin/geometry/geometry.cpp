@@ -697,6 +697,18 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
   // nearest crossing, a shape's before a mesh's at equal u, and of shapes at equal u the last.
   bool shapeFound = false;
   // (`frame`: a cylinder's axis frame of the segment, computed already.)
+  // A crossing that ties the best of a shape later in the loop's order (met in another order
+  // than the loop's) is passed over; any other is kept as the best.
+  auto ties = [&](int obj, double t) GRIN_LAMBDA_INLINE { return t == best && shapeFound && obj < hit.object; };
+  auto keep = [&](int obj, double t, const Vec3& n, int face) GRIN_LAMBDA_INLINE {
+    best = t;
+    hit.u = t;
+    hit.point = a + dir * t;
+    hit.normal = n;
+    hit.object = obj;
+    hit.prim = static_cast<unsigned>(face);
+    found = shapeFound = true;
+  };
   auto tryShape = [&](int obj, const Shape& s, const AxisFrame* frame) GRIN_LAMBDA_INLINE {
     double tmin = 0, t;
     Vec3 n;
@@ -710,14 +722,7 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
         t = cr[pick].t;
         face = cr[pick].face;
         if (obj == ignoreObject && rehit(obj, t, s.faceLevel(face, a))) { tmin = t; continue; }
-        if (t == best && shapeFound && obj < hit.object) return;
-        best = t;
-        hit.u = t;
-        hit.point = a + dir * t;
-        hit.normal = s.crossingNormal(*frame, cr[pick]);
-        hit.object = obj;
-        hit.prim = static_cast<unsigned>(face);
-        found = shapeFound = true;
+        if (!ties(obj, t)) keep(obj, t, s.crossingNormal(*frame, cr[pick]), face);
         return;
       }
       return;
@@ -725,14 +730,7 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
     // At most four crossings (a box's faces, a sphere's two): skip the re-hits.
     for (int k = 0; k < 4 && s.intersect(a, dir, tmin, best, t, n, face); ++k) {
       if (obj == ignoreObject && rehit(obj, t, s.faceLevel(face, a))) { tmin = t; continue; }
-      if (t == best && shapeFound && obj < hit.object) break;  // met in another order than the loop's
-      best = t;
-      hit.u = t;
-      hit.point = a + dir * t;
-      hit.normal = n;
-      hit.object = obj;
-      hit.prim = static_cast<unsigned>(face);
-      found = shapeFound = true;
+      if (!ties(obj, t)) keep(obj, t, n, face);
       break;
     }
   };
