@@ -5,6 +5,7 @@
 #include <catch2/catch.hpp>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
@@ -221,6 +222,67 @@ TEST_CASE("the shape hierarchy gives the first crossing of trying every shape, b
     CHECK(restarts == hits);
     if (extra == 0) CHECK(ties > 0);  // the coincident surfaces were met (and broken alike)
   }
+}
+
+TEST_CASE("a segment from a cylinder it has just left is searched in the region on its side, "
+          "with the brute search's result", "[shapes][bvh]") {
+  // After a crossing the search tries only the region the segment runs in (the inside or the
+  // outside of the cylinder left) where that side is sure: heading out of a face it lies on,
+  // clearly inside or outside, or heading in without leaving the side again within the re-hit
+  // distance. Starts on the shells' sides, on their caps and on their rims, just off them, in
+  // every sense: out, in, grazing the side from either side, along the caps.
+  const Box box{{-5, -5, -5}, {5, 5, 5}};
+  const auto objects = nestedScene(-1, 1);
+  const Geometry fast(objects, box, 0.5, ShapeSearch::Hierarchy);
+  const Geometry brute(objects, box, 0.5, ShapeSearch::Brute);
+  REQUIRE(fast.nestedShapes() == objects.size());
+  CounterRng rng(31, 0);
+  int hits = 0, inward = 0, outward = 0, grazing = 0;
+  for (int i = 0; i < 60000; ++i) {
+    const int k = i % 10;
+    const Shape& s = objects[static_cast<std::size_t>(k)].shape;
+    const double hl = 0.5 * s.length, phi = 2 * M_PI * rng.uniform();
+    const Vec3 radial(std::cos(phi), std::sin(phi), 0), tangent(-std::sin(phi), std::cos(phi), 0);
+    // Where: on the side, on a cap, on a rim; then a hair off it (either side), or exactly on.
+    Vec3 a;
+    Vec3 normal;
+    int face;
+    switch (i % 3) {
+      case 0: a = radial * s.radius + Vec3(0, 0, hl * (2 * rng.uniform() - 1)); normal = radial; face = 0; break;
+      case 1: {
+        const double z = i % 2 ? hl : -hl;
+        a = radial * (s.radius * std::sqrt(rng.uniform())) + Vec3(0, 0, z);
+        normal = Vec3(0, 0, z > 0 ? 1 : -1);
+        face = z > 0 ? 2 : 1;
+        break;
+      }
+      default: a = radial * s.radius + Vec3(0, 0, i % 2 ? hl : -hl); normal = radial; face = 0; break;
+    }
+    const double off = std::array<double, 5>{0.0, 1e-13, -1e-13, 1e-10, -1e-10}[(i / 3) % 5];
+    a = a + normal * off;
+    Vec3 d;
+    switch ((i / 15) % 5) {
+      case 0: d = randomUnit(rng); break;
+      case 1: d = normalize(tangent + radial * (std::pow(10.0, -9 + 8 * rng.uniform()) * (rng.uniform() < 0.5 ? -1 : 1)) +
+                            Vec3(0, 0, 2 * rng.uniform() - 1)); ++grazing; break;  // along the side
+      case 2: d = normalize(Vec3(2 * rng.uniform() - 1, 2 * rng.uniform() - 1, std::pow(10.0, -9 + 8 * rng.uniform()) *
+                                 (rng.uniform() < 0.5 ? -1 : 1))); break;           // along the caps
+      case 3: d = normalize(normal + randomUnit(rng) * 0.9); break;                  // out of the face
+      default: d = normalize(-normal + randomUnit(rng) * 0.9); break;                // into it
+    }
+    (dot(d, normal) > 0 ? outward : inward) += 1;
+    const double len = std::pow(10.0, -6 + 7 * rng.uniform());
+    SurfaceHit hf, hb;
+    const bool ff = fast.intersect(a, a + d * len, hf, k, static_cast<unsigned>(face), 1e-6, 1e-10);
+    const bool fb = brute.intersect(a, a + d * len, hb, k, static_cast<unsigned>(face), 1e-6, 1e-10);
+    INFO("start " << i << " on shell " << k);
+    requireSameHit(ff, hf, fb, hb);
+    hits += ff;
+  }
+  CHECK(hits > 20000);
+  CHECK(inward > 20000);
+  CHECK(outward > 20000);
+  CHECK(grazing > 10000);
 }
 
 TEST_CASE("the stepped fiber's photon image is the same bit for bit with the shape hierarchy "

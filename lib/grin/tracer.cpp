@@ -368,7 +368,7 @@ class RayWalk {
   /// the step, record it". The run stops before the first step that needs more; that step is
   /// then taken by the general phases, as if there had been no run. True: steps were taken.
   bool run(const TransferLimit& lim) {
-    if (!cfg.fastPath || adaptive || afterRun || lim.straight || !(lim.dtMax >= h)) return false;
+    if (lim.straight || !cfg.fastPath || adaptive || afterRun || !(lim.dtMax >= h)) return false;
     StepRun r;
     r.dt = h;
     r.maxSteps = cfg.maxSteps - (path.steps + path.straightSegments);

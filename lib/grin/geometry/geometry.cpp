@@ -829,13 +829,49 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
         const Across& x = across(s, m.frameOf[slot], own.x);
         return maxOf(x.rho - s.radius, std::fabs(x.f.oz) - 0.5 * s.length);
       };
+      // Which side of the closed shape in `slot` the segment runs on just after a, where a lies
+      // within nest.near of its surface: +1 outside, -1 inside, 0 unsure (then both regions
+      // are searched). A cylinder's (from its frame `x`; other shapes: 0): clearly outside or
+      // inside by more than `sure` (then no crossing of it near a is a re-hit); on its surface,
+      // outside when a face there heads out (a line leaves a convex shape once: neither the shape
+      // nor anything inside it is met again), inside when it lies inside (level <= 0), every
+      // face there heads in and the side is not left again within the re-hit distance (which
+      // would let the search pass over that exit as a re-hit and meet the shape's parent).
+      const double sure = maxOf(nest.tol, onSurface);
+      auto sideLeft = [&](int slot, const Across* x) GRIN_LAMBDA_INLINE -> int {
+        if (!x) return 0;
+        const Shape& s = m.shapes[slot];
+        const double hl = 0.5 * s.length;
+        const double l0 = x->rho - s.radius, l1 = -x->f.oz - hl, l2 = x->f.oz - hl;
+        const double lmax = maxOf(l0, maxOf(l1, l2));
+        if (lmax > sure) return 1;
+        if (lmax < -sure) return -1;
+        if (!(lmax >= -sure)) return 0;  // NaN
+        const bool on0 = l0 >= -sure, on1 = l1 >= -sure, on2 = l2 >= -sure;
+        if ((on0 && x->f.B > 0) || (on1 && x->f.dz < 0) || (on2 && x->f.dz > 0)) return 1;
+        // Heading in from just outside, it may pass the face's rim and stay outside.
+        if (lmax > 0 || (on1 && !(x->f.dz > 0)) || (on2 && !(x->f.dz < 0))) return 0;
+        if (on0) {
+          if (!(x->f.B < 0 && x->f.A > 0)) return 0;
+          const double c = x->f.C0 - s.radius * s.radius, disc = x->f.B * x->f.B - 4 * x->f.A * c;
+          if (!(disc > 0)) return 0;
+          const double exit = (-x->f.B + std::sqrt(disc)) / (2 * x->f.A);
+          if (!(exit > 2 * uIgnore)) return 0;
+        }
+        return -1;
+      };
       int node = 0;
       // The surface just left says where a is, when a is near it.
       if (ignoreObject >= 0 && ignoreObject < static_cast<int>(nest.hints.size()) &&
           nest.hints[ignoreObject].slot >= 0) {
         const Impl::Nest::Hint& h = nest.hints[ignoreObject];
         if (std::fabs(levelAt(h.slot)) <= nest.near) {
-          tryMask = nest.cand[h.outer] | (h.inner >= 0 ? nest.cand[h.inner] : 0u) | nest.always;
+          // The region the segment starts in: outside or inside the shape left, where its side
+          // is sure (sideLeft), else either.
+          const int side = sideLeft(h.slot, m.frameOf[h.slot] < 0 ? nullptr : &across(m.shapes[h.slot], m.frameOf[h.slot], own.x));
+          if (side > 0 || h.inner < 0) tryMask = nest.cand[h.outer] | (side > 0 ? 0u : h.inner >= 0 ? nest.cand[h.inner] : 0u);
+          else tryMask = (side < 0 ? 0u : nest.cand[h.outer]) | nest.cand[h.inner];
+          tryMask |= nest.always;
           node = -1;
         }
       }

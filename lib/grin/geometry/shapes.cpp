@@ -143,19 +143,6 @@ bool Shape::intersect(const Vec3& o, const Vec3& dir, double tmin, double tmax, 
   return true;
 }
 
-AxisFrame axisFrame(const Vec3& center, const Vec3& axis, const Vec3& o, const Vec3& dir) {
-  AxisFrame f;
-  const Vec3 oc = o - center;
-  f.oz = dot(oc, axis);
-  f.dz = dot(dir, axis);
-  f.oq = oc - axis * f.oz;
-  f.dq = dir - axis * f.dz;
-  f.A = dot(f.dq, f.dq);
-  f.B = 2 * dot(f.oq, f.dq);
-  f.C0 = dot(f.oq, f.oq);
-  return f;
-}
-
 double Shape::cylinderLevel(const AxisFrame& f) const {
   return std::fmax(norm(f.oq) - radius, std::fabs(f.oz) - 0.5 * length);
 }

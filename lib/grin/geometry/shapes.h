@@ -23,7 +23,18 @@ struct AxisFrame {
   double oz = 0, dz = 0;
   double A = 0, B = 0, C0 = 0;  ///< |dq|^2, 2 oq.dq, |oq|^2: the lateral quadratic but for R^2
 };
-AxisFrame axisFrame(const Vec3& center, const Vec3& axis, const Vec3& o, const Vec3& d);
+GRIN_INLINE AxisFrame axisFrame(const Vec3& center, const Vec3& axis, const Vec3& o, const Vec3& dir) {
+  AxisFrame f;
+  const Vec3 oc = o - center;
+  f.oz = dot(oc, axis);
+  f.dz = dot(dir, axis);
+  f.oq = oc - axis * f.oz;
+  f.dq = dir - axis * f.dz;
+  f.A = dot(f.dq, f.dq);
+  f.B = 2 * dot(f.oq, f.dq);
+  f.C0 = dot(f.oq, f.oq);
+  return f;
+}
 
 struct Shape {
   ShapeType type = ShapeType::Sphere;
