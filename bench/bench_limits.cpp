@@ -336,7 +336,7 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
                  {"stepped_segments_per_photon", steppedSegmentsPerPhoton}};
   out["camera_steps_per_eye_path"] = camStepsPerPath;
 
-  const int reps = o.quick ? 1 : 3;
+  const int reps = o.quick ? 1 : 5;
   std::printf("rates per thread from CPU time (the machine may be shared); wall-clock speed-up on %d "
               "threads, and CPU time per unit of work on %d threads against 1 (1.00: no contention); "
               "each the best of %d runs of 1 and %d threads in turn\n",

@@ -15,7 +15,7 @@ its end) connects every photon that reaches the plane to the camera, so the imag
 times the irradiance: the received power is pi / RHO times the image summed over the pixel area.
 
 Writes OUT.json: paths traced, seconds of the first render (with Dr.Jit's kernel compilation) and
-of three more (the kernel cached), paths per second of the best of those, and the received power.
+of five more (the kernel cached), paths per second of the best of those, and the received power.
 """
 import argparse
 import json
@@ -115,9 +115,9 @@ def main():
     spp = max(1, round(a.paths / (px * py)))  # ptracer traces spp x pixels light paths
     s = mi.load_dict(d)
     times, images = [], []
-    # The first render compiles Dr.Jit's kernels; the timed figure is the best of the next three
-    # (grin's side of the comparison is the best of three runs too).
-    for seed in (0, 1, 2, 3):
+    # The first render compiles Dr.Jit's kernels; the timed figure is the best of the next five
+    # (grin's side of the comparison is the best of five runs too).
+    for seed in range(6):
         t0 = time.perf_counter()
         img = mi.render(s, spp=spp, seed=seed)
         dr.eval(img)

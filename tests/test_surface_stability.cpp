@@ -1,6 +1,8 @@
 // Stability at surfaces (issue 7): rays grazing a surface, starting on a surface, crossing thin
 // shells. Each case states what must happen and checks it against a closed form or an invariant.
 #include <catch2/catch.hpp>
+#include <tbb/task_arena.h>
+#include <array>
 
 #include <cmath>
 #include <memory>
@@ -456,6 +458,57 @@ TEST_CASE("fast path: runs go on near surfaces until the surface is reachable", 
   CHECK(a.runSteps >= a.steps - 8);
   CHECK(c.runSteps == 0);
   CHECK(c.steps == a.steps);
+}
+
+TEST_CASE("clearance: each cell holds its Chebyshev distance to the nearest surface cell",
+          "[surfaces][fastpath]") {
+  // A sphere, a cylinder and a plane in a box of 24 x 20 x 28 cells (the grid's edge cut
+  // through them): every cell's distance in cells (capped at 255), against the least
+  // max(|dx|, |dy|, |dz|) to a surface cell found by trying them all; built on one thread and on
+  // two, the same field.
+  const double cell = 0.1;
+  const Box box{{-1.2, -1.0, -1.4}, {1.15, 0.95, 1.35}};
+  Shape cyl;
+  cyl.type = ShapeType::Cylinder;
+  cyl.center = Vec3(-0.5, 0.2, 0.3);
+  cyl.axis = normalize(Vec3(0.3, 0.1, 1));
+  cyl.radius = 0.25;
+  cyl.length = 0.8;
+  const Geometry g({shapeObject(sphere({0.6, -0.4, -0.7}, 0.3), 1, 0), shapeObject(cyl, 1, 0),
+                    shapeObject(plane({0, 0, 1.2}, {0, 0, 1}), 0, 0, SurfaceKind::Receiver)},
+                   box, cell);
+  tbb::task_arena one(1), two(2);
+  std::unique_ptr<Clearance> a, b;
+  one.execute([&] { a = std::make_unique<Clearance>(g, box); });
+  two.execute([&] { b = std::make_unique<Clearance>(g, box); });
+  REQUIRE(!a->empty());
+  std::vector<std::array<int, 3>> surface, all;
+  auto centre = [&](int i, int j, int k) {
+    return Vec3((std::floor(box.lo.x / cell) + i + 0.5) * cell, (std::floor(box.lo.y / cell) + j + 0.5) * cell,
+                (std::floor(box.lo.z / cell) + k + 0.5) * cell);
+  };
+  const int nx = int(std::floor(box.hi.x / cell) - std::floor(box.lo.x / cell)) + 1;
+  const int ny = int(std::floor(box.hi.y / cell) - std::floor(box.lo.y / cell)) + 1;
+  const int nz = int(std::floor(box.hi.z / cell) - std::floor(box.lo.z / cell)) + 1;
+  for (int k = 0; k < nz; ++k)
+    for (int j = 0; j < ny; ++j)
+      for (int i = 0; i < nx; ++i) {
+        all.push_back({i, j, k});
+        if (a->cells(centre(i, j, k)) == 0) surface.push_back({i, j, k});
+      }
+  REQUIRE(surface.size() > 100);
+  REQUIRE(surface.size() < all.size() / 2);
+  int far = 0;
+  for (const auto& c : all) {
+    int d = 255;
+    for (const auto& q : surface)
+      d = std::min(d, std::max({std::abs(c[0] - q[0]), std::abs(c[1] - q[1]), std::abs(c[2] - q[2])}));
+    const Vec3 p = centre(c[0], c[1], c[2]);
+    REQUIRE(a->cells(p) == d);
+    REQUIRE(b->cells(p) == d);
+    far += d >= 5;
+  }
+  CHECK(far > 100);
 }
 
 TEST_CASE("clearance: the free box around a point holds no surface", "[surfaces][fastpath]") {

@@ -53,8 +53,16 @@ Tracer::Tracer(World world, const Box& bounds, const TraceSettings& settings)
   if (mWorld.media.empty() || mWorld.ambient < 0 ||
       mWorld.ambient >= static_cast<int>(mWorld.media.size()))
     throw Error("tracer: the world needs an ambient medium");
-  if (mWorld.geometry && mSettings.gating && mSettings.fastPath && mSettings.clearance)
+  // The distance field serves runs of plain steps, which only media of varying index take
+  // (a homogeneous medium's every stretch is one straight segment).
+  bool varying = false;
+  for (const MediumPtr& m : mWorld.media) varying = varying || !m || m->kind() != "homogeneous";
+  if (mWorld.geometry && mSettings.gating && mSettings.fastPath && mSettings.clearance && varying)
     mClearance = std::make_shared<ClearanceCache>();
+}
+
+void Tracer::prepare() const {
+  if (mWorld.geometry) clearance();
 }
 
 /// Built on first use (by whichever thread gets there first), shared by copies of the tracer.
@@ -797,6 +805,7 @@ std::vector<RayPath> Tracer::traceAll(const std::vector<Seed>& seeds, int thread
   const std::size_t every = std::max<std::size_t>(1, total / 100);
   tbb::task_arena arena(threads > 0 ? threads : tbb::task_arena::automatic);
   arena.execute([&] {
+    prepare();
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, seeds.size()),
                       [&](const tbb::blocked_range<std::size_t>& range) {
                         for (std::size_t i = range.begin(); i != range.end(); ++i) {

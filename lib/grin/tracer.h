@@ -181,6 +181,11 @@ class Tracer {
                                 const std::function<void(std::size_t, std::size_t)>& progress = {},
                                 TraceSummary* summary = nullptr) const;
 
+  /// Builds now what tracing builds on its first ray (the surfaces' distance field, which
+  /// runs of plain steps near surfaces use), on the threads of the calling task arena. Tracing
+  /// needs no call; renders make it before their photons, so that no thread waits for it.
+  void prepare() const;
+
   /// The ambient medium.
   const Medium& medium() const { return *mWorld.media[mWorld.ambient]; }
   const World& world() const { return mWorld; }

@@ -364,7 +364,7 @@ def limits(results, out_png):
         ax.legend(fontsize=8, loc="lower right")
     mi = results.get("mitsuba_stepped_air")
     if mi:
-        fig.text(0.01, 0.01, f"stepped fiber in air, {mi['threads']} threads, best of three each: grin "
+        fig.text(0.01, 0.01, f"stepped fiber in air, {mi['threads']} threads, best of {mi.get('timed_runs', 3)} each: grin "
                  f"{mi['grin_photons_per_second_2_threads']:.0f} photons/s, {mi['renderer']} "
                  f"{mi['variant']} ptracer {mi['paths_per_second']:.0f} paths/s: grin/Mitsuba "
                  f"{mi['grin_over_mitsuba']:.2f} (target 2)", fontsize=8)

@@ -3,6 +3,9 @@
 #include <algorithm>
 #include <cmath>
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include "grin/geometry/geometry.h"
 
 namespace grin {
@@ -21,40 +24,59 @@ Clearance::Clearance(const Geometry& geometry, const Box& bounds, std::size_t ma
   if (!(total <= double(maxCells))) return;
   const long n = long(mDim[0]) * mDim[1] * mDim[2];
   mDist.assign(static_cast<std::size_t>(n), 255);
-  // Surface cells: the mask's own answer for a box strictly inside each cell.
-  std::vector<long> front;
+  // Surface cells: the mask's own answer for a box strictly inside each cell, slices of z in
+  // parallel (on the threads of the calling arena; Geometry::mayHit is thread-safe).
   const double in = 1e-6 * mCell;
-  for (int z = 0; z < mDim[2]; ++z)
-    for (int y = 0; y < mDim[1]; ++y)
-      for (int x = 0; x < mDim[0]; ++x) {
-        const Vec3 lo((mLo[0] + x) * mCell + in, (mLo[1] + y) * mCell + in, (mLo[2] + z) * mCell + in);
-        const Vec3 hi = lo + Vec3(mCell - 2 * in, mCell - 2 * in, mCell - 2 * in);
-        if (geometry.mayHit(Box{lo, hi})) {
-          const long k = (long(z) * mDim[1] + y) * mDim[0] + x;
-          mDist[static_cast<std::size_t>(k)] = 0;
-          front.push_back(k);
+  tbb::parallel_for(tbb::blocked_range<int>(0, mDim[2]), [&](const tbb::blocked_range<int>& zs) {
+    for (int z = zs.begin(); z != zs.end(); ++z)
+      for (int y = 0; y < mDim[1]; ++y)
+        for (int x = 0; x < mDim[0]; ++x) {
+          const Vec3 lo((mLo[0] + x) * mCell + in, (mLo[1] + y) * mCell + in, (mLo[2] + z) * mCell + in);
+          const Vec3 hi = lo + Vec3(mCell - 2 * in, mCell - 2 * in, mCell - 2 * in);
+          if (geometry.mayHit(Box{lo, hi})) mDist[static_cast<std::size_t>((long(z) * mDim[1] + y) * mDim[0] + x)] = 0;
         }
+  });
+  // Breadth first over the 26 neighbours: the Chebyshev distance to the nearest surface cell
+  // (unique, whatever the order of a level's cells). On a copy padded by one cell a side, whose
+  // border reads 0 (never entered), so that a neighbour is one offset and no bounds test.
+  const long px = mDim[0] + 2, py = mDim[1] + 2, pz = mDim[2] + 2;
+  std::vector<std::uint8_t> pad(static_cast<std::size_t>(px * py * pz), 0);
+  std::vector<long> front;
+  for (int z = 0; z < mDim[2]; ++z)
+    for (int y = 0; y < mDim[1]; ++y) {
+      const std::uint8_t* row = &mDist[static_cast<std::size_t>((long(z) * mDim[1] + y) * mDim[0])];
+      const long p0 = ((z + 1) * py + (y + 1)) * px + 1;
+      for (int x = 0; x < mDim[0]; ++x) {
+        pad[static_cast<std::size_t>(p0 + x)] = row[x];
+        if (row[x] == 0) front.push_back(p0 + x);
       }
-  // Breadth-first over the 26 neighbours: the Chebyshev distance to the nearest surface cell.
+    }
+  long offsets[26];
+  int no = 0;
+  for (int dz = -1; dz <= 1; ++dz)
+    for (int dy = -1; dy <= 1; ++dy)
+      for (int dx = -1; dx <= 1; ++dx)
+        if (dx || dy || dz) offsets[no++] = (dz * py + dy) * px + dx;
   std::vector<long> next;
   for (int d = 1; d < 255 && !front.empty(); ++d) {
     next.clear();
-    for (const long k : front) {
-      const int x = int(k % mDim[0]), y = int((k / mDim[0]) % mDim[1]), z = int(k / (long(mDim[0]) * mDim[1]));
-      for (int dz = -1; dz <= 1; ++dz)
-        for (int dy = -1; dy <= 1; ++dy)
-          for (int dx = -1; dx <= 1; ++dx) {
-            const int X = x + dx, Y = y + dy, Z = z + dz;
-            if (X < 0 || Y < 0 || Z < 0 || X >= mDim[0] || Y >= mDim[1] || Z >= mDim[2]) continue;
-            const long j = (long(Z) * mDim[1] + Y) * mDim[0] + X;
-            if (mDist[static_cast<std::size_t>(j)] > d) {
-              mDist[static_cast<std::size_t>(j)] = static_cast<std::uint8_t>(d);
-              next.push_back(j);
-            }
-          }
-    }
+    const auto dd = static_cast<std::uint8_t>(d);
+    for (const long k : front)
+      for (const long o : offsets) {
+        std::uint8_t& v = pad[static_cast<std::size_t>(k + o)];
+        if (v > dd) {
+          v = dd;
+          next.push_back(k + o);
+        }
+      }
     front.swap(next);
   }
+  for (int z = 0; z < mDim[2]; ++z)
+    for (int y = 0; y < mDim[1]; ++y) {
+      std::uint8_t* row = &mDist[static_cast<std::size_t>((long(z) * mDim[1] + y) * mDim[0])];
+      const long p0 = ((z + 1) * py + (y + 1)) * px + 1;
+      for (int x = 0; x < mDim[0]; ++x) row[x] = pad[static_cast<std::size_t>(p0 + x)];
+    }
 }
 
 long Clearance::index(const Vec3& p, int c[3]) const {

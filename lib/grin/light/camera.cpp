@@ -360,19 +360,27 @@ class EyePathTracer {
   const RenderInputs& mIn;
   const RenderSettings& mS;
   Tracer mTracer;
+
+ public:
+  const Tracer& tracer() const { return mTracer; }
+
+ private:
   std::vector<const ShadowLight*> mVisible;
   std::vector<bool> mHomogeneous;
   double mNobs = 1, mScale = 1;
 };
 
-/// Runs body(pixel) for every pixel on the settings' threads, with progress.
+/// Runs body(pixel) for every pixel on the settings' threads, with progress, `tracer` prepared
+/// first on those threads (Tracer::prepare).
 template <class Body>
-void forPixels(std::size_t pixels, int threads, const RenderProgress& progress, const Body& body) {
+void forPixels(std::size_t pixels, int threads, const RenderProgress& progress, const Tracer& tracer,
+               const Body& body) {
   std::atomic<std::size_t> done{0};
   std::mutex mutex;
   const std::size_t every = std::max<std::size_t>(1, pixels / 100);
   tbb::task_arena arena(threads > 0 ? threads : tbb::task_arena::automatic);
   arena.execute([&] {
+    tracer.prepare();
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, pixels), [&](const tbb::blocked_range<std::size_t>& r) {
       for (std::size_t i = r.begin(); i != r.end(); ++i) {
         body(i);
@@ -593,7 +601,7 @@ CameraImage renderCamera(const Camera& camera, const RenderInputs& in, const Ren
   // This process's pixels (all of them in a run of one process).
   const PixelSplit split(camera, s.share);
   const std::vector<std::size_t>& mine = split.mine();
-  forPixels(mine.size(), s.threads, progress, [&](std::size_t i) {
+  forPixels(mine.size(), s.threads, progress, eye.tracer(), [&](std::size_t i) {
     const std::size_t p = mine[i];
     const int px = static_cast<int>(p % camera.width), py = static_cast<int>(p / camera.width);
     double sum[kImageParts] = {0, 0, 0, 0};
@@ -729,7 +737,7 @@ CameraImage renderCameraProgressive(const Camera& camera, const RenderInputs& in
   // This process's pixels (all of them in a run of one process).
   const PixelSplit split(camera, s.share);
   const std::vector<std::size_t>& mine = split.mine();
-  forPixels(mine.size(), s.threads, {}, [&](std::size_t i) {
+  forPixels(mine.size(), s.threads, {}, eye.tracer(), [&](std::size_t i) {
     const std::size_t p = mine[i];
     const int px = static_cast<int>(p % camera.width), py = static_cast<int>(p / camera.width);
     double dv = 0, dl = 0;
@@ -806,7 +814,7 @@ CameraImage renderCameraProgressive(const Camera& camera, const RenderInputs& in
       img.passMapPhotons[m] = std::max(img.passMapPhotons[m], map[m]->size());
       img.passMapBytes[m] = std::max(img.passMapBytes[m], map[m]->memoryBytes());
     }
-    forPixels(mine.size(), s.threads, {}, [&](std::size_t j) {
+    forPixels(mine.size(), s.threads, {}, eye.tracer(), [&](std::size_t j) {
       const std::size_t p = mine[j];
       double e[3] = {0, 0, 0};
       for (Point& pt : points[p])

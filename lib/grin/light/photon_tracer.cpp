@@ -170,6 +170,8 @@ class PhotonRun {
   }
 
   std::int64_t total() const { return mTotal; }
+  /// What the tracer builds on its first photon, built now (Tracer::prepare).
+  void prepare() const { mTracer.prepare(); }
   double pixelArea(std::size_t k) const { return mPixelArea[k]; }
   const std::vector<SourcePlan>& plans() const { return mPlans; }
   int sourceOf(std::int64_t i) const {
@@ -598,6 +600,7 @@ RenderResult renderPhotons(const Scene& scene, const PhotonSettings& settings) {
   const std::int64_t batches = (total + kBatch - 1) / kBatch;
   Tally sum(scene, true);
   tbb::task_arena arena(settings.threads > 0 ? settings.threads : tbb::task_arena::automatic);
+  arena.execute([&] { run.prepare(); });  // on every thread, before the photons
   // Batches summed in batch order (runBatches), on this process alone or over several (runShared).
   const std::size_t tokens = static_cast<std::size_t>(photonWave(arena.max_concurrency()));
   std::int64_t added = 0;
@@ -660,6 +663,7 @@ std::vector<RayPath> tracePhotonPaths(const Scene& scene, const PhotonSettings& 
   std::vector<RayPath> paths(static_cast<std::size_t>(count));
   tbb::task_arena arena(settings.threads > 0 ? settings.threads : tbb::task_arena::automatic);
   arena.execute([&] {
+    run.prepare();
     tbb::parallel_for(std::int64_t(0), count, [&](std::int64_t i) {
       // Photons spread evenly over the index range, so that every source shows.
       Tally t(scene, false);
