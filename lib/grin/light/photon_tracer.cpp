@@ -221,8 +221,10 @@ class PhotonRun {
         bud.absorbedMedia += w * (1 - f);
         w *= f;
       }
-      const double chord = norm(point - lastPoint);
-      if (ds > chord * (1 + 1e-9) + 1e-12 * mScene.bounds.diagonal()) via = true;
+      if (!via) {  // (once set, only a diffuse bounce clears it: no chord needed)
+        const double chord = norm(point - lastPoint);
+        if (ds > chord * (1 + 1e-9) + 1e-12 * mScene.bounds.diagonal()) via = true;
+      }
       lastS = s;
       lastPoint = point;
     };
