@@ -22,10 +22,14 @@ Clearance::Clearance(const Geometry& geometry, const Box& bounds, std::size_t ma
     total *= mDim[i];
   }
   if (!(total <= double(maxCells))) return;
-  const long n = long(mDim[0]) * mDim[1] * mDim[2];
-  mDist.assign(static_cast<std::size_t>(n), 255);
-  // Surface cells: the mask's own answer for a box strictly inside each cell, slices of z in
-  // parallel (on the threads of the calling arena; Geometry::mayHit is thread-safe).
+  // The field on a copy padded by one cell a side, whose border reads 0 (never entered), so
+  // that a neighbour is one offset and no bounds test.
+  const long px = mDim[0] + 2, py = mDim[1] + 2, pz = mDim[2] + 2;
+  std::vector<std::uint8_t> pad(static_cast<std::size_t>(px * py * pz), 0);
+  auto at = [&](int x, int y, int z) { return ((z + 1) * py + (y + 1)) * px + (x + 1); };
+  // Surface cells (0; others 255): the mask's own answer for a box strictly inside each cell,
+  // slices of z in parallel (on the threads of the calling arena; Geometry::mayHit is
+  // thread-safe).
   const double in = 1e-6 * mCell;
   tbb::parallel_for(tbb::blocked_range<int>(0, mDim[2]), [&](const tbb::blocked_range<int>& zs) {
     for (int z = zs.begin(); z != zs.end(); ++z)
@@ -33,24 +37,16 @@ Clearance::Clearance(const Geometry& geometry, const Box& bounds, std::size_t ma
         for (int x = 0; x < mDim[0]; ++x) {
           const Vec3 lo((mLo[0] + x) * mCell + in, (mLo[1] + y) * mCell + in, (mLo[2] + z) * mCell + in);
           const Vec3 hi = lo + Vec3(mCell - 2 * in, mCell - 2 * in, mCell - 2 * in);
-          if (geometry.mayHit(Box{lo, hi})) mDist[static_cast<std::size_t>((long(z) * mDim[1] + y) * mDim[0] + x)] = 0;
+          pad[static_cast<std::size_t>(at(x, y, z))] = geometry.mayHit(Box{lo, hi}) ? 0 : 255;
         }
   });
   // Breadth first over the 26 neighbours: the Chebyshev distance to the nearest surface cell
-  // (unique, whatever the order of a level's cells). On a copy padded by one cell a side, whose
-  // border reads 0 (never entered), so that a neighbour is one offset and no bounds test.
-  const long px = mDim[0] + 2, py = mDim[1] + 2, pz = mDim[2] + 2;
-  std::vector<std::uint8_t> pad(static_cast<std::size_t>(px * py * pz), 0);
+  // (unique, whatever the order of a level's cells).
   std::vector<long> front;
   for (int z = 0; z < mDim[2]; ++z)
-    for (int y = 0; y < mDim[1]; ++y) {
-      const std::uint8_t* row = &mDist[static_cast<std::size_t>((long(z) * mDim[1] + y) * mDim[0])];
-      const long p0 = ((z + 1) * py + (y + 1)) * px + 1;
-      for (int x = 0; x < mDim[0]; ++x) {
-        pad[static_cast<std::size_t>(p0 + x)] = row[x];
-        if (row[x] == 0) front.push_back(p0 + x);
-      }
-    }
+    for (int y = 0; y < mDim[1]; ++y)
+      for (int x = 0; x < mDim[0]; ++x)
+        if (pad[static_cast<std::size_t>(at(x, y, z))] == 0) front.push_back(at(x, y, z));
   long offsets[26];
   int no = 0;
   for (int dz = -1; dz <= 1; ++dz)
@@ -71,12 +67,11 @@ Clearance::Clearance(const Geometry& geometry, const Box& bounds, std::size_t ma
       }
     front.swap(next);
   }
+  mDist.resize(static_cast<std::size_t>(long(mDim[0]) * mDim[1] * mDim[2]));
+  std::size_t k = 0;
   for (int z = 0; z < mDim[2]; ++z)
-    for (int y = 0; y < mDim[1]; ++y) {
-      std::uint8_t* row = &mDist[static_cast<std::size_t>((long(z) * mDim[1] + y) * mDim[0])];
-      const long p0 = ((z + 1) * py + (y + 1)) * px + 1;
-      for (int x = 0; x < mDim[0]; ++x) row[x] = pad[static_cast<std::size_t>(p0 + x)];
-    }
+    for (int y = 0; y < mDim[1]; ++y)
+      for (int x = 0; x < mDim[0]; ++x) mDist[k++] = pad[static_cast<std::size_t>(at(x, y, z))];
 }
 
 long Clearance::index(const Vec3& p, int c[3]) const {

@@ -869,9 +869,8 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
           // The region the segment starts in: outside or inside the shape left, where its side
           // is sure (sideLeft), else either.
           const int side = sideLeft(h.slot, m.frameOf[h.slot] < 0 ? nullptr : &across(m.shapes[h.slot], m.frameOf[h.slot], own.x));
-          if (side > 0 || h.inner < 0) tryMask = nest.cand[h.outer] | (side > 0 ? 0u : h.inner >= 0 ? nest.cand[h.inner] : 0u);
-          else tryMask = (side < 0 ? 0u : nest.cand[h.outer]) | nest.cand[h.inner];
-          tryMask |= nest.always;
+          const bool outside = side > 0 || h.inner < 0, inside = side < 0 && h.inner >= 0;
+          tryMask = (inside ? 0u : nest.cand[h.outer]) | (outside ? 0u : nest.cand[h.inner]) | nest.always;
           node = -1;
         }
       }

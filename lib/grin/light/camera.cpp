@@ -173,6 +173,8 @@ class EyePathTracer {
     mScale = in.bounds.diagonal();
   }
 
+  const Tracer& tracer() const { return mTracer; }
+
   void sample(std::uint64_t pixel, int px, int py, int s, SampleResult& out) const {
     CounterRng rng(mS.seed, pixel * static_cast<std::uint64_t>(mCam.samples) + s);
     struct Branch {
@@ -360,11 +362,6 @@ class EyePathTracer {
   const RenderInputs& mIn;
   const RenderSettings& mS;
   Tracer mTracer;
-
- public:
-  const Tracer& tracer() const { return mTracer; }
-
- private:
   std::vector<const ShadowLight*> mVisible;
   std::vector<bool> mHomogeneous;
   double mNobs = 1, mScale = 1;
