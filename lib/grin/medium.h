@@ -242,4 +242,8 @@ class Medium {
 
 using MediumPtr = std::shared_ptr<const Medium>;
 
+/// A medium of one index everywhere (HomogeneousMedium): every stretch in it is one straight
+/// segment, so nothing built for runs of curved steps serves it.
+inline bool isHomogeneous(const Medium& m) { return m.kind() == "homogeneous"; }
+
 }  // namespace grin

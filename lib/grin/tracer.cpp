@@ -53,10 +53,9 @@ Tracer::Tracer(World world, const Box& bounds, const TraceSettings& settings)
   if (mWorld.media.empty() || mWorld.ambient < 0 ||
       mWorld.ambient >= static_cast<int>(mWorld.media.size()))
     throw Error("tracer: the world needs an ambient medium");
-  // The distance field serves runs of plain steps, which only media of varying index take
-  // (a homogeneous medium's every stretch is one straight segment).
+  // The distance field serves runs of plain steps, which only media of varying index take.
   bool varying = false;
-  for (const MediumPtr& m : mWorld.media) varying = varying || !m || m->kind() != "homogeneous";
+  for (const MediumPtr& m : mWorld.media) varying = varying || !m || !isHomogeneous(*m);
   if (mWorld.geometry && mSettings.gating && mSettings.fastPath && mSettings.clearance && varying)
     mClearance = std::make_shared<ClearanceCache>();
 }

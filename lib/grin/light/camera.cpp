@@ -169,7 +169,7 @@ class EyePathTracer {
     const int m = g ? g->mediumAt(cam.position, in.world.ambient) : in.world.ambient;
     mNobs = in.world.media[m]->index(cam.position);
     if (!(mNobs > 0)) throw Error("camera \"" + cam.name + "\": no valid refractive index at its position");
-    for (const auto& med : in.world.media) mHomogeneous.push_back(med->kind() == "homogeneous");
+    for (const auto& med : in.world.media) mHomogeneous.push_back(isHomogeneous(*med));
     mScale = in.bounds.diagonal();
   }
 
@@ -576,7 +576,7 @@ void gatherPixels(const PixelSplit& split, const ProcessShare& share, const std:
 bool needsDirectMap(const RenderInputs& in, const RenderSettings& s) {
   if (!s.shadowRays || in.lights.empty()) return true;
   for (const auto& m : in.world.media)
-    if (m->kind() != "homogeneous") return true;
+    if (!isHomogeneous(*m)) return true;
   return false;
 }
 

@@ -602,7 +602,7 @@ RenderResult renderPhotons(const Scene& scene, const PhotonSettings& settings) {
   const std::int64_t batches = (total + kBatch - 1) / kBatch;
   Tally sum(scene, true);
   tbb::task_arena arena(settings.threads > 0 ? settings.threads : tbb::task_arena::automatic);
-  arena.execute([&] { run.prepare(); });  // on every thread, before the photons
+  arena.execute([&] { run.prepare(); });  // on the arena's threads, before the photons
   // Batches summed in batch order (runBatches), on this process alone or over several (runShared).
   const std::size_t tokens = static_cast<std::size_t>(photonWave(arena.max_concurrency()));
   std::int64_t added = 0;
