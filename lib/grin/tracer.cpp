@@ -284,6 +284,8 @@ class RayWalk {
   bool afterRun = false;        ///< the last pass was a run of plain steps that stopped on an event
   StepResult pending;           ///< the step that ended that run, already computed
   bool hasPending = false;
+  /// The unit direction of the last surface decision, and the T made from it (NaN: none yet).
+  Vec3 unitDir, unitT{NAN, NAN, NAN};
 
   /// A step whose state is not finite (overflow at extreme scales) counts as meeting no index.
   StepResult step(double d) const {
@@ -432,11 +434,11 @@ class RayWalk {
 
   /// Straight segment: every event along it is found exactly.
   Next straight(StepTaken& s) {
-    const double u = 1.0 / S.n;
     s.dt = s.lim.dtMax;
-    const double dtBox = bounds.exitDistance(st.r, st.T * u) * u;
+    // The line is r + T t: its exit from the box, in t (dr/dt = T), straight from T.
+    const double dtBox = bounds.exitDistance(st.r, st.T);
     if (dtBox <= s.dt) { s.dt = dtBox; s.ev = Event::Box; }
-    const double dtProp = (cfg.maxPropagation - st.s) * u;
+    const double dtProp = (cfg.maxPropagation - st.s) / S.n;
     if (dtProp <= s.dt) { s.dt = dtProp; s.ev = Event::Propagation; }
     // One query for the whole segment.
     if (geometry && geometry->intersect(st.r, st.r + st.T * s.dt, s.hit, ignoreObject, ignorePrim,
@@ -707,7 +709,9 @@ class RayWalk {
   Next interact(const StepTaken& s) {
     const SurfaceHit& hit = s.hit;
     const SceneObject& obj = geometry->objects()[hit.object];
-    const Vec3 d = st.T / norm(st.T);
+    // The unit direction: the one the ray left its last surface along while T is still the one
+    // made from it there (a straight stretch keeps T), else T over its length.
+    const Vec3 d = st.T.x == unitT.x && st.T.y == unitT.y && st.T.z == unitT.z ? unitDir : st.T / norm(st.T);
     const bool entering = dot(d, hit.normal) < 0;
     const Vec3 nf = entering ? hit.normal : -hit.normal;  // faces the incoming ray
     const int other = entering ? obj.insideMedium : obj.outsideMedium;
@@ -763,10 +767,15 @@ class RayWalk {
     const bool cross = dec.action == SurfaceAction::Transmit;
     Vec3 dNew = dec.direction;
     if (stop == Termination::None) {
-      const double dl = norm(dNew);
-      if (!(dl > 0) || !std::isfinite(dl))
-        throw Error("tracer: a surface handler returned a zero or non-finite direction");
-      dNew = dNew / dl;
+      // A unit direction (refract and reflect give one, to rounding) is kept as it is: dividing
+      // by a length within a few ulp of 1 would move it by an ulp at most.
+      const double dl2 = norm2(dNew);
+      if (!(std::fabs(dl2 - 1) <= 8 * std::numeric_limits<double>::epsilon())) {
+        const double dl = std::sqrt(dl2);
+        if (!(dl > 0) || !std::isfinite(dl))
+          throw Error("tracer: a surface handler returned a zero or non-finite direction");
+        dNew = dNew / dl;
+      }
     }
     if (cross && !haveOther) {
       ++path.evaluations;
@@ -780,6 +789,8 @@ class RayWalk {
       S = Sother;
     }
     st.T = dNew * S.n;
+    unitDir = dNew;
+    unitT = st.T;
     region = medium->region(st.r);
     if (cfg.record) record(path, st, S);
     return Next::Continue;

@@ -700,14 +700,17 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
   // A crossing that ties the best of a shape later in the loop's order (met in another order
   // than the loop's) is passed over; any other is kept as the best.
   auto ties = [&](int obj, double t) GRIN_LAMBDA_INLINE { return t == best && shapeFound && obj < hit.object; };
+  // A cylinder side's normal (the point's offset from the axis) is normalised only for the
+  // crossing kept in the end: crossingNormal's arithmetic, once.
+  bool radialKept = false;
   auto keep = [&](int obj, double t, const Vec3& n, int face) GRIN_LAMBDA_INLINE {
     best = t;
     hit.u = t;
-    hit.point = a + dir * t;
     hit.normal = n;
     hit.object = obj;
     hit.prim = static_cast<unsigned>(face);
     found = shapeFound = true;
+    radialKept = false;
   };
   auto tryShape = [&](int obj, const Shape& s, const AxisFrame* frame) GRIN_LAMBDA_INLINE {
     double tmin = 0, t;
@@ -721,15 +724,25 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
         if (pick < 0) return;
         t = cr[pick].t;
         face = cr[pick].face;
-        if (obj == ignoreObject && rehit(obj, t, s.faceLevel(face, a))) { tmin = t; continue; }
-        if (!ties(obj, t)) keep(obj, t, s.crossingNormal(*frame, cr[pick]), face);
+        // (The face's level at a from the frame: faceLevel's arithmetic, so its bits; only
+        // where a re-hit is possible.)
+        if (obj == ignoreObject && t <= uIgnore &&
+            rehit(obj, t, face == 0 ? std::sqrt(frame->C0) - s.radius : (face == 2 ? frame->oz : -frame->oz) - 0.5 * s.length)) {
+          tmin = t;
+          continue;
+        }
+        if (!ties(obj, t)) {
+          const Shape::Crossing& c = cr[pick];
+          keep(obj, t, c.face == 0 ? frame->oq + frame->dq * c.t : s.crossingNormal(*frame, c), face);
+          radialKept = c.face == 0;
+        }
         return;
       }
       return;
     }
     // At most four crossings (a box's faces, a sphere's two): skip the re-hits.
     for (int k = 0; k < 4 && s.intersect(a, dir, tmin, best, t, n, face); ++k) {
-      if (obj == ignoreObject && rehit(obj, t, s.faceLevel(face, a))) { tmin = t; continue; }
+      if (obj == ignoreObject && t <= uIgnore && rehit(obj, t, s.faceLevel(face, a))) { tmin = t; continue; }
       if (!ties(obj, t)) keep(obj, t, n, face);
       break;
     }
@@ -948,6 +961,10 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
       };
       m.bvh.segment(a, dir, uMax, visit);
     }
+  }
+  if (shapeFound) {
+    hit.point = a + dir * hit.u;
+    if (radialKept) hit.normal = normalize(hit.normal);
   }
   return found;
 }
