@@ -14,6 +14,7 @@
 #include "grin/geometry/clearance.h"
 #include "grin/geometry/geometry.h"
 #include "grin/geometry/optics.h"
+#include "grin/media/analytic.h"
 
 namespace grin {
 
@@ -55,7 +56,11 @@ Tracer::Tracer(World world, const Box& bounds, const TraceSettings& settings)
     throw Error("tracer: the world needs an ambient medium");
   // The distance field serves runs of plain steps, which only media of varying index take.
   bool varying = false;
-  for (const MediumPtr& m : mWorld.media) varying = varying || !m || !isHomogeneous(*m);
+  for (const MediumPtr& m : mWorld.media) {
+    varying = varying || !m || !isHomogeneous(*m);
+    const auto* h = dynamic_cast<const HomogeneousMedium*>(m.get());
+    mStraightIndex.push_back(h ? h->n() : NAN);
+  }
   if (mWorld.geometry && mSettings.gating && mSettings.fastPath && mSettings.clearance && varying)
     mClearance = std::make_shared<ClearanceCache>();
 }
@@ -210,7 +215,7 @@ class RayWalk {
  public:
   RayWalk(const Tracer& tracer, const Clearance* clearance, const SurfaceHandler& onSurface)
       : clear(clearance), cfg(tracer.settings()), world(tracer.world()), bounds(tracer.bounds()),
-        geometry(world.geometry.get()), handler(onSurface),
+        geometry(world.geometry.get()), handler(onSurface), straightIndex(tracer.straightIndex()),
         scale(std::max(bounds.diagonal(), 1e-300)), eps(cfg.boundaryTolerance * scale),
         geomEps(cfg.geometryTolerance * scale), ignoreDistance(1e-7 * scale),
         offSurface(std::max(0.04 * eps, 1e-11 * scale)),
@@ -232,7 +237,8 @@ class RayWalk {
       }
       step.dt = 0;
       step.ev = Event::None;
-      step.lim = medium->transferLimit(st, S, spec.wavelength);
+      // (A homogeneous medium's limit, without asking it: one straight segment, unbounded.)
+      step.lim = straightN == straightN ? TransferLimit{INFINITY, true} : medium->transferLimit(st, S, spec.wavelength);
       spec.region = region;
       if (run(step.lim)) continue;
       afterRun = false;
@@ -261,6 +267,7 @@ class RayWalk {
   const Box& bounds;
   const Geometry* geometry;
   const SurfaceHandler& handler;
+  const std::vector<double>& straightIndex;  ///< Tracer::straightIndex
   const double scale, eps, geomEps;
   /// The surface just left: not hit again within this distance of where the ray left it.
   const double ignoreDistance;
@@ -275,6 +282,8 @@ class RayWalk {
   RayState st;
   IndexSample S;
   const Medium* medium = nullptr;
+  /// The medium's index where it is homogeneous (its stretches straight, its region 0), else NaN.
+  double straightN = NAN;
   int current = 0, region = 0;
   double h = 0;                 ///< the step (adaptive: the controller's proposal), in t
   int ignoreObject = -1;
@@ -349,6 +358,7 @@ class RayWalk {
       }
     }
     medium = world.media[current].get();
+    straightN = straightIndex[current];
     path.endMedium = current;
     path.evaluations = 1;
     if (!medium->sample(st.r, spec.wavelength, S)) {
@@ -446,10 +456,25 @@ class RayWalk {
       s.dt *= s.hit.u;
       s.ev = Event::Surface;
     }
-    s.res = step(s.dt);
-    path.evaluations += s.res.evaluations;
-    if (!s.res.valid) { finish(Termination::InvalidIndex); return Next::Stop; }
-    if (s.ev == Event::Surface) s.res.end.r = s.hit.point;
+    if (straightN == straightN) {
+      // Homogeneous: straightStep's arithmetic, written in place (no evaluation of n).
+      RayState& e = s.res.end;
+      e.r = s.ev == Event::Surface ? s.hit.point : st.r + st.T * s.dt;
+      e.T = st.T;
+      e.t = st.t + s.dt;
+      e.L = st.L + s.dt * S.n * S.n;
+      e.s = st.s + s.dt * S.n;
+      s.res.endSample = S;
+      s.res.valid = true;
+      s.res.evaluations = 0;
+      s.res.errorRatio = 0;
+      if (!finiteStep(s.res)) { finish(Termination::InvalidIndex); return Next::Stop; }
+    } else {
+      s.res = step(s.dt);
+      path.evaluations += s.res.evaluations;
+      if (!s.res.valid) { finish(Termination::InvalidIndex); return Next::Stop; }
+      if (s.ev == Event::Surface) s.res.end.r = s.hit.point;
+    }
     ++path.straightSegments;
     return Next::Continue;
   }
@@ -751,7 +776,10 @@ class RayWalk {
     bool haveOther = false;
     if (obj.kind == SurfaceKind::Dielectric) {
       ++path.evaluations;
-      if (!world.media[other]->sample(st.r, spec.wavelength, Sother)) {
+      if (straightIndex[other] == straightIndex[other]) {
+        Sother.n = straightIndex[other];
+        Sother.D = Vec3();
+      } else if (!world.media[other]->sample(st.r, spec.wavelength, Sother)) {
         if (cfg.record) record(path, st, S);
         finish(Termination::InvalidIndex);
         return Next::Stop;
@@ -786,12 +814,13 @@ class RayWalk {
     if (cross) {
       current = other;
       medium = world.media[current].get();
+      straightN = straightIndex[current];
       S = Sother;
     }
     st.T = dNew * S.n;
     unitDir = dNew;
     unitT = st.T;
-    region = medium->region(st.r);
+    region = straightN == straightN ? 0 : medium->region(st.r);
     if (cfg.record) record(path, st, S);
     return Next::Continue;
   }

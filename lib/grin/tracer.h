@@ -191,6 +191,7 @@ class Tracer {
   const World& world() const { return mWorld; }
   const Box& bounds() const { return mBounds; }
   const TraceSettings& settings() const { return mSettings; }
+  const std::vector<double>& straightIndex() const { return mStraightIndex; }
 
  private:
   struct ClearanceCache;
@@ -200,6 +201,9 @@ class Tracer {
   Box mBounds;
   TraceSettings mSettings;
   std::shared_ptr<ClearanceCache> mClearance;
+  /// Per medium of the world: its index where it is a HomogeneousMedium (whose stretches the
+  /// tracer takes as straight segments without asking it), else NaN.
+  std::vector<double> mStraightIndex;
 };
 
 }  // namespace grin
