@@ -256,6 +256,7 @@ class RayWalk {
       if (step.ev != Event::Surface) continue;
       if (interact(step) == Next::Stop) break;
     }
+    if (cfg.record) fitRecorded();
     return std::move(path);
   }
 
@@ -315,6 +316,23 @@ class RayWalk {
     path.endMedium = current;
     path.end = st;
     path.endIndex = S.n;
+  }
+
+  /// The recorded arrays cut to their points where the room reserved at the start (for a ray
+  /// across the box twice) is mostly unused: kept paths then hold no untouched reserve, and the
+  /// reserve, freed, is the next ray's (traceAll keeps every path; the pages its points need
+  /// are faulted in once, not twice: that was half of its time, in the kernel, on 2 threads).
+  void fitRecorded() {
+    auto fit = [](auto& v) {
+      if (v.capacity() > v.size() + v.size() / 4 + 16) v.shrink_to_fit();
+    };
+    fit(path.r);
+    fit(path.dir);
+    fit(path.n);
+    fit(path.L);
+    fit(path.s);
+    fit(path.t);
+    fit(path.event);
   }
 
   /// A seed that cannot start still gets its one point (finite values only), so that outputs
