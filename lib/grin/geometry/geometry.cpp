@@ -602,7 +602,8 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
   const Vec3 dir = b - a;
   const double len = norm(dir);
   if (!(len > 0)) return false;
-  const double uIgnore = ignoreDistance / len;
+  const double invLen = 1 / len;  // (the thresholds below in units of the segment: one division)
+  const double uIgnore = ignoreDistance * invLen;
   if (!(onSurface > 0)) onSurface = 1e-11 * m.diagonal;
   // A re-hit of the surface just left: on the ignored object, near a, and a lies on the face.
   auto rehit = [&](int obj, double u, double faceLevelAtA) {
@@ -755,7 +756,7 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
     // hold a, are mostly passed over by that (a margin far above the rounding of the crossings
     // keeps every shape that could tie or win, so the result is the brute search's bit for bit).
     const double margin = 1e-7 * (len + m.diagonal + maxOf(std::fabs(a.x), maxOf(std::fabs(a.y), std::fabs(a.z))));
-    const double mu = margin / len;
+    const double mu = margin * invLen;
     constexpr int kFrames = 8;  // axis frames kept per search (more: computed per cylinder)
     // A frame with what every cylinder on it shares: the distance of a from the axis and the
     // ray's speed across it and along it. (Left uninitialised until a cylinder of that frame asks for it.)

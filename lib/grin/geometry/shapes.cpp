@@ -167,8 +167,11 @@ int Shape::cylinderCrossings(const AxisFrame& f, Crossing out[4]) const {
   for (int i = 0; i < k; ++i)
     if (std::fabs(f.oz + f.dz * r[i]) <= hl) out[n++] = {r[i], 0};
   if (f.dz != 0) {
+    // Both caps from one division (where dz is so small that 1/dz overflows, each its own).
+    const double inv = 1 / f.dz;
+    const bool invFinite = std::isfinite(inv);
     for (double s : {-1.0, 1.0}) {
-      const double t = (s * hl - f.oz) / f.dz;
+      const double t = invFinite ? (s * hl - f.oz) * inv : (s * hl - f.oz) / f.dz;
       if (norm2(f.oq + f.dq * t) <= radius * radius) out[n++] = {t, s > 0 ? 2 : 1};
     }
   }
