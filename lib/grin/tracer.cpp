@@ -180,7 +180,10 @@ SurfaceDecision dielectricBranch(const SurfaceInteraction& hit, bool reflected) 
   } else {
     d.action = SurfaceAction::Transmit;
     d.event = SurfaceEvent::Refracted;
-    d.direction = refract(hit.direction, hit.normal, hit.n1, hit.n2, hit.fresnel.cosT);
+    // Snell's law as `refract`, but not normalised: with cosT from the same incidence the
+    // vector is unit to a few ulp, and the tracer normalises a decision that is not.
+    const double eta = hit.n1 / hit.n2, cosI = -dot(hit.direction, hit.normal);
+    d.direction = hit.direction * eta + hit.normal * (eta * cosI - hit.fresnel.cosT);
   }
   return d;
 }

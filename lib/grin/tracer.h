@@ -154,7 +154,8 @@ using SurfaceHandler = std::function<SurfaceDecision(const SurfaceInteraction&)>
 SurfaceDecision defaultSurfaceDecision(const SurfaceInteraction& hit);
 
 /// A dielectric interface's two branches: the reflected one when `reflected` or under total
-/// internal reflection, else the refracted one (Snell's law).
+/// internal reflection, else the refracted one (Snell's law). The direction is unit to a few
+/// ulp, not normalised: the tracer normalises a decision only where it is further off.
 SurfaceDecision dielectricBranch(const SurfaceInteraction& hit, bool reflected);
 
 /// What rays travel through: media (by index), the one filling space outside every object, and
