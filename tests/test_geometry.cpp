@@ -5,6 +5,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <utility>
 #include <vector>
@@ -13,6 +14,7 @@
 #include "grin/geometry/geometry.h"
 #include "grin/geometry/optics.h"
 #include "grin/media/analytic.h"
+#include "grin/random.h"
 #include "grin/scene.h"
 #include "grin/tracer.h"
 #include "geometry_helpers.h"
@@ -61,6 +63,45 @@ TEST_CASE("refraction obeys Snell's law; Fresnel R + T = 1; TIR exactly past the
   const Vec3 r = reflect(normalize(Vec3(1, 0, -2)), Vec3(0, 0, 1));
   CHECK(r.x == Approx(1 / std::sqrt(5.0)));
   CHECK(r.z == Approx(2 / std::sqrt(5.0)));
+}
+
+TEST_CASE("the dielectric branch refracts by Snell's law to a direction unit within a few ulp", "[optics]") {
+  // dielectricBranch does not normalise the refracted vector: with cosT from the same incidence
+  // it is unit to rounding, and the tracer normalises a decision only when |v|^2 is more than
+  // 8 ulp from 1. Random incidences and indices; each direction against Snell's law and refract.
+  CounterRng rng(7, 0);
+  int beyond = 0, refracted = 0;
+  const double eps = std::numeric_limits<double>::epsilon();
+  for (int k = 0; k < 200000; ++k) {
+    SurfaceInteraction h;
+    h.n1 = 1 + rng.uniform();
+    h.n2 = 1 + rng.uniform();
+    Vec3 nrm = normalize(Vec3(rng.uniform() - 0.5, rng.uniform() - 0.5, rng.uniform() - 0.5));
+    const Vec3 d = normalize(Vec3(rng.uniform() - 0.5, rng.uniform() - 0.5, rng.uniform() - 0.5));
+    if (dot(d, nrm) > 0) nrm = -nrm;
+    h.direction = d;
+    h.normal = nrm;
+    h.fresnel = fresnel(-dot(d, nrm), h.n1, h.n2);
+    const SurfaceDecision dec = dielectricBranch(h, false);
+    if (h.fresnel.tir) {
+      CHECK(dec.action == SurfaceAction::Reflect);
+      continue;
+    }
+    ++refracted;
+    REQUIRE(dec.action == SurfaceAction::Transmit);
+    const Vec3 t = dec.direction;
+    const double e = std::fabs(norm2(t) - 1);
+    REQUIRE(e <= 16 * eps);
+    if (e > 8 * eps) ++beyond;
+    const Vec3 ref = refract(d, nrm, h.n1, h.n2, h.fresnel.cosT);
+    REQUIRE(norm(t - ref) <= 8 * eps);
+    // n1 sin(i) = n2 sin(t), in the plane of incidence, into the second medium.
+    REQUIRE(h.n1 * norm(cross(d, nrm)) == Approx(h.n2 * norm(cross(t, nrm))).margin(1e-14));
+    REQUIRE(std::fabs(dot(cross(d, nrm), t)) < 1e-14);
+    REQUIRE(dot(t, nrm) < 0);
+  }
+  CHECK(refracted > 100000);
+  CHECK(beyond < refracted / 10000);  // the tracer's normalisation is rare
 }
 
 TEST_CASE("analytic shapes: exact first intersections and levels", "[shapes]") {
