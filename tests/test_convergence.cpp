@@ -184,6 +184,30 @@ TEST_CASE("same paths whatever the thread count", "[determinism]") {
   }
 }
 
+TEST_CASE("traceAll reports progress rising to the total about every hundredth of the rays", "[determinism]") {
+  std::vector<Seed> seeds;
+  for (int i = 0; i < 1000; ++i) seeds.push_back({{0.0001 * i, 0, 0}, {0.0003 * (i % 13), 0, 1}});
+  TraceSettings cfg;
+  cfg.maxPropagation = 0.2 * pitch();
+  cfg.record = false;
+  const Tracer tracer(fiber(), fiberBox(), cfg);
+  for (int threads : {1, 2}) {
+    std::vector<std::pair<std::size_t, std::size_t>> calls;
+    const auto paths = tracer.traceAll(seeds, threads, [&](std::size_t d, std::size_t t) { calls.emplace_back(d, t); });
+    INFO("threads " << threads);
+    REQUIRE(paths.size() == seeds.size());
+    REQUIRE(!calls.empty());
+    CHECK(calls.back().first == seeds.size());  // the last report is the whole
+    for (std::size_t k = 0; k < calls.size(); ++k) {
+      CHECK(calls[k].second == seeds.size());
+      if (k > 0) CHECK(calls[k].first > calls[k - 1].first);  // rising, never repeated
+    }
+    // One report for each hundredth passed (10 rays here), give or take the ranges' ends.
+    CHECK(calls.size() >= 50);
+    CHECK(calls.size() <= 101);
+  }
+}
+
 namespace {
 // An index with a hole: valid for x < 0.5 only (as a grid with NaN voxels would be).
 class HoleMedium final : public SmoothMedium<HoleMedium> {

@@ -868,17 +868,25 @@ std::vector<RayPath> Tracer::traceAll(const std::vector<Seed>& seeds, int thread
     prepare();
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, seeds.size()),
                       [&](const tbb::blocked_range<std::size_t>& range) {
-                        for (std::size_t i = range.begin(); i != range.end(); ++i) {
-                          paths[i] = trace(seeds[i]);
-                          const std::size_t d = ++done;
-                          if (progress && (d % every == 0 || d == total)) {
+                        // The shared count is added to once per `every` rays (and at the range's
+                        // end), not once a ray: the threads do not trade its cache line a ray.
+                        std::size_t mine = 0;
+                        auto count = [&] {
+                          const std::size_t d = done += mine, before = d - mine;
+                          mine = 0;
+                          if (progress && (d / every != before / every || d == total)) {
                             std::lock_guard<std::mutex> lock(progressMutex);
                             if (d > reported) {
                               reported = d;
                               progress(d, total);
                             }
                           }
+                        };
+                        for (std::size_t i = range.begin(); i != range.end(); ++i) {
+                          paths[i] = trace(seeds[i]);
+                          if (++mine == every) count();
                         }
+                        if (mine) count();
                       });
   });
   if (summary) {
