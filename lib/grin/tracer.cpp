@@ -241,7 +241,7 @@ class RayWalk {
       step.dt = 0;
       step.ev = Event::None;
       // (A homogeneous medium's limit, without asking it: one straight segment, unbounded.)
-      step.lim = straightN == straightN ? TransferLimit{INFINITY, true} : medium->transferLimit(st, S, spec.wavelength);
+      step.lim = !std::isnan(straightN) ? TransferLimit{INFINITY, true} : medium->transferLimit(st, S, spec.wavelength);
       spec.region = region;
       if (run(step.lim)) continue;
       afterRun = false;
@@ -477,7 +477,7 @@ class RayWalk {
       s.dt *= s.hit.u;
       s.ev = Event::Surface;
     }
-    if (straightN == straightN) {
+    if (!std::isnan(straightN)) {
       // Homogeneous: straightStep's arithmetic, written in place (no evaluation of n).
       RayState& e = s.res.end;
       e.r = s.ev == Event::Surface ? s.hit.point : st.r + st.T * s.dt;
@@ -797,7 +797,7 @@ class RayWalk {
     bool haveOther = false;
     if (obj.kind == SurfaceKind::Dielectric) {
       ++path.evaluations;
-      if (straightIndex[other] == straightIndex[other]) {
+      if (!std::isnan(straightIndex[other])) {
         Sother.n = straightIndex[other];
         Sother.D = Vec3();
       } else if (!world.media[other]->sample(st.r, spec.wavelength, Sother)) {
@@ -841,7 +841,7 @@ class RayWalk {
     st.T = dNew * S.n;
     unitDir = dNew;
     unitT = st.T;
-    region = straightN == straightN ? 0 : medium->region(st.r);
+    region = !std::isnan(straightN) ? 0 : medium->region(st.r);
     if (cfg.record) record(path, st, S);
     return Next::Continue;
   }
