@@ -344,6 +344,9 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
   std::printf("%-20s %-18s %9s %10s %8s | %10s %8s %8s %5s\n", "workload", "unit", "per item",
               "1 thr M/s", "of bare", "2 thr M/s", "speedup", "cpu 2/1", "same");
   json rows = json::array();
+  // Rows whose 2-thread figure says more about the host than the code: more CPU per unit of
+  // work on 2 threads (the two threads were slowed), or more than 2x (the 1-thread runs were).
+  std::string slowed2, slowed1;
   for (Workload& w : loads) {
     if (!wanted(w.name)) continue;
     w.bareRate = w.bare == "stepped" ? bareSegments : bareSteps;
@@ -373,7 +376,11 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
     std::printf("%-20s %-18s %9.1f %10.3f %7.1f%% | %10.3f %8.2f %8.2f %5s\n", w.name.c_str(),
                 w.unit.c_str(), a.work / std::max(a.items, 1.0), r1 * 1e-6, 100 * frac, r2 * 1e-6,
                 speedup, cpuRatio, same ? "yes" : "NO");
+    const bool hostSlowed2 = cpuRatio > 1.10, hostSlowed1 = speedup > 1.02 * threads2;
+    if (hostSlowed2) slowed2 += (slowed2.empty() ? "" : ", ") + w.name;
+    if (hostSlowed1) slowed1 += (slowed1.empty() ? "" : ", ") + w.name;
     rows.push_back({{"name", w.name}, {"unit", w.unit}, {"description", w.description},
+                    {"host_slowed_2_threads", hostSlowed2}, {"host_slowed_1_thread", hostSlowed1},
                     {"items", a.items}, {"work", a.work}, {"work_per_item", a.work / std::max(a.items, 1.0)},
                     {"seconds_1_thread", a.seconds}, {"seconds_2_threads", b.seconds},
                     {"cpu_seconds_1_thread", cpu1}, {"cpu_seconds_2_threads", cpu2},
@@ -383,6 +390,12 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
                     {"same_results", same}, {"received_power", a.power}, {"runs_each", reps},
                     {"evaluations_per_work", a.evaluations / std::max(a.work, 1.0)}});
   }
+  if (!slowed2.empty())
+    std::printf("cpu 2/1 above 1.10 (%s): the 2-thread runs took more CPU a unit of work, so the "
+                "host slowed them and the speed-up understates the code's\n", slowed2.c_str());
+  if (!slowed1.empty())
+    std::printf("speed-up above %d (%s): the host slowed the 1-thread runs, so the speed-up "
+                "overstates the code's\n", threads2, slowed1.c_str());
   // Mitsuba 3 beside grin on the stepped fiber in air: photons (light paths) per second on 2
   // threads, wall clock, at about the same count.
   if (wanted("render_stepped_air")) {
