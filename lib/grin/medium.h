@@ -81,14 +81,21 @@ struct TransferLimit {
 };
 
 /// Exact straight transfer in a homogeneous stretch of index n (grad n = 0).
-inline StepResult straightStep(const RayState& s0, const IndexSample& S0, double dt) {
-  StepResult out;
-  out.end = s0;
+/// (straightStepInto: the same written into `out`, every field set, for a caller that keeps one.)
+inline void straightStepInto(const RayState& s0, const IndexSample& S0, double dt, StepResult& out) {
   out.end.r = s0.r + s0.T * dt;
+  out.end.T = s0.T;
   out.end.t = s0.t + dt;
   out.end.L = s0.L + dt * S0.n * S0.n;
   out.end.s = s0.s + dt * S0.n;
   out.endSample = S0;
+  out.valid = true;
+  out.evaluations = 0;
+  out.errorRatio = 0.0;
+}
+inline StepResult straightStep(const RayState& s0, const IndexSample& S0, double dt) {
+  StepResult out;
+  straightStepInto(s0, S0, dt, out);
   return out;
 }
 

@@ -478,17 +478,9 @@ class RayWalk {
       s.ev = Event::Surface;
     }
     if (!std::isnan(straightN)) {
-      // Homogeneous: straightStep's arithmetic, written in place (no evaluation of n).
-      RayState& e = s.res.end;
-      e.r = s.ev == Event::Surface ? s.hit.point : st.r + st.T * s.dt;
-      e.T = st.T;
-      e.t = st.t + s.dt;
-      e.L = st.L + s.dt * S.n * S.n;
-      e.s = st.s + s.dt * S.n;
-      s.res.endSample = S;
-      s.res.valid = true;
-      s.res.evaluations = 0;
-      s.res.errorRatio = 0;
+      // Homogeneous: the straight step written in place (no evaluation of n).
+      straightStepInto(st, S, s.dt, s.res);
+      if (s.ev == Event::Surface) s.res.end.r = s.hit.point;
       if (!finiteStep(s.res)) { finish(Termination::InvalidIndex); return Next::Stop; }
     } else {
       s.res = step(s.dt);
