@@ -57,9 +57,9 @@ Tracer::Tracer(World world, const Box& bounds, const TraceSettings& settings)
   // The distance field serves runs of plain steps, which only media of varying index take.
   bool varying = false;
   for (const MediumPtr& m : mWorld.media) {
-    varying = varying || !m || !isHomogeneous(*m);
     const auto* h = dynamic_cast<const HomogeneousMedium*>(m.get());
     mStraightIndex.push_back(h ? h->n() : NAN);
+    varying = varying || !h;
   }
   if (mWorld.geometry && mSettings.gating && mSettings.fastPath && mSettings.clearance && varying)
     mClearance = std::make_shared<ClearanceCache>();
@@ -299,6 +299,16 @@ class RayWalk {
   bool hasPending = false;
   /// The unit direction of the last surface decision, and the T made from it (NaN: none yet).
   Vec3 unitDir, unitT{NAN, NAN, NAN};
+
+  /// Medium `m`'s sample at the ray's point: a homogeneous one's without asking it.
+  bool sampleMedium(int m, IndexSample& out) const {
+    if (!std::isnan(straightIndex[m])) {
+      out.n = straightIndex[m];
+      out.D = Vec3();
+      return true;
+    }
+    return world.media[m]->sample(st.r, spec.wavelength, out);
+  }
 
   /// A step whose state is not finite (overflow at extreme scales) counts as meeting no index.
   StepResult step(double d) const {
@@ -789,10 +799,7 @@ class RayWalk {
     bool haveOther = false;
     if (obj.kind == SurfaceKind::Dielectric) {
       ++path.evaluations;
-      if (!std::isnan(straightIndex[other])) {
-        Sother.n = straightIndex[other];
-        Sother.D = Vec3();
-      } else if (!world.media[other]->sample(st.r, spec.wavelength, Sother)) {
+      if (!sampleMedium(other, Sother)) {
         if (cfg.record) record(path, st, S);
         finish(Termination::InvalidIndex);
         return Next::Stop;
@@ -820,7 +827,7 @@ class RayWalk {
     }
     if (cross && !haveOther) {
       ++path.evaluations;
-      if (!world.media[other]->sample(st.r, spec.wavelength, Sother)) stop = Termination::InvalidIndex;
+      if (!sampleMedium(other, Sother)) stop = Termination::InvalidIndex;
     }
     if (cfg.record) record(path, st, S, dec.event);
     if (stop != Termination::None) { finish(stop); return Next::Stop; }
