@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "grin/error.h"
+#include "grin/integrators.h"
 #include "grin/media/vdb.h"
 #include "grin/media/voxelize.h"
 #include "grin/scene.h"
@@ -216,6 +217,76 @@ TEST_CASE("vdb: the tricubic brick kernel agrees with the accessor route and kee
     REQUIRE(mx.eval(r, s));
     CHECK(s.D.y == 0.0);
     CHECK(s.D.z == 0.0);
+  }
+}
+
+TEST_CASE("vdb: a Sharma step evaluates its last stage and its end point together with the bits of one at a time", "[vdb]") {
+  // VdbMedium::transfer evaluates the last stage and the end point of a Sharma step in one call
+  // (side by side when both fall in one cell); a step through eval() takes them one at a time.
+  // Both must give the same step, bit for bit, in cells kept or made anew, across cell and
+  // block faces and in constant blocks.
+  const double h = 0.1;
+  VoxelizeOptions o;
+  o.region = {{-1.2, -1.2, -1.2}, {1.2, 1.2, 1.2}};
+  o.voxelSize = h;
+  o.background = 1.5;
+  auto g = voxelize([](const Vec3& r, double& n) {
+    n = 1.5 + 0.1 * std::sin(3 * r.x) * std::cos(2 * r.y) + 0.05 * r.z * r.z + 0.02 * r.x * r.y * r.z;
+    return true;
+  }, o);
+  std::uint64_t state = 777;
+  auto uniform = [&state] {
+    state = state * 6364136223846793005ull + 1442695040888963407ull;
+    return double(state >> 11) * (1.0 / 9007199254740992.0);
+  };
+  for (VdbInterpolation interp : {VdbInterpolation::Tricubic, VdbInterpolation::Trilinear}) {
+    VdbMedium m(g, interp);
+    const StepSpec spec;  // Sharma
+    auto single = [&m](const Vec3& r, IndexSample& S) { return m.eval(r, S); };
+    int together = 0, steps = 0;
+    for (int i = 0; i < 3000; ++i) {
+      // From well inside the grid to past its edge (constant background blocks), steps from a
+      // hundredth of a voxel to three voxels.
+      RayState s;
+      s.r = Vec3(-1.4 + 2.8 * uniform(), -1.4 + 2.8 * uniform(), -1.4 + 2.8 * uniform());
+      IndexSample S;
+      REQUIRE(m.sample(s.r, 550, S));
+      s.T = normalize(Vec3(uniform() - 0.5, uniform() - 0.5, uniform() - 0.5)) * S.n;
+      const double dt = h * std::pow(10.0, -2 + 2.5 * uniform()) / S.n;
+      for (int k = 0; k < 4; ++k, ++steps) {
+        const StepResult a = m.transfer(s, S, dt, spec);
+        const StepResult b = stepSharma(single, s, S, dt);
+        REQUIRE(a.valid == b.valid);
+        REQUIRE(a.evaluations == b.evaluations);
+        REQUIRE(a.end.r.x == b.end.r.x);
+        REQUIRE(a.end.r.y == b.end.r.y);
+        REQUIRE(a.end.r.z == b.end.r.z);
+        REQUIRE(a.end.T.x == b.end.T.x);
+        REQUIRE(a.end.T.y == b.end.T.y);
+        REQUIRE(a.end.T.z == b.end.T.z);
+        REQUIRE(a.end.L == b.end.L);
+        REQUIRE(a.end.s == b.end.s);
+        REQUIRE(a.endSample.n == b.endSample.n);
+        REQUIRE(a.endSample.D.x == b.endSample.D.x);
+        REQUIRE(a.endSample.D.y == b.endSample.D.y);
+        REQUIRE(a.endSample.D.z == b.endSample.D.z);
+        // The last stage and the end point in one cell (the side-by-side case).
+        const Vec3 A = S.D * dt;
+        IndexSample S2;
+        REQUIRE(m.eval(s.r + s.T * (0.5 * dt) + A * (0.125 * dt), S2));
+        const Vec3 B = S2.D * dt;
+        const Vec3 r3 = (s.r + s.T * dt + B * (0.5 * dt)) / h, re = a.end.r / h;
+        if (std::floor(r3.x) == std::floor(re.x) && std::floor(r3.y) == std::floor(re.y) &&
+            std::floor(r3.z) == std::floor(re.z) && std::fabs(re.x) < 12 && std::fabs(re.y) < 12 &&
+            std::fabs(re.z) < 12)
+          ++together;
+        s = a.end;
+        S = a.endSample;
+      }
+    }
+    INFO(interpolationName(interp) << ": " << together << " of " << steps << " steps with both in one cell");
+    CHECK(together > steps / 2);
+    CHECK(together < steps);
   }
 }
 

@@ -22,6 +22,16 @@
 namespace grin {
 namespace detail {
 
+/// An evaluator with `int pair(ra, Sa, rb, Sb)`: two points that do not depend on each other
+/// in one call (bit 0: the first's result, bit 1: the second's), each with the bits a call of
+/// its own gives it, so that their arithmetic runs side by side.
+template <class F, class = void>
+struct HasPairEval : std::false_type {};
+template <class F>
+struct HasPairEval<F, std::void_t<decltype(std::declval<const F&>().pair(
+                          std::declval<const Vec3&>(), std::declval<IndexSample&>(),
+                          std::declval<const Vec3&>(), std::declval<IndexSample&>()))>> : std::true_type {};
+
 /// Fills the end sample of a step and counts its evaluation.
 template <class Eval>
 GRIN_INLINE void finishStep(const Eval& f, StepResult& out) {
@@ -57,14 +67,28 @@ GRIN_INLINE void stepSharmaInto(const Eval& f, const RayState& s0, const IndexSa
   out.evaluations = 2;
   if (!f(s0.r + s0.T * (0.5 * h) + A * (0.125 * h), S2)) { out.valid = false; return; }
   const Vec3 B = S2.D * h;
-  if (!f(s0.r + s0.T * h + B * (0.5 * h), S3)) { out.valid = false; return; }
+  if constexpr (detail::HasPairEval<Eval>::value) {
+    // The end point needs A and B only: the last stage and the end sample in one call.
+    const Vec3 rEnd = s0.r + (s0.T + (A + 2.0 * B) * (1.0 / 6.0)) * h;
+    IndexSample Se;
+    const int ok = f.pair(s0.r + s0.T * h + B * (0.5 * h), S3, rEnd, Se);
+    if (!(ok & 1)) { out.valid = false; return; }
+    out.end.r = rEnd;
+    out.endSample = Se;
+    ++out.evaluations;
+    if (!(ok & 2)) out.valid = false;
+  } else {
+    // The end point after the last stage: computed before it, the analytic fiber's fast path
+    // (grin bench limits, trace_fast_path) ran at 22.5 M steps/s instead of 32.6.
+    if (!f(s0.r + s0.T * h + B * (0.5 * h), S3)) { out.valid = false; return; }
+    out.end.r = s0.r + (s0.T + (A + 2.0 * B) * (1.0 / 6.0)) * h;
+  }
   const Vec3 C = S3.D * h;
-  out.end.r = s0.r + (s0.T + (A + 2.0 * B) * (1.0 / 6.0)) * h;
   out.end.T = s0.T + (A + 4.0 * B + C) * (1.0 / 6.0);
   out.end.t = s0.t + h;
   out.end.L = s0.L + h / 6.0 * (S0.n * S0.n + 4.0 * S2.n * S2.n + S3.n * S3.n);
   out.end.s = s0.s + h / 6.0 * (S0.n + 4.0 * S2.n + S3.n);
-  detail::finishStep(f, out);
+  if constexpr (!detail::HasPairEval<Eval>::value) detail::finishStep(f, out);
 }
 
 /// Classic fourth-order Runge-Kutta on the first-order system y = (r, T), y' = (T, D(r)).

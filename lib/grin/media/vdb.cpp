@@ -576,34 +576,99 @@ void tricubicCell(const float* b, VdbMedium::BlockRef& ref) {
   ref.v0 = v0;
 }
 
-/// n and grad n from the cell's polynomial at fraction (tx, ty, tz): Horner in ty, then in tx,
-/// with the derivatives alongside, in float 4-vectors (SSE); the z lanes contracted with the
-/// Catmull-Rom weights of tz and, for d/dz, their derivatives in difference form (a field that
-/// does not vary along an axis gets exactly zero gradient there). The float arithmetic errs by
-/// ~1e-7 of the stencil's variation (about 1e-10 in n), far below the float storage's own ~1e-7
-/// of n.
+/// The z weights of one point: Catmull-Rom's at tz, and those of d/dz in difference form.
+struct ZWeights {
+  F4 w;
+  float e[3];
+};
+__attribute__((always_inline)) inline ZWeights zWeights(double tz) {
+  float wz[4], dz[4];
+  catmullRomF(float(tz), wz, dz);
+  ZWeights z;
+  z.w = F4{wz[0], wz[1], wz[2], wz[3]};
+  z.e[0] = -dz[0];
+  z.e[1] = dz[2] + dz[3];
+  z.e[2] = dz[3];
+  return z;
+}
+
+/// The cell's polynomial contracted in ty, then tx, for one point (V = F4: x, y splat over the
+/// lanes) or two side by side (V = F4x2), with the derivatives alongside. Each cubic is taken as
+/// (c0 + c1 t) + t^2 (c2 + c3 t) (Estrin's form: the evaluation is latency-bound, and this is two
+/// multiply-add deep where Horner's rule is three). Lane by lane the same operations in the same
+/// order for either width, so that two points at once give the bits of each alone.
+template <class V>
+struct CellRows {
+  V N, GX, GY;  ///< along the stencil's z lanes: the value, d/dtx and d/dty
+};
+/// Two points' four lanes side by side, as two four-lane vectors (eight-lane vectors, not
+/// native to SSE2, measured slower: the compiler builds them through memory).
+struct F4x2 {
+  F4 lo, hi;
+};
+__attribute__((always_inline)) inline F4x2 operator+(F4x2 a, F4x2 b) { return {a.lo + b.lo, a.hi + b.hi}; }
+__attribute__((always_inline)) inline F4x2 operator*(F4x2 a, F4x2 b) { return {a.lo * b.lo, a.hi * b.hi}; }
+__attribute__((always_inline)) inline F4x2 operator*(float s, F4x2 a) { return {s * a.lo, s * a.hi}; }
+__attribute__((always_inline)) inline F4 low4(F4x2 v) { return v.lo; }
+__attribute__((always_inline)) inline F4 high4(F4x2 v) { return v.hi; }
+
+template <class V>
+__attribute__((always_inline)) inline V cellCoefficient(const F4& k);
+template <>
+__attribute__((always_inline)) inline F4x2 cellCoefficient<F4x2>(const F4& k) { return {k, k}; }
+template <>
+__attribute__((always_inline)) inline F4 cellCoefficient<F4>(const F4& k) { return k; }
+template <class V>
+__attribute__((always_inline)) inline CellRows<V> cellRows(const VdbMedium::BlockRef& c, V x, V y) {
+  const V x2 = x * x, y2 = y * y;
+  V P[4], PY[4];
+  for (int a = 0; a < 4; ++a) {
+    const V k0 = cellCoefficient<V>(c.K[a][0]), k1 = cellCoefficient<V>(c.K[a][1]);
+    const V k2 = cellCoefficient<V>(c.K[a][2]), k3 = cellCoefficient<V>(c.K[a][3]);
+    P[a] = (k0 + k1 * y) + y2 * (k2 + k3 * y);
+    PY[a] = (k1 + (2.0f * k2) * y) + y2 * (3.0f * k3);
+  }
+  return {(P[0] + P[1] * x) + x2 * (P[2] + P[3] * x), (P[1] + (2.0f * P[2]) * x) + x2 * (3.0f * P[3]),
+          (PY[0] + PY[1] * x) + x2 * (PY[2] + PY[3] * x)};
+}
+
+/// n and grad n of one point from its rows: the z lanes contracted with the Catmull-Rom weights
+/// of tz and, for d/dz, their derivatives in difference form (a field that does not vary along
+/// an axis gets exactly zero gradient there).
+__attribute__((always_inline)) inline bool cellSample(F4 N, F4 GX, F4 GY, const ZWeights& z, float v0,
+                                                     double reference, double invH, IndexSample& out) {
+  const double n = reference + (double(v0) + double(sum4(N * z.w)));
+  const float gz = z.e[0] * (N[1] - N[0]) + z.e[1] * (N[2] - N[1]) + z.e[2] * (N[3] - N[2]);
+  out.n = n;
+  out.setGradient(Vec3(sum4(GX * z.w), sum4(GY * z.w), gz) * invH);
+  return n > 0;
+}
+
+/// n and grad n from the cell's polynomial at fraction (tx, ty, tz), in float vectors (SSE).
+/// The float arithmetic errs by ~1e-7 of the stencil's variation (about 1e-10 in n), far below
+/// the float storage's own ~1e-7 of n.
 __attribute__((always_inline)) inline bool tricubicEval(const VdbMedium::BlockRef& c, double tx, double ty,
                                                        double tz, double reference, double invH,
                                                        IndexSample& out) {
-  const float x = float(tx), y = float(ty), x3 = 3 * x, y3 = 3 * y;
-  float wz[4], dz[4];
-  catmullRomF(float(tz), wz, dz);
-  const float ez[3] = {-dz[0], dz[2] + dz[3], dz[3]};
-  F4 P[4], PY[4];
-  for (int a = 0; a < 4; ++a) {
-    const F4* k = c.K[a];
-    P[a] = ((k[3] * y + k[2]) * y + k[1]) * y + k[0];
-    PY[a] = (k[3] * y3 + 2.0f * k[2]) * y + k[1];
-  }
-  const F4 N = ((P[3] * x + P[2]) * x + P[1]) * x + P[0];
-  const F4 GX = (P[3] * x3 + 2.0f * P[2]) * x + P[1];
-  const F4 GY = ((PY[3] * x + PY[2]) * x + PY[1]) * x + PY[0];
-  const F4 WZ = {wz[0], wz[1], wz[2], wz[3]};
-  const double n = reference + (double(c.v0) + double(sum4(N * WZ)));
-  const float gz = ez[0] * (N[1] - N[0]) + ez[1] * (N[2] - N[1]) + ez[2] * (N[3] - N[2]);
-  out.n = n;
-  out.setGradient(Vec3(sum4(GX * WZ), sum4(GY * WZ), gz) * invH);
-  return n > 0;
+  const float x = float(tx), y = float(ty);
+  const ZWeights z = zWeights(tz);
+  const CellRows<F4> R = cellRows<F4>(c, F4{x, x, x, x}, F4{y, y, y, y});
+  return cellSample(R.N, R.GX, R.GY, z, c.v0, reference, invH, out);
+}
+
+/// tricubicEval at two points of the same cell at once, their arithmetic interleaved (two
+/// independent chains, where one point after the other is one long chain): each point's bits
+/// are those tricubicEval gives it. Returns bit 0: the first point's n > 0, bit 1: the second's.
+__attribute__((always_inline)) inline int tricubicEvalPair(const VdbMedium::BlockRef& c, const double (&ta)[3],
+                                                          const double (&tb)[3], double reference, double invH,
+                                                          IndexSample& a, IndexSample& b) {
+  const float xa = float(ta[0]), ya = float(ta[1]), xb = float(tb[0]), yb = float(tb[1]);
+  const ZWeights za = zWeights(ta[2]), zb = zWeights(tb[2]);
+  const CellRows<F4x2> R = cellRows<F4x2>(c, F4x2{F4{xa, xa, xa, xa}, F4{xb, xb, xb, xb}},
+                                          F4x2{F4{ya, ya, ya, ya}, F4{yb, yb, yb, yb}});
+  const bool okA = cellSample(low4(R.N), low4(R.GX), low4(R.GY), za, c.v0, reference, invH, a);
+  const bool okB = cellSample(high4(R.N), high4(R.GX), high4(R.GY), zb, c.v0, reference, invH, b);
+  return int(okA) | int(okB) << 1;
 }
 
 }  // namespace
@@ -623,6 +688,28 @@ void VdbMedium::lookupBlock(const openvdb::Coord& key, BlockRef& ref) const {
     ref.flags = nullptr;
     ref.value = mGrid->tree().getValue(key);
   }
+}
+
+template <class Ref>
+__attribute__((always_inline)) inline void VdbMedium::trilinearValues(int cx, int cy, int cz, const Ref& ref,
+                                                                      double (&v)[2][2][2]) const {
+  const float* b = ref.data + ((cx - ref.kx + 1) * kB + (cy - ref.ky + 1)) * kB + (cz - ref.kz + 1);
+  for (int i = 0; i < 2; ++i)
+    for (int j = 0; j < 2; ++j) {
+      const float* row = b + (i * kB + j) * kB;
+      v[i][j][0] = row[0];
+      v[i][j][1] = row[1];
+    }
+}
+
+template <class Ref>
+__attribute__((always_inline)) inline void VdbMedium::keepCell(int cx, int cy, int cz, Ref& ref) const {
+  const int lx = cx - ref.kx, ly = cy - ref.ky, lz = cz - ref.kz;
+  tricubicCell(ref.data + (lx * kB + ly) * kB + lz, ref);
+  ref.cellId = mId;
+  ref.cx = cx;
+  ref.cy = cy;
+  ref.cz = cz;
 }
 
 template <class Ref>
@@ -649,27 +736,61 @@ __attribute__((always_inline)) inline bool VdbMedium::evalIn(const Vec3& r, Inde
     out.D = Vec3();
     return true;
   }
-  const int lx = cx - kx, ly = cy - ky, lz = cz - kz;
   if (mInterp == VdbInterpolation::Trilinear) {
-    const float* b = ref.data + ((lx + 1) * kB + (ly + 1)) * kB + (lz + 1);
     double v[2][2][2];
-    for (int i = 0; i < 2; ++i)
-      for (int j = 0; j < 2; ++j) {
-        const float* row = b + (i * kB + j) * kB;
-        v[i][j][0] = row[0];
-        v[i][j][1] = row[1];
-      }
+    trilinearValues(cx, cy, cz, ref, v);
     return trilinearKernel(v, tx, ty, tz, mInvH, out, mRef);
   }
   // Tricubic: the stencil starts one voxel below the cell; its polynomial is made once for the
-  // cell and kept (tricubicCell), then evaluated (tricubicEval).
-  tricubicCell(ref.data + (lx * kB + ly) * kB + lz, ref);
-  ref.cellId = mId;
-  ref.cx = cx;
-  ref.cy = cy;
-  ref.cz = cz;
+  // cell and kept (keepCell), then evaluated (tricubicEval).
+  keepCell(cx, cy, cz, ref);
   return tricubicEval(ref, tx, ty, tz, mRef, mInvH, out);
 }
+
+template <class Ref>
+__attribute__((always_inline)) inline int VdbMedium::evalPair(const Vec3& ra, IndexSample& a, const Vec3& rb,
+                                                              IndexSample& b, Ref& ref) const {
+  const Vec3 pa = toIndex(ra), pb = toIndex(rb);
+  if (std::fabs(pa.x) < kFar && std::fabs(pa.y) < kFar && std::fabs(pa.z) < kFar && std::fabs(pb.x) < kFar &&
+      std::fabs(pb.y) < kFar && std::fabs(pb.z) < kFar) {
+    const double fa[3] = {floorNear(pa.x), floorNear(pa.y), floorNear(pa.z)};
+    const double fb[3] = {floorNear(pb.x), floorNear(pb.y), floorNear(pb.z)};
+    const int cx = int(fa[0]), cy = int(fa[1]), cz = int(fa[2]);
+    if (cx == int(fb[0]) && cy == int(fb[1]) && cz == int(fb[2])) {  // one cell
+      const double ta[3] = {pa.x - fa[0], pa.y - fa[1], pa.z - fa[2]};
+      const double tb[3] = {pb.x - fb[0], pb.y - fb[1], pb.z - fb[2]};
+      const bool tricubic = mInterp == VdbInterpolation::Tricubic;
+      if (tricubic && ref.cx == cx && ref.cy == cy && ref.cz == cz && ref.cellId == mId)
+        return tricubicEvalPair(ref, ta, tb, mRef, mInvH, a, b);
+      const int kx = cx & ~7, ky = cy & ~7, kz = cz & ~7;
+      if (ref.kx != kx || ref.ky != ky || ref.kz != kz || ref.id != mId)
+        lookupBlock(openvdb::Coord(kx, ky, kz), ref);
+      if (ref.data) {  // (a constant block: below, as evalIn takes it)
+        if (tricubic) {
+          keepCell(cx, cy, cz, ref);
+          return tricubicEvalPair(ref, ta, tb, mRef, mInvH, a, b);
+        }
+        double v[2][2][2];
+        trilinearValues(cx, cy, cz, ref, v);
+        const bool okA = trilinearKernel(v, ta[0], ta[1], ta[2], mInvH, a, mRef);
+        return int(okA) | int(trilinearKernel(v, tb[0], tb[1], tb[2], mInvH, b, mRef)) << 1;
+      }
+    }
+  }
+  // Apart, far or in a constant block: one after the other, each as evalIn takes it.
+  const bool okA = evalIn(ra, a, ref);
+  return int(okA) | int(evalIn(rb, b, ref)) << 1;
+}
+
+/// The evaluator the integrators call: one point, or two that do not depend on each other.
+struct VdbMedium::PointEval {
+  const VdbMedium* m;
+  BlockRef* ref;
+  GRIN_INLINE bool operator()(const Vec3& r, IndexSample& S) const { return m->evalIn(r, S, *ref); }
+  GRIN_INLINE int pair(const Vec3& ra, IndexSample& a, const Vec3& rb, IndexSample& b) const {
+    return m->evalPair(ra, a, rb, b, *ref);
+  }
+};
 
 bool VdbMedium::eval(const Vec3& r, IndexSample& out) const { return evalIn(r, out, tBlock); }
 
@@ -677,16 +798,14 @@ bool VdbMedium::sample(const Vec3& r, double, IndexSample& out) const { return e
 
 StepResult VdbMedium::transfer(const RayState& s0, const IndexSample& S0, double dt,
                                const StepSpec& spec) const {
-  BlockRef& ref = tBlock;  // one thread-local look-up a step
-  auto f = [this, &ref](const Vec3& r, IndexSample& S) GRIN_LAMBDA_INLINE { return evalIn(r, S, ref); };
+  const PointEval f{this, &tBlock};  // one thread-local look-up a step
   return stepWith(f, s0, S0, dt, spec);
 }
 
 std::int64_t VdbMedium::advance(RayState& st, IndexSample& S, const StepSpec& spec, const StepRun& run,
                                 std::int64_t& evaluations) const {
-  BlockRef& ref = tBlock;
   const double dt = run.dt, tol = spec.tolerance;
-  auto f = [this, &ref](const Vec3& r, IndexSample& s) GRIN_LAMBDA_INLINE { return evalIn(r, s, ref); };
+  const PointEval f{this, &tBlock};
   auto go = [&](const auto& step) GRIN_LAMBDA_INLINE {
     return advanceRun(*this, step, st, S, spec, run, evaluations);
   };

@@ -133,6 +133,16 @@ class VdbMedium final : public Medium {
   const Brick& brick(std::uint32_t slot, const openvdb::Coord& origin) const;
   void lookupBlock(const openvdb::Coord& key, BlockRef& ref) const;
   template <class Ref> bool evalIn(const Vec3& r, IndexSample& out, Ref& ref) const;
+  /// evalIn at two points (bit 0: the first's result, bit 1: the second's); two in one varying
+  /// cell are evaluated side by side (one polynomial or one set of voxel values), each with the
+  /// bits evalIn gives it.
+  template <class Ref>
+  int evalPair(const Vec3& ra, IndexSample& a, const Vec3& rb, IndexSample& b, Ref& ref) const;
+  struct PointEval;  // the integrators' evaluator (vdb.cpp)
+  /// Makes the tricubic polynomial of cell (cx, cy, cz), in the brick `ref` holds, the kept one.
+  template <class Ref> void keepCell(int cx, int cy, int cz, Ref& ref) const;
+  /// The trilinear kernel's 2x2x2 voxel values of cell (cx, cy, cz), from the brick `ref` holds.
+  template <class Ref> void trilinearValues(int cx, int cy, int cz, const Ref& ref, double (&v)[2][2][2]) const;
   double slowLevel(const openvdb::Coord& c, const Vec3& f) const;
   Vec3 toIndex(const Vec3& r) const { return (r - mOrigin) * mInvH; }
 
