@@ -290,6 +290,57 @@ TEST_CASE("vdb: a Sharma step evaluates its last stage and its end point togethe
   }
 }
 
+TEST_CASE("vdb: bricks are found by array in a compact grid and by hash in a spread one, with the same values", "[vdb]") {
+  // Two blobs of varying index: next to each other (the blocks' bounding box is small: an
+  // array), then 60 blocks apart on every axis (a box of 61^3 blocks for a few bricks: a hash).
+  // Either way an evaluation equals the accessor route's, and points between the blobs read
+  // the background.
+  const double h = 0.1;
+  for (const double apart : {1.0, 48.0}) {
+    auto blob = [](const Vec3& r, const Vec3& c) {
+      const double d2 = norm2(r - c);
+      return d2 < 0.25 ? 0.05 * (1 - d2 / 0.25) * (1 - d2 / 0.25) : 0.0;
+    };
+    const Vec3 c1(0.3, 0.3, 0.3), c2 = c1 + Vec3(apart, apart, apart);
+    auto g = openvdb::FloatGrid::create(1.4f);
+    g->setTransform(openvdb::math::Transform::createLinearTransform(h));
+    auto acc = g->getAccessor();
+    for (const Vec3& c : {c1, c2})
+      for (int i = -8; i <= 8; ++i)
+        for (int j = -8; j <= 8; ++j)
+          for (int k = -8; k <= 8; ++k) {
+            const openvdb::Coord q(int(std::lround(c.x / h)) + i, int(std::lround(c.y / h)) + j,
+                                   int(std::lround(c.z / h)) + k);
+            const Vec3 r(q.x() * h, q.y() * h, q.z() * h);
+            acc.setValue(q, float(1.4 + blob(r, c1) + blob(r, c2)));
+          }
+    VdbMedium m(g, VdbInterpolation::Tricubic);
+    INFO("blobs " << apart << " mm apart: " << m.brickCount() << " bricks, array of "
+                  << m.blockArrayEntries());
+    if (apart < 10)
+      CHECK(m.blockArrayEntries() > 0);
+    else
+      CHECK(m.blockArrayEntries() == 0);
+    std::uint64_t state = 99;
+    auto uniform = [&state] {
+      state = state * 6364136223846793005ull + 1442695040888963407ull;
+      return double(state >> 11) * (1.0 / 9007199254740992.0);
+    };
+    for (int i = 0; i < 2000; ++i) {
+      const Vec3& c = (i % 2) ? c2 : c1;
+      const Vec3 r = c + Vec3(uniform() - 0.5, uniform() - 0.5, uniform() - 0.5) * 1.2;
+      IndexSample a, b;
+      REQUIRE(m.eval(r, a));
+      REQUIRE(m.evalByAccessor(r, b));
+      CHECK(std::fabs(a.n - b.n) < 1e-7);
+      CHECK(norm(a.grad() - b.grad()) < 2e-6);
+    }
+    IndexSample mid;
+    REQUIRE(m.eval((c1 + c2) * 0.5 + Vec3(0.01, 0.02, 0.03), mid));
+    if (apart > 10) CHECK(mid.n == Approx(1.4).epsilon(1e-7));
+  }
+}
+
 // The measured orders (least-squares slopes; documented in docs/vdb.md), voxels by sqrt 2:
 //  fiber (smooth index), h 0.1 .. 0.025 mm: trilinear 1.47, tricubic 2.91. Catmull-Rom reproduces quadratics, so
 //    n is O(h^3) and the ray follows at order ~3; trilinear's gradient is O(h) pointwise, its

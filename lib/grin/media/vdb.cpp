@@ -470,10 +470,31 @@ void VdbMedium::indexBricks() {
   mSlots.reset(new std::atomic<const Brick*>[n]);
   mBrickIndex.reserve(n);
   std::uint32_t slot = 0;
+  int lo[3] = {INT_MAX, INT_MAX, INT_MAX}, hi[3] = {INT_MIN, INT_MIN, INT_MIN};
   for (auto leaf = mMask->tree().cbeginLeaf(); leaf; ++leaf, ++slot) {
     mSlots[slot].store(nullptr, std::memory_order_relaxed);
     const openvdb::Coord o = leaf->origin();
     mBrickIndex.emplace(blockKey(o.x(), o.y(), o.z()), slot);
+    for (int a = 0; a < 3; ++a) {
+      lo[a] = std::min(lo[a], o[a] >> 3);
+      hi[a] = std::max(hi[a], o[a] >> 3);
+    }
+  }
+  // The same index as an array over the blocks' bounding box, where that is small (at most 16
+  // slots a brick, beyond a floor of 64 Ki): one multiply-add a look-up instead of a hash.
+  if (n == 0) return;
+  std::uint64_t cells = 1;
+  for (int a = 0; a < 3; ++a) cells *= std::uint64_t(std::int64_t(hi[a]) - lo[a] + 1);
+  if (cells > std::max<std::uint64_t>(16 * std::uint64_t(n), 1u << 16)) return;
+  for (int a = 0; a < 3; ++a) {
+    mDenseMin[a] = lo[a];
+    mDenseDim[a] = hi[a] - lo[a] + 1;
+  }
+  mDenseSlots.assign(cells, kNoSlot);
+  slot = 0;
+  for (auto leaf = mMask->tree().cbeginLeaf(); leaf; ++leaf, ++slot) {
+    const openvdb::Coord o = leaf->origin();
+    mDenseSlots[denseIndex(o.x() >> 3, o.y() >> 3, o.z() >> 3)] = slot;
   }
 }
 
@@ -541,7 +562,7 @@ const VdbMedium::Brick& VdbMedium::brick(std::uint32_t slot, const openvdb::Coor
 std::size_t VdbMedium::brickBytes() const {
   return bricksBuilt() * sizeof(Brick) + mBrickIndex.size() * sizeof(std::atomic<const Brick*>) +
          mBrickIndex.size() * (sizeof(std::uint64_t) + sizeof(std::uint32_t) + 2 * sizeof(void*)) +
-         mBrickIndex.bucket_count() * sizeof(void*);
+         mBrickIndex.bucket_count() * sizeof(void*) + mDenseSlots.size() * sizeof(std::uint32_t);
 }
 
 namespace {
@@ -678,9 +699,18 @@ void VdbMedium::lookupBlock(const openvdb::Coord& key, BlockRef& ref) const {
   ref.kx = key.x();
   ref.ky = key.y();
   ref.kz = key.z();
-  const auto it = mBrickIndex.find(blockKey(key.x(), key.y(), key.z()));
-  if (it != mBrickIndex.end()) {
-    const Brick& b = brick(it->second, key);
+  std::uint32_t slot = kNoSlot;
+  if (!mDenseSlots.empty()) {
+    const int bx = key.x() >> 3, by = key.y() >> 3, bz = key.z() >> 3;
+    if (unsigned(bx - mDenseMin[0]) < unsigned(mDenseDim[0]) && unsigned(by - mDenseMin[1]) < unsigned(mDenseDim[1]) &&
+        unsigned(bz - mDenseMin[2]) < unsigned(mDenseDim[2]))
+      slot = mDenseSlots[denseIndex(bx, by, bz)];
+  } else {
+    const auto it = mBrickIndex.find(blockKey(key.x(), key.y(), key.z()));
+    if (it != mBrickIndex.end()) slot = it->second;
+  }
+  if (slot != kNoSlot) {
+    const Brick& b = brick(slot, key);
     ref.data = b.v;
     ref.flags = b.f;
   } else {  // no varying cell in the block: one constant index

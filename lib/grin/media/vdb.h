@@ -118,6 +118,9 @@ class VdbMedium final : public Medium {
   /// Blocks that may get a brick (those holding a varying cell), and those built so far.
   std::size_t brickCount() const { return mBrickIndex.size(); }
   std::size_t bricksBuilt() const { return mBuilt.load(std::memory_order_relaxed); }
+  /// Entries of the array that finds a block's brick (0: the grid's blocks spread too far for
+  /// one, and a hash finds them).
+  std::size_t blockArrayEntries() const { return mDenseSlots.size(); }
 
   /// Brick geometry: values for block voxels -1 .. 9 per axis, flags for cells -1 .. 8.
   static constexpr int kB = 11, kBrick = kB * kB * kB, kF = 10, kFlags = kF * kF * kF;
@@ -155,6 +158,15 @@ class VdbMedium final : public Medium {
   double mRef = 0;       ///< n = mRef + stored value
   openvdb::CoordBBox mMaskBox;  ///< bounding box of the varying cells (empty: none)
   std::unordered_map<std::uint64_t, std::uint32_t> mBrickIndex;  ///< block key -> slot
+  /// The same as an array over the blocks' bounding box (empty where that would be large):
+  /// slot of block (bx, by, bz) (origin / 8), or kNoSlot.
+  std::vector<std::uint32_t> mDenseSlots;
+  int mDenseMin[3] = {0, 0, 0}, mDenseDim[3] = {0, 0, 0};
+  static constexpr std::uint32_t kNoSlot = 0xffffffffu;
+  std::size_t denseIndex(int bx, int by, int bz) const {
+    return (std::size_t(bx - mDenseMin[0]) * std::size_t(mDenseDim[1]) + std::size_t(by - mDenseMin[1])) *
+               std::size_t(mDenseDim[2]) + std::size_t(bz - mDenseMin[2]);
+  }
   /// Bricks, built on first use by whichever thread needs one (so memory follows the blocks
   /// that rays visit), published with compare-and-swap; read only after that.
   std::unique_ptr<std::atomic<const Brick*>[]> mSlots;
