@@ -18,6 +18,7 @@
 #include "grin/media/analytic.h"
 #include "grin/media/vdb.h"
 #include "grin/media/voxelize.h"
+#include "grid_steps.h"
 #include "old_api.h"
 
 namespace {
@@ -37,15 +38,11 @@ int main(int argc, char** argv) {
   openvdb::initialize();
   const int slices = argc > 1 ? std::atoi(argv[1]) : 30, rays = argc > 2 ? std::atoi(argv[2]) : 20;
   const bool trilinear = argc > 3 && std::string(argv[3]) == "trilinear";
-  // The grid of grin bench limits' grid_steps: the clad fiber at h = 0.02 mm, and its ray.
-  const double n0 = 1.5, g = std::sqrt((1 - (1.45 * 1.45) / (n0 * n0)) / 0.25), pitch = 2 * M_PI / g;
+  // The grid of grin bench limits' grid_steps (bench/grid_steps.h): the clad fiber at h = 0.02
+  // mm, and its ray.
+  const double n0 = apps::kCladFiberN0, g = apps::cladFiberG(), pitch = 2 * M_PI / g;
   auto fiber = std::make_shared<ParabolicMedium>(n0, g, Vec3(), Vec3(0, 0, 1));
-  VoxelizeOptions vo;
-  vo.region = {{-0.7, -0.7, -0.3}, {0.7, 0.7, pitch + 0.3}};
-  vo.voxelSize = 0.02;
-  vo.background = 1.45;
-  vo.minIndex = 1.45;
-  auto grid = voxelize(*fiber, vo);
+  auto grid = voxelize(*fiber, apps::cladFiberVoxels(0.02));
   auto m = std::make_shared<VdbMedium>(grid, trilinear ? VdbInterpolation::Trilinear : VdbInterpolation::Tricubic);
   void* old = oldMake(grid, trilinear);
   const int nsteps = 2000;

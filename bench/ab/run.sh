@@ -22,6 +22,7 @@ done
 g++ "${flags[@]}" -Dgrin=grin_old -I"$work/lib" -I"$here" -c "$here/old_api.cpp" -o "$work/old_api.o"
 g++ "${flags[@]}" -c "$here/old_stub.cpp" -o "$work/old_stub.o"
 g++ -shared -o "$work/libgrin_old.so" "${objs[@]}" "$work/old_api.o" "$work/old_stub.o" -lopenvdb -ltbb -lImath-3_1
-g++ "${flags[@]}" -I"$root/lib" -I"$here" "$here/ab.cpp" -o "$work/ab" -L"$root/build/lib" -lgrin_core \
-  -L"$work" -lgrin_old -lopenvdb -ltbb -Wl,-rpath,"$root/build/lib:$work"
+g++ "${flags[@]}" -I"$root/lib" -I"$here" -I"$root/bench" "$here/ab.cpp" "$root/bench/grid_steps.cpp" -o "$work/ab" \
+  -L"$root/build/lib" -lgrin_core \
+  -L"$work" -lgrin_old -lopenvdb -ltbb -lImath-3_1 -Wl,-rpath,"$root/build/lib:$work"
 "$work/ab" "${2:-30}" "${3:-20}" "${4:-tricubic}"
