@@ -68,6 +68,15 @@ double GridStepResult::rate(const std::string& key) const {
 
 double cladFiberG() { return std::sqrt((1 - (1.45 * 1.45) / (kCladFiberN0 * kCladFiberN0)) / 0.25); }
 
+GridStepRay gridStepRay(const Medium& fiber) {
+  GridStepRay ray;
+  ray.dt = 2 * M_PI / cladFiberG() / ray.steps / kCladFiberN0;
+  ray.s0.r = Vec3(0.2, 0.05, 0.1);
+  fiber.sample(ray.s0.r, 550, ray.S0);
+  ray.s0.T = normalize(Vec3(0.03, 0.1, 1)) * ray.S0.n;
+  return ray;
+}
+
 VoxelizeOptions cladFiberVoxels(double h) {
   const double pitch = 2 * M_PI / cladFiberG();
   VoxelizeOptions vo;
@@ -81,7 +90,7 @@ VoxelizeOptions cladFiberVoxels(double h) {
 GridStepResult measureGridSteps(const GridStepOptions& o) {
   openvdb::initialize();
   GridStepResult res;
-  const double h = 0.02, g = fiberG(), pitch = 2 * M_PI / g;
+  const double h = 0.02, g = fiberG();
   auto fiber = std::make_shared<ParabolicMedium>(kN0, g, Vec3(), Vec3(0, 0, 1));
   const VoxelizeOptions vo = cladFiberVoxels(h);
   const auto t0 = std::chrono::steady_clock::now();
@@ -108,18 +117,16 @@ GridStepResult measureGridSteps(const GridStepOptions& o) {
   auto tricS = std::make_shared<StoredGradientMedium>(tric, grad4);
   auto trilS = std::make_shared<StoredGradientMedium>(tril, grad2);
 
-  const int nsteps = 2000;
-  const double dt = pitch / nsteps / kN0;
+  const GridStepRay ray = gridStepRay(*fiber);
+  const int nsteps = ray.steps;
+  const double dt = ray.dt;
+  const RayState s0 = ray.s0;
+  const IndexSample S0 = ray.S0;
   res.voxelSize = h;
   res.activeVoxels = grid->activeVoxelCount();
   res.stepsPerRay = nsteps;
   res.dt = dt;
   res.rounds = std::max(1, o.rounds);
-  RayState s0;
-  s0.r = Vec3(0.2, 0.05, 0.1);
-  IndexSample S0;
-  fiber->sample(s0.r, 550, S0);
-  s0.T = normalize(Vec3(0.03, 0.1, 1)) * S0.n;
   const StepSpec spec;
 
   // The plain path's samplers (accessors outlive the samplers, which keep references to them).

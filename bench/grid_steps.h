@@ -23,6 +23,7 @@
 #include <nlohmann/json.hpp>
 
 #include "grin/media/voxelize.h"
+#include "grin/medium.h"
 #include "grin/vec3.h"
 
 namespace grin::apps {
@@ -33,6 +34,15 @@ namespace grin::apps {
 constexpr double kCladFiberN0 = 1.5;
 double cladFiberG();
 VoxelizeOptions cladFiberVoxels(double h);
+/// The comparison's ray in `fiber` (the clad fiber's medium): from r = (0.2, 0.05, 0.1) along
+/// (0.03, 0.1, 1), 2000 Sharma steps of dt = pitch / 2000 / n0, about one pitch.
+struct GridStepRay {
+  RayState s0;
+  IndexSample S0;
+  int steps = 2000;
+  double dt = 0;
+};
+GridStepRay gridStepRay(const Medium& fiber);
 
 struct GridStepRow {
   std::string key;    ///< JSON key: "vdb_tricubic", "openvdb_box_sampler", ...

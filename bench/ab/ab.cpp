@@ -6,7 +6,6 @@
 // (this tree's library) step the same ray on the same grid in turns of `rays` rays, and the
 // ratio is taken slice by slice: both sides of a slice see the same machine.
 #include <algorithm>
-#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <memory>
@@ -14,12 +13,12 @@
 #include <time.h>
 #include <vector>
 
-#include "grin/integrators.h"
 #include "grin/media/analytic.h"
 #include "grin/media/vdb.h"
 #include "grin/media/voxelize.h"
 #include "grid_steps.h"
 #include "old_api.h"
+#include "rays.h"
 
 namespace {
 double cpuSeconds() {
@@ -38,36 +37,19 @@ int main(int argc, char** argv) {
   openvdb::initialize();
   const int slices = argc > 1 ? std::atoi(argv[1]) : 30, rays = argc > 2 ? std::atoi(argv[2]) : 20;
   const bool trilinear = argc > 3 && std::string(argv[3]) == "trilinear";
-  // The grid of grin bench limits' grid_steps (bench/grid_steps.h): the clad fiber at h = 0.02
-  // mm, and its ray.
-  const double n0 = apps::kCladFiberN0, g = apps::cladFiberG(), pitch = 2 * M_PI / g;
-  auto fiber = std::make_shared<ParabolicMedium>(n0, g, Vec3(), Vec3(0, 0, 1));
+  // The grid and the ray of grin bench limits' grid_steps (bench/grid_steps.h): the clad fiber
+  // at h = 0.02 mm.
+  auto fiber = std::make_shared<ParabolicMedium>(apps::kCladFiberN0, apps::cladFiberG(), Vec3(), Vec3(0, 0, 1));
   auto grid = voxelize(*fiber, apps::cladFiberVoxels(0.02));
   auto m = std::make_shared<VdbMedium>(grid, trilinear ? VdbInterpolation::Trilinear : VdbInterpolation::Tricubic);
   void* old = oldMake(grid, trilinear);
-  const int nsteps = 2000;
-  const double dt = pitch / nsteps / n0;
-  RayState s0;
-  s0.r = Vec3(0.2, 0.05, 0.1);
-  IndexSample S0;
-  fiber->sample(s0.r, 550, S0);
-  s0.T = normalize(Vec3(0.03, 0.1, 1)) * S0.n;
-  const StepSpec spec;
+  const apps::GridStepRay ray = apps::gridStepRay(*fiber);
   Vec3 endNew;
   double endOld[3];
-  auto runNew = [&](int nr) {
-    for (int k = 0; k < nr; ++k) {
-      RayState s = s0;
-      IndexSample S = S0;
-      for (int i = 0; i < nsteps; ++i) {
-        const StepResult r = m->transfer(s, S, dt, spec);
-        s = r.end;
-        S = r.endSample;
-      }
-      endNew = s.r;
-    }
+  auto runNew = [&](int nr) { endNew = stepRays(*m, nr, ray.steps, ray.dt, ray.s0, ray.S0); };
+  auto runOld = [&](int nr) {
+    oldRun(old, nr, ray.steps, ray.dt, &ray.s0.r.x, &ray.s0.T.x, ray.S0.n, &ray.S0.D.x, endOld);
   };
-  auto runOld = [&](int nr) { oldRun(old, nr, nsteps, dt, &s0.r.x, &s0.T.x, S0.n, &S0.D.x, endOld); };
   runNew(1);
   runOld(1);
   std::vector<double> rateNew, rateOld, ratio;
@@ -77,14 +59,14 @@ int main(int argc, char** argv) {
     const double t1 = cpuSeconds();
     runNew(rays);
     const double t2 = cpuSeconds();
-    rateOld.push_back(rays * nsteps / (t1 - t0) * 1e-6);
-    rateNew.push_back(rays * nsteps / (t2 - t1) * 1e-6);
+    rateOld.push_back(rays * ray.steps / (t1 - t0) * 1e-6);
+    rateNew.push_back(rays * ray.steps / (t2 - t1) * 1e-6);
     ratio.push_back(rateNew.back() / rateOld.back());
   }
   const bool same = endOld[0] == endNew.x && endOld[1] == endNew.y && endOld[2] == endNew.z;
   std::printf("%s, %d slices of %d rays of %d steps: old %.3f, new %.3f M steps/s (medians); new/old %.3f "
               "(median of the slices; min %.3f, max %.3f); end points %s\n",
-              trilinear ? "trilinear" : "tricubic", slices, rays, nsteps, median(rateOld), median(rateNew),
+              trilinear ? "trilinear" : "tricubic", slices, rays, ray.steps, median(rateOld), median(rateNew),
               median(ratio), *std::min_element(ratio.begin(), ratio.end()),
               *std::max_element(ratio.begin(), ratio.end()), same ? "bit for bit equal" : "differ");
   return 0;

@@ -471,13 +471,16 @@ void VdbMedium::indexBricks() {
   mBrickIndex.reserve(n);
   std::uint32_t slot = 0;
   int lo[3] = {INT_MAX, INT_MAX, INT_MAX}, hi[3] = {INT_MIN, INT_MIN, INT_MIN};
+  std::vector<openvdb::Coord> blocks;  // (origin / 8) of slot i
+  blocks.reserve(n);
   for (auto leaf = mMask->tree().cbeginLeaf(); leaf; ++leaf, ++slot) {
     mSlots[slot].store(nullptr, std::memory_order_relaxed);
     const openvdb::Coord o = leaf->origin();
     mBrickIndex.emplace(blockKey(o.x(), o.y(), o.z()), slot);
+    blocks.emplace_back(o.x() >> 3, o.y() >> 3, o.z() >> 3);
     for (int a = 0; a < 3; ++a) {
-      lo[a] = std::min(lo[a], o[a] >> 3);
-      hi[a] = std::max(hi[a], o[a] >> 3);
+      lo[a] = std::min(lo[a], blocks.back()[a]);
+      hi[a] = std::max(hi[a], blocks.back()[a]);
     }
   }
   // The same index as an array over the blocks' bounding box, where that is small (at most 16
@@ -491,11 +494,8 @@ void VdbMedium::indexBricks() {
     mDenseDim[a] = hi[a] - lo[a] + 1;
   }
   mDenseSlots.assign(cells, kNoSlot);
-  slot = 0;
-  for (auto leaf = mMask->tree().cbeginLeaf(); leaf; ++leaf, ++slot) {
-    const openvdb::Coord o = leaf->origin();
-    mDenseSlots[denseIndex(o.x() >> 3, o.y() >> 3, o.z() >> 3)] = slot;
-  }
+  for (std::uint32_t i = 0; i < blocks.size(); ++i)
+    mDenseSlots[denseIndex(blocks[i].x(), blocks[i].y(), blocks[i].z())] = i;
 }
 
 const VdbMedium::Brick& VdbMedium::brick(std::uint32_t slot, const openvdb::Coord& o) const {
@@ -721,6 +721,17 @@ void VdbMedium::lookupBlock(const openvdb::Coord& key, BlockRef& ref) const {
 }
 
 template <class Ref>
+__attribute__((always_inline)) inline void VdbMedium::holdBlock(int cx, int cy, int cz, Ref& ref) const {
+  const int kx = cx & ~7, ky = cy & ~7, kz = cz & ~7;
+  if (ref.kx != kx || ref.ky != ky || ref.kz != kz || ref.id != mId) lookupBlock(openvdb::Coord(kx, ky, kz), ref);
+}
+
+template <class Ref>
+__attribute__((always_inline)) inline bool VdbMedium::keepsCell(int cx, int cy, int cz, const Ref& ref) const {
+  return ref.cx == cx && ref.cy == cy && ref.cz == cz && ref.cellId == mId;
+}
+
+template <class Ref>
 __attribute__((always_inline)) inline void VdbMedium::trilinearValues(int cx, int cy, int cz, const Ref& ref,
                                                                       double (&v)[2][2][2]) const {
   const float* b = ref.data + ((cx - ref.kx + 1) * kB + (cy - ref.ky + 1)) * kB + (cz - ref.kz + 1);
@@ -755,12 +766,9 @@ __attribute__((always_inline)) inline bool VdbMedium::evalIn(const Vec3& r, Inde
   const double fx = floorNear(p.x), fy = floorNear(p.y), fz = floorNear(p.z);
   const int cx = int(fx), cy = int(fy), cz = int(fz);
   const double tx = p.x - fx, ty = p.y - fy, tz = p.z - fz;
-  if (mInterp == VdbInterpolation::Tricubic && ref.cx == cx && ref.cy == cy && ref.cz == cz &&
-      ref.cellId == mId)
+  if (mInterp == VdbInterpolation::Tricubic && keepsCell(cx, cy, cz, ref))
     return tricubicEval(ref, tx, ty, tz, mRef, mInvH, out);
-  const int kx = cx & ~7, ky = cy & ~7, kz = cz & ~7;
-  if (ref.kx != kx || ref.ky != ky || ref.kz != kz || ref.id != mId)
-    lookupBlock(openvdb::Coord(kx, ky, kz), ref);
+  holdBlock(cx, cy, cz, ref);
   if (!ref.data) {
     out.n = mRef + ref.value;
     out.D = Vec3();
@@ -790,11 +798,8 @@ __attribute__((always_inline)) inline int VdbMedium::evalPair(const Vec3& ra, In
       const double ta[3] = {pa.x - fa[0], pa.y - fa[1], pa.z - fa[2]};
       const double tb[3] = {pb.x - fb[0], pb.y - fb[1], pb.z - fb[2]};
       const bool tricubic = mInterp == VdbInterpolation::Tricubic;
-      if (tricubic && ref.cx == cx && ref.cy == cy && ref.cz == cz && ref.cellId == mId)
-        return tricubicEvalPair(ref, ta, tb, mRef, mInvH, a, b);
-      const int kx = cx & ~7, ky = cy & ~7, kz = cz & ~7;
-      if (ref.kx != kx || ref.ky != ky || ref.kz != kz || ref.id != mId)
-        lookupBlock(openvdb::Coord(kx, ky, kz), ref);
+      if (tricubic && keepsCell(cx, cy, cz, ref)) return tricubicEvalPair(ref, ta, tb, mRef, mInvH, a, b);
+      holdBlock(cx, cy, cz, ref);
       if (ref.data) {  // (a constant block: below, as evalIn takes it)
         if (tricubic) {
           keepCell(cx, cy, cz, ref);
@@ -868,12 +873,10 @@ bool VdbMedium::varyingAt(const Vec3& r) const {
   const Vec3 p = toIndex(r);
   if (!(std::fabs(p.x) < kFar && std::fabs(p.y) < kFar && std::fabs(p.z) < kFar)) return false;
   const int cx = int(floorNear(p.x)), cy = int(floorNear(p.y)), cz = int(floorNear(p.z));
-  const int kx = cx & ~7, ky = cy & ~7, kz = cz & ~7;
   BlockRef& ref = tBlock;
-  if (ref.kx != kx || ref.ky != ky || ref.kz != kz || ref.id != mId)
-    lookupBlock(openvdb::Coord(kx, ky, kz), ref);
+  holdBlock(cx, cy, cz, ref);
   if (!ref.flags) return false;
-  return ref.flags[((cx - kx + 1) * kF + (cy - ky + 1)) * kF + (cz - kz + 1)] & 1;
+  return ref.flags[((cx - ref.kx + 1) * kF + (cy - ref.ky + 1)) * kF + (cz - ref.kz + 1)] & 1;
 }
 
 double VdbMedium::slowLevel(const openvdb::Coord& c, const Vec3& f) const {
@@ -891,13 +894,11 @@ double VdbMedium::regionLevel(int reg, const Vec3& r) const {
   } else {
     const double fx = floorNear(p.x), fy = floorNear(p.y), fz = floorNear(p.z);
     const int cx = int(fx), cy = int(fy), cz = int(fz);
-    const int kx = cx & ~7, ky = cy & ~7, kz = cz & ~7;
     const Vec3 f(p.x - fx, p.y - fy, p.z - fz);
     BlockRef& ref = tBlock;
-    if (ref.kx != kx || ref.ky != ky || ref.kz != kz || ref.id != mId)
-      lookupBlock(openvdb::Coord(kx, ky, kz), ref);
+    holdBlock(cx, cy, cz, ref);
     if (ref.flags) {
-      const std::uint8_t* fl = ref.flags + ((cx - kx + 1) * kF + (cy - ky + 1)) * kF + (cz - kz + 1);
+      const std::uint8_t* fl = ref.flags + ((cx - ref.kx + 1) * kF + (cy - ref.ky + 1)) * kF + (cz - ref.kz + 1);
       if (*fl & 2) d = -1.0;
       else
         d = cellLevel(*fl & 1, [fl](int i, int j, int k) { return bool(fl[(i * kF + j) * kF + k] & 1); }, f);

@@ -136,6 +136,10 @@ class VdbMedium final : public Medium {
   const Brick& brick(std::uint32_t slot, const openvdb::Coord& origin) const;
   void lookupBlock(const openvdb::Coord& key, BlockRef& ref) const;
   template <class Ref> bool evalIn(const Vec3& r, IndexSample& out, Ref& ref) const;
+  /// Makes the block of cell (cx, cy, cz) the one `ref` holds (one compare when it already is).
+  template <class Ref> void holdBlock(int cx, int cy, int cz, Ref& ref) const;
+  /// Whether `ref` keeps the tricubic polynomial of cell (cx, cy, cz) of this medium.
+  template <class Ref> bool keepsCell(int cx, int cy, int cz, const Ref& ref) const;
   /// evalIn at two points (bit 0: the first's result, bit 1: the second's); two in one varying
   /// cell are evaluated side by side (one polynomial or one set of voxel values), each with the
   /// bits evalIn gives it.
