@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -157,6 +158,28 @@ Run photonRun(const Scene& scene, std::int64_t photons, int threads, bool segmen
     out.result.insert(out.result.end(), img.irradiance.begin(), img.irradiance.end());
     out.power += img.powerOnGrid;
   }
+  return out;
+}
+
+/// A workload's 1-thread run, `copies` times at once on threads of their own, started together.
+struct PairRun {
+  std::vector<Run> runs;
+  double seconds = 0;  ///< the slowest copy's time: until all are done
+};
+
+PairRun runPair(const std::function<Run(int threads)>& run, int copies) {
+  PairRun out;
+  out.runs.resize(std::size_t(copies));
+  std::atomic<int> ready{0};
+  std::vector<std::thread> th;
+  for (int i = 0; i < copies; ++i)
+    th.emplace_back([&, i] {
+      ready.fetch_add(1);
+      while (ready.load() < copies) std::this_thread::yield();
+      out.runs[std::size_t(i)] = run(1);
+    });
+  for (std::thread& t : th) t.join();
+  for (const Run& r : out.runs) out.seconds = std::max(out.seconds, r.seconds);
   return out;
 }
 
@@ -341,19 +364,23 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
               "threads, and CPU time per unit of work on %d threads against 1 (1.00: no contention); "
               "each the best of %d runs of 1 and %d threads in turn\n",
               threads2, threads2, reps, threads2);
-  std::printf("%-20s %-18s %9s %10s %8s | %10s %8s %8s %5s\n", "workload", "unit", "per item",
-              "1 thr M/s", "of bare", "2 thr M/s", "speedup", "cpu 2/1", "same");
+  std::printf("and the control: %d copies of the 1-thread run at once, their throughput against one "
+              "copy alone (the most %d threads could gain on this host at that moment) and their "
+              "CPU time per unit of work against 1\n", threads2, threads2);
+  std::printf("%-20s %-18s %9s %10s %8s | %10s %8s %8s | %6s %8s %5s\n", "workload", "unit",
+              "per item", "1 thr M/s", "of bare", "2 thr M/s", "speedup", "cpu 2/1", "copies",
+              "cpu c/1", "same");
   json rows = json::array();
   // Rows whose 2-thread figure says more about the host than the code: more CPU per unit of
   // work on 2 threads (the two threads were slowed), or more than 2x (the 1-thread runs were).
-  std::string slowed2, slowed1;
+  std::string slowed2, slowed1, hostLimited;
   for (Workload& w : loads) {
     if (!wanted(w.name)) continue;
     w.bareRate = w.bare == "stepped" ? bareSegments : bareSteps;
     // 1 and 2 threads in turn, `reps` times: the best of each (the machine's disturbances
     // only ever add time), and every repeat's results compared with the first's.
     Run a, b;
-    double cpu1 = INFINITY, cpu2 = INFINITY;
+    double cpu1 = INFINITY, cpu2 = INFINITY, cpuPair = INFINITY, pairSeconds = INFINITY;
     bool same = true;
     for (int rep = 0; rep < reps; ++rep) {
       for (int t : {1, threads2}) {
@@ -369,14 +396,27 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
         if (rep > 0 || t != 1) same = same && x.result == a.result && x.work == a.work;
         best = std::min(best, cpu);
       }
+      // The control: the 1-thread run twice at once, as two independent copies sharing nothing
+      // the code writes. What they lose against one copy alone is the host's (two cores of a
+      // shared machine, one cache and memory), not the threading's.
+      const double c0 = cpuSeconds();
+      const PairRun p = runPair(w.run, threads2);
+      const double cpu = cpuSeconds() - c0;
+      for (const Run& x : p.runs) same = same && x.result == a.result && x.work == a.work;
+      pairSeconds = std::min(pairSeconds, p.seconds);
+      cpuPair = std::min(cpuPair, cpu);
     }
     const double r1 = a.work / cpu1, r2 = b.work / cpu2;
     const double frac = r1 / w.bareRate;
     const double speedup = a.seconds / b.seconds, cpuRatio = (cpu2 / b.work) / (cpu1 / a.work);
-    std::printf("%-20s %-18s %9.1f %10.3f %7.1f%% | %10.3f %8.2f %8.2f %5s\n", w.name.c_str(),
-                w.unit.c_str(), a.work / std::max(a.items, 1.0), r1 * 1e-6, 100 * frac, r2 * 1e-6,
-                speedup, cpuRatio, same ? "yes" : "NO");
+    const double pairSpeedup = threads2 * a.seconds / pairSeconds;
+    const double pairCpuRatio = (cpuPair / (threads2 * a.work)) / (cpu1 / a.work);
+    std::printf("%-20s %-18s %9.1f %10.3f %7.1f%% | %10.3f %8.2f %8.2f | %6.2f %8.2f %5s\n",
+                w.name.c_str(), w.unit.c_str(), a.work / std::max(a.items, 1.0), r1 * 1e-6,
+                100 * frac, r2 * 1e-6, speedup, cpuRatio, pairSpeedup, pairCpuRatio,
+                same ? "yes" : "NO");
     const bool hostSlowed2 = cpuRatio > 1.10, hostSlowed1 = speedup > 1.02 * threads2;
+    if (speedup < 1.9 && pairSpeedup < 1.9) hostLimited += (hostLimited.empty() ? "" : ", ") + w.name;
     if (hostSlowed2) slowed2 += (slowed2.empty() ? "" : ", ") + w.name;
     if (hostSlowed1) slowed1 += (slowed1.empty() ? "" : ", ") + w.name;
     rows.push_back({{"name", w.name}, {"unit", w.unit}, {"description", w.description},
@@ -387,12 +427,17 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
                     {"rate_per_thread_1", r1}, {"rate_per_thread_2", r2},
                     {"bare", w.bare}, {"bare_rate", w.bareRate}, {"fraction_of_bare", frac},
                     {"speedup_2_threads", speedup}, {"cpu_per_work_2_over_1", cpuRatio},
+                    {"speedup_2_copies", pairSpeedup}, {"cpu_per_work_copies_over_1", pairCpuRatio},
+                    {"seconds_2_copies", pairSeconds}, {"cpu_seconds_2_copies", cpuPair},
                     {"same_results", same}, {"received_power", a.power}, {"runs_each", reps},
                     {"evaluations_per_work", a.evaluations / std::max(a.work, 1.0)}});
   }
   if (!slowed2.empty())
     std::printf("cpu 2/1 above 1.10 (%s): the 2-thread runs took more CPU a unit of work, so the "
                 "host slowed them and the speed-up understates the code's\n", slowed2.c_str());
+  if (!hostLimited.empty())
+    std::printf("below 1.9 on %d threads and as %d independent copies (%s): the host did not give "
+                "%d full cores\n", threads2, threads2, hostLimited.c_str(), threads2);
   if (!slowed1.empty())
     std::printf("speed-up above %d (%s): the host slowed the 1-thread runs, so the speed-up "
                 "overstates the code's\n", threads2, slowed1.c_str());

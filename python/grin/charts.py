@@ -334,9 +334,21 @@ def limits(results, out_png):
     ax.legend(fontsize=8, loc="lower right")
     ax = axes[1]
     sp = [r["speedup_2_threads"] for r in rows]
-    ax.barh(names, sp, color=["#2ca02c" if r["same_results"] else "#d62728" for r in rows])
-    for y, v in enumerate(sp):
-        ax.text(v, y, f" {v:.2f}", va="center", fontsize=8)
+    ys = list(range(len(rows)))
+    has_copies = all("speedup_2_copies" in r for r in rows)
+    h = 0.4 if has_copies else 0.8
+    ax.barh([y - (h / 2 if has_copies else 0) for y in ys], sp, height=h,
+            color=["#2ca02c" if r["same_results"] else "#d62728" for r in rows], label="2 threads")
+    for y, v in zip(ys, sp):
+        ax.text(v, y - (h / 2 if has_copies else 0), f" {v:.2f}", va="center", fontsize=8)
+    if has_copies:
+        cp = [r["speedup_2_copies"] for r in rows]
+        ax.barh([y + h / 2 for y in ys], cp, height=h, color="#999999",
+                label="2 independent 1-thread copies (the host's limit)")
+        for y, v in zip(ys, cp):
+            ax.text(v, y + h / 2, f" {v:.2f}", va="center", fontsize=7, color="#555555")
+    ax.set_yticks(ys)
+    ax.set_yticklabels(names)
     ax.axvline(t.get("speedup_2_threads", 1.9), ls=":", color="#d62728", label="target")
     ax.set_xlim(0, 2.4)
     ax.set_xlabel("speed-up on 2 threads (green: results bitwise equal to 1 thread)")
