@@ -373,7 +373,7 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
   json rows = json::array();
   // Rows whose 2-thread figure says more about the host than the code: more CPU per unit of
   // work on 2 threads (the two threads were slowed), or more than 2x (the 1-thread runs were).
-  std::string slowed2, slowed1, hostLimited;
+  std::string slowed2, slowed1, hostLimited, copiesContend;
   for (Workload& w : loads) {
     if (!wanted(w.name)) continue;
     w.bareRate = w.bare == "stepped" ? bareSegments : bareSteps;
@@ -416,11 +416,18 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
                 100 * frac, r2 * 1e-6, speedup, cpuRatio, pairSpeedup, pairCpuRatio,
                 same ? "yes" : "NO");
     const bool hostSlowed2 = cpuRatio > 1.10, hostSlowed1 = speedup > 1.02 * threads2;
-    if (speedup < 1.9 && pairSpeedup < 1.9) hostLimited += (hostLimited.empty() ? "" : ", ") + w.name;
+    // The control measures the host only where the copies' CPU per unit of work is that of one
+    // copy alone: copies that take more slowed each other (memory, page faults, two hardware
+    // threads of one core), and their figure does not tell the host from the work.
+    const bool copiesSlowed = pairCpuRatio > 1.10;
+    if (copiesSlowed) copiesContend += (copiesContend.empty() ? "" : ", ") + w.name;
+    if (speedup < 1.9 && pairSpeedup < 1.9 && !copiesSlowed)
+      hostLimited += (hostLimited.empty() ? "" : ", ") + w.name;
     if (hostSlowed2) slowed2 += (slowed2.empty() ? "" : ", ") + w.name;
     if (hostSlowed1) slowed1 += (slowed1.empty() ? "" : ", ") + w.name;
     rows.push_back({{"name", w.name}, {"unit", w.unit}, {"description", w.description},
                     {"host_slowed_2_threads", hostSlowed2}, {"host_slowed_1_thread", hostSlowed1},
+                    {"copies_slowed_each_other", copiesSlowed},
                     {"items", a.items}, {"work", a.work}, {"work_per_item", a.work / std::max(a.items, 1.0)},
                     {"seconds_1_thread", a.seconds}, {"seconds_2_threads", b.seconds},
                     {"cpu_seconds_1_thread", cpu1}, {"cpu_seconds_2_threads", cpu2},
@@ -438,6 +445,11 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
   if (!hostLimited.empty())
     std::printf("below 1.9 on %d threads and as %d independent copies (%s): the host did not give "
                 "%d full cores\n", threads2, threads2, hostLimited.c_str(), threads2);
+  if (!copiesContend.empty())
+    std::printf("cpu c/1 above 1.10 (%s): the copies took more CPU a unit of work than one alone, "
+                "so they slowed each other (memory, page faults, or two hardware threads of one "
+                "core): there the control does not tell the host from the work\n",
+                copiesContend.c_str());
   if (!slowed1.empty())
     std::printf("speed-up above %d (%s): the host slowed the 1-thread runs, so the speed-up "
                 "overstates the code's\n", threads2, slowed1.c_str());
