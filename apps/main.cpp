@@ -33,7 +33,7 @@ namespace fs = std::filesystem;
 namespace {
 
 struct TraceOptions {
-  std::string scene, output, png, integrator;
+  std::string scene, output, png, integrator, compression = "lz4";
   double step = 0, tolerance = 0, maxPropagation = 0;
   long long maxSteps = 0;
   int threads = 0;
@@ -154,8 +154,19 @@ int runTrace(const TraceOptions& o) {
     offsets.push_back(paths.size());
   }
 
-  if (pieced) grin::apps::writePiecedPaths(paths, offsets, o.output);
-  else grin::vtk::writePolyData(grin::vtk::pathsToPolyData(paths), o.output);
+  grin::vtk::Compression compression = grin::vtk::Compression::LZ4;
+  grin::vtk::parseCompression(o.compression, compression);  // checked by the option
+  if (pieced) {
+    grin::apps::writePiecedPaths(paths, offsets, o.output, compression);
+  } else {
+    // Writing a few hundred MB of points takes seconds (zlib: tens): shown as it goes.
+    grin::apps::Progress writing(o.quiet || sum.points < 1000000);
+    const std::string what = "writing " + o.output + " (" + std::to_string(sum.points) + " points) ";
+    grin::vtk::writePolyData(grin::vtk::pathsToPolyData(paths), o.output, compression, [&](double f) {
+      writing.update(what + std::to_string(int(100 * f)) + "%", std::int64_t(1000 * f), 1000);
+    });
+    writing.finish();
+  }
   if (!png.empty()) {
     // Side view: the longest box axis across, the next one up.
     const grin::Vec3 e = scene.bounds.extent();
@@ -236,6 +247,9 @@ int runCommand(int argc, char** argv) {
   trace->add_option("--max-propagation", t.maxPropagation, "arc length per ray at most")->check(grin::apps::kFinitePositive);
   trace->add_option("--threads", t.threads, "threads (0: all cores)")->check(CLI::NonNegativeNumber);
   trace->add_option("--seed", t.seed, "random seed (replaces the scene's)")->check(grin::apps::kSeedValue);
+  trace->add_option("--compression", t.compression,
+                    "lz4 (default: fast) | zlib (smaller, about 12x the CPU time) | none: the VTP's arrays")
+      ->check(CLI::IsMember({"lz4", "zlib", "none"}));
   trace->add_flag("--overwrite", t.overwrite, "replace existing output files");
   trace->add_flag("-q,--quiet", t.quiet, "print nothing but errors");
   grin::apps::addMaxMemoryOption(trace, t.maxMemoryGB);

@@ -142,7 +142,7 @@ std::vector<std::string> pieceFiles(const std::string& pvtp, int pieces) {
 }
 
 void writePiecedPaths(const std::vector<RayPath>& paths, const std::vector<std::size_t>& offsets,
-                      const std::string& pvtp) {
+                      const std::string& pvtp, vtk::Compression compression) {
   const int pieces = static_cast<int>(offsets.size()) - 1;
   const auto files = pieceFiles(pvtp, pieces);
   vtkSmartPointer<vtkPolyData> first;
@@ -150,7 +150,7 @@ void writePiecedPaths(const std::vector<RayPath>& paths, const std::vector<std::
     const std::vector<RayPath> part(paths.begin() + std::ptrdiff_t(offsets[k]),
                                     paths.begin() + std::ptrdiff_t(offsets[k + 1]));
     auto pd = vtk::pathsToPolyData(part, std::int64_t(offsets[k]));
-    vtk::writePolyData(pd, files[k]);
+    vtk::writePolyData(pd, files[k], compression);
     if (k == 0) first = pd;
   }
   std::ostringstream x;

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "grin/tracer.h"
+#include "grin_vtk/paths.h"
 
 namespace grin::apps {
 
@@ -23,8 +24,9 @@ void unpackPaths(const std::string& bytes, std::vector<RayPath>& out);
 std::vector<std::string> pieceFiles(const std::string& pvtp, int pieces);
 
 /// Writes `pvtp` (the summary file naming the pieces, with the arrays of pathsToPolyData) and
-/// every piece k from paths [offsets[k], offsets[k + 1]) (written atomically, as all outputs).
+/// every piece k from paths [offsets[k], offsets[k + 1]) (written atomically, as all outputs),
+/// compressed as asked.
 void writePiecedPaths(const std::vector<RayPath>& paths, const std::vector<std::size_t>& offsets,
-                      const std::string& pvtp);
+                      const std::string& pvtp, vtk::Compression compression = vtk::Compression::LZ4);
 
 }  // namespace grin::apps

@@ -9,6 +9,7 @@
 #include <vtkXMLPolyDataReader.h>
 
 #include <filesystem>
+#include <fstream>
 
 #include "grin/error.h"
 #include "grin/media/analytic.h"
@@ -57,6 +58,58 @@ TEST_CASE("paths round-trip through a VTP file with their arrays", "[vtk]") {
   pd->GetPoint(cell->GetId(cell->GetNumberOfIds() - 1), p);
   CHECK(p[0] == paths[1].end.r.x);
   CHECK(pd->GetPointData()->GetArray("ArcLength")->GetTuple1(cell->GetId(cell->GetNumberOfIds() - 1)) == Approx(5.0));
+}
+
+TEST_CASE("paths are read back bit for bit whatever the compression", "[vtk]") {
+  auto m = std::make_shared<ParabolicMedium>(1.5, 0.5, Vec3(), Vec3(0, 0, 1));
+  TraceSettings cfg;
+  cfg.step = 0.05;
+  Tracer tracer(m, {{-1, -1, -1}, {1, 1, 10}}, cfg);
+  std::vector<Seed> seeds;
+  for (int i = 0; i < 40; ++i) seeds.push_back({{0.01 * i, 0, 0}, {0, 0.004 * i, 1}});
+  const auto written = gv::pathsToPolyData(tracer.traceAll(seeds));
+  const fs::path dir = fs::temp_directory_path() / "grin_test_vtk";
+  fs::create_directories(dir);
+  gv::Compression none;
+  CHECK_FALSE(gv::parseCompression("gzip", none));
+  for (const char* name : {"lz4", "zlib", "none"}) {
+    gv::Compression c;
+    REQUIRE(gv::parseCompression(name, c));
+    const std::string file = (dir / (std::string("paths_") + name + ".vtp")).string();
+    gv::writePolyData(written, file, c);
+    // The header names the compressor used (none: no compressor attribute).
+    std::ifstream in(file);
+    std::string header(512, '\0');
+    in.read(&header[0], 512);
+    const bool lz4 = header.find("vtkLZ4DataCompressor") != std::string::npos;
+    const bool zlib = header.find("vtkZLibDataCompressor") != std::string::npos;
+    CHECK(lz4 == (c == gv::Compression::LZ4));
+    CHECK(zlib == (c == gv::Compression::ZLib));
+    auto reader = vtkSmartPointer<vtkXMLPolyDataReader>::New();
+    reader->SetFileName(file.c_str());
+    reader->Update();
+    vtkPolyData* pd = reader->GetOutput();
+    REQUIRE(pd->GetNumberOfPoints() == written->GetNumberOfPoints());
+    REQUIRE(pd->GetNumberOfLines() == 40);
+    bool same = true;
+    for (vtkIdType i = 0; i < pd->GetNumberOfPoints(); ++i) {
+      double a[3], b[3];
+      pd->GetPoint(i, a);
+      written->GetPoint(i, b);
+      same = same && a[0] == b[0] && a[1] == b[1] && a[2] == b[2];
+    }
+    for (const char* array : {"RefractiveIndex", "OpticalPathLength", "ArcLength", "RayParameter", "Direction"}) {
+      vtkDataArray* ra = pd->GetPointData()->GetArray(array);
+      vtkDataArray* wa = written->GetPointData()->GetArray(array);
+      REQUIRE(ra);
+      const vtkIdType values = wa->GetNumberOfValues();
+      REQUIRE(ra->GetNumberOfValues() == values);
+      for (vtkIdType i = 0; i < values; ++i)
+        same = same && ra->GetComponent(i / wa->GetNumberOfComponents(), int(i % wa->GetNumberOfComponents())) ==
+                           wa->GetComponent(i / wa->GetNumberOfComponents(), int(i % wa->GetNumberOfComponents()));
+    }
+    CHECK(same);
+  }
 }
 
 TEST_CASE("a file that cannot be written is an error and leaves nothing behind", "[vtk][errors]") {

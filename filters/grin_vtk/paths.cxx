@@ -7,6 +7,9 @@
 #include <vtkIntArray.h>
 #include <vtkPointData.h>
 #include <vtkPoints.h>
+#include <vtkCallbackCommand.h>
+#include <vtkCommand.h>
+#include <vtkNew.h>
 #include <vtkXMLPolyDataWriter.h>
 
 #include <cstdio>
@@ -82,14 +85,35 @@ vtkSmartPointer<vtkPolyData> pathsToPolyData(const std::vector<RayPath>& paths, 
   return pd;
 }
 
-void writePolyData(vtkPolyData* data, const std::string& path) {
+bool parseCompression(const std::string& name, Compression& out) {
+  if (name == "lz4") out = Compression::LZ4;
+  else if (name == "zlib") out = Compression::ZLib;
+  else if (name == "none") out = Compression::None;
+  else return false;
+  return true;
+}
+
+void writePolyData(vtkPolyData* data, const std::string& path, Compression compression,
+                   const std::function<void(double)>& progress) {
   writeAtomically(path, "the VTP file", [&](const std::string& tmp) {
     auto writer = vtkSmartPointer<vtkXMLPolyDataWriter>::New();
+    vtkNew<vtkCallbackCommand> onProgress;
+    if (progress) {
+      onProgress->SetClientData(const_cast<std::function<void(double)>*>(&progress));
+      onProgress->SetCallback([](vtkObject*, unsigned long, void* client, void* call) {
+        (*static_cast<const std::function<void(double)>*>(client))(*static_cast<double*>(call));
+      });
+      writer->AddObserver(vtkCommand::ProgressEvent, onProgress);
+    }
     writer->SetFileName(tmp.c_str());
     writer->SetInputData(data);
     writer->SetDataModeToAppended();
     writer->EncodeAppendedDataOff();  // raw binary, not base64
-    writer->SetCompressorTypeToZLib();
+    switch (compression) {
+      case Compression::LZ4: writer->SetCompressorTypeToLZ4(); break;
+      case Compression::ZLib: writer->SetCompressorTypeToZLib(); break;
+      case Compression::None: writer->SetCompressorTypeToNone(); break;
+    }
     return writer->Write() == 1;
   });
 }

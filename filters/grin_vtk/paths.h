@@ -10,6 +10,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -23,8 +24,19 @@ namespace grin::vtk {
 /// `firstSeed`: the SeedIds of paths[0] (a piece of a run split over processes).
 vtkSmartPointer<vtkPolyData> pathsToPolyData(const std::vector<RayPath>& paths, std::int64_t firstSeed = 0);
 
-/// Writes `data` with VTK's XML writer (binary, zlib) to `path` through a temporary file in the
-/// same folder, renamed into place only when complete. Throws grin::Error.
-void writePolyData(vtkPolyData* data, const std::string& path);
+/// How the XML writer compresses the arrays of a VTP file. Every VTK reader since 8.1 (ParaView
+/// 5.5) reads all three. The points and arrays are doubles, which compress poorly: on 20 000
+/// recorded fiber rays zlib made 57% of the raw size in 12x LZ4's CPU time, LZ4 73%
+/// (docs/benchmarks.md, "Writing the paths").
+enum class Compression { LZ4, ZLib, None };
+
+/// "lz4", "zlib" or "none"; false for anything else.
+bool parseCompression(const std::string& name, Compression& out);
+
+/// Writes `data` with VTK's XML writer (appended raw binary, compressed as asked) to `path`
+/// through a temporary file in the same folder, renamed into place only when complete. Throws
+/// grin::Error. `progress(fraction)`, if given, is called as the writer goes.
+void writePolyData(vtkPolyData* data, const std::string& path, Compression compression = Compression::LZ4,
+                   const std::function<void(double)>& progress = {});
 
 }  // namespace grin::vtk
