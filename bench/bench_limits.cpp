@@ -58,8 +58,9 @@ struct Workload {
   std::function<Run(int threads)> run;
 };
 
-/// The bare Sharma loop's steps per second on one core (CPU time, over `seconds` of it).
-double bareSharmaRate(double step, double seconds) {
+/// The bare Sharma loop's steps per second on one core (CPU time, over `seconds` of it): in
+/// arc-length steps, or (`fixedDt`) in the tracer's steps of constant dt.
+double bareSharmaRate(double step, double seconds, bool fixedDt) {
   const double n0 = 1.5, g = 0.512076;
   const Seed seed{{0.1, 0.05, 0}, {0.1, 0.05, 1}};
   const long n = 200000;
@@ -68,7 +69,7 @@ double bareSharmaRate(double step, double seconds) {
   double sink = 0;
   const double t0 = cpuSeconds();
   do {
-    sink += bareSharma(n0, g, seed, step, n, end);
+    sink += fixedDt ? bareSharmaFixedDt(n0, g, seed, step, n, end) : bareSharma(n0, g, seed, step, n, end);
     total += n;
   } while (cpuSeconds() - t0 < seconds);
   const double dt = cpuSeconds() - t0;
@@ -345,16 +346,20 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
   // The bare loops, at each workload's step.
   const double bareSeconds = o.quick ? 0.1 : 0.5;
   double steppedSegmentsPerPhoton = 0;
-  const double bareSteps = bareSharmaRate(2 * M_PI / 0.512076 / 50, bareSeconds);
+  const double bareSteps = bareSharmaRate(2 * M_PI / 0.512076 / 50, bareSeconds, false);
+  const double bareFixedSteps = bareSharmaRate(2 * M_PI / 0.512076 / 50, bareSeconds, true);
   const double bareSegments = bareSteppedRate(stepped, bareSeconds, steppedSegmentsPerPhoton);
   std::printf("bare loops (one thread, this binary): Sharma on the parabolic profile %.2f M steps/s "
-              "(%.1f ns a step); stepped fiber in air %.2f M segments/s (%.1f a photon)\n",
-              bareSteps * 1e-6, 1e9 / bareSteps, bareSegments * 1e-6, steppedSegmentsPerPhoton);
+              "(%.1f ns a step) in arc-length steps, %.2f M steps/s (%.1f ns) in the tracer's steps of "
+              "constant dt; stepped fiber in air %.2f M segments/s (%.1f a photon)\n",
+              bareSteps * 1e-6, 1e9 / bareSteps, bareFixedSteps * 1e-6, 1e9 / bareFixedSteps,
+              bareSegments * 1e-6, steppedSegmentsPerPhoton);
   json out;
   out["benchmark"] = "limits";
   out["hardware_concurrency"] = hw;
   out["quick"] = o.quick;
   out["bare"] = {{"sharma_steps_per_second", bareSteps},
+                 {"sharma_fixed_dt_steps_per_second", bareFixedSteps},
                  {"stepped_segments_per_second", bareSegments},
                  {"stepped_segments_per_photon", steppedSegmentsPerPhoton}};
   out["camera_steps_per_eye_path"] = camStepsPerPath;
@@ -367,9 +372,11 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
   std::printf("and the control: %d copies of the 1-thread run at once, their throughput against one "
               "copy alone (the most %d threads could gain on this host at that moment) and their "
               "CPU time per unit of work against 1\n", threads2, threads2);
-  std::printf("%-20s %-18s %9s %10s %8s | %10s %8s %8s | %6s %8s %5s\n", "workload", "unit",
-              "per item", "1 thr M/s", "of bare", "2 thr M/s", "speedup", "cpu 2/1", "copies",
-              "cpu c/1", "same");
+  std::printf("(of bare: of the arc-length loop, or for straight segments of the bare ray tracer; "
+              "of dt: of the loop in constant dt)\n");
+  std::printf("%-20s %-18s %9s %10s %8s %6s | %10s %8s %8s | %6s %8s %5s\n", "workload", "unit",
+              "per item", "1 thr M/s", "of bare", "of dt", "2 thr M/s", "speedup", "cpu 2/1",
+              "copies", "cpu c/1", "same");
   json rows = json::array();
   // Rows whose 2-thread figure says more about the host than the code: more CPU per unit of
   // work on 2 threads (the two threads were slowed), or more than 2x (the 1-thread runs were).
@@ -408,12 +415,16 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
     }
     const double r1 = a.work / cpu1, r2 = b.work / cpu2;
     const double frac = r1 / w.bareRate;
+    const bool curved = w.bare == "sharma";
+    const double fracFixed = curved ? r1 / bareFixedSteps : NAN;
+    char ofDt[16] = "     -";
+    if (curved) std::snprintf(ofDt, sizeof ofDt, "%5.1f%%", 100 * fracFixed);
     const double speedup = a.seconds / b.seconds, cpuRatio = (cpu2 / b.work) / (cpu1 / a.work);
     const double pairSpeedup = threads2 * a.seconds / pairSeconds;
     const double pairCpuRatio = (cpuPair / (threads2 * a.work)) / (cpu1 / a.work);
-    std::printf("%-20s %-18s %9.1f %10.3f %7.1f%% | %10.3f %8.2f %8.2f | %6.2f %8.2f %5s\n",
+    std::printf("%-20s %-18s %9.1f %10.3f %7.1f%% %6s | %10.3f %8.2f %8.2f | %6.2f %8.2f %5s\n",
                 w.name.c_str(), w.unit.c_str(), a.work / std::max(a.items, 1.0), r1 * 1e-6,
-                100 * frac, r2 * 1e-6, speedup, cpuRatio, pairSpeedup, pairCpuRatio,
+                100 * frac, ofDt, r2 * 1e-6, speedup, cpuRatio, pairSpeedup, pairCpuRatio,
                 same ? "yes" : "NO");
     const bool hostSlowed2 = cpuRatio > 1.10, hostSlowed1 = speedup > 1.02 * threads2;
     // The control measures the host only where the copies' CPU per unit of work is that of one
@@ -433,6 +444,7 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
                     {"cpu_seconds_1_thread", cpu1}, {"cpu_seconds_2_threads", cpu2},
                     {"rate_per_thread_1", r1}, {"rate_per_thread_2", r2},
                     {"bare", w.bare}, {"bare_rate", w.bareRate}, {"fraction_of_bare", frac},
+                    {"fraction_of_bare_fixed_dt", curved ? json(fracFixed) : json(nullptr)},
                     {"speedup_2_threads", speedup}, {"cpu_per_work_2_over_1", cpuRatio},
                     {"speedup_2_copies", pairSpeedup}, {"cpu_per_work_copies_over_1", pairCpuRatio},
                     {"seconds_2_copies", pairSeconds}, {"cpu_seconds_2_copies", cpuPair},

@@ -312,13 +312,19 @@ def limits(results, out_png):
     rows = results["workloads"]
     names = [r["name"] for r in rows]
     grid = results.get("grid_steps")
-    fig, axes = plt.subplots(1, 3 if grid else 2, figsize=(18 if grid else 12, 4.6))
+    fig, axes = plt.subplots(1, 3 if grid else 2, figsize=(18 if grid else 12, 5.6))
     ax = axes[0]
     fr = [100 * r["fraction_of_bare"] for r in rows]
-    ax.barh(names, fr, color="#1f77b4")
+    ax.barh(names, fr, color="#1f77b4", label="of the bare loop (curved: arc-length steps)")
     for y, (v, r) in enumerate(zip(fr, rows)):
         ax.text(v, y, f" {v:.0f}% ({r['rate_per_thread_1'] * 1e-6:.2f} M {r['unit']}/s)", va="center",
                 fontsize=8)
+    # Curved steps also against the bare loop in the tracer's steps of constant dt.
+    fixed = [(y, 100 * r["fraction_of_bare_fixed_dt"]) for y, r in enumerate(rows)
+             if r.get("fraction_of_bare_fixed_dt") is not None]
+    if fixed:
+        ax.plot([v for _, v in fixed], [y for y, _ in fixed], "D", color="black", ms=5, mfc="white",
+                label="of the bare loop in constant dt")
     t = results.get("targets", {})
     if "render_graded_fraction" in t:
         ax.axvline(100 * t["render_graded_fraction"], ls=":", color="#d62728", label="render target")
@@ -326,12 +332,14 @@ def limits(results, out_png):
         ax.axvline(100 * t["trace_fast_path_fraction"], ls="--", color="#2ca02c", label="trace target")
     b = results["bare"]
     ax.set_xlabel("work per second per thread, % of the bare loop (one thread)")
-    ax.set_title(f"bare: Sharma {b['sharma_steps_per_second'] * 1e-6:.1f} M steps/s, stepped fiber "
+    fixed_rate = b.get("sharma_fixed_dt_steps_per_second")
+    ax.set_title(f"bare: Sharma {b['sharma_steps_per_second'] * 1e-6:.1f} M steps/s"
+                 + (f" ({fixed_rate * 1e-6:.1f} in constant dt)" if fixed_rate else "") + ", stepped fiber "
                  f"{b['stepped_segments_per_second'] * 1e-6:.1f} M segments/s", fontsize=9)
     ax.set_xlim(0, max(110, max(fr, default=0) * 1.6))
     ax.invert_yaxis()
     ax.grid(True, axis="x", lw=0.3)
-    ax.legend(fontsize=8, loc="lower right")
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2)
     ax = axes[1]
     sp = [r["speedup_2_threads"] for r in rows]
     ys = list(range(len(rows)))
@@ -355,7 +363,7 @@ def limits(results, out_png):
     ax.set_title(f"{results['hardware_concurrency']} hardware threads", fontsize=9)
     ax.invert_yaxis()
     ax.grid(True, axis="x", lw=0.3)
-    ax.legend(fontsize=8, loc="lower right")
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2)
     if grid:
         ax = axes[2]
         sps = grid["steps_per_second"]
@@ -367,7 +375,7 @@ def limits(results, out_png):
             ax.text(v, y, f" {v:.2f}x ({sps[k] * 1e-6:.2f} M steps/s)", va="center", fontsize=8)
         ax.axvline(t.get("tricubic_vs_plain_sampler", 3.0), ls=":", color="#d62728",
                    label="target for tricubic")
-        ax.set_xlim(0, max(4.0, max(ratios) * 1.5))
+        ax.set_xlim(0, max(4.0, max(ratios) * 1.9))
         ax.set_xlabel("steps per CPU second / the plain BoxSampler path's")
         ax.set_title(f"grid stepping, same ray and steps: tricubic "
                      f"{grid['ratio_tricubic_vs_plain']:.2f}x the plain sampler", fontsize=9)
