@@ -155,7 +155,8 @@ int runTrace(const TraceOptions& o) {
   }
 
   grin::vtk::Compression compression = grin::vtk::Compression::LZ4;
-  grin::vtk::parseCompression(o.compression, compression);  // checked by the option
+  if (!grin::vtk::parseCompression(o.compression, compression))
+    throw grin::Error("--compression: unknown compression \"" + o.compression + "\" (known: lz4, zlib, none)");
   if (pieced) {
     grin::apps::writePiecedPaths(paths, offsets, o.output, compression);
   } else {
@@ -248,7 +249,8 @@ int runCommand(int argc, char** argv) {
   trace->add_option("--threads", t.threads, "threads (0: all cores)")->check(CLI::NonNegativeNumber);
   trace->add_option("--seed", t.seed, "random seed (replaces the scene's)")->check(grin::apps::kSeedValue);
   trace->add_option("--compression", t.compression,
-                    "lz4 (default: fast) | zlib (smaller, about 12x the CPU time) | none: the VTP's arrays")
+                    "compression of the VTP's arrays: lz4 (default, fast) | zlib (files ~20% smaller, "
+                    "several times slower to write) | none")
       ->check(CLI::IsMember({"lz4", "zlib", "none"}));
   trace->add_flag("--overwrite", t.overwrite, "replace existing output files");
   trace->add_flag("-q,--quiet", t.quiet, "print nothing but errors");

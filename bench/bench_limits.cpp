@@ -428,8 +428,8 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
                 same ? "yes" : "NO");
     const bool hostSlowed2 = cpuRatio > 1.10, hostSlowed1 = speedup > 1.02 * threads2;
     // The control measures the host only where the copies' CPU per unit of work is that of one
-    // copy alone: copies that take more slowed each other (memory, page faults, two hardware
-    // threads of one core), and their figure does not tell the host from the work.
+    // copy alone: where it is more, something slowed them per unit of work (each other, through
+    // memory or page faults, or the host), and their figure is inconclusive.
     const bool copiesSlowed = pairCpuRatio > 1.10;
     if (copiesSlowed) copiesContend += (copiesContend.empty() ? "" : ", ") + w.name;
     if (speedup < 1.9 && pairSpeedup < 1.9 && !copiesSlowed)
@@ -458,9 +458,8 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
     std::printf("below 1.9 on %d threads and as %d independent copies (%s): the host did not give "
                 "%d full cores\n", threads2, threads2, hostLimited.c_str(), threads2);
   if (!copiesContend.empty())
-    std::printf("cpu c/1 above 1.10 (%s): the copies took more CPU a unit of work than one alone, "
-                "so they slowed each other (memory, page faults, or two hardware threads of one "
-                "core): there the control does not tell the host from the work\n",
+    std::printf("cpu c/1 above 1.10 (%s): the copies took more CPU a unit of work than one alone "
+                "(contention between them, or from the host): there the control is inconclusive\n",
                 copiesContend.c_str());
   if (!slowed1.empty())
     std::printf("speed-up above %d (%s): the host slowed the 1-thread runs, so the speed-up "

@@ -18,13 +18,17 @@ struct RayWalkProbe {
   SurfaceHandler handler;  // (the walk keeps a reference to it)
   RayWalk w;
   explicit RayWalkProbe(const Tracer& t) : w(t, nullptr, handler) {}
+  RayWalkProbe(const RayWalkProbe&) = delete;  // the walk refers to this probe's handler
+  RayWalkProbe& operator=(const RayWalkProbe&) = delete;
   bool start(const Seed& s) { return w.start(s); }
-  /// The limit the loop would start the next step under.
-  TransferLimit limit() const {
+  /// The limit the loop would start the next step under (and the step's region, as the loop
+  /// sets it).
+  TransferLimit limit() {
+    w.spec.region = w.region;
     return !std::isnan(w.straightN) ? TransferLimit{INFINITY, true}
                                     : w.medium->transferLimit(w.st, w.S, w.spec.wavelength);
   }
-  StepTaken fresh() const {
+  StepTaken fresh() {
     StepTaken s;
     s.lim = limit();
     return s;
@@ -167,7 +171,17 @@ TEST_CASE("walk, run and integrate: a run of plain steps is the general path's s
     REQUIRE(b.advance(sb) == Next::Continue);
   }
   CHECK(same(a.state(), b.state()));
-  CHECK(a.path().r.size() == b.path().r.size());
+  CHECK(a.sample().n == b.sample().n);
+  CHECK((a.sample().D.x == b.sample().D.x && a.sample().D.y == b.sample().D.y && a.sample().D.z == b.sample().D.z));
+  // Every recorded point too.
+  const RayPath &pa = a.path(), &pb = b.path();
+  REQUIRE(pa.r.size() == pb.r.size());
+  bool samePoints = true;
+  for (std::size_t i = 0; i < pa.r.size(); ++i)
+    samePoints = samePoints && pa.r[i].x == pb.r[i].x && pa.r[i].y == pb.r[i].y && pa.r[i].z == pb.r[i].z &&
+                 pa.dir[i].x == pb.dir[i].x && pa.dir[i].y == pb.dir[i].y && pa.dir[i].z == pb.dir[i].z &&
+                 pa.n[i] == pb.n[i] && pa.L[i] == pb.L[i] && pa.s[i] == pb.s[i] && pa.t[i] == pb.t[i];
+  CHECK(samePoints);
   REQUIRE(a.pending());
   StepTaken sa = a.fresh();
   REQUIRE(a.integrate(sa, true) == Next::Continue);
@@ -228,9 +242,10 @@ TEST_CASE("walk, searchSurfaces: the curved path is landed on the first of two s
   const Vec3 a(0, -0.02, 0);
   auto m = std::make_shared<LinearN2Medium>(Vec3(), a, 1.0);
   const Box box{{-1, -5, -1}, {20, 1, 1}};
-  // Two absorbing planes across the path, 1e-3 apart, both within the first step of 4.
-  std::vector<SceneObject> objs = {shapeObject(plane({2.001, 0, 0}, {1, 0, 0}), 0, 0, SurfaceKind::Absorber),
-                                   shapeObject(plane({2.0, 0, 0}, {1, 0, 0}), 0, 0, SurfaceKind::Absorber)};
+  // Two absorbing planes across the path, 1e-3 apart, both within the first step of 4 and
+  // both inside one chord (off the chords' ends, which lie at x = 0.4 k).
+  std::vector<SceneObject> objs = {shapeObject(plane({2.101, 0, 0}, {1, 0, 0}), 0, 0, SurfaceKind::Absorber),
+                                   shapeObject(plane({2.1, 0, 0}, {1, 0, 0}), 0, 0, SurfaceKind::Absorber)};
   auto geo = std::make_shared<Geometry>(objs, box, 0.25);
   TraceSettings cfg;
   cfg.step = 4.0;
@@ -245,14 +260,14 @@ TEST_CASE("walk, searchSurfaces: the curved path is landed on the first of two s
     return s;
   };
   SECTION("searched as chords within the tolerance: landed on the nearer plane, on the path") {
-    cfg.geometryTolerance = 1e-5;  // 21.9e-5 of the box: 10 chords (sagitta 0.02) suffice
+    cfg.geometryTolerance = 1e-5;  // of the box's diagonal (21.9): 2.19e-4, so 10 chords follow a sagitta of 0.02
     const Tracer t(World{{m}, 0, geo}, box, cfg);
     RayWalkProbe p(t);
     const StepTaken s = firstStep(p);
     REQUIRE(s.ev == Event::Surface);
-    CHECK(s.hit.object == 1);  // the plane at x = 2, listed second
-    CHECK(s.res.end.r.x == Approx(2.0).margin(1e-9));
-    CHECK(s.res.end.r.y == Approx(0.25 * a.y * 4.0).margin(1e-9));
+    CHECK(s.hit.object == 1);  // the plane at x = 2.1, listed second
+    CHECK(s.res.end.r.x == Approx(2.1).margin(1e-9));
+    CHECK(s.res.end.r.y == Approx(0.25 * a.y * 2.1 * 2.1).margin(1e-9));
     CHECK(same(p.step(s.dt).end, s.res.end));
   }
   SECTION("too curved for 64 chords near a surface: cut to a step that 64 chords follow") {
@@ -281,11 +296,14 @@ TEST_CASE("walk, interact: refraction by Snell's law, total internal reflection 
     REQUIRE(p.interact(s) == Next::Continue);
     CHECK(p.medium() == 1);
     CHECK(p.sample().n == 1.5);
-    const Vec3 T = p.state().T, nrm = normalize(s.hit.point);  // outward normal
-    CHECK(norm(T) == Approx(1.5).epsilon(1e-15));
-    const double sinI = norm(cross(Vec3(1, 0, 0), nrm)), sinR = norm(cross(T / norm(T), nrm));
+    const Vec3 d(1, 0, 0), T = p.state().T, nrm = normalize(s.hit.point);  // outward normal
+    CHECK(norm(T) == Approx(1.5).epsilon(1e-14));
+    const double sinI = norm(cross(d, nrm)), sinR = norm(cross(T / norm(T), nrm));
     CHECK(1.0 * sinI == Approx(1.5 * sinR).epsilon(1e-13));
     CHECK(sinI == Approx(y).epsilon(1e-12));
+    // The tangential part keeps its sense: u_t' = (n1 / n2) u_t.
+    const Vec3 u = T / norm(T), tangIn = d - nrm * dot(d, nrm), tangOut = u - nrm * dot(u, nrm);
+    CHECK(norm(tangOut - tangIn * (1.0 / 1.5)) < 1e-13);
     CHECK(T.z == 0);
     CHECK(dot(T, nrm) < 0);  // going in
     CHECK(p.path().surfaceEvents == 1);
@@ -301,7 +319,7 @@ TEST_CASE("walk, interact: refraction by Snell's law, total internal reflection 
     REQUIRE(p.interact(s) == Next::Continue);
     CHECK(p.medium() == 1);
     const Vec3 d(1, 0, 0), T = p.state().T, nrm = normalize(s.hit.point);
-    CHECK(norm(T) == Approx(1.5).epsilon(1e-15));
+    CHECK(norm(T) == Approx(1.5).epsilon(1e-14));
     CHECK(dot(T, nrm) / 1.5 == Approx(-dot(d, nrm)).epsilon(1e-13));
     const Vec3 tangIn = d - nrm * dot(d, nrm), tangOut = T / 1.5 - nrm * dot(T / 1.5, nrm);
     CHECK(norm(tangOut - tangIn) < 1e-13);

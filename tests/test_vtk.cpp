@@ -3,6 +3,7 @@
 
 #include <vtkCellData.h>
 #include <vtkDataArray.h>
+#include <vtkDataSetAttributes.h>
 #include <vtkIdList.h>
 #include <vtkPointData.h>
 #include <vtkPolyData.h>
@@ -98,15 +99,29 @@ TEST_CASE("paths are read back bit for bit whatever the compression", "[vtk]") {
       written->GetPoint(i, b);
       same = same && a[0] == b[0] && a[1] == b[1] && a[2] == b[2];
     }
-    for (const char* array : {"RefractiveIndex", "OpticalPathLength", "ArcLength", "RayParameter", "Direction"}) {
-      vtkDataArray* ra = pd->GetPointData()->GetArray(array);
-      vtkDataArray* wa = written->GetPointData()->GetArray(array);
-      REQUIRE(ra);
-      const vtkIdType values = wa->GetNumberOfValues();
-      REQUIRE(ra->GetNumberOfValues() == values);
-      for (vtkIdType i = 0; i < values; ++i)
-        same = same && ra->GetComponent(i / wa->GetNumberOfComponents(), int(i % wa->GetNumberOfComponents())) ==
-                           wa->GetComponent(i / wa->GetNumberOfComponents(), int(i % wa->GetNumberOfComponents()));
+    // Every point and cell array, by name, value by value.
+    auto sameArrays = [&same](vtkDataSetAttributes* got, vtkDataSetAttributes* put) {
+      REQUIRE(got->GetNumberOfArrays() == put->GetNumberOfArrays());
+      for (int k = 0; k < put->GetNumberOfArrays(); ++k) {
+        vtkDataArray* wa = put->GetArray(k);
+        vtkDataArray* ra = got->GetArray(wa->GetName());
+        REQUIRE(ra);
+        REQUIRE(ra->GetNumberOfTuples() == wa->GetNumberOfTuples());
+        REQUIRE(ra->GetNumberOfComponents() == wa->GetNumberOfComponents());
+        for (vtkIdType i = 0; i < wa->GetNumberOfTuples(); ++i)
+          for (int c = 0; c < wa->GetNumberOfComponents(); ++c)
+            same = same && ra->GetComponent(i, c) == wa->GetComponent(i, c);
+      }
+    };
+    sameArrays(pd->GetPointData(), written->GetPointData());
+    sameArrays(pd->GetCellData(), written->GetCellData());
+    // And the lines' connectivity.
+    vtkNew<vtkIdList> ra, wa;
+    for (vtkIdType c = 0; c < written->GetNumberOfCells(); ++c) {
+      pd->GetCellPoints(c, ra);
+      written->GetCellPoints(c, wa);
+      same = same && ra->GetNumberOfIds() == wa->GetNumberOfIds();
+      for (vtkIdType i = 0; same && i < wa->GetNumberOfIds(); ++i) same = ra->GetId(i) == wa->GetId(i);
     }
     CHECK(same);
   }

@@ -26,8 +26,9 @@ vtkSmartPointer<vtkPolyData> pathsToPolyData(const std::vector<RayPath>& paths, 
 
 /// How the XML writer compresses the arrays of a VTP file. Every VTK reader since 8.1 (ParaView
 /// 5.5) reads all three. The points and arrays are doubles, which compress poorly: on 20 000
-/// recorded fiber rays zlib made 57% of the raw size in 12x LZ4's CPU time, LZ4 73%
-/// (docs/benchmarks.md, "Writing the paths").
+/// recorded fiber rays zlib made 57% of the raw size, LZ4 73%, and the whole `grin trace` run
+/// took 27 s of user CPU with zlib against 2.2 s with LZ4 (docs/benchmarks.md, "Writing the
+/// paths").
 enum class Compression { LZ4, ZLib, None };
 
 /// "lz4", "zlib" or "none"; false for anything else.

@@ -351,8 +351,10 @@ def limits(results, out_png):
         ax.text(v, y - (h / 2 if has_copies else 0), f" {v:.2f}", va="center", fontsize=8)
     if has_copies:
         cp = [r["speedup_2_copies"] for r in rows]
+        # Hatched: the copies took more CPU per unit of work than one alone (inconclusive).
         ax.barh([y + h / 2 for y in ys], cp, height=h, color="#999999",
-                label="2 independent 1-thread copies (the host's limit)")
+                hatch=["//" if r.get("copies_slowed_each_other") else "" for r in rows],
+                label="2 independent 1-thread copies: the host's limit (hatched: inconclusive)")
         for y, v in zip(ys, cp):
             ax.text(v, y + h / 2, f" {v:.2f}", va="center", fontsize=7, color="#555555")
     ax.set_yticks(ys)
@@ -376,9 +378,9 @@ def limits(results, out_png):
         ax.axvline(t.get("tricubic_vs_plain_sampler", 3.0), ls=":", color="#d62728",
                    label="target for tricubic")
         ax.set_xlim(0, max(4.0, max(ratios) * 1.9))
-        ax.set_xlabel("steps per CPU second / the plain BoxSampler path's")
-        ax.set_title(f"grid stepping, same ray and steps: tricubic "
-                     f"{grid['ratio_tricubic_vs_plain']:.2f}x the plain sampler", fontsize=9)
+        ax.set_xlabel("steps per CPU second / the plain sampler's")
+        ax.set_title(f"grid steps (same ray): tricubic {grid['ratio_tricubic_vs_plain']:.2f}x "
+                     f"the plain sampler", fontsize=9)
         ax.invert_yaxis()
         ax.grid(True, axis="x", lw=0.3)
         ax.legend(fontsize=8, loc="lower right")
