@@ -15,9 +15,13 @@
 namespace grin::apps {
 
 /// The bare Sharma RKN step on the parabolic profile n^2 = n0^2 (1 - g^2 rho^2) about the z axis,
-/// `nsteps` steps of arc length `step` (dt = step / n at each step's start). Returns s; `end` is
-/// the end point.
-inline double bareSharma(double n0, double g, const Seed& seed, double step, long nsteps, Vec3& end) {
+/// `nsteps` steps of arc length `step`, with n at every stage for L and s. FixedDt false: arc-length
+/// steps (dt = step / n at each step's start, so a square root and a division lie on the chain
+/// from one step to the next). FixedDt true: the tracer's fixed steps, constant in t (dt = step / n
+/// at the seed, as TraceSettings::step gives them), the like-for-like limit of its curved steps.
+/// Returns s; `end` is the end point.
+template <bool FixedDt>
+inline double bareSharmaLoop(double n0, double g, const Seed& seed, double step, long nsteps, Vec3& end) {
   const double k = n0 * n0 * g * g, n02 = n0 * n0;
   auto D = [k, n02](const Vec3& r, double& n) {
     const double n2 = n02 - k * (r.x * r.x + r.y * r.y);
@@ -28,9 +32,10 @@ inline double bareSharma(double n0, double g, const Seed& seed, double step, lon
   double n;
   Vec3 Dr = D(r, n);
   Vec3 T = normalize(seed.direction) * n;
+  const double h0 = step / n;
   double L = 0, s = 0;
   for (long i = 0; i < nsteps; ++i) {
-    const double h = step / n;
+    const double h = FixedDt ? h0 : step / n;
     const Vec3 A = Dr * h;
     double n2, n3;
     const Vec3 B = D(r + T * (0.5 * h) + A * (0.125 * h), n2) * h;
@@ -45,36 +50,11 @@ inline double bareSharma(double n0, double g, const Seed& seed, double step, lon
   return s;
 }
 
-/// The same loop in the tracer's fixed steps: constant in t (dt = step / n at the seed, as
-/// TraceSettings::step gives the tracer's Sharma steps), so no division and no square root lie
-/// on the chain from one step to the next; n is still taken at every stage, for L and s, as the
-/// tracer's evaluations take it. The like-for-like limit of the tracer's curved steps.
+inline double bareSharma(double n0, double g, const Seed& seed, double step, long nsteps, Vec3& end) {
+  return bareSharmaLoop<false>(n0, g, seed, step, nsteps, end);
+}
 inline double bareSharmaFixedDt(double n0, double g, const Seed& seed, double step, long nsteps, Vec3& end) {
-  const double k = n0 * n0 * g * g, n02 = n0 * n0;
-  auto D = [k, n02](const Vec3& r, double& n) {
-    const double n2 = n02 - k * (r.x * r.x + r.y * r.y);
-    n = std::sqrt(n2);
-    return Vec3(-k * r.x, -k * r.y, 0.0);
-  };
-  Vec3 r = seed.origin;
-  double n;
-  Vec3 Dr = D(r, n);
-  Vec3 T = normalize(seed.direction) * n;
-  const double h = step / n;
-  double L = 0, s = 0;
-  for (long i = 0; i < nsteps; ++i) {
-    const Vec3 A = Dr * h;
-    double n2, n3;
-    const Vec3 B = D(r + T * (0.5 * h) + A * (0.125 * h), n2) * h;
-    const Vec3 C = D(r + T * h + B * (0.5 * h), n3) * h;
-    L += h / 6 * (n * n + 4 * n2 * n2 + n3 * n3);
-    s += h / 6 * (n + 4 * n2 + n3);
-    r = r + (T + (A + 2.0 * B) * (1.0 / 6.0)) * h;
-    T = T + (A + 4.0 * B + C) * (1.0 / 6.0);
-    Dr = D(r, n);
-  }
-  end = r + Vec3(L * 1e-300, s * 1e-300, 0);  // keep L and s alive
-  return s;
+  return bareSharmaLoop<true>(n0, g, seed, step, nsteps, end);
 }
 
 /// A stepped fiber as a bare ray tracer sees it: concentric homogeneous cylinders about the z
