@@ -67,6 +67,14 @@ Tracer glassSphere(SurfaceKind kind = SurfaceKind::Dielectric) {
   return Tracer(w, kBox, TraceSettings{});
 }
 
+/// A parabolic fiber about z (n0 1.5, g 0.9: no index from r = 1/g = 1.11 on) filling kBox,
+/// in Sharma steps of arc length `step`.
+Tracer fiberTracer(double step) {
+  TraceSettings cfg;
+  cfg.step = step;
+  return Tracer(std::make_shared<ParabolicMedium>(1.5, 0.9, Vec3(), Vec3(0, 0, 1)), kBox, cfg);
+}
+
 bool same(const RayState& a, const RayState& b) {
   return a.r.x == b.r.x && a.r.y == b.r.y && a.r.z == b.r.z && a.T.x == b.T.x && a.T.y == b.T.y &&
          a.T.z == b.T.z && a.L == b.L && a.s == b.s && a.t == b.t;
@@ -149,10 +157,7 @@ TEST_CASE("walk, run and integrate: a run of plain steps is the general path's s
   // where k general steps end. The run stops before the first step that needs more (here the
   // one that leaves the box), which it has computed already: the general phases take that step
   // from it, and it is the general path's step too, with the same evaluations.
-  auto fiber = std::make_shared<ParabolicMedium>(1.5, 0.9, Vec3(), Vec3(0, 0, 1));
-  TraceSettings cfg;
-  cfg.step = 0.05;
-  const Tracer t(fiber, kBox, cfg);
+  const Tracer t = fiberTracer(0.05);
   const Seed seed{{0.2, 0.1, -2.9}, {0.1, -0.05, 1}};
   RayWalkProbe a(t), b(t);
   REQUIRE(a.start(seed));
@@ -194,10 +199,7 @@ TEST_CASE("walk, run and integrate: a run of plain steps is the general path's s
 }
 
 TEST_CASE("walk, landBounds: a step across the box is shortened onto its face, on the path", "[walk]") {
-  auto fiber = std::make_shared<ParabolicMedium>(1.5, 0.9, Vec3(), Vec3(0, 0, 1));
-  TraceSettings cfg;
-  cfg.step = 0.5;
-  const Tracer t(fiber, kBox, cfg);
+  const Tracer t = fiberTracer(0.5);
   RayWalkProbe p(t);
   REQUIRE(p.start(Seed{{0.3, 0, 2.8}, {0, 0.2, 1}}));
   StepTaken s = p.fresh();
@@ -216,10 +218,7 @@ TEST_CASE("walk, landBounds: a step across the box is shortened onto its face, o
 TEST_CASE("walk, integrate: a fixed step that meets no index is halved until it does", "[walk]") {
   // The fiber n^2 = n0^2 (1 - g^2 r^2) has no index from r = 1/g = 1.11 on. A Sharma step of arc
   // 3 from the axis (dt = 2) evaluates its middle stage at r = 1.5, past it.
-  auto fiber = std::make_shared<ParabolicMedium>(1.5, 0.9, Vec3(), Vec3(0, 0, 1));
-  TraceSettings cfg;
-  cfg.step = 3.0;
-  const Tracer t(fiber, kBox, cfg);
+  const Tracer t = fiberTracer(3.0);
   RayWalkProbe p(t);
   REQUIRE(p.start(Seed{{0, 0, 0}, {1, 0, 0}}));
   const double h = p.h();
