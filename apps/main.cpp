@@ -155,8 +155,7 @@ int runTrace(const TraceOptions& o) {
   }
 
   grin::vtk::Compression compression = grin::vtk::Compression::LZ4;
-  if (!grin::vtk::parseCompression(o.compression, compression))
-    throw grin::Error("--compression: unknown compression \"" + o.compression + "\" (known: lz4, zlib, none)");
+  grin::vtk::parseCompression(o.compression, compression);  // the option's check parsed it already
   if (pieced) {
     grin::apps::writePiecedPaths(paths, offsets, o.output, compression);
   } else {
@@ -251,7 +250,12 @@ int runCommand(int argc, char** argv) {
   trace->add_option("--compression", t.compression,
                     "compression of the VTP's arrays: lz4 (default, fast) | zlib (files ~20% smaller, "
                     "several times slower to write) | none")
-      ->check(CLI::IsMember({"lz4", "zlib", "none"}));
+      ->check(CLI::Validator(
+          [](std::string& v) -> std::string {
+            grin::vtk::Compression c;
+            return grin::vtk::parseCompression(v, c) ? std::string() : "not one of lz4, zlib, none: " + v;
+          },
+          "lz4|zlib|none"));
   trace->add_flag("--overwrite", t.overwrite, "replace existing output files");
   trace->add_flag("-q,--quiet", t.quiet, "print nothing but errors");
   grin::apps::addMaxMemoryOption(trace, t.maxMemoryGB);
