@@ -45,11 +45,38 @@ if _native is not None:
     TERMINATION_NAMES = dict(_native.TERMINATION_NAMES)
 
 
+# The shared libraries the compiled module links from the system, and the Debian packages that
+# bring them: a pip-installed grin on a machine without them fails at the first native call with
+# the package to install rather than the loader's bare "cannot open shared object file".
+_SYSTEM_LIBRARIES = {
+    "libopenvdb": "libopenvdb10.0 (or libopenvdb-dev)",
+    "libtbb": "libtbb12 (or libtbb-dev)",
+    "libblosc": "libblosc1",
+    "libembree": "libembree3-3",
+    "libImath": "libimath-3-1-29",
+    "libOpenEXR": "libopenexr-3-1-30",
+    "libboost_iostreams": "libboost-iostreams1.74.0",
+}
+
+
+def _missing_library_hint(error):
+    text = str(error)
+    if "cannot open shared object file" not in text:
+        return ""
+    for prefix, package in _SYSTEM_LIBRARIES.items():
+        if prefix in text:
+            return (f" The system library {text.split(':')[0].strip()} is missing: install the Debian "
+                    f"package {package} (`apt-get install {package.split(' ')[0]}`); scripts/setup "
+                    "installs every package grin needs.")
+    return " A system library is missing: scripts/setup installs every package grin needs."
+
+
 def _require_native():
     if _native is None:
         raise ImportError(
-            "grin._native is not built: run scripts/setup (or build with GRIN_BUILD_PYTHON=ON and "
-            f"put <build>/python on sys.path); the import failed with: {_native_error}")
+            "grin._native is not built or cannot be loaded: run scripts/setup (or build with "
+            "GRIN_BUILD_PYTHON=ON and put <build>/python on sys.path); the import failed with: "
+            f"{_native_error}.{_missing_library_hint(_native_error)}")
     return _native
 
 

@@ -19,6 +19,14 @@ import os
 
 import numpy as np
 
+try:
+    import vtkmodules  # noqa: F401  (any VTK Python: PyPI's vtk, ParaView's, Debian's python3-vtk9)
+except ImportError as _e:
+    raise ImportError(
+        "grin.vtk needs a VTK Python and none is importable here: install one with "
+        "`pip install vtk` (or `pip install 'grin[vtk]'`), or run under ParaView's pvpython / "
+        f"pvbatch, which bring their own (the import failed with: {_e})") from _e
+
 POINT_ARRAYS = {"RefractiveIndex": "n", "OpticalPathLength": "L", "ArcLength": "s",
                 "RayParameter": "t", "Direction": "direction"}
 CELL_ARRAYS = ("SeedIds", "ReasonForTermination", "NumberOfSteps")
