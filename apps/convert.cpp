@@ -10,6 +10,7 @@
 
 #include "grin/error.h"
 #include "grin/file.h"
+#include "grin/media/dense.h"
 #include "grin/media/stored_gradient.h"
 #include "grin/media/vdb.h"
 #include "grin/media/voxelize.h"
@@ -30,7 +31,26 @@ CLI::App* addConvert(CLI::App& app, ConvertOptions& o) {
   c->add_option("--voxel-size", o.voxelSize, "json -> vdb: voxel size (scene units)")->check(kFinitePositive);
   c->add_option("--region", o.region, "json -> vdb: x0 y0 z0 x1 y1 z1 (default: the scene's bounds)")->expected(6);
   c->add_option("--background", o.background, "index outside the grid (default: n at the region's first corner / the image's first point)")->check(kFinitePositive);
-  c->add_option("--tolerance", o.tolerance, "|n - background| at most this is not stored")->check(CLI::NonNegativeNumber);
+  // NaN would compare false and drop every voxel; CLI11's NonNegativeNumber lets it through.
+  const CLI::Validator finiteNonNegative(
+      [](std::string& s) -> std::string {
+        try {
+          std::size_t used = 0;
+          const double v = std::stod(s, &used);
+          if (used == s.size() && std::isfinite(v) && v >= 0) return {};
+        } catch (const std::exception&) {
+        }
+        return "must be a finite number >= 0, got " + s;
+      },
+      "NUMBER >= 0");
+  c->add_option("--tolerance", o.tolerance, "|n - background| at most this is not stored")->check(finiteNonNegative);
+  c->add_option("--relative-tolerance", o.relativeTolerance,
+                "nor |n - background| at most this times its largest value (the step pruning leaves "
+                "stays this small beside the field; default 1e-4)")->check(finiteNonNegative);
+  c->add_option("--edge", o.edge,
+                "vti -> vdb: what interpolation reads beyond the image's faces: linear (the last two "
+                "values continued), clamp (the edge value) or background (docs/vdb.md)")
+      ->check(CLI::IsMember({"linear", "clamp", "background"}));
   c->add_option("--min-index", o.minIndex, "json -> vdb: clamp n below (a fiber's cladding)")->check(CLI::NonNegativeNumber);
   c->add_option("-K,--gladstone-dale", o.K, "vti -> vdb: Gladstone-Dale constant K, n = 1 + K rho")->check(kFinitePositive);
   c->add_option("--array", o.array, "vti -> vdb: the density point array");
@@ -125,6 +145,12 @@ int runConvert(const ConvertOptions& o) {
     v.gridName = o.grid;
     v.region = scene.bounds;
     v.reference = referenceOption(o.reference, 0.0);
+    v.relativeTolerance = o.relativeTolerance;
+    // The scene's box holds the medium's own values up to its faces: the tricubic stencil reads
+    // two voxels beyond them.
+    v.margin = 2;
+    std::string warning;
+    v.warning = &warning;
     if (!o.region.empty()) {
       v.region.lo = Vec3(o.region[0], o.region[1], o.region[2]);
       v.region.hi = Vec3(o.region[3], o.region[4], o.region[5]);
@@ -133,7 +159,7 @@ int runConvert(const ConvertOptions& o) {
     }
     // Voxels of the region (leaves of 4-byte floats where n varies; at most all of them).
     double voxels = 1;
-    for (int a = 0; a < 3; ++a) voxels *= std::ceil((v.region.hi[a] - v.region.lo[a]) / o.voxelSize) + 1;
+    for (int a = 0; a < 3; ++a) voxels *= std::ceil((v.region.hi[a] - v.region.lo[a]) / o.voxelSize) + 1 + 2 * v.margin;
     char what[64];
     std::snprintf(what, sizeof what, "a grid of up to %.3g voxels", voxels);
     checkMemory(o.input, {{"--voxel-size", voxels * 4.5, what}}, o.maxMemoryGB);
@@ -143,6 +169,7 @@ int runConvert(const ConvertOptions& o) {
     if (!(v.background < 1e30)) throw Error("--background: must be below 1e30 (a grid stores float indices)");
     if (!(v.background > 0)) throw Error(o.input + ": no valid index at the region's corner; give --background");
     auto g = voxelize(*scene.medium, v);
+    if (!warning.empty()) std::fprintf(stderr, "warning: %s: %s\n", o.input.c_str(), warning.c_str());
     writeIndex(o, g);
     outputs.commit();
     report(o, *g, secs());
@@ -158,10 +185,15 @@ int runConvert(const ConvertOptions& o) {
     v.K = o.K;
     v.background = o.background;
     v.tolerance = o.tolerance;
+    v.relativeTolerance = o.relativeTolerance;
+    if (!parseGridEdge(o.edge, v.edge)) throw Error("--edge: unknown \"" + o.edge + "\" (known: linear, clamp, background)");
+    std::string warning;
+    v.warning = &warning;
     v.gridName = o.grid;
     const double r = referenceOption(o.reference, NAN);
     v.reference = std::isnan(r) ? -1.0 : r;
     auto g = vtk::vtiToIndexGrid(o.input, v);
+    if (!warning.empty()) std::fprintf(stderr, "warning: %s\n", warning.c_str());
     writeIndex(o, g);
     outputs.commit();
     report(o, *g, secs());

@@ -12,6 +12,8 @@ struct ConvertOptions {
   double voxelSize = 0, background = -1, tolerance = 1e-7, minIndex = 0, K = NAN;
   std::vector<double> region;
   std::string reference;  ///< "" (json: n, vti: background), "background", "none" or a number
+  double relativeTolerance = 1e-4;  ///< prune at most this of the field's largest |n - background|
+  std::string edge = "linear";  ///< vti -> vdb: what the stencil reads beyond the image's faces
   double maxMemoryGB = 4.0;  ///< refuse grids estimated to need more
   bool overwrite = false, quiet = false;
 };

@@ -11,6 +11,7 @@
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <malloc.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -199,6 +200,80 @@ TEST_CASE("a truncated .vdb is a clean error at every length", "[vdb][errors][re
   CHECK_THROWS_WITH(readVdbGrid(dir.file("eight.vdb"), "n"),
                     Catch::Contains("eight.vdb: not a readable .vdb file") && Catch::Contains("truncated"));
   CHECK_THROWS_WITH(readVdbGrid(dir.path.string(), "n"), Catch::Contains("is a folder"));
+}
+
+namespace {
+/// Bytes in use by this process's heap (glibc's allocator: arenas and mmapped blocks).
+std::size_t heapInUse() {
+  const struct mallinfo2 m = mallinfo2();
+  return m.uordblks + m.hblkhd;
+}
+/// Resident set size in bytes (/proc/self/statm).
+std::size_t residentBytes() {
+  std::ifstream in("/proc/self/statm");
+  std::size_t pages = 0, resident = 0;
+  in >> pages >> resident;
+  return resident * std::size_t(::sysconf(_SC_PAGESIZE));
+}
+}  // namespace
+
+TEST_CASE("reading corrupt .vdb files does not grow the process", "[vdb][errors][reliability]") {
+  // OpenVDB 10's root node leaks a child whose topology read throws (about 130 kB with what
+  // lies under it); grin checks the topology before the library reads it (vdb_guard.cpp).
+  openvdb::initialize();
+  auto g = openvdb::FloatGrid::create(1.0f);
+  g->setName("n");
+  // Four root children (4096 voxels apart), each with a few leaves.
+  for (int c = 0; c < 4; ++c)
+    for (int i = 0; i < 30; ++i) g->tree().setValue(openvdb::Coord(4096 * c + 9 * i, i, 2 * i), 1.2f + 1e-3f * i);
+  std::ostringstream os;
+  openvdb::io::Stream(os).write(openvdb::GridCPtrVec{g});
+  const std::string bytes = os.str();
+  const std::uint64_t before = vdbTopologyChecks();
+  REQUIRE(readVdbGridFromBytes(bytes.data(), bytes.size(), "good.vdb", "n")->activeVoxelCount() == 120);
+  CHECK(vdbTopologyChecks() == before + 1);  // the check ran, and passed a valid file
+  // Every cut of the file from the start of its tree on is a corrupt file that throws.
+  auto sweep = [&] {
+    int errors = 0;
+    for (std::size_t n = bytes.size() / 4; n < bytes.size(); n += 7) {
+      const std::string cut = bytes.substr(0, n);
+      try {
+        readVdbGridFromBytes(cut.data(), cut.size(), "cut.vdb", "n");
+      } catch (const Error&) {
+        ++errors;
+      }
+    }
+    return errors;
+  };
+  sweep();  // the allocator's own first-use growth
+  const std::size_t heap0 = heapInUse(), rss0 = residentBytes();
+  int errors = 0;
+  for (int round = 0; round < 3; ++round) errors += sweep();
+  const double heapGrowth = double(heapInUse()) - double(heap0);
+  const double rssGrowth = double(residentBytes()) - double(rss0);
+  INFO("corrupt files read: " << errors << ", heap growth " << heapGrowth << " B, RSS growth " << rssGrowth << " B");
+  REQUIRE(errors > 300);
+  // A leak of a root child per file would be tens of MB; the bound is a few pages per file.
+  CHECK(heapGrowth < 64.0 * 1024);
+  CHECK(rssGrowth < 4.0 * 1024 * 1024);
+
+  // What the library would take without a throw and leak: two root children at one origin.
+  const openvdb::Coord a(0, 0, 0);
+  auto two = openvdb::FloatGrid::create(1.0f);
+  two->setName("n");
+  two->tree().setValue(a, 2.0f);
+  two->tree().setValue(openvdb::Coord(4096, 0, 0), 2.0f);
+  std::ostringstream os2;
+  openvdb::io::Stream(os2).write(openvdb::GridCPtrVec{two});
+  std::string dup = os2.str();
+  const std::int32_t far[3] = {4096, 0, 0};
+  const std::string farBytes(reinterpret_cast<const char*>(far), 12);
+  const auto at = dup.rfind(farBytes);  // the root child's origin (the metadata's bbox comes first)
+  REQUIRE(at != std::string::npos);
+  dup.replace(at, 12, std::string(12, '\0'));
+  CHECK_THROWS_WITH(readVdbGridFromBytes(dup.data(), dup.size(), "dup.vdb", "n"),
+                    Catch::Contains("dup.vdb: not a readable .vdb file") &&
+                        Catch::Contains("two root children at (0, 0, 0)"));
 }
 
 TEST_CASE("a blosc block longer than its buffer is refused before it is read", "[vdb][errors][reliability]") {

@@ -15,6 +15,7 @@
 
 #include "grin/error.h"
 #include "grin/integrators.h"
+#include "grin/media/dense.h"
 #include "grin/media/vdb.h"
 #include "grin/media/voxelize.h"
 #include "grin/scene.h"
@@ -662,4 +663,142 @@ TEST_CASE("vdb: bad .vdb input is a clear error", "[vdb][errors]") {
              Catch::Contains("bad.json: /medium/grid:") && Catch::Contains("no grid named \"rho\""));
   CHECK_THAT(sceneError(R"({"type": "vdb", "file": "good.vdb", "interpolation": "cubic"})"),
              Catch::Contains("bad.json: /medium/interpolation: unknown interpolation"));
+}
+
+TEST_CASE("vdb: a grid that is not axis-aligned is refused alike by every reader", "[vdb][errors]") {
+  openvdb::initialize();
+  TempDir dir;
+  auto make = [&](const std::string& name, openvdb::math::Transform::Ptr xf) {
+    auto g = openvdb::FloatGrid::create(1.0f);
+    g->setName("n");
+    g->tree().setValue(openvdb::Coord(1, 2, 3), 1.2f);
+    g->setTransform(xf);
+    writeVdbGrid(g, dir.file(name));
+    return g;
+  };
+  auto turned = openvdb::math::Transform::createLinearTransform(0.05);
+  turned->postRotate(M_PI / 2, openvdb::math::Z_AXIS);
+  const auto rot = make("rot.vdb", turned);
+  const auto mirror = make("mirror.vdb", openvdb::math::Transform::createLinearTransform(-0.05));
+  auto uneven = openvdb::math::Transform::createLinearTransform(0.05);
+  uneven->postScale(openvdb::Vec3d(1, 2, 1));
+  const auto stretched = make("stretched.vdb", uneven);
+  // The file reader (trace, grin convert rot.vdb -o o.vti, grin.read_vdb), the dense block and
+  // the medium say the same.
+  CHECK_THAT(errorOfRead(dir.file("rot.vdb")), Catch::Contains("rot.vdb") && Catch::Contains("rotation or shear"));
+  CHECK_THROWS_WITH(denseActiveBlock(*rot, "rot"), Catch::Contains("rot: ") && Catch::Contains("rotation or shear"));
+  CHECK_THROWS_WITH(VdbMedium(rot, VdbInterpolation::Tricubic, "rot"), Catch::Contains("rotation or shear"));
+  // A negative scale is a mirror, not a rotation; unequal scales are named as such.
+  CHECK_THAT(errorOfRead(dir.file("mirror.vdb")), Catch::Contains("negative axis (a mirror)") &&
+                                                      !Catch::Contains("rotation"));
+  CHECK_THROWS_WITH(VdbMedium(mirror, VdbInterpolation::Tricubic, "m"), Catch::Contains("a mirror"));
+  CHECK_THAT(errorOfRead(dir.file("stretched.vdb")), Catch::Contains("must be uniform"));
+  CHECK_THROWS_WITH(denseActiveBlock(*stretched, "s"), Catch::Contains("must be uniform"));
+}
+
+TEST_CASE("vdb: a dense block of voxels 4e9 apart is a clear error, not an overflow", "[vdb][errors]") {
+  openvdb::initialize();
+  auto g = openvdb::FloatGrid::create(1.0f);
+  g->tree().setValue(openvdb::Coord(-2000000000, 0, 0), 1.2f);
+  g->tree().setValue(openvdb::Coord(2000000000, 0, 0), 1.2f);
+  // 4e9 + 5 voxels along x: beyond an int, and beyond any dense block.
+  CHECK_THROWS_WITH(denseActiveBlock(*g, "far.vdb: grid 'n'"),
+                    Catch::StartsWith("far.vdb: grid 'n': the grid's active box (4000000005 x 5 x 5 voxels") &&
+                        Catch::Contains("too large for a dense block"));
+  // Within an int but too large: the same message.
+  auto h = openvdb::FloatGrid::create(1.0f);
+  h->tree().setValue(openvdb::Coord(0, 0, 0), 1.2f);
+  h->tree().setValue(openvdb::Coord(100000, 100000, 100000), 1.2f);
+  CHECK_THROWS_WITH(denseActiveBlock(*h, "big"), Catch::Contains("too large for a dense block"));
+}
+
+namespace {
+/// n and grad n of the medium at r (tricubic).
+IndexSample evalAt(const VdbMedium& m, const Vec3& r) {
+  IndexSample S;
+  REQUIRE(m.eval(r, S));
+  return S;
+}
+}  // namespace
+
+TEST_CASE("vdb: a data block's faces: linear continues the field, clamp the edge value, background bends it", "[vdb][faces]") {
+  openvdb::initialize();
+  // n = 1.2 + 0.01 x - 0.02 y + 0.005 z on 9 x 7 x 6 points of spacing 0.1 from (-0.4, -0.3, 0).
+  const std::array<int, 3> dims{9, 7, 6};
+  const double h = 0.1;
+  const Vec3 origin(-0.4, -0.3, 0.0), grad(0.01, -0.02, 0.005);
+  std::vector<double> n;
+  for (int k = 0; k < dims[2]; ++k)
+    for (int j = 0; j < dims[1]; ++j)
+      for (int i = 0; i < dims[0]; ++i) n.push_back(1.2 + dot(grad, origin + Vec3(i, j, k) * h));
+  auto medium = [&](GridEdge edge) {
+    DenseToGridOptions o;
+    o.edge = edge;
+    o.background = 1.0;
+    return std::make_shared<VdbMedium>(indexGridFromDense(n, dims, origin, h, o), VdbInterpolation::Tricubic);
+  };
+  const Vec3 hi = origin + Vec3(dims[0] - 1, dims[1] - 1, dims[2] - 1) * h;
+  // Points on the faces, corners and edges included, and just inside them.
+  std::vector<Vec3> pts;
+  for (double fx : {0.0, 0.01, 0.5, 0.99, 1.0})
+    for (double fy : {0.0, 0.03, 0.5, 0.97, 1.0})
+      for (double fz : {0.0, 0.02, 0.5, 1.0}) pts.push_back(origin + Vec3(fx, fy, fz) * (hi - origin));
+  const auto lin = medium(GridEdge::Linear);
+  double worstN = 0, worstG = 0;
+  for (const Vec3& r : pts) {
+    const IndexSample S = evalAt(*lin, r);
+    worstN = std::max(worstN, std::fabs(S.n - (1.2 + dot(grad, r))));
+    worstG = std::max(worstG, norm(S.grad() - grad));
+  }
+  INFO("linear: |n - exact| " << worstN << ", |grad n - exact| " << worstG);
+  // Float storage of the deviation from the background (0.2 +- 0.01): 1e-8 in n, and
+  // differences of nearby floats over a voxel in grad n.
+  CHECK(worstN < 2e-8);
+  CHECK(worstG < 2e-6);
+  // Background: inside the last cell n bends toward 1.0 (the gradient is off by a large
+  // fraction of the field's own); clamp: n on the face is the data, its gradient normal to the
+  // face halved at the face.
+  const auto bg = medium(GridEdge::Background);
+  const Vec3 face = origin + Vec3(0.5, 0.0, 0.5) * (hi - origin);  // on the face y = y0
+  CHECK(norm(evalAt(*bg, face).grad() - grad) > 0.5);
+  const auto cl = medium(GridEdge::Clamp);
+  const IndexSample C = evalAt(*cl, face);
+  CHECK(C.n == Approx(1.2 + dot(grad, face)).margin(2e-8));
+  CHECK(C.grad().y == Approx(grad.y / 2).margin(1e-6));
+  CHECK(C.grad().x == Approx(grad.x).margin(1e-6));
+}
+
+TEST_CASE("vdb: the pruning tolerance follows the field's own size", "[vdb][faces]") {
+  CHECK(pruneTolerance(1e-7, 1e-4, 1e-6) == Approx(1e-10));
+  CHECK(pruneTolerance(1e-7, 1e-4, 0.05) == 1e-7);  // glass: the absolute tolerance, as given
+  CHECK(pruneTolerance(1e-7, INFINITY, 1e-6) == 1e-7);
+  CHECK(pruneTolerance(1e-7, 1e-4, 0.0) == 1e-7);
+  CHECK(pruneWarning(1e-10, 1e-6, "f").empty());
+  CHECK_THAT(pruneWarning(1e-7, 1e-6, "f"), Catch::StartsWith("f: pruning at tolerance 1e-07") &&
+                                                Catch::Contains("10% of the field's largest deviation"));
+  // A Gaussian of dn 1e-6 from a block: the voxels stored reach exp(-r^2/s^2) = 1e-4 of the peak
+  // at the defaults (radius 3.03 s), 0.1 at an absolute 1e-7 alone (1.52 s).
+  const std::array<int, 3> dims{81, 1, 1};
+  const double h = 0.02, s = 0.2;
+  std::vector<double> n;
+  for (int i = 0; i < dims[0]; ++i) {
+    const double x = -0.8 + i * h;
+    n.push_back(1.000293 + 1e-6 * std::exp(-x * x / (s * s)));
+  }
+  DenseToGridOptions o;
+  o.background = 1.000293;
+  o.edge = GridEdge::Background;
+  std::string warning;
+  o.warning = &warning;
+  auto reach = [&](const openvdb::FloatGrid& g) {
+    const openvdb::CoordBBox b = g.evalActiveVoxelBoundingBox();
+    return (b.max().x() - b.min().x()) * h / 2;
+  };
+  const double dflt = reach(*indexGridFromDense(n, dims, {-0.8, 0, 0}, h, o));
+  CHECK(warning.empty());
+  o.relativeTolerance = INFINITY;
+  const double coarse = reach(*indexGridFromDense(n, dims, {-0.8, 0, 0}, h, o));
+  CHECK_THAT(warning, Catch::Contains("leaves a step"));
+  CHECK(dflt == Approx(s * std::sqrt(std::log(1e4))).margin(h));
+  CHECK(coarse == Approx(s * std::sqrt(std::log(10.0))).margin(h));
 }

@@ -5,12 +5,14 @@
 #include <vtkDoubleArray.h>
 #include <vtkFloatArray.h>
 #include <vtkImageData.h>
+#include <vtkMatrix3x3.h>
 #include <vtkPointData.h>
 #include <vtkSmartPointer.h>
 #include <vtkXMLImageDataReader.h>
 #include <vtkXMLImageDataWriter.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <sstream>
@@ -59,31 +61,49 @@ openvdb::FloatGrid::Ptr vtiToIndexGrid(const std::string& path, const VtiToIndex
   if (!(sp[0] > 0) || std::fabs(sp[1] - sp[0]) > 1e-9 * sp[0] || std::fabs(sp[2] - sp[0]) > 1e-9 * sp[0])
     throw Error(path + ": spacing must be uniform and > 0 (got " + std::to_string(sp[0]) + ", " +
                 std::to_string(sp[1]) + ", " + std::to_string(sp[2]) + ")");
-  const double bg = o.background > 0 ? o.background : 1.0 + o.K * rho->GetComponent(0, 0);
-  if (!(bg > 0) || !std::isfinite(bg)) throw Error(path + ": background index must be finite and > 0");
-  const double ref = o.reference < 0 ? bg : o.reference;
-  auto grid = openvdb::FloatGrid::create(float(bg - ref));
-  grin::setReferenceIndex(*grid, ref);
-  grid->setName(o.gridName);
-  auto xf = openvdb::math::Transform::createLinearTransform(sp[0]);
-  xf->postTranslate(openvdb::Vec3d(org[0], org[1], org[2]));
-  grid->setTransform(xf);
-  auto acc = grid->getAccessor();
+  // A grid's axes are the scene's: an image turned by its direction matrix would be read as if
+  // it were not.
+  if (vtkMatrix3x3* dir = img->GetDirectionMatrix()) {
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b)
+        if (dir->GetElement(a, b) != (a == b ? 1.0 : 0.0)) {
+          std::ostringstream s;
+          s << path << ": the image has a direction matrix other than the identity (row " << a
+            << ": " << dir->GetElement(a, 0) << " " << dir->GetElement(a, 1) << " " << dir->GetElement(a, 2)
+            << "); grids are axis-aligned: resample the image onto the scene's axes first";
+          throw Error(s.str());
+        }
+  }
+  const std::array<int, 3> dims{ext[1] - ext[0] + 1, ext[3] - ext[2] + 1, ext[5] - ext[4] + 1};
+  grin::checkGridPlacement({org[0], org[1], org[2]}, sp[0], {ext[0], ext[2], ext[4]}, dims,
+                           path, "Spacing", "Origin");
+  std::vector<double> n(std::size_t(dims[0]) * dims[1] * dims[2]);
   vtkIdType id = 0;
   for (int k = ext[4]; k <= ext[5]; ++k)
     for (int j = ext[2]; j <= ext[3]; ++j)
       for (int i = ext[0]; i <= ext[1]; ++i, ++id) {
-        const double n = 1.0 + o.K * rho->GetComponent(id, 0);
-        if (!std::isfinite(n) || !(n > 0)) {
+        const double v = 1.0 + o.K * rho->GetComponent(id, 0);
+        if (!std::isfinite(v) || !(v > 0)) {
           std::ostringstream s;
-          s << path << ": array \"" << o.array << "\": n = 1 + K rho = " << n << " at point (" << i
+          s << path << ": array \"" << o.array << "\": n = 1 + K rho = " << v << " at point (" << i
             << ", " << j << ", " << k << ") is not a valid refractive index (finite, > 0)";
           throw Error(s.str());
         }
-        if (std::fabs(n - bg) > o.tolerance) acc.setValue(openvdb::Coord(i, j, k), float(n - ref));
+        n[std::size_t(id)] = v;
       }
-  openvdb::tools::prune(grid->tree(), float(o.tolerance));
-  return grid;
+  const double bg = o.background > 0 ? o.background : n[0];
+  if (!(bg > 0) || !std::isfinite(bg)) throw Error(path + ": background index must be finite and > 0");
+  grin::DenseToGridOptions g;
+  g.background = bg;
+  g.tolerance = o.tolerance;
+  g.relativeTolerance = o.relativeTolerance;
+  g.reference = o.reference < 0 ? bg : o.reference;
+  g.edge = o.edge;
+  g.first = {ext[0], ext[2], ext[4]};
+  g.gridName = o.gridName;
+  g.warning = o.warning;
+  return grin::indexGridFromDense(n, dims, {org[0], org[1], org[2]}, sp[0], g,
+                                  path + ": array \"" + o.array + "\"");
 }
 
 vtkSmartPointer<vtkImageData> indexGridToImageData(const openvdb::FloatGrid& grid,

@@ -151,7 +151,8 @@ class Medium:
 
     @classmethod
     def from_array(cls, values, origin=(0.0, 0.0, 0.0), spacing=1.0, quantity="n", *,
-                   interpolation="tricubic", background=None, tolerance=1e-7, K=AIR_GLADSTONE_DALE,
+                   interpolation="tricubic", background=None, tolerance=1e-7,
+                   relative_tolerance=1e-4, edge="linear", K=AIR_GLADSTONE_DALE,
                    pressure=101325.0, gas_constant=AIR_GAS_CONSTANT, reference=None):
         """A grid medium from values[k, j, i] at origin + spacing * (i, j, k) (as grin.read_vdb gives).
 
@@ -159,8 +160,12 @@ class Medium:
         air's 2.26e-4 m^3/kg by default) or "temperature" (an ideal gas: rho = p / (R T) with
         pressure p, a number or an array like values, and gas_constant R; then Gladstone-Dale).
         Any dtype and memory layout; n is computed in float64. background: n outside the block
-        (None: n at values[0, 0, 0]); voxels within tolerance of it are not stored. The grid stores
-        n - reference (None: the background), so weak fields keep float's seven digits.
+        (None: n at values[0, 0, 0]); voxels within tolerance of it, and within relative_tolerance
+        times the field's largest deviation from it, are not stored (a UserWarning when the step
+        that pruning leaves exceeds 1e-3 of that deviation). edge: what the interpolation reads
+        beyond the block's faces: "linear" (the last two values continued: a linear field stays
+        linear up to the faces), "clamp" (the edge value) or "background" (docs/vdb.md). The grid
+        stores n - reference (None: the background), so weak fields keep float's seven digits.
         ValueError on a wrong shape, NaN or infinite values, n <= 0 or T <= 0.
         """
         a = _np.asarray(values)
@@ -200,8 +205,15 @@ class Medium:
         except GrinError as e:
             raise ValueError(str(e)) from None
         n = _np.ascontiguousarray(n, dtype=_np.float64)
-        m = cls(_require_native().medium_from_index(
-            n, origin, spacing, interpolation, background, float(tolerance), reference))
+        try:
+            m = cls(_require_native().medium_from_index(
+                n, origin, spacing, interpolation, background, float(tolerance), reference,
+                str(edge), float(relative_tolerance)))
+        except GrinError as e:
+            raise ValueError(str(e)) from None
+        if m._native.warning:
+            import warnings
+            warnings.warn(m._native.warning, UserWarning, stacklevel=2)
         nz, ny, nx = a.shape
         m.bounds = _np.array([origin, [origin[0] + spacing * (nx - 1), origin[1] + spacing * (ny - 1),
                                        origin[2] + spacing * (nz - 1)]])

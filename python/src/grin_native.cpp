@@ -297,6 +297,7 @@ py::tuple vec3Tuple(const grin::Vec3& v) { return py::make_tuple(v.x, v.y, v.z);
 /// A medium built in Python (grin.Medium.from_array), handed to scenes by name.
 struct PyMedium {
   grin::MediumPtr medium;
+  std::string warning;  ///< what building it warned of (grin::pruneWarning), or empty
 };
 using PyMediumPtr = std::shared_ptr<PyMedium>;
 
@@ -304,15 +305,21 @@ using PyMediumPtr = std::shared_ptr<PyMedium>;
 PyMediumPtr mediumFromIndex(const py::array_t<double, py::array::c_style | py::array::forcecast>& n,
                             const std::vector<double>& origin, double spacing,
                             const std::string& interpolation, std::optional<double> background,
-                            double tolerance, std::optional<double> reference) {
+                            double tolerance, std::optional<double> reference,
+                            const std::string& edge, double relativeTolerance) {
   if (n.ndim() != 3) throw py::value_error("values must be a 3-d array [k, j, i]");
   if (origin.size() != 3) throw py::value_error("origin must have 3 numbers");
   grin::VdbInterpolation interp;
   if (!grin::parseInterpolation(interpolation, interp))
     throw py::value_error("interpolation: unknown \"" + interpolation + "\" (known: trilinear, tricubic)");
+  grin::DenseToGridOptions o;
+  if (!grin::parseGridEdge(edge, o.edge))
+    throw py::value_error("edge: unknown \"" + edge + "\" (known: linear, clamp, background)");
   const std::array<int, 3> dims{int(n.shape(2)), int(n.shape(1)), int(n.shape(0))};
   std::vector<double> v(n.data(), n.data() + n.size());
-  grin::DenseToGridOptions o;
+  o.relativeTolerance = relativeTolerance;
+  std::string warning;
+  o.warning = &warning;
   if (background) o.background = *background;
   o.tolerance = tolerance;
   if (reference) o.reference = *reference;
@@ -320,6 +327,7 @@ PyMediumPtr mediumFromIndex(const py::array_t<double, py::array::c_style | py::a
   auto grid = grin::indexGridFromDense(v, dims, {origin[0], origin[1], origin[2]}, spacing, o, "values");
   auto out = std::make_shared<PyMedium>();
   out->medium = std::make_shared<grin::VdbMedium>(grid, interp, "values");
+  out->warning = warning;
   return out;
 }
 
@@ -600,6 +608,7 @@ PYBIND11_MODULE(_native, m) {
           "n at each row of an (N, 3) array; NaN where the medium has no valid index.");
 
   py::class_<PyMedium, PyMediumPtr>(m, "Medium")
+      .def_readonly("warning", &PyMedium::warning)
       .def_property_readonly("kind", [](const PyMedium& p) { return p.medium->kind(); })
       .def_property_readonly("memory_bytes", [](const PyMedium& p) { return p.medium->memoryBytes(); })
       .def_property_readonly("active_voxels",
@@ -631,7 +640,9 @@ PYBIND11_MODULE(_native, m) {
   m.def("medium_from_index", &mediumFromIndex, py::arg("n"), py::arg("origin"), py::arg("spacing"),
         py::arg("interpolation") = "tricubic", py::arg("background") = py::none(),
         py::arg("tolerance") = 1e-7, py::arg("reference") = py::none(),
-        "A grid medium from n (nz, ny, nx) at origin + spacing * (i, j, k).");
+        py::arg("edge") = "linear", py::arg("relative_tolerance") = grin::kRelativeTolerance,
+        "A grid medium from n (nz, ny, nx) at origin + spacing * (i, j, k); .warning says what "
+        "pruning costs when it is large.");
   m.def("index_from_field", &indexFromField, py::arg("values"), py::arg("quantity") = "n",
         py::arg("K") = grin::kAirGladstoneDale, py::arg("pressure") = grin::kStandardPressure,
         py::arg("gas_constant") = grin::kAirGasConstant,

@@ -83,7 +83,9 @@ def test_analytic_medium_to_vdb(tmp_path, grin_exe):
     rho2 = x * x + y * y
     exact = np.where(rho2 * G * G < 1, N0 * np.sqrt(np.maximum(0, 1 - G * G * rho2)), 0.0)
     exact = np.maximum(exact, CLAD)
-    inside = (z > -1e-9) & (z < 0.3 + 1e-9)  # voxel centres in the region
+    # Voxel centres in the region and the margin of two voxels beyond it on every side (the
+    # tricubic stencil's reach: the grid is the medium up to the region's faces).
+    inside = (z > -2 * h - 1e-9) & (z < 0.3 + 2 * h + 1e-9)
     # Values at voxel centres: the formula rounded to float (one rounding, half an ulp).
     err = np.abs(g.values[inside].astype(np.float64) - exact[inside])
     assert err.max() <= 0.5 * np.spacing(np.float32(N0)) * 1.0001
@@ -94,7 +96,7 @@ def test_analytic_medium_to_vdb(tmp_path, grin_exe):
     differs = inside & (np.abs(exact - CLAD) > 1e-7)
     assert g.active_voxels == int(differs.sum())
     assert np.all(rho2[differs] < a2)
-    slices = int(np.floor(0.3 / h + 1e-9)) + 1  # z = 0, h, ..., 0.28
+    slices = int(np.floor(0.3 / h + 1e-9)) + 1 + 4  # z = -2h, ..., 0.28 + 2h
     assert g.active_voxels == pytest.approx(np.pi * a2 / h ** 2 * slices, rel=0.05)
 
 
@@ -112,21 +114,27 @@ def test_vti_density_to_vdb_gladstone_dale_and_back(tmp_path, grin_exe, density_
     assert res.returncode == 0, res.stderr
     g = grin.read_vdb(vdb)
     # The grid's transform is the image's: same spacing; image point (i, j, k) is voxel
-    # (i, j, k), read back two voxels in (the reader pads the active box by two).
+    # (i, j, k), read back three voxels in: the layer the edge "linear" stores around the image,
+    # and the two the reader pads the active box by.
     assert g.spacing == pytest.approx(SPACING, abs=1e-15)
     assert g.background == 1.0
     nx, ny, nz = DIMS
-    assert g.dimensions == (nx + 4, ny + 4, nz + 4)
-    assert np.allclose(g.origin, np.asarray(ORIGIN) - 2 * SPACING, rtol=0, atol=1e-12)
-    n = g.values[2:-2, 2:-2, 2:-2]
+    assert g.dimensions == (nx + 6, ny + 6, nz + 6)
+    assert np.allclose(g.origin, np.asarray(ORIGIN) - 3 * SPACING, rtol=0, atol=1e-12)
+    n = g.values[3:-3, 3:-3, 3:-3]
     # n = 1 + K rho, stored as its deviation from the background (1 here) in float: read back
     # in double as background + stored value (weak fields keep float's seven digits).
     assert g.reference == 1.0
     expect = 1.0 + ((1.0 + K * rho) - 1.0).astype(np.float32).astype(np.float64)
     assert np.array_equal(n, expect)
     assert np.max(np.abs(n - (1.0 + K * rho)) / (K * rho)) < 1e-7  # relative to the perturbation
-    assert g.active_voxels == nx * ny * nz  # every point differs from the background 1
+    # Every point, and every voxel of the layer around them, differs from the background 1.
+    assert g.active_voxels == (nx + 2) * (ny + 2) * (nz + 2)
     assert np.all(g.values[:2] == 1.0) and np.all(g.values[-2:] == 1.0)
+    # The layer continues the image linearly: on the face x = -1, 2 n(0) - n(1).
+    n64 = 1.0 + K * rho
+    layer = g.values[3:-3, 3:-3, 2]
+    assert np.max(np.abs(layer - (2 * n64[..., 0] - n64[..., 1]))) < 1e-7 * K * rho.max()
 
     # .vdb -> .vti: the values, origin and spacing come back (over the padded active box).
     back = tmp_path / "back.vti"
@@ -134,10 +142,10 @@ def test_vti_density_to_vdb_gladstone_dale_and_back(tmp_path, grin_exe, density_
     assert res.returncode == 0, res.stderr
     img = read_vti(back)
     assert img.GetSpacing() == pytest.approx((SPACING,) * 3, abs=1e-15)
-    assert img.GetDimensions() == (nx + 4, ny + 4, nz + 4)
-    assert np.allclose(img.GetOrigin(), np.asarray(ORIGIN) - 2 * SPACING, rtol=0, atol=1e-12)
-    vals = vtk_to_numpy(img.GetPointData().GetArray("n")).reshape(nz + 4, ny + 4, nx + 4)
-    assert np.array_equal(vals[2:-2, 2:-2, 2:-2], expect)
+    assert img.GetDimensions() == (nx + 6, ny + 6, nz + 6)
+    assert np.allclose(img.GetOrigin(), np.asarray(ORIGIN) - 3 * SPACING, rtol=0, atol=1e-12)
+    vals = vtk_to_numpy(img.GetPointData().GetArray("n")).reshape(nz + 6, ny + 6, nx + 6)
+    assert np.array_equal(vals[3:-3, 3:-3, 3:-3], expect)
     assert np.array_equal(vals, g.values)
 
     # --reference none stores n itself in float, as before weak-field storage.
@@ -146,7 +154,7 @@ def test_vti_density_to_vdb_gladstone_dale_and_back(tmp_path, grin_exe, density_
     assert res.returncode == 0, res.stderr
     g = grin.read_vdb(vdb_n)
     assert g.reference == 0.0 and g.values.dtype == np.float32
-    assert np.array_equal(g.values[2:-2, 2:-2, 2:-2], (1.0 + K * rho).astype(np.float32))
+    assert np.array_equal(g.values[3:-3, 3:-3, 3:-3], (1.0 + K * rho).astype(np.float32))
 
 
 def outputs(folder, keep):
@@ -207,3 +215,62 @@ def test_bad_inputs_are_clear_errors_and_leave_no_output(tmp_path, grin_exe, den
     assert res.returncode != 0
     assert "out.vdb" in res.stderr and '"density"' in res.stderr and '"n"' in res.stderr
     assert outputs(tmp_path, keep) == []
+
+
+def test_images_and_values_a_grid_cannot_hold_are_refused(tmp_path, grin_exe, density_vti):
+    vti, rho = density_vti
+    keep = {vti.name}
+    out = tmp_path / "out.vdb"
+
+    def refused(args, *words, code=None):
+        res = run(grin_exe, *args)
+        assert res.returncode != 0 and res.returncode < 128, res.stderr
+        if code is not None:
+            assert res.returncode == code, res.stderr
+        for w in words:
+            assert w in res.stderr, res.stderr
+        assert outputs(tmp_path, keep) == []
+
+    # A direction matrix turns the image; a grid is axis-aligned, so it is refused, not dropped.
+    img = read_vti(vti)
+    img.SetDirectionMatrix(0, -1, 0, 1, 0, 0, 0, 0, 1)  # 90 degrees about z
+    turned = tmp_path / "turned.vti"
+    w = vtkXMLImageDataWriter()
+    w.SetFileName(str(turned))
+    w.SetInputData(img)
+    assert w.Write() == 1
+    keep.add(turned.name)
+    assert read_vti(turned).GetDirectionMatrix().GetElement(0, 1) == -1  # the file keeps it
+    refused((turned, "-o", out, "-K", K), "turned.vti", "direction matrix", "axis-aligned")
+
+    # A spacing below what OpenVDB's transforms take, an origin that loses the voxels: named.
+    for name, spacing, origin, words in (("tiny.vti", 1e-30, ORIGIN, ("Spacing 1e-30", "smallest voxel")),
+                                         ("far.vti", SPACING, (1e300, 0, 0), ("Origin 1e+300", "axis x"))):
+        bad = tmp_path / name
+        img = read_vti(vti)
+        img.SetSpacing(spacing, spacing, spacing)
+        img.SetOrigin(*origin)
+        w = vtkXMLImageDataWriter()
+        w.SetFileName(str(bad))
+        w.SetInputData(img)
+        assert w.Write() == 1
+        keep.add(name)
+        refused((bad, "-o", out, "-K", K), name, *words)
+
+    # n = 1 + K rho of 1e39 stored as n itself would be inf in float.
+    huge = tmp_path / "huge.vti"
+    write_density_vti(huge, np.full_like(rho, 1e39))
+    keep.add(huge.name)
+    refused((huge, "-o", out, "-K", 1, "--reference", "none"), "huge.vti", "float storage")
+
+    # A NaN tolerance would compare false and drop every voxel.
+    for opt in ("--tolerance", "--relative-tolerance"):
+        refused((vti, "-o", out, "-K", K, opt, "nan"), opt, "finite number >= 0", code=105)
+    refused((vti, "-o", out, "-K", K, "--edge", "mirror"), "--edge", code=105)
+
+
+def test_from_array_refuses_a_spacing_a_grid_cannot_hold():
+    with pytest.raises(ValueError, match=r"values: spacing 1e-310 is below the smallest voxel"):
+        grin.Medium.from_array(np.full((3, 3, 3), 1.5), spacing=1e-310)
+    with pytest.raises(ValueError, match=r"values: origin 1e\+300 \(axis x\)"):
+        grin.Medium.from_array(np.full((3, 3, 3), 1.5), origin=(1e300, 0, 0), spacing=0.1)

@@ -2,7 +2,11 @@
 
 #include <openvdb/tools/Prune.h>
 
+#include <climits>
+#include <cfloat>
 #include <cmath>
+#include <cstdint>
+#include <functional>
 #include <sstream>
 
 #include "grin/error.h"
@@ -13,17 +17,29 @@ namespace grin {
 DenseIndexBlock denseActiveBlock(const openvdb::FloatGrid& grid, const std::string& label,
                                  int pad, double maxVoxels) {
   const openvdb::math::Transform& xf = grid.transform();
-  if (!xf.isLinear() || !xf.hasUniformScale())
-    throw Error(label + ": the grid's transform must be linear with uniform voxels");
+  checkAxisAlignedTransform(xf, label);
   openvdb::CoordBBox b = grid.evalActiveVoxelBoundingBox();
   if (b.empty()) b = openvdb::CoordBBox(openvdb::Coord(0), openvdb::Coord(0));
-  b.expand(pad);
-  const openvdb::Coord dim = b.dim();
-  const double voxels = double(dim.x()) * dim.y() * dim.z();
-  if (voxels > maxVoxels)
-    throw Error(label + ": the grid's active box (" + std::to_string(dim.x()) + " x " +
-                std::to_string(dim.y()) + " x " + std::to_string(dim.z()) +
-                " voxels) is too large for a dense block");
+  // The box's size in 64 bits: voxels far apart (+-2e9) overflow OpenVDB's int Coord.
+  std::int64_t lo[3], hi[3], dimL[3];
+  for (int a = 0; a < 3; ++a) {
+    lo[a] = std::int64_t(b.min()[a]) - pad;
+    hi[a] = std::int64_t(b.max()[a]) + pad;
+    dimL[a] = hi[a] - lo[a] + 1;
+  }
+  const double voxels = double(dimL[0]) * double(dimL[1]) * double(dimL[2]);
+  if (voxels > maxVoxels || lo[0] < INT_MIN || lo[1] < INT_MIN || lo[2] < INT_MIN || hi[0] > INT_MAX ||
+      hi[1] > INT_MAX || hi[2] > INT_MAX) {
+    std::ostringstream s;
+    s << label << ": the grid's active box (" << dimL[0] << " x " << dimL[1] << " x " << dimL[2]
+      << " voxels, from voxel (" << b.min().x() << ", " << b.min().y() << ", " << b.min().z() << ") to ("
+      << b.max().x() << ", " << b.max().y() << ", " << b.max().z() << ")) is too large for a dense block "
+      << "(at most " << maxVoxels << " voxels)";
+    throw Error(s.str());
+  }
+  b = openvdb::CoordBBox(openvdb::Coord(int(lo[0]), int(lo[1]), int(lo[2])),
+                         openvdb::Coord(int(hi[0]), int(hi[1]), int(hi[2])));
+  const openvdb::Coord dim{int(dimL[0]), int(dimL[1]), int(dimL[2])};
   DenseIndexBlock out;
   out.dims = {dim.x(), dim.y(), dim.z()};
   const openvdb::Vec3d o = xf.indexToWorld(b.min());
@@ -46,6 +62,67 @@ DenseIndexBlock denseActiveBlock(const openvdb::FloatGrid& grid, const std::stri
 
 namespace grin {
 
+const char* gridEdgeName(GridEdge e) {
+  return e == GridEdge::Linear ? "linear" : e == GridEdge::Clamp ? "clamp" : "background";
+}
+
+bool parseGridEdge(const std::string& name, GridEdge& out) {
+  if (name == "linear") { out = GridEdge::Linear; return true; }
+  if (name == "clamp") { out = GridEdge::Clamp; return true; }
+  if (name == "background") { out = GridEdge::Background; return true; }
+  return false;
+}
+
+double pruneTolerance(double tolerance, double relative, double range) {
+  const double r = relative * range;
+  return r > 0 && r < tolerance ? r : tolerance;
+}
+
+std::string pruneWarning(double tolerance, double range, const std::string& label) {
+  if (!(range > 0) || !(tolerance > kPruneStepWarning * range)) return {};
+  std::ostringstream s;
+  s << label << ": pruning at tolerance " << tolerance << " leaves a step of up to that size in n "
+    << "where the stored voxels end, " << 100 * tolerance / range << "% of the field's largest "
+    << "deviation from the background (" << range << "); rays near that edge are deflected by it. "
+    << "A smaller tolerance (or relative tolerance) stores the field's tail.";
+  return s.str();
+}
+
+void checkGridPlacement(const Vec3& origin, double spacing, const std::array<int, 3>& first,
+                        const std::array<int, 3>& dims, const std::string& label,
+                        const std::string& spacingName, const std::string& originName) {
+  // OpenVDB's scale maps refuse a determinant below 3 * 1e-15 ("Non-zero scale values required").
+  const double minSpacing = std::cbrt(3e-15) * (1 + 1e-12);
+  if (!std::isfinite(spacing) || !(spacing > 0)) {
+    std::ostringstream s;
+    s << label << ": " << spacingName << " " << spacing << " must be a finite number > 0";
+    throw Error(s.str());
+  }
+  if (spacing < minSpacing) {
+    std::ostringstream s;
+    s << label << ": " << spacingName << " " << spacing << " is below the smallest voxel a grid's "
+      << "transform represents (" << minSpacing << " scene units); give the block in larger units";
+    throw Error(s.str());
+  }
+  const double o[3] = {origin.x, origin.y, origin.z};
+  for (int a = 0; a < 3; ++a) {
+    // Beyond 2^52 spacings from 0 a double no longer tells neighbouring voxels apart.
+    if (!std::isfinite(o[a]) || std::fabs(o[a]) > 0x1p52 * spacing) {
+      std::ostringstream s;
+      s << label << ": " << originName << " " << o[a] << " (axis " << "xyz"[a] << ") must be finite and "
+        << "within 2^52 voxels of 0 (" << 0x1p52 * spacing << " at " << spacingName << " " << spacing << ")";
+      throw Error(s.str());
+    }
+    const double lo = double(first[a]), hi = double(first[a]) + double(dims[a]) - 1;
+    if (lo < -0x1p30 || hi > 0x1p30) {
+      std::ostringstream s;
+      s << label << ": voxel index " << (lo < -0x1p30 ? lo : hi) << " (axis " << "xyz"[a]
+        << ") is beyond the +-2^30 that a grid indexes";
+      throw Error(s.str());
+    }
+  }
+}
+
 openvdb::FloatGrid::Ptr indexGridFromDense(const std::vector<double>& n, const std::array<int, 3>& dims,
                                            const Vec3& origin, double spacing,
                                            const DenseToGridOptions& o, const std::string& label) {
@@ -55,9 +132,9 @@ openvdb::FloatGrid::Ptr indexGridFromDense(const std::vector<double>& n, const s
   if (n.size() != std::size_t(dims[0]) * dims[1] * dims[2])
     throw Error(label + ": " + std::to_string(n.size()) + " values for " + std::to_string(dims[0]) +
                 " x " + std::to_string(dims[1]) + " x " + std::to_string(dims[2]) + " points");
-  if (!(spacing > 0) || !std::isfinite(spacing)) throw Error(label + ": spacing must be a number > 0");
-  if (!isFinite(origin)) throw Error(label + ": origin must be finite");
-  if (!(o.tolerance >= 0)) throw Error(label + ": tolerance must be >= 0");
+  checkGridPlacement(origin, spacing, o.first, dims, label);
+  if (!(o.tolerance >= 0)) throw Error(label + ": tolerance must be a number >= 0");
+  if (!(o.relativeTolerance >= 0)) throw Error(label + ": relative tolerance must be a number >= 0");
   std::size_t id = 0;
   for (int k = 0; k < dims[2]; ++k)
     for (int j = 0; j < dims[1]; ++j)
@@ -72,6 +149,31 @@ openvdb::FloatGrid::Ptr indexGridFromDense(const std::vector<double>& n, const s
   if (!(bg > 0) || !std::isfinite(bg)) throw Error(label + ": background index must be finite and > 0");
   const double ref = std::isnan(o.reference) ? bg : o.reference;
   if (!(ref >= 0) || !std::isfinite(ref)) throw Error(label + ": reference index must be finite and >= 0");
+  // The grid stores n - reference in float: beyond float's range it would hold inf.
+  auto fits = [&](double v) { return std::fabs(v - ref) <= double(FLT_MAX); };
+  if (!fits(bg)) {
+    std::ostringstream s;
+    s << label << ": background index " << bg << " minus the reference " << ref
+      << " does not fit the grid's float storage (at most " << FLT_MAX << ")";
+    throw Error(s.str());
+  }
+  double range = 0;
+  id = 0;
+  for (int k = 0; k < dims[2]; ++k)
+    for (int j = 0; j < dims[1]; ++j)
+      for (int i = 0; i < dims[0]; ++i, ++id) {
+        if (!fits(n[id])) {
+          std::ostringstream s;
+          s << label << ": n = " << n[id] << " at point (i, j, k) = (" << i << ", " << j << ", " << k
+            << ") minus the reference " << ref << " does not fit the grid's float storage (at most "
+            << FLT_MAX << ")";
+          throw Error(s.str());
+        }
+        range = std::fmax(range, std::fabs(n[id] - bg));
+      }
+  const double tol = pruneTolerance(o.tolerance, o.relativeTolerance, range);
+  if (o.warning) *o.warning = pruneWarning(tol, range, label);
+
   auto grid = openvdb::FloatGrid::create(float(bg - ref));
   setReferenceIndex(*grid, ref);
   grid->setName(o.gridName);
@@ -79,12 +181,48 @@ openvdb::FloatGrid::Ptr indexGridFromDense(const std::vector<double>& n, const s
   xf->postTranslate(openvdb::Vec3d(origin.x, origin.y, origin.z));
   grid->setTransform(xf);
   auto acc = grid->getAccessor();
-  id = 0;
-  for (int k = 0; k < dims[2]; ++k)
-    for (int j = 0; j < dims[1]; ++j)
-      for (int i = 0; i < dims[0]; ++i, ++id)
-        if (std::fabs(n[id] - bg) > o.tolerance) acc.setValue(openvdb::Coord(i, j, k), float(n[id] - ref));
-  openvdb::tools::prune(grid->tree(), float(o.tolerance));
+  const int nx = dims[0], ny = dims[1], nz = dims[2];
+  auto at = [&](int i, int j, int k) { return n[(std::size_t(k) * ny + j) * nx + i]; };
+  // One voxel past each face, axis by axis (x, then y over the x-extended rows, then z), so that
+  // corners continue a linear field too. An extrapolated index that would not be > 0 repeats the
+  // edge value instead.
+  const bool linear = o.edge == GridEdge::Linear;
+  auto cont = [&](double edge, double inner) {
+    const double v = linear ? 2 * edge - inner : edge;
+    return v > 0 && std::isfinite(v) && fits(v) ? v : edge;
+  };
+  const int d[3] = {nx, ny, nz};
+  std::function<double(int, int, int)> value = [&](int i, int j, int k) -> double {
+    const int c[3] = {i, j, k};
+    for (int a = 2; a >= 0; --a) {
+      if (c[a] >= 0 && c[a] < d[a]) continue;
+      int e[3] = {i, j, k}, f[3] = {i, j, k};
+      e[a] = c[a] < 0 ? 0 : d[a] - 1;
+      f[a] = d[a] < 2 ? e[a] : (c[a] < 0 ? 1 : d[a] - 2);
+      return cont(value(e[0], e[1], e[2]), value(f[0], f[1], f[2]));
+    }
+    return at(i, j, k);
+  };
+  auto store = [&](int i, int j, int k, double v) {
+    if (std::fabs(v - bg) > tol)
+      acc.setValue(openvdb::Coord(o.first[0] + i, o.first[1] + j, o.first[2] + k), float(v - ref));
+  };
+  for (int k = 0; k < nz; ++k)
+    for (int j = 0; j < ny; ++j)
+      for (int i = 0; i < nx; ++i) store(i, j, k, at(i, j, k));
+  if (o.edge != GridEdge::Background) {
+    for (int k = -1; k <= nz; ++k)
+      for (int j = -1; j <= ny; ++j)
+        for (int i = -1; i <= nx; ++i) {
+          const bool inside = i >= 0 && i < nx && j >= 0 && j < ny && k >= 0 && k < nz;
+          if (inside) {
+            i = nx - 1;  // the next one is the layer's
+            continue;
+          }
+          store(i, j, k, value(i, j, k));
+        }
+  }
+  openvdb::tools::prune(grid->tree(), float(tol));
   return grid;
 }
 

@@ -35,18 +35,55 @@ DenseIndexBlock denseActiveBlock(const openvdb::FloatGrid& grid, const std::stri
 
 namespace grin {
 
+/// What the interpolation stencil reads beyond a data block's faces (docs/vdb.md, "Faces of a
+/// data block"). The tricubic kernel at a point of the block's last cell reads one voxel past
+/// the face; with `Background` that voxel holds the background, so n bends toward it inside the
+/// block. `Linear` and `Clamp` store one more layer of voxels around the block: the last two
+/// values continued linearly (a linear field stays linear up to the faces) or the edge value
+/// repeated. Beyond that layer the grid holds the background.
+enum class GridEdge { Linear, Clamp, Background };
+const char* gridEdgeName(GridEdge);
+/// Parses "linear" | "clamp" | "background"; false on an unknown name.
+bool parseGridEdge(const std::string& name, GridEdge& out);
+
+/// The tolerance below which a voxel is not stored: `tolerance`, but at most `relative` times
+/// the field's largest deviation from the background `range` (so that the step pruning leaves
+/// at the field's edge stays small beside the field itself).
+double pruneTolerance(double tolerance, double relative, double range);
+/// The relative tolerance that grids are built with unless told otherwise.
+inline constexpr double kRelativeTolerance = 1e-4;
+/// Pruning at tolerance t puts a step of up to t into n at the edge of the stored voxels; a
+/// step above this fraction of the field's range deflects rays near that edge visibly
+/// (several times the fraction, in a flow image), and the builders warn.
+inline constexpr double kPruneStepWarning = 1e-3;
+/// The warning (empty when there is none) for pruning a field of `range` at `tolerance`.
+std::string pruneWarning(double tolerance, double range, const std::string& label);
+
+/// Refuses a placement OpenVDB cannot represent: a spacing not finite or too small for its
+/// transforms (their determinant must exceed 3e-15, so voxels below 1.45e-5), an origin not
+/// finite or so far out that a voxel's position loses its spacing, or voxel coordinates
+/// beyond what a grid indexes (`first` .. `first + dims - 1`, within +-2^30).
+void checkGridPlacement(const Vec3& origin, double spacing, const std::array<int, 3>& first,
+                        const std::array<int, 3>& dims, const std::string& label,
+                        const std::string& spacingName = "spacing", const std::string& originName = "origin");
+
 struct DenseToGridOptions {
   double background = NAN;  ///< index outside the block; NaN: n at point (0, 0, 0)
-  double tolerance = 1e-7;  ///< |n - background| <= tolerance: not stored
+  double tolerance = 1e-7;  ///< |n - background| <= this (see pruneTolerance): not stored
+  double relativeTolerance = kRelativeTolerance;  ///< and at most this of the largest |n - background|
   double reference = NAN;   ///< store n - reference (vdb.h, weak fields); NaN: the background; 0: n
+  GridEdge edge = GridEdge::Linear;  ///< what the stencil reads beyond the block's faces
+  std::array<int, 3> first{0, 0, 0};  ///< grid index of point (0, 0, 0)
   std::string gridName = "n";
+  std::string* warning = nullptr;  ///< receives pruneWarning() when given
 };
 
-/// An index grid from a dense block of n: n[(k * ny + j) * nx + i] is voxel (i, j, k) at world
-/// position origin + spacing * (i, j, k). The same arithmetic as `grin convert` of a .vti
+/// An index grid from a dense block of n: n[(k * ny + j) * nx + i] is voxel first + (i, j, k) at
+/// world position origin + spacing * (first + (i, j, k)), with the layer that options.edge asks
+/// for around it. The same arithmetic as `grin convert` of a .vti
 /// (grin_vtk/volume.h), so equal values give equal grids, bit for bit. Throws grin::Error
-/// prefixed by `label` on a wrong size, a spacing that is not > 0, or an n that is not finite
-/// and > 0 (naming the point).
+/// prefixed by `label` on a wrong size, a placement checkGridPlacement refuses, or an n that is
+/// not finite and > 0 (naming the point).
 openvdb::FloatGrid::Ptr indexGridFromDense(const std::vector<double>& n, const std::array<int, 3>& dims,
                                            const Vec3& origin, double spacing,
                                            const DenseToGridOptions& options,

@@ -226,25 +226,41 @@ void checkIndexGrid(const openvdb::FloatGrid& grid, const std::string& label) {
   }
 }
 
+void checkAxisAlignedTransform(const openvdb::math::Transform& xf, const std::string& label) {
+  if (!xf.isLinear()) throw Error(label + ": the grid's transform must be linear (a scale and a translation)");
+  const openvdb::Vec3d o = xf.indexToWorld(openvdb::Vec3d(0, 0, 0));
+  openvdb::Vec3d w[3];
+  for (int a = 0; a < 3; ++a) {
+    openvdb::Vec3d e(0, 0, 0);
+    e[a] = 1;
+    w[a] = xf.indexToWorld(e) - o;
+  }
+  const double h = w[0][0];
+  double off = 0, big = 0;
+  for (int a = 0; a < 3; ++a)
+    for (int b = 0; b < 3; ++b) {
+      big = std::fmax(big, std::fabs(w[a][b]));
+      if (a != b) off = std::fmax(off, std::fabs(w[a][b]));
+    }
+  if (!std::isfinite(big) || !(big > 0)) throw Error(label + ": the grid's voxel size must be finite and > 0");
+  if (off > 1e-9 * big)
+    throw Error(label + ": the grid's transform must be a scale and a translation (it has a rotation or shear)");
+  std::ostringstream s;
+  s << label << ": the grid's scale (" << w[0][0] << ", " << w[1][1] << ", " << w[2][2] << ")";
+  if (w[0][0] < 0 || w[1][1] < 0 || w[2][2] < 0)
+    throw Error(s.str() + " has a negative axis (a mirror); grids must have a uniform scale > 0");
+  if (std::fabs(w[1][1] - h) > 1e-9 * h || std::fabs(w[2][2] - h) > 1e-9 * h)
+    throw Error(s.str() + " must be uniform (cubic voxels)");
+}
+
 VdbMedium::VdbMedium(openvdb::FloatGrid::ConstPtr grid, VdbInterpolation interp,
                      const std::string& label)
     : mGrid(std::move(grid)), mInterp(interp), mId(gNextId++) {
   if (!mGrid) throw Error(label + ": no grid");
   const openvdb::math::Transform& xf = mGrid->transform();
-  if (!xf.isLinear() || !xf.hasUniformScale())
-    throw Error(label + ": the grid's transform must be linear with uniform voxels");
+  checkAxisAlignedTransform(xf, label);
   const openvdb::Vec3d o = xf.indexToWorld(openvdb::Vec3d(0, 0, 0));
   mH = xf.voxelSize()[0];
-  for (int a = 0; a < 3; ++a) {
-    openvdb::Vec3d e(0, 0, 0);
-    e[a] = 1;
-    const openvdb::Vec3d w = xf.indexToWorld(e) - o;
-    for (int b = 0; b < 3; ++b)
-      if (std::fabs(w[b] - (a == b ? mH : 0.0)) > 1e-9 * mH)
-        throw Error(label + ": the grid's transform must be a scale and a translation (no "
-                            "rotation or shear)");
-  }
-  if (!(mH > 0) || !std::isfinite(mH)) throw Error(label + ": voxel size must be > 0");
   mOrigin = Vec3(o[0], o[1], o[2]);
   mInvH = 1.0 / mH;
   mRef = referenceIndex(*mGrid);
@@ -1022,6 +1038,7 @@ openvdb::FloatGrid::Ptr readVdbGridFromBytes(const char* data, std::size_t size,
     throw Error(path + ": grid \"" + gridName + "\" has type " + base->type() +
                 "; a refractive index grid must be a FloatGrid (float scalar)");
   checkIndexGrid(*grid, path + ": grid \"" + gridName + "\"");
+  checkAxisAlignedTransform(grid->transform(), path + ": grid \"" + gridName + "\"");
   openvdb::tools::prune(grid->tree());  // constant leaves become tiles
   return grid;
 }

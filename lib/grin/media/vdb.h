@@ -200,8 +200,15 @@ std::uint64_t vdbGuardCalls();
 /// fields (metadata, grid descriptors, transforms, the grid count; media/vdb_guard.cpp), which
 /// refuse a length longer than the rest of the file before OpenVDB allocates it.
 std::uint64_t vdbHeaderGuardCalls();
+/// Grids whose tree topology grin has checked so far before OpenVDB 10 read it (media/vdb_guard.cpp:
+/// the library leaks the nodes it has made when a topology read throws).
+std::uint64_t vdbTopologyChecks();
 /// Writes one grid to a .vdb file, whole or not at all (writeAtomically). Throws grin::Error.
 void writeVdbGrid(const openvdb::GridBase::ConstPtr& grid, const std::string& path);
+/// Throws grin::Error ("<label>: ...") unless the transform is a uniform positive scale and a
+/// translation (what VdbMedium, dense blocks and the readers take): it names a rotation or shear,
+/// a mirror (a negative scale) and unequal or non-linear scales apart.
+void checkAxisAlignedTransform(const openvdb::math::Transform& xf, const std::string& label);
 /// Throws grin::Error ("<label>: ...") if any index of the grid (reference + background, tiles,
 /// voxels) is NaN, infinite or <= 0.
 void checkIndexGrid(const openvdb::FloatGrid& grid, const std::string& label);

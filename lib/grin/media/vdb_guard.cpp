@@ -21,6 +21,21 @@
 // what is left of the stream, goes back to where it was and calls the library's own function
 // (found with dlsym(RTLD_NEXT)). Member functions are called as free functions taking `this`
 // first, which is how the Itanium C++ ABI (GCC and Clang on Linux) passes them.
+//
+// The third part checks a grid's tree topology before OpenVDB reads it. OpenVDB 10's RootNode
+// reads each child with `new ChildT; child->readTopology(is)` and hands the child to its table
+// only after the read returns: a read that throws (a truncated or corrupt file) leaks the child
+// and everything under it, about 130 kB a file, so a long-lived process reading corrupt files
+// grows without bound. A grid's topology follows its transform in the file (format 216 and
+// later), so the Transform::read wrapper below, once the library has read the transform, walks
+// the topology the same way the library is about to (root, internal nodes, their compressed
+// values through the library's own io::readCompressedValues, leaf masks), owning every buffer
+// it makes, and goes back; what would throw in the library throws here first, before a node
+// exists. It refuses besides what the library would silently turn into a leak: two root
+// children at one origin (the second replaces the first in the table), and origins that are not
+// a child node's. The grid's type and half-float flag come from the GridDescriptor::read wrapper,
+// which runs just before in the same thread. Trees whose nodes are not the standard 5-4-3 of a
+// numeric or vector value (bool, mask, point grids) are left to the library.
 
 #include <openvdb/io/Compression.h>
 #include <openvdb/Exceptions.h>
@@ -32,10 +47,13 @@
 #include <openvdb/io/GridDescriptor.h>
 #include <openvdb/math/Transform.h>
 #include <openvdb/version.h>
+#include <openvdb/util/NodeMasks.h>
+#include <openvdb/io/io.h>
 
 #include <blosc.h>
 #include <dlfcn.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cstdint>
 #include <istream>
@@ -52,6 +70,7 @@ static_assert(OPENVDB_LIBRARY_MAJOR_VERSION_NUMBER == 10,
 namespace {
 std::atomic<std::uint64_t> guardCalls{0};
 std::atomic<std::uint64_t> headerGuardCalls{0};
+std::atomic<std::uint64_t> topologyChecks{0};
 
 [[noreturn]] void refuse(const std::string& what) { OPENVDB_THROW(openvdb::IoError, what); }
 
@@ -225,11 +244,124 @@ void checkMetaMap(Lookahead& ahead) {
   }
 }
 
+
+/// The grid whose descriptor this thread read last and whose transform it reads next.
+struct PendingGrid {
+  bool pending = false;
+  std::string type;
+  bool half = false, instance = false;
+  std::int64_t gridPos = 0, blockPos = 0;  ///< where the descriptor says its grid and buffers are
+};
+thread_local PendingGrid tPending;
+
+void readExactly(std::istream& is, char* out, std::size_t n, const char* what) {
+  is.read(out, static_cast<std::streamsize>(n));
+  if (!is.good() || static_cast<std::size_t>(is.gcount()) != n)
+    refuse(std::string("the grid's tree ends inside ") + what);
+}
+
+template <class T>
+T readValue(std::istream& is, const char* what) {
+  T v{};
+  readExactly(is, reinterpret_cast<char*>(&v), sizeof v, what);
+  return v;
+}
+
+/// Walks what InternalNode<ChildT, Log2Dim>::readTopology reads (format 222 and later).
+template <class ValueT, openvdb::Index Log2Dim, class Child>
+void walkInternal(std::istream& is, bool half, const Child& child) {
+  using Mask = openvdb::util::NodeMask<Log2Dim>;
+  Mask childMask, valueMask;
+  childMask.load(is);
+  valueMask.load(is);
+  if (!is.good()) refuse("the grid's tree ends inside an internal node's masks");
+  std::unique_ptr<ValueT[]> values(new ValueT[Mask::SIZE]);
+  openvdb::io::readCompressedValues(is, values.get(), Mask::SIZE, valueMask, half);
+  if (!is.good()) refuse("the grid's tree ends inside an internal node's values");
+  for (auto it = childMask.beginOn(); it; ++it) child();
+}
+
+template <class ValueT>
+void walkTree(std::istream& is, bool half) {
+  const auto bufferCount = readValue<std::int32_t>(is, "the tree's buffer count");
+  (void)bufferCount;  // the library only warns about a count other than 1
+  const auto background = readValue<ValueT>(is, "the root's background");
+  // The internal nodes' compressed values are read relative to the background.
+  const void* savedBackground = openvdb::io::getGridBackgroundValuePtr(is);
+  openvdb::io::setGridBackgroundValuePtr(is, &background);
+  struct Restore {
+    std::istream& is;
+    const void* p;
+    ~Restore() { openvdb::io::setGridBackgroundValuePtr(is, p); }
+  } restore{is, savedBackground};
+  const auto numTiles = readValue<std::uint32_t>(is, "the root's tile count");
+  const auto numChildren = readValue<std::uint32_t>(is, "the root's child count");
+  for (std::uint32_t t = 0; t < numTiles; ++t) {
+    char tile[3 * sizeof(std::int32_t) + sizeof(ValueT) + 1];
+    readExactly(is, tile, sizeof tile, "a root tile");
+  }
+  constexpr int kRootChildDim = 1 << (5 + 4 + 3);
+  std::vector<openvdb::Coord> origins;
+  for (std::uint32_t c = 0; c < numChildren; ++c) {
+    std::int32_t v[3];
+    readExactly(is, reinterpret_cast<char*>(v), sizeof v, "a root child's origin");
+    const openvdb::Coord origin(v[0], v[1], v[2]);
+    for (int a = 0; a < 3; ++a)
+      if (v[a] % kRootChildDim != 0) {
+        std::ostringstream msg;
+        msg << "the grid's tree has a root child at (" << v[0] << ", " << v[1] << ", " << v[2]
+            << "), not a multiple of " << kRootChildDim;
+        refuse(msg.str());
+      }
+    origins.push_back(origin);
+    walkInternal<ValueT, 5>(is, half, [&] {
+      walkInternal<ValueT, 4>(is, half, [&] {
+        openvdb::util::NodeMask<3> leafMask;
+        leafMask.load(is);
+        if (!is.good()) refuse("the grid's tree ends inside a leaf's mask");
+      });
+    });
+  }
+  std::sort(origins.begin(), origins.end());
+  for (std::size_t i = 1; i < origins.size(); ++i)
+    if (origins[i] == origins[i - 1]) {
+      std::ostringstream msg;
+      msg << "the grid's tree has two root children at (" << origins[i].x() << ", " << origins[i].y()
+          << ", " << origins[i].z() << ")";
+      refuse(msg.str());
+    }
+}
+
+/// Checks the topology at the stream's position (see the file's comment) and goes back to it.
+void checkTopology(std::istream& is, const PendingGrid& grid) {
+  if (grid.instance || openvdb::io::getFormatVersion(is) < openvdb::OPENVDB_FILE_VERSION_NODE_MASK_COMPRESSION)
+    return;
+  void (*walk)(std::istream&, bool) = nullptr;
+  if (grid.type == "Tree_float_5_4_3") walk = walkTree<float>;
+  else if (grid.type == "Tree_double_5_4_3") walk = walkTree<double>;
+  else if (grid.type == "Tree_int32_5_4_3") walk = walkTree<std::int32_t>;
+  else if (grid.type == "Tree_int64_5_4_3") walk = walkTree<std::int64_t>;
+  else if (grid.type == "Tree_vec3s_5_4_3") walk = walkTree<openvdb::Vec3s>;
+  else if (grid.type == "Tree_vec3d_5_4_3") walk = walkTree<openvdb::Vec3d>;
+  else if (grid.type == "Tree_vec3i_5_4_3") walk = walkTree<openvdb::Vec3i>;
+  if (!walk) return;
+  const auto start = is.tellg();
+  if (start < 0) return;  // a stream that cannot go back (a pipe): left to the library
+  // io::File reads every descriptor before any grid: then the descriptor read last need not be
+  // this grid's, which its offsets tell (the topology lies between the grid's start and its
+  // buffers).
+  if (std::int64_t(start) <= grid.gridPos || std::int64_t(start) >= grid.blockPos) return;
+  topologyChecks.fetch_add(1, std::memory_order_relaxed);
+  walk(is, grid.half);
+  is.clear();
+  is.seekg(start);
+}
 }  // namespace
 
 namespace grin {
 std::uint64_t vdbGuardCalls() { return guardCalls.load(std::memory_order_relaxed); }
 std::uint64_t vdbHeaderGuardCalls() { return headerGuardCalls.load(std::memory_order_relaxed); }
+std::uint64_t vdbTopologyChecks() { return topologyChecks.load(std::memory_order_relaxed); }
 }  // namespace grin
 
 namespace openvdb {
@@ -312,7 +444,15 @@ GridBase::Ptr GridDescriptor::read(std::istream& is) {
       ahead.lengthAndBytes("a grid's instance parent name");
     }
   }
-  return real(this, is);
+  tPending.pending = false;
+  GridBase::Ptr grid = real(this, is);
+  tPending.type = gridType();
+  tPending.half = saveFloatAsHalf();
+  tPending.instance = isInstance();
+  tPending.gridPos = getGridPos();
+  tPending.blockPos = getBlockPos();
+  tPending.pending = true;
+  return grid;
 }
 
 }  // namespace io
@@ -336,6 +476,10 @@ void Transform::read(std::istream& is) {
     if (ahead.known()) ahead.lengthAndBytes("a grid's transform type name");
   }
   real(this, is);
+  if (tPending.pending) {
+    tPending.pending = false;
+    checkTopology(is, tPending);
+  }
 }
 }  // namespace math
 

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "grin/error.h"
+#include "grin/media/dense.h"
 #include "grin/media/vdb.h"
 
 namespace grin {
@@ -32,6 +33,8 @@ openvdb::FloatGrid::Ptr voxelize(const std::function<bool(const Vec3&, double&)>
     lo[a] = int(l);
     hi[a] = int(u);
   }
+  if (o.margin < 0 || o.margin > 64) throw Error("voxelize: margin must be 0 .. 64 voxels");
+  if (!(o.relativeTolerance >= 0)) throw Error("voxelize: relative tolerance must be >= 0");
   const double ref = std::isnan(o.reference) ? o.background : o.reference;
   if (!(ref >= 0) || !std::isfinite(ref)) throw Error("voxelize: reference index must be a number >= 0");
   auto grid = openvdb::FloatGrid::create(float(o.background - ref));
@@ -40,6 +43,27 @@ openvdb::FloatGrid::Ptr voxelize(const std::function<bool(const Vec3&, double&)>
   grid->setTransform(openvdb::math::Transform::createLinearTransform(h));
   grid->setGridClass(openvdb::GRID_UNKNOWN);
   if (hi.x() < lo.x() || hi.y() < lo.y() || hi.z() < lo.z()) return grid;
+
+  // The region's own voxels, and the margin's beyond them.
+  const openvdb::Coord in0 = lo, in1 = hi;
+  lo = lo - openvdb::Coord(o.margin);
+  hi = hi + openvdb::Coord(o.margin);
+  auto sample = [&](const openvdb::Coord& c, double& n) {
+    const Vec3 r(c.x() * h, c.y() * h, c.z() * h);
+    if (index(r, n) && std::isfinite(n) && n > 0) return true;
+    const bool inRegion = c.x() >= in0.x() && c.y() >= in0.y() && c.z() >= in0.z() && c.x() <= in1.x() &&
+                          c.y() <= in1.y() && c.z() <= in1.z();
+    if (inRegion) return false;
+    Vec3 q = r;
+    for (int a = 0; a < 3; ++a) q[a] = std::fmin(std::fmax(r[a], o.region.lo[a]), o.region.hi[a]);
+    return index(q, n) && std::isfinite(n) && n > 0;
+  };
+  auto failAt = [](const openvdb::Coord& c, double h) {
+    std::ostringstream s;
+    s << "voxelize: the medium has no valid index at (" << c.x() * h << ", " << c.y() * h << ", "
+      << c.z() * h << ")";
+    return s.str();
+  };
 
   using Leaf = openvdb::FloatTree::LeafNodeType;
   const openvdb::Coord b0(lo.x() & ~7, lo.y() & ~7, lo.z() & ~7);
@@ -51,6 +75,43 @@ openvdb::FloatGrid::Ptr voxelize(const std::function<bool(const Vec3&, double&)>
   std::string failure;
   std::mutex failMutex;
   const float bg = float(o.background - ref);
+  auto outside = [&](const openvdb::Coord& c) {
+    return c.x() < lo.x() || c.y() < lo.y() || c.z() < lo.z() || c.x() > hi.x() || c.y() > hi.y() ||
+           c.z() > hi.z();
+  };
+  // The field's largest deviation from the background first, for the relative tolerance.
+  double tol = o.tolerance;
+  if (o.tolerance > 0 && std::isfinite(o.relativeTolerance)) {
+    double range = 0;
+    tbb::parallel_for(tbb::blocked_range<std::int64_t>(0, nb), [&](const tbb::blocked_range<std::int64_t>& rg) {
+      double local = 0;
+      for (std::int64_t b = rg.begin(); b != rg.end() && !failed; ++b) {
+        const int bx = int(b % nbx), by = int((b / nbx) % nby), bz = int(b / (std::int64_t(nbx) * nby));
+        const openvdb::Coord origin = b0 + openvdb::Coord(bx * 8, by * 8, bz * 8);
+        for (int i = 0; i < 8; ++i)
+          for (int j = 0; j < 8; ++j)
+            for (int k = 0; k < 8; ++k) {
+              const openvdb::Coord c = origin.offsetBy(i, j, k);
+              if (outside(c)) continue;
+              double n = NAN;
+              if (!sample(c, n)) {
+                std::lock_guard<std::mutex> lock(failMutex);
+                if (!failed) {
+                  failure = failAt(c, h);
+                  failed = true;
+                }
+                break;
+              }
+              local = std::fmax(local, std::fabs(std::fmax(n, o.minIndex) - o.background));
+            }
+      }
+      std::lock_guard<std::mutex> lock(failMutex);
+      range = std::fmax(range, local);
+    });
+    if (failed) throw Error(failure);
+    tol = pruneTolerance(o.tolerance, o.relativeTolerance, range);
+    if (o.warning) *o.warning = pruneWarning(tol, range, "voxelize");
+  }
   tbb::parallel_for(tbb::blocked_range<std::int64_t>(0, nb), [&](const tbb::blocked_range<std::int64_t>& range) {
     for (std::int64_t b = range.begin(); b != range.end() && !failed; ++b) {
       const int bx = int(b % nbx), by = int((b / nbx) % nby), bz = int(b / (std::int64_t(nbx) * nby));
@@ -60,24 +121,18 @@ openvdb::FloatGrid::Ptr voxelize(const std::function<bool(const Vec3&, double&)>
         for (int j = 0; j < 8; ++j)
           for (int k = 0; k < 8; ++k) {
             const openvdb::Coord c = origin.offsetBy(i, j, k);
-            if (c.x() < lo.x() || c.y() < lo.y() || c.z() < lo.z() || c.x() > hi.x() ||
-                c.y() > hi.y() || c.z() > hi.z())
-              continue;
-            const Vec3 r(c.x() * h, c.y() * h, c.z() * h);
+            if (outside(c)) continue;
             double n = NAN;
-            if (!index(r, n) || !std::isfinite(n) || !(n > 0)) {
+            if (!sample(c, n)) {
               std::lock_guard<std::mutex> lock(failMutex);
               if (!failed) {
-                std::ostringstream s;
-                s << "voxelize: the medium has no valid index at (" << r.x << ", " << r.y << ", "
-                  << r.z << ")";
-                failure = s.str();
+                failure = failAt(c, h);
                 failed = true;
               }
               break;
             }
             n = std::fmax(n, o.minIndex);
-            if (std::fabs(n - o.background) <= o.tolerance) continue;
+            if (std::fabs(n - o.background) <= tol) continue;
             if (!leaf) leaf = new Leaf(origin, bg, false);
             leaf->setValueOn(c, float(n - ref));
           }
@@ -91,7 +146,7 @@ openvdb::FloatGrid::Ptr voxelize(const std::function<bool(const Vec3&, double&)>
       else tree.addLeaf(l);
     }
   if (failed) throw Error(failure);
-  openvdb::tools::prune(tree, float(o.tolerance));
+  openvdb::tools::prune(tree, float(tol));
   return grid;
 }
 

@@ -21,6 +21,14 @@ struct VoxelizeOptions {
   double voxelSize = 0.01;    ///< world units; index (0,0,0) sits at the world origin
   double background = 1.0;    ///< index of the surrounding medium (the grid's background)
   double tolerance = 1e-7;    ///< |n - background| <= tolerance: not stored
+  /// ... nor at most this times the largest |n - background| of the region (grin::pruneTolerance)
+  double relativeTolerance = 1e-4;
+  /// Voxels sampled beyond the region on every side: the interpolation stencil at a point of the
+  /// region reads up to 2 voxels out (tricubic), so a margin of 2 gives the medium's own values
+  /// everywhere inside the region. Where the medium has no index in the margin, the value at the
+  /// nearest point of the region is stored.
+  int margin = 0;
+  std::string* warning = nullptr;  ///< receives grin::pruneWarning() when given
   double minIndex = 0.0;      ///< n is clamped below at this (e.g. a fiber's cladding index)
   /// Store n - reference (in float) with the reference as grid metadata (vdb.h, weak fields);
   /// 0: store n itself. NaN: the background.
