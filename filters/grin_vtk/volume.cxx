@@ -77,7 +77,7 @@ openvdb::FloatGrid::Ptr vtiToIndexGrid(const std::string& path, const VtiToIndex
   const std::array<int, 3> dims{ext[1] - ext[0] + 1, ext[3] - ext[2] + 1, ext[5] - ext[4] + 1};
   grin::checkGridPlacement({org[0], org[1], org[2]}, sp[0], {ext[0], ext[2], ext[4]}, dims,
                            path, "Spacing", "Origin");
-  std::vector<double> n(std::size_t(dims[0]) * dims[1] * dims[2]);
+  std::vector<double> n(static_cast<std::size_t>(dims[0]) * dims[1] * dims[2]);
   vtkIdType id = 0;
   for (int k = ext[4]; k <= ext[5]; ++k)
     for (int j = ext[2]; j <= ext[3]; ++j)

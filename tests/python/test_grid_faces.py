@@ -33,12 +33,12 @@ def test_converted_fiber_exits_where_the_analytic_fiber_does(tmp_path, grin_exe)
     # Every ray leaves through the far face z = 12.5, where the stencil reads the converter's
     # margin: the grid's error there is its error inside (a few 1e-6 mm at h = 0.02).
     assert np.all(np.abs(grid.end_points[:, 2] - 12.5) < 1e-9)
+    # 1.2e-5 mm measured (5.1e-4 when the stencil read the background beyond z = 12.5).
     err = np.abs(grid.end_points - exact.end_points).max()
     assert err < 2e-5, err
-    # The last step is a curved arc in a smooth field: never shorter than its chord.
-    for ray in grid:
-        chord = np.linalg.norm(ray.points[-1] - ray.points[-2])
-        assert ray.s[-1] - ray.s[-2] >= chord * (1 - 1e-12)
+    # The arc lengths and directions at the exit agree as well.
+    assert np.abs(grid.end_s - exact.end_s).max() < 2e-5
+    assert np.abs(grid.end_direction - exact.end_direction).max() < 2e-5
     # The margin: n on the far face equals the analytic n (to float), not a blend with the
     # background 1.45 that lies beyond the stored voxels.
     g = grin.read_vdb(vdb)
@@ -84,19 +84,22 @@ def test_linear_field_block_has_no_spurious_deflection_at_its_faces():
 
 def test_background_edge_bends_the_field_inside_the_block():
     # The stencil reads the background (n at values[0, 0, 0] = N0 - GY / 2) past the faces:
-    # rays near the top face are deflected the wrong way. Asked for, it is still there.
+    # rays near the top and bottom faces are deflected the wrong way, and every ray loses part
+    # of its deflection in the last voxel before the faces z = 0 and z = 1, where n bends
+    # toward the background too. Asked for, it is still there.
     _, scene = linear_block(edge="background")
     ys, ty, s = deflections(scene)
     near = np.abs(np.abs(ys) - 0.5) < H
     assert np.abs(ty - GY * s)[near].max() > 0.1 * GY
-    assert np.all(np.abs(ty - GY * s)[~near] < 1e-3 * GY * s[~near])
+    assert np.all(np.abs(ty - GY * s) > 1e-3 * GY * s)
 
 
 def test_clamp_edge_repeats_the_edge_value():
     m, scene = linear_block(edge="clamp")
     # One voxel beyond the top face the grid holds the edge value; on the face, the data.
-    assert scene.index(np.array([[0.0, 0.5 + H, 0.5]]))[0] == pytest.approx(N0 + GY * 0.5, abs=1e-12)
-    assert scene.index(np.array([[0.0, 0.5, 0.5]]))[0] == pytest.approx(N0 + GY * 0.5, abs=1e-12)
+    # (The grid stores n - 1.00025 in float: 1e-4 to 6e-12.)
+    assert scene.index(np.array([[0.0, 0.5 + H, 0.5]]))[0] == pytest.approx(N0 + GY * 0.5, abs=1e-10)
+    assert scene.index(np.array([[0.0, 0.5, 0.5]]))[0] == pytest.approx(N0 + GY * 0.5, abs=1e-10)
     with pytest.raises(ValueError, match="edge: unknown"):
         linear_block(edge="mirror")
 

@@ -39,10 +39,11 @@ def test_read_vdb_gives_the_profile_at_world_positions(fiber_vdb):
     x = g.origin[0] + g.spacing * i
     y = g.origin[1] + g.spacing * j
     z = g.origin[2] + g.spacing * k
-    inside = (z > -1e-9) & (z < 0.4 + 1e-9)
+    # The region and the converter's margin of two voxels beyond it (the tricubic stencil's reach).
+    inside = (z > -0.08 - 1e-9) & (z < 0.4 + 0.08 + 1e-9)
     err = np.abs(g.values - profile(x, y))[inside]
     assert err.max() < 1e-6  # float storage
-    # Outside the region the grid holds its background
+    # Beyond the margin the grid holds its background
     assert np.all(g.values[~inside] == np.float32(g.background))
 
 
