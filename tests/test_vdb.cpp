@@ -737,12 +737,13 @@ TEST_CASE("vdb: a data block's faces: linear continues the field, clamp the edge
     o.background = 1.0;
     return std::make_shared<VdbMedium>(indexGridFromDense(n, dims, origin, h, o), VdbInterpolation::Tricubic);
   };
-  const Vec3 hi = origin + Vec3(dims[0] - 1, dims[1] - 1, dims[2] - 1) * h;
+  const Vec3 size = Vec3(dims[0] - 1, dims[1] - 1, dims[2] - 1) * h;
+  auto at = [&](double fx, double fy, double fz) { return origin + Vec3(fx * size.x, fy * size.y, fz * size.z); };
   // Points on the faces, corners and edges included, and just inside them.
   std::vector<Vec3> pts;
   for (double fx : {0.0, 0.01, 0.5, 0.99, 1.0})
     for (double fy : {0.0, 0.03, 0.5, 0.97, 1.0})
-      for (double fz : {0.0, 0.02, 0.5, 1.0}) pts.push_back(origin + Vec3(fx, fy, fz) * (hi - origin));
+      for (double fz : {0.0, 0.02, 0.5, 1.0}) pts.push_back(at(fx, fy, fz));
   const auto lin = medium(GridEdge::Linear);
   double worstN = 0, worstG = 0;
   for (const Vec3& r : pts) {
@@ -759,7 +760,7 @@ TEST_CASE("vdb: a data block's faces: linear continues the field, clamp the edge
   // fraction of the field's own); clamp: n on the face is the data, its gradient normal to the
   // face halved at the face.
   const auto bg = medium(GridEdge::Background);
-  const Vec3 face = origin + Vec3(0.5, 0.0, 0.5) * (hi - origin);  // on the face y = y0
+  const Vec3 face = at(0.5, 0.0, 0.5);  // on the face y = y0
   CHECK(norm(evalAt(*bg, face).grad() - grad) > 0.5);
   const auto cl = medium(GridEdge::Clamp);
   const IndexSample C = evalAt(*cl, face);
