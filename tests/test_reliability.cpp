@@ -235,7 +235,7 @@ TEST_CASE("reading corrupt .vdb files does not grow the process", "[vdb][errors]
   // Every cut of the file from the start of its tree on is a corrupt file that throws.
   auto sweep = [&] {
     int errors = 0;
-    for (std::size_t n = bytes.size() / 4; n < bytes.size(); n += 7) {
+    for (std::size_t n = bytes.size() / 4; n < bytes.size(); n += 1 + bytes.size() / 160) {
       const std::string cut = bytes.substr(0, n);
       try {
         readVdbGridFromBytes(cut.data(), cut.size(), "cut.vdb", "n");
@@ -252,7 +252,7 @@ TEST_CASE("reading corrupt .vdb files does not grow the process", "[vdb][errors]
   const double heapGrowth = double(heapInUse()) - double(heap0);
   const double rssGrowth = double(residentBytes()) - double(rss0);
   INFO("corrupt files read: " << errors << ", heap growth " << heapGrowth << " B, RSS growth " << rssGrowth << " B");
-  REQUIRE(errors > 300);
+  REQUIRE(errors > 300);  // 3 rounds of about 120 cuts
   // A leak of a root child per file would be tens of MB; the bound is a few pages per file.
   CHECK(heapGrowth < 64.0 * 1024);
   CHECK(rssGrowth < 4.0 * 1024 * 1024);

@@ -349,8 +349,10 @@ void checkTopology(std::istream& is, const PendingGrid& grid) {
   if (start < 0) return;  // a stream that cannot go back (a pipe): left to the library
   // io::File reads every descriptor before any grid: then the descriptor read last need not be
   // this grid's, which its offsets tell (the topology lies between the grid's start and its
-  // buffers).
-  if (std::int64_t(start) <= grid.gridPos || std::int64_t(start) >= grid.blockPos) return;
+  // buffers). A stream (io::Stream) writes no offsets, and reads each grid just after its
+  // descriptor.
+  const bool offsets = grid.blockPos > grid.gridPos;
+  if (offsets && (std::int64_t(start) <= grid.gridPos || std::int64_t(start) >= grid.blockPos)) return;
   topologyChecks.fetch_add(1, std::memory_order_relaxed);
   walk(is, grid.half);
   is.clear();
