@@ -186,6 +186,15 @@ class RayWalk {
   double h = 0;                 ///< the step (adaptive: the controller's proposal), in t
   int ignoreObject = -1;
   unsigned ignorePrim = 0;
+  /// The other objects of the shared crossing just made (their faces through the ray's point are
+  /// re-hits too), and the crossing's record (kept: its vector is reused).
+  std::vector<int> alsoIgnore;
+  SharedCrossing shared;
+  /// Clears the surfaces left (the ray has moved on).
+  void forgetLeft() {
+    ignoreObject = -1;
+    alsoIgnore.clear();
+  }
   Vec3 lastEventPoint;          ///< where the last surface event was
   std::int64_t iterations = 0;  ///< a guard: every pass must make progress or stop
   bool afterRun = false;        ///< the last pass was a run of plain steps that stopped on an event
@@ -280,6 +289,13 @@ class RayWalk {
         current = dot(u, hit.normal) < 0 ? ob.insideMedium : ob.outsideMedium;
         ignoreObject = hit.object;
         ignorePrim = hit.prim;
+        if (hit.shared && geometry->sharedCrossing(hit, st.r, u, shared)) {
+          // On coincident faces: the medium beyond all of them.
+          current = shared.mediumAfter;
+          ignoreObject = shared.object;
+          ignorePrim = shared.prim;
+          alsoIgnore = shared.objects;
+        }
       }
     }
     medium = world.media[current].get();
@@ -332,7 +348,7 @@ class RayWalk {
     if (k <= 0) return false;
     path.steps += k;
     path.runSteps += k;
-    ignoreObject = -1;
+    forgetLeft();
     afterRun = k < r.maxSteps;
     return true;
   }
@@ -377,7 +393,8 @@ class RayWalk {
     if (dtProp <= s.dt) { s.dt = dtProp; s.ev = Event::Propagation; }
     // One query for the whole segment.
     if (geometry && geometry->intersect(st.r, st.r + st.T * s.dt, s.hit, ignoreObject, ignorePrim,
-                                        ignoreDistance, offSurface)) {
+                                        ignoreDistance, offSurface, alsoIgnore.data(),
+                                        static_cast<int>(alsoIgnore.size()))) {
       s.dt *= s.hit.u;
       s.ev = Event::Surface;
     }
@@ -574,7 +591,8 @@ class RayWalk {
       const Vec3& a = point(k - 1);
       const Vec3& b = point(k);
       SurfaceHit hk;
-      if (geometry->intersect(a, b, hk, ignoreObject, ignorePrim, ignoreDistance, offSurface)) {
+      if (geometry->intersect(a, b, hk, ignoreObject, ignorePrim, ignoreDistance, offSurface,
+                              alsoIgnore.data(), static_cast<int>(alsoIgnore.size()))) {
         // Land the integrated path itself on the surface; a chord that crosses where the path
         // does not (a graze within geomEps) is no hit.
         const double side = dot(b - a, hk.normal) > 0 ? 1.0 : -1.0;
@@ -613,7 +631,8 @@ class RayWalk {
     for (int k = 0; k < 4; ++k) {
       SurfaceHit h2;
       const Vec3 past = st.r + (l.result.end.r - st.r) * (1 + 1e-3);
-      if (!geometry->intersect(st.r, past, h2, ignoreObject, ignorePrim, ignoreDistance, offSurface))
+      if (!geometry->intersect(st.r, past, h2, ignoreObject, ignorePrim, ignoreDistance, offSurface,
+                               alsoIgnore.data(), static_cast<int>(alsoIgnore.size())))
         break;
       const double side = dot(l.result.end.r - st.r, h2.normal) > 0 ? 1.0 : -1.0;
       const Geometry* geo = geometry;
@@ -643,43 +662,51 @@ class RayWalk {
       ++path.evaluations;
       if (!medium->sample(st.r, spec.wavelength, S)) { finish(Termination::InvalidIndex); return Next::Stop; }
     }
-    if (s.dt > 0) ignoreObject = -1;
+    if (s.dt > 0) forgetLeft();
     return Next::Continue;
   }
 
   /// A surface: the interface optics decide what the ray does (one branch is followed).
   Next interact(const StepTaken& s) {
     const SurfaceHit& hit = s.hit;
-    const SceneObject& obj = geometry->objects()[hit.object];
     // The unit direction: the one the ray left its last surface along while T is still the one
     // made from it there (a straight stretch keeps T), else T over its length.
     const Vec3 d = st.T.x == unitT.x && st.T.y == unitT.y && st.T.z == unitT.z ? unitDir : st.T / norm(st.T);
-    const bool entering = dot(d, hit.normal) < 0;
-    const Vec3 nf = entering ? hit.normal : -hit.normal;  // faces the incoming ray
-    const int other = entering ? obj.insideMedium : obj.outsideMedium;
+    // Faces of other objects that coincide with this one here are crossed with it, as one event
+    // (Geometry::sharedCrossing): its object is the face that decides the medium after.
+    const bool grouped = hit.shared && geometry->sharedCrossing(hit, st.r, d, shared);
+    const int object = grouped ? shared.object : hit.object;
+    const unsigned prim = grouped ? shared.prim : hit.prim;
+    const Vec3 normal = grouped ? shared.normal : hit.normal;
+    const SceneObject& obj = geometry->objects()[object];
+    const bool entering = dot(d, normal) < 0;
+    const Vec3 nf = entering ? normal : -normal;  // faces the incoming ray
+    const int other = grouped ? shared.mediumAfter : entering ? obj.insideMedium : obj.outsideMedium;
     const bool checked = obj.mediaDeclared || obj.kind == SurfaceKind::Dielectric;
-    const bool fromOther = (entering ? obj.outsideMedium : obj.insideMedium) != current;
+    const bool fromOther = (grouped ? shared.mediumBefore : entering ? obj.outsideMedium : obj.insideMedium) != current;
     // The crossing just made, met again on a neighbouring face: a ray that crosses a mesh beside
     // an edge may be given the face whose plane it crosses a hair before the true crossing
     // (Embree decides which face in float); it then meets the other face's plane a few
     // nanometres on, in the same sense. A closed surface is crossed in alternate senses, so this
     // is no event: the ray goes on in the medium it entered.
-    if (checked && fromOther && other == current && hit.object == path.lastObject &&
+    if (checked && fromOther && other == current && object == path.lastObject &&
         norm2(st.r - lastEventPoint) <= ignoreDistance * ignoreDistance) {
-      ignoreObject = hit.object;
-      ignorePrim = hit.prim;
+      ignoreObject = object;
+      ignorePrim = prim;
       return Next::Continue;
     }
     if (checked && fromOther) ++path.mediumMismatches;
     ++path.surfaceEvents;
     lastEventPoint = st.r;
-    path.lastObject = hit.object;
-    ignoreObject = hit.object;
-    ignorePrim = hit.prim;
+    path.lastObject = object;
+    ignoreObject = object;
+    ignorePrim = prim;
+    if (grouped) alsoIgnore = shared.objects;
+    else alsoIgnore.clear();
     SurfaceInteraction inter;
     inter.object = &obj;
-    inter.objectIndex = hit.object;
-    inter.prim = hit.prim;
+    inter.objectIndex = object;
+    inter.prim = prim;
     inter.point = st.r;
     inter.direction = d;
     inter.normal = nf;
@@ -725,6 +752,9 @@ class RayWalk {
     }
     if (cfg.record) record(path, st, S, dec.event);
     if (stop != Termination::None) { finish(stop); return Next::Stop; }
+    // Turned back at a shared crossing, the ray stays beside its first face (the surface the
+    // search starts from next, Geometry::intersect).
+    if (grouped && !cross) ignoreObject = shared.firstObject;
     if (cross) {
       current = other;
       medium = world.media[current].get();

@@ -114,6 +114,12 @@ struct Geometry::Impl {
   } nest;
   double diagonal = 0;  ///< the scene box's
   void buildNest(const Box& scene);
+  /// By object: the faces that coincide with another object's face, as bits (a shape's face
+  /// numbers; a mesh: bit 0, a triangle on a shape's face). Found at load; meshes that share a
+  /// face with each other are found where a query meets both (Gather).
+  std::vector<std::uint8_t> faceShared;
+  bool anyShared = false;
+  void findSharedFaces(const std::vector<SceneObject>& objects);
   openvdb::MaskGrid::Ptr mask;
   std::size_t triangles = 0;
   /// A number no other Geometry of this process has: keys the per-thread mask accessors.
@@ -244,6 +250,21 @@ bool surfaceInside(const Shape& x, const Shape& c, double gap) {
   return false;
 }
 
+// Whether the cylinder x lies inside the cylinder c (parallel axes) with its side `gap` inside c's
+// and each cap either `gap` inside c's slab or on c's cap plane (within `tol`: a coincident
+// face, crossed with c's as one event). Concentric shells of one length nest so.
+bool flushInside(const Shape& x, const Shape& c, double gap, double tol) {
+  if (x.type != ShapeType::Cylinder || c.type != ShapeType::Cylinder) return false;
+  if (!(norm(cross(x.axis, c.axis)) <= 1e-9)) return false;
+  const Vec3 v = x.center - c.center;
+  const double zc = dot(v, c.axis), off = norm(v - c.axis * zc);
+  if (!(off + x.radius <= c.radius - gap)) return false;
+  const double hx = 0.5 * x.length * std::fabs(dot(x.axis, c.axis)), hc = 0.5 * c.length;
+  for (double z : {zc - hx, zc + hx})
+    if (!(std::fabs(z) <= hc - gap || std::fabs(std::fabs(z) - hc) <= tol)) return false;
+  return true;
+}
+
 // Whether x's surface stays at least `gap` outside the closed shape c (of box cb), and, when x
 // is closed too, c lies outside x: the two are apart.
 bool apart(const Shape& x, const Box& xb, const Shape& c, const Box& cb, double gap) {
@@ -253,6 +274,119 @@ bool apart(const Shape& x, const Box& xb, const Shape& c, const Box& cb, double 
   // x's surface keeps clear of c's box; if x is closed, the box lies outside it.
   if (!x.mayTouch(cb, gap) && (!x.closed() || x.level((cb.lo + cb.hi) * 0.5) > 0)) return true;
   return x.closed() && !c.mayTouch(xb, gap) && c.level((xb.lo + xb.hi) * 0.5) > 0;
+}
+
+// ---- Coincident faces (Geometry::sharedCrossing) ----
+// The smooth surface a face lies on: a plane (unit normal n, n.x = d), a sphere (centre c,
+// radius r) or a cylinder's side (unit axis n through c, radius r).
+struct FaceSurface {
+  enum Kind { Plane, Sphere, Side } kind = Plane;
+  Vec3 n, c;
+  double d = 0, r = 0;
+};
+
+FaceSurface planeThrough(const Vec3& n, const Vec3& p) {
+  FaceSurface f;
+  f.n = n;
+  f.d = dot(n, p);
+  return f;
+}
+
+int faceCount(const Shape& s) {
+  return s.type == ShapeType::Cylinder ? 3 : s.type == ShapeType::Box ? 6 : 1;
+}
+
+FaceSurface faceSurface(const Shape& s, int face) {
+  switch (s.type) {
+    case ShapeType::Plane:
+    case ShapeType::Disk: return planeThrough(normalize(s.axis), s.center);
+    case ShapeType::Sphere: {
+      FaceSurface f;
+      f.kind = FaceSurface::Sphere;
+      f.c = s.center;
+      f.r = s.radius;
+      return f;
+    }
+    case ShapeType::Cylinder: {
+      if (face == 0) {
+        FaceSurface f;
+        f.kind = FaceSurface::Side;
+        f.n = s.axis;
+        f.c = s.center;
+        f.r = s.radius;
+        return f;
+      }
+      const double sg = face == 2 ? 1.0 : -1.0;
+      return planeThrough(s.axis * sg, s.center + s.axis * (sg * 0.5 * s.length));
+    }
+    case ShapeType::Box: {
+      const int i = std::clamp(face / 2, 0, 2);
+      const double sg = face % 2 ? 1.0 : -1.0;
+      Vec3 n, p = s.center;
+      n[i] = sg;
+      p[i] += sg * s.half[i];
+      return planeThrough(n, p);
+    }
+  }
+  return {};
+}
+
+// Whether two faces lie on one surface, to within `tol` (normals and axes parallel to 1e-9).
+bool sameSurface(const FaceSurface& a, const FaceSurface& b, double tol) {
+  if (a.kind != b.kind) return false;
+  constexpr double kParallel = 1e-9;
+  switch (a.kind) {
+    case FaceSurface::Plane:
+      return norm(cross(a.n, b.n)) <= kParallel && std::fabs(a.d - (dot(a.n, b.n) > 0 ? b.d : -b.d)) <= tol;
+    case FaceSurface::Sphere: return norm(a.c - b.c) <= tol && std::fabs(a.r - b.r) <= tol;
+    case FaceSurface::Side: {
+      if (!(norm(cross(a.n, b.n)) <= kParallel && std::fabs(a.r - b.r) <= tol)) return false;
+      const Vec3 v = b.c - a.c;
+      return norm(v - a.n * dot(v, a.n)) <= tol;
+    }
+  }
+  return false;
+}
+
+// Whether p (on the face's surface) lies on the face: the tests Shape::intersect applies to a
+// crossing of that surface.
+bool onFace(const Shape& s, int face, const Vec3& p) {
+  switch (s.type) {
+    case ShapeType::Plane:
+    case ShapeType::Sphere: return true;
+    case ShapeType::Disk: return norm2(p - s.center) <= s.radius * s.radius;
+    case ShapeType::Cylinder: {
+      const AxisFrame f = axisFrame(s.center, s.axis, p, Vec3());
+      return face == 0 ? std::fabs(f.oz) <= 0.5 * s.length : f.C0 <= s.radius * s.radius;
+    }
+    case ShapeType::Box: {
+      const int i = std::clamp(face / 2, 0, 2);
+      for (int j = 0; j < 3; ++j)
+        if (j != i && !(std::fabs(p[j] - s.center[j]) <= s.half[j])) return false;
+      return true;
+    }
+  }
+  return false;
+}
+
+// The outward unit normal of a shape's face at p (as Shape::intersect reports it).
+Vec3 faceNormal(const Shape& s, int face, const Vec3& p) {
+  switch (s.type) {
+    case ShapeType::Plane:
+    case ShapeType::Disk: return s.axis;
+    case ShapeType::Sphere: return normalize(p - s.center);
+    case ShapeType::Cylinder: {
+      if (face != 0) return s.axis * (face == 2 ? 1.0 : -1.0);
+      const AxisFrame f = axisFrame(s.center, s.axis, p, Vec3());
+      return normalize(f.oq);
+    }
+    case ShapeType::Box: {
+      Vec3 n;
+      n[std::clamp(face / 2, 0, 2)] = face % 2 ? 1.0 : -1.0;
+      return n;
+    }
+  }
+  return s.axis;
 }
 }  // namespace
 
@@ -287,8 +421,11 @@ void Geometry::Impl::buildNest(const Box& scene) {
   for (std::size_t i = 0; i < n; ++i)
     for (std::size_t j = 0; j < n; ++j) {
       if (i == j || !shapes[j].closed()) continue;
-      inside[i][j] = surfaceInside(shapes[i], shapes[j], gap);
-      known[i][j] = inside[i][j] || (shapes[i].closed() && surfaceInside(shapes[j], shapes[i], gap)) ||
+      const double tol = Geometry::kCoincide * diagonal;
+      inside[i][j] = surfaceInside(shapes[i], shapes[j], gap) || flushInside(shapes[i], shapes[j], gap, tol);
+      known[i][j] = inside[i][j] ||
+                    (shapes[i].closed() && (surfaceInside(shapes[j], shapes[i], gap) ||
+                                            flushInside(shapes[j], shapes[i], gap, tol))) ||
                     apart(shapes[i], box[i], shapes[j], box[j], gap);
     }
   // Leave out, until none is left, a shape whose relation to a closed shape of the tree is unsure.
@@ -347,6 +484,67 @@ void Geometry::Impl::buildNest(const Box& scene) {
     nest.hints[slotObject[i]] = {static_cast<int>(i), parent[i] < 0 ? 0 : nodeOf[parent[i]], nodeOf[i]};
   }
   nest.on = nest.always != (n == 32 ? ~0u : (1u << n) - 1);
+}
+
+/// The faces of shapes that coincide with another shape's face or with a mesh triangle
+/// (Impl::faceShared): every pair of shapes whose boxes overlap, every triangle against the
+/// shapes whose boxes its box overlaps. Cheap next to the rest of the build, and where no faces
+/// coincide nothing else changes.
+void Geometry::Impl::findSharedFaces(const std::vector<SceneObject>& objects) {
+  const double tol = Geometry::kCoincide * diagonal;
+  faceShared.assign(bounds.size(), 0);
+  const std::size_t n = shapes.size();
+  // The shapes a box may overlap: the loose ones and those of the hierarchy (every one without it).
+  auto candidates = [&](const Box& b, auto&& f) {
+    if (bvh.empty() && looseSlots.empty()) {
+      for (std::size_t j = 0; j < n; ++j) f(static_cast<int>(j));
+      return;
+    }
+    for (int j : looseSlots) f(j);
+    bvh.overlap(ShapeBvh::pad(b), [&](int j) { f(j); return false; });
+  };
+  auto pair = [&](int i, int j) {
+    const Shape &a = shapes[i], &b = shapes[j];
+    for (int fa = 0; fa < faceCount(a); ++fa)
+      for (int fb = 0; fb < faceCount(b); ++fb)
+        if (sameSurface(faceSurface(a, fa), faceSurface(b, fb), tol)) {
+          faceShared[slotObject[i]] |= std::uint8_t(1u << fa);
+          faceShared[slotObject[j]] |= std::uint8_t(1u << fb);
+          anyShared = true;
+        }
+  };
+  std::vector<char> loose(n, bvh.empty() ? 1 : 0);
+  for (int j : looseSlots) loose[j] = 1;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (loose[i]) {
+      for (std::size_t j = i + 1; j < n; ++j) pair(static_cast<int>(i), static_cast<int>(j));
+    } else {
+      candidates(bounds[slotObject[i]], [&](int j) {
+        if (j > static_cast<int>(i) && !loose[j]) pair(static_cast<int>(i), j);
+      });
+    }
+  }
+  if (n == 0) return;
+  for (int k : meshObjects) {
+    const TriangleMesh& mesh = objects[k].mesh;
+    for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
+      const auto& tri = mesh.triangles[t];
+      const Vec3 &a = mesh.vertices[tri[0]], &b = mesh.vertices[tri[1]], &c = mesh.vertices[tri[2]];
+      const FaceSurface plane = planeThrough(mesh.normal(t), a);
+      const Box tb{{std::fmin(a.x, std::fmin(b.x, c.x)), std::fmin(a.y, std::fmin(b.y, c.y)), std::fmin(a.z, std::fmin(b.z, c.z))},
+                   {std::fmax(a.x, std::fmax(b.x, c.x)), std::fmax(a.y, std::fmax(b.y, c.y)), std::fmax(a.z, std::fmax(b.z, c.z))}};
+      candidates(tb, [&](int j) {
+        const Shape& sh = shapes[j];
+        if (sh.type == ShapeType::Sphere) return;
+        for (int f = 0; f < faceCount(sh); ++f)
+          if (sameSurface(plane, faceSurface(sh, f), tol)) {
+            faceShared[slotObject[j]] |= std::uint8_t(1u << f);
+            faceShared[k] |= 1u;
+            anyShared = true;
+          }
+      });
+    }
+  }
 }
 
 Geometry::Geometry(std::vector<SceneObject> objects, const Box& scene, double cellSize, ShapeSearch search)
@@ -497,6 +695,7 @@ Geometry::Geometry(std::vector<SceneObject> objects, const Box& scene, double ce
     }
     m.buildNest(mScene);
   }
+  m.findSharedFaces(mObjects);
   if (m.scene) {
     rtcSetSceneBuildQuality(m.scene, RTC_BUILD_QUALITY_HIGH);
     rtcCommitScene(m.scene);
@@ -597,7 +796,8 @@ bool Geometry::mayTouch(const Box& box, double margin) const {
 }
 
 bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int ignoreObject,
-                         unsigned /*ignorePrim*/, double ignoreDistance, double onSurface) const {
+                         unsigned /*ignorePrim*/, double ignoreDistance, double onSurface,
+                         const int* alsoIgnore, int nAlsoIgnore) const {
   const Impl& m = *mImpl;
   const Vec3 dir = b - a;
   const double len = norm(dir);
@@ -605,9 +805,16 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
   const double invLen = 1 / len;  // (the thresholds below in units of the segment: one division)
   const double uIgnore = ignoreDistance * invLen;
   if (!(onSurface > 0)) onSurface = 1e-11 * m.diagonal;
-  // A re-hit of the surface just left: on the ignored object, near a, and a lies on the face.
+  // A re-hit of the surface just left: on the ignored object (or one of the others of a shared
+  // crossing), near a, and a lies on the face.
+  auto ignored = [&](int obj) GRIN_LAMBDA_INLINE {
+    if (obj == ignoreObject) return true;
+    for (int i = 0; i < nAlsoIgnore; ++i)
+      if (alsoIgnore[i] == obj) return true;
+    return false;
+  };
   auto rehit = [&](int obj, double u, double faceLevelAtA) {
-    return obj == ignoreObject && u <= uIgnore && std::fabs(faceLevelAtA) <= onSurface;
+    return ignored(obj) && u <= uIgnore && std::fabs(faceLevelAtA) <= onSurface;
   };
   bool found = false;
   double best = 1.0 + 1e-6;  // a little past the end: Embree gives no guarantee at tfar
@@ -625,6 +832,9 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
     double best, uBehind;
     SurfaceHit hit;
     bool found = false;
+    /// Candidates of two objects in the window: a face of another mesh may coincide.
+    int firstObject = -1;
+    bool twoObjects = false;
     static void filter(const RTCFilterFunctionNArguments* args) {
       auto* c = reinterpret_cast<Gather*>(args->context);
       for (unsigned i = 0; i < args->N; ++i) {
@@ -645,7 +855,10 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
           if (!(u >= -c->uBehind)) continue;
           u = 0;
         }
-        if ((*c->isRehit)(obj, u, dot(*c->a - v0, n)) || !(u < c->best)) continue;
+        if ((*c->isRehit)(obj, u, dot(*c->a - v0, n))) continue;
+        if (c->firstObject < 0) c->firstObject = obj;
+        else if (obj != c->firstObject) c->twoObjects = true;
+        if (!(u < c->best)) continue;
         c->best = u;
         c->hit.u = u;
         c->hit.normal = n;
@@ -687,6 +900,7 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
         best = gather.best;
         hit = gather.hit;
         hit.point = a + dir * hit.u;
+        hit.shared = gather.twoObjects || m.faceShared[hit.object] != 0;
         found = true;
         break;
       }
@@ -727,7 +941,7 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
         face = cr[pick].face;
         // (The face's level at a from the frame: faceLevel's arithmetic, so its bits; only
         // where a re-hit is possible.)
-        if (obj == ignoreObject && t <= uIgnore &&
+        if ((obj == ignoreObject || nAlsoIgnore > 0) && t <= uIgnore &&
             rehit(obj, t, face == 0 ? std::sqrt(frame->C0) - s.radius : (face == 2 ? frame->oz : -frame->oz) - 0.5 * s.length)) {
           tmin = t;
           continue;
@@ -743,7 +957,7 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
     }
     // At most four crossings (a box's faces, a sphere's two): skip the re-hits.
     for (int k = 0; k < 4 && s.intersect(a, dir, tmin, best, t, n, face); ++k) {
-      if (obj == ignoreObject && t <= uIgnore && rehit(obj, t, s.faceLevel(face, a))) { tmin = t; continue; }
+      if ((obj == ignoreObject || nAlsoIgnore > 0) && t <= uIgnore && rehit(obj, t, s.faceLevel(face, a))) { tmin = t; continue; }
       if (!ties(obj, t)) keep(obj, t, n, face);
       break;
     }
@@ -895,7 +1109,11 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
           const int child = nest.kids[k];
           const double l = levelAt(nest.nodeSlot[child]);
           if (l < -nest.tol) { next = child; break; }
-          if (l <= nest.tol) { next = child; near = true; break; }
+          if (l <= nest.tol) {
+            // Near a face that others coincide with, a point may lie in any of their regions.
+            if (m.faceShared[m.slotObject[nest.nodeSlot[child]]]) { node = -1; break; }
+            next = child; near = true; break;
+          }
           if (std::isnan(l)) { node = -1; break; }
         }
         if (node < 0) break;  // a not finite: every shape
@@ -966,8 +1184,113 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
   if (shapeFound) {
     hit.point = a + dir * hit.u;
     if (radialKept) hit.normal = normalize(hit.normal);
+    hit.shared = (m.faceShared[hit.object] >> (hit.prim & 7u)) & 1u;
   }
   return found;
+}
+
+bool Geometry::hasSharedFaces() const { return mImpl->anyShared; }
+
+bool Geometry::sharedCrossing(const SurfaceHit& hit, const Vec3& p, const Vec3& d, SharedCrossing& out) const {
+  const Impl& m = *mImpl;
+  const SceneObject& ho = mObjects[hit.object];
+  if (ho.kind != SurfaceKind::Dielectric) return false;
+  const double tol = kCoincide * m.diagonal;
+  const FaceSurface hs = ho.isMesh ? planeThrough(hit.normal, ho.mesh.vertices[ho.mesh.triangles[hit.prim][0]])
+                                   : faceSurface(ho.shape, static_cast<int>(hit.prim));
+  struct Member {
+    int object;
+    unsigned prim;
+    Vec3 normal;
+  };
+  // (One list a thread, reused: no allocation per crossing.)
+  static thread_local std::vector<Member> members;
+  members.clear();
+  members.push_back({hit.object, hit.prim, hit.normal});
+  auto has = [&](int obj) {
+    for (const Member& x : members)
+      if (x.object == obj) return true;
+    return false;
+  };
+  // Shapes: those whose box holds p and that have a face coinciding with another object's.
+  auto tryShape = [&](int obj) {
+    const SceneObject& o = mObjects[obj];
+    if (!m.faceShared[obj] || o.kind != SurfaceKind::Dielectric || has(obj)) return;
+    for (int f = 0; f < faceCount(o.shape); ++f)
+      if ((m.faceShared[obj] >> f & 1u) && sameSurface(hs, faceSurface(o.shape, f), tol) && onFace(o.shape, f, p)) {
+        members.push_back({obj, static_cast<unsigned>(f), faceNormal(o.shape, f, p)});
+        return;
+      }
+  };
+  if (mSearch == ShapeSearch::Brute) {
+    for (int obj : m.shapeObjects) tryShape(obj);
+  } else {
+    for (int slot : m.looseSlots) tryShape(m.slotObject[slot]);
+    m.bvh.point(p, [&](int slot) { tryShape(m.slotObject[slot]); });
+  }
+  // Meshes: the triangles the line crosses near p (every candidate, through a filter), on the
+  // surface of the hit's face.
+  if (m.scene && m.triangles > 0 && hs.kind == FaceSurface::Plane) {
+    struct Collect {
+      RTCIntersectContext ctx;  // first: Embree hands the filter this address
+      std::vector<std::pair<unsigned, unsigned>> found;
+      static void filter(const RTCFilterFunctionNArguments* args) {
+        auto* c = reinterpret_cast<Collect*>(args->context);
+        for (unsigned i = 0; i < args->N; ++i) {
+          if (!args->valid[i]) continue;
+          args->valid[i] = 0;
+          if (c->found.size() < 256)
+            c->found.emplace_back(RTCHitN_geomID(args->hit, args->N, i), RTCHitN_primID(args->hit, args->N, i));
+        }
+      }
+    } collect;
+    rtcInitIntersectContext(&collect.ctx);
+    collect.ctx.filter = &Collect::filter;
+    double amax = 0;
+    for (int i = 0; i < 3; ++i) amax = std::fmax(amax, std::fabs(p[i]));
+    const double w = 1e-6 * (amax + m.diagonal);
+    const Vec3 u = normalize(d);
+    unsigned geom, prim;
+    double t;
+    countQuery();
+    m.embreeHit(p - u * w, u * (2 * w), 0.0, 1.0, geom, prim, t, &collect.ctx);
+    for (const auto& [g, tri] : collect.found) {
+      const int obj = m.geomToObject[g];
+      const SceneObject& o = mObjects[obj];
+      if (o.kind != SurfaceKind::Dielectric || has(obj)) continue;
+      const Vec3 n = o.mesh.normal(tri);
+      if (sameSurface(hs, planeThrough(n, o.mesh.vertices[o.mesh.triangles[tri][0]]), tol))
+        members.push_back({obj, tri, n});
+    }
+  }
+  if (members.size() < 2) return false;
+  // The order of the crossings: the faces left, innermost first, then those entered, outermost
+  // first. Inner and outer as mediumAt nests objects: by the volume of their boxes.
+  int inSmall = -1, inLarge = -1, outSmall = -1, outLarge = -1;
+  auto smaller = [&](int i, int j) {  // i before j inward (equal boxes: the first object)
+    const double vi = boxVolume(m.bounds[members[i].object]), vj = boxVolume(m.bounds[members[j].object]);
+    return vi < vj || (vi == vj && members[i].object < members[j].object);
+  };
+  for (int i = 0; i < static_cast<int>(members.size()); ++i) {
+    const bool entering = dot(d, members[i].normal) < 0;
+    int& lo = entering ? inSmall : outSmall;
+    int& hi = entering ? inLarge : outLarge;
+    if (lo < 0 || smaller(i, lo)) lo = i;
+    if (hi < 0 || smaller(hi, i)) hi = i;
+  }
+  const int last = inSmall >= 0 ? inSmall : outLarge;
+  const SceneObject& lo = mObjects[members[last].object];
+  out.object = members[last].object;
+  out.prim = members[last].prim;
+  out.normal = members[last].normal;
+  out.entering = inSmall >= 0;
+  out.mediumAfter = out.entering ? lo.insideMedium : lo.outsideMedium;
+  out.mediumBefore = outSmall >= 0 ? mObjects[members[outSmall].object].insideMedium
+                                   : mObjects[members[inLarge].object].outsideMedium;
+  out.firstObject = members[outSmall >= 0 ? outSmall : inLarge].object;
+  out.objects.clear();
+  for (const Member& x : members) out.objects.push_back(x.object);
+  return true;
 }
 
 double Geometry::surfaceLevel(const SurfaceHit& hit, const Vec3& p) const {

@@ -48,6 +48,26 @@ struct SurfaceHit {
   Vec3 normal;            ///< outward unit normal
   int object = -1;
   unsigned prim = 0;      ///< triangle index for meshes, face number for shapes (Shape::faceLevel)
+  /// A face of another object may coincide with this one here (Geometry::sharedCrossing tells).
+  bool shared = false;
+};
+
+/// One crossing of coincident faces (the same plane, sphere or cylinder side, to within
+/// Geometry::kCoincide, of several objects, all crossed at one point): one event, from the medium
+/// before the first of them to the medium after the last. Taken in order, the faces left come
+/// first, the innermost (smallest) first, then the faces entered, the outermost first: the ray
+/// ends in the innermost object it enters, or, entering none, outside the outermost it leaves.
+struct SharedCrossing {
+  int object = -1;            ///< the face that decides the medium after: the last, in that order
+  unsigned prim = 0;          ///< its face (shape) or triangle (mesh)
+  /// The face that decides the medium before (the first, in that order): the one a ray turned
+  /// back at the faces stays beside.
+  int firstObject = -1;
+  Vec3 normal;                ///< its outward unit normal
+  bool entering = false;      ///< whether the ray enters `object`
+  int mediumBefore = 0;       ///< the medium the ray should be in before the faces
+  int mediumAfter = 0;        ///< the medium on the other side of all of them
+  std::vector<int> objects;   ///< every object whose face is crossed, `object` among them
 };
 
 class Geometry {
@@ -67,8 +87,23 @@ class Geometry {
   /// neighbour; a shape's face) passes through a within `onSurface` (0: 1e-11 of the scene's
   /// diagonal). Another face of the same object that a is not on is a hit however close, so a
   /// ray reflected near a cylinder's rim still meets its cap.
+  /// `alsoIgnore` (n of them): further objects whose faces through a are skipped so (the other
+  /// faces of a shared crossing just made).
   bool intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int ignoreObject = -1,
-                 unsigned ignorePrim = 0, double ignoreDistance = 0, double onSurface = 0) const;
+                 unsigned ignorePrim = 0, double ignoreDistance = 0, double onSurface = 0,
+                 const int* alsoIgnore = nullptr, int nAlsoIgnore = 0) const;
+
+  /// Faces closer than this (relative to the scene box's diagonal; normals parallel within 1e-9)
+  /// are one surface: far above the rounding of the faces' parameters, far below the landing
+  /// tolerance.
+  static constexpr double kCoincide = 1e-12;
+  /// The faces of every object that coincide with `hit`'s face and that the line through p along
+  /// d crosses at p (hit's own among them), as one crossing. False when there is no other (the hit
+  /// is an event of its own). Only dielectrics share a crossing; asked only where hit.shared.
+  bool sharedCrossing(const SurfaceHit& hit, const Vec3& p, const Vec3& d, SharedCrossing& out) const;
+  /// Whether the faces of some objects coincide (found at load for shapes, and for shapes and
+  /// meshes; two meshes are found where a ray meets them).
+  bool hasSharedFaces() const;
 
   /// Whether any surface may lie in the box (false: certainly none). Looks up the mask cells.
   bool mayHit(const Box& box) const;
