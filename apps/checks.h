@@ -6,6 +6,8 @@
 #include <CLI/CLI.hpp>
 
 #include <cerrno>
+#include <cctype>
+#include <climits>
 #include <cmath>
 #include <cstdlib>
 #include <cstdio>
@@ -19,14 +21,12 @@ namespace grin::apps {
 /// A number > 0 and finite (CLI11's PositiveNumber lets NaN and inf through).
 inline const CLI::Validator kFinitePositive(
     [](std::string& s) -> std::string {
-      double v = 0;
-      try {
-        std::size_t used = 0;
-        v = std::stod(s, &used);
-        if (used != s.size()) return "not a number: " + s;
-      } catch (const std::exception&) {
+      // strtod, not stod: stod calls a number that underflows (4.9e-324) "not a number".
+      char* end = nullptr;
+      errno = 0;
+      const double v = s.empty() ? 0.0 : std::strtod(s.c_str(), &end);
+      if (s.empty() || end != s.c_str() + s.size() || std::isspace(static_cast<unsigned char>(s[0])))
         return "not a number: " + s;
-      }
       if (!std::isfinite(v) || !(v > 0)) return "must be a finite number > 0, got " + s;
       return {};
     },
@@ -44,6 +44,22 @@ inline const CLI::Validator kPositiveWhole(
       return {};
     },
     "WHOLE NUMBER >= 1");
+
+/// A whole number from `lo` to `hi`, said in those words (CLI11's own ranges print the largest
+/// double in 309 digits).
+inline CLI::Validator wholeBetween(long long lo, long long hi) {
+  return CLI::Validator(
+      [lo, hi](std::string& s) -> std::string {
+        errno = 0;
+        char* end = nullptr;
+        const long long v = std::strtoll(s.c_str(), &end, 10);
+        if (s.empty() || *end != '\0') return "must be a whole number, got " + s;
+        if (errno == ERANGE || v < lo || v > hi)
+          return "must be a whole number from " + std::to_string(lo) + " to " + std::to_string(hi) + ", got " + s;
+        return {};
+      },
+      std::to_string(lo) + " .. " + std::to_string(hi));
+}
 
 /// A random seed: a whole number from 0 to INT64_MAX.
 inline const CLI::Validator kSeedValue(

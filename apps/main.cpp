@@ -3,6 +3,7 @@
 #include <vtkObject.h>
 
 #include <chrono>
+#include <climits>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -238,14 +239,14 @@ int runCommand(int argc, char** argv) {
   CLI::App* trace = app.add_subcommand("trace", "trace the scene's rays; write polylines as VTP and a PNG side view");
   trace->add_option("scene", t.scene, "scene file (JSON)")->required();
   trace->add_option("-o,--output", t.output, "output .vtp file")->required();
-  trace->add_option("--png", t.png, "PNG side view (default: beside the .vtp)");
-  trace->add_flag("--no-png", t.noPng, "write no PNG");
+  CLI::Option* pngOption = trace->add_option("--png", t.png, "PNG side view (default: beside the .vtp)");
+  trace->add_flag("--no-png", t.noPng, "write no PNG")->excludes(pngOption);
   trace->add_option("--integrator", t.integrator, "euler | rk4 | sharma | symplectic | adaptive");
   trace->add_option("--step", t.step, "arc-length step (first step if adaptive)")->check(grin::apps::kFinitePositive);
   trace->add_option("--tolerance", t.tolerance, "adaptive: local error per unit length")->check(grin::apps::kFinitePositive);
   trace->add_option("--max-steps", t.maxSteps, "steps per ray at most")->check(grin::apps::kPositiveWhole);
   trace->add_option("--max-propagation", t.maxPropagation, "arc length per ray at most")->check(grin::apps::kFinitePositive);
-  trace->add_option("--threads", t.threads, "threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  trace->add_option("--threads", t.threads, "threads (0: all cores)")->check(grin::apps::wholeBetween(0, INT_MAX));
   trace->add_option("--seed", t.seed, "random seed (replaces the scene's)")->check(grin::apps::kSeedValue);
   trace->add_option("--compression", t.compression,
                     "compression of the VTP's arrays: lz4 (default, fast) | zlib (files ~20% smaller, "
@@ -304,6 +305,21 @@ int runCommand(int argc, char** argv) {
     if (Ranks::root()) std::fprintf(stderr, "grin: error: %s (see grin --help)\n", e.what());
     return e.get_exit_code();
   }
+  // An option given as '' is not an option left out.
+  for (const CLI::App* sub : app.get_subcommands())
+    for (const char* name : {"--integrator", "--png", "--json", "-o"}) {
+      const CLI::Option* opt = nullptr;
+      try {
+        opt = sub->get_option(name);
+      } catch (const CLI::OptionNotFound&) {
+        continue;
+      }
+      if (opt->count() > 0 && opt->as<std::string>().empty()) {
+        if (Ranks::root())
+          std::fprintf(stderr, "grin: error: %s: an empty name (see grin %s --help)\n", name, sub->get_name().c_str());
+        return 105;
+      }
+    }
   if (Ranks::size() > 1 && !*trace && !*render) {
     if (Ranks::root())
       std::fprintf(stderr, "grin: error: grin %s runs as one process: run it without mpiexec "

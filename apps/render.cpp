@@ -17,6 +17,8 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <limits>
+#include <climits>
 
 #include "grin/error.h"
 #include "grin/file.h"
@@ -103,12 +105,12 @@ CLI::App* addRender(CLI::App& app, RenderOptions& o) {
   c->add_option("-o,--output", o.outDir, "output folder")->required();
   c->add_option("--photons", o.photons, "photons emitted (all sources, split by power)")->check(kPositiveWhole);
   c->add_option("--seed", o.seed, "random seed (replaces the scene's)")->check(kSeedValue);
-  c->add_option("--threads", o.threads, "threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  c->add_option("--threads", o.threads, "threads (0: all cores)")->check(wholeBetween(0, INT_MAX));
   c->add_option("--step", o.step, "arc-length step of curved tracing (replaces the scene's)")->check(kFinitePositive);
-  c->add_option("--paths", o.paths, "also write the paths of this many photons (paths.vtp, paths.png)")->check(CLI::NonNegativeNumber);
-  c->add_option("--quality", o.quality, "cameras: passes until each part's relative noise is below this (default 0.05)")->check(CLI::PositiveNumber);
-  c->add_option("--time-budget", o.timeBudget, "cameras: seconds of photon passes per camera at most")->check(CLI::PositiveNumber);
-  c->add_option("--passes", o.passes, "cameras: exactly this many photon passes (of --photons each)")->check(CLI::PositiveNumber);
+  c->add_option("--paths", o.paths, "also write the paths of this many photons (paths.vtp, paths.png)")->check(wholeBetween(0, LLONG_MAX));
+  c->add_option("--quality", o.quality, "cameras: passes until each part's relative noise is below this (default 0.05)")->check(kFinitePositive);
+  c->add_option("--time-budget", o.timeBudget, "cameras: seconds of photon passes per camera at most")->check(kFinitePositive);
+  c->add_option("--passes", o.passes, "cameras: exactly this many photon passes (of --photons each)")->check(wholeBetween(1, INT_MAX));
   c->add_flag("--k-nearest", o.kNearest, "cameras: k-nearest estimates from one photon map (biased) instead of progressive passes");
   c->add_flag("--overwrite", o.overwrite, "replace existing output files");
   c->add_flag("-q,--quiet", o.quiet, "print nothing but errors");
@@ -147,6 +149,9 @@ std::vector<MemoryItem> renderMemory(const Scene& scene, const RenderOptions& o)
 /// Reads the scene with the command line's replacements and, on the process that writes
 /// (`writer`), checks every output before any work (refusing to replace files unless asked).
 Scene prepareRender(const RenderOptions& o, bool writer, std::optional<OutputSet>& outputSet) {
+  if (o.outDir.empty()) throw Error("-o: an empty name: give the output folder");
+  if (o.photons > kMaxPhotons)
+    throw Error("--photons: must be at most " + std::to_string(kMaxPhotons) + " (1e15), got " + std::to_string(o.photons));
   Scene scene = loadScene(o.scene, o.seed >= 0 ? std::optional<std::uint64_t>(o.seed) : std::nullopt);
   if (o.step > 0) {
     const std::string fault = stepFault(o.step, scene.bounds);
@@ -156,12 +161,34 @@ Scene prepareRender(const RenderOptions& o, bool writer, std::optional<OutputSet
   if (scene.sources.empty()) throw Error(o.scene + ": /sources: the scene has no light sources to render");
   if (o.kNearest && (o.quality > 0 || o.timeBudget > 0 || o.passes > 0))
     throw Error("--k-nearest takes no --quality, --time-budget or --passes (they set progressive passes)");
+  if (o.passes > 0 && (o.quality > 0 || o.timeBudget > 0))
+    throw Error(std::string("--passes: exactly this many passes, whatever the noise or the time: it takes no ") +
+                (o.quality > 0 ? "--quality" : "--time-budget"));
   if (o.kNearest) scene.progressive.enabled = false;
   if (o.quality > 0 || o.timeBudget > 0 || o.passes > 0) scene.progressive.enabled = true;
   if (o.quality > 0) scene.progressive.quality = o.quality;
   if (o.timeBudget > 0) scene.progressive.seconds = o.timeBudget;
   if (o.passes > 0) scene.progressive.passes = o.passes;
   checkMemory(o.scene, renderMemory(scene, o), o.maxMemoryGB);
+  // A receiver image holds 32-bit floats (EXR): the brightest a pixel can be, all the power on
+  // it (as lumens at the most, 683 lm/W), must fit, or the image would be inf where lit.
+  double power = 0;
+  for (const auto& s : scene.sources) power += s.power;
+  for (std::size_t k = 0; k < scene.receivers.size(); ++k) {
+    const auto& r = scene.receivers[k];
+    const double area = r.pixelWidth() * r.pixelHeight() * scene.unitMeters * scene.unitMeters;
+    const double brightest = 683.0 * power / area;
+    if (!(brightest <= std::numeric_limits<float>::max())) {
+      char m[400];
+      std::snprintf(m, sizeof m,
+                    "%s: /sources: the sources' %.3g W on one pixel of receiver \"%s\" (%.3g m^2) could "
+                    "reach %.3g lm/m^2 (683 lm/W), beyond the %.3g a receiver image (32-bit floats) holds: "
+                    "lower the power, or give /receivers/%zu larger pixels",
+                    o.scene.c_str(), power, r.name.c_str(), area, brightest,
+                    double(std::numeric_limits<float>::max()), k);
+      throw Error(m);
+    }
+  }
 
   // Every output is known before any work: refuse to replace files unless asked.
   std::vector<std::string> planned;
@@ -316,7 +343,8 @@ int runRender(const RenderOptions& o) {
       {"photons_per_second", traceSeconds > 0 ? res.stats.photons / traceSeconds : 0.0},
       {"peak_memory_MB", peakMemoryMB()}};
   if (!writer) return 0;
-  writeTextAtomically((dir / "summary.json").string(), summary.dump(2) + "\n");
+  // Paths are bytes, JSON is UTF-8: a name that is not valid UTF-8 is written with U+FFFD.
+  writeTextAtomically((dir / "summary.json").string(), summary.dump(2, ' ', false, json::error_handler_t::replace) + "\n");
   outputSet->commit();
 
   if (!o.quiet) {
@@ -372,6 +400,15 @@ int runCompare(const CompareOptions& o) {
     };
     const auto& e = find("irradiance");
     const auto& g = find("sigma");
+    // inf or NaN would make every figure NaN (or a NaN-blind 0): such an image is not compared.
+    for (const auto* c : {&e, &g}) {
+      std::size_t bad = 0;
+      for (float v : *c) bad += !std::isfinite(v);
+      if (bad)
+        throw Error(path + ": " + std::to_string(bad) + " of " + std::to_string(c->size()) + " pixels of \"" +
+                    (c == &e ? "irradiance" : "sigma") +
+                    "\" are not finite (inf or NaN): the image cannot be compared");
+    }
     E.assign(e.begin(), e.end());
     s.assign(g.begin(), g.end());
   };
@@ -383,6 +420,9 @@ int runCompare(const CompareOptions& o) {
     throw Error(o.b + ": " + std::to_string(wb) + " x " + std::to_string(hb) + " pixels, " + o.a + " has " +
                 std::to_string(wa) + " x " + std::to_string(ha));
   const ImageComparison c = compareImages(a, sa, b, sb);
+  if (std::all_of(a.begin(), a.end(), [](double v) { return v == 0; }))
+    throw Error(o.a + ": every pixel is 0: a difference relative to it is undefined (compare against the "
+                "other image as a)");
   std::printf("%s vs %s: relative L2 difference %.4f, expected from photon noise %.4f (ratio %.2f), chi2/dof %.3f (dof %ld)\n",
               o.labelA.c_str(), o.labelB.c_str(), c.relativeL2, c.expectedNoiseL2,
               c.expectedNoiseL2 > 0 ? c.relativeL2 / c.expectedNoiseL2 : 0.0, c.reducedChi2(), c.dof);
@@ -391,7 +431,7 @@ int runCompare(const CompareOptions& o) {
               {"relative_L2", c.relativeL2}, {"expected_noise_L2", c.expectedNoiseL2},
               {"ratio", c.expectedNoiseL2 > 0 ? c.relativeL2 / c.expectedNoiseL2 : 0.0},
               {"chi2", c.chi2}, {"dof", c.dof}, {"reduced_chi2", c.reducedChi2()}};
-    writeTextAtomically(o.json, j.dump(2) + "\n");
+    writeTextAtomically(o.json, j.dump(2, ' ', false, json::error_handler_t::replace) + "\n");
   }
   if (!o.png.empty()) {
     // EXR rows are top-down; plotImage wants row 0 at the bottom.

@@ -4,13 +4,16 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <climits>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 
+#include "checks.h"
 #include "grin/error.h"
+#include "grin/file.h"
 #include "grin/flow/schlieren.h"
 #include "grin/scene.h"
 #include "grin_vtk/flow_images.h"
@@ -27,35 +30,70 @@ CLI::App* addSchlieren(CLI::App& app, SchlierenOptions& o) {
   c->add_option("scene", o.scene, "scene file (JSON) with an optional \"schlieren\" section")->required();
   c->add_option("-o,--output", o.outDir, "output folder")->required();
   c->add_option("--integrator", o.integrator, "euler | rk4 | sharma | symplectic | adaptive");
-  c->add_option("--step", o.step, "arc-length step (first step if adaptive)")->check(CLI::PositiveNumber);
-  c->add_option("--threads", o.threads, "threads (0: all cores)")->check(CLI::NonNegativeNumber);
+  c->add_option("--step", o.step, "arc-length step (first step if adaptive)")->check(kFinitePositive);
+  c->add_option("--threads", o.threads, "threads (0: all cores)")->check(wholeBetween(0, INT_MAX));
   c->add_flag("--overwrite", o.overwrite, "replace existing output files");
   c->add_flag("-q,--quiet", o.quiet, "print nothing but errors");
+  addMaxMemoryOption(c, o.maxMemoryGB);
   return c;
 }
 
+namespace {
+
+/// The large allocations of a schlieren run: per beam pixel the seed, the ray's exit, about
+/// twenty images in doubles and their VTK and EXR copies (about 600 bytes); the BOS pattern.
+std::vector<MemoryItem> schlierenMemory(const flow::FlowSpec& spec, int patternW, int patternH) {
+  const double rays = double(spec.beam.nx) * spec.beam.ny;
+  std::vector<MemoryItem> items{{"/schlieren/beam/pixels", rays * 600,
+                                 "a beam of " + std::to_string(spec.beam.nx) + " x " + std::to_string(spec.beam.ny) + " rays"}};
+  if (patternW > 0)
+    items.push_back({"/schlieren/bos/pattern", double(patternW) * patternH * (4 + 8 + 4),
+                     "a BOS pattern of " + std::to_string(patternW) + " x " + std::to_string(patternH) + " pixels"});
+  return items;
+}
+
+}  // namespace
+
 int runSchlieren(const SchlierenOptions& o) {
-  std::ifstream in(o.scene, std::ios::binary);
-  if (!in) throw Error(o.scene + ": cannot open the scene file");
-  std::stringstream ss;
-  ss << in.rdbuf();
-  Scene scene = parseScene(ss.str(), o.scene);
-  flow::FlowSpec spec = flow::parseFlowSpec(ss.str(), o.scene, scene.bounds, scene.unitMeters);
-  vtk::loadBackgroundPattern(spec);  // the BOS pattern PNG, if the scene names one
+  if (o.outDir.empty()) throw Error("-o: an empty name: give the output folder");
+  SceneContext context;
+  context.seedsGiven = true;  // the beam makes the rays: a scene needs no "seeds"
+  const std::string text = readSceneFile(o.scene);
+  Scene scene = parseScene(text, o.scene, std::nullopt, context);
+  flow::FlowSpec spec = flow::parseFlowSpec(text, o.scene, scene.bounds, scene.unitMeters);
   if (!o.integrator.empty() && !parseIntegrator(o.integrator, scene.settings.integrator))
     throw Error("--integrator: unknown integrator \"" + o.integrator +
                 "\" (known: euler, rk4, sharma, symplectic, adaptive)");
-  if (o.step > 0) scene.settings.step = o.step;
+  if (o.step > 0) {
+    const std::string fault = stepFault(o.step, scene.bounds);
+    if (!fault.empty()) throw Error("--step: " + fault);
+    scene.settings.step = o.step;
+  }
+  int patternW = 0, patternH = 0;
+  if (!spec.patternFile.empty()) vtk::pngDimensions(spec.patternFile, patternW, patternH);
+  checkMemory(o.scene, schlierenMemory(spec, patternW, patternH), o.maxMemoryGB);
+
+  // Every output is known before any work: checked as one set (grin/file.h).
   if (fs::exists(o.outDir) && !fs::is_directory(o.outDir))
     throw Error(o.outDir + ": exists and is not a folder");
-  if (!o.overwrite)
-    for (const std::string& f : vtk::flowImageFiles())
-      if (fs::exists(fs::path(o.outDir) / f))
-        throw Error((fs::path(o.outDir) / f).string() + ": exists; pass --overwrite to replace it");
+  OutputSet outputs(o.overwrite);
+  outputs.addInput(o.scene);
+  for (const auto& f : scene.inputFiles) outputs.addInput(f);
+  outputs.addInput(spec.patternFile);
+  for (const std::string& f : vtk::flowImageFiles()) outputs.add((fs::path(o.outDir) / f).string());
+  outputs.check();
+  vtk::loadBackgroundPattern(spec);  // the BOS pattern PNG, if the scene names one
 
   const Tracer tracer(scene.world(), scene.bounds, scene.settings);
   const flow::FlowImages im = flow::computeFlow(tracer, spec, o.threads);
-  vtk::writeFlowImages(im, spec, o.outDir, "{\"scene\": " + nlohmann::json(o.scene).dump() + "}");
+  if (!im.valid.empty() && im.raysLost == std::int64_t(im.valid.size()))
+    throw Error(o.scene + ": every one of the beam's " + std::to_string(im.valid.size()) +
+                " rays was lost (none reached the exit plane: each ended inside the medium, by "
+                "total internal reflection, absorption or the step limits): there is no image to make");
+  const std::string extra =
+      "{\"scene\": " + nlohmann::json(o.scene).dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) + "}";
+  vtk::writeFlowImages(im, spec, o.outDir, extra);
+  outputs.commit();
   if (!o.quiet) {
     std::printf("scene      %s (%s medium), n0 = %.9g\n", o.scene.c_str(), scene.medium->kind().c_str(), im.n0);
     std::printf("beam       %d x %d rays, %lld lost; %lld curved steps, %lld straight, %.3f s\n", im.nx,

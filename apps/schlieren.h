@@ -9,6 +9,7 @@ struct SchlierenOptions {
   std::string scene, outDir, integrator;
   double step = 0;
   int threads = 0;
+  double maxMemoryGB = 4.0;  ///< --max-memory (apps/checks.h)
   bool overwrite = false, quiet = false;
 };
 

@@ -7,7 +7,11 @@
 // over the processes. A fault reported by one process must stop all of them with its message.
 #include <catch2/catch.hpp>
 
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <cstdint>
 #include <condition_variable>
 #include <cstring>
 #include <mutex>
@@ -280,4 +284,44 @@ TEST_CASE("camera pixels split by tiles over processes give the one-process imag
       }
     }
   }
+}
+
+TEST_CASE("a message longer than what a round sends is an error, not a loop that never ends", "[light][share]") {
+  // With a gather the allgather carries the status byte alone (no photons stored): a second
+  // byte was never consumed, and the reader waited for it to be read for ever. Run apart, with
+  // an alarm, so that a regression fails instead of hanging the suite.
+  const pid_t child = ::fork();
+  REQUIRE(child >= 0);
+  if (child == 0) {
+    ::alarm(60);
+    int code = 4;
+    try {
+      const Scene scene = loadScene(GRIN_DATA_DIR "/scenes/fiber_led.json");
+      PhotonSettings ps;
+      ps.photons = 2000;
+      ps.threads = 1;
+      ps.storePhotons = false;
+      ps.share.rank = 0;
+      ps.share.ranks = 2;
+      ps.share.allgather = [](const std::string& mine) { return std::vector<std::string>{mine, std::string(2, '\0')}; };
+      ps.share.gather = [](const std::string& mine) { return std::vector<std::string>{mine, mine}; };
+      renderPhotons(scene, ps);
+      code = 5;  // accepted
+    } catch (const Error& e) {
+      code = std::string(e.what()).find("process 1 sent 2 bytes") != std::string::npos ? 0 : 6;
+    } catch (...) {
+    }
+    ::_exit(code);
+  }
+  int status = 0;
+  REQUIRE(::waitpid(child, &status, 0) == child);
+  REQUIRE(WIFEXITED(status));  // not killed by the alarm
+  CHECK(WEXITSTATUS(status) == 0);
+}
+
+TEST_CASE("a photon count beyond kMaxPhotons is refused, not overflowed into one photon", "[light][errors]") {
+  const Scene scene = loadScene(GRIN_DATA_DIR "/scenes/fiber_led.json");
+  PhotonSettings ps;
+  ps.photons = INT64_MAX;
+  CHECK_THROWS_WITH(renderPhotons(scene, ps), Catch::Contains("photons: must be between 1 and 1000000000000000"));
 }

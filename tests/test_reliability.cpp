@@ -13,6 +13,7 @@
 #include <string>
 #include <signal.h>
 #include <sys/wait.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include "grin/error.h"
@@ -498,5 +499,67 @@ TEST_CASE("an output set makes nothing during the work, and all of it or nothing
     CHECK(WIFSIGNALED(status));
     CHECK(WTERMSIG(status) == SIGTERM);
     CHECK(listing(dir.path).empty());
+  }
+}
+
+TEST_CASE("an output set replaces only regular files and takes only file names that fit", "[files][reliability]") {
+  TempDir dir;
+  const std::string fifo = dir.file("f.vtp");
+  REQUIRE(::mkfifo(fifo.c_str(), 0644) == 0);
+  const std::string link = dir.file("null.vtp");
+  fs::create_symlink("/dev/null", link);
+  for (const std::string& target : {fifo, link}) {
+    // The rename at commit would have turned a FIFO, or /dev/null through the link, into a file.
+    OutputSet set(true);
+    set.add(target);
+    CHECK_THROWS_WITH(set.check(), Catch::Contains(target) && Catch::Contains("is not a regular file"));
+  }
+  CHECK(fs::is_fifo(fs::symlink_status(fifo)));
+  CHECK(fs::is_symlink(fs::symlink_status(link)));
+  {
+    OutputSet set(false);
+    set.add(dir.file("newdir/"));  // a folder's name: the PNG beside it would be "newdir/.png"
+    CHECK_THROWS_WITH(set.check(), Catch::Contains("names a folder"));
+  }
+  {
+    OutputSet set(false);
+    set.add(dir.file(std::string(300, 'r') + ".exr"));  // failed at the rename, after the work
+    CHECK_THROWS_WITH(set.check(), Catch::Contains("the file name is too long (304 bytes"));
+  }
+  CHECK_THROWS_WITH(requireRegularFile(fifo, "an EXR image"), Catch::Contains("is not a regular file"));
+  CHECK_THROWS_WITH(requireRegularFile(dir.path.string(), "an EXR image"), Catch::Contains("is a folder"));
+  CHECK_THROWS_WITH(requireRegularFile(dir.file("none"), "an EXR image"), Catch::Contains("no such file"));
+  CHECK_THROWS_WITH(requireRegularFile(link, "an EXR image"), Catch::Contains("is not a regular file"));
+}
+
+TEST_CASE("spectrum weights are relative, even where their sum overflows", "[scene][light][reliability]") {
+  auto weights = [](const std::string& w) {
+    const Scene s = parseScene(R"({"bounds": {"min": [-8, -8, -10], "max": [8, 8, 12]},
+        "medium": {"type": "homogeneous", "n": 1},
+        "sources": [{"type": "point", "position": [0, 0, 0], "power": 1,
+                     "spectrum": {"wavelengths": [500, 600, 700], "weights": )" + w + "}}]}",
+                               "s.json");
+    return s.sources.at(0).spectrum.weights;
+  };
+  // A sum of inf made every weight 0: every photon carried 0 W.
+  const std::vector<double> big = weights("[1e308, 1e308, 5e307]");
+  REQUIRE(big.size() == 3);
+  CHECK(big[0] == Approx(0.4).epsilon(1e-15));
+  CHECK(big[1] == Approx(0.4).epsilon(1e-15));
+  CHECK(big[2] == Approx(0.2).epsilon(1e-15));
+  CHECK(weights("[2, 2, 1]") == std::vector<double>{0.4, 0.4, 0.2});  // as before, bit for bit
+}
+
+TEST_CASE("a direction whose length overflows is still its direction", "[scene][reliability]") {
+  // [1e200, 1e200, 0] normalised to zero (an invalid seed): it is the direction [1, 1, 0].
+  const Scene s = parseScene(R"({"bounds": {"min": [-8, -8, -10], "max": [8, 8, 12]},
+      "medium": {"type": "homogeneous", "n": 1},
+      "seeds": [{"type": "fan", "origin": [0, 0, 0], "direction": [1e200, 1e200, 0], "count": 2,
+                 "half_angle_deg": 1}]})",
+                             "s.json");
+  for (const Seed& seed : s.seeds) {
+    const Vec3 d = normalize(seed.direction);
+    CHECK(std::isfinite(d.x));
+    CHECK(d.x + d.y == Approx(std::sqrt(2.0)).epsilon(1e-3));  // within the fan's 1 degree
   }
 }

@@ -3,6 +3,7 @@
 #include <nlohmann/json.hpp>
 #include <vtkDoubleArray.h>
 #include <vtkPNGReader.h>
+#include <png.h>
 #include <vtkPointData.h>
 #include <vtkFloatArray.h>
 #include <vtkPointData.h>
@@ -178,8 +179,9 @@ std::vector<std::string> flowImageFiles() {
 void writeFlowImages(const flow::FlowImages& im, const flow::FlowSpec& spec, const std::string& dir,
                      const std::string& extra) {
   namespace fs = std::filesystem;
-  fs::create_directories(dir);
   auto P = [&](const char* f) { return (fs::path(dir) / f).string(); };
+  // An open output set makes the folder itself (and removes it if the run fails).
+  if (OutputSet::beginWrite(P("flow.vti")).empty()) fs::create_directories(dir);
   const int nx = im.nx, ny = im.ny;
   writeVti(flowToImageData(im, spec), P("flow.vti"));
   writeVti(shadowgraphToImageData(im, spec), P("shadowgraph.vti"));
@@ -269,15 +271,46 @@ void writeFlowImages(const flow::FlowImages& im, const flow::FlowSpec& spec, con
       {"bos.exr", "dx, dy (" + len + ", on the background), dx_px, dy_px (camera pixels), background, warped ([0, 1])"},
       {"interferogram.exr", "fringes ([0, 1]), dOPL (" + len + ")"}};
   if (!extra.empty()) s.merge_patch(json::parse(extra));
-  writeTextAtomically(P("summary.json"), s.dump(2) + "\n");
+  // Paths are bytes, JSON is UTF-8: a name that is not valid UTF-8 is written with U+FFFD.
+  writeTextAtomically(P("summary.json"), s.dump(2, ' ', false, json::error_handler_t::replace) + "\n");
+}
+
+namespace {
+
+/// libpng's simplified reader, opened on `path` (its header read): freed when it goes.
+struct PngImage {
+  png_image image{};
+  explicit PngImage(const std::string& path) {
+    requireRegularFile(path, "a PNG image (the BOS pattern)");
+    image.version = PNG_IMAGE_VERSION;
+    if (!png_image_begin_read_from_file(&image, path.c_str()))
+      throw Error(path + ": not a readable PNG image (the BOS pattern): libpng: " + image.message);
+  }
+  ~PngImage() { png_image_free(&image); }
+  PngImage(const PngImage&) = delete;
+  PngImage& operator=(const PngImage&) = delete;
+};
+
+}  // namespace
+
+void pngDimensions(const std::string& path, int& width, int& height) {
+  PngImage png(path);
+  // PNG allows 2^31 - 1 a side; what is read is bounded by the caller's memory check.
+  width = int(png.image.width);
+  height = int(png.image.height);
 }
 
 void loadBackgroundPattern(flow::FlowSpec& spec) {
   if (spec.patternFile.empty() || !spec.pattern.empty()) return;
   const std::string& path = spec.patternFile;
-  std::error_code ec;
-  if (!std::filesystem::is_regular_file(path, ec))
-    throw Error(path + ": cannot open the BOS pattern: no such file");
+  {
+    // Every row decoded (and every chunk's checksum checked) before VTK reads the file.
+    PngImage png(path);
+    png.image.format = PNG_FORMAT_RGBA;
+    std::vector<png_byte> pixels(PNG_IMAGE_SIZE(png.image));
+    if (!png_image_finish_read(&png.image, nullptr, pixels.data(), 0, nullptr))
+      throw Error(path + ": not a readable PNG image (the BOS pattern): libpng: " + png.image.message);
+  }
   auto reader = vtkSmartPointer<vtkPNGReader>::New();
   if (!reader->CanReadFile(path.c_str())) throw Error(path + ": not a PNG image (the BOS pattern)");
   reader->SetFileName(path.c_str());

@@ -26,7 +26,13 @@ vtkSmartPointer<vtkImageData> shadowgraphToImageData(const flow::FlowImages& im,
 /// Reads spec.patternFile (a PNG, 8 or 16 bit, grey or RGB: its luminance in [0, 1]) into
 /// spec.pattern, spread over patternWidth (the beam's width by default) x patternHeight (by the
 /// image's aspect). Nothing without a pattern file. Throws grin::Error naming the file.
+/// The file is decoded whole by libpng first: a truncated or damaged PNG is refused with
+/// libpng's reason (VTK's reader does not survive some of them).
 void loadBackgroundPattern(flow::FlowSpec& spec);
+
+/// The pixels of the PNG at `path` from its header alone (to weigh the memory before reading
+/// it). Throws grin::Error naming the file if it is not a readable PNG file.
+void pngDimensions(const std::string& path, int& width, int& height);
 
 /// The files writeFlowImages writes into `dir` (to check for existing ones first).
 std::vector<std::string> flowImageFiles();

@@ -28,6 +28,13 @@ std::string keyOf(const std::string& path) {
   return p.string();
 }
 
+/// `path` with each NUL byte shown as \0 (a message printed as a C string would end there).
+std::string showNul(const std::string& path) {
+  std::string out;
+  for (char c : path) out += c == '\0' ? std::string("\\0") : std::string(1, c);
+  return out;
+}
+
 // The open set, and what a signal handler removes: plain C strings, set up before the handler
 // is armed and not changed while it is.
 OutputSet* gOpen = nullptr;
@@ -57,6 +64,18 @@ extern "C" void removeTemporariesAndDie(int sig) {
 }
 
 }  // namespace
+
+void requireRegularFile(const std::string& path, const std::string& what) {
+  if (path.find('\0') != std::string::npos)
+    throw Error(showNul(path) + ": the path of " + what + " holds a NUL byte");
+  std::error_code ec;
+  const fs::file_status st = fs::status(path, ec);
+  if (st.type() == fs::file_type::regular) return;
+  if (st.type() == fs::file_type::not_found || st.type() == fs::file_type::none)
+    throw Error(path + ": cannot open " + what + ": no such file");
+  if (st.type() == fs::file_type::directory) throw Error(path + ": is a folder, not " + what);
+  throw Error(path + ": is not a regular file (a FIFO, a device or a socket), not " + what);
+}
 
 void writeAtomically(const std::string& path, const std::string& what,
                      const std::function<bool(const std::string& tmp)>& write) {
@@ -144,7 +163,19 @@ void OutputSet::check() {
       if (same) throw Error(o.path + ": is an input of this run (" + in + "); choose another output file");
     }
     if (mPrepared) continue;
+    if (o.path.find('\0') != std::string::npos)
+      throw Error(showNul(o.path) + ": the output's name holds a NUL byte");
     if (fs::is_directory(o.path, ec)) throw Error(o.path + ": is a folder; an output must be a file name");
+    const std::string name = fs::path(o.path).filename().string();
+    if (name.empty() || name == "." || name == "..")
+      throw Error(o.path + ": names a folder (it ends in \"" + (name.empty() ? "/" : name) +
+                  "\"); an output must be a file name");
+    // The rename puts the result in place of whatever the name holds: a device or a FIFO
+    // (/dev/null, say) would become a regular file.
+    const fs::file_type type = fs::status(o.path, ec).type();
+    if (type != fs::file_type::regular && type != fs::file_type::not_found && type != fs::file_type::none)
+      throw Error(o.path + ": is not a regular file (a device, a FIFO or a socket); grin replaces only "
+                  "regular files, even with --overwrite: choose another output file");
     if (fs::exists(fs::symlink_status(o.path, ec)) && !mOverwrite)
       throw Error(o.path + ": exists; pass --overwrite to replace it");
   }
@@ -168,6 +199,15 @@ void OutputSet::check() {
     fs::path d = fs::absolute(o.path).parent_path();
     while (!d.empty() && !fs::exists(d, ec) && d != d.parent_path()) d = d.parent_path();
     if (!fs::is_directory(d, ec)) throw Error(o.path + ": " + d.string() + " is not a folder");
+    // The temporary's name is the longest this output takes (".~NAME.partial.EXT").
+    long nameMax = ::pathconf(d.c_str(), _PC_NAME_MAX);
+    if (nameMax <= 0) nameMax = 255;
+    const std::size_t nameLength = fs::path(o.path).filename().string().size();
+    const std::size_t overhead = fs::path(o.tmp).filename().string().size() - nameLength;
+    if (nameLength + overhead > std::size_t(nameMax))
+      throw Error(o.path + ": the file name is too long (" + std::to_string(nameLength) +
+                  " bytes; at most " + std::to_string(long(nameMax) - long(overhead)) +
+                  " here, as the file is first written under a longer temporary name)");
     std::string probe;
     int fd = -1, err = 0;
     for (int k = 0; k < 8 && fd < 0; ++k) {  // another name if a killed run left one

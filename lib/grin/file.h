@@ -20,11 +20,19 @@ void writeAtomically(const std::string& path, const std::string& what,
 /// Writes `text` to `path` with writeAtomically.
 void writeTextAtomically(const std::string& path, const std::string& text);
 
+/// Throws grin::Error unless `path` names a regular file (or a link to one) that may be opened:
+/// "no such file", "is a folder", "is not a regular file (a FIFO, a device or a socket)" or a NUL
+/// byte in the name, each naming `path` and `what` ("the BOS pattern"). A FIFO or a device would
+/// block the reader or feed it without end.
+void requireRegularFile(const std::string& path, const std::string& what);
+
 /// The files one run writes, all of them or none (docs/bad-inputs.md).
 ///
 /// Before the work: add() every output and addInput() every file the run reads, then check():
-/// it refuses an output that is an input, or another output, or a folder, or an existing file
-/// (unless `overwrite`), and makes and removes a probe file where each output goes, so an
+/// it refuses an output that is an input, or another output, or a folder (or a name ending in a
+/// separator), or an existing file (unless `overwrite`), or anything but a regular file (a
+/// device, FIFO or socket: never replaced, even with `overwrite`), or a name too long for its
+/// folder (with the temporary's prefix and suffix), and makes and removes a probe file where each output goes, so an
 /// unwritable place fails before any work. Nothing of the set exists during the work:
 /// writeAtomically creates an output's temporary (and the folders it needs) when it writes it,
 /// and commit() renames them all into place at the end. If the set is destroyed uncommitted (an

@@ -13,6 +13,7 @@
 #include <set>
 #include <sstream>
 #include <unordered_map>
+#include <unordered_set>
 
 #include "grin/error.h"
 #include "grin/geometry/geometry.h"
@@ -213,7 +214,12 @@ class Field {
   }
   Vec3 direction() const {
     const Vec3 v = vec3();
-    if (!(norm(v) > 0)) fail("must be a non-zero vector");
+    const double top = std::fmax(std::fabs(v.x), std::fmax(std::fabs(v.y), std::fabs(v.z)));
+    if (!(top > 0)) fail("must be a non-zero vector");
+    const double length = norm(v);
+    // A length that overflows or underflows a double (components near 1e200 or 1e-200): the
+    // same direction scaled to a largest component of 1, which normalises.
+    if (!std::isfinite(length) || !(length > 0)) return Vec3(v.x / top, v.y / top, v.z / top);
     return v;
   }
   const json& array() const {
@@ -414,9 +420,11 @@ void checkDispersion(const Field& f, const Medium& m, const Box& bounds) {
 
 /// "media" (named media) and "medium" (the ambient one: a name, or a medium given inline).
 void parseMedia(const Field& root, Scene& scene, const NamedMedia& given) {
+  // Names looked up in a hash set: a scene may declare a million media.
+  std::unordered_set<std::string> names;
   for (const auto& [name, medium] : given) {
     if (!medium) throw Error(root.file() + ": the in-memory medium \"" + name + "\" is empty");
-    if (std::find(scene.mediumNames.begin(), scene.mediumNames.end(), name) != scene.mediumNames.end())
+    if (!names.insert(name).second)
       throw Error(root.file() + ": two in-memory media are named \"" + name + "\"");
     scene.mediumNames.push_back(name);
     scene.media.push_back(medium);
@@ -426,8 +434,7 @@ void parseMedia(const Field& root, Scene& scene, const NamedMedia& given) {
     const Field media = root.at("media");
     media.requireObject();
     for (auto it = media.value().begin(); it != media.value().end(); ++it) {
-      if (std::find(scene.mediumNames.begin(), scene.mediumNames.end(), it.key()) != scene.mediumNames.end())
-        media.at(it.key()).fail("an in-memory medium has this name already");
+      if (!names.insert(it.key()).second) media.at(it.key()).fail("an in-memory medium has this name already");
       scene.mediumNames.push_back(it.key());
       double a = 0;
       scene.media.push_back(parseMediumWithOptics(media.at(it.key()), a));
@@ -452,11 +459,19 @@ void parseMedia(const Field& root, Scene& scene, const NamedMedia& given) {
   scene.medium = scene.media[scene.ambient];
 }
 
-int mediumIndex(const Field& f, const Scene& scene) {
+/// The index of each medium name (the first medium of that name, as a search in order finds).
+std::unordered_map<std::string, int> mediumIndices(const Scene& scene) {
+  std::unordered_map<std::string, int> out;
+  out.reserve(scene.mediumNames.size());
+  for (std::size_t k = 0; k < scene.mediumNames.size(); ++k) out.emplace(scene.mediumNames[k], int(k));
+  return out;
+}
+
+int mediumIndex(const Field& f, const std::unordered_map<std::string, int>& indices) {
   const std::string name = f.string();
-  const auto it = std::find(scene.mediumNames.begin(), scene.mediumNames.end(), name);
-  if (it == scene.mediumNames.end()) f.fail("no medium named \"" + name + "\" in /media");
-  return static_cast<int>(it - scene.mediumNames.begin());
+  const auto it = indices.find(name);
+  if (it == indices.end()) f.fail("no medium named \"" + name + "\" in /media");
+  return it->second;
 }
 
 Shape parseShape(const Field& f) {
@@ -504,6 +519,15 @@ TriangleMesh parseMesh(const Field& f) {
   f.allowOnly({"file", "generate", "center", "axis", "radius", "length", "rings", "segments", "scale",
                "translate"});
   TriangleMesh mesh;
+  if (f.has("file") && f.has("generate")) f.at("generate").fail("a mesh is read from \"file\" or generated, not both");
+  // Each field belongs to one way of making the mesh: one that does not would be ignored.
+  auto only = [&](const char* what, std::initializer_list<const char*> fields) {
+    for (const char* k : fields)
+      if (f.has(k)) f.at(k).fail(std::string("does not belong to ") + what);
+  };
+  if (f.has("file")) only("a mesh read from a file", {"center", "axis", "radius", "length", "rings", "segments"});
+  if (f.has("generate") && f.at("generate").value() == "sphere") only("a generated sphere", {"axis", "length"});
+  if (f.has("generate") && f.at("generate").value() == "cylinder") only("a generated cylinder", {"rings"});
   if (f.has("file")) {
     std::filesystem::path p = f.at("file").string();
     if (p.is_relative() && f.file() != "<string>")
@@ -645,6 +669,10 @@ std::string closureFault(const TriangleMesh& m) {
   const Vec3 o = m.bounds().lo;
   for (const auto& t : m.triangles)
     volume += dot(m.vertices[t[0]] - o, cross(m.vertices[t[1]] - o, m.vertices[t[2]] - o)) / 6;
+  const double size = norm(m.bounds().extent());
+  if (!(std::fabs(volume) > 1e-12 * size * size * size))
+    return "the mesh encloses no volume (signed volume " + std::to_string(volume) +
+           ": a closed surface folded flat): \"inside\" and \"outside\" media need a solid";
   if (!(volume > 0))
     return "the mesh is wound inward (its triangles' normals point in: signed volume " + std::to_string(volume) +
            "); reverse the order of every triangle's vertices";
@@ -654,11 +682,16 @@ std::string closureFault(const TriangleMesh& m) {
 void parseObjects(const Field& root, Scene& scene) {
   const Field list = root.at("objects");
   std::vector<SceneObject> objects;
+  const std::unordered_map<std::string, int> indices = mediumIndices(scene);
+  std::unordered_set<std::string> objectNames;
   for (std::size_t i = 0; i < list.array().size(); ++i) {
     const Field f = list.at(i);
     f.allowOnly({"name", "shape", "mesh", "inside", "outside", "surface", "albedo"});
     SceneObject o;
     o.name = f.has("name") ? f.at("name").string() : "object " + std::to_string(i);
+    // Receivers and messages find objects by name: two of one name would be one of them.
+    if (!objectNames.insert(o.name).second)
+      (f.has("name") ? f.at("name") : f).fail("another object is named \"" + o.name + "\"");
     if (f.has("shape") == f.has("mesh")) f.fail("needs exactly one of \"shape\" and \"mesh\"");
     if (f.has("shape")) {
       o.shape = parseShape(f.at("shape"));
@@ -666,8 +699,8 @@ void parseObjects(const Field& root, Scene& scene) {
       o.isMesh = true;
       o.mesh = parseMesh(f.at("mesh"));
     }
-    o.insideMedium = f.has("inside") ? mediumIndex(f.at("inside"), scene) : scene.ambient;
-    o.outsideMedium = f.has("outside") ? mediumIndex(f.at("outside"), scene) : scene.ambient;
+    o.insideMedium = f.has("inside") ? mediumIndex(f.at("inside"), indices) : scene.ambient;
+    o.outsideMedium = f.has("outside") ? mediumIndex(f.at("outside"), indices) : scene.ambient;
     o.mediaDeclared = f.has("inside") || f.has("outside");
     if (o.isMesh && o.insideMedium != o.outsideMedium) {
       const std::string fault = closureFault(o.mesh);
@@ -861,11 +894,19 @@ Spectrum parseSpectrum(const Field& f) {
   double sum = 0;
   for (double w : sp.weights) sum += w;
   if (!(sum > 0)) f.at("weights").fail("must not be all zero");
+  if (!std::isfinite(sum)) {
+    // Weights near the largest double overflow their sum: scaled by the largest first (only
+    // then, so that the weights of every other spectrum stay bit for bit).
+    const double top = *std::max_element(sp.weights.begin(), sp.weights.end());
+    sum = 0;
+    for (double& w : sp.weights) sum += (w /= top);
+  }
   for (double& w : sp.weights) w /= sum;
   return sp;
 }
 
 void parseSources(const Field& list, Scene& scene) {
+  double total = 0;
   for (std::size_t i = 0; i < list.array().size(); ++i) {
     const Field f = list.at(i);
     LightSource src;
@@ -913,9 +954,8 @@ void parseSources(const Field& list, Scene& scene) {
     }
     if (src.type != LightSource::Type::Area && !scene.bounds.contains(src.position))
       f.at(type == "point" ? "position" : "center").fail("lies outside /bounds");
+    total += src.power;  // in source order, as a sum over all of them would add
     scene.sources.push_back(std::move(src));
-    double total = 0;
-    for (const auto& s : scene.sources) total += s.power;
     if (!std::isfinite(total)) f.at("power").fail("the sources' powers add up to more than a double holds");
   }
 }
@@ -937,6 +977,12 @@ void parseReceivers(const Field& list, Scene& scene) {
     const bool flat = !o.isMesh && (o.shape.type == ShapeType::Plane || o.shape.type == ShapeType::Disk);
     if (!f.has("normal") && !flat) f.fail("needs \"normal\" (the object is not a plane or disk)");
     const Vec3 nrm = normalize(f.has("normal") ? f.at("normal").direction() : o.shape.axis);
+    // The grid lies across the normal: a normal in the object's own plane stands the grid
+    // edge-on to the surface the photons land on (every pixel's area then means nothing).
+    if (flat && std::fabs(dot(nrm, normalize(o.shape.axis))) < 1e-6)
+      f.at("normal").fail("lies in the plane of object \"" + o.name +
+                          "\": the receiver's grid would stand edge-on to it; give the plane's normal "
+                          "(or leave \"normal\" out)");
     if (!f.has("center") && o.isMesh) f.fail("needs \"center\" (the object is a mesh)");
     r.center = f.has("center") ? f.at("center").vec3() : o.shape.center;
     Vec3 u = f.has("u") ? f.at("u").direction() : anyPerpendicular(nrm);
@@ -1058,6 +1104,19 @@ void parseCameras(const Field& root, Scene& scene) {
     for (std::size_t i = 0; i < list.array().size(); ++i) {
       Camera c = parseCamera(list.at(i), i);
       if (!names.insert(c.name).second) list.at(i).at("name").fail("another camera has this name");
+      // Camera rays start at the lens: one that starts outside the box is lost at once.
+      if (!scene.bounds.contains(c.position))
+        list.at(i).at("position").fail("lies outside /bounds: the camera's rays would start outside the box and see nothing");
+      if (c.projection == Projection::ThinLens && c.aperture > 0) {
+        const Vec3 w = normalize(c.lookAt - c.position);
+        const Vec3 right = normalize(cross(w, normalize(c.up))), up = cross(right, w);
+        for (int k = 0; k < 3; ++k) {
+          const double reach = c.aperture * std::hypot(right[k], up[k]);
+          if (!(c.position[k] - reach >= scene.bounds.lo[k] && c.position[k] + reach <= scene.bounds.hi[k]))
+            list.at(i).at("aperture").fail("the lens reaches outside /bounds: the rays from that part of it "
+                                            "would start outside the box and see nothing");
+        }
+      }
       scene.cameras.push_back(std::move(c));
     }
   }
@@ -1188,6 +1247,11 @@ Scene loadScene(const std::string& path, std::optional<std::uint64_t> randomSeed
 }
 
 std::string readSceneFile(const std::string& path) {
+  if (path.find('\0') != std::string::npos) {
+    std::string shown;
+    for (char c : path) shown += c == '\0' ? std::string("\\0") : std::string(1, c);
+    throw Error(shown + ": the scene file's path holds a NUL byte");
+  }
   std::error_code ec;
   if (std::filesystem::is_directory(path, ec))
     throw Error(path + ": is a folder, not a scene file");

@@ -45,6 +45,24 @@ if _native is not None:
     TERMINATION_NAMES = dict(_native.TERMINATION_NAMES)
 
 
+def _whole(value, name, lo, hi, hint=""):
+    """`value` as an int from lo to hi, or ValueError naming `name` (an int of 100 bits would
+    otherwise meet pybind11's overflow as an unexplained TypeError)."""
+    if isinstance(value, (float, _np.floating)) and float(value).is_integer():
+        value = int(value)
+    if isinstance(value, bool) or not isinstance(value, (int, _np.integer)):
+        raise TypeError(f"{name}: must be a whole number, got {value!r}")
+    v = int(value)
+    if not lo <= v <= hi:
+        raise ValueError(f"{name}: must be between {lo} and {hi}{hint}, got {v}")
+    return v
+
+
+_INT64_MAX = 2**63 - 1
+#: The most photons one render emits (grin::kMaxPhotons).
+MAX_PHOTONS = 10**15
+
+
 def _require_native():
     if _native is None:
         raise ImportError(
@@ -231,6 +249,8 @@ class Scene:
     @classmethod
     def load(cls, path, random_seed=None):
         """Reads a scene file; GrinError names the file and the field on invalid input."""
+        if random_seed is not None:
+            random_seed = _whole(random_seed, "random_seed", 0, _INT64_MAX)
         native = _require_native().Scene.load(str(path), random_seed)
         with open(path, encoding="utf-8") as f:
             return cls(native, f.read())
@@ -246,6 +266,8 @@ class Scene:
         "medium"; default_bounds ((min xyz), (max xyz)) when it has no "bounds" (a Medium's
         .bounds); seeds_given: the seeds come from elsewhere, so "seeds" may be left out.
         """
+        if random_seed is not None:
+            random_seed = _whole(random_seed, "random_seed", 0, _INT64_MAX)
         if isinstance(text, dict):
             import json
             text = json.dumps(text)
@@ -431,5 +453,8 @@ def render(scene, photons=100000, *, seed=None, threads=0, progress=None, share=
     Returns a RenderResult.
     """
     native = scene._native if isinstance(scene, Scene) else scene
-    return RenderResult(_require_native().render(native, int(photons), seed, int(threads),
+    photons = _whole(photons, "photons", 1, MAX_PHOTONS, " (1e15)")
+    if seed is not None:
+        seed = _whole(seed, "seed", 0, _INT64_MAX)
+    return RenderResult(_require_native().render(native, photons, seed, int(threads),
                                                  progress, share))

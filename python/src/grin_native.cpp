@@ -96,7 +96,8 @@ Array points3(const py::handle& obj, const char* what) {
   return a;
 }
 
-grin::TraceSettings overrideSettings(grin::TraceSettings s, const std::optional<std::string>& integrator,
+grin::TraceSettings overrideSettings(grin::TraceSettings s, const grin::Box& bounds,
+                                     const std::optional<std::string>& integrator,
                                      std::optional<double> step, std::optional<double> tolerance,
                                      std::optional<std::int64_t> maxSteps,
                                      std::optional<double> maxPropagation) {
@@ -107,6 +108,8 @@ grin::TraceSettings overrideSettings(grin::TraceSettings s, const std::optional<
   }
   if (step) {
     if (!(*step > 0) || !std::isfinite(*step)) throw py::value_error("step: must be a finite number > 0");
+    const std::string fault = grin::stepFault(*step, bounds);  // as grin trace --step
+    if (!fault.empty()) throw py::value_error("step: " + fault);
     s.step = *step;
   }
   if (tolerance) {
@@ -171,7 +174,7 @@ py::dict trace(const ScenePtr& scene, const py::object& originsObj, const py::ob
   }
 
   grin::TraceSettings settings =
-      overrideSettings(scene->settings, integrator, step, tolerance, maxSteps, maxPropagation);
+      overrideSettings(scene->settings, scene->bounds, integrator, step, tolerance, maxSteps, maxPropagation);
   settings.record = record;
   const grin::Tracer tracer(scene->world(), scene->bounds, settings);
 
@@ -313,6 +316,8 @@ PyMediumPtr mediumFromIndex(const py::array_t<double, py::array::c_style | py::a
   const std::array<int, 3> dims{int(n.shape(2)), int(n.shape(1)), int(n.shape(0))};
   std::vector<double> v(n.data(), n.data() + n.size());
   grin::DenseToGridOptions o;
+  if (background && !std::isfinite(*background))
+    throw py::value_error("background: must be a finite number (or None: the index at the grid's edge)");
   if (background) o.background = *background;
   o.tolerance = tolerance;
   if (reference) o.reference = *reference;

@@ -45,6 +45,73 @@ def deep(n):
     return "[" * n + "]" * n
 
 
+def png(width, height, rows=None):
+    """A grey 8-bit PNG (rows: bytes per row; default a ramp)."""
+    import struct
+    import zlib
+
+    def chunk(kind, data):
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+    rows = rows or [bytes((x * 7 + y * 3) % 256 for x in range(width)) for y in range(height)]
+    raw = b"".join(b"\x00" + r for r in rows)
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0)) +
+            chunk(b"IDAT", zlib.compress(raw)) + chunk(b"IEND", b""))
+
+
+def png_header_only(width, height):
+    """A PNG whose header declares width x height and whose data is one empty row."""
+    import struct
+    import zlib
+
+    def chunk(kind, data):
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0)) +
+            chunk(b"IDAT", zlib.compress(b"\x00")) + chunk(b"IEND", b""))
+
+
+def exr(width, height, channels):
+    """An uncompressed scanline EXR of FLOAT channels {name: (height, width) array} (the layout
+    of the OpenEXR file format: header attributes, the line offset table, one line a block)."""
+    import struct
+
+    import numpy as np
+
+    def attr(name, kind, value):
+        return name.encode() + b"\0" + kind.encode() + b"\0" + struct.pack("<i", len(value)) + value
+    names = sorted(channels)
+    chlist = b"".join(n.encode() + b"\0" + struct.pack("<iB3xii", 2, 0, 1, 1) for n in names) + b"\0"
+    box = struct.pack("<iiii", 0, 0, width - 1, height - 1)
+    header = (b"\x76\x2f\x31\x01" + struct.pack("<i", 2) + attr("channels", "chlist", chlist) +
+              attr("compression", "compression", b"\0") + attr("dataWindow", "box2i", box) +
+              attr("displayWindow", "box2i", box) + attr("lineOrder", "lineOrder", b"\0") +
+              attr("pixelAspectRatio", "float", struct.pack("<f", 1)) +
+              attr("screenWindowCenter", "v2f", struct.pack("<ff", 0, 0)) +
+              attr("screenWindowWidth", "float", struct.pack("<f", 1)) + b"\0")
+    blocks = []
+    for y in range(height):
+        data = b"".join(np.asarray(channels[n], dtype="<f4")[y].tobytes() for n in names)
+        blocks.append(struct.pack("<ii", y, len(data)) + data)
+    at = len(header) + 8 * height
+    offsets = b""
+    for b in blocks:
+        offsets += struct.pack("<Q", at)
+        at += len(b)
+    return header + offsets + b"".join(blocks)
+
+
+def flow_scene(**schlieren):
+    """The ball scene seen by grin schlieren (a beam along z), with these "schlieren" fields."""
+    s = {k: v for k, v in BALL.items() if k != "seeds"}
+    s["objects"] = BALL["objects"][:1]  # the glass ball, no screen
+    s["schlieren"] = dict({"beam": {"pixels": [8, 8]}}, **schlieren)
+    return s
+
+
+GOOD_PNG = png(16, 16)
+LIT_CAMERA = dict(LIT, cameras=[{"name": "cam", "position": [0, -7, 0], "look_at": [0, 0, 0], "up": [0, 0, 1],
+                                 "resolution": [8, 8]}])
+
+
 # Each case: id -> (files to write {name: text or bytes}, command after "grin" ({d} is the
 # case's folder), words the message must hold, outputs that must not exist afterwards).
 CASES = {
@@ -190,6 +257,76 @@ CASES = {
                       "convert {d}/x.vti -o {d}/x.vdb -K 1",
                       ["x.vti", "not a readable .vti file", "VTK: vtkXMLDataParser", "line 4"], ["x.vdb"]),
     "unknown-command": ({}, "foo", ["foo"], []),
+    # the second hostile trial (issue 29)
+    # A BOS pattern cut after 80 bytes: libpng's error inside VTK's reader crashed the process.
+    "bos-pattern-truncated": ({"p.png": GOOD_PNG[:80],
+                               "s.json": json.dumps(flow_scene(bos={"pattern": "p.png"}))},
+                              "schlieren {d}/s.json -o {d}/out", ["p.png", "not a readable PNG"], ["out"]),
+    "bos-pattern-huge-header": ({"p.png": png_header_only(100000, 100000),
+                                 "s.json": json.dumps(flow_scene(bos={"pattern": "p.png"}))},
+                                "schlieren {d}/s.json -o {d}/out", ["s.json", "/schlieren/bos/pattern", "--max-memory"], ["out"]),
+    "bos-pattern-is-folder": ({"p.png/x": "", "s.json": json.dumps(flow_scene(bos={"pattern": "p.png"}))},
+                              "schlieren {d}/s.json -o {d}/out", ["p.png", "is a folder"], ["out"]),
+    "schlieren-beam-16384": ({"s.json": json.dumps(flow_scene(beam={"pixels": [16384, 16384]}))},
+                             "schlieren {d}/s.json -o {d}/out", ["s.json", "/schlieren/beam/pixels", "--max-memory"], ["out"]),
+    "schlieren-beam-points-out": ({"s.json": json.dumps(flow_scene(beam={"center": [0, 0, -10], "direction": [0, 0, -1]}))},
+                                  "schlieren {d}/s.json -o {d}/out", ["s.json", "/schlieren/beam/direction", "points out"], ["out"]),
+    "schlieren-every-ray-lost": ({"s.json": json.dumps(with_(flow_scene(beam={"pixels": [4, 4], "size": [2, 2]}),
+                                                             ["objects", 0, "surface"], "absorber"))},
+                                 "schlieren {d}/s.json -o {d}/out", ["s.json", "every one of the beam's 16 rays was lost"], ["out"]),
+    "schlieren-step-tiny": ({"s.json": json.dumps(flow_scene())}, "schlieren {d}/s.json -o {d}/out --step 1e-300",
+                            ["--step", "below"], ["out"]),
+    "photons-2^63-1": ({"s.json": json.dumps(LIT)}, "render {d}/s.json -o {d}/out --photons 9223372036854775807",
+                       ["--photons", "at most 1000000000000000"], ["out"]),
+    # 1e30 W on pixels of 1 nm^2: the EXR's floats were inf wherever lit.
+    "source-1e30-W-in-nm": ({"s.json": json.dumps(dict(with_(LIT, ["sources", 0, "power"], 1e30), units="nm"))},
+                            "render {d}/s.json -o {d}/out", ["s.json", "/sources", "32-bit floats"], ["out"]),
+    "receiver-normal-in-plane": ({"s.json": json.dumps(with_(LIT, ["receivers", 0, "normal"], [1, 0, 0]))},
+                                 "render {d}/s.json -o {d}/out", ["s.json", "/receivers/0/normal", "lies in the plane"], ["out"]),
+    "receiver-name-300": ({"s.json": json.dumps(with_(LIT, ["receivers", 0, "name"], "r" * 300))},
+                          "render {d}/s.json -o {d}/out --photons 100", ["rrrr.exr", "too long"], ["out"]),
+    "camera-outside-bounds": ({"s.json": json.dumps(with_(LIT_CAMERA, ["cameras", 0, "position"], [0, -70, 0]))},
+                              "render {d}/s.json -o {d}/out", ["s.json", "/cameras/0/position", "outside /bounds"], ["out"]),
+    "thin-lens-aperture-1e300": ({"s.json": json.dumps(with_(LIT_CAMERA, ["cameras", 0], dict(
+                                     LIT_CAMERA["cameras"][0], type="thin_lens", aperture=1e300)))},
+                                 "render {d}/s.json -o {d}/out", ["s.json", "/cameras/0/aperture", "outside /bounds"], ["out"]),
+    "quality-nan": ({"s.json": json.dumps(LIT_CAMERA)}, "render {d}/s.json -o {d}/out --quality nan",
+                    ["--quality", "nan"], ["out"]),
+    "time-budget-nan": ({"s.json": json.dumps(LIT_CAMERA)}, "render {d}/s.json -o {d}/out --time-budget nan",
+                        ["--time-budget", "nan"], ["out"]),
+    "passes-with-quality": ({"s.json": json.dumps(LIT_CAMERA)}, "render {d}/s.json -o {d}/out --passes 2 --quality 0.1",
+                            ["--passes", "--quality"], ["out"]),
+    "threads-negative": ({"s.json": json.dumps(LIT)}, "render {d}/s.json -o {d}/out --threads -1",
+                         ["--threads", "from 0 to 2147483647, got -1"], ["out"]),
+    "png-and-no-png": ({"s.json": json.dumps(BALL)}, "trace {d}/s.json -o {d}/o.vtp --png {d}/x.png --no-png",
+                       ["--no-png", "--png"], ["o.vtp", "x.png"]),
+    "step-denormal": ({"s.json": json.dumps(BALL)}, "trace {d}/s.json -o {d}/o.vtp --step 4.9e-324",
+                      ["--step", "below"], ["o.vtp"]),
+    "output-names-a-folder": ({"s.json": json.dumps(BALL)}, "trace {d}/s.json -o {d}/newdir/",
+                              ["newdir/", "names a folder"], ["newdir"]),
+    "mesh-file-and-generate": ({"s.json": json.dumps(with_(BALL, ["objects", 0], {"name": "ball", "inside": "glass", "mesh": {
+                                    "file": "m.obj", "generate": "sphere", "radius": 5}}))},
+                               "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/objects/0/mesh/generate", "not both"], ["o.vtp"]),
+    "sphere-with-length": ({"s.json": json.dumps(with_(BALL, ["objects", 0], {"name": "ball", "inside": "glass", "mesh": {
+                                "generate": "sphere", "radius": 5, "length": 3}}))},
+                           "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/objects/0/mesh/length", "does not belong"], ["o.vtp"]),
+    "duplicate-object-names": ({"s.json": json.dumps(with_(BALL, ["objects", 1, "name"], "ball"))},
+                               "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/objects/1/name", "another object"], ["o.vtp"]),
+    # two triangles back to back: closed and consistently wound, but no solid to be inside of
+    "mesh-zero-volume": ({"flat.obj": "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 3 2\n",
+                          "s.json": json.dumps(with_(BALL, ["objects", 0], {"name": "ball", "inside": "glass", "mesh": {"file": "flat.obj"}}))},
+                         "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/objects/0/mesh", "encloses no volume"], ["o.vtp"]),
+    "mesh-ply-4e9-vertices": ({"big.ply": "ply\nformat ascii 1.0\nelement vertex 4000000000\nproperty float x\n"
+                                          "property float y\nproperty float z\nelement face 1\n"
+                                          "property list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n",
+                               "s.json": json.dumps(with_(BALL, ["objects", 0], {"name": "ball", "inside": "glass", "mesh": {"file": "big.ply"}}))},
+                              "trace {d}/s.json -o {d}/o.vtp", ["s.json", "big.ply", "declares 4000000000", "bytes can hold"], ["o.vtp"]),
+    "compare-inf": ({"i.exr": exr(2, 2, {"irradiance": [[1, float("inf")], [1, 1]], "sigma": [[0.1] * 2] * 2})},
+                    "compare {d}/i.exr {d}/i.exr --json {d}/c.json", ["i.exr", "1 of 4 pixels", "not finite"], ["c.json"]),
+    "compare-all-nan": ({"n.exr": exr(2, 2, {"irradiance": [[float("nan")] * 2] * 2, "sigma": [[float("nan")] * 2] * 2})},
+                        "compare {d}/n.exr {d}/n.exr", ["n.exr", "4 of 4 pixels", "not finite"], []),
+    "compare-zero-reference": ({"z.exr": exr(2, 2, {"irradiance": [[0] * 2] * 2, "sigma": [[0] * 2] * 2})},
+                               "compare {d}/z.exr {d}/z.exr", ["z.exr", "every pixel is 0"], []),
 }
 
 
@@ -327,3 +464,201 @@ def test_progress_into_a_pipe_is_a_few_whole_lines(tmp_path, grin_exe):
     lines = [l for l in r.stderr.splitlines() if "tracing" in l]
     assert 1 <= len(lines) <= 10, r.stderr
     assert lines[-1].strip() == "tracing 2000 / 2000 rays"
+
+
+# ---- the second hostile trial: inputs the table's harness cannot state --------------------------
+
+def grin_run(grin_exe, *args, timeout=120):
+    return subprocess.run([str(grin_exe), *map(os.fsdecode, args)], capture_output=True, text=True, timeout=timeout)
+
+
+def test_compare_refuses_a_fifo_instead_of_blocking(tmp_path, grin_exe, vdb_bytes):
+    """A FIFO as an input blocked the reader for ever; it is refused as the other loaders do."""
+    (tmp_path / "b.exr").write_bytes(vdb_bytes[1])
+    os.mkfifo(tmp_path / "f.exr")
+    r = grin_run(grin_exe, "compare", tmp_path / "f.exr", tmp_path / "b.exr", timeout=60)
+    assert r.returncode == 1, r.stderr
+    assert "f.exr: is not a regular file" in r.stderr, r.stderr
+
+
+def test_overwrite_replaces_only_regular_files(tmp_path, grin_exe, vdb_bytes):
+    """--overwrite renames the result over its target: a FIFO, a device or a link to /dev/null
+    in that place would have become a regular file. Every command refuses them, and leaves them."""
+    import stat
+    (tmp_path / "s.json").write_text(json.dumps(BALL))
+    (tmp_path / "lit.json").write_text(json.dumps(LIT))
+    (tmp_path / "f.json").write_text(json.dumps(flow_scene()))
+    (tmp_path / "a.exr").write_bytes(vdb_bytes[1])
+    os.mkfifo(tmp_path / "fifo.vtp")
+    os.symlink("/dev/null", tmp_path / "null.vtp")
+    targets = ["fifo.vtp", "null.vtp"]
+    try:
+        os.mknod(tmp_path / "dev.vtp", stat.S_IFCHR | 0o666, os.makedev(1, 3))
+        targets.append("dev.vtp")
+    except (PermissionError, OSError):
+        pass  # not root: the FIFO and the link stand for devices
+    for t in targets:
+        p = tmp_path / t
+        kind = os.lstat(p).st_mode
+        for cmd in (["trace", tmp_path / "s.json", "-o", p, "--no-png"],
+                    ["trace", tmp_path / "s.json", "-o", tmp_path / "x.vtp", "--png", p],
+                    ["compare", tmp_path / "a.exr", tmp_path / "a.exr", "--json", p]):
+            r = grin_run(grin_exe, *cmd, "--overwrite")
+            assert r.returncode == 1, (cmd, r.stderr)
+            assert "is not a regular file" in r.stderr and t in r.stderr, r.stderr
+            assert os.lstat(p).st_mode == kind, (cmd, "replaced")
+        assert not (tmp_path / "x.vtp").exists()
+    # A folder's outputs: one of them a FIFO.
+    for cmd, out, name in ((["render", tmp_path / "lit.json", "--photons", "100"], "r", "screen.exr"),
+                           (["schlieren", tmp_path / "f.json"], "sch", "summary.json")):
+        (tmp_path / out).mkdir()
+        os.mkfifo(tmp_path / out / name)
+        r = grin_run(grin_exe, *cmd, "-o", tmp_path / out, "--overwrite")
+        assert r.returncode == 1 and "is not a regular file" in r.stderr, r.stderr
+        assert stat.S_ISFIFO(os.lstat(tmp_path / out / name).st_mode)
+        assert os.listdir(tmp_path / out) == [name]
+
+
+def test_empty_names_are_refused(tmp_path, grin_exe):
+    """'' given to an option is not the option left out ("-o ''" was a filesystem error)."""
+    (tmp_path / "s.json").write_text(json.dumps(BALL))
+    (tmp_path / "lit.json").write_text(json.dumps(LIT))
+    for args, option in ((["trace", tmp_path / "s.json", "-o", ""], "-o"),
+                         (["trace", tmp_path / "s.json", "-o", tmp_path / "o.vtp", "--integrator", ""], "--integrator"),
+                         (["render", tmp_path / "lit.json", "-o", ""], "-o")):
+        r = grin_run(grin_exe, *args)
+        assert r.returncode != 0 and r.stderr.startswith(f"grin: error: {option}: an empty name"), r.stderr
+    assert sorted(os.listdir(tmp_path)) == ["lit.json", "s.json"]
+
+
+def test_a_name_that_is_not_utf8_is_written(tmp_path, grin_exe):
+    """summary.json names the scene: a path with the byte 0xFF failed after all the work (JSON
+    holds UTF-8) and lost every output. The name is written with U+FFFD instead."""
+    d = os.fsencode(tmp_path) + b"/sc\xff"
+    os.mkdir(d)
+    scene = d + b"/lit.json"
+    with open(scene, "w") as f:
+        f.write(json.dumps(LIT))
+    r = subprocess.run([grin_exe.encode() if isinstance(grin_exe, str) else os.fsencode(grin_exe),
+                        b"render", scene, b"-o", d + b"/out", b"--photons", b"100", b"-q"], capture_output=True)
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(open(d + b"/out/summary.json", encoding="utf-8").read())
+    assert summary["scene"].endswith("sc\ufffd/lit.json")
+
+
+def test_spectrum_weights_are_relative_even_near_the_largest_double(tmp_path, grin_exe):
+    """Weights [1e308, 1e308] are the spectrum [1, 1]: their sum overflowed and every photon
+    carried 0 W. The images are bitwise those of [1, 1]."""
+    spectra = {"big": [1e308, 1e308], "one": [1, 1]}
+    for name, w in spectra.items():
+        s = with_(LIT, ["sources", 0, "spectrum"], {"wavelengths": [500, 600], "weights": w})
+        (tmp_path / f"{name}.json").write_text(json.dumps(s))
+        r = grin_run(grin_exe, "render", tmp_path / f"{name}.json", "-o", tmp_path / name, "--photons", "2000", "-q")
+        assert r.returncode == 0, r.stderr
+    assert (tmp_path / "big" / "screen.exr").read_bytes() == (tmp_path / "one" / "screen.exr").read_bytes()
+    budget = json.loads((tmp_path / "big" / "summary.json").read_text())["energy_budget_total"]
+    assert budget["received"] > 0
+
+
+def test_schlieren_needs_no_seeds(tmp_path, grin_exe):
+    """grin schlieren makes its rays from the beam: a scene without "schlieren" and "seeds" is
+    imaged with the default beam (it asked for "seeds")."""
+    s = {k: v for k, v in BALL.items() if k != "seeds"}
+    s["objects"] = BALL["objects"][:1]
+    (tmp_path / "s.json").write_text(json.dumps(s))
+    r = grin_run(grin_exe, "schlieren", tmp_path / "s.json", "-o", tmp_path / "out", "-q")
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "out" / "summary.json").is_file()
+
+
+# ---- the Python module --------------------------------------------------------------------------
+
+def test_python_arguments_out_of_range_are_named():
+    import grin
+    import numpy as np
+    scene = grin.Scene.from_json(json.dumps(LIT))
+    # 2^63 - 1 photons overflowed the split over sources and traced one photon.
+    with pytest.raises(ValueError, match=r"photons: must be between 1 and 1000000000000000"):
+        grin.render(scene, 2**63 - 1)
+    with pytest.raises(ValueError, match=r"seed: must be between 0 and 9223372036854775807, got 1267650600228229401496703205376"):
+        grin.render(scene, 100, seed=2**100)
+    with pytest.raises(ValueError, match=r"random_seed: must be between"):
+        grin.Scene.from_json(json.dumps(BALL), random_seed=2**100)
+    # The CLI refuses a step below 1e-12 of the box's diagonal; so does trace().
+    with pytest.raises(ValueError, match=r"step: a step of 1e-300 is below"):
+        grin.Scene.from_json(json.dumps(BALL)).trace(step=1e-300)
+    # NaN was taken as "not given" (the grid's edge value).
+    with pytest.raises(ValueError, match=r"background: must be a finite number"):
+        grin.Medium.from_array(np.ones((4, 4, 4)), background=float("nan"))
+
+
+def test_python_scene_path_with_a_nul_byte_is_named_whole(tmp_path):
+    import grin
+    with pytest.raises(grin.GrinError, match=r"a\\0b.json: the scene file's path holds a NUL byte"):
+        grin.Scene.load("a\x00b.json")
+
+
+def test_direction_of_huge_components_is_a_direction():
+    """[1e200, 1e200, 0] has a length that overflows: it was normalised to zero (an invalid
+    seed). It is the direction [1, 1, 0]."""
+    import grin
+    import numpy as np
+    rays = {"type": "rays", "rays": [{"origin": [0, 0, -9], "direction": [1e200, 1e200, 0]},
+                                     {"origin": [0, 0, -9], "direction": [1, 1, 0]}]}
+    scene = grin.Scene.from_json(json.dumps(dict(BALL, seeds=[rays])))
+    d = scene.seeds[1]
+    assert np.all(np.isfinite(d))
+    assert np.allclose(d[0] / np.linalg.norm(d[0]), d[1] / np.linalg.norm(d[1]), rtol=0, atol=1e-15)
+
+
+SHARE_SCRIPT = r"""
+import sys, grin
+scene = grin.Scene.load(sys.argv[1])
+
+class Share:
+    rank, ranks = 0, 2
+    def allgather(self, mine):
+        return [bytes(mine), b"\x00\x00"]   # a second process's message that means nothing
+    def gather(self, mine):
+        return [bytes(mine), bytes(mine)]
+
+try:
+    grin.render(scene, 2000, threads=1, share=Share())
+except grin.GrinError as e:
+    print(e)
+    sys.exit(3)
+"""
+
+
+def test_a_share_message_of_the_wrong_length_is_an_error():
+    """A message longer than its status byte, where only the status travels, was never consumed:
+    the run spun for ever. It is an error naming the process (run apart: a regression hangs)."""
+    r = subprocess.run([sys.executable, "-c", SHARE_SCRIPT, str(ROOT / "data" / "scenes" / "stepped_fiber_led.json")],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 3, (r.returncode, r.stdout, r.stderr)
+    assert "process 1 sent 2 bytes" in r.stdout, r.stdout
+
+
+def media_scene(n):
+    media = {f"m{k}": {"type": "homogeneous", "n": 1 + k * 1e-7} for k in range(n)}
+    objects = [{"name": "ball", "shape": {"type": "sphere", "radius": 1}, "inside": f"m{n - 1}"}]
+    return json.dumps({"bounds": {"min": [-2, -2, -2], "max": [2, 2, 2]}, "media": media,
+                       "medium": {"type": "homogeneous", "n": 1}, "objects": objects,
+                       "seeds": [{"type": "rays", "rays": [{"origin": [0, 0, -1.5], "direction": [0, 0, 1]}]}]})
+
+
+def test_loading_is_near_linear_in_the_number_of_media():
+    """Each medium's name was searched for in a list of all before it: 400 k media took 79 s.
+    Eight times the media must take well under the 64 times a quadratic load would."""
+    import grin
+    small, large = media_scene(10000), media_scene(80000)
+
+    def seconds(text):
+        best = float("inf")
+        for _ in range(3):
+            t = time.perf_counter()
+            grin.Scene.from_json(text)
+            best = min(best, time.perf_counter() - t)
+        return best
+    ratio = seconds(large) / seconds(small)
+    assert ratio < 24, ratio

@@ -116,6 +116,19 @@ FlowSpec parseFlowSpec(const std::string& text, const std::string& label, const 
   if (!bounds.contains(s.beam.center))
     (f.has("beam") && f.at("beam").has("center") ? f.at("beam").at("center") : f)
         .fail("the beam's centre lies outside /bounds");
+  {
+    // The beam crosses the box from its centre along its direction: one that leaves the box at
+    // once (a beam on the -z face pointing -z) would see nothing of the medium.
+    double inside = HUGE_VAL;
+    for (int k = 0; k < 3; ++k) {
+      const double dk = s.beam.direction[k];
+      if (dk > 0) inside = std::fmin(inside, (bounds.hi[k] - s.beam.center[k]) / dk);
+      if (dk < 0) inside = std::fmin(inside, (bounds.lo[k] - s.beam.center[k]) / dk);
+    }
+    if (!(inside > 1e-9 * norm(ext)))
+      (f.has("beam") && f.at("beam").has("direction") ? f.at("beam").at("direction") : f)
+          .fail("the beam points out of /bounds from its centre: it would cross none of the medium");
+  }
   if (f.has("reference_index")) s.referenceIndex = f.at("reference_index").positive();
   if (f.has("seed")) s.seed = std::uint64_t(f.at("seed").integer(0, INT64_MAX));
   if (f.has("shadowgraph")) {

@@ -6,7 +6,10 @@
 #include <assimp/scene.h>
 
 #include <cctype>
+#include <cerrno>
 #include <cmath>
+#include <cstdint>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <stdexcept>
@@ -95,8 +98,11 @@ std::vector<std::string> plyWords(const std::string& head, const PlyLine& l, int
 //   at that element's own positions, past the end when it is longer (a heap overflow inside
 //   Assimp, the heap corruption of the fuzz runs; `grin trace` died with SIGSEGV on a 20-line
 //   PLY, tests/data/ply_two_face_elements.ply). Element lines are counted after leading spaces
-//   too, so that no reading of them by Assimp is missed.
-void checkPlyHeader(const std::string& head, const std::vector<PlyLine>& lines, const std::string& path) {
+//   too, so that no reading of them by Assimp is missed;
+// - an element's count must fit in the file (each element takes at least one byte): Assimp
+//   allocates the declared count first, and 4e9 vertices in a small file ended in bad_alloc.
+void checkPlyHeader(const std::string& head, const std::vector<PlyLine>& lines, const std::string& path,
+                    std::uintmax_t fileBytes) {
   std::size_t last = 0;  // the end_header line
   for (std::size_t i = 1; i < lines.size() && !last; ++i) {
     const PlyLine& l = lines[i];
@@ -112,9 +118,18 @@ void checkPlyHeader(const std::string& head, const std::vector<PlyLine>& lines, 
   for (std::size_t i = 1; i < last; ++i) {
     const PlyLine& l = lines[i];
     const int number = static_cast<int>(i) + 1;  // the line as Assimp counts it
-    const std::vector<std::string> words = plyWords(head, l, 2);
+    const std::vector<std::string> words = plyWords(head, l, 3);
     if (words.size() < 2 || words[0] != "element") continue;
     const std::string& name = words[1];
+    if (words.size() == 3) {
+      errno = 0;
+      char* end = nullptr;
+      const unsigned long long count = std::strtoull(words[2].c_str(), &end, 10);
+      if (*end == '\0' && (errno == ERANGE || count > fileBytes))
+        throw Error(path + ": not a readable PLY file: its header declares " + words[2] + " elements \"" + name +
+                    "\" (line " + std::to_string(number) + "), more than its " + std::to_string(fileBytes) +
+                    " bytes can hold");
+    }
     if (name == "vertex") {
       if (vertexLine)
         throw Error(path + ": not a readable PLY file: its header declares a second vertex element (lines " +
@@ -195,7 +210,7 @@ TriangleMesh loadMesh(const std::string& path) {
     auto lower = [&head](std::size_t i) { return std::tolower(static_cast<unsigned char>(head[i])); };
     if (!lines.empty() && lines[0].end - lines[0].begin >= 3 && lower(lines[0].begin) == 'p' &&
         lower(lines[0].begin + 1) == 'l' && lower(lines[0].begin + 2) == 'y')
-      checkPlyHeader(head, lines, path);
+      checkPlyHeader(head, lines, path, fs::file_size(path, ec));
   }
   Assimp::Importer importer;
   const aiScene* scene = nullptr;

@@ -37,6 +37,7 @@ void writeExr(const std::string& path, int width, int height, const std::vector<
 }
 
 std::vector<ExrChannel> readExr(const std::string& path, int& width, int& height) {
+  requireRegularFile(path, "an EXR image");  // a FIFO would block the reader for ever
   try {
     Imf::InputFile in(path.c_str());
     const Imath::Box2i dw = in.header().dataWindow();

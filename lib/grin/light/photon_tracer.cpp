@@ -130,6 +130,9 @@ class PhotonRun {
   PhotonRun(const Scene& scene, const PhotonSettings& settings, bool record)
       : mScene(scene), mSet(settings), mTracer(scene.world(), scene.bounds, traceSettings(scene, record)) {
     if (scene.sources.empty()) throw Error(scene.file + ": /sources: the scene has no light sources");
+    if (settings.photons < 1 || settings.photons > kMaxPhotons)
+      throw Error("photons: must be between 1 and " + std::to_string(kMaxPhotons) + " (1e15), got " +
+                  std::to_string(settings.photons));
     const auto counts = photonsPerSource(scene, settings.photons);
     std::int64_t first = 0;
     for (std::size_t s = 0; s < scene.sources.size(); ++s) {
@@ -573,8 +576,14 @@ void runShared(const PhotonRun& run, const Scene& scene, const PhotonSettings& s
     for (std::size_t r = 0; r < all.size(); ++r)
       if (all[r].empty() || all[r][0] != '\0')
         throw Error("process " + std::to_string(r) + ": " + (all[r].empty() ? std::string("no message") : all[r].substr(1)));
-    for (const std::string& m : all) {
+    for (std::size_t r = 0; r < all.size(); ++r) {
+      const std::string& m = all[r];
       ByteReader in{m, 1};
+      // Nothing but the status byte travels here when the sums go to rank 0 and no photons are
+      // stored: anything more is not a message of this run (and would never be consumed).
+      if (toRoot && !photons && m.size() != 1)
+        throw Error("photon exchange: process " + std::to_string(r) + " sent " + std::to_string(m.size()) +
+                    " bytes where a status byte alone was expected");
       while (in.at < m.size()) {
         if (!toRoot) addSums(in, sum);
         if (photons) addPhotons(in, sum);

@@ -40,8 +40,12 @@ namespace grin {
 /// round's allgather, and every process then throws grin::Error with its message.
 using PhotonShare = ProcessShare;
 
+/// The most photons one run emits: 1e15, years of tracing at any speed grin reaches, and far
+/// from where the photon counts (split over sources, in batches) would overflow 64 bits.
+constexpr std::int64_t kMaxPhotons = 1000000000000000;
+
 struct PhotonSettings {
-  std::int64_t photons = 100000;   ///< emitted by all sources together (split by power)
+  std::int64_t photons = 100000;   ///< emitted by all sources together (split by power), 1 to kMaxPhotons
   std::uint64_t seed = 0;
   int threads = 0;                 ///< 0: all cores
   int maxDiffuseBounces = 16;      ///< beyond: the photon is terminated (counted as such)
