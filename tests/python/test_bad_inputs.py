@@ -557,7 +557,7 @@ def test_spectrum_weights_are_relative_even_near_the_largest_double(tmp_path, gr
         assert r.returncode == 0, r.stderr
     assert (tmp_path / "big" / "screen.exr").read_bytes() == (tmp_path / "one" / "screen.exr").read_bytes()
     budget = json.loads((tmp_path / "big" / "summary.json").read_text())["energy_budget_total"]
-    assert budget["received"] > 0
+    assert budget["emitted_W"] == pytest.approx(1, rel=1e-12) and budget["received_W"] > 0
 
 
 def test_schlieren_needs_no_seeds(tmp_path, grin_exe):
