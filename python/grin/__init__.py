@@ -217,10 +217,10 @@ class Medium:
                                                    float(gas_constant))
         except GrinError as e:
             raise ValueError(str(e)) from None
-        n = _np.ascontiguousarray(n, dtype=_np.float64)
+        nz, ny, nx = a.shape
+        del a  # the float64 copy of values need not outlive n
         m = cls(_require_native().medium_from_index(
             n, origin, spacing, interpolation, background, float(tolerance), reference))
-        nz, ny, nx = a.shape
         m.bounds = _np.array([origin, [origin[0] + spacing * (nx - 1), origin[1] + spacing * (ny - 1),
                                        origin[2] + spacing * (nz - 1)]])
         return m

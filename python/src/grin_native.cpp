@@ -339,24 +339,26 @@ py::array_t<double> indexFromField(const py::array_t<double, py::array::c_style 
   o.K = K;
   o.gasConstant = gasConstant;
   const std::array<int, 3> dims{int(values.shape(2)), int(values.shape(1)), int(values.shape(0))};
-  std::vector<double> v(values.data(), values.data() + values.size()), p;
+  // Read where numpy holds them and returned without a copy (a 500^3 block is 1 GB a copy).
+  py::array_t<double, py::array::c_style | py::array::forcecast> pa;
   bool haveArray = false;
   if (py::isinstance<py::float_>(pressure) || py::isinstance<py::int_>(pressure)) {
     o.pressure = pressure.cast<double>();
   } else {
-    auto pa = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(pressure);
+    pa = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(pressure);
     if (!pa || pa.size() != values.size()) throw py::value_error("pressure must be a number or an array like values");
-    p.assign(pa.data(), pa.data() + pa.size());
     haveArray = true;
   }
-  std::vector<double> n;
+  auto n = std::make_unique<std::vector<double>>();
   {
     py::gil_scoped_release nogil;
-    n = grin::indexFromField(v, haveArray ? &p : nullptr, dims, o, "values");
+    *n = grin::indexFromField(values.data(), std::size_t(values.size()), haveArray ? pa.data() : nullptr,
+                              haveArray ? std::size_t(pa.size()) : 0, dims, o, "values");
   }
-  py::array_t<double> out({values.shape(0), values.shape(1), values.shape(2)});
-  std::copy(n.begin(), n.end(), out.mutable_data());
-  return out;
+  double* data = n->data();
+  py::capsule owner(n.get(), [](void* p) { delete static_cast<std::vector<double>*>(p); });
+  n.release();
+  return py::array_t<double>({values.shape(0), values.shape(1), values.shape(2)}, data, owner);
 }
 
 /// grin::flow::computeFlow on the scene's world with the "schlieren" section of `text`.

@@ -662,3 +662,24 @@ def test_loading_is_near_linear_in_the_number_of_media():
         return best
     ratio = seconds(large) / seconds(small)
     assert ratio < 24, ratio
+
+
+MEMORY_SCRIPT = r"""
+import resource, sys, numpy as np, grin
+n = int(sys.argv[1])
+v = np.full((n, n, n), 1.0003, dtype=np.float32)
+v[n // 4:3 * n // 4, n // 4:3 * n // 4, n // 4:3 * n // 4] = 1.001
+before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+grin.Medium.from_array(v, spacing=0.01)
+print((resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before) * 1024 / v.size)
+"""
+
+
+def test_from_array_makes_few_copies_of_the_block():
+    """The block in float64 (8 bytes a voxel) is needed once, and the index once more for the
+    grid's build; the index also went through two more copies on the way (31 bytes a voxel in
+    all: 4.35 GB for a float32 array of 500^3). At most 24 bytes a voxel above the input now."""
+    r = subprocess.run([sys.executable, "-c", MEMORY_SCRIPT, "200"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    per_voxel = float(r.stdout)
+    assert per_voxel < 24, per_voxel

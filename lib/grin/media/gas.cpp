@@ -36,11 +36,17 @@ const char* fieldQuantityName(FieldQuantity q) {
 std::vector<double> indexFromField(const std::vector<double>& v, const std::vector<double>* p,
                                    const std::array<int, 3>& dims, const FieldToIndex& o,
                                    const std::string& label) {
+  return indexFromField(v.data(), v.size(), p ? p->data() : nullptr, p ? p->size() : 0, dims, o, label);
+}
+
+std::vector<double> indexFromField(const double* v, std::size_t size, const double* p, std::size_t pressureSize,
+                                   const std::array<int, 3>& dims, const FieldToIndex& o,
+                                   const std::string& label) {
   const std::size_t count = std::size_t(dims[0]) * std::size_t(dims[1]) * std::size_t(dims[2]);
-  if (v.size() != count)
-    throw Error(label + ": " + std::to_string(v.size()) + " values for " + std::to_string(dims[0]) +
+  if (size != count)
+    throw Error(label + ": " + std::to_string(size) + " values for " + std::to_string(dims[0]) +
                 " x " + std::to_string(dims[1]) + " x " + std::to_string(dims[2]) + " points");
-  if (p && p->size() != count) throw Error(label + ": the pressure block has the wrong size");
+  if (p && pressureSize != count) throw Error(label + ": the pressure block has the wrong size");
   if (!std::isfinite(o.K)) throw Error(label + ": the Gladstone-Dale constant K must be finite");
   if (o.quantity == FieldQuantity::Temperature && !p && !(o.pressure > 0 && std::isfinite(o.pressure)))
     throw Error(label + ": pressure must be finite and > 0 (pascal)");
@@ -62,7 +68,7 @@ std::vector<double> indexFromField(const std::vector<double>& v, const std::vect
       case FieldQuantity::Density: n[id] = 1.0 + o.K * a; break;
       case FieldQuantity::Temperature: {
         if (!(a > 0)) fail(id, a, "a temperature must be > 0 (kelvin)");
-        const double pa = p ? (*p)[id] : o.pressure;
+        const double pa = p ? p[id] : o.pressure;
         if (!(pa > 0) || !std::isfinite(pa)) fail(id, a, "the pressure there is not finite and > 0 (pascal)");
         n[id] = 1.0 + o.K * (pa / (o.gasConstant * a));
         break;

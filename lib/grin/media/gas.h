@@ -46,5 +46,10 @@ struct FieldToIndex {
 std::vector<double> indexFromField(const std::vector<double>& values, const std::vector<double>* pressure,
                                    const std::array<int, 3>& dims, const FieldToIndex& options,
                                    const std::string& label = "values");
+/// The same over `size` values (and `pressureSize` pressures, or none when `pressure` is null)
+/// in memory the caller holds: no copy of a large block on the way in.
+std::vector<double> indexFromField(const double* values, std::size_t size, const double* pressure,
+                                   std::size_t pressureSize, const std::array<int, 3>& dims,
+                                   const FieldToIndex& options, const std::string& label = "values");
 
 }  // namespace grin
