@@ -32,8 +32,8 @@ void requireRegularFile(const std::string& path, const std::string& what);
 /// it refuses an output that is an input, or another output, or a folder (or a name ending in a
 /// separator), or an existing file (unless `overwrite`), or anything but a regular file (a
 /// device, FIFO or socket: never replaced, even with `overwrite`), or a name too long for its
-/// folder (with the temporary's prefix and suffix), and makes and removes a probe file where each output goes, so an
-/// unwritable place fails before any work. Nothing of the set exists during the work:
+/// folder (with the temporary's prefix and suffix), and makes and removes a probe file where
+/// each output goes, so an unwritable place fails before any work. Nothing of the set exists during the work:
 /// writeAtomically creates an output's temporary (and the folders it needs) when it writes it,
 /// and commit() renames them all into place at the end. If the set is destroyed uncommitted (an
 /// error), or the process gets SIGINT or SIGTERM, the temporaries and the folders made for them

@@ -100,7 +100,7 @@ std::vector<std::string> plyWords(const std::string& head, const PlyLine& l, int
 //   PLY, tests/data/ply_two_face_elements.ply). Element lines are counted after leading spaces
 //   too, so that no reading of them by Assimp is missed;
 // - an element's count must fit in the file (each element takes at least one byte): Assimp
-//   allocates the declared count first, and 4e9 vertices in a small file ended in bad_alloc.
+//   allocates the declared count first (4e9 vertices in a small file: bad_alloc).
 void checkPlyHeader(const std::string& head, const std::vector<PlyLine>& lines, const std::string& path,
                     std::uintmax_t fileBytes) {
   std::size_t last = 0;  // the end_header line
