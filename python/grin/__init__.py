@@ -71,6 +71,24 @@ def _missing_library_hint(error):
     return " A system library is missing: scripts/setup installs every package grin needs."
 
 
+def _whole(value, name, lo, hi, hint=""):
+    """`value` as an int from lo to hi, or ValueError naming `name` (an int of 100 bits would
+    otherwise meet pybind11's overflow as an unexplained TypeError)."""
+    if isinstance(value, (float, _np.floating)) and float(value).is_integer():
+        value = int(value)
+    if isinstance(value, bool) or not isinstance(value, (int, _np.integer)):
+        raise TypeError(f"{name}: must be a whole number, got {value!r}")
+    v = int(value)
+    if not lo <= v <= hi:
+        raise ValueError(f"{name}: must be between {lo} and {hi}{hint}, got {v}")
+    return v
+
+
+_INT64_MAX = 2**63 - 1
+#: The most photons one render emits (grin::kMaxPhotons).
+MAX_PHOTONS = 10**15
+
+
 def _require_native():
     if _native is None:
         raise ImportError(
@@ -231,7 +249,8 @@ class Medium:
                                                    float(gas_constant))
         except GrinError as e:
             raise ValueError(str(e)) from None
-        n = _np.ascontiguousarray(n, dtype=_np.float64)
+        nz, ny, nx = a.shape
+        del a  # the float64 copy of values need not outlive n
         try:
             m = cls(_require_native().medium_from_index(
                 n, origin, spacing, interpolation, background, float(tolerance), reference,
@@ -241,7 +260,6 @@ class Medium:
         if m._native.warning:
             import warnings
             warnings.warn(m._native.warning, UserWarning, stacklevel=2)
-        nz, ny, nx = a.shape
         m.bounds = _np.array([origin, [origin[0] + spacing * (nx - 1), origin[1] + spacing * (ny - 1),
                                        origin[2] + spacing * (nz - 1)]])
         return m
@@ -270,6 +288,8 @@ class Scene:
     @classmethod
     def load(cls, path, random_seed=None):
         """Reads a scene file; GrinError names the file and the field on invalid input."""
+        if random_seed is not None:
+            random_seed = _whole(random_seed, "random_seed", 0, _INT64_MAX)
         native = _require_native().Scene.load(str(path), random_seed)
         with open(path, encoding="utf-8") as f:
             return cls(native, f.read())
@@ -285,6 +305,8 @@ class Scene:
         "medium"; default_bounds ((min xyz), (max xyz)) when it has no "bounds" (a Medium's
         .bounds); seeds_given: the seeds come from elsewhere, so "seeds" may be left out.
         """
+        if random_seed is not None:
+            random_seed = _whole(random_seed, "random_seed", 0, _INT64_MAX)
         if isinstance(text, dict):
             import json
             text = json.dumps(text)
@@ -470,5 +492,8 @@ def render(scene, photons=100000, *, seed=None, threads=0, progress=None, share=
     Returns a RenderResult.
     """
     native = scene._native if isinstance(scene, Scene) else scene
-    return RenderResult(_require_native().render(native, int(photons), seed, int(threads),
+    photons = _whole(photons, "photons", 1, MAX_PHOTONS, " (1e15)")
+    if seed is not None:
+        seed = _whole(seed, "seed", 0, _INT64_MAX)
+    return RenderResult(_require_native().render(native, photons, seed, int(threads),
                                                  progress, share))

@@ -96,7 +96,8 @@ Array points3(const py::handle& obj, const char* what) {
   return a;
 }
 
-grin::TraceSettings overrideSettings(grin::TraceSettings s, const std::optional<std::string>& integrator,
+grin::TraceSettings overrideSettings(grin::TraceSettings s, const grin::Box& bounds,
+                                     const std::optional<std::string>& integrator,
                                      std::optional<double> step, std::optional<double> tolerance,
                                      std::optional<std::int64_t> maxSteps,
                                      std::optional<double> maxPropagation) {
@@ -107,6 +108,8 @@ grin::TraceSettings overrideSettings(grin::TraceSettings s, const std::optional<
   }
   if (step) {
     if (!(*step > 0) || !std::isfinite(*step)) throw py::value_error("step: must be a finite number > 0");
+    const std::string fault = grin::stepFault(*step, bounds);  // as grin trace --step
+    if (!fault.empty()) throw py::value_error("step: " + fault);
     s.step = *step;
   }
   if (tolerance) {
@@ -171,7 +174,7 @@ py::dict trace(const ScenePtr& scene, const py::object& originsObj, const py::ob
   }
 
   grin::TraceSettings settings =
-      overrideSettings(scene->settings, integrator, step, tolerance, maxSteps, maxPropagation);
+      overrideSettings(scene->settings, scene->bounds, integrator, step, tolerance, maxSteps, maxPropagation);
   settings.record = record;
   const grin::Tracer tracer(scene->world(), scene->bounds, settings);
 
@@ -317,6 +320,8 @@ PyMediumPtr mediumFromIndex(const py::array_t<double, py::array::c_style | py::a
     throw py::value_error("edge: unknown \"" + edge + "\" (known: linear, clamp, background)");
   const std::array<int, 3> dims{int(n.shape(2)), int(n.shape(1)), int(n.shape(0))};
   std::vector<double> v(n.data(), n.data() + n.size());
+  if (background && !std::isfinite(*background))
+    throw py::value_error("background: must be a finite number (or None: the index at the grid's edge)");
   o.relativeTolerance = relativeTolerance;
   std::string warning;
   o.warning = &warning;
@@ -342,24 +347,26 @@ py::array_t<double> indexFromField(const py::array_t<double, py::array::c_style 
   o.K = K;
   o.gasConstant = gasConstant;
   const std::array<int, 3> dims{int(values.shape(2)), int(values.shape(1)), int(values.shape(0))};
-  std::vector<double> v(values.data(), values.data() + values.size()), p;
+  // Read where numpy holds them and returned without a copy (a 500^3 block is 1 GB a copy).
+  py::array_t<double, py::array::c_style | py::array::forcecast> pa;
   bool haveArray = false;
   if (py::isinstance<py::float_>(pressure) || py::isinstance<py::int_>(pressure)) {
     o.pressure = pressure.cast<double>();
   } else {
-    auto pa = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(pressure);
+    pa = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(pressure);
     if (!pa || pa.size() != values.size()) throw py::value_error("pressure must be a number or an array like values");
-    p.assign(pa.data(), pa.data() + pa.size());
     haveArray = true;
   }
-  std::vector<double> n;
+  auto n = std::make_unique<std::vector<double>>();
   {
     py::gil_scoped_release nogil;
-    n = grin::indexFromField(v, haveArray ? &p : nullptr, dims, o, "values");
+    *n = grin::indexFromField(values.data(), std::size_t(values.size()), haveArray ? pa.data() : nullptr,
+                              haveArray ? std::size_t(pa.size()) : 0, dims, o, "values");
   }
-  py::array_t<double> out({values.shape(0), values.shape(1), values.shape(2)});
-  std::copy(n.begin(), n.end(), out.mutable_data());
-  return out;
+  double* data = n->data();
+  py::capsule owner(n.get(), [](void* p) { delete static_cast<std::vector<double>*>(p); });
+  n.release();
+  return py::array_t<double>({values.shape(0), values.shape(1), values.shape(2)}, data, owner);
 }
 
 /// grin::flow::computeFlow on the scene's world with the "schlieren" section of `text`.
