@@ -1,0 +1,620 @@
+"""Ray-deflection tomography: the index field (or density, temperature) that explains measured
+exit directions and optical paths of rays (BOS, deflectometry, interferometry), docs/inverse.md.
+
+    medium = grin.reconstruct(views, box, spacing, quantity="density", background=1.2,
+                              model="curved", smoothness=1e-3, bounds=(0, None))
+    medium.values      # [k, j, i] at box[0] + spacing * (i, j, k), in the quantity
+    medium.history     # one dict per iteration: level, iteration, loss, grad_norm, seconds
+
+The unknowns are the grid's values inside the box; the outermost layer of voxels is held at the
+background, so that the field meets the surrounding medium without a step and a constant field
+deflects nothing. Two forward models share that parametrisation:
+  - "curved": every ray is traced through the grid medium (the same tricubic or trilinear kernel
+    as grin.trace) and its gradient comes from the adjoint pass of grin.trace_gradient;
+  - "straight": rays are straight lines through the grid, the exit direction changes by
+    (1/n0) times the integral of the component of grad n across the ray along the line (the first
+    order of the ray equation), grad n the exact derivative of the trilinear kernel. It is linear
+    in the values: a sparse matrix whose transpose is its exact adjoint.
+"""
+
+import time
+
+import numpy as np
+
+from . import AIR_GAS_CONSTANT, AIR_GLADSTONE_DALE
+
+__all__ = ["reconstruct", "Grid", "StraightRayModel", "perpendicular_basis", "check_views"]
+
+
+class Grid:
+    """The reconstruction grid: dims (nx, ny, nz) points at origin + spacing * (i, j, k)."""
+
+    def __init__(self, origin, spacing, dims):
+        self.origin = np.asarray(origin, dtype=np.float64)
+        self.spacing = float(spacing)
+        self.dims = tuple(int(d) for d in dims)
+        if min(self.dims) < 3:
+            raise ValueError(f"the grid needs at least 3 points on every axis, got {self.dims}")
+
+    @classmethod
+    def from_box(cls, box, spacing):
+        box = np.asarray(box, dtype=np.float64)
+        ext = box[1] - box[0]
+        dims = np.maximum(3, np.round(ext / spacing).astype(int) + 1)
+        return cls(box[0], spacing, dims)
+
+    @property
+    def shape(self):  # numpy [k, j, i]
+        nx, ny, nz = self.dims
+        return (nz, ny, nx)
+
+    @property
+    def size(self):
+        return int(np.prod(self.dims))
+
+    @property
+    def upper(self):
+        return self.origin + self.spacing * (np.asarray(self.dims) - 1)
+
+    def interior(self):
+        """Boolean [k, j, i]: the free voxels (all but the outermost layer)."""
+        m = np.zeros(self.shape, dtype=bool)
+        m[1:-1, 1:-1, 1:-1] = True
+        return m
+
+    def points(self):
+        """(nz, ny, nx, 3) world coordinates of the grid points."""
+        nx, ny, nz = self.dims
+        h, o = self.spacing, self.origin
+        z, y, x = np.meshgrid(o[2] + h * np.arange(nz), o[1] + h * np.arange(ny),
+                              o[0] + h * np.arange(nx), indexing="ij")
+        return np.stack([x, y, z], axis=-1)
+
+    def coarsened(self, factor):
+        """The same box with about `factor` times the spacing (the spacing adjusted to fit)."""
+        if factor == 1:
+            return self
+        ext = self.upper - self.origin
+        n = max(2, int(round(float(np.max(ext)) / (self.spacing * factor))))
+        h = float(np.max(ext)) / n
+        dims = np.maximum(3, np.round(ext / h).astype(int) + 1)
+        return Grid(self.origin, h, dims)
+
+    def resample(self, values, other):
+        """values on this grid, trilinear at the points of grid `other`."""
+        from scipy.ndimage import map_coordinates
+        p = other.points().reshape(-1, 3)
+        u = (p - self.origin) / self.spacing
+        out = map_coordinates(values, [u[:, 2], u[:, 1], u[:, 0]], order=1, mode="nearest")
+        return out.reshape(other.shape)
+
+
+def perpendicular_basis(d):
+    """Two unit vectors e1, e2 (N, 3) normal to each unit row of d and to each other."""
+    d = np.asarray(d, dtype=np.float64)
+    a = np.zeros_like(d)
+    k = np.argmin(np.abs(d), axis=1)
+    a[np.arange(len(d)), k] = 1.0
+    e1 = np.cross(d, a)
+    e1 /= np.linalg.norm(e1, axis=1)[:, None]
+    e2 = np.cross(d, e1)
+    return e1, e2
+
+
+def _clip_to_box(o, d, lo, hi):
+    """Entry and exit arc lengths s0 <= s1 of the lines o + s d (s >= 0) in the box [lo, hi]."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / d
+        t1 = (lo - o) * inv
+        t2 = (hi - o) * inv
+    tmin = np.where(np.isfinite(t1), np.minimum(t1, t2), -np.inf)
+    tmax = np.where(np.isfinite(t1), np.maximum(t1, t2), np.inf)
+    # A line parallel to a face: inside the slab or not at all.
+    par = ~np.isfinite(t1)
+    inside = (o >= lo) & (o <= hi)
+    tmin = np.where(par & ~inside, np.inf, tmin)
+    s0 = np.maximum(tmin.max(axis=1), 0.0)
+    s1 = tmax.min(axis=1)
+    return s0, np.maximum(s1, s0)
+
+
+class StraightRayModel:
+    """The straight-ray (linear) model of a set of rays on a grid.
+
+    For each ray: two deflection rows, e1 . (d_exit - d) and e2 . (d_exit - d) with e1, e2 normal
+    to the ray (perpendicular_basis), and an optical-path row, the integral of n - n0 along the
+    line; all linear in dn = n - n0 on the grid's points (the outer layer included; dn = 0 there
+    in a reconstruction). The line integrals are midpoint sums over `samples` points per voxel
+    length of the part of the line inside the grid, grad n the exact derivative of the trilinear
+    kernel at each point.
+    """
+
+    def __init__(self, grid, origins, directions, n0, samples=2.0, chunk=2048):
+        from scipy import sparse
+        self.grid = grid
+        self.o = np.ascontiguousarray(origins, dtype=np.float64)
+        d = np.asarray(directions, dtype=np.float64)
+        self.d = d / np.linalg.norm(d, axis=1)[:, None]
+        self.n0 = float(n0)
+        self.samples = float(samples)
+        self.e1, self.e2 = perpendicular_basis(self.d)
+        N = len(self.o)
+        blocks_g, blocks_l = [], []
+        for a in range(0, N, chunk):
+            r, idx, wv, gw = self._stencils(slice(a, min(N, a + chunk)))
+            m = min(N, a + chunk) - a
+            e1 = self.e1[a + r]
+            e2 = self.e2[a + r]
+            # rows 2 r (e1), 2 r + 1 (e2); the 8 corners of each sample
+            c1 = np.einsum("scx,sx->sc", gw, e1) / self.n0
+            c2 = np.einsum("scx,sx->sc", gw, e2) / self.n0
+            rows = np.concatenate([np.repeat(2 * r, 8), np.repeat(2 * r + 1, 8)])
+            cols = np.concatenate([idx.ravel(), idx.ravel()])
+            data = np.concatenate([c1.ravel(), c2.ravel()])
+            blocks_g.append(sparse.csr_matrix((data, (rows, cols)), shape=(2 * m, grid.size)))
+            blocks_l.append(sparse.csr_matrix((wv.ravel(), (np.repeat(r, 8), idx.ravel())),
+                                              shape=(m, grid.size)))
+            del rows, cols, data, c1, c2
+        self.A = sparse.vstack(blocks_g, format="csr")
+        self.B = sparse.vstack(blocks_l, format="csr")
+
+    def _samples(self, sl):
+        """Sample points along the rays of slice sl: (ray index within sl, points (S, 3), ds (S,))."""
+        g = self.grid
+        o, d = self.o[sl], self.d[sl]
+        s0, s1 = _clip_to_box(o, d, g.origin, g.upper)
+        L = s1 - s0
+        M = np.where(L > 0, np.ceil(L / g.spacing * self.samples).astype(np.int64), 0)
+        r = np.repeat(np.arange(len(o)), M)
+        first = np.cumsum(M) - M
+        j = np.arange(len(r)) - np.repeat(first, M)
+        ds = np.where(M > 0, L / np.maximum(M, 1), 0.0)
+        s = s0[r] + (j + 0.5) * ds[r]
+        return r, o[r] + s[:, None] * d[r], ds[r]
+
+    def _cells(self, p):
+        g = self.grid
+        u = (p - g.origin) / g.spacing
+        dims = np.asarray(g.dims)
+        c = np.clip(np.floor(u).astype(np.int64), 0, dims - 2)
+        f = np.clip(u - c, 0.0, 1.0)
+        return c, f
+
+    def _stencils(self, sl):
+        """Per sample: ray index, the 8 corners' flat indices (S, 8), value weights times ds
+        (S, 8) and gradient weights times ds (S, 8, 3)."""
+        g = self.grid
+        r, p, ds = self._samples(sl)
+        c, f = self._cells(p)
+        nx, ny, _ = g.dims
+        S = len(r)
+        idx = np.empty((S, 8), dtype=np.int64)
+        wv = np.empty((S, 8))
+        gw = np.empty((S, 8, 3))
+        h = g.spacing
+        for n, (a, b, cc) in enumerate((a, b, cc) for cc in (0, 1) for b in (0, 1) for a in (0, 1)):
+            wx = f[:, 0] if a else 1 - f[:, 0]
+            wy = f[:, 1] if b else 1 - f[:, 1]
+            wz = f[:, 2] if cc else 1 - f[:, 2]
+            sx, sy, sz = (2 * a - 1) / h, (2 * b - 1) / h, (2 * cc - 1) / h
+            idx[:, n] = ((c[:, 2] + cc) * ny + (c[:, 1] + b)) * nx + (c[:, 0] + a)
+            wv[:, n] = wx * wy * wz * ds
+            gw[:, n, 0] = sx * wy * wz * ds
+            gw[:, n, 1] = wx * sy * wz * ds
+            gw[:, n, 2] = wx * wy * sz * ds
+        return r, idx, wv, gw
+
+    def deflection(self, dn):
+        """(N, 2): the e1, e2 components of d_exit - d for dn on the grid ([k, j, i] or flat)."""
+        return (self.A @ np.ravel(dn)).reshape(-1, 2)
+
+    def optical_path(self, dn):
+        """(N,): the integral of dn along each line."""
+        return self.B @ np.ravel(dn)
+
+    def deflection_direct(self, dn, chunk=2048):
+        """The same as deflection(), without the matrix: grad n of the trilinear kernel evaluated
+        from the 8 corner values at every sample point (a second route, for tests)."""
+        g = self.grid
+        v = np.ravel(dn)
+        nx, ny, _ = g.dims
+        h = g.spacing
+        out = np.zeros((len(self.o), 2))
+        for a0 in range(0, len(self.o), chunk):
+            sl = slice(a0, min(len(self.o), a0 + chunk))
+            r, p, ds = self._samples(sl)
+            c, f = self._cells(p)
+
+            def val(a, b, cc):
+                return v[((c[:, 2] + cc) * ny + (c[:, 1] + b)) * nx + (c[:, 0] + a)]
+
+            V = {(a, b, cc): val(a, b, cc) for a in (0, 1) for b in (0, 1) for cc in (0, 1)}
+            fx, fy, fz = f[:, 0], f[:, 1], f[:, 2]
+
+            def lerp(x0, x1, t):
+                return x0 + t * (x1 - x0)
+
+            # d/dx: the x-difference, bilinear in y, z; likewise for y and z.
+            gx = lerp(lerp(V[1, 0, 0] - V[0, 0, 0], V[1, 1, 0] - V[0, 1, 0], fy),
+                      lerp(V[1, 0, 1] - V[0, 0, 1], V[1, 1, 1] - V[0, 1, 1], fy), fz) / h
+            gy = lerp(lerp(V[0, 1, 0] - V[0, 0, 0], V[1, 1, 0] - V[1, 0, 0], fx),
+                      lerp(V[0, 1, 1] - V[0, 0, 1], V[1, 1, 1] - V[1, 0, 1], fx), fz) / h
+            gz = lerp(lerp(V[0, 0, 1] - V[0, 0, 0], V[1, 0, 1] - V[1, 0, 0], fx),
+                      lerp(V[0, 1, 1] - V[0, 1, 0], V[1, 1, 1] - V[1, 1, 0], fx), fy) / h
+            G = np.stack([gx, gy, gz], axis=1) * ds[:, None]
+            ri = r + a0
+            out[sl, 0] = np.bincount(r, np.einsum("sx,sx->s", G, self.e1[ri]), sl.stop - a0)
+            out[sl, 1] = np.bincount(r, np.einsum("sx,sx->s", G, self.e2[ri]), sl.stop - a0)
+        return out / self.n0
+
+
+def _unit(a, what):
+    n = np.linalg.norm(a, axis=1)
+    if np.any(~(n > 0)):
+        raise ValueError(f"{what}[{int(np.argmax(~(n > 0)))}] is not a direction (zero length)")
+    return a / n[:, None]
+
+
+def check_views(views, label="views"):
+    """Validated copies of the views: origins, directions (unit), exit_directions (unit),
+    optional optical_paths and weights. ValueError names the view and the field."""
+    out = []
+    if not isinstance(views, (list, tuple)) or not views:
+        raise ValueError(f"{label}: must be a non-empty list of views")
+    for k, v in enumerate(views):
+        where = f"{label}[{k}]"
+        if not isinstance(v, dict):
+            raise ValueError(f"{where}: must be a dict with origins, directions, exit_directions")
+        for key in v:
+            if key not in ("origins", "directions", "exit_directions", "optical_paths", "weights",
+                           "name"):
+                raise ValueError(f"{where}: unknown field {key!r}")
+        w = {"name": str(v.get("name", k))}
+        for key in ("origins", "directions", "exit_directions"):
+            if key not in v:
+                raise ValueError(f"{where}: missing field {key!r}")
+            a = np.asarray(v[key], dtype=np.float64)
+            if a.ndim != 2 or a.shape[1] != 3:
+                raise ValueError(f"{where}.{key}: must have shape (N, 3), got {a.shape}")
+            if not np.all(np.isfinite(a)):
+                raise ValueError(f"{where}.{key}: row {int(np.argwhere(~np.isfinite(a))[0, 0])} "
+                                 "is not finite")
+            w[key] = a
+        N = len(w["origins"])
+        if N == 0:
+            raise ValueError(f"{where}: has no rays")
+        for key in ("directions", "exit_directions"):
+            if len(w[key]) != N:
+                raise ValueError(f"{where}.{key}: {len(w[key])} rows, origins has {N}")
+            w[key] = _unit(w[key], f"{where}.{key}")
+        for key in ("optical_paths", "weights"):
+            if v.get(key) is not None:
+                a = np.asarray(v[key], dtype=np.float64)
+                if a.shape != (N,):
+                    raise ValueError(f"{where}.{key}: must have shape ({N},), got {a.shape}")
+                if not np.all(np.isfinite(a)) or (key == "weights" and np.any(a < 0)):
+                    raise ValueError(f"{where}.{key}: must be finite" +
+                                     (" and >= 0" if key == "weights" else ""))
+                w[key] = a
+        out.append(w)
+    return out
+
+
+class _Quantity:
+    """n as a function of the reconstructed quantity (gas.h's arithmetic) and its derivative."""
+
+    def __init__(self, quantity, K, pressure, gas_constant):
+        if quantity not in ("n", "density", "temperature"):
+            raise ValueError(f'quantity must be "n", "density" or "temperature", got {quantity!r}')
+        self.q, self.K, self.p, self.R = quantity, float(K), pressure, float(gas_constant)
+
+    def n(self, x):
+        if self.q == "n":
+            return x
+        if self.q == "density":
+            return 1.0 + self.K * x
+        return 1.0 + self.K * self.p / (self.R * x)
+
+    def dn(self, x):
+        if self.q == "n":
+            return np.ones_like(x)
+        if self.q == "density":
+            return np.full_like(x, self.K)
+        return -self.K * self.p / (self.R * x * x)
+
+
+def _regulariser(z, mask, h, ell, smooth, tv, eps):
+    """smooth * (h / ell) * sum of squared neighbour differences (about the integral of
+    |grad z|^2 over the box, over ell) + tv * (h / ell)^2 * sum of |forward differences| (about
+    the integral of |grad z| over ell^2), z the scaled field; value and gradient."""
+    val = 0.0
+    g = np.zeros_like(z)
+    if smooth > 0:
+        c = smooth * h / ell
+        for ax in range(3):
+            dz = np.diff(z, axis=ax)
+            val += c * float(np.sum(dz * dz))
+            gd = 2 * c * dz
+            sl_hi = [slice(None)] * 3
+            sl_lo = [slice(None)] * 3
+            sl_hi[ax] = slice(1, None)
+            sl_lo[ax] = slice(None, -1)
+            g[tuple(sl_hi)] += gd
+            g[tuple(sl_lo)] -= gd
+    if tv > 0:
+        c = tv * (h / ell) ** 2
+        # forward differences on the common (n-1)^3 block
+        dx = z[:-1, :-1, 1:] - z[:-1, :-1, :-1]
+        dy = z[:-1, 1:, :-1] - z[:-1, :-1, :-1]
+        dzz = z[1:, :-1, :-1] - z[:-1, :-1, :-1]
+        mag = np.sqrt(dx * dx + dy * dy + dzz * dzz + eps * eps)
+        val += c * float(np.sum(mag))
+        gx, gy, gz = c * dx / mag, c * dy / mag, c * dzz / mag
+        g[:-1, :-1, 1:] += gx
+        g[:-1, 1:, :-1] += gy
+        g[1:, :-1, :-1] += gz
+        g[:-1, :-1, :-1] -= gx + gy + gz
+    g[~mask] = 0.0
+    return val, g
+
+
+def reconstruct(views, box, spacing, *, quantity="density", background=None,
+                K=AIR_GLADSTONE_DALE, pressure=101325.0, gas_constant=AIR_GAS_CONSTANT,
+                model="curved", smoothness=1e-3, total_variation=0.0, tv_epsilon=1e-3,
+                bounds=(None, None), iterations=100, schedule=None, initial=None,
+                optical_path_weight=1.0, interpolation="trilinear", step=None, samples=2.0,
+                wavelength=550.0, threads=0, progress=None):
+    """The field on the grid of `box` ((min xyz), (max xyz)) at `spacing` that best explains the
+    views' exit directions (and optical paths), as a grin.Medium (docs/inverse.md).
+
+    views: list of dicts with "origins" (N, 3), "directions" (N, 3), the measured
+    "exit_directions" (N, 3), optional "optical_paths" (N,): the optical path difference
+    against the background, the integral of n - n0 along the ray (as an interferogram gives it),
+    optional "weights" (N,) per ray.
+    quantity "n", "density" (n = 1 + K rho) or "temperature" (ideal gas at `pressure`); background:
+    the value outside the field and on the box's outer layer of voxels (None: air at 1.2 kg/m^3,
+    293.15 K, or n of that air). model: "curved" (grin.trace_gradient) or "straight".
+    The loss: sum of squared misfits of the exit directions' components across the ray, over
+    the same of the measurements (plus optical_path_weight times the optical paths' relative
+    misfit), plus smoothness * R1 + total_variation * TV of the scaled field z = (x - background)
+    / scale (scale: the background for density and temperature, background - 1 for n),
+    see _regulariser. bounds: (lower, upper) on the quantity, None for none (density > 0:
+    (0, None)). iterations: L-BFGS-B iterations on the finest grid (a list: per level). schedule:
+    coarsening factors from coarse to fine, e.g. (4, 2, 1) (None: halve down to about 8 points
+    per axis, at most 3 levels). progress(info): called each iteration with a dict (level,
+    iteration, loss, grad_norm, seconds); an exception it raises stops the run.
+    The returned Medium has .values [k, j, i], .origin, .spacing, .quantity, .history (one dict per
+    iteration), .levels.
+    """
+    from scipy.optimize import minimize
+    from . import Medium
+
+    views = check_views(views)
+    box = np.asarray(box, dtype=np.float64)
+    if box.shape != (2, 3) or not np.all(np.isfinite(box)) or np.any(box[1] <= box[0]):
+        raise ValueError(f"box must be ((xmin, ymin, zmin), (xmax, ymax, zmax)) with max > min, "
+                         f"got {box.tolist()}")
+    spacing = float(spacing)
+    if not spacing > 0:
+        raise ValueError(f"spacing must be > 0, got {spacing}")
+    if model not in ("curved", "straight"):
+        raise ValueError(f'model must be "curved" or "straight", got {model!r}')
+    qty = _Quantity(quantity, K, pressure, gas_constant)
+    if background is None:
+        rho = 1.2
+        background = {"density": rho, "temperature": 293.15, "n": 1.0 + K * rho}[quantity]
+    background = float(background)
+    n0 = float(qty.n(np.float64(background)))
+    if quantity == "n":
+        scale = abs(background - 1.0) or 1e-4
+    else:
+        scale = abs(background)
+    for name, w in (("smoothness", smoothness), ("total_variation", total_variation)):
+        if not (w >= 0 and np.isfinite(w)):
+            raise ValueError(f"{name} must be a number >= 0, got {w}")
+    lo, hi = bounds
+    if lo is not None and hi is not None and not lo < hi:
+        raise ValueError(f"bounds: the lower bound {lo} must be below the upper {hi}")
+    if lo is not None and not lo <= background or hi is not None and not background <= hi:
+        raise ValueError(f"bounds {bounds} must contain the background {background}")
+
+    fine = Grid.from_box(box, spacing)
+    if schedule is None:
+        schedule = [f for f in (4, 2) if min(fine.dims) / f >= 8] + [1]
+    schedule = [int(f) for f in schedule]
+    if not schedule or schedule[-1] != 1 or any(f < 1 for f in schedule):
+        raise ValueError(f"schedule must be coarsening factors ending with 1, got {schedule}")
+    if np.isscalar(iterations):
+        its = [int(iterations)] * len(schedule)
+    else:
+        its = [int(i) for i in iterations]
+        if len(its) != len(schedule):
+            raise ValueError(f"iterations: {len(its)} numbers for {len(schedule)} levels")
+
+    O = np.concatenate([v["origins"] for v in views])
+    D = np.concatenate([v["directions"] for v in views])
+    E = np.concatenate([v["exit_directions"] for v in views])
+    W = np.concatenate([v.get("weights", np.ones(len(v["origins"]))) for v in views])
+    e1, e2 = perpendicular_basis(D)
+    meas = np.stack([np.einsum("nx,nx->n", E, e1), np.einsum("nx,nx->n", E, e2)], axis=1)
+    d_norm = float(np.sum(W[:, None] * meas * meas)) or 1.0
+    has_opl = [("optical_paths" in v) for v in views]
+    opl_rows = np.concatenate([np.full(len(v["origins"]), "optical_paths" in v) for v in views])
+    if any(has_opl):
+        P = np.concatenate([v.get("optical_paths", np.zeros(len(v["origins"]))) for v in views])
+        p_norm = float(np.sum((W * P * P)[opl_rows])) or 1.0
+    # The scene's box holds the grid and every origin; outside the grid n is the background.
+    scene_box = np.array([np.minimum(fine.origin, O.min(axis=0)), np.maximum(fine.upper, O.max(axis=0))])
+    pad = 1e-6 * float(np.max(scene_box[1] - scene_box[0]))
+    scene_box = scene_box + np.array([[-pad] * 3, [pad] * 3])
+    ell = float(np.mean(fine.upper - fine.origin))
+
+    history, t_start = [], time.perf_counter()
+    x = None if initial is None else np.asarray(initial, dtype=np.float64)
+    prev_grid = fine if x is not None else None
+    levels = []
+    for level, (factor, nit) in enumerate(zip(schedule, its)):
+        grid = fine.coarsened(factor)
+        mask = grid.interior()
+        if x is None:
+            xg = np.full(grid.shape, background)
+        else:
+            xg = prev_grid.resample(x, grid)
+            xg[~mask] = background
+        z0 = (xg - background) / scale
+        h = grid.spacing
+        t_level = time.perf_counter()
+
+        if model == "straight":
+            sm = StraightRayModel(grid, O, D, n0, samples=samples)
+
+            def data_term(xv, sm=sm):
+                dn = qty.n(xv) - n0
+                dn[~grid.interior()] = 0.0
+                res = sm.deflection(dn) - meas
+                f = float(np.sum(W[:, None] * res * res)) / d_norm
+                gdn = sm.A.T @ (2 * (W[:, None] * res).ravel() / d_norm)
+                if any(has_opl):
+                    rp = np.where(opl_rows, sm.optical_path(dn) - P, 0.0)
+                    f += optical_path_weight * float(np.sum(W * rp * rp)) / p_norm
+                    gdn = gdn + sm.B.T @ (2 * optical_path_weight * W * rp / p_norm)
+                return f, gdn.reshape(grid.shape)
+        else:
+            data_term = _curved_data_term(grid, O, D, W, e1, e2, meas, d_norm, opl_rows,
+                                          P if any(has_opl) else None,
+                                          p_norm if any(has_opl) else 1.0,
+                                          optical_path_weight, qty, quantity, K, pressure,
+                                          gas_constant, background, n0, interpolation, step,
+                                          scene_box, wavelength, threads)
+
+        last = {}
+
+        def fun(zf, grid=grid, mask=mask, data_term=data_term, h=h, last=last):
+            z = np.zeros(grid.shape)
+            z[mask] = zf
+            xv = background + scale * z
+            f, gdn = data_term(xv)
+            gz = gdn * qty.dn(xv) * scale
+            rv, rg = _regulariser(z, mask, h, ell, smoothness, total_variation, tv_epsilon)
+            g = (gz + rg)[mask]
+            last["x"], last["f"], last["g"] = zf.copy(), f + rv, g
+            return f + rv, g
+
+        zlo = None if lo is None else (lo - background) / scale
+        zhi = None if hi is None else (hi - background) / scale
+        nfree = int(mask.sum())
+        it_count = [0]
+
+        def callback(zk, level=level, last=last, it_count=it_count):
+            it_count[0] += 1
+            if last.get("x") is not None and np.array_equal(last["x"], zk):
+                f, g = last["f"], last["g"]
+            else:
+                f, g = fun(zk)
+            # the projected gradient (zero where a bound holds the value)
+            pg = g.copy()
+            if zlo is not None:
+                pg[(zk <= zlo) & (g > 0)] = 0
+            if zhi is not None:
+                pg[(zk >= zhi) & (g < 0)] = 0
+            info = {"level": level, "spacing": grid.spacing, "dims": grid.dims,
+                    "iteration": it_count[0], "loss": float(f), "grad_norm": float(np.linalg.norm(pg)),
+                    "seconds": time.perf_counter() - t_start}
+            history.append(info)
+            if progress is not None:
+                progress(dict(info))
+
+        f0, g0 = fun(z0[mask])
+        history.append({"level": level, "spacing": grid.spacing, "dims": grid.dims,
+                        "iteration": 0, "loss": float(f0), "grad_norm": float(np.linalg.norm(g0)),
+                        "seconds": time.perf_counter() - t_start})
+        if progress is not None:
+            progress(dict(history[-1]))
+        res = minimize(fun, z0[mask], jac=True, method="L-BFGS-B",
+                       bounds=[(zlo, zhi)] * nfree if (zlo is not None or zhi is not None) else None,
+                       callback=callback,
+                       options={"maxiter": max(nit, 0), "maxcor": 20, "ftol": 1e-14, "gtol": 1e-12,
+                                "maxfun": 2 * max(nit, 1) + 20})
+        z = np.zeros(grid.shape)
+        z[mask] = res.x
+        x = background + scale * z
+        prev_grid = grid
+        levels.append({"level": level, "spacing": grid.spacing, "dims": list(grid.dims),
+                       "iterations": int(res.nit), "evaluations": int(res.nfev),
+                       "loss": float(res.fun), "message": str(res.message),
+                       "seconds": time.perf_counter() - t_level})
+
+    medium = Medium.from_array(x, origin=fine.origin, spacing=fine.spacing, quantity=quantity, K=K,
+                               pressure=pressure, gas_constant=gas_constant,
+                               interpolation=interpolation, background=n0)
+    medium.values = x
+    medium.origin = tuple(float(a) for a in fine.origin)
+    medium.spacing = fine.spacing
+    medium.quantity = quantity
+    medium.history = history
+    medium.levels = levels
+    medium.model = model
+    return medium
+
+
+def _curved_data_term(grid, O, D, W, e1, e2, meas, d_norm, opl_rows, P, p_norm, opl_weight, qty,
+                      quantity, K, pressure, gas_constant, background, n0, interpolation, step,
+                      scene_box, wavelength, threads):
+    """The data misfit and its gradient with respect to the grid's values through curved rays:
+    one forward trace for the residuals, then grin.trace_gradient for the adjoint."""
+    from . import Medium, Scene, trace, trace_gradient
+
+    h = grid.spacing
+    stp = float(step) if step is not None else 0.25 * h
+    # The exit plane of each ray for its optical path: normal to its direction, past the grid.
+    corners = np.array([[grid.origin[0] if a == 0 else grid.upper[0],
+                         grid.origin[1] if b == 0 else grid.upper[1],
+                         grid.origin[2] if c == 0 else grid.upper[2]]
+                        for a in (0, 1) for b in (0, 1) for c in (0, 1)])
+    Zp = np.max(np.einsum("ncx,nx->nc", corners[None, :, :] - O[:, None, :], D), axis=1)
+
+    def term(xv):
+        m = Medium.from_array(xv, origin=grid.origin, spacing=h, quantity=quantity, K=K,
+                              pressure=pressure, gas_constant=gas_constant,
+                              interpolation=interpolation, background=n0)
+        scene = Scene.from_json({"bounds": {"min": scene_box[0].tolist(), "max": scene_box[1].tolist()},
+                                 "medium": "field",
+                                 "integrator": {"type": "sharma", "step": stp,
+                                                "max_steps": 1000000}},
+                                media={"field": m})
+        fw = trace(scene, O, D, wavelength, threads=threads, record=False)
+        de = fw.end_direction
+        bad = fw.reasons != 1
+        if np.any(bad):
+            raise RuntimeError(f"{int(bad.sum())} of {len(bad)} rays did not leave the box "
+                               f"(first: ray {int(np.argmax(bad))}, reason "
+                               f"{int(fw.reasons[np.argmax(bad)])})")
+        c = np.stack([np.einsum("nx,nx->n", de, e1), np.einsum("nx,nx->n", de, e2)], axis=1)
+        r = (c - meas)
+        f = float(np.sum(W[:, None] * r * r)) / d_norm
+        gr = 2 * W[:, None] * r / d_norm
+        d_dir = gr[:, :1] * e1 + gr[:, 1:] * e2
+        d_pt = None
+        d_L = None
+        if P is not None:
+            p, L = fw.end_points, fw.end_L
+            cos = np.einsum("nx,nx->n", D, de)
+            rest = Zp - np.einsum("nx,nx->n", D, p - O)
+            dopl = L + n0 * rest / cos - n0 * Zp
+            rp = np.where(opl_rows, dopl - P, 0.0)
+            f += opl_weight * float(np.sum(W * rp * rp)) / p_norm
+            gL = 2 * opl_weight * W * rp / p_norm
+            d_L = gL
+            d_pt = (-gL * n0 / cos)[:, None] * D
+            d_dir = d_dir + (-gL * n0 * rest / cos ** 2)[:, None] * D
+        g = trace_gradient(scene, O, D, d_end_point=d_pt, d_end_direction=d_dir,
+                           d_optical_path=d_L, medium="field", wavelengths=wavelength,
+                           threads=threads)
+        g = getattr(g, "gradient", g)
+        if isinstance(g, dict):
+            g = g["gradient"]
+        # trace_gradient gives d loss / d value in the quantity; the data term's gradient is
+        # wanted with respect to n - n0 here (the caller applies dn/dx), so divide it back out.
+        return f, np.asarray(g, dtype=np.float64).reshape(grid.shape) / qty.dn(xv)
+
+    return term
