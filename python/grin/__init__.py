@@ -433,3 +433,9 @@ def render(scene, photons=100000, *, seed=None, threads=0, progress=None, share=
     native = scene._native if isinstance(scene, Scene) else scene
     return RenderResult(_require_native().render(native, int(photons), seed, int(threads),
                                                  progress, share))
+
+
+# Ray-deflection tomography and BOS views (pure Python over trace / trace_gradient; scipy is
+# imported when a reconstruction runs). docs/inverse.md.
+from .tomography import reconstruct  # noqa: E402
+from .bos import bos_view, bos_view_from_schlieren  # noqa: E402

@@ -115,7 +115,9 @@ def _clip_to_box(o, d, lo, hi):
     tmin = np.where(par & ~inside, np.inf, tmin)
     s0 = np.maximum(tmin.max(axis=1), 0.0)
     s1 = tmax.min(axis=1)
-    return s0, np.maximum(s1, s0)
+    miss = ~(np.isfinite(s0) & np.isfinite(s1) & (s1 > s0))
+    s0 = np.where(miss, 0.0, s0)
+    return s0, np.where(miss, 0.0, s1)
 
 
 class StraightRayModel:
@@ -129,7 +131,7 @@ class StraightRayModel:
     kernel at each point.
     """
 
-    def __init__(self, grid, origins, directions, n0, samples=2.0, chunk=2048):
+    def __init__(self, grid, origins, directions, n0, samples=6.0, chunk=1024):
         from scipy import sparse
         self.grid = grid
         self.o = np.ascontiguousarray(origins, dtype=np.float64)
@@ -362,7 +364,7 @@ def reconstruct(views, box, spacing, *, quantity="density", background=None,
                 K=AIR_GLADSTONE_DALE, pressure=101325.0, gas_constant=AIR_GAS_CONSTANT,
                 model="curved", smoothness=1e-3, total_variation=0.0, tv_epsilon=1e-3,
                 bounds=(None, None), iterations=100, schedule=None, initial=None,
-                optical_path_weight=1.0, interpolation="trilinear", step=None, samples=2.0,
+                optical_path_weight=1.0, interpolation="trilinear", step=None, samples=6.0,
                 wavelength=550.0, threads=0, progress=None):
     """The field on the grid of `box` ((min xyz), (max xyz)) at `spacing` that best explains the
     views' exit directions (and optical paths), as a grin.Medium (docs/inverse.md).
@@ -546,7 +548,7 @@ def reconstruct(views, box, spacing, *, quantity="density", background=None,
 
     medium = Medium.from_array(x, origin=fine.origin, spacing=fine.spacing, quantity=quantity, K=K,
                                pressure=pressure, gas_constant=gas_constant,
-                               interpolation=interpolation, background=n0)
+                               interpolation=interpolation, background=n0, tolerance=0.0)
     medium.values = x
     medium.origin = tuple(float(a) for a in fine.origin)
     medium.spacing = fine.spacing
@@ -576,12 +578,12 @@ def _curved_data_term(grid, O, D, W, e1, e2, meas, d_norm, opl_rows, P, p_norm, 
     def term(xv):
         m = Medium.from_array(xv, origin=grid.origin, spacing=h, quantity=quantity, K=K,
                               pressure=pressure, gas_constant=gas_constant,
-                              interpolation=interpolation, background=n0)
+                              interpolation=interpolation, background=n0, tolerance=0.0)
         scene = Scene.from_json({"bounds": {"min": scene_box[0].tolist(), "max": scene_box[1].tolist()},
                                  "medium": "field",
                                  "integrator": {"type": "sharma", "step": stp,
                                                 "max_steps": 1000000}},
-                                media={"field": m})
+                                media={"field": m}, seeds_given=True)
         fw = trace(scene, O, D, wavelength, threads=threads, record=False)
         de = fw.end_direction
         bad = fw.reasons != 1
@@ -610,11 +612,7 @@ def _curved_data_term(grid, O, D, W, e1, e2, meas, d_norm, opl_rows, P, p_norm, 
         g = trace_gradient(scene, O, D, d_end_point=d_pt, d_end_direction=d_dir,
                            d_optical_path=d_L, medium="field", wavelengths=wavelength,
                            threads=threads)
-        g = getattr(g, "gradient", g)
-        if isinstance(g, dict):
-            g = g["gradient"]
-        # trace_gradient gives d loss / d value in the quantity; the data term's gradient is
-        # wanted with respect to n - n0 here (the caller applies dn/dx), so divide it back out.
-        return f, np.asarray(g, dtype=np.float64).reshape(grid.shape) / qty.dn(xv)
+        # The data term's gradient with respect to n (the caller applies dn / d value).
+        return f, np.asarray(g.gradient_n, dtype=np.float64).reshape(grid.shape)
 
     return term
