@@ -17,6 +17,7 @@ deflects nothing. Two forward models share that parametrisation:
     in the values: a sparse matrix whose transpose is its exact adjoint.
 """
 
+import math
 import time
 
 import numpy as np
@@ -120,6 +121,24 @@ def _clip_to_box(o, d, lo, hi):
     return s0, np.where(miss, 0.0, s1)
 
 
+def _summed(sparse, data, rows, cols, shape):
+    """CSR of COO entries with duplicates summed, without a sort: COO -> CSR keeps duplicates,
+    CSR -> CSC orders each column's entries by row (duplicates side by side), where summing them
+    needs no sort, and CSC -> CSR is ordered again."""
+    from scipy.sparse import _sparsetools
+    M, N = shape
+    nnz = len(data)
+    indptr = np.empty(M + 1, dtype=np.int32)
+    indices = np.empty(nnz, dtype=np.int32)
+    vals = np.empty(nnz, dtype=np.float64)
+    _sparsetools.coo_tocsr(M, N, nnz, rows.astype(np.int32, copy=False), cols.astype(np.int32, copy=False),
+                           np.ascontiguousarray(data, dtype=np.float64), indptr, indices, vals)
+    csc = sparse.csr_matrix((vals, indices, indptr), shape=shape).tocsc()
+    csc.has_sorted_indices = True
+    csc.sum_duplicates()
+    return csc.tocsr()
+
+
 class StraightRayModel:
     """The straight-ray (linear) model of a set of rays on a grid.
 
@@ -131,7 +150,7 @@ class StraightRayModel:
     kernel at each point.
     """
 
-    def __init__(self, grid, origins, directions, n0, samples=6.0, chunk=1024):
+    def __init__(self, grid, origins, directions, n0, samples=0.0, chunk=2048):
         from scipy import sparse
         self.grid = grid
         self.o = np.ascontiguousarray(origins, dtype=np.float64)
@@ -153,26 +172,58 @@ class StraightRayModel:
             rows = np.concatenate([np.repeat(2 * r, 8), np.repeat(2 * r + 1, 8)])
             cols = np.concatenate([idx.ravel(), idx.ravel()])
             data = np.concatenate([c1.ravel(), c2.ravel()])
-            blocks_g.append(sparse.csr_matrix((data, (rows, cols)), shape=(2 * m, grid.size)))
-            blocks_l.append(sparse.csr_matrix((wv.ravel(), (np.repeat(r, 8), idx.ravel())),
-                                              shape=(m, grid.size)))
+            blocks_g.append(_summed(sparse, data, rows, cols, (2 * m, grid.size)))
+            blocks_l.append(_summed(sparse, wv.ravel(), np.repeat(r, 8), idx.ravel(), (m, grid.size)))
             del rows, cols, data, c1, c2
         self.A = sparse.vstack(blocks_g, format="csr")
         self.B = sparse.vstack(blocks_l, format="csr")
 
     def _samples(self, sl):
-        """Sample points along the rays of slice sl: (ray index within sl, points (S, 3), ds (S,))."""
+        """Quadrature points along the rays of slice sl: (ray index within sl, points (S, 3),
+        weights ds (S,)). The part of each line inside the grid is cut at every voxel face it
+        crosses; on each piece the trilinear kernel's gradient is a quadratic in the arc length,
+        so two Gauss-Legendre points per piece integrate it exactly (samples <= 0), or
+        `samples` midpoints per voxel length are used."""
         g = self.grid
         o, d = self.o[sl], self.d[sl]
         s0, s1 = _clip_to_box(o, d, g.origin, g.upper)
-        L = s1 - s0
-        M = np.where(L > 0, np.ceil(L / g.spacing * self.samples).astype(np.int64), 0)
-        r = np.repeat(np.arange(len(o)), M)
-        first = np.cumsum(M) - M
-        j = np.arange(len(r)) - np.repeat(first, M)
-        ds = np.where(M > 0, L / np.maximum(M, 1), 0.0)
-        s = s0[r] + (j + 0.5) * ds[r]
-        return r, o[r] + s[:, None] * d[r], ds[r]
+        if self.samples > 0:
+            L = s1 - s0
+            M = np.where(L > 0, np.ceil(L / g.spacing * self.samples).astype(np.int64), 0)
+            r = np.repeat(np.arange(len(o)), M)
+            first = np.cumsum(M) - M
+            j = np.arange(len(r)) - np.repeat(first, M)
+            ds = np.where(M > 0, L / np.maximum(M, 1), 0.0)
+            s = s0[r] + (j + 0.5) * ds[r]
+            return r, o[r] + s[:, None] * d[r], ds[r]
+        h = g.spacing
+        rays, cuts = [np.arange(len(o)), np.arange(len(o))], [s0, s1]
+        for ax in range(3):
+            u0 = (o[:, ax] + s0 * d[:, ax] - g.origin[ax]) / h
+            u1 = (o[:, ax] + s1 * d[:, ax] - g.origin[ax]) / h
+            a, b = np.minimum(u0, u1), np.maximum(u0, u1)
+            k0 = np.floor(a).astype(np.int64) + 1
+            cnt = np.maximum(np.ceil(b).astype(np.int64) - k0, 0)
+            cnt = np.where(np.abs(d[:, ax]) > 1e-300, cnt, 0)
+            r = np.repeat(np.arange(len(o)), cnt)
+            first = np.cumsum(cnt) - cnt
+            k = k0[r] + np.arange(len(r)) - np.repeat(first, cnt)
+            sk = (g.origin[ax] + k * h - o[r, ax]) / d[r, ax]
+            rays.append(r)
+            cuts.append(sk)
+        r = np.concatenate(rays)
+        sc = np.concatenate(cuts)
+        order = np.lexsort((sc, r))
+        r, sc = r[order], sc[order]
+        same = r[1:] == r[:-1]
+        a, b, rr = sc[:-1][same], sc[1:][same], r[:-1][same]
+        keep = b - a > 1e-12 * h
+        a, b, rr = a[keep], b[keep], rr[keep]
+        half, mid = 0.5 * (b - a), 0.5 * (a + b)
+        q = half / math.sqrt(3.0)
+        s = np.concatenate([mid - q, mid + q])
+        r2 = np.concatenate([rr, rr])
+        return r2, o[r2] + s[:, None] * d[r2], np.concatenate([half, half])
 
     def _cells(self, p):
         g = self.grid
@@ -190,7 +241,7 @@ class StraightRayModel:
         c, f = self._cells(p)
         nx, ny, _ = g.dims
         S = len(r)
-        idx = np.empty((S, 8), dtype=np.int64)
+        idx = np.empty((S, 8), dtype=np.int32)
         wv = np.empty((S, 8))
         gw = np.empty((S, 8, 3))
         h = g.spacing
@@ -325,6 +376,35 @@ class _Quantity:
         return -self.K * self.p / (self.R * x * x)
 
 
+class _LaplacianPreconditioner:
+    """y -> z = S y with S = (L / L_max)^(-1/2), L the grid's negative Laplacian on the free
+    voxels with the outer layer held (Dirichlet), applied exactly by the type-I sine transform.
+    Deflections measure the field's gradient, so the data term's Hessian behaves like L: its
+    condition number grows as the square of the points per axis and plain L-BFGS-B needs
+    ever more iterations on finer grids; in y it is about flat."""
+
+    def __init__(self, shape):
+        self.inner = tuple(s - 2 for s in shape)
+        lam = 0.0
+        for ax, n in enumerate(self.inner):
+            k = np.arange(1, n + 1)
+            e = 2 * (1 - np.cos(np.pi * k / (n + 1)))
+            sh = [1, 1, 1]
+            sh[ax] = n
+            lam = lam + e.reshape(sh)
+        self.f = np.sqrt(lam.max() / lam)
+
+    def apply(self, y):
+        from scipy.fft import dstn, idstn
+        u = dstn(y.reshape(self.inner), type=1, norm="ortho")
+        return idstn(u * self.f, type=1, norm="ortho").ravel()
+
+    def solve(self, z):
+        from scipy.fft import dstn, idstn
+        u = dstn(z.reshape(self.inner), type=1, norm="ortho")
+        return idstn(u / self.f, type=1, norm="ortho").ravel()
+
+
 def _regulariser(z, mask, h, ell, smooth, tv, eps):
     """smooth * (h / ell) * sum of squared neighbour differences (about the integral of
     |grad z|^2 over the box, over ell) + tv * (h / ell)^2 * sum of |forward differences| (about
@@ -364,8 +444,9 @@ def reconstruct(views, box, spacing, *, quantity="density", background=None,
                 K=AIR_GLADSTONE_DALE, pressure=101325.0, gas_constant=AIR_GAS_CONSTANT,
                 model="curved", smoothness=1e-3, total_variation=0.0, tv_epsilon=1e-3,
                 bounds=(None, None), iterations=100, schedule=None, initial=None,
-                optical_path_weight=1.0, interpolation="trilinear", step=None, samples=6.0,
-                wavelength=550.0, threads=0, progress=None):
+                optical_path_weight=1.0, interpolation="trilinear", step=None, samples=0.0,
+                preconditioner="laplacian", bound_penalty=1e3, wavelength=550.0, threads=0,
+                progress=None):
     """The field on the grid of `box` ((min xyz), (max xyz)) at `spacing` that best explains the
     views' exit directions (and optical paths), as a grin.Medium (docs/inverse.md).
 
@@ -382,8 +463,12 @@ def reconstruct(views, box, spacing, *, quantity="density", background=None,
     / scale (scale: the background for density and temperature, background - 1 for n),
     see _regulariser. bounds: (lower, upper) on the quantity, None for none (density > 0:
     (0, None)). iterations: L-BFGS-B iterations on the finest grid (a list: per level). schedule:
-    coarsening factors from coarse to fine, e.g. (4, 2, 1) (None: halve down to about 8 points
-    per axis, at most 3 levels). progress(info): called each iteration with a dict (level,
+    coarsening factors from coarse to fine, e.g. (4, 2, 1): each level starts from the last
+    one's field (None: (1,), the fine grid alone, which with the preconditioner converges
+    fastest; docs/inverse.md). preconditioner: "laplacian" (the optimiser works on y with
+    z = L^(-1/2) y, see _LaplacianPreconditioner; bounds then act as a penalty of weight
+    bound_penalty and the result is clipped to them) or None (L-BFGS-B on z itself, bounds
+    exact). progress(info): called each iteration with a dict (level,
     iteration, loss, grad_norm, seconds); an exception it raises stops the run.
     The returned Medium has .values [k, j, i], .origin, .spacing, .quantity, .history (one dict per
     iteration), .levels.
@@ -422,7 +507,7 @@ def reconstruct(views, box, spacing, *, quantity="density", background=None,
 
     fine = Grid.from_box(box, spacing)
     if schedule is None:
-        schedule = [f for f in (4, 2) if min(fine.dims) / f >= 8] + [1]
+        schedule = [1]
     schedule = [int(f) for f in schedule]
     if not schedule or schedule[-1] != 1 or any(f < 1 for f in schedule):
         raise ValueError(f"schedule must be coarsening factors ending with 1, got {schedule}")
@@ -490,35 +575,54 @@ def reconstruct(views, box, spacing, *, quantity="density", background=None,
                                           scene_box, wavelength, threads)
 
         last = {}
+        zlo = None if lo is None else (lo - background) / scale
+        zhi = None if hi is None else (hi - background) / scale
+        S = _LaplacianPreconditioner(grid.shape) if preconditioner == "laplacian" else None
+        bounded = zlo is not None or zhi is not None
 
-        def fun(zf, grid=grid, mask=mask, data_term=data_term, h=h, last=last):
+        def to_z(y, grid=grid, mask=mask, S=S):
             z = np.zeros(grid.shape)
-            z[mask] = zf
+            z[mask] = y if S is None else S.apply(y)
+            return z
+
+        def fun(y, grid=grid, mask=mask, data_term=data_term, h=h, last=last, S=S, to_z=to_z):
+            z = to_z(y)
             xv = background + scale * z
             f, gdn = data_term(xv)
             gz = gdn * qty.dn(xv) * scale
             rv, rg = _regulariser(z, mask, h, ell, smoothness, total_variation, tv_epsilon)
+            f = f + rv
             g = (gz + rg)[mask]
-            last["x"], last["f"], last["g"] = zf.copy(), f + rv, g
-            return f + rv, g
+            if S is not None and bounded:
+                # bounds as a penalty (a linear map of y cannot be boxed by L-BFGS-B)
+                zi = z[mask]
+                viol = np.zeros_like(zi)
+                if zlo is not None:
+                    viol += np.minimum(zi - zlo, 0.0)
+                if zhi is not None:
+                    viol += np.maximum(zi - zhi, 0.0)
+                f += bound_penalty * float(np.sum(viol * viol))
+                g = g + 2 * bound_penalty * viol
+            if S is not None:
+                g = S.apply(g)
+            last["x"], last["f"], last["g"] = y.copy(), f, g
+            return f, g
 
-        zlo = None if lo is None else (lo - background) / scale
-        zhi = None if hi is None else (hi - background) / scale
         nfree = int(mask.sum())
         it_count = [0]
 
-        def callback(zk, level=level, last=last, it_count=it_count):
+        def callback(yk, level=level, last=last, it_count=it_count, grid=grid, fun=fun, S=S):
             it_count[0] += 1
-            if last.get("x") is not None and np.array_equal(last["x"], zk):
+            if last.get("x") is not None and np.array_equal(last["x"], yk):
                 f, g = last["f"], last["g"]
             else:
-                f, g = fun(zk)
+                f, g = fun(yk)
             # the projected gradient (zero where a bound holds the value)
             pg = g.copy()
-            if zlo is not None:
-                pg[(zk <= zlo) & (g > 0)] = 0
-            if zhi is not None:
-                pg[(zk >= zhi) & (g < 0)] = 0
+            if S is None and zlo is not None:
+                pg[(yk <= zlo) & (g > 0)] = 0
+            if S is None and zhi is not None:
+                pg[(yk >= zhi) & (g < 0)] = 0
             info = {"level": level, "spacing": grid.spacing, "dims": grid.dims,
                     "iteration": it_count[0], "loss": float(f), "grad_norm": float(np.linalg.norm(pg)),
                     "seconds": time.perf_counter() - t_start}
@@ -526,19 +630,21 @@ def reconstruct(views, box, spacing, *, quantity="density", background=None,
             if progress is not None:
                 progress(dict(info))
 
-        f0, g0 = fun(z0[mask])
+        y0 = z0[mask] if S is None else S.solve(z0[mask])
+        f0, g0 = fun(y0)
         history.append({"level": level, "spacing": grid.spacing, "dims": grid.dims,
                         "iteration": 0, "loss": float(f0), "grad_norm": float(np.linalg.norm(g0)),
                         "seconds": time.perf_counter() - t_start})
         if progress is not None:
             progress(dict(history[-1]))
-        res = minimize(fun, z0[mask], jac=True, method="L-BFGS-B",
-                       bounds=[(zlo, zhi)] * nfree if (zlo is not None or zhi is not None) else None,
+        res = minimize(fun, y0, jac=True, method="L-BFGS-B",
+                       bounds=[(zlo, zhi)] * nfree if (S is None and bounded) else None,
                        callback=callback,
                        options={"maxiter": max(nit, 0), "maxcor": 20, "ftol": 1e-14, "gtol": 1e-12,
                                 "maxfun": 2 * max(nit, 1) + 20})
-        z = np.zeros(grid.shape)
-        z[mask] = res.x
+        z = to_z(res.x)
+        if bounded:
+            z[mask] = np.clip(z[mask], zlo, zhi)
         x = background + scale * z
         prev_grid = grid
         levels.append({"level": level, "spacing": grid.spacing, "dims": list(grid.dims),

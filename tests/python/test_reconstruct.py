@@ -79,13 +79,14 @@ def test_straight_model_matrix_is_the_adjoint_of_its_direct_evaluation():
 
 def test_straight_and_curved_rays_agree_in_a_weak_field():
     # The same grid (trilinear, the straight model's kernel): the exact curved rays of grin.trace
-    # and the straight-line integrals differ by the ray's own bending, of order A; at a density
-    # deficit of 0.01 kg/m^3 (dn ~ 2e-6) that is far below the quadratures' 0.4%.
+    # and the straight-line integrals (exact on each voxel piece) differ by the ray's own bending,
+    # of order A, and by the Sharma steps' error where grad n jumps at voxel faces (0.11% at a
+    # step of h/16, 0.018% at h/64): at a density deficit of 0.01 kg/m^3 (dn ~ 2e-6), 0.3%.
     h = 2 / 16
     g = Grid.from_box(BOX, h)
     rho = blob(g, 0.01)
     O, D = parallel_view(0.4, 15)
-    m = StraightRayModel(g, O, D, N0, samples=8)
+    m = StraightRayModel(g, O, D, N0)
     e = m.deflection(K * (rho - BG))
     med = grin.Medium.from_array(rho, origin=BOX[0], spacing=h, quantity="density",
                                  interpolation="trilinear", background=N0, tolerance=0)
@@ -98,7 +99,7 @@ def test_straight_and_curved_rays_agree_in_a_weak_field():
     c = np.stack([np.einsum("nx,nx->n", p.end_direction, m.e1),
                   np.einsum("nx,nx->n", p.end_direction, m.e2)], axis=1)
     assert np.max(np.abs(e)) > 1e-6
-    assert np.linalg.norm(c - e) < 0.01 * np.linalg.norm(e)
+    assert np.linalg.norm(c - e) < 0.003 * np.linalg.norm(e)
 
 
 def straight_views(grid, rho, n_views, m):
@@ -114,17 +115,18 @@ def straight_views(grid, rho, n_views, m):
 
 def test_reconstruct_straight_recovers_a_small_phantom():
     # 16^3 grid, 8 views of 24 x 24 rays made by the straight model itself: the field comes back
-    # within 4% (relative L2 of the deviation from the background).
+    # within 1.5% in 40 iterations (relative L2 of the deviation from the background; measured
+    # 0.5%).
     h = 2 / 16
     g = Grid.from_box(BOX, h)
     rho = blob(g, 0.3)
     seen = []
     med = grin.reconstruct(straight_views(g, rho, 8, 24), BOX, h, quantity="density",
-                           background=BG, model="straight", smoothness=1e-6, iterations=600,
+                           background=BG, model="straight", smoothness=1e-6, iterations=40,
                            bounds=(0, None), progress=seen.append)
     assert med.values.shape == g.shape and med.quantity == "density" and med.spacing == h
     err = np.linalg.norm(med.values - rho) / np.linalg.norm(rho - BG)
-    assert err < 0.04, err
+    assert err < 0.015, err
     assert seen and seen[-1]["loss"] < 1e-3 * seen[0]["loss"]
     assert [h_["level"] for h_ in med.history] == sorted(h_["level"] for h_ in med.history)
     # the result is a medium: rays can be traced through it
