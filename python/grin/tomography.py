@@ -640,7 +640,7 @@ def reconstruct(views, box, spacing, *, quantity="density", background=None,
         res = minimize(fun, y0, jac=True, method="L-BFGS-B",
                        bounds=[(zlo, zhi)] * nfree if (S is None and bounded) else None,
                        callback=callback,
-                       options={"maxiter": max(nit, 0), "maxcor": 20, "ftol": 1e-14, "gtol": 1e-12,
+                       options={"maxiter": max(nit, 0), "maxcor": 10, "ftol": 1e-14, "gtol": 1e-12,
                                 "maxfun": 2 * max(nit, 1) + 20})
         z = to_z(res.x)
         if bounded:
