@@ -17,6 +17,7 @@ add_library(grin_core
   grin/light/camera.cpp
   grin/light/photon_map.cpp
   grin/light/scene_lights.cpp
+  grin/adjoint.cpp
   grin/medium.cpp
   grin/media/dense.cpp
   grin/media/gas.cpp

@@ -23,6 +23,7 @@ add_executable(grin_tests
   test_photon_share.cpp
   test_shape_search.cpp
   test_ray_walk.cpp
+  test_adjoint.cpp
 )
 target_include_directories(grin_tests PRIVATE ${PROJECT_SOURCE_DIR}/bench)
 target_link_libraries(grin_tests PRIVATE grin_core Catch2::Catch2 nlohmann_json::nlohmann_json)

@@ -148,6 +148,9 @@ class Medium:
     def __init__(self, native):
         self._native = native
         self.bounds = None  #: (2, 3) the box of the block's points (from_array), or None
+        self.quantity = None  #: what from_array's values are ("n", "density", "temperature")
+        self._dn_dvalue = None  # dn / d value per point (from_array), for trace_gradient
+        self._shape = None
 
     @classmethod
     def from_array(cls, values, origin=(0.0, 0.0, 0.0), spacing=1.0, quantity="n", *,
@@ -202,6 +205,15 @@ class Medium:
         n = _np.ascontiguousarray(n, dtype=_np.float64)
         m = cls(_require_native().medium_from_index(
             n, origin, spacing, interpolation, background, float(tolerance), reference))
+        m.quantity = quantity
+        m._shape = a.shape
+        # dn / d value, the chain rule trace_gradient applies (the arithmetic of gas.h differentiated).
+        if quantity == "n":
+            m._dn_dvalue = 1.0
+        elif quantity == "density":
+            m._dn_dvalue = float(K)
+        else:
+            m._dn_dvalue = -float(K) * _np.asarray(pressure, dtype=_np.float64) / (float(gas_constant) * a * a)
         nz, ny, nx = a.shape
         m.bounds = _np.array([origin, [origin[0] + spacing * (nx - 1), origin[1] + spacing * (ny - 1),
                                        origin[2] + spacing * (nz - 1)]])
@@ -224,9 +236,10 @@ class Medium:
 class Scene:
     """A validated scene: medium, bounding box, seeds and trace settings."""
 
-    def __init__(self, native, text=None):
+    def __init__(self, native, text=None, media=None):
         self._native = native
         self._text = text
+        self._media = dict(media or {})  # the grin.Medium objects handed to from_json, by name
 
     @classmethod
     def load(cls, path, random_seed=None):
@@ -257,7 +270,7 @@ class Scene:
         bounds = None if default_bounds is None else [float(x) for x in _np.ravel(default_bounds)]
         return cls(_require_native().Scene.from_json(text, label, random_seed, given,
                                                      default_medium or "", bounds,
-                                                     bool(seeds_given)), text)
+                                                     bool(seeds_given)), text, media)
 
     def schlieren(self, threads=0):
         """Flow images of the scene's "schlieren" section (docs/flow-imaging.md) as numpy arrays.
@@ -321,6 +334,75 @@ def trace(scene, origins, directions, wavelengths=None, *, integrator=None, step
                           tolerance, max_steps, max_propagation, int(threads), progress,
                           bool(record))
     return Paths(arrays)
+
+
+class TraceGradient:
+    """What grin.trace_gradient returns: the rays' end states and d loss / d (the medium's values).
+
+    gradient: for a grid medium (grin.Medium.from_array) a float64 array of the values' shape
+    (nz, ny, nx), d loss / d value in the quantity the values were given in (n, density or
+    temperature); for an analytic medium a dict {parameter name: d loss / d parameter}
+    (the parabolic fiber: "n0", "g"). gradient_n: the same with respect to n (grids: before
+    the chain rule through Gladstone-Dale and the gas law). Per ray (N rows): end_points (N, 3),
+    end_directions (N, 3, unit), optical_paths (N,), arc_lengths (N,), valid (N, bool: the ray
+    has an end state and a gradient), reasons (N, TERMINATION_NAMES codes), steps (N,).
+    recomputed_steps: steps computed again from checkpoints (rays longer than the state store,
+    lib/grin/adjoint.h); seconds: the native call's time.
+    """
+
+    __slots__ = ("gradient", "gradient_n", "end_points", "end_directions", "optical_paths",
+                 "arc_lengths", "valid", "reasons", "steps", "recomputed_steps", "seconds")
+
+    def __init__(self, **kw):
+        for k in self.__slots__:
+            setattr(self, k, kw.get(k))
+
+    def __repr__(self):
+        return (f"<grin.TraceGradient {len(self.valid)} rays, {int(_np.count_nonzero(self.valid))} valid>")
+
+
+def trace_gradient(scene, origins, directions, *, d_end_point=None, d_end_direction=None,
+                   d_optical_path=None, medium="field", wavelengths=None, step=None, max_steps=None,
+                   max_propagation=None, threads=0):
+    """Traces rays as grin.trace does and differentiates a loss of their end states.
+
+    The loss is sum_i d_end_point[i] . end_point_i + d_end_direction[i] . end_direction_i +
+    d_optical_path[i] * optical_path_i, i.e. the d_* arguments are the gradient of any scalar
+    loss with respect to each ray's end point (N, 3), unit end direction (N, 3) and optical path
+    (N,) (None: zero). `medium` names the scene's medium to differentiate: an in-memory grid
+    (grin.Medium.from_array, handed to Scene.from_json as media={name: medium}) or an analytic
+    parabolic fiber (the scene's inline medium is named "ambient"). The discrete scheme is
+    differentiated (fixed Sharma steps, the kernel, the landing on the box): the gradient
+    equals finite differences of the returned end states (docs/inverse.md, "Gradients").
+    wavelengths: accepted as for grin.trace (these media do not disperse). step, max_steps,
+    max_propagation: None keeps the scene's. threads: 0 uses all cores; the result does not
+    depend on it, bit for bit. Returns a TraceGradient (one call gives both the forward results
+    and the gradient, as an optimiser needs).
+    """
+    native = _require_native()
+    if not isinstance(scene, Scene):
+        raise TypeError(f"scene must be a grin.Scene, got {type(scene).__name__}")
+    given = scene._media.get(medium)
+    n_rays = len(_np.asarray(origins).reshape(-1, 3)) if _np.size(origins) else 0
+    if wavelengths is not None:
+        w = _np.asarray(wavelengths, dtype=float)
+        if not (w.ndim == 0 or w.shape == (n_rays,)) or not _np.all(_np.isfinite(w)) or _np.any(w <= 0):
+            raise ValueError(f"wavelengths must be a number or ({n_rays},) finite numbers > 0 (nanometres)")
+    d = native.trace_gradient(scene._native, str(medium), None if given is None else given._native,
+                              origins, directions, d_end_point, d_end_direction, d_optical_path,
+                              step, max_steps, max_propagation, int(threads))
+    names = list(d["parameter_names"])
+    g = d["gradient"]
+    if names:
+        gradient_n = gradient = {k: float(v) for k, v in zip(names, g)}
+    else:
+        gradient_n = g.reshape(given._shape)
+        gradient = gradient_n * given._dn_dvalue
+    return TraceGradient(gradient=gradient, gradient_n=gradient_n, end_points=d["end_points"],
+                         end_directions=d["end_directions"], optical_paths=d["optical_paths"],
+                         arc_lengths=d["arc_lengths"], valid=d["valid"], reasons=d["reasons"],
+                         steps=d["steps"], recomputed_steps=int(d["recomputed_steps"]),
+                         seconds=float(d["seconds"]))
 
 
 class IndexGrid:

@@ -10,6 +10,7 @@
 #include <pybind11/stl.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <exception>
@@ -19,9 +20,11 @@
 #include <string>
 #include <vector>
 
+#include "grin/adjoint.h"
 #include "grin/error.h"
 #include "grin/flow/schlieren.h"
 #include "grin/light/photon_tracer.h"
+#include "grin/media/analytic.h"
 #include "grin/media/dense.h"
 #include "grin/media/gas.h"
 #include "grin/media/vdb.h"
@@ -294,9 +297,15 @@ py::array_t<double> image2(const std::vector<double>& v, int nx, int ny) {
 
 py::tuple vec3Tuple(const grin::Vec3& v) { return py::make_tuple(v.x, v.y, v.z); }
 
-/// A medium built in Python (grin.Medium.from_array), handed to scenes by name.
+/// A medium built in Python (grin.Medium.from_array), handed to scenes by name. It keeps the
+/// block of n it was made from (double), which grin.trace_gradient differentiates.
 struct PyMedium {
   grin::MediumPtr medium;
+  std::vector<double> n;            ///< n[(k * ny + j) * nx + i]
+  std::array<int, 3> dims{0, 0, 0}; ///< nx, ny, nz
+  grin::Vec3 origin;
+  double spacing = 1, background = 1;
+  grin::GridKernel kernel = grin::GridKernel::Tricubic;
 };
 using PyMediumPtr = std::shared_ptr<PyMedium>;
 
@@ -320,6 +329,12 @@ PyMediumPtr mediumFromIndex(const py::array_t<double, py::array::c_style | py::a
   auto grid = grin::indexGridFromDense(v, dims, {origin[0], origin[1], origin[2]}, spacing, o, "values");
   auto out = std::make_shared<PyMedium>();
   out->medium = std::make_shared<grin::VdbMedium>(grid, interp, "values");
+  out->background = std::isnan(o.background) ? v[0] : o.background;
+  out->n = std::move(v);
+  out->dims = dims;
+  out->origin = {origin[0], origin[1], origin[2]};
+  out->spacing = spacing;
+  out->kernel = interp == grin::VdbInterpolation::Trilinear ? grin::GridKernel::Trilinear : grin::GridKernel::Tricubic;
   return out;
 }
 
@@ -512,6 +527,137 @@ py::dict render(const ScenePtr& scene, std::int64_t photons, std::optional<std::
   return out;
 }
 
+/// Rows of an optional (N, 3) or (N,) array of loss weights (None: zeros).
+std::vector<double> weightRows(const py::object& obj, py::ssize_t N, int cols, const char* name) {
+  std::vector<double> out(std::size_t(N) * cols, 0.0);
+  if (obj.is_none()) return out;
+  Array a;
+  try {
+    a = Array::ensure(obj);
+  } catch (const py::error_already_set&) {
+    a = Array();
+  }
+  const bool ok = a && (cols == 1 ? (a.ndim() == 1 && a.shape(0) == N)
+                                  : (a.ndim() == 2 && a.shape(0) == N && a.shape(1) == cols));
+  if (!ok)
+    throw py::value_error(std::string(name) + " must have shape (" + std::to_string(N) +
+                          (cols == 1 ? ",)" : ", " + std::to_string(cols) + ")"));
+  std::copy(a.data(), a.data() + a.size(), out.begin());
+  for (double v : out)
+    if (!std::isfinite(v)) throw py::value_error(std::string(name) + ": must be finite numbers");
+  return out;
+}
+
+/// grin::traceGradient over the scene's medium `name` (an in-memory grid, given as `given`, or an
+/// analytic parabolic fiber), with the scene's box and trace settings.
+py::dict traceGradientPy(const ScenePtr& scene, const std::string& name, const py::object& given,
+                         const py::object& originsObj, const py::object& directionsObj,
+                         const py::object& dEndPoint, const py::object& dEndDirection,
+                         const py::object& dOpticalPath, std::optional<double> step,
+                         std::optional<std::int64_t> maxSteps, std::optional<double> maxPropagation,
+                         int threads) {
+  if (!scene) throw py::value_error("scene must be a grin scene");
+  if (threads < 0) throw py::value_error("threads: must be >= 0 (0: all cores)");
+  const Array origins = points3(originsObj, "origins");
+  const Array directions = points3(directionsObj, "directions");
+  const py::ssize_t N = origins.shape(0);
+  if (directions.shape(0) != N)
+    throw py::value_error("directions must have as many rows as origins (" + std::to_string(N) +
+                          "), got " + std::to_string(directions.shape(0)));
+  int index = -1;
+  for (std::size_t i = 0; i < scene->mediumNames.size(); ++i)
+    if (scene->mediumNames[i] == name) index = int(i);
+  if (index < 0) {
+    std::string names;
+    for (const auto& m : scene->mediumNames) names += (names.empty() ? "\"" : ", \"") + m + "\"";
+    throw py::value_error("medium: the scene has no medium named \"" + name + "\" (it has " + names + ")");
+  }
+  if (scene->geometry)
+    throw py::value_error("trace_gradient: the scene has surfaces (\"objects\"); gradients are taken "
+                          "through scenes of one medium filling the box");
+  if (index != scene->ambient)
+    throw py::value_error("medium: \"" + name + "\" is not the scene's ambient medium");
+  grin::TraceSettings ts = overrideSettings(scene->settings, std::nullopt, step, std::nullopt, maxSteps,
+                                            maxPropagation);
+  if (ts.integrator != grin::IntegratorType::Sharma)
+    throw py::value_error(std::string("trace_gradient: the scene's integrator is \"") +
+                          grin::integratorName(ts.integrator) +
+                          "\"; gradients are taken through fixed Sharma steps (\"integrator\": \"sharma\")");
+  std::unique_ptr<grin::DiffMedium> diff;
+  const grin::Medium* med = scene->media[std::size_t(index)].get();
+  if (auto* p = dynamic_cast<const grin::ParabolicMedium*>(med)) {
+    diff = std::make_unique<grin::DiffParabolic>(p->n0(), p->g(), p->origin(), p->axis());
+  } else {
+    PyMediumPtr pm;
+    if (!given.is_none()) pm = py::cast<PyMediumPtr>(given);
+    if (!pm || pm->medium.get() != med || pm->n.empty())
+      throw py::value_error("medium: \"" + name + "\" (" + med->kind() +
+                            ") has no gradient: in-memory grids (grin.Medium.from_array, handed to the "
+                            "scene as media=) and the parabolic fiber are differentiated");
+    diff = std::make_unique<grin::DiffGrid>(pm->n, pm->dims[0], pm->dims[1], pm->dims[2], pm->origin,
+                                            pm->spacing, pm->background, pm->kernel);
+  }
+  grin::GradientSettings gs;
+  gs.step = ts.step;
+  gs.maxSteps = ts.maxSteps;
+  gs.maxPropagation = ts.maxPropagation;
+  gs.box = scene->bounds;
+  gs.threads = threads;
+  std::vector<grin::GradientRay> rays(static_cast<std::size_t>(N));
+  for (py::ssize_t i = 0; i < N; ++i) {
+    rays[i].origin = {origins.data()[3 * i], origins.data()[3 * i + 1], origins.data()[3 * i + 2]};
+    rays[i].direction = {directions.data()[3 * i], directions.data()[3 * i + 1], directions.data()[3 * i + 2]};
+  }
+  std::vector<grin::RayLossWeights> weights;
+  const bool any = !dEndPoint.is_none() || !dEndDirection.is_none() || !dOpticalPath.is_none();
+  if (any) {
+    const auto p = weightRows(dEndPoint, N, 3, "d_end_point");
+    const auto d = weightRows(dEndDirection, N, 3, "d_end_direction");
+    const auto l = weightRows(dOpticalPath, N, 1, "d_optical_path");
+    weights.resize(std::size_t(N));
+    for (py::ssize_t i = 0; i < N; ++i) {
+      weights[i].endPoint = {p[3 * i], p[3 * i + 1], p[3 * i + 2]};
+      weights[i].endDirection = {d[3 * i], d[3 * i + 1], d[3 * i + 2]};
+      weights[i].opticalPath = l[i];
+    }
+  }
+  grin::GradientResult r;
+  {
+    py::gil_scoped_release nogil;
+    r = grin::traceGradient(*diff, gs, rays, weights);
+  }
+  std::vector<grin::Vec3> ep(rays.size()), ed(rays.size());
+  auto L = vector1<double>(N), S = vector1<double>(N);
+  auto valid = vector1<bool>(N);
+  auto reasons = vector1<std::int32_t>(N);
+  auto steps = vector1<std::int64_t>(N);
+  for (py::ssize_t i = 0; i < N; ++i) {
+    const grin::GradientRayEnd& e = r.ends[std::size_t(i)];
+    ep[i] = e.r;
+    ed[i] = e.direction;
+    L.mutable_data()[i] = e.L;
+    S.mutable_data()[i] = e.s;
+    valid.mutable_data()[i] = e.valid;
+    reasons.mutable_data()[i] = e.reason;
+    steps.mutable_data()[i] = e.steps;
+  }
+  auto g = vector1<double>(py::ssize_t(r.gradient.size()));
+  std::copy(r.gradient.begin(), r.gradient.end(), g.mutable_data());
+  py::dict d;
+  d["end_points"] = vec3Array(ep);
+  d["end_directions"] = vec3Array(ed);
+  d["optical_paths"] = L;
+  d["arc_lengths"] = S;
+  d["valid"] = valid;
+  d["reasons"] = reasons;
+  d["steps"] = steps;
+  d["gradient"] = g;
+  d["parameter_names"] = diff->parameterNames();
+  d["recomputed_steps"] = r.recomputedSteps;
+  d["seconds"] = r.seconds;
+  return d;
+}
+
 }  // namespace
 
 PYBIND11_MODULE(_native, m) {
@@ -648,6 +794,14 @@ PYBIND11_MODULE(_native, m) {
         py::arg("max_steps") = py::none(), py::arg("max_propagation") = py::none(),
         py::arg("threads") = 0, py::arg("progress") = py::none(), py::arg("record") = true,
         "Traces rays through the scene's medium and box; returns a dict of flat numpy arrays.");
+
+  m.def("trace_gradient", &traceGradientPy, py::arg("scene"), py::arg("medium"), py::arg("given"),
+        py::arg("origins"), py::arg("directions"), py::arg("d_end_point") = py::none(),
+        py::arg("d_end_direction") = py::none(), py::arg("d_optical_path") = py::none(),
+        py::arg("step") = py::none(), py::arg("max_steps") = py::none(),
+        py::arg("max_propagation") = py::none(), py::arg("threads") = 0,
+        "End states of the rays and d loss / d (values of the medium), the discrete adjoint of the "
+        "trace (lib/grin/adjoint.h).");
 
   m.def("render", &render, py::arg("scene"), py::arg("photons") = 100000,
         py::arg("seed") = py::none(), py::arg("threads") = 0, py::arg("progress") = py::none(),

@@ -1,0 +1,578 @@
+#include "grin/adjoint.h"
+
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <stdexcept>
+
+#include "grin/error.h"
+#include "grin/integrators.h"
+
+namespace grin {
+
+void GradientSink::mergeInto(std::vector<double>& total) {
+  for (std::size_t i : mTouched) {
+    total[i] += mValue[i];
+    mValue[i] = 0;
+    mMark[i] = 0;
+  }
+  mTouched.clear();
+}
+
+// ---------------------------------------------------------------------------------------------
+// The grid: n = sum w_ijk v_ijk over the kernel's stencil (2^3 trilinear, 4^3 Catmull-Rom), the
+// weights products of one-dimensional ones. grad n and the Hessian of n are the same sums with
+// the weights' derivatives, so n, D and their derivatives all come from one kernel.
+
+namespace {
+
+/// One axis of the kernel at fraction f of the cell: weights, first and second derivatives
+/// (per index unit) of the M stencil points starting at offset `first` from the cell.
+struct AxisWeights {
+  double w[4], d[4], dd[4];
+};
+
+inline void axisWeights(GridKernel k, double f, AxisWeights& a) {
+  if (k == GridKernel::Trilinear) {
+    a.w[0] = 1 - f; a.w[1] = f;
+    a.d[0] = -1; a.d[1] = 1;
+    a.dd[0] = 0; a.dd[1] = 0;
+    return;
+  }
+  // Catmull-Rom over the points -1, 0, 1, 2 of the cell (the weights of vdb.cpp's catmullRom).
+  const double f2 = f * f, f3 = f2 * f;
+  a.w[0] = 0.5 * (-f3 + 2 * f2 - f);
+  a.w[1] = 0.5 * (3 * f3 - 5 * f2 + 2);
+  a.w[2] = 0.5 * (-3 * f3 + 4 * f2 + f);
+  a.w[3] = 0.5 * (f3 - f2);
+  a.d[0] = 0.5 * (-3 * f2 + 4 * f - 1);
+  a.d[1] = 0.5 * (9 * f2 - 10 * f);
+  a.d[2] = 0.5 * (-9 * f2 + 8 * f + 1);
+  a.d[3] = 0.5 * (3 * f2 - 2 * f);
+  a.dd[0] = 0.5 * (-6 * f + 4);
+  a.dd[1] = 0.5 * (18 * f - 10);
+  a.dd[2] = 0.5 * (-18 * f + 8);
+  a.dd[3] = 0.5 * (6 * f - 2);
+}
+
+}  // namespace
+
+DiffGrid::DiffGrid(std::vector<double> values, int nx, int ny, int nz, const Vec3& origin, double spacing,
+                   double background, GridKernel kernel)
+    : mV(std::move(values)), mN{nx, ny, nz}, mOrigin(origin), mH(spacing), mInvH(1.0 / spacing),
+      mBg(background), mKernel(kernel) {
+  if (nx < 1 || ny < 1 || nz < 1) throw Error("gradient grid: at least one point on every axis");
+  if (mV.size() != std::size_t(nx) * ny * nz) throw Error("gradient grid: values do not match the dimensions");
+  if (!(spacing > 0) || !std::isfinite(spacing)) throw Error("gradient grid: spacing must be a number > 0");
+}
+
+bool DiffGrid::eval(const Vec3& r, IndexSample& out) const {
+  const Vec3 p = (r - mOrigin) * mInvH;
+  if (!isFinite(p)) return false;
+  const int M = mKernel == GridKernel::Trilinear ? 2 : 4, first = mKernel == GridKernel::Trilinear ? 0 : -1;
+  const double fx = std::floor(p.x), fy = std::floor(p.y), fz = std::floor(p.z);
+  const int cx = int(fx) + first, cy = int(fy) + first, cz = int(fz) + first;
+  AxisWeights ax, ay, az;
+  axisWeights(mKernel, p.x - fx, ax);
+  axisWeights(mKernel, p.y - fy, ay);
+  axisWeights(mKernel, p.z - fz, az);
+  double n = 0, gx = 0, gy = 0, gz = 0;
+  for (int i = 0; i < M; ++i) {
+    double a = 0, ay_ = 0, az_ = 0;
+    for (int j = 0; j < M; ++j) {
+      double b = 0, bz = 0;
+      for (int k = 0; k < M; ++k) {
+        const double v = at(cx + i, cy + j, cz + k);
+        b += az.w[k] * v;
+        bz += az.d[k] * v;
+      }
+      a += ay.w[j] * b;
+      ay_ += ay.d[j] * b;
+      az_ += ay.w[j] * bz;
+    }
+    n += ax.w[i] * a;
+    gx += ax.d[i] * a;
+    gy += ax.w[i] * ay_;
+    gz += ax.w[i] * az_;
+  }
+  out.n = n;
+  out.D = Vec3(gx, gy, gz) * (mInvH * n);
+  return n > 0;
+}
+
+Vec3 DiffGrid::reverse(const Vec3& r, double aN, const Vec3& aD, GradientSink* sink) const {
+  // D = n g (g = grad n): d loss/d n = aN + aD.g, d loss/d g = n aD. Per stencil value v:
+  // dn/dv = W, dg/dv = grad W / h; and d loss/d r = (aN + aD.g) g + n H aD, H the Hessian of n.
+  const Vec3 p = (r - mOrigin) * mInvH;
+  const int M = mKernel == GridKernel::Trilinear ? 2 : 4, first = mKernel == GridKernel::Trilinear ? 0 : -1;
+  const double fx = std::floor(p.x), fy = std::floor(p.y), fz = std::floor(p.z);
+  const int cx = int(fx) + first, cy = int(fy) + first, cz = int(fz) + first;
+  AxisWeights ax, ay, az;
+  axisWeights(mKernel, p.x - fx, ax);
+  axisWeights(mKernel, p.y - fy, ay);
+  axisWeights(mKernel, p.z - fz, az);
+  // n and g first (the adjoint of n needs g).
+  double n = 0;
+  Vec3 g;
+  double H[6] = {0, 0, 0, 0, 0, 0};  // xx yy zz xy xz yz, per index unit squared
+  for (int i = 0; i < M; ++i)
+    for (int j = 0; j < M; ++j)
+      for (int k = 0; k < M; ++k) {
+        const double v = at(cx + i, cy + j, cz + k);
+        n += ax.w[i] * ay.w[j] * az.w[k] * v;
+        g.x += ax.d[i] * ay.w[j] * az.w[k] * v;
+        g.y += ax.w[i] * ay.d[j] * az.w[k] * v;
+        g.z += ax.w[i] * ay.w[j] * az.d[k] * v;
+        H[0] += ax.dd[i] * ay.w[j] * az.w[k] * v;
+        H[1] += ax.w[i] * ay.dd[j] * az.w[k] * v;
+        H[2] += ax.w[i] * ay.w[j] * az.dd[k] * v;
+        H[3] += ax.d[i] * ay.d[j] * az.w[k] * v;
+        H[4] += ax.d[i] * ay.w[j] * az.d[k] * v;
+        H[5] += ax.w[i] * ay.d[j] * az.d[k] * v;
+      }
+  g *= mInvH;
+  const double ih2 = mInvH * mInvH;
+  const double an = aN + dot(aD, g);  // total d loss / d n
+  const Vec3 Ha(H[0] * aD.x + H[3] * aD.y + H[4] * aD.z, H[3] * aD.x + H[1] * aD.y + H[5] * aD.z,
+                H[4] * aD.x + H[5] * aD.y + H[2] * aD.z);
+  const Vec3 ar = g * an + Ha * (n * ih2);
+  if (sink) {
+    const Vec3 ag = aD * (n * mInvH);  // d loss / d (index-unit gradient)
+    for (int i = 0; i < M; ++i) {
+      const int ii = cx + i;
+      if (ii < 0 || ii >= mN[0]) continue;
+      for (int j = 0; j < M; ++j) {
+        const int jj = cy + j;
+        if (jj < 0 || jj >= mN[1]) continue;
+        for (int k = 0; k < M; ++k) {
+          const int kk = cz + k;
+          if (kk < 0 || kk >= mN[2]) continue;
+          const double c = an * ax.w[i] * ay.w[j] * az.w[k] + ag.x * ax.d[i] * ay.w[j] * az.w[k] +
+                           ag.y * ax.w[i] * ay.d[j] * az.w[k] + ag.z * ax.w[i] * ay.w[j] * az.d[k];
+          sink->add((std::size_t(kk) * mN[1] + jj) * mN[0] + ii, c);
+        }
+      }
+    }
+  }
+  return ar;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+DiffParabolic::DiffParabolic(double n0, double g, const Vec3& origin, const Vec3& axis)
+    : mN0(n0), mG(g), mO(origin), mA(normalize(axis)) {}
+
+Vec3 DiffParabolic::rho(const Vec3& r) const {
+  const Vec3 d = r - mO;
+  return d - mA * dot(d, mA);
+}
+
+bool DiffParabolic::eval(const Vec3& r, IndexSample& out) const {
+  const Vec3 q = rho(r);
+  const double K = mN0 * mN0 * mG * mG;
+  const double n2 = mN0 * mN0 - K * norm2(q);
+  if (!(n2 > 0)) return false;
+  out.n = std::sqrt(n2);
+  out.D = q * (-K);
+  return true;
+}
+
+Vec3 DiffParabolic::reverse(const Vec3& r, double aN, const Vec3& aD, GradientSink* sink) const {
+  // n^2 = n0^2 - K rho^2, K = n0^2 g^2, D = -K rho, rho = P (r - o) with P = I - A A^T.
+  const Vec3 q = rho(r);
+  const double K = mN0 * mN0 * mG * mG, q2 = norm2(q);
+  const double n = std::sqrt(mN0 * mN0 - K * q2);
+  const Vec3 Pa = aD - mA * dot(aD, mA);
+  const Vec3 ar = q * (-K * aN / n) - Pa * K;
+  if (sink) {
+    const double dn_dn0 = mN0 * (1 - mG * mG * q2) / n, dn_dg = -mN0 * mN0 * mG * q2 / n;
+    const double qa = dot(q, aD);
+    sink->add(0, aN * dn_dn0 - 2 * mN0 * mG * mG * qa);
+    sink->add(1, aN * dn_dg - 2 * mN0 * mN0 * mG * qa);
+  }
+  return ar;
+}
+
+// ---------------------------------------------------------------------------------------------
+// The walk of one ray and its reverse sweep.
+
+namespace {
+
+/// d loss / d (r, T, L, s) of a state.
+struct StateAdjoint {
+  Vec3 r, T;
+  double L = 0, s = 0;
+  StateAdjoint operator+(const StateAdjoint& o) const { return {r + o.r, T + o.T, L + o.L, s + o.s}; }
+  StateAdjoint operator*(double c) const { return {r * c, T * c, L * c, s * c}; }
+};
+
+struct Saved {
+  RayState st;
+  IndexSample S;
+};
+
+class RayWalker {
+ public:
+  RayWalker(const DiffMedium& m, const GradientSettings& cfg, std::size_t budget)
+      : m_(m), cfg_(cfg), budget_(std::max<std::size_t>(budget, 2)), levels_(8) {}
+
+  std::int64_t recomputed = 0;
+
+  StepResult step(const RayState& s0, const IndexSample& S0, double h) const {
+    StepResult out;
+    auto f = [this](const Vec3& r, IndexSample& S) { return m_.eval(r, S); };
+    stepSharmaInto(f, s0, S0, h, out);
+    if (out.valid && !(isFinite(out.end.r) && isFinite(out.end.T))) out.valid = false;
+    return out;
+  }
+
+  /// The reverse of one Sharma step from (s0, S0) over h: the adjoint `a` of its end state gives
+  /// the adjoint of its start state (returned), of its start sample (aN0, aD0, left to the
+  /// caller, as that sample is the previous step's end) and of h (added to aH). Parameter
+  /// contributions of the two inner stages go to `sink` (null: none, a dry run).
+  StateAdjoint reverseStep(const RayState& s0, const IndexSample& S0, double h, const StateAdjoint& a,
+                           double& aN0, Vec3& aD0, double& aH, GradientSink* sink) const {
+    const Vec3 A = S0.D * h;
+    const Vec3 p2 = s0.r + s0.T * (0.5 * h) + A * (0.125 * h);
+    IndexSample S2, S3;
+    m_.eval(p2, S2);
+    const Vec3 B = S2.D * h;
+    const Vec3 p3 = s0.r + s0.T * h + B * (0.5 * h);
+    m_.eval(p3, S3);
+    StateAdjoint o;
+    o.L = a.L;
+    o.s = a.s;
+    // r' = r + (T + (A + 2B)/6) h; T' = T + (A + 4B + C)/6;
+    // L' = L + h/6 (n0^2 + 4 n2^2 + n3^2); s' = s + h/6 (n0 + 4 n2 + n3).
+    o.r = a.r;
+    o.T = a.T + a.r * h;
+    Vec3 aA = a.r * (h / 6.0) + a.T * (1.0 / 6.0);
+    Vec3 aB = a.r * (h / 3.0) + a.T * (4.0 / 6.0);
+    const Vec3 aC = a.T * (1.0 / 6.0);
+    const double w = h / 6.0;
+    aN0 = a.L * w * 2 * S0.n + a.s * w;
+    const double aN2 = a.L * w * 8 * S2.n + a.s * w * 4;
+    const double aN3 = a.L * w * 2 * S3.n + a.s * w;
+    aH += dot(a.r, s0.T + (A + 2.0 * B) * (1.0 / 6.0)) +
+          a.L * (S0.n * S0.n + 4.0 * S2.n * S2.n + S3.n * S3.n) / 6.0 + a.s * (S0.n + 4.0 * S2.n + S3.n) / 6.0;
+    // C = D3 h
+    aH += dot(aC, S3.D);
+    const Vec3 ap3 = m_.reverse(p3, aN3, aC * h, sink);
+    // p3 = r + T h + B h / 2
+    o.r += ap3;
+    o.T += ap3 * h;
+    aB += ap3 * (0.5 * h);
+    aH += dot(ap3, s0.T + B * 0.5);
+    // B = D2 h
+    aH += dot(aB, S2.D);
+    const Vec3 ap2 = m_.reverse(p2, aN2, aB * h, sink);
+    // p2 = r + T h / 2 + A h / 8
+    o.r += ap2;
+    o.T += ap2 * (0.5 * h);
+    aA += ap2 * (0.125 * h);
+    aH += dot(ap2, s0.T * 0.5 + A * 0.125);
+    // A = D0 h
+    aH += dot(aA, S0.D);
+    aD0 = aA * h;
+    return o;
+  }
+
+  /// The level of the first boundary the step over h crosses, or a negative value.
+  double level(const StepResult& r, int& which) const {
+    double g = -INFINITY;
+    which = -1;
+    for (int a = 0; a < 3; ++a) {
+      const double lo = cfg_.box.lo[a] - r.end.r[a], hi = r.end.r[a] - cfg_.box.hi[a];
+      if (lo > g) { g = lo; which = 2 * a; }
+      if (hi > g) { g = hi; which = 2 * a + 1; }
+    }
+    if (std::isfinite(cfg_.maxPropagation) && r.end.s - cfg_.maxPropagation > g) {
+      g = r.end.s - cfg_.maxPropagation;
+      which = 6;
+    }
+    return g;
+  }
+
+  static double levelOf(const StepResult& r, int which, const GradientSettings& c) {
+    if (which == 6) return r.end.s - c.maxPropagation;
+    const int a = which / 2;
+    return (which & 1) ? r.end.r[a] - c.box.hi[a] : c.box.lo[a] - r.end.r[a];
+  }
+
+  /// dt in (0, h] where boundary `which` is met, to the last bits (Illinois on the step).
+  double land(const RayState& s0, const IndexSample& S0, double h, int which, StepResult& out) const {
+    double a = 0, b = h;
+    StepResult rb = step(s0, S0, h);
+    double ga = levelOf(StepResult{s0, S0}, which, cfg_), gb = levelOf(rb, which, cfg_);
+    if (!(ga < 0)) {
+      out = StepResult{};
+      out.end = s0;
+      out.endSample = S0;
+      return 0;
+    }
+    out = rb;
+    int side = 0;
+    for (int it = 0; it < 200; ++it) {
+      double m = b - gb * (b - a) / (gb - ga);
+      if (!(m > a && m < b)) m = 0.5 * (a + b);
+      const StepResult rm = step(s0, S0, m);
+      const double gm = rm.valid ? levelOf(rm, which, cfg_) : INFINITY;
+      if (gm == 0) { out = rm; return m; }
+      if (gm > 0) {
+        b = m; gb = gm; out = rm;
+        if (side == 1) ga *= 0.5;
+        side = 1;
+      } else {
+        a = m; ga = gm;
+        if (side == -1) gb *= 0.5;
+        side = -1;
+      }
+      if (!(b - a > 4e-16 * b)) break;
+    }
+    return b;
+  }
+
+  /// The ray from its seed; with `keep`, the states for the reverse sweep.
+  GradientRayEnd forward(const GradientRay& ray, bool keep) {
+    GradientRayEnd e;
+    store_.clear();
+    stride_ = 1;
+    landed_ = false;
+    steps_ = 0;
+    const double dlen = norm(ray.direction);
+    e.r = ray.origin;
+    e.direction = dlen > 0 ? ray.direction / dlen : Vec3();
+    if (!isFinite(ray.origin) || !cfg_.box.contains(ray.origin) || !(dlen > 0) || !std::isfinite(dlen)) {
+      e.reason = 2;
+      return e;
+    }
+    dir_ = ray.direction / dlen;
+    RayState st;
+    IndexSample S;
+    st.r = ray.origin;
+    if (!m_.eval(st.r, S)) { e.reason = 3; return e; }
+    st.T = ray.direction * (S.n / dlen);
+    n0_ = S.n;
+    h_ = cfg_.step / S.n;
+    storeSeed_ = {st, S};
+    std::int64_t k = 0;
+    int reason = 5;
+    for (;; ++k) {
+      if (k >= cfg_.maxSteps) break;
+      StepResult res = step(st, S, h_);
+      if (!res.valid) { e.reason = 3; e.steps = k; return e; }
+      int which;
+      if (level(res, which) > 0) {
+        // The earliest boundary the step crosses: each crossed one landed, the smallest dt kept.
+        double best = INFINITY;
+        StepResult bestRes;
+        int bestWhich = -1;
+        for (int w = 0; w < 7; ++w) {
+          if (w == 6 && !std::isfinite(cfg_.maxPropagation)) continue;
+          if (!(levelOf(res, w, cfg_) > 0)) continue;
+          StepResult rw;
+          const double dt = land(st, S, h_, w, rw);
+          if (dt < best) { best = dt; bestRes = rw; bestWhich = w; }
+        }
+        last_ = {st, S};
+        landDt_ = best;
+        landWhich_ = bestWhich;
+        landed_ = true;
+        st = bestRes.end;
+        reason = bestWhich == 6 ? 4 : 1;
+        ++k;
+        break;
+      }
+      if (keep) save(k, st, S);
+      st = res.end;
+      S = res.endSample;
+    }
+    steps_ = landed_ ? k - 1 : k;  // regular (full h) steps
+    if (!landed_) last_ = {st, S};
+    e.r = st.r;
+    const double tn = norm(st.T);
+    e.direction = tn > 0 ? st.T / tn : Vec3();
+    e.L = st.L;
+    e.s = st.s;
+    e.steps = k;
+    e.reason = reason;
+    e.valid = true;
+    endT_ = st.T;
+    return e;
+  }
+
+  /// The reverse sweep after forward(ray, true): adds d loss / d parameters into sink.
+  void reverse(const RayLossWeights& wgt, GradientSink& sink) {
+    StateAdjoint a;
+    a.r = wgt.endPoint;
+    const double tn = norm(endT_);
+    const Vec3 u = endT_ / tn;
+    a.T = (wgt.endDirection - u * dot(u, wgt.endDirection)) / tn;
+    a.L = wgt.opticalPath;
+    double aH = 0;
+    double aN0 = 0;
+    Vec3 aD0;
+    bool haveStep0 = false;
+    if (landed_) {
+      // The landing dt solves level(step(x, dt)) = 0: with G the level's gradient in the end state,
+      // d loss / d x = (a + lambda G) d step / d x, lambda = -(a . step_dt) / (G . step_dt).
+      StateAdjoint G;
+      if (landWhich_ == 6) G.s = 1;
+      else G.r[landWhich_ / 2] = (landWhich_ & 1) ? 1.0 : -1.0;
+      if (landDt_ > 0) {
+        double n_, h1 = 0, h2 = 0;
+        Vec3 d_;
+        reverseStep(last_.st, last_.S, landDt_, a, n_, d_, h1, nullptr);
+        reverseStep(last_.st, last_.S, landDt_, G, n_, d_, h2, nullptr);
+        const double lambda = h2 != 0 ? -h1 / h2 : 0.0;
+        double hDead = 0;
+        a = reverseStep(last_.st, last_.S, landDt_, a + G * lambda, aN0, aD0, hDead, &sink);
+        haveStep0 = true;  // (aN0, aD0) belong to last_.st
+      }
+      // A zero-length landing (the seed on the boundary, heading out) leaves a as it is.
+    }
+    // The regular steps, last first, in segments between the forward pass's checkpoints.
+    const std::int64_t K = steps_;
+    if (haveStep0 && K > 0) {
+      a.r += m_.reverse(last_.st.r, aN0, aD0, &sink);
+      haveStep0 = false;
+    }
+    if (K > 0) {
+      const std::int64_t stride = stride_;
+      for (std::int64_t c = std::int64_t(store_.size()) - 1; c >= 0; --c) {
+        const std::int64_t k0 = c * stride, len = std::min(stride, K - k0);
+        if (len <= 0) continue;
+        reverseRange(0, store_[std::size_t(c)], len, k0 == 0, a, aH, aN0, aD0, sink);
+      }
+      haveStep0 = true;
+    }
+    // The seed: T0 = n0 u0 and h = step / n0 depend on n at the seed, as does step 0's sample.
+    if (!haveStep0) { aN0 = 0; aD0 = Vec3(); }
+    aN0 += dot(a.T, dir_) - aH * cfg_.step / (n0_ * n0_);
+    m_.reverse(storeSeed_.st.r, aN0, aD0, &sink);
+  }
+
+ private:
+  void save(std::int64_t k, const RayState& st, const IndexSample& S) {
+    if (k % stride_ != 0) return;
+    store_.push_back({st, S});
+    if (store_.size() >= budget_) {
+      std::size_t j = 0;
+      for (std::size_t i = 0; i < store_.size(); i += 2) store_[j++] = store_[i];
+      store_.resize(j);
+      stride_ *= 2;
+    }
+  }
+
+  /// Reverses the `len` regular steps from `start` (recomputing them; recursively in segments
+  /// when they are more than the store holds). The adjoint of the start sample of the first step
+  /// of the range is applied unless `first` (the seed: the caller combines it).
+  void reverseRange(std::size_t level, const Saved& start, std::int64_t len, bool first, StateAdjoint& a,
+                    double& aH, double& aN0, Vec3& aD0, GradientSink& sink) {
+    if (levels_.size() <= level) levels_.resize(level + 1);
+    std::vector<Saved>& buf = levels_[level];
+    const std::int64_t cap = std::int64_t(budget_);
+    const std::int64_t sub = len <= cap ? 1 : (len + cap - 1) / cap;
+    buf.clear();
+    Saved cur = start;
+    for (std::int64_t i = 0; i < len; ++i) {
+      if (i % sub == 0) buf.push_back(cur);
+      if (i + 1 < len) {
+        const StepResult r = step(cur.st, cur.S, h_);
+        ++recomputed;
+        cur = {r.end, r.endSample};
+      }
+    }
+    if (sub == 1) {
+      for (std::int64_t i = len - 1; i >= 0; --i) {
+        const Saved& s = buf[std::size_t(i)];
+        a = reverseStep(s.st, s.S, h_, a, aN0, aD0, aH, &sink);
+        if (i > 0 || !first) a.r += m_.reverse(s.st.r, aN0, aD0, &sink);
+      }
+      return;
+    }
+    // Each segment's start is copied out: the deeper level reuses no buffer of this one, but
+    // the copy keeps the reference valid should this level's buffer move.
+    for (std::int64_t c = std::int64_t(buf.size()) - 1; c >= 0; --c) {
+      const Saved s = levels_[level][std::size_t(c)];
+      const std::int64_t k0 = c * sub, n = std::min(sub, len - k0);
+      reverseRange(level + 1, s, n, first && k0 == 0, a, aH, aN0, aD0, sink);
+    }
+  }
+
+  const DiffMedium& m_;
+  const GradientSettings& cfg_;
+  std::size_t budget_;
+  std::vector<Saved> store_;
+  std::vector<std::vector<Saved>> levels_;
+  std::int64_t stride_ = 1, steps_ = 0;
+  Saved storeSeed_, last_;
+  bool landed_ = false;
+  double landDt_ = 0;
+  int landWhich_ = -1;
+  double n0_ = 1, h_ = 0;
+  Vec3 dir_, endT_;
+};
+
+int arenaThreads(int threads) {
+  return threads > 0 ? threads : tbb::this_task_arena::max_concurrency();
+}
+
+}  // namespace
+
+std::vector<GradientRayEnd> traceForward(const DiffMedium& m, const GradientSettings& s,
+                                         const std::vector<GradientRay>& rays) {
+  return traceGradient(m, s, rays, {}).ends;
+}
+
+GradientResult traceGradient(const DiffMedium& m, const GradientSettings& s,
+                             const std::vector<GradientRay>& rays,
+                             const std::vector<RayLossWeights>& weights, std::size_t stateBudget) {
+  const auto t0 = std::chrono::steady_clock::now();
+  if (!(s.step > 0) || !std::isfinite(s.step)) throw Error("trace_gradient: step must be a number > 0");
+  const bool reverse = !weights.empty();
+  if (reverse && weights.size() != rays.size())
+    throw Error("trace_gradient: " + std::to_string(weights.size()) + " loss weights for " +
+                std::to_string(rays.size()) + " rays");
+  GradientResult out;
+  out.ends.resize(rays.size());
+  out.gradient.assign(m.parameterCount(), 0.0);
+  const std::size_t chunks = (rays.size() + kGradientChunk - 1) / kGradientChunk;
+  // Chunks in flight at once: a fixed number (not the thread count), each with its own buffer,
+  // bounded so that the buffers stay within about 256 MB.
+  const double bytes = 9.0 * double(std::max<std::size_t>(m.parameterCount(), 1));
+  const std::size_t wave = std::size_t(std::clamp(256e6 / bytes, 1.0, 16.0));
+  std::vector<GradientSink> sinks;
+  if (reverse)
+    for (std::size_t i = 0; i < std::min(wave, chunks); ++i) sinks.emplace_back(m.parameterCount());
+  std::vector<std::int64_t> steps(chunks, 0), recomputed(chunks, 0);
+  tbb::task_arena arena(arenaThreads(s.threads));
+  for (std::size_t w0 = 0; w0 < chunks; w0 += wave) {
+    const std::size_t w1 = std::min(chunks, w0 + wave);
+    arena.execute([&] {
+      tbb::parallel_for(std::size_t(w0), w1, [&](std::size_t c) {
+        RayWalker walker(m, s, stateBudget);
+        const std::size_t a = c * kGradientChunk, b = std::min(rays.size(), a + kGradientChunk);
+        for (std::size_t i = a; i < b; ++i) {
+          out.ends[i] = walker.forward(rays[i], reverse);
+          steps[c] += out.ends[i].steps;
+          if (reverse && out.ends[i].valid) walker.reverse(weights[i], sinks[c - w0]);
+        }
+        recomputed[c] = walker.recomputed;
+      });
+    });
+    if (reverse)
+      for (std::size_t c = w0; c < w1; ++c) sinks[c - w0].mergeInto(out.gradient);
+  }
+  for (std::size_t c = 0; c < chunks; ++c) {
+    out.steps += steps[c];
+    out.recomputedSteps += recomputed[c];
+  }
+  out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return out;
+}
+
+}  // namespace grin

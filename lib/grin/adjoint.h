@@ -1,0 +1,169 @@
+/// @file adjoint.h
+/// @brief Exact gradients of ray end states with respect to a medium's values (the discrete adjoint).
+///
+/// A scalar loss of each ray's end point, end direction and optical path is differentiated with
+/// respect to every value a medium is made of (the voxels of a grid, the parameters of an analytic
+/// profile). What is differentiated is the discrete scheme itself, step for step: the same
+/// interpolation kernel (trilinear or Catmull-Rom tricubic, as lib/grin/media/vdb.cpp), the same
+/// fixed Sharma steps (dt = step / n at the seed, constant in t), and the last step's landing on
+/// the box or on the maximum propagation with the landing held on that boundary (the implicit
+/// derivative of the landing dt). The gradient therefore equals central finite differences of
+/// the same forward computation to rounding (docs/inverse.md, "Gradients").
+///
+/// Memory: the reverse sweep needs the ray's states in reverse order. Fixed steps of Sharma's
+/// scheme are not time-reversible in floating point, so integrating backwards would give a
+/// slightly different path and gradients that differ from finite differences. Instead each ray
+/// keeps at most kStateBudget states: a ray of up to that many steps keeps them all; a longer one
+/// keeps every k-th (thinned by two each time the store fills) and recomputes each segment from
+/// its checkpoint, recursively, in the same fixed store. Memory per ray in flight is a constant,
+/// whatever the number of steps; the price is one more forward computation of the long rays.
+///
+/// Determinism: rays are cut into fixed chunks; a chunk's rays add their gradients, in ray order,
+/// into the chunk's buffer, and the buffers are added into the result in chunk order. The
+/// partition does not depend on the thread count, so neither does any bit of the result.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "grin/medium.h"
+#include "grin/vec3.h"
+
+namespace grin {
+
+/// Adds d loss / d parameter contributions; remembers which entries it touched, so that a
+/// chunk's buffer is merged and cleared in time proportional to what its rays reached.
+class GradientSink {
+ public:
+  explicit GradientSink(std::size_t n = 0) : mValue(n, 0.0), mMark(n, 0) {}
+  void add(std::size_t i, double v) {
+    if (!mMark[i]) {
+      mMark[i] = 1;
+      mTouched.push_back(i);
+    }
+    mValue[i] += v;
+  }
+  /// total[i] += this[i] for every touched i (in the order first touched), then clears.
+  void mergeInto(std::vector<double>& total);
+  std::size_t size() const { return mValue.size(); }
+
+ private:
+  std::vector<double> mValue;
+  std::vector<std::uint8_t> mMark;
+  std::vector<std::size_t> mTouched;
+};
+
+/// A medium whose n and D = n grad n are differentiable in position and in its parameters.
+class DiffMedium {
+ public:
+  virtual ~DiffMedium() = default;
+  /// Number of parameters (the gradient's length).
+  virtual std::size_t parameterCount() const = 0;
+  /// n and D at r; false where there is no valid index.
+  virtual bool eval(const Vec3& r, IndexSample& out) const = 0;
+  /// The reverse of eval at r: with a_n = d loss / d n and a_D = d loss / d D at that point,
+  /// returns d loss / d r and adds d loss / d parameter into `sink` (when not null).
+  virtual Vec3 reverse(const Vec3& r, double aN, const Vec3& aD, GradientSink* sink) const = 0;
+  /// Names of the parameters (analytic media), empty for grids.
+  virtual std::vector<std::string> parameterNames() const { return {}; }
+};
+
+enum class GridKernel { Trilinear, Tricubic };
+
+/// n on a dense block of points: values[(k * ny + j) * nx + i] at origin + spacing * (i, j, k),
+/// `background` outside the block; the kernels of VdbMedium (vdb.h) in double. The parameters
+/// are the block's values of n.
+class DiffGrid final : public DiffMedium {
+ public:
+  DiffGrid(std::vector<double> values, int nx, int ny, int nz, const Vec3& origin, double spacing,
+           double background, GridKernel kernel);
+  std::size_t parameterCount() const override { return mV.size(); }
+  bool eval(const Vec3& r, IndexSample& out) const override;
+  Vec3 reverse(const Vec3& r, double aN, const Vec3& aD, GradientSink* sink) const override;
+  const std::vector<double>& values() const { return mV; }
+  std::vector<double>& values() { return mV; }
+
+ private:
+  double at(int i, int j, int k) const {
+    if (i < 0 || j < 0 || k < 0 || i >= mN[0] || j >= mN[1] || k >= mN[2]) return mBg;
+    return mV[(std::size_t(k) * mN[1] + j) * mN[0] + i];
+  }
+  std::vector<double> mV;
+  int mN[3];
+  Vec3 mOrigin;
+  double mH, mInvH, mBg;
+  GridKernel mKernel;
+};
+
+/// The parabolic fiber of media/analytic.h (n^2 = n0^2 (1 - g^2 rho^2), rho the distance from the
+/// axis through `origin` along `axis`); parameters (n0, g).
+class DiffParabolic final : public DiffMedium {
+ public:
+  DiffParabolic(double n0, double g, const Vec3& origin, const Vec3& axis);
+  std::size_t parameterCount() const override { return 2; }
+  bool eval(const Vec3& r, IndexSample& out) const override;
+  Vec3 reverse(const Vec3& r, double aN, const Vec3& aD, GradientSink* sink) const override;
+  std::vector<std::string> parameterNames() const override { return {"n0", "g"}; }
+
+ private:
+  Vec3 rho(const Vec3& r) const;
+  double mN0, mG;
+  Vec3 mO, mA;
+};
+
+/// How the rays are traced (the subset of TraceSettings the adjoint follows).
+struct GradientSettings {
+  double step = 0.01;                ///< arc length of a step at the seed (dt = step / n there)
+  std::int64_t maxSteps = 1000000;
+  double maxPropagation = INFINITY;  ///< arc length
+  Box box;
+  int threads = 0;                   ///< 0: all cores; the result does not depend on it
+};
+
+struct GradientRay {
+  Vec3 origin, direction;
+};
+
+/// d loss / d (end point, end direction, optical path) of one ray.
+struct RayLossWeights {
+  Vec3 endPoint, endDirection;
+  double opticalPath = 0;
+};
+
+/// Why a ray ended (the Termination codes of tracer.h where they mean the same).
+struct GradientRayEnd {
+  Vec3 r, direction;   ///< end point and unit end direction
+  double L = 0, s = 0; ///< optical path and arc length
+  std::int64_t steps = 0;
+  int reason = 0;      ///< 1 left the box, 2 invalid seed, 3 invalid index, 4 maximum propagation, 5 maximum steps
+  bool valid = false;  ///< the ray has an end state and a gradient (reasons 1, 4, 5)
+};
+
+struct GradientResult {
+  std::vector<GradientRayEnd> ends;
+  std::vector<double> gradient;  ///< d loss / d parameter (DiffMedium::parameterCount)
+  std::int64_t steps = 0;        ///< all rays' forward steps
+  std::int64_t recomputedSteps = 0;  ///< steps computed again from checkpoints (rays longer than the store)
+  double seconds = 0;
+};
+
+/// States a ray keeps for its reverse sweep (per recursion level of the checkpoints).
+inline constexpr std::size_t kStateBudget = 4096;
+/// Rays per chunk of the deterministic reduction.
+inline constexpr std::size_t kGradientChunk = 64;
+
+/// The forward trace alone (the end states, as traceGradient gives them).
+std::vector<GradientRayEnd> traceForward(const DiffMedium& m, const GradientSettings& s,
+                                         const std::vector<GradientRay>& rays);
+/// Traces every ray and returns the end states and d loss / d parameters, where
+/// loss = sum over rays of weights[i] . (end point, end direction, optical path). `weights`
+/// empty: the end states only (no reverse sweep). `stateBudget` (tests): states kept per level.
+GradientResult traceGradient(const DiffMedium& m, const GradientSettings& s,
+                             const std::vector<GradientRay>& rays,
+                             const std::vector<RayLossWeights>& weights,
+                             std::size_t stateBudget = kStateBudget);
+
+}  // namespace grin

@@ -1,0 +1,129 @@
+"""grin.trace_gradient: d loss / d (the values of a grin.Medium.from_array block), in n, density
+and temperature, against central differences of the end states it returns; the parabolic
+fiber's parameters against the closed form; bits against the thread count; the example of
+docs/inverse.md; clear errors."""
+import numpy as np
+import pytest
+
+import grin
+
+N, H = 9, 0.1
+BOX = {"min": [0.05, 0.05, 0.05], "max": [0.75, 0.75, 0.75]}
+
+
+def field(rng):
+    k, j, i = np.meshgrid(*(np.arange(N),) * 3, indexing="ij")
+    x, y, z = ((a - N / 2) / N for a in (i, j, k))
+    return np.exp(-5 * (x * x + 2 * y * y + z * z)) + 0.1 * rng.uniform(-1, 1, (N, N, N))
+
+
+def scene_for(medium):
+    return grin.Scene.from_json({"bounds": BOX, "medium": "field",
+                                 "integrator": {"type": "sharma", "step": 0.031}},
+                                media={"field": medium}, seeds_given=True)
+
+
+def rays(rng, count):
+    o = np.column_stack([rng.uniform(0.25, 0.55, count), rng.uniform(0.25, 0.55, count),
+                         np.full(count, 0.06)])
+    d = np.column_stack([rng.uniform(-0.3, 0.3, count), rng.uniform(-0.3, 0.3, count), np.ones(count)])
+    return o, d
+
+
+def loss(g, wp, wd, wl):
+    return float(np.sum(wp * g.end_points) + np.sum(wd * g.end_directions) + np.sum(wl * g.optical_paths))
+
+
+@pytest.mark.parametrize("quantity,interpolation", [("n", "tricubic"), ("n", "trilinear"),
+                                                     ("density", "tricubic"), ("temperature", "trilinear")])
+def test_gradient_equals_central_differences(quantity, interpolation):
+    rng = np.random.default_rng(5)
+    f = field(rng)
+    K = 2.26e-4
+    if quantity == "n":
+        values, eps = 1.2 + 0.05 * f, 1e-6
+    elif quantity == "density":  # kg/m^3, n - 1 about 3e-4, a strong field for air (K = 2.26e-4)
+        values, eps = 1.2 + 400 * f, 1e-3
+    else:  # kelvin: a hot plume
+        values, eps = 300 + 600 * f, 1e-2
+
+    def make(v):
+        return scene_for(grin.Medium.from_array(v, spacing=H, quantity=quantity, K=K,
+                                                interpolation=interpolation, tolerance=0))
+
+    o, d = rays(rng, 12)
+    wp, wd, wl = rng.uniform(-1, 1, (12, 3)), rng.uniform(-1, 1, (12, 3)), rng.uniform(-1, 1, 12)
+    g = grin.trace_gradient(make(values), o, d, d_end_point=wp, d_end_direction=wd, d_optical_path=wl)
+    assert g.valid.all() and (g.reasons == 1).all()
+    assert g.gradient.shape == values.shape
+    reached = np.flatnonzero(g.gradient)
+    pick = rng.choice(reached, 12, replace=False)
+    scale = np.abs(g.gradient).max()
+    errs = []
+    for flat in pick:
+        idx = np.unravel_index(flat, values.shape)
+        up, down = values.copy(), values.copy()
+        up[idx] += eps
+        down[idx] -= eps
+        lp = loss(grin.trace_gradient(make(up), o, d), wp, wd, wl)
+        lm = loss(grin.trace_gradient(make(down), o, d), wp, wd, wl)
+        fd = (lp - lm) / (2 * eps)
+        errs.append(abs(fd - g.gradient[idx]) / max(abs(g.gradient[idx]), 1e-3 * scale))
+    assert np.median(errs) < 1e-5, errs
+
+
+def test_threads_bitwise_and_forward_results():
+    rng = np.random.default_rng(6)
+    m = grin.Medium.from_array(1.2 + 0.05 * field(rng), spacing=H)
+    sc = scene_for(m)
+    o, d = rays(rng, 200)
+    w = rng.uniform(-1, 1, (200, 3))
+    a = grin.trace_gradient(sc, o, d, d_end_point=w, threads=1)
+    b = grin.trace_gradient(sc, o, d, d_end_point=w, threads=2)
+    assert np.array_equal(a.gradient, b.gradient) and np.array_equal(a.end_points, b.end_points)
+    # The end states are grin.trace's, to the difference of its float kernel (docs/inverse.md).
+    p = grin.trace(sc, o, d, record=False)
+    assert np.abs(p.end_points - a.end_points).max() < 1e-6
+    assert np.abs(p.end_L - a.optical_paths).max() < 1e-6
+    assert np.allclose(np.linalg.norm(a.end_directions, axis=1), 1)
+
+
+def test_parabolic_fiber_parameters_closed_form():
+    # Parallel to the axis at x0: x(Z) = x0 cos(g gamma Z), gamma = 1 / sqrt(1 - g^2 x0^2).
+    n0, g, Z, x0 = 1.5, 0.3, 7.0, 0.5
+    sc = grin.Scene.from_json({"bounds": {"min": [-3, -3, 0], "max": [3, 3, Z]},
+                               "medium": {"type": "parabolic", "n0": n0, "g": g},
+                               "integrator": {"type": "sharma", "step": 0.002}}, seeds_given=True)
+    r = grin.trace_gradient(sc, [[x0, 0, 0]], [[0, 0, 1]], d_end_point=[[1, 0, 0]], medium="ambient")
+    gam = 1 / np.sqrt(1 - g * g * x0 * x0)
+    assert r.end_points[0, 0] == pytest.approx(x0 * np.cos(g * gam * Z), rel=1e-10)
+    assert r.gradient["g"] == pytest.approx(-x0 * Z * gam ** 3 * np.sin(g * gam * Z), rel=1e-9)
+    assert abs(r.gradient["n0"]) < 1e-9
+
+
+def test_inverse_md_example_runs():
+    n = 1.0 + 1e-3 * np.ones((8, 8, 8))
+    field_ = grin.Medium.from_array(n, spacing=0.1, quantity="n", interpolation="tricubic")
+    scene = grin.Scene.from_json({"medium": "field", "bounds": {"min": [0.05] * 3, "max": [0.65] * 3},
+                                  "integrator": {"type": "sharma", "step": 0.02}},
+                                 media={"field": field_}, seeds_given=True)
+    o = np.array([[0.3, 0.35, 0.06], [0.4, 0.3, 0.06]])
+    d = np.array([[0.0, 0.0, 1.0], [0.1, 0.0, 1.0]])
+    g = grin.trace_gradient(scene, o, d)
+    assert g.valid.all() and not np.any(g.gradient)
+
+
+def test_errors_name_the_argument():
+    rng = np.random.default_rng(7)
+    sc = scene_for(grin.Medium.from_array(1.2 + 0.05 * field(rng), spacing=H))
+    o, d = rays(rng, 3)
+    with pytest.raises(ValueError, match=r"d_end_point must have shape \(3, 3\)"):
+        grin.trace_gradient(sc, o, d, d_end_point=np.zeros((2, 3)))
+    with pytest.raises(ValueError, match='no medium named "nope"'):
+        grin.trace_gradient(sc, o, d, medium="nope")
+    adaptive = grin.Scene.from_json({"bounds": BOX, "medium": "field",
+                                     "integrator": {"type": "adaptive"}},
+                                    media={"field": grin.Medium.from_array(np.ones((3, 3, 3)))},
+                                    seeds_given=True)
+    with pytest.raises(ValueError, match='integrator is "adaptive"'):
+        grin.trace_gradient(adaptive, o, d)

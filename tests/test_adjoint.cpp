@@ -1,0 +1,231 @@
+// The discrete adjoint (lib/grin/adjoint.h): gradients against central finite differences of the
+// same forward computation, against the closed form of the parabolic fiber, and invariance of
+// every bit under the thread count and the state budget.
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+#include <vector>
+
+#include "grin/adjoint.h"
+#include "grin/media/analytic.h"
+#include "grin/media/dense.h"
+#include "grin/media/vdb.h"
+#include "grin/tracer.h"
+
+using namespace grin;
+
+namespace {
+
+/// A smooth field with some random texture: n = 1.2 + 0.05 (a blob) + 0.005 (noise).
+std::vector<double> randomField(int N, std::uint32_t seed) {
+  std::mt19937 gen(seed);
+  std::uniform_real_distribution<double> u(-1, 1);
+  std::vector<double> v(std::size_t(N) * N * N);
+  for (int k = 0; k < N; ++k)
+    for (int j = 0; j < N; ++j)
+      for (int i = 0; i < N; ++i) {
+        const double x = (i - N / 2.0) / N, y = (j - N / 2.0) / N, z = (k - N / 2.0) / N;
+        v[(std::size_t(k) * N + j) * N + i] = 1.2 + 0.05 * std::exp(-6 * (x * x + 2 * y * y + z * z)) + 0.005 * u(gen);
+      }
+  return v;
+}
+
+struct Problem {
+  std::vector<GradientRay> rays;
+  std::vector<RayLossWeights> w;
+  GradientSettings s;
+};
+
+/// Rays across the block from its -z side, a few oblique, with random loss weights.
+Problem problem(int N, double h, int nRays, std::uint32_t seed) {
+  std::mt19937 gen(seed);
+  std::uniform_real_distribution<double> u(0, 1), c(-1, 1);
+  Problem p;
+  const double L = (N - 1) * h;
+  p.s.box = Box{{0.5 * h, 0.5 * h, 0.5 * h}, {L - 0.5 * h, L - 0.5 * h, L - 0.5 * h}};
+  p.s.step = 0.37 * h;
+  for (int i = 0; i < nRays; ++i) {
+    GradientRay r;
+    r.origin = Vec3(L * (0.25 + 0.5 * u(gen)), L * (0.25 + 0.5 * u(gen)), 0.6 * h);
+    r.direction = Vec3(0.3 * c(gen), 0.3 * c(gen), 1.0);
+    p.rays.push_back(r);
+    RayLossWeights w;
+    w.endPoint = Vec3(c(gen), c(gen), c(gen));
+    w.endDirection = Vec3(c(gen), c(gen), c(gen)) * L;
+    w.opticalPath = c(gen);
+    p.w.push_back(w);
+  }
+  return p;
+}
+
+double loss(const std::vector<GradientRayEnd>& e, const std::vector<RayLossWeights>& w) {
+  double sum = 0;
+  for (std::size_t i = 0; i < e.size(); ++i)
+    if (e[i].valid)
+      sum += dot(w[i].endPoint, e[i].r) + dot(w[i].endDirection, e[i].direction) + w[i].opticalPath * e[i].L;
+  return sum;
+}
+
+/// Median relative error of the adjoint against central differences over `count` voxels drawn
+/// among those the rays' stencils reach (the gradient elsewhere is exactly 0).
+double medianFdError(DiffGrid& grid, const Problem& p, const std::vector<double>& g, int count,
+                     std::uint32_t seed, double eps) {
+  std::vector<std::size_t> reached;
+  for (std::size_t i = 0; i < g.size(); ++i)
+    if (g[i] != 0) reached.push_back(i);
+  REQUIRE(reached.size() > std::size_t(count));
+  std::mt19937 gen(seed);
+  std::shuffle(reached.begin(), reached.end(), gen);
+  double scale = 0;
+  for (double x : g) scale = std::max(scale, std::fabs(x));
+  std::vector<double> errs;
+  for (int q = 0; q < count; ++q) {
+    const std::size_t i = reached[std::size_t(q)];
+    const double v0 = grid.values()[i];
+    grid.values()[i] = v0 + eps;
+    const double lp = loss(traceForward(grid, p.s, p.rays), p.w);
+    grid.values()[i] = v0 - eps;
+    const double lm = loss(traceForward(grid, p.s, p.rays), p.w);
+    grid.values()[i] = v0;
+    const double fd = (lp - lm) / (2 * eps);
+    // Relative to the voxel's own gradient, floored at 1e-3 of the largest (a voxel barely
+    // touched has a gradient at the level of the differences' rounding).
+    errs.push_back(std::fabs(fd - g[i]) / std::max(std::fabs(g[i]), 1e-3 * scale));
+  }
+  std::sort(errs.begin(), errs.end());
+  return errs[errs.size() / 2];
+}
+
+}  // namespace
+
+TEST_CASE("grid gradients equal central finite differences", "[adjoint]") {
+  const int N = 10;
+  const double h = 0.1;
+  for (GridKernel kernel : {GridKernel::Trilinear, GridKernel::Tricubic}) {
+    INFO((kernel == GridKernel::Trilinear ? "trilinear" : "tricubic"));
+    DiffGrid grid(randomField(N, 7), N, N, N, Vec3(0, 0, 0), h, 1.2, kernel);
+    const Problem p = problem(N, h, 24, 11);
+    const GradientResult r = traceGradient(grid, p.s, p.rays, p.w);
+    for (const auto& e : r.ends) REQUIRE(e.reason == 1);
+    const double err = medianFdError(grid, p, r.gradient, 40, 3, 1e-6);
+    INFO("median relative error " << err);
+    CHECK(err < 1e-6);
+  }
+}
+
+TEST_CASE("gradients through the maximum propagation equal finite differences", "[adjoint]") {
+  const int N = 10;
+  const double h = 0.1;
+  DiffGrid grid(randomField(N, 8), N, N, N, Vec3(0, 0, 0), h, 1.2, GridKernel::Tricubic);
+  Problem p = problem(N, h, 16, 12);
+  p.s.maxPropagation = 0.5;  // ends inside the box, landed on s = 0.5
+  const GradientResult r = traceGradient(grid, p.s, p.rays, p.w);
+  for (const auto& e : r.ends) {
+    REQUIRE(e.reason == 4);
+    CHECK(e.s == Approx(0.5).epsilon(1e-13));
+  }
+  const double err = medianFdError(grid, p, r.gradient, 30, 4, 1e-6);
+  INFO("median relative error " << err);
+  CHECK(err < 1e-6);
+}
+
+TEST_CASE("gradients do not depend on the thread count or the state budget, bit for bit", "[adjoint]") {
+  const int N = 12;
+  const double h = 0.1;
+  DiffGrid grid(randomField(N, 9), N, N, N, Vec3(0, 0, 0), h, 1.2, GridKernel::Tricubic);
+  Problem p = problem(N, h, 300, 13);
+  p.s.step = 0.05 * h;  // about 200 steps a ray
+  p.s.threads = 1;
+  const GradientResult one = traceGradient(grid, p.s, p.rays, p.w);
+  p.s.threads = 2;
+  const GradientResult two = traceGradient(grid, p.s, p.rays, p.w);
+  // A store of 8 states: every ray is reversed from checkpoints, two levels deep.
+  const GradientResult small = traceGradient(grid, p.s, p.rays, p.w, 8);
+  CHECK(one.recomputedSteps == 0);
+  CHECK(small.recomputedSteps > one.steps);
+  REQUIRE(one.gradient.size() == two.gradient.size());
+  std::size_t diff2 = 0, diffSmall = 0;
+  for (std::size_t i = 0; i < one.gradient.size(); ++i) {
+    diff2 += one.gradient[i] != two.gradient[i];
+    diffSmall += one.gradient[i] != small.gradient[i];
+  }
+  CHECK(diff2 == 0);
+  CHECK(diffSmall == 0);
+  for (std::size_t i = 0; i < one.ends.size(); ++i) {
+    CHECK(one.ends[i].r.x == two.ends[i].r.x);
+    CHECK(one.ends[i].L == small.ends[i].L);
+  }
+}
+
+TEST_CASE("parabolic fiber: d exit point / d g is the closed form, d / d n0 vanishes", "[adjoint][parabolic]") {
+  // A ray launched parallel to the axis at x0 stays in the plane y = 0 with
+  // x(z) = x0 cos(g gamma z), gamma = 1 / sqrt(1 - g^2 x0^2) (Tz = n(x0) is conserved and
+  // omega = n0 g), whatever n0: so d x(Z) / d g = -x0 Z gamma^3 sin(g gamma Z), d x / d n0 = 0.
+  const double n0 = 1.5, g = 0.3, Z = 7.0;
+  const DiffParabolic fiber(n0, g, Vec3(0, 0, 0), Vec3(0, 0, 1));
+  GradientSettings s;
+  s.box = Box{{-3, -3, 0}, {3, 3, Z}};
+  s.step = 2e-3;
+  for (double x0 : {0.2, 0.5, 1.1}) {
+    std::vector<GradientRay> rays{{Vec3(x0, 0, 0), Vec3(0, 0, 1)}};
+    RayLossWeights w;
+    w.endPoint = Vec3(1, 0, 0);
+    const GradientResult r = traceGradient(fiber, s, rays, {w});
+    REQUIRE(r.ends[0].reason == 1);
+    const double gam = 1 / std::sqrt(1 - g * g * x0 * x0);
+    CHECK(r.ends[0].r.x == Approx(x0 * std::cos(g * gam * Z)).epsilon(1e-10));
+    const double dxdg = -x0 * Z * gam * gam * gam * std::sin(g * gam * Z);
+    INFO("x0 " << x0);
+    CHECK(r.gradient[1] == Approx(dxdg).epsilon(1e-9));
+    CHECK(std::fabs(r.gradient[0]) < 1e-9 * std::fabs(dxdg));
+  }
+  // On the axis n = n0 all the way: the optical path is n0 Z, so d L / d n0 = Z and d L / d g = 0.
+  RayLossWeights wl;
+  wl.opticalPath = 1;
+  const GradientResult a = traceGradient(fiber, s, {{Vec3(0, 0, 0), Vec3(0, 0, 1)}}, {wl});
+  CHECK(a.gradient[0] == Approx(Z).epsilon(1e-13));
+  CHECK(std::fabs(a.gradient[1]) < 1e-13);
+}
+
+TEST_CASE("the adjoint's forward trace is the tracer's", "[adjoint]") {
+  // The parabolic fiber: the same Sharma steps, so the same path to the landing tolerance.
+  const double n0 = 1.5, g = 0.3, Z = 7.0;
+  const Box box{{-3, -3, 0}, {3, 3, Z}};
+  TraceSettings cfg;
+  cfg.step = 0.01;
+  const Tracer tracer(std::make_shared<ParabolicMedium>(n0, g, Vec3(0, 0, 0), Vec3(0, 0, 1)), box, cfg);
+  GradientSettings s;
+  s.box = box;
+  s.step = cfg.step;
+  const DiffParabolic fiber(n0, g, Vec3(0, 0, 0), Vec3(0, 0, 1));
+  const Seed seed{{0.4, 0.1, 0.0}, {0.05, -0.02, 1}};
+  const RayPath p = tracer.trace(seed);
+  const auto e = traceForward(fiber, s, {{seed.origin, seed.direction}});
+  REQUIRE(p.reason == Termination::LeftBox);
+  CHECK(e[0].reason == 1);
+  CHECK(norm(e[0].r - p.end.r) < 1e-9);
+  CHECK(e[0].L == Approx(p.end.L).epsilon(1e-10));
+
+  // A grid: the tracer's float kernel and straight runs through constant cells agree with the
+  // double kernel to float rounding of the values and the steps' truncation error.
+  const int N = 10;
+  const double h = 0.1;
+  const std::vector<double> v = randomField(N, 5);
+  DenseToGridOptions o;
+  o.background = 1.2;
+  auto vdb = std::make_shared<VdbMedium>(indexGridFromDense(v, {N, N, N}, Vec3(0, 0, 0), h, o, "test"),
+                                         VdbInterpolation::Tricubic);
+  const DiffGrid grid(v, N, N, N, Vec3(0, 0, 0), h, 1.2, GridKernel::Tricubic);
+  const Problem pr = problem(N, h, 8, 21);
+  TraceSettings gc;
+  gc.step = pr.s.step;
+  const Tracer gt(vdb, pr.s.box, gc);
+  const auto ends = traceForward(grid, pr.s, pr.rays);
+  for (std::size_t i = 0; i < pr.rays.size(); ++i) {
+    const RayPath q = gt.trace({pr.rays[i].origin, pr.rays[i].direction});
+    CHECK(norm(ends[i].r - q.end.r) < 1e-6);
+    CHECK(ends[i].L == Approx(q.end.L).epsilon(1e-7));
+  }
+}
