@@ -185,8 +185,8 @@ TEST_CASE("parabolic fiber: d exit point / d g is the closed form, d / d n0 vani
   RayLossWeights wl;
   wl.opticalPath = 1;
   const GradientResult a = traceGradient(fiber, s, {{Vec3(0, 0, 0), Vec3(0, 0, 1)}}, {wl});
-  CHECK(a.gradient[0] == Approx(Z).epsilon(1e-13));
-  CHECK(std::fabs(a.gradient[1]) < 1e-13);
+  CHECK(a.gradient[0] == Approx(Z).epsilon(1e-11));  // 3500 steps of rounding
+  CHECK(std::fabs(a.gradient[1]) < 1e-11);
 }
 
 TEST_CASE("the adjoint's forward trace is the tracer's", "[adjoint]") {

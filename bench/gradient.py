@@ -1,0 +1,164 @@
+"""Figures of grin.trace_gradient (docs/benchmarks.md, "Gradients"):
+
+  1. the gradient against central finite differences: relative error, median over voxels drawn
+     among those the rays reach, on a heated-jet phantom (tricubic and trilinear);
+  2. the cost of the adjoint: the time of trace_gradient with a loss (forward + reverse sweep)
+     over the time of the same call without one (its forward pass alone), and over grin.trace;
+  3. peak memory at 100 and at 10 000 steps per ray (each in a fresh process: ru_maxrss).
+
+    .venv/bin/python bench/gradient.py [--quick] [-o results.json]
+"""
+import argparse
+import json
+import resource
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+import grin
+
+
+def jet(N, amplitude=2e-3):
+    """n of a round heated jet along y through the middle of the block (lighter: lower n)."""
+    k, j, i = np.meshgrid(*(np.arange(N),) * 3, indexing="ij")
+    x, z = (i - (N - 1) / 2) / N, (k - (N - 1) / 2) / N
+    y = j / N
+    r2 = x * x + z * z
+    return 1.0003 - amplitude * np.exp(-r2 / (0.02 + 0.03 * y))
+
+
+def scene(N, h, values, interpolation, step):
+    m = grin.Medium.from_array(values, spacing=h, interpolation=interpolation, tolerance=0)
+    L = (N - 1) * h
+    sc = grin.Scene.from_json({"bounds": {"min": [h, h, h], "max": [L - h] * 3}, "medium": "field",
+                               "integrator": {"type": "sharma", "step": step}},
+                              media={"field": m}, seeds_given=True)
+    return sc, L
+
+
+def beam(N, h, L, nx):
+    """nx x nx parallel rays along +z over the middle 80% of the block."""
+    u = np.linspace(0.1 * L, 0.9 * L, nx)
+    X, Y = np.meshgrid(u, u)
+    o = np.column_stack([X.ravel(), Y.ravel(), np.full(X.size, 1.01 * h)])
+    d = np.tile([0.02, 0.01, 1.0], (X.size, 1))
+    return o, d
+
+
+def fd_error(interpolation, N, voxels, seed=3):
+    rng = np.random.default_rng(seed)
+    h = 1.0 / N
+    values = jet(N)
+    sc, L = scene(N, h, values, interpolation, 0.4 * h)
+    o, d = beam(N, h, L, 16)
+    wp, wd, wl = (rng.uniform(-1, 1, (len(o), 3)), rng.uniform(-1, 1, (len(o), 3)),
+                  rng.uniform(-1, 1, len(o)))
+    g = grin.trace_gradient(sc, o, d, d_end_point=wp, d_end_direction=wd, d_optical_path=wl)
+
+    def loss(v):
+        s, _ = scene(N, h, v, interpolation, 0.4 * h)
+        r = grin.trace_gradient(s, o, d)
+        return np.sum(wp * r.end_points) + np.sum(wd * r.end_directions) + np.sum(wl * r.optical_paths)
+
+    reached = np.flatnonzero(g.gradient)
+    pick = rng.choice(reached, min(voxels, len(reached)), replace=False)
+    scale = np.abs(g.gradient).max()
+    eps = 1e-7
+    errs = []
+    for flat in pick:
+        idx = np.unravel_index(flat, values.shape)
+        up, down = values.copy(), values.copy()
+        up[idx] += eps
+        down[idx] -= eps
+        fd = (loss(up) - loss(down)) / (2 * eps)
+        errs.append(abs(fd - g.gradient[idx]) / max(abs(g.gradient[idx]), 1e-3 * scale))
+    errs = np.array(errs)
+    return {"interpolation": interpolation, "N": N, "rays": len(o), "voxels": len(errs),
+            "median_relative_error": float(np.median(errs)), "p90": float(np.quantile(errs, 0.9)),
+            "max": float(errs.max())}
+
+
+def best_time(fn, repeats):
+    t = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        t.append(time.perf_counter() - t0)
+    return min(t)
+
+
+def cost(N, nx, interpolation, threads, repeats):
+    h = 1.0 / N
+    sc, L = scene(N, h, jet(N), interpolation, 0.5 * h)
+    o, d = beam(N, h, L, nx)
+    w = np.random.default_rng(1).uniform(-1, 1, (len(o), 3))
+    fwd = best_time(lambda: grin.trace_gradient(sc, o, d, threads=threads), repeats)
+    full = best_time(lambda: grin.trace_gradient(sc, o, d, d_end_direction=w, threads=threads), repeats)
+    tr = best_time(lambda: grin.trace(sc, o, d, record=False, threads=threads), repeats)
+    steps = int(grin.trace_gradient(sc, o, d).steps.sum())
+    return {"N": N, "rays": len(o), "interpolation": interpolation, "threads": threads,
+            "steps": steps, "forward_s": fwd, "forward_and_adjoint_s": full, "grin_trace_s": tr,
+            "adjoint_over_forward": (full - fwd) / fwd, "total_over_forward": full / fwd,
+            "total_over_grin_trace": full / tr}
+
+
+def memory_child(steps_per_ray):
+    """Runs in a fresh process: peak RSS (MB) after setup and after trace_gradient."""
+    N = 32
+    h = 1.0 / N
+    L = (N - 1) * h
+    step = (L - 2 * h) / steps_per_ray
+    sc, L = scene(N, h, jet(N), "tricubic", step)
+    o, d = beam(N, h, L, 32)
+    d = np.tile([0.0, 0.0, 1.0], (len(o), 1))
+    w = np.ones((len(o), 3))
+    grin.trace_gradient(sc, o[:2], d[:2], d_end_point=w[:2], threads=2)  # the arena, once
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    r = grin.trace_gradient(sc, o, d, d_end_point=w, threads=2)
+    after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(json.dumps({"steps_per_ray": int(np.median(r.steps)), "rays": len(o),
+                      "peak_rss_before_mb": before, "peak_rss_after_mb": after,
+                      "recomputed_steps": r.recomputed_steps}))
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("-o", "--output")
+    ap.add_argument("--memory-child", type=int, help=argparse.SUPPRESS)
+    a = ap.parse_args()
+    if a.memory_child:
+        memory_child(a.memory_child)
+        return
+    out = {"finite_differences": [], "cost": [], "memory": []}
+    for interp in ("tricubic", "trilinear"):
+        r = fd_error(interp, 16 if a.quick else 32, 10 if a.quick else 40)
+        out["finite_differences"].append(r)
+        print(f"finite differences, {interp} {r['N']}^3, {r['rays']} rays, {r['voxels']} voxels: "
+              f"median relative error {r['median_relative_error']:.2e}, 90% {r['p90']:.2e}, "
+              f"max {r['max']:.2e}", flush=True)
+    for N, nx in ((32, 32),) if a.quick else ((64, 128),):
+        for interp in ("tricubic", "trilinear"):
+            r = cost(N, nx, interp, 1, 1 if a.quick else 3)
+            out["cost"].append(r)
+            print(f"cost, {interp} {N}^3, {r['rays']} rays, {r['steps']} steps, 1 thread: forward "
+                  f"{r['forward_s']:.3f} s, forward + adjoint {r['forward_and_adjoint_s']:.3f} s "
+                  f"(adjoint {r['adjoint_over_forward']:.2f}x the forward; the whole "
+                  f"{r['total_over_grin_trace']:.2f}x grin.trace's {r['grin_trace_s']:.3f} s)", flush=True)
+    for n in (100, 10000):
+        p = subprocess.run([sys.executable, __file__, "--memory-child", str(n)], check=True,
+                           capture_output=True, text=True)
+        r = json.loads(p.stdout)
+        out["memory"].append(r)
+        print(f"memory, {r['rays']} rays of {r['steps_per_ray']} steps: peak RSS "
+              f"{r['peak_rss_after_mb']:.1f} MB ({r['peak_rss_before_mb']:.1f} MB before the call; "
+              f"{r['recomputed_steps']} steps recomputed)", flush=True)
+    if a.output:
+        with open(a.output, "w") as f:
+            json.dump(out, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()
