@@ -29,20 +29,15 @@ void GradientSink::mergeInto(std::vector<double>& total) {
 
 namespace {
 
-/// One axis of the kernel at fraction f of the cell: weights, first and second derivatives
-/// (per index unit) of the M stencil points starting at offset `first` from the cell.
-struct AxisWeights {
-  double w[4], d[4], dd[4];
-};
-
-inline void axisWeights(GridKernel k, double f, AxisWeights& a) {
+/// Weights of one axis at fraction f of the cell (tricubic: the points -1, 0, 1, 2 of the cell,
+/// the weights of vdb.cpp's catmullRom).
+inline void axisWeights(GridKernel k, double f, GridAxisWeights& a) {
   if (k == GridKernel::Trilinear) {
     a.w[0] = 1 - f; a.w[1] = f;
     a.d[0] = -1; a.d[1] = 1;
     a.dd[0] = 0; a.dd[1] = 0;
     return;
   }
-  // Catmull-Rom over the points -1, 0, 1, 2 of the cell (the weights of vdb.cpp's catmullRom).
   const double f2 = f * f, f3 = f2 * f;
   a.w[0] = 0.5 * (-f3 + 2 * f2 - f);
   a.w[1] = 0.5 * (3 * f3 - 5 * f2 + 2);
@@ -69,91 +64,113 @@ DiffGrid::DiffGrid(std::vector<double> values, int nx, int ny, int nz, const Vec
   if (!(spacing > 0) || !std::isfinite(spacing)) throw Error("gradient grid: spacing must be a number > 0");
 }
 
-bool DiffGrid::eval(const Vec3& r, IndexSample& out) const {
-  const Vec3 p = (r - mOrigin) * mInvH;
-  if (!isFinite(p)) return false;
-  const int M = mKernel == GridKernel::Trilinear ? 2 : 4, first = mKernel == GridKernel::Trilinear ? 0 : -1;
-  const double fx = std::floor(p.x), fy = std::floor(p.y), fz = std::floor(p.z);
-  const int cx = int(fx) + first, cy = int(fy) + first, cz = int(fz) + first;
-  AxisWeights ax, ay, az;
-  axisWeights(mKernel, p.x - fx, ax);
-  axisWeights(mKernel, p.y - fy, ay);
-  axisWeights(mKernel, p.z - fz, az);
-  double n = 0, gx = 0, gy = 0, gz = 0;
+template <bool Hessian>
+GRIN_INLINE bool DiffGrid::kernel(const Vec3& r, Point& p, IndexSample& out) const {
+  const Vec3 q = (r - mOrigin) * mInvH;
+  if (!isFinite(q) || !(std::fabs(q.x) < 1e9 && std::fabs(q.y) < 1e9 && std::fabs(q.z) < 1e9)) return false;
+  const bool lin = mKernel == GridKernel::Trilinear;
+  const int M = lin ? 2 : 4, first = lin ? 0 : -1;
+  const double fx = std::floor(q.x), fy = std::floor(q.y), fz = std::floor(q.z);
+  p.c[0] = int(fx) + first;
+  p.c[1] = int(fy) + first;
+  p.c[2] = int(fz) + first;
+  axisWeights(mKernel, q.x - fx, p.w[0]);
+  axisWeights(mKernel, q.y - fy, p.w[1]);
+  axisWeights(mKernel, q.z - fz, p.w[2]);
+  const GridAxisWeights &ax = p.w[0], &ay = p.w[1], &az = p.w[2];
+  const bool inside = p.c[0] >= 0 && p.c[1] >= 0 && p.c[2] >= 0 && p.c[0] + M <= mN[0] &&
+                      p.c[1] + M <= mN[1] && p.c[2] + M <= mN[2];
+  // Separable sums: along z per (i, j), along y per i, then along x.
+  double n = 0, gx = 0, gy = 0, gz = 0, hxx = 0, hyy = 0, hzz = 0, hxy = 0, hxz = 0, hyz = 0;
   for (int i = 0; i < M; ++i) {
-    double a = 0, ay_ = 0, az_ = 0;
+    double a = 0, a_y = 0, a_z = 0, a_yy = 0, a_zz = 0, a_yz = 0;
     for (int j = 0; j < M; ++j) {
-      double b = 0, bz = 0;
+      double v[4];
+      if (inside) {
+        const double* row = mV.data() + (std::size_t(p.c[2]) * mN[1] + (p.c[1] + j)) * mN[0] + (p.c[0] + i);
+        const std::size_t dz = std::size_t(mN[0]) * mN[1];
+        for (int k = 0; k < M; ++k) v[k] = row[k * dz];
+      } else {
+        for (int k = 0; k < M; ++k) v[k] = at(p.c[0] + i, p.c[1] + j, p.c[2] + k);
+      }
+      double b = 0, bz = 0, bzz = 0;
       for (int k = 0; k < M; ++k) {
-        const double v = at(cx + i, cy + j, cz + k);
-        b += az.w[k] * v;
-        bz += az.d[k] * v;
+        b += az.w[k] * v[k];
+        bz += az.d[k] * v[k];
+        if (Hessian) bzz += az.dd[k] * v[k];
       }
       a += ay.w[j] * b;
-      ay_ += ay.d[j] * b;
-      az_ += ay.w[j] * bz;
+      a_y += ay.d[j] * b;
+      a_z += ay.w[j] * bz;
+      if (Hessian) {
+        a_yy += ay.dd[j] * b;
+        a_zz += ay.w[j] * bzz;
+        a_yz += ay.d[j] * bz;
+      }
     }
     n += ax.w[i] * a;
     gx += ax.d[i] * a;
-    gy += ax.w[i] * ay_;
-    gz += ax.w[i] * az_;
+    gy += ax.w[i] * a_y;
+    gz += ax.w[i] * a_z;
+    if (Hessian) {
+      hxx += ax.dd[i] * a;
+      hyy += ax.w[i] * a_yy;
+      hzz += ax.w[i] * a_zz;
+      hxy += ax.d[i] * a_y;
+      hxz += ax.d[i] * a_z;
+      hyz += ax.w[i] * a_yz;
+    }
   }
   out.n = n;
   out.D = Vec3(gx, gy, gz) * (mInvH * n);
+  if (Hessian) {
+    p.n = n;
+    p.g = Vec3(gx, gy, gz);
+    p.H[0] = hxx; p.H[1] = hyy; p.H[2] = hzz; p.H[3] = hxy; p.H[4] = hxz; p.H[5] = hyz;
+  }
   return n > 0;
 }
 
+bool DiffGrid::eval(const Vec3& r, IndexSample& out) const {
+  Point p;
+  return kernel<false>(r, p, out);
+}
+
+bool DiffGrid::prepare(const Vec3& r, Point& p, IndexSample& out) const { return kernel<true>(r, p, out); }
+
 Vec3 DiffGrid::reverse(const Vec3& r, double aN, const Vec3& aD, GradientSink* sink) const {
-  // D = n g (g = grad n): d loss/d n = aN + aD.g, d loss/d g = n aD. Per stencil value v:
-  // dn/dv = W, dg/dv = grad W / h; and d loss/d r = (aN + aD.g) g + n H aD, H the Hessian of n.
-  const Vec3 p = (r - mOrigin) * mInvH;
-  const int M = mKernel == GridKernel::Trilinear ? 2 : 4, first = mKernel == GridKernel::Trilinear ? 0 : -1;
-  const double fx = std::floor(p.x), fy = std::floor(p.y), fz = std::floor(p.z);
-  const int cx = int(fx) + first, cy = int(fy) + first, cz = int(fz) + first;
-  AxisWeights ax, ay, az;
-  axisWeights(mKernel, p.x - fx, ax);
-  axisWeights(mKernel, p.y - fy, ay);
-  axisWeights(mKernel, p.z - fz, az);
-  // n and g first (the adjoint of n needs g).
-  double n = 0;
-  Vec3 g;
-  double H[6] = {0, 0, 0, 0, 0, 0};  // xx yy zz xy xz yz, per index unit squared
-  for (int i = 0; i < M; ++i)
-    for (int j = 0; j < M; ++j)
-      for (int k = 0; k < M; ++k) {
-        const double v = at(cx + i, cy + j, cz + k);
-        n += ax.w[i] * ay.w[j] * az.w[k] * v;
-        g.x += ax.d[i] * ay.w[j] * az.w[k] * v;
-        g.y += ax.w[i] * ay.d[j] * az.w[k] * v;
-        g.z += ax.w[i] * ay.w[j] * az.d[k] * v;
-        H[0] += ax.dd[i] * ay.w[j] * az.w[k] * v;
-        H[1] += ax.w[i] * ay.dd[j] * az.w[k] * v;
-        H[2] += ax.w[i] * ay.w[j] * az.dd[k] * v;
-        H[3] += ax.d[i] * ay.d[j] * az.w[k] * v;
-        H[4] += ax.d[i] * ay.w[j] * az.d[k] * v;
-        H[5] += ax.w[i] * ay.d[j] * az.d[k] * v;
-      }
-  g *= mInvH;
-  const double ih2 = mInvH * mInvH;
-  const double an = aN + dot(aD, g);  // total d loss / d n
+  Point p;
+  IndexSample S;
+  kernel<true>(r, p, S);
+  return reverse(p, aN, aD, sink);
+}
+
+Vec3 DiffGrid::reverse(const Point& p, double aN, const Vec3& aD, GradientSink* sink) const {
+  // D = n grad n: d loss/d n = aN + aD . grad n, d loss/d grad n = n aD. Per stencil value v:
+  // dn/dv = W, d grad n/dv = grad W; and d loss/d r = (aN + aD . grad n) grad n + n H aD.
+  const Vec3 g = p.g * mInvH;
+  const double an = aN + dot(aD, g);
+  const double* H = p.H;
   const Vec3 Ha(H[0] * aD.x + H[3] * aD.y + H[4] * aD.z, H[3] * aD.x + H[1] * aD.y + H[5] * aD.z,
                 H[4] * aD.x + H[5] * aD.y + H[2] * aD.z);
-  const Vec3 ar = g * an + Ha * (n * ih2);
-  if (sink) {
-    const Vec3 ag = aD * (n * mInvH);  // d loss / d (index-unit gradient)
-    for (int i = 0; i < M; ++i) {
-      const int ii = cx + i;
-      if (ii < 0 || ii >= mN[0]) continue;
-      for (int j = 0; j < M; ++j) {
-        const int jj = cy + j;
-        if (jj < 0 || jj >= mN[1]) continue;
-        for (int k = 0; k < M; ++k) {
-          const int kk = cz + k;
-          if (kk < 0 || kk >= mN[2]) continue;
-          const double c = an * ax.w[i] * ay.w[j] * az.w[k] + ag.x * ax.d[i] * ay.w[j] * az.w[k] +
-                           ag.y * ax.w[i] * ay.d[j] * az.w[k] + ag.z * ax.w[i] * ay.w[j] * az.d[k];
-          sink->add((std::size_t(kk) * mN[1] + jj) * mN[0] + ii, c);
-        }
+  const Vec3 ar = g * an + Ha * (p.n * mInvH * mInvH);
+  if (!sink) return ar;
+  const Vec3 ag = aD * (p.n * mInvH);  // d loss / d (grad n per index unit)
+  const int M = mKernel == GridKernel::Trilinear ? 2 : 4;
+  const GridAxisWeights &ax = p.w[0], &ay = p.w[1], &az = p.w[2];
+  // c_ijk = an W + ag . grad W, W = wx wy wz, summed separably.
+  for (int i = 0; i < M; ++i) {
+    const int ii = p.c[0] + i;
+    if (ii < 0 || ii >= mN[0]) continue;
+    const double al = an * ax.w[i] + ag.x * ax.d[i], be = ag.y * ax.w[i], ga = ag.z * ax.w[i];
+    for (int j = 0; j < M; ++j) {
+      const int jj = p.c[1] + j;
+      if (jj < 0 || jj >= mN[1]) continue;
+      const double A = al * ay.w[j] + be * ay.d[j], B = ga * ay.w[j];
+      for (int k = 0; k < M; ++k) {
+        const int kk = p.c[2] + k;
+        if (kk < 0 || kk >= mN[2]) continue;
+        sink->add((std::size_t(kk) * mN[1] + jj) * mN[0] + ii, A * az.w[k] + B * az.d[k]);
       }
     }
   }
@@ -214,9 +231,10 @@ struct Saved {
   IndexSample S;
 };
 
+template <class M>
 class RayWalker {
  public:
-  RayWalker(const DiffMedium& m, const GradientSettings& cfg, std::size_t budget)
+  RayWalker(const M& m, const GradientSettings& cfg, std::size_t budget)
       : m_(m), cfg_(cfg), budget_(std::max<std::size_t>(budget, 2)), levels_(8) {}
 
   std::int64_t recomputed = 0;
@@ -238,10 +256,11 @@ class RayWalker {
     const Vec3 A = S0.D * h;
     const Vec3 p2 = s0.r + s0.T * (0.5 * h) + A * (0.125 * h);
     IndexSample S2, S3;
-    m_.eval(p2, S2);
+    typename M::Point P2, P3;
+    m_.prepare(p2, P2, S2);
     const Vec3 B = S2.D * h;
     const Vec3 p3 = s0.r + s0.T * h + B * (0.5 * h);
-    m_.eval(p3, S3);
+    m_.prepare(p3, P3, S3);
     StateAdjoint o;
     o.L = a.L;
     o.s = a.s;
@@ -260,7 +279,7 @@ class RayWalker {
           a.L * (S0.n * S0.n + 4.0 * S2.n * S2.n + S3.n * S3.n) / 6.0 + a.s * (S0.n + 4.0 * S2.n + S3.n) / 6.0;
     // C = D3 h
     aH += dot(aC, S3.D);
-    const Vec3 ap3 = m_.reverse(p3, aN3, aC * h, sink);
+    const Vec3 ap3 = m_.reverse(P3, aN3, aC * h, sink);
     // p3 = r + T h + B h / 2
     o.r += ap3;
     o.T += ap3 * h;
@@ -268,7 +287,7 @@ class RayWalker {
     aH += dot(ap3, s0.T + B * 0.5);
     // B = D2 h
     aH += dot(aB, S2.D);
-    const Vec3 ap2 = m_.reverse(p2, aN2, aB * h, sink);
+    const Vec3 ap2 = m_.reverse(P2, aN2, aB * h, sink);
     // p2 = r + T h / 2 + A h / 8
     o.r += ap2;
     o.T += ap2 * (0.5 * h);
@@ -503,7 +522,7 @@ class RayWalker {
     }
   }
 
-  const DiffMedium& m_;
+  const M& m_;
   const GradientSettings& cfg_;
   std::size_t budget_;
   std::vector<Saved> store_;
@@ -528,9 +547,11 @@ std::vector<GradientRayEnd> traceForward(const DiffMedium& m, const GradientSett
   return traceGradient(m, s, rays, {}).ends;
 }
 
-GradientResult traceGradient(const DiffMedium& m, const GradientSettings& s,
-                             const std::vector<GradientRay>& rays,
-                             const std::vector<RayLossWeights>& weights, std::size_t stateBudget) {
+namespace {
+
+template <class Med>
+GradientResult traceWith(const Med& m, const GradientSettings& s, const std::vector<GradientRay>& rays,
+                         const std::vector<RayLossWeights>& weights, std::size_t stateBudget) {
   const auto t0 = std::chrono::steady_clock::now();
   if (!(s.step > 0) || !std::isfinite(s.step)) throw Error("trace_gradient: step must be a number > 0");
   const bool reverse = !weights.empty();
@@ -554,7 +575,7 @@ GradientResult traceGradient(const DiffMedium& m, const GradientSettings& s,
     const std::size_t w1 = std::min(chunks, w0 + wave);
     arena.execute([&] {
       tbb::parallel_for(std::size_t(w0), w1, [&](std::size_t c) {
-        RayWalker walker(m, s, stateBudget);
+        RayWalker<Med> walker(m, s, stateBudget);
         const std::size_t a = c * kGradientChunk, b = std::min(rays.size(), a + kGradientChunk);
         for (std::size_t i = a; i < b; ++i) {
           out.ends[i] = walker.forward(rays[i], reverse);
@@ -573,6 +594,16 @@ GradientResult traceGradient(const DiffMedium& m, const GradientSettings& s,
   }
   out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return out;
+}
+
+}  // namespace
+
+GradientResult traceGradient(const DiffMedium& m, const GradientSettings& s,
+                             const std::vector<GradientRay>& rays,
+                             const std::vector<RayLossWeights>& weights, std::size_t stateBudget) {
+  if (auto* g = dynamic_cast<const DiffGrid*>(&m)) return traceWith(*g, s, rays, weights, stateBudget);
+  if (auto* f = dynamic_cast<const DiffParabolic*>(&m)) return traceWith(*f, s, rays, weights, stateBudget);
+  throw Error("trace_gradient: no adjoint for this medium");
 }
 
 }  // namespace grin

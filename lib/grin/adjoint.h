@@ -73,6 +73,12 @@ class DiffMedium {
 
 enum class GridKernel { Trilinear, Tricubic };
 
+/// One axis of a grid kernel at a point: the weights of its 2 or 4 stencil points and their first
+/// and second derivatives (per index unit).
+struct GridAxisWeights {
+  double w[4], d[4], dd[4];
+};
+
 /// n on a dense block of points: values[(k * ny + j) * nx + i] at origin + spacing * (i, j, k),
 /// `background` outside the block; the kernels of VdbMedium (vdb.h) in double. The parameters
 /// are the block's values of n.
@@ -86,7 +92,22 @@ class DiffGrid final : public DiffMedium {
   const std::vector<double>& values() const { return mV; }
   std::vector<double>& values() { return mV; }
 
+  /// An evaluation kept for its reverse: the stencil's first point, the weights, n, grad n (per
+  /// index unit) and the Hessian of n (xx yy zz xy xz yz, per index unit squared).
+  struct Point {
+    int c[3];
+    GridAxisWeights w[3];
+    double n;
+    Vec3 g;
+    double H[6];
+  };
+  /// eval (the same bits of n and D) keeping what the reverse needs.
+  bool prepare(const Vec3& r, Point& p, IndexSample& out) const;
+  Vec3 reverse(const Point& p, double aN, const Vec3& aD, GradientSink* sink) const;
+
  private:
+  template <bool Hessian>
+  bool kernel(const Vec3& r, Point& p, IndexSample& out) const;
   double at(int i, int j, int k) const {
     if (i < 0 || j < 0 || k < 0 || i >= mN[0] || j >= mN[1] || k >= mN[2]) return mBg;
     return mV[(std::size_t(k) * mN[1] + j) * mN[0] + i];
@@ -107,6 +128,17 @@ class DiffParabolic final : public DiffMedium {
   bool eval(const Vec3& r, IndexSample& out) const override;
   Vec3 reverse(const Vec3& r, double aN, const Vec3& aD, GradientSink* sink) const override;
   std::vector<std::string> parameterNames() const override { return {"n0", "g"}; }
+
+  struct Point {
+    Vec3 r;
+  };
+  bool prepare(const Vec3& r, Point& p, IndexSample& out) const {
+    p.r = r;
+    return eval(r, out);
+  }
+  Vec3 reverse(const Point& p, double aN, const Vec3& aD, GradientSink* sink) const {
+    return reverse(p.r, aN, aD, sink);
+  }
 
  private:
   Vec3 rho(const Vec3& r) const;
