@@ -669,55 +669,65 @@ def _curved_data_term(grid, O, D, W, e1, e2, meas, d_norm, opl_rows, P, p_norm, 
                       quantity, K, pressure, gas_constant, background, n0, interpolation, step,
                       scene_box, wavelength, threads):
     """The data misfit and its gradient with respect to the grid's values through curved rays:
-    one forward trace for the residuals, then grin.trace_gradient for the adjoint."""
-    from . import Medium, Scene, trace, trace_gradient
+    grin.trace_gradient once for the end states (the residuals), once more for the adjoint.
+    Outside the grid n is the background and rays are straight, so each ray starts where its line
+    enters the grid's box (the scene's box is that box); a ray that misses it keeps its
+    direction and its optical path difference is 0."""
+    from . import Medium, Scene, trace_gradient
 
     h = grid.spacing
-    stp = float(step) if step is not None else 0.25 * h
+    stp = float(step) if step is not None else 0.5 * h
+    size = float(np.max(grid.upper - grid.origin))
+    pad = 1e-7 * size
+    s0, s1 = _clip_to_box(O, D, grid.origin, grid.upper)
+    hit = s1 > s0
+    Oh = O[hit] + (s0[hit] - 0.5 * pad)[:, None] * D[hit]
+    Dh = D[hit]
+    box = {"min": (grid.origin - pad).tolist(), "max": (grid.upper + pad).tolist()}
     # The exit plane of each ray for its optical path: normal to its direction, past the grid.
     corners = np.array([[grid.origin[0] if a == 0 else grid.upper[0],
                          grid.origin[1] if b == 0 else grid.upper[1],
                          grid.origin[2] if c == 0 else grid.upper[2]]
                         for a in (0, 1) for b in (0, 1) for c in (0, 1)])
-    Zp = np.max(np.einsum("ncx,nx->nc", corners[None, :, :] - O[:, None, :], D), axis=1)
+    Zp = np.max(np.einsum("ncx,nx->nc", corners[None, :, :] - Oh[:, None, :], Dh), axis=1) + pad
 
     def term(xv):
         m = Medium.from_array(xv, origin=grid.origin, spacing=h, quantity=quantity, K=K,
                               pressure=pressure, gas_constant=gas_constant,
                               interpolation=interpolation, background=n0, tolerance=0.0)
-        scene = Scene.from_json({"bounds": {"min": scene_box[0].tolist(), "max": scene_box[1].tolist()},
-                                 "medium": "field",
+        scene = Scene.from_json({"bounds": box, "medium": "field",
                                  "integrator": {"type": "sharma", "step": stp,
-                                                "max_steps": 1000000}},
+                                                "max_steps": 100000000}},
                                 media={"field": m}, seeds_given=True)
-        fw = trace(scene, O, D, wavelength, threads=threads, record=False)
-        de = fw.end_direction
-        bad = fw.reasons != 1
+        fw = trace_gradient(scene, Oh, Dh, medium="field", threads=threads)
+        bad = ~fw.valid | (fw.reasons != 1)
         if np.any(bad):
-            raise RuntimeError(f"{int(bad.sum())} of {len(bad)} rays did not leave the box "
-                               f"(first: ray {int(np.argmax(bad))}, reason "
-                               f"{int(fw.reasons[np.argmax(bad)])})")
+            k = int(np.argmax(bad))
+            raise RuntimeError(f"{int(bad.sum())} of {len(bad)} rays did not leave the grid's box "
+                               f"(first: ray {int(np.flatnonzero(hit)[k])}, reason {int(fw.reasons[k])})")
+        de = D.copy()
+        de[hit] = fw.end_directions
         c = np.stack([np.einsum("nx,nx->n", de, e1), np.einsum("nx,nx->n", de, e2)], axis=1)
-        r = (c - meas)
+        r = c - meas
         f = float(np.sum(W[:, None] * r * r)) / d_norm
         gr = 2 * W[:, None] * r / d_norm
-        d_dir = gr[:, :1] * e1 + gr[:, 1:] * e2
+        d_dir = (gr[:, :1] * e1 + gr[:, 1:] * e2)[hit]
         d_pt = None
         d_L = None
         if P is not None:
-            p, L = fw.end_points, fw.end_L
-            cos = np.einsum("nx,nx->n", D, de)
-            rest = Zp - np.einsum("nx,nx->n", D, p - O)
-            dopl = L + n0 * rest / cos - n0 * Zp
+            p, L = fw.end_points, fw.optical_paths
+            cos = np.einsum("nx,nx->n", Dh, fw.end_directions)
+            rest = Zp - np.einsum("nx,nx->n", Dh, p - Oh)
+            dopl = np.zeros(len(O))
+            dopl[hit] = L + n0 * rest / cos - n0 * Zp
             rp = np.where(opl_rows, dopl - P, 0.0)
             f += opl_weight * float(np.sum(W * rp * rp)) / p_norm
-            gL = 2 * opl_weight * W * rp / p_norm
+            gL = (2 * opl_weight * W * rp / p_norm)[hit]
             d_L = gL
-            d_pt = (-gL * n0 / cos)[:, None] * D
-            d_dir = d_dir + (-gL * n0 * rest / cos ** 2)[:, None] * D
-        g = trace_gradient(scene, O, D, d_end_point=d_pt, d_end_direction=d_dir,
-                           d_optical_path=d_L, medium="field", wavelengths=wavelength,
-                           threads=threads)
+            d_pt = (-gL * n0 / cos)[:, None] * Dh
+            d_dir = d_dir + (-gL * n0 * rest / cos ** 2)[:, None] * Dh
+        g = trace_gradient(scene, Oh, Dh, d_end_point=d_pt, d_end_direction=d_dir,
+                           d_optical_path=d_L, medium="field", threads=threads)
         # The data term's gradient with respect to n (the caller applies dn / d value).
         return f, np.asarray(g.gradient_n, dtype=np.float64).reshape(grid.shape)
 
