@@ -151,6 +151,8 @@ def main(argv=None):
     p.add_argument("--views", type=int, help="views (default 8, quick 4)")
     p.add_argument("--rays", type=int, help="rays per view and axis (default 128, quick 24)")
     p.add_argument("--iterations", type=int, help="L-BFGS-B iterations per level (default 150, quick 60)")
+    p.add_argument("--curved-iterations", type=int,
+                   help="curved model: iterations after the straight model's (default 15, quick 10)")
     p.add_argument("--phantoms", default="weak,strong,lens")
     p.add_argument("--models", default="straight,curved")
     p.add_argument("--noise", default="0,0.1", help="BOS noise levels in pixels")
@@ -162,6 +164,7 @@ def main(argv=None):
     nv = a.views or (4 if a.quick else 8)
     m = a.rays or (24 if a.quick else 128)
     its = a.iterations or (60 if a.quick else 150)
+    cits = a.curved_iterations or (10 if a.quick else 15)
     sweep = a.views_sweep or ("2,4" if a.quick else "2,4,8,16")
     sweep = [] if sweep == "none" else [int(s) for s in sweep.split(",")]
     out = pathlib.Path(a.output)
@@ -170,6 +173,7 @@ def main(argv=None):
     have_curved = hasattr(grin, "trace_gradient")
     models = [s for s in a.models.split(",") if s]
     results = {"grid": n, "views": nv, "rays_per_view": m * m, "iterations_per_level": its,
+               "curved_iterations": cits,
                "rows": [], "sweep": []}
     print(f"grin bench reconstruct: {n}^3 grid, {nv} views of {m} x {m} rays, {its} iterations per level")
     print(f"{'phantom':8} {'model':9} {'noise px':>8} {'rel L2':>8} {'seconds':>8} {'peak MB':>8} {'iters':>6}")
@@ -184,6 +188,8 @@ def main(argv=None):
                     r = {"error": "grin.trace_gradient is not in this build"}
                 else:
                     st = dict(SETTINGS[name]["noiseless" if noise == 0 else "noisy"], iterations=its)
+                    if model == "curved":
+                        st.update(iterations=cits, initial=("straight", its))
                     r = run_isolated((name, n, vs, model, st, a.threads))
                 r.update(phantom=name, model=model, noise_pixels=noise, render_seconds=t_render, **info)
                 results["rows"].append(r)
@@ -200,6 +206,8 @@ def main(argv=None):
             if model == "curved" and not have_curved:
                 continue
             st = dict(SETTINGS[name]["noiseless"], iterations=its)
+            if model == "curved":
+                st.update(iterations=cits, initial=("straight", its))
             r = run_isolated((name, n, views, model, st, a.threads))
             r.update(phantom=name, model=model, n_views=k)
             results["sweep"].append(r)

@@ -469,7 +469,9 @@ def reconstruct(views, box, spacing, *, quantity="density", background=None,
     z = L^(-1/2) y, see _LaplacianPreconditioner; bounds then act as a penalty of weight
     bound_penalty and the result is clipped to them) or None (L-BFGS-B on z itself, bounds
     exact). progress(info): called each iteration with a dict (level,
-    iteration, loss, grad_norm, seconds); an exception it raises stops the run.
+    iteration, loss, grad_norm, seconds); an exception it raises stops the run. initial: a
+    starting field (values' shape), or "straight" / ("straight", iterations) for the curved
+    model: first the straight model's field (its levels and history come first, level -1).
     The returned Medium has .values [k, j, i], .origin, .spacing, .quantity, .history (one dict per
     iteration), .levels.
     """
@@ -537,7 +539,24 @@ def reconstruct(views, box, spacing, *, quantity="density", background=None,
     ell = float(np.mean(fine.upper - fine.origin))
 
     history, t_start = [], time.perf_counter()
+    straight_start = None
+    if isinstance(initial, str) or (isinstance(initial, tuple) and initial and initial[0] == "straight"):
+        if model != "curved" or (initial if isinstance(initial, str) else initial[0]) != "straight":
+            raise ValueError('initial: "straight" (or ("straight", iterations)) starts the curved model '
+                             "from the straight model's field")
+        sit = its[-1] if isinstance(initial, str) else int(initial[1])
+        straight_start = reconstruct(
+            views, box, spacing, quantity=quantity, background=background, K=K, pressure=pressure,
+            gas_constant=gas_constant, model="straight", smoothness=smoothness,
+            total_variation=total_variation, tv_epsilon=tv_epsilon, bounds=bounds, iterations=sit,
+            schedule=[1], optical_path_weight=optical_path_weight, interpolation=interpolation,
+            samples=samples, preconditioner=preconditioner, bound_penalty=bound_penalty,
+            progress=(None if progress is None else
+                      lambda info: progress(dict(info, level=-1, model="straight"))))
+        initial = straight_start.values
     x = None if initial is None else np.asarray(initial, dtype=np.float64)
+    if x is not None and x.shape != fine.shape:
+        raise ValueError(f"initial must have the grid's shape {fine.shape}, got {x.shape}")
     prev_grid = fine if x is not None else None
     levels = []
     for level, (factor, nit) in enumerate(zip(schedule, its)):
@@ -662,6 +681,11 @@ def reconstruct(views, box, spacing, *, quantity="density", background=None,
     medium.history = history
     medium.levels = levels
     medium.model = model
+    if straight_start is not None:
+        for h_ in straight_start.history:
+            h_["level"] = -1
+        medium.history = straight_start.history + history
+        medium.levels = [dict(lv, level=-1, model="straight") for lv in straight_start.levels] + levels
     return medium
 
 
