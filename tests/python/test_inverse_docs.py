@@ -21,7 +21,7 @@ def runnable(code):
 
 def test_reconstruction_examples_run():
     code = [b for b in blocks("## Reconstruction") if runnable(b)]
-    assert len(code) >= 1
+    assert len(code) >= 2
     ns = {}
     for b in code:
         exec(compile(b, "docs/inverse.md", "exec"), ns)
