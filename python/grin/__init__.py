@@ -193,6 +193,9 @@ class Medium:
     def __init__(self, native):
         self._native = native
         self.bounds = None  #: (2, 3) the box of the block's points (from_array), or None
+        self.quantity = None  #: what from_array's values are ("n", "density", "temperature")
+        self._dn_dvalue = None  # dn / d value per point (from_array), for trace_gradient
+        self._shape = None
 
     @classmethod
     def from_array(cls, values, origin=(0.0, 0.0, 0.0), spacing=1.0, quantity="n", *,
@@ -249,6 +252,14 @@ class Medium:
                                                    float(gas_constant))
         except GrinError as e:
             raise ValueError(str(e)) from None
+        # dn / d value, the chain rule trace_gradient applies (the arithmetic of gas.h differentiated).
+        if quantity == "n":
+            dn_dvalue = 1.0
+        elif quantity == "density":
+            dn_dvalue = float(K)
+        else:
+            dn_dvalue = -float(K) * _np.asarray(pressure, dtype=_np.float64) / (float(gas_constant) * a * a)
+        shape = a.shape
         nz, ny, nx = a.shape
         del a  # the float64 copy of values need not outlive n
         try:
@@ -260,6 +271,9 @@ class Medium:
         if m._native.warning:
             import warnings
             warnings.warn(m._native.warning, UserWarning, stacklevel=2)
+        m.quantity = quantity
+        m._shape = shape
+        m._dn_dvalue = dn_dvalue
         m.bounds = _np.array([origin, [origin[0] + spacing * (nx - 1), origin[1] + spacing * (ny - 1),
                                        origin[2] + spacing * (nz - 1)]])
         return m
@@ -281,9 +295,10 @@ class Medium:
 class Scene:
     """A validated scene: medium, bounding box, seeds and trace settings."""
 
-    def __init__(self, native, text=None):
+    def __init__(self, native, text=None, media=None):
         self._native = native
         self._text = text
+        self._media = dict(media or {})  # the grin.Medium objects handed to from_json, by name
 
     @classmethod
     def load(cls, path, random_seed=None):
@@ -318,7 +333,7 @@ class Scene:
         bounds = None if default_bounds is None else [float(x) for x in _np.ravel(default_bounds)]
         return cls(_require_native().Scene.from_json(text, label, random_seed, given,
                                                      default_medium or "", bounds,
-                                                     bool(seeds_given)), text)
+                                                     bool(seeds_given)), text, media)
 
     def schlieren(self, threads=0):
         """Flow images of the scene's "schlieren" section (docs/flow-imaging.md) as numpy arrays.
@@ -382,6 +397,75 @@ def trace(scene, origins, directions, wavelengths=None, *, integrator=None, step
                           tolerance, max_steps, max_propagation, int(threads), progress,
                           bool(record))
     return Paths(arrays)
+
+
+class TraceGradient:
+    """What grin.trace_gradient returns: the rays' end states and d loss / d (the medium's values).
+
+    gradient: for a grid medium (grin.Medium.from_array) a float64 array of the values' shape
+    (nz, ny, nx), d loss / d value in the quantity the values were given in (n, density or
+    temperature); for an analytic medium a dict {parameter name: d loss / d parameter}
+    (the parabolic fiber: "n0", "g"). gradient_n: the same with respect to n (grids: before
+    the chain rule through Gladstone-Dale and the gas law). Per ray (N rows): end_points (N, 3),
+    end_directions (N, 3, unit), optical_paths (N,), arc_lengths (N,), valid (N, bool: the ray
+    has an end state and a gradient), reasons (N, TERMINATION_NAMES codes), steps (N,).
+    recomputed_steps: steps computed again from checkpoints (rays longer than the state store,
+    lib/grin/adjoint.h); seconds: the native call's time.
+    """
+
+    __slots__ = ("gradient", "gradient_n", "end_points", "end_directions", "optical_paths",
+                 "arc_lengths", "valid", "reasons", "steps", "recomputed_steps", "seconds")
+
+    def __init__(self, **kw):
+        for k in self.__slots__:
+            setattr(self, k, kw.get(k))
+
+    def __repr__(self):
+        return (f"<grin.TraceGradient {len(self.valid)} rays, {int(_np.count_nonzero(self.valid))} valid>")
+
+
+def trace_gradient(scene, origins, directions, *, d_end_point=None, d_end_direction=None,
+                   d_optical_path=None, medium="field", wavelengths=None, step=None, max_steps=None,
+                   max_propagation=None, threads=0):
+    """Traces rays as grin.trace does and differentiates a loss of their end states.
+
+    The loss is sum_i d_end_point[i] . end_point_i + d_end_direction[i] . end_direction_i +
+    d_optical_path[i] * optical_path_i, i.e. the d_* arguments are the gradient of any scalar
+    loss with respect to each ray's end point (N, 3), unit end direction (N, 3) and optical path
+    (N,) (None: zero). `medium` names the scene's medium to differentiate: an in-memory grid
+    (grin.Medium.from_array, handed to Scene.from_json as media={name: medium}) or an analytic
+    parabolic fiber (the scene's inline medium is named "ambient"). The discrete scheme is
+    differentiated (fixed Sharma steps, the kernel, the landing on the box): the gradient
+    equals finite differences of the returned end states (docs/inverse.md, "Gradients").
+    wavelengths: accepted as for grin.trace (these media do not disperse). step, max_steps,
+    max_propagation: None keeps the scene's. threads: 0 uses all cores; the result does not
+    depend on it, bit for bit. Returns a TraceGradient (one call gives both the forward results
+    and the gradient, as an optimiser needs).
+    """
+    native = _require_native()
+    if not isinstance(scene, Scene):
+        raise TypeError(f"scene must be a grin.Scene, got {type(scene).__name__}")
+    given = scene._media.get(medium)
+    n_rays = len(_np.asarray(origins).reshape(-1, 3)) if _np.size(origins) else 0
+    if wavelengths is not None:
+        w = _np.asarray(wavelengths, dtype=float)
+        if not (w.ndim == 0 or w.shape == (n_rays,)) or not _np.all(_np.isfinite(w)) or _np.any(w <= 0):
+            raise ValueError(f"wavelengths must be a number or ({n_rays},) finite numbers > 0 (nanometres)")
+    d = native.trace_gradient(scene._native, str(medium), None if given is None else given._native,
+                              origins, directions, d_end_point, d_end_direction, d_optical_path,
+                              step, max_steps, max_propagation, int(threads))
+    names = list(d["parameter_names"])
+    g = d["gradient"]
+    if names:
+        gradient_n = gradient = {k: float(v) for k, v in zip(names, g)}
+    else:
+        gradient_n = g.reshape(given._shape)
+        gradient = gradient_n * given._dn_dvalue
+    return TraceGradient(gradient=gradient, gradient_n=gradient_n, end_points=d["end_points"],
+                         end_directions=d["end_directions"], optical_paths=d["optical_paths"],
+                         arc_lengths=d["arc_lengths"], valid=d["valid"], reasons=d["reasons"],
+                         steps=d["steps"], recomputed_steps=int(d["recomputed_steps"]),
+                         seconds=float(d["seconds"]))
 
 
 class IndexGrid:
@@ -497,3 +581,9 @@ def render(scene, photons=100000, *, seed=None, threads=0, progress=None, share=
         seed = _whole(seed, "seed", 0, _INT64_MAX)
     return RenderResult(_require_native().render(native, photons, seed, int(threads),
                                                  progress, share))
+
+
+# Ray-deflection tomography and BOS views (pure Python over trace / trace_gradient; scipy is
+# imported when a reconstruction runs). docs/inverse.md.
+from .tomography import reconstruct  # noqa: E402
+from .bos import bos_view, bos_view_from_schlieren  # noqa: E402
