@@ -18,6 +18,7 @@
 #include <vtkXMLImageDataWriter.h>
 
 #include <cmath>
+#include <functional>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -196,12 +197,39 @@ TEST_CASE("the field on port 0 gives the .vdb + scene file route's ray paths bit
   CHECK(dmax > 1e-3);
 
   // Active voxels: the points whose n differs from the background (n at point 0) by more than
-  // the tolerance, counted here from the formula's values.
+  // the tolerance (1e-7, and at most 1e-4 of the largest difference), and the voxels of the
+  // layer around the image where the last two values continued linearly do (docs/vdb.md), counted
+  // here from the formula's values.
   std::uint64_t expected = 0;
   vtkDataArray* rho = img->GetPointData()->GetArray("rho");
   const double bg = 1.0 + kK * rho->GetComponent(0, 0);
-  for (vtkIdType i = 0; i < rho->GetNumberOfTuples(); ++i)
-    expected += std::fabs(1.0 + kK * rho->GetComponent(i, 0) - bg) > 1e-7;
+  auto nAt = [&](int i, int j, int k) {
+    return 1.0 + kK * rho->GetComponent((vtkIdType(k) * kN + j) * kN + i, 0);
+  };
+  double range = 0;
+  for (int k = 0; k < kN; ++k)
+    for (int j = 0; j < kN; ++j)
+      for (int i = 0; i < kN; ++i) range = std::fmax(range, std::fabs(nAt(i, j, k) - bg));
+  const double tol = std::fmin(1e-7, 1e-4 * range);
+  // Beyond a face: 2 n(edge) - n(next in), the axes taken z, y, x.
+  std::function<double(int, int, int)> layered = [&](int i, int j, int k) -> double {
+    if (k < 0 || k >= kN) {
+      const int e = k < 0 ? 0 : kN - 1, f = k < 0 ? 1 : kN - 2;
+      return 2 * layered(i, j, e) - layered(i, j, f);
+    }
+    if (j < 0 || j >= kN) {
+      const int e = j < 0 ? 0 : kN - 1, f = j < 0 ? 1 : kN - 2;
+      return 2 * layered(i, e, k) - layered(i, f, k);
+    }
+    if (i < 0 || i >= kN) {
+      const int e = i < 0 ? 0 : kN - 1, f = i < 0 ? 1 : kN - 2;
+      return 2 * layered(e, j, k) - layered(f, j, k);
+    }
+    return nAt(i, j, k);
+  };
+  for (int k = -1; k <= kN; ++k)
+    for (int j = -1; j <= kN; ++j)
+      for (int i = -1; i <= kN; ++i) expected += std::fabs(layered(i, j, k) - bg) > tol;
   CHECK(byField->GetActiveVoxels() == expected);
   CHECK(byField->GetMediumMemory() > expected * sizeof(float));
 
@@ -358,7 +386,7 @@ TEST_CASE("non-image fields are resampled onto uniform voxels at the spacing giv
   c->SetResampleSpacing(2 * kH);
   c->Update();
   CHECK(c->GetActiveVoxels() < a->GetActiveVoxels());
-  CHECK(c->GetActiveVoxels() <= 17u * 17u * 17u);
+  CHECK(c->GetActiveVoxels() <= 19u * 19u * 19u);  // and the layer around them
 }
 
 TEST_CASE("the field route's errors are clear", "[vtk][field][errors]") {
