@@ -9,6 +9,8 @@
 #include <stdexcept>
 
 #include "grin/error.h"
+#include "grin/geometry/geometry.h"
+#include "grin/geometry/optics.h"
 #include "grin/integrators.h"
 
 namespace grin {
@@ -226,41 +228,85 @@ struct StateAdjoint {
   StateAdjoint operator*(double c) const { return {r * c, T * c, L * c, s * c}; }
 };
 
-struct Saved {
+/// How one unit of a ray's walk went: a full step, or a step landed on a boundary (the box, the
+/// maximum propagation: the end) or on a surface (then the surface's optics, or the end).
+struct Unit {
+  enum Kind { Step, End, Surface, SurfaceEnd } kind = Step;
+  double dt = 0;
+  int which = -1;     ///< box face 0..5 (axis 2a, -; 2a + 1, +), 6 propagation, 7 surface
+  SurfaceHit hit;     ///< the surface met
+  double sgn = 1;     ///< the level held at zero is sgn * surfaceLevel (negative before it)
+  int other = 0;      ///< the medium on the far side of the surface
+  bool cross = false; ///< refracted into `other` (else reflected back)
+  bool mirror = false;
+  int reason = 0;     ///< SurfaceEnd: the termination code
+};
+
+/// A walk's state at the start of a unit, and how that unit went.
+struct WalkState {
   RayState st;
   IndexSample S;
+  int cur = 0;  ///< the medium it is in
+  int ignoreObject = -1;
+  unsigned ignorePrim = 0;
+};
+struct Saved {
+  WalkState x;
+  Unit u;
 };
 
 template <class M>
 class RayWalker {
  public:
   RayWalker(const M& m, const GradientSettings& cfg, std::size_t budget)
-      : m_(m), cfg_(cfg), budget_(std::max<std::size_t>(budget, 2)), levels_(8) {}
+      : m_(m), cfg_(cfg), budget_(std::max<std::size_t>(budget, 2)), levels_(8) {
+    scale_ = norm(cfg.box.hi - cfg.box.lo);
+    ignoreDistance_ = 1e-7 * scale_;
+    delta_ = 1e-5 * scale_;
+  }
 
   std::int64_t recomputed = 0;
 
-  StepResult step(const RayState& s0, const IndexSample& S0, double h) const {
+  // -- media by index: the differentiated one, or homogeneous ------------------------------------
+  bool evalM(int c, const Vec3& r, IndexSample& S) const {
+    if (c == cfg_.differentiated) return m_.eval(r, S);
+    S.n = cfg_.indices[std::size_t(c)];
+    S.D = Vec3();
+    return true;
+  }
+  Vec3 reverseM(int c, const Vec3& r, double aN, const Vec3& aD, GradientSink* sink) const {
+    if (c != cfg_.differentiated) return Vec3();
+    return m_.reverse(r, aN, aD, sink);
+  }
+
+  StepResult step(const WalkState& x, double h) const {
     StepResult out;
-    auto f = [this](const Vec3& r, IndexSample& S) { return m_.eval(r, S); };
-    stepSharmaInto(f, s0, S0, h, out);
+    const int c = x.cur;
+    auto f = [this, c](const Vec3& r, IndexSample& S) { return evalM(c, r, S); };
+    stepSharmaInto(f, x.st, x.S, h, out);
     if (out.valid && !(isFinite(out.end.r) && isFinite(out.end.T))) out.valid = false;
     return out;
   }
 
-  /// The reverse of one Sharma step from (s0, S0) over h: the adjoint `a` of its end state gives
-  /// the adjoint of its start state (returned), of its start sample (aN0, aD0, left to the
-  /// caller, as that sample is the previous step's end) and of h (added to aH). Parameter
-  /// contributions of the two inner stages go to `sink` (null: none, a dry run).
-  StateAdjoint reverseStep(const RayState& s0, const IndexSample& S0, double h, const StateAdjoint& a,
-                           double& aN0, Vec3& aD0, double& aH, GradientSink* sink) const {
+  /// The reverse of one Sharma step from x over h: the adjoint `a` of its end state gives the
+  /// adjoint of its start state (returned), of its start sample (aN0, aD0, left to the caller, as
+  /// that sample is the previous unit's end) and of h (added to aH). Parameter contributions of
+  /// the two inner stages go to `sink` (null: none, a dry run).
+  StateAdjoint reverseStep(const WalkState& x, double h, const StateAdjoint& a, double& aN0, Vec3& aD0,
+                           double& aH, GradientSink* sink) const {
+    const RayState& s0 = x.st;
+    const IndexSample& S0 = x.S;
+    const bool diff = x.cur == cfg_.differentiated;
     const Vec3 A = S0.D * h;
     const Vec3 p2 = s0.r + s0.T * (0.5 * h) + A * (0.125 * h);
     IndexSample S2, S3;
     typename M::Point P2, P3;
-    m_.prepare(p2, P2, S2);
+    if (diff) m_.prepare(p2, P2, S2);
+    else evalM(x.cur, p2, S2);
     const Vec3 B = S2.D * h;
     const Vec3 p3 = s0.r + s0.T * h + B * (0.5 * h);
-    m_.prepare(p3, P3, S3);
+    if (diff) m_.prepare(p3, P3, S3);
+    else evalM(x.cur, p3, S3);
     StateAdjoint o;
     o.L = a.L;
     o.s = a.s;
@@ -279,7 +325,7 @@ class RayWalker {
           a.L * (S0.n * S0.n + 4.0 * S2.n * S2.n + S3.n * S3.n) / 6.0 + a.s * (S0.n + 4.0 * S2.n + S3.n) / 6.0;
     // C = D3 h
     aH += dot(aC, S3.D);
-    const Vec3 ap3 = m_.reverse(P3, aN3, aC * h, sink);
+    const Vec3 ap3 = diff ? m_.reverse(P3, aN3, aC * h, sink) : Vec3();
     // p3 = r + T h + B h / 2
     o.r += ap3;
     o.T += ap3 * h;
@@ -287,7 +333,7 @@ class RayWalker {
     aH += dot(ap3, s0.T + B * 0.5);
     // B = D2 h
     aH += dot(aB, S2.D);
-    const Vec3 ap2 = m_.reverse(P2, aN2, aB * h, sink);
+    const Vec3 ap2 = diff ? m_.reverse(P2, aN2, aB * h, sink) : Vec3();
     // p2 = r + T h / 2 + A h / 8
     o.r += ap2;
     o.T += ap2 * (0.5 * h);
@@ -299,46 +345,45 @@ class RayWalker {
     return o;
   }
 
-  /// The level of the first boundary the step over h crosses, or a negative value.
-  double level(const StepResult& r, int& which) const {
-    double g = -INFINITY;
-    which = -1;
-    for (int a = 0; a < 3; ++a) {
-      const double lo = cfg_.box.lo[a] - r.end.r[a], hi = r.end.r[a] - cfg_.box.hi[a];
-      if (lo > g) { g = lo; which = 2 * a; }
-      if (hi > g) { g = hi; which = 2 * a + 1; }
-    }
-    if (std::isfinite(cfg_.maxPropagation) && r.end.s - cfg_.maxPropagation > g) {
-      g = r.end.s - cfg_.maxPropagation;
-      which = 6;
+  // -- boundaries ---------------------------------------------------------------------------------
+  double levelOf(const RayState& e, const Unit& u) const {
+    if (u.which == 7) return u.sgn * cfg_.geometry->surfaceLevel(u.hit, e.r);
+    if (u.which == 6) return e.s - cfg_.maxPropagation;
+    const int a = u.which / 2;
+    return (u.which & 1) ? e.r[a] - cfg_.box.hi[a] : cfg_.box.lo[a] - e.r[a];
+  }
+
+  /// d level / d r of a surface at p (central differences of the signed distance).
+  Vec3 levelGrad(const SurfaceHit& hit, const Vec3& p) const {
+    Vec3 g;
+    for (int i = 0; i < 3; ++i) {
+      Vec3 a = p, b = p;
+      a[i] += delta_;
+      b[i] -= delta_;
+      g[i] = (cfg_.geometry->surfaceLevel(hit, a) - cfg_.geometry->surfaceLevel(hit, b)) / (2 * delta_);
     }
     return g;
   }
+  Vec3 unitNormal(const SurfaceHit& hit, const Vec3& p) const { return normalize(levelGrad(hit, p)); }
 
-  static double levelOf(const StepResult& r, int which, const GradientSettings& c) {
-    if (which == 6) return r.end.s - c.maxPropagation;
-    const int a = which / 2;
-    return (which & 1) ? r.end.r[a] - c.box.hi[a] : c.box.lo[a] - r.end.r[a];
-  }
-
-  /// dt in (0, h] where boundary `which` is met, to the last bits (Illinois on the step).
-  double land(const RayState& s0, const IndexSample& S0, double h, int which, StepResult& out) const {
-    double a = 0, b = h;
-    StepResult rb = step(s0, S0, h);
-    double ga = levelOf(StepResult{s0, S0}, which, cfg_), gb = levelOf(rb, which, cfg_);
+  /// dt in (0, hi] where the level of `u` is met, to the last bits (Illinois on the step); the
+  /// level is < 0 at the start and > 0 at hi (gHi).
+  double land(const WalkState& x, double hi, const StepResult& rHi, double gHi, const Unit& u,
+              StepResult& out) const {
+    double a = 0, b = hi, ga = levelOf(x.st, u), gb = gHi;
+    out = rHi;
     if (!(ga < 0)) {
       out = StepResult{};
-      out.end = s0;
-      out.endSample = S0;
+      out.end = x.st;
+      out.endSample = x.S;
       return 0;
     }
-    out = rb;
     int side = 0;
     for (int it = 0; it < 200; ++it) {
       double m = b - gb * (b - a) / (gb - ga);
       if (!(m > a && m < b)) m = 0.5 * (a + b);
-      const StepResult rm = step(s0, S0, m);
-      const double gm = rm.valid ? levelOf(rm, which, cfg_) : INFINITY;
+      const StepResult rm = step(x, m);
+      const double gm = rm.valid ? levelOf(rm.end, u) : INFINITY;
       if (gm == 0) { out = rm; return m; }
       if (gm > 0) {
         b = m; gb = gm; out = rm;
@@ -354,13 +399,210 @@ class RayWalker {
     return b;
   }
 
+  /// Snell's law (or reflection) at the landed state e for unit u: the new unit direction.
+  Vec3 optics(const Unit& u, const RayState& e, int from, double& n1, double& n2) const {
+    const Vec3 d = e.T / norm(e.T);
+    const Vec3 N = unitNormal(u.hit, e.r);
+    const bool entering = dot(d, N) < 0;
+    const Vec3 nf = entering ? N : -N;
+    IndexSample a, b;
+    evalM(from, e.r, a);
+    evalM(u.other, e.r, b);
+    n1 = a.n;
+    n2 = b.n;
+    if (u.mirror || !u.cross) return reflect(d, nf);
+    const FresnelResult fr = fresnel(-dot(d, nf), n1, n2);
+    return refract(d, nf, n1, n2, fr.cosT);
+  }
+
+  /// One unit from x: the step, shortened onto the first boundary or surface it meets.
+  /// Returns false where the ray meets no valid index.
+  bool advance(const WalkState& x, Unit& u, WalkState& next) const {
+    const double h = h_;
+    const StepResult res = step(x, h);
+    if (!res.valid) return false;
+    u = Unit{};
+    double best = INFINITY;
+    StepResult bestRes;
+    auto consider = [&](Unit cand, double hi, const StepResult& rHi) {
+      const double gHi = levelOf(rHi.end, cand);
+      if (!(gHi > 0)) return;
+      StepResult r;
+      const double dt = land(x, hi, rHi, gHi, cand, r);
+      if (dt < best) { best = dt; bestRes = r; u = cand; }
+    };
+    for (int w = 0; w < 7; ++w) {
+      if (w == 6 && !std::isfinite(cfg_.maxPropagation)) continue;
+      Unit c;
+      c.kind = Unit::End;
+      c.which = w;
+      consider(c, h, res);
+    }
+    if (cfg_.geometry) {
+      SurfaceHit hit;
+      if (cfg_.geometry->intersect(x.st.r, res.end.r, hit, x.ignoreObject, x.ignorePrim, ignoreDistance_)) {
+        Unit c;
+        c.kind = Unit::Surface;
+        c.which = 7;
+        c.hit = hit;
+        c.sgn = cfg_.geometry->surfaceLevel(hit, x.st.r) < 0 ? 1.0 : -1.0;
+        // The chord crosses at fraction hit.u: a step a little past it brackets the crossing
+        // (the whole step when it ends beyond the surface).
+        if (levelOf(res.end, c) > 0) {
+          consider(c, h, res);
+        } else {
+          const double hi = std::min(1.0, hit.u * 1.01 + 1e-6) * h;
+          const StepResult rHi = step(x, hi);
+          if (rHi.valid) consider(c, hi, rHi);
+        }
+      }
+    }
+    if (u.which < 0) {
+      next = {res.end, res.endSample, x.cur, -1, 0};
+      return true;
+    }
+    u.dt = best;
+    next = {bestRes.end, bestRes.endSample, x.cur, x.ignoreObject, x.ignorePrim};
+    if (u.kind != Unit::Surface) return true;
+    // The surface: the object's optics, the branch chosen here and held in the reverse sweep.
+    const SceneObject& ob = cfg_.geometry->objects()[std::size_t(u.hit.object)];
+    const Vec3 d = next.st.T / norm(next.st.T);
+    const Vec3 N = unitNormal(u.hit, next.st.r);
+    const bool entering = dot(d, N) < 0;
+    u.other = entering ? ob.insideMedium : ob.outsideMedium;
+    next.ignoreObject = u.hit.object;
+    next.ignorePrim = u.hit.prim;
+    switch (ob.kind) {
+      case SurfaceKind::Absorber: u.kind = Unit::SurfaceEnd; u.reason = 7; return true;
+      case SurfaceKind::Diffuse: u.kind = Unit::SurfaceEnd; u.reason = 8; return true;
+      case SurfaceKind::Receiver: u.kind = Unit::SurfaceEnd; u.reason = 9; return true;
+      case SurfaceKind::Mirror: u.mirror = true; u.other = x.cur; break;
+      case SurfaceKind::Dielectric: {
+        IndexSample a, b;
+        evalM(x.cur, next.st.r, a);
+        evalM(u.other, next.st.r, b);
+        const FresnelResult fr = fresnel(-dot(d, entering ? N : -N), a.n, b.n);
+        u.cross = !(fr.tir || fr.R > 0.5);
+        break;
+      }
+    }
+    double n1, n2;
+    const Vec3 dNew = optics(u, next.st, x.cur, n1, n2);
+    const int to = u.cross ? u.other : x.cur;
+    if (!evalM(to, next.st.r, next.S)) return false;
+    next.st.T = dNew * next.S.n;
+    next.cur = to;
+    return true;
+  }
+
+  /// The reverse of the optics at the landed state e: from the adjoint after the event (of r,
+  /// T_out, L, s) to the one before it (of r, T_in, L, s).
+  StateAdjoint reverseOptics(const Unit& u, const RayState& e, int from, const StateAdjoint& a,
+                             GradientSink* sink) const {
+    const double tn = norm(e.T);
+    const Vec3 d = e.T / tn;
+    const Vec3 N = unitNormal(u.hit, e.r);
+    const bool entering = dot(d, N) < 0;
+    const double sg = entering ? 1.0 : -1.0;
+    const Vec3 nf = N * sg;
+    double n1, n2;
+    const Vec3 dNew = optics(u, e, from, n1, n2);
+    const int to = u.cross ? u.other : from;
+    const double nNew = u.cross ? n2 : n1;
+    // T_out = nNew dNew
+    const Vec3 aU = a.T * nNew;
+    const double aNNew = dot(dNew, a.T);
+    Vec3 aD, aNf;
+    double aN1 = 0, aN2 = 0;
+    if (u.mirror || !u.cross) {
+      // dNew = d - 2 (d . nf) nf
+      const double dn = dot(d, nf), an = dot(aU, nf);
+      aD = aU - nf * (2 * an);
+      aNf = (aU * dn + d * an) * -2.0;
+    } else {
+      // v = e d + (e c - cT) nf, c = -d . nf, cT = sqrt(1 - e^2 (1 - c^2)), e = n1 / n2; dNew = v / |v|.
+      const double e_ = n1 / n2, c = -dot(d, nf);
+      const double k = 1 - e_ * e_ * (1 - c * c), cT = std::sqrt(k);
+      const double s = e_ * c - cT;
+      const Vec3 v = d * e_ + nf * s;
+      const double vl = norm(v);
+      const Vec3 uu = v / vl;
+      const Vec3 aV = (aU - uu * dot(uu, aU)) / vl;
+      aD = aV * e_;
+      aNf = aV * s;
+      const double aS = dot(aV, nf);
+      double aE = dot(aV, d) + aS * c;
+      double aC = aS * e_;
+      const double aCT = -aS;
+      const double aK = aCT / (2 * cT);
+      aE += aK * (-2 * e_ * (1 - c * c));
+      aC += aK * (2 * e_ * e_ * c);
+      aD += nf * -aC;
+      aNf += d * -aC;
+      aN1 = aE / n2;
+      aN2 = -aE * n1 / (n2 * n2);
+    }
+    if (u.cross) aN2 += aNNew;
+    else aN1 += aNNew;
+    StateAdjoint o;
+    o.L = a.L;
+    o.s = a.s;
+    o.T = (aD - d * dot(d, aD)) / tn;
+    o.r = a.r;
+    // nf = sg N(r): the normal's Jacobian by central differences.
+    const Vec3 aN = aNf * sg;
+    for (int i = 0; i < 3; ++i) {
+      Vec3 p = e.r, q = e.r;
+      p[i] += delta_;
+      q[i] -= delta_;
+      o.r[i] += dot(aN, unitNormal(u.hit, p) - unitNormal(u.hit, q)) / (2 * delta_);
+    }
+    o.r += reverseM(from, e.r, aN1, Vec3(), sink);
+    o.r += reverseM(u.other, e.r, aN2, Vec3(), sink);
+    (void)to;
+    return o;
+  }
+
+  /// The reverse of a landed step: the landing dt solves level(step(x, dt)) = 0; with G the
+  /// level's gradient in the end state, d loss / d x = (a + lambda G) d step / d x,
+  /// lambda = -(a . step_dt) / (G . step_dt).
+  StateAdjoint reverseLanding(const WalkState& x, const Unit& u, const RayState& e, StateAdjoint a,
+                              double& aN0, Vec3& aD0, GradientSink* sink) const {
+    StateAdjoint G;
+    if (u.which == 7) G.r = levelGrad(u.hit, e.r) * u.sgn;
+    else if (u.which == 6) G.s = 1;
+    else G.r[u.which / 2] = (u.which & 1) ? 1.0 : -1.0;
+    double n_, h1 = 0, h2 = 0, hDead = 0;
+    Vec3 d_;
+    reverseStep(x, u.dt, a, n_, d_, h1, nullptr);
+    reverseStep(x, u.dt, G, n_, d_, h2, nullptr);
+    const double lambda = h2 != 0 ? -h1 / h2 : 0.0;
+    return reverseStep(x, u.dt, a + G * lambda, aN0, aD0, hDead, sink);
+  }
+
+  /// The reverse of one unit (Saved s): from the adjoint of the state after it to the one before
+  /// it; (aN0, aD0) belong to the unit's start sample.
+  StateAdjoint reverseUnit(const Saved& sv, const StateAdjoint& a, double& aN0, Vec3& aD0, double& aH,
+                           GradientSink* sink) const {
+    aN0 = 0;
+    aD0 = Vec3();
+    if (sv.u.kind == Unit::Step) return reverseStep(sv.x, h_, a, aN0, aD0, aH, sink);
+    if (!(sv.u.dt > 0)) return a;  // landed where it started: the seed on the box, heading out
+    const StepResult landed = step(sv.x, sv.u.dt);
+    StateAdjoint b = a;
+    if (sv.u.kind == Unit::Surface) b = reverseOptics(sv.u, landed.end, sv.x.cur, a, sink);
+    return reverseLanding(sv.x, sv.u, landed.end, b, aN0, aD0, sink);
+  }
+
+  // -- the walk -----------------------------------------------------------------------------------
+
   /// The ray from its seed; with `keep`, the states for the reverse sweep.
   GradientRayEnd forward(const GradientRay& ray, bool keep) {
     GradientRayEnd e;
     store_.clear();
     stride_ = 1;
-    landed_ = false;
-    steps_ = 0;
+    haveLast_ = false;
+    units_ = 0;
     const double dlen = norm(ray.direction);
     e.r = ray.origin;
     e.direction = dlen > 0 ? ray.direction / dlen : Vec3();
@@ -369,57 +611,43 @@ class RayWalker {
       return e;
     }
     dir_ = ray.direction / dlen;
-    RayState st;
-    IndexSample S;
-    st.r = ray.origin;
-    if (!m_.eval(st.r, S)) { e.reason = 3; return e; }
-    st.T = ray.direction * (S.n / dlen);
-    n0_ = S.n;
-    h_ = cfg_.step / S.n;
-    storeSeed_ = {st, S};
+    WalkState x;
+    x.cur = cfg_.geometry ? cfg_.geometry->mediumAt(ray.origin, cfg_.ambient) : cfg_.ambient;
+    x.st.r = ray.origin;
+    if (!evalM(x.cur, x.st.r, x.S)) { e.reason = 3; return e; }
+    x.st.T = ray.direction * (x.S.n / dlen);
+    n0_ = x.S.n;
+    h_ = cfg_.step / x.S.n;
+    seed_ = x;
     std::int64_t k = 0;
     int reason = 5;
     for (;; ++k) {
       if (k >= cfg_.maxSteps) break;
-      StepResult res = step(st, S, h_);
-      if (!res.valid) { e.reason = 3; e.steps = k; return e; }
-      int which;
-      if (level(res, which) > 0) {
-        // The earliest boundary the step crosses: each crossed one landed, the smallest dt kept.
-        double best = INFINITY;
-        StepResult bestRes;
-        int bestWhich = -1;
-        for (int w = 0; w < 7; ++w) {
-          if (w == 6 && !std::isfinite(cfg_.maxPropagation)) continue;
-          if (!(levelOf(res, w, cfg_) > 0)) continue;
-          StepResult rw;
-          const double dt = land(st, S, h_, w, rw);
-          if (dt < best) { best = dt; bestRes = rw; bestWhich = w; }
-        }
-        last_ = {st, S};
-        landDt_ = best;
-        landWhich_ = bestWhich;
-        landed_ = true;
-        st = bestRes.end;
-        reason = bestWhich == 6 ? 4 : 1;
+      Unit u;
+      WalkState next;
+      if (!advance(x, u, next)) { e.reason = 3; e.steps = k; return e; }
+      if (u.kind == Unit::Surface) ++e.surfaceEvents;
+      if (u.kind == Unit::End || u.kind == Unit::SurfaceEnd) {
+        last_ = {x, u};
+        haveLast_ = true;
+        reason = u.kind == Unit::SurfaceEnd ? u.reason : (u.which == 6 ? 4 : 1);
+        x = next;
         ++k;
         break;
       }
-      if (keep) save(k, st, S);
-      st = res.end;
-      S = res.endSample;
+      if (keep) save(k, {x, u});
+      x = next;
     }
-    steps_ = landed_ ? k - 1 : k;  // regular (full h) steps
-    if (!landed_) last_ = {st, S};
-    e.r = st.r;
-    const double tn = norm(st.T);
-    e.direction = tn > 0 ? st.T / tn : Vec3();
-    e.L = st.L;
-    e.s = st.s;
+    units_ = haveLast_ ? k - 1 : k;
+    e.r = x.st.r;
+    const double tn = norm(x.st.T);
+    e.direction = tn > 0 ? x.st.T / tn : Vec3();
+    e.L = x.st.L;
+    e.s = x.st.s;
     e.steps = k;
     e.reason = reason;
     e.valid = true;
-    endT_ = st.T;
+    endT_ = x.st.T;
     return e;
   }
 
@@ -431,33 +659,12 @@ class RayWalker {
     const Vec3 u = endT_ / tn;
     a.T = (wgt.endDirection - u * dot(u, wgt.endDirection)) / tn;
     a.L = wgt.opticalPath;
-    double aH = 0;
-    double aN0 = 0;
+    double aH = 0, aN0 = 0;
     Vec3 aD0;
-    bool haveStep0 = false;
-    if (landed_) {
-      // The landing dt solves level(step(x, dt)) = 0: with G the level's gradient in the end state,
-      // d loss / d x = (a + lambda G) d step / d x, lambda = -(a . step_dt) / (G . step_dt).
-      StateAdjoint G;
-      if (landWhich_ == 6) G.s = 1;
-      else G.r[landWhich_ / 2] = (landWhich_ & 1) ? 1.0 : -1.0;
-      if (landDt_ > 0) {
-        double n_, h1 = 0, h2 = 0;
-        Vec3 d_;
-        reverseStep(last_.st, last_.S, landDt_, a, n_, d_, h1, nullptr);
-        reverseStep(last_.st, last_.S, landDt_, G, n_, d_, h2, nullptr);
-        const double lambda = h2 != 0 ? -h1 / h2 : 0.0;
-        double hDead = 0;
-        a = reverseStep(last_.st, last_.S, landDt_, a + G * lambda, aN0, aD0, hDead, &sink);
-        haveStep0 = true;  // (aN0, aD0) belong to last_.st
-      }
-      // A zero-length landing (the seed on the boundary, heading out) leaves a as it is.
-    }
-    // The regular steps, last first, in segments between the forward pass's checkpoints.
-    const std::int64_t K = steps_;
-    if (haveStep0 && K > 0) {
-      a.r += m_.reverse(last_.st.r, aN0, aD0, &sink);
-      haveStep0 = false;
+    const std::int64_t K = units_;
+    if (haveLast_) {
+      a = reverseUnit(last_, a, aN0, aD0, aH, &sink);
+      if (K > 0) a.r += reverseM(last_.x.cur, last_.x.st.r, aN0, aD0, &sink);
     }
     if (K > 0) {
       const std::int64_t stride = stride_;
@@ -466,18 +673,16 @@ class RayWalker {
         if (len <= 0) continue;
         reverseRange(0, store_[std::size_t(c)], len, k0 == 0, a, aH, aN0, aD0, sink);
       }
-      haveStep0 = true;
     }
-    // The seed: T0 = n0 u0 and h = step / n0 depend on n at the seed, as does step 0's sample.
-    if (!haveStep0) { aN0 = 0; aD0 = Vec3(); }
+    // The seed: T0 = n0 u0 and h = step / n0 depend on n at the seed, as does unit 0's sample.
     aN0 += dot(a.T, dir_) - aH * cfg_.step / (n0_ * n0_);
-    m_.reverse(storeSeed_.st.r, aN0, aD0, &sink);
+    reverseM(seed_.cur, seed_.st.r, aN0, aD0, &sink);
   }
 
  private:
-  void save(std::int64_t k, const RayState& st, const IndexSample& S) {
+  void save(std::int64_t k, const Saved& s) {
     if (k % stride_ != 0) return;
-    store_.push_back({st, S});
+    store_.push_back(s);
     if (store_.size() >= budget_) {
       std::size_t j = 0;
       for (std::size_t i = 0; i < store_.size(); i += 2) store_[j++] = store_[i];
@@ -486,36 +691,35 @@ class RayWalker {
     }
   }
 
-  /// Reverses the `len` regular steps from `start` (recomputing them; recursively in segments
-  /// when they are more than the store holds). The adjoint of the start sample of the first step
-  /// of the range is applied unless `first` (the seed: the caller combines it).
+  /// Reverses the `len` units from `start` (recomputing them; recursively in segments when they
+  /// are more than the store holds). The adjoint of the start sample of the range's first unit is
+  /// applied unless `first` (the seed's: the caller combines it).
   void reverseRange(std::size_t level, const Saved& start, std::int64_t len, bool first, StateAdjoint& a,
                     double& aH, double& aN0, Vec3& aD0, GradientSink& sink) {
     if (levels_.size() <= level) levels_.resize(level + 1);
-    std::vector<Saved>& buf = levels_[level];
     const std::int64_t cap = std::int64_t(budget_);
     const std::int64_t sub = len <= cap ? 1 : (len + cap - 1) / cap;
+    std::vector<Saved>& buf = levels_[level];
     buf.clear();
-    Saved cur = start;
-    for (std::int64_t i = 0; i < len; ++i) {
-      if (i % sub == 0) buf.push_back(cur);
-      if (i + 1 < len) {
-        const StepResult r = step(cur.st, cur.S, h_);
-        ++recomputed;
-        cur = {r.end, r.endSample};
-      }
+    WalkState x = start.x;
+    if (len == 1) buf.push_back(start);  // kept whole by the forward pass: nothing to recompute
+    for (std::int64_t i = 0; i < len && len > 1; ++i) {
+      Unit u;
+      WalkState next;
+      advance(x, u, next);  // deterministic: the unit the forward pass took
+      ++recomputed;
+      if (i % sub == 0) buf.push_back({x, u});
+      x = next;
     }
     if (sub == 1) {
       for (std::int64_t i = len - 1; i >= 0; --i) {
-        const Saved& s = buf[std::size_t(i)];
-        a = reverseStep(s.st, s.S, h_, a, aN0, aD0, aH, &sink);
-        if (i > 0 || !first) a.r += m_.reverse(s.st.r, aN0, aD0, &sink);
+        const Saved& s = levels_[level][std::size_t(i)];
+        a = reverseUnit(s, a, aN0, aD0, aH, &sink);
+        if (i > 0 || !first) a.r += reverseM(s.x.cur, s.x.st.r, aN0, aD0, &sink);
       }
       return;
     }
-    // Each segment's start is copied out: the deeper level reuses no buffer of this one, but
-    // the copy keeps the reference valid should this level's buffer move.
-    for (std::int64_t c = std::int64_t(buf.size()) - 1; c >= 0; --c) {
+    for (std::int64_t c = std::int64_t(levels_[level].size()) - 1; c >= 0; --c) {
       const Saved s = levels_[level][std::size_t(c)];
       const std::int64_t k0 = c * sub, n = std::min(sub, len - k0);
       reverseRange(level + 1, s, n, first && k0 == 0, a, aH, aN0, aD0, sink);
@@ -527,12 +731,11 @@ class RayWalker {
   std::size_t budget_;
   std::vector<Saved> store_;
   std::vector<std::vector<Saved>> levels_;
-  std::int64_t stride_ = 1, steps_ = 0;
-  Saved storeSeed_, last_;
-  bool landed_ = false;
-  double landDt_ = 0;
-  int landWhich_ = -1;
-  double n0_ = 1, h_ = 0;
+  std::int64_t stride_ = 1, units_ = 0;
+  WalkState seed_;
+  Saved last_;
+  bool haveLast_ = false;
+  double n0_ = 1, h_ = 0, scale_ = 1, ignoreDistance_ = 0, delta_ = 0;
   Vec3 dir_, endT_;
 };
 

@@ -146,6 +146,8 @@ class DiffParabolic final : public DiffMedium {
   Vec3 mO, mA;
 };
 
+class Geometry;
+
 /// How the rays are traced (the subset of TraceSettings the adjoint follows).
 struct GradientSettings {
   double step = 0.01;                ///< arc length of a step at the seed (dt = step / n there)
@@ -153,6 +155,11 @@ struct GradientSettings {
   double maxPropagation = INFINITY;  ///< arc length
   Box box;
   int threads = 0;                   ///< 0: all cores; the result does not depend on it
+  /// Surfaces (null: none). The scene's media by index: `differentiated` is the DiffMedium's,
+  /// every other one homogeneous with index `indices[i]`; `ambient` fills space outside objects.
+  std::shared_ptr<const Geometry> geometry;
+  std::vector<double> indices;
+  int differentiated = 0, ambient = 0;
 };
 
 struct GradientRay {
@@ -170,8 +177,11 @@ struct GradientRayEnd {
   Vec3 r, direction;   ///< end point and unit end direction
   double L = 0, s = 0; ///< optical path and arc length
   std::int64_t steps = 0;
-  int reason = 0;      ///< 1 left the box, 2 invalid seed, 3 invalid index, 4 maximum propagation, 5 maximum steps
-  bool valid = false;  ///< the ray has an end state and a gradient (reasons 1, 4, 5)
+  /// Termination codes (tracer.h): 1 left the box, 2 invalid seed, 3 invalid index, 4 maximum
+  /// propagation, 5 maximum steps, 7 absorber, 8 diffuse surface, 9 receiver.
+  int reason = 0;
+  bool valid = false;  ///< the ray has an end state and a gradient (all reasons but 2 and 3)
+  int surfaceEvents = 0;
 };
 
 struct GradientResult {

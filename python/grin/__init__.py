@@ -345,13 +345,15 @@ class TraceGradient:
     (the parabolic fiber: "n0", "g"). gradient_n: the same with respect to n (grids: before
     the chain rule through Gladstone-Dale and the gas law). Per ray (N rows): end_points (N, 3),
     end_directions (N, 3, unit), optical_paths (N,), arc_lengths (N,), valid (N, bool: the ray
-    has an end state and a gradient), reasons (N, TERMINATION_NAMES codes), steps (N,).
+    has an end state and a gradient), reasons (N, TERMINATION_NAMES codes), steps (N,),
+    surface_events (N,: refractions and reflections on the way).
     recomputed_steps: steps computed again from checkpoints (rays longer than the state store,
     lib/grin/adjoint.h); seconds: the native call's time.
     """
 
     __slots__ = ("gradient", "gradient_n", "end_points", "end_directions", "optical_paths",
-                 "arc_lengths", "valid", "reasons", "steps", "recomputed_steps", "seconds")
+                 "arc_lengths", "valid", "reasons", "steps", "surface_events", "recomputed_steps",
+                 "seconds")
 
     def __init__(self, **kw):
         for k in self.__slots__:
@@ -371,8 +373,10 @@ def trace_gradient(scene, origins, directions, *, d_end_point=None, d_end_direct
     loss with respect to each ray's end point (N, 3), unit end direction (N, 3) and optical path
     (N,) (None: zero). `medium` names the scene's medium to differentiate: an in-memory grid
     (grin.Medium.from_array, handed to Scene.from_json as media={name: medium}) or an analytic
-    parabolic fiber (the scene's inline medium is named "ambient"). The discrete scheme is
-    differentiated (fixed Sharma steps, the kernel, the landing on the box): the gradient
+    parabolic fiber (the scene's inline medium is named "ambient"); the scene's other media must
+    be homogeneous, and its surfaces refract, reflect or stop the rays as grin.trace's do, with
+    the branch each ray took held fixed. The discrete scheme is differentiated (fixed Sharma
+    steps, the kernel, the landings on the box and on surfaces, Snell's law): the gradient
     equals finite differences of the returned end states (docs/inverse.md, "Gradients").
     wavelengths: accepted as for grin.trace (these media do not disperse). step, max_steps,
     max_propagation: None keeps the scene's. threads: 0 uses all cores; the result does not
@@ -401,7 +405,7 @@ def trace_gradient(scene, origins, directions, *, d_end_point=None, d_end_direct
     return TraceGradient(gradient=gradient, gradient_n=gradient_n, end_points=d["end_points"],
                          end_directions=d["end_directions"], optical_paths=d["optical_paths"],
                          arc_lengths=d["arc_lengths"], valid=d["valid"], reasons=d["reasons"],
-                         steps=d["steps"], recomputed_steps=int(d["recomputed_steps"]),
+                         steps=d["steps"], surface_events=d["surface_events"], recomputed_steps=int(d["recomputed_steps"]),
                          seconds=float(d["seconds"]))
 
 

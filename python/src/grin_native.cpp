@@ -572,11 +572,17 @@ py::dict traceGradientPy(const ScenePtr& scene, const std::string& name, const p
     for (const auto& m : scene->mediumNames) names += (names.empty() ? "\"" : ", \"") + m + "\"";
     throw py::value_error("medium: the scene has no medium named \"" + name + "\" (it has " + names + ")");
   }
-  if (scene->geometry)
-    throw py::value_error("trace_gradient: the scene has surfaces (\"objects\"); gradients are taken "
-                          "through scenes of one medium filling the box");
-  if (index != scene->ambient)
-    throw py::value_error("medium: \"" + name + "\" is not the scene's ambient medium");
+  // The other media must be homogeneous (glass, air around the field): their n is a constant.
+  std::vector<double> indices(scene->media.size(), 0.0);
+  for (std::size_t i = 0; i < scene->media.size(); ++i) {
+    if (int(i) == index) continue;
+    auto* h = dynamic_cast<const grin::HomogeneousMedium*>(scene->media[i].get());
+    if (!h)
+      throw py::value_error("trace_gradient: medium \"" + scene->mediumNames[i] + "\" (" +
+                            scene->media[i]->kind() + ") is neither the one differentiated (\"" + name +
+                            "\") nor homogeneous");
+    indices[i] = h->n();
+  }
   grin::TraceSettings ts = overrideSettings(scene->settings, std::nullopt, step, std::nullopt, maxSteps,
                                             maxPropagation);
   if (ts.integrator != grin::IntegratorType::Sharma)
@@ -603,6 +609,10 @@ py::dict traceGradientPy(const ScenePtr& scene, const std::string& name, const p
   gs.maxPropagation = ts.maxPropagation;
   gs.box = scene->bounds;
   gs.threads = threads;
+  gs.geometry = scene->geometry;
+  gs.indices = indices;
+  gs.differentiated = index;
+  gs.ambient = scene->ambient;
   std::vector<grin::GradientRay> rays(static_cast<std::size_t>(N));
   for (py::ssize_t i = 0; i < N; ++i) {
     rays[i].origin = {origins.data()[3 * i], origins.data()[3 * i + 1], origins.data()[3 * i + 2]};
@@ -631,6 +641,7 @@ py::dict traceGradientPy(const ScenePtr& scene, const std::string& name, const p
   auto valid = vector1<bool>(N);
   auto reasons = vector1<std::int32_t>(N);
   auto steps = vector1<std::int64_t>(N);
+  auto events = vector1<std::int32_t>(N);
   for (py::ssize_t i = 0; i < N; ++i) {
     const grin::GradientRayEnd& e = r.ends[std::size_t(i)];
     ep[i] = e.r;
@@ -640,6 +651,7 @@ py::dict traceGradientPy(const ScenePtr& scene, const std::string& name, const p
     valid.mutable_data()[i] = e.valid;
     reasons.mutable_data()[i] = e.reason;
     steps.mutable_data()[i] = e.steps;
+    events.mutable_data()[i] = e.surfaceEvents;
   }
   auto g = vector1<double>(py::ssize_t(r.gradient.size()));
   std::copy(r.gradient.begin(), r.gradient.end(), g.mutable_data());
@@ -651,6 +663,7 @@ py::dict traceGradientPy(const ScenePtr& scene, const std::string& name, const p
   d["valid"] = valid;
   d["reasons"] = reasons;
   d["steps"] = steps;
+  d["surface_events"] = events;
   d["gradient"] = g;
   d["parameter_names"] = diff->parameterNames();
   d["recomputed_steps"] = r.recomputedSteps;

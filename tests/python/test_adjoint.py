@@ -127,3 +127,48 @@ def test_errors_name_the_argument():
                                     seeds_given=True)
     with pytest.raises(ValueError, match='integrator is "adaptive"'):
         grin.trace_gradient(adaptive, o, d)
+
+
+@pytest.mark.parametrize("shape", [{"type": "sphere", "center": [0.4, 0.4, 0.42], "radius": 0.16},
+                                   {"type": "box", "center": [0.4, 0.4, 0.4], "size": [0.5, 0.5, 0.2]}])
+def test_gradient_through_refracting_surfaces(shape):
+    # A glass object in the field: each ray refracts in and out (Snell's law with the field's n at
+    # the crossing, the landing on the curved or flat face held), and the gradient still equals
+    # central differences.
+    rng = np.random.default_rng(8)
+    values = 1.2 + 0.05 * field(rng)
+
+    def make(v):
+        m = grin.Medium.from_array(v, spacing=H, tolerance=0)
+        return grin.Scene.from_json({"bounds": BOX, "medium": "field",
+                                     "media": {"glass": {"type": "homogeneous", "n": 1.5}},
+                                     "objects": [{"name": "lens", "shape": shape, "inside": "glass"}],
+                                     "integrator": {"type": "sharma", "step": 0.031}},
+                                    media={"field": m}, seeds_given=True)
+
+    o, d = rays(rng, 12)
+    wp, wd, wl = rng.uniform(-1, 1, (12, 3)), rng.uniform(-1, 1, (12, 3)), rng.uniform(-1, 1, 12)
+    g = grin.trace_gradient(make(values), o, d, d_end_point=wp, d_end_direction=wd, d_optical_path=wl)
+    assert g.valid.all() and (g.surface_events >= 2).sum() >= 6
+    # The same paths as grin.trace (its float kernel and straight segments in the glass apart).
+    p = grin.trace(make(values), o, d, record=False)
+    assert np.abs(p.end_points - g.end_points).max() < 1e-5
+    # Voxels upstream of the object (k <= 2, z <= 0.2): their gradient flows back through both
+    # crossings, the landings and the normal's turn with the landing point included.
+    upstream = np.zeros(values.shape, bool)
+    upstream[:3] = True
+    reached = np.flatnonzero((g.gradient != 0) & upstream)
+    pick = rng.choice(reached, 12, replace=False)
+    scale = np.abs(g.gradient).max()
+    errs = []
+    eps = 1e-6
+    for flat in pick:
+        idx = np.unravel_index(flat, values.shape)
+        up, down = values.copy(), values.copy()
+        up[idx] += eps
+        down[idx] -= eps
+        lp = loss(grin.trace_gradient(make(up), o, d), wp, wd, wl)
+        lm = loss(grin.trace_gradient(make(down), o, d), wp, wd, wl)
+        fd = (lp - lm) / (2 * eps)
+        errs.append(abs(fd - g.gradient[idx]) / max(abs(g.gradient[idx]), 1e-3 * scale))
+    assert np.median(errs) < 1e-5, errs
