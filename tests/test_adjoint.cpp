@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "grin/adjoint.h"
+#include "grin/geometry/geometry.h"
 #include "grin/media/analytic.h"
 #include "grin/media/dense.h"
 #include "grin/media/vdb.h"
@@ -227,5 +228,49 @@ TEST_CASE("the adjoint's forward trace is the tracer's", "[adjoint]") {
     const RayPath q = gt.trace({pr.rays[i].origin, pr.rays[i].direction});
     CHECK(norm(ends[i].r - q.end.r) < 1e-6);
     CHECK(ends[i].L == Approx(q.end.L).epsilon(1e-7));
+  }
+}
+
+TEST_CASE("gradients through refraction at a sphere and a tilted mirror equal finite differences",
+          "[adjoint][surfaces]") {
+  const int N = 10;
+  const double h = 0.1;
+  DiffGrid grid(randomField(N, 10), N, N, N, Vec3(0, 0, 0), h, 1.2, GridKernel::Tricubic);
+  for (int mirror = 0; mirror < 2; ++mirror) {
+    INFO((mirror ? "mirror" : "glass sphere"));
+    SceneObject ob;
+    ob.name = mirror ? "mirror" : "lens";
+    if (mirror) {
+      ob.kind = SurfaceKind::Mirror;
+      ob.mediaDeclared = false;
+      ob.shape.type = ShapeType::Plane;
+      ob.shape.center = Vec3(0.45, 0.45, 0.6);
+      ob.shape.axis = normalize(Vec3(0.25, 0.1, -1));
+    } else {
+      ob.insideMedium = 1;
+      ob.shape.type = ShapeType::Sphere;
+      ob.shape.center = Vec3(0.45, 0.45, 0.45);
+      ob.shape.radius = 0.2;
+    }
+    Problem p = problem(N, h, 16, 14);
+    p.s.geometry = std::make_shared<Geometry>(std::vector<SceneObject>{ob}, p.s.box, 0.05);
+    p.s.indices = {0.0, 1.5};
+    p.s.differentiated = 0;
+    p.s.ambient = 0;
+    const GradientResult r = traceGradient(grid, p.s, p.rays, p.w);
+    int events = 0;
+    for (const auto& e : r.ends) {
+      REQUIRE(e.valid);
+      events += e.surfaceEvents;
+    }
+    CHECK(events >= 12);
+    // Voxels before the surface (z < 0.25): their gradient flows back through the events.
+    std::vector<double> upstream = r.gradient;
+    for (int k = 3; k < N; ++k)
+      for (int j = 0; j < N; ++j)
+        for (int i = 0; i < N; ++i) upstream[(std::size_t(k) * N + j) * N + i] = 0;
+    const double err = medianFdError(grid, p, upstream, 20, 5, 1e-6);
+    INFO("median relative error " << err);
+    CHECK(err < 1e-5);
   }
 }
