@@ -55,6 +55,12 @@ inline void axisWeights(GridKernel k, double f, GridAxisWeights& a) {
   a.dd[3] = 0.5 * (6 * f - 2);
 }
 
+/// std::floor for |v| < 1e9 (the same double): std::floor is a call into libm in this SSE2 build.
+GRIN_INLINE double floorNear(double v) {
+  const double t = double(int(v));
+  return t == v ? v : (t > v ? t - 1 : t);
+}
+
 }  // namespace
 
 DiffGrid::DiffGrid(std::vector<double> values, int nx, int ny, int nz, const Vec3& origin, double spacing,
@@ -68,11 +74,15 @@ DiffGrid::DiffGrid(std::vector<double> values, int nx, int ny, int nz, const Vec
 
 template <bool Hessian>
 GRIN_INLINE bool DiffGrid::kernel(const Vec3& r, Point& p, IndexSample& out) const {
+  return mKernel == GridKernel::Trilinear ? kernelOf<Hessian, 2>(r, p, out) : kernelOf<Hessian, 4>(r, p, out);
+}
+
+template <bool Hessian, int M>
+GRIN_INLINE bool DiffGrid::kernelOf(const Vec3& r, Point& p, IndexSample& out) const {
   const Vec3 q = (r - mOrigin) * mInvH;
   if (!isFinite(q) || !(std::fabs(q.x) < 1e9 && std::fabs(q.y) < 1e9 && std::fabs(q.z) < 1e9)) return false;
-  const bool lin = mKernel == GridKernel::Trilinear;
-  const int M = lin ? 2 : 4, first = lin ? 0 : -1;
-  const double fx = std::floor(q.x), fy = std::floor(q.y), fz = std::floor(q.z);
+  constexpr int first = M == 2 ? 0 : -1;
+  const double fx = floorNear(q.x), fy = floorNear(q.y), fz = floorNear(q.z);
   p.c[0] = int(fx) + first;
   p.c[1] = int(fy) + first;
   p.c[2] = int(fz) + first;
@@ -82,45 +92,44 @@ GRIN_INLINE bool DiffGrid::kernel(const Vec3& r, Point& p, IndexSample& out) con
   const GridAxisWeights &ax = p.w[0], &ay = p.w[1], &az = p.w[2];
   const bool inside = p.c[0] >= 0 && p.c[1] >= 0 && p.c[2] >= 0 && p.c[0] + M <= mN[0] &&
                       p.c[1] + M <= mN[1] && p.c[2] + M <= mN[2];
-  // Separable sums: along z per (i, j), along y per i, then along x.
+  // Separable sums: along x per (k, j) (contiguous rows), along y per k, then along z.
   double n = 0, gx = 0, gy = 0, gz = 0, hxx = 0, hyy = 0, hzz = 0, hxy = 0, hxz = 0, hyz = 0;
-  for (int i = 0; i < M; ++i) {
-    double a = 0, a_y = 0, a_z = 0, a_yy = 0, a_zz = 0, a_yz = 0;
+  for (int k = 0; k < M; ++k) {
+    double a = 0, a_x = 0, a_y = 0, a_xx = 0, a_yy = 0, a_xy = 0;
     for (int j = 0; j < M; ++j) {
       double v[4];
       if (inside) {
-        const double* row = mV.data() + (std::size_t(p.c[2]) * mN[1] + (p.c[1] + j)) * mN[0] + (p.c[0] + i);
-        const std::size_t dz = std::size_t(mN[0]) * mN[1];
-        for (int k = 0; k < M; ++k) v[k] = row[k * dz];
+        const double* row = mV.data() + (std::size_t(p.c[2] + k) * mN[1] + (p.c[1] + j)) * mN[0] + p.c[0];
+        for (int i = 0; i < M; ++i) v[i] = row[i];
       } else {
-        for (int k = 0; k < M; ++k) v[k] = at(p.c[0] + i, p.c[1] + j, p.c[2] + k);
+        for (int i = 0; i < M; ++i) v[i] = at(p.c[0] + i, p.c[1] + j, p.c[2] + k);
       }
-      double b = 0, bz = 0, bzz = 0;
-      for (int k = 0; k < M; ++k) {
-        b += az.w[k] * v[k];
-        bz += az.d[k] * v[k];
-        if (Hessian) bzz += az.dd[k] * v[k];
+      double b = 0, bx = 0, bxx = 0;
+      for (int i = 0; i < M; ++i) {
+        b += ax.w[i] * v[i];
+        bx += ax.d[i] * v[i];
+        if (Hessian) bxx += ax.dd[i] * v[i];
       }
       a += ay.w[j] * b;
+      a_x += ay.w[j] * bx;
       a_y += ay.d[j] * b;
-      a_z += ay.w[j] * bz;
       if (Hessian) {
+        a_xx += ay.w[j] * bxx;
         a_yy += ay.dd[j] * b;
-        a_zz += ay.w[j] * bzz;
-        a_yz += ay.d[j] * bz;
+        a_xy += ay.d[j] * bx;
       }
     }
-    n += ax.w[i] * a;
-    gx += ax.d[i] * a;
-    gy += ax.w[i] * a_y;
-    gz += ax.w[i] * a_z;
+    n += az.w[k] * a;
+    gx += az.w[k] * a_x;
+    gy += az.w[k] * a_y;
+    gz += az.d[k] * a;
     if (Hessian) {
-      hxx += ax.dd[i] * a;
-      hyy += ax.w[i] * a_yy;
-      hzz += ax.w[i] * a_zz;
-      hxy += ax.d[i] * a_y;
-      hxz += ax.d[i] * a_z;
-      hyz += ax.w[i] * a_yz;
+      hxx += az.w[k] * a_xx;
+      hyy += az.w[k] * a_yy;
+      hzz += az.dd[k] * a;
+      hxy += az.w[k] * a_xy;
+      hxz += az.d[k] * a_x;
+      hyz += az.d[k] * a_y;
     }
   }
   out.n = n;
@@ -147,6 +156,30 @@ Vec3 DiffGrid::reverse(const Vec3& r, double aN, const Vec3& aD, GradientSink* s
   return reverse(p, aN, aD, sink);
 }
 
+template <int M>
+GRIN_INLINE void DiffGrid::scatter(const Point& p, double an, const Vec3& ag, GradientSink& sink) const {
+  const GridAxisWeights &ax = p.w[0], &ay = p.w[1], &az = p.w[2];
+  const bool inside = p.c[0] >= 0 && p.c[1] >= 0 && p.c[2] >= 0 && p.c[0] + M <= mN[0] &&
+                      p.c[1] + M <= mN[1] && p.c[2] + M <= mN[2];
+  // c_ijk = an W + ag . grad W, W = wx wy wz: per row (k, j), c_i = A wx_i + B dx_i.
+  for (int k = 0; k < M; ++k) {
+    const int kk = p.c[2] + k;
+    if (!inside && (kk < 0 || kk >= mN[2])) continue;
+    const double al = an * az.w[k] + ag.z * az.d[k], be = ag.y * az.w[k], ga = ag.x * az.w[k];
+    for (int j = 0; j < M; ++j) {
+      const int jj = p.c[1] + j;
+      if (!inside && (jj < 0 || jj >= mN[1])) continue;
+      const double A = al * ay.w[j] + be * ay.d[j], B = ga * ay.w[j];
+      const std::size_t row = (std::size_t(kk) * mN[1] + jj) * mN[0];
+      for (int i = 0; i < M; ++i) {
+        const int ii = p.c[0] + i;
+        if (!inside && (ii < 0 || ii >= mN[0])) continue;
+        sink.add(row + std::size_t(ii), A * ax.w[i] + B * ax.d[i]);
+      }
+    }
+  }
+}
+
 Vec3 DiffGrid::reverse(const Point& p, double aN, const Vec3& aD, GradientSink* sink) const {
   // D = n grad n: d loss/d n = aN + aD . grad n, d loss/d grad n = n aD. Per stencil value v:
   // dn/dv = W, d grad n/dv = grad W; and d loss/d r = (aN + aD . grad n) grad n + n H aD.
@@ -158,24 +191,8 @@ Vec3 DiffGrid::reverse(const Point& p, double aN, const Vec3& aD, GradientSink* 
   const Vec3 ar = g * an + Ha * (p.n * mInvH * mInvH);
   if (!sink) return ar;
   const Vec3 ag = aD * (p.n * mInvH);  // d loss / d (grad n per index unit)
-  const int M = mKernel == GridKernel::Trilinear ? 2 : 4;
-  const GridAxisWeights &ax = p.w[0], &ay = p.w[1], &az = p.w[2];
-  // c_ijk = an W + ag . grad W, W = wx wy wz, summed separably.
-  for (int i = 0; i < M; ++i) {
-    const int ii = p.c[0] + i;
-    if (ii < 0 || ii >= mN[0]) continue;
-    const double al = an * ax.w[i] + ag.x * ax.d[i], be = ag.y * ax.w[i], ga = ag.z * ax.w[i];
-    for (int j = 0; j < M; ++j) {
-      const int jj = p.c[1] + j;
-      if (jj < 0 || jj >= mN[1]) continue;
-      const double A = al * ay.w[j] + be * ay.d[j], B = ga * ay.w[j];
-      for (int k = 0; k < M; ++k) {
-        const int kk = p.c[2] + k;
-        if (kk < 0 || kk >= mN[2]) continue;
-        sink->add((std::size_t(kk) * mN[1] + jj) * mN[0] + ii, A * az.w[k] + B * az.d[k]);
-      }
-    }
-  }
+  if (mKernel == GridKernel::Trilinear) scatter<2>(p, an, ag, *sink);
+  else scatter<4>(p, an, ag, *sink);
   return ar;
 }
 

@@ -108,6 +108,10 @@ class DiffGrid final : public DiffMedium {
  private:
   template <bool Hessian>
   bool kernel(const Vec3& r, Point& p, IndexSample& out) const;
+  template <bool Hessian, int M>
+  bool kernelOf(const Vec3& r, Point& p, IndexSample& out) const;
+  template <int M>
+  void scatter(const Point& p, double an, const Vec3& ag, GradientSink& sink) const;
   double at(int i, int j, int k) const {
     if (i < 0 || j < 0 || k < 0 || i >= mN[0] || j >= mN[1] || k >= mN[2]) return mBg;
     return mV[(std::size_t(k) * mN[1] + j) * mN[0] + i];
