@@ -348,12 +348,13 @@ class TraceGradient:
     has an end state and a gradient), reasons (N, TERMINATION_NAMES codes), steps (N,),
     surface_events (N,: refractions and reflections on the way).
     recomputed_steps: steps computed again from checkpoints (rays longer than the state store,
-    lib/grin/adjoint.h); seconds: the native call's time.
+    lib/grin/adjoint.h); seconds: the native call's time; loss: the loss callable's value
+    (None without one).
     """
 
     __slots__ = ("gradient", "gradient_n", "end_points", "end_directions", "optical_paths",
                  "arc_lengths", "valid", "reasons", "steps", "surface_events", "recomputed_steps",
-                 "seconds")
+                 "seconds", "loss")
 
     def __init__(self, **kw):
         for k in self.__slots__:
@@ -365,7 +366,7 @@ class TraceGradient:
 
 def trace_gradient(scene, origins, directions, *, d_end_point=None, d_end_direction=None,
                    d_optical_path=None, medium="field", wavelengths=None, step=None, max_steps=None,
-                   max_propagation=None, threads=0):
+                   max_propagation=None, threads=0, loss=None):
     """Traces rays as grin.trace does and differentiates a loss of their end states.
 
     The loss is sum_i d_end_point[i] . end_point_i + d_end_direction[i] . end_direction_i +
@@ -382,10 +383,29 @@ def trace_gradient(scene, origins, directions, *, d_end_point=None, d_end_direct
     max_propagation: None keeps the scene's. threads: 0 uses all cores; the result does not
     depend on it, bit for bit. Returns a TraceGradient (one call gives both the forward results
     and the gradient, as an optimiser needs).
+
+    loss: instead of the d_* arrays, a callable(result) -> (value, d_end_point, d_end_direction,
+    d_optical_path) of the forward results (a TraceGradient without gradient; any d_* may be
+    None), for a loss whose derivatives depend on the end states (a misfit): the rays are traced
+    once for it, then again with its derivatives, and the result's `loss` is its value.
     """
     native = _require_native()
     if not isinstance(scene, Scene):
         raise TypeError(f"scene must be a grin.Scene, got {type(scene).__name__}")
+    if loss is not None:
+        if not callable(loss):
+            raise TypeError("loss must be callable(result) -> (value, d_end_point, d_end_direction, "
+                            "d_optical_path)")
+        if d_end_point is not None or d_end_direction is not None or d_optical_path is not None:
+            raise ValueError("give either loss or the d_* arrays, not both")
+        kw = dict(medium=medium, wavelengths=wavelengths, step=step, max_steps=max_steps,
+                  max_propagation=max_propagation, threads=threads)
+        first = trace_gradient(scene, origins, directions, **kw)
+        value, dp, du, dl = loss(first)
+        out = trace_gradient(scene, origins, directions, d_end_point=dp, d_end_direction=du,
+                             d_optical_path=dl, **kw)
+        out.loss = float(value)
+        return out
     given = scene._media.get(medium)
     n_rays = len(_np.asarray(origins).reshape(-1, 3)) if _np.size(origins) else 0
     if wavelengths is not None:

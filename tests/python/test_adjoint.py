@@ -102,15 +102,17 @@ def test_parabolic_fiber_parameters_closed_form():
 
 
 def test_inverse_md_example_runs():
-    n = 1.0 + 1e-3 * np.ones((8, 8, 8))
-    field_ = grin.Medium.from_array(n, spacing=0.1, quantity="n", interpolation="tricubic")
-    scene = grin.Scene.from_json({"medium": "field", "bounds": {"min": [0.05] * 3, "max": [0.65] * 3},
-                                  "integrator": {"type": "sharma", "step": 0.02}},
-                                 media={"field": field_}, seeds_given=True)
-    o = np.array([[0.3, 0.35, 0.06], [0.4, 0.3, 0.06]])
-    d = np.array([[0.0, 0.0, 1.0], [0.1, 0.0, 1.0]])
-    g = grin.trace_gradient(scene, o, d)
-    assert g.valid.all() and not np.any(g.gradient)
+    # The example of docs/inverse.md, "Gradients", as it stands there: the misfit falls.
+    import pathlib
+    import re
+    text = (pathlib.Path(__file__).resolve().parents[2] / "docs" / "inverse.md").read_text()
+    section = text[text.index("## Gradients"):]
+    code = re.search(r"```python\n(.*?)```", section[section.index("A steepest-descent fit"):], re.S).group(1)
+    env = {}
+    exec(compile(code, "docs/inverse.md", "exec"), env)
+    losses = env["losses"]
+    assert losses[0] > 0 and all(b < a for a, b in zip(losses, losses[1:])), losses
+    assert losses[-1] < 0.5 * losses[0]
 
 
 def test_errors_name_the_argument():
@@ -119,6 +121,8 @@ def test_errors_name_the_argument():
     o, d = rays(rng, 3)
     with pytest.raises(ValueError, match=r"d_end_point must have shape \(3, 3\)"):
         grin.trace_gradient(sc, o, d, d_end_point=np.zeros((2, 3)))
+    with pytest.raises(ValueError, match="either loss or the d_"):
+        grin.trace_gradient(sc, o, d, d_end_point=np.zeros((3, 3)), loss=lambda r: (0, None, None, None))
     with pytest.raises(ValueError, match='no medium named "nope"'):
         grin.trace_gradient(sc, o, d, medium="nope")
     adaptive = grin.Scene.from_json({"bounds": BOX, "medium": "field",
