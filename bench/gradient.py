@@ -120,7 +120,8 @@ def memory_child(steps_per_ray):
     after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(json.dumps({"steps_per_ray": int(np.median(r.steps)), "rays": len(o),
                       "peak_rss_before_mb": before, "peak_rss_after_mb": after,
-                      "recomputed_steps": r.recomputed_steps}))
+                      "recomputed_steps": r.recomputed_steps, "peak_states": r.peak_states,
+                      "state_bytes": r.state_bytes}))
 
 
 def main():
@@ -154,7 +155,8 @@ def main():
         out["memory"].append(r)
         print(f"memory, {r['rays']} rays of {r['steps_per_ray']} steps: peak RSS "
               f"{r['peak_rss_after_mb']:.1f} MB ({r['peak_rss_before_mb']:.1f} MB before the call; "
-              f"{r['recomputed_steps']} steps recomputed)", flush=True)
+              f"{r['recomputed_steps']} steps recomputed; at most {r['peak_states']} states of "
+              f"{r['state_bytes']} bytes held by a ray)", flush=True)
     if a.output:
         with open(a.output, "w") as f:
             json.dump(out, f, indent=1)

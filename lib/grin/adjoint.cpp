@@ -283,6 +283,13 @@ class RayWalker {
   }
 
   std::int64_t recomputed = 0;
+  std::size_t peakStates = 0;  ///< the most states held at once (the store and every level)
+
+  void notePeak() {
+    std::size_t n = store_.size();
+    for (const auto& l : levels_) n += l.size();
+    peakStates = std::max(peakStates, n);
+  }
 
   // -- media by index: the differentiated one, or homogeneous ------------------------------------
   bool evalM(int c, const Vec3& r, IndexSample& S) const {
@@ -700,6 +707,7 @@ class RayWalker {
   void save(std::int64_t k, const Saved& s) {
     if (k % stride_ != 0) return;
     store_.push_back(s);
+    notePeak();
     if (store_.size() >= budget_) {
       std::size_t j = 0;
       for (std::size_t i = 0; i < store_.size(); i += 2) store_[j++] = store_[i];
@@ -728,6 +736,7 @@ class RayWalker {
       if (i % sub == 0) buf.push_back({x, u});
       x = next;
     }
+    notePeak();
     if (sub == 1) {
       for (std::int64_t i = len - 1; i >= 0; --i) {
         const Saved& s = levels_[level][std::size_t(i)];
@@ -790,6 +799,7 @@ GradientResult traceWith(const Med& m, const GradientSettings& s, const std::vec
   if (reverse)
     for (std::size_t i = 0; i < std::min(wave, chunks); ++i) sinks.emplace_back(m.parameterCount());
   std::vector<std::int64_t> steps(chunks, 0), recomputed(chunks, 0);
+  std::vector<std::size_t> peak(chunks, 0);
   tbb::task_arena arena(arenaThreads(s.threads));
   for (std::size_t w0 = 0; w0 < chunks; w0 += wave) {
     const std::size_t w1 = std::min(chunks, w0 + wave);
@@ -803,6 +813,7 @@ GradientResult traceWith(const Med& m, const GradientSettings& s, const std::vec
           if (reverse && out.ends[i].valid) walker.reverse(weights[i], sinks[c - w0]);
         }
         recomputed[c] = walker.recomputed;
+        peak[c] = walker.peakStates;
       });
     });
     if (reverse)
@@ -811,7 +822,9 @@ GradientResult traceWith(const Med& m, const GradientSettings& s, const std::vec
   for (std::size_t c = 0; c < chunks; ++c) {
     out.steps += steps[c];
     out.recomputedSteps += recomputed[c];
+    out.peakStates = std::max(out.peakStates, peak[c]);
   }
+  out.stateBytes = sizeof(Saved);
   out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return out;
 }

@@ -193,11 +193,13 @@ struct GradientResult {
   std::vector<double> gradient;  ///< d loss / d parameter (DiffMedium::parameterCount)
   std::int64_t steps = 0;        ///< all rays' forward steps
   std::int64_t recomputedSteps = 0;  ///< steps computed again from checkpoints (rays longer than the store)
+  /// The most states one ray held at once for its reverse sweep, and the bytes of one state.
+  std::size_t peakStates = 0, stateBytes = 0;
   double seconds = 0;
 };
 
 /// States a ray keeps for its reverse sweep (per recursion level of the checkpoints).
-inline constexpr std::size_t kStateBudget = 4096;
+inline constexpr std::size_t kStateBudget = 1024;
 /// Rays per chunk of the deterministic reduction.
 inline constexpr std::size_t kGradientChunk = 64;
 

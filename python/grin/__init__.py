@@ -348,13 +348,15 @@ class TraceGradient:
     has an end state and a gradient), reasons (N, TERMINATION_NAMES codes), steps (N,),
     surface_events (N,: refractions and reflections on the way).
     recomputed_steps: steps computed again from checkpoints (rays longer than the state store,
-    lib/grin/adjoint.h); seconds: the native call's time; loss: the loss callable's value
+    lib/grin/adjoint.h); peak_states: the most states one ray held at once for its reverse
+    sweep (bounded, whatever its steps), state_bytes: the bytes of one; seconds: the native
+    call's time; loss: the loss callable's value
     (None without one).
     """
 
     __slots__ = ("gradient", "gradient_n", "end_points", "end_directions", "optical_paths",
                  "arc_lengths", "valid", "reasons", "steps", "surface_events", "recomputed_steps",
-                 "seconds", "loss")
+                 "seconds", "loss", "peak_states", "state_bytes")
 
     def __init__(self, **kw):
         for k in self.__slots__:
@@ -426,7 +428,8 @@ def trace_gradient(scene, origins, directions, *, d_end_point=None, d_end_direct
                          end_directions=d["end_directions"], optical_paths=d["optical_paths"],
                          arc_lengths=d["arc_lengths"], valid=d["valid"], reasons=d["reasons"],
                          steps=d["steps"], surface_events=d["surface_events"], recomputed_steps=int(d["recomputed_steps"]),
-                         seconds=float(d["seconds"]))
+                         seconds=float(d["seconds"]), peak_states=int(d["peak_states"]),
+                         state_bytes=int(d["state_bytes"]))
 
 
 class IndexGrid:

@@ -667,6 +667,8 @@ py::dict traceGradientPy(const ScenePtr& scene, const std::string& name, const p
   d["gradient"] = g;
   d["parameter_names"] = diff->parameterNames();
   d["recomputed_steps"] = r.recomputedSteps;
+  d["peak_states"] = r.peakStates;
+  d["state_bytes"] = r.stateBytes;
   d["seconds"] = r.seconds;
   return d;
 }
