@@ -408,13 +408,18 @@ class TraceGradient:
     (the parabolic fiber: "n0", "g"). gradient_n: the same with respect to n (grids: before
     the chain rule through Gladstone-Dale and the gas law). Per ray (N rows): end_points (N, 3),
     end_directions (N, 3, unit), optical_paths (N,), arc_lengths (N,), valid (N, bool: the ray
-    has an end state and a gradient), reasons (N, TERMINATION_NAMES codes), steps (N,).
+    has an end state and a gradient), reasons (N, TERMINATION_NAMES codes), steps (N,),
+    surface_events (N,: refractions and reflections on the way).
     recomputed_steps: steps computed again from checkpoints (rays longer than the state store,
-    lib/grin/adjoint.h); seconds: the native call's time.
+    lib/grin/adjoint.h); peak_states: the most states one ray held at once for its reverse
+    sweep (bounded, whatever its steps), state_bytes: the bytes of one; seconds: the native
+    call's time; loss: the loss callable's value
+    (None without one).
     """
 
     __slots__ = ("gradient", "gradient_n", "end_points", "end_directions", "optical_paths",
-                 "arc_lengths", "valid", "reasons", "steps", "recomputed_steps", "seconds")
+                 "arc_lengths", "valid", "reasons", "steps", "surface_events", "recomputed_steps",
+                 "seconds", "loss", "peak_states", "state_bytes")
 
     def __init__(self, **kw):
         for k in self.__slots__:
@@ -426,7 +431,7 @@ class TraceGradient:
 
 def trace_gradient(scene, origins, directions, *, d_end_point=None, d_end_direction=None,
                    d_optical_path=None, medium="field", wavelengths=None, step=None, max_steps=None,
-                   max_propagation=None, threads=0):
+                   max_propagation=None, threads=0, loss=None):
     """Traces rays as grin.trace does and differentiates a loss of their end states.
 
     The loss is sum_i d_end_point[i] . end_point_i + d_end_direction[i] . end_direction_i +
@@ -434,17 +439,38 @@ def trace_gradient(scene, origins, directions, *, d_end_point=None, d_end_direct
     loss with respect to each ray's end point (N, 3), unit end direction (N, 3) and optical path
     (N,) (None: zero). `medium` names the scene's medium to differentiate: an in-memory grid
     (grin.Medium.from_array, handed to Scene.from_json as media={name: medium}) or an analytic
-    parabolic fiber (the scene's inline medium is named "ambient"). The discrete scheme is
-    differentiated (fixed Sharma steps, the kernel, the landing on the box): the gradient
+    parabolic fiber (the scene's inline medium is named "ambient"); the scene's other media must
+    be homogeneous, and its surfaces refract, reflect or stop the rays as grin.trace's do, with
+    the branch each ray took held fixed. The discrete scheme is differentiated (fixed Sharma
+    steps, the kernel, the landings on the box and on surfaces, Snell's law): the gradient
     equals finite differences of the returned end states (docs/inverse.md, "Gradients").
     wavelengths: accepted as for grin.trace (these media do not disperse). step, max_steps,
     max_propagation: None keeps the scene's. threads: 0 uses all cores; the result does not
     depend on it, bit for bit. Returns a TraceGradient (one call gives both the forward results
     and the gradient, as an optimiser needs).
+
+    loss: instead of the d_* arrays, a callable(result) -> (value, d_end_point, d_end_direction,
+    d_optical_path) of the forward results (a TraceGradient without gradient; any d_* may be
+    None), for a loss whose derivatives depend on the end states (a misfit): the rays are traced
+    once for it, then again with its derivatives, and the result's `loss` is its value.
     """
     native = _require_native()
     if not isinstance(scene, Scene):
         raise TypeError(f"scene must be a grin.Scene, got {type(scene).__name__}")
+    if loss is not None:
+        if not callable(loss):
+            raise TypeError("loss must be callable(result) -> (value, d_end_point, d_end_direction, "
+                            "d_optical_path)")
+        if d_end_point is not None or d_end_direction is not None or d_optical_path is not None:
+            raise ValueError("give either loss or the d_* arrays, not both")
+        kw = dict(medium=medium, wavelengths=wavelengths, step=step, max_steps=max_steps,
+                  max_propagation=max_propagation, threads=threads)
+        first = trace_gradient(scene, origins, directions, **kw)
+        value, dp, du, dl = loss(first)
+        out = trace_gradient(scene, origins, directions, d_end_point=dp, d_end_direction=du,
+                             d_optical_path=dl, **kw)
+        out.loss = float(value)
+        return out
     given = scene._media.get(medium)
     n_rays = len(_np.asarray(origins).reshape(-1, 3)) if _np.size(origins) else 0
     if wavelengths is not None:
@@ -464,8 +490,9 @@ def trace_gradient(scene, origins, directions, *, d_end_point=None, d_end_direct
     return TraceGradient(gradient=gradient, gradient_n=gradient_n, end_points=d["end_points"],
                          end_directions=d["end_directions"], optical_paths=d["optical_paths"],
                          arc_lengths=d["arc_lengths"], valid=d["valid"], reasons=d["reasons"],
-                         steps=d["steps"], recomputed_steps=int(d["recomputed_steps"]),
-                         seconds=float(d["seconds"]))
+                         steps=d["steps"], surface_events=d["surface_events"], recomputed_steps=int(d["recomputed_steps"]),
+                         seconds=float(d["seconds"]), peak_states=int(d["peak_states"]),
+                         state_bytes=int(d["state_bytes"]))
 
 
 class IndexGrid:
