@@ -4,8 +4,9 @@ from views that grin traces through them (docs/benchmarks.md, "Reconstruction").
 Phantoms on the box [-1, 1]^3 (scene units):
   weak    a heated round jet: density 1.2 kg/m^3 less a Gaussian deficit of 0.3 kg/m^3 whose
           width grows along y (the jet's axis);
-  strong  a dense-gas jet with a sharp front: n - 1 rises from air's 2.71e-4 to 3.5e-3 inside a
-          tilted cylinder, the front a tanh two voxels wide (rays bend across it);
+  strong  a saline jet in water with a sharp front: n rises from 1.333 by 0.015 inside a tilted
+          cylinder, the front a tanh two voxels (of 64) wide: rays bend across it by up to a
+          few voxels;
   lens    a GRIN lens: n = 1.0 + 0.02 (1 - r^2 / R^2) inside a sphere of radius R = 0.7.
 The views are parallel beams (telecentric BOS cameras) of m x m rays around the y axis, spread
 over 180 degrees, traced by grin.trace through the phantom sampled on a grid twice as fine as
@@ -40,7 +41,7 @@ def phantom(name, pts):
         rho = BG_RHO - 0.3 * np.exp(-((x - 0.1) ** 2 + (z + 0.05) ** 2) / w ** 2) * np.exp(-(y / 0.8) ** 4)
         return rho, "density", BG_RHO
     if name == "strong":
-        n_bg = 1 + K * BG_RHO
+        n_bg = 1.333
         # a cylinder along (0.3, 1, 0), radius 0.35, ending smoothly at |y| = 0.75
         a = np.array([0.3, 1.0, 0.0]) / math.hypot(0.3, 1.0)
         p = np.stack([x - 0.05, y, z + 0.1], axis=-1)
@@ -48,7 +49,7 @@ def phantom(name, pts):
         r = np.linalg.norm(p - along[..., None] * a, axis=-1)
         edge = 2 * (2.0 / 64)
         inside = 0.5 * (1 - np.tanh((r - 0.35) / (0.5 * edge))) * 0.5 * (1 - np.tanh((np.abs(along) - 0.75) / 0.1))
-        return n_bg + (3.5e-3 - (n_bg - 1)) * inside, "n", n_bg
+        return n_bg + 0.015 * inside, "n", n_bg
     if name == "lens":
         r2 = x ** 2 + y ** 2 + z ** 2
         R = 0.7
@@ -136,10 +137,12 @@ def run_isolated(job):
         return pool.apply(_run, (job,))
 
 
+# Smoothness weights (R1 of docs/inverse.md): a trace of it against noise-free data, and one
+# that balances 0.1-pixel noise (chosen on the weak phantom at 32^3: 0.01, 0.03, 0.1 gave ...).
 SETTINGS = {
-    "weak": {"noiseless": {"smoothness": 1e-5}, "noisy": {"smoothness": 3e-4}},
-    "strong": {"noiseless": {"smoothness": 1e-5}, "noisy": {"smoothness": 1e-4}},
-    "lens": {"noiseless": {"smoothness": 1e-5}, "noisy": {"smoothness": 1e-4}},
+    "weak": {"noiseless": {"smoothness": 1e-5}, "noisy": {"smoothness": 3e-2}},
+    "strong": {"noiseless": {"smoothness": 1e-5}, "noisy": {"smoothness": 3e-2}},
+    "lens": {"noiseless": {"smoothness": 1e-5}, "noisy": {"smoothness": 3e-2}},
 }
 
 

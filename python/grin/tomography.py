@@ -494,10 +494,6 @@ def reconstruct(views, box, spacing, *, quantity="density", background=None,
         background = {"density": rho, "temperature": 293.15, "n": 1.0 + K * rho}[quantity]
     background = float(background)
     n0 = float(qty.n(np.float64(background)))
-    if quantity == "n":
-        scale = abs(background - 1.0) or 1e-4
-    else:
-        scale = abs(background)
     for name, w in (("smoothness", smoothness), ("total_variation", total_variation)):
         if not (w >= 0 and np.isfinite(w)):
             raise ValueError(f"{name} must be a number >= 0, got {w}")
@@ -527,6 +523,14 @@ def reconstruct(views, box, spacing, *, quantity="density", background=None,
     e1, e2 = perpendicular_basis(D)
     meas = np.stack([np.einsum("nx,nx->n", E, e1), np.einsum("nx,nx->n", E, e2)], axis=1)
     d_norm = float(np.sum(W[:, None] * meas * meas)) or 1.0
+    # The field's scale, from the data: a deviation dn across a feature deflects by about dn / n0,
+    # so the views' 95th-percentile deflection times n0 is the index deviation to expect; in the
+    # quantity, over dn / d value at the background. z = (x - background) / scale is then of
+    # order one whatever the quantity and the flow, and so are the regularisation weights.
+    defl = np.hypot(meas[:, 0], meas[:, 1])
+    dn_typical = n0 * float(np.percentile(defl, 95)) if len(defl) else 0.0
+    dndx = abs(float(qty.dn(np.float64(background))))
+    scale = dn_typical / dndx if dn_typical > 0 else (abs(background) if quantity != "n" else 1e-4)
     has_opl = [("optical_paths" in v) for v in views]
     opl_rows = np.concatenate([np.full(len(v["origins"]), "optical_paths" in v) for v in views])
     if any(has_opl):
