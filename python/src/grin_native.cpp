@@ -598,7 +598,7 @@ py::dict traceGradientPy(const ScenePtr& scene, const std::string& name, const p
                             "\") nor homogeneous");
     indices[i] = h->n();
   }
-  grin::TraceSettings ts = overrideSettings(scene->settings, std::nullopt, step, std::nullopt, maxSteps,
+  grin::TraceSettings ts = overrideSettings(scene->settings, scene->bounds, std::nullopt, step, std::nullopt, maxSteps,
                                             maxPropagation);
   if (ts.integrator != grin::IntegratorType::Sharma)
     throw py::value_error(std::string("trace_gradient: the scene's integrator is \"") +
