@@ -19,20 +19,24 @@ import os
 
 import numpy as np
 
-try:
-    import vtkmodules  # noqa: F401  (any VTK Python: PyPI's vtk, ParaView's, Debian's python3-vtk9)
-except ImportError as _e:
-    raise ImportError(
-        "grin.vtk needs a VTK Python and none is importable here: install one with "
-        "`pip install vtk` (or `pip install 'grin[vtk]'`), or run under ParaView's pvpython / "
-        f"pvbatch, which bring their own (the import failed with: {_e})") from _e
-
 POINT_ARRAYS = {"RefractiveIndex": "n", "OpticalPathLength": "L", "ArcLength": "s",
                 "RayParameter": "t", "Direction": "direction"}
 CELL_ARRAYS = ("SeedIds", "ReasonForTermination", "NumberOfSteps")
 
 
+def _need_vtk():
+    """Imports VTK on first use (importing grin.vtk does not), or says what to install."""
+    try:
+        import vtkmodules  # noqa: F401  (any VTK Python: PyPI's vtk, ParaView's, Debian's python3-vtk9)
+    except ImportError as e:
+        raise ImportError(
+            "grin.vtk needs a VTK Python and none is importable here: install one with "
+            "`pip install vtk` (or `pip install 'grin[vtk]'`), or run under ParaView's pvpython / "
+            f"pvbatch, which bring their own (the import failed with: {e})") from e
+
+
 def _vtk():
+    _need_vtk()
     from vtkmodules import vtkCommonCore, vtkCommonDataModel
     from vtkmodules.util import numpy_support
     return vtkCommonCore, vtkCommonDataModel, numpy_support
@@ -136,6 +140,7 @@ class _AlgorithmMixin:
 
 
 def _algorithm_base():
+    _need_vtk()
     from vtkmodules.util.vtkAlgorithm import VTKPythonAlgorithmBase
     return VTKPythonAlgorithmBase
 

@@ -9,15 +9,18 @@ import grin
 def test_grin_vtk_without_vtk_says_what_to_install():
     # A None entry in sys.modules makes `import vtkmodules` fail as on a machine without VTK.
     code = ("import sys; sys.modules['vtkmodules'] = None\n"
-            "try:\n"
-            "    import grin.vtk\n"
-            "except ImportError as e:\n"
-            "    print(e)\n"
-            "else:\n"
-            "    print('imported')\n")
+            "import grin.vtk\n"
+            "for use in (lambda: grin.vtk.RayTracer, lambda: grin.vtk.paths_to_polydata(None)):\n"
+            "    try:\n"
+            "        use()\n"
+            "    except ImportError as e:\n"
+            "        print(e)\n"
+            "    else:\n"
+            "        print('used')\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert "pip install vtk" in out.stdout
-    assert "pvpython" in out.stdout
+    lines = out.stdout.splitlines()
+    assert len(lines) == 2, out.stdout
+    assert all("pip install vtk" in l and "pvpython" in l for l in lines), out.stdout
 
 
 def test_missing_system_library_names_the_debian_package():
