@@ -276,6 +276,41 @@ TEST_CASE("reading corrupt .vdb files does not grow the process", "[vdb][errors]
                         Catch::Contains("two root children at (0, 0, 0)"));
 }
 
+TEST_CASE("a zip block longer than its buffer is refused before it is read", "[vdb][errors][reliability]") {
+  // As the blosc case below, zip-compressed: the leaf's one value, 4 bytes, is the file's last
+  // block, stored raw (zip of 4 bytes is longer): the int64 size -4, then the float. OpenVDB 10
+  // reads a raw block of any declared size into the buffer before it compares the sizes.
+  openvdb::initialize();
+  auto g = openvdb::FloatGrid::create(1.0f);
+  g->setName("n");
+  g->tree().setValue(openvdb::Coord(3, 3, 3), 1.5f);
+  std::ostringstream os(std::ios::binary);
+  {
+    openvdb::io::Stream out(os);
+    out.setCompression(openvdb::io::COMPRESS_ZIP | openvdb::io::COMPRESS_ACTIVE_MASK);
+    out.write(openvdb::GridCPtrVec{g});
+  }
+  const std::string bytes = os.str();
+  auto int64 = [](std::int64_t v) { return std::string(reinterpret_cast<const char*>(&v), 8); };
+  const float value = 1.5f;
+  const std::string valueBytes(reinterpret_cast<const char*>(&value), 4);
+  REQUIRE(bytes.size() > 12);
+  const std::size_t at = bytes.size() - 12;
+  REQUIRE(bytes.substr(at, 8) == int64(-4));
+  REQUIRE(bytes.substr(bytes.size() - 4) == valueBytes);
+  const std::uint64_t before = vdbGuardCalls();
+  CHECK(readVdbGridFromBytes(bytes.data(), bytes.size(), "zip.vdb", "n")->tree().getValue(openvdb::Coord(3, 3, 3)) == 1.5f);
+  CHECK(vdbGuardCalls() > before);  // grin's checked reader ran in OpenVDB's place
+  const std::string hostile = bytes.substr(0, at) + int64(-24) + valueBytes + std::string(20, '\x7f');
+  CHECK_THROWS_WITH(readVdbGridFromBytes(hostile.data(), hostile.size(), "hostile.vdb", "n"),
+                    Catch::StartsWith("hostile.vdb: not a readable .vdb file") &&
+                        Catch::Contains("a zip block declares 24 raw bytes where the grid expects 4"));
+  // A compressed size far beyond zlib's bound for the buffer.
+  const std::string huge = bytes.substr(0, at) + int64(std::int64_t(1) << 40) + valueBytes;
+  CHECK_THROWS_WITH(readVdbGridFromBytes(huge.data(), huge.size(), "huge.vdb", "n"),
+                    Catch::Contains("compressed bytes where the grid expects 4"));
+}
+
 TEST_CASE("a blosc block longer than its buffer is refused before it is read", "[vdb][errors][reliability]") {
   // One active voxel in a leaf of background voxels: with active-mask compression the leaf stores
   // only that value, 4 bytes, as the file's last block: the int64 size 20, then blosc's 16-byte

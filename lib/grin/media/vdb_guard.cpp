@@ -1,4 +1,5 @@
-// A checked replacement for OpenVDB 10's io::bloscFromStream (docs/fuzzing.md).
+// Checked replacements for OpenVDB 10's io::bloscFromStream and io::unzipFromStream
+// (docs/fuzzing.md).
 //
 // OpenVDB 10.0.1 reads a blosc block in two ways: a block whose 8-byte size field is negative,
 // -N, holds N raw bytes, and the library reads those N bytes into the caller's buffer before it
@@ -417,6 +418,46 @@ void bloscFromStream(std::istream& is, char* data, size_t numBytes) {
   const int got = blosc_decompress_ctx(block.get(), data, numBytes, /*numinternalthreads=*/1);
   if (got < 0 || static_cast<std::size_t>(got) != numBytes)
     OPENVDB_THROW(RuntimeError, "a blosc block does not decompress to its declared size");
+}
+
+// OpenVDB 10's io::unzipFromStream has the raw branch of bloscFromStream: a zip block whose size
+// field is -N holds N raw bytes, which it reads into the caller's buffer whatever the buffer's
+// size (a heap-buffer-overflow under AddressSanitizer, found by fuzz/fuzz_vdb.cpp on a grid whose
+// compression flags a mutation turned to zip). The raw branch is read here, after the size is
+// compared; a compressed block, never longer than zlib's bound for the buffer, goes back to the
+// library's own function (zlib's uncompress writes at most the buffer).
+void unzipFromStream(std::istream& is, char* data, size_t numBytes) {
+  guardCalls.fetch_add(1, std::memory_order_relaxed);
+  static const auto real =
+      libraryFunction<void (*)(std::istream&, char*, size_t)>("_ZN7openvdb5v10_02io15unzipFromStreamERSiPcm");
+  const std::streampos start = is.tellg();
+  std::int64_t declared = 0;
+  is.read(reinterpret_cast<char*>(&declared), sizeof declared);
+  if (!is.good()) OPENVDB_THROW(RuntimeError, "stream failure reading the size of a zip block");
+  auto mismatch = [&](const char* what, std::uint64_t got) {
+    std::ostringstream msg;
+    msg << "a zip block declares " << got << " " << what << " where the grid expects " << numBytes;
+    OPENVDB_THROW(RuntimeError, msg.str());
+  };
+  if (declared <= 0) {
+    if (declared == INT64_MIN) mismatch("raw bytes", UINT64_MAX);
+    const auto raw = static_cast<std::uint64_t>(-declared);
+    if (raw != numBytes) mismatch("raw bytes", raw);
+    if (data == nullptr) {
+      is.seekg(static_cast<std::streamoff>(raw), std::ios_base::cur);
+    } else {
+      is.read(data, static_cast<std::streamsize>(raw));
+    }
+    if (!is.good()) OPENVDB_THROW(RuntimeError, "stream failure reading a raw block");
+    return;
+  }
+  // zlib's compressBound: what compress2 may write for numBytes bytes at most.
+  const std::uint64_t n = numBytes;
+  const std::uint64_t bound = n + (n >> 12) + (n >> 14) + (n >> 25) + 13;
+  if (static_cast<std::uint64_t>(declared) > bound) mismatch("compressed bytes", std::uint64_t(declared));
+  if (start < 0) OPENVDB_THROW(IoError, "a zip block on a stream that cannot go back to check it");
+  is.seekg(start);
+  real(is, data, numBytes);
 }
 
 int32_t Archive::readGridCount(std::istream& is) {
