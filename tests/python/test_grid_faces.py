@@ -39,6 +39,15 @@ def test_converted_fiber_exits_where_the_analytic_fiber_does(tmp_path, grin_exe)
     # The arc lengths and directions at the exit agree as well.
     assert np.abs(grid.end_s - exact.end_s).max() < 2e-5
     assert np.abs(grid.end_direction - exact.end_direction).max() < 2e-5
+    # The same grid stored 0.5 mm beyond the faces (--region): the faces are then far from any
+    # stencil, and the exits are the same bit for bit: what is left is the grid's interior error.
+    wide = tmp_path / "wide.vdb"
+    res = subprocess.run([str(grin_exe), "convert", str(ROOT / "data" / "scenes" / "fiber.json"), "-o",
+                          str(wide), "--voxel-size", "0.02", "--min-index", "1.45", "--region",
+                          "-0.6", "-0.6", "-0.5", "0.6", "0.6", "13", "-q"], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    far = fiber_scene({"type": "vdb", "file": str(wide), "interpolation": "tricubic"}).trace(threads=1)
+    assert np.array_equal(far.end_points, grid.end_points)
     # The margin: n on the far face equals the analytic n (to float), not a blend with the
     # background 1.45 that lies beyond the stored voxels.
     g = grin.read_vdb(vdb)
