@@ -18,13 +18,15 @@ from conftest import ROOT
 SCENES = ROOT / "data" / "scenes"
 
 
-def stepped(flush):
+def stepped(flush, ambient=None):
     d = json.loads((SCENES / "stepped_fiber_air.json").read_text())
     if flush:
         longest = max(o["shape"]["length"] for o in d["objects"] if o["shape"]["type"] == "cylinder")
         for o in d["objects"]:
             if o["shape"]["type"] == "cylinder":
                 o["shape"]["length"] = longest
+    if ambient is not None:
+        d["media"]["air"]["n"] = ambient
     return d
 
 
@@ -41,16 +43,17 @@ def ring_profile(rec, edges):
 
 
 def test_flush_stepped_fiber_gives_the_gap_models_image_within_photon_noise():
-    photons = 100000
-    # Independent photons (two seeds), so that the difference is noise alone.
-    flush = grin.render(grin.Scene.from_json(stepped(True), label="flush"), photons, seed=1, threads=2)
-    gap = grin.render(grin.Scene.from_json(stepped(False), label="gap"), photons, seed=2, threads=2)
+    # In a cladding of the outer shell's index less 0.0025 (n 1.45), so that the end faces
+    # reflect alike in both models: the gap model's face is a stack of index steps of 0.005
+    # (each reflecting ~1e-6), the flush one a single step. (In air they differ by physics:
+    # 1 -> 1.4975 reflects 3.97% at normal incidence, 1 -> 1.4525 -> ... -> 1.4975 3.40%.)
+    photons = 200000
+    flush = grin.render(grin.Scene.from_json(stepped(True, 1.45), label="flush"), photons, seed=1, threads=2)
+    gap = grin.render(grin.Scene.from_json(stepped(False, 1.45), label="gap"), photons, seed=2, threads=2)
     for r in (flush, gap):
         assert r.stats["surfaces_met_from_unexpected_side"] == 0
         assert abs(r.total["relative_imbalance"]) < 1e-12
         assert r.total["terminated"] == 0
-    # The flush caps are one event each, not ten: no more segments a photon than with gaps.
-    assert flush.stats["straight_segments"] <= gap.stats["straight_segments"] * 1.02
     ra, rb = flush.receiver("receiver"), gap.receiver("receiver")
     var = ra.sigma ** 2 + rb.sigma ** 2
     m = var > 0
@@ -63,6 +66,16 @@ def test_flush_stepped_fiber_gives_the_gap_models_image_within_photon_noise():
     chi2r = ((pa - pb)[m] ** 2 / (va + vb)[m]).mean()
     assert chi2r < 1.8, chi2r
     assert abs(ra.power - rb.power) < 4 * np.sqrt(va.sum() + vb.sum())
+
+
+def test_flush_stepped_fiber_in_air_crosses_each_end_face_as_one_event():
+    photons = 20000
+    flush = grin.render(grin.Scene.from_json(stepped(True), label="flush"), photons, seed=1, threads=2)
+    gap = grin.render(grin.Scene.from_json(stepped(False), label="gap"), photons, seed=1, threads=2)
+    assert flush.stats["surfaces_met_from_unexpected_side"] == 0
+    assert flush.total["terminated"] == 0
+    # The gap model crosses ten caps at each end where the flush one crosses one.
+    assert flush.stats["straight_segments"] < gap.stats["straight_segments"] - 15 * photons
 
 
 MESH_PAIR = {

@@ -9,6 +9,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <tuple>
 
 #include "grin/error.h"
 #include "grin/geometry/shape_bvh.h"
@@ -119,6 +120,18 @@ struct Geometry::Impl {
   /// face with each other are found where a query meets both (Gather).
   std::vector<std::uint8_t> faceShared;
   bool anyShared = false;
+  /// The coincident pairs, (object, face) -> (object, face), sorted; a mesh's face is -1 on the
+  /// shape's side and 0 on its own (its triangles on the shape's face).
+  struct Partner {
+    int object, face, other, otherFace;
+    bool operator<(const Partner& b) const {
+      return std::tie(object, face, other, otherFace) < std::tie(b.object, b.face, b.other, b.otherFace);
+    }
+    bool operator==(const Partner& b) const {
+      return object == b.object && face == b.face && other == b.other && otherFace == b.otherFace;
+    }
+  };
+  std::vector<Partner> partners;
   void findSharedFaces(const std::vector<SceneObject>& objects);
   openvdb::MaskGrid::Ptr mask;
   std::size_t triangles = 0;
@@ -510,6 +523,8 @@ void Geometry::Impl::findSharedFaces(const std::vector<SceneObject>& objects) {
         if (sameSurface(faceSurface(a, fa), faceSurface(b, fb), tol)) {
           faceShared[slotObject[i]] |= std::uint8_t(1u << fa);
           faceShared[slotObject[j]] |= std::uint8_t(1u << fb);
+          partners.push_back({slotObject[i], fa, slotObject[j], fb});
+          partners.push_back({slotObject[j], fb, slotObject[i], fa});
           anyShared = true;
         }
   };
@@ -524,7 +539,10 @@ void Geometry::Impl::findSharedFaces(const std::vector<SceneObject>& objects) {
       });
     }
   }
-  if (n == 0) return;
+  if (n == 0) {
+    std::sort(partners.begin(), partners.end());
+    return;
+  }
   for (int k : meshObjects) {
     const TriangleMesh& mesh = objects[k].mesh;
     for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
@@ -540,11 +558,20 @@ void Geometry::Impl::findSharedFaces(const std::vector<SceneObject>& objects) {
           if (sameSurface(plane, faceSurface(sh, f), tol)) {
             faceShared[slotObject[j]] |= std::uint8_t(1u << f);
             faceShared[k] |= 1u;
+            partners.push_back({slotObject[j], f, k, -1});
+            partners.push_back({k, 0, slotObject[j], f});
             anyShared = true;
           }
       });
+      // (A mesh on a shape's face gives a pair a triangle: keep each once.)
+      if (partners.size() > 4096) {
+        std::sort(partners.begin(), partners.end());
+        partners.erase(std::unique(partners.begin(), partners.end()), partners.end());
+      }
     }
   }
+  std::sort(partners.begin(), partners.end());
+  partners.erase(std::unique(partners.begin(), partners.end()), partners.end());
 }
 
 Geometry::Geometry(std::vector<SceneObject> objects, const Box& scene, double cellSize, ShapeSearch search)
@@ -1212,25 +1239,21 @@ bool Geometry::sharedCrossing(const SurfaceHit& hit, const Vec3& p, const Vec3& 
       if (x.object == obj) return true;
     return false;
   };
-  // Shapes: those whose box holds p and that have a face coinciding with another object's.
-  auto tryShape = [&](int obj) {
-    const SceneObject& o = mObjects[obj];
-    if (!m.faceShared[obj] || o.kind != SurfaceKind::Dielectric || has(obj)) return;
-    for (int f = 0; f < faceCount(o.shape); ++f)
-      if ((m.faceShared[obj] >> f & 1u) && sameSurface(hs, faceSurface(o.shape, f), tol) && onFace(o.shape, f, p)) {
-        members.push_back({obj, static_cast<unsigned>(f), faceNormal(o.shape, f, p)});
-        return;
-      }
-  };
-  if (mSearch == ShapeSearch::Brute) {
-    for (int obj : m.shapeObjects) tryShape(obj);
-  } else {
-    for (int slot : m.looseSlots) tryShape(m.slotObject[slot]);
-    m.bvh.point(p, [&](int slot) { tryShape(m.slotObject[slot]); });
+  // Shapes: the faces found at load to coincide with the hit's (for a mesh's triangle, with some
+  // triangle of it: the plane is checked), where p lies on them.
+  bool meshPartner = ho.isMesh;
+  const Impl::Partner key{hit.object, ho.isMesh ? 0 : static_cast<int>(hit.prim), -1, -1};
+  for (auto it = std::lower_bound(m.partners.begin(), m.partners.end(), key);
+       it != m.partners.end() && it->object == key.object && it->face == key.face; ++it) {
+    const SceneObject& o = mObjects[it->other];
+    if (it->otherFace < 0) { meshPartner = true; continue; }
+    if (o.kind != SurfaceKind::Dielectric || has(it->other)) continue;
+    if ((!ho.isMesh || sameSurface(hs, faceSurface(o.shape, it->otherFace), tol)) && onFace(o.shape, it->otherFace, p))
+      members.push_back({it->other, static_cast<unsigned>(it->otherFace), faceNormal(o.shape, it->otherFace, p)});
   }
   // Meshes: the triangles the line crosses near p (every candidate, through a filter), on the
   // surface of the hit's face.
-  if (m.scene && m.triangles > 0 && hs.kind == FaceSurface::Plane) {
+  if (meshPartner && m.scene && m.triangles > 0 && hs.kind == FaceSurface::Plane) {
     struct Collect {
       RTCIntersectContext ctx;  // first: Embree hands the filter this address
       std::vector<std::pair<unsigned, unsigned>> found;
