@@ -278,3 +278,87 @@ TEST_CASE("a surface that is also where the medium's formula ends (a Luneburg le
     }
   }
 }
+
+TEST_CASE("a ray across faces that several objects share makes one refraction, from the medium "
+          "before them to the medium after, to Snell's closed form", "[faces][surfaces][shared]") {
+  // Media: 0 air (n 1), 1 glass (1.5), 2 dense (1.7 or 2).
+  auto air = std::make_shared<HomogeneousMedium>(1.0);
+  struct Layer {
+    double z, n;  // a plane z = const crossed by the ray, and the index beyond it
+  };
+  struct Case {
+    const char* name;
+    std::vector<SceneObject> objects;
+    double nDense;
+    std::vector<Layer> layers;  // along the ray, the receiver at the last z
+    Vec3 origin;
+  };
+  auto cylinderShape = [](double R) {
+    Shape s;
+    s.type = ShapeType::Cylinder;
+    s.center = {0, 0, 0};
+    s.axis = {0, 0, 1};
+    s.radius = R;
+    s.length = 1;
+    return s;
+  };
+  // Touching boxes along z: A [-1, 0] glass, B [0, 1] dense; a ray along +z crosses
+  // air | A | B | air: the face z = 0 is A's top and B's bottom (one leaves, one enters).
+  auto boxA = [&](bool mesh) {
+    return mesh ? meshObject(boxMesh({-1, -1, -1}, {1, 1, 0}), 1, 0) : shapeObject(slab({0, 0, -0.5}, {1, 1, 0.5}), 1, 0);
+  };
+  auto boxB = [&](bool mesh) {
+    return mesh ? meshObject(boxMesh({-1, -1, 0}, {1, 1, 1}), 2, 0) : shapeObject(slab({0, 0, 0.5}, {1, 1, 0.5}), 2, 0);
+  };
+  // Concentric cylinders of one length (flush caps): inner dense (r 0.3) inside outer glass
+  // (r 0.6); a ray near the axis goes air | dense | air, each cap pair one event.
+  auto cyl = [&](bool mesh, double R, int in, int out) {
+    return mesh ? meshObject(makeCylinderMesh({0, 0, 0}, {0, 0, 1}, R, 1, kSegments), in, out)
+                : shapeObject(cylinderShape(R), in, out);
+  };
+  std::vector<Case> cases;
+  for (int k = 0; k < 4; ++k) {
+    const bool ma = k & 1, mb = k & 2;
+    cases.push_back({"touching boxes", {boxA(ma), boxB(mb)}, 1.7,
+                     {{-1, 1.5}, {0, 1.7}, {1, 1.0}, {1.5, 1.0}}, {0.05, 0.1, -1.5}});
+    cases.push_back({"flush cylinders", {cyl(ma, 0.6, 1, 0), cyl(mb, 0.3, 2, 1)}, 2.0,
+                     {{-0.5, 2.0}, {0.5, 1.0}, {1.5, 1.0}}, {0.05, 0.1, -1.5}});
+  }
+  const Vec3 d0 = normalize(Vec3(0.08, -0.05, 1));
+  for (ShapeSearch search : {ShapeSearch::Hierarchy, ShapeSearch::Brute}) {
+    for (std::size_t c = 0; c < cases.size(); ++c) {
+      Case cs = cases[c];
+      INFO(cs.name << " " << c / 2 << (search == ShapeSearch::Brute ? " brute" : " hierarchy"));
+      auto glass = std::make_shared<HomogeneousMedium>(1.5);
+      auto dense = std::make_shared<HomogeneousMedium>(cs.nDense);
+      std::vector<SceneObject> objs = cs.objects;
+      objs.push_back(shapeObject(plane({0, 0, cs.layers.back().z}, {0, 0, 1}), 0, 0, SurfaceKind::Receiver));
+      const Box box{{-2, -2, -2}, {2, 2, 2}};
+      World wd{{air, glass, dense}, 0, std::make_shared<Geometry>(std::move(objs), box, 0.05, search)};
+      TraceSettings cfg;
+      const RayPath p = Tracer(wd, box, cfg).trace(Seed{cs.origin, d0});
+      CHECK(p.mediumMismatches == 0);
+      CHECK(p.reason == Termination::HitReceiver);
+      const Events ev = eventsOf(p);
+      REQUIRE(ev.at.size() == cs.layers.size());
+      // The closed form: straight lines between the planes, Snell's law at each.
+      Vec3 r = cs.origin, d = d0;
+      double n = 1.0;
+      for (std::size_t i = 0; i < cs.layers.size(); ++i) {
+        const Layer& L = cs.layers[i];
+        r = r + d * ((L.z - r.z) / d.z);
+        const std::size_t at = ev.at[i];
+        CHECK(norm(p.r[at] - r) < 1e-12);
+        if (i + 1 == cs.layers.size()) {
+          CHECK(p.event[at] == int(SurfaceEvent::Received));
+          break;
+        }
+        CHECK(p.event[at] == int(SurfaceEvent::Refracted));
+        d = snell(d, {0, 0, -1}, n, L.n);
+        n = L.n;
+        CHECK(norm(p.dir[at + 1] - d) < 1e-14);
+        CHECK(p.n[at + 1] == n);
+      }
+    }
+  }
+}

@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <functional>
+#include <sstream>
 #include <string>
 
 #include "grin/error.h"
@@ -442,4 +443,22 @@ TEST_CASE("a large receiver holds its images once and not once for each batch in
   for (double e : a.receivers[0].irradiance) onGrid += e * a.receivers[0].pixelAreaM2;
   CHECK(a.receivers[0].powerOnGrid > 0.1);
   CHECK(onGrid == Approx(a.receivers[0].powerOnGrid).epsilon(1e-12));
+}
+
+TEST_CASE("the stepped fiber's photon 129778 of seed 20 meets every surface from the side it is on",
+          "[light][faces]") {
+  const Scene scene = loadScene(GRIN_DATA_DIR "/scenes/stepped_fiber_led.json");
+  PhotonSettings ps;
+  ps.seed = 20;
+  ps.photons = 2 * 129778;  // two paths spread over the range: photons 0 and 129778
+  ps.threads = 1;
+  const std::vector<RayPath> paths = tracePhotonPaths(scene, ps, 2);
+  REQUIRE(paths.size() == 2);
+  const RayPath& p = paths[1];
+  std::ostringstream trail;  // the path, for the message
+  trail.precision(17);
+  for (std::size_t i = 0; i < p.r.size(); ++i)
+    trail << "\n  " << p.r[i].x << " " << p.r[i].y << " " << p.r[i].z << "  n " << p.n[i] << "  event " << p.event[i];
+  INFO("events " << p.surfaceEvents << ", reason " << terminationName(p.reason) << trail.str());
+  CHECK(p.mediumMismatches == 0);
 }
