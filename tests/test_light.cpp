@@ -445,6 +445,11 @@ TEST_CASE("a large receiver holds its images once and not once for each batch in
   CHECK(onGrid == Approx(a.receivers[0].powerOnGrid).epsilon(1e-12));
 }
 
+// Its LED point (z = 0.1) lies inside the innermost shell (a 256-sided mesh, cap at z = 0.05),
+// and the long ray Geometry::mediumAt casts from it crosses that shell's side 2.7e-9 mm from a
+// vertical edge, within float's rounding: the two triangles there both counted, the parity said
+// outside, and the photon started in the next shell's medium (n 1.495), meeting the shell's side
+// from inside with the wrong medium.
 TEST_CASE("the stepped fiber's photon 129778 of seed 20 meets every surface from the side it is on",
           "[light][faces]") {
   const Scene scene = loadScene(GRIN_DATA_DIR "/scenes/stepped_fiber_led.json");
@@ -455,6 +460,8 @@ TEST_CASE("the stepped fiber's photon 129778 of seed 20 meets every surface from
   const std::vector<RayPath> paths = tracePhotonPaths(scene, ps, 2);
   REQUIRE(paths.size() == 2);
   const RayPath& p = paths[1];
+  REQUIRE(!p.n.empty());
+  CHECK(p.n[0] == 1.5);  // the innermost shell's index at the LED
   std::ostringstream trail;  // the path, for the message
   trail.precision(17);
   for (std::size_t i = 0; i < p.r.size(); ++i)

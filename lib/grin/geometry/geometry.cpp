@@ -1347,7 +1347,13 @@ int Geometry::mediumAt(const Vec3& p, int ambient) const {
   const Vec3 dir = normalize(Vec3(0.5773502, 0.5773603, 0.5773404)) * (mScene.diagonal() * 4 + 1);
   for (int k : m.meshObjects) {
     if (!m.bounds[k].contains(p)) continue;
-    // Count crossings of this mesh along a long ray from p.
+    const SceneObject& o = mObjects[k];
+    // A mesh bounding two media is closed and wound outward (checked at load): p is inside when
+    // the first of its faces a long ray from p crosses faces along the ray (the ray leaves it).
+    // Counting every crossing for the parity can count one twice where the ray passes within
+    // float's rounding of an edge (each of the two triangles met a hair beyond the other), which
+    // put a seed in the wrong medium. Other meshes (open sheets) keep the parity count.
+    const bool closed = o.insideMedium != o.outsideMedium;
     int crossings = 0;
     double tnear = 0;
     for (int guard = 0; guard < 100000; ++guard) {
@@ -1355,7 +1361,13 @@ int Geometry::mediumAt(const Vec3& p, int ambient) const {
       double t;
       countQuery();
       if (!m.embreeHit(p, dir, tnear, 1.0, geom, prim, t)) break;
-      if (m.geomToObject[geom] == k) ++crossings;
+      if (m.geomToObject[geom] == k) {
+        if (closed) {
+          crossings = dot(dir, o.mesh.normal(prim)) > 0 ? 1 : 0;
+          break;
+        }
+        ++crossings;
+      }
       tnear = t * (1 + 1e-7) + 1e-12;
     }
     if (crossings % 2 == 1) consider(k);
