@@ -696,13 +696,18 @@ class RayWalk {
       return Next::Continue;
     }
     if (checked && fromOther) ++path.mediumMismatches;
+    // The objects already met at this point (the ray has not moved since) stay skipped there:
+    // a ray meets each object once at one point, so it cannot go back and forth between faces
+    // closer than the landing tolerance that are not one surface to kCoincide.
+    const bool samePoint = ignoreObject >= 0 && norm2(st.r - lastEventPoint) <= ignoreDistance * ignoreDistance;
+    if (!samePoint) alsoIgnore.clear();
+    else if (ignoreObject != object) alsoIgnore.push_back(ignoreObject);
+    if (grouped) alsoIgnore.insert(alsoIgnore.end(), shared.objects.begin(), shared.objects.end());
     ++path.surfaceEvents;
     lastEventPoint = st.r;
     path.lastObject = object;
     ignoreObject = object;
     ignorePrim = prim;
-    if (grouped) alsoIgnore = shared.objects;
-    else alsoIgnore.clear();
     SurfaceInteraction inter;
     inter.object = &obj;
     inter.objectIndex = object;

@@ -117,7 +117,9 @@ class Geometry {
   double surfaceLevel(const SurfaceHit& hit, const Vec3& p) const;
 
   /// The medium at p: the inside medium of the smallest closed object holding p (by the volume
-  /// of its box; the first object of equal volume), or `ambient`.
+  /// of its box; the first object of equal volume), or `ambient`. A mesh bounding two media
+  /// holds p when a long ray from p first crosses one of its faces outward; other meshes by the
+  /// parity of the ray's crossings.
   int mediumAt(const Vec3& p, int ambient) const;
 
   ShapeSearch shapeSearch() const { return mSearch; }
