@@ -233,6 +233,51 @@ Vec3 DiffParabolic::reverse(const Vec3& r, double aN, const Vec3& aD, GradientSi
 }
 
 // ---------------------------------------------------------------------------------------------
+
+DiffPolynomial::DiffPolynomial(const double (&c)[7], const Vec3& origin, const Vec3& axis)
+    : mO(origin), mA(normalize(axis)) {
+  std::copy(c, c + 7, mC);
+}
+
+bool DiffPolynomial::eval(const Vec3& r, IndexSample& out) const {
+  // The arithmetic of PolynomialMedium::eval.
+  const Vec3 d = r - mO;
+  const double z = dot(d, mA);
+  const Vec3 rho = d - mA * z;
+  const double p = norm2(rho);
+  out.n = mC[0] + p * (mC[1] + p * (mC[2] + p * mC[3])) + z * (mC[4] + z * (mC[5] + z * mC[6]));
+  if (!(out.n > 0)) return false;
+  const double dndp = mC[1] + p * (2.0 * mC[2] + 3.0 * mC[3] * p);
+  const double dndz = mC[4] + z * (2.0 * mC[5] + 3.0 * mC[6] * z);
+  out.D = (rho * (2.0 * dndp) + mA * dndz) * out.n;
+  return true;
+}
+
+Vec3 DiffPolynomial::reverse(const Vec3& r, double aN, const Vec3& aD, GradientSink* sink) const {
+  // n = f(p, z), p = |rho|^2, rho = P (r - o), z = A . (r - o): grad n = 2 f_p rho + f_z A and
+  // H = 2 f_p P + 4 f_pp rho rho^T + f_zz A A^T; d loss/d r = (aN + aD . g) g + n H aD.
+  const Vec3 d = r - mO;
+  const double z = dot(d, mA);
+  const Vec3 rho = d - mA * z;
+  const double p = norm2(rho);
+  const double n = mC[0] + p * (mC[1] + p * (mC[2] + p * mC[3])) + z * (mC[4] + z * (mC[5] + z * mC[6]));
+  const double fp = mC[1] + p * (2.0 * mC[2] + 3.0 * mC[3] * p), fpp = 2.0 * mC[2] + 6.0 * mC[3] * p;
+  const double fz = mC[4] + z * (2.0 * mC[5] + 3.0 * mC[6] * z), fzz = 2.0 * mC[5] + 6.0 * mC[6] * z;
+  const Vec3 g = rho * (2 * fp) + mA * fz;
+  const double an = aN + dot(aD, g);
+  const Vec3 Pa = aD - mA * dot(aD, mA);
+  const Vec3 Ha = Pa * (2 * fp) + rho * (4 * fpp * dot(rho, aD)) + mA * (fzz * dot(mA, aD));
+  if (sink) {
+    // n = sum c_i phi_i, phi = (1, p, p^2, p^3, z, z^2, z^3); d loss/d c_i = an phi_i + n aD . grad phi_i.
+    const double ra = dot(rho, aD), za = dot(mA, aD);
+    const double phi[7] = {1, p, p * p, p * p * p, z, z * z, z * z * z};
+    const double gphi[7] = {0, 2 * ra, 4 * p * ra, 6 * p * p * ra, za, 2 * z * za, 3 * z * z * za};
+    for (int i = 0; i < 7; ++i) sink->add(std::size_t(i), an * phi[i] + n * gphi[i]);
+  }
+  return g * an + Ha * n;
+}
+
+// ---------------------------------------------------------------------------------------------
 // The walk of one ray and its reverse sweep.
 
 namespace {
@@ -836,6 +881,7 @@ GradientResult traceGradient(const DiffMedium& m, const GradientSettings& s,
                              const std::vector<RayLossWeights>& weights, std::size_t stateBudget) {
   if (auto* g = dynamic_cast<const DiffGrid*>(&m)) return traceWith(*g, s, rays, weights, stateBudget);
   if (auto* f = dynamic_cast<const DiffParabolic*>(&m)) return traceWith(*f, s, rays, weights, stateBudget);
+  if (auto* q = dynamic_cast<const DiffPolynomial*>(&m)) return traceWith(*q, s, rays, weights, stateBudget);
   throw Error("trace_gradient: no adjoint for this medium");
 }
 

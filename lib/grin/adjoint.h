@@ -152,6 +152,33 @@ class DiffParabolic final : public DiffMedium {
 
 class Geometry;
 
+/// The Zemax "Gradient 3" polynomial of media/analytic.h (n = n0 + nr2 rho^2 + nr4 rho^4 +
+/// nr6 rho^6 + nz1 z + nz2 z^2 + nz3 z^3); parameters its seven coefficients in that order.
+class DiffPolynomial final : public DiffMedium {
+ public:
+  DiffPolynomial(const double (&c)[7], const Vec3& origin, const Vec3& axis);
+  std::size_t parameterCount() const override { return 7; }
+  bool eval(const Vec3& r, IndexSample& out) const override;
+  Vec3 reverse(const Vec3& r, double aN, const Vec3& aD, GradientSink* sink) const override;
+  std::vector<std::string> parameterNames() const override {
+    return {"n0", "nr2", "nr4", "nr6", "nz1", "nz2", "nz3"};
+  }
+  struct Point {
+    Vec3 r;
+  };
+  bool prepare(const Vec3& r, Point& p, IndexSample& out) const {
+    p.r = r;
+    return eval(r, out);
+  }
+  Vec3 reverse(const Point& p, double aN, const Vec3& aD, GradientSink* sink) const {
+    return reverse(p.r, aN, aD, sink);
+  }
+
+ private:
+  double mC[7];
+  Vec3 mO, mA;
+};
+
 /// How the rays are traced (the subset of TraceSettings the adjoint follows).
 struct GradientSettings {
   double step = 0.01;                ///< arc length of a step at the seed (dt = step / n there)

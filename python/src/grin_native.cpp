@@ -593,13 +593,17 @@ py::dict traceGradientPy(const ScenePtr& scene, const std::string& name, const p
   const grin::Medium* med = scene->media[std::size_t(index)].get();
   if (auto* p = dynamic_cast<const grin::ParabolicMedium*>(med)) {
     diff = std::make_unique<grin::DiffParabolic>(p->n0(), p->g(), p->origin(), p->axis());
+  } else if (auto* q = dynamic_cast<const grin::PolynomialMedium*>(med)) {
+    const auto& c = q->coefficients();
+    const double k[7] = {c.n0, c.nr2, c.nr4, c.nr6, c.nz1, c.nz2, c.nz3};
+    diff = std::make_unique<grin::DiffPolynomial>(k, q->origin(), q->axis());
   } else {
     PyMediumPtr pm;
     if (!given.is_none()) pm = py::cast<PyMediumPtr>(given);
     if (!pm || pm->medium.get() != med || pm->n.empty())
       throw py::value_error("medium: \"" + name + "\" (" + med->kind() +
                             ") has no gradient: in-memory grids (grin.Medium.from_array, handed to the "
-                            "scene as media=) and the parabolic fiber are differentiated");
+                            "scene as media=), the parabolic fiber and the polynomial are differentiated");
     diff = std::make_unique<grin::DiffGrid>(pm->n, pm->dims[0], pm->dims[1], pm->dims[2], pm->origin,
                                             pm->spacing, pm->background, pm->kernel);
   }

@@ -115,6 +115,49 @@ def test_inverse_md_example_runs():
     assert losses[-1] < 0.5 * losses[0]
 
 
+def test_inverse_md_lens_design_runs():
+    # The GRIN rod of docs/inverse.md: the spot is smallest where the rod is a quarter pitch long,
+    # to the aberration of the parabolic profile (gamma) across the beam.
+    import pathlib
+    import re
+    text = (pathlib.Path(__file__).resolve().parents[2] / "docs" / "inverse.md").read_text()
+    section = text[text.index("### Lens design"):]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    env = {}
+    exec(compile(code, "docs/inverse.md", "exec"), env)
+    g, Z, x0 = env["g1"], env["Z"], env["x0"]
+    quarter = np.pi / (2 * Z)
+    gamma = 1 / np.sqrt(1 - g * g * x0.max() ** 2)
+    assert quarter / gamma <= g <= quarter
+
+
+def test_polynomial_coefficients_equal_central_differences():
+    base = {"n0": 1.6, "nr2": -0.08, "nr4": 0.004, "nr6": -1e-4, "nz1": 0.002, "nz2": -3e-4, "nz3": 1e-5}
+
+    def rod(c):
+        return grin.Scene.from_json({"bounds": {"min": [-1, -1, 0], "max": [1, 1, 4]},
+                                     "medium": dict({"type": "polynomial"}, **c),
+                                     "integrator": {"type": "sharma", "step": 0.01}}, seeds_given=True)
+
+    rng = np.random.default_rng(9)
+    o = np.column_stack([rng.uniform(-0.4, 0.4, 6), rng.uniform(-0.4, 0.4, 6), np.zeros(6)])
+    d = np.column_stack([rng.uniform(-0.1, 0.1, 6), rng.uniform(-0.1, 0.1, 6), np.ones(6)])
+    wp, wd, wl = rng.uniform(-1, 1, (6, 3)), rng.uniform(-1, 1, (6, 3)), rng.uniform(-1, 1, 6)
+    g = grin.trace_gradient(rod(base), o, d, d_end_point=wp, d_end_direction=wd, d_optical_path=wl,
+                            medium="ambient")
+    assert g.valid.all() and set(g.gradient) == set(base)
+    # Steps that move n by about 1e-7 where the rays go (rho^2 < 0.3, z < 4).
+    steps = {"n0": 1e-7, "nr2": 4e-7, "nr4": 2e-6, "nr6": 1e-5, "nz1": 3e-8, "nz2": 6e-9, "nz3": 1.5e-9}
+    for name, value in base.items():
+        eps = steps[name]
+        up, down = dict(base), dict(base)
+        up[name] = value + eps
+        down[name] = value - eps
+        fd = (loss(grin.trace_gradient(rod(up), o, d, medium="ambient"), wp, wd, wl) -
+              loss(grin.trace_gradient(rod(down), o, d, medium="ambient"), wp, wd, wl)) / (2 * eps)
+        assert g.gradient[name] == pytest.approx(fd, rel=1e-5, abs=1e-7 * abs(fd) + 1e-9), name
+
+
 def test_errors_name_the_argument():
     rng = np.random.default_rng(7)
     sc = scene_for(grin.Medium.from_array(1.2 + 0.05 * field(rng), spacing=H))

@@ -204,6 +204,9 @@ class PolynomialMedium final : public SmoothMedium<PolynomialMedium> {
     out.D = (rho * (2.0 * dndp) + mA * dndz) * out.n;
     return validSample(out);
   }
+  const Coefficients& coefficients() const { return mC; }
+  const Vec3& origin() const { return mO; }
+  const Vec3& axis() const { return mA; }
 
  private:
   Coefficients mC;
