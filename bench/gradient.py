@@ -2,8 +2,8 @@
 
   1. the gradient against central finite differences: relative error, median over voxels drawn
      among those the rays reach, on a heated-jet phantom (tricubic and trilinear);
-  2. the cost of the adjoint: the time of trace_gradient with a loss (forward + reverse sweep)
-     over the time of the same call without one (its forward pass alone), and over grin.trace;
+  2. the cost of the adjoint: the CPU time of trace_gradient with a loss (forward + reverse
+     sweep) over that of the same call without one (its forward pass alone), and over grin.trace;
   3. peak memory at 100 and at 10 000 steps per ray (each in a fresh process: ru_maxrss).
 
     .venv/bin/python bench/gradient.py [--quick] [-o results.json]
@@ -80,28 +80,30 @@ def fd_error(interpolation, N, voxels, seed=3):
             "max": float(errs.max())}
 
 
-def best_time(fn, repeats):
-    t = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        t.append(time.perf_counter() - t0)
-    return min(t)
+def cpu_time(fn):
+    t0 = time.process_time()
+    fn()
+    return time.process_time() - t0
 
 
 def cost(N, nx, interpolation, threads, repeats):
+    """CPU seconds (process_time: on a shared machine, less sensitive to the other processes than
+    wall time) of the three calls, interleaved `repeats` times; the least of each."""
     h = 1.0 / N
     sc, L = scene(N, h, jet(N), interpolation, 0.5 * h)
     o, d = beam(N, h, L, nx)
     w = np.random.default_rng(1).uniform(-1, 1, (len(o), 3))
-    fwd = best_time(lambda: grin.trace_gradient(sc, o, d, threads=threads), repeats)
-    full = best_time(lambda: grin.trace_gradient(sc, o, d, d_end_direction=w, threads=threads), repeats)
-    tr = best_time(lambda: grin.trace(sc, o, d, record=False, threads=threads), repeats)
+    t = {"fwd": [], "full": [], "trace": []}
+    for _ in range(repeats):
+        t["fwd"].append(cpu_time(lambda: grin.trace_gradient(sc, o, d, threads=threads)))
+        t["full"].append(cpu_time(lambda: grin.trace_gradient(sc, o, d, d_end_direction=w, threads=threads)))
+        t["trace"].append(cpu_time(lambda: grin.trace(sc, o, d, record=False, threads=threads)))
+    fwd, full, tr = min(t["fwd"]), min(t["full"]), min(t["trace"])
     steps = int(grin.trace_gradient(sc, o, d).steps.sum())
     return {"N": N, "rays": len(o), "interpolation": interpolation, "threads": threads,
             "steps": steps, "forward_s": fwd, "forward_and_adjoint_s": full, "grin_trace_s": tr,
             "adjoint_over_forward": (full - fwd) / fwd, "total_over_forward": full / fwd,
-            "total_over_grin_trace": full / tr}
+            "total_over_grin_trace": full / tr, "repeats": repeats}
 
 
 def memory_child(steps_per_ray):
@@ -142,10 +144,10 @@ def main():
               f"max {r['max']:.2e}", flush=True)
     for N, nx in ((32, 32),) if a.quick else ((64, 128),):
         for interp in ("tricubic", "trilinear"):
-            r = cost(N, nx, interp, 1, 1 if a.quick else 3)
+            r = cost(N, nx, interp, 1, 1 if a.quick else 5)
             out["cost"].append(r)
-            print(f"cost, {interp} {N}^3, {r['rays']} rays, {r['steps']} steps, 1 thread: forward "
-                  f"{r['forward_s']:.3f} s, forward + adjoint {r['forward_and_adjoint_s']:.3f} s "
+            print(f"cost, {interp} {N}^3, {r['rays']} rays, {r['steps']} steps, 1 thread, CPU time: "
+                  f"forward {r['forward_s']:.3f} s, forward + adjoint {r['forward_and_adjoint_s']:.3f} s "
                   f"(adjoint {r['adjoint_over_forward']:.2f}x the forward; the whole "
                   f"{r['total_over_grin_trace']:.2f}x grin.trace's {r['grin_trace_s']:.3f} s)", flush=True)
     for n in (100, 10000):

@@ -176,8 +176,15 @@ def test_errors_name_the_argument():
         grin.trace_gradient(adaptive, o, d)
 
 
-@pytest.mark.parametrize("shape", [{"type": "sphere", "center": [0.4, 0.4, 0.42], "radius": 0.16},
-                                   {"type": "box", "center": [0.4, 0.4, 0.4], "size": [0.5, 0.5, 0.2]}])
+@pytest.mark.parametrize("shape", [
+    {"shape": {"type": "sphere", "center": [0.4, 0.4, 0.42], "radius": 0.16}},
+    {"shape": {"type": "box", "center": [0.4, 0.4, 0.4], "size": [0.5, 0.5, 0.2]}},
+    {"mesh": {"generate": "sphere", "center": [0.4, 0.4, 0.42], "radius": 0.16, "rings": 12,
+              "segments": 16}},
+    # Narrow in x: rays that enter through the bottom meet a side face beyond the critical angle
+    # (53 degrees from glass 1.5 into the field's 1.2) and are totally reflected.
+    {"shape": {"type": "box", "center": [0.4, 0.4, 0.4], "size": [0.16, 0.6, 0.5]}}],
+    ids=["sphere", "box", "mesh", "tir"])
 def test_gradient_through_refracting_surfaces(shape):
     # A glass object in the field: each ray refracts in and out (Snell's law with the field's n at
     # the crossing, the landing on the curved or flat face held), and the gradient still equals
@@ -189,7 +196,7 @@ def test_gradient_through_refracting_surfaces(shape):
         m = grin.Medium.from_array(v, spacing=H, tolerance=0)
         return grin.Scene.from_json({"bounds": BOX, "medium": "field",
                                      "media": {"glass": {"type": "homogeneous", "n": 1.5}},
-                                     "objects": [{"name": "lens", "shape": shape, "inside": "glass"}],
+                                     "objects": [dict(shape, name="lens", inside="glass")],
                                      "integrator": {"type": "sharma", "step": 0.031}},
                                     media={"field": m}, seeds_given=True)
 
@@ -198,8 +205,10 @@ def test_gradient_through_refracting_surfaces(shape):
     g = grin.trace_gradient(make(values), o, d, d_end_point=wp, d_end_direction=wd, d_optical_path=wl)
     assert g.valid.all() and (g.surface_events >= 2).sum() >= 6
     # The same paths as grin.trace (its float kernel and straight segments in the glass apart).
-    p = grin.trace(make(values), o, d, record=False)
+    p = grin.trace(make(values), o, d)
     assert np.abs(p.end_points - g.end_points).max() < 1e-5
+    if shape.get("shape", {}).get("size", [0])[0] == 0.16:  # the TIR case: grin.trace's event 3 too
+        assert 3 in p.surface_event and (g.surface_events == 3).any()
     # Voxels upstream of the object (k <= 2, z <= 0.2): their gradient flows back through both
     # crossings, the landings and the normal's turn with the landing point included.
     upstream = np.zeros(values.shape, bool)
