@@ -436,8 +436,8 @@ def trace_gradient(scene, origins, directions, *, d_end_point=None, d_end_direct
         out.loss = float(value)
         return out
     given = scene._media.get(medium)
-    n_rays = len(_np.asarray(origins).reshape(-1, 3)) if _np.size(origins) else 0
     if wavelengths is not None:
+        n_rays = len(_np.asarray(origins))
         w = _np.asarray(wavelengths, dtype=float)
         if not (w.ndim == 0 or w.shape == (n_rays,)) or not _np.all(_np.isfinite(w)) or _np.any(w <= 0):
             raise ValueError(f"wavelengths must be a number or ({n_rays},) finite numbers > 0 (nanometres)")
