@@ -274,3 +274,24 @@ TEST_CASE("gradients through refraction at a sphere and a tilted mirror equal fi
     CHECK(err < 1e-5);
   }
 }
+
+TEST_CASE("the states a ray holds for its reverse sweep are bounded, whatever its steps", "[adjoint]") {
+  // The parabolic fiber over 1000 units of length: 100 and 10 000 steps a ray.
+  const DiffParabolic fiber(1.5, 0.3, Vec3(0, 0, 0), Vec3(0, 0, 1));
+  GradientSettings s;
+  s.box = Box{{-3, -3, 0}, {3, 3, 1000}};
+  RayLossWeights w;
+  w.endPoint = Vec3(1, 1, 0);
+  const std::vector<GradientRay> ray{{Vec3(0.3, 0.1, 0), Vec3(0.02, 0.01, 1)}};
+  s.step = 1000.0 / 100;
+  const GradientResult shortRay = traceGradient(fiber, s, ray, {w});
+  s.step = 1000.0 / 10000;
+  const GradientResult longRay = traceGradient(fiber, s, ray, {w});
+  REQUIRE(shortRay.ends[0].steps >= 100);
+  REQUIRE(longRay.ends[0].steps >= 10000);
+  CHECK(shortRay.peakStates <= std::size_t(shortRay.ends[0].steps) + 1);
+  CHECK(shortRay.recomputedSteps == 0);
+  // Below one store and one level of segments (each at most steps / store long).
+  CHECK(longRay.peakStates <= kStateBudget + 10000 / kStateBudget + 16);
+  CHECK(longRay.recomputedSteps <= longRay.steps);
+}
