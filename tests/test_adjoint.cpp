@@ -276,13 +276,13 @@ TEST_CASE("gradients through refraction at a sphere and a tilted mirror equal fi
 }
 
 TEST_CASE("the states a ray holds for its reverse sweep are bounded, whatever its steps", "[adjoint]") {
-  // The parabolic fiber over 1000 units of length: 100 and 10 000 steps a ray.
-  const DiffParabolic fiber(1.5, 0.3, Vec3(0, 0, 0), Vec3(0, 0, 1));
+  // A weak parabolic fiber (pitch 628) over 1000 units of length: 100 and 10 000 steps a ray.
+  const DiffParabolic fiber(1.5, 0.01, Vec3(0, 0, 0), Vec3(0, 0, 1));
   GradientSettings s;
   s.box = Box{{-3, -3, 0}, {3, 3, 1000}};
   RayLossWeights w;
   w.endPoint = Vec3(1, 1, 0);
-  const std::vector<GradientRay> ray{{Vec3(0.3, 0.1, 0), Vec3(0.02, 0.01, 1)}};
+  const std::vector<GradientRay> ray{{Vec3(0.3, 0.1, 0), Vec3(0.005, 0.002, 1)}};
   s.step = 1000.0 / 100;
   const GradientResult shortRay = traceGradient(fiber, s, ray, {w});
   s.step = 1000.0 / 10000;

@@ -178,6 +178,7 @@ class Medium:
         self.quantity = None  #: what from_array's values are ("n", "density", "temperature")
         self._dn_dvalue = None  # dn / d value per point (from_array), for trace_gradient
         self._shape = None
+        self._field = None  # (K, pressure, gas_constant) of from_array: values -> n
 
     @classmethod
     def from_array(cls, values, origin=(0.0, 0.0, 0.0), spacing=1.0, quantity="n", *,
@@ -234,6 +235,7 @@ class Medium:
             n, origin, spacing, interpolation, background, float(tolerance), reference))
         m.quantity = quantity
         m._shape = a.shape
+        m._field = (float(K), pressure, float(gas_constant))
         # dn / d value, the chain rule trace_gradient applies (the arithmetic of gas.h differentiated).
         if quantity == "n":
             m._dn_dvalue = 1.0
@@ -395,7 +397,7 @@ class TraceGradient:
 
 def trace_gradient(scene, origins, directions, *, d_end_point=None, d_end_direction=None,
                    d_optical_path=None, medium="field", wavelengths=None, step=None, max_steps=None,
-                   max_propagation=None, threads=0, loss=None):
+                   max_propagation=None, threads=0, loss=None, values=None):
     """Traces rays as grin.trace does and differentiates a loss of their end states.
 
     The loss is sum_i d_end_point[i] . end_point_i + d_end_direction[i] . end_direction_i +
@@ -413,6 +415,10 @@ def trace_gradient(scene, origins, directions, *, d_end_point=None, d_end_direct
     depend on it, bit for bit. Returns a TraceGradient (one call gives both the forward results
     and the gradient, as an optimiser needs).
 
+    values: None, or an array of the shape given to from_array, in its quantity: the grid medium
+    `medium` with these values instead of its own (same block, kernel, background, K, pressure),
+    so that an optimiser changes the field without building a Medium and a Scene each iteration.
+
     loss: instead of the d_* arrays, a callable(result) -> (value, d_end_point, d_end_direction,
     d_optical_path) of the forward results (a TraceGradient without gradient; any d_* may be
     None), for a loss whose derivatives depend on the end states (a misfit): the rays are traced
@@ -428,7 +434,7 @@ def trace_gradient(scene, origins, directions, *, d_end_point=None, d_end_direct
         if d_end_point is not None or d_end_direction is not None or d_optical_path is not None:
             raise ValueError("give either loss or the d_* arrays, not both")
         kw = dict(medium=medium, wavelengths=wavelengths, step=step, max_steps=max_steps,
-                  max_propagation=max_propagation, threads=threads)
+                  max_propagation=max_propagation, threads=threads, values=values)
         first = trace_gradient(scene, origins, directions, **kw)
         value, dp, du, dl = loss(first)
         out = trace_gradient(scene, origins, directions, d_end_point=dp, d_end_direction=du,
@@ -441,16 +447,37 @@ def trace_gradient(scene, origins, directions, *, d_end_point=None, d_end_direct
         w = _np.asarray(wavelengths, dtype=float)
         if not (w.ndim == 0 or w.shape == (n_rays,)) or not _np.all(_np.isfinite(w)) or _np.any(w <= 0):
             raise ValueError(f"wavelengths must be a number or ({n_rays},) finite numbers > 0 (nanometres)")
+    n_override = None
+    dn_dvalue = None if given is None else given._dn_dvalue
+    if values is not None:
+        if given is None or given._shape is None:
+            raise ValueError(f"values: medium {medium!r} is not a grid made by grin.Medium.from_array")
+        v = _np.asarray(values, dtype=_np.float64)
+        if v.shape != tuple(given._shape):
+            raise ValueError(f"values must have the shape of the medium's block {tuple(given._shape)}, "
+                             f"got {v.shape}")
+        if not _np.all(_np.isfinite(v)):
+            raise ValueError("values: must be finite numbers")
+        K, pressure, gas_constant = given._field
+        if given.quantity == "temperature" and _np.any(v <= 0):
+            raise ValueError("values: a temperature must be > 0 (kelvin)")
+        try:
+            n_override = native.index_from_field(_np.ascontiguousarray(v), given.quantity, K, pressure,
+                                                 gas_constant)
+        except GrinError as e:
+            raise ValueError(str(e)) from None
+        if given.quantity == "temperature":
+            dn_dvalue = -K * _np.asarray(pressure, dtype=_np.float64) / (gas_constant * v * v)
     d = native.trace_gradient(scene._native, str(medium), None if given is None else given._native,
                               origins, directions, d_end_point, d_end_direction, d_optical_path,
-                              step, max_steps, max_propagation, int(threads))
+                              step, max_steps, max_propagation, int(threads), n_override)
     names = list(d["parameter_names"])
     g = d["gradient"]
     if names:
         gradient_n = gradient = {k: float(v) for k, v in zip(names, g)}
     else:
         gradient_n = g.reshape(given._shape)
-        gradient = gradient_n * given._dn_dvalue
+        gradient = gradient_n * dn_dvalue
     return TraceGradient(gradient=gradient, gradient_n=gradient_n, end_points=d["end_points"],
                          end_directions=d["end_directions"], optical_paths=d["optical_paths"],
                          arc_lengths=d["arc_lengths"], valid=d["valid"], reasons=d["reasons"],

@@ -555,7 +555,7 @@ py::dict traceGradientPy(const ScenePtr& scene, const std::string& name, const p
                          const py::object& dEndPoint, const py::object& dEndDirection,
                          const py::object& dOpticalPath, std::optional<double> step,
                          std::optional<std::int64_t> maxSteps, std::optional<double> maxPropagation,
-                         int threads) {
+                         int threads, const py::object& nOverride) {
   if (!scene) throw py::value_error("scene must be a grin scene");
   if (threads < 0) throw py::value_error("threads: must be >= 0 (0: all cores)");
   const Array origins = points3(originsObj, "origins");
@@ -604,7 +604,18 @@ py::dict traceGradientPy(const ScenePtr& scene, const std::string& name, const p
       throw py::value_error("medium: \"" + name + "\" (" + med->kind() +
                             ") has no gradient: in-memory grids (grin.Medium.from_array, handed to the "
                             "scene as media=), the parabolic fiber and the polynomial are differentiated");
-    diff = std::make_unique<grin::DiffGrid>(pm->n, pm->dims[0], pm->dims[1], pm->dims[2], pm->origin,
+    std::vector<double> n = pm->n;
+    if (!nOverride.is_none()) {
+      const Array a = Array::ensure(nOverride);
+      if (!a || a.size() != py::ssize_t(n.size()))
+        throw py::value_error("values must have the shape of the medium's block (" +
+                              std::to_string(pm->dims[2]) + ", " + std::to_string(pm->dims[1]) + ", " +
+                              std::to_string(pm->dims[0]) + ")");
+      n.assign(a.data(), a.data() + a.size());
+      for (double v : n)
+        if (!(v > 0) || !std::isfinite(v)) throw py::value_error("values: n must be finite and > 0 everywhere");
+    }
+    diff = std::make_unique<grin::DiffGrid>(std::move(n), pm->dims[0], pm->dims[1], pm->dims[2], pm->origin,
                                             pm->spacing, pm->background, pm->kernel);
   }
   grin::GradientSettings gs;
@@ -819,6 +830,7 @@ PYBIND11_MODULE(_native, m) {
         py::arg("d_end_direction") = py::none(), py::arg("d_optical_path") = py::none(),
         py::arg("step") = py::none(), py::arg("max_steps") = py::none(),
         py::arg("max_propagation") = py::none(), py::arg("threads") = 0,
+        py::arg("n") = py::none(),
         "End states of the rays and d loss / d (values of the medium), the discrete adjoint of the "
         "trace (lib/grin/adjoint.h).");
 

@@ -158,6 +158,28 @@ def test_polynomial_coefficients_equal_central_differences():
         assert g.gradient[name] == pytest.approx(fd, rel=1e-5, abs=1e-7 * abs(fd) + 1e-9), name
 
 
+@pytest.mark.parametrize("quantity", ["n", "density", "temperature"])
+def test_values_override_is_a_new_medium(quantity):
+    # values= traces the medium with other values: bitwise what a Medium and Scene built from
+    # them give (with the same background, n outside the block).
+    rng = np.random.default_rng(10)
+    f = field(rng)
+    base = {"n": 1.2 + 0.05 * f, "density": 1.2 + 400 * f, "temperature": 300 + 600 * f}[quantity]
+    other = base * (1 + 0.01 * rng.uniform(-1, 1, base.shape))
+
+    def make(v):
+        return scene_for(grin.Medium.from_array(v, spacing=H, quantity=quantity, tolerance=0,
+                                                background=1.0002))
+
+    o, d = rays(rng, 10)
+    w = rng.uniform(-1, 1, (10, 3))
+    a = grin.trace_gradient(make(base), o, d, d_end_direction=w, values=other)
+    b = grin.trace_gradient(make(other), o, d, d_end_direction=w)
+    assert np.array_equal(a.gradient, b.gradient) and np.array_equal(a.end_points, b.end_points)
+    with pytest.raises(ValueError, match="values must have the shape"):
+        grin.trace_gradient(make(base), o, d, values=other[:-1])
+
+
 def test_errors_name_the_argument():
     rng = np.random.default_rng(7)
     sc = scene_for(grin.Medium.from_array(1.2 + 0.05 * field(rng), spacing=H))
