@@ -836,10 +836,11 @@ GradientResult traceWith(const Med& m, const GradientSettings& s, const std::vec
   out.ends.resize(rays.size());
   out.gradient.assign(m.parameterCount(), 0.0);
   const std::size_t chunks = (rays.size() + kGradientChunk - 1) / kGradientChunk;
-  // Chunks in flight at once: a fixed number (not the thread count), each with its own buffer,
-  // bounded so that the buffers stay within about 256 MB.
+  // Chunks in flight at once: a fixed number (not the thread count), each with its own buffer
+  // (9 bytes a parameter): 16, fewer for large grids so that the buffers stay within about
+  // 512 MB, but never fewer than 4 (a 256^3 grid: 4 buffers of 151 MB).
   const double bytes = 9.0 * double(std::max<std::size_t>(m.parameterCount(), 1));
-  const std::size_t wave = std::size_t(std::clamp(256e6 / bytes, 1.0, 16.0));
+  const std::size_t wave = std::size_t(std::clamp(512e6 / bytes, 4.0, 16.0));
   std::vector<GradientSink> sinks;
   if (reverse)
     for (std::size_t i = 0; i < std::min(wave, chunks); ++i) sinks.emplace_back(m.parameterCount());
