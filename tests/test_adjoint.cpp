@@ -257,7 +257,11 @@ TEST_CASE("gradients through refraction at a sphere and a tilted mirror equal fi
     p.s.indices = {0.0, 1.5};
     p.s.differentiated = 0;
     p.s.ambient = 0;
+    p.s.threads = 2;
     const GradientResult r = traceGradient(grid, p.s, p.rays, p.w);
+    p.s.threads = 1;
+    const GradientResult r1 = traceGradient(grid, p.s, p.rays, p.w);
+    CHECK(std::equal(r.gradient.begin(), r.gradient.end(), r1.gradient.begin()));  // bit for bit
     int events = 0;
     for (const auto& e : r.ends) {
       REQUIRE(e.valid);
