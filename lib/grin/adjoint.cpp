@@ -500,7 +500,9 @@ class RayWalker {
       const double dt = land(x, hi, rHi, gHi, cand, r);
       if (dt < best) { best = dt; bestRes = r; u = cand; }
     };
-    for (int w = 0; w < 7; ++w) {
+    // Inside the box and short of the maximum propagation (the usual step): no end to land on.
+    const bool beyond = !cfg_.box.contains(res.end.r) || res.end.s > cfg_.maxPropagation;
+    for (int w = 0; w < 7 && beyond; ++w) {
       if (w == 6 && !std::isfinite(cfg_.maxPropagation)) continue;
       Unit c;
       c.kind = Unit::End;
