@@ -16,10 +16,13 @@
 namespace grin {
 
 void GradientSink::mergeInto(std::vector<double>& total) {
-  for (std::size_t i : mTouched) {
-    total[i] += mValue[i];
-    mValue[i] = 0;
-    mMark[i] = 0;
+  for (std::size_t b : mTouched) {
+    const std::size_t end = std::min(mN, 4 * b + 4);
+    for (std::size_t i = 4 * b; i < end; ++i) {
+      total[i] += mValue[i];
+      mValue[i] = 0;
+    }
+    mMark[b] = 0;
   }
   mTouched.clear();
 }
@@ -171,9 +174,15 @@ GRIN_INLINE void DiffGrid::scatter(const Point& p, double an, const Vec3& ag, Gr
       if (!inside && (jj < 0 || jj >= mN[1])) continue;
       const double A = al * ay.w[j] + be * ay.d[j], B = ga * ay.w[j];
       const std::size_t row = (std::size_t(kk) * mN[1] + jj) * mN[0];
+      if (inside) {
+        double c[M];
+        for (int i = 0; i < M; ++i) c[i] = A * ax.w[i] + B * ax.d[i];
+        sink.addRow(row + std::size_t(p.c[0]), c, M);
+        continue;
+      }
       for (int i = 0; i < M; ++i) {
         const int ii = p.c[0] + i;
-        if (!inside && (ii < 0 || ii >= mN[0])) continue;
+        if (ii < 0 || ii >= mN[0]) continue;
         sink.add(row + std::size_t(ii), A * ax.w[i] + B * ax.d[i]);
       }
     }

@@ -34,26 +34,36 @@
 
 namespace grin {
 
-/// Adds d loss / d parameter contributions; remembers which entries it touched, so that a
-/// chunk's buffer is merged and cleared in time proportional to what its rays reached.
+/// Adds d loss / d parameter contributions; remembers which blocks of 4 entries it touched, so
+/// that a chunk's buffer is merged and cleared in time proportional to what its rays reached.
 class GradientSink {
  public:
-  explicit GradientSink(std::size_t n = 0) : mValue(n, 0.0), mMark(n, 0) {}
+  explicit GradientSink(std::size_t n = 0) : mValue(n + 4, 0.0), mMark(n / 4 + 1, 0), mN(n) {}
   void add(std::size_t i, double v) {
-    if (!mMark[i]) {
-      mMark[i] = 1;
-      mTouched.push_back(i);
-    }
+    touch(i >> 2);
     mValue[i] += v;
   }
-  /// total[i] += this[i] for every touched i (in the order first touched), then clears.
+  /// v[0 .. m) added to entries i0 .. i0 + m - 1 (m <= 4).
+  void addRow(std::size_t i0, const double* v, int m) {
+    touch(i0 >> 2);
+    touch((i0 + std::size_t(m) - 1) >> 2);
+    for (int k = 0; k < m; ++k) mValue[i0 + std::size_t(k)] += v[k];
+  }
+  /// total[i] += this[i] for every touched i (blocks in the order first touched), then clears.
   void mergeInto(std::vector<double>& total);
-  std::size_t size() const { return mValue.size(); }
+  std::size_t size() const { return mN; }
 
  private:
+  void touch(std::size_t b) {
+    if (!mMark[b]) {
+      mMark[b] = 1;
+      mTouched.push_back(b);
+    }
+  }
   std::vector<double> mValue;
   std::vector<std::uint8_t> mMark;
   std::vector<std::size_t> mTouched;
+  std::size_t mN;
 };
 
 /// A medium whose n and D = n grad n are differentiable in position and in its parameters.
