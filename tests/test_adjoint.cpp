@@ -257,7 +257,11 @@ TEST_CASE("gradients through refraction at a sphere and a tilted mirror equal fi
     p.s.indices = {0.0, 1.5};
     p.s.differentiated = 0;
     p.s.ambient = 0;
+    p.s.threads = 2;
     const GradientResult r = traceGradient(grid, p.s, p.rays, p.w);
+    p.s.threads = 1;
+    const GradientResult r1 = traceGradient(grid, p.s, p.rays, p.w);
+    CHECK(std::equal(r.gradient.begin(), r.gradient.end(), r1.gradient.begin()));  // bit for bit
     int events = 0;
     for (const auto& e : r.ends) {
       REQUIRE(e.valid);
@@ -273,4 +277,25 @@ TEST_CASE("gradients through refraction at a sphere and a tilted mirror equal fi
     INFO("median relative error " << err);
     CHECK(err < 1e-5);
   }
+}
+
+TEST_CASE("the states a ray holds for its reverse sweep are bounded, whatever its steps", "[adjoint]") {
+  // A weak parabolic fiber (pitch 628) over 1000 units of length: 100 and 10 000 steps a ray.
+  const DiffParabolic fiber(1.5, 0.01, Vec3(0, 0, 0), Vec3(0, 0, 1));
+  GradientSettings s;
+  s.box = Box{{-3, -3, 0}, {3, 3, 1000}};
+  RayLossWeights w;
+  w.endPoint = Vec3(1, 1, 0);
+  const std::vector<GradientRay> ray{{Vec3(0.3, 0.1, 0), Vec3(0.005, 0.002, 1)}};
+  s.step = 1000.0 / 100;
+  const GradientResult shortRay = traceGradient(fiber, s, ray, {w});
+  s.step = 1000.0 / 10000;
+  const GradientResult longRay = traceGradient(fiber, s, ray, {w});
+  REQUIRE(shortRay.ends[0].steps >= 100);
+  REQUIRE(longRay.ends[0].steps >= 10000);
+  CHECK(shortRay.peakStates <= std::size_t(shortRay.ends[0].steps) + 1);
+  CHECK(shortRay.recomputedSteps == 0);
+  // Below one store and one level of segments (each at most steps / store long).
+  CHECK(longRay.peakStates <= kStateBudget + 10000 / kStateBudget + 16);
+  CHECK(longRay.recomputedSteps <= longRay.steps);
 }

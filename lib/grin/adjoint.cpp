@@ -16,10 +16,13 @@
 namespace grin {
 
 void GradientSink::mergeInto(std::vector<double>& total) {
-  for (std::size_t i : mTouched) {
-    total[i] += mValue[i];
-    mValue[i] = 0;
-    mMark[i] = 0;
+  for (std::size_t b : mTouched) {
+    const std::size_t end = std::min(mN, 4 * b + 4);
+    for (std::size_t i = 4 * b; i < end; ++i) {
+      total[i] += mValue[i];
+      mValue[i] = 0;
+    }
+    mMark[b] = 0;
   }
   mTouched.clear();
 }
@@ -171,9 +174,15 @@ GRIN_INLINE void DiffGrid::scatter(const Point& p, double an, const Vec3& ag, Gr
       if (!inside && (jj < 0 || jj >= mN[1])) continue;
       const double A = al * ay.w[j] + be * ay.d[j], B = ga * ay.w[j];
       const std::size_t row = (std::size_t(kk) * mN[1] + jj) * mN[0];
+      if (inside) {
+        double c[M];
+        for (int i = 0; i < M; ++i) c[i] = A * ax.w[i] + B * ax.d[i];
+        sink.addRow(row + std::size_t(p.c[0]), c, M);
+        continue;
+      }
       for (int i = 0; i < M; ++i) {
         const int ii = p.c[0] + i;
-        if (!inside && (ii < 0 || ii >= mN[0])) continue;
+        if (ii < 0 || ii >= mN[0]) continue;
         sink.add(row + std::size_t(ii), A * ax.w[i] + B * ax.d[i]);
       }
     }
@@ -230,6 +239,51 @@ Vec3 DiffParabolic::reverse(const Vec3& r, double aN, const Vec3& aD, GradientSi
     sink->add(1, aN * dn_dg - 2 * mN0 * mN0 * mG * qa);
   }
   return ar;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+DiffPolynomial::DiffPolynomial(const double (&c)[7], const Vec3& origin, const Vec3& axis)
+    : mO(origin), mA(normalize(axis)) {
+  std::copy(c, c + 7, mC);
+}
+
+bool DiffPolynomial::eval(const Vec3& r, IndexSample& out) const {
+  // The arithmetic of PolynomialMedium::eval.
+  const Vec3 d = r - mO;
+  const double z = dot(d, mA);
+  const Vec3 rho = d - mA * z;
+  const double p = norm2(rho);
+  out.n = mC[0] + p * (mC[1] + p * (mC[2] + p * mC[3])) + z * (mC[4] + z * (mC[5] + z * mC[6]));
+  if (!(out.n > 0)) return false;
+  const double dndp = mC[1] + p * (2.0 * mC[2] + 3.0 * mC[3] * p);
+  const double dndz = mC[4] + z * (2.0 * mC[5] + 3.0 * mC[6] * z);
+  out.D = (rho * (2.0 * dndp) + mA * dndz) * out.n;
+  return true;
+}
+
+Vec3 DiffPolynomial::reverse(const Vec3& r, double aN, const Vec3& aD, GradientSink* sink) const {
+  // n = f(p, z), p = |rho|^2, rho = P (r - o), z = A . (r - o): grad n = 2 f_p rho + f_z A and
+  // H = 2 f_p P + 4 f_pp rho rho^T + f_zz A A^T; d loss/d r = (aN + aD . g) g + n H aD.
+  const Vec3 d = r - mO;
+  const double z = dot(d, mA);
+  const Vec3 rho = d - mA * z;
+  const double p = norm2(rho);
+  const double n = mC[0] + p * (mC[1] + p * (mC[2] + p * mC[3])) + z * (mC[4] + z * (mC[5] + z * mC[6]));
+  const double fp = mC[1] + p * (2.0 * mC[2] + 3.0 * mC[3] * p), fpp = 2.0 * mC[2] + 6.0 * mC[3] * p;
+  const double fz = mC[4] + z * (2.0 * mC[5] + 3.0 * mC[6] * z), fzz = 2.0 * mC[5] + 6.0 * mC[6] * z;
+  const Vec3 g = rho * (2 * fp) + mA * fz;
+  const double an = aN + dot(aD, g);
+  const Vec3 Pa = aD - mA * dot(aD, mA);
+  const Vec3 Ha = Pa * (2 * fp) + rho * (4 * fpp * dot(rho, aD)) + mA * (fzz * dot(mA, aD));
+  if (sink) {
+    // n = sum c_i phi_i, phi = (1, p, p^2, p^3, z, z^2, z^3); d loss/d c_i = an phi_i + n aD . grad phi_i.
+    const double ra = dot(rho, aD), za = dot(mA, aD);
+    const double phi[7] = {1, p, p * p, p * p * p, z, z * z, z * z * z};
+    const double gphi[7] = {0, 2 * ra, 4 * p * ra, 6 * p * p * ra, za, 2 * z * za, 3 * z * z * za};
+    for (int i = 0; i < 7; ++i) sink->add(std::size_t(i), an * phi[i] + n * gphi[i]);
+  }
+  return g * an + Ha * n;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -455,7 +509,9 @@ class RayWalker {
       const double dt = land(x, hi, rHi, gHi, cand, r);
       if (dt < best) { best = dt; bestRes = r; u = cand; }
     };
-    for (int w = 0; w < 7; ++w) {
+    // Inside the box and short of the maximum propagation (the usual step): no end to land on.
+    const bool beyond = !cfg_.box.contains(res.end.r) || res.end.s > cfg_.maxPropagation;
+    for (int w = 0; w < 7 && beyond; ++w) {
       if (w == 6 && !std::isfinite(cfg_.maxPropagation)) continue;
       Unit c;
       c.kind = Unit::End;
@@ -791,10 +847,11 @@ GradientResult traceWith(const Med& m, const GradientSettings& s, const std::vec
   out.ends.resize(rays.size());
   out.gradient.assign(m.parameterCount(), 0.0);
   const std::size_t chunks = (rays.size() + kGradientChunk - 1) / kGradientChunk;
-  // Chunks in flight at once: a fixed number (not the thread count), each with its own buffer,
-  // bounded so that the buffers stay within about 256 MB.
+  // Chunks in flight at once: a fixed number (not the thread count), each with its own buffer
+  // (9 bytes a parameter): 16, fewer for large grids so that the buffers stay within about
+  // 512 MB, but never fewer than 4 (a 256^3 grid: 4 buffers of 151 MB).
   const double bytes = 9.0 * double(std::max<std::size_t>(m.parameterCount(), 1));
-  const std::size_t wave = std::size_t(std::clamp(256e6 / bytes, 1.0, 16.0));
+  const std::size_t wave = std::size_t(std::clamp(512e6 / bytes, 4.0, 16.0));
   std::vector<GradientSink> sinks;
   if (reverse)
     for (std::size_t i = 0; i < std::min(wave, chunks); ++i) sinks.emplace_back(m.parameterCount());
@@ -836,6 +893,7 @@ GradientResult traceGradient(const DiffMedium& m, const GradientSettings& s,
                              const std::vector<RayLossWeights>& weights, std::size_t stateBudget) {
   if (auto* g = dynamic_cast<const DiffGrid*>(&m)) return traceWith(*g, s, rays, weights, stateBudget);
   if (auto* f = dynamic_cast<const DiffParabolic*>(&m)) return traceWith(*f, s, rays, weights, stateBudget);
+  if (auto* q = dynamic_cast<const DiffPolynomial*>(&m)) return traceWith(*q, s, rays, weights, stateBudget);
   throw Error("trace_gradient: no adjoint for this medium");
 }
 

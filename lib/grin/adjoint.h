@@ -34,26 +34,36 @@
 
 namespace grin {
 
-/// Adds d loss / d parameter contributions; remembers which entries it touched, so that a
-/// chunk's buffer is merged and cleared in time proportional to what its rays reached.
+/// Adds d loss / d parameter contributions; remembers which blocks of 4 entries it touched, so
+/// that a chunk's buffer is merged and cleared in time proportional to what its rays reached.
 class GradientSink {
  public:
-  explicit GradientSink(std::size_t n = 0) : mValue(n, 0.0), mMark(n, 0) {}
+  explicit GradientSink(std::size_t n = 0) : mValue(n + 4, 0.0), mMark(n / 4 + 1, 0), mN(n) {}
   void add(std::size_t i, double v) {
-    if (!mMark[i]) {
-      mMark[i] = 1;
-      mTouched.push_back(i);
-    }
+    touch(i >> 2);
     mValue[i] += v;
   }
-  /// total[i] += this[i] for every touched i (in the order first touched), then clears.
+  /// v[0 .. m) added to entries i0 .. i0 + m - 1 (m <= 4).
+  void addRow(std::size_t i0, const double* v, int m) {
+    touch(i0 >> 2);
+    touch((i0 + std::size_t(m) - 1) >> 2);
+    for (int k = 0; k < m; ++k) mValue[i0 + std::size_t(k)] += v[k];
+  }
+  /// total[i] += this[i] for every touched i (blocks in the order first touched), then clears.
   void mergeInto(std::vector<double>& total);
-  std::size_t size() const { return mValue.size(); }
+  std::size_t size() const { return mN; }
 
  private:
+  void touch(std::size_t b) {
+    if (!mMark[b]) {
+      mMark[b] = 1;
+      mTouched.push_back(b);
+    }
+  }
   std::vector<double> mValue;
   std::vector<std::uint8_t> mMark;
   std::vector<std::size_t> mTouched;
+  std::size_t mN;
 };
 
 /// A medium whose n and D = n grad n are differentiable in position and in its parameters.
@@ -151,6 +161,33 @@ class DiffParabolic final : public DiffMedium {
 };
 
 class Geometry;
+
+/// The Zemax "Gradient 3" polynomial of media/analytic.h (n = n0 + nr2 rho^2 + nr4 rho^4 +
+/// nr6 rho^6 + nz1 z + nz2 z^2 + nz3 z^3); parameters its seven coefficients in that order.
+class DiffPolynomial final : public DiffMedium {
+ public:
+  DiffPolynomial(const double (&c)[7], const Vec3& origin, const Vec3& axis);
+  std::size_t parameterCount() const override { return 7; }
+  bool eval(const Vec3& r, IndexSample& out) const override;
+  Vec3 reverse(const Vec3& r, double aN, const Vec3& aD, GradientSink* sink) const override;
+  std::vector<std::string> parameterNames() const override {
+    return {"n0", "nr2", "nr4", "nr6", "nz1", "nz2", "nz3"};
+  }
+  struct Point {
+    Vec3 r;
+  };
+  bool prepare(const Vec3& r, Point& p, IndexSample& out) const {
+    p.r = r;
+    return eval(r, out);
+  }
+  Vec3 reverse(const Point& p, double aN, const Vec3& aD, GradientSink* sink) const {
+    return reverse(p.r, aN, aD, sink);
+  }
+
+ private:
+  double mC[7];
+  Vec3 mO, mA;
+};
 
 /// How the rays are traced (the subset of TraceSettings the adjoint follows).
 struct GradientSettings {

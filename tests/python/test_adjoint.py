@@ -115,6 +115,71 @@ def test_inverse_md_example_runs():
     assert losses[-1] < 0.5 * losses[0]
 
 
+def test_inverse_md_lens_design_runs():
+    # The GRIN rod of docs/inverse.md: the spot is smallest where the rod is a quarter pitch long,
+    # to the aberration of the parabolic profile (gamma) across the beam.
+    import pathlib
+    import re
+    text = (pathlib.Path(__file__).resolve().parents[2] / "docs" / "inverse.md").read_text()
+    section = text[text.index("### Lens design"):]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    env = {}
+    exec(compile(code, "docs/inverse.md", "exec"), env)
+    g, Z, x0 = env["g1"], env["Z"], env["x0"]
+    quarter = np.pi / (2 * Z)
+    gamma = 1 / np.sqrt(1 - g * g * x0.max() ** 2)
+    assert quarter / gamma <= g <= quarter
+
+
+def test_polynomial_coefficients_equal_central_differences():
+    base = {"n0": 1.6, "nr2": -0.08, "nr4": 0.004, "nr6": -1e-4, "nz1": 0.002, "nz2": -3e-4, "nz3": 1e-5}
+
+    def rod(c):
+        return grin.Scene.from_json({"bounds": {"min": [-1, -1, 0], "max": [1, 1, 4]},
+                                     "medium": dict({"type": "polynomial"}, **c),
+                                     "integrator": {"type": "sharma", "step": 0.01}}, seeds_given=True)
+
+    rng = np.random.default_rng(9)
+    o = np.column_stack([rng.uniform(-0.4, 0.4, 6), rng.uniform(-0.4, 0.4, 6), np.zeros(6)])
+    d = np.column_stack([rng.uniform(-0.1, 0.1, 6), rng.uniform(-0.1, 0.1, 6), np.ones(6)])
+    wp, wd, wl = rng.uniform(-1, 1, (6, 3)), rng.uniform(-1, 1, (6, 3)), rng.uniform(-1, 1, 6)
+    g = grin.trace_gradient(rod(base), o, d, d_end_point=wp, d_end_direction=wd, d_optical_path=wl,
+                            medium="ambient")
+    assert g.valid.all() and set(g.gradient) == set(base)
+    # Steps that move n by about 1e-7 where the rays go (rho^2 < 0.3, z < 4).
+    steps = {"n0": 1e-7, "nr2": 4e-7, "nr4": 2e-6, "nr6": 1e-5, "nz1": 3e-8, "nz2": 6e-9, "nz3": 1.5e-9}
+    for name, value in base.items():
+        eps = steps[name]
+        up, down = dict(base), dict(base)
+        up[name] = value + eps
+        down[name] = value - eps
+        fd = (loss(grin.trace_gradient(rod(up), o, d, medium="ambient"), wp, wd, wl) -
+              loss(grin.trace_gradient(rod(down), o, d, medium="ambient"), wp, wd, wl)) / (2 * eps)
+        assert g.gradient[name] == pytest.approx(fd, rel=1e-5, abs=1e-7 * abs(fd) + 1e-9), name
+
+
+@pytest.mark.parametrize("quantity", ["n", "density", "temperature"])
+def test_values_override_is_a_new_medium(quantity):
+    # values= traces the medium with other values: bitwise what a Medium and Scene built from
+    # them give (with the same background, n outside the block).
+    rng = np.random.default_rng(10)
+    f = field(rng)
+    base = {"n": 1.2 + 0.05 * f, "density": 1.2 + 400 * f, "temperature": 300 + 600 * f}[quantity]
+    other = base * (1 + 0.01 * rng.uniform(-1, 1, base.shape))
+
+    def make(v):
+        return scene_for(grin.Medium.from_array(v, spacing=H, quantity=quantity, tolerance=0,
+                                                background=1.0002))
+
+    o, d = rays(rng, 10)
+    w = rng.uniform(-1, 1, (10, 3))
+    a = grin.trace_gradient(make(base), o, d, d_end_direction=w, values=other)
+    b = grin.trace_gradient(make(other), o, d, d_end_direction=w)
+    assert np.array_equal(a.gradient, b.gradient) and np.array_equal(a.end_points, b.end_points)
+    with pytest.raises(ValueError, match="values must have the shape"):
+        grin.trace_gradient(make(base), o, d, values=other[:-1])
+
+
 def test_errors_name_the_argument():
     rng = np.random.default_rng(7)
     sc = scene_for(grin.Medium.from_array(1.2 + 0.05 * field(rng), spacing=H))
@@ -133,8 +198,15 @@ def test_errors_name_the_argument():
         grin.trace_gradient(adaptive, o, d)
 
 
-@pytest.mark.parametrize("shape", [{"type": "sphere", "center": [0.4, 0.4, 0.42], "radius": 0.16},
-                                   {"type": "box", "center": [0.4, 0.4, 0.4], "size": [0.5, 0.5, 0.2]}])
+@pytest.mark.parametrize("shape", [
+    {"shape": {"type": "sphere", "center": [0.4, 0.4, 0.42], "radius": 0.16}},
+    {"shape": {"type": "box", "center": [0.4, 0.4, 0.4], "size": [0.5, 0.5, 0.2]}},
+    {"mesh": {"generate": "sphere", "center": [0.4, 0.4, 0.42], "radius": 0.16, "rings": 12,
+              "segments": 16}},
+    # Narrow in x: rays that enter through the bottom meet a side face beyond the critical angle
+    # (53 degrees from glass 1.5 into the field's 1.2) and are totally reflected.
+    {"shape": {"type": "box", "center": [0.4, 0.4, 0.4], "size": [0.16, 0.6, 0.5]}}],
+    ids=["sphere", "box", "mesh", "tir"])
 def test_gradient_through_refracting_surfaces(shape):
     # A glass object in the field: each ray refracts in and out (Snell's law with the field's n at
     # the crossing, the landing on the curved or flat face held), and the gradient still equals
@@ -146,7 +218,7 @@ def test_gradient_through_refracting_surfaces(shape):
         m = grin.Medium.from_array(v, spacing=H, tolerance=0)
         return grin.Scene.from_json({"bounds": BOX, "medium": "field",
                                      "media": {"glass": {"type": "homogeneous", "n": 1.5}},
-                                     "objects": [{"name": "lens", "shape": shape, "inside": "glass"}],
+                                     "objects": [dict(shape, name="lens", inside="glass")],
                                      "integrator": {"type": "sharma", "step": 0.031}},
                                     media={"field": m}, seeds_given=True)
 
@@ -155,8 +227,10 @@ def test_gradient_through_refracting_surfaces(shape):
     g = grin.trace_gradient(make(values), o, d, d_end_point=wp, d_end_direction=wd, d_optical_path=wl)
     assert g.valid.all() and (g.surface_events >= 2).sum() >= 6
     # The same paths as grin.trace (its float kernel and straight segments in the glass apart).
-    p = grin.trace(make(values), o, d, record=False)
+    p = grin.trace(make(values), o, d)
     assert np.abs(p.end_points - g.end_points).max() < 1e-5
+    if shape.get("shape", {}).get("size", [0])[0] == 0.16:  # the TIR case: grin.trace's event 3 too
+        assert 3 in p.surface_event and (g.surface_events == 3).any()
     # Voxels upstream of the object (k <= 2, z <= 0.2): their gradient flows back through both
     # crossings, the landings and the normal's turn with the landing point included.
     upstream = np.zeros(values.shape, bool)
