@@ -460,8 +460,8 @@ def reconstruct(views, box, spacing, *, quantity="density", background=None,
     The loss: sum of squared misfits of the exit directions' components across the ray, over
     the same of the measurements (plus optical_path_weight times the optical paths' relative
     misfit), plus smoothness * R1 + total_variation * TV of the scaled field z = (x - background)
-    / scale (scale: the background for density and temperature, background - 1 for n),
-    see _regulariser. bounds: (lower, upper) on the quantity, None for none (density > 0:
+    / scale (scale: n0 times the views' 95th-percentile deflection, in the quantity; see
+    _regulariser). bounds: (lower, upper) on the quantity, None for none (density > 0:
     (0, None)). iterations: L-BFGS-B iterations on the finest grid (a list: per level). schedule:
     coarsening factors from coarse to fine, e.g. (4, 2, 1): each level starts from the last
     one's field (None: (1,), the fine grid alone, which with the preconditioner converges
@@ -685,6 +685,7 @@ def reconstruct(views, box, spacing, *, quantity="density", background=None,
     medium.history = history
     medium.levels = levels
     medium.model = model
+    medium.scale = scale
     if straight_start is not None:
         for h_ in straight_start.history:
             h_["level"] = -1
