@@ -108,6 +108,10 @@ class DiffGrid final : public DiffMedium {
  private:
   template <bool Hessian>
   bool kernel(const Vec3& r, Point& p, IndexSample& out) const;
+  template <bool Hessian, int M>
+  bool kernelOf(const Vec3& r, Point& p, IndexSample& out) const;
+  template <int M>
+  void scatter(const Point& p, double an, const Vec3& ag, GradientSink& sink) const;
   double at(int i, int j, int k) const {
     if (i < 0 || j < 0 || k < 0 || i >= mN[0] || j >= mN[1] || k >= mN[2]) return mBg;
     return mV[(std::size_t(k) * mN[1] + j) * mN[0] + i];
@@ -146,6 +150,8 @@ class DiffParabolic final : public DiffMedium {
   Vec3 mO, mA;
 };
 
+class Geometry;
+
 /// How the rays are traced (the subset of TraceSettings the adjoint follows).
 struct GradientSettings {
   double step = 0.01;                ///< arc length of a step at the seed (dt = step / n there)
@@ -153,6 +159,11 @@ struct GradientSettings {
   double maxPropagation = INFINITY;  ///< arc length
   Box box;
   int threads = 0;                   ///< 0: all cores; the result does not depend on it
+  /// Surfaces (null: none). The scene's media by index: `differentiated` is the DiffMedium's,
+  /// every other one homogeneous with index `indices[i]`; `ambient` fills space outside objects.
+  std::shared_ptr<const Geometry> geometry;
+  std::vector<double> indices;
+  int differentiated = 0, ambient = 0;
 };
 
 struct GradientRay {
@@ -170,8 +181,11 @@ struct GradientRayEnd {
   Vec3 r, direction;   ///< end point and unit end direction
   double L = 0, s = 0; ///< optical path and arc length
   std::int64_t steps = 0;
-  int reason = 0;      ///< 1 left the box, 2 invalid seed, 3 invalid index, 4 maximum propagation, 5 maximum steps
-  bool valid = false;  ///< the ray has an end state and a gradient (reasons 1, 4, 5)
+  /// Termination codes (tracer.h): 1 left the box, 2 invalid seed, 3 invalid index, 4 maximum
+  /// propagation, 5 maximum steps, 7 absorber, 8 diffuse surface, 9 receiver.
+  int reason = 0;
+  bool valid = false;  ///< the ray has an end state and a gradient (all reasons but 2 and 3)
+  int surfaceEvents = 0;
 };
 
 struct GradientResult {
@@ -179,11 +193,13 @@ struct GradientResult {
   std::vector<double> gradient;  ///< d loss / d parameter (DiffMedium::parameterCount)
   std::int64_t steps = 0;        ///< all rays' forward steps
   std::int64_t recomputedSteps = 0;  ///< steps computed again from checkpoints (rays longer than the store)
+  /// The most states one ray held at once for its reverse sweep, and the bytes of one state.
+  std::size_t peakStates = 0, stateBytes = 0;
   double seconds = 0;
 };
 
 /// States a ray keeps for its reverse sweep (per recursion level of the checkpoints).
-inline constexpr std::size_t kStateBudget = 4096;
+inline constexpr std::size_t kStateBudget = 1024;
 /// Rays per chunk of the deterministic reduction.
 inline constexpr std::size_t kGradientChunk = 64;
 
