@@ -161,6 +161,7 @@ def main(argv=None):
     p.add_argument("--noise", default="0,0.1", help="BOS noise levels in pixels")
     p.add_argument("--views-sweep", default=None, help="view counts for the error-against-views chart "
                    "(default 2,4,8,16; quick 2,4; none to skip)")
+    p.add_argument("--sweep-phantom", default="strong", help="the phantom of the views sweep")
     p.add_argument("--threads", type=int, default=0)
     a = p.parse_args(argv)
     n = a.grid or (16 if a.quick else 64)
@@ -180,7 +181,7 @@ def main(argv=None):
                "rows": [], "sweep": []}
     print(f"grin bench reconstruct: {n}^3 grid, {nv} views of {m} x {m} rays, {its} iterations per level")
     print(f"{'phantom':8} {'model':9} {'noise px':>8} {'rel L2':>8} {'seconds':>8} {'peak MB':>8} {'iters':>6}")
-    for name in a.phantoms.split(","):
+    for name in [x for x in a.phantoms.split(",") if x]:
         t = time.perf_counter()
         views, n0 = render_views(name, n, nv, m, a.threads)
         t_render = time.perf_counter() - t
@@ -203,7 +204,7 @@ def main(argv=None):
                           f"{r['peak_memory_mb']:8.0f} {r['iterations']:6d}")
                 sys.stdout.flush()
     for k in sweep:
-        name = "strong"
+        name = a.sweep_phantom
         views, _ = render_views(name, n, k, m, a.threads)
         for model in models:
             if model == "curved" and not have_curved:
@@ -230,7 +231,7 @@ def main(argv=None):
                 ax.loglog([r["n_views"] for r in rows], [r["rel_l2"] for r in rows], "o-", label=f"{model} rays")
         ax.set_xlabel("number of views (parallel beams over 180 degrees)")
         ax.set_ylabel("relative L2 error of the field (dimensionless)")
-        ax.set_title(f"strong phantom, {n}^3 grid, {m} x {m} rays per view, no noise", fontsize=10)
+        ax.set_title(f"{a.sweep_phantom} phantom, {n}^3 grid, {m} x {m} rays per view, no noise", fontsize=10)
         ax.grid(True, which="both", alpha=0.3)
         ax.legend()
         fig.tight_layout()
