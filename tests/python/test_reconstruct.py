@@ -223,3 +223,32 @@ def test_bos_view_rejects_bad_geometry_and_drops_missing_pixels():
     zz = z.copy()
     zz[1, 2] = np.nan
     assert len(bos_view(zz, z, background_distance=3, **kw)["origins"]) == 5
+
+
+def test_curved_and_straight_losses_and_gradients_agree_in_a_weak_field():
+    # The data term of both models at the same weak field and the same rays: the curved one
+    # through grin.trace_gradient (two calls), the straight one through the matrix. In a weak
+    # field the rays barely bend, so both the misfits and their gradients with respect to n
+    # must agree to the models' quadrature difference (< 1%).
+    from grin.tomography import _Quantity, _curved_data_term
+    h = 2 / 12
+    g = Grid.from_box(BOX, h)
+    rho = blob(g, 0.01)
+    O, D = parallel_view(0.7, 12)
+    rng = np.random.default_rng(5)
+    E = D + rng.normal(0, 1e-6, D.shape)           # "measured": undeflected plus a little noise
+    e1, e2 = perpendicular_basis(D)
+    meas = np.stack([np.einsum("nx,nx->n", E, e1), np.einsum("nx,nx->n", E, e2)], axis=1)
+    W = np.ones(len(O))
+    qty = _Quantity("density", K, 101325.0, 287.05)
+    term = _curved_data_term(g, O, D, W, e1, e2, meas, 1.0, np.zeros(len(O), bool), None, 1.0, 1.0,
+                             qty, "density", K, 101325.0, 287.05, BG, N0, "trilinear", h / 16,
+                             None, 550.0, 0)
+    f_c, g_c = term(rho)
+    sm = StraightRayModel(g, O, D, N0)
+    res = sm.deflection(K * (rho - BG)) - meas
+    f_s = float(np.sum(res * res))
+    g_s = (sm.A.T @ (2 * res.ravel())).reshape(g.shape)
+    assert f_s > 0 and abs(f_c - f_s) < 0.01 * f_s
+    inner = g.interior()
+    assert np.linalg.norm((g_c - g_s)[inner]) < 0.01 * np.linalg.norm(g_s[inner])
