@@ -277,7 +277,7 @@ def write_chart(path, history, title):
     ax.set_ylabel("loss (misfit / measured, + regularisation; dimensionless)", color="C0")
     ax2 = ax.twinx()
     ax2.semilogy(x, gn, color="C3", label="gradient norm")
-    ax2.set_ylabel("projected gradient norm (per unit of the scaled field)", color="C3")
+    ax2.set_ylabel("projected gradient norm (optimiser variables, dimensionless)", color="C3")
     for i in range(1, len(history)):
         if history[i]["level"] != history[i - 1]["level"]:
             ax.axvline(i, color="0.6", lw=0.8, ls="--")
