@@ -158,11 +158,11 @@ def test_two_mesh_cylinders_of_one_length_render_quickly_with_nothing_terminated
 
 
 def test_mesh_caps_closer_than_the_landing_tolerance_but_not_one_surface_end_every_ray():
-    # The inner cylinder 2e-11 longer: its caps lie 1e-11 from the outer's (more than the 1e-12
-    # of the box diagonal that makes one surface, less than the tolerance of a landing). Each
-    # object is met once at one point, so no ray goes back and forth between the two caps.
+    # The inner cylinder 2e-11 shorter: its caps lie 1e-11 inside the outer's (more than the
+    # 1e-12 of the box diagonal that makes one surface, less than the tolerance of a landing).
+    # Each object is met once at one point, so no ray goes back and forth between the caps.
     d = copy.deepcopy(MESH_PAIR)
-    d["objects"][1]["mesh"]["length"] = 1 + 2e-11
+    d["objects"][1]["mesh"]["length"] = 1 - 2e-11
     paths = grin.Scene.from_json(d, label="near").trace(threads=1)
     assert all(r.reason in (1, 9) for r in paths)
     assert paths.steps.max() < 20
