@@ -274,3 +274,128 @@ TEST_CASE("gradients through refraction at a sphere and a tilted mirror equal fi
     CHECK(err < 1e-5);
   }
 }
+
+namespace {
+
+const char* kernelName(GridKernel k) { return k == GridKernel::Trilinear ? "trilinear" : "tricubic"; }
+
+/// Rays along +x through a box one and a half voxels wider than the block on every side, each
+/// passing within a voxel of a y or z face (inside or outside the block), with random loss
+/// weights: their stencils read the faces' voxels and the edge layer beyond them.
+Problem faceProblem(int N, double h, int nRays, std::uint32_t seed) {
+  std::mt19937 gen(seed);
+  std::uniform_real_distribution<double> u(0, 1), c(-1, 1);
+  Problem p;
+  const double L = (N - 1) * h;
+  p.s.box = Box{{-1.5 * h, -1.5 * h, -1.5 * h}, {L + 1.5 * h, L + 1.5 * h, L + 1.5 * h}};
+  p.s.step = 0.37 * h;
+  const double nearFace[4] = {-0.6 * h, 0.3 * h, L - 0.4 * h, L + 0.7 * h};
+  for (int i = 0; i < nRays; ++i) {
+    GradientRay r;
+    const double across = nearFace[i % 4], along = L * (0.2 + 0.6 * u(gen));
+    r.origin = i % 8 < 4 ? Vec3(-1.4 * h, across, along) : Vec3(-1.4 * h, along, across);
+    r.direction = Vec3(1.0, 0.04 * c(gen), 0.04 * c(gen));
+    p.rays.push_back(r);
+    RayLossWeights w;
+    w.endPoint = Vec3(c(gen), c(gen), c(gen));
+    w.endDirection = Vec3(c(gen), c(gen), c(gen)) * L;
+    w.opticalPath = c(gen);
+    p.w.push_back(w);
+  }
+  return p;
+}
+
+/// randomField with a steep fall toward the x = 0 face (n 0.55 there, about 1.2 one voxel in),
+/// so that the linear layer's continuation 2 * 0.55 - 1.2 is not > 0 and repeats the edge value.
+std::vector<double> guardField(int N, std::uint32_t seed) {
+  std::vector<double> v = randomField(N, seed);
+  for (int k = 0; k < N; ++k)
+    for (int j = 0; j < N; ++j) v[(std::size_t(k) * N + j) * N] = 0.55;
+  return v;
+}
+
+}  // namespace
+
+TEST_CASE("gradients at the block's faces equal finite differences for every edge mode", "[adjoint][edge]") {
+  // The edge layer is part of the model: a layer voxel is a linear function of the block's
+  // values (2, -1 along the axis, recursively; clamp 1; 1 where the guard repeats the edge), so
+  // the face voxels' gradients carry it and central differences see it.
+  const int N = 8;
+  const double h = 0.1;
+  for (GridEdge edge : {GridEdge::Linear, GridEdge::Clamp, GridEdge::Background})
+    for (GridKernel kernel : {GridKernel::Trilinear, GridKernel::Tricubic})
+      for (int guard = 0; guard < (edge == GridEdge::Linear ? 2 : 1); ++guard) {
+        INFO(gridEdgeName(edge) << ", " << kernelName(kernel) << (guard ? ", guard at x = 0" : ""));
+        DiffGrid grid(guard ? guardField(N, 31) : randomField(N, 31), N, N, N, Vec3(0, 0, 0), h, 1.2,
+                      kernel, edge);
+        const Problem p = faceProblem(N, h, 16, 32);
+        const GradientResult r = traceGradient(grid, p.s, p.rays, p.w);
+        for (const auto& e : r.ends) REQUIRE(e.reason == 1);
+        // Only the voxels on a face or next to one.
+        std::vector<double> face = r.gradient;
+        auto rim = [&](int a) { return a <= 1 || a >= N - 2; };
+        for (std::size_t id = 0; id < face.size(); ++id) {
+          const int i = int(id % N), j = int(id / N % N), k = int(id / (std::size_t(N) * N));
+          if (!(rim(i) || rim(j) || rim(k))) face[id] = 0;
+        }
+        const double err = medianFdError(grid, p, face, 40, 33, 1e-6);
+        INFO("median relative error " << err);
+        CHECK(err < 1e-6);
+      }
+}
+
+TEST_CASE("the adjoint's forward trace is the tracer's at the block's faces", "[adjoint][edge]") {
+  // grin's grid stores the edge layer that DenseToGridOptions::edge asks for; the adjoint's
+  // double kernel reads the same layer, so rays grazing the faces end where the tracer's end,
+  // to the float storage of the values (as in the block's interior).
+  const int N = 8;
+  const double h = 0.1;
+  for (GridEdge edge : {GridEdge::Linear, GridEdge::Clamp, GridEdge::Background})
+    for (GridKernel kernel : {GridKernel::Trilinear, GridKernel::Tricubic})
+      for (int guard = 0; guard < (edge == GridEdge::Linear ? 2 : 1); ++guard) {
+        INFO(gridEdgeName(edge) << ", " << kernelName(kernel) << (guard ? ", guard at x = 0" : ""));
+        const std::vector<double> v = guard ? guardField(N, 41) : randomField(N, 41);
+        DenseToGridOptions o;
+        o.background = 1.2;
+        o.tolerance = 0;
+        o.edge = edge;
+        auto vdb = std::make_shared<VdbMedium>(
+            indexGridFromDense(v, {N, N, N}, Vec3(0, 0, 0), h, o, "test"),
+            kernel == GridKernel::Trilinear ? VdbInterpolation::Trilinear : VdbInterpolation::Tricubic);
+        const DiffGrid grid(v, N, N, N, Vec3(0, 0, 0), h, 1.2, kernel, edge);
+        // n itself on a lattice through the block, its layer and a voxel of background beyond
+        // (points off the voxels, so every stencil weight is used): the float grid's to float
+        // rounding of the stored values (about 1e-7 of n).
+        double worstN = 0;
+        const double L = (N - 1) * h;
+        for (double z = -2.2 * h; z < L + 2.2 * h; z += 0.29 * h)
+          for (double y = -2.2 * h; y < L + 2.2 * h; y += 0.31 * h)
+            for (double x = -2.2 * h; x < L + 2.2 * h; x += 0.37 * h) {
+              IndexSample a, b;
+              REQUIRE(grid.eval({x, y, z}, a));
+              REQUIRE(vdb->sample({x, y, z}, 550e-9, b));
+              worstN = std::max(worstN, std::fabs(a.n - b.n));
+            }
+        INFO("largest difference of n " << worstN);
+        CHECK(worstN < 4e-7);
+        const Problem pr = faceProblem(N, h, 16, 42);
+        TraceSettings gc;
+        gc.step = pr.s.step;
+        const Tracer gt(vdb, pr.s.box, gc);
+        const auto ends = traceForward(grid, pr.s, pr.rays);
+        double worst = 0, worstL = 0;
+        for (std::size_t i = 0; i < pr.rays.size(); ++i) {
+          const RayPath q = gt.trace({pr.rays[i].origin, pr.rays[i].direction});
+          REQUIRE(ends[i].reason == 1);
+          REQUIRE(q.reason == Termination::LeftBox);
+          worst = std::max(worst, norm(ends[i].r - q.end.r));
+          worstL = std::max(worstL, std::fabs(ends[i].L - q.end.L));
+        }
+        INFO("largest end point difference " << worst / h << " voxels, optical path " << worstL);
+        // The guard's field falls by 0.65 over a voxel: the rays bend hard there and carry the
+        // float rounding of n further (it still agrees to 2e-7 in n above).
+        const double tol = (guard ? 1e-5 : 1e-6) * h;
+        CHECK(worst < tol);
+        CHECK(worstL < tol);
+      }
+}

@@ -4,6 +4,7 @@
 #include <tbb/task_arena.h>
 
 #include <algorithm>
+#include <cfloat>
 #include <chrono>
 #include <cmath>
 #include <stdexcept>
@@ -64,12 +65,54 @@ GRIN_INLINE double floorNear(double v) {
 }  // namespace
 
 DiffGrid::DiffGrid(std::vector<double> values, int nx, int ny, int nz, const Vec3& origin, double spacing,
-                   double background, GridKernel kernel)
+                   double background, GridKernel kernel, GridEdge edge, double reference)
     : mV(std::move(values)), mN{nx, ny, nz}, mOrigin(origin), mH(spacing), mInvH(1.0 / spacing),
-      mBg(background), mKernel(kernel) {
+      mBg(background), mRef(std::isnan(reference) ? background : reference), mKernel(kernel), mEdge(edge) {
   if (nx < 1 || ny < 1 || nz < 1) throw Error("gradient grid: at least one point on every axis");
   if (mV.size() != std::size_t(nx) * ny * nz) throw Error("gradient grid: values do not match the dimensions");
   if (!(spacing > 0) || !std::isfinite(spacing)) throw Error("gradient grid: spacing must be a number > 0");
+}
+
+// The edge layer, as indexGridFromDense builds it: the outermost step along z, then y, then x,
+// each continuing the two values next to the face (clamp: the edge value); a continued value
+// that is not > 0, not finite or beyond the float storage repeats the edge value.
+bool DiffGrid::continued(double edge, double inner, double& v) const {
+  if (mEdge != GridEdge::Linear) return false;
+  v = 2 * edge - inner;
+  return v > 0 && std::isfinite(v) && std::fabs(v - mRef) <= double(FLT_MAX);
+}
+
+double DiffGrid::layer(int i, int j, int k) const {
+  const int c[3] = {i, j, k};
+  for (int a = 2; a >= 0; --a) {
+    if (c[a] >= 0 && c[a] < mN[a]) continue;
+    int e[3] = {i, j, k}, f[3] = {i, j, k};
+    e[a] = c[a] < 0 ? 0 : mN[a] - 1;
+    f[a] = mN[a] < 2 ? e[a] : (c[a] < 0 ? 1 : mN[a] - 2);
+    const double E = layer(e[0], e[1], e[2]);
+    double v;
+    return continued(E, layer(f[0], f[1], f[2]), v) ? v : E;
+  }
+  return mV[(std::size_t(k) * mN[1] + j) * mN[0] + i];
+}
+
+void DiffGrid::spread(int i, int j, int k, double c, GradientSink& sink) const {
+  const int p[3] = {i, j, k};
+  for (int a = 2; a >= 0; --a) {
+    if (p[a] >= 0 && p[a] < mN[a]) continue;
+    int e[3] = {i, j, k}, f[3] = {i, j, k};
+    e[a] = p[a] < 0 ? 0 : mN[a] - 1;
+    f[a] = mN[a] < 2 ? e[a] : (p[a] < 0 ? 1 : mN[a] - 2);
+    double v;
+    if (continued(layer(e[0], e[1], e[2]), layer(f[0], f[1], f[2]), v)) {
+      spread(e[0], e[1], e[2], 2 * c, sink);
+      spread(f[0], f[1], f[2], -c, sink);
+    } else {
+      spread(e[0], e[1], e[2], c, sink);
+    }
+    return;
+  }
+  sink.add((std::size_t(k) * mN[1] + j) * mN[0] + i, c);
 }
 
 template <bool Hessian>
@@ -162,19 +205,23 @@ GRIN_INLINE void DiffGrid::scatter(const Point& p, double an, const Vec3& ag, Gr
   const bool inside = p.c[0] >= 0 && p.c[1] >= 0 && p.c[2] >= 0 && p.c[0] + M <= mN[0] &&
                       p.c[1] + M <= mN[1] && p.c[2] + M <= mN[2];
   // c_ijk = an W + ag . grad W, W = wx wy wz: per row (k, j), c_i = A wx_i + B dx_i.
+  // Beyond the block only the edge layer's points carry a gradient (to the values they continue).
+  const int lo = mEdge == GridEdge::Background ? 0 : -1, over = mEdge == GridEdge::Background ? 0 : 1;
   for (int k = 0; k < M; ++k) {
     const int kk = p.c[2] + k;
-    if (!inside && (kk < 0 || kk >= mN[2])) continue;
+    if (!inside && (kk < lo || kk >= mN[2] + over)) continue;
     const double al = an * az.w[k] + ag.z * az.d[k], be = ag.y * az.w[k], ga = ag.x * az.w[k];
     for (int j = 0; j < M; ++j) {
       const int jj = p.c[1] + j;
-      if (!inside && (jj < 0 || jj >= mN[1])) continue;
+      if (!inside && (jj < lo || jj >= mN[1] + over)) continue;
       const double A = al * ay.w[j] + be * ay.d[j], B = ga * ay.w[j];
       const std::size_t row = (std::size_t(kk) * mN[1] + jj) * mN[0];
       for (int i = 0; i < M; ++i) {
         const int ii = p.c[0] + i;
-        if (!inside && (ii < 0 || ii >= mN[0])) continue;
-        sink.add(row + std::size_t(ii), A * ax.w[i] + B * ax.d[i]);
+        if (!inside && (ii < lo || ii >= mN[0] + over)) continue;
+        const double c = A * ax.w[i] + B * ax.d[i];
+        if (inside || inBlock(ii, jj, kk)) sink.add(row + std::size_t(ii), c);
+        else spread(ii, jj, kk, c, sink);
       }
     }
   }

@@ -29,6 +29,7 @@
 #include <string>
 #include <vector>
 
+#include "grin/media/dense.h"
 #include "grin/medium.h"
 #include "grin/vec3.h"
 
@@ -79,13 +80,17 @@ struct GridAxisWeights {
   double w[4], d[4], dd[4];
 };
 
-/// n on a dense block of points: values[(k * ny + j) * nx + i] at origin + spacing * (i, j, k),
-/// `background` outside the block; the kernels of VdbMedium (vdb.h) in double. The parameters
-/// are the block's values of n.
+/// n on a dense block of points: values[(k * ny + j) * nx + i] at origin + spacing * (i, j, k);
+/// the kernels of VdbMedium (vdb.h) in double. Beyond the faces it reads what indexGridFromDense
+/// (media/dense.h) stores for `edge`: one layer of voxels continued from the block by the same
+/// recursion and guard (`reference`: the grid's, NaN for the background, as there), then
+/// `background`. The parameters are the block's values of n; a layer voxel's gradient goes to
+/// the block values it is made from (the transpose of the continuation).
 class DiffGrid final : public DiffMedium {
  public:
   DiffGrid(std::vector<double> values, int nx, int ny, int nz, const Vec3& origin, double spacing,
-           double background, GridKernel kernel);
+           double background, GridKernel kernel, GridEdge edge = GridEdge::Background,
+           double reference = NAN);
   std::size_t parameterCount() const override { return mV.size(); }
   bool eval(const Vec3& r, IndexSample& out) const override;
   Vec3 reverse(const Vec3& r, double aN, const Vec3& aD, GradientSink* sink) const override;
@@ -112,15 +117,29 @@ class DiffGrid final : public DiffMedium {
   bool kernelOf(const Vec3& r, Point& p, IndexSample& out) const;
   template <int M>
   void scatter(const Point& p, double an, const Vec3& ag, GradientSink& sink) const;
-  double at(int i, int j, int k) const {
-    if (i < 0 || j < 0 || k < 0 || i >= mN[0] || j >= mN[1] || k >= mN[2]) return mBg;
-    return mV[(std::size_t(k) * mN[1] + j) * mN[0] + i];
+  bool inBlock(int i, int j, int k) const {
+    return i >= 0 && j >= 0 && k >= 0 && i < mN[0] && j < mN[1] && k < mN[2];
   }
+  bool inLayer(int i, int j, int k) const {
+    return mEdge != GridEdge::Background && i >= -1 && j >= -1 && k >= -1 && i <= mN[0] && j <= mN[1] &&
+           k <= mN[2];
+  }
+  double at(int i, int j, int k) const {
+    if (inBlock(i, j, k)) return mV[(std::size_t(k) * mN[1] + j) * mN[0] + i];
+    return inLayer(i, j, k) ? layer(i, j, k) : mBg;
+  }
+  /// A point of the block or of its edge layer (indexGridFromDense's `value`).
+  double layer(int i, int j, int k) const;
+  /// Adds c d(that point's value) / d(block values) into `sink`: the transpose of `layer`.
+  void spread(int i, int j, int k, double c, GradientSink& sink) const;
+  /// The continued value 2 edge - inner when the edge mode is linear and it passes the guard.
+  bool continued(double edge, double inner, double& v) const;
   std::vector<double> mV;
   int mN[3];
   Vec3 mOrigin;
-  double mH, mInvH, mBg;
+  double mH, mInvH, mBg, mRef;
   GridKernel mKernel;
+  GridEdge mEdge;
 };
 
 /// The parabolic fiber of media/analytic.h (n^2 = n0^2 (1 - g^2 rho^2), rho the distance from the

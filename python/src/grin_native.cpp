@@ -309,7 +309,9 @@ struct PyMedium {
   std::array<int, 3> dims{0, 0, 0}; ///< nx, ny, nz
   grin::Vec3 origin;
   double spacing = 1, background = 1;
+  double reference = 1;  ///< the grid stores n - reference (its edge layer's guard reads it)
   grin::GridKernel kernel = grin::GridKernel::Tricubic;
+  grin::GridEdge edge = grin::GridEdge::Background;  ///< what the grid holds beyond the block
 };
 using PyMediumPtr = std::shared_ptr<PyMedium>;
 
@@ -343,6 +345,8 @@ PyMediumPtr mediumFromIndex(const py::array_t<double, py::array::c_style | py::a
   out->medium = std::make_shared<grin::VdbMedium>(grid, interp, "values");
   out->warning = warning;
   out->background = std::isnan(o.background) ? v[0] : o.background;
+  out->reference = std::isnan(o.reference) ? out->background : o.reference;
+  out->edge = o.edge;
   out->n = std::move(v);
   out->dims = dims;
   out->origin = {origin[0], origin[1], origin[2]};
@@ -616,7 +620,7 @@ py::dict traceGradientPy(const ScenePtr& scene, const std::string& name, const p
                             ") has no gradient: in-memory grids (grin.Medium.from_array, handed to the "
                             "scene as media=) and the parabolic fiber are differentiated");
     diff = std::make_unique<grin::DiffGrid>(pm->n, pm->dims[0], pm->dims[1], pm->dims[2], pm->origin,
-                                            pm->spacing, pm->background, pm->kernel);
+                                            pm->spacing, pm->background, pm->kernel, pm->edge, pm->reference);
   }
   grin::GradientSettings gs;
   gs.step = ts.step;

@@ -176,3 +176,58 @@ def test_gradient_through_refracting_surfaces(shape):
         fd = (lp - lm) / (2 * eps)
         errs.append(abs(fd - g.gradient[idx]) / max(abs(g.gradient[idx]), 1e-3 * scale))
     assert np.median(errs) < 1e-5, errs
+
+
+@pytest.mark.parametrize("edge", ["linear", "clamp", "background"])
+@pytest.mark.parametrize("interpolation", ["trilinear", "tricubic"])
+def test_faces_match_trace_and_central_differences(edge, interpolation):
+    # Rays within a voxel of the block's faces, in a box wider than the block: their stencils
+    # read the layer that the medium's edge mode stores beyond the faces. trace_gradient reads
+    # the same layer, so its end points are grin.trace's (to the float storage, as inside), and
+    # its gradient on the face voxels equals central differences.
+    rng = np.random.default_rng(9)
+    values = 1.2 + 0.05 * field(rng)
+    L = (N - 1) * H
+    box = {"min": [-1.5 * H] * 3, "max": [L + 1.5 * H] * 3}
+
+    def make(v):
+        m = grin.Medium.from_array(v, spacing=H, interpolation=interpolation, edge=edge,
+                                   background=1.2, tolerance=0)
+        return grin.Scene.from_json({"bounds": box, "medium": "field",
+                                     "integrator": {"type": "sharma", "step": 0.031}},
+                                    media={"field": m}, seeds_given=True)
+
+    count = 8
+    across = np.array([-0.6, 0.3, N - 1.4, N - 0.3])[np.arange(count) % 4] * H
+    along = rng.uniform(0.2, 0.6, count) * L
+    o = np.column_stack([np.full(count, -1.4 * H), np.where(np.arange(count) < 4, across, along),
+                         np.where(np.arange(count) < 4, along, across)])
+    d = np.column_stack([np.ones(count), rng.uniform(-0.04, 0.04, count), rng.uniform(-0.04, 0.04, count)])
+    wp, wd, wl = rng.uniform(-1, 1, (count, 3)), rng.uniform(-1, 1, (count, 3)), rng.uniform(-1, 1, count)
+    sc = make(values)
+    g = grin.trace_gradient(sc, o, d, d_end_point=wp, d_end_direction=wd, d_optical_path=wl)
+    p = grin.trace(sc, o, d, record=False)
+    assert g.valid.all() and (g.reasons == 1).all()
+    assert np.abs(p.end_points - g.end_points).max() < 1e-6 * H
+    assert np.abs(p.end_L - g.optical_paths).max() < 1e-6 * H
+
+    rim = np.zeros(values.shape, bool)
+    for a in range(3):
+        s = [slice(None)] * 3
+        for side in (0, 1, N - 2, N - 1):
+            s[a] = side
+            rim[tuple(s)] = True
+    reached = np.flatnonzero((g.gradient != 0) & rim)
+    pick = rng.choice(reached, 10, replace=False)
+    scale = np.abs(g.gradient).max()
+    errs = []
+    eps = 1e-6
+    for flat in pick:
+        idx = np.unravel_index(flat, values.shape)
+        up, down = values.copy(), values.copy()
+        up[idx] += eps
+        down[idx] -= eps
+        lp = loss(grin.trace_gradient(make(up), o, d), wp, wd, wl)
+        lm = loss(grin.trace_gradient(make(down), o, d), wp, wd, wl)
+        errs.append(abs((lp - lm) / (2 * eps) - g.gradient[idx]) / max(abs(g.gradient[idx]), 1e-3 * scale))
+    assert np.median(errs) < 1e-5, errs
