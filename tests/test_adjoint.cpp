@@ -218,7 +218,7 @@ TEST_CASE("the adjoint's forward trace is the tracer's", "[adjoint]") {
   o.background = 1.2;
   auto vdb = std::make_shared<VdbMedium>(indexGridFromDense(v, {N, N, N}, Vec3(0, 0, 0), h, o, "test"),
                                          VdbInterpolation::Tricubic);
-  const DiffGrid grid(v, N, N, N, Vec3(0, 0, 0), h, 1.2, GridKernel::Tricubic);
+  const DiffGrid grid(v, N, N, N, Vec3(0, 0, 0), h, 1.2, GridKernel::Tricubic, o.edge);
   const Problem pr = problem(N, h, 8, 21);
   TraceSettings gc;
   gc.step = pr.s.step;
