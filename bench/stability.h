@@ -92,7 +92,7 @@ inline Mat2 rknMatrix(int stages, const double* c, const double (*a)[5], const d
   return m;
 }
 
-/// Sharma's RKN (METHOD.md section 2) as a tableau: c = (0, 1/2, 1), a21 = 1/8, a32 = 1/2,
+/// Sharma's RKN (docs/method.md section 2) as a tableau: c = (0, 1/2, 1), a21 = 1/8, a32 = 1/2,
 /// position weights (1/6, 1/3, 0), velocity weights (1/6, 2/3, 1/6).
 inline Mat2 sharmaMatrix(double z) {
   static const double c[3] = {0, 0.5, 1};

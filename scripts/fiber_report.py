@@ -1,4 +1,4 @@
-"""The fiber experiment's report (METHOD.md section 6): reads the grin render summaries and the
+"""The fiber experiment's report (docs/method.md section 6): reads the grin render summaries and the
 grin compare figures under out/fiber_experiment/ and writes report.md and report.json there.
 
 Usage: python scripts/fiber_report.py out/fiber_experiment
@@ -26,7 +26,7 @@ def main(argv):
     report = {"runs": runs, "comparisons": comparisons}
     (out / "report.json").write_text(json.dumps(report, indent=2) + "\n")
 
-    lines = ["# The fiber experiment (METHOD.md section 6), measured", "",
+    lines = ["# The fiber experiment (docs/method.md section 6), measured", "",
              "Parabolic GRIN fiber n 1.50 on the axis to 1.45 at the core radius 0.5 mm "
              "(g = 0.512076 /mm, pitch 12.270 mm); an LED of radius 0.05 mm at z = 0.1 mm "
              "lighting a 12 degree cone; a receiver one pitch further (z = 12.37 mm), 1 x 1 mm "

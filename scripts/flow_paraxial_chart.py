@@ -1,6 +1,6 @@
 """Where the paraxial line integral departs from exact curved rays, as the perturbation grows.
 
-The weak phase object of METHOD.md section 7, n = n0 + A exp(-(x^2 + y^2)/s^2) exp(-(z - zc)^2/sz^2),
+The weak phase object of docs/method.md section 7, n = n0 + A exp(-(x^2 + y^2)/s^2) exp(-(z - zc)^2/sz^2),
 crossed by a parallel beam along z. Its classical (paraxial, straight-line) images are closed
 forms: eps_x = -(2 A W / (n0 s^2)) x g, dOPL = A W g, shadowgraph I/I0 = 1 + D_eff (2 A W / (n0 s^2))
 g (2 - 2 r^2/s^2), g = exp(-r^2/s^2), W = sqrt(pi) sz. grin traces every ray on its curved path;

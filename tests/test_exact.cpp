@@ -1,4 +1,4 @@
-// Rays against the exact solutions of METHOD.md section 3.
+// Rays against the exact solutions of docs/method.md section 3.
 #include <catch2/catch.hpp>
 
 #include "helpers.h"

@@ -1,4 +1,4 @@
-// Flow images (lib/grin/flow/): the exact curved rays against the closed forms of METHOD.md
+// Flow images (lib/grin/flow/): the exact curved rays against the closed forms of docs/method.md
 // section 7 and section 3: a weak Gaussian phase object in the paraxial limit, a linear n^2 slab
 // (exact constant deflection), a Luneburg lens (every parallel ray through the far pole), and a
 // weak field stored in a grid as its deviation from the background.

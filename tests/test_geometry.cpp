@@ -274,7 +274,7 @@ TEST_CASE("Luneburg lens bounded by a sphere mesh focuses where the analytic sph
 TEST_CASE("a stepped-index fiber of mesh cylinders confines the rays the graded fiber confines", "[geometry][fiber]") {
   // Graded: n^2 = n0^2 (1 - g^2 rho^2), 1.50 on the axis, 1.45 at rho = 0.5. Stepped: ten
   // homogeneous shells of index 1.500, 1.495, ..., 1.455 inside a 1.450 cladding, each boundary
-  // where the graded profile passes midway between its two indices (METHOD.md section 6).
+  // where the graded profile passes midway between its two indices (docs/method.md section 6).
   const double n0 = 1.5, g = std::sqrt((1 - 1.45 * 1.45 / 2.25) / 0.25), L = 30;
   const Box box{{-0.8, -0.8, -0.2}, {0.8, 0.8, L + 0.2}};
   World w;

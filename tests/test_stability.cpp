@@ -1,6 +1,6 @@
 // Stability where methods fail (issue 7): one TEST_CASE per hard case, each asserting what the
 // physics (or the linear stability theory of the scheme) says must happen. Expected values come
-// from closed forms: exact rays (METHOD.md section 3), invariants of stratified media, the
+// from closed forms: exact rays (docs/method.md section 3), invariants of stratified media, the
 // one-step matrices of each scheme on the harmonic oscillator (bench/stability.h), Snell's law.
 // Surfaces (meshes, shells) are not covered yet: the tracer's geometry is being added.
 #include <catch2/catch.hpp>

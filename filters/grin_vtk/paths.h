@@ -2,7 +2,7 @@
 /// @brief Ray paths as vtkPolyData: one polyline per seed, in seed order.
 ///
 /// Point arrays: RefractiveIndex, OpticalPathLength, ArcLength, RayParameter (the t of
-/// METHOD.md), Direction (unit, 3 components), SurfaceEvent (grin::SurfaceEvent: 0 none,
+/// docs/method.md), Direction (unit, 3 components), SurfaceEvent (grin::SurfaceEvent: 0 none,
 /// 1 refracted, 2 reflected, 3 total internal reflection, 4 mirror, 5 absorbed, 6 diffuse,
 /// 7 received; a surface point is recorded on arrival with its event, then again on departure
 /// with the new direction and index). Cell arrays: SeedIds, ReasonForTermination

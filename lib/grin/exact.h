@@ -1,5 +1,5 @@
 /// @file exact.h
-/// @brief Exact ray solutions in the reduced parameter t (METHOD.md section 3), for tests and
+/// @brief Exact ray solutions in the reduced parameter t (docs/method.md section 3), for tests and
 /// benchmarks. Each gives the state at t from the state at 0.
 #pragma once
 

@@ -56,7 +56,7 @@ GRIN_INLINE void stepEulerInto(const Eval& f, const RayState& s0, const IndexSam
   detail::finishStep(f, out);
 }
 
-/// Sharma, Kumar and Ghatak's Runge-Kutta-Nystrom step (METHOD.md section 2): fourth order.
+/// Sharma, Kumar and Ghatak's Runge-Kutta-Nystrom step (docs/method.md section 2): fourth order.
 template <class Eval>
 GRIN_INLINE void stepSharmaInto(const Eval& f, const RayState& s0, const IndexSample& S0, double h,
                                 StepResult& out) {

@@ -1,5 +1,5 @@
 /// @file medium.h
-/// @brief The medium interface of METHOD.md section 4, which every medium implements.
+/// @brief The medium interface of docs/method.md section 4, which every medium implements.
 ///
 /// A tracer talks to media only through this interface:
 ///   1. transferLimit(): how far (in t) a ray may go in one step, and whether that stretch is
@@ -36,7 +36,7 @@ struct IndexSample {
   void setGradient(const Vec3& g) { D = g * n; }
 };
 
-/// The ray state of METHOD.md section 1 in the reduced parameter t (dt = ds / n).
+/// The ray state of docs/method.md section 1 in the reduced parameter t (dt = ds / n).
 struct RayState {
   Vec3 r;         ///< position
   Vec3 T;         ///< optical ray vector n dr/ds; |T| = n(r) along an exact ray

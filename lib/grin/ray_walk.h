@@ -502,7 +502,7 @@ class RayWalk {
   }
 
   /// Surfaces along the step's path: chords that stay within geomEps of it, searched only where
-  /// the mask holds surfaces (METHOD.md section 4, the paper's Fig. 3 case).
+  /// the mask holds surfaces (docs/method.md section 4, the paper's Fig. 3 case).
   void searchSurfaces(StepTaken& s) {
     if (!geometry || !(s.dt > 0)) return;
     // How far the path strays from its chord, and the box its chords may reach.

@@ -6,7 +6,7 @@
 /// takes integrator steps (fixed in arc length, or error-controlled), never letting a curved step
 /// jump across a boundary: a step that ends beyond the box, beyond the maximum propagation or in
 /// another smooth region of the medium is shortened (Illinois iteration on dt) until its end lies
-/// on the boundary to `boundaryTolerance` (METHOD.md section 4).
+/// on the boundary to `boundaryTolerance` (docs/method.md section 4).
 #pragma once
 
 #include <cstdint>

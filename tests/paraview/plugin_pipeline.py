@@ -75,7 +75,7 @@ if failures:
 check(pdata.GetArray("Direction").GetNumberOfComponents() == 3, "Direction has 3 components")
 
 # Each polyline against the exact ray of the parabolic fiber n^2 = n0^2 (1 - g^2 rho^2) of
-# fiber.json, from its own first point and direction, at the end point's t (METHOD.md section 3):
+# fiber.json, from its own first point and direction, at the end point's t (docs/method.md section 3):
 # x(t) = x0 cos Wt + Tx0/W sin Wt (same for y), z = z0 + Tz0 t, W = n0 g, T0 = n(r0) u0.
 n0, g = 1.5, 0.512076
 W = n0 * g

@@ -118,7 +118,7 @@ def test_temperature_through_the_ideal_gas_law_and_gladstone_dale():
 
 
 def test_schlieren_from_python_gaussian_phase_object():
-    # The closed form of METHOD.md section 7 at the strongest deflection, x = s / sqrt(2).
+    # The closed form of docs/method.md section 7 at the strongest deflection, x = s / sqrt(2).
     n0, A, s, sz = 1.000293, 1e-5, 0.2, 0.12
     scene = grin.Scene.from_json({
         "bounds": {"min": [-0.6, -0.6, 0], "max": [0.6, 0.6, 1.2]},

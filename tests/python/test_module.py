@@ -1,5 +1,5 @@
 """grin._native through the grin package: scenes, numpy round trips, the exact skew ray of the
-parabolic fiber (METHOD.md section 3), errors as exceptions, the GIL, thread independence."""
+parabolic fiber (docs/method.md section 3), errors as exceptions, the GIL, thread independence."""
 
 import json
 import math

@@ -1,5 +1,5 @@
 """grin trace end to end, checked from Python: the VTP read with the VTK that pip installed,
-its points against the exact skew ray of the parabolic fiber (METHOD.md section 3)."""
+its points against the exact skew ray of the parabolic fiber (docs/method.md section 3)."""
 
 import json
 import math

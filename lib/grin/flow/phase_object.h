@@ -1,6 +1,6 @@
 /// @file phase_object.h
 /// @brief A Gaussian index perturbation, the weak phase object of flow-imaging closed forms
-/// (METHOD.md section 7): n = n0 + A exp(-rho^2 / s^2) w(z), rho the distance from the axis
+/// (docs/method.md section 7): n = n0 + A exp(-rho^2 / s^2) w(z), rho the distance from the axis
 /// through `origin`, z measured along it from `origin`, w(z) = exp(-z^2 / sz^2) (sz = inf: w = 1,
 /// the perturbation extended along the beam). A may be negative (a hot spot in air).
 #pragma once

@@ -1,7 +1,7 @@
 /// @file schlieren.h
 /// @brief Flow images from exact curved rays: deflection, shadowgraph, schlieren (knife edge and
 /// graded colour filter), background-oriented schlieren (BOS) and interferograms
-/// (docs/flow-imaging.md, METHOD.md section 7).
+/// (docs/flow-imaging.md, docs/method.md section 7).
 ///
 /// A parallel beam of nx x ny rays, one at each pixel centre of a rectangle (the beam plane),
 /// crosses the field along d. Every ray is traced on its curved path by the Tracer until it

@@ -2,7 +2,7 @@
 /// @brief The scene's surfaces: triangle meshes in one Embree scene, analytic shapes intersected
 /// exactly, each object bounding media and carrying a surface kind; and a sparse mask of the
 /// cells that surfaces touch, so that a curved ray asks for intersections only where some
-/// surface lies (METHOD.md section 4).
+/// surface lies (docs/method.md section 4).
 ///
 /// @warning intersect() and mayHit() are thread-safe (Embree's rtcIntersect1 on a committed
 /// scene, read-only tables); the object is immutable after construction.

@@ -1,5 +1,5 @@
 /// @file camera.h
-/// @brief Camera images (METHOD.md section 5): eye rays from a pinhole or thin-lens camera,
+/// @brief Camera images (docs/method.md section 5): eye rays from a pinhole or thin-lens camera,
 /// traced on their curved paths through gradient media by grin::Tracer, split (or chosen at
 /// random) by Fresnel at dielectrics, and the luminance they meet formed in four parts:
 ///   1. direct vision: emitters seen directly or through specular chains;

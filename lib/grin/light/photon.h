@@ -1,6 +1,6 @@
 /// @file photon.h
 /// @brief The photon record shared by forward photon tracing (sources -> surfaces) and the photon
-/// maps and camera that read it (METHOD.md section 5).
+/// maps and camera that read it (docs/method.md section 5).
 ///
 /// A photon is stored where it meets a diffuse surface. Which map it belongs to follows Jensen's
 /// path classes, with curved (gradient-medium) travel counted as specular:

@@ -1,5 +1,5 @@
 /// @file photon_tracer.h
-/// @brief Forward photon tracing (METHOD.md section 5): photons leave the sources, travel curved
+/// @brief Forward photon tracing (docs/method.md section 5): photons leave the sources, travel curved
 /// and straight through the media, branch at interfaces by Fresnel reflectance, lose power by
 /// Beer-Lambert absorption, scatter off diffuse surfaces, and are recorded by receivers.
 ///

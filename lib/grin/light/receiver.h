@@ -49,7 +49,7 @@ struct ReceiverImage {
   double norm2() const;
 };
 
-/// Agreement of two images of the same grid (METHOD.md section 6's claim): the relative L2
+/// Agreement of two images of the same grid (docs/method.md section 6's claim): the relative L2
 /// difference ||a - b|| / ||a|| against the one expected from photon noise alone,
 /// sqrt(sum(sigma_a^2 + sigma_b^2)) / ||a||, and the chi-square of the difference over pixels
 /// where either image has noise (dof = their count).

@@ -20,7 +20,7 @@ double photopicV(double wavelengthNm);
 /// Maximum luminous efficacy of photopic vision, lm/W.
 constexpr double kLumensPerWatt = 683.0;
 
-/// Wavelength dependence added to a medium's base index (METHOD.md section 4, item 2):
+/// Wavelength dependence added to a medium's base index (docs/method.md section 4, item 2):
 ///   n(r, lambda) = n_base(r) + Delta(lambda) - Delta(lambda_ref),
 /// so that at the reference wavelength the medium is exactly its base profile.
 ///   Cauchy:    Delta = B / lambda^2 + C / lambda^4              (lambda in micrometres)

@@ -2,7 +2,7 @@
 /// @brief Media given by closed-form index profiles, each with its analytic gradient.
 ///
 /// The formulas are exactly those of the scene format (docs/scene-format.md); several have exact
-/// ray solutions (METHOD.md section 3) that the tests check against. None is dispersive yet: the
+/// ray solutions (docs/method.md section 3) that the tests check against. None is dispersive yet: the
 /// wavelength is accepted and ignored.
 #pragma once
 

@@ -19,7 +19,7 @@
 ///    continuous, so the ray's curvature is continuous.
 /// n and grad n always come from one kernel, so they agree.
 ///
-/// Acceleration (METHOD.md section 4): a mask of "varying cells" is built once. The index cell
+/// Acceleration (docs/method.md section 4): a mask of "varying cells" is built once. The index cell
 /// c = [c, c+1)^3 is varying when the kernel's stencil for points in it holds two different
 /// values; found exactly as (a) both voxels of every face-adjacent pair of different values,
 /// (b) dilated by the stencil's reach (1 cell trilinear, 2 tricubic). Everywhere else n is
