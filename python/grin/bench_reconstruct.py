@@ -72,7 +72,8 @@ def render_views(name, n_rec, n_views, m, threads=0):
     g, v, q, bg = grid_values(name, 2 * (n_rec - 1) + 1)
     n0 = float(grin.tomography._Quantity(q, K, 101325.0, grin.AIR_GAS_CONSTANT).n(np.float64(bg)))
     med = grin.Medium.from_array(v, origin=g.origin, spacing=g.spacing, quantity=q, K=K,
-                                 interpolation="tricubic", background=n0, tolerance=0)
+                                 interpolation="tricubic", background=n0, tolerance=0,
+                                 edge="background")
     scene = grin.Scene.from_json({"bounds": {"min": [-2.0] * 3, "max": [2.0] * 3}, "medium": "field",
                                   "integrator": {"type": "sharma", "step": g.spacing / 5,
                                                  "max_steps": 10000000}},

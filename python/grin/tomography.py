@@ -677,7 +677,8 @@ def reconstruct(views, box, spacing, *, quantity="density", background=None,
 
     medium = Medium.from_array(x, origin=fine.origin, spacing=fine.spacing, quantity=quantity, K=K,
                                pressure=pressure, gas_constant=gas_constant,
-                               interpolation=interpolation, background=n0, tolerance=0.0)
+                               interpolation=interpolation, background=n0, tolerance=0.0,
+                               edge="background")
     medium.values = x
     medium.origin = tuple(float(a) for a in fine.origin)
     medium.spacing = fine.spacing
@@ -723,7 +724,8 @@ def _curved_data_term(grid, O, D, W, e1, e2, meas, d_norm, opl_rows, P, p_norm, 
     def term(xv):
         m = Medium.from_array(xv, origin=grid.origin, spacing=h, quantity=quantity, K=K,
                               pressure=pressure, gas_constant=gas_constant,
-                              interpolation=interpolation, background=n0, tolerance=0.0)
+                              interpolation=interpolation, background=n0, tolerance=0.0,
+                               edge="background")
         scene = Scene.from_json({"bounds": box, "medium": "field",
                                  "integrator": {"type": "sharma", "step": stp,
                                                 "max_steps": 100000000}},

@@ -89,7 +89,8 @@ def test_straight_and_curved_rays_agree_in_a_weak_field():
     m = StraightRayModel(g, O, D, N0)
     e = m.deflection(K * (rho - BG))
     med = grin.Medium.from_array(rho, origin=BOX[0], spacing=h, quantity="density",
-                                 interpolation="trilinear", background=N0, tolerance=0)
+                                 interpolation="trilinear", background=N0, tolerance=0,
+                                 edge="background")
     scene = grin.Scene.from_json({"bounds": {"min": [-2.2] * 3, "max": [2.2] * 3},
                                   "medium": "field",
                                   "integrator": {"type": "sharma", "step": h / 16}},
