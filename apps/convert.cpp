@@ -51,7 +51,7 @@ CLI::App* addConvert(CLI::App& app, ConvertOptions& o) {
                 "vti -> vdb: what interpolation reads beyond the image's faces: linear (the last two "
                 "values continued), clamp (the edge value) or background (docs/vdb.md)")
       ->check(CLI::IsMember({"linear", "clamp", "background"}));
-  c->add_option("--min-index", o.minIndex, "json -> vdb: clamp n below (a fiber's cladding)")->check(CLI::NonNegativeNumber);
+  c->add_option("--min-index", o.minIndex, "json -> vdb: clamp n below (a fiber's cladding)")->check(finiteNonNegative);
   c->add_option("-K,--gladstone-dale", o.K, "vti -> vdb: Gladstone-Dale constant K, n = 1 + K rho")->check(kFinitePositive);
   c->add_option("--array", o.array, "vti -> vdb: the density point array");
   c->add_option("--grid", o.grid, "grid name (written, or read from a .vdb)");
@@ -128,6 +128,8 @@ int runConvert(const ConvertOptions& o) {
   if (in == ".json" && out != ".vdb") throw Error(o.output + ": a scene converts to a .vdb");
   if (in == ".vti" && out != ".vdb") throw Error(o.output + ": a .vti converts to a .vdb");
   if (in == ".vdb" && out != ".vti") throw Error(o.output + ": a .vdb converts to a .vti");
+  // A FIFO would block the reader, /dev/zero feed it without end; a folder is not "missing".
+  requireRegularFile(o.input, in == ".json" ? "a scene file" : in == ".vti" ? "a .vti image" : "a .vdb file");
   OutputSet outputs(o.overwrite);
   outputs.addInput(o.input);
   outputs.add(o.output);
@@ -136,6 +138,21 @@ int runConvert(const ConvertOptions& o) {
     if (out != ".vdb") throw Error(o.output + ": a scene converts to a .vdb");
     if (!(o.voxelSize > 0)) throw Error("--voxel-size: required to voxelize " + o.input);
     const Scene scene = loadScene(o.input);
+    // Only the ambient medium is voxelized: a homogeneous one gives a grid of one value.
+    if (isHomogeneous(*scene.medium)) {
+      char n[32];
+      std::snprintf(n, sizeof n, "%.9g", scene.medium->index(scene.bounds.lo));
+      throw Error(o.input + ": /medium: the ambient medium \"" + scene.mediumNames[scene.ambient] +
+                  "\" is homogeneous (n = " + n + "): its grid would hold one value; grin convert "
+                  "voxelizes the ambient medium only, not the media inside objects");
+    }
+    if (scene.media.size() > 1) {
+      std::string others;
+      for (std::size_t i = 0; i < scene.media.size(); ++i)
+        if (int(i) != scene.ambient) others += (others.empty() ? "\"" : ", \"") + scene.mediumNames[i] + "\"";
+      std::fprintf(stderr, "warning: %s: only the ambient medium \"%s\" is voxelized, not the scene's other media (%s)\n",
+                   o.input.c_str(), scene.mediumNames[scene.ambient].c_str(), others.c_str());
+    }
     for (const auto& f : scene.inputFiles) outputs.addInput(f);
     outputs.check();
     VoxelizeOptions v;
@@ -164,7 +181,11 @@ int runConvert(const ConvertOptions& o) {
     std::snprintf(what, sizeof what, "a grid of up to %.3g voxels", voxels);
     checkMemory(o.input, {{"--voxel-size", voxels * 4.5, what}}, o.maxMemoryGB);
     const double n0 = scene.medium->index(v.region.lo);
-    if (!(o.minIndex < 1e30)) throw Error("--min-index: must be below 1e30 (a grid stores float indices), got " + std::to_string(o.minIndex));
+    if (!(o.minIndex < 1e30)) {
+      char got[32];
+      std::snprintf(got, sizeof got, "%g", o.minIndex);
+      throw Error(std::string("--min-index: must be below 1e30 (a grid stores float indices), got ") + got);
+    }
     v.background = o.background > 0 ? o.background : std::fmax(n0, o.minIndex);
     if (!(v.background < 1e30)) throw Error("--background: must be below 1e30 (a grid stores float indices)");
     if (!(v.background > 0)) throw Error(o.input + ": no valid index at the region's corner; give --background");

@@ -16,6 +16,7 @@
 #include "grin/error.h"
 #include "grin/integrators.h"
 #include "grin/media/dense.h"
+#include "grin/media/stored_gradient.h"
 #include "grin/media/vdb.h"
 #include "grin/media/voxelize.h"
 #include "grin/scene.h"
@@ -663,6 +664,38 @@ TEST_CASE("vdb: bad .vdb input is a clear error", "[vdb][errors]") {
              Catch::Contains("bad.json: /medium/grid:") && Catch::Contains("no grid named \"rho\""));
   CHECK_THAT(sceneError(R"({"type": "vdb", "file": "good.vdb", "interpolation": "cubic"})"),
              Catch::Contains("bad.json: /medium/interpolation: unknown interpolation"));
+}
+
+TEST_CASE("vdb: two grids of the read name, or a reference index that is not a number, are refused", "[vdb][errors]") {
+  openvdb::initialize();
+  TempDir dir;
+  // Two grids named "n" of different values: taking either one would be a guess.
+  auto a = openvdb::FloatGrid::create(1.0f);
+  a->setName("n");
+  a->tree().setValue(openvdb::Coord(0, 0, 0), 1.2f);
+  auto b = openvdb::FloatGrid::create(1.0f);
+  b->setName("n");
+  b->tree().setValue(openvdb::Coord(0, 0, 0), 1.7f);
+  writeVdbGrids({a, b}, dir.file("two.vdb"));
+  CHECK_THAT(errorOfRead(dir.file("two.vdb")),
+             Catch::Contains("two.vdb") && Catch::Contains("two grids named \"n\""));
+  // Another grid name beside them is still read.
+  auto c = a->deepCopy();
+  c->setName("m");
+  writeVdbGrids({a, c}, dir.file("distinct.vdb"));
+  CHECK_NOTHROW(readVdbGrid(dir.file("distinct.vdb"), "m"));
+  // grin_reference_index as a string: n = ref + value would read the string as 0.
+  auto s = a->deepCopy();
+  s->insertMeta(kReferenceIndexMeta, openvdb::StringMetadata("1.33"));
+  writeVdbGrid(s, dir.file("string_ref.vdb"));
+  CHECK_THAT(errorOfRead(dir.file("string_ref.vdb")),
+             Catch::Contains("string_ref.vdb") && Catch::Contains("grid \"n\"") &&
+                 Catch::Contains("grin_reference_index") && Catch::Contains("string"));
+  // The double the writer stores is read.
+  auto d = a->deepCopy();
+  setReferenceIndex(*d, 1.0);
+  writeVdbGrid(d, dir.file("double_ref.vdb"));
+  CHECK(referenceIndex(*readVdbGrid(dir.file("double_ref.vdb"), "n")) == 1.0);
 }
 
 TEST_CASE("vdb: a grid that is not axis-aligned is refused alike by every reader", "[vdb][errors]") {

@@ -27,8 +27,7 @@ namespace grin::vtk {
 
 openvdb::FloatGrid::Ptr vtiToIndexGrid(const std::string& path, const VtiToIndexOptions& o) {
   openvdb::initialize();
-  std::error_code ec;
-  if (!std::filesystem::is_regular_file(path, ec)) throw Error(path + ": cannot open: no such file");
+  requireRegularFile(path, "a .vti image");  // a FIFO would block the reader, /dev/zero feed it without end
   if (!std::isfinite(o.K)) throw Error(path + ": the Gladstone-Dale constant K must be finite");
   auto reader = vtkSmartPointer<vtkXMLImageDataReader>::New();
   if (!reader->CanReadFile(path.c_str())) throw Error(path + ": not a VTK XML image data (.vti) file");

@@ -242,7 +242,14 @@ CASES = {
                                                                   "radius": 1e300, "power": 1}]))},
                          "render {d}/s.json -o {d}/out", ["s.json", "/sources/0/radius"], ["out"]),
     "convert-min-index-1e300": ({}, "convert " + str(ROOT / "data/scenes/fiber_led.json") +
-                                " -o {d}/f.vdb --voxel-size 0.1 --min-index 1e300", ["--min-index"], ["f.vdb"]),
+                                " -o {d}/f.vdb --voxel-size 0.1 --min-index 1e300", ["--min-index", "got 1e+300"], ["f.vdb"]),
+    "convert-min-index-negative": ({}, "convert " + str(ROOT / "data/scenes/fiber_led.json") +
+                                   " -o {d}/f.vdb --voxel-size 0.1 --min-index -1",
+                                   ["--min-index", "must be a finite number >= 0, got -1"], ["f.vdb"]),
+    "convert-input-is-folder": ({"x.vti/y": ""}, "convert {d}/x.vti -o {d}/x.vdb -K 1", ["x.vti", "is a folder"], ["x.vdb"]),
+    # the ball scene: only its ambient medium (homogeneous, n = 1) would be voxelized
+    "convert-ambient-homogeneous": ({"s.json": json.dumps(BALL)}, "convert {d}/s.json -o {d}/b.vdb --voxel-size 1",
+                                    ["s.json", "/medium", "homogeneous", "media inside objects"], ["b.vdb"]),
     # options
     "step-nan": ({"s.json": json.dumps(BALL)}, "trace {d}/s.json -o {d}/o.vtp --step nan", ["--step", "nan"], ["o.vtp"]),
     "seed-2^63": ({"s.json": json.dumps(BALL)}, "trace {d}/s.json -o {d}/o.vtp --seed 9223372036854775808",

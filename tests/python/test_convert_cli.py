@@ -217,6 +217,52 @@ def test_bad_inputs_are_clear_errors_and_leave_no_output(tmp_path, grin_exe, den
     assert outputs(tmp_path, keep) == []
 
 
+def test_an_input_that_is_not_a_regular_file_is_named_as_such(tmp_path, grin_exe):
+    """A FIFO (a reader would block on it), a link to /dev/zero (it never ends) and a folder, of
+    each input kind, are refused before they are opened, and not called missing."""
+    import os
+    for ext, extra in ((".json", ["--voxel-size", 1]), (".vti", ["-K", K]), (".vdb", [])):
+        out = tmp_path / ("o.vti" if ext == ".vdb" else "o.vdb")
+        fifo, zero, folder = (tmp_path / (n + ext) for n in ("fifo", "zero", "folder"))
+        os.mkfifo(fifo)
+        zero.symlink_to("/dev/zero")
+        folder.mkdir()
+        for path, said in ((fifo, "is not a regular file"), (zero, "is not a regular file"), (folder, "is a folder")):
+            res = subprocess.run([str(grin_exe), "convert", str(path), "-o", str(out), *map(str, extra), "-q"],
+                                 capture_output=True, text=True, timeout=60)
+            assert res.returncode == 1, res.stderr
+            assert res.stderr.startswith("grin: error: " + str(path) + ": " + said), res.stderr
+            assert "no such file" not in res.stderr
+            assert not out.exists()
+        assert fifo.is_fifo() and zero.is_symlink() and folder.is_dir()  # left as they were
+        for p in (fifo, zero):
+            p.unlink()
+        folder.rmdir()
+
+
+def test_a_scene_whose_ambient_medium_is_homogeneous_is_refused_and_objects_media_are_named(tmp_path, grin_exe):
+    """convert voxelizes the ambient medium only: a homogeneous one would be a grid of one value,
+    and media inside objects are left out with a warning."""
+    scene = tmp_path / "s.json"
+    ball = {"bounds": {"min": [-1, -1, -1], "max": [1, 1, 1]},
+            "media": {"glass": {"type": "homogeneous", "n": 1.5}},
+            "medium": {"type": "homogeneous", "n": 1.33},
+            "objects": [{"name": "ball", "shape": {"type": "sphere", "radius": 0.5}, "inside": "glass"}],
+            "seeds": [{"type": "rays", "rays": [{"origin": [0, 0, -0.9], "direction": [0, 0, 1]}]}]}
+    scene.write_text(json.dumps(ball))
+    res = subprocess.run([str(grin_exe), "convert", str(scene), "-o", str(tmp_path / "o.vdb"), "--voxel-size", "0.5"],
+                         capture_output=True, text=True)
+    assert res.returncode == 1
+    assert str(scene) in res.stderr and "/medium" in res.stderr and "homogeneous (n = 1.33)" in res.stderr
+    assert not (tmp_path / "o.vdb").exists()
+    # A graded ambient medium is voxelized; the glass inside the ball is said to be left out.
+    scene.write_text(json.dumps(dict(ball, medium={"type": "parabolic", "n0": N0, "g": G})))
+    res = subprocess.run([str(grin_exe), "convert", str(scene), "-o", str(tmp_path / "o.vdb"), "--voxel-size", "0.5"],
+                         capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert "warning" in res.stderr and "only the ambient medium" in res.stderr and 'other media ("glass")' in res.stderr
+
+
 def test_images_and_values_a_grid_cannot_hold_are_refused(tmp_path, grin_exe, density_vti):
     vti, rho = density_vti
     keep = {vti.name}

@@ -206,6 +206,11 @@ void setReferenceIndex(openvdb::GridBase& grid, double reference) {
 }
 
 void checkIndexGrid(const openvdb::FloatGrid& grid, const std::string& label) {
+  // referenceIndex reads only a double: metadata of another type would be taken as 0.
+  const openvdb::Metadata::ConstPtr meta = grid[kReferenceIndexMeta];
+  if (meta && meta->typeName() != openvdb::DoubleMetadata::staticTypeName())
+    throw Error(label + ": metadata \"" + kReferenceIndexMeta + "\" is of type " + meta->typeName() +
+                "; the reference index must be a double");
   const double ref = referenceIndex(grid);
   if (!std::isfinite(ref) || ref < 0)
     throw Error(label + ": reference index (metadata \"" + kReferenceIndexMeta + "\") " +
@@ -1027,6 +1032,9 @@ openvdb::FloatGrid::Ptr readVdbGridFromBytes(const char* data, std::size_t size,
   std::string names;
   for (const auto& g : *grids) {
     if (!g) continue;
+    // Two grids of one name: which one a reader takes is OpenVDB's choice, not the user's.
+    if (g->getName() == gridName && base)
+      throw Error(path + ": two grids named \"" + gridName + "\"; rename one (grin reads one grid by name)");
     if (!base && g->getName() == gridName) base = g;
     names += (names.empty() ? "\"" : ", \"") + g->getName() + "\"";
   }
