@@ -32,6 +32,19 @@ inline const CLI::Validator kFinitePositive(
     },
     "NUMBER > 0");
 
+/// A number >= 0 and finite. CLI11's NonNegativeNumber lets NaN through (a NaN tolerance compares
+/// false and drops every voxel), and its range error prints the largest double in 309 digits.
+inline const CLI::Validator kFiniteNonNegative(
+    [](std::string& s) -> std::string {
+      char* end = nullptr;
+      const double v = s.empty() ? 0.0 : std::strtod(s.c_str(), &end);
+      if (s.empty() || end != s.c_str() + s.size() || std::isspace(static_cast<unsigned char>(s[0])) ||
+          !std::isfinite(v) || !(v >= 0))
+        return "must be a finite number >= 0, got " + s;
+      return {};
+    },
+    "NUMBER >= 0");
+
 /// A whole number from 1 to INT64_MAX (CLI11's messages print it as a float or clamp it).
 inline const CLI::Validator kPositiveWhole(
     [](std::string& s) -> std::string {

@@ -31,27 +31,15 @@ CLI::App* addConvert(CLI::App& app, ConvertOptions& o) {
   c->add_option("--voxel-size", o.voxelSize, "json -> vdb: voxel size (scene units)")->check(kFinitePositive);
   c->add_option("--region", o.region, "json -> vdb: x0 y0 z0 x1 y1 z1 (default: the scene's bounds)")->expected(6);
   c->add_option("--background", o.background, "index outside the grid (default: n at the region's first corner / the image's first point)")->check(kFinitePositive);
-  // NaN would compare false and drop every voxel; CLI11's NonNegativeNumber lets it through.
-  const CLI::Validator finiteNonNegative(
-      [](std::string& s) -> std::string {
-        try {
-          std::size_t used = 0;
-          const double v = std::stod(s, &used);
-          if (used == s.size() && std::isfinite(v) && v >= 0) return {};
-        } catch (const std::exception&) {
-        }
-        return "must be a finite number >= 0, got " + s;
-      },
-      "NUMBER >= 0");
-  c->add_option("--tolerance", o.tolerance, "|n - background| at most this is not stored")->check(finiteNonNegative);
+  c->add_option("--tolerance", o.tolerance, "|n - background| at most this is not stored")->check(kFiniteNonNegative);
   c->add_option("--relative-tolerance", o.relativeTolerance,
                 "nor |n - background| at most this times its largest value (the step pruning leaves "
-                "stays this small beside the field; default 1e-4)")->check(finiteNonNegative);
+                "stays this small beside the field; default 1e-4)")->check(kFiniteNonNegative);
   c->add_option("--edge", o.edge,
                 "vti -> vdb: what interpolation reads beyond the image's faces: linear (the last two "
                 "values continued), clamp (the edge value) or background (docs/vdb.md)")
       ->check(CLI::IsMember({"linear", "clamp", "background"}));
-  c->add_option("--min-index", o.minIndex, "json -> vdb: clamp n below (a fiber's cladding)")->check(finiteNonNegative);
+  c->add_option("--min-index", o.minIndex, "json -> vdb: clamp n below (a fiber's cladding)")->check(kFiniteNonNegative);
   c->add_option("-K,--gladstone-dale", o.K, "vti -> vdb: Gladstone-Dale constant K, n = 1 + K rho")->check(kFinitePositive);
   c->add_option("--array", o.array, "vti -> vdb: the density point array");
   c->add_option("--grid", o.grid, "grid name (written, or read from a .vdb)");
