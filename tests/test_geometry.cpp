@@ -237,6 +237,49 @@ TEST_CASE("a glass sphere: two refractions, no self-intersection, the ray leaves
   }
 }
 
+TEST_CASE("a ray tangent to a glass sphere passes by; one just inside its rim reflects as the law of "
+          "reflection says, continuously in its height", "[geometry][refraction]") {
+  const Box box{{-3, -3, -3}, {3, 3, 3}};
+  std::vector<SceneObject> objs = {shapeObject(sphere({0, 0, 0}, 1), 1, 0)};
+  auto geo = std::make_shared<Geometry>(objs, box, 0.1);
+  World w{{std::make_shared<HomogeneousMedium>(1.0), std::make_shared<HomogeneousMedium>(1.5)}, 0, geo};
+  TraceSettings cfg;
+  const auto tir = static_cast<int>(SurfaceEvent::TotalInternalReflection);
+  std::vector<double> heights = {1 - 1e-9, 1 - 1e-10, 1 - 1e-12, 1 - 1e-14, 1, 1 + 1e-12, 1 + 1e-9};
+  for (double x = 1, k = 0; k < 4; ++k) heights.push_back(x = std::nextafter(x, 0.0));
+  for (double x = 1, k = 0; k < 4; ++k) heights.push_back(x = std::nextafter(x, 2.0));
+  for (double x : heights) {
+    INFO("height 1 " << std::showpos << x - 1);
+    const RayPath p = Tracer(w, box, cfg).trace(Seed{{x, 0, -2}, {0, 0, 1}});
+    CHECK(p.reason == Termination::LeftBox);
+    CHECK(p.mediumMismatches == 0);  // met from air, the side the sphere's outside is declared
+    for (int e : p.event) CHECK(e != tir);  // from n 1 into 1.5 there is no total reflection
+    // Met at incidence cosine c = sqrt(1 - x^2), Fresnel reflectance is near 1: the reflected
+    // ray turns by 2 c, its direction's x component 2 x c. A line that touches the sphere, or
+    // whose chord is lost to rounding of x^2, does not cross it: no event, no turn.
+    const double c = x < 1 ? std::sqrt((1 - x) * (1 + x)) : 0.0;
+    if (p.surfaceEvents == 0) {
+      CHECK(c < 1e-7);
+      CHECK(p.dir.back().x == 0);
+    } else {
+      CHECK(p.surfaceEvents == 1);
+      // The crossing's c comes from the square root of a difference of terms of order 1, so
+      // it carries a few ulp of 1 over c.
+      const double eps = std::numeric_limits<double>::epsilon();
+      CHECK(std::fabs(p.dir.back().x - 2 * x * c) <= 1e-9 + 16 * eps / c);
+    }
+    if (x >= 1) CHECK(p.surfaceEvents == 0);
+    // The refracted branch taken instead: in at the critical angle, out symmetrically, from
+    // the side each face is declared to have.
+    auto refractAlways = [](const SurfaceInteraction& h) { return dielectricBranch(h, false); };
+    const RayPath q = Tracer(w, box, cfg).trace(Seed{{x, 0, -2}, {0, 0, 1}}, refractAlways);
+    CHECK(q.reason == Termination::LeftBox);
+    CHECK(q.mediumMismatches == 0);
+    CHECK((q.surfaceEvents == 0 || q.surfaceEvents == 2));
+    for (int e : q.event) CHECK(e != tir);
+  }
+}
+
 TEST_CASE("Luneburg lens bounded by a sphere mesh focuses where the analytic sphere does, to the mesh's sagitta", "[geometry][luneburg]") {
   const double R = 1.0;
   const Box box{{-1.5, -1.5, -1.5}, {1.5, 1.5, 1.5}};

@@ -6,7 +6,10 @@
 namespace grin {
 
 namespace {
-// The smaller root of a t^2 + b t + c = 0 in (tmin, tmax], then the larger.
+// The smaller root of a t^2 + b t + c = 0, then the larger. A double root (a line that touches
+// the quadric without crossing it, or whose crossing is lost to rounding) is none: the line
+// stays on one side, and a hit there would have no side to come from (its normal is
+// perpendicular to the ray).
 int quadraticRoots(double a, double b, double c, double roots[2]) {
   if (a == 0) {
     if (b == 0) return 0;
@@ -14,7 +17,7 @@ int quadraticRoots(double a, double b, double c, double roots[2]) {
     return 1;
   }
   const double disc = b * b - 4 * a * c;
-  if (disc < 0) return 0;
+  if (!(disc > 0)) return 0;
   const double s = std::sqrt(disc);
   const double q = -0.5 * (b + (b >= 0 ? s : -s));  // stable form
   double r0 = q / a, r1 = q != 0 ? c / q : -b / a - r0;
