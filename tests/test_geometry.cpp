@@ -125,6 +125,14 @@ TEST_CASE("analytic shapes: exact first intersections and levels", "[shapes]") {
   CHECK(t == Approx(7));
   CHECK(n.z == Approx(-1));
   CHECK_FALSE(c.intersect({-5, 1.01, 0}, {1, 0, 0}, 0, 100, t, n));
+  // A line that touches the surface does not cross it; one a hair inside enters against the
+  // normal.
+  CHECK_FALSE(s.intersect({3, 2, -10}, {0, 0, 1}, 0, 100, t, n));
+  CHECK_FALSE(c.intersect({-5, 1, 0}, {1, 0, 0}, 0, 100, t, n));
+  REQUIRE(s.intersect({3 - 1e-9, 2, -10}, {0, 0, 1}, 0, 100, t, n));
+  CHECK(n.z < 0);
+  REQUIRE(c.intersect({-5, 1 - 1e-9, 0}, {1, 0, 0}, 0, 100, t, n));
+  CHECK(n.x < 0);
   Shape b;
   b.type = ShapeType::Box;
   b.center = {0, 0, 0};
