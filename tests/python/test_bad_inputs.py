@@ -264,7 +264,7 @@ CASES = {
                       "convert {d}/x.vti -o {d}/x.vdb -K 1",
                       ["x.vti", "not a readable .vti file", "VTK: vtkXMLDataParser", "line 4"], ["x.vdb"]),
     "unknown-command": ({}, "foo", ["foo"], []),
-    # the second hostile trial (issue 29)
+    # Inputs that once crashed, hung, replaced a non-file or passed nonsense without an error.
     # A BOS pattern cut after 80 bytes: libpng's error inside VTK's reader crashed the process.
     "bos-pattern-truncated": ({"p.png": GOOD_PNG[:80],
                                "s.json": json.dumps(flow_scene(bos={"pattern": "p.png"}))},
@@ -473,7 +473,7 @@ def test_progress_into_a_pipe_is_a_few_whole_lines(tmp_path, grin_exe):
     assert lines[-1].strip() == "tracing 2000 / 2000 rays"
 
 
-# ---- the second hostile trial: inputs the table's harness cannot state --------------------------
+# ---- inputs the table's harness cannot state --------------------------
 
 def grin_run(grin_exe, *args, timeout=120):
     return subprocess.run([str(grin_exe), *map(os.fsdecode, args)], capture_output=True, text=True, timeout=timeout)
