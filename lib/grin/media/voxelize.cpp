@@ -79,32 +79,42 @@ openvdb::FloatGrid::Ptr voxelize(const std::function<bool(const Vec3&, double&)>
     return c.x() < lo.x() || c.y() < lo.y() || c.z() < lo.z() || c.x() > hi.x() || c.y() > hi.y() ||
            c.z() > hi.z();
   };
+  // The voxels of block b in the box, their index sampled (at least minIndex) and handed to
+  // visit(c, n); false, with the failure recorded for the caller to throw, where the medium has
+  // no index.
+  auto sampleBlock = [&](const openvdb::Coord& origin, auto&& visit) {
+    for (int i = 0; i < 8; ++i)
+      for (int j = 0; j < 8; ++j)
+        for (int k = 0; k < 8; ++k) {
+          const openvdb::Coord c = origin.offsetBy(i, j, k);
+          if (outside(c)) continue;
+          double n = NAN;
+          if (!sample(c, n)) {
+            std::lock_guard<std::mutex> lock(failMutex);
+            if (!failed) {
+              failure = failAt(c, h);
+              failed = true;
+            }
+            return false;
+          }
+          visit(c, std::fmax(n, o.minIndex));
+        }
+    return true;
+  };
+  auto blockOrigin = [&](std::int64_t b) {
+    const int bx = int(b % nbx), by = int((b / nbx) % nby), bz = int(b / (std::int64_t(nbx) * nby));
+    return b0 + openvdb::Coord(bx * 8, by * 8, bz * 8);
+  };
   // The field's largest deviation from the background first, for the relative tolerance.
   double tol = o.tolerance;
   if (o.tolerance > 0 && std::isfinite(o.relativeTolerance)) {
     double range = 0;
     tbb::parallel_for(tbb::blocked_range<std::int64_t>(0, nb), [&](const tbb::blocked_range<std::int64_t>& rg) {
       double local = 0;
-      for (std::int64_t b = rg.begin(); b != rg.end() && !failed; ++b) {
-        const int bx = int(b % nbx), by = int((b / nbx) % nby), bz = int(b / (std::int64_t(nbx) * nby));
-        const openvdb::Coord origin = b0 + openvdb::Coord(bx * 8, by * 8, bz * 8);
-        for (int i = 0; i < 8; ++i)
-          for (int j = 0; j < 8; ++j)
-            for (int k = 0; k < 8; ++k) {
-              const openvdb::Coord c = origin.offsetBy(i, j, k);
-              if (outside(c)) continue;
-              double n = NAN;
-              if (!sample(c, n)) {
-                std::lock_guard<std::mutex> lock(failMutex);
-                if (!failed) {
-                  failure = failAt(c, h);
-                  failed = true;
-                }
-                break;
-              }
-              local = std::fmax(local, std::fabs(std::fmax(n, o.minIndex) - o.background));
-            }
-      }
+      for (std::int64_t b = rg.begin(); b != rg.end() && !failed; ++b)
+        sampleBlock(blockOrigin(b), [&](const openvdb::Coord&, double n) {
+          local = std::fmax(local, std::fabs(n - o.background));
+        });
       std::lock_guard<std::mutex> lock(failMutex);
       range = std::fmax(range, local);
     });
@@ -114,28 +124,13 @@ openvdb::FloatGrid::Ptr voxelize(const std::function<bool(const Vec3&, double&)>
   }
   tbb::parallel_for(tbb::blocked_range<std::int64_t>(0, nb), [&](const tbb::blocked_range<std::int64_t>& range) {
     for (std::int64_t b = range.begin(); b != range.end() && !failed; ++b) {
-      const int bx = int(b % nbx), by = int((b / nbx) % nby), bz = int(b / (std::int64_t(nbx) * nby));
-      const openvdb::Coord origin = b0 + openvdb::Coord(bx * 8, by * 8, bz * 8);
+      const openvdb::Coord origin = blockOrigin(b);
       Leaf* leaf = nullptr;
-      for (int i = 0; i < 8; ++i)
-        for (int j = 0; j < 8; ++j)
-          for (int k = 0; k < 8; ++k) {
-            const openvdb::Coord c = origin.offsetBy(i, j, k);
-            if (outside(c)) continue;
-            double n = NAN;
-            if (!sample(c, n)) {
-              std::lock_guard<std::mutex> lock(failMutex);
-              if (!failed) {
-                failure = failAt(c, h);
-                failed = true;
-              }
-              break;
-            }
-            n = std::fmax(n, o.minIndex);
-            if (std::fabs(n - o.background) <= tol) continue;
-            if (!leaf) leaf = new Leaf(origin, bg, false);
-            leaf->setValueOn(c, float(n - ref));
-          }
+      sampleBlock(origin, [&](const openvdb::Coord& c, double n) {
+        if (std::fabs(n - o.background) <= tol) return;
+        if (!leaf) leaf = new Leaf(origin, bg, false);
+        leaf->setValueOn(c, float(n - ref));
+      });
       leaves[static_cast<std::size_t>(b)] = leaf;
     }
   });
