@@ -181,14 +181,6 @@ struct VdbMedium::BlockRef {
   const float* data = nullptr;                   ///< brick, or null: a constant block
   const std::uint8_t* flags = nullptr;
   float value = 0;                               ///< the constant block's index
-  /// The tricubic cell evaluated last on this thread (medium cellId, cell cx, cy, cz): its
-  /// polynomial, kept for the evaluations that fall in the same cell (the stages of a step and
-  /// the steps after it; a function of the cell alone, so a hit gives the bits a miss would).
-  std::uint64_t cellId = 0;
-  int cx = INT_MIN, cy = INT_MIN, cz = INT_MIN;
-  float v0 = 0;  ///< the cell's own voxel value; K holds differences from it
-  /// K[a][b]: coefficient of tx^a ty^b, its 4 lanes the stencil's 4 voxels along z.
-  F4 K[4][4];
 };
 
 namespace {
@@ -588,129 +580,80 @@ std::size_t VdbMedium::brickBytes() const {
 
 namespace {
 
-/// The power form of Catmull-Rom along one axis from the stencil's 4 values x0..x3 (each a
-/// 4-vector): c0 + c1 t + c2 t^2 + c3 t^3 on the cell [x1, x2], written in the differences
-/// d_k = x_k - x_(k-1), so that 4 equal values give c1 = c2 = c3 = 0 exactly.
-__attribute__((always_inline)) inline void catmullRomPower(F4 x0, F4 x1, F4 x2, F4 x3, F4& c0, F4& c1,
-                                                           F4& c2, F4& c3) {
-  const F4 d1 = x1 - x0, d2 = x2 - x1, d3 = x3 - x2;
-  c0 = x1;
-  c1 = 0.5f * (d1 + d2);
-  c2 = (1.5f * d2 - d1) - 0.5f * d3;
-  c3 = (0.5f * d1 - d2) + 0.5f * d3;
+/// Catmull-Rom along one axis in difference form: with the stencil's values x0..x3 and their
+/// differences d = (x1 - x0, x2 - x1, x3 - x2), the interpolant at fraction t of the cell
+/// [x1, x2] is x1 + u . d and its derivative e . d (u and e in lanes 0-2, lane 3 zero; the
+/// weights of x0..x3 summing to 1 and their derivatives to 0 is what makes this exact). So a
+/// field that does not vary along the axis gets exactly x1 and exactly zero slope, and at t = 0
+/// (u = 0 exactly) the kernel gives the voxel value. w: the plain weights of x0..x3, for rows
+/// that are not differenced. Horner's rule on constant lane vectors.
+struct AxisWeights {
+  F4 w, u, e;
+};
+__attribute__((always_inline)) inline AxisWeights axisWeights(double t) {
+  const float f = float(t);
+  const F4 F = {f, f, f, f};
+  const F4 w3 = {-0.5f, 1.5f, -1.5f, 0.5f}, w2 = {1.0f, -2.5f, 2.0f, -0.5f}, w1 = {-0.5f, 0.0f, 0.5f, 0.0f},
+           w0 = {0.0f, 1.0f, 0.0f, 0.0f};
+  const F4 u3 = {0.5f, -1.0f, 0.5f, 0.0f}, u2 = {-1.0f, 1.5f, -0.5f, 0.0f}, u1 = {0.5f, 0.5f, 0.0f, 0.0f};
+  const F4 e2 = {1.5f, -3.0f, 1.5f, 0.0f}, e1 = {-2.0f, 3.0f, -1.0f, 0.0f}, e0 = {0.5f, 0.5f, 0.0f, 0.0f};
+  return {((w3 * F + w2) * F + w1) * F + w0, ((u3 * F + u2) * F + u1) * F, (e2 * F + e1) * F + e0};
 }
 
-/// The polynomial of the tricubic cell whose stencil starts at `b` (brick layout): the values
-/// less the cell's own voxel v0 (exact in float), in power form along x and y (the z lanes keep
-/// the stencil's values: z is contracted with Catmull-Rom weights when evaluating).
-void tricubicCell(const float* b, VdbMedium::BlockRef& ref) {
+template <int L>
+__attribute__((always_inline)) inline F4 splat(F4 v) {
+  typedef int I4 __attribute__((vector_size(16)));
+  const I4 m = {L, L, L, L};
+  return __builtin_shuffle(v, m);
+}
+
+/// The lane sums of four vectors, (sum a, sum b, sum c, sum d), each as (a0 + a2) + (a1 + a3).
+__attribute__((always_inline)) inline F4 sums4(F4 a, F4 b, F4 c, F4 d) {
+  typedef int I4 __attribute__((vector_size(16)));
+  const F4 ab = __builtin_shuffle(a, b, I4{0, 4, 1, 5}) + __builtin_shuffle(a, b, I4{2, 6, 3, 7});
+  const F4 cd = __builtin_shuffle(c, d, I4{0, 4, 1, 5}) + __builtin_shuffle(c, d, I4{2, 6, 3, 7});
+  return __builtin_shuffle(ab, cd, I4{0, 1, 4, 5}) + __builtin_shuffle(ab, cd, I4{2, 3, 6, 7});
+}
+
+/// n and grad n of the tricubic kernel at fraction (tx, ty, tz) of the cell whose 4x4x4 stencil
+/// starts at `b` (brick layout: 16 rows of 4 values along z, kB apart in y, kB^2 in x): one
+/// direct contraction of the 64 values in four-lane float vectors along z, in difference form
+/// on every axis (AxisWeights), relative to the cell's own voxel v0 (exact differences of
+/// nearby floats). Each x slice is contracted in y (its value row A and d/dy row AY, sharing the
+/// row differences); x then gives the value, d/dx and d/dy rows (N, GX, GY), and z finishes
+/// them, d/dz from N's lane differences. The weights are shared by n and the three
+/// derivatives, and nothing is kept between evaluations, so the result is a function of the
+/// point alone. The float arithmetic errs by ~1e-7 of the stencil's variation (about 1e-10 in
+/// n), far below the float storage's own ~1e-7 of n.
+__attribute__((always_inline)) inline bool tricubicDirect(const float* b, double tx, double ty, double tz,
+                                                         double reference, double invH, IndexSample& out) {
+  typedef int I4 __attribute__((vector_size(16)));
   constexpr int kB = VdbMedium::kB;
+  const AxisWeights x = axisWeights(tx), y = axisWeights(ty), z = axisWeights(tz);
   const float v0 = b[(kB + 1) * kB + 1];
   const F4 V0 = {v0, v0, v0, v0};
-  F4 Y[4][4];  // [x offset][power of ty]
+  const F4 uy0 = splat<0>(y.u), uy1 = splat<1>(y.u), uy2 = splat<2>(y.u);
+  const F4 ey0 = splat<0>(y.e), ey1 = splat<1>(y.e), ey2 = splat<2>(y.e);
+  F4 A[4], AY[4];
   for (int i = 0; i < 4; ++i) {
     const float* row = b + i * kB * kB;
-    catmullRomPower(load4(row) - V0, load4(row + kB) - V0, load4(row + 2 * kB) - V0,
-                    load4(row + 3 * kB) - V0, Y[i][0], Y[i][1], Y[i][2], Y[i][3]);
+    const F4 r0 = load4(row), r1 = load4(row + kB), r2 = load4(row + 2 * kB), r3 = load4(row + 3 * kB);
+    const F4 d1 = r1 - r0, d2 = r2 - r1, d3 = r3 - r2;
+    A[i] = (r1 - V0) + ((uy0 * d1 + uy1 * d2) + uy2 * d3);
+    AY[i] = (ey0 * d1 + ey1 * d2) + ey2 * d3;
   }
-  for (int j = 0; j < 4; ++j)
-    catmullRomPower(Y[0][j], Y[1][j], Y[2][j], Y[3][j], ref.K[0][j], ref.K[1][j], ref.K[2][j], ref.K[3][j]);
-  ref.v0 = v0;
-}
-
-/// The z weights of one point: Catmull-Rom's at tz, and those of d/dz in difference form.
-struct ZWeights {
-  F4 w;
-  float e[3];
-};
-__attribute__((always_inline)) inline ZWeights zWeights(double tz) {
-  float wz[4], dz[4];
-  catmullRomF(float(tz), wz, dz);
-  ZWeights z;
-  z.w = F4{wz[0], wz[1], wz[2], wz[3]};
-  z.e[0] = -dz[0];
-  z.e[1] = dz[2] + dz[3];
-  z.e[2] = dz[3];
-  return z;
-}
-
-/// The cell's polynomial contracted in ty, then tx, for one point (V = F4: x, y splat over the
-/// lanes) or two side by side (V = F4x2), with the derivatives alongside. Each cubic is taken as
-/// (c0 + c1 t) + t^2 (c2 + c3 t) (Estrin's form: the evaluation is latency-bound, and this is two
-/// multiply-add deep where Horner's rule is three). Lane by lane the same operations in the same
-/// order for either width, so that two points at once give the bits of each alone.
-template <class V>
-struct CellRows {
-  V N, GX, GY;  ///< along the stencil's z lanes: the value, d/dtx and d/dty
-};
-/// Two points' four lanes side by side, as two four-lane vectors (eight-lane vectors, not
-/// native to SSE2, measured slower: the compiler builds them through memory).
-struct F4x2 {
-  F4 lo, hi;
-};
-__attribute__((always_inline)) inline F4x2 operator+(F4x2 a, F4x2 b) { return {a.lo + b.lo, a.hi + b.hi}; }
-__attribute__((always_inline)) inline F4x2 operator*(F4x2 a, F4x2 b) { return {a.lo * b.lo, a.hi * b.hi}; }
-__attribute__((always_inline)) inline F4x2 operator*(float s, F4x2 a) { return {s * a.lo, s * a.hi}; }
-__attribute__((always_inline)) inline F4 low4(F4x2 v) { return v.lo; }
-__attribute__((always_inline)) inline F4 high4(F4x2 v) { return v.hi; }
-
-template <class V>
-__attribute__((always_inline)) inline V cellCoefficient(const F4& k);
-template <>
-__attribute__((always_inline)) inline F4x2 cellCoefficient<F4x2>(const F4& k) { return {k, k}; }
-template <>
-__attribute__((always_inline)) inline F4 cellCoefficient<F4>(const F4& k) { return k; }
-template <class V>
-__attribute__((always_inline)) inline CellRows<V> cellRows(const VdbMedium::BlockRef& c, V x, V y) {
-  const V x2 = x * x, y2 = y * y;
-  V P[4], PY[4];
-  for (int a = 0; a < 4; ++a) {
-    const V k0 = cellCoefficient<V>(c.K[a][0]), k1 = cellCoefficient<V>(c.K[a][1]);
-    const V k2 = cellCoefficient<V>(c.K[a][2]), k3 = cellCoefficient<V>(c.K[a][3]);
-    P[a] = (k0 + k1 * y) + y2 * (k2 + k3 * y);
-    PY[a] = (k1 + (2.0f * k2) * y) + y2 * (3.0f * k3);
-  }
-  return {(P[0] + P[1] * x) + x2 * (P[2] + P[3] * x), (P[1] + (2.0f * P[2]) * x) + x2 * (3.0f * P[3]),
-          (PY[0] + PY[1] * x) + x2 * (PY[2] + PY[3] * x)};
-}
-
-/// n and grad n of one point from its rows: the z lanes contracted with the Catmull-Rom weights
-/// of tz and, for d/dz, their derivatives in difference form (a field that does not vary along
-/// an axis gets exactly zero gradient there).
-__attribute__((always_inline)) inline bool cellSample(F4 N, F4 GX, F4 GY, const ZWeights& z, float v0,
-                                                     double reference, double invH, IndexSample& out) {
-  const double n = reference + (double(v0) + double(sum4(N * z.w)));
-  const float gz = z.e[0] * (N[1] - N[0]) + z.e[1] * (N[2] - N[1]) + z.e[2] * (N[3] - N[2]);
+  const F4 D1 = A[1] - A[0], D2 = A[2] - A[1], D3 = A[3] - A[2];
+  const F4 N = A[1] + ((splat<0>(x.u) * D1 + splat<1>(x.u) * D2) + splat<2>(x.u) * D3);
+  const F4 GX = (splat<0>(x.e) * D1 + splat<1>(x.e) * D2) + splat<2>(x.e) * D3;
+  const F4 GY = (splat<0>(x.w) * AY[0] + splat<1>(x.w) * AY[1]) + (splat<2>(x.w) * AY[2] + splat<3>(x.w) * AY[3]);
+  // N's lane differences (N1 - N0, N2 - N1, N3 - N2, 0): the z rows of value and d/dz.
+  const F4 zero = {0.0f, 0.0f, 0.0f, 0.0f};
+  const F4 dN = __builtin_shuffle(N, zero, I4{1, 2, 3, 4}) - __builtin_shuffle(N, zero, I4{0, 1, 2, 4});
+  const F4 S = sums4(dN * z.u, dN * z.e, GX * z.w, GY * z.w);
+  const double n = reference + (double(v0) + (double(N[1]) + double(S[0])));
   out.n = n;
-  out.setGradient(Vec3(sum4(GX * z.w), sum4(GY * z.w), gz) * invH);
+  out.setGradient(Vec3(S[2], S[3], S[1]) * invH);
   return n > 0;
-}
-
-/// n and grad n from the cell's polynomial at fraction (tx, ty, tz), in float vectors (SSE).
-/// The float arithmetic errs by ~1e-7 of the stencil's variation (about 1e-10 in n), far below
-/// the float storage's own ~1e-7 of n.
-__attribute__((always_inline)) inline bool tricubicEval(const VdbMedium::BlockRef& c, double tx, double ty,
-                                                       double tz, double reference, double invH,
-                                                       IndexSample& out) {
-  const float x = float(tx), y = float(ty);
-  const ZWeights z = zWeights(tz);
-  const CellRows<F4> R = cellRows<F4>(c, F4{x, x, x, x}, F4{y, y, y, y});
-  return cellSample(R.N, R.GX, R.GY, z, c.v0, reference, invH, out);
-}
-
-/// tricubicEval at two points of the same cell at once, their arithmetic interleaved (two
-/// independent chains, where one point after the other is one long chain): each point's bits
-/// are those tricubicEval gives it. Returns bit 0: the first point's n > 0, bit 1: the second's.
-__attribute__((always_inline)) inline int tricubicEvalPair(const VdbMedium::BlockRef& c, const double (&ta)[3],
-                                                          const double (&tb)[3], double reference, double invH,
-                                                          IndexSample& a, IndexSample& b) {
-  const float xa = float(ta[0]), ya = float(ta[1]), xb = float(tb[0]), yb = float(tb[1]);
-  const ZWeights za = zWeights(ta[2]), zb = zWeights(tb[2]);
-  const CellRows<F4x2> R = cellRows<F4x2>(c, F4x2{F4{xa, xa, xa, xa}, F4{xb, xb, xb, xb}},
-                                          F4x2{F4{ya, ya, ya, ya}, F4{yb, yb, yb, yb}});
-  const bool okA = cellSample(low4(R.N), low4(R.GX), low4(R.GY), za, c.v0, reference, invH, a);
-  const bool okB = cellSample(high4(R.N), high4(R.GX), high4(R.GY), zb, c.v0, reference, invH, b);
-  return int(okA) | int(okB) << 1;
 }
 
 }  // namespace
@@ -748,11 +691,6 @@ __attribute__((always_inline)) inline void VdbMedium::holdBlock(int cx, int cy, 
 }
 
 template <class Ref>
-__attribute__((always_inline)) inline bool VdbMedium::keepsCell(int cx, int cy, int cz, const Ref& ref) const {
-  return ref.cx == cx && ref.cy == cy && ref.cz == cz && ref.cellId == mId;
-}
-
-template <class Ref>
 __attribute__((always_inline)) inline void VdbMedium::trilinearValues(int cx, int cy, int cz, const Ref& ref,
                                                                       double (&v)[2][2][2]) const {
   const float* b = ref.data + ((cx - ref.kx + 1) * kB + (cy - ref.ky + 1)) * kB + (cz - ref.kz + 1);
@@ -762,16 +700,6 @@ __attribute__((always_inline)) inline void VdbMedium::trilinearValues(int cx, in
       v[i][j][0] = row[0];
       v[i][j][1] = row[1];
     }
-}
-
-template <class Ref>
-__attribute__((always_inline)) inline void VdbMedium::keepCell(int cx, int cy, int cz, Ref& ref) const {
-  const int lx = cx - ref.kx, ly = cy - ref.ky, lz = cz - ref.kz;
-  tricubicCell(ref.data + (lx * kB + ly) * kB + lz, ref);
-  ref.cellId = mId;
-  ref.cx = cx;
-  ref.cy = cy;
-  ref.cz = cz;
 }
 
 template <class Ref>
@@ -787,8 +715,6 @@ __attribute__((always_inline)) inline bool VdbMedium::evalIn(const Vec3& r, Inde
   const double fx = floorNear(p.x), fy = floorNear(p.y), fz = floorNear(p.z);
   const int cx = int(fx), cy = int(fy), cz = int(fz);
   const double tx = p.x - fx, ty = p.y - fy, tz = p.z - fz;
-  if (mInterp == VdbInterpolation::Tricubic && keepsCell(cx, cy, cz, ref))
-    return tricubicEval(ref, tx, ty, tz, mRef, mInvH, out);
   holdBlock(cx, cy, cz, ref);
   if (!ref.data) {
     out.n = mRef + ref.value;
@@ -800,42 +726,9 @@ __attribute__((always_inline)) inline bool VdbMedium::evalIn(const Vec3& r, Inde
     trilinearValues(cx, cy, cz, ref, v);
     return trilinearKernel(v, tx, ty, tz, mInvH, out, mRef);
   }
-  // Tricubic: the stencil starts one voxel below the cell; its polynomial is made once for the
-  // cell and kept (keepCell), then evaluated (tricubicEval).
-  keepCell(cx, cy, cz, ref);
-  return tricubicEval(ref, tx, ty, tz, mRef, mInvH, out);
-}
-
-template <class Ref>
-__attribute__((always_inline)) inline int VdbMedium::evalPair(const Vec3& ra, IndexSample& a, const Vec3& rb,
-                                                              IndexSample& b, Ref& ref) const {
-  const Vec3 pa = toIndex(ra), pb = toIndex(rb);
-  if (std::fabs(pa.x) < kFar && std::fabs(pa.y) < kFar && std::fabs(pa.z) < kFar && std::fabs(pb.x) < kFar &&
-      std::fabs(pb.y) < kFar && std::fabs(pb.z) < kFar) {
-    const double fa[3] = {floorNear(pa.x), floorNear(pa.y), floorNear(pa.z)};
-    const double fb[3] = {floorNear(pb.x), floorNear(pb.y), floorNear(pb.z)};
-    const int cx = int(fa[0]), cy = int(fa[1]), cz = int(fa[2]);
-    if (cx == int(fb[0]) && cy == int(fb[1]) && cz == int(fb[2])) {  // one cell
-      const double ta[3] = {pa.x - fa[0], pa.y - fa[1], pa.z - fa[2]};
-      const double tb[3] = {pb.x - fb[0], pb.y - fb[1], pb.z - fb[2]};
-      const bool tricubic = mInterp == VdbInterpolation::Tricubic;
-      if (tricubic && keepsCell(cx, cy, cz, ref)) return tricubicEvalPair(ref, ta, tb, mRef, mInvH, a, b);
-      holdBlock(cx, cy, cz, ref);
-      if (ref.data) {  // (a constant block: below, as evalIn takes it)
-        if (tricubic) {
-          keepCell(cx, cy, cz, ref);
-          return tricubicEvalPair(ref, ta, tb, mRef, mInvH, a, b);
-        }
-        double v[2][2][2];
-        trilinearValues(cx, cy, cz, ref, v);
-        const bool okA = trilinearKernel(v, ta[0], ta[1], ta[2], mInvH, a, mRef);
-        return int(okA) | int(trilinearKernel(v, tb[0], tb[1], tb[2], mInvH, b, mRef)) << 1;
-      }
-    }
-  }
-  // Apart, far or in a constant block: one after the other, each as evalIn takes it.
-  const bool okA = evalIn(ra, a, ref);
-  return int(okA) | int(evalIn(rb, b, ref)) << 1;
+  // Tricubic: the stencil starts one voxel below the cell.
+  return tricubicDirect(ref.data + ((cx - ref.kx) * kB + (cy - ref.ky)) * kB + (cz - ref.kz), tx, ty, tz, mRef,
+                        mInvH, out);
 }
 
 /// The evaluator the integrators call: one point, or two that do not depend on each other.
@@ -844,7 +737,8 @@ struct VdbMedium::PointEval {
   BlockRef* ref;
   GRIN_INLINE bool operator()(const Vec3& r, IndexSample& S) const { return m->evalIn(r, S, *ref); }
   GRIN_INLINE int pair(const Vec3& ra, IndexSample& a, const Vec3& rb, IndexSample& b) const {
-    return m->evalPair(ra, a, rb, b, *ref);
+    const bool okA = m->evalIn(ra, a, *ref);
+    return int(okA) | int(m->evalIn(rb, b, *ref)) << 1;
   }
 };
 

@@ -41,12 +41,12 @@
 /// stencil a set of contiguous rows read straight from memory: no accessor, no leaf-boundary
 /// case. The kernel works on differences from the stencil's own voxel in float SIMD (exact
 /// differences of nearby floats, so no accuracy is lost against the float storage). Blocks
-/// without a brick are constant: their one value is cached instead. Tricubic: the cell's
-/// polynomial (power form in x and y, 16 four-lane vectors along z) is made the first time a
-/// thread evaluates in the cell and kept until it evaluates in another, so the stages of a step
-/// and the next steps in the same cell (a few per voxel at usual steps) pay only for Horner's
-/// rule; the polynomial is a function of the cell alone, so results do not depend on what was
-/// evaluated before.
+/// without a brick are constant: their one value is cached instead. Tricubic: every evaluation
+/// contracts the cell's 64 values directly (16 rows of 4 along z, y then x then z, the x and y
+/// weights shared by n and the three derivatives), with nothing kept between evaluations: a
+/// fixed step of the usual size (a fiftieth of a pitch is ten voxels and more) lands in a new
+/// cell at almost every stage, so a per-cell polynomial would be made for one use. Results are
+/// a function of the point alone.
 #pragma once
 
 #include <openvdb/openvdb.h>
@@ -138,16 +138,7 @@ class VdbMedium final : public Medium {
   template <class Ref> bool evalIn(const Vec3& r, IndexSample& out, Ref& ref) const;
   /// Makes the block of cell (cx, cy, cz) the one `ref` holds (one compare when it already is).
   template <class Ref> void holdBlock(int cx, int cy, int cz, Ref& ref) const;
-  /// Whether `ref` keeps the tricubic polynomial of cell (cx, cy, cz) of this medium.
-  template <class Ref> bool keepsCell(int cx, int cy, int cz, const Ref& ref) const;
-  /// evalIn at two points (bit 0: the first's result, bit 1: the second's); two in one varying
-  /// cell are evaluated side by side (one polynomial or one set of voxel values), each with the
-  /// bits evalIn gives it.
-  template <class Ref>
-  int evalPair(const Vec3& ra, IndexSample& a, const Vec3& rb, IndexSample& b, Ref& ref) const;
   struct PointEval;  // the integrators' evaluator (vdb.cpp)
-  /// Makes the tricubic polynomial of cell (cx, cy, cz), in the brick `ref` holds, the kept one.
-  template <class Ref> void keepCell(int cx, int cy, int cz, Ref& ref) const;
   /// The trilinear kernel's 2x2x2 voxel values of cell (cx, cy, cz), from the brick `ref` holds.
   template <class Ref> void trilinearValues(int cx, int cy, int cz, const Ref& ref, double (&v)[2][2][2]) const;
   double slowLevel(const openvdb::Coord& c, const Vec3& f) const;
