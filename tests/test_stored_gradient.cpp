@@ -116,6 +116,44 @@ TEST_CASE("the stored gradient is read with n's interpolation and reproduces wha
                     Catch::Contains("must be the index grid's"));
 }
 
+TEST_CASE("the stored gradient's bricks read what the grid holds: across blocks, in tiles, beyond its box",
+          "[vdb][gradient]") {
+  // A user's gradient grid: a linear field (g = (0.02 + 0.01 x, -0.03, 0.005 z)) written on
+  // voxels -20 .. 19 (blocks -3 .. 2), a tile of constant gradient beside them, and a non-zero
+  // background. Interpolation reproduces linear fields, so every point reads the field where
+  // its stencil lies in the voxels, the tile's value inside the tile, and the background beyond
+  // everything, whichever brick (or none) holds it.
+  const double h = 0.1;
+  auto n = polynomialGrid(h, 0.01, 0.0, 0.0);
+  auto grad = openvdb::Vec3SGrid::create(openvdb::Vec3s(0.25f, -0.5f, 0.125f));
+  grad->setTransform(n->transform().copy());
+  auto field = [h](int i, int, int k) { return openvdb::Vec3s(float(0.02 + 0.01 * h * i), -0.03f, float(0.005 * h * k)); };
+  {
+    auto acc = grad->getAccessor();
+    for (int i = -20; i < 20; ++i)
+      for (int j = -20; j < 20; ++j)
+        for (int k = -20; k < 20; ++k) acc.setValue(openvdb::Coord(i, j, k), field(i, j, k));
+    grad->tree().fill(openvdb::CoordBBox(openvdb::Coord(64, 0, 0), openvdb::Coord(127, 63, 63)),
+                      openvdb::Vec3s(0.5f, 0.5f, 0.5f), true);
+  }
+  for (auto interp : {VdbInterpolation::Trilinear, VdbInterpolation::Tricubic}) {
+    StoredGradientMedium m(std::make_shared<VdbMedium>(n, interp), grad);
+    INFO(interpolationName(interp));
+    double worst = 0;
+    // Inside the voxels (stencil reach <= 2), across block faces (multiples of 8 voxels).
+    for (double x = -1.55; x < 1.55; x += 0.0731)
+      for (const double y : {-1.2, -0.81, 0.0, 0.79, 1.6})
+        for (const double z : {-1.61, -0.8, 0.05, 0.8, 1.55}) {
+          const Vec3 g = m.gradient(Vec3(x, y, z));
+          worst = std::fmax(worst, norm(g - Vec3(0.02 + 0.01 * x, -0.03, 0.005 * z)));
+        }
+    CHECK(worst < 1e-7);
+    CHECK(norm(m.gradient(Vec3(9.6, 3.2, 3.2)) - Vec3(0.5, 0.5, 0.5)) < 1e-7);  // inside the tile
+    CHECK(norm(m.gradient(Vec3(40, -30, 20)) - Vec3(0.25, -0.5, 0.125)) == 0.0);  // far beyond
+    CHECK(norm(m.gradient(Vec3(-4.5, 0, 0)) - Vec3(0.25, -0.5, 0.125)) == 0.0);   // near, outside
+  }
+}
+
 TEST_CASE("rays through a stored-gradient fiber grid: the exact ray, and the file route",
           "[vdb][gradient]") {
   const double n0 = 1.5, gfib = std::sqrt((1 - 1.45 * 1.45 / (n0 * n0)) / 0.25);

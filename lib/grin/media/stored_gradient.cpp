@@ -7,6 +7,7 @@
 #include <cmath>
 #include <filesystem>
 #include <climits>
+#include <cstring>
 #include <optional>
 
 #include "grin/error.h"
@@ -137,6 +138,35 @@ inline void catmullRom(double f, double w[4]) {
   w[3] = 0.5 * (f3 - f2);
 }
 
+constexpr int kB = 11, kBrick = kB * kB * kB;
+constexpr std::uint64_t kMaxBlocks = std::uint64_t(1) << 24;  // 128 MB of pointers at most
+
+/// The block a thread read last: one compare finds its brick again.
+struct GradientBlock {
+  std::uint64_t id = 0;
+  int bx = INT_MIN, by = INT_MIN, bz = INT_MIN;
+  const float* data = nullptr;  ///< 3 x 11^3 values (x, y, z components), or null: background
+};
+thread_local GradientBlock tBlock;
+
+typedef float F4 __attribute__((vector_size(16)));
+inline F4 load4(const float* p) {
+  F4 v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+inline F4 splat(float v) { return F4{v, v, v, v}; }
+inline float sum4(F4 v) { return (v[0] + v[2]) + (v[1] + v[3]); }
+
+/// Catmull-Rom weights in float at fraction f for offsets -1, 0, 1, 2.
+inline void catmullRomF(float f, float w[4]) {
+  const float f2 = f * f, f3 = f2 * f;
+  w[0] = 0.5f * (-f3 + 2 * f2 - f);
+  w[1] = 0.5f * (3 * f3 - 5 * f2 + 2);
+  w[2] = 0.5f * (-3 * f3 + 4 * f2 + f);
+  w[3] = 0.5f * (f3 - f2);
+}
+
 }  // namespace
 
 StoredGradientMedium::StoredGradientMedium(std::shared_ptr<const VdbMedium> n, openvdb::Vec3SGrid::ConstPtr grad,
@@ -150,15 +180,114 @@ StoredGradientMedium::StoredGradientMedium(std::shared_ptr<const VdbMedium> n, o
   const openvdb::Vec3d o = a.indexToWorld(openvdb::Vec3d(0, 0, 0));
   mOrigin = Vec3(o[0], o[1], o[2]);
   mInvH = 1.0 / a.voxelSize()[0];
+  mBackground = mGrad->background();
+  // The blocks that may hold anything but the background: those of the tree's leaves and tiles
+  // (active or not), and one block around them for the stencil's apron.
+  openvdb::CoordBBox box;
+  mGrad->tree().evalLeafBoundingBox(box);
+  for (auto it = mGrad->tree().cbeginValueAll(); it; ++it) {
+    if (!it.isTileValue() || *it == mBackground) continue;
+    openvdb::CoordBBox b;
+    it.getBoundingBox(b);
+    box.expand(b);
+  }
+  if (box.empty()) return;
+  std::uint64_t blocks = 1;
+  for (int d = 0; d < 3; ++d) {
+    mLo[d] = (box.min()[d] >> 3) - 1;
+    mDim[d] = (box.max()[d] >> 3) + 1 - mLo[d] + 1;
+    blocks *= std::uint64_t(mDim[d]);
+  }
+  if (blocks > kMaxBlocks) {
+    mDim[0] = mDim[1] = mDim[2] = 0;
+    return;
+  }
+  mBricks.reset(new std::atomic<const float*>[blocks]);
+  for (std::uint64_t i = 0; i < blocks; ++i) mBricks[i].store(nullptr, std::memory_order_relaxed);
 }
 
-StoredGradientMedium::~StoredGradientMedium() = default;
+const float* StoredGradientMedium::brick(int bx, int by, int bz) const {
+  const unsigned x = unsigned(bx - mLo[0]), y = unsigned(by - mLo[1]), z = unsigned(bz - mLo[2]);
+  if (x >= unsigned(mDim[0]) || y >= unsigned(mDim[1]) || z >= unsigned(mDim[2])) return nullptr;
+  std::atomic<const float*>& slot = mBricks[(std::size_t(x) * mDim[1] + y) * mDim[2] + z];
+  if (const float* done = slot.load(std::memory_order_acquire)) return done;
+  std::unique_ptr<float[]> made(new float[3 * kBrick]);
+  const auto acc = mGrad->getConstAccessor();
+  const int ox = 8 * bx - 1, oy = 8 * by - 1, oz = 8 * bz - 1;
+  for (int i = 0; i < kB; ++i)
+    for (int j = 0; j < kB; ++j)
+      for (int k = 0; k < kB; ++k) {
+        const openvdb::Vec3s v = acc.getValue(openvdb::Coord(ox + i, oy + j, oz + k));
+        const int o = (i * kB + j) * kB + k;
+        made[o] = v[0];
+        made[kBrick + o] = v[1];
+        made[2 * kBrick + o] = v[2];
+      }
+  const float* expected = nullptr;
+  if (slot.compare_exchange_strong(expected, made.get(), std::memory_order_acq_rel)) {
+    mBuilt.fetch_add(1, std::memory_order_relaxed);
+    return made.release();
+  }
+  return expected;  // another thread was first: the same values
+}
+
+StoredGradientMedium::~StoredGradientMedium() {
+  const std::size_t n = std::size_t(mDim[0]) * mDim[1] * mDim[2];
+  for (std::size_t i = 0; i < n; ++i) delete[] mBricks[i].load();
+}
 
 Vec3 StoredGradientMedium::gradient(const Vec3& r) const {
   const Vec3 p = (r - mOrigin) * mInvH;
+  const bool cubic = mN->interpolation() == VdbInterpolation::Tricubic;
+  if (mBricks && std::fabs(p.x) < 1e9 && std::fabs(p.y) < 1e9 && std::fabs(p.z) < 1e9) {
+    const int i0 = int(std::floor(p.x)), j0 = int(std::floor(p.y)), k0 = int(std::floor(p.z));
+    const float fx = float(p.x - i0), fy = float(p.y - j0), fz = float(p.z - k0);
+    const int bx = i0 >> 3, by = j0 >> 3, bz = k0 >> 3;
+    GradientBlock& blk = tBlock;
+    if (blk.id != mId || blk.bx != bx || blk.by != by || blk.bz != bz) {
+      blk.data = brick(bx, by, bz);
+      blk.id = mId;
+      blk.bx = bx;
+      blk.by = by;
+      blk.bz = bz;
+    }
+    if (!blk.data) return Vec3(mBackground[0], mBackground[1], mBackground[2]);
+    // The stencil's first voxel in the brick (voxels -1 .. 9 of the block).
+    const int off = (((i0 & 7) + 1 - (cubic ? 1 : 0)) * kB + ((j0 & 7) + 1 - (cubic ? 1 : 0))) * kB +
+                    ((k0 & 7) + 1 - (cubic ? 1 : 0));
+    float g[3];
+    if (cubic) {
+      // Catmull-Rom in each axis: the 16 rows along z of each component contracted in y, x,
+      // then z, in four-lane float vectors.
+      float wx[4], wy[4], wz[4];
+      catmullRomF(fx, wx);
+      catmullRomF(fy, wy);
+      catmullRomF(fz, wz);
+      const F4 WZ = {wz[0], wz[1], wz[2], wz[3]};
+      for (int c = 0; c < 3; ++c) {
+        const float* b = blk.data + c * kBrick + off;
+        F4 N = {0, 0, 0, 0};
+        for (int i = 0; i < 4; ++i) {
+          const float* row = b + i * kB * kB;
+          const F4 A = (splat(wy[0]) * load4(row) + splat(wy[1]) * load4(row + kB)) +
+                       (splat(wy[2]) * load4(row + 2 * kB) + splat(wy[3]) * load4(row + 3 * kB));
+          N = N + splat(wx[i]) * A;
+        }
+        g[c] = sum4(N * WZ);
+      }
+    } else {
+      for (int c = 0; c < 3; ++c) {
+        const float* b = blk.data + c * kBrick + off;
+        const float x0 = (1 - fz) * b[0] + fz * b[1], x1 = (1 - fz) * b[kB] + fz * b[kB + 1];
+        const float x2 = (1 - fz) * b[kB * kB] + fz * b[kB * kB + 1],
+                    x3 = (1 - fz) * b[kB * kB + kB] + fz * b[kB * kB + kB + 1];
+        g[c] = (1 - fx) * ((1 - fy) * x0 + fy * x1) + fx * ((1 - fy) * x2 + fy * x3);
+      }
+    }
+    return Vec3(g[0], g[1], g[2]);
+  }
   const int i0 = int(std::floor(p.x)), j0 = int(std::floor(p.y)), k0 = int(std::floor(p.z));
   const double fx = p.x - i0, fy = p.y - j0, fz = p.z - k0;
-  const bool cubic = mN->interpolation() == VdbInterpolation::Tricubic;
   GradientCell& cell = tCell;
   if (cell.id != mId || cell.i0 != i0 || cell.j0 != j0 || cell.k0 != k0) {
     GradientAccessor& t = tAccessor;
@@ -228,7 +357,9 @@ StepResult StoredGradientMedium::transfer(const RayState& s0, const IndexSample&
 }
 
 std::size_t StoredGradientMedium::memoryBytes() const {
-  return sizeof(*this) + mN->memoryBytes() + std::size_t(mGrad->memUsage());
+  return sizeof(*this) + mN->memoryBytes() + std::size_t(mGrad->memUsage()) +
+         std::size_t(mDim[0]) * mDim[1] * mDim[2] * sizeof(void*) +
+         mBuilt.load(std::memory_order_relaxed) * 3 * kBrick * sizeof(float);
 }
 
 }  // namespace grin

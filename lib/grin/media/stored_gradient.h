@@ -9,10 +9,19 @@
 /// do the straight stretches, regions and landings (vdb.h). The price of the choice: n and grad n
 /// no longer come from one kernel, so they agree only to the stencil's error, and a step reads two
 /// grids; `grin bench vdb` measures error against cost, memory and steps per second.
+///
+/// Speed: like n (vdb.h), the gradient is read from dense bricks, one per 8^3 block that a ray
+/// reaches (11^3 values of each component: the block and the stencil's apron), built on first
+/// use, found through an array over the gradient grid's bounding box, and contracted in float
+/// SIMD. It still costs more than the derived gradient and always will: the derived one comes
+/// from the 64 values n's kernel has read anyway (its derivative rows share the value rows'
+/// sums), where the stored one reads three more sets of 64 values from four times the memory
+/// and contracts each (docs/benchmarks.md, section 7).
 #pragma once
 
 #include <openvdb/openvdb.h>
 
+#include <atomic>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -71,11 +80,21 @@ class StoredGradientMedium final : public Medium {
   const openvdb::Vec3SGrid& gradientGrid() const { return *mGrad; }
 
  private:
+  /// The 11^3 values of each component around block (bx, by, bz) (origin / 8), built on first
+  /// use; null when the blocks do not fit an array (then the accessor path).
+  const float* brick(int bx, int by, int bz) const;
+
   std::shared_ptr<const VdbMedium> mN;
   openvdb::Vec3SGrid::ConstPtr mGrad;
   Vec3 mOrigin;
   double mInvH = 1;
   std::uint64_t mId;
+  /// Bricks over the blocks [mLo, mLo + mDim) (the gradient grid's bounding box and one block
+  /// around it; outside, every value is the background). Empty: too many blocks for an array.
+  std::unique_ptr<std::atomic<const float*>[]> mBricks;
+  int mLo[3] = {0, 0, 0}, mDim[3] = {0, 0, 0};
+  openvdb::Vec3s mBackground{0, 0, 0};
+  mutable std::atomic<std::size_t> mBuilt{0};
 };
 
 }  // namespace grin
