@@ -1,6 +1,17 @@
 # The benchmarks (`grin bench ...`): a library of their own, linked into the grin program.
 add_library(grin_bench STATIC bench.cpp bench_camera.cpp bench_geometry.cpp bench_limits.cpp bench_photons.cpp
-            bench_scaling.cpp bench_stability.cpp bench_vdb.cpp grid_steps.cpp)
+            bench_scaling.cpp bench_stability.cpp bench_vdb.cpp grid_steps.cpp bare_native.cpp
+            lanes.cpp lanes_avx2.cpp lanes_avx512.cpp)
 target_include_directories(grin_bench PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(grin_bench PUBLIC grin_core grin_vtk nlohmann_json::nlohmann_json)
 target_compile_options(grin_bench PRIVATE $<$<CONFIG:Release>:-O3>)
+# The bare loop for the build host's CPU, whatever GRIN_NATIVE is (bare_native.cpp: run only on a
+# CPU that has what it was compiled for).
+set_source_files_properties(bare_native.cpp PROPERTIES COMPILE_OPTIONS "-march=native")
+# Rays in SIMD lanes (lanes.h): each instruction set's loop in a file of its own, without fused
+# multiply-adds so that the lanes round as the scalar loop does. xsimd is header-only.
+find_path(GRIN_XSIMD_INCLUDE xsimd/xsimd.hpp REQUIRED)
+target_include_directories(grin_bench PRIVATE ${GRIN_XSIMD_INCLUDE})
+set_source_files_properties(lanes.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
+set_source_files_properties(lanes_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-ffp-contract=off")
+set_source_files_properties(lanes_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f;-ffp-contract=off")

@@ -16,10 +16,12 @@
 #include <time.h>
 
 #include "bare.h"
+#include "bare_native.h"
 #include "bench.h"
 #include "bench_camera.h"
 #include "bench_stability.h"
 #include "grid_steps.h"
+#include "lanes.h"
 #include "grin/error.h"
 #include "grin/file.h"
 #include "grin/light/photon_tracer.h"
@@ -70,6 +72,24 @@ double bareSharmaRate(double step, double seconds, bool fixedDt) {
   const double t0 = cpuSeconds();
   do {
     sink += fixedDt ? bareSharmaFixedDt(n0, g, seed, step, n, end) : bareSharma(n0, g, seed, step, n, end);
+    total += n;
+  } while (cpuSeconds() - t0 < seconds);
+  const double dt = cpuSeconds() - t0;
+  if (!(sink > 0)) std::printf("(bare loop: %g)\n", sink);
+  return total / dt;
+}
+
+/// The same constant-dt loop compiled for this machine (bare_native.cpp), or 0 when this CPU
+/// lacks what it was compiled for.
+double bareSharmaNativeRate(double step, double seconds) {
+  if (!bareNativeRunnable()) return 0.0;
+  const double n0 = 1.5, g = 0.512076, origin[3] = {0.1, 0.05, 0}, dir[3] = {0.1, 0.05, 1};
+  const long n = 200000;
+  long total = 0;
+  double end[3], sink = 0;
+  const double t0 = cpuSeconds();
+  do {
+    sink += bareSharmaFixedDtNative(n0, g, origin, dir, step, n, end);
     total += n;
   } while (cpuSeconds() - t0 < seconds);
   const double dt = cpuSeconds() - t0;
@@ -195,7 +215,7 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
 
   static const char* const kNames[] = {"trace_fast_path", "trace_recording", "render_graded",
                                        "render_graded_8cells", "render_stepped_air", "render_grid",
-                                       "camera_grin", "grid_steps"};
+                                       "camera_grin", "grid_steps", "lanes"};
   for (const std::string& n : o.workloads)
     if (std::find(std::begin(kNames), std::end(kNames), n) == std::end(kNames))
       throw Error("bench limits: --workloads: unknown workload \"" + n + "\"");
@@ -349,6 +369,11 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
   const double bareSteps = bareSharmaRate(2 * M_PI / 0.512076 / 50, bareSeconds, false);
   const double bareFixedSteps = bareSharmaRate(2 * M_PI / 0.512076 / 50, bareSeconds, true);
   const double bareSegments = bareSteppedRate(stepped, bareSeconds, steppedSegmentsPerPhoton);
+  const double bareNativeSteps = bareSharmaNativeRate(2 * M_PI / 0.512076 / 50, bareSeconds);
+  if (bareNativeSteps > 0)
+    std::printf("bare Sharma loop in constant dt compiled for this CPU (-march=native): %.2f M steps/s "
+                "(%.1f ns a step), %.2fx this binary's\n", bareNativeSteps * 1e-6, 1e9 / bareNativeSteps,
+                bareNativeSteps / bareFixedSteps);
   std::printf("bare loops (one thread, this binary): Sharma on the parabolic profile %.2f M steps/s "
               "(%.1f ns a step) in arc-length steps, %.2f M steps/s (%.1f ns) in the tracer's steps of "
               "constant dt; stepped fiber in air %.2f M segments/s (%.1f a photon)\n",
@@ -360,6 +385,7 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
   out["quick"] = o.quick;
   out["bare"] = {{"sharma_steps_per_second", bareSteps},
                  {"sharma_fixed_dt_steps_per_second", bareFixedSteps},
+                 {"sharma_fixed_dt_native_steps_per_second", bareNativeSteps},
                  {"stepped_segments_per_second", bareSegments},
                  {"stepped_segments_per_photon", steppedSegmentsPerPhoton}};
   out["camera_steps_per_eye_path"] = camStepsPerPath;
@@ -373,9 +399,9 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
               "copy alone (the most %d threads could gain on this host at that moment) and their "
               "CPU time per unit of work against 1\n", threads2, threads2);
   std::printf("(of bare: of the arc-length loop, or for straight segments of the bare ray tracer; "
-              "of dt: of the loop in constant dt)\n");
-  std::printf("%-20s %-18s %9s %10s %8s %6s | %10s %8s %8s | %6s %8s %5s\n", "workload", "unit",
-              "per item", "1 thr M/s", "of bare", "of dt", "2 thr M/s", "speedup", "cpu 2/1",
+              "of dt: of the loop in constant dt; of nat: of the constant-dt loop compiled for this CPU)\n");
+  std::printf("%-20s %-18s %9s %10s %8s %6s %6s | %10s %8s %8s | %6s %8s %5s\n", "workload", "unit",
+              "per item", "1 thr M/s", "of bare", "of dt", "of nat", "2 thr M/s", "speedup", "cpu 2/1",
               "copies", "cpu c/1", "same");
   json rows = json::array();
   // Rows whose 2-thread figure says more about the host than the code: more CPU per unit of
@@ -417,14 +443,16 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
     const double frac = r1 / w.bareRate;
     const bool curved = w.bare == "sharma";
     const double fracFixed = curved ? r1 / bareFixedSteps : NAN;
-    char ofDt[16] = "     -";
+    char ofDt[16] = "     -", ofNative[16] = "     -";
     if (curved) std::snprintf(ofDt, sizeof ofDt, "%5.1f%%", 100 * fracFixed);
+    const double fracNative = curved && bareNativeSteps > 0 ? r1 / bareNativeSteps : NAN;
+    if (fracNative == fracNative) std::snprintf(ofNative, sizeof ofNative, "%5.1f%%", 100 * fracNative);
     const double speedup = a.seconds / b.seconds, cpuRatio = (cpu2 / b.work) / (cpu1 / a.work);
     const double pairSpeedup = threads2 * a.seconds / pairSeconds;
     const double pairCpuRatio = (cpuPair / (threads2 * a.work)) / (cpu1 / a.work);
-    std::printf("%-20s %-18s %9.1f %10.3f %7.1f%% %6s | %10.3f %8.2f %8.2f | %6.2f %8.2f %5s\n",
+    std::printf("%-20s %-18s %9.1f %10.3f %7.1f%% %6s %6s | %10.3f %8.2f %8.2f | %6.2f %8.2f %5s\n",
                 w.name.c_str(), w.unit.c_str(), a.work / std::max(a.items, 1.0), r1 * 1e-6,
-                100 * frac, ofDt, r2 * 1e-6, speedup, cpuRatio, pairSpeedup, pairCpuRatio,
+                100 * frac, ofDt, ofNative, r2 * 1e-6, speedup, cpuRatio, pairSpeedup, pairCpuRatio,
                 same ? "yes" : "NO");
     const bool hostSlowed2 = cpuRatio > 1.10, hostSlowed1 = speedup > 1.02 * threads2;
     // The control measures the host only where the copies' CPU per unit of work is that of one
@@ -445,6 +473,7 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
                     {"rate_per_thread_1", r1}, {"rate_per_thread_2", r2},
                     {"bare", w.bare}, {"bare_rate", w.bareRate}, {"fraction_of_bare", frac},
                     {"fraction_of_bare_fixed_dt", curved ? json(fracFixed) : json(nullptr)},
+                    {"fraction_of_bare_fixed_dt_native", fracNative == fracNative ? json(fracNative) : json(nullptr)},
                     {"speedup_2_threads", speedup}, {"cpu_per_work_2_over_1", cpuRatio},
                     {"speedup_2_copies", pairSpeedup}, {"cpu_per_work_copies_over_1", pairCpuRatio},
                     {"seconds_2_copies", pairSeconds}, {"cpu_seconds_2_copies", cpuPair},
@@ -502,18 +531,73 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
     printGridSteps(gs);
     json j = gridStepsJson(gs);
     j["bare_sharma_steps_per_second"] = bareSteps;
-    std::printf("tricubic grid stepping %.2fx the plain OpenVDB sampler path (target 3), stored grad n "
-                "%.2fx, trilinear %.2fx; tricubic at %.1f%% of the bare Sharma loop\n",
-                j["ratio_tricubic_vs_plain"].get<double>(), j["ratio_tricubic_stored_vs_plain"].get<double>(),
-                j["ratio_trilinear_vs_plain"].get<double>(), 100 * gs.rate("vdb_tricubic") / bareSteps);
+    j["bare_sharma_fixed_dt_native_steps_per_second"] = bareNativeSteps;
+    std::printf("tricubic grid stepping %.2fx the plain OpenVDB sampler path (target 5; %.2fx in 50 steps "
+                "a pitch), stored grad n %.2fx (%.2fx the derived), trilinear %.2fx; tricubic at %.1f%% of "
+                "the bare Sharma loop in constant dt (%.1f%% of it compiled for this CPU)\n",
+                j["ratio_tricubic_vs_plain"].get<double>(), j["ratio_tricubic_vs_plain_50_steps"].get<double>(),
+                j["ratio_tricubic_stored_vs_plain"].get<double>(), j["ratio_stored_vs_derived_tricubic"].get<double>(),
+                j["ratio_trilinear_vs_plain"].get<double>(), 100 * gs.rate("vdb_tricubic") / bareFixedSteps,
+                bareNativeSteps > 0 ? 100 * gs.rate("vdb_tricubic") / bareNativeSteps : 0.0);
     out["grid_steps"] = j;
+  }
+  // Rays in SIMD lanes (lanes.h, a prototype): the bare constant-dt loop on 4096 fiber rays, one
+  // ray a lane, for each instruction set this CPU has, against the scalar loop; CPU time, the
+  // best of 3; every lane's end point compared bitwise with the scalar loop's.
+  if (wanted("lanes")) {
+    const int nr = 4096;
+    const long ns = o.quick ? 50 : 400;
+    const double g = 0.512076, step = 2 * M_PI / g / 50;
+    std::vector<double> x(nr), y(nr), z(nr), dx(nr), dy(nr), dz(nr), ex0(nr), ey0(nr), ez0(nr), ex(nr), ey(nr), ez(nr);
+    for (int i = 0; i < nr; ++i) {
+      CounterRng rng(3, i);
+      const double r = 0.05 * std::sqrt(rng.uniform()), phi = 2 * M_PI * rng.uniform();
+      const double th = 0.2 * std::sqrt(rng.uniform()), ps = 2 * M_PI * rng.uniform();
+      x[i] = r * std::cos(phi);
+      y[i] = r * std::sin(phi);
+      z[i] = 0;
+      dx[i] = std::sin(th) * std::cos(ps);
+      dy[i] = std::sin(th) * std::sin(ps);
+      dz[i] = std::cos(th);
+    }
+    json lanes = json::array();
+    double scalarRate = 0;
+    std::printf("rays in SIMD lanes (prototype, bench/lanes.h): bare Sharma in constant dt, %d fiber rays x %ld "
+                "steps, one thread, CPU time\n  %-8s %6s %12s %10s %14s\n", nr, ns, "isa", "lanes", "M steps/s",
+                "vs scalar", "ends bitwise");
+    for (const char* isa : {"scalar", "sse2", "avx2", "avx512"}) {
+      const int w = laneWidth(isa);
+      if (!w) {
+        std::printf("  %-8s %6s   (not on this CPU)\n", isa, "-");
+        continue;
+      }
+      const bool scalar = std::string(isa) == "scalar";
+      LaneRays rays{x.data(), y.data(), z.data(), dx.data(), dy.data(), dz.data(),
+                    scalar ? ex0.data() : ex.data(), scalar ? ey0.data() : ey.data(), scalar ? ez0.data() : ez.data(), nr};
+      double best = INFINITY;
+      for (int rep = 0; rep < 3; ++rep) {
+        const double c0 = cpuSeconds();
+        sharmaLanes(isa, 1.5, g, step, ns, rays);
+        best = std::min(best, cpuSeconds() - c0);
+      }
+      const double rate = double(nr) * double(ns) / best;
+      if (scalar) scalarRate = rate;
+      const bool same = scalar || (ex == ex0 && ey == ey0 && ez == ez0);
+      std::printf("  %-8s %6d %12.2f %10.2f %14s\n", isa, w, rate * 1e-6, scalarRate > 0 ? rate / scalarRate : 0.0,
+                  scalar ? "-" : same ? "yes" : "NO");
+      lanes.push_back({{"isa", isa}, {"lanes", w}, {"steps_per_second", rate},
+                       {"vs_scalar", scalarRate > 0 ? rate / scalarRate : 0.0}, {"bitwise_equal_to_scalar", same}});
+    }
+    out["lanes"] = {{"rays", nr}, {"steps_per_ray", ns}, {"rows", lanes}};
   }
   double load[3] = {0, 0, 0};
   if (getloadavg(load, 3) > 0) out["load_average_1min"] = load[0];
   std::printf("load average %.2f on %u hardware threads (speed-ups mean little above ~0.5)\n", load[0], hw);
   out["workloads"] = rows;
-  out["targets"] = {{"render_graded_fraction", 0.30}, {"trace_fast_path_fraction", 0.60},
-                    {"speedup_2_threads", 1.9}, {"tricubic_vs_plain_sampler", 3.0}};
+  // Fractions of the constant-dt bare loop.
+  out["targets"] = {{"render_graded_fraction", 0.50}, {"render_grid_fraction", 0.25},
+                    {"trace_fast_path_fraction", 0.60}, {"speedup_2_threads", 1.9},
+                    {"tricubic_vs_plain_sampler", 5.0}, {"stepped_air_vs_mitsuba", 2.0}};
   const fs::path js = fs::path(o.outDir) / "limits.json";
   writeTextAtomically(js.string(), out.dump(2) + "\n");
   std::printf("wrote %s\n", js.string().c_str());

@@ -12,7 +12,9 @@
 //  5. The stored gradient (stored_gradient.h): grad n from a Vec3 grid made by central2 /
 //     central4 beside n, against the kernel's derived gradient: steps per second (in 1), memory,
 //     and error against cost (series "... +grad central2/4" in 4).
-// JSON in <out>/vdb.json, the chart in <out>/vdb.png (grin.charts vdb).
+// JSON in <out>/vdb.json, the charts in <out>/vdb.png (grin.charts vdb) and
+// <out>/vdb_speed_accuracy.png (the grid route's exit-point error against curved steps per
+// second, trilinear and tricubic at each voxel size; grin.charts vdb_speed_accuracy).
 #include "bench_vdb.h"
 
 #include <nlohmann/json.hpp>
@@ -206,9 +208,13 @@ int runBenchVdb(const BenchOptions& o, const char* argv0) {
           ++reps;
           el = seconds(t1);
         } while (el < budget * 0.05 || reps < 2);
+        // CPU-clock rate of the curved steps (the chart of speed against accuracy).
+        const double perRay = el / (3.0 * reps);
         rows.push_back({{"step", step},
                         {"relative_error", std::sqrt(err2 / 3) / (length / 3)},
-                        {"seconds", el / (3.0 * reps)},
+                        {"exit_error_mm", std::sqrt(err2 / 3)},
+                        {"seconds", perRay},
+                        {"steps_per_second", perRay > 0 ? curved / 3 / perRay : 0.0},
                         {"evaluations", evals / 3},
                         {"curved_steps", curved / 3}});
       }
@@ -251,6 +257,8 @@ int runBenchVdb(const BenchOptions& o, const char* argv0) {
   writeTextAtomically(path, out.dump(2) + "\n");
   std::printf("\nwrote %s\n", path.c_str());
   if (!drawChart(argv0, "vdb", path, (fs::path(o.outDir) / "vdb.png").string())) return 2;
+  if (!drawChart(argv0, "vdb_speed_accuracy", path, (fs::path(o.outDir) / "vdb_speed_accuracy.png").string()))
+    return 2;
   return 0;
 }
 

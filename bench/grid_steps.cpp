@@ -159,14 +159,22 @@ GridStepResult measureGridSteps(const GridStepOptions& o) {
     std::function<void(double, GridStepRow&)> run;
   };
   std::vector<Entry> entries;
-  auto add = [&](const char* key, const char* label, auto step) {
+  // `coarse`: the same ray in 50 steps (a render's step, 12 voxels: a new cell at every stage)
+  // instead of 2000 (0.3 voxel: some nine evaluations a cell).
+  auto addRay = [&](const std::string& key, const std::string& label, auto step, bool coarse) {
     Entry e;
     e.row.key = key;
     e.row.label = label;
-    e.run = [step, s0, S0, nsteps, dt](double budget, GridStepRow& row) {
-      runRays(step, s0, S0, nsteps, dt, budget, row);
-    };
+    const int ns = coarse ? kCoarseSteps : nsteps;
+    const double d = coarse ? dt * nsteps / kCoarseSteps : dt;
+    e.run = [step, s0, S0, ns, d](double budget, GridStepRow& row) { runRays(step, s0, S0, ns, d, budget, row); };
     entries.push_back(std::move(e));
+  };
+  auto add = [&](const char* key, const char* label, auto step) {
+    addRay(key, label, step, false);
+    if (std::string(key) == "analytic" || std::string(key) == "vdb_trilinear" || std::string(key) == "vdb_tricubic" ||
+        std::string(key) == "openvdb_box_sampler")
+      addRay(std::string(key) + kCoarseSuffix, std::string(label) + ", 50 steps", step, true);
   };
   add("analytic", "analytic parabolic",
       [fiber, spec](const RayState& s, const IndexSample& S, double d) { return fiber->transfer(s, S, d, spec); });
@@ -207,25 +215,38 @@ GridStepResult measureGridSteps(const GridStepOptions& o) {
   return res;
 }
 
+namespace {
+/// The analytic row a row's end point is compared with (the one of the same step count).
+const GridStepRow* analyticFor(const GridStepResult& r, const GridStepRow& row) {
+  const std::string k = row.key, suf = kCoarseSuffix;
+  const bool coarse = k.size() > suf.size() && k.compare(k.size() - suf.size(), suf.size(), suf) == 0;
+  return r.row(coarse ? "analytic" + suf : std::string("analytic"));
+}
+}  // namespace
+
 void printGridSteps(const GridStepResult& r) {
   const double plain = r.rate("openvdb_box_sampler");
-  const GridStepRow* a = r.row("analytic");
   std::printf("grid stepping (Sharma, one thread, fiber grid h = %.3g mm, %llu active voxels; the same "
               "ray of %d steps for every row; steps per CPU second, %d rounds in turn)\n",
               r.voxelSize, (unsigned long long)r.activeVoxels, r.stepsPerRay, r.rounds);
   std::printf("  %-38s %10s %10s %14s\n", "medium", "M steps/s", "vs plain", "end dev. mm");
-  for (const GridStepRow& row : r.rows)
+  for (const GridStepRow& row : r.rows) {
+    const GridStepRow* a = analyticFor(r, row);
+    const double base = row.key.find(kCoarseSuffix) != std::string::npos ? r.rate(std::string("openvdb_box_sampler") + kCoarseSuffix) : plain;
     std::printf("  %-38s %10.3f %10.2f %14.3e\n", row.label.c_str(), row.stepsPerSecond * 1e-6,
-                plain > 0 ? row.stepsPerSecond / plain : 0.0, a ? norm(row.end - a->end) : 0.0);
+                base > 0 ? row.stepsPerSecond / base : 0.0, a ? norm(row.end - a->end) : 0.0);
+  }
+  std::printf("  (rows \"50 steps\": the same ray in 50 steps of 12 voxels, against the plain path's 50 steps)\n");
 }
 
 nlohmann::json gridStepsJson(const GridStepResult& r) {
   nlohmann::json sps, dev;
-  const GridStepRow* a = r.row("analytic");
   for (const GridStepRow& row : r.rows) {
+    const GridStepRow* a = analyticFor(r, row);
     sps[row.key] = row.stepsPerSecond;
     dev[row.key] = a ? norm(row.end - a->end) : 0.0;
   }
+  const std::string c = kCoarseSuffix;
   const double plain = r.rate("openvdb_box_sampler");
   auto ratio = [&](const char* k, double base) { return base > 0 ? r.rate(k) / base : 0.0; };
   nlohmann::json j = {{"voxel_size", r.voxelSize},
@@ -233,12 +254,17 @@ nlohmann::json gridStepsJson(const GridStepResult& r) {
                       {"steps_per_ray", r.stepsPerRay},
                       {"dt", r.dt},
                       {"rounds", r.rounds},
-                      {"definition", "same grid, same ray, same steps (2000 Sharma steps of one dt); "
+                      {"definition", "same grid, same ray, same steps (2000 Sharma steps of one dt; the *_50_steps rows: "
+                                     "the same ray in 50 steps); "
                                      "steps per CPU second, rows timed in turns"},
                       {"steps_per_second", sps},
                       {"end_deviation_from_analytic", dev},
                       {"ratio_trilinear_vs_plain", ratio("vdb_trilinear", plain)},
                       {"ratio_tricubic_vs_plain", ratio("vdb_tricubic", plain)},
+                      {"ratio_tricubic_vs_plain_50_steps",
+                       ratio(("vdb_tricubic" + c).c_str(), r.rate("openvdb_box_sampler" + c))},
+                      {"ratio_trilinear_vs_plain_50_steps",
+                       ratio(("vdb_trilinear" + c).c_str(), r.rate("openvdb_box_sampler" + c))},
                       {"ratio_tricubic_stored_vs_plain", ratio("vdb_tricubic_stored_grad_central4", plain)},
                       {"ratio_analytic_vs_trilinear", ratio("analytic", r.rate("vdb_trilinear"))},
                       {"ratio_stored_vs_derived_tricubic",

@@ -44,6 +44,11 @@ struct GridStepRay {
 };
 GridStepRay gridStepRay(const Medium& fiber);
 
+/// The same ray in this many steps (a render's step: 50 a pitch, 12 voxels), rows keyed with
+/// the suffix, for the analytic medium, both kernels and the plain BoxSampler path.
+constexpr int kCoarseSteps = 50;
+inline constexpr const char* kCoarseSuffix = "_50_steps";
+
 struct GridStepRow {
   std::string key;    ///< JSON key: "vdb_tricubic", "openvdb_box_sampler", ...
   std::string label;  ///< printed name

@@ -1,7 +1,7 @@
 """Charts of benchmark JSON written by ``grin bench``.
 
 Usage: python -m grin.charts KIND RESULTS.json OUT.png   (KIND: integrators, stability, scaling, geometry,
-       photons, vdb, limits)
+       photons, vdb, vdb_speed_accuracy, limits)
 """
 
 import json
@@ -328,6 +328,8 @@ def limits(results, out_png):
     t = results.get("targets", {})
     if "render_graded_fraction" in t:
         ax.axvline(100 * t["render_graded_fraction"], ls=":", color="#d62728", label="render target")
+    if "render_grid_fraction" in t:
+        ax.axvline(100 * t["render_grid_fraction"], ls="-.", color="#9467bd", label="render_grid target")
     if "trace_fast_path_fraction" in t:
         ax.axvline(100 * t["trace_fast_path_fraction"], ls="--", color="#2ca02c", label="trace target")
     b = results["bare"]
@@ -375,7 +377,7 @@ def limits(results, out_png):
         ax.barh(keys, ratios, color=["#555555" if "openvdb" in k else "#d62728" for k in keys])
         for y, (k, v) in enumerate(zip(keys, ratios)):
             ax.text(v, y, f" {v:.2f}x ({sps[k] * 1e-6:.2f} M steps/s)", va="center", fontsize=8)
-        ax.axvline(t.get("tricubic_vs_plain_sampler", 3.0), ls=":", color="#d62728",
+        ax.axvline(t.get("tricubic_vs_plain_sampler", 5.0), ls=":", color="#d62728",
                    label="target for tricubic")
         ax.set_xlim(0, max(4.0, max(ratios) * 1.9))
         ax.set_xlabel("steps per CPU second / the plain sampler's")
@@ -396,8 +398,49 @@ def limits(results, out_png):
     fig.savefig(out_png, dpi=110)
 
 
+def vdb_speed_accuracy(results, out_png):
+    """The grid route's speed against its accuracy: the RMS exit-point error of the three skew
+    fiber rays (z = 0 to 3 mm, against the exact ray) against curved Sharma steps per second of
+    one thread, one line per interpolation and voxel size through the fixed steps, the
+    analytic medium beside them."""
+    series = results.get("error_vs_cost", {}).get("series", {})
+    fig, ax = plt.subplots(figsize=(8.5, 6))
+    colors = {}
+    palette = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b"]
+    for name, rows in series.items():
+        if "+grad" in name:
+            continue
+        pts = [(r["steps_per_second"] * 1e-6, r["exit_error_mm"]) for r in rows
+               if r.get("steps_per_second", 0) > 0 and r.get("exit_error_mm", 0) > 0]
+        if not pts:
+            continue
+        xs, ys = zip(*pts)
+        if name == "analytic":
+            style = dict(color="k", marker="*", markersize=9, lw=1.5)
+        else:
+            h = name.split(" h ")[-1]
+            colors.setdefault(h, palette[len(colors) % len(palette)])
+            style = dict(color=colors[h], marker="o" if name.startswith("tricubic") else "s",
+                         ls="-" if name.startswith("tricubic") else "--")
+        ax.loglog(xs, ys, label=name.replace(" h ", ", h = ") + (" mm" if " h " in name else ""), **style)
+        steps = [r["step"] for r in rows]
+        if name.startswith("tricubic") or name == "analytic":
+            for x, y, st in zip(xs, ys, steps):
+                if st in (steps[0], steps[-1]):
+                    ax.annotate(f"{st:g}", (x, y), fontsize=6, textcoords="offset points", xytext=(3, 3))
+    ax.set_xlabel("M curved steps per second (Sharma, fixed steps, one thread, wall clock)")
+    ax.set_ylabel("RMS exit-point error at z = 3 mm [mm]")
+    ax.set_title("grid route: exit-point error against speed (clad fiber, 3 skew rays;\n"
+                 "along each line the step shrinks, labels: step in mm)", fontsize=10)
+    ax.grid(True, which="both", lw=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(out_png, dpi=110)
+
+
 CHARTS = {"integrators": integrators, "stability": stability, "scaling": scaling,
-          "geometry": geometry, "photons": photons, "vdb": vdb, "limits": limits}
+          "geometry": geometry, "photons": photons, "vdb": vdb,
+          "vdb_speed_accuracy": vdb_speed_accuracy, "limits": limits}
 
 
 def main(argv):
