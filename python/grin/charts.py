@@ -401,42 +401,46 @@ def limits(results, out_png):
 def vdb_speed_accuracy(results, out_png):
     """The grid route's speed against its accuracy: the RMS exit-point error of the three skew
     fiber rays (z = 0 to 3 mm, against the exact ray) against curved Sharma steps per second of
-    one thread, one line per interpolation and voxel size through the fixed steps, the
-    analytic medium beside them."""
+    one thread (left) and against rays per second (right: the step's size counted), one line
+    per interpolation and voxel size through the fixed steps, the analytic medium beside them."""
     series = results.get("error_vs_cost", {}).get("series", {})
-    fig, ax = plt.subplots(figsize=(8.5, 6))
-    colors = {}
+    fig, axes = plt.subplots(1, 2, figsize=(14, 6))
     palette = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b"]
-    for name, rows in series.items():
-        if "+grad" in name:
-            continue
-        pts = [(r["steps_per_second"] * 1e-6, r["exit_error_mm"]) for r in rows
-               if r.get("steps_per_second", 0) > 0 and r.get("exit_error_mm", 0) > 0]
-        if not pts:
-            continue
-        xs, ys = zip(*pts)
-        if name == "analytic":
-            style = dict(color="k", marker="*", markersize=9, lw=1.5)
-        else:
-            h = name.split(" h ")[-1]
-            colors.setdefault(h, palette[len(colors) % len(palette)])
-            style = dict(color=colors[h], marker="o" if name.startswith("tricubic") else "s",
-                         ls="-" if name.startswith("tricubic") else "--")
-        ax.loglog(xs, ys, label=name.replace(" h ", ", h = ") + (" mm" if " h " in name else ""), **style)
-        steps = [r["step"] for r in rows]
-        if name.startswith("tricubic") or name == "analytic":
-            for x, y, st in zip(xs, ys, steps):
-                if st in (steps[0], steps[-1]):
-                    ax.annotate(f"{st:g}", (x, y), fontsize=6, textcoords="offset points", xytext=(3, 3))
-    ax.set_xlabel("M curved steps per second (Sharma, fixed steps, one thread, wall clock)")
-    ax.set_ylabel("RMS exit-point error at z = 3 mm [mm]")
-    ax.set_title("grid route: exit-point error against speed (clad fiber, 3 skew rays;\n"
-                 "along each line the step shrinks, labels: step in mm)", fontsize=10)
-    ax.grid(True, which="both", lw=0.3)
-    ax.legend(fontsize=7, ncol=2)
+    for col, ax in enumerate(axes):
+        colors = {}
+        for name, rows in series.items():
+            if "+grad" in name:
+                continue
+            rows = [r for r in rows if r.get("steps_per_second", 0) > 0 and r.get("exit_error_mm", 0) > 0]
+            if not rows:
+                continue
+            xs = [r["steps_per_second"] * 1e-6 if col == 0 else 1.0 / r["seconds"] for r in rows]
+            ys = [r["exit_error_mm"] for r in rows]
+            if name == "analytic":
+                style = dict(color="k", marker="*", markersize=9, lw=1.5)
+            else:
+                h = name.split(" h ")[-1]
+                colors.setdefault(h, palette[len(colors) % len(palette)])
+                style = dict(color=colors[h], marker="o" if name.startswith("tricubic") else "s",
+                             ls="-" if name.startswith("tricubic") else "--")
+            ax.loglog(xs, ys, label=name.replace(" h ", ", h = ") + (" mm" if " h " in name else ""), **style)
+            if name.startswith("tricubic") or name == "analytic":
+                for x, y, r in zip(xs, ys, rows):
+                    if r is rows[0] or r is rows[-1]:
+                        ax.annotate(f"{r['step']:g}", (x, y), fontsize=6, textcoords="offset points",
+                                    xytext=(3, 3))
+        ax.set_xlabel("M curved steps per second (Sharma, fixed steps, one thread, wall clock)" if col == 0
+                      else "rays per second (3 mm of fiber each, one thread, wall clock)")
+        ax.set_ylabel("RMS exit-point error at z = 3 mm [mm]")
+        ax.grid(True, which="both", lw=0.3)
+        ax.legend(fontsize=7, ncol=2)
+    axes[0].set_title("per step: the interpolation and the voxel size set the rate", fontsize=9)
+    axes[1].set_title("per ray: the step (labels, mm) sets the rate; the grid sets the error floor",
+                      fontsize=9)
+    fig.suptitle("grid route: exit-point error against speed (clad fiber, 3 skew rays, against the exact ray)",
+                 fontsize=11)
     fig.tight_layout()
     fig.savefig(out_png, dpi=110)
-
 
 CHARTS = {"integrators": integrators, "stability": stability, "scaling": scaling,
           "geometry": geometry, "photons": photons, "vdb": vdb,

@@ -736,7 +736,30 @@ struct VdbMedium::PointEval {
   const VdbMedium* m;
   BlockRef* ref;
   GRIN_INLINE bool operator()(const Vec3& r, IndexSample& S) const { return m->evalIn(r, S, *ref); }
+  /// evalIn at two points (bit 0: the first's result, bit 1: the second's), each with the bits
+  /// evalIn gives it; trilinear, two in one varying cell share one read of its 8 values.
   GRIN_INLINE int pair(const Vec3& ra, IndexSample& a, const Vec3& rb, IndexSample& b) const {
+    if (m->mInterp == VdbInterpolation::Trilinear) {
+      const Vec3 pa = m->toIndex(ra), pb = m->toIndex(rb);
+      if (std::fabs(pa.x) < kFar && std::fabs(pa.y) < kFar && std::fabs(pa.z) < kFar && std::fabs(pb.x) < kFar &&
+          std::fabs(pb.y) < kFar && std::fabs(pb.z) < kFar) {
+        const double fa[3] = {floorNear(pa.x), floorNear(pa.y), floorNear(pa.z)};
+        const double fb[3] = {floorNear(pb.x), floorNear(pb.y), floorNear(pb.z)};
+        const int cx = int(fa[0]), cy = int(fa[1]), cz = int(fa[2]);
+        if (cx == int(fb[0]) && cy == int(fb[1]) && cz == int(fb[2])) {  // one cell: one read of its values
+          m->holdBlock(cx, cy, cz, *ref);
+          if (ref->data) {  // (a constant block: below, as evalIn takes it)
+            double v[2][2][2];
+            m->trilinearValues(cx, cy, cz, *ref, v);
+            const bool okA = trilinearKernel(v, pa.x - fa[0], pa.y - fa[1], pa.z - fa[2], m->mInvH, a, m->mRef);
+            return int(okA) |
+                   int(trilinearKernel(v, pb.x - fb[0], pb.y - fb[1], pb.z - fb[2], m->mInvH, b, m->mRef)) << 1;
+          }
+        }
+      }
+    }
+    // Tricubic (the second point's stencil rows are in the cache anyway), apart, far or in a
+    // constant block: one after the other, each as evalIn takes it.
     const bool okA = m->evalIn(ra, a, *ref);
     return int(okA) | int(m->evalIn(rb, b, *ref)) << 1;
   }
