@@ -14,4 +14,6 @@ find_path(GRIN_XSIMD_INCLUDE xsimd/xsimd.hpp REQUIRED)
 target_include_directories(grin_bench PRIVATE ${GRIN_XSIMD_INCLUDE})
 set_source_files_properties(lanes.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
 set_source_files_properties(lanes_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-ffp-contract=off")
-set_source_files_properties(lanes_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f;-ffp-contract=off")
+# GCC 12's own _mm512_sqrt_pd (its _mm512_undefined_pd) trips -Wmaybe-uninitialized there.
+set_source_files_properties(lanes_avx512.cpp PROPERTIES COMPILE_OPTIONS
+                            "-mavx512f;-ffp-contract=off;-Wno-maybe-uninitialized")
