@@ -60,8 +60,11 @@ namespace {
 void report(const ConvertOptions& o, const openvdb::FloatGrid& g, double secs) {
   if (o.quiet) return;
   const double ref = referenceIndex(g);
-  std::printf("wrote      %s: grid \"%s\", voxel %.6g, background %.9g", o.output.c_str(),
-              g.getName().c_str(), g.voxelSize()[0], ref + double(g.background()));
+  const openvdb::Vec3d h = gridSpacing(g.transform());
+  std::printf("wrote      %s: grid \"%s\", voxel ", o.output.c_str(), g.getName().c_str());
+  if (h[1] == h[0] && h[2] == h[0]) std::printf("%.6g", h[0]);
+  else std::printf("%.6g x %.6g x %.6g", h[0], h[1], h[2]);
+  std::printf(", background %.9g", ref + double(g.background()));
   if (ref != 0) std::printf(", stored as n - %.9g", ref);
   std::printf("\n");
   std::printf("active     %llu voxels, %llu leaves, %llu tiles, %.3f MB, %.3f s\n",

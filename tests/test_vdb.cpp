@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <unistd.h>
+#include <random>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -725,8 +726,13 @@ TEST_CASE("vdb: a grid that is not axis-aligned is refused alike by every reader
   CHECK_THAT(errorOfRead(dir.file("mirror.vdb")), Catch::Contains("negative axis (a mirror)") &&
                                                       !Catch::Contains("rotation"));
   CHECK_THROWS_WITH(VdbMedium(mirror, VdbInterpolation::Tricubic, "m"), Catch::Contains("a mirror"));
-  CHECK_THAT(errorOfRead(dir.file("stretched.vdb")), Catch::Contains("must be uniform"));
-  CHECK_THROWS_WITH(denseActiveBlock(*stretched, "s"), Catch::Contains("must be uniform"));
+  // Unequal scales are box voxels: read, and their three spacings kept.
+  CHECK(errorOfRead(dir.file("stretched.vdb")) == "(accepted)");
+  const DenseIndexBlock b = denseActiveBlock(*stretched, "s");
+  CHECK(b.spacing.x == 0.05);
+  CHECK(b.spacing.y == Approx(0.1).epsilon(1e-15));
+  CHECK(b.spacing.z == 0.05);
+  CHECK_NOTHROW(VdbMedium(stretched, VdbInterpolation::Tricubic, "s"));
 }
 
 TEST_CASE("vdb: a dense block of voxels 4e9 apart is a clear error, not an overflow", "[vdb][errors]") {
@@ -835,4 +841,111 @@ TEST_CASE("vdb: the pruning tolerance follows the field's own size", "[vdb][face
   CHECK_THAT(warning, Catch::Contains("leaves a step"));
   CHECK(dflt == Approx(s * std::sqrt(std::log(1e4))).margin(h));
   CHECK(coarse == Approx(s * std::sqrt(std::log(10.0))).margin(h));
+}
+
+TEST_CASE("vdb: box voxels (dx, dy, dz) give n and grad n of the field, derived and stored alike", "[vdb][aniso]") {
+  openvdb::initialize();
+  // Catmull-Rom reproduces quadratics along each axis, so the tricubic kernel gives this field
+  // and its gradient exactly (to the float storage) away from the faces, whatever the spacing
+  // of each axis; central differences of a quadratic are its derivative, so the stored
+  // gradient (central2) agrees too. Trilinear reproduces the linear part.
+  const std::array<int, 3> dims{12, 14, 9};
+  const Vec3 h(0.1, 0.05, 0.2), origin(-0.5, -0.3, 0.1);
+  auto field = [](const Vec3& r, Vec3& g) {
+    g = Vec3(0.01 + 0.02 * r.y, -0.04 * r.y + 0.02 * r.x, 0.03 * r.z);
+    return 1.5 + 0.01 * r.x - 0.02 * r.y * r.y + 0.015 * r.z * r.z + 0.02 * r.x * r.y;
+  };
+  auto linear = [](const Vec3& r) { return 1.5 + 0.01 * r.x - 0.02 * r.y + 0.03 * r.z; };
+  std::vector<double> nq, nl;
+  for (int k = 0; k < dims[2]; ++k)
+    for (int j = 0; j < dims[1]; ++j)
+      for (int i = 0; i < dims[0]; ++i) {
+        const Vec3 r = origin + timesEach(Vec3(i, j, k), h);
+        Vec3 g;
+        nq.push_back(field(r, g));
+        nl.push_back(linear(r));
+      }
+  DenseToGridOptions o;
+  o.background = 1.5;
+  const auto gq = indexGridFromDense(nq, dims, origin, h, o);
+  const auto gl = indexGridFromDense(nl, dims, origin, h, o);
+  const openvdb::Vec3d s = gq->transform().voxelSize();
+  CHECK(s[0] == 0.1);
+  CHECK(s[1] == 0.05);
+  CHECK(s[2] == 0.2);
+  const auto tri = std::make_shared<VdbMedium>(gq, VdbInterpolation::Tricubic, "q");
+  const auto lin = std::make_shared<VdbMedium>(gl, VdbInterpolation::Trilinear, "l");
+  const StoredGradientMedium stored(tri, gradientGrid(*gq, GradientStencil::Central2), "q");
+  CHECK(tri->spacing().y == 0.05);
+  CHECK(tri->voxelSize() == 0.05);
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> u(0, 1);
+  double worstN = 0, worstG = 0, worstStored = 0, worstLin = 0;
+  for (int t = 0; t < 400; ++t) {
+    // Cells 2 .. dims - 4 along each axis: the stencils (and the central differences of the
+    // voxels they read) read the block only, not the linear layer beyond its faces.
+    const Vec3 f(2 + u(rng) * (dims[0] - 6), 2 + u(rng) * (dims[1] - 6), 2 + u(rng) * (dims[2] - 6));
+    const Vec3 r = origin + timesEach(f, h);
+    Vec3 g;
+    const double n = field(r, g);
+    const IndexSample S = evalAt(*tri, r);
+    worstN = std::max(worstN, std::fabs(S.n - n));
+    worstG = std::max(worstG, norm(S.grad() - g));
+    IndexSample T;
+    REQUIRE(stored.sample(r, 550, T));
+    worstStored = std::max(worstStored, norm(T.grad() - g));
+    const IndexSample L = evalAt(*lin, r);
+    worstLin = std::max(worstLin, norm(L.grad() - Vec3(0.01, -0.02, 0.03)) + std::fabs(L.n - linear(r)));
+  }
+  INFO("tricubic |dn| " << worstN << ", |d grad n| " << worstG << "; stored " << worstStored
+                        << "; trilinear " << worstLin);
+  // The stored deviations (|n - 1.5| < 0.02) are floats: 1e-9 in n, 1e-9 / h in grad n.
+  CHECK(worstN < 1e-8);
+  CHECK(worstG < 1e-6);
+  CHECK(worstStored < 1e-6);
+  CHECK(worstLin < 1e-6);
+}
+
+TEST_CASE("vdb: on box voxels a straight line meets the varying cells where geometry says", "[vdb][aniso]") {
+  openvdb::initialize();
+  // One voxel of another value at index (10, 10, 10), its varying cells around it. The entry
+  // of a line from a constant cell, by hand: the parameters where it crosses the planes
+  // index = integer of each axis, sorted; the first stretch between two of them whose cell (of
+  // its midpoint) is in the mask starts at the entry, in world distance.
+  auto g = openvdb::FloatGrid::create(1.0f);
+  g->tree().setValue(openvdb::Coord(10, 10, 10), 1.01f);
+  const Vec3 h(0.1, 0.05, 0.2), origin(1.0, -2.0, 0.5), inv(1 / h.x, 1 / h.y, 1 / h.z);
+  g->setTransform(gridTransform(h, origin));
+  const VdbMedium m(g, VdbInterpolation::Tricubic, "g");
+  const openvdb::MaskTree& mask = m.varyingMask().tree();
+  const Vec3 p(2.5, 6.5, 10.5);  // index coordinates of the start
+  const Vec3 r = origin + timesEach(p, h);
+  int checked = 0;
+  for (const Vec3& dir : {Vec3(1, 0.5, 0), Vec3(1, 0.2, 0.1), Vec3(0.3, 1, -0.05), Vec3(1, 0.35, 0), Vec3(1, 0.1, 0.05)}) {
+    const Vec3 w = normalize(dir);
+    const Vec3 v = timesEach(w, inv);  // index units per unit of world distance
+    std::vector<double> ts{0.0};
+    for (int a = 0; a < 3; ++a)
+      if (v[a] != 0)
+        for (int c = -5; c <= 30; ++c) {
+          const double t = (c - p[a]) / v[a];
+          if (t > 0 && t < 5) ts.push_back(t);
+        }
+    std::sort(ts.begin(), ts.end());
+    double entry = INFINITY;
+    for (std::size_t k = 0; k + 1 < ts.size() && !std::isfinite(entry); ++k) {
+      const Vec3 q = p + v * (0.5 * (ts[k] + ts[k + 1]));
+      if (mask.isValueOn(openvdb::Coord(int(std::floor(q.x)), int(std::floor(q.y)), int(std::floor(q.z)))))
+        entry = ts[k];
+    }
+    INFO("direction " << w.x << " " << w.y << " " << w.z);
+    CHECK_FALSE(m.varyingAt(r));
+    CHECK(m.distanceToVarying(r, w) == Approx(entry).epsilon(1e-12));
+    if (std::isfinite(entry)) {
+      ++checked;
+      CHECK(m.varyingAt(r + w * (entry + 1e-9)));
+      CHECK_FALSE(m.varyingAt(r + w * (entry - 1e-9)));
+    }
+  }
+  CHECK(checked == 4);  // the third direction passes beside the cells
 }

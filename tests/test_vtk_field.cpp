@@ -5,6 +5,7 @@
 #include <catch2/catch.hpp>
 
 #include <vtkCallbackCommand.h>
+#include <vtkCellArray.h>
 #include <vtkCommand.h>
 #include <vtkDoubleArray.h>
 #include <vtkFloatArray.h>
@@ -248,6 +249,50 @@ TEST_CASE("the field on port 0 gives the .vdb + scene file route's ray paths bit
   byField->Update();
   CHECK(byField->GetMediumBuilds() == 3);
   fs::remove_all(dir);
+}
+
+TEST_CASE("a field on box voxels (dx, dy, dz) gives the .vdb + scene file route's paths bit for bit",
+          "[vtk][field][aniso]") {
+  const fs::path dir = tempDir("aniso");
+  vtkSmartPointer<vtkImageData> img = densityImage();
+  img->SetSpacing(kH, 1.25 * kH, 0.8 * kH);  // the box [-1, 1] x [-1, 1.5] x [-1, 0.6]
+  const std::string vdb = vdbOf(img, dir);
+  const openvdb::FloatGrid::Ptr grid = readVdbGrid(vdb, "n");
+  const openvdb::Vec3d h = grid->transform().voxelSize();
+  CHECK(h[0] == kH);
+  CHECK(h[1] == 1.25 * kH);
+  CHECK(h[2] == 0.8 * kH);
+  const std::string fileScene = std::string("{") + R"("bounds": {"min": [-1, -1, -1], "max": [1, 1.5, 0.6]}, )" +
+                                kIntegrator + R"(, "medium": {"type": "vdb", "file": ")" + vdb + R"("}})";
+  vtkSmartPointer<vtkPolyData> seeds = beamSeeds(7);
+  vtkNew<vtkGrinRayTracer> byFile;
+  byFile->SetSceneJSON(fileScene.c_str());
+  byFile->SetSourceData(seeds);
+  byFile->Update();
+  REQUIRE(byFile->GetOutput()->GetNumberOfLines() == 49);
+  vtkNew<vtkGrinRayTracer> byField;
+  ErrorLog log(byField);
+  byField->SetInputData(img);
+  byField->SetInputArrayToProcess(0, 0, 0, vtkDataObject::FIELD_ASSOCIATION_POINTS, "rho");
+  byField->SetQuantityToDensity();
+  byField->SetGladstoneDale(kK);
+  byField->SetSceneJSON((std::string("{") + kIntegrator + "}").c_str());
+  byField->SetSourceData(seeds);
+  byField->Update();
+  INFO((log.messages.empty() ? std::string() : log.messages[0]));
+  REQUIRE(log.messages.empty());
+  CHECK(samePolyData(byFile->GetOutput(), byField->GetOutput()));
+  // The field's box (the default bounds) is the image's: every ray ends on z = 0.6.
+  vtkPolyData* out = byField->GetOutput();
+  vtkNew<vtkIdList> ids;
+  out->GetLines()->InitTraversal();
+  int ended = 0;
+  while (out->GetLines()->GetNextCell(ids)) {
+    double p[3];
+    out->GetPoint(ids->GetId(ids->GetNumberOfIds() - 1), p);
+    ended += std::fabs(p[2] - 0.6) < 1e-9;
+  }
+  CHECK(ended == 49);
 }
 
 TEST_CASE("a temperature field, at a constant pressure or a pressure array, is the density route",

@@ -153,15 +153,15 @@ FieldMedium fieldMedium(vtkDataSet* ds, const FieldArrays& arrays, const FieldOp
   for (int i = 0; i < 9; ++i)
     if (dm[i] != (i % 4 == 0 ? 1.0 : 0.0))
       throw Error(label + ": the field image is rotated (a direction matrix); grids are axis-aligned");
-  if (!(sp[0] > 0) || std::fabs(sp[1] - sp[0]) > 1e-9 * sp[0] || std::fabs(sp[2] - sp[0]) > 1e-9 * sp[0])
-    throw Error(label + ": the field's spacing must be uniform and > 0 (got " + std::to_string(sp[0]) +
-                ", " + std::to_string(sp[1]) + ", " + std::to_string(sp[2]) +
-                "); resample it, e.g. with vtkResampleToImage");
+  if (!(sp[0] > 0 && sp[1] > 0 && sp[2] > 0))
+    throw Error(label + ": the field's spacing must be > 0 on every axis (got " + std::to_string(sp[0]) +
+                ", " + std::to_string(sp[1]) + ", " + std::to_string(sp[2]) + ")");
+  const Vec3 h = blockSpacing(sp[0], sp[1], sp[2]);
   const std::array<int, 3> dims{ext[1] - ext[0] + 1, ext[3] - ext[2] + 1, ext[5] - ext[4] + 1};
   const vtkIdType count = img->GetNumberOfPoints();
   if (dims[0] < 1 || dims[1] < 1 || dims[2] < 1 || count != vtkIdType(dims[0]) * dims[1] * dims[2])
     throw Error(label + ": the field image is empty");
-  const Vec3 origin(org[0] + sp[0] * ext[0], org[1] + sp[0] * ext[2], org[2] + sp[0] * ext[4]);
+  const Vec3 origin(org[0] + h.x * ext[0], org[1] + h.y * ext[2], org[2] + h.z * ext[4]);
 
   // n from what the array holds
   FieldToIndex conv;
@@ -195,16 +195,16 @@ FieldMedium fieldMedium(vtkDataSet* ds, const FieldArrays& arrays, const FieldOp
   if (mask)
     for (vtkIdType i = 0; i < count; ++i)
       if (mask->GetComponent(i, 0) == 0) n[std::size_t(i)] = g.background;
-  openvdb::FloatGrid::Ptr grid = indexGridFromDense(n, dims, origin, sp[0], g, arrayLabel);
+  openvdb::FloatGrid::Ptr grid = indexGridFromDense(n, dims, origin, h, g, arrayLabel);
 
   FieldMedium out;
   auto medium = std::make_shared<VdbMedium>(grid, o.interpolation, arrayLabel);
   out.medium = medium;
   out.dims = dims;
-  out.spacing = sp[0];
+  out.spacing = h;
   out.resampled = resampled;
   out.bounds.lo = origin;
-  out.bounds.hi = origin + Vec3(sp[0] * (dims[0] - 1), sp[0] * (dims[1] - 1), sp[0] * (dims[2] - 1));
+  out.bounds.hi = origin + Vec3(h.x * (dims[0] - 1), h.y * (dims[1] - 1), h.z * (dims[2] - 1));
   out.activeVoxels = medium->activeVoxelCount();
   out.memoryBytes = medium->memoryBytes();
   return out;

@@ -2,7 +2,8 @@
 /// @brief A field from a VTK pipeline as a grin medium: what vtkGrinRayTracer and
 /// vtkGrinReceiver do with the data set on their input port 0 (vtkStreamTracer's convention).
 ///
-/// vtkImageData with the array on its points is taken as it is, one voxel per point; any other
+/// vtkImageData with the array on its points is taken as it is, one voxel per point (its spacing
+/// may differ per axis: box voxels); any other
 /// vtkDataSet (an unstructured CFD mesh, cell data, rectilinear grids) is first resampled to
 /// image data by vtkResampleToImage with uniform voxels of ResampleSpacing (or, when that is 0,
 /// ResampleMaximumDimension points along the longest side), points outside the data set taking
@@ -52,14 +53,14 @@ struct FieldMedium {
   MediumPtr medium;
   Box bounds;                       ///< the box of the image's points (the default scene bounds)
   std::array<int, 3> dims{0, 0, 0};
-  double spacing = 0;
+  Vec3 spacing;                     ///< (dx, dy, dz)
   bool resampled = false;
   std::uint64_t activeVoxels = 0;
   std::size_t memoryBytes = 0;      ///< the grid and the medium's own structures when built
 };
 
 /// Builds the medium. Throws grin::Error prefixed by `label` (a missing or vector array, a
-/// non-uniform or rotated image, a flat field, invalid values naming the point).
+/// rotated image or one of spacing <= 0, a flat field, invalid values naming the point).
 FieldMedium fieldMedium(vtkDataSet* field, const FieldArrays& arrays, const FieldOptions& options,
                         const std::string& label);
 

@@ -57,9 +57,6 @@ openvdb::FloatGrid::Ptr vtiToIndexGrid(const std::string& path, const VtiToIndex
   img->GetSpacing(sp);
   img->GetOrigin(org);
   img->GetExtent(ext);
-  if (!(sp[0] > 0) || std::fabs(sp[1] - sp[0]) > 1e-9 * sp[0] || std::fabs(sp[2] - sp[0]) > 1e-9 * sp[0])
-    throw Error(path + ": spacing must be uniform and > 0 (got " + std::to_string(sp[0]) + ", " +
-                std::to_string(sp[1]) + ", " + std::to_string(sp[2]) + ")");
   // A grid's axes are the scene's: an image turned by its direction matrix would be read as if
   // it were not.
   if (vtkMatrix3x3* dir = img->GetDirectionMatrix()) {
@@ -74,7 +71,8 @@ openvdb::FloatGrid::Ptr vtiToIndexGrid(const std::string& path, const VtiToIndex
         }
   }
   const std::array<int, 3> dims{ext[1] - ext[0] + 1, ext[3] - ext[2] + 1, ext[5] - ext[4] + 1};
-  grin::checkGridPlacement({org[0], org[1], org[2]}, sp[0], {ext[0], ext[2], ext[4]}, dims,
+  const grin::Vec3 spacing = grin::blockSpacing(sp[0], sp[1], sp[2]);
+  grin::checkGridPlacement({org[0], org[1], org[2]}, spacing, {ext[0], ext[2], ext[4]}, dims,
                            path, "Spacing", "Origin");
   std::vector<double> n(static_cast<std::size_t>(dims[0]) * dims[1] * dims[2]);
   vtkIdType id = 0;
@@ -101,7 +99,7 @@ openvdb::FloatGrid::Ptr vtiToIndexGrid(const std::string& path, const VtiToIndex
   g.first = {ext[0], ext[2], ext[4]};
   g.gridName = o.gridName;
   g.warning = o.warning;
-  return grin::indexGridFromDense(n, dims, {org[0], org[1], org[2]}, sp[0], g,
+  return grin::indexGridFromDense(n, dims, {org[0], org[1], org[2]}, spacing, g,
                                   path + ": array \"" + o.array + "\"");
 }
 
@@ -110,7 +108,7 @@ vtkSmartPointer<vtkImageData> indexGridToImageData(const openvdb::FloatGrid& gri
   const DenseIndexBlock block = denseActiveBlock(grid, path);
   auto img = vtkSmartPointer<vtkImageData>::New();
   img->SetOrigin(block.origin.x, block.origin.y, block.origin.z);
-  img->SetSpacing(block.spacing, block.spacing, block.spacing);
+  img->SetSpacing(block.spacing.x, block.spacing.y, block.spacing.z);
   img->SetDimensions(block.dims[0], block.dims[1], block.dims[2]);
   auto arr = vtkSmartPointer<vtkFloatArray>::New();
   arr->SetName(block.reference != 0 ? "dn" : "n");

@@ -67,13 +67,17 @@ GRIN_INLINE double floorNear(double v) {
 
 }  // namespace
 
-DiffGrid::DiffGrid(std::vector<double> values, int nx, int ny, int nz, const Vec3& origin, double spacing,
+DiffGrid::DiffGrid(std::vector<double> values, int nx, int ny, int nz, const Vec3& origin, const Vec3& spacing,
                    double background, GridKernel kernel, GridEdge edge, double reference)
-    : mV(std::move(values)), mN{nx, ny, nz}, mOrigin(origin), mH(spacing), mInvH(1.0 / spacing),
-      mBg(background), mRef(std::isnan(reference) ? background : reference), mKernel(kernel), mEdge(edge) {
+    : mV(std::move(values)), mN{nx, ny, nz}, mOrigin(origin), mH(spacing),
+      mInvH(1.0 / spacing.x, 1.0 / spacing.y, 1.0 / spacing.z),
+      mCubic(spacing.y == spacing.x && spacing.z == spacing.x), mBg(background),
+      mRef(std::isnan(reference) ? background : reference), mKernel(kernel), mEdge(edge) {
   if (nx < 1 || ny < 1 || nz < 1) throw Error("gradient grid: at least one point on every axis");
   if (mV.size() != std::size_t(nx) * ny * nz) throw Error("gradient grid: values do not match the dimensions");
-  if (!(spacing > 0) || !std::isfinite(spacing)) throw Error("gradient grid: spacing must be a number > 0");
+  for (int a = 0; a < 3; ++a)
+    if (!(spacing[a] > 0) || !std::isfinite(spacing[a]))
+      throw Error("gradient grid: spacing must be a number > 0 on every axis");
 }
 
 // The edge layer, as indexGridFromDense builds it: the outermost step along z, then y, then x,
@@ -125,7 +129,7 @@ GRIN_INLINE bool DiffGrid::kernel(const Vec3& r, Point& p, IndexSample& out) con
 
 template <bool Hessian, int M>
 GRIN_INLINE bool DiffGrid::kernelOf(const Vec3& r, Point& p, IndexSample& out) const {
-  const Vec3 q = (r - mOrigin) * mInvH;
+  const Vec3 q = timesEach(r - mOrigin, mInvH);
   if (!isFinite(q) || !(std::fabs(q.x) < 1e9 && std::fabs(q.y) < 1e9 && std::fabs(q.z) < 1e9)) return false;
   constexpr int first = M == 2 ? 0 : -1;
   const double fx = floorNear(q.x), fy = floorNear(q.y), fz = floorNear(q.z);
@@ -179,7 +183,7 @@ GRIN_INLINE bool DiffGrid::kernelOf(const Vec3& r, Point& p, IndexSample& out) c
     }
   }
   out.n = n;
-  out.D = Vec3(gx, gy, gz) * (mInvH * n);
+  out.D = Vec3(gx * (mInvH.x * n), gy * (mInvH.y * n), gz * (mInvH.z * n));
   if (Hessian) {
     p.n = n;
     p.g = Vec3(gx, gy, gz);
@@ -239,14 +243,25 @@ GRIN_INLINE void DiffGrid::scatter(const Point& p, double an, const Vec3& ag, Gr
 Vec3 DiffGrid::reverse(const Point& p, double aN, const Vec3& aD, GradientSink* sink) const {
   // D = n grad n: d loss/d n = aN + aD . grad n, d loss/d grad n = n aD. Per stencil value v:
   // dn/dv = W, d grad n/dv = grad W; and d loss/d r = (aN + aD . grad n) grad n + n H aD.
-  const Vec3 g = p.g * mInvH;
+  // World derivatives from index ones: d/dx_a = invH_a d/di_a (so H_ab gets invH_a invH_b).
+  const Vec3 g = timesEach(p.g, mInvH);
   const double an = aN + dot(aD, g);
   const double* H = p.H;
-  const Vec3 Ha(H[0] * aD.x + H[3] * aD.y + H[4] * aD.z, H[3] * aD.x + H[1] * aD.y + H[5] * aD.z,
-                H[4] * aD.x + H[5] * aD.y + H[2] * aD.z);
-  const Vec3 ar = g * an + Ha * (p.n * mInvH * mInvH);
+  Vec3 ar;
+  if (mCubic) {
+    const double h = mInvH.x;
+    const Vec3 Ha(H[0] * aD.x + H[3] * aD.y + H[4] * aD.z, H[3] * aD.x + H[1] * aD.y + H[5] * aD.z,
+                  H[4] * aD.x + H[5] * aD.y + H[2] * aD.z);
+    ar = g * an + Ha * (p.n * h * h);
+  } else {
+    const Vec3 b = timesEach(aD, mInvH);  // aD in index units
+    const Vec3 Hb(H[0] * b.x + H[3] * b.y + H[4] * b.z, H[3] * b.x + H[1] * b.y + H[5] * b.z,
+                  H[4] * b.x + H[5] * b.y + H[2] * b.z);
+    ar = g * an + timesEach(Hb, mInvH) * p.n;
+  }
   if (!sink) return ar;
-  const Vec3 ag = aD * (p.n * mInvH);  // d loss / d (grad n per index unit)
+  // d loss / d (grad n per index unit)
+  const Vec3 ag(aD.x * (p.n * mInvH.x), aD.y * (p.n * mInvH.y), aD.z * (p.n * mInvH.z));
   if (mKernel == GridKernel::Trilinear) scatter<2>(p, an, ag, *sink);
   else scatter<4>(p, an, ag, *sink);
   return ar;

@@ -90,7 +90,7 @@ struct GridAxisWeights {
   double w[4], d[4], dd[4];
 };
 
-/// n on a dense block of points: values[(k * ny + j) * nx + i] at origin + spacing * (i, j, k);
+/// n on a dense block of points: values[(k * ny + j) * nx + i] at origin + (i dx, j dy, k dz);
 /// the kernels of VdbMedium (vdb.h) in double. Beyond the faces it reads what indexGridFromDense
 /// (media/dense.h) stores for `edge`: one layer of voxels continued from the block by the same
 /// recursion and guard (`reference`: the grid's, NaN for the background, as there), then
@@ -98,9 +98,15 @@ struct GridAxisWeights {
 /// the block values it is made from (the transpose of the continuation).
 class DiffGrid final : public DiffMedium {
  public:
-  DiffGrid(std::vector<double> values, int nx, int ny, int nz, const Vec3& origin, double spacing,
+  DiffGrid(std::vector<double> values, int nx, int ny, int nz, const Vec3& origin, const Vec3& spacing,
            double background, GridKernel kernel, GridEdge edge = GridEdge::Background,
            double reference = NAN);
+  /// The same with cubic voxels of edge `spacing`.
+  DiffGrid(std::vector<double> values, int nx, int ny, int nz, const Vec3& origin, double spacing,
+           double background, GridKernel kernel, GridEdge edge = GridEdge::Background,
+           double reference = NAN)
+      : DiffGrid(std::move(values), nx, ny, nz, origin, Vec3(spacing, spacing, spacing), background, kernel,
+                 edge, reference) {}
   std::size_t parameterCount() const override { return mV.size(); }
   bool eval(const Vec3& r, IndexSample& out) const override;
   Vec3 reverse(const Vec3& r, double aN, const Vec3& aD, GradientSink* sink) const override;
@@ -147,7 +153,9 @@ class DiffGrid final : public DiffMedium {
   std::vector<double> mV;
   int mN[3];
   Vec3 mOrigin;
-  double mH, mInvH, mBg, mRef;
+  Vec3 mH, mInvH;  ///< spacing (dx, dy, dz) and its inverse per axis
+  bool mCubic;     ///< dx = dy = dz
+  double mBg, mRef;
   GridKernel mKernel;
   GridEdge mEdge;
 };

@@ -1236,6 +1236,9 @@ Scene parseScene(const std::string& text, const std::string& label,
   // "schlieren" is read by grin schlieren (lib/grin/flow/flow_scene.cpp).
   if (root.has("seeds") || (!context.seedsGiven && scene.cameras.empty() && !root.has("sources") &&
                             !root.has("schlieren"))) {
+    if (!root.has("seeds"))
+      root.fail("missing required field \"seeds\": the rays to trace (a scene made for sources, cameras "
+                "or a \"schlieren\" section, or traced with rays given to it, needs none)");
     parseSeeds(root.at("seeds"), scene.randomSeed, scene.seeds);
     if (scene.seeds.empty()) root.at("seeds").fail("must produce at least one ray");
   }

@@ -142,6 +142,16 @@ std::vector<RayPath> Tracer::traceAll(const std::vector<Seed>& seeds, int thread
   std::size_t reported = 0;  // under progressMutex: counts go out rising, whichever thread locks first
   const std::size_t total = seeds.size();
   const std::size_t every = std::max<std::size_t>(1, total / 100);
+  // Besides each 1% of the rays, every thread reports at least every 0.1 s (its clock read
+  // every 8 rays): the caller's progress is then also a heartbeat, through which an
+  // interactive caller (the Python module) sees Ctrl-C while 1% of a long run takes seconds.
+  auto beatDue = [] {
+    thread_local std::chrono::steady_clock::time_point last{};
+    const auto now = std::chrono::steady_clock::now();
+    if (now - last < std::chrono::milliseconds(100)) return false;
+    last = now;
+    return true;
+  };
   tbb::task_arena arena(threads > 0 ? threads : tbb::task_arena::automatic);
   arena.execute([&] {
     prepare();
@@ -150,10 +160,10 @@ std::vector<RayPath> Tracer::traceAll(const std::vector<Seed>& seeds, int thread
                         // The shared count is added to once per `every` rays (and at the range's
                         // end), not once a ray: the threads do not trade its cache line a ray.
                         std::size_t mine = 0;
-                        auto count = [&] {
+                        auto count = [&](bool beat) {
                           const std::size_t d = done += mine, before = d - mine;
                           mine = 0;
-                          if (progress && (d / every != before / every || d == total)) {
+                          if (progress && (beat || d / every != before / every || d == total)) {
                             std::lock_guard<std::mutex> lock(progressMutex);
                             if (d > reported) {
                               reported = d;
@@ -163,9 +173,13 @@ std::vector<RayPath> Tracer::traceAll(const std::vector<Seed>& seeds, int thread
                         };
                         for (std::size_t i = range.begin(); i != range.end(); ++i) {
                           paths[i] = trace(seeds[i]);
-                          if (++mine == every) count();
+                          if (++mine == every) {
+                            count(false);
+                          } else if (progress && (i & 7) == 7 && beatDue()) {
+                            count(true);
+                          }
                         }
-                        if (mine) count();
+                        if (mine) count(false);
                       });
   });
   if (summary) {

@@ -187,12 +187,29 @@ def air_gladstone_dale(wavelength):
     return _require_native().air_gladstone_dale(float(wavelength))
 
 
+def _spacing3(spacing):
+    """(dx, dy, dz) from one number or three; ValueError unless each is finite and > 0."""
+    try:
+        h = _np.asarray(spacing, dtype=_np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"spacing must be a number or three numbers (dx, dy, dz), got {spacing!r}") from None
+    if h.ndim == 0:
+        h = _np.repeat(h, 3)
+    if h.shape != (3,):
+        raise ValueError(f"spacing must be a number or three numbers (dx, dy, dz), got {spacing!r}")
+    if not _np.all(_np.isfinite(h)) or not _np.all(h > 0):
+        what = "a finite number > 0" if _np.ndim(spacing) == 0 else "finite and > 0 on every axis"
+        raise ValueError(f"spacing must be {what}, got {spacing!r}")
+    return tuple(float(x) for x in h)
+
+
 class Medium:
     """A medium built in memory (a sparse grid from a numpy block), for Scene.from_json(media=...)."""
 
     def __init__(self, native):
         self._native = native
         self.bounds = None  #: (2, 3) the box of the block's points (from_array), or None
+        self.spacing = None  #: from_array's spacing: a number, or (dx, dy, dz) when given so
         self.quantity = None  #: what from_array's values are ("n", "density", "temperature")
         self._dn_dvalue = None  # dn / d value per point (from_array), for trace_gradient
         self._shape = None
@@ -204,6 +221,9 @@ class Medium:
                    relative_tolerance=1e-4, edge="linear", K=AIR_GLADSTONE_DALE,
                    pressure=101325.0, gas_constant=AIR_GAS_CONSTANT, reference=None):
         """A grid medium from values[k, j, i] at origin + spacing * (i, j, k) (as grin.read_vdb gives).
+
+        spacing: one number (cubic voxels) or three, (dx, dy, dz), for a grid whose voxels are
+        boxes (values[k, j, i] at origin + (i dx, j dy, k dz)), as CFD grids often are.
 
         quantity: "n" (the index), "density" (n = 1 + K rho, Gladstone-Dale; K in 1/density units,
         air's 2.26e-4 m^3/kg by default) or "temperature" (an ideal gas: rho = p / (R T) with
@@ -228,9 +248,7 @@ class Medium:
         origin = [float(x) for x in origin]
         if len(origin) != 3:
             raise ValueError("origin must have 3 numbers")
-        spacing = float(spacing)
-        if not spacing > 0 or not _np.isfinite(spacing):
-            raise ValueError(f"spacing must be a finite number > 0, got {spacing}")
+        h = _spacing3(spacing)
 
         def first_bad(mask, what):
             k, j, i = (int(x) for x in _np.argwhere(mask)[0])
@@ -265,7 +283,7 @@ class Medium:
         del a  # the float64 copy of values need not outlive n
         try:
             m = cls(_require_native().medium_from_index(
-                n, origin, spacing, interpolation, background, float(tolerance), reference,
+                n, origin, list(h), interpolation, background, float(tolerance), reference,
                 str(edge), float(relative_tolerance)))
         except GrinError as e:
             raise ValueError(str(e)) from None
@@ -276,8 +294,9 @@ class Medium:
         m._shape = shape
         m._dn_dvalue = dn_dvalue
         m._field = (float(K), pressure, float(gas_constant))
-        m.bounds = _np.array([origin, [origin[0] + spacing * (nx - 1), origin[1] + spacing * (ny - 1),
-                                       origin[2] + spacing * (nz - 1)]])
+        m.bounds = _np.array([origin, [origin[0] + h[0] * (nx - 1), origin[1] + h[1] * (ny - 1),
+                                       origin[2] + h[2] * (nz - 1)]])
+        m.spacing = h[0] if h[0] == h[1] == h[2] and _np.ndim(spacing) == 0 else h
         return m
 
     kind = property(lambda self: self._native.kind)
@@ -294,6 +313,22 @@ class Medium:
         return f"<grin.Medium {self.kind}: {self.active_voxels} active voxels>"
 
 
+def _ambient_box(text, media, default_medium):
+    """The box of the in-memory medium that a scene's JSON makes its ambient one (its "medium"
+    names it, or default_medium does when there is no "medium"), when the JSON has no "bounds";
+    else None (the parser then asks for "bounds")."""
+    import json
+    try:
+        j = json.loads(text)
+    except ValueError:
+        return None  # the parser names the error
+    if not isinstance(j, dict) or "bounds" in j:
+        return None
+    name = j.get("medium", default_medium)
+    m = media.get(name) if isinstance(name, str) else None
+    return getattr(m, "bounds", None) if isinstance(m, Medium) else None
+
+
 class Scene:
     """A validated scene: medium, bounding box, seeds and trace settings."""
 
@@ -304,10 +339,13 @@ class Scene:
 
     @classmethod
     def load(cls, path, random_seed=None):
-        """Reads a scene file; GrinError names the file and the field on invalid input."""
+        """Reads a scene file; GrinError names the file and the field on invalid input.
+
+        "seeds" may be left out (grin.trace takes the rays); Scene.trace then says they are needed.
+        """
         if random_seed is not None:
             random_seed = _whole(random_seed, "random_seed", 0, _INT64_MAX)
-        native = _require_native().Scene.load(str(path), random_seed)
+        native = _require_native().Scene.load(str(path), random_seed, True)
         with open(path, encoding="utf-8") as f:
             return cls(native, f.read())
 
@@ -319,8 +357,10 @@ class Scene:
         media: {name: grin.Medium} built in memory; the JSON names them like those of its "media"
         ("medium": "field", an object's "inside": "field"). What a pipeline gives besides
         (grin::SceneContext): default_medium, the ambient medium's name when the JSON has no
-        "medium"; default_bounds ((min xyz), (max xyz)) when it has no "bounds" (a Medium's
-        .bounds); seeds_given: the seeds come from elsewhere, so "seeds" may be left out.
+        "medium"; default_bounds ((min xyz), (max xyz)) when it has no "bounds". Without either,
+        a scene whose ambient medium is one of `media` made by Medium.from_array takes that
+        medium's box (its .bounds). "seeds" may be left out: grin.trace takes the rays, and
+        Scene.trace says the seeds are needed (seeds_given is accepted and changes nothing).
         """
         if random_seed is not None:
             random_seed = _whole(random_seed, "random_seed", 0, _INT64_MAX)
@@ -332,10 +372,11 @@ class Scene:
             if not isinstance(m, Medium):
                 raise TypeError(f"media[{name!r}] must be a grin.Medium, got {type(m).__name__}")
             given[str(name)] = m._native
+        if default_bounds is None:
+            default_bounds = _ambient_box(text, media or {}, default_medium)
         bounds = None if default_bounds is None else [float(x) for x in _np.ravel(default_bounds)]
         return cls(_require_native().Scene.from_json(text, label, random_seed, given,
-                                                     default_medium or "", bounds,
-                                                     bool(seeds_given)), text, media)
+                                                     default_medium or "", bounds, True), text, media)
 
     def schlieren(self, threads=0):
         """Flow images of the scene's "schlieren" section (docs/flow-imaging.md) as numpy arrays.
@@ -373,6 +414,9 @@ class Scene:
     def trace(self, **kwargs):
         """Traces the scene's own seeds; keyword arguments as for grin.trace."""
         o, d, w = self.seeds
+        if len(o) == 0:
+            raise ValueError(f'{self.file}: the scene has no "seeds" to trace: add them to the scene, '
+                             'or give the rays: grin.trace(scene, origins, directions)')
         return trace(self, o, d, w, **kwargs)
 
     def __repr__(self):
@@ -526,7 +570,7 @@ class IndexGrid:
     """An index grid read from a .vdb file, dense over its active box padded by two voxels.
 
     values (nz, ny, nx) float32 with values[k, j, i] at origin + spacing * (i, j, k) (world
-    units); background is n outside the grid; active_voxels counts the sparse grid's voxels.
+    units; spacing a number, or (dx, dy, dz) for a grid of box voxels); background is n outside the grid; active_voxels counts the sparse grid's voxels.
     A grid that stores n - reference (weak fields, docs/vdb.md) gives values in float64
     (reference + stored value), dn the stored float32 deviation; reference is 0 otherwise.
     """
@@ -537,7 +581,8 @@ class IndexGrid:
     def __init__(self, d, file, grid):
         self.values = d["values"]
         self.origin = tuple(d["origin"])
-        self.spacing = float(d["spacing"])
+        s = d["spacing"]
+        self.spacing = float(s) if _np.ndim(s) == 0 else tuple(float(x) for x in s)
         self.background = float(d["background"])
         self.active_voxels = int(d["active_voxels"])
         self.reference = float(d.get("reference", 0.0))

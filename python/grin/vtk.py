@@ -152,7 +152,7 @@ def index_grid_to_image_data(grid):
     img = dm.vtkImageData()
     img.SetDimensions(*grid.dimensions)
     img.SetOrigin(*grid.origin)
-    img.SetSpacing(grid.spacing, grid.spacing, grid.spacing)
+    img.SetSpacing(*np.broadcast_to(np.asarray(grid.spacing, dtype=float), 3))
     arr = ns.numpy_to_vtk(np.ascontiguousarray(grid.values).ravel(), deep=True,
                           array_type=core.VTK_FLOAT)
     arr.SetName("n")
@@ -279,7 +279,7 @@ def resample_to_image(data, spacing=0.0, maximum_dimension=100):
 def image_data_to_medium(image, array=None, quantity="n", **kwargs):
     """grin.Medium from a vtkImageData point array (the active scalars when array is None).
 
-    The image's spacing must be uniform; other data sets are resampled first
+    The image's spacing may differ per axis (box voxels); other data sets are resampled first
     (resample_to_image, with kwargs resample_spacing and resample_maximum_dimension); quantity
     and kwargs as grin.Medium.from_array (K, pressure: a number or the name of a second point
     array, gas_constant, tolerance, ...).
@@ -300,9 +300,10 @@ def image_data_to_medium(image, array=None, quantity="n", **kwargs):
         raise ValueError(f"point array {arr.GetName()!r} has {arr.GetNumberOfComponents()} "
                          "components; the field must be scalar")
     sp = image.GetSpacing()
-    if not (sp[0] > 0 and abs(sp[1] - sp[0]) <= 1e-9 * sp[0] and abs(sp[2] - sp[0]) <= 1e-9 * sp[0]):
-        raise ValueError(f"the field's spacing must be uniform and > 0, got {sp} "
-                         "(resample it, e.g. with vtkResampleToImage)")
+    if not all(s > 0 for s in sp):
+        raise ValueError(f"the field's spacing must be > 0 on every axis, got {sp}")
+    # Spacings within 1e-9 of dx are dx (one spacing, cubic voxels), as the C++ filters take them.
+    h = [sp[0]] + [s if abs(s - sp[0]) > 1e-9 * sp[0] else sp[0] for s in sp[1:]]
     nx, ny, nz = image.GetDimensions()
     values = ns.vtk_to_numpy(arr).reshape(nz, ny, nx)
     p = kwargs.get("pressure")
@@ -312,8 +313,8 @@ def image_data_to_medium(image, array=None, quantity="n", **kwargs):
             raise ValueError(f"the field has no pressure point array {p!r}")
         kwargs["pressure"] = ns.vtk_to_numpy(parr).reshape(nz, ny, nx)
     ext = image.GetExtent()
-    origin = [image.GetOrigin()[a] + sp[a] * ext[2 * a] for a in range(3)]
-    return grin.Medium.from_array(values, origin, sp[0], quantity, **kwargs)
+    origin = [image.GetOrigin()[a] + h[a] * ext[2 * a] for a in range(3)]
+    return grin.Medium.from_array(values, origin, h[0] if h[0] == h[1] == h[2] else h, quantity, **kwargs)
 
 
 class _FieldMixin:
@@ -518,6 +519,9 @@ def _make_field_tracer():
                 self._scene_for_run = self._field_scene(inInfo, seeds_given)
                 if not seeds_given:  # the scene's own seeds, as points with Direction
                     o, d, w = self._scene_for_run.seeds
+                    if len(o) == 0:
+                        raise ValueError(f'{self._scene_for_run.file}: the scene has no "seeds" and '
+                                         'input port 1 (SetSourceConnection) gives none: give either')
                     self._seed_data = _seed_points(o, d, w)
             except Exception as e:
                 return self._fail(e)
@@ -786,7 +790,7 @@ def _make_vdb_reader():
             nx, ny, nz = g.dimensions
             info.Set(sddp.WHOLE_EXTENT(), 0, nx - 1, 0, ny - 1, 0, nz - 1)
             info.Set(_vtk()[1].vtkDataObject.ORIGIN(), *g.origin)
-            info.Set(_vtk()[1].vtkDataObject.SPACING(), g.spacing, g.spacing, g.spacing)
+            info.Set(_vtk()[1].vtkDataObject.SPACING(), *np.broadcast_to(np.asarray(g.spacing, dtype=float), 3))
             return 1
 
         def RequestData(self, request, inInfo, outInfo):

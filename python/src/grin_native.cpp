@@ -17,7 +17,9 @@
 #include <functional>
 #include <memory>
 #include <optional>
+#include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "grin/adjoint.h"
@@ -42,12 +44,26 @@ using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
 /// Thrown through TBB to stop a trace whose progress callback raised.
 struct ProgressAborted {};
 
-/// A native progress callback over the Python one (none: empty): it takes the GIL, and an
-/// exception the Python callback raises is kept in `error` and stops the run (ProgressAborted);
-/// the caller re-raises it.
+/// A native progress callback over the Python one: it takes the GIL, and an exception the Python
+/// callback raises is kept in `error` and stops the run (ProgressAborted); the caller re-raises
+/// it. Without a Python callback it still lets Ctrl-C stop the run: CPython runs signal handlers
+/// only on the main thread, which takes part in the run (TBB's calling thread), so there, at
+/// each report, it takes the GIL and runs them (PyErr_CheckSignals); the KeyboardInterrupt they
+/// raise stops the run as a callback's exception does.
 template <typename Int>
 std::function<void(Int, Int)> progressCallback(const py::object& progress, std::exception_ptr& error) {
-  if (progress.is_none()) return {};
+  if (progress.is_none()) {
+    const std::thread::id caller = std::this_thread::get_id();
+    return [caller, &error](Int, Int) {
+      if (std::this_thread::get_id() != caller) return;
+      py::gil_scoped_acquire gil;
+      if (error) throw ProgressAborted{};
+      if (PyErr_CheckSignals() != 0) {
+        error = std::make_exception_ptr(py::error_already_set());
+        throw ProgressAborted{};
+      }
+    };
+  }
   return [&progress, &error](Int done, Int total) {
     py::gil_scoped_acquire gil;
     if (error) throw ProgressAborted{};
@@ -99,6 +115,28 @@ Array points3(const py::handle& obj, const char* what) {
   return a;
 }
 
+/// ValueError naming the first row whose origin is not finite or whose direction is not a finite,
+/// non-zero vector (such a ray has no start: the tracer would end it as an invalid seed).
+void checkRays(const Array& origins, const Array& directions) {
+  const double* o = origins.data();
+  const double* d = directions.data();
+  auto row = [](const double* p) {
+    std::ostringstream s;
+    s << "(" << p[0] << ", " << p[1] << ", " << p[2] << ")";
+    return s.str();
+  };
+  for (py::ssize_t i = 0; i < origins.shape(0); ++i) {
+    const double* p = o + 3 * i;
+    if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2]))
+      throw py::value_error("origins[" + std::to_string(i) + "] = " + row(p) + ": must be finite numbers");
+    const double* u = d + 3 * i;
+    const double len = std::sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
+    if (!std::isfinite(u[0]) || !std::isfinite(u[1]) || !std::isfinite(u[2]) || !(len > 0) || !std::isfinite(len))
+      throw py::value_error("directions[" + std::to_string(i) + "] = " + row(u) +
+                            ": must be a finite vector of non-zero length");
+  }
+}
+
 grin::TraceSettings overrideSettings(grin::TraceSettings s, const grin::Box& bounds,
                                      const std::optional<std::string>& integrator,
                                      std::optional<double> step, std::optional<double> tolerance,
@@ -143,6 +181,7 @@ py::dict trace(const ScenePtr& scene, const py::object& originsObj, const py::ob
   if (directions.shape(0) != N)
     throw py::value_error("directions must have as many rows as origins (" + std::to_string(N) +
                           "), got " + std::to_string(directions.shape(0)));
+  checkRays(origins, directions);
   if (threads < 0) throw py::value_error("threads: must be >= 0 (0: all cores)");
   if (!progress.is_none() && !PyCallable_Check(progress.ptr()))
     throw py::type_error("progress must be callable(done, total) or None");
@@ -308,7 +347,8 @@ struct PyMedium {
   std::vector<double> n;            ///< n[(k * ny + j) * nx + i]
   std::array<int, 3> dims{0, 0, 0}; ///< nx, ny, nz
   grin::Vec3 origin;
-  double spacing = 1, background = 1;
+  grin::Vec3 spacing{1, 1, 1};  ///< (dx, dy, dz)
+  double background = 1;
   double reference = 1;  ///< the grid stores n - reference (its edge layer's guard reads it)
   grin::GridKernel kernel = grin::GridKernel::Tricubic;
   grin::GridEdge edge = grin::GridEdge::Background;  ///< what the grid holds beyond the block
@@ -317,12 +357,16 @@ using PyMediumPtr = std::shared_ptr<PyMedium>;
 
 /// An index block (nz, ny, nx) of doubles as a grid medium (deviation storage, vdb.h).
 PyMediumPtr mediumFromIndex(const py::array_t<double, py::array::c_style | py::array::forcecast>& n,
-                            const std::vector<double>& origin, double spacing,
+                            const std::vector<double>& origin, const std::vector<double>& spacing,
                             const std::string& interpolation, std::optional<double> background,
                             double tolerance, std::optional<double> reference,
                             const std::string& edge, double relativeTolerance) {
   if (n.ndim() != 3) throw py::value_error("values must be a 3-d array [k, j, i]");
   if (origin.size() != 3) throw py::value_error("origin must have 3 numbers");
+  if (spacing.size() != 1 && spacing.size() != 3)
+    throw py::value_error("spacing must be a number or 3 numbers (dx, dy, dz)");
+  const grin::Vec3 h = spacing.size() == 1 ? grin::Vec3(spacing[0], spacing[0], spacing[0])
+                                           : grin::Vec3(spacing[0], spacing[1], spacing[2]);
   grin::VdbInterpolation interp;
   if (!grin::parseInterpolation(interpolation, interp))
     throw py::value_error("interpolation: unknown \"" + interpolation + "\" (known: trilinear, tricubic)");
@@ -340,7 +384,7 @@ PyMediumPtr mediumFromIndex(const py::array_t<double, py::array::c_style | py::a
   o.tolerance = tolerance;
   if (reference) o.reference = *reference;
   py::gil_scoped_release nogil;
-  auto grid = grin::indexGridFromDense(v, dims, {origin[0], origin[1], origin[2]}, spacing, o, "values");
+  auto grid = grin::indexGridFromDense(v, dims, {origin[0], origin[1], origin[2]}, h, o, "values");
   auto out = std::make_shared<PyMedium>();
   out->medium = std::make_shared<grin::VdbMedium>(grid, interp, "values");
   out->warning = warning;
@@ -350,7 +394,7 @@ PyMediumPtr mediumFromIndex(const py::array_t<double, py::array::c_style | py::a
   out->n = std::move(v);
   out->dims = dims;
   out->origin = {origin[0], origin[1], origin[2]};
-  out->spacing = spacing;
+  out->spacing = h;
   out->kernel = interp == grin::VdbInterpolation::Trilinear ? grin::GridKernel::Trilinear : grin::GridKernel::Tricubic;
   return out;
 }
@@ -583,6 +627,7 @@ py::dict traceGradientPy(const ScenePtr& scene, const std::string& name, const p
   if (directions.shape(0) != N)
     throw py::value_error("directions must have as many rows as origins (" + std::to_string(N) +
                           "), got " + std::to_string(directions.shape(0)));
+  checkRays(origins, directions);
   int index = -1;
   for (std::size_t i = 0; i < scene->mediumNames.size(); ++i)
     if (scene->mediumNames[i] == name) index = int(i);
@@ -718,10 +763,13 @@ PYBIND11_MODULE(_native, m) {
   py::class_<grin::Scene, std::shared_ptr<grin::Scene>>(m, "Scene")
       .def_static(
           "load",
-          [](const std::string& path, std::optional<std::uint64_t> randomSeed) {
-            return std::make_shared<grin::Scene>(grin::loadScene(path, randomSeed));
+          [](const std::string& path, std::optional<std::uint64_t> randomSeed, bool seedsGiven) {
+            grin::SceneContext context;
+            context.seedsGiven = seedsGiven;
+            return std::make_shared<grin::Scene>(
+                grin::parseScene(grin::readSceneFile(path), path, randomSeed, context));
           },
-          py::arg("path"), py::arg("random_seed") = py::none(),
+          py::arg("path"), py::arg("random_seed") = py::none(), py::arg("seeds_given") = false,
           py::call_guard<py::gil_scoped_release>())
       .def_static(
           "from_json",
@@ -828,7 +876,8 @@ PYBIND11_MODULE(_native, m) {
         py::arg("interpolation") = "tricubic", py::arg("background") = py::none(),
         py::arg("tolerance") = 1e-7, py::arg("reference") = py::none(),
         py::arg("edge") = "linear", py::arg("relative_tolerance") = grin::kRelativeTolerance,
-        "A grid medium from n (nz, ny, nx) at origin + spacing * (i, j, k); .warning says what "
+        "A grid medium from n (nz, ny, nx) at origin + (i dx, j dy, k dz) (spacing: one number or "
+        "(dx, dy, dz)); .warning says what "
         "pruning costs when it is large.");
   m.def("index_from_field", &indexFromField, py::arg("values"), py::arg("quantity") = "n",
         py::arg("K") = grin::kAirGladstoneDale, py::arg("pressure") = grin::kStandardPressure,
@@ -892,7 +941,9 @@ PYBIND11_MODULE(_native, m) {
         }
         d["reference"] = block.reference;
         d["origin"] = py::make_tuple(block.origin.x, block.origin.y, block.origin.z);
-        d["spacing"] = block.spacing;
+        const grin::Vec3& h = block.spacing;
+        if (h.y == h.x && h.z == h.x) d["spacing"] = h.x;
+        else d["spacing"] = py::make_tuple(h.x, h.y, h.z);
         d["background"] = block.background;
         d["active_voxels"] = block.activeVoxels;
         return d;
@@ -901,7 +952,8 @@ PYBIND11_MODULE(_native, m) {
       "Reads an index grid (a FloatGrid) from a .vdb file over its active box padded by two "
       "voxels: a dict with values (nz, ny, nx) float32 (float64 n, with the stored float32 "
       "deviation dn, for a grid that stores n - reference), reference, origin (world position of values[0, 0, "
-      "0]), spacing, background and active_voxels. Errors name the file and the grid.");
+      "0]), spacing (a number; (dx, dy, dz) for box voxels), background and active_voxels. Errors "
+      "name the file and the grid.");
 
   py::dict reasons;
   for (int k = 0; k < grin::kTerminationCount; ++k)

@@ -271,6 +271,55 @@ if GrinFieldRayTracer is not None:
         servermanager.Fetch(field_rays)
         check(algo.MediumBuilds == builds + 1, "and rebuilt when the tolerance changes")
 
+# A field on box voxels (spacing 1 x 1.25 x 0.8, as CFD grids are), read by ParaView's .vti
+# reader: Grin Field Ray Tracer takes it as it is (no resampling) and gives the paths of the file
+# route through `grin convert` of the same .vti, bit for bit.
+if GrinFieldRayTracer is not None:
+    from paraview.simple import XMLImageDataReader  # noqa: E402
+    from vtkmodules.util.numpy_support import numpy_to_vtk  # noqa: E402
+    from vtkmodules.vtkCommonDataModel import vtkImageData  # noqa: E402
+    from vtkmodules.vtkIOXML import vtkXMLImageDataWriter  # noqa: E402
+    box_vti = os.path.join(OUT, "box_voxels.vti")
+    box_vdb = os.path.join(OUT, "box_voxels.vdb")
+    for f in (box_vti, box_vdb):
+        if os.path.exists(f):
+            os.remove(f)
+    nx, ny, nz, hs = 21, 17, 26, (1.0, 1.25, 0.8)
+    zz, yy, xx = np.meshgrid(np.arange(nz) * hs[2], np.arange(ny) * hs[1], np.arange(nx) * hs[0], indexing="ij")
+    rho = 80 * np.exp(-((xx - 10) ** 2 + 0.5 * (yy - 9) ** 2 + 0.3 * (zz - 10) ** 2) / 30)
+    im = vtkImageData()
+    im.SetDimensions(nx, ny, nz)
+    im.SetSpacing(*hs)
+    arr = numpy_to_vtk(rho.ravel(), deep=True)
+    arr.SetName("rho")
+    im.GetPointData().AddArray(arr)
+    wr = vtkXMLImageDataWriter()
+    wr.SetFileName(box_vti)
+    wr.SetInputData(im)
+    wr.Write()
+    subprocess.run([os.path.join(build, "bin", "grin"), "convert", box_vti, "-o", box_vdb, "-K", "1e-5",
+                    "--array", "rho", "-q"], check=True)
+    box_scene = os.path.join(OUT, "box_voxels_rays.json")
+    with open(box_scene, "w") as f:
+        json.dump({"bounds": {"min": [0, 0, 0], "max": [20, 20, 20]},
+                   "medium": {"type": "vdb", "file": box_vdb, "interpolation": "tricubic"},
+                   "integrator": {"type": "rk4", "step": 0.1}}, f)
+    by_file = servermanager.Fetch(GrinRayTracer(Input=wseeds, SceneFileName=box_scene))
+    box_rays = GrinFieldRayTracer(Input=XMLImageDataReader(FileName=[box_vti]), Source=wseeds, Quantity=1,
+                                  GladstoneDale=1e-5,
+                                  SceneJSON=json.dumps({"integrator": {"type": "rk4", "step": 0.1}}))
+    box_rays.SelectInputScalars = ["POINTS", "rho"]
+    by_field = servermanager.Fetch(box_rays)
+    ok = by_field is not None and by_field.GetNumberOfLines() == 7
+    check(ok, "GrinFieldRayTracer traces a field of box voxels (7 polylines)")
+    if ok:
+        a = vtk_to_numpy(by_file.GetPoints().GetData())
+        b = vtk_to_numpy(by_field.GetPoints().GetData())
+        check(a.shape == b.shape and np.array_equal(a, b),
+              "on box voxels its paths equal the grin convert + scene file route's bit for bit")
+        d = vtk_to_numpy(by_field.GetPointData().GetArray("Direction"))
+        check(np.ptp(d[:, 0]) > 1e-4, "the field bends the rays (direction x spread %.2g)" % np.ptp(d[:, 0]))
+
 # scripts/plume_paraview.py: the plume's flow images from a pipeline with no scene or grid file
 # equal `grin convert` + `grin schlieren` on the same voxels, bit for bit.
 plume_mod = runpy.run_path(os.path.join(ROOT, "scripts", "plume_paraview.py"), run_name="plume_paraview")

@@ -44,7 +44,8 @@ DenseIndexBlock denseActiveBlock(const openvdb::FloatGrid& grid, const std::stri
   out.dims = {dim.x(), dim.y(), dim.z()};
   const openvdb::Vec3d o = xf.indexToWorld(b.min());
   out.origin = Vec3(o[0], o[1], o[2]);
-  out.spacing = xf.voxelSize()[0];
+  const openvdb::Vec3d h = gridSpacing(xf);
+  out.spacing = Vec3(h[0], h[1], h[2]);
   out.reference = referenceIndex(grid);
   out.background = out.reference + grid.background();
   out.activeVoxels = grid.activeVoxelCount();
@@ -88,29 +89,40 @@ std::string pruneWarning(double tolerance, double range, const std::string& labe
   return s.str();
 }
 
-void checkGridPlacement(const Vec3& origin, double spacing, const std::array<int, 3>& first,
+void checkGridPlacement(const Vec3& origin, const Vec3& spacing, const std::array<int, 3>& first,
                         const std::array<int, 3>& dims, const std::string& label,
                         const std::string& spacingName, const std::string& originName) {
+  const bool cubic = spacing.y == spacing.x && spacing.z == spacing.x;
+  auto spacingText = [&] {
+    std::ostringstream s;
+    if (cubic) s << spacing.x;
+    else s << "(" << spacing.x << ", " << spacing.y << ", " << spacing.z << ")";
+    return s.str();
+  };
+  for (int a = 0; a < 3; ++a)
+    if (!std::isfinite(spacing[a]) || !(spacing[a] > 0)) {
+      std::ostringstream s;
+      s << label << ": " << spacingName << " " << spacingText() << " must be "
+        << (cubic ? "a finite number > 0" : "finite and > 0 on every axis");
+      throw Error(s.str());
+    }
   // OpenVDB's scale maps refuse a determinant below 3 * 1e-15 ("Non-zero scale values required").
   const double minSpacing = std::cbrt(3e-15) * (1 + 1e-12);
-  if (!std::isfinite(spacing) || !(spacing > 0)) {
+  if (cubic ? spacing.x < minSpacing : spacing.x * spacing.y * spacing.z < minSpacing * minSpacing * minSpacing) {
     std::ostringstream s;
-    s << label << ": " << spacingName << " " << spacing << " must be a finite number > 0";
-    throw Error(s.str());
-  }
-  if (spacing < minSpacing) {
-    std::ostringstream s;
-    s << label << ": " << spacingName << " " << spacing << " is below the smallest voxel a grid's "
-      << "transform represents (" << minSpacing << " scene units); give the block in larger units";
+    s << label << ": " << spacingName << " " << spacingText() << " is below the smallest voxel a grid's "
+      << "transform represents (" << minSpacing << " scene units"
+      << (cubic ? "" : " for cubic voxels; dx dy dz must exceed its cube") << "); give the block in larger units";
     throw Error(s.str());
   }
   const double o[3] = {origin.x, origin.y, origin.z};
   for (int a = 0; a < 3; ++a) {
     // Beyond 2^52 spacings from 0 a double no longer tells neighbouring voxels apart.
-    if (!std::isfinite(o[a]) || std::fabs(o[a]) > 0x1p52 * spacing) {
+    if (!std::isfinite(o[a]) || std::fabs(o[a]) > 0x1p52 * spacing[a]) {
       std::ostringstream s;
       s << label << ": " << originName << " " << o[a] << " (axis " << "xyz"[a] << ") must be finite and "
-        << "within 2^52 voxels of 0 (" << 0x1p52 * spacing << " at " << spacingName << " " << spacing << ")";
+        << "within 2^52 voxels of 0 (" << 0x1p52 * spacing[a] << " at " << spacingName << " "
+        << spacingText() << ")";
       throw Error(s.str());
     }
     const double lo = double(first[a]), hi = double(first[a]) + double(dims[a]) - 1;
@@ -123,8 +135,20 @@ void checkGridPlacement(const Vec3& origin, double spacing, const std::array<int
   }
 }
 
+openvdb::math::Transform::Ptr gridTransform(const Vec3& spacing, const Vec3& origin) {
+  openvdb::math::Transform::Ptr xf;
+  if (spacing.y == spacing.x && spacing.z == spacing.x) {
+    xf = openvdb::math::Transform::createLinearTransform(spacing.x);
+  } else {
+    xf = std::make_shared<openvdb::math::Transform>(
+        std::make_shared<openvdb::math::ScaleMap>(openvdb::Vec3d(spacing.x, spacing.y, spacing.z)));
+  }
+  xf->postTranslate(openvdb::Vec3d(origin.x, origin.y, origin.z));
+  return xf;
+}
+
 openvdb::FloatGrid::Ptr indexGridFromDense(const std::vector<double>& n, const std::array<int, 3>& dims,
-                                           const Vec3& origin, double spacing,
+                                           const Vec3& origin, const Vec3& spacing,
                                            const DenseToGridOptions& o, const std::string& label) {
   openvdb::initialize();
   if (dims[0] < 1 || dims[1] < 1 || dims[2] < 1)
@@ -177,9 +201,7 @@ openvdb::FloatGrid::Ptr indexGridFromDense(const std::vector<double>& n, const s
   auto grid = openvdb::FloatGrid::create(float(bg - ref));
   setReferenceIndex(*grid, ref);
   grid->setName(o.gridName);
-  auto xf = openvdb::math::Transform::createLinearTransform(spacing);
-  xf->postTranslate(openvdb::Vec3d(origin.x, origin.y, origin.z));
-  grid->setTransform(xf);
+  grid->setTransform(gridTransform(spacing, origin));
   auto acc = grid->getAccessor();
   const int nx = dims[0], ny = dims[1], nz = dims[2];
   auto at = [&](int i, int j, int k) { return n[(std::size_t(k) * ny + j) * nx + i]; };

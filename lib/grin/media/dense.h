@@ -13,12 +13,16 @@
 
 namespace grin {
 
+/// The product axis by axis (a.x b.x, a.y b.y, a.z b.z): a world vector in a grid's index units
+/// (b the inverse spacings), or an index one in world units.
+constexpr Vec3 timesEach(const Vec3& a, const Vec3& b) { return {a.x * b.x, a.y * b.y, a.z * b.z}; }
+
 /// Stored values of a FloatGrid on the voxels of a box, x fastest then y then z. Point (i, j, k) of the
-/// block is voxel box.min() + (i, j, k), at world position origin + spacing * (i, j, k).
+/// block is voxel box.min() + (i, j, k), at world position origin + (i dx, j dy, k dz).
 struct DenseIndexBlock {
   std::array<int, 3> dims{0, 0, 0};
   Vec3 origin;
-  double spacing = 1;
+  Vec3 spacing{1, 1, 1};   ///< (dx, dy, dz)
   double background = 1;   ///< n outside the grid (the reference included)
   double reference = 0;    ///< n = reference + value (vdb.h: deviation grids); 0: values are n
   std::uint64_t activeVoxels = 0;
@@ -27,7 +31,7 @@ struct DenseIndexBlock {
 
 /// The grid over its active bounding box padded by `pad` voxels (2: the tricubic kernel's reach;
 /// an empty grid gives the block around voxel 0). Throws grin::Error prefixed by `label` on a
-/// non-linear or non-uniform transform or a box of more than `maxVoxels` voxels.
+/// transform that is not a scale and a translation, or a box of more than `maxVoxels` voxels.
 DenseIndexBlock denseActiveBlock(const openvdb::FloatGrid& grid, const std::string& label,
                                  int pad = 2, double maxVoxels = 2e9);
 
@@ -59,11 +63,12 @@ inline constexpr double kPruneStepWarning = 1e-3;
 /// The warning (empty when there is none) for pruning a field of `range` at `tolerance`.
 std::string pruneWarning(double tolerance, double range, const std::string& label);
 
-/// Refuses a placement OpenVDB cannot represent: a spacing not finite or too small for its
-/// transforms (their determinant must exceed 3e-15, so voxels below 1.45e-5), an origin not
-/// finite or so far out that a voxel's position loses its spacing, or voxel coordinates
-/// beyond what a grid indexes (`first` .. `first + dims - 1`, within +-2^30).
-void checkGridPlacement(const Vec3& origin, double spacing, const std::array<int, 3>& first,
+/// Refuses a placement OpenVDB cannot represent: a spacing (dx, dy, dz) not finite and > 0 or
+/// too small for its transforms (their determinant, dx dy dz, must exceed 3e-15: cubic voxels
+/// below 1.45e-5), an origin not finite or so far out that a voxel's position loses its
+/// spacing, or voxel coordinates beyond what a grid indexes (`first` .. `first + dims - 1`,
+/// within +-2^30).
+void checkGridPlacement(const Vec3& origin, const Vec3& spacing, const std::array<int, 3>& first,
                         const std::array<int, 3>& dims, const std::string& label,
                         const std::string& spacingName = "spacing", const std::string& originName = "origin");
 
@@ -79,14 +84,30 @@ struct DenseToGridOptions {
 };
 
 /// An index grid from a dense block of n: n[(k * ny + j) * nx + i] is voxel first + (i, j, k) at
-/// world position origin + spacing * (first + (i, j, k)), with the layer that options.edge asks
-/// for around it. The same arithmetic as `grin convert` of a .vti
+/// world position origin + spacing * (first + (i, j, k)), axis by axis (spacing (dx, dy, dz);
+/// the grid's transform is a uniform scale when the three are equal, so cubic grids are those
+/// of a single spacing), with the layer that options.edge asks for around it. The same arithmetic as `grin convert` of a .vti
 /// (grin_vtk/volume.h), so equal values give equal grids, bit for bit. Throws grin::Error
 /// prefixed by `label` on a wrong size, a placement checkGridPlacement refuses, or an n that is
 /// not finite and > 0 (naming the point).
 openvdb::FloatGrid::Ptr indexGridFromDense(const std::vector<double>& n, const std::array<int, 3>& dims,
-                                           const Vec3& origin, double spacing,
+                                           const Vec3& origin, const Vec3& spacing,
                                            const DenseToGridOptions& options,
                                            const std::string& label = "array");
+/// The same with cubic voxels of edge `spacing`.
+inline openvdb::FloatGrid::Ptr indexGridFromDense(const std::vector<double>& n, const std::array<int, 3>& dims,
+                                                  const Vec3& origin, double spacing,
+                                                  const DenseToGridOptions& options,
+                                                  const std::string& label = "array") {
+  return indexGridFromDense(n, dims, origin, Vec3(spacing, spacing, spacing), options, label);
+}
+/// A block's spacing given per axis (an image's), the y and z spacings within 1e-9 of dx taken
+/// as dx: one spacing, cubic voxels, as a grid's transform gives them back (gridSpacing).
+inline Vec3 blockSpacing(double dx, double dy, double dz) {
+  return {dx, std::fabs(dy - dx) <= 1e-9 * dx ? dx : dy, std::fabs(dz - dx) <= 1e-9 * dx ? dx : dz};
+}
+/// The transform of a grid of voxels (dx, dy, dz) whose index (0, 0, 0) lies at `origin`: a
+/// uniform scale when the three are equal, else a scale per axis.
+openvdb::math::Transform::Ptr gridTransform(const Vec3& spacing, const Vec3& origin);
 
 }  // namespace grin

@@ -29,9 +29,8 @@ const char* gradientStencilName(GradientStencil s) {
 openvdb::Vec3SGrid::Ptr gradientGrid(const openvdb::FloatGrid& n, GradientStencil stencil,
                                      const std::string& name) {
   const openvdb::math::Transform& xf = n.transform();
-  if (!xf.isLinear() || !xf.hasUniformScale())
-    throw Error("gradient: the index grid's transform must be linear with uniform voxels");
-  const double h = xf.voxelSize()[0];
+  checkAxisAlignedTransform(xf, "gradient: the index grid");
+  const openvdb::Vec3d h = gridSpacing(xf);
   auto grad = openvdb::Vec3SGrid::create(openvdb::Vec3s(0, 0, 0));
   grad->setTransform(xf.copy());
   grad->setName(name);
@@ -52,10 +51,10 @@ openvdb::Vec3SGrid::Ptr gradientGrid(const openvdb::FloatGrid& n, GradientStenci
           const int di = off[a][0], dj = off[a][1], dk = off[a][2];
           const double p1 = v(i + di, j + dj, k + dk), m1 = v(i - di, j - dj, k - dk);
           if (stencil == GradientStencil::Central2) {
-            g[a] = (p1 - m1) / (2 * h);
+            g[a] = (p1 - m1) / (2 * h[a]);
           } else {
             const double p2 = v(i + 2 * di, j + 2 * dj, k + 2 * dk), m2 = v(i - 2 * di, j - 2 * dj, k - 2 * dk);
-            g[a] = (m2 - 8 * m1 + 8 * p1 - p2) / (12 * h);
+            g[a] = (m2 - 8 * m1 + 8 * p1 - p2) / (12 * h[a]);
           }
         }
         if (g[0] != 0 || g[1] != 0 || g[2] != 0)
@@ -149,13 +148,14 @@ StoredGradientMedium::StoredGradientMedium(std::shared_ptr<const VdbMedium> n, o
     throw Error(label + ": the gradient grid's transform (voxel size and origin) must be the index grid's");
   const openvdb::Vec3d o = a.indexToWorld(openvdb::Vec3d(0, 0, 0));
   mOrigin = Vec3(o[0], o[1], o[2]);
-  mInvH = 1.0 / a.voxelSize()[0];
+  const openvdb::Vec3d h = gridSpacing(a);
+  mInvH = Vec3(1.0 / h[0], 1.0 / h[1], 1.0 / h[2]);
 }
 
 StoredGradientMedium::~StoredGradientMedium() = default;
 
 Vec3 StoredGradientMedium::gradient(const Vec3& r) const {
-  const Vec3 p = (r - mOrigin) * mInvH;
+  const Vec3 p = timesEach(r - mOrigin, mInvH);
   const int i0 = int(std::floor(p.x)), j0 = int(std::floor(p.y)), k0 = int(std::floor(p.z));
   const double fx = p.x - i0, fy = p.y - j0, fz = p.z - k0;
   const bool cubic = mN->interpolation() == VdbInterpolation::Tricubic;

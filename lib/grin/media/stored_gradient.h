@@ -74,7 +74,7 @@ class StoredGradientMedium final : public Medium {
   std::shared_ptr<const VdbMedium> mN;
   openvdb::Vec3SGrid::ConstPtr mGrad;
   Vec3 mOrigin;
-  double mInvH = 1;
+  Vec3 mInvH{1, 1, 1};  ///< index units per world unit, per axis
   std::uint64_t mId;
 };
 

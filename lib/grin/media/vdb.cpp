@@ -40,7 +40,7 @@ namespace {
 /// n and grad n of the trilinear kernel over the 2x2x2 voxel values v[i][j][k] at fraction
 /// (tx, ty, tz) of the cell: the exact derivative of the same kernel, so the two agree.
 inline bool trilinearKernel(const double (&v)[2][2][2], double tx, double ty, double tz,
-                            double invH, IndexSample& out, double reference) {
+                            const Vec3& invH, IndexSample& out, double reference) {
   const double wx[2] = {1 - tx, tx}, wy[2] = {1 - ty, ty}, wz[2] = {1 - tz, tz};
   double n = 0, gx = 0, gy = 0, gz = 0;
   for (int i = 0; i < 2; ++i) {
@@ -60,7 +60,7 @@ inline bool trilinearKernel(const double (&v)[2][2][2], double tx, double ty, do
     gz += wx[i] * az;
   }
   out.n = reference + n;
-  out.setGradient(Vec3(gx, gy, gz) * invH);
+  out.setGradient(timesEach(Vec3(gx, gy, gz), invH));
   return out.n > 0;
 }
 
@@ -240,7 +240,6 @@ void checkAxisAlignedTransform(const openvdb::math::Transform& xf, const std::st
     e[a] = 1;
     w[a] = xf.indexToWorld(e) - o;
   }
-  const double h = w[0][0];
   double off = 0, big = 0;
   for (int a = 0; a < 3; ++a)
     for (int b = 0; b < 3; ++b) {
@@ -253,9 +252,17 @@ void checkAxisAlignedTransform(const openvdb::math::Transform& xf, const std::st
   std::ostringstream s;
   s << label << ": the grid's scale (" << w[0][0] << ", " << w[1][1] << ", " << w[2][2] << ")";
   if (w[0][0] < 0 || w[1][1] < 0 || w[2][2] < 0)
-    throw Error(s.str() + " has a negative axis (a mirror); grids must have a uniform scale > 0");
-  if (std::fabs(w[1][1] - h) > 1e-9 * h || std::fabs(w[2][2] - h) > 1e-9 * h)
-    throw Error(s.str() + " must be uniform (cubic voxels)");
+    throw Error(s.str() + " has a negative axis (a mirror); grids must have a scale > 0 on every axis");
+  if (!(w[0][0] > 0 && w[1][1] > 0 && w[2][2] > 0)) throw Error(s.str() + " must be > 0 on every axis");
+}
+
+openvdb::Vec3d gridSpacing(const openvdb::math::Transform& xf) {
+  openvdb::Vec3d h = xf.voxelSize();
+  // Scales within 1e-9 of each other are one spacing (a cubic grid's transform, rounded), so
+  // such a grid is sampled with one inverse spacing on every axis.
+  for (int a = 1; a < 3; ++a)
+    if (std::fabs(h[a] - h[0]) <= 1e-9 * h[0]) h[a] = h[0];
+  return h;
 }
 
 VdbMedium::VdbMedium(openvdb::FloatGrid::ConstPtr grid, VdbInterpolation interp,
@@ -265,9 +272,14 @@ VdbMedium::VdbMedium(openvdb::FloatGrid::ConstPtr grid, VdbInterpolation interp,
   const openvdb::math::Transform& xf = mGrid->transform();
   checkAxisAlignedTransform(xf, label);
   const openvdb::Vec3d o = xf.indexToWorld(openvdb::Vec3d(0, 0, 0));
-  mH = xf.voxelSize()[0];
+  const openvdb::Vec3d h = gridSpacing(xf);
+  mSpacing = Vec3(h[0], h[1], h[2]);
+  mH = std::fmin(h[0], std::fmin(h[1], h[2]));
   mOrigin = Vec3(o[0], o[1], o[2]);
-  mInvH = 1.0 / mH;
+  mInvH = Vec3(1.0 / h[0], 1.0 / h[1], 1.0 / h[2]);
+  // Index units along each axis per unit of the smallest spacing: (1, 1, 1) exactly for cubic
+  // voxels, so their lines through the mask are the unit direction itself.
+  mAspect = Vec3(mH / h[0], mH / h[1], mH / h[2]);
   mRef = referenceIndex(*mGrid);
   mBg = mRef + mGrid->background();
   checkIndexGrid(*mGrid, label);
@@ -473,7 +485,7 @@ bool VdbMedium::evalByAccessor(const Vec3& r, IndexSample& out) const {
     gz += wx[i] * az;
   }
   out.n = mRef + n;
-  out.setGradient(Vec3(gx, gy, gz) * mInvH);
+  out.setGradient(timesEach(Vec3(gx, gy, gz), mInvH));
   return out.n > 0;
 }
 
@@ -678,11 +690,11 @@ __attribute__((always_inline)) inline CellRows<V> cellRows(const VdbMedium::Bloc
 /// of tz and, for d/dz, their derivatives in difference form (a field that does not vary along
 /// an axis gets exactly zero gradient there).
 __attribute__((always_inline)) inline bool cellSample(F4 N, F4 GX, F4 GY, const ZWeights& z, float v0,
-                                                     double reference, double invH, IndexSample& out) {
+                                                     double reference, const Vec3& invH, IndexSample& out) {
   const double n = reference + (double(v0) + double(sum4(N * z.w)));
   const float gz = z.e[0] * (N[1] - N[0]) + z.e[1] * (N[2] - N[1]) + z.e[2] * (N[3] - N[2]);
   out.n = n;
-  out.setGradient(Vec3(sum4(GX * z.w), sum4(GY * z.w), gz) * invH);
+  out.setGradient(timesEach(Vec3(sum4(GX * z.w), sum4(GY * z.w), gz), invH));
   return n > 0;
 }
 
@@ -690,7 +702,7 @@ __attribute__((always_inline)) inline bool cellSample(F4 N, F4 GX, F4 GY, const 
 /// The float arithmetic errs by ~1e-7 of the stencil's variation (about 1e-10 in n), far below
 /// the float storage's own ~1e-7 of n.
 __attribute__((always_inline)) inline bool tricubicEval(const VdbMedium::BlockRef& c, double tx, double ty,
-                                                       double tz, double reference, double invH,
+                                                       double tz, double reference, const Vec3& invH,
                                                        IndexSample& out) {
   const float x = float(tx), y = float(ty);
   const ZWeights z = zWeights(tz);
@@ -702,7 +714,7 @@ __attribute__((always_inline)) inline bool tricubicEval(const VdbMedium::BlockRe
 /// independent chains, where one point after the other is one long chain): each point's bits
 /// are those tricubicEval gives it. Returns bit 0: the first point's n > 0, bit 1: the second's.
 __attribute__((always_inline)) inline int tricubicEvalPair(const VdbMedium::BlockRef& c, const double (&ta)[3],
-                                                          const double (&tb)[3], double reference, double invH,
+                                                          const double (&tb)[3], double reference, const Vec3& invH,
                                                           IndexSample& a, IndexSample& b) {
   const float xa = float(ta[0]), ya = float(ta[1]), xb = float(tb[0]), yb = float(tb[1]);
   const ZWeights za = zWeights(ta[2]), zb = zWeights(tb[2]);
@@ -933,7 +945,10 @@ double VdbMedium::regionLevel(int reg, const Vec3& r) const {
 double VdbMedium::distanceToVarying(const Vec3& r, const Vec3& u) const {
   if (mMaskBox.empty()) return INFINITY;
   const Vec3 p = toIndex(r);
-  RayT ray(openvdb::Vec3d(p.x, p.y, p.z), openvdb::Vec3d(u.x, u.y, u.z), 0.0,
+  // The line in index space, its parameter in units of the smallest spacing (world distance /
+  // mH), whatever the aspect of the voxels.
+  const Vec3 ui = timesEach(u, mAspect);
+  RayT ray(openvdb::Vec3d(p.x, p.y, p.z), openvdb::Vec3d(ui.x, ui.y, ui.z), 0.0,
            std::numeric_limits<double>::max());
   // Cells are [c, c+1): the mask's cells span [min, max + 1] in index coordinates.
   const openvdb::BBoxd box(mMaskBox.min().asVec3d(), (mMaskBox.max() + openvdb::Coord(1)).asVec3d());

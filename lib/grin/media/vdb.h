@@ -3,7 +3,8 @@
 ///
 /// n is the grid's value field (active and inactive values alike: the tree's getValue), its
 /// background the index of the surrounding medium. Voxel values sit at integer index coordinates
-/// (OpenVDB's convention); the grid's transform must be a uniform scale plus a translation.
+/// (OpenVDB's convention); the grid's transform must be a positive scale along each axis plus a
+/// translation: the voxels may be boxes (dx, dy, dz), as CFD grids are, or cubes.
 ///
 /// Weak fields: a grid may store the deviation from a reference index instead of n itself (the
 /// grid's double metadata "grin_reference_index", n = reference + value; absent: 0). Air flows
@@ -58,6 +59,7 @@
 #include <unordered_map>
 #include <vector>
 
+#include "grin/media/dense.h"
 #include "grin/medium.h"
 
 namespace grin {
@@ -69,8 +71,8 @@ bool parseInterpolation(const std::string& name, VdbInterpolation& out);
 
 class VdbMedium final : public Medium {
  public:
-  /// Takes the grid (shared, read only). Throws grin::Error (prefixed by `label`) on a
-  /// non-uniform or rotated transform, or NaN / non-positive values (background included).
+  /// Takes the grid (shared, read only). Throws grin::Error (prefixed by `label`) on a rotated,
+  /// sheared or mirrored transform, or NaN / non-positive values (background included).
   VdbMedium(openvdb::FloatGrid::ConstPtr grid, VdbInterpolation interp,
             const std::string& label = "grid");
 
@@ -108,7 +110,10 @@ class VdbMedium final : public Medium {
   const openvdb::FloatGrid& grid() const { return *mGrid; }
   const openvdb::MaskGrid& varyingMask() const { return *mMask; }
   VdbInterpolation interpolation() const { return mInterp; }
+  /// The smallest of the three spacings (the voxel size of a cubic grid).
   double voxelSize() const { return mH; }
+  /// The voxel's edges along x, y and z (world units).
+  const Vec3& spacing() const { return mSpacing; }
   double background() const { return mBg; }
   /// The reference index added to every stored value (0: the grid stores n).
   double reference() const { return mRef; }
@@ -151,13 +156,16 @@ class VdbMedium final : public Medium {
   /// The trilinear kernel's 2x2x2 voxel values of cell (cx, cy, cz), from the brick `ref` holds.
   template <class Ref> void trilinearValues(int cx, int cy, int cz, const Ref& ref, double (&v)[2][2][2]) const;
   double slowLevel(const openvdb::Coord& c, const Vec3& f) const;
-  Vec3 toIndex(const Vec3& r) const { return (r - mOrigin) * mInvH; }
+  Vec3 toIndex(const Vec3& r) const { return timesEach(r - mOrigin, mInvH); }
 
   openvdb::FloatGrid::ConstPtr mGrid;
   openvdb::MaskGrid::Ptr mMask;
   VdbInterpolation mInterp;
   Vec3 mOrigin;          ///< world position of index (0, 0, 0)
-  double mH = 1, mInvH = 1;
+  Vec3 mSpacing{1, 1, 1};  ///< voxel edges along x, y, z
+  Vec3 mInvH{1, 1, 1};     ///< their inverses: index units per world unit
+  Vec3 mAspect{1, 1, 1};   ///< mH / spacing, per axis
+  double mH = 1;           ///< the smallest spacing: the unit of the region level and the mask's lines
   double mBg = 1;
   double mRef = 0;       ///< n = mRef + stored value
   openvdb::CoordBBox mMaskBox;  ///< bounding box of the varying cells (empty: none)
@@ -205,10 +213,13 @@ std::uint64_t vdbHeaderGuardCalls();
 std::uint64_t vdbTopologyChecks();
 /// Writes one grid to a .vdb file, whole or not at all (writeAtomically). Throws grin::Error.
 void writeVdbGrid(const openvdb::GridBase::ConstPtr& grid, const std::string& path);
-/// Throws grin::Error ("<label>: ...") unless the transform is a uniform positive scale and a
-/// translation (what VdbMedium, dense blocks and the readers take): it names a rotation or shear,
-/// a mirror (a negative scale) and unequal or non-linear scales apart.
+/// Throws grin::Error ("<label>: ...") unless the transform is a positive scale along each axis
+/// and a translation (what VdbMedium, dense blocks and the readers take): it names a rotation or
+/// shear, a mirror (a negative scale) and a non-linear transform apart. The scales may differ.
 void checkAxisAlignedTransform(const openvdb::math::Transform& xf, const std::string& label);
+/// The voxel's edges (dx, dy, dz) of such a transform; scales within 1e-9 of the x scale are
+/// taken as equal to it (one spacing, cubic voxels).
+openvdb::Vec3d gridSpacing(const openvdb::math::Transform& xf);
 /// Throws grin::Error ("<label>: ...") if any index of the grid (reference + background, tiles,
 /// voxels) is NaN, infinite or <= 0.
 void checkIndexGrid(const openvdb::FloatGrid& grid, const std::string& label);
