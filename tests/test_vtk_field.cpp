@@ -262,8 +262,16 @@ TEST_CASE("a field on box voxels (dx, dy, dz) gives the .vdb + scene file route'
   CHECK(h[0] == kH);
   CHECK(h[1] == 1.25 * kH);
   CHECK(h[2] == 0.8 * kH);
-  const std::string fileScene = std::string("{") + R"("bounds": {"min": [-1, -1, -1], "max": [1, 1.5, 0.6]}, )" +
-                                kIntegrator + R"(, "medium": {"type": "vdb", "file": ")" + vdb + R"("}})";
+  double b[6];
+  img->GetBounds(b);  // the field's box, the default bounds of the pipeline route
+  std::ostringstream box;
+  box.precision(17);
+  box << R"("bounds": {"min": [)" << b[0] << ", " << b[2] << ", " << b[4] << R"(], "max": [)" << b[1] << ", "
+      << b[3] << ", " << b[5] << "]}, ";
+  CHECK(b[3] == Approx(1.5));
+  CHECK(b[5] == Approx(0.6));
+  const std::string fileScene = "{" + box.str() + kIntegrator + R"(, "medium": {"type": "vdb", "file": ")" + vdb +
+                                R"("}})";
   vtkSmartPointer<vtkPolyData> seeds = beamSeeds(7);
   vtkNew<vtkGrinRayTracer> byFile;
   byFile->SetSceneJSON(fileScene.c_str());
@@ -290,7 +298,7 @@ TEST_CASE("a field on box voxels (dx, dy, dz) gives the .vdb + scene file route'
   while (out->GetLines()->GetNextCell(ids)) {
     double p[3];
     out->GetPoint(ids->GetId(ids->GetNumberOfIds() - 1), p);
-    ended += std::fabs(p[2] - 0.6) < 1e-9;
+    ended += std::fabs(p[2] - b[5]) < 1e-9;
   }
   CHECK(ended == 49);
 }

@@ -140,6 +140,7 @@ std::vector<RayPath> Tracer::traceAll(const std::vector<Seed>& seeds, int thread
   std::atomic<std::size_t> done{0};
   std::mutex progressMutex;
   std::size_t reported = 0;  // under progressMutex: counts go out rising, whichever thread locks first
+  std::atomic<bool> stop{false};  // progress threw: the run is being abandoned
   const std::size_t total = seeds.size();
   const std::size_t every = std::max<std::size_t>(1, total / 100);
   // Besides each 1% of the rays, every thread reports at least every 0.1 s (its clock read
@@ -167,11 +168,19 @@ std::vector<RayPath> Tracer::traceAll(const std::vector<Seed>& seeds, int thread
                             std::lock_guard<std::mutex> lock(progressMutex);
                             if (d > reported) {
                               reported = d;
-                              progress(d, total);
+                              try {
+                                progress(d, total);
+                              } catch (...) {
+                                stop.store(true, std::memory_order_relaxed);
+                                throw;
+                              }
                             }
                           }
                         };
                         for (std::size_t i = range.begin(); i != range.end(); ++i) {
+                          // A throwing progress cancels the run, but TBB lets the other threads
+                          // finish the ranges they hold: they stop at their next ray instead.
+                          if (stop.load(std::memory_order_relaxed)) return;
                           paths[i] = trace(seeds[i]);
                           if (++mine == every) {
                             count(false);

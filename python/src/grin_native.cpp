@@ -130,11 +130,21 @@ void checkRays(const Array& origins, const Array& directions) {
     if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2]))
       throw py::value_error("origins[" + std::to_string(i) + "] = " + row(p) + ": must be finite numbers");
     const double* u = d + 3 * i;
-    const double len = std::sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
+    const double len = std::hypot(u[0], u[1], u[2]);  // no underflow (1e-300) or overflow (1e200)
     if (!std::isfinite(u[0]) || !std::isfinite(u[1]) || !std::isfinite(u[2]) || !(len > 0) || !std::isfinite(len))
       throw py::value_error("directions[" + std::to_string(i) + "] = " + row(u) +
                             ": must be a finite vector of non-zero length");
   }
+}
+
+/// A direction row as the tracer takes it: as given, or, when its length is beyond 1e+-100 (its
+/// square would underflow or overflow), scaled by a power of two (exactly) to a length near 1.
+grin::Vec3 directionRow(const double* u) {
+  const grin::Vec3 v(u[0], u[1], u[2]);
+  const double len = std::hypot(u[0], u[1], u[2]);
+  if (len >= 1e-100 && len <= 1e100) return v;
+  const int e = std::ilogb(std::fmax(std::fabs(u[0]), std::fmax(std::fabs(u[1]), std::fabs(u[2]))));
+  return {std::ldexp(u[0], -e), std::ldexp(u[1], -e), std::ldexp(u[2], -e)};
 }
 
 grin::TraceSettings overrideSettings(grin::TraceSettings s, const grin::Box& bounds,
@@ -192,7 +202,7 @@ py::dict trace(const ScenePtr& scene, const py::object& originsObj, const py::ob
     const double* d = directions.data();
     for (py::ssize_t i = 0; i < N; ++i) {
       seeds[i].origin = {o[3 * i], o[3 * i + 1], o[3 * i + 2]};
-      seeds[i].direction = {d[3 * i], d[3 * i + 1], d[3 * i + 2]};
+      seeds[i].direction = directionRow(d + 3 * i);
     }
   }
   if (!wavelengthsObj.is_none()) {
@@ -695,7 +705,7 @@ py::dict traceGradientPy(const ScenePtr& scene, const std::string& name, const p
   std::vector<grin::GradientRay> rays(static_cast<std::size_t>(N));
   for (py::ssize_t i = 0; i < N; ++i) {
     rays[i].origin = {origins.data()[3 * i], origins.data()[3 * i + 1], origins.data()[3 * i + 2]};
-    rays[i].direction = {directions.data()[3 * i], directions.data()[3 * i + 1], directions.data()[3 * i + 2]};
+    rays[i].direction = directionRow(directions.data() + 3 * i);
   }
   std::vector<grin::RayLossWeights> weights;
   const bool any = !dEndPoint.is_none() || !dEndDirection.is_none() || !dOpticalPath.is_none();

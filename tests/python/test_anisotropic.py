@@ -2,7 +2,7 @@
 deflects a beam as the paraxial closed form says and as on cubic voxels; numpy, a .vti through
 grin convert and VTK image data give the same grid and the same rays; trace_gradient equals
 central differences on such a grid; bad spacings are named."""
-import json
+import importlib
 import subprocess
 
 import numpy as np
@@ -48,7 +48,7 @@ def cubic():
     return deflection(phase_object((VOX, VOX, VOX)))
 
 
-@pytest.mark.parametrize("h", [(VOX, VOX, 2 * VOX), (2 * VOX, VOX, VOX), (VOX, 1.5 * VOX, 2 * VOX)])
+@pytest.mark.parametrize("h", [(VOX, VOX, 2 * VOX), (2 * VOX, VOX, VOX), (VOX, 1.25 * VOX, 2 * VOX)])
 def test_phase_object_on_box_voxels_deflects_as_on_cubes_and_the_closed_form(h, cubic):
     m = phase_object(h)
     assert m.spacing == h
@@ -109,11 +109,8 @@ def test_vti_of_box_voxels_converts_and_traces_as_numpy(tmp_path, grin_exe):
     # The three routes to the grid (numpy, grin convert, VTK image data) trace the same rays.
     m = grin.Medium.from_array(rho, origin, h, quantity="density")
     media = {"numpy": m}
-    try:
-        import grin.vtk
-        media["vtk"] = grin.vtk.image_data_to_medium(img, "density", "density")
-    except ImportError:
-        pass
+    gvtk = importlib.import_module("grin.vtk")
+    media["vtk"] = gvtk.image_data_to_medium(img, "density", "density")
     o = np.column_stack([np.linspace(-1, 1, 11), np.full(11, 0.3), np.full(11, 0.01)])
     d = np.tile([0.0, 0.0, 1.0], (11, 1))
     box = {"min": [-HALF, -HALF, 0.0], "max": [HALF, HALF, 2 * ZC]}

@@ -19,7 +19,7 @@ from conftest import ROOT
 
 def field(spacing=0.1, origin=(-0.4, -0.3, 0.2)):
     k, j, i = np.meshgrid(np.arange(7), np.arange(8), np.arange(9), indexing="ij")
-    return grin.Medium.from_array(1.3 + 0.01 * j, origin=origin, spacing=spacing)
+    return grin.Medium.from_array(1.3 + 0.01 * k + 0.001 * i, origin=origin, spacing=spacing)
 
 
 def test_the_ambient_in_memory_medium_gives_the_box():
@@ -36,7 +36,7 @@ def test_the_ambient_in_memory_medium_gives_the_box():
     assert np.array_equal(sc.bounds, [box["min"], box["max"]])
     with pytest.raises(grin.GrinError, match=r'/: missing required field "bounds"'):
         grin.Scene.from_json({"medium": {"type": "homogeneous", "n": 1.0}}, media={"field": m})
-    # A ray along z through the linear field ends on the field's own far face.
+    # A ray along z (the gradient is mostly along it) ends on the field's own far face.
     p = grin.trace(grin.Scene.from_json(json.dumps({"medium": "field"}), media={"field": m}),
                    [[0.0, 0.0, 0.2]], [[0.0, 0.0, 1.0]])
     assert p.end_points[0, 2] == pytest.approx(1.4, abs=1e-9)
