@@ -150,9 +150,12 @@ def test_wavelengths_scalar_array_and_default():
 
 def test_invalid_seeds_keep_one_point_each():
     scene = grin.Scene.from_json(WATER)
-    paths = grin.trace(scene, [[5, 0, 0], [0, 0, 0]], [[1, 0, 0], [0, 0, 0]])
-    assert list(paths.reasons) == [2, 2]  # outside the box; zero direction
+    paths = grin.trace(scene, [[5, 0, 0], [6, 0, 0]], [[1, 0, 0], [0, 1, 0]])
+    assert list(paths.reasons) == [2, 2]  # outside the box
     assert list(np.diff(paths.offsets)) == [1, 1]
+    # A zero direction is no ray at all: refused, naming the row (test_scene_memory.py).
+    with pytest.raises(ValueError, match=r"directions\[1\] = \(0, 0, 0\)"):
+        grin.trace(scene, [[5, 0, 0], [0, 0, 0]], [[1, 0, 0], [0, 0, 0]])
 
 
 def test_settings_overrides_change_the_trace(fiber):

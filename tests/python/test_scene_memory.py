@@ -2,7 +2,7 @@
 the JSON has none; a scene traced with the rays given to grin.trace needs no "seeds" (asked for
 only where they are traced); rays that have no start (NaN or infinite origins, zero or NaN
 directions) are a ValueError naming the first bad row; Ctrl-C stops grin.trace promptly with
-or without a progress callback."""
+or without a progress callback, and grin.render."""
 import json
 import os
 import signal
@@ -98,7 +98,10 @@ progress = None if sys.argv[2] == "none" else (lambda done, total: None)
 print("tracing", flush=True)
 t0 = time.monotonic()
 try:
-    grin.trace(scene, o, d, progress=progress, record=False, step=1e-3, integrator="rk4")
+    if sys.argv[2] == "render":
+        grin.render(grin.Scene.load(sys.argv[3]), 10 ** 12, seed=1)
+    else:
+        grin.trace(scene, o, d, progress=progress, record=False, step=1e-3, integrator="rk4")
 except KeyboardInterrupt:
     print(f"interrupted after {time.monotonic() - t0:.2f}", flush=True)
     sys.exit(7)
@@ -106,15 +109,17 @@ print(f"finished after {time.monotonic() - t0:.2f}", flush=True)
 """
 
 
-@pytest.mark.parametrize("progress", ["none", "callback"])
+@pytest.mark.parametrize("progress", ["none", "callback", "render"])
 def test_ctrl_c_stops_a_trace_promptly(tmp_path, progress):
-    """SIGINT (Ctrl-C) a second into a trace of many seconds: KeyboardInterrupt within two
-    seconds, with or without a progress callback."""
+    """SIGINT (Ctrl-C) a second into a trace of minutes (400 000 rays of 12 500 RK4 steps):
+    KeyboardInterrupt within two seconds, with or without a progress callback; and into a render
+    of 1e12 photons without one."""
     scene = json.loads((ROOT / "data" / "scenes" / "fiber.json").read_text())
     (tmp_path / "fiber.json").write_text(json.dumps(scene))
     (tmp_path / "run.py").write_text(INTERRUPTED)
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    p = subprocess.Popen([sys.executable, str(tmp_path / "run.py"), str(tmp_path / "fiber.json"), progress],
+    p = subprocess.Popen([sys.executable, str(tmp_path / "run.py"), str(tmp_path / "fiber.json"), progress,
+                          str(ROOT / "data" / "scenes" / "fiber_led.json")],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     try:
         assert p.stdout.readline().strip() == "tracing"
