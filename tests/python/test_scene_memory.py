@@ -134,3 +134,24 @@ def test_ctrl_c_stops_a_trace_promptly(tmp_path, progress):
             p.kill()
     assert p.returncode == 7, (out, err)
     assert took < 2.0, (took, out)
+
+
+def test_field_ray_tracer_without_seeds_anywhere_says_so():
+    """grin.vtk.FieldRayTracer traces the scene's own seeds when port 1 has none: a scene without
+    them is an error naming both."""
+    vtk = pytest.importorskip("vtkmodules.vtkCommonDataModel")
+    from vtkmodules.util.numpy_support import numpy_to_vtk
+    import importlib
+    gvtk = importlib.import_module("grin.vtk")
+    img = vtk.vtkImageData()
+    img.SetDimensions(5, 5, 5)
+    img.SetSpacing(0.1, 0.2, 0.1)
+    arr = numpy_to_vtk(np.linspace(1.3, 1.4, 125), deep=True)
+    arr.SetName("n")
+    img.GetPointData().AddArray(arr)
+    t = gvtk.FieldRayTracer()
+    t.SetInputDataObject(0, img)
+    t.SetInputArrayToProcess(0, 0, 0, vtk.vtkDataObject.FIELD_ASSOCIATION_POINTS, "n")
+    t.SetSceneJSON({"integrator": {"type": "rk4", "step": 0.05}})
+    t.Update()
+    assert 'the scene has no "seeds" and input port 1 (SetSourceConnection) gives none' in str(t.LastError)
