@@ -78,6 +78,28 @@ std::shared_ptr<VdbMedium> lensGrid(double h, VdbInterpolation interp) {
 
 const Box kLensBox{{-2, -2, -1.5}, {2, 2, 3}};
 
+/// The same lens sampled on box voxels (dx, dy, dz) over [-1.3, 1.3]^3 (a dense block; outside
+/// the block and the lens n = 1).
+std::shared_ptr<VdbMedium> lensGridBoxes(const Vec3& h, VdbInterpolation interp) {
+  std::array<int, 3> dims;
+  for (int a = 0; a < 3; ++a) dims[a] = int(std::floor(2.6 / h[a] + 1e-9)) + 1;
+  const Vec3 origin(-1.3, -1.3, -1.3);
+  std::vector<double> n;
+  n.reserve(std::size_t(dims[0]) * dims[1] * dims[2]);
+  for (int k = 0; k < dims[2]; ++k)
+    for (int j = 0; j < dims[1]; ++j)
+      for (int i = 0; i < dims[0]; ++i) {
+        const Vec3 r = origin + timesEach(Vec3(i, j, k), h);
+        const double r2 = dot(r, r);
+        n.push_back(r2 < 1 ? std::sqrt(2 - r2) : 1.0);
+      }
+  DenseToGridOptions o;
+  o.background = 1.0;
+  o.reference = 0;
+  o.edge = GridEdge::Background;
+  return std::make_shared<VdbMedium>(indexGridFromDense(n, dims, origin, h, o), interp);
+}
+
 /// Where a ray parallel to z at height y0 through the unit Luneburg lens leaves the box z = 3:
 /// it focuses at (0, 0, 1) and leaves the lens along -r_entry.
 Vec3 lensExit(double y0) {
@@ -432,9 +454,10 @@ TEST_CASE("vdb: a ray leaving the varying cells lands its last curved step on th
   // cells so that it ends on that surface (to the tracer's 1e-10 of the box), and the rest is
   // one straight segment, which in constant index is the exact straight line.
   const double h = 0.02;
-  for (auto interp : {VdbInterpolation::Trilinear, VdbInterpolation::Tricubic}) {
-    INFO(interpolationName(interp));
-    auto lens = lensGrid(h, interp);
+  for (int grid = 0; grid < 4; ++grid) {
+    const auto interp = grid % 2 ? VdbInterpolation::Tricubic : VdbInterpolation::Trilinear;
+    INFO(interpolationName(interp) << (grid < 2 ? ", cubic voxels" : ", box voxels (0.02, 0.03, 0.025)"));
+    auto lens = grid < 2 ? lensGrid(h, interp) : lensGridBoxes(Vec3(0.02, 0.03, 0.025), interp);
     TraceSettings cfg;
     cfg.step = 0.01;
     const double eps = cfg.boundaryTolerance * kLensBox.diagonal();
@@ -948,4 +971,22 @@ TEST_CASE("vdb: on box voxels a straight line meets the varying cells where geom
     }
   }
   CHECK(checked == 4);  // the third direction passes beside the cells
+}
+
+TEST_CASE("vdb: the Luneburg lens on box voxels focuses as on cubes of their edges", "[vdb][aniso]") {
+  // The exit points of rays through the unit Luneburg lens against the exact focus (method.md
+  // section 3): on voxels (0.02, 0.03, 0.025) the error is of the size of those on cubes of
+  // 0.02 and 0.03, for both kernels: above half the finer's, below 1.5 times the coarser's (the
+  // error is first order, set by the gradient's kink at the lens surface, and erratic with the
+  // lattice's phase against that surface). Measured: trilinear 2.0e-3, 2.4e-2, boxes 6.2e-3;
+  // tricubic 1.6e-3, 1.7e-3, boxes 1.1e-3.
+  for (auto interp : {VdbInterpolation::Trilinear, VdbInterpolation::Tricubic}) {
+    const double fine = lensError(lensGridBoxes(Vec3(0.02, 0.02, 0.02), interp), 0.004);
+    const double coarse = lensError(lensGridBoxes(Vec3(0.03, 0.03, 0.03), interp), 0.004);
+    const double boxes = lensError(lensGridBoxes(Vec3(0.02, 0.03, 0.025), interp), 0.004);
+    INFO(interpolationName(interp) << ": cubes 0.02 " << fine << ", cubes 0.03 " << coarse << ", boxes " << boxes);
+    CHECK(boxes < 0.1);
+    CHECK(boxes > 0.5 * fine);
+    CHECK(boxes < 1.5 * coarse);
+  }
 }
