@@ -128,6 +128,12 @@ def test_vti_of_box_voxels_converts_and_traces_as_numpy(tmp_path, grin_exe):
     r.SetFileName(str(tmp_path / "back.vti"))
     r.Update()
     assert r.GetOutput().GetSpacing() == pytest.approx(h, abs=1e-15)
+    # grin.read_vdb's block as image data, and the VTK reader, keep it too.
+    assert gvtk.index_grid_to_image_data(g).GetSpacing() == pytest.approx(h, abs=1e-15)
+    reader = gvtk.VdbReader()
+    reader.SetFileName(str(tmp_path / "flow.vdb"))
+    reader.Update()
+    assert reader.GetOutput().GetSpacing() == pytest.approx(h, abs=1e-15)
 
 
 N, H3 = 9, (0.1, 0.07, 0.13)
