@@ -139,7 +139,8 @@ def test_vti_of_box_voxels_converts_and_traces_as_numpy(tmp_path, grin_exe):
 N, H3 = 9, (0.1, 0.07, 0.13)
 
 
-def test_trace_gradient_on_box_voxels_equals_central_differences():
+@pytest.mark.parametrize("interpolation", ["tricubic", "trilinear"])
+def test_trace_gradient_on_box_voxels_equals_central_differences(interpolation):
     rng = np.random.default_rng(8)
     k, j, i = np.meshgrid(*(np.arange(N),) * 3, indexing="ij")
     x, y, z = ((a - N / 2) / N for a in (i, j, k))
@@ -147,7 +148,7 @@ def test_trace_gradient_on_box_voxels_equals_central_differences():
     box = {"min": [0.05, 0.04, 0.07], "max": [0.75, 0.52, 0.97]}
 
     def scene(v):
-        m = grin.Medium.from_array(v, spacing=H3, tolerance=0)
+        m = grin.Medium.from_array(v, spacing=H3, tolerance=0, interpolation=interpolation)
         return grin.Scene.from_json({"bounds": box, "medium": "field",
                                      "integrator": {"type": "sharma", "step": 0.029}}, media={"field": m})
 
