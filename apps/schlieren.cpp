@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "checks.h"
+#include "progress.h"
 #include "grin/error.h"
 #include "grin/file.h"
 #include "grin/flow/schlieren.h"
@@ -85,14 +86,27 @@ int runSchlieren(const SchlierenOptions& o) {
   vtk::loadBackgroundPattern(spec);  // the BOS pattern PNG, if the scene names one
 
   const Tracer tracer(scene.world(), scene.bounds, scene.settings);
-  const flow::FlowImages im = flow::computeFlow(tracer, spec, o.threads);
+  flow::FlowImages im;
+  {
+    Progress bar(o.quiet);
+    im = flow::computeFlow(tracer, spec, o.threads, [&](std::size_t done, std::size_t total) {
+      bar.update("rays " + std::to_string(done) + " / " + std::to_string(total), std::int64_t(done),
+                 std::int64_t(total));
+    });
+  }
   if (!im.valid.empty() && im.raysLost == std::int64_t(im.valid.size()))
     throw Error(o.scene + ": every one of the beam's " + std::to_string(im.valid.size()) +
                 " rays was lost (none reached the exit plane: each ended inside the medium, by "
                 "total internal reflection, absorption or the step limits): there is no image to make");
   const std::string extra =
       "{\"scene\": " + nlohmann::json(o.scene).dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) + "}";
-  vtk::writeFlowImages(im, spec, o.outDir, extra);
+  {
+    Progress bar(o.quiet);
+    vtk::writeFlowImages(im, spec, o.outDir, extra, [&](std::size_t done, std::size_t total) {
+      bar.update("files " + std::to_string(done) + " / " + std::to_string(total), std::int64_t(done),
+                 std::int64_t(total));
+    });
+  }
   outputs.commit();
   if (!o.quiet) {
     std::printf("scene      %s (%s medium), n0 = %.9g\n", o.scene.c_str(), scene.medium->kind().c_str(), im.n0);

@@ -2,6 +2,7 @@
 add_library(grin_core
   grin/file.cpp
   grin/flow/flow_scene.cpp
+  grin/flow/flow_grid.cpp
   grin/flow/schlieren.cpp
   grin/geometry/clearance.cpp
   grin/geometry/geometry.cpp

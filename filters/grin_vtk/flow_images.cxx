@@ -4,17 +4,22 @@
 #include <vtkDoubleArray.h>
 #include <vtkPNGReader.h>
 #include <png.h>
-#include <vtkPointData.h>
 #include <vtkFloatArray.h>
 #include <vtkPointData.h>
 #include <vtkUnsignedCharArray.h>
 #include <vtkXMLImageDataWriter.h>
 
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
+#include <functional>
+#include <mutex>
 
 #include "grin/error.h"
+#include "grin/flow/flow_grid.h"
 #include "grin/file.h"
 #include "grin/io/exr.h"
 #include "grin_vtk/image.h"
@@ -25,28 +30,16 @@ namespace {
 
 using json = nlohmann::json;
 
-void addArray(vtkImageData* data, const char* name, const std::vector<double>& a,
-              const std::vector<double>* b = nullptr, double scale = 1.0) {
-  auto arr = vtkSmartPointer<vtkDoubleArray>::New();
-  arr->SetName(name);
-  arr->SetNumberOfComponents(b ? 3 : 1);
-  arr->SetNumberOfTuples(vtkIdType(a.size()));
-  for (std::size_t i = 0; i < a.size(); ++i) {
-    if (b) {
-      const double t[3] = {a[i] * scale, (*b)[i] * scale, 0.0};
-      arr->SetTuple(vtkIdType(i), t);
-    } else {
-      arr->SetValue(vtkIdType(i), a[i]);
-    }
-  }
-  data->GetPointData()->AddArray(arr);
-}
-
 void writeVti(vtkImageData* data, const std::string& path) {
   writeAtomically(path, "the VTI file", [&](const std::string& tmp) {
     auto w = vtkSmartPointer<vtkXMLImageDataWriter>::New();
     w->SetFileName(tmp.c_str());
     w->SetInputData(data);
+    // Raw appended binary with LZ4: about as small as the default (zlib, base64) and several
+    // times faster to write and to read.
+    w->SetDataModeToAppended();
+    w->EncodeAppendedDataOff();
+    w->SetCompressorTypeToLZ4();
     return w->Write() == 1;
   });
 }
@@ -73,20 +66,25 @@ std::pair<double, double> range(const std::vector<double>& v, bool symmetric) {
   return {lo, hi > lo ? hi : lo + 1};
 }
 
-/// Grey picture of v (row 0 at the bottom) from lo (black) to hi (white); NaN is red.
-RGBImage grey(const std::vector<double>& v, int nx, int ny, double lo, double hi) {
+/// Picture of v (row 0 at the bottom, `s` px a pixel) from lo to hi in grey (black to white) or
+/// viridis; NaN is red.
+RGBImage picture(const std::vector<double>& v, int nx, int ny, double lo, double hi, ColourBar scale) {
   const int s = plotScale(nx);
   RGBImage img(nx * s, ny * s);
+  if (!(hi > lo)) hi = lo + 1;
   for (int iy = 0; iy < ny; ++iy)
     for (int ix = 0; ix < nx; ++ix) {
       const double x = v[std::size_t(iy) * nx + ix];
       std::uint8_t c[3] = {200, 0, 0};
       if (std::isfinite(x)) {
-        const auto g = std::uint8_t(std::lround(255 * std::clamp((x - lo) / (hi - lo), 0.0, 1.0)));
-        c[0] = c[1] = c[2] = g;
+        const double u = std::clamp((x - lo) / (hi - lo), 0.0, 1.0);
+        if (scale == ColourBar::Viridis) colormap(u, c);
+        else c[0] = c[1] = c[2] = std::uint8_t(std::lround(255 * u));
       }
-      for (int a = 0; a < s; ++a)
-        for (int b = 0; b < s; ++b) img.blend(ix * s + a, (ny - 1 - iy) * s + b, c, 1.0);
+      for (int b = 0; b < s; ++b) {
+        std::uint8_t* row = &img.rgb[(std::size_t((ny - 1 - iy) * s + b) * img.width + std::size_t(ix) * s) * 3];
+        for (int a = 0; a < s; ++a) std::memcpy(row + 3 * a, c, 3);
+      }
     }
   return img;
 }
@@ -99,73 +97,84 @@ RGBImage colour(const std::vector<float>& rgb, int nx, int ny) {
       const float* p = &rgb[3 * (std::size_t(iy) * nx + ix)];
       std::uint8_t c[3];
       for (int k = 0; k < 3; ++k) c[k] = std::uint8_t(std::lround(255 * std::clamp(p[k], 0.0f, 1.0f)));
-      for (int a = 0; a < s; ++a)
-        for (int b = 0; b < s; ++b) img.blend(ix * s + a, (ny - 1 - iy) * s + b, c, 1.0);
+      for (int b = 0; b < s; ++b) {
+        std::uint8_t* row = &img.rgb[(std::size_t((ny - 1 - iy) * s + b) * img.width + std::size_t(ix) * s) * 3];
+        for (int a = 0; a < s; ++a) std::memcpy(row + 3 * a, c, 3);
+      }
     }
   return img;
 }
 
-RGBImage falseColour(const std::vector<double>& v, int nx, int ny, bool symmetric) {
-  const auto [lo, hi] = range(v, symmetric);
-  return plotImage(v, nx, ny, lo, hi, plotScale(nx));
+/// A titled figure of v with its colour bar and units.
+void writeFigure(const std::string& path, const std::vector<double>& v, int nx, int ny, double lo, double hi,
+                 ColourBar scale, const std::string& title, const std::string& units) {
+  writePNG(figure(picture(v, nx, ny, lo, hi, scale), title, scale, lo, hi, units), path);
 }
 
 }  // namespace
 
-vtkSmartPointer<vtkImageData> flowToImageData(const flow::FlowImages& im, const flow::FlowSpec& spec) {
-  const flow::BeamSpec& b = spec.beam;
-  const Vec3 d = normalize(b.direction), u = normalize(b.u - d * dot(b.u, d)), v = cross(d, u);
+vtkSmartPointer<vtkImageData> flowGridToImageData(const flow::FlowGrid& g, const flow::FlowImages& im,
+                                                  bool share) {
   auto data = vtkSmartPointer<vtkImageData>::New();
-  data->SetDimensions(im.nx, im.ny, 1);
-  const Vec3 o = b.center + d * im.exitDistance + u * (-0.5 * b.width + 0.5 * im.pixelWidth) +
-                 v * (-0.5 * b.height + 0.5 * im.pixelHeight);
-  data->SetOrigin(o.x, o.y, o.z);
-  data->SetSpacing(im.pixelWidth, im.pixelHeight, 1.0);
-  const double dir[9] = {u.x, v.x, d.x, u.y, v.y, d.y, u.z, v.z, d.z};
+  data->SetDimensions(g.nx, g.ny, 1);
+  data->SetOrigin(g.origin.x, g.origin.y, g.origin.z);
+  data->SetSpacing(g.dx, g.dy, 1.0);
+  const double dir[9] = {g.u.x, g.v.x, g.d.x, g.u.y, g.v.y, g.d.y, g.u.z, g.v.z, g.d.z};
   data->SetDirectionMatrix(dir);
-  addArray(data, "Deflection", im.epsX, &im.epsY);
-  addArray(data, "ExitShift", im.shiftX, &im.shiftY);
-  addArray(data, "DeltaOPL", im.dOPL);
-  addArray(data, "Interferogram", im.fringes);
-  addArray(data, "Schlieren", im.schlieren);
-  auto rgb = vtkSmartPointer<vtkFloatArray>::New();
-  rgb->SetName("ColorSchlieren");
-  rgb->SetNumberOfComponents(3);
-  rgb->SetNumberOfTuples(vtkIdType(im.valid.size()));
-  std::copy(im.color.begin(), im.color.end(), rgb->GetPointer(0));
-  data->GetPointData()->AddArray(rgb);
-  addArray(data, "BOSDisplacement", im.bosX, &im.bosY);
-  addArray(data, "BOSDisplacementPixels", im.bosPixelsX, &im.bosPixelsY);
-  addArray(data, "ShadowgraphJacobian", im.shadowJacobian);
-  addArray(data, "Background", im.background);
-  addArray(data, "WarpedBackground", im.warped);
-  auto valid = vtkSmartPointer<vtkUnsignedCharArray>::New();
-  valid->SetName("Valid");
-  valid->SetNumberOfTuples(vtkIdType(im.valid.size()));
-  std::copy(im.valid.begin(), im.valid.end(), valid->GetPointer(0));
-  data->GetPointData()->AddArray(valid);
-  data->GetPointData()->SetActiveScalars("Schlieren");
+  const vtkIdType n = vtkIdType(g.nx) * g.ny;
+  for (const flow::FlowArray& a : g.arrays) {
+    vtkSmartPointer<vtkDataArray> arr;
+    if (a.keys[0] == "color_schlieren") {
+      auto f = vtkSmartPointer<vtkFloatArray>::New();
+      f->SetNumberOfComponents(3);
+      f->SetNumberOfTuples(n);
+      std::copy(im.color.begin(), im.color.end(), f->GetPointer(0));
+      arr = f;
+    } else if (a.keys[0] == "valid") {
+      auto c = vtkSmartPointer<vtkUnsignedCharArray>::New();
+      c->SetNumberOfTuples(n);
+      std::copy(im.valid.begin(), im.valid.end(), c->GetPointer(0));
+      arr = c;
+    } else {
+      auto d = vtkSmartPointer<vtkDoubleArray>::New();
+      const std::vector<double>* x = flow::flowImage(im, a.keys[0]);
+      if (!x || vtkIdType(x->size()) != n) throw Error("flow images: no image " + a.keys[0]);
+      if (a.keys.size() == 1) {
+        if (share) {
+          // The writer reads the images where they are (save = 1: VTK never frees them).
+          d->SetArray(const_cast<double*>(x->data()), n, 1);
+        } else {
+          d->SetNumberOfTuples(n);
+          std::copy(x->begin(), x->end(), d->GetPointer(0));
+        }
+      } else {
+        const std::vector<double>* y = flow::flowImage(im, a.keys[1]);
+        if (!y || vtkIdType(y->size()) != n) throw Error("flow images: no image " + a.keys[1]);
+        d->SetNumberOfComponents(3);
+        d->SetNumberOfTuples(n);
+        double* p = d->GetPointer(0);
+        for (vtkIdType i = 0; i < n; ++i) {
+          p[3 * i] = (*x)[std::size_t(i)];
+          p[3 * i + 1] = (*y)[std::size_t(i)];
+          p[3 * i + 2] = 0.0;
+        }
+      }
+      arr = d;
+    }
+    arr->SetName(a.name.c_str());
+    data->GetPointData()->AddArray(arr);
+  }
+  data->GetPointData()->SetActiveScalars(g.activeScalars.c_str());
   return data;
+}
+
+vtkSmartPointer<vtkImageData> flowToImageData(const flow::FlowImages& im, const flow::FlowSpec& spec) {
+  return flowGridToImageData(flow::beamGrid(im, spec), im, false);
 }
 
 vtkSmartPointer<vtkImageData> shadowgraphToImageData(const flow::FlowImages& im,
                                                      const flow::FlowSpec& spec) {
-  const flow::BeamSpec& b = spec.beam;
-  const Vec3 d = normalize(b.direction), u = normalize(b.u - d * dot(b.u, d)), v = cross(d, u);
-  auto data = vtkSmartPointer<vtkImageData>::New();
-  data->SetDimensions(im.sx, im.sy, 1);
-  const double cw = b.width / im.sx, ch = b.height / im.sy;
-  const Vec3 o = b.center + d * (im.exitDistance + spec.screenDistance) +
-                 u * (-0.5 * b.width + 0.5 * cw) + v * (-0.5 * b.height + 0.5 * ch);
-  data->SetOrigin(o.x, o.y, o.z);
-  data->SetSpacing(cw, ch, 1.0);
-  const double dir[9] = {u.x, v.x, d.x, u.y, v.y, d.y, u.z, v.z, d.z};
-  data->SetDirectionMatrix(dir);
-  addArray(data, "Shadowgraph", im.shadow);
-  addArray(data, "ShadowgraphNoise", im.shadowSigma);
-  addArray(data, "RayCounts", im.shadowCounts);
-  data->GetPointData()->SetActiveScalars("Shadowgraph");
-  return data;
+  return flowGridToImageData(flow::screenGrid(im, spec), im, false);
 }
 
 std::vector<std::string> flowImageFiles() {
@@ -173,40 +182,35 @@ std::vector<std::string> flowImageFiles() {
           "shadowgraph.exr", "shadowgraph.png", "shadowgraph_jacobian.png", "schlieren.exr",
           "schlieren.png", "color_schlieren.exr", "color_schlieren.png", "bos.exr", "bos_x.png",
           "bos_y.png", "bos_background.png", "bos_warped.png", "interferogram.exr",
-          "interferogram.png", "dopl.png", "summary.json"};
+          "interferogram.png", "interferogram_finite.png", "dopl.png", "summary.json"};
 }
 
 void writeFlowImages(const flow::FlowImages& im, const flow::FlowSpec& spec, const std::string& dir,
-                     const std::string& extra) {
+                     const std::string& extra, const std::function<void(std::size_t, std::size_t)>& progress) {
   namespace fs = std::filesystem;
   auto P = [&](const char* f) { return (fs::path(dir) / f).string(); };
   // An open output set makes the folder itself (and removes it if the run fails).
   if (OutputSet::beginWrite(P("flow.vti")).empty()) fs::create_directories(dir);
   const int nx = im.nx, ny = im.ny;
-  writeVti(flowToImageData(im, spec), P("flow.vti"));
-  writeVti(shadowgraphToImageData(im, spec), P("shadowgraph.vti"));
+  const std::string len = flow::lengthUnitName(spec.unitMeters);
 
-  writeExr(P("deflection.exr"), nx, ny, {channel("eps_x", im.epsX, nx, ny), channel("eps_y", im.epsY, nx, ny)});
-  writePNG(falseColour(im.epsX, nx, ny, true), P("deflection_x.png"));
-  writePNG(falseColour(im.epsY, nx, ny, true), P("deflection_y.png"));
-
-  writeExr(P("shadowgraph.exr"), im.sx, im.sy,
-           {channel("I", im.shadow, im.sx, im.sy), channel("sigma", im.shadowSigma, im.sx, im.sy)});
-  {
-    // Grey about I/I0 = 1, stretched to the largest departure (at least 1%).
-    auto about1 = [](const std::vector<double>& v) {
-      double m = 0.01;
-      for (double x : v)
-        if (std::isfinite(x)) m = std::max(m, std::fabs(x - 1));
-      return std::min(m, 1.0);
-    };
-    const double ms = about1(im.shadow), mj = about1(im.shadowJacobian);
-    writePNG(grey(im.shadow, im.sx, im.sy, 1 - ms, 1 + ms), P("shadowgraph.png"));
-    writePNG(grey(im.shadowJacobian, nx, ny, 1 - mj, 1 + mj), P("shadowgraph_jacobian.png"));
-  }
-  writeExr(P("schlieren.exr"), nx, ny, {channel("I", im.schlieren, nx, ny)});
-  writePNG(grey(im.schlieren, nx, ny, 0.0, 1.0 / (1.0 - spec.cutoff)), P("schlieren.png"));
-  {
+  // One job a file, the largest first; run on the task arena's threads (each file is written
+  // whole or not at all, and the images are only read).
+  std::vector<std::function<void()>> jobs;
+  const flow::FlowGrid beam = flow::beamGrid(im, spec), screen = flow::screenGrid(im, spec);
+  jobs.push_back([&] { writeVti(flowGridToImageData(beam, im, true), P("flow.vti")); });
+  jobs.push_back([&] {
+    writeExr(P("bos.exr"), nx, ny,
+             {channel("dx", im.bosX, nx, ny), channel("dy", im.bosY, nx, ny),
+              channel("dx_px", im.bosPixelsX, nx, ny), channel("dy_px", im.bosPixelsY, nx, ny),
+              channel("background", im.background, nx, ny), channel("warped", im.warped, nx, ny)});
+  });
+  jobs.push_back([&] {
+    writeExr(P("interferogram.exr"), nx, ny,
+             {channel("fringes", im.fringes, nx, ny), channel("finite", im.fringesFinite, nx, ny),
+              channel("dOPL", im.dOPL, nx, ny)});
+  });
+  jobs.push_back([&] {
     std::vector<double> r(im.valid.size()), g(r.size()), bl(r.size());
     for (std::size_t i = 0; i < r.size(); ++i) {
       r[i] = im.color[3 * i];
@@ -215,24 +219,85 @@ void writeFlowImages(const flow::FlowImages& im, const flow::FlowSpec& spec, con
     }
     writeExr(P("color_schlieren.exr"), nx, ny,
              {channel("R", r, nx, ny), channel("G", g, nx, ny), channel("B", bl, nx, ny)});
-    writePNG(colour(im.color, nx, ny), P("color_schlieren.png"));
-  }
-  {
-    const std::vector<double>& px = im.bosPixelsX;
-    const std::vector<double>& py = im.bosPixelsY;
-    writeExr(P("bos.exr"), nx, ny,
-             {channel("dx", im.bosX, nx, ny), channel("dy", im.bosY, nx, ny),
-              channel("dx_px", px, nx, ny), channel("dy_px", py, nx, ny),
-              channel("background", im.background, nx, ny), channel("warped", im.warped, nx, ny)});
-    writePNG(falseColour(px, nx, ny, true), P("bos_x.png"));
-    writePNG(falseColour(py, nx, ny, true), P("bos_y.png"));
-    writePNG(grey(im.background, nx, ny, 0.0, 1.0), P("bos_background.png"));
-    writePNG(grey(im.warped, nx, ny, 0.0, 1.0), P("bos_warped.png"));
-  }
-  writeExr(P("interferogram.exr"), nx, ny,
-           {channel("fringes", im.fringes, nx, ny), channel("dOPL", im.dOPL, nx, ny)});
-  writePNG(grey(im.fringes, nx, ny, 0.0, 1.0), P("interferogram.png"));
-  writePNG(falseColour(im.dOPL, nx, ny, false), P("dopl.png"));
+  });
+  jobs.push_back([&] {
+    writeExr(P("deflection.exr"), nx, ny, {channel("eps_x", im.epsX, nx, ny), channel("eps_y", im.epsY, nx, ny)});
+  });
+  jobs.push_back([&] { writeExr(P("schlieren.exr"), nx, ny, {channel("I", im.schlieren, nx, ny)}); });
+  jobs.push_back([&] { writeVti(flowGridToImageData(screen, im, true), P("shadowgraph.vti")); });
+  jobs.push_back([&] {
+    writeExr(P("shadowgraph.exr"), im.sx, im.sy,
+             {channel("I", im.shadow, im.sx, im.sy), channel("sigma", im.shadowSigma, im.sx, im.sy)});
+  });
+  auto symmetric = [&](const char* file, const std::vector<double>& v, const std::string& title,
+                       const std::string& units) {
+    jobs.push_back([&, file, title, units] {
+      const auto [lo, hi] = range(v, true);
+      writeFigure(P(file), v, nx, ny, lo, hi, ColourBar::Viridis, title, units);
+    });
+  };
+  symmetric("deflection_x.png", im.epsX, "deflection eps_x", "rad");
+  symmetric("deflection_y.png", im.epsY, "deflection eps_y", "rad");
+  symmetric("bos_x.png", im.bosPixelsX, "BOS displacement x", "camera px");
+  symmetric("bos_y.png", im.bosPixelsY, "BOS displacement y", "camera px");
+  // Grey about I/I0 = 1, stretched to the largest departure (at least 1%).
+  auto about1 = [](const std::vector<double>& v) {
+    double m = 0.01;
+    for (double x : v)
+      if (std::isfinite(x)) m = std::max(m, std::fabs(x - 1));
+    return std::min(m, 1.0);
+  };
+  jobs.push_back([&] {
+    const double m = about1(im.shadow);
+    writeFigure(P("shadowgraph.png"), im.shadow, im.sx, im.sy, 1 - m, 1 + m, ColourBar::Grey,
+                "shadowgraph (ray counts), D = " + std::to_string(spec.screenDistance).substr(0, 8) + " " + len, "I/I0");
+  });
+  jobs.push_back([&] {
+    const double m = about1(im.shadowJacobian);
+    writeFigure(P("shadowgraph_jacobian.png"), im.shadowJacobian, nx, ny, 1 - m, 1 + m, ColourBar::Grey,
+                "shadowgraph (1 / det J)", "I/I0");
+  });
+  jobs.push_back([&] {
+    writeFigure(P("schlieren.png"), im.schlieren, nx, ny, 0.0, 1.0 / (1.0 - spec.cutoff), ColourBar::Grey,
+                "knife-edge schlieren", "I/I0");
+  });
+  jobs.push_back([&] {
+    writePNG(figure(colour(im.color, nx, ny), "colour schlieren (hue: direction of deflection)", ColourBar::None,
+                    0, 1, ""),
+             P("color_schlieren.png"));
+  });
+  jobs.push_back([&] {
+    writeFigure(P("bos_background.png"), im.background, nx, ny, 0.0, 1.0, ColourBar::Grey, "BOS background",
+                "grey");
+  });
+  jobs.push_back([&] {
+    writeFigure(P("bos_warped.png"), im.warped, nx, ny, 0.0, 1.0, ColourBar::Grey, "BOS background as seen",
+                "grey");
+  });
+  jobs.push_back([&] {
+    writeFigure(P("interferogram.png"), im.fringes, nx, ny, 0.0, 1.0, ColourBar::Grey,
+                "interferogram (infinite fringe)", "I/I0");
+  });
+  jobs.push_back([&] {
+    char t[96];
+    std::snprintf(t, sizeof t, "interferogram (finite fringe, %.4g %s at %.4g deg)", im.fringeSpacing, len.c_str(),
+                  spec.fringeAngleDeg);
+    writeFigure(P("interferogram_finite.png"), im.fringesFinite, nx, ny, 0.0, 1.0, ColourBar::Grey, t, "I/I0");
+  });
+  jobs.push_back([&] {
+    const auto [lo, hi] = range(im.dOPL, false);
+    writeFigure(P("dopl.png"), im.dOPL, nx, ny, lo, hi, ColourBar::Viridis, "optical path difference dOPL", len);
+  });
+
+  std::mutex mutex;
+  std::size_t done = 0;
+  const std::size_t total = jobs.size() + 1;
+  tbb::parallel_for(std::size_t(0), jobs.size(), [&](std::size_t k) {
+    jobs[k]();
+    if (!progress) return;
+    std::lock_guard<std::mutex> lock(mutex);
+    progress(++done, total);
+  }, tbb::simple_partitioner());
 
   const flow::BeamSpec& b = spec.beam;
   json s;
@@ -244,6 +309,18 @@ void writeFlowImages(const flow::FlowImages& im, const flow::FlowSpec& spec, con
   s["exit_plane_distance"] = im.exitDistance;
   s["background_plane_distance"] = im.backgroundPlane;
   s["wavelength_scene_units"] = im.lambda;
+  s["interferogram"] = {{"fringe_spacing", im.fringeSpacing}, {"fringe_angle_deg", spec.fringeAngleDeg}};
+  {
+    // Where each grid lies (world coordinates) and its arrays with their units.
+    auto grid = [](const flow::FlowGrid& g) {
+      json a = json::object();
+      for (const auto& x : g.arrays) a[x.name] = x.units;
+      return json{{"origin", {g.origin.x, g.origin.y, g.origin.z}}, {"spacing", {g.dx, g.dy}},
+                  {"points", {g.nx, g.ny}}, {"u", {g.u.x, g.u.y, g.u.z}}, {"v", {g.v.x, g.v.y, g.v.z}},
+                  {"arrays", a}};
+    };
+    s["grids"] = {{"flow.vti", grid(beam)}, {"shadowgraph.vti", grid(screen)}};
+  }
   s["unit_meters"] = spec.unitMeters;
   s["shadowgraph"] = {{"distance", spec.screenDistance}, {"bin", spec.screenBin},
                       {"pixels", {im.sx, im.sy}}};
@@ -257,7 +334,6 @@ void writeFlowImages(const flow::FlowImages& im, const flow::FlowSpec& spec, con
   s["curved_steps"] = im.trace.steps;
   s["straight_segments"] = im.trace.straightSegments;
   s["seconds"] = im.trace.seconds;
-  const std::string len = "scene units";
   s["files"] = {
       {"flow.vti", "beam grid on the exit plane: Deflection (rad), ExitShift, DeltaOPL, "
                    "BOSDisplacement (" + len + ", on the background), BOSDisplacementPixels (camera pixels), Interferogram, "
@@ -269,10 +345,11 @@ void writeFlowImages(const flow::FlowImages& im, const flow::FlowSpec& spec, con
       {"schlieren.exr", "I: I/I0 behind the knife edge"},
       {"color_schlieren.exr", "R, G, B in [0, 1]"},
       {"bos.exr", "dx, dy (" + len + ", on the background), dx_px, dy_px (camera pixels), background, warped ([0, 1])"},
-      {"interferogram.exr", "fringes ([0, 1]), dOPL (" + len + ")"}};
+      {"interferogram.exr", "fringes ([0, 1], infinite fringe), finite ([0, 1], tilted reference), dOPL (" + len + ")"}};
   if (!extra.empty()) s.merge_patch(json::parse(extra));
   // Paths are bytes, JSON is UTF-8: a name that is not valid UTF-8 is written with U+FFFD.
   writeTextAtomically(P("summary.json"), s.dump(2, ' ', false, json::error_handler_t::replace) + "\n");
+  if (progress) progress(total, total);
 }
 
 namespace {

@@ -6,17 +6,25 @@
 #include <vtkImageData.h>
 #include <vtkSmartPointer.h>
 
+#include <functional>
 #include <string>
 #include <vector>
 
+#include "grin/flow/flow_grid.h"
 #include "grin/flow/schlieren.h"
 
 namespace grin::vtk {
 
-/// The beam grid on the exit plane: one point per beam pixel, origin the centre of pixel (0, 0),
-/// spacing the pixel size, direction matrix (u, v, d). Point arrays: Deflection (eps_x, eps_y, 0),
-/// ExitShift, DeltaOPL, Interferogram, Schlieren, ColorSchlieren (RGB), BOSDisplacement (scene
-/// units), BOSDisplacementPixels, ShadowgraphJacobian, Background, WarpedBackground, Valid.
+/// A grid of grin/flow/flow_grid.h as VTK image data: origin, spacing, direction matrix (u, v, d)
+/// and its arrays (vectors with z = 0). `share`: scalar arrays read the images where `im` holds
+/// them (no copy; `im` must outlive the result); otherwise every array is a copy.
+vtkSmartPointer<vtkImageData> flowGridToImageData(const flow::FlowGrid& grid, const flow::FlowImages& im,
+                                                  bool share = false);
+/// The beam grid on the exit plane (flow::beamGrid): one point per beam pixel, origin the centre
+/// of pixel (0, 0), spacing the pixel size, direction matrix (u, v, d). Point arrays: Deflection
+/// (eps_x, eps_y, 0), ExitShift, DeltaOPL, Interferogram, InterferogramFiniteFringe, Schlieren,
+/// ColorSchlieren (RGB), BOSDisplacement (scene units), BOSDisplacementPixels,
+/// ShadowgraphJacobian, Background, WarpedBackground, Valid.
 vtkSmartPointer<vtkImageData> flowToImageData(const flow::FlowImages& im, const flow::FlowSpec& spec);
 /// The shadowgraph screen at distance D behind the exit plane: Shadowgraph (I/I0),
 /// ShadowgraphNoise (one sigma), RayCounts.
@@ -37,9 +45,12 @@ void pngDimensions(const std::string& path, int& width, int& height);
 /// The files writeFlowImages writes into `dir` (to check for existing ones first).
 std::vector<std::string> flowImageFiles();
 
-/// Writes every image into `dir` (EXR, VTI, PNG) and summary.json; `extra` (a JSON object's
-/// text, or empty) is merged into the summary. Each file whole or not at all. Throws grin::Error.
+/// Writes every image into `dir` (EXR, VTI with LZ4, PNG figures with title, colour bar and
+/// units) and summary.json, the files on the calling task arena's threads; `extra` (a JSON
+/// object's text, or empty) is merged into the summary. Each file whole or not at all.
+/// `progress(done, total)` after each file. Throws grin::Error.
 void writeFlowImages(const flow::FlowImages& im, const flow::FlowSpec& spec, const std::string& dir,
-                     const std::string& extra = "");
+                     const std::string& extra = "",
+                     const std::function<void(std::size_t, std::size_t)>& progress = {});
 
 }  // namespace grin::vtk

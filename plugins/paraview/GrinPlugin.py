@@ -208,7 +208,8 @@ class _FieldProperties:
 
 def _with_field_properties(cls):
     for name, value in _FieldProperties.__dict__.items():
-        if callable(value) and not name.startswith("__"):
+        # A class's own definition (Grin Schlieren's GladstoneDale) stays.
+        if callable(value) and not name.startswith("__") and name not in cls.__dict__:
             setattr(cls, name, value)
     return cls
 
@@ -352,15 +353,25 @@ _Schlieren = grin.vtk.Schlieren
 class GrinSchlieren(_Schlieren):
     """Flow images of a field from the pipeline (grin.vtk.Schlieren, docs/flow-imaging.md): the
     input's point array (the index n, a density, or a temperature) becomes a sparse grid medium
-    named "field" in the scene; a parallel beam crosses it on exact curved rays. Output: the
-    beam grid with Deflection, DeltaOPL, Interferogram, Schlieren, ColorSchlieren,
-    BOSDisplacement, ShadowgraphJacobian and WarpedBackground. Data sets other than image data
-    are resampled (ResampleSpacing)."""
+    named "field" in the scene; a parallel beam crosses it on exact curved rays. Output port 0:
+    the beam grid on the exit plane (Deflection, ExitShift, DeltaOPL, Interferogram,
+    InterferogramFiniteFringe, Schlieren, ColorSchlieren, BOSDisplacement,
+    BOSDisplacementPixels, ShadowgraphJacobian, Background, WarpedBackground, Valid); port 1: the
+    shadowgraph screen (Shadowgraph, ShadowgraphNoise, RayCounts); both in world coordinates,
+    as flow.vti and shadowgraph.vti of `grin schlieren`. Data sets other than image data are
+    resampled (ResampleSpacing)."""
 
     _field_base = _Schlieren
 
     def __init__(self):
         _Schlieren.__init__(self)
+
+    @smproperty.doublevector(name="GladstoneDale", default_values=0.0)
+    @smdomain.doublerange(min=0.0)
+    def SetGladstoneDaleValue(self, K):
+        """K in n = 1 + K rho (1/density units); 0: dry air's at the beam's wavelength
+        (grin.air_gladstone_dale)."""
+        self.SetGladstoneDale(float(K) if K and float(K) > 0 else None)
 
     @smproperty.intvector(name="NumberOfThreads", default_values=0)
     @smdomain.intrange(min=0)

@@ -337,17 +337,24 @@ class Scene:
                                                      default_medium or "", bounds,
                                                      bool(seeds_given)), text, media)
 
-    def schlieren(self, threads=0):
+    def schlieren(self, threads=0, progress=None):
         """Flow images of the scene's "schlieren" section (docs/flow-imaging.md) as numpy arrays.
 
-        A dict: eps_x, eps_y (rad), shift_x, shift_y, dopl, bos_x, bos_y (scene units),
-        interferogram, schlieren, shadowgraph_jacobian, background, warped (ny, nx); shadowgraph and
-        shadowgraph_sigma on the screen grid; color_schlieren (ny, nx, 3); valid; exit_points and
-        exit_directions (N, 3); reference_index, exit_plane_distance, pixel_size. Row 0 is at -v.
+        A dict: eps_x, eps_y (rad), shift_x, shift_y, dopl, bos_x, bos_y (scene units), bos_px_x,
+        bos_px_y (camera pixels), interferogram (infinite fringe), interferogram_finite (tilted
+        reference beam), schlieren, shadowgraph_jacobian, background, warped, valid (ny, nx);
+        shadowgraph, shadowgraph_sigma and ray_counts on the screen grid; color_schlieren
+        (ny, nx, 3); exit_points and exit_directions (N, 3); reference_index,
+        exit_plane_distance, pixel_size, fringe_spacing, wavelength; grids: where the beam grid
+        (on the exit plane) and the screen grid lie in world coordinates and which arrays they
+        hold (grin.vtk.flow_images_to_image_data makes them vtkImageData, as flow.vti and
+        shadowgraph.vti of `grin schlieren`). Row 0 is at -v. progress: None or
+        callable(done, total), called now and then with the rays traced so far; an exception
+        it raises stops the run and is raised here.
         """
         if self._text is None:
             raise ValueError("this scene has no JSON text to read its schlieren section from")
-        return _require_native().flow_images(self._native, self._text, threads)
+        return _require_native().flow_images(self._native, self._text, threads, progress)
 
     file = property(lambda self: self._native.file)
     name = property(lambda self: self._native.name)

@@ -351,7 +351,10 @@ class _FieldMixin:
         return self._quantity
 
     def SetGladstoneDale(self, K):
-        self._set("_K", float(K))
+        self._set("_K", None if K is None else float(K))
+
+    def _field_K(self):
+        return self._K
 
     def GetGladstoneDale(self):
         return self._K
@@ -429,12 +432,13 @@ class _FieldMixin:
         content = tuple(content)
         geometry = ((image.GetDimensions(), image.GetOrigin(), image.GetSpacing(), image.GetExtent())
                     if image.IsA("vtkImageData") else (image.GetMTime(), image.GetBounds()))
-        key = (content, geometry, name, self._quantity, self._K, self._pressure,
+        K = self._field_K()
+        key = (content, geometry, name, self._quantity, K, self._pressure,
                self._gas_constant, self._tolerance, self._interpolation,
                self._resample_spacing, self._resample_maximum_dimension)
         if key != self._medium_key:
             self._medium = image_data_to_medium(
-                image, name, self._quantity, K=self._K, pressure=self._pressure,
+                image, name, self._quantity, K=K, pressure=self._pressure,
                 gas_constant=self._gas_constant, tolerance=self._tolerance,
                 interpolation=self._interpolation, resample_spacing=self._resample_spacing,
                 resample_maximum_dimension=self._resample_maximum_dimension)
@@ -530,41 +534,36 @@ def _make_field_tracer():
     return FieldRayTracer
 
 
-def flow_images_to_image_data(f, scene_text):
-    """vtkImageData of the beam grid (grin.Scene.schlieren() results) with one array an image."""
-    import json
+def flow_images_to_image_data(f, scene_text=None, grid="beam"):
+    """vtkImageData of a grid of grin.Scene.schlieren() results: "beam" (the beam grid on the
+    exit plane, as flow.vti of `grin schlieren`) or "screen" (the shadowgraph screen, as
+    shadowgraph.vti), placed in world coordinates with every array the grin program writes.
+    The grid's place and arrays come from f["grids"] (lib/grin/flow/flow_grid.h); scene_text is
+    not needed (kept for callers that pass it)."""
     core, dm, ns = _vtk()
-    spec = json.loads(scene_text).get("schlieren", {}).get("beam", {})
-    ny, nx = f["eps_x"].shape
+    g = f["grids"][grid]
+    ny, nx = g["shape"]
     img = dm.vtkImageData()
     img.SetDimensions(nx, ny, 1)
-    pw, ph = f["pixel_size"]
-    img.SetSpacing(pw, ph, 1.0)
-    # Origin: the first exit point of an undisturbed ray lies at pixel (0, 0) of the exit plane;
-    # the exact placement is in flow.vti of `grin schlieren`; here the centres of the pixels.
-    d = np.asarray(spec.get("direction", [0, 0, 1]), float)
-    d /= np.linalg.norm(d)
-    u = np.asarray(spec.get("u", [1, 0, 0] if abs(d[0]) < 0.9 else [0, 1, 0]), float)
-    u -= d * (u @ d)
-    u /= np.linalg.norm(u)
-    v = np.cross(d, u)
-    img.SetDirectionMatrix(*np.column_stack([u, v, d]).ravel())
-
-    def add(name, a, comps=1):
-        arr = ns.numpy_to_vtk(np.ascontiguousarray(a, dtype=np.float64).reshape(-1, comps) if comps > 1
-                              else np.ascontiguousarray(a, dtype=np.float64).ravel(), deep=True)
+    img.SetOrigin(*g["origin"])
+    img.SetSpacing(g["spacing"][0], g["spacing"][1], 1.0)
+    img.SetDirectionMatrix(*g["direction"])
+    n = nx * ny
+    for name, keys, _units in g["arrays"]:
+        if keys[0] == "color_schlieren":
+            a = np.ascontiguousarray(f["color_schlieren"], dtype=np.float32).reshape(n, 3)
+        elif keys[0] == "valid":
+            a = np.ascontiguousarray(f["valid"], dtype=np.uint8).reshape(n)
+        elif len(keys) == 2:
+            a = np.zeros((n, 3))
+            a[:, 0] = np.asarray(f[keys[0]]).reshape(n)
+            a[:, 1] = np.asarray(f[keys[1]]).reshape(n)
+        else:
+            a = np.ascontiguousarray(f[keys[0]], dtype=np.float64).reshape(n)
+        arr = ns.numpy_to_vtk(a, deep=True)
         arr.SetName(name)
         img.GetPointData().AddArray(arr)
-
-    add("Deflection", np.stack([f["eps_x"], f["eps_y"], 0 * f["eps_x"]], -1), 3)
-    add("DeltaOPL", f["dopl"])
-    add("Interferogram", f["interferogram"])
-    add("Schlieren", f["schlieren"])
-    add("ColorSchlieren", f["color_schlieren"], 3)
-    add("BOSDisplacement", np.stack([f["bos_x"], f["bos_y"], 0 * f["bos_x"]], -1), 3)
-    add("ShadowgraphJacobian", f["shadowgraph_jacobian"])
-    add("WarpedBackground", f["warped"])
-    img.GetPointData().SetActiveScalars("Schlieren")
+    img.GetPointData().SetActiveScalars(g["active_scalars"])
     return img
 
 
@@ -573,18 +572,21 @@ def _make_schlieren():
 
     class Schlieren(_FieldMixin, _AlgorithmMixin, Base):
         """Flow images (docs/flow-imaging.md) of the field on input port 0 (vtkImageData, or any
-        vtkDataSet, resampled; the array chosen with SetInputArrayToProcess): output the beam grid as vtkImageData with the
-        arrays Deflection, DeltaOPL, Interferogram, Schlieren, ColorSchlieren, BOSDisplacement,
-        ShadowgraphJacobian, WarpedBackground. The scene file (its "schlieren" section, box and
-        settings) names the field's medium "field". NumberOfThreads: 0 uses all cores."""
+        vtkDataSet, resampled; the array chosen with SetInputArrayToProcess). Output port 0: the
+        beam grid on the exit plane, output port 1: the shadowgraph screen, both vtkImageData in
+        world coordinates with the arrays of flow.vti and shadowgraph.vti of `grin schlieren`
+        (one description, lib/grin/flow/flow_grid.h). The scene file (its "schlieren" section,
+        box and settings) names the field's medium "field". GladstoneDale: None (the default)
+        takes air's K at the beam's wavelength. NumberOfThreads: 0 uses all cores."""
 
         def __init__(self):
-            Base.__init__(self, nInputPorts=1, inputType="vtkDataSet", nOutputPorts=1,
+            Base.__init__(self, nInputPorts=1, inputType="vtkDataSet", nOutputPorts=2,
                           outputType="vtkImageData")
             self._file = None
             self._threads = 0
             self.LastError = None
             self._init_field()
+            self._K = None
 
         def SetNumberOfThreads(self, n):
             self._set("_threads", int(n))
@@ -592,20 +594,34 @@ def _make_schlieren():
         def GetNumberOfThreads(self):
             return self._threads
 
+        def _scene_text(self):
+            if self._file:
+                with open(self._file, encoding="utf-8") as f:
+                    return f.read()
+            return self._json or "{}"
+
+        def _field_K(self):
+            # K of air at the beam's wavelength, unless given.
+            if self._K is not None:
+                return self._K
+            import json
+            import grin
+            beam = json.loads(self._scene_text()).get("schlieren", {}).get("beam", {})
+            return grin.air_gladstone_dale(float(beam.get("wavelength", 550.0)))
+
         def RequestInformation(self, request, inInfo, outInfo):
             import json
             from vtkmodules.vtkCommonExecutionModel import vtkStreamingDemandDrivenPipeline as sddp
             self.LastError = None
             try:
-                if self._file:
-                    with open(self._file, encoding="utf-8") as f:
-                        beam = json.load(f).get("schlieren", {}).get("beam", {})
-                else:
-                    beam = json.loads(self._json or "{}").get("schlieren", {}).get("beam", {})
-                nx, ny = beam.get("pixels", [128, 128])
+                sch = json.loads(self._scene_text()).get("schlieren", {})
+                nx, ny = sch.get("beam", {}).get("pixels", [128, 128])
+                b = int(sch.get("shadowgraph", {}).get("bin", 4))
             except Exception as e:
                 return self._fail(e)
             outInfo.GetInformationObject(0).Set(sddp.WHOLE_EXTENT(), 0, nx - 1, 0, ny - 1, 0, 0)
+            outInfo.GetInformationObject(1).Set(sddp.WHOLE_EXTENT(), 0, max(1, nx // b) - 1, 0,
+                                                max(1, ny // b) - 1, 0, 0)
             return 1
 
         def RequestUpdateExtent(self, request, inInfo, outInfo):
@@ -621,9 +637,11 @@ def _make_schlieren():
             self.LastError = None
             try:
                 scene = self._field_scene(inInfo)
-                f = scene.schlieren(self._threads)
-                out = dm.vtkImageData.GetData(outInfo)
-                out.ShallowCopy(flow_images_to_image_data(f, scene._text))
+                f = scene.schlieren(self._threads,
+                                    progress=lambda done, total: self.UpdateProgress(done / max(total, 1)))
+                for port, grid in ((0, "beam"), (1, "screen")):
+                    out = dm.vtkImageData.GetData(outInfo, port)
+                    out.ShallowCopy(flow_images_to_image_data(f, grid=grid))
             except Exception as e:
                 return self._fail(e)
             return 1

@@ -22,6 +22,7 @@
 
 #include "grin/adjoint.h"
 #include "grin/error.h"
+#include "grin/flow/flow_grid.h"
 #include "grin/flow/schlieren.h"
 #include "grin/light/photon_tracer.h"
 #include "grin/media/analytic.h"
@@ -388,36 +389,52 @@ py::array_t<double> indexFromField(const py::array_t<double, py::array::c_style 
   return py::array_t<double>({values.shape(0), values.shape(1), values.shape(2)}, data, owner);
 }
 
+/// Where a flow grid lies and which arrays it holds (grin/flow/flow_grid.h): grin.vtk builds
+/// its image data from this and the dict's images, as the grin program's flow.vti is built.
+py::dict flowGridDict(const grin::flow::FlowGrid& g) {
+  py::dict d;
+  d["shape"] = py::make_tuple(g.ny, g.nx);
+  d["origin"] = py::make_tuple(g.origin.x, g.origin.y, g.origin.z);
+  d["spacing"] = py::make_tuple(g.dx, g.dy);
+  d["direction"] = py::make_tuple(g.u.x, g.v.x, g.d.x, g.u.y, g.v.y, g.d.y, g.u.z, g.v.z, g.d.z);
+  py::list arrays;
+  for (const auto& a : g.arrays) {
+    py::tuple keys(a.keys.size());
+    for (std::size_t k = 0; k < a.keys.size(); ++k) keys[k] = a.keys[k];
+    arrays.append(py::make_tuple(a.name, keys, a.units));
+  }
+  d["arrays"] = arrays;
+  d["active_scalars"] = g.activeScalars;
+  return d;
+}
+
 /// grin::flow::computeFlow on the scene's world with the "schlieren" section of `text`.
-py::dict flowImages(const ScenePtr& scene, const std::string& text, int threads) {
+py::dict flowImages(const ScenePtr& scene, const std::string& text, int threads, const py::object& progress) {
   if (!scene) throw py::value_error("scene must be a grin scene");
   if (threads < 0) throw py::value_error("threads: must be >= 0 (0: all cores)");
+  if (!progress.is_none() && !PyCallable_Check(progress.ptr()))
+    throw py::type_error("progress must be callable(done, total) or None");
   grin::flow::FlowSpec spec;
   grin::flow::FlowImages im;
+  std::exception_ptr callbackError;
+  const auto report = progressCallback<std::size_t>(progress, callbackError);
   {
     py::gil_scoped_release nogil;
     spec = grin::flow::parseFlowSpec(text, scene->file, scene->bounds, scene->unitMeters);
     const grin::Tracer tracer(scene->world(), scene->bounds, scene->settings);
-    im = grin::flow::computeFlow(tracer, spec, threads);
+    try {
+      im = grin::flow::computeFlow(tracer, spec, threads, report);
+    } catch (const ProgressAborted&) {
+    }
   }
+  if (callbackError) std::rethrow_exception(callbackError);
   const int nx = im.nx, ny = im.ny;
   py::dict d;
-  d["eps_x"] = image2(im.epsX, nx, ny);
-  d["eps_y"] = image2(im.epsY, nx, ny);
-  d["shift_x"] = image2(im.shiftX, nx, ny);
-  d["shift_y"] = image2(im.shiftY, nx, ny);
-  d["dopl"] = image2(im.dOPL, nx, ny);
-  d["interferogram"] = image2(im.fringes, nx, ny);
-  d["schlieren"] = image2(im.schlieren, nx, ny);
-  d["bos_x"] = image2(im.bosX, nx, ny);
-  d["bos_y"] = image2(im.bosY, nx, ny);
-  d["bos_px_x"] = image2(im.bosPixelsX, nx, ny);
-  d["bos_px_y"] = image2(im.bosPixelsY, nx, ny);
-  d["background"] = image2(im.background, nx, ny);
-  d["warped"] = image2(im.warped, nx, ny);
-  d["shadowgraph_jacobian"] = image2(im.shadowJacobian, nx, ny);
-  d["shadowgraph"] = image2(im.shadow, im.sx, im.sy);
-  d["shadowgraph_sigma"] = image2(im.shadowSigma, im.sx, im.sy);
+  const grin::flow::FlowGrid beam = grin::flow::beamGrid(im, spec), screen = grin::flow::screenGrid(im, spec);
+  for (const auto* g : {&beam, &screen})
+    for (const auto& a : g->arrays)
+      for (const auto& key : a.keys)
+        if (const std::vector<double>* v = grin::flow::flowImage(im, key)) d[key.c_str()] = image2(*v, g->nx, g->ny);
   const auto f = static_cast<py::ssize_t>(sizeof(float));
   py::array_t<float> rgb({py::ssize_t(ny), py::ssize_t(nx), py::ssize_t(3)}, {py::ssize_t(nx) * 3 * f, 3 * f, f});
   std::copy(im.color.begin(), im.color.end(), rgb.mutable_data());
@@ -429,8 +446,14 @@ py::dict flowImages(const ScenePtr& scene, const std::string& text, int threads)
   d["reference_index"] = im.n0;
   d["exit_plane_distance"] = im.exitDistance;
   d["pixel_size"] = py::make_tuple(im.pixelWidth, im.pixelHeight);
+  d["fringe_spacing"] = im.fringeSpacing;
+  d["wavelength"] = spec.beam.wavelength;
   d["rays_lost"] = im.raysLost;
   d["curved_steps"] = im.trace.steps;
+  py::dict grids;
+  grids["beam"] = flowGridDict(beam);
+  grids["screen"] = flowGridDict(screen);
+  d["grids"] = grids;
   return d;
 }
 
@@ -838,6 +861,7 @@ PYBIND11_MODULE(_native, m) {
   m.def("air_gladstone_dale", &grin::airGladstoneDale, py::arg("wavelength"),
         "Gladstone-Dale constant of dry air (m^3/kg) at a vacuum wavelength in nm (Edlen 1966).");
   m.def("flow_images", &flowImages, py::arg("scene"), py::arg("text"), py::arg("threads") = 0,
+        py::arg("progress") = py::none(),
         "Flow images of the scene's \"schlieren\" section (lib/grin/flow/schlieren.h).");
 
   m.def("trace", &trace, py::arg("scene"), py::arg("origins"), py::arg("directions"),

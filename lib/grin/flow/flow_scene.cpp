@@ -87,7 +87,8 @@ FlowSpec parseFlowSpec(const std::string& text, const std::string& label, const 
   s.beam.height = ext.y;
   if (!root.contains("schlieren")) return s;
   const Node f{root.at("schlieren"), "/schlieren", label};
-  f.only({"beam", "reference_index", "shadowgraph", "knife_edge", "color_filter", "bos", "seed"});
+  f.only({"beam", "reference_index", "shadowgraph", "knife_edge", "color_filter", "interferogram", "bos",
+          "seed"});
   if (f.has("beam")) {
     const Node b = f.at("beam");
     b.only({"center", "direction", "u", "size", "pixels", "wavelength"});
@@ -152,6 +153,12 @@ FlowSpec parseFlowSpec(const std::string& text, const std::string& label, const 
     const Node k = f.at("color_filter");
     k.only({"range"});
     if (k.has("range")) s.colorRange = k.at("range").positive();
+  }
+  if (f.has("interferogram")) {
+    const Node k = f.at("interferogram");
+    k.only({"fringe_spacing", "fringe_angle_deg"});
+    if (k.has("fringe_spacing")) s.fringeSpacing = k.at("fringe_spacing").positive();
+    if (k.has("fringe_angle_deg")) s.fringeAngleDeg = k.at("fringe_angle_deg").number();
   }
   if (f.has("bos")) {
     const Node k = f.at("bos");

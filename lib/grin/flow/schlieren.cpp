@@ -64,12 +64,20 @@ double BackgroundPattern::at(double x, double y) const {
          ty * ((1 - tx) * px(x0, y0 + 1) + tx * px(x0 + 1, y0 + 1));
 }
 
-FlowImages computeFlow(const Tracer& tracer, const FlowSpec& spec, int threads) {
+std::size_t flowRayCount(const FlowSpec& spec) {
+  const std::size_t n = std::size_t(std::max(spec.beam.nx, 0)) * std::size_t(std::max(spec.beam.ny, 0));
+  return std::isfinite(spec.cameraDistance) ? 2 * n : n;
+}
+
+FlowImages computeFlow(const Tracer& tracer, const FlowSpec& spec, int threads,
+                       const std::function<void(std::size_t, std::size_t)>& progress) {
   const BeamSpec& b = spec.beam;
   if (b.nx < 1 || b.ny < 1) throw Error("schlieren: the beam needs at least one pixel");
   if (!(b.width > 0) || !(b.height > 0)) throw Error("schlieren: the beam's size must be > 0");
   if (!(spec.cutoff >= 0 && spec.cutoff < 1)) throw Error("schlieren: cutoff must be in [0, 1)");
   if (spec.screenBin < 1) throw Error("schlieren: screen bin must be >= 1");
+  if (!(std::isnan(spec.fringeSpacing) || spec.fringeSpacing > 0))
+    throw Error("schlieren: the fringe spacing must be > 0");
   const Vec3 d = normalize(b.direction);
   const Vec3 u = normalize(b.u - d * dot(b.u, d));
   const Vec3 v = cross(d, u);
@@ -118,12 +126,18 @@ FlowImages computeFlow(const Tracer& tracer, const FlowSpec& spec, int threads) 
   settings.record = false;
   const Tracer quiet(tracer.world(), box, settings);
   const std::vector<Seed> seeds = beamSeeds(b);
-  const std::vector<RayPath> paths = quiet.traceAll(seeds, threads, {}, &out.trace);
+  const std::size_t total = flowRayCount(spec);
+  // The beam's rays, then the camera's: one count from 0 to `total`.
+  auto report = [&](std::size_t offset) -> std::function<void(std::size_t, std::size_t)> {
+    if (!progress) return {};
+    return [&progress, offset, total](std::size_t done, std::size_t) { progress(offset + done, total); };
+  };
+  const std::vector<RayPath> paths = quiet.traceAll(seeds, threads, report(0), &out.trace);
 
   const std::size_t N = seeds.size();
   auto nan = [N] { return std::vector<double>(N, NAN); };
   out.epsX = nan(); out.epsY = nan(); out.shiftX = nan(); out.shiftY = nan();
-  out.dOPL = nan(); out.fringes = nan(); out.schlieren = nan(); out.bosX = nan(); out.bosY = nan();
+  out.dOPL = nan(); out.fringes = nan(); out.fringesFinite = nan(); out.schlieren = nan(); out.bosX = nan(); out.bosY = nan();
   out.bosPixelsX = nan(); out.bosPixelsY = nan();
   out.background = nan(); out.warped = nan(); out.shadowJacobian = nan();
   out.color.assign(3 * N, 0.0f);
@@ -132,6 +146,9 @@ FlowImages computeFlow(const Tracer& tracer, const FlowSpec& spec, int threads) 
   out.exitDirection.assign(N, Vec3(NAN, NAN, NAN));
   std::vector<double> landX(N, NAN), landY(N, NAN);  // shadowgraph screen, beam coordinates
 
+  out.fringeSpacing = std::isfinite(spec.fringeSpacing) ? spec.fringeSpacing : 8 * out.pixelWidth;
+  const double fa = spec.fringeAngleDeg * kPi / 180;
+  const double fcx = std::cos(fa) / out.fringeSpacing, fcy = std::sin(fa) / out.fringeSpacing;
   const double th = spec.knifeAngleDeg * kPi / 180;
   const Vec3 e(std::cos(th), std::sin(th), 0);
   const double sMax = 1.0 / (1.0 - spec.cutoff);
@@ -162,6 +179,7 @@ FlowImages computeFlow(const Tracer& tracer, const FlowSpec& spec, int threads) 
     out.shiftY[i] = ye - y0;
     out.dOPL[i] = L - out.n0 * zE;
     out.fringes[i] = 0.5 * (1 + std::cos(2 * kPi * out.dOPL[i] / out.lambda));
+    out.fringesFinite[i] = 0.5 * (1 + std::cos(2 * kPi * (out.dOPL[i] / out.lambda - (x0 * fcx + y0 * fcy))));
     out.schlieren[i] =
         std::clamp(1 + spec.focalLength * (ex * e.x + ey * e.y) / spec.sourceImage, 0.0, sMax);
     const double fx = spec.focalLength * ex / cRange, fy = spec.focalLength * ey / cRange;
@@ -188,7 +206,7 @@ FlowImages computeFlow(const Tracer& tracer, const FlowSpec& spec, int threads) 
     const double toImage = 1.0 / toBg;
     std::vector<Seed> cam = seeds;
     for (Seed& sd : cam) sd.direction = normalize(sd.origin - P);
-    const std::vector<RayPath> cpaths = quiet.traceAll(cam, threads, {}, nullptr);
+    const std::vector<RayPath> cpaths = quiet.traceAll(cam, threads, report(N), nullptr);
     for (std::size_t i = 0; i < N; ++i) {
       const Vec3 q = seeds[i].origin;
       const Vec3 B0 = P + (q - P) * toBg;

@@ -12,7 +12,12 @@
 ///   exit shift    the exit point minus the entry point, across the beam (scene units)
 ///   dOPL          L - n0 * Z_E: the optical path to the exit plane against the undisturbed beam
 ///                 (n0 everywhere, Z_E the distance from the beam plane to the exit plane)
-///   interferogram 0.5 (1 + cos(2 pi dOPL / lambda))
+///   interferogram 0.5 (1 + cos(2 pi dOPL / lambda)) (infinite fringe: the reference beam parallel
+///                 to the undisturbed one); finite fringe, the reference beam tilted so that the
+///                 undisturbed beam shows straight fringes of spacing Lambda with normal e_f (angle
+///                 from u towards v): 0.5 (1 + cos(2 pi (dOPL / lambda - (x0 . e_f) / Lambda))), x0
+///                 the pixel's beam-plane coordinates; an optical path difference dOPL moves the
+///                 fringes by Lambda dOPL / lambda along +e_f
 ///   shadowgraph   the rays' landing points x_e + D eps on a screen at distance D behind the exit
 ///                 plane, counted on screen pixels of `screenBin` x `screenBin` beam pixels, each
 ///                 ray split between the four nearest pixel centres (bilinear): I/I0 = count /
@@ -51,6 +56,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -94,6 +100,9 @@ struct FlowSpec {
   double knifeAngleDeg = 0;    ///< direction of the edge normal e from u towards v
   double cutoff = 0.5;         ///< c, the fraction of the source image the edge hides, [0, 1)
   double colorRange = NAN;     ///< colour filter: |f eps| at full saturation; NaN: sourceImage
+  // Finite-fringe interferogram
+  double fringeSpacing = NAN;  ///< Lambda on the beam plane (scene units); NaN: 8 beam pixels
+  double fringeAngleDeg = 0;   ///< direction of the fringe normal e_f from u towards v
   // BOS
   double backgroundDistance = NAN;  ///< Z_B behind the mid-plane; NaN: Z_E (twice the half depth)
   double dotRadius = NAN;      ///< random dots: Gaussian radius (scene units); NaN: 1.2 beam pixels
@@ -115,7 +124,9 @@ struct FlowImages {
   std::vector<double> epsX, epsY;          ///< deflection (tangent of the angle)
   std::vector<double> shiftX, shiftY;      ///< exit point minus entry point (scene units)
   std::vector<double> dOPL;                ///< scene units
-  std::vector<double> fringes;             ///< [0, 1]
+  std::vector<double> fringes;             ///< [0, 1], infinite fringe
+  std::vector<double> fringesFinite;       ///< [0, 1], finite fringe (tilted reference beam)
+  double fringeSpacing = 0;                ///< Lambda used (scene units)
   std::vector<double> schlieren;           ///< I/I0
   std::vector<float> color;                ///< RGB per pixel, [0, 1]
   std::vector<double> bosX, bosY;          ///< scene units, on the background plane
@@ -135,8 +146,13 @@ struct FlowImages {
 
 /// Traces the beam through the tracer's world and forms every image. Throws grin::Error on a
 /// beam that does not start inside the box, a background plane inside the field, or a spec out
-/// of range.
-FlowImages computeFlow(const Tracer& tracer, const FlowSpec& spec, int threads = 0);
+/// of range. `progress(done, total)` is called now and then while the rays are traced (total:
+/// every ray traced, the BOS camera's own rays included); an exception it throws stops the run.
+FlowImages computeFlow(const Tracer& tracer, const FlowSpec& spec, int threads = 0,
+                       const std::function<void(std::size_t, std::size_t)>& progress = {});
+
+/// The rays computeFlow traces for `spec`: the beam's, and as many again for a BOS camera.
+std::size_t flowRayCount(const FlowSpec& spec);
 
 /// The beam's seeds, pixel (ix, iy) at index iy * nx + ix.
 std::vector<Seed> beamSeeds(const BeamSpec& beam);

@@ -1,11 +1,17 @@
 #include "grin/io/exr.h"
 
+#include <algorithm>
+
 #include <ImfChannelList.h>
 #include <ImfFrameBuffer.h>
 #include <ImfHeader.h>
 #include <ImfInputFile.h>
 #include <ImfOutputFile.h>
+#include <ImfThreading.h>
 #include <ImathBox.h>
+
+#include <mutex>
+#include <thread>
 
 #include "grin/error.h"
 #include "grin/file.h"
@@ -16,6 +22,11 @@ void writeExr(const std::string& path, int width, int height, const std::vector<
   for (const auto& c : channels)
     if (c.pixels.size() != std::size_t(width) * height)
       throw Error(path + ": channel \"" + c.name + "\" has the wrong number of pixels");
+  // ZIP compression of the line blocks on the cores (OpenEXR's pool: none unless asked for).
+  static std::once_flag pool;
+  std::call_once(pool, [] {
+    if (Imf::globalThreadCount() == 0) Imf::setGlobalThreadCount(int(std::max(1u, std::thread::hardware_concurrency())));
+  });
   writeAtomically(path, "the EXR file", [&](const std::string& tmp) {
     try {
       Imf::Header header(width, height);
