@@ -315,3 +315,68 @@ TEST_CASE("flow: a BOS background pattern the user gives is read bilinearly and 
   }
   CHECK(worst < 1e-6);
 }
+
+namespace {
+
+/// The fringe maxima along row iy of a finite-fringe image: the x of each local maximum
+/// (beam-plane coordinates), refined by the parabola through it and its two neighbours.
+std::vector<double> fringeMaxima(const FlowImages& im, double width, int iy) {
+  std::vector<double> xs;
+  const double* I = &im.fringesFinite[std::size_t(iy) * im.nx];
+  for (int ix = 1; ix + 1 < im.nx; ++ix)
+    if (I[ix] > I[ix - 1] && I[ix] >= I[ix + 1]) {
+      const double off = 0.5 * (I[ix - 1] - I[ix + 1]) / (I[ix - 1] - 2 * I[ix] + I[ix + 1]);
+      xs.push_back(-0.5 * width + (ix + 0.5 + off) * im.pixelWidth);
+    }
+  return xs;
+}
+
+}  // namespace
+
+TEST_CASE("flow: a finite-fringe interferogram has straight fringes of the given spacing and direction, "
+          "moved by dOPL / lambda", "[flow][fringes]") {
+  // A homogeneous medium: straight rays, dOPL = (n - n0) Z_E exactly. The tilted reference beam
+  // gives fringes of normal e = (cos a, sin a) and spacing S: along a row the maxima are S / cos a
+  // apart, and k rows up they sit k dy tan a to the left; a phase object of dOPL moves them by
+  // S (dOPL / lambda) along e, i.e. S (dOPL / lambda) / cos a along the row.
+  const double S = 0.1, a = 30 * M_PI / 180, lambdaMm = 532e-6, Z = 1.0;
+  const Box box{{-0.5, -0.5, 0}, {0.5, 0.5, Z}};
+  FlowSpec spec;
+  spec.beam.center = Vec3(0, 0, 0);
+  spec.beam.width = spec.beam.height = 1.0;
+  spec.beam.nx = 400;
+  spec.beam.ny = 40;
+  spec.beam.wavelength = 532;
+  spec.referenceIndex = 1.0003;
+  spec.fringeSpacing = S;
+  spec.fringeAngleDeg = 30;
+  TraceSettings t;
+  t.step = 0.05;
+  const double fringesShift = 0.3;  // dOPL / lambda of the phase object
+  const double dn = fringesShift * lambdaMm / Z;
+  const FlowImages ref = computeFlow(Tracer(std::make_shared<HomogeneousMedium>(1.0003), box, t), spec);
+  const FlowImages obj = computeFlow(Tracer(std::make_shared<HomogeneousMedium>(1.0003 + dn), box, t), spec);
+  CHECK(ref.fringeSpacing == S);
+  REQUIRE(obj.dOPL[0] == Approx(fringesShift * lambdaMm).epsilon(1e-9));
+
+  const double period = S / std::cos(a);
+  for (int iy : {0, 17, 39}) {
+    const std::vector<double> r = fringeMaxima(ref, 1.0, iy), o = fringeMaxima(obj, 1.0, iy);
+    REQUIRE(r.size() >= 7);
+    // Straight and evenly spaced: every gap the period.
+    for (std::size_t k = 1; k < r.size(); ++k) CHECK(r[k] - r[k - 1] == Approx(period).margin(2e-3 * period));
+    // Where the fringes sit: x cos a + y sin a = m S.
+    const double y = -0.5 + (iy + 0.5) * ref.pixelHeight;
+    for (double x : r) {
+      const double m = (x * std::cos(a) + y * std::sin(a)) / S;
+      CHECK(m - std::round(m) == Approx(0).margin(2e-3));
+    }
+    // The phase object moves each fringe by S dOPL / lambda along e.
+    for (double x : o) {
+      const double m = (x * std::cos(a) + y * std::sin(a)) / S - fringesShift;
+      CHECK(m - std::round(m) == Approx(0).margin(2e-3));
+    }
+  }
+  // The infinite-fringe image of a uniform dOPL is uniform.
+  for (double f : obj.fringes) CHECK(f == Approx(0.5 * (1 + std::cos(2 * M_PI * fringesShift))).margin(1e-9));
+}

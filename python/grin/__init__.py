@@ -201,12 +201,13 @@ class Medium:
     @classmethod
     def from_array(cls, values, origin=(0.0, 0.0, 0.0), spacing=1.0, quantity="n", *,
                    interpolation="tricubic", background=None, tolerance=1e-7,
-                   relative_tolerance=1e-4, edge="linear", K=AIR_GLADSTONE_DALE,
+                   relative_tolerance=1e-4, edge="linear", K=None, wavelength=None,
                    pressure=101325.0, gas_constant=AIR_GAS_CONSTANT, reference=None):
         """A grid medium from values[k, j, i] at origin + spacing * (i, j, k) (as grin.read_vdb gives).
 
-        quantity: "n" (the index), "density" (n = 1 + K rho, Gladstone-Dale; K in 1/density units,
-        air's 2.26e-4 m^3/kg by default) or "temperature" (an ideal gas: rho = p / (R T) with
+        quantity: "n" (the index), "density" (n = 1 + K rho, Gladstone-Dale; K in 1/density units;
+        None: dry air's at `wavelength` nm, air_gladstone_dale, or 2.26e-4 m^3/kg, air's at
+        589 nm, without a wavelength: give the beam's for flow images at another one) or "temperature" (an ideal gas: rho = p / (R T) with
         pressure p, a number or an array like values, and gas_constant R; then Gladstone-Dale).
         Any dtype and memory layout; n is computed in float64. background: n outside the block
         (None: n at values[0, 0, 0]); voxels within tolerance of it, and within relative_tolerance
@@ -247,6 +248,8 @@ class Medium:
             if not _np.all(_np.isfinite(p)) or _np.any(p <= 0):
                 raise ValueError("pressure must be finite and > 0 (pascal) everywhere")
             pressure = float(p.flat[0]) if p.strides == (0, 0, 0) else _np.ascontiguousarray(p)
+        if K is None:
+            K = AIR_GLADSTONE_DALE if wavelength is None else air_gladstone_dale(wavelength)
         # The arithmetic is lib/grin/media/gas.h's, shared with the VTK filters.
         try:
             n = _require_native().index_from_field(a, quantity, float(K), pressure,
