@@ -206,6 +206,9 @@ void writePNG(const RGBImage& image, const std::string& path) {
   data->GetPointData()->SetScalars(scalars);
   writeAtomically(path, "the PNG file", [&](const std::string& tmp) {
     auto writer = vtkSmartPointer<vtkPNGWriter>::New();
+    // zlib level 1: about twice as fast as the default 5 for a few percent more bytes (measured
+    // on flow images of random dots and smooth fields, docs/flow-imaging.md).
+    writer->SetCompressionLevel(1);
     writer->SetFileName(tmp.c_str());
     writer->SetInputData(data);
     writer->Write();

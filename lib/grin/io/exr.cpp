@@ -31,6 +31,8 @@ void writeExr(const std::string& path, int width, int height, const std::vector<
     try {
       Imf::Header header(width, height);
       header.compression() = Imf::ZIP_COMPRESSION;
+      // zlib level 1 (OpenEXR's default 4): lossless all the same, written faster.
+      header.zipCompressionLevel() = 1;
       Imf::FrameBuffer fb;
       for (const auto& c : channels) {
         header.channels().insert(c.name, Imf::Channel(Imf::FLOAT));
