@@ -6,6 +6,10 @@
 #include "grin/error.h"
 #include "grin/random.h"
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
 namespace grin::flow {
 namespace {
 
@@ -153,16 +157,25 @@ FlowImages computeFlow(const Tracer& tracer, const FlowSpec& spec, int threads,
   const Vec3 e(std::cos(th), std::sin(th), 0);
   const double sMax = 1.0 / (1.0 - spec.cutoff);
   const double cRange = std::isfinite(spec.colorRange) ? spec.colorRange : spec.sourceImage;
-  for (std::size_t i = 0; i < N; ++i) {
+  // Each pixel from its own ray alone: the same on any number of threads.
+  tbb::task_arena arena(threads > 0 ? threads : tbb::task_arena::automatic);
+  auto forEachRay = [&](const std::function<void(std::size_t)>& f) {
+    arena.execute([&] {
+      tbb::parallel_for(tbb::blocked_range<std::size_t>(0, N, 4096), [&](const tbb::blocked_range<std::size_t>& r) {
+        for (std::size_t i = r.begin(); i != r.end(); ++i) f(i);
+      });
+    });
+  };
+  forEachRay([&](std::size_t i) {
     const Vec3 r0 = seeds[i].origin - b.center;
     const double x0 = dot(r0, u), y0 = dot(r0, v);
     if (!camera) out.background[i] = pattern(x0, y0);
     const RayPath& p = paths[i];
     const double tn = norm(p.end.T);
-    if (p.reason != Termination::LeftBox || !(tn > 0)) { ++out.raysLost; continue; }
+    if (p.reason != Termination::LeftBox || !(tn > 0)) return;
     const Vec3 de = p.end.T / tn;
     const double dz = dot(de, d);
-    if (!(dz > 1e-12)) { ++out.raysLost; continue; }
+    if (!(dz > 1e-12)) return;
     // Straight on to the exit plane, in the index where the ray left the box.
     const double z = dot(p.end.r - b.center, d);
     const double s = (zE - z) / dz;
@@ -195,7 +208,8 @@ FlowImages computeFlow(const Tracer& tracer, const FlowSpec& spec, int threads,
     }
     landX[i] = xe + spec.screenDistance * ex;
     landY[i] = ye + spec.screenDistance * ey;
-  }
+  });
+  for (std::size_t i = 0; i < N; ++i) out.raysLost += out.valid[i] ? 0 : 1;
 
   // BOS through a camera at Z_C: its own rays from the pinhole P through each beam-plane point.
   if (camera) {
@@ -207,17 +221,17 @@ FlowImages computeFlow(const Tracer& tracer, const FlowSpec& spec, int threads,
     std::vector<Seed> cam = seeds;
     for (Seed& sd : cam) sd.direction = normalize(sd.origin - P);
     const std::vector<RayPath> cpaths = quiet.traceAll(cam, threads, report(N), nullptr);
-    for (std::size_t i = 0; i < N; ++i) {
+    forEachRay([&](std::size_t i) {
       const Vec3 q = seeds[i].origin;
       const Vec3 B0 = P + (q - P) * toBg;
       const double b0x = dot(B0 - b.center, u), b0y = dot(B0 - b.center, v);
       out.background[i] = pattern(b0x, b0y);
       const RayPath& p = cpaths[i];
       const double tn = norm(p.end.T);
-      if (p.reason != Termination::LeftBox || !(tn > 0)) continue;
+      if (p.reason != Termination::LeftBox || !(tn > 0)) return;
       const Vec3 de = p.end.T / tn;
       const double dz = dot(de, d);
-      if (!(dz > 1e-12)) continue;
+      if (!(dz > 1e-12)) return;
       const Vec3 B = p.end.r + de * ((zb - dot(p.end.r - b.center, d)) / dz);
       const double bx = dot(B - b.center, u), by = dot(B - b.center, v);
       out.bosX[i] = bx - b0x;
@@ -225,7 +239,7 @@ FlowImages computeFlow(const Tracer& tracer, const FlowSpec& spec, int threads,
       out.bosPixelsX[i] = out.bosX[i] * toImage / out.pixelWidth;
       out.bosPixelsY[i] = out.bosY[i] * toImage / out.pixelHeight;
       out.warped[i] = pattern(bx, by);
-    }
+    });
   }
 
   // Shadowgraph as ray density: 1 / det of the landing map's Jacobian (per unit beam area).
