@@ -35,7 +35,7 @@ namespace fs = std::filesystem;
 namespace {
 
 struct TraceOptions {
-  std::string scene, output, png, integrator, compression = "lz4";
+  std::string scene, output, png, integrator, compression = "lz4", pngPlane;
   double step = 0, tolerance = 0, maxPropagation = 0;
   long long maxSteps = 0;
   int threads = 0;
@@ -170,10 +170,16 @@ int runTrace(const TraceOptions& o) {
     writing.finish();
   }
   if (!png.empty()) {
-    // Side view: the longest box axis across, the next one up.
+    // Side view: the plane asked for (first axis across, second up), or the longest box axis
+    // across and the next one up.
     const grin::Vec3 e = scene.bounds.extent();
     int a[3] = {0, 1, 2};
-    std::sort(a, a + 3, [&](int i, int j) { return e[i] > e[j]; });
+    if (o.pngPlane.empty()) {
+      std::sort(a, a + 3, [&](int i, int j) { return e[i] > e[j]; });
+    } else {
+      a[0] = o.pngPlane[0] - 'x';
+      a[1] = o.pngPlane[1] - 'x';
+    }
     grin::vtk::writePNG(grin::vtk::plotPaths(paths, scene.bounds, a[0], a[1]), png);
   }
   outputSet->commit();
@@ -241,7 +247,12 @@ int runCommand(int argc, char** argv) {
   trace->add_option("scene", t.scene, "scene file (JSON)")->required();
   trace->add_option("-o,--output", t.output, "output .vtp file")->required();
   CLI::Option* pngOption = trace->add_option("--png", t.png, "PNG side view (default: beside the .vtp)");
-  trace->add_flag("--no-png", t.noPng, "write no PNG")->excludes(pngOption);
+  CLI::Option* noPng = trace->add_flag("--no-png", t.noPng, "write no PNG")->excludes(pngOption);
+  trace->add_option("--png-plane", t.pngPlane,
+                    "the PNG's projection plane, first axis across, second up: xy, xz, yz (or yx, zx, zy); "
+                    "default: the box's longest axis across, the next one up")
+      ->check(CLI::IsMember({"xy", "yx", "xz", "zx", "yz", "zy"}))
+      ->excludes(noPng);
   trace->add_option("--integrator", t.integrator, "euler | rk4 | sharma | symplectic | adaptive");
   trace->add_option("--step", t.step, "arc-length step (first step if adaptive)")->check(grin::apps::kFinitePositive);
   trace->add_option("--tolerance", t.tolerance, "adaptive: local error per unit length")->check(grin::apps::kFinitePositive);

@@ -86,9 +86,11 @@ int runSchlieren(const SchlierenOptions& o) {
   vtk::loadBackgroundPattern(spec);  // the BOS pattern PNG, if the scene names one
 
   const Tracer tracer(scene.world(), scene.bounds, scene.settings);
+  // Progress for runs long enough to wait on (a small beam is done before a line would show).
+  const bool small = flow::flowRayCount(spec) < 100000;
   flow::FlowImages im;
   {
-    Progress bar(o.quiet);
+    Progress bar(o.quiet || small);
     im = flow::computeFlow(tracer, spec, o.threads, [&](std::size_t done, std::size_t total) {
       bar.update("rays " + std::to_string(done) + " / " + std::to_string(total), std::int64_t(done),
                  std::int64_t(total));
@@ -101,7 +103,7 @@ int runSchlieren(const SchlierenOptions& o) {
   const std::string extra =
       "{\"scene\": " + nlohmann::json(o.scene).dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) + "}";
   {
-    Progress bar(o.quiet);
+    Progress bar(o.quiet || small);
     vtk::writeFlowImages(im, spec, o.outDir, extra, [&](std::size_t done, std::size_t total) {
       bar.update("files " + std::to_string(done) + " / " + std::to_string(total), std::int64_t(done),
                  std::int64_t(total));

@@ -145,6 +145,9 @@ RGBImage plotPaths(const std::vector<RayPath>& paths, const Box& bounds, int axi
     colormap(1.0 - double(y) / (bh - 1), c);
     for (int x = 0; x < 24; ++x) img.blend(bx + x, by + y, c, 1.0);
   }
+  // The axes: across and up.
+  const char names[3] = {'x', 'y', 'z'};
+  img.text(margin, margin + plotH + 3, std::string(1, names[axisV]) + " up, " + names[axisH] + " across", 2);
   char buf[32];
   img.text(bx, margin, "n", 2);
   // Enough digits to tell the ends apart (n 1.00026 to 1.00031 needs seven).

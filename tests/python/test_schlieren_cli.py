@@ -129,3 +129,43 @@ def test_bos_with_a_camera_and_a_pattern_png(tmp_path, grin_exe):
     res = run(grin_exe, s2, "-o", tmp_path / "out2", "-q")
     assert res.returncode != 0 and "nope.png" in res.stderr and "no such file" in res.stderr
     assert not (tmp_path / "out2").exists() or not any((tmp_path / "out2").iterdir())
+
+
+def test_progress_on_stderr_for_a_large_beam(tmp_path, grin_exe):
+    # Into a pipe: whole lines at every tenth, rays then files, rising to the totals.
+    s = scene(tmp_path / "s.json", beam={"pixels": [400, 300]})
+    res = run(grin_exe, s, "-o", tmp_path / "out", "--step", "0.1")
+    assert res.returncode == 0, res.stderr
+    rays = [line.split() for line in res.stderr.splitlines() if line.strip().startswith("rays")]
+    files = [line.split() for line in res.stderr.splitlines() if line.strip().startswith("files")]
+    assert rays and rays[-1][1:] == ["120000", "/", "120000"]
+    assert [int(r[1]) for r in rays] == sorted(int(r[1]) for r in rays)
+    n = len(json.loads((tmp_path / "out" / "summary.json").read_text())["files"])
+    assert files and files[-1][1] == files[-1][3] and int(files[-1][3]) == len(list((tmp_path / "out").iterdir()))
+    assert n > 0
+    quiet = run(grin_exe, s, "-o", tmp_path / "q", "--step", "0.1", "-q")
+    assert quiet.returncode == 0 and quiet.stderr == ""
+
+
+def test_figures_have_a_title_and_a_colour_bar(tmp_path, grin_exe):
+    from vtkmodules.vtkIOImage import vtkPNGReader
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+    s = scene(tmp_path / "s.json")
+    assert run(grin_exe, s, "-o", tmp_path / "out", "-q").returncode == 0
+    r = vtkPNGReader()
+    r.SetFileName(str(tmp_path / "out" / "bos_x.png"))
+    r.Update()
+    w, h, _ = r.GetOutput().GetDimensions()
+    rgb = vtk_to_numpy(r.GetOutput().GetPointData().GetScalars()).reshape(h, w, -1)[::-1]  # row 0 at the top
+    # The picture (32 x 24 beam pixels, enlarged) and beside it the bar, above it the title.
+    assert w > 32 * 15 + 60 and h > 24 * 15 + 20
+    assert (rgb[:20].max(axis=2) < 50).any()   # dark text on white above the picture
+    # Right of the picture a column runs through the whole scale: viridis's top above its bottom.
+    top, bottom = (253, 231, 37), (68, 1, 84)
+    found = False
+    for c in range(32 * 15, w):
+        col = [tuple(p[:3]) for p in rgb[:, c]]
+        if top in col and bottom in col and col.index(top) < col.index(bottom):
+            found = True
+            break
+    assert found
