@@ -176,3 +176,35 @@ def test_schlieren_progress_rises_to_every_ray_and_a_raise_stops_it():
         sc.schlieren(progress=stop)
     with pytest.raises(TypeError, match="progress"):
         sc.schlieren(progress=3)
+
+
+def column_scene(edge):
+    """A warm column along y (a plume that leaves the data block through its top and bottom
+    faces): density 1.2 - 0.05 g(x, z), g Gaussian, the same at every y; n = 1 + K rho."""
+    h = 0.025
+    z, y, x = np.meshgrid(np.arange(0, 1 + 1e-9, h), np.arange(-0.5, 0.5 + 1e-9, h),
+                          np.arange(-0.5, 0.5 + 1e-9, h), indexing="ij")
+    rho = 1.2 - 0.05 * np.exp(-x ** 2 / 0.01 - (z - 0.5) ** 2 / 0.02)
+    m = grin.Medium.from_array(rho, (-0.5, -0.5, 0.0), h, quantity="density", K=K, edge=edge)
+    return grin.Scene.from_json(
+        {"medium": "field", "integrator": {"type": "sharma", "step": 0.01},
+         "schlieren": {"beam": {"pixels": [40, 40]}, "reference_index": 1 + K * 1.2}},
+        media={"field": m}, default_bounds=m.bounds)
+
+
+def test_a_plume_leaving_the_data_block_shows_no_deflection_at_its_faces():
+    # The column is the same at every y: eps_y = 0 and every row of eps_x is the middle one, up
+    # to the top and bottom rows, whose rays run within half a pixel of the block's faces.
+    f = column_scene("linear").schlieren()
+    ex, ey = f["eps_x"], f["eps_y"]
+    assert np.all(f["valid"] == 1)
+    scale = np.abs(ex).max()
+    assert scale > 1e-6
+    assert np.abs(ey).max() < 1e-3 * scale
+    assert np.abs(ex - ex[20]).max() < 1e-3 * scale
+    for key in ("bos_px_y", "shift_y"):
+        assert np.abs(f[key]).max() < 1e-3 * np.abs(f[key.replace("_y", "_x")]).max(), key
+    # With the background read beyond the faces (edge="background") the same column bends the
+    # rays of the top and bottom rows toward the faces: the artefact the edge layer removes.
+    g = column_scene("background").schlieren()
+    assert np.abs(g["eps_y"][[0, -1]]).max() > 0.05 * scale
