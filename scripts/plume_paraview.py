@@ -9,9 +9,11 @@ Run in pvpython (or pvbatch), headless:
 The pipeline: a Programmable Source makes the plume's density field (scripts/make_plume.py's
 model, in memory) -> Grin Schlieren (plugins/paraview/GrinPlugin.py) with the scene given as JSON
 text: data/scenes/plume_schlieren.json without its "medium" (the field is the medium, "field")
--> the beam grid with its images. It writes OUT/flow.vti (every image as an array) and PNGs:
-schlieren.png, shadowgraph.png (the noise-free Jacobian irradiance), bos_x.png, bos_y.png,
-bos_warped.png, interferogram.png, and summary.json (what was run, the medium's active voxels).
+-> the beam grid with its images (port 0) and the shadowgraph screen (port 1). It writes
+OUT/flow.vti (every image as an array), OUT/shadowgraph.vti and PNG figures (title, colour bar,
+units; grin.vtk.write_figure, as `grin schlieren` draws them): schlieren.png, shadowgraph.png (the
+noise-free Jacobian irradiance), bos_x.png, bos_y.png (camera pixels), bos_warped.png,
+interferogram.png, and summary.json (what was run, the medium's active voxels).
 The images equal those of `grin convert` + `grin schlieren` on the same voxels bit for bit
 (tests/paraview/plugin_pipeline.py checks that).
 """
@@ -75,41 +77,32 @@ def run(out_dir, voxel=0.5, pixels=None):
 
     # Files: the beam grid with every image, and PNGs to look at
     os.makedirs(out_dir, exist_ok=True)
-    from paraview.simple import SaveData
+    from paraview.simple import OutputPort, SaveData
     SaveData(os.path.join(out_dir, "flow.vti"), proxy=images)
-    from vtkmodules.util.numpy_support import numpy_to_vtk, vtk_to_numpy
-    from vtkmodules.vtkCommonDataModel import vtkImageData
-    from vtkmodules.vtkIOImage import vtkPNGWriter
+    SaveData(os.path.join(out_dir, "shadowgraph.vti"), proxy=OutputPort(images, 1))  # the screen
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+    import grin.vtk
     nx, ny, _ = img.GetDimensions()
-
-    def png(name, values, lo, hi):
-        v = np.nan_to_num(np.asarray(values, dtype=np.float64).reshape(ny, nx), nan=lo)
-        grey = np.clip((v - lo) / (hi - lo) * 255.0, 0, 255).astype(np.uint8)
-        p = vtkImageData()
-        p.SetDimensions(nx, ny, 1)
-        arr = numpy_to_vtk(grey.ravel(), deep=True)
-        arr.SetName("grey")
-        p.GetPointData().SetScalars(arr)
-        w = vtkPNGWriter()
-        w.SetFileName(os.path.join(out_dir, name))
-        w.SetInputData(p)
-        w.Write()
-
     pd = img.GetPointData()
     get = lambda name: vtk_to_numpy(pd.GetArray(name))  # noqa: E731
-    png("schlieren.png", get("Schlieren"), 0.0, 2.0)
-    png("shadowgraph.png", get("ShadowgraphJacobian"), 0.0, 2.0)
-    bos = get("BOSDisplacement")
+
+    def png(name, values, title, bar, lo, hi, units):
+        grin.vtk.write_figure(os.path.join(out_dir, name), np.asarray(values).reshape(ny, nx), title, bar,
+                              lo, hi, units)
+
+    png("schlieren.png", get("Schlieren"), "knife-edge schlieren", "grey", 0.0, 2.0, "I/I0")
+    png("shadowgraph.png", get("ShadowgraphJacobian"), "shadowgraph (1 / det J)", "grey", 0.0, 2.0, "I/I0")
+    bos = get("BOSDisplacementPixels")
     m = float(np.nanmax(np.abs(bos[:, :2])))
     m = m if m > 0 else 1.0
-    png("bos_x.png", bos[:, 0], -m, m)
-    png("bos_y.png", bos[:, 1], -m, m)
-    png("bos_warped.png", get("WarpedBackground"), 0.0, 1.0)
-    png("interferogram.png", get("Interferogram"), 0.0, 1.0)
+    png("bos_x.png", bos[:, 0], "BOS displacement x", "viridis", -m, m, "camera px")
+    png("bos_y.png", bos[:, 1], "BOS displacement y", "viridis", -m, m, "camera px")
+    png("bos_warped.png", get("WarpedBackground"), "BOS background as seen", "grey", 0.0, 1.0, "grey")
+    png("interferogram.png", get("Interferogram"), "interferogram (infinite fringe)", "grey", 0.0, 1.0, "I/I0")
     summary = {"pipeline": "ProgrammableSource (plume density) -> GrinSchlieren",
                "voxel_mm": voxel, "pixels": [nx, ny], "K": K_AIR,
                "medium_builds": algo.MediumBuilds,
-               "files": ["flow.vti", "schlieren.png", "shadowgraph.png", "bos_x.png", "bos_y.png",
+               "files": ["flow.vti", "shadowgraph.vti", "schlieren.png", "shadowgraph.png", "bos_x.png", "bos_y.png",
                          "bos_warped.png", "interferogram.png"]}
     with open(os.path.join(out_dir, "summary.json"), "w", encoding="utf-8") as f:
         json.dump(summary, f, indent=2)

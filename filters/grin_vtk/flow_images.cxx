@@ -66,29 +66,6 @@ std::pair<double, double> range(const std::vector<double>& v, bool symmetric) {
   return {lo, hi > lo ? hi : lo + 1};
 }
 
-/// Picture of v (row 0 at the bottom, `s` px a pixel) from lo to hi in grey (black to white) or
-/// viridis; NaN is red.
-RGBImage picture(const std::vector<double>& v, int nx, int ny, double lo, double hi, ColourBar scale) {
-  const int s = plotScale(nx);
-  RGBImage img(nx * s, ny * s);
-  if (!(hi > lo)) hi = lo + 1;
-  for (int iy = 0; iy < ny; ++iy)
-    for (int ix = 0; ix < nx; ++ix) {
-      const double x = v[std::size_t(iy) * nx + ix];
-      std::uint8_t c[3] = {200, 0, 0};
-      if (std::isfinite(x)) {
-        const double u = std::clamp((x - lo) / (hi - lo), 0.0, 1.0);
-        if (scale == ColourBar::Viridis) colormap(u, c);
-        else c[0] = c[1] = c[2] = std::uint8_t(std::lround(255 * u));
-      }
-      for (int b = 0; b < s; ++b) {
-        std::uint8_t* row = &img.rgb[(std::size_t((ny - 1 - iy) * s + b) * img.width + std::size_t(ix) * s) * 3];
-        for (int a = 0; a < s; ++a) std::memcpy(row + 3 * a, c, 3);
-      }
-    }
-  return img;
-}
-
 RGBImage colour(const std::vector<float>& rgb, int nx, int ny) {
   const int s = plotScale(nx);
   RGBImage img(nx * s, ny * s);
@@ -108,7 +85,7 @@ RGBImage colour(const std::vector<float>& rgb, int nx, int ny) {
 /// A titled figure of v with its colour bar and units.
 void writeFigure(const std::string& path, const std::vector<double>& v, int nx, int ny, double lo, double hi,
                  ColourBar scale, const std::string& title, const std::string& units) {
-  writePNG(figure(picture(v, nx, ny, lo, hi, scale), title, scale, lo, hi, units), path);
+  writePNG(figure(picture(v, nx, ny, lo, hi, scale, plotScale(nx)), title, scale, lo, hi, units), path);
 }
 
 }  // namespace

@@ -567,6 +567,33 @@ def flow_images_to_image_data(f, scene_text=None, grid="beam"):
     return img
 
 
+def write_figure(path, values, title, bar="grey", lo=None, hi=None, units=""):
+    """Writes values (ny, nx; row 0 at -v, the bottom) as a PNG figure as `grin schlieren` writes
+    its images: the title, the picture (NaN red), and a colour bar ("grey" or "viridis") from lo
+    to hi (None: the finite range) with its ends and units."""
+    import grin
+    _, dm, ns = _vtk()
+    from vtkmodules.vtkIOImage import vtkPNGWriter
+    v = np.asarray(values, dtype=np.float64)
+    finite = v[np.isfinite(v)]
+    lo = float(finite.min()) if lo is None and finite.size else (0.0 if lo is None else float(lo))
+    hi = float(finite.max()) if hi is None and finite.size else (lo + 1.0 if hi is None else float(hi))
+    if not hi > lo:
+        hi = lo + 1.0
+    rgb = grin._require_native().figure(v, title, bar, lo, hi, units)
+    h, w, _ = rgb.shape
+    img = dm.vtkImageData()
+    img.SetDimensions(w, h, 1)
+    arr = ns.numpy_to_vtk(np.ascontiguousarray(rgb[::-1]).reshape(-1, 3), deep=True)  # VTK's row 0 is the bottom
+    img.GetPointData().SetScalars(arr)
+    wr = vtkPNGWriter()
+    wr.SetFileName(os.fspath(path))
+    wr.SetInputData(img)
+    wr.Write()
+    if wr.GetErrorCode():
+        raise OSError(f"{path}: cannot write the PNG file")
+
+
 def _make_schlieren():
     Base = _algorithm_base()
 

@@ -23,6 +23,7 @@
 #include "grin/adjoint.h"
 #include "grin/error.h"
 #include "grin/flow/flow_grid.h"
+#include "grin/io/picture.h"
 #include "grin/flow/schlieren.h"
 #include "grin/light/photon_tracer.h"
 #include "grin/media/analytic.h"
@@ -457,6 +458,27 @@ py::dict flowImages(const ScenePtr& scene, const std::string& text, int threads,
   return d;
 }
 
+/// A figure of an image (ny, nx; row 0 at -v, the bottom) as grin_vtk writes flow images: title,
+/// picture, colour bar with its ends and units. (h, w, 3) uint8, row 0 at the top.
+py::array_t<std::uint8_t> figurePy(const py::array_t<double, py::array::c_style | py::array::forcecast>& values,
+                                   const std::string& title, const std::string& bar, double lo, double hi,
+                                   const std::string& units, int scale) {
+  if (values.ndim() != 2) throw py::value_error("values must be a 2-d array (ny, nx)");
+  grin::ColourBar b;
+  if (bar == "grey") b = grin::ColourBar::Grey;
+  else if (bar == "viridis") b = grin::ColourBar::Viridis;
+  else throw py::value_error("bar must be \"grey\" or \"viridis\", got \"" + bar + "\"");
+  if (!(std::isfinite(lo) && std::isfinite(hi) && hi > lo)) throw py::value_error("lo and hi must be finite, lo < hi");
+  const int ny = int(values.shape(0)), nx = int(values.shape(1));
+  if (scale < 1) scale = std::max(1, 480 / std::max(1, nx));
+  std::vector<double> v(values.data(), values.data() + values.size());
+  const grin::RGBImage img = grin::figure(grin::picture(v, nx, ny, lo, hi, b, scale), title, b, lo, hi, units);
+  py::array_t<std::uint8_t> out({py::ssize_t(img.height), py::ssize_t(img.width), py::ssize_t(3)},
+                                {py::ssize_t(img.width) * 3, py::ssize_t(3), py::ssize_t(1)});
+  std::copy(img.rgb.begin(), img.rgb.end(), out.mutable_data());
+  return out;
+}
+
 py::dict budgetDict(const grin::EnergyBudget& b) {
   py::dict d;
   d["source"] = b.source;
@@ -860,6 +882,10 @@ PYBIND11_MODULE(_native, m) {
         "Gladstone-Dale), as lib/grin/media/gas.h computes it for every face.");
   m.def("air_gladstone_dale", &grin::airGladstoneDale, py::arg("wavelength"),
         "Gladstone-Dale constant of dry air (m^3/kg) at a vacuum wavelength in nm (Edlen 1966).");
+  m.def("figure", &figurePy, py::arg("values"), py::arg("title"), py::arg("bar") = "grey", py::arg("lo") = 0.0,
+        py::arg("hi") = 1.0, py::arg("units") = "", py::arg("scale") = 0,
+        "A figure of an image (ny, nx; row 0 the bottom): title, picture, colour bar with its ends "
+        "and units, as the grin program writes flow images; (h, w, 3) uint8, row 0 at the top.");
   m.def("flow_images", &flowImages, py::arg("scene"), py::arg("text"), py::arg("threads") = 0,
         py::arg("progress") = py::none(),
         "Flow images of the scene's \"schlieren\" section (lib/grin/flow/schlieren.h).");

@@ -210,6 +210,19 @@ if GrinSchlieren is not None:
             direct = grin.Scene.from_json(f.read(), media={"field": medium}).schlieren()
         check(np.array_equal(eps, direct["eps_x"]), "Deflection equals the numpy route bit for bit")
         check(np.nanmax(np.abs(eps)) > 1e-6, "the field deflects the beam (max %.3g rad)" % np.nanmax(np.abs(eps)))
+        # In world coordinates: the beam grid on the exit plane z = 8 at the pixel centres, the
+        # shadowgraph screen (D = 0, bin 4) on port 1.
+        check(np.allclose(img.GetOrigin(), [-8 + 0.5, -8 + 16 / 24, 8], atol=1e-12),
+              "the beam grid lies on the exit plane (origin %s)" % (img.GetOrigin(),))
+        screen = servermanager.Fetch(schl, idx=1)
+        ok = screen is not None and screen.GetDimensions() == (4, 3, 1)
+        check(ok, "port 1 is the 4 x 3 shadowgraph screen")
+        if ok:
+            check(all(screen.GetPointData().GetArray(n) is not None
+                      for n in ("Shadowgraph", "ShadowgraphNoise", "RayCounts")),
+                  "the screen holds Shadowgraph, ShadowgraphNoise and RayCounts")
+            check(np.allclose(screen.GetOrigin(), [-8 + 2, -8 + 8 / 3, 8], atol=1e-12),
+                  "the screen lies on the exit plane (D = 0) (origin %s)" % (screen.GetOrigin(),))
         algo = schl.GetClientSideObject()
         builds = algo.MediumBuilds
         schl.NumberOfThreads = 1  # a property that does not touch the field
@@ -301,10 +314,13 @@ r = vtkXMLImageDataReader()
 r.SetFileName(os.path.join(cli_dir, "out", "flow.vti"))
 r.Update()
 cli = r.GetOutput().GetPointData()
-for name in ("Deflection", "DeltaOPL", "Schlieren", "BOSDisplacement", "Interferogram"):
-    x = vtk_to_numpy(img.GetPointData().GetArray(name))
+check(img.GetOrigin() == r.GetOutput().GetOrigin() and img.GetSpacing() == r.GetOutput().GetSpacing(),
+      "plume_paraview.py's beam grid lies where grin schlieren's does")
+for name in [cli.GetArrayName(i) for i in range(cli.GetNumberOfArrays())]:
+    got = img.GetPointData().GetArray(name)
+    x = vtk_to_numpy(got) if got is not None else None
     y = vtk_to_numpy(cli.GetArray(name))
-    check(x.shape == y.shape and np.array_equal(x, y, equal_nan=True),
+    check(x is not None and x.shape == y.shape and np.array_equal(x, y, equal_nan=True),
           "plume_paraview.py's %s equals grin schlieren's bit for bit" % name)
 check(np.nanmax(np.abs(vtk_to_numpy(img.GetPointData().GetArray("Deflection")))) > 1e-5,
       "the plume deflects the beam")
