@@ -35,8 +35,8 @@ void writeVti(vtkImageData* data, const std::string& path) {
     auto w = vtkSmartPointer<vtkXMLImageDataWriter>::New();
     w->SetFileName(tmp.c_str());
     w->SetInputData(data);
-    // Raw appended binary with LZ4: about as small as the default (zlib, base64) and several
-    // times faster to write and to read.
+    // Raw appended binary with LZ4 rather than VTK's default zlib with base64: less CPU to write
+    // and to read for a file a little larger (docs/flow-imaging.md).
     w->SetDataModeToAppended();
     w->EncodeAppendedDataOff();
     w->SetCompressorTypeToLZ4();
@@ -312,10 +312,10 @@ void writeFlowImages(const flow::FlowImages& im, const flow::FlowSpec& spec, con
   s["straight_segments"] = im.trace.straightSegments;
   s["seconds"] = im.trace.seconds;
   s["files"] = {
-      {"flow.vti", "beam grid on the exit plane: Deflection (rad), ExitShift, DeltaOPL, "
-                   "BOSDisplacement (" + len + ", on the background), BOSDisplacementPixels (camera pixels), Interferogram, "
-                   "Schlieren, ShadowgraphJacobian, Background, WarpedBackground (I/I0 or [0, 1]), "
-                   "ColorSchlieren (RGB)"},
+      {"flow.vti", "beam grid on the exit plane (see grids): Deflection (rad), ExitShift, DeltaOPL (" + len +
+                   "), BOSDisplacement (" + len + ", on the background), BOSDisplacementPixels (camera pixels), "
+                   "Interferogram, InterferogramFiniteFringe, Schlieren, ShadowgraphJacobian (I/I0), Background, "
+                   "WarpedBackground ([0, 1]), ColorSchlieren (RGB), Valid (0/1)"},
       {"shadowgraph.vti", "screen at distance D: Shadowgraph (I/I0), ShadowgraphNoise (1 sigma), RayCounts"},
       {"deflection.exr", "eps_x, eps_y: tangent of the exit angle (rad)"},
       {"shadowgraph.exr", "I: I/I0 from ray counts, sigma: one sigma"},
