@@ -664,8 +664,16 @@ def _make_schlieren():
             self.LastError = None
             try:
                 scene = self._field_scene(inInfo)
-                f = scene.schlieren(self._threads,
-                                    progress=lambda done, total: self.UpdateProgress(done / max(total, 1)))
+                import threading
+                main = threading.current_thread()
+
+                def progress(done, total):
+                    # The trace calls back from its worker threads; VTK's (and ParaView's)
+                    # progress observers expect the thread that runs the pipeline.
+                    if threading.current_thread() is main:
+                        self.UpdateProgress(done / max(total, 1))
+
+                f = scene.schlieren(self._threads, progress=progress)
                 for port, grid in ((0, "beam"), (1, "screen")):
                     out = dm.vtkImageData.GetData(outInfo, port)
                     out.ShallowCopy(flow_images_to_image_data(f, grid=grid))
