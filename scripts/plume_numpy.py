@@ -51,13 +51,20 @@ def main():
     out.mkdir(parents=True)
     np.savez_compressed(out / "images.npz", **{k: np.asarray(v) for k, v in images.items()
                                                if isinstance(v, np.ndarray)})
-    for name, cmap in (("schlieren", "gray"), ("shadowgraph", "gray"), ("bos_x", "RdBu"),
-                       ("interferogram", "gray")):
-        v = np.asarray(images[name], dtype=float)
+    # Titles, colour bars with units, the axes in the scene's mm on the beam plane.
+    (w, hgt), (nx, ny) = scene_json["schlieren"]["beam"]["size"], scene_json["schlieren"]["beam"]["pixels"]
+    for name, key, cmap, title, units in (
+            ("schlieren", "schlieren", "gray", "knife-edge schlieren", "I/I0"),
+            ("shadowgraph", "shadowgraph", "gray", "shadowgraph (ray counts)", "I/I0"),
+            ("bos_x", "bos_px_x", "RdBu", "BOS displacement x", "camera pixels"),
+            ("interferogram", "interferogram", "gray", "interferogram (infinite fringe)", "I/I0")):
+        v = np.asarray(images[key], dtype=float)
         fig, axes = plt.subplots(figsize=(5, 6))
-        im = axes.imshow(v, origin="lower", cmap=cmap)
-        axes.set_title(f"plume from numpy: {name}")
-        fig.colorbar(im, ax=axes)
+        im = axes.imshow(v, origin="lower", cmap=cmap, extent=(-w / 2, w / 2, -hgt / 2, hgt / 2))
+        axes.set_title(f"plume from numpy: {title}")
+        axes.set_xlabel("u (mm)")
+        axes.set_ylabel("v (mm)")
+        fig.colorbar(im, ax=axes, label=units)
         fig.savefig(out / f"{name}.png", dpi=100)
         plt.close(fig)
     print(f"plume_numpy: wrote {out}/images.npz and schlieren, shadowgraph, bos_x, interferogram .png "
