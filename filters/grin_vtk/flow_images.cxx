@@ -239,9 +239,21 @@ void writeFlowImages(const flow::FlowImages& im, const flow::FlowSpec& spec, con
                 "knife-edge schlieren", "I/I0");
   });
   jobs.push_back([&] {
-    writePNG(figure(colour(im.color, nx, ny), "colour schlieren (hue: direction of deflection)", ColourBar::None,
-                    0, 1, ""),
-             P("color_schlieren.png"));
+    // The key: the filter's colour wheel, u across and v up, its rim |f eps| = range.
+    const RGBImage pic = colour(im.color, nx, ny);
+    const int r = std::max(30, std::min(pic.width, pic.height) / 4);
+    RGBImage wheel(2 * r + 1, 2 * r + 1);
+    for (int y = -r; y <= r; ++y)
+      for (int x = -r; x <= r; ++x) {
+        if (x * x + y * y > r * r) continue;
+        float c[3];
+        flow::filterColour(double(x) / r, double(-y) / r, c);
+        std::uint8_t* p = &wheel.rgb[(std::size_t(y + r) * wheel.width + std::size_t(x + r)) * 3];
+        for (int k = 0; k < 3; ++k) p[k] = std::uint8_t(std::lround(255 * std::clamp(c[k], 0.0f, 1.0f)));
+      }
+    char caption[64];
+    std::snprintf(caption, sizeof caption, "rim: f eps = %.3g %s", std::isfinite(spec.colorRange) ? spec.colorRange : spec.sourceImage, len.c_str());
+    writePNG(figure(pic, "colour schlieren (hue: direction of deflection)", wheel, caption), P("color_schlieren.png"));
   });
   jobs.push_back([&] {
     writeFigure(P("bos_background.png"), im.background, nx, ny, 0.0, 1.0, ColourBar::Grey, "BOS background",

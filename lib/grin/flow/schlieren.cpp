@@ -26,6 +26,10 @@ void hsvToRgb(double h, double s, double v, float out[3]) {
 
 }  // namespace
 
+void filterColour(double fx, double fy, float rgb[3]) {
+  hsvToRgb(std::atan2(fy, fx) / (2 * kPi), std::min(1.0, std::hypot(fx, fy)), 1.0, rgb);
+}
+
 std::vector<Seed> beamSeeds(const BeamSpec& b) {
   const Vec3 v = cross(b.direction, b.u);
   std::vector<Seed> seeds;
@@ -196,7 +200,7 @@ FlowImages computeFlow(const Tracer& tracer, const FlowSpec& spec, int threads,
     out.schlieren[i] =
         std::clamp(1 + spec.focalLength * (ex * e.x + ey * e.y) / spec.sourceImage, 0.0, sMax);
     const double fx = spec.focalLength * ex / cRange, fy = spec.focalLength * ey / cRange;
-    hsvToRgb(std::atan2(fy, fx) / (2 * kPi), std::min(1.0, std::hypot(fx, fy)), 1.0, &out.color[3 * i]);
+    filterColour(fx, fy, &out.color[3 * i]);
     if (!camera) {
       const double zb = out.backgroundPlane - zE;
       const double bx = xe + zb * ex, by = ye + zb * ey;

@@ -154,6 +154,10 @@ FlowImages computeFlow(const Tracer& tracer, const FlowSpec& spec, int threads =
 /// The rays computeFlow traces for `spec`: the beam's, and as many again for a BOS camera.
 std::size_t flowRayCount(const FlowSpec& spec);
 
+/// The colour filter's RGB for a spot displaced by (fx, fy) = f eps / range: hue from its
+/// direction, saturation its length (capped at 1), value 1.
+void filterColour(double fx, double fy, float rgb[3]);
+
 /// The beam's seeds, pixel (ix, iy) at index iy * nx + ix.
 std::vector<Seed> beamSeeds(const BeamSpec& beam);
 

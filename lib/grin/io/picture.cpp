@@ -151,4 +151,26 @@ RGBImage picture(const std::vector<double>& v, int nx, int ny, double lo, double
   return img;
 }
 
+RGBImage figure(const RGBImage& pic, const std::string& title, const RGBImage& key,
+                const std::string& caption) {
+  const int t = std::clamp(std::max(pic.width, pic.height) / 400, 2, 8);
+  const int line = 9 * t, pad = 4 * t;
+  const int keyW = std::max(key.width, int(caption.size()) * 6 * t) + 3 * pad;
+  const int w = std::max(pic.width + 2 * pad + keyW, int(title.size()) * 6 * t + 2 * pad);
+  const int h = line + 2 * pad + std::max(pic.height, key.height + line + pad) + pad;
+  RGBImage out(w, h);
+  out.text(pad, pad, title, t);
+  const int py = line + 2 * pad;
+  auto paste = [&](const RGBImage& im, int x0, int y0) {
+    for (int y = 0; y < im.height; ++y)
+      std::memcpy(&out.rgb[(std::size_t(y0 + y) * w + x0) * 3], &im.rgb[std::size_t(y) * im.width * 3],
+                  std::size_t(im.width) * 3);
+  };
+  paste(pic, pad, py);
+  const int kx = pad + pic.width + 2 * pad;
+  out.text(kx, py, caption, t);
+  paste(key, kx, py + line + pad);
+  return out;
+}
+
 }  // namespace grin

@@ -34,4 +34,9 @@ RGBImage picture(const std::vector<double>& v, int nx, int ny, double lo, double
 RGBImage figure(const RGBImage& picture, const std::string& title, ColourBar bar, double lo, double hi,
                 const std::string& units);
 
+/// `picture` with `title` above it and, beside it, `key` (a legend drawn by the caller, e.g. a
+/// colour wheel) with `caption` above the key.
+RGBImage figure(const RGBImage& picture, const std::string& title, const RGBImage& key,
+                const std::string& caption);
+
 }  // namespace grin
