@@ -208,3 +208,21 @@ def test_a_plume_leaving_the_data_block_shows_no_deflection_at_its_faces():
     # rays of the top and bottom rows toward the faces: the artefact the edge layer removes.
     g = column_scene("background").schlieren()
     assert np.abs(g["eps_y"][[0, -1]]).max() > 0.05 * scale
+
+
+def test_the_vtk_filter_reports_progress_through_vtk():
+    schl = grin.vtk.Schlieren()
+    schl.SetInputDataObject(0, image(density()))
+    schl.SetInputArrayToProcess(0, 0, 0, vtkDataObject.FIELD_ASSOCIATION_POINTS, "density")
+    schl.SetQuantity("density")
+    s = scene()
+    s["schlieren"]["beam"]["pixels"] = [200, 150]
+    schl.SetSceneJSON(s)
+    seen = []
+    schl.AddObserver("ProgressEvent", lambda o, e: seen.append(o.GetProgress()))
+    schl.Update()
+    assert schl.LastError is None, schl.LastError
+    # Beyond VTK's own 0 and 1: the rays traced, rising.
+    inside = [p for p in seen if 0 < p < 1]
+    assert len(inside) >= 3 and inside == sorted(inside)
+    assert seen[-1] == 1.0
