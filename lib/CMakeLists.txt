@@ -2,6 +2,7 @@
 add_library(grin_core
   grin/file.cpp
   grin/flow/flow_scene.cpp
+  grin/flow/flow_grid.cpp
   grin/flow/schlieren.cpp
   grin/geometry/clearance.cpp
   grin/geometry/geometry.cpp
@@ -10,6 +11,7 @@ add_library(grin_core
   grin/geometry/shapes.cpp
   grin/integrators.cpp
   grin/io/exr.cpp
+  grin/io/picture.cpp
   grin/light/photon_tracer.cpp
   grin/light/receiver.cpp
   grin/light/source.cpp

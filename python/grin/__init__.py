@@ -218,15 +218,16 @@ class Medium:
     @classmethod
     def from_array(cls, values, origin=(0.0, 0.0, 0.0), spacing=1.0, quantity="n", *,
                    interpolation="tricubic", background=None, tolerance=1e-7,
-                   relative_tolerance=1e-4, edge="linear", K=AIR_GLADSTONE_DALE,
+                   relative_tolerance=1e-4, edge="linear", K=None, wavelength=None,
                    pressure=101325.0, gas_constant=AIR_GAS_CONSTANT, reference=None):
         """A grid medium from values[k, j, i] at origin + spacing * (i, j, k) (as grin.read_vdb gives).
 
         spacing: one number (cubic voxels) or three, (dx, dy, dz), for a grid whose voxels are
         boxes (values[k, j, i] at origin + (i dx, j dy, k dz)), as CFD grids often are.
 
-        quantity: "n" (the index), "density" (n = 1 + K rho, Gladstone-Dale; K in 1/density units,
-        air's 2.26e-4 m^3/kg by default) or "temperature" (an ideal gas: rho = p / (R T) with
+        quantity: "n" (the index), "density" (n = 1 + K rho, Gladstone-Dale; K in 1/density units;
+        None: dry air's at `wavelength` nm, air_gladstone_dale, or 2.26e-4 m^3/kg, air's at
+        589 nm, without a wavelength: give the beam's for flow images at another one) or "temperature" (an ideal gas: rho = p / (R T) with
         pressure p, a number or an array like values, and gas_constant R; then Gladstone-Dale).
         Any dtype and memory layout; n is computed in float64. background: n outside the block
         (None: n at values[0, 0, 0]); voxels within tolerance of it, and within relative_tolerance
@@ -265,6 +266,8 @@ class Medium:
             if not _np.all(_np.isfinite(p)) or _np.any(p <= 0):
                 raise ValueError("pressure must be finite and > 0 (pascal) everywhere")
             pressure = float(p.flat[0]) if p.strides == (0, 0, 0) else _np.ascontiguousarray(p)
+        if K is None:
+            K = AIR_GLADSTONE_DALE if wavelength is None else air_gladstone_dale(wavelength)
         # The arithmetic is lib/grin/media/gas.h's, shared with the VTK filters.
         try:
             n = _require_native().index_from_field(a, quantity, float(K), pressure,
@@ -378,17 +381,24 @@ class Scene:
         return cls(_require_native().Scene.from_json(text, label, random_seed, given,
                                                      default_medium or "", bounds, True), text, media)
 
-    def schlieren(self, threads=0):
+    def schlieren(self, threads=0, progress=None):
         """Flow images of the scene's "schlieren" section (docs/flow-imaging.md) as numpy arrays.
 
-        A dict: eps_x, eps_y (rad), shift_x, shift_y, dopl, bos_x, bos_y (scene units),
-        interferogram, schlieren, shadowgraph_jacobian, background, warped (ny, nx); shadowgraph and
-        shadowgraph_sigma on the screen grid; color_schlieren (ny, nx, 3); valid; exit_points and
-        exit_directions (N, 3); reference_index, exit_plane_distance, pixel_size. Row 0 is at -v.
+        A dict: eps_x, eps_y (rad), shift_x, shift_y, dopl, bos_x, bos_y (scene units), bos_px_x,
+        bos_px_y (camera pixels), interferogram (infinite fringe), interferogram_finite (tilted
+        reference beam), schlieren, shadowgraph_jacobian, background, warped, valid (ny, nx);
+        shadowgraph, shadowgraph_sigma and ray_counts on the screen grid; color_schlieren
+        (ny, nx, 3); exit_points and exit_directions (N, 3); reference_index,
+        exit_plane_distance, pixel_size, fringe_spacing, wavelength; grids: where the beam grid
+        (on the exit plane) and the screen grid lie in world coordinates and which arrays they
+        hold (grin.vtk.flow_images_to_image_data makes them vtkImageData, as flow.vti and
+        shadowgraph.vti of `grin schlieren`). Row 0 is at -v. progress: None or
+        callable(done, total), called now and then with the rays traced so far; an exception
+        it raises stops the run and is raised here.
         """
         if self._text is None:
             raise ValueError("this scene has no JSON text to read its schlieren section from")
-        return _require_native().flow_images(self._native, self._text, threads)
+        return _require_native().flow_images(self._native, self._text, threads, progress)
 
     file = property(lambda self: self._native.file)
     name = property(lambda self: self._native.name)
