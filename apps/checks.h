@@ -1,4 +1,4 @@
-// Checks before a run (issue 12): options that must be finite, and the memory a run needs,
+// Checks before a run: options that must be finite, and the memory a run needs,
 // estimated before it starts: a run that would not fit is refused with the field that asks for
 // the memory and the estimate, not ended by bad_alloc.
 #pragma once

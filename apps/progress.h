@@ -1,4 +1,4 @@
-// Progress on stderr (issue 12): carriage-return updates on a terminal; a whole line at every
+// Progress on stderr: carriage-return updates on a terminal; a whole line at every
 // tenth of the work when stderr is a file or a pipe (a log then reads line by line).
 #pragma once
 

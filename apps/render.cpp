@@ -1,4 +1,4 @@
-// grin render: forward photon tracing from the scene's sources to its receivers (issue 5).
+// grin render: forward photon tracing from the scene's sources to its receivers.
 // Outputs, all in one folder: per receiver NAME.exr / NAME.vti / NAME.png, summary.json and,
 // with --paths, the paths of some photons (paths.vtp, paths.png). Camera images go beside the
 // receivers' in the same way (one block in runRender and its files in plannedOutputs).

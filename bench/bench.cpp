@@ -72,7 +72,7 @@ Case parabolicCase() {
   c.medium = std::make_shared<ParabolicMedium>(n0, g, Vec3(), Vec3(0, 0, 1));
   c.box = {{-1, -1, -1}, {1, 1, 40}};
   c.seed = {{0.2, 0, 0}, {0, 0.1, 1}};
-  c.length = 2 * M_PI / g;  // about one pitch
+  c.length = 2 * kPi / g;  // about one pitch
   auto exactAt = [n0, g, c](const RayPath& p) {
     RayState s0;
     s0.r = c.seed.origin;
@@ -102,7 +102,7 @@ Case luneburgCase() {
   c.length = INFINITY;
   // Inside, optical path = int n^2 dt over t in [0, pi R/2] with n^2 = 2 - |r|^2/R^2:
   // |r|^2 = R^2 + R (r0.T0) sin(2t/R) and r0.T0 = r0.z: L_in = (pi R/2) - (r0.z/R) * R^2... below.
-  const double tin = M_PI * R / 2;
+  const double tin = kPi * R / 2;
   const double Lin = 2 * tin - (R * R * tin + R * r0.z * (R / 2) * (1 - std::cos(2 * tin / R))) / (R * R);
   c.positionError = [exitPoint, exitDir](const RayPath& p) {
     // Distance of the end point from the exact exit line.

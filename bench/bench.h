@@ -18,7 +18,7 @@ int runBench(const BenchOptions& options, const char* argv0);
 /// grin bench photons (bench_photons.cpp): photons/s against threads, noise against photons.
 int runBenchPhotons(const BenchOptions& options, const char* argv0);
 /// grin bench limits (bench_limits.cpp): each workload against the bare loop of its work, and
-/// its 2-thread speed-up (issue 14).
+/// its 2-thread speed-up.
 int runBenchLimits(const BenchOptions& options, const char* argv0);
 
 /// data/scenes beside the build folder of this program (build/bin/grin), else ./data/scenes.

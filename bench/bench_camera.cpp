@@ -21,7 +21,6 @@ using json = nlohmann::json;
 
 namespace grin::apps {
 namespace {
-constexpr double kPi = 3.14159265358979323846;
 using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 

@@ -25,7 +25,7 @@ namespace grin::apps {
 
 namespace {
 
-/// Segment cost against the number of analytic shapes (issue 14, item 3): shapes spread over a
+/// Segment cost against the number of analytic shapes: shapes spread over a
 /// box (spheres, cylinders, boxes at random, sized so that they fill the same fraction of it at
 /// every count) and shapes nested like the stepped fiber's shells (concentric cylinders), each
 /// searched through the hierarchy of their boxes and by trying every shape; the first crossings
@@ -58,7 +58,7 @@ json shapeScaling(bool quick) {
             case 0: sh.type = ShapeType::Sphere; sh.radius = r; break;
             case 1: {
               sh.type = ShapeType::Cylinder;
-              const double z = 2 * rng.uniform() - 1, phi = 2 * M_PI * rng.uniform(), q = std::sqrt(1 - z * z);
+              const double z = 2 * rng.uniform() - 1, phi = 2 * kPi * rng.uniform(), q = std::sqrt(1 - z * z);
               sh.axis = Vec3(q * std::cos(phi), q * std::sin(phi), z);
               sh.radius = 0.7 * r;
               sh.length = 2 * r;
@@ -76,7 +76,7 @@ json shapeScaling(bool quick) {
       std::vector<std::pair<Vec3, Vec3>> segs;
       for (int i = 0; i < nSeg; ++i) {
         const Vec3 a(-1 + 2 * rng.uniform(), -1 + 2 * rng.uniform(), -1 + 2 * rng.uniform());
-        const double z = 2 * rng.uniform() - 1, phi = 2 * M_PI * rng.uniform(), q = std::sqrt(1 - z * z);
+        const double z = 2 * rng.uniform() - 1, phi = 2 * kPi * rng.uniform(), q = std::sqrt(1 - z * z);
         const Vec3 d(q * std::cos(phi), q * std::sin(phi), z);
         segs.push_back({a, a + d * box.exitDistance(a, d)});
       }

@@ -1,6 +1,6 @@
 // grin bench limits: each workload's steps (or straight segments) per second per thread as a
 // fraction of the bare loop that does only that work (bare.h, same binary, same flags), and the
-// speed-up on 2 threads with the results compared bitwise (issue 14).
+// speed-up on 2 threads with the results compared bitwise.
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -225,15 +225,15 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
   std::vector<Workload> loads;
   // 1. grin trace's fast path: fiber rays, no surfaces, the end state only.
   {
-    const double g = 0.512076, pitch = 2 * M_PI / g, step = pitch / 50;
+    const double g = 0.512076, pitch = 2 * kPi / g, step = pitch / 50;
     auto fiber = std::make_shared<ParabolicMedium>(1.5, g, Vec3(), Vec3(0, 0, 1));
     const Box box{{-0.6, -0.6, 0}, {0.6, 0.6, 4 * pitch}};
     std::vector<Seed> seeds;
     const int nRays = int(20000 * scale);
     for (int i = 0; i < nRays; ++i) {
       CounterRng rng(3, i);
-      const double r = 0.05 * std::sqrt(rng.uniform()), phi = 2 * M_PI * rng.uniform();
-      const double th = 0.2 * std::sqrt(rng.uniform()), ps = 2 * M_PI * rng.uniform();
+      const double r = 0.05 * std::sqrt(rng.uniform()), phi = 2 * kPi * rng.uniform();
+      const double th = 0.2 * std::sqrt(rng.uniform()), ps = 2 * kPi * rng.uniform();
       seeds.push_back({{r * std::cos(phi), r * std::sin(phi), 0},
                        {std::sin(th) * std::cos(ps), std::sin(th) * std::sin(ps), std::cos(th)}});
     }
@@ -278,8 +278,8 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
     const Scene* s = &graded;
     w.run = [s, nPhotons](int t) { return photonRun(*s, nPhotons, t, false); };
     loads.push_back(w);
-    // The same without the clearance field (runs only where 8^3 mask cells are free): the
-    // figure before issue 14's item 1, measured in the same run.
+    // The same without the clearance field (runs only where 8^3 mask cells are free): what
+    // the clearance field gains, measured in the same run.
     w.name = "render_graded_8cells";
     w.description += ", TraceSettings::clearance off";
     const Scene* s8 = &graded8;
@@ -346,8 +346,8 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
   // The bare loops, at each workload's step.
   const double bareSeconds = o.quick ? 0.1 : 0.5;
   double steppedSegmentsPerPhoton = 0;
-  const double bareSteps = bareSharmaRate(2 * M_PI / 0.512076 / 50, bareSeconds, false);
-  const double bareFixedSteps = bareSharmaRate(2 * M_PI / 0.512076 / 50, bareSeconds, true);
+  const double bareSteps = bareSharmaRate(2 * kPi / 0.512076 / 50, bareSeconds, false);
+  const double bareFixedSteps = bareSharmaRate(2 * kPi / 0.512076 / 50, bareSeconds, true);
   const double bareSegments = bareSteppedRate(stepped, bareSeconds, steppedSegmentsPerPhoton);
   std::printf("bare loops (one thread, this binary): Sharma on the parabolic profile %.2f M steps/s "
               "(%.1f ns a step) in arc-length steps, %.2f M steps/s (%.1f ns) in the tracer's steps of "

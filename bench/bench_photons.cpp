@@ -1,4 +1,4 @@
-// grin bench photons: forward photon tracing on the fiber experiment (issue 5), from one run.
+// grin bench photons: forward photon tracing on the fiber experiment, from one run.
 //  1. photons per second against threads (1, 2, ... hardware) on the graded fiber (analytic,
 //     50 Sharma steps per pitch), on the stepped fiber (straight segments and 10 nested
 //     cylinder meshes) and on the stepped fiber in air (10 nested analytic cylinders), with a

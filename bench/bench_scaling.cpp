@@ -49,7 +49,7 @@ int runBenchScaling(const BenchOptions& o, const char* argv0) {
   out["benchmark"] = "scaling";
   const unsigned hw = std::thread::hardware_concurrency();
   out["hardware_concurrency"] = hw;
-  const double g = fiberG(), pitch = 2 * M_PI / g;
+  const double g = fiberG(), pitch = 2 * kPi / g;
   auto fiber = std::make_shared<ParabolicMedium>(kN0, g, Vec3(), Vec3(0, 0, 1));
   const Seed seed{{0.2, 0.05, 0}, {0.03, 0.1, 1}};
   const int reps = o.quick ? 1 : 3;
@@ -112,7 +112,7 @@ int runBenchScaling(const BenchOptions& o, const char* argv0) {
   std::printf("threads: %d fiber rays, 2 pitches each, Sharma step pitch/100, recording on\n", nrays);
   std::vector<Seed> seeds;
   for (int i = 0; i < nrays; ++i) {
-    const double a = 2 * M_PI * i / nrays;
+    const double a = 2 * kPi * i / nrays;
     seeds.push_back({{0.25 * std::cos(a * 7), 0.25 * std::sin(a * 3), 0}, {0.05 * std::sin(a), 0.05 * std::cos(a * 5), 1}});
   }
   TraceSettings cfg;

@@ -1,4 +1,4 @@
-// grin bench stability: how each integrator behaves on each hard case of issue 7 (the same set-ups
+// grin bench stability: how each integrator behaves on each hard case of bench/stability.h (the same set-ups
 // as tests/test_stability.cpp, where the expected behaviour is asserted), and the random-ray run:
 // N random rays (random media from the analytic set and three grids, edge-case parameters,
 // degenerate seeds and directions, small step budgets), each traced with all five integrators,
@@ -205,7 +205,7 @@ std::vector<Case> hardCases() {
 
   cases.push_back({"index jump 1.5 -> 1 in a trilinear grid, 30 deg", "|dir - Snell| after the ramp (step 0.01)",
                    "Ty conserved exactly; Snell to accuracy", [](IntegratorType type) {
-    const double th = M_PI / 6;
+    const double th = kPi / 6;
     const Seed seed{{-0.5, -0.6, 0.013}, {std::cos(th), std::sin(th), 0}};
     const RayPath p = traceWith(jumpGrid(1.5, 1.0, 0.1, VdbInterpolation::Trilinear),
                                 {{-0.8, -0.8, -0.8}, {0.8, 0.8, 0.8}}, type, 0.01, seed, 1e-10);
@@ -273,7 +273,7 @@ std::vector<Case> hardCases() {
     const Vec3 q = seed.origin * (-1 / norm2(seed.origin)), d0 = normalize(seed.direction);
     const double rho = norm2(q - seed.origin) / (2 * norm(cross(q - seed.origin, d0)));
     const RayPath p = traceWith(m, {{-10, -10, -10}, {10, 10, 10}}, type, 0.002, seed, 1e-11,
-                                10000000, 3 * 2 * M_PI * rho, false);
+                                10000000, 3 * 2 * kPi * rho, false);
     return cellOf(p, norm(p.end.r - seed.origin));
   }});
 

@@ -70,7 +70,7 @@ double cladFiberG() { return std::sqrt((1 - (1.45 * 1.45) / (kCladFiberN0 * kCla
 
 GridStepRay gridStepRay(const Medium& fiber) {
   GridStepRay ray;
-  ray.dt = 2 * M_PI / cladFiberG() / ray.steps / kCladFiberN0;
+  ray.dt = 2 * kPi / cladFiberG() / ray.steps / kCladFiberN0;
   ray.s0.r = Vec3(0.2, 0.05, 0.1);
   fiber.sample(ray.s0.r, 550, ray.S0);
   ray.s0.T = normalize(Vec3(0.03, 0.1, 1)) * ray.S0.n;
@@ -78,7 +78,7 @@ GridStepRay gridStepRay(const Medium& fiber) {
 }
 
 VoxelizeOptions cladFiberVoxels(double h) {
-  const double pitch = 2 * M_PI / cladFiberG();
+  const double pitch = 2 * kPi / cladFiberG();
   VoxelizeOptions vo;
   vo.region = {{-0.7, -0.7, -0.3}, {0.7, 0.7, pitch + 0.3}};
   vo.voxelSize = h;

@@ -1,5 +1,5 @@
 #pragma once
-// Grid stepping against OpenVDB's plain sampler path (issue 14, item 5), shared by
+// Grid stepping against OpenVDB's plain sampler path, shared by
 // `grin bench vdb` (section 1) and `grin bench limits`.
 //
 // What is compared, and how (the definition of "tricubic >= 3x the plain sampler"):

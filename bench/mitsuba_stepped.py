@@ -1,4 +1,4 @@
-"""Mitsuba 3's particle tracer on a grin scene of homogeneous cylinders in air (issue 14).
+"""Mitsuba 3's particle tracer on a grin scene of homogeneous cylinders in air.
 
 Run by `grin bench limits` with .bench-venv/bin/python (scripts/bench-venv) on
 data/scenes/stepped_fiber_air.json:

@@ -1,4 +1,4 @@
-// The hard cases of issue 7, shared by `grin bench stability` and tests/test_stability.cpp
+// The hard cases of the integrators, shared by `grin bench stability` and tests/test_stability.cpp
 // (header only; depends on the core alone):
 //  - linear stability theory of each integrator on the harmonic oscillator x'' = -W^2 x, which is
 //    the transverse motion in a parabolic fiber exactly: the one-step matrix M(z), z = W dt, built
@@ -213,7 +213,7 @@ class Draw {
     return {range(b.lo.x, b.hi.x), range(b.lo.y, b.hi.y), range(b.lo.z, b.hi.z)};
   }
   Vec3 unit() {
-    const double z = range(-1, 1), phi = range(0, 2 * M_PI), s = std::sqrt(1 - z * z);
+    const double z = range(-1, 1), phi = range(0, 2 * kPi), s = std::sqrt(1 - z * z);
     return {s * std::cos(phi), s * std::sin(phi), z};
   }
   /// A direction: random, axis-aligned, or degenerate (zero, tiny, huge, NaN, infinite).

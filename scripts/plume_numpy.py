@@ -1,4 +1,4 @@
-"""The heated plume's flow images from numpy, with no scene or grid file written (issue 15).
+"""The heated plume's flow images from numpy, with no scene or grid file written.
 
 The density comes from scripts/make_plume.py's model as a numpy array, becomes an in-memory
 medium by grin.Medium.from_array (n = 1 + K rho, the arithmetic of `grin convert -K`), and the

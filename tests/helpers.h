@@ -16,7 +16,7 @@ inline double fiberG() { return std::sqrt((1 - (1.45 * 1.45) / (kN0 * kN0)) / 0.
 inline std::shared_ptr<ParabolicMedium> fiber() {
   return std::make_shared<ParabolicMedium>(kN0, fiberG(), Vec3(), Vec3(0, 0, 1));
 }
-inline double pitch() { return 2 * M_PI / fiberG(); }
+inline double pitch() { return 2 * kPi / fiberG(); }
 inline Box fiberBox() { return {{-1, -1, -1}, {1, 1, 100}}; }
 
 inline RayState initialState(const Medium& m, const Seed& seed) {

@@ -18,7 +18,6 @@
 using namespace grin;
 
 namespace {
-constexpr double kPi = 3.14159265358979323846;
 
 SceneObject object(ShapeType type, const Vec3& c, const Vec3& axisOrHalf, double radius, int inside,
                    int outside, SurfaceKind kind, double albedo = 0.8) {

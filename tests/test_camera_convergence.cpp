@@ -17,7 +17,6 @@
 using namespace grin;
 
 namespace {
-constexpr double kPi = 3.14159265358979323846;
 
 /// Pass i's photons of a scene: seeds independent of each other and of the scene's own.
 std::function<PhotonList(int)> passes(const Scene& scene, std::int64_t photons, std::uint64_t salt) {

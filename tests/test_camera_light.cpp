@@ -17,7 +17,6 @@
 using namespace grin;
 
 namespace {
-constexpr double kPi = 3.14159265358979323846;
 
 std::string num(double v) {
   char b[32];

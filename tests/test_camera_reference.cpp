@@ -1,4 +1,4 @@
-// The camera's defaults against an independent reference where they used to fail (issue 16):
+// The camera's defaults against an independent reference where density estimation is hardest:
 // the floor in a glass ball's shadow, where the ball focuses its caustic. The camera image is
 // made as `grin render` makes it by default (progressive passes of 100 000 photons until the
 // noise target). The reference is a light tracer of its own kind: the same scene with the floor
@@ -24,7 +24,6 @@
 using namespace grin;
 
 namespace {
-constexpr double kPi = 3.14159265358979323846;
 
 bool hitsSphere(const Vec3& o, const Vec3& d, double tMax, const Vec3& c, double r) {
   const Vec3 oc = o - c;
@@ -167,8 +166,8 @@ TEST_CASE("Default camera image of the glass ball agrees in its shadow with a li
       CHECK(std::fabs(ratio - 1) < tolerance[k]);
     }
   }
-  // The check can fail: the biased mode the defaults replaced misses the whole shadow by far
-  // more (the issue measured 40% too bright).
+  // The check can fail: k-nearest estimation, the biased mode, misses the whole shadow by far
+  // more (its blur carries the caustic's light into the shadow).
   INFO("k-nearest, whole shadow: camera/reference " << knn[3].cam / knn[3].ref);
   CHECK(knn[3].cam / knn[3].ref > 1.2);
 }

@@ -1,5 +1,5 @@
 // A ray that leaves one face of a closed object must meet the next face however close it is
-// (issue 13). The case: a rod whose side wall totally reflects the ray a distance d before its
+// (the landing tolerance must not hide it). The case: a rod whose side wall totally reflects the ray a distance d before its
 // end face. For every d from 1e-9 to one step, for straight segments (a homogeneous rod) and
 // curved steps of every integrator (the parabolic GRIN rod), for an analytic cylinder and box
 // and for their meshes, the ray must be totally reflected, then refracted at the end face where
@@ -70,9 +70,9 @@ void wall(Rod rod, bool mesh, Vec3& e, double& Rw) {
   e = {1, 0, 0};
   Rw = 0.5;
   if (rod == Rod::Cylinder && mesh) {
-    const double ph = M_PI * (2 * (3 * kSegments / 4 - 1) + 1) / kSegments;  // between j and j + 1
+    const double ph = kPi * (2 * (3 * kSegments / 4 - 1) + 1) / kSegments;  // between j and j + 1
     e = {-std::sin(ph), std::cos(ph), 0};
-    Rw = 0.5 * std::cos(M_PI / kSegments);
+    Rw = 0.5 * std::cos(kPi / kSegments);
   }
 }
 
@@ -122,7 +122,7 @@ TEST_CASE("a ray totally reflected a distance d before a rod end face crosses th
           const double t1 = std::asin(Rw / A) / w;
           seed = Seed{{0, 0, 1 - Tz * t1}, e * Tx + Vec3(0, 0, Tz)};
         } else {
-          const double th = 75 * M_PI / 180;
+          const double th = 75 * kPi / 180;
           seed = Seed{{0, 0, 1 - Rw * std::tan(th)}, e * std::cos(th) + Vec3(0, 0, std::sin(th))};
         }
         const double bottom = seed.origin.z - 0.5;

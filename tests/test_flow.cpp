@@ -21,7 +21,7 @@ namespace {
 
 // The phase object: n = n0 + A exp(-rho^2/s^2) exp(-(z - zc)^2/sz^2), in a box 1.2 on a side.
 constexpr double kN0 = 1.000293, kS = 0.2, kSz = 0.12, kZc = 0.6, kHalf = 0.6;
-const double kW = std::sqrt(M_PI) * kSz;  // integral of the z profile
+const double kW = std::sqrt(kPi) * kSz;  // integral of the z profile
 const Box kBox{{-kHalf, -kHalf, 0}, {kHalf, kHalf, 2 * kZc}};
 
 MediumPtr gaussian(double A) {

@@ -25,7 +25,6 @@ using grin::test::shapeObject;
 using grin::test::sphere;
 
 namespace {
-constexpr double kPi = 3.14159265358979323846;
 }  // namespace
 
 TEST_CASE("refraction obeys Snell's law; Fresnel R + T = 1; TIR exactly past the critical angle", "[optics]") {

@@ -1,4 +1,4 @@
-// Light transport (issue 5): sources, photon tracing, receivers, energy budgets. Each case
+// Light transport: sources, photon tracing, receivers, energy budgets. Each case
 // states a law of radiometry or optics and checks the photon estimate against it within photon
 // noise (z-scores, chi-square), or an identity (energy budget, thread independence) exactly.
 #include <catch2/catch.hpp>
@@ -19,8 +19,6 @@
 using namespace grin;
 
 namespace {
-
-constexpr double kPi = 3.14159265358979323846;
 
 std::string errorOf(const std::string& text) {
   try {

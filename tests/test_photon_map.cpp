@@ -14,7 +14,6 @@
 using namespace grin;
 
 namespace {
-constexpr double kPi = 3.14159265358979323846;
 
 Photon onPlane(double x, double y, double power, std::uint64_t index) {
   Photon p;

@@ -1,5 +1,5 @@
-// Hostile input (issue 12, docs/bad-inputs.md): each case crashed, hung, ran out of memory or
-// gave wrong physics with exit 0 before; now each is a grin::Error naming the file and field.
+// Hostile input (docs/bad-inputs.md): cases that could crash, hang, run out of memory or give
+// wrong physics with exit 0; each must be a grin::Error naming the file and field.
 #include <catch2/catch.hpp>
 
 #include <openvdb/openvdb.h>

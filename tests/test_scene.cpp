@@ -36,7 +36,7 @@ TEST_CASE("a valid scene builds its medium, box and seeds", "[scene]") {
   CHECK(s.settings.tolerance == 1e-9);
   CHECK(s.settings.maxSteps == 50);
   // The fan spans +-10 degrees about +z.
-  CHECK(std::acos(normalize(s.seeds.front().direction).z) * 180 / M_PI == Approx(10));
+  CHECK(std::acos(normalize(s.seeds.front().direction).z) * 180 / kPi == Approx(10));
   CHECK(normalize(s.seeds[2].direction).z == Approx(1));
 }
 
@@ -52,7 +52,7 @@ TEST_CASE("grid and random seeds", "[scene]") {
   const Scene c = parseScene(scene(kBox, kMedium, cone), "c", 8);
   CHECK(a.seeds[42].direction.x == b.seeds[42].direction.x);
   CHECK(a.seeds[42].direction.x != c.seeds[42].direction.x);
-  for (const Seed& sd : a.seeds) CHECK(normalize(sd.direction).z >= std::cos(5 * M_PI / 180) - 1e-12);
+  for (const Seed& sd : a.seeds) CHECK(normalize(sd.direction).z >= std::cos(5 * kPi / 180) - 1e-12);
 }
 
 TEST_CASE("malformed scenes are rejected with the file, the field and the fault", "[scene][errors]") {

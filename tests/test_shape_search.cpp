@@ -49,7 +49,7 @@ Shape disk(const Vec3& c, const Vec3& n, double r) {
 }
 
 Vec3 randomUnit(CounterRng& rng) {
-  const double z = 2 * rng.uniform() - 1, phi = 2 * M_PI * rng.uniform();
+  const double z = 2 * rng.uniform() - 1, phi = 2 * kPi * rng.uniform();
   const double s = std::sqrt(std::fmax(0.0, 1 - z * z));
   return {s * std::cos(phi), s * std::sin(phi), z};
 }
@@ -241,7 +241,7 @@ TEST_CASE("a segment from a cylinder it has just left is searched in the region 
   for (int i = 0; i < 60000; ++i) {
     const int k = i % 10;
     const Shape& s = objects[static_cast<std::size_t>(k)].shape;
-    const double hl = 0.5 * s.length, phi = 2 * M_PI * rng.uniform();
+    const double hl = 0.5 * s.length, phi = 2 * kPi * rng.uniform();
     const Vec3 radial(std::cos(phi), std::sin(phi), 0), tangent(-std::sin(phi), std::cos(phi), 0);
     // Where: on the side, on a cap, on a rim; then a hair off it (either side), or exactly on.
     Vec3 a;

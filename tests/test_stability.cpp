@@ -1,4 +1,4 @@
-// Stability where methods fail (issue 7): one TEST_CASE per hard case, each asserting what the
+// Stability where methods fail: one TEST_CASE per hard case, each asserting what the
 // physics (or the linear stability theory of the scheme) says must happen. Expected values come
 // from closed forms: exact rays (docs/method.md section 3), invariants of stratified media, the
 // one-step matrices of each scheme on the harmonic oscillator (bench/stability.h), Snell's law.
@@ -222,7 +222,7 @@ TEST_CASE("steps far too large: fixed-step schemes blow up beyond their limit, n
     const Seed s{{0.5, 0, 0}, {0.3, 1, 0.2}};
     const Vec3 q = s.origin * (-1 / norm2(s.origin)), d0 = normalize(s.direction);
     const double rho = norm2(q - s.origin) / (2 * norm(cross(q - s.origin, d0)));
-    const double tol = 1e-9, len = 2 * M_PI * rho;
+    const double tol = 1e-9, len = 2 * kPi * rho;
     const RayPath p = traceWith(fe, {{-10, -10, -10}, {10, 10, 10}}, IntegratorType::Adaptive,
                                 100 * len, s, tol, 100000, len);
     REQUIRE(allFinite(p));
@@ -393,7 +393,7 @@ TEST_CASE("an index jump inside a grid: Snell's law and total internal reflectio
   for (VdbInterpolation interp : {VdbInterpolation::Trilinear, VdbInterpolation::Tricubic}) {
     auto m = jumpGrid(n1, n2, h, interp);
     for (double thDeg : {30.0, 60.0}) {
-      const double th = thDeg * M_PI / 180;
+      const double th = thDeg * kPi / 180;
       const Seed seed{{-0.5, -0.6, 0.013}, {std::cos(th), std::sin(th), 0}};
       const double Ty = n1 * std::sin(th);
       for (IntegratorType type : kIntegrators) {
@@ -593,7 +593,7 @@ TEST_CASE("rays that never leave: Maxwell's fish-eye, a fiber; limits stop them 
   const Vec3 q = seed.origin * (-R * R / norm2(seed.origin));
   const Vec3 d0 = normalize(seed.direction);
   const double rho = norm2(q - seed.origin) / (2 * norm(cross(q - seed.origin, d0)));
-  const double loops = 3, sMax = loops * 2 * M_PI * rho;
+  const double loops = 3, sMax = loops * 2 * kPi * rho;
   for (IntegratorType type : {IntegratorType::Sharma, IntegratorType::Adaptive, IntegratorType::RK4,
                               IntegratorType::Symplectic}) {
     INFO(integratorName(type));

@@ -1,4 +1,4 @@
-// Stability at surfaces (issue 7): rays grazing a surface, starting on a surface, crossing thin
+// Stability at surfaces: rays grazing a surface, starting on a surface, crossing thin
 // shells. Each case states what must happen and checks it against a closed form or an invariant.
 #include <catch2/catch.hpp>
 #include <tbb/task_arena.h>

@@ -562,7 +562,7 @@ TEST_CASE("vdb: a fiber grid holds active voxels only inside the fiber", "[vdb][
   CHECK(count == m->activeVoxelCount());
   // Geometry: pi a^2 / h^2 voxels per slice, slices from ceil(-0.3/h) to floor(3.3/h).
   const double slices = std::floor((kLz + 0.3) / h + 1e-9) - std::ceil(-0.3 / h - 1e-9) + 1;
-  const double expected = M_PI * kA * kA / (h * h) * slices;
+  const double expected = kPi * kA * kA / (h * h) * slices;
   CHECK(double(count) == Approx(expected).epsilon(0.03));
   // Voxel storage only where the fiber is: leaves (8^3 blocks) only in the columns of blocks
   // that overlap the core's square [-a, a]^2, for the z blocks of the region.
@@ -710,7 +710,7 @@ TEST_CASE("vdb: a grid that is not axis-aligned is refused alike by every reader
     return g;
   };
   auto turned = openvdb::math::Transform::createLinearTransform(0.05);
-  turned->postRotate(M_PI / 2, openvdb::math::Z_AXIS);
+  turned->postRotate(kPi / 2, openvdb::math::Z_AXIS);
   const auto rot = make("rot.vdb", turned);
   const auto mirror = make("mirror.vdb", openvdb::math::Transform::createLinearTransform(-0.05));
   auto uneven = openvdb::math::Transform::createLinearTransform(0.05);

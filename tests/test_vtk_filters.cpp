@@ -554,7 +554,7 @@ TEST_CASE("vtkGrinReceiver: irradiance on the receiver's grid, inverse-square la
     img->GetPoint(i, p);  // applies the direction matrix
     CHECK(p[2] == Approx(1.0).margin(1e-12));
     const double r = std::sqrt(p[0] * p[0] + p[1] * p[1] + 1.0);
-    const double exact = 1.0 / (4 * M_PI * r * r * r);
+    const double exact = 1.0 / (4 * kPi * r * r * r);
     const double z = (E->GetTuple1(i) - exact) / sigma->GetTuple1(i);
     chi2 += z * z;
   }
@@ -569,7 +569,7 @@ TEST_CASE("vtkGrinReceiver: irradiance on the receiver's grid, inverse-square la
   CHECK(p0[1] == Approx(ux * s2 + vy * s2).margin(1e-12));
   // Energy: the plane, clipped to the box (a 6 x 6 square at distance 1), takes the fraction
   // 4 atan(a^2 / (d sqrt(2 a^2 + d^2))) / (4 pi) of the light (a = 3, d = 1); the budget closes.
-  const double f = std::atan(9 / std::sqrt(19.0)) / M_PI;
+  const double f = std::atan(9 / std::sqrt(19.0)) / kPi;
   CHECK(rec->GetEmittedPower() == Approx(1.0));
   CHECK(rec->GetReceivedPower() == Approx(f).margin(4 * std::sqrt(f * (1 - f) / 200000)));
   CHECK(std::fabs(rec->GetEnergyImbalance()) < 1e-12);

@@ -28,7 +28,6 @@ namespace grin {
 namespace {
 
 using json = nlohmann::json;
-constexpr double kPi = 3.14159265358979323846;
 
 /// The first `n` bytes of s at most, never cutting a UTF-8 character in two (the scene text is
 /// valid UTF-8, as the parser checks; a cut inside a character made the message's own dump throw).

@@ -18,6 +18,10 @@
 
 namespace grin {
 
+/// pi to double precision (the same double as POSIX's M_PI), the one definition the core, the
+/// tests and the benchmarks use.
+constexpr double kPi = 3.14159265358979323846;
+
 /// std::fmax and std::fmin (a NaN argument gives the other one), inlined: without
 /// -ffinite-math-only GCC calls libm for those, which showed in profiles of the tracer.
 GRIN_INLINE double maxOf(double a, double b) { return (a > b || std::isnan(b)) ? a : b; }

@@ -1,4 +1,4 @@
-"""Bad input, one case each (docs/bad-inputs.md, issue 12): the program exits non-zero, the
+"""Bad input, one case each (docs/bad-inputs.md): the program exits non-zero, the
 message names the file and the field (or option), and no output is left behind: no file, no
 temporary, no new folder. `python tests/python/test_bad_inputs.py [grin]` prints the table of
 docs/bad-inputs.md from a run of every case."""
@@ -461,7 +461,7 @@ if __name__ == "__main__":
 
 
 def test_progress_into_a_pipe_is_a_few_whole_lines(tmp_path, grin_exe):
-    """Progress on stderr that is not a terminal: whole lines, one per tenth (issue 12, item 12)."""
+    """Progress on stderr that is not a terminal: whole lines, one per tenth (a log reads line by line)."""
     scene = tmp_path / "s.json"
     scene.write_text(json.dumps(dict(BALL, seeds=[{"type": "grid", "center": [0, 0, -9], "direction": [0, 0, 1],
                                                    "u": [1, 0, 0], "width": 6, "nx": 2000}])))

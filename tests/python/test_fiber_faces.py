@@ -1,4 +1,4 @@
-"""The graded fiber as a real rod in air (issue 13): its analytic cylinder and a fine mesh of it
+"""The graded fiber as a real rod in air: its analytic cylinder and a fine mesh of it
 are two routes to the same physics. Rays totally reflected at the side wall just before the end
 face must cross that face; the receiver images of the two routes must agree within photon noise,
 and no surface may be met from an unexpected side."""

@@ -9,8 +9,6 @@
 namespace grin::flow {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
-
 /// HSV (h in [0, 1), s, v in [0, 1]) to RGB.
 void hsvToRgb(double h, double s, double v, float out[3]) {
   h = (h - std::floor(h)) * 6.0;

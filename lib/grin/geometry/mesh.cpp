@@ -245,9 +245,9 @@ TriangleMesh makeSphereMesh(const Vec3& c, double R, int rings, int segments) {
   m.source = "generated sphere";
   m.vertices.push_back(c + Vec3(0, 0, R));
   for (int i = 1; i < rings; ++i) {
-    const double th = M_PI * i / rings;
+    const double th = kPi * i / rings;
     for (int j = 0; j < segments; ++j) {
-      const double ph = 2 * M_PI * j / segments;
+      const double ph = 2 * kPi * j / segments;
       m.vertices.push_back(c + Vec3(std::sin(th) * std::cos(ph), std::sin(th) * std::sin(ph), std::cos(th)) * R);
     }
   }
@@ -272,7 +272,7 @@ TriangleMesh makeCylinderMesh(const Vec3& c, const Vec3& axisIn, double R, doubl
   m.source = "generated cylinder";
   for (double s : {-0.5, 0.5})
     for (int j = 0; j < segments; ++j) {
-      const double ph = 2 * M_PI * j / segments;
+      const double ph = 2 * kPi * j / segments;
       m.vertices.push_back(c + a * (s * L) + (u * std::cos(ph) + v * std::sin(ph)) * R);
     }
   const auto bottom = static_cast<std::uint32_t>(m.vertices.size());

@@ -1,7 +1,7 @@
 /// @file shape_bvh.h
 /// @brief A bounding volume hierarchy over the boxes of analytic shapes, in double precision:
 /// the shapes a segment or a point can meet are found in O(log n) for shapes spread over the
-/// scene, instead of trying every shape (issue 14, item 3).
+/// scene, instead of trying every shape.
 ///
 /// The boxes given are padded outward (ShapeBvh::pad) so that the box tests are conservative
 /// under rounding: every shape that the exact per-shape intersection could report on a segment

@@ -16,7 +16,6 @@
 
 namespace grin {
 namespace {
-constexpr double kPi = 3.14159265358979323846;
 
 Vec3 perpendicular(const Vec3& u) {
   const Vec3 a = std::fabs(u.x) < 0.9 ? Vec3(1, 0, 0) : Vec3(0, 1, 0);

@@ -98,8 +98,6 @@ class FilteredRadius {
   std::vector<std::uint32_t> mFound;
 };
 
-constexpr double kPi = 3.14159265358979323846;
-
 std::uint32_t snorm16(double v) {
   const long q = std::lround(std::clamp(v, -1.0, 1.0) * 32767.0);
   return static_cast<std::uint32_t>(static_cast<std::uint16_t>(static_cast<std::int16_t>(q)));

@@ -117,7 +117,7 @@ struct ProgressivePoint {
   double photons = 0; ///< N (accumulated, fractional)
   double flux = 0;    ///< tau (watts, unnormalised by passes)
   int passes = 0;
-  double irradiance() const { return passes > 0 ? flux / (3.14159265358979323846 * radius * radius * passes) : 0.0; }
+  double irradiance() const { return passes > 0 ? flux / (kPi * radius * radius * passes) : 0.0; }
 };
 
 /// Adds one pass's photons (a map of them) to the point, shrinking its radius. Returns the pass's

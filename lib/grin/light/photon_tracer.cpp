@@ -17,7 +17,6 @@
 namespace grin {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr std::int64_t kBatch = 1024;  ///< photons summed together before the ordered reduction
 
 /// A wavelength group as traced: one path carries the power of all its wavelengths.

@@ -3,7 +3,6 @@
 namespace grin {
 
 std::vector<std::shared_ptr<const ShadowLight>> sceneShadowLights(const Scene& scene) {
-  constexpr double kPi = 3.14159265358979323846;
   std::vector<std::shared_ptr<const ShadowLight>> out;
   for (const LightSource& src : scene.sources) {
     const double P = src.power;
@@ -26,7 +25,6 @@ std::vector<std::shared_ptr<const ShadowLight>> sceneShadowLights(const Scene& s
 }
 
 std::vector<double> sceneObjectRadiance(const Scene& scene) {
-  constexpr double kPi = 3.14159265358979323846;
   std::vector<double> L(scene.geometry ? scene.geometry->objects().size() : 0, 0.0);
   for (const LightSource& src : scene.sources)
     if (src.type == LightSource::Type::Area && src.object >= 0 && src.object < static_cast<int>(L.size()) &&

@@ -7,7 +7,6 @@
 
 namespace grin {
 namespace {
-constexpr double kPi = 3.14159265358979323846;
 
 double tableValue(const std::vector<double>& a, const std::vector<double>& I, double theta) {
   if (theta < a.front() || theta > a.back()) return 0.0;

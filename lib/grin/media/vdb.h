@@ -44,8 +44,9 @@
 /// without a brick are constant: their one value is cached instead. Tricubic: the cell's
 /// polynomial (power form in x and y, 16 four-lane vectors along z) is made the first time a
 /// thread evaluates in the cell and kept until it evaluates in another, so the stages of a step
-/// and the next steps in the same cell (a few per voxel at usual steps) pay only for Horner's
-/// rule; the polynomial is a function of the cell alone, so results do not depend on what was
+/// and the next steps in the same cell (a few per voxel at usual steps) pay only for its
+/// evaluation (each cubic in Estrin's form, (c0 + c1 t) + t^2 (c2 + c3 t): two multiply-adds
+/// deep where Horner's rule is three); the polynomial is a function of the cell alone, so results do not depend on what was
 /// evaluated before.
 #pragma once
 
