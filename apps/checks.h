@@ -15,8 +15,13 @@
 #include <vector>
 
 #include "grin/error.h"
+#include "grin/settings.h"
 
 namespace grin::apps {
+
+/// The command line's names of the trace settings it may replace (grin::applyOverrides says
+/// them in its messages).
+inline const OverrideNames kOptionNames{"--integrator", "--step", "--tolerance", "--max-steps", "--max-propagation"};
 
 /// A number > 0 and finite (CLI11's PositiveNumber lets NaN and inf through).
 inline const CLI::Validator kFinitePositive(

@@ -72,18 +72,13 @@ grin::Scene prepareTrace(const TraceOptions& o, const std::vector<std::string>& 
   grin::Scene scene = grin::loadScene(
       o.scene, o.seed >= 0 ? std::optional<std::uint64_t>(static_cast<std::uint64_t>(o.seed))
                            : std::nullopt);
-  grin::TraceSettings& cfg = scene.settings;
-  if (!o.integrator.empty() && !grin::parseIntegrator(o.integrator, cfg.integrator))
-    throw grin::Error("--integrator: unknown integrator \"" + o.integrator +
-                      "\" (known: euler, rk4, sharma, symplectic, adaptive)");
-  if (o.step > 0) {
-    const std::string fault = grin::stepFault(o.step, scene.bounds);
-    if (!fault.empty()) throw grin::Error("--step: " + fault);
-    cfg.step = o.step;
-  }
-  if (o.tolerance > 0) cfg.tolerance = o.tolerance;
-  if (o.maxSteps > 0) cfg.maxSteps = o.maxSteps;
-  if (o.maxPropagation > 0) cfg.maxPropagation = o.maxPropagation;
+  grin::TraceOverrides given;  // an option left out is 0 or empty
+  if (!o.integrator.empty()) given.integrator = o.integrator;
+  if (o.step > 0) given.step = o.step;
+  if (o.tolerance > 0) given.tolerance = o.tolerance;
+  if (o.maxSteps > 0) given.maxSteps = o.maxSteps;
+  if (o.maxPropagation > 0) given.maxPropagation = o.maxPropagation;
+  scene.settings = grin::applyOverrides(scene.settings, scene.bounds, given, grin::apps::kOptionNames);
 
   if (writer) {
     for (const auto& f : scene.inputFiles) outputSet->addInput(f);
@@ -242,7 +237,7 @@ int runCommand(int argc, char** argv) {
   trace->add_option("-o,--output", t.output, "output .vtp file")->required();
   CLI::Option* pngOption = trace->add_option("--png", t.png, "PNG side view (default: beside the .vtp)");
   trace->add_flag("--no-png", t.noPng, "write no PNG")->excludes(pngOption);
-  trace->add_option("--integrator", t.integrator, "euler | rk4 | sharma | symplectic | adaptive");
+  trace->add_option("--integrator", t.integrator, grin::integratorNames(" | "));
   trace->add_option("--step", t.step, "arc-length step (first step if adaptive)")->check(grin::apps::kFinitePositive);
   trace->add_option("--tolerance", t.tolerance, "adaptive: local error per unit length")->check(grin::apps::kFinitePositive);
   trace->add_option("--max-steps", t.maxSteps, "steps per ray at most")->check(grin::apps::kPositiveWhole);

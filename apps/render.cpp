@@ -154,9 +154,9 @@ Scene prepareRender(const RenderOptions& o, bool writer, std::optional<OutputSet
     throw Error("--photons: must be at most " + std::to_string(kMaxPhotons) + " (1e15), got " + std::to_string(o.photons));
   Scene scene = loadScene(o.scene, o.seed >= 0 ? std::optional<std::uint64_t>(o.seed) : std::nullopt);
   if (o.step > 0) {
-    const std::string fault = stepFault(o.step, scene.bounds);
-    if (!fault.empty()) throw Error("--step: " + fault);
-    scene.settings.step = o.step;
+    TraceOverrides given;
+    given.step = o.step;
+    scene.settings = applyOverrides(scene.settings, scene.bounds, given, kOptionNames);
   }
   if (scene.sources.empty()) throw Error(o.scene + ": /sources: the scene has no light sources to render");
   if (o.kNearest && (o.quality > 0 || o.timeBudget > 0 || o.passes > 0))

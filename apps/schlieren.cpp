@@ -29,7 +29,7 @@ CLI::App* addSchlieren(CLI::App& app, SchlierenOptions& o) {
       "filter), BOS, interferogram (EXR, VTI, PNG, summary.json)");
   c->add_option("scene", o.scene, "scene file (JSON) with an optional \"schlieren\" section")->required();
   c->add_option("-o,--output", o.outDir, "output folder")->required();
-  c->add_option("--integrator", o.integrator, "euler | rk4 | sharma | symplectic | adaptive");
+  c->add_option("--integrator", o.integrator, integratorNames(" | "));
   c->add_option("--step", o.step, "arc-length step (first step if adaptive)")->check(kFinitePositive);
   c->add_option("--threads", o.threads, "threads (0: all cores)")->check(wholeBetween(0, INT_MAX));
   c->add_flag("--overwrite", o.overwrite, "replace existing output files");
@@ -61,14 +61,10 @@ int runSchlieren(const SchlierenOptions& o) {
   const std::string text = readSceneFile(o.scene);
   Scene scene = parseScene(text, o.scene, std::nullopt, context);
   flow::FlowSpec spec = flow::parseFlowSpec(text, o.scene, scene.bounds, scene.unitMeters);
-  if (!o.integrator.empty() && !parseIntegrator(o.integrator, scene.settings.integrator))
-    throw Error("--integrator: unknown integrator \"" + o.integrator +
-                "\" (known: euler, rk4, sharma, symplectic, adaptive)");
-  if (o.step > 0) {
-    const std::string fault = stepFault(o.step, scene.bounds);
-    if (!fault.empty()) throw Error("--step: " + fault);
-    scene.settings.step = o.step;
-  }
+  TraceOverrides given;
+  if (!o.integrator.empty()) given.integrator = o.integrator;
+  if (o.step > 0) given.step = o.step;
+  scene.settings = applyOverrides(scene.settings, scene.bounds, given, kOptionNames);
   int patternW = 0, patternH = 0;
   if (!spec.patternFile.empty()) vtk::pngDimensions(spec.patternFile, patternW, patternH);
   checkMemory(o.scene, schlierenMemory(spec, patternW, patternH), o.maxMemoryGB);

@@ -26,6 +26,7 @@ add_library(grin_core
   grin/media/vdb_guard.cpp
   grin/media/voxelize.cpp
   grin/scene.cpp
+  grin/settings.cpp
   grin/tracer.cpp
 )
 target_include_directories(grin_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

@@ -1,10 +1,12 @@
 // The scene format: valid scenes build what they say; malformed ones are rejected by name.
 #include <catch2/catch.hpp>
 
+#include <cmath>
 #include <string>
 
 #include "grin/error.h"
 #include "grin/scene.h"
+#include "grin/settings.h"
 
 using namespace grin;
 
@@ -103,4 +105,66 @@ TEST_CASE("the shipped scenes load", "[scene]") {
     const Scene s = loadScene(std::string(GRIN_DATA_DIR) + "/scenes/" + name);
     CHECK(!s.seeds.empty());
   }
+}
+
+TEST_CASE("overrides of the trace settings are checked as the scene file's values are", "[scene][errors]") {
+  const Box box{{-1, -1, 0}, {1, 1, 10}};
+  const OverrideNames cli{"--integrator", "--step", "--tolerance", "--max-steps", "--max-propagation"};
+  auto faultOf = [&](const TraceOverrides& o) {
+    try {
+      applyOverrides(TraceSettings{}, box, o, cli);
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string("(accepted)");
+  };
+  // The same fault as the file's, after the caller's name for the setting instead of the pointer.
+  const std::string file = errorOf(scene(kBox, kMedium, kSeeds, R"(, "integrator": {"type": "rk45"})"));
+  const std::string prefix = "s.json: /integrator/type: ";
+  REQUIRE(file.rfind(prefix, 0) == 0);
+  CHECK(faultOf({std::string("rk45")}) == "--integrator: " + file.substr(prefix.size()));
+  const std::string fileStep = errorOf(scene(kBox, kMedium, kSeeds, R"(, "integrator": {"step": 1e-300})"));
+  REQUIRE(fileStep.rfind("s.json: /integrator/step: a step of 1e-300", 0) == 0);
+  TraceOverrides tiny;
+  tiny.step = 1e-300;
+  CHECK(faultOf(tiny) == "--step: " + fileStep.substr(std::string("s.json: /integrator/step: ").size()));
+
+  // The list of names is every integrator, each name parsing back to it.
+  std::string names = integratorNames();
+  for (IntegratorType t : kIntegrators) {
+    IntegratorType back = IntegratorType::Euler;
+    CHECK(integratorFault(integratorName(t), back).empty());
+    CHECK(back == t);
+    CHECK(names.find(integratorName(t)) != std::string::npos);
+  }
+  CHECK(names == "euler, rk4, sharma, symplectic, adaptive");
+
+  TraceOverrides o;
+  o.step = std::nan("");
+  CHECK(faultOf(o) == "--step: must be a finite number > 0, got nan");
+  o = {};
+  o.tolerance = INFINITY;
+  CHECK(faultOf(o) == "--tolerance: must be a finite number > 0, got inf");
+  o = {};
+  o.maxSteps = 0;
+  CHECK(faultOf(o) == "--max-steps: must be between 1 and 1000000000000, got 0");
+  o.maxSteps = kMaxStepsLimit + 1;
+  CHECK(faultOf(o) == "--max-steps: must be between 1 and 1000000000000, got 1000000000001");
+  CHECK_THAT(errorOf(scene(kBox, kMedium, kSeeds, R"(, "integrator": {"max_steps": 1000000000001})")),
+             Catch::StartsWith("s.json: /integrator/max_steps: must be between 1 and 1000000000000"));
+  o = {};
+  o.maxPropagation = std::nan("");
+  CHECK(faultOf(o) == "--max-propagation: must be a number > 0, got nan");
+
+  // Given values replace the scene's, the others stay.
+  TraceSettings base;
+  base.minStep = 1e-9;
+  const TraceSettings s = applyOverrides(base, box, {std::string("adaptive"), 0.25, 1e-7, kMaxStepsLimit, INFINITY});
+  CHECK(s.integrator == IntegratorType::Adaptive);
+  CHECK(s.step == 0.25);
+  CHECK(s.tolerance == 1e-7);
+  CHECK(s.maxSteps == kMaxStepsLimit);
+  CHECK(s.maxPropagation == INFINITY);
+  CHECK(s.minStep == 1e-9);
+  CHECK(applyOverrides(base, box, {}).step == base.step);
 }

@@ -309,6 +309,17 @@ TEST_CASE("vtkGrinRayTracer reports errors and leaves an empty output", "[vtk][f
     tracer->Update();
     CHECK(log.has("has 2 components, not 3"));
   }
+  SECTION("a step the scene file would refuse names the parameter") {
+    tracer->SetSceneJSON(fiberJSON(0.02).c_str());
+    tracer->SetSourceData(seedPoints(kSeeds));
+    tracer->SetInitialIntegrationStep(1e6);
+    tracer->Update();
+    std::string said;
+    for (const auto& m : log.messages) said += m + "\n";
+    INFO(said);
+    CHECK(log.has("InitialIntegrationStep: a step of 1e+06 is longer than the diagonal"));
+    tracer->SetInitialIntegrationStep(0);  // the scene's step again, for the recovery below
+  }
   CHECK(pd->GetNumberOfPoints() == 0);
   CHECK(pd->GetNumberOfLines() == 0);
 

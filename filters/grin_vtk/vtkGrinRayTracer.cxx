@@ -18,6 +18,7 @@
 
 #include "grin/error.h"
 #include "grin/scene.h"
+#include "grin/settings.h"
 #include "grin/tracer.h"
 #include "grin_vtk/paths.h"
 
@@ -174,13 +175,17 @@ int vtkGrinRayTracer::RequestData(vtkInformation*, vtkInformationVector** inputV
     const std::vector<grin::Seed> seeds = seedData ? seedsFrom(seedData) : scene.seeds;
     if (seeds.empty() && !seedData) throw grin::Error("no seeds: the scene has none and port 1 has no points");
 
-    // Settings: the scene's, overridden where a parameter is set
-    grin::TraceSettings settings = scene.settings;
-    if (this->IntegratorType != USE_SCENE) settings.integrator = toGrin(this->IntegratorType);
-    if (this->InitialIntegrationStep > 0) settings.step = this->InitialIntegrationStep;
-    if (this->MaximumError > 0) settings.tolerance = this->MaximumError;
-    if (this->MaximumNumberOfSteps > 0) settings.maxSteps = this->MaximumNumberOfSteps;
-    if (this->MaximumPropagation > 0) settings.maxPropagation = this->MaximumPropagation;
+    // Settings: the scene's, overridden where a parameter is set (vtkStreamTracer's convention:
+    // 0 is unset), each checked as the scene file's values are.
+    grin::TraceOverrides given;
+    if (this->IntegratorType != USE_SCENE) given.integrator = grin::integratorName(toGrin(this->IntegratorType));
+    if (this->InitialIntegrationStep > 0) given.step = this->InitialIntegrationStep;
+    if (this->MaximumError > 0) given.tolerance = this->MaximumError;
+    if (this->MaximumNumberOfSteps > 0) given.maxSteps = this->MaximumNumberOfSteps;
+    if (this->MaximumPropagation > 0) given.maxPropagation = this->MaximumPropagation;
+    static const grin::OverrideNames kNames{"IntegratorType", "InitialIntegrationStep", "MaximumError",
+                                            "MaximumNumberOfSteps", "MaximumPropagation"};
+    grin::TraceSettings settings = grin::applyOverrides(scene.settings, scene.bounds, given, kNames);
     settings.record = true;
 
     const grin::Tracer tracer(scene.world(), scene.bounds, settings);

@@ -1,5 +1,7 @@
 #include "grin/integrators.h"
 
+#include "grin/settings.h"
+
 #include <cstring>
 
 namespace grin {
@@ -15,12 +17,22 @@ const char* integratorName(IntegratorType t) {
   return "?";
 }
 
+std::string integratorNames(const char* separator) {
+  std::string names;
+  for (IntegratorType t : kIntegrators) names += (names.empty() ? "" : separator) + std::string(integratorName(t));
+  return names;
+}
+
 bool parseIntegrator(const std::string& name, IntegratorType& out) {
-  for (IntegratorType t : {IntegratorType::Euler, IntegratorType::RK4, IntegratorType::Sharma,
-                           IntegratorType::Symplectic, IntegratorType::Adaptive}) {
+  for (IntegratorType t : kIntegrators) {
     if (name == integratorName(t)) { out = t; return true; }
   }
   return false;
+}
+
+std::string integratorFault(const std::string& name, IntegratorType& out) {
+  if (parseIntegrator(name, out)) return {};
+  return "unknown integrator \"" + name + "\" (known: " + integratorNames() + ")";
 }
 
 int integratorOrder(IntegratorType t) {

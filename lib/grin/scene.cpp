@@ -21,6 +21,7 @@
 #include "grin/media/analytic.h"
 #include "grin/media/dispersive.h"
 #include "grin/media/stored_gradient.h"
+#include "grin/settings.h"
 #include "grin/media/vdb.h"
 #include "grin/random.h"
 
@@ -1007,27 +1008,12 @@ void parseReceivers(const Field& list, Scene& scene) {
   }
 }
 
-}  // namespace
-
-std::string stepFault(double step, const Box& box) {
-  const double diag = norm(box.extent());
-  if (step >= 1e-12 * diag && step <= diag) return {};
-  std::ostringstream m;
-  m << "a step of " << step << " is " << (step > diag ? "longer than the diagonal " : "below 1e-12 of the diagonal ")
-    << diag << " of /bounds (allowed: " << 1e-12 * diag << " to " << diag << ")";
-  return m.str();
-}
-
-namespace {
-
 void parseIntegratorSettings(const Field& f, TraceSettings& s, const Box& box) {
   f.allowOnly({"type", "step", "tolerance", "min_step", "max_step", "max_steps",
                "max_propagation", "boundary_tolerance"});
   if (f.has("type")) {
-    const std::string name = f.at("type").string();
-    if (!parseIntegrator(name, s.integrator))
-      f.at("type").fail("unknown integrator \"" + name +
-                        "\" (known: euler, rk4, sharma, symplectic, adaptive)");
+    const std::string fault = integratorFault(f.at("type").string(), s.integrator);
+    if (!fault.empty()) f.at("type").fail(fault);
   }
   if (f.has("step")) {
     s.step = f.at("step").positive();
@@ -1037,7 +1023,7 @@ void parseIntegratorSettings(const Field& f, TraceSettings& s, const Box& box) {
   if (f.has("tolerance")) s.tolerance = f.at("tolerance").positive();
   if (f.has("min_step")) s.minStep = f.at("min_step").positive();
   if (f.has("max_step")) s.maxStep = f.at("max_step").positive();
-  if (f.has("max_steps")) s.maxSteps = f.at("max_steps").integer(1, INT64_C(1000000000000));
+  if (f.has("max_steps")) s.maxSteps = f.at("max_steps").integer(1, kMaxStepsLimit);
   if (f.has("max_propagation")) s.maxPropagation = f.at("max_propagation").positive();
   if (f.has("boundary_tolerance")) s.boundaryTolerance = f.at("boundary_tolerance").positive();
   if (s.minStep > s.maxStep) f.fail("min_step is larger than max_step");

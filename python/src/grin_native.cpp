@@ -30,6 +30,7 @@
 #include "grin/media/vdb.h"
 #include "grin/medium.h"
 #include "grin/scene.h"
+#include "grin/settings.h"
 #include "grin/tracer.h"
 
 namespace py = pybind11;
@@ -104,31 +105,12 @@ grin::TraceSettings overrideSettings(grin::TraceSettings s, const grin::Box& bou
                                      std::optional<double> step, std::optional<double> tolerance,
                                      std::optional<std::int64_t> maxSteps,
                                      std::optional<double> maxPropagation) {
-  if (integrator) {
-    if (!grin::parseIntegrator(*integrator, s.integrator))
-      throw py::value_error("integrator: unknown integrator \"" + *integrator +
-                            "\" (known: euler, rk4, sharma, symplectic, adaptive)");
+  // The keywords' names are the defaults of grin::OverrideNames; a bad value is a ValueError.
+  try {
+    return grin::applyOverrides(s, bounds, {integrator, step, tolerance, maxSteps, maxPropagation});
+  } catch (const grin::Error& e) {
+    throw py::value_error(e.what());
   }
-  if (step) {
-    if (!(*step > 0) || !std::isfinite(*step)) throw py::value_error("step: must be a finite number > 0");
-    const std::string fault = grin::stepFault(*step, bounds);  // as grin trace --step
-    if (!fault.empty()) throw py::value_error("step: " + fault);
-    s.step = *step;
-  }
-  if (tolerance) {
-    if (!(*tolerance > 0) || !std::isfinite(*tolerance))
-      throw py::value_error("tolerance: must be a finite number > 0");
-    s.tolerance = *tolerance;
-  }
-  if (maxSteps) {
-    if (*maxSteps < 1) throw py::value_error("max_steps: must be >= 1");
-    s.maxSteps = *maxSteps;
-  }
-  if (maxPropagation) {
-    if (!(*maxPropagation > 0)) throw py::value_error("max_propagation: must be a number > 0");
-    s.maxPropagation = *maxPropagation;
-  }
-  return s;
 }
 
 py::dict trace(const ScenePtr& scene, const py::object& originsObj, const py::object& directionsObj,
