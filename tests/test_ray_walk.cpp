@@ -22,11 +22,11 @@ struct RayWalkProbe {
   RayWalkProbe& operator=(const RayWalkProbe&) = delete;
   bool start(const Seed& s) { return w.start(s); }
   /// The limit the loop would start the next step under (and the step's region, as the loop
-  /// sets it).
+  /// sets it): the loop's own function.
   TransferLimit limit() {
-    w.spec.region = w.region;
-    return !std::isnan(w.straightN) ? TransferLimit{INFINITY, true}
-                                    : w.medium->transferLimit(w.st, w.S, w.spec.wavelength);
+    TransferLimit lim;
+    w.nextLimit(lim);
+    return lim;
   }
   StepTaken fresh() {
     StepTaken s;

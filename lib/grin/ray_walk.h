@@ -134,9 +134,7 @@ class RayWalk {
       }
       step.dt = 0;
       step.ev = Event::None;
-      // (A homogeneous medium's limit, without asking it: one straight segment, unbounded.)
-      step.lim = !std::isnan(straightN) ? TransferLimit{INFINITY, true} : medium->transferLimit(st, S, spec.wavelength);
-      spec.region = region;
+      nextLimit(step.lim);
       if (run(step.lim)) continue;
       afterRun = false;
       const bool usePending = hasPending;  // valid for this pass only
@@ -158,6 +156,15 @@ class RayWalk {
   }
 
  private:
+  /// The limit the next step starts under, with the step's region set to the ray's: what every
+  /// pass of the loop begins with (and what the tests of the phases start a step from).
+  /// Written in place (not returned) so that the inlined loop keeps its instructions.
+  void nextLimit(TransferLimit& lim) {
+    // (A homogeneous medium's limit, without asking it: one straight segment, unbounded.)
+    lim = !std::isnan(straightN) ? TransferLimit{INFINITY, true} : medium->transferLimit(st, S, spec.wavelength);
+    spec.region = region;
+  }
+
   // What the walk reads (the tracer is read only).
   const Clearance* clear;  ///< the surfaces' distance field, or null
   const TraceSettings& cfg;
