@@ -37,7 +37,7 @@ struct RayWalkProbe {
   Next straight(StepTaken& s) { return w.straight(s); }
   Next integrate(StepTaken& s, bool usePending = false) { return w.integrate(s, usePending); }
   /// The run ended on a step it computed (and counted) already.
-  bool pending() const { return w.hasPending; }
+  bool pending() const { return w.handoff.hasNext; }
   void landBounds(StepTaken& s) { w.landBounds(s); }
   void searchSurfaces(StepTaken& s) { w.searchSurfaces(s); }
   Next advance(const StepTaken& s) { return w.advance(s); }

@@ -136,9 +136,9 @@ class RayWalk {
       step.ev = Event::None;
       nextLimit(step.lim);
       if (run(step.lim)) continue;
-      afterRun = false;
-      const bool usePending = hasPending;  // valid for this pass only
-      hasPending = false;
+      handoff.stoppedOnEvent = false;
+      const bool usePending = handoff.hasNext;  // valid for this pass only
+      handoff.hasNext = false;
       if (step.lim.straight) {
         if (straight(step) == Next::Stop) break;
       } else {
@@ -204,9 +204,13 @@ class RayWalk {
   }
   Vec3 lastEventPoint;          ///< where the last surface event was
   std::int64_t iterations = 0;  ///< a guard: every pass must make progress or stop
-  bool afterRun = false;        ///< the last pass was a run of plain steps that stopped on an event
-  StepResult pending;           ///< the step that ended that run, already computed
-  bool hasPending = false;
+  /// What a run of plain steps hands the passes after it (the one state that crosses passes):
+  /// set by `run`, read and cleared by the loop before the next pass's phases.
+  struct RunHandoff {
+    bool stoppedOnEvent = false;  ///< the last pass was a run that stopped on an event (not its step limit)
+    StepResult next;              ///< the step that ended that run, already computed and counted
+    bool hasNext = false;         ///< `next` holds it (valid for the pass after the run only)
+  } handoff;
   /// The unit direction of the last surface decision, and the T made from it (NaN: none yet).
   Vec3 unitDir, unitT{NAN, NAN, NAN};
 
@@ -335,7 +339,7 @@ class RayWalk {
   /// the step, record it". The run stops before the first step that needs more; that step is
   /// then taken by the general phases, as if there had been no run. True: steps were taken.
   bool run(const TransferLimit& lim) {
-    if (lim.straight || !cfg.fastPath || adaptive || afterRun || !(lim.dtMax >= h)) return false;
+    if (lim.straight || !cfg.fastPath || adaptive || handoff.stoppedOnEvent || !(lim.dtMax >= h)) return false;
     StepRun r;
     r.dt = h;
     r.maxSteps = cfg.maxSteps - (path.steps + path.straightSegments);
@@ -348,15 +352,15 @@ class RayWalk {
       };
       r.context = &path;
     }
-    r.next = &pending;
-    r.hasNext = &hasPending;
-    hasPending = false;
+    r.next = &handoff.next;
+    r.hasNext = &handoff.hasNext;
+    handoff.hasNext = false;
     const std::int64_t k = medium->advance(st, S, spec, r, path.evaluations);
     if (k <= 0) return false;
     path.steps += k;
     path.runSteps += k;
     forgetLeft();
-    afterRun = k < r.maxSteps;
+    handoff.stoppedOnEvent = k < r.maxSteps;
     return true;
   }
 
@@ -425,7 +429,7 @@ class RayWalk {
   Next integrate(StepTaken& s, bool usePending) {
     s.dt = std::min(h, s.lim.dtMax);
     if (usePending && s.dt == h) {
-      s.res = pending;  // computed (and counted) by the run that just ended
+      s.res = handoff.next;  // computed (and counted) by the run that just ended
     } else {
       s.res = step(s.dt);
       path.evaluations += s.res.evaluations;
