@@ -1,4 +1,4 @@
-// Checks before a run (issue 12): options that must be finite, and the memory a run needs,
+// Checks before a run: options that must be finite, and the memory a run needs,
 // estimated before it starts: a run that would not fit is refused with the field that asks for
 // the memory and the estimate, not ended by bad_alloc.
 #pragma once
@@ -15,8 +15,13 @@
 #include <vector>
 
 #include "grin/error.h"
+#include "grin/settings.h"
 
 namespace grin::apps {
+
+/// The command line's names of the trace settings it may replace (grin::applyOverrides says
+/// them in its messages).
+inline const OverrideNames kOptionNames{"--integrator", "--step", "--tolerance", "--max-steps", "--max-propagation"};
 
 /// A number > 0 and finite (CLI11's PositiveNumber lets NaN and inf through).
 inline const CLI::Validator kFinitePositive(

@@ -35,7 +35,7 @@ namespace fs = std::filesystem;
 namespace {
 
 struct TraceOptions {
-  std::string scene, output, png, integrator, compression = "lz4";
+  std::string scene, output, png, integrator, compression = "lz4", pngPlane;
   double step = 0, tolerance = 0, maxPropagation = 0;
   long long maxSteps = 0;
   int threads = 0;
@@ -72,18 +72,13 @@ grin::Scene prepareTrace(const TraceOptions& o, const std::vector<std::string>& 
   grin::Scene scene = grin::loadScene(
       o.scene, o.seed >= 0 ? std::optional<std::uint64_t>(static_cast<std::uint64_t>(o.seed))
                            : std::nullopt);
-  grin::TraceSettings& cfg = scene.settings;
-  if (!o.integrator.empty() && !grin::parseIntegrator(o.integrator, cfg.integrator))
-    throw grin::Error("--integrator: unknown integrator \"" + o.integrator +
-                      "\" (known: euler, rk4, sharma, symplectic, adaptive)");
-  if (o.step > 0) {
-    const std::string fault = grin::stepFault(o.step, scene.bounds);
-    if (!fault.empty()) throw grin::Error("--step: " + fault);
-    cfg.step = o.step;
-  }
-  if (o.tolerance > 0) cfg.tolerance = o.tolerance;
-  if (o.maxSteps > 0) cfg.maxSteps = o.maxSteps;
-  if (o.maxPropagation > 0) cfg.maxPropagation = o.maxPropagation;
+  grin::TraceOverrides given;  // an option left out is 0 or empty
+  if (!o.integrator.empty()) given.integrator = o.integrator;
+  if (o.step > 0) given.step = o.step;
+  if (o.tolerance > 0) given.tolerance = o.tolerance;
+  if (o.maxSteps > 0) given.maxSteps = o.maxSteps;
+  if (o.maxPropagation > 0) given.maxPropagation = o.maxPropagation;
+  scene.settings = grin::applyOverrides(scene.settings, scene.bounds, given, grin::apps::kOptionNames);
 
   if (writer) {
     for (const auto& f : scene.inputFiles) outputSet->addInput(f);
@@ -170,10 +165,16 @@ int runTrace(const TraceOptions& o) {
     writing.finish();
   }
   if (!png.empty()) {
-    // Side view: the longest box axis across, the next one up.
+    // Side view: the plane asked for (first axis across, second up), or the longest box axis
+    // across and the next one up.
     const grin::Vec3 e = scene.bounds.extent();
     int a[3] = {0, 1, 2};
-    std::sort(a, a + 3, [&](int i, int j) { return e[i] > e[j]; });
+    if (o.pngPlane.empty()) {
+      std::sort(a, a + 3, [&](int i, int j) { return e[i] > e[j]; });
+    } else {
+      a[0] = o.pngPlane[0] - 'x';
+      a[1] = o.pngPlane[1] - 'x';
+    }
     grin::vtk::writePNG(grin::vtk::plotPaths(paths, scene.bounds, a[0], a[1]), png);
   }
   outputSet->commit();
@@ -241,8 +242,13 @@ int runCommand(int argc, char** argv) {
   trace->add_option("scene", t.scene, "scene file (JSON)")->required();
   trace->add_option("-o,--output", t.output, "output .vtp file")->required();
   CLI::Option* pngOption = trace->add_option("--png", t.png, "PNG side view (default: beside the .vtp)");
-  trace->add_flag("--no-png", t.noPng, "write no PNG")->excludes(pngOption);
-  trace->add_option("--integrator", t.integrator, "euler | rk4 | sharma | symplectic | adaptive");
+  CLI::Option* noPng = trace->add_flag("--no-png", t.noPng, "write no PNG")->excludes(pngOption);
+  trace->add_option("--png-plane", t.pngPlane,
+                    "the PNG's projection plane, first axis across, second up: xy, xz, yz (or yx, zx, zy); "
+                    "default: the box's longest axis across, the next one up")
+      ->check(CLI::IsMember({"xy", "yx", "xz", "zx", "yz", "zy"}))
+      ->excludes(noPng);
+  trace->add_option("--integrator", t.integrator, grin::integratorNames(" | "));
   trace->add_option("--step", t.step, "arc-length step (first step if adaptive)")->check(grin::apps::kFinitePositive);
   trace->add_option("--tolerance", t.tolerance, "adaptive: local error per unit length")->check(grin::apps::kFinitePositive);
   trace->add_option("--max-steps", t.maxSteps, "steps per ray at most")->check(grin::apps::kPositiveWhole);

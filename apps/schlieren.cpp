@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "checks.h"
+#include "progress.h"
 #include "grin/error.h"
 #include "grin/file.h"
 #include "grin/flow/schlieren.h"
@@ -29,7 +30,7 @@ CLI::App* addSchlieren(CLI::App& app, SchlierenOptions& o) {
       "filter), BOS, interferogram (EXR, VTI, PNG, summary.json)");
   c->add_option("scene", o.scene, "scene file (JSON) with an optional \"schlieren\" section")->required();
   c->add_option("-o,--output", o.outDir, "output folder")->required();
-  c->add_option("--integrator", o.integrator, "euler | rk4 | sharma | symplectic | adaptive");
+  c->add_option("--integrator", o.integrator, integratorNames(" | "));
   c->add_option("--step", o.step, "arc-length step (first step if adaptive)")->check(kFinitePositive);
   c->add_option("--threads", o.threads, "threads (0: all cores)")->check(wholeBetween(0, INT_MAX));
   c->add_flag("--overwrite", o.overwrite, "replace existing output files");
@@ -61,14 +62,10 @@ int runSchlieren(const SchlierenOptions& o) {
   const std::string text = readSceneFile(o.scene);
   Scene scene = parseScene(text, o.scene, std::nullopt, context);
   flow::FlowSpec spec = flow::parseFlowSpec(text, o.scene, scene.bounds, scene.unitMeters);
-  if (!o.integrator.empty() && !parseIntegrator(o.integrator, scene.settings.integrator))
-    throw Error("--integrator: unknown integrator \"" + o.integrator +
-                "\" (known: euler, rk4, sharma, symplectic, adaptive)");
-  if (o.step > 0) {
-    const std::string fault = stepFault(o.step, scene.bounds);
-    if (!fault.empty()) throw Error("--step: " + fault);
-    scene.settings.step = o.step;
-  }
+  TraceOverrides given;
+  if (!o.integrator.empty()) given.integrator = o.integrator;
+  if (o.step > 0) given.step = o.step;
+  scene.settings = applyOverrides(scene.settings, scene.bounds, given, kOptionNames);
   int patternW = 0, patternH = 0;
   if (!spec.patternFile.empty()) vtk::pngDimensions(spec.patternFile, patternW, patternH);
   checkMemory(o.scene, schlierenMemory(spec, patternW, patternH), o.maxMemoryGB);
@@ -85,14 +82,29 @@ int runSchlieren(const SchlierenOptions& o) {
   vtk::loadBackgroundPattern(spec);  // the BOS pattern PNG, if the scene names one
 
   const Tracer tracer(scene.world(), scene.bounds, scene.settings);
-  const flow::FlowImages im = flow::computeFlow(tracer, spec, o.threads);
+  // Progress for runs long enough to wait on (a small beam is done before a line would show).
+  const bool small = flow::flowRayCount(spec) < 100000;
+  flow::FlowImages im;
+  {
+    Progress bar(o.quiet || small);
+    im = flow::computeFlow(tracer, spec, o.threads, [&](std::size_t done, std::size_t total) {
+      bar.update("rays " + std::to_string(done) + " / " + std::to_string(total), std::int64_t(done),
+                 std::int64_t(total));
+    });
+  }
   if (!im.valid.empty() && im.raysLost == std::int64_t(im.valid.size()))
     throw Error(o.scene + ": every one of the beam's " + std::to_string(im.valid.size()) +
                 " rays was lost (none reached the exit plane: each ended inside the medium, by "
                 "total internal reflection, absorption or the step limits): there is no image to make");
   const std::string extra =
       "{\"scene\": " + nlohmann::json(o.scene).dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) + "}";
-  vtk::writeFlowImages(im, spec, o.outDir, extra);
+  {
+    Progress bar(o.quiet || small);
+    vtk::writeFlowImages(im, spec, o.outDir, extra, [&](std::size_t done, std::size_t total) {
+      bar.update("files " + std::to_string(done) + " / " + std::to_string(total), std::int64_t(done),
+                 std::int64_t(total));
+    });
+  }
   outputs.commit();
   if (!o.quiet) {
     std::printf("scene      %s (%s medium), n0 = %.9g\n", o.scene.c_str(), scene.medium->kind().c_str(), im.n0);

@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <unistd.h>
+#include <random>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -76,6 +77,28 @@ std::shared_ptr<VdbMedium> lensGrid(double h, VdbInterpolation interp) {
 }
 
 const Box kLensBox{{-2, -2, -1.5}, {2, 2, 3}};
+
+/// The same lens sampled on box voxels (dx, dy, dz) over [-1.3, 1.3]^3 (a dense block; outside
+/// the block and the lens n = 1).
+std::shared_ptr<VdbMedium> lensGridBoxes(const Vec3& h, VdbInterpolation interp) {
+  std::array<int, 3> dims;
+  for (int a = 0; a < 3; ++a) dims[a] = int(std::floor(2.6 / h[a] + 1e-9)) + 1;
+  const Vec3 origin(-1.3, -1.3, -1.3);
+  std::vector<double> n;
+  n.reserve(std::size_t(dims[0]) * dims[1] * dims[2]);
+  for (int k = 0; k < dims[2]; ++k)
+    for (int j = 0; j < dims[1]; ++j)
+      for (int i = 0; i < dims[0]; ++i) {
+        const Vec3 r = origin + timesEach(Vec3(i, j, k), h);
+        const double r2 = dot(r, r);
+        n.push_back(r2 < 1 ? std::sqrt(2 - r2) : 1.0);
+      }
+  DenseToGridOptions o;
+  o.background = 1.0;
+  o.reference = 0;
+  o.edge = GridEdge::Background;
+  return std::make_shared<VdbMedium>(indexGridFromDense(n, dims, origin, h, o), interp);
+}
 
 /// Where a ray parallel to z at height y0 through the unit Luneburg lens leaves the box z = 3:
 /// it focuses at (0, 0, 1) and leaves the lens along -r_entry.
@@ -170,7 +193,7 @@ TEST_CASE("vdb: the kernels reproduce what they must", "[vdb]") {
 
 TEST_CASE("vdb: the tricubic brick kernel agrees with the accessor route and keeps no history", "[vdb]") {
   // A field varying in all three axes with cross terms, on voxels that straddle leaves (the
-  // accessor route reads leaf buffers, in double; the brick kernel a per-cell polynomial in
+  // accessor route reads leaf buffers, in double; the brick kernel contracts the 64 values in
   // float on differences from the cell's voxel).
   const double h = 0.1;
   auto field = [](const Vec3& r) {
@@ -431,9 +454,10 @@ TEST_CASE("vdb: a ray leaving the varying cells lands its last curved step on th
   // cells so that it ends on that surface (to the tracer's 1e-10 of the box), and the rest is
   // one straight segment, which in constant index is the exact straight line.
   const double h = 0.02;
-  for (auto interp : {VdbInterpolation::Trilinear, VdbInterpolation::Tricubic}) {
-    INFO(interpolationName(interp));
-    auto lens = lensGrid(h, interp);
+  for (int grid = 0; grid < 4; ++grid) {
+    const auto interp = grid % 2 ? VdbInterpolation::Tricubic : VdbInterpolation::Trilinear;
+    INFO(interpolationName(interp) << (grid < 2 ? ", cubic voxels" : ", box voxels (0.02, 0.03, 0.025)"));
+    auto lens = grid < 2 ? lensGrid(h, interp) : lensGridBoxes(Vec3(0.02, 0.03, 0.025), interp);
     TraceSettings cfg;
     cfg.step = 0.01;
     const double eps = cfg.boundaryTolerance * kLensBox.diagonal();
@@ -562,7 +586,7 @@ TEST_CASE("vdb: a fiber grid holds active voxels only inside the fiber", "[vdb][
   CHECK(count == m->activeVoxelCount());
   // Geometry: pi a^2 / h^2 voxels per slice, slices from ceil(-0.3/h) to floor(3.3/h).
   const double slices = std::floor((kLz + 0.3) / h + 1e-9) - std::ceil(-0.3 / h - 1e-9) + 1;
-  const double expected = M_PI * kA * kA / (h * h) * slices;
+  const double expected = kPi * kA * kA / (h * h) * slices;
   CHECK(double(count) == Approx(expected).epsilon(0.03));
   // Voxel storage only where the fiber is: leaves (8^3 blocks) only in the columns of blocks
   // that overlap the core's square [-a, a]^2, for the z blocks of the region.
@@ -710,7 +734,7 @@ TEST_CASE("vdb: a grid that is not axis-aligned is refused alike by every reader
     return g;
   };
   auto turned = openvdb::math::Transform::createLinearTransform(0.05);
-  turned->postRotate(M_PI / 2, openvdb::math::Z_AXIS);
+  turned->postRotate(kPi / 2, openvdb::math::Z_AXIS);
   const auto rot = make("rot.vdb", turned);
   const auto mirror = make("mirror.vdb", openvdb::math::Transform::createLinearTransform(-0.05));
   auto uneven = openvdb::math::Transform::createLinearTransform(0.05);
@@ -725,8 +749,13 @@ TEST_CASE("vdb: a grid that is not axis-aligned is refused alike by every reader
   CHECK_THAT(errorOfRead(dir.file("mirror.vdb")), Catch::Contains("negative axis (a mirror)") &&
                                                       !Catch::Contains("rotation"));
   CHECK_THROWS_WITH(VdbMedium(mirror, VdbInterpolation::Tricubic, "m"), Catch::Contains("a mirror"));
-  CHECK_THAT(errorOfRead(dir.file("stretched.vdb")), Catch::Contains("must be uniform"));
-  CHECK_THROWS_WITH(denseActiveBlock(*stretched, "s"), Catch::Contains("must be uniform"));
+  // Unequal scales are box voxels: read, and their three spacings kept.
+  CHECK(errorOfRead(dir.file("stretched.vdb")) == "(accepted)");
+  const DenseIndexBlock b = denseActiveBlock(*stretched, "s");
+  CHECK(b.spacing.x == 0.05);
+  CHECK(b.spacing.y == Approx(0.1).epsilon(1e-15));
+  CHECK(b.spacing.z == 0.05);
+  CHECK_NOTHROW(VdbMedium(stretched, VdbInterpolation::Tricubic, "s"));
 }
 
 TEST_CASE("vdb: a dense block of voxels 4e9 apart is a clear error, not an overflow", "[vdb][errors]") {
@@ -835,4 +864,129 @@ TEST_CASE("vdb: the pruning tolerance follows the field's own size", "[vdb][face
   CHECK_THAT(warning, Catch::Contains("leaves a step"));
   CHECK(dflt == Approx(s * std::sqrt(std::log(1e4))).margin(h));
   CHECK(coarse == Approx(s * std::sqrt(std::log(10.0))).margin(h));
+}
+
+TEST_CASE("vdb: box voxels (dx, dy, dz) give n and grad n of the field, derived and stored alike", "[vdb][aniso]") {
+  openvdb::initialize();
+  // Catmull-Rom reproduces quadratics along each axis, so the tricubic kernel gives this field
+  // and its gradient exactly (to the float storage) away from the faces, whatever the spacing
+  // of each axis; central differences of a quadratic are its derivative, so the stored
+  // gradient (central2) agrees too. Trilinear reproduces the linear part.
+  const std::array<int, 3> dims{12, 14, 9};
+  const Vec3 h(0.1, 0.05, 0.2), origin(-0.5, -0.3, 0.1);
+  auto field = [](const Vec3& r, Vec3& g) {
+    g = Vec3(0.01 + 0.02 * r.y, -0.04 * r.y + 0.02 * r.x, 0.03 * r.z);
+    return 1.5 + 0.01 * r.x - 0.02 * r.y * r.y + 0.015 * r.z * r.z + 0.02 * r.x * r.y;
+  };
+  auto linear = [](const Vec3& r) { return 1.5 + 0.01 * r.x - 0.02 * r.y + 0.03 * r.z; };
+  std::vector<double> nq, nl;
+  for (int k = 0; k < dims[2]; ++k)
+    for (int j = 0; j < dims[1]; ++j)
+      for (int i = 0; i < dims[0]; ++i) {
+        const Vec3 r = origin + timesEach(Vec3(i, j, k), h);
+        Vec3 g;
+        nq.push_back(field(r, g));
+        nl.push_back(linear(r));
+      }
+  DenseToGridOptions o;
+  o.background = 1.5;
+  const auto gq = indexGridFromDense(nq, dims, origin, h, o);
+  const auto gl = indexGridFromDense(nl, dims, origin, h, o);
+  const openvdb::Vec3d s = gq->transform().voxelSize();
+  CHECK(s[0] == 0.1);
+  CHECK(s[1] == 0.05);
+  CHECK(s[2] == 0.2);
+  const auto tri = std::make_shared<VdbMedium>(gq, VdbInterpolation::Tricubic, "q");
+  const auto lin = std::make_shared<VdbMedium>(gl, VdbInterpolation::Trilinear, "l");
+  const StoredGradientMedium stored(tri, gradientGrid(*gq, GradientStencil::Central2), "q");
+  CHECK(tri->spacing().y == 0.05);
+  CHECK(tri->voxelSize() == 0.05);
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> u(0, 1);
+  double worstN = 0, worstG = 0, worstStored = 0, worstLin = 0;
+  for (int t = 0; t < 400; ++t) {
+    // Cells 2 .. dims - 4 along each axis: the stencils (and the central differences of the
+    // voxels they read) read the block only, not the linear layer beyond its faces.
+    const Vec3 f(2 + u(rng) * (dims[0] - 6), 2 + u(rng) * (dims[1] - 6), 2 + u(rng) * (dims[2] - 6));
+    const Vec3 r = origin + timesEach(f, h);
+    Vec3 g;
+    const double n = field(r, g);
+    const IndexSample S = evalAt(*tri, r);
+    worstN = std::max(worstN, std::fabs(S.n - n));
+    worstG = std::max(worstG, norm(S.grad() - g));
+    IndexSample T;
+    REQUIRE(stored.sample(r, 550, T));
+    worstStored = std::max(worstStored, norm(T.grad() - g));
+    const IndexSample L = evalAt(*lin, r);
+    worstLin = std::max(worstLin, norm(L.grad() - Vec3(0.01, -0.02, 0.03)) + std::fabs(L.n - linear(r)));
+  }
+  INFO("tricubic |dn| " << worstN << ", |d grad n| " << worstG << "; stored " << worstStored
+                        << "; trilinear " << worstLin);
+  // The stored deviations (|n - 1.5| < 0.02) are floats: 1e-9 in n, 1e-9 / h in grad n.
+  CHECK(worstN < 1e-8);
+  CHECK(worstG < 1e-6);
+  CHECK(worstStored < 1e-6);
+  CHECK(worstLin < 1e-6);
+}
+
+TEST_CASE("vdb: on box voxels a straight line meets the varying cells where geometry says", "[vdb][aniso]") {
+  openvdb::initialize();
+  // One voxel of another value at index (10, 10, 10), its varying cells around it. The entry
+  // of a line from a constant cell, by hand: the parameters where it crosses the planes
+  // index = integer of each axis, sorted; the first stretch between two of them whose cell (of
+  // its midpoint) is in the mask starts at the entry, in world distance.
+  auto g = openvdb::FloatGrid::create(1.0f);
+  g->tree().setValue(openvdb::Coord(10, 10, 10), 1.01f);
+  const Vec3 h(0.1, 0.05, 0.2), origin(1.0, -2.0, 0.5), inv(1 / h.x, 1 / h.y, 1 / h.z);
+  g->setTransform(gridTransform(h, origin));
+  const VdbMedium m(g, VdbInterpolation::Tricubic, "g");
+  const openvdb::MaskTree& mask = m.varyingMask().tree();
+  const Vec3 p(2.5, 6.5, 10.5);  // index coordinates of the start
+  const Vec3 r = origin + timesEach(p, h);
+  int checked = 0;
+  for (const Vec3& dir : {Vec3(1, 0.5, 0), Vec3(1, 0.2, 0.1), Vec3(0.3, 1, -0.05), Vec3(1, 0.35, 0), Vec3(1, 0.1, 0.05)}) {
+    const Vec3 w = normalize(dir);
+    const Vec3 v = timesEach(w, inv);  // index units per unit of world distance
+    std::vector<double> ts{0.0};
+    for (int a = 0; a < 3; ++a)
+      if (v[a] != 0)
+        for (int c = -5; c <= 30; ++c) {
+          const double t = (c - p[a]) / v[a];
+          if (t > 0 && t < 5) ts.push_back(t);
+        }
+    std::sort(ts.begin(), ts.end());
+    double entry = INFINITY;
+    for (std::size_t k = 0; k + 1 < ts.size() && !std::isfinite(entry); ++k) {
+      const Vec3 q = p + v * (0.5 * (ts[k] + ts[k + 1]));
+      if (mask.isValueOn(openvdb::Coord(int(std::floor(q.x)), int(std::floor(q.y)), int(std::floor(q.z)))))
+        entry = ts[k];
+    }
+    INFO("direction " << w.x << " " << w.y << " " << w.z);
+    CHECK_FALSE(m.varyingAt(r));
+    CHECK(m.distanceToVarying(r, w) == Approx(entry).epsilon(1e-12));
+    if (std::isfinite(entry)) {
+      ++checked;
+      CHECK(m.varyingAt(r + w * (entry + 1e-9)));
+      CHECK_FALSE(m.varyingAt(r + w * (entry - 1e-9)));
+    }
+  }
+  CHECK(checked == 4);  // the third direction passes beside the cells
+}
+
+TEST_CASE("vdb: the Luneburg lens on box voxels focuses as on cubes of their edges", "[vdb][aniso]") {
+  // The exit points of rays through the unit Luneburg lens against the exact focus (method.md
+  // section 3): on voxels (0.02, 0.03, 0.025) the error is of the size of those on cubes of
+  // 0.02 and 0.03, for both kernels: above half the finer's, below 1.5 times the coarser's (the
+  // error is first order, set by the gradient's kink at the lens surface, and erratic with the
+  // lattice's phase against that surface). Measured: trilinear 2.0e-3, 2.4e-2, boxes 6.2e-3;
+  // tricubic 1.6e-3, 1.7e-3, boxes 1.1e-3.
+  for (auto interp : {VdbInterpolation::Trilinear, VdbInterpolation::Tricubic}) {
+    const double fine = lensError(lensGridBoxes(Vec3(0.02, 0.02, 0.02), interp), 0.004);
+    const double coarse = lensError(lensGridBoxes(Vec3(0.03, 0.03, 0.03), interp), 0.004);
+    const double boxes = lensError(lensGridBoxes(Vec3(0.02, 0.03, 0.025), interp), 0.004);
+    INFO(interpolationName(interp) << ": cubes 0.02 " << fine << ", cubes 0.03 " << coarse << ", boxes " << boxes);
+    CHECK(boxes < 0.1);
+    CHECK(boxes > 0.5 * fine);
+    CHECK(boxes < 1.5 * coarse);
+  }
 }

@@ -16,55 +16,6 @@
 
 namespace grin::vtk {
 
-namespace {
-// 5x7 glyphs, one byte a row, bit 4 the leftmost dot.
-struct Glyph { char c; std::uint8_t rows[7]; };
-const Glyph kFont[] = {
-    {'0', {0x0E, 0x11, 0x13, 0x15, 0x19, 0x11, 0x0E}}, {'1', {0x04, 0x0C, 0x04, 0x04, 0x04, 0x04, 0x0E}},
-    {'2', {0x0E, 0x11, 0x01, 0x02, 0x04, 0x08, 0x1F}}, {'3', {0x1F, 0x02, 0x04, 0x02, 0x01, 0x11, 0x0E}},
-    {'4', {0x02, 0x06, 0x0A, 0x12, 0x1F, 0x02, 0x02}}, {'5', {0x1F, 0x10, 0x1E, 0x01, 0x01, 0x11, 0x0E}},
-    {'6', {0x06, 0x08, 0x10, 0x1E, 0x11, 0x11, 0x0E}}, {'7', {0x1F, 0x01, 0x02, 0x04, 0x08, 0x08, 0x08}},
-    {'8', {0x0E, 0x11, 0x11, 0x0E, 0x11, 0x11, 0x0E}}, {'9', {0x0E, 0x11, 0x11, 0x0F, 0x01, 0x02, 0x0C}},
-    {'.', {0x00, 0x00, 0x00, 0x00, 0x00, 0x0C, 0x0C}}, {'-', {0x00, 0x00, 0x00, 0x1F, 0x00, 0x00, 0x00}},
-    {'+', {0x00, 0x04, 0x04, 0x1F, 0x04, 0x04, 0x00}}, {'e', {0x00, 0x00, 0x0E, 0x11, 0x1F, 0x10, 0x0E}},
-    {'n', {0x00, 0x00, 0x16, 0x19, 0x11, 0x11, 0x11}}, {'=', {0x00, 0x00, 0x1F, 0x00, 0x1F, 0x00, 0x00}},
-    {'x', {0x00, 0x00, 0x11, 0x0A, 0x04, 0x0A, 0x11}}, {'y', {0x00, 0x00, 0x11, 0x11, 0x0F, 0x01, 0x0E}},
-    {'z', {0x00, 0x00, 0x1F, 0x02, 0x04, 0x08, 0x1F}}, {' ', {0, 0, 0, 0, 0, 0, 0}},
-};
-}  // namespace
-
-void RGBImage::blend(int x, int y, const std::uint8_t c[3], double alpha) {
-  if (x < 0 || y < 0 || x >= width || y >= height) return;
-  std::uint8_t* p = &rgb[(std::size_t(y) * width + x) * 3];
-  for (int k = 0; k < 3; ++k) p[k] = static_cast<std::uint8_t>(std::lround(p[k] * (1 - alpha) + c[k] * alpha));
-}
-
-void RGBImage::text(int x, int y, const std::string& s, int scale) {
-  const std::uint8_t black[3] = {0, 0, 0};
-  for (char ch : s) {
-    for (const Glyph& g : kFont) {
-      if (g.c != ch) continue;
-      for (int r = 0; r < 7; ++r)
-        for (int c = 0; c < 5; ++c)
-          if (g.rows[r] & (0x10 >> c))
-            for (int a = 0; a < scale; ++a)
-              for (int b = 0; b < scale; ++b) blend(x + c * scale + a, y + r * scale + b, black, 1.0);
-    }
-    x += 6 * scale;
-  }
-}
-
-void colormap(double u, std::uint8_t out[3]) {
-  // Viridis sampled at nine points, linearly interpolated.
-  static const double t[9][3] = {{68, 1, 84},    {71, 44, 122},  {59, 81, 139},
-                                 {44, 113, 142}, {33, 144, 141}, {39, 173, 129},
-                                 {92, 200, 99},  {170, 220, 50}, {253, 231, 37}};
-  u = std::clamp(std::isfinite(u) ? u : 0.0, 0.0, 1.0) * 8.0;
-  const int i = std::min(7, static_cast<int>(u));
-  const double f = u - i;
-  for (int k = 0; k < 3; ++k) out[k] = static_cast<std::uint8_t>(std::lround(t[i][k] * (1 - f) + t[i + 1][k] * f));
-}
-
 RGBImage plotPaths(const std::vector<RayPath>& paths, const Box& bounds, int axisH, int axisV,
                    int width) {
   const double spanH = bounds.hi[axisH] - bounds.lo[axisH];
@@ -109,6 +60,9 @@ RGBImage plotPaths(const std::vector<RayPath>& paths, const Box& bounds, int axi
     colormap(1.0 - double(y) / (bh - 1), c);
     for (int x = 0; x < 24; ++x) img.blend(bx + x, by + y, c, 1.0);
   }
+  // The axes: across and up.
+  const char names[3] = {'x', 'y', 'z'};
+  img.text(margin, margin + plotH + 3, std::string(1, names[axisV]) + " up, " + names[axisH] + " across", 2);
   char buf[32];
   img.text(bx, margin, "n", 2);
   // Enough digits to tell the ends apart (n 1.00026 to 1.00031 needs seven).
@@ -133,6 +87,9 @@ void writePNG(const RGBImage& image, const std::string& path) {
   data->GetPointData()->SetScalars(scalars);
   writeAtomically(path, "the PNG file", [&](const std::string& tmp) {
     auto writer = vtkSmartPointer<vtkPNGWriter>::New();
+    // zlib level 1: about twice as fast as the default 5 for a few percent more bytes (measured
+    // on flow images of random dots and smooth fields, docs/flow-imaging.md).
+    writer->SetCompressionLevel(1);
     writer->SetFileName(tmp.c_str());
     writer->SetInputData(data);
     writer->Write();

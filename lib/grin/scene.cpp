@@ -21,6 +21,7 @@
 #include "grin/media/analytic.h"
 #include "grin/media/dispersive.h"
 #include "grin/media/stored_gradient.h"
+#include "grin/settings.h"
 #include "grin/media/vdb.h"
 #include "grin/random.h"
 
@@ -28,7 +29,6 @@ namespace grin {
 namespace {
 
 using json = nlohmann::json;
-constexpr double kPi = 3.14159265358979323846;
 
 /// The first `n` bytes of s at most, never cutting a UTF-8 character in two (the scene text is
 /// valid UTF-8, as the parser checks; a cut inside a character made the message's own dump throw).
@@ -1008,27 +1008,12 @@ void parseReceivers(const Field& list, Scene& scene) {
   }
 }
 
-}  // namespace
-
-std::string stepFault(double step, const Box& box) {
-  const double diag = norm(box.extent());
-  if (step >= 1e-12 * diag && step <= diag) return {};
-  std::ostringstream m;
-  m << "a step of " << step << " is " << (step > diag ? "longer than the diagonal " : "below 1e-12 of the diagonal ")
-    << diag << " of /bounds (allowed: " << 1e-12 * diag << " to " << diag << ")";
-  return m.str();
-}
-
-namespace {
-
 void parseIntegratorSettings(const Field& f, TraceSettings& s, const Box& box) {
   f.allowOnly({"type", "step", "tolerance", "min_step", "max_step", "max_steps",
                "max_propagation", "boundary_tolerance"});
   if (f.has("type")) {
-    const std::string name = f.at("type").string();
-    if (!parseIntegrator(name, s.integrator))
-      f.at("type").fail("unknown integrator \"" + name +
-                        "\" (known: euler, rk4, sharma, symplectic, adaptive)");
+    const std::string fault = integratorFault(f.at("type").string(), s.integrator);
+    if (!fault.empty()) f.at("type").fail(fault);
   }
   if (f.has("step")) {
     s.step = f.at("step").positive();
@@ -1038,7 +1023,7 @@ void parseIntegratorSettings(const Field& f, TraceSettings& s, const Box& box) {
   if (f.has("tolerance")) s.tolerance = f.at("tolerance").positive();
   if (f.has("min_step")) s.minStep = f.at("min_step").positive();
   if (f.has("max_step")) s.maxStep = f.at("max_step").positive();
-  if (f.has("max_steps")) s.maxSteps = f.at("max_steps").integer(1, INT64_C(1000000000000));
+  if (f.has("max_steps")) s.maxSteps = f.at("max_steps").integer(1, kMaxStepsLimit);
   if (f.has("max_propagation")) s.maxPropagation = f.at("max_propagation").positive();
   if (f.has("boundary_tolerance")) s.boundaryTolerance = f.at("boundary_tolerance").positive();
   if (s.minStep > s.maxStep) f.fail("min_step is larger than max_step");
@@ -1236,6 +1221,9 @@ Scene parseScene(const std::string& text, const std::string& label,
   // "schlieren" is read by grin schlieren (lib/grin/flow/flow_scene.cpp).
   if (root.has("seeds") || (!context.seedsGiven && scene.cameras.empty() && !root.has("sources") &&
                             !root.has("schlieren"))) {
+    if (!root.has("seeds"))
+      root.fail("missing required field \"seeds\": the rays to trace (a scene made for sources, cameras "
+                "or a \"schlieren\" section, or traced with rays given to it, needs none)");
     parseSeeds(root.at("seeds"), scene.randomSeed, scene.seeds);
     if (scene.seeds.empty()) root.at("seeds").fail("must produce at least one ray");
   }

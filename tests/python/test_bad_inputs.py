@@ -1,4 +1,4 @@
-"""Bad input, one case each (docs/bad-inputs.md, issue 12): the program exits non-zero, the
+"""Bad input, one case each (docs/bad-inputs.md): the program exits non-zero, the
 message names the file and the field (or option), and no output is left behind: no file, no
 temporary, no new folder. `python tests/python/test_bad_inputs.py [grin]` prints the table of
 docs/bad-inputs.md from a run of every case."""
@@ -307,6 +307,13 @@ CASES = {
                          ["--threads", "from 0 to 2147483647, got -1"], ["out"]),
     "png-and-no-png": ({"s.json": json.dumps(BALL)}, "trace {d}/s.json -o {d}/o.vtp --png {d}/x.png --no-png",
                        ["--no-png", "--png"], ["o.vtp", "x.png"]),
+    "png-plane-unknown": ({"s.json": json.dumps(BALL)}, "trace {d}/s.json -o {d}/o.vtp --png-plane xx",
+                          ["--png-plane", "xx"], ["o.vtp", "o.png"]),
+    "png-plane-and-no-png": ({"s.json": json.dumps(BALL)}, "trace {d}/s.json -o {d}/o.vtp --png-plane yz --no-png",
+                             ["--png-plane", "--no-png"], ["o.vtp"]),
+    "schlieren-fringe-spacing-0": ({"s.json": json.dumps(flow_scene(interferogram={"fringe_spacing": 0}))},
+                                   "schlieren {d}/s.json -o {d}/out",
+                                   ["s.json", "/schlieren/interferogram/fringe_spacing", "> 0"], ["out"]),
     "step-denormal": ({"s.json": json.dumps(BALL)}, "trace {d}/s.json -o {d}/o.vtp --step 4.9e-324",
                       ["--step", "below"], ["o.vtp"]),
     "output-names-a-folder": ({"s.json": json.dumps(BALL)}, "trace {d}/s.json -o {d}/newdir/",
@@ -461,7 +468,7 @@ if __name__ == "__main__":
 
 
 def test_progress_into_a_pipe_is_a_few_whole_lines(tmp_path, grin_exe):
-    """Progress on stderr that is not a terminal: whole lines, one per tenth (issue 12, item 12)."""
+    """Progress on stderr that is not a terminal: whole lines, one per tenth (a log reads line by line)."""
     scene = tmp_path / "s.json"
     scene.write_text(json.dumps(dict(BALL, seeds=[{"type": "grid", "center": [0, 0, -9], "direction": [0, 0, 1],
                                                    "u": [1, 0, 0], "width": 6, "nx": 2000}])))
