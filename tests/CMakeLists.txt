@@ -24,6 +24,8 @@ add_executable(grin_tests
   test_shape_search.cpp
   test_ray_walk.cpp
   test_adjoint.cpp
+  test_lens.cpp
+  test_chromatic.cpp
 )
 target_include_directories(grin_tests PRIVATE ${PROJECT_SOURCE_DIR}/bench)
 target_link_libraries(grin_tests PRIVATE grin_core Catch2::Catch2 nlohmann_json::nlohmann_json)

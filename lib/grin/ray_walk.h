@@ -666,6 +666,25 @@ class RayWalk {
     return Next::Continue;
   }
 
+  /// The normal the optics of a hit use, facing the incoming ray: the face's own (nf), or on a
+  /// smooth mesh the normal interpolated from its corners (TriangleMesh::shadingNormal), where
+  /// that keeps the ray on the right side of the face: the incoming ray against it, the
+  /// reflected ray back out of the face and (n2 > 0, no total reflection) the refracted ray
+  /// through it. A crossing shared with other faces keeps the face's normal.
+  Vec3 opticsNormal(const SceneObject& obj, unsigned prim, bool grouped, bool entering, const Vec3& nf,
+                    const Vec3& d, double n1, double n2) const {
+    if (grouped || !obj.isMesh || obj.mesh.cornerNormals.empty()) return nf;
+    const Vec3 ns = obj.mesh.shadingNormal(prim, st.r);
+    const Vec3 nsf = entering ? ns : -ns;
+    const double cosI = -dot(d, nsf);
+    if (!(cosI > 0) || !(dot(reflect(d, nsf), nf) > 0)) return nf;
+    if (n2 > 0) {
+      const FresnelResult f = fresnel(cosI, n1, n2);
+      if (!f.tir && !(dot(refract(d, nsf, n1, n2, f.cosT), nf) < 0)) return nf;
+    }
+    return nsf;
+  }
+
   /// A surface: the interface optics decide what the ray does (one branch is followed).
   Next interact(const StepTaken& s) {
     const SurfaceHit& hit = s.hit;
@@ -732,7 +751,10 @@ class RayWalk {
       }
       haveOther = true;
       inter.n2 = Sother.n;
-      inter.fresnel = fresnel(-dot(d, nf), S.n, Sother.n);
+      inter.normal = opticsNormal(obj, prim, grouped, entering, nf, d, S.n, Sother.n);
+      inter.fresnel = fresnel(-dot(d, inter.normal), S.n, Sother.n);
+    } else if (obj.kind == SurfaceKind::Mirror) {
+      inter.normal = opticsNormal(obj, prim, grouped, entering, nf, d, 0, 0);
     }
     const SurfaceDecision dec = handler ? handler(inter) : defaultSurfaceDecision(inter);
     Termination stop = dec.action == SurfaceAction::Stop

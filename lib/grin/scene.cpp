@@ -387,6 +387,29 @@ MediumPtr parseMediumWithOptics(const Field& f, double& absorption) {
   base.erase("dispersion");
   MediumPtr m = parseMedium(Field(base, f.pointer(), f.file()));
   absorption = f.has("absorption") ? f.at("absorption").nonNegative() : 0.0;
+  if (f.has("dispersion") && f.at("dispersion").value().is_object() && !f.at("dispersion").has("law")) {
+    // A law per coefficient of the profile (a parabolic rod's n0 and g).
+    const Field d = f.at("dispersion");
+    const auto* p = dynamic_cast<const ParabolicMedium*>(m.get());
+    if (!p) d.fail("a law per coefficient (an object without \"law\") is for a \"parabolic\" medium (\"n0\", \"g\")");
+    d.allowOnly({"n0", "g"});
+    if (!d.has("n0") && !d.has("g")) d.fail("needs a law for \"n0\", \"g\" or both");
+    const Dispersion n0Law = d.has("n0") ? parseDispersion(d.at("n0")) : Dispersion{};
+    const Dispersion gLaw = d.has("g") ? parseDispersion(d.at("g")) : Dispersion{};
+    auto c = std::make_shared<ChromaticParabolicMedium>(p->n0(), p->g(), n0Law, gLaw, p->origin(), p->axis());
+    for (double wl : {380.0, 420.0, 480.0, 550.0, 620.0, 700.0, 780.0, n0Law.referenceNm, gLaw.referenceNm}) {
+      std::ostringstream msg;
+      if (!(c->n0At(wl) > 0)) {
+        msg << "the law makes n0 " << c->n0At(wl) << " <= 0 at " << wl << " nm";
+        d.at("n0").fail(msg.str());
+      }
+      if (!(c->gAt(wl) >= 0)) {
+        msg << "the law makes g " << c->gAt(wl) << " < 0 at " << wl << " nm";
+        d.at("g").fail(msg.str());
+      }
+    }
+    return c;
+  }
   if (f.has("dispersion")) m = std::make_shared<DispersiveMedium>(m, parseDispersion(f.at("dispersion")));
   return m;
 }
@@ -474,6 +497,35 @@ int mediumIndex(const Field& f, const std::unordered_map<std::string, int>& indi
   return it->second;
 }
 
+/// A lens's fields (shape or generated mesh): "center" or "vertex" (the front vertex), "axis"
+/// (from the front cap to the back), "thickness" (at the centre), "diameter", "r1", "r2" (signed
+/// radii of curvature, positive when the centre of curvature lies along +axis from the vertex;
+/// null, "inf" or "infinity" for a flat face), "k1", "k2" (conic constants, 0).
+Shape parseLens(const Field& f) {
+  Shape s;
+  if (f.has("center") && f.has("vertex")) f.at("vertex").fail("a lens is placed by \"center\" or \"vertex\", not both");
+  const Vec3 axis = normalize(f.directionOr("axis", {0, 0, 1}));
+  const double thickness = f.at("thickness").positive(), diameter = f.at("diameter").positive();
+  double curvature[2], conic[2];
+  for (int i = 0; i < 2; ++i) {
+    const std::string key = i == 0 ? "r1" : "r2";
+    const Field r = f.at(key);
+    if (r.value().is_null() || (r.value().is_string() && (r.value() == "inf" || r.value() == "infinity"))) {
+      curvature[i] = 0;
+    } else {
+      if (!r.value().is_number()) r.fail("must be a radius of curvature (a number), or null or \"inf\" for a flat face");
+      const double R = r.number();
+      if (R == 0) r.fail("a radius of curvature of 0: give null or \"inf\" for a flat face");
+      curvature[i] = 1 / R;
+    }
+    conic[i] = f.has(i == 0 ? "k1" : "k2") ? f.at(i == 0 ? "k1" : "k2").number() : 0.0;
+  }
+  const Vec3 center = f.has("vertex") ? f.at("vertex").vec3() + axis * (0.5 * thickness) : f.vec3Or("center", {});
+  const std::string fault = s.setLens(center, axis, thickness, diameter, curvature, conic);
+  if (!fault.empty()) f.fail(fault);
+  return s;
+}
+
 Shape parseShape(const Field& f) {
   Shape s;
   const std::string type = f.at("type").string();
@@ -504,8 +556,11 @@ Shape parseShape(const Field& f) {
     s.center = f.vec3Or(type == "plane" ? "point" : "center", {});
     s.axis = normalize(f.at("normal").direction());
     if (type == "disk") s.radius = f.at("radius").positive();
+  } else if (type == "lens") {
+    f.allowOnly({"type", "center", "vertex", "axis", "diameter", "thickness", "r1", "r2", "k1", "k2"});
+    s = parseLens(f);
   } else {
-    f.at("type").fail("unknown shape \"" + type + "\" (known: sphere, cylinder, box, plane, disk)");
+    f.at("type").fail("unknown shape \"" + type + "\" (known: sphere, cylinder, box, plane, disk, lens)");
   }
   return s;
 }
@@ -517,7 +572,7 @@ constexpr std::int64_t kMaxSeeds = 20000000;
 
 TriangleMesh parseMesh(const Field& f) {
   f.allowOnly({"file", "generate", "center", "axis", "radius", "length", "rings", "segments", "scale",
-               "translate"});
+               "translate", "smooth", "crease_angle", "vertex", "diameter", "thickness", "r1", "r2", "k1", "k2"});
   TriangleMesh mesh;
   if (f.has("file") && f.has("generate")) f.at("generate").fail("a mesh is read from \"file\" or generated, not both");
   // Each field belongs to one way of making the mesh: one that does not would be ignored.
@@ -525,9 +580,15 @@ TriangleMesh parseMesh(const Field& f) {
     for (const char* k : fields)
       if (f.has(k)) f.at(k).fail(std::string("does not belong to ") + what);
   };
+  const std::initializer_list<const char*> lensFields = {"vertex", "diameter", "thickness", "r1", "r2", "k1", "k2"};
   if (f.has("file")) only("a mesh read from a file", {"center", "axis", "radius", "length", "rings", "segments"});
+  if (f.has("file")) only("a mesh read from a file", lensFields);
   if (f.has("generate") && f.at("generate").value() == "sphere") only("a generated sphere", {"axis", "length"});
+  if (f.has("generate") && f.at("generate").value() == "sphere") only("a generated sphere", lensFields);
   if (f.has("generate") && f.at("generate").value() == "cylinder") only("a generated cylinder", {"rings"});
+  if (f.has("generate") && f.at("generate").value() == "cylinder") only("a generated cylinder", lensFields);
+  if (f.has("generate") && f.at("generate").value() == "lens") only("a generated lens", {"radius", "length"});
+  if (f.has("crease_angle") && !f.has("smooth")) f.at("crease_angle").fail("belongs to a smooth mesh (\"smooth\": true)");
   if (f.has("file")) {
     std::filesystem::path p = f.at("file").string();
     if (p.is_relative() && f.file() != "<string>")
@@ -552,8 +613,15 @@ TriangleMesh parseMesh(const Field& f) {
     } else if (g == "cylinder") {
       mesh = makeCylinderMesh(f.vec3Or("center", {}), f.directionOr("axis", {0, 0, 1}),
                               f.at("radius").positive(), f.at("length").positive(), segments);
+    } else if (g == "lens") {
+      const int rings = f.has("rings") ? static_cast<int>(f.at("rings").integer(1, 100000)) : 32;
+      if (2.0 * rings * segments > kMaxGeneratedQuads)
+        f.at(f.has("segments") ? "segments" : "rings")
+            .fail(std::to_string(rings) + " rings x " + std::to_string(segments) + " segments on two caps: more than " +
+                  std::to_string(std::int64_t(kMaxGeneratedQuads)) + " quads");
+      mesh = makeLensMesh(parseLens(f), rings, segments);
     } else {
-      f.at("generate").fail("unknown generator \"" + g + "\" (known: sphere, cylinder)");
+      f.at("generate").fail("unknown generator \"" + g + "\" (known: sphere, cylinder, lens)");
     }
   } else {
     f.fail("needs \"file\" or \"generate\"");
@@ -566,6 +634,17 @@ TriangleMesh parseMesh(const Field& f) {
   } catch (const Error& e) {
     (f.has("scale") ? f.at("scale") : f.has("generate") ? f.at("generate") : f.at("file"))
         .fail(std::string(e.what()) + (f.has("scale") || f.has("translate") ? " (after scale and translate)" : ""));
+  }
+  if (f.has("smooth")) {
+    if (!f.at("smooth").value().is_boolean()) f.at("smooth").fail("must be true or false");
+    if (f.at("smooth").value().get<bool>()) {
+      double crease = 30;
+      if (f.has("crease_angle")) {
+        crease = f.at("crease_angle").number();
+        if (!(crease >= 0 && crease <= 180)) f.at("crease_angle").fail("must be in [0, 180] degrees");
+      }
+      mesh.setSmoothNormals(crease);
+    }
   }
   return mesh;
 }

@@ -123,7 +123,10 @@ struct SurfaceInteraction {
   unsigned prim = 0;          ///< triangle index for meshes
   Vec3 point;
   Vec3 direction;             ///< unit, arriving
-  Vec3 normal;                ///< unit, facing the arriving ray (dot(direction, normal) < 0)
+  /// Unit, facing the arriving ray (dot(direction, normal) < 0); at a dielectric or mirror of a
+  /// smooth mesh the normal interpolated from the triangle's corners (where it keeps the ray on
+  /// the right side of the triangle).
+  Vec3 normal;
   bool entering = false;      ///< arriving against the object's outward normal
   int mediumFrom = 0, mediumTo = 0;  ///< the ray's medium and the one across the surface
   double n1 = 1;              ///< index on the arriving side

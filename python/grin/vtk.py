@@ -102,6 +102,31 @@ def paths_to_polydata(paths, seed_ids=None):
     return pd
 
 
+def points_to_polydata(points, **arrays):
+    """vtkPolyData of points (N, 3), one vertex cell each, with point arrays given by name (each
+    (N,) or (N, k)): a spot diagram or a plane's crossings for ParaView."""
+    core, dm, ns = _vtk()
+    points = np.ascontiguousarray(np.asarray(points, dtype=float).reshape(-1, 3))
+    n = len(points)
+    pd = dm.vtkPolyData()
+    pts = core.vtkPoints()
+    pts.SetDataTypeToDouble()
+    pts.SetData(ns.numpy_to_vtk(points, deep=True))
+    pd.SetPoints(pts)
+    verts = dm.vtkCellArray()
+    verts.SetData(ns.numpy_to_vtkIdTypeArray(np.arange(n + 1, dtype=np.int64), deep=True),
+                  ns.numpy_to_vtkIdTypeArray(np.arange(n, dtype=np.int64), deep=True))
+    pd.SetVerts(verts)
+    for name, values in arrays.items():
+        values = np.ascontiguousarray(np.asarray(values, dtype=float))
+        if len(values) != n:
+            raise ValueError(f"array {name} has {len(values)} rows for {n} points")
+        a = ns.numpy_to_vtk(values.reshape(n, -1), deep=True)
+        a.SetName(name)
+        pd.GetPointData().AddArray(a)
+    return pd
+
+
 def to_pyvista(paths):
     """pyvista.PolyData of the traced rays; ImportError when pyvista is not installed."""
     try:

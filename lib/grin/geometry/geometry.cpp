@@ -205,13 +205,15 @@ constexpr int kTryAll = 3;
 bool boxable(const Shape& s, const Box& b) {
   if (s.type == ShapeType::Plane) return false;
   if (!isFinite(b.lo) || !isFinite(b.hi) || !isFinite(s.center) || !isFinite(s.axis)) return false;
-  if ((s.type == ShapeType::Disk || s.type == ShapeType::Cylinder) && !(std::fabs(norm(s.axis) - 1) <= 1e-12))
+  if ((s.type == ShapeType::Disk || s.type == ShapeType::Cylinder || s.type == ShapeType::Lens) &&
+      !(std::fabs(norm(s.axis) - 1) <= 1e-12))
     return false;
   return true;
 }
 
 // ---- How the shapes nest (Geometry::Impl::Nest) ----
-// Every analytic shape is convex, and inside a closed one its level is minus the distance to its
+// Every analytic shape but the lens (which need not be convex, and stays out of the tree) is
+// convex, and inside a closed one its level is minus the distance to its
 // surface (sphere, box, cylinder of unit axis). So a ball of radius r about p lies inside c, at
 // least `gap` from its surface, when c.level(p) <= -(r + gap); and a convex set whose corners (or
 // whose generating circles) lie so lies so as a whole.
@@ -259,6 +261,7 @@ bool surfaceInside(const Shape& x, const Shape& c, double gap) {
         if (!deepInside(c, p, 0, gap)) return false;
       }
       return true;
+    case ShapeType::Lens: return false;  // (never in the tree)
   }
   return false;
 }
@@ -292,8 +295,9 @@ bool apart(const Shape& x, const Box& xb, const Shape& c, const Box& cb, double 
 // ---- Coincident faces (Geometry::sharedCrossing) ----
 // The smooth surface a face lies on: a plane (unit normal n, n.x = d), a sphere (centre c,
 // radius r) or a cylinder's side (unit axis n through c, radius r).
+// A lens's conic cap (not a sphere): Conic, vertex c, unit axis n, curvature d, conic constant r.
 struct FaceSurface {
-  enum Kind { Plane, Sphere, Side } kind = Plane;
+  enum Kind { Plane, Sphere, Side, Conic } kind = Plane;
   Vec3 n, c;
   double d = 0, r = 0;
 };
@@ -305,9 +309,7 @@ FaceSurface planeThrough(const Vec3& n, const Vec3& p) {
   return f;
 }
 
-int faceCount(const Shape& s) {
-  return s.type == ShapeType::Cylinder ? 3 : s.type == ShapeType::Box ? 6 : 1;
-}
+int faceCount(const Shape& s) { return s.faceCount(); }
 
 FaceSurface faceSurface(const Shape& s, int face) {
   switch (s.type) {
@@ -340,6 +342,32 @@ FaceSurface faceSurface(const Shape& s, int face) {
       p[i] += sg * s.half[i];
       return planeThrough(n, p);
     }
+    case ShapeType::Lens: {
+      FaceSurface f;
+      if (face == 2) {
+        f.kind = FaceSurface::Side;
+        f.n = s.axis;
+        f.c = s.center;
+        f.r = s.radius;
+        return f;
+      }
+      const int i = face == 1 ? 1 : 0;
+      const Vec3 vertex = s.center + s.axis * ((i == 0 ? -0.5 : 0.5) * s.length);
+      const double c = s.curvature[i];
+      if (c == 0) return planeThrough(s.axis * (i == 0 ? -1.0 : 1.0), vertex);
+      if (s.conic[i] == 0) {
+        f.kind = FaceSurface::Sphere;
+        f.c = vertex + s.axis * (1 / c);
+        f.r = 1 / std::fabs(c);
+        return f;
+      }
+      f.kind = FaceSurface::Conic;
+      f.n = s.axis;
+      f.c = vertex;
+      f.d = c;
+      f.r = s.conic[i];
+      return f;
+    }
   }
   return {};
 }
@@ -356,6 +384,13 @@ bool sameSurface(const FaceSurface& a, const FaceSurface& b, double tol) {
       if (!(norm(cross(a.n, b.n)) <= kParallel && std::fabs(a.r - b.r) <= tol)) return false;
       const Vec3 v = b.c - a.c;
       return norm(v - a.n * dot(v, a.n)) <= tol;
+    }
+    case FaceSurface::Conic: {
+      // One conic seen along either axis: the same vertex, radius of curvature (negated with the
+      // axis) and conic constant.
+      if (!(norm(cross(a.n, b.n)) <= kParallel && norm(a.c - b.c) <= tol)) return false;
+      const double rb = dot(a.n, b.n) > 0 ? 1 / b.d : -1 / b.d;
+      return std::fabs(1 / a.d - rb) <= tol && std::fabs(a.r - b.r) <= 1e-12 * (1 + std::fabs(a.r));
     }
   }
   return false;
@@ -378,6 +413,11 @@ bool onFace(const Shape& s, int face, const Vec3& p) {
         if (j != i && !(std::fabs(p[j] - s.center[j]) <= s.half[j])) return false;
       return true;
     }
+    case ShapeType::Lens: {
+      const AxisFrame f = axisFrame(s.center, s.axis, p, Vec3());
+      if (face != 2) return f.C0 <= s.radius * s.radius;
+      return f.oz >= s.lensZ(0, s.radius) && f.oz <= s.lensZ(1, s.radius);
+    }
   }
   return false;
 }
@@ -398,6 +438,7 @@ Vec3 faceNormal(const Shape& s, int face, const Vec3& p) {
       n[std::clamp(face / 2, 0, 2)] = face % 2 ? 1.0 : -1.0;
       return n;
     }
+    case ShapeType::Lens: return s.lensNormal(face, p);
   }
   return s.axis;
 }
@@ -426,7 +467,7 @@ void Geometry::Impl::buildNest(const Box& scene) {
     const Shape& s = shapes[i];
     box[i] = s.bounds(scene);
     in[i] = s.type == ShapeType::Plane ? isFinite(s.center) && std::fabs(norm(s.axis) - 1) <= 1e-12
-                                       : boxable(s, box[i]);
+                                       : s.type != ShapeType::Lens && boxable(s, box[i]);
   }
   // inside[i][j]: i's surface inside closed j.
   std::vector<std::vector<char>> inside(n, std::vector<char>(n, 0));

@@ -12,6 +12,8 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <tuple>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -167,6 +169,51 @@ void TriangleMesh::transform(double scale, const Vec3& translate) {
   for (Vec3& v : vertices) v = v * scale + translate;
 }
 
+void TriangleMesh::setSmoothNormals(double creaseDegrees) {
+  const double cosCrease = std::cos(creaseDegrees * M_PI / 180);
+  // Points by position (exact coordinates): an STL repeats each vertex in every triangle.
+  std::map<std::tuple<double, double, double>, std::uint32_t> pointOf;
+  std::vector<std::uint32_t> point(vertices.size());
+  for (std::size_t i = 0; i < vertices.size(); ++i) {
+    const Vec3& v = vertices[i];
+    point[i] = pointOf.emplace(std::make_tuple(v.x, v.y, v.z), static_cast<std::uint32_t>(pointOf.size())).first->second;
+  }
+  std::vector<std::vector<std::pair<std::uint32_t, int>>> around(pointOf.size());  // (triangle, corner)
+  std::vector<Vec3> faceNormal(triangles.size());
+  std::vector<std::array<double, 3>> angle(triangles.size());
+  for (std::size_t t = 0; t < triangles.size(); ++t) {
+    faceNormal[t] = normal(t);
+    for (int c = 0; c < 3; ++c) {
+      around[point[triangles[t][c]]].push_back({static_cast<std::uint32_t>(t), c});
+      const Vec3 e1 = vertices[triangles[t][(c + 1) % 3]] - vertices[triangles[t][c]];
+      const Vec3 e2 = vertices[triangles[t][(c + 2) % 3]] - vertices[triangles[t][c]];
+      angle[t][c] = std::atan2(norm(cross(e1, e2)), dot(e1, e2));
+    }
+  }
+  cornerNormals.assign(triangles.size(), {});
+  for (std::size_t t = 0; t < triangles.size(); ++t)
+    for (int c = 0; c < 3; ++c) {
+      Vec3 sum;
+      for (const auto& [u, cu] : around[point[triangles[t][c]]])
+        if (dot(faceNormal[u], faceNormal[t]) >= cosCrease) sum += faceNormal[u] * angle[u][cu];
+      const double l = norm(sum);
+      cornerNormals[t][c] = l > 0 ? sum / l : faceNormal[t];
+    }
+}
+
+Vec3 TriangleMesh::shadingNormal(std::size_t i, const Vec3& p) const {
+  if (cornerNormals.empty()) return normal(i);
+  const auto& t = triangles[i];
+  const Vec3 &a = vertices[t[0]], &b = vertices[t[1]], &c = vertices[t[2]];
+  const Vec3 n = cross(b - a, c - a);
+  const double n2 = norm2(n);
+  // Barycentric weights from the areas of the sub-triangles (p projected onto the plane).
+  const double wb = dot(cross(p - a, c - a), n) / n2, wc = dot(cross(b - a, p - a), n) / n2;
+  const Vec3 s = cornerNormals[i][0] * (1 - wb - wc) + cornerNormals[i][1] * wb + cornerNormals[i][2] * wc;
+  const double l = norm(s);
+  return l > 0 ? s / l : normal(i);
+}
+
 void validateMesh(const TriangleMesh& m, const std::string& label) {
   if (m.triangles.empty()) throw Error(label + ": the mesh has no triangles");
   for (std::size_t i = 0; i < m.vertices.size(); ++i)
@@ -285,6 +332,49 @@ TriangleMesh makeCylinderMesh(const Vec3& c, const Vec3& axisIn, double R, doubl
     m.triangles.push_back({j, n + k, n + j});
     m.triangles.push_back({bottom, k, j});
     m.triangles.push_back({bottom + 1, n + j, n + k});
+  }
+  return m;
+}
+
+TriangleMesh makeLensMesh(const Shape& lens, int rings, int segments) {
+  const Vec3 a = lens.axis;
+  const Vec3 u = normalize(cross(a, std::fabs(a.x) < 0.9 ? Vec3(1, 0, 0) : Vec3(0, 1, 0)));
+  const Vec3 v = cross(a, u);
+  TriangleMesh m;
+  m.source = "generated lens";
+  // Cap f: its vertex, then ring by ring (rho = radius i / rings) `segments` points.
+  auto at = [&](int f, int ring, int j) {
+    const int base = f * (1 + rings * segments);
+    return static_cast<std::uint32_t>(ring == 0 ? base : base + 1 + (ring - 1) * segments + (j % segments));
+  };
+  for (int f = 0; f < 2; ++f) {
+    m.vertices.push_back(lens.center + a * lens.lensZ(f, 0));
+    for (int i = 1; i <= rings; ++i) {
+      const double rho = lens.radius * i / rings;
+      for (int j = 0; j < segments; ++j) {
+        const double ph = 2 * M_PI * j / segments;
+        m.vertices.push_back(lens.center + a * lens.lensZ(f, rho) + (u * std::cos(ph) + v * std::sin(ph)) * rho);
+      }
+    }
+  }
+  // Counter-clockwise seen along +a for the front cap's fan (its outward normal is about -a),
+  // reversed for the back cap.
+  auto tri = [&](int f, std::uint32_t p, std::uint32_t q, std::uint32_t r) {
+    if (f == 0) m.triangles.push_back({p, r, q});
+    else m.triangles.push_back({p, q, r});
+  };
+  for (int f = 0; f < 2; ++f) {
+    for (int j = 0; j < segments; ++j) tri(f, at(f, 0, 0), at(f, 1, j), at(f, 1, j + 1));
+    for (int i = 1; i < rings; ++i)
+      for (int j = 0; j < segments; ++j) {
+        tri(f, at(f, i, j), at(f, i + 1, j), at(f, i + 1, j + 1));
+        tri(f, at(f, i, j), at(f, i + 1, j + 1), at(f, i, j + 1));
+      }
+  }
+  for (int j = 0; j < segments; ++j) {
+    const std::uint32_t p0 = at(0, rings, j), p1 = at(0, rings, j + 1), q0 = at(1, rings, j), q1 = at(1, rings, j + 1);
+    m.triangles.push_back({p0, p1, q1});
+    m.triangles.push_back({p0, q1, q0});
   }
   return m;
 }

@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "grin/geometry/shapes.h"
 #include "grin/vec3.h"
 
 namespace grin {
@@ -15,6 +16,10 @@ struct TriangleMesh {
   std::vector<Vec3> vertices;
   std::vector<std::array<std::uint32_t, 3>> triangles;
   std::string source;  ///< file name or generator, for messages
+  /// Smooth shading (setSmoothNormals): per triangle, the unit normals at its three corners,
+  /// interpolated over it for the optics of a hit (refraction, reflection); the triangle's own
+  /// plane still decides the hit and the side. Empty: flat triangles.
+  std::vector<std::array<Vec3, 3>> cornerNormals;
 
   Box bounds() const;
   std::size_t memoryBytes() const {
@@ -24,6 +29,15 @@ struct TriangleMesh {
   Vec3 normal(std::size_t i) const;
   /// Applies p -> p * scale + translate.
   void transform(double scale, const Vec3& translate);
+  /// Fills cornerNormals: at each corner the average of the normals of the triangles around
+  /// that point (vertices at the same position are one point, so an unwelded STL smooths too),
+  /// each weighted by its angle at the point, over the triangles whose normal lies within
+  /// `creaseDegrees` of the corner's own triangle (a sharper edge, like a lens's rim, stays
+  /// sharp).
+  void setSmoothNormals(double creaseDegrees);
+  /// The interpolated unit normal of triangle i at p (on or near its plane): barycentric
+  /// weights of cornerNormals; the triangle's normal when the mesh is flat.
+  Vec3 shadingNormal(std::size_t i, const Vec3& p) const;
 };
 
 /// Loads a mesh. Throws grin::Error naming the file: missing or unreadable file, no triangles,
@@ -39,6 +53,11 @@ TriangleMesh makeSphereMesh(const Vec3& center, double radius, int rings, int se
 /// analytic cylinder (vertices on it).
 TriangleMesh makeCylinderMesh(const Vec3& center, const Vec3& axis, double radius, double length,
                               int segments);
+
+/// A closed lens (a Shape of type Lens), wound outward, with every vertex on the analytic
+/// surface: each cap a polar grid of `rings` rings (uniform in rho) and `segments` sectors, the
+/// edge one band of quads between the two rims.
+TriangleMesh makeLensMesh(const Shape& lens, int rings, int segments);
 
 /// Writes an ASCII STL (for generated data and tests). Throws grin::Error.
 void writeSTL(const TriangleMesh& mesh, const std::string& path);

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <sstream>
 
 namespace grin {
 
@@ -35,6 +36,7 @@ double Shape::level(const Vec3& p) const {
     case ShapeType::Disk: return dot(d, axis);
     case ShapeType::Sphere: return norm(d) - radius;
     case ShapeType::Cylinder: return cylinderLevel(axisFrame(center, axis, p, Vec3()));
+    case ShapeType::Lens: return lensLevel(axisFrame(center, axis, p, Vec3()));
     case ShapeType::Box: {
       double l = -INFINITY;
       for (int i = 0; i < 3; ++i) l = std::fmax(l, std::fabs(d[i]) - half[i]);
@@ -56,6 +58,15 @@ Vec3 Shape::normalAt(const Vec3& p) const {
       const double rho = norm(q);
       if (std::fabs(z) - 0.5 * length > rho - radius || rho == 0) return z > 0 ? axis : -axis;
       return q / rho;
+    }
+    case ShapeType::Lens: {
+      int best = 0;
+      double l = -INFINITY;
+      for (int f = 0; f < 3; ++f) {
+        const double lf = faceLevel(f, p);
+        if (lf > l) { l = lf; best = f; }
+      }
+      return lensNormal(best, p);
     }
     case ShapeType::Box: {
       int best = 0;
@@ -82,6 +93,13 @@ double Shape::faceLevel(int face, const Vec3& p) const {
       const double z = dot(d, axis);
       if (face == 0) return norm(d - axis * z) - radius;
       return (face == 2 ? z : -z) - 0.5 * length;
+    }
+    case ShapeType::Lens: {
+      const double z = dot(d, axis), rho = norm(d - axis * z);
+      if (face == 2) return rho - radius;
+      const int i = face == 1 ? 1 : 0;
+      const double off = z - lensZ(i, std::fmin(rho, radius));
+      return (i == 0 ? -off : off) * invSlope[i];
     }
     case ShapeType::Box: {
       const int i = std::clamp(face / 2, 0, 2);
@@ -120,6 +138,16 @@ bool Shape::intersect(const Vec3& o, const Vec3& dir, double tmin, double tmax, 
       break;
     }
     case ShapeType::Cylinder: return cylinderIntersect(axisFrame(center, axis, o, dir), tmin, tmax, tHit, normal, faceHit);
+    case ShapeType::Lens: {
+      const AxisFrame f = axisFrame(center, axis, o, dir);
+      Crossing cr[6];
+      const int pick = firstCrossing(cr, lensCrossings(f, cr), tmin, tmax);
+      if (pick < 0) return false;
+      tHit = cr[pick].t;
+      faceHit = cr[pick].face;
+      normal = lensNormal(faceHit, o + dir * tHit);
+      return true;
+    }
     case ShapeType::Box: {
       int face = -1;
       double faceSign = 1;
@@ -148,6 +176,94 @@ bool Shape::intersect(const Vec3& o, const Vec3& dir, double tmin, double tmax, 
 
 double Shape::cylinderLevel(const AxisFrame& f) const {
   return std::fmax(norm(f.oq) - radius, std::fabs(f.oz) - 0.5 * length);
+}
+
+double Shape::lensLevel(const AxisFrame& f) const {
+  const double rho = std::sqrt(f.C0), rc = std::fmin(rho, radius);
+  const double front = (lensZ(0, rc) - f.oz) * invSlope[0], back = (f.oz - lensZ(1, rc)) * invSlope[1];
+  return std::fmax(std::fmax(front, back), rho - radius);
+}
+
+int Shape::lensCrossings(const AxisFrame& f, Crossing out[6]) const {
+  int n = 0;
+  const double R2 = radius * radius;
+  double r[2];
+  for (int i = 0; i < 2; ++i) {
+    // The cap's conic c (rho^2 + (1 + k) w^2) - 2 w = 0, w = z - z_vertex, along the line.
+    const double c = curvature[i], q = 1 + conic[i];
+    const double wz = f.oz - (i == 0 ? -0.5 : 0.5) * length;
+    const int k = quadraticRoots(c * (f.A + q * f.dz * f.dz), c * (f.B + 2 * q * wz * f.dz) - 2 * f.dz,
+                                 c * (f.C0 + q * wz * wz) - 2 * wz, r);
+    for (int j = 0; j < k; ++j) {
+      const double w = wz + f.dz * r[j];
+      // The sheet through the vertex has (1 + k) c w = 1 - sqrt(1 - (1 + k) c^2 rho^2) < 1.
+      if (norm2(f.oq + f.dq * r[j]) <= R2 && q * c * w < 1) out[n++] = {r[j], i};
+    }
+  }
+  const int k = quadraticRoots(f.A, f.B, f.C0 - R2, r);
+  const double z0 = lensZ(0, radius), z1 = lensZ(1, radius);
+  for (int j = 0; j < k; ++j) {
+    const double z = f.oz + f.dz * r[j];
+    if (z >= z0 && z <= z1) out[n++] = {r[j], 2};
+  }
+  return n;
+}
+
+Vec3 Shape::lensNormal(int face, const Vec3& p) const {
+  const Vec3 d = p - center;
+  const double z = dot(d, axis);
+  const Vec3 q = d - axis * z;
+  if (face == 2) {
+    const double rho = norm(q);
+    return rho > 0 ? q / rho : axis;  // (no point of the edge lies on the axis)
+  }
+  const int i = face == 1 ? 1 : 0;
+  const double c = curvature[i], w = z - (i == 0 ? -0.5 : 0.5) * length;
+  // Half the gradient of the conic (see lensCrossings): towards -z on the sheet through the
+  // vertex, so outward for the front cap and inward for the back one.
+  const Vec3 g = q * c - axis * (1 - c * (1 + conic[i]) * w);
+  return normalize(i == 0 ? g : -g);
+}
+
+std::string Shape::setLens(const Vec3& c, const Vec3& a, double thickness, double diameter,
+                           const double curv[2], const double k[2]) {
+  type = ShapeType::Lens;
+  center = c;
+  axis = a;
+  length = thickness;
+  radius = 0.5 * diameter;
+  std::ostringstream msg;
+  msg.precision(10);
+  for (int i = 0; i < 2; ++i) {
+    curvature[i] = curv[i];
+    conic[i] = k[i];
+    const double cr = curv[i] * radius, disc = 1 - (1 + k[i]) * cr * cr;
+    if (!(disc > 0)) {
+      // (1 + k) c^2 rho^2 < 1: the conic's sheet through the vertex reaches rho only so far.
+      msg << "cap " << i + 1 << " (radius " << 1 / curv[i] << ", conic " << k[i] << ") reaches only "
+          << "a diameter of " << 2 / (std::fabs(curv[i]) * std::sqrt(1 + k[i])) << ", less than the lens's "
+          << diameter;
+      return msg.str();
+    }
+    rimSag[i] = sag(curv[i], k[i], radius);
+    const double slope = std::fabs(cr) / std::sqrt(disc);  // the largest: at the rim
+    invSlope[i] = 1 / std::sqrt(1 + slope * slope);
+  }
+  // The caps must keep apart inside the diameter: t + sag2 - sag1 > 0 out to the rim (checked
+  // on a fine sampling of rho; the difference of two conics' sags has at most a few extrema).
+  double need = -INFINITY, at = 0;
+  constexpr int kSamples = 4096;
+  for (int j = 0; j <= kSamples; ++j) {
+    const double rho = radius * j / kSamples;
+    const double gap = sag(curv[0], k[0], rho) - sag(curv[1], k[1], rho);
+    if (gap > need) { need = gap; at = rho; }
+  }
+  if (!(thickness > need)) {
+    msg << "the caps meet at a distance " << at << " from the axis: a centre thickness of " << thickness
+        << " is too small for their sags (it must exceed " << need << ")";
+    return msg.str();
+  }
+  return "";
 }
 
 bool Shape::cylinderIntersect(const AxisFrame& f, double tmin, double tmax, double& tHit, Vec3& normal,
@@ -198,6 +314,20 @@ Box Shape::bounds(const Box& scene) const {
     }
     case ShapeType::Sphere: return {center - Vec3(radius, radius, radius), center + Vec3(radius, radius, radius)};
     case ShapeType::Box: return {center - half, center + half};
+    case ShapeType::Lens: {
+      // The cylinder from the lowest z of the front cap (its vertex or its rim) to the highest of
+      // the back cap: the sags are monotone in rho.
+      const double zlo = -0.5 * length + std::fmin(0.0, rimSag[0]), zhi = 0.5 * length + std::fmax(0.0, rimSag[1]);
+      const Vec3 mid = center + axis * (0.5 * (zlo + zhi));
+      const double hl = 0.5 * (zhi - zlo);
+      Box b;
+      for (int i = 0; i < 3; ++i) {
+        const double e = radius * std::sqrt(std::fmax(0.0, 1.0 - axis[i] * axis[i])) + hl * std::fabs(axis[i]);
+        b.lo[i] = mid[i] - e;
+        b.hi[i] = mid[i] + e;
+      }
+      return b;
+    }
   }
   return scene;
 }
@@ -247,6 +377,12 @@ bool Shape::mayTouch(const Box& box, double margin) const {
       const bool cap = rho - hd <= radius + m &&
                        ((z - hd <= hl + m && z + hd >= hl - m) || (z - hd <= -hl + m && z + hd >= -hl - m));
       return side || cap;
+    }
+    case ShapeType::Lens: {
+      // Its level changes by at most the distance moved: a surface within m of the box passes
+      // within |e| + m of the box's centre.
+      if (!overlapsBounds()) return false;
+      return !(std::fabs(level(c)) > norm(e) + m);
     }
     case ShapeType::Box: {
       // The box's surface meets the query box unless the two are apart or the query lies

@@ -1,5 +1,5 @@
 /// @file shapes.h
-/// @brief Analytic surfaces intersected exactly: plane, disk, sphere, capped cylinder, box.
+/// @brief Analytic surfaces intersected exactly: plane, disk, sphere, capped cylinder, box, lens.
 ///
 /// Each has a level function (negative inside a closed shape, behind an open one; about the
 /// distance to the surface near it), an exact first intersection with a line segment, its outward
@@ -7,13 +7,24 @@
 /// 1, 2; a box's faces 0..5), and each face has a level of its own: the smooth surface the face
 /// lies on (a plane, the infinite cylinder), so that landing on one face is never confused with
 /// being near another.
+///
+/// A lens is two conic caps (sphere, paraboloid, ellipsoid or hyperboloid of revolution; a plane
+/// where the curvature is 0) bounded by a cylinder edge: along its axis z (from `center`, the
+/// midpoint of the two vertices) the front cap is z = -t/2 + sag(c1, k1, rho), the back cap
+/// z = t/2 + sag(c2, k2, rho), sag(c, k, rho) = c rho^2 / (1 + sqrt(1 - (1 + k) c^2 rho^2)),
+/// rho <= D/2; faces 0 (front), 1 (back), 2 (edge). It need not be convex (a meniscus, a
+/// negative lens), so it takes no part in the nesting of Geometry's search; its level is the
+/// largest of the three faces' levels, each scaled to change by at most the distance moved.
 #pragma once
+
+#include <cmath>
+#include <string>
 
 #include "grin/vec3.h"
 
 namespace grin {
 
-enum class ShapeType { Plane, Disk, Sphere, Cylinder, Box };
+enum class ShapeType { Plane, Disk, Sphere, Cylinder, Box, Lens };
 
 /// A line o + t d seen from a cylinder's axis (centre c, unit axis a): what Shape::intersect and
 /// Shape::level compute first for a cylinder, and the same for every cylinder of that centre and
@@ -43,8 +54,34 @@ struct Shape {
   double radius = 1;      ///< disk, sphere, cylinder
   double length = 1;      ///< cylinder: along the axis, centred on `center`
   Vec3 half{1, 1, 1};     ///< box: half extents (axis-aligned)
+  /// Lens (radius: half the diameter, length: the centre thickness t, axis: from the front cap to
+  /// the back): each cap's curvature 1/R (0: flat) and conic constant k (0: a sphere, -1: a
+  /// paraboloid). Set by setLens, which also fills the derived values below.
+  double curvature[2] = {0, 0}, conic[2] = {0, 0};
+  double rimSag[2] = {0, 0};   ///< each cap's sag at the rim
+  double invSlope[2] = {1, 1}; ///< 1 / sqrt(1 + the cap's largest slope^2): its level's scale
+
+  /// Makes this a lens (see the file comment). Returns "" or what is wrong with the parameters:
+  /// a cap that does not reach the rim (the diameter exceeds what the curvature and conic allow),
+  /// caps that meet or cross inside the diameter (a thickness too small for the sags).
+  std::string setLens(const Vec3& center, const Vec3& axis, double thickness, double diameter,
+                      const double curvature[2], const double conic[2]);
+  /// A lens cap's sag at rho (see the file comment); NaN beyond where the conic reaches.
+  static double sag(double c, double k, double rho) {
+    return c * rho * rho / (1 + std::sqrt(1 - (1 + k) * c * c * rho * rho));
+  }
+  /// The outward unit normal of a lens's face (0, 1 caps, 2 edge) at p, on or near it.
+  Vec3 lensNormal(int face, const Vec3& p) const;
+  /// The z of a lens's face `face` (0 front, 1 back) at rho along its axis from `center`.
+  double lensZ(int face, double rho) const {
+    return (face == 0 ? -0.5 : 0.5) * length + sag(curvature[face], conic[face], rho);
+  }
 
   bool closed() const { return type != ShapeType::Plane && type != ShapeType::Disk; }
+  /// How many faces (faceLevel's numbers): a cylinder and a lens 3, a box 6, others 1.
+  int faceCount() const {
+    return type == ShapeType::Cylinder || type == ShapeType::Lens ? 3 : type == ShapeType::Box ? 6 : 1;
+  }
   /// Signed level: < 0 inside (closed) or behind the normal (open), 0 on the surface.
   double level(const Vec3& p) const;
   /// First t in (tmin, tmax] where o + t d meets the surface (d need not be unit); false if none.
@@ -58,7 +95,8 @@ struct Shape {
   }
   /// Signed level of the smooth surface that `face` lies on: 0 on it, positive on the side its
   /// outward normal points to, about the distance near it. Sphere, plane, disk: level().
-  /// Cylinder: side rho - radius, caps +-z - length/2; box: +-x_i - half_i.
+  /// Cylinder: side rho - radius, caps +-z - length/2; box: +-x_i - half_i; lens: each cap's
+  /// axial offset from it (rho clamped to the rim) times invSlope, the edge rho - radius.
   double faceLevel(int face, const Vec3& p) const;
   /// Outward unit normal at a point on (or near) the surface.
   Vec3 normalAt(const Vec3& p) const;
@@ -83,6 +121,11 @@ struct Shape {
     int face;
   };
   int cylinderCrossings(const AxisFrame& f, Crossing out[4]) const;
+  /// A lens's crossings of the line of (o, d) (in its axis frame), whatever their t: each cap's
+  /// (on the branch of its conic through the vertex, rho <= radius), then the edge's (between
+  /// the caps' rims). Returns how many (at most 6).
+  int lensCrossings(const AxisFrame& f, Crossing out[6]) const;
+  double lensLevel(const AxisFrame& f) const;
   /// The index of the first of `n` crossings, in their order, of least t in (tmin, tmax]; -1 if none.
   static int firstCrossing(const Crossing* cr, int n, double tmin, double tmax) {
     int pick = -1;

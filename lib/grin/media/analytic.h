@@ -2,13 +2,18 @@
 /// @brief Media given by closed-form index profiles, each with its analytic gradient.
 ///
 /// The formulas are exactly those of the scene format (docs/scene-format.md); several have exact
-/// ray solutions (docs/method.md section 3) that the tests check against. None is dispersive yet: the
-/// wavelength is accepted and ignored.
+/// ray solutions (docs/method.md section 3) that the tests check against. The wavelength is
+/// accepted and ignored, but by ChromaticParabolicMedium, whose coefficients depend on it.
 #pragma once
 
+#include <atomic>
 #include <cmath>
+#include <cstdint>
+#include <map>
+#include <utility>
 
 #include "grin/integrators.h"
+#include "grin/light/spectrum.h"
 #include "grin/medium.h"
 
 namespace grin {
@@ -75,6 +80,63 @@ class ParabolicMedium final : public SmoothMedium<ParabolicMedium> {
   /// n^2 > 0 alone makes the sample valid: then n <= n0 < 1e150, and rho (finite, as n^2 is
   /// finite and > 0 with K > 0) has K |rho|^2 < n0^2, so |D| = K |rho| < n0 sqrt(K), finite.
   bool mValidIfPositive;
+};
+
+/// GRIN fiber (a Selfoc rod) whose coefficients depend on the wavelength: n^2 = n0(l)^2 (1 -
+/// g(l)^2 rho^2), each coefficient its value at the law's reference wavelength plus the law's
+/// offset (Dispersion::offset: n0(l) = n0 + Delta_n0(l) - Delta_n0(l_ref), g likewise). So the
+/// pitch 2 pi / g(l) changes with colour, not only the index on the axis.
+class ChromaticParabolicMedium final : public SmoothMedium<ChromaticParabolicMedium> {
+ public:
+  ChromaticParabolicMedium(double n0, double g, Dispersion n0Law, Dispersion gLaw, const Vec3& origin, const Vec3& axis)
+      : mN0(n0), mG(g), mN0Law(std::move(n0Law)), mGLaw(std::move(gLaw)), mO(origin), mA(normalize(axis)) {}
+  std::string kind() const override { return "parabolic+chromatic"; }
+  GRIN_INLINE bool eval(const Vec3& r, double wavelength, IndexSample& out) const {
+    const Coefficients& c = at(wavelength);
+    const Vec3 d = r - mO;
+    const Vec3 rho = d - mA * dot(d, mA);
+    const double n2 = c.n02 - c.K * norm2(rho);
+    if (!(n2 > 0)) return false;
+    out.n = std::sqrt(n2);
+    out.D = rho * (-c.K);
+    return validSample(out);
+  }
+  double n0At(double wavelength) const { return mN0 + mN0Law.offset(wavelength); }
+  double gAt(double wavelength) const { return mG + mGLaw.offset(wavelength); }
+  std::vector<std::vector<std::size_t>> wavelengthGroups(const std::vector<double>& wavelengths) const override {
+    // Wavelengths of the same two coefficients share a path.
+    std::map<std::pair<double, double>, std::vector<std::size_t>> by;
+    for (std::size_t i = 0; i < wavelengths.size(); ++i) by[{n0At(wavelengths[i]), gAt(wavelengths[i])}].push_back(i);
+    std::vector<std::vector<std::size_t>> out;
+    for (auto& [k, v] : by) out.push_back(std::move(v));
+    return out;
+  }
+  const Dispersion& n0Law() const { return mN0Law; }
+  const Dispersion& gLaw() const { return mGLaw; }
+
+ private:
+  struct Coefficients {
+    std::uint64_t owner = 0;
+    double wavelength = NAN, n02 = 0, K = 0;
+  };
+  /// The coefficients at one wavelength, kept per thread for the last wavelength asked (a ray
+  /// keeps its wavelength, so the laws are evaluated once a ray, not at every step's stages).
+  GRIN_INLINE const Coefficients& at(double wavelength) const {
+    static thread_local Coefficients c;
+    if (c.owner != mId || !(c.wavelength == wavelength)) {
+      const double n0 = n0At(wavelength), g = gAt(wavelength);
+      c = {mId, wavelength, n0 * n0, n0 * n0 * g * g};
+    }
+    return c;
+  }
+  static std::uint64_t nextId() {
+    static std::atomic<std::uint64_t> counter{0};
+    return ++counter;
+  }
+  double mN0, mG;
+  Dispersion mN0Law, mGLaw;
+  Vec3 mO, mA;
+  std::uint64_t mId = nextId();  ///< no other medium of this kind in the process has it
 };
 
 /// Luneburg lens: n^2 = 2 - |r-c|^2 / R^2 inside the sphere, 1 outside. Two smooth regions:
