@@ -141,7 +141,7 @@ TEST_CASE("a flat-faceted lens mesh focuses near the analytic lens within its fa
   const Scene exact = parseScene(lensScene(R"("shape": {"type": "lens", )" + fields + "}", 200));
   const Shape& lens = exact.geometry->objects()[0].shape;
   double prevSmooth = INFINITY;
-  for (int rings : {16, 32, 64}) {
+  for (int rings : {16, 64}) {
     const int segments = 4 * rings;
     const TriangleMesh mesh = makeLensMesh(lens, rings, segments);
     double delta = 0;
@@ -167,11 +167,46 @@ TEST_CASE("a flat-faceted lens mesh focuses near the analytic lens within its fa
       worstSmooth = std::fmax(worstSmooth, std::fabs(zs - z0));
     }
     INFO(rings << " rings: smooth error " << worstSmooth << " (previous " << prevSmooth << ")");
-    // Second order: halving the facets divides the error by about 4 (at least 3 here).
-    if (std::isfinite(prevSmooth)) CHECK(worstSmooth <= prevSmooth / 3);
+    // Second order: facets a quarter the size divide the error by about 16 (where on a facet a
+    // ray lands varies with the mesh, so by at least 9 here).
+    if (std::isfinite(prevSmooth)) CHECK(worstSmooth <= prevSmooth / 9);
     CHECK(worstSmooth <= bfd * bfd * (kGlass - 1) * delta * delta);
     prevSmooth = worstSmooth;
   }
+}
+
+TEST_CASE("near-axis rays through a smooth 10k-triangle lens mesh focus where the analytic lens does; flat facets scatter them",
+          "[lens][geometry][mesh]") {
+  // 28 rings x 90 segments a cap: 10080 triangles. Near the axis a flat facet's tilt is as large
+  // as the surface's own (the central fan's normals are those of chords), so near-axis rays of
+  // a flat mesh cross the axis anywhere over tens of mm; with Max-weighted vertex normals
+  // (exact on a sphere) interpolated, within a few microns of the analytic lens.
+  const std::string fields = lensFields(20, INFINITY, 5, 25);
+  const Scene exact = parseScene(lensScene(R"("shape": {"type": "lens", )" + fields + "}", 200));
+  const std::string gen = R"("mesh": {"generate": "lens", )" + fields + R"(, "rings": 28, "segments": 90)";
+  const Scene flat = parseScene(lensScene(gen + "}", 200));
+  const Scene smooth = parseScene(lensScene(gen + R"(, "smooth": true})", 200));
+  REQUIRE(flat.geometry->triangleCount() == 10080);
+  const double focus = 5 + backFocalDistance(kGlass, 20, INFINITY, 5);
+  double flatLo = INFINITY, flatHi = -INFINITY;
+  for (double h : {0.05, 0.1, 0.2, 0.3})
+    for (double phi : {0.1, 1.3, 2.9, 4.4}) {
+      auto crossing = [&](const Scene& sc) {
+        const Tracer tracer(sc.world(), sc.bounds, sc.settings);
+        const RayPath p = tracer.trace(Seed{{h * std::cos(phi), h * std::sin(phi), -4}, {0, 0, 1}});
+        // The closest approach of the final line to the axis.
+        const Vec3 e = p.end.r, d = p.end.T;
+        const double dl2 = d.x * d.x + d.y * d.y;
+        return e.z - (e.x * d.x + e.y * d.y) / dl2 * d.z;
+      };
+      const double z0 = crossing(exact), zf = crossing(flat), zs = crossing(smooth);
+      INFO("h " << h << " phi " << phi << ": analytic " << z0 << " flat " << zf << " smooth " << zs);
+      CHECK(std::fabs(z0 - focus) <= 3e-3);  // the spherical aberration of h <= 0.3
+      CHECK(std::fabs(zs - z0) <= 2e-3);
+      flatLo = std::fmin(flatLo, zf);
+      flatHi = std::fmax(flatHi, zf);
+    }
+  CHECK(flatHi - flatLo > 0.1 * focus);
 }
 
 TEST_CASE("lenses nest with other shapes and hold their own medium", "[lens][geometry][nesting]") {

@@ -180,14 +180,19 @@ void TriangleMesh::setSmoothNormals(double creaseDegrees) {
   }
   std::vector<std::vector<std::pair<std::uint32_t, int>>> around(pointOf.size());  // (triangle, corner)
   std::vector<Vec3> faceNormal(triangles.size());
-  std::vector<std::array<double, 3>> angle(triangles.size());
+  // Max's weights (N. Max, "Weights for computing vertex normals from facet normals", J. Graphics
+  // Tools 4, 1999): each triangle adds e1 x e2 / (|e1|^2 |e2|^2), its two edges from the point.
+  // Exact at a point whose ring of neighbours lies on a sphere through it (a lens cap's interior
+  // vertices); the angle- or area-weighted means miss the tilt of the normal by a part in the
+  // number of segments next to an axis, which moves a lens's paraxial focus by as much.
+  std::vector<std::array<Vec3, 3>> term(triangles.size());
   for (std::size_t t = 0; t < triangles.size(); ++t) {
     faceNormal[t] = normal(t);
     for (int c = 0; c < 3; ++c) {
       around[point[triangles[t][c]]].push_back({static_cast<std::uint32_t>(t), c});
       const Vec3 e1 = vertices[triangles[t][(c + 1) % 3]] - vertices[triangles[t][c]];
       const Vec3 e2 = vertices[triangles[t][(c + 2) % 3]] - vertices[triangles[t][c]];
-      angle[t][c] = std::atan2(norm(cross(e1, e2)), dot(e1, e2));
+      term[t][c] = cross(e1, e2) / (norm2(e1) * norm2(e2));
     }
   }
   cornerNormals.assign(triangles.size(), {});
@@ -195,7 +200,7 @@ void TriangleMesh::setSmoothNormals(double creaseDegrees) {
     for (int c = 0; c < 3; ++c) {
       Vec3 sum;
       for (const auto& [u, cu] : around[point[triangles[t][c]]])
-        if (dot(faceNormal[u], faceNormal[t]) >= cosCrease) sum += faceNormal[u] * angle[u][cu];
+        if (dot(faceNormal[u], faceNormal[t]) >= cosCrease) sum += term[u][cu];
       const double l = norm(sum);
       cornerNormals[t][c] = l > 0 ? sum / l : faceNormal[t];
     }

@@ -29,11 +29,11 @@ struct TriangleMesh {
   Vec3 normal(std::size_t i) const;
   /// Applies p -> p * scale + translate.
   void transform(double scale, const Vec3& translate);
-  /// Fills cornerNormals: at each corner the average of the normals of the triangles around
-  /// that point (vertices at the same position are one point, so an unwelded STL smooths too),
-  /// each weighted by its angle at the point, over the triangles whose normal lies within
-  /// `creaseDegrees` of the corner's own triangle (a sharper edge, like a lens's rim, stays
-  /// sharp).
+  /// Fills cornerNormals: at each corner the mean of the normals of the triangles around that
+  /// point (vertices at the same position are one point, so an unwelded STL smooths too) with
+  /// Max's weights (exact for a ring of neighbours on a sphere), over the triangles whose normal
+  /// lies within `creaseDegrees` of the corner's own triangle (a sharper edge, like a lens's
+  /// rim, stays sharp).
   void setSmoothNormals(double creaseDegrees);
   /// The interpolated unit normal of triangle i at p (on or near its plane): barycentric
   /// weights of cornerNormals; the triangle's normal when the mesh is flat.
