@@ -113,22 +113,25 @@ def axis_crossings(paths, axis_point, axis):
     return _np.where(bb > 0, s, _np.nan)
 
 
-def focal_lengths(paths, heights, axis):
-    """The effective focal length each ray gives, f = -h / tan(u'): h its height at entry (the
-    signed distance from the axis of a ray entering parallel to it, (N,)), u' the angle its
-    final direction makes with the axis (signed in the plane of h). Near-axis rays give the
-    paraxial focal length; farther rays show the aberration of the lens."""
+def focal_lengths(paths, heights, axis, u=(1.0, 0.0, 0.0)):
+    """The effective focal length each ray gives, f = -h / tan(u'): h its height at entry (a ray
+    entering parallel to the axis), u' the angle its final direction makes with the axis in the
+    plane of the axis and h. heights: (N,) signed along u (the direction across the axis the
+    heights are measured along), or (N, 3) offsets from the axis. Near-axis rays give the
+    paraxial focal length; farther rays show the lens's aberration."""
     a = _unit(axis, "axis")
     _, d = _ends(paths)
-    h = _np.asarray(heights, dtype=float).reshape(-1)
-    if len(h) != len(d):
-        raise ValueError(f"heights has {len(h)} rows for {len(d)} rays")
-    dz = d @ a
-    # The transverse component along each ray's own meridional direction (its height's sign).
-    t = d - _np.outer(dz, a)
-    tn = _np.linalg.norm(t, axis=1)
+    h = _np.asarray(heights, dtype=float)
+    if h.ndim == 1:
+        uu, _ = _frame(a, _np.asarray(u, dtype=float))
+        h = h[:, None] * uu[None, :]
+    if h.shape != d.shape:
+        raise ValueError(f"heights must be ({len(d)},) or ({len(d)}, 3), got {h.shape}")
+    h = h - _np.outer(h @ a, a)
+    hn = _np.linalg.norm(h, axis=1)
     with _np.errstate(divide="ignore", invalid="ignore"):
-        return -_np.abs(h) * dz / tn
+        slope = ((d * h).sum(axis=1) / hn) / (d @ a)  # across the axis, per unit along it, towards h
+        return -hn / slope
 
 
 def best_focus(paths, axis_point, axis):

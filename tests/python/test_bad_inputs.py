@@ -196,6 +196,25 @@ CASES = {
     "cylinder-radius-1e-300": ({"s.json": json.dumps(with_(BALL, ["objects", 0], {"name": "ball", "inside": "glass", "mesh": {
                                     "generate": "cylinder", "radius": 1e-300, "length": 2}}))},
                                "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/objects/0/mesh/generate", "degenerate"], ["o.vtp"]),
+    # lenses: caps that cross, a cap that cannot reach the diameter, a radius of 0 (flat is null)
+    "lens-too-thin": ({"s.json": json.dumps(with_(BALL, ["objects", 0, "shape"], {
+                          "type": "lens", "r1": 10, "r2": -10, "thickness": 2, "diameter": 12}))},
+                      "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/objects/0/shape", "too small for their sags"], ["o.vtp"]),
+    "lens-diameter-beyond-cap": ({"s.json": json.dumps(with_(BALL, ["objects", 0, "shape"], {
+                                     "type": "lens", "r1": 5, "r2": None, "thickness": 6, "diameter": 12}))},
+                                 "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/objects/0/shape", "reaches only a diameter of 10"], ["o.vtp"]),
+    "lens-radius-0": ({"s.json": json.dumps(with_(BALL, ["objects", 0, "shape"], {
+                          "type": "lens", "r1": 0, "r2": None, "thickness": 2, "diameter": 8}))},
+                      "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/objects/0/shape/r1", "null"], ["o.vtp"]),
+    "mesh-crease-without-smooth": ({"s.json": json.dumps(with_(BALL, ["objects", 0], {"name": "ball", "inside": "glass", "mesh": {
+                                       "generate": "sphere", "radius": 5, "crease_angle": 20}}))},
+                                   "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/objects/0/mesh/crease_angle", "smooth"], ["o.vtp"]),
+    "dispersion-per-coefficient-not-parabolic": ({"s.json": json.dumps(dict(BALL, medium={
+                                                     "type": "homogeneous", "n": 1, "dispersion": {"g": {"law": "cauchy", "B": 0.01}}}))},
+                                                 "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/medium/dispersion", "parabolic"], ["o.vtp"]),
+    "dispersion-g-negative": ({"s.json": json.dumps(dict(BALL, medium={
+                                  "type": "parabolic", "n0": 1.5, "g": 0.01, "dispersion": {"g": {"law": "cauchy", "B": -0.1}}}))},
+                              "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/medium/dispersion/g", "< 0"], ["o.vtp"]),
     "mesh-inward": ({"in.obj": "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 1 4 2\nf 1 3 4\nf 2 4 3\n",
                      "s.json": json.dumps(with_(BALL, ["objects", 0], {"name": "ball", "inside": "glass", "mesh": {"file": "in.obj"}}))},
                     "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/objects/0/mesh", "wound inward"], ["o.vtp"]),
