@@ -297,3 +297,51 @@ TEST_CASE("lens parameters that make no lens are rejected, naming the field", "[
   fails(R"("r1": 20, "r2": null, "thickness": -3, "diameter": 10)", "/objects/0/shape/thickness");
   fails(R"("r1": 20, "r2": null, "thickness": 3, "diameter": 10, "vertex": [0, 0, 0], "center": [0, 0, 1])", "not both");
 }
+
+TEST_CASE("an even-asphere cap crosses rays where its closed form says", "[lens][geometry][asphere]") {
+  // A flat cap with a_1 = -1/200 is the paraboloid z = -rho^2/200 (the conic R = -100, k = -1):
+  // as a mirror it images a parallel beam at z = -50 for every height, its crossings found
+  // numerically rather than as a quadratic.
+  const Scene mirror = parseScene(lensScene(
+      R"("shape": {"type": "lens", "vertex": [0, 0, 0], "r1": null, "a1": [-0.005], "r2": null, "thickness": 10, "diameter": 80})",
+      20, "mirror", -12));
+  for (double h : {1e-3, 5.0, 20.0, 39.0}) {
+    const Tracer tracer(mirror.world(), mirror.bounds, mirror.settings);
+    const RayPath p = tracer.trace(Seed{{h, 0, -11}, {0, 0, 1}});
+    REQUIRE(p.surfaceEvents == 1);
+    INFO("height " << h);
+    CHECK(p.end.r.z - p.end.r.x * p.end.T.z / p.end.T.x == Approx(-50).epsilon(1e-10));
+  }
+  // A sphere of radius 50 written as the paraboloid of its curvature plus its sag's Taylor
+  // terms (c^3/8 rho^4 + c^5/16 rho^6 + ...; the rest below 1e-17 mm within the diameter 10) is
+  // that sphere: a lens with it focuses where the spherical lens does, ray by ray.
+  const double c = 1 / 50.0;
+  const double a[8] = {0, std::pow(c, 3) / 8, std::pow(c, 5) / 16, 5 * std::pow(c, 7) / 128, 7 * std::pow(c, 9) / 256,
+                       21 * std::pow(c, 11) / 1024, 33 * std::pow(c, 13) / 2048, 429 * std::pow(c, 15) / 32768};
+  std::ostringstream poly;
+  poly.precision(17);
+  for (int j = 0; j < 8; ++j) poly << (j ? ", " : "") << a[j];
+  const Scene sphere = parseScene(lensScene(R"("shape": {"type": "lens", )" + lensFields(50, -80, 3, 10) + "}", 200));
+  const Scene asphere = parseScene(lensScene(R"("shape": {"type": "lens", "vertex": [0, 0, 0], "r1": 50, "k1": -1, "a1": [)" +
+                                             poly.str() + R"(], "r2": -80, "thickness": 3, "diameter": 10})", 200));
+  for (double h : {1e-3, 1.0, 3.0, 4.9}) {
+    INFO("height " << h);
+    CHECK(axisCrossing(asphere, h) == Approx(axisCrossing(sphere, h)).epsilon(1e-10));
+  }
+}
+
+TEST_CASE("an asphere's polynomial is checked with the caps", "[lens][scene][errors]") {
+  auto fails = [](const std::string& shape, const std::string& needle) {
+    try {
+      parseScene(lensScene(R"("shape": {"type": "lens", )" + shape + "}", 50), "lens.json");
+      FAIL("accepted: " << shape);
+    } catch (const Error& e) {
+      const std::string what = e.what();
+      INFO(what);
+      CHECK(what.find(needle) != std::string::npos);
+    }
+  };
+  fails(R"("r1": null, "a1": [0, 0, 0, 0, 0, 0, 0, 0, 1], "r2": null, "thickness": 3, "diameter": 10)", "/objects/0/shape/a1");
+  // a_1 = 0.5: a sag of 12.5 at the rim of a lens 3 thick with a flat back.
+  fails(R"("r1": null, "a1": [0.5], "r2": null, "thickness": 3, "diameter": 10)", "too small for their sags");
+}

@@ -886,6 +886,13 @@ GradientResult traceWith(const Med& m, const GradientSettings& s, const std::vec
                          const std::vector<RayLossWeights>& weights, std::size_t stateBudget) {
   const auto t0 = std::chrono::steady_clock::now();
   if (!(s.step > 0) || !std::isfinite(s.step)) throw Error("trace_gradient: step must be a number > 0");
+  // The adjoint differentiates the optics of a triangle's own plane: a smooth mesh refracts with
+  // interpolated normals, another forward model.
+  if (s.geometry)
+    for (const SceneObject& o : s.geometry->objects())
+      if (o.isMesh && !o.mesh.cornerNormals.empty())
+        throw Error("trace_gradient: object \"" + o.name + "\" is a smooth mesh (\"smooth\": true), whose "
+                    "interpolated normals have no adjoint; trace it with flat triangles");
   const bool reverse = !weights.empty();
   if (reverse && weights.size() != rays.size())
     throw Error("trace_gradient: " + std::to_string(weights.size()) + " loss weights for " +

@@ -500,13 +500,15 @@ int mediumIndex(const Field& f, const std::unordered_map<std::string, int>& indi
 /// A lens's fields (shape or generated mesh): "center" or "vertex" (the front vertex), "axis"
 /// (from the front cap to the back), "thickness" (at the centre), "diameter", "r1", "r2" (signed
 /// radii of curvature, positive when the centre of curvature lies along +axis from the vertex;
-/// null, "inf" or "infinity" for a flat face), "k1", "k2" (conic constants, 0).
+/// null, "inf" or "infinity" for a flat face), "k1", "k2" (conic constants, 0), "a1", "a2" (each
+/// cap's even polynomial: the coefficients of rho^2, rho^4, ...).
 Shape parseLens(const Field& f) {
   Shape s;
   if (f.has("center") && f.has("vertex")) f.at("vertex").fail("a lens is placed by \"center\" or \"vertex\", not both");
   const Vec3 axis = normalize(f.directionOr("axis", {0, 0, 1}));
   const double thickness = f.at("thickness").positive(), diameter = f.at("diameter").positive();
-  double curvature[2], conic[2];
+  double curvature[2], conic[2], poly[2][Shape::kPolyTerms] = {};
+  int terms[2] = {0, 0};
   for (int i = 0; i < 2; ++i) {
     const std::string key = i == 0 ? "r1" : "r2";
     const Field r = f.at(key);
@@ -519,9 +521,19 @@ Shape parseLens(const Field& f) {
       curvature[i] = 1 / R;
     }
     conic[i] = f.has(i == 0 ? "k1" : "k2") ? f.at(i == 0 ? "k1" : "k2").number() : 0.0;
+    const char* a = i == 0 ? "a1" : "a2";
+    terms[i] = 0;
+    if (f.has(a)) {
+      const Field p = f.at(a);
+      if (!p.value().is_array() || p.value().size() > std::size_t(Shape::kPolyTerms))
+        p.fail("must be a list of at most " + std::to_string(Shape::kPolyTerms) +
+               " coefficients (of rho^2, rho^4, ...)");
+      terms[i] = static_cast<int>(p.value().size());
+      for (int j = 0; j < terms[i]; ++j) poly[i][j] = p.at(std::size_t(j)).number();
+    }
   }
   const Vec3 center = f.has("vertex") ? f.at("vertex").vec3() + axis * (0.5 * thickness) : f.vec3Or("center", {});
-  const std::string fault = s.setLens(center, axis, thickness, diameter, curvature, conic);
+  const std::string fault = s.setLens(center, axis, thickness, diameter, curvature, conic, poly, terms);
   if (!fault.empty()) f.fail(fault);
   return s;
 }
@@ -557,7 +569,7 @@ Shape parseShape(const Field& f) {
     s.axis = normalize(f.at("normal").direction());
     if (type == "disk") s.radius = f.at("radius").positive();
   } else if (type == "lens") {
-    f.allowOnly({"type", "center", "vertex", "axis", "diameter", "thickness", "r1", "r2", "k1", "k2"});
+    f.allowOnly({"type", "center", "vertex", "axis", "diameter", "thickness", "r1", "r2", "k1", "k2", "a1", "a2"});
     s = parseLens(f);
   } else {
     f.at("type").fail("unknown shape \"" + type + "\" (known: sphere, cylinder, box, plane, disk, lens)");
@@ -572,7 +584,8 @@ constexpr std::int64_t kMaxSeeds = 20000000;
 
 TriangleMesh parseMesh(const Field& f) {
   f.allowOnly({"file", "generate", "center", "axis", "radius", "length", "rings", "segments", "scale",
-               "translate", "smooth", "crease_angle", "vertex", "diameter", "thickness", "r1", "r2", "k1", "k2"});
+               "translate", "smooth", "crease_angle", "vertex", "diameter", "thickness", "r1", "r2", "k1", "k2",
+               "a1", "a2"});
   TriangleMesh mesh;
   if (f.has("file") && f.has("generate")) f.at("generate").fail("a mesh is read from \"file\" or generated, not both");
   // Each field belongs to one way of making the mesh: one that does not would be ignored.
@@ -580,7 +593,7 @@ TriangleMesh parseMesh(const Field& f) {
     for (const char* k : fields)
       if (f.has(k)) f.at(k).fail(std::string("does not belong to ") + what);
   };
-  const std::initializer_list<const char*> lensFields = {"vertex", "diameter", "thickness", "r1", "r2", "k1", "k2"};
+  const std::initializer_list<const char*> lensFields = {"vertex", "diameter", "thickness", "r1", "r2", "k1", "k2", "a1", "a2"};
   if (f.has("file")) only("a mesh read from a file", {"center", "axis", "radius", "length", "rings", "segments"});
   if (f.has("file")) only("a mesh read from a file", lensFields);
   if (f.has("generate") && f.at("generate").value() == "sphere") only("a generated sphere", {"axis", "length"});

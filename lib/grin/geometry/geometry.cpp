@@ -296,8 +296,9 @@ bool apart(const Shape& x, const Box& xb, const Shape& c, const Box& cb, double 
 // The smooth surface a face lies on: a plane (unit normal n, n.x = d), a sphere (centre c,
 // radius r) or a cylinder's side (unit axis n through c, radius r).
 // A lens's conic cap (not a sphere): Conic, vertex c, unit axis n, curvature d, conic constant r.
+// A cap with a polynomial: Other, which coincides with nothing.
 struct FaceSurface {
-  enum Kind { Plane, Sphere, Side, Conic } kind = Plane;
+  enum Kind { Plane, Sphere, Side, Conic, Other } kind = Plane;
   Vec3 n, c;
   double d = 0, r = 0;
 };
@@ -352,6 +353,10 @@ FaceSurface faceSurface(const Shape& s, int face) {
         return f;
       }
       const int i = face == 1 ? 1 : 0;
+      if (s.polyTerms[i] > 0) {
+        f.kind = FaceSurface::Other;
+        return f;
+      }
       const Vec3 vertex = s.center + s.axis * ((i == 0 ? -0.5 : 0.5) * s.length);
       const double c = s.curvature[i];
       if (c == 0) return planeThrough(s.axis * (i == 0 ? -1.0 : 1.0), vertex);
@@ -392,6 +397,7 @@ bool sameSurface(const FaceSurface& a, const FaceSurface& b, double tol) {
       const double rb = dot(a.n, b.n) > 0 ? 1 / b.d : -1 / b.d;
       return std::fabs(1 / a.d - rb) <= tol && std::fabs(a.r - b.r) <= 1e-12 * (1 + std::fabs(a.r));
     }
+    case FaceSurface::Other: return false;
   }
   return false;
 }

@@ -184,11 +184,81 @@ double Shape::lensLevel(const AxisFrame& f) const {
   return std::fmax(std::fmax(front, back), rho - radius);
 }
 
+double Shape::capSlope(int face, double rho) const {
+  const double c = curvature[face];
+  double s = c * rho / std::sqrt(1 - (1 + conic[face]) * c * c * rho * rho);
+  for (int j = polyTerms[face] - 1; j >= 0; --j) s += (2 * j + 2) * poly[face][j] * std::pow(rho, 2 * j + 1);
+  return s;
+}
+
+namespace {
+/// The crossings of a cap with a polynomial: the roots of F(t) = w(t) - capSag(rho(t)) on the
+/// stretch of the line within rho <= radius, each bracketed by a sign change on a fine sampling
+/// of that stretch (kSamples pieces: two crossings within one piece, a ray grazing the cap, are
+/// missed) and refined by the Illinois method to the last bits of t.
+int polyCapCrossings(const Shape& s, int i, const AxisFrame& f, Shape::Crossing* out) {
+  constexpr int kSamples = 64;
+  const double R2 = s.radius * s.radius;
+  double t0, t1;
+  if (f.A > 0) {
+    const double disc = f.B * f.B - 4 * f.A * (f.C0 - R2);
+    if (!(disc > 0)) return 0;
+    const double q = std::sqrt(disc);
+    t0 = (-f.B - q) / (2 * f.A);
+    t1 = (-f.B + q) / (2 * f.A);
+  } else {
+    // Along the axis: one crossing where w = the sag at this rho.
+    if (!(f.C0 <= R2) || f.dz == 0) return 0;
+    const double zs = s.lensZ(i, std::sqrt(f.C0));
+    out[0] = {(zs - f.oz) / f.dz, i};
+    return 1;
+  }
+  auto F = [&](double t) {
+    const double rho = std::sqrt(std::fmin(norm2(f.oq + f.dq * t), R2));
+    return f.oz + f.dz * t - s.lensZ(i, rho);
+  };
+  int n = 0;
+  double ta = t0, fa = F(ta);
+  for (int k = 1; k <= kSamples && n < 2; ++k) {
+    const double tb = k == kSamples ? t1 : t0 + (t1 - t0) * k / kSamples, fb = F(tb);
+    if (fa == 0) {
+      out[n++] = {ta, i};
+    } else if ((fa < 0) != (fb < 0) && fb != 0) {
+      double lo = ta, hi = tb, flo = fa, fhi = fb;
+      int side = 0;
+      for (int it = 0; it < 200; ++it) {
+        const double tm = (lo * fhi - hi * flo) / (fhi - flo);
+        if (!(tm > lo && tm < hi)) break;
+        const double fm = F(tm);
+        if (fm == 0) { lo = hi = tm; break; }
+        if ((fm < 0) == (flo < 0)) {
+          lo = tm; flo = fm;
+          if (side == -1) fhi *= 0.5;
+          side = -1;
+        } else {
+          hi = tm; fhi = fm;
+          if (side == 1) flo *= 0.5;
+          side = 1;
+        }
+      }
+      out[n++] = {std::fabs(flo) < std::fabs(fhi) ? lo : hi, i};
+    }
+    ta = tb;
+    fa = fb;
+  }
+  return n;
+}
+}  // namespace
+
 int Shape::lensCrossings(const AxisFrame& f, Crossing out[6]) const {
   int n = 0;
   const double R2 = radius * radius;
   double r[2];
   for (int i = 0; i < 2; ++i) {
+    if (polyTerms[i] > 0) {
+      n += polyCapCrossings(*this, i, f, out + n);
+      continue;
+    }
     // The cap's conic c (rho^2 + (1 + k) w^2) - 2 w = 0, w = z - z_vertex, along the line.
     const double c = curvature[i], q = 1 + conic[i];
     const double wz = f.oz - (i == 0 ? -0.5 : 0.5) * length;
@@ -218,6 +288,12 @@ Vec3 Shape::lensNormal(int face, const Vec3& p) const {
     return rho > 0 ? q / rho : axis;  // (no point of the edge lies on the axis)
   }
   const int i = face == 1 ? 1 : 0;
+  if (polyTerms[i] > 0) {
+    // The sag's gradient: (capSlope rho^, -1), towards -z like the conic's below.
+    const double rho = norm(q);
+    const Vec3 g = (rho > 0 ? q / rho : Vec3()) * capSlope(i, std::fmin(rho, radius)) - axis;
+    return normalize(i == 0 ? g : -g);
+  }
   const double c = curvature[i], w = z - (i == 0 ? -0.5 : 0.5) * length;
   // Half the gradient of the conic (see lensCrossings): towards -z on the sheet through the
   // vertex, so outward for the front cap and inward for the back one.
@@ -226,7 +302,8 @@ Vec3 Shape::lensNormal(int face, const Vec3& p) const {
 }
 
 std::string Shape::setLens(const Vec3& c, const Vec3& a, double thickness, double diameter,
-                           const double curv[2], const double k[2]) {
+                           const double curv[2], const double k[2], const double (*polyIn)[kPolyTerms],
+                           const int* terms) {
   type = ShapeType::Lens;
   center = c;
   axis = a;
@@ -237,6 +314,8 @@ std::string Shape::setLens(const Vec3& c, const Vec3& a, double thickness, doubl
   for (int i = 0; i < 2; ++i) {
     curvature[i] = curv[i];
     conic[i] = k[i];
+    polyTerms[i] = terms ? std::clamp(terms[i], 0, kPolyTerms) : 0;
+    for (int j = 0; j < kPolyTerms; ++j) poly[i][j] = j < polyTerms[i] ? polyIn[i][j] : 0.0;
     const double cr = curv[i] * radius, disc = 1 - (1 + k[i]) * cr * cr;
     if (!(disc > 0)) {
       // (1 + k) c^2 rho^2 < 1: the conic's sheet through the vertex reaches rho only so far.
@@ -245,8 +324,32 @@ std::string Shape::setLens(const Vec3& c, const Vec3& a, double thickness, doubl
           << diameter;
       return msg.str();
     }
-    rimSag[i] = sag(curv[i], k[i], radius);
-    const double slope = std::fabs(cr) / std::sqrt(disc);  // the largest: at the rim
+    rimSag[i] = capSag(i, radius);
+    double slope = std::fabs(cr) / std::sqrt(disc);  // a conic's largest: at the rim
+    sagLo[i] = std::fmin(0.0, rimSag[i]);
+    sagHi[i] = std::fmax(0.0, rimSag[i]);
+    if (polyTerms[i] > 0) {
+      // A polynomial's sag and slope may peak inside: sampled, with room for what lies between
+      // the samples (a slope changes by at most its largest curvature times the spacing).
+      constexpr int kSamples = 4096;
+      double maxSlope = 0, maxCurve = 0, prev = capSlope(i, 0);
+      for (int j = 1; j <= kSamples; ++j) {
+        const double rho = radius * j / kSamples, sl = capSlope(i, rho), z = capSag(i, rho);
+        maxSlope = std::fmax(maxSlope, std::fabs(sl));
+        maxCurve = std::fmax(maxCurve, std::fabs(sl - prev) * kSamples / radius);
+        prev = sl;
+        sagLo[i] = std::fmin(sagLo[i], z);
+        sagHi[i] = std::fmax(sagHi[i], z);
+      }
+      const double spare = maxCurve * radius / kSamples;
+      slope = maxSlope + spare;
+      sagLo[i] -= slope * radius / kSamples;
+      sagHi[i] += slope * radius / kSamples;
+      if (!std::isfinite(slope)) {
+        msg << "cap " << i + 1 << "'s polynomial makes its sag or slope overflow within the diameter";
+        return msg.str();
+      }
+    }
     invSlope[i] = 1 / std::sqrt(1 + slope * slope);
   }
   // The caps must keep apart inside the diameter: t + sag2 - sag1 > 0 out to the rim (checked
@@ -255,7 +358,7 @@ std::string Shape::setLens(const Vec3& c, const Vec3& a, double thickness, doubl
   constexpr int kSamples = 4096;
   for (int j = 0; j <= kSamples; ++j) {
     const double rho = radius * j / kSamples;
-    const double gap = sag(curv[0], k[0], rho) - sag(curv[1], k[1], rho);
+    const double gap = capSag(0, rho) - capSag(1, rho);
     if (gap > need) { need = gap; at = rho; }
   }
   if (!(thickness > need)) {
@@ -315,9 +418,9 @@ Box Shape::bounds(const Box& scene) const {
     case ShapeType::Sphere: return {center - Vec3(radius, radius, radius), center + Vec3(radius, radius, radius)};
     case ShapeType::Box: return {center - half, center + half};
     case ShapeType::Lens: {
-      // The cylinder from the lowest z of the front cap (its vertex or its rim) to the highest of
-      // the back cap: the sags are monotone in rho.
-      const double zlo = -0.5 * length + std::fmin(0.0, rimSag[0]), zhi = 0.5 * length + std::fmax(0.0, rimSag[1]);
+      // The cylinder from the lowest z of the front cap to the highest of the back cap (a
+      // conic's at its vertex or its rim: its sag is monotone in rho).
+      const double zlo = -0.5 * length + sagLo[0], zhi = 0.5 * length + sagHi[1];
       const Vec3 mid = center + axis * (0.5 * (zlo + zhi));
       const double hl = 0.5 * (zhi - zlo);
       Box b;

@@ -12,7 +12,8 @@
 /// where the curvature is 0) bounded by a cylinder edge: along its axis z (from `center`, the
 /// midpoint of the two vertices) the front cap is z = -t/2 + sag(c1, k1, rho), the back cap
 /// z = t/2 + sag(c2, k2, rho), sag(c, k, rho) = c rho^2 / (1 + sqrt(1 - (1 + k) c^2 rho^2)),
-/// rho <= D/2; faces 0 (front), 1 (back), 2 (edge). It need not be convex (a meniscus, a
+/// rho <= D/2, plus an even polynomial per cap (the even asphere of lens design: a_1 rho^2 +
+/// a_2 rho^4 + ...); faces 0 (front), 1 (back), 2 (edge). It need not be convex (a meniscus, a
 /// negative lens), so it takes no part in the nesting of Geometry's search; its level is the
 /// largest of the three faces' levels, each scaled to change by at most the distance moved.
 #pragma once
@@ -59,23 +60,43 @@ struct Shape {
   /// paraboloid). Set by setLens, which also fills the derived values below.
   double curvature[2] = {0, 0}, conic[2] = {0, 0};
   double rimSag[2] = {0, 0};   ///< each cap's sag at the rim
+  double sagLo[2] = {0, 0}, sagHi[2] = {0, 0};  ///< each cap's least and largest sag over rho <= radius
+  static constexpr int kPolyTerms = 8;
+  /// Each cap's even polynomial: poly[i][j] multiplies rho^(2 j + 2); polyTerms[i] of them (0: a
+  /// pure conic, crossed as a quadratic; otherwise the crossing is found numerically).
+  double poly[2][kPolyTerms] = {};
+  int polyTerms[2] = {0, 0};
   double invSlope[2] = {1, 1}; ///< 1 / sqrt(1 + the cap's largest slope^2): its level's scale
 
   /// Makes this a lens (see the file comment). Returns "" or what is wrong with the parameters:
   /// a cap that does not reach the rim (the diameter exceeds what the curvature and conic allow),
   /// caps that meet or cross inside the diameter (a thickness too small for the sags).
+  /// `poly` (may be null): each cap's polynomial coefficients, `terms` of them (at most
+  /// kPolyTerms), of rho^2, rho^4, ...
   std::string setLens(const Vec3& center, const Vec3& axis, double thickness, double diameter,
-                      const double curvature[2], const double conic[2]);
+                      const double curvature[2], const double conic[2],
+                      const double (*poly)[kPolyTerms] = nullptr, const int* terms = nullptr);
   /// A lens cap's sag at rho (see the file comment); NaN beyond where the conic reaches.
   static double sag(double c, double k, double rho) {
     return c * rho * rho / (1 + std::sqrt(1 - (1 + k) * c * c * rho * rho));
   }
   /// The outward unit normal of a lens's face (0, 1 caps, 2 edge) at p, on or near it.
   Vec3 lensNormal(int face, const Vec3& p) const;
-  /// The z of a lens's face `face` (0 front, 1 back) at rho along its axis from `center`.
-  double lensZ(int face, double rho) const {
-    return (face == 0 ? -0.5 : 0.5) * length + sag(curvature[face], conic[face], rho);
+  /// A lens cap's sag at rho, its polynomial included.
+  double capSag(int face, double rho) const {
+    double s = sag(curvature[face], conic[face], rho);
+    if (polyTerms[face] > 0) {
+      const double r2 = rho * rho;
+      double p = 0;
+      for (int j = polyTerms[face] - 1; j >= 0; --j) p = p * r2 + poly[face][j];
+      s += p * r2;
+    }
+    return s;
   }
+  /// d capSag / d rho.
+  double capSlope(int face, double rho) const;
+  /// The z of a lens's face `face` (0 front, 1 back) at rho along its axis from `center`.
+  double lensZ(int face, double rho) const { return (face == 0 ? -0.5 : 0.5) * length + capSag(face, rho); }
 
   bool closed() const { return type != ShapeType::Plane && type != ShapeType::Disk; }
   /// How many faces (faceLevel's numbers): a cylinder and a lens 3, a box 6, others 1.
