@@ -122,3 +122,16 @@ def test_chromatic_selfoc_rod():
         # rho(z) = rho0 cos(W z), W = g / sqrt(1 - g^2 rho0^2), at the box's end z = 30.
         W = g / math.sqrt(1 - g * g * 0.04)
         assert p.end_points[0, 0] == pytest.approx(0.2 * math.cos(W * 30), abs=1e-9)
+
+
+def test_trace_gradient_refuses_a_smooth_mesh():
+    # Its interpolated normals have no adjoint: named, not differentiated as flat triangles.
+    sc = grin.Scene.from_json(json.dumps({
+        "bounds": {"min": [-1, -1, 0], "max": [1, 1, 10]},
+        "medium": {"type": "parabolic", "n0": 1.5, "g": 0.3},
+        "integrator": {"type": "sharma", "step": 0.01},
+        "objects": [{"name": "bead", "surface": "mirror",
+                     "mesh": {"generate": "sphere", "center": [0, 0, 5], "radius": 0.3, "smooth": True}}],
+        "seeds": [{"type": "rays", "rays": [{"origin": [0.1, 0, 0], "direction": [0, 0, 1]}]}]}))
+    with pytest.raises(grin.GrinError, match="bead.*smooth mesh"):
+        grin.trace_gradient(sc, [[0.1, 0, 0]], [[0, 0, 1]], d_end_point=[[1.0, 0, 0]], medium="ambient")
