@@ -345,3 +345,40 @@ TEST_CASE("an asphere's polynomial is checked with the caps", "[lens][scene][err
   // a_1 = 0.5: a sag of 12.5 at the rim of a lens 3 thick with a flat back.
   fails(R"("r1": null, "a1": [0.5], "r2": null, "thickness": 3, "diameter": 10)", "too small for their sags");
 }
+
+TEST_CASE("many lenses in a graded medium: the shape hierarchy finds what trying every shape finds, bit for bit",
+          "[lens][geometry][nesting]") {
+  // 40 lenses (more than the few whose nesting the search uses: the hierarchy of boxes and the
+  // lower bound |level| / length decide), meniscus and biconvex, aspheric and not, in a medium
+  // whose index falls across the rays (curved steps: the chords are searched near surfaces).
+  std::ostringstream objs;
+  for (int i = 0; i < 40; ++i) {
+    const double x = -9 + (i % 10) * 2.0, y = -3 + (i / 10) * 2.0;
+    objs << (i ? "," : "") << R"({"name": "l)" << i << R"(", "inside": "glass", "shape": {"type": "lens", "center": [)" << x
+         << ", " << y << ", 0], \"axis\": [0.1, 0.05, 1], "
+         << (i % 3 == 0 ? R"("r1": 3, "r2": -4, "k1": -0.5)" : i % 3 == 1 ? R"("r1": 2, "r2": 3)" : R"("r1": null, "a1": [0.05, 0.01], "r2": -5)")
+         << R"(, "thickness": 0.8, "diameter": 1.8}})";
+  }
+  const std::string text = R"({"bounds": {"min": [-11, -5, -6], "max": [11, 5, 6]},
+    "media": {"glass": {"type": "homogeneous", "n": 1.6}},
+    "medium": {"type": "linear_n2", "n0": 1.2, "a": [0.01, 0.02, 0]},
+    "integrator": {"type": "sharma", "step": 0.05, "max_steps": 100000},
+    "objects": [)" + objs.str() + R"(],
+    "seeds": [{"type": "rays", "rays": [{"origin": [0, 0, -5.5], "direction": [0, 0, 1]}]}]})";
+  const Scene sc = parseScene(text);
+  const Geometry& g = *sc.geometry;
+  REQUIRE(g.nestedShapes() == 0);
+  auto brute = std::make_shared<Geometry>(g.objects(), sc.bounds, g.cellSize(), ShapeSearch::Brute);
+  const Tracer fast(sc.world(), sc.bounds, sc.settings), slow(World{sc.media, sc.ambient, brute}, sc.bounds, sc.settings);
+  std::int64_t events = 0;
+  for (int i = 0; i < 200; ++i) {
+    const Seed seed{{-10 + 0.1 * i, -4 + 0.04 * i, -5.5}, normalize(Vec3(0.02 * std::sin(i), 0.03 * std::cos(i), 1))};
+    const RayPath p = fast.trace(seed), q = slow.trace(seed);
+    INFO("ray " << i);
+    REQUIRE(p.r.size() == q.r.size());
+    for (std::size_t k = 0; k < p.r.size(); ++k) CHECK(norm(q.r[k] - p.r[k]) == 0);
+    CHECK(p.mediumMismatches == 0);
+    events += p.surfaceEvents;
+  }
+  CHECK(events > 100);
+}
