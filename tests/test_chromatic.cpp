@@ -85,4 +85,37 @@ TEST_CASE("a law per coefficient: only for a parabolic medium, and never a negat
     "medium": {"type": "luneburg", "radius": 0.5, "dispersion": {"g": {"law": "cauchy", "B": 0.01}}},
     "seeds": [{"type": "rays", "rays": [{"origin": [0, 0, -0.9], "direction": [0, 0, 1]}]}]})";
   fails(lune, "is for a \"parabolic\" medium");
+  fails(R"({"bounds": {"min": [-1, -1, 0], "max": [1, 1, 1]}, "medium": {"type": "polynomial", "n0": 1.5, "dispersion": {"g": {"law": "cauchy", "B": 0.01}}}, "seeds": [{"type": "rays", "rays": [{"origin": [0, 0, 0.1], "direction": [0, 0, 1]}]}]})", "/medium/dispersion");
+}
+
+TEST_CASE("a Gradient 3 polynomial with chromatic coefficients is, at each wavelength, the polynomial of its coefficients there",
+          "[chromatic]") {
+  // Two routes to one ray: the chromatic medium at l, and a plain polynomial medium built from
+  // the coefficients the laws give at l (Cauchy offsets checked by hand): the same path bit for bit.
+  const std::string text = R"({"bounds": {"min": [-1, -1, 0], "max": [1, 1, 20]},
+    "medium": {"type": "polynomial", "n0": 1.6, "nr2": -0.02, "nr4": 0.001, "nz1": 0.001,
+               "dispersion": {"n0": {"law": "cauchy", "B": 0.01}, "nr2": {"law": "cauchy", "B": -0.002, "reference_nm": 550}}},
+    "integrator": {"type": "sharma", "step": 0.01, "max_steps": 1000000},
+    "seeds": [{"type": "rays", "rays": [{"origin": [0.3, 0, 0], "direction": [0, 0, 1]}]}]})";
+  const Scene sc = parseScene(text);
+  const auto* m = dynamic_cast<const ChromaticPolynomialMedium*>(sc.medium.get());
+  REQUIRE(m);
+  for (double nm : {450.0, 550.0, 656.3}) {
+    const PolynomialMedium::Coefficients c = m->coefficientsAt(nm);
+    CHECK(c.n0 == Approx(cauchy(1.6, 0.01, nm)).epsilon(1e-14));
+    CHECK(c.nr2 == Approx(-0.02 - 0.002 * (1 / (nm * nm * 1e-6) - 1 / (550.0 * 550.0 * 1e-6))).epsilon(1e-13));
+    CHECK(c.nr4 == 0.001);
+    CHECK(c.nz1 == 0.001);
+    auto plain = std::make_shared<PolynomialMedium>(c, Vec3(), Vec3(0, 0, 1));
+    Seed seed{{0.3, 0, 0}, {0, 0, 1}};
+    seed.wavelength = nm;
+    const RayPath p = Tracer(sc.world(), sc.bounds, sc.settings).trace(seed);
+    const RayPath q = Tracer(World{{plain}, 0, nullptr}, sc.bounds, sc.settings).trace(seed);
+    INFO(nm << " nm");
+    REQUIRE(p.r.size() == q.r.size());
+    bool same = true;
+    for (std::size_t k = 0; k < p.r.size(); ++k) same = same && p.r[k].x == q.r[k].x && p.r[k].z == q.r[k].z;
+    CHECK(same);
+  }
+  CHECK(sc.medium->wavelengthGroups({450, 550, 450}).size() == 2);
 }

@@ -390,8 +390,32 @@ MediumPtr parseMediumWithOptics(const Field& f, double& absorption) {
   if (f.has("dispersion") && f.at("dispersion").value().is_object() && !f.at("dispersion").has("law")) {
     // A law per coefficient of the profile (a parabolic rod's n0 and g).
     const Field d = f.at("dispersion");
+    if (const auto* q = dynamic_cast<const PolynomialMedium*>(m.get())) {
+      static const char* const names[7] = {"n0", "nr2", "nr4", "nr6", "nz1", "nz2", "nz3"};
+      d.allowOnly({"n0", "nr2", "nr4", "nr6", "nz1", "nz2", "nz3"});
+      std::array<Dispersion, 7> laws;
+      bool any = false;
+      for (int i = 0; i < 7; ++i)
+        if (d.has(names[i])) {
+          laws[i] = parseDispersion(d.at(names[i]));
+          any = true;
+        }
+      if (!any) d.fail("needs a law for at least one of the coefficients (n0, nr2, nr4, nr6, nz1, nz2, nz3)");
+      auto c = std::make_shared<ChromaticPolynomialMedium>(q->coefficients(), laws, q->origin(), q->axis());
+      for (double wl : {380.0, 420.0, 480.0, 550.0, 620.0, 700.0, 780.0}) {
+        const double n0 = c->coefficientsAt(wl).n0;
+        if (!(n0 > 0)) {
+          std::ostringstream msg;
+          msg << "the law makes n0 " << n0 << " <= 0 at " << wl << " nm";
+          d.at("n0").fail(msg.str());
+        }
+      }
+      return c;
+    }
     const auto* p = dynamic_cast<const ParabolicMedium*>(m.get());
-    if (!p) d.fail("a law per coefficient (an object without \"law\") is for a \"parabolic\" medium (\"n0\", \"g\")");
+    if (!p)
+      d.fail("a law per coefficient (an object without \"law\") is for a \"parabolic\" medium (\"n0\", \"g\") "
+             "or a \"polynomial\" one (\"n0\", \"nr2\", ... \"nz3\")");
     d.allowOnly({"n0", "g"});
     if (!d.has("n0") && !d.has("g")) d.fail("needs a law for \"n0\", \"g\" or both");
     const Dispersion n0Law = d.has("n0") ? parseDispersion(d.at("n0")) : Dispersion{};

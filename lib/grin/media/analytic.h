@@ -3,9 +3,11 @@
 ///
 /// The formulas are exactly those of the scene format (docs/scene-format.md); several have exact
 /// ray solutions (docs/method.md section 3) that the tests check against. The wavelength is
-/// accepted and ignored, but by ChromaticParabolicMedium, whose coefficients depend on it.
+/// accepted and ignored, but by ChromaticParabolicMedium and ChromaticPolynomialMedium, whose
+/// coefficients depend on it.
 #pragma once
 
+#include <array>
 #include <atomic>
 #include <cmath>
 #include <cstdint>
@@ -273,6 +275,61 @@ class PolynomialMedium final : public SmoothMedium<PolynomialMedium> {
  private:
   Coefficients mC;
   Vec3 mO, mA;
+};
+
+/// The Gradient 3 polynomial whose coefficients depend on the wavelength: each its value at its
+/// law's reference wavelength plus the law's offset (Dispersion::offset), as for
+/// ChromaticParabolicMedium. At one wavelength it is the PolynomialMedium of the coefficients
+/// there (coefficientsAt), to the bit.
+class ChromaticPolynomialMedium final : public SmoothMedium<ChromaticPolynomialMedium> {
+ public:
+  /// The laws in the order n0, nr2, nr4, nr6, nz1, nz2, nz3 (Law::None: a constant).
+  ChromaticPolynomialMedium(const PolynomialMedium::Coefficients& c, std::array<Dispersion, 7> laws,
+                            const Vec3& origin, const Vec3& axis)
+      : mC(c), mLaws(std::move(laws)), mO(origin), mA(normalize(axis)) {}
+  std::string kind() const override { return "polynomial+chromatic"; }
+  GRIN_INLINE bool eval(const Vec3& r, double wavelength, IndexSample& out) const {
+    return PolynomialMedium(at(wavelength).c, mO, mA).eval(r, wavelength, out);
+  }
+  PolynomialMedium::Coefficients coefficientsAt(double wavelength) const {
+    PolynomialMedium::Coefficients c = mC;
+    double* v[7] = {&c.n0, &c.nr2, &c.nr4, &c.nr6, &c.nz1, &c.nz2, &c.nz3};
+    for (int i = 0; i < 7; ++i) *v[i] += mLaws[i].offset(wavelength);
+    return c;
+  }
+  std::vector<std::vector<std::size_t>> wavelengthGroups(const std::vector<double>& wavelengths) const override {
+    std::map<std::array<double, 7>, std::vector<std::size_t>> by;
+    for (std::size_t i = 0; i < wavelengths.size(); ++i) {
+      const PolynomialMedium::Coefficients c = coefficientsAt(wavelengths[i]);
+      by[{c.n0, c.nr2, c.nr4, c.nr6, c.nz1, c.nz2, c.nz3}].push_back(i);
+    }
+    std::vector<std::vector<std::size_t>> out;
+    for (auto& [k, v] : by) out.push_back(std::move(v));
+    return out;
+  }
+  const Vec3& origin() const { return mO; }
+  const Vec3& axis() const { return mA; }
+
+ private:
+  struct Cache {
+    std::uint64_t owner = 0;
+    double wavelength = NAN;
+    PolynomialMedium::Coefficients c;
+  };
+  /// The coefficients at the last wavelength asked, per thread (see ChromaticParabolicMedium).
+  GRIN_INLINE const Cache& at(double wavelength) const {
+    static thread_local Cache k;
+    if (k.owner != mId || !(k.wavelength == wavelength)) k = {mId, wavelength, coefficientsAt(wavelength)};
+    return k;
+  }
+  static std::uint64_t nextId() {
+    static std::atomic<std::uint64_t> counter{0};
+    return ++counter;
+  }
+  PolynomialMedium::Coefficients mC;
+  std::array<Dispersion, 7> mLaws;
+  Vec3 mO, mA;
+  std::uint64_t mId = nextId();
 };
 
 }  // namespace grin
