@@ -2,13 +2,20 @@
 /// @brief Media given by closed-form index profiles, each with its analytic gradient.
 ///
 /// The formulas are exactly those of the scene format (docs/scene-format.md); several have exact
-/// ray solutions (docs/method.md section 3) that the tests check against. None is dispersive yet: the
-/// wavelength is accepted and ignored.
+/// ray solutions (docs/method.md section 3) that the tests check against. The wavelength is
+/// accepted and ignored, but by ChromaticParabolicMedium and ChromaticPolynomialMedium, whose
+/// coefficients depend on it.
 #pragma once
 
+#include <array>
+#include <atomic>
 #include <cmath>
+#include <cstdint>
+#include <map>
+#include <utility>
 
 #include "grin/integrators.h"
+#include "grin/light/spectrum.h"
 #include "grin/medium.h"
 
 namespace grin {
@@ -75,6 +82,63 @@ class ParabolicMedium final : public SmoothMedium<ParabolicMedium> {
   /// n^2 > 0 alone makes the sample valid: then n <= n0 < 1e150, and rho (finite, as n^2 is
   /// finite and > 0 with K > 0) has K |rho|^2 < n0^2, so |D| = K |rho| < n0 sqrt(K), finite.
   bool mValidIfPositive;
+};
+
+/// GRIN fiber (a Selfoc rod) whose coefficients depend on the wavelength: n^2 = n0(l)^2 (1 -
+/// g(l)^2 rho^2), each coefficient its value at the law's reference wavelength plus the law's
+/// offset (Dispersion::offset: n0(l) = n0 + Delta_n0(l) - Delta_n0(l_ref), g likewise). So the
+/// pitch 2 pi / g(l) changes with colour, not only the index on the axis.
+class ChromaticParabolicMedium final : public SmoothMedium<ChromaticParabolicMedium> {
+ public:
+  ChromaticParabolicMedium(double n0, double g, Dispersion n0Law, Dispersion gLaw, const Vec3& origin, const Vec3& axis)
+      : mN0(n0), mG(g), mN0Law(std::move(n0Law)), mGLaw(std::move(gLaw)), mO(origin), mA(normalize(axis)) {}
+  std::string kind() const override { return "parabolic+chromatic"; }
+  GRIN_INLINE bool eval(const Vec3& r, double wavelength, IndexSample& out) const {
+    const Coefficients& c = at(wavelength);
+    const Vec3 d = r - mO;
+    const Vec3 rho = d - mA * dot(d, mA);
+    const double n2 = c.n02 - c.K * norm2(rho);
+    if (!(n2 > 0)) return false;
+    out.n = std::sqrt(n2);
+    out.D = rho * (-c.K);
+    return validSample(out);
+  }
+  double n0At(double wavelength) const { return mN0 + mN0Law.offset(wavelength); }
+  double gAt(double wavelength) const { return mG + mGLaw.offset(wavelength); }
+  std::vector<std::vector<std::size_t>> wavelengthGroups(const std::vector<double>& wavelengths) const override {
+    // Wavelengths of the same two coefficients share a path.
+    std::map<std::pair<double, double>, std::vector<std::size_t>> by;
+    for (std::size_t i = 0; i < wavelengths.size(); ++i) by[{n0At(wavelengths[i]), gAt(wavelengths[i])}].push_back(i);
+    std::vector<std::vector<std::size_t>> out;
+    for (auto& [k, v] : by) out.push_back(std::move(v));
+    return out;
+  }
+  const Dispersion& n0Law() const { return mN0Law; }
+  const Dispersion& gLaw() const { return mGLaw; }
+
+ private:
+  struct Coefficients {
+    std::uint64_t owner = 0;
+    double wavelength = NAN, n02 = 0, K = 0;
+  };
+  /// The coefficients at one wavelength, kept per thread for the last wavelength asked (a ray
+  /// keeps its wavelength, so the laws are evaluated once a ray, not at every step's stages).
+  GRIN_INLINE const Coefficients& at(double wavelength) const {
+    static thread_local Coefficients c;
+    if (c.owner != mId || !(c.wavelength == wavelength)) {
+      const double n0 = n0At(wavelength), g = gAt(wavelength);
+      c = {mId, wavelength, n0 * n0, n0 * n0 * g * g};
+    }
+    return c;
+  }
+  static std::uint64_t nextId() {
+    static std::atomic<std::uint64_t> counter{0};
+    return ++counter;
+  }
+  double mN0, mG;
+  Dispersion mN0Law, mGLaw;
+  Vec3 mO, mA;
+  std::uint64_t mId = nextId();  ///< no other medium of this kind in the process has it
 };
 
 /// Luneburg lens: n^2 = 2 - |r-c|^2 / R^2 inside the sphere, 1 outside. Two smooth regions:
@@ -211,6 +275,61 @@ class PolynomialMedium final : public SmoothMedium<PolynomialMedium> {
  private:
   Coefficients mC;
   Vec3 mO, mA;
+};
+
+/// The Gradient 3 polynomial whose coefficients depend on the wavelength: each its value at its
+/// law's reference wavelength plus the law's offset (Dispersion::offset), as for
+/// ChromaticParabolicMedium. At one wavelength it is the PolynomialMedium of the coefficients
+/// there (coefficientsAt), to the bit.
+class ChromaticPolynomialMedium final : public SmoothMedium<ChromaticPolynomialMedium> {
+ public:
+  /// The laws in the order n0, nr2, nr4, nr6, nz1, nz2, nz3 (Law::None: a constant).
+  ChromaticPolynomialMedium(const PolynomialMedium::Coefficients& c, std::array<Dispersion, 7> laws,
+                            const Vec3& origin, const Vec3& axis)
+      : mC(c), mLaws(std::move(laws)), mO(origin), mA(normalize(axis)) {}
+  std::string kind() const override { return "polynomial+chromatic"; }
+  GRIN_INLINE bool eval(const Vec3& r, double wavelength, IndexSample& out) const {
+    return PolynomialMedium(at(wavelength).c, mO, mA).eval(r, wavelength, out);
+  }
+  PolynomialMedium::Coefficients coefficientsAt(double wavelength) const {
+    PolynomialMedium::Coefficients c = mC;
+    double* v[7] = {&c.n0, &c.nr2, &c.nr4, &c.nr6, &c.nz1, &c.nz2, &c.nz3};
+    for (int i = 0; i < 7; ++i) *v[i] += mLaws[i].offset(wavelength);
+    return c;
+  }
+  std::vector<std::vector<std::size_t>> wavelengthGroups(const std::vector<double>& wavelengths) const override {
+    std::map<std::array<double, 7>, std::vector<std::size_t>> by;
+    for (std::size_t i = 0; i < wavelengths.size(); ++i) {
+      const PolynomialMedium::Coefficients c = coefficientsAt(wavelengths[i]);
+      by[{c.n0, c.nr2, c.nr4, c.nr6, c.nz1, c.nz2, c.nz3}].push_back(i);
+    }
+    std::vector<std::vector<std::size_t>> out;
+    for (auto& [k, v] : by) out.push_back(std::move(v));
+    return out;
+  }
+  const Vec3& origin() const { return mO; }
+  const Vec3& axis() const { return mA; }
+
+ private:
+  struct Cache {
+    std::uint64_t owner = 0;
+    double wavelength = NAN;
+    PolynomialMedium::Coefficients c;
+  };
+  /// The coefficients at the last wavelength asked, per thread (see ChromaticParabolicMedium).
+  GRIN_INLINE const Cache& at(double wavelength) const {
+    static thread_local Cache k;
+    if (k.owner != mId || !(k.wavelength == wavelength)) k = {mId, wavelength, coefficientsAt(wavelength)};
+    return k;
+  }
+  static std::uint64_t nextId() {
+    static std::atomic<std::uint64_t> counter{0};
+    return ++counter;
+  }
+  PolynomialMedium::Coefficients mC;
+  std::array<Dispersion, 7> mLaws;
+  Vec3 mO, mA;
+  std::uint64_t mId = nextId();
 };
 
 }  // namespace grin
