@@ -264,7 +264,7 @@ int runCommand(int argc, char** argv) {
 
   grin::apps::BenchOptions b;
   CLI::App* bench = app.add_subcommand("bench", "benchmarks: figures printed, JSON and PNG charts written");
-  bench->add_option("which", b.which, "integrators | vdb | geometry | stability | scaling | camera | photons | limits | reconstruct")->check(CLI::IsMember({"integrators", "vdb", "geometry", "stability", "scaling", "camera", "photons", "limits", "reconstruct"}));
+  bench->add_option("which", b.which, "integrators | vdb | geometry | stability | scaling | camera | photons | limits | reconstruct | gradient")->check(CLI::IsMember({"integrators", "vdb", "geometry", "stability", "scaling", "camera", "photons", "limits", "reconstruct", "gradient"}));
   bench->add_option("-o,--output", b.outDir, "output folder");
   bench->add_flag("--quick", b.quick, "fewer points (for tests)");
   bench->add_option("--workloads", b.workloads, "limits: only these workloads (names as printed)")->delimiter(',');
@@ -287,7 +287,7 @@ int runCommand(int argc, char** argv) {
   CLI::App* schlieren = grin::apps::addSchlieren(app, sch);
 
   // Written in Python: the module parses its own arguments (python/grin/reconstruct_cli.py,
-  // bench_reconstruct.py); listed here for --help.
+  // bench_reconstruct.py, bench_gradient.py); listed here for --help.
   app.add_subcommand("reconstruct", "the index or density field from ray exit directions (BOS tomography): "
                                     "grin reconstruct VIEWS.json -o DIR [--model curved|straight] "
                                     "[--iterations N] [--threads N] [--overwrite] [-q] (docs/inverse.md)");
@@ -296,6 +296,9 @@ int runCommand(int argc, char** argv) {
                                         std::vector<std::string>(argv + 2, argv + argc));
   if (argc > 2 && std::string(argv[1]) == "bench" && std::string(argv[2]) == "reconstruct" && Ranks::size() <= 1)
     return grin::apps::execPythonModule(argv[0], "grin.bench_reconstruct",
+                                        std::vector<std::string>(argv + 3, argv + argc));
+  if (argc > 2 && std::string(argv[1]) == "bench" && std::string(argv[2]) == "gradient" && Ranks::size() <= 1)
+    return grin::apps::execPythonModule(argv[0], "grin.bench_gradient",
                                         std::vector<std::string>(argv + 3, argv + argc));
   if (argc > 1 && argv[1][0] != '-') {
     std::string known;

@@ -1,4 +1,5 @@
-"""Figures of grin.trace_gradient (docs/benchmarks.md, "Gradients"):
+"""`grin bench gradient [-o DIR] [--quick]`: figures of grin.trace_gradient (docs/benchmarks.md,
+"Gradients"), written to DIR/gradient.json and DIR/gradient.png:
 
   1. the gradient against central finite differences: relative error, median over voxels drawn
      among those the rays reach, on a heated-jet phantom (tricubic and trilinear);
@@ -6,10 +7,11 @@
      sweep) over that of the same call without one (its forward pass alone), and over grin.trace;
   3. peak memory at 100 and at 10 000 steps per ray (each in a fresh process: ru_maxrss).
 
-    .venv/bin/python bench/gradient.py [--quick] [-o results.json]
+Each figure is printed as it is measured.
 """
 import argparse
 import json
+import pathlib
 import resource
 import subprocess
 import sys
@@ -76,6 +78,7 @@ def fd_error(interpolation, N, voxels, seed=3):
         errs.append(abs(fd - g.gradient[idx]) / max(abs(g.gradient[idx]), 1e-3 * scale))
     errs = np.array(errs)
     return {"interpolation": interpolation, "N": N, "rays": len(o), "voxels": len(errs),
+            "errors": sorted(float(e) for e in errs),
             "median_relative_error": float(np.median(errs)), "p90": float(np.quantile(errs, 0.9)),
             "max": float(errs.max())}
 
@@ -126,12 +129,46 @@ def memory_child(steps_per_ray):
                       "state_bytes": r.state_bytes}))
 
 
-def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("-o", "--output")
+def chart(out, path):
+    """Left: each sampled voxel's relative error against finite differences; right: the CPU time
+    of the adjoint over its forward pass, and the peak memory at 100 and 10 000 steps per ray."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4), dpi=110)
+    for r in out["finite_differences"]:
+        e = np.maximum(np.array(r["errors"]), 1e-16)
+        a1.semilogy(np.arange(1, len(e) + 1), e, "o", ms=3,
+                    label=f"{r['interpolation']} {r['N']}^3 (median {r['median_relative_error']:.1e})")
+    a1.axhline(1e-5, color="k", ls="--", lw=0.8, label="target 1e-5")
+    a1.set_xlabel("sampled voxel (sorted by error)")
+    a1.set_ylabel("|gradient - finite difference| / |gradient| (dimensionless)")
+    a1.set_title("trace_gradient against central differences", fontsize=10)
+    a1.legend(fontsize=8)
+    a1.grid(True, which="both", alpha=0.3)
+    labels = [f"{r['interpolation']}\n{r['N']}^3" for r in out["cost"]]
+    a2.bar(np.arange(len(labels)), [r["adjoint_over_forward"] for r in out["cost"]], color="C0")
+    a2.axhline(2.0, color="k", ls="--", lw=0.8, label="target 2")
+    a2.legend(fontsize=8, loc="upper right")
+    a2.set_xticks(np.arange(len(labels)), labels)
+    a2.set_ylabel("adjoint CPU time / forward CPU time (ratio)")
+    a2.set_title("cost of the reverse sweep; memory per ray", fontsize=10)
+    mem = out["memory"]
+    if mem:
+        txt = "\n".join(f"{m['steps_per_ray']} steps/ray: peak {m['peak_rss_after_mb']:.0f} MB" for m in mem)
+        a2.text(0.5, 0.04, txt, transform=a2.transAxes, ha="center", va="bottom", fontsize=8,
+                bbox={"facecolor": "white", "alpha": 0.85, "edgecolor": "none"})
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="grin bench gradient")
+    ap.add_argument("--quick", action="store_true", help="16^3 finite differences, 32^3 cost, one repeat")
+    ap.add_argument("-o", "--output", default="out/bench", help="output folder (gradient.json, gradient.png)")
     ap.add_argument("--memory-child", type=int, help=argparse.SUPPRESS)
-    a = ap.parse_args()
+    a = ap.parse_args(argv)
     if a.memory_child:
         memory_child(a.memory_child)
         return
@@ -151,7 +188,7 @@ def main():
                   f"(adjoint {r['adjoint_over_forward']:.2f}x the forward; the whole "
                   f"{r['total_over_grin_trace']:.2f}x grin.trace's {r['grin_trace_s']:.3f} s)", flush=True)
     for n in (100, 10000):
-        p = subprocess.run([sys.executable, __file__, "--memory-child", str(n)], check=True,
+        p = subprocess.run([sys.executable, "-m", "grin.bench_gradient", "--memory-child", str(n)], check=True,
                            capture_output=True, text=True)
         r = json.loads(p.stdout)
         out["memory"].append(r)
@@ -159,10 +196,13 @@ def main():
               f"{r['peak_rss_after_mb']:.1f} MB ({r['peak_rss_before_mb']:.1f} MB before the call; "
               f"{r['recomputed_steps']} steps recomputed; at most {r['peak_states']} states of "
               f"{r['state_bytes']} bytes held by a ray)", flush=True)
-    if a.output:
-        with open(a.output, "w") as f:
-            json.dump(out, f, indent=1)
+    d = pathlib.Path(a.output)
+    d.mkdir(parents=True, exist_ok=True)
+    (d / "gradient.json").write_text(json.dumps(out, indent=1) + "\n")
+    chart(out, d / "gradient.png")
+    print(f"wrote {d / 'gradient.json'} and {d / 'gradient.png'}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
