@@ -17,14 +17,41 @@ deflects nothing. Two forward models share that parametrisation:
     in the values: a sparse matrix whose transpose is its exact adjoint.
 """
 
+import contextlib
 import math
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
 from . import AIR_GAS_CONSTANT, AIR_GLADSTONE_DALE
 
 __all__ = ["reconstruct", "Grid", "StraightRayModel", "perpendicular_basis", "check_views"]
+
+
+def _thread_count(threads):
+    import os
+    threads = int(threads)
+    if threads > 0:
+        return threads
+    try:
+        return max(len(os.sched_getaffinity(0)), 1)
+    except AttributeError:
+        return max(os.cpu_count() or 1, 1)
+
+
+@contextlib.contextmanager
+def _blas_single_thread():
+    """BLAS on one thread while L-BFGS-B runs: its update is a few small dense products per
+    iteration, which a threaded OpenBLAS slows down many times over on a busy machine (on 2
+    shared cores, 50 iterations on 27 000 unknowns took 5.3 s threaded and 0.21 s on one)."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:
+        yield
+        return
+    with threadpool_limits(limits=1, user_api="blas"):
+        yield
 
 
 class Grid:
@@ -150,7 +177,11 @@ class StraightRayModel:
     kernel at each point.
     """
 
-    def __init__(self, grid, origins, directions, n0, samples=0.0, chunk=2048):
+    # The rows are held in this many blocks whatever the thread count, and A^T r is the sum of
+    # the blocks' products in block order: the result is the same for any number of threads.
+    BLOCKS = 8
+
+    def __init__(self, grid, origins, directions, n0, samples=0.0, chunk=2048, threads=0):
         from scipy import sparse
         self.grid = grid
         self.o = np.ascontiguousarray(origins, dtype=np.float64)
@@ -159,9 +190,10 @@ class StraightRayModel:
         self.n0 = float(n0)
         self.samples = float(samples)
         self.e1, self.e2 = perpendicular_basis(self.d)
+        self.threads = _thread_count(threads)
         N = len(self.o)
-        blocks_g, blocks_l = [], []
-        for a in range(0, N, chunk):
+
+        def chunk_rows(a):
             r, idx, wv, gw = self._stencils(slice(a, min(N, a + chunk)))
             m = min(N, a + chunk) - a
             e1 = self.e1[a + r]
@@ -172,11 +204,59 @@ class StraightRayModel:
             rows = np.concatenate([np.repeat(2 * r, 8), np.repeat(2 * r + 1, 8)])
             cols = np.concatenate([idx.ravel(), idx.ravel()])
             data = np.concatenate([c1.ravel(), c2.ravel()])
-            blocks_g.append(_summed(sparse, data, rows, cols, (2 * m, grid.size)))
-            blocks_l.append(_summed(sparse, wv.ravel(), np.repeat(r, 8), idx.ravel(), (m, grid.size)))
-            del rows, cols, data, c1, c2
-        self.A = sparse.vstack(blocks_g, format="csr")
-        self.B = sparse.vstack(blocks_l, format="csr")
+            return (_summed(sparse, data, rows, cols, (2 * m, grid.size)),
+                    _summed(sparse, wv.ravel(), np.repeat(r, 8), idx.ravel(), (m, grid.size)))
+
+        # numpy and scipy's sparse kernels release the GIL, so chunks built on threads overlap
+        with ThreadPoolExecutor(self.threads) as ex:
+            parts = list(ex.map(chunk_rows, range(0, N, chunk)))
+        # ray blocks of whole chunks
+        bounds = np.linspace(0, len(parts), min(self.BLOCKS, max(len(parts), 1)) + 1).astype(int)
+        self._A = [sparse.vstack([p[0] for p in parts[b0:b1]], format="csr")
+                   for b0, b1 in zip(bounds[:-1], bounds[1:]) if b1 > b0]
+        self._B = [sparse.vstack([p[1] for p in parts[b0:b1]], format="csr")
+                   for b0, b1 in zip(bounds[:-1], bounds[1:]) if b1 > b0]
+        self._rows = np.cumsum([0] + [b.shape[0] for b in self._B])
+        del parts
+
+    @property
+    def A(self):
+        """The deflection matrix (2N x points) as one CSR matrix."""
+        from scipy import sparse
+        return sparse.vstack(self._A, format="csr")
+
+    @property
+    def B(self):
+        """The optical-path matrix (N x points) as one CSR matrix."""
+        from scipy import sparse
+        return sparse.vstack(self._B, format="csr")
+
+    def _map(self, fn, items):
+        if self.threads == 1 or len(items) == 1:
+            return [fn(i) for i in items]
+        with ThreadPoolExecutor(self.threads) as ex:
+            return list(ex.map(fn, items))
+
+    def _forward(self, mats, x, width):
+        return np.concatenate(self._map(lambda m: m @ x, mats)).reshape(-1, width) if width > 1 else \
+            np.concatenate(self._map(lambda m: m @ x, mats))
+
+    def _adjoint(self, mats, r, width):
+        r = np.ravel(r)
+        parts = self._map(lambda k: mats[k].T @ r[width * self._rows[k]:width * self._rows[k + 1]],
+                          list(range(len(mats))))
+        out = parts[0].copy()
+        for p in parts[1:]:
+            out += p
+        return out
+
+    def deflection_adjoint(self, r):
+        """A^T r for r (N, 2): the gradient of r . deflection(dn) with respect to dn (flat)."""
+        return self._adjoint(self._A, r, 2)
+
+    def optical_path_adjoint(self, r):
+        """B^T r for r (N,)."""
+        return self._adjoint(self._B, r, 1)
 
     def _samples(self, sl):
         """Quadrature points along the rays of slice sl: (ray index within sl, points (S, 3),
@@ -259,11 +339,11 @@ class StraightRayModel:
 
     def deflection(self, dn):
         """(N, 2): the e1, e2 components of d_exit - d for dn on the grid ([k, j, i] or flat)."""
-        return (self.A @ np.ravel(dn)).reshape(-1, 2)
+        return self._forward(self._A, np.ravel(dn), 2)
 
     def optical_path(self, dn):
         """(N,): the integral of dn along each line."""
-        return self.B @ np.ravel(dn)
+        return self._forward(self._B, np.ravel(dn), 1)
 
     def deflection_direct(self, dn, chunk=2048):
         """The same as deflection(), without the matrix: grad n of the trilinear kernel evaluated
@@ -475,6 +555,14 @@ def reconstruct(views, box, spacing, *, quantity="density", background=None,
     The returned Medium has .values [k, j, i], .origin, .spacing, .quantity, .history (one dict per
     iteration), .levels.
     """
+    with _blas_single_thread():
+        return _reconstruct(**{k: v for k, v in locals().items()})
+
+
+def _reconstruct(views, box, spacing, *, quantity, background, K, pressure, gas_constant, model,
+                 smoothness, total_variation, tv_epsilon, bounds, iterations, schedule, initial,
+                 optical_path_weight, interpolation, step, samples, preconditioner, bound_penalty,
+                 wavelength, threads, progress):
     from scipy.optimize import minimize
     from . import Medium
 
@@ -576,18 +664,18 @@ def reconstruct(views, box, spacing, *, quantity="density", background=None,
         t_level = time.perf_counter()
 
         if model == "straight":
-            sm = StraightRayModel(grid, O, D, n0, samples=samples)
+            sm = StraightRayModel(grid, O, D, n0, samples=samples, threads=threads)
 
             def data_term(xv, sm=sm):
                 dn = qty.n(xv) - n0
                 dn[~grid.interior()] = 0.0
                 res = sm.deflection(dn) - meas
                 f = float(np.sum(W[:, None] * res * res)) / d_norm
-                gdn = sm.A.T @ (2 * (W[:, None] * res).ravel() / d_norm)
+                gdn = sm.deflection_adjoint(2 * W[:, None] * res / d_norm)
                 if any(has_opl):
                     rp = np.where(opl_rows, sm.optical_path(dn) - P, 0.0)
                     f += optical_path_weight * float(np.sum(W * rp * rp)) / p_norm
-                    gdn = gdn + sm.B.T @ (2 * optical_path_weight * W * rp / p_norm)
+                    gdn = gdn + sm.optical_path_adjoint(2 * optical_path_weight * W * rp / p_norm)
                 return f, gdn.reshape(grid.shape)
         else:
             data_term = _curved_data_term(grid, O, D, W, e1, e2, meas, d_norm, opl_rows,

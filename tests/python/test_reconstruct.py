@@ -77,6 +77,27 @@ def test_straight_model_matrix_is_the_adjoint_of_its_direct_evaluation():
         assert abs(lhs - rhs) <= 1e-12 * (abs(lhs) + np.linalg.norm(x) * np.linalg.norm(y))
 
 
+def test_straight_model_is_the_same_for_any_thread_count():
+    # The rows are held in a fixed number of blocks and A^T r sums them in block order, so the
+    # products do not depend on how many threads compute them; a small chunk makes many blocks.
+    g = Grid.from_box(BOX, 2 / 10)
+    rng = np.random.default_rng(5)
+    O = rng.uniform(-1.5, 1.5, (300, 3))
+    D = rng.normal(size=(300, 3))
+    x = rng.normal(size=g.size)
+    r = rng.normal(size=(300, 2))
+    p = rng.normal(size=300)
+    runs = [StraightRayModel(g, O, D, N0, chunk=16, threads=t) for t in (1, 2, 3)]
+    assert len(runs[0]._A) == StraightRayModel.BLOCKS
+    for m in runs[1:]:
+        assert np.array_equal(m.deflection(x), runs[0].deflection(x))
+        assert np.array_equal(m.optical_path(x), runs[0].optical_path(x))
+        assert np.array_equal(m.deflection_adjoint(r), runs[0].deflection_adjoint(r))
+        assert np.array_equal(m.optical_path_adjoint(p), runs[0].optical_path_adjoint(p))
+    # and the blocks' adjoint is the transpose of the whole matrix
+    assert np.allclose(runs[1].deflection_adjoint(r), runs[0].A.T @ r.ravel(), rtol=0, atol=1e-12 * np.abs(r).sum())
+
+
 def test_straight_and_curved_rays_agree_in_a_weak_field():
     # The same grid (trilinear, the straight model's kernel): the exact curved rays of grin.trace
     # and the straight-line integrals (exact on each voxel piece) differ by the ray's own bending,
