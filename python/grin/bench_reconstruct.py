@@ -4,9 +4,10 @@ from views that grin traces through them (docs/benchmarks.md, "Reconstruction").
 Phantoms on the box [-1, 1]^3 (scene units):
   weak    a heated round jet: density 1.2 kg/m^3 less a Gaussian deficit of 0.3 kg/m^3 whose
           width grows along y (the jet's axis);
-  strong  a saline jet in water with a sharp front: n rises from 1.333 by 0.015 inside a tilted
-          cylinder, the front a tanh two voxels (of 64) wide: rays bend across it by up to a
-          few voxels;
+  strong  a glycerol-water jet in water with a sharp front: n rises from 1.333 by 0.1 inside a
+          tilted cylinder, the front a tanh 0.15 wide (5 voxels of 64, 2.3 of 32): rays bend by
+          up to 0.07 rad across it and leave the field displaced by up to about two voxels of 32,
+          so straight lines misplace what they see;
   lens    a GRIN lens: n = 1.0 + 0.02 (1 - r^2 / R^2) inside a sphere of radius R = 0.7.
 The views are parallel beams (telecentric BOS cameras) of m x m rays around the y axis, spread
 over 180 degrees, traced by grin.trace through the phantom sampled on a grid twice as fine as
@@ -47,9 +48,9 @@ def phantom(name, pts):
         p = np.stack([x - 0.05, y, z + 0.1], axis=-1)
         along = p @ a
         r = np.linalg.norm(p - along[..., None] * a, axis=-1)
-        edge = 2 * (2.0 / 64)
-        inside = 0.5 * (1 - np.tanh((r - 0.35) / (0.5 * edge))) * 0.5 * (1 - np.tanh((np.abs(along) - 0.75) / 0.1))
-        return n_bg + 0.015 * inside, "n", n_bg
+        front = 0.15
+        inside = 0.5 * (1 - np.tanh((r - 0.35) / (0.5 * front))) * 0.5 * (1 - np.tanh((np.abs(along) - 0.75) / 0.1))
+        return n_bg + 0.1 * inside, "n", n_bg
     if name == "lens":
         r2 = x ** 2 + y ** 2 + z ** 2
         R = 0.7
@@ -138,12 +139,23 @@ def run_isolated(job):
         return pool.apply(_run, (job,))
 
 
-# Smoothness weights (R1 of docs/inverse.md): a trace of it against noise-free data, and one
-# that balances 0.1-pixel noise (chosen on the weak phantom at 32^3: 0.01, 0.03, 0.1 gave ...).
+# Regularisation per phantom and model (docs/inverse.md). Smooth fields: the smoothness R1, a
+# trace of it against noise-free data and one that balances 0.1-pixel noise (chosen on the weak
+# phantom at 32^3: 0.01, 0.03 and 0.1 gave 4.1%, 3.8% and 9.4%). The sharp-fronted strong jet:
+# total variation, whose weight was chosen per model on its 32^3 grid from 8 views of 48 x 48
+# rays (straight: 1e-4, 1e-3, 3e-3, 1e-2 gave 13.8%, 9.4%, 8.9%, 9.9%; curved: 1e-3 gave 5.3%),
+# and the curved model on the tricubic kernel, whose truth the data fit ten times better than
+# the trilinear one's (the curved misfit of the phantom's own grid values: 0.0005 against 0.0041).
+SMOOTH = {"noiseless": {"smoothness": 1e-5}, "noisy": {"smoothness": 3e-2}}
 SETTINGS = {
-    "weak": {"noiseless": {"smoothness": 1e-5}, "noisy": {"smoothness": 3e-2}},
-    "strong": {"noiseless": {"smoothness": 1e-5}, "noisy": {"smoothness": 3e-2}},
-    "lens": {"noiseless": {"smoothness": 1e-5}, "noisy": {"smoothness": 3e-2}},
+    "weak": {"straight": SMOOTH, "curved": SMOOTH},
+    "lens": {"straight": SMOOTH, "curved": SMOOTH},
+    "strong": {"straight": {"noiseless": {"smoothness": 0.0, "total_variation": 3e-3},
+                            "noisy": {"smoothness": 0.0, "total_variation": 1e-2}},
+               "curved": {"noiseless": {"smoothness": 0.0, "total_variation": 1e-3,
+                                        "interpolation": "tricubic"},
+                          "noisy": {"smoothness": 0.0, "total_variation": 1e-2,
+                                    "interpolation": "tricubic"}}},
 }
 
 
@@ -192,7 +204,7 @@ def main(argv=None):
                 if model == "curved" and not have_curved:
                     r = {"error": "grin.trace_gradient is not in this build"}
                 else:
-                    st = dict(SETTINGS[name]["noiseless" if noise == 0 else "noisy"], iterations=its)
+                    st = dict(SETTINGS[name][model]["noiseless" if noise == 0 else "noisy"], iterations=its)
                     if model == "curved":
                         st.update(iterations=cits, initial=("straight", its))
                     r = run_isolated((name, n, vs, model, st, a.threads))
@@ -210,7 +222,7 @@ def main(argv=None):
         for model in models:
             if model == "curved" and not have_curved:
                 continue
-            st = dict(SETTINGS[name]["noiseless"], iterations=its)
+            st = dict(SETTINGS[name][model]["noiseless"], iterations=its)
             if model == "curved":
                 st.update(iterations=cits, initial=("straight", its))
             r = run_isolated((name, n, views, model, st, a.threads))
