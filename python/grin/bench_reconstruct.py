@@ -5,9 +5,10 @@ Phantoms on the box [-1, 1]^3 (scene units):
   weak    a heated round jet: density 1.2 kg/m^3 less a Gaussian deficit of 0.3 kg/m^3 whose
           width grows along y (the jet's axis);
   strong  a glycerol-water jet in water with a sharp front: n rises from 1.333 by 0.1 inside a
-          tilted cylinder, the front a tanh 0.15 wide (5 voxels of 64, 2.3 of 32): rays bend by
-          up to 0.07 rad across it and leave the field displaced by up to about two voxels of 32,
-          so straight lines misplace what they see;
+          tilted cylinder, the front a tanh 0.15 wide (5 voxels of 64, 2.3 of 32): rays that
+          graze it bend by up to 0.26 rad (5% by more than 0.23) and seem to come from up to 0.27
+          (4 voxels of 32) beside their straight line at the field's far face, so straight lines
+          misplace what they see;
   lens    a GRIN lens: n = 1.0 + 0.02 (1 - r^2 / R^2) inside a sphere of radius R = 0.7.
 The views are parallel beams (telecentric BOS cameras) of m x m rays around the y axis, spread
 over 180 degrees, traced by grin.trace through the phantom sampled on a grid twice as fine as
