@@ -2,6 +2,7 @@
 add_library(grin_core
   grin/file.cpp
   grin/flow/flow_scene.cpp
+  grin/flow/flow_grid.cpp
   grin/flow/schlieren.cpp
   grin/geometry/clearance.cpp
   grin/geometry/geometry.cpp
@@ -10,6 +11,7 @@ add_library(grin_core
   grin/geometry/shapes.cpp
   grin/integrators.cpp
   grin/io/exr.cpp
+  grin/io/picture.cpp
   grin/light/photon_tracer.cpp
   grin/light/receiver.cpp
   grin/light/source.cpp
@@ -26,6 +28,7 @@ add_library(grin_core
   grin/media/vdb_guard.cpp
   grin/media/voxelize.cpp
   grin/scene.cpp
+  grin/settings.cpp
   grin/tracer.cpp
 )
 target_include_directories(grin_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

@@ -22,11 +22,11 @@ struct RayWalkProbe {
   RayWalkProbe& operator=(const RayWalkProbe&) = delete;
   bool start(const Seed& s) { return w.start(s); }
   /// The limit the loop would start the next step under (and the step's region, as the loop
-  /// sets it).
+  /// sets it): the loop's own function.
   TransferLimit limit() {
-    w.spec.region = w.region;
-    return !std::isnan(w.straightN) ? TransferLimit{INFINITY, true}
-                                    : w.medium->transferLimit(w.st, w.S, w.spec.wavelength);
+    TransferLimit lim;
+    w.nextLimit(lim);
+    return lim;
   }
   StepTaken fresh() {
     StepTaken s;
@@ -37,7 +37,7 @@ struct RayWalkProbe {
   Next straight(StepTaken& s) { return w.straight(s); }
   Next integrate(StepTaken& s, bool usePending = false) { return w.integrate(s, usePending); }
   /// The run ended on a step it computed (and counted) already.
-  bool pending() const { return w.hasPending; }
+  bool pending() const { return w.handoff.hasNext; }
   void landBounds(StepTaken& s) { w.landBounds(s); }
   void searchSurfaces(StepTaken& s) { w.searchSurfaces(s); }
   Next advance(const StepTaken& s) { return w.advance(s); }

@@ -7,21 +7,16 @@
 #include <string>
 #include <vector>
 
+#include "grin/io/picture.h"
 #include "grin/tracer.h"
 
 namespace grin::vtk {
 
-struct RGBImage {
-  int width = 0, height = 0;
-  std::vector<std::uint8_t> rgb;  ///< row 0 at the top
-  RGBImage(int w, int h, std::uint8_t fill = 255) : width(w), height(h), rgb(std::size_t(w) * h * 3, fill) {}
-  void blend(int x, int y, const std::uint8_t c[3], double alpha);
-  /// Draws text in a 5x7 pixel font (digits, '.', '-', '+', 'e', 'n', '=', ' '), `scale` px a dot.
-  void text(int x, int y, const std::string& s, int scale = 2);
-};
-
-/// The viridis-like colour of u in [0, 1].
-void colormap(double u, std::uint8_t out[3]);
+using grin::ColourBar;
+using grin::colormap;
+using grin::figure;
+using grin::picture;
+using grin::RGBImage;
 
 /// Draws the paths projected onto the (axisH, axisV) plane of `bounds` (axis 0 = x, 1 = y,
 /// 2 = z), coloured by the refractive index, with a colour bar labelled with the range of n.

@@ -17,11 +17,15 @@
 #include <functional>
 #include <memory>
 #include <optional>
+#include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "grin/adjoint.h"
 #include "grin/error.h"
+#include "grin/flow/flow_grid.h"
+#include "grin/io/picture.h"
 #include "grin/flow/schlieren.h"
 #include "grin/light/photon_tracer.h"
 #include "grin/media/analytic.h"
@@ -30,6 +34,7 @@
 #include "grin/media/vdb.h"
 #include "grin/medium.h"
 #include "grin/scene.h"
+#include "grin/settings.h"
 #include "grin/tracer.h"
 
 namespace py = pybind11;
@@ -42,12 +47,26 @@ using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
 /// Thrown through TBB to stop a trace whose progress callback raised.
 struct ProgressAborted {};
 
-/// A native progress callback over the Python one (none: empty): it takes the GIL, and an
-/// exception the Python callback raises is kept in `error` and stops the run (ProgressAborted);
-/// the caller re-raises it.
+/// A native progress callback over the Python one: it takes the GIL, and an exception the Python
+/// callback raises is kept in `error` and stops the run (ProgressAborted); the caller re-raises
+/// it. Without a Python callback it still lets Ctrl-C stop the run: CPython runs signal handlers
+/// only on the main thread, which takes part in the run (TBB's calling thread), so there, at
+/// each report, it takes the GIL and runs them (PyErr_CheckSignals); the KeyboardInterrupt they
+/// raise stops the run as a callback's exception does.
 template <typename Int>
 std::function<void(Int, Int)> progressCallback(const py::object& progress, std::exception_ptr& error) {
-  if (progress.is_none()) return {};
+  if (progress.is_none()) {
+    const std::thread::id caller = std::this_thread::get_id();
+    return [caller, &error](Int, Int) {
+      if (std::this_thread::get_id() != caller) return;
+      py::gil_scoped_acquire gil;
+      if (error) throw ProgressAborted{};
+      if (PyErr_CheckSignals() != 0) {
+        error = std::make_exception_ptr(py::error_already_set());
+        throw ProgressAborted{};
+      }
+    };
+  }
   return [&progress, &error](Int done, Int total) {
     py::gil_scoped_acquire gil;
     if (error) throw ProgressAborted{};
@@ -99,36 +118,49 @@ Array points3(const py::handle& obj, const char* what) {
   return a;
 }
 
+/// ValueError naming the first row whose origin is not finite or whose direction is not a finite,
+/// non-zero vector (such a ray has no start: the tracer would end it as an invalid seed).
+void checkRays(const Array& origins, const Array& directions) {
+  const double* o = origins.data();
+  const double* d = directions.data();
+  auto row = [](const double* p) {
+    std::ostringstream s;
+    s << "(" << p[0] << ", " << p[1] << ", " << p[2] << ")";
+    return s.str();
+  };
+  for (py::ssize_t i = 0; i < origins.shape(0); ++i) {
+    const double* p = o + 3 * i;
+    if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2]))
+      throw py::value_error("origins[" + std::to_string(i) + "] = " + row(p) + ": must be finite numbers");
+    const double* u = d + 3 * i;
+    const double len = std::hypot(u[0], u[1], u[2]);  // no underflow (1e-300) or overflow (1e200)
+    if (!std::isfinite(u[0]) || !std::isfinite(u[1]) || !std::isfinite(u[2]) || !(len > 0) || !std::isfinite(len))
+      throw py::value_error("directions[" + std::to_string(i) + "] = " + row(u) +
+                            ": must be a finite vector of non-zero length");
+  }
+}
+
+/// A direction row as the tracer takes it: as given, or, when its length is beyond 1e+-100 (its
+/// square would underflow or overflow), scaled by a power of two (exactly) to a length near 1.
+grin::Vec3 directionRow(const double* u) {
+  const grin::Vec3 v(u[0], u[1], u[2]);
+  const double len = std::hypot(u[0], u[1], u[2]);
+  if (len >= 1e-100 && len <= 1e100) return v;
+  const int e = std::ilogb(std::fmax(std::fabs(u[0]), std::fmax(std::fabs(u[1]), std::fabs(u[2]))));
+  return {std::ldexp(u[0], -e), std::ldexp(u[1], -e), std::ldexp(u[2], -e)};
+}
+
 grin::TraceSettings overrideSettings(grin::TraceSettings s, const grin::Box& bounds,
                                      const std::optional<std::string>& integrator,
                                      std::optional<double> step, std::optional<double> tolerance,
                                      std::optional<std::int64_t> maxSteps,
                                      std::optional<double> maxPropagation) {
-  if (integrator) {
-    if (!grin::parseIntegrator(*integrator, s.integrator))
-      throw py::value_error("integrator: unknown integrator \"" + *integrator +
-                            "\" (known: euler, rk4, sharma, symplectic, adaptive)");
+  // The keywords' names are the defaults of grin::OverrideNames; a bad value is a ValueError.
+  try {
+    return grin::applyOverrides(s, bounds, {integrator, step, tolerance, maxSteps, maxPropagation});
+  } catch (const grin::Error& e) {
+    throw py::value_error(e.what());
   }
-  if (step) {
-    if (!(*step > 0) || !std::isfinite(*step)) throw py::value_error("step: must be a finite number > 0");
-    const std::string fault = grin::stepFault(*step, bounds);  // as grin trace --step
-    if (!fault.empty()) throw py::value_error("step: " + fault);
-    s.step = *step;
-  }
-  if (tolerance) {
-    if (!(*tolerance > 0) || !std::isfinite(*tolerance))
-      throw py::value_error("tolerance: must be a finite number > 0");
-    s.tolerance = *tolerance;
-  }
-  if (maxSteps) {
-    if (*maxSteps < 1) throw py::value_error("max_steps: must be >= 1");
-    s.maxSteps = *maxSteps;
-  }
-  if (maxPropagation) {
-    if (!(*maxPropagation > 0)) throw py::value_error("max_propagation: must be a number > 0");
-    s.maxPropagation = *maxPropagation;
-  }
-  return s;
 }
 
 py::dict trace(const ScenePtr& scene, const py::object& originsObj, const py::object& directionsObj,
@@ -143,6 +175,7 @@ py::dict trace(const ScenePtr& scene, const py::object& originsObj, const py::ob
   if (directions.shape(0) != N)
     throw py::value_error("directions must have as many rows as origins (" + std::to_string(N) +
                           "), got " + std::to_string(directions.shape(0)));
+  checkRays(origins, directions);
   if (threads < 0) throw py::value_error("threads: must be >= 0 (0: all cores)");
   if (!progress.is_none() && !PyCallable_Check(progress.ptr()))
     throw py::type_error("progress must be callable(done, total) or None");
@@ -153,7 +186,7 @@ py::dict trace(const ScenePtr& scene, const py::object& originsObj, const py::ob
     const double* d = directions.data();
     for (py::ssize_t i = 0; i < N; ++i) {
       seeds[i].origin = {o[3 * i], o[3 * i + 1], o[3 * i + 2]};
-      seeds[i].direction = {d[3 * i], d[3 * i + 1], d[3 * i + 2]};
+      seeds[i].direction = directionRow(d + 3 * i);
     }
   }
   if (!wavelengthsObj.is_none()) {
@@ -308,7 +341,8 @@ struct PyMedium {
   std::vector<double> n;            ///< n[(k * ny + j) * nx + i]
   std::array<int, 3> dims{0, 0, 0}; ///< nx, ny, nz
   grin::Vec3 origin;
-  double spacing = 1, background = 1;
+  grin::Vec3 spacing{1, 1, 1};  ///< (dx, dy, dz)
+  double background = 1;
   double reference = 1;  ///< the grid stores n - reference (its edge layer's guard reads it)
   grin::GridKernel kernel = grin::GridKernel::Tricubic;
   grin::GridEdge edge = grin::GridEdge::Background;  ///< what the grid holds beyond the block
@@ -317,12 +351,16 @@ using PyMediumPtr = std::shared_ptr<PyMedium>;
 
 /// An index block (nz, ny, nx) of doubles as a grid medium (deviation storage, vdb.h).
 PyMediumPtr mediumFromIndex(const py::array_t<double, py::array::c_style | py::array::forcecast>& n,
-                            const std::vector<double>& origin, double spacing,
+                            const std::vector<double>& origin, const std::vector<double>& spacing,
                             const std::string& interpolation, std::optional<double> background,
                             double tolerance, std::optional<double> reference,
                             const std::string& edge, double relativeTolerance) {
   if (n.ndim() != 3) throw py::value_error("values must be a 3-d array [k, j, i]");
   if (origin.size() != 3) throw py::value_error("origin must have 3 numbers");
+  if (spacing.size() != 1 && spacing.size() != 3)
+    throw py::value_error("spacing must be a number or 3 numbers (dx, dy, dz)");
+  const grin::Vec3 h = spacing.size() == 1 ? grin::Vec3(spacing[0], spacing[0], spacing[0])
+                                           : grin::Vec3(spacing[0], spacing[1], spacing[2]);
   grin::VdbInterpolation interp;
   if (!grin::parseInterpolation(interpolation, interp))
     throw py::value_error("interpolation: unknown \"" + interpolation + "\" (known: trilinear, tricubic)");
@@ -340,7 +378,7 @@ PyMediumPtr mediumFromIndex(const py::array_t<double, py::array::c_style | py::a
   o.tolerance = tolerance;
   if (reference) o.reference = *reference;
   py::gil_scoped_release nogil;
-  auto grid = grin::indexGridFromDense(v, dims, {origin[0], origin[1], origin[2]}, spacing, o, "values");
+  auto grid = grin::indexGridFromDense(v, dims, {origin[0], origin[1], origin[2]}, h, o, "values");
   auto out = std::make_shared<PyMedium>();
   out->medium = std::make_shared<grin::VdbMedium>(grid, interp, "values");
   out->warning = warning;
@@ -350,7 +388,7 @@ PyMediumPtr mediumFromIndex(const py::array_t<double, py::array::c_style | py::a
   out->n = std::move(v);
   out->dims = dims;
   out->origin = {origin[0], origin[1], origin[2]};
-  out->spacing = spacing;
+  out->spacing = h;
   out->kernel = interp == grin::VdbInterpolation::Trilinear ? grin::GridKernel::Trilinear : grin::GridKernel::Tricubic;
   return out;
 }
@@ -388,36 +426,52 @@ py::array_t<double> indexFromField(const py::array_t<double, py::array::c_style 
   return py::array_t<double>({values.shape(0), values.shape(1), values.shape(2)}, data, owner);
 }
 
+/// Where a flow grid lies and which arrays it holds (grin/flow/flow_grid.h): grin.vtk builds
+/// its image data from this and the dict's images, as the grin program's flow.vti is built.
+py::dict flowGridDict(const grin::flow::FlowGrid& g) {
+  py::dict d;
+  d["shape"] = py::make_tuple(g.ny, g.nx);
+  d["origin"] = py::make_tuple(g.origin.x, g.origin.y, g.origin.z);
+  d["spacing"] = py::make_tuple(g.dx, g.dy);
+  d["direction"] = py::make_tuple(g.u.x, g.v.x, g.d.x, g.u.y, g.v.y, g.d.y, g.u.z, g.v.z, g.d.z);
+  py::list arrays;
+  for (const auto& a : g.arrays) {
+    py::tuple keys(a.keys.size());
+    for (std::size_t k = 0; k < a.keys.size(); ++k) keys[k] = a.keys[k];
+    arrays.append(py::make_tuple(a.name, keys, a.units));
+  }
+  d["arrays"] = arrays;
+  d["active_scalars"] = g.activeScalars;
+  return d;
+}
+
 /// grin::flow::computeFlow on the scene's world with the "schlieren" section of `text`.
-py::dict flowImages(const ScenePtr& scene, const std::string& text, int threads) {
+py::dict flowImages(const ScenePtr& scene, const std::string& text, int threads, const py::object& progress) {
   if (!scene) throw py::value_error("scene must be a grin scene");
   if (threads < 0) throw py::value_error("threads: must be >= 0 (0: all cores)");
+  if (!progress.is_none() && !PyCallable_Check(progress.ptr()))
+    throw py::type_error("progress must be callable(done, total) or None");
   grin::flow::FlowSpec spec;
   grin::flow::FlowImages im;
+  std::exception_ptr callbackError;
+  const auto report = progressCallback<std::size_t>(progress, callbackError);
   {
     py::gil_scoped_release nogil;
     spec = grin::flow::parseFlowSpec(text, scene->file, scene->bounds, scene->unitMeters);
     const grin::Tracer tracer(scene->world(), scene->bounds, scene->settings);
-    im = grin::flow::computeFlow(tracer, spec, threads);
+    try {
+      im = grin::flow::computeFlow(tracer, spec, threads, report);
+    } catch (const ProgressAborted&) {
+    }
   }
+  if (callbackError) std::rethrow_exception(callbackError);
   const int nx = im.nx, ny = im.ny;
   py::dict d;
-  d["eps_x"] = image2(im.epsX, nx, ny);
-  d["eps_y"] = image2(im.epsY, nx, ny);
-  d["shift_x"] = image2(im.shiftX, nx, ny);
-  d["shift_y"] = image2(im.shiftY, nx, ny);
-  d["dopl"] = image2(im.dOPL, nx, ny);
-  d["interferogram"] = image2(im.fringes, nx, ny);
-  d["schlieren"] = image2(im.schlieren, nx, ny);
-  d["bos_x"] = image2(im.bosX, nx, ny);
-  d["bos_y"] = image2(im.bosY, nx, ny);
-  d["bos_px_x"] = image2(im.bosPixelsX, nx, ny);
-  d["bos_px_y"] = image2(im.bosPixelsY, nx, ny);
-  d["background"] = image2(im.background, nx, ny);
-  d["warped"] = image2(im.warped, nx, ny);
-  d["shadowgraph_jacobian"] = image2(im.shadowJacobian, nx, ny);
-  d["shadowgraph"] = image2(im.shadow, im.sx, im.sy);
-  d["shadowgraph_sigma"] = image2(im.shadowSigma, im.sx, im.sy);
+  const grin::flow::FlowGrid beam = grin::flow::beamGrid(im, spec), screen = grin::flow::screenGrid(im, spec);
+  for (const auto* g : {&beam, &screen})
+    for (const auto& a : g->arrays)
+      for (const auto& key : a.keys)
+        if (const std::vector<double>* v = grin::flow::flowImage(im, key)) d[key.c_str()] = image2(*v, g->nx, g->ny);
   const auto f = static_cast<py::ssize_t>(sizeof(float));
   py::array_t<float> rgb({py::ssize_t(ny), py::ssize_t(nx), py::ssize_t(3)}, {py::ssize_t(nx) * 3 * f, 3 * f, f});
   std::copy(im.color.begin(), im.color.end(), rgb.mutable_data());
@@ -429,9 +483,36 @@ py::dict flowImages(const ScenePtr& scene, const std::string& text, int threads)
   d["reference_index"] = im.n0;
   d["exit_plane_distance"] = im.exitDistance;
   d["pixel_size"] = py::make_tuple(im.pixelWidth, im.pixelHeight);
+  d["fringe_spacing"] = im.fringeSpacing;
+  d["wavelength"] = spec.beam.wavelength;
   d["rays_lost"] = im.raysLost;
   d["curved_steps"] = im.trace.steps;
+  py::dict grids;
+  grids["beam"] = flowGridDict(beam);
+  grids["screen"] = flowGridDict(screen);
+  d["grids"] = grids;
   return d;
+}
+
+/// A figure of an image (ny, nx; row 0 at -v, the bottom) as grin_vtk writes flow images: title,
+/// picture, colour bar with its ends and units. (h, w, 3) uint8, row 0 at the top.
+py::array_t<std::uint8_t> figurePy(const py::array_t<double, py::array::c_style | py::array::forcecast>& values,
+                                   const std::string& title, const std::string& bar, double lo, double hi,
+                                   const std::string& units, int scale) {
+  if (values.ndim() != 2) throw py::value_error("values must be a 2-d array (ny, nx)");
+  grin::ColourBar b;
+  if (bar == "grey") b = grin::ColourBar::Grey;
+  else if (bar == "viridis") b = grin::ColourBar::Viridis;
+  else throw py::value_error("bar must be \"grey\" or \"viridis\", got \"" + bar + "\"");
+  if (!(std::isfinite(lo) && std::isfinite(hi) && hi > lo)) throw py::value_error("lo and hi must be finite, lo < hi");
+  const int ny = int(values.shape(0)), nx = int(values.shape(1));
+  if (scale < 1) scale = std::max(1, 480 / std::max(1, nx));
+  std::vector<double> v(values.data(), values.data() + values.size());
+  const grin::RGBImage img = grin::figure(grin::picture(v, nx, ny, lo, hi, b, scale), title, b, lo, hi, units);
+  py::array_t<std::uint8_t> out({py::ssize_t(img.height), py::ssize_t(img.width), py::ssize_t(3)},
+                                {py::ssize_t(img.width) * 3, py::ssize_t(3), py::ssize_t(1)});
+  std::copy(img.rgb.begin(), img.rgb.end(), out.mutable_data());
+  return out;
 }
 
 py::dict budgetDict(const grin::EnergyBudget& b) {
@@ -583,6 +664,7 @@ py::dict traceGradientPy(const ScenePtr& scene, const std::string& name, const p
   if (directions.shape(0) != N)
     throw py::value_error("directions must have as many rows as origins (" + std::to_string(N) +
                           "), got " + std::to_string(directions.shape(0)));
+  checkRays(origins, directions);
   int index = -1;
   for (std::size_t i = 0; i < scene->mediumNames.size(); ++i)
     if (scene->mediumNames[i] == name) index = int(i);
@@ -650,7 +732,7 @@ py::dict traceGradientPy(const ScenePtr& scene, const std::string& name, const p
   std::vector<grin::GradientRay> rays(static_cast<std::size_t>(N));
   for (py::ssize_t i = 0; i < N; ++i) {
     rays[i].origin = {origins.data()[3 * i], origins.data()[3 * i + 1], origins.data()[3 * i + 2]};
-    rays[i].direction = {directions.data()[3 * i], directions.data()[3 * i + 1], directions.data()[3 * i + 2]};
+    rays[i].direction = directionRow(directions.data() + 3 * i);
   }
   std::vector<grin::RayLossWeights> weights;
   const bool any = !dEndPoint.is_none() || !dEndDirection.is_none() || !dOpticalPath.is_none();
@@ -718,10 +800,13 @@ PYBIND11_MODULE(_native, m) {
   py::class_<grin::Scene, std::shared_ptr<grin::Scene>>(m, "Scene")
       .def_static(
           "load",
-          [](const std::string& path, std::optional<std::uint64_t> randomSeed) {
-            return std::make_shared<grin::Scene>(grin::loadScene(path, randomSeed));
+          [](const std::string& path, std::optional<std::uint64_t> randomSeed, bool seedsGiven) {
+            grin::SceneContext context;
+            context.seedsGiven = seedsGiven;
+            return std::make_shared<grin::Scene>(
+                grin::parseScene(grin::readSceneFile(path), path, randomSeed, context));
           },
-          py::arg("path"), py::arg("random_seed") = py::none(),
+          py::arg("path"), py::arg("random_seed") = py::none(), py::arg("seeds_given") = false,
           py::call_guard<py::gil_scoped_release>())
       .def_static(
           "from_json",
@@ -828,7 +913,8 @@ PYBIND11_MODULE(_native, m) {
         py::arg("interpolation") = "tricubic", py::arg("background") = py::none(),
         py::arg("tolerance") = 1e-7, py::arg("reference") = py::none(),
         py::arg("edge") = "linear", py::arg("relative_tolerance") = grin::kRelativeTolerance,
-        "A grid medium from n (nz, ny, nx) at origin + spacing * (i, j, k); .warning says what "
+        "A grid medium from n (nz, ny, nx) at origin + (i dx, j dy, k dz) (spacing: one number or "
+        "(dx, dy, dz)); .warning says what "
         "pruning costs when it is large.");
   m.def("index_from_field", &indexFromField, py::arg("values"), py::arg("quantity") = "n",
         py::arg("K") = grin::kAirGladstoneDale, py::arg("pressure") = grin::kStandardPressure,
@@ -837,7 +923,12 @@ PYBIND11_MODULE(_native, m) {
         "Gladstone-Dale), as lib/grin/media/gas.h computes it for every face.");
   m.def("air_gladstone_dale", &grin::airGladstoneDale, py::arg("wavelength"),
         "Gladstone-Dale constant of dry air (m^3/kg) at a vacuum wavelength in nm (Edlen 1966).");
+  m.def("figure", &figurePy, py::arg("values"), py::arg("title"), py::arg("bar") = "grey", py::arg("lo") = 0.0,
+        py::arg("hi") = 1.0, py::arg("units") = "", py::arg("scale") = 0,
+        "A figure of an image (ny, nx; row 0 the bottom): title, picture, colour bar with its ends "
+        "and units, as the grin program writes flow images; (h, w, 3) uint8, row 0 at the top.");
   m.def("flow_images", &flowImages, py::arg("scene"), py::arg("text"), py::arg("threads") = 0,
+        py::arg("progress") = py::none(),
         "Flow images of the scene's \"schlieren\" section (lib/grin/flow/schlieren.h).");
 
   m.def("trace", &trace, py::arg("scene"), py::arg("origins"), py::arg("directions"),
@@ -892,7 +983,9 @@ PYBIND11_MODULE(_native, m) {
         }
         d["reference"] = block.reference;
         d["origin"] = py::make_tuple(block.origin.x, block.origin.y, block.origin.z);
-        d["spacing"] = block.spacing;
+        const grin::Vec3& h = block.spacing;
+        if (h.y == h.x && h.z == h.x) d["spacing"] = h.x;
+        else d["spacing"] = py::make_tuple(h.x, h.y, h.z);
         d["background"] = block.background;
         d["active_voxels"] = block.activeVoxels;
         return d;
@@ -901,7 +994,8 @@ PYBIND11_MODULE(_native, m) {
       "Reads an index grid (a FloatGrid) from a .vdb file over its active box padded by two "
       "voxels: a dict with values (nz, ny, nx) float32 (float64 n, with the stored float32 "
       "deviation dn, for a grid that stores n - reference), reference, origin (world position of values[0, 0, "
-      "0]), spacing, background and active_voxels. Errors name the file and the grid.");
+      "0]), spacing (a number; (dx, dy, dz) for box voxels), background and active_voxels. Errors "
+      "name the file and the grid.");
 
   py::dict reasons;
   for (int k = 0; k < grin::kTerminationCount; ++k)

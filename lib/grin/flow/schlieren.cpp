@@ -6,10 +6,12 @@
 #include "grin/error.h"
 #include "grin/random.h"
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
 namespace grin::flow {
 namespace {
-
-constexpr double kPi = 3.14159265358979323846;
 
 /// HSV (h in [0, 1), s, v in [0, 1]) to RGB.
 void hsvToRgb(double h, double s, double v, float out[3]) {
@@ -21,6 +23,10 @@ void hsvToRgb(double h, double s, double v, float out[3]) {
 }
 
 }  // namespace
+
+void filterColour(double fx, double fy, float rgb[3]) {
+  hsvToRgb(std::atan2(fy, fx) / (2 * kPi), std::min(1.0, std::hypot(fx, fy)), 1.0, rgb);
+}
 
 std::vector<Seed> beamSeeds(const BeamSpec& b) {
   const Vec3 v = cross(b.direction, b.u);
@@ -64,12 +70,20 @@ double BackgroundPattern::at(double x, double y) const {
          ty * ((1 - tx) * px(x0, y0 + 1) + tx * px(x0 + 1, y0 + 1));
 }
 
-FlowImages computeFlow(const Tracer& tracer, const FlowSpec& spec, int threads) {
+std::size_t flowRayCount(const FlowSpec& spec) {
+  const std::size_t n = std::size_t(std::max(spec.beam.nx, 0)) * std::size_t(std::max(spec.beam.ny, 0));
+  return std::isfinite(spec.cameraDistance) ? 2 * n : n;
+}
+
+FlowImages computeFlow(const Tracer& tracer, const FlowSpec& spec, int threads,
+                       const std::function<void(std::size_t, std::size_t)>& progress) {
   const BeamSpec& b = spec.beam;
   if (b.nx < 1 || b.ny < 1) throw Error("schlieren: the beam needs at least one pixel");
   if (!(b.width > 0) || !(b.height > 0)) throw Error("schlieren: the beam's size must be > 0");
   if (!(spec.cutoff >= 0 && spec.cutoff < 1)) throw Error("schlieren: cutoff must be in [0, 1)");
   if (spec.screenBin < 1) throw Error("schlieren: screen bin must be >= 1");
+  if (!(std::isnan(spec.fringeSpacing) || spec.fringeSpacing > 0))
+    throw Error("schlieren: the fringe spacing must be > 0");
   const Vec3 d = normalize(b.direction);
   const Vec3 u = normalize(b.u - d * dot(b.u, d));
   const Vec3 v = cross(d, u);
@@ -118,12 +132,18 @@ FlowImages computeFlow(const Tracer& tracer, const FlowSpec& spec, int threads) 
   settings.record = false;
   const Tracer quiet(tracer.world(), box, settings);
   const std::vector<Seed> seeds = beamSeeds(b);
-  const std::vector<RayPath> paths = quiet.traceAll(seeds, threads, {}, &out.trace);
+  const std::size_t total = flowRayCount(spec);
+  // The beam's rays, then the camera's: one count from 0 to `total`.
+  auto report = [&](std::size_t offset) -> std::function<void(std::size_t, std::size_t)> {
+    if (!progress) return {};
+    return [&progress, offset, total](std::size_t done, std::size_t) { progress(offset + done, total); };
+  };
+  const std::vector<RayPath> paths = quiet.traceAll(seeds, threads, report(0), &out.trace);
 
   const std::size_t N = seeds.size();
   auto nan = [N] { return std::vector<double>(N, NAN); };
   out.epsX = nan(); out.epsY = nan(); out.shiftX = nan(); out.shiftY = nan();
-  out.dOPL = nan(); out.fringes = nan(); out.schlieren = nan(); out.bosX = nan(); out.bosY = nan();
+  out.dOPL = nan(); out.fringes = nan(); out.fringesFinite = nan(); out.schlieren = nan(); out.bosX = nan(); out.bosY = nan();
   out.bosPixelsX = nan(); out.bosPixelsY = nan();
   out.background = nan(); out.warped = nan(); out.shadowJacobian = nan();
   out.color.assign(3 * N, 0.0f);
@@ -132,20 +152,32 @@ FlowImages computeFlow(const Tracer& tracer, const FlowSpec& spec, int threads) 
   out.exitDirection.assign(N, Vec3(NAN, NAN, NAN));
   std::vector<double> landX(N, NAN), landY(N, NAN);  // shadowgraph screen, beam coordinates
 
+  out.fringeSpacing = std::isfinite(spec.fringeSpacing) ? spec.fringeSpacing : 8 * out.pixelWidth;
+  const double fa = spec.fringeAngleDeg * kPi / 180;
+  const double fcx = std::cos(fa) / out.fringeSpacing, fcy = std::sin(fa) / out.fringeSpacing;
   const double th = spec.knifeAngleDeg * kPi / 180;
   const Vec3 e(std::cos(th), std::sin(th), 0);
   const double sMax = 1.0 / (1.0 - spec.cutoff);
   const double cRange = std::isfinite(spec.colorRange) ? spec.colorRange : spec.sourceImage;
-  for (std::size_t i = 0; i < N; ++i) {
+  // Each pixel from its own ray alone: the same on any number of threads.
+  tbb::task_arena arena(threads > 0 ? threads : tbb::task_arena::automatic);
+  auto forEachRay = [&](const std::function<void(std::size_t)>& f) {
+    arena.execute([&] {
+      tbb::parallel_for(tbb::blocked_range<std::size_t>(0, N, 4096), [&](const tbb::blocked_range<std::size_t>& r) {
+        for (std::size_t i = r.begin(); i != r.end(); ++i) f(i);
+      });
+    });
+  };
+  forEachRay([&](std::size_t i) {
     const Vec3 r0 = seeds[i].origin - b.center;
     const double x0 = dot(r0, u), y0 = dot(r0, v);
     if (!camera) out.background[i] = pattern(x0, y0);
     const RayPath& p = paths[i];
     const double tn = norm(p.end.T);
-    if (p.reason != Termination::LeftBox || !(tn > 0)) { ++out.raysLost; continue; }
+    if (p.reason != Termination::LeftBox || !(tn > 0)) return;
     const Vec3 de = p.end.T / tn;
     const double dz = dot(de, d);
-    if (!(dz > 1e-12)) { ++out.raysLost; continue; }
+    if (!(dz > 1e-12)) return;
     // Straight on to the exit plane, in the index where the ray left the box.
     const double z = dot(p.end.r - b.center, d);
     const double s = (zE - z) / dz;
@@ -162,10 +194,11 @@ FlowImages computeFlow(const Tracer& tracer, const FlowSpec& spec, int threads) 
     out.shiftY[i] = ye - y0;
     out.dOPL[i] = L - out.n0 * zE;
     out.fringes[i] = 0.5 * (1 + std::cos(2 * kPi * out.dOPL[i] / out.lambda));
+    out.fringesFinite[i] = 0.5 * (1 + std::cos(2 * kPi * (out.dOPL[i] / out.lambda - (x0 * fcx + y0 * fcy))));
     out.schlieren[i] =
         std::clamp(1 + spec.focalLength * (ex * e.x + ey * e.y) / spec.sourceImage, 0.0, sMax);
     const double fx = spec.focalLength * ex / cRange, fy = spec.focalLength * ey / cRange;
-    hsvToRgb(std::atan2(fy, fx) / (2 * kPi), std::min(1.0, std::hypot(fx, fy)), 1.0, &out.color[3 * i]);
+    filterColour(fx, fy, &out.color[3 * i]);
     if (!camera) {
       const double zb = out.backgroundPlane - zE;
       const double bx = xe + zb * ex, by = ye + zb * ey;
@@ -177,7 +210,8 @@ FlowImages computeFlow(const Tracer& tracer, const FlowSpec& spec, int threads) 
     }
     landX[i] = xe + spec.screenDistance * ex;
     landY[i] = ye + spec.screenDistance * ey;
-  }
+  });
+  for (std::size_t i = 0; i < N; ++i) out.raysLost += out.valid[i] ? 0 : 1;
 
   // BOS through a camera at Z_C: its own rays from the pinhole P through each beam-plane point.
   if (camera) {
@@ -188,18 +222,18 @@ FlowImages computeFlow(const Tracer& tracer, const FlowSpec& spec, int threads) 
     const double toImage = 1.0 / toBg;
     std::vector<Seed> cam = seeds;
     for (Seed& sd : cam) sd.direction = normalize(sd.origin - P);
-    const std::vector<RayPath> cpaths = quiet.traceAll(cam, threads, {}, nullptr);
-    for (std::size_t i = 0; i < N; ++i) {
+    const std::vector<RayPath> cpaths = quiet.traceAll(cam, threads, report(N), nullptr);
+    forEachRay([&](std::size_t i) {
       const Vec3 q = seeds[i].origin;
       const Vec3 B0 = P + (q - P) * toBg;
       const double b0x = dot(B0 - b.center, u), b0y = dot(B0 - b.center, v);
       out.background[i] = pattern(b0x, b0y);
       const RayPath& p = cpaths[i];
       const double tn = norm(p.end.T);
-      if (p.reason != Termination::LeftBox || !(tn > 0)) continue;
+      if (p.reason != Termination::LeftBox || !(tn > 0)) return;
       const Vec3 de = p.end.T / tn;
       const double dz = dot(de, d);
-      if (!(dz > 1e-12)) continue;
+      if (!(dz > 1e-12)) return;
       const Vec3 B = p.end.r + de * ((zb - dot(p.end.r - b.center, d)) / dz);
       const double bx = dot(B - b.center, u), by = dot(B - b.center, v);
       out.bosX[i] = bx - b0x;
@@ -207,7 +241,7 @@ FlowImages computeFlow(const Tracer& tracer, const FlowSpec& spec, int threads) 
       out.bosPixelsX[i] = out.bosX[i] * toImage / out.pixelWidth;
       out.bosPixelsY[i] = out.bosY[i] * toImage / out.pixelHeight;
       out.warped[i] = pattern(bx, by);
-    }
+    });
   }
 
   // Shadowgraph as ray density: 1 / det of the landing map's Jacobian (per unit beam area).
