@@ -898,15 +898,17 @@ namespace {
 
 template <class Med>
 GradientResult traceWith(const Med& m, const GradientSettings& s, const std::vector<GradientRay>& rays,
-                         const std::vector<RayLossWeights>& weights, std::size_t stateBudget) {
+                         const std::vector<RayLossWeights>& weights, const RaySeedFn* seedOf,
+                         std::size_t stateBudget) {
   const auto t0 = std::chrono::steady_clock::now();
   if (!(s.step > 0) || !std::isfinite(s.step)) throw Error("trace_gradient: step must be a number > 0");
-  const bool reverse = !weights.empty();
-  if (reverse && weights.size() != rays.size())
+  const bool reverse = !weights.empty() || seedOf;
+  if (!seedOf && reverse && weights.size() != rays.size())
     throw Error("trace_gradient: " + std::to_string(weights.size()) + " loss weights for " +
                 std::to_string(rays.size()) + " rays");
   GradientResult out;
   out.ends.resize(rays.size());
+  if (seedOf) out.rayLoss.assign(rays.size(), 0.0);
   out.gradient.assign(m.parameterCount(), 0.0);
   const std::size_t chunks = (rays.size() + kGradientChunk - 1) / kGradientChunk;
   // Chunks in flight at once: a fixed number (not the thread count), each with its own buffer
@@ -929,7 +931,14 @@ GradientResult traceWith(const Med& m, const GradientSettings& s, const std::vec
         for (std::size_t i = a; i < b; ++i) {
           out.ends[i] = walker.forward(rays[i], reverse);
           steps[c] += out.ends[i].steps;
-          if (reverse && out.ends[i].valid) walker.reverse(weights[i], sinks[c - w0]);
+          if (!reverse || !out.ends[i].valid) continue;
+          if (seedOf) {
+            RayLossWeights seeds;
+            out.rayLoss[i] = (*seedOf)(i, out.ends[i], seeds);
+            walker.reverse(seeds, sinks[c - w0]);
+          } else {
+            walker.reverse(weights[i], sinks[c - w0]);
+          }
         }
         recomputed[c] = walker.recomputed;
         peak[c] = walker.peakStates;
@@ -948,15 +957,48 @@ GradientResult traceWith(const Med& m, const GradientSettings& s, const std::vec
   return out;
 }
 
+template <class... Args>
+GradientResult traceAny(const DiffMedium& m, Args&&... args) {
+  if (auto* g = dynamic_cast<const DiffGrid*>(&m)) return traceWith(*g, args...);
+  if (auto* f = dynamic_cast<const DiffParabolic*>(&m)) return traceWith(*f, args...);
+  if (auto* q = dynamic_cast<const DiffPolynomial*>(&m)) return traceWith(*q, args...);
+  throw Error("trace_gradient: no adjoint for this medium");
+}
+
 }  // namespace
 
 GradientResult traceGradient(const DiffMedium& m, const GradientSettings& s,
                              const std::vector<GradientRay>& rays,
                              const std::vector<RayLossWeights>& weights, std::size_t stateBudget) {
-  if (auto* g = dynamic_cast<const DiffGrid*>(&m)) return traceWith(*g, s, rays, weights, stateBudget);
-  if (auto* f = dynamic_cast<const DiffParabolic*>(&m)) return traceWith(*f, s, rays, weights, stateBudget);
-  if (auto* q = dynamic_cast<const DiffPolynomial*>(&m)) return traceWith(*q, s, rays, weights, stateBudget);
-  throw Error("trace_gradient: no adjoint for this medium");
+  return traceAny(m, s, rays, weights, static_cast<const RaySeedFn*>(nullptr), stateBudget);
+}
+
+GradientResult traceGradientSeeded(const DiffMedium& m, const GradientSettings& s,
+                                   const std::vector<GradientRay>& rays, const RaySeedFn& seedOf,
+                                   std::size_t stateBudget) {
+  if (!seedOf) throw Error("trace_gradient: no seed function");
+  return traceAny(m, s, rays, std::vector<RayLossWeights>{}, &seedOf, stateBudget);
+}
+
+double ExitMisfit::operator()(std::size_t ray, const GradientRayEnd& end, RayLossWeights& seeds) const {
+  const Ray& q = rays.at(ray);
+  const Vec3& e = end.direction;
+  const double r1 = dot(q.a1, e) - q.m1, r2 = dot(q.a2, e) - q.m2;
+  double loss = q.w * (r1 * r1 + r2 * r2);
+  seeds.endPoint = {0, 0, 0};
+  seeds.endDirection = (2 * q.w * r1) * q.a1 + (2 * q.w * r2) * q.a2;
+  seeds.opticalPath = 0;
+  if (q.wL != 0) {
+    const double cosine = dot(q.d0, e);
+    const double rest = q.plane - dot(q.d0, end.r - q.o0);
+    const double r = end.L + n0 * rest / cosine - n0 * q.plane - q.opd;
+    loss += q.wL * r * r;
+    const double gL = 2 * q.wL * r;
+    seeds.opticalPath = gL;
+    seeds.endPoint = (-gL * n0 / cosine) * q.d0;
+    seeds.endDirection += (-gL * n0 * rest / (cosine * cosine)) * q.d0;
+  }
+  return loss;
 }
 
 }  // namespace grin

@@ -252,8 +252,35 @@ struct GradientRayEnd {
   int surfaceEvents = 0;
 };
 
+/// The seeds of one ray's reverse sweep from its end state, given as the ray ends: a loss that is
+/// a sum over rays of a function of each ray's end state (a misfit to what was measured of it)
+/// then costs one forward pass and one reverse sweep, not a forward pass for the end states
+/// first. Returns the ray's loss and sets `seeds` to its derivatives. Called from the tracing
+/// threads, once for each ray with an end state (valid), so it must be safe to call concurrently.
+using RaySeedFn = std::function<double(std::size_t ray, const GradientRayEnd& end, RayLossWeights& seeds)>;
+
+/// The misfit of ray deflectometry and interferometry, ray by ray: the end direction's two
+/// components along a1 and a2 against m1 and m2, weight w; and, where wL is not 0, the optical
+/// path difference against the background n0 to the plane normal to d0 at distance `plane` from
+/// o0 (the ray carried straight on from its end point), L + n0 (plane - d0 . (p - o0)) / (d0 . e)
+/// - n0 plane, against `opd`, weight wL. loss = w ((a1 . e - m1)^2 + (a2 . e - m2)^2) +
+/// wL (opd(p, e, L) - opd)^2.
+struct ExitMisfit {
+  struct Ray {
+    Vec3 a1, a2;
+    double m1 = 0, m2 = 0, w = 0;
+    Vec3 o0, d0;
+    double plane = 0, opd = 0, wL = 0;
+  };
+  std::vector<Ray> rays;
+  double n0 = 1.0;
+  double operator()(std::size_t ray, const GradientRayEnd& end, RayLossWeights& seeds) const;
+};
+
 struct GradientResult {
   std::vector<GradientRayEnd> ends;
+  /// Each ray's loss where a RaySeedFn gave the seeds (0 for rays without an end state).
+  std::vector<double> rayLoss;
   std::vector<double> gradient;  ///< d loss / d parameter (DiffMedium::parameterCount)
   std::int64_t steps = 0;        ///< all rays' forward steps
   std::int64_t recomputedSteps = 0;  ///< steps computed again from checkpoints (rays longer than the store)
@@ -277,5 +304,9 @@ GradientResult traceGradient(const DiffMedium& m, const GradientSettings& s,
                              const std::vector<GradientRay>& rays,
                              const std::vector<RayLossWeights>& weights,
                              std::size_t stateBudget = kStateBudget);
+/// The same with each ray's seeds from its own end state (RaySeedFn), in one forward pass.
+GradientResult traceGradientSeeded(const DiffMedium& m, const GradientSettings& s,
+                                   const std::vector<GradientRay>& rays, const RaySeedFn& seedOf,
+                                   std::size_t stateBudget = kStateBudget);
 
 }  // namespace grin

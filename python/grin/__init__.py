@@ -469,13 +469,13 @@ class TraceGradient:
     recomputed_steps: steps computed again from checkpoints (rays longer than the state store,
     lib/grin/adjoint.h); peak_states: the most states one ray held at once for its reverse
     sweep (bounded, whatever its steps), state_bytes: the bytes of one; seconds: the native
-    call's time; loss: the loss callable's value
-    (None without one).
+    call's time; loss: the loss callable's value, or the misfit's (None without one);
+    ray_loss: each ray's misfit term (None without a misfit).
     """
 
     __slots__ = ("gradient", "gradient_n", "end_points", "end_directions", "optical_paths",
                  "arc_lengths", "valid", "reasons", "steps", "surface_events", "recomputed_steps",
-                 "seconds", "loss", "peak_states", "state_bytes")
+                 "seconds", "loss", "peak_states", "state_bytes", "ray_loss")
 
     def __init__(self, **kw):
         for k in self.__slots__:
@@ -487,7 +487,7 @@ class TraceGradient:
 
 def trace_gradient(scene, origins, directions, *, d_end_point=None, d_end_direction=None,
                    d_optical_path=None, medium="field", wavelengths=None, step=None, max_steps=None,
-                   max_propagation=None, threads=0, loss=None, values=None):
+                   max_propagation=None, threads=0, loss=None, values=None, misfit=None):
     """Traces rays as grin.trace does and differentiates a loss of their end states.
 
     The loss is sum_i d_end_point[i] . end_point_i + d_end_direction[i] . end_direction_i +
@@ -513,8 +513,29 @@ def trace_gradient(scene, origins, directions, *, d_end_point=None, d_end_direct
     d_optical_path) of the forward results (a TraceGradient without gradient; any d_* may be
     None), for a loss whose derivatives depend on the end states (a misfit): the rays are traced
     once for it, then again with its derivatives, and the result's `loss` is its value.
+
+    misfit: instead of both, the misfit of deflectometry (and interferometry) computed in the
+    native code as each ray ends, so that it and its gradient cost one forward pass: a dict of
+    "basis" (N, 2, 3) vectors a1, a2, "measured" (N, 2) m1, m2 and "weights" (N,) w, for
+    sum_i w_i ((a1_i . e_i - m1_i)^2 + (a2_i . e_i - m2_i)^2) over the unit end directions e_i;
+    optionally "opd_weights" (N,) wL with "opd_plane" (N,) Z, "opd" (N,) and "n0": plus
+    wL_i (opd_i(end) - opd_i)^2, opd_i(end) the optical path difference against n0 to the plane
+    normal to the ray's initial direction d at distance Z from its origin o, the ray carried
+    straight on from its end point p: L + n0 (Z - d . (p - o)) / (d . e) - n0 Z. The result's
+    `ray_loss` (N,) holds each ray's term (0 for rays without an end state) and `loss` their sum.
     """
     native = _require_native()
+    if misfit is not None:
+        if loss is not None or d_end_point is not None or d_end_direction is not None or d_optical_path is not None:
+            raise ValueError("give misfit alone, not with loss or the d_* arrays")
+        if not isinstance(misfit, dict):
+            raise TypeError("misfit must be a dict (basis, measured, weights[, opd_weights, opd_plane, opd, n0])")
+        n_rays = len(_np.asarray(origins))
+        misfit = dict(misfit)
+        b = _np.asarray(misfit.get("basis"), dtype=_np.float64) if "basis" in misfit else None
+        if b is None or b.shape != (n_rays, 2, 3):
+            raise ValueError(f"misfit['basis'] must have shape ({n_rays}, 2, 3)")
+        misfit["basis"] = _np.ascontiguousarray(b.reshape(n_rays, 6))
     if not isinstance(scene, Scene):
         raise TypeError(f"scene must be a grin.Scene, got {type(scene).__name__}")
     if loss is not None:
@@ -560,7 +581,7 @@ def trace_gradient(scene, origins, directions, *, d_end_point=None, d_end_direct
             dn_dvalue = -K * _np.asarray(pressure, dtype=_np.float64) / (gas_constant * v * v)
     d = native.trace_gradient(scene._native, str(medium), None if given is None else given._native,
                               origins, directions, d_end_point, d_end_direction, d_optical_path,
-                              step, max_steps, max_propagation, int(threads), n_override)
+                              step, max_steps, max_propagation, int(threads), n_override, misfit)
     names = list(d["parameter_names"])
     g = d["gradient"]
     if names:
@@ -573,7 +594,8 @@ def trace_gradient(scene, origins, directions, *, d_end_point=None, d_end_direct
                          arc_lengths=d["arc_lengths"], valid=d["valid"], reasons=d["reasons"],
                          steps=d["steps"], surface_events=d["surface_events"], recomputed_steps=int(d["recomputed_steps"]),
                          seconds=float(d["seconds"]), peak_states=int(d["peak_states"]),
-                         state_bytes=int(d["state_bytes"]))
+                         state_bytes=int(d["state_bytes"]), ray_loss=d.get("ray_loss"),
+                         loss=None if "ray_loss" not in d else float(_np.sum(d["ray_loss"])))
 
 
 class IndexGrid:

@@ -144,15 +144,15 @@ def run_isolated(job):
 # trace of it against noise-free data and one that balances 0.1-pixel noise (chosen on the weak
 # phantom at 32^3: 0.01, 0.03 and 0.1 gave 4.1%, 3.8% and 9.4%). The sharp-fronted strong jet:
 # total variation, its weight chosen per model on its 32^3 grid from 8 views of 64 x 64 rays
-# (straight: 1e-3, 3e-3, 1e-2 gave 8.5%, 8.6%, 9.8%; curved: 1e-3, 2e-3 gave 4.5%, 3.7%; the
-# noisy weights are not tuned), and the curved model on the
+# (straight: 1e-3, 2e-3, 3e-3, 1e-2 gave 8.5%, 8.3%, 8.6%, 9.8%; curved: 1e-3, 2e-3 gave 4.5%,
+# 3.7%: 2e-3 is the best tried for both; the noisy weights are not tuned), and the curved model on the
 # tricubic kernel, whose truth the data fit ten times better than the trilinear one's (the curved
 # misfit of the phantom's own grid values, 48 x 48 rays: 0.0005 against 0.0041).
 SMOOTH = {"noiseless": {"smoothness": 1e-5}, "noisy": {"smoothness": 3e-2}}
 SETTINGS = {
     "weak": {"straight": SMOOTH, "curved": SMOOTH},
     "lens": {"straight": SMOOTH, "curved": SMOOTH},
-    "strong": {"straight": {"noiseless": {"smoothness": 0.0, "total_variation": 1e-3},
+    "strong": {"straight": {"noiseless": {"smoothness": 0.0, "total_variation": 2e-3},
                             "noisy": {"smoothness": 0.0, "total_variation": 1e-2}},
                "curved": {"noiseless": {"smoothness": 0.0, "total_variation": 2e-3,
                                         "interpolation": "tricubic"},

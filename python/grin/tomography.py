@@ -787,7 +787,8 @@ def _curved_data_term(grid, O, D, W, e1, e2, meas, d_norm, opl_rows, P, p_norm, 
                       quantity, K, pressure, gas_constant, background, n0, interpolation, step,
                       scene_box, wavelength, threads):
     """The data misfit and its gradient with respect to the grid's values through curved rays:
-    grin.trace_gradient once for the end states (the residuals), once more for the adjoint.
+    one grin.trace_gradient call, its misfit computed as each ray ends (one forward pass and
+    one reverse sweep).
     Outside the grid n is the background and rays are straight, so each ray starts where its line
     enters the grid's box (the scene's box is that box); a ray that misses it keeps its
     direction and its optical path difference is 0."""
@@ -808,6 +809,19 @@ def _curved_data_term(grid, O, D, W, e1, e2, meas, d_norm, opl_rows, P, p_norm, 
                          grid.origin[2] if c == 0 else grid.upper[2]]
                         for a in (0, 1) for b in (0, 1) for c in (0, 1)])
     Zp = np.max(np.einsum("ncx,nx->nc", corners[None, :, :] - Oh[:, None, :], Dh), axis=1) + pad
+    # The misfit, ray by ray, computed as each ray ends (grin.trace_gradient's misfit): the end
+    # direction's components along e1, e2 against the measured ones, weight W / d_norm; and the
+    # optical path difference to the exit plane against P, weight opl_weight W / p_norm.
+    w = W / d_norm
+    misfit = {"basis": np.stack([e1[hit], e2[hit]], axis=1), "measured": meas[hit], "weights": w[hit]}
+    if P is not None:
+        wl = np.where(opl_rows, opl_weight * W / p_norm, 0.0)
+        misfit.update(opd_weights=wl[hit], opd_plane=Zp, opd=np.where(opl_rows, P, 0.0)[hit], n0=n0)
+    c0 = np.stack([np.einsum("nx,nx->n", D, e1), np.einsum("nx,nx->n", D, e2)], axis=1)
+    miss = ~hit
+    miss_loss = float(np.sum(w[miss, None] * (c0[miss] - meas[miss]) ** 2))
+    if P is not None:
+        miss_loss += float(np.sum((wl * np.where(opl_rows, P, 0.0) ** 2)[miss]))
 
     def term(xv):
         m = Medium.from_array(xv, origin=grid.origin, spacing=h, quantity=quantity, K=K,
@@ -818,35 +832,14 @@ def _curved_data_term(grid, O, D, W, e1, e2, meas, d_norm, opl_rows, P, p_norm, 
                                  "integrator": {"type": "sharma", "step": stp,
                                                 "max_steps": 100000000}},
                                 media={"field": m}, seeds_given=True)
-        fw = trace_gradient(scene, Oh, Dh, medium="field", threads=threads)
-        bad = ~fw.valid | (fw.reasons != 1)
+        g = trace_gradient(scene, Oh, Dh, medium="field", threads=threads, misfit=misfit)
+        bad = ~g.valid | (g.reasons != 1)
         if np.any(bad):
             k = int(np.argmax(bad))
             raise RuntimeError(f"{int(bad.sum())} of {len(bad)} rays did not leave the grid's box "
-                               f"(first: ray {int(np.flatnonzero(hit)[k])}, reason {int(fw.reasons[k])})")
-        de = D.copy()
-        de[hit] = fw.end_directions
-        c = np.stack([np.einsum("nx,nx->n", de, e1), np.einsum("nx,nx->n", de, e2)], axis=1)
-        r = c - meas
-        f = float(np.sum(W[:, None] * r * r)) / d_norm
-        gr = 2 * W[:, None] * r / d_norm
-        d_dir = (gr[:, :1] * e1 + gr[:, 1:] * e2)[hit]
-        d_pt = None
-        d_L = None
-        if P is not None:
-            p, L = fw.end_points, fw.optical_paths
-            cos = np.einsum("nx,nx->n", Dh, fw.end_directions)
-            rest = Zp - np.einsum("nx,nx->n", Dh, p - Oh)
-            dopl = np.zeros(len(O))
-            dopl[hit] = L + n0 * rest / cos - n0 * Zp
-            rp = np.where(opl_rows, dopl - P, 0.0)
-            f += opl_weight * float(np.sum(W * rp * rp)) / p_norm
-            gL = (2 * opl_weight * W * rp / p_norm)[hit]
-            d_L = gL
-            d_pt = (-gL * n0 / cos)[:, None] * Dh
-            d_dir = d_dir + (-gL * n0 * rest / cos ** 2)[:, None] * Dh
-        g = trace_gradient(scene, Oh, Dh, d_end_point=d_pt, d_end_direction=d_dir,
-                           d_optical_path=d_L, medium="field", threads=threads)
+                               f"(first: ray {int(np.flatnonzero(hit)[k])}, reason {int(g.reasons[k])})")
+        # the rays that miss the grid keep their direction and have no optical path difference
+        f = g.loss + miss_loss
         # The data term's gradient with respect to n (the caller applies dn / d value).
         return f, np.asarray(g.gradient_n, dtype=np.float64).reshape(grid.shape)
 

@@ -655,7 +655,7 @@ py::dict traceGradientPy(const ScenePtr& scene, const std::string& name, const p
                          const py::object& dEndPoint, const py::object& dEndDirection,
                          const py::object& dOpticalPath, std::optional<double> step,
                          std::optional<std::int64_t> maxSteps, std::optional<double> maxPropagation,
-                         int threads, const py::object& nOverride) {
+                         int threads, const py::object& nOverride, const py::object& misfitObj) {
   if (!scene) throw py::value_error("scene must be a grin scene");
   if (threads < 0) throw py::value_error("threads: must be >= 0 (0: all cores)");
   const Array origins = points3(originsObj, "origins");
@@ -747,10 +747,50 @@ py::dict traceGradientPy(const ScenePtr& scene, const std::string& name, const p
       weights[i].opticalPath = l[i];
     }
   }
+  // A misfit of each ray's end state (ExitMisfit): the seeds come from the end state as each
+  // ray ends, so the loss and its gradient cost one forward pass.
+  grin::ExitMisfit misfit;
+  if (!misfitObj.is_none()) {
+    if (any) throw py::value_error("give either misfit or the d_* arrays, not both");
+    const py::dict md = py::cast<py::dict>(misfitObj);
+    auto rows = [&](const char* key, int cols, bool required) {
+      if (!md.contains(key)) {
+        if (required) throw py::value_error(std::string("misfit: missing \"") + key + "\"");
+        return std::vector<double>(std::size_t(N) * cols, 0.0);
+      }
+      return weightRows(md[key], N, cols, (std::string("misfit[\"") + key + "\"]").c_str());
+    };
+    const auto basis = rows("basis", 6, true), measured = rows("measured", 2, true);
+    const auto w = rows("weights", 1, true);
+    const bool opd = md.contains("opd_weights");
+    const auto plane = rows("opd_plane", 1, opd), target = rows("opd", 1, opd), wL = rows("opd_weights", 1, false);
+    misfit.n0 = md.contains("n0") ? py::cast<double>(md["n0"]) : 1.0;
+    if (!(misfit.n0 > 0) || !std::isfinite(misfit.n0)) throw py::value_error("misfit[\"n0\"]: must be a number > 0");
+    misfit.rays.resize(std::size_t(N));
+    for (py::ssize_t i = 0; i < N; ++i) {
+      grin::ExitMisfit::Ray& q = misfit.rays[std::size_t(i)];
+      const double* b = basis.data() + 6 * i;
+      q.a1 = {b[0], b[1], b[2]};
+      q.a2 = {b[3], b[4], b[5]};
+      q.m1 = measured[2 * i];
+      q.m2 = measured[2 * i + 1];
+      q.w = w[i];
+      q.o0 = rays[i].origin;
+      q.d0 = grin::normalize(rays[i].direction);
+      q.plane = plane[i];
+      q.opd = target[i];
+      q.wL = wL[i];
+    }
+  }
   grin::GradientResult r;
   {
     py::gil_scoped_release nogil;
-    r = grin::traceGradient(*diff, gs, rays, weights);
+    if (misfitObj.is_none()) {
+      r = grin::traceGradient(*diff, gs, rays, weights);
+    } else {
+      const grin::RaySeedFn seed = std::cref(misfit);
+      r = grin::traceGradientSeeded(*diff, gs, rays, seed);
+    }
   }
   std::vector<grin::Vec3> ep(rays.size()), ed(rays.size());
   auto L = vector1<double>(N), S = vector1<double>(N);
@@ -781,6 +821,11 @@ py::dict traceGradientPy(const ScenePtr& scene, const std::string& name, const p
   d["steps"] = steps;
   d["surface_events"] = events;
   d["gradient"] = g;
+  if (!r.rayLoss.empty()) {
+    auto rl = vector1<double>(N);
+    std::copy(r.rayLoss.begin(), r.rayLoss.end(), rl.mutable_data());
+    d["ray_loss"] = rl;
+  }
   d["parameter_names"] = diff->parameterNames();
   d["recomputed_steps"] = r.recomputedSteps;
   d["peak_states"] = r.peakStates;
@@ -943,7 +988,7 @@ PYBIND11_MODULE(_native, m) {
         py::arg("d_end_direction") = py::none(), py::arg("d_optical_path") = py::none(),
         py::arg("step") = py::none(), py::arg("max_steps") = py::none(),
         py::arg("max_propagation") = py::none(), py::arg("threads") = 0,
-        py::arg("n") = py::none(),
+        py::arg("n") = py::none(), py::arg("misfit") = py::none(),
         "End states of the rays and d loss / d (values of the medium), the discrete adjoint of the "
         "trace (lib/grin/adjoint.h).");
 

@@ -305,3 +305,86 @@ def test_faces_match_trace_and_central_differences(edge, interpolation):
         lm = loss(grin.trace_gradient(make(down), o, d), wp, wd, wl)
         errs.append(abs((lp - lm) / (2 * eps) - g.gradient[idx]) / max(abs(g.gradient[idx]), 1e-3 * scale))
     assert np.median(errs) < 1e-5, errs
+
+
+@pytest.mark.parametrize("with_opd", [False, True])
+def test_misfit_in_one_pass_equals_its_derivatives_given(with_opd):
+    # The misfit computed as each ray ends (one forward pass) against the same loss written out:
+    # its value from a first trace, its derivatives handed back as d_* arrays (two passes).
+    # Both differentiate the same discrete trace, so they agree to rounding; and the misfit's
+    # gradient against central differences of its own value.
+    rng = np.random.default_rng(9)
+    values = 1.2 + 0.05 * field(rng)
+
+    def make(v):
+        return scene_for(grin.Medium.from_array(v, spacing=H, interpolation="tricubic", tolerance=0))
+
+    o, d = rays(rng, 40)
+    d = d / np.linalg.norm(d, axis=1)[:, None]
+    a = np.stack([np.cross(d, [0.0, 1.0, 0.0]), np.cross(d, [1.0, 0.0, 0.0])], axis=1)
+    a /= np.linalg.norm(a, axis=2)[:, :, None]
+    meas = rng.normal(0, 0.05, (40, 2))
+    w = rng.uniform(0.5, 1.5, 40)
+    misfit = {"basis": a, "measured": meas, "weights": w}
+    Z = np.full(40, 0.8)
+    n0 = 1.2
+    if with_opd:
+        misfit.update(opd_weights=rng.uniform(0.5, 1.5, 40), opd_plane=Z, opd=rng.normal(0, 0.01, 40), n0=n0)
+
+    def written_out(res):
+        e = res.end_directions
+        r = np.einsum("nkx,nx->nk", a, e) - meas
+        val = np.sum(w[:, None] * r * r, axis=1)
+        du = np.einsum("nk,nkx->nx", 2 * w[:, None] * r, a)
+        dp = dl = None
+        if with_opd:
+            wl = misfit["opd_weights"]
+            cos = np.einsum("nx,nx->n", d, e)
+            rest = Z - np.einsum("nx,nx->n", d, res.end_points - o)
+            rp = res.optical_paths + n0 * rest / cos - n0 * Z - misfit["opd"]
+            val = val + wl * rp * rp
+            gL = 2 * wl * rp
+            dl = gL
+            dp = (-gL * n0 / cos)[:, None] * d
+            du = du + (-gL * n0 * rest / cos ** 2)[:, None] * d
+        return val, dp, du, dl
+
+    one = grin.trace_gradient(make(values), o, d, misfit=misfit)
+    assert one.valid.all() and (one.reasons == 1).all()
+    val, dp, du, dl = written_out(one)
+    assert np.allclose(one.ray_loss, val, rtol=1e-13, atol=1e-16)
+    assert one.loss == pytest.approx(float(np.sum(val)), rel=1e-13)
+    two = grin.trace_gradient(make(values), o, d, d_end_point=dp, d_end_direction=du, d_optical_path=dl)
+    scale = np.abs(two.gradient).max()
+    assert scale > 0
+    assert np.max(np.abs(one.gradient - two.gradient)) <= 1e-12 * scale
+    # bits against the thread count
+    assert np.array_equal(grin.trace_gradient(make(values), o, d, misfit=misfit, threads=1).gradient,
+                          grin.trace_gradient(make(values), o, d, misfit=misfit, threads=2).gradient)
+    errs = []
+    for flat in rng.choice(np.flatnonzero(one.gradient), 6, replace=False):
+        idx = np.unravel_index(flat, values.shape)
+        up, down = values.copy(), values.copy()
+        up[idx] += 1e-6
+        down[idx] -= 1e-6
+        fd = (grin.trace_gradient(make(up), o, d, misfit=misfit).loss -
+              grin.trace_gradient(make(down), o, d, misfit=misfit).loss) / 2e-6
+        errs.append(abs(fd - one.gradient[idx]) / max(abs(one.gradient[idx]), 1e-3 * scale))
+    assert np.median(errs) < 1e-5, errs
+
+
+def test_misfit_errors_name_the_key():
+    rng = np.random.default_rng(10)
+    sc = scene_for(grin.Medium.from_array(1.2 + 0.05 * field(rng), spacing=H))
+    o, d = rays(rng, 3)
+    good = {"basis": np.zeros((3, 2, 3)), "measured": np.zeros((3, 2)), "weights": np.ones(3)}
+    with pytest.raises(ValueError, match=r"misfit\['basis'\] must have shape \(3, 2, 3\)"):
+        grin.trace_gradient(sc, o, d, misfit=dict(good, basis=np.zeros((3, 3))))
+    with pytest.raises(ValueError, match='missing "weights"'):
+        grin.trace_gradient(sc, o, d, misfit={k: v for k, v in good.items() if k != "weights"})
+    with pytest.raises(ValueError, match=r'misfit\["measured"\] must have shape \(3, 2\)'):
+        grin.trace_gradient(sc, o, d, misfit=dict(good, measured=np.zeros(3)))
+    with pytest.raises(ValueError, match='missing "opd_plane"'):
+        grin.trace_gradient(sc, o, d, misfit=dict(good, opd_weights=np.ones(3)))
+    with pytest.raises(ValueError, match="misfit alone"):
+        grin.trace_gradient(sc, o, d, misfit=good, d_end_direction=np.ones((3, 3)))
