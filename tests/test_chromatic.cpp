@@ -13,7 +13,6 @@
 using namespace grin;
 
 namespace {
-constexpr double kPi = 3.14159265358979323846;
 
 std::string rod(const std::string& dispersion, double length) {
   return R"({"bounds": {"min": [-1, -1, 0], "max": [1, 1, )" + std::to_string(length) + R"(]},

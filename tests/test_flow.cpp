@@ -339,7 +339,7 @@ TEST_CASE("flow: a finite-fringe interferogram has straight fringes of the given
   // gives fringes of normal e = (cos a, sin a) and spacing S: along a row the maxima are S / cos a
   // apart, and k rows up they sit k dy tan a to the left; a phase object of dOPL moves them by
   // S (dOPL / lambda) along e, i.e. S (dOPL / lambda) / cos a along the row.
-  const double S = 0.1, a = 30 * M_PI / 180, lambdaMm = 532e-6, Z = 1.0;
+  const double S = 0.1, a = 30 * kPi / 180, lambdaMm = 532e-6, Z = 1.0;
   const Box box{{-0.5, -0.5, 0}, {0.5, 0.5, Z}};
   FlowSpec spec;
   spec.beam.center = Vec3(0, 0, 0);
@@ -378,5 +378,5 @@ TEST_CASE("flow: a finite-fringe interferogram has straight fringes of the given
     }
   }
   // The infinite-fringe image of a uniform dOPL is uniform.
-  for (double f : obj.fringes) CHECK(f == Approx(0.5 * (1 + std::cos(2 * M_PI * fringesShift))).margin(1e-9));
+  for (double f : obj.fringes) CHECK(f == Approx(0.5 * (1 + std::cos(2 * kPi * fringesShift))).margin(1e-9));
 }

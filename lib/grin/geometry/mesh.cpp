@@ -170,7 +170,7 @@ void TriangleMesh::transform(double scale, const Vec3& translate) {
 }
 
 void TriangleMesh::setSmoothNormals(double creaseDegrees) {
-  const double cosCrease = std::cos(creaseDegrees * M_PI / 180);
+  const double cosCrease = std::cos(creaseDegrees * kPi / 180);
   // Points by position (exact coordinates): an STL repeats each vertex in every triangle.
   std::map<std::tuple<double, double, double>, std::uint32_t> pointOf;
   std::vector<std::uint32_t> point(vertices.size());
@@ -357,7 +357,7 @@ TriangleMesh makeLensMesh(const Shape& lens, int rings, int segments) {
     for (int i = 1; i <= rings; ++i) {
       const double rho = lens.radius * i / rings;
       for (int j = 0; j < segments; ++j) {
-        const double ph = 2 * M_PI * j / segments;
+        const double ph = 2 * kPi * j / segments;
         m.vertices.push_back(lens.center + a * lens.lensZ(f, rho) + (u * std::cos(ph) + v * std::sin(ph)) * rho);
       }
     }
