@@ -146,8 +146,8 @@ def run_isolated(job):
 # total variation, its weight chosen per model on its 32^3 grid from 8 views of 64 x 64 rays
 # (straight: 1e-3, 2e-3, 3e-3, 1e-2 gave 8.5%, 8.3%, 8.6%, 9.8%; curved: 1e-3, 2e-3 gave 4.5%,
 # 3.7%: 2e-3 is the best tried for both; the noisy weights are not tuned), and the curved model on the
-# tricubic kernel, whose truth the data fit ten times better than the trilinear one's (the curved
-# misfit of the phantom's own grid values, 48 x 48 rays: 0.0005 against 0.0041).
+# tricubic kernel, whose truth the data fit six times better than the trilinear one's (the curved
+# misfit of the phantom's own grid values, 48 x 48 rays: 0.0007 against 0.0046; straight lines 0.023).
 SMOOTH = {"noiseless": {"smoothness": 1e-5}, "noisy": {"smoothness": 3e-2}}
 SETTINGS = {
     "weak": {"straight": SMOOTH, "curved": SMOOTH},
