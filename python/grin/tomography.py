@@ -207,9 +207,10 @@ class StraightRayModel:
             return (_summed(sparse, data, rows, cols, (2 * m, grid.size)),
                     _summed(sparse, wv.ravel(), np.repeat(r, 8), idx.ravel(), (m, grid.size)))
 
-        # numpy and scipy's sparse kernels release the GIL, so chunks built on threads overlap
-        with ThreadPoolExecutor(self.threads) as ex:
-            parts = list(ex.map(chunk_rows, range(0, N, chunk)))
+        # numpy and scipy's sparse kernels release the GIL, so work on threads overlaps; one pool
+        # for the model's life, as every iteration applies the matrix and its transpose.
+        self._pool = ThreadPoolExecutor(self.threads)
+        parts = list(self._pool.map(chunk_rows, range(0, N, chunk)))
         # ray blocks of whole chunks
         bounds = np.linspace(0, len(parts), min(self.BLOCKS, max(len(parts), 1)) + 1).astype(int)
         self._A = [sparse.vstack([p[0] for p in parts[b0:b1]], format="csr")
@@ -234,12 +235,11 @@ class StraightRayModel:
     def _map(self, fn, items):
         if self.threads == 1 or len(items) == 1:
             return [fn(i) for i in items]
-        with ThreadPoolExecutor(self.threads) as ex:
-            return list(ex.map(fn, items))
+        return list(self._pool.map(fn, items))
 
     def _forward(self, mats, x, width):
-        return np.concatenate(self._map(lambda m: m @ x, mats)).reshape(-1, width) if width > 1 else \
-            np.concatenate(self._map(lambda m: m @ x, mats))
+        out = np.concatenate(self._map(lambda m: m @ x, mats))
+        return out.reshape(-1, width) if width > 1 else out
 
     def _adjoint(self, mats, r, width):
         r = np.ravel(r)
@@ -556,7 +556,7 @@ def reconstruct(views, box, spacing, *, quantity="density", background=None,
     iteration), .levels.
     """
     with _blas_single_thread():
-        return _reconstruct(**{k: v for k, v in locals().items()})
+        return _reconstruct(**locals())
 
 
 def _reconstruct(views, box, spacing, *, quantity, background, K, pressure, gas_constant, model,
@@ -814,14 +814,14 @@ def _curved_data_term(grid, O, D, W, e1, e2, meas, d_norm, opl_rows, P, p_norm, 
     # optical path difference to the exit plane against P, weight opl_weight W / p_norm.
     w = W / d_norm
     misfit = {"basis": np.stack([e1[hit], e2[hit]], axis=1), "measured": meas[hit], "weights": w[hit]}
-    if P is not None:
-        wl = np.where(opl_rows, opl_weight * W / p_norm, 0.0)
-        misfit.update(opd_weights=wl[hit], opd_plane=Zp, opd=np.where(opl_rows, P, 0.0)[hit], n0=n0)
     c0 = np.stack([np.einsum("nx,nx->n", D, e1), np.einsum("nx,nx->n", D, e2)], axis=1)
     miss = ~hit
     miss_loss = float(np.sum(w[miss, None] * (c0[miss] - meas[miss]) ** 2))
     if P is not None:
-        miss_loss += float(np.sum((wl * np.where(opl_rows, P, 0.0) ** 2)[miss]))
+        wl = np.where(opl_rows, opl_weight * W / p_norm, 0.0)
+        opd = np.where(opl_rows, P, 0.0)
+        misfit.update(opd_weights=wl[hit], opd_plane=Zp, opd=opd[hit], n0=n0)
+        miss_loss += float(np.sum((wl * opd * opd)[miss]))
 
     def term(xv):
         m = Medium.from_array(xv, origin=grid.origin, spacing=h, quantity=quantity, K=K,
