@@ -34,6 +34,21 @@ def loss(g, wp, wd, wl):
     return float(np.sum(wp * g.end_points) + np.sum(wd * g.end_directions) + np.sum(wl * g.optical_paths))
 
 
+def central_difference_errors(values, gradient, pick, eps, loss_at):
+    """Per voxel of `pick` (flat indices): |central difference of loss_at(values) - gradient|,
+    relative to the gradient there, floored at 1e-3 of the largest gradient."""
+    scale = np.abs(gradient).max()
+    errs = []
+    for flat in pick:
+        idx = np.unravel_index(flat, values.shape)
+        up, down = values.copy(), values.copy()
+        up[idx] += eps
+        down[idx] -= eps
+        fd = (loss_at(up) - loss_at(down)) / (2 * eps)
+        errs.append(abs(fd - gradient[idx]) / max(abs(gradient[idx]), 1e-3 * scale))
+    return errs
+
+
 @pytest.mark.parametrize("quantity,interpolation", [("n", "tricubic"), ("n", "trilinear"),
                                                      ("density", "tricubic"), ("temperature", "trilinear")])
 def test_gradient_equals_central_differences(quantity, interpolation):
@@ -58,17 +73,8 @@ def test_gradient_equals_central_differences(quantity, interpolation):
     assert g.gradient.shape == values.shape
     reached = np.flatnonzero(g.gradient)
     pick = rng.choice(reached, 12, replace=False)
-    scale = np.abs(g.gradient).max()
-    errs = []
-    for flat in pick:
-        idx = np.unravel_index(flat, values.shape)
-        up, down = values.copy(), values.copy()
-        up[idx] += eps
-        down[idx] -= eps
-        lp = loss(grin.trace_gradient(make(up), o, d), wp, wd, wl)
-        lm = loss(grin.trace_gradient(make(down), o, d), wp, wd, wl)
-        fd = (lp - lm) / (2 * eps)
-        errs.append(abs(fd - g.gradient[idx]) / max(abs(g.gradient[idx]), 1e-3 * scale))
+    errs = central_difference_errors(values, g.gradient, pick, eps,
+                                     lambda v: loss(grin.trace_gradient(make(v), o, d), wp, wd, wl))
     assert np.median(errs) < 1e-5, errs
 
 
@@ -237,18 +243,8 @@ def test_gradient_through_refracting_surfaces(shape):
     upstream[:3] = True
     reached = np.flatnonzero((g.gradient != 0) & upstream)
     pick = rng.choice(reached, 12, replace=False)
-    scale = np.abs(g.gradient).max()
-    errs = []
-    eps = 1e-6
-    for flat in pick:
-        idx = np.unravel_index(flat, values.shape)
-        up, down = values.copy(), values.copy()
-        up[idx] += eps
-        down[idx] -= eps
-        lp = loss(grin.trace_gradient(make(up), o, d), wp, wd, wl)
-        lm = loss(grin.trace_gradient(make(down), o, d), wp, wd, wl)
-        fd = (lp - lm) / (2 * eps)
-        errs.append(abs(fd - g.gradient[idx]) / max(abs(g.gradient[idx]), 1e-3 * scale))
+    errs = central_difference_errors(values, g.gradient, pick, 1e-6,
+                                     lambda v: loss(grin.trace_gradient(make(v), o, d), wp, wd, wl))
     assert np.median(errs) < 1e-5, errs
 
 
@@ -293,17 +289,8 @@ def test_faces_match_trace_and_central_differences(edge, interpolation):
             rim[tuple(s)] = True
     reached = np.flatnonzero((g.gradient != 0) & rim)
     pick = rng.choice(reached, 10, replace=False)
-    scale = np.abs(g.gradient).max()
-    errs = []
-    eps = 1e-6
-    for flat in pick:
-        idx = np.unravel_index(flat, values.shape)
-        up, down = values.copy(), values.copy()
-        up[idx] += eps
-        down[idx] -= eps
-        lp = loss(grin.trace_gradient(make(up), o, d), wp, wd, wl)
-        lm = loss(grin.trace_gradient(make(down), o, d), wp, wd, wl)
-        errs.append(abs((lp - lm) / (2 * eps) - g.gradient[idx]) / max(abs(g.gradient[idx]), 1e-3 * scale))
+    errs = central_difference_errors(values, g.gradient, pick, 1e-6,
+                                     lambda v: loss(grin.trace_gradient(make(v), o, d), wp, wd, wl))
     assert np.median(errs) < 1e-5, errs
 
 
@@ -361,15 +348,9 @@ def test_misfit_in_one_pass_equals_its_derivatives_given(with_opd):
     # bits against the thread count
     assert np.array_equal(grin.trace_gradient(make(values), o, d, misfit=misfit, threads=1).gradient,
                           grin.trace_gradient(make(values), o, d, misfit=misfit, threads=2).gradient)
-    errs = []
-    for flat in rng.choice(np.flatnonzero(one.gradient), 6, replace=False):
-        idx = np.unravel_index(flat, values.shape)
-        up, down = values.copy(), values.copy()
-        up[idx] += 1e-6
-        down[idx] -= 1e-6
-        fd = (grin.trace_gradient(make(up), o, d, misfit=misfit).loss -
-              grin.trace_gradient(make(down), o, d, misfit=misfit).loss) / 2e-6
-        errs.append(abs(fd - one.gradient[idx]) / max(abs(one.gradient[idx]), 1e-3 * scale))
+    errs = central_difference_errors(values, one.gradient,
+                                     rng.choice(np.flatnonzero(one.gradient), 6, replace=False), 1e-6,
+                                     lambda v: grin.trace_gradient(make(v), o, d, misfit=misfit).loss)
     assert np.median(errs) < 1e-5, errs
 
 
