@@ -254,9 +254,17 @@ TEST_CASE("reading corrupt .vdb files does not grow the process", "[vdb][errors]
   const double rssGrowth = double(residentBytes()) - double(rss0);
   INFO("corrupt files read: " << errors << ", heap growth " << heapGrowth << " B, RSS growth " << rssGrowth << " B");
   REQUIRE(errors > 300);  // 3 rounds of about 120 cuts
+#if defined(__SANITIZE_ADDRESS__)
+  // AddressSanitizer's allocator is not malloc's (mallinfo reads nothing) and it holds freed
+  // blocks in quarantine, so the process grows without a leak; under it LeakSanitizer checks
+  // the leaks at exit instead.
+  (void)heapGrowth;
+  (void)rssGrowth;
+#else
   // A leak of a root child per file would be tens of MB; the bound is a few pages per file.
   CHECK(heapGrowth < 64.0 * 1024);
   CHECK(rssGrowth < 4.0 * 1024 * 1024);
+#endif
 
   // What the library would take without a throw and leak: two root children at one origin.
   const openvdb::Coord a(0, 0, 0);
