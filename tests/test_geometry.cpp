@@ -24,9 +24,6 @@ using grin::test::meshObject;
 using grin::test::shapeObject;
 using grin::test::sphere;
 
-namespace {
-}  // namespace
-
 TEST_CASE("refraction obeys Snell's law; Fresnel R + T = 1; TIR exactly past the critical angle", "[optics]") {
   for (double n1 : {1.0, 1.33, 1.5}) {
     for (double n2 : {1.0, 1.2, 1.5, 2.4}) {
@@ -64,43 +61,163 @@ TEST_CASE("refraction obeys Snell's law; Fresnel R + T = 1; TIR exactly past the
   CHECK(r.z == Approx(2 / std::sqrt(5.0)));
 }
 
-TEST_CASE("the dielectric branch refracts by Snell's law to a direction unit within a few ulp", "[optics]") {
-  // dielectricBranch does not normalise the refracted vector: with cosT from the same incidence
-  // it is unit to rounding, and the tracer normalises a decision only when |v|^2 is more than
-  // 8 ulp from 1. Random incidences and indices; each direction against Snell's law and refract.
-  CounterRng rng(7, 0);
-  int beyond = 0, refracted = 0;
+namespace {
+/// A ray arriving at a surface of `kind`, with the Fresnel result the tracer gives it.
+SurfaceInteraction arriving(const SceneObject& obj, const Vec3& d, const Vec3& nrm, double n1, double n2) {
+  SurfaceInteraction h;
+  h.object = &obj;
+  h.direction = d;
+  h.normal = nrm;
+  h.n1 = n1;
+  h.n2 = n2;
+  if (obj.kind == SurfaceKind::Dielectric) h.fresnel = fresnel(-dot(d, nrm), n1, n2);
+  return h;
+}
+}  // namespace
+
+TEST_CASE("surface branches: Snell, Fresnel's closed forms, TIR past the critical angle, R + T = 1, "
+          "reciprocity", "[optics][surface]") {
+  SceneObject glass;
+  glass.kind = SurfaceKind::Dielectric;
   const double eps = std::numeric_limits<double>::epsilon();
-  for (int k = 0; k < 200000; ++k) {
-    SurfaceInteraction h;
-    h.n1 = 1 + rng.uniform();
-    h.n2 = 1 + rng.uniform();
-    Vec3 nrm = normalize(Vec3(rng.uniform() - 0.5, rng.uniform() - 0.5, rng.uniform() - 0.5));
-    const Vec3 d = normalize(Vec3(rng.uniform() - 0.5, rng.uniform() - 0.5, rng.uniform() - 0.5));
-    if (dot(d, nrm) > 0) nrm = -nrm;
-    h.direction = d;
-    h.normal = nrm;
-    h.fresnel = fresnel(-dot(d, nrm), h.n1, h.n2);
-    const SurfaceDecision dec = dielectricBranch(h, false);
-    if (h.fresnel.tir) {
-      CHECK(dec.action == SurfaceAction::Reflect);
-      continue;
+  SECTION("random incidences and indices") {
+    CounterRng rng(7, 0);
+    int beyond = 0, refracted = 0, total = 0;
+    for (int k = 0; k < 200000; ++k) {
+      const double n1 = 1 + rng.uniform(), n2 = 1 + rng.uniform();
+      Vec3 nrm = normalize(Vec3(rng.uniform() - 0.5, rng.uniform() - 0.5, rng.uniform() - 0.5));
+      const Vec3 d = normalize(Vec3(rng.uniform() - 0.5, rng.uniform() - 0.5, rng.uniform() - 0.5));
+      if (dot(d, nrm) > 0) nrm = -nrm;
+      const SurfaceInteraction h = arriving(glass, d, nrm, n1, n2);
+      const SurfaceBranches b = surfaceBranches(h);
+      const double cosI = -dot(d, nrm), sinI = norm(cross(d, nrm));
+      // The mirror branch: the angle of reflection is the angle of incidence, in the plane.
+      const Vec3 r = b.branch[0].direction;
+      REQUIRE(b.branch[0].action == SurfaceAction::Reflect);
+      REQUIRE(dot(r, nrm) == Approx(cosI).margin(1e-15));
+      REQUIRE(norm(cross(r - d, nrm)) < 1e-15);
+      // Total internal reflection exactly where n1 sin(i) > n2 (away from the critical angle by
+      // more than rounding).
+      const double excess = n1 * sinI - n2;
+      if (std::fabs(excess) < 1e-12) continue;
+      if (excess > 0) {
+        ++total;
+        REQUIRE(b.count == 1);
+        REQUIRE(b.branch[0].event == SurfaceEvent::TotalInternalReflection);
+        REQUIRE(b.branch[0].weight == 1);
+        continue;
+      }
+      ++refracted;
+      REQUIRE(b.count == 2);
+      REQUIRE(b.branch[0].event == SurfaceEvent::Reflected);
+      const SurfaceBranch& t = b.branch[1];
+      REQUIRE(t.action == SurfaceAction::Transmit);
+      REQUIRE(t.event == SurfaceEvent::Refracted);
+      // Energy: the two branches carry all of it.
+      REQUIRE(b.branch[0].weight >= 0);
+      REQUIRE(t.weight >= 0);
+      REQUIRE(b.branch[0].weight + t.weight == Approx(1.0).margin(2 * eps));
+      // The refracted vector: unit to a few ulp (the tracer normalises it only beyond 8 ulp).
+      const double e = std::fabs(norm2(t.direction) - 1);
+      REQUIRE(e <= 16 * eps);
+      if (e > 8 * eps) ++beyond;
+      REQUIRE(norm(t.direction - refract(d, nrm, n1, n2, h.fresnel.cosT)) <= 8 * eps);
+      // Snell: n1 sin(i) = n2 sin(t), in the plane of incidence, into the second medium.
+      const double sinT = norm(cross(t.direction, nrm));
+      REQUIRE(n1 * sinI == Approx(n2 * sinT).margin(1e-14));
+      REQUIRE(std::fabs(dot(cross(d, nrm), t.direction)) < 1e-14);
+      REQUIRE(dot(t.direction, nrm) < 0);
+      // Fresnel's equations in the angles' closed form (away from normal and grazing incidence,
+      // where both ratios are 0 / 0): Rs = sin^2(i - t) / sin^2(i + t), Rp = tan^2(i - t) / tan^2(i + t).
+      const double ti = std::atan2(sinI, cosI), tt = std::asin(std::fmin(1.0, sinT));
+      if (ti > 1e-3 && ti < kPi / 2 - 1e-3 && std::fabs(ti - tt) > 1e-6 && ti + tt < kPi / 2 - 1e-3) {
+        const double rs = std::sin(ti - tt) / std::sin(ti + tt), rp = std::tan(ti - tt) / std::tan(ti + tt);
+        REQUIRE(b.branch[0].weight == Approx(0.5 * (rs * rs + rp * rp)).margin(1e-9));
+      }
+      // Reciprocity: the transmitted ray sent back from the other side retraces the incident
+      // one, and is reflected in the same fraction (Stokes).
+      const Vec3 back = -normalize(t.direction);
+      const SurfaceBranches rb = surfaceBranches(arriving(glass, back, -nrm, n2, n1));
+      REQUIRE(rb.count == 2);
+      // (Near grazing incidence the way back is near its critical angle, which magnifies
+      // rounding by 1 / cos(i).)
+      REQUIRE(norm(rb.branch[1].direction + d) < 1e-14 + 1e-15 / cosI);
+      REQUIRE(rb.branch[0].weight == Approx(b.branch[0].weight).margin(1e-13 + 1e-15 / cosI));
     }
-    ++refracted;
-    REQUIRE(dec.action == SurfaceAction::Transmit);
-    const Vec3 t = dec.direction;
-    const double e = std::fabs(norm2(t) - 1);
-    REQUIRE(e <= 16 * eps);
-    if (e > 8 * eps) ++beyond;
-    const Vec3 ref = refract(d, nrm, h.n1, h.n2, h.fresnel.cosT);
-    REQUIRE(norm(t - ref) <= 8 * eps);
-    // n1 sin(i) = n2 sin(t), in the plane of incidence, into the second medium.
-    REQUIRE(h.n1 * norm(cross(d, nrm)) == Approx(h.n2 * norm(cross(t, nrm))).margin(1e-14));
-    REQUIRE(std::fabs(dot(cross(d, nrm), t)) < 1e-14);
-    REQUIRE(dot(t, nrm) < 0);
+    CHECK(refracted > 100000);
+    CHECK(total > 10000);
+    CHECK(beyond < refracted / 10000);  // the tracer's normalisation is rare
   }
-  CHECK(refracted > 100000);
-  CHECK(beyond < refracted / 10000);  // the tracer's normalisation is rare
+  SECTION("normal incidence: R = ((n1 - n2) / (n1 + n2))^2, straight through") {
+    for (double n1 : {1.0, 1.33, 1.5})
+      for (double n2 : {1.0, 1.2, 1.5, 2.4}) {
+        const SurfaceBranches b = surfaceBranches(arriving(glass, Vec3(0, 0, -1), Vec3(0, 0, 1), n1, n2));
+        const double r = (n1 - n2) / (n1 + n2);
+        REQUIRE(b.count == 2);
+        CHECK(b.branch[0].weight == Approx(r * r).margin(1e-15));
+        CHECK(b.branch[1].weight == Approx(1 - r * r).margin(1e-15));
+        CHECK(norm(b.branch[1].direction - Vec3(0, 0, -1)) < 1e-15);
+        CHECK(norm(b.branch[0].direction - Vec3(0, 0, 1)) == 0);
+      }
+  }
+  SECTION("the critical angle from glass into air") {
+    const double thc = std::asin(1.0 / 1.5);
+    for (double dth : {-1e-9, 1e-9}) {
+      const double th = thc + dth;
+      const SurfaceBranches b =
+          surfaceBranches(arriving(glass, Vec3(std::sin(th), 0, -std::cos(th)), Vec3(0, 0, 1), 1.5, 1.0));
+      CHECK(b.count == (dth < 0 ? 2 : 1));
+      if (dth < 0) CHECK(b.branch[1].direction.z > -1e-4);  // out along the surface
+    }
+  }
+  SECTION("the rules: the larger branch, and a draw by weight with a number only where two") {
+    // Air into glass: transmission carries more at normal incidence, reflection near grazing.
+    CHECK(surfaceBranches(arriving(glass, Vec3(0, 0, -1), Vec3(0, 0, 1), 1, 1.5)).larger().event ==
+          SurfaceEvent::Refracted);
+    const double g = 1.5 * kPi / 180;  // 1.5 degrees above the surface: R = 0.88
+    const SurfaceBranches graze = surfaceBranches(arriving(glass, Vec3(std::cos(g), 0, -std::sin(g)), Vec3(0, 0, 1), 1, 1.5));
+    REQUIRE(graze.branch[0].weight > 0.5);
+    CHECK(graze.larger().event == SurfaceEvent::Reflected);
+    const double th = 80 * kPi / 180;
+    const SurfaceBranches b = surfaceBranches(arriving(glass, Vec3(std::sin(th), 0, -std::cos(th)), Vec3(0, 0, 1), 1, 1.5));
+    const double R = b.branch[0].weight;
+    REQUIRE((R > 0.3 && R < 0.5));
+    CounterRng rng(11, 0);
+    const int n = 200000;
+    int reflected = 0;
+    for (int i = 0; i < n; ++i) reflected += b.drawn(rng).event == SurfaceEvent::Reflected;
+    CHECK(std::fabs(reflected - n * R) < 5 * std::sqrt(n * R * (1 - R)));
+    const SurfaceBranches tir =
+        surfaceBranches(arriving(glass, Vec3(std::sin(th), 0, -std::cos(th)), Vec3(0, 0, 1), 1.5, 1.0));
+    CounterRng a(3, 4), c = a;
+    CHECK(tir.drawn(a).event == SurfaceEvent::TotalInternalReflection);
+    CHECK(a.uniform() == c.uniform());
+  }
+  SECTION("mirrors reflect all, absorbers absorb, receivers receive, diffuse surfaces stop with their albedo") {
+    const Vec3 d = normalize(Vec3(1, 2, -3)), nrm(0, 0, 1);
+    SceneObject o;
+    o.kind = SurfaceKind::Mirror;
+    SurfaceBranches b = surfaceBranches(arriving(o, d, nrm, 1, NAN));
+    CHECK(b.count == 1);
+    CHECK(b.specular());
+    CHECK(b.branch[0].event == SurfaceEvent::Mirror);
+    CHECK(b.branch[0].weight == 1);
+    CHECK(norm(b.branch[0].direction - Vec3(d.x, d.y, -d.z)) < 1e-16);
+    const std::pair<SurfaceKind, Termination> stops[] = {{SurfaceKind::Absorber, Termination::HitAbsorber},
+                                                         {SurfaceKind::Receiver, Termination::HitReceiver},
+                                                         {SurfaceKind::Diffuse, Termination::HitDiffuse}};
+    for (const auto& [kind, reason] : stops) {
+      o.kind = kind;
+      o.albedo = 0.3;
+      b = surfaceBranches(arriving(o, d, nrm, 1, NAN));
+      CHECK(b.count == 1);
+      CHECK_FALSE(b.specular());
+      CHECK(b.branch[0].action == SurfaceAction::Stop);
+      CHECK(b.branch[0].reason == reason);
+      CHECK(b.branch[0].weight == (kind == SurfaceKind::Diffuse ? 0.3 : 1.0));
+      CHECK(defaultSurfaceDecision(arriving(o, d, nrm, 1, NAN)).reason == reason);
+    }
+  }
 }
 
 TEST_CASE("analytic shapes: exact first intersections and levels", "[shapes]") {
@@ -278,7 +395,10 @@ TEST_CASE("a ray tangent to a glass sphere passes by; one just inside its rim re
     if (x >= 1) CHECK(p.surfaceEvents == 0);
     // The refracted branch taken instead: in at the critical angle, out symmetrically, from
     // the side each face is declared to have.
-    auto refractAlways = [](const SurfaceInteraction& h) { return dielectricBranch(h, false); };
+    auto refractAlways = [](const SurfaceInteraction& h) -> SurfaceDecision {
+      const SurfaceBranches b = surfaceBranches(h);
+      return b.branch[b.count - 1];
+    };
     const RayPath q = Tracer(w, box, cfg).trace(Seed{{x, 0, -2}, {0, 0, 1}}, refractAlways);
     CHECK(q.reason == Termination::LeftBox);
     CHECK(q.mediumMismatches == 0);

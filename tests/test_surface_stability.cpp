@@ -46,8 +46,8 @@ TriangleMesh quadAtHeight(double h, double x0, double x1, double z0, double z1) 
 
 /// The refracted branch at every dielectric (near grazing, R > 1/2 would reflect), TIR aside.
 SurfaceDecision refractAlways(const SurfaceInteraction& h) {
-  return h.object->kind == SurfaceKind::Dielectric ? dielectricBranch(h, false)
-                                                   : defaultSurfaceDecision(h);
+  const SurfaceBranches b = surfaceBranches(h);
+  return b.branch[b.count - 1];  // a dielectric's transmitted branch; any other surface's only one
 }
 
 /// Impact parameter of a line (point p, unit direction u) about the origin.

@@ -84,49 +84,50 @@ const Clearance* Tracer::clearance() const {
   return mClearance->field.get();
 }
 
-SurfaceDecision defaultSurfaceDecision(const SurfaceInteraction& hit) {
-  SurfaceDecision d;
+SurfaceBranches surfaceBranches(const SurfaceInteraction& hit) {
+  SurfaceBranches b;
+  SurfaceBranch& first = b.branch[0];
   switch (hit.object->kind) {
     case SurfaceKind::Absorber:
-      d.event = SurfaceEvent::Absorbed;
-      d.reason = Termination::HitAbsorber;
+      first.event = SurfaceEvent::Absorbed;
+      first.reason = Termination::HitAbsorber;
       break;
     case SurfaceKind::Diffuse:
-      d.event = SurfaceEvent::Diffuse;
-      d.reason = Termination::HitDiffuse;
+      first.event = SurfaceEvent::Diffuse;
+      first.reason = Termination::HitDiffuse;
+      first.weight = hit.object->albedo;
       break;
     case SurfaceKind::Receiver:
-      d.event = SurfaceEvent::Received;
-      d.reason = Termination::HitReceiver;
+      first.event = SurfaceEvent::Received;
+      first.reason = Termination::HitReceiver;
       break;
     case SurfaceKind::Mirror:
-      d.action = SurfaceAction::Reflect;
-      d.event = SurfaceEvent::Mirror;
-      d.direction = reflect(hit.direction, hit.normal);
+      first.action = SurfaceAction::Reflect;
+      first.event = SurfaceEvent::Mirror;
+      first.direction = reflect(hit.direction, hit.normal);
       break;
-    case SurfaceKind::Dielectric:
-      return dielectricBranch(hit, hit.fresnel.R > 0.5);
+    case SurfaceKind::Dielectric: {
+      first.action = SurfaceAction::Reflect;
+      first.direction = reflect(hit.direction, hit.normal);
+      if (hit.fresnel.tir) {
+        first.event = SurfaceEvent::TotalInternalReflection;
+        break;
+      }
+      first.event = SurfaceEvent::Reflected;
+      first.weight = hit.fresnel.R;
+      SurfaceBranch& t = b.branch[1];
+      t.action = SurfaceAction::Transmit;
+      t.event = SurfaceEvent::Refracted;
+      t.weight = 1 - hit.fresnel.R;
+      t.direction = refractedVector(hit.direction, hit.normal, hit.n1, hit.n2, hit.fresnel.cosT);
+      b.count = 2;
+      break;
+    }
   }
-  return d;
+  return b;
 }
 
-SurfaceDecision dielectricBranch(const SurfaceInteraction& hit, bool reflected) {
-  SurfaceDecision d;
-  if (hit.fresnel.tir || reflected) {
-    d.action = SurfaceAction::Reflect;
-    d.event = hit.fresnel.tir ? SurfaceEvent::TotalInternalReflection : SurfaceEvent::Reflected;
-    d.direction = reflect(hit.direction, hit.normal);
-  } else {
-    d.action = SurfaceAction::Transmit;
-    d.event = SurfaceEvent::Refracted;
-    // Snell's law as `refract`, but not normalised: with cosT from the same incidence the
-    // vector is unit to a few ulp, and the tracer normalises a decision that is not.
-    const double eta = hit.n1 / hit.n2, cosI = -dot(hit.direction, hit.normal);
-    d.direction = hit.direction * eta + hit.normal * (eta * cosI - hit.fresnel.cosT);
-  }
-  return d;
-}
-
+SurfaceDecision defaultSurfaceDecision(const SurfaceInteraction& hit) { return surfaceBranches(hit).larger(); }
 
 RayPath Tracer::trace(const Seed& seed, const SurfaceHandler& onSurface) const {
   return RayWalk(*this, mWorld.geometry ? clearance() : nullptr, onSurface).trace(seed);

@@ -36,11 +36,17 @@ inline FresnelResult fresnel(double cosI, double n1, double n2) {
 /// Mirror reflection of direction d about the unit normal n.
 inline Vec3 reflect(const Vec3& d, const Vec3& n) { return d - n * (2.0 * dot(d, n)); }
 
-/// Refracted direction (Snell's law in vector form) for unit d arriving against the unit normal
-/// n (dot(d, n) < 0), from n1 into n2, with cosT from fresnel().
-inline Vec3 refract(const Vec3& d, const Vec3& n, double n1, double n2, double cosT) {
+/// Snell's law in vector form, not normalised: the refracted direction for unit d arriving
+/// against the unit normal n (dot(d, n) < 0), from n1 into n2, with cosT from fresnel() for the
+/// same incidence (then it is unit to a few ulp).
+inline Vec3 refractedVector(const Vec3& d, const Vec3& n, double n1, double n2, double cosT) {
   const double eta = n1 / n2, cosI = -dot(d, n);
-  return normalize(d * eta + n * (eta * cosI - cosT));
+  return d * eta + n * (eta * cosI - cosT);
+}
+
+/// The refracted direction refractedVector gives, normalised.
+inline Vec3 refract(const Vec3& d, const Vec3& n, double n1, double n2, double cosT) {
+  return normalize(refractedVector(d, n, n1, n2, cosT));
 }
 
 }  // namespace grin

@@ -12,7 +12,6 @@
 
 #include "grin/error.h"
 #include "grin/geometry/geometry.h"
-#include "grin/geometry/optics.h"
 
 namespace grin {
 namespace {
@@ -158,6 +157,17 @@ struct SampleResult {
   std::int64_t paths = 0, shadowRays = 0, dropped = 0;
 };
 
+/// The decision an eye path takes for a branch: the refracted direction normalised (light paths
+/// take it as surfaceBranches gives it, unit to a few ulp). Either is within the tracer's
+/// tolerance of a unit vector, but they differ in the last bit, and a last bit changes where a
+/// path goes later (a reflection drawn for a refraction): the rendered images are those of the
+/// normalised direction.
+SurfaceDecision eyeBranch(const SurfaceBranch& b) {
+  SurfaceDecision d = b;
+  if (b.action == SurfaceAction::Transmit) d.direction = normalize(b.direction);
+  return d;
+}
+
 class EyePathTracer {
  public:
   EyePathTracer(const Camera& cam, const RenderInputs& in, const RenderSettings& s)
@@ -207,47 +217,30 @@ class EyePathTracer {
           const double f = mNobs / h.n1;  // an emitting face seen from outside
           emissions.push_back({weights.size(), w * mIn.objectRadiance[h.objectIndex] * f * f});
         }
-        auto stop = [&](SurfaceEvent e, Termination t) {
-          d.event = e;
-          d.reason = t;
-        };
-        auto turn = [&](SurfaceEvent e, const Vec3& dir, bool transmit) {
-          d.action = transmit ? SurfaceAction::Transmit : SurfaceAction::Reflect;
-          d.event = e;
-          d.direction = dir;
-        };
-        const SurfaceKind kind = h.object->kind;
-        if ((kind == SurfaceKind::Mirror || kind == SurfaceKind::Dielectric) && ++specular > mS.maxSpecular) {
+        // The surface's physics (surfaceBranches); the rules here: a diffuse point ends the path
+        // (its light comes from the photon maps), and a dielectric's two branches are split
+        // (both followed, each with its weight) or one is drawn by weight.
+        const SurfaceBranches surface = surfaceBranches(h);
+        const SurfaceBranch& first = surface.branch[0];
+        if (surface.specular() && ++specular > mS.maxSpecular) {
           dropped = true;
-          stop(SurfaceEvent::Absorbed, Termination::HitAbsorber);
-        } else if (kind == SurfaceKind::Diffuse) {
-          diffuse = true;
-          dh = h;
-          stop(SurfaceEvent::Diffuse, Termination::HitDiffuse);
-        } else if (kind == SurfaceKind::Absorber) {
-          stop(SurfaceEvent::Absorbed, Termination::HitAbsorber);
-        } else if (kind == SurfaceKind::Receiver) {
-          stop(SurfaceEvent::Received, Termination::HitReceiver);  // a detector: black to eye rays
-        } else if (kind == SurfaceKind::Mirror) {
-          turn(SurfaceEvent::Mirror, reflect(h.direction, h.normal), false);
-        } else if (h.fresnel.tir) {
-          turn(SurfaceEvent::TotalInternalReflection, reflect(h.direction, h.normal), false);
+          d.event = SurfaceEvent::Absorbed;
+          d.reason = Termination::HitAbsorber;
+        } else if (surface.count == 2 && mS.fresnel == FresnelMode::Split && branches < mS.maxBranches) {
+          const SurfaceBranch& t = surface.branch[1];
+          if (first.weight > 0) {
+            ++branches;
+            const Vec3& rd = first.direction;
+            Seed rs{h.point + rd * (1e-7 * mScale), rd, h.wavelength};
+            pushed.push_back({weights.size(), Branch{rs, w * first.weight, specular, b.base + h.state.s}});
+          }
+          w *= t.weight;
+          d = eyeBranch(t);
         } else {
-          const double R = h.fresnel.R;
-          const Vec3 rd = reflect(h.direction, h.normal);
-          const Vec3 td = refract(h.direction, h.normal, h.n1, h.n2, h.fresnel.cosT);
-          if (mS.fresnel == FresnelMode::Split && branches < mS.maxBranches) {
-            if (R > 0) {
-              ++branches;
-              Seed rs{h.point + rd * (1e-7 * mScale), rd, h.wavelength};
-              pushed.push_back({weights.size(), Branch{rs, w * R, specular, b.base + h.state.s}});
-            }
-            w *= 1 - R;
-            turn(SurfaceEvent::Refracted, td, true);
-          } else if (rng.uniform() < R) {
-            turn(SurfaceEvent::Reflected, rd, false);
-          } else {
-            turn(SurfaceEvent::Refracted, td, true);
+          d = eyeBranch(surface.drawn(rng));
+          if (d.event == SurfaceEvent::Diffuse) {
+            diffuse = true;
+            dh = h;
           }
         }
         weights.push_back(w);

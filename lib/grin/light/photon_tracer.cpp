@@ -253,11 +253,15 @@ class PhotonRun {
           return stop(Termination::HitAbsorber, SurfaceEvent::Absorbed);
         }
       }
-      switch (hit.object->kind) {
-        case SurfaceKind::Absorber:
+      // The surface's physics (surfaceBranches); the rule here: a draw by weight, each branch
+      // followed at full power (energy-exact).
+      const SurfaceBranches branches = surfaceBranches(hit);
+      const SurfaceBranch& first = branches.branch[0];
+      switch (first.event) {
+        case SurfaceEvent::Absorbed:
           bud.absorbedSurfaces += w;
           return stop(Termination::HitAbsorber, SurfaceEvent::Absorbed);
-        case SurfaceKind::Receiver: {
+        case SurfaceEvent::Received: {
           bud.received += w;
           const int k = mReceiverOf[hit.objectIndex];
           if (k >= 0) {
@@ -271,17 +275,7 @@ class PhotonRun {
           }
           return stop(Termination::HitReceiver, SurfaceEvent::Received);
         }
-        case SurfaceKind::Mirror:
-          via = true;
-          d.action = SurfaceAction::Reflect;
-          d.event = SurfaceEvent::Mirror;
-          d.direction = reflect(hit.direction, hit.normal);
-          return d;
-        case SurfaceKind::Dielectric:
-          if (hit.n1 != hit.n2) via = true;
-          // Reflected with probability R at full power (energy-exact); a draw only without TIR.
-          return dielectricBranch(hit, hit.fresnel.tir || rng.uniform() < hit.fresnel.R);
-        case SurfaceKind::Diffuse: {
+        case SurfaceEvent::Diffuse: {
           if (mSet.storePhotons && (mSet.storeDirect || bounces > 0 || via)) {
             Photon ph;
             ph.r = hit.point;
@@ -299,7 +293,7 @@ class PhotonRun {
             bud.terminated += w;
             return stop(Termination::HitDiffuse, SurfaceEvent::Diffuse);
           }
-          if (!(rng.uniform() < hit.object->albedo)) {
+          if (!(rng.uniform() < first.weight)) {  // the albedo
             bud.absorbedSurfaces += w;
             return stop(Termination::HitDiffuse, SurfaceEvent::Diffuse);
           }
@@ -315,8 +309,10 @@ class PhotonRun {
           d.direction = hit.normal * cosT + a * (sinT * std::cos(phi)) + b * (sinT * std::sin(phi));
           return d;
         }
+        default:  // a mirror or a dielectric
+          if (first.event == SurfaceEvent::Mirror || hit.n1 != hit.n2) via = true;
+          return branches.drawn(rng);
       }
-      return d;
     };
 
     Seed seed{ray.origin, ray.direction, gr.wavelength};
