@@ -206,8 +206,8 @@ TEST_CASE("the shape hierarchy gives the first crossing of trying every shape, b
       // From the crossing on (the chained segment of a tracer), ignoring the surface just left.
       const Vec3 d2 = i % 2 ? d : reflect(d, hf.normal);
       SurfaceHit gf, gb;
-      const bool f2 = fast.intersect(hf.point, hf.point + d2 * 3, gf, hf.object, hf.prim, 1e-6, 1e-10);
-      const bool b2 = brute.intersect(hb.point, hb.point + d2 * 3, gb, hb.object, hb.prim, 1e-6, 1e-10);
+      const bool f2 = fast.intersect(hf.point, hf.point + d2 * 3, gf, StartSurface{hf.object, 1e-6, 1e-10});
+      const bool b2 = brute.intersect(hb.point, hb.point + d2 * 3, gb, StartSurface{hb.object, 1e-6, 1e-10});
       requireSameHit(f2, gf, b2, gb);
       ++restarts;
       // The medium at the crossing, and a little either side of it.
@@ -273,8 +273,8 @@ TEST_CASE("a segment from a cylinder it has just left is searched in the region 
     (dot(d, normal) > 0 ? outward : inward) += 1;
     const double len = std::pow(10.0, -6 + 7 * rng.uniform());
     SurfaceHit hf, hb;
-    const bool ff = fast.intersect(a, a + d * len, hf, k, static_cast<unsigned>(face), 1e-6, 1e-10);
-    const bool fb = brute.intersect(a, a + d * len, hb, k, static_cast<unsigned>(face), 1e-6, 1e-10);
+    const bool ff = fast.intersect(a, a + d * len, hf, StartSurface{k, 1e-6, 1e-10});
+    const bool fb = brute.intersect(a, a + d * len, hb, StartSurface{k, 1e-6, 1e-10});
     INFO("start " << i << " on shell " << k);
     requireSameHit(ff, hf, fb, hb);
     hits += ff;

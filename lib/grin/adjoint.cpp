@@ -380,8 +380,7 @@ struct WalkState {
   RayState st;
   IndexSample S;
   int cur = 0;  ///< the medium it is in
-  int ignoreObject = -1;
-  unsigned ignorePrim = 0;
+  int ignoreObject = -1;  ///< the object whose surface it starts on
 };
 struct Saved {
   WalkState x;
@@ -582,7 +581,7 @@ class RayWalker {
     }
     if (cfg_.geometry) {
       SurfaceHit hit;
-      if (cfg_.geometry->intersect(x.st.r, res.end.r, hit, x.ignoreObject, x.ignorePrim, ignoreDistance_)) {
+      if (cfg_.geometry->intersect(x.st.r, res.end.r, hit, StartSurface{x.ignoreObject, ignoreDistance_})) {
         Unit c;
         c.kind = Unit::Surface;
         c.which = 7;
@@ -600,11 +599,11 @@ class RayWalker {
       }
     }
     if (u.which < 0) {
-      next = {res.end, res.endSample, x.cur, -1, 0};
+      next = {res.end, res.endSample, x.cur, -1};
       return true;
     }
     u.dt = best;
-    next = {bestRes.end, bestRes.endSample, x.cur, x.ignoreObject, x.ignorePrim};
+    next = {bestRes.end, bestRes.endSample, x.cur, x.ignoreObject};
     if (u.kind != Unit::Surface) return true;
     // The surface: the object's optics, the branch chosen here and held in the reverse sweep.
     const SceneObject& ob = cfg_.geometry->objects()[std::size_t(u.hit.object)];
@@ -613,7 +612,6 @@ class RayWalker {
     const bool entering = dot(d, N) < 0;
     u.other = entering ? ob.insideMedium : ob.outsideMedium;
     next.ignoreObject = u.hit.object;
-    next.ignorePrim = u.hit.prim;
     switch (ob.kind) {
       case SurfaceKind::Absorber: u.kind = Unit::SurfaceEnd; u.reason = 7; return true;
       case SurfaceKind::Diffuse: u.kind = Unit::SurfaceEnd; u.reason = 8; return true;

@@ -192,11 +192,14 @@ class RayWalk {
   int current = 0, region = 0;
   double h = 0;                 ///< the step (adaptive: the controller's proposal), in t
   int ignoreObject = -1;
-  unsigned ignorePrim = 0;
   /// The other objects of the shared crossing just made (their faces through the ray's point are
   /// re-hits too), and the crossing's record (kept: its vector is reused).
   std::vector<int> alsoIgnore;
   SharedCrossing shared;
+  /// The surface the ray's next segment starts on, as Geometry::intersect takes it.
+  StartSurface leftSurface() const {
+    return {ignoreObject, ignoreDistance, offSurface, alsoIgnore.data(), static_cast<int>(alsoIgnore.size())};
+  }
   /// Clears the surfaces left (the ray has moved on).
   void forgetLeft() {
     ignoreObject = -1;
@@ -299,12 +302,10 @@ class RayWalk {
         const SceneObject& ob = geometry->objects()[hit.object];
         current = dot(u, hit.normal) < 0 ? ob.insideMedium : ob.outsideMedium;
         ignoreObject = hit.object;
-        ignorePrim = hit.prim;
         if (hit.shared && geometry->sharedCrossing(hit, st.r, u, shared)) {
           // On coincident faces: the medium beyond all of them.
           current = shared.mediumAfter;
           ignoreObject = shared.object;
-          ignorePrim = shared.prim;
           alsoIgnore = shared.objects;
         }
       }
@@ -403,9 +404,7 @@ class RayWalk {
     const double dtProp = (cfg.maxPropagation - st.s) / S.n;
     if (dtProp <= s.dt) { s.dt = dtProp; s.ev = Event::Propagation; }
     // One query for the whole segment.
-    if (geometry && geometry->intersect(st.r, st.r + st.T * s.dt, s.hit, ignoreObject, ignorePrim,
-                                        ignoreDistance, offSurface, alsoIgnore.data(),
-                                        static_cast<int>(alsoIgnore.size()))) {
+    if (geometry && geometry->intersect(st.r, st.r + st.T * s.dt, s.hit, leftSurface())) {
       s.dt *= s.hit.u;
       s.ev = Event::Surface;
     }
@@ -602,8 +601,7 @@ class RayWalk {
       const Vec3& a = point(k - 1);
       const Vec3& b = point(k);
       SurfaceHit hk;
-      if (geometry->intersect(a, b, hk, ignoreObject, ignorePrim, ignoreDistance, offSurface,
-                              alsoIgnore.data(), static_cast<int>(alsoIgnore.size()))) {
+      if (geometry->intersect(a, b, hk, leftSurface())) {
         // Land the integrated path itself on the surface; a chord that crosses where the path
         // does not (a graze within geomEps) is no hit.
         const double side = dot(b - a, hk.normal) > 0 ? 1.0 : -1.0;
@@ -642,8 +640,7 @@ class RayWalk {
     for (int k = 0; k < 4; ++k) {
       SurfaceHit h2;
       const Vec3 past = st.r + (l.result.end.r - st.r) * (1 + 1e-3);
-      if (!geometry->intersect(st.r, past, h2, ignoreObject, ignorePrim, ignoreDistance, offSurface,
-                               alsoIgnore.data(), static_cast<int>(alsoIgnore.size())))
+      if (!geometry->intersect(st.r, past, h2, leftSurface()))
         break;
       const double side = dot(l.result.end.r - st.r, h2.normal) > 0 ? 1.0 : -1.0;
       const Geometry* geo = geometry;
@@ -722,7 +719,6 @@ class RayWalk {
     if (checked && fromOther && other == current && object == path.lastObject &&
         norm2(st.r - lastEventPoint) <= ignoreDistance * ignoreDistance) {
       ignoreObject = object;
-      ignorePrim = prim;
       return Next::Continue;
     }
     if (checked && fromOther) ++path.mediumMismatches;
@@ -737,7 +733,6 @@ class RayWalk {
     lastEventPoint = st.r;
     path.lastObject = object;
     ignoreObject = object;
-    ignorePrim = prim;
     SurfaceInteraction inter;
     inter.object = &obj;
     inter.objectIndex = object;

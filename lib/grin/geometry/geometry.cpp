@@ -869,40 +869,58 @@ bool Geometry::mayTouch(const Box& box, double margin) const {
   return m.bvh.overlap(wide, [&](int slot) { return m.shapes[slot].mayTouch(box, margin); });
 }
 
-bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int ignoreObject,
-                         unsigned /*ignorePrim*/, double ignoreDistance, double onSurface,
-                         const int* alsoIgnore, int nAlsoIgnore) const {
-  const Impl& m = *mImpl;
+/// One query of intersect: the segment a -> a + dir and the surface it starts on, with the
+/// thresholds of the re-hit rule in units of the segment (one division).
+struct Geometry::Query {
+  const Vec3& a;
+  const Vec3& b;
+  Vec3 dir;
+  double len, invLen;
+  double uIgnore;    ///< start.distance over the segment's length
+  double onSurface;  ///< start.onSurface, or its default
+  const StartSurface& start;
+  /// The object left, or one of the others of a shared crossing.
+  GRIN_INLINE bool ignored(int obj) const {
+    if (obj == start.object) return true;
+    for (int i = 0; i < start.nAlso; ++i)
+      if (start.also[i] == obj) return true;
+    return false;
+  }
+  /// A re-hit of the surface just left: on an ignored object, near a, and a lies on the face.
+  GRIN_INLINE bool rehit(int obj, double u, double faceLevelAtA) const {
+    return ignored(obj) && u <= uIgnore && std::fabs(faceLevelAtA) <= onSurface;
+  }
+};
+
+bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, const StartSurface& start) const {
   const Vec3 dir = b - a;
   const double len = norm(dir);
   if (!(len > 0)) return false;
-  const double invLen = 1 / len;  // (the thresholds below in units of the segment: one division)
-  const double uIgnore = ignoreDistance * invLen;
-  if (!(onSurface > 0)) onSurface = 1e-11 * m.diagonal;
-  // A re-hit of the surface just left: on the ignored object (or one of the others of a shared
-  // crossing), near a, and a lies on the face.
-  auto ignored = [&](int obj) GRIN_LAMBDA_INLINE {
-    if (obj == ignoreObject) return true;
-    for (int i = 0; i < nAlsoIgnore; ++i)
-      if (alsoIgnore[i] == obj) return true;
-    return false;
-  };
-  auto rehit = [&](int obj, double u, double faceLevelAtA) {
-    return ignored(obj) && u <= uIgnore && std::fabs(faceLevelAtA) <= onSurface;
-  };
-  bool found = false;
+  const double invLen = 1 / len;
+  const Query q{a, b, dir, len, invLen, start.distance * invLen,
+                start.onSurface > 0 ? start.onSurface : 1e-11 * mImpl->diagonal, start};
+  // Each kind of primitive searched on its own, the shapes bounded by the nearest mesh crossing
+  // (a shape's crossing wins at equal u); scenes of analytic shapes only skip Embree.
   double best = 1.0 + 1e-6;  // a little past the end: Embree gives no guarantee at tfar
+  const bool mesh = mImpl->scene && intersectMeshes(q, best, hit);
+  const bool shape = intersectShapes(q, best, hit);
+  return mesh || shape;
+}
 
-  // Meshes: Embree finds the nearest triangle in float; the crossing is recomputed in double on
+bool Geometry::intersectMeshes(const Query& q, double& best, SurfaceHit& hit) const {
+  const Impl& m = *mImpl;
+  const Vec3& a = q.a;
+  const Vec3& b = q.b;
+  const Vec3& dir = q.dir;
+  const double len = q.len;
+  // Embree finds the nearest triangle in float; the crossing is recomputed in double on
   // its plane. Float cannot order crossings closer than its precision (two faces at a rim 1e-9
   // apart), so every triangle Embree meets within that window of its nearest is gathered and
   // the first in double wins; re-hits of the surface just left are skipped there.
   struct Gather {
     RTCIntersectContext ctx;  // first: Embree hands the filter this address
     const Geometry* g;
-    const Vec3* a;
-    const Vec3* dir;
-    const decltype(rehit)* isRehit;
+    const Geometry::Query* q;
     double best, uBehind;
     SurfaceHit hit;
     bool found = false;
@@ -920,8 +938,8 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
         const TriangleMesh& mesh = c->g->mObjects[obj].mesh;
         const Vec3& v0 = mesh.vertices[mesh.triangles[prim][0]];
         const Vec3 n = mesh.normal(prim);
-        const double dn = dot(*c->dir, n);
-        double u = dn != 0 ? dot(v0 - *c->a, n) / dn : double(RTCRayN_tfar(args->ray, args->N, i));
+        const double dn = dot(c->q->dir, n);
+        double u = dn != 0 ? dot(v0 - c->q->a, n) / dn : double(RTCRayN_tfar(args->ray, args->N, i));
         if (!std::isfinite(u)) u = RTCRayN_tfar(args->ray, args->N, i);
         // Behind the start (a plane the segment starts beyond, met through float's rounding)
         // is no crossing, unless within the landing tolerance.
@@ -929,7 +947,7 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
           if (!(u >= -c->uBehind)) continue;
           u = 0;
         }
-        if ((*c->isRehit)(obj, u, dot(*c->a - v0, n))) continue;
+        if (c->q->rehit(obj, u, dot(c->q->a - v0, n))) continue;
         if (c->firstObject < 0) c->firstObject = obj;
         else if (obj != c->firstObject) c->twoObjects = true;
         if (!(u < c->best)) continue;
@@ -942,46 +960,51 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
       }
     }
   };
-  if (m.scene) {  // (scenes of analytic shapes only skip the float window too)
-    double amax = 0;
-    for (int i = 0; i < 3; ++i) amax = std::fmax(amax, std::fmax(std::fabs(a[i]), std::fabs(b[i])));
-    // Float's rounding of t (8 ulp of the coordinates, with room), in units of the segment. Embree
-    // is asked about the segment widened by it at both ends, so that a crossing just inside either
-    // end is not lost to rounding (consecutive chords meet at such points); the crossing's u is
-    // then computed in double from a, and one behind a (beyond the landing tolerance) is none.
-    const double window = 1e-6 * (amax + len) / len;
-    const Vec3 aWide = a - dir * window;  // Embree's t = u + window
-    double tnear = 0;
-    const double meshBest = std::fmax(best, 1.0 + window);
-    for (int tries = 0; tries < 8; ++tries) {
-      unsigned geom, prim;
-      double t;
-      countQuery();
-      if (!m.embreeHit(aWide, dir, tnear, meshBest + window, geom, prim, t)) break;
-      Gather gather;
-      rtcInitIntersectContext(&gather.ctx);
-      gather.ctx.filter = &Gather::filter;
-      gather.g = this;
-      gather.a = &a;
-      gather.dir = &dir;
-      gather.isRehit = &rehit;
-      gather.best = meshBest;
-      gather.uBehind = onSurface / len;
-      countQuery();
-      m.embreeHit(aWide, dir, std::max(tnear, t - window), std::min(meshBest + window, t + window),
-                  geom, prim, t, &gather.ctx);
-      if (gather.found) {
-        best = gather.best;
-        hit = gather.hit;
-        hit.point = a + dir * hit.u;
-        hit.shared = gather.twoObjects || m.faceShared[hit.object] != 0;
-        found = true;
-        break;
-      }
-      tnear = t + window;  // only re-hits there
+  double amax = 0;
+  for (int i = 0; i < 3; ++i) amax = std::fmax(amax, std::fmax(std::fabs(a[i]), std::fabs(b[i])));
+  // Float's rounding of t (8 ulp of the coordinates, with room), in units of the segment. Embree
+  // is asked about the segment widened by it at both ends, so that a crossing just inside either
+  // end is not lost to rounding (consecutive chords meet at such points); the crossing's u is
+  // then computed in double from a, and one behind a (beyond the landing tolerance) is none.
+  const double window = 1e-6 * (amax + len) / len;
+  const Vec3 aWide = a - dir * window;  // Embree's t = u + window
+  double tnear = 0;
+  const double meshBest = std::fmax(best, 1.0 + window);
+  for (int tries = 0; tries < 8; ++tries) {
+    unsigned geom, prim;
+    double t;
+    countQuery();
+    if (!m.embreeHit(aWide, dir, tnear, meshBest + window, geom, prim, t)) break;
+    Gather gather;
+    rtcInitIntersectContext(&gather.ctx);
+    gather.ctx.filter = &Gather::filter;
+    gather.g = this;
+    gather.q = &q;
+    gather.best = meshBest;
+    gather.uBehind = q.onSurface / len;
+    countQuery();
+    m.embreeHit(aWide, dir, std::max(tnear, t - window), std::min(meshBest + window, t + window),
+                geom, prim, t, &gather.ctx);
+    if (gather.found) {
+      best = gather.best;
+      hit = gather.hit;
+      hit.point = a + dir * hit.u;
+      hit.shared = gather.twoObjects || m.faceShared[hit.object] != 0;
+      return true;
     }
+    tnear = t + window;  // only re-hits there
   }
+  return false;
+}
 
+bool Geometry::intersectShapes(const Query& q, double& bound, SurfaceHit& hit) const {
+  const Impl& m = *mImpl;
+  double best = bound;  // (a local: the lambdas below read it often, and hit.u might alias a reference)
+  const Vec3& a = q.a;
+  const Vec3& dir = q.dir;
+  const double len = q.len, invLen = q.invLen, uIgnore = q.uIgnore, onSurface = q.onSurface;
+  const int ignoreObject = q.start.object, nAlsoIgnore = q.start.nAlso;
+  auto rehit = [&q](int obj, double u, double faceLevelAtA) GRIN_LAMBDA_INLINE { return q.rehit(obj, u, faceLevelAtA); };
   // Analytic shapes: exact. The result is that of trying every shape in object order: the
   // nearest crossing, a shape's before a mesh's at equal u, and of shapes at equal u the last.
   bool shapeFound = false;
@@ -998,7 +1021,7 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
     hit.normal = n;
     hit.object = obj;
     hit.prim = static_cast<unsigned>(face);
-    found = shapeFound = true;
+    shapeFound = true;
     radialKept = false;
   };
   auto tryShape = [&](int obj, const Shape& s, const AxisFrame* frame) GRIN_LAMBDA_INLINE {
@@ -1260,8 +1283,10 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
     if (radialKept) hit.normal = normalize(hit.normal);
     hit.shared = (m.faceShared[hit.object] >> (hit.prim & 7u)) & 1u;
   }
-  return found;
+  bound = best;
+  return shapeFound;
 }
+
 
 bool Geometry::hasSharedFaces() const { return mImpl->anyShared; }
 

@@ -70,6 +70,22 @@ struct SharedCrossing {
   std::vector<int> objects;   ///< every object whose face is crossed, `object` among them
 };
 
+/// The surface a queried segment starts on, the one a ray has just left, which it may meet again
+/// at once through rounding: hits on `object` closer than `distance` to the start are skipped
+/// when the face hit (a triangle's plane, any of them: an edge may report the neighbour; a
+/// shape's face) passes through the start within `onSurface` (0: 1e-11 of the scene's
+/// diagonal). Another face of the same object that the start is not on is a hit however close,
+/// so a ray reflected near a cylinder's rim still meets its cap. `also` (nAlso of them): further
+/// objects whose faces through the start are skipped so (the other faces of a shared crossing
+/// just made).
+struct StartSurface {
+  int object = -1;
+  double distance = 0;
+  double onSurface = 0;
+  const int* also = nullptr;
+  int nAlso = 0;
+};
+
 class Geometry {
  public:
   /// Builds the Embree scene, the hierarchy of the shapes' boxes and the mask of cells (of edge
@@ -80,18 +96,10 @@ class Geometry {
   Geometry(const Geometry&) = delete;
   Geometry& operator=(const Geometry&) = delete;
 
-  /// First surface crossed by the segment a -> b (u in (0, 1]). A ray that has just left a
-  /// surface of `ignoreObject` at a (landed there to within `onSurface`) may meet that surface
-  /// again at once through rounding: hits on ignoreObject closer than `ignoreDistance` to a are
-  /// skipped when the face hit (a triangle's plane, any of them: an edge may report the
-  /// neighbour; a shape's face) passes through a within `onSurface` (0: 1e-11 of the scene's
-  /// diagonal). Another face of the same object that a is not on is a hit however close, so a
-  /// ray reflected near a cylinder's rim still meets its cap.
-  /// `alsoIgnore` (n of them): further objects whose faces through a are skipped so (the other
-  /// faces of a shared crossing just made).
-  bool intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int ignoreObject = -1,
-                 unsigned ignorePrim = 0, double ignoreDistance = 0, double onSurface = 0,
-                 const int* alsoIgnore = nullptr, int nAlsoIgnore = 0) const;
+  /// First surface crossed by the segment a -> b (u in (0, 1]), skipping the re-hits of the
+  /// surface the segment starts on (StartSurface). The meshes and the shapes are searched each
+  /// on their own (intersectMeshes, intersectShapes) and the nearer hit is kept.
+  bool intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, const StartSurface& start = {}) const;
 
   /// Faces closer than this (relative to the scene box's diagonal; normals parallel within 1e-9)
   /// are one surface: far above the rounding of the faces' parameters, far below the landing
@@ -146,6 +154,14 @@ class Geometry {
  private:
   struct Impl;
   std::unique_ptr<Impl> mImpl;
+  /// One intersect query (the segment and its StartSurface, in units of the segment).
+  struct Query;
+  /// The nearest mesh crossing before `best` (Embree's nearest triangles, settled in double);
+  /// sets `hit` and lowers `best` when there is one.
+  bool intersectMeshes(const Query& q, double& best, SurfaceHit& hit) const;
+  /// The nearest shape crossing up to `best` (exact, through the hierarchy or every shape); sets
+  /// `hit` and lowers `best` when there is one.
+  bool intersectShapes(const Query& q, double& best, SurfaceHit& hit) const;
   std::vector<SceneObject> mObjects;
   Box mScene;
   double mCell;

@@ -297,7 +297,7 @@ class EyePathTracer {
         auto unblocked = [&](const Vec3& y) {
           SurfaceHit sh;
           ++out.shadowRays;
-          return !(geometry && geometry->intersect(hit.x, y, sh, dh.objectIndex, dh.prim, 1e-7 * mScale) &&
+          return !(geometry && geometry->intersect(hit.x, y, sh, StartSurface{dh.objectIndex, 1e-7 * mScale}) &&
                    sh.u < 1 - 1e-9);
         };
         for (const auto& l : mIn.lights) {
