@@ -246,17 +246,15 @@ TEST_CASE("a segment from a cylinder it has just left is searched in the region 
     // Where: on the side, on a cap, on a rim; then a hair off it (either side), or exactly on.
     Vec3 a;
     Vec3 normal;
-    int face;
     switch (i % 3) {
-      case 0: a = radial * s.radius + Vec3(0, 0, hl * (2 * rng.uniform() - 1)); normal = radial; face = 0; break;
+      case 0: a = radial * s.radius + Vec3(0, 0, hl * (2 * rng.uniform() - 1)); normal = radial; break;
       case 1: {
         const double z = i % 2 ? hl : -hl;
         a = radial * (s.radius * std::sqrt(rng.uniform())) + Vec3(0, 0, z);
         normal = Vec3(0, 0, z > 0 ? 1 : -1);
-        face = z > 0 ? 2 : 1;
         break;
       }
-      default: a = radial * s.radius + Vec3(0, 0, i % 2 ? hl : -hl); normal = radial; face = 0; break;
+      default: a = radial * s.radius + Vec3(0, 0, i % 2 ? hl : -hl); normal = radial; break;
     }
     const double off = std::array<double, 5>{0.0, 1e-13, -1e-13, 1e-10, -1e-10}[(i / 3) % 5];
     a = a + normal * off;
