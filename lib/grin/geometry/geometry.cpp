@@ -869,6 +869,17 @@ bool Geometry::mayTouch(const Box& box, double margin) const {
   return m.bvh.overlap(wide, [&](int slot) { return m.shapes[slot].mayTouch(box, margin); });
 }
 
+namespace {
+/// The re-hit rule: a hit on the object left (or on one of the others of a shared crossing) at
+/// u <= uIgnore (in units of the segment) on a face whose level at the start is within onSurface.
+GRIN_INLINE bool isRehit(const StartSurface& start, double uIgnore, double onSurface, int obj, double u,
+                         double faceLevelAtA) {
+  bool ignored = obj == start.object;
+  for (int i = 0; i < start.nAlso && !ignored; ++i) ignored = start.also[i] == obj;
+  return ignored && u <= uIgnore && std::fabs(faceLevelAtA) <= onSurface;
+}
+}  // namespace
+
 /// One query of intersect: the segment a -> a + dir and the surface it starts on, with the
 /// thresholds of the re-hit rule in units of the segment (one division).
 struct Geometry::Query {
@@ -878,40 +889,18 @@ struct Geometry::Query {
   double len, invLen;
   double uIgnore;    ///< start.distance over the segment's length
   double onSurface;  ///< start.onSurface, or its default
-  const StartSurface& start;
-  /// The object left, or one of the others of a shared crossing.
-  GRIN_INLINE bool ignored(int obj) const {
-    if (obj == start.object) return true;
-    for (int i = 0; i < start.nAlso; ++i)
-      if (start.also[i] == obj) return true;
-    return false;
-  }
-  /// A re-hit of the surface just left: on an ignored object, near a, and a lies on the face.
+  StartSurface start;
   GRIN_INLINE bool rehit(int obj, double u, double faceLevelAtA) const {
-    return ignored(obj) && u <= uIgnore && std::fabs(faceLevelAtA) <= onSurface;
+    return isRehit(start, uIgnore, onSurface, obj, u, faceLevelAtA);
   }
 };
 
-bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, const StartSurface& start) const {
-  const Vec3 dir = b - a;
-  const double len = norm(dir);
-  if (!(len > 0)) return false;
-  const double invLen = 1 / len;
-  const Query q{a, b, dir, len, invLen, start.distance * invLen,
-                start.onSurface > 0 ? start.onSurface : 1e-11 * mImpl->diagonal, start};
-  // Each kind of primitive searched on its own, the shapes bounded by the nearest mesh crossing
-  // (a shape's crossing wins at equal u); scenes of analytic shapes only skip Embree.
-  double best = 1.0 + 1e-6;  // a little past the end: Embree gives no guarantee at tfar
-  const bool mesh = mImpl->scene && intersectMeshes(q, best, hit);
-  const bool shape = intersectShapes(q, best, hit);
-  return mesh || shape;
-}
-
-bool Geometry::intersectMeshes(const Query& q, double& best, SurfaceHit& hit) const {
+// (The two searches are inlined into intersect: they are its halves, and each is one call a query.)
+GRIN_INLINE bool Geometry::intersectMeshes(const Query& q, double& best, SurfaceHit& hit) const {
   const Impl& m = *mImpl;
   const Vec3& a = q.a;
   const Vec3& b = q.b;
-  const Vec3& dir = q.dir;
+  const Vec3 dir = q.dir;
   const double len = q.len;
   // Embree finds the nearest triangle in float; the crossing is recomputed in double on
   // its plane. Float cannot order crossings closer than its precision (two faces at a rim 1e-9
@@ -997,14 +986,19 @@ bool Geometry::intersectMeshes(const Query& q, double& best, SurfaceHit& hit) co
   return false;
 }
 
-bool Geometry::intersectShapes(const Query& q, double& bound, SurfaceHit& hit) const {
+GRIN_INLINE bool Geometry::intersectShapes(const Query& q, double& bound, SurfaceHit& hit) const {
   const Impl& m = *mImpl;
-  double best = bound;  // (a local: the lambdas below read it often, and hit.u might alias a reference)
+  // (Locals, not the query's fields through references: the lambdas below read them often, and
+  // a store to hit might alias a reference.)
+  double best = bound;
   const Vec3& a = q.a;
-  const Vec3& dir = q.dir;
+  const Vec3 dir = q.dir;
   const double len = q.len, invLen = q.invLen, uIgnore = q.uIgnore, onSurface = q.onSurface;
-  const int ignoreObject = q.start.object, nAlsoIgnore = q.start.nAlso;
-  auto rehit = [&q](int obj, double u, double faceLevelAtA) GRIN_LAMBDA_INLINE { return q.rehit(obj, u, faceLevelAtA); };
+  const StartSurface start = q.start;
+  const int ignoreObject = start.object, nAlsoIgnore = start.nAlso;
+  auto rehit = [&](int obj, double u, double faceLevelAtA) GRIN_LAMBDA_INLINE {
+    return isRehit(start, uIgnore, onSurface, obj, u, faceLevelAtA);
+  };
   // Analytic shapes: exact. The result is that of trying every shape in object order: the
   // nearest crossing, a shape's before a mesh's at equal u, and of shapes at equal u the last.
   bool shapeFound = false;
@@ -1287,6 +1281,21 @@ bool Geometry::intersectShapes(const Query& q, double& bound, SurfaceHit& hit) c
   return shapeFound;
 }
 
+
+bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, const StartSurface& start) const {
+  const Vec3 dir = b - a;
+  const double len = norm(dir);
+  if (!(len > 0)) return false;
+  const double invLen = 1 / len;
+  const Query q{a, b, dir, len, invLen, start.distance * invLen,
+                start.onSurface > 0 ? start.onSurface : 1e-11 * mImpl->diagonal, start};
+  // Each kind of primitive searched on its own, the shapes bounded by the nearest mesh crossing
+  // (a shape's crossing wins at equal u); scenes of analytic shapes only skip Embree.
+  double best = 1.0 + 1e-6;  // a little past the end: Embree gives no guarantee at tfar
+  const bool mesh = mImpl->scene && intersectMeshes(q, best, hit);
+  const bool shape = intersectShapes(q, best, hit);
+  return mesh || shape;
+}
 
 bool Geometry::hasSharedFaces() const { return mImpl->anyShared; }
 
