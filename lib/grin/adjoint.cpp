@@ -13,6 +13,7 @@
 #include "grin/geometry/geometry.h"
 #include "grin/geometry/optics.h"
 #include "grin/integrators.h"
+#include "grin/tracer.h"
 
 namespace grin {
 
@@ -612,20 +613,30 @@ class RayWalker {
     const bool entering = dot(d, N) < 0;
     u.other = entering ? ob.insideMedium : ob.outsideMedium;
     next.ignoreObject = u.hit.object;
-    switch (ob.kind) {
-      case SurfaceKind::Absorber: u.kind = Unit::SurfaceEnd; u.reason = 7; return true;
-      case SurfaceKind::Diffuse: u.kind = Unit::SurfaceEnd; u.reason = 8; return true;
-      case SurfaceKind::Receiver: u.kind = Unit::SurfaceEnd; u.reason = 9; return true;
-      case SurfaceKind::Mirror: u.mirror = true; u.other = x.cur; break;
-      case SurfaceKind::Dielectric: {
-        IndexSample a, b;
-        evalM(x.cur, next.st.r, a);
-        evalM(u.other, next.st.r, b);
-        const FresnelResult fr = fresnel(-dot(d, entering ? N : -N), a.n, b.n);
-        u.cross = !(fr.tir || fr.R > 0.5);
-        break;
-      }
+    // The surface's branches (surfaceBranches) and the tracer's rule: the one of more energy.
+    // (The directions are `optics`' own, which the reverse sweep differentiates.)
+    SurfaceInteraction at;
+    at.object = &ob;
+    at.direction = d;
+    at.normal = entering ? N : -N;
+    if (ob.kind == SurfaceKind::Dielectric) {
+      IndexSample a, b;
+      evalM(x.cur, next.st.r, a);
+      evalM(u.other, next.st.r, b);
+      at.n1 = a.n;
+      at.n2 = b.n;
+      at.fresnel = fresnel(-dot(d, at.normal), a.n, b.n);
     }
+    const SurfaceBranches branches = surfaceBranches(at);
+    const SurfaceBranch& taken = branches.larger();
+    if (taken.action == SurfaceAction::Stop) {
+      u.kind = Unit::SurfaceEnd;
+      u.reason = static_cast<int>(taken.reason);
+      return true;
+    }
+    u.mirror = ob.kind == SurfaceKind::Mirror;
+    if (u.mirror) u.other = x.cur;
+    u.cross = taken.action == SurfaceAction::Transmit;
     double n1, n2;
     const Vec3 dNew = optics(u, next.st, x.cur, n1, n2);
     const int to = u.cross ? u.other : x.cur;
