@@ -215,7 +215,7 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
 
   static const char* const kNames[] = {"trace_fast_path", "trace_recording", "render_graded",
                                        "render_graded_8cells", "render_stepped_air", "render_grid",
-                                       "camera_grin", "grid_steps", "lanes"};
+                                       "camera_grin", "grid_steps", "grid_cache", "lanes"};
   for (const std::string& n : o.workloads)
     if (std::find(std::begin(kNames), std::end(kNames), n) == std::end(kNames))
       throw Error("bench limits: --workloads: unknown workload \"" + n + "\"");
@@ -541,6 +541,19 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
                 bareNativeSteps > 0 ? 100 * gs.rate("vdb_tricubic") / bareNativeSteps : 0.0);
     out["grid_steps"] = j;
   }
+  // The grid route against the size of its grid (grid_steps.h): 1e5 to 1e8 active voxels.
+  if (wanted("grid_cache")) {
+    GridCacheOptions co;
+    if (o.quick) {
+      co.voxelSizes = {0.04, 0.02, 0.01};
+      co.rays = 500;
+    }
+    const std::vector<GridCacheRow> rows = measureGridCache(co);
+    printGridCache(rows);
+    json j = gridCacheJson(rows);
+    j["bare_sharma_fixed_dt_steps_per_second"] = bareFixedSteps;
+    out["grid_cache"] = j;
+  }
   // Rays in SIMD lanes (lanes.h, a prototype): the bare constant-dt loop on 4096 fiber rays, one
   // ray a lane, for each instruction set this CPU has, against the scalar loop; CPU time, the
   // best of 3; every lane's end point compared bitwise with the scalar loop's.
@@ -602,6 +615,8 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
   writeTextAtomically(js.string(), out.dump(2) + "\n");
   std::printf("wrote %s\n", js.string().c_str());
   drawChart(argv0, "limits", js.string(), (fs::path(o.outDir) / "limits.png").string());
+  if (out.contains("grid_cache"))
+    drawChart(argv0, "grid_cache", js.string(), (fs::path(o.outDir) / "grid_cache.png").string());
   return 0;
 }
 

@@ -16,6 +16,7 @@
 #include "grin/media/stored_gradient.h"
 #include "grin/media/vdb.h"
 #include "grin/media/voxelize.h"
+#include "grin/random.h"
 
 namespace grin::apps {
 namespace {
@@ -277,6 +278,96 @@ nlohmann::json gridStepsJson(const GridStepResult& r) {
   }
   for (auto it = r.extra.begin(); it != r.extra.end(); ++it) j[it.key()] = it.value();
   return j;
+}
+
+std::vector<GridCacheRow> measureGridCache(const GridCacheOptions& o) {
+  openvdb::initialize();
+  const double g = fiberG(), pitch = 2 * kPi / g;
+  auto fiber = std::make_shared<ParabolicMedium>(kN0, g, Vec3(), Vec3(0, 0, 1));
+  const StepSpec spec;
+  std::vector<GridCacheRow> rows;
+  for (double h : o.voxelSizes) {
+    const auto t0 = std::chrono::steady_clock::now();
+    openvdb::FloatGrid::Ptr grid = voxelize(*fiber, cladFiberVoxels(h));
+    const double tVox = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    for (VdbInterpolation kernel : {VdbInterpolation::Trilinear, VdbInterpolation::Tricubic}) {
+      for (double vps : {12.0, 0.3}) {
+        // A medium of its own for each row, so that its first pass meets no brick built.
+        const auto m = std::make_shared<VdbMedium>(grid, kernel);
+        GridCacheRow row;
+        row.voxelSize = h;
+        row.activeVoxels = grid->activeVoxelCount();
+        row.gridBytes = grid->memUsage();
+        row.kernel = kernel == VdbInterpolation::Tricubic ? "tricubic" : "trilinear";
+        row.voxelsPerStep = vps;
+        row.rays = vps >= 1 ? o.rays : std::max(1, o.rays / 10);
+        row.voxelizeSeconds = tVox;
+        const double step = vps * h;
+        const int nsteps = int(pitch / step);
+        // Seeds over the core (r <= 0.35 mm, tilted up to 0.1 rad): every ray stays inside the
+        // graded core (its radius stays below 0.41 mm), so every step is a curved grid step.
+        std::vector<RayState> s0(std::size_t(row.rays));
+        std::vector<IndexSample> S0(s0.size());
+        for (int i = 0; i < row.rays; ++i) {
+          CounterRng rng(7, std::uint64_t(i));
+          const double r = 0.35 * std::sqrt(rng.uniform()), phi = 2 * kPi * rng.uniform();
+          const double th = 0.1 * std::sqrt(rng.uniform()), ps = 2 * kPi * rng.uniform();
+          s0[std::size_t(i)].r = Vec3(r * std::cos(phi), r * std::sin(phi), 0.1);
+          fiber->sample(s0[std::size_t(i)].r, 550, S0[std::size_t(i)]);
+          s0[std::size_t(i)].T =
+              Vec3(std::sin(th) * std::cos(ps), std::sin(th) * std::sin(ps), std::cos(th)) * S0[std::size_t(i)].n;
+        }
+        const double dt = step / kN0;
+        auto pass = [&] {
+          const double c0 = threadCpuSeconds();
+          std::int64_t steps = 0;
+          for (std::size_t i = 0; i < s0.size(); ++i) {
+            RayState s = s0[i];
+            IndexSample S = S0[i];
+            for (int k = 0; k < nsteps; ++k) {
+              const StepResult r = m->transfer(s, S, dt, spec);
+              s = r.end;
+              S = r.endSample;
+            }
+            steps += nsteps;
+          }
+          row.steps = steps;
+          return double(steps) / std::max(1e-9, threadCpuSeconds() - c0);
+        };
+        row.coldStepsPerSecond = pass();
+        row.warmStepsPerSecond = pass();
+        row.brickBytes = m->brickBytes();
+        rows.push_back(row);
+      }
+    }
+  }
+  return rows;
+}
+
+void printGridCache(const std::vector<GridCacheRow>& rows) {
+  std::printf("the grid route as the grid outgrows the caches (clad fiber, Sharma in fixed steps, one thread, "
+              "CPU time; cold: the first pass, building the bricks it meets; warm: the second)\n");
+  std::printf("  %8s %12s %9s %9s %-9s %7s %6s %10s %10s %9s\n", "h mm", "active vox", "grid MB", "brick MB",
+              "kernel", "vox/st", "rays", "cold M/s", "warm M/s", "ns/step");
+  for (const GridCacheRow& r : rows)
+    std::printf("  %8.4f %12llu %9.1f %9.1f %-9s %7.1f %6d %10.3f %10.3f %9.1f\n", r.voxelSize,
+                (unsigned long long)r.activeVoxels, double(r.gridBytes) * 1e-6, double(r.brickBytes) * 1e-6,
+                r.kernel.c_str(), r.voxelsPerStep, r.rays, r.coldStepsPerSecond * 1e-6, r.warmStepsPerSecond * 1e-6,
+                r.warmStepsPerSecond > 0 ? 1e9 / r.warmStepsPerSecond : 0.0);
+}
+
+nlohmann::json gridCacheJson(const std::vector<GridCacheRow>& rows) {
+  nlohmann::json a = nlohmann::json::array();
+  for (const GridCacheRow& r : rows)
+    a.push_back({{"voxel_size_mm", r.voxelSize}, {"active_voxels", r.activeVoxels}, {"grid_bytes", r.gridBytes},
+                 {"brick_bytes", r.brickBytes}, {"kernel", r.kernel}, {"voxels_per_step", r.voxelsPerStep},
+                 {"rays", r.rays}, {"steps_per_pass", r.steps}, {"cold_steps_per_second", r.coldStepsPerSecond},
+                 {"warm_steps_per_second", r.warmStepsPerSecond}, {"voxelize_seconds", r.voxelizeSeconds}});
+  return {{"definition",
+           "clad fiber voxelized at each voxel size; rays over its core, one pitch of fixed Sharma steps of "
+           "0.3 or 12 voxels; steps per CPU second of one thread; cold = first pass (bricks built as met), "
+           "warm = second pass"},
+          {"rows", a}};
 }
 
 }  // namespace grin::apps

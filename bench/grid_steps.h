@@ -82,4 +82,30 @@ void printGridSteps(const GridStepResult& r);
 ///  "ratio_tricubic_vs_plain", ...} (the layout `grin bench vdb` has written since it began).
 nlohmann::json gridStepsJson(const GridStepResult& r);
 
+/// The grid route as its grid outgrows the caches: the clad fiber voxelized at several voxel
+/// sizes (some 1e5 to 1e8 active voxels), many rays spread over its core so that together they
+/// read the whole grid, each ray one pitch of fixed Sharma steps. Two step sizes in voxels, the
+/// same at every voxel size so that only the working set changes: 0.3 of a voxel (consecutive
+/// evaluations in one brick) and 12 voxels (a render's step: a new brick at almost every
+/// evaluation). The first pass over the rays builds the bricks it meets ("cold"); the second
+/// reads them built ("warm"), from memory when they outgrow the caches.
+struct GridCacheRow {
+  double voxelSize = 0;
+  std::uint64_t activeVoxels = 0;
+  std::size_t gridBytes = 0, brickBytes = 0;
+  std::string kernel;         ///< "trilinear" or "tricubic"
+  double voxelsPerStep = 0;   ///< the step's length in voxels
+  int rays = 0;
+  std::int64_t steps = 0;     ///< steps of one pass
+  double coldStepsPerSecond = 0, warmStepsPerSecond = 0;
+  double voxelizeSeconds = 0;
+};
+struct GridCacheOptions {
+  std::vector<double> voxelSizes{0.04, 0.02, 0.01, 0.005};
+  int rays = 2000;            ///< rays of the 12-voxel rows (the 0.3-voxel rows take a tenth)
+};
+std::vector<GridCacheRow> measureGridCache(const GridCacheOptions& options);
+void printGridCache(const std::vector<GridCacheRow>& rows);
+nlohmann::json gridCacheJson(const std::vector<GridCacheRow>& rows);
+
 }  // namespace grin::apps

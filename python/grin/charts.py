@@ -1,7 +1,7 @@
 """Charts of benchmark JSON written by ``grin bench``.
 
 Usage: python -m grin.charts KIND RESULTS.json OUT.png   (KIND: integrators, stability, scaling, geometry,
-       photons, vdb, vdb_speed_accuracy, limits)
+       photons, vdb, vdb_speed_accuracy, limits, grid_cache)
 """
 
 import json
@@ -442,9 +442,42 @@ def vdb_speed_accuracy(results, out_png):
     fig.tight_layout()
     fig.savefig(out_png, dpi=110)
 
+def grid_cache(results, out_png):
+    """The grid route's cost per curved step against the grid's active voxels (log scale), per
+    kernel and step length in voxels, warm (bricks built) solid and cold (the first pass,
+    building them) dashed; the constant-dt bare loop as a line."""
+    rows = results.get("grid_cache", {}).get("rows", [])
+    fig, ax = plt.subplots(figsize=(10, 6))
+    colors = {("trilinear", 12.0): "#1f77b4", ("trilinear", 0.3): "#aec7e8",
+              ("tricubic", 12.0): "#d62728", ("tricubic", 0.3): "#ff9896"}
+    for key, color in colors.items():
+        sel = sorted((r for r in rows if (r["kernel"], r["voxels_per_step"]) == key),
+                     key=lambda r: r["active_voxels"])
+        if not sel:
+            continue
+        xs = [r["active_voxels"] for r in sel]
+        ax.plot(xs, [1e9 / r["warm_steps_per_second"] for r in sel], "-o", color=color,
+                label=f"{key[0]}, {key[1]:g} voxels a step, warm")
+        ax.plot(xs, [1e9 / r["cold_steps_per_second"] for r in sel], "--", color=color, alpha=0.7,
+                label=f"{key[0]}, {key[1]:g} voxels a step, cold (bricks built)")
+    bare = results.get("grid_cache", {}).get("bare_sharma_fixed_dt_steps_per_second", 0)
+    if bare > 0:
+        ax.axhline(1e9 / bare, color="k", lw=1, ls=":", label="bare Sharma loop, constant dt (analytic)")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("active voxels of the grid")
+    ax.set_ylabel("CPU time per curved step [ns], one thread")
+    ax.set_title("grid route against grid size (clad fiber, Sharma in fixed steps)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out_png, dpi=110)
+
+
 CHARTS = {"integrators": integrators, "stability": stability, "scaling": scaling,
           "geometry": geometry, "photons": photons, "vdb": vdb,
-          "vdb_speed_accuracy": vdb_speed_accuracy, "limits": limits}
+          "vdb_speed_accuracy": vdb_speed_accuracy, "limits": limits,
+          "grid_cache": grid_cache}
 
 
 def main(argv):
