@@ -335,7 +335,74 @@ std::vector<GridCacheRow> measureGridCache(const GridCacheOptions& o) {
           return double(steps) / std::max(1e-9, threadCpuSeconds() - c0);
         };
         row.coldStepsPerSecond = pass();
-        row.warmStepsPerSecond = pass();
+        std::vector<Vec3> ends(s0.size());
+        {
+          const double c0 = threadCpuSeconds();
+          for (std::size_t i = 0; i < s0.size(); ++i) {
+            RayState s = s0[i];
+            IndexSample S = S0[i];
+            for (int k = 0; k < nsteps; ++k) {
+              const StepResult r = m->transfer(s, S, dt, spec);
+              s = r.end;
+              S = r.endSample;
+            }
+            ends[i] = s.r;
+          }
+          row.warmStepsPerSecond = double(row.steps) / std::max(1e-9, threadCpuSeconds() - c0);
+        }
+        // A wavefront of kGroup rays: each stage of the Sharma step taken for every ray of the
+        // group before the next stage, so that the stage's points are known (and, with
+        // `prefetch`, their voxel values requested) for all of them at once. The stages'
+        // arithmetic is stepSharmaInto's, so the end points must be the plain loop's bit for bit.
+        auto wavefront = [&](bool prefetch, bool& same) {
+          constexpr int kGroup = 8;
+          const double c0 = threadCpuSeconds();
+          same = true;
+          for (std::size_t g0 = 0; g0 + kGroup <= s0.size(); g0 += kGroup) {
+            RayState s[kGroup];
+            IndexSample S[kGroup], S2[kGroup], S3[kGroup];
+            Vec3 A[kGroup], B[kGroup], p[kGroup], r3[kGroup], re[kGroup];
+            for (int k = 0; k < kGroup; ++k) {
+              s[k] = s0[g0 + std::size_t(k)];
+              S[k] = S0[g0 + std::size_t(k)];
+            }
+            const double h = dt;
+            for (int step = 0; step < nsteps; ++step) {
+              for (int k = 0; k < kGroup; ++k) {
+                A[k] = S[k].D * h;
+                p[k] = s[k].r + s[k].T * (0.5 * h) + A[k] * (0.125 * h);
+                if (prefetch) m->prefetch(p[k]);
+              }
+              for (int k = 0; k < kGroup; ++k) {
+                m->eval(p[k], S2[k]);
+                B[k] = S2[k].D * h;
+                re[k] = s[k].r + (s[k].T + (A[k] + 2.0 * B[k]) * (1.0 / 6.0)) * h;
+                r3[k] = s[k].r + s[k].T * h + B[k] * (0.5 * h);
+                if (prefetch) {
+                  m->prefetch(r3[k]);
+                  m->prefetch(re[k]);
+                }
+              }
+              for (int k = 0; k < kGroup; ++k) {
+                m->eval(r3[k], S3[k]);
+                m->eval(re[k], S[k]);
+                const Vec3 C = S3[k].D * h;
+                s[k].T = s[k].T + (A[k] + 4.0 * B[k] + C) * (1.0 / 6.0);
+                s[k].r = re[k];
+              }
+            }
+            for (int k = 0; k < kGroup; ++k) {
+              const Vec3& e = ends[g0 + std::size_t(k)];
+              same = same && s[k].r.x == e.x && s[k].r.y == e.y && s[k].r.z == e.z;
+            }
+          }
+          const std::int64_t steps = std::int64_t(s0.size() / kGroup * kGroup) * nsteps;
+          return double(steps) / std::max(1e-9, threadCpuSeconds() - c0);
+        };
+        bool sameW = false, sameP = false;
+        row.wavefrontStepsPerSecond = wavefront(false, sameW);
+        row.prefetchStepsPerSecond = wavefront(true, sameP);
+        row.wavefrontBitwise = sameW && sameP;
         row.brickBytes = m->brickBytes();
         rows.push_back(row);
       }
@@ -347,13 +414,17 @@ std::vector<GridCacheRow> measureGridCache(const GridCacheOptions& o) {
 void printGridCache(const std::vector<GridCacheRow>& rows) {
   std::printf("the grid route as the grid outgrows the caches (clad fiber, Sharma in fixed steps, one thread, "
               "CPU time; cold: the first pass, building the bricks it meets; warm: the second)\n");
-  std::printf("  %8s %12s %9s %9s %-9s %7s %6s %10s %10s %9s\n", "h mm", "active vox", "grid MB", "brick MB",
-              "kernel", "vox/st", "rays", "cold M/s", "warm M/s", "ns/step");
+  std::printf("  (wave: 8 rays a stage at a time; +pf: the same with each stage's voxel values prefetched; "
+              "same: their end points bitwise the plain loop's)\n");
+  std::printf("  %8s %12s %9s %9s %-9s %7s %6s %9s %9s %8s %9s %9s %5s\n", "h mm", "active vox", "grid MB",
+              "brick MB", "kernel", "vox/st", "rays", "cold M/s", "warm M/s", "ns/step", "wave M/s", "+pf M/s",
+              "same");
   for (const GridCacheRow& r : rows)
-    std::printf("  %8.4f %12llu %9.1f %9.1f %-9s %7.1f %6d %10.3f %10.3f %9.1f\n", r.voxelSize,
+    std::printf("  %8.4f %12llu %9.1f %9.1f %-9s %7.1f %6d %9.3f %9.3f %8.1f %9.3f %9.3f %5s\n", r.voxelSize,
                 (unsigned long long)r.activeVoxels, double(r.gridBytes) * 1e-6, double(r.brickBytes) * 1e-6,
                 r.kernel.c_str(), r.voxelsPerStep, r.rays, r.coldStepsPerSecond * 1e-6, r.warmStepsPerSecond * 1e-6,
-                r.warmStepsPerSecond > 0 ? 1e9 / r.warmStepsPerSecond : 0.0);
+                r.warmStepsPerSecond > 0 ? 1e9 / r.warmStepsPerSecond : 0.0, r.wavefrontStepsPerSecond * 1e-6,
+                r.prefetchStepsPerSecond * 1e-6, r.wavefrontBitwise ? "yes" : "NO");
 }
 
 nlohmann::json gridCacheJson(const std::vector<GridCacheRow>& rows) {
@@ -362,11 +433,15 @@ nlohmann::json gridCacheJson(const std::vector<GridCacheRow>& rows) {
     a.push_back({{"voxel_size_mm", r.voxelSize}, {"active_voxels", r.activeVoxels}, {"grid_bytes", r.gridBytes},
                  {"brick_bytes", r.brickBytes}, {"kernel", r.kernel}, {"voxels_per_step", r.voxelsPerStep},
                  {"rays", r.rays}, {"steps_per_pass", r.steps}, {"cold_steps_per_second", r.coldStepsPerSecond},
-                 {"warm_steps_per_second", r.warmStepsPerSecond}, {"voxelize_seconds", r.voxelizeSeconds}});
+                 {"warm_steps_per_second", r.warmStepsPerSecond},
+                 {"wavefront_steps_per_second", r.wavefrontStepsPerSecond},
+                 {"wavefront_prefetch_steps_per_second", r.prefetchStepsPerSecond},
+                 {"wavefront_bitwise_equal", r.wavefrontBitwise}, {"voxelize_seconds", r.voxelizeSeconds}});
   return {{"definition",
            "clad fiber voxelized at each voxel size; rays over its core, one pitch of fixed Sharma steps of "
            "0.3 or 12 voxels; steps per CPU second of one thread; cold = first pass (bricks built as met), "
-           "warm = second pass"},
+           "warm = second pass; wavefront: 8 rays a Sharma stage at a time, without and with each stage's voxel "
+           "values prefetched"},
           {"rows", a}};
 }
 

@@ -98,6 +98,10 @@ struct GridCacheRow {
   int rays = 0;
   std::int64_t steps = 0;     ///< steps of one pass
   double coldStepsPerSecond = 0, warmStepsPerSecond = 0;
+  /// Warm, 8 rays a stage at a time (a wavefront), without and with each stage's values
+  /// prefetched (VdbMedium::prefetch); their end points bitwise the plain loop's.
+  double wavefrontStepsPerSecond = 0, prefetchStepsPerSecond = 0;
+  bool wavefrontBitwise = false;
   double voxelizeSeconds = 0;
 };
 struct GridCacheOptions {

@@ -779,6 +779,37 @@ struct VdbMedium::PointEval {
 
 bool VdbMedium::eval(const Vec3& r, IndexSample& out) const { return evalIn(r, out, tBlock); }
 
+void VdbMedium::prefetch(const Vec3& r) const {
+  const Vec3 p = toIndex(r);
+  if (!(std::fabs(p.x) < kFar && std::fabs(p.y) < kFar && std::fabs(p.z) < kFar)) return;
+  const int cx = int(floorNear(p.x)), cy = int(floorNear(p.y)), cz = int(floorNear(p.z));
+  const int kx = cx & ~7, ky = cy & ~7, kz = cz & ~7;
+  std::uint32_t slot = kNoSlot;
+  if (!mDenseSlots.empty()) {
+    const int bx = kx >> 3, by = ky >> 3, bz = kz >> 3;
+    if (unsigned(bx - mDenseMin[0]) < unsigned(mDenseDim[0]) && unsigned(by - mDenseMin[1]) < unsigned(mDenseDim[1]) &&
+        unsigned(bz - mDenseMin[2]) < unsigned(mDenseDim[2]))
+      slot = mDenseSlots[denseIndex(bx, by, bz)];
+  } else {
+    const auto it = mBrickIndex.find(blockKey(kx, ky, kz));
+    if (it != mBrickIndex.end()) slot = it->second;
+  }
+  if (slot == kNoSlot) return;
+  const Brick* b = mSlots[slot].load(std::memory_order_acquire);
+  if (!b) return;
+  // The stencil's rows along z: 4 x 4 from one voxel below the cell (tricubic), 2 x 2 from the
+  // cell (trilinear); each row of 4 floats lies in at most two cache lines.
+  const int lo = mInterp == VdbInterpolation::Tricubic ? 0 : 1, w = mInterp == VdbInterpolation::Tricubic ? 4 : 2;
+  const float* base = b->v + ((cx - kx + lo) * kB + (cy - ky + lo)) * kB + (cz - kz + lo);
+  for (int i = 0; i < w; ++i)
+    for (int j = 0; j < w; ++j) {
+      const float* row = base + (i * kB + j) * kB;
+      __builtin_prefetch(row);
+      // The row's last value, where it lies in the next cache line.
+      if ((reinterpret_cast<std::uintptr_t>(row) & 63) > std::uintptr_t(64 - 4 * w)) __builtin_prefetch(row + w - 1);
+    }
+}
+
 bool VdbMedium::sample(const Vec3& r, double, IndexSample& out) const { return eval(r, out); }
 
 StepResult VdbMedium::transfer(const RayState& s0, const IndexSample& S0, double dt,

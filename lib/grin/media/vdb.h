@@ -101,6 +101,12 @@ class VdbMedium final : public Medium {
   bool evalByAccessor(const Vec3& r, IndexSample& out) const;
   /// A Sharma step evaluated through evalByAccessor (for the benchmark).
   StepResult transferByAccessor(const RayState& s0, const IndexSample& S0, double dt) const;
+  /// Asks the memory for the voxel values eval(r) will read (a hint: no result changes), so that
+  /// a tracer holding several rays can have their next points' values fetched at once while it
+  /// works on the others. A grid larger than the caches costs a trip to memory at almost every
+  /// evaluation of a long step; one ray waits for each in turn, several rays overlap them.
+  /// Does nothing where the block's brick is not built yet or r is outside the grid's range.
+  void prefetch(const Vec3& r) const;
   /// True when the index cell holding r is varying (curved steps there).
   bool varyingAt(const Vec3& r) const;
   /// World distance along the unit direction u from r to the first varying cell (r in a
