@@ -8,6 +8,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <unistd.h>
 #include <random>
 #include <sstream>
@@ -242,6 +243,46 @@ TEST_CASE("vdb: the tricubic brick kernel agrees with the accessor route and kee
     REQUIRE(mx.eval(r, s));
     CHECK(s.D.y == 0.0);
     CHECK(s.D.z == 0.0);
+  }
+}
+
+TEST_CASE("vdb: prefetch is a hint: every evaluation after it has the bits it has without it", "[vdb]") {
+  // Points in built and unbuilt bricks, in constant blocks, outside the grid, far and not
+  // finite: prefetch must read nothing it may not and change nothing eval returns.
+  VoxelizeOptions o;
+  o.region = {{-1, -1, -1}, {1, 1, 1}};
+  o.voxelSize = 0.05;
+  o.background = 1.4;
+  o.minIndex = 1.4;
+  auto g = voxelize([](const Vec3& r, double& n) { n = 1.4 + 0.1 * std::max(0.0, 0.6 - norm(r)); return true; }, o);
+  for (VdbInterpolation k : {VdbInterpolation::Trilinear, VdbInterpolation::Tricubic}) {
+    VdbMedium with(g, k), without(g, k);
+    std::uint64_t state = 99;
+    auto uniform = [&state] {
+      state = state * 6364136223846793005ull + 1442695040888963407ull;
+      return double(state >> 11) * (1.0 / 9007199254740992.0);
+    };
+    const double inf = std::numeric_limits<double>::infinity();
+    std::vector<Vec3> pts = {Vec3(1e12, 0, 0), Vec3(-1e300, 2, 3), Vec3(std::nan(""), 0, 0), Vec3(inf, 0, 0),
+                             Vec3(5, 5, 5), Vec3(0, 0, 0)};
+    for (int i = 0; i < 3000; ++i) pts.emplace_back(-1.3 + 2.6 * uniform(), -1.3 + 2.6 * uniform(), -1.3 + 2.6 * uniform());
+    int compared = 0;
+    for (int pass = 0; pass < 2; ++pass)  // the first pass meets unbuilt bricks, the second built ones
+      for (std::size_t i = 0; i < pts.size(); ++i) {
+        with.prefetch(pts[i]);
+        if (i + 1 < pts.size()) with.prefetch(pts[i + 1]);
+        IndexSample a, b;
+        const bool okA = with.eval(pts[i], a), okB = without.eval(pts[i], b);
+        REQUIRE(okA == okB);
+        if (!okA) continue;
+        CHECK(a.n == b.n);
+        CHECK(a.D.x == b.D.x);
+        CHECK(a.D.y == b.D.y);
+        CHECK(a.D.z == b.D.z);
+        ++compared;
+      }
+    CHECK(compared > 5000);
+    CHECK(with.bricksBuilt() == without.bricksBuilt());
   }
 }
 
