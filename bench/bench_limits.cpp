@@ -28,6 +28,7 @@
 #include "grin/media/analytic.h"
 #include "grin/media/vdb.h"
 #include "grin/media/voxelize.h"
+#include "grin/random.h"
 #include "grin/scene.h"
 
 namespace fs = std::filesystem;
@@ -602,6 +603,112 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
                        {"vs_scalar", scalarRate > 0 ? rate / scalarRate : 0.0}, {"bitwise_equal_to_scalar", same}});
     }
     out["lanes"] = {{"rays", nr}, {"steps_per_ray", ns}, {"rows", lanes}};
+
+    // The grid step in lanes: the clad fiber's 0.02 mm grid (grid_steps.h) copied into a dense
+    // float array, the tricubic kernel and the constant-dt Sharma step W rays a batch, against
+    // the same kernel one ray at a time and against grin's grid medium (VdbMedium::transfer,
+    // bricks) on the same voxels, seeds and steps.
+    {
+      openvdb::initialize();
+      const double gc = cladFiberG(), pitch = 2 * kPi / gc, hv = 0.02;
+      auto fiber = std::make_shared<ParabolicMedium>(kCladFiberN0, gc, Vec3(), Vec3(0, 0, 1));
+      openvdb::FloatGrid::Ptr grid = voxelize(*fiber, cladFiberVoxels(hv));
+      const VdbMedium vdb(grid, VdbInterpolation::Tricubic);
+      const openvdb::CoordBBox bb = grid->evalActiveVoxelBoundingBox();
+      const openvdb::Coord lo = bb.min().offsetBy(-3), dim = bb.dim().offsetBy(6);
+      std::vector<float> dense(std::size_t(dim.x()) * std::size_t(dim.y()) * std::size_t(dim.z()));
+      {
+        auto acc = grid->getConstAccessor();
+        std::size_t q = 0;
+        for (int i = 0; i < dim.x(); ++i)
+          for (int j = 0; j < dim.y(); ++j)
+            for (int k = 0; k < dim.z(); ++k) dense[q++] = acc.getValue(lo.offsetBy(i, j, k));
+      }
+      const openvdb::Vec3d wo = grid->transform().indexToWorld(lo);
+      const LaneGrid lg{dense.data(), dim.x(), dim.y(), dim.z(), wo[0], wo[1], wo[2], hv};
+      const int ng = o.quick ? 512 : 4096;
+      std::vector<double> gx(ng), gy(ng), gz(ng), tx(ng), ty(ng), tz(ng), e0x(ng), e0y(ng), e0z(ng), e1x(ng),
+          e1y(ng), e1z(ng);
+      for (int i = 0; i < ng; ++i) {
+        CounterRng rng(7, std::uint64_t(i));
+        const double r = 0.35 * std::sqrt(rng.uniform()), phi = 2 * kPi * rng.uniform();
+        const double th = 0.1 * std::sqrt(rng.uniform()), ps = 2 * kPi * rng.uniform();
+        gx[std::size_t(i)] = r * std::cos(phi);
+        gy[std::size_t(i)] = r * std::sin(phi);
+        gz[std::size_t(i)] = 0.1;
+        const double n = fiber->index(Vec3(gx[std::size_t(i)], gy[std::size_t(i)], 0.1));
+        tx[std::size_t(i)] = n * std::sin(th) * std::cos(ps);
+        ty[std::size_t(i)] = n * std::sin(th) * std::sin(ps);
+        tz[std::size_t(i)] = n * std::cos(th);
+      }
+      json grows = json::array();
+      std::printf("the grid step in lanes (prototype): tricubic on the clad fiber's %.2f mm grid (dense floats), "
+                  "constant-dt Sharma, %d rays x one pitch, one thread, CPU time; \"vs vdb\": against grin's grid "
+                  "medium on the same voxels\n  %-8s %6s %8s %12s %10s %10s %14s %16s\n",
+                  hv, ng, "isa", "lanes", "st/pitch", "M steps/s", "vs scalar", "vs vdb", "ends bitwise",
+                  "max |end - vdb|");
+      for (int perPitch : {50, 2000}) {
+        const long nsg = perPitch;
+        const double dt = pitch / perPitch / kCladFiberN0;
+        // grin's grid medium, one ray at a time.
+        double vdbBest = INFINITY;
+        std::vector<Vec3> vdbEnd(static_cast<std::size_t>(ng));
+        // The first pass builds the bricks the rays meet; it is not timed.
+        for (int rep = -1; rep < (o.quick ? 1 : 3); ++rep) {
+          const double c0 = cpuSeconds();
+          const StepSpec spec;
+          for (int i = 0; i < ng; ++i) {
+            RayState st;
+            st.r = Vec3(gx[std::size_t(i)], gy[std::size_t(i)], gz[std::size_t(i)]);
+            st.T = Vec3(tx[std::size_t(i)], ty[std::size_t(i)], tz[std::size_t(i)]);
+            IndexSample S;
+            vdb.sample(st.r, 550, S);
+            for (long k = 0; k < nsg; ++k) {
+              const StepResult sr = vdb.transfer(st, S, dt, spec);
+              st = sr.end;
+              S = sr.endSample;
+            }
+            vdbEnd[std::size_t(i)] = st.r;
+          }
+          if (rep >= 0) vdbBest = std::min(vdbBest, cpuSeconds() - c0);
+        }
+        const double vdbRate = double(ng) * double(nsg) / vdbBest;
+        std::printf("  %-8s %6s %8d %12.2f %10s %10.2f %14s %16s\n", "vdb", "1", perPitch, vdbRate * 1e-6, "-", 1.0,
+                    "-", "-");
+        double scalarGridRate = 0;
+        for (const char* isa : {"scalar", "sse2", "avx2", "avx512"}) {
+          const int w = laneWidth(isa);
+          if (!w) continue;
+          const bool scalar = std::string(isa) == "scalar";
+          LaneRays rays{gx.data(), gy.data(), gz.data(), tx.data(), ty.data(), tz.data(),
+                        scalar ? e0x.data() : e1x.data(), scalar ? e0y.data() : e1y.data(),
+                        scalar ? e0z.data() : e1z.data(), ng};
+          double best = INFINITY;
+          for (int rep = 0; rep < (o.quick ? 1 : 3); ++rep) {
+            const double c0 = cpuSeconds();
+            gridSharmaLanes(isa, lg, dt, nsg, rays);
+            best = std::min(best, cpuSeconds() - c0);
+          }
+          const double rate = double(ng) * double(nsg) / best;
+          if (scalar) scalarGridRate = rate;
+          const bool same = scalar || (e1x == e0x && e1y == e0y && e1z == e0z);
+          double dev = 0;
+          for (int i = 0; i < ng; ++i) {
+            const std::size_t u = std::size_t(i);
+            const Vec3 e = scalar ? Vec3(e0x[u], e0y[u], e0z[u]) : Vec3(e1x[u], e1y[u], e1z[u]);
+            dev = std::max(dev, norm(e - vdbEnd[u]));
+          }
+          std::printf("  %-8s %6d %8d %12.2f %10.2f %10.2f %14s %16.2e\n", isa, w, perPitch, rate * 1e-6,
+                      scalarGridRate > 0 ? rate / scalarGridRate : 0.0, rate / vdbRate, scalar ? "-" : same ? "yes" : "NO",
+                      dev);
+          grows.push_back({{"isa", isa}, {"lanes", w}, {"steps_per_pitch", perPitch}, {"steps_per_second", rate},
+                           {"vs_scalar", scalarGridRate > 0 ? rate / scalarGridRate : 0.0},
+                           {"vs_vdb_medium", rate / vdbRate}, {"vdb_medium_steps_per_second", vdbRate},
+                           {"bitwise_equal_to_scalar", same}, {"max_end_deviation_from_vdb_mm", dev}});
+        }
+      }
+      out["lanes"]["grid"] = {{"voxel_size_mm", hv}, {"rays", ng}, {"rows", grows}};
+    }
   }
   double load[3] = {0, 0, 0};
   if (getloadavg(load, 3) > 0) out["load_average_1min"] = load[0];

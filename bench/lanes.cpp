@@ -11,6 +11,8 @@ namespace grin::apps {
 // Compiled with their own instruction sets (bench/CMakeLists.txt).
 void sharmaLanesAvx2(double n0, double g, double step, long nsteps, const LaneRays& r);
 void sharmaLanesAvx512(double n0, double g, double step, long nsteps, const LaneRays& r);
+void gridSharmaLanesAvx2(const LaneGrid& g, double dt, long nsteps, const LaneRays& r);
+void gridSharmaLanesAvx512(const LaneGrid& g, double dt, long nsteps, const LaneRays& r);
 
 namespace {
 
@@ -77,6 +79,20 @@ bool sharmaLanes(const std::string& isa, double n0, double g, double step, long 
                                            r.count);
   else if (isa == "avx2") sharmaLanesAvx2(n0, g, step, nsteps, r);
   else sharmaLanesAvx512(n0, g, step, nsteps, r);
+  return true;
+}
+
+bool gridSharmaLanes(const std::string& isa, const LaneGrid& g, double dt, long nsteps, const LaneRays& r) {
+  if (!laneWidth(isa)) return false;
+  const lanes_detail::LaneGridView v{g.values, g.nx, g.ny, g.nz, g.ox, g.oy, g.oz, 1.0 / g.h};
+  if (isa == "scalar")
+    lanes_detail::gridSharmaBatch<lanes_detail::Scalar1>(v, dt, nsteps, r.x, r.y, r.z, r.dx, r.dy, r.dz, r.ex, r.ey,
+                                                         r.ez, r.count);
+  else if (isa == "sse2")
+    lanes_detail::gridSharmaBatch<xsimd::batch<double, xsimd::sse2>>(v, dt, nsteps, r.x, r.y, r.z, r.dx, r.dy, r.dz,
+                                                                     r.ex, r.ey, r.ez, r.count);
+  else if (isa == "avx2") gridSharmaLanesAvx2(g, dt, nsteps, r);
+  else gridSharmaLanesAvx512(g, dt, nsteps, r);
   return true;
 }
 

@@ -23,6 +23,19 @@ struct LaneRays {
 /// n^2 = n0^2 (1 - g^2 rho^2) about z, `nsteps` steps of arc length `step` in constant dt.
 /// False when `isa` is unknown or this CPU or build lacks it.
 bool sharmaLanes(const std::string& isa, double n0, double g, double step, long nsteps, const LaneRays& rays);
+/// A dense float grid (voxel (i, j, k) at values[(i * ny + j) * nz + k], at world o + h (i, j, k))
+/// and rays in it, for the grid step in lanes: the tricubic Catmull-Rom kernel (n and grad n
+/// from the 64 values around the point, in double) inside the constant-dt Sharma step, W rays a
+/// batch, each lane's stencil gathered value by value.
+struct LaneGrid {
+  const float* values;
+  int nx, ny, nz;
+  double ox, oy, oz, h;
+};
+/// Seeds (x, y, z, T = n times the unit direction) and end points, as LaneRays (count a
+/// multiple of 8; dx, dy, dz hold T).
+bool gridSharmaLanes(const std::string& isa, const LaneGrid& grid, double dt, long nsteps, const LaneRays& rays);
+
 /// Lanes of a double batch for `isa`, 0 when not available here.
 int laneWidth(const std::string& isa);
 

@@ -10,4 +10,10 @@ void sharmaLanesAvx2(double n0, double g, double step, long nsteps, const LaneRa
                                        r.count);
 }
 
+void gridSharmaLanesAvx2(const LaneGrid& g, double dt, long nsteps, const LaneRays& r) {
+  const lanes_detail::LaneGridView v{g.values, g.nx, g.ny, g.nz, g.ox, g.oy, g.oz, 1.0 / g.h};
+  lanes_detail::gridSharmaBatch<xsimd::batch<double, xsimd::avx2>>(v, dt, nsteps, r.x, r.y, r.z, r.dx, r.dy, r.dz,
+                                                                     r.ex, r.ey, r.ez, r.count);
+}
+
 }  // namespace grin::apps
