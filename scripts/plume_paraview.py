@@ -2,10 +2,10 @@
 
 Run in pvpython (or pvbatch), headless:
 
-    GRIN_PARAVIEW_PYTHONPATH=$PWD/.paraview/usr/lib/python3/dist-packages \\
-      .paraview/usr/bin/pvpython scripts/plume_paraview.py out/plume_pv [--voxel 0.5] [--pixels 240 315]
+    scripts/pv pvpython scripts/plume_paraview.py out/plume_pv [--voxel 0.5] [--pixels 240 315]
 
-(on a machine with ParaView's Python installed system-wide, plain `pvpython` does).
+(scripts/pv finds pvpython, system-wide or unpacked into .paraview/, and sets its Python path;
+GRIN_PARAVIEW_PYTHONPATH, if set, is put first on sys.path).
 The pipeline: a Programmable Source makes the plume's density field (scripts/make_plume.py's
 model, in memory) -> Grin Schlieren (plugins/paraview/GrinPlugin.py) with the scene given as JSON
 text: data/scenes/plume_schlieren.json without its "medium" (the field is the medium, "field")

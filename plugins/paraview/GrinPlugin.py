@@ -34,7 +34,8 @@ def _find_grin():
         return
     except ImportError:
         pass
-    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    # The real path: a plugins/ folder linked elsewhere still finds its checkout.
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.realpath(__file__))))
     build = os.environ.get("GRIN_BUILD_DIR") or os.path.join(root, "build")
     for path in (os.path.join(build, "python"), os.path.join(root, "python")):
         if path not in sys.path:
