@@ -28,7 +28,12 @@ CLI::App* addConvert(CLI::App& app, ConvertOptions& o) {
       ".vdb (n = 1 + K rho), index .vdb -> .vti");
   c->add_option("input", o.input, "scene .json, .vti or .vdb")->required();
   c->add_option("-o,--output", o.output, "output .vdb or .vti")->required();
-  c->add_option("--voxel-size", o.voxelSize, "json -> vdb: voxel size (scene units)")->check(kFinitePositive);
+  c->add_option("--voxel-size", o.voxelSize,
+                "json -> vdb: voxel size (scene units): one for cubic voxels, or three, dx dy dz (or "
+                "dx,dy,dz), for box voxels")
+      ->expected(1, 3)
+      ->delimiter(',')
+      ->check(kFinitePositive);
   c->add_option("--region", o.region, "json -> vdb: x0 y0 z0 x1 y1 z1 (default: the scene's bounds)")->expected(6);
   c->add_option("--background", o.background, "index outside the grid (default: n at the region's first corner / the image's first point)")->check(kFinitePositive);
   c->add_option("--tolerance", o.tolerance, "|n - background| at most this is not stored")->check(kFiniteNonNegative);
@@ -127,7 +132,12 @@ int runConvert(const ConvertOptions& o) {
   outputs.check();
   if (in == ".json") {
     if (out != ".vdb") throw Error(o.output + ": a scene converts to a .vdb");
-    if (!(o.voxelSize > 0)) throw Error("--voxel-size: required to voxelize " + o.input);
+    if (o.voxelSize.empty()) throw Error("--voxel-size: required to voxelize " + o.input);
+    if (o.voxelSize.size() != 1 && o.voxelSize.size() != 3)
+      throw Error("--voxel-size: one size (cubic voxels) or three, dx dy dz (box voxels), got " +
+                  std::to_string(o.voxelSize.size()));
+    const std::vector<double>& vs = o.voxelSize;
+    const Vec3 h = vs.size() == 3 ? Vec3(vs[0], vs[1], vs[2]) : Vec3(vs[0], vs[0], vs[0]);
     const Scene scene = loadScene(o.input);
     // Only the ambient medium is voxelized: a homogeneous one gives a grid of one value.
     if (isHomogeneous(*scene.medium)) {
@@ -147,7 +157,8 @@ int runConvert(const ConvertOptions& o) {
     for (const auto& f : scene.inputFiles) outputs.addInput(f);
     outputs.check();
     VoxelizeOptions v;
-    v.voxelSize = o.voxelSize;
+    v.voxelSize = h.x;
+    if (vs.size() == 3) v.voxelSizes = h;
     v.tolerance = o.tolerance;
     v.minIndex = o.minIndex;
     v.gridName = o.grid;
@@ -167,7 +178,7 @@ int runConvert(const ConvertOptions& o) {
     }
     // Voxels of the region (leaves of 4-byte floats where n varies; at most all of them).
     double voxels = 1;
-    for (int a = 0; a < 3; ++a) voxels *= std::ceil((v.region.hi[a] - v.region.lo[a]) / o.voxelSize) + 1 + 2 * v.margin;
+    for (int a = 0; a < 3; ++a) voxels *= std::ceil((v.region.hi[a] - v.region.lo[a]) / h[a]) + 1 + 2 * v.margin;
     char what[64];
     std::snprintf(what, sizeof what, "a grid of up to %.3g voxels", voxels);
     checkMemory(o.input, {{"--voxel-size", voxels * 4.5, what}}, o.maxMemoryGB);

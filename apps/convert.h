@@ -9,7 +9,8 @@ namespace grin::apps {
 struct ConvertOptions {
   std::string input, output, grid = "n", array = "density";
   std::string gradient;  ///< --gradient STENCIL: also write grad n as a Vec3 grid "grad_n"
-  double voxelSize = 0, background = -1, tolerance = 1e-7, minIndex = 0, K = NAN;
+  std::vector<double> voxelSize;  ///< json -> vdb: one size (cubic voxels) or three (dx, dy, dz)
+  double background = -1, tolerance = 1e-7, minIndex = 0, K = NAN;
   std::vector<double> region;
   std::string reference;  ///< "" (json: n, vti: background), "background", "none" or a number
   double relativeTolerance = 1e-4;  ///< prune at most this of the field's largest |n - background|

@@ -185,6 +185,8 @@ CASES = {
                             "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/objects/0/mesh/segments"], ["o.vtp"]),
     "convert-voxel-1e-3": ({}, "convert " + str(ROOT / "data/scenes/fiber_led.json") + " -o {d}/f.vdb --voxel-size 1e-3",
                            ["--voxel-size", "--max-memory"], ["f.vdb"]),
+    "convert-voxel-size-two": ({}, "convert " + str(ROOT / "data/scenes/fiber_led.json") + " -o {d}/f.vdb --voxel-size 0.1 0.2",
+                               ["--voxel-size", "three", "got 2"], ["f.vdb"]),
     # nonsense numbers
     "step-1e-300": ({"s.json": json.dumps(dict(BALL, integrator={"step": 1e-300}))},
                     "trace {d}/s.json -o {d}/o.vtp", ["s.json", "/integrator/step", "below"], ["o.vtp"]),

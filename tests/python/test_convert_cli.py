@@ -100,6 +100,45 @@ def test_analytic_medium_to_vdb(tmp_path, grin_exe):
     assert g.active_voxels == pytest.approx(np.pi * a2 / h ** 2 * slices, rel=0.05)
 
 
+def test_analytic_medium_to_box_voxels(tmp_path, grin_exe):
+    """--voxel-size dx dy dz: voxel (i, j, k) at (i dx, j dy, k dz) holds n there, as a cubic grid's
+    voxels do; three equal sizes are the cubic grid, bit for bit."""
+    scene = tmp_path / "fiber.json"
+    fiber_scene(scene)
+    h = (0.04, 0.05, 0.03)
+    out = tmp_path / "box.vdb"
+    res = run(grin_exe, scene, "-o", out, "--voxel-size", *h, "--min-index", CLAD)
+    assert res.returncode == 0, res.stderr
+    g = grin.read_vdb(out)
+    assert g.spacing == pytest.approx(h, abs=1e-15)
+    nx, ny, nz = g.dimensions
+    k, j, i = np.meshgrid(np.arange(nz), np.arange(ny), np.arange(nx), indexing="ij")
+    x, y, z = (g.origin[a] + h[a] * idx for a, idx in enumerate((i, j, k)))
+    # Voxel indices are whole multiples of each axis's size (index 0 at the world origin).
+    assert np.allclose(np.asarray(g.origin) / h, np.round(np.asarray(g.origin) / h), atol=1e-9)
+    rho2 = x * x + y * y
+    exact = np.maximum(N0 * np.sqrt(np.maximum(0, 1 - G * G * rho2)), CLAD)
+    inside = (z > -2 * h[2] - 1e-9) & (z < 0.3 + 2 * h[2] + 1e-9)
+    err = np.abs(g.values[inside].astype(np.float64) - exact[inside])
+    assert err.max() <= 0.5 * np.spacing(np.float32(N0)) * 1.0001
+    # The region and its margin of two voxels per axis: z from -2 dz to 0.3 + 2 dz.
+    assert nz - 4 >= int(np.floor(0.3 / h[2] + 1e-9)) + 1 + 4
+
+    # One size, or three equal ones (also comma-separated): the same grid and file contents.
+    one, three = tmp_path / "one.vdb", tmp_path / "three.vdb"
+    assert run(grin_exe, scene, "-o", one, "--voxel-size", 0.04).returncode == 0
+    assert run(grin_exe, scene, "-o", three, "--voxel-size", "0.04,0.04,0.04").returncode == 0
+    a, b = grin.read_vdb(one), grin.read_vdb(three)
+    assert b.spacing == a.spacing == pytest.approx(0.04, abs=1e-15)
+    assert a.origin == b.origin and np.array_equal(a.values, b.values)
+
+    # Two sizes are neither cubic nor box voxels: named, no output.
+    bad = tmp_path / "two.vdb"
+    res = run(grin_exe, scene, "-o", bad, "--voxel-size", 0.04, 0.05)
+    assert res.returncode != 0 and "--voxel-size" in res.stderr and "three" in res.stderr, res.stderr
+    assert not bad.exists()
+
+
 @pytest.fixture
 def density_vti(tmp_path):
     path = tmp_path / "flow.vti"

@@ -19,16 +19,19 @@ namespace grin {
 openvdb::FloatGrid::Ptr voxelize(const std::function<bool(const Vec3&, double&)>& index,
                                  const VoxelizeOptions& o) {
   openvdb::initialize();
-  if (!(o.voxelSize > 0) || !std::isfinite(o.voxelSize))
-    throw Error("voxelize: voxel size must be a number > 0");
+  const bool box = !(o.voxelSizes.x == 0 && o.voxelSizes.y == 0 && o.voxelSizes.z == 0);
+  const Vec3 h = box ? o.voxelSizes : Vec3(o.voxelSize, o.voxelSize, o.voxelSize);
+  for (int a = 0; a < 3; ++a)
+    if (!(h[a] > 0) || !std::isfinite(h[a]))
+      throw Error(box ? "voxelize: voxel sizes must be numbers > 0 on every axis"
+                      : "voxelize: voxel size must be a number > 0");
   if (!(o.background > 0) || !std::isfinite(o.background))
     throw Error("voxelize: background index must be a number > 0");
   if (!(o.tolerance >= 0)) throw Error("voxelize: tolerance must be >= 0");
-  const double h = o.voxelSize;
   openvdb::Coord lo, hi;
   for (int a = 0; a < 3; ++a) {
     if (!(o.region.hi[a] >= o.region.lo[a])) throw Error("voxelize: empty region");
-    const double l = std::ceil(o.region.lo[a] / h - 1e-9), u = std::floor(o.region.hi[a] / h + 1e-9);
+    const double l = std::ceil(o.region.lo[a] / h[a] - 1e-9), u = std::floor(o.region.hi[a] / h[a] + 1e-9);
     if (std::fabs(l) > 1e8 || std::fabs(u) > 1e8) throw Error("voxelize: region too large for the voxel size");
     lo[a] = int(l);
     hi[a] = int(u);
@@ -40,7 +43,13 @@ openvdb::FloatGrid::Ptr voxelize(const std::function<bool(const Vec3&, double&)>
   auto grid = openvdb::FloatGrid::create(float(o.background - ref));
   setReferenceIndex(*grid, ref);
   grid->setName(o.gridName);
-  grid->setTransform(openvdb::math::Transform::createLinearTransform(h));
+  // Three equal sizes give the cubic grid's uniform transform, as one size does.
+  if (h.y == h.x && h.z == h.x) {
+    grid->setTransform(openvdb::math::Transform::createLinearTransform(h.x));
+  } else {
+    grid->setTransform(std::make_shared<openvdb::math::Transform>(
+        std::make_shared<openvdb::math::ScaleMap>(openvdb::Vec3d(h.x, h.y, h.z))));
+  }
   grid->setGridClass(openvdb::GRID_UNKNOWN);
   if (hi.x() < lo.x() || hi.y() < lo.y() || hi.z() < lo.z()) return grid;
 
@@ -49,7 +58,7 @@ openvdb::FloatGrid::Ptr voxelize(const std::function<bool(const Vec3&, double&)>
   lo = lo - openvdb::Coord(o.margin);
   hi = hi + openvdb::Coord(o.margin);
   auto sample = [&](const openvdb::Coord& c, double& n) {
-    const Vec3 r(c.x() * h, c.y() * h, c.z() * h);
+    const Vec3 r(c.x() * h.x, c.y() * h.y, c.z() * h.z);
     if (index(r, n) && std::isfinite(n) && n > 0) return true;
     const bool inRegion = c.x() >= in0.x() && c.y() >= in0.y() && c.z() >= in0.z() && c.x() <= in1.x() &&
                           c.y() <= in1.y() && c.z() <= in1.z();
@@ -58,10 +67,10 @@ openvdb::FloatGrid::Ptr voxelize(const std::function<bool(const Vec3&, double&)>
     for (int a = 0; a < 3; ++a) q[a] = std::fmin(std::fmax(r[a], o.region.lo[a]), o.region.hi[a]);
     return index(q, n) && std::isfinite(n) && n > 0;
   };
-  auto failAt = [](const openvdb::Coord& c, double h) {
+  auto failAt = [](const openvdb::Coord& c, const Vec3& h) {
     std::ostringstream s;
-    s << "voxelize: the medium has no valid index at (" << c.x() * h << ", " << c.y() * h << ", "
-      << c.z() * h << ")";
+    s << "voxelize: the medium has no valid index at (" << c.x() * h.x << ", " << c.y() * h.y << ", "
+      << c.z() * h.z << ")";
     return s.str();
   };
 

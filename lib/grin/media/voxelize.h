@@ -19,6 +19,9 @@ namespace grin {
 struct VoxelizeOptions {
   Box region;                 ///< world box; voxels whose centres lie in it are sampled
   double voxelSize = 0.01;    ///< world units; index (0,0,0) sits at the world origin
+  /// Box voxels (dx, dy, dz), voxel (i, j, k) at (i dx, j dy, k dz) (docs/vdb.md, "Box voxels");
+  /// (0, 0, 0), the default: voxelSize on every axis.
+  Vec3 voxelSizes{0, 0, 0};
   double background = 1.0;    ///< index of the surrounding medium (the grid's background)
   double tolerance = 1e-7;    ///< |n - background| <= tolerance: not stored
   /// ... nor at most this times the largest |n - background| of the region (grin::pruneTolerance)
