@@ -11,6 +11,7 @@
 #include "grin/error.h"
 #include "grin/file.h"
 #include "grin/media/dense.h"
+#include "grin/media/gas.h"
 #include "grin/media/stored_gradient.h"
 #include "grin/media/vdb.h"
 #include "grin/media/voxelize.h"
@@ -45,7 +46,13 @@ CLI::App* addConvert(CLI::App& app, ConvertOptions& o) {
                 "values continued), clamp (the edge value) or background (docs/vdb.md)")
       ->check(CLI::IsMember({"linear", "clamp", "background"}));
   c->add_option("--min-index", o.minIndex, "json -> vdb: clamp n below (a fiber's cladding)")->check(kFiniteNonNegative);
-  c->add_option("-K,--gladstone-dale", o.K, "vti -> vdb: Gladstone-Dale constant K, n = 1 + K rho")->check(kFinitePositive);
+  auto* k = c->add_option("-K,--gladstone-dale", o.K, "vti -> vdb: Gladstone-Dale constant K, n = 1 + K rho")
+                ->check(kFinitePositive);
+  c->add_option("--wavelength", o.wavelength,
+                "vti -> vdb: instead of -K, dry air's K at this vacuum wavelength in nm (200 .. 2000; "
+                "Edlen's standard air, as grin schlieren takes it at the beam's wavelength)")
+      ->check(kFinitePositive)
+      ->excludes(k);
   c->add_option("--array", o.array, "vti -> vdb: the density point array");
   c->add_option("--grid", o.grid, "grid name (written, or read from a .vdb)");
   c->add_option("--reference", o.reference,
@@ -132,6 +139,8 @@ int runConvert(const ConvertOptions& o) {
   outputs.check();
   if (in == ".json") {
     if (out != ".vdb") throw Error(o.output + ": a scene converts to a .vdb");
+    if (!std::isnan(o.wavelength))
+      throw Error("--wavelength: sets the Gladstone-Dale K of a density .vti; a scene's medium has its own index");
     if (o.voxelSize.empty()) throw Error("--voxel-size: required to voxelize " + o.input);
     if (o.voxelSize.size() != 1 && o.voxelSize.size() != 3)
       throw Error("--voxel-size: one size (cubic voxels) or three, dx dy dz (box voxels), got " +
@@ -200,12 +209,23 @@ int runConvert(const ConvertOptions& o) {
   }
   if (in == ".vti") {
     if (out != ".vdb") throw Error(o.output + ": a .vti converts to a .vdb");
-    if (!std::isfinite(o.K)) throw Error("-K: the Gladstone-Dale constant is required to convert " + o.input);
-    if (!(o.K > 0))
-      throw Error("-K: the Gladstone-Dale constant must be > 0 (n = 1 + K rho), got " + std::to_string(o.K));
+    double K = o.K;
+    if (!std::isnan(o.wavelength)) {
+      if (!(o.wavelength >= 200 && o.wavelength <= 2000)) {
+        char got[32];
+        std::snprintf(got, sizeof got, "%g", o.wavelength);
+        throw Error(std::string("--wavelength: dry air's K is known from 200 to 2000 nm (Edlen's formula), got ") + got);
+      }
+      K = airGladstoneDale(o.wavelength);
+    }
+    if (!std::isfinite(K))
+      throw Error("-K: the Gladstone-Dale constant is required to convert " + o.input +
+                  " (or --wavelength NM: dry air's K at that wavelength)");
+    if (!(K > 0))
+      throw Error("-K: the Gladstone-Dale constant must be > 0 (n = 1 + K rho), got " + std::to_string(K));
     vtk::VtiToIndexOptions v;
     v.array = o.array;
-    v.K = o.K;
+    v.K = K;
     v.background = o.background;
     v.tolerance = o.tolerance;
     v.relativeTolerance = o.relativeTolerance;
@@ -220,6 +240,8 @@ int runConvert(const ConvertOptions& o) {
     writeIndex(o, g);
     outputs.commit();
     report(o, *g, secs());
+    if (!o.quiet && !std::isnan(o.wavelength))
+      std::printf("K          %.6g m^3/kg: dry air at %g nm\n", K, o.wavelength);
     return 0;
   }
   if (in == ".vdb") {

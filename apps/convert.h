@@ -11,6 +11,7 @@ struct ConvertOptions {
   std::string gradient;  ///< --gradient STENCIL: also write grad n as a Vec3 grid "grad_n"
   std::vector<double> voxelSize;  ///< json -> vdb: one size (cubic voxels) or three (dx, dy, dz)
   double background = -1, tolerance = 1e-7, minIndex = 0, K = NAN;
+  double wavelength = NAN;  ///< vti -> vdb: K of dry air at this vacuum wavelength (nm), not -K
   std::vector<double> region;
   std::string reference;  ///< "" (json: n, vti: background), "background", "none" or a number
   double relativeTolerance = 1e-4;  ///< prune at most this of the field's largest |n - background|

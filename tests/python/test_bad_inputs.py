@@ -277,6 +277,9 @@ CASES = {
                   ["--seed", "9223372036854775808"], ["o.vtp"]),
     "photons-0": ({"s.json": json.dumps(LIT)}, "render {d}/s.json -o {d}/out --photons 0", ["--photons", "at least 1"], ["out"]),
     "K-nan": ({}, "convert {d}/x.vti -o {d}/x.vdb -K nan", ["--gladstone-dale", "nan"], ["x.vdb"]),
+    "convert-wavelength-nan": ({}, "convert {d}/x.vti -o {d}/x.vdb --wavelength nan", ["--wavelength", "nan"], ["x.vdb"]),
+    "convert-K-and-wavelength": ({}, "convert {d}/x.vti -o {d}/x.vdb -K 2.26e-4 --wavelength 532",
+                                 ["--gladstone-dale", "--wavelength"], ["x.vdb"]),
     # VTK's reason routed into grin's message (grin_vtk/messages.h)
     "vti-truncated": ({"x.vti": '<?xml version="1.0"?>\n<VTKFile type="ImageData" version="0.1">\n'
                                 '<ImageData WholeExtent="0 3 0 3 0 3" Origin="0 0 0" Spacing="1 1 1">\n'

@@ -196,6 +196,53 @@ def test_vti_density_to_vdb_gladstone_dale_and_back(tmp_path, grin_exe, density_
     assert np.array_equal(g.values[3:-3, 3:-3, 3:-3], (1.0 + K * rho).astype(np.float32))
 
 
+def edlen_air_K(nm):
+    """Dry air's Gladstone-Dale constant at a vacuum wavelength: Edlen's (1966) standard air
+    (15 degC, 101325 Pa) refractivity over that air's density."""
+    s2 = (1000.0 / nm) ** 2
+    return 1e-8 * (8342.13 + 2406030.0 / (130.0 - s2) + 15997.0 / (38.9 - s2)) / (101325.0 / (287.05 * 288.15))
+
+
+def test_vti_density_with_air_at_a_wavelength(tmp_path, grin_exe, density_vti):
+    """--wavelength NM: n = 1 + K rho with dry air's K at that wavelength (the K grin schlieren's
+    beam and Medium.from_array(wavelength=) take), instead of -K."""
+    vti, rho = density_vti
+    assert edlen_air_K(589.3) == pytest.approx(2.2623e-4, abs=1e-8)   # the tabulated value
+    out = tmp_path / "air532.vdb"
+    res = run(grin_exe, vti, "-o", out, "--wavelength", 532, "--background", 1.0)
+    assert res.returncode == 0, res.stderr
+    n = grin.read_vdb(out).values[3:-3, 3:-3, 3:-3]
+    K532 = edlen_air_K(532)
+    # n - 1 stored in float: to 1e-7 of K rho, where K at 589 nm would be 0.13% off.
+    assert np.max(np.abs(n - (1.0 + K532 * rho)) / (K532 * rho)) < 1e-7
+    assert abs(edlen_air_K(589.3) / K532 - 1) > 1e-3
+    # Blue light bends more: K at 450 nm exceeds K at 532 nm by Edlen's dispersion.
+    assert edlen_air_K(450) > K532 > edlen_air_K(589.3)
+    # The same grid as -K given that number, bit for bit; and the default message says the K.
+    byk = tmp_path / "byk.vdb"
+    assert run(grin_exe, vti, "-o", byk, "-K", repr(K532), "--background", 1.0).returncode == 0
+    assert np.array_equal(grin.read_vdb(byk).values, grin.read_vdb(out).values)
+    said = subprocess.run([str(grin_exe), "convert", str(vti), "-o", str(tmp_path / "said.vdb"),
+                           "--wavelength", "532"], capture_output=True, text=True)
+    assert said.returncode == 0 and f"{K532:.6g}" in said.stdout and "532 nm" in said.stdout, said.stdout
+
+    # Both, neither, or a wavelength Edlen's formula does not cover: named, no output.
+    bad = tmp_path / "bad.vdb"
+    for args, words in ((["-K", K, "--wavelength", 532], ["--wavelength", "--gladstone-dale"]),
+                        ([], ["-K", "--wavelength"]),
+                        (["--wavelength", 100], ["--wavelength", "200"]),
+                        (["--wavelength", "nan"], ["--wavelength"])):
+        res = run(grin_exe, vti, "-o", bad, *args)
+        assert res.returncode != 0 and all(w in res.stderr for w in words), (args, res.stderr)
+        assert not bad.exists()
+    # A scene has no density: --wavelength is for a .vti.
+    scene = tmp_path / "fiber.json"
+    fiber_scene(scene)
+    res = run(grin_exe, scene, "-o", bad, "--voxel-size", 0.1, "--wavelength", 532)
+    assert res.returncode != 0 and "--wavelength" in res.stderr and ".vti" in res.stderr, res.stderr
+    assert not bad.exists()
+
+
 def outputs(folder, keep):
     return sorted(p.name for p in folder.iterdir() if p.name not in keep)
 
