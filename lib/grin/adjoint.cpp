@@ -4,9 +4,11 @@
 #include <tbb/task_arena.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cfloat>
 #include <chrono>
 #include <cmath>
+#include <mutex>
 #include <stdexcept>
 
 #include "grin/error.h"
@@ -928,6 +930,27 @@ GradientResult traceWith(const Med& m, const GradientSettings& s, const std::vec
     for (std::size_t i = 0; i < std::min(wave, chunks); ++i) sinks.emplace_back(m.parameterCount());
   std::vector<std::int64_t> steps(chunks, 0), recomputed(chunks, 0);
   std::vector<std::size_t> peak(chunks, 0);
+  // Progress: the rays done so far (never falling: read under the lock); a throwing callback
+  // sets `stop`.
+  std::atomic<std::size_t> done{0};
+  std::atomic<bool> stop{false};
+  std::mutex progressMutex;
+  auto report = [&] {
+    std::lock_guard<std::mutex> lock(progressMutex);
+    try {
+      s.progress(done.load(), rays.size());
+    } catch (...) {
+      stop.store(true, std::memory_order_relaxed);
+      throw;
+    }
+  };
+  auto beatDue = [] {
+    thread_local std::chrono::steady_clock::time_point last{};
+    const auto now = std::chrono::steady_clock::now();
+    if (now - last < std::chrono::milliseconds(100)) return false;
+    last = now;
+    return true;
+  };
   tbb::task_arena arena(arenaThreads(s.threads));
   for (std::size_t w0 = 0; w0 < chunks; w0 += wave) {
     const std::size_t w1 = std::min(chunks, w0 + wave);
@@ -936,16 +959,21 @@ GradientResult traceWith(const Med& m, const GradientSettings& s, const std::vec
         RayWalker<Med> walker(m, s, stateBudget);
         const std::size_t a = c * kGradientChunk, b = std::min(rays.size(), a + kGradientChunk);
         for (std::size_t i = a; i < b; ++i) {
+          // TBB lets the other threads finish the chunks they hold: they stop here instead.
+          if (stop.load(std::memory_order_relaxed)) return;
+          if (s.progress && beatDue()) report();
           out.ends[i] = walker.forward(rays[i], reverse);
           steps[c] += out.ends[i].steps;
-          if (!reverse || !out.ends[i].valid) continue;
-          if (seedOf) {
-            RayLossWeights seeds;
-            out.rayLoss[i] = (*seedOf)(i, out.ends[i], seeds);
-            walker.reverse(seeds, sinks[c - w0]);
-          } else {
-            walker.reverse(weights[i], sinks[c - w0]);
+          if (reverse && out.ends[i].valid) {
+            if (seedOf) {
+              RayLossWeights seeds;
+              out.rayLoss[i] = (*seedOf)(i, out.ends[i], seeds);
+              walker.reverse(seeds, sinks[c - w0]);
+            } else {
+              walker.reverse(weights[i], sinks[c - w0]);
+            }
           }
+          done.fetch_add(1, std::memory_order_relaxed);
         }
         recomputed[c] = walker.recomputed;
         peak[c] = walker.peakStates;
@@ -953,6 +981,7 @@ GradientResult traceWith(const Med& m, const GradientSettings& s, const std::vec
     });
     if (reverse)
       for (std::size_t c = w0; c < w1; ++c) sinks[c - w0].mergeInto(out.gradient);
+    if (s.progress) report();
   }
   for (std::size_t c = 0; c < chunks; ++c) {
     out.steps += steps[c];

@@ -228,6 +228,11 @@ struct GradientSettings {
   std::shared_ptr<const Geometry> geometry;
   std::vector<double> indices;
   int differentiated = 0, ambient = 0;
+  /// Called now and then with the rays done and their total: after each wave of chunks and at
+  /// least every 0.1 s on each tracing thread (a heartbeat, so that an interactive caller can
+  /// stop a long run). An exception it throws stops the run (the other threads at their next
+  /// ray) and propagates. The result does not depend on it.
+  std::function<void(std::size_t done, std::size_t total)> progress;
 };
 
 struct GradientRay {

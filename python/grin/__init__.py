@@ -487,7 +487,8 @@ class TraceGradient:
 
 def trace_gradient(scene, origins, directions, *, d_end_point=None, d_end_direction=None,
                    d_optical_path=None, medium="field", wavelengths=None, step=None, max_steps=None,
-                   max_propagation=None, threads=0, loss=None, values=None, misfit=None):
+                   max_propagation=None, threads=0, loss=None, values=None, misfit=None,
+                   progress=None):
     """Traces rays as grin.trace does and differentiates a loss of their end states.
 
     The loss is sum_i d_end_point[i] . end_point_i + d_end_direction[i] . end_direction_i +
@@ -503,7 +504,10 @@ def trace_gradient(scene, origins, directions, *, d_end_point=None, d_end_direct
     wavelengths: accepted as for grin.trace (these media do not disperse). step, max_steps,
     max_propagation: None keeps the scene's. threads: 0 uses all cores; the result does not
     depend on it, bit for bit. Returns a TraceGradient (one call gives both the forward results
-    and the gradient, as an optimiser needs).
+    and the gradient, as an optimiser needs). progress: None or callable(done, total), called
+    now and then (at least every 0.1 s on each thread) with the rays done; an exception it
+    raises stops the run and is raised here. Ctrl-C stops the run with or without it
+    (KeyboardInterrupt), as grin.trace's.
 
     values: None, or an array of the shape given to from_array, in its quantity: the grid medium
     `medium` with these values instead of its own (same block, kernel, background, K, pressure),
@@ -545,7 +549,7 @@ def trace_gradient(scene, origins, directions, *, d_end_point=None, d_end_direct
         if d_end_point is not None or d_end_direction is not None or d_optical_path is not None:
             raise ValueError("give either loss or the d_* arrays, not both")
         kw = dict(medium=medium, wavelengths=wavelengths, step=step, max_steps=max_steps,
-                  max_propagation=max_propagation, threads=threads, values=values)
+                  max_propagation=max_propagation, threads=threads, values=values, progress=progress)
         first = trace_gradient(scene, origins, directions, **kw)
         value, dp, du, dl = loss(first)
         out = trace_gradient(scene, origins, directions, d_end_point=dp, d_end_direction=du,
@@ -581,7 +585,8 @@ def trace_gradient(scene, origins, directions, *, d_end_point=None, d_end_direct
             dn_dvalue = -K * _np.asarray(pressure, dtype=_np.float64) / (gas_constant * v * v)
     d = native.trace_gradient(scene._native, str(medium), None if given is None else given._native,
                               origins, directions, d_end_point, d_end_direction, d_optical_path,
-                              step, max_steps, max_propagation, int(threads), n_override, misfit)
+                              step, max_steps, max_propagation, int(threads), n_override, misfit,
+                              progress)
     names = list(d["parameter_names"])
     g = d["gradient"]
     if names:

@@ -655,9 +655,12 @@ py::dict traceGradientPy(const ScenePtr& scene, const std::string& name, const p
                          const py::object& dEndPoint, const py::object& dEndDirection,
                          const py::object& dOpticalPath, std::optional<double> step,
                          std::optional<std::int64_t> maxSteps, std::optional<double> maxPropagation,
-                         int threads, const py::object& nOverride, const py::object& misfitObj) {
+                         int threads, const py::object& nOverride, const py::object& misfitObj,
+                         const py::object& progress) {
   if (!scene) throw py::value_error("scene must be a grin scene");
   if (threads < 0) throw py::value_error("threads: must be >= 0 (0: all cores)");
+  if (!progress.is_none() && !PyCallable_Check(progress.ptr()))
+    throw py::type_error("progress must be callable(done, total) or None");
   const Array origins = points3(originsObj, "origins");
   const Array directions = points3(directionsObj, "directions");
   const py::ssize_t N = origins.shape(0);
@@ -782,16 +785,22 @@ py::dict traceGradientPy(const ScenePtr& scene, const std::string& name, const p
       q.wL = wL[i];
     }
   }
+  std::exception_ptr callbackError;
+  gs.progress = progressCallback<std::size_t>(progress, callbackError);
   grin::GradientResult r;
   {
     py::gil_scoped_release nogil;
-    if (misfitObj.is_none()) {
-      r = grin::traceGradient(*diff, gs, rays, weights);
-    } else {
-      const grin::RaySeedFn seed = std::cref(misfit);
-      r = grin::traceGradientSeeded(*diff, gs, rays, seed);
+    try {
+      if (misfitObj.is_none()) {
+        r = grin::traceGradient(*diff, gs, rays, weights);
+      } else {
+        const grin::RaySeedFn seed = std::cref(misfit);
+        r = grin::traceGradientSeeded(*diff, gs, rays, seed);
+      }
+    } catch (const ProgressAborted&) {
     }
   }
+  if (callbackError) std::rethrow_exception(callbackError);
   std::vector<grin::Vec3> ep(rays.size()), ed(rays.size());
   auto L = vector1<double>(N), S = vector1<double>(N);
   auto valid = vector1<bool>(N);
@@ -988,7 +997,7 @@ PYBIND11_MODULE(_native, m) {
         py::arg("d_end_direction") = py::none(), py::arg("d_optical_path") = py::none(),
         py::arg("step") = py::none(), py::arg("max_steps") = py::none(),
         py::arg("max_propagation") = py::none(), py::arg("threads") = 0,
-        py::arg("n") = py::none(), py::arg("misfit") = py::none(),
+        py::arg("n") = py::none(), py::arg("misfit") = py::none(), py::arg("progress") = py::none(),
         "End states of the rays and d loss / d (values of the medium), the discrete adjoint of the "
         "trace (lib/grin/adjoint.h).");
 

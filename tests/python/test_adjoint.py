@@ -94,6 +94,33 @@ def test_threads_bitwise_and_forward_results():
     assert np.allclose(np.linalg.norm(a.end_directions, axis=1), 1)
 
 
+def test_progress_counts_the_rays_and_changes_nothing():
+    """progress(done, total): counts that never fall, the last one every ray; the result bit for
+    bit the same as without it; an exception it raises stops the run and comes out."""
+    rng = np.random.default_rng(7)
+    m = grin.Medium.from_array(1.2 + 0.05 * field(rng), spacing=H)
+    sc = scene_for(m)
+    o, d = rays(rng, 300)
+    w = rng.uniform(-1, 1, (300, 3))
+    seen = []
+    a = grin.trace_gradient(sc, o, d, d_end_point=w, progress=lambda done, total: seen.append((done, total)))
+    b = grin.trace_gradient(sc, o, d, d_end_point=w)
+    assert np.array_equal(a.gradient, b.gradient) and np.array_equal(a.end_points, b.end_points)
+    assert seen and seen[-1] == (300, 300)
+    assert all(t == 300 for _, t in seen) and all(x <= y for (x, _), (y, _) in zip(seen, seen[1:]))
+
+    class Stop(Exception):
+        pass
+
+    def stop(done, total):
+        raise Stop(done)
+
+    with pytest.raises(Stop):
+        grin.trace_gradient(sc, o, d, d_end_point=w, progress=stop)
+    with pytest.raises(TypeError, match="progress"):
+        grin.trace_gradient(sc, o, d, d_end_point=w, progress=3)
+
+
 def test_parabolic_fiber_parameters_closed_form():
     # Parallel to the axis at x0: x(Z) = x0 cos(g gamma Z), gamma = 1 / sqrt(1 - g^2 x0^2).
     n0, g, Z, x0 = 1.5, 0.3, 7.0, 0.5

@@ -100,6 +100,19 @@ t0 = time.monotonic()
 try:
     if sys.argv[2] == "render":
         grin.render(grin.Scene.load(sys.argv[3]), 10 ** 12, seed=1)
+    elif sys.argv[2] in ("gradient", "schlieren"):
+        # A GRIN block of 24^3 voxels crossed by fine Sharma steps: minutes of adjoint or beam.
+        z, y, x = np.meshgrid(*(np.arange(24) * 0.1,) * 3, indexing="ij")
+        m = grin.Medium.from_array(1.5 + 0.01 * x ** 2, spacing=0.1)
+        beam = {"center": [1.15, 1.15, 0], "direction": [0, 0, 1], "u": [1, 0, 0],
+                "size": [2, 2], "pixels": [2000, 2000]}
+        field = grin.Scene.from_json({"medium": "field", "integrator": {"type": "sharma", "step": 1e-4},
+                                      "schlieren": {"beam": beam}}, media={"field": m})
+        if sys.argv[2] == "gradient":
+            o = np.zeros((n, 3)); o[:, 0] = np.linspace(0.2, 2.1, n); o[:, 1] = 1.15
+            grin.trace_gradient(field, o, np.tile([0.0, 0.0, 1.0], (n, 1)), d_end_point=np.ones((n, 3)))
+        else:
+            field.schlieren()
     else:
         grin.trace(scene, o, d, progress=progress, record=False, step=1e-3, integrator="rk4")
 except KeyboardInterrupt:
@@ -109,11 +122,12 @@ print(f"finished after {time.monotonic() - t0:.2f}", flush=True)
 """
 
 
-@pytest.mark.parametrize("progress", ["none", "callback", "render"])
+@pytest.mark.parametrize("progress", ["none", "callback", "render", "gradient", "schlieren"])
 def test_ctrl_c_stops_a_trace_promptly(tmp_path, progress):
     """SIGINT (Ctrl-C) a second into a trace of minutes (400 000 rays of 12 500 RK4 steps):
-    KeyboardInterrupt within two seconds, with or without a progress callback; and into a render
-    of 1e12 photons without one."""
+    KeyboardInterrupt within two seconds, with or without a progress callback; into a render of
+    1e12 photons without one; and into trace_gradient of 400 000 rays and Scene.schlieren of
+    2000 x 2000 rays, each ray 23 000 Sharma steps through a grid."""
     scene = json.loads((ROOT / "data" / "scenes" / "fiber.json").read_text())
     (tmp_path / "fiber.json").write_text(json.dumps(scene))
     (tmp_path / "run.py").write_text(INTERRUPTED)
