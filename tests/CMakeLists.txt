@@ -74,24 +74,22 @@ if(GRIN_BUILD_PYTHON)
       list(APPEND _grin_pv_env
            "GRIN_PARAVIEW_PYTHONPATH=${PROJECT_SOURCE_DIR}/.paraview/usr/lib/python3/dist-packages")
     endif()
+    # Through scripts/pv, as docs/paraview.md runs it (the Python path set, Xvfb without a display).
+    get_filename_component(_grin_pv_name ${GRIN_PVPYTHON} NAME)
     add_test(NAME paraview.plugin_pipeline
-             COMMAND ${GRIN_PVPYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/paraview/plugin_pipeline.py
+             COMMAND ${PROJECT_SOURCE_DIR}/scripts/pv ${_grin_pv_name} ${CMAKE_CURRENT_SOURCE_DIR}/paraview/plugin_pipeline.py
                      ${CMAKE_CURRENT_BINARY_DIR}/paraview)
     set_tests_properties(paraview.plugin_pipeline PROPERTIES ENVIRONMENT "${_grin_pv_env}"
                          TIMEOUT 300)
     # pvbatch under mpiexec: the tracer's seeds split over 2 processes (plugin_mpi.py).
     find_program(GRIN_PVBATCH NAMES pvbatch HINTS ${PROJECT_SOURCE_DIR}/.paraview/usr/bin)
     if(GRIN_PVBATCH AND GRIN_MPI AND MPIEXEC_EXECUTABLE)
-      set(_grin_pv_path ${PROJECT_SOURCE_DIR}/plugins/paraview/mpi)
-      if(EXISTS ${PROJECT_SOURCE_DIR}/.paraview/usr/lib/python3/dist-packages)
-        string(APPEND _grin_pv_path ":${PROJECT_SOURCE_DIR}/.paraview/usr/lib/python3/dist-packages")
-      endif()
       add_test(NAME paraview.plugin_mpi
-               COMMAND ${MPIEXEC_EXECUTABLE} -n 2 --oversubscribe --allow-run-as-root
-                       -x PYTHONPATH=${_grin_pv_path} -x GRIN_BUILD_DIR=${PROJECT_BINARY_DIR}
-                       ${GRIN_PVBATCH} ${CMAKE_CURRENT_SOURCE_DIR}/paraview/plugin_mpi.py
+               COMMAND ${PROJECT_SOURCE_DIR}/scripts/pv ${MPIEXEC_EXECUTABLE} -n 2 --oversubscribe
+                       --allow-run-as-root pvbatch ${CMAKE_CURRENT_SOURCE_DIR}/paraview/plugin_mpi.py
                        ${CMAKE_CURRENT_BINARY_DIR}/paraview_mpi)
-      set_tests_properties(paraview.plugin_mpi PROPERTIES TIMEOUT 300)
+      set_tests_properties(paraview.plugin_mpi PROPERTIES TIMEOUT 300
+                           ENVIRONMENT "GRIN_BUILD_DIR=${PROJECT_BINARY_DIR}")
     endif()
   else()
     message(STATUS "pvpython not found: no test of the ParaView plugin")
