@@ -571,6 +571,9 @@ def _reconstruct(views, box, spacing, *, quantity, background, K, pressure, gas_
     if box.shape != (2, 3) or not np.all(np.isfinite(box)) or np.any(box[1] <= box[0]):
         raise ValueError(f"box must be ((xmin, ymin, zmin), (xmax, ymax, zmax)) with max > min, "
                          f"got {box.tolist()}")
+    if np.ndim(spacing) != 0:
+        raise ValueError(f"spacing: one number (cubic voxels); a reconstruction grid of box voxels "
+                         f"(dx, dy, dz) is not supported, got {tuple(np.ravel(spacing).tolist())}")
     spacing = float(spacing)
     if not spacing > 0:
         raise ValueError(f"spacing must be > 0, got {spacing}")

@@ -182,6 +182,11 @@ def test_views_are_checked_with_the_view_and_field_named():
         grin.reconstruct([good], BOX, 0.5, model="bent")
     with pytest.raises(ValueError, match="must contain the background"):
         grin.reconstruct([good], BOX, 0.5, background=1.2, bounds=(1.3, None))
+    # Box voxels are not reconstructed: said so, not a TypeError from float().
+    with pytest.raises(ValueError, match=r"spacing: one number \(cubic voxels\).*\(0.5, 0.5, 1.0\)"):
+        grin.reconstruct([good], BOX, (0.5, 0.5, 1.0))
+    with pytest.raises(ValueError, match="spacing must be > 0"):
+        grin.reconstruct([good], BOX, -1)
 
 
 def test_perpendicular_basis_is_orthonormal():
