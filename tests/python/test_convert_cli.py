@@ -100,6 +100,45 @@ def test_analytic_medium_to_vdb(tmp_path, grin_exe):
     assert g.active_voxels == pytest.approx(np.pi * a2 / h ** 2 * slices, rel=0.05)
 
 
+def test_analytic_medium_to_box_voxels(tmp_path, grin_exe):
+    """--voxel-size dx dy dz: voxel (i, j, k) at (i dx, j dy, k dz) holds n there, as a cubic grid's
+    voxels do; three equal sizes are the cubic grid, bit for bit."""
+    scene = tmp_path / "fiber.json"
+    fiber_scene(scene)
+    h = (0.04, 0.05, 0.03)
+    out = tmp_path / "box.vdb"
+    res = run(grin_exe, scene, "-o", out, "--voxel-size", *h, "--min-index", CLAD)
+    assert res.returncode == 0, res.stderr
+    g = grin.read_vdb(out)
+    assert g.spacing == pytest.approx(h, abs=1e-15)
+    nx, ny, nz = g.dimensions
+    k, j, i = np.meshgrid(np.arange(nz), np.arange(ny), np.arange(nx), indexing="ij")
+    x, y, z = (g.origin[a] + h[a] * idx for a, idx in enumerate((i, j, k)))
+    # Voxel indices are whole multiples of each axis's size (index 0 at the world origin).
+    assert np.allclose(np.asarray(g.origin) / h, np.round(np.asarray(g.origin) / h), atol=1e-9)
+    rho2 = x * x + y * y
+    exact = np.maximum(N0 * np.sqrt(np.maximum(0, 1 - G * G * rho2)), CLAD)
+    inside = (z > -2 * h[2] - 1e-9) & (z < 0.3 + 2 * h[2] + 1e-9)
+    err = np.abs(g.values[inside].astype(np.float64) - exact[inside])
+    assert err.max() <= 0.5 * np.spacing(np.float32(N0)) * 1.0001
+    # The region and its margin of two voxels per axis: z from -2 dz to 0.3 + 2 dz.
+    assert nz - 4 >= int(np.floor(0.3 / h[2] + 1e-9)) + 1 + 4
+
+    # One size, or three equal ones (also comma-separated): the same grid and file contents.
+    one, three = tmp_path / "one.vdb", tmp_path / "three.vdb"
+    assert run(grin_exe, scene, "-o", one, "--voxel-size", 0.04).returncode == 0
+    assert run(grin_exe, scene, "-o", three, "--voxel-size", "0.04,0.04,0.04").returncode == 0
+    a, b = grin.read_vdb(one), grin.read_vdb(three)
+    assert b.spacing == a.spacing == pytest.approx(0.04, abs=1e-15)
+    assert a.origin == b.origin and np.array_equal(a.values, b.values)
+
+    # Two sizes are neither cubic nor box voxels: named, no output.
+    bad = tmp_path / "two.vdb"
+    res = run(grin_exe, scene, "-o", bad, "--voxel-size", 0.04, 0.05)
+    assert res.returncode != 0 and "--voxel-size" in res.stderr and "three" in res.stderr, res.stderr
+    assert not bad.exists()
+
+
 @pytest.fixture
 def density_vti(tmp_path):
     path = tmp_path / "flow.vti"
@@ -155,6 +194,53 @@ def test_vti_density_to_vdb_gladstone_dale_and_back(tmp_path, grin_exe, density_
     g = grin.read_vdb(vdb_n)
     assert g.reference == 0.0 and g.values.dtype == np.float32
     assert np.array_equal(g.values[3:-3, 3:-3, 3:-3], (1.0 + K * rho).astype(np.float32))
+
+
+def edlen_air_K(nm):
+    """Dry air's Gladstone-Dale constant at a vacuum wavelength: Edlen's (1966) standard air
+    (15 degC, 101325 Pa) refractivity over that air's density."""
+    s2 = (1000.0 / nm) ** 2
+    return 1e-8 * (8342.13 + 2406030.0 / (130.0 - s2) + 15997.0 / (38.9 - s2)) / (101325.0 / (287.05 * 288.15))
+
+
+def test_vti_density_with_air_at_a_wavelength(tmp_path, grin_exe, density_vti):
+    """--wavelength NM: n = 1 + K rho with dry air's K at that wavelength (the K grin schlieren's
+    beam and Medium.from_array(wavelength=) take), instead of -K."""
+    vti, rho = density_vti
+    assert edlen_air_K(589.3) == pytest.approx(2.2623e-4, abs=1e-8)   # the tabulated value
+    out = tmp_path / "air532.vdb"
+    res = run(grin_exe, vti, "-o", out, "--wavelength", 532, "--background", 1.0)
+    assert res.returncode == 0, res.stderr
+    n = grin.read_vdb(out).values[3:-3, 3:-3, 3:-3]
+    K532 = edlen_air_K(532)
+    # n - 1 stored in float: to 1e-7 of K rho, where K at 589 nm would be 0.13% off.
+    assert np.max(np.abs(n - (1.0 + K532 * rho)) / (K532 * rho)) < 1e-7
+    assert abs(edlen_air_K(589.3) / K532 - 1) > 1e-3
+    # Blue light bends more: K at 450 nm exceeds K at 532 nm by Edlen's dispersion.
+    assert edlen_air_K(450) > K532 > edlen_air_K(589.3)
+    # The same grid as -K given that number, bit for bit; and the default message says the K.
+    byk = tmp_path / "byk.vdb"
+    assert run(grin_exe, vti, "-o", byk, "-K", repr(K532), "--background", 1.0).returncode == 0
+    assert np.array_equal(grin.read_vdb(byk).values, grin.read_vdb(out).values)
+    said = subprocess.run([str(grin_exe), "convert", str(vti), "-o", str(tmp_path / "said.vdb"),
+                           "--wavelength", "532"], capture_output=True, text=True)
+    assert said.returncode == 0 and f"{K532:.6g}" in said.stdout and "532 nm" in said.stdout, said.stdout
+
+    # Both, neither, or a wavelength Edlen's formula does not cover: named, no output.
+    bad = tmp_path / "bad.vdb"
+    for args, words in ((["-K", K, "--wavelength", 532], ["--wavelength", "--gladstone-dale"]),
+                        ([], ["-K", "--wavelength"]),
+                        (["--wavelength", 100], ["--wavelength", "200"]),
+                        (["--wavelength", "nan"], ["--wavelength"])):
+        res = run(grin_exe, vti, "-o", bad, *args)
+        assert res.returncode != 0 and all(w in res.stderr for w in words), (args, res.stderr)
+        assert not bad.exists()
+    # A scene has no density: --wavelength is for a .vti.
+    scene = tmp_path / "fiber.json"
+    fiber_scene(scene)
+    res = run(grin_exe, scene, "-o", bad, "--voxel-size", 0.1, "--wavelength", 532)
+    assert res.returncode != 0 and "--wavelength" in res.stderr and ".vti" in res.stderr, res.stderr
+    assert not bad.exists()
 
 
 def outputs(folder, keep):
