@@ -11,6 +11,7 @@ add_library(grin_core
   grin/geometry/shapes.cpp
   grin/integrators.cpp
   grin/io/exr.cpp
+  grin/io/field.cpp
   grin/io/picture.cpp
   grin/light/photon_tracer.cpp
   grin/light/receiver.cpp

@@ -16,6 +16,7 @@
 #include <unordered_set>
 
 #include "grin/error.h"
+#include "grin/io/field.h"
 #include "grin/geometry/geometry.h"
 #include "grin/flow/phase_object.h"
 #include "grin/media/analytic.h"
@@ -30,219 +31,8 @@ namespace {
 
 using json = nlohmann::json;
 
-/// The first `n` bytes of s at most, never cutting a UTF-8 character in two (the scene text is
-/// valid UTF-8, as the parser checks; a cut inside a character made the message's own dump throw).
-std::string cut(const std::string& s, std::size_t n) {
-  if (s.size() <= n) return s;
-  while (n > 0 && (static_cast<unsigned char>(s[n]) & 0xC0) == 0x80) --n;
-  return s.substr(0, n);
-}
-
-/// A value as JSON text for a message (invalid UTF-8 replaced, never an exception).
-std::string dumpForMessage(const json& j) { return j.dump(-1, ' ', false, json::error_handler_t::replace); }
-
-/// Appends a short text of `j` to `out`, stopping once `out` is longer than `limit`: a value is
-/// never dumped whole into a message (it may be huge or deeply nested).
-void brief(const json& j, std::string& out, std::size_t limit) {
-  if (out.size() > limit) return;
-  if (j.is_array() || j.is_object()) {
-    out += j.is_array() ? '[' : '{';
-    bool first = true;
-    for (auto it = j.begin(); it != j.end() && out.size() <= limit; ++it, first = false) {
-      if (!first) out += ',';
-      if (j.is_object()) out += dumpForMessage(json(cut(it.key(), limit))) + ":";
-      brief(*it, out, limit);
-    }
-    out += j.is_array() ? ']' : '}';
-  } else if (j.is_string()) {
-    out += dumpForMessage(json(cut(j.get_ref<const std::string&>(), limit)));
-  } else {
-    out += dumpForMessage(j);
-  }
-}
-
-std::string describe(const json& j) {
-  std::string s;
-  brief(j, s, 60);
-  if (s.size() > 60) s = cut(s, 57) + "...";
-  return s;
-}
-
-/// Nesting deeper than this is refused on input (scenes need fewer than 10 levels).
-constexpr std::size_t kMaxDepth = 64;
 /// Scene files larger than this are refused (the largest shipped scene is a few kB).
 constexpr std::size_t kMaxSceneBytes = std::size_t(64) << 20;
-
-/// Builds the JSON document like nlohmann's own parser, and also refuses duplicate keys and
-/// nesting deeper than kMaxDepth, naming the JSON pointer of the fault.
-class SceneSax {
- public:
-  explicit SceneSax(json& root) : mDom(root, false) {}
-  const std::string& error() const { return mError; }
-
-  bool null() { return value(mDom.null()); }
-  bool boolean(bool v) { return value(mDom.boolean(v)); }
-  bool number_integer(json::number_integer_t v) { return value(mDom.number_integer(v)); }
-  bool number_unsigned(json::number_unsigned_t v) { return value(mDom.number_unsigned(v)); }
-  bool number_float(json::number_float_t v, const json::string_t& s) { return value(mDom.number_float(v, s)); }
-  bool string(json::string_t& v) { return value(mDom.string(v)); }
-  bool binary(json::binary_t& v) { return value(mDom.binary(v)); }
-  bool start_object(std::size_t n) { return open(true) && mDom.start_object(n); }
-  bool key(json::string_t& k) {
-    Frame& f = mStack.back();
-    f.key = k;
-    if (!f.keys.insert(k).second) return fail("duplicate key \"" + cut(k, 60) + "\" (a key may appear once)");
-    return mDom.key(k);
-  }
-  bool end_object() { mStack.pop_back(); return value(mDom.end_object()); }
-  bool start_array(std::size_t n) { return open(false) && mDom.start_array(n); }
-  bool end_array() { mStack.pop_back(); return value(mDom.end_array()); }
-  bool parse_error(std::size_t, const std::string&, const nlohmann::detail::exception& e) {
-    std::string what = e.what();
-    const auto close = what.find("] ");
-    if (what.rfind("[json.exception.", 0) == 0 && close != std::string::npos) what = what.substr(close + 2);
-    if (e.id == 406) return fail(what + " (a number must fit in a double)");
-    return fail("not valid JSON: " + what);
-  }
-
- private:
-  struct Frame {
-    bool object;
-    std::set<std::string> keys;
-    std::string key;
-    std::size_t index = 0;
-  };
-  std::string pointer() const {
-    std::string p;
-    for (const Frame& f : mStack) p += "/" + (f.object ? cut(f.key, 60) : std::to_string(f.index));
-    return p.empty() ? "/" : p;
-  }
-  bool fail(const std::string& what) {
-    if (mError.empty()) mError = pointer() + ": " + what;
-    return false;
-  }
-  bool open(bool object) {
-    if (mStack.size() >= kMaxDepth)
-      return fail("nested deeper than " + std::to_string(kMaxDepth) + " levels");
-    mStack.push_back({object, {}, {}, 0});
-    return true;
-  }
-  bool value(bool ok) {
-    if (!mStack.empty() && !mStack.back().object) ++mStack.back().index;
-    return ok;
-  }
-
-  nlohmann::detail::json_sax_dom_parser<json> mDom;
-  std::vector<Frame> mStack;
-  std::string mError;
-};
-
-/// A JSON value with the pointer that reached it, so that errors name the field.
-class Field {
- public:
-  Field(const json& j, std::string pointer, const std::string& file)
-      : mJ(j), mPtr(std::move(pointer)), mFile(file) {}
-
-  [[noreturn]] void fail(const std::string& what) const {
-    throw Error(mFile + ": " + (mPtr.empty() ? "/" : mPtr) + ": " + what);
-  }
-  const json& value() const { return mJ; }
-  const std::string& file() const { return mFile; }
-  const std::string& pointer() const { return mPtr; }
-
-  bool has(const std::string& key) const { return mJ.is_object() && mJ.contains(key); }
-  Field at(const std::string& key) const {
-    requireObject();
-    if (!mJ.contains(key)) fail("missing required field \"" + key + "\"");
-    return Field(mJ.at(key), mPtr + "/" + key, mFile);
-  }
-  Field at(std::size_t i) const { return Field(mJ.at(i), mPtr + "/" + std::to_string(i), mFile); }
-
-  void requireObject() const {
-    if (!mJ.is_object()) fail("must be an object, got " + describe(mJ));
-  }
-  /// Rejects keys outside `allowed` (a typo should not silently become a default).
-  void allowOnly(std::initializer_list<const char*> allowed) const {
-    requireObject();
-    std::set<std::string> ok(allowed.begin(), allowed.end());
-    for (auto it = mJ.begin(); it != mJ.end(); ++it) {
-      if (!ok.count(it.key())) {
-        std::string list;
-        for (const auto& k : ok) list += (list.empty() ? "" : ", ") + k;
-        fail("unknown field \"" + it.key() + "\" (allowed here: " + list + ")");
-      }
-    }
-  }
-
-  double number() const {
-    if (!mJ.is_number()) fail("must be a number, got " + describe(mJ));
-    const double v = mJ.get<double>();
-    if (!std::isfinite(v)) fail("must be finite");
-    return v;
-  }
-  double positive() const {
-    const double v = number();
-    if (!(v > 0)) fail("must be a number > 0, got " + describe(mJ));
-    return v;
-  }
-  double nonNegative() const {
-    const double v = number();
-    if (!(v >= 0)) fail("must be a number >= 0, got " + describe(mJ));
-    return v;
-  }
-  std::int64_t integer(std::int64_t lo, std::int64_t hi) const {
-    if (!mJ.is_number_integer() && !mJ.is_number_unsigned())
-      fail("must be a whole number, got " + describe(mJ));
-    if (mJ.is_number_unsigned() && mJ.get<std::uint64_t>() > std::uint64_t(INT64_MAX))
-      fail("must be between " + std::to_string(lo) + " and " + std::to_string(hi) + ", got " +
-           std::to_string(mJ.get<std::uint64_t>()));
-    const std::int64_t v = mJ.get<std::int64_t>();
-    if (v < lo || v > hi)
-      fail("must be between " + std::to_string(lo) + " and " + std::to_string(hi) + ", got " +
-           std::to_string(v));
-    return v;
-  }
-  std::string string() const {
-    if (!mJ.is_string()) fail("must be a string, got " + describe(mJ));
-    return mJ.get<std::string>();
-  }
-  Vec3 vec3() const {
-    if (!mJ.is_array() || mJ.size() != 3) fail("must be an array of 3 numbers, got " + describe(mJ));
-    Vec3 v;
-    for (int i = 0; i < 3; ++i) v[i] = at(i).number();
-    return v;
-  }
-  Vec3 direction() const {
-    const Vec3 v = vec3();
-    const double top = std::fmax(std::fabs(v.x), std::fmax(std::fabs(v.y), std::fabs(v.z)));
-    if (!(top > 0)) fail("must be a non-zero vector");
-    const double length = norm(v);
-    // A length that overflows or underflows a double (components near 1e200 or 1e-200): the
-    // same direction scaled to a largest component of 1, which normalises.
-    if (!std::isfinite(length) || !(length > 0)) return Vec3(v.x / top, v.y / top, v.z / top);
-    return v;
-  }
-  const json& array() const {
-    if (!mJ.is_array()) fail("must be an array, got " + describe(mJ));
-    return mJ;
-  }
-
-  double numberOr(const std::string& key, double dflt) const { return has(key) ? at(key).number() : dflt; }
-  double positiveOr(const std::string& key, double dflt) const { return has(key) ? at(key).positive() : dflt; }
-  Vec3 vec3Or(const std::string& key, const Vec3& dflt) const { return has(key) ? at(key).vec3() : dflt; }
-  Vec3 directionOr(const std::string& key, const Vec3& dflt) const { return has(key) ? at(key).direction() : dflt; }
-
- private:
-  const json& mJ;
-  std::string mPtr;
-  const std::string& mFile;
-};
-
-/// The input files of the scene being parsed (Scene::inputFiles).
-thread_local std::vector<std::string>* tInputs = nullptr;
-void noteInput(const std::string& path) {
-  if (tInputs) tInputs->push_back(path);
-}
 
 MediumPtr parseMedium(const Field& f) {
   const std::string type = f.at("type").string();
@@ -298,16 +88,12 @@ MediumPtr parseMedium(const Field& f) {
   if (type == "vdb") {
     f.allowOnly({"type", "file", "grid", "interpolation", "made_by", "gradient", "gradient_grid"});
     const Field file = f.at("file");
-    std::filesystem::path p = file.string();
-    // A relative path is read from the scene file's folder.
-    if (p.is_relative() && f.file() != "<string>")
-      p = std::filesystem::path(f.file()).parent_path() / p;
+    const std::filesystem::path p = file.inputPath();
     const std::string gridName = f.has("grid") ? f.at("grid").string() : std::string("n");
     VdbInterpolation interp = VdbInterpolation::Tricubic;
     if (f.has("interpolation") && !parseInterpolation(f.at("interpolation").string(), interp))
       f.at("interpolation").fail("unknown interpolation \"" + f.at("interpolation").string() +
                                  "\" (known: trilinear, tricubic)");
-    noteInput(p.string());
     // A grid made by a command (not shipped): the message says how to make it.
     std::error_code ec;
     if (f.has("made_by") && !std::filesystem::exists(p, ec))
@@ -385,7 +171,7 @@ MediumPtr parseMediumWithOptics(const Field& f, double& absorption) {
   json base = f.value();
   base.erase("absorption");
   base.erase("dispersion");
-  MediumPtr m = parseMedium(Field(base, f.pointer(), f.file()));
+  MediumPtr m = parseMedium(f.with(base));
   absorption = f.has("absorption") ? f.at("absorption").nonNegative() : 0.0;
   if (f.has("dispersion") && f.at("dispersion").value().is_object() && !f.at("dispersion").has("law")) {
     // A law per coefficient of the profile (a parabolic rod's n0 and g).
@@ -627,12 +413,9 @@ TriangleMesh parseMesh(const Field& f) {
   if (f.has("generate") && f.at("generate").value() == "lens") only("a generated lens", {"radius", "length"});
   if (f.has("crease_angle") && !f.has("smooth")) f.at("crease_angle").fail("belongs to a smooth mesh (\"smooth\": true)");
   if (f.has("file")) {
-    std::filesystem::path p = f.at("file").string();
-    if (p.is_relative() && f.file() != "<string>")
-      p = std::filesystem::path(f.file()).parent_path() / p;
-    noteInput(p.string());
+    const std::string p = f.at("file").inputPath();
     try {
-      mesh = loadMesh(p.string());
+      mesh = loadMesh(p);
     } catch (const Error& e) {
       f.at("file").fail(e.what());
     }
@@ -1289,19 +1072,13 @@ Scene parseScene(const std::string& text, const std::string& label,
 Scene parseScene(const std::string& text, const std::string& label,
                  std::optional<std::uint64_t> randomSeed, const SceneContext& context) {
   const NamedMedia& given = context.media;
-  json j;
-  SceneSax sax(j);
-  if (!json::sax_parse(text, &sax)) throw Error(label + ": " + sax.error());
-  const Field root(j, "", label);
+  Scene scene;
+  json j = readJsonDocument(text, label);
+  const Field root(j, "", label, &scene.inputFiles);
   root.allowOnly({"name", "description", "units", "seed", "bounds", "medium", "media", "objects",
                   "geometry", "seeds", "integrator", "sources", "receivers", "cameras",
                   "camera_settings", "schlieren"});
-  Scene scene;
   scene.file = label;
-  tInputs = &scene.inputFiles;
-  struct Reset {
-    ~Reset() { tInputs = nullptr; }
-  } reset;
   scene.name = root.has("name") ? root.at("name").string() : std::string();
   if (root.has("units")) scene.unitMeters = unitMeters(root.at("units"));
   if (root.has("description")) root.at("description").string();
