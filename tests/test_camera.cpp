@@ -8,6 +8,7 @@
 #include <cmath>
 #include <memory>
 #include <numeric>
+#include <sstream>
 
 #include "grin/geometry/geometry.h"
 #include "grin/geometry/optics.h"
@@ -535,4 +536,46 @@ TEST_CASE("Camera: progressive photon mapping converges on the analytic radiance
   CHECK(e20 < e1);
   CHECK(e400 < e20);
   CHECK(e400 < 0.04);  // the smoothing bias left at the final radius
+}
+
+TEST_CASE("Camera: an \"up\" near the view direction is judged by one rule, from a scene file and from the API",
+          "[camera][scene][errors]") {
+  // Looking down -z from (0, 0, 0.9); "up" tilted from the view axis by an angle of sine s.
+  const auto upAt = [](double s) { return Vec3(s, 0, 1); };
+  const auto json = [](double s) {
+    std::ostringstream t;
+    t.precision(17);
+    t << R"([{"position": [0, 0, 0.9], "look_at": [0, 0, 0], "resolution": [2, 2], "samples": 1, "up": [)" << s
+      << ", 0, 1]}]";
+    return t.str();
+  };
+  const Box box{{-1, -1, -1}, {1, 1, 1}};
+  RenderInputs in = inputs({std::make_shared<HomogeneousMedium>(1.0)},
+                           {object(ShapeType::Plane, {}, {0, 0, 1}, 0, 0, 0, SurfaceKind::Diffuse, 0.5)}, box);
+  Camera cam = downCamera({0, 0, 0.9}, 2, 40);
+  const auto apiError = [&](double s) {
+    cam.up = upAt(s);
+    try {
+      renderCamera(cam, in, RenderSettings{});
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  // Rejected below a sine of 1e-9 (here 1e-10 and 0), with the same words both ways.
+  for (double s : {1e-10, 0.0}) {
+    CAPTURE(s);
+    const std::string api = apiError(s);
+    CHECK(api == "up: \"up\" must not be parallel to the view direction");
+    CHECK(cameraError(cameraScene(json(s))) == "cam.json: /cameras/0/" + api);
+  }
+  // Accepted above it, both ways.
+  for (double s : {1e-8, 1e-3}) {
+    CAPTURE(s);
+    CHECK(apiError(s).empty());
+    CHECK(cameraError(cameraScene(json(s))).empty());
+  }
+  // A zero "up" from the API has no frame either (a scene file cannot give one: "up" must be non-zero).
+  cam.up = Vec3(0, 0, 0);
+  CHECK_THROWS_WITH(renderCamera(cam, in, RenderSettings{}), "up: \"up\" must not be parallel to the view direction");
 }

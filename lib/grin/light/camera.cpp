@@ -9,10 +9,12 @@
 #include <chrono>
 #include <cmath>
 #include <mutex>
+#include <set>
 
 #include "grin/error.h"
 #include "grin/geometry/geometry.h"
 #include "grin/geometry/optics.h"
+#include "grin/io/field.h"
 
 namespace grin {
 namespace {
@@ -33,10 +35,20 @@ void Camera::validate() const {
   if (!(fovDeg > 0 && fovDeg < 180)) throw Error("fov: must be in (0, 180) degrees");
   const Vec3 f = lookAt - position;
   if (!(norm(f) > 0)) throw Error("look_at: must differ from the position");
-  if (!(norm(cross(f, up)) > 1e-12 * norm(f) * norm(up))) throw Error("up: must not be parallel to the view direction");
+  if (const std::string fault = upFault(); !fault.empty()) throw Error("up: " + fault);
   if (!(aperture >= 0)) throw Error("aperture: must be >= 0");
   if (!(focusDistance >= 0)) throw Error("focus_distance: must be >= 0");
   if (!(exposure >= 0)) throw Error("exposure: must be > 0 (or 0: automatic)");
+}
+
+std::string Camera::upFault() const {
+  // The image's right vector is normalize(cross(f, up)): for unit vectors at an angle theta
+  // the cross product carries a relative rounding error near 1e-16 / sin(theta), so below
+  // sin(theta) = 1e-9 the frame would tilt by more than 1e-7. A zero `up` (or a view direction
+  // that overflows) makes the sine NaN, and no frame either.
+  if (!(norm(cross(normalize(lookAt - position), normalize(up))) >= 1e-9))
+    return "\"up\" must not be parallel to the view direction";
+  return {};
 }
 
 Seed Camera::ray(int px, int py, CounterRng& rng) const {
@@ -938,6 +950,134 @@ CameraImage renderCameraProgressive(const Camera& camera, const RenderInputs& in
   }
   img.seconds = elapsed();
   return img;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Scene files (docs/rendering.md): "cameras" and "camera_settings"
+
+namespace {
+
+Camera cameraFromJson(const Field& f, std::size_t i) {
+  f.allowOnly({"name", "type", "position", "look_at", "up", "fov_deg", "resolution", "samples",
+               "exposure", "aperture", "focus_distance", "jitter"});
+  Camera c;
+  c.name = f.has("name") ? f.at("name").string() : "camera" + std::to_string(i);
+  if (c.name.empty() || c.name.find_first_of("/\\") != std::string::npos || c.name[0] == '.')
+    f.at("name").fail("must be a plain file name (no '/', not starting with '.')");
+  const std::string type = f.has("type") ? f.at("type").string() : std::string("pinhole");
+  if (type == "pinhole") c.projection = Projection::Pinhole;
+  else if (type == "thin_lens") c.projection = Projection::ThinLens;
+  else f.at("type").fail("unknown camera type \"" + type + "\" (known: pinhole, thin_lens)");
+  c.position = f.at("position").vec3();
+  c.lookAt = f.at("look_at").vec3();
+  if (!(norm(c.lookAt - c.position) > 0)) f.at("look_at").fail("must differ from /position");
+  c.up = f.directionOr("up", {0, 1, 0});
+  if (const std::string fault = c.upFault(); !fault.empty()) (f.has("up") ? f.at("up") : f).fail(fault);
+  if (f.has("fov_deg")) {
+    c.fovDeg = f.at("fov_deg").number();
+    if (!(c.fovDeg > 0 && c.fovDeg < 180)) f.at("fov_deg").fail("must be in (0, 180)");
+  }
+  if (f.has("resolution")) {
+    const Field r = f.at("resolution");
+    if (!r.value().is_array() || r.value().size() != 2)
+      r.fail("must be [width, height], got " + describe(r.value()));
+    c.width = static_cast<int>(r.at(std::size_t(0)).integer(1, 16384));
+    c.height = static_cast<int>(r.at(std::size_t(1)).integer(1, 16384));
+  }
+  if (f.has("samples")) c.samples = static_cast<int>(f.at("samples").integer(1, 1000000));
+  if (f.has("exposure")) {
+    const Field e = f.at("exposure");
+    if (e.value().is_string()) {
+      if (e.string() != "auto") e.fail("must be a number > 0 or \"auto\"");
+      c.exposure = 0;
+    } else {
+      c.exposure = e.positive();
+    }
+  }
+  if (f.has("aperture")) c.aperture = f.at("aperture").nonNegative();
+  if (f.has("focus_distance")) c.focusDistance = f.at("focus_distance").positive();
+  if (c.projection == Projection::ThinLens && !f.has("aperture"))
+    f.fail("a thin_lens camera needs \"aperture\" (the lens radius)");
+  if (c.projection == Projection::Pinhole && (f.has("aperture") || f.has("focus_distance")))
+    f.fail("\"aperture\" and \"focus_distance\" belong to a thin_lens camera");
+  if (f.has("jitter")) {
+    if (!f.at("jitter").value().is_boolean()) f.at("jitter").fail("must be true or false");
+    c.jitter = f.at("jitter").value().get<bool>();
+  }
+  return c;
+}
+
+}  // namespace
+
+std::vector<Camera> camerasFromJson(const Field& list, const Box& bounds) {
+  std::vector<Camera> out;
+  std::set<std::string> names;
+  for (std::size_t i = 0; i < list.array().size(); ++i) {
+    Camera c = cameraFromJson(list.at(i), i);
+    if (!names.insert(c.name).second) list.at(i).at("name").fail("another camera has this name");
+    // Camera rays start at the lens: one that starts outside the box is lost at once.
+    if (!bounds.contains(c.position))
+      list.at(i).at("position").fail("lies outside /bounds: the camera's rays would start outside the box and see nothing");
+    if (c.projection == Projection::ThinLens && c.aperture > 0) {
+      const Vec3 w = normalize(c.lookAt - c.position);
+      const Vec3 right = normalize(cross(w, normalize(c.up))), up = cross(right, w);
+      for (int k = 0; k < 3; ++k) {
+        const double reach = c.aperture * std::hypot(right[k], up[k]);
+        if (!(c.position[k] - reach >= bounds.lo[k] && c.position[k] + reach <= bounds.hi[k]))
+          list.at(i).at("aperture").fail("the lens reaches outside /bounds: the rays from that part of it "
+                                          "would start outside the box and see nothing");
+      }
+    }
+    out.push_back(std::move(c));
+  }
+  return out;
+}
+
+void cameraSettingsFromJson(const Field& f, RenderSettings& s, ProgressiveSettings& ps) {
+  f.allowOnly({"k", "max_radius", "normal_cos", "plane_distance", "fresnel", "max_specular",
+               "max_branches", "shadow_rays", "progressive", "estimator"});
+  DensitySettings d;
+  if (f.has("k")) d.k = static_cast<int>(f.at("k").integer(2, 100000));
+  if (f.has("max_radius")) d.maxRadius = f.at("max_radius").positive();
+  if (f.has("normal_cos")) {
+    d.minNormalCos = f.at("normal_cos").number();
+    if (!(d.minNormalCos >= -1 && d.minNormalCos <= 1)) f.at("normal_cos").fail("must be in [-1, 1]");
+  }
+  if (f.has("plane_distance")) d.maxPlaneDistance = f.at("plane_distance").positive();
+  s.caustic = s.direct = s.global = d;
+  if (f.has("fresnel")) {
+    const std::string m = f.at("fresnel").string();
+    if (m == "split") s.fresnel = FresnelMode::Split;
+    else if (m == "random") s.fresnel = FresnelMode::Random;
+    else f.at("fresnel").fail("unknown mode \"" + m + "\" (known: split, random)");
+  }
+  if (f.has("max_specular")) s.maxSpecular = static_cast<int>(f.at("max_specular").integer(0, 100000));
+  if (f.has("max_branches")) s.maxBranches = static_cast<int>(f.at("max_branches").integer(1, 100000));
+  if (f.has("shadow_rays")) {
+    if (!f.at("shadow_rays").value().is_boolean()) f.at("shadow_rays").fail("must be true or false");
+    s.shadowRays = f.at("shadow_rays").value().get<bool>();
+  }
+  if (f.has("estimator")) {
+    const std::string e = f.at("estimator").string();
+    if (e == "progressive") ps.enabled = true;
+    else if (e == "k_nearest") ps.enabled = false;
+    else f.at("estimator").fail("unknown estimator \"" + e + "\" (known: progressive, k_nearest)");
+  }
+  if (f.has("progressive")) {
+    const Field p = f.at("progressive");
+    p.allowOnly({"passes", "alpha", "radius", "quality", "max_passes", "seconds", "start_k"});
+    if (!ps.enabled) p.fail("the k_nearest estimator takes no progressive settings");
+    if (p.has("passes")) ps.passes = static_cast<int>(p.at("passes").integer(1, 100000));
+    if (p.has("alpha")) {
+      ps.alpha = p.at("alpha").number();
+      if (!(ps.alpha > 0 && ps.alpha < 1)) p.at("alpha").fail("must be in (0, 1)");
+    }
+    if (p.has("radius")) ps.radius = p.at("radius").positive();
+    if (p.has("quality")) ps.quality = p.at("quality").positive();
+    if (p.has("max_passes")) ps.maxPasses = static_cast<int>(p.at("max_passes").integer(1, 1000000));
+    if (p.has("seconds")) ps.seconds = p.at("seconds").positive();
+    if (p.has("start_k")) ps.startK = static_cast<int>(p.at("start_k").integer(2, 100000));
+  }
 }
 
 }  // namespace grin

@@ -46,6 +46,9 @@ struct Camera {
 
   /// Throws grin::Error naming the field at fault (bare names: "fov", "resolution", ...).
   void validate() const;
+  /// Why `up` gives the image no frame (empty if it does): it must not be parallel to the view
+  /// direction. The one check of it, for cameras from a scene file and from the API alike.
+  std::string upFault() const;
   /// The eye ray of pixel (px, py), row 0 at the top, drawing the pixel and lens positions
   /// from `rng`.
   Seed ray(int px, int py, CounterRng& rng) const;
@@ -169,6 +172,14 @@ struct ProgressiveSettings {
   int minPasses = 4, maxPasses = 1000;
   double seconds = 0;    ///< time budget for the passes (0: none); stops before exceeding it
 };
+
+class Field;
+/// A scene's "cameras" list (docs/rendering.md): every camera with its fields checked, names
+/// unique, and the lens inside `bounds` (rays that start outside the box see nothing).
+std::vector<Camera> camerasFromJson(const Field& list, const Box& bounds);
+/// A scene's "camera_settings": density estimation, Fresnel branching, shadow rays and the
+/// estimator, over the defaults already in `s` and `ps`.
+void cameraSettingsFromJson(const Field& f, RenderSettings& s, ProgressiveSettings& ps);
 
 enum ImagePart : int { DirectVision = 0, Caustic = 1, DirectLight = 2, Secondary = 3 };
 constexpr int kImageParts = 4;
