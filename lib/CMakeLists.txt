@@ -3,6 +3,7 @@ add_library(grin_core
   grin/file.cpp
   grin/flow/flow_scene.cpp
   grin/flow/flow_grid.cpp
+  grin/flow/phase_object.cpp
   grin/flow/schlieren.cpp
   grin/geometry/clearance.cpp
   grin/geometry/geometry.cpp
@@ -22,7 +23,9 @@ add_library(grin_core
   grin/light/scene_lights.cpp
   grin/adjoint.cpp
   grin/medium.cpp
+  grin/media/analytic.cpp
   grin/media/dense.cpp
+  grin/media/dispersive.cpp
   grin/media/gas.cpp
   grin/media/stored_gradient.cpp
   grin/media/vdb.cpp

@@ -34,221 +34,47 @@ using json = nlohmann::json;
 /// Scene files larger than this are refused (the largest shipped scene is a few kB).
 constexpr std::size_t kMaxSceneBytes = std::size_t(64) << 20;
 
+/// The medium types of the scene format, in the order the message of an unknown type lists them;
+/// each parses its own entry beside its class.
+struct MediumType {
+  const char* name;
+  MediumPtr (*fromJson)(const Field&);
+};
+constexpr MediumType kMediumTypes[] = {
+    {"homogeneous", HomogeneousMedium::fromJson}, {"parabolic", ParabolicMedium::fromJson},
+    {"luneburg", LuneburgMedium::fromJson},       {"fisheye", FisheyeMedium::fromJson},
+    {"linear_n2", LinearN2Medium::fromJson},      {"exponential", ExponentialMedium::fromJson},
+    {"polynomial", PolynomialMedium::fromJson},   {"gaussian", GaussianMedium::fromJson},
+    {"vdb", VdbMedium::fromJson},
+};
+
 MediumPtr parseMedium(const Field& f) {
   const std::string type = f.at("type").string();
-  if (type == "homogeneous") {
-    f.allowOnly({"type", "n"});
-    return std::make_shared<HomogeneousMedium>(f.at("n").positive());
+  std::string known;
+  for (const MediumType& t : kMediumTypes) {
+    if (type == t.name) return t.fromJson(f);
+    known += (known.empty() ? "" : ", ") + std::string(t.name);
   }
-  if (type == "parabolic") {
-    f.allowOnly({"type", "n0", "g", "origin", "axis"});
-    const double g = f.at("g").nonNegative();
-    return std::make_shared<ParabolicMedium>(f.at("n0").positive(), g, f.vec3Or("origin", {}),
-                                             f.directionOr("axis", {0, 0, 1}));
-  }
-  if (type == "luneburg") {
-    f.allowOnly({"type", "center", "radius"});
-    return std::make_shared<LuneburgMedium>(f.vec3Or("center", {}), f.at("radius").positive());
-  }
-  if (type == "fisheye") {
-    f.allowOnly({"type", "center", "radius", "n0"});
-    return std::make_shared<FisheyeMedium>(f.vec3Or("center", {}), f.at("radius").positive(),
-                                           f.at("n0").positive());
-  }
-  if (type == "linear_n2") {
-    f.allowOnly({"type", "origin", "a", "n0"});
-    return std::make_shared<LinearN2Medium>(f.vec3Or("origin", {}), f.at("a").vec3(),
-                                            f.at("n0").positive());
-  }
-  if (type == "exponential") {
-    f.allowOnly({"type", "ground", "up", "ns", "scale_height"});
-    const double ns = f.at("ns").positive();
-    return std::make_shared<ExponentialMedium>(f.vec3Or("ground", {}), f.directionOr("up", {0, 0, 1}),
-                                               ns, f.at("scale_height").positive());
-  }
-  if (type == "polynomial") {
-    f.allowOnly({"type", "n0", "nr2", "nr4", "nr6", "nz1", "nz2", "nz3", "origin", "axis"});
-    PolynomialMedium::Coefficients c;
-    c.n0 = f.at("n0").positive();
-    c.nr2 = f.numberOr("nr2", 0);
-    c.nr4 = f.numberOr("nr4", 0);
-    c.nr6 = f.numberOr("nr6", 0);
-    c.nz1 = f.numberOr("nz1", 0);
-    c.nz2 = f.numberOr("nz2", 0);
-    c.nz3 = f.numberOr("nz3", 0);
-    return std::make_shared<PolynomialMedium>(c, f.vec3Or("origin", {}),
-                                              f.directionOr("axis", {0, 0, 1}));
-  }
-  if (type == "gaussian") {
-    f.allowOnly({"type", "n0", "amplitude", "sigma", "sigma_z", "origin", "axis"});
-    return std::make_shared<GaussianMedium>(f.at("n0").positive(), f.at("amplitude").number(),
-                                            f.at("sigma").positive(), f.positiveOr("sigma_z", INFINITY),
-                                            f.vec3Or("origin", {}), f.directionOr("axis", {0, 0, 1}));
-  }
-  if (type == "vdb") {
-    f.allowOnly({"type", "file", "grid", "interpolation", "made_by", "gradient", "gradient_grid"});
-    const Field file = f.at("file");
-    const std::filesystem::path p = file.inputPath();
-    const std::string gridName = f.has("grid") ? f.at("grid").string() : std::string("n");
-    VdbInterpolation interp = VdbInterpolation::Tricubic;
-    if (f.has("interpolation") && !parseInterpolation(f.at("interpolation").string(), interp))
-      f.at("interpolation").fail("unknown interpolation \"" + f.at("interpolation").string() +
-                                 "\" (known: trilinear, tricubic)");
-    // A grid made by a command (not shipped): the message says how to make it.
-    std::error_code ec;
-    if (f.has("made_by") && !std::filesystem::exists(p, ec))
-      file.fail(p.string() + ": no such file; make it with: " + f.at("made_by").string());
-    openvdb::FloatGrid::Ptr grid;
-    std::shared_ptr<VdbMedium> medium;
-    try {
-      grid = readVdbGrid(p.string(), gridName);
-      medium = std::make_shared<VdbMedium>(grid, interp, p.string() + ": grid \"" + gridName + "\"");
-    } catch (const Error& e) {
-      (f.has("grid") && std::string(e.what()).find("no grid named") != std::string::npos ? f.at("grid")
-                                                                                         : file)
-          .fail(e.what());
-    }
-    {
-      // grad n: the kernel's own ("derived"), a Vec3 grid in the file ("stored"), or one made now
-      // from n by a stencil (stored_gradient.h).
-      const std::string how = f.has("gradient") ? f.at("gradient").string() : std::string("derived");
-      if (how == "derived") {
-        if (f.has("gradient_grid")) f.at("gradient_grid").fail("is read only with \"gradient\": \"stored\"");
-        return medium;
-      }
-      GradientStencil st;
-      openvdb::Vec3SGrid::Ptr grad;
-      if (how == "stored") {
-        const std::string gname = f.has("gradient_grid") ? f.at("gradient_grid").string() : std::string(kGradientGridName);
-        try {
-          grad = readGradientGrid(p.string(), gname);
-        } catch (const Error& e) {
-          (f.has("gradient_grid") ? f.at("gradient_grid") : f.at("gradient")).fail(e.what());
-        }
-      } else if (parseGradientStencil(how, st)) {
-        grad = gradientGrid(*grid, st);
-      } else {
-        f.at("gradient").fail("unknown gradient \"" + how + "\" (known: derived, stored, central2, central4)");
-      }
-      return std::make_shared<StoredGradientMedium>(medium, grad, p.string() + ": gradient");
-    }
-  }
-  f.at("type").fail("unknown medium type \"" + type +
-                    "\" (known: homogeneous, parabolic, luneburg, fisheye, linear_n2, "
-                    "exponential, polynomial, gaussian, vdb)");
-}
-
-Dispersion parseDispersion(const Field& f) {
-  f.allowOnly({"law", "B", "C", "reference_nm"});
-  Dispersion d;
-  const std::string law = f.at("law").string();
-  d.referenceNm = f.positiveOr("reference_nm", 587.6);
-  if (law == "cauchy") {
-    d.law = Dispersion::Law::Cauchy;
-    d.cauchyB = f.at("B").number();
-    d.cauchyC = f.numberOr("C", 0);
-  } else if (law == "sellmeier") {
-    d.law = Dispersion::Law::Sellmeier;
-    const Field B = f.at("B"), C = f.at("C");
-    if (B.array().size() != C.array().size() || B.array().empty())
-      C.fail("must have as many terms as \"B\" (at least one)");
-    for (std::size_t i = 0; i < B.array().size(); ++i) {
-      d.sellmeierB.push_back(B.at(i).number());
-      d.sellmeierC.push_back(C.at(i).nonNegative());
-    }
-  } else {
-    f.at("law").fail("unknown dispersion law \"" + law + "\" (known: cauchy, sellmeier)");
-  }
-  for (double wl : {d.referenceNm, 380.0, 550.0, 780.0})
-    if (!std::isfinite(d.delta(wl))) f.fail("the law has no finite index at " + std::to_string(wl) + " nm");
-  return d;
+  f.at("type").fail("unknown medium type \"" + type + "\" (known: " + known + ")");
 }
 
 /// A medium with the light-transport fields every type accepts: "absorption" (Beer-Lambert, per
-/// scene unit) and "dispersion".
-MediumPtr parseMediumWithOptics(const Field& f, double& absorption) {
+/// scene unit) and "dispersion" (one law, or a law per coefficient of a parabolic or polynomial
+/// profile).
+MediumPtr parseMediumWithOptics(const Field& f, const Box& bounds, double& absorption) {
   f.requireObject();
   json base = f.value();
   base.erase("absorption");
   base.erase("dispersion");
   MediumPtr m = parseMedium(f.with(base));
   absorption = f.has("absorption") ? f.at("absorption").nonNegative() : 0.0;
-  if (f.has("dispersion") && f.at("dispersion").value().is_object() && !f.at("dispersion").has("law")) {
-    // A law per coefficient of the profile (a parabolic rod's n0 and g).
-    const Field d = f.at("dispersion");
-    if (const auto* q = dynamic_cast<const PolynomialMedium*>(m.get())) {
-      static const char* const names[7] = {"n0", "nr2", "nr4", "nr6", "nz1", "nz2", "nz3"};
-      d.allowOnly({"n0", "nr2", "nr4", "nr6", "nz1", "nz2", "nz3"});
-      std::array<Dispersion, 7> laws;
-      bool any = false;
-      for (int i = 0; i < 7; ++i)
-        if (d.has(names[i])) {
-          laws[i] = parseDispersion(d.at(names[i]));
-          any = true;
-        }
-      if (!any) d.fail("needs a law for at least one of the coefficients (n0, nr2, nr4, nr6, nz1, nz2, nz3)");
-      auto c = std::make_shared<ChromaticPolynomialMedium>(q->coefficients(), laws, q->origin(), q->axis());
-      for (double wl : {380.0, 420.0, 480.0, 550.0, 620.0, 700.0, 780.0}) {
-        const double n0 = c->coefficientsAt(wl).n0;
-        if (!(n0 > 0)) {
-          std::ostringstream msg;
-          msg << "the law makes n0 " << n0 << " <= 0 at " << wl << " nm";
-          d.at("n0").fail(msg.str());
-        }
-      }
-      return c;
-    }
-    const auto* p = dynamic_cast<const ParabolicMedium*>(m.get());
-    if (!p)
-      d.fail("a law per coefficient (an object without \"law\") is for a \"parabolic\" medium (\"n0\", \"g\") "
-             "or a \"polynomial\" one (\"n0\", \"nr2\", ... \"nz3\")");
-    d.allowOnly({"n0", "g"});
-    if (!d.has("n0") && !d.has("g")) d.fail("needs a law for \"n0\", \"g\" or both");
-    const Dispersion n0Law = d.has("n0") ? parseDispersion(d.at("n0")) : Dispersion{};
-    const Dispersion gLaw = d.has("g") ? parseDispersion(d.at("g")) : Dispersion{};
-    auto c = std::make_shared<ChromaticParabolicMedium>(p->n0(), p->g(), n0Law, gLaw, p->origin(), p->axis());
-    for (double wl : {380.0, 420.0, 480.0, 550.0, 620.0, 700.0, 780.0, n0Law.referenceNm, gLaw.referenceNm}) {
-      std::ostringstream msg;
-      if (!(c->n0At(wl) > 0)) {
-        msg << "the law makes n0 " << c->n0At(wl) << " <= 0 at " << wl << " nm";
-        d.at("n0").fail(msg.str());
-      }
-      if (!(c->gAt(wl) >= 0)) {
-        msg << "the law makes g " << c->gAt(wl) << " < 0 at " << wl << " nm";
-        d.at("g").fail(msg.str());
-      }
-    }
-    return c;
-  }
-  if (f.has("dispersion")) m = std::make_shared<DispersiveMedium>(m, parseDispersion(f.at("dispersion")));
-  return m;
-}
-
-/// A dispersion law must keep n > 0: n_base + Delta(lambda) - Delta(lambda_ref) is checked on a
-/// 5 x 5 x 5 lattice of the scene's box at wavelengths across the visible, wherever the base
-/// medium has an index.
-void checkDispersion(const Field& f, const Medium& m, const Box& bounds) {
-  const auto* d = dynamic_cast<const DispersiveMedium*>(&m);
-  if (!d) return;
-  for (double wl : {380.0, 420.0, 480.0, 550.0, 620.0, 700.0, 780.0, d->law().referenceNm}) {
-    const double off = d->law().offset(wl);
-    for (int i = 0; i < 5; ++i)
-      for (int j = 0; j < 5; ++j)
-        for (int k = 0; k < 5; ++k) {
-          const Vec3 r(bounds.lo.x + (bounds.hi.x - bounds.lo.x) * i / 4.0,
-                       bounds.lo.y + (bounds.hi.y - bounds.lo.y) * j / 4.0,
-                       bounds.lo.z + (bounds.hi.z - bounds.lo.z) * k / 4.0);
-          IndexSample b;
-          if (!d->base().sample(r, wl, b)) continue;
-          if (!(b.n + off > 0)) {
-            std::ostringstream msg;
-            msg << "the law makes the index " << b.n + off << " <= 0 at " << wl << " nm (n = " << b.n
-                << " at the reference " << d->law().referenceNm << " nm, at (" << r.x << ", " << r.y << ", "
-                << r.z << ")): an index must stay positive";
-            f.at("dispersion").fail(msg.str());
-          }
-        }
-  }
+  if (!f.has("dispersion")) return m;
+  const Field d = f.at("dispersion");
+  if (!d.value().is_object() || d.has("law")) return DispersiveMedium::fromJson(d, m, bounds);
+  if (const auto* q = dynamic_cast<const PolynomialMedium*>(m.get())) return ChromaticPolynomialMedium::fromJson(d, *q);
+  if (const auto* p = dynamic_cast<const ParabolicMedium*>(m.get())) return ChromaticParabolicMedium::fromJson(d, *p);
+  d.fail("a law per coefficient (an object without \"law\") is for a \"parabolic\" medium (\"n0\", \"g\") "
+         "or a \"polynomial\" one (\"n0\", \"nr2\", ... \"nz3\")");
 }
 
 /// "media" (named media) and "medium" (the ambient one: a name, or a medium given inline).
@@ -270,8 +96,7 @@ void parseMedia(const Field& root, Scene& scene, const NamedMedia& given) {
       if (!names.insert(it.key()).second) media.at(it.key()).fail("an in-memory medium has this name already");
       scene.mediumNames.push_back(it.key());
       double a = 0;
-      scene.media.push_back(parseMediumWithOptics(media.at(it.key()), a));
-      checkDispersion(media.at(it.key()), *scene.media.back(), scene.bounds);
+      scene.media.push_back(parseMediumWithOptics(media.at(it.key()), scene.bounds, a));
       scene.absorption.push_back(a);
     }
   }
@@ -284,8 +109,7 @@ void parseMedia(const Field& root, Scene& scene, const NamedMedia& given) {
   } else {
     scene.mediumNames.push_back("ambient");
     double a = 0;
-    scene.media.push_back(parseMediumWithOptics(m, a));
-    checkDispersion(m, *scene.media.back(), scene.bounds);
+    scene.media.push_back(parseMediumWithOptics(m, scene.bounds, a));
     scene.absorption.push_back(a);
     scene.ambient = static_cast<int>(scene.media.size() - 1);
   }

@@ -12,8 +12,12 @@
 
 namespace grin {
 
+class Field;
+
 class GaussianMedium final : public SmoothMedium<GaussianMedium> {
  public:
+  /// From a scene file's "gaussian" medium entry (docs/scene-format.md); flow/phase_object.cpp.
+  static MediumPtr fromJson(const Field& f);
   GaussianMedium(double n0, double amplitude, double sigma, double sigmaZ, const Vec3& origin,
                  const Vec3& axis)
       : mN0(n0), mA(amplitude), mS(sigma), mSz(sigmaZ), mO(origin), mAx(normalize(axis)) {}

@@ -1,6 +1,9 @@
 #include "grin/light/spectrum.h"
 
+#include <algorithm>
 #include <cmath>
+
+#include "grin/io/field.h"
 
 namespace grin {
 namespace {
@@ -40,6 +43,61 @@ double Dispersion::delta(double wl) const {
 double Dispersion::offset(double wl) const {
   if (law == Law::None) return 0.0;
   return delta(wl) - delta(referenceNm);
+}
+
+Dispersion Dispersion::fromJson(const Field& f) {
+  f.allowOnly({"law", "B", "C", "reference_nm"});
+  Dispersion d;
+  const std::string law = f.at("law").string();
+  d.referenceNm = f.positiveOr("reference_nm", 587.6);
+  if (law == "cauchy") {
+    d.law = Dispersion::Law::Cauchy;
+    d.cauchyB = f.at("B").number();
+    d.cauchyC = f.numberOr("C", 0);
+  } else if (law == "sellmeier") {
+    d.law = Dispersion::Law::Sellmeier;
+    const Field B = f.at("B"), C = f.at("C");
+    if (B.array().size() != C.array().size() || B.array().empty())
+      C.fail("must have as many terms as \"B\" (at least one)");
+    for (std::size_t i = 0; i < B.array().size(); ++i) {
+      d.sellmeierB.push_back(B.at(i).number());
+      d.sellmeierC.push_back(C.at(i).nonNegative());
+    }
+  } else {
+    f.at("law").fail("unknown dispersion law \"" + law + "\" (known: cauchy, sellmeier)");
+  }
+  for (double wl : {d.referenceNm, 380.0, 550.0, 780.0})
+    if (!std::isfinite(d.delta(wl))) f.fail("the law has no finite index at " + std::to_string(wl) + " nm");
+  return d;
+}
+
+Spectrum Spectrum::fromJson(const Field& f) {
+  f.allowOnly({"wavelengths", "weights"});
+  Spectrum sp;
+  sp.wavelengths.clear();
+  sp.weights.clear();
+  const Field W = f.at("wavelengths");
+  if (W.array().empty()) W.fail("needs at least one wavelength");
+  for (std::size_t i = 0; i < W.array().size(); ++i) sp.wavelengths.push_back(W.at(i).positive());
+  if (f.has("weights")) {
+    const Field P = f.at("weights");
+    if (P.array().size() != W.array().size()) P.fail("must have one weight per wavelength");
+    for (std::size_t i = 0; i < P.array().size(); ++i) sp.weights.push_back(P.at(i).nonNegative());
+  } else {
+    sp.weights.assign(sp.wavelengths.size(), 1.0);
+  }
+  double sum = 0;
+  for (double w : sp.weights) sum += w;
+  if (!(sum > 0)) f.at("weights").fail("must not be all zero");
+  if (!std::isfinite(sum)) {
+    // Weights near the largest double overflow their sum: scaled by the largest first (only
+    // then, so that the weights of every other spectrum stay bit for bit).
+    const double top = *std::max_element(sp.weights.begin(), sp.weights.end());
+    sum = 0;
+    for (double& w : sp.weights) sum += (w /= top);
+  }
+  for (double& w : sp.weights) w /= sum;
+  return sp;
 }
 
 }  // namespace grin

@@ -8,10 +8,14 @@
 
 namespace grin {
 
+class Field;
+
 /// A source's spectrum: power fractions at chosen wavelengths (nm); the weights sum to 1.
 struct Spectrum {
   std::vector<double> wavelengths{550.0};
   std::vector<double> weights{1.0};
+  /// From a source's "spectrum" (docs/scene-format.md): the weights normalised to sum to 1.
+  static Spectrum fromJson(const Field& f);
 };
 
 /// CIE 1924 photopic luminous efficiency V(lambda), linear between the tabulated 10 nm values
@@ -33,6 +37,8 @@ struct Dispersion {
   /// Delta(lambda) - Delta(lambda_ref).
   double offset(double wavelengthNm) const;
   double delta(double wavelengthNm) const;
+  /// From a medium's "dispersion" law (docs/scene-format.md), finite across the visible.
+  static Dispersion fromJson(const Field& f);
 };
 
 }  // namespace grin

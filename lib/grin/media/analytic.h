@@ -20,6 +20,8 @@
 
 namespace grin {
 
+class Field;
+
 /// A sample is an index only when n > 0, n^2 (hence |T|^2 and dL/dt) is finite and D is finite:
 /// extreme parameters (a huge gradient, a tiny radius) overflow or underflow and must read as
 /// "no valid index" (Medium::sample's contract), never reach the integrators.
@@ -30,6 +32,8 @@ GRIN_INLINE bool validSample(const IndexSample& s) {
 /// n constant: every step is one exact straight segment.
 class HomogeneousMedium final : public Medium {
  public:
+  /// From a scene file's medium entry of this type (docs/scene-format.md); media/analytic.cpp.
+  static MediumPtr fromJson(const Field& f);
   explicit HomogeneousMedium(double n) : mN(n) {}
   std::string kind() const override { return "homogeneous"; }
   bool sample(const Vec3&, double, IndexSample& out) const override {
@@ -53,6 +57,8 @@ class HomogeneousMedium final : public Medium {
 /// GRIN fiber: n^2 = n0^2 (1 - g^2 rho^2), rho the distance from the axis (origin, unit axis).
 class ParabolicMedium final : public SmoothMedium<ParabolicMedium> {
  public:
+  /// From a scene file's medium entry of this type (docs/scene-format.md); media/analytic.cpp.
+  static MediumPtr fromJson(const Field& f);
   ParabolicMedium(double n0, double g, const Vec3& origin, const Vec3& axis)
       : mN0(n0), mG(g), mO(origin), mA(normalize(axis)), mN02(n0 * n0), mK(n0 * n0 * g * g),
         mAlongZ(mA.x == 0 && mA.y == 0 && mA.z == 1),
@@ -90,6 +96,9 @@ class ParabolicMedium final : public SmoothMedium<ParabolicMedium> {
 /// pitch 2 pi / g(l) changes with colour, not only the index on the axis.
 class ChromaticParabolicMedium final : public SmoothMedium<ChromaticParabolicMedium> {
  public:
+  /// `base` with a dispersion law per coefficient, from the object `laws` of a scene file's
+  /// "dispersion" (docs/scene-format.md), checked to keep the profile valid across the visible.
+  static MediumPtr fromJson(const Field& laws, const ParabolicMedium& base);
   ChromaticParabolicMedium(double n0, double g, Dispersion n0Law, Dispersion gLaw, const Vec3& origin, const Vec3& axis)
       : mN0(n0), mG(g), mN0Law(std::move(n0Law)), mGLaw(std::move(gLaw)), mO(origin), mA(normalize(axis)) {}
   std::string kind() const override { return "parabolic+chromatic"; }
@@ -145,6 +154,8 @@ class ChromaticParabolicMedium final : public SmoothMedium<ChromaticParabolicMed
 /// 0 inside, 1 outside; outside, the ray is a straight segment up to the sphere.
 class LuneburgMedium final : public SmoothMedium<LuneburgMedium> {
  public:
+  /// From a scene file's medium entry of this type (docs/scene-format.md); media/analytic.cpp.
+  static MediumPtr fromJson(const Field& f);
   LuneburgMedium(const Vec3& center, double radius) : mC(center), mR(radius) {}
   std::string kind() const override { return "luneburg"; }
   GRIN_INLINE bool eval(const Vec3& r, double, IndexSample& out) const {
@@ -193,6 +204,8 @@ class LuneburgMedium final : public SmoothMedium<LuneburgMedium> {
 /// Maxwell's fish-eye: n = n0 / (1 + |r-c|^2 / R^2). Rays are circles.
 class FisheyeMedium final : public SmoothMedium<FisheyeMedium> {
  public:
+  /// From a scene file's medium entry of this type (docs/scene-format.md); media/analytic.cpp.
+  static MediumPtr fromJson(const Field& f);
   FisheyeMedium(const Vec3& center, double radius, double n0) : mC(center), mR(radius), mN0(n0) {}
   std::string kind() const override { return "fisheye"; }
   GRIN_INLINE bool eval(const Vec3& r, double, IndexSample& out) const {
@@ -211,6 +224,8 @@ class FisheyeMedium final : public SmoothMedium<FisheyeMedium> {
 /// A mirage layer: n^2 = n0^2 + a . (r - o). D = a / 2 is constant: rays are exact parabolas.
 class LinearN2Medium final : public SmoothMedium<LinearN2Medium> {
  public:
+  /// From a scene file's medium entry of this type (docs/scene-format.md); media/analytic.cpp.
+  static MediumPtr fromJson(const Field& f);
   LinearN2Medium(const Vec3& origin, const Vec3& a, double n0) : mO(origin), mA(a), mN0(n0) {}
   std::string kind() const override { return "linear_n2"; }
   GRIN_INLINE bool eval(const Vec3& r, double, IndexSample& out) const {
@@ -231,6 +246,8 @@ class LinearN2Medium final : public SmoothMedium<LinearN2Medium> {
 /// along the unit up vector.
 class ExponentialMedium final : public SmoothMedium<ExponentialMedium> {
  public:
+  /// From a scene file's medium entry of this type (docs/scene-format.md); media/analytic.cpp.
+  static MediumPtr fromJson(const Field& f);
   ExponentialMedium(const Vec3& ground, const Vec3& up, double ns, double H)
       : mG(ground), mU(normalize(up)), mNs(ns), mH(H) {}
   std::string kind() const override { return "exponential"; }
@@ -252,6 +269,8 @@ class ExponentialMedium final : public SmoothMedium<ExponentialMedium> {
 /// + nz1 z + nz2 z^2 + nz3 z^3, z measured from the origin along the unit axis.
 class PolynomialMedium final : public SmoothMedium<PolynomialMedium> {
  public:
+  /// From a scene file's medium entry of this type (docs/scene-format.md); media/analytic.cpp.
+  static MediumPtr fromJson(const Field& f);
   struct Coefficients { double n0 = 1, nr2 = 0, nr4 = 0, nr6 = 0, nz1 = 0, nz2 = 0, nz3 = 0; };
   PolynomialMedium(const Coefficients& c, const Vec3& origin, const Vec3& axis)
       : mC(c), mO(origin), mA(normalize(axis)) {}
@@ -283,6 +302,9 @@ class PolynomialMedium final : public SmoothMedium<PolynomialMedium> {
 /// there (coefficientsAt), to the bit.
 class ChromaticPolynomialMedium final : public SmoothMedium<ChromaticPolynomialMedium> {
  public:
+  /// `base` with a dispersion law per coefficient, from the object `laws` of a scene file's
+  /// "dispersion" (docs/scene-format.md), checked to keep the profile valid across the visible.
+  static MediumPtr fromJson(const Field& laws, const PolynomialMedium& base);
   /// The laws in the order n0, nr2, nr4, nr6, nz1, nz2, nz3 (Law::None: a constant).
   ChromaticPolynomialMedium(const PolynomialMedium::Coefficients& c, std::array<Dispersion, 7> laws,
                             const Vec3& origin, const Vec3& axis)

@@ -17,9 +17,16 @@
 
 namespace grin {
 
+class Field;
+
 class DispersiveMedium final : public Medium {
  public:
   DispersiveMedium(MediumPtr base, Dispersion law) : mBase(std::move(base)), mLaw(std::move(law)) {}
+  /// `base` with the law of a scene file's "dispersion" field `law` (docs/scene-format.md),
+  /// refused where it would make the index <= 0: n_base + Delta(lambda) - Delta(lambda_ref) is
+  /// checked on a 5 x 5 x 5 lattice of `bounds` at wavelengths across the visible, wherever the
+  /// base has an index (media/dispersive.cpp).
+  static MediumPtr fromJson(const Field& law, MediumPtr base, const Box& bounds);
   std::string kind() const override { return mBase->kind() + "+dispersion"; }
   bool sample(const Vec3& r, double wavelength, IndexSample& out) const override {
     return eval(r, wavelength, mLaw.offset(wavelength), out);

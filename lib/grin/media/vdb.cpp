@@ -21,6 +21,8 @@
 
 #include "grin/error.h"
 #include "grin/file.h"
+#include "grin/io/field.h"
+#include "grin/media/stored_gradient.h"
 #include "grin/integrators.h"
 
 namespace grin {
@@ -1017,6 +1019,53 @@ void writeVdbGrid(const openvdb::GridBase::ConstPtr& grid, const std::string& pa
     }
     return true;
   });
+}
+
+MediumPtr VdbMedium::fromJson(const Field& f) {
+  f.allowOnly({"type", "file", "grid", "interpolation", "made_by", "gradient", "gradient_grid"});
+  const Field file = f.at("file");
+  const std::filesystem::path p = file.inputPath();
+  const std::string gridName = f.has("grid") ? f.at("grid").string() : std::string("n");
+  VdbInterpolation interp = VdbInterpolation::Tricubic;
+  if (f.has("interpolation") && !parseInterpolation(f.at("interpolation").string(), interp))
+    f.at("interpolation").fail("unknown interpolation \"" + f.at("interpolation").string() +
+                               "\" (known: trilinear, tricubic)");
+  // A grid made by a command (not shipped): the message says how to make it.
+  std::error_code ec;
+  if (f.has("made_by") && !std::filesystem::exists(p, ec))
+    file.fail(p.string() + ": no such file; make it with: " + f.at("made_by").string());
+  openvdb::FloatGrid::Ptr grid;
+  std::shared_ptr<VdbMedium> medium;
+  try {
+    grid = readVdbGrid(p.string(), gridName);
+    medium = std::make_shared<VdbMedium>(grid, interp, p.string() + ": grid \"" + gridName + "\"");
+  } catch (const Error& e) {
+    (f.has("grid") && std::string(e.what()).find("no grid named") != std::string::npos ? f.at("grid")
+                                                                                       : file)
+        .fail(e.what());
+  }
+  // grad n: the kernel's own ("derived"), a Vec3 grid in the file ("stored"), or one made now
+  // from n by a stencil (stored_gradient.h).
+  const std::string how = f.has("gradient") ? f.at("gradient").string() : std::string("derived");
+  if (how == "derived") {
+    if (f.has("gradient_grid")) f.at("gradient_grid").fail("is read only with \"gradient\": \"stored\"");
+    return medium;
+  }
+  GradientStencil st;
+  openvdb::Vec3SGrid::Ptr grad;
+  if (how == "stored") {
+    const std::string gname = f.has("gradient_grid") ? f.at("gradient_grid").string() : std::string(kGradientGridName);
+    try {
+      grad = readGradientGrid(p.string(), gname);
+    } catch (const Error& e) {
+      (f.has("gradient_grid") ? f.at("gradient_grid") : f.at("gradient")).fail(e.what());
+    }
+  } else if (parseGradientStencil(how, st)) {
+    grad = gradientGrid(*grid, st);
+  } else {
+    f.at("gradient").fail("unknown gradient \"" + how + "\" (known: derived, stored, central2, central4)");
+  }
+  return std::make_shared<StoredGradientMedium>(medium, grad, p.string() + ": gradient");
 }
 
 }  // namespace grin

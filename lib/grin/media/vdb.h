@@ -69,12 +69,18 @@ const char* interpolationName(VdbInterpolation);
 /// Parses "trilinear" | "tricubic"; false on an unknown name.
 bool parseInterpolation(const std::string& name, VdbInterpolation& out);
 
+class Field;
+
 class VdbMedium final : public Medium {
  public:
   /// Takes the grid (shared, read only). Throws grin::Error (prefixed by `label`) on a rotated,
   /// sheared or mirrored transform, or NaN / non-positive values (background included).
   VdbMedium(openvdb::FloatGrid::ConstPtr grid, VdbInterpolation interp,
             const std::string& label = "grid");
+  /// From a scene file's "vdb" medium entry (docs/scene-format.md): the grid read from its file
+  /// (relative to the scene's folder), with grad n derived by the kernel, read from a stored
+  /// Vec3 grid or made by a stencil (a StoredGradientMedium then).
+  static MediumPtr fromJson(const Field& f);
 
   std::string kind() const override { return "vdb"; }
   bool sample(const Vec3& r, double wavelength, IndexSample& out) const override;
