@@ -131,167 +131,8 @@ int mediumIndex(const Field& f, const std::unordered_map<std::string, int>& indi
   return it->second;
 }
 
-/// A lens's fields (shape or generated mesh): "center" or "vertex" (the front vertex), "axis"
-/// (from the front cap to the back), "thickness" (at the centre), "diameter", "r1", "r2" (signed
-/// radii of curvature, positive when the centre of curvature lies along +axis from the vertex;
-/// null, "inf" or "infinity" for a flat face), "k1", "k2" (conic constants, 0), "a1", "a2" (each
-/// cap's even polynomial: the coefficients of rho^2, rho^4, ...).
-Shape parseLens(const Field& f) {
-  Shape s;
-  if (f.has("center") && f.has("vertex")) f.at("vertex").fail("a lens is placed by \"center\" or \"vertex\", not both");
-  const Vec3 axis = normalize(f.directionOr("axis", {0, 0, 1}));
-  const double thickness = f.at("thickness").positive(), diameter = f.at("diameter").positive();
-  double curvature[2], conic[2], poly[2][Shape::kPolyTerms] = {};
-  int terms[2] = {0, 0};
-  for (int i = 0; i < 2; ++i) {
-    const std::string key = i == 0 ? "r1" : "r2";
-    const Field r = f.at(key);
-    if (r.value().is_null() || (r.value().is_string() && (r.value() == "inf" || r.value() == "infinity"))) {
-      curvature[i] = 0;
-    } else {
-      if (!r.value().is_number()) r.fail("must be a radius of curvature (a number), or null or \"inf\" for a flat face");
-      const double R = r.number();
-      if (R == 0) r.fail("a radius of curvature of 0: give null or \"inf\" for a flat face");
-      curvature[i] = 1 / R;
-    }
-    conic[i] = f.has(i == 0 ? "k1" : "k2") ? f.at(i == 0 ? "k1" : "k2").number() : 0.0;
-    const char* a = i == 0 ? "a1" : "a2";
-    terms[i] = 0;
-    if (f.has(a)) {
-      const Field p = f.at(a);
-      if (!p.value().is_array() || p.value().size() > std::size_t(Shape::kPolyTerms))
-        p.fail("must be a list of at most " + std::to_string(Shape::kPolyTerms) +
-               " coefficients (of rho^2, rho^4, ...)");
-      terms[i] = static_cast<int>(p.value().size());
-      for (int j = 0; j < terms[i]; ++j) poly[i][j] = p.at(std::size_t(j)).number();
-    }
-  }
-  const Vec3 center = f.has("vertex") ? f.at("vertex").vec3() + axis * (0.5 * thickness) : f.vec3Or("center", {});
-  const std::string fault = s.setLens(center, axis, thickness, diameter, curvature, conic, poly, terms);
-  if (!fault.empty()) f.fail(fault);
-  return s;
-}
-
-Shape parseShape(const Field& f) {
-  Shape s;
-  const std::string type = f.at("type").string();
-  if (type == "sphere") {
-    f.allowOnly({"type", "center", "radius"});
-    s.type = ShapeType::Sphere;
-    s.center = f.vec3Or("center", {});
-    s.radius = f.at("radius").positive();
-  } else if (type == "cylinder") {
-    f.allowOnly({"type", "center", "axis", "radius", "length"});
-    s.type = ShapeType::Cylinder;
-    s.center = f.vec3Or("center", {});
-    s.axis = normalize(f.directionOr("axis", {0, 0, 1}));
-    s.radius = f.at("radius").positive();
-    s.length = f.at("length").positive();
-  } else if (type == "box") {
-    f.allowOnly({"type", "center", "size"});
-    s.type = ShapeType::Box;
-    s.center = f.vec3Or("center", {});
-    const Vec3 size = f.at("size").vec3();
-    for (int i = 0; i < 3; ++i)
-      if (!(size[i] > 0)) f.at("size").fail("must be positive on every axis");
-    s.half = size * 0.5;
-  } else if (type == "plane" || type == "disk") {
-    if (type == "plane") f.allowOnly({"type", "point", "normal"});
-    else f.allowOnly({"type", "center", "normal", "radius"});
-    s.type = type == "plane" ? ShapeType::Plane : ShapeType::Disk;
-    s.center = f.vec3Or(type == "plane" ? "point" : "center", {});
-    s.axis = normalize(f.at("normal").direction());
-    if (type == "disk") s.radius = f.at("radius").positive();
-  } else if (type == "lens") {
-    f.allowOnly({"type", "center", "vertex", "axis", "diameter", "thickness", "r1", "r2", "k1", "k2", "a1", "a2"});
-    s = parseLens(f);
-  } else {
-    f.at("type").fail("unknown shape \"" + type + "\" (known: sphere, cylinder, box, plane, disk, lens)");
-  }
-  return s;
-}
-
-/// A generated sphere of at most this many rings x segments (2 triangles each).
-constexpr double kMaxGeneratedQuads = 4e6;
 /// Rays of all seeds together at most (56 bytes each, before any path is traced).
 constexpr std::int64_t kMaxSeeds = 20000000;
-
-TriangleMesh parseMesh(const Field& f) {
-  f.allowOnly({"file", "generate", "center", "axis", "radius", "length", "rings", "segments", "scale",
-               "translate", "smooth", "crease_angle", "vertex", "diameter", "thickness", "r1", "r2", "k1", "k2",
-               "a1", "a2"});
-  TriangleMesh mesh;
-  if (f.has("file") && f.has("generate")) f.at("generate").fail("a mesh is read from \"file\" or generated, not both");
-  // Each field belongs to one way of making the mesh: one that does not would be ignored.
-  auto only = [&](const char* what, std::initializer_list<const char*> fields) {
-    for (const char* k : fields)
-      if (f.has(k)) f.at(k).fail(std::string("does not belong to ") + what);
-  };
-  const std::initializer_list<const char*> lensFields = {"vertex", "diameter", "thickness", "r1", "r2", "k1", "k2", "a1", "a2"};
-  if (f.has("file")) only("a mesh read from a file", {"center", "axis", "radius", "length", "rings", "segments"});
-  if (f.has("file")) only("a mesh read from a file", lensFields);
-  if (f.has("generate") && f.at("generate").value() == "sphere") only("a generated sphere", {"axis", "length"});
-  if (f.has("generate") && f.at("generate").value() == "sphere") only("a generated sphere", lensFields);
-  if (f.has("generate") && f.at("generate").value() == "cylinder") only("a generated cylinder", {"rings"});
-  if (f.has("generate") && f.at("generate").value() == "cylinder") only("a generated cylinder", lensFields);
-  if (f.has("generate") && f.at("generate").value() == "lens") only("a generated lens", {"radius", "length"});
-  if (f.has("crease_angle") && !f.has("smooth")) f.at("crease_angle").fail("belongs to a smooth mesh (\"smooth\": true)");
-  if (f.has("file")) {
-    const std::string p = f.at("file").inputPath();
-    try {
-      mesh = loadMesh(p);
-    } catch (const Error& e) {
-      f.at("file").fail(e.what());
-    }
-  } else if (f.has("generate")) {
-    const std::string g = f.at("generate").string();
-    const int segments = f.has("segments") ? static_cast<int>(f.at("segments").integer(3, 100000)) : 64;
-    if (g == "sphere") {
-      const int rings = f.has("rings") ? static_cast<int>(f.at("rings").integer(2, 100000)) : 32;
-      if (double(rings) * segments > kMaxGeneratedQuads)
-        f.at(f.has("segments") ? "segments" : "rings")
-            .fail(std::to_string(rings) + " rings x " + std::to_string(segments) +
-                  " segments: more than " + std::to_string(std::int64_t(kMaxGeneratedQuads)) +
-                  " quads (a mesh of that many triangles belongs in a file)");
-      mesh = makeSphereMesh(f.vec3Or("center", {}), f.at("radius").positive(), rings, segments);
-    } else if (g == "cylinder") {
-      mesh = makeCylinderMesh(f.vec3Or("center", {}), f.directionOr("axis", {0, 0, 1}),
-                              f.at("radius").positive(), f.at("length").positive(), segments);
-    } else if (g == "lens") {
-      const int rings = f.has("rings") ? static_cast<int>(f.at("rings").integer(1, 100000)) : 32;
-      if (2.0 * rings * segments > kMaxGeneratedQuads)
-        f.at(f.has("segments") ? "segments" : "rings")
-            .fail(std::to_string(rings) + " rings x " + std::to_string(segments) + " segments on two caps: more than " +
-                  std::to_string(std::int64_t(kMaxGeneratedQuads)) + " quads");
-      mesh = makeLensMesh(parseLens(f), rings, segments);
-    } else {
-      f.at("generate").fail("unknown generator \"" + g + "\" (known: sphere, cylinder, lens)");
-    }
-  } else {
-    f.fail("needs \"file\" or \"generate\"");
-  }
-  if (f.has("scale") || f.has("translate"))
-    mesh.transform(f.has("scale") ? f.at("scale").positive() : 1.0, f.vec3Or("translate", {}));
-  // Checked as placed: a scale or a generator can make coordinates infinite or triangles vanish.
-  try {
-    validateMesh(mesh, f.has("file") ? f.at("file").string() : "the generated mesh");
-  } catch (const Error& e) {
-    (f.has("scale") ? f.at("scale") : f.has("generate") ? f.at("generate") : f.at("file"))
-        .fail(std::string(e.what()) + (f.has("scale") || f.has("translate") ? " (after scale and translate)" : ""));
-  }
-  if (f.has("smooth")) {
-    if (!f.at("smooth").value().is_boolean()) f.at("smooth").fail("must be true or false");
-    if (f.at("smooth").value().get<bool>()) {
-      double crease = 30;
-      if (f.has("crease_angle")) {
-        crease = f.at("crease_angle").number();
-        if (!(crease >= 0 && crease <= 180)) f.at("crease_angle").fail("must be in [0, 180] degrees");
-      }
-      mesh.setSmoothNormals(crease);
-    }
-  }
-  return mesh;
-}
 
 /// The surface mask examines, for each shape, the cells of its box and, for each triangle, the
 /// cells of its box (geometry.cpp). At most this many in all: a build of a few seconds.
@@ -344,64 +185,6 @@ void checkCellWork(const std::vector<SceneObject>& objects, const Box& scene, do
   }
 }
 
-/// Whether a mesh bounds a volume the right way round: every edge (vertices joined by position)
-/// shared by exactly two triangles that run it in opposite directions, and a positive signed
-/// volume (outward normals). Returns the fault, or empty.
-std::string closureFault(const TriangleMesh& m) {
-  std::map<std::array<double, 3>, std::uint32_t> byPosition;
-  std::vector<std::uint32_t> id(m.vertices.size());
-  for (std::size_t i = 0; i < m.vertices.size(); ++i)
-    id[i] = byPosition.emplace(std::array<double, 3>{m.vertices[i].x, m.vertices[i].y, m.vertices[i].z},
-                               static_cast<std::uint32_t>(byPosition.size()))
-                .first->second;
-  // Directed edge -> uses; a closed, consistently wound surface has each directed edge once and
-  // its reverse once.
-  std::unordered_map<std::uint64_t, int> directed;
-  auto key = [](std::uint32_t a, std::uint32_t b) { return (std::uint64_t(a) << 32) | b; };
-  directed.reserve(3 * m.triangles.size());
-  for (const auto& t : m.triangles)
-    for (int k = 0; k < 3; ++k) ++directed[key(id[t[k]], id[t[(k + 1) % 3]])];
-  std::size_t open = 0, flipped = 0;
-  std::pair<std::uint32_t, std::uint32_t> firstOpen{}, firstFlipped{};
-  for (const auto& t : m.triangles)  // in triangle order: the first fault is reproducible
-    for (int k = 0; k < 3; ++k) {
-      const std::uint32_t a = id[t[k]], b = id[t[(k + 1) % 3]];
-      const int uses = directed[key(a, b)];
-      const auto back = directed.find(key(b, a));
-      if (uses > 1) {
-        if (flipped++ == 0) firstFlipped = {a, b};
-      } else if (back == directed.end()) {
-        if (open++ == 0) firstOpen = {a, b};
-      }
-    }
-  std::vector<Vec3> at(byPosition.size());
-  for (const auto& [p, i] : byPosition) at[i] = Vec3(p[0], p[1], p[2]);
-  auto edgeText = [&](std::pair<std::uint32_t, std::uint32_t> e) {
-    std::ostringstream s;
-    s << "(" << at[e.first].x << ", " << at[e.first].y << ", " << at[e.first].z << ") to (" << at[e.second].x
-      << ", " << at[e.second].y << ", " << at[e.second].z << ")";
-    return s.str();
-  };
-  if (open)
-    return "the mesh is not closed: " + std::to_string(open) + " edges belong to one triangle only, the first " +
-           edgeText(firstOpen) + " (\"inside\" and \"outside\" media need a closed surface)";
-  if (flipped)
-    return "the mesh is not consistently wound: " + std::to_string(flipped) +
-           " edges are run the same way by two triangles, the first " + edgeText(firstFlipped);
-  double volume = 0;
-  const Vec3 o = m.bounds().lo;
-  for (const auto& t : m.triangles)
-    volume += dot(m.vertices[t[0]] - o, cross(m.vertices[t[1]] - o, m.vertices[t[2]] - o)) / 6;
-  const double size = norm(m.bounds().extent());
-  if (!(std::fabs(volume) > 1e-12 * size * size * size))
-    return "the mesh encloses no volume (signed volume " + std::to_string(volume) +
-           ": a closed surface folded flat): \"inside\" and \"outside\" media need a solid";
-  if (!(volume > 0))
-    return "the mesh is wound inward (its triangles' normals point in: signed volume " + std::to_string(volume) +
-           "); reverse the order of every triangle's vertices";
-  return {};
-}
-
 void parseObjects(const Field& root, Scene& scene) {
   const Field list = root.at("objects");
   std::vector<SceneObject> objects;
@@ -417,16 +200,16 @@ void parseObjects(const Field& root, Scene& scene) {
       (f.has("name") ? f.at("name") : f).fail("another object is named \"" + o.name + "\"");
     if (f.has("shape") == f.has("mesh")) f.fail("needs exactly one of \"shape\" and \"mesh\"");
     if (f.has("shape")) {
-      o.shape = parseShape(f.at("shape"));
+      o.shape = Shape::fromJson(f.at("shape"));
     } else {
       o.isMesh = true;
-      o.mesh = parseMesh(f.at("mesh"));
+      o.mesh = TriangleMesh::fromJson(f.at("mesh"));
     }
     o.insideMedium = f.has("inside") ? mediumIndex(f.at("inside"), indices) : scene.ambient;
     o.outsideMedium = f.has("outside") ? mediumIndex(f.at("outside"), indices) : scene.ambient;
     o.mediaDeclared = f.has("inside") || f.has("outside");
     if (o.isMesh && o.insideMedium != o.outsideMedium) {
-      const std::string fault = closureFault(o.mesh);
+      const std::string fault = o.mesh.closureFault();
       if (!fault.empty()) f.at("mesh").fail(fault);
     }
     const std::string kind = f.has("surface") ? f.at("surface").string() : "dielectric";

@@ -13,12 +13,14 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <unordered_map>
 #include <tuple>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
 #include "grin/error.h"
+#include "grin/io/field.h"
 
 namespace {
 /// A failed internal check of Assimp's (below), carried through its code to loadMesh.
@@ -400,6 +402,146 @@ void writeSTL(const TriangleMesh& m, const std::string& path) {
   }
   out << "endsolid grin\n";
   if (!out) throw Error(path + ": write error");
+}
+
+// ---- Scene files (docs/scene-format.md, "objects") ----
+
+namespace {
+/// A generated sphere of at most this many rings x segments (2 triangles each).
+constexpr double kMaxGeneratedQuads = 4e6;
+}  // namespace
+
+TriangleMesh TriangleMesh::fromJson(const Field& f) {
+  f.allowOnly({"file", "generate", "center", "axis", "radius", "length", "rings", "segments", "scale",
+               "translate", "smooth", "crease_angle", "vertex", "diameter", "thickness", "r1", "r2", "k1", "k2",
+               "a1", "a2"});
+  TriangleMesh mesh;
+  if (f.has("file") && f.has("generate")) f.at("generate").fail("a mesh is read from \"file\" or generated, not both");
+  // Each field belongs to one way of making the mesh: one that does not would be ignored.
+  auto only = [&](const char* what, std::initializer_list<const char*> fields) {
+    for (const char* k : fields)
+      if (f.has(k)) f.at(k).fail(std::string("does not belong to ") + what);
+  };
+  const std::initializer_list<const char*> lensFields = {"vertex", "diameter", "thickness", "r1", "r2", "k1", "k2", "a1", "a2"};
+  if (f.has("file")) only("a mesh read from a file", {"center", "axis", "radius", "length", "rings", "segments"});
+  if (f.has("file")) only("a mesh read from a file", lensFields);
+  if (f.has("generate") && f.at("generate").value() == "sphere") only("a generated sphere", {"axis", "length"});
+  if (f.has("generate") && f.at("generate").value() == "sphere") only("a generated sphere", lensFields);
+  if (f.has("generate") && f.at("generate").value() == "cylinder") only("a generated cylinder", {"rings"});
+  if (f.has("generate") && f.at("generate").value() == "cylinder") only("a generated cylinder", lensFields);
+  if (f.has("generate") && f.at("generate").value() == "lens") only("a generated lens", {"radius", "length"});
+  if (f.has("crease_angle") && !f.has("smooth")) f.at("crease_angle").fail("belongs to a smooth mesh (\"smooth\": true)");
+  if (f.has("file")) {
+    const std::string p = f.at("file").inputPath();
+    try {
+      mesh = loadMesh(p);
+    } catch (const Error& e) {
+      f.at("file").fail(e.what());
+    }
+  } else if (f.has("generate")) {
+    const std::string g = f.at("generate").string();
+    const int segments = f.has("segments") ? static_cast<int>(f.at("segments").integer(3, 100000)) : 64;
+    if (g == "sphere") {
+      const int rings = f.has("rings") ? static_cast<int>(f.at("rings").integer(2, 100000)) : 32;
+      if (double(rings) * segments > kMaxGeneratedQuads)
+        f.at(f.has("segments") ? "segments" : "rings")
+            .fail(std::to_string(rings) + " rings x " + std::to_string(segments) +
+                  " segments: more than " + std::to_string(std::int64_t(kMaxGeneratedQuads)) +
+                  " quads (a mesh of that many triangles belongs in a file)");
+      mesh = makeSphereMesh(f.vec3Or("center", {}), f.at("radius").positive(), rings, segments);
+    } else if (g == "cylinder") {
+      mesh = makeCylinderMesh(f.vec3Or("center", {}), f.directionOr("axis", {0, 0, 1}),
+                              f.at("radius").positive(), f.at("length").positive(), segments);
+    } else if (g == "lens") {
+      const int rings = f.has("rings") ? static_cast<int>(f.at("rings").integer(1, 100000)) : 32;
+      if (2.0 * rings * segments > kMaxGeneratedQuads)
+        f.at(f.has("segments") ? "segments" : "rings")
+            .fail(std::to_string(rings) + " rings x " + std::to_string(segments) + " segments on two caps: more than " +
+                  std::to_string(std::int64_t(kMaxGeneratedQuads)) + " quads");
+      mesh = makeLensMesh(Shape::lensFromJson(f), rings, segments);
+    } else {
+      f.at("generate").fail("unknown generator \"" + g + "\" (known: sphere, cylinder, lens)");
+    }
+  } else {
+    f.fail("needs \"file\" or \"generate\"");
+  }
+  if (f.has("scale") || f.has("translate"))
+    mesh.transform(f.has("scale") ? f.at("scale").positive() : 1.0, f.vec3Or("translate", {}));
+  // Checked as placed: a scale or a generator can make coordinates infinite or triangles vanish.
+  try {
+    validateMesh(mesh, f.has("file") ? f.at("file").string() : "the generated mesh");
+  } catch (const Error& e) {
+    (f.has("scale") ? f.at("scale") : f.has("generate") ? f.at("generate") : f.at("file"))
+        .fail(std::string(e.what()) + (f.has("scale") || f.has("translate") ? " (after scale and translate)" : ""));
+  }
+  if (f.has("smooth")) {
+    if (!f.at("smooth").value().is_boolean()) f.at("smooth").fail("must be true or false");
+    if (f.at("smooth").value().get<bool>()) {
+      double crease = 30;
+      if (f.has("crease_angle")) {
+        crease = f.at("crease_angle").number();
+        if (!(crease >= 0 && crease <= 180)) f.at("crease_angle").fail("must be in [0, 180] degrees");
+      }
+      mesh.setSmoothNormals(crease);
+    }
+  }
+  return mesh;
+}
+
+std::string TriangleMesh::closureFault() const {
+  const TriangleMesh& m = *this;
+  std::map<std::array<double, 3>, std::uint32_t> byPosition;
+  std::vector<std::uint32_t> id(m.vertices.size());
+  for (std::size_t i = 0; i < m.vertices.size(); ++i)
+    id[i] = byPosition.emplace(std::array<double, 3>{m.vertices[i].x, m.vertices[i].y, m.vertices[i].z},
+                               static_cast<std::uint32_t>(byPosition.size()))
+                .first->second;
+  // Directed edge -> uses; a closed, consistently wound surface has each directed edge once and
+  // its reverse once.
+  std::unordered_map<std::uint64_t, int> directed;
+  auto key = [](std::uint32_t a, std::uint32_t b) { return (std::uint64_t(a) << 32) | b; };
+  directed.reserve(3 * m.triangles.size());
+  for (const auto& t : m.triangles)
+    for (int k = 0; k < 3; ++k) ++directed[key(id[t[k]], id[t[(k + 1) % 3]])];
+  std::size_t open = 0, flipped = 0;
+  std::pair<std::uint32_t, std::uint32_t> firstOpen{}, firstFlipped{};
+  for (const auto& t : m.triangles)  // in triangle order: the first fault is reproducible
+    for (int k = 0; k < 3; ++k) {
+      const std::uint32_t a = id[t[k]], b = id[t[(k + 1) % 3]];
+      const int uses = directed[key(a, b)];
+      const auto back = directed.find(key(b, a));
+      if (uses > 1) {
+        if (flipped++ == 0) firstFlipped = {a, b};
+      } else if (back == directed.end()) {
+        if (open++ == 0) firstOpen = {a, b};
+      }
+    }
+  std::vector<Vec3> at(byPosition.size());
+  for (const auto& [p, i] : byPosition) at[i] = Vec3(p[0], p[1], p[2]);
+  auto edgeText = [&](std::pair<std::uint32_t, std::uint32_t> e) {
+    std::ostringstream s;
+    s << "(" << at[e.first].x << ", " << at[e.first].y << ", " << at[e.first].z << ") to (" << at[e.second].x
+      << ", " << at[e.second].y << ", " << at[e.second].z << ")";
+    return s.str();
+  };
+  if (open)
+    return "the mesh is not closed: " + std::to_string(open) + " edges belong to one triangle only, the first " +
+           edgeText(firstOpen) + " (\"inside\" and \"outside\" media need a closed surface)";
+  if (flipped)
+    return "the mesh is not consistently wound: " + std::to_string(flipped) +
+           " edges are run the same way by two triangles, the first " + edgeText(firstFlipped);
+  double volume = 0;
+  const Vec3 o = m.bounds().lo;
+  for (const auto& t : m.triangles)
+    volume += dot(m.vertices[t[0]] - o, cross(m.vertices[t[1]] - o, m.vertices[t[2]] - o)) / 6;
+  const double size = norm(m.bounds().extent());
+  if (!(std::fabs(volume) > 1e-12 * size * size * size))
+    return "the mesh encloses no volume (signed volume " + std::to_string(volume) +
+           ": a closed surface folded flat): \"inside\" and \"outside\" media need a solid";
+  if (!(volume > 0))
+    return "the mesh is wound inward (its triangles' normals point in: signed volume " + std::to_string(volume) +
+           "); reverse the order of every triangle's vertices";
+  return {};
 }
 
 }  // namespace grin

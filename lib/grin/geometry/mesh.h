@@ -12,6 +12,8 @@
 
 namespace grin {
 
+class Field;
+
 struct TriangleMesh {
   std::vector<Vec3> vertices;
   std::vector<std::array<std::uint32_t, 3>> triangles;
@@ -38,6 +40,14 @@ struct TriangleMesh {
   /// The interpolated unit normal of triangle i at p (on or near its plane): barycentric
   /// weights of cornerNormals; the triangle's normal when the mesh is flat.
   Vec3 shadingNormal(std::size_t i, const Vec3& p) const;
+
+  /// From an object's "mesh" (docs/scene-format.md): read from a file (relative to the scene's
+  /// folder) or generated, then placed (scale, translate), checked and optionally smoothed.
+  static TriangleMesh fromJson(const Field& f);
+  /// Whether the mesh bounds a volume the right way round, as "inside" and "outside" media
+  /// need: every edge (vertices joined by position) shared by exactly two triangles that run it
+  /// in opposite directions, and a positive signed volume (outward normals). The fault, or empty.
+  std::string closureFault() const;
 };
 
 /// Loads a mesh. Throws grin::Error naming the file: missing or unreadable file, no triangles,

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <sstream>
 
+#include "grin/io/field.h"
+
 namespace grin {
 
 namespace {
@@ -500,6 +502,83 @@ bool Shape::mayTouch(const Box& box, double margin) const {
     }
   }
   return true;
+}
+
+// ---- Scene files (docs/scene-format.md, "objects") ----
+
+Shape Shape::lensFromJson(const Field& f) {
+  Shape s;
+  if (f.has("center") && f.has("vertex")) f.at("vertex").fail("a lens is placed by \"center\" or \"vertex\", not both");
+  const Vec3 axis = normalize(f.directionOr("axis", {0, 0, 1}));
+  const double thickness = f.at("thickness").positive(), diameter = f.at("diameter").positive();
+  double curvature[2], conic[2], poly[2][Shape::kPolyTerms] = {};
+  int terms[2] = {0, 0};
+  for (int i = 0; i < 2; ++i) {
+    const std::string key = i == 0 ? "r1" : "r2";
+    const Field r = f.at(key);
+    if (r.value().is_null() || (r.value().is_string() && (r.value() == "inf" || r.value() == "infinity"))) {
+      curvature[i] = 0;
+    } else {
+      if (!r.value().is_number()) r.fail("must be a radius of curvature (a number), or null or \"inf\" for a flat face");
+      const double R = r.number();
+      if (R == 0) r.fail("a radius of curvature of 0: give null or \"inf\" for a flat face");
+      curvature[i] = 1 / R;
+    }
+    conic[i] = f.has(i == 0 ? "k1" : "k2") ? f.at(i == 0 ? "k1" : "k2").number() : 0.0;
+    const char* a = i == 0 ? "a1" : "a2";
+    terms[i] = 0;
+    if (f.has(a)) {
+      const Field p = f.at(a);
+      if (!p.value().is_array() || p.value().size() > std::size_t(Shape::kPolyTerms))
+        p.fail("must be a list of at most " + std::to_string(Shape::kPolyTerms) +
+               " coefficients (of rho^2, rho^4, ...)");
+      terms[i] = static_cast<int>(p.value().size());
+      for (int j = 0; j < terms[i]; ++j) poly[i][j] = p.at(std::size_t(j)).number();
+    }
+  }
+  const Vec3 center = f.has("vertex") ? f.at("vertex").vec3() + axis * (0.5 * thickness) : f.vec3Or("center", {});
+  const std::string fault = s.setLens(center, axis, thickness, diameter, curvature, conic, poly, terms);
+  if (!fault.empty()) f.fail(fault);
+  return s;
+}
+
+Shape Shape::fromJson(const Field& f) {
+  Shape s;
+  const std::string type = f.at("type").string();
+  if (type == "sphere") {
+    f.allowOnly({"type", "center", "radius"});
+    s.type = ShapeType::Sphere;
+    s.center = f.vec3Or("center", {});
+    s.radius = f.at("radius").positive();
+  } else if (type == "cylinder") {
+    f.allowOnly({"type", "center", "axis", "radius", "length"});
+    s.type = ShapeType::Cylinder;
+    s.center = f.vec3Or("center", {});
+    s.axis = normalize(f.directionOr("axis", {0, 0, 1}));
+    s.radius = f.at("radius").positive();
+    s.length = f.at("length").positive();
+  } else if (type == "box") {
+    f.allowOnly({"type", "center", "size"});
+    s.type = ShapeType::Box;
+    s.center = f.vec3Or("center", {});
+    const Vec3 size = f.at("size").vec3();
+    for (int i = 0; i < 3; ++i)
+      if (!(size[i] > 0)) f.at("size").fail("must be positive on every axis");
+    s.half = size * 0.5;
+  } else if (type == "plane" || type == "disk") {
+    if (type == "plane") f.allowOnly({"type", "point", "normal"});
+    else f.allowOnly({"type", "center", "normal", "radius"});
+    s.type = type == "plane" ? ShapeType::Plane : ShapeType::Disk;
+    s.center = f.vec3Or(type == "plane" ? "point" : "center", {});
+    s.axis = normalize(f.at("normal").direction());
+    if (type == "disk") s.radius = f.at("radius").positive();
+  } else if (type == "lens") {
+    f.allowOnly({"type", "center", "vertex", "axis", "diameter", "thickness", "r1", "r2", "k1", "k2", "a1", "a2"});
+    s = lensFromJson(f);
+  } else {
+    f.at("type").fail("unknown shape \"" + type + "\" (known: sphere, cylinder, box, plane, disk, lens)");
+  }
+  return s;
 }
 
 }  // namespace grin

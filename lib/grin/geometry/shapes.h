@@ -48,7 +48,17 @@ GRIN_INLINE AxisFrame axisFrame(const Vec3& center, const Vec3& axis, const Vec3
   return f;
 }
 
+class Field;
+
 struct Shape {
+  /// From an object's "shape" (docs/scene-format.md): sphere, cylinder, box, plane, disk, lens.
+  static Shape fromJson(const Field& f);
+  /// A lens from its fields, for a lens shape and a generated lens mesh alike: "center" or
+  /// "vertex" (the front vertex), "axis" (from the front cap to the back), "thickness" (at the centre), "diameter", "r1", "r2" (signed
+  /// radii of curvature, positive when the centre of curvature lies along +axis from the vertex;
+  /// null, "inf" or "infinity" for a flat face), "k1", "k2" (conic constants, 0), "a1", "a2" (each
+  /// cap's even polynomial: the coefficients of rho^2, rho^4, ...).
+  static Shape lensFromJson(const Field& f);
   ShapeType type = ShapeType::Sphere;
   Vec3 center;            ///< plane: a point on it
   Vec3 axis{0, 0, 1};     ///< plane, disk: the normal; cylinder: the axis (unit)
