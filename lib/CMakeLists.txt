@@ -32,6 +32,7 @@ add_library(grin_core
   grin/media/vdb_guard.cpp
   grin/media/voxelize.cpp
   grin/scene.cpp
+  grin/seeds.cpp
   grin/settings.cpp
   grin/tracer.cpp
 )

@@ -4,6 +4,7 @@
 #include <sstream>
 
 #include "grin/error.h"
+#include "grin/io/field.h"
 #include "grin/scene.h"
 
 namespace grin {
@@ -58,5 +59,27 @@ TraceSettings applyOverrides(TraceSettings s, const Box& box, const TraceOverrid
   }
   return s;
 }
+
+void traceSettingsFromJson(const Field& f, TraceSettings& s, const Box& box) {
+  f.allowOnly({"type", "step", "tolerance", "min_step", "max_step", "max_steps",
+               "max_propagation", "boundary_tolerance"});
+  if (f.has("type")) {
+    const std::string fault = integratorFault(f.at("type").string(), s.integrator);
+    if (!fault.empty()) f.at("type").fail(fault);
+  }
+  if (f.has("step")) {
+    s.step = f.at("step").positive();
+    const std::string fault = stepFault(s.step, box);
+    if (!fault.empty()) f.at("step").fail(fault);
+  }
+  if (f.has("tolerance")) s.tolerance = f.at("tolerance").positive();
+  if (f.has("min_step")) s.minStep = f.at("min_step").positive();
+  if (f.has("max_step")) s.maxStep = f.at("max_step").positive();
+  if (f.has("max_steps")) s.maxSteps = f.at("max_steps").integer(1, kMaxStepsLimit);
+  if (f.has("max_propagation")) s.maxPropagation = f.at("max_propagation").positive();
+  if (f.has("boundary_tolerance")) s.boundaryTolerance = f.at("boundary_tolerance").positive();
+  if (s.minStep > s.maxStep) f.fail("min_step is larger than max_step");
+}
+
 
 }  // namespace grin

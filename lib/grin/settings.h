@@ -46,4 +46,9 @@ struct OverrideNames {
 TraceSettings applyOverrides(TraceSettings settings, const Box& box, const TraceOverrides& overrides,
                              const OverrideNames& names = {});
 
+class Field;
+/// A scene's "integrator" (docs/scene-format.md) over the defaults in `s`, with the checks of
+/// applyOverrides for the settings both take (a step that suits `box`, the integrator's name).
+void traceSettingsFromJson(const Field& f, TraceSettings& s, const Box& box);
+
 }  // namespace grin

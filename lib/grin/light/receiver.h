@@ -16,6 +16,9 @@
 
 namespace grin {
 
+class Field;
+class Geometry;
+
 struct ReceiverSpec {
   std::string name;
   int object = -1;        ///< index of the receiving object (kind receiver)
@@ -35,6 +38,11 @@ struct ReceiverSpec {
 
 /// One receiver's result. Images are row-major, ix fastest, iy along v; float for output,
 /// but accumulated in double.
+/// A scene's "receivers" (docs/scene-format.md): each on an object of `geometry` with surface
+/// "receiver" (one receiver an object), its grid across the normal, its size a sane fraction of
+/// the diagonal of `bounds`.
+std::vector<ReceiverSpec> receiversFromJson(const Field& list, const Box& bounds, const Geometry* geometry);
+
 struct ReceiverImage {
   ReceiverSpec spec;
   std::vector<double> irradiance;   ///< W/m^2

@@ -4,6 +4,8 @@
 #include <cmath>
 
 #include "grin/error.h"
+#include "grin/geometry/geometry.h"
+#include "grin/io/field.h"
 
 namespace grin {
 namespace {
@@ -23,6 +25,11 @@ void orthonormalBasis(const Vec3& w, Vec3& u, Vec3& v) {
   const Vec3 a = std::fabs(w.x) < 0.9 ? Vec3(1, 0, 0) : Vec3(0, 1, 0);
   u = normalize(cross(a, w));
   v = cross(w, u);
+}
+
+Vec3 anyPerpendicular(const Vec3& u) {
+  const Vec3 a = std::fabs(u.x) < 0.9 ? Vec3(1, 0, 0) : Vec3(0, 1, 0);
+  return normalize(cross(u, a));
 }
 
 void AngularDistribution::prepare() {
@@ -138,4 +145,106 @@ EmittedRay LightSource::emit(CounterRng& rng) const {
   return e;
 }
 
+// ---- Scene files (docs/scene-format.md, "sources") ----
+
+int objectIndex(const Field& f, const Geometry* geometry) {
+  const std::string name = f.string();
+  if (geometry)
+    for (std::size_t i = 0; i < geometry->objects().size(); ++i)
+      if (geometry->objects()[i].name == name) return static_cast<int>(i);
+  f.fail("no object named \"" + name + "\" in /objects");
+}
+
+AngularDistribution AngularDistribution::fromJson(const Field& f) {
+  AngularDistribution a;
+  const std::string type = f.at("type").string();
+  if (type == "isotropic" || type == "lambertian") {
+    f.allowOnly({"type"});
+    a.type = type == "isotropic" ? AngularDistribution::Type::Isotropic
+                                 : AngularDistribution::Type::Lambertian;
+  } else if (type == "cone") {
+    f.allowOnly({"type", "half_angle_deg"});
+    a.type = AngularDistribution::Type::Cone;
+    const double h = f.at("half_angle_deg").number();
+    if (!(h > 0 && h <= 180)) f.at("half_angle_deg").fail("must be in (0, 180]");
+    a.halfAngle = h * kPi / 180;
+  } else if (type == "table") {
+    f.allowOnly({"type", "angles_deg", "intensity"});
+    a.type = AngularDistribution::Type::Table;
+    const Field A = f.at("angles_deg"), I = f.at("intensity");
+    if (A.array().size() < 2) A.fail("needs at least 2 angles");
+    if (I.array().size() != A.array().size()) I.fail("must have one value per angle");
+    for (std::size_t i = 0; i < A.array().size(); ++i) {
+      const double deg = A.at(i).number();
+      if (i == 0 && deg != 0) A.at(0).fail("the first angle must be 0");
+      if (i > 0 && !(deg * kPi / 180 > a.tableAngles.back())) A.at(i).fail("angles must increase");
+      if (deg > 180) A.at(i).fail("must be at most 180");
+      a.tableAngles.push_back(deg * kPi / 180);
+      a.tableIntensity.push_back(I.at(i).nonNegative());
+    }
+    double any = 0;
+    for (double v : a.tableIntensity) any += v;
+    if (!(any > 0)) I.fail("must not be all zero");
+  } else {
+    f.at("type").fail("unknown distribution \"" + type + "\" (known: isotropic, lambertian, cone, table)");
+  }
+  return a;
+}
+
+std::vector<LightSource> sourcesFromJson(const Field& list, const Box& bounds, const Geometry* geometry) {
+  std::vector<LightSource> sources;
+  double total = 0;
+  for (std::size_t i = 0; i < list.array().size(); ++i) {
+    const Field f = list.at(i);
+    LightSource src;
+    const std::string type = f.at("type").string();
+    src.name = f.has("name") ? f.at("name").string() : "source " + std::to_string(i);
+    if (type == "point") {
+      f.allowOnly({"type", "name", "power", "spectrum", "position", "axis", "distribution"});
+      src.type = LightSource::Type::Point;
+      src.position = f.at("position").vec3();
+      src.axis = normalize(f.directionOr("axis", {0, 0, 1}));
+    } else if (type == "led") {
+      f.allowOnly({"type", "name", "power", "spectrum", "center", "normal", "radius", "distribution"});
+      src.type = LightSource::Type::Led;
+      src.position = f.at("center").vec3();
+      src.axis = normalize(f.at("normal").direction());
+      src.radius = f.at("radius").positive();
+      if (!(src.radius <= norm(bounds.extent())))
+        f.at("radius").fail("is larger than the diagonal of /bounds");
+    } else if (type == "beam") {
+      f.allowOnly({"type", "name", "power", "spectrum", "center", "direction", "radius"});
+      src.type = LightSource::Type::Beam;
+      src.position = f.at("center").vec3();
+      src.axis = normalize(f.at("direction").direction());
+      src.radius = f.at("radius").positive();
+      if (!(src.radius <= norm(bounds.extent())))
+        f.at("radius").fail("is larger than the diagonal of /bounds");
+    } else if (type == "area") {
+      f.allowOnly({"type", "name", "power", "spectrum", "object"});
+      src.type = LightSource::Type::Area;
+      src.object = objectIndex(f.at("object"), geometry);
+      const SceneObject& o = geometry->objects()[src.object];
+      if (!o.isMesh) f.at("object").fail("an area source needs a mesh object, \"" + o.name + "\" is a shape");
+      src.mesh = o.mesh;
+    } else {
+      f.at("type").fail("unknown source type \"" + type + "\" (known: point, led, beam, area)");
+    }
+    src.power = f.at("power").positive();
+    if (f.has("distribution")) src.angular = AngularDistribution::fromJson(f.at("distribution"));
+    else if (src.type == LightSource::Type::Led) src.angular.type = AngularDistribution::Type::Lambertian;
+    if (f.has("spectrum")) src.spectrum = Spectrum::fromJson(f.at("spectrum"));
+    try {
+      src.prepare();
+    } catch (const Error& e) {
+      f.fail(e.what());
+    }
+    if (src.type != LightSource::Type::Area && !bounds.contains(src.position))
+      f.at(type == "point" ? "position" : "center").fail("lies outside /bounds");
+    total += src.power;  // in source order, as a sum over all of them would add
+    sources.push_back(std::move(src));
+    if (!std::isfinite(total)) f.at("power").fail("the sources' powers add up to more than a double holds");
+  }
+  return sources;
+}
 }  // namespace grin

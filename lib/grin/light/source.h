@@ -19,6 +19,9 @@
 
 namespace grin {
 
+class Field;
+class Geometry;
+
 /// Radiant intensity against the angle theta from the source's axis.
 struct AngularDistribution {
   enum class Type { Isotropic, Lambertian, Cone, Table } type = Type::Isotropic;
@@ -33,6 +36,8 @@ struct AngularDistribution {
   /// Radiant intensity per watt emitted, at angle theta (W/sr per W): integrates to 1 over the
   /// sphere.
   double intensityPerWatt(double theta) const;
+  /// From a source's "distribution" (docs/scene-format.md): isotropic, lambertian, cone, table.
+  static AngularDistribution fromJson(const Field& f);
 
  private:
   std::vector<double> mCdfTheta, mCdf;  ///< tabulated CDF of theta (table type)
@@ -68,5 +73,13 @@ struct LightSource {
 
 /// Two unit vectors completing the unit `w` to a right-handed frame (u, v, w).
 void orthonormalBasis(const Vec3& w, Vec3& u, Vec3& v);
+/// A unit vector perpendicular to the unit `u` (the default "u" of seed grids and receivers).
+Vec3 anyPerpendicular(const Vec3& u);
+
+/// A scene's "sources" (docs/scene-format.md) in order, each prepared, inside `bounds`, an area
+/// source on a mesh object of `geometry`; their powers must add up to a finite total.
+std::vector<LightSource> sourcesFromJson(const Field& list, const Box& bounds, const Geometry* geometry);
+/// The index in `geometry` of the object the string field `f` names (a scene's "object" fields).
+int objectIndex(const Field& f, const Geometry* geometry);
 
 }  // namespace grin
