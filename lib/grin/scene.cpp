@@ -3,29 +3,24 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
-#include <array>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
-#include <map>
-#include <set>
 #include <sstream>
 #include <unordered_map>
 #include <unordered_set>
 
 #include "grin/error.h"
-#include "grin/io/field.h"
-#include "grin/geometry/geometry.h"
 #include "grin/flow/phase_object.h"
+#include "grin/geometry/geometry.h"
+#include "grin/io/field.h"
 #include "grin/media/analytic.h"
 #include "grin/media/dispersive.h"
-#include "grin/media/stored_gradient.h"
-#include "grin/settings.h"
 #include "grin/media/vdb.h"
-#include "grin/random.h"
 #include "grin/seeds.h"
+#include "grin/settings.h"
 
 namespace grin {
 namespace {
@@ -131,7 +126,6 @@ int mediumIndex(const Field& f, const std::unordered_map<std::string, int>& indi
   if (it == indices.end()) f.fail("no medium named \"" + name + "\" in /media");
   return it->second;
 }
-
 
 /// The surface mask examines, for each shape, the cells of its box and, for each triangle, the
 /// cells of its box (geometry.cpp). At most this many in all: a build of a few seconds.
