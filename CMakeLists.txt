@@ -24,14 +24,15 @@ add_compile_options(-Wall -Wextra -Wpedantic)
 # values are the same bit for bit (sqrt is correctly rounded either way); no other math is
 # relaxed (no -ffast-math).
 add_compile_options(-fno-math-errno)
-# A build for the host CPU (-march=native: AVX2, AVX-512, FMA where the CPU has them). Off by
+# A build for the host CPU (-march=native: AVX2, AVX-512 where the CPU has them). Off by
 # default: the portable build runs on any x86-64 and is the one whose results the tests and
-# shipped scenes pin. Native code contracts a * b + c into fused multiply-adds (one rounding, not
-# two), so its results differ from the portable build's at rounding level; they are still
-# bitwise the same for any thread count. scripts/setup sets it from GRIN_NATIVE=1 (README.md).
+# shipped scenes pin. scripts/setup sets it from GRIN_NATIVE=1 (README.md).
 option(GRIN_NATIVE "Build for the host CPU (-march=native), not portable x86-64" OFF)
 if(GRIN_NATIVE)
-  add_compile_options(-march=native)
+  # Fused multiply-adds only where the code asks for them: GCC otherwise fuses the same step
+  # differently in each place it is inlined, and the fast path would then stop giving the
+  # general path's rays bit for bit.
+  add_compile_options(-march=native -ffp-contract=off)
 endif()
 
 # Order matters (see shared/DEPENDENCIES.md): TBB by config before VTK, then OpenVDB's module.
