@@ -318,25 +318,9 @@ std::vector<GridCacheRow> measureGridCache(const GridCacheOptions& o) {
               Vec3(std::sin(th) * std::cos(ps), std::sin(th) * std::sin(ps), std::cos(th)) * S0[std::size_t(i)].n;
         }
         const double dt = step / kN0;
-        auto pass = [&] {
-          const double c0 = threadCpuSeconds();
-          std::int64_t steps = 0;
-          for (std::size_t i = 0; i < s0.size(); ++i) {
-            RayState s = s0[i];
-            IndexSample S = S0[i];
-            for (int k = 0; k < nsteps; ++k) {
-              const StepResult r = m->transfer(s, S, dt, spec);
-              s = r.end;
-              S = r.endSample;
-            }
-            steps += nsteps;
-          }
-          row.steps = steps;
-          return double(steps) / std::max(1e-9, threadCpuSeconds() - c0);
-        };
-        row.coldStepsPerSecond = pass();
+        // One pass over the rays, each traced alone; keeps their end points.
         std::vector<Vec3> ends(s0.size());
-        {
+        auto pass = [&] {
           const double c0 = threadCpuSeconds();
           for (std::size_t i = 0; i < s0.size(); ++i) {
             RayState s = s0[i];
@@ -348,8 +332,11 @@ std::vector<GridCacheRow> measureGridCache(const GridCacheOptions& o) {
             }
             ends[i] = s.r;
           }
-          row.warmStepsPerSecond = double(row.steps) / std::max(1e-9, threadCpuSeconds() - c0);
-        }
+          row.steps = std::int64_t(s0.size()) * nsteps;
+          return double(row.steps) / std::max(1e-9, threadCpuSeconds() - c0);
+        };
+        row.coldStepsPerSecond = pass();
+        row.warmStepsPerSecond = pass();
         // A wavefront of kGroup rays: each stage of the Sharma step taken for every ray of the
         // group before the next stage, so that the stage's points are known (and, with
         // `prefetch`, their voxel values requested) for all of them at once. The stages'
