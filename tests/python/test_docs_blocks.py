@@ -91,13 +91,21 @@ def pvpython():
     return found if os.path.exists(found) else None
 
 
+def missing(reason):
+    """Skips a ParaView block where its prerequisite is absent, except under CI, where
+    scripts/setup installs them all: there a missing one fails the test."""
+    if os.environ.get("CI"):
+        pytest.fail(reason + " (CI is set, and scripts/setup provides it there)", pytrace=False)
+    pytest.skip(reason)
+
+
 @pytest.mark.parametrize("doc,line,code", params(needs_paraview))
 def test_paraview_block_runs(doc, line, code, tmp_path):
     if pvpython() is None:
-        pytest.skip("no pvpython (system-wide or unpacked into .paraview/ by scripts/setup): "
-                    "the ParaView blocks need ParaView's Python")
+        missing("no pvpython (system-wide or unpacked into .paraview/ by scripts/setup): "
+                "the ParaView blocks need ParaView's Python")
     if not (ROOT / "build" / "python" / "grin").is_dir():
-        pytest.skip("build/python/grin is missing: the plugin imports the compiled module from there")
+        missing("build/python/grin is missing: the plugin imports the compiled module from there")
     work = workdir(tmp_path)
     script = work / "block.py"
     script.write_text("\n" * (line - 1) + code, encoding="utf-8")
