@@ -672,21 +672,24 @@ __attribute__((always_inline)) inline bool tricubicDirect(const float* b, double
 
 }  // namespace
 
+std::uint32_t VdbMedium::slotOf(int kx, int ky, int kz) const {
+  if (!mDenseSlots.empty()) {
+    const int bx = kx >> 3, by = ky >> 3, bz = kz >> 3;
+    if (unsigned(bx - mDenseMin[0]) < unsigned(mDenseDim[0]) && unsigned(by - mDenseMin[1]) < unsigned(mDenseDim[1]) &&
+        unsigned(bz - mDenseMin[2]) < unsigned(mDenseDim[2]))
+      return mDenseSlots[denseIndex(bx, by, bz)];
+    return kNoSlot;
+  }
+  const auto it = mBrickIndex.find(blockKey(kx, ky, kz));
+  return it != mBrickIndex.end() ? it->second : kNoSlot;
+}
+
 void VdbMedium::lookupBlock(const openvdb::Coord& key, BlockRef& ref) const {
   ref.id = mId;
   ref.kx = key.x();
   ref.ky = key.y();
   ref.kz = key.z();
-  std::uint32_t slot = kNoSlot;
-  if (!mDenseSlots.empty()) {
-    const int bx = key.x() >> 3, by = key.y() >> 3, bz = key.z() >> 3;
-    if (unsigned(bx - mDenseMin[0]) < unsigned(mDenseDim[0]) && unsigned(by - mDenseMin[1]) < unsigned(mDenseDim[1]) &&
-        unsigned(bz - mDenseMin[2]) < unsigned(mDenseDim[2]))
-      slot = mDenseSlots[denseIndex(bx, by, bz)];
-  } else {
-    const auto it = mBrickIndex.find(blockKey(key.x(), key.y(), key.z()));
-    if (it != mBrickIndex.end()) slot = it->second;
-  }
+  const std::uint32_t slot = slotOf(key.x(), key.y(), key.z());
   if (slot != kNoSlot) {
     const Brick& b = brick(slot, key);
     ref.data = b.v;
@@ -786,16 +789,7 @@ void VdbMedium::prefetch(const Vec3& r) const {
   if (!(std::fabs(p.x) < kFar && std::fabs(p.y) < kFar && std::fabs(p.z) < kFar)) return;
   const int cx = int(floorNear(p.x)), cy = int(floorNear(p.y)), cz = int(floorNear(p.z));
   const int kx = cx & ~7, ky = cy & ~7, kz = cz & ~7;
-  std::uint32_t slot = kNoSlot;
-  if (!mDenseSlots.empty()) {
-    const int bx = kx >> 3, by = ky >> 3, bz = kz >> 3;
-    if (unsigned(bx - mDenseMin[0]) < unsigned(mDenseDim[0]) && unsigned(by - mDenseMin[1]) < unsigned(mDenseDim[1]) &&
-        unsigned(bz - mDenseMin[2]) < unsigned(mDenseDim[2]))
-      slot = mDenseSlots[denseIndex(bx, by, bz)];
-  } else {
-    const auto it = mBrickIndex.find(blockKey(kx, ky, kz));
-    if (it != mBrickIndex.end()) slot = it->second;
-  }
+  const std::uint32_t slot = slotOf(kx, ky, kz);
   if (slot == kNoSlot) return;
   const Brick* b = mSlots[slot].load(std::memory_order_acquire);
   if (!b) return;

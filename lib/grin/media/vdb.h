@@ -151,6 +151,8 @@ class VdbMedium final : public Medium {
   void buildMask(const std::string& label);
   void indexBricks();
   const Brick& brick(std::uint32_t slot, const openvdb::Coord& origin) const;
+  /// The brick slot of the block whose origin is (kx, ky, kz), or kNoSlot (a constant block).
+  std::uint32_t slotOf(int kx, int ky, int kz) const;
   void lookupBlock(const openvdb::Coord& key, BlockRef& ref) const;
   template <class Ref> bool evalIn(const Vec3& r, IndexSample& out, Ref& ref) const;
   /// Makes the block of cell (cx, cy, cz) the one `ref` holds (one compare when it already is).
