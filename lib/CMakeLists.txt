@@ -3,6 +3,7 @@ add_library(grin_core
   grin/file.cpp
   grin/flow/flow_scene.cpp
   grin/flow/flow_grid.cpp
+  grin/flow/phase_object.cpp
   grin/flow/schlieren.cpp
   grin/geometry/clearance.cpp
   grin/geometry/geometry.cpp
@@ -11,6 +12,7 @@ add_library(grin_core
   grin/geometry/shapes.cpp
   grin/integrators.cpp
   grin/io/exr.cpp
+  grin/io/field.cpp
   grin/io/picture.cpp
   grin/light/photon_tracer.cpp
   grin/light/receiver.cpp
@@ -21,13 +23,16 @@ add_library(grin_core
   grin/light/scene_lights.cpp
   grin/adjoint.cpp
   grin/medium.cpp
+  grin/media/analytic.cpp
   grin/media/dense.cpp
+  grin/media/dispersive.cpp
   grin/media/gas.cpp
   grin/media/stored_gradient.cpp
   grin/media/vdb.cpp
   grin/media/vdb_guard.cpp
   grin/media/voxelize.cpp
   grin/scene.cpp
+  grin/seeds.cpp
   grin/settings.cpp
   grin/tracer.cpp
 )

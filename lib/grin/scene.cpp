@@ -3,466 +3,74 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
-#include <array>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
-#include <map>
-#include <set>
 #include <sstream>
 #include <unordered_map>
 #include <unordered_set>
 
 #include "grin/error.h"
-#include "grin/geometry/geometry.h"
 #include "grin/flow/phase_object.h"
+#include "grin/geometry/geometry.h"
+#include "grin/io/field.h"
 #include "grin/media/analytic.h"
 #include "grin/media/dispersive.h"
-#include "grin/media/stored_gradient.h"
-#include "grin/settings.h"
 #include "grin/media/vdb.h"
-#include "grin/random.h"
+#include "grin/seeds.h"
+#include "grin/settings.h"
 
 namespace grin {
 namespace {
 
 using json = nlohmann::json;
 
-/// The first `n` bytes of s at most, never cutting a UTF-8 character in two (the scene text is
-/// valid UTF-8, as the parser checks; a cut inside a character made the message's own dump throw).
-std::string cut(const std::string& s, std::size_t n) {
-  if (s.size() <= n) return s;
-  while (n > 0 && (static_cast<unsigned char>(s[n]) & 0xC0) == 0x80) --n;
-  return s.substr(0, n);
-}
-
-/// A value as JSON text for a message (invalid UTF-8 replaced, never an exception).
-std::string dumpForMessage(const json& j) { return j.dump(-1, ' ', false, json::error_handler_t::replace); }
-
-/// Appends a short text of `j` to `out`, stopping once `out` is longer than `limit`: a value is
-/// never dumped whole into a message (it may be huge or deeply nested).
-void brief(const json& j, std::string& out, std::size_t limit) {
-  if (out.size() > limit) return;
-  if (j.is_array() || j.is_object()) {
-    out += j.is_array() ? '[' : '{';
-    bool first = true;
-    for (auto it = j.begin(); it != j.end() && out.size() <= limit; ++it, first = false) {
-      if (!first) out += ',';
-      if (j.is_object()) out += dumpForMessage(json(cut(it.key(), limit))) + ":";
-      brief(*it, out, limit);
-    }
-    out += j.is_array() ? ']' : '}';
-  } else if (j.is_string()) {
-    out += dumpForMessage(json(cut(j.get_ref<const std::string&>(), limit)));
-  } else {
-    out += dumpForMessage(j);
-  }
-}
-
-std::string describe(const json& j) {
-  std::string s;
-  brief(j, s, 60);
-  if (s.size() > 60) s = cut(s, 57) + "...";
-  return s;
-}
-
-/// Nesting deeper than this is refused on input (scenes need fewer than 10 levels).
-constexpr std::size_t kMaxDepth = 64;
 /// Scene files larger than this are refused (the largest shipped scene is a few kB).
 constexpr std::size_t kMaxSceneBytes = std::size_t(64) << 20;
 
-/// Builds the JSON document like nlohmann's own parser, and also refuses duplicate keys and
-/// nesting deeper than kMaxDepth, naming the JSON pointer of the fault.
-class SceneSax {
- public:
-  explicit SceneSax(json& root) : mDom(root, false) {}
-  const std::string& error() const { return mError; }
-
-  bool null() { return value(mDom.null()); }
-  bool boolean(bool v) { return value(mDom.boolean(v)); }
-  bool number_integer(json::number_integer_t v) { return value(mDom.number_integer(v)); }
-  bool number_unsigned(json::number_unsigned_t v) { return value(mDom.number_unsigned(v)); }
-  bool number_float(json::number_float_t v, const json::string_t& s) { return value(mDom.number_float(v, s)); }
-  bool string(json::string_t& v) { return value(mDom.string(v)); }
-  bool binary(json::binary_t& v) { return value(mDom.binary(v)); }
-  bool start_object(std::size_t n) { return open(true) && mDom.start_object(n); }
-  bool key(json::string_t& k) {
-    Frame& f = mStack.back();
-    f.key = k;
-    if (!f.keys.insert(k).second) return fail("duplicate key \"" + cut(k, 60) + "\" (a key may appear once)");
-    return mDom.key(k);
-  }
-  bool end_object() { mStack.pop_back(); return value(mDom.end_object()); }
-  bool start_array(std::size_t n) { return open(false) && mDom.start_array(n); }
-  bool end_array() { mStack.pop_back(); return value(mDom.end_array()); }
-  bool parse_error(std::size_t, const std::string&, const nlohmann::detail::exception& e) {
-    std::string what = e.what();
-    const auto close = what.find("] ");
-    if (what.rfind("[json.exception.", 0) == 0 && close != std::string::npos) what = what.substr(close + 2);
-    if (e.id == 406) return fail(what + " (a number must fit in a double)");
-    return fail("not valid JSON: " + what);
-  }
-
- private:
-  struct Frame {
-    bool object;
-    std::set<std::string> keys;
-    std::string key;
-    std::size_t index = 0;
-  };
-  std::string pointer() const {
-    std::string p;
-    for (const Frame& f : mStack) p += "/" + (f.object ? cut(f.key, 60) : std::to_string(f.index));
-    return p.empty() ? "/" : p;
-  }
-  bool fail(const std::string& what) {
-    if (mError.empty()) mError = pointer() + ": " + what;
-    return false;
-  }
-  bool open(bool object) {
-    if (mStack.size() >= kMaxDepth)
-      return fail("nested deeper than " + std::to_string(kMaxDepth) + " levels");
-    mStack.push_back({object, {}, {}, 0});
-    return true;
-  }
-  bool value(bool ok) {
-    if (!mStack.empty() && !mStack.back().object) ++mStack.back().index;
-    return ok;
-  }
-
-  nlohmann::detail::json_sax_dom_parser<json> mDom;
-  std::vector<Frame> mStack;
-  std::string mError;
+/// The medium types of the scene format, in the order the message of an unknown type lists them;
+/// each parses its own entry beside its class.
+struct MediumType {
+  const char* name;
+  MediumPtr (*fromJson)(const Field&);
 };
-
-/// A JSON value with the pointer that reached it, so that errors name the field.
-class Field {
- public:
-  Field(const json& j, std::string pointer, const std::string& file)
-      : mJ(j), mPtr(std::move(pointer)), mFile(file) {}
-
-  [[noreturn]] void fail(const std::string& what) const {
-    throw Error(mFile + ": " + (mPtr.empty() ? "/" : mPtr) + ": " + what);
-  }
-  const json& value() const { return mJ; }
-  const std::string& file() const { return mFile; }
-  const std::string& pointer() const { return mPtr; }
-
-  bool has(const std::string& key) const { return mJ.is_object() && mJ.contains(key); }
-  Field at(const std::string& key) const {
-    requireObject();
-    if (!mJ.contains(key)) fail("missing required field \"" + key + "\"");
-    return Field(mJ.at(key), mPtr + "/" + key, mFile);
-  }
-  Field at(std::size_t i) const { return Field(mJ.at(i), mPtr + "/" + std::to_string(i), mFile); }
-
-  void requireObject() const {
-    if (!mJ.is_object()) fail("must be an object, got " + describe(mJ));
-  }
-  /// Rejects keys outside `allowed` (a typo should not silently become a default).
-  void allowOnly(std::initializer_list<const char*> allowed) const {
-    requireObject();
-    std::set<std::string> ok(allowed.begin(), allowed.end());
-    for (auto it = mJ.begin(); it != mJ.end(); ++it) {
-      if (!ok.count(it.key())) {
-        std::string list;
-        for (const auto& k : ok) list += (list.empty() ? "" : ", ") + k;
-        fail("unknown field \"" + it.key() + "\" (allowed here: " + list + ")");
-      }
-    }
-  }
-
-  double number() const {
-    if (!mJ.is_number()) fail("must be a number, got " + describe(mJ));
-    const double v = mJ.get<double>();
-    if (!std::isfinite(v)) fail("must be finite");
-    return v;
-  }
-  double positive() const {
-    const double v = number();
-    if (!(v > 0)) fail("must be a number > 0, got " + describe(mJ));
-    return v;
-  }
-  double nonNegative() const {
-    const double v = number();
-    if (!(v >= 0)) fail("must be a number >= 0, got " + describe(mJ));
-    return v;
-  }
-  std::int64_t integer(std::int64_t lo, std::int64_t hi) const {
-    if (!mJ.is_number_integer() && !mJ.is_number_unsigned())
-      fail("must be a whole number, got " + describe(mJ));
-    if (mJ.is_number_unsigned() && mJ.get<std::uint64_t>() > std::uint64_t(INT64_MAX))
-      fail("must be between " + std::to_string(lo) + " and " + std::to_string(hi) + ", got " +
-           std::to_string(mJ.get<std::uint64_t>()));
-    const std::int64_t v = mJ.get<std::int64_t>();
-    if (v < lo || v > hi)
-      fail("must be between " + std::to_string(lo) + " and " + std::to_string(hi) + ", got " +
-           std::to_string(v));
-    return v;
-  }
-  std::string string() const {
-    if (!mJ.is_string()) fail("must be a string, got " + describe(mJ));
-    return mJ.get<std::string>();
-  }
-  Vec3 vec3() const {
-    if (!mJ.is_array() || mJ.size() != 3) fail("must be an array of 3 numbers, got " + describe(mJ));
-    Vec3 v;
-    for (int i = 0; i < 3; ++i) v[i] = at(i).number();
-    return v;
-  }
-  Vec3 direction() const {
-    const Vec3 v = vec3();
-    const double top = std::fmax(std::fabs(v.x), std::fmax(std::fabs(v.y), std::fabs(v.z)));
-    if (!(top > 0)) fail("must be a non-zero vector");
-    const double length = norm(v);
-    // A length that overflows or underflows a double (components near 1e200 or 1e-200): the
-    // same direction scaled to a largest component of 1, which normalises.
-    if (!std::isfinite(length) || !(length > 0)) return Vec3(v.x / top, v.y / top, v.z / top);
-    return v;
-  }
-  const json& array() const {
-    if (!mJ.is_array()) fail("must be an array, got " + describe(mJ));
-    return mJ;
-  }
-
-  double numberOr(const std::string& key, double dflt) const { return has(key) ? at(key).number() : dflt; }
-  double positiveOr(const std::string& key, double dflt) const { return has(key) ? at(key).positive() : dflt; }
-  Vec3 vec3Or(const std::string& key, const Vec3& dflt) const { return has(key) ? at(key).vec3() : dflt; }
-  Vec3 directionOr(const std::string& key, const Vec3& dflt) const { return has(key) ? at(key).direction() : dflt; }
-
- private:
-  const json& mJ;
-  std::string mPtr;
-  const std::string& mFile;
+constexpr MediumType kMediumTypes[] = {
+    {"homogeneous", HomogeneousMedium::fromJson}, {"parabolic", ParabolicMedium::fromJson},
+    {"luneburg", LuneburgMedium::fromJson},       {"fisheye", FisheyeMedium::fromJson},
+    {"linear_n2", LinearN2Medium::fromJson},      {"exponential", ExponentialMedium::fromJson},
+    {"polynomial", PolynomialMedium::fromJson},   {"gaussian", GaussianMedium::fromJson},
+    {"vdb", VdbMedium::fromJson},
 };
-
-/// The input files of the scene being parsed (Scene::inputFiles).
-thread_local std::vector<std::string>* tInputs = nullptr;
-void noteInput(const std::string& path) {
-  if (tInputs) tInputs->push_back(path);
-}
 
 MediumPtr parseMedium(const Field& f) {
   const std::string type = f.at("type").string();
-  if (type == "homogeneous") {
-    f.allowOnly({"type", "n"});
-    return std::make_shared<HomogeneousMedium>(f.at("n").positive());
+  std::string known;
+  for (const MediumType& t : kMediumTypes) {
+    if (type == t.name) return t.fromJson(f);
+    known += (known.empty() ? "" : ", ") + std::string(t.name);
   }
-  if (type == "parabolic") {
-    f.allowOnly({"type", "n0", "g", "origin", "axis"});
-    const double g = f.at("g").nonNegative();
-    return std::make_shared<ParabolicMedium>(f.at("n0").positive(), g, f.vec3Or("origin", {}),
-                                             f.directionOr("axis", {0, 0, 1}));
-  }
-  if (type == "luneburg") {
-    f.allowOnly({"type", "center", "radius"});
-    return std::make_shared<LuneburgMedium>(f.vec3Or("center", {}), f.at("radius").positive());
-  }
-  if (type == "fisheye") {
-    f.allowOnly({"type", "center", "radius", "n0"});
-    return std::make_shared<FisheyeMedium>(f.vec3Or("center", {}), f.at("radius").positive(),
-                                           f.at("n0").positive());
-  }
-  if (type == "linear_n2") {
-    f.allowOnly({"type", "origin", "a", "n0"});
-    return std::make_shared<LinearN2Medium>(f.vec3Or("origin", {}), f.at("a").vec3(),
-                                            f.at("n0").positive());
-  }
-  if (type == "exponential") {
-    f.allowOnly({"type", "ground", "up", "ns", "scale_height"});
-    const double ns = f.at("ns").positive();
-    return std::make_shared<ExponentialMedium>(f.vec3Or("ground", {}), f.directionOr("up", {0, 0, 1}),
-                                               ns, f.at("scale_height").positive());
-  }
-  if (type == "polynomial") {
-    f.allowOnly({"type", "n0", "nr2", "nr4", "nr6", "nz1", "nz2", "nz3", "origin", "axis"});
-    PolynomialMedium::Coefficients c;
-    c.n0 = f.at("n0").positive();
-    c.nr2 = f.numberOr("nr2", 0);
-    c.nr4 = f.numberOr("nr4", 0);
-    c.nr6 = f.numberOr("nr6", 0);
-    c.nz1 = f.numberOr("nz1", 0);
-    c.nz2 = f.numberOr("nz2", 0);
-    c.nz3 = f.numberOr("nz3", 0);
-    return std::make_shared<PolynomialMedium>(c, f.vec3Or("origin", {}),
-                                              f.directionOr("axis", {0, 0, 1}));
-  }
-  if (type == "gaussian") {
-    f.allowOnly({"type", "n0", "amplitude", "sigma", "sigma_z", "origin", "axis"});
-    return std::make_shared<GaussianMedium>(f.at("n0").positive(), f.at("amplitude").number(),
-                                            f.at("sigma").positive(), f.positiveOr("sigma_z", INFINITY),
-                                            f.vec3Or("origin", {}), f.directionOr("axis", {0, 0, 1}));
-  }
-  if (type == "vdb") {
-    f.allowOnly({"type", "file", "grid", "interpolation", "made_by", "gradient", "gradient_grid"});
-    const Field file = f.at("file");
-    std::filesystem::path p = file.string();
-    // A relative path is read from the scene file's folder.
-    if (p.is_relative() && f.file() != "<string>")
-      p = std::filesystem::path(f.file()).parent_path() / p;
-    const std::string gridName = f.has("grid") ? f.at("grid").string() : std::string("n");
-    VdbInterpolation interp = VdbInterpolation::Tricubic;
-    if (f.has("interpolation") && !parseInterpolation(f.at("interpolation").string(), interp))
-      f.at("interpolation").fail("unknown interpolation \"" + f.at("interpolation").string() +
-                                 "\" (known: trilinear, tricubic)");
-    noteInput(p.string());
-    // A grid made by a command (not shipped): the message says how to make it.
-    std::error_code ec;
-    if (f.has("made_by") && !std::filesystem::exists(p, ec))
-      file.fail(p.string() + ": no such file; make it with: " + f.at("made_by").string());
-    openvdb::FloatGrid::Ptr grid;
-    std::shared_ptr<VdbMedium> medium;
-    try {
-      grid = readVdbGrid(p.string(), gridName);
-      medium = std::make_shared<VdbMedium>(grid, interp, p.string() + ": grid \"" + gridName + "\"");
-    } catch (const Error& e) {
-      (f.has("grid") && std::string(e.what()).find("no grid named") != std::string::npos ? f.at("grid")
-                                                                                         : file)
-          .fail(e.what());
-    }
-    {
-      // grad n: the kernel's own ("derived"), a Vec3 grid in the file ("stored"), or one made now
-      // from n by a stencil (stored_gradient.h).
-      const std::string how = f.has("gradient") ? f.at("gradient").string() : std::string("derived");
-      if (how == "derived") {
-        if (f.has("gradient_grid")) f.at("gradient_grid").fail("is read only with \"gradient\": \"stored\"");
-        return medium;
-      }
-      GradientStencil st;
-      openvdb::Vec3SGrid::Ptr grad;
-      if (how == "stored") {
-        const std::string gname = f.has("gradient_grid") ? f.at("gradient_grid").string() : std::string(kGradientGridName);
-        try {
-          grad = readGradientGrid(p.string(), gname);
-        } catch (const Error& e) {
-          (f.has("gradient_grid") ? f.at("gradient_grid") : f.at("gradient")).fail(e.what());
-        }
-      } else if (parseGradientStencil(how, st)) {
-        grad = gradientGrid(*grid, st);
-      } else {
-        f.at("gradient").fail("unknown gradient \"" + how + "\" (known: derived, stored, central2, central4)");
-      }
-      return std::make_shared<StoredGradientMedium>(medium, grad, p.string() + ": gradient");
-    }
-  }
-  f.at("type").fail("unknown medium type \"" + type +
-                    "\" (known: homogeneous, parabolic, luneburg, fisheye, linear_n2, "
-                    "exponential, polynomial, gaussian, vdb)");
-}
-
-Dispersion parseDispersion(const Field& f) {
-  f.allowOnly({"law", "B", "C", "reference_nm"});
-  Dispersion d;
-  const std::string law = f.at("law").string();
-  d.referenceNm = f.positiveOr("reference_nm", 587.6);
-  if (law == "cauchy") {
-    d.law = Dispersion::Law::Cauchy;
-    d.cauchyB = f.at("B").number();
-    d.cauchyC = f.numberOr("C", 0);
-  } else if (law == "sellmeier") {
-    d.law = Dispersion::Law::Sellmeier;
-    const Field B = f.at("B"), C = f.at("C");
-    if (B.array().size() != C.array().size() || B.array().empty())
-      C.fail("must have as many terms as \"B\" (at least one)");
-    for (std::size_t i = 0; i < B.array().size(); ++i) {
-      d.sellmeierB.push_back(B.at(i).number());
-      d.sellmeierC.push_back(C.at(i).nonNegative());
-    }
-  } else {
-    f.at("law").fail("unknown dispersion law \"" + law + "\" (known: cauchy, sellmeier)");
-  }
-  for (double wl : {d.referenceNm, 380.0, 550.0, 780.0})
-    if (!std::isfinite(d.delta(wl))) f.fail("the law has no finite index at " + std::to_string(wl) + " nm");
-  return d;
+  f.at("type").fail("unknown medium type \"" + type + "\" (known: " + known + ")");
 }
 
 /// A medium with the light-transport fields every type accepts: "absorption" (Beer-Lambert, per
-/// scene unit) and "dispersion".
-MediumPtr parseMediumWithOptics(const Field& f, double& absorption) {
+/// scene unit) and "dispersion" (one law, or a law per coefficient of a parabolic or polynomial
+/// profile).
+MediumPtr parseMediumWithOptics(const Field& f, const Box& bounds, double& absorption) {
   f.requireObject();
   json base = f.value();
   base.erase("absorption");
   base.erase("dispersion");
-  MediumPtr m = parseMedium(Field(base, f.pointer(), f.file()));
+  MediumPtr m = parseMedium(f.with(base));
   absorption = f.has("absorption") ? f.at("absorption").nonNegative() : 0.0;
-  if (f.has("dispersion") && f.at("dispersion").value().is_object() && !f.at("dispersion").has("law")) {
-    // A law per coefficient of the profile (a parabolic rod's n0 and g).
-    const Field d = f.at("dispersion");
-    if (const auto* q = dynamic_cast<const PolynomialMedium*>(m.get())) {
-      static const char* const names[7] = {"n0", "nr2", "nr4", "nr6", "nz1", "nz2", "nz3"};
-      d.allowOnly({"n0", "nr2", "nr4", "nr6", "nz1", "nz2", "nz3"});
-      std::array<Dispersion, 7> laws;
-      bool any = false;
-      for (int i = 0; i < 7; ++i)
-        if (d.has(names[i])) {
-          laws[i] = parseDispersion(d.at(names[i]));
-          any = true;
-        }
-      if (!any) d.fail("needs a law for at least one of the coefficients (n0, nr2, nr4, nr6, nz1, nz2, nz3)");
-      auto c = std::make_shared<ChromaticPolynomialMedium>(q->coefficients(), laws, q->origin(), q->axis());
-      for (double wl : {380.0, 420.0, 480.0, 550.0, 620.0, 700.0, 780.0}) {
-        const double n0 = c->coefficientsAt(wl).n0;
-        if (!(n0 > 0)) {
-          std::ostringstream msg;
-          msg << "the law makes n0 " << n0 << " <= 0 at " << wl << " nm";
-          d.at("n0").fail(msg.str());
-        }
-      }
-      return c;
-    }
-    const auto* p = dynamic_cast<const ParabolicMedium*>(m.get());
-    if (!p)
-      d.fail("a law per coefficient (an object without \"law\") is for a \"parabolic\" medium (\"n0\", \"g\") "
-             "or a \"polynomial\" one (\"n0\", \"nr2\", ... \"nz3\")");
-    d.allowOnly({"n0", "g"});
-    if (!d.has("n0") && !d.has("g")) d.fail("needs a law for \"n0\", \"g\" or both");
-    const Dispersion n0Law = d.has("n0") ? parseDispersion(d.at("n0")) : Dispersion{};
-    const Dispersion gLaw = d.has("g") ? parseDispersion(d.at("g")) : Dispersion{};
-    auto c = std::make_shared<ChromaticParabolicMedium>(p->n0(), p->g(), n0Law, gLaw, p->origin(), p->axis());
-    for (double wl : {380.0, 420.0, 480.0, 550.0, 620.0, 700.0, 780.0, n0Law.referenceNm, gLaw.referenceNm}) {
-      std::ostringstream msg;
-      if (!(c->n0At(wl) > 0)) {
-        msg << "the law makes n0 " << c->n0At(wl) << " <= 0 at " << wl << " nm";
-        d.at("n0").fail(msg.str());
-      }
-      if (!(c->gAt(wl) >= 0)) {
-        msg << "the law makes g " << c->gAt(wl) << " < 0 at " << wl << " nm";
-        d.at("g").fail(msg.str());
-      }
-    }
-    return c;
-  }
-  if (f.has("dispersion")) m = std::make_shared<DispersiveMedium>(m, parseDispersion(f.at("dispersion")));
-  return m;
-}
-
-/// A dispersion law must keep n > 0: n_base + Delta(lambda) - Delta(lambda_ref) is checked on a
-/// 5 x 5 x 5 lattice of the scene's box at wavelengths across the visible, wherever the base
-/// medium has an index.
-void checkDispersion(const Field& f, const Medium& m, const Box& bounds) {
-  const auto* d = dynamic_cast<const DispersiveMedium*>(&m);
-  if (!d) return;
-  for (double wl : {380.0, 420.0, 480.0, 550.0, 620.0, 700.0, 780.0, d->law().referenceNm}) {
-    const double off = d->law().offset(wl);
-    for (int i = 0; i < 5; ++i)
-      for (int j = 0; j < 5; ++j)
-        for (int k = 0; k < 5; ++k) {
-          const Vec3 r(bounds.lo.x + (bounds.hi.x - bounds.lo.x) * i / 4.0,
-                       bounds.lo.y + (bounds.hi.y - bounds.lo.y) * j / 4.0,
-                       bounds.lo.z + (bounds.hi.z - bounds.lo.z) * k / 4.0);
-          IndexSample b;
-          if (!d->base().sample(r, wl, b)) continue;
-          if (!(b.n + off > 0)) {
-            std::ostringstream msg;
-            msg << "the law makes the index " << b.n + off << " <= 0 at " << wl << " nm (n = " << b.n
-                << " at the reference " << d->law().referenceNm << " nm, at (" << r.x << ", " << r.y << ", "
-                << r.z << ")): an index must stay positive";
-            f.at("dispersion").fail(msg.str());
-          }
-        }
-  }
+  if (!f.has("dispersion")) return m;
+  const Field d = f.at("dispersion");
+  if (!d.value().is_object() || d.has("law")) return DispersiveMedium::fromJson(d, m, bounds);
+  if (const auto* q = dynamic_cast<const PolynomialMedium*>(m.get())) return ChromaticPolynomialMedium::fromJson(d, *q);
+  if (const auto* p = dynamic_cast<const ParabolicMedium*>(m.get())) return ChromaticParabolicMedium::fromJson(d, *p);
+  d.fail("a law per coefficient (an object without \"law\") is for a \"parabolic\" medium (\"n0\", \"g\") "
+         "or a \"polynomial\" one (\"n0\", \"nr2\", ... \"nz3\")");
 }
 
 /// "media" (named media) and "medium" (the ambient one: a name, or a medium given inline).
@@ -484,8 +92,7 @@ void parseMedia(const Field& root, Scene& scene, const NamedMedia& given) {
       if (!names.insert(it.key()).second) media.at(it.key()).fail("an in-memory medium has this name already");
       scene.mediumNames.push_back(it.key());
       double a = 0;
-      scene.media.push_back(parseMediumWithOptics(media.at(it.key()), a));
-      checkDispersion(media.at(it.key()), *scene.media.back(), scene.bounds);
+      scene.media.push_back(parseMediumWithOptics(media.at(it.key()), scene.bounds, a));
       scene.absorption.push_back(a);
     }
   }
@@ -498,8 +105,7 @@ void parseMedia(const Field& root, Scene& scene, const NamedMedia& given) {
   } else {
     scene.mediumNames.push_back("ambient");
     double a = 0;
-    scene.media.push_back(parseMediumWithOptics(m, a));
-    checkDispersion(m, *scene.media.back(), scene.bounds);
+    scene.media.push_back(parseMediumWithOptics(m, scene.bounds, a));
     scene.absorption.push_back(a);
     scene.ambient = static_cast<int>(scene.media.size() - 1);
   }
@@ -519,171 +125,6 @@ int mediumIndex(const Field& f, const std::unordered_map<std::string, int>& indi
   const auto it = indices.find(name);
   if (it == indices.end()) f.fail("no medium named \"" + name + "\" in /media");
   return it->second;
-}
-
-/// A lens's fields (shape or generated mesh): "center" or "vertex" (the front vertex), "axis"
-/// (from the front cap to the back), "thickness" (at the centre), "diameter", "r1", "r2" (signed
-/// radii of curvature, positive when the centre of curvature lies along +axis from the vertex;
-/// null, "inf" or "infinity" for a flat face), "k1", "k2" (conic constants, 0), "a1", "a2" (each
-/// cap's even polynomial: the coefficients of rho^2, rho^4, ...).
-Shape parseLens(const Field& f) {
-  Shape s;
-  if (f.has("center") && f.has("vertex")) f.at("vertex").fail("a lens is placed by \"center\" or \"vertex\", not both");
-  const Vec3 axis = normalize(f.directionOr("axis", {0, 0, 1}));
-  const double thickness = f.at("thickness").positive(), diameter = f.at("diameter").positive();
-  double curvature[2], conic[2], poly[2][Shape::kPolyTerms] = {};
-  int terms[2] = {0, 0};
-  for (int i = 0; i < 2; ++i) {
-    const std::string key = i == 0 ? "r1" : "r2";
-    const Field r = f.at(key);
-    if (r.value().is_null() || (r.value().is_string() && (r.value() == "inf" || r.value() == "infinity"))) {
-      curvature[i] = 0;
-    } else {
-      if (!r.value().is_number()) r.fail("must be a radius of curvature (a number), or null or \"inf\" for a flat face");
-      const double R = r.number();
-      if (R == 0) r.fail("a radius of curvature of 0: give null or \"inf\" for a flat face");
-      curvature[i] = 1 / R;
-    }
-    conic[i] = f.has(i == 0 ? "k1" : "k2") ? f.at(i == 0 ? "k1" : "k2").number() : 0.0;
-    const char* a = i == 0 ? "a1" : "a2";
-    terms[i] = 0;
-    if (f.has(a)) {
-      const Field p = f.at(a);
-      if (!p.value().is_array() || p.value().size() > std::size_t(Shape::kPolyTerms))
-        p.fail("must be a list of at most " + std::to_string(Shape::kPolyTerms) +
-               " coefficients (of rho^2, rho^4, ...)");
-      terms[i] = static_cast<int>(p.value().size());
-      for (int j = 0; j < terms[i]; ++j) poly[i][j] = p.at(std::size_t(j)).number();
-    }
-  }
-  const Vec3 center = f.has("vertex") ? f.at("vertex").vec3() + axis * (0.5 * thickness) : f.vec3Or("center", {});
-  const std::string fault = s.setLens(center, axis, thickness, diameter, curvature, conic, poly, terms);
-  if (!fault.empty()) f.fail(fault);
-  return s;
-}
-
-Shape parseShape(const Field& f) {
-  Shape s;
-  const std::string type = f.at("type").string();
-  if (type == "sphere") {
-    f.allowOnly({"type", "center", "radius"});
-    s.type = ShapeType::Sphere;
-    s.center = f.vec3Or("center", {});
-    s.radius = f.at("radius").positive();
-  } else if (type == "cylinder") {
-    f.allowOnly({"type", "center", "axis", "radius", "length"});
-    s.type = ShapeType::Cylinder;
-    s.center = f.vec3Or("center", {});
-    s.axis = normalize(f.directionOr("axis", {0, 0, 1}));
-    s.radius = f.at("radius").positive();
-    s.length = f.at("length").positive();
-  } else if (type == "box") {
-    f.allowOnly({"type", "center", "size"});
-    s.type = ShapeType::Box;
-    s.center = f.vec3Or("center", {});
-    const Vec3 size = f.at("size").vec3();
-    for (int i = 0; i < 3; ++i)
-      if (!(size[i] > 0)) f.at("size").fail("must be positive on every axis");
-    s.half = size * 0.5;
-  } else if (type == "plane" || type == "disk") {
-    if (type == "plane") f.allowOnly({"type", "point", "normal"});
-    else f.allowOnly({"type", "center", "normal", "radius"});
-    s.type = type == "plane" ? ShapeType::Plane : ShapeType::Disk;
-    s.center = f.vec3Or(type == "plane" ? "point" : "center", {});
-    s.axis = normalize(f.at("normal").direction());
-    if (type == "disk") s.radius = f.at("radius").positive();
-  } else if (type == "lens") {
-    f.allowOnly({"type", "center", "vertex", "axis", "diameter", "thickness", "r1", "r2", "k1", "k2", "a1", "a2"});
-    s = parseLens(f);
-  } else {
-    f.at("type").fail("unknown shape \"" + type + "\" (known: sphere, cylinder, box, plane, disk, lens)");
-  }
-  return s;
-}
-
-/// A generated sphere of at most this many rings x segments (2 triangles each).
-constexpr double kMaxGeneratedQuads = 4e6;
-/// Rays of all seeds together at most (56 bytes each, before any path is traced).
-constexpr std::int64_t kMaxSeeds = 20000000;
-
-TriangleMesh parseMesh(const Field& f) {
-  f.allowOnly({"file", "generate", "center", "axis", "radius", "length", "rings", "segments", "scale",
-               "translate", "smooth", "crease_angle", "vertex", "diameter", "thickness", "r1", "r2", "k1", "k2",
-               "a1", "a2"});
-  TriangleMesh mesh;
-  if (f.has("file") && f.has("generate")) f.at("generate").fail("a mesh is read from \"file\" or generated, not both");
-  // Each field belongs to one way of making the mesh: one that does not would be ignored.
-  auto only = [&](const char* what, std::initializer_list<const char*> fields) {
-    for (const char* k : fields)
-      if (f.has(k)) f.at(k).fail(std::string("does not belong to ") + what);
-  };
-  const std::initializer_list<const char*> lensFields = {"vertex", "diameter", "thickness", "r1", "r2", "k1", "k2", "a1", "a2"};
-  if (f.has("file")) only("a mesh read from a file", {"center", "axis", "radius", "length", "rings", "segments"});
-  if (f.has("file")) only("a mesh read from a file", lensFields);
-  if (f.has("generate") && f.at("generate").value() == "sphere") only("a generated sphere", {"axis", "length"});
-  if (f.has("generate") && f.at("generate").value() == "sphere") only("a generated sphere", lensFields);
-  if (f.has("generate") && f.at("generate").value() == "cylinder") only("a generated cylinder", {"rings"});
-  if (f.has("generate") && f.at("generate").value() == "cylinder") only("a generated cylinder", lensFields);
-  if (f.has("generate") && f.at("generate").value() == "lens") only("a generated lens", {"radius", "length"});
-  if (f.has("crease_angle") && !f.has("smooth")) f.at("crease_angle").fail("belongs to a smooth mesh (\"smooth\": true)");
-  if (f.has("file")) {
-    std::filesystem::path p = f.at("file").string();
-    if (p.is_relative() && f.file() != "<string>")
-      p = std::filesystem::path(f.file()).parent_path() / p;
-    noteInput(p.string());
-    try {
-      mesh = loadMesh(p.string());
-    } catch (const Error& e) {
-      f.at("file").fail(e.what());
-    }
-  } else if (f.has("generate")) {
-    const std::string g = f.at("generate").string();
-    const int segments = f.has("segments") ? static_cast<int>(f.at("segments").integer(3, 100000)) : 64;
-    if (g == "sphere") {
-      const int rings = f.has("rings") ? static_cast<int>(f.at("rings").integer(2, 100000)) : 32;
-      if (double(rings) * segments > kMaxGeneratedQuads)
-        f.at(f.has("segments") ? "segments" : "rings")
-            .fail(std::to_string(rings) + " rings x " + std::to_string(segments) +
-                  " segments: more than " + std::to_string(std::int64_t(kMaxGeneratedQuads)) +
-                  " quads (a mesh of that many triangles belongs in a file)");
-      mesh = makeSphereMesh(f.vec3Or("center", {}), f.at("radius").positive(), rings, segments);
-    } else if (g == "cylinder") {
-      mesh = makeCylinderMesh(f.vec3Or("center", {}), f.directionOr("axis", {0, 0, 1}),
-                              f.at("radius").positive(), f.at("length").positive(), segments);
-    } else if (g == "lens") {
-      const int rings = f.has("rings") ? static_cast<int>(f.at("rings").integer(1, 100000)) : 32;
-      if (2.0 * rings * segments > kMaxGeneratedQuads)
-        f.at(f.has("segments") ? "segments" : "rings")
-            .fail(std::to_string(rings) + " rings x " + std::to_string(segments) + " segments on two caps: more than " +
-                  std::to_string(std::int64_t(kMaxGeneratedQuads)) + " quads");
-      mesh = makeLensMesh(parseLens(f), rings, segments);
-    } else {
-      f.at("generate").fail("unknown generator \"" + g + "\" (known: sphere, cylinder, lens)");
-    }
-  } else {
-    f.fail("needs \"file\" or \"generate\"");
-  }
-  if (f.has("scale") || f.has("translate"))
-    mesh.transform(f.has("scale") ? f.at("scale").positive() : 1.0, f.vec3Or("translate", {}));
-  // Checked as placed: a scale or a generator can make coordinates infinite or triangles vanish.
-  try {
-    validateMesh(mesh, f.has("file") ? f.at("file").string() : "the generated mesh");
-  } catch (const Error& e) {
-    (f.has("scale") ? f.at("scale") : f.has("generate") ? f.at("generate") : f.at("file"))
-        .fail(std::string(e.what()) + (f.has("scale") || f.has("translate") ? " (after scale and translate)" : ""));
-  }
-  if (f.has("smooth")) {
-    if (!f.at("smooth").value().is_boolean()) f.at("smooth").fail("must be true or false");
-    if (f.at("smooth").value().get<bool>()) {
-      double crease = 30;
-      if (f.has("crease_angle")) {
-        crease = f.at("crease_angle").number();
-        if (!(crease >= 0 && crease <= 180)) f.at("crease_angle").fail("must be in [0, 180] degrees");
-      }
-      mesh.setSmoothNormals(crease);
-    }
-  }
-  return mesh;
 }
 
 /// The surface mask examines, for each shape, the cells of its box and, for each triangle, the
@@ -737,64 +178,6 @@ void checkCellWork(const std::vector<SceneObject>& objects, const Box& scene, do
   }
 }
 
-/// Whether a mesh bounds a volume the right way round: every edge (vertices joined by position)
-/// shared by exactly two triangles that run it in opposite directions, and a positive signed
-/// volume (outward normals). Returns the fault, or empty.
-std::string closureFault(const TriangleMesh& m) {
-  std::map<std::array<double, 3>, std::uint32_t> byPosition;
-  std::vector<std::uint32_t> id(m.vertices.size());
-  for (std::size_t i = 0; i < m.vertices.size(); ++i)
-    id[i] = byPosition.emplace(std::array<double, 3>{m.vertices[i].x, m.vertices[i].y, m.vertices[i].z},
-                               static_cast<std::uint32_t>(byPosition.size()))
-                .first->second;
-  // Directed edge -> uses; a closed, consistently wound surface has each directed edge once and
-  // its reverse once.
-  std::unordered_map<std::uint64_t, int> directed;
-  auto key = [](std::uint32_t a, std::uint32_t b) { return (std::uint64_t(a) << 32) | b; };
-  directed.reserve(3 * m.triangles.size());
-  for (const auto& t : m.triangles)
-    for (int k = 0; k < 3; ++k) ++directed[key(id[t[k]], id[t[(k + 1) % 3]])];
-  std::size_t open = 0, flipped = 0;
-  std::pair<std::uint32_t, std::uint32_t> firstOpen{}, firstFlipped{};
-  for (const auto& t : m.triangles)  // in triangle order: the first fault is reproducible
-    for (int k = 0; k < 3; ++k) {
-      const std::uint32_t a = id[t[k]], b = id[t[(k + 1) % 3]];
-      const int uses = directed[key(a, b)];
-      const auto back = directed.find(key(b, a));
-      if (uses > 1) {
-        if (flipped++ == 0) firstFlipped = {a, b};
-      } else if (back == directed.end()) {
-        if (open++ == 0) firstOpen = {a, b};
-      }
-    }
-  std::vector<Vec3> at(byPosition.size());
-  for (const auto& [p, i] : byPosition) at[i] = Vec3(p[0], p[1], p[2]);
-  auto edgeText = [&](std::pair<std::uint32_t, std::uint32_t> e) {
-    std::ostringstream s;
-    s << "(" << at[e.first].x << ", " << at[e.first].y << ", " << at[e.first].z << ") to (" << at[e.second].x
-      << ", " << at[e.second].y << ", " << at[e.second].z << ")";
-    return s.str();
-  };
-  if (open)
-    return "the mesh is not closed: " + std::to_string(open) + " edges belong to one triangle only, the first " +
-           edgeText(firstOpen) + " (\"inside\" and \"outside\" media need a closed surface)";
-  if (flipped)
-    return "the mesh is not consistently wound: " + std::to_string(flipped) +
-           " edges are run the same way by two triangles, the first " + edgeText(firstFlipped);
-  double volume = 0;
-  const Vec3 o = m.bounds().lo;
-  for (const auto& t : m.triangles)
-    volume += dot(m.vertices[t[0]] - o, cross(m.vertices[t[1]] - o, m.vertices[t[2]] - o)) / 6;
-  const double size = norm(m.bounds().extent());
-  if (!(std::fabs(volume) > 1e-12 * size * size * size))
-    return "the mesh encloses no volume (signed volume " + std::to_string(volume) +
-           ": a closed surface folded flat): \"inside\" and \"outside\" media need a solid";
-  if (!(volume > 0))
-    return "the mesh is wound inward (its triangles' normals point in: signed volume " + std::to_string(volume) +
-           "); reverse the order of every triangle's vertices";
-  return {};
-}
-
 void parseObjects(const Field& root, Scene& scene) {
   const Field list = root.at("objects");
   std::vector<SceneObject> objects;
@@ -810,16 +193,16 @@ void parseObjects(const Field& root, Scene& scene) {
       (f.has("name") ? f.at("name") : f).fail("another object is named \"" + o.name + "\"");
     if (f.has("shape") == f.has("mesh")) f.fail("needs exactly one of \"shape\" and \"mesh\"");
     if (f.has("shape")) {
-      o.shape = parseShape(f.at("shape"));
+      o.shape = Shape::fromJson(f.at("shape"));
     } else {
       o.isMesh = true;
-      o.mesh = parseMesh(f.at("mesh"));
+      o.mesh = TriangleMesh::fromJson(f.at("mesh"));
     }
     o.insideMedium = f.has("inside") ? mediumIndex(f.at("inside"), indices) : scene.ambient;
     o.outsideMedium = f.has("outside") ? mediumIndex(f.at("outside"), indices) : scene.ambient;
     o.mediaDeclared = f.has("inside") || f.has("outside");
     if (o.isMesh && o.insideMedium != o.outsideMedium) {
-      const std::string fault = closureFault(o.mesh);
+      const std::string fault = o.mesh.closureFault();
       if (!fault.empty()) f.at("mesh").fail(fault);
     }
     const std::string kind = f.has("surface") ? f.at("surface").string() : "dielectric";
@@ -850,94 +233,6 @@ void parseObjects(const Field& root, Scene& scene) {
   scene.geometry = std::make_shared<Geometry>(std::move(objects), scene.bounds, cell);
 }
 
-/// A unit vector perpendicular to u.
-Vec3 anyPerpendicular(const Vec3& u) {
-  const Vec3 a = std::fabs(u.x) < 0.9 ? Vec3(1, 0, 0) : Vec3(0, 1, 0);
-  return normalize(cross(u, a));
-}
-
-/// Rotates v about the unit axis k by angle (Rodrigues).
-Vec3 rotate(const Vec3& v, const Vec3& k, double angle) {
-  const double c = std::cos(angle), s = std::sin(angle);
-  return v * c + cross(k, v) * s + k * (dot(k, v) * (1 - c));
-}
-
-void parseSeeds(const Field& list, std::uint64_t randomSeed, std::vector<Seed>& out) {
-  const json& arr = list.array();
-  for (std::size_t i = 0; i < arr.size(); ++i) {
-    const Field f = list.at(i);
-    const std::string type = f.at("type").string();
-    const double wl = f.has("wavelength") ? f.at("wavelength").positive() : 550.0;
-    if (type == "rays") {
-      f.allowOnly({"type", "rays", "wavelength"});
-      const Field rays = f.at("rays");
-      for (std::size_t k = 0; k < rays.array().size(); ++k) {
-        const Field r = rays.at(k);
-        r.allowOnly({"origin", "direction", "wavelength"});
-        if (std::int64_t(out.size()) >= kMaxSeeds) r.fail("more than " + std::to_string(kMaxSeeds) + " rays in all the seeds");
-        out.push_back({r.at("origin").vec3(), r.at("direction").direction(),
-                       r.has("wavelength") ? r.at("wavelength").positive() : wl});
-      }
-    } else if (type == "fan") {
-      f.allowOnly({"type", "origin", "direction", "normal", "half_angle_deg", "count", "wavelength"});
-      const Vec3 o = f.at("origin").vec3();
-      const Vec3 d = normalize(f.at("direction").direction());
-      Vec3 k = f.has("normal") ? normalize(f.at("normal").direction()) : anyPerpendicular(d);
-      if (norm(cross(k, d)) < 1e-9) f.at("normal").fail("must not be parallel to the direction");
-      k = normalize(k - d * dot(k, d));
-      const double half = f.at("half_angle_deg").number();
-      if (!(half >= 0 && half < 180)) f.at("half_angle_deg").fail("must be in [0, 180)");
-      const auto count = f.at("count").integer(1, kMaxSeeds - std::int64_t(out.size()));
-      for (std::int64_t j = 0; j < count; ++j) {
-        const double a = count == 1 ? 0.0 : (-half + 2.0 * half * j / double(count - 1)) * kPi / 180;
-        out.push_back({o, rotate(d, k, a), wl});
-      }
-    } else if (type == "grid") {
-      f.allowOnly({"type", "center", "direction", "u", "width", "height", "nx", "ny", "wavelength"});
-      const Vec3 c = f.at("center").vec3();
-      const Vec3 d = normalize(f.at("direction").direction());
-      Vec3 u = f.has("u") ? f.at("u").direction() : anyPerpendicular(d);
-      u = u - d * dot(u, d);
-      if (norm(u) < 1e-9) f.at("u").fail("must not be parallel to the direction");
-      u = normalize(u);
-      const Vec3 v = cross(d, u);
-      const double w = f.at("width").nonNegative();
-      const double h = f.has("height") ? f.at("height").nonNegative() : 0.0;
-      const auto nx = f.at("nx").integer(1, 100000);
-      const auto ny = f.has("ny") ? f.at("ny").integer(1, 100000) : 1;
-      if (nx * ny > kMaxSeeds - std::int64_t(out.size()))
-        f.fail(std::to_string(nx) + " x " + std::to_string(ny) + " rays: more than " +
-               std::to_string(kMaxSeeds) + " rays in all the seeds");
-      for (std::int64_t b = 0; b < ny; ++b)
-        for (std::int64_t a = 0; a < nx; ++a) {
-          const double x = nx == 1 ? 0.0 : w * (double(a) / double(nx - 1) - 0.5);
-          const double y = ny == 1 ? 0.0 : h * (double(b) / double(ny - 1) - 0.5);
-          out.push_back({c + u * x + v * y, d, wl});
-        }
-    } else if (type == "random_cone") {
-      f.allowOnly({"type", "origin", "direction", "half_angle_deg", "count", "wavelength"});
-      const Vec3 o = f.at("origin").vec3();
-      const Vec3 d = normalize(f.at("direction").direction());
-      const double half = f.at("half_angle_deg").number();
-      if (!(half >= 0 && half <= 180)) f.at("half_angle_deg").fail("must be in [0, 180]");
-      const auto count = f.at("count").integer(1, kMaxSeeds - std::int64_t(out.size()));
-      const Vec3 u = anyPerpendicular(d), v = cross(d, u);
-      const double cmin = std::cos(half * kPi / 180);
-      const std::uint64_t stream = out.size();
-      for (std::int64_t j = 0; j < count; ++j) {
-        // Uniform over the solid angle of the cone; draw j depends on (seed, j) only.
-        CounterRng rng(randomSeed, stream + static_cast<std::uint64_t>(j));
-        const double cz = 1.0 - rng.uniform() * (1.0 - cmin);
-        const double phi = 2 * kPi * rng.uniform();
-        const double sz = std::sqrt(std::fmax(0.0, 1 - cz * cz));
-        out.push_back({o, d * cz + u * (sz * std::cos(phi)) + v * (sz * std::sin(phi)), wl});
-      }
-    } else {
-      f.at("type").fail("unknown seed type \"" + type + "\" (known: rays, fan, grid, random_cone)");
-    }
-  }
-}
-
 double unitMeters(const Field& f) {
   const std::string u = f.string();
   if (u == "m") return 1.0;
@@ -946,330 +241,6 @@ double unitMeters(const Field& f) {
   if (u == "um" || u == "µm") return 1e-6;
   if (u == "nm") return 1e-9;
   f.fail("unknown unit \"" + u + "\" (known: m, cm, mm, um, nm)");
-}
-
-int objectIndex(const Field& f, const Scene& scene) {
-  const std::string name = f.string();
-  if (scene.geometry)
-    for (std::size_t i = 0; i < scene.geometry->objects().size(); ++i)
-      if (scene.geometry->objects()[i].name == name) return static_cast<int>(i);
-  f.fail("no object named \"" + name + "\" in /objects");
-}
-
-AngularDistribution parseDistribution(const Field& f) {
-  AngularDistribution a;
-  const std::string type = f.at("type").string();
-  if (type == "isotropic" || type == "lambertian") {
-    f.allowOnly({"type"});
-    a.type = type == "isotropic" ? AngularDistribution::Type::Isotropic
-                                 : AngularDistribution::Type::Lambertian;
-  } else if (type == "cone") {
-    f.allowOnly({"type", "half_angle_deg"});
-    a.type = AngularDistribution::Type::Cone;
-    const double h = f.at("half_angle_deg").number();
-    if (!(h > 0 && h <= 180)) f.at("half_angle_deg").fail("must be in (0, 180]");
-    a.halfAngle = h * kPi / 180;
-  } else if (type == "table") {
-    f.allowOnly({"type", "angles_deg", "intensity"});
-    a.type = AngularDistribution::Type::Table;
-    const Field A = f.at("angles_deg"), I = f.at("intensity");
-    if (A.array().size() < 2) A.fail("needs at least 2 angles");
-    if (I.array().size() != A.array().size()) I.fail("must have one value per angle");
-    for (std::size_t i = 0; i < A.array().size(); ++i) {
-      const double deg = A.at(i).number();
-      if (i == 0 && deg != 0) A.at(0).fail("the first angle must be 0");
-      if (i > 0 && !(deg * kPi / 180 > a.tableAngles.back())) A.at(i).fail("angles must increase");
-      if (deg > 180) A.at(i).fail("must be at most 180");
-      a.tableAngles.push_back(deg * kPi / 180);
-      a.tableIntensity.push_back(I.at(i).nonNegative());
-    }
-    double any = 0;
-    for (double v : a.tableIntensity) any += v;
-    if (!(any > 0)) I.fail("must not be all zero");
-  } else {
-    f.at("type").fail("unknown distribution \"" + type + "\" (known: isotropic, lambertian, cone, table)");
-  }
-  return a;
-}
-
-Spectrum parseSpectrum(const Field& f) {
-  f.allowOnly({"wavelengths", "weights"});
-  Spectrum sp;
-  sp.wavelengths.clear();
-  sp.weights.clear();
-  const Field W = f.at("wavelengths");
-  if (W.array().empty()) W.fail("needs at least one wavelength");
-  for (std::size_t i = 0; i < W.array().size(); ++i) sp.wavelengths.push_back(W.at(i).positive());
-  if (f.has("weights")) {
-    const Field P = f.at("weights");
-    if (P.array().size() != W.array().size()) P.fail("must have one weight per wavelength");
-    for (std::size_t i = 0; i < P.array().size(); ++i) sp.weights.push_back(P.at(i).nonNegative());
-  } else {
-    sp.weights.assign(sp.wavelengths.size(), 1.0);
-  }
-  double sum = 0;
-  for (double w : sp.weights) sum += w;
-  if (!(sum > 0)) f.at("weights").fail("must not be all zero");
-  if (!std::isfinite(sum)) {
-    // Weights near the largest double overflow their sum: scaled by the largest first (only
-    // then, so that the weights of every other spectrum stay bit for bit).
-    const double top = *std::max_element(sp.weights.begin(), sp.weights.end());
-    sum = 0;
-    for (double& w : sp.weights) sum += (w /= top);
-  }
-  for (double& w : sp.weights) w /= sum;
-  return sp;
-}
-
-void parseSources(const Field& list, Scene& scene) {
-  double total = 0;
-  for (std::size_t i = 0; i < list.array().size(); ++i) {
-    const Field f = list.at(i);
-    LightSource src;
-    const std::string type = f.at("type").string();
-    src.name = f.has("name") ? f.at("name").string() : "source " + std::to_string(i);
-    if (type == "point") {
-      f.allowOnly({"type", "name", "power", "spectrum", "position", "axis", "distribution"});
-      src.type = LightSource::Type::Point;
-      src.position = f.at("position").vec3();
-      src.axis = normalize(f.directionOr("axis", {0, 0, 1}));
-    } else if (type == "led") {
-      f.allowOnly({"type", "name", "power", "spectrum", "center", "normal", "radius", "distribution"});
-      src.type = LightSource::Type::Led;
-      src.position = f.at("center").vec3();
-      src.axis = normalize(f.at("normal").direction());
-      src.radius = f.at("radius").positive();
-      if (!(src.radius <= norm(scene.bounds.extent())))
-        f.at("radius").fail("is larger than the diagonal of /bounds");
-    } else if (type == "beam") {
-      f.allowOnly({"type", "name", "power", "spectrum", "center", "direction", "radius"});
-      src.type = LightSource::Type::Beam;
-      src.position = f.at("center").vec3();
-      src.axis = normalize(f.at("direction").direction());
-      src.radius = f.at("radius").positive();
-      if (!(src.radius <= norm(scene.bounds.extent())))
-        f.at("radius").fail("is larger than the diagonal of /bounds");
-    } else if (type == "area") {
-      f.allowOnly({"type", "name", "power", "spectrum", "object"});
-      src.type = LightSource::Type::Area;
-      src.object = objectIndex(f.at("object"), scene);
-      const SceneObject& o = scene.geometry->objects()[src.object];
-      if (!o.isMesh) f.at("object").fail("an area source needs a mesh object, \"" + o.name + "\" is a shape");
-      src.mesh = o.mesh;
-    } else {
-      f.at("type").fail("unknown source type \"" + type + "\" (known: point, led, beam, area)");
-    }
-    src.power = f.at("power").positive();
-    if (f.has("distribution")) src.angular = parseDistribution(f.at("distribution"));
-    else if (src.type == LightSource::Type::Led) src.angular.type = AngularDistribution::Type::Lambertian;
-    if (f.has("spectrum")) src.spectrum = parseSpectrum(f.at("spectrum"));
-    try {
-      src.prepare();
-    } catch (const Error& e) {
-      f.fail(e.what());
-    }
-    if (src.type != LightSource::Type::Area && !scene.bounds.contains(src.position))
-      f.at(type == "point" ? "position" : "center").fail("lies outside /bounds");
-    total += src.power;  // in source order, as a sum over all of them would add
-    scene.sources.push_back(std::move(src));
-    if (!std::isfinite(total)) f.at("power").fail("the sources' powers add up to more than a double holds");
-  }
-}
-
-void parseReceivers(const Field& list, Scene& scene) {
-  std::set<int> used;
-  for (std::size_t i = 0; i < list.array().size(); ++i) {
-    const Field f = list.at(i);
-    f.allowOnly({"name", "object", "center", "normal", "u", "size", "pixels"});
-    ReceiverSpec r;
-    const Field obj = f.at("object");
-    r.object = objectIndex(obj, scene);
-    const SceneObject& o = scene.geometry->objects()[r.object];
-    if (o.kind != SurfaceKind::Receiver)
-      obj.fail("object \"" + o.name + "\" has surface \"" + surfaceKindName(o.kind) +
-               "\", not \"receiver\"");
-    if (!used.insert(r.object).second) obj.fail("object \"" + o.name + "\" has a receiver already");
-    r.name = f.has("name") ? f.at("name").string() : o.name;
-    const bool flat = !o.isMesh && (o.shape.type == ShapeType::Plane || o.shape.type == ShapeType::Disk);
-    if (!f.has("normal") && !flat) f.fail("needs \"normal\" (the object is not a plane or disk)");
-    const Vec3 nrm = normalize(f.has("normal") ? f.at("normal").direction() : o.shape.axis);
-    // The grid lies across the normal: a normal in the object's own plane stands the grid
-    // edge-on to the surface the photons land on (every pixel's area then means nothing).
-    if (flat && std::fabs(dot(nrm, normalize(o.shape.axis))) < 1e-6)
-      f.at("normal").fail("lies in the plane of object \"" + o.name +
-                          "\": the receiver's grid would stand edge-on to it; give the plane's normal "
-                          "(or leave \"normal\" out)");
-    if (!f.has("center") && o.isMesh) f.fail("needs \"center\" (the object is a mesh)");
-    r.center = f.has("center") ? f.at("center").vec3() : o.shape.center;
-    Vec3 u = f.has("u") ? f.at("u").direction() : anyPerpendicular(nrm);
-    u = u - nrm * dot(u, nrm);
-    if (norm(u) < 1e-9) f.at("u").fail("must not be parallel to the normal");
-    r.u = normalize(u);
-    r.v = cross(nrm, r.u);
-    const Field size = f.at("size");
-    if (!size.value().is_array() || size.value().size() != 2) size.fail("must be [width, height]");
-    r.width = size.at(0).positive();
-    r.height = size.at(1).positive();
-    const double diag = norm(scene.bounds.extent());
-    for (int k = 0; k < 2; ++k)
-      if (!((k ? r.height : r.width) >= 1e-9 * diag && (k ? r.height : r.width) <= 1e9 * diag))
-        size.at(std::size_t(k)).fail("must be between 1e-9 and 1e9 times the diagonal of /bounds");
-    if (f.has("pixels")) {
-      const Field px = f.at("pixels");
-      if (!px.value().is_array() || px.value().size() != 2) px.fail("must be [nx, ny]");
-      r.nx = static_cast<int>(px.at(0).integer(1, 16384));
-      r.ny = static_cast<int>(px.at(1).integer(1, 16384));
-    }
-    scene.receivers.push_back(r);
-  }
-}
-
-void parseIntegratorSettings(const Field& f, TraceSettings& s, const Box& box) {
-  f.allowOnly({"type", "step", "tolerance", "min_step", "max_step", "max_steps",
-               "max_propagation", "boundary_tolerance"});
-  if (f.has("type")) {
-    const std::string fault = integratorFault(f.at("type").string(), s.integrator);
-    if (!fault.empty()) f.at("type").fail(fault);
-  }
-  if (f.has("step")) {
-    s.step = f.at("step").positive();
-    const std::string fault = stepFault(s.step, box);
-    if (!fault.empty()) f.at("step").fail(fault);
-  }
-  if (f.has("tolerance")) s.tolerance = f.at("tolerance").positive();
-  if (f.has("min_step")) s.minStep = f.at("min_step").positive();
-  if (f.has("max_step")) s.maxStep = f.at("max_step").positive();
-  if (f.has("max_steps")) s.maxSteps = f.at("max_steps").integer(1, kMaxStepsLimit);
-  if (f.has("max_propagation")) s.maxPropagation = f.at("max_propagation").positive();
-  if (f.has("boundary_tolerance")) s.boundaryTolerance = f.at("boundary_tolerance").positive();
-  if (s.minStep > s.maxStep) f.fail("min_step is larger than max_step");
-}
-
-// ---- Cameras (docs/rendering.md) ----------------------------------------------------------
-
-Camera parseCamera(const Field& f, std::size_t i) {
-  f.allowOnly({"name", "type", "position", "look_at", "up", "fov_deg", "resolution", "samples",
-               "exposure", "aperture", "focus_distance", "jitter"});
-  Camera c;
-  c.name = f.has("name") ? f.at("name").string() : "camera" + std::to_string(i);
-  if (c.name.empty() || c.name.find_first_of("/\\") != std::string::npos || c.name[0] == '.')
-    f.at("name").fail("must be a plain file name (no '/', not starting with '.')");
-  const std::string type = f.has("type") ? f.at("type").string() : std::string("pinhole");
-  if (type == "pinhole") c.projection = Projection::Pinhole;
-  else if (type == "thin_lens") c.projection = Projection::ThinLens;
-  else f.at("type").fail("unknown camera type \"" + type + "\" (known: pinhole, thin_lens)");
-  c.position = f.at("position").vec3();
-  c.lookAt = f.at("look_at").vec3();
-  if (!(norm(c.lookAt - c.position) > 0)) f.at("look_at").fail("must differ from /position");
-  c.up = f.directionOr("up", {0, 1, 0});
-  if (norm(cross(normalize(c.lookAt - c.position), normalize(c.up))) < 1e-9)
-    (f.has("up") ? f.at("up") : f).fail("\"up\" must not be parallel to the view direction");
-  if (f.has("fov_deg")) {
-    c.fovDeg = f.at("fov_deg").number();
-    if (!(c.fovDeg > 0 && c.fovDeg < 180)) f.at("fov_deg").fail("must be in (0, 180)");
-  }
-  if (f.has("resolution")) {
-    const Field r = f.at("resolution");
-    if (!r.value().is_array() || r.value().size() != 2)
-      r.fail("must be [width, height], got " + describe(r.value()));
-    c.width = static_cast<int>(r.at(std::size_t(0)).integer(1, 16384));
-    c.height = static_cast<int>(r.at(std::size_t(1)).integer(1, 16384));
-  }
-  if (f.has("samples")) c.samples = static_cast<int>(f.at("samples").integer(1, 1000000));
-  if (f.has("exposure")) {
-    const Field e = f.at("exposure");
-    if (e.value().is_string()) {
-      if (e.string() != "auto") e.fail("must be a number > 0 or \"auto\"");
-      c.exposure = 0;
-    } else {
-      c.exposure = e.positive();
-    }
-  }
-  if (f.has("aperture")) c.aperture = f.at("aperture").nonNegative();
-  if (f.has("focus_distance")) c.focusDistance = f.at("focus_distance").positive();
-  if (c.projection == Projection::ThinLens && !f.has("aperture"))
-    f.fail("a thin_lens camera needs \"aperture\" (the lens radius)");
-  if (c.projection == Projection::Pinhole && (f.has("aperture") || f.has("focus_distance")))
-    f.fail("\"aperture\" and \"focus_distance\" belong to a thin_lens camera");
-  if (f.has("jitter")) {
-    if (!f.at("jitter").value().is_boolean()) f.at("jitter").fail("must be true or false");
-    c.jitter = f.at("jitter").value().get<bool>();
-  }
-  return c;
-}
-
-void parseCameras(const Field& root, Scene& scene) {
-  if (root.has("cameras")) {
-    const Field list = root.at("cameras");
-    std::set<std::string> names;
-    for (std::size_t i = 0; i < list.array().size(); ++i) {
-      Camera c = parseCamera(list.at(i), i);
-      if (!names.insert(c.name).second) list.at(i).at("name").fail("another camera has this name");
-      // Camera rays start at the lens: one that starts outside the box is lost at once.
-      if (!scene.bounds.contains(c.position))
-        list.at(i).at("position").fail("lies outside /bounds: the camera's rays would start outside the box and see nothing");
-      if (c.projection == Projection::ThinLens && c.aperture > 0) {
-        const Vec3 w = normalize(c.lookAt - c.position);
-        const Vec3 right = normalize(cross(w, normalize(c.up))), up = cross(right, w);
-        for (int k = 0; k < 3; ++k) {
-          const double reach = c.aperture * std::hypot(right[k], up[k]);
-          if (!(c.position[k] - reach >= scene.bounds.lo[k] && c.position[k] + reach <= scene.bounds.hi[k]))
-            list.at(i).at("aperture").fail("the lens reaches outside /bounds: the rays from that part of it "
-                                            "would start outside the box and see nothing");
-        }
-      }
-      scene.cameras.push_back(std::move(c));
-    }
-  }
-  RenderSettings& s = scene.cameraSettings;
-  s.seed = scene.randomSeed;
-  if (!root.has("camera_settings")) return;
-  const Field f = root.at("camera_settings");
-  f.allowOnly({"k", "max_radius", "normal_cos", "plane_distance", "fresnel", "max_specular",
-               "max_branches", "shadow_rays", "progressive", "estimator"});
-  DensitySettings d;
-  if (f.has("k")) d.k = static_cast<int>(f.at("k").integer(2, 100000));
-  if (f.has("max_radius")) d.maxRadius = f.at("max_radius").positive();
-  if (f.has("normal_cos")) {
-    d.minNormalCos = f.at("normal_cos").number();
-    if (!(d.minNormalCos >= -1 && d.minNormalCos <= 1)) f.at("normal_cos").fail("must be in [-1, 1]");
-  }
-  if (f.has("plane_distance")) d.maxPlaneDistance = f.at("plane_distance").positive();
-  s.caustic = s.direct = s.global = d;
-  if (f.has("fresnel")) {
-    const std::string m = f.at("fresnel").string();
-    if (m == "split") s.fresnel = FresnelMode::Split;
-    else if (m == "random") s.fresnel = FresnelMode::Random;
-    else f.at("fresnel").fail("unknown mode \"" + m + "\" (known: split, random)");
-  }
-  if (f.has("max_specular")) s.maxSpecular = static_cast<int>(f.at("max_specular").integer(0, 100000));
-  if (f.has("max_branches")) s.maxBranches = static_cast<int>(f.at("max_branches").integer(1, 100000));
-  if (f.has("shadow_rays")) {
-    if (!f.at("shadow_rays").value().is_boolean()) f.at("shadow_rays").fail("must be true or false");
-    s.shadowRays = f.at("shadow_rays").value().get<bool>();
-  }
-  ProgressiveSettings& ps = scene.progressive;
-  if (f.has("estimator")) {
-    const std::string e = f.at("estimator").string();
-    if (e == "progressive") ps.enabled = true;
-    else if (e == "k_nearest") ps.enabled = false;
-    else f.at("estimator").fail("unknown estimator \"" + e + "\" (known: progressive, k_nearest)");
-  }
-  if (f.has("progressive")) {
-    const Field p = f.at("progressive");
-    p.allowOnly({"passes", "alpha", "radius", "quality", "max_passes", "seconds", "start_k"});
-    if (!ps.enabled) p.fail("the k_nearest estimator takes no progressive settings");
-    if (p.has("passes")) ps.passes = static_cast<int>(p.at("passes").integer(1, 100000));
-    if (p.has("alpha")) {
-      ps.alpha = p.at("alpha").number();
-      if (!(ps.alpha > 0 && ps.alpha < 1)) p.at("alpha").fail("must be in (0, 1)");
-    }
-    if (p.has("radius")) ps.radius = p.at("radius").positive();
-    if (p.has("quality")) ps.quality = p.at("quality").positive();
-    if (p.has("max_passes")) ps.maxPasses = static_cast<int>(p.at("max_passes").integer(1, 1000000));
-    if (p.has("seconds")) ps.seconds = p.at("seconds").positive();
-    if (p.has("start_k")) ps.startK = static_cast<int>(p.at("start_k").integer(2, 100000));
-  }
 }
 
 }  // namespace
@@ -1289,19 +260,13 @@ Scene parseScene(const std::string& text, const std::string& label,
 Scene parseScene(const std::string& text, const std::string& label,
                  std::optional<std::uint64_t> randomSeed, const SceneContext& context) {
   const NamedMedia& given = context.media;
-  json j;
-  SceneSax sax(j);
-  if (!json::sax_parse(text, &sax)) throw Error(label + ": " + sax.error());
-  const Field root(j, "", label);
+  Scene scene;
+  json j = readJsonDocument(text, label);
+  const Field root(j, "", label, &scene.inputFiles);
   root.allowOnly({"name", "description", "units", "seed", "bounds", "medium", "media", "objects",
                   "geometry", "seeds", "integrator", "sources", "receivers", "cameras",
                   "camera_settings", "schlieren"});
-  Scene scene;
   scene.file = label;
-  tInputs = &scene.inputFiles;
-  struct Reset {
-    ~Reset() { tInputs = nullptr; }
-  } reset;
   scene.name = root.has("name") ? root.at("name").string() : std::string();
   if (root.has("units")) scene.unitMeters = unitMeters(root.at("units"));
   if (root.has("description")) root.at("description").string();
@@ -1329,10 +294,14 @@ Scene parseScene(const std::string& text, const std::string& label,
   parseMedia(root, scene, given);
   if (root.has("objects")) parseObjects(root, scene);
   else if (root.has("geometry")) root.at("geometry").fail("there are no objects to build geometry for");
-  if (root.has("integrator")) parseIntegratorSettings(root.at("integrator"), scene.settings, scene.bounds);
-  if (root.has("sources")) parseSources(root.at("sources"), scene);
-  if (root.has("receivers")) parseReceivers(root.at("receivers"), scene);
-  parseCameras(root, scene);
+  if (root.has("integrator")) traceSettingsFromJson(root.at("integrator"), scene.settings, scene.bounds);
+  if (root.has("sources")) scene.sources = sourcesFromJson(root.at("sources"), scene.bounds, scene.geometry.get());
+  if (root.has("receivers"))
+    scene.receivers = receiversFromJson(root.at("receivers"), scene.bounds, scene.geometry.get());
+  if (root.has("cameras")) scene.cameras = camerasFromJson(root.at("cameras"), scene.bounds);
+  scene.cameraSettings.seed = scene.randomSeed;
+  if (root.has("camera_settings"))
+    cameraSettingsFromJson(root.at("camera_settings"), scene.cameraSettings, scene.progressive);
   // Seeds are what `grin trace` traces; a scene made for light sources or cameras may have none.
   // "schlieren" is read by grin schlieren (lib/grin/flow/flow_scene.cpp).
   if (root.has("seeds") || (!context.seedsGiven && scene.cameras.empty() && !root.has("sources") &&
@@ -1340,7 +309,7 @@ Scene parseScene(const std::string& text, const std::string& label,
     if (!root.has("seeds"))
       root.fail("missing required field \"seeds\": the rays to trace (a scene made for sources, cameras "
                 "or a \"schlieren\" section, or traced with rays given to it, needs none)");
-    parseSeeds(root.at("seeds"), scene.randomSeed, scene.seeds);
+    scene.seeds = seedsFromJson(root.at("seeds"), scene.randomSeed);
     if (scene.seeds.empty()) root.at("seeds").fail("must produce at least one ray");
   }
   return scene;

@@ -21,6 +21,8 @@
 
 #include "grin/error.h"
 #include "grin/file.h"
+#include "grin/io/field.h"
+#include "grin/media/stored_gradient.h"
 #include "grin/integrators.h"
 
 namespace grin {
@@ -670,21 +672,24 @@ __attribute__((always_inline)) inline bool tricubicDirect(const float* b, double
 
 }  // namespace
 
+std::uint32_t VdbMedium::slotOf(int kx, int ky, int kz) const {
+  if (!mDenseSlots.empty()) {
+    const int bx = kx >> 3, by = ky >> 3, bz = kz >> 3;
+    if (unsigned(bx - mDenseMin[0]) < unsigned(mDenseDim[0]) && unsigned(by - mDenseMin[1]) < unsigned(mDenseDim[1]) &&
+        unsigned(bz - mDenseMin[2]) < unsigned(mDenseDim[2]))
+      return mDenseSlots[denseIndex(bx, by, bz)];
+    return kNoSlot;
+  }
+  const auto it = mBrickIndex.find(blockKey(kx, ky, kz));
+  return it != mBrickIndex.end() ? it->second : kNoSlot;
+}
+
 void VdbMedium::lookupBlock(const openvdb::Coord& key, BlockRef& ref) const {
   ref.id = mId;
   ref.kx = key.x();
   ref.ky = key.y();
   ref.kz = key.z();
-  std::uint32_t slot = kNoSlot;
-  if (!mDenseSlots.empty()) {
-    const int bx = key.x() >> 3, by = key.y() >> 3, bz = key.z() >> 3;
-    if (unsigned(bx - mDenseMin[0]) < unsigned(mDenseDim[0]) && unsigned(by - mDenseMin[1]) < unsigned(mDenseDim[1]) &&
-        unsigned(bz - mDenseMin[2]) < unsigned(mDenseDim[2]))
-      slot = mDenseSlots[denseIndex(bx, by, bz)];
-  } else {
-    const auto it = mBrickIndex.find(blockKey(key.x(), key.y(), key.z()));
-    if (it != mBrickIndex.end()) slot = it->second;
-  }
+  const std::uint32_t slot = slotOf(key.x(), key.y(), key.z());
   if (slot != kNoSlot) {
     const Brick& b = brick(slot, key);
     ref.data = b.v;
@@ -778,6 +783,28 @@ struct VdbMedium::PointEval {
 };
 
 bool VdbMedium::eval(const Vec3& r, IndexSample& out) const { return evalIn(r, out, tBlock); }
+
+void VdbMedium::prefetch(const Vec3& r) const {
+  const Vec3 p = toIndex(r);
+  if (!(std::fabs(p.x) < kFar && std::fabs(p.y) < kFar && std::fabs(p.z) < kFar)) return;
+  const int cx = int(floorNear(p.x)), cy = int(floorNear(p.y)), cz = int(floorNear(p.z));
+  const int kx = cx & ~7, ky = cy & ~7, kz = cz & ~7;
+  const std::uint32_t slot = slotOf(kx, ky, kz);
+  if (slot == kNoSlot) return;
+  const Brick* b = mSlots[slot].load(std::memory_order_acquire);
+  if (!b) return;
+  // The stencil's rows along z: 4 x 4 from one voxel below the cell (tricubic), 2 x 2 from the
+  // cell (trilinear); each row of 4 floats lies in at most two cache lines.
+  const int lo = mInterp == VdbInterpolation::Tricubic ? 0 : 1, w = mInterp == VdbInterpolation::Tricubic ? 4 : 2;
+  const float* base = b->v + ((cx - kx + lo) * kB + (cy - ky + lo)) * kB + (cz - kz + lo);
+  for (int i = 0; i < w; ++i)
+    for (int j = 0; j < w; ++j) {
+      const float* row = base + (i * kB + j) * kB;
+      __builtin_prefetch(row);
+      // The row's last value, where it lies in the next cache line.
+      if ((reinterpret_cast<std::uintptr_t>(row) & 63) > std::uintptr_t(64 - 4 * w)) __builtin_prefetch(row + w - 1);
+    }
+}
 
 bool VdbMedium::sample(const Vec3& r, double, IndexSample& out) const { return eval(r, out); }
 
@@ -1017,6 +1044,53 @@ void writeVdbGrid(const openvdb::GridBase::ConstPtr& grid, const std::string& pa
     }
     return true;
   });
+}
+
+MediumPtr VdbMedium::fromJson(const Field& f) {
+  f.allowOnly({"type", "file", "grid", "interpolation", "made_by", "gradient", "gradient_grid"});
+  const Field file = f.at("file");
+  const std::filesystem::path p = file.inputPath();
+  const std::string gridName = f.has("grid") ? f.at("grid").string() : std::string("n");
+  VdbInterpolation interp = VdbInterpolation::Tricubic;
+  if (f.has("interpolation") && !parseInterpolation(f.at("interpolation").string(), interp))
+    f.at("interpolation").fail("unknown interpolation \"" + f.at("interpolation").string() +
+                               "\" (known: trilinear, tricubic)");
+  // A grid made by a command (not shipped): the message says how to make it.
+  std::error_code ec;
+  if (f.has("made_by") && !std::filesystem::exists(p, ec))
+    file.fail(p.string() + ": no such file; make it with: " + f.at("made_by").string());
+  openvdb::FloatGrid::Ptr grid;
+  std::shared_ptr<VdbMedium> medium;
+  try {
+    grid = readVdbGrid(p.string(), gridName);
+    medium = std::make_shared<VdbMedium>(grid, interp, p.string() + ": grid \"" + gridName + "\"");
+  } catch (const Error& e) {
+    (f.has("grid") && std::string(e.what()).find("no grid named") != std::string::npos ? f.at("grid")
+                                                                                       : file)
+        .fail(e.what());
+  }
+  // grad n: the kernel's own ("derived"), a Vec3 grid in the file ("stored"), or one made now
+  // from n by a stencil (stored_gradient.h).
+  const std::string how = f.has("gradient") ? f.at("gradient").string() : std::string("derived");
+  if (how == "derived") {
+    if (f.has("gradient_grid")) f.at("gradient_grid").fail("is read only with \"gradient\": \"stored\"");
+    return medium;
+  }
+  GradientStencil st;
+  openvdb::Vec3SGrid::Ptr grad;
+  if (how == "stored") {
+    const std::string gname = f.has("gradient_grid") ? f.at("gradient_grid").string() : std::string(kGradientGridName);
+    try {
+      grad = readGradientGrid(p.string(), gname);
+    } catch (const Error& e) {
+      (f.has("gradient_grid") ? f.at("gradient_grid") : f.at("gradient")).fail(e.what());
+    }
+  } else if (parseGradientStencil(how, st)) {
+    grad = gradientGrid(*grid, st);
+  } else {
+    f.at("gradient").fail("unknown gradient \"" + how + "\" (known: derived, stored, central2, central4)");
+  }
+  return std::make_shared<StoredGradientMedium>(medium, grad, p.string() + ": gradient");
 }
 
 }  // namespace grin

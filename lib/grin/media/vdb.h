@@ -69,12 +69,18 @@ const char* interpolationName(VdbInterpolation);
 /// Parses "trilinear" | "tricubic"; false on an unknown name.
 bool parseInterpolation(const std::string& name, VdbInterpolation& out);
 
+class Field;
+
 class VdbMedium final : public Medium {
  public:
   /// Takes the grid (shared, read only). Throws grin::Error (prefixed by `label`) on a rotated,
   /// sheared or mirrored transform, or NaN / non-positive values (background included).
   VdbMedium(openvdb::FloatGrid::ConstPtr grid, VdbInterpolation interp,
             const std::string& label = "grid");
+  /// From a scene file's "vdb" medium entry (docs/scene-format.md): the grid read from its file
+  /// (relative to the scene's folder), with grad n derived by the kernel, read from a stored
+  /// Vec3 grid or made by a stencil (a StoredGradientMedium then).
+  static MediumPtr fromJson(const Field& f);
 
   std::string kind() const override { return "vdb"; }
   bool sample(const Vec3& r, double wavelength, IndexSample& out) const override;
@@ -101,6 +107,12 @@ class VdbMedium final : public Medium {
   bool evalByAccessor(const Vec3& r, IndexSample& out) const;
   /// A Sharma step evaluated through evalByAccessor (for the benchmark).
   StepResult transferByAccessor(const RayState& s0, const IndexSample& S0, double dt) const;
+  /// Asks the memory for the voxel values eval(r) will read (a hint: no result changes), so that
+  /// a tracer holding several rays can have their next points' values fetched at once while it
+  /// works on the others. A grid larger than the caches costs a trip to memory at almost every
+  /// evaluation of a long step; one ray waits for each in turn, several rays overlap them.
+  /// Does nothing where the block's brick is not built yet or r is outside the grid's range.
+  void prefetch(const Vec3& r) const;
   /// True when the index cell holding r is varying (curved steps there).
   bool varyingAt(const Vec3& r) const;
   /// World distance along the unit direction u from r to the first varying cell (r in a
@@ -139,6 +151,8 @@ class VdbMedium final : public Medium {
   void buildMask(const std::string& label);
   void indexBricks();
   const Brick& brick(std::uint32_t slot, const openvdb::Coord& origin) const;
+  /// The brick slot of the block whose origin is (kx, ky, kz), or kNoSlot (a constant block).
+  std::uint32_t slotOf(int kx, int ky, int kz) const;
   void lookupBlock(const openvdb::Coord& key, BlockRef& ref) const;
   template <class Ref> bool evalIn(const Vec3& r, IndexSample& out, Ref& ref) const;
   /// Makes the block of cell (cx, cy, cz) the one `ref` holds (one compare when it already is).
