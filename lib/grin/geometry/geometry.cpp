@@ -874,9 +874,13 @@ namespace {
 /// u <= uIgnore (in units of the segment) on a face whose level at the start is within onSurface.
 GRIN_INLINE bool isRehit(const StartSurface& start, double uIgnore, double onSurface, int obj, double u,
                          double faceLevelAtA) {
-  bool ignored = obj == start.object;
-  for (int i = 0; i < start.nAlso && !ignored; ++i) ignored = start.also[i] == obj;
-  return ignored && u <= uIgnore && std::fabs(faceLevelAtA) <= onSurface;
+  auto ignored = [&]() GRIN_LAMBDA_INLINE {
+    if (obj == start.object) return true;
+    for (int i = 0; i < start.nAlso; ++i)
+      if (start.also[i] == obj) return true;
+    return false;
+  };
+  return ignored() && u <= uIgnore && std::fabs(faceLevelAtA) <= onSurface;
 }
 }  // namespace
 
@@ -895,7 +899,6 @@ struct Geometry::Query {
   }
 };
 
-// (The two searches are inlined into intersect: they are its halves, and each is one call a query.)
 GRIN_INLINE bool Geometry::intersectMeshes(const Query& q, double& best, SurfaceHit& hit) const {
   const Impl& m = *mImpl;
   const Vec3& a = q.a;
@@ -986,19 +989,30 @@ GRIN_INLINE bool Geometry::intersectMeshes(const Query& q, double& best, Surface
   return false;
 }
 
-GRIN_INLINE bool Geometry::intersectShapes(const Query& q, double& bound, SurfaceHit& hit) const {
+// The shape search is intersect's own body, not a function of its own as the mesh search is: as
+// a function of its own, inline or not, the same code is slower per query (docs/architecture.md).
+bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, const StartSurface& start) const {
   const Impl& m = *mImpl;
-  // (Locals, not the query's fields through references: the lambdas below read them often, and
-  // a store to hit might alias a reference.)
-  double best = bound;
-  const Vec3& a = q.a;
-  const Vec3 dir = q.dir;
-  const double len = q.len, invLen = q.invLen, uIgnore = q.uIgnore, onSurface = q.onSurface;
-  const StartSurface start = q.start;
   const int ignoreObject = start.object, nAlsoIgnore = start.nAlso;
-  auto rehit = [&](int obj, double u, double faceLevelAtA) GRIN_LAMBDA_INLINE {
+  const Vec3 dir = b - a;
+  const double len = norm(dir);
+  if (!(len > 0)) return false;
+  const double invLen = 1 / len;  // (the thresholds below in units of the segment: one division)
+  const double uIgnore = start.distance * invLen;
+  const double onSurface = start.onSurface > 0 ? start.onSurface : 1e-11 * m.diagonal;
+  auto rehit = [&](int obj, double u, double faceLevelAtA) {
     return isRehit(start, uIgnore, onSurface, obj, u, faceLevelAtA);
   };
+  bool found = false;
+  double best = 1.0 + 1e-6;  // a little past the end: Embree gives no guarantee at tfar
+
+  // Meshes first (scenes of analytic shapes only skip Embree); the shapes are then searched up to
+  // the mesh crossing found, a shape's crossing winning at equal u.
+  if (m.scene) {
+    const Query q{a, b, dir, len, invLen, uIgnore, onSurface, start};
+    found = intersectMeshes(q, best, hit);
+  }
+
   // Analytic shapes: exact. The result is that of trying every shape in object order: the
   // nearest crossing, a shape's before a mesh's at equal u, and of shapes at equal u the last.
   bool shapeFound = false;
@@ -1015,7 +1029,7 @@ GRIN_INLINE bool Geometry::intersectShapes(const Query& q, double& bound, Surfac
     hit.normal = n;
     hit.object = obj;
     hit.prim = static_cast<unsigned>(face);
-    shapeFound = true;
+    found = shapeFound = true;
     radialKept = false;
   };
   auto tryShape = [&](int obj, const Shape& s, const AxisFrame* frame) GRIN_LAMBDA_INLINE {
@@ -1277,24 +1291,7 @@ GRIN_INLINE bool Geometry::intersectShapes(const Query& q, double& bound, Surfac
     if (radialKept) hit.normal = normalize(hit.normal);
     hit.shared = (m.faceShared[hit.object] >> (hit.prim & 7u)) & 1u;
   }
-  bound = best;
-  return shapeFound;
-}
-
-
-bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, const StartSurface& start) const {
-  const Vec3 dir = b - a;
-  const double len = norm(dir);
-  if (!(len > 0)) return false;
-  const double invLen = 1 / len;
-  const Query q{a, b, dir, len, invLen, start.distance * invLen,
-                start.onSurface > 0 ? start.onSurface : 1e-11 * mImpl->diagonal, start};
-  // Each kind of primitive searched on its own, the shapes bounded by the nearest mesh crossing
-  // (a shape's crossing wins at equal u); scenes of analytic shapes only skip Embree.
-  double best = 1.0 + 1e-6;  // a little past the end: Embree gives no guarantee at tfar
-  const bool mesh = mImpl->scene && intersectMeshes(q, best, hit);
-  const bool shape = intersectShapes(q, best, hit);
-  return mesh || shape;
+  return found;
 }
 
 bool Geometry::hasSharedFaces() const { return mImpl->anyShared; }

@@ -97,8 +97,8 @@ class Geometry {
   Geometry& operator=(const Geometry&) = delete;
 
   /// First surface crossed by the segment a -> b (u in (0, 1]), skipping the re-hits of the
-  /// surface the segment starts on (StartSurface). The meshes and the shapes are searched each
-  /// on their own (intersectMeshes, intersectShapes) and the nearer hit is kept.
+  /// surface the segment starts on (StartSurface). The meshes are searched first
+  /// (intersectMeshes), then the shapes up to the mesh crossing found, and the nearer hit is kept.
   bool intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, const StartSurface& start = {}) const;
 
   /// Faces closer than this (relative to the scene box's diagonal; normals parallel within 1e-9)
@@ -159,9 +159,6 @@ class Geometry {
   /// The nearest mesh crossing before `best` (Embree's nearest triangles, settled in double);
   /// sets `hit` and lowers `best` when there is one.
   bool intersectMeshes(const Query& q, double& best, SurfaceHit& hit) const;
-  /// The nearest shape crossing up to `best` (exact, through the hierarchy or every shape); sets
-  /// `hit` and lowers `best` when there is one.
-  bool intersectShapes(const Query& q, double& best, SurfaceHit& hit) const;
   std::vector<SceneObject> mObjects;
   Box mScene;
   double mCell;
