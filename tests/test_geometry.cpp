@@ -16,6 +16,7 @@
 #include "grin/media/analytic.h"
 #include "grin/random.h"
 #include "grin/scene.h"
+#include "grin/surface.h"
 #include "grin/tracer.h"
 #include "geometry_helpers.h"
 
@@ -92,8 +93,8 @@ TEST_CASE("surface branches: Snell, Fresnel's closed forms, TIR past the critica
       const SurfaceBranches b = surfaceBranches(h);
       const double cosI = -dot(d, nrm), sinI = norm(cross(d, nrm));
       // The mirror branch: the angle of reflection is the angle of incidence, in the plane.
-      const Vec3 r = b.branch[0].direction;
-      REQUIRE(b.branch[0].action == SurfaceAction::Reflect);
+      const Vec3 r = b.branch(0).direction;
+      REQUIRE(b.branch(0).action == SurfaceAction::Reflect);
       REQUIRE(dot(r, nrm) == Approx(cosI).margin(1e-15));
       REQUIRE(norm(cross(r - d, nrm)) < 1e-15);
       // Total internal reflection exactly where n1 sin(i) > n2 (away from the critical angle by
@@ -102,21 +103,21 @@ TEST_CASE("surface branches: Snell, Fresnel's closed forms, TIR past the critica
       if (std::fabs(excess) < 1e-12) continue;
       if (excess > 0) {
         ++total;
-        REQUIRE(b.count == 1);
-        REQUIRE(b.branch[0].event == SurfaceEvent::TotalInternalReflection);
-        REQUIRE(b.branch[0].weight == 1);
+        REQUIRE(b.count() == 1);
+        REQUIRE(b.branch(0).event == SurfaceEvent::TotalInternalReflection);
+        REQUIRE(b.branch(0).weight == 1);
         continue;
       }
       ++refracted;
-      REQUIRE(b.count == 2);
-      REQUIRE(b.branch[0].event == SurfaceEvent::Reflected);
-      const SurfaceBranch& t = b.branch[1];
+      REQUIRE(b.count() == 2);
+      REQUIRE(b.branch(0).event == SurfaceEvent::Reflected);
+      const SurfaceBranch& t = b.branch(1);
       REQUIRE(t.action == SurfaceAction::Transmit);
       REQUIRE(t.event == SurfaceEvent::Refracted);
       // Energy: the two branches carry all of it.
-      REQUIRE(b.branch[0].weight >= 0);
+      REQUIRE(b.branch(0).weight >= 0);
       REQUIRE(t.weight >= 0);
-      REQUIRE(b.branch[0].weight + t.weight == Approx(1.0).margin(2 * eps));
+      REQUIRE(b.branch(0).weight + t.weight == Approx(1.0).margin(2 * eps));
       // The refracted vector: unit to a few ulp (the tracer normalises it only beyond 8 ulp).
       const double e = std::fabs(norm2(t.direction) - 1);
       REQUIRE(e <= 16 * eps);
@@ -132,17 +133,17 @@ TEST_CASE("surface branches: Snell, Fresnel's closed forms, TIR past the critica
       const double ti = std::atan2(sinI, cosI), tt = std::asin(std::fmin(1.0, sinT));
       if (ti > 1e-3 && ti < kPi / 2 - 1e-3 && std::fabs(ti - tt) > 1e-6 && ti + tt < kPi / 2 - 1e-3) {
         const double rs = std::sin(ti - tt) / std::sin(ti + tt), rp = std::tan(ti - tt) / std::tan(ti + tt);
-        REQUIRE(b.branch[0].weight == Approx(0.5 * (rs * rs + rp * rp)).margin(1e-9));
+        REQUIRE(b.branch(0).weight == Approx(0.5 * (rs * rs + rp * rp)).margin(1e-9));
       }
       // Reciprocity: the transmitted ray sent back from the other side retraces the incident
       // one, and is reflected in the same fraction (Stokes).
       const Vec3 back = -normalize(t.direction);
       const SurfaceBranches rb = surfaceBranches(arriving(glass, back, -nrm, n2, n1));
-      REQUIRE(rb.count == 2);
+      REQUIRE(rb.count() == 2);
       // (Near grazing incidence the way back is near its critical angle, which magnifies
       // rounding by 1 / cos(i).)
-      REQUIRE(norm(rb.branch[1].direction + d) < 1e-14 + 1e-15 / cosI);
-      REQUIRE(rb.branch[0].weight == Approx(b.branch[0].weight).margin(1e-13 + 1e-15 / cosI));
+      REQUIRE(norm(rb.branch(1).direction + d) < 1e-14 + 1e-15 / cosI);
+      REQUIRE(rb.branch(0).weight == Approx(b.branch(0).weight).margin(1e-13 + 1e-15 / cosI));
     }
     CHECK(refracted > 100000);
     CHECK(total > 10000);
@@ -153,11 +154,11 @@ TEST_CASE("surface branches: Snell, Fresnel's closed forms, TIR past the critica
       for (double n2 : {1.0, 1.2, 1.5, 2.4}) {
         const SurfaceBranches b = surfaceBranches(arriving(glass, Vec3(0, 0, -1), Vec3(0, 0, 1), n1, n2));
         const double r = (n1 - n2) / (n1 + n2);
-        REQUIRE(b.count == 2);
-        CHECK(b.branch[0].weight == Approx(r * r).margin(1e-15));
-        CHECK(b.branch[1].weight == Approx(1 - r * r).margin(1e-15));
-        CHECK(norm(b.branch[1].direction - Vec3(0, 0, -1)) < 1e-15);
-        CHECK(norm(b.branch[0].direction - Vec3(0, 0, 1)) == 0);
+        REQUIRE(b.count() == 2);
+        CHECK(b.branch(0).weight == Approx(r * r).margin(1e-15));
+        CHECK(b.branch(1).weight == Approx(1 - r * r).margin(1e-15));
+        CHECK(norm(b.branch(1).direction - Vec3(0, 0, -1)) < 1e-15);
+        CHECK(norm(b.branch(0).direction - Vec3(0, 0, 1)) == 0);
       }
   }
   SECTION("the critical angle from glass into air") {
@@ -166,8 +167,8 @@ TEST_CASE("surface branches: Snell, Fresnel's closed forms, TIR past the critica
       const double th = thc + dth;
       const SurfaceBranches b =
           surfaceBranches(arriving(glass, Vec3(std::sin(th), 0, -std::cos(th)), Vec3(0, 0, 1), 1.5, 1.0));
-      CHECK(b.count == (dth < 0 ? 2 : 1));
-      if (dth < 0) CHECK(b.branch[1].direction.z > -1e-4);  // out along the surface
+      CHECK(b.count() == (dth < 0 ? 2 : 1));
+      if (dth < 0) CHECK(b.branch(1).direction.z > -1e-4);  // out along the surface
     }
   }
   SECTION("the rules: the larger branch, and a draw by weight with a number only where two") {
@@ -176,11 +177,11 @@ TEST_CASE("surface branches: Snell, Fresnel's closed forms, TIR past the critica
           SurfaceEvent::Refracted);
     const double g = 1.5 * kPi / 180;  // 1.5 degrees above the surface: R = 0.88
     const SurfaceBranches graze = surfaceBranches(arriving(glass, Vec3(std::cos(g), 0, -std::sin(g)), Vec3(0, 0, 1), 1, 1.5));
-    REQUIRE(graze.branch[0].weight > 0.5);
+    REQUIRE(graze.branch(0).weight > 0.5);
     CHECK(graze.larger().event == SurfaceEvent::Reflected);
     const double th = 80 * kPi / 180;
     const SurfaceBranches b = surfaceBranches(arriving(glass, Vec3(std::sin(th), 0, -std::cos(th)), Vec3(0, 0, 1), 1, 1.5));
-    const double R = b.branch[0].weight;
+    const double R = b.branch(0).weight;
     REQUIRE((R > 0.3 && R < 0.5));
     CounterRng rng(11, 0);
     const int n = 200000;
@@ -198,11 +199,11 @@ TEST_CASE("surface branches: Snell, Fresnel's closed forms, TIR past the critica
     SceneObject o;
     o.kind = SurfaceKind::Mirror;
     SurfaceBranches b = surfaceBranches(arriving(o, d, nrm, 1, NAN));
-    CHECK(b.count == 1);
+    CHECK(b.count() == 1);
     CHECK(b.specular());
-    CHECK(b.branch[0].event == SurfaceEvent::Mirror);
-    CHECK(b.branch[0].weight == 1);
-    CHECK(norm(b.branch[0].direction - Vec3(d.x, d.y, -d.z)) < 1e-16);
+    CHECK(b.branch(0).event == SurfaceEvent::Mirror);
+    CHECK(b.branch(0).weight == 1);
+    CHECK(norm(b.branch(0).direction - Vec3(d.x, d.y, -d.z)) < 1e-16);
     const std::pair<SurfaceKind, Termination> stops[] = {{SurfaceKind::Absorber, Termination::HitAbsorber},
                                                          {SurfaceKind::Receiver, Termination::HitReceiver},
                                                          {SurfaceKind::Diffuse, Termination::HitDiffuse}};
@@ -210,11 +211,11 @@ TEST_CASE("surface branches: Snell, Fresnel's closed forms, TIR past the critica
       o.kind = kind;
       o.albedo = 0.3;
       b = surfaceBranches(arriving(o, d, nrm, 1, NAN));
-      CHECK(b.count == 1);
+      CHECK(b.count() == 1);
       CHECK_FALSE(b.specular());
-      CHECK(b.branch[0].action == SurfaceAction::Stop);
-      CHECK(b.branch[0].reason == reason);
-      CHECK(b.branch[0].weight == (kind == SurfaceKind::Diffuse ? 0.3 : 1.0));
+      CHECK(b.branch(0).action == SurfaceAction::Stop);
+      CHECK(b.branch(0).reason == reason);
+      CHECK(b.branch(0).weight == (kind == SurfaceKind::Diffuse ? 0.3 : 1.0));
       CHECK(defaultSurfaceDecision(arriving(o, d, nrm, 1, NAN)).reason == reason);
     }
   }
@@ -397,7 +398,7 @@ TEST_CASE("a ray tangent to a glass sphere passes by; one just inside its rim re
     // the side each face is declared to have.
     auto refractAlways = [](const SurfaceInteraction& h) -> SurfaceDecision {
       const SurfaceBranches b = surfaceBranches(h);
-      return b.branch[b.count - 1];
+      return b.branch(b.count() - 1);
     };
     const RayPath q = Tracer(w, box, cfg).trace(Seed{{x, 0, -2}, {0, 0, 1}}, refractAlways);
     CHECK(q.reason == Termination::LeftBox);

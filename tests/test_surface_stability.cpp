@@ -11,6 +11,7 @@
 #include "geometry_helpers.h"
 #include "grin/geometry/clearance.h"
 #include "grin/random.h"
+#include "grin/surface.h"
 #include "helpers.h"
 #include "stability.h"
 
@@ -47,7 +48,7 @@ TriangleMesh quadAtHeight(double h, double x0, double x1, double z0, double z1) 
 /// The refracted branch at every dielectric (near grazing, R > 1/2 would reflect), TIR aside.
 SurfaceDecision refractAlways(const SurfaceInteraction& h) {
   const SurfaceBranches b = surfaceBranches(h);
-  return b.branch[b.count - 1];  // a dielectric's transmitted branch; any other surface's only one
+  return b.branch(b.count() - 1);  // a dielectric's transmitted branch; any other surface's only one
 }
 
 /// Impact parameter of a line (point p, unit direction u) about the origin.

@@ -15,6 +15,7 @@
 #include "grin/geometry/geometry.h"
 #include "grin/geometry/optics.h"
 #include "grin/integrators.h"
+#include "grin/surface.h"
 #include "grin/tracer.h"
 
 namespace grin {

@@ -11,6 +11,7 @@
 #include <mutex>
 
 #include "grin/error.h"
+#include "grin/surface.h"
 #include "grin/geometry/clearance.h"
 #include "grin/geometry/geometry.h"
 #include "grin/geometry/optics.h"
@@ -82,49 +83,6 @@ const Clearance* Tracer::clearance() const {
     mClearance->field = std::make_unique<Clearance>(*mWorld.geometry, mBounds, std::size_t(1) << 21);
   });
   return mClearance->field.get();
-}
-
-SurfaceBranches surfaceBranches(const SurfaceInteraction& hit) {
-  SurfaceBranches b;
-  SurfaceBranch& first = b.branch[0];
-  switch (hit.object->kind) {
-    case SurfaceKind::Absorber:
-      first.event = SurfaceEvent::Absorbed;
-      first.reason = Termination::HitAbsorber;
-      break;
-    case SurfaceKind::Diffuse:
-      first.event = SurfaceEvent::Diffuse;
-      first.reason = Termination::HitDiffuse;
-      first.weight = hit.object->albedo;
-      break;
-    case SurfaceKind::Receiver:
-      first.event = SurfaceEvent::Received;
-      first.reason = Termination::HitReceiver;
-      break;
-    case SurfaceKind::Mirror:
-      first.action = SurfaceAction::Reflect;
-      first.event = SurfaceEvent::Mirror;
-      first.direction = reflect(hit.direction, hit.normal);
-      break;
-    case SurfaceKind::Dielectric: {
-      first.action = SurfaceAction::Reflect;
-      first.direction = reflect(hit.direction, hit.normal);
-      if (hit.fresnel.tir) {
-        first.event = SurfaceEvent::TotalInternalReflection;
-        break;
-      }
-      first.event = SurfaceEvent::Reflected;
-      first.weight = hit.fresnel.R;
-      SurfaceBranch& t = b.branch[1];
-      t.action = SurfaceAction::Transmit;
-      t.event = SurfaceEvent::Refracted;
-      t.weight = 1 - hit.fresnel.R;
-      t.direction = refractedVector(hit.direction, hit.normal, hit.n1, hit.n2, hit.fresnel.cosT);
-      b.count = 2;
-      break;
-    }
-  }
-  return b;
 }
 
 SurfaceDecision defaultSurfaceDecision(const SurfaceInteraction& hit) { return surfaceBranches(hit).larger(); }

@@ -151,48 +151,7 @@ struct SurfaceDecision {
 /// Decides each surface interaction of one ray (called on the tracing thread).
 using SurfaceHandler = std::function<SurfaceDecision(const SurfaceInteraction&)>;
 
-/// One thing a surface does to the light arriving at it (as the decision the tracer follows),
-/// with the fraction of the arriving power that goes that way.
-struct SurfaceBranch : SurfaceDecision {
-  /// Reflected or transmitted: the fraction carried (Fresnel's R and 1 - R at a dielectric, 1 at
-  /// a mirror or under total internal reflection). Stopped: at a diffuse surface its albedo (the
-  /// fraction scattered back over the cosine lobe, whose directions the caller samples), else 1
-  /// (absorbed or received).
-  double weight = 1;
-};
-
-/// What a surface does to the light arriving at it, for every surface kind in one place
-/// (surfaceBranches): one branch, or two at a dielectric short of total internal reflection
-/// (reflected first, then transmitted, with weights R and 1 - R; R may be 0 or 1). The physics
-/// is here and the rule that picks a branch is the caller's: the branch of more energy (the
-/// tracer's deterministic rule), a random draw by weight (photons; eye paths in random mode), or
-/// both (eye paths that split).
-struct SurfaceBranches {
-  SurfaceBranch branch[2];
-  int count = 1;
-
-  /// Whether the ray goes on from here along a branch (a mirror or a dielectric).
-  bool specular() const { return branch[0].action != SurfaceAction::Stop; }
-  /// The branch of more energy: reflection when R > 1/2 (R > 1 - R), else transmission.
-  const SurfaceBranch& larger() const {
-    return count == 2 && !(branch[0].weight > branch[1].weight) ? branch[1] : branch[0];
-  }
-  /// A branch drawn with the probability of its weight, with one number from `rng` where there
-  /// are two branches and none where there is one.
-  template <class Rng>
-  const SurfaceBranch& drawn(Rng& rng) const {
-    return count == 2 && !(rng.uniform() < branch[0].weight) ? branch[1] : branch[0];
-  }
-};
-
-/// The branches of the surface at `hit`: an absorber absorbs, a receiver receives, a diffuse
-/// surface stops the traced ray (scattering its albedo), a mirror reflects, and a dielectric
-/// reflects totally beyond the critical angle and otherwise reflects R and transmits 1 - R by
-/// Snell's law (hit.fresnel). Directions are unit to a few ulp, not normalised: the tracer
-/// normalises a decision only where it is further off.
-SurfaceBranches surfaceBranches(const SurfaceInteraction& hit);
-
-/// The deterministic tracing rule: surfaceBranches(hit).larger() (absorbers, diffuse surfaces
+/// The deterministic tracing rule: surfaceBranches(hit).larger() (grin/surface.h) (absorbers, diffuse surfaces
 /// and receivers stop the ray, a mirror reflects, a dielectric reflects under TIR and otherwise
 /// follows the branch that carries more energy).
 SurfaceDecision defaultSurfaceDecision(const SurfaceInteraction& hit);

@@ -13,6 +13,7 @@
 
 #include "grin/error.h"
 #include "grin/geometry/geometry.h"
+#include "grin/surface.h"
 
 namespace grin {
 namespace {
@@ -256,7 +257,7 @@ class PhotonRun {
       // The surface's physics (surfaceBranches); the rule here: a draw by weight, each branch
       // followed at full power (energy-exact).
       const SurfaceBranches branches = surfaceBranches(hit);
-      const SurfaceBranch& first = branches.branch[0];
+      const SurfaceBranch& first = branches.branch(0);
       switch (first.event) {
         case SurfaceEvent::Absorbed:
           bud.absorbedSurfaces += w;
