@@ -11,12 +11,12 @@
 #include <mutex>
 
 #include "grin/error.h"
-#include "grin/surface.h"
 #include "grin/geometry/clearance.h"
 #include "grin/geometry/geometry.h"
 #include "grin/geometry/optics.h"
 #include "grin/media/analytic.h"
 #include "grin/ray_walk.h"
+#include "grin/surface.h"
 
 namespace grin {
 
