@@ -257,7 +257,11 @@ class PhotonRun {
       // The surface's physics (surfaceBranches); the rule here: a draw by weight, each branch
       // followed at full power (energy-exact).
       const SurfaceBranches branches = surfaceBranches(hit);
-      const SurfaceBranch& first = branches.branch(0);
+      if (branches.specular()) {  // a mirror or a dielectric: one direction computed, the drawn one's
+        if (hit.object->kind == SurfaceKind::Mirror || hit.n1 != hit.n2) via = true;
+        return branches.drawn(rng);
+      }
+      const SurfaceBranch first = branches.branch(0);  // the one branch: absorbed, received, diffuse
       switch (first.event) {
         case SurfaceEvent::Absorbed:
           bud.absorbedSurfaces += w;
@@ -310,10 +314,10 @@ class PhotonRun {
           d.direction = hit.normal * cosT + a * (sinT * std::cos(phi)) + b * (sinT * std::sin(phi));
           return d;
         }
-        default:  // a mirror or a dielectric
-          if (first.event == SurfaceEvent::Mirror || hit.n1 != hit.n2) via = true;
-          return branches.drawn(rng);
+        default:
+          break;
       }
+      return d;
     };
 
     Seed seed{ray.origin, ray.direction, gr.wavelength};
