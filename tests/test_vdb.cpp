@@ -566,6 +566,51 @@ TEST_CASE("vdb: a ray gliding along the face between varying and constant cells 
   }
 }
 
+TEST_CASE("vdb: the level of the varying region is -h exactly where a cell and its 26 neighbours vary, in [-h, 0] beside a constant cell", "[vdb][region]") {
+  // Both kinds of block occur here: the lens is 20 voxels in radius, so whole 8^3 blocks lie
+  // deep inside it (their level comes without reading a cell's flags) and others straddle its
+  // edge. The classes are found from varyingAt at the 27 cells; a constant cell has grad n = 0
+  // exactly, which checks varyingAt itself. Beside a constant cell the level is the distance to
+  // it, clamped at one voxel (a corner neighbour can be farther than that).
+  const double h = 0.05;
+  for (auto interp : {VdbInterpolation::Trilinear, VdbInterpolation::Tricubic}) {
+    INFO(interpolationName(interp));
+    auto m = lensGrid(h, interp);
+    std::int64_t deep = 0, edge = 0, edgeAbove = 0, constant = 0, bad = 0;
+    const int n = 56;
+    const Vec3 o(-1.4 + 0.37 * h, -1.4 + 0.61 * h, -1.4 + 0.13 * h);  // one point a cell, off its faces
+    auto at = [&](int i, int j, int k) { return o + Vec3(i, j, k) * h; };
+    for (int i = 1; i < n - 1; ++i)
+      for (int j = 1; j < n - 1; ++j)
+        for (int k = 1; k < n - 1; ++k) {
+          const Vec3 p = at(i, j, k);
+          bool all = true;
+          for (int a = -1; a <= 1 && all; ++a)
+            for (int b = -1; b <= 1 && all; ++b)
+              for (int c = -1; c <= 1 && all; ++c) all = m->varyingAt(at(i + a, j + b, k + c));
+          const double level = m->regionLevel(1, p);
+          if (all) {
+            ++deep;
+            bad += level != -h;
+          } else if (m->varyingAt(p)) {
+            ++edge;
+            bad += !(level >= -h && level <= 0);
+            edgeAbove += level > -h;
+          } else {
+            ++constant;
+            IndexSample S;
+            REQUIRE(m->sample(p, 550, S));
+            bad += !(level >= 0) || S.D.x != 0 || S.D.y != 0 || S.D.z != 0;
+          }
+        }
+    INFO("deep " << deep << ", beside a constant cell " << edge << " (" << edgeAbove << " above -h), constant " << constant);
+    CHECK(deep > 8 * 512);  // several whole blocks
+    CHECK(edgeAbove > 1000);
+    CHECK(constant > 1000);
+    CHECK(bad == 0);
+  }
+}
+
 namespace {
 /// A block of constant index 1.5 in air, nx x 128 x 128 voxels of 0.01, its corner at the origin.
 std::shared_ptr<VdbMedium> block(int nx, VdbInterpolation interp) {

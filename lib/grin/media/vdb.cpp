@@ -183,6 +183,7 @@ struct VdbMedium::BlockRef {
   const float* data = nullptr;                   ///< brick, or null: a constant block
   const std::uint8_t* flags = nullptr;
   float value = 0;                               ///< the constant block's index
+  bool deep = false;                             ///< mDeep of its slot: no cell flag need be read
 };
 
 namespace {
@@ -495,6 +496,7 @@ VdbMedium::~VdbMedium() {
 void VdbMedium::indexBricks() {
   const std::size_t n = mMask->tree().leafCount();
   mSlots.reset(new std::atomic<const Brick*>[n]);
+  mDeep.reset(new std::atomic<bool>[n]);
   mBrickIndex.reserve(n);
   std::uint32_t slot = 0;
   int lo[3] = {INT_MAX, INT_MAX, INT_MAX}, hi[3] = {INT_MIN, INT_MIN, INT_MIN};
@@ -502,6 +504,7 @@ void VdbMedium::indexBricks() {
   blocks.reserve(n);
   for (auto leaf = mMask->tree().cbeginLeaf(); leaf; ++leaf, ++slot) {
     mSlots[slot].store(nullptr, std::memory_order_relaxed);
+    mDeep[slot].store(false, std::memory_order_relaxed);
     const openvdb::Coord o = leaf->origin();
     mBrickIndex.emplace(blockKey(o.x(), o.y(), o.z()), slot);
     blocks.emplace_back(o.x() >> 3, o.y() >> 3, o.z() >> 3);
@@ -578,6 +581,13 @@ const VdbMedium::Brick& VdbMedium::brick(std::uint32_t slot, const openvdb::Coor
         const bool deep = inner && (e2[i - 1][j][k] & e2[i][j][k] & e2[i + 1][j][k]);
         made->f[(i * kF + j) * kF + k] = std::uint8_t(vary[i][j][k] | (deep ? 2 : 0));
       }
+  bool deep = true;
+  for (int i = 1; i <= 8; ++i)
+    for (int j = 1; j <= 8; ++j)
+      for (int k = 1; k <= 8; ++k) deep = deep && (made->f[(i * kF + j) * kF + k] & 2);
+  // Before the brick is published: a thread that sees the brick sees this. A thread that loses
+  // the race below stores the same value.
+  mDeep[slot].store(deep, std::memory_order_relaxed);
   const Brick* expected = nullptr;
   if (mSlots[slot].compare_exchange_strong(expected, made.get(), std::memory_order_acq_rel)) {
     mBuilt.fetch_add(1, std::memory_order_relaxed);
@@ -587,7 +597,7 @@ const VdbMedium::Brick& VdbMedium::brick(std::uint32_t slot, const openvdb::Coor
 }
 
 std::size_t VdbMedium::brickBytes() const {
-  return bricksBuilt() * sizeof(Brick) + mBrickIndex.size() * sizeof(std::atomic<const Brick*>) +
+  return bricksBuilt() * sizeof(Brick) + mBrickIndex.size() * (sizeof(std::atomic<const Brick*>) + sizeof(std::atomic<bool>)) +
          mBrickIndex.size() * (sizeof(std::uint64_t) + sizeof(std::uint32_t) + 2 * sizeof(void*)) +
          mBrickIndex.bucket_count() * sizeof(void*) + mDenseSlots.size() * sizeof(std::uint32_t);
 }
@@ -694,9 +704,11 @@ void VdbMedium::lookupBlock(const openvdb::Coord& key, BlockRef& ref) const {
     const Brick& b = brick(slot, key);
     ref.data = b.v;
     ref.flags = b.f;
+    ref.deep = mDeep[slot].load(std::memory_order_relaxed);
   } else {  // no varying cell in the block: one constant index
     ref.data = nullptr;
     ref.flags = nullptr;
+    ref.deep = false;
     ref.value = mGrid->tree().getValue(key);
   }
 }
@@ -852,6 +864,7 @@ bool VdbMedium::varyingAt(const Vec3& r) const {
   const int cx = int(floorNear(p.x)), cy = int(floorNear(p.y)), cz = int(floorNear(p.z));
   BlockRef& ref = tBlock;
   holdBlock(cx, cy, cz, ref);
+  if (ref.deep) return true;
   if (!ref.flags) return false;
   return ref.flags[((cx - ref.kx + 1) * kF + (cy - ref.ky + 1)) * kF + (cz - ref.kz + 1)] & 1;
 }
@@ -874,7 +887,9 @@ double VdbMedium::regionLevel(int reg, const Vec3& r) const {
     const Vec3 f(p.x - fx, p.y - fy, p.z - fz);
     BlockRef& ref = tBlock;
     holdBlock(cx, cy, cz, ref);
-    if (ref.flags) {
+    if (ref.deep) {
+      d = -1.0;
+    } else if (ref.flags) {
       const std::uint8_t* fl = ref.flags + ((cx - ref.kx + 1) * kF + (cy - ref.ky + 1)) * kF + (cz - ref.kz + 1);
       if (*fl & 2) d = -1.0;
       else

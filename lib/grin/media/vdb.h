@@ -37,7 +37,8 @@
 /// Speed: every 8^3 block of cells that holds a varying cell gets, the first time a ray needs
 /// it, a dense brick of the voxel values it reads, the block plus an apron of one voxel below
 /// and two above (11^3 floats), and a byte per cell (with an apron of one) of varying /
-/// deep-inside flags. A per-thread cache of
+/// deep-inside flags (and per block, beside its slot, whether all its cells are deep inside, so
+/// that a step's end there reads no flag). A per-thread cache of
 /// the current brick (one compare when consecutive evaluations stay in the block) makes every
 /// stencil a set of contiguous rows read straight from memory: no accessor, no leaf-boundary
 /// case. The kernel works on differences from the stencil's own voxel in float SIMD (exact
@@ -187,6 +188,10 @@ class VdbMedium final : public Medium {
   /// Bricks, built on first use by whichever thread needs one (so memory follows the blocks
   /// that rays visit), published with compare-and-swap; read only after that.
   std::unique_ptr<std::atomic<const Brick*>[]> mSlots;
+  /// Per slot, set with its brick: every cell of the block itself is deep inside the varying
+  /// region (bit 1 of each of its flags). Kept apart from the bricks so that finding a block,
+  /// which happens at almost every step, reads none of the brick's cache lines.
+  std::unique_ptr<std::atomic<bool>[]> mDeep;
   mutable std::atomic<std::size_t> mBuilt{0};
   std::uint64_t mId;            ///< keys the per-thread accessor cache
 };
