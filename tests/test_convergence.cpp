@@ -1,6 +1,7 @@
 // Convergence orders, invariants, reversibility, the adaptive tolerance, and determinism.
 #include <catch2/catch.hpp>
 
+#include <chrono>
 #include <cmath>
 
 #include "grin/integrators.h"
@@ -193,7 +194,9 @@ TEST_CASE("traceAll reports progress rising to the total about every hundredth o
   const Tracer tracer(fiber(), fiberBox(), cfg);
   for (int threads : {1, 2}) {
     std::vector<std::pair<std::size_t, std::size_t>> calls;
+    const auto t0 = std::chrono::steady_clock::now();
     const auto paths = tracer.traceAll(seeds, threads, [&](std::size_t d, std::size_t t) { calls.emplace_back(d, t); });
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     INFO("threads " << threads);
     REQUIRE(paths.size() == seeds.size());
     REQUIRE(!calls.empty());
@@ -202,9 +205,12 @@ TEST_CASE("traceAll reports progress rising to the total about every hundredth o
       CHECK(calls[k].second == seeds.size());
       if (k > 0) CHECK(calls[k].first > calls[k - 1].first);  // rising, never repeated
     }
-    // One report for each hundredth passed (10 rays here), give or take the ranges' ends.
+    // One report for each hundredth passed (10 rays here), give or take the ranges' ends, and
+    // the heartbeat: each thread reports at least every 0.1 s besides, so a slow run (a
+    // sanitizer's build, a loaded machine) may add up to one a thread per tenth of a second.
+    INFO("calls " << calls.size() << " in " << seconds << " s");
     CHECK(calls.size() >= 50);
-    CHECK(calls.size() <= 101);
+    CHECK(calls.size() <= 101 + std::size_t(threads) * (1 + std::size_t(seconds / 0.1)));
   }
 }
 
