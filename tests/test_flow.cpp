@@ -247,6 +247,47 @@ TEST_CASE("flow: the schlieren section of a scene is read with errors naming the
   }
 }
 
+TEST_CASE("flow: the schlieren section is read by the scene's JSON reader, with its limits and words",
+          "[flow]") {
+  const std::string box = R"("bounds": {"min": [-1, -1, 0], "max": [1, 1, 2]},
+    "medium": {"type": "gaussian", "n0": 1.0003, "amplitude": 1e-5, "sigma": 0.3})";
+  const Box bounds{{-1, -1, 0}, {1, 1, 2}};
+  const auto fault = [&](const std::string& schlieren) {
+    try {
+      parseFlowSpec("{" + box + R"(, "schlieren": )" + schlieren + "}", "s.json", bounds, 1e-3);
+    } catch (const std::exception& e) {
+      return std::string(e.what());
+    }
+    return std::string("(accepted)");
+  };
+  // A key given twice would silently keep one of the two values.
+  CHECK(fault(R"({"knife_edge": {"cutoff": 0.2, "cutoff": 0.4}})") ==
+        "s.json: /schlieren/knife_edge/cutoff: duplicate key \"cutoff\" (a key may appear once)");
+  // Every message names the file, the pointer and what is allowed, and says what it got.
+  CHECK(fault(R"({"beam": {"pixels": [8, 4, 2]}})") == "s.json: /schlieren/beam/pixels: must be [nx, ny], got [8,4,2]");
+  CHECK(fault(R"({"beam": {"pixels": [8, 0]}})") ==
+        "s.json: /schlieren/beam/pixels/1: must be between 1 and 16384, got 0");
+  CHECK(fault(R"({"beam": {"size": [1, "2"]}})") == "s.json: /schlieren/beam/size/1: must be a number, got \"2\"");
+  CHECK(fault(R"({"knife_edge": {"angle": 3}})") ==
+        "s.json: /schlieren/knife_edge: unknown field \"angle\" (allowed here: angle_deg, cutoff, "
+        "focal_length, source_image)");
+  CHECK(fault(R"({"bos": {"pattern": 7}})") == "s.json: /schlieren/bos/pattern: must be the path of a PNG image, got 7");
+  CHECK(fault(R"({"shadowgraph": []})") == "s.json: /schlieren/shadowgraph: must be an object, got []");
+  CHECK(fault(R"({"beam": {"center": [0, 0, 1], "direction": [0, 0, 0]}})") ==
+        "s.json: /schlieren/beam/direction: must be a non-zero vector");
+  // A direction whose length over- or underflows a double is the same direction: the beam runs
+  // along it (the length of [1e200, 0, 1e200] is infinite, that of [1e-200, 0, 1e-200] zero).
+  for (const char* d : {"[1e200, 0, 1e200]", "[1e-200, 0, 1e-200]"}) {
+    INFO(d);
+    const FlowSpec s = parseFlowSpec("{" + box + R"(, "schlieren": {"beam": {"center": [0, 0, 1], "direction": )" +
+                                         d + "}}}",
+                                     "s.json", bounds, 1e-3);
+    CHECK(s.beam.direction.x == Approx(std::sqrt(0.5)).epsilon(1e-15));
+    CHECK(s.beam.direction.y == 0);
+    CHECK(s.beam.direction.z == Approx(std::sqrt(0.5)).epsilon(1e-15));
+  }
+}
+
 TEST_CASE("flow: BOS through a camera at a finite distance against the closed form", "[flow][bos]") {
   // The camera's pinhole Z_C in front of the object's mid-plane (z = z_c = Z_E / 2), the
   // background Z_B behind it. Camera pixel at beam-plane x0 looks through the mid-plane at

@@ -1,84 +1,32 @@
 // The "schlieren" section of a scene (docs/flow-imaging.md). The rest of the scene is read by
-// scene.cpp, which lets this section through.
-#include <nlohmann/json.hpp>
-
+// scene.cpp, which lets this section through; both read the file with grin/io/field.h.
 #include <cmath>
-#include <filesystem>
-#include <set>
+#include <string>
+#include <tuple>
+#include <utility>
 
 #include "grin/error.h"
 #include "grin/flow/schlieren.h"
+#include "grin/io/field.h"
 
 namespace grin::flow {
 namespace {
 
-using json = nlohmann::json;
-
-/// A JSON value with its pointer, so that errors name the field.
-struct Node {
-  const json& j;
-  std::string ptr;
-  const std::string& label;
-
-  [[noreturn]] void fail(const std::string& what) const {
-    throw Error(label + ": " + (ptr.empty() ? "/" : ptr) + ": " + what);
-  }
-  bool has(const char* k) const { return j.contains(k); }
-  Node at(const char* k) const { return {j.at(k), ptr + "/" + k, label}; }
-  void only(std::initializer_list<const char*> keys) const {
-    if (!j.is_object()) fail("must be an object");
-    std::set<std::string> ok(keys.begin(), keys.end());
-    for (auto it = j.begin(); it != j.end(); ++it)
-      if (!ok.count(it.key())) {
-        std::string list;
-        for (const auto& k : ok) list += (list.empty() ? "" : ", ") + k;
-        fail("unknown field \"" + it.key() + "\" (allowed here: " + list + ")");
-      }
-  }
-  double number() const {
-    if (!j.is_number() || !std::isfinite(j.get<double>())) fail("must be a finite number");
-    return j.get<double>();
-  }
-  double positive() const {
-    const double v = number();
-    if (!(v > 0)) fail("must be a number > 0");
-    return v;
-  }
-  double nonNegative() const {
-    const double v = number();
-    if (!(v >= 0)) fail("must be a number >= 0");
-    return v;
-  }
-  std::int64_t integer(std::int64_t lo, std::int64_t hi) const {
-    if (!j.is_number_integer()) fail("must be a whole number");
-    const auto v = j.get<std::int64_t>();
-    if (v < lo || v > hi) fail("must be between " + std::to_string(lo) + " and " + std::to_string(hi));
-    return v;
-  }
-  Vec3 vec3() const {
-    if (!j.is_array() || j.size() != 3) fail("must be an array of 3 numbers");
-    Vec3 r;
-    for (int i = 0; i < 3; ++i) r[i] = Node{j.at(i), ptr + "/" + std::to_string(i), label}.number();
-    return r;
-  }
-  std::pair<double, double> pair(bool whole) const {
-    if (!j.is_array() || j.size() != 2) fail(whole ? "must be [nx, ny]" : "must be [width, height]");
-    Node a{j.at(0), ptr + "/0", label}, b{j.at(1), ptr + "/1", label};
-    if (whole) return {double(a.integer(1, 16384)), double(b.integer(1, 16384))};
-    return {a.positive(), b.positive()};
-  }
-};
+/// [nx, ny] (whole, 1 to 16384) or [width, height] (> 0).
+std::pair<double, double> pairOf(const Field& f, bool whole) {
+  const auto& j = f.value();
+  if (!j.is_array() || j.size() != 2)
+    f.fail(std::string(whole ? "must be [nx, ny]" : "must be [width, height]") + ", got " + describe(j));
+  const Field a = f.at(std::size_t(0)), b = f.at(std::size_t(1));
+  if (whole) return {double(a.integer(1, 16384)), double(b.integer(1, 16384))};
+  return {a.positive(), b.positive()};
+}
 
 }  // namespace
 
 FlowSpec parseFlowSpec(const std::string& text, const std::string& label, const Box& bounds,
                        double unitMeters) {
-  json root;
-  try {
-    root = json::parse(text);
-  } catch (const json::parse_error& e) {
-    throw Error(label + ": not valid JSON: " + e.what());
-  }
+  const nlohmann::json root = readJsonDocument(text, label);
   FlowSpec s;
   s.unitMeters = unitMeters;
   const Vec3 c = (bounds.lo + bounds.hi) * 0.5, ext = bounds.extent();
@@ -86,17 +34,13 @@ FlowSpec parseFlowSpec(const std::string& text, const std::string& label, const 
   s.beam.width = ext.x;
   s.beam.height = ext.y;
   if (!root.contains("schlieren")) return s;
-  const Node f{root.at("schlieren"), "/schlieren", label};
-  f.only({"beam", "reference_index", "shadowgraph", "knife_edge", "color_filter", "interferogram", "bos",
-          "seed"});
+  const Field f = Field(root, "", label).at("schlieren");
+  f.allowOnly({"beam", "reference_index", "shadowgraph", "knife_edge", "color_filter", "interferogram",
+               "bos", "seed"});
   if (f.has("beam")) {
-    const Node b = f.at("beam");
-    b.only({"center", "direction", "u", "size", "pixels", "wavelength"});
-    if (b.has("direction")) {
-      const Vec3 dv = b.at("direction").vec3();
-      if (!(norm(dv) > 0)) b.at("direction").fail("must be a non-zero vector");
-      s.beam.direction = normalize(dv);
-    }
+    const Field b = f.at("beam");
+    b.allowOnly({"center", "direction", "u", "size", "pixels", "wavelength"});
+    if (b.has("direction")) s.beam.direction = normalize(b.at("direction").direction());
     const Vec3 d = s.beam.direction;
     // Default u: x, or y for a beam along x.
     Vec3 u = std::fabs(d.x) < 0.9 ? Vec3(1, 0, 0) : Vec3(0, 1, 0);
@@ -106,9 +50,9 @@ FlowSpec parseFlowSpec(const std::string& text, const std::string& label, const 
     s.beam.u = normalize(u);
     if (b.has("center")) s.beam.center = b.at("center").vec3();
     else if (b.has("direction")) b.fail("a beam with a direction needs a \"center\"");
-    if (b.has("size")) std::tie(s.beam.width, s.beam.height) = b.at("size").pair(false);
+    if (b.has("size")) std::tie(s.beam.width, s.beam.height) = pairOf(b.at("size"), false);
     if (b.has("pixels")) {
-      const auto p = b.at("pixels").pair(true);
+      const auto p = pairOf(b.at("pixels"), true);
       s.beam.nx = int(p.first);
       s.beam.ny = int(p.second);
     }
@@ -133,14 +77,14 @@ FlowSpec parseFlowSpec(const std::string& text, const std::string& label, const 
   if (f.has("reference_index")) s.referenceIndex = f.at("reference_index").positive();
   if (f.has("seed")) s.seed = std::uint64_t(f.at("seed").integer(0, INT64_MAX));
   if (f.has("shadowgraph")) {
-    const Node g = f.at("shadowgraph");
-    g.only({"distance", "bin"});
+    const Field g = f.at("shadowgraph");
+    g.allowOnly({"distance", "bin"});
     if (g.has("distance")) s.screenDistance = g.at("distance").nonNegative();
     if (g.has("bin")) s.screenBin = int(g.at("bin").integer(1, 1024));
   }
   if (f.has("knife_edge")) {
-    const Node k = f.at("knife_edge");
-    k.only({"focal_length", "source_image", "angle_deg", "cutoff"});
+    const Field k = f.at("knife_edge");
+    k.allowOnly({"focal_length", "source_image", "angle_deg", "cutoff"});
     if (k.has("focal_length")) s.focalLength = k.at("focal_length").positive();
     if (k.has("source_image")) s.sourceImage = k.at("source_image").positive();
     if (k.has("angle_deg")) s.knifeAngleDeg = k.at("angle_deg").number();
@@ -150,34 +94,31 @@ FlowSpec parseFlowSpec(const std::string& text, const std::string& label, const 
     }
   }
   if (f.has("color_filter")) {
-    const Node k = f.at("color_filter");
-    k.only({"range"});
+    const Field k = f.at("color_filter");
+    k.allowOnly({"range"});
     if (k.has("range")) s.colorRange = k.at("range").positive();
   }
   if (f.has("interferogram")) {
-    const Node k = f.at("interferogram");
-    k.only({"fringe_spacing", "fringe_angle_deg"});
+    const Field k = f.at("interferogram");
+    k.allowOnly({"fringe_spacing", "fringe_angle_deg"});
     if (k.has("fringe_spacing")) s.fringeSpacing = k.at("fringe_spacing").positive();
     if (k.has("fringe_angle_deg")) s.fringeAngleDeg = k.at("fringe_angle_deg").number();
   }
   if (f.has("bos")) {
-    const Node k = f.at("bos");
-    k.only({"distance", "dot_radius", "dot_spacing", "camera_distance", "pattern", "pattern_size"});
+    const Field k = f.at("bos");
+    k.allowOnly({"distance", "dot_radius", "dot_spacing", "camera_distance", "pattern", "pattern_size"});
     if (k.has("distance")) s.backgroundDistance = k.at("distance").nonNegative();
     if (k.has("camera_distance")) s.cameraDistance = k.at("camera_distance").positive();
     if (k.has("pattern")) {
-      const Node pn = k.at("pattern");
-      if (!pn.j.is_string() || pn.j.get<std::string>().empty()) pn.fail("must be the path of a PNG image");
-      std::filesystem::path path = pn.j.get<std::string>();
-      // A relative path is read from the scene file's folder.
-      if (path.is_relative() && !label.empty() && label.front() != '<')
-        path = std::filesystem::path(label).parent_path() / path;
-      s.patternFile = path.string();
+      const Field pn = k.at("pattern");
+      if (!pn.value().is_string() || pn.value().get_ref<const std::string&>().empty())
+        pn.fail("must be the path of a PNG image, got " + describe(pn.value()));
+      s.patternFile = pn.inputPath();  // a relative path is read from the scene file's folder
       s.patternWidth = s.beam.width;  // default: the beam's width (set below if given)
     }
     if (k.has("pattern_size")) {
       if (!k.has("pattern")) k.at("pattern_size").fail("needs \"pattern\"");
-      const auto [w, h] = k.at("pattern_size").pair(false);
+      const auto [w, h] = pairOf(k.at("pattern_size"), false);
       s.patternWidth = w;
       s.patternHeight = h;
     }
