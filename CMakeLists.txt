@@ -20,7 +20,7 @@ option(GRIN_MPI "grin render and trace across processes under mpiexec (when MPI 
 add_compile_options(-Wall -Wextra -Wpedantic)
 # Math functions need not set errno (grin never reads it after them): GCC then computes sqrt
 # with the instruction alone. With errno, it called libm's sqrt for one evaluation of each step of
-# the fast path, spilling some 17 registers around the call (docs/benchmarks.md, section 8). The
+# the fast path, spilling some 17 registers around the call. The
 # values are the same bit for bit (sqrt is correctly rounded either way); no other math is
 # relaxed (no -ffast-math).
 add_compile_options(-fno-math-errno)
