@@ -8,7 +8,6 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
-#include <sstream>
 #include <unordered_map>
 #include <unordered_set>
 
@@ -127,112 +126,6 @@ int mediumIndex(const Field& f, const std::unordered_map<std::string, int>& indi
   return it->second;
 }
 
-/// The surface mask examines, for each shape, the cells of its box and, for each triangle, the
-/// cells of its box (geometry.cpp). At most this many in all: a build of a few seconds.
-constexpr double kMaxMaskWork = 2e8;
-
-/// Refuses a cell size whose cell indices overflow an int or whose mask would take too long to
-/// build; `at` names "/geometry/cell" (or the root, for the default cell).
-void checkCellWork(const std::vector<SceneObject>& objects, const Box& scene, double cell, const Field& at) {
-  auto cellText = [&] {
-    std::ostringstream s;
-    s << "a cell of " << cell;
-    return s.str();
-  };
-  double far = 0;
-  for (int i = 0; i < 3; ++i) far = std::fmax(far, std::fmax(std::fabs(scene.lo[i]), std::fabs(scene.hi[i])));
-  if (!(far / cell < 1e9))
-    at.fail(cellText() + " is too small for /bounds: cell indices would overflow (at most 1e9 cells from "
-            "the origin to the far corner of the box)");
-  auto cells = [&](const Box& b) {
-    double n = 1;
-    for (int i = 0; i < 3; ++i) {
-      const double lo = std::fmax(b.lo[i], scene.lo[i]), hi = std::fmin(b.hi[i], scene.hi[i]);
-      if (!(lo <= hi)) return 0.0;
-      n *= std::floor(hi / cell + 0.02) - std::floor(lo / cell - 0.02) + 1;
-    }
-    return n;
-  };
-  double work = 0;
-  for (const SceneObject& o : objects) {
-    if (!o.isMesh) {
-      work += cells(o.shape.bounds(scene));
-    } else {
-      for (const auto& t : o.mesh.triangles) {
-        const Vec3 &a = o.mesh.vertices[t[0]], &b = o.mesh.vertices[t[1]], &c = o.mesh.vertices[t[2]];
-        Box tb;
-        for (int i = 0; i < 3; ++i) {
-          tb.lo[i] = std::fmin(a[i], std::fmin(b[i], c[i]));
-          tb.hi[i] = std::fmax(a[i], std::fmax(b[i], c[i]));
-        }
-        work += cells(tb);
-        if (work > kMaxMaskWork) break;
-      }
-    }
-    if (work > kMaxMaskWork) {
-      std::ostringstream s;
-      s << cellText() << " makes the surface mask examine more than " << kMaxMaskWork
-        << " cells (object \"" << o.name << "\" reaches the limit): choose a larger /geometry/cell";
-      at.fail(s.str());
-    }
-  }
-}
-
-void parseObjects(const Field& root, Scene& scene) {
-  const Field list = root.at("objects");
-  std::vector<SceneObject> objects;
-  const std::unordered_map<std::string, int> indices = mediumIndices(scene);
-  std::unordered_set<std::string> objectNames;
-  for (std::size_t i = 0; i < list.array().size(); ++i) {
-    const Field f = list.at(i);
-    f.allowOnly({"name", "shape", "mesh", "inside", "outside", "surface", "albedo"});
-    SceneObject o;
-    o.name = f.has("name") ? f.at("name").string() : "object " + std::to_string(i);
-    // Receivers and messages find objects by name: two of one name would be one of them.
-    if (!objectNames.insert(o.name).second)
-      (f.has("name") ? f.at("name") : f).fail("another object is named \"" + o.name + "\"");
-    if (f.has("shape") == f.has("mesh")) f.fail("needs exactly one of \"shape\" and \"mesh\"");
-    if (f.has("shape")) {
-      o.shape = Shape::fromJson(f.at("shape"));
-    } else {
-      o.isMesh = true;
-      o.mesh = TriangleMesh::fromJson(f.at("mesh"));
-    }
-    o.insideMedium = f.has("inside") ? mediumIndex(f.at("inside"), indices) : scene.ambient;
-    o.outsideMedium = f.has("outside") ? mediumIndex(f.at("outside"), indices) : scene.ambient;
-    o.mediaDeclared = f.has("inside") || f.has("outside");
-    if (o.isMesh && o.insideMedium != o.outsideMedium) {
-      const std::string fault = o.mesh.closureFault();
-      if (!fault.empty()) f.at("mesh").fail(fault);
-    }
-    const std::string kind = f.has("surface") ? f.at("surface").string() : "dielectric";
-    bool known = false;
-    for (SurfaceKind k : {SurfaceKind::Dielectric, SurfaceKind::Mirror, SurfaceKind::Diffuse,
-                          SurfaceKind::Absorber, SurfaceKind::Receiver})
-      if (kind == surfaceKindName(k)) { o.kind = k; known = true; }
-    if (!known)
-      f.at("surface").fail("unknown surface \"" + kind +
-                           "\" (known: dielectric, mirror, diffuse, absorber, receiver)");
-    if (f.has("albedo")) {
-      o.albedo = f.at("albedo").number();
-      if (!(o.albedo >= 0 && o.albedo <= 1)) f.at("albedo").fail("must be in [0, 1]");
-    }
-    objects.push_back(std::move(o));
-  }
-  double cell = scene.bounds.extent()[0];
-  for (int k = 1; k < 3; ++k) cell = std::fmax(cell, scene.bounds.extent()[k]);
-  cell /= 200;
-  if (root.has("geometry")) {
-    const Field g = root.at("geometry");
-    g.allowOnly({"cell"});
-    if (g.has("cell")) cell = g.at("cell").positive();
-  }
-  checkCellWork(objects, scene.bounds, cell,
-                root.has("geometry") && root.at("geometry").has("cell") ? root.at("geometry").at("cell")
-                                                                        : root);
-  scene.geometry = std::make_shared<Geometry>(std::move(objects), scene.bounds, cell);
-}
-
 double unitMeters(const Field& f) {
   const std::string u = f.string();
   if (u == "m") return 1.0;
@@ -292,7 +185,11 @@ Scene parseScene(const std::string& text, const std::string& label,
 
   if (!root.has("medium") && !context.defaultMedium.empty()) j["medium"] = context.defaultMedium;
   parseMedia(root, scene, given);
-  if (root.has("objects")) parseObjects(root, scene);
+  if (root.has("objects")) {
+    const std::unordered_map<std::string, int> indices = mediumIndices(scene);
+    scene.geometry = Geometry::fromJson(root, scene.bounds, [&](const Field& f) { return mediumIndex(f, indices); },
+                                        scene.ambient);
+  }
   else if (root.has("geometry")) root.at("geometry").fail("there are no objects to build geometry for");
   if (root.has("integrator")) traceSettingsFromJson(root.at("integrator"), scene.settings, scene.bounds);
   if (root.has("sources")) scene.sources = sourcesFromJson(root.at("sources"), scene.bounds, scene.geometry.get());

@@ -9,8 +9,10 @@
 #pragma once
 
 #include <atomic>
+#include <functional>
 #include <memory>
 #include <string>
+#include <unordered_set>
 #include <vector>
 
 #include "grin/geometry/mesh.h"
@@ -40,6 +42,14 @@ struct SceneObject {
   bool isMesh = false;
   Shape shape;            ///< when !isMesh
   TriangleMesh mesh;      ///< when isMesh
+
+  /// The object at f, the i-th of a scene file's "objects": its name (by default "object i"),
+  /// which must not be in `names` (the objects before it) and is added there, its shape or mesh,
+  /// surface and albedo, and the media on its two sides, each name turned into an index by
+  /// `medium` (which fails on an unknown one), `ambient` where not given. A mesh between two
+  /// different media must be closed.
+  static SceneObject fromJson(const Field& f, std::size_t i, std::unordered_set<std::string>& names,
+                              const std::function<int(const Field&)>& medium, int ambient);
 };
 
 struct SurfaceHit {
@@ -78,6 +88,11 @@ class Geometry {
            ShapeSearch search = ShapeSearch::Hierarchy);
   ~Geometry();
   Geometry(const Geometry&) = delete;
+  /// The geometry of a scene file (`root`): its "objects" (SceneObject::fromJson, names unique)
+  /// within `bounds`, and the mask's cell from "geometry": {"cell"} (default: 1/200 of the box's
+  /// largest side), refused where its indices would overflow or its mask take too long to build.
+  static std::shared_ptr<Geometry> fromJson(const Field& root, const Box& bounds,
+                                            const std::function<int(const Field&)>& medium, int ambient);
   Geometry& operator=(const Geometry&) = delete;
 
   /// First surface crossed by the segment a -> b (u in (0, 1]). A ray that has just left a

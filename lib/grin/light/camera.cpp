@@ -15,15 +15,9 @@
 #include "grin/geometry/geometry.h"
 #include "grin/geometry/optics.h"
 #include "grin/io/field.h"
+#include "grin/light/source.h"
 
 namespace grin {
-namespace {
-
-Vec3 perpendicular(const Vec3& u) {
-  const Vec3 a = std::fabs(u.x) < 0.9 ? Vec3(1, 0, 0) : Vec3(0, 1, 0);
-  return normalize(cross(u, a));
-}
-}  // namespace
 
 // ---------------------------------------------------------------------------------------------
 // Camera model
@@ -96,7 +90,7 @@ DiskLight::DiskLight(const Vec3& center, const Vec3& normal, double radius, doub
 
 DiskLight::DiskLight(const Vec3& center, const Vec3& normal, double radius, AngularIntensity intensity)
     : mC(center), mN(normalize(normal)), mR(radius), mI(std::move(intensity)) {
-  mU = perpendicular(mN);
+  mU = anyPerpendicular(mN);
   mV = cross(mN, mU);
 }
 
@@ -338,7 +332,7 @@ class EyePathTracer {
           // BSDF sampling: a cosine-weighted direction; if it meets the light, E = pi L.
           const double u1 = rng.uniform(), u2 = rng.uniform();
           const double rr = std::sqrt(u1), phi = 2 * kPi * u2;
-          const Vec3 t1 = perpendicular(hit.n), t2 = cross(hit.n, t1);
+          const Vec3 t1 = anyPerpendicular(hit.n), t2 = cross(hit.n, t1);
           const Vec3 w = t1 * (rr * std::cos(phi)) + t2 * (rr * std::sin(phi)) + hit.n * std::sqrt(1 - u1);
           const Vec3 far = hit.x + w * mIn.bounds.exitDistance(hit.x, w);
           double u, Le;
