@@ -92,11 +92,10 @@ def pvpython():
 
 
 def missing(reason):
-    """Skips a ParaView block where its prerequisite is absent, except under CI, where
-    scripts/setup installs them all: there a missing one fails the test."""
-    if os.environ.get("CI"):
-        pytest.fail(reason + " (CI is set, and scripts/setup provides it there)", pytrace=False)
-    pytest.skip(reason)
+    """A ParaView block whose prerequisite is absent fails: scripts/setup, which scripts/test
+    runs first, provides both pvpython and build/python/grin, so their absence is a broken setup,
+    not a machine without ParaView."""
+    pytest.fail(reason + " (scripts/setup provides it: run it, or scripts/test)", pytrace=False)
 
 
 @pytest.mark.parametrize("doc,line,code", params(needs_paraview))

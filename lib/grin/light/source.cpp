@@ -199,6 +199,14 @@ std::vector<LightSource> sourcesFromJson(const Field& list, const Box& bounds, c
     LightSource src;
     const std::string type = f.at("type").string();
     src.name = f.has("name") ? f.at("name").string() : "source " + std::to_string(i);
+    // An LED and a beam are both a disc: its centre, its axis (the key naming it differs) and
+    // its radius, which must fit in the scene.
+    auto disc = [&](const char* axisKey) {
+      src.position = f.at("center").vec3();
+      src.axis = normalize(f.at(axisKey).direction());
+      src.radius = f.at("radius").positive();
+      if (!(src.radius <= norm(bounds.extent()))) f.at("radius").fail("is larger than the diagonal of /bounds");
+    };
     if (type == "point") {
       f.allowOnly({"type", "name", "power", "spectrum", "position", "axis", "distribution"});
       src.type = LightSource::Type::Point;
@@ -207,19 +215,11 @@ std::vector<LightSource> sourcesFromJson(const Field& list, const Box& bounds, c
     } else if (type == "led") {
       f.allowOnly({"type", "name", "power", "spectrum", "center", "normal", "radius", "distribution"});
       src.type = LightSource::Type::Led;
-      src.position = f.at("center").vec3();
-      src.axis = normalize(f.at("normal").direction());
-      src.radius = f.at("radius").positive();
-      if (!(src.radius <= norm(bounds.extent())))
-        f.at("radius").fail("is larger than the diagonal of /bounds");
+      disc("normal");
     } else if (type == "beam") {
       f.allowOnly({"type", "name", "power", "spectrum", "center", "direction", "radius"});
       src.type = LightSource::Type::Beam;
-      src.position = f.at("center").vec3();
-      src.axis = normalize(f.at("direction").direction());
-      src.radius = f.at("radius").positive();
-      if (!(src.radius <= norm(bounds.extent())))
-        f.at("radius").fail("is larger than the diagonal of /bounds");
+      disc("direction");
     } else if (type == "area") {
       f.allowOnly({"type", "name", "power", "spectrum", "object"});
       src.type = LightSource::Type::Area;
