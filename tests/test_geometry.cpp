@@ -138,7 +138,8 @@ TEST_CASE("surface branches: Snell, Fresnel's closed forms, TIR past the critica
       // Reciprocity: the transmitted ray sent back from the other side retraces the incident
       // one, and is reflected in the same fraction (Stokes).
       const Vec3 back = -normalize(t.direction);
-      const SurfaceBranches rb = surfaceBranches(arriving(glass, back, -nrm, n2, n1));
+      const SurfaceInteraction hb = arriving(glass, back, -nrm, n2, n1);
+      const SurfaceBranches rb = surfaceBranches(hb);
       REQUIRE(rb.count() == 2);
       // (Near grazing incidence the way back is near its critical angle, which magnifies
       // rounding by 1 / cos(i).)
@@ -152,7 +153,8 @@ TEST_CASE("surface branches: Snell, Fresnel's closed forms, TIR past the critica
   SECTION("normal incidence: R = ((n1 - n2) / (n1 + n2))^2, straight through") {
     for (double n1 : {1.0, 1.33, 1.5})
       for (double n2 : {1.0, 1.2, 1.5, 2.4}) {
-        const SurfaceBranches b = surfaceBranches(arriving(glass, Vec3(0, 0, -1), Vec3(0, 0, 1), n1, n2));
+        const SurfaceInteraction h = arriving(glass, Vec3(0, 0, -1), Vec3(0, 0, 1), n1, n2);
+        const SurfaceBranches b = surfaceBranches(h);
         const double r = (n1 - n2) / (n1 + n2);
         REQUIRE(b.count() == 2);
         CHECK(b.branch(0).weight == Approx(r * r).margin(1e-15));
@@ -165,22 +167,24 @@ TEST_CASE("surface branches: Snell, Fresnel's closed forms, TIR past the critica
     const double thc = std::asin(1.0 / 1.5);
     for (double dth : {-1e-9, 1e-9}) {
       const double th = thc + dth;
-      const SurfaceBranches b =
-          surfaceBranches(arriving(glass, Vec3(std::sin(th), 0, -std::cos(th)), Vec3(0, 0, 1), 1.5, 1.0));
+      const SurfaceInteraction h = arriving(glass, Vec3(std::sin(th), 0, -std::cos(th)), Vec3(0, 0, 1), 1.5, 1.0);
+      const SurfaceBranches b = surfaceBranches(h);
       CHECK(b.count() == (dth < 0 ? 2 : 1));
       if (dth < 0) CHECK(b.branch(1).direction.z > -1e-4);  // out along the surface
     }
   }
   SECTION("the rules: the larger branch, and a draw by weight with a number only where two") {
     // Air into glass: transmission carries more at normal incidence, reflection near grazing.
-    CHECK(surfaceBranches(arriving(glass, Vec3(0, 0, -1), Vec3(0, 0, 1), 1, 1.5)).larger().event ==
-          SurfaceEvent::Refracted);
+    const SurfaceInteraction normal = arriving(glass, Vec3(0, 0, -1), Vec3(0, 0, 1), 1, 1.5);
+    CHECK(surfaceBranches(normal).larger().event == SurfaceEvent::Refracted);
     const double g = 1.5 * kPi / 180;  // 1.5 degrees above the surface: R = 0.88
-    const SurfaceBranches graze = surfaceBranches(arriving(glass, Vec3(std::cos(g), 0, -std::sin(g)), Vec3(0, 0, 1), 1, 1.5));
+    const SurfaceInteraction hg = arriving(glass, Vec3(std::cos(g), 0, -std::sin(g)), Vec3(0, 0, 1), 1, 1.5);
+    const SurfaceBranches graze = surfaceBranches(hg);
     REQUIRE(graze.branch(0).weight > 0.5);
     CHECK(graze.larger().event == SurfaceEvent::Reflected);
     const double th = 80 * kPi / 180;
-    const SurfaceBranches b = surfaceBranches(arriving(glass, Vec3(std::sin(th), 0, -std::cos(th)), Vec3(0, 0, 1), 1, 1.5));
+    const SurfaceInteraction h80 = arriving(glass, Vec3(std::sin(th), 0, -std::cos(th)), Vec3(0, 0, 1), 1, 1.5);
+    const SurfaceBranches b = surfaceBranches(h80);
     const double R = b.branch(0).weight;
     REQUIRE((R > 0.3 && R < 0.5));
     CounterRng rng(11, 0);
@@ -188,8 +192,8 @@ TEST_CASE("surface branches: Snell, Fresnel's closed forms, TIR past the critica
     int reflected = 0;
     for (int i = 0; i < n; ++i) reflected += b.drawn(rng).event == SurfaceEvent::Reflected;
     CHECK(std::fabs(reflected - n * R) < 5 * std::sqrt(n * R * (1 - R)));
-    const SurfaceBranches tir =
-        surfaceBranches(arriving(glass, Vec3(std::sin(th), 0, -std::cos(th)), Vec3(0, 0, 1), 1.5, 1.0));
+    const SurfaceInteraction ht = arriving(glass, Vec3(std::sin(th), 0, -std::cos(th)), Vec3(0, 0, 1), 1.5, 1.0);
+    const SurfaceBranches tir = surfaceBranches(ht);
     CounterRng a(3, 4), c = a;
     CHECK(tir.drawn(a).event == SurfaceEvent::TotalInternalReflection);
     CHECK(a.uniform() == c.uniform());
@@ -198,7 +202,8 @@ TEST_CASE("surface branches: Snell, Fresnel's closed forms, TIR past the critica
     const Vec3 d = normalize(Vec3(1, 2, -3)), nrm(0, 0, 1);
     SceneObject o;
     o.kind = SurfaceKind::Mirror;
-    SurfaceBranches b = surfaceBranches(arriving(o, d, nrm, 1, NAN));
+    SurfaceInteraction h = arriving(o, d, nrm, 1, NAN);
+    SurfaceBranches b = surfaceBranches(h);
     CHECK(b.count() == 1);
     CHECK(b.specular());
     CHECK(b.branch(0).event == SurfaceEvent::Mirror);
@@ -210,7 +215,7 @@ TEST_CASE("surface branches: Snell, Fresnel's closed forms, TIR past the critica
     for (const auto& [kind, reason] : stops) {
       o.kind = kind;
       o.albedo = 0.3;
-      b = surfaceBranches(arriving(o, d, nrm, 1, NAN));
+      h = arriving(o, d, nrm, 1, NAN);
       CHECK(b.count() == 1);
       CHECK_FALSE(b.specular());
       CHECK(b.branch(0).action == SurfaceAction::Stop);

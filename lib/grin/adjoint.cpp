@@ -631,7 +631,7 @@ class RayWalker {
       at.fresnel = fresnel(-dot(d, at.normal), a.n, b.n);
     }
     const SurfaceBranches branches = surfaceBranches(at);
-    const SurfaceBranch& taken = branches.larger();
+    const SurfaceDecision taken = branches.larger();
     if (taken.action == SurfaceAction::Stop) {
       u.kind = Unit::SurfaceEnd;
       u.reason = static_cast<int>(taken.reason);

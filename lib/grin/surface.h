@@ -31,28 +31,53 @@ struct SurfaceBranch : SurfaceDecision {
 ///
 /// The count and the weights are known at once; a branch's direction is computed when that
 /// branch is asked for (branch(i)), so a rule that takes one branch computes one direction. The
-/// value keeps what it needs of the interaction, not a reference to it.
+/// value reads the interaction it was made from when asked, and copies nothing of it: it is used
+/// while that interaction lives (made from a temporary, it does not compile). Copying the
+/// interaction's fields into the value at each event cost the photon tracer a stall on memory
+/// just written (its Fresnel coefficients, read back as one wider load).
 class SurfaceBranches {
  public:
-  explicit SurfaceBranches(const SurfaceInteraction& hit)
-      : mKind(hit.object->kind), mDirection(hit.direction), mNormal(hit.normal), mN1(hit.n1), mN2(hit.n2),
-        mCosT(hit.fresnel.cosT), mR(hit.fresnel.R), mAlbedo(hit.object->albedo), mTir(hit.fresnel.tir) {}
+  explicit SurfaceBranches(const SurfaceInteraction& hit) : mHit(&hit) {}
+  explicit SurfaceBranches(const SurfaceInteraction&& hit) = delete;
 
   /// 2 at a dielectric short of total internal reflection, else 1.
-  int count() const { return mKind == SurfaceKind::Dielectric && !mTir ? 2 : 1; }
+  int count() const { return kind() == SurfaceKind::Dielectric && !mHit->fresnel.tir ? 2 : 1; }
   /// Whether the ray goes on from here along a branch (a mirror or a dielectric).
-  bool specular() const { return mKind == SurfaceKind::Mirror || mKind == SurfaceKind::Dielectric; }
+  bool specular() const { return kind() == SurfaceKind::Mirror || kind() == SurfaceKind::Dielectric; }
   /// Branch i's fraction of the arriving power (SurfaceBranch::weight).
   double weight(int i) const {
-    if (mKind == SurfaceKind::Diffuse) return mAlbedo;
-    if (count() == 2) return i == 0 ? mR : 1 - mR;
+    if (kind() == SurfaceKind::Diffuse) return mHit->object->albedo;
+    if (count() == 2) return i == 0 ? mHit->fresnel.R : 1 - mHit->fresnel.R;
     return 1;
   }
   /// Branch i (0 <= i < count()), its direction computed here.
   SurfaceBranch branch(int i) const {
     SurfaceBranch b;
+    fill(i, b);
     b.weight = weight(i);
-    switch (mKind) {
+    return b;
+  }
+  /// Branch i as the decision the tracer follows (branch(i) without its weight). It is built in
+  /// the caller's own value: the decision is returned at every event, and a copy of it read
+  /// back from a temporary just written stalls on that memory.
+  SurfaceDecision decision(int i) const {
+    SurfaceDecision d;
+    fill(i, d);
+    return d;
+  }
+  /// The branch of more energy: reflection when R > 1/2 (R > 1 - R), else transmission.
+  SurfaceDecision larger() const { return decision(count() == 2 && !(weight(0) > weight(1)) ? 1 : 0); }
+  /// A branch drawn with the probability of its weight, with one number from `rng` where there
+  /// are two branches and none where there is one.
+  template <class Rng>
+  SurfaceDecision drawn(Rng& rng) const {
+    return decision(count() == 2 && !(rng.uniform() < weight(0)) ? 1 : 0);
+  }
+
+ private:
+  SurfaceKind kind() const { return mHit->object->kind; }
+  void fill(int i, SurfaceDecision& b) const {
+    switch (kind()) {
       case SurfaceKind::Absorber:
         b.event = SurfaceEvent::Absorbed;
         b.reason = Termination::HitAbsorber;
@@ -68,39 +93,26 @@ class SurfaceBranches {
       case SurfaceKind::Mirror:
         b.action = SurfaceAction::Reflect;
         b.event = SurfaceEvent::Mirror;
-        b.direction = reflect(mDirection, mNormal);
+        b.direction = reflect(mHit->direction, mHit->normal);
         break;
       case SurfaceKind::Dielectric:
         if (i == 0) {
           b.action = SurfaceAction::Reflect;
-          b.event = mTir ? SurfaceEvent::TotalInternalReflection : SurfaceEvent::Reflected;
-          b.direction = reflect(mDirection, mNormal);
+          b.event = mHit->fresnel.tir ? SurfaceEvent::TotalInternalReflection : SurfaceEvent::Reflected;
+          b.direction = reflect(mHit->direction, mHit->normal);
         } else {
           b.action = SurfaceAction::Transmit;
           b.event = SurfaceEvent::Refracted;
-          b.direction = refractedVector(mDirection, mNormal, mN1, mN2, mCosT);
+          b.direction = refractedVector(mHit->direction, mHit->normal, mHit->n1, mHit->n2, mHit->fresnel.cosT);
         }
         break;
     }
-    return b;
   }
-  /// The branch of more energy: reflection when R > 1/2 (R > 1 - R), else transmission.
-  SurfaceBranch larger() const { return branch(count() == 2 && !(weight(0) > weight(1)) ? 1 : 0); }
-  /// A branch drawn with the probability of its weight, with one number from `rng` where there
-  /// are two branches and none where there is one.
-  template <class Rng>
-  SurfaceBranch drawn(Rng& rng) const {
-    return branch(count() == 2 && !(rng.uniform() < weight(0)) ? 1 : 0);
-  }
-
- private:
-  SurfaceKind mKind;
-  Vec3 mDirection, mNormal;
-  double mN1, mN2, mCosT, mR, mAlbedo;
-  bool mTir;
+  const SurfaceInteraction* mHit;
 };
 
 /// The branches of the surface at `hit` (SurfaceBranches).
 inline SurfaceBranches surfaceBranches(const SurfaceInteraction& hit) { return SurfaceBranches(hit); }
+SurfaceBranches surfaceBranches(const SurfaceInteraction&& hit) = delete;
 
 }  // namespace grin

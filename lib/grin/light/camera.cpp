@@ -169,7 +169,7 @@ struct SampleResult {
 /// tolerance of a unit vector, but they differ in the last bit, and a last bit changes where a
 /// path goes later (a reflection drawn for a refraction): the rendered images are those of the
 /// normalised direction.
-SurfaceDecision eyeBranch(const SurfaceBranch& b) {
+SurfaceDecision eyeBranch(const SurfaceDecision& b) {
   SurfaceDecision d = b;
   if (b.action == SurfaceAction::Transmit) d.direction = normalize(b.direction);
   return d;
