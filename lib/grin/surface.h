@@ -31,10 +31,9 @@ struct SurfaceBranch : SurfaceDecision {
 ///
 /// The count and the weights are known at once; a branch's direction is computed when that
 /// branch is asked for (branch(i)), so a rule that takes one branch computes one direction. The
-/// value reads the interaction it was made from when asked, and copies nothing of it: it is used
-/// while that interaction lives (made from a temporary, it does not compile). Copying the
-/// interaction's fields into the value at each event cost the photon tracer a stall on memory
-/// just written (its Fresnel coefficients, read back as one wider load).
+/// value reads the interaction it was made from when asked and copies nothing of it, so it is
+/// used while that interaction lives (made from a temporary, it does not compile): the
+/// interaction was just written, and a copy of its fields read back as wider loads stalls.
 class SurfaceBranches {
  public:
   explicit SurfaceBranches(const SurfaceInteraction& hit) : mHit(&hit) {}
