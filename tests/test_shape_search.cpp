@@ -206,8 +206,8 @@ TEST_CASE("the shape hierarchy gives the first crossing of trying every shape, b
       // From the crossing on (the chained segment of a tracer), ignoring the surface just left.
       const Vec3 d2 = i % 2 ? d : reflect(d, hf.normal);
       SurfaceHit gf, gb;
-      const bool f2 = fast.intersect(hf.point, hf.point + d2 * 3, gf, hf.object, hf.prim, 1e-6, 1e-10);
-      const bool b2 = brute.intersect(hb.point, hb.point + d2 * 3, gb, hb.object, hb.prim, 1e-6, 1e-10);
+      const bool f2 = fast.intersect(hf.point, hf.point + d2 * 3, gf, StartSurface{hf.object, 1e-6, 1e-10});
+      const bool b2 = brute.intersect(hb.point, hb.point + d2 * 3, gb, StartSurface{hb.object, 1e-6, 1e-10});
       requireSameHit(f2, gf, b2, gb);
       ++restarts;
       // The medium at the crossing, and a little either side of it.
@@ -246,17 +246,15 @@ TEST_CASE("a segment from a cylinder it has just left is searched in the region 
     // Where: on the side, on a cap, on a rim; then a hair off it (either side), or exactly on.
     Vec3 a;
     Vec3 normal;
-    int face;
     switch (i % 3) {
-      case 0: a = radial * s.radius + Vec3(0, 0, hl * (2 * rng.uniform() - 1)); normal = radial; face = 0; break;
+      case 0: a = radial * s.radius + Vec3(0, 0, hl * (2 * rng.uniform() - 1)); normal = radial; break;
       case 1: {
         const double z = i % 2 ? hl : -hl;
         a = radial * (s.radius * std::sqrt(rng.uniform())) + Vec3(0, 0, z);
         normal = Vec3(0, 0, z > 0 ? 1 : -1);
-        face = z > 0 ? 2 : 1;
         break;
       }
-      default: a = radial * s.radius + Vec3(0, 0, i % 2 ? hl : -hl); normal = radial; face = 0; break;
+      default: a = radial * s.radius + Vec3(0, 0, i % 2 ? hl : -hl); normal = radial; break;
     }
     const double off = std::array<double, 5>{0.0, 1e-13, -1e-13, 1e-10, -1e-10}[(i / 3) % 5];
     a = a + normal * off;
@@ -273,8 +271,8 @@ TEST_CASE("a segment from a cylinder it has just left is searched in the region 
     (dot(d, normal) > 0 ? outward : inward) += 1;
     const double len = std::pow(10.0, -6 + 7 * rng.uniform());
     SurfaceHit hf, hb;
-    const bool ff = fast.intersect(a, a + d * len, hf, k, static_cast<unsigned>(face), 1e-6, 1e-10);
-    const bool fb = brute.intersect(a, a + d * len, hb, k, static_cast<unsigned>(face), 1e-6, 1e-10);
+    const bool ff = fast.intersect(a, a + d * len, hf, StartSurface{k, 1e-6, 1e-10});
+    const bool fb = brute.intersect(a, a + d * len, hb, StartSurface{k, 1e-6, 1e-10});
     INFO("start " << i << " on shell " << k);
     requireSameHit(ff, hf, fb, hb);
     hits += ff;

@@ -15,6 +15,8 @@
 #include "grin/geometry/geometry.h"
 #include "grin/geometry/optics.h"
 #include "grin/integrators.h"
+#include "grin/surface.h"
+#include "grin/tracer.h"
 
 namespace grin {
 
@@ -382,8 +384,7 @@ struct WalkState {
   RayState st;
   IndexSample S;
   int cur = 0;  ///< the medium it is in
-  int ignoreObject = -1;
-  unsigned ignorePrim = 0;
+  int ignoreObject = -1;  ///< the object whose surface it starts on
 };
 struct Saved {
   WalkState x;
@@ -584,7 +585,7 @@ class RayWalker {
     }
     if (cfg_.geometry) {
       SurfaceHit hit;
-      if (cfg_.geometry->intersect(x.st.r, res.end.r, hit, x.ignoreObject, x.ignorePrim, ignoreDistance_)) {
+      if (cfg_.geometry->intersect(x.st.r, res.end.r, hit, StartSurface{x.ignoreObject, ignoreDistance_})) {
         Unit c;
         c.kind = Unit::Surface;
         c.which = 7;
@@ -602,11 +603,11 @@ class RayWalker {
       }
     }
     if (u.which < 0) {
-      next = {res.end, res.endSample, x.cur, -1, 0};
+      next = {res.end, res.endSample, x.cur, -1};
       return true;
     }
     u.dt = best;
-    next = {bestRes.end, bestRes.endSample, x.cur, x.ignoreObject, x.ignorePrim};
+    next = {bestRes.end, bestRes.endSample, x.cur, x.ignoreObject};
     if (u.kind != Unit::Surface) return true;
     // The surface: the object's optics, the branch chosen here and held in the reverse sweep.
     const SceneObject& ob = cfg_.geometry->objects()[std::size_t(u.hit.object)];
@@ -615,21 +616,30 @@ class RayWalker {
     const bool entering = dot(d, N) < 0;
     u.other = entering ? ob.insideMedium : ob.outsideMedium;
     next.ignoreObject = u.hit.object;
-    next.ignorePrim = u.hit.prim;
-    switch (ob.kind) {
-      case SurfaceKind::Absorber: u.kind = Unit::SurfaceEnd; u.reason = 7; return true;
-      case SurfaceKind::Diffuse: u.kind = Unit::SurfaceEnd; u.reason = 8; return true;
-      case SurfaceKind::Receiver: u.kind = Unit::SurfaceEnd; u.reason = 9; return true;
-      case SurfaceKind::Mirror: u.mirror = true; u.other = x.cur; break;
-      case SurfaceKind::Dielectric: {
-        IndexSample a, b;
-        evalM(x.cur, next.st.r, a);
-        evalM(u.other, next.st.r, b);
-        const FresnelResult fr = fresnel(-dot(d, entering ? N : -N), a.n, b.n);
-        u.cross = !(fr.tir || fr.R > 0.5);
-        break;
-      }
+    // The surface's branches (surfaceBranches) and the tracer's rule: the one of more energy.
+    // (The directions are `optics`' own, which the reverse sweep differentiates.)
+    SurfaceInteraction at;
+    at.object = &ob;
+    at.direction = d;
+    at.normal = entering ? N : -N;
+    if (ob.kind == SurfaceKind::Dielectric) {
+      IndexSample a, b;
+      evalM(x.cur, next.st.r, a);
+      evalM(u.other, next.st.r, b);
+      at.n1 = a.n;
+      at.n2 = b.n;
+      at.fresnel = fresnel(-dot(d, at.normal), a.n, b.n);
     }
+    const SurfaceBranches branches = surfaceBranches(at);
+    const SurfaceDecision taken = branches.larger();
+    if (taken.action == SurfaceAction::Stop) {
+      u.kind = Unit::SurfaceEnd;
+      u.reason = static_cast<int>(taken.reason);
+      return true;
+    }
+    u.mirror = ob.kind == SurfaceKind::Mirror;
+    if (u.mirror) u.other = x.cur;
+    u.cross = taken.action == SurfaceAction::Transmit;
     double n1, n2;
     const Vec3 dNew = optics(u, next.st, x.cur, n1, n2);
     const int to = u.cross ? u.other : x.cur;

@@ -16,6 +16,7 @@
 #include "grin/geometry/optics.h"
 #include "grin/media/analytic.h"
 #include "grin/ray_walk.h"
+#include "grin/surface.h"
 
 namespace grin {
 
@@ -84,49 +85,7 @@ const Clearance* Tracer::clearance() const {
   return mClearance->field.get();
 }
 
-SurfaceDecision defaultSurfaceDecision(const SurfaceInteraction& hit) {
-  SurfaceDecision d;
-  switch (hit.object->kind) {
-    case SurfaceKind::Absorber:
-      d.event = SurfaceEvent::Absorbed;
-      d.reason = Termination::HitAbsorber;
-      break;
-    case SurfaceKind::Diffuse:
-      d.event = SurfaceEvent::Diffuse;
-      d.reason = Termination::HitDiffuse;
-      break;
-    case SurfaceKind::Receiver:
-      d.event = SurfaceEvent::Received;
-      d.reason = Termination::HitReceiver;
-      break;
-    case SurfaceKind::Mirror:
-      d.action = SurfaceAction::Reflect;
-      d.event = SurfaceEvent::Mirror;
-      d.direction = reflect(hit.direction, hit.normal);
-      break;
-    case SurfaceKind::Dielectric:
-      return dielectricBranch(hit, hit.fresnel.R > 0.5);
-  }
-  return d;
-}
-
-SurfaceDecision dielectricBranch(const SurfaceInteraction& hit, bool reflected) {
-  SurfaceDecision d;
-  if (hit.fresnel.tir || reflected) {
-    d.action = SurfaceAction::Reflect;
-    d.event = hit.fresnel.tir ? SurfaceEvent::TotalInternalReflection : SurfaceEvent::Reflected;
-    d.direction = reflect(hit.direction, hit.normal);
-  } else {
-    d.action = SurfaceAction::Transmit;
-    d.event = SurfaceEvent::Refracted;
-    // Snell's law as `refract`, but not normalised: with cosT from the same incidence the
-    // vector is unit to a few ulp, and the tracer normalises a decision that is not.
-    const double eta = hit.n1 / hit.n2, cosI = -dot(hit.direction, hit.normal);
-    d.direction = hit.direction * eta + hit.normal * (eta * cosI - hit.fresnel.cosT);
-  }
-  return d;
-}
-
+SurfaceDecision defaultSurfaceDecision(const SurfaceInteraction& hit) { return surfaceBranches(hit).larger(); }
 
 RayPath Tracer::trace(const Seed& seed, const SurfaceHandler& onSurface) const {
   return RayWalk(*this, mWorld.geometry ? clearance() : nullptr, onSurface).trace(seed);

@@ -151,15 +151,10 @@ struct SurfaceDecision {
 /// Decides each surface interaction of one ray (called on the tracing thread).
 using SurfaceHandler = std::function<SurfaceDecision(const SurfaceInteraction&)>;
 
-/// The deterministic tracing rule: absorbers, diffuse surfaces and receivers stop the ray, a
-/// mirror reflects, a dielectric reflects under TIR and otherwise follows the branch that
-/// carries more energy (reflection when R > 1/2, else refraction).
+/// The deterministic tracing rule: surfaceBranches(hit).larger() (grin/surface.h) (absorbers, diffuse surfaces
+/// and receivers stop the ray, a mirror reflects, a dielectric reflects under TIR and otherwise
+/// follows the branch that carries more energy).
 SurfaceDecision defaultSurfaceDecision(const SurfaceInteraction& hit);
-
-/// A dielectric interface's two branches: the reflected one when `reflected` or under total
-/// internal reflection, else the refracted one (Snell's law). The direction is unit to a few
-/// ulp, not normalised: the tracer normalises a decision only where it is further off.
-SurfaceDecision dielectricBranch(const SurfaceInteraction& hit, bool reflected);
 
 /// What rays travel through: media (by index), the one filling space outside every object, and
 /// the surfaces that bound them (may be null).

@@ -872,40 +872,50 @@ bool Geometry::mayTouch(const Box& box, double margin) const {
   return m.bvh.overlap(wide, [&](int slot) { return m.shapes[slot].mayTouch(box, margin); });
 }
 
-bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int ignoreObject,
-                         unsigned /*ignorePrim*/, double ignoreDistance, double onSurface,
-                         const int* alsoIgnore, int nAlsoIgnore) const {
-  const Impl& m = *mImpl;
-  const Vec3 dir = b - a;
-  const double len = norm(dir);
-  if (!(len > 0)) return false;
-  const double invLen = 1 / len;  // (the thresholds below in units of the segment: one division)
-  const double uIgnore = ignoreDistance * invLen;
-  if (!(onSurface > 0)) onSurface = 1e-11 * m.diagonal;
-  // A re-hit of the surface just left: on the ignored object (or one of the others of a shared
-  // crossing), near a, and a lies on the face.
-  auto ignored = [&](int obj) GRIN_LAMBDA_INLINE {
-    if (obj == ignoreObject) return true;
-    for (int i = 0; i < nAlsoIgnore; ++i)
-      if (alsoIgnore[i] == obj) return true;
+namespace {
+/// The re-hit rule: a hit on the object left (or on one of the others of a shared crossing) at
+/// u <= uIgnore (in units of the segment) on a face whose level at the start is within onSurface.
+GRIN_INLINE bool isRehit(const StartSurface& start, double uIgnore, double onSurface, int obj, double u,
+                         double faceLevelAtA) {
+  auto ignored = [&]() GRIN_LAMBDA_INLINE {
+    if (obj == start.object) return true;
+    for (int i = 0; i < start.nAlso; ++i)
+      if (start.also[i] == obj) return true;
     return false;
   };
-  auto rehit = [&](int obj, double u, double faceLevelAtA) {
-    return ignored(obj) && u <= uIgnore && std::fabs(faceLevelAtA) <= onSurface;
-  };
-  bool found = false;
-  double best = 1.0 + 1e-6;  // a little past the end: Embree gives no guarantee at tfar
+  return ignored() && u <= uIgnore && std::fabs(faceLevelAtA) <= onSurface;
+}
+}  // namespace
 
-  // Meshes: Embree finds the nearest triangle in float; the crossing is recomputed in double on
+/// One query of intersect: the segment a -> a + dir and the surface it starts on, with the
+/// thresholds of the re-hit rule in units of the segment (one division).
+struct Geometry::Query {
+  const Vec3& a;
+  const Vec3& b;
+  Vec3 dir;
+  double len, invLen;
+  double uIgnore;    ///< start.distance over the segment's length
+  double onSurface;  ///< start.onSurface, or its default
+  StartSurface start;
+  GRIN_INLINE bool rehit(int obj, double u, double faceLevelAtA) const {
+    return isRehit(start, uIgnore, onSurface, obj, u, faceLevelAtA);
+  }
+};
+
+GRIN_INLINE bool Geometry::intersectMeshes(const Query& q, double& best, SurfaceHit& hit) const {
+  const Impl& m = *mImpl;
+  const Vec3& a = q.a;
+  const Vec3& b = q.b;
+  const Vec3 dir = q.dir;
+  const double len = q.len;
+  // Embree finds the nearest triangle in float; the crossing is recomputed in double on
   // its plane. Float cannot order crossings closer than its precision (two faces at a rim 1e-9
   // apart), so every triangle Embree meets within that window of its nearest is gathered and
   // the first in double wins; re-hits of the surface just left are skipped there.
   struct Gather {
     RTCIntersectContext ctx;  // first: Embree hands the filter this address
     const Geometry* g;
-    const Vec3* a;
-    const Vec3* dir;
-    const decltype(rehit)* isRehit;
+    const Geometry::Query* q;
     double best, uBehind;
     SurfaceHit hit;
     bool found = false;
@@ -923,8 +933,8 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
         const TriangleMesh& mesh = c->g->mObjects[obj].mesh;
         const Vec3& v0 = mesh.vertices[mesh.triangles[prim][0]];
         const Vec3 n = mesh.normal(prim);
-        const double dn = dot(*c->dir, n);
-        double u = dn != 0 ? dot(v0 - *c->a, n) / dn : double(RTCRayN_tfar(args->ray, args->N, i));
+        const double dn = dot(c->q->dir, n);
+        double u = dn != 0 ? dot(v0 - c->q->a, n) / dn : double(RTCRayN_tfar(args->ray, args->N, i));
         if (!std::isfinite(u)) u = RTCRayN_tfar(args->ray, args->N, i);
         // Behind the start (a plane the segment starts beyond, met through float's rounding)
         // is no crossing, unless within the landing tolerance.
@@ -932,7 +942,7 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
           if (!(u >= -c->uBehind)) continue;
           u = 0;
         }
-        if ((*c->isRehit)(obj, u, dot(*c->a - v0, n))) continue;
+        if (c->q->rehit(obj, u, dot(c->q->a - v0, n))) continue;
         if (c->firstObject < 0) c->firstObject = obj;
         else if (obj != c->firstObject) c->twoObjects = true;
         if (!(u < c->best)) continue;
@@ -945,44 +955,65 @@ bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, int igno
       }
     }
   };
-  if (m.scene) {  // (scenes of analytic shapes only skip the float window too)
-    double amax = 0;
-    for (int i = 0; i < 3; ++i) amax = std::fmax(amax, std::fmax(std::fabs(a[i]), std::fabs(b[i])));
-    // Float's rounding of t (8 ulp of the coordinates, with room), in units of the segment. Embree
-    // is asked about the segment widened by it at both ends, so that a crossing just inside either
-    // end is not lost to rounding (consecutive chords meet at such points); the crossing's u is
-    // then computed in double from a, and one behind a (beyond the landing tolerance) is none.
-    const double window = 1e-6 * (amax + len) / len;
-    const Vec3 aWide = a - dir * window;  // Embree's t = u + window
-    double tnear = 0;
-    const double meshBest = std::fmax(best, 1.0 + window);
-    for (int tries = 0; tries < 8; ++tries) {
-      unsigned geom, prim;
-      double t;
-      countQuery();
-      if (!m.embreeHit(aWide, dir, tnear, meshBest + window, geom, prim, t)) break;
-      Gather gather;
-      rtcInitIntersectContext(&gather.ctx);
-      gather.ctx.filter = &Gather::filter;
-      gather.g = this;
-      gather.a = &a;
-      gather.dir = &dir;
-      gather.isRehit = &rehit;
-      gather.best = meshBest;
-      gather.uBehind = onSurface / len;
-      countQuery();
-      m.embreeHit(aWide, dir, std::max(tnear, t - window), std::min(meshBest + window, t + window),
-                  geom, prim, t, &gather.ctx);
-      if (gather.found) {
-        best = gather.best;
-        hit = gather.hit;
-        hit.point = a + dir * hit.u;
-        hit.shared = gather.twoObjects || m.faceShared[hit.object] != 0;
-        found = true;
-        break;
-      }
-      tnear = t + window;  // only re-hits there
+  double amax = 0;
+  for (int i = 0; i < 3; ++i) amax = std::fmax(amax, std::fmax(std::fabs(a[i]), std::fabs(b[i])));
+  // Float's rounding of t (8 ulp of the coordinates, with room), in units of the segment. Embree
+  // is asked about the segment widened by it at both ends, so that a crossing just inside either
+  // end is not lost to rounding (consecutive chords meet at such points); the crossing's u is
+  // then computed in double from a, and one behind a (beyond the landing tolerance) is none.
+  const double window = 1e-6 * (amax + len) / len;
+  const Vec3 aWide = a - dir * window;  // Embree's t = u + window
+  double tnear = 0;
+  const double meshBest = std::fmax(best, 1.0 + window);
+  for (int tries = 0; tries < 8; ++tries) {
+    unsigned geom, prim;
+    double t;
+    countQuery();
+    if (!m.embreeHit(aWide, dir, tnear, meshBest + window, geom, prim, t)) break;
+    Gather gather;
+    rtcInitIntersectContext(&gather.ctx);
+    gather.ctx.filter = &Gather::filter;
+    gather.g = this;
+    gather.q = &q;
+    gather.best = meshBest;
+    gather.uBehind = q.onSurface / len;
+    countQuery();
+    m.embreeHit(aWide, dir, std::max(tnear, t - window), std::min(meshBest + window, t + window),
+                geom, prim, t, &gather.ctx);
+    if (gather.found) {
+      best = gather.best;
+      hit = gather.hit;
+      hit.point = a + dir * hit.u;
+      hit.shared = gather.twoObjects || m.faceShared[hit.object] != 0;
+      return true;
     }
+    tnear = t + window;  // only re-hits there
+  }
+  return false;
+}
+
+// The shape search is intersect's own body, not a function of its own as the mesh search is: as
+// a function of its own, inline or not, the same code is slower per query (docs/architecture.md).
+bool Geometry::intersect(const Vec3& a, const Vec3& b, SurfaceHit& hit, const StartSurface& start) const {
+  const Impl& m = *mImpl;
+  const int ignoreObject = start.object, nAlsoIgnore = start.nAlso;
+  const Vec3 dir = b - a;
+  const double len = norm(dir);
+  if (!(len > 0)) return false;
+  const double invLen = 1 / len;  // (the thresholds below in units of the segment: one division)
+  const double uIgnore = start.distance * invLen;
+  const double onSurface = start.onSurface > 0 ? start.onSurface : 1e-11 * m.diagonal;
+  auto rehit = [&](int obj, double u, double faceLevelAtA) {
+    return isRehit(start, uIgnore, onSurface, obj, u, faceLevelAtA);
+  };
+  bool found = false;
+  double best = 1.0 + 1e-6;  // a little past the end: Embree gives no guarantee at tfar
+
+  // Meshes first (scenes of analytic shapes only skip Embree); the shapes are then searched up to
+  // the mesh crossing found, a shape's crossing winning at equal u.
+  if (m.scene) {
+    const Query q{a, b, dir, len, invLen, uIgnore, onSurface, start};
+    found = intersectMeshes(q, best, hit);
   }
 
   // Analytic shapes: exact. The result is that of trying every shape in object order: the
