@@ -9,7 +9,7 @@ Phantoms on the box [-1, 1]^3 (scene units):
           graze it bend by up to 0.26 rad (5% by more than 0.23) and seem to come from up to 0.27
           (4 voxels of 32) beside their straight line at the field's far face, so straight lines
           misplace what they see;
-  lens    a GRIN lens: n = 1.0 + 0.02 (1 - r^2 / R^2) inside a sphere of radius R = 0.7.
+  lens    a GRIN lens: n = 1.0 + 0.02 (1 - r^2 / R^2)^2 inside a sphere of radius R = 0.7.
 The views are parallel beams (telecentric BOS cameras) of m x m rays around the y axis, spread
 over 180 degrees, traced by grin.trace through the phantom sampled on a grid twice as fine as
 the reconstruction's (tricubic, Sharma steps of a tenth of its voxel): the reconstruction never
