@@ -24,6 +24,16 @@ add_compile_options(-Wall -Wextra -Wpedantic)
 # values are the same bit for bit (sqrt is correctly rounded either way); no other math is
 # relaxed (no -ffast-math).
 add_compile_options(-fno-math-errno)
+# No straight-line (SLP) vectorization: GCC packs pairs of neighbouring doubles into one 16-byte
+# load or store, and where the pair was written by two 8-byte stores a moment before (a struct
+# filled field by field, then copied; a Vec3 set one component at a time, then read whole) the
+# load cannot take its value from the store buffer and waits for both stores to reach the cache.
+# The ray walk's state and the surface decisions are such structs, copied at every step and
+# event. Without it the fast path runs 1.2x faster, the graded render 1.04x, the stepped fiber
+# 1.02x, the bare loops and the grid route unchanged (docs/benchmarks.md, section 8); the loops
+# that gain from vectors say so with explicit vector types, which this does not touch. Results
+# are the same bit for bit (the same IEEE operations, paired or not).
+add_compile_options(-fno-tree-slp-vectorize)
 # A build for the host CPU (-march=native: AVX2, AVX-512 where the CPU has them). Off by
 # default: the portable build runs on any x86-64 and is the one whose results the tests and
 # shipped scenes pin. scripts/setup sets it from GRIN_NATIVE=1 (README.md).
