@@ -38,7 +38,8 @@ struct Reader {
   T get() {
     need(sizeof(T));
     T v;
-    std::memcpy(&v, b.data() + at, sizeof(T));
+    // Plain data sent as bytes (RayState, Vec3: doubles with a copy of their own, no other state).
+    std::memcpy(static_cast<void*>(&v), b.data() + at, sizeof(T));
     at += sizeof(T);
     return v;
   }

@@ -99,7 +99,7 @@ TEST_CASE("the stored gradient is read with n's interpolation and reproduces wha
     auto base = std::make_shared<VdbMedium>(n, interp);
     StoredGradientMedium m(base, gradientGrid(*n, GradientStencil::Central2));
     double worst = 0;
-    for (const Vec3 r : {Vec3(0.013, -0.27, 0.31), Vec3(-0.4444, 0.1, 0.0), Vec3(0.2, 0.2, -0.37)}) {
+    for (const Vec3& r : {Vec3(0.013, -0.27, 0.31), Vec3(-0.4444, 0.1, 0.0), Vec3(0.2, 0.2, -0.37)}) {
       IndexSample S, B;
       REQUIRE(m.sample(r, 550, S));
       REQUIRE(base->sample(r, 550, B));

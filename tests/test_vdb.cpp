@@ -168,7 +168,7 @@ TEST_CASE("vdb: the kernels reproduce what they must", "[vdb]") {
   auto gq = voxelize([&](const Vec3& r, double& n) { n = quad(r); return true; }, o);
   auto gl = voxelize([&](const Vec3& r, double& n) { n = lin(r); return true; }, o);
   VdbMedium cubic(gq, VdbInterpolation::Tricubic), tril(gl, VdbInterpolation::Trilinear);
-  for (const Vec3 r : {Vec3(0.013, -0.27, 0.33), Vec3(-0.41, 0.05, 0.6), Vec3(0.2, 0.3, -0.7)}) {
+  for (const Vec3& r : {Vec3(0.013, -0.27, 0.33), Vec3(-0.41, 0.05, 0.6), Vec3(0.2, 0.3, -0.7)}) {
     IndexSample S;
     REQUIRE(cubic.sample(r, 550, S));
     CHECK(S.n == Approx(quad(r)).epsilon(1e-6));  // float storage: ~1e-7 relative

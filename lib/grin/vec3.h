@@ -32,6 +32,18 @@ struct Vec3 {
 
   constexpr Vec3() = default;
   constexpr Vec3(double x_, double y_, double z_) : x(x_), y(y_), z(z_) {}
+  /// Copied component by component: the implicit copy moves 16 bytes and 8, and a vector
+  /// written a moment before by three 8-byte stores (an arithmetic result stored in place, as
+  /// the ray's state is at every step) cannot be read back by a 16-byte load until the stores
+  /// reach the cache. Three 8-byte loads take their values from the stores. The layout stays
+  /// three doubles (standard layout; bytes copied as before where code copies bytes).
+  constexpr Vec3(const Vec3& o) : x(o.x), y(o.y), z(o.z) {}
+  constexpr Vec3& operator=(const Vec3& o) {
+    x = o.x;
+    y = o.y;
+    z = o.z;
+    return *this;
+  }
 
   constexpr double operator[](int i) const { return i == 0 ? x : (i == 1 ? y : z); }
   double& operator[](int i) { return i == 0 ? x : (i == 1 ? y : z); }
