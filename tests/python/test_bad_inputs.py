@@ -687,16 +687,18 @@ def media_scene(n):
 
 def test_loading_is_near_linear_in_the_number_of_media():
     """Each medium's name was searched for in a list of all before it: 400 k media took 79 s.
-    Eight times the media must take well under the 64 times a quadratic load would."""
+    Eight times the media must take well under the 64 times a quadratic load would (about 10 on
+    a quiet machine). Counted in this process's CPU time, best of five, so that other work on the
+    host does not decide it."""
     import grin
     small, large = media_scene(10000), media_scene(80000)
 
     def seconds(text):
         best = float("inf")
-        for _ in range(3):
-            t = time.perf_counter()
+        for _ in range(5):
+            t = time.process_time()
             grin.Scene.from_json(text)
-            best = min(best, time.perf_counter() - t)
+            best = min(best, time.process_time() - t)
         return best
     ratio = seconds(large) / seconds(small)
     assert ratio < 24, ratio
