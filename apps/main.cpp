@@ -2,9 +2,12 @@
 #include <CLI/CLI.hpp>
 #include <vtkObject.h>
 
+#include <malloc.h>
+
 #include <chrono>
 #include <climits>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <iostream>
 #include <optional>
@@ -220,7 +223,23 @@ namespace {
 int runCommand(int argc, char** argv);
 }  // namespace
 
+namespace {
+/// The program's malloc policy (the library leaves it to the host program): freed memory is kept
+/// for the next job instead of being handed back to the kernel, which zeroes it again on the next
+/// touch. A trace that records its paths frees and refills hundreds of megabytes of points, and
+/// with glibc's defaults (memory above 128 kB at the heap's top trimmed, blocks above a threshold
+/// that grows to 32 MB mapped and unmapped) the page faults took about half its time and
+/// serialised its threads on the kernel's lock (docs/benchmarks.md, section 8). A user's own
+/// GLIBC_TUNABLES is left to decide.
+void keepFreedMemory() {
+  if (std::getenv("GLIBC_TUNABLES")) return;
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);  // glibc's largest: blocks below it come from the heap
+  mallopt(M_TRIM_THRESHOLD, INT_MAX);
+}
+}  // namespace
+
 int main(int argc, char** argv) {
+  keepFreedMemory();
   // Under mpiexec the processes of the run share the work (apps/parallel.h, docs/mpi.md).
   grin::apps::Ranks::init(argc, argv);
   const int code = runCommand(argc, argv);
