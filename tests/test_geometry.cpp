@@ -7,6 +7,7 @@
 #include <fstream>
 #include <limits>
 #include <map>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -74,6 +75,17 @@ SurfaceInteraction arriving(const SceneObject& obj, const Vec3& d, const Vec3& n
   if (obj.kind == SurfaceKind::Dielectric) h.fresnel = fresnel(-dot(d, nrm), n1, n2);
   return h;
 }
+
+// SurfaceBranches reads the interaction it was made from: one made from a temporary would dangle,
+// so neither the constructor nor surfaceBranches takes one.
+static_assert(std::is_constructible_v<SurfaceBranches, const SurfaceInteraction&>);
+static_assert(!std::is_constructible_v<SurfaceBranches, SurfaceInteraction&&>);
+template <class T, class = void>
+struct BranchesFrom : std::false_type {};
+template <class T>
+struct BranchesFrom<T, std::void_t<decltype(surfaceBranches(std::declval<T>()))>> : std::true_type {};
+static_assert(BranchesFrom<const SurfaceInteraction&>::value);
+static_assert(!BranchesFrom<SurfaceInteraction>::value);
 }  // namespace
 
 TEST_CASE("surface branches: Snell, Fresnel's closed forms, TIR past the critical angle, R + T = 1, "
