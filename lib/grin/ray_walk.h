@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <new>
 #include <vector>
 
 #include "grin/error.h"
@@ -530,7 +531,11 @@ class RayWalk {
     // that its cells touch would otherwise be cut and searched chord by chord for nothing).
     // What a query of the chord a -> b reaches past its ends (1e-6 of it at the far end, the
     // landing tolerance behind the start), with room: the margin of every mayTouch here.
-    auto pastEnds = [this](const Vec3& a, const Vec3& b) { return 2 * offSurface + 1e-5 * norm(b - a); };
+    // (The chord's length bounded above by its L1 norm, no square root: a margin a little wider
+    // only lets a query through that finds nothing, so the hits stay the same.)
+    auto pastEnds = [this](const Vec3& a, const Vec3& b) {
+      return 2 * offSurface + 1e-5 * (std::fabs(b.x - a.x) + std::fabs(b.y - a.y) + std::fabs(b.z - a.z));
+    };
     auto mayReach = [&](const Box& b) {
       return !cfg.gating || (geometry->mayTouch(b, pastEnds(st.r, s.res.end.r)) && geometry->mayHit(b));
     };
@@ -561,23 +566,35 @@ class RayWalk {
     // by its share of the sagitta (which goes as the square of its length), as the mask's
     // reach above assumes for the whole step. Every chord that may meet a surface is queried
     // in the same order, so the result is the plain loop's bit for bit.
-    Vec3 pts[kMaxChords + 1];
+    // (The points are made only when asked for, `have` saying which: left unset, not zeroed.)
+    union PointSlot {
+      Vec3 v;
+      PointSlot() {}
+    } pts[kMaxChords + 1];
     bool have[kMaxChords + 1] = {};
     auto point = [&](int k) -> const Vec3& {
       if (!have[k]) {
-        pts[k] = k == 0 ? st.r : k == chords ? s.res.end.r : hermite(st.r, st.T, s.res.end.r, s.res.end.T, s.dt, double(k) / chords);
+        new (&pts[k].v) Vec3(k == 0 ? st.r : k == chords ? s.res.end.r : hermite(st.r, st.T, s.res.end.r, s.res.end.T, s.dt, double(k) / chords));
         have[k] = true;
       }
-      return pts[k];
+      return pts[k].v;
     };
     struct Run {
       int lo, hi;  // chords lo + 1 .. hi, from point(lo) to point(hi)
     };
-    Run todo[kMaxChords + 2];  // (halving keeps at most two a level; ungated: every chord)
+    // The stack of runs to search as two arrays: a Run pushed as two 4-byte stores and popped as
+    // one 8-byte load waited for the stores to reach the cache at every run.
+    int todoLo[kMaxChords + 2], todoHi[kMaxChords + 2];  // (halving keeps at most two a level; ungated: every chord)
     int top = 0;
-    todo[top++] = {0, chords};
+    auto push = [&](int lo, int hi) {
+      todoLo[top] = lo;
+      todoHi[top] = hi;
+      ++top;
+    };
+    push(0, chords);
     while (top > 0) {
-      const Run r = todo[--top];
+      --top;
+      const Run r{todoLo[top], todoHi[top]};
       if (cfg.chordGating) {
         const Vec3 &pa = point(r.lo), &pb = point(r.hi);
         const double du = double(r.hi - r.lo) / chords;
@@ -588,12 +605,12 @@ class RayWalk {
         if (!geometry->mayTouch(b, margin)) continue;
         if (r.hi - r.lo > 1) {
           const int mid = (r.lo + r.hi) / 2;
-          todo[top++] = {mid, r.hi};  // the later half waits below the earlier
-          todo[top++] = {r.lo, mid};
+          push(mid, r.hi);  // the later half waits below the earlier
+          push(r.lo, mid);
           continue;
         }
       } else if (r.hi - r.lo > 1) {
-        for (int k = r.hi; k > r.lo; --k) todo[top++] = {k - 1, k};
+        for (int k = r.hi; k > r.lo; --k) push(k - 1, k);
         continue;
       }
       const int k = r.hi;
