@@ -531,9 +531,12 @@ class RayWalk {
     // that its cells touch would otherwise be cut and searched chord by chord for nothing).
     // What a query of the chord a -> b reaches past its ends (1e-6 of it at the far end, the
     // landing tolerance behind the start), with room: the margin of every mayTouch here.
-    // (The chord's length bounded above by its L1 norm, no square root: a margin a little wider
-    // only lets a query through that finds nothing, so the hits stay the same.)
-    auto pastEnds = [this](const Vec3& a, const Vec3& b) {
+    auto pastEnds = [this](const Vec3& a, const Vec3& b) { return 2 * offSurface + 1e-5 * norm(b - a); };
+    // The same for a run of chords with the chord's length bounded above by its L1 norm, without
+    // a square root: a margin a little wider there only lets through a query that finds nothing,
+    // so the hits stay the same. (Not for the whole step above: which steps are near decides
+    // which are cut, and so the path.)
+    auto pastEndsBound = [this](const Vec3& a, const Vec3& b) {
       return 2 * offSurface + 1e-5 * (std::fabs(b.x - a.x) + std::fabs(b.y - a.y) + std::fabs(b.z - a.z));
     };
     auto mayReach = [&](const Box& b) {
@@ -599,7 +602,7 @@ class RayWalk {
         const Vec3 &pa = point(r.lo), &pb = point(r.hi);
         const double du = double(r.hi - r.lo) / chords;
         // The run's share of the sagitta, and what a query reaches past its chord.
-        const double margin = 1.5 * sag * du * du + geomEps + pastEnds(pa, pb);
+        const double margin = 1.5 * sag * du * du + geomEps + pastEndsBound(pa, pb);
         const Box b{{minOf(pa.x, pb.x), minOf(pa.y, pb.y), minOf(pa.z, pb.z)},
                     {maxOf(pa.x, pb.x), maxOf(pa.y, pb.y), maxOf(pa.z, pb.z)}};
         if (!geometry->mayTouch(b, margin)) continue;
