@@ -531,13 +531,14 @@ class RayWalk {
     // that its cells touch would otherwise be cut and searched chord by chord for nothing).
     // What a query of the chord a -> b reaches past its ends (1e-6 of it at the far end, the
     // landing tolerance behind the start), with room: the margin of every mayTouch here.
-    auto pastEnds = [this](const Vec3& a, const Vec3& b) { return 2 * offSurface + 1e-5 * norm(b - a); };
-    // The same for a run of chords with the chord's length bounded above by its L1 norm, without
-    // a square root: a margin a little wider there only lets through a query that finds nothing,
-    // so the hits stay the same. (Not for the whole step above: which steps are near decides
-    // which are cut, and so the path.)
-    auto pastEndsBound = [this](const Vec3& a, const Vec3& b) {
-      return 2 * offSurface + 1e-5 * (std::fabs(b.x - a.x) + std::fabs(b.y - a.y) + std::fabs(b.z - a.z));
+    auto reachPast = [this](double chordLength) { return 2 * offSurface + 1e-5 * chordLength; };
+    auto pastEnds = [&](const Vec3& a, const Vec3& b) { return reachPast(norm(b - a)); };
+    // For a run of chords the length is bounded above by its L1 norm, without a square root: a
+    // margin a little wider there only lets through a query that finds nothing, so the hits stay
+    // the same. (Not for the whole step above: which steps are near decides which are cut, and
+    // so the path.)
+    auto pastEndsBound = [&](const Vec3& a, const Vec3& b) {
+      return reachPast(std::fabs(b.x - a.x) + std::fabs(b.y - a.y) + std::fabs(b.z - a.z));
     };
     auto mayReach = [&](const Box& b) {
       return !cfg.gating || (geometry->mayTouch(b, pastEnds(st.r, s.res.end.r)) && geometry->mayHit(b));

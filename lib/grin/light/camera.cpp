@@ -228,13 +228,12 @@ class EyePathTracer {
         // (its light comes from the photon maps), and a dielectric's two branches are split
         // (both followed, each with its weight) or one is drawn by weight.
         const SurfaceBranches surface = surfaceBranches(h);
-        const SurfaceBranch& first = surface.branch(0);
         if (surface.specular() && ++specular > mS.maxSpecular) {
           dropped = true;
           d.event = SurfaceEvent::Absorbed;
           d.reason = Termination::HitAbsorber;
         } else if (surface.count() == 2 && mS.fresnel == FresnelMode::Split && branches < mS.maxBranches) {
-          const SurfaceBranch& t = surface.branch(1);
+          const SurfaceBranch first = surface.branch(0), t = surface.branch(1);
           if (first.weight > 0) {
             ++branches;
             const Vec3& rd = first.direction;
