@@ -288,7 +288,8 @@ TEST_CASE("vdb: prefetch is a hint: every evaluation after it has the bits it ha
 
 TEST_CASE("vdb: a Sharma step evaluates its last stage and its end point together with the bits of one at a time", "[vdb]") {
   // VdbMedium::transfer evaluates the last stage and the end point of a Sharma step in one call
-  // (side by side when both fall in one cell); a step through eval() takes them one at a time.
+  // (trilinear: side by side when both fall in one cell; tricubic, where the CPU has AVX: both
+  // stencils in one pass of eight-lane vectors); a step through eval() takes them one at a time.
   // Both must give the same step, bit for bit, in cells kept or made anew, across cell and
   // block faces and in constant blocks.
   const double h = 0.1;

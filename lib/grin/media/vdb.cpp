@@ -1,4 +1,5 @@
 #include "grin/media/vdb.h"
+#include "grin/media/vdb_pair.h"
 
 #include <openvdb/io/Stream.h>
 #include <openvdb/math/DDA.h>
@@ -13,6 +14,7 @@
 #include <cerrno>
 #include <climits>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -682,6 +684,20 @@ __attribute__((always_inline)) inline bool tricubicDirect(const float* b, double
 
 }  // namespace
 
+namespace vdb_detail {
+TricubicPairFn tricubicPairKernel() {
+  static_assert(kPairRow == VdbMedium::kB, "vdb_pair.h's row length is the brick's");
+  if (const char* e = std::getenv("GRIN_SIMD"); e && std::string(e) == "none") return nullptr;
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("avx") ? &tricubicPairAvx : nullptr;
+}
+}  // namespace vdb_detail
+
+namespace {
+/// The two-point tricubic kernel this CPU runs, null: the one-point kernel twice.
+const vdb_detail::TricubicPairFn gTricubicPair = vdb_detail::tricubicPairKernel();
+}  // namespace
+
 std::uint32_t VdbMedium::slotOf(int kx, int ky, int kz) const {
   if (!mDenseSlots.empty()) {
     const int bx = kx >> 3, by = ky >> 3, bz = kz >> 3;
@@ -787,8 +803,35 @@ struct VdbMedium::PointEval {
         }
       }
     }
-    // Tricubic (the second point's stencil rows are in the cache anyway), apart, far or in a
-    // constant block: one after the other, each as evalIn takes it.
+    if (m->mInterp == VdbInterpolation::Tricubic && gTricubicPair) {
+      // Both stencils in one pass of eight-lane vectors (vdb_pair.h), each result the one-point
+      // kernel's bit for bit.
+      const Vec3 pa = m->toIndex(ra), pb = m->toIndex(rb);
+      if (std::fabs(pa.x) < kFar && std::fabs(pa.y) < kFar && std::fabs(pa.z) < kFar && std::fabs(pb.x) < kFar &&
+          std::fabs(pb.y) < kFar && std::fabs(pb.z) < kFar) {
+        const double fa[3] = {floorNear(pa.x), floorNear(pa.y), floorNear(pa.z)};
+        const double fb[3] = {floorNear(pb.x), floorNear(pb.y), floorNear(pb.z)};
+        const int ax = int(fa[0]), ay = int(fa[1]), az = int(fa[2]);
+        m->holdBlock(ax, ay, az, *ref);
+        if (const float* da = ref->data) {
+          const float* sa = da + ((ax - ref->kx) * kB + (ay - ref->ky)) * kB + (az - ref->kz);
+          const int bx = int(fb[0]), by = int(fb[1]), bz = int(fb[2]);
+          m->holdBlock(bx, by, bz, *ref);
+          if (const float* db = ref->data) {
+            const double t[6] = {pa.x - fa[0], pa.y - fa[1], pa.z - fa[2], pb.x - fb[0], pb.y - fb[1], pb.z - fb[2]};
+            vdb_detail::PairResult pr;
+            gTricubicPair(sa, db + ((bx - ref->kx) * kB + (by - ref->ky)) * kB + (bz - ref->kz), t, m->mRef, pr);
+            a.n = pr.n[0];
+            a.setGradient(timesEach(Vec3(pr.g[0][0], pr.g[0][1], pr.g[0][2]), m->mInvH));
+            b.n = pr.n[1];
+            b.setGradient(timesEach(Vec3(pr.g[1][0], pr.g[1][1], pr.g[1][2]), m->mInvH));
+            return int(pr.n[0] > 0) | int(pr.n[1] > 0) << 1;
+          }
+        }
+      }
+    }
+    // Tricubic without AVX (the second point's stencil rows are in the cache anyway), apart,
+    // far or in a constant block: one after the other, each as evalIn takes it.
     const bool okA = m->evalIn(ra, a, *ref);
     return int(okA) | int(m->evalIn(rb, b, *ref)) << 1;
   }

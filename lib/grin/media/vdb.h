@@ -48,7 +48,12 @@
 /// weights shared by n and the three derivatives), with nothing kept between evaluations: a
 /// fixed step of the usual size (a fiftieth of a pitch is ten voxels and more) lands in a new
 /// cell at almost every stage, so a per-cell polynomial would be made for one use. Results are
-/// a function of the point alone.
+/// a function of the point alone. The two evaluations of a Sharma step that do not depend on each
+/// other (its last stage and its end point) are one call; tricubic, on a CPU with AVX, their two
+/// stencils go through one pass of eight-lane vectors (media/vdb_pair.h), each point in one half
+/// with the one-point kernel's operations in its order, so the bits are the same and the two
+/// chains of dependent operations run side by side. The environment variable GRIN_SIMD=none
+/// keeps the portable kernel (for comparisons).
 #pragma once
 
 #include <openvdb/openvdb.h>
