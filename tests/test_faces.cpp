@@ -96,7 +96,7 @@ Vec3 snell(const Vec3& d, const Vec3& nz, double n1, double n2) {
 }  // namespace
 
 TEST_CASE("a ray totally reflected a distance d before a rod end face crosses that face, for "
-          "every d, straight and curved, shapes and meshes", "[faces][surfaces][issue13]") {
+          "every d, straight and curved, shapes and meshes", "[faces][surfaces][rod]") {
   const double n0 = kN0, g = fiberG(), w = n0 * g;
   auto air = std::make_shared<HomogeneousMedium>(1.0);
   const std::vector<double> gaps = {1e-9, 1e-8, 1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 0.5 * kStep, kStep};
