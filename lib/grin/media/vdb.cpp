@@ -735,6 +735,16 @@ __attribute__((always_inline)) inline void VdbMedium::holdBlock(int cx, int cy, 
   if (ref.kx != kx || ref.ky != ky || ref.kz != kz || ref.id != mId) lookupBlock(openvdb::Coord(kx, ky, kz), ref);
 }
 
+namespace {
+/// The first value of cell (cx, cy, cz)'s tricubic stencil in the brick `ref` holds: the stencil
+/// starts one voxel below the cell.
+template <class Ref>
+__attribute__((always_inline)) inline const float* tricubicStencil(const Ref& ref, int cx, int cy, int cz) {
+  constexpr int kB = VdbMedium::kB;
+  return ref.data + ((cx - ref.kx) * kB + (cy - ref.ky)) * kB + (cz - ref.kz);
+}
+}  // namespace
+
 template <class Ref>
 __attribute__((always_inline)) inline void VdbMedium::trilinearValues(int cx, int cy, int cz, const Ref& ref,
                                                                       double (&v)[2][2][2]) const {
@@ -771,9 +781,7 @@ __attribute__((always_inline)) inline bool VdbMedium::evalIn(const Vec3& r, Inde
     trilinearValues(cx, cy, cz, ref, v);
     return trilinearKernel(v, tx, ty, tz, mInvH, out, mRef);
   }
-  // Tricubic: the stencil starts one voxel below the cell.
-  return tricubicDirect(ref.data + ((cx - ref.kx) * kB + (cy - ref.ky)) * kB + (cz - ref.kz), tx, ty, tz, mRef,
-                        mInvH, out);
+  return tricubicDirect(tricubicStencil(ref, cx, cy, cz), tx, ty, tz, mRef, mInvH, out);
 }
 
 /// The evaluator the integrators call: one point, or two that do not depend on each other.
@@ -784,48 +792,43 @@ struct VdbMedium::PointEval {
   /// evalIn at two points (bit 0: the first's result, bit 1: the second's), each with the bits
   /// evalIn gives it; trilinear, two in one varying cell share one read of its 8 values.
   GRIN_INLINE int pair(const Vec3& ra, IndexSample& a, const Vec3& rb, IndexSample& b) const {
-    if (m->mInterp == VdbInterpolation::Trilinear) {
-      const Vec3 pa = m->toIndex(ra), pb = m->toIndex(rb);
-      if (std::fabs(pa.x) < kFar && std::fabs(pa.y) < kFar && std::fabs(pa.z) < kFar && std::fabs(pb.x) < kFar &&
-          std::fabs(pb.y) < kFar && std::fabs(pb.z) < kFar) {
-        const double fa[3] = {floorNear(pa.x), floorNear(pa.y), floorNear(pa.z)};
-        const double fb[3] = {floorNear(pb.x), floorNear(pb.y), floorNear(pb.z)};
-        const int cx = int(fa[0]), cy = int(fa[1]), cz = int(fa[2]);
-        if (cx == int(fb[0]) && cy == int(fb[1]) && cz == int(fb[2])) {  // one cell: one read of its values
-          m->holdBlock(cx, cy, cz, *ref);
-          if (ref->data) {  // (a constant block: below, as evalIn takes it)
-            double v[2][2][2];
-            m->trilinearValues(cx, cy, cz, *ref, v);
-            const bool okA = trilinearKernel(v, pa.x - fa[0], pa.y - fa[1], pa.z - fa[2], m->mInvH, a, m->mRef);
-            return int(okA) |
-                   int(trilinearKernel(v, pb.x - fb[0], pb.y - fb[1], pb.z - fb[2], m->mInvH, b, m->mRef)) << 1;
-          }
-        }
-      }
-    }
-    if (m->mInterp == VdbInterpolation::Tricubic && gTricubicPair) {
-      // Both stencils in one pass of eight-lane vectors (vdb_pair.h), each result the one-point
-      // kernel's bit for bit.
+    const bool trilinear = m->mInterp == VdbInterpolation::Trilinear;
+    if (trilinear || gTricubicPair) {
       const Vec3 pa = m->toIndex(ra), pb = m->toIndex(rb);
       if (std::fabs(pa.x) < kFar && std::fabs(pa.y) < kFar && std::fabs(pa.z) < kFar && std::fabs(pb.x) < kFar &&
           std::fabs(pb.y) < kFar && std::fabs(pb.z) < kFar) {
         const double fa[3] = {floorNear(pa.x), floorNear(pa.y), floorNear(pa.z)};
         const double fb[3] = {floorNear(pb.x), floorNear(pb.y), floorNear(pb.z)};
         const int ax = int(fa[0]), ay = int(fa[1]), az = int(fa[2]);
-        m->holdBlock(ax, ay, az, *ref);
-        if (const float* da = ref->data) {
-          const float* sa = da + ((ax - ref->kx) * kB + (ay - ref->ky)) * kB + (az - ref->kz);
-          const int bx = int(fb[0]), by = int(fb[1]), bz = int(fb[2]);
-          m->holdBlock(bx, by, bz, *ref);
-          if (const float* db = ref->data) {
-            const double t[6] = {pa.x - fa[0], pa.y - fa[1], pa.z - fa[2], pb.x - fb[0], pb.y - fb[1], pb.z - fb[2]};
-            vdb_detail::PairResult pr;
-            gTricubicPair(sa, db + ((bx - ref->kx) * kB + (by - ref->ky)) * kB + (bz - ref->kz), t, m->mRef, pr);
-            a.n = pr.n[0];
-            a.setGradient(timesEach(Vec3(pr.g[0][0], pr.g[0][1], pr.g[0][2]), m->mInvH));
-            b.n = pr.n[1];
-            b.setGradient(timesEach(Vec3(pr.g[1][0], pr.g[1][1], pr.g[1][2]), m->mInvH));
-            return int(pr.n[0] > 0) | int(pr.n[1] > 0) << 1;
+        const int bx = int(fb[0]), by = int(fb[1]), bz = int(fb[2]);
+        if (trilinear) {
+          if (ax == bx && ay == by && az == bz) {  // one cell: one read of its values
+            m->holdBlock(ax, ay, az, *ref);
+            if (ref->data) {  // (a constant block: below, as evalIn takes it)
+              double v[2][2][2];
+              m->trilinearValues(ax, ay, az, *ref, v);
+              const bool okA = trilinearKernel(v, pa.x - fa[0], pa.y - fa[1], pa.z - fa[2], m->mInvH, a, m->mRef);
+              return int(okA) |
+                     int(trilinearKernel(v, pb.x - fb[0], pb.y - fb[1], pb.z - fb[2], m->mInvH, b, m->mRef)) << 1;
+            }
+          }
+        } else {
+          // Tricubic: both stencils in one pass of eight-lane vectors (vdb_pair.h), each result
+          // the one-point kernel's bit for bit.
+          m->holdBlock(ax, ay, az, *ref);
+          if (ref->data) {
+            const float* sa = tricubicStencil(*ref, ax, ay, az);
+            m->holdBlock(bx, by, bz, *ref);
+            if (ref->data) {
+              const double t[6] = {pa.x - fa[0], pa.y - fa[1], pa.z - fa[2], pb.x - fb[0], pb.y - fb[1], pb.z - fb[2]};
+              vdb_detail::PairResult pr;
+              gTricubicPair(sa, tricubicStencil(*ref, bx, by, bz), t, m->mRef, pr);
+              a.n = pr.n[0];
+              a.setGradient(timesEach(Vec3(pr.g[0][0], pr.g[0][1], pr.g[0][2]), m->mInvH));
+              b.n = pr.n[1];
+              b.setGradient(timesEach(Vec3(pr.g[1][0], pr.g[1][1], pr.g[1][2]), m->mInvH));
+              return int(pr.n[0] > 0) | int(pr.n[1] > 0) << 1;
+            }
           }
         }
       }
