@@ -250,6 +250,14 @@ int main(int argc, char** argv) {
 namespace {
 int runCommand(int argc, char** argv) {
   using grin::apps::Ranks;
+  // The library reads GRIN_SIMD once, when it is loaded, and takes any value but "none" as the
+  // default: a misspelt value would silently keep the AVX kernels.
+  if (const char* simd = std::getenv("GRIN_SIMD"); simd && std::string(simd) != "none" && std::string(simd) != "avx") {
+    if (Ranks::root())
+      std::fprintf(stderr, "grin: error: environment variable GRIN_SIMD is \"%s\": give none (the portable kernels) "
+                   "or avx (the default: AVX kernels where the CPU has AVX)\n", simd);
+    return 2;
+  }
   // VTK's own log would come before grin's message: its messages are kept and grin's message
   // names them (grin_vtk/messages.h).
   grin::vtk::routeVtkMessages();

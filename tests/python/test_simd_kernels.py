@@ -92,3 +92,14 @@ def test_avx_grid_kernel_traces_the_portable_kernels_rays_bit_for_bit(grid_scene
         files.append(out.read_bytes())
     assert len(files[0]) > 10000
     assert files[0] == files[1]
+
+
+def test_unknown_grin_simd_value_is_a_clear_error(grid_scenes, grin_exe):
+    d, _, trace = grid_scenes
+    out = d / "trace_bad_simd.vtp"
+    env = dict(os.environ, GRIN_SIMD="off")
+    r = subprocess.run([str(grin_exe), "trace", str(trace), "-o", str(out), "-q"], env=env,
+                       capture_output=True, text=True)
+    assert r.returncode != 0
+    assert "GRIN_SIMD" in r.stderr and '"off"' in r.stderr and "none" in r.stderr
+    assert not out.exists()

@@ -27,7 +27,8 @@ using TricubicPairFn = void (*)(const float* a, const float* b, const double* t,
 void tricubicPairAvx(const float* a, const float* b, const double* t, double reference, PairResult& out);
 
 /// The AVX kernel, or null when the running CPU (or this build) lacks AVX, or the environment
-/// variable GRIN_SIMD is "none" (the portable kernels only, for comparisons).
+/// variable GRIN_SIMD is "none" (the portable kernels only, for comparisons); "avx" or unset: the
+/// default (the grin program refuses other values).
 TricubicPairFn tricubicPairKernel();
 
 }  // namespace grin::vdb_detail
