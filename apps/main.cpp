@@ -250,12 +250,19 @@ int main(int argc, char** argv) {
 namespace {
 int runCommand(int argc, char** argv) {
   using grin::apps::Ranks;
-  // The library reads GRIN_SIMD once, when it is loaded, and takes any value but "none" as the
-  // default: a misspelt value would silently keep the AVX kernels.
-  if (const char* simd = std::getenv("GRIN_SIMD"); simd && std::string(simd) != "none" && std::string(simd) != "avx") {
+  // The library reads GRIN_SIMD and GRIN_LANES and takes any value but the ones that turn
+  // something off as the default: a misspelt value would silently keep the SIMD kernels.
+  if (const char* simd = std::getenv("GRIN_SIMD");
+      simd && std::string(simd) != "none" && std::string(simd) != "avx" && std::string(simd) != "avx512") {
     if (Ranks::root())
-      std::fprintf(stderr, "grin: error: environment variable GRIN_SIMD is \"%s\": give none (the portable kernels) "
-                   "or avx (the default: AVX kernels where the CPU has AVX)\n", simd);
+      std::fprintf(stderr, "grin: error: environment variable GRIN_SIMD is \"%s\": give none (the portable kernels), "
+                   "avx (AVX kernels at most) or avx512 (the default: the widest kernels the CPU has)\n", simd);
+    return 2;
+  }
+  if (const char* lanes = std::getenv("GRIN_LANES"); lanes && std::string(lanes) != "on" && std::string(lanes) != "off") {
+    if (Ranks::root())
+      std::fprintf(stderr, "grin: error: environment variable GRIN_LANES is \"%s\": give on (the default: rays "
+                   "stepped in SIMD lanes where the medium offers them) or off (one ray at a time)\n", lanes);
     return 2;
   }
   // VTK's own log would come before grin's message: its messages are kept and grin's message

@@ -57,6 +57,7 @@ struct Run {
 
 struct Workload {
   std::string name, unit, description, bare;
+  std::string key;  ///< the --workloads name that selects it (empty: its name)
   double bareRate = 0;  ///< work units per second of the bare loop on one thread
   std::function<Run(int threads)> run;
 };
@@ -216,7 +217,7 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
 
   static const char* const kNames[] = {"trace_fast_path", "trace_recording", "render_graded",
                                        "render_graded_8cells", "render_stepped_air", "render_grid",
-                                       "camera_grin", "grid_steps", "grid_cache", "lanes"};
+                                       "camera_grin", "trace_grid", "grid_steps", "grid_cache", "lanes"};
   for (const std::string& n : o.workloads)
     if (std::find(std::begin(kNames), std::end(kNames), n) == std::end(kNames))
       throw Error("bench limits: --workloads: unknown workload \"" + n + "\"");
@@ -230,7 +231,7 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
   const Scene stepped = loadScene((dir / "stepped_fiber_air.json").string());
   // The graded fiber as a grid: fiber_led.json's medium voxelized at 0.02 mm, tricubic.
   Scene grid = graded;
-  if (wanted("render_grid")) {
+  if (wanted("render_grid") || wanted("trace_grid")) {
     VoxelizeOptions vo;
     vo.region = {{-0.6, -0.6, 0}, {0.6, 0.6, 12.5}};
     vo.voxelSize = 0.02;
@@ -327,6 +328,51 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
     w.run = [s, nPhotons](int t) { return photonRun(*s, nPhotons / 2, t, false); };
     loads.push_back(w);
   }
+  if (wanted("trace_grid")) {
+    // grin trace's fast path on the grid route: trace_fast_path's kind of rays (from the LED's
+    // disk, within 0.2 rad of the axis) through render_grid's grid in the demo's steps, end
+    // state only; in SIMD lanes where the CPU has AVX-512F (Tracer::laneMedium), and the same
+    // rays one at a time beside it (trace_grid_one), the paths bit for bit the same.
+    std::vector<Seed> seeds;
+    const int nRays = int(20000 * scale);
+    for (int i = 0; i < nRays; ++i) {
+      CounterRng rng(5, i);
+      const double r = 0.05 * std::sqrt(rng.uniform()), phi = 2 * kPi * rng.uniform();
+      const double th = 0.2 * std::sqrt(rng.uniform()), ps = 2 * kPi * rng.uniform();
+      seeds.push_back({{r * std::cos(phi), r * std::sin(phi), 0.1},
+                       {std::sin(th) * std::cos(ps), std::sin(th) * std::sin(ps), std::cos(th)}});
+    }
+    for (bool lanes : {true, false}) {
+      TraceSettings ts;
+      ts.step = graded.settings.step;
+      ts.record = false;
+      ts.lanes = lanes;
+      auto tracer = std::make_shared<Tracer>(grid.medium, grid.bounds, ts);
+      Workload w;
+      w.name = lanes ? "trace_grid" : "trace_grid_one";
+      w.key = "trace_grid";
+      w.unit = "curved steps";
+      w.description = std::to_string(nRays) + " LED rays through render_grid's grid (0.02 mm, tricubic), the end state only" +
+                      (tracer->laneMedium() ? ", in lanes of eight" : ", one ray at a time");
+      w.bare = "sharma";
+      w.run = [tracer, seeds](int threads) {
+        TraceSummary sum;
+        const auto paths = tracer->traceAll(seeds, threads, {}, &sum);
+        Run r;
+        r.work = double(sum.steps);
+        r.evaluations = double(sum.evaluations);
+        r.seconds = sum.seconds;
+        r.items = double(sum.rays);
+        for (const RayPath& p : paths) {
+          r.result.push_back(p.end.r.x);
+          r.result.push_back(p.end.r.y);
+          r.result.push_back(p.end.r.z);
+        }
+        return r;
+      };
+      loads.push_back(w);
+    }
+  }
   double camStepsPerPath = 0;
   if (wanted("camera_grin")) {
     // The camera's eye rays are curved: their steps per path, from tracing one ray a pixel
@@ -408,8 +454,9 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
   // Rows whose 2-thread figure says more about the host than the code: more CPU per unit of
   // work on 2 threads (the two threads were slowed), or more than 2x (the 1-thread runs were).
   std::string slowed2, slowed1, hostLimited, copiesContend;
+  const Workload* laneRuns[2] = {nullptr, nullptr};  // trace_grid, trace_grid_one
   for (Workload& w : loads) {
-    if (!wanted(w.name)) continue;
+    if (!wanted(w.key.empty() ? w.name : w.key)) continue;
     w.bareRate = w.bare == "stepped" ? bareSegments : bareSteps;
     // 1 and 2 threads in turn, `reps` times: the best of each (the machine's disturbances
     // only ever add time), and every repeat's results compared with the first's.
@@ -441,6 +488,8 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
       cpuPair = std::min(cpuPair, cpu);
     }
     const double r1 = a.work / cpu1, r2 = b.work / cpu2;
+    if (w.name == "trace_grid") laneRuns[0] = &w;
+    if (w.name == "trace_grid_one") laneRuns[1] = &w;
     const double frac = r1 / w.bareRate;
     const bool curved = w.bare == "sharma";
     const double fracFixed = curved ? r1 / bareFixedSteps : NAN;
@@ -494,6 +543,28 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
   if (!slowed1.empty())
     std::printf("speed-up above %d (%s): the host slowed the 1-thread runs, so the speed-up "
                 "overstates the code's\n", threads2, slowed1.c_str());
+  // Rays in lanes against one at a time: the two workloads' 1-thread runs alternated, eleven
+  // pairs, the least CPU time of each (the host's slow spells last longer than one row of the
+  // table, so rows measured one after the other can differ by more than the code does).
+  if (laneRuns[0] && laneRuns[1]) {
+    double best[2] = {INFINITY, INFINITY}, work[2] = {0, 0};
+    std::vector<double> ends[2];
+    for (int rep = 0; rep < (o.quick ? 3 : 11); ++rep)
+      for (int k : {0, 1}) {
+        const double c0 = cpuSeconds();
+        Run x = laneRuns[k]->run(1);
+        best[k] = std::min(best[k], cpuSeconds() - c0);
+        work[k] = x.work;
+        ends[k] = std::move(x.result);
+      }
+    const bool same = ends[0] == ends[1] && work[0] == work[1];
+    const double ratio = best[1] / best[0];
+    std::printf("rays in lanes (trace_grid): %.2fx one ray at a time (trace_grid_one), one thread, %d alternations "
+                "(%.3f against %.3f s CPU); end points bit for bit the same: %s\n",
+                ratio, o.quick ? 3 : 11, best[0], best[1], same ? "yes" : "NO");
+    out["trace_grid_lanes"] = {{"lanes_vs_one_at_a_time", ratio}, {"cpu_seconds_lanes", best[0]},
+                               {"cpu_seconds_one_at_a_time", best[1]}, {"bitwise_equal", same}};
+  }
   // Mitsuba 3 beside grin on the stepped fiber in air: photons (light paths) per second on 2
   // threads, wall clock, at about the same count.
   if (wanted("render_stepped_air")) {

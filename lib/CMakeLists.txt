@@ -31,16 +31,18 @@ add_library(grin_core
   grin/media/vdb.cpp
   grin/media/vdb_guard.cpp
   grin/media/vdb_pair_avx.cpp
+  grin/media/vdb_quad_avx512.cpp
   grin/media/voxelize.cpp
   grin/scene.cpp
   grin/seeds.cpp
   grin/settings.cpp
   grin/tracer.cpp
 )
-# The one file built with AVX: the grid's two-point kernel, called only where the CPU has AVX
-# (media/vdb_pair.h), without fused multiply-adds (AVX has none), so that it gives the portable
-# kernel's results bit for bit.
+# The two files built with wider instructions than the baseline: the grid's two- and four-point
+# kernels, called only where the CPU has AVX or AVX-512F (media/vdb_pair.h), without fused
+# multiply-adds, so that they give the portable kernel's results bit for bit.
 set_source_files_properties(grin/media/vdb_pair_avx.cpp PROPERTIES COMPILE_OPTIONS "-mavx;-ffp-contract=off")
+set_source_files_properties(grin/media/vdb_quad_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f;-ffp-contract=off")
 target_include_directories(grin_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(grin_core PUBLIC TBB::tbb OpenVDB::openvdb PRIVATE OpenEXR::OpenEXR nlohmann_json::nlohmann_json embree assimp::assimp nanoflann::nanoflann)
 # The checked blosc block reader (media/vdb_guard.cpp) calls blosc itself.

@@ -1077,3 +1077,209 @@ TEST_CASE("vdb: the Luneburg lens on box voxels focuses as on cubes of their edg
     CHECK(boxes < 1.5 * coarse);
   }
 }
+
+TEST_CASE("vdb: rays stepped in lanes have the bits of rays traced one by one", "[vdb][fastpath][lanes]") {
+  // traceAll steps the runs of eight rays together on a tricubic grid where the CPU has
+  // AVX-512F (VdbMedium::runLanes), evaluating the lanes' points four at a time, and refills a
+  // lane with the next ray when one ends. Every path must be the one trace() gives alone, bit
+  // for bit, however the rays' runs start and end (the clad fiber's core boundary, the box, the
+  // others' ends, a range's last rays), recorded or not.
+  const double h = 0.04;
+  VoxelizeOptions o;
+  o.region = {{-0.6, -0.6, 0}, {0.6, 0.6, 3}};
+  o.voxelSize = h;
+  o.background = 1.45;
+  o.minIndex = 1.45;
+  ParabolicMedium fiber(1.5, 0.5, Vec3(), Vec3(0, 0, 1));
+  auto g = voxelize(fiber, o);
+  auto m = std::make_shared<VdbMedium>(g, VdbInterpolation::Tricubic);
+  const Box box{{-0.6, -0.6, 0}, {0.6, 0.6, 3}};
+  std::uint64_t state = 4242;
+  auto uniform = [&state] {
+    state = state * 6364136223846793005ull + 1442695040888963407ull;
+    return double(state >> 11) * (1.0 / 9007199254740992.0);
+  };
+  std::vector<Seed> seeds;
+  for (int i = 0; i < 203; ++i) {  // not a multiple of the lanes: a range ends with lanes idle
+    const double r = 0.55 * std::sqrt(uniform()), phi = 2 * kPi * uniform();
+    const double th = 0.35 * uniform(), ps = 2 * kPi * uniform();
+    seeds.push_back({{r * std::cos(phi), r * std::sin(phi), 0.05 + 0.5 * uniform()},
+                     {std::sin(th) * std::cos(ps), std::sin(th) * std::sin(ps), std::cos(th)}});
+  }
+  for (bool record : {false, true})
+    for (double step : {0.02, 0.3}) {
+      TraceSettings cfg;
+      cfg.step = step;
+      cfg.record = record;
+      const Tracer tracer(m, box, cfg);
+      cfg.lanes = false;
+      const Tracer alone(m, box, cfg);
+      REQUIRE(alone.laneMedium() == nullptr);
+      if (!tracer.laneMedium()) {
+        WARN("this CPU has no AVX-512F (or GRIN_SIMD or GRIN_LANES turn it off): traceAll takes one ray at a time");
+        return;
+      }
+      REQUIRE(tracer.laneMedium() == m.get());
+      const std::vector<RayPath> ones = alone.traceAll(seeds, 1);
+      for (int threads : {1, 2}) {
+        const std::vector<RayPath> all = tracer.traceAll(seeds, threads);
+        std::int64_t runSteps = 0, steps = 0;
+        int reasons[kTerminationCount] = {};
+        for (std::size_t i = 0; i < seeds.size(); ++i) {
+          const RayPath& one = ones[i];
+          const RayPath& laned = all[i];
+          INFO("ray " << i << ", step " << step << ", record " << record << ", threads " << threads);
+          REQUIRE(laned.reason == one.reason);
+          REQUIRE(laned.steps == one.steps);
+          REQUIRE(laned.runSteps == one.runSteps);
+          REQUIRE(laned.straightSegments == one.straightSegments);
+          REQUIRE(laned.evaluations == one.evaluations);
+          REQUIRE(laned.end.r.x == one.end.r.x);
+          REQUIRE(laned.end.r.y == one.end.r.y);
+          REQUIRE(laned.end.r.z == one.end.r.z);
+          REQUIRE(laned.end.T.x == one.end.T.x);
+          REQUIRE(laned.end.T.y == one.end.T.y);
+          REQUIRE(laned.end.T.z == one.end.T.z);
+          REQUIRE(laned.end.L == one.end.L);
+          REQUIRE(laned.end.s == one.end.s);
+          REQUIRE(laned.endIndex == one.endIndex);
+          REQUIRE(laned.r.size() == one.r.size());
+          for (std::size_t k = 0; k < one.r.size(); ++k) {
+            REQUIRE(laned.r[k].x == one.r[k].x);
+            REQUIRE(laned.r[k].y == one.r[k].y);
+            REQUIRE(laned.r[k].z == one.r[k].z);
+            REQUIRE(laned.n[k] == one.n[k]);
+            REQUIRE(laned.L[k] == one.L[k]);
+          }
+          runSteps += one.runSteps;
+          steps += one.steps;
+          ++reasons[static_cast<int>(one.reason)];
+        }
+        // The runs carry most steps, and rays leave the core at different times: the lanes'
+        // runs start and end out of step.
+        CHECK(runSteps > steps / 2);
+        CHECK(reasons[static_cast<int>(Termination::LeftBox)] > 20);
+      }
+      // And one ray alone by trace(), the reference the one-at-a-time traceAll stands for.
+      const RayPath t0 = tracer.trace(seeds[7]);
+      CHECK(t0.end.r.x == ones[7].end.r.x);
+      CHECK(t0.end.T.z == ones[7].end.T.z);
+      CHECK(t0.evaluations == ones[7].evaluations);
+    }
+}
+
+TEST_CASE("vdb: runs in lanes end where advance() ends them, with its bits", "[vdb][lanes]") {
+  // The grid's lanes (VdbMedium::runLanes) on their own: eight runs at a time from states in
+  // the Luneburg lens's grid, in its constant blocks, on its edge and far outside it, with a
+  // box, an arc-length cap and a step cap that end some runs early; a lane refilled as soon as
+  // its run ends. Each run must end as advance() ends it alone: the same steps, evaluations,
+  // end state and stopping step (StepRun::next), bit for bit.
+  VoxelizeOptions o;
+  o.region = {{-0.6, -0.6, -0.6}, {0.6, 0.6, 0.6}};
+  o.voxelSize = 0.05;
+  o.background = 1.0;
+  LuneburgMedium lens(Vec3(), 0.5);
+  auto g = voxelize(lens, o);
+  VdbMedium m(g, VdbInterpolation::Tricubic);
+  StepSpec spec;
+  spec.region = 1;
+  const std::unique_ptr<RunLanes> lanes = m.runLanes(spec);
+  if (!lanes) {
+    WARN("this CPU has no AVX-512F (or GRIN_SIMD turns it off): the grid offers no lanes");
+    return;
+  }
+  REQUIRE(lanes->width() == 8);
+  std::uint64_t state = 99;
+  auto uniform = [&state] {
+    state = state * 6364136223846793005ull + 1442695040888963407ull;
+    return double(state >> 11) * (1.0 / 9007199254740992.0);
+  };
+  struct Case {
+    RayState st;
+    IndexSample S;
+    StepRun run;
+    StepResult next;
+    bool hasNext = false;
+    std::int64_t evaluations = 0;
+    RunTask task;
+  };
+  const int kRuns = 300;
+  std::vector<Case> cases(kRuns);
+  std::vector<Case> alone(kRuns);
+  for (int i = 0; i < kRuns; ++i) {
+    Case& c = cases[i];
+    const double rad = (i % 10 == 0 ? 0.75 : 0.48) * std::cbrt(uniform());
+    const double th = std::acos(2 * uniform() - 1), ph = 2 * kPi * uniform();
+    c.st.r = Vec3(rad * std::sin(th) * std::cos(ph), rad * std::sin(th) * std::sin(ph), rad * std::cos(th));
+    if (i % 37 == 0) c.st.r = Vec3(3e9, 0, 0);  // beyond the grid's index range: the background
+    REQUIRE(m.eval(c.st.r, c.S));
+    const double a = std::acos(2 * uniform() - 1), b = 2 * kPi * uniform();
+    c.st.T = Vec3(std::sin(a) * std::cos(b), std::sin(a) * std::sin(b), std::cos(a)) * c.S.n;
+    c.run.dt = 0.002 + 0.03 * uniform();
+    c.run.maxSteps = i % 5 == 0 ? 3 + i % 7 : 100000;
+    c.run.box = i % 3 == 0 ? Box{{-0.3, -0.3, -0.3}, {0.3, 0.3, 0.3}} : Box{{-1, -1, -1}, {1, 1, 1}};
+    c.run.sMax = i % 4 == 0 ? 0.2 : INFINITY;
+    alone[i] = c;
+  }
+  for (Case& c : cases) {
+    c.run.next = &c.next;
+    c.run.hasNext = &c.hasNext;
+    c.task = RunTask{&c.st, &c.S, &spec, &c.run, &c.evaluations, -1};
+  }
+  int next = 0;
+  int lane[8];
+  for (int j = 0; j < 8; ++j) {
+    lane[j] = next;
+    lanes->start(j, cases[next++].task);
+  }
+  int ended = 0;
+  while (ended < kRuns) {
+    const unsigned done = lanes->stepUntilEnd();
+    REQUIRE(done != 0);
+    for (int j = 0; j < 8; ++j)
+      if (done >> j & 1) {
+        ++ended;
+        if (next < kRuns) {
+          lane[j] = next;
+          lanes->start(j, cases[next++].task);
+        }
+      }
+  }
+  CHECK(lanes->stepUntilEnd() == 0);  // every lane free
+  std::int64_t steps = 0;
+  int early = 0;
+  for (int i = 0; i < kRuns; ++i) {
+    Case& a = alone[i];
+    a.run.next = &a.next;
+    a.run.hasNext = &a.hasNext;
+    const std::int64_t k = m.advance(a.st, a.S, spec, a.run, a.evaluations);
+    const Case& c = cases[i];
+    INFO("run " << i);
+    REQUIRE(c.task.steps == k);
+    REQUIRE(c.evaluations == a.evaluations);
+    REQUIRE(c.st.r.x == a.st.r.x);
+    REQUIRE(c.st.r.y == a.st.r.y);
+    REQUIRE(c.st.r.z == a.st.r.z);
+    REQUIRE(c.st.T.x == a.st.T.x);
+    REQUIRE(c.st.T.y == a.st.T.y);
+    REQUIRE(c.st.T.z == a.st.T.z);
+    REQUIRE(c.st.L == a.st.L);
+    REQUIRE(c.st.s == a.st.s);
+    REQUIRE(c.S.n == a.S.n);
+    REQUIRE(c.S.D.x == a.S.D.x);
+    REQUIRE(c.S.D.z == a.S.D.z);
+    REQUIRE(c.hasNext == a.hasNext);
+    if (a.hasNext) {
+      REQUIRE(c.next.valid == a.next.valid);
+      REQUIRE(c.next.evaluations == a.next.evaluations);
+      REQUIRE(c.next.end.r.x == a.next.end.r.x);
+      REQUIRE(c.next.end.T.y == a.next.end.T.y);
+      REQUIRE(c.next.endSample.n == a.next.endSample.n);
+    }
+    steps += k;
+    early += k > 0 && k < a.run.maxSteps && a.hasNext;
+  }
+  // The runs take many steps, and many end on a check (box, arc length, region) mid-run.
+  CHECK(steps > 20 * kRuns);
+  CHECK(early > kRuns / 4);
+}

@@ -116,6 +116,37 @@ struct StepRun {
   bool* hasNext = nullptr;
 };
 
+/// One ray's run handed to RunLanes: advance()'s arguments, and the steps it took.
+struct RunTask {
+  RayState* st = nullptr;
+  IndexSample* S = nullptr;
+  const StepSpec* spec = nullptr;
+  const StepRun* run = nullptr;
+  std::int64_t* evaluations = nullptr;
+  std::int64_t steps = 0;
+};
+
+/// Several rays' runs of plain steps in lock step (Medium::runLanes), so that each stage of the
+/// integrator evaluates the medium at all the lanes' points in one call. Each lane's run is
+/// exactly the one Medium::advance takes alone, bit for bit: the lanes share arithmetic, never
+/// state, so a ray's path does not depend on which rays run beside it. A caller keeps the lanes
+/// full: it starts a run in a free lane, then steps until some run ends, takes those, starts
+/// the next ones.
+class RunLanes {
+ public:
+  static constexpr int kMaxWidth = 16;
+  virtual ~RunLanes() = default;
+  /// How many runs may be in flight.
+  virtual int width() const = 0;
+  /// Starts lane i's run (the lane is free). The task's pointers stay valid until it ends.
+  virtual void start(int i, RunTask& task) = 0;
+  /// Steps the busy lanes together until at least one run ends (one that cannot take its first
+  /// step ends at once). Returns the mask of the lanes whose runs ended: their tasks hold the
+  /// end state, the steps and the evaluations, as advance() leaves them, and they are free.
+  /// 0 when no lane is busy.
+  virtual unsigned stepUntilEnd() = 0;
+};
+
 class Medium;
 
 /// Finite end state of a step (overflow at extreme scales counts as no index).
@@ -241,6 +272,14 @@ class Medium {
       out = transfer(a, b, run.dt, spec);
     };
     return advanceRun(*this, step, st, S, spec, run, evaluations);
+  }
+
+  /// Lanes that step several rays' runs together (RunLanes), or null: the medium's runs are
+  /// taken one at a time. A medium returns them where evaluating several points at once gains
+  /// over one after the other (SIMD across the rays); `spec` is the integrator of the runs.
+  virtual std::unique_ptr<RunLanes> runLanes(const StepSpec& spec) const {
+    (void)spec;
+    return nullptr;
   }
 
   /// Bytes of memory the medium holds (for run summaries).

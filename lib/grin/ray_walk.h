@@ -127,16 +127,58 @@ class RayWalk {
     // One step record for the whole walk, reset where each pass reads it before writing (a new
     // one a pass cost a 208-byte zeroing a segment: 2-3% of a homogeneous scene's time).
     StepTaken step;
+    walk<false>(step);
+    return std::move(path);
+  }
+
+  /// The walk in pieces, for a tracer that holds several rays and hands their runs of plain
+  /// steps to the medium's lanes together (RunLanes): begin(), then resume() until it gives Done.
+  /// Each Run means a run is due: the caller takes runTask() (advance() or a lane, as
+  /// the walk would itself), then tookRun() with its steps, then resume() again. The path is the
+  /// one trace() gives, bit for bit. False from begin: the ray ended at its seed.
+  enum class Pause { Run, Done };
+  bool begin(const Seed& seed) { return start(seed); }
+  Pause resume() { return walk<true>(paused); }
+  const Medium* runMedium() const { return medium; }
+  RunTask runTask() {
+    RunTask t;
+    t.st = &st;
+    t.S = &S;
+    t.spec = &spec;
+    t.run = &pendingRun;
+    t.evaluations = &path.evaluations;
+    return t;
+  }
+  void tookRun(std::int64_t k) { ranSteps = k; }
+  RayPath takePath() { return std::move(path); }
+
+ private:
+  /// The loop of the walk's passes. Pausable: where a run is due it returns Run instead of
+  /// taking it, and the next call picks up there with the steps the caller took (ranSteps).
+  template <bool Pausable>
+  Pause walk(StepTaken& step) {
     while (true) {
-      if (path.steps + path.straightSegments >= cfg.maxSteps ||
-          ++iterations > 4 * cfg.maxSteps + 1000) {
-        finish(Termination::MaxSteps);
-        break;
+      if (Pausable && runDue) {
+        runDue = false;
+        if (ranRun(pendingRun, ranSteps)) continue;
+      } else {
+        if (path.steps + path.straightSegments >= cfg.maxSteps ||
+            ++iterations > 4 * cfg.maxSteps + 1000) {
+          finish(Termination::MaxSteps);
+          break;
+        }
+        step.dt = 0;
+        step.ev = Event::None;
+        nextLimit(step.lim);
+        if constexpr (Pausable) {
+          if (prepareRun(step.lim, pendingRun)) {
+            runDue = true;
+            return Pause::Run;
+          }
+        } else {
+          if (run(step.lim)) continue;
+        }
       }
-      step.dt = 0;
-      step.ev = Event::None;
-      nextLimit(step.lim);
-      if (run(step.lim)) continue;
       handoff.stoppedOnEvent = false;
       const bool usePending = handoff.hasNext;  // valid for this pass only
       handoff.hasNext = false;
@@ -153,8 +195,14 @@ class RayWalk {
       if (interact(step) == Next::Stop) break;
     }
     if (cfg.record) fitRecorded();
-    return std::move(path);
+    return Pause::Done;
   }
+
+  // The pausable walk's state between calls.
+  StepTaken paused;
+  StepRun pendingRun;
+  bool runDue = false;
+  std::int64_t ranSteps = 0;
 
  private:
   /// The limit the next step starts under, with the step's region set to the ray's: what every
@@ -341,12 +389,28 @@ class RayWalk {
   /// the step, record it". The run stops before the first step that needs more; that step is
   /// then taken by the general phases, as if there had been no run. True: steps were taken.
   bool run(const TransferLimit& lim) {
-    if (lim.straight || !cfg.fastPath || adaptive || handoff.stoppedOnEvent || !(lim.dtMax >= h)) return false;
+    if (!runAllowed(lim)) return false;
     StepRun r;
+    if (!fillRun(r)) return false;
+    return ranRun(r, medium->advance(st, S, spec, r, path.evaluations));
+  }
+
+  /// The run of plain steps `run` would hand to the medium now, in r; false: none here.
+  bool prepareRun(const TransferLimit& lim, StepRun& r) { return runAllowed(lim) && fillRun(r); }
+
+  bool runAllowed(const TransferLimit& lim) const {
+    return !(lim.straight || !cfg.fastPath || adaptive || handoff.stoppedOnEvent || !(lim.dtMax >= h));
+  }
+
+  /// Every field of the run from here (r may hold an earlier one's); false: no run here.
+  bool fillRun(StepRun& r) {
     r.dt = h;
     r.maxSteps = cfg.maxSteps - (path.steps + path.straightSegments);
     r.box = bounds;
     r.sMax = cfg.maxPropagation;
+    r.maxD2 = INFINITY;
+    r.record = nullptr;
+    r.context = nullptr;
     if (geometry && !surfaceFreeBox(r)) return false;
     if (cfg.record) {
       r.record = [](void* ctx, const RayState& a, const IndexSample& b) {
@@ -357,7 +421,11 @@ class RayWalk {
     r.next = &handoff.next;
     r.hasNext = &handoff.hasNext;
     handoff.hasNext = false;
-    const std::int64_t k = medium->advance(st, S, spec, r, path.evaluations);
+    return true;
+  }
+
+  /// The bookkeeping after a run of k steps (r as prepareRun made it); false: it took none.
+  bool ranRun(const StepRun& r, std::int64_t k) {
     if (k <= 0) return false;
     path.steps += k;
     path.runSteps += k;

@@ -7,8 +7,11 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cstdlib>
 #include <limits>
 #include <mutex>
+#include <optional>
+#include <string>
 
 #include "grin/error.h"
 #include "grin/geometry/clearance.h"
@@ -91,6 +94,74 @@ RayPath Tracer::trace(const Seed& seed, const SurfaceHandler& onSurface) const {
   return RayWalk(*this, mWorld.geometry ? clearance() : nullptr, onSurface).trace(seed);
 }
 
+namespace {
+/// Rays walked in a pool as wide as `lanes`: each walk goes on alone until a run of plain steps
+/// in `medium` is due, which then goes into a lane; runs step together until one ends, whose
+/// walk then goes on, and a finished walk's place goes to the next seed. Each path is the one
+/// Tracer::trace gives, bit for bit (a lane shares arithmetic, not state). `done(i)` after path
+/// i is stored; false from it stops the pool.
+template <class Done>
+void tracePooled(const Tracer& tracer, const Clearance* clear, const Medium& medium, RunLanes& lanes,
+                 const std::vector<Seed>& seeds, std::size_t begin, std::size_t end, std::vector<RayPath>& paths,
+                 const Done& done) {
+  using Pause = RayWalk::Pause;
+  const SurfaceHandler none;
+  const int width = std::min(lanes.width(), RunLanes::kMaxWidth);
+  std::optional<RayWalk> walk[RunLanes::kMaxWidth];
+  RunTask task[RunLanes::kMaxWidth];
+  std::size_t ray[RunLanes::kMaxWidth];
+  std::size_t next = begin;
+  bool stopped = false;
+  // Walk j on from `p` until its next run in `medium` (started in lane j: true) or its end.
+  auto drive = [&](int j, Pause p) {
+    RayWalk& w = *walk[j];
+    while (p == Pause::Run) {
+      task[j] = w.runTask();
+      if (w.runMedium() == &medium) {
+        lanes.start(j, task[j]);
+        return true;
+      }
+      const RunTask& k = task[j];
+      w.tookRun(w.runMedium()->advance(*k.st, *k.S, *k.spec, *k.run, *k.evaluations));
+      p = w.resume();
+    }
+    paths[ray[j]] = w.takePath();
+    walk[j].reset();
+    if (!done(ray[j])) stopped = true;
+    return false;
+  };
+  // Lane j's next ray, until one has a run due in a lane.
+  auto fill = [&](int j) {
+    while (next != end && !stopped) {
+      ray[j] = next;
+      walk[j].emplace(tracer, clear, none);
+      const bool going = walk[j]->begin(seeds[next++]);
+      if (drive(j, going ? walk[j]->resume() : Pause::Done)) return;
+    }
+  };
+  for (int j = 0; j < width; ++j) fill(j);
+  while (!stopped) {
+    const unsigned ended = lanes.stepUntilEnd();
+    if (!ended) break;  // no lane busy: every ray is done
+    for (int j = 0; j < width; ++j)
+      if (ended >> j & 1) {
+        walk[j]->tookRun(task[j].steps);
+        if (!drive(j, walk[j]->resume())) fill(j);
+      }
+  }
+}
+}  // namespace
+
+const Medium* Tracer::laneMedium() const {
+  if (!mSettings.lanes || !mSettings.fastPath || mSettings.integrator == IntegratorType::Adaptive) return nullptr;
+  if (const char* e = std::getenv("GRIN_LANES"); e && std::string(e) == "off") return nullptr;
+  StepSpec spec;
+  spec.type = mSettings.integrator;
+  for (const MediumPtr& m : mWorld.media)
+    if (m && m->runLanes(spec)) return m.get();
+  return nullptr;
+}
+
 std::vector<RayPath> Tracer::traceAll(const std::vector<Seed>& seeds, int threads,
                                       const std::function<void(std::size_t, std::size_t)>& progress,
                                       TraceSummary* summary) const {
@@ -113,9 +184,15 @@ std::vector<RayPath> Tracer::traceAll(const std::vector<Seed>& seeds, int thread
     return true;
   };
   tbb::task_arena arena(threads > 0 ? threads : tbb::task_arena::automatic);
+  const Medium* laned = laneMedium();
+  StepSpec laneSpec;
+  laneSpec.type = mSettings.integrator;
   arena.execute([&] {
     prepare();
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, seeds.size()),
+    const Clearance* clear = mWorld.geometry ? clearance() : nullptr;
+    // Pooled, a range is worth its lanes' filling and emptying only when it holds many rays.
+    const std::size_t grain = laned ? 64 : 1;
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, seeds.size(), grain),
                       [&](const tbb::blocked_range<std::size_t>& range) {
                         // The shared count is added to once per `every` rays (and at the range's
                         // end), not once a ray: the threads do not trade its cache line a ray.
@@ -136,15 +213,28 @@ std::vector<RayPath> Tracer::traceAll(const std::vector<Seed>& seeds, int thread
                             }
                           }
                         };
-                        for (std::size_t i = range.begin(); i != range.end(); ++i) {
-                          // A throwing progress cancels the run, but TBB lets the other threads
-                          // finish the ranges they hold: they stop at their next ray instead.
-                          if (stop.load(std::memory_order_relaxed)) return;
-                          paths[i] = trace(seeds[i]);
+                        std::size_t looked = 0;
+                        auto counted = [&] {
                           if (++mine == every) {
                             count(false);
-                          } else if (progress && (i & 7) == 7 && beatDue()) {
+                          } else if (progress && (++looked & 7) == 0 && beatDue()) {
                             count(true);
+                          }
+                        };
+                        // A throwing progress cancels the run, but TBB lets the other threads
+                        // finish the ranges they hold: they stop at their next ray instead.
+                        if (laned) {
+                          const std::unique_ptr<RunLanes> lanes = laned->runLanes(laneSpec);
+                          tracePooled(*this, clear, *laned, *lanes, seeds, range.begin(), range.end(), paths,
+                                      [&](std::size_t) {
+                                        counted();
+                                        return !stop.load(std::memory_order_relaxed);
+                                      });
+                        } else {
+                          for (std::size_t i = range.begin(); i != range.end(); ++i) {
+                            if (stop.load(std::memory_order_relaxed)) return;
+                            paths[i] = trace(seeds[i]);
+                            counted();
                           }
                         }
                         if (mine) count(false);

@@ -75,6 +75,10 @@ struct TraceSettings {
   /// (Geometry::mayTouch, halving the runs of chords that one may), so that only the chords
   /// beside a surface are queried; false: every chord is queried. The paths are the same.
   bool chordGating = true;
+  /// traceAll: step several rays' runs together where a medium offers lanes for them
+  /// (Medium::runLanes: the tricubic grid on a CPU with AVX-512F). The paths are the same bit
+  /// for bit; false (or GRIN_LANES=off in the environment): one ray at a time.
+  bool lanes = true;
 };
 
 struct Seed {
@@ -184,6 +188,10 @@ class Tracer {
   /// runs of plain steps near surfaces use), on the threads of the calling task arena. Tracing
   /// needs no call; renders make it before their photons, so that no thread waits for it.
   void prepare() const;
+  /// The medium whose runs of plain steps traceAll steps several rays at a time in (the first
+  /// with Medium::runLanes for this integrator), or null: one ray at a time (TraceSettings::lanes
+  /// false, or GRIN_LANES=off in the environment). The paths are the same bit for bit either way.
+  const Medium* laneMedium() const;
 
   /// The ambient medium.
   const Medium& medium() const { return *mWorld.media[mWorld.ambient]; }

@@ -1,9 +1,11 @@
-"""The grid medium's AVX kernel (two tricubic stencils in one pass of eight-lane vectors) against
-the portable one (GRIN_SIMD=none), end to end: the same photons onto the same receiver and the
-same traced rays, byte for byte. Each AVX lane does the portable kernel's operations in its
-order, so no bit may differ. The traced rays' points are written in full, so one sum
-reassociated in the kernel changes the file (it does: tried); the receiver bins photons into
-pixels, so there only an error beyond rounding shows, and the photons' step count."""
+"""The grid medium's SIMD kernels (two tricubic stencils in one pass of eight-lane AVX vectors;
+four in sixteen-lane AVX-512 ones, for rays traced in lanes) against the portable one
+(GRIN_SIMD=none) and against rays traced one at a time (GRIN_LANES=off), end to end: the same
+photons onto the same receiver and the same traced rays, byte for byte. Each SIMD lane does the
+portable kernel's operations in its order, so no bit may differ. The traced rays' points are
+written in full, so one sum reassociated in the kernel changes the file (it does: tried); the
+receiver bins photons into pixels, so there only an error beyond rounding shows, and the
+photons' step count."""
 import json
 import os
 import pathlib
@@ -12,19 +14,26 @@ import subprocess
 import pytest
 
 
-def cpu_has_avx():
+def cpu_has(flag):
     try:
         text = pathlib.Path("/proc/cpuinfo").read_text()
     except OSError:
         return False
-    return any(line.startswith("flags") and " avx " in line + " " for line in text.splitlines())
+    return any(line.startswith("flags") and f" {flag} " in line + " " for line in text.splitlines())
 
 
-def run(grin_exe, env_simd, *args):
+def cpu_has_avx():
+    return cpu_has("avx")
+
+
+def run(grin_exe, env_simd, *args, lanes=None):
     env = dict(os.environ)
     env.pop("GRIN_SIMD", None)
+    env.pop("GRIN_LANES", None)
     if env_simd:
         env["GRIN_SIMD"] = env_simd
+    if lanes:
+        env["GRIN_LANES"] = lanes
     return subprocess.run([str(grin_exe), *map(str, args), "-q"], env=env, check=True,
                           capture_output=True, text=True)
 
@@ -94,12 +103,30 @@ def test_avx_grid_kernel_traces_the_portable_kernels_rays_bit_for_bit(grid_scene
     assert files[0] == files[1]
 
 
-def test_unknown_grin_simd_value_is_a_clear_error(grid_scenes, grin_exe):
+@pytest.mark.skipif(not cpu_has("avx512f"), reason="no AVX-512F here: rays are traced one at a time")
+def test_rays_in_lanes_trace_the_one_at_a_time_rays_bit_for_bit(grid_scenes, grin_exe):
+    # grin trace steps eight rays' runs together on the tricubic grid (four points a kernel
+    # call); one ray at a time (GRIN_LANES=off) and the portable kernel must give the same file.
     d, _, trace = grid_scenes
-    out = d / "trace_bad_simd.vtp"
-    env = dict(os.environ, GRIN_SIMD="off")
+    files = []
+    for simd, lanes in (("none", None), (None, "off"), (None, None), ("avx512", "on")):
+        out = d / f"trace_lanes_{simd}_{lanes}.vtp"
+        run(grin_exe, simd, "trace", trace, "-o", out, "--no-png", "--compression", "none", "--threads", "2",
+            lanes=lanes)
+        files.append(out.read_bytes())
+    assert len(files[0]) > 10000
+    assert all(f == files[0] for f in files[1:])
+
+
+@pytest.mark.parametrize("name,value", [("GRIN_SIMD", "off"), ("GRIN_SIMD", "AVX"), ("GRIN_LANES", "0")])
+def test_unknown_simd_switch_values_are_clear_errors(grid_scenes, grin_exe, name, value):
+    d, _, trace = grid_scenes
+    out = d / f"trace_bad_{name}_{value}.vtp"
+    env = dict(os.environ, **{name: value})
     r = subprocess.run([str(grin_exe), "trace", str(trace), "-o", str(out), "-q"], env=env,
                        capture_output=True, text=True)
-    assert r.returncode != 0
-    assert "GRIN_SIMD" in r.stderr and '"off"' in r.stderr and "none" in r.stderr
+    assert r.returncode == 2
+    assert name in r.stderr and f'"{value}"' in r.stderr
+    assert ("none" in r.stderr) if name == "GRIN_SIMD" else ("off" in r.stderr)
     assert not out.exists()
+

@@ -691,11 +691,20 @@ TricubicPairFn tricubicPairKernel() {
   __builtin_cpu_init();
   return __builtin_cpu_supports("avx") ? &tricubicPairAvx : nullptr;
 }
+
+TricubicQuadFn tricubicQuadKernel() {
+  if (const char* e = std::getenv("GRIN_SIMD"); e && (std::string(e) == "none" || std::string(e) == "avx"))
+    return nullptr;
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("avx512f") ? &tricubicQuadAvx512 : nullptr;
+}
 }  // namespace vdb_detail
 
 namespace {
 /// The two-point tricubic kernel this CPU runs, null: the one-point kernel twice.
 const vdb_detail::TricubicPairFn gTricubicPair = vdb_detail::tricubicPairKernel();
+/// The four-point one, null: no lanes (VdbMedium::runLanes).
+const vdb_detail::TricubicQuadFn gTricubicQuad = vdb_detail::tricubicQuadKernel();
 }  // namespace
 
 std::uint32_t VdbMedium::slotOf(int kx, int ky, int kz) const {
@@ -904,16 +913,18 @@ StepResult VdbMedium::transferByAccessor(const RayState& s0, const IndexSample& 
   return stepSharma(f, s0, S0, dt);
 }
 
-bool VdbMedium::varyingAt(const Vec3& r) const {
+template <class Ref>
+__attribute__((always_inline)) inline bool VdbMedium::varyingIn(const Vec3& r, Ref& ref) const {
   const Vec3 p = toIndex(r);
   if (!(std::fabs(p.x) < kFar && std::fabs(p.y) < kFar && std::fabs(p.z) < kFar)) return false;
   const int cx = int(floorNear(p.x)), cy = int(floorNear(p.y)), cz = int(floorNear(p.z));
-  BlockRef& ref = tBlock;
   holdBlock(cx, cy, cz, ref);
   if (ref.deep) return true;
   if (!ref.flags) return false;
   return ref.flags[((cx - ref.kx + 1) * kF + (cy - ref.ky + 1)) * kF + (cz - ref.kz + 1)] & 1;
 }
+
+bool VdbMedium::varyingAt(const Vec3& r) const { return varyingIn(r, tBlock); }
 
 double VdbMedium::slowLevel(const openvdb::Coord& c, const Vec3& f) const {
   const openvdb::MaskTree& t = mMask->tree();
@@ -921,7 +932,8 @@ double VdbMedium::slowLevel(const openvdb::Coord& c, const Vec3& f) const {
   return cellLevel(inside, [&](int i, int j, int k) { return t.isValueOn(c.offsetBy(i, j, k)); }, f);
 }
 
-double VdbMedium::regionLevel(int reg, const Vec3& r) const {
+template <class Ref>
+__attribute__((always_inline)) inline double VdbMedium::regionLevelIn(int reg, const Vec3& r, Ref& ref) const {
   const Vec3 p = toIndex(r);
   double d;  // index units, negative in varying cells
   if (!(std::fabs(p.x) < kFar && std::fabs(p.y) < kFar && std::fabs(p.z) < kFar)) {
@@ -931,7 +943,6 @@ double VdbMedium::regionLevel(int reg, const Vec3& r) const {
     const double fx = floorNear(p.x), fy = floorNear(p.y), fz = floorNear(p.z);
     const int cx = int(fx), cy = int(fy), cz = int(fz);
     const Vec3 f(p.x - fx, p.y - fy, p.z - fz);
-    BlockRef& ref = tBlock;
     holdBlock(cx, cy, cz, ref);
     if (ref.deep) {
       d = -1.0;
@@ -946,6 +957,8 @@ double VdbMedium::regionLevel(int reg, const Vec3& r) const {
   }
   return (reg == 1 ? d : -d) * mH;
 }
+
+double VdbMedium::regionLevel(int reg, const Vec3& r) const { return regionLevelIn(reg, r, tBlock); }
 
 double VdbMedium::distanceToVarying(const Vec3& r, const Vec3& u) const {
   if (mMaskBox.empty()) return INFINITY;
@@ -978,11 +991,11 @@ double VdbMedium::distanceToVarying(const Vec3& r, const Vec3& u) const {
   return INFINITY;
 }
 
-TransferLimit VdbMedium::transferLimit(const RayState& s, const IndexSample& S, double) const {
-  (void)S;
+template <class Ref>
+__attribute__((always_inline)) inline TransferLimit VdbMedium::transferLimitIn(const RayState& s, Ref& ref) const {
   const double tn = norm(s.T);
   if (!(tn > 0)) return {};
-  if (varyingAt(s.r)) return {INFINITY, false};
+  if (varyingIn(s.r, ref)) return {INFINITY, false};
   const Vec3 u = s.T / tn;
   const double d = distanceToVarying(s.r, u);
   if (!std::isfinite(d)) return {INFINITY, true};
@@ -991,8 +1004,231 @@ TransferLimit VdbMedium::transferLimit(const RayState& s, const IndexSample& S, 
   // A ray gliding along a face between constant and varying cells, leaning into the varying
   // side by less than the coordinates resolve, meets them at once and never enters them: the
   // straight hair would repeat without end. Curved steps from here, as in a varying cell.
-  if (!varyingAt(s.r + u * reach)) return {INFINITY, false};
+  if (!varyingIn(s.r + u * reach, ref)) return {INFINITY, false};
   return {reach / tn, true};
+}
+
+TransferLimit VdbMedium::transferLimit(const RayState& s, const IndexSample& S, double) const {
+  (void)S;
+  return transferLimitIn(s, tBlock);
+}
+
+unsigned VdbMedium::evalMany(const Vec3* r, IndexSample* out, BlockRef* const* refs, int n) const {
+  unsigned ok = 0;
+  const float* stencil[4];
+  double t[12];
+  int who[4];
+  int q = 0;
+  // The points gathered so far through the four-point kernel; the free quarters repeat the first.
+  auto flush = [&] {
+    for (int j = q; j < 4; ++j) {
+      stencil[j] = stencil[0];
+      t[3 * j] = t[0];
+      t[3 * j + 1] = t[1];
+      t[3 * j + 2] = t[2];
+    }
+    vdb_detail::QuadResult res;
+    gTricubicQuad(stencil, t, mRef, res);
+    for (int j = 0; j < q; ++j) {
+      IndexSample& o = out[who[j]];
+      o.n = res.n[j];
+      o.setGradient(timesEach(Vec3(res.g[j][0], res.g[j][1], res.g[j][2]), mInvH));
+      if (res.n[j] > 0) ok |= 1u << who[j];
+    }
+    q = 0;
+  };
+  for (int i = 0; i < n; ++i) {
+    BlockRef& ref = *refs[i];
+    const Vec3 p = toIndex(r[i]);
+    if (!(std::fabs(p.x) < kFar && std::fabs(p.y) < kFar && std::fabs(p.z) < kFar)) {
+      if (evalIn(r[i], out[i], ref)) ok |= 1u << i;
+      continue;
+    }
+    // evalIn's steps up to its kernel, which is the four-point one for the gathered points.
+    const double fx = floorNear(p.x), fy = floorNear(p.y), fz = floorNear(p.z);
+    const int cx = int(fx), cy = int(fy), cz = int(fz);
+    holdBlock(cx, cy, cz, ref);
+    if (!ref.data) {
+      out[i].n = mRef + ref.value;
+      out[i].D = Vec3();
+      ok |= 1u << i;
+      continue;
+    }
+    stencil[q] = tricubicStencil(ref, cx, cy, cz);
+    t[3 * q] = p.x - fx;
+    t[3 * q + 1] = p.y - fy;
+    t[3 * q + 2] = p.z - fz;
+    who[q] = i;
+    if (++q == 4) flush();
+  }
+  if (q) flush();
+  return ok;
+}
+
+/// Eight rays' tricubic Sharma runs in lock step. Each lane holds what advanceRunLoop (medium.h)
+/// holds for one ray, its own block cache among it, and goes through that loop's checks in its
+/// order; each stage of the step evaluates every busy lane's point in evalMany (the middle
+/// stages in one call, the last stages with the end points in another), so every lane's run is
+/// the one advance() takes, bit for bit.
+class VdbMedium::Lanes final : public RunLanes {
+ public:
+  static constexpr int kWidth = 8;
+  explicit Lanes(const VdbMedium& m) : mM(m) {}
+  int width() const override { return kWidth; }
+
+  void start(int i, RunTask& task) override {
+    Lane& l = mL[i];
+    l.task = &task;
+    l.buf[0] = StepResult();
+    l.buf[1] = StepResult();
+    l.buf[0].end = *task.st;
+    l.buf[0].endSample = *task.S;
+    l.cur = &l.buf[0];
+    l.nxt = &l.buf[1];
+    l.k = 0;
+    l.evals = 0;
+    mBusy |= 1u << i;
+  }
+
+  unsigned stepUntilEnd() override {
+    unsigned ended = 0;
+    while (mBusy) {
+      // advanceRunLoop's checks before a step.
+      for (int i = 0; i < kWidth; ++i)
+        if (mBusy >> i & 1) {
+          Lane& l = mL[i];
+          bool go = l.k < l.task->run->maxSteps;
+          if (go) {
+            const TransferLimit lim = mM.transferLimitIn(l.cur->end, l.ref);
+            go = !(lim.straight || !(lim.dtMax >= l.task->run->dt));
+          }
+          if (!go) ended |= finish(i);
+        }
+      if (ended || !mBusy) break;
+      sharma();
+      for (int i = 0; i < kWidth; ++i)
+        if (mBusy >> i & 1 && !keep(mL[i])) ended |= finish(i);
+      if (ended) break;
+    }
+    return ended;
+  }
+
+ private:
+  struct Lane {
+    RunTask* task = nullptr;
+    BlockRef ref;
+    StepResult buf[2];
+    StepResult* cur = nullptr;
+    StepResult* nxt = nullptr;
+    std::int64_t k = 0, evals = 0;
+  };
+
+  unsigned finish(int i) {
+    Lane& l = mL[i];
+    RunTask& t = *l.task;
+    *t.evaluations += l.evals;
+    *t.st = l.cur->end;
+    *t.S = l.cur->endSample;
+    t.steps = l.k;
+    mBusy &= ~(1u << i);
+    return 1u << i;
+  }
+
+  // The step taken: kept (true), or the one that ends the run (false), as advanceRunLoop does.
+  bool keep(Lane& l) const {
+    l.evals += l.nxt->evaluations;
+    const StepRun& run = *l.task->run;
+    const Vec3& p = l.nxt->end.r;
+    const Box& box = run.box;
+    if (!l.nxt->valid ||
+        !(p.x >= box.lo.x && p.x <= box.hi.x && p.y >= box.lo.y && p.y <= box.hi.y && p.z >= box.lo.z &&
+          p.z <= box.hi.z) ||
+        !finiteStepFast(*l.nxt) || l.nxt->end.s > run.sMax || mM.regionLevelIn(l.task->spec->region, p, l.ref) > 0 ||
+        (run.maxD2 < INFINITY && !(norm2(l.nxt->endSample.D) <= run.maxD2))) {
+      if (run.next) {
+        *run.next = *l.nxt;
+        *run.hasNext = true;
+      }
+      return false;
+    }
+    std::swap(l.cur, l.nxt);
+    ++l.k;
+    if (run.record) run.record(run.context, l.cur->end, l.cur->endSample);
+    return true;
+  }
+
+  // stepSharmaInto (integrators.h) for every busy lane, expression for expression.
+  void sharma() {
+    Vec3 A[kWidth], p[2 * kWidth];
+    IndexSample S2[kWidth], S3e[2 * kWidth];
+    BlockRef* refs[2 * kWidth];
+    int lane[kWidth];
+    int m = 0;
+    for (int i = 0; i < kWidth; ++i)
+      if (mBusy >> i & 1) {
+        Lane& l = mL[i];
+        const RayState& s0 = l.cur->end;
+        const double h = l.task->run->dt;
+        StepResult& out = *l.nxt;
+        out.valid = true;
+        out.errorRatio = 0.0;
+        A[m] = l.cur->endSample.D * h;
+        out.evaluations = 2;
+        p[m] = s0.r + s0.T * (0.5 * h) + A[m] * (0.125 * h);
+        refs[m] = &l.ref;
+        lane[m++] = i;
+      }
+    const unsigned ok2 = mM.evalMany(p, S2, refs, m);
+    // The last stage and the end point of the lanes whose middle stage held.
+    int live[kWidth], c = 0;
+    Vec3 B[kWidth];
+    for (int j = 0; j < m; ++j) {
+      Lane& l = mL[lane[j]];
+      if (!(ok2 >> j & 1)) {
+        l.nxt->valid = false;
+        continue;
+      }
+      const RayState& s0 = l.cur->end;
+      const double h = l.task->run->dt;
+      B[j] = S2[j].D * h;
+      p[2 * c] = s0.r + s0.T * h + B[j] * (0.5 * h);
+      p[2 * c + 1] = s0.r + (s0.T + (A[j] + 2.0 * B[j]) * (1.0 / 6.0)) * h;
+      refs[2 * c] = refs[2 * c + 1] = &l.ref;
+      live[c++] = j;
+    }
+    const unsigned ok3 = mM.evalMany(p, S3e, refs, 2 * c);
+    for (int q = 0; q < c; ++q) {
+      const int j = live[q];
+      Lane& l = mL[lane[j]];
+      StepResult& out = *l.nxt;
+      if (!(ok3 >> (2 * q) & 1)) {
+        out.valid = false;
+        continue;
+      }
+      out.end.r = p[2 * q + 1];
+      out.endSample = S3e[2 * q + 1];
+      ++out.evaluations;
+      if (!(ok3 >> (2 * q + 1) & 1)) out.valid = false;
+      const RayState& s0 = l.cur->end;
+      const IndexSample& S0 = l.cur->endSample;
+      const IndexSample& S3 = S3e[2 * q];
+      const double h = l.task->run->dt;
+      const Vec3 C = S3.D * h;
+      out.end.T = s0.T + (A[j] + 4.0 * B[j] + C) * (1.0 / 6.0);
+      out.end.t = s0.t + h;
+      out.end.L = s0.L + h / 6.0 * (S0.n * S0.n + 4.0 * S2[j].n * S2[j].n + S3.n * S3.n);
+      out.end.s = s0.s + h / 6.0 * (S0.n + 4.0 * S2[j].n + S3.n);
+    }
+  }
+
+  const VdbMedium& mM;
+  Lane mL[kWidth];
+  unsigned mBusy = 0;
+};
+
+std::unique_ptr<RunLanes> VdbMedium::runLanes(const StepSpec& spec) const {
+  if (spec.type != IntegratorType::Sharma || mInterp != VdbInterpolation::Tricubic || !gTricubicQuad) return nullptr;
+  return std::make_unique<Lanes>(*this);
 }
 
 std::size_t VdbMedium::memoryBytes() const {

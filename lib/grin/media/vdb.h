@@ -52,8 +52,13 @@
 /// other (its last stage and its end point) are one call; tricubic, on a CPU with AVX, their two
 /// stencils go through one pass of eight-lane vectors (media/vdb_pair.h), each point in one half
 /// with the one-point kernel's operations in its order, so the bits are the same and the two
-/// chains of dependent operations run side by side. The environment variable GRIN_SIMD=none
-/// keeps the portable kernel (for comparisons).
+/// chains of dependent operations run side by side. Rays in lanes (runLanes, on a CPU with
+/// AVX-512F): Tracer::traceAll steps eight rays' runs together, each stage evaluating every
+/// lane's point through a four-point kernel (a point in each 128-bit quarter of sixteen-lane
+/// vectors, again the one-point kernel's operations in its order), each lane with its own block
+/// cache and the run loop's checks; every path is the one-ray path bit for bit. The environment
+/// variable GRIN_SIMD=none keeps the portable kernel, GRIN_SIMD=avx the AVX one and no lanes
+/// (for comparisons).
 #pragma once
 
 #include <openvdb/openvdb.h>
@@ -103,6 +108,9 @@ class VdbMedium final : public Medium {
   /// is final), one loop per integrator: each step as transfer() takes it, bit for bit.
   std::int64_t advance(RayState& st, IndexSample& S, const StepSpec& spec, const StepRun& run,
                        std::int64_t& evaluations) const override;
+  /// Tricubic Sharma runs, where the CPU has AVX-512F: lanes of eight rays whose stages are
+  /// evaluated four points at a time by the four-point kernel (vdb_pair.h). Null otherwise.
+  std::unique_ptr<RunLanes> runLanes(const StepSpec& spec) const override;
   std::size_t memoryBytes() const override;
 
   /// n and grad n by the medium's kernel (the fast path the integrators use: bricks).
@@ -164,6 +172,15 @@ class VdbMedium final : public Medium {
   /// Makes the block of cell (cx, cy, cz) the one `ref` holds (one compare when it already is).
   template <class Ref> void holdBlock(int cx, int cy, int cz, Ref& ref) const;
   struct PointEval;  // the integrators' evaluator (vdb.cpp)
+  class Lanes;       // runLanes' lanes (vdb.cpp)
+  /// varyingAt, regionLevel and transferLimit through the block cache `ref` (theirs: the
+  /// thread's), so that rays stepped side by side each keep their own block.
+  template <class Ref> bool varyingIn(const Vec3& r, Ref& ref) const;
+  template <class Ref> double regionLevelIn(int reg, const Vec3& r, Ref& ref) const;
+  template <class Ref> TransferLimit transferLimitIn(const RayState& s, Ref& ref) const;
+  /// n and grad n at points r[0..n) (n <= 16), point i through the block cache refs[i], each
+  /// with the bits evalIn gives it; the mask of those evalIn would return true for.
+  unsigned evalMany(const Vec3* r, IndexSample* out, BlockRef* const* refs, int n) const;
   /// The trilinear kernel's 2x2x2 voxel values of cell (cx, cy, cz), from the brick `ref` holds.
   template <class Ref> void trilinearValues(int cx, int cy, int cz, const Ref& ref, double (&v)[2][2][2]) const;
   double slowLevel(const openvdb::Coord& c, const Vec3& f) const;

@@ -26,9 +26,26 @@ using TricubicPairFn = void (*)(const float* a, const float* b, const double* t,
 /// The kernel compiled with AVX (vdb_pair_avx.cpp): call it only where the CPU has AVX.
 void tricubicPairAvx(const float* a, const float* b, const double* t, double reference, PairResult& out);
 
+/// What the four-point kernel gives, per point as PairResult.
+struct QuadResult {
+  double n[4];
+  double g[4][3];
+};
+
+/// The tricubic kernel at four points (s[q]: point q's stencil, t[3q..3q+2] its fractions), each
+/// point in one 128-bit quarter of sixteen-lane vectors with the one-point kernel's operations
+/// in its order: each result is that kernel's bit for bit.
+using TricubicQuadFn = void (*)(const float* const* s, const double* t, double reference, QuadResult& out);
+
+/// The kernel compiled with AVX-512F (vdb_quad_avx512.cpp): call it only where the CPU has it.
+void tricubicQuadAvx512(const float* const* s, const double* t, double reference, QuadResult& out);
+
 /// The AVX kernel, or null when the running CPU (or this build) lacks AVX, or the environment
-/// variable GRIN_SIMD is "none" (the portable kernels only, for comparisons); "avx" or unset: the
-/// default (the grin program refuses other values).
+/// variable GRIN_SIMD is "none" (the portable kernels only, for comparisons); "avx", "avx512" or
+/// unset: the default (the grin program refuses other values).
 TricubicPairFn tricubicPairKernel();
+/// The AVX-512 four-point kernel, or null when the CPU (or this build) lacks AVX-512F, or
+/// GRIN_SIMD is "none" or "avx" (the latter caps the kernels at AVX, for comparisons).
+TricubicQuadFn tricubicQuadKernel();
 
 }  // namespace grin::vdb_detail
