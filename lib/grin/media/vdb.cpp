@@ -1013,7 +1013,8 @@ TransferLimit VdbMedium::transferLimit(const RayState& s, const IndexSample& S, 
   return transferLimitIn(s, tBlock);
 }
 
-unsigned VdbMedium::evalMany(const Vec3* r, IndexSample* out, BlockRef* const* refs, int n) const {
+unsigned VdbMedium::evalPoints(const vdb_detail::LanePoints& p, const int* which, int n, IndexSample* out,
+                               BlockRef* const* refs) const {
   unsigned ok = 0;
   const float* stencil[4];
   double t[12];
@@ -1037,16 +1038,16 @@ unsigned VdbMedium::evalMany(const Vec3* r, IndexSample* out, BlockRef* const* r
     }
     q = 0;
   };
-  for (int i = 0; i < n; ++i) {
-    BlockRef& ref = *refs[i];
-    const Vec3 p = toIndex(r[i]);
-    if (!(std::fabs(p.x) < kFar && std::fabs(p.y) < kFar && std::fabs(p.z) < kFar)) {
-      if (evalIn(r[i], out[i], ref)) ok |= 1u << i;
+  for (int k = 0; k < n; ++k) {
+    const int i = which[k];
+    BlockRef& ref = *refs[k];
+    if (!(p.near >> i & 1)) {  // far, or not a number: as evalIn takes it
+      if (evalIn(Vec3(p.x[i], p.y[i], p.z[i]), out[i], ref)) ok |= 1u << i;
       continue;
     }
-    // evalIn's steps up to its kernel, which is the four-point one for the gathered points.
-    const double fx = floorNear(p.x), fy = floorNear(p.y), fz = floorNear(p.z);
-    const int cx = int(fx), cy = int(fy), cz = int(fz);
+    // evalIn from its block on, the cell and fractions found in the lanes (vdb_pair.h); its
+    // kernel is the four-point one for the gathered points.
+    const int cx = p.cx[i], cy = p.cy[i], cz = p.cz[i];
     holdBlock(cx, cy, cz, ref);
     if (!ref.data) {
       out[i].n = mRef + ref.value;
@@ -1055,9 +1056,9 @@ unsigned VdbMedium::evalMany(const Vec3* r, IndexSample* out, BlockRef* const* r
       continue;
     }
     stencil[q] = tricubicStencil(ref, cx, cy, cz);
-    t[3 * q] = p.x - fx;
-    t[3 * q + 1] = p.y - fy;
-    t[3 * q + 2] = p.z - fz;
+    t[3 * q] = p.fx[i];
+    t[3 * q + 1] = p.fy[i];
+    t[3 * q + 2] = p.fz[i];
     who[q] = i;
     if (++q == 4) flush();
   }
@@ -1073,7 +1074,17 @@ unsigned VdbMedium::evalMany(const Vec3* r, IndexSample* out, BlockRef* const* r
 class VdbMedium::Lanes final : public RunLanes {
  public:
   static constexpr int kWidth = 8;
-  explicit Lanes(const VdbMedium& m) : mM(m) {}
+  explicit Lanes(const VdbMedium& m) : mM(m) {
+    mFrame = {m.mOrigin.x, m.mOrigin.y, m.mOrigin.z, m.mInvH.x, m.mInvH.y, m.mInvH.z, kFar};
+    // The lanes a step leaves idle compute on these (finite) values.
+    for (int i = 0; i < kWidth; ++i) {
+      mSteps.rx[i] = mSteps.ry[i] = mSteps.rz[i] = mSteps.Tx[i] = mSteps.Ty[i] = mSteps.Tz[i] = 0;
+      mSteps.t[i] = mSteps.L[i] = mSteps.s[i] = mSteps.h[i] = 0;
+      mSteps.n0[i] = mSteps.n2[i] = mSteps.n3[i] = 1;
+      mSteps.D0x[i] = mSteps.D0y[i] = mSteps.D0z[i] = mSteps.D2x[i] = mSteps.D2y[i] = mSteps.D2z[i] = 0;
+      mSteps.D3x[i] = mSteps.D3y[i] = mSteps.D3z[i] = 0;
+    }
+  }
   int width() const override { return kWidth; }
 
   void start(int i, RunTask& task) override {
@@ -1157,70 +1168,95 @@ class VdbMedium::Lanes final : public RunLanes {
     return true;
   }
 
-  // stepSharmaInto (integrators.h) for every busy lane, expression for expression.
+  // stepSharmaInto (integrators.h) for every busy lane: the stages' arithmetic in eight-lane
+  // double vectors (vdb_pair.h), expression for expression, the points evaluated in evalPoints.
   void sharma() {
-    Vec3 A[kWidth], p[2 * kWidth];
-    IndexSample S2[kWidth], S3e[2 * kWidth];
-    BlockRef* refs[2 * kWidth];
+    vdb_detail::LaneSteps& v = mSteps;
     int lane[kWidth];
     int m = 0;
     for (int i = 0; i < kWidth; ++i)
       if (mBusy >> i & 1) {
-        Lane& l = mL[i];
+        const Lane& l = mL[i];
         const RayState& s0 = l.cur->end;
-        const double h = l.task->run->dt;
+        const IndexSample& S0 = l.cur->endSample;
+        v.rx[m] = s0.r.x;
+        v.ry[m] = s0.r.y;
+        v.rz[m] = s0.r.z;
+        v.Tx[m] = s0.T.x;
+        v.Ty[m] = s0.T.y;
+        v.Tz[m] = s0.T.z;
+        v.t[m] = s0.t;
+        v.L[m] = s0.L;
+        v.s[m] = s0.s;
+        v.h[m] = l.task->run->dt;
+        v.n0[m] = S0.n;
+        v.D0x[m] = S0.D.x;
+        v.D0y[m] = S0.D.y;
+        v.D0z[m] = S0.D.z;
         StepResult& out = *l.nxt;
         out.valid = true;
         out.errorRatio = 0.0;
-        A[m] = l.cur->endSample.D * h;
         out.evaluations = 2;
-        p[m] = s0.r + s0.T * (0.5 * h) + A[m] * (0.125 * h);
-        refs[m] = &l.ref;
         lane[m++] = i;
       }
-    const unsigned ok2 = mM.evalMany(p, S2, refs, m);
-    // The last stage and the end point of the lanes whose middle stage held.
-    int live[kWidth], c = 0;
-    Vec3 B[kWidth];
+    vdb_detail::LanePoints& p = mPoints;
+    vdb_detail::lanesMiddleAvx512(v, p, mFrame);
+    BlockRef* refs[2 * kWidth];
+    int which[2 * kWidth];
+    IndexSample S2[kWidth];
     for (int j = 0; j < m; ++j) {
-      Lane& l = mL[lane[j]];
+      refs[j] = &mL[lane[j]].ref;
+      which[j] = j;
+    }
+    const unsigned ok2 = mM.evalPoints(p, which, m, S2, refs);
+    // The last stage and the end point of the lanes whose middle stage held.
+    int c = 0;
+    for (int j = 0; j < m; ++j) {
+      v.n2[j] = S2[j].n;
+      v.D2x[j] = S2[j].D.x;
+      v.D2y[j] = S2[j].D.y;
+      v.D2z[j] = S2[j].D.z;
       if (!(ok2 >> j & 1)) {
-        l.nxt->valid = false;
+        mL[lane[j]].nxt->valid = false;
         continue;
       }
-      const RayState& s0 = l.cur->end;
-      const double h = l.task->run->dt;
-      B[j] = S2[j].D * h;
-      p[2 * c] = s0.r + s0.T * h + B[j] * (0.5 * h);
-      p[2 * c + 1] = s0.r + (s0.T + (A[j] + 2.0 * B[j]) * (1.0 / 6.0)) * h;
-      refs[2 * c] = refs[2 * c + 1] = &l.ref;
-      live[c++] = j;
+      refs[2 * c] = refs[2 * c + 1] = &mL[lane[j]].ref;
+      which[2 * c] = j;
+      which[2 * c + 1] = kWidth + j;
+      ++c;
     }
-    const unsigned ok3 = mM.evalMany(p, S3e, refs, 2 * c);
+    vdb_detail::lanesLastAvx512(v, p, mFrame);
+    IndexSample S3e[2 * kWidth];
+    const unsigned ok3 = mM.evalPoints(p, which, 2 * c, S3e, refs);
     for (int q = 0; q < c; ++q) {
-      const int j = live[q];
-      Lane& l = mL[lane[j]];
-      StepResult& out = *l.nxt;
-      if (!(ok3 >> (2 * q) & 1)) {
+      const int j = which[2 * q];
+      v.n3[j] = S3e[j].n;
+      v.D3x[j] = S3e[j].D.x;
+      v.D3y[j] = S3e[j].D.y;
+      v.D3z[j] = S3e[j].D.z;
+    }
+    vdb_detail::lanesFinishAvx512(v);
+    for (int q = 0; q < c; ++q) {
+      const int j = which[2 * q];
+      StepResult& out = *mL[lane[j]].nxt;
+      if (!(ok3 >> j & 1)) {
         out.valid = false;
         continue;
       }
-      out.end.r = p[2 * q + 1];
-      out.endSample = S3e[2 * q + 1];
+      out.end.r = Vec3(p.x[kWidth + j], p.y[kWidth + j], p.z[kWidth + j]);
+      out.endSample = S3e[kWidth + j];
       ++out.evaluations;
-      if (!(ok3 >> (2 * q + 1) & 1)) out.valid = false;
-      const RayState& s0 = l.cur->end;
-      const IndexSample& S0 = l.cur->endSample;
-      const IndexSample& S3 = S3e[2 * q];
-      const double h = l.task->run->dt;
-      const Vec3 C = S3.D * h;
-      out.end.T = s0.T + (A[j] + 4.0 * B[j] + C) * (1.0 / 6.0);
-      out.end.t = s0.t + h;
-      out.end.L = s0.L + h / 6.0 * (S0.n * S0.n + 4.0 * S2[j].n * S2[j].n + S3.n * S3.n);
-      out.end.s = s0.s + h / 6.0 * (S0.n + 4.0 * S2[j].n + S3.n);
+      if (!(ok3 >> (kWidth + j) & 1)) out.valid = false;
+      out.end.T = Vec3(v.eTx[j], v.eTy[j], v.eTz[j]);
+      out.end.t = v.et[j];
+      out.end.L = v.eL[j];
+      out.end.s = v.es[j];
     }
   }
 
+  vdb_detail::LaneSteps mSteps;
+  vdb_detail::LanePoints mPoints;
+  vdb_detail::GridFrame mFrame;
   const VdbMedium& mM;
   Lane mL[kWidth];
   unsigned mBusy = 0;

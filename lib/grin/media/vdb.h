@@ -75,6 +75,10 @@
 
 namespace grin {
 
+namespace vdb_detail {
+struct LanePoints;  // media/vdb_pair.h
+}
+
 enum class VdbInterpolation { Trilinear, Tricubic };
 const char* interpolationName(VdbInterpolation);
 /// Parses "trilinear" | "tricubic"; false on an unknown name.
@@ -178,9 +182,11 @@ class VdbMedium final : public Medium {
   template <class Ref> bool varyingIn(const Vec3& r, Ref& ref) const;
   template <class Ref> double regionLevelIn(int reg, const Vec3& r, Ref& ref) const;
   template <class Ref> TransferLimit transferLimitIn(const RayState& s, Ref& ref) const;
-  /// n and grad n at points r[0..n) (n <= 16), point i through the block cache refs[i], each
-  /// with the bits evalIn gives it; the mask of those evalIn would return true for.
-  unsigned evalMany(const Vec3* r, IndexSample* out, BlockRef* const* refs, int n) const;
+  /// n and grad n at the points which[0..n) of p (cells and fractions found), point which[k]
+  /// through the block cache refs[k] into out[which[k]], each with the bits evalIn gives it;
+  /// the mask (bit which[k]) of those evalIn would return true for.
+  unsigned evalPoints(const vdb_detail::LanePoints& p, const int* which, int n, IndexSample* out,
+                      BlockRef* const* refs) const;
   /// The trilinear kernel's 2x2x2 voxel values of cell (cx, cy, cz), from the brick `ref` holds.
   template <class Ref> void trilinearValues(int cx, int cy, int cz, const Ref& ref, double (&v)[2][2][2]) const;
   double slowLevel(const openvdb::Coord& c, const Vec3& f) const;

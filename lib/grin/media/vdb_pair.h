@@ -5,6 +5,8 @@
 /// called only where the running CPU has it.
 #pragma once
 
+#include <cstdint>
+
 namespace grin::vdb_detail {
 
 /// Values per brick row (VdbMedium::kB, checked there).
@@ -39,6 +41,38 @@ using TricubicQuadFn = void (*)(const float* const* s, const double* t, double r
 
 /// The kernel compiled with AVX-512F (vdb_quad_avx512.cpp): call it only where the CPU has it.
 void tricubicQuadAvx512(const float* const* s, const double* t, double reference, QuadResult& out);
+
+/// Eight rays' Sharma steps in structure-of-arrays form (lane i at index i), for the stages'
+/// arithmetic in eight-lane double vectors: integrators.h's stepSharmaInto expression for
+/// expression, each lane-wise IEEE operation in its order and without fused multiply-adds, so
+/// every lane gets the scalar step's bits.
+struct LaneSteps {
+  alignas(64) double rx[8], ry[8], rz[8], Tx[8], Ty[8], Tz[8];  ///< the start state
+  alignas(64) double t[8], L[8], s[8], h[8];
+  alignas(64) double n0[8], D0x[8], D0y[8], D0z[8];  ///< the start sample
+  alignas(64) double n2[8], D2x[8], D2y[8], D2z[8];  ///< the middle stage's sample
+  alignas(64) double n3[8], D3x[8], D3y[8], D3z[8];  ///< the last stage's sample
+  alignas(64) double Ax[8], Ay[8], Az[8], Bx[8], By[8], Bz[8];  ///< D0 h, D2 h
+  alignas(64) double eTx[8], eTy[8], eTz[8], et[8], eL[8], es[8];  ///< the end state but r
+};
+/// Up to sixteen points with their index cells and fractions, as VdbMedium::evalIn finds them.
+struct LanePoints {
+  alignas(64) double x[16], y[16], z[16];
+  alignas(64) double fx[16], fy[16], fz[16];
+  alignas(64) std::int32_t cx[16], cy[16], cz[16];
+  unsigned near = 0;  ///< bit i: point i is within the index range evalIn reads (else: evalIn)
+};
+/// World to index: p = (r - origin) * inverse spacing; kFar, evalIn's range.
+struct GridFrame {
+  double ox, oy, oz, ix, iy, iz, far;
+};
+/// A = D0 h, and points 0-7: the middle stages r + T (h/2) + A (h/8), with their cells.
+void lanesMiddleAvx512(LaneSteps& s, LanePoints& p, const GridFrame& g);
+/// B = D2 h; points 0-7: the last stages r + T h + B (h/2), 8-15: the end points
+/// r + (T + (A + 2 B) / 6) h, with their cells.
+void lanesLastAvx512(LaneSteps& s, LanePoints& p, const GridFrame& g);
+/// The end state but r: T + (A + 4 B + C) / 6, t + h, L and s by Simpson's rule.
+void lanesFinishAvx512(LaneSteps& s);
 
 /// The AVX kernel, or null when the running CPU (or this build) lacks AVX, or the environment
 /// variable GRIN_SIMD is "none" (the portable kernels only, for comparisons); "avx", "avx512" or

@@ -58,7 +58,8 @@ inline __m512 splat(__m512 v) {
   return _mm512_shuffle_ps(v, v, L * 0x55);
 }
 
-// The unpacks with every lane selected (the unmasked forms' GCC 12 header warns as above).
+// The unpacks with every lane selected (GCC 12's header of the unmasked forms warns as above;
+// so for the rounding and the conversion below).
 inline __m512 unpacklo(__m512 x, __m512 y) { return _mm512_maskz_unpacklo_ps(0xffff, x, y); }
 inline __m512 unpackhi(__m512 x, __m512 y) { return _mm512_maskz_unpackhi_ps(0xffff, x, y); }
 
@@ -106,6 +107,91 @@ void tricubicQuadAvx512(const float* const* s, const double* t, double reference
     out.g[q][1] = sq[3];
     out.g[q][2] = sq[1];
   }
+}
+
+namespace {
+
+inline __m512d ld(const double* p) { return _mm512_load_pd(p); }
+inline __m512d dadd(__m512d a, __m512d b) { return _mm512_add_pd(a, b); }
+inline __m512d dmul(__m512d a, __m512d b) { return _mm512_mul_pd(a, b); }
+inline __m512d dset(double v) { return _mm512_set1_pd(v); }
+
+// VdbMedium::evalIn's steps up to its block: index coordinates, the range check, the floors
+// (floorNear's value: the floor, signed zero kept), the cells and the fractions; points
+// [at, at + 8).
+inline void cells(LanePoints& p, int at, __m512d x, __m512d y, __m512d z, const GridFrame& g) {
+  const __m512d px = dmul(_mm512_sub_pd(x, dset(g.ox)), dset(g.ix));
+  const __m512d py = dmul(_mm512_sub_pd(y, dset(g.oy)), dset(g.iy));
+  const __m512d pz = dmul(_mm512_sub_pd(z, dset(g.oz)), dset(g.iz));
+  const __m512d far = dset(g.far);
+  // |v| < far, false for NaN: as evalIn's test.
+  const __mmask8 near = _mm512_cmp_pd_mask(_mm512_abs_pd(px), far, _CMP_LT_OQ) &
+                        _mm512_cmp_pd_mask(_mm512_abs_pd(py), far, _CMP_LT_OQ) &
+                        _mm512_cmp_pd_mask(_mm512_abs_pd(pz), far, _CMP_LT_OQ);
+  const __m512d fx = _mm512_maskz_roundscale_pd(0xff, px, _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC);
+  const __m512d fy = _mm512_maskz_roundscale_pd(0xff, py, _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC);
+  const __m512d fz = _mm512_maskz_roundscale_pd(0xff, pz, _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC);
+  _mm512_store_pd(p.x + at, x);
+  _mm512_store_pd(p.y + at, y);
+  _mm512_store_pd(p.z + at, z);
+  _mm512_store_pd(p.fx + at, _mm512_sub_pd(px, fx));
+  _mm512_store_pd(p.fy + at, _mm512_sub_pd(py, fy));
+  _mm512_store_pd(p.fz + at, _mm512_sub_pd(pz, fz));
+  // Far points' values are never read (their bit is clear); the conversion of a huge or NaN
+  // value gives the integer indefinite, not a trap.
+  _mm256_storeu_si256(reinterpret_cast<__m256i*>(p.cx + at), _mm512_maskz_cvttpd_epi32(0xff, fx));
+  _mm256_storeu_si256(reinterpret_cast<__m256i*>(p.cy + at), _mm512_maskz_cvttpd_epi32(0xff, fy));
+  _mm256_storeu_si256(reinterpret_cast<__m256i*>(p.cz + at), _mm512_maskz_cvttpd_epi32(0xff, fz));
+  p.near = (p.near & ~(0xffu << at)) | (unsigned(near) << at);
+}
+
+}  // namespace
+
+void lanesMiddleAvx512(LaneSteps& s, LanePoints& p, const GridFrame& g) {
+  const __m512d h = ld(s.h);
+  const __m512d Ax = dmul(ld(s.D0x), h), Ay = dmul(ld(s.D0y), h), Az = dmul(ld(s.D0z), h);
+  _mm512_store_pd(s.Ax, Ax);
+  _mm512_store_pd(s.Ay, Ay);
+  _mm512_store_pd(s.Az, Az);
+  // s0.r + s0.T * (0.5 * h) + A * (0.125 * h)
+  const __m512d hh = dmul(dset(0.5), h), he = dmul(dset(0.125), h);
+  const __m512d x = dadd(dadd(ld(s.rx), dmul(ld(s.Tx), hh)), dmul(Ax, he));
+  const __m512d y = dadd(dadd(ld(s.ry), dmul(ld(s.Ty), hh)), dmul(Ay, he));
+  const __m512d z = dadd(dadd(ld(s.rz), dmul(ld(s.Tz), hh)), dmul(Az, he));
+  cells(p, 0, x, y, z, g);
+}
+
+void lanesLastAvx512(LaneSteps& s, LanePoints& p, const GridFrame& g) {
+  const __m512d h = ld(s.h);
+  const __m512d Bx = dmul(ld(s.D2x), h), By = dmul(ld(s.D2y), h), Bz = dmul(ld(s.D2z), h);
+  _mm512_store_pd(s.Bx, Bx);
+  _mm512_store_pd(s.By, By);
+  _mm512_store_pd(s.Bz, Bz);
+  const __m512d rx = ld(s.rx), ry = ld(s.ry), rz = ld(s.rz), Tx = ld(s.Tx), Ty = ld(s.Ty), Tz = ld(s.Tz);
+  // s0.r + s0.T * h + B * (0.5 * h)
+  const __m512d hh = dmul(dset(0.5), h);
+  cells(p, 0, dadd(dadd(rx, dmul(Tx, h)), dmul(Bx, hh)), dadd(dadd(ry, dmul(Ty, h)), dmul(By, hh)),
+        dadd(dadd(rz, dmul(Tz, h)), dmul(Bz, hh)), g);
+  // s0.r + (s0.T + (A + 2.0 * B) * (1.0 / 6.0)) * h
+  const __m512d two = dset(2.0), sixth = dset(1.0 / 6.0);
+  const __m512d ex = dadd(rx, dmul(dadd(Tx, dmul(dadd(ld(s.Ax), dmul(two, Bx)), sixth)), h));
+  const __m512d ey = dadd(ry, dmul(dadd(Ty, dmul(dadd(ld(s.Ay), dmul(two, By)), sixth)), h));
+  const __m512d ez = dadd(rz, dmul(dadd(Tz, dmul(dadd(ld(s.Az), dmul(two, Bz)), sixth)), h));
+  cells(p, 8, ex, ey, ez, g);
+}
+
+void lanesFinishAvx512(LaneSteps& s) {
+  const __m512d h = ld(s.h), four = dset(4.0), sixth = dset(1.0 / 6.0);
+  // s0.T + (A + 4.0 * B + C) * (1.0 / 6.0), C = S3.D * h
+  _mm512_store_pd(s.eTx, dadd(ld(s.Tx), dmul(dadd(dadd(ld(s.Ax), dmul(four, ld(s.Bx))), dmul(ld(s.D3x), h)), sixth)));
+  _mm512_store_pd(s.eTy, dadd(ld(s.Ty), dmul(dadd(dadd(ld(s.Ay), dmul(four, ld(s.By))), dmul(ld(s.D3y), h)), sixth)));
+  _mm512_store_pd(s.eTz, dadd(ld(s.Tz), dmul(dadd(dadd(ld(s.Az), dmul(four, ld(s.Bz))), dmul(ld(s.D3z), h)), sixth)));
+  _mm512_store_pd(s.et, dadd(ld(s.t), h));
+  // s0.L + h / 6.0 * (S0.n * S0.n + 4.0 * S2.n * S2.n + S3.n * S3.n), s likewise
+  const __m512d h6 = _mm512_div_pd(h, dset(6.0));
+  const __m512d n0 = ld(s.n0), n2 = ld(s.n2), n3 = ld(s.n3);
+  _mm512_store_pd(s.eL, dadd(ld(s.L), dmul(h6, dadd(dadd(dmul(n0, n0), dmul(dmul(four, n2), n2)), dmul(n3, n3)))));
+  _mm512_store_pd(s.es, dadd(ld(s.s), dmul(h6, dadd(dadd(n0, dmul(four, n2)), n3))));
 }
 
 }  // namespace grin::vdb_detail
