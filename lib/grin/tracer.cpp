@@ -190,8 +190,11 @@ std::vector<RayPath> Tracer::traceAll(const std::vector<Seed>& seeds, int thread
   arena.execute([&] {
     prepare();
     const Clearance* clear = mWorld.geometry ? clearance() : nullptr;
-    // Pooled, a range is worth its lanes' filling and emptying only when it holds many rays.
-    const std::size_t grain = laned ? 64 : 1;
+    // Pooled, a range is worth its lanes' filling and emptying only when it holds many rays,
+    // but a few long rays must still spread over the threads: ranges of up to 64 rays, at
+    // least eight ranges a thread.
+    const std::size_t perThread = 8 * std::size_t(std::max(1, tbb::this_task_arena::max_concurrency()));
+    const std::size_t grain = laned ? std::clamp<std::size_t>(seeds.size() / perThread, 1, 64) : 1;
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, seeds.size(), grain),
                       [&](const tbb::blocked_range<std::size_t>& range) {
                         // The shared count is added to once per `every` rays (and at the range's
