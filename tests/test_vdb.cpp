@@ -1168,92 +1168,57 @@ TEST_CASE("vdb: rays stepped in lanes have the bits of rays traced one by one", 
     }
 }
 
-TEST_CASE("vdb: runs in lanes end where advance() ends them, with its bits", "[vdb][lanes]") {
-  // The grid's lanes (VdbMedium::runLanes) on their own: eight runs at a time from states in
-  // the Luneburg lens's grid, in its constant blocks, on its edge and far outside it, with a
-  // box, an arc-length cap and a step cap that end some runs early; a lane refilled as soon as
-  // its run ends. Each run must end as advance() ends it alone: the same steps, evaluations,
-  // end state and stopping step (StepRun::next), bit for bit.
-  VoxelizeOptions o;
-  o.region = {{-0.6, -0.6, -0.6}, {0.6, 0.6, 0.6}};
-  o.voxelSize = 0.05;
-  o.background = 1.0;
-  LuneburgMedium lens(Vec3(), 0.5);
-  auto g = voxelize(lens, o);
-  VdbMedium m(g, VdbInterpolation::Tricubic);
-  StepSpec spec;
-  spec.region = 1;
+namespace {
+/// One run for the lanes test: its start, its limits, and what it ended with.
+struct LaneRun {
+  RayState st;
+  IndexSample S;
+  StepRun run;
+  StepResult next;
+  bool hasNext = false;
+  std::int64_t evaluations = 0;
+  RunTask task;
+};
+
+struct LaneRunTally {
+  std::int64_t steps = 0;
+  int early = 0, invalid = 0;
+  int invalidBeforeEnd = 0;  ///< of those, failed at a stage (2 evaluations), not at the end point
+};
+
+/// The runs through m's lanes (refilled as they end) and each through advance() alone: every
+/// run must end the same, bit for bit.
+LaneRunTally compareLaneRuns(const VdbMedium& m, const StepSpec& spec, const std::vector<LaneRun>& starts) {
+  LaneRunTally tally;
   const std::unique_ptr<RunLanes> lanes = m.runLanes(spec);
-  if (!lanes) {
-    WARN("this CPU has no AVX-512F (or GRIN_SIMD turns it off): the grid offers no lanes");
-    return;
-  }
+  REQUIRE(lanes);
   REQUIRE(lanes->width() == 8);
-  std::uint64_t state = 99;
-  auto uniform = [&state] {
-    state = state * 6364136223846793005ull + 1442695040888963407ull;
-    return double(state >> 11) * (1.0 / 9007199254740992.0);
-  };
-  struct Case {
-    RayState st;
-    IndexSample S;
-    StepRun run;
-    StepResult next;
-    bool hasNext = false;
-    std::int64_t evaluations = 0;
-    RunTask task;
-  };
-  const int kRuns = 300;
-  std::vector<Case> cases(kRuns);
-  std::vector<Case> alone(kRuns);
-  for (int i = 0; i < kRuns; ++i) {
-    Case& c = cases[i];
-    const double rad = (i % 10 == 0 ? 0.75 : 0.48) * std::cbrt(uniform());
-    const double th = std::acos(2 * uniform() - 1), ph = 2 * kPi * uniform();
-    c.st.r = Vec3(rad * std::sin(th) * std::cos(ph), rad * std::sin(th) * std::sin(ph), rad * std::cos(th));
-    if (i % 37 == 0) c.st.r = Vec3(3e9, 0, 0);  // beyond the grid's index range: the background
-    REQUIRE(m.eval(c.st.r, c.S));
-    const double a = std::acos(2 * uniform() - 1), b = 2 * kPi * uniform();
-    c.st.T = Vec3(std::sin(a) * std::cos(b), std::sin(a) * std::sin(b), std::cos(a)) * c.S.n;
-    c.run.dt = 0.002 + 0.03 * uniform();
-    c.run.maxSteps = i % 5 == 0 ? 3 + i % 7 : 100000;
-    c.run.box = i % 3 == 0 ? Box{{-0.3, -0.3, -0.3}, {0.3, 0.3, 0.3}} : Box{{-1, -1, -1}, {1, 1, 1}};
-    c.run.sMax = i % 4 == 0 ? 0.2 : INFINITY;
-    alone[i] = c;
-  }
-  for (Case& c : cases) {
+  const int n = int(starts.size());
+  std::vector<LaneRun> cases = starts, alone = starts;
+  for (LaneRun& c : cases) {
     c.run.next = &c.next;
     c.run.hasNext = &c.hasNext;
     c.task = RunTask{&c.st, &c.S, &spec, &c.run, &c.evaluations, -1};
   }
   int next = 0;
-  int lane[8];
-  for (int j = 0; j < 8; ++j) {
-    lane[j] = next;
-    lanes->start(j, cases[next++].task);
-  }
+  for (int j = 0; j < 8 && next < n; ++j) lanes->start(j, cases[next++].task);
   int ended = 0;
-  while (ended < kRuns) {
+  while (ended < n) {
     const unsigned done = lanes->stepUntilEnd();
     REQUIRE(done != 0);
     for (int j = 0; j < 8; ++j)
       if (done >> j & 1) {
         ++ended;
-        if (next < kRuns) {
-          lane[j] = next;
-          lanes->start(j, cases[next++].task);
-        }
+        if (next < n) lanes->start(j, cases[next++].task);
       }
   }
   CHECK(lanes->stepUntilEnd() == 0);  // every lane free
-  std::int64_t steps = 0;
-  int early = 0;
-  for (int i = 0; i < kRuns; ++i) {
-    Case& a = alone[i];
+  for (int i = 0; i < n; ++i) {
+    LaneRun& a = alone[i];
     a.run.next = &a.next;
     a.run.hasNext = &a.hasNext;
     const std::int64_t k = m.advance(a.st, a.S, spec, a.run, a.evaluations);
-    const Case& c = cases[i];
+    const LaneRun& c = cases[i];
     INFO("run " << i);
     REQUIRE(c.task.steps == k);
     REQUIRE(c.evaluations == a.evaluations);
@@ -1263,23 +1228,118 @@ TEST_CASE("vdb: runs in lanes end where advance() ends them, with its bits", "[v
     REQUIRE(c.st.T.x == a.st.T.x);
     REQUIRE(c.st.T.y == a.st.T.y);
     REQUIRE(c.st.T.z == a.st.T.z);
+    REQUIRE(c.st.t == a.st.t);
     REQUIRE(c.st.L == a.st.L);
     REQUIRE(c.st.s == a.st.s);
     REQUIRE(c.S.n == a.S.n);
     REQUIRE(c.S.D.x == a.S.D.x);
+    REQUIRE(c.S.D.y == a.S.D.y);
     REQUIRE(c.S.D.z == a.S.D.z);
     REQUIRE(c.hasNext == a.hasNext);
     if (a.hasNext) {
+      // The step that ended the run, handed on whole (its stale fields too, when it failed).
       REQUIRE(c.next.valid == a.next.valid);
       REQUIRE(c.next.evaluations == a.next.evaluations);
+      REQUIRE(c.next.errorRatio == a.next.errorRatio);
       REQUIRE(c.next.end.r.x == a.next.end.r.x);
+      REQUIRE(c.next.end.r.y == a.next.end.r.y);
+      REQUIRE(c.next.end.r.z == a.next.end.r.z);
+      REQUIRE(c.next.end.T.x == a.next.end.T.x);
       REQUIRE(c.next.end.T.y == a.next.end.T.y);
+      REQUIRE(c.next.end.T.z == a.next.end.T.z);
+      REQUIRE(c.next.end.t == a.next.end.t);
+      REQUIRE(c.next.end.L == a.next.end.L);
+      REQUIRE(c.next.end.s == a.next.end.s);
       REQUIRE(c.next.endSample.n == a.next.endSample.n);
+      REQUIRE(c.next.endSample.D.x == a.next.endSample.D.x);
+      REQUIRE(c.next.endSample.D.y == a.next.endSample.D.y);
+      REQUIRE(c.next.endSample.D.z == a.next.endSample.D.z);
+      tally.invalid += !a.next.valid;
+      tally.invalidBeforeEnd += !a.next.valid && a.next.evaluations == 2;
     }
-    steps += k;
-    early += k > 0 && k < a.run.maxSteps && a.hasNext;
+    tally.steps += k;
+    tally.early += k > 0 && k < a.run.maxSteps && a.hasNext;
   }
-  // The runs take many steps, and many end on a check (box, arc length, region) mid-run.
-  CHECK(steps > 20 * kRuns);
-  CHECK(early > kRuns / 4);
+  return tally;
+}
+}  // namespace
+
+TEST_CASE("vdb: runs in lanes end where advance() ends them, with its bits", "[vdb][lanes]") {
+  // The grid's lanes (VdbMedium::runLanes) on their own, eight runs at a time, a lane refilled
+  // as soon as its run ends, each run against advance() alone: the same steps, evaluations, end
+  // state and stopping step (StepRun::next), bit for bit. (1) The Luneburg lens's grid, from
+  // inside the lens, its edge and beyond (constant cells: the run ends before its first step),
+  // with a box, an arc-length cap and a step cap that end some runs early. (2) A slab of two
+  // voxels of n = 0.001 in n = 2, where tricubic interpolation dips below zero: steps into it
+  // fail at a stage, as the scalar step fails.
+  StepSpec spec;
+  spec.region = 1;
+  {
+    VoxelizeOptions o;
+    o.region = {{-0.6, -0.6, -0.6}, {0.6, 0.6, 0.6}};
+    o.voxelSize = 0.05;
+    o.background = 1.0;
+    LuneburgMedium lens(Vec3(), 0.5);
+    VdbMedium m(voxelize(lens, o), VdbInterpolation::Tricubic);
+    if (!m.runLanes(spec)) {
+      WARN("this CPU has no AVX-512F (or GRIN_SIMD turns it off): the grid offers no lanes");
+      return;
+    }
+    std::uint64_t state = 99;
+    auto uniform = [&state] {
+      state = state * 6364136223846793005ull + 1442695040888963407ull;
+      return double(state >> 11) * (1.0 / 9007199254740992.0);
+    };
+    std::vector<LaneRun> starts(300);
+    for (int i = 0; i < int(starts.size()); ++i) {
+      LaneRun& c = starts[i];
+      const double rad = (i % 10 == 0 ? 0.75 : 0.48) * std::cbrt(uniform());
+      const double th = std::acos(2 * uniform() - 1), ph = 2 * kPi * uniform();
+      c.st.r = Vec3(rad * std::sin(th) * std::cos(ph), rad * std::sin(th) * std::sin(ph), rad * std::cos(th));
+      if (i % 37 == 0) c.st.r = Vec3(3e9, 0, 0);  // beyond the grid's index range: the background
+      REQUIRE(m.eval(c.st.r, c.S));
+      const double a = std::acos(2 * uniform() - 1), b = 2 * kPi * uniform();
+      c.st.T = Vec3(std::sin(a) * std::cos(b), std::sin(a) * std::sin(b), std::cos(a)) * c.S.n;
+      c.run.dt = 0.002 + 0.03 * uniform();
+      c.run.maxSteps = i % 5 == 0 ? 3 + i % 7 : 100000;
+      c.run.box = i % 3 == 0 ? Box{{-0.3, -0.3, -0.3}, {0.3, 0.3, 0.3}} : Box{{-1, -1, -1}, {1, 1, 1}};
+      c.run.sMax = i % 4 == 0 ? 0.2 : INFINITY;
+    }
+    const LaneRunTally t = compareLaneRuns(m, spec, starts);
+    // The runs take many steps, and many end on a check (box, arc length, region) mid-run.
+    CHECK(t.steps > 20 * int(starts.size()));
+    CHECK(t.early > int(starts.size()) / 4);
+  }
+  {
+    auto g = openvdb::FloatGrid::create(2.0f);
+    g->setTransform(openvdb::math::Transform::createLinearTransform(0.05));
+    auto acc = g->getAccessor();
+    for (int i = 0; i <= 1; ++i)
+      for (int j = -14; j <= 14; ++j)
+        for (int k = -14; k <= 14; ++k) acc.setValue(openvdb::Coord(i, j, k), 0.001f);
+    VdbMedium m(g, VdbInterpolation::Tricubic);
+    std::uint64_t state = 7;
+    auto uniform = [&state] {
+      state = state * 6364136223846793005ull + 1442695040888963407ull;
+      return double(state >> 11) * (1.0 / 9007199254740992.0);
+    };
+    std::vector<LaneRun> starts(200);
+    for (LaneRun& c : starts) {
+      // In the varying cells before the slab, heading into it.
+      c.st.r = Vec3(-0.095 + 0.04 * uniform(), 0.5 * uniform() - 0.25, 0.5 * uniform() - 0.25);
+      REQUIRE(m.eval(c.st.r, c.S));
+      REQUIRE(c.S.n > 0);
+      const Vec3 d = normalize(Vec3(1, 0.4 * uniform() - 0.2, 0.4 * uniform() - 0.2));
+      c.st.T = d * c.S.n;
+      c.run.dt = (0.03 + 0.05 * uniform()) / c.S.n;  // 0.6 to 1.6 voxels: into the slab at once
+      c.run.maxSteps = 100000;
+      c.run.box = Box{{-1, -1, -1}, {1, 1, 1}};
+    }
+    const LaneRunTally t = compareLaneRuns(m, spec, starts);
+    // Many runs end on a step that met no valid index at one of its stages. (A step whose
+    // stages hold and whose end point alone fails is too rare to reach here.)
+    CHECK(t.invalid > int(starts.size()) / 10);
+    CHECK(t.invalidBeforeEnd > int(starts.size()) / 10);
+    CHECK(t.steps > int(starts.size()) / 2);
+  }
 }

@@ -98,15 +98,17 @@ namespace {
 /// Rays walked in a pool as wide as `lanes`: each walk goes on alone until a run of plain steps
 /// in `medium` is due, which then goes into a lane; runs step together until one ends, whose
 /// walk then goes on, and a finished walk's place goes to the next seed. Each path is the one
-/// Tracer::trace gives, bit for bit (a lane shares arithmetic, not state). `done(i)` after path
-/// i is stored; false from it stops the pool.
-template <class Done>
-void tracePooled(const Tracer& tracer, const Clearance* clear, const Medium& medium, RunLanes& lanes,
+/// Tracer::trace gives, bit for bit (a lane shares arithmetic, not state). `done()` after each
+/// path is stored; `cancelled()` before each ray is started and each round of the lanes: true
+/// stops the pool, which then returns true, its remaining paths not traced.
+template <class Done, class Cancelled>
+bool tracePooled(const Tracer& tracer, const Clearance* clear, const Medium& medium, RunLanes& lanes,
                  const std::vector<Seed>& seeds, std::size_t begin, std::size_t end, std::vector<RayPath>& paths,
-                 const Done& done) {
+                 const Done& done, const Cancelled& cancelled) {
   using Pause = RayWalk::Pause;
   const SurfaceHandler none;
   const int width = std::min(lanes.width(), RunLanes::kMaxWidth);
+  if (width < 1) throw Error("internal: a medium's lanes are " + std::to_string(width) + " wide");
   std::optional<RayWalk> walk[RunLanes::kMaxWidth];
   RunTask task[RunLanes::kMaxWidth];
   std::size_t ray[RunLanes::kMaxWidth];
@@ -127,12 +129,12 @@ void tracePooled(const Tracer& tracer, const Clearance* clear, const Medium& med
     }
     paths[ray[j]] = w.takePath();
     walk[j].reset();
-    if (!done(ray[j])) stopped = true;
+    done();
     return false;
   };
   // Lane j's next ray, until one has a run due in a lane.
   auto fill = [&](int j) {
-    while (next != end && !stopped) {
+    while (next != end && !(stopped = stopped || cancelled())) {
       ray[j] = next;
       walk[j].emplace(tracer, clear, none);
       const bool going = walk[j]->begin(seeds[next++]);
@@ -140,7 +142,7 @@ void tracePooled(const Tracer& tracer, const Clearance* clear, const Medium& med
     }
   };
   for (int j = 0; j < width; ++j) fill(j);
-  while (!stopped) {
+  while (!(stopped = stopped || cancelled())) {
     const unsigned ended = lanes.stepUntilEnd();
     if (!ended) break;  // no lane busy: every ray is done
     for (int j = 0; j < width; ++j)
@@ -149,6 +151,7 @@ void tracePooled(const Tracer& tracer, const Clearance* clear, const Medium& med
         if (!drive(j, walk[j]->resume())) fill(j);
       }
   }
+  return stopped;
 }
 }  // namespace
 
@@ -191,8 +194,8 @@ std::vector<RayPath> Tracer::traceAll(const std::vector<Seed>& seeds, int thread
     prepare();
     const Clearance* clear = mWorld.geometry ? clearance() : nullptr;
     // Pooled, a range is worth its lanes' filling and emptying only when it holds many rays,
-    // but a few long rays must still spread over the threads: ranges of up to 64 rays, at
-    // least eight ranges a thread.
+    // but a few long rays must still spread over the threads: ranges are not split below 64
+    // rays, or below what leaves eight ranges a thread.
     const std::size_t perThread = 8 * std::size_t(std::max(1, tbb::this_task_arena::max_concurrency()));
     const std::size_t grain = laned ? std::clamp<std::size_t>(seeds.size() / perThread, 1, 64) : 1;
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, seeds.size(), grain),
@@ -228,11 +231,9 @@ std::vector<RayPath> Tracer::traceAll(const std::vector<Seed>& seeds, int thread
                         // finish the ranges they hold: they stop at their next ray instead.
                         if (laned) {
                           const std::unique_ptr<RunLanes> lanes = laned->runLanes(laneSpec);
-                          tracePooled(*this, clear, *laned, *lanes, seeds, range.begin(), range.end(), paths,
-                                      [&](std::size_t) {
-                                        counted();
-                                        return !stop.load(std::memory_order_relaxed);
-                                      });
+                          if (tracePooled(*this, clear, *laned, *lanes, seeds, range.begin(), range.end(), paths,
+                                          counted, [&] { return stop.load(std::memory_order_relaxed); }))
+                            return;
                         } else {
                           for (std::size_t i = range.begin(); i != range.end(); ++i) {
                             if (stop.load(std::memory_order_relaxed)) return;

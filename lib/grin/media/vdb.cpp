@@ -1068,15 +1068,17 @@ unsigned VdbMedium::evalPoints(const vdb_detail::LanePoints& p, const int* which
 
 /// Eight rays' tricubic Sharma runs in lock step. Each lane holds what advanceRunLoop (medium.h)
 /// holds for one ray, its own block cache among it, and goes through that loop's checks in its
-/// order; each stage of the step evaluates every busy lane's point in evalMany (the middle
-/// stages in one call, the last stages with the end points in another), so every lane's run is
-/// the one advance() takes, bit for bit.
+/// order; each stage of the step evaluates every busy lane's point in evalPoints (the middle
+/// stages in one call, the last stages with the end points in another), its arithmetic in
+/// eight-lane double vectors (vdb_pair.h), so every lane's run is the one advance() takes, bit
+/// for bit.
 class VdbMedium::Lanes final : public RunLanes {
  public:
   static constexpr int kWidth = 8;
   explicit Lanes(const VdbMedium& m) : mM(m) {
     mFrame = {m.mOrigin.x, m.mOrigin.y, m.mOrigin.z, m.mInvH.x, m.mInvH.y, m.mInvH.z, kFar};
-    // The lanes a step leaves idle compute on these (finite) values.
+    // Every lane's inputs are set before any step reads them (a step's idle lanes then compute
+    // on what an earlier ray left there, and nothing reads their results).
     for (int i = 0; i < kWidth; ++i) {
       mSteps.rx[i] = mSteps.ry[i] = mSteps.rz[i] = mSteps.Tx[i] = mSteps.Ty[i] = mSteps.Tz[i] = 0;
       mSteps.t[i] = mSteps.L[i] = mSteps.s[i] = mSteps.h[i] = 0;
