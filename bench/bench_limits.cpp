@@ -166,6 +166,39 @@ json mitsubaStepped(const char* argv0, const fs::path& sceneFile, const fs::path
   return json::parse(in);
 }
 
+/// n rays from a disk of radius 0.05 at height z, within 0.2 rad of the axis (the LED's kind of
+/// rays), from counter stream `stream`.
+std::vector<Seed> diskSeeds(int n, std::uint64_t stream, double z) {
+  std::vector<Seed> seeds;
+  for (int i = 0; i < n; ++i) {
+    CounterRng rng(stream, std::uint64_t(i));
+    const double r = 0.05 * std::sqrt(rng.uniform()), phi = 2 * kPi * rng.uniform();
+    const double th = 0.2 * std::sqrt(rng.uniform()), ps = 2 * kPi * rng.uniform();
+    seeds.push_back({{r * std::cos(phi), r * std::sin(phi), z},
+                     {std::sin(th) * std::cos(ps), std::sin(th) * std::sin(ps), std::cos(th)}});
+  }
+  return seeds;
+}
+
+/// Tracer::traceAll of the seeds as a workload's run: its steps, and every ray's end point and
+/// point count as the result compared between runs.
+Run traceRun(const Tracer& tracer, const std::vector<Seed>& seeds, int threads) {
+  TraceSummary sum;
+  const auto paths = tracer.traceAll(seeds, threads, {}, &sum);
+  Run r;
+  r.work = double(sum.steps);
+  r.evaluations = double(sum.evaluations);
+  r.seconds = sum.seconds;
+  r.items = double(sum.rays);
+  for (const RayPath& p : paths) {
+    r.result.push_back(p.end.r.x);
+    r.result.push_back(p.end.r.y);
+    r.result.push_back(p.end.r.z);
+    r.result.push_back(double(p.r.size()));
+  }
+  return r;
+}
+
 Run photonRun(const Scene& scene, std::int64_t photons, int threads, bool segments) {
   PhotonSettings ps;
   ps.photons = photons;
@@ -250,15 +283,8 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
     const double g = 0.512076, pitch = 2 * kPi / g, step = pitch / 50;
     auto fiber = std::make_shared<ParabolicMedium>(1.5, g, Vec3(), Vec3(0, 0, 1));
     const Box box{{-0.6, -0.6, 0}, {0.6, 0.6, 4 * pitch}};
-    std::vector<Seed> seeds;
     const int nRays = int(20000 * scale);
-    for (int i = 0; i < nRays; ++i) {
-      CounterRng rng(3, i);
-      const double r = 0.05 * std::sqrt(rng.uniform()), phi = 2 * kPi * rng.uniform();
-      const double th = 0.2 * std::sqrt(rng.uniform()), ps = 2 * kPi * rng.uniform();
-      seeds.push_back({{r * std::cos(phi), r * std::sin(phi), 0},
-                       {std::sin(th) * std::cos(ps), std::sin(th) * std::sin(ps), std::cos(th)}});
-    }
+    const std::vector<Seed> seeds = diskSeeds(nRays, 3, 0.0);
     for (bool rec : {false, true}) {
       TraceSettings ts;
       ts.step = step;
@@ -271,22 +297,7 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
                       " fiber rays of 4 pitches, 50 Sharma steps a pitch, no surfaces, " +
                       (rec ? "every point recorded" : "the end state only");
       w.bare = "sharma";
-      w.run = [tracer, seeds](int threads) {
-        TraceSummary sum;
-        const auto paths = tracer->traceAll(seeds, threads, {}, &sum);
-        Run r;
-        r.work = double(sum.steps);
-        r.evaluations = double(sum.evaluations);
-        r.seconds = sum.seconds;
-        r.items = double(sum.rays);
-        for (const RayPath& p : paths) {
-          r.result.push_back(p.end.r.x);
-          r.result.push_back(p.end.r.y);
-          r.result.push_back(p.end.r.z);
-          r.result.push_back(double(p.r.size()));
-        }
-        return r;
-      };
+      w.run = [tracer, seeds](int threads) { return traceRun(*tracer, seeds, threads); };
       loads.push_back(w);
     }
   }
@@ -333,15 +344,8 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
     // disk, within 0.2 rad of the axis) through render_grid's grid in the demo's steps, end
     // state only; in SIMD lanes where the CPU has AVX-512F (Tracer::laneMedium), and the same
     // rays one at a time beside it (trace_grid_one), the paths bit for bit the same.
-    std::vector<Seed> seeds;
     const int nRays = int(20000 * scale);
-    for (int i = 0; i < nRays; ++i) {
-      CounterRng rng(5, i);
-      const double r = 0.05 * std::sqrt(rng.uniform()), phi = 2 * kPi * rng.uniform();
-      const double th = 0.2 * std::sqrt(rng.uniform()), ps = 2 * kPi * rng.uniform();
-      seeds.push_back({{r * std::cos(phi), r * std::sin(phi), 0.1},
-                       {std::sin(th) * std::cos(ps), std::sin(th) * std::sin(ps), std::cos(th)}});
-    }
+    const std::vector<Seed> seeds = diskSeeds(nRays, 5, 0.1);
     for (bool lanes : {true, false}) {
       TraceSettings ts;
       ts.step = graded.settings.step;
@@ -355,21 +359,7 @@ int runBenchLimits(const BenchOptions& o, const char* argv0) {
       w.description = std::to_string(nRays) + " LED rays through render_grid's grid (0.02 mm, tricubic), the end state only" +
                       (tracer->laneMedium() ? ", in lanes of eight" : ", one ray at a time");
       w.bare = "sharma";
-      w.run = [tracer, seeds](int threads) {
-        TraceSummary sum;
-        const auto paths = tracer->traceAll(seeds, threads, {}, &sum);
-        Run r;
-        r.work = double(sum.steps);
-        r.evaluations = double(sum.evaluations);
-        r.seconds = sum.seconds;
-        r.items = double(sum.rays);
-        for (const RayPath& p : paths) {
-          r.result.push_back(p.end.r.x);
-          r.result.push_back(p.end.r.y);
-          r.result.push_back(p.end.r.z);
-        }
-        return r;
-      };
+      w.run = [tracer, seeds](int threads) { return traceRun(*tracer, seeds, threads); };
       loads.push_back(w);
     }
   }
